@@ -1,0 +1,228 @@
+"""Generic adapters from a :class:`~vibrogym.envs.batched.BatchedCore` to Gymnasium.
+
+* :class:`CoreEnv`: a ``gymnasium.Env`` holding a core with one copy.
+* :class:`CoreVectorEnv`: a native ``gymnasium.vector.VectorEnv`` holding a core with
+  ``num_envs`` copies, stepped by array operations (no Python loop over copies).
+
+Both own the parts that every env shares: seeding (``reset(seed=s)`` seeds the single env
+with ``s`` and copy ``i`` of a vector env with ``s + i``, like Gymnasium's
+``SyncVectorEnv``), per-copy noise streams (:class:`~vibrogym.envs.batched.NoiseStreams`),
+action checks and amplifier saturation, and truncation at the episode length: the envs
+truncate themselves (their spec has ``max_episode_steps=None``), so a user-chosen
+``episode_length_s`` is honoured without a conflicting ``TimeLimit`` wrapper.
+
+``info`` keys (single env: scalars/arrays of one copy; vector env: arrays with a leading
+copy axis and a boolean mask ``_key`` each): the core's keys (see each env's docstring) plus
+``saturated`` (bool per actuator: the action was clipped to [-1, 1]).
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from vibrogym.envs.batched import BatchedCore, NoiseStreams, check_action
+from vibrogym.errors import ParameterError
+
+
+class _DesignAccess:
+    """What a classical controller may read from an env (delegated to the core)."""
+
+    core: BatchedCore
+
+    @property
+    def dt(self) -> float:
+        """Control period (s)."""
+        return self.core.dt
+
+    @property
+    def action_scale(self) -> np.ndarray:
+        """Physical actuator units per unit of normalised action."""
+        return self.core.action_scale
+
+    def design_model(self, **kwargs):
+        """The env's published design model (see the env's docstring); never the hidden truth."""
+        return self.core.design_model(**kwargs)
+
+    def cost_weights(self):
+        """``(Q, R)`` in physical units: ``reward = -reward_scale * (y'Qy + u'Ru)``."""
+        return self.core.cost_weights()
+
+
+def _check_render_mode(render_mode):
+    if render_mode not in (None, "rgb_array"):
+        raise ParameterError(f"render_mode = {render_mode!r} is not one of [None, 'rgb_array']")
+    return render_mode
+
+
+class CoreEnv(_DesignAccess, gym.Env):
+    """A single Gymnasium env over a batched core with one copy (subclasses set ``core_class``)."""
+
+    core_class: type[BatchedCore]
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(self, render_mode: str | None = None, **config):
+        self.render_mode = _check_render_mode(render_mode)
+        self.core = self.core_class(1, **config)
+        self.metadata = {**type(self).metadata, "render_fps": self.core.render_fps}
+        self.observation_space = self.core.single_observation_space
+        self.action_space = self.core.single_action_space
+        self._noise = NoiseStreams(1, self.core.noise_dim)
+        self._steps = 0
+        self._reset_done = False
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self.core.reset_copies(np.zeros(1, dtype=np.intp), [self.np_random], options)
+        self._noise.assign([0], [self.np_random])
+        self._steps = 0
+        self._reset_done = True
+        info = {k: v[0] for k, v in self.core.info().items()}
+        info["saturated"] = np.zeros(self.action_space.shape, dtype=bool)
+        return self.core.observe()[0].copy(), info
+
+    def step(self, action):
+        if not self._reset_done:
+            raise RuntimeError("call reset() before step()")
+        a, saturated = check_action(action, self.action_space.shape)
+        reward, terminated = self.core.step(a[None], self._noise.draw())
+        self._steps += 1
+        truncated = self._steps >= self.core.episode_steps
+        info = {k: v[0] for k, v in self.core.info().items()}
+        info["saturated"] = saturated
+        return (self.core.observe()[0].copy(), float(reward[0]), bool(terminated[0]),
+                bool(truncated), info)
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without render_mode='rgb_array'")
+            return None
+        return self.core.render_copy(0)
+
+
+class CoreVectorEnv(_DesignAccess, VectorEnv):
+    """A native vector env over a batched core (subclasses set ``core_class``).
+
+    Parameters
+    ----------
+    num_envs : number of copies.
+    autoreset_mode : ``AutoresetMode.NEXT_STEP`` (default, Gymnasium's), ``SAME_STEP``
+        (used by the stable-baselines3 adapter; the final observation goes to
+        ``infos["final_obs"]``) or ``DISABLED`` (reset finished copies yourself with
+        ``reset(options={"reset_mask": mask})``).
+    render_mode : None or ``"rgb_array"``; ``render()`` returns a tuple of frames.
+    **config : the env's keyword arguments (see the single env's docstring).
+    """
+
+    core_class: type[BatchedCore]
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50,
+                "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int = 1, *, autoreset_mode=AutoresetMode.NEXT_STEP,
+                 render_mode: str | None = None, **config):
+        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ParameterError(f"num_envs = {num_envs!r} must be a positive integer")
+        try:
+            autoreset_mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            raise ParameterError(f"autoreset_mode = {autoreset_mode!r} is not one of "
+                                 f"{[m.value for m in AutoresetMode]}") from None
+        self.render_mode = _check_render_mode(render_mode)
+        self.num_envs = int(num_envs)
+        self.core = self.core_class(self.num_envs, **config)
+        self.metadata = {**type(self).metadata, "render_fps": self.core.render_fps,
+                         "autoreset_mode": autoreset_mode}
+        self.single_observation_space = self.core.single_observation_space
+        self.single_action_space = self.core.single_action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._noise = NoiseStreams(self.num_envs, self.core.noise_dim)
+        self._rngs: list = [None] * self.num_envs
+        self._steps = np.zeros(self.num_envs, dtype=np.int64)
+        self._pending = np.zeros(self.num_envs, dtype=bool)  # NEXT_STEP: reset on next call
+        self._reset_done = False
+
+    # -- helpers -------------------------------------------------------------------------
+    def _seeds(self, seed):
+        if seed is None:
+            return [None] * self.num_envs
+        if isinstance(seed, (int, np.integer)):
+            return [int(seed) + i for i in range(self.num_envs)]
+        seeds = list(seed)
+        if len(seeds) != self.num_envs:
+            raise ParameterError(f"seed has {len(seeds)} entries, expected num_envs = {self.num_envs}")
+        return seeds
+
+    def _restart(self, idx: np.ndarray, options, seeds=None):
+        for k, i in enumerate(idx):
+            if seeds is not None or self._rngs[i] is None:
+                self._rngs[i] = seeding.np_random(None if seeds is None else seeds[k])[0]
+        rngs = [self._rngs[i] for i in idx]
+        self.core.reset_copies(idx, rngs, options)
+        self._noise.assign(idx, rngs)
+        self._steps[idx] = 0
+
+    def _infos(self, saturated: np.ndarray) -> dict:
+        infos = dict(self.core.info())
+        infos["saturated"] = saturated
+        mask = np.ones(self.num_envs, dtype=bool)
+        for key in list(infos):
+            infos["_" + key] = mask
+        return infos
+
+    # -- VectorEnv API -------------------------------------------------------------------
+    def reset(self, *, seed=None, options: dict | None = None):
+        options = dict(options) if options else {}
+        mask = options.pop("reset_mask", None)
+        if mask is None:
+            idx = np.arange(self.num_envs)
+        else:
+            mask = np.asarray(mask, dtype=bool)
+            if mask.shape != (self.num_envs,):
+                raise ParameterError(f"reset_mask has shape {mask.shape}, expected ({self.num_envs},)")
+            idx = np.flatnonzero(mask)
+        seeds = self._seeds(seed)
+        self._restart(idx, options or None, [seeds[i] for i in idx] if seed is not None else None)
+        self._pending[idx] = False
+        self._reset_done = True
+        return (self.core.observe().copy(),
+                self._infos(np.zeros((self.num_envs,) + self.single_action_space.shape, bool)))
+
+    def step(self, actions):
+        if not self._reset_done:
+            raise RuntimeError("call reset() before step()")
+        a, saturated = check_action(actions, self.action_space.shape)
+        mode = self.metadata["autoreset_mode"]
+        pending = self._pending if mode == AutoresetMode.NEXT_STEP else None
+        reward, terminated = self.core.step(a, self._noise.draw(pending))
+        self._steps += 1
+        truncated = self._steps >= self.core.episode_steps
+        if pending is not None and pending.any():
+            idx = np.flatnonzero(pending)
+            self._restart(idx, None)
+            reward = np.where(pending, 0.0, reward)
+            terminated = terminated & ~pending
+            truncated = truncated & ~pending
+            saturated[idx] = False
+        obs = self.core.observe()
+        infos = self._infos(saturated)
+        done = terminated | truncated
+        if mode == AutoresetMode.SAME_STEP and done.any():
+            infos["final_obs"] = obs.copy()
+            infos["_final_obs"] = done.copy()
+            infos["final_info"] = {k: v for k, v in infos.items() if not k.startswith("final")}
+            infos["_final_info"] = done.copy()
+            self._restart(np.flatnonzero(done), None)
+            obs = self.core.observe()
+        elif mode == AutoresetMode.NEXT_STEP:
+            self._pending = done.copy()
+        return obs.copy(), reward.astype(np.float64), terminated, truncated, infos
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without render_mode='rgb_array'")
+            return None
+        return tuple(self.core.render_copy(i) for i in range(self.num_envs))

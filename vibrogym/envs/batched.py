@@ -1,0 +1,131 @@
+"""The batched core every vibrogym env is written as, and its per-copy noise streams.
+
+Dynamics are written once, on arrays with a leading copy axis ``n`` (STYLE.md, habit 2):
+a :class:`BatchedCore` steps all copies with array operations. The adapters in
+:mod:`vibrogym.envs.adapters` turn one core into a ``gymnasium.Env`` (a batch of one) and a
+native ``gymnasium.vector.VectorEnv``; they own seeding, autoreset, truncation, action
+checks and the noise streams, so the single and the vector env give identical trajectories
+for the same seeds.
+"""
+
+from __future__ import annotations
+
+import abc
+
+import numpy as np
+
+from vibrogym.errors import ActionError
+
+#: Standard normals are drawn per copy in blocks of this many steps (amortises the Python
+#: call into the generator; part of the seeded stream definition, so changing it changes
+#: trajectories and needs an env version bump).
+NOISE_BLOCK_STEPS = 256
+
+
+class NoiseStreams:
+    """Per-copy streams of standard normal vectors, drawn in blocks from each copy's generator.
+
+    Copy ``i`` consumes its own ``np.random.Generator`` only, so its noise sequence does not
+    depend on how many copies run beside it (the same seed gives the same sequence in a
+    single env and in copy ``i`` of a vector env).
+    """
+
+    def __init__(self, num_envs: int, dim: int, block: int = NOISE_BLOCK_STEPS):
+        self.dim = int(dim)
+        self.block = int(block)
+        self._rows = np.arange(num_envs)
+        self._buf = np.zeros((num_envs, self.block, self.dim))
+        self._pos = np.full(num_envs, self.block, dtype=np.intp)
+        self._rngs: list[np.random.Generator | None] = [None] * num_envs
+
+    def assign(self, idx, rngs) -> None:
+        """Give copies ``idx`` their generators (at reset); their next draw refills."""
+        for i, rng in zip(np.atleast_1d(idx), rngs):
+            self._rngs[int(i)] = rng
+            self._pos[int(i)] = self.block
+
+    def draw(self, frozen: np.ndarray | None = None) -> np.ndarray:
+        """One ``(num_envs, dim)`` array of standard normals, advancing every copy's stream.
+
+        Copies flagged in the boolean mask ``frozen`` (about to be reset) get zeros and
+        neither advance nor refill, so a reset right after leaves their streams exactly
+        where a single env's would be.
+        """
+        if self.dim == 0:
+            return self._buf[:, 0, :]
+        exhausted = self._pos >= self.block
+        if frozen is not None:
+            exhausted &= ~frozen
+        empty = np.flatnonzero(exhausted)
+        for i in empty:  # runs once per copy every `block` steps, not on every step
+            rng = self._rngs[i]
+            if rng is None:
+                raise RuntimeError("reset() must be called before step()")
+            self._buf[i] = rng.standard_normal((self.block, self.dim))
+            self._pos[i] = 0
+        if frozen is None or not frozen.any():
+            out = self._buf[self._rows, self._pos]
+            self._pos += 1
+            return out
+        live = ~frozen
+        out = np.zeros((self._rows.size, self.dim))
+        out[live] = self._buf[self._rows[live], self._pos[live]]
+        self._pos[live] += 1
+        return out
+
+
+def check_action(action, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Validate a normalised action and saturate it like the amplifier.
+
+    Returns the action clipped to [-1, 1] (float64) and a boolean array of the saturated
+    entries. Raises :class:`~vibrogym.errors.ActionError` for a wrong shape or NaN/inf
+    entries (never silently clipped).
+    """
+    a = np.asarray(action, dtype=np.float64)
+    if a.shape != shape:
+        raise ActionError(f"action has shape {a.shape}, expected {shape}")
+    if not np.isfinite(a).all():
+        bad = np.argwhere(~np.isfinite(a))
+        raise ActionError(f"action contains NaN or inf at index {bad[0].tolist()}: {a.tolist()}"
+                          if a.size <= 16 else
+                          f"action contains NaN or inf at {len(bad)} entries, first at {bad[0].tolist()}")
+    clipped = np.clip(a, -1.0, 1.0)
+    return clipped, clipped != a
+
+
+class BatchedCore(abc.ABC):
+    """Physics and task of ``num_envs`` copies of one env, stepped by array operations.
+
+    Subclasses set in ``__init__``: ``num_envs``, ``dt`` (control period, s),
+    ``episode_steps``, ``single_observation_space`` (Box, float32),
+    ``single_action_space`` (Box(-1, 1), float32), ``noise_dim`` (standard normals consumed
+    per copy and step) and ``action_scale`` (physical units per unit action).
+    """
+
+    render_fps: int = 50
+
+    num_envs: int
+    dt: float
+    episode_steps: int
+    noise_dim: int
+    action_scale: np.ndarray
+
+    @abc.abstractmethod
+    def reset_copies(self, idx: np.ndarray, rngs: list, options: dict | None) -> None:
+        """(Re)start copies ``idx`` with the scenario ``options`` (None: the env default)."""
+
+    @abc.abstractmethod
+    def observe(self) -> np.ndarray:
+        """Measured signals of all copies, ``(num_envs, obs_dim)`` float32."""
+
+    @abc.abstractmethod
+    def step(self, action: np.ndarray, noise: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Advance all copies one control period; return ``(reward[n], terminated[n])``."""
+
+    @abc.abstractmethod
+    def info(self) -> dict[str, np.ndarray]:
+        """Per-copy diagnostics of the current step (arrays with leading axis ``n``)."""
+
+    @abc.abstractmethod
+    def render_copy(self, i: int) -> np.ndarray:
+        """An RGB frame ``(H, W, 3)`` uint8 of copy ``i``."""

@@ -1,0 +1,400 @@
+"""``vibrogym/InvertedL-v0``: the inverted-L smart structure with a varying payload.
+
+## Description
+A steel inverted-L frame (vertical limb clamped at the base, horizontal limb joined at its
+top, a payload at the free end) with two PZT actuators and two PZT sensors (Kumar, Singh,
+Chandrawat; plant in :mod:`vibrogym.plants.inverted_l`). The task is to suppress the
+vibration excited at the tip while the payload may change abruptly mid-episode (the
+paper's "quickly varying parameters"). The simulation uses ``sim_modes`` (default 6) modes
+of the finite-element model; the published design model has ``design_modes`` (default 2),
+so controllers face spill-over.
+
+## Action Space
+``Box(-1, 1, (2,), float32)``: the two actuator voltages normalised to +-220 V (the
+amplifier). Values outside [-1, 1] saturate like the amplifier and are flagged in
+``info["saturated"]``; NaN/inf or a wrong shape raise :class:`~vibrogym.errors.ActionError`.
+
+## Observation Space
+``Box(-inf, inf, (2 * obs_window,), float32)``: the measured sensor voltages of the last
+``obs_window`` samples, oldest first.
+
+| index | observation | unit |
+|---|---|---|
+| 2k | sensor 1 voltage (vertical limb), sample t - (obs_window-1-k) | V |
+| 2k+1 | sensor 2 voltage (horizontal limb), same sample | V |
+
+Each sample is ``V_s = Gamma (theta_2 - theta_1) + v``, with white Gaussian noise ``v`` of
+standard deviation ``sensor_noise_v`` (default 0.02 V).
+
+## Rewards
+``r_k = -reward_scale * (y_k' Q y_k + u_k' R u_k)`` with ``y_k`` the noise-free sensor
+voltages after the step (V), ``u_k`` the applied actuator voltages (V),
+``Q = I / sensor_ref_v^2``, ``R = control_weight * I / 220^2`` and ``reward_scale = dt``
+(so the return is the time integral of the normalised cost). Defaults ``sensor_ref_v = 1``,
+``control_weight = 0.1``: the open loop after the default impulse returns about -14 over
+10 s, a good LQG about -3. ``env.cost_weights()`` returns ``(Q, R)``, so an LQG design
+optimises exactly this cost.
+
+## Starting State
+At rest (or at the static deflection of an ``initial_deflection`` excitation). The default
+scenario applies a tip impulse of 1e-3 N s at t = 0.05 s to a 2 g payload on 100/100 mm limbs.
+
+## Episode End
+Truncation at ``episode_length_s`` (default 10 s = 2000 steps at 200 Hz); the env truncates
+itself. There is no physical failure, so ``terminated`` is always false.
+
+## Arguments
+``gymnasium.make("vibrogym/InvertedL-v0", **kwargs)`` with keyword arguments
+``vertical_length`` (m, 0.074-0.100), ``horizontal_length`` (m, 0.084-0.100), ``tip_mass``
+(kg, 0.002-0.020) (the nominal configuration: the design model and the default scenario),
+``scenario`` (name or dict, the default for every reset), ``sim_modes`` (2-12),
+``design_modes`` (1-sim_modes), ``control_rate_hz`` (default 200), ``episode_length_s``,
+``sensor_noise_v``, ``sensor_ref_v``, ``control_weight``, ``obs_window`` (1-64),
+``expose_state`` (adds ``info["state"]``), ``render_mode`` (``"rgb_array"``).
+
+Scenario keys (``reset(options=...)`` or ``scenario=``): ``name`` (one of
+:data:`SCENARIOS`), ``vertical_length``, ``horizontal_length``, ``tip_mass`` (kg, at t = 0),
+``payload_changes`` (list of ``{"time": s, "tip_mass": kg}``), ``excitation`` (see
+:mod:`vibrogym.envs.scenario`; impulse up to 0.05 N s, tip deflection up to 5 mm, random
+force std up to 1 N), ``sensor_noise_v``.
+
+A payload change keeps the physical displacements and velocities continuous: the modal
+state is mapped to nodal displacements and velocities with the old mode shapes and
+projected onto the new mass-normalised modes, ``eta_new = Phi_new' M_new Phi_old eta_old``
+(the mass-weighted least-squares fit within the retained modes).
+
+``info`` keys: ``time`` (s), ``tip_mass`` (kg, the true payload), ``vertical_length``,
+``horizontal_length`` (m), ``excitation_force`` (N, applied over the step just taken),
+``voltage`` (V, applied), ``sensor_true`` (V, noise-free), ``saturated``, and ``state``
+(modal state) when ``expose_state=True``.
+
+## Vectorized environment
+``gymnasium.make_vec("vibrogym/InvertedL-v0", num_envs=N)`` gives
+:class:`InvertedLVectorEnv`: all copies stepped by array operations (copies sharing a
+configuration share one matrix product); copy ``i`` seeded with ``seed + i`` reproduces the
+single env seeded with ``seed + i`` exactly.
+
+## Version History
+* v0: initial release.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+
+from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
+from vibrogym.envs.batched import BatchedCore
+from vibrogym.envs.rendering import draw_inverted_l
+from vibrogym.envs.scenario import lowpass_coefficient, merge_scenario, parse_excitation
+from vibrogym.errors import ParameterError, check_keys, check_range
+from vibrogym.plants import inverted_l as plant
+
+VOLTAGE_LIMIT_V = 220.0
+
+#: Named scenarios; the payload-change ones are the paper's experiment (digest section 2):
+#: designed for 2 g, the payload becomes 10 g (or 20 g), excited, and excited again after
+#: the 512-sample identification window.
+SCENARIOS = {
+    "impulse": {"excitation": {"kind": "impulse", "time": 0.05, "amplitude": 0.001}},
+    "initial_deflection": {"excitation": {"kind": "initial_deflection", "amplitude": 0.001}},
+    "random": {"excitation": {"kind": "random", "std": 0.005, "cutoff_hz": 80.0}},
+    "payload_change_10g": {
+        "tip_mass": 0.002,
+        "payload_changes": [{"time": 0.5, "tip_mass": 0.010}],
+        "excitation": [{"kind": "impulse", "time": 1.0, "amplitude": 0.001},
+                       {"kind": "impulse", "time": 3.6, "amplitude": 0.001}],
+    },
+    "payload_change_20g": {
+        "tip_mass": 0.002,
+        "payload_changes": [{"time": 0.5, "tip_mass": 0.020}],
+        "excitation": [{"kind": "impulse", "time": 1.0, "amplitude": 0.001},
+                       {"kind": "impulse", "time": 3.6, "amplitude": 0.001}],
+    },
+}
+SCENARIO_KEYS = {"name", "vertical_length", "horizontal_length", "tip_mass", "payload_changes",
+                 "excitation", "sensor_noise_v"}
+MAX_AMPLITUDE = {"impulse": 0.05, "initial_deflection": 0.005, "random": 1.0}
+CONFIG_KEYS = {"vertical_length", "horizontal_length", "tip_mass", "scenario", "sim_modes",
+               "design_modes", "control_rate_hz", "episode_length_s", "sensor_noise_v",
+               "sensor_ref_v", "control_weight", "obs_window", "expose_state"}
+RENDER_AMPLIFICATION = 50.0
+
+
+class _ModelBank:
+    """Discretized simulation models keyed by configuration (vertical, horizontal, tip mass)."""
+
+    def __init__(self, n_modes: int, dt: float):
+        self.n_modes, self.dt = n_modes, dt
+        self.keys: dict[tuple, int] = {}
+        self.models: list = []  # (Ad', Bd', Ed', C', modal data, D', F') transposed for x @ M
+
+    def index(self, vertical: float, horizontal: float, tip_mass: float) -> int:
+        key = (round(vertical, 9), round(horizontal, 9), round(tip_mass, 12))
+        if key not in self.keys:
+            params = plant.InvertedLParams(vertical_length=vertical, horizontal_length=horizontal,
+                                           tip_mass=tip_mass)
+            d = plant.linear_model(params, self.n_modes, static_correction=True).discretize(self.dt)
+            self.keys[key] = len(self.models)
+            self.models.append((d.Ad.T.copy(), d.Bd.T.copy(), d.Ed.T.copy(), d.C.T.copy(),
+                                plant.modal_analysis(params, self.n_modes),
+                                d.D.T.copy(), d.F.T.copy()))
+        return self.keys[key]
+
+
+class InvertedLCore(BatchedCore):
+    """Batched physics and task of the inverted-L env (see the module docstring)."""
+
+    render_fps = 50
+
+    def __init__(self, num_envs: int, **config):
+        check_keys("InvertedL-v0", config, CONFIG_KEYS)
+        c = {"vertical_length": 0.100, "horizontal_length": 0.100, "tip_mass": 0.002,
+             "scenario": "impulse", "sim_modes": 6, "design_modes": 2, "control_rate_hz": 200.0,
+             "episode_length_s": 10.0, "sensor_noise_v": 0.02, "sensor_ref_v": 5.0,
+             "control_weight": 0.1, "obs_window": 1, "expose_state": False, **config}
+        self.nominal = plant.InvertedLParams(vertical_length=c["vertical_length"],
+                                             horizontal_length=c["horizontal_length"],
+                                             tip_mass=c["tip_mass"])
+        self.sim_modes = int(check_range("sim_modes", c["sim_modes"], 2, 12))
+        self.design_modes = int(check_range("design_modes", c["design_modes"], 1, self.sim_modes))
+        rate = check_range("control_rate_hz", c["control_rate_hz"], 20.0, 20000.0, "Hz")
+        self.dt = 1.0 / rate
+        length = check_range("episode_length_s", c["episode_length_s"], self.dt, 3600.0, "s")
+        self.episode_steps = int(round(length / self.dt))
+        self.episode_length = self.episode_steps * self.dt
+        self.sensor_noise_v = check_range("sensor_noise_v", c["sensor_noise_v"], 0.0, 100.0, "V")
+        ref = check_range("sensor_ref_v", c["sensor_ref_v"], 1e-9, 1e6, "V")
+        rho = check_range("control_weight", c["control_weight"], 0.0, 1e6)
+        self.obs_window = int(check_range("obs_window", c["obs_window"], 1, 64))
+        self.expose_state = bool(c["expose_state"])
+        self.Q = np.eye(2) / ref**2
+        self.R = rho * np.eye(2) / VOLTAGE_LIMIT_V**2
+        self.reward_scale = self.dt
+        self.action_scale = np.full(2, VOLTAGE_LIMIT_V)
+        self.default_scenario = self._resolve(c["scenario"] if isinstance(c["scenario"], dict)
+                                              else {"name": c["scenario"]})
+
+        n, nx = int(num_envs), 2 * self.sim_modes
+        self.num_envs = n
+        self.noise_dim = 3  # two sensor noises, one random-force innovation
+        self.single_action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.single_observation_space = spaces.Box(-np.inf, np.inf, (2 * self.obs_window,),
+                                                   np.float32)
+        self.bank = _ModelBank(self.sim_modes, self.dt)
+        self.x = np.zeros((n, nx))
+        self.model_id = np.zeros(n, dtype=np.intp)
+        self.k = np.zeros(n, dtype=np.int64)
+        self.geometry = np.tile([self.nominal.vertical_length, self.nominal.horizontal_length], (n, 1))
+        self.tip_mass = np.full(n, self.nominal.tip_mass)
+        self.noise_std = np.zeros((n, 1))
+        self.impulse_step = np.full((n, 0), -1, dtype=np.int64)
+        self.impulse_force = np.zeros((n, 0))
+        self.random_window = np.zeros((n, 2), dtype=np.int64)  # [start, stop) steps
+        self.random_std = np.zeros(n)
+        self.random_pole = np.zeros(n)
+        self.random_state = np.zeros(n)
+        self.change_step = np.full((n, 0), -1, dtype=np.int64)
+        self.change_mass = np.zeros((n, 0))
+        self.force = np.zeros(n)
+        self.voltage = np.zeros((n, 2))
+        self.y_true = np.zeros((n, 2))
+        self.window = np.zeros((n, self.obs_window, 2))
+        self._obs = np.zeros((n, 2 * self.obs_window), dtype=np.float32)
+
+    # -- scenarios -----------------------------------------------------------------------
+    def _resolve(self, options: dict | None) -> dict:
+        s = merge_scenario({"vertical_length": self.nominal.vertical_length,
+                            "horizontal_length": self.nominal.horizontal_length,
+                            "tip_mass": self.nominal.tip_mass, "payload_changes": [],
+                            "excitation": SCENARIOS["impulse"]["excitation"],
+                            "sensor_noise_v": self.sensor_noise_v},
+                           SCENARIOS, options, SCENARIO_KEYS)
+        r = {"vertical_length": check_range("scenario.vertical_length", s["vertical_length"],
+                                            *plant.VERTICAL_RANGE_M, "m"),
+             "horizontal_length": check_range("scenario.horizontal_length", s["horizontal_length"],
+                                              *plant.HORIZONTAL_RANGE_M, "m"),
+             "tip_mass": check_range("scenario.tip_mass", s["tip_mass"], *plant.TIP_MASS_RANGE_KG, "kg"),
+             "sensor_noise_v": check_range("scenario.sensor_noise_v", s["sensor_noise_v"], 0.0, 100.0, "V"),
+             "excitation": parse_excitation(s["excitation"], self.episode_length, MAX_AMPLITUDE)}
+        changes = []
+        if not isinstance(s["payload_changes"], (list, tuple)):
+            raise ParameterError(f"scenario.payload_changes must be a list of "
+                                 f"{{'time': s, 'tip_mass': kg}}, got {s['payload_changes']!r}")
+        for j, ch in enumerate(s["payload_changes"]):
+            where = f"scenario.payload_changes[{j}]"
+            if not isinstance(ch, dict):
+                raise ParameterError(f"{where} must be a dict {{'time': s, 'tip_mass': kg}}, got {ch!r}")
+            check_keys(where, ch, {"time", "tip_mass"})
+            changes.append((check_range(f"{where}.time", ch.get("time"), self.dt, self.episode_length, "s"),
+                            check_range(f"{where}.tip_mass", ch.get("tip_mass"), *plant.TIP_MASS_RANGE_KG, "kg")))
+        r["payload_changes"] = sorted(changes)
+        return r
+
+    def _grow(self, name: str, width: int, fill):
+        arr = getattr(self, name)
+        if arr.shape[1] < width:
+            pad = np.full((arr.shape[0], width - arr.shape[1]), fill, dtype=arr.dtype)
+            setattr(self, name, np.hstack([arr, pad]))
+
+    def reset_copies(self, idx, rngs, options):
+        sc = self.default_scenario if options is None else self._resolve(options)
+        exc = sc["excitation"]
+        self._grow("impulse_step", len(exc.impulses), -1)
+        self._grow("impulse_force", len(exc.impulses), 0.0)
+        self._grow("change_step", len(sc["payload_changes"]), -1)
+        self._grow("change_mass", len(sc["payload_changes"]), 0.0)
+        mid = self.bank.index(sc["vertical_length"], sc["horizontal_length"], sc["tip_mass"])
+        self.model_id[idx] = mid
+        self.geometry[idx] = (sc["vertical_length"], sc["horizontal_length"])
+        self.tip_mass[idx] = sc["tip_mass"]
+        self.noise_std[idx] = sc["sensor_noise_v"]
+        self.k[idx] = 0
+        self.impulse_step[idx] = -1
+        self.impulse_force[idx] = 0.0
+        for j, (t, amp) in enumerate(exc.impulses):
+            self.impulse_step[idx, j] = int(round(t / self.dt))
+            self.impulse_force[idx, j] = amp / self.dt
+        if exc.random is None:
+            self.random_window[idx] = 0
+            self.random_std[idx] = 0.0
+        else:
+            start, stop, std, cutoff = exc.random
+            self.random_window[idx] = (int(round(start / self.dt)), int(round(stop / self.dt)))
+            self.random_std[idx] = std
+            self.random_pole[idx] = lowpass_coefficient(cutoff, self.dt)
+        self.random_state[idx] = 0.0
+        self.change_step[idx] = -1
+        for j, (t, m) in enumerate(sc["payload_changes"]):
+            self.change_step[idx, j] = int(round(t / self.dt))
+            self.change_mass[idx, j] = m
+        self.x[idx] = self._initial_state(mid, exc.initial_deflection)
+        self.force[idx] = 0.0
+        self.voltage[idx] = 0.0
+        self.y_true[idx] = self.x[idx] @ self.bank.models[mid][3]
+        self.window[idx] = 0.0
+        self.window[idx, -1] = self.y_true[idx]  # noise enters from the first step on
+        self._refresh_obs()
+
+    def _initial_state(self, mid: int, tip_deflection: float) -> np.ndarray:
+        """Modal state of the static deflection with the tip displaced by ``tip_deflection`` (m)."""
+        x0 = np.zeros(2 * self.sim_modes)
+        if tip_deflection:
+            md = self.bank.models[mid][4]
+            q = np.linalg.solve(md.fe.K, md.fe.Bd[:, 0])
+            q *= tip_deflection / q[md.fe.tip_dof]
+            x0[0::2] = md.Phi.T @ (md.fe.M @ q)
+        return x0
+
+    # -- dynamics ------------------------------------------------------------------------
+    def step(self, action, noise):
+        u = action * VOLTAGE_LIMIT_V
+        k = self.k
+        force = (self.impulse_force * (self.impulse_step == k[:, None])).sum(axis=1)
+        active = (k >= self.random_window[:, 0]) & (k < self.random_window[:, 1])
+        a = self.random_pole
+        self.random_state = a * self.random_state + np.sqrt(1 - a * a) * noise[:, 2]
+        force += np.where(active, self.random_std * self.random_state, 0.0)
+        ids = np.unique(self.model_id) if self.num_envs > 1 else self.model_id
+        if ids.size == 1:
+            AdT, BdT, EdT = self.bank.models[int(ids[0])][:3]
+            x = self.x @ AdT
+            x += u @ BdT
+            x += force[:, None] * EdT
+            self.x = x
+        else:
+            for mid in ids:
+                rows = self.model_id == mid
+                AdT, BdT, EdT = self.bank.models[int(mid)][:3]
+                self.x[rows] = self.x[rows] @ AdT + u[rows] @ BdT + force[rows, None] * EdT
+        self.k = k + 1
+        if self.change_step.shape[1]:
+            hit = self.change_step == self.k[:, None]
+            if hit.any():
+                self._change_payload(hit)
+        self.force, self.voltage = force, u
+        ids = np.unique(self.model_id) if self.num_envs > 1 else self.model_id
+        if ids.size == 1:
+            y = self._output(int(ids[0]), self.x, u, force)
+        else:
+            y = np.empty((self.num_envs, 2))
+            for mid in ids:
+                rows = self.model_id == mid
+                y[rows] = self._output(int(mid), self.x[rows], u[rows], force[rows])
+        self.y_true = y
+        self.window[:, :-1] = self.window[:, 1:]
+        self.window[:, -1] = y + self.noise_std * noise[:, :2]
+        self._refresh_obs()
+        cost = (y * y) @ np.diag(self.Q) + (u * u) @ np.diag(self.R)
+        return -self.reward_scale * cost, np.zeros(self.num_envs, dtype=bool)
+
+    def _output(self, mid: int, x, u, force):
+        """Sensor voltages ``C x + D u + F d`` (the ZOH-held u and d of the step just taken)."""
+        CT, DT, FT = (self.bank.models[mid][i] for i in (3, 5, 6))
+        y = x @ CT
+        y += u @ DT
+        y += force[:, None] * FT
+        return y
+
+    def _change_payload(self, hit: np.ndarray):
+        """Re-project the state of copies whose payload changes now (see module docstring)."""
+        for i, j in zip(*np.nonzero(hit)):  # only at change events, a few copies at a time
+            old = self.bank.models[self.model_id[i]][4]
+            mass = self.change_mass[i, j]
+            mid = self.bank.index(*self.geometry[i], mass)
+            new = self.bank.models[mid][4]
+            T = new.Phi.T @ new.fe.M @ old.Phi  # (r, r) modal map, same mesh
+            self.x[i, 0::2] = T @ self.x[i, 0::2]
+            self.x[i, 1::2] = T @ self.x[i, 1::2]
+            self.model_id[i] = mid
+            self.tip_mass[i] = mass
+
+    def _refresh_obs(self):
+        self._obs[:] = self.window.reshape(self.num_envs, -1)
+
+    def observe(self):
+        return self._obs
+
+    def info(self):
+        out = {"time": self.k * self.dt, "tip_mass": self.tip_mass.copy(),
+               "vertical_length": self.geometry[:, 0].copy(),
+               "horizontal_length": self.geometry[:, 1].copy(),
+               "excitation_force": self.force.copy(), "voltage": self.voltage.copy(),
+               "sensor_true": self.y_true.copy()}
+        if self.expose_state:
+            out["state"] = self.x.copy()
+        return out
+
+    def render_copy(self, i):
+        md = self.bank.models[self.model_id[i]][4]
+        q = md.Phi @ self.x[i, 0::2]
+        disp = np.vstack([np.zeros(2), q.reshape(-1, 3)[:, :2]])
+        return draw_inverted_l(md.fe.nodes, disp, RENDER_AMPLIFICATION, md.fe.patch_nodes,
+                               self.voltage[i], self.tip_mass[i], self.k[i] * self.dt)
+
+    # -- design interface ----------------------------------------------------------------
+    def design_model(self, tip_mass: float | None = None, vertical_length: float | None = None,
+                     horizontal_length: float | None = None, n_modes: int | None = None):
+        """Nominal continuous-time design model (:func:`vibrogym.plants.inverted_l.linear_model`)
+        for a chosen configuration (default: the env's nominal one), ``n_modes`` default
+        ``design_modes``. Inputs: actuator volts; disturbance: tip force (N); outputs:
+        sensor volts."""
+        p = plant.InvertedLParams(
+            vertical_length=self.nominal.vertical_length if vertical_length is None else vertical_length,
+            horizontal_length=self.nominal.horizontal_length if horizontal_length is None else horizontal_length,
+            tip_mass=self.nominal.tip_mass if tip_mass is None else tip_mass)
+        return plant.linear_model(p, self.design_modes if n_modes is None else int(n_modes))
+
+    def cost_weights(self):
+        return self.Q.copy(), self.R.copy()
+
+
+class InvertedLEnv(CoreEnv):
+    __doc__ = __doc__
+    core_class = InvertedLCore
+
+
+class InvertedLVectorEnv(CoreVectorEnv):
+    """Native vector version of :class:`InvertedLEnv` (see the module docstring)."""
+
+    core_class = InvertedLCore

@@ -1,0 +1,105 @@
+"""Validation of scenario dicts (the ``reset(options=...)`` of the structural envs).
+
+A scenario says what happens in an episode: the excitation events and parameter
+schedules. Each env lists its own keys; this module checks the shared excitation format:
+
+``excitation``: one event dict or a list of them, each with ``kind`` and
+
+* ``"impulse"``: ``time`` (s, default 0), ``amplitude`` (N s): a force pulse of
+  ``amplitude / dt`` held over one control period starting at ``time``;
+* ``"initial_deflection"``: ``amplitude`` (m): the static deflection of the disturbance
+  point under a force there, released at t = 0 from rest;
+* ``"random"``: ``start``/``stop`` (s), ``std`` (N), ``cutoff_hz`` (Hz): Gaussian force,
+  first-order low-pass filtered (unit variance after the filter, scaled by ``std``), held
+  over each control period;
+* ``"none"``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from vibrogym.errors import ParameterError, check_keys, check_range
+
+EVENT_KEYS = {
+    "impulse": {"kind", "time", "amplitude"},
+    "initial_deflection": {"kind", "amplitude"},
+    "random": {"kind", "start", "stop", "std", "cutoff_hz"},
+    "none": {"kind"},
+}
+
+
+@dataclass
+class Excitation:
+    """The validated excitation of one episode (times in s, forces in N)."""
+
+    impulses: list = field(default_factory=list)  # [(time_s, amplitude_Ns)]
+    initial_deflection: float = 0.0  # m
+    random: tuple | None = None  # (start_s, stop_s, std_N, cutoff_hz)
+
+    @property
+    def end_time(self) -> float:
+        """Time (s) after which no more excitation is applied (0 for initial conditions)."""
+        t = [time for time, _ in self.impulses]
+        if self.random is not None:
+            t.append(self.random[1])
+        return max(t, default=0.0)
+
+
+def parse_excitation(value, episode_length: float, max_amplitude: dict) -> Excitation:
+    """Validate the ``excitation`` entry of a scenario.
+
+    ``max_amplitude`` maps kinds to the largest allowed |amplitude| (``random``: std).
+    """
+    events = value if isinstance(value, (list, tuple)) else [value]
+    exc = Excitation()
+    for k, ev in enumerate(events):
+        where = f"excitation[{k}]"
+        if not isinstance(ev, dict) or "kind" not in ev:
+            raise ParameterError(f"{where} must be a dict with a 'kind' in {sorted(EVENT_KEYS)}, got {ev!r}")
+        kind = ev["kind"]
+        if kind not in EVENT_KEYS:
+            raise ParameterError(f"{where}.kind = {kind!r} is not one of {sorted(EVENT_KEYS)}")
+        check_keys(where, ev, EVENT_KEYS[kind])
+        if kind == "impulse":
+            lim = max_amplitude["impulse"]
+            exc.impulses.append((
+                check_range(f"{where}.time", ev.get("time", 0.0), 0.0, episode_length, "s"),
+                check_range(f"{where}.amplitude", ev.get("amplitude", lim / 10), -lim, lim, "N s"),
+            ))
+        elif kind == "initial_deflection":
+            lim = max_amplitude["initial_deflection"]
+            exc.initial_deflection = check_range(f"{where}.amplitude", ev.get("amplitude", lim / 10),
+                                                 -lim, lim, "m")
+        elif kind == "random":
+            if exc.random is not None:
+                raise ParameterError(f"{where}: only one 'random' excitation per episode")
+            start = check_range(f"{where}.start", ev.get("start", 0.0), 0.0, episode_length, "s")
+            stop = check_range(f"{where}.stop", ev.get("stop", episode_length), start, episode_length, "s")
+            std = check_range(f"{where}.std", ev.get("std", max_amplitude["random"] / 10), 0.0,
+                              max_amplitude["random"], "N")
+            cutoff = check_range(f"{where}.cutoff_hz", ev.get("cutoff_hz", 50.0), 0.1, 1e5, "Hz")
+            exc.random = (start, stop, std, cutoff)
+    return exc
+
+
+def merge_scenario(defaults: dict, named: dict, options: dict | None, allowed) -> dict:
+    """Resolve ``options`` into a full scenario: a ``name`` picks a named scenario, the other
+    keys override it; unknown keys raise ``TypeError`` naming them."""
+    options = dict(options or {})
+    name = options.pop("name", None)
+    base = dict(defaults)
+    if name is not None:
+        if name not in named:
+            raise ParameterError(f"scenario name = {name!r} is not one of {sorted(named)}")
+        base.update(named[name])
+    check_keys("scenario", options, allowed)
+    base.update(options)
+    return base
+
+
+def lowpass_coefficient(cutoff_hz: float, dt: float) -> float:
+    """Pole ``a = exp(-2 pi f_c dt)`` of the discrete first-order low-pass of the random force."""
+    return float(np.exp(-2 * np.pi * cutoff_hz * dt))

@@ -1,0 +1,1 @@
+"""System identification toolbox shared by baselines and research code."""

@@ -1,0 +1,263 @@
+"""Continuous-time linear plant models shared by every plant.
+
+A :class:`LinearModel` holds
+
+.. math::
+
+    \\dot x = A x + B u + E d, \\qquad y = C x + D u + F d
+
+with ``u`` the control inputs, ``d`` the disturbance inputs (forces, not measured) and ``y``
+the outputs, all in SI units. It discretizes exactly (zero-order hold through the matrix
+exponential, disturbance channel included), evaluates its frequency response, reports poles,
+natural frequencies and damping, and exports to :class:`control.StateSpace`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+
+from vibrogym.errors import ShapeError
+
+
+def _as_matrix(name: str, value, rows: int | None, cols: int | None) -> np.ndarray:
+    m = np.atleast_2d(np.asarray(value, dtype=float))
+    if m.ndim != 2:
+        raise ShapeError(f"{name} must be a 2-D matrix, got shape {m.shape}")
+    if (rows is not None and m.shape[0] != rows) or (cols is not None and m.shape[1] != cols):
+        raise ShapeError(f"{name} has shape {m.shape}, expected ({rows}, {cols})")
+    return m
+
+
+@dataclass(frozen=True)
+class DiscreteModel:
+    """Zero-order-hold discretization of a :class:`LinearModel` at sample time ``dt`` (s).
+
+    ``x[k+1] = Ad x[k] + Bd u[k] + Ed d[k]``, ``y[k] = C x[k] + D u[k] + F d[k]``, with
+    ``u`` and ``d`` held constant over each sample interval.
+    """
+
+    Ad: np.ndarray
+    Bd: np.ndarray
+    Ed: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    F: np.ndarray
+    dt: float
+
+    def to_control(self):
+        """``control.StateSpace`` (discrete, ``dt``) with inputs ``[u, d]``."""
+        import control
+
+        return control.ss(
+            self.Ad, np.hstack([self.Bd, self.Ed]), self.C, np.hstack([self.D, self.F]), self.dt
+        )
+
+
+@dataclass(frozen=True)
+class LinearModel:
+    """Continuous-time linear model ``(A, B, E, C, D, F)``; see the module docstring.
+
+    Parameters
+    ----------
+    A : (n, n) array
+    B : (n, m) array, control inputs.
+    C : (p, n) array
+    D : (p, m) array, optional (zeros).
+    E : (n, q) array, optional, disturbance inputs (zero columns when absent).
+    F : (p, q) array, optional, disturbance feedthrough (zeros).
+    input_names, disturbance_names, output_names, state_names : labels (optional).
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray | None = None
+    E: np.ndarray | None = None
+    F: np.ndarray | None = None
+    input_names: tuple[str, ...] = field(default=())
+    disturbance_names: tuple[str, ...] = field(default=())
+    output_names: tuple[str, ...] = field(default=())
+    state_names: tuple[str, ...] = field(default=())
+
+    def __post_init__(self):
+        A = _as_matrix("A", self.A, None, None)
+        n = A.shape[0]
+        if A.shape[1] != n:
+            raise ShapeError(f"A must be square, got shape {A.shape}")
+        B = _as_matrix("B", self.B, n, None) if np.size(self.B) else np.zeros((n, 0))
+        C = _as_matrix("C", self.C, None, n)
+        p, m = C.shape[0], B.shape[1]
+        D = np.zeros((p, m)) if self.D is None else _as_matrix("D", self.D, p, m)
+        E = np.zeros((n, 0)) if self.E is None or np.size(self.E) == 0 else _as_matrix("E", self.E, n, None)
+        q = E.shape[1]
+        F = np.zeros((p, q)) if self.F is None else _as_matrix("F", self.F, p, q)
+        for name, value in (("A", A), ("B", B), ("C", C), ("D", D), ("E", E), ("F", F)):
+            object.__setattr__(self, name, value)
+        for name, size in (
+            ("input_names", m), ("disturbance_names", q), ("output_names", p), ("state_names", n)
+        ):
+            labels = tuple(getattr(self, name))
+            if labels and len(labels) != size:
+                raise ShapeError(f"{name} has {len(labels)} labels, expected {size}")
+            object.__setattr__(self, name, labels)
+
+    # -- sizes ---------------------------------------------------------------------------
+    @property
+    def n_states(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def n_inputs(self) -> int:
+        return self.B.shape[1]
+
+    @property
+    def n_disturbances(self) -> int:
+        return self.E.shape[1]
+
+    @property
+    def n_outputs(self) -> int:
+        return self.C.shape[0]
+
+    # -- analysis ------------------------------------------------------------------------
+    def poles(self) -> np.ndarray:
+        """Eigenvalues of ``A`` (rad/s), sorted by magnitude."""
+        ev = np.linalg.eigvals(self.A)
+        return ev[np.argsort(np.abs(ev), kind="stable")]
+
+    def natural_frequencies(self) -> tuple[np.ndarray, np.ndarray]:
+        """Natural frequencies ``|p|`` (rad/s) and damping ratios ``-Re(p)/|p|`` of the poles.
+
+        Complex-conjugate pairs are reported once (the member with positive imaginary part);
+        real poles appear individually. Sorted by frequency.
+        """
+        p = self.poles()
+        keep = p[(p.imag > 0) | (np.abs(p.imag) <= 1e-12 * np.maximum(1.0, np.abs(p)))]
+        wn = np.abs(keep)
+        zeta = np.where(wn > 0, -keep.real / np.where(wn > 0, wn, 1.0), -1.0)
+        order = np.argsort(wn, kind="stable")
+        return wn[order], zeta[order]
+
+    def frequency_response(self, omega, inputs: str = "u") -> np.ndarray:
+        """Complex frequency response at angular frequencies ``omega`` (rad/s).
+
+        Parameters
+        ----------
+        omega : array_like, shape (k,)
+        inputs : ``"u"`` (control), ``"d"`` (disturbance) or ``"all"`` (``[u, d]``).
+
+        Returns
+        -------
+        H : ndarray, shape (k, p, m_selected); ``H[i] = C (j w_i I - A)^-1 B + D``.
+        """
+        Bsel, Dsel = self._select_inputs(inputs)
+        omega = np.atleast_1d(np.asarray(omega, dtype=float))
+        # Diagonalise once when A is diagonalisable and well conditioned, else solve per freq.
+        ev, V = np.linalg.eig(self.A)
+        if np.linalg.cond(V) < 1e8:
+            CV = self.C @ V
+            VinvB = np.linalg.solve(V, Bsel)
+            resolvent = 1.0 / (1j * omega[:, None] - ev[None, :])  # (k, n)
+            H = np.einsum("pn,kn,nm->kpm", CV, resolvent, VinvB)
+        else:
+            eye = np.eye(self.n_states)
+            H = np.stack(
+                [self.C @ np.linalg.solve(1j * w * eye - self.A, Bsel) for w in omega]
+            )
+        return H + Dsel[None, :, :]
+
+    def _select_inputs(self, inputs: str):
+        if inputs == "u":
+            return self.B, self.D
+        if inputs == "d":
+            return self.E, self.F
+        if inputs == "all":
+            return np.hstack([self.B, self.E]), np.hstack([self.D, self.F])
+        raise ValueError(f"inputs = {inputs!r} is not one of ['all', 'd', 'u']")
+
+    # -- conversion ----------------------------------------------------------------------
+    def discretize(self, dt: float) -> DiscreteModel:
+        """Exact zero-order-hold discretization at sample time ``dt`` (s).
+
+        Uses the block matrix exponential ``expm([[A, [B E]], [0, 0]] dt)``, so the
+        disturbance channel is held over the sample interval like the control input.
+        """
+        if not np.isfinite(dt) or dt <= 0:
+            raise ValueError(f"dt = {dt!r} s must be a positive finite sample time")
+        n, m, q = self.n_states, self.n_inputs, self.n_disturbances
+        big = np.zeros((n + m + q, n + m + q))
+        big[:n, :n] = self.A
+        big[:n, n:n + m] = self.B
+        big[:n, n + m:] = self.E
+        phi = scipy.linalg.expm(big * dt)
+        return DiscreteModel(
+            Ad=phi[:n, :n], Bd=phi[:n, n:n + m], Ed=phi[:n, n + m:],
+            C=self.C.copy(), D=self.D.copy(), F=self.F.copy(), dt=float(dt),
+        )
+
+    def to_control(self, inputs: str = "all"):
+        """Export to :class:`control.StateSpace` (continuous time).
+
+        ``inputs="all"`` (default) gives inputs ``[u, d]``; ``"u"`` or ``"d"`` select one
+        channel group.
+        """
+        import control
+
+        Bsel, Dsel = self._select_inputs(inputs)
+        names = {"u": self.input_names, "d": self.disturbance_names,
+                 "all": self.input_names + self.disturbance_names}[inputs]
+        kwargs = {}
+        if names and len(names) == Bsel.shape[1]:
+            kwargs["inputs"] = list(names)
+        if self.output_names:
+            kwargs["outputs"] = list(self.output_names)
+        return control.ss(self.A, Bsel, self.C, Dsel, **kwargs)
+
+    def output_subset(self, rows) -> "LinearModel":
+        """The same model with only the outputs ``rows`` (indices)."""
+        rows = list(rows)
+        names = tuple(self.output_names[i] for i in rows) if self.output_names else ()
+        return LinearModel(self.A, self.B, self.C[rows], self.D[rows], self.E, self.F[rows],
+                           self.input_names, self.disturbance_names, names, self.state_names)
+
+
+def modal_model(omega, zeta, input_shapes, output_shapes, disturbance_shapes=None,
+                output_velocity_shapes=None) -> LinearModel:
+    """State-space model of decoupled second-order modes.
+
+    For modal coordinates ``eta_k`` with ``eta_k'' + 2 zeta_k w_k eta_k' + w_k^2 eta_k =
+    b_k u + e_k d`` the state is ordered ``[eta_1, eta_1', eta_2, eta_2', ...]`` (as in
+    Kumar et al., eq. 4) and ``y = sum_k c_k eta_k (+ v_k eta_k')``.
+
+    Parameters
+    ----------
+    omega : (r,) natural frequencies (rad/s).
+    zeta : (r,) or scalar damping ratios.
+    input_shapes : (r, m) modal input coefficients ``b_k``.
+    output_shapes : (p, r) modal displacement output coefficients ``c_k``.
+    disturbance_shapes : (r, q) modal disturbance coefficients ``e_k`` (optional).
+    output_velocity_shapes : (p, r) modal velocity output coefficients (optional).
+    """
+    omega = np.asarray(omega, dtype=float)
+    r = omega.size
+    zeta = np.broadcast_to(np.asarray(zeta, dtype=float), (r,))
+    Bm = np.atleast_2d(np.asarray(input_shapes, dtype=float)).reshape(r, -1)
+    Cm = np.atleast_2d(np.asarray(output_shapes, dtype=float)).reshape(-1, r)
+    A = np.zeros((2 * r, 2 * r))
+    A[0::2, 1::2] = np.eye(r)
+    A[1::2, 0::2] = -np.diag(omega**2)
+    A[1::2, 1::2] = -np.diag(2 * zeta * omega)
+    B = np.zeros((2 * r, Bm.shape[1]))
+    B[1::2] = Bm
+    C = np.zeros((Cm.shape[0], 2 * r))
+    C[:, 0::2] = Cm
+    if output_velocity_shapes is not None:
+        C[:, 1::2] = np.asarray(output_velocity_shapes, dtype=float).reshape(-1, r)
+    E = None
+    if disturbance_shapes is not None:
+        Em = np.atleast_2d(np.asarray(disturbance_shapes, dtype=float)).reshape(r, -1)
+        E = np.zeros((2 * r, Em.shape[1]))
+        E[1::2] = Em
+    return LinearModel(A, B, C, E=E)
