@@ -134,20 +134,28 @@ def ctrl_act_with_feedthrough(ctrl, dm, x, v):
 
 
 def test_estimator_uses_clipped_command():
-    """Noise-free, strongly saturating start: the estimation error still decays to zero,
-    because the clipped command enters the estimator (with the unclipped one it would not)."""
+    """Strongly saturating start: the estimate equals a Kalman filter run on the *applied*
+    (clipped) command at every step (an estimator fed the unclipped command deviates while
+    saturated), and the noise-free estimation error decays to zero."""
     dm = LinearModel([[0.0, 1.0], [-4.0, -0.4]], [[0.0], [1.0]], [[1.0, 0.0]]).discretize(0.02)
-    ctrl = LQGController(dm.Ad, dm.Bd, dm.C, None, [[100.0]], [[1e-4]], np.eye(2),
+    ctrl = LQGController(dm.Ad, dm.Bd, dm.C, None, [[100.0]], [[1e-4]], 100 * np.eye(2),
                          [[1e-4]], action_scale=0.5)
-    x = np.array([1.0, 0.0])
-    saturated = 0
-    for _ in range(400):
-        a = ctrl.act(dm.C @ x)
+    Mx = ctrl.kalman.Mx
+    x, xbar_ref = np.array([1.0, 0.0]), np.zeros(2)
+    saturated, worst = 0, 0.0
+    for _ in range(1500):
+        y = dm.C @ x
+        a = ctrl.act(y)
         assert np.all(np.abs(a) <= 1.0)
         saturated += abs(a[0]) == 1.0
+        xhat_ref = xbar_ref + Mx @ (y - dm.C @ xbar_ref)
+        worst = max(worst, np.abs(ctrl.episode_info()["x_hat"] - xhat_ref).max())
+        xbar_ref = dm.Ad @ xhat_ref + dm.Bd @ (a * 0.5)
+        err = np.linalg.norm(ctrl.episode_info()["x_hat"] - x)  # x_hat[k|k] against x[k]
         x = dm.Ad @ x + dm.Bd @ (a * 0.5)
-    assert saturated > 10
-    assert np.linalg.norm(ctrl.episode_info()["x_hat"] - x) < 1e-6
+    assert saturated > 100
+    assert worst < 1e-12
+    assert err < 1e-6
     assert ctrl.episode_info()["saturated_steps"] == saturated
 
 

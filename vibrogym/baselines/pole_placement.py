@@ -41,13 +41,14 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
+from vibrogym.baselines.lqg import ObserverController
 from vibrogym.errors import ParameterError, ShapeError
 from vibrogym.plants.linear import _as_matrix
 
 __all__ = [
     "pole_polynomial", "hankel_matrix", "real_jordan_matrix", "gamma_matrix",
     "parameterized_gain", "ackermann_gain", "reference_gain", "observer_gain",
-    "lq_cost", "optimal_pole_placement", "PolePlacementResult",
+    "lq_cost", "optimal_pole_placement", "PolePlacementResult", "PolePlacementController",
 ]
 
 
@@ -371,3 +372,52 @@ def optimal_pole_placement(A, B, poles, Q, R, X0=None, *, G0_init=None, M=None,
     if J > J0:  # never return something worse than the start
         G0, L, J = G0_init, L0, J0
     return PolePlacementResult(L=L, G0=G0, M=M, cost=J, initial_cost=J0, optimizer=res)
+
+
+class PolePlacementController(ObserverController):
+    """Observer-based state feedback for a discrete model, both gains by pole placement.
+
+    ``u = -L x_hat[k|k]`` in the current-estimator form of
+    :class:`~vibrogym.baselines.lqg.ObserverController`; the filter gain ``Mx`` places
+    ``eig(Ad - Mx C Ad) = observer_poles`` (the error dynamics of ``x_hat[k|k]``; the same
+    spectrum as the predictor's ``Ad - Ad Mx C``), by duality on ``(Ad^T, (C Ad)^T)``.
+
+    Parameters
+    ----------
+    Ad, Bd, C, D : discrete design model (``D`` may be ``None``).
+    poles : (n,) desired eigenvalues of ``Ad - Bd L`` (``z``-plane).
+    observer_poles : (n,) desired estimator eigenvalues (``z``-plane).
+    method : ``"parameterized"`` (``G0``, ``M``), ``"optimal"`` (minimise the discrete LQ
+        cost with weights ``Q`` (state) and ``R`` (physical input) over ``G0``),
+        ``"place"`` (:func:`control.place`) or ``"ackermann"`` (one input).
+    G0, M : parameters of the parameterization (``G0`` default: seeded random).
+    Q, R : LQ weights for ``method="optimal"`` (state and physical-input units).
+    action_scale : physical units per unit action.
+    """
+
+    name = "pole_placement"
+
+    def __init__(self, Ad, Bd, C, D, poles, observer_poles, *, method="parameterized",
+                 G0=None, M=None, Q=None, R=None, action_scale=1.0, name=None):
+        Ad, Bd = _check_pair(Ad, Bd, "Bd")
+        n, m = Bd.shape
+        C = _as_matrix("C", C, None, n)
+        if method == "parameterized":
+            G0 = np.random.default_rng(0).standard_normal((m, n)) if G0 is None else G0
+            L = parameterized_gain(Ad, Bd, poles, G0, M)
+        elif method == "optimal":
+            Q = np.eye(n) if Q is None else Q
+            R = np.eye(m) if R is None else R
+            res = optimal_pole_placement(Ad, Bd, poles, Q, R, G0_init=G0, M=M, discrete=True)
+            L = res.L
+            self.optimization = res
+        elif method == "place":
+            L = reference_gain(Ad, Bd, poles)
+        elif method == "ackermann":
+            L = ackermann_gain(Ad, Bd, poles)
+        else:
+            raise ParameterError(f"method = {method!r} is not one of "
+                                 "['ackermann', 'optimal', 'parameterized', 'place']")
+        Mx = observer_gain(Ad, C @ Ad, observer_poles,
+                           method="place" if method == "place" else "parameterized")
+        super().__init__(Ad, Bd, C, D, L, Mx, action_scale=action_scale, name=name)

@@ -51,6 +51,10 @@ class _DesignAccess:
         """``(Q, R)`` in physical units: ``reward = -reward_scale * (y'Qy + u'Ru)``."""
         return self.core.cost_weights()
 
+    def design_noise(self) -> dict:
+        """Nominal noise levels for model-based designs (``disturbance_std``, ``sensor_std``)."""
+        return self.core.design_noise()
+
 
 def _check_render_mode(render_mode):
     if render_mode not in (None, "rgb_array"):

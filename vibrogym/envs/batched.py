@@ -129,3 +129,16 @@ class BatchedCore(abc.ABC):
     @abc.abstractmethod
     def render_copy(self, i: int) -> np.ndarray:
         """An RGB frame ``(H, W, 3)`` uint8 of copy ``i``."""
+
+    # -- design interface (what a classical controller may read; never the episode's truth)
+    @abc.abstractmethod
+    def design_model(self, **kwargs):
+        """Continuous-time :class:`~vibrogym.plants.linear.LinearModel` for design (physical units)."""
+
+    @abc.abstractmethod
+    def cost_weights(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(Q, R)`` in physical units: ``reward = -reward_scale * (y'Qy + u'Ru)``."""
+
+    @abc.abstractmethod
+    def design_noise(self) -> dict:
+        """``{"disturbance_std": (q,), "sensor_std": (p,)}``: nominal noise levels for designs."""

@@ -24,7 +24,9 @@ amplifier). Values outside [-1, 1] saturate like the amplifier and are flagged i
 | 2k+1 | sensor 2 voltage (horizontal limb), same sample | V |
 
 Each sample is ``V_s = Gamma (theta_2 - theta_1) + v``, with white Gaussian noise ``v`` of
-standard deviation ``sensor_noise_v`` (default 0.02 V).
+standard deviation ``sensor_noise_v`` (default 0.02 V); the simulation model adds the static
+contribution of the truncated modes as a feedthrough (see
+:func:`vibrogym.plants.inverted_l.linear_model`).
 
 ## Rewards
 ``r_k = -reward_scale * (y_k' Q y_k + u_k' R u_k)`` with ``y_k`` the noise-free sensor
@@ -387,6 +389,14 @@ class InvertedLCore(BatchedCore):
 
     def cost_weights(self):
         return self.Q.copy(), self.R.copy()
+
+    def design_noise(self) -> dict:
+        """Noise levels a model-based design may assume: ``disturbance_std`` (N, of the
+        ZOH-held tip force; a design choice: 0.01 N makes the Kalman filter track the
+        default impulse within a few samples) and ``sensor_std`` (V, the env's nominal
+        ``sensor_noise_v``)."""
+        return {"disturbance_std": np.array([0.01]),
+                "sensor_std": np.full(2, self.sensor_noise_v)}
 
 
 class InvertedLEnv(CoreEnv):

@@ -80,103 +80,161 @@ def _start_index(start_time: float, fs: float, n: int) -> int:
 
 
 # --------------------------------------------------------------------------- settling time
-def envelope(y, method: str = "hilbert") -> np.ndarray:
+def _node_amplitudes(x: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    """Amplitude of the local sinusoid at each interior peak sample of ``x``.
+
+    Three equally spaced samples ``x_-, x_0, x_+`` of ``A cos(w t + phi)`` satisfy
+    ``cos(D) = (x_- + x_+) / (2 x_0)`` (``D = w / fs``, radians per sample) and
+    ``A^2 = x_0^2 + ((x_+ - x_-) / (2 sin D))^2`` (the discrete energy separation of
+    Maragos, Kaiser and Quatieri, IEEE Trans. Signal Process. 41(10), 1993). At a sampled
+    peak the true crest is at most half a sample away, so ``|x_0| <= A <= |x_0| / cos(D/2)``;
+    estimates outside that interval (noise, several modes) fall back to ``|x_0|``.
+    """
+    a0 = np.abs(x[nodes])
+    inner = (nodes > 0) & (nodes < x.size - 1)
+    i = nodes[inner]
+    xm, x0, xp = x[i - 1], x[i], x[i + 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = (xm + xp) / (2 * x0)
+        ok = (c > 0) & (c < 1)
+        s = np.sqrt(np.where(ok, 1 - c * c, 1.0))
+        amp = np.sqrt(x0 * x0 + ((xp - xm) / (2 * s)) ** 2)
+        hi = np.abs(x0) / np.sqrt(np.where(ok, (1 + c) / 2, 1.0))  # |x0| / cos(D/2)
+    amp = np.where(ok & (amp <= hi), amp, np.abs(x0))
+    out = a0.copy()
+    out[inner] = amp
+    return out
+
+
+def _peak_envelope(x: np.ndarray) -> tuple[np.ndarray, int]:
+    """Peak-interpolated envelope of one finite channel and the index of its last node."""
+    ax = np.abs(x)
+    nodes = scipy.signal.find_peaks(ax)[0]
+    if x.size == 1 or ax[0] >= ax[1]:
+        nodes = np.concatenate([[0], nodes])
+    if nodes.size == 0:  # |x| rises monotonically over the whole record
+        return ax.copy(), x.size - 1
+    amp = _node_amplitudes(x, nodes)
+    t = np.arange(x.size)
+    env = np.exp(np.interp(t, nodes, np.log(amp)))  # constant before the first node
+    last = int(nodes[-1])
+    env[last + 1:] = ax[last + 1:]  # non-oscillating tail: |x| is its own envelope
+    return env, last
+
+
+def envelope(y, method: str = "peaks") -> np.ndarray:
     """Amplitude envelope of each channel of ``y``.
 
     Parameters
     ----------
     y : array_like, shape (T,) or (T, p)
-        Signal (any unit).
-    method : {"hilbert", "peak"}
-        ``"hilbert"``: modulus of the analytic signal, ``|y + i H{y}|``, computed by
-        :func:`scipy.signal.hilbert` with the record zero-padded to at least twice its
-        length so that the FFT's circular wrap does not join the (large) start of the
-        record to its (small) end. For a lightly damped mode ``a e^{-sigma t} sin(w t)``
-        it is ``a e^{-sigma t}``. ``"peak"``: the running maximum of ``|y|`` from the end
-        backwards, ``e_k = max_{j >= k} |y_j|``: the tightest non-increasing bound, free of
-        transform artefacts, but it follows the oscillation's peaks (up to half a period
-        late for a settling time).
+        Finite signal (any unit).
+    method : {"peaks", "max"}
+        ``"peaks"`` (default): the local maxima of ``|y|`` (and the first sample when
+        ``|y_0| >= |y_1|``) are the nodes; each interior node's value is the amplitude of
+        the sinusoid through its three samples (see :func:`_node_amplitudes`), which removes
+        the sampling loss of a crest that falls between samples; between nodes the envelope
+        is interpolated geometrically (linear in ``log``, exact for an exponential decay);
+        before the first node it is the first node's value; after the last node (a tail
+        that no longer oscillates) it is ``|y|``. For ``e^{-sigma t} cos(w_d t)`` it is
+        ``e^{-sigma t}`` to within the light-damping error of the three-sample fit.
+        ``"max"``: the running maximum of ``|y|`` from the end backwards,
+        ``e_k = max_{j >= k} |y_j|``, the classical step-response definition; it follows
+        the crests, so its settling time is late by up to half a period.
 
     Returns
     -------
     ndarray, shape (T, p)
         The envelope (unit of ``y``), always 2-D.
+
+    Notes
+    -----
+    A Hilbert-transform envelope (``|scipy.signal.hilbert(y)|``) was tried and rejected: the
+    analytic signal of a causal transient has a tail decaying only like ``1/(pi w t)``,
+    which at the 2 % level biases the settling time of a 10 Hz, 2 % damped mode by
+    30 ms, far more than one sample.
     """
-    a = _as_signal("y", y)
-    check_choice("method", method, ("hilbert", "peak"))
-    if method == "peak":
+    a = _as_signal("y", y, allow_nonfinite=False)
+    check_choice("method", method, ("peaks", "max"))
+    if method == "max":
         return np.maximum.accumulate(np.abs(a)[::-1], axis=0)[::-1]
-    n_fft = scipy.fft.next_fast_len(2 * a.shape[0])
-    return np.abs(scipy.signal.hilbert(a, N=n_fft, axis=0)[: a.shape[0]])
+    return np.stack([_peak_envelope(a[:, j])[0] for j in range(a.shape[1])], axis=1)
+
+
+def _settling_samples(x: np.ndarray, band: float, method: str) -> float:
+    """Samples from the first sample of ``x`` until it settles; ``inf`` if it does not."""
+    if not np.all(np.isfinite(x)):
+        return math.inf
+    if not np.any(x):
+        return 0.0
+    if method == "max":
+        env, last_node = np.maximum.accumulate(np.abs(x)[::-1])[::-1], x.size - 1
+    else:
+        env, last_node = _peak_envelope(x)
+    outside = np.flatnonzero(env > band * env.max())
+    if outside.size == 0:
+        return 0.0
+    k_star = int(outside[-1]) + 1
+    if k_star >= x.size:
+        return math.inf
+    if method == "peaks" and k_star > last_node:
+        # Entered the band in the non-oscillating tail: it must be seen inside the band for
+        # at least as long as it took to get there from the last crest, else an undamped
+        # oscillation cut off at a zero crossing would pass as settled.
+        if x.size - k_star < k_star - last_node:
+            return math.inf
+    return float(k_star)
 
 
 def settling_time(y, fs, band: float = 0.02, start_time: float = 0.0,
-                  method: str = "hilbert", per_channel: bool = False):
+                  method: str = "peaks", per_channel: bool = False):
     """Time after the excitation until the response envelope stays within a band.
 
     Definition: let ``e_k`` be the envelope (:func:`envelope`) of the record from the first
-    sample at or after ``start_time`` onwards and ``e_max`` its largest value (the initial
-    peak of the free response). The settling time is ``t_s = t_{k*} - start_time`` where
-    ``k*`` is the first sample from which ``e_k <= band * e_max`` holds up to the end of the
-    record. For ``p`` channels each channel is judged against its own peak and the result
-    is the worst (largest) channel.
+    sample at or after ``start_time`` and ``e_max`` its largest value (the initial peak of
+    the free response). The settling time is ``t_s = t_{k*} - start_time``, with ``k*`` the
+    first sample from which ``e_k <= band * e_max`` holds to the end of the record. For
+    ``p`` channels each is judged against its own peak and the worst (largest) is returned.
 
-    "Did not settle" is ``math.inf``: when the envelope is still outside the band at the
-    last sample (the record is too short, the loop is unstable or undamped, or noise
-    exceeds ``band * e_max``: measurement noise counts, pass the noise-free output to
-    judge the plant alone), or when the record contains inf/NaN (a diverged episode).
-    ``math.inf`` sorts after every finite time and makes a mean over seeds infinite, so
-    no "did not settle" can pass for a good number. A channel that is identically zero
-    after ``start_time`` has settled at once (0.0 s).
+    "Did not settle" is ``math.inf``: when the envelope is outside the band at the last
+    sample (record too short, loop unstable or undamped, or noise above
+    ``band * e_max``: measurement noise counts, so pass noise-free outputs to judge the
+    plant alone), when a non-oscillating tail enters the band too late to be seen staying
+    there (for less time than it took from the last crest), or when the record contains
+    inf/NaN (a diverged episode). ``math.inf`` sorts after every finite time and makes a
+    mean over seeds infinite, so "did not settle" cannot pass for a good number. A channel
+    that is identically zero after ``start_time`` settles at once (0.0 s).
 
     Parameters
     ----------
     y : array_like, shape (T,) or (T, p)
-        Response, sampled at ``fs`` (any unit).
+        Response sampled at ``fs`` (any unit).
     fs : float
         Sample rate (Hz).
     band : float
         Band half-width as a fraction of the initial peak, in (0, 1); 0.02 is the 2 % band.
     start_time : float
         End of the excitation (s), measured from the first sample.
-    method : {"hilbert", "peak"}
-        Envelope definition, see :func:`envelope`. With "hilbert" a damped sinusoid
-        ``e^{-zeta w t} sin(w_d t)`` settles at ``ln(1/band) / (zeta w)`` to within one sample.
+    method : {"peaks", "max"}
+        Envelope, see :func:`envelope`. With "peaks" the free response
+        ``e^{-zeta w t} cos(w_d t)`` settles at ``ln(1/band) / (zeta w)`` to within one
+        sample.
     per_channel : bool
-        Return the array of per-channel settling times instead of the worst one.
+        Return the per-channel settling times, shape (p,), instead of the worst.
 
     Returns
     -------
     float or ndarray of shape (p,)
-        Settling time (s), ``math.inf`` for "did not settle".
+        Settling time (s); ``math.inf`` for "did not settle".
     """
     fs = _check_fs(fs)
     band = check_range("band", band, 1e-12, 1.0 - 1e-12)
+    check_choice("method", method, ("peaks", "max"))
     a = _as_signal("y", y)
     k0 = _start_index(start_time, fs, a.shape[0])
-    seg = a[k0:]
-    out = np.empty(seg.shape[1])
-    for j in range(seg.shape[1]):
-        x = seg[:, j]
-        if not np.all(np.isfinite(x)):
-            out[j] = math.inf
-            continue
-        if not np.any(x):
-            out[j] = 0.0
-            continue
-        e = envelope(x, method)[:, 0]
-        outside = np.flatnonzero(e > band * e.max())
-        if outside.size == 0:
-            k_star = 0
-        elif outside[-1] == e.size - 1:
-            out[j] = math.inf
-            continue
-        else:
-            k_star = outside[-1] + 1
-        out[j] = max((k0 + k_star) / fs - start_time, 0.0)
-    if per_channel:
-        return out
-    return float(out.max())
+    out = np.array([_settling_samples(a[k0:, j], band, method) for j in range(a.shape[1])])
+    out = np.maximum((k0 + out) / fs - start_time, 0.0)
+    return out if per_channel else float(out.max())
 
 
 # --------------------------------------------------------------------------- spectra

@@ -124,6 +124,38 @@ def _check_speed(speed_rpm) -> float:
     return check_range("speed_rpm", speed_rpm, 0.0, MAX_SPEED_RPM, "rpm")
 
 
+def state_matrices(params: AMBParams, speed_rpm: float = 0.0):
+    """Matrices of the 16-state model linear in everything but the magnet residual.
+
+    ``s' = A s + B i_cmd + Bq Q`` with ``Q`` the generalised forces (6) other than the
+    linearised magnet force ``k_i i + K_x x_b`` (which ``A`` contains, with ``K_x`` from
+    :func:`force_derivatives` at the equilibrium currents). With an ideal amplifier the current
+    rows of ``A`` and ``B`` are zero (the currents are set to the command, then held).
+
+    Returns ``(A (16, 16), B (16, 4), Bq (16, 6), kx (4,))``.
+    """
+    omega = rpm_to_rad_s(_check_speed(speed_rpm))
+    mats = rotor_matrices(params)
+    s_eq, i_eq = equilibrium(params)
+    ki, kx = force_derivatives(i_eq, mats.Tb @ s_eq[:N_POS], params.force_constant,
+                               params.bias_current, params.air_gap)
+    Minv = np.linalg.inv(mats.M)
+    p, v, c = slice(0, N_POS), slice(N_POS, 2 * N_POS), slice(2 * N_POS, N_STATES)
+    A = np.zeros((N_STATES, N_STATES))
+    A[p, v] = np.eye(N_POS)
+    A[v, p] = -Minv @ (mats.K - mats.Tb.T @ np.diag(kx) @ mats.Tb)
+    A[v, v] = -Minv @ (mats.C + omega * mats.G)
+    A[v, c] = Minv @ mats.Tb.T @ np.diag(ki)
+    B = np.zeros((N_STATES, 4))
+    tau = params.amplifier_time_constant
+    if tau > 0:
+        A[c, c] = -np.eye(4) / tau
+        B[c] = np.eye(4) / tau
+    Bq = np.zeros((N_STATES, N_POS))
+    Bq[v] = Minv
+    return A, B, Bq, kx
+
+
 def linear_model(speed_rpm: float = 0.0, params: AMBParams | None = None) -> LinearModel:
     """Linearisation at the levitated equilibrium, as a :class:`~vibrogym.plants.linear.LinearModel`.
 
@@ -135,38 +167,20 @@ def linear_model(speed_rpm: float = 0.0, params: AMBParams | None = None) -> Lin
     currents (so the vertical negative stiffness includes the weight current).
     """
     params = AMBParams() if params is None else params
-    omega = rpm_to_rad_s(_check_speed(speed_rpm))
+    A16, B16, Bq, _ = state_matrices(params, speed_rpm)
     mats = rotor_matrices(params)
-    s_eq, i_eq = equilibrium(params)
-    x_b = mats.Tb @ s_eq[:N_POS]
-    ki, kx = force_derivatives(i_eq, x_b, params.force_constant, params.bias_current,
-                               params.air_gap)
-    Minv = np.linalg.inv(mats.M)
-    Kt = mats.K - mats.Tb.T @ np.diag(kx) @ mats.Tb
-    Ct = mats.C + omega * mats.G
-    Bf = Minv @ mats.Tb.T  # bearing forces -> accelerations
-    tau = params.amplifier_time_constant
-    na = 4 if tau > 0 else 0
-    n = 2 * N_POS + na
-    A = np.zeros((n, n))
-    A[:N_POS, N_POS:2 * N_POS] = np.eye(N_POS)
-    A[N_POS:2 * N_POS, :N_POS] = -Minv @ Kt
-    A[N_POS:2 * N_POS, N_POS:2 * N_POS] = -Minv @ Ct
-    B = np.zeros((n, 4))
-    if na:
-        A[N_POS:2 * N_POS, 2 * N_POS:] = Bf @ np.diag(ki)
-        A[2 * N_POS:, 2 * N_POS:] = -np.eye(4) / tau
-        B[2 * N_POS:] = np.eye(4) / tau
-    else:
-        B[N_POS:2 * N_POS] = Bf @ np.diag(ki)
-    E = np.zeros((n, 4))
-    E[N_POS:2 * N_POS] = Bf
+    E16 = Bq @ mats.Tb.T
+    if params.amplifier_time_constant > 0:
+        A, B, E, n = A16, B16, E16, N_STATES
+    else:  # currents are inputs
+        n = 2 * N_POS
+        A, B, E = A16[:n, :n], A16[:n, n:], E16[:n]
     Cm = np.zeros((4, n))
     Cm[:, :N_POS] = mats.Ts
-    names = STATE_NAMES if na else STATE_NAMES[:12]
     return LinearModel(A, B, Cm, E=E, input_names=tuple(f"i_{a}" for a in AXES),
                        disturbance_names=tuple(f"f_{a}" for a in AXES),
-                       output_names=tuple(f"gap_{a}" for a in AXES), state_names=names)
+                       output_names=tuple(f"gap_{a}" for a in AXES),
+                       state_names=STATE_NAMES[:n])
 
 
 def linearized_model(speed_rpm: float = 0.0, params: AMBParams | None = None):

@@ -1,0 +1,1 @@
+"""Subcommands of the ``vibrogym`` CLI (see :mod:`vibrogym.cli`)."""

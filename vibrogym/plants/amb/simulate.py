@@ -1,0 +1,253 @@
+"""Batched nonlinear simulation of the AMB spindle (``(n, 16)`` state arrays, no copy loop).
+
+Equations (state of :mod:`.rotor`): ``q' = v``,
+``M v' = -K q - (C + Omega G) v + Tb' F(i, Tb q) + Q_g + Tb' f_ext + Tu' f_unb(t)``,
+``i' = (sat(i_cmd) - i) / tau`` with ``F`` the exact pair force (:mod:`.magnet`), ``Q_g`` the
+weight, ``f_ext`` external forces at the bearings and ``f_unb`` the synchronous unbalance force
+``U Omega^2 [cos(theta), sin(theta)]``, ``theta = Omega t + theta_0``, at axial position
+``unbalance_z``.
+
+Integrator: exponential Euler on the residual (first-order exponential time differencing).
+``A s + B i_cmd`` holds everything linear, including the magnets' linearisation at the
+equilibrium (:func:`~vibrogym.plants.amb.rotor.state_matrices`); over a sub-step ``h``
+it is integrated exactly by the matrix exponential (per-copy propagators, because ``A``
+depends on each copy's speed), and the remaining forces (magnet residual
+``F - k_i i - K_x x``, weight, external, unbalance at the sub-step midpoint) are held over
+the sub-step. The unstable rigid modes, the stiff amplifier lag and the 500 Hz bending mode
+are therefore exact; only the slowly varying residual is approximated. Why hand-written:
+scipy's ODE solvers are per-trajectory and adaptive (a Python loop over copies); this
+scheme is one batched matrix product per sub-step. The sub-step choice is checked against
+a tight ``scipy.integrate.solve_ivp`` (DOP853) reference in ``tests/test_amb_plant.py``
+and in ``docs/amb.md``: default 4 sub-steps per 2.5 kHz control period (10 kHz).
+:meth:`AMBSimulator.rhs` is the full nonlinear right-hand side, for the reference and for
+an RK4 cross-check (:meth:`AMBSimulator.advance_rk4`).
+
+Touchdown: when the radial displacement at a bearing reaches the clearance the copy is
+flagged and frozen (its state no longer changes) until it is reset; checked at every
+sub-step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from vibrogym.errors import ParameterError, ShapeError
+from vibrogym.plants.amb.magnet import pair_force
+from vibrogym.plants.amb.params import AMBParams
+from vibrogym.plants.amb.rotor import (MAX_SPEED_RPM, N_POS, N_STATES, axial_map, equilibrium,
+                                       rotor_matrices, rpm_to_rad_s, state_matrices)
+
+
+class AMBSimulator:
+    """``n`` copies of the nonlinear AMB spindle, advanced one control period at a time.
+
+    Parameters
+    ----------
+    params : AMBParams, optional (defaults).
+    num_copies : int, number of copies ``n``.
+    dt : float, control period (s), default 1/2500.
+    substeps : int, sub-steps per control period (default 4: 10 kHz at 2.5 kHz control).
+    unbalance_z : float, axial position (m) of the unbalance mass, default 0 (static unbalance).
+    """
+
+    def __init__(self, params: AMBParams | None = None, num_copies: int = 1,
+                 dt: float = 1.0 / 2500.0, substeps: int = 4, unbalance_z: float = 0.0):
+        self.params = AMBParams() if params is None else params
+        if not isinstance(num_copies, (int, np.integer)) or num_copies < 1:
+            raise ParameterError(f"num_copies = {num_copies!r} must be a positive integer")
+        if not isinstance(substeps, (int, np.integer)) or not 1 <= substeps <= 1000:
+            raise ParameterError(f"substeps = {substeps!r} must be an integer in [1, 1000]")
+        if not np.isfinite(dt) or not 1e-6 <= dt <= 1e-2:
+            raise ParameterError(f"dt = {dt!r} s is outside the allowed range [1e-06, 0.01] s")
+        if abs(unbalance_z) > 0.5 * self.params.rotor_length:
+            raise ParameterError(f"unbalance_z = {unbalance_z!r} m lies outside the rotor "
+                                 f"[-{0.5 * self.params.rotor_length}, "
+                                 f"{0.5 * self.params.rotor_length}] m")
+        p = self.params
+        self.n = int(num_copies)
+        self.dt = float(dt)
+        self.substeps = int(substeps)
+        self.h = self.dt / self.substeps
+        mats = rotor_matrices(p)
+        self._mats = mats
+        self.Tb, self.Ts = mats.Tb, mats.Ts
+        self._TbT = np.ascontiguousarray(mats.Tb.T)
+        self._TsT = np.ascontiguousarray(mats.Ts.T)
+        self.s_eq, self.i_eq = equilibrium(p)
+        _, _, Bq, kx = state_matrices(p, 0.0)
+        self._kx = kx
+        self._ki = p.current_gain
+        self._k, self._i0, self._g0 = p.force_constant, p.bias_current, p.air_gap
+        self._tau = p.amplifier_time_constant
+        self._limit = p.current_limit
+        self._Tu = axial_map(p, [unbalance_z, unbalance_z])[[0, 2]]  # (2, 6): x, y rows
+        # generalised force inputs of the held part: [residual/ext at bearings (4), unbalance (2)]
+        self._Wq = np.vstack([mats.Tb, self._Tu])  # (6, 6): Q = Wq' w
+        self._grav = mats.gravity_force
+        self._cache: dict[float, tuple[np.ndarray, ...]] = {}
+        self.state = np.tile(self.s_eq, (self.n, 1))
+        self.speed_rpm = np.zeros(self.n)
+        self.omega = np.zeros(self.n)
+        self.unbalance = np.zeros(self.n)  # kg m
+        self.theta = np.zeros(self.n)  # rad, unbalance angle
+        self.touchdown = np.zeros(self.n, dtype=bool)
+        self.time = np.zeros(self.n)
+        self._Phi = np.zeros((self.n, N_STATES, N_STATES))
+        self._Gu = np.zeros((self.n, N_STATES, 4))
+        self._Gw = np.zeros((self.n, N_STATES, 6))
+        self._g0vec = np.zeros((self.n, N_STATES))
+        self.set_speed(np.arange(self.n), np.zeros(self.n))
+
+    # -- propagators -----------------------------------------------------------------------
+    def _propagators(self, speed_rpm: float):
+        key = float(speed_rpm)
+        if key not in self._cache:
+            A, B, Bq, _ = state_matrices(self.params, key)
+            n, h = N_STATES, self.h
+            G = np.hstack([B, Bq @ self._Wq.T, Bq @ self._grav[:, None]])  # (16, 4 + 6 + 1)
+            big = np.zeros((n + G.shape[1], n + G.shape[1]))
+            big[:n, :n], big[:n, n:] = A, G
+            E = scipy.linalg.expm(big * h)
+            Phi, Gam = E[:n, :n], E[:n, n:]
+            self._cache[key] = (Phi.T.copy(), Gam[:, :4].T.copy(), Gam[:, 4:10].T.copy(),
+                                Gam[:, 10].copy())
+        return self._cache[key]
+
+    def set_speed(self, idx, speed_rpm) -> None:
+        """Set the rotation speed (rpm, 0-10000) of copies ``idx``."""
+        idx = np.atleast_1d(np.asarray(idx, dtype=int))
+        speed = np.broadcast_to(np.asarray(speed_rpm, dtype=float), idx.shape)
+        if not np.all((speed >= 0) & (speed <= MAX_SPEED_RPM)):
+            raise ParameterError(f"speed_rpm = {speed.tolist()} rpm is outside the allowed "
+                                 f"range [0, {MAX_SPEED_RPM:g}] rpm")
+        for i, sp in zip(idx, speed):  # at reset only; cached per distinct speed
+            PhiT, GuT, GwT, g = self._propagators(sp)
+            self._Phi[i], self._Gu[i], self._Gw[i], self._g0vec[i] = PhiT, GuT, GwT, g
+        self.speed_rpm[idx] = speed
+        self.omega[idx] = rpm_to_rad_s(speed)
+
+    def reset(self, idx, state=None, speed_rpm=0.0, unbalance_kg_m=0.0, phase=0.0) -> None:
+        """Restart copies ``idx`` at ``state`` ((k, 16); default the equilibrium)."""
+        idx = np.atleast_1d(np.asarray(idx, dtype=int))
+        self.set_speed(idx, speed_rpm)
+        if state is None:
+            self.state[idx] = self.s_eq
+        else:
+            state = np.asarray(state, dtype=float)
+            if state.shape[-1] != N_STATES:
+                raise ShapeError(f"state has shape {state.shape}, expected (k, {N_STATES})")
+            self.state[idx] = state
+        self.unbalance[idx] = unbalance_kg_m
+        self.theta[idx] = phase
+        self.time[idx] = 0.0
+        self.touchdown[idx] = False
+
+    # -- forces --------------------------------------------------------------------------
+    def _magnet_residual(self, s: np.ndarray) -> np.ndarray:
+        """Exact pair forces minus their linearisation ``k_i i + K_x x`` at the bearings (n, 4)."""
+        x = s[:, :N_POS] @ self._TbT
+        np.clip(x, -0.95 * self._g0, 0.95 * self._g0, out=x)
+        i = s[:, 2 * N_POS:]
+        return pair_force(i, x, self._k, self._i0, self._g0) - self._ki * i - self._kx * x
+
+    def _unbalance_force(self, omega, unbalance, theta) -> np.ndarray:
+        amp = unbalance * omega**2
+        return np.stack([amp * np.cos(theta), amp * np.sin(theta)], axis=-1)
+
+    def saturate(self, i_cmd: np.ndarray) -> np.ndarray:
+        """Amplifier saturation of the total current command (A) at the current limit."""
+        return np.clip(i_cmd, -self._limit, self._limit)
+
+    def rhs(self, s, i_cmd, f_ext, theta) -> np.ndarray:
+        """Full nonlinear right-hand side ``s'`` (n, 16) (no touchdown handling).
+
+        ``i_cmd`` (n, 4) total current command (A, saturated here), ``f_ext`` (n, 4) bearing
+        forces (N), ``theta`` (n,) unbalance angle (rad) at this instant.
+        """
+        s = np.atleast_2d(s)
+        m = self._mats
+        q, v, i = s[:, :N_POS], s[:, N_POS:2 * N_POS], s[:, 2 * N_POS:]
+        cmd = self.saturate(np.asarray(i_cmd, dtype=float))
+        if self._tau == 0:
+            i = np.broadcast_to(cmd, i.shape)
+        x = q @ self._TbT
+        F = pair_force(i, x, self._k, self._i0, self._g0) + f_ext
+        Q = -q @ m.K.T - v @ m.C.T - self.omega[:, None] * (v @ m.G.T) + F @ self.Tb + self._grav
+        Q = Q + self._unbalance_force(self.omega, self.unbalance, theta) @ self._Tu
+        acc = np.linalg.solve(m.M, Q.T).T
+        di = np.zeros_like(i) if self._tau == 0 else (cmd - i) / self._tau
+        return np.hstack([v, acc, di])
+
+    # -- stepping ------------------------------------------------------------------------
+    def advance(self, i_cmd, f_ext=None) -> None:
+        """Advance every copy one control period with the current commands held (ZOH).
+
+        ``i_cmd`` (n, 4): total current commands (A; saturated at the current limit);
+        ``f_ext`` (n, 4): external forces at the bearings (N), held, or None.
+        """
+        cmd = self.saturate(np.asarray(i_cmd, dtype=float))
+        s = self.state
+        if self._tau == 0:
+            s[:, 2 * N_POS:] = cmd
+        held = self._g0vec + np.matmul(cmd[:, None, :], self._Gu)[:, 0]
+        f = 0.0 if f_ext is None else np.asarray(f_ext, dtype=float)
+        live = ~self.touchdown
+        w = np.zeros((self.n, 6))
+        half = 0.5 * self.h
+        c2 = self.params.touchdown_clearance**2
+        for _ in range(self.substeps):
+            w[:, :4] = self._magnet_residual(s) + f
+            w[:, 4:] = self._unbalance_force(self.omega, self.unbalance,
+                                             self.theta + self.omega * half)
+            s_new = np.matmul(s[:, None, :], self._Phi)[:, 0] + held
+            s_new += np.matmul(w[:, None, :], self._Gw)[:, 0]
+            s = np.where(live[:, None], s_new, s)
+            self.theta = self.theta + self.omega * self.h
+            x = s[:, :N_POS] @ self._TbT
+            r2 = x[:, :2] ** 2 + x[:, 2:] ** 2
+            live = live & (r2.max(axis=1) < c2)
+        self.touchdown = ~live
+        self.state = s
+        self.time = self.time + self.dt
+
+    def advance_rk4(self, i_cmd, f_ext=None, substeps: int | None = None) -> None:
+        """Advance one control period by classical RK4 on :meth:`rhs` (cross-check only)."""
+        cmd = np.asarray(i_cmd, dtype=float)
+        f = np.zeros((self.n, 4)) if f_ext is None else np.asarray(f_ext, dtype=float)
+        k = self.substeps if substeps is None else int(substeps)
+        h = self.dt / k
+        s = self.state
+        for _ in range(k):
+            th = self.theta
+            k1 = self.rhs(s, cmd, f, th)
+            k2 = self.rhs(s + 0.5 * h * k1, cmd, f, th + 0.5 * h * self.omega)
+            k3 = self.rhs(s + 0.5 * h * k2, cmd, f, th + 0.5 * h * self.omega)
+            k4 = self.rhs(s + h * k3, cmd, f, th + h * self.omega)
+            s = s + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            self.theta = th + h * self.omega
+        self.state = s
+        self.time = self.time + self.dt
+
+    # -- measurements --------------------------------------------------------------------
+    def gaps(self) -> np.ndarray:
+        """Sensor displacements (m) of all copies, (n, 4), axis order :data:`AXES`."""
+        return self.state[:, :N_POS] @ self._TsT
+
+    def bearing_displacements(self) -> np.ndarray:
+        """Rotor displacements (m) at the bearing axes, (n, 4)."""
+        return self.state[:, :N_POS] @ self._TbT
+
+    def radial_bearing_displacement(self) -> np.ndarray:
+        """Radial displacement (m) at the left and right bearings, (n, 2)."""
+        x = self.bearing_displacements()
+        return np.hypot(x[:, :2], x[:, 2:])
+
+    def currents(self) -> np.ndarray:
+        """Coil control currents (A), (n, 4)."""
+        return self.state[:, 2 * N_POS:].copy()
+
+    def bearing_forces(self) -> np.ndarray:
+        """Exact magnet forces (N) at the bearing axes, (n, 4)."""
+        x = self.bearing_displacements()
+        return pair_force(self.currents(), x, self._k, self._i0, self._g0)

@@ -1,0 +1,109 @@
+"""Play a controller through episodes of an env: :func:`rollout`.
+
+Works with a single ``gymnasium.Env`` (any wrappers) and with a native vibrogym vector env
+(controllers with ``supports_batch = True`` act on the whole batch; every copy plays exactly
+one episode and the arrays are padded after its end).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from gymnasium.vector import VectorEnv
+
+
+@dataclass
+class Episode:
+    """Arrays of one episode (single env) or one episode per copy (vector env: leading axis
+    ``n`` after time, i.e. shape ``(T, n, ...)``; ``lengths[i]`` valid steps of copy ``i``).
+
+    ``observations`` has ``T + 1`` rows (the reset observation first); ``actions``,
+    ``rewards`` and every ``infos[key]`` have ``T`` rows (step ``k`` maps observation ``k``
+    to ``k + 1``). ``reset_info`` is the info of the reset.
+    """
+
+    observations: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+    infos: dict[str, np.ndarray]
+    terminated: np.ndarray
+    truncated: np.ndarray
+    lengths: np.ndarray
+    reset_info: dict[str, Any] = field(default_factory=dict)
+    controller_info: dict[str, Any] = field(default_factory=dict)
+    dt: float | None = None
+
+    @property
+    def episode_return(self):
+        return self.rewards.sum(axis=0)
+
+
+def _stack(infos: list[dict]) -> dict[str, np.ndarray]:
+    keys = [k for k in infos[0] if not k.startswith("_") and not k.startswith("final")]
+    out = {}
+    for k in keys:
+        try:
+            out[k] = np.asarray([info[k] for info in infos])
+        except (KeyError, ValueError):
+            continue  # a key not present at every step (or ragged) is left out
+    return out
+
+
+def rollout(env, controller, seed: int | None = None, options: dict | None = None,
+            max_steps: int | None = None) -> Episode:
+    """Run ``controller`` through one episode of ``env`` and return its arrays.
+
+    Parameters
+    ----------
+    env : a Gymnasium env or a native vibrogym ``VectorEnv``.
+    controller : an object with ``reset(seed)``, ``act(obs)``, ``episode_info()``.
+    seed, options : passed to ``env.reset`` (and ``seed`` to ``controller.reset``).
+    max_steps : stop after this many steps even if the episode has not ended.
+    """
+    if isinstance(env, VectorEnv):
+        return _rollout_vector(env, controller, seed, options, max_steps)
+    obs, reset_info = env.reset(seed=seed, options=options)
+    controller.reset(seed)
+    observations, actions, rewards, infos = [obs], [], [], []
+    terminated = truncated = False
+    while not (terminated or truncated) and (max_steps is None or len(actions) < max_steps):
+        action = np.asarray(controller.act(obs))
+        obs, reward, terminated, truncated, info = env.step(action)
+        observations.append(obs)
+        actions.append(action)
+        rewards.append(reward)
+        infos.append(info)
+    return Episode(np.asarray(observations), np.asarray(actions), np.asarray(rewards, float),
+                   _stack(infos) if infos else {}, np.asarray(terminated), np.asarray(truncated),
+                   np.asarray(len(actions)), reset_info, controller.episode_info(),
+                   getattr(env.unwrapped, "dt", None))
+
+
+def _rollout_vector(env, controller, seed, options, max_steps) -> Episode:
+    if not getattr(controller, "supports_batch", False):
+        raise TypeError(f"controller {getattr(controller, 'name', controller)!r} acts on one "
+                        "observation at a time; use a single env or a batch-capable controller")
+    obs, reset_info = env.reset(seed=seed, options=options)
+    controller.reset(seed)
+    n = env.num_envs
+    alive = np.ones(n, dtype=bool)
+    lengths = np.zeros(n, dtype=np.int64)
+    term_all = np.zeros(n, dtype=bool)
+    trunc_all = np.zeros(n, dtype=bool)
+    observations, actions, rewards, infos = [obs], [], [], []
+    while alive.any() and (max_steps is None or len(actions) < max_steps):
+        action = np.asarray(controller.act(obs))
+        obs, reward, term, trunc, info = env.step(action)
+        observations.append(obs)
+        actions.append(action)
+        rewards.append(np.where(alive, reward, 0.0))
+        infos.append(info)
+        lengths += alive
+        term_all |= term & alive
+        trunc_all |= trunc & alive
+        alive &= ~(term | trunc)
+    return Episode(np.asarray(observations), np.asarray(actions), np.asarray(rewards),
+                   _stack(infos) if infos else {}, term_all, trunc_all, lengths, reset_info,
+                   controller.episode_info(), getattr(env, "dt", None))
