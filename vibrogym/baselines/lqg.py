@@ -68,7 +68,10 @@ def output_weights(C, D, Q, R):
     D = _as_matrix("D", D, p, None)
     Q = _as_matrix("Q", Q, p, p)
     R = _as_matrix("R", R, D.shape[1], D.shape[1])
-    return C.T @ Q @ C, R + D.T @ Q @ D, C.T @ Q @ D
+    Qx, Ru = C.T @ Q @ C, R + D.T @ Q @ D
+    # symmetrise: the products are symmetric only to rounding, and python-control's
+    # Riccati solvers reject a matrix that is not symmetric to machine precision
+    return (Qx + Qx.T) / 2, (Ru + Ru.T) / 2, C.T @ Q @ D
 
 
 def discrete_lqr(Ad, Bd, Qx, Ru, N=None):
@@ -89,7 +92,9 @@ def discrete_lqr(Ad, Bd, Qx, Ru, N=None):
     N = np.zeros((n, m)) if N is None else _as_matrix("N", N, n, m)
     if np.any(np.linalg.eigvalsh((Ru + Ru.T) / 2) <= 0):
         raise ParameterError("R (+ D'QD) must be positive definite for the LQR problem")
-    K, S, E = control.dlqr(Ad, Bd, Qx, Ru, N)
+    # scipy's solver balances the symplectic pencil; slycot's sg02ad reports poor scaling on
+    # modal models in physical units (states ~1e-5, sensor gains ~1e4)
+    K, S, E = control.dlqr(Ad, Bd, (Qx + Qx.T) / 2, Ru, N, method="scipy")
     return np.asarray(K), np.asarray(S), np.asarray(E)
 
 

@@ -32,9 +32,9 @@ contribution of the truncated modes as a feedthrough (see
 ``r_k = -reward_scale * (y_k' Q y_k + u_k' R u_k)`` with ``y_k`` the noise-free sensor
 voltages after the step (V), ``u_k`` the applied actuator voltages (V),
 ``Q = I / sensor_ref_v^2``, ``R = control_weight * I / 220^2`` and ``reward_scale = dt``
-(so the return is the time integral of the normalised cost). Defaults ``sensor_ref_v = 1``,
-``control_weight = 0.1``: the open loop after the default impulse returns about -14 over
-10 s, a good LQG about -3. ``env.cost_weights()`` returns ``(Q, R)``, so an LQG design
+(so the return is the time integral of the normalised cost). Defaults ``sensor_ref_v = 5``,
+``control_weight = 1``: after the default impulse the open loop returns
+about -4.5 over 10 s, the LQG baseline about -0.76. ``env.cost_weights()`` returns ``(Q, R)``, so an LQG design
 optimises exactly this cost.
 
 ## Starting State
@@ -154,7 +154,7 @@ class InvertedLCore(BatchedCore):
         c = {"vertical_length": 0.100, "horizontal_length": 0.100, "tip_mass": 0.002,
              "scenario": "impulse", "sim_modes": 6, "design_modes": 2, "control_rate_hz": 200.0,
              "episode_length_s": 10.0, "sensor_noise_v": 0.02, "sensor_ref_v": 5.0,
-             "control_weight": 0.1, "obs_window": 1, "expose_state": False, **config}
+             "control_weight": 1.0, "obs_window": 1, "expose_state": False, **config}
         self.nominal = plant.InvertedLParams(vertical_length=c["vertical_length"],
                                              horizontal_length=c["horizontal_length"],
                                              tip_mass=c["tip_mass"])
@@ -376,27 +376,32 @@ class InvertedLCore(BatchedCore):
 
     # -- design interface ----------------------------------------------------------------
     def design_model(self, tip_mass: float | None = None, vertical_length: float | None = None,
-                     horizontal_length: float | None = None, n_modes: int | None = None):
+                     horizontal_length: float | None = None, n_modes: int | None = None,
+                     static_correction: bool = True):
         """Nominal continuous-time design model (:func:`vibrogym.plants.inverted_l.linear_model`)
         for a chosen configuration (default: the env's nominal one), ``n_modes`` default
         ``design_modes``. Inputs: actuator volts; disturbance: tip force (N); outputs:
-        sensor volts."""
+        sensor volts. ``static_correction`` (default True) includes the truncated modes'
+        static feedthrough; without it (the paper's eq. 4) every cheap-control LQG design is
+        destabilised by that 0.02 V/V actuator-to-sensor feedthrough of the simulation."""
         p = plant.InvertedLParams(
             vertical_length=self.nominal.vertical_length if vertical_length is None else vertical_length,
             horizontal_length=self.nominal.horizontal_length if horizontal_length is None else horizontal_length,
             tip_mass=self.nominal.tip_mass if tip_mass is None else tip_mass)
-        return plant.linear_model(p, self.design_modes if n_modes is None else int(n_modes))
+        return plant.linear_model(p, self.design_modes if n_modes is None else int(n_modes),
+                                  static_correction=static_correction)
 
     def cost_weights(self):
         return self.Q.copy(), self.R.copy()
 
     def design_noise(self) -> dict:
-        """Noise levels a model-based design may assume: ``disturbance_std`` (N, of the
-        ZOH-held tip force; a design choice: 0.01 N makes the Kalman filter track the
-        default impulse within a few samples) and ``sensor_std`` (V, the env's nominal
-        ``sensor_noise_v``)."""
-        return {"disturbance_std": np.array([0.01]),
-                "sensor_std": np.full(2, self.sensor_noise_v)}
+        """Noise intensities for model-based designs: ``disturbance_std`` (N, of the ZOH-held
+        tip force, 0.01 N) and ``sensor_std`` (V): a *fictitious* measurement noise of 1 V,
+        as the thesis's LQG studies use (ch. 5.3, "R2"), not the env's true 0.02 V. With the
+        true level the Kalman filter is so fast that the aliased third mode (328 Hz sampled
+        at 200 Hz) and the truncated modes destabilise the loop (measured: closed-loop
+        spectral radius 1.8-2.1 for control weights 0.1-10); with 1 V it is 0.93."""
+        return {"disturbance_std": np.array([0.01]), "sensor_std": np.full(2, 1.0)}
 
 
 class InvertedLEnv(CoreEnv):

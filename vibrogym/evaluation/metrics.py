@@ -81,45 +81,49 @@ def _start_index(start_time: float, fs: float, n: int) -> int:
 
 # --------------------------------------------------------------------------- settling time
 def _node_amplitudes(x: np.ndarray, nodes: np.ndarray) -> np.ndarray:
-    """Amplitude of the local sinusoid at each interior peak sample of ``x``.
+    """Amplitude of the local damped sinusoid at each peak sample of ``x``.
 
-    Three equally spaced samples ``x_-, x_0, x_+`` of ``A cos(w t + phi)`` satisfy
-    ``cos(D) = (x_- + x_+) / (2 x_0)`` (``D = w / fs``, radians per sample) and
-    ``A^2 = x_0^2 + ((x_+ - x_-) / (2 sin D))^2`` (the discrete energy separation of
-    Maragos, Kaiser and Quatieri, IEEE Trans. Signal Process. 41(10), 1993). At a sampled
-    peak the true crest is at most half a sample away, so ``|x_0| <= A <= |x_0| / cos(D/2)``;
-    estimates outside that interval (noise, several modes) fall back to ``|x_0|``.
+    Four samples ``x_-1, x_0, x_1, x_2`` of one damped sinusoid ``Re(c lambda^n)`` obey the
+    recursion ``x_{n+1} = a x_n - b x_{n-1}`` (Prony's method), so ``a = 2 Re(lambda)`` and
+    ``b = |lambda|^2`` follow from two linear equations, and the amplitude at the node is
+    ``|c| = sqrt(x_0^2 + ((x_0 Re(lambda) - x_1) / Im(lambda))^2)``: exact for any damping
+    (Prony 1795; e.g. S. M. Kay, *Modern Spectral Estimation*, 1988, ch. 11), so the envelope does not lose the part of a crest that falls between two samples.
+    Where the fit fails (noise, several modes in the window, a node at either end of the
+    record) or gives a value outside ``[|x_0|, |x_0| / max(cos(arg lambda), 0.1)]`` (the
+    nearest sample lies within about half a sample of the crest), the node keeps ``|x_0|``.
     """
-    a0 = np.abs(x[nodes])
-    inner = (nodes > 0) & (nodes < x.size - 1)
+    amp = np.abs(x[nodes]).astype(float)
+    inner = (nodes > 0) & (nodes < x.size - 2)
     i = nodes[inner]
-    xm, x0, xp = x[i - 1], x[i], x[i + 1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        c = (xm + xp) / (2 * x0)
-        ok = (c > 0) & (c < 1)
-        s = np.sqrt(np.where(ok, 1 - c * c, 1.0))
-        amp = np.sqrt(x0 * x0 + ((xp - xm) / (2 * s)) ** 2)
-        hi = np.abs(x0) / np.sqrt(np.where(ok, (1 + c) / 2, 1.0))  # |x0| / cos(D/2)
-    amp = np.where(ok & (amp <= hi), amp, np.abs(x0))
-    out = a0.copy()
-    out[inner] = amp
-    return out
+    xm, x0, x1, x2 = x[i - 1], x[i], x[i + 1], x[i + 2]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        det = xm * x1 - x0 * x0  # solve [x0 -xm; x1 -x0] [a; b] = [x1; x2]
+        a = (-x1 * x0 + xm * x2) / det
+        b = (x0 * x2 - x1 * x1) / det
+        re = a / 2
+        im = np.sqrt(b - re * re)
+        fit = np.sqrt(x0 * x0 + ((x0 * re - x1) / im) ** 2)
+        cos_d = re / np.sqrt(b)
+        hi = np.abs(x0) / np.maximum(cos_d, 0.1)
+        ok = np.isfinite(fit) & (b > 0) & (b > re * re) & (fit >= np.abs(x0)) & (fit <= hi)
+    amp[inner] = np.where(ok, fit, amp[inner])
+    return amp
 
 
-def _peak_envelope(x: np.ndarray) -> tuple[np.ndarray, int]:
-    """Peak-interpolated envelope of one finite channel and the index of its last node."""
+def _peak_envelope(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Peak-interpolated envelope of one finite channel and its node indices."""
     ax = np.abs(x)
     nodes = scipy.signal.find_peaks(ax)[0]
     if x.size == 1 or ax[0] >= ax[1]:
         nodes = np.concatenate([[0], nodes])
     if nodes.size == 0:  # |x| rises monotonically over the whole record
-        return ax.copy(), x.size - 1
+        return ax.copy(), nodes
     amp = _node_amplitudes(x, nodes)
     t = np.arange(x.size)
     env = np.exp(np.interp(t, nodes, np.log(amp)))  # constant before the first node
     last = int(nodes[-1])
     env[last + 1:] = ax[last + 1:]  # non-oscillating tail: |x| is its own envelope
-    return env, last
+    return env, nodes
 
 
 def envelope(y, method: str = "peaks") -> np.ndarray:
@@ -132,15 +136,16 @@ def envelope(y, method: str = "peaks") -> np.ndarray:
     method : {"peaks", "max"}
         ``"peaks"`` (default): the local maxima of ``|y|`` (and the first sample when
         ``|y_0| >= |y_1|``) are the nodes; each interior node's value is the amplitude of
-        the sinusoid through its three samples (see :func:`_node_amplitudes`), which removes
-        the sampling loss of a crest that falls between samples; between nodes the envelope
-        is interpolated geometrically (linear in ``log``, exact for an exponential decay);
-        before the first node it is the first node's value; after the last node (a tail
+        the damped sinusoid through four samples around it (Prony's method, see
+        ``_node_amplitudes``), which removes the loss of a crest that falls between
+        samples; between nodes the envelope is interpolated geometrically (linear in
+        ``log``, exact for an exponential decay); before the first node it is the first node's value; after the last node (a tail
         that no longer oscillates) it is ``|y|``. For ``e^{-sigma t} cos(w_d t)`` it is
-        ``e^{-sigma t}`` to within the light-damping error of the three-sample fit.
+        ``e^{-sigma t}`` at the nodes (exactly, up to rounding).
         ``"max"``: the running maximum of ``|y|`` from the end backwards,
         ``e_k = max_{j >= k} |y_j|``, the classical step-response definition; it follows
-        the crests, so its settling time is late by up to half a period.
+        the crests, so its settling time is early by up to half a period (it ends at the
+        last crest outside the band, not where the decay envelope enters it).
 
     Returns
     -------
@@ -161,33 +166,30 @@ def envelope(y, method: str = "peaks") -> np.ndarray:
     return np.stack([_peak_envelope(a[:, j])[0] for j in range(a.shape[1])], axis=1)
 
 
-def _settling_samples(x: np.ndarray, band: float, method: str) -> float:
+def _settling_samples(x: np.ndarray, band: float, method: str, min_hold: float) -> float:
     """Samples from the first sample of ``x`` until it settles; ``inf`` if it does not."""
     if not np.all(np.isfinite(x)):
         return math.inf
     if not np.any(x):
         return 0.0
     if method == "max":
-        env, last_node = np.maximum.accumulate(np.abs(x)[::-1])[::-1], x.size - 1
+        env, nodes = np.maximum.accumulate(np.abs(x)[::-1])[::-1], np.arange(x.size)
     else:
-        env, last_node = _peak_envelope(x)
+        env, nodes = _peak_envelope(x)
     outside = np.flatnonzero(env > band * env.max())
     if outside.size == 0:
         return 0.0
     k_star = int(outside[-1]) + 1
-    if k_star >= x.size:
+    before = nodes[nodes <= outside[-1]]
+    descent = k_star - int(before[-1]) if before.size else 0
+    hold = max(math.ceil(min_hold * x.size), descent, 1)
+    if x.size - k_star < hold:
         return math.inf
-    if method == "peaks" and k_star > last_node:
-        # Entered the band in the non-oscillating tail: it must be seen inside the band for
-        # at least as long as it took to get there from the last crest, else an undamped
-        # oscillation cut off at a zero crossing would pass as settled.
-        if x.size - k_star < k_star - last_node:
-            return math.inf
     return float(k_star)
 
 
 def settling_time(y, fs, band: float = 0.02, start_time: float = 0.0,
-                  method: str = "peaks", per_channel: bool = False):
+                  method: str = "peaks", min_hold: float = 0.05, per_channel: bool = False):
     """Time after the excitation until the response envelope stays within a band.
 
     Definition: let ``e_k`` be the envelope (:func:`envelope`) of the record from the first
@@ -196,12 +198,14 @@ def settling_time(y, fs, band: float = 0.02, start_time: float = 0.0,
     first sample from which ``e_k <= band * e_max`` holds to the end of the record. For
     ``p`` channels each is judged against its own peak and the worst (largest) is returned.
 
-    "Did not settle" is ``math.inf``: when the envelope is outside the band at the last
-    sample (record too short, loop unstable or undamped, or noise above
-    ``band * e_max``: measurement noise counts, so pass noise-free outputs to judge the
-    plant alone), when a non-oscillating tail enters the band too late to be seen staying
-    there (for less time than it took from the last crest), or when the record contains
-    inf/NaN (a diverged episode). ``math.inf`` sorts after every finite time and makes a
+    "Did not settle" is ``math.inf``: when the envelope is not seen inside the band for
+    long enough, i.e. for fewer samples after ``k*`` than the larger of ``min_hold`` times
+    the analysed record and the descent from the last crest outside the band to ``k*``
+    (this rejects an undamped oscillation cut off at a zero crossing and noise that dips
+    under the band by chance at the end of the record); causes are a record too short, a
+    loop unstable or undamped, or noise above ``band * e_max`` (measurement noise counts:
+    pass noise-free outputs to judge the plant alone). A record with inf/NaN (a diverged
+    episode) did not settle either. ``math.inf`` sorts after every finite time and makes a
     mean over seeds infinite, so "did not settle" cannot pass for a good number. A channel
     that is identically zero after ``start_time`` settles at once (0.0 s).
 
@@ -219,6 +223,9 @@ def settling_time(y, fs, band: float = 0.02, start_time: float = 0.0,
         Envelope, see :func:`envelope`. With "peaks" the free response
         ``e^{-zeta w t} cos(w_d t)`` settles at ``ln(1/band) / (zeta w)`` to within one
         sample.
+    min_hold : float
+        Fraction of the analysed record (from ``start_time`` to the end), in [0, 1), for
+        which the envelope must be seen inside the band (see above).
     per_channel : bool
         Return the per-channel settling times, shape (p,), instead of the worst.
 
@@ -230,9 +237,11 @@ def settling_time(y, fs, band: float = 0.02, start_time: float = 0.0,
     fs = _check_fs(fs)
     band = check_range("band", band, 1e-12, 1.0 - 1e-12)
     check_choice("method", method, ("peaks", "max"))
+    min_hold = check_range("min_hold", min_hold, 0.0, 1.0 - 1e-12)
     a = _as_signal("y", y)
     k0 = _start_index(start_time, fs, a.shape[0])
-    out = np.array([_settling_samples(a[k0:, j], band, method) for j in range(a.shape[1])])
+    out = np.array([_settling_samples(a[k0:, j], band, method, min_hold)
+                    for j in range(a.shape[1])])
     out = np.maximum((k0 + out) / fs - start_time, 0.0)
     return out if per_channel else float(out.max())
 

@@ -54,7 +54,7 @@ class DecentralizedPD:
         check_range("dt", dt, 1e-6, 1e-2, "s")
         check_range("kp", kp, 0.0, 1e6, "A/m")
         check_range("kd", kd, 0.0, 1e4, "A s/m")
-        check_range("derivative_filter_hz", derivative_filter_hz, 1.0, 0.5 / dt, "Hz")
+        check_range("derivative_filter_hz", derivative_filter_hz, 1.0, 1e5, "Hz")
         if notch_hz is not None:
             check_range("notch_hz", notch_hz, 1.0, 0.45 / dt, "Hz")
             check_range("notch_zeta_zero", notch_zeta_zero, 0.0, 1.0)

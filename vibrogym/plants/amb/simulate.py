@@ -38,6 +38,8 @@ from vibrogym.plants.amb.params import AMBParams
 from vibrogym.plants.amb.rotor import (MAX_SPEED_RPM, N_POS, N_STATES, axial_map, equilibrium,
                                        rotor_matrices, rpm_to_rad_s, state_matrices)
 
+N_Z = N_STATES + 4 + 2 + 4
+
 
 class AMBSimulator:
     """``n`` copies of the nonlinear AMB spindle, advanced one control period at a time.
@@ -93,10 +95,24 @@ class AMBSimulator:
         self.theta = np.zeros(self.n)  # rad, unbalance angle
         self.touchdown = np.zeros(self.n, dtype=bool)
         self.time = np.zeros(self.n)
-        self._Phi = np.zeros((self.n, N_STATES, N_STATES))
-        self._Gu = np.zeros((self.n, N_STATES, 4))
-        self._Gw = np.zeros((self.n, N_STATES, 6))
+        # per-copy propagator rows for z = [s (16), residual + f_ext (4), unbalance (2),
+        # residual increment (4)]: s_next = z @ Mz + i_cmd @ Gu + g
+        self._Mz = np.zeros((self.n, N_Z, N_STATES))
+        self._Gu = np.zeros((self.n, 4, N_STATES))
         self._g0vec = np.zeros((self.n, N_STATES))
+        self._r_prev = np.zeros((self.n, 4))
+        self._z = np.zeros((self.n, N_Z))
+        # s @ P = [bearing displacements (4), linearised magnet force k_i i + K_x x (4)]
+        L = np.zeros((4, N_STATES))
+        L[:, :N_POS] = kx[:, None] * mats.Tb
+        L[:, 2 * N_POS:] = self._ki * np.eye(4)
+        P = np.zeros((N_STATES, 8))
+        P[:N_POS, :4] = self._TbT
+        P[:, 4:] = L.T
+        self._P = P
+        self._radial = np.array([[1.0, 0], [0, 1], [1, 0], [0, 1]])  # x^2 -> r^2 per bearing
+        self._mid = (np.arange(self.substeps) + 0.5) * self.h  # sub-step midpoints (s)
+        self._has_unbalance = False
         self.set_speed(np.arange(self.n), np.zeros(self.n))
 
     # -- propagators -----------------------------------------------------------------------
@@ -106,12 +122,17 @@ class AMBSimulator:
             A, B, Bq, _ = state_matrices(self.params, key)
             n, h = N_STATES, self.h
             G = np.hstack([B, Bq @ self._Wq.T, Bq @ self._grav[:, None]])  # (16, 4 + 6 + 1)
-            big = np.zeros((n + G.shape[1], n + G.shape[1]))
-            big[:n, :n], big[:n, n:] = A, G
+            Gr = Bq @ self._mats.Tb.T  # (16, 4): residual slope channel
+            g, r = G.shape[1], Gr.shape[1]
+            # expm of [[A, G, Gr, 0], [0, 0, 0, 0], [0, 0, 0, I], [0, 0, 0, 0]] h: the block
+            # (0, 1) is int_0^h e^{A(h-t)} dt G and (0, 3) is int_0^h e^{A(h-t)} t dt Gr.
+            big = np.zeros((n + g + 2 * r, n + g + 2 * r))
+            big[:n, :n], big[:n, n:n + g], big[:n, n + g:n + g + r] = A, G, Gr
+            big[n + g:n + g + r, n + g + r:] = np.eye(r)
             E = scipy.linalg.expm(big * h)
-            Phi, Gam = E[:n, :n], E[:n, n:]
-            self._cache[key] = (Phi.T.copy(), Gam[:, :4].T.copy(), Gam[:, 4:10].T.copy(),
-                                Gam[:, 10].copy())
+            Phi, Gam, Gam1 = E[:n, :n], E[:n, n:n + g], E[:n, n + g + r:] / h
+            Mz = np.vstack([Phi.T, Gam[:, 4:10].T, Gam1.T])
+            self._cache[key] = (Mz, Gam[:, :4].T.copy(), Gam[:, 10].copy())
         return self._cache[key]
 
     def set_speed(self, idx, speed_rpm) -> None:
@@ -122,10 +143,13 @@ class AMBSimulator:
             raise ParameterError(f"speed_rpm = {speed.tolist()} rpm is outside the allowed "
                                  f"range [0, {MAX_SPEED_RPM:g}] rpm")
         for i, sp in zip(idx, speed):  # at reset only; cached per distinct speed
-            PhiT, GuT, GwT, g = self._propagators(sp)
-            self._Phi[i], self._Gu[i], self._Gw[i], self._g0vec[i] = PhiT, GuT, GwT, g
+            self._Mz[i], self._Gu[i], self._g0vec[i] = self._propagators(sp)
         self.speed_rpm[idx] = speed
         self.omega[idx] = rpm_to_rad_s(speed)
+        self._has_unbalance = bool(np.any(self.unbalance * self.omega != 0))
+        first = float(self.speed_rpm[0])
+        self._shared = (self._propagators(first) if np.all(self.speed_rpm == first)
+                        else None)
 
     def reset(self, idx, state=None, speed_rpm=0.0, unbalance_kg_m=0.0, phase=0.0) -> None:
         """Restart copies ``idx`` at ``state`` ((k, 16); default the equilibrium)."""
@@ -139,9 +163,11 @@ class AMBSimulator:
                 raise ShapeError(f"state has shape {state.shape}, expected (k, {N_STATES})")
             self.state[idx] = state
         self.unbalance[idx] = unbalance_kg_m
+        self._has_unbalance = bool(np.any(self.unbalance * self.omega != 0))
         self.theta[idx] = phase
         self.time[idx] = 0.0
         self.touchdown[idx] = False
+        self._r_prev[idx] = self._magnet_residual(self.state[idx])
 
     # -- forces --------------------------------------------------------------------------
     def _magnet_residual(self, s: np.ndarray) -> np.ndarray:
@@ -184,31 +210,59 @@ class AMBSimulator:
         """Advance every copy one control period with the current commands held (ZOH).
 
         ``i_cmd`` (n, 4): total current commands (A; saturated at the current limit);
-        ``f_ext`` (n, 4): external forces at the bearings (N), held, or None.
+        ``f_ext`` (n, 4): external forces at the bearings (N), held, or None. Copies already
+        touched down do not move; a copy whose radial bearing displacement reaches the
+        clearance at a sub-step is flagged in :attr:`touchdown` (its state at the end of
+        the period is kept, then frozen).
         """
-        cmd = self.saturate(np.asarray(i_cmd, dtype=float))
+        cmd = np.clip(i_cmd, -self._limit, self._limit)
         s = self.state
+        frozen = self.touchdown
+        s0 = s.copy() if frozen.any() else None
         if self._tau == 0:
             s[:, 2 * N_POS:] = cmd
-        held = self._g0vec + np.matmul(cmd[:, None, :], self._Gu)[:, 0]
-        f = 0.0 if f_ext is None else np.asarray(f_ext, dtype=float)
-        live = ~self.touchdown
-        w = np.zeros((self.n, 6))
-        half = 0.5 * self.h
-        c2 = self.params.touchdown_clearance**2
-        for _ in range(self.substeps):
-            w[:, :4] = self._magnet_residual(s) + f
-            w[:, 4:] = self._unbalance_force(self.omega, self.unbalance,
-                                             self.theta + self.omega * half)
-            s_new = np.matmul(s[:, None, :], self._Phi)[:, 0] + held
-            s_new += np.matmul(w[:, None, :], self._Gw)[:, 0]
-            s = np.where(live[:, None], s_new, s)
-            self.theta = self.theta + self.omega * self.h
-            x = s[:, :N_POS] @ self._TbT
-            r2 = x[:, :2] ** 2 + x[:, 2:] ** 2
-            live = live & (r2.max(axis=1) < c2)
-        self.touchdown = ~live
+        shared = self._shared  # all copies at one speed: plain 2-D products (BLAS)
+        if shared is not None:
+            Mz, Gu, g = shared
+            held = cmd @ Gu + g
+        else:
+            Mz = self._Mz
+            held = self._g0vec + np.matmul(cmd[:, None, :], self._Gu)[:, 0]
+        z = self._z
+        k, i0, g0, lim = self._k, self._i0, self._g0, 0.95 * self._g0
+        if self._has_unbalance:
+            ang = self.theta[:, None] + self.omega[:, None] * self._mid
+            amp = (self.unbalance * self.omega**2)[:, None]
+            fux, fuy = amp * np.cos(ang), amp * np.sin(ang)
+        r2max = np.zeros((self.n, 2))
+        r_prev = self._r_prev
+        for j in range(self.substeps):
+            xl = s @ self._P
+            x = np.clip(xl[:, :4], -lim, lim)
+            i = s[:, 2 * N_POS:]
+            a = (i0 + i) / (g0 - x)
+            b = (i0 - i) / (g0 + x)
+            r = k * (a - b) * (a + b) - xl[:, 4:]
+            z[:, :N_STATES] = s
+            z[:, N_STATES:N_STATES + 4] = r if f_ext is None else r + f_ext
+            if self._has_unbalance:
+                z[:, N_STATES + 4] = fux[:, j]
+                z[:, N_STATES + 5] = fuy[:, j]
+            z[:, N_STATES + 6:] = r - r_prev
+            r_prev = r
+            if shared is not None:
+                s = z @ Mz + held
+            else:
+                s = np.matmul(z[:, None, :], Mz)[:, 0] + held
+            np.maximum(r2max, (x * x) @ self._radial, out=r2max)
+        x = s[:, :N_POS] @ self._TbT
+        np.maximum(r2max, (x * x) @ self._radial, out=r2max)
+        self._r_prev = r_prev
+        if s0 is not None:
+            s[frozen] = s0[frozen]
         self.state = s
+        self.touchdown = frozen | (r2max.max(axis=1) >= self.params.touchdown_clearance**2)
+        self.theta = self.theta + self.omega * self.dt
         self.time = self.time + self.dt
 
     def advance_rk4(self, i_cmd, f_ext=None, substeps: int | None = None) -> None:

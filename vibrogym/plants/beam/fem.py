@@ -207,3 +207,61 @@ def residualize(model: LinearModel, omega_cut: float) -> LinearModel:
     m = model.n_inputs
     return LinearModel(T11, Bs[:, :m], Cs, Dnew[:, :m], Bs[:, m:], Dnew[:, m:],
                        model.input_names, model.disturbance_names, model.output_names)
+
+
+def balanced_residualization(model: LinearModel, order: int) -> LinearModel:
+    """Balanced residualization (DC gain kept) to ``order`` states.
+
+    python-control ``balred(..., method="matchdc")`` (SLICOT ``ab09nd``) on the channels
+    scaled to unit static gain (each output row and input column), so that strain (1e-7) and
+    deflections (1e-2) weigh alike; the scaling is undone afterwards.
+    """
+    import control
+
+    Bfull = np.hstack([model.B, model.E])
+    Dfull = np.hstack([model.D, model.F])
+    G0 = np.abs(Dfull - model.C @ np.linalg.solve(model.A, Bfull))
+    si = 1.0 / G0.max(axis=0)
+    so = 1.0 / (G0 * si).max(axis=1)
+    scaled = control.ss(model.A, Bfull * si, model.C * so[:, None], Dfull * so[:, None] * si)
+    red = control.balred(scaled, order, method="matchdc")
+    B = red.B / si
+    C = red.C / so[:, None]
+    D = red.D / so[:, None] / si
+    m = model.n_inputs
+    return LinearModel(red.A, B[:, :m], C, D[:, :m], B[:, m:], D[:, m:], model.input_names,
+                       model.disturbance_names, model.output_names)
+
+
+@lru_cache(maxsize=8)
+def _simulation_model(params: BeamParams, n_elements: int, omega_cut: float,
+                      order: int | None) -> LinearModel:
+    model = residualize(fem_model(params, n_elements), omega_cut)
+    if order is not None and order < model.n_states:
+        model = balanced_residualization(model, order)
+    for name in ("A", "B", "C", "D", "E", "F"):
+        getattr(model, name).setflags(write=False)
+    return model
+
+
+def simulation_model(params: BeamParams | None = None, n_elements: int = 20,
+                     omega_cut: float = 2500.0, order: int | None = 20) -> LinearModel:
+    """The converged time-domain model the env simulates.
+
+    The GSLS finite-element model (:func:`fem_model`, ``n_elements`` elements), its modes
+    with ``|lambda| >= omega_cut`` residualized into a feedthrough (:func:`residualize`;
+    2500 rad/s keeps every oscillatory mode below the 3142 rad/s Nyquist frequency of a
+    1 kHz control rate, so sampling aliases nothing), then a balanced residualization to
+    ``order`` states (``None`` skips it). Cached; the arrays are read-only.
+
+    Returns
+    -------
+    LinearModel
+        Input ``u`` (V), disturbance ``d`` (N, tip force), outputs ``[strain, w(xs) (m),
+        w(L) (m)]``. ``.to_control()`` gives a ``control.StateSpace`` with inputs
+        ``[u, d]``.
+    """
+    p = DEFAULT_PARAMS if params is None else params
+    if order is not None and (not isinstance(order, (int, np.integer)) or order < 2):
+        raise ParameterError(f"order = {order!r} must be an integer >= 2 or None")
+    return _simulation_model(p, int(n_elements), float(omega_cut), order)

@@ -1,0 +1,80 @@
+"""Structural baselines via the registry: designed from the published model, stable on the
+simulation model (closed-loop poles with python-control), better than the open loop."""
+
+import control
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import vibrogym
+from vibrogym import baselines
+from vibrogym.errors import ParameterError
+from vibrogym.plants import inverted_l as il
+
+ENV_ID = "vibrogym/InvertedL-v0"
+
+
+def _sim_plant(env):
+    u = env.unwrapped
+    sim = il.linear_model(il.InvertedLParams(), u.core.sim_modes, static_correction=True)
+    d = sim.discretize(u.dt)
+    return control.ss(d.Ad, d.Bd, d.C, d.D, u.dt)
+
+
+@pytest.mark.parametrize("name", ["lqg", "pole_placement"])
+def test_linear_baselines_stabilise_the_six_mode_simulation(name):
+    """Designed on the 2-mode model, checked on the 6-mode simulation model (spill-over)."""
+    env = gym.make(ENV_ID)
+    ctrl = baselines.make(name, env)
+    loop = control.feedback(_sim_plant(env), ctrl.as_statespace(env.unwrapped.dt), sign=+1)
+    assert np.abs(loop.poles()).max() < 0.97
+
+
+def test_lqg_gains_match_python_control_riccati():
+    env = gym.make(ENV_ID)
+    ctrl = baselines.make("lqg", env)
+    u = env.unwrapped
+    d = u.design_model().discretize(u.dt)
+    Q, R = u.cost_weights()
+    Qx = d.C.T @ Q @ d.C
+    K, _, _ = control.dlqr(d.Ad, d.Bd, (Qx + Qx.T) / 2, R + d.D.T @ Q @ d.D, d.C.T @ Q @ d.D,
+                           method="scipy")
+    np.testing.assert_allclose(ctrl.K, K, rtol=1e-8)
+
+
+def _returns(scenario, names):
+    env = gym.make(ENV_ID)
+    return {name: vibrogym.rollout(env, baselines.make(name, env), seed=1,
+                                   options={"name": scenario}).episode_return for name in names}
+
+
+def test_baselines_beat_open_loop_at_the_design_payload():
+    r = _returns("impulse", ("open_loop", "lqg", "pole_placement"))
+    assert r["lqg"] > r["open_loop"] / 3  # at least a 3x lower cost
+    assert r["pole_placement"] > r["open_loop"] / 3
+
+
+def test_fixed_designs_after_the_payload_change():
+    """Designed for 2 g, run with 10 g: the LQG (fictitious-noise robust tuning) still helps,
+    the pole-placement design (poles pinned to the 2 g frequencies) does worse than the open
+    loop: the paper's motivation for adaptive control."""
+    r = _returns("payload_change_10g", ("open_loop", "lqg", "pole_placement"))
+    assert r["lqg"] > r["open_loop"] / 3
+    assert r["pole_placement"] < r["open_loop"]
+
+
+def test_windowed_observation_uses_newest_sample():
+    env = gym.make(ENV_ID, obs_window=4)
+    ep = vibrogym.rollout(env, baselines.make("lqg", env), seed=0, max_steps=50)
+    assert ep.actions.shape == (50, 2)
+
+
+def test_registry_errors():
+    env = gym.make(ENV_ID)
+    with pytest.raises(ParameterError, match="did you mean lqg"):
+        baselines.make("lqq", env)
+    with pytest.raises(TypeError):
+        baselines.make("lqg", env, bogus_option=1)
+    with pytest.raises(TypeError, match="env instance"):
+        baselines.make("lqg", ENV_ID)
+    assert {"open_loop", "lqg", "pole_placement"} <= set(baselines.available(env))

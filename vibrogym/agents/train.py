@@ -1,0 +1,303 @@
+"""Training of SB3 / sb3-contrib agents on vibrogym envs: :func:`train`.
+
+One run writes, under ``output_dir``:
+
+* the saved agent (``agent.json``, ``model.zip``, ``vecnormalize.npz``, ``config.yml``; see
+  :mod:`vibrogym.agents.saved_agent`), with the metrics of the final evaluation;
+* ``logs/tb/``: TensorBoard event files (SB3's ``rollout/``, ``train/`` scalars and this
+  module's ``eval/`` scalars);
+* ``logs/checkpoints/``: periodic checkpoints ``model_<steps>_steps.zip`` with
+  ``model_vecnormalize_<steps>_steps.pkl`` (and the replay buffer for SAC/TD3), written by
+  SB3's ``CheckpointCallback``; pass one to ``resume`` to continue: training goes on from
+  its step count up to ``total_steps``;
+* ``logs/evaluations.json``: every periodic evaluation (step, metrics).
+
+The periodic evaluation plays the current policy deterministically (observation
+normalisation applied, statistics frozen) through one episode of a fixed seeded scenario
+with :func:`vibrogym.rollout.rollout` and computes the benchmark metrics
+(:func:`default_metrics`, or a ``metrics_fn(episode, env) -> dict`` of your own).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, CallbackList
+from stable_baselines3.common.vec_env import VecNormalize
+
+from vibrogym.agents.hyperparams import AgentConfig, check_algo
+from vibrogym.agents.saved_agent import (AgentController, AgentFormatError, ObsNormalization,
+                                         SavedAgent, is_agent_dir, save_agent)
+from vibrogym.agents.sb3_vec_env import make_sb3_vec_env
+from vibrogym.errors import ParameterError
+from vibrogym.evaluation.metrics import episode_metrics
+from vibrogym.rollout import Episode, rollout
+
+
+def algo_class(algo: str):
+    """The SB3 / sb3-contrib class of ``algo`` (one of :data:`~vibrogym.agents.hyperparams.ALGOS`)."""
+    check_algo(algo)
+    if algo == "recurrent_ppo":
+        from sb3_contrib import RecurrentPPO
+
+        return RecurrentPPO
+    import stable_baselines3 as sb3
+
+    return {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
+
+
+def _activation(name: str):
+    import torch.nn as nn
+
+    return {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU,
+            "gelu": nn.GELU}[name]
+
+
+def model_kwargs(config: AgentConfig, action_dim: int) -> dict[str, Any]:
+    """Constructor keyword arguments of the algorithm (schedules and noise resolved)."""
+    kw = dict(config.algo_kwargs)
+    noise_type, noise_std = kw.pop("noise_type", None), kw.pop("noise_std", None)
+    if noise_type is not None:
+        from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+
+        cls = NormalActionNoise if noise_type == "normal" else OrnsteinUhlenbeckActionNoise
+        sigma = (0.1 if noise_std is None else noise_std) * np.ones(action_dim)
+        kw["action_noise"] = cls(mean=np.zeros(action_dim), sigma=sigma)
+    pk = dict(config.policy_kwargs)
+    if "activation_fn" in pk:
+        pk["activation_fn"] = _activation(pk["activation_fn"])
+    if pk:
+        kw["policy_kwargs"] = pk
+    return kw
+
+
+def default_metrics(episode: Episode, env) -> dict[str, float]:
+    """Benchmark metrics of one evaluation episode (generic over the vibrogym envs).
+
+    Outputs are the noise-free sensor signals ``info["sensor_true"]`` when the env reports
+    them, else the observations; actions are the normalised ones (limit 1). The excitation
+    is taken to end after the last step with a non-zero ``info["excitation_force"]`` (0 when
+    the env does not report it). Adds ``return`` (the undiscounted episode return).
+    """
+    infos = episode.infos
+    outputs = infos.get("sensor_true", episode.observations[1:])
+    dt = episode.dt or getattr(env.unwrapped, "dt", None)
+    if dt is None:
+        raise ParameterError("the env has no control period `dt`; pass a metrics_fn")
+    end = 0.0
+    force = infos.get("excitation_force")
+    if force is not None:
+        nz = np.flatnonzero(np.abs(np.asarray(force).reshape(len(force), -1)).sum(axis=1))
+        end = (nz[-1] + 1) * dt if nz.size else 0.0
+    out = episode_metrics(np.asarray(outputs).reshape(len(episode.actions), -1),
+                          np.asarray(episode.actions).reshape(len(episode.actions), -1),
+                          episode.rewards, 1.0 / dt, excitation_end_s=end)
+    out["return"] = float(np.sum(episode.rewards))
+    return out
+
+
+@dataclasses.dataclass
+class EvalSettings:
+    """The fixed evaluation scenario: ``reset(seed=seed, options=scenario)`` of a single env
+    made with ``env_kwargs``; every ``freq`` env steps (0: only at the end)."""
+
+    scenario: dict | None = None
+    seed: int = 0
+    freq: int = 0
+    env_kwargs: dict | None = None
+
+
+def evaluate_model(model, normalization: ObsNormalization | None, env, settings: EvalSettings,
+                   metrics_fn: Callable | None = None) -> dict[str, float]:
+    """Play ``model`` once through the fixed scenario of ``settings`` on ``env``; metrics."""
+    controller = AgentController(model, normalization)
+    ep = rollout(env, controller, seed=settings.seed, options=settings.scenario)
+    return (metrics_fn or default_metrics)(ep, env)
+
+
+class EvalCallback(BaseCallback):
+    """Every ``settings.freq`` env steps: evaluate, log ``eval/<metric>``, keep the history."""
+
+    def __init__(self, env_id: str, settings: EvalSettings, metrics_fn=None, verbose: int = 0):
+        super().__init__(verbose)
+        self.env = gym.make(env_id, **(settings.env_kwargs or {}))
+        self.settings, self.metrics_fn = settings, metrics_fn
+        self.history: list[dict[str, Any]] = []
+        self._next = None
+
+    def _on_training_start(self) -> None:
+        f = self.settings.freq
+        self._next = (self.num_timesteps // f + 1) * f if f > 0 else None
+
+    def evaluate(self, log: bool = True) -> dict[str, float]:
+        vn = self.model.get_vec_normalize_env()
+        norm = ObsNormalization.from_vec_normalize(vn) if vn is not None else None
+        metrics = evaluate_model(self.model, norm, self.env, self.settings, self.metrics_fn)
+        step = int(self.model.num_timesteps)
+        if self.history and self.history[-1]["step"] == step:
+            self.history.pop()  # the final evaluation repeats a periodic one at the same step
+        self.history.append({"step": step, "metrics": metrics})
+        if log:
+            for key in ("return", "lq_cost", "settling_time_s", "u_peak", "u_saturated_fraction"):
+                if key in metrics and np.isfinite(metrics[key]):
+                    self.logger.record(f"eval/{key}", metrics[key])
+        if self.verbose:
+            print(f"eval at {step} steps: return {metrics.get('return'):.4g}")
+        return metrics
+
+    def _on_step(self) -> bool:
+        if self._next is not None and self.num_timesteps >= self._next:
+            self.evaluate()
+            self.logger.dump(self.num_timesteps)
+            self._next += self.settings.freq
+        return True
+
+
+@dataclasses.dataclass
+class TrainResult:
+    """What :func:`train` produced."""
+
+    agent: SavedAgent
+    seed: int
+    num_timesteps: int
+    wall_time_s: float
+    metrics: dict[str, float]
+    evaluations: list[dict[str, Any]]
+
+
+def _checkpoint_sibling(checkpoint: Path, kind: str) -> Path | None:
+    """``<prefix>_<kind>_<steps>_steps.pkl`` beside ``<prefix>_<steps>_steps.zip`` (SB3's
+    ``CheckpointCallback`` names), if it exists."""
+    m = re.fullmatch(r"(.*)_(\d+)_steps\.zip", checkpoint.name)
+    if m is None:
+        return None
+    p = checkpoint.with_name(f"{m.group(1)}_{kind}_{m.group(2)}_steps.pkl")
+    return p if p.is_file() else None
+
+
+def _load_checkpoint(config: AgentConfig, resume: Path, venv, tb_dir):
+    """Model (and the VecNormalize-wrapped env) from a checkpoint zip or an agent directory."""
+    cls = algo_class(config.algo)
+    if resume.is_dir():
+        saved = SavedAgent.load(resume)
+        if (saved.algo, saved.env_id) != (config.algo, config.env_id):
+            raise ParameterError(f"resume: {str(resume)!r} is a {saved.algo} agent on {saved.env_id}, "
+                                 f"not {config.algo} on {config.env_id}")
+        norm = saved.normalization()
+        env = norm.to_vec_normalize(venv) if norm is not None else venv
+        zip_path = resume / "model.zip"
+    elif resume.is_file() and resume.suffix == ".zip":
+        norm_path = _checkpoint_sibling(resume, "vecnormalize")
+        if config.normalize and norm_path is None:
+            raise FileNotFoundError(f"resume: no VecNormalize statistics beside {str(resume)!r} "
+                                    "(expected <prefix>_vecnormalize_<steps>_steps.pkl)")
+        env = VecNormalize.load(str(norm_path), venv) if norm_path is not None else venv
+        zip_path = resume
+    else:
+        raise FileNotFoundError(f"resume: {str(resume)!r} is neither a checkpoint .zip nor an agent directory")
+    try:
+        model = cls.load(zip_path, env=env, device="cpu", tensorboard_log=str(tb_dir))
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ParameterError(f"resume: cannot load {str(zip_path)!r} as a {config.algo} model "
+                             f"for {config.env_id}: {exc}") from None
+    buffer = _checkpoint_sibling(zip_path, "replay_buffer")
+    if buffer is not None and buffer.is_file() and hasattr(model, "load_replay_buffer"):
+        model.load_replay_buffer(buffer)
+    if isinstance(env, VecNormalize):
+        env.training = True
+    return model, env
+
+
+def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = None,
+          total_steps: int | None = None, resume: str | Path | None = None,
+          progress: bool = True, checkpoint_freq: int | None = None,
+          eval_settings: EvalSettings | None = None, metrics_fn: Callable | None = None,
+          verbose: int = 0, name: str | None = None) -> TrainResult:
+    """Train ``config.algo`` on ``config.env_id`` and save the agent in ``output_dir``.
+
+    Parameters
+    ----------
+    config : the validated hyper-parameters (:func:`~vibrogym.agents.hyperparams.load_config`).
+    output_dir : the agent directory to write (logs under ``output_dir/logs``).
+    seed : seeds the algorithm (torch, action sampling) and the env copies (``seed + i``);
+        None draws one from the OS; it is returned and saved with the agent.
+    total_steps : the training budget in env steps (default ``config.n_timesteps``); when
+        resuming, training continues from the checkpoint's step count up to this total.
+    resume : a checkpoint ``.zip`` from ``logs/checkpoints`` or an agent directory.
+    progress : show SB3's progress bar (needs tqdm and rich).
+    checkpoint_freq : env steps between checkpoints (default ``total_steps // 5``; 0: none).
+    eval_settings : the fixed evaluation scenario and frequency (default: the env's default
+        scenario, seed 0, ``total_steps // 5``).
+    metrics_fn : ``f(episode, env) -> dict`` replacing :func:`default_metrics`.
+    """
+    t0 = time.perf_counter()
+    out = Path(output_dir)
+    logs = out / "logs"
+    total = int(config.n_timesteps if total_steps is None else total_steps)
+    if total < 1:
+        raise ParameterError(f"total_steps = {total} must be a positive number of env steps")
+    if seed is None:
+        seed = int(np.random.SeedSequence().entropy % (2**31 - 1))
+    seed = int(seed)
+    if resume is not None and Path(resume).resolve() == out.resolve():
+        raise ParameterError("resume from an agent directory needs a different --output directory")
+    logs.mkdir(parents=True, exist_ok=True)
+    venv = make_sb3_vec_env(config.env_id, config.n_envs, seed=seed, env_kwargs=config.env_kwargs)
+    cls = algo_class(config.algo)
+    if resume is not None:
+        model, env = _load_checkpoint(config, Path(resume), venv, logs / "tb")
+        model.set_random_seed(seed)
+    else:
+        env = venv
+        if config.normalize:
+            nk = {"gamma": float(config.algo_kwargs.get("gamma", 0.99)), **config.normalize_kwargs}
+            env = VecNormalize(venv, **nk)
+        model = cls(config.policy, env, seed=seed, device="cpu", verbose=verbose,
+                    tensorboard_log=str(logs / "tb"),
+                    **model_kwargs(config, int(np.prod(venv.action_space.shape))))
+    settings = eval_settings or EvalSettings()
+    if settings.env_kwargs is None:
+        settings = dataclasses.replace(settings, env_kwargs=dict(config.env_kwargs))
+    if eval_settings is None:
+        settings.freq = max(total // 5, 1)
+    ckpt = max(total // 5, 1) if checkpoint_freq is None else int(checkpoint_freq)
+    eval_cb = EvalCallback(config.env_id, settings, metrics_fn, verbose)
+    callbacks: list[BaseCallback] = [eval_cb]
+    if ckpt > 0:
+        callbacks.append(CheckpointCallback(
+            save_freq=max(ckpt // config.n_envs, 1), save_path=str(logs / "checkpoints"),
+            name_prefix="model", save_vecnormalize=config.normalize,
+            save_replay_buffer=hasattr(model, "replay_buffer")))
+    remaining = total - int(model.num_timesteps)
+    if remaining > 0:
+        model.learn(remaining, callback=CallbackList(callbacks), progress_bar=progress,
+                    reset_num_timesteps=resume is None, tb_log_name=config.algo)
+    else:
+        eval_cb.init_callback(model)
+        print(f"resume: the checkpoint already has {model.num_timesteps} >= {total} steps; "
+              "nothing to train", file=sys.stderr)
+    metrics = eval_cb.evaluate(log=remaining > 0)
+    eval_cb.env.close()
+    (logs / "evaluations.json").write_text(json.dumps(eval_cb.history, indent=1) + "\n",
+                                           encoding="utf-8")
+    vn = model.get_vec_normalize_env()
+    agent = save_agent(out, model, config, vec_normalize=vn, seed=seed, metrics=metrics,
+                       evaluation={"scenario": settings.scenario, "seed": settings.seed,
+                                   "env_kwargs": settings.env_kwargs},
+                       name=name)
+    env.close()
+    return TrainResult(agent, seed, int(model.num_timesteps), time.perf_counter() - t0,
+                       metrics, eval_cb.history)
+
+
+__all__ = ["EvalCallback", "EvalSettings", "TrainResult", "algo_class", "default_metrics",
+           "evaluate_model", "is_agent_dir", "model_kwargs", "train", "AgentFormatError"]

@@ -1,0 +1,478 @@
+"""LVQ classification switching LQG (Kumar, Singh & Chandrawat, sec. 4; digest section 2).
+
+Offline (:func:`build_table`, cached on disk)
+---------------------------------------------
+1. For every member of the grid (default the paper's 160 systems) compute its first two
+   natural frequencies and its *simulation model* (``check_modes`` modes with the static
+   correction: the model the env simulates), ZOH-discretized at ``dt``.
+2. Class formation loop (the paper's Fig. 4), ``N = n_start, n_start + 1, ...``:
+   cluster the members' (f1, f2) into N classes by competitive learning
+   (:func:`~vibrogym.identification.lvq.competitive_clustering`); for each class build the
+   class model of eq. 4 from the class centre frequencies (the least-squares optimum = the
+   members' mean) with the mode shapes (modal input/output coefficients) and damping of the
+   member nearest the centre (the paper says only that the shapes barely change); design an
+   LQG (LQR with the env's weights ``(Q, rho0 R)`` + steady-state Kalman filter); close the
+   loop of *every member's own simulation model* with its class's output-feedback
+   controller and require all closed-loop eigenvalues inside ``|z| < stability_radius``.
+   If any member fails, ``N -> N + 1``.
+3. Per class, raise the control weight ``rho <- rho_factor * rho`` until the closed-loop
+   eigenvalues of all its members lie in the region ``|z| <= region_radius`` (a decay-rate
+   margin; as ``rho`` grows the loop tends to the open-loop plant with a stable observer,
+   so a region that contains the open-loop poles is always reached).
+4. Train an LVQ1 network (one prototype per class) on the members' (f1, f2) -> class.
+
+Frequencies are *apparent* frequencies at the control rate
+(:func:`~vibrogym.identification.spectral.apparent_frequency`), what the online spectral
+estimate can see; a class model is built from its members' mean *true* frequencies.
+
+Online (:class:`LVQSwitchingController`)
+----------------------------------------
+Every ``window`` samples (the paper's R = 512 or 256) estimate f1, f2 from the PSD of the
+last ``window`` measured samples, classify with the LVQ network and, if the class changed,
+switch the model, LQR gain and Kalman gain. A window whose spectral peaks stand less than
+``min_prominence`` above the PSD's median (no vibration to read) keeps the current class.
+
+State hand-over at a switch: the prior estimate is mapped so that the new model predicts
+the same outputs for the next two samples as the old one, ``O_new xbar_new = O_old
+xbar_old`` with ``O = [C; C Ad]`` (least squares if ``O_new`` is not square). Optionally a
+known Schroeder multisine (``excitation_v``, the paper's +-20 V identification signal) is
+added to the command and fed to the estimator.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vibrogym.baselines.base import BaseController
+from vibrogym.baselines.lqg import LQGController, ObserverController
+from vibrogym.errors import ParameterError, ShapeError, check_range
+from vibrogym.identification.lvq import LVQ1, competitive_clustering
+from vibrogym.identification.spectral import (apparent_frequency, estimate_natural_frequencies,
+                                              schroeder_multisine)
+from vibrogym.plants import inverted_l as plant
+from vibrogym.plants.linear import LinearModel, modal_model
+
+__all__ = ["TableConfig", "SwitchingTable", "build_table", "cache_dir", "closed_loop_matrix",
+           "design_lqg", "SwitchedObserver", "LVQSwitchingController"]
+
+#: Bump when the algorithm of :func:`build_table` changes (part of the cache key).
+TABLE_VERSION = 1
+
+
+def cache_dir(path=None) -> Path:
+    """Cache folder: ``path``, else ``$VIBROGYM_CACHE``, else ``~/.cache/vibrogym``."""
+    if path is not None:
+        return Path(path)
+    env = os.environ.get("VIBROGYM_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "vibrogym"
+
+
+# ----------------------------------------------------------------------------- design tools
+def design_lqg(model: LinearModel, dt: float, Q, R, W, V, *, action_scale=220.0,
+               name: str = "lqg") -> LQGController:
+    """LQG for a continuous modal model (ZOH at ``dt``), designed in scaled coordinates.
+
+    The modal states of the inverted-L are in sqrt(kg) m (1e-5 ... 1e-4) while its sensor
+    gains are ~1e5 V per unit, which makes the Riccati equations badly scaled (python-control's
+    DARE refuses them). A diagonal change of state ``x = T z`` with ``T`` from the output
+    gains of each mode (positions by ``1/|c_k|``, velocities by ``w_k/|c_k|``) fixes that; the
+    controller's input-output behaviour does not depend on the state coordinates.
+    ``W`` is the covariance of the disturbance input ``E`` (held over a sample), ``V`` of
+    the sensor noise.
+    """
+    dm = model.discretize(dt)
+    n = dm.Ad.shape[0]
+    s = np.ones(n)
+    cols = np.abs(dm.C).max(axis=0)
+    omega = np.sqrt(np.maximum(-np.diag(model.A, -1)[0::2], 0.0)) if n % 2 == 0 else None
+    for i in range(0, n - 1, 2):
+        c = cols[i] if cols[i] > 0 else 1.0
+        s[i] = 1.0 / c
+        s[i + 1] = (omega[i // 2] if omega is not None and omega[i // 2] > 0 else 1.0) / c
+    Ti, T = np.diag(1.0 / s), np.diag(s)
+    return LQGController(Ti @ dm.Ad @ T, Ti @ dm.Bd, dm.C @ T, dm.D, Q, R, W, V,
+                         G=Ti @ dm.Ed, H=dm.F, action_scale=action_scale, dt=dt, name=name)
+
+
+def closed_loop_matrix(Ap, Bp, Cp, Dp, Ac, Bc, Cc, Dc) -> np.ndarray:
+    """Closed-loop state matrix of the plant ``(Ap, Bp, Cp, Dp)`` with the controller
+    ``xc+ = Ac xc + Bc y``, ``u = Cc xc + Dc y`` (the algebraic loop through ``Dc Dp`` solved)."""
+    m = Bp.shape[1]
+    M = np.linalg.inv(np.eye(m) - Dc @ Dp)
+    Ku = M @ Dc @ Cp  # u = Ku x + Kc xc
+    Kc = M @ Cc
+    top = np.hstack([Ap + Bp @ Ku, Bp @ Kc])
+    bot = np.hstack([Bc @ (Cp + Dp @ Ku), Ac + Bc @ Dp @ Kc])
+    return np.vstack([top, bot])
+
+
+def _spectral_radius(A) -> float:
+    return float(np.max(np.abs(np.linalg.eigvals(A))))
+
+
+class SwitchedObserver(ObserverController):
+    """:class:`ObserverController` whose model and gains can be replaced mid-episode.
+
+    Adds ``switch(...)`` (new matrices, the prior estimate handed over) and an optional
+    known additive command ``offset`` (physical units) in :meth:`act`, which the estimator
+    sees like the rest of the (clipped) command.
+    """
+
+    def switch(self, Ad, Bd, C, D, K, Mx, Mw=None, xbar=None) -> None:
+        counters = (self._saturated, self._steps)
+        ObserverController.__init__(self, Ad, Bd, C, D, K, Mx, Mw, action_scale=self.scale,
+                                    name=self.name)
+        self._saturated, self._steps = counters
+        if xbar is not None:
+            xbar = np.asarray(xbar, dtype=float)
+            if xbar.shape != (self.n_states,):
+                raise ShapeError(f"xbar has shape {xbar.shape}, expected ({self.n_states},)")
+            self._xbar = xbar.copy()
+
+    @property
+    def prior_estimate(self) -> np.ndarray:
+        """``x_hat[k|k-1]`` for the next measurement."""
+        return self._xbar.copy()
+
+    def act(self, observation, offset=None) -> np.ndarray:
+        if offset is None and not self.rows.size:
+            return super().act(observation)
+        y = np.asarray(observation, dtype=float)
+        if y.shape != (self.C.shape[0],) or not np.all(np.isfinite(y)):
+            raise ShapeError(f"observation must be finite with shape ({self.C.shape[0]},), got {y.shape}")
+        off = np.zeros(self.K.shape[0]) if offset is None else np.asarray(offset, dtype=float)
+        x_hat = self._Hx @ np.concatenate([self._xbar, self._q]) + self._Hy @ y
+        # with D != 0 the offset also enters the measurement update (y - D u)
+        x_hat = x_hat + np.linalg.solve(np.eye(self.n_states) - self.Mx @ self.D @ self.K,
+                                        -self.Mx @ self.D @ off)
+        u = -self.K @ x_hat + off
+        action = np.clip(u / self.scale, -1.0, 1.0)
+        self._saturated += bool(np.any(np.abs(u / self.scale) > 1.0))
+        u = action * self.scale
+        e = y - self.C @ self._xbar - self.D @ u
+        self._x_hat = self._xbar + self.Mx @ e
+        self._xbar = self.Ad @ self._x_hat + self.Bd @ u + self.Mw @ e
+        self._steps += 1
+        return action
+
+
+# ----------------------------------------------------------------------------- offline table
+@dataclass(frozen=True)
+class TableConfig:
+    """Everything the offline table depends on (with the members' models, the cache key).
+
+    Weights ``Q`` (1/V^2) and ``R`` (1/V^2) are the env's reward weights; ``process_noise_n``
+    is the std of the tip force per sample (N) for the Kalman filters, ``sensor_noise_v`` the
+    sensor noise std (V).
+    """
+
+    grid: tuple = field(default_factory=lambda: tuple(plant.paper_grid()))
+    dt: float = 0.005
+    check_modes: int = 6
+    design_modes: int = 2
+    Q: tuple = ((0.04, 0.0), (0.0, 0.04))
+    R: tuple = ((0.1 / 220.0**2, 0.0), (0.0, 0.1 / 220.0**2))
+    process_noise_n: float = 1e-3
+    sensor_noise_v: float = 0.02
+    rho0: float = 1.0
+    rho_factor: float = 2.0
+    rho_max: float = 1e8
+    stability_radius: float = 0.9999
+    region_radius: float = 0.999
+    n_start: int = 1
+    seed: int = 0
+    cluster_epochs: int = 30
+    lvq_epochs: int = 200
+    lvq_learning_rate: float = 0.02
+    action_scale: float = 220.0
+
+    def to_json(self) -> str:
+        d = asdict(self)
+        d["grid"] = [list(map(float, g)) for g in self.grid]
+        return json.dumps(d, sort_keys=True)
+
+
+@dataclass
+class SwitchingTable:
+    """The offline result: classes, their models and gains, the trained LVQ network."""
+
+    key: str
+    config: TableConfig
+    member_features: np.ndarray  # (n, 2) apparent f1, f2 (Hz)
+    member_labels: np.ndarray  # (n,)
+    member_radius: np.ndarray  # (n,) closed-loop spectral radius with the final class gains
+    centres: np.ndarray  # (N, 2) class centres in feature space (Hz)
+    class_freqs: np.ndarray  # (N, 2) true centre frequencies of the class models (Hz)
+    rho: np.ndarray  # (N,) control-weight multiplier per class
+    Ad: np.ndarray
+    Bd: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    K: np.ndarray
+    Mx: np.ndarray
+    Mw: np.ndarray
+    prototypes: np.ndarray
+    prototype_labels: np.ndarray
+    classes_tried: np.ndarray  # the N values of the formation loop
+    loaded_from_cache: bool = False
+
+    @property
+    def n_classes(self) -> int:
+        return self.centres.shape[0]
+
+    def lvq(self) -> LVQ1:
+        return LVQ1(self.n_classes).set_weights(self.prototypes, self.prototype_labels)
+
+    def classify(self, freqs) -> np.ndarray:
+        """Class index of each (f1, f2) row (apparent frequencies, Hz)."""
+        return self.lvq().predict(np.atleast_2d(freqs))
+
+    def gains(self, c: int):
+        """``(Ad, Bd, C, D, K, Mx, Mw)`` of class ``c``."""
+        return tuple(getattr(self, k)[c] for k in ("Ad", "Bd", "C", "D", "K", "Mx", "Mw"))
+
+    def member_closed_loop_radius(self, model, c: int) -> float:
+        """Closed-loop spectral radius of a discrete plant model with class ``c``'s controller."""
+        ctrl = ObserverController(*self.gains(c), action_scale=self.config.action_scale)
+        return _spectral_radius(closed_loop_matrix(model.Ad, model.Bd, model.C, model.D,
+                                                   *ctrl.realization()))
+
+
+def _member_data(cfg: TableConfig):
+    feats, freqs, sims, designs = [], [], [], []
+    for v, h, mass in cfg.grid:
+        p = plant.InvertedLParams(vertical_length=v, horizontal_length=h, tip_mass=mass)
+        sims.append(plant.linear_model(p, cfg.check_modes, static_correction=True).discretize(cfg.dt))
+        md = plant.modal_analysis(p, max(cfg.check_modes, cfg.design_modes))
+        f = md.omega[:2] / (2 * np.pi)
+        freqs.append(f)
+        feats.append(apparent_frequency(f, 1.0 / cfg.dt))
+        designs.append(plant.linear_model(p, cfg.design_modes))
+    return np.array(feats), np.array(freqs), sims, designs
+
+
+def _key(cfg: TableConfig, sims) -> str:
+    h = hashlib.sha256()
+    h.update(f"lvq_switching table v{TABLE_VERSION}".encode())
+    h.update(cfg.to_json().encode())
+    for s in sims:  # the plant itself: any change of the physics changes the key
+        for a in (s.Ad, s.Bd, s.C, s.D):
+            h.update(np.ascontiguousarray(np.round(a, 12)).tobytes())
+    return h.hexdigest()
+
+
+def _class_model(design: LinearModel, freqs_hz) -> LinearModel:
+    """Eq. 4 with the class centre frequencies and a member's shapes and damping."""
+    r = design.n_states // 2
+    w = np.sqrt(-np.diag(design.A, -1)[0::2])
+    zeta = -design.A[1::2, 1::2].diagonal() / (2 * w)
+    omega = np.asarray(freqs_hz, dtype=float)[:r] * 2 * np.pi
+    return modal_model(omega, zeta, design.B[1::2], design.C[:, 0::2],
+                       disturbance_shapes=design.E[1::2])
+
+
+def _design_class(cfg, design_member, freqs, rho):
+    W = np.array([[cfg.process_noise_n**2]])
+    V = cfg.sensor_noise_v**2 * np.eye(2)
+    return design_lqg(_class_model(design_member, freqs), cfg.dt, np.array(cfg.Q),
+                      rho * np.array(cfg.R), W, V, action_scale=cfg.action_scale)
+
+
+def _radii(ctrl, sims, members) -> np.ndarray:
+    real = ctrl.realization()
+    return np.array([_spectral_radius(closed_loop_matrix(sims[i].Ad, sims[i].Bd, sims[i].C,
+                                                         sims[i].D, *real)) for i in members])
+
+
+def build_table(cfg: TableConfig | None = None, *, cache: str | os.PathLike | None = None,
+                use_cache: bool = True) -> SwitchingTable:
+    """Run the offline class formation (see the module docstring), cached on disk.
+
+    The cache file ``lvq_table_<key>.npz`` in :func:`cache_dir` is keyed by a SHA-256 of
+    the config, :data:`TABLE_VERSION` and every member's simulation model, so any change of
+    the plant, the grid or a design parameter builds a new table.
+    """
+    cfg = TableConfig() if cfg is None else cfg
+    check_range("stability_radius", cfg.stability_radius, 0.0, 1.0)
+    check_range("region_radius", cfg.region_radius, 0.0, cfg.stability_radius)
+    check_range("rho_factor", cfg.rho_factor, 1.0 + 1e-9, 1e3)
+    feats, freqs, sims, designs = _member_data(cfg)
+    key = _key(cfg, sims)
+    path = cache_dir(cache) / f"lvq_table_{key[:24]}.npz"
+    if use_cache and path.exists():
+        with np.load(path, allow_pickle=False) as z:
+            if str(z["key"]) == key:
+                data = {k: z[k] for k in z.files if k != "key"}
+                return SwitchingTable(key=key, config=cfg, loaded_from_cache=True, **data)
+    n = len(cfg.grid)
+    for N in range(int(cfg.n_start), n + 1):
+        centres, labels = competitive_clustering(feats, N, seed=cfg.seed, epochs=cfg.cluster_epochs)
+        classes, ok = [], True
+        for c in range(N):
+            members = np.flatnonzero(labels == c)
+            true_centre = freqs[members].mean(axis=0)
+            medoid = members[np.argmin(((freqs[members] - true_centre) ** 2).sum(axis=1))]
+            try:
+                ctrl = _design_class(cfg, designs[medoid], true_centre, cfg.rho0)
+                stable = bool(np.all(_radii(ctrl, sims, members) < cfg.stability_radius))
+            except (ValueError, ArithmeticError, np.linalg.LinAlgError, Warning):
+                stable = False
+            if not stable:
+                ok = False
+                break
+            classes.append((members, medoid, true_centre))
+        if ok:
+            break
+    else:
+        raise ParameterError("class formation did not converge: some member is unstable with "
+                             "every class design (raise rho0 or stability_radius)")
+    tried = np.arange(int(cfg.n_start), N + 1)
+    mats = {k: [] for k in ("Ad", "Bd", "C", "D", "K", "Mx", "Mw")}
+    rho = np.empty(N)
+    radius = np.empty(n)
+    for c, (members, medoid, true_centre) in enumerate(classes):
+        r = cfg.rho0
+        while True:
+            ctrl = _design_class(cfg, designs[medoid], true_centre, r)
+            rad = _radii(ctrl, sims, members)
+            if np.all(rad <= cfg.region_radius):
+                break
+            r *= cfg.rho_factor
+            if r > cfg.rho_max:
+                raise ParameterError(f"class {c}: no control weight up to rho_max = {cfg.rho_max:g} "
+                                     f"puts all poles in |z| <= {cfg.region_radius}")
+        rho[c] = r
+        radius[members] = rad
+        for k, v in zip(mats, (ctrl.Ad, ctrl.Bd, ctrl.C, ctrl.D, ctrl.K, ctrl.Mx, ctrl.Mw)):
+            mats[k].append(v)
+    net = LVQ1(N).fit(feats, labels, epochs=cfg.lvq_epochs, learning_rate=cfg.lvq_learning_rate,
+                      seed=cfg.seed)
+    data = dict(member_features=feats, member_labels=labels, member_radius=radius,
+                centres=centres, class_freqs=np.array([t for _, _, t in classes]), rho=rho,
+                prototypes=net.prototypes, prototype_labels=net.prototype_labels,
+                classes_tried=tried, **{k: np.array(v) for k, v in mats.items()})
+    if use_cache:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp.npz")
+        np.savez(tmp, key=np.array(key), **data)
+        os.replace(tmp, path)
+    return SwitchingTable(key=key, config=cfg, **data)
+
+
+def table_config_from_env(env, grid=None, **overrides) -> TableConfig:
+    """:class:`TableConfig` with the env's sample time, weights, noise and model orders."""
+    u = env.unwrapped
+    Q, R = u.cost_weights()
+    kw = dict(dt=float(u.dt), Q=tuple(map(tuple, np.asarray(Q, float))),
+              R=tuple(map(tuple, np.asarray(R, float))), check_modes=int(u.sim_modes),
+              design_modes=int(u.design_modes), sensor_noise_v=float(u.sensor_noise_v),
+              action_scale=float(np.asarray(u.action_scale).ravel()[0]))
+    if grid is not None:
+        kw["grid"] = tuple(tuple(map(float, g)) for g in grid)
+    kw.update(overrides)
+    return TableConfig(**kw)
+
+
+# ----------------------------------------------------------------------------- online
+class LVQSwitchingController(BaseController):
+    """Online classification switching (see the module docstring).
+
+    Parameters
+    ----------
+    table : :class:`SwitchingTable`.
+    window : R, samples between identifications (the paper: 512 or 256).
+    initial_class : class used until the first switch (e.g. that of the 2 g design).
+    channels : sensor columns whose PSDs are summed (default both).
+    min_prominence : smallest peak-to-median PSD ratio of both peaks for a switch.
+    excitation_v : peak of the known multisine added to the command (V; 0 = off).
+    """
+
+    name = "lvq_switching"
+
+    def __init__(self, table: SwitchingTable, *, window: int = 512, initial_class: int = 0,
+                 channels=None, min_prominence: float = 20.0, excitation_v: float = 0.0):
+        super().__init__((2,))
+        self.table = table
+        self.window = int(check_range("window", window, 32, 10**6))
+        self.initial_class = int(check_range("initial_class", initial_class, 0, table.n_classes - 1))
+        self.channels = channels
+        self.min_prominence = check_range("min_prominence", min_prominence, 0.0, np.inf)
+        self.excitation_v = check_range("excitation_v", excitation_v, 0.0, table.config.action_scale)
+        self._lvq = table.lvq()
+        fs = 1.0 / table.config.dt
+        f = table.member_features
+        self.f_range = (max(0.5 * f[:, 0].min(), 1.0), fs / 2)
+        self._excitation = (schroeder_multisine(table.config.action_scale and 4096, fs, (2.0, fs / 2 - 1.0),
+                                                self.excitation_v, 2) if self.excitation_v else None)
+        self.observer = SwitchedObserver(*table.gains(self.initial_class)[:5],
+                                         table.Mx[self.initial_class], table.Mw[self.initial_class],
+                                         action_scale=table.config.action_scale, name=self.name)
+        self.reset()
+
+    @classmethod
+    def from_env(cls, env, window: int = 512, *, grid=None, cache=None, initial_tip_mass=None,
+                 table_overrides: dict | None = None, **kwargs) -> "LVQSwitchingController":
+        """Build (or load) the table for ``env`` and start in the class of its nominal
+        configuration (or of ``initial_tip_mass``, kg, on the nominal limbs)."""
+        cfg = table_config_from_env(env, grid, **(table_overrides or {}))
+        table = build_table(cfg, cache=cache)
+        nom = env.unwrapped.nominal
+        mass = nom.tip_mass if initial_tip_mass is None else initial_tip_mass
+        f0 = plant.natural_frequencies(nom.vertical_length, nom.horizontal_length, mass, 2)
+        c0 = int(table.classify(apparent_frequency(f0, 1.0 / cfg.dt))[0])
+        return cls(table, window=window, initial_class=c0, **kwargs)
+
+    def reset(self, seed: int | None = None) -> None:
+        self.current = self.initial_class
+        Ad, Bd, C, D, K, Mx, Mw = self.table.gains(self.current)
+        self.observer.switch(Ad, Bd, C, D, K, Mx, Mw)
+        self.observer.reset()
+        self._buffer = []
+        self._k = 0
+        self.switches = 0
+        self.identifications = 0
+        self.rejected = 0
+        self.history = []  # (step, f1, f2, class)
+
+    def _classify_window(self) -> None:
+        y = np.asarray(self._buffer)
+        self._buffer = []
+        self.identifications += 1
+        est = estimate_natural_frequencies(y, 1.0 / self.table.config.dt, 2, self.f_range,
+                                           channels=self.channels)
+        if not est.found or np.min(est.prominence) < self.min_prominence:
+            self.rejected += 1
+            return
+        c = int(self._lvq.predict(est.frequencies[None, :])[0])
+        self.history.append((self._k, float(est.frequencies[0]), float(est.frequencies[1]), c))
+        if c != self.current:
+            old = self.observer
+            O_old = np.vstack([old.C, old.C @ old.Ad])
+            Ad, Bd, C, D, K, Mx, Mw = self.table.gains(c)
+            O_new = np.vstack([C, C @ Ad])
+            xbar = np.linalg.lstsq(O_new, O_old @ old.prior_estimate, rcond=None)[0]
+            self.observer.switch(Ad, Bd, C, D, K, Mx, Mw, xbar=xbar)
+            self.current = c
+            self.switches += 1
+
+    def act(self, observation) -> np.ndarray:
+        y = np.asarray(observation, dtype=float).reshape(-1)
+        self._buffer.append(y)
+        if len(self._buffer) >= self.window:
+            self._classify_window()
+        off = None if self._excitation is None else self._excitation[self._k % self._excitation.shape[0]]
+        self._k += 1
+        return self.observer.act(y, offset=off)
+
+    def episode_info(self) -> dict[str, Any]:
+        return {"class": self.current, "switches": self.switches,
+                "identifications": self.identifications, "rejected_windows": self.rejected,
+                "history": list(self.history), "n_classes": self.table.n_classes,
+                **self.observer.episode_info()}

@@ -1,0 +1,100 @@
+"""Baselines for the linear structural envs (inverted-L, beam) and generic ones (open loop).
+
+Every design reads the env's design interface: ``design_model(**model_options)`` (the
+nominal or reduced continuous model), ``dt``, ``action_scale``, ``cost_weights()`` (the
+reward's Q, R, so LQG minimises the agents' cost) and ``design_noise()``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vibrogym.baselines.base import BaseController
+from vibrogym.baselines.lqg import LQGController
+from vibrogym.baselines.pole_placement import PolePlacementController
+from vibrogym.baselines.registry import register, windowed
+from vibrogym.errors import ParameterError, check_range
+
+STRUCTURES = ("vibrogym/InvertedL-v0", "vibrogym/ViscoelasticBeam-v0")
+
+
+class OpenLoop(BaseController):
+    """Zero action: the uncontrolled structure (the reference of every attenuation)."""
+
+    name = "open_loop"
+    supports_batch = True
+
+    def act(self, observation):
+        obs = np.asarray(observation)
+        shape = obs.shape[:-1] + self.action_shape if obs.ndim > 1 else self.action_shape
+        return np.zeros(shape, dtype=np.float32)
+
+
+@register("open_loop", "zero action (uncontrolled plant)")
+def _open_loop(env):
+    return OpenLoop(env.action_space.shape)
+
+
+def _design_setup(env, model_options: dict, disturbance_std, sensor_std):
+    model = env.design_model(**model_options)
+    dmodel = model.discretize(env.dt)
+    noise = env.design_noise()
+    d_std = np.atleast_1d(noise["disturbance_std"] if disturbance_std is None else disturbance_std)
+    s_std = np.atleast_1d(noise["sensor_std"] if sensor_std is None else sensor_std)
+    # A noise-free sensor would make the Kalman problem singular: floor it at 1e-6 of the
+    # model's output scale (documented design choice, not a physical noise level).
+    s_std = np.maximum(np.broadcast_to(s_std, (model.n_outputs,)), 1e-9)
+    W = np.diag(np.broadcast_to(d_std, (model.n_disturbances,)) ** 2)
+    V = np.diag(s_std**2)
+    return model, dmodel, W, V
+
+
+@register("lqg", "discrete LQG (LQR + steady-state Kalman) on the env's design model, "
+                 "weights from the reward", env_ids=STRUCTURES)
+def _lqg(env, *, disturbance_std=None, sensor_std=None, control_weight_scale: float = 1.0,
+         integral_rows=None, **model_options):
+    """LQG with the reward's weights; ``control_weight_scale`` multiplies R (e.g. the thesis's
+    R2 study); ``model_options`` go to ``env.design_model`` (payload, reduced-model name)."""
+    scale = check_range("control_weight_scale", control_weight_scale, 1e-9, 1e9)
+    model, dmodel, W, V = _design_setup(env, model_options, disturbance_std, sensor_std)
+    Q, R = env.cost_weights()
+    ctrl = LQGController.from_model(dmodel, Q, R * scale, W, V, action_scale=env.action_scale,
+                                    integral_rows=integral_rows, name="lqg")
+    return windowed(env, ctrl, model.n_outputs)
+
+
+@register("pole_placement", "observer-based state feedback, multi-input pole placement "
+                            "(thesis 5.1) with G0 optimised for the reward's LQ cost",
+          env_ids=STRUCTURES)
+def _pole_placement(env, *, damping: float = 0.2, observer_speedup: float = 1.0,
+                    observer_damping: float = 0.5, method: str = "optimal", **model_options):
+    """Poles: the design model's natural frequencies with damping ratio ``damping``;
+    observer poles at ``observer_speedup`` times those frequencies with ``observer_damping``;
+    both mapped to the z-plane by ``z = exp(s dt)``. ``method`` as in
+    :class:`~vibrogym.baselines.pole_placement.PolePlacementController`.
+
+    Defaults from a scan on the inverted-L (damping 0.1-0.3, speed-up 1-1.2, observer
+    damping 0.3-0.7: all stable on the 6-mode simulation, impulse return -0.80 to -0.95; the
+    earlier choice of a 2x faster observer put the second mode's observer poles above the
+    Nyquist frequency, where ``exp(s dt)`` aliases them, and the loop was unstable)."""
+    zeta = check_range("damping", damping, 0.0, 0.99)
+    speed = check_range("observer_speedup", observer_speedup, 0.1, 100.0)
+    zeta_o = check_range("observer_damping", observer_damping, 0.0, 0.99)
+    model, dmodel, _, _ = _design_setup(env, model_options, None, None)
+    wn, _ = model.natural_frequencies()
+
+    def z_poles(w, z):
+        s = -z * w + 1j * w * np.sqrt(1 - z * z)
+        if np.any(s.imag * env.dt >= np.pi):
+            raise ParameterError(f"requested poles up to {s.imag.max() / (2 * np.pi):.1f} Hz "
+                                 f"(damped) lie above the Nyquist frequency "
+                                 f"{0.5 / env.dt:.1f} Hz; lower observer_speedup or damping")
+        return np.exp(np.concatenate([s, s.conj()]) * env.dt)
+
+    Q, R = env.cost_weights()
+    Qx = dmodel.C.T @ Q @ dmodel.C
+    ctrl = PolePlacementController(dmodel.Ad, dmodel.Bd, dmodel.C, dmodel.D,
+                                   z_poles(wn, zeta), z_poles(speed * wn, zeta_o),
+                                   method=method, Q=Qx, R=R, action_scale=env.action_scale,
+                                   name="pole_placement")
+    return windowed(env, ctrl, model.n_outputs)

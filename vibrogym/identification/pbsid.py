@@ -1,0 +1,278 @@
+"""Predictor-based subspace identification (PBSID-opt) and an open-loop PO-MOESP baseline.
+
+PBSID-opt (Chiuso 2007; Houtzager, van Wingerden, Verhaegen 2009), as used by Balini et al.
+2010, sec. II (their eqs. 1-33), for the innovation model
+``x[k+1] = A x[k] + B u[k] + K e[k]``, ``y[k] = C x[k] + D u[k] + e[k]``:
+
+1. VARX Markov parameters ``Xi = [C K~, D]`` (``K~`` the predictor's extended
+   controllability matrix, ``z = [u; y]``) from ``y[k] = Xi [z[k-p]; ...; z[k-1]; u[k]]``
+   by Tikhonov-regularised least squares, the regularisation ``rho`` chosen by generalised
+   cross-validation (computed from one SVD of the regressor, eq. 20).
+2. ``Gamma K~`` built from the first block row ``C K~`` by shifting (eq. 27, ``A_K^p ~ 0``),
+   SVD of ``(Gamma K~) Z`` (eq. 29), order ``n`` from the singular-value gap, state sequence
+   ``X = Sigma_n^(1/2) V_n'`` (eq. 31).
+3. ``[C, D]`` by least squares on the output equation (eq. 32), then ``[A, B, K]`` on the
+   state equation with the residual ``E = Y - C X - D U`` (eq. 33).
+
+Order rule (documented choice, from the issue-4 study): the largest ``n <= n_max`` with
+``s_n / s_(n+1) > gap_ratio`` (default 2), i.e. the last clear drop in the singular values.
+
+Closed loop: the regression uses only past ``z`` (and ``u[k]`` when ``D`` is estimated), so
+it stays consistent with feedback as long as the loop has a delay or ``D = 0`` is assumed;
+with a controller with direct feed-through (``u[k]`` depends on ``y[k]``, as the rig's
+sampled PD) use ``feedthrough=False`` (the default: a current command does not reach the
+gap instantly, so the sampled plant has ``D = 0``).
+
+Scaling: each input and output channel is divided by its standard deviation before step 1
+(so ``rho`` acts on comparable columns); the returned model is in the original units.
+
+:func:`moesp` is the PO-MOESP open-loop method (Verhaegen 1994: LQ factorisation of
+``[U_f; W_p; Y_f]``, past inputs and outputs as instruments, ``A`` from the shift invariance
+of the observability matrix); with feedback its future inputs correlate with the noise and
+the estimates are biased: the comparison in ``docs/amb.md``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+
+from vibrogym.errors import ParameterError, ShapeError
+
+
+@dataclass(frozen=True)
+class IdentifiedModel:
+    """Discrete-time innovation model identified from data (sample time ``dt``, s)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    K: np.ndarray | None
+    dt: float
+    singular_values: np.ndarray
+    order: int
+    rho: float = 0.0
+
+    def poles(self) -> np.ndarray:
+        """Discrete poles (eigenvalues of ``A``)."""
+        return np.linalg.eigvals(self.A)
+
+    def continuous_poles(self) -> np.ndarray:
+        """Continuous-time equivalents ``log(z) / dt`` (rad/s; complex log for negative z)."""
+        return np.log(self.poles().astype(complex)) / self.dt
+
+    def to_control(self):
+        """``control.StateSpace`` (discrete, ``dt``) from ``u`` to ``y``."""
+        import control
+
+        return control.ss(self.A, self.B, self.C, self.D, self.dt)
+
+
+def _check_data(u, y) -> tuple[np.ndarray, np.ndarray]:
+    u = np.asarray(u, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if u.ndim == 1:
+        u = u[:, None]
+    if y.ndim == 1:
+        y = y[:, None]
+    if u.ndim != 2 or y.ndim != 2 or u.shape[0] != y.shape[0]:
+        raise ShapeError(f"u and y must be (N, r) and (N, l) with the same N, got {u.shape} "
+                         f"and {y.shape}")
+    if not (np.isfinite(u).all() and np.isfinite(y).all()):
+        raise ParameterError("u and y must be finite (found NaN or inf)")
+    return u, y
+
+
+def _block_past(z: np.ndarray, p: int) -> np.ndarray:
+    """``(p m, N - p)`` matrix whose column ``j`` is ``[z[j]; ...; z[j+p-1]]`` (oldest first)."""
+    N, m = z.shape
+    cols = N - p
+    idx = np.arange(p)[:, None] + np.arange(cols)[None, :]
+    return z[idx].transpose(0, 2, 1).reshape(p * m, cols)
+
+
+def gcv_ridge(Phi: np.ndarray, Y: np.ndarray, rho_grid=None) -> tuple[np.ndarray, float]:
+    """Tikhonov-regularised LS ``min ||Y - Xi Phi||^2 + rho^2 ||Xi||^2`` with GCV for ``rho``.
+
+    ``Phi`` (d, N) regressor, ``Y`` (l, N). With ``Phi = U S V'`` the solution is
+    ``Xi = Y V diag(s / (s^2 + rho^2)) U'`` and the GCV function
+    ``N ||Y - Xi Phi||^2 / (N - sum s^2/(s^2 + rho^2))^2`` is minimised over ``log rho``
+    (grid search, then a bounded scalar refinement). Returns ``(Xi, rho)``.
+    """
+    U, s, Vt = np.linalg.svd(Phi, full_matrices=False)
+    b = Y @ Vt.T  # (l, d) coordinates of Y in the row space of Phi
+    yy = float(np.sum(Y * Y))
+    N = Phi.shape[1]
+    b2 = np.sum(b * b, axis=0)
+
+    def gcv(log_rho):
+        r2 = np.exp(2.0 * log_rho)
+        f = s**2 / (s**2 + r2)
+        res = yy - np.sum((2 * f - f * f) * b2)
+        return N * max(res, 0.0) / (N - f.sum()) ** 2
+
+    if rho_grid is None:
+        smax = s[0] if s.size else 1.0
+        rho_grid = smax * np.logspace(-8, 0, 33)
+    logs = np.log(np.asarray(rho_grid, dtype=float))
+    vals = np.array([gcv(v) for v in logs])
+    k = int(np.argmin(vals))
+    lo, hi = logs[max(k - 1, 0)], logs[min(k + 1, logs.size - 1)]
+    if hi > lo:
+        opt = scipy.optimize.minimize_scalar(gcv, bounds=(lo, hi), method="bounded")
+        log_rho = float(opt.x) if opt.fun <= vals[k] else float(logs[k])
+    else:
+        log_rho = float(logs[k])
+    rho = float(np.exp(log_rho))
+    Xi = (b * (s / (s**2 + rho**2))) @ U.T
+    return Xi, rho
+
+
+def select_order(sv: np.ndarray, gap_ratio: float = 2.0, n_max: int | None = None) -> int:
+    """Largest ``n <= n_max`` with ``sv[n-1] / sv[n] > gap_ratio`` (1 if there is none)."""
+    sv = np.asarray(sv, dtype=float)
+    n_max = sv.size - 1 if n_max is None else min(int(n_max), sv.size - 1)
+    ratios = sv[:n_max] / np.maximum(sv[1:n_max + 1], np.finfo(float).tiny)
+    hits = np.flatnonzero(ratios > gap_ratio)
+    return int(hits[-1] + 1) if hits.size else 1
+
+
+def _scale(u, y):
+    su = u.std(axis=0)
+    sy = y.std(axis=0)
+    if np.any(su == 0) or np.any(sy == 0):
+        raise ParameterError("every input and output channel must vary (zero std found)")
+    return su, sy
+
+
+def pbsid_opt(u, y, p: int = 20, f: int | None = None, order: int | None = None,
+              dt: float = 1.0, feedthrough: bool = False, gap_ratio: float = 2.0,
+              n_max: int = 20) -> IdentifiedModel:
+    """PBSID-opt identification from (closed-loop) data.
+
+    Parameters
+    ----------
+    u : (N, r) inputs, y : (N, l) outputs (means are removed here).
+    p, f : past and future window lengths (``f <= p``; default ``f = p``).
+    order : model order, or None to select it by :func:`select_order`.
+    dt : sample time (s) stored in the model.
+    feedthrough : estimate ``D`` (False: ``D = 0``, required with a feed-through controller).
+    gap_ratio, n_max : order rule parameters.
+
+    Returns
+    -------
+    IdentifiedModel with ``K`` the Kalman (innovation) gain and the singular values of
+    ``(Gamma K~) Z``.
+    """
+    u, y = _check_data(u, y)
+    f = p if f is None else int(f)
+    if not (isinstance(p, (int, np.integer)) and p >= 1 and 1 <= f <= p):
+        raise ParameterError(f"windows p = {p!r}, f = {f!r} must satisfy 1 <= f <= p")
+    N, r = u.shape
+    ell = y.shape[1]
+    if N < 4 * p * (r + ell):
+        raise ParameterError(f"N = {N} samples is too short for p = {p}: need at least "
+                             f"{4 * p * (r + ell)}")
+    u = u - u.mean(axis=0)
+    y = y - y.mean(axis=0)
+    su, sy = _scale(u, y)
+    us, ys = u / su, y / sy
+    m = r + ell
+    z = np.hstack([us, ys])
+    Zp = _block_past(z[:-1], p)  # columns k = p..N-1: [z[k-p]; ...; z[k-1]]
+    Y = ys[p:].T
+    U = us[p:].T
+    Phi = np.vstack([Zp, U]) if feedthrough else Zp
+    Xi, rho = gcv_ridge(Phi, Y)
+    CK = Xi[:, :p * m]
+    D = Xi[:, p * m:] if feedthrough else np.zeros((ell, r))
+    # eq. 27: block row i is [0 (i blocks), CK(:, 0:(p-i) m)]
+    GK = np.zeros((f * ell, p * m))
+    for i in range(f):
+        GK[i * ell:(i + 1) * ell, i * m:] = CK[:, :(p - i) * m]
+    Us, sv, Vt = np.linalg.svd(GK @ Zp, full_matrices=False)
+    n = select_order(sv, gap_ratio, n_max) if order is None else int(order)
+    if not 1 <= n <= min(f * ell, sv.size):
+        raise ParameterError(f"order = {n} must be in [1, {min(f * ell, sv.size)}]")
+    X = np.sqrt(sv[:n])[:, None] * Vt[:n]  # (n, N - p), states at k = p..N-1
+    # eq. 32: C, D
+    if feedthrough:
+        CD = np.linalg.lstsq(np.vstack([X, U]).T, Y.T, rcond=None)[0].T
+        C, D = CD[:, :n], CD[:, n:]
+    else:
+        C = np.linalg.lstsq(X.T, Y.T, rcond=None)[0].T
+    E = Y - C @ X - D @ U
+    # eq. 33: A, B, K
+    reg = np.vstack([X[:, :-1], U[:, :-1], E[:, :-1]])
+    ABK = np.linalg.lstsq(reg.T, X[:, 1:].T, rcond=None)[0].T
+    A, B, K = ABK[:, :n], ABK[:, n:n + r], ABK[:, n + r:]
+    # back to physical units: u = su us, y = sy ys
+    B = B / su[None, :]
+    K = K / sy[None, :]
+    C = C * sy[:, None]
+    D = D * sy[:, None] / su[None, :]
+    return IdentifiedModel(A, B, C, D, K, float(dt), sv, n, rho)
+
+
+def moesp(u, y, f: int = 20, order: int | None = None, dt: float = 1.0,
+          feedthrough: bool = False, gap_ratio: float = 2.0, n_max: int = 20) -> IdentifiedModel:
+    """PO-MOESP (open-loop subspace method) with past inputs/outputs as instruments.
+
+    ``f`` is both the past and the future block size. ``A, C`` come from the shift
+    invariance of the estimated observability matrix; ``B, D`` (and the initial state) from
+    linear least squares on the output equation. Consistent for open-loop data with white
+    measurement noise; biased with feedback (the future inputs correlate with the noise).
+    """
+    u, y = _check_data(u, y)
+    u = u - u.mean(axis=0)
+    y = y - y.mean(axis=0)
+    su, sy = _scale(u, y)
+    us, ys = u / su, y / sy
+    N, r = us.shape
+    ell = ys.shape[1]
+    cols = N - 2 * f + 1
+    if cols < 4 * f * (r + ell):
+        raise ParameterError(f"N = {N} samples is too short for f = {f}")
+
+    def hank(x, start):
+        idx = start + np.arange(f)[:, None] + np.arange(cols)[None, :]
+        return x[idx].transpose(0, 2, 1).reshape(f * x.shape[1], cols)
+
+    Up, Uf = hank(us, 0), hank(us, f)
+    Yp, Yf = hank(ys, 0), hank(ys, f)
+    H = np.vstack([Uf, Up, Yp, Yf]) / np.sqrt(cols)
+    R = np.linalg.qr(H.T, mode="r").T  # lower-triangular L of H = L Q
+    a, b = f * r, f * r + f * (r + ell)
+    L32 = R[b:, a:b]
+    Us, sv, _ = np.linalg.svd(L32, full_matrices=False)
+    n = select_order(sv, gap_ratio, n_max) if order is None else int(order)
+    G = Us[:, :n] * np.sqrt(sv[:n])
+    C = G[:ell]
+    A = np.linalg.lstsq(G[:-ell], G[ell:], rcond=None)[0]
+    # B, D from the Toeplitz relation Gperp' L31 L11^-1 = Gperp' T_f (Verhaegen & Dewilde
+    # 1992), linear in (B, D) once A and C are known; no simulation of the (unstable) model.
+    Mperp = Us[:, n:].T
+    q = Mperp.shape[0]
+    RHS = Mperp @ R[b:, :a] @ np.linalg.inv(R[:a, :a])
+    powers = [np.eye(n)]
+    for _ in range(f):
+        powers.append(A @ powers[-1])
+    Mi = [Mperp[:, i * ell:(i + 1) * ell] for i in range(f)]
+    rows_B, rows_D, rhs = [], [], []
+    for j in range(f):
+        Nj = sum((Mi[i] @ C @ powers[i - j - 1] for i in range(j + 1, f)), np.zeros((q, n)))
+        rows_B.append(np.kron(np.eye(r), Nj))
+        rows_D.append(np.kron(np.eye(r), Mi[j]))
+        rhs.append(RHS[:, j * r:(j + 1) * r].reshape(-1, order="F"))
+    regs = [np.vstack(rows_B)] + ([np.vstack(rows_D)] if feedthrough else [])
+    theta = np.linalg.lstsq(np.hstack(regs), np.concatenate(rhs), rcond=None)[0]
+    B = theta[:n * r].reshape(n, r, order="F")
+    D = theta[n * r:].reshape(ell, r, order="F") if feedthrough else np.zeros((ell, r))
+    B = B / su[None, :]
+    C = C * sy[:, None]
+    D = D * sy[:, None] / su[None, :]
+    return IdentifiedModel(A, B, C, D, None, float(dt), sv, n, 0.0)
