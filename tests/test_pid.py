@@ -74,7 +74,7 @@ def test_derivative_filter_matches_continuous_response():
 
 def test_clamping_anti_windup_reduces_overshoot():
     """Large setpoint step through a tight actuator limit: with clamping the overshoot is at
-    most 20 % of the one without (measured: about 1 % vs 66 %)."""
+    most 20 % of the one without (measured: 4.3 % vs 40.7 % of the step)."""
     dt = 0.01
     dm = _first_order(dt)
     runs = {}

@@ -15,7 +15,7 @@ import sys
 from vibrogym import __version__
 
 #: Subcommands in the order ``--help`` lists them (module names under vibrogym.commands).
-COMMANDS = ("list",)
+COMMANDS = ("list", "evaluate", "bench", "leaderboard", "plot")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -172,6 +172,7 @@ class TrainResult:
     wall_time_s: float
     metrics: dict[str, float]
     evaluations: list[dict[str, Any]]
+    model: Any = dataclasses.field(default=None, repr=False)  # the trained SB3 model
 
 
 def _checkpoint_sibling(checkpoint: Path, kind: str) -> Path | None:
@@ -286,6 +287,8 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
         print(f"resume: the checkpoint already has {model.num_timesteps} >= {total} steps; "
               "nothing to train", file=sys.stderr)
     metrics = eval_cb.evaluate(log=remaining > 0)
+    if remaining > 0:
+        model.logger.dump(model.num_timesteps)
     eval_cb.env.close()
     (logs / "evaluations.json").write_text(json.dumps(eval_cb.history, indent=1) + "\n",
                                            encoding="utf-8")
@@ -296,7 +299,7 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
                        name=name)
     env.close()
     return TrainResult(agent, seed, int(model.num_timesteps), time.perf_counter() - t0,
-                       metrics, eval_cb.history)
+                       metrics, eval_cb.history, model)
 
 
 __all__ = ["EvalCallback", "EvalSettings", "TrainResult", "algo_class", "default_metrics",

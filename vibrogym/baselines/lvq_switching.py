@@ -142,7 +142,7 @@ class SwitchedObserver(ObserverController):
         return self._xbar.copy()
 
     def act(self, observation, offset=None) -> np.ndarray:
-        if offset is None and not self.rows.size:
+        if offset is None:
             return super().act(observation)
         y = np.asarray(observation, dtype=float)
         if y.shape != (self.C.shape[0],) or not np.all(np.isfinite(y)):
@@ -170,7 +170,7 @@ class TableConfig:
 
     Weights ``Q`` (1/V^2) and ``R`` (1/V^2) are the env's reward weights; ``process_noise_n``
     is the std of the tip force per sample (N) for the Kalman filters, ``sensor_noise_v`` the
-    sensor noise std (V).
+    (fictitious) sensor noise std (V); defaults = the env's ``design_noise()``.
     """
 
     grid: tuple = field(default_factory=lambda: tuple(plant.paper_grid()))
@@ -179,13 +179,13 @@ class TableConfig:
     design_modes: int = 2
     Q: tuple = ((0.04, 0.0), (0.0, 0.04))
     R: tuple = ((0.1 / 220.0**2, 0.0), (0.0, 0.1 / 220.0**2))
-    process_noise_n: float = 1e-3
-    sensor_noise_v: float = 0.02
-    rho0: float = 1.0
+    process_noise_n: float = 0.01
+    sensor_noise_v: float = 1.0
+    rho0: float = 3.0
     rho_factor: float = 2.0
     rho_max: float = 1e8
     stability_radius: float = 0.9999
-    region_radius: float = 0.999
+    region_radius: float = 0.99
     n_start: int = 1
     seed: int = 0
     cluster_epochs: int = 30
@@ -370,9 +370,12 @@ def table_config_from_env(env, grid=None, **overrides) -> TableConfig:
     """:class:`TableConfig` with the env's sample time, weights, noise and model orders."""
     u = env.unwrapped
     Q, R = u.cost_weights()
+    noise = u.design_noise()
     kw = dict(dt=float(u.dt), Q=tuple(map(tuple, np.asarray(Q, float))),
-              R=tuple(map(tuple, np.asarray(R, float))), check_modes=int(u.sim_modes),
-              design_modes=int(u.design_modes), sensor_noise_v=float(u.sensor_noise_v),
+              R=tuple(map(tuple, np.asarray(R, float))), check_modes=int(u.core.sim_modes),
+              design_modes=int(u.core.design_modes),
+              process_noise_n=float(np.max(noise["disturbance_std"])),
+              sensor_noise_v=float(np.max(noise["sensor_std"])),
               action_scale=float(np.asarray(u.action_scale).ravel()[0]))
     if grid is not None:
         kw["grid"] = tuple(tuple(map(float, g)) for g in grid)
@@ -409,10 +412,9 @@ class LVQSwitchingController(BaseController):
         fs = 1.0 / table.config.dt
         f = table.member_features
         self.f_range = (max(0.5 * f[:, 0].min(), 1.0), fs / 2)
-        self._excitation = (schroeder_multisine(table.config.action_scale and 4096, fs, (2.0, fs / 2 - 1.0),
-                                                self.excitation_v, 2) if self.excitation_v else None)
-        self.observer = SwitchedObserver(*table.gains(self.initial_class)[:5],
-                                         table.Mx[self.initial_class], table.Mw[self.initial_class],
+        self._excitation = (schroeder_multisine(1024, fs, (2.0, fs / 2 - 1.0), self.excitation_v,
+                                                2, period=1024) if self.excitation_v else None)
+        self.observer = SwitchedObserver(*table.gains(self.initial_class),
                                          action_scale=table.config.action_scale, name=self.name)
         self.reset()
 
@@ -423,7 +425,7 @@ class LVQSwitchingController(BaseController):
         configuration (or of ``initial_tip_mass``, kg, on the nominal limbs)."""
         cfg = table_config_from_env(env, grid, **(table_overrides or {}))
         table = build_table(cfg, cache=cache)
-        nom = env.unwrapped.nominal
+        nom = env.unwrapped.core.nominal
         mass = nom.tip_mass if initial_tip_mass is None else initial_tip_mass
         f0 = plant.natural_frequencies(nom.vertical_length, nom.horizontal_length, mass, 2)
         c0 = int(table.classify(apparent_frequency(f0, 1.0 / cfg.dt))[0])

@@ -46,9 +46,9 @@ def _env_id(env) -> str | None:
 
 
 def available(env=None) -> list[str]:
-    """Registered baseline names (those that apply to ``env`` when given)."""
+    """Registered baseline names (those that apply to ``env`` when given: an env or an id)."""
     _load_builtin()
-    env_id = None if env is None else _env_id(env)
+    env_id = env if isinstance(env, str) or env is None else _env_id(env)
     return sorted(name for name, spec in _REGISTRY.items()
                   if env is None or spec.env_ids is None or env_id in spec.env_ids)
 

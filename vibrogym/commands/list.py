@@ -1,25 +1,30 @@
-"""``vibrogym list``: the registered envs and their named scenarios."""
+"""``vibrogym list``: registered envs with their named scenarios, baselines, suites."""
 
 from __future__ import annotations
 
 import importlib
 
-import gymnasium as gym
-
-import vibrogym  # noqa: F401  (registers the envs)
-from vibrogym.envs import ENV_IDS
-
 
 def add_parser(sub):
-    p = sub.add_parser("list", help="list envs, scenarios, baselines and suites",
-                       description="List the registered envs and their named scenarios.")
-    return p
+    return sub.add_parser("list", help="list envs, scenarios, baselines and suites",
+                          description="List the registered envs (with their named scenarios), "
+                                      "the baselines that apply to each, and the suites.")
 
 
 def run(args) -> int:
+    import vibrogym  # noqa: F401  (registers the envs)
+    from vibrogym import baselines
+    from vibrogym.envs import ENV_IDS
+    from vibrogym.evaluation.suites import available_suites
+
     print("envs:")
     for env_id, (entry, _) in ENV_IDS.items():
         module = importlib.import_module(entry.split(":")[0])
-        scenarios = ", ".join(sorted(getattr(module, "SCENARIOS", {})))
-        print(f"  {env_id:32s} scenarios: {scenarios}")
+        print(f"  {env_id}")
+        print(f"    scenarios: {', '.join(sorted(getattr(module, 'SCENARIOS', {})))}")
+        print(f"    baselines: {', '.join(baselines.available(env_id))}")
+    print("baselines:")
+    for name, spec in baselines.describe().items():
+        print(f"  {name:24s} {spec.description}")
+    print(f"suites: {', '.join(available_suites())}")
     return 0

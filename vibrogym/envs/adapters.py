@@ -84,21 +84,22 @@ class CoreEnv(_DesignAccess, gym.Env):
         self._noise.assign([0], [self.np_random])
         self._steps = 0
         self._reset_done = True
-        info = {k: v[0] for k, v in self.core.info().items()}
+        info = self.core.info_copy(0)
         info["saturated"] = np.zeros(self.action_space.shape, dtype=bool)
         return self.core.observe()[0].copy(), info
 
     def step(self, action):
+        # Lean on purpose (the single env's step is the hot path of most users): the action
+        # check, the noise slice and the core's `info_copy` each skip work in the usual case.
         if not self._reset_done:
             raise RuntimeError("call reset() before step()")
         a, saturated = check_action(action, self.action_space.shape)
         reward, terminated = self.core.step(a[None], self._noise.draw())
         self._steps += 1
-        truncated = self._steps >= self.core.episode_steps
-        info = {k: v[0] for k, v in self.core.info().items()}
+        info = self.core.info_copy(0)
         info["saturated"] = saturated
         return (self.core.observe()[0].copy(), float(reward[0]), bool(terminated[0]),
-                bool(truncated), info)
+                self._steps >= self.core.episode_steps, info)
 
     def render(self):
         if self.render_mode is None:
@@ -173,8 +174,7 @@ class CoreVectorEnv(_DesignAccess, VectorEnv):
         infos = dict(self.core.info())
         infos["saturated"] = saturated
         mask = np.ones(self.num_envs, dtype=bool)
-        for key in list(infos):
-            infos["_" + key] = mask
+        infos.update({"_" + key: mask for key in infos})
         return infos
 
     # -- VectorEnv API -------------------------------------------------------------------
@@ -200,11 +200,13 @@ class CoreVectorEnv(_DesignAccess, VectorEnv):
             raise RuntimeError("call reset() before step()")
         a, saturated = check_action(actions, self.action_space.shape)
         mode = self.metadata["autoreset_mode"]
-        pending = self._pending if mode == AutoresetMode.NEXT_STEP else None
+        pending = None
+        if mode == AutoresetMode.NEXT_STEP and self._pending.any():
+            pending = self._pending
         reward, terminated = self.core.step(a, self._noise.draw(pending))
         self._steps += 1
         truncated = self._steps >= self.core.episode_steps
-        if pending is not None and pending.any():
+        if pending is not None:
             idx = np.flatnonzero(pending)
             self._restart(idx, None)
             reward = np.where(pending, 0.0, reward)
@@ -222,7 +224,7 @@ class CoreVectorEnv(_DesignAccess, VectorEnv):
             self._restart(np.flatnonzero(done), None)
             obs = self.core.observe()
         elif mode == AutoresetMode.NEXT_STEP:
-            self._pending = done.copy()
+            self._pending = done
         return obs.copy(), reward.astype(np.float64), terminated, truncated, infos
 
     def render(self):

@@ -123,6 +123,13 @@ CONFIG_KEYS = {"vertical_length", "horizontal_length", "tip_mass", "scenario", "
 RENDER_AMPLIFICATION = 50.0
 
 
+#: Discretized models shared by all cores of the process, keyed by (modes, dt, configuration):
+#: building one (finite elements, modal analysis, matrix exponential) takes milliseconds, which
+#: dominated ``gym.make`` and a ``SyncVectorEnv`` of many copies. The arrays are read-only.
+_SHARED_MODELS: dict[tuple, tuple] = {}
+_SHARED_MODELS_MAX = 4096
+
+
 class _ModelBank:
     """Discretized simulation models keyed by configuration (vertical, horizontal, tip mass)."""
 
@@ -134,13 +141,20 @@ class _ModelBank:
     def index(self, vertical: float, horizontal: float, tip_mass: float) -> int:
         key = (round(vertical, 9), round(horizontal, 9), round(tip_mass, 12))
         if key not in self.keys:
-            params = plant.InvertedLParams(vertical_length=vertical, horizontal_length=horizontal,
-                                           tip_mass=tip_mass)
-            d = plant.linear_model(params, self.n_modes, static_correction=True).discretize(self.dt)
+            shared = (self.n_modes, self.dt, key)
+            if shared not in _SHARED_MODELS:
+                params = plant.InvertedLParams(vertical_length=vertical, horizontal_length=horizontal,
+                                               tip_mass=tip_mass)
+                d = plant.linear_model(params, self.n_modes, static_correction=True).discretize(self.dt)
+                mats = [m.T.copy() for m in (d.Ad, d.Bd, d.Ed, d.C, d.D, d.F)]
+                for m in mats:
+                    m.flags.writeable = False
+                if len(_SHARED_MODELS) >= _SHARED_MODELS_MAX:
+                    _SHARED_MODELS.pop(next(iter(_SHARED_MODELS)))
+                _SHARED_MODELS[shared] = (*mats[:4], plant.modal_analysis(params, self.n_modes),
+                                          *mats[4:])
             self.keys[key] = len(self.models)
-            self.models.append((d.Ad.T.copy(), d.Bd.T.copy(), d.Ed.T.copy(), d.C.T.copy(),
-                                plant.modal_analysis(params, self.n_modes),
-                                d.D.T.copy(), d.F.T.copy()))
+            self.models.append(_SHARED_MODELS[shared])
         return self.keys[key]
 
 
@@ -203,6 +217,17 @@ class InvertedLCore(BatchedCore):
         self.y_true = np.zeros((n, 2))
         self.window = np.zeros((n, self.obs_window, 2))
         self._obs = np.zeros((n, 2 * self.obs_window), dtype=np.float32)
+        # hot-path state (see `step`): work buffers, diagonal cost weights, the number of
+        # event-free steps ahead, whether any copy has a random force, the model grouping
+        self._xa, self._xb = np.zeros((n, nx)), np.zeros((n, nx))
+        self._yb, self._y2, self._u2 = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2))
+        self._c1, self._c2 = np.zeros(n), np.zeros(n)
+        self._qd, self._rd = np.diag(self.Q).copy(), np.diag(self.R).copy()
+        self.random_gain = np.zeros(n)
+        self._quiet = 0
+        self._random_any = False
+        self._force_dirty = False
+        self._mid, self._groups = 0, None
 
     # -- scenarios -----------------------------------------------------------------------
     def _resolve(self, options: dict | None) -> dict:
@@ -277,6 +302,28 @@ class InvertedLCore(BatchedCore):
         self.window[idx] = 0.0
         self.window[idx, -1] = self.y_true[idx]  # noise enters from the first step on
         self._refresh_obs()
+        self.random_gain = np.sqrt(1 - self.random_pole * self.random_pole)
+        self._random_any = bool((self.random_window[:, 1] > self.random_window[:, 0]).any())
+        self._force_dirty = True
+        self._regroup()
+        self._schedule()
+
+    def _regroup(self):
+        """Group the copies by model: ``_groups`` None when all share one (``_mid``)."""
+        ids = np.unique(self.model_id)
+        self._mid = int(ids[0])
+        self._groups = None if ids.size == 1 else [(int(m), self.model_id == m) for m in ids]
+
+    def _schedule(self):
+        """Count the coming steps on which no copy has an impulse or a payload change.
+
+        An impulse acts on the step that starts at its step index ``k``; a payload change
+        is applied at the end of the step that ends at its index, i.e. starts at ``k - 1``.
+        """
+        k = self.k[:, None]
+        ahead = np.concatenate([(self.impulse_step - k).ravel(), (self.change_step - k - 1).ravel()])
+        ahead = ahead[ahead >= 0]
+        self._quiet = int(ahead.min()) if ahead.size else 2**62
 
     def _initial_state(self, mid: int, tip_deflection: float) -> np.ndarray:
         """Modal state of the static deflection with the tip displaced by ``tip_deflection`` (m)."""
@@ -290,44 +337,65 @@ class InvertedLCore(BatchedCore):
 
     # -- dynamics ------------------------------------------------------------------------
     def step(self, action, noise):
-        u = action * VOLTAGE_LIMIT_V
+        # The hot path of every env. The arithmetic is that of the plain formulas
+        #   f = impulses + random force,  x' = x Ad' + u Bd' + f Ed',  y = x' C' + u D' + f F'
+        # (same operations in the same order, so trajectories do not depend on the fast
+        # path), but results go into preallocated buffers, and the event bookkeeping
+        # (impulses, payload changes) only runs on steps where some copy has an event:
+        # `_quiet` counts the event-free steps ahead (see `_schedule`). On the other steps
+        # the force is zero unless a random excitation runs, and its zero terms are skipped.
+        u = np.multiply(action, VOLTAGE_LIMIT_V, out=self.voltage)
         k = self.k
-        force = (self.impulse_force * (self.impulse_step == k[:, None])).sum(axis=1)
-        active = (k >= self.random_window[:, 0]) & (k < self.random_window[:, 1])
-        a = self.random_pole
-        self.random_state = a * self.random_state + np.sqrt(1 - a * a) * noise[:, 2]
-        force += np.where(active, self.random_std * self.random_state, 0.0)
-        ids = np.unique(self.model_id) if self.num_envs > 1 else self.model_id
-        if ids.size == 1:
-            AdT, BdT, EdT = self.bank.models[int(ids[0])][:3]
-            x = self.x @ AdT
-            x += u @ BdT
-            x += force[:, None] * EdT
-            self.x = x
+        event = self._quiet == 0
+        force = self.force
+        if event:
+            force[:] = (self.impulse_force * (self.impulse_step == k[:, None])).sum(axis=1)
+            self._force_dirty = True
         else:
-            for mid in ids:
-                rows = self.model_id == mid
-                AdT, BdT, EdT = self.bank.models[int(mid)][:3]
+            self._quiet -= 1
+            if self._force_dirty:
+                force.fill(0.0)
+                self._force_dirty = False
+        if self._random_any:
+            active = (k >= self.random_window[:, 0]) & (k < self.random_window[:, 1])
+            self.random_state = self.random_pole * self.random_state + self.random_gain * noise[:, 2]
+            force += np.where(active, self.random_std * self.random_state, 0.0)
+            self._force_dirty = True
+        forced = self._force_dirty
+        if self._groups is None:
+            AdT, BdT, EdT = self.bank.models[self._mid][:3]
+            np.matmul(self.x, AdT, out=self._xa)
+            np.matmul(u, BdT, out=self._xb)
+            np.add(self._xa, self._xb, out=self.x)
+            if forced:
+                self.x += force[:, None] * EdT
+        else:
+            for mid, rows in self._groups:
+                AdT, BdT, EdT = self.bank.models[mid][:3]
                 self.x[rows] = self.x[rows] @ AdT + u[rows] @ BdT + force[rows, None] * EdT
-        self.k = k + 1
-        if self.change_step.shape[1]:
-            hit = self.change_step == self.k[:, None]
-            if hit.any():
-                self._change_payload(hit)
-        self.force, self.voltage = force, u
-        ids = np.unique(self.model_id) if self.num_envs > 1 else self.model_id
-        if ids.size == 1:
-            y = self._output(int(ids[0]), self.x, u, force)
+        self.k += 1
+        if event:
+            if self.change_step.shape[1]:
+                hit = self.change_step == self.k[:, None]
+                if hit.any():
+                    self._change_payload(hit)
+            self._schedule()
+        y = self.y_true
+        if self._groups is None:
+            CT, DT, FT = (self.bank.models[self._mid][i] for i in (3, 5, 6))
+            np.matmul(self.x, CT, out=y)
+            y += np.matmul(u, DT, out=self._yb)
+            if forced:
+                y += force[:, None] * FT
         else:
-            y = np.empty((self.num_envs, 2))
-            for mid in ids:
-                rows = self.model_id == mid
-                y[rows] = self._output(int(mid), self.x[rows], u[rows], force[rows])
-        self.y_true = y
-        self.window[:, :-1] = self.window[:, 1:]
-        self.window[:, -1] = y + self.noise_std * noise[:, :2]
+            for mid, rows in self._groups:
+                y[rows] = self._output(mid, self.x[rows], u[rows], force[rows])
+        if self.obs_window > 1:
+            self.window[:, :-1] = self.window[:, 1:]
+        np.add(y, np.multiply(self.noise_std, noise[:, :2], out=self._yb), out=self.window[:, -1])
         self._refresh_obs()
-        cost = (y * y) @ np.diag(self.Q) + (u * u) @ np.diag(self.R)
+        cost = np.matmul(np.multiply(y, y, out=self._y2), self._qd, out=self._c1)
+        cost += np.matmul(np.multiply(u, u, out=self._u2), self._rd, out=self._c2)
         return -self.reward_scale * cost, np.zeros(self.num_envs, dtype=bool)
 
     def _output(self, mid: int, x, u, force):
@@ -350,6 +418,7 @@ class InvertedLCore(BatchedCore):
             self.x[i, 1::2] = T @ self.x[i, 1::2]
             self.model_id[i] = mid
             self.tip_mass[i] = mass
+        self._regroup()
 
     def _refresh_obs(self):
         self._obs[:] = self.window.reshape(self.num_envs, -1)
@@ -365,6 +434,16 @@ class InvertedLCore(BatchedCore):
                "sensor_true": self.y_true.copy()}
         if self.expose_state:
             out["state"] = self.x.copy()
+        return out
+
+    def info_copy(self, i):
+        """:meth:`info` of copy ``i`` alone, without building the batch arrays (single env)."""
+        out = {"time": self.k[i] * self.dt, "tip_mass": self.tip_mass[i],
+               "vertical_length": self.geometry[i, 0], "horizontal_length": self.geometry[i, 1],
+               "excitation_force": self.force[i], "voltage": self.voltage[i].copy(),
+               "sensor_true": self.y_true[i].copy()}
+        if self.expose_state:
+            out["state"] = self.x[i].copy()
         return out
 
     def render_copy(self, i):
@@ -393,6 +472,20 @@ class InvertedLCore(BatchedCore):
 
     def cost_weights(self):
         return self.Q.copy(), self.R.copy()
+
+    def evaluation_hints(self) -> dict:
+        """See :meth:`BatchedCore.evaluation_hints`; modes: the first two (the paper's)."""
+        k = self.impulse_step[0][self.impulse_step[0] >= 0]
+        ends = [(k.max() + 1) * self.dt] if k.size else [0.0]
+        if self.random_std[0] > 0:
+            ends.append(self.random_window[0, 1] * self.dt)
+        if self.change_step.shape[1]:
+            ends.append(max(self.change_step[0].max(), 0) * self.dt)
+        omega = self.bank.models[self.model_id[0]][4].omega[:2]
+        return {"output_key": "sensor_true", "command_key": "voltage",
+                "command_limit": self.action_scale.copy(),
+                "output_names": ["sensor1", "sensor2"], "command_names": ["actuator1", "actuator2"],
+                "excitation_end_s": float(max(ends)), "mode_freqs_hz": omega / (2 * np.pi)}
 
     def design_noise(self) -> dict:
         """Noise intensities for model-based designs: ``disturbance_std`` (N, of the ZOH-held

@@ -87,7 +87,8 @@ def _node_amplitudes(x: np.ndarray, nodes: np.ndarray) -> np.ndarray:
     recursion ``x_{n+1} = a x_n - b x_{n-1}`` (Prony's method), so ``a = 2 Re(lambda)`` and
     ``b = |lambda|^2`` follow from two linear equations, and the amplitude at the node is
     ``|c| = sqrt(x_0^2 + ((x_0 Re(lambda) - x_1) / Im(lambda))^2)``: exact for any damping
-    (Prony 1795; e.g. S. M. Kay, *Modern Spectral Estimation*, 1988, ch. 11), so the envelope does not lose the part of a crest that falls between two samples.
+    (Prony 1795; e.g. S. M. Kay, *Modern Spectral Estimation*, 1988, ch. 11), so the
+    envelope does not lose the part of a crest that falls between two samples.
     Where the fit fails (noise, several modes in the window, a node at either end of the
     record) or gives a value outside ``[|x_0|, |x_0| / max(cos(arg lambda), 0.1)]`` (the
     nearest sample lies within about half a sample of the crest), the node keeps ``|x_0|``.
@@ -139,9 +140,10 @@ def envelope(y, method: str = "peaks") -> np.ndarray:
         the damped sinusoid through four samples around it (Prony's method, see
         ``_node_amplitudes``), which removes the loss of a crest that falls between
         samples; between nodes the envelope is interpolated geometrically (linear in
-        ``log``, exact for an exponential decay); before the first node it is the first node's value; after the last node (a tail
-        that no longer oscillates) it is ``|y|``. For ``e^{-sigma t} cos(w_d t)`` it is
-        ``e^{-sigma t}`` at the nodes (exactly, up to rounding).
+        ``log``, exact for an exponential decay); before the first node it is the first
+        node's value; after the last node (a tail that no longer oscillates) it is
+        ``|y|``. For ``e^{-sigma t} cos(w_d t)`` it is ``e^{-sigma t}`` at the nodes
+        (exactly, up to rounding).
         ``"max"``: the running maximum of ``|y|`` from the end backwards,
         ``e_k = max_{j >= k} |y_j|``, the classical step-response definition; it follows
         the crests, so its settling time is early by up to half a period (it ends at the

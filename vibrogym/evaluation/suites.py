@@ -27,6 +27,7 @@ File format
           - {baseline: lqg, label: lqg_r0.1, options: {control_weight: 0.1}}
           - {agent: agents/ppo-invl, label: ppo}
           - agents/sac-invl          # a string with "/" is an agent directory
+          - "*"                      # every baseline that applies to the env
         seeds: [0, 1, 2]
         episode_length_s: 5.12
 
@@ -58,6 +59,7 @@ import yaml
 from vibrogym.errors import ParameterError
 
 __all__ = [
+    "ALL_BASELINES",
     "KNOWN_ENV_IDS",
     "SUITES_DIR",
     "ControllerSpec",
@@ -67,7 +69,9 @@ __all__ = [
     "SuiteEntry",
     "SuiteError",
     "available_suites",
+    "canonical_json",
     "expand",
+    "job_key",
     "load_suite",
     "load_yaml",
     "suite_from_dict",
@@ -78,6 +82,8 @@ KNOWN_ENV_IDS = ("vibrogym/InvertedL-v0", "vibrogym/ViscoelasticBeam-v0",
                  "vibrogym/AMBSpindle-v0")
 #: Directory of the bundled suites (``configs/suites`` of the source tree).
 SUITES_DIR = Path(__file__).resolve().parents[2] / "configs" / "suites"
+#: Controller entry meaning "every baseline that applies to the env" (see :func:`expand`).
+ALL_BASELINES = "*"
 #: Version of the job-key recipe; bump it (and say so) if :meth:`Job.config` changes.
 KEY_SCHEMA = 1
 
@@ -225,6 +231,10 @@ class Job:
     def __eq__(self, other):
         return isinstance(other, Job) and other.key == self.key
 
+    def __repr__(self):
+        return (f"Job({self.suite}: {self.env_id} / {self.scenario} / {self.controller} / "
+                f"seed {self.seed}, key={self.key})")
+
     def __hash__(self):
         return hash(self.key)
 
@@ -310,6 +320,8 @@ def _json_data(path, value):
 
 
 def _controller(path, value, known) -> ControllerSpec:
+    if value == ALL_BASELINES:
+        return ControllerSpec(label=ALL_BASELINES, baseline=ALL_BASELINES)
     if isinstance(value, str):
         if "/" in value or value.startswith((".", "~")):
             value = {"agent": value}
@@ -464,16 +476,53 @@ def load_suite(name_or_path, *, env_ids: Iterable[str] | None = KNOWN_ENV_IDS,
                            source=str(path))
 
 
-def expand(suite: Suite) -> list[Job]:
+def _resolve_all(suite: Suite, index: int, entry: SuiteEntry, available):
+    """The entry's controllers with ``"*"`` replaced by the env's baselines (sorted),
+    skipping labels listed explicitly."""
+    if not any(c.label == ALL_BASELINES for c in entry.controllers):
+        return entry.controllers
+    if available is None:
+        raise SuiteError(f"suites.{suite.name}.jobs[{index}].controllers: '*' needs the "
+                         f"baseline registry: call expand(suite, available=...)")
+    explicit = {c.label for c in entry.controllers}
+    out = []
+    for c in entry.controllers:
+        if c.label != ALL_BASELINES:
+            out.append(c)
+            continue
+        for name in sorted(available(entry.env_id)):
+            if name not in explicit:
+                explicit.add(name)
+                out.append(ControllerSpec(label=name, baseline=name))
+    return tuple(out)
+
+
+def expand(suite: Suite, available=None) -> list[Job]:
     """All jobs of a suite: per entry the product scenarios x controllers x seeds.
 
-    Order: entries as written, then scenario, controller, seed (the seed varies fastest).
-    A scenario's ``episode_length_s`` overrides its entry's. Raises :class:`SuiteError` if
-    two entries produce the same job (the same key).
+    Parameters
+    ----------
+    suite : Suite
+    available : callable, optional
+        ``available(env_id) -> iterable of baseline names`` that apply to the env (e.g.
+        wrapping ``vibrogym.baselines.available``); required when an entry lists ``"*"``,
+        which becomes those baselines (sorted, minus labels the entry lists itself).
+
+    Returns
+    -------
+    list of Job
+        Order: entries as written, then scenario, controller, seed (the seed varies
+        fastest). A scenario's ``episode_length_s`` overrides its entry's.
+
+    Raises
+    ------
+    SuiteError
+        If two entries produce the same job (the same key), or ``"*"`` without ``available``.
     """
     jobs, seen = [], {}
     for i, e in enumerate(suite.entries):
-        for sc, ctrl, seed in itertools.product(e.scenarios, e.controllers, e.seeds):
+        controllers = _resolve_all(suite, i, e, available)
+        for sc, ctrl, seed in itertools.product(e.scenarios, controllers, e.seeds):
             job = Job(suite=suite.name, env_id=e.env_id, scenario=sc.name,
                       controller=ctrl.label, seed=seed, scenario_options=sc.options,
                       controller_spec=ctrl,

@@ -88,7 +88,10 @@ def _check_data(u, y) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _block_past(z: np.ndarray, p: int) -> np.ndarray:
-    """``(p m, N - p)`` matrix whose column ``j`` is ``[z[j]; ...; z[j+p-1]]`` (oldest first)."""
+    """``(p m, N - p)`` matrix whose column ``j`` is ``[z[j]; ...; z[j+p-1]]`` (oldest first).
+
+    Column ``j`` is the past window of sample ``k = j + p`` (``z[N-1]`` is not used).
+    """
     N, m = z.shape
     cols = N - p
     idx = np.arange(p)[:, None] + np.arange(cols)[None, :]
@@ -183,7 +186,7 @@ def pbsid_opt(u, y, p: int = 20, f: int | None = None, order: int | None = None,
     us, ys = u / su, y / sy
     m = r + ell
     z = np.hstack([us, ys])
-    Zp = _block_past(z[:-1], p)  # columns k = p..N-1: [z[k-p]; ...; z[k-1]]
+    Zp = _block_past(z, p)  # columns k = p..N-1: [z[k-p]; ...; z[k-1]]
     Y = ys[p:].T
     U = us[p:].T
     Phi = np.vstack([Zp, U]) if feedthrough else Zp

@@ -185,20 +185,26 @@ def fem_model(params: BeamParams | None = None, n_elements: int = 20) -> LinearM
 def residualize(model: LinearModel, omega_cut: float) -> LinearModel:
     """Replace the modes with ``|lambda| >= omega_cut`` (rad/s) by their static gain.
 
-    An ordered real Schur form puts the slow eigenvalues first, a Sylvester equation
+    After a diagonal balancing of ``A`` (``scipy.linalg.matrix_balance``), an ordered real
+    Schur form puts the slow eigenvalues first, a Sylvester equation
     decouples the two blocks, and the fast block ``(A_f, B_f, C_f)`` becomes the feedthrough
     ``-C_f A_f^{-1} B_f``, so the DC gain is kept exactly (singular perturbation).
     """
     if not np.isfinite(omega_cut) or omega_cut <= 0:
         raise ParameterError(f"omega_cut = {omega_cut!r} rad/s must be positive")
-    Bfull = np.hstack([model.B, model.E])
+    # diagonal balancing first: the raw A spans 1e0..1e13 (stiffness / mass), and without
+    # it the Schur/Sylvester steps lose ~1e-3 of the DC gain
+    _, (scale, _) = scipy.linalg.matrix_balance(model.A, permute=False, separate=True)
+    A = model.A * scale[None, :] / scale[:, None]
+    Bfull = np.hstack([model.B, model.E]) / scale[:, None]
+    Cb = model.C * scale[None, :]
     Dfull = np.hstack([model.D, model.F])
-    T, Z, ns = scipy.linalg.schur(model.A, output="real",
+    T, Z, ns = scipy.linalg.schur(A, output="real",
                                   sort=lambda re, im: np.hypot(re, im) < omega_cut)
     T11, T12, T22 = T[:ns, :ns], T[:ns, ns:], T[ns:, ns:]
     X = scipy.linalg.solve_sylvester(T11, -T22, -T12)
     Bt = Z.T @ Bfull
-    Ct = model.C @ Z
+    Ct = Cb @ Z
     Bs = Bt[:ns] - X @ Bt[ns:]
     Bf = Bt[ns:]
     Cs = Ct[:, :ns]

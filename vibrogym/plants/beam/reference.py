@@ -58,8 +58,10 @@ def _krylov(k4: np.ndarray, xi: float, n_deriv: int) -> np.ndarray:
     """Derivative ``n_deriv`` of the Krylov functions K_0..K_3 at ``xi``: shape (k, 4)."""
     # K_n(x) = x^n S_n(k^4 x^4), K_n' = K_{n-1} (n >= 1), K_0' = k^4 K_3.
     z4 = k4 * xi**4
-    powers = z4[:, None] ** np.arange(_SERIES_TERMS)  # (k, m)
-    base = np.stack([xi**n * powers @ _COEF[n] for n in range(4)], axis=-1)  # K_n(xi)
+    powers = np.ones((z4.size, _SERIES_TERMS), dtype=complex)
+    powers[:, 1:] = z4[:, None]
+    powers = np.cumprod(powers, axis=1)  # (k, m): z4**m
+    base = (powers @ _COEF.T) * xi ** np.arange(4)  # K_n(xi), (k, 4)
     out = np.empty_like(base)
     for n in range(4):
         j = n - n_deriv

@@ -1,0 +1,26 @@
+# SAC hyper-parameters (rl-baselines3-zoo format, see ppo.yml).
+default: &default
+  policy: MlpPolicy
+  n_envs: 4
+  n_timesteps: !!float 1e5
+  normalize: true
+  learning_rate: !!float 3e-4
+  buffer_size: 100000
+  learning_starts: 2000
+  batch_size: 256
+  tau: 0.01
+  gamma: 0.99
+  train_freq: 8
+  gradient_steps: 2
+  ent_coef: auto
+  policy_kwargs:
+    net_arch: [64, 64]
+
+vibrogym/InvertedL-v0:
+  <<: *default
+
+vibrogym/ViscoelasticBeam-v0:
+  <<: *default
+
+vibrogym/AMBSpindle-v0:
+  <<: *default

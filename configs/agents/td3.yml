@@ -1,0 +1,26 @@
+# TD3 hyper-parameters (rl-baselines3-zoo format, see ppo.yml).
+default: &default
+  policy: MlpPolicy
+  n_envs: 4
+  n_timesteps: !!float 1e5
+  normalize: true
+  learning_rate: !!float 1e-3
+  buffer_size: 100000
+  learning_starts: 2000
+  batch_size: 256
+  gamma: 0.99
+  train_freq: 8
+  gradient_steps: 2
+  noise_type: normal
+  noise_std: 0.1
+  policy_kwargs:
+    net_arch: [64, 64]
+
+vibrogym/InvertedL-v0:
+  <<: *default
+
+vibrogym/ViscoelasticBeam-v0:
+  <<: *default
+
+vibrogym/AMBSpindle-v0:
+  <<: *default

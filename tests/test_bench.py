@@ -1,0 +1,133 @@
+"""Benchmark runner, leaderboard and CLI on a small inverted-L suite (seconds)."""
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vibrogym.cli import main
+from vibrogym.evaluation.leaderboard import build_tables, to_csv, to_html, to_markdown
+from vibrogym.evaluation.runner import run_jobs
+from vibrogym.evaluation.store import ResultStore
+from vibrogym.evaluation.suites import expand, suite_from_dict
+from vibrogym import baselines
+
+SUITE = {
+    "name": "tiny",
+    "defaults": {"seeds": [0, 1], "controllers": ["open_loop", "lqg", "pole_placement"]},
+    "jobs": [{"env": "vibrogym/InvertedL-v0", "episode_length_s": 1.0,
+              "scenarios": {"impulse": {"options": {"excitation": {"kind": "impulse", "time": 0.05,
+                                                                   "amplitude": 1.0e-3}}}}}],
+}
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    path = tmp_path_factory.mktemp("bench") / "tiny.sqlite"
+    jobs = expand(suite_from_dict(SUITE, "tiny"), available=baselines.available)
+    with ResultStore(path) as s:
+        counts = run_jobs(jobs, s, workers=2, save_series=True, progress=False)
+        assert counts == {"total": 6, "skipped": 0, "done": 6, "failed": 0}
+        again = run_jobs(jobs, s, workers=2, progress=False)  # resume: nothing to do
+        assert again["skipped"] == 6 and again["done"] == 0
+        yield s
+
+
+def test_rows_have_metrics_and_lqg_beats_open_loop(store):
+    rows = {(r.controller, r.seed): r for r in store.rows(suite="tiny")}
+    assert len(rows) == 6
+    lqg, ol = rows[("lqg", 0)].metrics, rows[("open_loop", 0)].metrics
+    assert lqg["lq_cost"] < ol["lq_cost"] / 3
+    assert lqg["mode1_attenuation_db_sensor1"] > 10.0  # measured ~21 dB
+    assert np.isinf(ol["settling_time_s"])  # 1 % damping does not settle within 1 s
+    assert rows[("lqg", 0)].config["controller"]["baseline"] == "lqg"
+
+
+def test_leaderboard_formats(store):
+    tables = build_tables(store, suite="tiny")
+    md = to_markdown(tables)
+    assert "did not settle (2/2)" in md  # the open loop, reported as such
+    lqg_row = next(line for line in md.splitlines() if line.startswith("| lqg"))
+    cost_ol = float(lqg_row.split("|")[-5].split("±")[0])
+    assert cost_ol < 0.34
+    csv_text = to_csv(tables)
+    assert "cost/open_loop" in csv_text and csv_text.count("\n") > 10
+    page = to_html(tables, store)
+    assert page.count("<img") >= 5 and "data:image/png;base64," in page
+
+
+def test_html_renders_in_headless_chromium(store, tmp_path):
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        pytest.skip("Debian's chromium is not installed (.ci/run installs it)")
+    page = tmp_path / "board.html"
+    page.write_text(to_html(build_tables(store, suite="tiny"), store))
+    out = subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu",
+                          "--disable-background-networking", "--disable-component-update",
+                          "--no-first-run", f"--user-data-dir={tmp_path / 'profile'}",
+                          "--virtual-time-budget=3000",
+                          "--run-all-compositor-stages-before-draw", "--dump-dom", page.as_uri()],
+                         capture_output=True, text=True, timeout=60)
+    assert "<table class=\"leaderboard\">" in out.stdout
+    assert out.stdout.count("data:image/png;base64,") >= 5
+
+
+def test_cli_bench_resume_and_leaderboard(tmp_path, capsys):
+    suite_file = tmp_path / "tiny.yaml"
+    suite_file.write_text(json.dumps(SUITE))  # JSON is YAML
+    db = tmp_path / "cli.sqlite"
+    assert main(["bench", "--suite", str(suite_file), "--store", str(db), "--workers", "1",
+                 "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "6 jobs, 0 already done, 6 run, 0 failed" in out and "| lqg" in out
+    assert main(["bench", "--suite", str(suite_file), "--store", str(db), "--no-progress",
+                 "--no-leaderboard"]) == 0
+    assert "6 already done, 0 run" in capsys.readouterr().out
+    html_file = tmp_path / "board.html"
+    assert main(["leaderboard", "--store", str(db), "--format", "html", "--output", str(html_file)]) == 0
+    assert html_file.read_text().startswith("<!DOCTYPE html>")
+    png = tmp_path / "lqg.png"
+    assert main(["plot", "--store", str(db), "--env", "vibrogym/InvertedL-v0", "--scenario", "impulse",
+                 "--controller", "lqg", "--output", str(png)]) == 0
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_cli_errors_exit_2(capsys):
+    assert main(["evaluate", "--env", "vibrogym/InvertedL-v1", "--controller", "lqg"]) == 2
+    assert "did you mean vibrogym/InvertedL-v0" in capsys.readouterr().err
+    assert main(["evaluate", "--env", "vibrogym/InvertedL-v0", "--controller", "lqq"]) == 2
+    assert "did you mean lqg" in capsys.readouterr().err
+    assert main(["leaderboard", "--store", "/nonexistent.sqlite"]) == 2
+
+
+def test_killed_bench_resumes_without_loss_or_duplicates(tmp_path):
+    """A real `vibrogym bench` process killed with SIGKILL mid-run, then rerun."""
+    suite = dict(SUITE, defaults={"seeds": list(range(6)), "controllers": ["open_loop", "lqg"]})
+    suite_file = tmp_path / "kill.yaml"
+    suite_file.write_text(json.dumps(suite))
+    db = tmp_path / "kill.sqlite"
+    cmd = [sys.executable, "-m", "vibrogym.cli", "bench", "--suite", str(suite_file), "--store",
+           str(db), "--workers", "1", "--no-progress", "--no-leaderboard"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    import time
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        if db.exists():
+            with ResultStore(db) as s:
+                if 2 <= len(s) < 12:
+                    break
+        time.sleep(0.05)
+    proc.kill()
+    proc.wait()
+    with ResultStore(db) as s:
+        partial = len(s)
+    assert partial < 12
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    with ResultStore(db) as s:
+        rows = s.rows()
+        assert len(rows) == 12 and len({r.key for r in rows}) == 12
+        assert all(r.status == "done" for r in rows)

@@ -1,0 +1,36 @@
+"""``vibrogym leaderboard``: render the results store as Markdown, CSV or HTML."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from vibrogym.errors import ParameterError
+
+
+def add_parser(sub):
+    p = sub.add_parser("leaderboard", help="render results as Markdown, CSV or HTML",
+                       description="Aggregate the finished jobs of a results store per env and "
+                                   "scenario (mean and spread over seeds).")
+    p.add_argument("--store", default="results/quick.sqlite", help="results database")
+    p.add_argument("--suite", default=None, help="only this suite's jobs")
+    p.add_argument("--format", choices=["markdown", "csv", "html"], default="markdown")
+    p.add_argument("--output", default=None, help="write to this file instead of stdout")
+    return p
+
+
+def run(args) -> int:
+    from vibrogym.evaluation.leaderboard import build_tables, to_csv, to_html, to_markdown
+    from vibrogym.evaluation.store import ResultStore
+
+    if not Path(args.store).exists():
+        raise ParameterError(f"--store {args.store!r} does not exist (run `vibrogym bench` first)")
+    with ResultStore(args.store) as store:
+        tables = build_tables(store, suite=args.suite)
+        text = {"markdown": lambda: to_markdown(tables), "csv": lambda: to_csv(tables),
+                "html": lambda: to_html(tables, store)}[args.format]()
+    if args.output:
+        Path(args.output).write_text(text)
+        print(f"wrote {args.output}")
+    else:
+        print(text)
+    return 0

@@ -1,0 +1,99 @@
+"""``vibrogym train``: train a stable-baselines3 / sb3-contrib agent on a vibrogym env.
+
+Example::
+
+    vibrogym train --algo ppo --env vibrogym/InvertedL-v0 --total-steps 200000 --seed 1 \\
+        --output agents/ppo-InvertedL-v0
+
+Hyper-parameters come from ``configs/agents/<algo>.yml`` (or ``--config``); the flags
+override ``n_timesteps`` and ``n_envs``. The seed (drawn from the OS when not given) is
+printed and saved in the agent's ``agent.json``. Needs the ``rl`` extra (torch, SB3).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+from pathlib import Path
+
+from vibrogym.agents.hyperparams import ALGOS, check_env_id, load_config, parse_number
+
+
+def _positive_int(name):
+    def parse(text: str) -> int:
+        try:
+            return parse_number(name, text, integer=True, low=1)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    return parse
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "train", help="train an RL agent (stable-baselines3) on an env",
+        description="Train a stable-baselines3 / sb3-contrib agent on a vibrogym env and save "
+                    "it as an agent directory (model, normalisation, config, metrics).")
+    p.add_argument("--algo", required=True, choices=ALGOS, help="the algorithm")
+    p.add_argument("--env", required=True, metavar="ID", help="env id, e.g. vibrogym/InvertedL-v0")
+    p.add_argument("--config", metavar="PATH", type=Path, default=None,
+                   help="hyper-parameter YAML (default configs/agents/<algo>.yml)")
+    p.add_argument("--total-steps", metavar="N", type=_positive_int("--total-steps"), default=None,
+                   help="training budget in env steps (default: the config's n_timesteps; "
+                        "with --resume: the total including the checkpoint's steps)")
+    p.add_argument("--seed", metavar="S", type=int, default=None,
+                   help="random seed (default: drawn from the OS, printed and saved)")
+    p.add_argument("--n-envs", metavar="K", type=_positive_int("--n-envs"), default=None,
+                   help="parallel env copies (default: the config's n_envs)")
+    p.add_argument("--output", metavar="DIR", type=Path, default=None,
+                   help="agent directory to write (default runs/<algo>-<env>-s<seed>)")
+    p.add_argument("--resume", metavar="CHECKPOINT", type=Path, default=None,
+                   help="continue from a checkpoint .zip (DIR/logs/checkpoints) or an agent directory")
+    p.add_argument("--checkpoint-freq", metavar="N", type=int, default=None,
+                   help="env steps between checkpoints (default total/5; 0 disables)")
+    p.add_argument("--eval-freq", metavar="N", type=int, default=None,
+                   help="env steps between evaluations on the fixed scenario (default total/5; 0: only at the end)")
+    p.add_argument("--eval-scenario", metavar="NAME", default=None,
+                   help="named scenario of the evaluation episode (default: the env's default)")
+    p.add_argument("--eval-seed", metavar="S", type=int, default=0,
+                   help="seed of the evaluation episode (default 0)")
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
+                   help="show a progress bar (default on)")
+    return p
+
+
+def run(args) -> int:
+    check_env_id(args.env)
+    config = load_config(args.algo, args.env, args.config)
+    changes = {}
+    if args.n_envs is not None:
+        changes["n_envs"] = args.n_envs
+    if args.total_steps is not None:
+        changes["n_timesteps"] = args.total_steps
+    if changes:
+        config = config.replace(**changes)
+
+    import numpy as np
+
+    seed = args.seed if args.seed is not None else int(np.random.SeedSequence().entropy % (2**31 - 1))
+    env_name = re.sub(r"[^A-Za-z0-9.-]+", "-", args.env.split("/")[-1])
+    output = args.output or Path("runs") / f"{args.algo}-{env_name}-s{seed}"
+    print(f"vibrogym train: algo {args.algo}, env {args.env}, seed {seed}, "
+          f"{config.n_timesteps} steps on {config.n_envs} copies, config {config.source}, "
+          f"output {output}", flush=True)
+
+    from vibrogym.agents.train import EvalSettings, train
+
+    total = config.n_timesteps
+    freq = max(total // 5, 1) if args.eval_freq is None else args.eval_freq
+    settings = EvalSettings(scenario=None if args.eval_scenario is None else {"name": args.eval_scenario},
+                            seed=args.eval_seed, freq=freq)
+    result = train(config, output, seed=seed, resume=args.resume, progress=args.progress,
+                   checkpoint_freq=args.checkpoint_freq, eval_settings=settings)
+    m = result.metrics
+    print(json.dumps({"agent": str(result.agent.path), "seed": result.seed,
+                      "num_timesteps": result.num_timesteps,
+                      "wall_time_s": round(result.wall_time_s, 1),
+                      "eval_return": m.get("return"), "eval_lq_cost": m.get("lq_cost"),
+                      "eval_settling_time_s": m.get("settling_time_s")}))
+    return 0

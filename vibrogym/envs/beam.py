@@ -1,0 +1,322 @@
+"""``vibrogym/ViscoelasticBeam-v0``: active damping of a viscoelastic piezo-laminated beam.
+
+## Description
+A PMMA cantilever (0.80 m x 30 mm x 5 mm) with a pair of PZT patches near the clamp and a
+strain gauge on the upper patch (Norlander 2014 thesis, ch. 5.3; plant in
+:mod:`vibrogym.plants.beam`). A force at the free end excites it; the controller drives the
+patch voltage from the measured strain to damp the vibration. The beam is a distributed
+(infinite-dimensional) system with a viscoelastic (GSLS) material: the env simulates a
+converged finite-element model (:func:`vibrogym.plants.beam.simulation_model`: 20 GSLS
+elements, modes above 2500 rad/s residualized, balanced residualization to 20 states,
+within 0.05 dB of the exact response on 1-500 rad/s for the strain), while controllers get
+order-6 reduced models (:meth:`design_model`). The voltage-to-strain path is dominated by a
+feedthrough (the patch strains the gauge directly), the tip-force-to-strain path has three
+resonance peaks below 300 rad/s (15, 95, 268 rad/s) of 4-27 dB: that is what makes the
+problem hard.
+
+## Action Space
+``Box(-1, 1, (1,), float32)``: the patch voltage normalised to the amplifier limit of
++-200 V. Values outside [-1, 1] saturate like the amplifier and are flagged in
+``info["saturated"]``; NaN/inf or a wrong shape raise :class:`~vibrogym.errors.ActionError`.
+
+## Observation Space
+``Box(-inf, inf, (obs_window,), float32)``: the measured strain of the last ``obs_window``
+samples, oldest first.
+
+| index | observation | unit |
+|---|---|---|
+| k | strain on top of the upper patch at xs = 27.5 mm, sample t - (obs_window-1-k) | microstrain (1e-6 m/m) |
+
+Each sample is the model strain plus white Gaussian noise of standard deviation
+``sensor_noise`` (default 0.02 microstrain, a foil gauge on a bridge amplifier at 1 kHz
+bandwidth). The design models and ``cost_weights`` use the same unit (microstrain).
+
+## Rewards
+``r_k = -reward_scale * (Q y_k^2 + R u_k^2)`` with ``y_k`` the noise-free strain after the
+step (microstrain), ``u_k`` the applied voltage (V), ``Q = 1 / strain_ref^2``, ``R =
+control_weight / 200^2`` and ``reward_scale = dt``, so the return is the time integral of the
+normalised cost (thesis eq. 5.23, ``V = E[Q1 y^2 + Q2 u^2]``). Defaults ``strain_ref = 1``
+microstrain and ``control_weight = 1``. ``env.cost_weights()`` returns ``(Q, R)``.
+
+## Starting State
+At rest, or for an ``initial_deflection`` excitation at the fully relaxed static shape under
+a tip force that gives the requested tip deflection, released at t = 0. The default scenario
+is a tip impulse of 0.003 N s at t = 0.05 s (about 5 mm of first-mode tip amplitude).
+
+## Episode End
+Truncation at ``episode_length_s`` (default 5 s = 5000 steps at 1 kHz); the env truncates
+itself. There is no physical failure, so ``terminated`` is always false.
+
+## Arguments
+``gymnasium.make("vibrogym/ViscoelasticBeam-v0", **kwargs)`` with keyword arguments
+``scenario`` (name in :data:`SCENARIOS` or dict, the default for every reset),
+``control_rate_hz`` (default 1000, range 800-5000: the simulation model's fastest mode,
+2324 rad/s, must lie below the Nyquist frequency; at 1 kHz the zero-order-hold lag at the
+third peak is 7.7 degrees), ``episode_length_s``, ``sensor_noise`` (microstrain),
+``strain_ref`` (microstrain), ``control_weight``, ``obs_window`` (1-64), ``design_model``
+(the default name for :meth:`design_model`: ``"method1"``), ``expose_state`` (research
+option: adds ``info["state"]``, the simulation state), ``render_mode`` (``"rgb_array"``).
+
+Scenario keys (``reset(options=...)`` or ``scenario=``): ``name``, ``excitation`` (see
+:mod:`vibrogym.envs.scenario`: ``impulse`` up to 0.05 N s, ``initial_deflection`` up to
+0.05 m at the tip, ``random`` tip force std up to 1 N), ``sensor_noise``.
+
+``info`` keys: ``time`` (s), ``excitation_force`` (N, tip force over the step just taken),
+``voltage`` (V, applied), ``strain_true`` (microstrain, noise-free), ``deflection_sensor``
+and ``deflection_tip`` (m), ``saturated``, and ``state`` with ``expose_state=True``.
+
+Design interface: ``design_model(model="method1" | "method2" | "subspace",
+all_outputs=False)`` (:func:`vibrogym.plants.beam.design_model`, strain in microstrain;
+``all_outputs`` adds the deflections in m), ``cost_weights()``, ``design_noise()``, ``dt``,
+``action_scale``.
+
+## Vectorized environment
+``gymnasium.make_vec("vibrogym/ViscoelasticBeam-v0", num_envs=N)`` gives
+:class:`ViscoelasticBeamVectorEnv`: all copies stepped by one matrix product; copy ``i``
+seeded with ``seed + i`` reproduces the single env seeded with ``seed + i``.
+
+## Version History
+* v0: initial release.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from gymnasium import spaces
+
+from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
+from vibrogym.envs.batched import BatchedCore
+from vibrogym.envs.rendering import figure_to_rgb, new_figure
+from vibrogym.envs.scenario import lowpass_coefficient, merge_scenario, parse_excitation
+from vibrogym.errors import check_choice, check_keys, check_range
+from vibrogym.plants import beam as plant
+from vibrogym.plants.linear import LinearModel
+
+PARAMS = plant.DEFAULT_PARAMS
+VOLTAGE_LIMIT_V = PARAMS.voltage_limit
+MICROSTRAIN = 1e6  # observation unit per unit strain
+
+SCENARIOS = {
+    "impulse": {"excitation": {"kind": "impulse", "time": 0.05, "amplitude": 0.003}},
+    "initial_deflection": {"excitation": {"kind": "initial_deflection", "amplitude": 0.01}},
+    "random": {"excitation": {"kind": "random", "std": 0.05, "cutoff_hz": 50.0}},
+}
+SCENARIO_KEYS = {"name", "excitation", "sensor_noise"}
+MAX_AMPLITUDE = {"impulse": 0.05, "initial_deflection": 0.05, "random": 1.0}
+CONFIG_KEYS = {"scenario", "control_rate_hz", "episode_length_s", "sensor_noise",
+               "strain_ref", "control_weight", "obs_window", "design_model", "expose_state"}
+RENDER_AMPLIFICATION = 5.0
+
+
+@lru_cache(maxsize=8)
+def _discrete_model(dt: float):
+    """``(Ad', Bd', Ed', C', D', F', x_static)`` of the simulation model at ``dt``, transposed
+    for row-state products; outputs scaled to [microstrain, m, m]; ``x_static`` the relaxed
+    static state per newton of tip force."""
+    m = plant.simulation_model(PARAMS)
+    scale = np.array([MICROSTRAIN, 1.0, 1.0])
+    d = m.discretize(dt)
+    x_static = -np.linalg.solve(m.A, m.E[:, 0])
+    out = (d.Ad.T, d.Bd.T, d.Ed.T, (d.C * scale[:, None]).T, (d.D * scale[:, None]).T,
+           (d.F * scale[:, None]).T, x_static)
+    return tuple(np.ascontiguousarray(a) for a in out)
+
+
+class ViscoelasticBeamCore(BatchedCore):
+    """Batched physics and task of the beam env (see the module docstring)."""
+
+    render_fps = 50
+
+    def __init__(self, num_envs: int, **config):
+        check_keys("ViscoelasticBeam-v0", config, CONFIG_KEYS)
+        c = {"scenario": "impulse", "control_rate_hz": 1000.0, "episode_length_s": 5.0,
+             "sensor_noise": 0.02, "strain_ref": 1.0, "control_weight": 1.0, "obs_window": 1,
+             "design_model": "method1", "expose_state": False, **config}
+        rate = check_range("control_rate_hz", c["control_rate_hz"], 800.0, 5000.0, "Hz")
+        self.dt = 1.0 / rate
+        length = check_range("episode_length_s", c["episode_length_s"], self.dt, 3600.0, "s")
+        self.episode_steps = int(round(length / self.dt))
+        self.episode_length = self.episode_steps * self.dt
+        self.sensor_noise = check_range("sensor_noise", c["sensor_noise"], 0.0, 1e3,
+                                        "microstrain")
+        ref = check_range("strain_ref", c["strain_ref"], 1e-6, 1e6, "microstrain")
+        rho = check_range("control_weight", c["control_weight"], 0.0, 1e6)
+        self.obs_window = int(check_range("obs_window", c["obs_window"], 1, 64))
+        self.default_design = check_choice("design_model", c["design_model"],
+                                           plant.DESIGN_MODELS)
+        self.expose_state = bool(c["expose_state"])
+        self.Q = np.array([[1.0 / ref**2]])
+        self.R = np.array([[rho / VOLTAGE_LIMIT_V**2]])
+        self.reward_scale = self.dt
+        self.action_scale = np.array([VOLTAGE_LIMIT_V])
+        self.default_scenario = self._resolve(c["scenario"] if isinstance(c["scenario"], dict)
+                                              else {"name": c["scenario"]})
+        self.model = _discrete_model(self.dt)
+        n, nx = int(num_envs), self.model[0].shape[0]
+        self.num_envs = n
+        self.noise_dim = 2  # sensor noise, random-force innovation
+        self.single_action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+        self.single_observation_space = spaces.Box(-np.inf, np.inf, (self.obs_window,),
+                                                   np.float32)
+        self.x = np.zeros((n, nx))
+        self.k = np.zeros(n, dtype=np.int64)
+        self.noise_std = np.zeros(n)
+        self.impulse_step = np.full((n, 0), -1, dtype=np.int64)
+        self.impulse_force = np.zeros((n, 0))
+        self.random_window = np.zeros((n, 2), dtype=np.int64)  # [start, stop) steps
+        self.random_std = np.zeros(n)
+        self.random_pole = np.zeros(n)
+        self.random_state = np.zeros(n)
+        self.force = np.zeros(n)
+        self.voltage = np.zeros(n)
+        self.y_true = np.zeros((n, 3))
+        self.window = np.zeros((n, self.obs_window))
+        self._obs = np.zeros((n, self.obs_window), dtype=np.float32)
+
+    # -- scenarios -----------------------------------------------------------------------
+    def _resolve(self, options: dict | None) -> dict:
+        s = merge_scenario({"excitation": SCENARIOS["impulse"]["excitation"],
+                            "sensor_noise": self.sensor_noise}, SCENARIOS, options,
+                           SCENARIO_KEYS)
+        return {"sensor_noise": check_range("scenario.sensor_noise", s["sensor_noise"], 0.0,
+                                            1e3, "microstrain"),
+                "excitation": parse_excitation(s["excitation"], self.episode_length,
+                                               MAX_AMPLITUDE)}
+
+    def _grow(self, name: str, width: int, fill):
+        arr = getattr(self, name)
+        if arr.shape[1] < width:
+            pad = np.full((arr.shape[0], width - arr.shape[1]), fill, dtype=arr.dtype)
+            setattr(self, name, np.hstack([arr, pad]))
+
+    def reset_copies(self, idx, rngs, options):
+        sc = self.default_scenario if options is None else self._resolve(options)
+        exc = sc["excitation"]
+        self._grow("impulse_step", len(exc.impulses), -1)
+        self._grow("impulse_force", len(exc.impulses), 0.0)
+        self.noise_std[idx] = sc["sensor_noise"]
+        self.k[idx] = 0
+        self.impulse_step[idx] = -1
+        self.impulse_force[idx] = 0.0
+        for j, (t, amp) in enumerate(exc.impulses):
+            self.impulse_step[idx, j] = int(round(t / self.dt))
+            self.impulse_force[idx, j] = amp / self.dt
+        if exc.random is None:
+            self.random_window[idx] = 0
+            self.random_std[idx] = 0.0
+        else:
+            start, stop, std, cutoff = exc.random
+            self.random_window[idx] = (int(round(start / self.dt)), int(round(stop / self.dt)))
+            self.random_std[idx] = std
+            self.random_pole[idx] = lowpass_coefficient(cutoff, self.dt)
+        self.random_state[idx] = 0.0
+        CT, x_static = self.model[3], self.model[6]
+        tip_per_newton = x_static @ CT[:, 2]
+        self.x[idx] = x_static * (exc.initial_deflection / tip_per_newton)
+        self.force[idx] = 0.0
+        self.voltage[idx] = 0.0
+        self.y_true[idx] = self.x[idx] @ CT
+        self.window[idx] = 0.0
+        self.window[idx, -1] = self.y_true[idx, 0]  # noise enters from the first step on
+        self._obs[:] = self.window
+
+    # -- dynamics ------------------------------------------------------------------------
+    def step(self, action, noise):
+        u = action[:, 0] * VOLTAGE_LIMIT_V
+        k = self.k
+        force = (self.impulse_force * (self.impulse_step == k[:, None])).sum(axis=1)
+        active = (k >= self.random_window[:, 0]) & (k < self.random_window[:, 1])
+        a = self.random_pole
+        self.random_state = a * self.random_state + np.sqrt(1 - a * a) * noise[:, 1]
+        force += np.where(active, self.random_std * self.random_state, 0.0)
+        AdT, BdT, EdT, CT, DT, FT, _ = self.model
+        x = self.x @ AdT
+        x += u[:, None] * BdT
+        x += force[:, None] * EdT
+        self.x = x
+        self.k = k + 1
+        y = x @ CT
+        y += u[:, None] * DT
+        y += force[:, None] * FT
+        self.y_true, self.force, self.voltage = y, force, u
+        self.window[:, :-1] = self.window[:, 1:]
+        self.window[:, -1] = y[:, 0] + self.noise_std * noise[:, 0]
+        self._obs[:] = self.window
+        cost = self.Q[0, 0] * y[:, 0] ** 2 + self.R[0, 0] * u**2
+        return -self.reward_scale * cost, np.zeros(self.num_envs, dtype=bool)
+
+    def observe(self):
+        return self._obs
+
+    def info(self):
+        out = {"time": self.k * self.dt, "excitation_force": self.force.copy(),
+               "voltage": self.voltage.copy(), "strain_true": self.y_true[:, 0].copy(),
+               "deflection_sensor": self.y_true[:, 1].copy(),
+               "deflection_tip": self.y_true[:, 2].copy()}
+        if self.expose_state:
+            out["state"] = self.x.copy()
+        return out
+
+    def render_copy(self, i):
+        """Side view: a sketch of the deflected beam (cubic through the clamp conditions and
+        the simulated deflections at xs and the tip, x ``RENDER_AMPLIFICATION``), the patches
+        coloured by their voltage, the tip force as an arrow."""
+        L, xs = PARAMS.length, PARAMS.xs
+        ws, wl = self.y_true[i, 1], self.y_true[i, 2]
+        a, b = np.linalg.solve([[xs**2, xs**3], [L**2, L**3]], [ws, wl])
+        x = np.linspace(0.0, L, 81)
+        w = RENDER_AMPLIFICATION * (a * x**2 + b * x**3)
+        fig = new_figure(640, 320)
+        ax = fig.add_axes([0.1, 0.15, 0.85, 0.72])
+        ax.plot([0, L * 1e3], [0, 0], color="0.8", lw=2)
+        ax.plot(x * 1e3, w * 1e3, color="k", lw=2)
+        on = (x >= PARAMS.patch_start) & (x <= PARAMS.patch_end)
+        colour = "tab:red" if self.voltage[i] >= 0 else "tab:blue"
+        ax.plot(x[on] * 1e3, w[on] * 1e3, color=colour, lw=7, alpha=0.7)
+        ax.axvline(0, color="0.3", lw=4)
+        f = self.force[i]
+        if f:
+            ax.annotate("", (L * 1e3, w[-1] * 1e3), (L * 1e3, w[-1] * 1e3 - 40 * np.sign(f)),
+                        arrowprops={"arrowstyle": "->", "color": "tab:orange"})
+        ax.set_title(f"t = {self.k[i] * self.dt:5.2f} s   u = {self.voltage[i]:+6.1f} V   "
+                     f"tip {wl * 1e3:+6.2f} mm (x{RENDER_AMPLIFICATION:g})", fontsize=10)
+        ax.set_xlim(-20, L * 1e3 + 20)
+        ax.set_ylim(-150, 150)
+        ax.set_xlabel("x (mm)")
+        ax.set_ylabel("deflection (mm, amplified)")
+        return figure_to_rgb(fig)
+
+    # -- design interface ----------------------------------------------------------------
+    def design_model(self, model: str | None = None, all_outputs: bool = False) -> LinearModel:
+        """An order-6 design model (:func:`vibrogym.plants.beam.design_model`), fitted to the
+        exact reference response, never the simulation model. Input: voltage (V);
+        disturbance: tip force (N); output: strain in microstrain (the observation's unit),
+        plus the deflections at xs and the tip (m) with ``all_outputs``."""
+        m = plant.design_model(self.default_design if model is None else model, PARAMS)
+        scale = np.array([MICROSTRAIN, 1.0, 1.0])[:, None]
+        out = LinearModel(m.A, m.B, m.C * scale, m.D * scale, m.E, m.F * scale,
+                          m.input_names, m.disturbance_names, m.output_names)
+        return out if all_outputs else out.output_subset([0])
+
+    def cost_weights(self):
+        return self.Q.copy(), self.R.copy()
+
+    def design_noise(self) -> dict:
+        """Noise levels for model-based designs: ``disturbance_std`` 0.05 N (the default
+        random tip force) and a *fictitious* ``sensor_std`` of 0.1 microstrain (the thesis'
+        LQG studies add a fictitious measurement noise, ch. 5.3.1), five times the true
+        sensor noise so that the Kalman filter does not chase the unmodelled modes."""
+        return {"disturbance_std": np.array([0.05]), "sensor_std": np.array([0.1])}
+
+
+class ViscoelasticBeamEnv(CoreEnv):
+    __doc__ = __doc__
+    core_class = ViscoelasticBeamCore
+
+
+class ViscoelasticBeamVectorEnv(CoreVectorEnv):
+    """Native vector version of :class:`ViscoelasticBeamEnv` (see the module docstring)."""
+
+    core_class = ViscoelasticBeamCore

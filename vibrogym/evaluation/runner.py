@@ -1,0 +1,217 @@
+"""Run benchmark jobs: one seeded episode per job, scored and written to the results store.
+
+A job (:class:`vibrogym.evaluation.suites.Job`) names an env, a scenario, a controller (a
+baseline or a saved agent) and a seed. :func:`run_job` plays it and computes
+:func:`vibrogym.evaluation.metrics.episode_metrics` on the env's noise-free outputs and its
+applied physical commands (``evaluation_hints`` of the env core), with the open loop of the
+same env, scenario and seed as the reference of the modal attenuations.
+
+:func:`run_jobs` runs the pending jobs of a store on local worker processes
+(``concurrent.futures``) or on Ray (optional), writing each finished job from the parent
+process in its own transaction: an interrupted run (Ctrl-C, ``kill -9``) resumes where it
+stopped, with no job lost or duplicated (see :mod:`vibrogym.evaluation.store`).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import os
+import time
+import traceback
+from functools import lru_cache
+from typing import Callable, Iterable
+
+import gymnasium as gym
+import numpy as np
+
+from vibrogym.evaluation.metrics import episode_metrics
+from vibrogym.evaluation.store import ResultStore
+from vibrogym.evaluation.suites import Job
+from vibrogym.errors import ParameterError
+
+BACKENDS = ("process", "ray", "serial")
+
+
+def make_env(job: Job):
+    """The job's env: ``gymnasium.make(env_id, **env_kwargs, episode_length_s=...)``."""
+    import vibrogym  # noqa: F401  (registers the envs in worker processes)
+
+    kwargs = dict(job.env_kwargs)
+    if job.episode_length_s is not None:
+        kwargs["episode_length_s"] = job.episode_length_s
+    return gym.make(job.env_id, **kwargs)
+
+
+def make_controller(job: Job, env):
+    """Design the job's baseline, or load its saved agent (trusted directories only)."""
+    spec = job.controller_spec
+    if spec.kind == "baseline":
+        from vibrogym import baselines
+
+        return baselines.make(spec.baseline, env, **spec.options)
+    from vibrogym.agents.saved_agent import SavedAgent
+
+    return SavedAgent.load(spec.agent).controller(env)
+
+
+def _episode(job: Job, controller_factory: Callable):
+    from vibrogym.rollout import rollout
+
+    env = make_env(job)
+    controller = controller_factory(env)
+    t0 = time.perf_counter()
+    ep = rollout(env, controller, seed=job.seed, options=job.scenario_options or None)
+    wall = time.perf_counter() - t0
+    hints = env.unwrapped.core.evaluation_hints()
+    return env, ep, hints, wall
+
+
+def _signals(ep, hints):
+    y = ep.infos[hints["output_key"]] if hints.get("output_key") else ep.observations[1:]
+    u = ep.infos[hints["command_key"]] if hints.get("command_key") else ep.actions
+    return np.asarray(y, dtype=float).reshape(len(ep.rewards), -1), \
+        np.asarray(u, dtype=float).reshape(len(ep.rewards), -1)
+
+
+@lru_cache(maxsize=64)
+def _open_loop_outputs(config_json: str, job: Job):
+    """Open-loop outputs of the job's env, scenario and seed (cached per worker)."""
+    from vibrogym.baselines.structural import OpenLoop
+
+    _, ep, hints, _ = _episode(job, lambda env: OpenLoop(env.action_space.shape))
+    return _signals(ep, hints)[0]
+
+
+def run_job(job: Job, save_series: bool = False):
+    """Play one job; return ``(metrics, series, timings)``.
+
+    ``metrics`` is the flat dict of :func:`~vibrogym.evaluation.metrics.episode_metrics`
+    plus ``return`` (the episode return), ``terminated`` (1.0 if the episode ended by a
+    physical failure) and the controller's numeric ``episode_info`` entries
+    (``info_<name>``). ``series`` holds ``outputs``, ``commands``, ``rewards`` (and the
+    open-loop outputs) when ``save_series``.
+    """
+    t0 = time.perf_counter()
+    env, ep, hints, wall = _episode(job, lambda env: make_controller(job, env))
+    design_s = time.perf_counter() - t0 - wall
+    y, u = _signals(ep, hints)
+    fs = 1.0 / env.unwrapped.dt
+    modes = hints.get("mode_freqs_hz")
+    y_open = None
+    if modes is not None and job.controller_spec.baseline != "open_loop":
+        from vibrogym.evaluation.suites import canonical_json
+
+        reference = Job(suite=job.suite, env_id=job.env_id, scenario=job.scenario,
+                        controller="open_loop", seed=job.seed,
+                        scenario_options=job.scenario_options,
+                        episode_length_s=job.episode_length_s, env_kwargs=job.env_kwargs)
+        y_open = _open_loop_outputs(canonical_json(reference.config()), reference)
+        if y_open.shape != y.shape:  # the closed loop failed early (terminated)
+            y_open = None
+    metrics = episode_metrics(
+        y, u, ep.rewards, fs, excitation_end_s=float(hints.get("excitation_end_s", 0.0)),
+        mode_freqs=None if modes is None else list(modes), open_loop_outputs=y_open,
+        action_limit=hints.get("command_limit", 1.0), output_names=hints.get("output_names"),
+        action_names=hints.get("command_names"))
+    metrics["return"] = float(ep.episode_return)
+    metrics["terminated"] = float(bool(ep.terminated))
+    for key, value in (ep.controller_info or {}).items():
+        if np.ndim(value) == 0 and isinstance(value, (int, float, np.integer, np.floating)):
+            metrics[f"info_{key}"] = float(value)
+    series = None
+    if save_series:
+        series = {"outputs": y, "commands": u, "rewards": np.asarray(ep.rewards),
+                  "fs": np.asarray(fs), "mode_freqs_hz": np.asarray([] if modes is None else modes)}
+        if y_open is not None:
+            series["open_loop_outputs"] = y_open
+    env.close()
+    return metrics, series, {"design_s": design_s, "episode_s": wall}
+
+
+def _run_one(job: Job, save_series: bool):
+    """Worker entry point: never raises, so one failing job does not stop the run."""
+    start = time.time()
+    try:
+        metrics, series, timings = run_job(job, save_series)
+        return job, "done", metrics, series, timings, None, start
+    except Exception as exc:  # noqa: BLE001  (recorded as a failed job with its traceback)
+        return job, "failed", {}, None, {}, f"{type(exc).__name__}: {exc}\n" \
+            f"{traceback.format_exc(limit=5)}", start
+
+
+def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = None,
+             backend: str = "process", save_series: bool = False, progress: bool = True,
+             retry_failed: bool = True) -> dict[str, int]:
+    """Run the jobs not yet in ``store`` and record each as it finishes.
+
+    Parameters
+    ----------
+    jobs : the suite's jobs (already-finished ones are skipped).
+    store : the results store (written from this process only).
+    workers : parallel processes (default: the CPU count; 1 runs in this process).
+    backend : ``"process"`` (local processes), ``"ray"`` (needs ``pip install ray``) or
+        ``"serial"``.
+    save_series : store the time series of each job (compressed) for plots.
+    progress : show a progress bar (tqdm) on stderr.
+
+    Returns
+    -------
+    dict with counts ``total``, ``skipped`` (already done), ``done``, ``failed``.
+    """
+    if backend not in BACKENDS:
+        raise ParameterError(f"backend = {backend!r} is not one of {list(BACKENDS)}")
+    jobs = list(jobs)
+    todo = store.pending(jobs, retry_failed=retry_failed)
+    counts = {"total": len(jobs), "skipped": len(jobs) - len(todo), "done": 0, "failed": 0}
+    workers = int(workers or os.cpu_count() or 1)
+    if workers < 1:
+        raise ParameterError(f"workers = {workers} must be >= 1")
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(todo), desc="bench", unit="job", dynamic_ncols=True)
+
+    def finish(result):
+        job, status, metrics, series, timings, error, start = result
+        store.record(job, metrics, status=status, error=error, series=series,
+                     started_at=start, timings=timings)
+        counts[status] += 1
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix_str(f"{job.env_id.split('/')[-1]} {job.controller} ({status})")
+
+    try:
+        if backend == "serial" or workers == 1 or len(todo) <= 1:
+            for job in todo:
+                finish(_run_one(job, save_series))
+        elif backend == "process":
+            with cf.ProcessPoolExecutor(max_workers=workers) as pool:
+                futures = [pool.submit(_run_one, job, save_series) for job in todo]
+                try:
+                    for fut in cf.as_completed(futures):
+                        finish(fut.result())
+                except BaseException:
+                    for fut in futures:
+                        fut.cancel()
+                    raise
+        else:
+            _run_ray(todo, workers, save_series, finish)
+    finally:
+        if bar is not None:
+            bar.close()
+    return counts
+
+
+def _run_ray(todo, workers, save_series, finish):
+    try:
+        import ray
+    except ImportError:
+        raise ParameterError("backend 'ray' needs Ray: pip install 'vibrogym[ray]'") from None
+    if not ray.is_initialized():
+        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+    remote = ray.remote(_run_one)
+    pending = [remote.remote(job, save_series) for job in todo]
+    while pending:
+        ready, pending = ray.wait(pending, num_returns=1)
+        finish(ray.get(ready[0]))
