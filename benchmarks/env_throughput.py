@@ -230,12 +230,12 @@ ratios within one run, not absolute times across runs.
 PAGE_TAIL = """
 ## Notes
 
-* **OpenBLAS threads.** Both settings are measured. For the small state sizes of these envs
-  (tens of states) a matrix product is too small to split across threads; a second thread
-  only helps at N >= 8192 and costs a lot when another process competes for the cores.
-  vibrogym does not change the threading itself (it cannot once numpy is imported); for many
-  runs side by side, or training with a learner in the same process, set
-  `OPENBLAS_NUM_THREADS=1` before starting Python.
+* **OpenBLAS threads: use `OPENBLAS_NUM_THREADS=1`** (the recommended default). Both
+  settings are measured. With the small state sizes of these envs (tens of states) a matrix
+  product is too small to split across threads; on the shared 2-core machine one thread was
+  as fast or faster at every N, and with other processes competing the default threading
+  collapsed at N = 8192 (see the tables). vibrogym does not change the threading itself (it
+  cannot once numpy is imported): set the variable before starting Python.
 * **What bounds the vector envs.** Each copy consumes its own seeded generator (so copy `i` of
   a vector env equals the single env seeded `seed + i`): drawing the standard normals costs
   about as much as the roofline's matrix products for the inverted-L (3 normals per copy-step

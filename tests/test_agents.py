@@ -342,6 +342,7 @@ def test_cli_train_records_the_seed(sb3, tmp_path, capsys):
         cmd.run(bad)
 
 
+@pytest.mark.slow  # rl-zoo3 alone takes ~6 s to import (optuna, huggingface_hub ...) here
 def test_rl_zoo3_trains_a_vibrogym_env(sb3, tmp_path):
     pytest.importorskip("rl_zoo3")
     cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", ENV,
@@ -349,7 +350,54 @@ def test_rl_zoo3_trains_a_vibrogym_env(sb3, tmp_path):
            "-n", "2048", "--seed", "0", "--eval-freq", "-1", "--log-folder", str(tmp_path),
            "-params", "n_envs:2", "n_steps:512", "n_epochs:1", "--env-kwargs", "episode_length_s:0.5"]
     r = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path, timeout=120,
-                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+                       env={**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"})
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     zips = list(tmp_path.rglob("*.zip"))
     assert zips, list(tmp_path.rglob("*"))
+
+
+# ----------------------------------------------------------------------------- reference runs
+class _OpenLoop:
+    name, supports_batch = "open_loop", False
+
+    def reset(self, seed=None):
+        pass
+
+    def act(self, observation):
+        return np.zeros(2)
+
+    def episode_info(self):
+        return {}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algo, steps, margin", [("ppo", 300_000, 1.0), ("sac", 100_000, 0.0)])
+def test_reference_training_beats_the_open_loop(sb3, tmp_path, algo, steps, margin):
+    """The documented reference budget (docs/agents.md): the shipped config, seed 1 (about
+    1.5 and 5.5 min here). The deterministic policy's return on the default scenario (seed 0)
+    must beat the open loop (-4.455) by ``margin``; the committed agents reached -2.54 (PPO)
+    and -4.26 (SAC)."""
+    from vibrogym.agents.train import train
+    from vibrogym.rollout import rollout
+
+    r = train(load_config(algo, ENV), tmp_path / algo, seed=1, total_steps=steps, progress=False)
+    open_loop = rollout(gym.make(ENV), _OpenLoop(), seed=0).rewards.sum()
+    assert r.metrics["return"] > open_loop + margin, (r.metrics["return"], open_loop)
+
+
+def test_committed_reference_agents_load_and_replay_their_metrics():
+    """The agents under agents/ replay exactly the metrics stored in their agent.json."""
+    pytest.importorskip("stable_baselines3")
+    from vibrogym.agents.saved_agent import SavedAgent
+    from vibrogym.agents.train import default_metrics
+    from vibrogym.rollout import rollout
+
+    dirs = sorted(p.parent for p in (ROOT / "agents").glob("*/agent.json"))
+    if not dirs:
+        pytest.skip("no committed agents")
+    for d in dirs:
+        agent = SavedAgent.load(d)
+        env = agent.make_env()
+        ev = agent.metadata["evaluation"]
+        ep = rollout(env, agent.controller(env), seed=ev["seed"], options=ev["scenario"])
+        assert default_metrics(ep, env)["return"] == pytest.approx(agent.metrics["return"], rel=1e-9), d

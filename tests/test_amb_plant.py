@@ -194,6 +194,14 @@ def test_pd_stabilises_linear_model_and_notch_is_needed():
     assert np.abs(cl.poles()).max() > 1.0  # the bending mode goes unstable without the notch
 
 
+def test_pd_steady_state_reset_has_no_derivative_kick():
+    pd = DecentralizedPD(1 / 2500, num_copies=2)
+    y0 = np.array([[1e-5, -2e-5, 3e-5, 0.0], [0.0, 0.0, 0.0, 4e-5]])
+    pd.reset(None, y0)
+    for _ in range(3):  # constant input: the output stays at the static gain -k_p y0
+        np.testing.assert_allclose(pd(y0), -2500.0 * y0, rtol=1e-9, atol=1e-15)
+
+
 def test_levitation_from_offset_and_touchdown_without_control():
     sim = AMBSimulator(P, 2)
     s = _offset_state(sim)[0]

@@ -16,8 +16,8 @@ CUBIC = cubic_nonlinearity(1.0)
 # magnet pair on a spring: k_i = 4 k i0 / g0^2 = 1 N/A, k_x = 4 k i0^2 / g0^3 = 1000 N/m
 MAG = magnet_force(k=2.5e-7, i0=1.0, g0=1e-3)
 MASS, DAMP, KS = 0.1, 20.0, 3000.0  # kg, N s/m, N/m (KS > k_x: stable open loop)
-MKP, MKI, MR = 500.0, 1e5, 3e-4  # A/m, A/(m s), m
-IVP = dict(method="LSODA", rtol=1e-10, atol=1e-13)
+MKP, MKI, MR = 500.0, 1e5, 2e-4  # A/m, A/(m s), m
+IVP = dict(method="RK45", rtol=1e-10, atol=1e-14)
 
 
 def test_invert_is_vectorised_and_exact():
@@ -34,6 +34,23 @@ def test_invert_is_vectorised_and_exact():
         invert(CUBIC, 1e12, saturate=False)
 
 
+def _magnet_inverse_closed_form(F, x):
+    """F(i, x) is quadratic in i: A2 i^2 + A1 i + A2 i0^2 = F / k; the root that is
+    continuous through A2 = 0 (x = 0), written without cancellation."""
+    k, i0, g0 = 2.5e-7, 1.0, 1e-3
+    ia, ib = 1 / (g0 - x) ** 2, 1 / (g0 + x) ** 2
+    A2, A1 = ia - ib, 2 * i0 * (ia + ib)
+    c = A2 * i0**2 - F / k
+    return -2 * c / (A1 + np.sqrt(A1**2 - 4 * A2 * c))
+
+
+def test_invert_magnet_against_closed_form():
+    F = np.linspace(-0.5, 0.5, 9)[:, None]  # inside F(+-i0, x) for every x below
+    x = np.array([-3e-4, 0.0, 1e-4, 3e-4])[None, :]
+    i = invert(MAG, F, np.broadcast_to(x, (9, 4)))
+    np.testing.assert_allclose(i, _magnet_inverse_closed_form(F, x), atol=1e-12)
+
+
 def test_magnet_derivatives_and_linearization_constants():
     """Analytic f_u, f_y against central differences; at (0, 0) they are the digest's
     k_i = 4 k i0 / g0^2 and k_x = 4 k i0^2 / g0^3."""
@@ -46,17 +63,14 @@ def test_magnet_derivatives_and_linearization_constants():
 
 
 def _cubic_continuous():
-    """Continuous PI loop: linear reference (z = u_bar), standard inverse, integrating form."""
+    """Continuous PI loop. Standard method: u = f^-1(u_bar) makes z = u_bar, i.e. the linear
+    loop (simulated as such; u(t) then follows from the vectorised inverse). Integrating
+    form: du/dt = v / f'(u), simulated on its own."""
     t_eval = np.linspace(0, 10, 501)
 
     def linear(t, s):
         x, I = s
         return [(-x + KP * (R - x) + I) / TAU, KI * (R - x)]
-
-    def standard(t, s):
-        x, I = s
-        u = invert(CUBIC, KP * (R - x) + I)[()]
-        return [(-x + CUBIC.f(u)) / TAU, KI * (R - x)]
 
     def integrating(t, s):
         x, u = s
@@ -65,18 +79,20 @@ def _cubic_continuous():
         return [xdot, integrating_rate(CUBIC, v, u)[()]]
 
     u0 = invert(CUBIC, KP * R)[()]
-    sols = [solve_ivp(fn, (0, 10), s0, t_eval=t_eval, **IVP) for fn, s0 in
-            ((linear, [0, 0]), (standard, [0, 0]), (integrating, [0, u0]))]
-    return t_eval, sols
+    lin = solve_ivp(linear, (0, 10), [0, 0], t_eval=t_eval, **IVP)
+    integ = solve_ivp(integrating, (0, 10), [0, u0], t_eval=t_eval, **IVP)
+    return t_eval, lin, integ
 
 
 def test_continuous_time_methods_give_the_same_closed_loop():
-    """Both implementations equal the linear loop z = u_bar; agreement limited by the ODE
-    solver (rtol 1e-10): outputs within 1e-7, commands within 1e-7 (measured 3e-10)."""
-    t, (lin, std, integ) = _cubic_continuous()
-    assert np.abs(std.y[0] - lin.y[0]).max() < 1e-7
+    """The integrating form reproduces the standard method's closed loop (the linear loop
+    z = u_bar) to the ODE solver's accuracy (rtol 1e-10): outputs and commands within 1e-7
+    (measured in the module docstring)."""
+    t, lin, integ = _cubic_continuous()
+    u_bar = KP * (R - lin.y[0]) + lin.y[1]
+    u_std = invert(CUBIC, u_bar)
+    np.testing.assert_allclose(CUBIC.f(u_std), u_bar, atol=1e-12)
     assert np.abs(integ.y[0] - lin.y[0]).max() < 1e-7
-    u_std = invert(CUBIC, KP * (R - std.y[0]) + std.y[1])
     assert np.abs(integ.y[1] - u_std).max() < 1e-7
     assert abs(lin.y[0, -1] - R) < 1e-3  # integral action
 
@@ -89,7 +105,7 @@ def _magnet_continuous(form):
 
     def standard(t, s):
         x, xd, I = s
-        i = invert(MAG, MKP * (MR - x) + I, x)[()]
+        i = _magnet_inverse_closed_form(MKP * (MR - x) + I, x)  # = invert(); fast in the ODE
         return [xd, accel(x, xd, i), MKI * (MR - x)]
 
     def integrating(t, s):
@@ -105,13 +121,13 @@ def _magnet_continuous(form):
 
 def test_two_input_extension_matches_standard_method_for_the_magnet():
     """Magnet force F(i, x) with the gap in the loop: the two-input form equals the inverse
-    to 1e-9 m (measured 4e-10 m); the one-input form does not (deviation > 1 % of the step,
-    measured 4 %)."""
+    to 1e-12 m (measured 5e-15 m); the one-input form does not (deviation > 10 % of the
+    0.2 mm step, measured 31 %): it leaves the gap dependence f_y dx uncompensated."""
     x_std = _magnet_continuous("standard")
     x_two = _magnet_continuous("two_input")
     x_one = _magnet_continuous("one_input")
-    assert np.abs(x_two - x_std).max() < 1e-9
-    assert np.abs(x_one - x_std).max() > 0.01 * MR
+    assert np.abs(x_two - x_std).max() < 1e-12
+    assert np.abs(x_one - x_std).max() > 0.1 * MR
     assert abs(x_std[-1] - MR) < 0.01 * MR
 
 
@@ -139,8 +155,8 @@ def test_discrete_inverse_equals_linear_pi_and_integrating_converges_first_order
     the first increment kp * R is not small and the difference does not vanish with dt."""
     diffs = []
     for dt in (0.05, 0.025):
-        y_inv, _ = _discrete_run("inverse", dt, 1e3, prefilter_s=0.3)
-        y_int, _ = _discrete_run("integrating", dt, 1e3, prefilter_s=0.3)
+        y_inv, _ = _discrete_run("inverse", dt, 1e3, T=8.0, prefilter_s=0.3)
+        y_int, _ = _discrete_run("integrating", dt, 1e3, T=8.0, prefilter_s=0.3)
         diffs.append(np.abs(y_inv - y_int).max())
         # linear PI on the same sampled plant: u_bar[k] = kp e[k] + ki dt sum_j e[j]
         a, b = np.exp(-dt / TAU), 1 - np.exp(-dt / TAU)

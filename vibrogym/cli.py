@@ -15,7 +15,7 @@ import sys
 from vibrogym import __version__
 
 #: Subcommands in the order ``--help`` lists them (module names under vibrogym.commands).
-COMMANDS = ("list", "evaluate", "bench", "leaderboard", "plot")
+COMMANDS = ("list", "evaluate", "bench", "leaderboard", "plot", "train", "payload-experiment")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -245,7 +245,8 @@ class SavedAgent:
 
     @property
     def name(self) -> str:
-        return self.metadata.get("name") or f"{self.algo}-{self.path.name}"
+        """Leaderboard name: ``agent.json``'s ``name``, else the directory name."""
+        return self.metadata.get("name") or self.path.name
 
     def normalization(self) -> ObsNormalization | None:
         f = self.path / NORM_FILE

@@ -86,7 +86,9 @@ def default_metrics(episode: Episode, env) -> dict[str, float]:
     Outputs are the noise-free sensor signals ``info["sensor_true"]`` when the env reports
     them, else the observations; actions are the normalised ones (limit 1). The excitation
     is taken to end after the last step with a non-zero ``info["excitation_force"]`` (0 when
-    the env does not report it). Adds ``return`` (the undiscounted episode return).
+    the env does not report it; clamped to the last sample when the excitation lasts to the
+    end, where the settling time is not meaningful). Adds ``return`` (the undiscounted
+    episode return).
     """
     infos = episode.infos
     outputs = infos.get("sensor_true", episode.observations[1:])
@@ -98,6 +100,9 @@ def default_metrics(episode: Episode, env) -> dict[str, float]:
     if force is not None:
         nz = np.flatnonzero(np.abs(np.asarray(force).reshape(len(force), -1)).sum(axis=1))
         end = (nz[-1] + 1) * dt if nz.size else 0.0
+    # an excitation lasting to the end (random force): analyse the last sample only, the
+    # settling time is then not meaningful (documented)
+    end = min(end, (len(episode.actions) - 1) * dt)
     out = episode_metrics(np.asarray(outputs).reshape(len(episode.actions), -1),
                           np.asarray(episode.actions).reshape(len(episode.actions), -1),
                           episode.rewards, 1.0 / dt, excitation_end_s=end)
@@ -188,6 +193,8 @@ def _checkpoint_sibling(checkpoint: Path, kind: str) -> Path | None:
 def _load_checkpoint(config: AgentConfig, resume: Path, venv, tb_dir):
     """Model (and the VecNormalize-wrapped env) from a checkpoint zip or an agent directory."""
     cls = algo_class(config.algo)
+    if resume.is_file() and is_agent_dir(resume.parent) and resume.name == "model.zip":
+        resume = resume.parent  # an agent's model.zip: resume from the whole agent directory
     if resume.is_dir():
         saved = SavedAgent.load(resume)
         if (saved.algo, saved.env_id) != (config.algo, config.env_id):
@@ -222,7 +229,7 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
           total_steps: int | None = None, resume: str | Path | None = None,
           progress: bool = True, checkpoint_freq: int | None = None,
           eval_settings: EvalSettings | None = None, metrics_fn: Callable | None = None,
-          verbose: int = 0, name: str | None = None) -> TrainResult:
+          verbose: int = 0, name: str | None = None, torch_threads: int | None = 1) -> TrainResult:
     """Train ``config.algo`` on ``config.env_id`` and save the agent in ``output_dir``.
 
     Parameters
@@ -239,7 +246,26 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
     eval_settings : the fixed evaluation scenario and frequency (default: the env's default
         scenario, seed 0, ``total_steps // 5``).
     metrics_fn : ``f(episode, env) -> dict`` replacing :func:`default_metrics`.
+    torch_threads : torch intra-op threads during training (restored afterwards; None: leave
+        torch's default). The default 1 is much faster for these small networks: with the
+        cores shared, torch's spinning worker threads made an LSTM update 50x slower here.
     """
+    import torch
+
+    previous_threads = torch.get_num_threads()
+    if torch_threads is not None:
+        torch.set_num_threads(int(torch_threads))
+    try:
+        return _train(config, output_dir, seed=seed, total_steps=total_steps, resume=resume,
+                      progress=progress, checkpoint_freq=checkpoint_freq,
+                      eval_settings=eval_settings, metrics_fn=metrics_fn, verbose=verbose,
+                      name=name)
+    finally:
+        torch.set_num_threads(previous_threads)
+
+
+def _train(config, output_dir, *, seed, total_steps, resume, progress, checkpoint_freq,
+           eval_settings, metrics_fn, verbose, name) -> TrainResult:
     t0 = time.perf_counter()
     out = Path(output_dir)
     logs = out / "logs"

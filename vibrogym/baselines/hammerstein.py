@@ -17,16 +17,22 @@ its state *is* the (clipped) actuator command, so it has natural anti-windup, wh
 standard method's integrator ``u_bar`` keeps integrating while ``u`` saturates.
 
 Measured (``tests/test_hammerstein.py``; plant ``G = 1/(0.5 s + 1)``, ``f(u) = u + u^3``, PI
-``kp = 1, ki = 2``, setpoint step 1.5, ``dt = 0.05 s``):
+``kp = 1, ki = 4`` (linear loop: overshoot 6.6 %), setpoint step 1.5):
 
-* continuous time (``solve_ivp``, rtol 1e-10): the two methods' outputs agree to 3e-10, and
-  both equal the linear loop ``z = u_bar``; for the magnet pair on a spring the two-input
-  form agrees with the inverse to 4e-10 m, while the one-input form deviates by 1.3e-5 m
-  (4 % of the 0.3 mm step);
-* discrete, no saturation: max output difference 4.8e-3 at ``dt = 0.05 s`` and 2.2e-3 at
-  ``0.025 s`` (first order in ``dt``);
-* discrete, command limited to ``|u| <= 0.9`` (``f = 1.63``): overshoot 19 % (inverse,
-  windup) vs 2.1 % (integrating), 2 % settling after 8.5 s vs 3.4 s.
+* continuous time (``solve_ivp`` RK45, rtol 1e-10): the integrating form reproduces the
+  standard method's loop (``z = u_bar``) to 7e-11 in ``y`` and 3e-11 in ``u``. Magnet pair
+  on a spring (``k_i = 1 N/A``, ``k_x = 1000 N/m``, 0.2 mm step of a 1 mm gap): the
+  two-input form agrees with the inverse to 5e-15 m, the one-input form deviates by
+  6.2e-5 m (31 % of the step), since it leaves ``f_y dx`` uncompensated;
+* discrete, no saturation, setpoint through a 0.3 s prefilter: the inverse method gives
+  exactly the sampled linear PI loop; the integrating form differs by 3.9e-2 at
+  ``dt = 0.05 s`` and 1.8e-2 at ``0.025 s`` (first order in ``dt``). With the raw step the
+  first increment ``kp * 1.5`` is not small, the first-order update overshoots
+  (``u = 1.65`` where ``f^-1 = 0.83``) and the difference (1.9) does not shrink with ``dt``:
+  prefilter the setpoint (or put ``kp`` on the measurement) for the integrating form;
+* discrete, ``dt = 0.05 s``, command limited to ``|u| <= 0.9`` (``z <= 1.63``), raw step:
+  overshoot 8.4 % (inverse: its integrator winds up during 64 saturated steps) vs 1.5 %
+  (integrating, 18 saturated steps); 2 % settling 3.95 s vs 1.2 s.
 """
 
 from __future__ import annotations
@@ -109,7 +115,8 @@ def invert(nl: StaticNonlinearity, z, y=None, *, saturate: bool = True) -> np.nd
     inverse of a saturated actuator), else :class:`ParameterError`.
     """
     z = np.asarray(z, dtype=float)
-    y = np.zeros_like(z) if y is None else np.broadcast_to(np.asarray(y, dtype=float), z.shape)
+    y = np.zeros_like(z) if y is None else np.asarray(y, dtype=float)
+    z, y = np.broadcast_arrays(z, y)
     lo, hi = nl.u_range
     zlo, zhi = nl.f(np.full(z.shape, lo), y), nl.f(np.full(z.shape, hi), y)
     outside = (z < zlo) | (z > zhi)

@@ -178,10 +178,10 @@ class TableConfig:
     check_modes: int = 6
     design_modes: int = 2
     Q: tuple = ((0.04, 0.0), (0.0, 0.04))
-    R: tuple = ((0.1 / 220.0**2, 0.0), (0.0, 0.1 / 220.0**2))
+    R: tuple = ((1.0 / 220.0**2, 0.0), (0.0, 1.0 / 220.0**2))
     process_noise_n: float = 0.01
     sensor_noise_v: float = 1.0
-    rho0: float = 3.0
+    rho0: float = 2.0
     rho_factor: float = 2.0
     rho_max: float = 1e8
     stability_radius: float = 0.9999

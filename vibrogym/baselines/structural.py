@@ -63,9 +63,13 @@ def _lqg(env, *, disturbance_std=None, sensor_std=None, control_weight_scale: fl
     return windowed(env, ctrl, model.n_outputs)
 
 
+# Not registered for the beam: its strain output is dominated by feedthrough with zeros
+# paired to the poles, so moving the poles to 20 % damping needs gains that saturate the
+# amplifier 87 % of the time and the loop diverges (measured: return -1.5e4 vs -58 open
+# loop); the thesis uses LQG there.
 @register("pole_placement", "observer-based state feedback, multi-input pole placement "
                             "(thesis 5.1) with G0 optimised for the reward's LQ cost",
-          env_ids=STRUCTURES)
+          env_ids=("vibrogym/InvertedL-v0",))
 def _pole_placement(env, *, damping: float = 0.2, observer_speedup: float = 1.0,
                     observer_damping: float = 0.5, method: str = "optimal", **model_options):
     """Poles: the design model's natural frequencies with damping ratio ``damping``;

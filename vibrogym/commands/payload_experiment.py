@@ -39,8 +39,8 @@ SCENARIO_NAMES = {10: "payload_change_10g", 20: "payload_change_20g"}
 
 
 def reduced_grid():
-    """A small grid for quick runs: 100/100 mm and 85/90 mm limbs, payloads 2-20 g."""
-    return [(v, h, m) for v, h in ((0.100, 0.100), (0.085, 0.090))
+    """A small grid for quick runs: 100/100 mm and 74/84 mm limbs, payloads 2-20 g."""
+    return [(v, h, m) for v, h in ((0.100, 0.100), (0.074, 0.084))
             for m in plant.GRID_TIP_MASS_KG]
 
 

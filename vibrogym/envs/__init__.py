@@ -3,6 +3,8 @@
 | id | module |
 |---|---|
 | ``vibrogym/InvertedL-v0`` | :mod:`vibrogym.envs.inverted_l` |
+| ``vibrogym/ViscoelasticBeam-v0`` | :mod:`vibrogym.envs.beam` |
+| ``vibrogym/AMBSpindle-v0`` | :mod:`vibrogym.envs.amb` |
 """
 
 from __future__ import annotations
@@ -12,6 +14,10 @@ import gymnasium as gym
 ENV_IDS = {
     "vibrogym/InvertedL-v0": ("vibrogym.envs.inverted_l:InvertedLEnv",
                               "vibrogym.envs.inverted_l:InvertedLVectorEnv"),
+    "vibrogym/ViscoelasticBeam-v0": ("vibrogym.envs.beam:ViscoelasticBeamEnv",
+                                     "vibrogym.envs.beam:ViscoelasticBeamVectorEnv"),
+    "vibrogym/AMBSpindle-v0": ("vibrogym.envs.amb:AMBSpindleEnv",
+                               "vibrogym.envs.amb:AMBSpindleVectorEnv"),
 }
 
 

@@ -110,6 +110,12 @@ CONFIG_KEYS = {"scenario", "control_rate_hz", "episode_length_s", "sensor_noise"
 RENDER_AMPLIFICATION = 5.0
 
 
+@lru_cache(maxsize=1)
+def _mode_freqs_hz() -> np.ndarray:
+    """First three resonance peaks of the reference tip-force-to-strain response (Hz)."""
+    return plant.resonance_peaks(PARAMS, 3) / (2 * np.pi)
+
+
 @lru_cache(maxsize=8)
 def _discrete_model(dt: float):
     """``(Ad', Bd', Ed', C', D', F', x_static)`` of the simulation model at ``dt``, transposed
@@ -302,6 +308,21 @@ class ViscoelasticBeamCore(BatchedCore):
 
     def cost_weights(self):
         return self.Q.copy(), self.R.copy()
+
+    def evaluation_hints(self) -> dict:
+        """See :meth:`BatchedCore.evaluation_hints`. Scored outputs: the strain (microstrain,
+        what the reward weighs) *and* the tip deflection (m), so the leaderboard shows whether
+        a controller damps the beam or only quiets the gauge; modes: the first three
+        resonance peaks of the reference model."""
+        k = self.impulse_step[0][self.impulse_step[0] >= 0]
+        ends = [(k.max() + 1) * self.dt] if k.size else [0.0]
+        if self.random_std[0] > 0:
+            ends.append(self.random_window[0, 1] * self.dt)
+        return {"output_key": ["strain_true", "deflection_tip"], "command_key": "voltage",
+                "command_limit": self.action_scale.copy(),
+                "output_names": ["strain", "tip_deflection"], "command_names": ["voltage"],
+                "excitation_end_s": float(max(ends)),
+                "mode_freqs_hz": _mode_freqs_hz()}
 
     def design_noise(self) -> dict:
         """Noise levels for model-based designs: ``disturbance_std`` 0.05 N (the default

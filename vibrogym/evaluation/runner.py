@@ -15,6 +15,7 @@ stopped, with no job lost or duplicated (see :mod:`vibrogym.evaluation.store`).
 from __future__ import annotations
 
 import concurrent.futures as cf
+import multiprocessing
 import os
 import time
 import traceback
@@ -67,10 +68,16 @@ def _episode(job: Job, controller_factory: Callable):
 
 
 def _signals(ep, hints):
-    y = ep.infos[hints["output_key"]] if hints.get("output_key") else ep.observations[1:]
+    """Scored outputs (one info key or a list of them, stacked as columns) and commands."""
+    n = len(ep.rewards)
+    keys = hints.get("output_key")
+    if keys is None:
+        y = np.asarray(ep.observations[1:], dtype=float).reshape(n, -1)
+    else:
+        keys = [keys] if isinstance(keys, str) else list(keys)
+        y = np.column_stack([np.asarray(ep.infos[k], dtype=float).reshape(n, -1) for k in keys])
     u = ep.infos[hints["command_key"]] if hints.get("command_key") else ep.actions
-    return np.asarray(y, dtype=float).reshape(len(ep.rewards), -1), \
-        np.asarray(u, dtype=float).reshape(len(ep.rewards), -1)
+    return y, np.asarray(u, dtype=float).reshape(n, -1)
 
 
 @lru_cache(maxsize=64)
@@ -186,7 +193,10 @@ def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = N
             for job in todo:
                 finish(_run_one(job, save_series))
         elif backend == "process":
-            with cf.ProcessPoolExecutor(max_workers=workers) as pool:
+            # forkserver: workers fork from a clean server process, never from this one,
+            # whose BLAS/torch threads would deadlock a forked child
+            ctx = multiprocessing.get_context("forkserver")
+            with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
                 futures = [pool.submit(_run_one, job, save_series) for job in todo]
                 try:
                     for fut in cf.as_completed(futures):

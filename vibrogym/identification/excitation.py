@@ -59,7 +59,7 @@ def filtered_prbs(n_samples: int, fs: float, cutoff_hz: float, amplitude: float 
 
 
 def fir_decimate(x, factor: int, numtaps: int | None = None,
-                 cutoff: float = 0.8) -> np.ndarray:
+                 cutoff: float = 1.0) -> np.ndarray:
     """Causal FIR low-pass and down-sampling by ``factor`` along axis 0.
 
     Parameters

@@ -98,18 +98,24 @@ def _block_past(z: np.ndarray, p: int) -> np.ndarray:
     return z[idx].transpose(0, 2, 1).reshape(p * m, cols)
 
 
-def gcv_ridge(Phi: np.ndarray, Y: np.ndarray, rho_grid=None) -> tuple[np.ndarray, float]:
+def gcv_ridge(Phi: np.ndarray, Y: np.ndarray, rho_grid=None,
+              return_r: bool = False) -> tuple[np.ndarray, float]:
     """Tikhonov-regularised LS ``min ||Y - Xi Phi||^2 + rho^2 ||Xi||^2`` with GCV for ``rho``.
 
     ``Phi`` (d, N) regressor, ``Y`` (l, N). With ``Phi = U S V'`` the solution is
     ``Xi = Y V diag(s / (s^2 + rho^2)) U'`` and the GCV function
     ``N ||Y - Xi Phi||^2 / (N - sum s^2/(s^2 + rho^2))^2`` is minimised over ``log rho``
-    (grid search, then a bounded scalar refinement). Returns ``(Xi, rho)``.
+    (grid search, then a bounded scalar refinement). Returns ``(Xi, rho)`` (and the
+    triangular factor ``R11`` of ``Phi' = Q1 R11`` when ``return_r``).
     """
-    U, s, Vt = np.linalg.svd(Phi, full_matrices=False)
-    b = Y @ Vt.T  # (l, d) coordinates of Y in the row space of Phi
-    yy = float(np.sum(Y * Y))
-    N = Phi.shape[1]
+    # One thin QR of [Phi' Y'] = Q [[R11, R12], [0, R22]] (cheap for N >> d), then the small
+    # SVD R11' = U S W': Phi = U S (Q1 W)', the coordinates of Y along V = Q1 W are R12' W and
+    # ||Y||^2 = ||R12||^2 + ||R22||^2.
+    d, N = Phi.shape
+    R = np.linalg.qr(np.hstack([Phi.T, Y.T]), mode="r")
+    U, s, Wt = np.linalg.svd(R[:d, :d].T)
+    b = R[:d, d:].T @ Wt.T  # (l, d)
+    yy = float(np.sum(R[:, d:] ** 2))
     b2 = np.sum(b * b, axis=0)
 
     def gcv(log_rho):
@@ -132,7 +138,7 @@ def gcv_ridge(Phi: np.ndarray, Y: np.ndarray, rho_grid=None) -> tuple[np.ndarray
         log_rho = float(logs[k])
     rho = float(np.exp(log_rho))
     Xi = (b * (s / (s**2 + rho**2))) @ U.T
-    return Xi, rho
+    return (Xi, rho, R[:d, :d]) if return_r else (Xi, rho)
 
 
 def select_order(sv: np.ndarray, gap_ratio: float = 2.0, n_max: int | None = None) -> int:
@@ -190,18 +196,22 @@ def pbsid_opt(u, y, p: int = 20, f: int | None = None, order: int | None = None,
     Y = ys[p:].T
     U = us[p:].T
     Phi = np.vstack([Zp, U]) if feedthrough else Zp
-    Xi, rho = gcv_ridge(Phi, Y)
+    Xi, rho, R11 = gcv_ridge(Phi, Y, return_r=True)
     CK = Xi[:, :p * m]
     D = Xi[:, p * m:] if feedthrough else np.zeros((ell, r))
     # eq. 27: block row i is [0 (i blocks), CK(:, 0:(p-i) m)]
     GK = np.zeros((f * ell, p * m))
     for i in range(f):
         GK[i * ell:(i + 1) * ell, i * m:] = CK[:, :(p - i) * m]
-    Us, sv, Vt = np.linalg.svd(GK @ Zp, full_matrices=False)
+    # SVD of (Gamma K~) Z through the triangular factor of Zp' (the leading block of R11,
+    # Zp Zp' = Rz' Rz): same left singular vectors and values; then
+    # X = S_n^(-1/2) U_n' (Gamma K~) Z (eq. 31).
+    Rz = R11[:p * m, :p * m]
+    Us, sv, _ = np.linalg.svd(GK @ Rz.T, full_matrices=False)
     n = select_order(sv, gap_ratio, n_max) if order is None else int(order)
     if not 1 <= n <= min(f * ell, sv.size):
         raise ParameterError(f"order = {n} must be in [1, {min(f * ell, sv.size)}]")
-    X = np.sqrt(sv[:n])[:, None] * Vt[:n]  # (n, N - p), states at k = p..N-1
+    X = (Us[:, :n].T / np.sqrt(sv[:n])[:, None]) @ (GK @ Zp)  # (n, N - p), k = p..N-1
     # eq. 32: C, D
     if feedthrough:
         CD = np.linalg.lstsq(np.vstack([X, U]).T, Y.T, rcond=None)[0].T

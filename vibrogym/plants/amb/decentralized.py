@@ -81,12 +81,19 @@ class DecentralizedPD:
         self.num_copies = int(num_copies)
         self.xc = np.zeros((self.num_copies, 4, self.order))
 
-    def reset(self, idx=None) -> None:
-        """Zero the controller states of copies ``idx`` (all when None)."""
-        if idx is None:
-            self.xc[:] = 0.0
+    def reset(self, idx=None, y0=None) -> None:
+        """Reset the controller states of copies ``idx`` (all when None).
+
+        With ``y0`` ((k, 4) gaps, m) the states start in the steady state of a constant
+        input ``y0`` (as if the rotor had rested there): no derivative kick on the first
+        sample. Without it they are zero.
+        """
+        idx = np.arange(self.num_copies) if idx is None else np.atleast_1d(idx)
+        if y0 is None:
+            self.xc[idx] = 0.0
         else:
-            self.xc[np.atleast_1d(idx)] = 0.0
+            gain = np.linalg.solve(np.eye(self.order) - self._AT.T, self._BT)  # (I - A)^-1 B
+            self.xc[idx] = np.asarray(y0, dtype=float)[..., None] * gain
 
     def __call__(self, y: np.ndarray) -> np.ndarray:
         """Current commands (A) ``(n, 4)`` from gaps ``y`` (m) ``(n, 4)``; advances the state."""

@@ -22,9 +22,10 @@ and in ``docs/amb.md``: default 4 sub-steps per 2.5 kHz control period (10 kHz).
 :meth:`AMBSimulator.rhs` is the full nonlinear right-hand side, for the reference and for
 an RK4 cross-check (:meth:`AMBSimulator.advance_rk4`).
 
-Touchdown: when the radial displacement at a bearing reaches the clearance the copy is
-flagged and frozen (its state no longer changes) until it is reset; checked at every
-sub-step.
+Touchdown: when the radial displacement at a bearing reaches the clearance (checked at the
+end of every control period: at the 0.4 ms period a falling rotor moves a few tens of um at
+most, far from the 0.4 mm gap where the force law is singular) the copy is flagged and
+frozen (its state no longer changes) until it is reset.
 """
 
 from __future__ import annotations
@@ -102,15 +103,19 @@ class AMBSimulator:
         self._g0vec = np.zeros((self.n, N_STATES))
         self._r_prev = np.zeros((self.n, 4))
         self._z = np.zeros((self.n, N_Z))
-        # s @ P = [bearing displacements (4), linearised magnet force k_i i + K_x x (4)]
+        # s @ P = sqrt(k) [i, -i] (8), [x_b, -x_b] (8), linearised force k_i i + K_x x_b (4):
+        # the pair force is then sum of squares of (sqrt(k) i0 + P1 s) / (g0 - P2 s).
         L = np.zeros((4, N_STATES))
         L[:, :N_POS] = kx[:, None] * mats.Tb
         L[:, 2 * N_POS:] = self._ki * np.eye(4)
-        P = np.zeros((N_STATES, 8))
-        P[:N_POS, :4] = self._TbT
-        P[:, 4:] = L.T
+        rk = np.sqrt(self._k)
+        P = np.zeros((N_STATES, 20))
+        P[2 * N_POS:, :4], P[2 * N_POS:, 4:8] = rk * np.eye(4), -rk * np.eye(4)
+        P[:N_POS, 8:12], P[:N_POS, 12:16] = self._TbT, -self._TbT
+        P[:, 16:] = L.T
         self._P = P
-        self._radial = np.array([[1.0, 0], [0, 1], [1, 0], [0, 1]])  # x^2 -> r^2 per bearing
+        self._num0 = rk * self._i0
+        self._clear2 = p.touchdown_clearance**2
         self._mid = (np.arange(self.substeps) + 0.5) * self.h  # sub-step midpoints (s)
         self._has_unbalance = False
         self.set_speed(np.arange(self.n), np.zeros(self.n))
@@ -147,6 +152,7 @@ class AMBSimulator:
         self.speed_rpm[idx] = speed
         self.omega[idx] = rpm_to_rad_s(speed)
         self._has_unbalance = bool(np.any(self.unbalance * self.omega != 0))
+        self._z[:, N_STATES + 4:N_STATES + 6] = 0.0  # unbalance columns (refilled if any)
         first = float(self.speed_rpm[0])
         self._shared = (self._propagators(first) if np.all(self.speed_rpm == first)
                         else None)
@@ -164,6 +170,7 @@ class AMBSimulator:
             self.state[idx] = state
         self.unbalance[idx] = unbalance_kg_m
         self._has_unbalance = bool(np.any(self.unbalance * self.omega != 0))
+        self._z[:, N_STATES + 4:N_STATES + 6] = 0.0
         self.theta[idx] = phase
         self.time[idx] = 0.0
         self.touchdown[idx] = False
@@ -211,14 +218,16 @@ class AMBSimulator:
 
         ``i_cmd`` (n, 4): total current commands (A; saturated at the current limit);
         ``f_ext`` (n, 4): external forces at the bearings (N), held, or None. Copies already
-        touched down do not move; a copy whose radial bearing displacement reaches the
-        clearance at a sub-step is flagged in :attr:`touchdown` (its state at the end of
-        the period is kept, then frozen).
+        touched down do not move; a copy whose radial bearing displacement has reached the
+        clearance at the end of the period is flagged in :attr:`touchdown` and frozen.
         """
-        cmd = np.clip(i_cmd, -self._limit, self._limit)
-        s = self.state
+        lim = self._limit
+        cmd = np.minimum(np.maximum(i_cmd, -lim), lim)
         frozen = self.touchdown
-        s0 = s.copy() if frozen.any() else None
+        s0 = self.state.copy() if frozen.any() else None
+        z = self._z
+        s = z[:, :N_STATES]  # the state lives in the first columns of the work row z
+        s[:] = self.state
         if self._tau == 0:
             s[:, 2 * N_POS:] = cmd
         shared = self._shared  # all copies at one speed: plain 2-D products (BLAS)
@@ -228,40 +237,42 @@ class AMBSimulator:
         else:
             Mz = self._Mz
             held = self._g0vec + np.matmul(cmd[:, None, :], self._Gu)[:, 0]
-        z = self._z
-        k, i0, g0, lim = self._k, self._i0, self._g0, 0.95 * self._g0
         if self._has_unbalance:
             ang = self.theta[:, None] + self.omega[:, None] * self._mid
             amp = (self.unbalance * self.omega**2)[:, None]
             fux, fuy = amp * np.cos(ang), amp * np.sin(ang)
-        r2max = np.zeros((self.n, 2))
+        num0, g0 = self._num0, self._g0
+        P = self._P
+        zr, zu, zd = z[:, N_STATES:N_STATES + 4], z[:, N_STATES + 4:N_STATES + 6], z[:, N_STATES + 6:]
         r_prev = self._r_prev
         for j in range(self.substeps):
-            xl = s @ self._P
-            x = np.clip(xl[:, :4], -lim, lim)
-            i = s[:, 2 * N_POS:]
-            a = (i0 + i) / (g0 - x)
-            b = (i0 - i) / (g0 + x)
-            r = k * (a - b) * (a + b) - xl[:, 4:]
-            z[:, :N_STATES] = s
-            z[:, N_STATES:N_STATES + 4] = r if f_ext is None else r + f_ext
+            t = s @ P
+            q = (num0 + t[:, :8]) / (g0 - t[:, 8:16])
+            q *= q
+            r = q[:, :4] - q[:, 4:]
+            r -= t[:, 16:]  # exact pair force minus its linearisation
+            np.subtract(r, r_prev, out=zd)
+            if f_ext is None:
+                zr[:] = r
+            else:
+                np.add(r, f_ext, out=zr)
             if self._has_unbalance:
-                z[:, N_STATES + 4] = fux[:, j]
-                z[:, N_STATES + 5] = fuy[:, j]
-            z[:, N_STATES + 6:] = r - r_prev
+                zu[:, 0] = fux[:, j]
+                zu[:, 1] = fuy[:, j]
             r_prev = r
             if shared is not None:
-                s = z @ Mz + held
+                np.add(z @ Mz, held, out=s)
             else:
-                s = np.matmul(z[:, None, :], Mz)[:, 0] + held
-            np.maximum(r2max, (x * x) @ self._radial, out=r2max)
-        x = s[:, :N_POS] @ self._TbT
-        np.maximum(r2max, (x * x) @ self._radial, out=r2max)
+                np.add(np.matmul(z[:, None, :], Mz)[:, 0], held, out=s)
         self._r_prev = r_prev
+        state = s.copy()
         if s0 is not None:
-            s[frozen] = s0[frozen]
-        self.state = s
-        self.touchdown = frozen | (r2max.max(axis=1) >= self.params.touchdown_clearance**2)
+            state[frozen] = s0[frozen]
+        self.state = state
+        x = state[:, :N_POS] @ self._TbT
+        x *= x
+        reached = np.maximum(x[:, 0] + x[:, 2], x[:, 1] + x[:, 3]) >= self._clear2
+        self.touchdown = frozen | reached
         self.theta = self.theta + self.omega * self.dt
         self.time = self.time + self.dt
 

@@ -32,10 +32,10 @@ default 20 elements and three branches).
 
 Stiff modes and sampling
 ------------------------
-The full model has element modes up to ~1e6 rad/s that are almost undamped once the GSLS
-branches have relaxed (an artefact of the material model, which stiffens without bound
-in frequency no more than to ``E_inf + sum dE_k``). Sampled at 1 kHz they alias into the
-control band. :func:`residualize` therefore splits the dynamics with an ordered real Schur
+The full model has element modes up to ~7e5 rad/s that are almost undamped, since all GSLS
+branches act elastically far above their relaxation rates (the modulus saturates at
+``E_inf + sum dE_k``): an artefact of the discretized material model. Sampled at 1 kHz they
+alias into the control band. :func:`residualize` therefore splits the dynamics with an ordered real Schur
 form and a Sylvester equation into the part with ``|lambda| < omega_cut`` and the rest, and
 replaces the fast part by its DC gain (a feedthrough: static residualization, so the static
 gains are kept exactly). :func:`simulation_model` then applies a balanced residualization

@@ -20,7 +20,7 @@ which is what a 2-state-per-mode realization can hold).
   ``phi_k''(xs) phi_k(L)`` scaled to the reference static gains (eq. 5.31-5.32, one scale
   factor per input). ``G_u`` is the exception: its static gain is almost all local patch
   strain (a feedthrough the modal sum does not have); scaling three modes up to it, or using
-  the homogeneous beam's own participation factor ``Theta / (rho A L)`` (the patches are 17
+  the homogeneous beam's own participation factor ``Theta / (rho A L)`` (the patches are 16
   times stiffer than the host, so the homogeneous curvature at the patch is far too large),
   puts the resonances of ``G_u`` 20-35 dB too high. So, in the spirit of the method (every
   free constant tuned on the first mode), ``theta_u`` is fitted on the first peak of ``G_u``

@@ -1,0 +1,65 @@
+"""Tests of the explicit adaptive LQG (vibrogym.baselines.alqg)."""
+
+import gymnasium as gym
+import numpy as np
+
+import vibrogym  # noqa: F401
+from vibrogym.baselines.alqg import ALQGController, initial_arx
+from vibrogym.identification.rls import state_space_to_arx
+
+
+def _env(scenario="impulse", **kw):
+    return gym.make("vibrogym/InvertedL-v0", scenario=scenario, **kw)
+
+
+def test_initial_estimate_is_the_exact_arx_of_the_2g_design_model():
+    env = _env(episode_length_s=1.0)
+    dm = env.unwrapped.design_model(tip_mass=0.002).discretize(env.unwrapped.dt)
+    ctrl = ALQGController.from_env(env)
+    ref = state_space_to_arx(dm.Ad, dm.Bd, dm.C, 2)
+    np.testing.assert_allclose(ctrl.initial.A, ref.A)
+    # the least-squares route (used for other orders) finds the same model at order 2
+    dm3 = type(dm)(dm.Ad, dm.Bd, dm.Ed, dm.C, dm.D, dm.F, dm.dt)
+    ls = initial_arx(dm3, 2)
+    np.testing.assert_allclose(ls.A, ref.A, atol=1e-8)
+
+
+def test_redesign_guard_keeps_last_good_controller_and_counts():
+    env = _env(episode_length_s=1.0)
+    ctrl = ALQGController.from_env(env, redesign_every=1)
+    obs, _ = env.reset(seed=0)
+    ctrl.reset()
+    for _ in range(5):
+        obs, *_ = env.step(ctrl.act(obs))
+    good = ctrl.observer
+    # an unstabilizable estimate: unstable AR part, zero input matrices
+    d = ctrl.rls.n_params
+    theta = np.zeros((d, 2))
+    theta[:2] = -2.5 * np.eye(2)  # A_1 = -2.5 I: y(t) = 2.5 y(t-1) + ..., pole at z = 2.5
+    theta[4:] = 0.0
+    ctrl.rls.theta = theta
+    ctrl._adapted_since = True
+    ctrl.rls.delta = 1e9  # freeze further adaptation
+    obs, *_ = env.step(ctrl.act(obs))
+    info = ctrl.episode_info()
+    assert info["redesign_failures"] == 1
+    assert ctrl.observer is good
+
+
+def test_alqg_adapts_and_stays_bounded_on_the_10g_scenario():
+    env = _env("payload_change_10g", episode_length_s=5.0)
+    ctrl = ALQGController.from_env(env, rho=2.0)
+    obs, _ = env.reset(seed=0)
+    ctrl.reset()
+    ys = []
+    done = False
+    while not done:
+        obs, _, te, tr, info = env.step(ctrl.act(obs))
+        ys.append(info["sensor_true"])
+        done = te or tr
+    ys = np.array(ys)
+    ei = ctrl.episode_info()
+    assert ei["redesigns"] >= 1 and ei["adaptation_steps"] > 0 and ei["frozen_steps"] > 0
+    # the response to the 3.6 s impulse decays: last 0.4 s well below its peak
+    after = np.abs(ys[720:])
+    assert after[-80:].max() < 0.2 * after.max()

@@ -1,0 +1,158 @@
+"""AMBSpindle-v0: Gymnasium conformance, determinism, single vs vector, levitation, touchdown."""
+
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from gymnasium.vector import AutoresetMode
+
+from vibrogym.envs.amb import AMBSpindleEnv, AMBSpindleVectorEnv
+from vibrogym.errors import ActionError, ParameterError
+
+
+def _rollout(env, actions, seed, options=None):
+    obs, _ = env.reset(seed=seed, options=options)
+    out, rewards = [obs], []
+    for a in actions:
+        obs, r, term, trunc, _ = env.step(a)
+        out.append(obs)
+        rewards.append(r)
+        if term or trunc:
+            break
+    return np.array(out), np.array(rewards)
+
+
+def test_check_env_passes():
+    check_env(AMBSpindleEnv(), skip_render_check=True)
+
+
+def test_seeded_determinism_and_seed_matters():
+    acts = np.random.default_rng(0).uniform(-0.2, 0.2, (300, 4))
+    a1 = _rollout(AMBSpindleEnv(), acts, seed=3)
+    a2 = _rollout(AMBSpindleEnv(), acts, seed=3)
+    a3 = _rollout(AMBSpindleEnv(), acts, seed=4)
+    np.testing.assert_array_equal(a1[0], a2[0])
+    np.testing.assert_array_equal(a1[1], a2[1])
+    assert not np.array_equal(a1[0], a3[0])  # start offset and sensor noise depend on the seed
+
+
+@pytest.mark.parametrize("num_envs", [1, 3])
+def test_vector_matches_single_env(num_envs):
+    """Copy i of the vector env reproduces the single env seeded with seed + i, through an
+    autoreset (episodes of 0.04 s = 100 steps, 230 steps), with unbalance and a force step."""
+    kwargs = {"episode_length_s": 0.04, "force_noise_n": 0.05,
+              "scenario": {"name": "unbalance",
+                           "force_steps": [{"time": 0.01, "force": [0.5, 0, -1.0, 0]}]}}
+    steps = 230
+    acts = np.random.default_rng(1).uniform(-0.3, 0.3, (steps, num_envs, 4))
+    venv = AMBSpindleVectorEnv(num_envs, **kwargs)
+    assert venv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    vobs, _ = venv.reset(seed=10)
+    vec, vrew = [vobs], []
+    for a in acts:
+        o, r, term, trunc, info = venv.step(a)
+        vec.append(o)
+        vrew.append(r)
+    vec, vrew = np.array(vec), np.array(vrew)
+    for i in range(num_envs):
+        env = AMBSpindleEnv(**kwargs)
+        obs, _ = env.reset(seed=10 + i)
+        single, srew, done = [obs], [], False
+        for a in acts[:, i]:
+            if done:  # NEXT_STEP: the vector env resets this copy and ignores the action
+                obs, _ = env.reset()
+                single.append(obs)
+                srew.append(0.0)
+                done = False
+                continue
+            obs, r, term, trunc, _ = env.step(a)
+            single.append(obs)
+            srew.append(r)
+            done = term or trunc
+        np.testing.assert_allclose(vec[:, i], np.array(single), rtol=1e-6, atol=1e-12)
+        np.testing.assert_allclose(vrew[:, i], srew, rtol=1e-9, atol=1e-15)
+
+
+@pytest.mark.parametrize("scenario", ["unbalance", "force_step", "offset"])
+def test_internal_controller_levitates_a_whole_episode(scenario):
+    env = AMBSpindleEnv(scenario=scenario)
+    env.reset(seed=0)
+    steps, peak = 0, 0.0
+    while True:
+        _, r, term, trunc, info = env.step(np.zeros(4))
+        steps += 1
+        if steps > 20:
+            peak = max(peak, np.abs(info["gap_true"]).max())
+        assert not term
+        if trunc:
+            break
+    assert steps == 2500  # 1 s at 2.5 kHz
+    assert peak < 0.5 * 0.2e-3  # well inside the touchdown clearance
+    assert info["termination_reason"] == ""
+    if scenario == "force_step":
+        # no integral action: a static force leaves an offset, about F / (k_i k_p - k_x)
+        # = 1 N / 2.4e4 N/m = 41 um at the bearings (vertical k_x includes the weight current)
+        assert np.mean(info["gap_true"][2:]) == pytest.approx(-41e-6, rel=0.15)
+
+
+def test_touchdown_terminates_with_reason_and_penalty():
+    env = AMBSpindleEnv(internal_controller=False)
+    env.reset(seed=0)
+    for k in range(200):
+        _, r, term, trunc, info = env.step(np.zeros(4))
+        if term:
+            break
+    assert term and not trunc
+    assert info["touchdown"] and info["termination_reason"] == "touchdown"
+    assert r < -100.0  # the touchdown penalty (100) plus the step cost
+    assert k * env.dt < 0.05  # without control the rotor falls within tens of ms
+    still = {"start_offset_std": 0.0, "start_offset": [0, 0, 1e-6, 1e-6]}
+    venv = AMBSpindleVectorEnv(2, internal_controller=False, scenario=still,
+                               autoreset_mode=AutoresetMode.SAME_STEP)
+    venv.reset(seed=0)
+    for _ in range(200):
+        _, _, term, _, info = venv.step(np.zeros((2, 4)))
+        if term.any():
+            break
+    assert term.all() and info["_final_info"].all()
+    assert list(info["final_info"]["termination_reason"]) == ["touchdown", "touchdown"]
+
+
+def test_saturation_flagged_and_bad_actions_rejected():
+    env = AMBSpindleEnv()
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([0.0, 0.0, 2.0, 0.0]))
+    np.testing.assert_array_equal(info["saturated"], [False, False, True, False])
+    assert info["current_saturated"][2]  # 0.5 A + 0.17 A weight current > 0.5 A limit
+    with pytest.raises(ActionError, match="NaN"):
+        env.step(np.array([np.nan, 0.0, 0.0, 0.0]))
+    with pytest.raises(ActionError, match="shape"):
+        env.step(np.zeros(3))
+
+
+@pytest.mark.parametrize("kwargs,exc,match", [
+    ({"control_rate_hz": -1}, ParameterError, "control_rate_hz"),
+    ({"bogus": 1}, TypeError, "bogus"),
+    ({"plant": {"air_gap": 1.0}}, ParameterError, "air_gap"),
+    ({"plant": {"nonsense": 1.0}}, TypeError, "nonsense"),
+    ({"scenario": {"speed_rpm": 20000}}, ParameterError, "scenario.speed_rpm"),
+    ({"scenario": {"start_offset": [1e-3, 0, 0, 0]}}, ParameterError, r"start_offset\[0\]"),
+    ({"scenario": {"force_steps": [{"time": 0.1, "force": [9.0, 0, 0, 0]}]}}, ParameterError,
+     r"force_steps\[0\].force\[0\]"),
+    ({"scenario": {"name": "spin"}}, ParameterError, "scenario name"),
+])
+def test_bad_configuration_names_the_culprit(kwargs, exc, match):
+    with pytest.raises(exc, match=match):
+        AMBSpindleEnv(**kwargs)
+
+
+def test_design_interface_and_render():
+    env = AMBSpindleEnv(render_mode="rgb_array")
+    env.reset(seed=0)
+    model = env.design_model()
+    assert model.n_inputs == 4 and model.n_outputs == 4
+    assert np.max(model.poles().real) > 100.0  # open-loop unstable
+    Q, R = env.cost_weights()
+    assert Q.shape == (4, 4) and R.shape == (4, 4)
+    np.testing.assert_allclose(env.action_scale, 0.5)
+    frame = env.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8

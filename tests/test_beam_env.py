@@ -1,0 +1,166 @@
+"""ViscoelasticBeam-v0: Gymnasium conformance, determinism, single vs vector, physics, bad input."""
+
+import pickle
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import vibrogym  # noqa: F401  (registers the envs)
+from vibrogym.errors import ActionError, ParameterError
+from vibrogym.plants.beam import reference_frequency_response
+
+ENV_ID = "vibrogym/ViscoelasticBeam-v0"
+if ENV_ID not in gym.registry:  # until vibrogym.envs registers it
+    gym.register(id=ENV_ID, entry_point="vibrogym.envs.beam:ViscoelasticBeamEnv",
+                 vector_entry_point="vibrogym.envs.beam:ViscoelasticBeamVectorEnv",
+                 max_episode_steps=None)
+
+
+def _rollout(env, actions, seed, options=None):
+    obs, _ = env.reset(seed=seed, options=options)
+    out, rewards = [obs], []
+    for a in actions:
+        obs, r, _, _, _ = env.step(a)
+        out.append(obs)
+        rewards.append(r)
+    return np.array(out), np.array(rewards)
+
+
+def test_check_env_passes():
+    check_env(gym.make(ENV_ID).unwrapped, skip_render_check=True)
+
+
+def test_seeded_determinism_and_seed_matters():
+    acts = np.random.default_rng(0).uniform(-1, 1, (300, 1))
+    a1 = _rollout(gym.make(ENV_ID), acts, seed=3)
+    a2 = _rollout(gym.make(ENV_ID), acts, seed=3)
+    a3 = _rollout(gym.make(ENV_ID), acts, seed=4)
+    np.testing.assert_array_equal(a1[0], a2[0])
+    np.testing.assert_array_equal(a1[1], a2[1])
+    assert not np.array_equal(a1[0], a3[0])  # measurement noise depends on the seed
+
+
+@pytest.mark.parametrize("num_envs", [1, 4])
+def test_vector_matches_single_env(num_envs):
+    """Copy i of the vector env reproduces the single env seeded with seed + i, through an
+    autoreset (episodes of 0.2 s, 0.5 s of steps, random tip force)."""
+    kwargs = {"episode_length_s": 0.2, "obs_window": 3,
+              "scenario": {"excitation": [{"kind": "random", "std": 0.05},
+                                          {"kind": "impulse", "time": 0.01}]}}
+    steps = 500
+    acts = np.random.default_rng(1).uniform(-1.2, 1.2, (steps, num_envs, 1))
+    venv = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point",
+                        **kwargs)
+    vobs, _ = venv.reset(seed=10)
+    vec, vrew = [vobs], []
+    for a in acts:
+        o, r, _, _, _ = venv.step(a)
+        vec.append(o)
+        vrew.append(r)
+    vec, vrew = np.array(vec), np.array(vrew)
+    for i in range(num_envs):
+        env = gym.make(ENV_ID, **kwargs)
+        obs, _ = env.reset(seed=10 + i)
+        single, srew, done = [obs], [], False
+        for a in acts[:, i]:
+            if done:  # NEXT_STEP: the vector env resets this copy and ignores the action
+                obs, _ = env.reset()
+                single.append(obs)
+                srew.append(0.0)
+                done = False
+                continue
+            obs, r, term, trunc, _ = env.step(a)
+            single.append(obs)
+            srew.append(r)
+            done = term or trunc
+        np.testing.assert_allclose(vec[:, i], np.array(single), rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(vrew[:, i], srew, rtol=1e-9, atol=1e-12)
+
+
+def test_free_decay_follows_first_mode():
+    """Released from a 10 mm tip deflection, no noise, no control: the tip oscillates at
+    the first resonance of the exact model (period from zero crossings, 1 %)."""
+    env = gym.make(ENV_ID, sensor_noise=0.0, scenario="initial_deflection")
+    _, info0 = env.reset(seed=0)
+    assert info0["deflection_tip"] == pytest.approx(0.01, rel=1e-9)
+    tip = np.array([env.step(np.zeros(1))[4]["deflection_tip"] for _ in range(3000)])
+    t = env.unwrapped.dt * np.arange(1, 3001)
+    late = t > 1.0  # after the higher modes have decayed
+    s = np.sign(tip[late])
+    crossings = t[late][1:][s[1:] != s[:-1]]
+    w_meas = np.pi / np.mean(np.diff(crossings))
+    w = np.geomspace(10, 20, 2001)
+    w1 = w[np.argmax(np.abs(reference_frequency_response(w)[:, 2, 1]))]
+    assert w_meas == pytest.approx(w1, rel=0.01)
+    assert np.abs(tip[-300:]).max() < 0.01 * np.exp(-0.02 * w1 * 2.5)  # decays (zeta > 0.02)
+
+
+def test_static_voltage_gives_reference_static_strain():
+    env = gym.make(ENV_ID, sensor_noise=0.0, scenario={"excitation": {"kind": "none"}})
+    env.reset(seed=0)
+    # 6 s: the GSLS creep (slowest pole 2.5 rad/s) has settled; the first mode still rings
+    # (zeta 0.024), so average over its last two periods (844 steps)
+    strain = [env.step(np.array([0.5]))[4]["strain_true"] for _ in range(6000)]
+    static = reference_frequency_response([0.0])[0, 0, 0].real * 100.0 * 1e6
+    assert np.mean(strain[-844:]) == pytest.approx(static, rel=2e-3)
+
+
+def test_saturation_flagged_and_bad_actions_rejected():
+    env = gym.make(ENV_ID)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([2.0]))
+    assert info["saturated"][0] and info["voltage"] == pytest.approx(200.0)
+    with pytest.raises(ActionError, match="NaN"):
+        env.step(np.array([np.nan]))
+    with pytest.raises(ActionError, match="shape"):
+        env.step(np.zeros(2))
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    ({"control_rate_hz": 200}, r"control_rate_hz = 200 Hz is outside the allowed range"),
+    ({"obs_window": 0}, "obs_window"),
+    ({"design_model": "method9"}, "design_model"),
+    ({"scenario": {"excitation": {"kind": "impulse", "amplitude": 1.0}}}, "amplitude"),
+    ({"scenario": "nonexistent"}, "scenario name"),
+])
+def test_invalid_parameters_raise_named_errors(kwargs, match):
+    with pytest.raises(ParameterError, match=match):
+        gym.make(ENV_ID, **kwargs)
+
+
+def test_unknown_keywords_raise_type_error():
+    with pytest.raises(TypeError, match="tip_mass"):
+        gym.make(ENV_ID, tip_mass=0.01)
+    env = gym.make(ENV_ID)
+    with pytest.raises(TypeError, match="bogus"):
+        env.reset(options={"bogus": 1})
+
+
+def test_design_models_published_not_the_simulation():
+    env = gym.make(ENV_ID).unwrapped
+    for name in ("method1", "method2", "subspace"):
+        m = env.design_model(model=name)
+        assert m.n_states == 6 and m.n_outputs == 1
+    assert env.design_model(all_outputs=True).n_outputs == 3
+    # strain in microstrain, like the observation
+    g0 = env.design_model().D[0, 0]
+    assert g0 == pytest.approx(env.design_model(model="method1").D[0, 0])
+    assert 0.1 < abs(g0) < 1.0  # ~0.35 microstrain per volt incl. the modal part
+    Q, R = env.cost_weights()
+    assert Q.shape == (1, 1) and R[0, 0] == pytest.approx(1 / 200.0**2)
+    assert "state" not in env.reset(seed=0)[1]
+    env2 = gym.make(ENV_ID, expose_state=True)
+    assert env2.reset(seed=0)[1]["state"].shape == (20,)
+
+
+def test_render_rgb_array_and_pickle():
+    env = gym.make(ENV_ID, render_mode="rgb_array", scenario="initial_deflection")
+    env.reset(seed=0)
+    env.step(np.array([0.5]))
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    assert frame.std() > 0
+    clone = pickle.loads(pickle.dumps(env.unwrapped))
+    np.testing.assert_array_equal(clone.core.x, env.unwrapped.core.x)

@@ -1,0 +1,35 @@
+"""The payload-experiment command on a short version (reduced grid, short episode)."""
+
+import argparse
+import math
+
+from vibrogym.commands import payload_experiment as pe
+
+
+def test_command_runs_short_version_and_prints_the_table(tmp_path, capsys):
+    parser = argparse.ArgumentParser(prog="vibrogym")
+    sub = parser.add_subparsers(dest="command")
+    pe.add_parser(sub)
+    args = parser.parse_args(["payload-experiment", "--payloads", "20", "--episode-length-s",
+                              "4.5", "--windows", "256", "--grid", "reduced",
+                              "--cache-dir", str(tmp_path)])
+    assert pe.run(args) == 0
+    out = capsys.readouterr().out
+    for label in ("open loop", "fixed LQG 2 g", "LVQ switching R=256", "ALQG", "att m2 s2"):
+        assert label in out
+    assert "classes for 20 systems" in out
+
+
+def test_experiment_rows_are_consistent(tmp_path):
+    rows, table = pe.run_experiment((20,), episode_length_s=4.5, windows=(256,),
+                                    grid=pe.reduced_grid(), cache=tmp_path, alqg=False)
+    by = {r["controller"].split(" (")[0]: r for r in rows}
+    ol, lvq = by["open loop"], by["LVQ switching R=256"]
+    # open loop against itself: zero attenuation, no voltage
+    assert all(ol[f"att m{k} s{j}"] == 0.0 for k in (1, 2) for j in (1, 2))
+    assert ol["Vpk1"] == ol["Vpk2"] == 0.0
+    # the switching controller switched, damps both modes at both sensors, within +-220 V
+    assert lvq["info"]["switches"] >= 1
+    assert all(lvq[f"att m{k} s{j}"] > 3.0 for k in (1, 2) for j in (1, 2))
+    assert lvq["Vpk1"] <= 220.0 and lvq["Vpk2"] <= 220.0
+    assert math.isfinite(lvq["ts2"]) and lvq["ts2"] < 1.0

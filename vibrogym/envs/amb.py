@@ -1,0 +1,388 @@
+"""``vibrogym/AMBSpindle-v0``: a spindle levitated by two radial active magnetic bearings.
+
+## Description
+An MBC500-like horizontal rotor on two radial magnetic bearings (Balini et al. 2010; plant in
+:mod:`vibrogym.plants.amb`): rigid-body translation and tilt in both planes with gyroscopic
+coupling, the first bending mode (500 Hz), a first-order current amplifier per coil pair,
+and the exact nonlinear force of each opposing electromagnet pair (a Hammerstein input
+nonlinearity that also depends on the gap). The open loop is unstable. The task: keep the
+rotor centred against start offsets, unbalance at speed and force steps, with little current.
+
+With ``internal_controller=True`` (default) the rig's decentralized PD (no integral action,
+:class:`~vibrogym.plants.amb.DecentralizedPD`) runs inside the env on the measured gaps and
+the action is *added* to its output: the closed-loop identification set-up of the paper and
+an easier RL task. With ``internal_controller=False`` the action alone drives the coils and
+the rotor falls onto its backup bearings within about 30 ms unless the policy stabilises it.
+
+## Action Space
+``Box(-1, 1, (4,), float32)``: control-current commands of the four bearing axes
+``[x_left, x_right, y_left, y_right]`` normalised to the current limit (0.5 A). The total
+command (weight current + internal controller + action) saturates at +-0.5 A in the
+amplifier (``info["current_saturated"]``); actions outside [-1, 1] are clipped and flagged in
+``info["saturated"]``; NaN/inf or a wrong shape raise :class:`~vibrogym.errors.ActionError`.
+
+## Observation Space
+``Box(-inf, inf, (4 * obs_window,), float32)``: the measured gaps of the last ``obs_window``
+samples, oldest first (SI units, metres: scale them, e.g. with ``VecNormalize``, for RL).
+
+| index | observation | unit |
+|---|---|---|
+| 4k + 0 | horizontal displacement at the left sensor (z = -0.12 m) | m |
+| 4k + 1 | horizontal displacement at the right sensor (z = +0.12 m) | m |
+| 4k + 2 | vertical displacement at the left sensor | m |
+| 4k + 3 | vertical displacement at the right sensor | m |
+
+Each sample is the true displacement plus white Gaussian noise of ``sensor_noise_m``
+(default 0.2 um).
+
+## Rewards
+``r_k = -reward_scale * (y' Q y + u' R u) - touchdown_penalty * touchdown`` with ``y`` the
+noise-free gaps after the step (m), ``u`` the total current command about the weight current
+(A), ``Q = I / gap_ref_m^2`` (default 10 um), ``R = control_weight * I / 0.5^2`` and
+``reward_scale = dt``; ``touchdown_penalty`` (default 100) on the step that touches down.
+``env.cost_weights()`` returns ``(Q, R)``.
+
+## Starting State
+The levitated equilibrium (weight current in the vertical coils, static bending sag) plus a
+rigid start offset at the bearings (``start_offset`` m, plus a random part of std
+``start_offset_std``), at rest, at ``speed_rpm`` with the unbalance of the scenario.
+
+## Episode End
+``terminated`` when the radial displacement at a bearing reaches the 0.2 mm touchdown
+clearance (``info["termination_reason"] == "touchdown"``); truncation at
+``episode_length_s`` (default 1 s = 2500 steps at 2.5 kHz); the env truncates itself.
+
+## Arguments
+``gymnasium.make("vibrogym/AMBSpindle-v0", **kwargs)``: ``scenario`` (name in
+:data:`SCENARIOS` or dict), ``internal_controller`` (bool, default True), ``control_rate_hz``
+(default 2500), ``substeps`` (default: a 10 kHz sub-step rate), ``episode_length_s``,
+``sensor_noise_m``, ``force_noise_n`` (white process force at each bearing axis, std per
+control period, default 0), ``gap_ref_m``, ``control_weight``, ``touchdown_penalty``,
+``obs_window`` (1-64), ``expose_state`` (adds ``info["state"]``), ``plant`` (dict of
+:class:`~vibrogym.plants.amb.AMBParams` fields), ``render_mode`` (``"rgb_array"``).
+
+Scenario keys (``reset(options=...)`` or ``scenario=``): ``name``, ``start_offset`` (4 bearing
+displacements, m, each within 0.7 clearance), ``start_offset_std`` (m), ``speed_rpm``
+(0-10 000), ``unbalance_kg_m`` (0-1e-4), ``unbalance_phase`` (rad), ``force_steps`` (list of
+``{"time": s, "force": [4 N values]}``: the external bearing forces from that time on, each
+component within 5 N), ``sensor_noise_m``.
+
+``info`` keys: ``time`` (s), ``gap_true`` (m), ``current_command`` (A, about the weight
+current, before saturation), ``coil_current`` (A, amplifier output incl. weight current),
+``current_saturated``, ``external_force`` (N), ``speed_rpm``, ``touchdown`` (bool),
+``termination_reason`` (``"touchdown"`` or ``""``), ``saturated``, and ``state`` (16) when
+``expose_state=True``.
+
+## Vectorized environment
+``gymnasium.make_vec("vibrogym/AMBSpindle-v0", num_envs=N)`` gives :class:`AMBSpindleVectorEnv`;
+all copies are stepped by array operations; copy ``i`` seeded with ``seed + i`` reproduces
+the single env seeded with ``seed + i``.
+
+## Version History
+* v0: initial release.
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+
+import numpy as np
+from gymnasium import spaces
+
+from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
+from vibrogym.envs.batched import BatchedCore
+from vibrogym.envs.rendering import figure_to_rgb, new_figure
+from vibrogym.envs.scenario import merge_scenario
+from vibrogym.errors import ParameterError, check_keys, check_range
+from vibrogym.plants.amb import AMBParams, AMBSimulator, DecentralizedPD, linear_model
+from vibrogym.plants.amb.rotor import N_POS
+
+SCENARIOS = {
+    "levitate": {"start_offset_std": 20e-6},
+    "offset": {"start_offset": [50e-6, 50e-6, 100e-6, 100e-6]},
+    "unbalance": {"speed_rpm": 6000.0, "unbalance_kg_m": 2e-6, "start_offset_std": 5e-6},
+    "force_step": {"force_steps": [{"time": 0.1, "force": [0.0, 0.0, -1.0, -1.0]}]},
+}
+SCENARIO_KEYS = {"name", "start_offset", "start_offset_std", "speed_rpm", "unbalance_kg_m",
+                 "unbalance_phase", "force_steps", "sensor_noise_m"}
+CONFIG_KEYS = {"scenario", "internal_controller", "control_rate_hz", "substeps",
+               "episode_length_s", "sensor_noise_m", "force_noise_n", "gap_ref_m",
+               "control_weight", "touchdown_penalty", "obs_window", "expose_state", "plant"}
+MAX_FORCE_N = 5.0
+SUBSTEP_RATE_HZ = 10000.0
+
+
+class AMBSpindleCore(BatchedCore):
+    """Batched physics and task of the AMB spindle env (see the module docstring)."""
+
+    render_fps = 25
+
+    def __init__(self, num_envs: int, **config):
+        check_keys("AMBSpindle-v0", config, CONFIG_KEYS)
+        c = {"scenario": "levitate", "internal_controller": True, "control_rate_hz": 2500.0,
+             "substeps": None, "episode_length_s": 1.0, "sensor_noise_m": 0.2e-6,
+             "force_noise_n": 0.0, "gap_ref_m": 10e-6, "control_weight": 1.0,
+             "touchdown_penalty": 100.0, "obs_window": 1, "expose_state": False,
+             "plant": None, **config}
+        plant_kw = {} if c["plant"] is None else dict(c["plant"])
+        check_keys("plant", plant_kw, {f.name for f in fields(AMBParams)})
+        self.params = AMBParams(**plant_kw)
+        rate = check_range("control_rate_hz", c["control_rate_hz"], 500.0, 20000.0, "Hz")
+        self.dt = 1.0 / rate
+        sub = c["substeps"]
+        if sub is None:
+            sub = max(1, int(round(SUBSTEP_RATE_HZ / rate)))
+        sub = int(check_range("substeps", sub, 1, 64))
+        length = check_range("episode_length_s", c["episode_length_s"], self.dt, 3600.0, "s")
+        self.episode_steps = int(round(length / self.dt))
+        self.episode_length = self.episode_steps * self.dt
+        self.sensor_noise = check_range("sensor_noise_m", c["sensor_noise_m"], 0.0, 1e-4, "m")
+        self.force_noise = check_range("force_noise_n", c["force_noise_n"], 0.0, 10.0, "N")
+        ref = check_range("gap_ref_m", c["gap_ref_m"], 1e-9, 1e-3, "m")
+        rho = check_range("control_weight", c["control_weight"], 0.0, 1e6)
+        self.touchdown_penalty = check_range("touchdown_penalty", c["touchdown_penalty"],
+                                             0.0, 1e9)
+        self.obs_window = int(check_range("obs_window", c["obs_window"], 1, 64))
+        self.expose_state = bool(c["expose_state"])
+        self.internal_controller = bool(c["internal_controller"])
+        limit = self.params.current_limit
+        self.Q = np.eye(4) / ref**2
+        self.R = rho * np.eye(4) / limit**2
+        self._qd, self._rd = np.diag(self.Q).copy(), np.diag(self.R).copy()
+        self.reward_scale = self.dt
+        self.action_scale = np.full(4, limit)
+
+        n = int(num_envs)
+        self.num_envs = n
+        self.noise_dim = 8  # 4 sensor noises, 4 process forces
+        self.single_action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
+        self.single_observation_space = spaces.Box(-np.inf, np.inf, (4 * self.obs_window,),
+                                                   np.float32)
+        self.sim = AMBSimulator(self.params, n, self.dt, sub)
+        self.pd = DecentralizedPD(self.dt, num_copies=n) if self.internal_controller else None
+        self.i_eq = self.sim.i_eq
+        self.default_scenario = self._resolve(c["scenario"] if isinstance(c["scenario"], dict)
+                                              else {"name": c["scenario"]})
+        self.k = np.zeros(n, dtype=np.int64)
+        self.noise_std = np.zeros((n, 1))
+        self.event_step = np.full((n, 0), -1, dtype=np.int64)
+        self.event_force = np.zeros((n, 0, 4))
+        self.force = np.zeros((n, 4))
+        self.command = np.zeros((n, 4))
+        self.y_true = np.zeros((n, 4))
+        self.window = np.zeros((n, self.obs_window, 4))
+        self._obs = np.zeros((n, 4 * self.obs_window), dtype=np.float32)
+        self._quiet = 2**62
+
+    # -- scenarios -----------------------------------------------------------------------
+    def _resolve(self, options: dict | None) -> dict:
+        s = merge_scenario({"start_offset": [0.0] * 4, "start_offset_std": 0.0,
+                            "speed_rpm": 0.0, "unbalance_kg_m": 0.0, "unbalance_phase": 0.0,
+                            "force_steps": [], "sensor_noise_m": self.sensor_noise},
+                           SCENARIOS, options, SCENARIO_KEYS)
+        lim = 0.7 * self.params.touchdown_clearance
+        off = np.asarray(s["start_offset"], dtype=float)
+        if off.shape != (4,):
+            raise ParameterError(f"scenario.start_offset must have 4 entries (m), got {off!r}")
+        for j, v in enumerate(off):
+            check_range(f"scenario.start_offset[{j}]", v, -lim, lim, "m")
+        steps = []
+        if not isinstance(s["force_steps"], (list, tuple)):
+            raise ParameterError("scenario.force_steps must be a list of "
+                                 f"{{'time': s, 'force': [4 N]}}, got {s['force_steps']!r}")
+        for j, ev in enumerate(s["force_steps"]):
+            where = f"scenario.force_steps[{j}]"
+            if not isinstance(ev, dict):
+                raise ParameterError(f"{where} must be a dict {{'time': s, 'force': [4 N]}}")
+            check_keys(where, ev, {"time", "force"})
+            t = check_range(f"{where}.time", ev.get("time"), 0.0, self.episode_length, "s")
+            f = np.asarray(ev.get("force"), dtype=float)
+            if f.shape != (4,):
+                raise ParameterError(f"{where}.force must have 4 entries (N), got {f!r}")
+            for i, v in enumerate(f):
+                check_range(f"{where}.force[{i}]", v, -MAX_FORCE_N, MAX_FORCE_N, "N")
+            steps.append((t, f))
+        return {"start_offset": off,
+                "start_offset_std": check_range("scenario.start_offset_std",
+                                                s["start_offset_std"], 0.0, lim / 3, "m"),
+                "speed_rpm": check_range("scenario.speed_rpm", s["speed_rpm"], 0.0, 10000.0,
+                                         "rpm"),
+                "unbalance_kg_m": check_range("scenario.unbalance_kg_m", s["unbalance_kg_m"],
+                                              0.0, 1e-4, "kg m"),
+                "unbalance_phase": check_range("scenario.unbalance_phase",
+                                               s["unbalance_phase"], -10.0, 10.0, "rad"),
+                "force_steps": sorted(steps, key=lambda e: e[0]),
+                "sensor_noise_m": check_range("scenario.sensor_noise_m", s["sensor_noise_m"],
+                                              0.0, 1e-4, "m")}
+
+    def _grow(self, width: int):
+        e = self.event_step.shape[1]
+        if e < width:
+            n = self.num_envs
+            self.event_step = np.hstack([self.event_step, np.full((n, width - e), -1, np.int64)])
+            self.event_force = np.concatenate([self.event_force, np.zeros((n, width - e, 4))],
+                                              axis=1)
+
+    def reset_copies(self, idx, rngs, options):
+        sc = self.default_scenario if options is None else self._resolve(options)
+        idx = np.asarray(idx, dtype=np.intp)
+        sim = self.sim
+        states = np.tile(sim.s_eq, (idx.size, 1))
+        Tb = sim.Tb
+        lim = 0.7 * self.params.touchdown_clearance
+        rigid = [0, 1, 3, 4]  # translation and tilt of both planes
+        for k, rng in enumerate(rngs):  # per copy: its own generator (reset only)
+            off = sc["start_offset"].copy()
+            if sc["start_offset_std"] > 0:
+                off = np.clip(off + sc["start_offset_std"] * rng.standard_normal(4), -lim, lim)
+            states[k, rigid] += np.linalg.solve(Tb[:, rigid], off)  # rigid motion, at rest
+        sim.reset(idx, states, sc["speed_rpm"], sc["unbalance_kg_m"], sc["unbalance_phase"])
+        if self.pd is not None:  # as if levitated at the start offset (no derivative kick)
+            self.pd.reset(idx, sim.gaps()[idx])
+        self.k[idx] = 0
+        self.noise_std[idx] = sc["sensor_noise_m"]
+        self._grow(len(sc["force_steps"]))
+        self.event_step[idx] = -1
+        self.event_force[idx] = 0.0
+        self.force[idx] = 0.0
+        for j, (t, f) in enumerate(sc["force_steps"]):
+            step = int(round(t / self.dt))
+            if step == 0:
+                self.force[idx] = f
+            else:
+                self.event_step[idx, j] = step
+                self.event_force[idx, j] = f
+        self.command[idx] = 0.0
+        self.y_true[idx] = sim.gaps()[idx]
+        self.window[idx] = self.y_true[idx, None, :]  # noise enters from the first step on
+        self._obs[:] = self.window.reshape(self.num_envs, -1)
+        self._schedule()
+
+    def _schedule(self):
+        ahead = (self.event_step - self.k[:, None]).ravel()
+        ahead = ahead[ahead >= 0]
+        self._quiet = int(ahead.min()) if ahead.size else 2**62
+
+    # -- dynamics ------------------------------------------------------------------------
+    def step(self, action, noise):
+        if self._quiet == 0:
+            hit = self.event_step == self.k[:, None]
+            for i, j in zip(*np.nonzero(hit)):  # only on event steps
+                self.force[i] = self.event_force[i, j]
+            schedule = True  # recomputed after the step
+        else:
+            self._quiet -= 1
+            schedule = False
+        u = action * self.action_scale
+        if self.pd is not None:
+            u = u + self.pd(self.window[:, -1])
+        self.command = u
+        f = self.force
+        if self.force_noise > 0:
+            f = f + self.force_noise * noise[:, 4:]
+        before = self.sim.touchdown
+        self.sim.advance(u + self.i_eq, f)
+        self.k += 1
+        if schedule:
+            self._schedule()
+        y = self.sim.gaps()
+        self.y_true = y
+        if self.obs_window > 1:
+            self.window[:, :-1] = self.window[:, 1:]
+        self.window[:, -1] = y + self.noise_std * noise[:, :4]
+        self._obs[:] = self.window.reshape(self.num_envs, -1)
+        touched = self.sim.touchdown
+        cost = (y * y) @ self._qd + (u * u) @ self._rd
+        reward = -self.reward_scale * cost - self.touchdown_penalty * (touched & ~before)
+        return reward, touched.copy()
+
+    def observe(self):
+        return self._obs
+
+    def info(self):
+        sim = self.sim
+        total = self.command + self.i_eq
+        out = {"time": self.k * self.dt, "gap_true": self.y_true.copy(),
+               "current_command": self.command.copy(), "coil_current": sim.currents(),
+               "current_saturated": np.abs(total) > self.params.current_limit,
+               "external_force": self.force.copy(), "speed_rpm": sim.speed_rpm.copy(),
+               "touchdown": sim.touchdown.copy(),
+               "termination_reason": np.where(sim.touchdown, "touchdown", "")}
+        if self.expose_state:
+            out["state"] = sim.state.copy()
+        return out
+
+    def info_copy(self, i):
+        sim = self.sim
+        td = bool(sim.touchdown[i])
+        out = {"time": self.k[i] * self.dt, "gap_true": self.y_true[i].copy(),
+               "current_command": self.command[i].copy(),
+               "coil_current": sim.state[i, 2 * N_POS:].copy(),
+               "current_saturated": np.abs(self.command[i] + self.i_eq)
+               > self.params.current_limit,
+               "external_force": self.force[i].copy(), "speed_rpm": float(sim.speed_rpm[i]),
+               "touchdown": td, "termination_reason": "touchdown" if td else ""}
+        if self.expose_state:
+            out["state"] = sim.state[i].copy()
+        return out
+
+    def render_copy(self, i):
+        p = self.params
+        fig = new_figure(480, 360)
+        z = np.linspace(-p.rotor_length / 2, p.rotor_length / 2, 41)
+        q = self.sim.state[i, :N_POS]
+        phi = p.mode_shape(z)
+        for row, (plane, cols) in enumerate((("horizontal x", [0, 1, 2]),
+                                             ("vertical y", [3, 4, 5]))):
+            ax = fig.add_subplot(2, 1, row + 1)
+            disp = q[cols[0]] + z * q[cols[1]] + phi * q[cols[2]]
+            ax.plot(z * 1e3, disp * 1e6, "k", lw=3)
+            for zb in p.bearing_z:
+                ax.plot([zb * 1e3] * 2, [-p.touchdown_clearance * 1e6,
+                                         p.touchdown_clearance * 1e6], color="tab:red", lw=1)
+            ax.axhline(0.0, color="0.7", lw=1)
+            ax.set_ylim(-1.1 * p.touchdown_clearance * 1e6, 1.1 * p.touchdown_clearance * 1e6)
+            ax.set_ylabel(f"{plane} (um)")
+            if row == 0:
+                ax.set_title(f"t = {self.k[i] * self.dt:.3f} s, {self.sim.speed_rpm[i]:.0f} rpm"
+                             + ("  TOUCHDOWN" if self.sim.touchdown[i] else ""))
+        ax.set_xlabel("axial position (mm)")
+        return figure_to_rgb(fig)
+
+    # -- design interface ----------------------------------------------------------------
+    def design_model(self, speed_rpm: float = 0.0):
+        """Linearised plant (:func:`vibrogym.plants.amb.linear_model`) at ``speed_rpm``:
+        inputs the 4 current commands (A) about the weight current, disturbances the 4
+        bearing forces (N), outputs the 4 gaps (m) about their equilibrium readings. It is the
+        plant alone: with ``internal_controller=True`` the env closes the loop with
+        :attr:`pd` (``DecentralizedPD(dt)``) and the action adds to its output."""
+        return linear_model(speed_rpm, self.params)
+
+    def cost_weights(self):
+        return self.Q.copy(), self.R.copy()
+
+    def design_noise(self) -> dict:
+        """``disturbance_std`` (N per bearing axis: the process force, at least 0.01 N) and
+        ``sensor_std`` (m: the sensor noise, at least 0.01 um)."""
+        return {"disturbance_std": np.full(4, max(self.force_noise, 0.01)),
+                "sensor_std": np.full(4, max(self.sensor_noise, 1e-8))}
+
+    def evaluation_hints(self) -> dict:
+        ev = self.event_step[0][self.event_step[0] >= 0]
+        return {"output_key": "gap_true", "command_key": "current_command",
+                "command_limit": self.action_scale.copy(),
+                "output_names": ["x_left", "x_right", "y_left", "y_right"],
+                "command_names": ["i_x_left", "i_x_right", "i_y_left", "i_y_right"],
+                "excitation_end_s": float(ev.max() * self.dt) if ev.size else 0.0,
+                "mode_freqs_hz": np.array([self.params.bending_frequency_hz])}
+
+
+class AMBSpindleEnv(CoreEnv):
+    __doc__ = __doc__
+    core_class = AMBSpindleCore
+
+
+class AMBSpindleVectorEnv(CoreVectorEnv):
+    """Native vector version of :class:`AMBSpindleEnv` (see the module docstring)."""
+
+    core_class = AMBSpindleCore
