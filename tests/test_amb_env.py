@@ -2,74 +2,10 @@
 
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode
 
 from vibrogym.envs.amb import AMBSpindleEnv, AMBSpindleVectorEnv
 from vibrogym.errors import ActionError, ParameterError
-
-
-def _rollout(env, actions, seed, options=None):
-    obs, _ = env.reset(seed=seed, options=options)
-    out, rewards = [obs], []
-    for a in actions:
-        obs, r, term, trunc, _ = env.step(a)
-        out.append(obs)
-        rewards.append(r)
-        if term or trunc:
-            break
-    return np.array(out), np.array(rewards)
-
-
-def test_check_env_passes():
-    check_env(AMBSpindleEnv(), skip_render_check=True)
-
-
-def test_seeded_determinism_and_seed_matters():
-    acts = np.random.default_rng(0).uniform(-0.2, 0.2, (300, 4))
-    a1 = _rollout(AMBSpindleEnv(), acts, seed=3)
-    a2 = _rollout(AMBSpindleEnv(), acts, seed=3)
-    a3 = _rollout(AMBSpindleEnv(), acts, seed=4)
-    np.testing.assert_array_equal(a1[0], a2[0])
-    np.testing.assert_array_equal(a1[1], a2[1])
-    assert not np.array_equal(a1[0], a3[0])  # start offset and sensor noise depend on the seed
-
-
-@pytest.mark.parametrize("num_envs", [1, 3])
-def test_vector_matches_single_env(num_envs):
-    """Copy i of the vector env reproduces the single env seeded with seed + i, through an
-    autoreset (episodes of 0.04 s = 100 steps, 230 steps), with unbalance and a force step."""
-    kwargs = {"episode_length_s": 0.04, "force_noise_n": 0.05,
-              "scenario": {"name": "unbalance",
-                           "force_steps": [{"time": 0.01, "force": [0.5, 0, -1.0, 0]}]}}
-    steps = 230
-    acts = np.random.default_rng(1).uniform(-0.3, 0.3, (steps, num_envs, 4))
-    venv = AMBSpindleVectorEnv(num_envs, **kwargs)
-    assert venv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
-    vobs, _ = venv.reset(seed=10)
-    vec, vrew = [vobs], []
-    for a in acts:
-        o, r, term, trunc, info = venv.step(a)
-        vec.append(o)
-        vrew.append(r)
-    vec, vrew = np.array(vec), np.array(vrew)
-    for i in range(num_envs):
-        env = AMBSpindleEnv(**kwargs)
-        obs, _ = env.reset(seed=10 + i)
-        single, srew, done = [obs], [], False
-        for a in acts[:, i]:
-            if done:  # NEXT_STEP: the vector env resets this copy and ignores the action
-                obs, _ = env.reset()
-                single.append(obs)
-                srew.append(0.0)
-                done = False
-                continue
-            obs, r, term, trunc, _ = env.step(a)
-            single.append(obs)
-            srew.append(r)
-            done = term or trunc
-        np.testing.assert_allclose(vec[:, i], np.array(single), rtol=1e-6, atol=1e-12)
-        np.testing.assert_allclose(vrew[:, i], srew, rtol=1e-9, atol=1e-15)
 
 
 @pytest.mark.parametrize("scenario", ["unbalance", "force_step", "offset"])

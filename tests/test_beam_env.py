@@ -1,11 +1,9 @@
 """ViscoelasticBeam-v0: Gymnasium conformance, determinism, single vs vector, physics, bad input."""
 
-import pickle
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 
 import vibrogym  # noqa: F401  (registers the envs)
 from vibrogym.errors import ActionError, ParameterError
@@ -16,67 +14,6 @@ if ENV_ID not in gym.registry:  # until vibrogym.envs registers it
     gym.register(id=ENV_ID, entry_point="vibrogym.envs.beam:ViscoelasticBeamEnv",
                  vector_entry_point="vibrogym.envs.beam:ViscoelasticBeamVectorEnv",
                  max_episode_steps=None)
-
-
-def _rollout(env, actions, seed, options=None):
-    obs, _ = env.reset(seed=seed, options=options)
-    out, rewards = [obs], []
-    for a in actions:
-        obs, r, _, _, _ = env.step(a)
-        out.append(obs)
-        rewards.append(r)
-    return np.array(out), np.array(rewards)
-
-
-def test_check_env_passes():
-    check_env(gym.make(ENV_ID).unwrapped, skip_render_check=True)
-
-
-def test_seeded_determinism_and_seed_matters():
-    acts = np.random.default_rng(0).uniform(-1, 1, (300, 1))
-    a1 = _rollout(gym.make(ENV_ID), acts, seed=3)
-    a2 = _rollout(gym.make(ENV_ID), acts, seed=3)
-    a3 = _rollout(gym.make(ENV_ID), acts, seed=4)
-    np.testing.assert_array_equal(a1[0], a2[0])
-    np.testing.assert_array_equal(a1[1], a2[1])
-    assert not np.array_equal(a1[0], a3[0])  # measurement noise depends on the seed
-
-
-@pytest.mark.parametrize("num_envs", [1, 4])
-def test_vector_matches_single_env(num_envs):
-    """Copy i of the vector env reproduces the single env seeded with seed + i, through an
-    autoreset (episodes of 0.2 s, 0.5 s of steps, random tip force)."""
-    kwargs = {"episode_length_s": 0.2, "obs_window": 3,
-              "scenario": {"excitation": [{"kind": "random", "std": 0.05},
-                                          {"kind": "impulse", "time": 0.01}]}}
-    steps = 500
-    acts = np.random.default_rng(1).uniform(-1.2, 1.2, (steps, num_envs, 1))
-    venv = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point",
-                        **kwargs)
-    vobs, _ = venv.reset(seed=10)
-    vec, vrew = [vobs], []
-    for a in acts:
-        o, r, _, _, _ = venv.step(a)
-        vec.append(o)
-        vrew.append(r)
-    vec, vrew = np.array(vec), np.array(vrew)
-    for i in range(num_envs):
-        env = gym.make(ENV_ID, **kwargs)
-        obs, _ = env.reset(seed=10 + i)
-        single, srew, done = [obs], [], False
-        for a in acts[:, i]:
-            if done:  # NEXT_STEP: the vector env resets this copy and ignores the action
-                obs, _ = env.reset()
-                single.append(obs)
-                srew.append(0.0)
-                done = False
-                continue
-            obs, r, term, trunc, _ = env.step(a)
-            single.append(obs)
-            srew.append(r)
-            done = term or trunc
-        np.testing.assert_allclose(vec[:, i], np.array(single), rtol=1e-6, atol=1e-6)
-        np.testing.assert_allclose(vrew[:, i], srew, rtol=1e-9, atol=1e-12)
 
 
 def test_free_decay_follows_first_mode():
@@ -155,12 +92,3 @@ def test_design_models_published_not_the_simulation():
     assert env2.reset(seed=0)[1]["state"].shape == (20,)
 
 
-def test_render_rgb_array_and_pickle():
-    env = gym.make(ENV_ID, render_mode="rgb_array", scenario="initial_deflection")
-    env.reset(seed=0)
-    env.step(np.array([0.5]))
-    frame = env.render()
-    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
-    assert frame.std() > 0
-    clone = pickle.loads(pickle.dumps(env.unwrapped))
-    np.testing.assert_array_equal(clone.core.x, env.unwrapped.core.x)

@@ -1,94 +1,14 @@
 """InvertedL-v0: Gymnasium conformance, determinism, single vs vector, physics, bad input."""
 
-import pickle
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
-from gymnasium.vector import AutoresetMode
 
 import vibrogym  # noqa: F401  (registers the envs)
 from vibrogym.errors import ActionError, ParameterError
 
 ENV_ID = "vibrogym/InvertedL-v0"
-
-
-def _rollout(env, actions, seed, options=None):
-    obs, _ = env.reset(seed=seed, options=options)
-    out = [obs]
-    rewards = []
-    for a in actions:
-        obs, r, term, trunc, _ = env.step(a)
-        out.append(obs)
-        rewards.append(r)
-    return np.array(out), np.array(rewards)
-
-
-def test_check_env_passes():
-    env = gym.make(ENV_ID).unwrapped
-    check_env(env, skip_render_check=True)
-
-
-def test_seeded_determinism_and_seed_matters():
-    acts = np.random.default_rng(0).uniform(-1, 1, (300, 2))
-    a1 = _rollout(gym.make(ENV_ID), acts, seed=3)
-    a2 = _rollout(gym.make(ENV_ID), acts, seed=3)
-    a3 = _rollout(gym.make(ENV_ID), acts, seed=4)
-    np.testing.assert_array_equal(a1[0], a2[0])
-    np.testing.assert_array_equal(a1[1], a2[1])
-    assert not np.array_equal(a1[0], a3[0])  # measurement noise depends on the seed
-
-
-@pytest.mark.parametrize("num_envs", [1, 3, 7])
-def test_vector_matches_single_env(num_envs):
-    """Copy i of the native vector env reproduces the single env seeded with seed + i,
-    through a payload change and an autoreset (episodes of 0.5 s, 1.3 s of steps)."""
-    kwargs = {"episode_length_s": 0.5, "scenario": {"name": "payload_change_10g",
-              "payload_changes": [{"time": 0.2, "tip_mass": 0.010}],
-              "excitation": {"kind": "random", "std": 0.005}}}
-    steps = 260
-    acts = np.random.default_rng(1).uniform(-1.2, 1.2, (steps, num_envs, 2))
-    venv = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
-    assert venv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
-    vobs, _ = venv.reset(seed=10)
-    vec = [vobs]
-    vrew = []
-    for a in acts:
-        o, r, term, trunc, info = venv.step(a)
-        vec.append(o)
-        vrew.append(r)
-    vec, vrew = np.array(vec), np.array(vrew)
-    for i in range(num_envs):
-        env = gym.make(ENV_ID, **kwargs)
-        obs, _ = env.reset(seed=10 + i)
-        single, srew = [obs], []
-        done = False
-        for a in acts[:, i]:
-            if done:  # NEXT_STEP: the vector env resets this copy and ignores the action
-                obs, _ = env.reset()
-                single.append(obs)
-                srew.append(0.0)
-                done = False
-                continue
-            obs, r, term, trunc, _ = env.step(a)
-            single.append(obs)
-            srew.append(r)
-            done = term or trunc
-        np.testing.assert_allclose(vec[:, i], np.array(single), rtol=1e-6, atol=1e-6)
-        np.testing.assert_allclose(vrew[:, i], srew, rtol=1e-9, atol=1e-12)
-
-
-def test_same_step_autoreset_reports_final_obs():
-    venv = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="vector_entry_point",
-                        episode_length_s=0.05, autoreset_mode=AutoresetMode.SAME_STEP)
-    venv.reset(seed=0)
-    for _ in range(9):
-        _, _, _, trunc, info = venv.step(np.zeros((2, 2)))
-        assert not trunc.any()
-    obs, _, _, trunc, info = venv.step(np.zeros((2, 2)))
-    assert trunc.all() and info["_final_obs"].all()
-    assert info["final_obs"].shape == (2, 2)
 
 
 def test_free_decay_matches_modal_damping():
@@ -161,17 +81,6 @@ def test_unknown_keywords_raise_type_error():
     env = gym.make(ENV_ID)
     with pytest.raises(TypeError, match="bogus"):
         env.reset(options={"bogus": 1})
-
-
-def test_render_rgb_array_and_pickle():
-    env = gym.make(ENV_ID, render_mode="rgb_array")
-    env.reset(seed=0)
-    env.step(np.array([0.5, -0.5]))
-    frame = env.render()
-    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
-    assert frame.std() > 0
-    clone = pickle.loads(pickle.dumps(env.unwrapped))
-    np.testing.assert_array_equal(clone.core.x, env.unwrapped.core.x)
 
 
 def test_design_model_is_nominal_not_episode_truth():

@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 import vibrogym  # noqa: F401
-from vibrogym.baselines.lvq_switching import (LVQSwitchingController, TableConfig, build_table,
-                                              closed_loop_matrix)
+from vibrogym.baselines.lvq_switching import (LVQSwitchingController, TableConfig, build_table)
 from vibrogym.baselines.lqg import ObserverController
 from vibrogym.commands.payload_experiment import reduced_grid
 from vibrogym.identification.lvq import LVQ1, competitive_clustering

@@ -46,14 +46,14 @@ jobs:
 
   # Viscoelastic beam (thesis ch. 5.3): LQG designed on each finite-order design model and
   # evaluated on the converged simulation - the model-accuracy study. The design-model
-  # option is passed to env.design_model(**options) by the lqg baseline.
+  # option is passed to env.design_model(**options) by the lqg baseline; plain `lqg` is
+  # the Method 1 design (the env's default design model).
   - env: vibrogym/ViscoelasticBeam-v0
     episode_length_s: 5.0
     controllers:
       - "*"
-      - {baseline: lqg, label: lqg_method1, options: {name: method1}}
-      - {baseline: lqg, label: lqg_method2, options: {name: method2}}
-      - {baseline: lqg, label: lqg_subspace, options: {name: subspace}}
+      - {baseline: lqg, label: lqg_method2, options: {model: method2}}
+      - {baseline: lqg, label: lqg_subspace, options: {model: subspace}}
     scenarios:
       impulse:
         description: tip force impulse at 0.01 s

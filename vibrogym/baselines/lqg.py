@@ -47,7 +47,7 @@ import scipy.linalg
 
 from vibrogym.baselines.base import BaseController
 from vibrogym.errors import ParameterError, ShapeError
-from vibrogym.plants.linear import _as_matrix
+from vibrogym.plants.linear import as_matrix
 
 __all__ = [
     "output_weights", "discrete_lqr", "KalmanGains", "kalman_gains",
@@ -63,11 +63,11 @@ def output_weights(C, D, Q, R):
     Qx : ``C^T Q C``; Ru : ``R + D^T Q D``; N : ``C^T Q D`` (the cost is
     ``x'Qx x + 2 x'N u + u'Ru u``).
     """
-    C = _as_matrix("C", C, None, None)
+    C = as_matrix("C", C, None, None)
     p, n = C.shape
-    D = _as_matrix("D", D, p, None)
-    Q = _as_matrix("Q", Q, p, p)
-    R = _as_matrix("R", R, D.shape[1], D.shape[1])
+    D = as_matrix("D", D, p, None)
+    Q = as_matrix("Q", Q, p, p)
+    R = as_matrix("R", R, D.shape[1], D.shape[1])
     Qx, Ru = C.T @ Q @ C, R + D.T @ Q @ D
     # symmetrise: the products are symmetric only to rounding, and python-control's
     # Riccati solvers reject a matrix that is not symmetric to machine precision
@@ -83,13 +83,13 @@ def discrete_lqr(Ad, Bd, Qx, Ru, N=None):
     """
     import control
 
-    Ad = _as_matrix("Ad", Ad, None, None)
+    Ad = as_matrix("Ad", Ad, None, None)
     n = Ad.shape[0]
-    Bd = _as_matrix("Bd", Bd, n, None)
+    Bd = as_matrix("Bd", Bd, n, None)
     m = Bd.shape[1]
-    Qx = _as_matrix("Qx", Qx, n, n)
-    Ru = _as_matrix("Ru", Ru, m, m)
-    N = np.zeros((n, m)) if N is None else _as_matrix("N", N, n, m)
+    Qx = as_matrix("Qx", Qx, n, n)
+    Ru = as_matrix("Ru", Ru, m, m)
+    N = np.zeros((n, m)) if N is None else as_matrix("N", N, n, m)
     if np.any(np.linalg.eigvalsh((Ru + Ru.T) / 2) <= 0):
         raise ParameterError("R (+ D'QD) must be positive definite for the LQR problem")
     # scipy's solver balances the symplectic pencil; slycot's sg02ad reports poor scaling on
@@ -127,15 +127,15 @@ def kalman_gains(Ad, C, G, W, V, H=None) -> KalmanGains:
     Ad : (n, n); C : (p, n); G : (n, q) noise input; W : (q, q) process-noise covariance;
     V : (p, p) measurement-noise covariance; H : (p, q) noise feedthrough (default zero).
     """
-    Ad = _as_matrix("Ad", Ad, None, None)
+    Ad = as_matrix("Ad", Ad, None, None)
     n = Ad.shape[0]
-    C = _as_matrix("C", C, None, n)
+    C = as_matrix("C", C, None, n)
     p = C.shape[0]
-    G = _as_matrix("G", G, n, None)
+    G = as_matrix("G", G, n, None)
     q = G.shape[1]
-    W = _as_matrix("W (process noise covariance)", W, q, q)
-    V = _as_matrix("V (measurement noise covariance)", V, p, p)
-    H = np.zeros((p, q)) if H is None else _as_matrix("H", H, p, q)
+    W = as_matrix("W (process noise covariance)", W, q, q)
+    V = as_matrix("V (measurement noise covariance)", V, p, p)
+    H = np.zeros((p, q)) if H is None else as_matrix("H", H, p, q)
     Qn, Rn, S = G @ W @ G.T, H @ W @ H.T + V, G @ W @ H.T
     if np.any(np.linalg.eigvalsh((Rn + Rn.T) / 2) <= 0):
         raise ParameterError("measurement noise covariance V (+ H W H') must be positive definite")
@@ -172,18 +172,18 @@ class ObserverController(BaseController):
 
     def __init__(self, Ad, Bd, C, D, K, Mx, Mw=None, *, action_scale=1.0, Ki=None,
                  integral_rows=None, dt=None, name=None):
-        Ad = _as_matrix("Ad", Ad, None, None)
+        Ad = as_matrix("Ad", Ad, None, None)
         n = Ad.shape[0]
-        Bd = _as_matrix("Bd", Bd, n, None)
+        Bd = as_matrix("Bd", Bd, n, None)
         m = Bd.shape[1]
-        C = _as_matrix("C", C, None, n)
+        C = as_matrix("C", C, None, n)
         p = C.shape[0]
-        D = np.zeros((p, m)) if D is None else _as_matrix("D", D, p, m)
+        D = np.zeros((p, m)) if D is None else as_matrix("D", D, p, m)
         super().__init__((m,))
         self.Ad, self.Bd, self.C, self.D = Ad, Bd, C, D
-        self.K = _as_matrix("K", K, m, n)
-        self.Mx = _as_matrix("Mx", Mx, n, p)
-        self.Mw = np.zeros((n, p)) if Mw is None else _as_matrix("Mw", Mw, n, p)
+        self.K = as_matrix("K", K, m, n)
+        self.Mx = as_matrix("Mx", Mx, n, p)
+        self.Mw = np.zeros((n, p)) if Mw is None else as_matrix("Mw", Mw, n, p)
         self.scale = _action_scale(action_scale, m)
         self.rows = np.asarray([] if integral_rows is None else integral_rows, dtype=int)
         r = self.rows.size
@@ -191,7 +191,7 @@ class ObserverController(BaseController):
             raise ParameterError("dt (s) must be given and positive with integral action")
         if r and (self.rows.min() < 0 or self.rows.max() >= p):
             raise ParameterError(f"integral_rows = {integral_rows!r} must index outputs 0..{p - 1}")
-        self.Ki = np.zeros((m, r)) if Ki is None else _as_matrix("Ki", Ki, m, r)
+        self.Ki = np.zeros((m, r)) if Ki is None else as_matrix("Ki", Ki, m, r)
         self.dt = None if dt is None else float(dt)
         if name is not None:
             self.name = name
@@ -295,13 +295,13 @@ class LQGController(ObserverController):
 
     def __init__(self, Ad, Bd, C, D, Q, R, W, V, *, G=None, H=None, action_scale=1.0,
                  integral_rows=None, Qi=None, dt=None, name=None):
-        Ad = _as_matrix("Ad", Ad, None, None)
+        Ad = as_matrix("Ad", Ad, None, None)
         n = Ad.shape[0]
-        Bd = _as_matrix("Bd", Bd, n, None)
+        Bd = as_matrix("Bd", Bd, n, None)
         m = Bd.shape[1]
-        C = _as_matrix("C", C, None, n)
+        C = as_matrix("C", C, None, n)
         p = C.shape[0]
-        D = np.zeros((p, m)) if D is None else _as_matrix("D", D, p, m)
+        D = np.zeros((p, m)) if D is None else as_matrix("D", D, p, m)
         G = np.eye(n) if G is None else G
         Qx, Ru, N = output_weights(C, D, Q, R)
         rows = np.asarray([] if integral_rows is None else integral_rows, dtype=int)
@@ -309,7 +309,7 @@ class LQGController(ObserverController):
         if r:
             if dt is None or not dt > 0:
                 raise ParameterError("dt (s) must be given and positive with integral action")
-            Qi = np.eye(r) if Qi is None else _as_matrix("Qi", Qi, r, r)
+            Qi = np.eye(r) if Qi is None else as_matrix("Qi", Qi, r, r)
             Aa = np.block([[Ad, np.zeros((n, r))], [dt * C[rows], np.eye(r)]])
             Ba = np.vstack([Bd, dt * D[rows]])
             Qa = scipy.linalg.block_diag(Qx, Qi)
@@ -321,8 +321,8 @@ class LQGController(ObserverController):
             Ki = None
         self.S = S
         self.kalman = kalman_gains(Ad, C, G, W, V, H)
-        G = _as_matrix("G", G, n, None)
-        self._GWG = G @ _as_matrix("W", W, G.shape[1], G.shape[1]) @ G.T
+        G = as_matrix("G", G, n, None)
+        self._GWG = G @ as_matrix("W", W, G.shape[1], G.shape[1]) @ G.T
         self._Ru = Ru
         super().__init__(Ad, Bd, C, D, K, self.kalman.Mx, self.kalman.Mw,
                          action_scale=action_scale, Ki=Ki, integral_rows=rows, dt=dt, name=name)

@@ -43,7 +43,7 @@ import scipy.optimize
 
 from vibrogym.baselines.lqg import ObserverController
 from vibrogym.errors import ParameterError, ShapeError
-from vibrogym.plants.linear import _as_matrix
+from vibrogym.plants.linear import as_matrix
 
 __all__ = [
     "pole_polynomial", "hankel_matrix", "real_jordan_matrix", "gamma_matrix",
@@ -53,11 +53,11 @@ __all__ = [
 
 
 def _check_pair(A, B, name_b="B"):
-    A = _as_matrix("A", A, None, None)
+    A = as_matrix("A", A, None, None)
     n = A.shape[0]
     if A.shape[1] != n:
         raise ShapeError(f"A must be square, got shape {A.shape}")
-    B = _as_matrix(name_b, B, n, None)
+    B = as_matrix(name_b, B, n, None)
     return A, B
 
 
@@ -154,7 +154,7 @@ def _poly_of_matrix(coeffs, A):
 def _check_m(M, poles, n):
     if M is None:
         return real_jordan_matrix(poles)
-    M = _as_matrix("M", M, n, n)
+    M = as_matrix("M", M, n, n)
     target = pole_polynomial(poles)
     got = np.real(np.poly(M))
     scale = np.abs(target).max()
@@ -196,7 +196,7 @@ def parameterized_gain(A, B, poles, G0, M=None, *, rcond: float = 1e-12) -> np.n
     A, B = _check_pair(A, B)
     n, m = B.shape
     poles = _check_poles(poles, n)
-    G0 = _as_matrix("G0", G0, m, n)
+    G0 = as_matrix("G0", G0, m, n)
     M = _check_m(M, poles, n)
     obs = np.vstack([G0 @ np.linalg.matrix_power(M, k) for k in range(n)])
     if np.linalg.matrix_rank(obs) < n:
@@ -254,8 +254,8 @@ def observer_gain(A, C, poles, G0=None, M=None, *, method: str = "parameterized"
     -------
     K : (n, p) ndarray.
     """
-    A = _as_matrix("A", A, None, None)
-    C = _as_matrix("C", C, None, A.shape[0])
+    A = as_matrix("A", A, None, None)
+    C = as_matrix("C", C, None, A.shape[0])
     if method == "parameterized":
         if G0 is None:
             G0 = np.random.default_rng(0).standard_normal((C.shape[0], A.shape[0]))
@@ -282,10 +282,10 @@ def lq_cost(A, B, L, Q, R, X0=None, *, discrete: bool = False) -> float:
     """
     A, B = _check_pair(A, B)
     n, m = B.shape
-    L = _as_matrix("L", L, m, n)
-    Q = _as_matrix("Q", Q, n, n)
-    R = _as_matrix("R", R, m, m)
-    X0 = np.eye(n) if X0 is None else _as_matrix("X0", X0, n, n)
+    L = as_matrix("L", L, m, n)
+    Q = as_matrix("Q", Q, n, n)
+    R = as_matrix("R", R, m, m)
+    X0 = np.eye(n) if X0 is None else as_matrix("X0", X0, n, n)
     Acl = A - B @ L
     ev = np.linalg.eigvals(Acl)
     stable = np.all(np.abs(ev) < 1.0) if discrete else np.all(ev.real < 0.0)
@@ -345,7 +345,7 @@ def optimal_pole_placement(A, B, poles, Q, R, X0=None, *, G0_init=None, M=None,
     M = _check_m(M, poles, n)
     if G0_init is None:
         G0_init = np.random.default_rng(seed).standard_normal((m, n))
-    G0_init = _as_matrix("G0_init", G0_init, m, n)
+    G0_init = as_matrix("G0_init", G0_init, m, n)
 
     def gain(g):
         return parameterized_gain(A, B, poles, g.reshape(m, n), M)
@@ -401,7 +401,7 @@ class PolePlacementController(ObserverController):
                  G0=None, M=None, Q=None, R=None, action_scale=1.0, name=None):
         Ad, Bd = _check_pair(Ad, Bd, "Bd")
         n, m = Bd.shape
-        C = _as_matrix("C", C, None, n)
+        C = as_matrix("C", C, None, n)
         if method == "parameterized":
             G0 = np.random.default_rng(0).standard_normal((m, n)) if G0 is None else G0
             L = parameterized_gain(Ad, Bd, poles, G0, M)

@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vibrogym.errors import ParameterError, ShapeError, check_range
-from vibrogym.plants.linear import _as_matrix
+from vibrogym.plants.linear import as_matrix
 
 __all__ = ["ARXModel", "MultivariableRLS", "arx_to_state_space", "state_space_to_arx"]
 
@@ -63,7 +63,7 @@ class ARXModel:
     @classmethod
     def from_theta(cls, theta, order: int, n_outputs: int, n_inputs: int) -> "ARXModel":
         n, p, m = order, n_outputs, n_inputs
-        theta = _as_matrix("theta", theta, n * (p + m), p)
+        theta = as_matrix("theta", theta, n * (p + m), p)
         A = np.stack([theta[i * p:(i + 1) * p].T for i in range(n)])
         B = np.stack([theta[n * p + i * m:n * p + (i + 1) * m].T for i in range(n)])
         return cls(A, B)
@@ -104,10 +104,10 @@ def state_space_to_arx(Ad, Bd, C, order: int) -> ARXModel:
     ``[A_n, ..., A_1] = -C Ad^n O^-1`` and matching Markov parameters gives
     ``B_i = sum_{j=0}^{i-1} A_j C Ad^(i-1-j) Bd`` (``A_0 = I``).
     """
-    Ad = _as_matrix("Ad", Ad, None, None)
+    Ad = as_matrix("Ad", Ad, None, None)
     N = Ad.shape[0]
-    Bd = _as_matrix("Bd", Bd, N, None)
-    C = _as_matrix("C", C, None, N)
+    Bd = as_matrix("Bd", Bd, N, None)
+    C = as_matrix("C", C, None, N)
     p = C.shape[0]
     n = int(order)
     if n * p != N:

@@ -22,7 +22,9 @@ import scipy.linalg
 from vibrogym.errors import ShapeError
 
 
-def _as_matrix(name: str, value, rows: int | None, cols: int | None) -> np.ndarray:
+def as_matrix(name: str, value, rows: int | None, cols: int | None) -> np.ndarray:
+    """``value`` as a float 2-D matrix, checked against ``(rows, cols)`` (None: any);
+    raises :class:`~vibrogym.errors.ShapeError` naming ``name``."""
     m = np.atleast_2d(np.asarray(value, dtype=float))
     if m.ndim != 2:
         raise ShapeError(f"{name} must be a 2-D matrix, got shape {m.shape}")
@@ -83,17 +85,17 @@ class LinearModel:
     state_names: tuple[str, ...] = field(default=())
 
     def __post_init__(self):
-        A = _as_matrix("A", self.A, None, None)
+        A = as_matrix("A", self.A, None, None)
         n = A.shape[0]
         if A.shape[1] != n:
             raise ShapeError(f"A must be square, got shape {A.shape}")
-        B = _as_matrix("B", self.B, n, None) if np.size(self.B) else np.zeros((n, 0))
-        C = _as_matrix("C", self.C, None, n)
+        B = as_matrix("B", self.B, n, None) if np.size(self.B) else np.zeros((n, 0))
+        C = as_matrix("C", self.C, None, n)
         p, m = C.shape[0], B.shape[1]
-        D = np.zeros((p, m)) if self.D is None else _as_matrix("D", self.D, p, m)
-        E = np.zeros((n, 0)) if self.E is None or np.size(self.E) == 0 else _as_matrix("E", self.E, n, None)
+        D = np.zeros((p, m)) if self.D is None else as_matrix("D", self.D, p, m)
+        E = np.zeros((n, 0)) if self.E is None or np.size(self.E) == 0 else as_matrix("E", self.E, n, None)
         q = E.shape[1]
-        F = np.zeros((p, q)) if self.F is None else _as_matrix("F", self.F, p, q)
+        F = np.zeros((p, q)) if self.F is None else as_matrix("F", self.F, p, q)
         for name, value in (("A", A), ("B", B), ("C", C), ("D", D), ("E", E), ("F", F)):
             object.__setattr__(self, name, value)
         for name, size in (

@@ -166,8 +166,6 @@ def method2_model(params: BeamParams | None = None, n_modes: int = 3) -> LinearM
     phi = lambda x, n: np.array([cantilever_mode(z, L, x, n) for z in bl])  # noqa: E731
     act = phi(x2, 1) - phi(x1, 1)
     G0 = reference_frequency_response([0.0], p)[0].real  # (3, 2) static gains
-    hs = p.surface_half_thickness(xs)
-    rhoA_mean = (p.mass_per_length() * np.diff(p.breakpoints)).sum() / L
     # G_d: theta_d from the static gain; the damping ratio from the first peak of G_d
     sd = phi(xs, 2) * phi(L, 0)
     theta_d = G0[0, 1] / np.sum(sd / omega**2)
