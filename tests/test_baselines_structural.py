@@ -8,6 +8,7 @@ import pytest
 
 import vibrogym
 from vibrogym import baselines
+from vibrogym.baselines.structural import sampled_plant
 from vibrogym.errors import ParameterError
 from vibrogym.plants import inverted_l as il
 
@@ -15,10 +16,10 @@ ENV_ID = "vibrogym/InvertedL-v0"
 
 
 def _sim_plant(env):
+    """The 6-mode simulation model as the env samples it (feedthrough one sample late)."""
     u = env.unwrapped
     sim = il.linear_model(il.InvertedLParams(), u.core.sim_modes, static_correction=True)
-    d = sim.discretize(u.dt)
-    return control.ss(d.Ad, d.Bd, d.C, d.D, u.dt)
+    return sampled_plant(sim.discretize(u.dt))
 
 
 @pytest.mark.parametrize("name", ["lqg", "pole_placement"])
@@ -34,7 +35,7 @@ def test_lqg_gains_match_python_control_riccati():
     env = gym.make(ENV_ID)
     ctrl = baselines.make("lqg", env)
     u = env.unwrapped
-    d = u.design_model().discretize(u.dt)
+    d = u.design_model().discretize(u.dt).sampled()
     Q, R = u.cost_weights()
     Qx = d.C.T @ Q @ d.C
     K, _, _ = control.dlqr(d.Ad, d.Bd, (Qx + Qx.T) / 2, R + d.D.T @ Q @ d.D, d.C.T @ Q @ d.D,

@@ -50,7 +50,7 @@ def test_quick_suite_is_small_and_standard_has_the_payload_experiment():
     twenty = next(j for j in std if j.scenario == "payload_change_20g")
     assert twenty.scenario_options["payload_changes"][0]["tip_mass"] == 0.020
     beam = {j.controller for j in std if j.env_id == "vibrogym/ViscoelasticBeam-v0"}
-    assert {"lqg_method1", "lqg_method2", "lqg_subspace"} <= beam  # model-accuracy study
+    assert {"lqg", "lqg_method2", "lqg_subspace"} <= beam  # model-accuracy study (lqg = Method 1)
 
 
 def test_expand_is_the_cartesian_product_in_a_fixed_order():

@@ -15,7 +15,8 @@ import sys
 from vibrogym import __version__
 
 #: Subcommands in the order ``--help`` lists them (module names under vibrogym.commands).
-COMMANDS = ("list", "evaluate", "bench", "leaderboard", "plot", "train", "payload-experiment")
+COMMANDS = ("list", "evaluate", "bench", "leaderboard", "plot", "train", "payload-experiment",
+            "beam-study")
 
 
 def build_parser() -> argparse.ArgumentParser:

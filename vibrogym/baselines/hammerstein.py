@@ -83,28 +83,37 @@ def cubic_nonlinearity(a: float = 1.0, u_max: float = 1e3) -> StaticNonlinearity
     )
 
 
-def magnet_force(k: float, i0: float, g0: float) -> StaticNonlinearity:
-    """Opposing electromagnet pair (digest sec. 3; Balini et al. 2010).
+def magnet_force(k: float, i0: float, g0: float,
+                 current_limit: float | None = None) -> StaticNonlinearity:
+    """Opposing electromagnet pair as a two-input nonlinearity ``z = F(i, x)`` (N).
 
-    ``F(i, x) = k [(i0 + i)^2 / (g0 - x)^2 - (i0 - i)^2 / (g0 + x)^2]`` (N), control current
-    ``i`` (A), rotor displacement ``x`` (m) towards the first magnet, bias ``i0`` (A), nominal
-    gap ``g0`` (m), ``k = mu0 N^2 A_pole / 4`` (N m^2/A^2). Increasing in ``i`` on
-    ``(-i0, i0)``; linearization ``F ~ 4 k i0 / g0^2 i + 4 k i0^2 / g0^3 x``.
+    The force law is the AMB plant's own (:func:`vibrogym.plants.amb.magnet.pair_force` and
+    :func:`~vibrogym.plants.amb.magnet.force_derivatives`; digest sec. 3, Balini et al.
+    2010): ``F(i, x) = k [(i0 + i)^2 / (g0 - x)^2 - (i0 - i)^2 / (g0 + x)^2]`` with control
+    current ``i`` (A), rotor displacement ``x`` (m) towards the first magnet, bias ``i0``
+    (A), nominal gap ``g0`` (m), ``k = mu0 N^2 A_pole / 4`` (N m^2/A^2); linearization
+    ``F ~ 4 k i0 / g0^2 i + 4 k i0^2 / g0^3 x``. Increasing in ``i`` on ``(-i0, i0)``;
+    ``u_range`` is ``+-current_limit`` (the amplifier's limit, at most ``i0``; default ``i0``).
     """
+    from vibrogym.plants.amb.magnet import force_derivatives, pair_force
+
     for name, v in (("k", k), ("i0", i0), ("g0", g0)):
         if not (np.isfinite(v) and v > 0):
             raise ParameterError(f"{name} = {v!r} must be positive")
+    lim = float(i0 if current_limit is None else current_limit)
+    if not 0 < lim <= i0:
+        raise ParameterError(f"current_limit = {current_limit!r} A must lie in (0, i0 = {i0}]")
 
     def f(i, x):
-        return k * ((i0 + i) ** 2 / (g0 - x) ** 2 - (i0 - i) ** 2 / (g0 + x) ** 2)
+        return pair_force(i, x, k, i0, g0)
 
     def f_u(i, x):
-        return 2 * k * ((i0 + i) / (g0 - x) ** 2 + (i0 - i) / (g0 + x) ** 2)
+        return force_derivatives(i, x, k, i0, g0)[0]
 
     def f_y(i, x):
-        return 2 * k * ((i0 + i) ** 2 / (g0 - x) ** 3 + (i0 - i) ** 2 / (g0 + x) ** 3)
+        return force_derivatives(i, x, k, i0, g0)[1]
 
-    return StaticNonlinearity(f=f, f_u=f_u, f_y=f_y, u_range=(-i0, i0), name="magnet_force")
+    return StaticNonlinearity(f=f, f_u=f_u, f_y=f_y, u_range=(-lim, lim), name="magnet_force")
 
 
 def invert(nl: StaticNonlinearity, z, y=None, *, saturate: bool = True) -> np.ndarray:
@@ -204,13 +213,22 @@ class LinearizingController(BaseController):
     nonlinearity_input_index : (m,) observation entries giving the nonlinearity's second
         input ``y`` (default: ``measurement_index``).
     u0 : initial command (default 0); ``u_bar`` starts at ``f(u0)``.
+    z0 : initial value of the nonlinearity's output (optional, scalar or (m,)): then
+        ``u_bar`` starts at ``z0`` and the first command before the update is
+        ``f^-1(z0; y[0])`` (both methods), e.g. the weight force of a magnetic bearing
+        whatever the start gap; ``u0`` is then ignored.
+    steady_start : start the linear part ``F'`` in the steady state of the first error
+        (``e[-1] = e[0]``: no proportional step and no derivative kick on the first sample,
+        which the first-order integrating update would turn into one large, saturating
+        increment). Default False (zero state).
     """
 
     name = "hammerstein"
 
     def __init__(self, v_controller, nonlinearity: StaticNonlinearity, *, method="integrating",
                  two_input=False, setpoint=0.0, action_scale=1.0, measurement_index=None,
-                 nonlinearity_input_index=None, u0=0.0, name=None):
+                 nonlinearity_input_index=None, u0=0.0, z0=None, steady_start=False,
+                 name=None):
         import control
 
         sys = control.ss(v_controller)
@@ -232,6 +250,8 @@ class LinearizingController(BaseController):
         self.mi = None if measurement_index is None else np.asarray(measurement_index, dtype=int)
         self.ni = self.mi if nonlinearity_input_index is None else np.asarray(nonlinearity_input_index, dtype=int)
         self.u0 = np.broadcast_to(np.asarray(u0, dtype=float), (m,)).copy()
+        self.steady_start = bool(steady_start)
+        self.z0 = None if z0 is None else np.broadcast_to(np.asarray(z0, dtype=float), (m,)).copy()
         if name is not None:
             self.name = name
         self.reset()
@@ -256,10 +276,17 @@ class LinearizingController(BaseController):
         if y.shape != (m,):
             raise ShapeError(f"measured signal has shape {y.shape}, expected ({m},)")
         y_nl = np.zeros(m) if self.nl.f_y is None else self._select(obs, self.ni)
-        if self._ubar is None:
-            self._ubar = self.nl.f(self._u, y_nl)
+        first = self._ubar is None
+        if first:
+            if self.z0 is not None:
+                self._u = invert(self.nl, self.z0, y_nl)
+                self._ubar = self.z0.copy()
+            else:
+                self._ubar = self.nl.f(self._u, y_nl)
             self._y_nl = y_nl
         e = self.setpoint - y
+        if self.steady_start and first:
+            self._xc = np.linalg.solve(np.eye(self.A.shape[0]) - self.A, self.B @ e)
         v = self.C @ self._xc + self.D @ e
         self._xc = self.A @ self._xc + self.B @ e
         lim = self.scale
@@ -269,9 +296,13 @@ class LinearizingController(BaseController):
         else:
             dy = (y_nl - self._y_nl) if self.two_input else None
             u = incremental_update(self.nl, self._u, self.dt * v, self._y_nl, dy)
-        sat = np.abs(u) > lim
+        # the command range: the action limit and the nonlinearity's own range (e.g. the
+        # amplifier limit of the total current when an operating current is added)
+        lo = np.maximum(-lim, self.nl.u_range[0])
+        hi = np.minimum(lim, self.nl.u_range[1])
+        sat = (u > hi) | (u < lo)
         self._saturated += bool(np.any(sat))
-        self._u = np.clip(u, -lim, lim)
+        self._u = np.clip(u, lo, hi)
         self._y_nl = y_nl
         return self._u / lim
 

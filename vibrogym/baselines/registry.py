@@ -118,4 +118,4 @@ def _load_builtin():
     global _LOADED
     if not _LOADED:
         _LOADED = True
-        from vibrogym.baselines import adaptive, structural  # noqa: F401
+        from vibrogym.baselines import adaptive, amb, structural  # noqa: F401

@@ -35,16 +35,21 @@ def _open_loop(env):
     return OpenLoop(env.action_space.shape)
 
 
-def _design_setup(env, model_options: dict, disturbance_std, sensor_std):
+def _design_setup(env, model_options: dict, disturbance_std, sensor_std, sampled=True):
+    """Design model (continuous), its sampled discrete form and the noise covariances.
+
+    The discrete model is :meth:`~vibrogym.plants.linear.DiscreteModel.sampled` (the
+    feedthrough reaches the controller one sample late, as the envs sample it)."""
     model = env.design_model(**model_options)
     dmodel = model.discretize(env.dt)
+    dmodel = dmodel.sampled() if sampled else dmodel
     noise = env.design_noise()
     d_std = np.atleast_1d(noise["disturbance_std"] if disturbance_std is None else disturbance_std)
     s_std = np.atleast_1d(noise["sensor_std"] if sensor_std is None else sensor_std)
     # A noise-free sensor would make the Kalman problem singular: floor it at 1e-6 of the
     # model's output scale (documented design choice, not a physical noise level).
     s_std = np.maximum(np.broadcast_to(s_std, (model.n_outputs,)), 1e-9)
-    W = np.diag(np.broadcast_to(d_std, (model.n_disturbances,)) ** 2)
+    W = np.diag(np.broadcast_to(d_std, (dmodel.Ed.shape[1],)) ** 2)
     V = np.diag(s_std**2)
     return model, dmodel, W, V
 
@@ -84,7 +89,10 @@ def _pole_placement(env, *, damping: float = 0.2, observer_speedup: float = 1.0,
     zeta = check_range("damping", damping, 0.0, 0.99)
     speed = check_range("observer_speedup", observer_speedup, 0.1, 100.0)
     zeta_o = check_range("observer_damping", observer_damping, 0.0, 0.99)
-    model, dmodel, _, _ = _design_setup(env, model_options, None, None)
+    # Same-step model: the held-command states of the sampled form are unobservable to the
+    # current-estimator observer (C Ad has zero columns there). On the inverted-L the
+    # feedthrough is 0.02 V/V, and the loop with the sampled simulation model is stable.
+    model, dmodel, _, _ = _design_setup(env, model_options, None, None, sampled=False)
     wn, _ = model.natural_frequencies()
 
     def z_poles(w, z):
@@ -102,3 +110,64 @@ def _pole_placement(env, *, damping: float = 0.2, observer_speedup: float = 1.0,
                                    method=method, Q=Qx, R=R, action_scale=env.action_scale,
                                    name="pole_placement")
     return windowed(env, ctrl, model.n_outputs)
+
+
+def sampled_plant(dmodel):
+    """The discrete plant as the structural envs sample it (feedthrough one sample late, see
+    :meth:`~vibrogym.plants.linear.DiscreteModel.sampled`): ``control.StateSpace`` from the
+    physical command to the observation after the step."""
+    import control
+
+    s = dmodel.sampled()
+    return control.ss(s.Ad, s.Bd, s.C, s.D, s.dt)
+
+
+def _rate_ctrl(env, gain, tf, n_outputs):
+    from vibrogym.baselines.pid import RateFeedbackController
+
+    m = env.action_space.shape[0]
+    G = np.asarray(gain, dtype=float)
+    G = np.eye(m, n_outputs) * G if G.ndim < 2 else G
+    return RateFeedbackController(G, dt=env.dt, tf=tf, action_scale=env.action_scale,
+                                  name="rate_feedback")
+
+
+@register("rate_feedback", "collocated rate feedback u = -g dy/dt per actuator/sensor pair, "
+                           "gain chosen for the best damped design-model loop",
+          env_ids=STRUCTURES)
+def _rate_feedback(env, *, gain=None, tf: float | None = None, n_gains: int = 61,
+                   **model_options):
+    """``u_i = -g s / (tf s + 1) y_i`` (:class:`~vibrogym.baselines.pid.RateFeedbackController`,
+    sensor ``i`` to actuator ``i``; ``tf`` default ``2 dt``). Without ``gain`` (physical
+    command per unit sensor rate, scalar, per channel or a matrix), ``g`` is the scalar of
+    either sign, on a log grid of ``n_gains`` magnitudes spanning 8 decades around the gain
+    that makes the rate loop gain 1 at a design-model resonance, that maximises the smallest damping ratio of the
+    closed loop with the design model as the env samples it (:func:`sampled_plant`)."""
+    import control
+
+    model = env.design_model(**model_options)
+    dmodel = model.discretize(env.dt)
+    p = model.n_outputs
+    if gain is not None:
+        return windowed(env, _rate_ctrl(env, gain, tf, p), p)
+    plant = sampled_plant(dmodel)
+    wn, _ = model.natural_frequencies()
+    H = model.frequency_response(wn)  # (k, p, m) at the design model's natural frequencies
+    peak = np.array([np.abs(np.diagonal(H[k])).max() for k in range(wn.size)])
+    g0 = np.min(1.0 / (peak * wn))  # rate loop gain ~1 at the resonance that needs least
+    best, best_g = -np.inf, 0.0
+    for g in np.concatenate([-g0 * np.geomspace(1e-4, 1e4, int(n_gains)),
+                             g0 * np.geomspace(1e-4, 1e4, int(n_gains))]):
+        K = _rate_ctrl(env, g, tf, p).as_statespace()
+        z = control.feedback(plant, K, sign=+1).poles()
+        if np.max(np.abs(z)) >= 1.0:
+            continue
+        s = np.log(z[np.abs(z.imag) > 1e-9]) / env.dt  # oscillatory poles only
+        zeta = np.min(-s.real / np.abs(s)) if s.size else 1.0
+        if zeta > best:
+            best, best_g = zeta, g
+    if not np.isfinite(best):
+        raise ParameterError("rate_feedback: no gain on the grid stabilises the design model")
+    ctrl = _rate_ctrl(env, best_g, tf, p)
+    ctrl.design_damping = float(best)
+    return windowed(env, ctrl, p)

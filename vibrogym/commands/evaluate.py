@@ -30,6 +30,9 @@ def run(args) -> int:
     env_id = check_env_id(args.env)
     options = parse_options(args.option)
     if Path(args.controller).is_dir():
+        from vibrogym.agents.saved_agent import SavedAgent
+
+        SavedAgent.load(args.controller)  # refuses anything that is not a saved agent
         spec = ControllerSpec(label=Path(args.controller).name, agent=str(Path(args.controller).resolve()))
     else:
         spec = ControllerSpec(label=args.controller, baseline=args.controller, options=options)

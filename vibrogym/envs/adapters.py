@@ -24,7 +24,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from vibrogym.envs.batched import BatchedCore, NoiseStreams, check_action
+from vibrogym.envs.batched import _WITHIN_ONE, BatchedCore, NoiseStreams, check_action
 from vibrogym.errors import ParameterError
 
 
@@ -75,31 +75,45 @@ class CoreEnv(_DesignAccess, gym.Env):
         self.observation_space = self.core.single_observation_space
         self.action_space = self.core.single_action_space
         self._noise = NoiseStreams(1, self.core.noise_dim)
+        self._shape = self.action_space.shape
         self._steps = 0
         self._reset_done = False
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        self.core.reset_copies(np.zeros(1, dtype=np.intp), [self.np_random], options)
-        self._noise.assign([0], [self.np_random])
+        idx = np.zeros(1, dtype=np.intp)
+        self.core.reset_copies(idx, [self.np_random], options)
+        self._noise.assign(idx, [self.np_random], self.core.noise_widths(idx))
         self._steps = 0
         self._reset_done = True
         info = self.core.info_copy(0)
-        info["saturated"] = np.zeros(self.action_space.shape, dtype=bool)
+        info["saturated"] = np.zeros(self._shape, dtype=bool)
         return self.core.observe()[0].copy(), info
 
     def step(self, action):
-        # Lean on purpose (the single env's step is the hot path of most users): the action
-        # check, the noise slice and the core's `info_copy` each skip work in the usual case.
+        # Lean on purpose (the single env's step is the hot path of most users): an in-range
+        # float array goes to the core's compiled `step_one` when it has one, without the
+        # float64 copy; the noise slice and the core's `info_copy` skip work in the usual case.
         if not self._reset_done:
             raise RuntimeError("call reset() before step()")
-        a, saturated = check_action(action, self.action_space.shape)
-        reward, terminated = self.core.step(a[None], self._noise.draw())
+        core = self.core
+        if (type(action) is np.ndarray and action.shape == self._shape and action.dtype.char in "fd"
+                and all(map(_WITHIN_ONE, map(abs, action.tolist())))):
+            saturated = np.zeros(self._shape, dtype=bool)
+            noise = self._noise.draw()
+            done = core.step_one(action, noise)
+            if done is None:
+                reward, terminated = core.step(action.astype(np.float64)[None], noise)
+                done = float(reward[0]), bool(terminated[0])
+        else:
+            a, saturated = check_action(action, self._shape)
+            reward, terminated = core.step(a[None], self._noise.draw())
+            done = float(reward[0]), bool(terminated[0])
         self._steps += 1
-        info = self.core.info_copy(0)
+        info = core.info_copy(0)
         info["saturated"] = saturated
-        return (self.core.observe()[0].copy(), float(reward[0]), bool(terminated[0]),
-                self._steps >= self.core.episode_steps, info)
+        return (core.observe()[0].copy(), done[0], done[1], self._steps >= core.episode_steps,
+                info)
 
     def render(self):
         if self.render_mode is None:
@@ -146,8 +160,13 @@ class CoreVectorEnv(_DesignAccess, VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._noise = NoiseStreams(self.num_envs, self.core.noise_dim)
         self._rngs: list = [None] * self.num_envs
-        self._steps = np.zeros(self.num_envs, dtype=np.int64)
+        # step counters: copy i has taken `_t - _t0[i]` steps; `_t_trunc` is the first `_t`
+        # at which some copy reaches the episode length (no per-copy work before it)
+        self._t = 0
+        self._t0 = np.zeros(self.num_envs, dtype=np.int64)
+        self._t_trunc = 0
         self._pending = np.zeros(self.num_envs, dtype=bool)  # NEXT_STEP: reset on next call
+        self._any_pending = False
         self._reset_done = False
 
     # -- helpers -------------------------------------------------------------------------
@@ -167,8 +186,9 @@ class CoreVectorEnv(_DesignAccess, VectorEnv):
                 self._rngs[i] = seeding.np_random(None if seeds is None else seeds[k])[0]
         rngs = [self._rngs[i] for i in idx]
         self.core.reset_copies(idx, rngs, options)
-        self._noise.assign(idx, rngs)
-        self._steps[idx] = 0
+        self._noise.assign(idx, rngs, self.core.noise_widths(idx))
+        self._t0[idx] = self._t
+        self._t_trunc = int(self._t0.min()) + self.core.episode_steps
 
     def _infos(self, saturated: np.ndarray) -> dict:
         infos = dict(self.core.info())
@@ -191,6 +211,7 @@ class CoreVectorEnv(_DesignAccess, VectorEnv):
         seeds = self._seeds(seed)
         self._restart(idx, options or None, [seeds[i] for i in idx] if seed is not None else None)
         self._pending[idx] = False
+        self._any_pending = bool(self._pending.any())
         self._reset_done = True
         return (self.core.observe().copy(),
                 self._infos(np.zeros((self.num_envs,) + self.single_action_space.shape, bool)))
@@ -200,12 +221,13 @@ class CoreVectorEnv(_DesignAccess, VectorEnv):
             raise RuntimeError("call reset() before step()")
         a, saturated = check_action(actions, self.action_space.shape)
         mode = self.metadata["autoreset_mode"]
-        pending = None
-        if mode == AutoresetMode.NEXT_STEP and self._pending.any():
-            pending = self._pending
+        pending = self._pending if self._any_pending else None  # (only set in NEXT_STEP)
         reward, terminated = self.core.step(a, self._noise.draw(pending))
-        self._steps += 1
-        truncated = self._steps >= self.core.episode_steps
+        self._t += 1
+        if self._t >= self._t_trunc:
+            truncated = (self._t - self._t0) >= self.core.episode_steps
+        else:
+            truncated = np.zeros(self.num_envs, dtype=bool)
         if pending is not None:
             idx = np.flatnonzero(pending)
             self._restart(idx, None)
@@ -215,17 +237,19 @@ class CoreVectorEnv(_DesignAccess, VectorEnv):
             saturated[idx] = False
         obs = self.core.observe()
         infos = self._infos(saturated)
-        done = terminated | truncated
-        if mode == AutoresetMode.SAME_STEP and done.any():
-            infos["final_obs"] = obs.copy()
-            infos["_final_obs"] = done.copy()
-            infos["final_info"] = {k: v for k, v in infos.items() if not k.startswith("final")}
-            infos["_final_info"] = done.copy()
-            self._restart(np.flatnonzero(done), None)
-            obs = self.core.observe()
+        if mode == AutoresetMode.SAME_STEP:
+            done = terminated | truncated
+            if done.any():
+                infos["final_obs"] = obs.copy()
+                infos["_final_obs"] = done.copy()
+                infos["final_info"] = {k: v for k, v in infos.items() if not k.startswith("final")}
+                infos["_final_info"] = done.copy()
+                self._restart(np.flatnonzero(done), None)
+                obs = self.core.observe()
         elif mode == AutoresetMode.NEXT_STEP:
-            self._pending = done
-        return obs.copy(), reward.astype(np.float64), terminated, truncated, infos
+            self._pending = terminated | truncated
+            self._any_pending = bool(self._pending.any())
+        return obs.copy(), np.asarray(reward, dtype=np.float64), terminated, truncated, infos
 
     def render(self):
         if self.render_mode is None:

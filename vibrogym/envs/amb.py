@@ -90,12 +90,15 @@ import numpy as np
 from gymnasium import spaces
 
 from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
+from vibrogym.envs import fast
 from vibrogym.envs.batched import BatchedCore
+from vibrogym.envs.excitation import EventSchedule, ObservationWindow, grow_columns
 from vibrogym.envs.rendering import figure_to_rgb, new_figure
 from vibrogym.envs.scenario import merge_scenario
 from vibrogym.errors import ParameterError, check_keys, check_range
 from vibrogym.plants.amb import AMBParams, AMBSimulator, DecentralizedPD, linear_model
-from vibrogym.plants.amb.rotor import N_POS
+from vibrogym.plants.amb.rotor import N_POS, N_STATES
+from vibrogym.plants.amb.simulate import PACKED, PACKED_WIDTH
 
 SCENARIOS = {
     "levitate": {"start_offset_std": 20e-6},
@@ -158,21 +161,89 @@ class AMBSpindleCore(BatchedCore):
         self.single_action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
         self.single_observation_space = spaces.Box(-np.inf, np.inf, (4 * self.obs_window,),
                                                    np.float32)
-        self.sim = AMBSimulator(self.params, n, self.dt, sub)
         self.pd = DecentralizedPD(self.dt, num_copies=n) if self.internal_controller else None
+        o = self.pd.order if self.pd is not None else 1
+        self._cols = fast.amb_layout(o)
+        self._info_slices = tuple(self._cols[k] for k in ("y_true", "command", "force", "saturated"))
+        self.sim = AMBSimulator(self.params, n, self.dt, sub,
+                                extra_columns=self._cols["std"].stop - PACKED_WIDTH)
         self.i_eq = self.sim.i_eq
         self.default_scenario = self._resolve(c["scenario"] if isinstance(c["scenario"], dict)
                                               else {"name": c["scenario"]})
-        self.k = np.zeros(n, dtype=np.int64)
-        self.noise_std = np.zeros((n, 1))
-        self.event_step = np.full((n, 0), -1, dtype=np.int64)
+        self._t = 0
+        self._t0 = np.zeros(n, dtype=np.int64)
+        self.schedule = EventSchedule(n)
         self.event_force = np.zeros((n, 0, 4))
-        self.force = np.zeros((n, 4))
-        self.command = np.zeros((n, 4))
-        self.y_true = np.zeros((n, 4))
-        self.window = np.zeros((n, self.obs_window, 4))
-        self._obs = np.zeros((n, 4 * self.obs_window), dtype=np.float32)
-        self._quiet = 2**62
+        self.window = ObservationWindow(n, self.obs_window, 4)
+        self._pdm = self._pd_matrices(o)
+        self._const = None  # kernel constants and matrices, rebuilt at reset
+        self._mats = None
+        self._use_kernel = False
+        self._rigid = [0, 1, 3, 4]  # translation and tilt of both planes
+        self._rigid_map = np.linalg.inv(self.sim.Tb[:, self._rigid])  # bearing offsets -> rigid q
+        if self.pd is not None:  # the PD's steady state per unit input, (I - A)^-1 B
+            self._pd_gain = np.linalg.solve(np.eye(o) - self.pd._AT.T, self.pd._BT)
+
+    # -- packed per-copy columns (views of sim.packed, shared with the compiled step) ----
+    def _col(self, name: str) -> np.ndarray:
+        return self.sim.packed[:, self._cols[name]]
+
+    @property
+    def k(self) -> np.ndarray:
+        """``(n,)`` steps since each copy's reset (a new array)."""
+        return self._t - self._t0
+
+    @property
+    def command(self) -> np.ndarray:
+        """``(n, 4)`` current commands about the weight current of the step just taken (A)."""
+        return self._col("command")
+
+    @property
+    def y_true(self) -> np.ndarray:
+        """``(n, 4)`` noise-free gaps after the step just taken (m)."""
+        return self._col("y_true")
+
+    @property
+    def noise_std(self) -> np.ndarray:
+        """``(n, 1)`` sensor noise std of each copy's scenario (m)."""
+        return self._col("std")
+
+    @property
+    def force(self) -> np.ndarray:
+        """``(n, 4)`` external bearing forces held over the step (N)."""
+        return self._col("force")
+
+    def _pd_matrices(self, o: int) -> np.ndarray:
+        """``(o + 3, o)``: the PD's ``A'``, ``B'``, ``C`` and ``[D, 0...]`` for the kernel."""
+        m = np.zeros((o + 3, o))
+        if self.pd is not None:
+            m[:o], m[o], m[o + 1], m[o + 2, 0] = self.pd._AT, self.pd._BT, self.pd._C, self.pd._D
+        return m
+
+    def _pd_state(self) -> np.ndarray:
+        """The PD states as a ``(n, 4, o)`` view of the packed rows."""
+        return self._col("pd").reshape(self.num_envs, 4, -1)
+
+    def _kernel_constants(self) -> np.ndarray:
+        """Constants of :func:`vibrogym.envs.fast.amb_step` (order fixed there)."""
+        sim, p = self.sim, self.params
+        return np.concatenate([
+            [sim._num0, sim._g0, sim._limit, sim._clear2, self.dt, self.touchdown_penalty,
+             self.reward_scale, self.force_noise, sim.substeps, float(self.pd is not None),
+             float(sim._has_unbalance), self._pdm.shape[1]],
+            self.i_eq, self.action_scale, self._qd, self._rd, sim._mid]).astype(float)
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        if self.pd is not None:  # python-control systems do not pickle: rebuilt on load
+            state["pd"] = ("DecentralizedPD", self.dt, self.num_envs)
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        if isinstance(self.pd, tuple):
+            self.pd = DecentralizedPD(self.pd[1], num_copies=self.pd[2])
+            self.pd.xc = self._pd_state()
 
     # -- scenarios -----------------------------------------------------------------------
     def _resolve(self, options: dict | None) -> dict:
@@ -215,115 +286,146 @@ class AMBSpindleCore(BatchedCore):
                 "sensor_noise_m": check_range("scenario.sensor_noise_m", s["sensor_noise_m"],
                                               0.0, 1e-4, "m")}
 
-    def _grow(self, width: int):
-        e = self.event_step.shape[1]
-        if e < width:
-            n = self.num_envs
-            self.event_step = np.hstack([self.event_step, np.full((n, width - e), -1, np.int64)])
-            self.event_force = np.concatenate([self.event_force, np.zeros((n, width - e, 4))],
-                                              axis=1)
-
     def reset_copies(self, idx, rngs, options):
         sc = self.default_scenario if options is None else self._resolve(options)
         idx = np.asarray(idx, dtype=np.intp)
         sim = self.sim
         states = np.tile(sim.s_eq, (idx.size, 1))
-        Tb = sim.Tb
         lim = 0.7 * self.params.touchdown_clearance
-        rigid = [0, 1, 3, 4]  # translation and tilt of both planes
-        for k, rng in enumerate(rngs):  # per copy: its own generator (reset only)
-            off = sc["start_offset"].copy()
-            if sc["start_offset_std"] > 0:
-                off = np.clip(off + sc["start_offset_std"] * rng.standard_normal(4), -lim, lim)
-            states[k, rigid] += np.linalg.solve(Tb[:, rigid], off)  # rigid motion, at rest
+        offsets = np.tile(sc["start_offset"], (idx.size, 1))
+        if sc["start_offset_std"] > 0:
+            for k, rng in enumerate(rngs):  # per copy: its own generator (reset only)
+                offsets[k] = np.clip(offsets[k] + sc["start_offset_std"] * rng.standard_normal(4),
+                                     -lim, lim)
+        states[:, self._rigid] += offsets @ self._rigid_map.T  # rigid motion, at rest
         sim.reset(idx, states, sc["speed_rpm"], sc["unbalance_kg_m"], sc["unbalance_phase"])
+        gaps = sim.gaps()[idx]
         if self.pd is not None:  # as if levitated at the start offset (no derivative kick)
-            self.pd.reset(idx, sim.gaps()[idx])
-        self.k[idx] = 0
-        self.noise_std[idx] = sc["sensor_noise_m"]
-        self._grow(len(sc["force_steps"]))
-        self.event_step[idx] = -1
-        self.event_force[idx] = 0.0
+            self.pd.xc = self._pd_state()  # the PD works on the packed rows in place
+            self.pd.xc[idx] = gaps[..., None] * self._pd_gain  # DecentralizedPD.reset(idx, gaps)
+        self._t0[idx] = self._t
+        self._col("std")[idx] = sc["sensor_noise_m"]
+        steps = [(int(round(t / self.dt)), f) for t, f in sc["force_steps"]]
         self.force[idx] = 0.0
-        for j, (t, f) in enumerate(sc["force_steps"]):
-            step = int(round(t / self.dt))
+        for step, f in steps:
             if step == 0:
                 self.force[idx] = f
-            else:
-                self.event_step[idx, j] = step
-                self.event_force[idx, j] = f
+        later = [(step, f) for step, f in steps if step > 0]
+        self.schedule.set("force_step", idx, [step for step, _ in later])
+        self.event_force = grow_columns(self.event_force, len(later), 0.0)
+        self.event_force[idx] = 0.0
+        for j, (_, f) in enumerate(later):
+            self.event_force[idx, j] = f
         self.command[idx] = 0.0
-        self.y_true[idx] = sim.gaps()[idx]
-        self.window[idx] = self.y_true[idx, None, :]  # noise enters from the first step on
-        self._obs[:] = self.window.reshape(self.num_envs, -1)
-        self._schedule()
+        self.y_true[idx] = gaps
+        self._col("y_meas")[idx] = gaps  # noise enters from the first step on
+        self.window.buf[idx] = gaps[:, None, :]
+        self.schedule.recount(self.k)
+        self._const = self._kernel_constants()
+        if sim._shared is not None:
+            Mz, Gu, g = sim._shared
+            self._mats = fast.amb_matrices(sim._P, Mz, Gu, g, sim._TbT, sim._TsT, self._pdm)
+        self._use_kernel = (fast.HAVE_NUMBA and self.num_envs <= fast.AMB_KERNEL_MAX_COPIES
+                            and sim._tau != 0)
 
-    def _schedule(self):
-        ahead = (self.event_step - self.k[:, None]).ravel()
-        ahead = ahead[ahead >= 0]
-        self._quiet = int(ahead.min()) if ahead.size else 2**62
+    def noise_widths(self, idx):
+        """Normals per step: the 4 sensor noises, plus the 4 process forces if
+        ``force_noise_n > 0``; none without either."""
+        std = self._col("std")[np.atleast_1d(idx), 0]
+        w = 8 if self.force_noise > 0 else 4
+        return np.where((std > 0) | (w == 8), w, 0).astype(np.intp)
 
     # -- dynamics ------------------------------------------------------------------------
     def step(self, action, noise):
-        if self._quiet == 0:
-            hit = self.event_step == self.k[:, None]
+        sched = self.schedule
+        if sched.quiet:
+            sched.quiet -= 1
+            event = False
+        else:
+            event = True
+            hit = sched.due("force_step", self.k)
             for i, j in zip(*np.nonzero(hit)):  # only on event steps
                 self.force[i] = self.event_force[i, j]
-            schedule = True  # recomputed after the step
+        if self.obs_window > 1:
+            self.window.buf[:, :-1] = self.window.buf[:, 1:]
+        if self._use_kernel and self.sim._shared is not None:
+            reward = np.empty(self.num_envs)
+            fast.amb_step(action, noise, self.sim.packed, self._mats, self._const,
+                          self.window.last, reward)
         else:
-            self._quiet -= 1
-            schedule = False
+            reward = self._step_numpy(action, noise)
+        self._t += 1
+        if event:
+            sched.recount(self.k)
+        return reward, self.sim.touchdown
+
+    def step_one(self, action, noise):
+        """Single-copy step through the compiled kernel (None: use :meth:`step`)."""
+        if (not self._use_kernel or self.sim._shared is None or self.schedule.quiet == 0
+                or self.obs_window > 1):
+            return None
+        self.schedule.quiet -= 1
+        reward = np.empty(1)
+        fast.amb_step(action.reshape(1, 4), noise, self.sim.packed, self._mats, self._const,
+                      self.window.last, reward)
+        self._t += 1
+        return float(reward[0]), bool(self.sim.packed[0, PACKED["touchdown"]])
+
+    def _step_numpy(self, action, noise):
+        """The step of :meth:`step` in batched numpy (any number of copies and speeds)."""
+        w = noise.shape[1]
         u = action * self.action_scale
+        y_meas = self._col("y_meas")
         if self.pd is not None:
-            u = u + self.pd(self.window[:, -1])
-        self.command = u
+            xc = self._pd_state()
+            self.pd.xc = xc
+            u = u + self.pd(y_meas)
+            xc[:] = self.pd.xc
+            self.pd.xc = xc
+        self.command[:] = u
+        self._col("saturated")[:] = np.abs(u + self.i_eq) > self.params.current_limit
         f = self.force
-        if self.force_noise > 0:
-            f = f + self.force_noise * noise[:, 4:]
+        if self.force_noise > 0 and w > 4:
+            f = f + self.force_noise * noise[:, 4:8]
         before = self.sim.touchdown
         self.sim.advance(u + self.i_eq, f)
-        self.k += 1
-        if schedule:
-            self._schedule()
         y = self.sim.gaps()
-        self.y_true = y
-        if self.obs_window > 1:
-            self.window[:, :-1] = self.window[:, 1:]
-        self.window[:, -1] = y + self.noise_std * noise[:, :4]
-        self._obs[:] = self.window.reshape(self.num_envs, -1)
+        self.y_true[:] = y
+        if w:
+            np.add(y, self._col("std") * noise[:, :4], out=y_meas)
+        else:
+            y_meas[:] = y
+        self.window.last[:] = y_meas
         touched = self.sim.touchdown
         cost = (y * y) @ self._qd + (u * u) @ self._rd
-        reward = -self.reward_scale * cost - self.touchdown_penalty * (touched & ~before)
-        return reward, touched.copy()
+        return -self.reward_scale * cost - self.touchdown_penalty * (touched & ~before)
 
     def observe(self):
-        return self._obs
+        return self.window.obs
 
     def info(self):
         sim = self.sim
-        total = self.command + self.i_eq
+        td = sim.touchdown
         out = {"time": self.k * self.dt, "gap_true": self.y_true.copy(),
                "current_command": self.command.copy(), "coil_current": sim.currents(),
-               "current_saturated": np.abs(total) > self.params.current_limit,
+               "current_saturated": self._col("saturated") != 0.0,
                "external_force": self.force.copy(), "speed_rpm": sim.speed_rpm.copy(),
-               "touchdown": sim.touchdown.copy(),
-               "termination_reason": np.where(sim.touchdown, "touchdown", "")}
+               "touchdown": td, "termination_reason": np.where(td, "touchdown", "")}
         if self.expose_state:
             out["state"] = sim.state.copy()
         return out
 
     def info_copy(self, i):
-        sim = self.sim
-        td = bool(sim.touchdown[i])
-        out = {"time": self.k[i] * self.dt, "gap_true": self.y_true[i].copy(),
-               "current_command": self.command[i].copy(),
-               "coil_current": sim.state[i, 2 * N_POS:].copy(),
-               "current_saturated": np.abs(self.command[i] + self.i_eq)
-               > self.params.current_limit,
-               "external_force": self.force[i].copy(), "speed_rpm": float(sim.speed_rpm[i]),
-               "touchdown": td, "termination_reason": "touchdown" if td else ""}
+        row = self.sim.packed[i].copy()  # one copy; the array entries are views of it
+        yt, cmd, force, sat = self._info_slices
+        td = bool(row[PACKED["touchdown"]])
+        out = {"time": (self._t - self._t0[i]) * self.dt, "gap_true": row[yt],
+               "current_command": row[cmd], "coil_current": row[2 * N_POS:N_STATES],
+               "current_saturated": row[sat] != 0.0, "external_force": row[force],
+               "speed_rpm": float(self.sim.speed_rpm[i]), "touchdown": td,
+               "termination_reason": "touchdown" if td else ""}
         if self.expose_state:
-            out["state"] = sim.state[i].copy()
+            out["state"] = row[:N_STATES]
         return out
 
     def render_copy(self, i):
@@ -368,7 +470,8 @@ class AMBSpindleCore(BatchedCore):
                 "sensor_std": np.full(4, max(self.sensor_noise, 1e-8))}
 
     def evaluation_hints(self) -> dict:
-        ev = self.event_step[0][self.event_step[0] >= 0]
+        table = self.schedule.table("force_step")[0]
+        ev = table[table >= 0]
         return {"output_key": "gap_true", "command_key": "current_command",
                 "command_limit": self.action_scale.copy(),
                 "output_names": ["x_left", "x_right", "y_left", "y_right"],

@@ -33,6 +33,12 @@ class NoiseStreams:
     depend on how many copies run beside it (the same seed gives the same sequence in a
     single env and in copy ``i`` of a vector env).
 
+    Widths: copy ``i`` draws only the first ``w_i`` entries of each noise vector (the core's
+    :meth:`BatchedCore.noise_widths`, e.g. no random-force innovation without a random
+    force, nothing at all without noise), in blocks of ``(block, w_i)`` normals; the other
+    entries are zero. The arrays handed out have ``max_i w_i`` columns (trailing zero columns
+    are left out), at most ``dim``.
+
     Fast path: copies that were (re)started together read their blocks at the same position,
     which is the usual case (a single env; a vector env with a fixed episode length). While
     that holds the position is one Python integer and :meth:`draw` returns a slice of the
@@ -44,18 +50,52 @@ class NoiseStreams:
         self.dim = int(dim)
         self.block = int(block)
         self._rows = np.arange(num_envs)
-        self._buf = np.zeros((num_envs, self.block, self.dim))
-        self._view = self._buf.view()  # what draw() hands out: read-only
-        self._view.flags.writeable = False
+        self._width = np.full(num_envs, self.dim, dtype=np.intp)
         self._pos = np.full(num_envs, self.block, dtype=np.intp)
         self._common = self.block  # the position shared by all copies, or -1 (use _pos)
         self._rngs: list[np.random.Generator | None] = [None] * num_envs
+        self._alloc(self.dim)
 
-    def assign(self, idx, rngs) -> None:
-        """Give copies ``idx`` their generators (at reset); their next draw refills."""
+    def _alloc(self, width: int) -> None:
+        """(Re)allocate the block buffer with ``width`` columns, keeping what it holds.
+
+        Layout ``(block, n, width)``, step-major: the noise of one step is one contiguous
+        ``(n, width)`` slice (reading one row per copy from a copy-major buffer costs a cache
+        miss per copy and step). Blocks are drawn copy by copy into a copy-major scratch of
+        :data:`_CHUNK` copies and transposed in as ``width``-wide records.
+        """
+        old = getattr(self, "_buf", None)
+        n = self._rows.size
+        self._buf = np.zeros((self.block, n, width))
+        if old is not None:
+            w = min(width, old.shape[2])
+            self._buf[:, :, :w] = old[:, :, :w]
+        self._scratch = np.zeros((min(n, _CHUNK), self.block, width))
+        self._records = np.dtype((np.void, 8 * width)) if width else None
+        self._view = self._buf.view()  # what draw() hands out: read-only
+        self._view.flags.writeable = False
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        del state["_view"], state["_records"]
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._records = np.dtype((np.void, 8 * self._buf.shape[2])) if self._buf.shape[2] else None
+        self._view = self._buf.view()
+        self._view.flags.writeable = False
+
+    def assign(self, idx, rngs, widths=None) -> None:
+        """Give copies ``idx`` their generators and noise widths (at reset); their next draw
+        refills."""
         idx = np.atleast_1d(idx)
         for i, rng in zip(idx, rngs):
             self._rngs[int(i)] = rng
+        self._width[idx] = self.dim if widths is None else np.minimum(widths, self.dim)
+        wmax = int(self._width.max())
+        if wmax != self._buf.shape[2]:
+            self._alloc(wmax)
         if idx.size == self._rows.size and np.unique(idx).size == idx.size:
             self._common = self.block  # all copies restart together: shared position
         else:
@@ -68,68 +108,96 @@ class NoiseStreams:
             self._pos[:] = self._common
             self._common = -1
 
-    def _refill(self, i: int) -> None:
+    def _draw_block(self, i: int, out: np.ndarray) -> None:
+        """Copy ``i``'s next ``(block, width_i)`` normals into ``out`` ((block, width)), zero-padded."""
         rng = self._rngs[i]
         if rng is None:
             raise RuntimeError("reset() must be called before step()")
-        rng.standard_normal((self.block, self.dim), out=self._buf[i])
+        w = self._width[i]
+        if w == out.shape[1]:
+            rng.standard_normal((self.block, w), out=out)
+        else:
+            out[:, :w] = rng.standard_normal((self.block, w))
+            out[:, w:] = 0.0
+
+    def _refill(self, rows) -> None:
+        """Draw the next block of copies ``rows`` (ascending ints) into the buffer."""
+        if self._records is None:
+            return
+        rows = list(rows)
+        buf = self._buf.view(self._records)[..., 0]  # (block, n) records of `width` normals
+        for c in range(0, len(rows), _CHUNK):
+            part = rows[c:c + _CHUNK]
+            scratch = self._scratch[:len(part)]
+            for k, i in enumerate(part):
+                self._draw_block(i, scratch[k])
+            cols = slice(part[0], part[-1] + 1) if part[-1] - part[0] == len(part) - 1 else part
+            buf[:, cols] = scratch.view(self._records)[..., 0].T
 
     def draw(self, frozen: np.ndarray | None = None) -> np.ndarray:
-        """One ``(num_envs, dim)`` array of standard normals, advancing every copy's stream.
+        """One ``(num_envs, width)`` array of standard normals, advancing every copy's stream.
 
         Copies flagged in the boolean mask ``frozen`` (about to be reset) get zeros and
         neither advance nor refill, so a reset right after leaves their streams exactly
         where a single env's would be. The array is read-only and valid for this step
         (cores that need to modify it copy it first).
         """
-        if self.dim == 0:
-            return self._view[:, 0, :]
+        if self._records is None:
+            return self._view[0]
         if frozen is not None and not frozen.any():
             frozen = None
         if frozen is None and self._common >= 0:
             p = self._common
             if p >= self.block:
-                for i in range(self._rows.size):  # once every `block` steps
-                    self._refill(i)
+                self._refill(range(self._rows.size))  # once every `block` steps
                 p = 0
             self._common = p + 1
-            return self._view[:, p]
+            return self._view[p]
         self._split()
         exhausted = self._pos >= self.block
         if frozen is not None:
             exhausted &= ~frozen
-        for i in np.flatnonzero(exhausted):  # runs once per copy every `block` steps
-            self._refill(i)
-            self._pos[i] = 0
+        if exhausted.any():  # once per copy every `block` steps
+            idx = np.flatnonzero(exhausted)
+            self._refill(idx.tolist())
+            self._pos[idx] = 0
         if frozen is None:
-            out = self._buf[self._rows, self._pos]
+            out = self._buf[self._pos, self._rows]
             self._pos += 1
         else:
             live = ~frozen
-            out = np.zeros((self._rows.size, self.dim))
-            out[live] = self._buf[self._rows[live], self._pos[live]]
+            out = np.zeros((self._rows.size, self._buf.shape[2]))
+            out[live] = self._buf[self._pos[live], self._rows[live]]
             self._pos[live] += 1
         if (self._pos == self._pos[0]).all():
             self._common = int(self._pos[0])  # lined up again: back to the fast path
         return out
 
 
+#: Copies whose blocks are drawn into the copy-major scratch before one transposing copy.
+_CHUNK = 256
+
+_WITHIN_ONE = (1.0).__ge__  # |v| <= 1 as a C-level predicate (False for NaN)
+
+
 def check_action(action, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
     """Validate a normalised action and saturate it like the amplifier.
 
     Returns the action clipped to [-1, 1] (float64, a new array) and a boolean array of the
-    saturated entries. Raises :class:`~vibrogym.errors.ActionError` for a wrong shape or
-    NaN/inf entries (never silently clipped).
+    saturated entries (a new array: users keep their infos). Raises
+    :class:`~vibrogym.errors.ActionError` for a wrong shape or NaN/inf entries (never
+    silently clipped).
 
     Fast path: an action already inside [-1, 1] (the usual case) is recognised by one range
     test, which NaN and inf fail, and skips the finiteness search and the clip; small
-    actions are tested on Python floats, which is cheaper than numpy calls on a few numbers.
+    actions are tested on Python floats (``abs(v) <= 1`` mapped in C), which is cheaper than
+    numpy calls on a few numbers.
     """
     a = np.array(action, dtype=np.float64)
     if a.shape != shape:
         raise ActionError(f"action has shape {a.shape}, expected {shape}")
     if a.size <= _SMALL_ACTION:
-        inside = all(-1.0 <= v <= 1.0 for v in a.ravel().tolist())
+        inside = all(map(_WITHIN_ONE, map(abs, a.tolist() if a.ndim == 1 else a.ravel().tolist())))
     else:
         inside = bool(np.minimum.reduce(a, axis=None) >= -1.0) and bool(np.maximum.reduce(a, axis=None) <= 1.0)
     if inside:
@@ -172,12 +240,36 @@ class BatchedCore(abc.ABC):
     def step(self, action: np.ndarray, noise: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Advance all copies one control period; return ``(reward[n], terminated[n])``.
 
-        ``noise`` is a read-only view, valid for this call (copy it before modifying it).
+        ``noise`` (n, w) standard normals, ``w <= noise_dim`` (see :meth:`noise_widths`;
+        missing trailing columns are zeros), is a read-only view, valid for this call (copy
+        it before modifying it).
         """
 
     @abc.abstractmethod
     def info(self) -> dict[str, np.ndarray]:
         """Per-copy diagnostics of the current step (arrays with leading axis ``n``)."""
+
+    def step_one(self, action: np.ndarray, noise: np.ndarray):
+        """Optional fast path of the single env: :meth:`step` of a core with one copy.
+
+        ``action`` (m,) float32/float64 inside [-1, 1] (checked by the caller), ``noise``
+        (1, w) as for :meth:`step`. Returns ``(reward, terminated)`` as Python scalars, or
+        None (the default) when the core has no fast path for this step, in which case
+        the caller runs :meth:`step` with the same arguments; a core returning None must
+        not have changed anything.
+        """
+        return None
+
+    def noise_widths(self, idx: np.ndarray) -> np.ndarray:
+        """How many leading entries of the noise vector copies ``idx`` consume (optional hook).
+
+        Called by the adapters right after :meth:`reset_copies`. The default, ``noise_dim``
+        for every copy, draws the full vector; a core that knows a copy leaves trailing
+        entries unused in its current scenario (no random force, no noise) returns fewer, and
+        those normals are then not drawn at all. :meth:`step` must then accept noise arrays
+        with fewer than ``noise_dim`` columns (the missing ones are zeros).
+        """
+        return np.full(np.size(idx), self.noise_dim, dtype=np.intp)
 
     def info_copy(self, i: int) -> dict:
         """The diagnostics of copy ``i`` alone (what the single env reports each step).

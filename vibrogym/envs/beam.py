@@ -87,9 +87,9 @@ import numpy as np
 from gymnasium import spaces
 
 from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
-from vibrogym.envs.batched import BatchedCore
 from vibrogym.envs.rendering import figure_to_rgb, new_figure
-from vibrogym.envs.scenario import lowpass_coefficient, merge_scenario, parse_excitation
+from vibrogym.envs.scenario import merge_scenario, parse_excitation
+from vibrogym.envs.stacked import StackedLinearCore, stacked_matrix
 from vibrogym.errors import check_choice, check_keys, check_range
 from vibrogym.plants import beam as plant
 from vibrogym.plants.linear import LinearModel
@@ -130,8 +130,9 @@ def _discrete_model(dt: float):
     return tuple(np.ascontiguousarray(a) for a in out)
 
 
-class ViscoelasticBeamCore(BatchedCore):
-    """Batched physics and task of the beam env (see the module docstring)."""
+class ViscoelasticBeamCore(StackedLinearCore):
+    """Batched physics and task of the beam env (see the module docstring); the hot path is
+    :meth:`StackedLinearCore.step` (one stacked product per step)."""
 
     render_fps = 50
 
@@ -161,25 +162,16 @@ class ViscoelasticBeamCore(BatchedCore):
                                               else {"name": c["scenario"]})
         self.model = _discrete_model(self.dt)
         n, nx = int(num_envs), self.model[0].shape[0]
-        self.num_envs = n
         self.noise_dim = 2  # sensor noise, random-force innovation
         self.single_action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
         self.single_observation_space = spaces.Box(-np.inf, np.inf, (self.obs_window,),
                                                    np.float32)
-        self.x = np.zeros((n, nx))
-        self.k = np.zeros(n, dtype=np.int64)
-        self.noise_std = np.zeros(n)
-        self.impulse_step = np.full((n, 0), -1, dtype=np.int64)
-        self.impulse_force = np.zeros((n, 0))
-        self.random_window = np.zeros((n, 2), dtype=np.int64)  # [start, stop) steps
-        self.random_std = np.zeros(n)
-        self.random_pole = np.zeros(n)
-        self.random_state = np.zeros(n)
-        self.force = np.zeros(n)
-        self.voltage = np.zeros(n)
-        self.y_true = np.zeros((n, 3))
-        self.window = np.zeros((n, self.obs_window))
-        self._obs = np.zeros((n, self.obs_window), dtype=np.float32)
+        self.models = [stacked_matrix(*self.model[:6], self.action_scale)]
+        self.model_id = np.zeros(n, dtype=np.intp)
+        self.noise_std = np.zeros((n, 1))
+        weights = -self.reward_scale * np.array([self.Q[0, 0], 0.0, 0.0, self.R[0, 0]])
+        self._init_stacked(n, nx, 1, 3, 1, weights, self.obs_window)
+        self._regroup()
 
     # -- scenarios -----------------------------------------------------------------------
     def _resolve(self, options: dict | None) -> dict:
@@ -191,78 +183,33 @@ class ViscoelasticBeamCore(BatchedCore):
                 "excitation": parse_excitation(s["excitation"], self.episode_length,
                                                MAX_AMPLITUDE)}
 
-    def _grow(self, name: str, width: int, fill):
-        arr = getattr(self, name)
-        if arr.shape[1] < width:
-            pad = np.full((arr.shape[0], width - arr.shape[1]), fill, dtype=arr.dtype)
-            setattr(self, name, np.hstack([arr, pad]))
-
     def reset_copies(self, idx, rngs, options):
         sc = self.default_scenario if options is None else self._resolve(options)
         exc = sc["excitation"]
-        self._grow("impulse_step", len(exc.impulses), -1)
-        self._grow("impulse_force", len(exc.impulses), 0.0)
         self.noise_std[idx] = sc["sensor_noise"]
-        self.k[idx] = 0
-        self.impulse_step[idx] = -1
-        self.impulse_force[idx] = 0.0
-        for j, (t, amp) in enumerate(exc.impulses):
-            self.impulse_step[idx, j] = int(round(t / self.dt))
-            self.impulse_force[idx, j] = amp / self.dt
-        if exc.random is None:
-            self.random_window[idx] = 0
-            self.random_std[idx] = 0.0
-        else:
-            start, stop, std, cutoff = exc.random
-            self.random_window[idx] = (int(round(start / self.dt)), int(round(stop / self.dt)))
-            self.random_std[idx] = std
-            self.random_pole[idx] = lowpass_coefficient(cutoff, self.dt)
-        self.random_state[idx] = 0.0
+        self.excitation.reset(idx, exc)
         CT, x_static = self.model[3], self.model[6]
         tip_per_newton = x_static @ CT[:, 2]
-        self.x[idx] = x_static * (exc.initial_deflection / tip_per_newton)
-        self.force[idx] = 0.0
-        self.voltage[idx] = 0.0
-        self.y_true[idx] = self.x[idx] @ CT
-        self.window[idx] = 0.0
-        self.window[idx, -1] = self.y_true[idx, 0]  # noise enters from the first step on
-        self._obs[:] = self.window
-
-    # -- dynamics ------------------------------------------------------------------------
-    def step(self, action, noise):
-        u = action[:, 0] * VOLTAGE_LIMIT_V
-        k = self.k
-        force = (self.impulse_force * (self.impulse_step == k[:, None])).sum(axis=1)
-        active = (k >= self.random_window[:, 0]) & (k < self.random_window[:, 1])
-        a = self.random_pole
-        self.random_state = a * self.random_state + np.sqrt(1 - a * a) * noise[:, 1]
-        force += np.where(active, self.random_std * self.random_state, 0.0)
-        AdT, BdT, EdT, CT, DT, FT, _ = self.model
-        x = self.x @ AdT
-        x += u[:, None] * BdT
-        x += force[:, None] * EdT
-        self.x = x
-        self.k = k + 1
-        y = x @ CT
-        y += u[:, None] * DT
-        y += force[:, None] * FT
-        self.y_true, self.force, self.voltage = y, force, u
-        self.window[:, :-1] = self.window[:, 1:]
-        self.window[:, -1] = y[:, 0] + self.noise_std * noise[:, 0]
-        self._obs[:] = self.window
-        cost = self.Q[0, 0] * y[:, 0] ** 2 + self.R[0, 0] * u**2
-        return -self.reward_scale * cost, np.zeros(self.num_envs, dtype=bool)
-
-    def observe(self):
-        return self._obs
+        x0 = x_static * (exc.initial_deflection / tip_per_newton)
+        self._start(idx, x0, x0 @ CT)
 
     def info(self):
+        y = self.y_true
         out = {"time": self.k * self.dt, "excitation_force": self.force.copy(),
-               "voltage": self.voltage.copy(), "strain_true": self.y_true[:, 0].copy(),
-               "deflection_sensor": self.y_true[:, 1].copy(),
-               "deflection_tip": self.y_true[:, 2].copy()}
+               "voltage": self.input[:, 0].copy(), "strain_true": y[:, 0].copy(),
+               "deflection_sensor": y[:, 1].copy(), "deflection_tip": y[:, 2].copy()}
         if self.expose_state:
-            out["state"] = self.x.copy()
+            out["state"] = self.x.copy("K")
+        return out
+
+    def info_copy(self, i):
+        """:meth:`info` of copy ``i`` alone, without building the batch arrays (single env)."""
+        row = self._row(i)  # [strain, deflection at xs, tip deflection, voltage]
+        out = {"time": (self._t - self._t0[i]) * self.dt,
+               "excitation_force": self._views[1 - self._cur]["f"][i], "voltage": row[3],
+               "strain_true": row[0], "deflection_sensor": row[1], "deflection_tip": row[2]}
+        if self.expose_state:
+            out["state"] = self.x[i].copy()
         return out
 
     def render_copy(self, i):
@@ -279,14 +226,15 @@ class ViscoelasticBeamCore(BatchedCore):
         ax.plot([0, L * 1e3], [0, 0], color="0.8", lw=2)
         ax.plot(x * 1e3, w * 1e3, color="k", lw=2)
         on = (x >= PARAMS.patch_start) & (x <= PARAMS.patch_end)
-        colour = "tab:red" if self.voltage[i] >= 0 else "tab:blue"
+        u = self.input[i, 0]
+        colour = "tab:red" if u >= 0 else "tab:blue"
         ax.plot(x[on] * 1e3, w[on] * 1e3, color=colour, lw=7, alpha=0.7)
         ax.axvline(0, color="0.3", lw=4)
         f = self.force[i]
         if f:
             ax.annotate("", (L * 1e3, w[-1] * 1e3), (L * 1e3, w[-1] * 1e3 - 40 * np.sign(f)),
                         arrowprops={"arrowstyle": "->", "color": "tab:orange"})
-        ax.set_title(f"t = {self.k[i] * self.dt:5.2f} s   u = {self.voltage[i]:+6.1f} V   "
+        ax.set_title(f"t = {self.k[i] * self.dt:5.2f} s   u = {u:+6.1f} V   "
                      f"tip {wl * 1e3:+6.2f} mm (x{RENDER_AMPLIFICATION:g})", fontsize=10)
         ax.set_xlim(-20, L * 1e3 + 20)
         ax.set_ylim(-150, 150)
@@ -314,10 +262,7 @@ class ViscoelasticBeamCore(BatchedCore):
         what the reward weighs) *and* the tip deflection (m), so the leaderboard shows whether
         a controller damps the beam or only quiets the gauge; modes: the first three
         resonance peaks of the reference model."""
-        k = self.impulse_step[0][self.impulse_step[0] >= 0]
-        ends = [(k.max() + 1) * self.dt] if k.size else [0.0]
-        if self.random_std[0] > 0:
-            ends.append(self.random_window[0, 1] * self.dt)
+        ends = [self.excitation.end_time(0)]
         return {"output_key": ["strain_true", "deflection_tip"], "command_key": "voltage",
                 "command_limit": self.action_scale.copy(),
                 "output_names": ["strain", "tip_deflection"], "command_names": ["voltage"],

@@ -86,9 +86,10 @@ import numpy as np
 from gymnasium import spaces
 
 from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
-from vibrogym.envs.batched import BatchedCore
+from vibrogym.envs.excitation import grow_columns
 from vibrogym.envs.rendering import draw_inverted_l
-from vibrogym.envs.scenario import lowpass_coefficient, merge_scenario, parse_excitation
+from vibrogym.envs.scenario import merge_scenario, parse_excitation
+from vibrogym.envs.stacked import StackedLinearCore, stacked_matrix
 from vibrogym.errors import ParameterError, check_keys, check_range
 from vibrogym.plants import inverted_l as plant
 
@@ -131,12 +132,18 @@ _SHARED_MODELS_MAX = 4096
 
 
 class _ModelBank:
-    """Discretized simulation models keyed by configuration (vertical, horizontal, tip mass)."""
+    """Discretized simulation models keyed by configuration (vertical, horizontal, tip mass).
+
+    ``models[i]`` is ``(Ad', Bd', Ed', C', modal data, D', F', M)`` (transposed for row-state
+    products; ``M`` the stacked matrix of :func:`~vibrogym.envs.stacked.stacked_matrix`);
+    ``stacked[i]`` is that ``M`` alone (the list the core's hot path indexes).
+    """
 
     def __init__(self, n_modes: int, dt: float):
         self.n_modes, self.dt = n_modes, dt
         self.keys: dict[tuple, int] = {}
-        self.models: list = []  # (Ad', Bd', Ed', C', modal data, D', F') transposed for x @ M
+        self.models: list = []
+        self.stacked: list = []
 
     def index(self, vertical: float, horizontal: float, tip_mass: float) -> int:
         key = (round(vertical, 9), round(horizontal, 9), round(tip_mass, 12))
@@ -149,17 +156,23 @@ class _ModelBank:
                 mats = [m.T.copy() for m in (d.Ad, d.Bd, d.Ed, d.C, d.D, d.F)]
                 for m in mats:
                     m.flags.writeable = False
+                M = stacked_matrix(*mats, np.full(2, VOLTAGE_LIMIT_V))
                 if len(_SHARED_MODELS) >= _SHARED_MODELS_MAX:
                     _SHARED_MODELS.pop(next(iter(_SHARED_MODELS)))
                 _SHARED_MODELS[shared] = (*mats[:4], plant.modal_analysis(params, self.n_modes),
-                                          *mats[4:])
+                                          *mats[4:], M)
             self.keys[key] = len(self.models)
             self.models.append(_SHARED_MODELS[shared])
+            self.stacked.append(_SHARED_MODELS[shared][7])
         return self.keys[key]
 
 
-class InvertedLCore(BatchedCore):
-    """Batched physics and task of the inverted-L env (see the module docstring)."""
+class InvertedLCore(StackedLinearCore):
+    """Batched physics and task of the inverted-L env (see the module docstring).
+
+    The hot path is :meth:`StackedLinearCore.step` (one stacked product per step); this class
+    adds the configuration, the scenarios and the payload changes (scheduled events).
+    """
 
     render_fps = 50
 
@@ -192,42 +205,23 @@ class InvertedLCore(BatchedCore):
                                               else {"name": c["scenario"]})
 
         n, nx = int(num_envs), 2 * self.sim_modes
-        self.num_envs = n
         self.noise_dim = 3  # two sensor noises, one random-force innovation
         self.single_action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.single_observation_space = spaces.Box(-np.inf, np.inf, (2 * self.obs_window,),
                                                    np.float32)
         self.bank = _ModelBank(self.sim_modes, self.dt)
-        self.x = np.zeros((n, nx))
+        self.models = self.bank.stacked
         self.model_id = np.zeros(n, dtype=np.intp)
-        self.k = np.zeros(n, dtype=np.int64)
         self.geometry = np.tile([self.nominal.vertical_length, self.nominal.horizontal_length], (n, 1))
         self.tip_mass = np.full(n, self.nominal.tip_mass)
         self.noise_std = np.zeros((n, 1))
-        self.impulse_step = np.full((n, 0), -1, dtype=np.int64)
-        self.impulse_force = np.zeros((n, 0))
-        self.random_window = np.zeros((n, 2), dtype=np.int64)  # [start, stop) steps
-        self.random_std = np.zeros(n)
-        self.random_pole = np.zeros(n)
-        self.random_state = np.zeros(n)
-        self.change_step = np.full((n, 0), -1, dtype=np.int64)
         self.change_mass = np.zeros((n, 0))
-        self.force = np.zeros(n)
-        self.voltage = np.zeros((n, 2))
-        self.y_true = np.zeros((n, 2))
-        self.window = np.zeros((n, self.obs_window, 2))
-        self._obs = np.zeros((n, 2 * self.obs_window), dtype=np.float32)
-        # hot-path state (see `step`): work buffers, diagonal cost weights, the number of
-        # event-free steps ahead, whether any copy has a random force, the model grouping
-        self._xa, self._xb = np.zeros((n, nx)), np.zeros((n, nx))
-        self._yb, self._y2, self._u2 = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2))
-        self._c1, self._c2 = np.zeros(n), np.zeros(n)
-        self._qd, self._rd = np.diag(self.Q).copy(), np.diag(self.R).copy()
-        self.random_gain = np.zeros(n)
-        self._quiet = 0
-        self._random_any = False
-        self._force_dirty = False
-        self._mid, self._groups = 0, None
+        self._info_cache: dict[int, tuple] = {}
+        self._init_stacked(n, nx, 2, 2, 2, -self.reward_scale * np.concatenate(
+            [np.diag(self.Q), np.diag(self.R)]), self.obs_window)
+        self.bank.index(self.nominal.vertical_length, self.nominal.horizontal_length,
+                        self.nominal.tip_mass)  # model 0: the nominal one, before any reset
+        self._regroup()
 
     # -- scenarios -----------------------------------------------------------------------
     def _resolve(self, options: dict | None) -> dict:
@@ -258,72 +252,29 @@ class InvertedLCore(BatchedCore):
         r["payload_changes"] = sorted(changes)
         return r
 
-    def _grow(self, name: str, width: int, fill):
-        arr = getattr(self, name)
-        if arr.shape[1] < width:
-            pad = np.full((arr.shape[0], width - arr.shape[1]), fill, dtype=arr.dtype)
-            setattr(self, name, np.hstack([arr, pad]))
-
     def reset_copies(self, idx, rngs, options):
         sc = self.default_scenario if options is None else self._resolve(options)
         exc = sc["excitation"]
-        self._grow("impulse_step", len(exc.impulses), -1)
-        self._grow("impulse_force", len(exc.impulses), 0.0)
-        self._grow("change_step", len(sc["payload_changes"]), -1)
-        self._grow("change_mass", len(sc["payload_changes"]), 0.0)
         mid = self.bank.index(sc["vertical_length"], sc["horizontal_length"], sc["tip_mass"])
         self.model_id[idx] = mid
         self.geometry[idx] = (sc["vertical_length"], sc["horizontal_length"])
         self.tip_mass[idx] = sc["tip_mass"]
         self.noise_std[idx] = sc["sensor_noise_v"]
-        self.k[idx] = 0
-        self.impulse_step[idx] = -1
-        self.impulse_force[idx] = 0.0
-        for j, (t, amp) in enumerate(exc.impulses):
-            self.impulse_step[idx, j] = int(round(t / self.dt))
-            self.impulse_force[idx, j] = amp / self.dt
-        if exc.random is None:
-            self.random_window[idx] = 0
-            self.random_std[idx] = 0.0
-        else:
-            start, stop, std, cutoff = exc.random
-            self.random_window[idx] = (int(round(start / self.dt)), int(round(stop / self.dt)))
-            self.random_std[idx] = std
-            self.random_pole[idx] = lowpass_coefficient(cutoff, self.dt)
-        self.random_state[idx] = 0.0
-        self.change_step[idx] = -1
-        for j, (t, m) in enumerate(sc["payload_changes"]):
-            self.change_step[idx, j] = int(round(t / self.dt))
+        self.excitation.reset(idx, exc)
+        # a payload change at step c acts at the end of the step that starts at c - 1
+        self.schedule.set("payload", idx, [int(round(t / self.dt)) - 1 for t, _ in sc["payload_changes"]])
+        self.change_mass = grow_columns(self.change_mass, len(sc["payload_changes"]), 0.0)
+        for j, (_, m) in enumerate(sc["payload_changes"]):
             self.change_mass[idx, j] = m
-        self.x[idx] = self._initial_state(mid, exc.initial_deflection)
-        self.force[idx] = 0.0
-        self.voltage[idx] = 0.0
-        self.y_true[idx] = self.x[idx] @ self.bank.models[mid][3]
-        self.window[idx] = 0.0
-        self.window[idx, -1] = self.y_true[idx]  # noise enters from the first step on
-        self._refresh_obs()
-        self.random_gain = np.sqrt(1 - self.random_pole * self.random_pole)
-        self._random_any = bool((self.random_window[:, 1] > self.random_window[:, 0]).any())
-        self._force_dirty = True
-        self._regroup()
-        self._schedule()
+        x0 = self._initial_state(mid, exc.initial_deflection)
+        self._info_cache.clear()
+        self._start(idx, x0, x0 @ self.bank.models[mid][3])
 
-    def _regroup(self):
-        """Group the copies by model: ``_groups`` None when all share one (``_mid``)."""
-        ids = np.unique(self.model_id)
-        self._mid = int(ids[0])
-        self._groups = None if ids.size == 1 else [(int(m), self.model_id == m) for m in ids]
-
-    def _schedule(self):
-        """Count the coming steps on which no copy has an impulse or a payload change.
-
-        An impulse acts on the step that starts at its step index ``k``; a payload change
-        is applied at the end of the step that ends at its index, i.e. starts at ``k - 1``.
-        """
-        k = self.k[:, None]
-        ahead = np.concatenate([(self.impulse_step - k).ravel(), (self.change_step - k - 1).ravel()])
-        ahead = ahead[ahead >= 0]
-        self._quiet = int(ahead.min()) if ahead.size else 2**62
+    @property
+    def change_step(self) -> np.ndarray:
+        """``(n, e)`` steps at whose end the payloads change (``-1``: none)."""
+        t = self.schedule.table("payload")
+        return np.where(t >= 0, t + 1, -1)
 
     def _initial_state(self, mid: int, tip_deflection: float) -> np.ndarray:
         """Modal state of the static deflection with the tip displaced by ``tip_deflection`` (m)."""
@@ -335,113 +286,50 @@ class InvertedLCore(BatchedCore):
             x0[0::2] = md.Phi.T @ (md.fe.M @ q)
         return x0
 
-    # -- dynamics ------------------------------------------------------------------------
-    def step(self, action, noise):
-        # The hot path of every env. The arithmetic is that of the plain formulas
-        #   f = impulses + random force,  x' = x Ad' + u Bd' + f Ed',  y = x' C' + u D' + f F'
-        # (same operations in the same order, so trajectories do not depend on the fast
-        # path), but results go into preallocated buffers, and the event bookkeeping
-        # (impulses, payload changes) only runs on steps where some copy has an event:
-        # `_quiet` counts the event-free steps ahead (see `_schedule`). On the other steps
-        # the force is zero unless a random excitation runs, and its zero terms are skipped.
-        u = np.multiply(action, VOLTAGE_LIMIT_V, out=self.voltage)
-        k = self.k
-        event = self._quiet == 0
-        force = self.force
-        if event:
-            force[:] = (self.impulse_force * (self.impulse_step == k[:, None])).sum(axis=1)
-            self._force_dirty = True
-        else:
-            self._quiet -= 1
-            if self._force_dirty:
-                force.fill(0.0)
-                self._force_dirty = False
-        if self._random_any:
-            active = (k >= self.random_window[:, 0]) & (k < self.random_window[:, 1])
-            self.random_state = self.random_pole * self.random_state + self.random_gain * noise[:, 2]
-            force += np.where(active, self.random_std * self.random_state, 0.0)
-            self._force_dirty = True
-        forced = self._force_dirty
-        if self._groups is None:
-            AdT, BdT, EdT = self.bank.models[self._mid][:3]
-            np.matmul(self.x, AdT, out=self._xa)
-            np.matmul(u, BdT, out=self._xb)
-            np.add(self._xa, self._xb, out=self.x)
-            if forced:
-                self.x += force[:, None] * EdT
-        else:
-            for mid, rows in self._groups:
-                AdT, BdT, EdT = self.bank.models[mid][:3]
-                self.x[rows] = self.x[rows] @ AdT + u[rows] @ BdT + force[rows, None] * EdT
-        self.k += 1
-        if event:
-            if self.change_step.shape[1]:
-                hit = self.change_step == self.k[:, None]
-                if hit.any():
-                    self._change_payload(hit)
-            self._schedule()
-        y = self.y_true
-        if self._groups is None:
-            CT, DT, FT = (self.bank.models[self._mid][i] for i in (3, 5, 6))
-            np.matmul(self.x, CT, out=y)
-            y += np.matmul(u, DT, out=self._yb)
-            if forced:
-                y += force[:, None] * FT
-        else:
-            for mid, rows in self._groups:
-                y[rows] = self._output(mid, self.x[rows], u[rows], force[rows])
-        if self.obs_window > 1:
-            self.window[:, :-1] = self.window[:, 1:]
-        np.add(y, np.multiply(self.noise_std, noise[:, :2], out=self._yb), out=self.window[:, -1])
-        self._refresh_obs()
-        cost = np.matmul(np.multiply(y, y, out=self._y2), self._qd, out=self._c1)
-        cost += np.matmul(np.multiply(u, u, out=self._u2), self._rd, out=self._c2)
-        return -self.reward_scale * cost, np.zeros(self.num_envs, dtype=bool)
-
-    def _output(self, mid: int, x, u, force):
-        """Sensor voltages ``C x + D u + F d`` (the ZOH-held u and d of the step just taken)."""
-        CT, DT, FT = (self.bank.models[mid][i] for i in (3, 5, 6))
-        y = x @ CT
-        y += u @ DT
-        y += force[:, None] * FT
-        return y
-
-    def _change_payload(self, hit: np.ndarray):
-        """Re-project the state of copies whose payload changes now (see module docstring)."""
+    # -- payload changes (scheduled events of the hot path) ------------------------------
+    def _on_event(self):
+        """Re-project the state of copies whose payload changes now (see module docstring)
+        and recompute their outputs with the new model."""
+        hit = self.schedule.due("payload", self.k - 1)
+        if not hit.any():
+            return
+        x, y, u, f = self.x, self.y_true, self.input, self.force
         for i, j in zip(*np.nonzero(hit)):  # only at change events, a few copies at a time
             old = self.bank.models[self.model_id[i]][4]
             mass = self.change_mass[i, j]
             mid = self.bank.index(*self.geometry[i], mass)
-            new = self.bank.models[mid][4]
-            T = new.Phi.T @ new.fe.M @ old.Phi  # (r, r) modal map, same mesh
-            self.x[i, 0::2] = T @ self.x[i, 0::2]
-            self.x[i, 1::2] = T @ self.x[i, 1::2]
+            new = self.bank.models[mid]
+            T = new[4].Phi.T @ new[4].fe.M @ old.Phi  # (r, r) modal map, same mesh
+            x[i, 0::2] = T @ x[i, 0::2]
+            x[i, 1::2] = T @ x[i, 1::2]
+            y[i] = x[i] @ new[3] + u[i] @ new[5] + f[i] * new[6][0]
             self.model_id[i] = mid
             self.tip_mass[i] = mass
+        self._info_cache.clear()
         self._regroup()
-
-    def _refresh_obs(self):
-        self._obs[:] = self.window.reshape(self.num_envs, -1)
-
-    def observe(self):
-        return self._obs
 
     def info(self):
         out = {"time": self.k * self.dt, "tip_mass": self.tip_mass.copy(),
                "vertical_length": self.geometry[:, 0].copy(),
                "horizontal_length": self.geometry[:, 1].copy(),
-               "excitation_force": self.force.copy(), "voltage": self.voltage.copy(),
-               "sensor_true": self.y_true.copy()}
+               "excitation_force": self.force.copy(), "voltage": self.input.copy("K"),
+               "sensor_true": self.y_true.copy("K")}
         if self.expose_state:
-            out["state"] = self.x.copy()
+            out["state"] = self.x.copy("K")
         return out
 
     def info_copy(self, i):
-        """:meth:`info` of copy ``i`` alone, without building the batch arrays (single env)."""
-        out = {"time": self.k[i] * self.dt, "tip_mass": self.tip_mass[i],
-               "vertical_length": self.geometry[i, 0], "horizontal_length": self.geometry[i, 1],
-               "excitation_force": self.force[i], "voltage": self.voltage[i].copy(),
-               "sensor_true": self.y_true[i].copy()}
+        """:meth:`info` of copy ``i`` alone, without building the batch arrays (single env);
+        the configuration entries (numpy scalars, immutable) are cached between events."""
+        static = self._info_cache.get(i)
+        if static is None:
+            static = self._info_cache[i] = (self.tip_mass[i], self.geometry[i, 0],
+                                            self.geometry[i, 1])
+        row = self._row(i)  # [sensor_true (2), voltage (2)], a new array
+        out = {"time": (self._t - self._t0[i]) * self.dt, "tip_mass": static[0],
+               "vertical_length": static[1], "horizontal_length": static[2],
+               "excitation_force": self._views[1 - self._cur]["f"][i], "voltage": row[2:],
+               "sensor_true": row[:2]}
         if self.expose_state:
             out["state"] = self.x[i].copy()
         return out
@@ -451,7 +339,7 @@ class InvertedLCore(BatchedCore):
         q = md.Phi @ self.x[i, 0::2]
         disp = np.vstack([np.zeros(2), q.reshape(-1, 3)[:, :2]])
         return draw_inverted_l(md.fe.nodes, disp, RENDER_AMPLIFICATION, md.fe.patch_nodes,
-                               self.voltage[i], self.tip_mass[i], self.k[i] * self.dt)
+                               self.input[i], self.tip_mass[i], self.k[i] * self.dt)
 
     # -- design interface ----------------------------------------------------------------
     def design_model(self, tip_mass: float | None = None, vertical_length: float | None = None,
@@ -475,12 +363,10 @@ class InvertedLCore(BatchedCore):
 
     def evaluation_hints(self) -> dict:
         """See :meth:`BatchedCore.evaluation_hints`; modes: the first two (the paper's)."""
-        k = self.impulse_step[0][self.impulse_step[0] >= 0]
-        ends = [(k.max() + 1) * self.dt] if k.size else [0.0]
-        if self.random_std[0] > 0:
-            ends.append(self.random_window[0, 1] * self.dt)
-        if self.change_step.shape[1]:
-            ends.append(max(self.change_step[0].max(), 0) * self.dt)
+        ends = [self.excitation.end_time(0)]
+        changes = self.change_step[0]
+        if changes.size:
+            ends.append(max(changes.max(), 0) * self.dt)
         omega = self.bank.models[self.model_id[0]][4].omega[:2]
         return {"output_key": "sensor_true", "command_key": "voltage",
                 "command_limit": self.action_scale.copy(),

@@ -57,6 +57,34 @@ class DiscreteModel:
             self.Ad, np.hstack([self.Bd, self.Ed]), self.C, np.hstack([self.D, self.F]), self.dt
         )
 
+    def sampled(self) -> "DiscreteModel":
+        """The model as the vibrogym envs sample it: feedthrough one sample late.
+
+        An env's observation after step ``k`` is the sample at the end of the hold interval,
+        ``y = C x[k+1] + D u[k] + F d[k]``, and the controller's next command acts on it, so
+        in the loop the feedthrough reaches the controller one sample late. Equivalent
+        strictly proper model with state ``[x, u[k-1], d[k-1]]``::
+
+            x+ = Ad x + Bd u + Ed d,   q_u+ = u,   q_d+ = d,   y = C x + D q_u + F q_d
+
+        (``D`` and ``F`` of the result are zero). Designs for the envs should use it: on the
+        beam, whose voltage-to-strain path is mostly feedthrough, a same-step design is
+        unstable in the loop.
+        """
+        n, m, q = self.Ad.shape[0], self.Bd.shape[1], self.Ed.shape[1]
+        N = n + m + q
+        Ad = np.zeros((N, N))
+        Ad[:n, :n] = self.Ad
+        Bd = np.zeros((N, m))
+        Bd[:n] = self.Bd
+        Bd[n:n + m] = np.eye(m)
+        Ed = np.zeros((N, q))
+        Ed[:n] = self.Ed
+        Ed[n + m:] = np.eye(q)
+        C = np.hstack([self.C, self.D, self.F])
+        p = C.shape[0]
+        return DiscreteModel(Ad, Bd, Ed, C, np.zeros((p, m)), np.zeros((p, q)), self.dt)
+
 
 @dataclass(frozen=True)
 class LinearModel:

@@ -41,6 +41,16 @@ from vibrogym.plants.amb.rotor import (MAX_SPEED_RPM, N_POS, N_STATES, axial_map
 
 N_Z = N_STATES + 4 + 2 + 4
 
+#: Columns of the packed per-copy row (:attr:`AMBSimulator.packed`): state (16), previous
+#: magnet residual (4), unbalance angle (rad), speed (rad/s), unbalance force amplitude
+#: ``U Omega^2`` (N), touchdown flag (0/1). A caller may ask for ``extra_columns`` after
+#: them (the env keeps its controller and measurement there, for the compiled step of
+#: :mod:`vibrogym.envs.fast`).
+PACKED = {"state": slice(0, N_STATES), "r_prev": slice(N_STATES, N_STATES + 4),
+          "theta": N_STATES + 4, "omega": N_STATES + 5, "unb_amp": N_STATES + 6,
+          "touchdown": N_STATES + 7}
+PACKED_WIDTH = N_STATES + 8
+
 
 class AMBSimulator:
     """``n`` copies of the nonlinear AMB spindle, advanced one control period at a time.
@@ -52,10 +62,17 @@ class AMBSimulator:
     dt : float, control period (s), default 1/2500.
     substeps : int, sub-steps per control period (default 4: 10 kHz at 2.5 kHz control).
     unbalance_z : float, axial position (m) of the unbalance mass, default 0 (static unbalance).
+    extra_columns : int, columns appended to the packed per-copy row for the caller.
+
+    The per-copy arrays (:attr:`state`, :attr:`theta`, :attr:`omega`, :attr:`touchdown`, the
+    magnet residual) are columns of one packed ``(n, PACKED_WIDTH + extra_columns)`` array
+    :attr:`packed` (see :data:`PACKED`), so that a compiled step can take them as one
+    argument; assigning to the attributes writes into it.
     """
 
     def __init__(self, params: AMBParams | None = None, num_copies: int = 1,
-                 dt: float = 1.0 / 2500.0, substeps: int = 4, unbalance_z: float = 0.0):
+                 dt: float = 1.0 / 2500.0, substeps: int = 4, unbalance_z: float = 0.0,
+                 extra_columns: int = 0):
         self.params = AMBParams() if params is None else params
         if not isinstance(num_copies, (int, np.integer)) or num_copies < 1:
             raise ParameterError(f"num_copies = {num_copies!r} must be a positive integer")
@@ -89,19 +106,16 @@ class AMBSimulator:
         self._Wq = np.vstack([mats.Tb, self._Tu])  # (6, 6): Q = Wq' w
         self._grav = mats.gravity_force
         self._cache: dict[float, tuple[np.ndarray, ...]] = {}
-        self.state = np.tile(self.s_eq, (self.n, 1))
+        self.packed = np.zeros((self.n, PACKED_WIDTH + int(extra_columns)))
+        self.state = self.s_eq
         self.speed_rpm = np.zeros(self.n)
-        self.omega = np.zeros(self.n)
         self.unbalance = np.zeros(self.n)  # kg m
-        self.theta = np.zeros(self.n)  # rad, unbalance angle
-        self.touchdown = np.zeros(self.n, dtype=bool)
         self.time = np.zeros(self.n)
         # per-copy propagator rows for z = [s (16), residual + f_ext (4), unbalance (2),
         # residual increment (4)]: s_next = z @ Mz + i_cmd @ Gu + g
         self._Mz = np.zeros((self.n, N_Z, N_STATES))
         self._Gu = np.zeros((self.n, 4, N_STATES))
         self._g0vec = np.zeros((self.n, N_STATES))
-        self._r_prev = np.zeros((self.n, 4))
         self._z = np.zeros((self.n, N_Z))
         # s @ P = sqrt(k) [i, -i] (8), [x_b, -x_b] (8), linearised force k_i i + K_x x_b (4):
         # the pair force is then sum of squares of (sqrt(k) i0 + P1 s) / (g0 - P2 s).
@@ -119,6 +133,56 @@ class AMBSimulator:
         self._mid = (np.arange(self.substeps) + 0.5) * self.h  # sub-step midpoints (s)
         self._has_unbalance = False
         self.set_speed(np.arange(self.n), np.zeros(self.n))
+
+    # -- packed per-copy arrays (views of `packed`; assignment writes into it) -------------
+    @property
+    def state(self) -> np.ndarray:
+        """``(n, 16)`` states of all copies (a view)."""
+        return self.packed[:, PACKED["state"]]
+
+    @state.setter
+    def state(self, value):
+        self.packed[:, PACKED["state"]] = value
+
+    @property
+    def _r_prev(self) -> np.ndarray:
+        return self.packed[:, PACKED["r_prev"]]
+
+    @_r_prev.setter
+    def _r_prev(self, value):
+        self.packed[:, PACKED["r_prev"]] = value
+
+    @property
+    def theta(self) -> np.ndarray:
+        """``(n,)`` unbalance angles (rad; a view)."""
+        return self.packed[:, PACKED["theta"]]
+
+    @theta.setter
+    def theta(self, value):
+        self.packed[:, PACKED["theta"]] = value
+
+    @property
+    def omega(self) -> np.ndarray:
+        """``(n,)`` rotation speeds (rad/s; a view)."""
+        return self.packed[:, PACKED["omega"]]
+
+    @omega.setter
+    def omega(self, value):
+        self.packed[:, PACKED["omega"]] = value
+
+    @property
+    def touchdown(self) -> np.ndarray:
+        """``(n,)`` bool: copies touched down (a new array)."""
+        return self.packed[:, PACKED["touchdown"]] != 0.0
+
+    @touchdown.setter
+    def touchdown(self, value):
+        self.packed[:, PACKED["touchdown"]] = value
+
+    def _update_unbalance(self) -> None:
+        self.packed[:, PACKED["unb_amp"]] = self.unbalance * self.omega**2
+        self._has_unbalance = bool(np.any(self.unbalance * self.omega != 0))
+        self._z[:, N_STATES + 4:N_STATES + 6] = 0.0  # unbalance columns (refilled if any)
 
     # -- propagators -----------------------------------------------------------------------
     def _propagators(self, speed_rpm: float):
@@ -151,8 +215,7 @@ class AMBSimulator:
             self._Mz[i], self._Gu[i], self._g0vec[i] = self._propagators(sp)
         self.speed_rpm[idx] = speed
         self.omega[idx] = rpm_to_rad_s(speed)
-        self._has_unbalance = bool(np.any(self.unbalance * self.omega != 0))
-        self._z[:, N_STATES + 4:N_STATES + 6] = 0.0  # unbalance columns (refilled if any)
+        self._update_unbalance()
         first = float(self.speed_rpm[0])
         self._shared = (self._propagators(first) if np.all(self.speed_rpm == first)
                         else None)
@@ -169,11 +232,10 @@ class AMBSimulator:
                 raise ShapeError(f"state has shape {state.shape}, expected (k, {N_STATES})")
             self.state[idx] = state
         self.unbalance[idx] = unbalance_kg_m
-        self._has_unbalance = bool(np.any(self.unbalance * self.omega != 0))
-        self._z[:, N_STATES + 4:N_STATES + 6] = 0.0
+        self._update_unbalance()
         self.theta[idx] = phase
         self.time[idx] = 0.0
-        self.touchdown[idx] = False
+        self.packed[idx, PACKED["touchdown"]] = 0.0
         self._r_prev[idx] = self._magnet_residual(self.state[idx])
 
     # -- forces --------------------------------------------------------------------------
@@ -269,6 +331,7 @@ class AMBSimulator:
         if s0 is not None:
             state[frozen] = s0[frozen]
         self.state = state
+        state = self.state
         x = state[:, :N_POS] @ self._TbT
         x *= x
         reached = np.maximum(x[:, 0] + x[:, 2], x[:, 1] + x[:, 3]) >= self._clear2

@@ -1,0 +1,503 @@
+"""Baselines for ``vibrogym/AMBSpindle-v0``: PID, H-infinity, Hammerstein linearizations.
+
+Every design reads what the env publishes: the linearisation ``design_model(speed_rpm)``
+(4 currents in, 4 gaps out, 16 states: rigid body, first bending mode, amplifiers), the
+plant parameters (force law, weight current, geometry), ``dt`` (2.5 kHz) and
+``action_scale`` (0.5 A per unit action), never the simulator's state.
+
+The internal controller option
+------------------------------
+Each baseline is designed for the real control problem, ``internal_controller=False``: the
+action alone drives the coils and the open loop is unstable. With the env's default
+``internal_controller=True`` the rig's decentralized PD runs inside the env and the action
+*adds* to its output. By default (``cancel_internal=True``) every baseline then subtracts
+an exact replica of that PD (the env publishes it, :class:`~vibrogym.plants.amb.DecentralizedPD`
+on the same noisy gap sample the controller sees), so the total command, and the closed
+loop, are the same as with the internal controller off, except where the action's
+[-1, 1] clipping cuts the difference (:class:`CancelInternal`). With
+``cancel_internal=False`` the baseline's command is added to the PD's (e.g. ``pid`` with
+``kp=kd=0`` then adds only integral action to the rig's PD).
+
+Registered names
+----------------
+``pid``
+    Decentralized PID per axis on the gaps with a filtered derivative and, like the rig's
+    controller, a notch at the bending frequency in the measurement path (without it the
+    derivative action destabilises the 500 Hz mode: |z| = 1.0066 at 2.5 kHz).
+``hinf``
+    Mixed-sensitivity H-infinity per plane (Balini et al. 2010): reduced rigid model,
+    additive uncertainty weight covering the bending mode, the amplifier lag and half a
+    sample of delay, first-order performance weight; Tustin at 2.5 kHz pre-warped at the
+    bending frequency (see :func:`design_hinf`).
+``hammerstein_inverse`` / ``hammerstein_integrating``
+    A linear force-domain PID(+notch) with integral action, ``F = F'(s)/s``, and the magnet
+    force law handled by its inverse (standard method) or by the integrating linearization
+    (two-input form with the gap dependence by default), thesis 5.2
+    (:func:`hammerstein_controller`).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+from vibrogym.baselines.base import BaseController
+from vibrogym.baselines.hammerstein import LinearizingController, magnet_force
+from vibrogym.baselines.hinf import (
+    LinearController,
+    additive_error,
+    first_order_weight,
+    mixed_sensitivity,
+    performance_weight,
+)
+from vibrogym.baselines.pid import PIDController
+from vibrogym.baselines.registry import register
+from vibrogym.errors import ParameterError, ShapeError, check_range
+from vibrogym.plants.amb import AMBParams, plane_linear_model
+from vibrogym.plants.amb.rotor import PLANE_AXES, PLANE_POS, rotor_matrices
+
+AMB = ("vibrogym/AMBSpindle-v0",)
+UM = 1e6  # design unit of the gaps (micrometres) inside the H-infinity synthesis
+
+
+def _core(env):
+    core = getattr(env, "core", None)
+    if core is None or not hasattr(core, "params"):
+        raise ParameterError("expected the unwrapped AMBSpindle env (env.unwrapped)")
+    return core
+
+
+def _notch(dt: float, notch_hz: float | None, zeta_zero: float, zeta_pole: float):
+    """Discrete notch ``(s^2 + 2 zz w s + w^2) / (s^2 + 2 zp w s + w^2)`` (Tustin, pre-warped)."""
+    import control
+
+    if notch_hz is None:
+        return control.ss([], [], [], [[1.0]], dt)
+    check_range("notch_hz", notch_hz, 1.0, 0.45 / dt, "Hz")
+    wn = 2 * np.pi * notch_hz
+    N = control.tf([1.0, 2 * zeta_zero * wn, wn**2], [1.0, 2 * zeta_pole * wn, wn**2])
+    return control.sample_system(control.ss(N), dt, method="tustin", prewarp_frequency=wn)
+
+
+class ChannelFilter:
+    """The same discrete SISO filter on each of ``m`` channels (state ``(m, order)``)."""
+
+    def __init__(self, sys, m: int):
+        self.A, self.B = np.asarray(sys.A), np.asarray(sys.B).ravel()
+        self.C, self.D = np.asarray(sys.C).ravel(), float(np.asarray(sys.D).ravel()[0])
+        self.m = int(m)
+        self.x = np.zeros((self.m, self.A.shape[0]))
+
+    def reset(self, y0=None):
+        """Zero state, or the steady state of a constant input ``y0`` (m,)."""
+        n = self.A.shape[0]
+        if y0 is None or n == 0:
+            self.x = np.zeros((self.m, n))
+        else:
+            gain = np.linalg.solve(np.eye(n) - self.A, self.B)
+            self.x = np.asarray(y0, dtype=float)[:, None] * gain[None, :]
+
+    def __call__(self, y):
+        out = self.x @ self.C + self.D * y
+        self.x = self.x @ self.A.T + y[:, None] * self.B[None, :]
+        return out
+
+
+class NotchedPID(BaseController):
+    """:class:`~vibrogym.baselines.pid.PIDController` behind a measurement notch per axis.
+
+    The notch starts in the steady state of the first measurement (no kick).
+    """
+
+    name = "pid"
+
+    def __init__(self, pid: PIDController, notch):
+        super().__init__(pid.action_shape)
+        self.pid = pid
+        self.filter = ChannelFilter(notch, pid.action_shape[0])
+        self.reset()
+
+    def reset(self, seed=None):
+        self.pid.reset(seed)
+        self._fresh = True
+
+    def act(self, observation):
+        y = np.asarray(observation, dtype=float)
+        if self._fresh:
+            self.filter.reset(y)
+            self._fresh = False
+        return self.pid.act(self.filter(y))
+
+    def episode_info(self):
+        return self.pid.episode_info()
+
+    def as_statespace(self):
+        """Unsaturated discrete controller gaps -> currents (A), positive feedback."""
+        import control
+
+        N4 = control.append(*([control.ss(self.filter.A, self.filter.B[:, None],
+                                          self.filter.C[None, :], [[self.filter.D]],
+                                          self.pid.dt)] * self.filter.m))
+        return self.pid.as_statespace() * N4
+
+
+class CancelInternal(BaseController):
+    """Run ``inner`` (designed for the bare plant) on an env whose internal PD is on.
+
+    The env's command is ``pd(y) + scale * action``; this wrapper returns
+    ``action = clip(inner_command - replica_pd(y)) / scale`` with a replica of the env's PD
+    (its published discrete model), reset like the env's (steady state of the first gap
+    sample), so the total command equals the inner controller's while the difference stays
+    within the action range. ``episode_info`` adds ``cancel_clipped_steps``.
+    """
+
+    def __init__(self, inner: BaseController, pd_model, action_scale):
+        super().__init__(inner.action_shape)
+        self.inner = inner
+        self.name = inner.name
+        self.scale = np.asarray(action_scale, dtype=float)
+        self.A, self.B = np.asarray(pd_model.A), np.asarray(pd_model.B)
+        self.C, self.D = np.asarray(pd_model.C), np.asarray(pd_model.D)
+        self.reset()
+
+    def reset(self, seed=None):
+        self.inner.reset(seed)
+        self._x = None
+        self._clipped = 0
+
+    def act(self, observation):
+        y = np.asarray(observation, dtype=float)
+        if self._x is None:  # the env resets its PD to the steady state of the first sample
+            self._x = np.linalg.solve(np.eye(self.A.shape[0]) - self.A, self.B @ y)
+        u_pd = self.C @ self._x + self.D @ y
+        self._x = self.A @ self._x + self.B @ y
+        a = np.asarray(self.inner.act(observation), dtype=float) - u_pd / self.scale
+        self._clipped += bool(np.any(np.abs(a) > 1.0))
+        return np.clip(a, -1.0, 1.0)
+
+    def episode_info(self):
+        return {**self.inner.episode_info(), "cancel_clipped_steps": self._clipped}
+
+    def __getattr__(self, item):  # designed quantities of the inner controller
+        if item == "inner":
+            raise AttributeError(item)
+        return getattr(self.inner, item)
+
+
+def _wrap(env, ctrl, cancel_internal: bool):
+    core = _core(env)
+    if core.internal_controller and cancel_internal:
+        return CancelInternal(ctrl, core.pd.linear_model(), env.action_scale)
+    return ctrl
+
+
+# -- PID ---------------------------------------------------------------------------------
+@register("pid", "decentralized PID per gap with derivative filter and bending notch "
+                 "(the rig-like floor baseline)", env_ids=AMB)
+def _pid(env, *, kp: float = 2500.0, ki: float = 5e4, kd: float = 5.0,
+         derivative_filter_hz: float = 1500.0, notch_hz: float | None = 500.0,
+         notch_zeta_zero: float = 0.05, notch_zeta_pole: float = 0.5,
+         anti_windup: bool = True, cancel_internal: bool = True):
+    """Gains in A/m, A/(m s), A s/m: the rig's PD (``kp``, ``kd``, filter and notch as
+    :class:`~vibrogym.plants.amb.DecentralizedPD`) plus integral action with corner
+    ``ki / kp = 20 rad/s``. Closed-loop (linearization, 2.5 kHz): stable at 0 and 6000 rpm,
+    checked in ``tests/test_baselines_amb.py``."""
+    _core(env)
+    check_range("kp", kp, 0.0, 1e6, "A/m")
+    check_range("ki", ki, 0.0, 1e8, "A/(m s)")
+    check_range("kd", kd, 0.0, 1e4, "A s/m")
+    check_range("derivative_filter_hz", derivative_filter_hz, 1.0, 1e5, "Hz")
+    tf = 1.0 / (2 * np.pi * derivative_filter_hz)
+    pid = PIDController(kp, ki, kd, dt=env.dt, tf=tf, action_scale=env.action_scale,
+                        anti_windup=anti_windup, n_channels=4)
+    ctrl = NotchedPID(pid, _notch(env.dt, notch_hz, notch_zeta_zero, notch_zeta_pole))
+    return _wrap(env, ctrl, cancel_internal)
+
+
+# -- H-infinity --------------------------------------------------------------------------
+def rigid_plane_model(plane: str, params: AMBParams):
+    """Reduced rigid model of one plane (translation and tilt, ideal amplifier, no bending):
+    2 currents (A) in, 2 gaps (um) out, 4 states, a ``control.StateSpace``."""
+    import dataclasses
+
+    import control
+
+    ideal = plane_linear_model(plane, dataclasses.replace(params, amplifier_bandwidth_hz=0.0))
+    keep = [0, 1, 3, 4]  # x_c, beta and their rates; the bending coordinate is dropped
+    return control.ss(ideal.A[np.ix_(keep, keep)], ideal.B[keep], UM * ideal.C[:, keep], 0.0)
+
+
+def uncertainty_weight(plane: str, params: AMBParams, dt: float, margin: float = 1.1,
+                       omega=None):
+    """Additive uncertainty weight of one plane and the error it covers.
+
+    The error is ``sigma_max(G_full(jw) e^{-jw dt/2} - G_rigid(jw))`` (um/A): the full
+    plane model (bending mode, 400 Hz amplifiers) with half a sample of delay (the
+    zero-order hold; 2nd-order Pade) against the rigid model. The weight is a first-order
+    high-pass (:func:`~vibrogym.baselines.hinf.first_order_weight`: low-frequency level at
+    the error at 1 rad/s, high-frequency level at the largest error below half the bending
+    frequency, corner where the error first reaches 1/sqrt(2) of that level) plus a second-order
+    band-pass at the bending frequency (damping 0.03, peak at the bending error), the sum
+    scaled so that ``|W_u| >= margin * error`` on the grid (1 rad/s to Nyquist).
+
+    Returns ``(W_u, omega, error)``.
+    """
+    import control
+
+    full = plane_linear_model(plane, params).to_control(inputs="u")
+    rig = rigid_plane_model(plane, params)
+    delay = control.ss(control.tf(*control.pade(dt / 2, 2)))
+    # scale the matrices explicitly: with python-control 0.10.2, ``(1e6 * G) * H`` came out
+    # wrong by O(1) here (fine with a factor 2: a conditioning problem of its realization)
+    full = control.ss(full.A, full.B, UM * full.C, UM * full.D)
+    truth = control.series(control.append(delay, delay), full)
+    w = np.geomspace(1.0, np.pi / dt, 3000) if omega is None else np.asarray(omega)
+    err = additive_error(truth, rig, w)
+    wb = 2 * np.pi * params.bending_frequency_hz
+    below = w < 0.5 * wb
+    hf = err[below].max()
+    corner = w[np.argmax(err >= hf / np.sqrt(2))]  # |W1| is hf / sqrt(2) at its corner
+    W1 = first_order_weight(err[0], hf, corner)
+    z = 0.03
+    peak = err[np.argmin(np.abs(w - wb))]
+    W2 = control.tf([2 * z * wb * peak, 0.0], [1.0, 2 * z * wb, wb**2])
+    W0 = W1 + W2
+    mag = np.abs(W0(1j * w)).ravel()
+    alpha = margin * np.max(err / mag)
+    return control.tf(alpha * W0), w, err
+
+
+@lru_cache(maxsize=8)
+def design_hinf(params: AMBParams, dt: float, bandwidth_rad_s: float = 30.0,
+                max_sensitivity: float = 2.0, low_freq_error: float = 1e-3,
+                margin: float = 1.1):
+    """Per-plane mixed-sensitivity designs and the 4x4 discrete controller (cached).
+
+    Per plane: ``mixed_sensitivity(G_rigid, W_p, W_u)`` with ``W_p =
+    performance_weight(max_sensitivity, bandwidth_rad_s, low_freq_error)`` (first order) and
+    ``W_u`` from :func:`uncertainty_weight`; the controller (order 8) is discretized by
+    Tustin pre-warped at the bending frequency (where the design must hold the gain down;
+    without pre-warping the bending pair is unstable at 2.5 kHz, |z| = 1.0014 for the
+    default weights).
+
+    Returns ``dict(K=discrete StateSpace gaps (m) -> currents (A), 4x4 block diagonal in
+    the axis order; designs={plane: HinfDesign}; weights={plane: W_u}; rs_norm={plane:
+    ||W_u K S||_inf on the rigid model})``.
+    """
+    import control
+
+    designs, weights, rs = {}, {}, {}
+    blocks = {}
+    Wp = performance_weight(max_sensitivity, bandwidth_rad_s, low_freq_error)
+    wb = 2 * np.pi * params.bending_frequency_hz
+    for plane in ("x", "y"):
+        Wu, w, _ = uncertainty_weight(plane, params, dt, margin)
+        G = rigid_plane_model(plane, params)
+        d = mixed_sensitivity(G, Wp, Wu)
+        designs[plane], weights[plane] = d, Wu
+        Gw = np.moveaxis(G(1j * w), -1, 0)
+        Kw = np.moveaxis(d.K(1j * w), -1, 0)
+        KS = Kw @ np.linalg.inv(np.eye(2) + Gw @ Kw)
+        rs[plane] = float(np.max(np.linalg.svd(KS, compute_uv=False)[:, 0]
+                                 * np.abs(Wu(1j * w)).ravel()))
+        Kd = d.discretize(dt, method="tustin", prewarp_rad_s=wb)  # um -> A
+        blocks[plane] = control.ss(Kd.A, UM * Kd.B, Kd.C, UM * Kd.D, dt)  # m -> A
+    K = control.append(blocks["x"], blocks["y"])  # inputs/outputs [xl, xr, yl, yr]
+    return {"K": K, "designs": designs, "weights": weights, "rs_norm": rs}
+
+
+@register("hinf", "mixed-sensitivity H-infinity per plane on the rigid model, additive "
+                  "uncertainty for bending mode and amplifier (Balini et al. 2010), 2.5 kHz",
+          env_ids=AMB)
+def _hinf(env, *, bandwidth_rad_s: float = 30.0, max_sensitivity: float = 2.0,
+          low_freq_error: float = 1e-3, margin: float = 1.1, cancel_internal: bool = True):
+    """See :func:`design_hinf`; defaults from the scan in ``docs/baselines.md``."""
+    core = _core(env)
+    check_range("bandwidth_rad_s", bandwidth_rad_s, 0.1, 1e4, "rad/s")
+    check_range("margin", margin, 1.0, 10.0)
+    out = design_hinf(core.params, float(env.dt), float(bandwidth_rad_s),
+                      float(max_sensitivity), float(low_freq_error), float(margin))
+    ctrl = LinearController(out["K"], action_scale=env.action_scale, name="hinf")
+    ctrl.design = out
+    return _wrap(env, ctrl, cancel_internal)
+
+
+# -- Hammerstein linearizations ----------------------------------------------------------
+class BearingEstimate(BaseController):
+    """Appends the rigid-body estimate of the 4 bearing displacements to the 4 gaps.
+
+    ``x_b = M y`` per plane from the sensors at ``+-sensor_position`` to the bearings at
+    ``+-bearing_position`` (translation and tilt; the bending mode is neglected). The inner
+    controller then sees ``[y (4), x_b (4)]``.
+    """
+
+    def __init__(self, inner: BaseController, params: AMBParams):
+        super().__init__(inner.action_shape)
+        self.inner, self.name = inner, inner.name
+        mats = rotor_matrices(params)
+        M = np.zeros((4, 4))
+        for plane, axes in PLANE_AXES.items():
+            rigid = PLANE_POS[plane][:2]
+            M[np.ix_(axes, axes)] = (mats.Tb[np.ix_(axes, rigid)]
+                                     @ np.linalg.inv(mats.Ts[np.ix_(axes, rigid)]))
+        self.M = M
+
+    def reset(self, seed=None):
+        self.inner.reset(seed)
+
+    def act(self, observation):
+        y = np.asarray(observation, dtype=float)
+        if y.shape != (4,):
+            raise ShapeError(f"observation has shape {y.shape}, expected (4,)")
+        return self.inner.act(np.concatenate([y, self.M @ y]))
+
+    def episode_info(self):
+        return self.inner.episode_info()
+
+    def __getattr__(self, item):
+        if item == "inner":
+            raise AttributeError(item)
+        return getattr(self.inner, item)
+
+
+def force_increment(dt: float, kp: float, ki: float, kd: float, derivative_filter_hz: float,
+                    notch_hz: float | None, notch_zeta_zero: float = 0.05,
+                    notch_zeta_pole: float = 0.5):
+    """``F'`` of a force-domain PID(+notch) as a discrete system ``e -> v`` per axis (4x4).
+
+    ``F(z) = K_pd(z) N(z) + ki dt z / (z - 1)`` (PD with filtered derivative and notch by
+    Tustin, backward-Euler integral) and ``v = (1 - z^-1) F(z) e / dt``, so that the
+    linearizing controller's ``z_bar[k] = z_bar[k-1] + dt v[k]`` reproduces ``F e``.
+    Gains in N/m, N/(m s), N s/m.
+    """
+    import control
+
+    wd = 2 * np.pi * derivative_filter_hz
+    pd = control.sample_system(control.ss(control.tf([kp / wd + kd, kp], [1.0 / wd, 1.0])),
+                               dt, method="tustin")
+    pdn = pd * _notch(dt, notch_hz, notch_zeta_zero, notch_zeta_pole)
+    diff = control.ss(control.tf([1.0, -1.0], [dt, 0.0], dt))  # (1 - z^-1) / dt
+    V = control.ss(diff * pdn) + control.ss([], [], [], [[ki]], dt)
+    return control.append(*([control.ss(V)] * 4))
+
+
+class CommandOffset(BaseController):
+    """Returns ``inner``'s action minus ``offset / scale``: the inner controller commands the
+    total coil current (A), the env's action is the command about the weight current."""
+
+    def __init__(self, inner: BaseController, offset, scale):
+        super().__init__(inner.action_shape)
+        self.inner, self.name = inner, inner.name
+        self.shift = np.asarray(offset, dtype=float) / np.asarray(scale, dtype=float)
+
+    def reset(self, seed=None):
+        self.inner.reset(seed)
+
+    def act(self, observation):
+        return np.asarray(self.inner.act(observation), dtype=float) - self.shift
+
+    def episode_info(self):
+        return self.inner.episode_info()
+
+    def __getattr__(self, item):
+        if item == "inner":
+            raise AttributeError(item)
+        return getattr(self.inner, item)
+
+
+def hammerstein_controller(env, method: str, *, kp: float = 2.7e4, ki: float = 5.4e5,
+                           kd: float = 109.0, derivative_filter_hz: float = 1500.0,
+                           notch_hz: float | None = 500.0, two_input: bool = True):
+    """Force-domain PID with integral action plus a linearization of the magnet force.
+
+    The linear part commands the force ``z`` (N) of each bearing axis (its integrator
+    starts at the weight force ``F(i_w, 0)`` whatever the start gap, so the negative
+    stiffness is compensated from the first step); ``method="inverse"`` solves ``F(i, x_b) = z`` for the
+    total coil current ``i`` (standard method, :func:`~vibrogym.baselines.hammerstein.invert`),
+    ``"integrating"`` runs ``i[k] = i[k-1] + (dt v - f_x dx_b) / f_i`` (``two_input=False``
+    drops the gap term), both clipped at the amplifier limit (+-0.5 A total). ``x_b`` is
+    the rigid-body bearing estimate (:class:`BearingEstimate`). Default gains: the rig's PD
+    mapped into the force domain with the negative stiffness compensated (``kp = k_i 2500 -
+    k_x`` ~ 2.7e4 N/m, ``kd = k_i 5`` ~ 109 N s/m), the same derivative filter and notch,
+    integral action at ``ki / kp = 20 rad/s``.
+
+    Limitation: the controller clips the *total* current at +-0.5 A, while the env clips the
+    action at +-0.5 A about the weight current first, so a vertical axis cannot go below
+    ``-0.5 + 2 i_w`` = -0.33 A total; the controller does not know (rare: pulling down).
+    """
+    core = _core(env)
+    p = core.params
+    for name, v, hi in (("kp", kp, 1e8), ("ki", ki, 1e10), ("kd", kd, 1e5)):
+        check_range(name, v, 0.0, hi)
+    nl = magnet_force(p.force_constant, p.bias_current, p.air_gap,
+                      current_limit=p.current_limit)
+    V = force_increment(env.dt, kp, ki, kd, derivative_filter_hz, notch_hz)
+    inner = LinearizingController(V, nl, method=method, two_input=two_input and
+                                  method == "integrating", action_scale=p.current_limit,
+                                  measurement_index=np.arange(4),
+                                  nonlinearity_input_index=np.arange(4, 8),
+                                  z0=nl.f(np.asarray(core.i_eq, dtype=float), 0.0),
+                                  steady_start=True,
+                                  name=f"hammerstein_{method}")
+    scale = np.asarray(env.action_scale, dtype=float)
+    return CommandOffset(BearingEstimate(inner, p), core.i_eq, scale)
+
+
+@register("hammerstein_inverse", "force-domain PID with integral action + inverse of the "
+                                 "magnet force law (standard method, thesis 5.2)", env_ids=AMB)
+def _hammerstein_inverse(env, *, cancel_internal: bool = True, **options):
+    return _wrap(env, hammerstein_controller(env, "inverse", **options), cancel_internal)
+
+
+@register("hammerstein_integrating", "force-domain PID with integral action + integrating "
+                                     "linearization di/dt = (v - f_x dx/dt) / f_i (thesis 5.2)",
+          env_ids=AMB)
+def _hammerstein_integrating(env, *, cancel_internal: bool = True, **options):
+    return _wrap(env, hammerstein_controller(env, "integrating", **options), cancel_internal)
+
+
+def controller_info(ctrl) -> dict[str, Any]:
+    """Small summary of a designed AMB baseline (for docs and reports)."""
+    out = {"name": ctrl.name}
+    design = getattr(ctrl, "design", None)
+    if design is not None:
+        out["gamma"] = {k: d.gamma for k, d in design["designs"].items()}
+        out["rs_norm"] = dict(design["rs_norm"])
+    return out
+
+
+def results_table(seed: int = 0, scenario: str = "unbalance",
+                  names=("open_loop", "pid", "hinf", "hammerstein_inverse",
+                         "hammerstein_integrating")) -> str:
+    """Markdown table of each baseline on one seeded scenario, internal controller off
+    (plus the rig's internal PD alone): return, levitated steps, peak and RMS gap (true,
+    um), peak current command (A). Rerun: ``python -m vibrogym.baselines.amb``."""
+    import gymnasium as gym
+
+    from vibrogym.baselines import make
+    from vibrogym.rollout import rollout
+
+    head = ("| controller | return | levitated steps | touchdown | gap RMS (um) "
+            "| gap peak (um) | peak current (A) |")
+    lines = [head, "|---|---|---|---|---|---|---|"]
+    runs = [("open loop + rig PD (internal_controller=True)", True, "open_loop")]
+    runs += [(n, False, n) for n in names]
+    for label, internal, name in runs:
+        env = gym.make("vibrogym/AMBSpindle-v0", internal_controller=internal, scenario=scenario)
+        ep = rollout(env, make(name, env), seed=seed)
+        g, i = ep.infos["gap_true"], ep.infos["current_command"]
+        lines.append(f"| {label} | {ep.episode_return:.3f} | {int(ep.lengths)} | "
+                     f"{'yes' if bool(ep.terminated) else 'no'} | "
+                     f"{1e6 * np.sqrt(np.mean(g**2)):.2f} | {1e6 * np.abs(g).max():.1f} | "
+                     f"{np.abs(i).max():.3f} |")
+        env.close()
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":  # python -m vibrogym.baselines.amb [seed] [scenario]
+    import sys
+
+    print(results_table(int(sys.argv[1]) if len(sys.argv) > 1 else 0,
+                        sys.argv[2] if len(sys.argv) > 2 else "unbalance"))

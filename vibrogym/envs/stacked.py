@@ -1,0 +1,240 @@
+"""The batched core of the linear structural envs: one stacked matrix product per step.
+
+A linear env (:mod:`~vibrogym.envs.inverted_l`, :mod:`~vibrogym.envs.beam`) simulates the
+ZOH discretization ``x' = Ad x + Bd u + Ed f``, ``y = C x' + D u + F f`` of its plant with the
+normalised action ``a`` (``u = s a``, ``s`` the actuator scale) and one scalar excitation
+force ``f``. :class:`StackedLinearCore` writes both equations as one product of a row
+``[a, f, x]`` with the stacked matrix
+
+.. math::
+
+    M = \\begin{bmatrix} s B_d^T & s (B_d^T C^T + D^T) & s I \\\\
+                         E_d^T & E_d^T C^T + F^T & 0 \\\\
+                         A_d^T & A_d^T C^T & 0 \\end{bmatrix}
+
+whose result is ``[x', y, u]``: the next state, the noise-free outputs and the applied
+physical input, from which the reward is one more product (``[y, u]^2 @ w`` with the diagonal
+cost weights ``w``). The work buffers are feature-major, ``(width, n)`` with the rows
+``[a | f | x | y | u]``, so that the product ``M' @ [a; f; x]`` of one buffer's first rows
+lands in the other buffer's last rows: two buffers alternate, no state is copied, and every
+per-signal operation runs over a contiguous row of all copies. Per step and batch the hot path is seven numpy
+calls (action copy, product, noise scaling, noisy measurement, reward, terminated flags),
+plus the excitation force on the steps that have one.
+
+Results match the plain two-equation update to rounding (the products are associated
+differently: ``C (Ad x)`` becomes ``(C Ad) x``), about 1e-15 relative.
+
+Step counters: ``k`` (per copy, steps since its reset) is ``t - t0`` with ``t`` one Python
+integer for the whole batch, so the hot path never touches a per-copy counter array.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vibrogym.envs.batched import BatchedCore
+from vibrogym.envs.excitation import EventSchedule, ForceExcitation, ObservationWindow
+from vibrogym.envs.fast import HAVE_NUMBA, linear_step_one
+
+
+def stacked_matrix(AdT, BdT, EdT, CT, DT, FT, scale) -> np.ndarray:
+    """``M`` of the module docstring from the transposed discrete matrices (read-only).
+
+    Rows ``[a (m), f (1), x (nx)]``, columns ``[x' (nx), y (q), u (m)]``; ``scale`` (m,)
+    physical units per unit action.
+    """
+    nx, m, q = AdT.shape[0], BdT.shape[0], CT.shape[1]
+    s = np.asarray(scale, dtype=float)[:, None]
+    M = np.zeros((m + 1 + nx, nx + q + m))
+    M[:m, :nx] = s * BdT
+    M[:m, nx:nx + q] = s * (BdT @ CT + DT)
+    M[:m, nx + q:] = np.diag(s[:, 0])
+    M[m, :nx] = EdT[0]
+    M[m, nx:nx + q] = EdT[0] @ CT + FT[0]
+    M[m + 1:, :nx] = AdT
+    M[m + 1:, nx:nx + q] = AdT @ CT
+    M.flags.writeable = False
+    return M
+
+
+class StackedLinearCore(BatchedCore):
+    """Batched linear structural core (see the module docstring); subclasses set the model.
+
+    A subclass sets ``self.models`` (a list of stacked matrices, :func:`stacked_matrix`),
+    ``self.model_id`` ((n,) index per copy) and ``self.noise_std`` ((n, 1) sensor noise per
+    copy), calls :meth:`_init_stacked` in its ``__init__`` and :meth:`_start` from
+    ``reset_copies`` (after ``self.excitation.reset``), and may override :meth:`_on_event`
+    (called after the state update on steps with scheduled events, e.g. payload changes).
+    The first ``p`` of the ``q`` outputs are measured; the noise row is
+    ``[sensor noises (p), random-force innovation]``.
+    """
+
+    def _init_stacked(self, num_envs: int, nx: int, m: int, q: int, p: int,
+                      weights: np.ndarray, obs_window: int) -> None:
+        """Allocate the work buffers. ``weights`` ((q + m,)): reward per squared output/input."""
+        n = self.num_envs = int(num_envs)
+        self.nx, self.m, self.q, self.p = nx, m, q, p
+        self.state_dim = nx
+        width = m + 1 + nx + q + m
+        # feature-major work buffers (width, n): every per-signal operation of the step runs
+        # over one contiguous row of n copies (numpy loops over (n, 2) arrays row by row)
+        self._bufs = (np.zeros((width, n)), np.zeros((width, n)))
+        self._cur = 0
+        self._fzero = [True, True]
+        self._w = np.ascontiguousarray(weights, dtype=float)
+        self._sq = np.zeros((q + m, n))
+        # the noise row is scaled copy-major: the rows of the noise blocks lie far apart in
+        # memory, and reading each row once (not once per signal) is what keeps that cheap
+        self._scale = np.zeros((n, p + 1))  # [sensor noise std (p), random-force gain]
+        self._parts: dict = {}  # noise width -> (scale, scaled noise, its (p, n) sensor part, innovation)
+        self._t = 0
+        self._t0 = np.zeros(n, dtype=np.int64)
+        self.schedule = EventSchedule(n)
+        self.excitation = ForceExcitation(n, self.dt, self.schedule)
+        self.window = ObservationWindow(n, obs_window, p)
+        self._groups = None  # None: all copies share the model self._M
+        self._make_views()
+
+    def _make_views(self) -> None:
+        m, nx, q, p = self.m, self.nx, self.q, self.p
+        cut = m + 1 + nx
+        self._views = [{"a": b[:m], "f": b[m], "in": b[:cut], "out": b[m + 1:],
+                        "x": b[m + 1:cut], "y": b[cut:cut + q], "meas": b[cut:cut + p],
+                        "u": b[cut + q:], "yu": b[cut:]} for b in self._bufs]
+        self._parts = {}
+        self._last_T = self.window.last.T  # (p, n) float32 view of the newest sample
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        for key in ("_views", "_parts", "_last_T"):
+            del state[key]  # views would be pickled as copies: rebuilt from the buffers
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._make_views()
+
+    # -- state views (copy-major views of the buffer holding the current step) ----------
+    @property
+    def k(self) -> np.ndarray:
+        """``(n,)`` steps since each copy's reset (a new array)."""
+        return self._t - self._t0
+
+    @property
+    def x(self) -> np.ndarray:
+        """``(n, nx)`` state of all copies (a view; valid until the next step)."""
+        return self._views[self._cur]["x"].T
+
+    @property
+    def y_true(self) -> np.ndarray:
+        """``(n, q)`` noise-free outputs after the step just taken (a view)."""
+        return self._views[self._cur]["y"].T
+
+    @property
+    def input(self) -> np.ndarray:
+        """``(n, m)`` applied physical inputs of the step just taken (a view)."""
+        return self._views[self._cur]["u"].T
+
+    @property
+    def force(self) -> np.ndarray:
+        """``(n,)`` excitation force of the step just taken (N; a view)."""
+        return self._views[1 - self._cur]["f"]
+
+    def _row(self, i: int) -> np.ndarray:
+        """``[y (q), u (m)]`` of copy ``i`` after the step just taken (a new array)."""
+        return self._views[self._cur]["yu"][:, i].copy()
+
+    # -- reset helpers -------------------------------------------------------------------
+    def _regroup(self) -> None:
+        """Group the copies by model (``_groups`` None when all share one)."""
+        ids = np.unique(self.model_id)
+        self._MT = np.ascontiguousarray(self.models[int(ids[0])].T)
+        self._groups = None if ids.size == 1 else [
+            (np.ascontiguousarray(self.models[int(g)].T), np.flatnonzero(self.model_id == g))
+            for g in ids]
+
+    def _start(self, idx, x0: np.ndarray, y0: np.ndarray) -> None:
+        """Start copies ``idx`` at state ``x0`` with outputs ``y0``, no input, no force."""
+        self.x[idx] = x0
+        self.y_true[idx] = y0
+        self.input[idx] = 0.0
+        for b in self._views:
+            b["f"][idx] = 0.0
+        self._t0[idx] = self._t
+        self._scale[idx, :self.p] = self.noise_std[idx]
+        self._scale[:, self.p] = self.excitation.random_gain
+        self._parts = {}
+        self.window.reset(idx, y0[..., :self.p])
+        self._regroup()
+        self.schedule.recount(self.k)
+
+    def noise_widths(self, idx):
+        """Normals per step of copies ``idx``: ``p`` sensor noises if the copy has sensor
+        noise or a random force, plus the innovation if it has a random force."""
+        idx = np.atleast_1d(idx)
+        random = self.excitation.random_window[idx, 1] > self.excitation.random_window[idx, 0]
+        noisy = self.noise_std[idx, 0] > 0
+        return np.where(random, self.p + 1, np.where(noisy, self.p, 0)).astype(np.intp)
+
+    def _noise_parts(self, w: int) -> tuple:
+        """Contiguous work arrays for noise rows of width ``w`` (0, p or p + 1; the missing
+        entries are zeros): ``(scale or None, scaled noise, sensor part (p, n), innovation)``."""
+        n, p = self.num_envs, self.p
+        if w == 0:
+            zeros = np.zeros((n, p + 1))
+            parts = (None, zeros, zeros[:, :p].T, zeros[:, p])
+        else:
+            e = np.zeros((n, w))
+            innovation = e[:, p] if w > p else np.zeros(n)
+            parts = (np.ascontiguousarray(self._scale[:, :w]), e, e[:, :p].T, innovation)
+        self._parts[w] = parts
+        return parts
+
+    # -- the hot path --------------------------------------------------------------------
+    def step(self, action, noise):
+        b = self._cur
+        src, dst = self._views[b], self._views[1 - b]
+        np.copyto(src["a"], action.T)
+        parts = self._parts.get(noise.shape[1]) or self._noise_parts(noise.shape[1])
+        if parts[0] is not None:
+            np.multiply(noise, parts[0], out=parts[1])
+        sched = self.schedule
+        event = not sched.quiet
+        if not event:
+            sched.quiet -= 1
+        if event or self.excitation.random_any or not self._fzero[b]:
+            self._fzero[b] = self.excitation.write(self.k, event, parts[3], src["f"],
+                                                   self._fzero[b])
+        if self._groups is None:
+            np.matmul(self._MT, src["in"], out=dst["out"])
+        else:
+            for MT, cols in self._groups:
+                dst["out"][:, cols] = MT @ src["in"][:, cols]
+        self._cur = 1 - b
+        self._t += 1
+        if event:
+            self._on_event()
+            self.schedule.recount(self.k)
+        self.window.push_T(dst["meas"], parts[2], self._last_T)
+        reward = self._w @ np.square(dst["yu"], out=self._sq)
+        return reward, np.zeros(self.num_envs, dtype=bool)
+
+    def step_one(self, action, noise):
+        """The compiled single-copy step (:func:`vibrogym.envs.fast.linear_step_one`) on quiet
+        steps without a random force; None (use :meth:`step`) otherwise or without numba."""
+        b = self._cur
+        if (not HAVE_NUMBA or not self.schedule.quiet or self.excitation.random_any
+                or not self._fzero[b] or self._groups is not None):
+            return None
+        self.schedule.quiet -= 1
+        reward = linear_step_one(action, noise[0], self._scale[0], self._bufs[b],
+                                 self._bufs[1 - b], self._MT, self.window.buf[0], self._w)
+        self._cur = 1 - b
+        self._t += 1
+        return reward, False
+
+    def _on_event(self) -> None:
+        """Scheduled events after the state update (``self.k`` already advanced)."""
+
+    def observe(self):
+        return self.window.obs
