@@ -15,8 +15,14 @@ of the compared candidates interleaved, and the median is reported. Vector round
 least one noise block (256 steps, :data:`vibrogym.envs.batched.NOISE_BLOCK_STEPS`) so the
 periodic refill of the noise buffers is included in the averages.
 
-The whole set runs twice, in subprocesses: with the environment's OpenBLAS threading as it is
-(OpenBLAS uses all cores by default) and with ``OPENBLAS_NUM_THREADS=1``.
+The whole set runs three times, in subprocesses: with the environment's OpenBLAS threading
+as it is (OpenBLAS uses all cores by default), with ``OPENBLAS_NUM_THREADS=1``, and with
+``OPENBLAS_NUM_THREADS=1 VIBROGYM_NUMBA=0`` (the numpy fallback of the compiled single-env
+kernels of :mod:`vibrogym.envs.fast`, i.e. an install without the ``fast`` extra).
+
+At N = 1024 the native vector env is also timed noise-free (the env's sensor noise set to 0,
+so no normals are drawn: :meth:`vibrogym.envs.batched.BatchedCore.noise_widths`), which
+separates the simulator's own cost from drawing the per-copy seeded noise.
 
 Usage::
 
@@ -41,6 +47,14 @@ import time
 
 SIZES = (1, 64, 1024, 8192)
 BLOCK = 256  # steps of one noise block
+NOISE_FREE_N = 1024
+#: Envs whose random benchmark actions end episodes early (touchdown) are also timed with
+#: zero actions (the AMB levitates under its internal controller): the label suffix.
+STEADY = {"vibrogym/AMBSpindle-v0": " (zero action, no touchdown)"}
+#: Keyword arguments that switch an env's measurement noise off (noise-free rows).
+NOISE_OFF = {"vibrogym/InvertedL-v0": {"sensor_noise_v": 0.0},
+             "vibrogym/ViscoelasticBeam-v0": {"sensor_noise": 0.0},
+             "vibrogym/AMBSpindle-v0": {"sensor_noise_m": 0.0}}
 
 
 def _median_rounds(fns: dict, repeats: int) -> dict:
@@ -101,11 +115,23 @@ def measure(env_ids, repeats: int, steps: int, sync_max: int) -> dict:
         dt = env.unwrapped.dt
         out["single"][env_id] = {"env_us": t["env"] / steps * 1e6, "cartpole_us": t["cart"] / steps * 1e6,
                                  "dt": dt, "state_dim": _state_dim(env.unwrapped.core)}
+        if env_id in STEADY:  # also without the resets that random actions provoke
+            env.reset(seed=0)
+            zeros = [np.zeros(m, dtype=np.float32)] * steps
+            t = _median_rounds({"env": _single_loop(env, zeros),
+                                "cart": _single_loop(cart, cart_actions)}, repeats)
+            out["single"][env_id + STEADY[env_id]] = {
+                "env_us": t["env"] / steps * 1e6, "cartpole_us": t["cart"] / steps * 1e6,
+                "dt": dt, "state_dim": _state_dim(env.unwrapped.core)}
 
     for env_id in env_ids:
         rows = []
-        for n in SIZES:
-            venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
+        sizes = [(n, False) for n in SIZES]
+        if env_id in NOISE_OFF:
+            sizes.insert(SIZES.index(NOISE_FREE_N) + 1, (NOISE_FREE_N, True))
+        for n, quiet in sizes:
+            kwargs = NOISE_OFF[env_id] if quiet else {}
+            venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
             venv.reset(seed=0)
             nx, m = _state_dim(venv.core), venv.single_action_space.shape[0]
             k = BLOCK * max(1, int(np.ceil(steps / BLOCK / n)))  # whole noise blocks
@@ -122,13 +148,13 @@ def measure(env_ids, repeats: int, steps: int, sync_max: int) -> dict:
             fns = {"native": _vector_loop(venv, acts), "cartpole_vec": _vector_loop(cvec, cacts),
                    "roofline": roofline}
             sync_k = 0
-            if n <= sync_max:
+            if n <= sync_max and not quiet:
                 sync = gym.make_vec(env_id, num_envs=n, vectorization_mode="sync")
                 sync.reset(seed=0)
                 sync_k = max(4, min(k, steps // n))
                 fns["sync"] = _vector_loop(sync, acts[:sync_k])
             t = _median_rounds(fns, repeats)
-            row = {"N": n, "state_dim": nx,
+            row = {"N": n, "state_dim": nx, "noise_free": quiet,
                    "native_us": t["native"] / k * 1e6, "cartpole_vec_us": t["cartpole_vec"] / k * 1e6,
                    "roofline_us": t["roofline"] / k * 1e6,
                    "sync_us": t["sync"] / sync_k * 1e6 if sync_k else None}
@@ -163,20 +189,52 @@ def tables(label: str, res: dict) -> str:
     for env_id, rows in res["vector"].items():
         for r in rows:
             n = r["N"]
+            label = f"{n} (noise-free)" if r.get("noise_free") else f"{n}"
             lines.append(
-                f"| {env_id} | {n} | {n / r['native_us']:.3f} | {n / r['roofline_us']:.3f} | "
+                f"| {env_id} | {label} | {n / r['native_us']:.3f} | {n / r['roofline_us']:.3f} | "
                 f"{100 * r['roofline_us'] / r['native_us']:.0f} % | {n / r['cartpole_vec_us']:.3f} | "
                 f"{r['cartpole_vec_us'] / r['native_us']:.2f} | "
                 f"{_fmt(r['sync_us'] / r['native_us'] if r['sync_us'] else None, '.1f')} |")
     return "\n".join(lines) + "\n"
 
 
-def _run_child(threads: str | None, args) -> dict:
+#: Single-env targets of issue 9: ratio to CartPole-v1, or a real-time factor (AMB).
+SINGLE_TARGET = {"vibrogym/AMBSpindle-v0": ("real-time factor", 50.0),
+                 "vibrogym/AMBSpindle-v0" + STEADY["vibrogym/AMBSpindle-v0"]: ("real-time factor", 50.0)}
+
+
+def targets(label: str, res: dict) -> str:
+    """The issue-9 targets, met or missed, from one measurement set (a Markdown table)."""
+    lines = [f"### Targets ({label})", "",
+             "| env | target | measured | met |", "|---|---|---|---|"]
+    for env_id, r in res["single"].items():
+        kind, goal = SINGLE_TARGET.get(env_id, ("x CartPole-v1 (single env)", 1.0))
+        value = (r["dt"] / (r["env_us"] * 1e-6) if kind == "real-time factor"
+                 else r["cartpole_us"] / r["env_us"])
+        lines.append(f"| {env_id} | {kind} >= {goal:g} | {value:.2f} | {'yes' if value >= goal else 'no'} |")
+    for env_id, rows in res["vector"].items():
+        for r in rows:
+            if r["N"] != 1024 or r.get("noise_free"):
+                continue
+            share = r["roofline_us"] / r["native_us"]
+            lines.append(f"| {env_id} | % roofline at N = 1024 >= 50 % | {100 * share:.0f} % | "
+                         f"{'yes' if share >= 0.5 else 'no'} |")
+            if r["sync_us"]:
+                x = r["sync_us"] / r["native_us"]
+                lines.append(f"| {env_id} | x SyncVectorEnv at N = 1024 >= 20 | {x:.1f} | "
+                             f"{'yes' if x >= 20 else 'no'} |")
+    return "\n".join(lines) + "\n"
+
+
+def _run_child(threads: str | None, args, numba: bool = True) -> dict:
     env = dict(os.environ)
     if threads is None:
         env.pop("OPENBLAS_NUM_THREADS", None)
     else:
         env["OPENBLAS_NUM_THREADS"] = threads
+    env.pop("VIBROGYM_NUMBA", None)
+    if not numba:
+        env["VIBROGYM_NUMBA"] = "0"
     cmd = [sys.executable, __file__, "--child", "--repeats", str(args.repeats), "--steps",
            str(args.steps), "--sync-max", str(args.sync_max), "--envs", *args.envs]
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
@@ -201,22 +259,35 @@ def main(argv=None):
     if args.child:
         print(json.dumps(measure(args.envs, args.repeats, args.steps, args.sync_max)))
         return
-    sets = [("OpenBLAS threads: default (unset)", None), ("OPENBLAS_NUM_THREADS=1", "1")]
-    text = []
-    for label, threads in sets:
-        res = _run_child(threads, args)
+    sets = [("OpenBLAS threads: default (unset)", None, True), ("OPENBLAS_NUM_THREADS=1", "1", True),
+            ("OPENBLAS_NUM_THREADS=1, numpy only (VIBROGYM_NUMBA=0: no `fast` extra)", "1", False)]
+    text, summary = [], []
+    for label, threads, numba in sets:
+        res = _run_child(threads, args, numba)
         text.append(tables(label, res))
         print(text[-1], flush=True)
+        if threads == "1":
+            summary.append(targets(label, res))
+            print(summary[-1], flush=True)
     if args.markdown:
         import numpy as np
         header = (PAGE_HEAD.format(cmd="python benchmarks/env_throughput.py --markdown " + args.markdown,
                                    machine=f"{platform.processor() or platform.machine()}, "
                                            f"{os.cpu_count()} cores, Python {platform.python_version()}, "
-                                           f"numpy {np.__version__}",
+                                           f"numpy {np.__version__}, numba {_numba_version()}",
                                    when=time.strftime("%Y-%m-%d"),
                                    repeats=args.repeats, steps=args.steps))
         with open(args.markdown, "w") as f:
-            f.write(header + "\n" + "\n".join(text) + PAGE_TAIL)
+            f.write(header + "\n## Targets\n\n" + "\n".join(summary) + "\n## Measurements\n\n"
+                    + "\n".join(text) + PAGE_TAIL)
+
+
+def _numba_version() -> str:
+    try:
+        import numba
+    except ImportError:
+        return "not installed"
+    return numba.__version__
 
 
 PAGE_HEAD = """# Simulation speed
@@ -233,18 +304,42 @@ PAGE_TAIL = """
 * **OpenBLAS threads: use `OPENBLAS_NUM_THREADS=1`** (the recommended default). Both
   settings are measured. With the small state sizes of these envs (tens of states) a matrix
   product is too small to split across threads; on the shared 2-core machine one thread was
-  as fast or faster at every N, and with other processes competing the default threading
-  collapsed at N = 8192 (see the tables). vibrogym does not change the threading itself (it
-  cannot once numpy is imported): set the variable before starting Python.
-* **What bounds the vector envs.** Each copy consumes its own seeded generator (so copy `i` of
-  a vector env equals the single env seeded `seed + i`): drawing the standard normals costs
-  about as much as the roofline's matrix products for the inverted-L (3 normals per copy-step
-  for a 12-state model), which caps the attainable share of the roofline below 100 %.
-* **Fast paths** (see the docstrings): `check_action` tests in-range actions in one pass;
-  `NoiseStreams.draw` returns a slice when all copies read the same block position; the cores
-  write into preallocated buffers and skip the excitation bookkeeping on event-free steps;
-  the single env builds its `info` from `BatchedCore.info_copy`. All of them keep the seeded
-  trajectories bit for bit.
+  as fast or faster at nearly every N, and with other processes competing the default
+  threading collapses at large N. vibrogym does not change the threading itself (it cannot
+  once numpy is imported): set the variable before starting Python.
+* **Single env.** A numpy call costs about 0.3-0.7 us on the tiny arrays of one copy, so
+  the single-env step is bounded by the number of calls. The linear envs make one stacked
+  product `[a, f, x] @ M -> [x', y, u]` per step (`vibrogym.envs.stacked`); with the `fast`
+  extra (numba) the quiet steps (no scheduled event, no random force) and every AMB step
+  run as one compiled call (`vibrogym.envs.fast`); the numpy-only table shows an install
+  without it. Both paths give the same trajectories to rounding (`tests/test_fast_kernels.py`).
+* **AMB single env.** The benchmark's actions are uniform in [-1, 1], i.e. random +-0.5 A
+  current steps on all four axes at 2.5 kHz on top of the internal controller: the rotor
+  touches down after about 45 steps, so that figure includes an env reset (about 0.1 ms)
+  every 45 steps. The "zero action" row is the same env levitating, without resets.
+* **What bounds the vector envs.** Each copy draws its noise from its own seeded generator
+  (so copy `i` of a vector env equals the single env seeded `seed + i`), one call per copy
+  and 256-step block. At about 14 ns per normal on this machine, the inverted-L's 3 normals
+  per copy and step (two sensor noises and the random-force innovation, drawn also when the
+  scenario has no random force, so that the seeded streams stay those of v0) cost about as
+  much as the whole roofline product (12 states), which caps its share of the roofline
+  near 35 %. A copy without sensor noise and random force draws nothing
+  (`BatchedCore.noise_widths`): the noise-free rows show the simulator without that cost.
+  The AMB does four nonlinear sub-steps (two products and the exact magnet forces each) per
+  control period, so the single-product roofline is out of reach by construction; with the
+  benchmark's random actions its copies also touch down and reset every few tens of steps.
+* **Short episodes and noise blocks (AMB vector env).** A copy's noise comes in blocks of
+  256 steps (part of the v0 stream definition, `NOISE_BLOCK_STEPS`); a copy that touches
+  down after ~45 steps has drawn a whole block at its reset, 8 normals per step (4 sensor,
+  4 process-force normals, drawn also when `force_noise_n = 0`). With the random benchmark
+  actions about 20 of 1024 copies reset per step, and drawing their blocks is the largest
+  single cost of the AMB vector step; a later env version could draw smaller blocks and
+  only the normals a scenario uses (`BatchedCore.noise_widths` supports the latter).
+* **Fast paths** (see the docstrings): feature-major work buffers (every per-signal
+  operation runs over a contiguous row of all copies), ping-pong stacked buffers (no state
+  copy), event schedules that skip all excitation bookkeeping between events
+  (`vibrogym.envs.excitation`), step-major noise blocks (one contiguous slice per step), the
+  single env's `info` built from `BatchedCore.info_copy`.
 """
 
 

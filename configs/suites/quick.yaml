@@ -28,12 +28,11 @@ jobs:
         options:
           excitation: {kind: impulse, time: 0.01, amplitude: 1.0e-3}
 
-  # Levitated spindle at standstill: release from a start offset.
-  # Scenario keys follow issue 4 (start offset, speed, unbalance, force steps); the AMB env
-  # validates them.
+  # AMB spindle with its rig-like internal PD on (open_loop = that PD alone); the other
+  # baselines replace it (they cancel it exactly and close their own loop).
   - env: vibrogym/AMBSpindle-v0
     episode_length_s: 0.5
     scenarios:
-      start_offset:
-        description: rotor released 50 um off centre at standstill
-        options: {speed_rpm: 0.0, start_offset_m: 5.0e-5}
+      unbalance:
+        description: 6000 rpm, unbalance 2e-6 kg m, small random start offset
+        options: {name: unbalance}

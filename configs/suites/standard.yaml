@@ -68,17 +68,20 @@ jobs:
         options:
           excitation: {kind: random, start: 0.0, stop: 5.0, std: 1.0e-2, cutoff_hz: 50.0}
 
-  # AMB spindle (Balini et al.): standstill release, and unbalance at speed.
-  # Scenario keys follow issue 4 (start offset, speed, unbalance, force steps).
+  # AMB spindle (Balini et al.) with its rig-like internal PD on: open_loop is that PD
+  # alone; the other baselines cancel it exactly and close their own loop.
   - env: vibrogym/AMBSpindle-v0
     episode_length_s: 1.0
     scenarios:
-      start_offset:
-        description: rotor released 50 um off centre at standstill
-        options: {speed_rpm: 0.0, start_offset_m: 5.0e-5}
+      offset:
+        description: released 50-100 um off centre at standstill
+        options: {name: offset}
+      force_step:
+        description: 1 N vertical force step at both bearings at 0.1 s
+        options: {name: force_step}
       unbalance_3000rpm:
-        description: synchronous unbalance at 3000 rpm
-        options: {speed_rpm: 3000.0}
+        description: synchronous unbalance 2e-6 kg m at 3000 rpm
+        options: {name: unbalance, speed_rpm: 3000.0}
       unbalance_9000rpm:
-        description: synchronous unbalance at 9000 rpm
-        options: {speed_rpm: 9000.0}
+        description: synchronous unbalance 2e-6 kg m at 9000 rpm
+        options: {name: unbalance, speed_rpm: 9000.0}

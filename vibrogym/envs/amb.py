@@ -75,8 +75,9 @@ current, before saturation), ``coil_current`` (A, amplifier output incl. weight 
 
 ## Vectorized environment
 ``gymnasium.make_vec("vibrogym/AMBSpindle-v0", num_envs=N)`` gives :class:`AMBSpindleVectorEnv`;
-all copies are stepped by array operations; copy ``i`` seeded with ``seed + i`` reproduces
-the single env seeded with ``seed + i``.
+all copies are stepped by array operations (up to 64 copies, with the ``fast`` extra, by the
+compiled per-copy step of :mod:`vibrogym.envs.fast`); copy ``i`` seeded with ``seed + i``
+reproduces the single env seeded with ``seed + i`` (to rounding).
 
 ## Version History
 * v0: initial release.
@@ -89,12 +90,12 @@ from dataclasses import fields
 import numpy as np
 from gymnasium import spaces
 
-from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
 from vibrogym.envs import fast
+from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
 from vibrogym.envs.batched import BatchedCore
 from vibrogym.envs.excitation import EventSchedule, ObservationWindow, grow_columns
 from vibrogym.envs.rendering import figure_to_rgb, new_figure
-from vibrogym.envs.scenario import merge_scenario
+from vibrogym.envs.scenario import merge_scenario, timed_events
 from vibrogym.errors import ParameterError, check_keys, check_range
 from vibrogym.plants.amb import AMBParams, AMBSimulator, DecentralizedPD, linear_model
 from vibrogym.plants.amb.rotor import N_POS, N_STATES
@@ -112,7 +113,13 @@ CONFIG_KEYS = {"scenario", "internal_controller", "control_rate_hz", "substeps",
                "episode_length_s", "sensor_noise_m", "force_noise_n", "gap_ref_m",
                "control_weight", "touchdown_penalty", "obs_window", "expose_state", "plant"}
 MAX_FORCE_N = 5.0
+_TOUCHDOWN = PACKED["touchdown"]
 SUBSTEP_RATE_HZ = 10000.0
+
+
+def _column(name: str, doc: str) -> property:
+    """A read-only property: the packed column block ``name`` of all copies (a view)."""
+    return property(lambda self: self.sim.packed[:, self._cols[name]], doc=doc)
 
 
 class AMBSpindleCore(BatchedCore):
@@ -157,6 +164,7 @@ class AMBSpindleCore(BatchedCore):
 
         n = int(num_envs)
         self.num_envs = n
+        self.state_dim = N_STATES
         self.noise_dim = 8  # 4 sensor noises, 4 process forces
         self.single_action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
         self.single_observation_space = spaces.Box(-np.inf, np.inf, (4 * self.obs_window,),
@@ -178,7 +186,8 @@ class AMBSpindleCore(BatchedCore):
         self._pdm = self._pd_matrices(o)
         self._const = None  # kernel constants and matrices, rebuilt at reset
         self._mats = None
-        self._use_kernel = False
+        self._use_kernel = self._kernel_ready = False
+        self._reward1 = np.empty(1)
         self._rigid = [0, 1, 3, 4]  # translation and tilt of both planes
         self._rigid_map = np.linalg.inv(self.sim.Tb[:, self._rigid])  # bearing offsets -> rigid q
         if self.pd is not None:  # the PD's steady state per unit input, (I - A)^-1 B
@@ -193,25 +202,11 @@ class AMBSpindleCore(BatchedCore):
         """``(n,)`` steps since each copy's reset (a new array)."""
         return self._t - self._t0
 
-    @property
-    def command(self) -> np.ndarray:
-        """``(n, 4)`` current commands about the weight current of the step just taken (A)."""
-        return self._col("command")
-
-    @property
-    def y_true(self) -> np.ndarray:
-        """``(n, 4)`` noise-free gaps after the step just taken (m)."""
-        return self._col("y_true")
-
-    @property
-    def noise_std(self) -> np.ndarray:
-        """``(n, 1)`` sensor noise std of each copy's scenario (m)."""
-        return self._col("std")
-
-    @property
-    def force(self) -> np.ndarray:
-        """``(n, 4)`` external bearing forces held over the step (N)."""
-        return self._col("force")
+    command = _column("command", "``(n, 4)`` current commands about the weight current of "
+                      "the step just taken (A).")
+    y_true = _column("y_true", "``(n, 4)`` noise-free gaps after the step just taken (m).")
+    noise_std = _column("std", "``(n, 1)`` sensor noise std of each copy's scenario (m).")
+    force = _column("force", "``(n, 4)`` external bearing forces held over the step (N).")
 
     def _pd_matrices(self, o: int) -> np.ndarray:
         """``(o + 3, o)``: the PD's ``A'``, ``B'``, ``C`` and ``[D, 0...]`` for the kernel."""
@@ -226,7 +221,7 @@ class AMBSpindleCore(BatchedCore):
 
     def _kernel_constants(self) -> np.ndarray:
         """Constants of :func:`vibrogym.envs.fast.amb_step` (order fixed there)."""
-        sim, p = self.sim, self.params
+        sim = self.sim
         return np.concatenate([
             [sim._num0, sim._g0, sim._limit, sim._clear2, self.dt, self.touchdown_penalty,
              self.reward_scale, self.force_noise, sim.substeps, float(self.pd is not None),
@@ -258,14 +253,8 @@ class AMBSpindleCore(BatchedCore):
         for j, v in enumerate(off):
             check_range(f"scenario.start_offset[{j}]", v, -lim, lim, "m")
         steps = []
-        if not isinstance(s["force_steps"], (list, tuple)):
-            raise ParameterError("scenario.force_steps must be a list of "
-                                 f"{{'time': s, 'force': [4 N]}}, got {s['force_steps']!r}")
-        for j, ev in enumerate(s["force_steps"]):
-            where = f"scenario.force_steps[{j}]"
-            if not isinstance(ev, dict):
-                raise ParameterError(f"{where} must be a dict {{'time': s, 'force': [4 N]}}")
-            check_keys(where, ev, {"time", "force"})
+        for where, ev in timed_events("force_steps", s["force_steps"], {"time", "force"},
+                                      "{'time': s, 'force': [4 N]}"):
             t = check_range(f"{where}.time", ev.get("time"), 0.0, self.episode_length, "s")
             f = np.asarray(ev.get("force"), dtype=float)
             if f.shape != (4,):
@@ -293,10 +282,9 @@ class AMBSpindleCore(BatchedCore):
         states = np.tile(sim.s_eq, (idx.size, 1))
         lim = 0.7 * self.params.touchdown_clearance
         offsets = np.tile(sc["start_offset"], (idx.size, 1))
-        if sc["start_offset_std"] > 0:
-            for k, rng in enumerate(rngs):  # per copy: its own generator (reset only)
-                offsets[k] = np.clip(offsets[k] + sc["start_offset_std"] * rng.standard_normal(4),
-                                     -lim, lim)
+        if sc["start_offset_std"] > 0:  # per copy: its own generator (reset only)
+            draws = np.array([rng.standard_normal(4) for rng in rngs])
+            offsets = np.clip(offsets + sc["start_offset_std"] * draws, -lim, lim)
         states[:, self._rigid] += offsets @ self._rigid_map.T  # rigid motion, at rest
         sim.reset(idx, states, sc["speed_rpm"], sc["unbalance_kg_m"], sc["unbalance_phase"])
         gaps = sim.gaps()[idx]
@@ -317,23 +305,21 @@ class AMBSpindleCore(BatchedCore):
         for j, (_, f) in enumerate(later):
             self.event_force[idx, j] = f
         self.command[idx] = 0.0
+        self._col("saturated")[idx] = np.abs(self.i_eq) > self.params.current_limit
         self.y_true[idx] = gaps
         self._col("y_meas")[idx] = gaps  # noise enters from the first step on
         self.window.buf[idx] = gaps[:, None, :]
         self.schedule.recount(self.k)
         self._const = self._kernel_constants()
-        if sim._shared is not None:
+        if sim._shared is not None and (self._mats is None or self._mats[0] is not sim._shared):
             Mz, Gu, g = sim._shared
-            self._mats = fast.amb_matrices(sim._P, Mz, Gu, g, sim._TbT, sim._TsT, self._pdm)
+            self._mats = (sim._shared, fast.amb_matrices(sim._P, Mz, Gu, g, sim._TbT, sim._TsT,
+                                                         self._pdm))
         self._use_kernel = (fast.HAVE_NUMBA and self.num_envs <= fast.AMB_KERNEL_MAX_COPIES
                             and sim._tau != 0)
-
-    def noise_widths(self, idx):
-        """Normals per step: the 4 sensor noises, plus the 4 process forces if
-        ``force_noise_n > 0``; none without either."""
-        std = self._col("std")[np.atleast_1d(idx), 0]
-        w = 8 if self.force_noise > 0 else 4
-        return np.where((std > 0) | (w == 8), w, 0).astype(np.intp)
+        self._kernel_ready = (self._use_kernel and self.obs_window == 1 and self.num_envs == 1
+                              and sim._shared is not None and self._mats[0] is sim._shared)
+        self._speeds = sim.speed_rpm.tolist()
 
     # -- dynamics ------------------------------------------------------------------------
     def step(self, action, noise):
@@ -348,9 +334,9 @@ class AMBSpindleCore(BatchedCore):
                 self.force[i] = self.event_force[i, j]
         if self.obs_window > 1:
             self.window.buf[:, :-1] = self.window.buf[:, 1:]
-        if self._use_kernel and self.sim._shared is not None:
+        if self._use_kernel and self.sim._shared is not None and self._mats[0] is self.sim._shared:
             reward = np.empty(self.num_envs)
-            fast.amb_step(action, noise, self.sim.packed, self._mats, self._const,
+            fast.amb_step(action, noise, self.sim.packed, self._mats[1], self._const,
                           self.window.last, reward)
         else:
             reward = self._step_numpy(action, noise)
@@ -361,27 +347,29 @@ class AMBSpindleCore(BatchedCore):
 
     def step_one(self, action, noise):
         """Single-copy step through the compiled kernel (None: use :meth:`step`)."""
-        if (not self._use_kernel or self.sim._shared is None or self.schedule.quiet == 0
-                or self.obs_window > 1):
+        sched = self.schedule
+        if not (self._kernel_ready and sched.quiet):
             return None
-        self.schedule.quiet -= 1
-        reward = np.empty(1)
-        fast.amb_step(action.reshape(1, 4), noise, self.sim.packed, self._mats, self._const,
-                      self.window.last, reward)
+        sched.quiet -= 1
+        reward = fast.amb_step(action.reshape(1, 4), noise, self.sim.packed, self._mats[1],
+                               self._const, self.window.last, self._reward1)
         self._t += 1
-        return float(reward[0]), bool(self.sim.packed[0, PACKED["touchdown"]])
+        return reward, bool(self.sim.packed[0, _TOUCHDOWN])
 
     def _step_numpy(self, action, noise):
         """The step of :meth:`step` in batched numpy (any number of copies and speeds)."""
         w = noise.shape[1]
         u = action * self.action_scale
         y_meas = self._col("y_meas")
-        if self.pd is not None:
-            xc = self._pd_state()
-            self.pd.xc = xc
-            u = u + self.pd(y_meas)
-            xc[:] = self.pd.xc
-            self.pd.xc = xc
+        if self.pd is not None:  # DecentralizedPD.__call__ on the packed states, as 2-D products
+            n, pd = self.num_envs, self.pd
+            cols = self._col("pd")
+            X = cols.reshape(4 * n, -1) if cols.flags.c_contiguous else cols.copy().reshape(4 * n, -1)
+            y = y_meas.reshape(-1)
+            u = u + (X @ pd._C + pd._D * y).reshape(n, 4)
+            X = X @ pd._AT
+            X += y[:, None] * pd._BT
+            cols[:] = X.reshape(n, -1)
         self.command[:] = u
         self._col("saturated")[:] = np.abs(u + self.i_eq) > self.params.current_limit
         f = self.force
@@ -419,10 +407,10 @@ class AMBSpindleCore(BatchedCore):
         row = self.sim.packed[i].copy()  # one copy; the array entries are views of it
         yt, cmd, force, sat = self._info_slices
         td = bool(row[PACKED["touchdown"]])
-        out = {"time": (self._t - self._t0[i]) * self.dt, "gap_true": row[yt],
+        out = {"time": np.float64((self._t - int(self._t0[i])) * self.dt), "gap_true": row[yt],
                "current_command": row[cmd], "coil_current": row[2 * N_POS:N_STATES],
                "current_saturated": row[sat] != 0.0, "external_force": row[force],
-               "speed_rpm": float(self.sim.speed_rpm[i]), "touchdown": td,
+               "speed_rpm": self._speeds[i], "touchdown": td,
                "termination_reason": "touchdown" if td else ""}
         if self.expose_state:
             out["state"] = row[:N_STATES]

@@ -6,6 +6,12 @@ a :class:`BatchedCore` steps all copies with array operations. The adapters in
 native ``gymnasium.vector.VectorEnv``; they own seeding, autoreset, truncation, action
 checks and the noise streams, so the single and the vector env give identical trajectories
 for the same seeds.
+
+Optional hooks a core may implement (defaults keep the plain contract):
+:meth:`BatchedCore.step_one` (a compiled single-copy step for the single env) and
+:meth:`BatchedCore.noise_widths` (copies that consume fewer normals per step, e.g. none
+without noise). The linear structural cores share :mod:`vibrogym.envs.stacked`, all cores
+the event/excitation/observation bookkeeping of :mod:`vibrogym.envs.excitation`.
 """
 
 from __future__ import annotations
@@ -57,46 +63,55 @@ class NoiseStreams:
         self._alloc(self.dim)
 
     def _alloc(self, width: int) -> None:
-        """(Re)allocate the block buffer with ``width`` columns, keeping what it holds.
+        """(Re)allocate the block buffers with ``width`` columns, keeping what they hold.
 
-        Layout ``(block, n, width)``, step-major: the noise of one step is one contiguous
-        ``(n, width)`` slice (reading one row per copy from a copy-major buffer costs a cache
-        miss per copy and step). Blocks are drawn copy by copy into a copy-major scratch of
-        :data:`_CHUNK` copies and transposed in as ``width``-wide records.
+        ``_cbuf`` ``(n, block, width)`` is copy-major: each copy's block is one contiguous
+        piece, drawn in place. Reading one step of it touches one cache line per copy, so
+        for many copies a full refill (all copies at once, the usual case) is also
+        transposed, as ``width``-wide records, into the step-major ``_sbuf`` ``(block, n,
+        width)``, whose steps are contiguous ``(n, width)`` slices; per-copy refills (partial
+        resets) mark it stale until the next full refill.
         """
-        old = getattr(self, "_buf", None)
+        old = getattr(self, "_cbuf", None)
         n = self._rows.size
-        self._buf = np.zeros((self.block, n, width))
+        self._cbuf = np.zeros((n, self.block, width))
         if old is not None:
             w = min(width, old.shape[2])
-            self._buf[:, :, :w] = old[:, :, :w]
-        self._scratch = np.zeros((min(n, _CHUNK), self.block, width))
+            self._cbuf[:, :, :w] = old[:, :, :w]
+        self._sbuf = np.zeros((self.block, n, width)) if n >= _STEP_MAJOR_MIN and width else None
+        self._s_ok = False
+        self._make_views()
+
+    def _make_views(self) -> None:
+        width = self._cbuf.shape[2]
         self._records = np.dtype((np.void, 8 * width)) if width else None
-        self._view = self._buf.view()  # what draw() hands out: read-only
-        self._view.flags.writeable = False
+        self._cview = self._cbuf.view()  # what draw() hands out: read-only
+        self._cview.flags.writeable = False
+        self._sview = None if self._sbuf is None else self._sbuf.view()
+        if self._sview is not None:
+            self._sview.flags.writeable = False
 
     def __getstate__(self):
         state = dict(self.__dict__)
-        del state["_view"], state["_records"]
+        for key in ("_cview", "_sview", "_records"):
+            del state[key]
         return state
 
     def __setstate__(self, state):
         self.__dict__.update(state)
-        self._records = np.dtype((np.void, 8 * self._buf.shape[2])) if self._buf.shape[2] else None
-        self._view = self._buf.view()
-        self._view.flags.writeable = False
+        self._make_views()
 
     def assign(self, idx, rngs, widths=None) -> None:
         """Give copies ``idx`` their generators and noise widths (at reset); their next draw
         refills."""
         idx = np.atleast_1d(idx)
-        for i, rng in zip(idx, rngs):
-            self._rngs[int(i)] = rng
+        for i, rng in zip(idx.tolist(), rngs):
+            self._rngs[i] = rng
         self._width[idx] = self.dim if widths is None else np.minimum(widths, self.dim)
         wmax = int(self._width.max())
-        if wmax != self._buf.shape[2]:
+        if wmax != self._cbuf.shape[2]:
             self._alloc(wmax)
-        if idx.size == self._rows.size and np.unique(idx).size == idx.size:
+        if idx.size == self._rows.size and (idx.size == 1 or np.unique(idx).size == idx.size):
             self._common = self.block  # all copies restart together: shared position
         else:
             self._split()
@@ -108,31 +123,28 @@ class NoiseStreams:
             self._pos[:] = self._common
             self._common = -1
 
-    def _draw_block(self, i: int, out: np.ndarray) -> None:
-        """Copy ``i``'s next ``(block, width_i)`` normals into ``out`` ((block, width)), zero-padded."""
-        rng = self._rngs[i]
-        if rng is None:
-            raise RuntimeError("reset() must be called before step()")
-        w = self._width[i]
-        if w == out.shape[1]:
-            rng.standard_normal((self.block, w), out=out)
-        else:
-            out[:, :w] = rng.standard_normal((self.block, w))
-            out[:, w:] = 0.0
-
     def _refill(self, rows) -> None:
-        """Draw the next block of copies ``rows`` (ascending ints) into the buffer."""
-        if self._records is None:
-            return
-        rows = list(rows)
-        buf = self._buf.view(self._records)[..., 0]  # (block, n) records of `width` normals
-        for c in range(0, len(rows), _CHUNK):
-            part = rows[c:c + _CHUNK]
-            scratch = self._scratch[:len(part)]
-            for k, i in enumerate(part):
-                self._draw_block(i, scratch[k])
-            cols = slice(part[0], part[-1] + 1) if part[-1] - part[0] == len(part) - 1 else part
-            buf[:, cols] = scratch.view(self._records)[..., 0].T
+        """Draw the next block of each copy in ``rows`` (ints) into ``_cbuf``."""
+        for i in rows:
+            rng = self._rngs[i]
+            if rng is None:
+                raise RuntimeError("reset() must be called before step()")
+            w, out = self._width[i], self._cbuf[i]
+            if w == out.shape[1]:
+                rng.standard_normal((self.block, w), out=out)
+            elif w:
+                out[:, :w] = rng.standard_normal((self.block, w))
+                out[:, w:] = 0.0
+            else:
+                out[:] = 0.0
+
+    def _transpose_all(self) -> None:
+        """Copy the freshly refilled ``_cbuf`` into the step-major ``_sbuf``."""
+        cb = self._cbuf.view(self._records)[..., 0]  # (n, block) records of `width` normals
+        sb = self._sbuf.view(self._records)[..., 0]
+        for c in range(0, self._rows.size, _CHUNK):
+            sb[:, c:c + _CHUNK] = cb[c:c + _CHUNK].T
+        self._s_ok = True
 
     def draw(self, frozen: np.ndarray | None = None) -> np.ndarray:
         """One ``(num_envs, width)`` array of standard normals, advancing every copy's stream.
@@ -143,16 +155,18 @@ class NoiseStreams:
         (cores that need to modify it copy it first).
         """
         if self._records is None:
-            return self._view[0]
+            return self._cview[:, 0]
         if frozen is not None and not frozen.any():
             frozen = None
         if frozen is None and self._common >= 0:
             p = self._common
             if p >= self.block:
                 self._refill(range(self._rows.size))  # once every `block` steps
+                if self._sbuf is not None:
+                    self._transpose_all()
                 p = 0
             self._common = p + 1
-            return self._view[p]
+            return self._sview[p] if self._s_ok else self._cview[:, p]
         self._split()
         exhausted = self._pos >= self.block
         if frozen is not None:
@@ -161,21 +175,24 @@ class NoiseStreams:
             idx = np.flatnonzero(exhausted)
             self._refill(idx.tolist())
             self._pos[idx] = 0
+            self._s_ok = False
         if frozen is None:
-            out = self._buf[self._pos, self._rows]
+            out = self._cbuf[self._rows, self._pos]
             self._pos += 1
         else:
             live = ~frozen
-            out = np.zeros((self._rows.size, self._buf.shape[2]))
-            out[live] = self._buf[self._pos[live], self._rows[live]]
+            out = np.zeros((self._rows.size, self._cbuf.shape[2]))
+            out[live] = self._cbuf[self._rows[live], self._pos[live]]
             self._pos[live] += 1
         if (self._pos == self._pos[0]).all():
             self._common = int(self._pos[0])  # lined up again: back to the fast path
         return out
 
 
-#: Copies whose blocks are drawn into the copy-major scratch before one transposing copy.
+#: Copies per chunk of the transposing copy into the step-major buffer.
 _CHUNK = 256
+#: Vector envs with at least this many copies keep the step-major copy of the noise blocks.
+_STEP_MAJOR_MIN = 64
 
 _WITHIN_ONE = (1.0).__ge__  # |v| <= 1 as a C-level predicate (False for NaN)
 
@@ -258,7 +275,7 @@ class BatchedCore(abc.ABC):
         the caller runs :meth:`step` with the same arguments; a core returning None must
         not have changed anything.
         """
-        return None
+        return
 
     def noise_widths(self, idx: np.ndarray) -> np.ndarray:
         """How many leading entries of the noise vector copies ``idx`` consume (optional hook).

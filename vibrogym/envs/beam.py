@@ -73,7 +73,8 @@ all_outputs=False)`` (:func:`vibrogym.plants.beam.design_model`, strain in micro
 ## Vectorized environment
 ``gymnasium.make_vec("vibrogym/ViscoelasticBeam-v0", num_envs=N)`` gives
 :class:`ViscoelasticBeamVectorEnv`: all copies stepped by one matrix product; copy ``i``
-seeded with ``seed + i`` reproduces the single env seeded with ``seed + i``.
+seeded with ``seed + i`` reproduces the single env seeded with ``seed + i`` (to rounding; see
+:mod:`vibrogym.envs.stacked` and :mod:`vibrogym.envs.fast`).
 
 ## Version History
 * v0: initial release.
@@ -205,8 +206,8 @@ class ViscoelasticBeamCore(StackedLinearCore):
     def info_copy(self, i):
         """:meth:`info` of copy ``i`` alone, without building the batch arrays (single env)."""
         row = self._row(i)  # [strain, deflection at xs, tip deflection, voltage]
-        out = {"time": (self._t - self._t0[i]) * self.dt,
-               "excitation_force": self._views[1 - self._cur]["f"][i], "voltage": row[3],
+        time, force = self._time_force(i)
+        out = {"time": time, "excitation_force": force, "voltage": row[3],
                "strain_true": row[0], "deflection_sensor": row[1], "deflection_tip": row[2]}
         if self.expose_state:
             out["state"] = self.x[i].copy()

@@ -119,6 +119,19 @@ def amb_matrices(P, Mz, Gu, g, TbT, TsT, pdm) -> np.ndarray:
     return out
 
 
+def _vecmat_py(z, M, rows, cols, out):
+    """``out[:cols] = z[:rows] @ M[:rows, :cols]``, summed over the rows in order."""
+    for col in range(cols):
+        out[col] = 0.0
+    for r in range(rows):
+        zr = z[r]
+        for col in range(cols):
+            out[col] += zr * M[r, col]
+
+
+_vecmat = _njit(_vecmat_py) or _vecmat_py
+
+
 def _amb_step(action, noise, st, mats, c, obs_last, reward):
     """One control period of every copy of the AMB env (one packed row of ``st`` per copy).
 
@@ -127,7 +140,7 @@ def _amb_step(action, noise, st, mats, c, obs_last, reward):
     copies), the bearing/sensor maps and the PD; ``c`` the constants of
     :meth:`vibrogym.envs.amb.AMBSpindleCore._kernel_constants`. Writes the newest
     measurement into ``obs_last`` (n, 4) and the rewards into ``reward`` (n,); returns the
-    number of copies that touched down on this step.
+    reward of the last copy (the single env's reward).
     """
     n = st.shape[0]
     nw = noise.shape[1]
@@ -146,7 +159,6 @@ def _amb_step(action, noise, st, mats, c, obs_last, reward):
     held = np.empty(ns)
     cmd = np.empty(4)
     fext = np.empty(4)
-    touched = 0
     for i in range(n):
         # command: action (+ the internal PD on the last measurement), about the weight current
         for a in range(4):
@@ -185,12 +197,7 @@ def _amb_step(action, noise, st, mats, c, obs_last, reward):
             for r in range(ns):
                 z[r] = st[i, r]
             for j in range(substeps):
-                for col in range(20):
-                    t[col] = 0.0
-                for r in range(ns):
-                    zr = z[r]
-                    for col in range(20):
-                        t[col] += zr * P[r, col]
+                _vecmat(z, P, ns, 20, t)
                 for a in range(4):
                     qp = (num0 + t[a]) / (g0 - t[8 + a])
                     qm = (num0 + t[4 + a]) / (g0 - t[12 + a])
@@ -205,12 +212,7 @@ def _amb_step(action, noise, st, mats, c, obs_last, reward):
                 else:
                     z[20] = 0.0
                     z[21] = 0.0
-                for col in range(ns):
-                    t[col] = 0.0
-                for r in range(26):
-                    zr = z[r]
-                    for col in range(ns):
-                        t[col] += zr * Mz[r, col]
+                _vecmat(z, Mz, 26, ns, t)
                 for col in range(ns):
                     z[col] = t[col] + held[col]
             for r in range(ns):
@@ -244,8 +246,7 @@ def _amb_step(action, noise, st, mats, c, obs_last, reward):
         reward[i] = -rscale * cost
         if st[i, o_td] != 0.0 and not frozen:
             reward[i] -= penalty
-            touched += 1
-    return touched
+    return reward[n - 1]
 
 
 amb_step = _njit(_amb_step)

@@ -73,8 +73,9 @@ projected onto the new mass-normalised modes, ``eta_new = Phi_new' M_new Phi_old
 ## Vectorized environment
 ``gymnasium.make_vec("vibrogym/InvertedL-v0", num_envs=N)`` gives
 :class:`InvertedLVectorEnv`: all copies stepped by array operations (copies sharing a
-configuration share one matrix product); copy ``i`` seeded with ``seed + i`` reproduces the
-single env seeded with ``seed + i`` exactly.
+configuration share one stacked matrix product, :mod:`vibrogym.envs.stacked`); copy ``i``
+seeded with ``seed + i`` reproduces the single env seeded with ``seed + i`` (to rounding:
+with the ``fast`` extra the single env runs a compiled kernel, :mod:`vibrogym.envs.fast`).
 
 ## Version History
 * v0: initial release.
@@ -88,9 +89,9 @@ from gymnasium import spaces
 from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
 from vibrogym.envs.excitation import grow_columns
 from vibrogym.envs.rendering import draw_inverted_l
-from vibrogym.envs.scenario import merge_scenario, parse_excitation
+from vibrogym.envs.scenario import merge_scenario, parse_excitation, timed_events
 from vibrogym.envs.stacked import StackedLinearCore, stacked_matrix
-from vibrogym.errors import ParameterError, check_keys, check_range
+from vibrogym.errors import check_keys, check_range
 from vibrogym.plants import inverted_l as plant
 
 VOLTAGE_LIMIT_V = 220.0
@@ -239,14 +240,8 @@ class InvertedLCore(StackedLinearCore):
              "sensor_noise_v": check_range("scenario.sensor_noise_v", s["sensor_noise_v"], 0.0, 100.0, "V"),
              "excitation": parse_excitation(s["excitation"], self.episode_length, MAX_AMPLITUDE)}
         changes = []
-        if not isinstance(s["payload_changes"], (list, tuple)):
-            raise ParameterError(f"scenario.payload_changes must be a list of "
-                                 f"{{'time': s, 'tip_mass': kg}}, got {s['payload_changes']!r}")
-        for j, ch in enumerate(s["payload_changes"]):
-            where = f"scenario.payload_changes[{j}]"
-            if not isinstance(ch, dict):
-                raise ParameterError(f"{where} must be a dict {{'time': s, 'tip_mass': kg}}, got {ch!r}")
-            check_keys(where, ch, {"time", "tip_mass"})
+        for where, ch in timed_events("payload_changes", s["payload_changes"], {"time", "tip_mass"},
+                                      "{'time': s, 'tip_mass': kg}"):
             changes.append((check_range(f"{where}.time", ch.get("time"), self.dt, self.episode_length, "s"),
                             check_range(f"{where}.tip_mass", ch.get("tip_mass"), *plant.TIP_MASS_RANGE_KG, "kg")))
         r["payload_changes"] = sorted(changes)
@@ -326,9 +321,9 @@ class InvertedLCore(StackedLinearCore):
             static = self._info_cache[i] = (self.tip_mass[i], self.geometry[i, 0],
                                             self.geometry[i, 1])
         row = self._row(i)  # [sensor_true (2), voltage (2)], a new array
-        out = {"time": (self._t - self._t0[i]) * self.dt, "tip_mass": static[0],
-               "vertical_length": static[1], "horizontal_length": static[2],
-               "excitation_force": self._views[1 - self._cur]["f"][i], "voltage": row[2:],
+        time, force = self._time_force(i)
+        out = {"time": time, "tip_mass": static[0], "vertical_length": static[1],
+               "horizontal_length": static[2], "excitation_force": force, "voltage": row[2:],
                "sensor_true": row[:2]}
         if self.expose_state:
             out["state"] = self.x[i].copy()

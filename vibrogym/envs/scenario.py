@@ -100,6 +100,20 @@ def merge_scenario(defaults: dict, named: dict, options: dict | None, allowed) -
     return base
 
 
+def timed_events(name: str, value, keys: set, example: str):
+    """Validate a scenario list of event dicts (``payload_changes``, ``force_steps``, ...):
+    yields ``(where, event)`` with ``where`` the name for error messages, after checking
+    that ``value`` is a list of dicts with keys in ``keys`` (``example`` describes one)."""
+    if not isinstance(value, (list, tuple)):
+        raise ParameterError(f"scenario.{name} must be a list of {example}, got {value!r}")
+    for j, ev in enumerate(value):
+        where = f"scenario.{name}[{j}]"
+        if not isinstance(ev, dict):
+            raise ParameterError(f"{where} must be a dict {example}, got {ev!r}")
+        check_keys(where, ev, keys)
+        yield where, ev
+
+
 def lowpass_coefficient(cutoff_hz: float, dt: float) -> float:
     """Pole ``a = exp(-2 pi f_c dt)`` of the discrete first-order low-pass of the random force."""
     return float(np.exp(-2 * np.pi * cutoff_hz * dt))

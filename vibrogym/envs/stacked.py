@@ -36,6 +36,8 @@ from vibrogym.envs.batched import BatchedCore
 from vibrogym.envs.excitation import EventSchedule, ForceExcitation, ObservationWindow
 from vibrogym.envs.fast import HAVE_NUMBA, linear_step_one
 
+_ZERO = np.float64(0.0)
+
 
 def stacked_matrix(AdT, BdT, EdT, CT, DT, FT, scale) -> np.ndarray:
     """``M`` of the module docstring from the transposed discrete matrices (read-only).
@@ -144,6 +146,12 @@ class StackedLinearCore(BatchedCore):
         """``[y (q), u (m)]`` of copy ``i`` after the step just taken (a new array)."""
         return self._views[self._cur]["yu"][:, i].copy()
 
+    def _time_force(self, i: int) -> tuple:
+        """``(time (s), excitation force (N))`` of copy ``i`` as numpy scalars (single env)."""
+        b = 1 - self._cur
+        force = _ZERO if self._fzero[b] else self._views[b]["f"][i]
+        return np.float64((self._t - int(self._t0[i])) * self.dt), force
+
     # -- reset helpers -------------------------------------------------------------------
     def _regroup(self) -> None:
         """Group the copies by model (``_groups`` None when all share one)."""
@@ -169,12 +177,13 @@ class StackedLinearCore(BatchedCore):
         self.schedule.recount(self.k)
 
     def noise_widths(self, idx):
-        """Normals per step of copies ``idx``: ``p`` sensor noises if the copy has sensor
-        noise or a random force, plus the innovation if it has a random force."""
+        """Normals per step of copies ``idx``: all ``p + 1`` if the copy has sensor noise or a
+        random force, none if it has neither (its trajectory does not depend on them, and
+        the rng serves nothing else, so dropping them changes no trajectory)."""
         idx = np.atleast_1d(idx)
         random = self.excitation.random_window[idx, 1] > self.excitation.random_window[idx, 0]
         noisy = self.noise_std[idx, 0] > 0
-        return np.where(random, self.p + 1, np.where(noisy, self.p, 0)).astype(np.intp)
+        return np.where(random | noisy, self.p + 1, 0).astype(np.intp)
 
     def _noise_parts(self, w: int) -> tuple:
         """Contiguous work arrays for noise rows of width ``w`` (0, p or p + 1; the missing

@@ -6,7 +6,9 @@ Columns (mean +- sample standard deviation over seeds):
   after the excitation; "did not settle (k/n)" when any seed did not settle, never a
   number that looks good;
 * ``att_m<k>_db``: modal attenuation of mode k (dB, open-loop over closed-loop spectral
-  peak, mean over the sensors), same scenario and seed as the open loop;
+  peak) at the *worst* scored output (as the settling time: a controller that quiets
+  the beam's strain gauge but not its tip gets the tip's number), same scenario and seed
+  as the open loop; per-output values are in the CSV and the store;
 * ``u_peak``: peak actuator command (physical units: V or A);
 * ``cost/OL`` and ``cost/LQG``: the LQ cost (negative return) over the open loop's and over
   the LQG baseline's on the same seed (lower is better, 1 = no better);
@@ -91,7 +93,7 @@ def build_tables(store: ResultStore, suite: str | None = None) -> list[Table]:
                 for k in range(1, n_modes + 1):
                     att = [v for key, v in m.items() if key.startswith(f"mode{k}_attenuation_db_")]
                     if att:
-                        e.values.setdefault(f"att_m{k}", []).append(float(np.mean(att)))
+                        e.values.setdefault(f"att_m{k}", []).append(float(np.min(att)))
                 for ref in REFERENCES:
                     base = refs[ref].get(seed)
                     if base and m.get("lq_cost") is not None:

@@ -52,7 +52,20 @@ def make_controller(job: Job, env):
         return baselines.make(spec.baseline, env, **spec.options)
     from vibrogym.agents.saved_agent import SavedAgent
 
-    return SavedAgent.load(spec.agent).controller(env)
+    return SavedAgent.load(resolve_agent_path(spec.agent)).controller(env)
+
+
+def resolve_agent_path(path: str) -> str:
+    """An agent path as given, or relative to the repository root (where the bundled suites'
+    ``agents/...`` entries live) when it does not exist relative to the working directory."""
+    from pathlib import Path
+
+    from vibrogym.evaluation.suites import SUITES_DIR
+
+    p = Path(path).expanduser()
+    if p.is_absolute() or p.exists():
+        return str(p)
+    return str(SUITES_DIR.parents[1] / p)
 
 
 def _episode(job: Job, controller_factory: Callable):

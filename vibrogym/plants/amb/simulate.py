@@ -22,6 +22,14 @@ and in ``docs/amb.md``: default 4 sub-steps per 2.5 kHz control period (10 kHz).
 :meth:`AMBSimulator.rhs` is the full nonlinear right-hand side, for the reference and for
 an RK4 cross-check (:meth:`AMBSimulator.advance_rk4`).
 
+Two implementations of the same scheme: :meth:`AMBSimulator.advance` (batched numpy, in
+feature-major work arrays so that every elementwise operation runs over a row of all
+copies) and, for the env, the compiled per-copy loop :func:`vibrogym.envs.fast.amb_step`
+(numba, optional extra ``fast``), which reads the simulator's packed per-copy rows
+(:attr:`AMBSimulator.packed`) and agrees with ``advance`` to rounding
+(``tests/test_fast_kernels.py``); the accuracy against the fine reference above holds for
+both.
+
 Touchdown: when the radial displacement at a bearing reaches the clearance (checked at the
 end of every control period: at the 0.4 ms period a falling rotor moves a few tens of um at
 most, far from the 0.4 mm gap where the force law is singular) the copy is flagged and
@@ -36,8 +44,16 @@ import scipy.linalg
 from vibrogym.errors import ParameterError, ShapeError
 from vibrogym.plants.amb.magnet import pair_force
 from vibrogym.plants.amb.params import AMBParams
-from vibrogym.plants.amb.rotor import (MAX_SPEED_RPM, N_POS, N_STATES, axial_map, equilibrium,
-                                       rotor_matrices, rpm_to_rad_s, state_matrices)
+from vibrogym.plants.amb.rotor import (
+    MAX_SPEED_RPM,
+    N_POS,
+    N_STATES,
+    axial_map,
+    equilibrium,
+    rotor_matrices,
+    rpm_to_rad_s,
+    state_matrices,
+)
 
 N_Z = N_STATES + 4 + 2 + 4
 
@@ -50,6 +66,18 @@ PACKED = {"state": slice(0, N_STATES), "r_prev": slice(N_STATES, N_STATES + 4),
           "theta": N_STATES + 4, "omega": N_STATES + 5, "unb_amp": N_STATES + 6,
           "touchdown": N_STATES + 7}
 PACKED_WIDTH = N_STATES + 8
+
+
+def _packed(name: str, doc: str) -> property:
+    """A property over the packed column(s) ``name``: a view; assignment writes into it."""
+    cols = PACKED[name]
+
+    def get(self):
+        return self.packed[:, cols]
+
+    def put(self, value):
+        self.packed[:, cols] = value
+    return property(get, put, doc=doc)
 
 
 class AMBSimulator:
@@ -116,7 +144,9 @@ class AMBSimulator:
         self._Mz = np.zeros((self.n, N_Z, N_STATES))
         self._Gu = np.zeros((self.n, 4, N_STATES))
         self._g0vec = np.zeros((self.n, N_STATES))
-        self._z = np.zeros((self.n, N_Z))
+        self._zT = np.zeros((N_Z, self.n))
+        self._tT = np.zeros((20, self.n))
+        self._snT = np.zeros((N_STATES, self.n))
         # s @ P = sqrt(k) [i, -i] (8), [x_b, -x_b] (8), linearised force k_i i + K_x x_b (4):
         # the pair force is then sum of squares of (sqrt(k) i0 + P1 s) / (g0 - P2 s).
         L = np.zeros((4, N_STATES))
@@ -128,6 +158,7 @@ class AMBSimulator:
         P[:N_POS, 8:12], P[:N_POS, 12:16] = self._TbT, -self._TbT
         P[:, 16:] = L.T
         self._P = P
+        self._PT = np.ascontiguousarray(P.T)
         self._num0 = rk * self._i0
         self._clear2 = p.touchdown_clearance**2
         self._mid = (np.arange(self.substeps) + 0.5) * self.h  # sub-step midpoints (s)
@@ -135,40 +166,10 @@ class AMBSimulator:
         self.set_speed(np.arange(self.n), np.zeros(self.n))
 
     # -- packed per-copy arrays (views of `packed`; assignment writes into it) -------------
-    @property
-    def state(self) -> np.ndarray:
-        """``(n, 16)`` states of all copies (a view)."""
-        return self.packed[:, PACKED["state"]]
-
-    @state.setter
-    def state(self, value):
-        self.packed[:, PACKED["state"]] = value
-
-    @property
-    def _r_prev(self) -> np.ndarray:
-        return self.packed[:, PACKED["r_prev"]]
-
-    @_r_prev.setter
-    def _r_prev(self, value):
-        self.packed[:, PACKED["r_prev"]] = value
-
-    @property
-    def theta(self) -> np.ndarray:
-        """``(n,)`` unbalance angles (rad; a view)."""
-        return self.packed[:, PACKED["theta"]]
-
-    @theta.setter
-    def theta(self, value):
-        self.packed[:, PACKED["theta"]] = value
-
-    @property
-    def omega(self) -> np.ndarray:
-        """``(n,)`` rotation speeds (rad/s; a view)."""
-        return self.packed[:, PACKED["omega"]]
-
-    @omega.setter
-    def omega(self, value):
-        self.packed[:, PACKED["omega"]] = value
+    state = _packed("state", "``(n, 16)`` states of all copies (a view).")
+    _r_prev = _packed("r_prev", "``(n, 4)`` magnet residual at the last sub-step (a view).")
+    theta = _packed("theta", "``(n,)`` unbalance angles (rad; a view).")
+    omega = _packed("omega", "``(n,)`` rotation speeds (rad/s; a view).")
 
     @property
     def touchdown(self) -> np.ndarray:
@@ -182,7 +183,7 @@ class AMBSimulator:
     def _update_unbalance(self) -> None:
         self.packed[:, PACKED["unb_amp"]] = self.unbalance * self.omega**2
         self._has_unbalance = bool(np.any(self.unbalance * self.omega != 0))
-        self._z[:, N_STATES + 4:N_STATES + 6] = 0.0  # unbalance columns (refilled if any)
+        self._zT[N_STATES + 4:N_STATES + 6] = 0.0  # unbalance rows (refilled if any)
 
     # -- propagators -----------------------------------------------------------------------
     def _propagators(self, speed_rpm: float):
@@ -202,28 +203,33 @@ class AMBSimulator:
             Phi, Gam, Gam1 = E[:n, :n], E[:n, n:n + g], E[:n, n + g + r:] / h
             Mz = np.vstack([Phi.T, Gam[:, 4:10].T, Gam1.T])
             self._cache[key] = (Mz, Gam[:, :4].T.copy(), Gam[:, 10].copy())
+            self._cache[("T", key)] = tuple(np.ascontiguousarray(m.T) for m in self._cache[key])
         return self._cache[key]
 
-    def set_speed(self, idx, speed_rpm) -> None:
+    def set_speed(self, idx, speed_rpm, _unbalance: bool = True) -> None:
         """Set the rotation speed (rpm, 0-10000) of copies ``idx``."""
         idx = np.atleast_1d(np.asarray(idx, dtype=int))
         speed = np.broadcast_to(np.asarray(speed_rpm, dtype=float), idx.shape)
         if not np.all((speed >= 0) & (speed <= MAX_SPEED_RPM)):
             raise ParameterError(f"speed_rpm = {speed.tolist()} rpm is outside the allowed "
                                  f"range [0, {MAX_SPEED_RPM:g}] rpm")
-        for i, sp in zip(idx, speed):  # at reset only; cached per distinct speed
-            self._Mz[i], self._Gu[i], self._g0vec[i] = self._propagators(sp)
         self.speed_rpm[idx] = speed
         self.omega[idx] = rpm_to_rad_s(speed)
-        self._update_unbalance()
+        if _unbalance:
+            self._update_unbalance()
         first = float(self.speed_rpm[0])
-        self._shared = (self._propagators(first) if np.all(self.speed_rpm == first)
-                        else None)
+        if np.all(self.speed_rpm == first):
+            self._shared = self._propagators(first)
+            self._shared_T = self._cache[("T", first)]
+        else:  # per-copy propagators (filled at reset only; cached per distinct speed)
+            self._shared = None
+            for i, sp in enumerate(self.speed_rpm):
+                self._Mz[i], self._Gu[i], self._g0vec[i] = self._propagators(sp)
 
     def reset(self, idx, state=None, speed_rpm=0.0, unbalance_kg_m=0.0, phase=0.0) -> None:
         """Restart copies ``idx`` at ``state`` ((k, 16); default the equilibrium)."""
         idx = np.atleast_1d(np.asarray(idx, dtype=int))
-        self.set_speed(idx, speed_rpm)
+        self.set_speed(idx, speed_rpm, _unbalance=False)
         if state is None:
             self.state[idx] = self.s_eq
         else:
@@ -283,58 +289,63 @@ class AMBSimulator:
         touched down do not move; a copy whose radial bearing displacement has reached the
         clearance at the end of the period is flagged in :attr:`touchdown` and frozen.
         """
+        # Feature-major work arrays (rows = signals, columns = copies): every elementwise
+        # operation runs over contiguous rows of n copies (numpy iterates an (n, 4) column
+        # slice of an (n, 20) array row by row, which costs more than the arithmetic).
         lim = self._limit
         cmd = np.minimum(np.maximum(i_cmd, -lim), lim)
         frozen = self.touchdown
-        s0 = self.state.copy() if frozen.any() else None
-        z = self._z
-        s = z[:, :N_STATES]  # the state lives in the first columns of the work row z
-        s[:] = self.state
+        any_frozen = bool(frozen.any())
+        zT = self._zT
+        sT = zT[:N_STATES]  # the state lives in the first rows of the work matrix z'
+        sT[:] = self.state.T
+        s0 = sT.copy() if any_frozen else None
         if self._tau == 0:
-            s[:, 2 * N_POS:] = cmd
+            sT[2 * N_POS:] = cmd.T
         shared = self._shared  # all copies at one speed: plain 2-D products (BLAS)
         if shared is not None:
-            Mz, Gu, g = shared
-            held = cmd @ Gu + g
+            MzT, GuT, g = self._shared_T
+            heldT = GuT @ cmd.T
+            heldT += g[:, None]
         else:
-            Mz = self._Mz
-            held = self._g0vec + np.matmul(cmd[:, None, :], self._Gu)[:, 0]
+            heldT = (self._g0vec + np.matmul(cmd[:, None, :], self._Gu)[:, 0]).T
         if self._has_unbalance:
-            ang = self.theta[:, None] + self.omega[:, None] * self._mid
-            amp = (self.unbalance * self.omega**2)[:, None]
-            fux, fuy = amp * np.cos(ang), amp * np.sin(ang)
+            ang = self.theta[None, :] + self._mid[:, None] * self.omega[None, :]
+            amp = (self.unbalance * self.omega**2)[None, :]
+            fux, fuy = amp * np.cos(ang), amp * np.sin(ang)  # (substeps, n)
         num0, g0 = self._num0, self._g0
-        P = self._P
-        zr, zu, zd = z[:, N_STATES:N_STATES + 4], z[:, N_STATES + 4:N_STATES + 6], z[:, N_STATES + 6:]
-        r_prev = self._r_prev
+        PT = self._PT
+        zr, zu, zd = zT[N_STATES:N_STATES + 4], zT[N_STATES + 4:N_STATES + 6], zT[N_STATES + 6:]
+        fT = None if f_ext is None else np.ascontiguousarray(np.asarray(f_ext, dtype=float).T)
+        r_prev = np.array(self._r_prev.T)
+        t = self._tT
         for j in range(self.substeps):
-            t = s @ P
-            q = (num0 + t[:, :8]) / (g0 - t[:, 8:16])
+            np.matmul(PT, sT, out=t)
+            q = (num0 + t[:8]) / (g0 - t[8:16])
             q *= q
-            r = q[:, :4] - q[:, 4:]
-            r -= t[:, 16:]  # exact pair force minus its linearisation
+            r = q[:4] - q[4:]
+            r -= t[16:]  # exact pair force minus its linearisation
             np.subtract(r, r_prev, out=zd)
-            if f_ext is None:
+            if fT is None:
                 zr[:] = r
             else:
-                np.add(r, f_ext, out=zr)
+                np.add(r, fT, out=zr)
             if self._has_unbalance:
-                zu[:, 0] = fux[:, j]
-                zu[:, 1] = fuy[:, j]
+                zu[0] = fux[j]
+                zu[1] = fuy[j]
             r_prev = r
             if shared is not None:
-                np.add(z @ Mz, held, out=s)
+                np.add(np.matmul(MzT, zT, out=self._snT), heldT, out=sT)
             else:
-                np.add(np.matmul(z[:, None, :], Mz)[:, 0], held, out=s)
-        self._r_prev = r_prev
-        state = s.copy()
-        if s0 is not None:
-            state[frozen] = s0[frozen]
-        self.state = state
-        state = self.state
-        x = state[:, :N_POS] @ self._TbT
+                np.add(np.matmul(zT.T[:, None, :], self._Mz)[:, 0].T, heldT, out=sT)
+        if any_frozen:
+            sT[:, frozen] = s0[:, frozen]
+            r_prev[:, frozen] = self._r_prev[frozen].T
+        self._r_prev = r_prev.T
+        self.state = sT.T
+        x = self._TbT.T @ sT[:N_POS]
         x *= x
-        reached = np.maximum(x[:, 0] + x[:, 2], x[:, 1] + x[:, 3]) >= self._clear2
+        reached = np.maximum(x[0] + x[2], x[1] + x[3]) >= self._clear2
         self.touchdown = frozen | reached
         self.theta = self.theta + self.omega * self.dt
         self.time = self.time + self.dt

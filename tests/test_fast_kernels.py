@@ -1,0 +1,92 @@
+"""Compiled single-env kernels (numba, extra ``fast``) against the numpy paths; noise streams.
+
+The kernels of :mod:`vibrogym.envs.fast` add the same terms as the numpy code in another
+order, so trajectories agree to rounding: observations (float32) to 1e-6 relative, rewards
+to 1e-9 relative over whole episodes (the AMB with its unstable open loop included; the
+internal PD keeps it bounded). Without numba these tests are skipped.
+"""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import vibrogym  # noqa: F401  (registers the envs)
+from vibrogym.envs import fast, stacked
+from vibrogym.envs.batched import NoiseStreams
+
+pytestmark = pytest.mark.skipif(not fast.HAVE_NUMBA, reason="numba not installed")
+
+CASES = [
+    ("vibrogym/InvertedL-v0", {"episode_length_s": 1.5}, None),
+    ("vibrogym/InvertedL-v0", {"episode_length_s": 1.5, "obs_window": 3},
+     {"payload_changes": [{"time": 0.5, "tip_mass": 0.010}],
+      "excitation": [{"kind": "impulse", "time": 0.2, "amplitude": 0.001},
+                     {"kind": "impulse", "time": 1.0, "amplitude": 0.001}]}),
+    ("vibrogym/InvertedL-v0", {"episode_length_s": 1.0}, {"name": "random"}),
+    ("vibrogym/ViscoelasticBeam-v0", {"episode_length_s": 0.4}, None),
+    ("vibrogym/AMBSpindle-v0", {"episode_length_s": 0.2}, None),
+    ("vibrogym/AMBSpindle-v0", {"episode_length_s": 0.2}, {"name": "unbalance"}),
+    ("vibrogym/AMBSpindle-v0", {"episode_length_s": 0.2, "force_noise_n": 0.1},
+     {"name": "force_step"}),
+]
+
+
+def _rollout(env_id, kwargs, options, compiled, monkeypatch):
+    monkeypatch.setattr(stacked, "HAVE_NUMBA", compiled)  # read at each step
+    monkeypatch.setattr(fast, "HAVE_NUMBA", compiled)  # read by the AMB core at reset
+    env = gym.make(env_id, **kwargs)
+    core = env.unwrapped.core
+    obs, _ = env.reset(seed=5, options=options)
+    m = env.action_space.shape
+    acts = 0.3 * np.random.default_rng(2).uniform(-1, 1, (core.episode_steps,) + m)
+    out, rew, fast_steps = [obs], [], 0
+    original = core.step_one
+    def counting(a, n):
+        nonlocal fast_steps
+        done = original(a, n)
+        fast_steps += done is not None
+        return done
+    core.step_one = counting
+    for a in acts.astype(np.float32):
+        obs, r, term, _, _ = env.step(a)
+        out.append(obs)
+        rew.append(r)
+        if term:
+            break
+    return np.array(out), np.array(rew), fast_steps
+
+
+@pytest.mark.parametrize("env_id,kwargs,options", CASES)
+def test_kernel_matches_numpy_path(env_id, kwargs, options, monkeypatch):
+    o_fast, r_fast, n_fast = _rollout(env_id, kwargs, options, True, monkeypatch)
+    o_np, r_np, n_np = _rollout(env_id, kwargs, options, False, monkeypatch)
+    assert n_np == 0
+    if options != {"name": "random"} and kwargs.get("obs_window", 1) == 1:
+        assert n_fast > 0.9 * len(r_fast)  # the kernel ran on (nearly) every step
+    assert o_fast.shape == o_np.shape
+    scale = np.abs(o_np).max()
+    np.testing.assert_allclose(o_fast, o_np, rtol=1e-6, atol=1e-6 * scale)
+    np.testing.assert_allclose(r_fast, r_np, rtol=1e-9, atol=1e-12 * np.abs(r_np).max())
+
+
+def test_noise_widths_draw_only_what_is_used():
+    """Copies draw blocks of their own width from their own generator, zero-padded, and
+    the step-major and copy-major reads agree."""
+    n, dim, block = 70, 3, 8
+    rngs = [np.random.default_rng(i) for i in range(n)]
+    widths = np.array([3 if i % 3 == 0 else (2 if i % 3 == 1 else 0) for i in range(n)])
+    ns = NoiseStreams(n, dim, block)
+    ns.assign(np.arange(n), rngs, widths)
+    got = np.array([ns.draw().copy() for _ in range(2 * block)])  # (steps, n, 3)
+    for i in (0, 1, 2, 69):
+        ref = np.random.default_rng(i)
+        w = widths[i]
+        expect = np.zeros((2 * block, dim))
+        if w:
+            expect[:block, :w] = ref.standard_normal((block, w))
+            expect[block:, :w] = ref.standard_normal((block, w))
+        np.testing.assert_array_equal(got[:, i], expect)
+    # a partial reset takes the per-copy path and still serves the same streams
+    ns.assign(np.array([1]), [np.random.default_rng(1)], np.array([2]))
+    first = ns.draw()
+    np.testing.assert_array_equal(first[1, :2], np.random.default_rng(1).standard_normal((block, 2))[0])
