@@ -39,7 +39,6 @@ from vibrogym.agents.saved_agent import (AgentController, AgentFormatError, ObsN
                                          SavedAgent, is_agent_dir, save_agent)
 from vibrogym.agents.sb3_vec_env import make_sb3_vec_env
 from vibrogym.errors import ParameterError
-from vibrogym.evaluation.metrics import episode_metrics
 from vibrogym.rollout import Episode, rollout
 
 
@@ -81,33 +80,13 @@ def model_kwargs(config: AgentConfig, action_dim: int) -> dict[str, Any]:
 
 
 def default_metrics(episode: Episode, env) -> dict[str, float]:
-    """Benchmark metrics of one evaluation episode (generic over the vibrogym envs).
+    """Benchmark metrics of one evaluation episode: the runner's own scoring
+    (:func:`vibrogym.evaluation.runner.score_episode`: the env's noise-free outputs and
+    physical commands, excitation end and modes from its ``evaluation_hints``), without the
+    open-loop reference, so no modal attenuations."""
+    from vibrogym.evaluation.runner import score_episode
 
-    Outputs are the noise-free sensor signals ``info["sensor_true"]`` when the env reports
-    them, else the observations; actions are the normalised ones (limit 1). The excitation
-    is taken to end after the last step with a non-zero ``info["excitation_force"]`` (0 when
-    the env does not report it; clamped to the last sample when the excitation lasts to the
-    end, where the settling time is not meaningful). Adds ``return`` (the undiscounted
-    episode return).
-    """
-    infos = episode.infos
-    outputs = infos.get("sensor_true", episode.observations[1:])
-    dt = episode.dt or getattr(env.unwrapped, "dt", None)
-    if dt is None:
-        raise ParameterError("the env has no control period `dt`; pass a metrics_fn")
-    end = 0.0
-    force = infos.get("excitation_force")
-    if force is not None:
-        nz = np.flatnonzero(np.abs(np.asarray(force).reshape(len(force), -1)).sum(axis=1))
-        end = (nz[-1] + 1) * dt if nz.size else 0.0
-    # an excitation lasting to the end (random force): analyse the last sample only, the
-    # settling time is then not meaningful (documented)
-    end = min(end, (len(episode.actions) - 1) * dt)
-    out = episode_metrics(np.asarray(outputs).reshape(len(episode.actions), -1),
-                          np.asarray(episode.actions).reshape(len(episode.actions), -1),
-                          episode.rewards, 1.0 / dt, excitation_end_s=end)
-    out["return"] = float(np.sum(episode.rewards))
-    return out
+    return score_episode(episode, env)
 
 
 @dataclasses.dataclass

@@ -102,6 +102,30 @@ def _open_loop_outputs(config_json: str, job: Job):
     return _signals(ep, hints)[0]
 
 
+def score_episode(ep, env, open_loop_outputs=None, hints=None) -> dict[str, float]:
+    """The benchmark metrics of one played episode (see :func:`run_job`).
+
+    Scored signals come from the env core's ``evaluation_hints`` (noise-free outputs,
+    physical commands, excitation end, natural frequencies); ``open_loop_outputs`` (same
+    scenario and seed) adds the modal attenuations.
+    """
+    hints = env.unwrapped.core.evaluation_hints() if hints is None else hints
+    y, u = _signals(ep, hints)
+    modes = hints.get("mode_freqs_hz")
+    metrics = episode_metrics(
+        y, u, ep.rewards, 1.0 / env.unwrapped.dt,
+        excitation_end_s=float(hints.get("excitation_end_s", 0.0)),
+        mode_freqs=None if modes is None else list(modes), open_loop_outputs=open_loop_outputs,
+        action_limit=hints.get("command_limit", 1.0), output_names=hints.get("output_names"),
+        action_names=hints.get("command_names"))
+    metrics["return"] = float(ep.episode_return)
+    metrics["terminated"] = float(bool(ep.terminated))
+    for key, value in (ep.controller_info or {}).items():
+        if np.ndim(value) == 0 and isinstance(value, (int, float, np.integer, np.floating)):
+            metrics[f"info_{key}"] = float(value)
+    return metrics
+
+
 def run_job(job: Job, save_series: bool = False):
     """Play one job; return ``(metrics, series, timings)``.
 
@@ -115,7 +139,6 @@ def run_job(job: Job, save_series: bool = False):
     env, ep, hints, wall = _episode(job, lambda env: make_controller(job, env))
     design_s = time.perf_counter() - t0 - wall
     y, u = _signals(ep, hints)
-    fs = 1.0 / env.unwrapped.dt
     modes = hints.get("mode_freqs_hz")
     y_open = None
     if modes is not None and job.controller_spec.baseline != "open_loop":
@@ -128,16 +151,8 @@ def run_job(job: Job, save_series: bool = False):
         y_open = _open_loop_outputs(canonical_json(reference.config()), reference)
         if y_open.shape != y.shape:  # the closed loop failed early (terminated)
             y_open = None
-    metrics = episode_metrics(
-        y, u, ep.rewards, fs, excitation_end_s=float(hints.get("excitation_end_s", 0.0)),
-        mode_freqs=None if modes is None else list(modes), open_loop_outputs=y_open,
-        action_limit=hints.get("command_limit", 1.0), output_names=hints.get("output_names"),
-        action_names=hints.get("command_names"))
-    metrics["return"] = float(ep.episode_return)
-    metrics["terminated"] = float(bool(ep.terminated))
-    for key, value in (ep.controller_info or {}).items():
-        if np.ndim(value) == 0 and isinstance(value, (int, float, np.integer, np.floating)):
-            metrics[f"info_{key}"] = float(value)
+    metrics = score_episode(ep, env, y_open, hints)
+    fs = 1.0 / env.unwrapped.dt
     series = None
     if save_series:
         series = {"outputs": y, "commands": u, "rewards": np.asarray(ep.rewards),
