@@ -272,10 +272,12 @@ class ViscoelasticBeamCore(StackedLinearCore):
 
     def design_noise(self) -> dict:
         """Noise levels for model-based designs: ``disturbance_std`` 0.05 N (the default
-        random tip force) and a *fictitious* ``sensor_std`` of 0.1 microstrain (the thesis'
-        LQG studies add a fictitious measurement noise, ch. 5.3.1), five times the true
-        sensor noise so that the Kalman filter does not chase the unmodelled modes."""
-        return {"disturbance_std": np.array([0.05]), "sensor_std": np.array([0.1])}
+        random tip force) and a *fictitious* ``sensor_std`` of 1 microstrain, i.e. the
+        thesis's R2 = 1 (its LQG studies add a fictitious measurement noise, ch. 5.3.1). Of
+        R2 in {1, 0.1, 0.01} (`vibrogym beam-study`, docs/baselines.md) R2 = 1 is the one
+        where every reduced model passes the robust-stability test max|T Delta| < 1 (0.43 for
+        Method 1) and it also has the best impulse return (-6.56 vs -9.89 and -8.99)."""
+        return {"disturbance_std": np.array([0.05]), "sensor_std": np.array([1.0])}
 
 
 class ViscoelasticBeamEnv(CoreEnv):
