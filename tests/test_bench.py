@@ -130,3 +130,18 @@ def test_killed_bench_resumes_without_loss_or_duplicates(tmp_path):
         rows = s.rows()
         assert len(rows) == 12 and len({r.key for r in rows}) == 12
         assert all(r.status == "done" for r in rows)
+
+
+def test_bench_skips_agents_without_stable_baselines3(monkeypatch, capsys):
+    import importlib.util
+
+    from vibrogym.commands.bench import suite_jobs
+
+    _, with_agents = suite_jobs("quick", [])
+    assert any(j.controller_spec.kind == "agent" for j in with_agents)
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "stable_baselines3" else real(name, *a))
+    _, jobs = suite_jobs("quick", [])
+    assert jobs and all(j.controller_spec.kind == "baseline" for j in jobs)
+    assert "skipping" in capsys.readouterr().err

@@ -39,7 +39,10 @@ def test_bundled_suites_load_and_expand():
 
 def test_quick_suite_is_small_and_standard_has_the_payload_experiment():
     quick = S.expand(S.load_suite("quick"), available=AVAILABLE.__getitem__)
-    assert len(quick) == sum(len(v) for v in AVAILABLE.values())  # one job per pair
+    baseline_jobs = [j for j in quick if j.controller_spec.kind == "baseline"]
+    assert len(baseline_jobs) == sum(len(v) for v in AVAILABLE.values())  # one job per pair
+    agents = {j.controller_spec.agent for j in quick if j.controller_spec.kind == "agent"}
+    assert agents and all((S.SUITES_DIR.parents[1] / a / "agent.json").is_file() for a in agents)
     assert all(j.episode_length_s <= 3.0 for j in quick)
     std = S.expand(S.load_suite("standard"), available=AVAILABLE.__getitem__)
     pay = [j for j in std if j.scenario == "payload_change_10g"]

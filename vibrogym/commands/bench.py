@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import importlib.util
+import sys
 from pathlib import Path
 
 from vibrogym.commands._common import default_store
@@ -39,6 +41,12 @@ def suite_jobs(suite_name: str, agents: list[str]):
 
     suite = load_suite(suite_name, env_ids=[e for e in gym.registry if e.startswith("vibrogym/")])
     jobs = expand(suite, available=baselines.available)
+    if importlib.util.find_spec("stable_baselines3") is None:
+        agent_jobs = [j for j in jobs if j.controller_spec.kind == "agent"]
+        if agent_jobs or agents:
+            print(f"note: skipping {len(agent_jobs)} agent jobs: stable-baselines3 is not "
+                  f"installed (pip install 'vibrogym[rl]')", file=sys.stderr)
+        return suite, [j for j in jobs if j.controller_spec.kind != "agent"]
     if agents:
         from vibrogym.agents.saved_agent import SavedAgent
 
