@@ -292,3 +292,15 @@ def test_episode_metrics_row_agrees_with_the_individual_metrics():
     assert row["mode2_amplitude_db_sensor_1"] == amp[1, 0]
     with pytest.raises(ShapeError):
         M.episode_metrics(y, u, r, fs, mode_freqs=[29.14], open_loop_outputs=y_open[:10])
+
+
+def test_episode_metrics_settling_not_applicable_when_excited_to_the_end():
+    """Random forcing up to the last sample leaves no free response: NaN, not a number
+    that looks good and not an error."""
+    from vibrogym.evaluation.metrics import episode_metrics
+
+    fs = 100.0
+    y = np.random.default_rng(0).standard_normal((200, 2))
+    m = episode_metrics(y, np.zeros((200, 1)), -np.ones(200), fs, excitation_end_s=2.0)
+    assert math.isnan(m["settling_time_s"]) and math.isnan(m["settling_time_s_y1"])
+    assert m["lq_cost"] == pytest.approx(200.0)

@@ -3,8 +3,9 @@
 Columns (mean +- sample standard deviation over seeds):
 
 * ``settling_s``: settling time (s) of the worst sensor into the 2 % band of its peak
-  after the excitation; "did not settle (k/n)" when any seed did not settle, never a
-  number that looks good;
+  after the excitation; "did not settle (k/n)" when any seed did not settle or ended by a
+  physical failure, never a number that looks good; "n/a" when the excitation lasts to
+  the end of the episode (random forcing);
 * ``att_m<k>_db``: modal attenuation of mode k (dB, open-loop over closed-loop spectral
   peak) at the *worst* scored output (as the settling time: a controller that quiets
   the beam's strain gauge but not its tip gets the tip's number), same scenario and seed
@@ -113,7 +114,9 @@ def _settling(e: Entry) -> str:
     v = np.asarray(e.values.get("settling_time_s", []), dtype=float)
     if v.size == 0:
         return "-"
-    bad = int(np.sum(~np.isfinite(v)))
+    if np.all(np.isnan(v)):
+        return "n/a (excited to the end)"
+    bad = int(np.sum(np.isinf(v)))
     if bad:
         return f"did not settle ({bad}/{v.size})"
     return _fmt(*e.mean_std("settling_time_s"))

@@ -591,7 +591,8 @@ def episode_metrics(outputs, actions, rewards, fs, *, excitation_end_s: float = 
     -------
     dict[str, float]
         ``duration_s``, ``n_steps``, ``lq_cost``; ``settling_time_s`` (worst output,
-        ``inf`` = did not settle) and ``settling_time_s_<y>``; ``rms_<y>``, ``peak_<y>``;
+        ``inf`` = did not settle, ``nan`` = not applicable: the excitation lasts to the end
+        of the record) and ``settling_time_s_<y>``; ``rms_<y>``, ``peak_<y>``;
         ``u_peak``, ``u_peak_<u>``, ``u_rms_<u>``, ``u_saturated_fraction`` (any actuator)
         and ``u_saturated_fraction_<u>``; with ``mode_freqs``: ``mode<k>_amplitude_db_<y>``
         (k from 1), and with ``open_loop_outputs`` also ``mode<k>_attenuation_db_<y>``.
@@ -604,7 +605,11 @@ def episode_metrics(outputs, actions, rewards, fs, *, excitation_end_s: float = 
     r = np.asarray(rewards, dtype=float).ravel()
     out: dict[str, float] = {"duration_s": y.shape[0] / fs, "n_steps": float(r.size),
                              "lq_cost": lq_cost(r)}
-    ts = settling_time(y, fs, band, excitation_end_s, per_channel=True)
+    if excitation_end_s * fs > y.shape[0] - 1:
+        # the excitation lasts to the end of the record: no free response to settle
+        ts = np.full(y.shape[1], math.nan)
+    else:
+        ts = settling_time(y, fs, band, excitation_end_s, per_channel=True)
     out["settling_time_s"] = float(ts.max())
     out.update({f"settling_time_s_{n}": float(v) for n, v in zip(ynames, ts)})
     out.update({f"rms_{n}": float(v) for n, v in zip(ynames, rms(y))})

@@ -15,6 +15,7 @@ stopped, with no job lost or duplicated (see :mod:`vibrogym.evaluation.store`).
 from __future__ import annotations
 
 import concurrent.futures as cf
+import math
 import multiprocessing
 import os
 import time
@@ -120,6 +121,9 @@ def score_episode(ep, env, open_loop_outputs=None, hints=None) -> dict[str, floa
         action_names=hints.get("command_names"))
     metrics["return"] = float(ep.episode_return)
     metrics["terminated"] = float(bool(ep.terminated))
+    if ep.terminated:  # a physical failure (touchdown) never counts as settled
+        for key in [k for k in metrics if k.startswith("settling_time_s")]:
+            metrics[key] = math.inf
     for key, value in (ep.controller_info or {}).items():
         if np.ndim(value) == 0 and isinstance(value, (int, float, np.integer, np.floating)):
             metrics[f"info_{key}"] = float(value)
