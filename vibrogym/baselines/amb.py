@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from vibrogym.baselines.base import BaseController
+from vibrogym.baselines.base import BaseController, ControllerWrapper
 from vibrogym.baselines.hammerstein import LinearizingController, magnet_force
 from vibrogym.baselines.hinf import (
     LinearController,
@@ -143,7 +143,7 @@ class NotchedPID(BaseController):
         return self.pid.as_statespace() * N4
 
 
-class CancelInternal(BaseController):
+class CancelInternal(ControllerWrapper):
     """Run ``inner`` (designed for the bare plant) on an env whose internal PD is on.
 
     The env's command is ``pd(y) + scale * action``; this wrapper returns
@@ -154,9 +154,7 @@ class CancelInternal(BaseController):
     """
 
     def __init__(self, inner: BaseController, pd_model, action_scale):
-        super().__init__(inner.action_shape)
-        self.inner = inner
-        self.name = inner.name
+        super().__init__(inner)
         self.scale = np.asarray(action_scale, dtype=float)
         self.A, self.B = np.asarray(pd_model.A), np.asarray(pd_model.B)
         self.C, self.D = np.asarray(pd_model.C), np.asarray(pd_model.D)
@@ -179,11 +177,6 @@ class CancelInternal(BaseController):
 
     def episode_info(self):
         return {**self.inner.episode_info(), "cancel_clipped_steps": self._clipped}
-
-    def __getattr__(self, item):  # designed quantities of the inner controller
-        if item == "inner":
-            raise AttributeError(item)
-        return getattr(self.inner, item)
 
 
 def _wrap(env, ctrl, cancel_internal: bool):
@@ -325,7 +318,7 @@ def _hinf(env, *, bandwidth_rad_s: float = 30.0, max_sensitivity: float = 2.0,
 
 
 # -- Hammerstein linearizations ----------------------------------------------------------
-class BearingEstimate(BaseController):
+class BearingEstimate(ControllerWrapper):
     """Appends the rigid-body estimate of the 4 bearing displacements to the 4 gaps.
 
     ``x_b = M y`` per plane from the sensors at ``+-sensor_position`` to the bearings at
@@ -334,8 +327,7 @@ class BearingEstimate(BaseController):
     """
 
     def __init__(self, inner: BaseController, params: AMBParams):
-        super().__init__(inner.action_shape)
-        self.inner, self.name = inner, inner.name
+        super().__init__(inner)
         mats = rotor_matrices(params)
         M = np.zeros((4, 4))
         for plane, axes in PLANE_AXES.items():
@@ -344,22 +336,11 @@ class BearingEstimate(BaseController):
                                      @ np.linalg.inv(mats.Ts[np.ix_(axes, rigid)]))
         self.M = M
 
-    def reset(self, seed=None):
-        self.inner.reset(seed)
-
     def act(self, observation):
         y = np.asarray(observation, dtype=float)
         if y.shape != (4,):
             raise ShapeError(f"observation has shape {y.shape}, expected (4,)")
         return self.inner.act(np.concatenate([y, self.M @ y]))
-
-    def episode_info(self):
-        return self.inner.episode_info()
-
-    def __getattr__(self, item):
-        if item == "inner":
-            raise AttributeError(item)
-        return getattr(self.inner, item)
 
 
 def force_increment(dt: float, kp: float, ki: float, kd: float, derivative_filter_hz: float,
@@ -383,28 +364,16 @@ def force_increment(dt: float, kp: float, ki: float, kd: float, derivative_filte
     return control.append(*([control.ss(V)] * 4))
 
 
-class CommandOffset(BaseController):
+class CommandOffset(ControllerWrapper):
     """Returns ``inner``'s action minus ``offset / scale``: the inner controller commands the
     total coil current (A), the env's action is the command about the weight current."""
 
     def __init__(self, inner: BaseController, offset, scale):
-        super().__init__(inner.action_shape)
-        self.inner, self.name = inner, inner.name
+        super().__init__(inner)
         self.shift = np.asarray(offset, dtype=float) / np.asarray(scale, dtype=float)
-
-    def reset(self, seed=None):
-        self.inner.reset(seed)
 
     def act(self, observation):
         return np.asarray(self.inner.act(observation), dtype=float) - self.shift
-
-    def episode_info(self):
-        return self.inner.episode_info()
-
-    def __getattr__(self, item):
-        if item == "inner":
-            raise AttributeError(item)
-        return getattr(self.inner, item)
 
 
 def hammerstein_controller(env, method: str, *, kp: float = 2.7e4, ki: float = 5.4e5,

@@ -55,3 +55,25 @@ class BaseController:
 
     def episode_info(self) -> dict[str, Any]:
         return {}
+
+
+class ControllerWrapper(BaseController):
+    """A controller that transforms what ``inner`` sees or returns (subclasses override
+    ``act``). It keeps ``inner``'s name, forwards ``reset`` and ``episode_info``, and exposes
+    ``inner``'s designed quantities (gains, realizations) as its own attributes."""
+
+    def __init__(self, inner: BaseController):
+        super().__init__(inner.action_shape)
+        self.inner = inner
+        self.name = inner.name
+
+    def reset(self, seed: int | None = None) -> None:
+        self.inner.reset(seed)
+
+    def episode_info(self) -> dict[str, Any]:
+        return self.inner.episode_info()
+
+    def __getattr__(self, item):
+        if item == "inner":  # not set yet (e.g. during unpickling)
+            raise AttributeError(item)
+        return getattr(self.inner, item)

@@ -13,7 +13,7 @@ from typing import Callable
 
 import numpy as np
 
-from vibrogym.baselines.base import BaseController
+from vibrogym.baselines.base import BaseController, ControllerWrapper
 from vibrogym.errors import ParameterError
 
 
@@ -80,27 +80,15 @@ def make(name: str, env, **options) -> BaseController:
     return controller
 
 
-class LatestSample(BaseController):
+class LatestSample(ControllerWrapper):
     """Feeds a controller only the newest ``p`` measurements of a windowed observation."""
 
     def __init__(self, inner: BaseController, p: int):
-        super().__init__(inner.action_shape)
-        self.inner, self.p = inner, int(p)
-        self.name = inner.name
-
-    def reset(self, seed=None):
-        self.inner.reset(seed)
+        super().__init__(inner)
+        self.p = int(p)
 
     def act(self, observation):
         return self.inner.act(np.asarray(observation)[-self.p:])
-
-    def episode_info(self):
-        return self.inner.episode_info()
-
-    def __getattr__(self, item):  # expose the designed gains etc. of the inner controller
-        if item == "inner":
-            raise AttributeError(item)
-        return getattr(self.inner, item)
 
 
 def windowed(env, controller: BaseController, n_outputs: int) -> BaseController:
