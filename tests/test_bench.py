@@ -145,3 +145,12 @@ def test_bench_skips_agents_without_stable_baselines3(monkeypatch, capsys):
     _, jobs = suite_jobs("quick", [])
     assert jobs and all(j.controller_spec.kind == "baseline" for j in jobs)
     assert "skipping" in capsys.readouterr().err
+
+
+def test_run_jobs_rejects_zero_workers():
+    """workers=0 used to fall back silently to the CPU count (``0 or cpu_count``)."""
+    from vibrogym.errors import ParameterError
+
+    with ResultStore(":memory:") as s:
+        with pytest.raises(ParameterError, match="workers"):
+            run_jobs([], s, workers=0, progress=False)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import vibrogym  # noqa: F401  (registers the envs)
+from vibrogym.envs.inverted_l import InvertedLVectorEnv
 from vibrogym.errors import ActionError, ParameterError
 
 ENV_ID = "vibrogym/InvertedL-v0"
@@ -90,3 +91,21 @@ def test_design_model_is_nominal_not_episode_truth():
     assert design.n_states == 4  # 2 design modes vs 6 simulated
     f_design = design.natural_frequencies()[0] / (2 * np.pi)
     np.testing.assert_allclose(f_design, vibrogym.plants.inverted_l.natural_frequencies(0.1, 0.1, 0.002, 2))
+
+
+def test_empty_random_window_at_start_gives_no_force_beside_a_random_copy():
+    # A random window [0, 0) is empty: that copy must get no force even when another copy of
+    # the batch has a random force (before the fix it got the random force all episode).
+    env = InvertedLVectorEnv(2)
+    env.reset(seed=0, options={"name": "random"})
+    for _ in range(5):  # copy 1 past its window's start edge: no event refreshes copy 0
+        env.step(np.zeros((2, 2), dtype=np.float32))
+    env.reset(options={"reset_mask": [True, False],
+                       "excitation": {"kind": "random", "start": 0.0, "stop": 0.0, "std": 0.5}})
+    forces = []
+    for _ in range(20):
+        *_, info = env.step(np.zeros((2, 2), dtype=np.float32))
+        forces.append(info["excitation_force"])
+    forces = np.array(forces)
+    assert np.all(forces[:, 0] == 0.0)
+    assert np.any(forces[:, 1] != 0.0)

@@ -74,3 +74,10 @@ def test_modal_model_orthonormal_and_gains():
 def test_invalid_parameters_name_field_and_range(field, value):
     with pytest.raises(ParameterError, match=rf"{field} = .* outside the allowed range"):
         il.InvertedLParams(**{field: value})
+
+
+@pytest.mark.parametrize("field, value", [("patch_gap", -0.001), ("pzt_poisson", 1.0),
+                                          ("pzt_poisson", float("nan"))])
+def test_inverted_l_params_reject_bad_gap_and_poisson(field, value):
+    with pytest.raises(ParameterError, match=field):
+        il.InvertedLParams(**{field: value})

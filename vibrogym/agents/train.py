@@ -170,7 +170,12 @@ def _checkpoint_sibling(checkpoint: Path, kind: str) -> Path | None:
 
 
 def _load_checkpoint(config: AgentConfig, resume: Path, venv, tb_dir):
-    """Model (and the VecNormalize-wrapped env) from a checkpoint zip or an agent directory."""
+    """Model (and the VecNormalize-wrapped env) from a checkpoint zip or an agent directory.
+
+    .. warning::
+       The model zip, the ``*_vecnormalize_*.pkl`` and ``*_replay_buffer_*.pkl`` files are
+       *unpickled*, which can run arbitrary code: resume only from checkpoints you trust.
+    """
     cls = algo_class(config.algo)
     if resume.is_file() and is_agent_dir(resume.parent) and resume.name == "model.zip":
         resume = resume.parent  # an agent's model.zip: resume from the whole agent directory

@@ -147,7 +147,7 @@ class CancelInternal(ControllerWrapper):
     """Run ``inner`` (designed for the bare plant) on an env whose internal PD is on.
 
     The env's command is ``pd(y) + scale * action``; this wrapper returns
-    ``action = clip(inner_command - replica_pd(y)) / scale`` with a replica of the env's PD
+    ``action = clip(inner_action - replica_pd(y) / scale)`` with a replica of the env's PD
     (its published discrete model), reset like the env's (steady state of the first gap
     sample), so the total command equals the inner controller's while the difference stays
     within the action range. ``episode_info`` adds ``cancel_clipped_steps``.

@@ -34,9 +34,9 @@ def run(args) -> int:
         if not rows:
             raise ParameterError(f"no finished job {args.env} / {args.scenario} / "
                                  f"{args.controller} / seed {args.seed} in {args.store}")
+        if not rows[0].has_series:
+            raise ParameterError("that job has no stored time series (run bench with --save-series)")
         series = store.load_series(rows[0].key)
-    if not series:
-        raise ParameterError("that job has no stored time series (run bench with --save-series)")
     y, fs = series["outputs"], float(series["fs"])
     t = np.arange(y.shape[0]) / fs
     fig = new_figure(900, 300 * y.shape[1])

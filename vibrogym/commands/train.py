@@ -20,10 +20,10 @@ from pathlib import Path
 from vibrogym.agents.hyperparams import ALGOS, check_env_id, load_config, parse_number
 
 
-def _positive_int(name):
+def _positive_int(name, low=1):
     def parse(text: str) -> int:
         try:
-            return parse_number(name, text, integer=True, low=1)
+            return parse_number(name, text, integer=True, low=low)
         except ValueError as exc:
             raise argparse.ArgumentTypeError(str(exc)) from None
     return parse
@@ -48,10 +48,11 @@ def add_parser(sub):
     p.add_argument("--output", metavar="DIR", type=Path, default=None,
                    help="agent directory to write (default runs/<algo>-<env>-s<seed>)")
     p.add_argument("--resume", metavar="CHECKPOINT", type=Path, default=None,
-                   help="continue from a checkpoint .zip (DIR/logs/checkpoints) or an agent directory")
-    p.add_argument("--checkpoint-freq", metavar="N", type=int, default=None,
+                   help="continue from a checkpoint .zip (DIR/logs/checkpoints) or an agent directory "
+                        "(its files are unpickled: trusted checkpoints only)")
+    p.add_argument("--checkpoint-freq", metavar="N", type=_positive_int("--checkpoint-freq", low=0), default=None,
                    help="env steps between checkpoints (default total/5; 0 disables)")
-    p.add_argument("--eval-freq", metavar="N", type=int, default=None,
+    p.add_argument("--eval-freq", metavar="N", type=_positive_int("--eval-freq", low=0), default=None,
                    help="env steps between evaluations on the fixed scenario (default total/5; 0: only at the end)")
     p.add_argument("--eval-scenario", metavar="NAME", default=None,
                    help="named scenario of the evaluation episode (default: the env's default)")

@@ -133,6 +133,11 @@ class CoreVectorEnv(_DesignAccess, VectorEnv):
         ``infos["final_obs"]``) or ``DISABLED`` (reset finished copies yourself with
         ``reset(options={"reset_mask": mask})``).
     render_mode : None or ``"rgb_array"``; ``render()`` returns a tuple of frames.
+
+    Autoreset restarts a finished copy with the env's *default* scenario (the constructor's
+    ``scenario``), not with the ``options`` of the last ``reset()``, as Gymnasium's vector
+    envs do; to run a scenario across autoresets, pass it as ``scenario=`` when making the
+    env.
     **config : the env's keyword arguments (see the single env's docstring).
     """
 

@@ -137,7 +137,8 @@ class ForceExcitation:
         self.schedule.set("random_edge", idx, edges)
         self.random_gain = np.sqrt(1 - self.random_pole * self.random_pole)
         self.random_state[idx] = 0.0
-        self._std_now[idx] = np.where(self.random_window[idx, 0] == 0, self.random_std[idx], 0.0)
+        active0 = (self.random_window[idx, 0] == 0) & (self.random_window[idx, 1] > 0)
+        self._std_now[idx] = np.where(active0, self.random_std[idx], 0.0)
         self.random_any = bool((self.random_window[:, 1] > self.random_window[:, 0]).any())
 
     def write(self, k: np.ndarray, event: bool, innovation: np.ndarray, out: np.ndarray,

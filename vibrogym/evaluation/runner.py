@@ -73,11 +73,15 @@ def _episode(job: Job, controller_factory: Callable):
     from vibrogym.rollout import rollout
 
     env = make_env(job)
-    controller = controller_factory(env)
-    t0 = time.perf_counter()
-    ep = rollout(env, controller, seed=job.seed, options=job.scenario_options or None)
-    wall = time.perf_counter() - t0
-    hints = env.unwrapped.core.evaluation_hints()
+    try:
+        controller = controller_factory(env)
+        t0 = time.perf_counter()
+        ep = rollout(env, controller, seed=job.seed, options=job.scenario_options or None)
+        wall = time.perf_counter() - t0
+        hints = env.unwrapped.core.evaluation_hints()
+    except BaseException:
+        env.close()
+        raise
     return env, ep, hints, wall
 
 
@@ -99,7 +103,8 @@ def _open_loop_outputs(config_json: str, job: Job):
     """Open-loop outputs of the job's env, scenario and seed (cached per worker)."""
     from vibrogym.baselines.structural import OpenLoop
 
-    _, ep, hints, _ = _episode(job, lambda env: OpenLoop(env.action_space.shape))
+    env, ep, hints, _ = _episode(job, lambda env: OpenLoop(env.action_space.shape))
+    env.close()
     return _signals(ep, hints)[0]
 
 
@@ -202,7 +207,7 @@ def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = N
     jobs = list(jobs)
     todo = store.pending(jobs, retry_failed=retry_failed)
     counts = {"total": len(jobs), "skipped": len(jobs) - len(todo), "done": 0, "failed": 0}
-    workers = int(workers or os.cpu_count() or 1)
+    workers = int(os.cpu_count() or 1) if workers is None else int(workers)
     if workers < 1:
         raise ParameterError(f"workers = {workers} must be >= 1")
     bar = None

@@ -213,6 +213,7 @@ class ResultStore:
         stored = self._con.execute(
             "SELECT value FROM meta WHERE name = 'schema_version'").fetchone()[0]
         if int(stored) != SCHEMA_VERSION:
+            self._con.close()
             raise ParameterError(f"results store {self.path!r} has schema version {stored}, "
                                  f"this vibrogym reads version {SCHEMA_VERSION}")
         self._commit = git_commit()

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from vibrogym.errors import ParameterError
+
 
 def element_matrices(length: float, EA: float, EI: float, rhoA: float, angle: float):
     """Global-frame stiffness and consistent mass (6x6) of one frame element.
@@ -86,7 +88,7 @@ def segment_mesh(breakpoints, n_elements: int) -> np.ndarray:
     bp = np.unique(np.asarray(breakpoints, dtype=float))  # coinciding breakpoints merge
     lengths = np.diff(bp)
     if n_elements < lengths.size:
-        raise ValueError(
+        raise ParameterError(
             f"n_elements = {n_elements} is too small: the limb has {lengths.size} segments"
         )
     counts = np.ones(lengths.size, dtype=int)

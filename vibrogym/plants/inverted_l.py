@@ -114,6 +114,8 @@ class InvertedLParams:
                      "pzt_thickness", "pzt_modulus", "pzt_density", "pzt_permittivity",
                      "patch_length"):
             check_range(name, getattr(self, name), np.finfo(float).tiny, np.inf)
+        check_range("patch_gap", self.patch_gap, 0.0, np.inf, unit="m")
+        check_range("pzt_poisson", self.pzt_poisson, 0.0, 0.4999)
         for limb, start, length in (("vertical", self.vertical_patch_start, self.vertical_length),
                                     ("horizontal", self.horizontal_patch_start,
                                      self.horizontal_length)):

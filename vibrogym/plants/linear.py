@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-from vibrogym.errors import ShapeError
+from vibrogym.errors import ParameterError, ShapeError
 
 
 def as_matrix(name: str, value, rows: int | None, cols: int | None) -> np.ndarray:
@@ -205,7 +205,7 @@ class LinearModel:
             return self.E, self.F
         if inputs == "all":
             return np.hstack([self.B, self.E]), np.hstack([self.D, self.F])
-        raise ValueError(f"inputs = {inputs!r} is not one of ['all', 'd', 'u']")
+        raise ParameterError(f"inputs = {inputs!r} is not one of ['all', 'd', 'u']")
 
     # -- conversion ----------------------------------------------------------------------
     def discretize(self, dt: float) -> DiscreteModel:
@@ -215,7 +215,7 @@ class LinearModel:
         disturbance channel is held over the sample interval like the control input.
         """
         if not np.isfinite(dt) or dt <= 0:
-            raise ValueError(f"dt = {dt!r} s must be a positive finite sample time")
+            raise ParameterError(f"dt = {dt!r} s must be a positive finite sample time")
         n, m, q = self.n_states, self.n_inputs, self.n_disturbances
         big = np.zeros((n + m + q, n + m + q))
         big[:n, :n] = self.A
