@@ -372,9 +372,10 @@ class InvertedLCore(StackedLinearCore):
         """Noise intensities for model-based designs: ``disturbance_std`` (N, of the ZOH-held
         tip force, 0.01 N) and ``sensor_std`` (V): a *fictitious* measurement noise of 1 V
         (the device of Norlander's thesis for its beam LQG designs, ch. 5.3, "R2"; not a
-        value of the inverted-L paper), not the env's true 0.02 V. With the true level the Kalman filter is so fast that the aliased third mode (328 Hz sampled
-        at 200 Hz) and the truncated modes destabilise the loop (measured: closed-loop
-        spectral radius 1.8-2.1 for control weights 0.1-10); with 1 V it is 0.93."""
+        value of the inverted-L paper), not the env's true 0.02 V. With the true level the
+        Kalman filter is so fast that the aliased third mode (328 Hz sampled at 200 Hz) and
+        the truncated modes destabilise the loop (measured: closed-loop spectral radius
+        1.8-2.1 for control weights 0.1-10); with 1 V it is 0.93."""
         return {"disturbance_std": np.array([0.01]), "sensor_std": np.full(2, 1.0)}
 
 
