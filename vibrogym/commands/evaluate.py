@@ -6,6 +6,7 @@ import math
 from pathlib import Path
 
 from vibrogym.commands._common import check_env_id, parse_options
+from vibrogym.errors import ParameterError
 
 
 def add_parser(sub):
@@ -33,6 +34,9 @@ def run(args) -> int:
         from vibrogym.agents.saved_agent import SavedAgent
 
         SavedAgent.load(args.controller)  # refuses anything that is not a saved agent
+        if options:
+            raise ParameterError(f"--option {sorted(options)} applies to baselines; a saved "
+                                 f"agent takes no design options")
         spec = ControllerSpec(label=Path(args.controller).name, agent=str(Path(args.controller).resolve()))
     else:
         spec = ControllerSpec(label=args.controller, baseline=args.controller, options=options)
