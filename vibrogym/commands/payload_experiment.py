@@ -20,6 +20,8 @@ Reported per run (noise-free sensor signals, ``info["sensor_true"]``):
 
 from __future__ import annotations
 
+import argparse
+
 import math
 
 import gymnasium as gym
@@ -157,7 +159,8 @@ def add_parser(sub):
                    help="offline grid: the paper's 160 systems or a 20-system subset")
     p.add_argument("--cache-dir", default=None,
                    help="offline-table cache (default $VIBROGYM_CACHE or ~/.cache/vibrogym)")
-    p.add_argument("--no-alqg", action="store_true", help="skip the ALQG run")
+    p.add_argument("--alqg", action=argparse.BooleanOptionalAction, default=True,
+                   help="run the ALQG (default: on; --no-alqg skips it)")
     return p
 
 
@@ -167,7 +170,7 @@ def run(args) -> int:
           f"grid {args.grid}")
     rows, table = run_experiment(args.payloads, episode_length_s=args.episode_length_s,
                                  seed=args.seed, windows=args.windows, grid=grid,
-                                 cache=args.cache_dir, alqg=not args.no_alqg)
+                                 cache=args.cache_dir, alqg=args.alqg)
     print(f"offline table: {table.n_classes} classes for {len(table.member_labels)} systems "
           f"(N tried {int(table.classes_tried[0])}..{int(table.classes_tried[-1])}), "
           f"{'loaded from cache' if table.loaded_from_cache else 'built'}")

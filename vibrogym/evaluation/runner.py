@@ -135,18 +135,19 @@ def score_episode(ep, env, open_loop_outputs=None, hints=None) -> dict[str, floa
     return metrics
 
 
-def run_job(job: Job, save_series: bool = False):
-    """Play one job; return ``(metrics, series, timings)``.
-
-    ``metrics`` is the flat dict of :func:`~vibrogym.evaluation.metrics.episode_metrics`
-    plus ``return`` (the episode return), ``terminated`` (1.0 if the episode ended by a
-    physical failure) and the controller's numeric ``episode_info`` entries
-    (``info_<name>``). ``series`` holds ``outputs``, ``commands``, ``rewards`` (and the
-    open-loop outputs) when ``save_series``.
-    """
+def _play_and_score(job: Job, save_series: bool):
+    """Play the job, score it, and close its env whatever happens."""
     t0 = time.perf_counter()
     env, ep, hints, wall = _episode(job, lambda env: make_controller(job, env))
     design_s = time.perf_counter() - t0 - wall
+    try:
+        return _score_job(job, env, ep, hints, save_series), design_s, wall
+    finally:
+        env.close()
+
+
+def _score_job(job: Job, env, ep, hints, save_series: bool):
+    """Metrics and (optionally) the time series of a played job (see :func:`run_job`)."""
     y, u = _signals(ep, hints)
     modes = hints.get("mode_freqs_hz")
     y_open = None
@@ -168,7 +169,19 @@ def run_job(job: Job, save_series: bool = False):
                   "fs": np.asarray(fs), "mode_freqs_hz": np.asarray([] if modes is None else modes)}
         if y_open is not None:
             series["open_loop_outputs"] = y_open
-    env.close()
+    return metrics, series
+
+
+def run_job(job: Job, save_series: bool = False):
+    """Play one job; return ``(metrics, series, timings)``.
+
+    ``metrics`` is the flat dict of :func:`~vibrogym.evaluation.metrics.episode_metrics`
+    plus ``return`` (the episode return), ``terminated`` (1.0 if the episode ended by a
+    physical failure) and the controller's numeric ``episode_info`` entries
+    (``info_<name>``). ``series`` holds ``outputs``, ``commands``, ``rewards`` (and the
+    open-loop outputs) when ``save_series``.
+    """
+    (metrics, series), design_s, wall = _play_and_score(job, save_series)
     return metrics, series, {"design_s": design_s, "episode_s": wall}
 
 

@@ -173,6 +173,7 @@ def schroeder_multisine(n_samples: int, fs: float, f_band, amplitude: float,
     lo, hi = float(f_band[0]), float(f_band[1])
     check_range("f_band[1]", hi, lo, fs / 2, "Hz")
     amplitude = check_range("amplitude", amplitude, 0.0, np.inf)
+    n_channels = int(check_range("n_channels", n_channels, 1, 1024))
     k = np.arange(1, period // 2)
     k = k[(k * fs / period >= lo) & (k * fs / period <= hi)]
     if k.size == 0:
