@@ -35,10 +35,9 @@ with open(log, "a") as f:
     for job in store.pending(jobs):
         f.write(f"{job.seed}\\n")
         f.flush()
-        t0 = time.time()
         time.sleep(pause)
         store.record(job, {"seed": job.seed, "settling_time_s": float("inf")},
-                     series={"y": np.full(200, float(job.seed))}, started_at=t0)
+                     series={"y": np.full(200, float(job.seed))})
 """
 
 
@@ -69,8 +68,8 @@ def count(db):
 def test_kill_9_mid_run_then_resume_gives_every_job_exactly_once(tmp_path):
     n, db = 40, tmp_path / "r.sqlite"
     proc = spawn(tmp_path, n, pause=0.03)
-    deadline = time.time() + 60
-    while count(db) < 8 and proc.poll() is None and time.time() < deadline:
+    deadline = time.monotonic() + 60
+    while count(db) < 8 and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.01)
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=30)
