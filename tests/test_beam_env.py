@@ -67,14 +67,6 @@ def test_invalid_parameters_raise_named_errors(kwargs, match):
         gym.make(ENV_ID, **kwargs)
 
 
-def test_unknown_keywords_raise_type_error():
-    with pytest.raises(TypeError, match="tip_mass"):
-        gym.make(ENV_ID, tip_mass=0.01)
-    env = gym.make(ENV_ID)
-    with pytest.raises(TypeError, match="bogus"):
-        env.reset(options={"bogus": 1})
-
-
 def test_design_models_published_not_the_simulation():
     env = gym.make(ENV_ID).unwrapped
     for name in ("method1", "method2", "subspace"):

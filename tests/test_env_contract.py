@@ -133,9 +133,9 @@ def test_bad_actions_rejected_and_saturation_flagged(env_id):
         env.step(bad)
     with pytest.raises(ActionError, match="shape"):
         env.step(np.zeros(m + 1))
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match="no_such_option"):  # unknown keyword, named
         gym.make(env_id, no_such_option=1)
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match="no_such_key"):  # unknown scenario key, named
         env.reset(options={"no_such_key": 1})
 
 

@@ -76,14 +76,6 @@ def test_invalid_parameters_raise_named_errors(kwargs, match):
         gym.make(ENV_ID, **kwargs)
 
 
-def test_unknown_keywords_raise_type_error():
-    with pytest.raises(TypeError, match="payload"):
-        gym.make(ENV_ID, payload=0.01)
-    env = gym.make(ENV_ID)
-    with pytest.raises(TypeError, match="bogus"):
-        env.reset(options={"bogus": 1})
-
-
 def test_design_model_is_nominal_not_episode_truth():
     env = gym.make(ENV_ID, tip_mass=0.002)
     env.reset(seed=0, options={"tip_mass": 0.02})
