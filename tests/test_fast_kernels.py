@@ -90,3 +90,19 @@ def test_noise_widths_draw_only_what_is_used():
     ns.assign(np.array([1]), [np.random.default_rng(1)], np.array([2]))
     first = ns.draw()
     np.testing.assert_array_equal(first[1, :2], np.random.default_rng(1).standard_normal((block, 2))[0])
+
+
+def test_noise_stream_runs_on_across_resets_without_a_new_seed():
+    """A reset that keeps the generator and width continues the block (nothing drawn is
+    thrown away); a new generator starts a new block."""
+    block = 8
+    ns = NoiseStreams(2, 2, block)
+    rngs = [np.random.default_rng(5), np.random.default_rng(6)]
+    ns.assign(np.arange(2), rngs)
+    ref = np.random.default_rng(6).standard_normal((2 * block, 2))
+    got = [ns.draw()[1].copy() for _ in range(3)]
+    ns.assign(np.array([1]), [rngs[1]])  # copy 1 resets, same generator: runs on
+    got += [ns.draw()[1].copy() for _ in range(2 * block - 3)]
+    np.testing.assert_array_equal(np.array(got), ref)
+    ns.assign(np.array([1]), [np.random.default_rng(6)])  # a new seed: a new stream
+    np.testing.assert_array_equal(ns.draw()[1], ref[0])

@@ -24,7 +24,8 @@ from vibrogym.errors import ActionError
 
 #: Standard normals are drawn per copy in blocks of this many steps (amortises the Python
 #: call into the generator; part of the seeded stream definition, so changing it changes
-#: trajectories and needs an env version bump).
+#: trajectories and needs an env version bump). A copy's stream runs on across resets
+#: without a new seed (:meth:`NoiseStreams.assign`).
 NOISE_BLOCK_STEPS = 256
 
 #: Actions with at most this many entries are range-checked on Python floats (faster than
@@ -102,20 +103,32 @@ class NoiseStreams:
         self._make_views()
 
     def assign(self, idx, rngs, widths=None) -> None:
-        """Give copies ``idx`` their generators and noise widths (at reset); their next draw
-        refills."""
+        """Give copies ``idx`` their generators and noise widths (at reset).
+
+        A copy that keeps its generator (a reset without a new seed) and its width goes on
+        reading the block it holds: its stream runs on across episodes, as one stream per
+        seeding, and nothing drawn is thrown away (copies that touch down after a few tens
+        of steps would otherwise draw a whole block per episode). A copy with a new
+        generator or a new width refills at its next draw.
+        """
         idx = np.atleast_1d(idx)
+        widths = (np.full(idx.size, self.dim, dtype=np.intp) if widths is None
+                  else np.minimum(widths, self.dim))
+        fresh = [i for i, rng, w in zip(idx.tolist(), rngs, widths.tolist())
+                 if rng is not self._rngs[i] or w != self._width[i]]
         for i, rng in zip(idx.tolist(), rngs):
             self._rngs[i] = rng
-        self._width[idx] = self.dim if widths is None else np.minimum(widths, self.dim)
+        self._width[idx] = widths
         wmax = int(self._width.max())
         if wmax != self._cbuf.shape[2]:
             self._alloc(wmax)
-        if idx.size == self._rows.size and (idx.size == 1 or np.unique(idx).size == idx.size):
-            self._common = self.block  # all copies restart together: shared position
+        if not fresh:
+            return
+        if len(fresh) == self._rows.size and len(set(fresh)) == len(fresh):
+            self._common = self.block  # all copies start new streams together: shared position
         else:
             self._split()
-            self._pos[idx] = self.block
+            self._pos[fresh] = self.block
 
     def _split(self) -> None:
         """Leave the shared-position fast path (copies are about to drift apart)."""
