@@ -188,8 +188,11 @@ class AMBSpindleCore(BatchedCore):
         self._mats = None
         self._use_kernel = self._kernel_ready = False
         self._reward1 = np.empty(1)
-        self._rigid = [0, 1, 3, 4]  # translation and tilt of both planes
-        self._rigid_map = np.linalg.inv(self.sim.Tb[:, self._rigid])  # bearing offsets -> rigid q
+        # bearing offsets (4) -> state (16): translation and tilt of both planes, at rest
+        rigid = [0, 1, 3, 4]
+        self._offset_lift = np.zeros((4, N_STATES))
+        self._offset_lift[:, rigid] = np.linalg.inv(self.sim.Tb[:, rigid]).T
+        self._eq_saturated = np.abs(self.i_eq) > self.params.current_limit
         if self.pd is not None:  # the PD's steady state per unit input, (I - A)^-1 B
             self._pd_gain = np.linalg.solve(np.eye(o) - self.pd._AT.T, self.pd._BT)
 
@@ -276,41 +279,50 @@ class AMBSpindleCore(BatchedCore):
                                               0.0, 1e-4, "m")}
 
     def reset_copies(self, idx, rngs, options):
+        """Restart copies ``idx`` (see the module docstring). Lean on purpose: a policy that
+        touches down resets every few tens of steps, so everything that depends on the
+        copies' rows only is computed for those rows, and the kernel constants only when the
+        unbalance switches on or off."""
         sc = self.default_scenario if options is None else self._resolve(options)
         idx = np.asarray(idx, dtype=np.intp)
         sim = self.sim
-        states = np.tile(sim.s_eq, (idx.size, 1))
-        lim = 0.7 * self.params.touchdown_clearance
-        offsets = np.tile(sc["start_offset"], (idx.size, 1))
+        offsets = sc["start_offset"][None]
         if sc["start_offset_std"] > 0:  # per copy: its own generator (reset only)
+            lim = 0.7 * self.params.touchdown_clearance
             draws = np.array([rng.standard_normal(4) for rng in rngs])
             offsets = np.clip(offsets + sc["start_offset_std"] * draws, -lim, lim)
-        states[:, self._rigid] += offsets @ self._rigid_map.T  # rigid motion, at rest
+        states = sim.s_eq + offsets @ self._offset_lift  # rigid motion, at rest
+        if states.shape[0] != idx.size:
+            states = np.broadcast_to(states, (idx.size, N_STATES))
         sim.reset(idx, states, sc["speed_rpm"], sc["unbalance_kg_m"], sc["unbalance_phase"])
-        gaps = sim.gaps()[idx]
+        gaps = states[:, :N_POS] @ sim._TsT
         if self.pd is not None:  # as if levitated at the start offset (no derivative kick)
             self.pd.xc = self._pd_state()  # the PD works on the packed rows in place
             self.pd.xc[idx] = gaps[..., None] * self._pd_gain  # DecentralizedPD.reset(idx, gaps)
         self._t0[idx] = self._t
-        self._col("std")[idx] = sc["sensor_noise_m"]
+        row = self.sim.packed
+        cols = self._cols
+        row[idx, cols["std"]] = sc["sensor_noise_m"]
         steps = [(int(round(t / self.dt)), f) for t, f in sc["force_steps"]]
-        self.force[idx] = 0.0
+        row[idx, cols["force"]] = 0.0
         for step, f in steps:
             if step == 0:
-                self.force[idx] = f
+                row[idx, cols["force"]] = f
         later = [(step, f) for step, f in steps if step > 0]
-        self.schedule.set("force_step", idx, [step for step, _ in later])
-        self.event_force = grow_columns(self.event_force, len(later), 0.0)
-        self.event_force[idx] = 0.0
-        for j, (_, f) in enumerate(later):
-            self.event_force[idx, j] = f
-        self.command[idx] = 0.0
-        self._col("saturated")[idx] = np.abs(self.i_eq) > self.params.current_limit
-        self.y_true[idx] = gaps
-        self._col("y_meas")[idx] = gaps  # noise enters from the first step on
+        if later or self.event_force.shape[1]:
+            self.schedule.set("force_step", idx, [step for step, _ in later])
+            self.event_force = grow_columns(self.event_force, len(later), 0.0)
+            self.event_force[idx] = 0.0
+            for j, (_, f) in enumerate(later):
+                self.event_force[idx, j] = f
+        row[idx, cols["command"]] = 0.0
+        row[idx, cols["saturated"]] = self._eq_saturated
+        row[idx, cols["y_true"]] = gaps
+        row[idx, cols["y_meas"]] = gaps  # noise enters from the first step on
         self.window.buf[idx] = gaps[:, None, :]
         self.schedule.recount(self.k)
-        self._const = self._kernel_constants()
+        if self._const is None or self._const[10] != float(sim._has_unbalance):
+            self._const = self._kernel_constants()
         if sim._shared is not None and (self._mats is None or self._mats[0] is not sim._shared):
             Mz, Gu, g = sim._shared
             self._mats = (sim._shared, fast.amb_matrices(sim._P, Mz, Gu, g, sim._TbT, sim._TsT,
@@ -319,7 +331,6 @@ class AMBSpindleCore(BatchedCore):
                             and sim._tau != 0)
         self._kernel_ready = (self._use_kernel and self.obs_window == 1 and self.num_envs == 1
                               and sim._shared is not None and self._mats[0] is sim._shared)
-        self._speeds = sim.speed_rpm.tolist()
 
     # -- dynamics ------------------------------------------------------------------------
     def step(self, action, noise):
@@ -410,7 +421,7 @@ class AMBSpindleCore(BatchedCore):
         out = {"time": np.float64((self._t - int(self._t0[i])) * self.dt), "gap_true": row[yt],
                "current_command": row[cmd], "coil_current": row[2 * N_POS:N_STATES],
                "current_saturated": row[sat] != 0.0, "external_force": row[force],
-               "speed_rpm": self._speeds[i], "touchdown": td,
+               "speed_rpm": float(self.sim.speed_rpm[i]), "touchdown": td,
                "termination_reason": "touchdown" if td else ""}
         if self.expose_state:
             out["state"] = row[:N_STATES]

@@ -192,11 +192,10 @@ class NoiseStreams:
         if frozen is None:
             out = self._cbuf[self._rows, self._pos]
             self._pos += 1
-        else:
-            live = ~frozen
-            out = np.zeros((self._rows.size, self._cbuf.shape[2]))
-            out[live] = self._cbuf[self._rows[live], self._pos[live]]
-            self._pos[live] += 1
+        else:  # (a frozen copy may sit at the end of its block: read a valid row, zero it)
+            out = self._cbuf[self._rows, np.minimum(self._pos, self.block - 1)]
+            out[frozen] = 0.0
+            self._pos += ~frozen
         if (self._pos == self._pos[0]).all():
             self._common = int(self._pos[0])  # lined up again: back to the fast path
         return out

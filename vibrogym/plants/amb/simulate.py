@@ -163,6 +163,7 @@ class AMBSimulator:
         self._clear2 = p.touchdown_clearance**2
         self._mid = (np.arange(self.substeps) + 0.5) * self.h  # sub-step midpoints (s)
         self._has_unbalance = False
+        self._shared_speed = None  # the speed of all copies while they share one (rpm)
         self.set_speed(np.arange(self.n), np.zeros(self.n))
 
     # -- packed per-copy arrays (views of `packed`; assignment writes into it) -------------
@@ -181,8 +182,8 @@ class AMBSimulator:
         self.packed[:, PACKED["touchdown"]] = value
 
     def _update_unbalance(self) -> None:
-        self.packed[:, PACKED["unb_amp"]] = self.unbalance * self.omega**2
-        self._has_unbalance = bool(np.any(self.unbalance * self.omega != 0))
+        amp = np.multiply(self.unbalance, np.square(self.omega), out=self.packed[:, PACKED["unb_amp"]])
+        self._has_unbalance = bool(amp.any())
         self._zT[N_STATES + 4:N_STATES + 6] = 0.0  # unbalance rows (refilled if any)
 
     # -- propagators -----------------------------------------------------------------------
@@ -209,46 +210,54 @@ class AMBSimulator:
     def set_speed(self, idx, speed_rpm, _unbalance: bool = True) -> None:
         """Set the rotation speed (rpm, 0-10000) of copies ``idx``."""
         idx = np.atleast_1d(np.asarray(idx, dtype=int))
-        speed = np.broadcast_to(np.asarray(speed_rpm, dtype=float), idx.shape)
-        if not np.all((speed >= 0) & (speed <= MAX_SPEED_RPM)):
-            raise ParameterError(f"speed_rpm = {speed.tolist()} rpm is outside the allowed "
-                                 f"range [0, {MAX_SPEED_RPM:g}] rpm")
-        self.speed_rpm[idx] = speed
-        self.omega[idx] = rpm_to_rad_s(speed)
+        if np.ndim(speed_rpm) == 0 and float(speed_rpm) == self._shared_speed:
+            # fast path (a reset at the speed all copies share, checked when it was set)
+            self.speed_rpm[idx] = speed_rpm
+            self.omega[idx] = float(rpm_to_rad_s(speed_rpm))
+        else:
+            speed = np.broadcast_to(np.asarray(speed_rpm, dtype=float), idx.shape)
+            if not np.all((speed >= 0) & (speed <= MAX_SPEED_RPM)):
+                raise ParameterError(f"speed_rpm = {speed.tolist()} rpm is outside the allowed "
+                                     f"range [0, {MAX_SPEED_RPM:g}] rpm")
+            self.speed_rpm[idx] = speed
+            self.omega[idx] = rpm_to_rad_s(speed)
+            first = float(self.speed_rpm[0])
+            if np.all(self.speed_rpm == first):
+                self._shared = self._propagators(first)
+                self._shared_T = self._cache[("T", first)]
+                self._shared_speed = first
+            else:  # per-copy propagators (filled at reset only; cached per distinct speed)
+                self._shared = None
+                self._shared_speed = None
+                for i, sp in enumerate(self.speed_rpm):
+                    self._Mz[i], self._Gu[i], self._g0vec[i] = self._propagators(sp)
         if _unbalance:
             self._update_unbalance()
-        first = float(self.speed_rpm[0])
-        if np.all(self.speed_rpm == first):
-            self._shared = self._propagators(first)
-            self._shared_T = self._cache[("T", first)]
-        else:  # per-copy propagators (filled at reset only; cached per distinct speed)
-            self._shared = None
-            for i, sp in enumerate(self.speed_rpm):
-                self._Mz[i], self._Gu[i], self._g0vec[i] = self._propagators(sp)
 
     def reset(self, idx, state=None, speed_rpm=0.0, unbalance_kg_m=0.0, phase=0.0) -> None:
         """Restart copies ``idx`` at ``state`` ((k, 16); default the equilibrium)."""
         idx = np.atleast_1d(np.asarray(idx, dtype=int))
         self.set_speed(idx, speed_rpm, _unbalance=False)
         if state is None:
-            self.state[idx] = self.s_eq
+            state = np.broadcast_to(self.s_eq, (idx.size, N_STATES))
         else:
             state = np.asarray(state, dtype=float)
             if state.shape[-1] != N_STATES:
                 raise ShapeError(f"state has shape {state.shape}, expected (k, {N_STATES})")
-            self.state[idx] = state
+        self.state[idx] = state
         self.unbalance[idx] = unbalance_kg_m
         self._update_unbalance()
         self.theta[idx] = phase
         self.time[idx] = 0.0
         self.packed[idx, PACKED["touchdown"]] = 0.0
-        self._r_prev[idx] = self._magnet_residual(self.state[idx])
+        self._r_prev[idx] = self._magnet_residual(state)
 
     # -- forces --------------------------------------------------------------------------
     def _magnet_residual(self, s: np.ndarray) -> np.ndarray:
         """Exact pair forces minus their linearisation ``k_i i + K_x x`` at the bearings (n, 4)."""
         x = s[:, :N_POS] @ self._TbT
-        np.clip(x, -0.95 * self._g0, 0.95 * self._g0, out=x)
+        lim = 0.95 * self._g0
+        np.minimum(np.maximum(x, -lim, out=x), lim, out=x)  # (np.clip's wrapper costs more)
         i = s[:, 2 * N_POS:]
         return pair_force(i, x, self._k, self._i0, self._g0) - self._ki * i - self._kx * x
 
