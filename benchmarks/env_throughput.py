@@ -89,6 +89,43 @@ def _state_dim(core) -> int:
     return int(dim) if dim is not None else int(core.x.shape[-1])
 
 
+def _work_roofline(core, k: int, rng):
+    """The bare numpy products one step of ``core`` performs, same shapes, preallocated
+    outputs (the arithmetic floor of the env, where the plain roofline is not): the stacked
+    product ``M' [a; f; x]`` of a linear core, or the AMB's sub-steps (per sub-step the
+    magnet-coordinate product ``P' s`` and the propagator product ``Mz' z``)."""
+    import numpy as np
+    n = core.num_envs
+    if hasattr(core, "_MT"):  # StackedLinearCore: (out rows, in rows) @ (in rows, n)
+        shapes = [core._MT.shape]
+    else:
+        sim = core.sim
+        shapes = [sim._PT.shape, sim._shared_T[0].shape] * sim.substeps
+    mats = [(rng.standard_normal(sh) / sh[1], rng.standard_normal((sh[1], n)), np.empty((sh[0], n)))
+            for sh in shapes]
+
+    def run():
+        for _ in range(k):
+            for M, z, out in mats:
+                np.matmul(M, z, out=out)
+    return run
+
+
+def _noise_loop(venv, k: int):
+    """Drawing the vector env's per-copy seeded noise alone (its widths, its generators)."""
+    import numpy as np
+    from vibrogym.envs.batched import NoiseStreams
+    n = venv.num_envs
+    streams = NoiseStreams(n, venv.core.noise_dim)
+    streams.assign(np.arange(n), [np.random.default_rng(i) for i in range(n)],
+                   venv.core.noise_widths(np.arange(n)))
+
+    def run():
+        for _ in range(k):
+            streams.draw()
+    return run
+
+
 def measure(env_ids, repeats: int, steps: int, sync_max: int) -> dict:
     """All measurements of one process (see the module docstring)."""
     import gymnasium as gym
@@ -146,7 +183,8 @@ def measure(env_ids, repeats: int, steps: int, sync_max: int) -> dict:
                 for _ in range(k):
                     x @ Ad.T + u @ Bd.T
             fns = {"native": _vector_loop(venv, acts), "cartpole_vec": _vector_loop(cvec, cacts),
-                   "roofline": roofline}
+                   "roofline": roofline, "work": _work_roofline(venv.core, k, rng),
+                   "noise": _noise_loop(venv, k)}
             sync_k = 0
             if n <= sync_max and not quiet:
                 sync = gym.make_vec(env_id, num_envs=n, vectorization_mode="sync")
@@ -156,7 +194,8 @@ def measure(env_ids, repeats: int, steps: int, sync_max: int) -> dict:
             t = _median_rounds(fns, repeats)
             row = {"N": n, "state_dim": nx, "noise_free": quiet,
                    "native_us": t["native"] / k * 1e6, "cartpole_vec_us": t["cartpole_vec"] / k * 1e6,
-                   "roofline_us": t["roofline"] / k * 1e6,
+                   "roofline_us": t["roofline"] / k * 1e6, "work_us": t["work"] / k * 1e6,
+                   "noise_us": t["noise"] / k * 1e6,
                    "sync_us": t["sync"] / sync_k * 1e6 if sync_k else None}
             rows.append(row)
             venv.close()
@@ -183,16 +222,21 @@ def tables(label: str, res: dict) -> str:
         lines.append(f"| {env_id} | {r['state_dim']} | {r['env_us']:.1f} | {r['cartpole_us']:.1f} | "
                      f"{r['cartpole_us'] / r['env_us']:.2f} | {r['dt'] / (r['env_us'] * 1e-6):.0f} |")
     lines += ["", "Native vector env (M env-steps/s; % roofline = roofline time / env time, "
-              "target >= 50 % at N = 1024; x Sync = SyncVectorEnv time / native time, target >= 20):",
-              "", "| env | N | native M steps/s | roofline M steps/s | % roofline | CartPoleVectorEnv "
-              "M steps/s | x CartPoleVectorEnv | x SyncVectorEnv |", "|---|---|---|---|---|---|---|---|"]
+              "target >= 50 % at N = 1024; % work = the env's own bare products "
+              "(`_work_roofline`) / env time; noise % = drawing the per-copy noise alone / roofline "
+              "time; x Sync = SyncVectorEnv time / native time, target >= 20):",
+              "", "| env | N | native M steps/s | roofline M steps/s | % roofline | % work | noise % "
+              "of roofline | CartPoleVectorEnv M steps/s | x CartPoleVectorEnv | x SyncVectorEnv |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for env_id, rows in res["vector"].items():
         for r in rows:
             n = r["N"]
             label = f"{n} (noise-free)" if r.get("noise_free") else f"{n}"
             lines.append(
                 f"| {env_id} | {label} | {n / r['native_us']:.3f} | {n / r['roofline_us']:.3f} | "
-                f"{100 * r['roofline_us'] / r['native_us']:.0f} % | {n / r['cartpole_vec_us']:.3f} | "
+                f"{100 * r['roofline_us'] / r['native_us']:.0f} % | "
+                f"{100 * r['work_us'] / r['native_us']:.0f} % | "
+                f"{100 * r['noise_us'] / r['roofline_us']:.0f} % | {n / r['cartpole_vec_us']:.3f} | "
                 f"{r['cartpole_vec_us'] / r['native_us']:.2f} | "
                 f"{_fmt(r['sync_us'] / r['native_us'] if r['sync_us'] else None, '.1f')} |")
     return "\n".join(lines) + "\n"

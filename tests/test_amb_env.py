@@ -92,3 +92,17 @@ def test_design_interface_and_render():
     np.testing.assert_allclose(env.action_scale, 0.5)
     frame = env.render()
     assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+
+
+def test_noise_free_copies_draw_no_normals():
+    """Without sensor and process noise a copy consumes no normals (noise width 0) and its
+    trajectory does not depend on the seed; a noisy copy draws all 8 per step."""
+    quiet = AMBSpindleVectorEnv(2, scenario="offset", sensor_noise_m=0.0, episode_length_s=0.01)
+    quiet.reset(seed=[0, 7])
+    assert quiet._noise._width.tolist() == [0, 0]
+    for _ in range(10):
+        obs, *_ = quiet.step(np.full((2, 4), 0.1, dtype=np.float32))
+    np.testing.assert_array_equal(obs[0], obs[1])
+    noisy = AMBSpindleVectorEnv(1, scenario="offset", episode_length_s=0.01)
+    noisy.reset(seed=0)
+    assert noisy._noise._width.tolist() == [8]

@@ -332,6 +332,15 @@ class AMBSpindleCore(BatchedCore):
         self._kernel_ready = (self._use_kernel and self.obs_window == 1 and self.num_envs == 1
                               and sim._shared is not None and self._mats[0] is sim._shared)
 
+    def noise_widths(self, idx):
+        """Normals per step of copies ``idx``: all 8 (4 sensor, 4 process-force) if the copy's
+        scenario has sensor noise or the env a process force, none if neither (the
+        trajectory then does not depend on them; the seeded streams of noisy copies are
+        unchanged)."""
+        idx = np.atleast_1d(idx)
+        noisy = (self.noise_std[idx, 0] > 0) | (self.force_noise > 0)
+        return np.where(noisy, self.noise_dim, 0).astype(np.intp)
+
     # -- dynamics ------------------------------------------------------------------------
     def step(self, action, noise):
         sched = self.schedule
