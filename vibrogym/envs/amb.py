@@ -290,7 +290,7 @@ class AMBSpindleCore(BatchedCore):
         if sc["start_offset_std"] > 0:  # per copy: its own generator (reset only)
             lim = 0.7 * self.params.touchdown_clearance
             draws = np.array([rng.standard_normal(4) for rng in rngs])
-            offsets = np.clip(offsets + sc["start_offset_std"] * draws, -lim, lim)
+            offsets = np.minimum(np.maximum(offsets + sc["start_offset_std"] * draws, -lim), lim)
         states = sim.s_eq + offsets @ self._offset_lift  # rigid motion, at rest
         if states.shape[0] != idx.size:
             states = np.broadcast_to(states, (idx.size, N_STATES))

@@ -210,10 +210,10 @@ class AMBSimulator:
     def set_speed(self, idx, speed_rpm, _unbalance: bool = True) -> None:
         """Set the rotation speed (rpm, 0-10000) of copies ``idx``."""
         idx = np.atleast_1d(np.asarray(idx, dtype=int))
-        if np.ndim(speed_rpm) == 0 and float(speed_rpm) == self._shared_speed:
+        if isinstance(speed_rpm, (float, int)) and speed_rpm == self._shared_speed:
             # fast path (a reset at the speed all copies share, checked when it was set)
             self.speed_rpm[idx] = speed_rpm
-            self.omega[idx] = float(rpm_to_rad_s(speed_rpm))
+            self.omega[idx] = self._shared_omega
         else:
             speed = np.broadcast_to(np.asarray(speed_rpm, dtype=float), idx.shape)
             if not np.all((speed >= 0) & (speed <= MAX_SPEED_RPM)):
@@ -225,7 +225,7 @@ class AMBSimulator:
             if np.all(self.speed_rpm == first):
                 self._shared = self._propagators(first)
                 self._shared_T = self._cache[("T", first)]
-                self._shared_speed = first
+                self._shared_speed, self._shared_omega = first, float(rpm_to_rad_s(first))
             else:  # per-copy propagators (filled at reset only; cached per distinct speed)
                 self._shared = None
                 self._shared_speed = None
