@@ -20,8 +20,14 @@ import pytest
 import yaml
 
 import vibrogym
-from vibrogym.agents.hyperparams import (LinearSchedule, from_dict, load_config, parse_number,
-                                         parse_schedule)
+from vibrogym.agents.hyperparams import (
+    CONFIG_DIR,
+    LinearSchedule,
+    from_dict,
+    load_config,
+    parse_number,
+    parse_schedule,
+)
 from vibrogym.envs import ENV_IDS
 from vibrogym.errors import ParameterError
 
@@ -112,7 +118,7 @@ def test_yaml_default_merge_and_overrides(tmp_path):
 
 def test_shipped_configs_are_valid_for_every_env():
     for algo in ALGOS:
-        data = yaml.safe_load((ROOT / "configs" / "agents" / f"{algo}.yml").read_text())
+        data = yaml.safe_load((CONFIG_DIR / f"{algo}.yml").read_text())
         for env_id in ENV_IDS:
             assert env_id in data, (algo, env_id)  # complete blocks: rl-zoo3 does not merge
             c = load_config(algo, env_id)
@@ -184,7 +190,11 @@ def test_sb3_adapter_matches_single_envs_and_autoresets(sb3):
 def test_sb3_adapter_attributes_and_methods(sb3):
     from stable_baselines3.common.monitor import Monitor
 
-    from vibrogym.agents.sb3_vec_env import make_sb3_vec_env, VibroVecEnv, make_native_vec_env
+    from vibrogym.agents.sb3_vec_env import (
+        VibroVecEnv,
+        make_native_vec_env,
+        make_sb3_vec_env,
+    )
 
     venv = VibroVecEnv(make_native_vec_env(ENV, 3, SHORT), info_keys=("tip_mass",))
     assert venv.get_attr("dt") == [0.005] * 3 and venv.get_attr("dt", indices=[1]) == [0.005]
@@ -236,7 +246,11 @@ def test_smoke_training_writes_an_agent(trained, algo):
 
 @pytest.mark.parametrize("algo", ALGOS)
 def test_save_load_round_trip_gives_identical_actions(trained, algo):
-    from vibrogym.agents.saved_agent import AgentController, ObsNormalization, SavedAgent
+    from vibrogym.agents.saved_agent import (
+        AgentController,
+        ObsNormalization,
+        SavedAgent,
+    )
 
     r = trained[algo]
     live = AgentController(r.model, ObsNormalization.from_vec_normalize(r.model.get_vec_normalize_env()))
@@ -346,7 +360,7 @@ def test_cli_train_records_the_seed(sb3, tmp_path, capsys):
 def test_rl_zoo3_trains_a_vibrogym_env(sb3, tmp_path):
     pytest.importorskip("rl_zoo3")
     cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", ENV,
-           "--gym-packages", "vibrogym", "-conf", str(ROOT / "configs" / "agents" / "ppo.yml"),
+           "--gym-packages", "vibrogym", "-conf", str(CONFIG_DIR / "ppo.yml"),
            "-n", "2048", "--seed", "0", "--eval-freq", "-1", "--log-folder", str(tmp_path),
            "-params", "n_envs:2", "n_steps:512", "n_epochs:1", "--env-kwargs", "episode_length_s:0.5"]
     r = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path, timeout=120,
@@ -386,15 +400,15 @@ def test_reference_training_beats_the_open_loop(sb3, tmp_path, algo, steps, marg
 
 
 def test_committed_reference_agents_load_and_replay_their_metrics():
-    """The agents under agents/ replay exactly the metrics stored in their agent.json."""
+    """The bundled agents (vibrogym/reference_agents/) replay exactly the metrics stored in
+    their agent.json."""
     pytest.importorskip("stable_baselines3")
     from vibrogym.agents.saved_agent import SavedAgent
     from vibrogym.agents.train import default_metrics
     from vibrogym.rollout import rollout
 
-    dirs = sorted(p.parent for p in (ROOT / "agents").glob("*/agent.json"))
-    if not dirs:
-        pytest.skip("no committed agents")
+    dirs = sorted(p.parent for p in (ROOT / "vibrogym" / "reference_agents").glob("*/agent.json"))
+    assert len(dirs) == 7, dirs
     for d in dirs:
         agent = SavedAgent.load(d)
         env = agent.make_env()

@@ -78,8 +78,8 @@ POLICY_KWARGS = {"net_arch", "activation_fn", "log_std_init", "ortho_init", "squ
 NORMALIZE_KWARGS = {"norm_obs", "norm_reward", "clip_obs", "clip_reward", "epsilon"}
 RESERVED = {"policy", "n_envs", "n_timesteps", "normalize", "policy_kwargs", "env_kwargs"}
 
-#: The shipped configs (``configs/agents/<algo>.yml`` at the repository root).
-CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs" / "agents"
+#: The shipped configs (``vibrogym/configs/agents/<algo>.yml``, package data).
+CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs" / "agents"
 
 _NUMBER = re.compile(r"^[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?$")
 
@@ -295,7 +295,7 @@ def from_dict(algo: str, env_id: str, block: dict, source: str = "") -> AgentCon
 
 def load_config(algo: str, env_id: str, path: str | Path | None = None) -> AgentConfig:
     """Read the config of ``algo`` on ``env_id`` from ``path`` (default the shipped
-    ``configs/agents/<algo>.yml``): the env's block merged over ``default``."""
+    ``vibrogym/configs/agents/<algo>.yml``): the env's block merged over ``default``."""
     check_algo(algo)
     check_env_id(env_id)
     path = Path(path) if path is not None else CONFIG_DIR / f"{algo}.yml"

@@ -5,7 +5,7 @@ Example::
     vibrogym train --algo ppo --env vibrogym/InvertedL-v0 --total-steps 200000 --seed 1 \\
         --output agents/ppo-InvertedL-v0
 
-Hyper-parameters come from ``configs/agents/<algo>.yml`` (or ``--config``); the flags
+Hyper-parameters come from ``vibrogym/configs/agents/<algo>.yml`` (or ``--config``); the flags
 override ``n_timesteps`` and ``n_envs``. The seed (drawn from the OS when not given) is
 printed and saved in the agent's ``agent.json``. Needs the ``rl`` extra (torch, SB3).
 """
@@ -37,7 +37,7 @@ def add_parser(sub):
     p.add_argument("--algo", required=True, choices=ALGOS, help="the algorithm")
     p.add_argument("--env", required=True, metavar="ID", help="env id, e.g. vibrogym/InvertedL-v0")
     p.add_argument("--config", metavar="PATH", type=Path, default=None,
-                   help="hyper-parameter YAML (default configs/agents/<algo>.yml)")
+                   help="hyper-parameter YAML (default vibrogym/configs/agents/<algo>.yml)")
     p.add_argument("--total-steps", metavar="N", type=_positive_int("--total-steps"), default=None,
                    help="training budget in env steps (default: the config's n_timesteps; "
                         "with --resume: the total including the checkpoint's steps)")

@@ -3,7 +3,7 @@
 * :mod:`~vibrogym.evaluation.metrics`: ``settling_time``, ``modal_amplitude_db``,
   ``modal_attenuation``, ``rms``, ``peak``, ``actuator_stats``, ``lq_cost``,
   ``stability_margins``, ``episode_metrics``.
-* :mod:`~vibrogym.evaluation.suites`: YAML suites (``configs/suites/``) -> jobs.
+* :mod:`~vibrogym.evaluation.suites`: YAML suites (``vibrogym/configs/suites/``) -> jobs.
 * :mod:`~vibrogym.evaluation.store`: SQLite results store, resumable.
 * :mod:`~vibrogym.evaluation.runner`: ``run_job``, ``run_jobs`` (local processes or Ray).
 * :mod:`~vibrogym.evaluation.leaderboard`: Markdown, CSV and HTML tables.

@@ -57,8 +57,9 @@ def make_controller(job: Job, env):
 
 
 def resolve_agent_path(path: str) -> str:
-    """An agent path as given, or relative to the repository root (where the bundled suites'
-    ``agents/...`` entries live) when it does not exist relative to the working directory."""
+    """An agent path as given, or relative to the installed ``vibrogym`` package (where the
+    bundled suites' ``reference_agents/...`` live) when it does not exist relative to the
+    working directory."""
     from pathlib import Path
 
     from vibrogym.evaluation.suites import SUITES_DIR

@@ -1,6 +1,6 @@
 """Benchmark suites: typed, validated scenario configs and their expansion into jobs.
 
-A suite is a YAML file (``configs/suites/<name>.yaml``) that names envs, scenarios,
+A suite is a YAML file (``vibrogym/configs/suites/<name>.yaml``) that names envs, scenarios,
 controllers, seeds and episode lengths. :func:`load_suite` reads and validates it into a
 :class:`Suite`; :func:`expand` turns it into the list of :class:`Job` s a runner plays, each
 with a stable :attr:`Job.key` under which the results store (:mod:`.store`) files it.
@@ -34,7 +34,8 @@ File format
 Only the structure is validated here: scenario ``options`` and ``env_kwargs`` are plain
 dicts that the envs validate on ``reset``/``make``; ``options`` of a baseline go to
 ``vibrogym.baselines.make(name, env, **options)``. Relative agent paths are relative to the
-working directory of the runner. Errors name the field, the value and what is allowed, e.g.
+working directory of the runner, or else to the installed package (the bundled
+``reference_agents/...``, :func:`vibrogym.evaluation.runner.resolve_agent_path`). Errors name the field, the value and what is allowed, e.g.
 ``suites.quick.jobs[2].seeds: 'abc' is not a list of integers``.
 
 YAML 1.1 (PyYAML) reads ``1e6`` as a string; :func:`load_yaml` resolves it as a float, and
@@ -80,8 +81,8 @@ __all__ = [
 #: Env ids a suite may name unless the caller passes its own list (the registry's ids).
 KNOWN_ENV_IDS = ("vibrogym/InvertedL-v0", "vibrogym/ViscoelasticBeam-v0",
                  "vibrogym/AMBSpindle-v0")
-#: Directory of the bundled suites (``configs/suites`` of the source tree).
-SUITES_DIR = Path(__file__).resolve().parents[2] / "configs" / "suites"
+#: Directory of the bundled suites (``vibrogym/configs/suites``, shipped as package data).
+SUITES_DIR = Path(__file__).resolve().parents[1] / "configs" / "suites"
 #: Controller entry meaning "every baseline that applies to the env" (see :func:`expand`).
 ALL_BASELINES = "*"
 #: Version of the job-key recipe; bump it (and say so) if :meth:`Job.config` changes.
@@ -446,7 +447,7 @@ def suite_from_dict(data, name: str, *, env_ids: Iterable[str] | None = KNOWN_EN
 
 
 def available_suites(directory: Path | str = SUITES_DIR) -> list[str]:
-    """Names of the suites in ``directory`` (default: the bundled ``configs/suites``)."""
+    """Names of the suites in ``directory`` (default: the bundled ``vibrogym/configs/suites``)."""
     return sorted(p.stem for p in Path(directory).glob("*.yaml"))
 
 

@@ -1,7 +1,7 @@
 # Quick suite: every baseline on every env, one short episode each, one seed.
 # The README's main command (`vibrogym bench --suite quick`); sized to finish in a few
 # minutes on 2 CPU cores. Scenario options go unchanged to env.reset(options=...), which
-# validates them; "*" stands for every baseline registered for the env; agents/... are the
+# validates them; "*" stands for every baseline registered for the env; reference_agents/... are the
 # committed reference agents (skipped with a note when stable-baselines3 is not installed).
 name: quick
 description: Smoke benchmark - every baseline on every env, one impulse response, seed 0.
@@ -14,7 +14,7 @@ jobs:
   - env: vibrogym/InvertedL-v0
     env_kwargs: {tip_mass: 0.002}
     episode_length_s: 2.56
-    controllers: ["*", agents/ppo-InvertedL-v0, agents/sac-InvertedL-v0, agents/recurrent_ppo-InvertedL-v0]
+    controllers: ["*", reference_agents/ppo-InvertedL-v0, reference_agents/sac-InvertedL-v0, reference_agents/recurrent_ppo-InvertedL-v0]
     scenarios:
       impulse:
         description: tip impulse 1e-3 N s at 0.05 s, 2 g payload
@@ -24,7 +24,7 @@ jobs:
   # Tip impulse on the viscoelastic cantilever (the envs' shared excitation format).
   - env: vibrogym/ViscoelasticBeam-v0
     episode_length_s: 2.0
-    controllers: ["*", agents/ppo-ViscoelasticBeam-v0, agents/sac-ViscoelasticBeam-v0]
+    controllers: ["*", reference_agents/ppo-ViscoelasticBeam-v0, reference_agents/sac-ViscoelasticBeam-v0]
     scenarios:
       impulse:
         description: tip force impulse at 0.01 s
@@ -35,7 +35,7 @@ jobs:
   # baselines replace it (they cancel it exactly and close their own loop).
   - env: vibrogym/AMBSpindle-v0
     episode_length_s: 0.5
-    controllers: ["*", agents/ppo-AMBSpindle-v0, agents/sac-AMBSpindle-v0]
+    controllers: ["*", reference_agents/ppo-AMBSpindle-v0, reference_agents/sac-AMBSpindle-v0]
     scenarios:
       unbalance:
         description: 6000 rpm, unbalance 2e-6 kg m, small random start offset
