@@ -5,11 +5,19 @@
 | ``vibrogym/InvertedL-v0`` | :mod:`vibrogym.envs.inverted_l` |
 | ``vibrogym/ViscoelasticBeam-v0`` | :mod:`vibrogym.envs.beam` |
 | ``vibrogym/AMBSpindle-v0`` | :mod:`vibrogym.envs.amb` |
+
+The registered ``vector_entry_point`` of each id is a small factory (:func:`make_vector_env`)
+that dispatches on the keyword ``backend``: ``"numpy"`` (default) gives the native numpy
+vector env of :data:`ENV_IDS`, ``"torch"`` the :class:`~vibrogym.envs.torch_backend.TorchVectorEnv`
+(linear envs only; torch is imported only then, see ``docs/backends.md``).
 """
 
 from __future__ import annotations
 
 import gymnasium as gym
+from gymnasium.envs.registration import load_env_creator
+
+from vibrogym.errors import ParameterError, check_choice
 
 ENV_IDS = {
     "vibrogym/InvertedL-v0": ("vibrogym.envs.inverted_l:InvertedLEnv",
@@ -20,6 +28,61 @@ ENV_IDS = {
                                "vibrogym.envs.amb:AMBSpindleVectorEnv"),
 }
 
+#: Values of the ``backend`` keyword of ``gym.make_vec(..., vectorization_mode="vector_entry_point")``.
+BACKENDS = ("numpy", "torch")
+
+
+def make_vector_env(env_id: str, num_envs: int = 1, *, backend: str = "numpy", device=None,
+                    **kwargs):
+    """The native vector env of ``env_id`` with ``num_envs`` copies on ``backend``.
+
+    Parameters
+    ----------
+    env_id : a key of :data:`ENV_IDS`.
+    num_envs : number of copies.
+    backend : ``"numpy"`` (default: the env's numpy vector env) or ``"torch"``
+        (:class:`~vibrogym.envs.torch_backend.TorchVectorEnv`, the linear envs only).
+    device : torch device (``"cpu"``, ``"cuda"`` ...; default ``"cpu"``); only with
+        ``backend="torch"``.
+    **kwargs : the vector env's keyword arguments (``autoreset_mode``, ``render_mode``,
+        ``dtype``, the env's configuration).
+    """
+    check_choice("backend", backend, BACKENDS)
+    if backend == "numpy":
+        if device is not None:
+            raise ParameterError(f"device = {device!r} needs backend='torch' (the numpy "
+                                 "backend runs on the host)")
+        return load_env_creator(ENV_IDS[env_id][1])(num_envs=num_envs, **kwargs)
+    try:
+        from vibrogym.envs.torch_backend import TorchVectorEnv  # torch only when asked for
+    except ModuleNotFoundError as exc:
+        if exc.name != "torch":
+            raise
+        raise ModuleNotFoundError("backend='torch' needs PyTorch (pip install torch); the "
+                                  "default backend='numpy' does not", name="torch") from None
+    return TorchVectorEnv(env_id, num_envs, device="cpu" if device is None else device,
+                          **kwargs)
+
+
+def _inverted_l_vector(num_envs: int = 1, **kwargs):
+    """``vector_entry_point`` of ``vibrogym/InvertedL-v0`` (see :func:`make_vector_env`)."""
+    return make_vector_env("vibrogym/InvertedL-v0", num_envs, **kwargs)
+
+
+def _beam_vector(num_envs: int = 1, **kwargs):
+    """``vector_entry_point`` of ``vibrogym/ViscoelasticBeam-v0`` (see :func:`make_vector_env`)."""
+    return make_vector_env("vibrogym/ViscoelasticBeam-v0", num_envs, **kwargs)
+
+
+def _amb_vector(num_envs: int = 1, **kwargs):
+    """``vector_entry_point`` of ``vibrogym/AMBSpindle-v0`` (see :func:`make_vector_env`)."""
+    return make_vector_env("vibrogym/AMBSpindle-v0", num_envs, **kwargs)
+
+
+_VECTOR_FACTORIES = {"vibrogym/InvertedL-v0": "vibrogym.envs:_inverted_l_vector",
+                     "vibrogym/ViscoelasticBeam-v0": "vibrogym.envs:_beam_vector",
+                     "vibrogym/AMBSpindle-v0": "vibrogym.envs:_amb_vector"}
+
 
 def register_envs() -> None:
     """Register every env id with Gymnasium (idempotent).
@@ -27,7 +90,7 @@ def register_envs() -> None:
     ``max_episode_steps`` is None: each env truncates itself at its ``episode_length_s``, so a
     user-chosen length is not overridden by a default ``TimeLimit``.
     """
-    for env_id, (entry, vector_entry) in ENV_IDS.items():
+    for env_id, (entry, _) in ENV_IDS.items():
         if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point=entry, vector_entry_point=vector_entry,
-                         max_episode_steps=None)
+            gym.register(id=env_id, entry_point=entry,
+                         vector_entry_point=_VECTOR_FACTORIES[env_id], max_episode_steps=None)

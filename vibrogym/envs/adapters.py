@@ -14,6 +14,12 @@ truncate themselves (their spec has ``max_episode_steps=None``), so a user-chose
 ``info`` keys (single env: scalars/arrays of one copy; vector env: arrays with a leading
 copy axis and a boolean mask ``_key`` each): the core's keys (see each env's docstring) plus
 ``saturated`` (bool per actuator: the action was clipped to [-1, 1]).
+
+Array hooks of :class:`CoreVectorEnv`: the autoreset and truncation bookkeeping runs on host
+numpy arrays; what touches the core's observations, rewards and actions goes through a few
+small methods (:meth:`CoreVectorEnv._check_action`, ``_to_out``, ``_copy``, ``_zero_where``,
+``_outputs``), which the torch backend (:mod:`vibrogym.envs.torch_backend`) overrides to
+keep those on its device; the step logic itself exists once.
 """
 
 from __future__ import annotations
@@ -195,12 +201,31 @@ class CoreVectorEnv(_DesignAccess, VectorEnv):
         self._t0[idx] = self._t
         self._t_trunc = int(self._t0.min()) + self.core.episode_steps
 
-    def _infos(self, saturated: np.ndarray) -> dict:
+    def _infos(self, saturated) -> dict:
         infos = dict(self.core.info())
         infos["saturated"] = saturated
-        mask = np.ones(self.num_envs, dtype=bool)
+        mask = self._to_out(np.ones(self.num_envs, dtype=bool))
         infos.update({"_" + key: mask for key in infos})
         return infos
+
+    # -- array hooks (numpy here; see the module docstring) -------------------------------
+    #: ``(actions, shape) -> (clipped actions, saturated mask)`` (raises ActionError).
+    _check_action = staticmethod(check_action)
+
+    #: A host numpy array (masks, flags; a new one) as the env returns it (here: itself).
+    _to_out = staticmethod(np.asarray)
+    #: A copy of the core's observations (which it overwrites on the next step).
+    _copy = staticmethod(np.ndarray.copy)
+
+    @staticmethod
+    def _zero_where(reward, mask: np.ndarray):
+        """``reward`` with the entries of the host boolean ``mask`` set to 0."""
+        return np.where(mask, 0.0, reward)
+
+    @staticmethod
+    def _outputs(obs, reward, terminated: np.ndarray, truncated: np.ndarray, infos) -> tuple:
+        """``(obs, rewards, terminations, truncations, infos)`` as :meth:`step` returns them."""
+        return obs.copy(), np.asarray(reward, dtype=np.float64), terminated, truncated, infos
 
     # -- VectorEnv API -------------------------------------------------------------------
     def reset(self, *, seed=None, options: dict | None = None):
@@ -218,13 +243,13 @@ class CoreVectorEnv(_DesignAccess, VectorEnv):
         self._pending[idx] = False
         self._any_pending = bool(self._pending.any())
         self._reset_done = True
-        return (self.core.observe().copy(),
-                self._infos(np.zeros((self.num_envs,) + self.single_action_space.shape, bool)))
+        return (self._copy(self.core.observe()), self._infos(
+            self._to_out(np.zeros((self.num_envs,) + self.single_action_space.shape, bool))))
 
     def step(self, actions):
         if not self._reset_done:
             raise RuntimeError("call reset() before step()")
-        a, saturated = check_action(actions, self.action_space.shape)
+        a, saturated = self._check_action(actions, self.action_space.shape)
         mode = self.metadata["autoreset_mode"]
         pending = self._pending if self._any_pending else None  # (only set in NEXT_STEP)
         reward, terminated = self.core.step(a, self._noise.draw(pending))
@@ -236,25 +261,25 @@ class CoreVectorEnv(_DesignAccess, VectorEnv):
         if pending is not None:
             idx = np.flatnonzero(pending)
             self._restart(idx, None)
-            reward = np.where(pending, 0.0, reward)
+            reward = self._zero_where(reward, pending)
             terminated = terminated & ~pending
             truncated = truncated & ~pending
-            saturated[idx] = False
+            saturated[self._to_out(pending)] = False
         obs = self.core.observe()
         infos = self._infos(saturated)
         if mode == AutoresetMode.SAME_STEP:
             done = terminated | truncated
             if done.any():
-                infos["final_obs"] = obs.copy()
-                infos["_final_obs"] = done.copy()
+                infos["final_obs"] = self._copy(obs)
+                infos["_final_obs"] = self._to_out(done.copy())
                 infos["final_info"] = {k: v for k, v in infos.items() if not k.startswith("final")}
-                infos["_final_info"] = done.copy()
+                infos["_final_info"] = self._to_out(done.copy())
                 self._restart(np.flatnonzero(done), None)
                 obs = self.core.observe()
         elif mode == AutoresetMode.NEXT_STEP:
             self._pending = terminated | truncated
             self._any_pending = bool(self._pending.any())
-        return obs.copy(), np.asarray(reward, dtype=np.float64), terminated, truncated, infos
+        return self._outputs(obs, reward, terminated, truncated, infos)
 
     def render(self):
         if self.render_mode is None:

@@ -55,7 +55,9 @@ itself. There is no physical failure, so ``terminated`` is always false.
 third peak is 7.7 degrees), ``episode_length_s``, ``sensor_noise`` (microstrain),
 ``strain_ref`` (microstrain), ``control_weight``, ``obs_window`` (1-64), ``design_model``
 (the default name for :meth:`design_model`: ``"method1"``), ``expose_state`` (research
-option: adds ``info["state"]``, the simulation state), ``render_mode`` (``"rgb_array"``).
+option: adds ``info["state"]``, the simulation state), ``dtype`` (``"float64"``, default, or
+``"float32"``: the precision of the simulation, see :mod:`vibrogym.envs.stacked` and
+``docs/backends.md``), ``render_mode`` (``"rgb_array"``).
 
 Scenario keys (``reset(options=...)`` or ``scenario=``): ``name``, ``excitation`` (see
 :mod:`vibrogym.envs.scenario`: ``impulse`` up to 0.05 N s, ``initial_deflection`` up to
@@ -107,7 +109,8 @@ SCENARIOS = {
 SCENARIO_KEYS = {"name", "excitation", "sensor_noise"}
 MAX_AMPLITUDE = {"impulse": 0.05, "initial_deflection": 0.05, "random": 1.0}
 CONFIG_KEYS = {"scenario", "control_rate_hz", "episode_length_s", "sensor_noise",
-               "strain_ref", "control_weight", "obs_window", "design_model", "expose_state"}
+               "strain_ref", "control_weight", "obs_window", "design_model", "expose_state",
+               "dtype"}
 RENDER_AMPLIFICATION = 5.0
 
 
@@ -141,7 +144,7 @@ class ViscoelasticBeamCore(StackedLinearCore):
         check_keys("ViscoelasticBeam-v0", config, CONFIG_KEYS)
         c = {"scenario": "impulse", "control_rate_hz": 1000.0, "episode_length_s": 5.0,
              "sensor_noise": 0.02, "strain_ref": 1.0, "control_weight": 1.0, "obs_window": 1,
-             "design_model": "method1", "expose_state": False, **config}
+             "design_model": "method1", "expose_state": False, "dtype": "float64", **config}
         rate = check_range("control_rate_hz", c["control_rate_hz"], 800.0, 5000.0, "Hz")
         self.dt = 1.0 / rate
         length = check_range("episode_length_s", c["episode_length_s"], self.dt, 3600.0, "s")
@@ -171,7 +174,7 @@ class ViscoelasticBeamCore(StackedLinearCore):
         self.model_id = np.zeros(n, dtype=np.intp)
         self.noise_std = np.zeros((n, 1))
         weights = -self.reward_scale * np.array([self.Q[0, 0], 0.0, 0.0, self.R[0, 0]])
-        self._init_stacked(n, nx, 1, 3, 1, weights, self.obs_window)
+        self._init_stacked(n, nx, 1, 3, 1, weights, self.obs_window, c["dtype"])
         self._regroup()
 
     # -- scenarios -----------------------------------------------------------------------
@@ -194,13 +197,12 @@ class ViscoelasticBeamCore(StackedLinearCore):
         x0 = x_static * (exc.initial_deflection / tip_per_newton)
         self._start(idx, x0, x0 @ CT)
 
-    def info(self):
-        y = self.y_true
-        out = {"time": self.k * self.dt, "excitation_force": self.force.copy(),
-               "voltage": self.input[:, 0].copy(), "strain_true": y[:, 0].copy(),
-               "deflection_sensor": y[:, 1].copy(), "deflection_tip": y[:, 2].copy()}
+    def _info_from(self, x, y, u, f, time, copy):
+        out = {"time": time, "excitation_force": copy(f), "voltage": copy(u[:, 0]),
+               "strain_true": copy(y[:, 0]), "deflection_sensor": copy(y[:, 1]),
+               "deflection_tip": copy(y[:, 2])}
         if self.expose_state:
-            out["state"] = self.x.copy("K")
+            out["state"] = copy(x)
         return out
 
     def info_copy(self, i):

@@ -52,7 +52,9 @@ itself. There is no physical failure, so ``terminated`` is always false.
 ``scenario`` (name or dict, the default for every reset), ``sim_modes`` (2-12),
 ``design_modes`` (1-sim_modes), ``control_rate_hz`` (default 200), ``episode_length_s``,
 ``sensor_noise_v``, ``sensor_ref_v``, ``control_weight``, ``obs_window`` (1-64),
-``expose_state`` (adds ``info["state"]``), ``render_mode`` (``"rgb_array"``).
+``expose_state`` (adds ``info["state"]``), ``dtype`` (``"float64"``, default, or
+``"float32"``: the precision of the simulation, see :mod:`vibrogym.envs.stacked` and
+``docs/backends.md``), ``render_mode`` (``"rgb_array"``).
 
 Scenario keys (``reset(options=...)`` or ``scenario=``): ``name`` (one of
 :data:`SCENARIOS`), ``vertical_length``, ``horizontal_length``, ``tip_mass`` (kg, at t = 0),
@@ -121,7 +123,7 @@ SCENARIO_KEYS = {"name", "vertical_length", "horizontal_length", "tip_mass", "pa
 MAX_AMPLITUDE = {"impulse": 0.05, "initial_deflection": 0.005, "random": 1.0}
 CONFIG_KEYS = {"vertical_length", "horizontal_length", "tip_mass", "scenario", "sim_modes",
                "design_modes", "control_rate_hz", "episode_length_s", "sensor_noise_v",
-               "sensor_ref_v", "control_weight", "obs_window", "expose_state"}
+               "sensor_ref_v", "control_weight", "obs_window", "expose_state", "dtype"}
 RENDER_AMPLIFICATION = 50.0
 
 
@@ -182,7 +184,8 @@ class InvertedLCore(StackedLinearCore):
         c = {"vertical_length": 0.100, "horizontal_length": 0.100, "tip_mass": 0.002,
              "scenario": "impulse", "sim_modes": 6, "design_modes": 2, "control_rate_hz": 200.0,
              "episode_length_s": 10.0, "sensor_noise_v": 0.02, "sensor_ref_v": 5.0,
-             "control_weight": 1.0, "obs_window": 1, "expose_state": False, **config}
+             "control_weight": 1.0, "obs_window": 1, "expose_state": False, "dtype": "float64",
+             **config}
         self.nominal = plant.InvertedLParams(vertical_length=c["vertical_length"],
                                              horizontal_length=c["horizontal_length"],
                                              tip_mass=c["tip_mass"])
@@ -219,7 +222,7 @@ class InvertedLCore(StackedLinearCore):
         self.change_mass = np.zeros((n, 0))
         self._info_cache: dict[int, tuple] = {}
         self._init_stacked(n, nx, 2, 2, 2, -self.reward_scale * np.concatenate(
-            [np.diag(self.Q), np.diag(self.R)]), self.obs_window)
+            [np.diag(self.Q), np.diag(self.R)]), self.obs_window, c["dtype"])
         self.bank.index(self.nominal.vertical_length, self.nominal.horizontal_length,
                         self.nominal.tip_mass)  # model 0: the nominal one, before any reset
         self._regroup()
@@ -303,14 +306,13 @@ class InvertedLCore(StackedLinearCore):
         self._info_cache.clear()
         self._regroup()
 
-    def info(self):
-        out = {"time": self.k * self.dt, "tip_mass": self.tip_mass.copy(),
-               "vertical_length": self.geometry[:, 0].copy(),
-               "horizontal_length": self.geometry[:, 1].copy(),
-               "excitation_force": self.force.copy(), "voltage": self.input.copy("K"),
-               "sensor_true": self.y_true.copy("K")}
+    def _info_from(self, x, y, u, f, time, copy):
+        out = {"time": time, "tip_mass": copy(self.tip_mass),
+               "vertical_length": copy(self.geometry[:, 0]),
+               "horizontal_length": copy(self.geometry[:, 1]),
+               "excitation_force": copy(f), "voltage": copy(u), "sensor_true": copy(y)}
         if self.expose_state:
-            out["state"] = self.x.copy("K")
+            out["state"] = copy(x)
         return out
 
     def info_copy(self, i):

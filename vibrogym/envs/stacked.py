@@ -26,6 +26,19 @@ differently: ``C (Ad x)`` becomes ``(C Ad) x``), about 1e-15 relative.
 
 Step counters: ``k`` (per copy, steps since its reset) is ``t - t0`` with ``t`` one Python
 integer for the whole batch, so the hot path never touches a per-copy counter array.
+
+Precision: ``dtype`` (``"float64"``, the default, or ``"float32"``) is the type of the stacked
+matrices, the work buffers, the scaled noise and the reward; the excitation filter state and
+the payload re-projection stay float64 (they are written into the buffers). float32 halves the
+memory traffic of the product; its error against float64 is measured in
+``tests/test_float32.py`` and ``docs/backends.md``.
+
+Shared pieces: the step is split into :meth:`StackedLinearCore._excite` (noise scaling, the
+event schedule, the excitation force: host bookkeeping) and
+:meth:`StackedLinearCore._advance` (flip the buffers, count the step, handle events), so that
+the torch backend (:mod:`vibrogym.envs.torch_backend`) runs the same bookkeeping around its
+own device product; :meth:`StackedLinearCore._info_from` builds ``info`` from the signals
+with an array library's copy function.
 """
 
 from __future__ import annotations
@@ -35,8 +48,28 @@ import numpy as np
 from vibrogym.envs.batched import BatchedCore
 from vibrogym.envs.excitation import EventSchedule, ForceExcitation, ObservationWindow
 from vibrogym.envs.fast import HAVE_NUMBA, linear_step_one
+from vibrogym.errors import check_choice
 
-_ZERO = np.float64(0.0)
+#: Allowed values of the ``dtype`` keyword of the linear envs.
+DTYPES = ("float32", "float64")
+
+
+def check_dtype(value) -> np.dtype:
+    """The numpy dtype named by ``value`` (``"float32"``/``"float64"`` or the numpy types);
+    :class:`~vibrogym.errors.ParameterError` naming ``dtype`` otherwise."""
+    name = value
+    if not isinstance(value, str):
+        try:
+            name = np.dtype(value).name
+        except TypeError:
+            pass
+    return np.dtype(check_choice("dtype", name, DTYPES))
+
+
+def _copy_numpy(a: np.ndarray) -> np.ndarray:
+    """The copy of the numpy ``info``: a new array with ``a``'s values and memory layout
+    (``"K"``: a plain memory copy of the feature-major rows, not a transpose)."""
+    return a.copy("K")
 
 
 def stacked_matrix(AdT, BdT, EdT, CT, DT, FT, scale) -> np.ndarray:
@@ -72,22 +105,25 @@ class StackedLinearCore(BatchedCore):
     """
 
     def _init_stacked(self, num_envs: int, nx: int, m: int, q: int, p: int,
-                      weights: np.ndarray, obs_window: int) -> None:
-        """Allocate the work buffers. ``weights`` ((q + m,)): reward per squared output/input."""
+                      weights: np.ndarray, obs_window: int, dtype="float64") -> None:
+        """Allocate the work buffers. ``weights`` ((q + m,)): reward per squared output/input;
+        ``dtype``: see the module docstring (checked with :func:`check_dtype`)."""
         n = self.num_envs = int(num_envs)
+        self.dtype = dt = check_dtype(dtype)
+        self._zero = dt.type(0.0)
         self.nx, self.m, self.q, self.p = nx, m, q, p
         self.state_dim = nx
         width = m + 1 + nx + q + m
         # feature-major work buffers (width, n): every per-signal operation of the step runs
         # over one contiguous row of n copies (numpy loops over (n, 2) arrays row by row)
-        self._bufs = (np.zeros((width, n)), np.zeros((width, n)))
+        self._bufs = (np.zeros((width, n), dt), np.zeros((width, n), dt))
         self._cur = 0
         self._fzero = [True, True]
-        self._w = np.ascontiguousarray(weights, dtype=float)
-        self._sq = np.zeros((q + m, n))
+        self._w = np.ascontiguousarray(weights, dtype=dt)
+        self._sq = np.zeros((q + m, n), dt)
         # the noise row is scaled copy-major: the rows of the noise blocks lie far apart in
         # memory, and reading each row once (not once per signal) is what keeps that cheap
-        self._scale = np.zeros((n, p + 1))  # [sensor noise std (p), random-force gain]
+        self._scale = np.zeros((n, p + 1), dt)  # [sensor noise std (p), random-force gain]
         self._parts: dict = {}  # noise width -> (scale, scaled noise, its (p, n) sensor part, innovation)
         self._t = 0
         self._t0 = np.zeros(n, dtype=np.int64)
@@ -97,12 +133,19 @@ class StackedLinearCore(BatchedCore):
         self._groups = None  # None: all copies share the model self._M
         self._make_views()
 
-    def _make_views(self) -> None:
+    def layout(self) -> dict:
+        """Rows of the work buffers by name (slices; ``"f"`` an int): ``a`` action, ``f`` force,
+        ``in`` the product's input ``[a, f, x]``, ``out`` its result ``[x', y, u]``, ``x``,
+        ``y``, ``meas`` (the measured first ``p`` outputs), ``u``, ``yu``."""
         m, nx, q, p = self.m, self.nx, self.q, self.p
         cut = m + 1 + nx
-        self._views = [{"a": b[:m], "f": b[m], "in": b[:cut], "out": b[m + 1:],
-                        "x": b[m + 1:cut], "y": b[cut:cut + q], "meas": b[cut:cut + p],
-                        "u": b[cut + q:], "yu": b[cut:]} for b in self._bufs]
+        return {"a": slice(0, m), "f": m, "in": slice(0, cut), "out": slice(m + 1, None),
+                "x": slice(m + 1, cut), "y": slice(cut, cut + q), "meas": slice(cut, cut + p),
+                "u": slice(cut + q, None), "yu": slice(cut, None)}
+
+    def _make_views(self) -> None:
+        rows = self.layout()
+        self._views = [{k: b[r] for k, r in rows.items()} for b in self._bufs]
         self._parts = {}
         self._last_T = self.window.last.T  # (p, n) float32 view of the newest sample
 
@@ -149,17 +192,17 @@ class StackedLinearCore(BatchedCore):
     def _time_force(self, i: int) -> tuple:
         """``(time (s), excitation force (N))`` of copy ``i`` as numpy scalars (single env)."""
         b = 1 - self._cur
-        force = _ZERO if self._fzero[b] else self._views[b]["f"][i]
+        force = self._zero if self._fzero[b] else self._views[b]["f"][i]
         return np.float64((self._t - int(self._t0[i])) * self.dt), force
 
     # -- reset helpers -------------------------------------------------------------------
     def _regroup(self) -> None:
         """Group the copies by model (``_groups`` None when all share one)."""
-        ids = np.unique(self.model_id)
-        self._MT = np.ascontiguousarray(self.models[int(ids[0])].T)
+        ids, dt = np.unique(self.model_id), self.dtype
+        self._MT = np.ascontiguousarray(self.models[int(ids[0])].T, dtype=dt)
         self._groups = None if ids.size == 1 else [
-            (np.ascontiguousarray(self.models[int(g)].T), np.flatnonzero(self.model_id == g))
-            for g in ids]
+            (np.ascontiguousarray(self.models[int(g)].T, dtype=dt),
+             np.flatnonzero(self.model_id == g)) for g in ids]
 
     def _start(self, idx, x0: np.ndarray, y0: np.ndarray) -> None:
         """Start copies ``idx`` at state ``x0`` with outputs ``y0``, no input, no force."""
@@ -188,13 +231,13 @@ class StackedLinearCore(BatchedCore):
     def _noise_parts(self, w: int) -> tuple:
         """Contiguous work arrays for noise rows of width ``w`` (0, p or p + 1; the missing
         entries are zeros): ``(scale or None, scaled noise, sensor part (p, n), innovation)``."""
-        n, p = self.num_envs, self.p
+        n, p, dt = self.num_envs, self.p, self.dtype
         if w == 0:
-            zeros = np.zeros((n, p + 1))
+            zeros = np.zeros((n, p + 1), dt)
             parts = (None, zeros, zeros[:, :p].T, zeros[:, p])
         else:
-            e = np.zeros((n, w))
-            innovation = e[:, p] if w > p else np.zeros(n)
+            e = np.zeros((n, w), dt)
+            innovation = e[:, p] if w > p else np.zeros(n, dt)
             parts = (np.ascontiguousarray(self._scale[:, :w]), e, e[:, :p].T, innovation)
         self._parts[w] = parts
         return parts
@@ -204,6 +247,22 @@ class StackedLinearCore(BatchedCore):
         b = self._cur
         src, dst = self._views[b], self._views[1 - b]
         np.copyto(src["a"], action.T)
+        parts, event = self._excite(b, noise)
+        if self._groups is None:
+            np.matmul(self._MT, src["in"], out=dst["out"])
+        else:
+            for MT, cols in self._groups:
+                dst["out"][:, cols] = MT @ src["in"][:, cols]
+        self._advance(event)
+        self.window.push_T(dst["meas"], parts[2], self._last_T)
+        reward = self._w @ np.square(dst["yu"], out=self._sq)
+        return reward, np.zeros(self.num_envs, dtype=bool)
+
+    def _excite(self, b: int, noise: np.ndarray) -> tuple:
+        """Bookkeeping before the product of a step from buffer ``b``: scale the noise row,
+        tick the event schedule and write the excitation force into buffer ``b``'s force
+        row. Returns ``(noise parts of _noise_parts, event)``; ``event``: some copy has a
+        scheduled event on this step (pass it to :meth:`_advance`)."""
         parts = self._parts.get(noise.shape[1]) or self._noise_parts(noise.shape[1])
         if parts[0] is not None:
             np.multiply(noise, parts[0], out=parts[1])
@@ -212,21 +271,18 @@ class StackedLinearCore(BatchedCore):
         if not event:
             sched.quiet -= 1
         if event or self.excitation.random_any or not self._fzero[b]:
-            self._fzero[b] = self.excitation.write(self.k, event, parts[3], src["f"],
+            self._fzero[b] = self.excitation.write(self.k, event, parts[3], self._views[b]["f"],
                                                    self._fzero[b])
-        if self._groups is None:
-            np.matmul(self._MT, src["in"], out=dst["out"])
-        else:
-            for MT, cols in self._groups:
-                dst["out"][:, cols] = MT @ src["in"][:, cols]
-        self._cur = 1 - b
+        return parts, event
+
+    def _advance(self, event: bool) -> None:
+        """After the product: the result buffer becomes the current one, the step is counted
+        and, on event steps, :meth:`_on_event` runs and the schedule is recounted."""
+        self._cur = 1 - self._cur
         self._t += 1
         if event:
             self._on_event()
             self.schedule.recount(self.k)
-        self.window.push_T(dst["meas"], parts[2], self._last_T)
-        reward = self._w @ np.square(dst["yu"], out=self._sq)
-        return reward, np.zeros(self.num_envs, dtype=bool)
 
     def step_one(self, action, noise):
         """The compiled single-copy step (:func:`vibrogym.envs.fast.linear_step_one`) on quiet
@@ -247,3 +303,15 @@ class StackedLinearCore(BatchedCore):
 
     def observe(self):
         return self.window.obs
+
+    def info(self):
+        return self._info_from(self.x, self.y_true, self.input, self.force, self.k * self.dt,
+                               _copy_numpy)
+
+    def _info_from(self, x, y, u, f, time, copy) -> dict:
+        """The ``info`` dict from the signals of the current step: ``x`` (n, nx), ``y``
+        (n, q), ``u`` (n, m), ``f`` (n,), ``time`` (n,) s (a new array), in any array
+        library; ``copy(a)`` returns a new array of that library from one of them or from a
+        numpy array of the core's configuration (e.g. per-copy parameters). Subclasses
+        define the keys (see each env's docstring)."""
+        raise NotImplementedError("subclasses define their info keys")
