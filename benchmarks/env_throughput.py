@@ -22,7 +22,12 @@ kernels of :mod:`vibrogym.envs.fast`, i.e. an install without the ``fast`` extra
 
 At N = 1024 the native vector env is also timed noise-free (the env's sensor noise set to 0,
 so no normals are drawn: :meth:`vibrogym.envs.batched.BatchedCore.noise_widths`), which
-separates the simulator's own cost from drawing the per-copy seeded noise.
+separates the simulator's own cost from drawing the per-copy seeded noise; the linear envs
+are also timed there in float32 (``dtype="float32"``, against a float32 roofline) and on the
+torch backend on the CPU (``backend="torch"``, when torch is installed; see
+``docs/backends.md``). Two floors besides the roofline: "% work", the env's own bare matrix
+products (:func:`_work_roofline`), and the time of drawing its per-copy noise alone
+(:func:`_noise_loop`).
 
 Usage::
 
@@ -55,6 +60,27 @@ STEADY = {"vibrogym/AMBSpindle-v0": " (zero action, no touchdown)"}
 NOISE_OFF = {"vibrogym/InvertedL-v0": {"sensor_noise_v": 0.0},
              "vibrogym/ViscoelasticBeam-v0": {"sensor_noise": 0.0},
              "vibrogym/AMBSpindle-v0": {"sensor_noise_m": 0.0}}
+#: The linear envs: also timed in float32 and on the torch backend (CPU) at N = 1024.
+LINEAR = ("vibrogym/InvertedL-v0", "vibrogym/ViscoelasticBeam-v0")
+#: Row variants at N = 1024 -> the env keyword arguments that make them.
+VARIANTS = {None: lambda env_id: {}, "noise-free": lambda env_id: NOISE_OFF[env_id],
+            "float32": lambda env_id: {"dtype": "float32"},
+            "torch-cpu": lambda env_id: {"backend": "torch", "device": "cpu"}}
+
+
+def _variants(env_id: str) -> list[tuple[int, str | None]]:
+    """``(N, variant)`` of the vector rows of ``env_id`` (plain rows at every size)."""
+    rows = [(n, None) for n in SIZES]
+    extra = ["noise-free"] if env_id in NOISE_OFF else []
+    if env_id in LINEAR:
+        extra.append("float32")
+        try:
+            import torch  # noqa: F401
+            extra.append("torch-cpu")
+        except ImportError:
+            pass
+    at = SIZES.index(NOISE_FREE_N) + 1
+    return rows[:at] + [(NOISE_FREE_N, v) for v in extra] + rows[at:]
 
 
 def _median_rounds(fns: dict, repeats: int) -> dict:
@@ -101,8 +127,9 @@ def _work_roofline(core, k: int, rng):
     else:
         sim = core.sim
         shapes = [sim._PT.shape, sim._shared_T[0].shape] * sim.substeps
-    mats = [(rng.standard_normal(sh) / sh[1], rng.standard_normal((sh[1], n)), np.empty((sh[0], n)))
-            for sh in shapes]
+    dt = getattr(core, "dtype", np.float64)
+    mats = [((rng.standard_normal(sh) / sh[1]).astype(dt), rng.standard_normal((sh[1], n)).astype(dt),
+             np.empty((sh[0], n), dt)) for sh in shapes]
 
     def run():
         for _ in range(k):
@@ -163,36 +190,39 @@ def measure(env_ids, repeats: int, steps: int, sync_max: int) -> dict:
 
     for env_id in env_ids:
         rows = []
-        sizes = [(n, False) for n in SIZES]
-        if env_id in NOISE_OFF:
-            sizes.insert(SIZES.index(NOISE_FREE_N) + 1, (NOISE_FREE_N, True))
-        for n, quiet in sizes:
-            kwargs = NOISE_OFF[env_id] if quiet else {}
+        for n, variant in _variants(env_id):
+            kwargs = VARIANTS[variant](env_id)
             venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
             venv.reset(seed=0)
-            nx, m = _state_dim(venv.core), venv.single_action_space.shape[0]
+            core = getattr(venv.core, "host", venv.core)  # the torch core wraps a numpy one
+            nx, m = _state_dim(core), venv.single_action_space.shape[0]
             k = BLOCK * max(1, int(np.ceil(steps / BLOCK / n)))  # whole noise blocks
             acts = rng.uniform(-1, 1, (k, n, m)).astype(np.float32)
+            if variant == "torch-cpu":  # actions as a policy on the device would give them
+                import torch
+                acts = [torch.from_numpy(a) for a in acts]
             cvec = CartPoleVectorEnv(num_envs=n)
             cvec.reset(seed=0)
             cacts = rng.integers(0, 2, (k, n))
-            x, u = rng.standard_normal((n, nx)), rng.standard_normal((n, m))
-            Ad, Bd = rng.standard_normal((nx, nx)) / nx, rng.standard_normal((nx, m))
+            dtype = getattr(core, "dtype", np.float64)  # the roofline in the env's precision
+            x, u = rng.standard_normal((n, nx)).astype(dtype), rng.standard_normal((n, m)).astype(dtype)
+            Ad = (rng.standard_normal((nx, nx)) / nx).astype(dtype)
+            Bd = rng.standard_normal((nx, m)).astype(dtype)
 
             def roofline(k=k, x=x, u=u, Ad=Ad, Bd=Bd):
                 for _ in range(k):
                     x @ Ad.T + u @ Bd.T
             fns = {"native": _vector_loop(venv, acts), "cartpole_vec": _vector_loop(cvec, cacts),
-                   "roofline": roofline, "work": _work_roofline(venv.core, k, rng),
+                   "roofline": roofline, "work": _work_roofline(core, k, rng),
                    "noise": _noise_loop(venv, k)}
             sync_k = 0
-            if n <= sync_max and not quiet:
+            if n <= sync_max and variant is None:
                 sync = gym.make_vec(env_id, num_envs=n, vectorization_mode="sync")
                 sync.reset(seed=0)
                 sync_k = max(4, min(k, steps // n))
                 fns["sync"] = _vector_loop(sync, acts[:sync_k])
             t = _median_rounds(fns, repeats)
-            row = {"N": n, "state_dim": nx, "noise_free": quiet,
+            row = {"N": n, "state_dim": nx, "variant": variant,
                    "native_us": t["native"] / k * 1e6, "cartpole_vec_us": t["cartpole_vec"] / k * 1e6,
                    "roofline_us": t["roofline"] / k * 1e6, "work_us": t["work"] / k * 1e6,
                    "noise_us": t["noise"] / k * 1e6,
@@ -231,7 +261,7 @@ def tables(label: str, res: dict) -> str:
     for env_id, rows in res["vector"].items():
         for r in rows:
             n = r["N"]
-            label = f"{n} (noise-free)" if r.get("noise_free") else f"{n}"
+            label = f"{n} ({r['variant']})" if r.get("variant") else f"{n}"
             lines.append(
                 f"| {env_id} | {label} | {n / r['native_us']:.3f} | {n / r['roofline_us']:.3f} | "
                 f"{100 * r['roofline_us'] / r['native_us']:.0f} % | "
@@ -258,10 +288,11 @@ def targets(label: str, res: dict) -> str:
         lines.append(f"| {env_id} | {kind} >= {goal:g} | {value:.2f} | {'yes' if value >= goal else 'no'} |")
     for env_id, rows in res["vector"].items():
         for r in rows:
-            if r["N"] != 1024 or r.get("noise_free"):
+            if r["N"] != 1024 or r.get("variant") not in (None, "float32"):
                 continue
             share = r["roofline_us"] / r["native_us"]
-            lines.append(f"| {env_id} | % roofline at N = 1024 >= 50 % | {100 * share:.0f} % | "
+            what = env_id + (f" ({r['variant']}, vs a {r['variant']} roofline)" if r.get("variant") else "")
+            lines.append(f"| {what} | % roofline at N = 1024 >= 50 % | {100 * share:.0f} % | "
                          f"{'yes' if share >= 0.5 else 'no'} |")
             if r["sync_us"]:
                 x = r["sync_us"] / r["native_us"]
@@ -359,26 +390,41 @@ PAGE_TAIL = """
   without it. Both paths give the same trajectories to rounding (`tests/test_fast_kernels.py`).
 * **AMB single env.** The benchmark's actions are uniform in [-1, 1], i.e. random +-0.5 A
   current steps on all four axes at 2.5 kHz on top of the internal controller: the rotor
-  touches down after about 45 steps, so that figure includes an env reset (about 0.1 ms)
-  every 45 steps. The "zero action" row is the same env levitating, without resets.
-* **What bounds the vector envs.** Each copy draws its noise from its own seeded generator
-  (so copy `i` of a vector env equals the single env seeded `seed + i`), one call per copy
-  and 256-step block. At about 14 ns per normal on this machine, the inverted-L's 3 normals
-  per copy and step (two sensor noises and the random-force innovation, drawn also when the
-  scenario has no random force, so that the seeded streams stay those of v0) cost about as
-  much as the whole roofline product (12 states), which caps its share of the roofline
-  near 35 %. A copy without sensor noise and random force draws nothing
-  (`BatchedCore.noise_widths`): the noise-free rows show the simulator without that cost.
-  The AMB does four nonlinear sub-steps (two products and the exact magnet forces each) per
-  control period, so the single-product roofline is out of reach by construction; with the
-  benchmark's random actions its copies also touch down and reset every few tens of steps.
-* **Short episodes and noise blocks (AMB vector env).** A copy's noise comes in blocks of
-  256 steps (part of the v0 stream definition, `NOISE_BLOCK_STEPS`); a copy that touches
-  down after ~45 steps has drawn a whole block at its reset, 8 normals per step (4 sensor,
-  4 process-force normals, drawn also when `force_noise_n = 0`). With the random benchmark
-  actions about 20 of 1024 copies reset per step, and drawing their blocks is the largest
-  single cost of the AMB vector step; a later env version could draw smaller blocks and
-  only the normals a scenario uses (`BatchedCore.noise_widths` supports the latter).
+  touches down after about 45 steps, so that figure includes an env reset (about 50 us,
+  halved in this version by resetting only the copies' rows) every 45 steps, i.e. it
+  measures the reset as much as the simulator. The "zero action" row is the same env
+  levitating, without resets: the simulator itself (4 nonlinear sub-steps per step).
+* **What bounds the inverted-L vector env: drawing its noise.** Each copy draws its noise
+  from its own seeded generator (so copy `i` of a vector env equals the single env seeded
+  `seed + i`), in 256-step blocks. numpy's generators cost 8.6-13 ns per normal on this
+  machine (measured: PCG64 10.3, SFC64 8.6, Philox 13.0, MT19937 12.7 ns; float32 output
+  9.4 ns), and the column "noise % of roofline" shows that drawing the inverted-L's 3
+  normals per copy and step *alone* takes about twice the whole roofline product of its 12
+  states. The 50 % target leaves half the roofline time for everything, so it cannot be met
+  with per-copy seeded numpy streams, whatever the rest costs; without noise (the
+  noise-free row: no normals drawn, `BatchedCore.noise_widths`) the simulator meets it.
+  Dropping the random-force innovation that is drawn also when the scenario has no random
+  force (it keeps the seeded streams of v0) would save a third of the noise, not enough
+  (about 130 % of the roofline would remain). A faster generator would have to be
+  hand-written (e.g. a counter-based one in numba): not done, it would replace a
+  well-kept library for the one number and change every seeded trajectory. The beam has
+  one sensor and 20 states, so its noise is a smaller share and it meets the target.
+* **AMB vector env.** Four nonlinear sub-steps per control period: the "% work" column
+  (the bare products of those sub-steps alone, `_work_roofline`) shows that its arithmetic
+  is about five times the single-product roofline of its 16 states, so the 50 % of that
+  roofline is out of reach by construction (at most about 20 % even with free magnet
+  forces); the native env is within a factor of about 7 of its own bare products. With the
+  random benchmark actions about 20 of 1024 copies touch down and reset per step.
+* **Noise streams across resets.** A copy's stream runs on across resets that do not pass a
+  new seed (one stream per seeding; `NoiseStreams.assign`): a copy that touches down after
+  45 steps no longer throws away the rest of its 256-step block (this made the AMB vector
+  env about 1.5x faster). Seeded resets, and thus every benchmark and leaderboard episode,
+  are unchanged. A noise-free AMB copy draws no normals.
+* **float32 and torch rows** (`docs/backends.md`): `dtype="float32"` is timed against a
+  float32 roofline (twice as fast as the float64 one, while the noise draws stay float64);
+  the torch backend on the CPU is slower than numpy (each torch call costs a few
+  microseconds) and is meant for GPUs, where nothing leaves the device but the per-step
+  noise and flags.
 * **Fast paths** (see the docstrings): feature-major work buffers (every per-signal
   operation runs over a contiguous row of all copies), ping-pong stacked buffers (no state
   copy), event schedules that skip all excitation bookkeeping between events
