@@ -408,7 +408,7 @@ def test_committed_reference_agents_load_and_replay_their_metrics():
     from vibrogym.rollout import rollout
 
     dirs = sorted(p.parent for p in (ROOT / "vibrogym" / "reference_agents").glob("*/agent.json"))
-    assert len(dirs) == 7, dirs
+    assert len(dirs) == 10, dirs
     for d in dirs:
         agent = SavedAgent.load(d)
         env = agent.make_env()

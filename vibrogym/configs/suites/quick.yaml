@@ -14,7 +14,7 @@ jobs:
   - env: vibrogym/InvertedL-v0
     env_kwargs: {tip_mass: 0.002}
     episode_length_s: 2.56
-    controllers: ["*", reference_agents/ppo-InvertedL-v0, reference_agents/sac-InvertedL-v0, reference_agents/recurrent_ppo-InvertedL-v0]
+    controllers: ["*", reference_agents/ppo-InvertedL-v0, reference_agents/sac-InvertedL-v0, reference_agents/td3-InvertedL-v0, reference_agents/recurrent_ppo-InvertedL-v0]
     scenarios:
       impulse:
         description: tip impulse 1e-3 N s at 0.05 s, 2 g payload
@@ -24,7 +24,7 @@ jobs:
   # Tip impulse on the viscoelastic cantilever (the envs' shared excitation format).
   - env: vibrogym/ViscoelasticBeam-v0
     episode_length_s: 2.0
-    controllers: ["*", reference_agents/ppo-ViscoelasticBeam-v0, reference_agents/sac-ViscoelasticBeam-v0]
+    controllers: ["*", reference_agents/ppo-ViscoelasticBeam-v0, reference_agents/sac-ViscoelasticBeam-v0, reference_agents/td3-ViscoelasticBeam-v0]
     scenarios:
       impulse:
         description: tip force impulse at 0.01 s
@@ -35,7 +35,7 @@ jobs:
   # baselines replace it (they cancel it exactly and close their own loop).
   - env: vibrogym/AMBSpindle-v0
     episode_length_s: 0.5
-    controllers: ["*", reference_agents/ppo-AMBSpindle-v0, reference_agents/sac-AMBSpindle-v0]
+    controllers: ["*", reference_agents/ppo-AMBSpindle-v0, reference_agents/sac-AMBSpindle-v0, reference_agents/td3-AMBSpindle-v0]
     scenarios:
       unbalance:
         description: 6000 rpm, unbalance 2e-6 kg m, small random start offset

@@ -12,7 +12,7 @@ jobs:
   - env: vibrogym/InvertedL-v0
     env_kwargs: {tip_mass: 0.002}
     episode_length_s: 10.24          # 2048 samples at 200 Hz
-    controllers: ["*", reference_agents/ppo-InvertedL-v0, reference_agents/sac-InvertedL-v0, reference_agents/recurrent_ppo-InvertedL-v0]
+    controllers: ["*", reference_agents/ppo-InvertedL-v0, reference_agents/sac-InvertedL-v0, reference_agents/td3-InvertedL-v0, reference_agents/recurrent_ppo-InvertedL-v0]
     scenarios:
       impulse:
         description: tip impulse 1e-3 N s at 0.05 s, 2 g payload
@@ -57,6 +57,7 @@ jobs:
       - {baseline: lqg, label: lqg_subspace, options: {model: subspace}}
       - reference_agents/ppo-ViscoelasticBeam-v0
       - reference_agents/sac-ViscoelasticBeam-v0
+      - reference_agents/td3-ViscoelasticBeam-v0
     scenarios:
       impulse:
         description: tip force impulse at 0.01 s
@@ -75,7 +76,7 @@ jobs:
   # alone; the other baselines cancel it exactly and close their own loop.
   - env: vibrogym/AMBSpindle-v0
     episode_length_s: 1.0
-    controllers: ["*", reference_agents/ppo-AMBSpindle-v0, reference_agents/sac-AMBSpindle-v0]
+    controllers: ["*", reference_agents/ppo-AMBSpindle-v0, reference_agents/sac-AMBSpindle-v0, reference_agents/td3-AMBSpindle-v0]
     scenarios:
       offset:
         description: released 50-100 um off centre at standstill
