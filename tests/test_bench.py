@@ -154,3 +154,19 @@ def test_run_jobs_rejects_zero_workers():
     with ResultStore(":memory:") as s:
         with pytest.raises(ParameterError, match="workers"):
             run_jobs([], s, workers=0, progress=False)
+
+
+def test_ray_backend_matches_serial(tmp_path):
+    """The Ray backend (optional extra ``ray``; skipped without it) records the same jobs
+    with the same metrics as the serial runner (the inverted-L model is built identically
+    in every process: bit-equal returns)."""
+    pytest.importorskip("ray")
+    jobs = expand(suite_from_dict(SUITE, "tiny"), available=baselines.available)
+    metrics = {}
+    for backend in ("ray", "serial"):
+        with ResultStore(tmp_path / f"{backend}.sqlite") as s:
+            counts = run_jobs(jobs, s, workers=2, backend=backend, progress=False)
+            assert counts == {"total": 6, "skipped": 0, "done": 6, "failed": 0}
+            metrics[backend] = {(r.controller, r.seed): r.metrics["return"]
+                                for r in s.rows(suite="tiny")}
+    assert metrics["ray"] == metrics["serial"]
