@@ -95,14 +95,44 @@ def test_design_interface_and_render():
 
 
 def test_noise_free_copies_draw_no_normals():
-    """Without sensor and process noise a copy consumes no normals (noise width 0) and its
-    trajectory does not depend on the seed; a noisy copy draws all 8 per step."""
-    quiet = AMBSpindleVectorEnv(2, scenario="offset", sensor_noise_m=0.0, episode_length_s=0.01)
-    quiet.reset(seed=[0, 7])
-    assert quiet._noise._width.tolist() == [0, 0]
-    for _ in range(10):
-        obs, *_ = quiet.step(np.full((2, 4), 0.1, dtype=np.float32))
-    np.testing.assert_array_equal(obs[0], obs[1])
-    noisy = AMBSpindleVectorEnv(1, scenario="offset", episode_length_s=0.01)
-    noisy.reset(seed=0)
-    assert noisy._noise._width.tolist() == [8]
+    """Without sensor and process noise a copy consumes no normals (noise width 0) and
+    measures the true gaps exactly; a noisy copy draws all 8 per step and does not."""
+    for noise, width in ((0.0, 0), (0.2e-6, 8)):
+        env = AMBSpindleVectorEnv(2, scenario="levitate", sensor_noise_m=noise, episode_length_s=0.01)
+        env.reset(seed=[0, 7])
+        assert env._noise._width.tolist() == [width, width]
+        for _ in range(10):
+            obs, _, _, _, info = env.step(np.full((2, 4), 0.1, dtype=np.float32))
+        exact = np.array_equal(obs, info["gap_true"].astype(np.float32))
+        assert exact == (noise == 0.0)
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+def test_vector_copies_equal_single_envs_across_touchdown_autoresets(mode):
+    """Copy i of a vector env seeded s equals a single env seeded s + i reset the same way,
+    over episodes that end at different times (random +-1.3 actions: touchdowns) and longer
+    than one 256-step noise block, so the per-copy noise streams run on across resets."""
+    n, steps, seed = 3, 420, 10
+    kw = {"scenario": "levitate", "episode_length_s": 0.06}
+    acts = np.random.default_rng(0).uniform(-1.3, 1.3, (steps, n, 4)).astype(np.float32)
+    venv = AMBSpindleVectorEnv(n, autoreset_mode=mode, **kw)
+    vobs = [venv.reset(seed=seed)[0]]
+    vobs += [venv.step(a)[0] for a in acts]
+    vobs = np.array(vobs)
+    for i in range(n):
+        env = AMBSpindleEnv(**kw)
+        obs, _ = env.reset(seed=seed + i)
+        sobs, done, resets = [obs], False, 0
+        for a in acts[:, i]:
+            if mode == AutoresetMode.NEXT_STEP and done:
+                obs, _ = env.reset()
+                done, resets = False, resets + 1
+            else:
+                obs, _, term, trunc, _ = env.step(a)
+                done = term or trunc
+                if mode == AutoresetMode.SAME_STEP and done:
+                    obs, _ = env.reset()
+                    done, resets = False, resets + 1
+            sobs.append(obs)
+        assert resets >= 3  # touchdowns and truncations at different times per copy
+        np.testing.assert_array_equal(np.array(sobs), vobs[:, i])

@@ -184,3 +184,19 @@ def test_without_torch_numpy_works_and_torch_backend_says_why(monkeypatch):
     assert isinstance(venv.step(np.zeros((2, 2)))[0], np.ndarray)
     with pytest.raises(ModuleNotFoundError, match="backend='torch' needs PyTorch"):
         gym.make_vec("vibrogym/InvertedL-v0", backend="torch", **kw)
+
+
+def test_float32_actions_are_checked_in_float64_like_numpy():
+    """The range check sees the action as given (float64), not rounded to the env's float32:
+    1 + 1e-8 is flagged as saturated and 1e39 clipped (not taken for inf), as in numpy."""
+    acts = np.array([[1.0 + 1e-8, 0.5], [1e39, -1e39]])
+    flags = {}
+    for backend in ("numpy", "torch"):
+        env = gym.make_vec("vibrogym/InvertedL-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                           backend=backend, dtype="float32")
+        env.reset(seed=0)
+        _, _, _, _, info = env.step(acts)
+        flags[backend] = _np(info["saturated"])
+        np.testing.assert_allclose(_np(info["voltage"]), [[220.0, 110.0], [220.0, -220.0]], rtol=1e-6)
+    np.testing.assert_array_equal(flags["torch"], flags["numpy"])
+    assert flags["torch"].tolist() == [[True, False], [True, True]]

@@ -14,6 +14,8 @@ vector env of :data:`ENV_IDS`, ``"torch"`` the :class:`~vibrogym.envs.torch_back
 
 from __future__ import annotations
 
+import functools
+
 import gymnasium as gym
 from gymnasium.envs.registration import load_env_creator
 
@@ -64,26 +66,6 @@ def make_vector_env(env_id: str, num_envs: int = 1, *, backend: str = "numpy", d
                           **kwargs)
 
 
-def _inverted_l_vector(num_envs: int = 1, **kwargs):
-    """``vector_entry_point`` of ``vibrogym/InvertedL-v0`` (see :func:`make_vector_env`)."""
-    return make_vector_env("vibrogym/InvertedL-v0", num_envs, **kwargs)
-
-
-def _beam_vector(num_envs: int = 1, **kwargs):
-    """``vector_entry_point`` of ``vibrogym/ViscoelasticBeam-v0`` (see :func:`make_vector_env`)."""
-    return make_vector_env("vibrogym/ViscoelasticBeam-v0", num_envs, **kwargs)
-
-
-def _amb_vector(num_envs: int = 1, **kwargs):
-    """``vector_entry_point`` of ``vibrogym/AMBSpindle-v0`` (see :func:`make_vector_env`)."""
-    return make_vector_env("vibrogym/AMBSpindle-v0", num_envs, **kwargs)
-
-
-_VECTOR_FACTORIES = {"vibrogym/InvertedL-v0": "vibrogym.envs:_inverted_l_vector",
-                     "vibrogym/ViscoelasticBeam-v0": "vibrogym.envs:_beam_vector",
-                     "vibrogym/AMBSpindle-v0": "vibrogym.envs:_amb_vector"}
-
-
 def register_envs() -> None:
     """Register every env id with Gymnasium (idempotent).
 
@@ -93,4 +75,5 @@ def register_envs() -> None:
     for env_id, (entry, _) in ENV_IDS.items():
         if env_id not in gym.registry:
             gym.register(id=env_id, entry_point=entry,
-                         vector_entry_point=_VECTOR_FACTORIES[env_id], max_episode_steps=None)
+                         vector_entry_point=functools.partial(make_vector_env, env_id),
+                         max_episode_steps=None)

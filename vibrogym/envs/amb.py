@@ -188,10 +188,9 @@ class AMBSpindleCore(BatchedCore):
         self._mats = None
         self._use_kernel = self._kernel_ready = False
         self._reward1 = np.empty(1)
-        # bearing offsets (4) -> state (16): translation and tilt of both planes, at rest
-        rigid = [0, 1, 3, 4]
-        self._offset_lift = np.zeros((4, N_STATES))
-        self._offset_lift[:, rigid] = np.linalg.inv(self.sim.Tb[:, rigid]).T
+        # bearing offsets (4) -> the rigid coordinates: translation and tilt of both planes
+        self._rigid = [0, 1, 3, 4]
+        self._offset_map = np.linalg.inv(self.sim.Tb[:, self._rigid]).T
         self._eq_saturated = np.abs(self.i_eq) > self.params.current_limit
         if self.pd is not None:  # the PD's steady state per unit input, (I - A)^-1 B
             self._pd_gain = np.linalg.solve(np.eye(o) - self.pd._AT.T, self.pd._BT)
@@ -291,9 +290,8 @@ class AMBSpindleCore(BatchedCore):
             lim = 0.7 * self.params.touchdown_clearance
             draws = np.array([rng.standard_normal(4) for rng in rngs])
             offsets = np.minimum(np.maximum(offsets + sc["start_offset_std"] * draws, -lim), lim)
-        states = sim.s_eq + offsets @ self._offset_lift  # rigid motion, at rest
-        if states.shape[0] != idx.size:
-            states = np.broadcast_to(states, (idx.size, N_STATES))
+        states = np.repeat(sim.s_eq[None], idx.size, axis=0)
+        states[:, self._rigid] += offsets @ self._offset_map  # rigid motion, at rest
         sim.reset(idx, states, sc["speed_rpm"], sc["unbalance_kg_m"], sc["unbalance_phase"])
         gaps = states[:, :N_POS] @ sim._TsT
         if self.pd is not None:  # as if levitated at the start offset (no derivative kick)

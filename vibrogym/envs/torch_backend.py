@@ -288,18 +288,20 @@ class TorchVectorEnv(CoreVectorEnv):
     def _check_action(self, actions, shape):
         """Actions as a device tensor in ``dtype``, saturated to [-1, 1]; one scalar read back
         (``max |a|``, NaN when any entry is NaN) decides between the fast path and the checks."""
-        a = torch.as_tensor(actions, dtype=self.dtype, device=self.device)
+        # checked in float64, as the numpy env does, then cast: a float32 env must flag
+        # 1 + 1e-8 as saturated and clip 1e39 rather than see it as inf
+        a = torch.as_tensor(actions, device=self.device).to(torch.float64)
         if tuple(a.shape) != shape:
             raise ActionError(f"action has shape {tuple(a.shape)}, expected {shape}")
         peak = float(a.abs().max()) if a.numel() else 0.0
         if peak <= 1.0:
-            return a, torch.zeros(shape, dtype=torch.bool, device=self.device)
+            return a.to(self.dtype), torch.zeros(shape, dtype=torch.bool, device=self.device)
         if not np.isfinite(peak) or not bool(torch.isfinite(a).all()):
             bad = torch.nonzero(~torch.isfinite(a))
             raise ActionError(f"action contains NaN or inf at {bad.shape[0]} entries, first at "
                               f"{bad[0].tolist()}")
         clipped = a.clamp(-1.0, 1.0)
-        return clipped, clipped != a
+        return clipped.to(self.dtype), clipped != a
 
     def _to_out(self, flags: np.ndarray) -> torch.Tensor:
         t = torch.from_numpy(flags)
