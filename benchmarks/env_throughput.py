@@ -421,7 +421,7 @@ PAGE_TAIL = """
   env about 1.5x faster). Seeded resets, and thus every benchmark and leaderboard episode,
   are unchanged. A noise-free AMB copy draws no normals.
 * **float32 and torch rows** (`docs/backends.md`): `dtype="float32"` is timed against a
-  float32 roofline (about 1.7x as fast as the float64 one, while the noise draws stay float64);
+  float32 roofline (1.6-1.9x as fast as the float64 one, while the noise draws stay float64);
   the torch backend on the CPU is slower than numpy (each torch call costs a few
   microseconds) and is meant for GPUs, where nothing leaves the device but the per-step
   noise and flags.
