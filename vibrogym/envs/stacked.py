@@ -43,6 +43,8 @@ with an array library's copy function.
 
 from __future__ import annotations
 
+import abc
+
 import numpy as np
 
 from vibrogym.envs.batched import BatchedCore
@@ -308,10 +310,10 @@ class StackedLinearCore(BatchedCore):
         return self._info_from(self.x, self.y_true, self.input, self.force, self.k * self.dt,
                                _copy_numpy)
 
+    @abc.abstractmethod
     def _info_from(self, x, y, u, f, time, copy) -> dict:
         """The ``info`` dict from the signals of the current step: ``x`` (n, nx), ``y``
         (n, q), ``u`` (n, m), ``f`` (n,), ``time`` (n,) s (a new array), in any array
         library; ``copy(a)`` returns a new array of that library from one of them or from a
         numpy array of the core's configuration (e.g. per-copy parameters). Subclasses
         define the keys (see each env's docstring)."""
-        raise NotImplementedError("subclasses define their info keys")
