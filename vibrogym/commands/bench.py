@@ -16,7 +16,9 @@ def add_parser(sub):
         description="Run every (controller, env, scenario, seed) job of a suite, in parallel, "
                     "into a SQLite results store. Rerunning the same command resumes: finished "
                     "jobs are skipped. Exit code 1 if any job failed.")
-    p.add_argument("--suite", default="quick", help="a bundled suite (see `vibrogym list`: quick, standard) or a YAML path (default: quick)")
+    p.add_argument("--suite", default="quick",
+                   help="a bundled suite (see `vibrogym list`: quick, standard) or a YAML path "
+                        "(default: quick)")
     p.add_argument("--store", default=None, help="results database (default: results/<suite>.sqlite)")
     p.add_argument("--workers", type=int, default=None, help="parallel worker processes (default: CPU count)")
     p.add_argument("--backend", choices=["process", "ray", "serial"], default="process")
