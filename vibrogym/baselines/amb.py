@@ -34,6 +34,15 @@ Registered names
     force law handled by its inverse (standard method) or by the integrating linearization
     (two-input form with the gap dependence by default), thesis 5.2
     (:func:`hammerstein_controller`).
+``lqg_amb``
+    Discrete LQG on the 16-state linearisation at the episode's rotor speed (reward
+    weights, design noise; :func:`vibrogym.baselines.amb_lqg.design_lqg`).
+``pd_unbalance`` / ``hinf_unbalance`` / ``lqg_unbalance``
+    The rig's PD, the H-infinity design (behind the rig's 500 Hz notch) or the LQG plus a
+    synchronous unbalance compensator at the rotor speed (generalised notch / adaptive
+    feed-forward, :mod:`vibrogym.baselines.unbalance`). The speed is read from the env's
+    tachometer (``env.unwrapped.tachometer_rpm()``) at the first step of each episode and
+    the controller designed for it (:class:`~vibrogym.baselines.unbalance.SpeedScheduled`).
 """
 
 from __future__ import annotations
@@ -54,8 +63,9 @@ from vibrogym.baselines.hinf import (
 )
 from vibrogym.baselines.pid import PIDController
 from vibrogym.baselines.registry import register
+from vibrogym.baselines.unbalance import SpeedScheduled, design_compensator
 from vibrogym.errors import ParameterError, ShapeError, check_range
-from vibrogym.plants.amb import AMBParams, plane_linear_model
+from vibrogym.plants.amb import AMBParams, DecentralizedPD, plane_linear_model
 from vibrogym.plants.amb.rotor import PLANE_AXES, PLANE_POS, rotor_matrices
 
 AMB = ("vibrogym/AMBSpindle-v0",)
@@ -425,6 +435,121 @@ def _hammerstein_inverse(env, *, cancel_internal: bool = True, **options):
           env_ids=AMB)
 def _hammerstein_integrating(env, *, cancel_internal: bool = True, **options):
     return _wrap(env, hammerstein_controller(env, "integrating", **options), cancel_internal)
+
+
+# -- speed-scheduled designs and unbalance compensation ----------------------------------
+def _tachometer(env):
+    reader = getattr(env, "tachometer_rpm", None)
+    if not callable(reader):
+        raise ParameterError("the env publishes no tachometer_rpm(): speed-scheduled AMB "
+                             "baselines need the unwrapped AMBSpindle env")
+    return reader
+
+
+@lru_cache(maxsize=32)
+def _sampled_plant(params: AMBParams, dt: float, speed_rpm: float):
+    """The design model at ``speed_rpm`` sampled at ``dt`` (ZOH), currents -> gaps."""
+    import control
+
+    from vibrogym.plants.amb import linear_model
+
+    d = linear_model(speed_rpm, params).discretize(dt)
+    return control.ss(d.Ad, d.Bd, d.C, d.D, dt)
+
+
+def _scheduled(env, name: str, base, *, unbalance: bool, mu: float, standstill: bool,
+               internal_pd: bool, cancel_internal: bool):
+    """A :class:`SpeedScheduled` controller: ``base(speed_rpm)`` (discrete, gaps (m) ->
+    currents (A)) plus, with ``unbalance``, the synchronous compensator designed for it on
+    the env's design model at that speed (none at standstill unless ``standstill``).
+    ``internal_pd``: ``base`` is the rig's own PD, which the env already runs when its
+    internal controller is on; only the compensator is then commanded."""
+    core = _core(env)
+    check_range("mu", mu, 1e-6, 0.5)
+    tacho = _tachometer(env)
+    rig_on = internal_pd and core.internal_controller
+
+    def design(speed_rpm: float):
+        plant = _sampled_plant(core.params, float(env.dt), float(speed_rpm))
+        K = base(speed_rpm)
+        if not unbalance or (speed_rpm == 0.0 and not standstill):
+            return K
+        comp, _ = design_compensator(plant, K, speed_rpm, mu=mu)
+        return comp if rig_on else K + comp
+
+    ctrl = SpeedScheduled(design, tacho, env.action_scale, name)
+    return ctrl if rig_on else _wrap(env, ctrl, cancel_internal)
+
+
+def _rig_pd(env):
+    return DecentralizedPD(env.dt).linear_model()
+
+
+def _notched_hinf(env, notch_hz: float | None, **weights):
+    import control
+
+    K = design_hinf(_core(env).params, float(env.dt), **weights)["K"]
+    if notch_hz is None:
+        return K
+    return K * control.append(*([_notch(env.dt, notch_hz, 0.05, 0.5)] * 4))
+
+
+def _lqg_design(env, control_weight_scale: float):
+    from vibrogym.baselines.amb_lqg import design_lqg
+
+    Q, R = env.cost_weights()
+    noise = env.design_noise()
+    W, V = np.diag(noise["disturbance_std"] ** 2), np.diag(noise["sensor_std"] ** 2)
+    return lambda speed_rpm: design_lqg(env.design_model(speed_rpm=speed_rpm), env.dt, Q, R,
+                                        W, V, control_weight_scale)
+
+
+@register("pd_unbalance", "the rig's PD plus synchronous unbalance compensation at the "
+                          "tachometer speed (generalised notch / adaptive feed-forward)",
+          env_ids=AMB)
+def _pd_unbalance(env, *, mu: float = 0.01, standstill: bool = True,
+                  cancel_internal: bool = True):
+    """``mu``: adaptation rate per sample (synchronous gap decays like ``(1 - mu)^k``);
+    ``standstill``: at 0 rpm the compensator is integral action (the PD has none)."""
+    pd = _rig_pd(env)
+    return _scheduled(env, "pd_unbalance", lambda s: pd, unbalance=True, mu=mu,
+                      standstill=standstill, internal_pd=True, cancel_internal=cancel_internal)
+
+
+@register("hinf_unbalance", "H-infinity per plane behind the rig's 500 Hz notch plus "
+                            "synchronous unbalance compensation at the tachometer speed",
+          env_ids=AMB)
+def _hinf_unbalance(env, *, mu: float = 0.01, notch_hz: float | None = 500.0,
+                    cancel_internal: bool = True):
+    """The :func:`design_hinf` controller (default weights) in series with the rig's notch
+    (``zeta`` 0.05 / 0.5, as the PD; without it the noise it feeds to the bending mode
+    amplifies the mode by 5-7 dB against the rig PD) plus the compensator; no compensator at
+    standstill (the H-infinity design already has near-integral action, 1e-3 low-frequency
+    error; a second integrator made the loop unstable, ``|z| = 1.24``)."""
+    K = _notched_hinf(env, notch_hz)
+    return _scheduled(env, "hinf_unbalance", lambda s: K, unbalance=True, mu=mu,
+                      standstill=False, internal_pd=False, cancel_internal=cancel_internal)
+
+
+@register("lqg_amb", "discrete LQG on the linearisation at the tachometer speed (gyroscopic, "
+                     "bending mode, amplifiers; reward weights)", env_ids=AMB)
+def _lqg_amb(env, *, control_weight_scale: float = 1.0, cancel_internal: bool = True):
+    """See :func:`vibrogym.baselines.amb_lqg.design_lqg`."""
+    check_range("control_weight_scale", control_weight_scale, 1e-6, 1e6)
+    return _scheduled(env, "lqg_amb", _lqg_design(env, control_weight_scale), unbalance=False,
+                      mu=0.01, standstill=False, internal_pd=False,
+                      cancel_internal=cancel_internal)
+
+
+@register("lqg_unbalance", "LQG at the tachometer speed plus synchronous unbalance "
+                           "compensation", env_ids=AMB)
+def _lqg_unbalance(env, *, control_weight_scale: float = 1.0, mu: float = 0.01,
+                   standstill: bool = True, cancel_internal: bool = True):
+    """:func:`_lqg_amb` plus the compensator (integral action at standstill by default)."""
+    check_range("control_weight_scale", control_weight_scale, 1e-6, 1e6)
+    return _scheduled(env, "lqg_unbalance", _lqg_design(env, control_weight_scale),
+                      unbalance=True, mu=mu, standstill=standstill, internal_pd=False,
+                      cancel_internal=cancel_internal)
 
 
 def controller_info(ctrl) -> dict[str, Any]:

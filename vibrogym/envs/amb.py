@@ -71,7 +71,8 @@ component within 5 N), ``sensor_noise_m``.
 current, before saturation), ``coil_current`` (A, amplifier output incl. weight current),
 ``current_saturated``, ``external_force`` (N), ``speed_rpm``, ``touchdown`` (bool),
 ``termination_reason`` (``"touchdown"`` or ``""``), ``saturated``, and ``state`` (16) when
-``expose_state=True``.
+``expose_state=True``. ``env.unwrapped.tachometer_rpm()`` reads the rotor speed (the rig's
+speed sensor) for controllers, which the observation does not carry.
 
 ## Vectorized environment
 ``gymnasium.make_vec("vibrogym/AMBSpindle-v0", num_envs=N)`` gives :class:`AMBSpindleVectorEnv`;
@@ -489,6 +490,15 @@ class AMBSpindleCore(BatchedCore):
 class AMBSpindleEnv(CoreEnv):
     __doc__ = __doc__
     core_class = AMBSpindleCore
+
+    def tachometer_rpm(self) -> float:
+        """Rotor speed (rpm) of the running episode, as the rig's speed sensor reads it.
+
+        A rig knows its spindle speed (the drive sets it, a once-per-revolution sensor
+        measures it); the gap observation does not contain it. Public input of speed-
+        scheduled and synchronous (unbalance) controllers (:mod:`vibrogym.baselines.unbalance`);
+        0 before the first reset."""
+        return float(self.core.sim.speed_rpm[0])
 
 
 class AMBSpindleVectorEnv(CoreVectorEnv):
