@@ -304,3 +304,55 @@ def test_episode_metrics_settling_not_applicable_when_excited_to_the_end():
     m = episode_metrics(y, np.zeros((200, 1)), -np.ones(200), fs, excitation_end_s=2.0)
     assert math.isnan(m["settling_time_s"]) and math.isnan(m["settling_time_s_y1"])
     assert m["lq_cost"] == pytest.approx(200.0)
+
+
+# --------------------------------------------------------------------------- step disturbances (issue 19)
+def test_settling_of_a_step_response_is_into_the_band_around_the_new_steady_state():
+    """Step response of w_n^2 / (s^2 + 2 zeta w_n s + w_n^2) (zeta = 0.1, 5 Hz), step at
+    0.2 s on top of a zero record: settles ln(1 / band) / (zeta w_n) after the step, within
+    two samples (the crests of |y - 1| lie at t = k pi / w_d and are exactly
+    e^{-zeta w_n t}, the step size 1 is the peak); judged around zero (the old definition)
+    it never settles."""
+    fs, zeta, wn, t0 = 2000.0, 0.1, 2 * np.pi * 5.0, 0.2
+    t = np.arange(int(4.0 * fs)) / fs
+    tau = np.maximum(t - t0, 0.0)
+    wd, sig = wn * np.sqrt(1 - zeta**2), zeta * wn
+    y = np.where(t >= t0, 1 - np.exp(-sig * tau) * (np.cos(wd * tau) + sig / wd * np.sin(wd * tau)), 0.0)
+    expected = math.log(1 / 0.02) / sig
+    assert abs(M.settling_time(y, fs, start_time=t0) - expected) <= 2 / fs
+    assert abs(M.settling_time(-3e-5 * y, fs, start_time=t0, reference="final") - expected) <= 2 / fs
+    assert M.settling_time(y, fs, start_time=t0, reference="zero") == math.inf
+
+
+def test_settling_floor_ignores_a_channel_the_excitation_does_not_reach():
+    """A channel with only stationary noise never settles into 2 % of its own peak; under an
+    absolute floor above the noise it counts as settled at once (AMB: 1 um floor, the
+    horizontal gaps under a vertical force step move 0.5 um from sensor noise)."""
+    fs = 1000.0
+    rng = np.random.default_rng(0)
+    t = np.arange(2000) / fs
+    y = np.column_stack([np.exp(-5 * t) * np.cos(60 * t), 1e-3 * rng.standard_normal(t.size)])
+    assert M.settling_time(y, fs) == math.inf
+    per = M.settling_time(y, fs, floor=[0.0, 5e-3], per_channel=True)
+    assert per[1] == 0.0 and abs(per[0] - math.log(50) / 5) < 0.05
+    with pytest.raises(ParameterError):
+        M.settling_time(y, fs, floor=-1.0)
+    with pytest.raises(ParameterError):
+        M.settling_time(y, fs, reference="mean")
+
+
+def test_amb_force_step_settles_with_every_classical_controller():
+    """Issue 19: on force_step every controller "did not settle". With the new steady state
+    and the env's 1 um floor the rig PD settles in 0.059 s (seed 0; 44 um offset kept), pid
+    and hinf in 0.070 / 0.072 s (measured, 1 s episodes, seeds 0-1)."""
+    import gymnasium as gym
+
+    import vibrogym
+    from vibrogym import baselines
+    from vibrogym.evaluation.runner import score_episode
+
+    for name, lo, hi in (("open_loop", 0.04, 0.08), ("pid", 0.05, 0.09)):
+        env = gym.make("vibrogym/AMBSpindle-v0", scenario="force_step", episode_length_s=0.5)
+        ep = vibrogym.rollout(env, baselines.make(name, env), seed=0)
+        ts = score_episode(ep, env)["settling_time_s"]
+        assert lo < ts < hi, (name, ts)

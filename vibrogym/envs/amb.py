@@ -484,7 +484,10 @@ class AMBSpindleCore(BatchedCore):
                 "output_names": ["x_left", "x_right", "y_left", "y_right"],
                 "command_names": ["i_x_left", "i_x_right", "i_y_left", "i_y_right"],
                 "excitation_end_s": float(ev.max() * self.dt) if ev.size else 0.0,
-                "mode_freqs_hz": np.array([self.params.bending_frequency_hz])}
+                "mode_freqs_hz": np.array([self.params.bending_frequency_hz]),
+                # settled within 1 um (0.5 % of the clearance, 5 x the sensor noise): the
+                # noise-driven gap motion, 0.5 um peak, is not a transient to settle
+                "settling_floor": 1e-6}
 
 
 class AMBSpindleEnv(CoreEnv):

@@ -168,17 +168,23 @@ def envelope(y, method: str = "peaks") -> np.ndarray:
     return np.stack([_peak_envelope(a[:, j])[0] for j in range(a.shape[1])], axis=1)
 
 
-def _settling_samples(x: np.ndarray, band: float, method: str, min_hold: float) -> float:
+def _settling_samples(x: np.ndarray, band: float, method: str, min_hold: float,
+                      reference: str, floor: float) -> float:
     """Samples from the first sample of ``x`` until it settles; ``inf`` if it does not."""
     if not np.all(np.isfinite(x)):
         return math.inf
+    hold_n = max(math.ceil(min_hold * x.size), 1)
+    if reference != "zero":
+        final = float(np.mean(x[-hold_n:]))
+        if reference == "final" or abs(final) > band * np.abs(x).max():
+            x = x - final
     if not np.any(x):
         return 0.0
     if method == "max":
         env, nodes = np.maximum.accumulate(np.abs(x)[::-1])[::-1], np.arange(x.size)
     else:
         env, nodes = _peak_envelope(x)
-    outside = np.flatnonzero(env > band * env.max())
+    outside = np.flatnonzero(env > max(band * env.max(), floor))
     if outside.size == 0:
         return 0.0
     k_star = int(outside[-1]) + 1
@@ -191,14 +197,32 @@ def _settling_samples(x: np.ndarray, band: float, method: str, min_hold: float) 
 
 
 def settling_time(y, fs, band: float = 0.02, start_time: float = 0.0,
-                  method: str = "peaks", min_hold: float = 0.05, per_channel: bool = False):
+                  method: str = "peaks", min_hold: float = 0.05, per_channel: bool = False,
+                  reference: str = "auto", floor=0.0):
     """Time after the excitation until the response envelope stays within a band.
 
-    Definition: let ``e_k`` be the envelope (:func:`envelope`) of the record from the first
-    sample at or after ``start_time`` and ``e_max`` its largest value (the initial peak of
-    the free response). The settling time is ``t_s = t_{k*} - start_time``, with ``k*`` the
-    first sample from which ``e_k <= band * e_max`` holds to the end of the record. For
-    ``p`` channels each is judged against its own peak and the worst (largest) is returned.
+    Definition: let ``x_k = y_k - y_ss`` be the deviation from the steady state ``y_ss``
+    (see ``reference``) of the record from the first sample at or after ``start_time``,
+    ``e_k`` its envelope (:func:`envelope`) and ``e_max`` the envelope's largest value (the
+    initial peak of the free response, or the step's size). The settling time is
+    ``t_s = t_{k*} - start_time``, with ``k*`` the first sample from which
+    ``e_k <= max(band * e_max, floor)`` holds to the end of the record. For ``p`` channels
+    each is judged against its own peak and the worst (largest) is returned.
+
+    Steady state (``reference``): ``"zero"``: ``y_ss = 0`` (a free response, regulation);
+    ``"final"``: the mean over the last hold window (``min_hold`` of the record, at least
+    one sample), the new steady state after a step disturbance (a controller without
+    integral action ends offset: the rig PD holds a 1 N step at 44 um); ``"auto"``
+    (default): ``"final"`` when that mean lies outside the band around zero
+    (``|y_ss| > band * max|y|``), else ``"zero"``, so responses that return to zero are
+    judged exactly as with ``"zero"``. For the step response of ``w_n^2 / (s^2 + 2 zeta
+    w_n s + w_n^2)`` this gives ``ln(1 / band) / (zeta w_n)`` (the crests of ``|y - 1|``
+    are exactly ``e^{-zeta w_n t}``; ``tests/test_metrics.py``, within two samples).
+
+    ``floor`` (unit of ``y``, scalar or per channel): an absolute tolerance under which a
+    deviation counts as settled whatever its peak, e.g. the noise-driven motion of a loop
+    that the excitation does not reach (the horizontal gaps under a vertical force step of
+    the AMB, 0.5 um peak from 0.2 um sensor noise, never settle into 2 % of their own peak).
 
     "Did not settle" is ``math.inf``: when the envelope is not seen inside the band for
     long enough, i.e. for fewer samples after ``k*`` than the larger of ``min_hold`` times
@@ -230,6 +254,10 @@ def settling_time(y, fs, band: float = 0.02, start_time: float = 0.0,
         which the envelope must be seen inside the band (see above).
     per_channel : bool
         Return the per-channel settling times, shape (p,), instead of the worst.
+    reference : {"auto", "zero", "final"}
+        Steady state the response settles to (see above).
+    floor : float or array_like of shape (p,)
+        Absolute settling tolerance (unit of ``y``, >= 0; see above).
 
     Returns
     -------
@@ -239,10 +267,16 @@ def settling_time(y, fs, band: float = 0.02, start_time: float = 0.0,
     fs = _check_fs(fs)
     band = check_range("band", band, 1e-12, 1.0 - 1e-12)
     check_choice("method", method, ("peaks", "max"))
+    check_choice("reference", reference, ("auto", "zero", "final"))
     min_hold = check_range("min_hold", min_hold, 0.0, 1.0 - 1e-12)
     a = _as_signal("y", y)
+    floors = np.broadcast_to(np.asarray(floor, dtype=float), (a.shape[1],)) \
+        if np.ndim(floor) == 0 else np.asarray(floor, dtype=float)
+    if floors.shape != (a.shape[1],) or not np.all(np.isfinite(floors) & (floors >= 0)):
+        raise ParameterError(f"floor = {floor!r} must be >= 0, a scalar or {a.shape[1]} values")
     k0 = _start_index(start_time, fs, a.shape[0])
-    out = np.array([_settling_samples(a[k0:, j], band, method, min_hold)
+    out = np.array([_settling_samples(a[k0:, j], band, method, min_hold, reference,
+                                      float(floors[j]))
                     for j in range(a.shape[1])])
     out = np.maximum((k0 + out) / fs - start_time, 0.0)
     return out if per_channel else float(out.max())
@@ -557,7 +591,7 @@ def episode_metrics(outputs, actions, rewards, fs, *, excitation_end_s: float = 
                     action_limit=1.0, band: float = 0.02, rel_band: float = 0.1,
                     output_names: Sequence[str] | None = None,
                     action_names: Sequence[str] | None = None,
-                    spectrum: Mapping | None = None) -> dict[str, float]:
+                    spectrum: Mapping | None = None, settling_floor=0.0) -> dict[str, float]:
     """All metrics of one episode as a flat dict of named floats (one results-store row).
 
     Parameters
@@ -581,6 +615,9 @@ def episode_metrics(outputs, actions, rewards, fs, *, excitation_end_s: float = 
     band, rel_band : float
         Settling band and modal search band, see :func:`settling_time`,
         :func:`modal_amplitude_db`.
+    settling_floor : float or array_like (p,)
+        Absolute settling tolerance per output (``floor`` of :func:`settling_time`; the
+        steady state is its ``"auto"`` reference).
     output_names, action_names : sequence of str, optional
         Names used in the keys (default ``y1..yp``, ``u1..um``; non-alphanumerics -> ``_``).
     spectrum : mapping, optional
@@ -609,7 +646,8 @@ def episode_metrics(outputs, actions, rewards, fs, *, excitation_end_s: float = 
         # the excitation lasts to the end of the record: no free response to settle
         ts = np.full(y.shape[1], math.nan)
     else:
-        ts = settling_time(y, fs, band, excitation_end_s, per_channel=True)
+        ts = settling_time(y, fs, band, excitation_end_s, per_channel=True,
+                           floor=settling_floor)
     out["settling_time_s"] = float(ts.max())
     out.update({f"settling_time_s_{n}": float(v) for n, v in zip(ynames, ts)})
     out.update({f"rms_{n}": float(v) for n, v in zip(ynames, rms(y))})

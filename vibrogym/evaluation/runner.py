@@ -124,7 +124,7 @@ def score_episode(ep, env, open_loop_outputs=None, hints=None) -> dict[str, floa
         excitation_end_s=float(hints.get("excitation_end_s", 0.0)),
         mode_freqs=None if modes is None else list(modes), open_loop_outputs=open_loop_outputs,
         action_limit=hints.get("command_limit", 1.0), output_names=hints.get("output_names"),
-        action_names=hints.get("command_names"))
+        action_names=hints.get("command_names"), settling_floor=hints.get("settling_floor", 0.0))
     metrics["return"] = float(ep.episode_return)
     metrics["terminated"] = float(bool(ep.terminated))
     if ep.terminated:  # a physical failure (touchdown) never counts as settled
