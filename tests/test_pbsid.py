@@ -15,7 +15,8 @@ import scipy.signal
 from vibrogym.envs.amb import AMBSpindleCore
 from vibrogym.errors import ParameterError, ShapeError
 from vibrogym.identification.excitation import filtered_prbs, fir_decimate
-from vibrogym.identification.pbsid import moesp, pbsid_opt, select_order
+from vibrogym.identification.pbsid import (horizons, moesp, pbsid_opt, pole_spread,
+                                          select_order)
 from vibrogym.plants.amb import plane_linear_model
 
 FAST_HZ, DECIMATE, N_ID = 10000.0, 6, 6000
@@ -148,3 +149,56 @@ def test_bad_input_is_rejected():
         filtered_prbs(100, 1000.0, 600.0)
     with pytest.raises(ParameterError, match="factor"):
         fir_decimate(np.zeros(10), 0)
+
+
+@pytest.fixture(scope="module")
+def white_excitation_data():
+    """Issue 19's failing case: 0.03 A white-noise excitation (std per 10 kHz sample) on the
+    horizontal currents, 4 seeds as 4 copies of one core, FIR-decimated as above."""
+    seeds = (0, 1, 2, 3)
+    n_fast = N_ID * DECIMATE + 240
+    core = AMBSpindleCore(len(seeds), control_rate_hz=FAST_HZ, episode_length_s=10.0,
+                          sensor_noise_m=0.2e-6, scenario={"start_offset_std": 0.0})
+    core.reset_copies(np.arange(len(seeds)), [np.random.default_rng(100 + s) for s in seeds],
+                      None)
+    w = 0.03 * np.stack([np.random.default_rng(200 + s).standard_normal((n_fast, 2))
+                         for s in seeds], axis=1)
+    y_eq = core.sim.s_eq[:6] @ core.sim.Ts.T
+    U = np.zeros((n_fast, len(seeds), 2))
+    Y = np.zeros((n_fast, len(seeds), 2))
+    action = np.zeros((len(seeds), 4))
+    rng = np.random.default_rng(300)
+    for k in range(n_fast):
+        Y[k] = core.observe()[:, :2]
+        action[:, :2] = w[k] / core.params.current_limit
+        core.step(action, rng.standard_normal((len(seeds), 8)))
+        U[k] = core.command[:, :2]
+    assert not core.sim.touchdown.any()
+    return [(fir_decimate(U[:, i], DECIMATE)[40:], fir_decimate(Y[:, i] - y_eq[:2], DECIMATE)[40:])
+            for i in range(len(seeds))]
+
+
+def test_stabilised_order_rule_finds_8_where_the_gap_rule_loses_the_amplifiers(
+        white_excitation_data):
+    """With 0.03 A white excitation the amplifier pair's gap is weak (here s8 / s9 = 1.86-2.09
+    over the 4 seeds): the issue-4 gap rule (> 2) picks 6 on 3 of them, the
+    stabilisation-diagram rule (gap > 1.5 whose order-8 poles agree over p = 12, 16, 20, 24
+    within 0.15) picks 8 on every seed (the 8-seed table in docs/amb.md: 8/8 vs 0/8)."""
+    gap_orders, ratios = [], []
+    for u, y in white_excitation_data:
+        model = pbsid_opt(u, y, p=20, f=20, dt=DECIMATE / FAST_HZ)
+        sv = model.singular_values
+        ratios.append(sv[7] / sv[8])
+        gap_orders.append(pbsid_opt(u, y, p=20, f=20, dt=DECIMATE / FAST_HZ, rule="gap").order)
+        assert model.order == 8, (model.order, ratios)
+    assert gap_orders.count(6) >= 3
+
+
+def test_stabilisation_helpers():
+    assert horizons(20) == [20, 12, 16, 24]
+    assert horizons(2) == [2, 3]
+    z = np.array([0.5, 0.9 + 0.1j, 0.9 - 0.1j])
+    assert pole_spread(z, [z, z[::-1]]) == 0.0
+    assert pole_spread(z, [z + 0.01]) == pytest.approx(0.01 / 0.5)
+    with pytest.raises(ParameterError):
+        pbsid_opt(np.zeros((100, 1)), np.zeros((100, 1)), rule="aic")

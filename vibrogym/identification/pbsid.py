@@ -14,8 +14,16 @@ PBSID-opt (Chiuso 2007; Houtzager, van Wingerden, Verhaegen 2009), as used by Ba
 3. ``[C, D]`` by least squares on the output equation (eq. 32), then ``[A, B, K]`` on the
    state equation with the residual ``E = Y - C X - D U`` (eq. 33).
 
-Order rule (documented choice, from the issue-4 study): the largest ``n <= n_max`` with
-``s_n / s_(n+1) > gap_ratio`` (default 2), i.e. the last clear drop in the singular values.
+Order rule (issue 19, :func:`stabilised_order`): the largest ``n <= n_max`` that is both a
+*gap* of the singular values (``s_n / s_(n+1) > candidate_ratio``, default 1.5) and
+*stabilised* across past horizons (the order-``n`` models identified with ``p`` and with
+``0.6 p, 0.8 p, 1.2 p`` have the same poles: every pole of the ``p`` model lies within
+``max_spread`` (default 0.15) of a pole of each other model, distances relative to
+``max(|1 - z|, 0.05)``): a stabilisation diagram over ``p``. The plain gap rule of issue 4
+(``rule="gap"``: largest ``n`` with ``s_n / s_(n+1) > gap_ratio = 2``) is kept; on the AMB it
+loses the weakly excited amplifier pair (``s8 / s9`` 1.7-1.9 with 0.03 A white excitation:
+order 6 in 8 of 8 runs) and, with ``p = 10``, once picked 19 from a chance gap in the noise
+tail; the failure-rate table is in ``docs/amb.md``.
 
 Closed loop: the regression uses only past ``z`` (and ``u[k]`` when ``D`` is estimated), so
 it stays consistent with feedback as long as the loop has a delay or ``D = 0`` is assumed;
@@ -40,7 +48,7 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from vibrogym.errors import ParameterError, ShapeError
+from vibrogym.errors import ParameterError, ShapeError, check_choice
 
 
 @dataclass(frozen=True)
@@ -158,36 +166,10 @@ def _scale(u, y):
     return su, sy
 
 
-def pbsid_opt(u, y, p: int = 20, f: int | None = None, order: int | None = None,
-              dt: float = 1.0, feedthrough: bool = False, gap_ratio: float = 2.0,
-              n_max: int = 20) -> IdentifiedModel:
-    """PBSID-opt identification from (closed-loop) data.
-
-    Parameters
-    ----------
-    u : (N, r) inputs, y : (N, l) outputs (means are removed here).
-    p, f : past and future window lengths (``f <= p``; default ``f = p``).
-    order : model order, or None to select it by :func:`select_order`.
-    dt : sample time (s) stored in the model.
-    feedthrough : estimate ``D`` (False: ``D = 0``, required with a feed-through controller).
-    gap_ratio, n_max : order rule parameters.
-
-    Returns
-    -------
-    IdentifiedModel with ``K`` the Kalman (innovation) gain and the singular values of
-    ``(Gamma K~) Z``.
-    """
-    u, y = _check_data(u, y)
-    f = p if f is None else int(f)
-    if not (isinstance(p, (int, np.integer)) and p >= 1 and 1 <= f <= p):
-        raise ParameterError(f"windows p = {p!r}, f = {f!r} must satisfy 1 <= f <= p")
+def _factor(u, y, p: int, f: int, feedthrough: bool) -> dict:
+    """Steps 1-2 of PBSID-opt up to the SVD (everything that does not depend on the order)."""
     N, r = u.shape
     ell = y.shape[1]
-    if N < 4 * p * (r + ell):
-        raise ParameterError(f"N = {N} samples is too short for p = {p}: need at least "
-                             f"{4 * p * (r + ell)}")
-    u = u - u.mean(axis=0)
-    y = y - y.mean(axis=0)
     su, sy = _scale(u, y)
     us, ys = u / su, y / sy
     m = r + ell
@@ -204,31 +186,130 @@ def pbsid_opt(u, y, p: int = 20, f: int | None = None, order: int | None = None,
     for i in range(f):
         GK[i * ell:(i + 1) * ell, i * m:] = CK[:, :(p - i) * m]
     # SVD of (Gamma K~) Z through the triangular factor of Zp' (the leading block of R11,
-    # Zp Zp' = Rz' Rz): same left singular vectors and values; then
-    # X = S_n^(-1/2) U_n' (Gamma K~) Z (eq. 31).
+    # Zp Zp' = Rz' Rz): same left singular vectors and values
     Rz = R11[:p * m, :p * m]
     Us, sv, _ = np.linalg.svd(GK @ Rz.T, full_matrices=False)
-    n = select_order(sv, gap_ratio, n_max) if order is None else int(order)
-    if not 1 <= n <= min(f * ell, sv.size):
-        raise ParameterError(f"order = {n} must be in [1, {min(f * ell, sv.size)}]")
-    X = (Us[:, :n].T / np.sqrt(sv[:n])[:, None]) @ (GK @ Zp)  # (n, N - p), k = p..N-1
-    # eq. 32: C, D
-    if feedthrough:
+    return {"Us": Us, "sv": sv, "GKZ": GK @ Zp, "Y": Y, "U": U, "D": D, "su": su, "sy": sy,
+            "rho": rho, "feedthrough": feedthrough, "r": r}
+
+
+def _model(fac: dict, n: int, dt: float) -> IdentifiedModel:
+    """Step 3 of PBSID-opt for order ``n``: ``X = S_n^(-1/2) U_n' (Gamma K~) Z`` (eq. 31),
+    then the two least-squares problems (eqs. 32-33), back in physical units."""
+    Us, sv, Y, U, r = fac["Us"], fac["sv"], fac["Y"], fac["U"], fac["r"]
+    if not 1 <= n <= sv.size:
+        raise ParameterError(f"order = {n} must be in [1, {sv.size}]")
+    X = (Us[:, :n].T / np.sqrt(sv[:n])[:, None]) @ fac["GKZ"]  # (n, N - p), k = p..N-1
+    D = fac["D"]
+    if fac["feedthrough"]:
         CD = np.linalg.lstsq(np.vstack([X, U]).T, Y.T, rcond=None)[0].T
         C, D = CD[:, :n], CD[:, n:]
     else:
         C = np.linalg.lstsq(X.T, Y.T, rcond=None)[0].T
     E = Y - C @ X - D @ U
-    # eq. 33: A, B, K
     reg = np.vstack([X[:, :-1], U[:, :-1], E[:, :-1]])
     ABK = np.linalg.lstsq(reg.T, X[:, 1:].T, rcond=None)[0].T
     A, B, K = ABK[:, :n], ABK[:, n:n + r], ABK[:, n + r:]
-    # back to physical units: u = su us, y = sy ys
-    B = B / su[None, :]
-    K = K / sy[None, :]
-    C = C * sy[:, None]
-    D = D * sy[:, None] / su[None, :]
-    return IdentifiedModel(A, B, C, D, K, float(dt), sv, n, rho)
+    su, sy = fac["su"], fac["sy"]
+    return IdentifiedModel(A, B / su[None, :], C * sy[:, None], D * sy[:, None] / su[None, :],
+                           K / sy[None, :], float(dt), sv, n, fac["rho"])
+
+
+def pole_spread(reference, others) -> float:
+    """Largest distance from a pole of ``reference`` to the nearest pole of any of ``others``.
+
+    Distances in the z-plane relative to ``max(|1 - z|, 0.05)`` (about the relative error of
+    the continuous pole for slow poles; absolute near ``z = 0``). 0 when all agree.
+    """
+    worst = 0.0
+    for z in np.asarray(reference):
+        scale = max(abs(1.0 - z), 0.05)
+        for other in others:
+            worst = max(worst, float(np.min(np.abs(np.asarray(other) - z))) / scale)
+    return worst
+
+
+def horizons(p: int) -> list[int]:
+    """The past horizons of the stabilisation diagram: ``0.6 p, 0.8 p, p, 1.2 p`` (rounded,
+    distinct, at least 2), ``p`` first."""
+    out = [int(p)]
+    for k in (0.6, 0.8, 1.2):
+        q = max(2, int(round(k * p)))
+        if q not in out:
+            out.append(q)
+    return out
+
+
+def stabilised_order(factors: list[dict], n_max: int = 20, candidate_ratio: float = 1.5,
+                     max_spread: float = 0.15) -> tuple[int, dict[int, float]]:
+    """Order by a gap of the singular values that is stable across past horizons.
+
+    ``factors[0]`` is the decomposition for the main horizon ``p``, the others for the
+    horizons of :func:`horizons`. Candidates are the ``n <= n_max`` with ``s_n / s_(n+1) >
+    candidate_ratio`` in ``factors[0]``, largest first; the first whose order-``n`` models
+    agree across the horizons (:func:`pole_spread` ``<= max_spread``) is returned. Falls
+    back to the gap rule (:func:`select_order` with ``candidate_ratio``) if none does.
+    Returns ``(n, {candidate: spread})``.
+    """
+    sv = factors[0]["sv"]
+    n_max = min(int(n_max), sv.size - 1, *(f["sv"].size for f in factors))
+    ratios = sv[:n_max] / np.maximum(sv[1:n_max + 1], np.finfo(float).tiny)
+    spreads = {}
+    for n in (np.flatnonzero(ratios > candidate_ratio) + 1)[::-1]:
+        poles = [np.linalg.eigvals(_model(f, int(n), 1.0).A) for f in factors]
+        spreads[int(n)] = pole_spread(poles[0], poles[1:])
+        if spreads[int(n)] <= max_spread:
+            return int(n), spreads
+    return select_order(sv, candidate_ratio, n_max), spreads
+
+
+def pbsid_opt(u, y, p: int = 20, f: int | None = None, order: int | None = None,
+              dt: float = 1.0, feedthrough: bool = False, gap_ratio: float = 2.0,
+              n_max: int = 20, rule: str = "stabilised", candidate_ratio: float = 1.5,
+              max_spread: float = 0.15) -> IdentifiedModel:
+    """PBSID-opt identification from (closed-loop) data.
+
+    Parameters
+    ----------
+    u : (N, r) inputs, y : (N, l) outputs (means are removed here).
+    p, f : past and future window lengths (``f <= p``; default ``f = p``).
+    order : model order, or None to select it by ``rule``.
+    dt : sample time (s) stored in the model.
+    feedthrough : estimate ``D`` (False: ``D = 0``, required with a feed-through controller).
+    rule : ``"stabilised"`` (default, :func:`stabilised_order` with ``candidate_ratio``,
+        ``max_spread`` over the horizons :func:`horizons` of ``p``, each with future window
+        ``min(f, p_j)``) or ``"gap"`` (:func:`select_order` with ``gap_ratio``).
+    gap_ratio, n_max, candidate_ratio, max_spread : order rule parameters.
+
+    Returns
+    -------
+    IdentifiedModel with ``K`` the Kalman (innovation) gain and the singular values of
+    ``(Gamma K~) Z``.
+    """
+    u, y = _check_data(u, y)
+    check_choice("rule", rule, ("stabilised", "gap"))
+    f = p if f is None else int(f)
+    if not (isinstance(p, (int, np.integer)) and p >= 1 and 1 <= f <= p):
+        raise ParameterError(f"windows p = {p!r}, f = {f!r} must satisfy 1 <= f <= p")
+    N, r = u.shape
+    ell = y.shape[1]
+    ps = horizons(p) if (order is None and rule == "stabilised") else [int(p)]
+    if N < 4 * max(ps) * (r + ell):
+        raise ParameterError(f"N = {N} samples is too short for p = {max(ps)}: need at least "
+                             f"{4 * max(ps) * (r + ell)}")
+    u = u - u.mean(axis=0)
+    y = y - y.mean(axis=0)
+    factors = [_factor(u, y, q, min(f, q), feedthrough) for q in ps]
+    sv = factors[0]["sv"]
+    if order is not None:
+        n = int(order)
+    elif rule == "gap":
+        n = select_order(sv, gap_ratio, n_max)
+    else:
+        n = stabilised_order(factors, n_max, candidate_ratio, max_spread)[0]
+    if not 1 <= n <= min(f * ell, sv.size):
+        raise ParameterError(f"order = {n} must be in [1, {min(f * ell, sv.size)}]")
+    return _model(factors[0], n, dt)
 
 
 def moesp(u, y, f: int = 20, order: int | None = None, dt: float = 1.0,
