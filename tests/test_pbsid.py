@@ -196,7 +196,7 @@ def test_stabilised_order_rule_finds_8_where_the_gap_rule_loses_the_amplifiers(
 
 def test_stabilisation_helpers():
     assert horizons(20) == [20, 12, 16, 24]
-    assert horizons(2) == [2, 3]
+    assert horizons(2) == [2]  # one horizon: every candidate counts as stabilised
     z = np.array([0.5, 0.9 + 0.1j, 0.9 - 0.1j])
     assert pole_spread(z, [z, z[::-1]]) == 0.0
     assert pole_spread(z, [z + 0.01]) == pytest.approx(0.01 / 0.5)
