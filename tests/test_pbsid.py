@@ -199,6 +199,6 @@ def test_stabilisation_helpers():
     assert horizons(2) == [2]  # one horizon: every candidate counts as stabilised
     z = np.array([0.5, 0.9 + 0.1j, 0.9 - 0.1j])
     assert pole_spread(z, [z, z[::-1]]) == 0.0
-    assert pole_spread(z, [z + 0.01]) == pytest.approx(0.01 / 0.5)
+    assert pole_spread(z, [z + 0.01]) == pytest.approx(0.01 / abs(1 - z[1]))  # worst pole
     with pytest.raises(ParameterError):
         pbsid_opt(np.zeros((100, 1)), np.zeros((100, 1)), rule="aic")
