@@ -19,7 +19,7 @@ with ``T(z) = (I - G(z) K(z))^{-1} G(z)`` the closed loop's response from an add
 command to the gaps (plant ``G``, base controller ``K``, positive-feedback convention
 ``u = K y + u_ff``), evaluated at the rotation frequency. Averaged over a revolution the
 synchronous gap amplitude then obeys ``Y_{k+1} = (1 - mu) Y_k``: it is driven to zero
-with time constant ``dt / mu`` (default ``mu = 0.02``: 20 ms at 2.5 kHz), whatever the
+with time constant ``dt / mu`` (default ``mu = 0.01``: 40 ms at 2.5 kHz), whatever the
 unbalance, because ``T^{-1}`` undoes the closed loop's gain and phase at that frequency
 (Herzog's choice of the notch's phase matrix). The bearings then carry the unbalance force
 and the rotor is centred at the sensors (the reward weights the gaps, not the currents, at
@@ -72,7 +72,7 @@ def input_sensitivity(plant, controller, theta: float) -> np.ndarray:
     return np.linalg.solve(np.eye(G.shape[0]) - G @ K, G)
 
 
-def synchronous_compensator(T: np.ndarray, theta: float, dt: float, mu: float = 0.02):
+def synchronous_compensator(T: np.ndarray, theta: float, dt: float, mu: float = 0.01):
     """The generalised notch of the module docstring as a discrete ``control.StateSpace``.
 
     Parameters
