@@ -10,7 +10,7 @@ import scipy.linalg
 
 import vibrogym
 from vibrogym import baselines
-from vibrogym.baselines.amb import _lqg_design, _notched_hinf, _rig_pd, _sampled_plant
+from vibrogym.baselines.amb import _lqg_design, _notched_hinf, _rig_pd, _sampled
 from vibrogym.baselines.amb_lqg import design_lqg
 from vibrogym.baselines.unbalance import (design_compensator, frequency_response,
                                           input_sensitivity, loop_radius)
@@ -43,7 +43,7 @@ def test_compensator_is_an_internal_model_and_the_loop_stays_stable(speed):
     env = gym.make(ENV_ID).unwrapped
     theta = float(rpm_to_rad_s(speed)) * DT
     for K in (_rig_pd(env), _notched_hinf(env, 500.0)):
-        G = _sampled_plant(PARAMS, DT, speed)
+        G = _sampled(linear_model(speed, PARAMS), DT)
         comp, mu = design_compensator(G, K, speed, mu=0.01)
         assert mu == 0.01
         assert loop_radius(G, K + comp) < 0.9995
@@ -60,7 +60,7 @@ def test_rate_is_halved_where_the_loop_would_go_unstable():
     """With the rig PD, mu = 0.02 makes the loop unstable at 9000 rpm (|z| 1.004, measured);
     the design halves it to a stable rate."""
     env = gym.make(ENV_ID).unwrapped
-    G, K = _sampled_plant(PARAMS, DT, 9000.0), _rig_pd(env)
+    G, K = _sampled(linear_model(9000.0, PARAMS), DT), _rig_pd(env)
     from vibrogym.baselines.unbalance import synchronous_compensator
     theta = float(rpm_to_rad_s(9000.0)) * DT
     T = input_sensitivity(G, K, theta)
@@ -158,7 +158,7 @@ def test_bending_mode_damping_is_not_reduced():
     env = gym.make(ENV_ID).unwrapped
     from vibrogym.baselines.amb import design_hinf
     for speed in (3000.0, 6000.0, 9000.0):
-        G = _sampled_plant(PARAMS, DT, speed)
+        G = _sampled(linear_model(speed, PARAMS), DT)
         pd, hinf_n = _rig_pd(env), _notched_hinf(env, 500.0)
         lqg = _lqg_design(env, 1.0)(speed)
         ref = _bending_damping(G, pd)

@@ -446,14 +446,12 @@ def _tachometer(env):
     return reader
 
 
-@lru_cache(maxsize=32)
-def _sampled_plant(params: AMBParams, dt: float, speed_rpm: float):
-    """The design model at ``speed_rpm`` sampled at ``dt`` (ZOH), currents -> gaps."""
+def _sampled(model, dt: float):
+    """A published design model (:class:`~vibrogym.plants.linear.LinearModel`) sampled at
+    ``dt`` (ZOH) as a discrete ``control.StateSpace``, currents (A) -> gaps (m)."""
     import control
 
-    from vibrogym.plants.amb import linear_model
-
-    d = linear_model(speed_rpm, params).discretize(dt)
+    d = model.discretize(dt)
     return control.ss(d.Ad, d.Bd, d.C, d.D, dt)
 
 
@@ -470,7 +468,7 @@ def _scheduled(env, name: str, base, *, unbalance: bool, mu: float, standstill: 
     rig_on = internal_pd and core.internal_controller
 
     def design(speed_rpm: float):
-        plant = _sampled_plant(core.params, float(env.dt), float(speed_rpm))
+        plant = _sampled(env.design_model(speed_rpm=float(speed_rpm)), float(env.dt))
         K = base(speed_rpm)
         if not unbalance or (speed_rpm == 0.0 and not standstill):
             return K
