@@ -104,7 +104,7 @@ class ALQGController(BaseController):
         design of the paper's experiment) and its reward weights."""
         u = env.unwrapped
         dm = u.design_model(tip_mass=tip_mass).discretize(u.dt)
-        Q, R = u.cost_weights()
+        Q, R = u.design_weights()
         kwargs.setdefault("action_scale", float(np.asarray(u.action_scale).ravel()[0]))
         kwargs.setdefault("noise_floor_v", max(float(u.core.sensor_noise_v), 1e-6))
         return cls(initial_arx(dm, order), Q, R, **kwargs)

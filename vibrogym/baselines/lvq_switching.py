@@ -369,7 +369,7 @@ def build_table(cfg: TableConfig | None = None, *, cache: str | os.PathLike | No
 def table_config_from_env(env, grid=None, **overrides) -> TableConfig:
     """:class:`TableConfig` with the env's sample time, weights, noise and model orders."""
     u = env.unwrapped
-    Q, R = u.cost_weights()
+    Q, R = u.design_weights()
     noise = u.design_noise()
     kw = dict(dt=float(u.dt), Q=tuple(map(tuple, np.asarray(Q, float))),
               R=tuple(map(tuple, np.asarray(R, float))), check_modes=int(u.core.sim_modes),

@@ -1,8 +1,9 @@
 """Baselines for the linear structural envs (inverted-L, beam) and generic ones (open loop).
 
 Every design reads the env's design interface: ``design_model(**model_options)`` (the
-nominal or reduced continuous model), ``dt``, ``action_scale``, ``cost_weights()`` (the
-reward's Q, R, so LQG minimises the agents' cost) and ``design_noise()``.
+nominal or reduced continuous model), ``dt``, ``action_scale``, ``design_weights()`` (the
+reward's Q, R unless the env documents a heavier control weight that keeps its designs off
+the actuator limits) and ``design_noise()``.
 """
 
 from __future__ import annotations
@@ -58,11 +59,12 @@ def _design_setup(env, model_options: dict, disturbance_std, sensor_std, sampled
                  "weights from the reward", env_ids=STRUCTURES)
 def _lqg(env, *, disturbance_std=None, sensor_std=None, control_weight_scale: float = 1.0,
          integral_rows=None, **model_options):
-    """LQG with the reward's weights; ``control_weight_scale`` multiplies R (e.g. the thesis's
-    R2 study); ``model_options`` go to ``env.design_model`` (payload, reduced-model name)."""
+    """LQG with the env's ``design_weights()``; ``control_weight_scale`` multiplies R (e.g.
+    the thesis's R2 study); ``model_options`` go to ``env.design_model`` (payload,
+    reduced-model name)."""
     scale = check_range("control_weight_scale", control_weight_scale, 1e-9, 1e9)
     model, dmodel, W, V = _design_setup(env, model_options, disturbance_std, sensor_std)
-    Q, R = env.cost_weights()
+    Q, R = env.design_weights()
     ctrl = LQGController.from_model(dmodel, Q, R * scale, W, V, action_scale=env.action_scale,
                                     integral_rows=integral_rows, name="lqg")
     return windowed(env, ctrl, model.n_outputs)
@@ -75,17 +77,21 @@ def _lqg(env, *, disturbance_std=None, sensor_std=None, control_weight_scale: fl
 @register("pole_placement", "observer-based state feedback, multi-input pole placement "
                             "(thesis 5.1) with G0 optimised for the reward's LQ cost",
           env_ids=("vibrogym/InvertedL-v0",))
-def _pole_placement(env, *, damping: float = 0.2, observer_speedup: float = 1.0,
-                    observer_damping: float = 0.5, method: str = "optimal", **model_options):
+def _pole_placement(env, *, damping: float = 0.05, observer_speedup: float = 1.0,
+                    observer_damping: float = 0.3, method: str = "optimal", **model_options):
     """Poles: the design model's natural frequencies with damping ratio ``damping``;
     observer poles at ``observer_speedup`` times those frequencies with ``observer_damping``;
     both mapped to the z-plane by ``z = exp(s dt)``. ``method`` as in
     :class:`~vibrogym.baselines.pole_placement.PolePlacementController`.
 
-    Defaults from a scan on the inverted-L (damping 0.1-0.3, speed-up 1-1.2, observer
-    damping 0.3-0.7: all stable on the 6-mode simulation, impulse return -0.80 to -0.95; the
-    earlier choice of a 2x faster observer put the second mode's observer poles above the
-    Nyquist frequency, where ``exp(s dt)`` aliases them, and the loop was unstable)."""
+    Defaults from a scan on the inverted-L with its anti-aliasing filter in the design
+    model (seed 0, default impulse, 3 s; cost relative to the open loop, peak voltage):
+    damping 0.2: 0.15, 220 V (saturated); 0.1: 0.17-0.30, 220 V for every observer tried
+    (speed-up 0.5-1, damping 0.3-0.7); 0.05 with observer (1.0, 0.3): 0.26, 177 V, the
+    one setting on the scan that stays clearly below 200 V (the pole locations, not the LQ
+    weights of G0, set the gain). A 2x faster observer puts the second mode's observer
+    poles above the Nyquist frequency, where ``exp(s dt)`` aliases them, and the loop was
+    unstable)."""
     zeta = check_range("damping", damping, 0.0, 0.99)
     speed = check_range("observer_speedup", observer_speedup, 0.1, 100.0)
     zeta_o = check_range("observer_damping", observer_damping, 0.0, 0.99)
@@ -93,20 +99,28 @@ def _pole_placement(env, *, damping: float = 0.2, observer_speedup: float = 1.0,
     # current-estimator observer (C Ad has zero columns there). On the inverted-L the
     # feedthrough is 0.02 V/V, and the loop with the sampled simulation model is stable.
     model, dmodel, _, _ = _design_setup(env, model_options, None, None, sampled=False)
-    wn, _ = model.natural_frequencies()
+    wn, zeta_ol = model.natural_frequencies()
 
-    def z_poles(w, z):
-        s = -z * w + 1j * w * np.sqrt(1 - z * z)
+    def z_poles(speedup, z):
+        # Poles damped less than z (the structure's modes) get damping z at speedup x their
+        # natural frequency. Better damped ones (the anti-aliasing filter's, 0.71) keep their
+        # damping and move 10 % faster per repetition (1.1, 1.2, ...): the parameterization
+        # needs every requested pole distinct from the open-loop ones and from each other.
+        w, zz = speedup * wn, np.maximum(zeta_ol, z)
+        for k in np.flatnonzero(zeta_ol >= z):
+            earlier = np.sum(np.isclose(wn[:k], wn[k]) & (zeta_ol[:k] >= z))
+            w[k] = wn[k] * (1.1 + 0.1 * earlier)
+        s = -zz * w + 1j * w * np.sqrt(1 - zz * zz)
         if np.any(s.imag * env.dt >= np.pi):
             raise ParameterError(f"requested poles up to {s.imag.max() / (2 * np.pi):.1f} Hz "
                                  f"(damped) lie above the Nyquist frequency "
                                  f"{0.5 / env.dt:.1f} Hz; lower observer_speedup or damping")
         return np.exp(np.concatenate([s, s.conj()]) * env.dt)
 
-    Q, R = env.cost_weights()
+    Q, R = env.design_weights()
     Qx = dmodel.C.T @ Q @ dmodel.C
     ctrl = PolePlacementController(dmodel.Ad, dmodel.Bd, dmodel.C, dmodel.D,
-                                   z_poles(wn, zeta), z_poles(speed * wn, zeta_o),
+                                   z_poles(1.0, zeta), z_poles(speed, zeta_o),
                                    method=method, Q=Qx, R=R, action_scale=env.action_scale,
                                    name="pole_placement")
     return windowed(env, ctrl, model.n_outputs)

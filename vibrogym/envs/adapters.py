@@ -57,6 +57,10 @@ class _DesignAccess:
         """``(Q, R)`` in physical units: ``reward = -reward_scale * (y'Qy + u'Ru)``."""
         return self.core.cost_weights()
 
+    def design_weights(self):
+        """``(Q, R)`` the model-based baselines design with (default: :meth:`cost_weights`)."""
+        return self.core.design_weights()
+
     def design_noise(self) -> dict:
         """Nominal noise levels for model-based designs (``disturbance_std``, ``sensor_std``)."""
         return self.core.design_noise()

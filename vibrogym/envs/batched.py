@@ -322,6 +322,12 @@ class BatchedCore(abc.ABC):
     def cost_weights(self) -> tuple[np.ndarray, np.ndarray]:
         """``(Q, R)`` in physical units: ``reward = -reward_scale * (y'Qy + u'Ru)``."""
 
+    def design_weights(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(Q, R)`` that the model-based baselines design with (physical units); default the
+        reward's :meth:`cost_weights`. An env overrides it where the reward's weights give a
+        design that saturates its actuators (documented in the env)."""
+        return self.cost_weights()
+
     def evaluation_hints(self) -> dict:
         """What the evaluation needs to score copy 0's episode (not shown to controllers):
         ``output_key`` / ``command_key`` (info keys of the noise-free outputs and the applied

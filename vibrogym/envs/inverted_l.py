@@ -123,8 +123,20 @@ SCENARIO_KEYS = {"name", "vertical_length", "horizontal_length", "tip_mass", "pa
 MAX_AMPLITUDE = {"impulse": 0.05, "initial_deflection": 0.005, "random": 1.0}
 CONFIG_KEYS = {"vertical_length", "horizontal_length", "tip_mass", "scenario", "sim_modes",
                "design_modes", "control_rate_hz", "episode_length_s", "sensor_noise_v",
-               "sensor_ref_v", "control_weight", "obs_window", "expose_state", "dtype"}
+               "sensor_ref_v", "control_weight", "obs_window", "expose_state", "dtype",
+               "antialias_order", "antialias_cutoff_hz"}
 RENDER_AMPLIFICATION = 50.0
+
+#: Factor on the reward's control weight ``R`` in :meth:`InvertedLCore.design_weights`.
+#: With the reward's own ``R`` the nominal LQG (and ALQG, LVQ switching, pole placement)
+#: drives the amplifier into its +-220 V limit after the default 1e-3 N s impulse: the
+#: board's "LQG" was then a bang-bang controller, not the linear LQG of the theory. Rule:
+#: the smallest power of two for which the nominal LQG's peak voltage on the default
+#: impulse is <= 0.7 * 220 V = 154 V (no saturation, 30 % margin for larger disturbances
+#: and noise). Measured (seeds 0-4, 2nd-order 80 Hz anti-aliasing filter, the env's
+#: ``design_noise``): factor 1: 220 V (saturated), cost 0.145 of the open loop; 16: 188 V,
+#: 0.211; 32: 132 V, 0.270; 64: 88 V, 0.351. Asserted in ``tests/test_design_weights.py``.
+DESIGN_CONTROL_WEIGHT = 32.0
 
 
 #: Discretized models shared by all cores of the process, keyed by (modes, dt, configuration):
@@ -142,8 +154,8 @@ class _ModelBank:
     ``stacked[i]`` is that ``M`` alone (the list the core's hot path indexes).
     """
 
-    def __init__(self, n_modes: int, dt: float):
-        self.n_modes, self.dt = n_modes, dt
+    def __init__(self, n_modes: int, dt: float, antialias: plant.AntiAliasFilter | None):
+        self.n_modes, self.dt, self.antialias = n_modes, dt, antialias
         self.keys: dict[tuple, int] = {}
         self.models: list = []
         self.stacked: list = []
@@ -151,11 +163,12 @@ class _ModelBank:
     def index(self, vertical: float, horizontal: float, tip_mass: float) -> int:
         key = (round(vertical, 9), round(horizontal, 9), round(tip_mass, 12))
         if key not in self.keys:
-            shared = (self.n_modes, self.dt, key)
+            shared = (self.n_modes, self.dt, self.antialias, key)
             if shared not in _SHARED_MODELS:
                 params = plant.InvertedLParams(vertical_length=vertical, horizontal_length=horizontal,
                                                tip_mass=tip_mass)
-                d = plant.linear_model(params, self.n_modes, static_correction=True).discretize(self.dt)
+                d = plant.linear_model(params, self.n_modes, static_correction=True,
+                                       antialias=self.antialias).discretize(self.dt)
                 mats = [m.T.copy() for m in (d.Ad, d.Bd, d.Ed, d.C, d.D, d.F)]
                 for m in mats:
                     m.flags.writeable = False
@@ -185,7 +198,8 @@ class InvertedLCore(StackedLinearCore):
              "scenario": "impulse", "sim_modes": 6, "design_modes": 2, "control_rate_hz": 200.0,
              "episode_length_s": 10.0, "sensor_noise_v": 0.02, "sensor_ref_v": 5.0,
              "control_weight": 1.0, "obs_window": 1, "expose_state": False, "dtype": "float64",
-             **config}
+             "antialias_order": plant.DEFAULT_ANTIALIAS.order,
+             "antialias_cutoff_hz": plant.DEFAULT_ANTIALIAS.cutoff_hz, **config}
         self.nominal = plant.InvertedLParams(vertical_length=c["vertical_length"],
                                              horizontal_length=c["horizontal_length"],
                                              tip_mass=c["tip_mass"])
@@ -201,6 +215,9 @@ class InvertedLCore(StackedLinearCore):
         rho = check_range("control_weight", c["control_weight"], 0.0, 1e6)
         self.obs_window = int(check_range("obs_window", c["obs_window"], 1, 64))
         self.expose_state = bool(c["expose_state"])
+        order = int(check_range("antialias_order", c["antialias_order"], 0, 8))
+        self.antialias = (None if order == 0 else plant.AntiAliasFilter(
+            order, check_range("antialias_cutoff_hz", c["antialias_cutoff_hz"], 1.0, 1e5, "Hz")))
         self.Q = np.eye(2) / ref**2
         self.R = rho * np.eye(2) / VOLTAGE_LIMIT_V**2
         self.reward_scale = self.dt
@@ -208,12 +225,13 @@ class InvertedLCore(StackedLinearCore):
         self.default_scenario = self._resolve(c["scenario"] if isinstance(c["scenario"], dict)
                                               else {"name": c["scenario"]})
 
-        n, nx = int(num_envs), 2 * self.sim_modes
+        self.n_modal = 2 * self.sim_modes  # modal states first, then the filter states
+        n, nx = int(num_envs), self.n_modal + 2 * order
         self.noise_dim = 3  # two sensor noises, one random-force innovation
         self.single_action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.single_observation_space = spaces.Box(-np.inf, np.inf, (2 * self.obs_window,),
                                                    np.float32)
-        self.bank = _ModelBank(self.sim_modes, self.dt)
+        self.bank = _ModelBank(self.sim_modes, self.dt, self.antialias)
         self.models = self.bank.stacked
         self.model_id = np.zeros(n, dtype=np.intp)
         self.geometry = np.tile([self.nominal.vertical_length, self.nominal.horizontal_length], (n, 1))
@@ -275,13 +293,20 @@ class InvertedLCore(StackedLinearCore):
         return np.where(t >= 0, t + 1, -1)
 
     def _initial_state(self, mid: int, tip_deflection: float) -> np.ndarray:
-        """Modal state of the static deflection with the tip displaced by ``tip_deflection`` (m)."""
-        x0 = np.zeros(2 * self.sim_modes)
+        """State of the static deflection with the tip displaced by ``tip_deflection`` (m):
+        modal displacements of the static shape, and the anti-aliasing filters settled at
+        the static sensor voltages (the structure was held there long enough)."""
+        x0 = np.zeros(self.nx)
         if tip_deflection:
             md = self.bank.models[mid][4]
             q = np.linalg.solve(md.fe.K, md.fe.Bd[:, 0])
             q *= tip_deflection / q[md.fe.tip_dof]
-            x0[0::2] = md.Phi.T @ (md.fe.M @ q)
+            x0[:self.n_modal:2] = md.Phi.T @ (md.fe.M @ q)
+            if self.antialias is not None:
+                Ad, C = self.bank.models[mid][0].T, self.bank.models[mid][3].T
+                # filter states at rest: the fixed point of x = Ad x with the modal part fixed
+                r, nm = slice(self.n_modal, None), self.n_modal
+                x0[r] = np.linalg.solve(np.eye(self.nx - nm) - Ad[r, r], Ad[r, :nm] @ x0[:nm])
         return x0
 
     # -- payload changes (scheduled events of the hot path) ------------------------------
@@ -298,8 +323,9 @@ class InvertedLCore(StackedLinearCore):
             mid = self.bank.index(*self.geometry[i], mass)
             new = self.bank.models[mid]
             T = new[4].Phi.T @ new[4].fe.M @ old.Phi  # (r, r) modal map, same mesh
-            x[i, 0::2] = T @ x[i, 0::2]
-            x[i, 1::2] = T @ x[i, 1::2]
+            nm = self.n_modal  # the filter states (after the modal ones) are continuous
+            x[i, :nm:2] = T @ x[i, :nm:2]
+            x[i, 1:nm:2] = T @ x[i, 1:nm:2]
             y[i] = x[i] @ new[3] + u[i] @ new[5] + f[i] * new[6][0]
             self.model_id[i] = mid
             self.tip_mass[i] = mass
@@ -333,7 +359,7 @@ class InvertedLCore(StackedLinearCore):
 
     def render_copy(self, i):
         md = self.bank.models[self.model_id[i]][4]
-        q = md.Phi @ self.x[i, 0::2]
+        q = md.Phi @ self.x[i, :self.n_modal:2]
         disp = np.vstack([np.zeros(2), q.reshape(-1, 3)[:, :2]])
         return draw_inverted_l(md.fe.nodes, disp, RENDER_AMPLIFICATION, md.fe.patch_nodes,
                                self.input[i], self.tip_mass[i], self.k[i] * self.dt)
@@ -341,22 +367,32 @@ class InvertedLCore(StackedLinearCore):
     # -- design interface ----------------------------------------------------------------
     def design_model(self, tip_mass: float | None = None, vertical_length: float | None = None,
                      horizontal_length: float | None = None, n_modes: int | None = None,
-                     static_correction: bool = True):
+                     static_correction: bool = True, antialias: bool = True):
         """Nominal continuous-time design model (:func:`vibrogym.plants.inverted_l.linear_model`)
         for a chosen configuration (default: the env's nominal one), ``n_modes`` default
         ``design_modes``. Inputs: actuator volts; disturbance: tip force (N); outputs:
         sensor volts. ``static_correction`` (default True) includes the truncated modes'
         static feedthrough; without it (the paper's eq. 4) every cheap-control LQG design is
-        destabilised by that 0.02 V/V actuator-to-sensor feedthrough of the simulation."""
+        destabilised by that 0.02 V/V actuator-to-sensor feedthrough of the simulation.
+        ``antialias`` (default True) includes the env's acquisition filter in the
+        measurement path (the filter is published: it is part of the rig, not of the
+        unknown structure); the state is then ``[modal states, filter states]``."""
         p = plant.InvertedLParams(
             vertical_length=self.nominal.vertical_length if vertical_length is None else vertical_length,
             horizontal_length=self.nominal.horizontal_length if horizontal_length is None else horizontal_length,
             tip_mass=self.nominal.tip_mass if tip_mass is None else tip_mass)
         return plant.linear_model(p, self.design_modes if n_modes is None else int(n_modes),
-                                  static_correction=static_correction)
+                                  static_correction=static_correction,
+                                  antialias=self.antialias if antialias else None)
 
     def cost_weights(self):
         return self.Q.copy(), self.R.copy()
+
+    def design_weights(self):
+        """``(Q, DESIGN_CONTROL_WEIGHT * R)``: the weights of every model-based baseline
+        (LQG, pole placement's LQ cost, ALQG, LVQ switching's class designs); see
+        :data:`DESIGN_CONTROL_WEIGHT` for how the factor was chosen."""
+        return self.Q.copy(), DESIGN_CONTROL_WEIGHT * self.R
 
     def evaluation_hints(self) -> dict:
         """See :meth:`BatchedCore.evaluation_hints`; modes: the first two (the paper's)."""

@@ -52,6 +52,17 @@ damping ratio of 1 % for every mode (typical of a steel frame with bonded patche
 Moheimani & Fleming, *Piezoelectric Transducers for Vibration Control and Damping*, 2006,
 report 0.5-2 % for such beams). It is a parameter (``damping_ratio``).
 
+Measurement chain (:class:`AntiAliasFilter`)
+--------------------------------------------
+The paper's rig samples the sensor voltages at 200 Hz through "a low pass filter ...
+applied in the sensing process to avoid interference of higher modes" (sec. 5; order and
+cut-off not given). Without one the third mode (328 Hz at 2 g, 287 Hz at 10 g) aliases
+onto 72 Hz (87 Hz), next to the second mode. :func:`linear_model` with ``antialias=``
+puts an analog Butterworth low-pass filter (:func:`vibrogym.plants.linear.butterworth_lowpass`)
+in series with each sensor; its states follow the modal states, and the zero-order-hold
+discretization of the whole chain is exact. Default of the env: :data:`DEFAULT_ANTIALIAS`
+(see its docstring for how it was chosen).
+
 Units: SI everywhere (m, kg, s, V, N); :func:`natural_frequencies` returns Hz.
 """
 
@@ -66,7 +77,7 @@ import scipy.linalg
 
 from vibrogym.errors import ParameterError, check_range
 from vibrogym.plants.frame_fem import assemble, segment_mesh
-from vibrogym.plants.linear import LinearModel, modal_model
+from vibrogym.plants.linear import LinearModel, butterworth_lowpass, filter_outputs, modal_model
 
 VERTICAL_RANGE_M = (0.074, 0.100)
 HORIZONTAL_RANGE_M = (0.084, 0.100)
@@ -169,6 +180,36 @@ class InvertedLParams:
 
 
 @dataclass(frozen=True)
+class AntiAliasFilter:
+    """Analog anti-aliasing filter of the acquisition, one per sensor channel.
+
+    ``order`` (1-8) poles of a Butterworth low-pass with its -3 dB cut-off at
+    ``cutoff_hz`` (Hz).
+    """
+
+    order: int = 2
+    cutoff_hz: float = 80.0
+
+    def __post_init__(self):
+        if not isinstance(self.order, (int, np.integer)) or not 1 <= self.order <= 8:
+            raise ParameterError(f"antialias order = {self.order!r} must be an integer in [1, 8]")
+        check_range("antialias cutoff_hz", self.cutoff_hz, 1.0, 1e5, unit="Hz")
+
+    def model(self) -> LinearModel:
+        """The SISO filter as a :class:`~vibrogym.plants.linear.LinearModel` (V -> V)."""
+        return butterworth_lowpass(int(self.order), float(self.cutoff_hz))
+
+
+#: The env's default acquisition filter. Chosen (measured, docs/inverted_l.md "Measurement
+#: chain") as the lowest order and highest cut-off below the 100 Hz Nyquist frequency of
+#: the 200 Hz control rate that attenuates the third mode (287-470 Hz over the paper's grid)
+#: by >= 20 dB relative to the pass band while keeping the phase lag at the second mode
+#: (<= 108 Hz over the grid, 70 Hz at the nominal 2 g) within what the model-based designs
+#: absorb: second order, cut-off 80 Hz (-23 dB at 328 Hz, -56 deg at 70 Hz).
+DEFAULT_ANTIALIAS = AntiAliasFilter()
+
+
+@dataclass(frozen=True)
 class FEModel:
     """Assembled finite-element model with the base DOFs removed (SI units).
 
@@ -257,7 +298,8 @@ def modal_analysis(params: InvertedLParams, n_modes: int = 6) -> ModalData:
 
 
 def linear_model(params: InvertedLParams, n_modes: int = 6,
-                 static_correction: bool = False) -> LinearModel:
+                 static_correction: bool = False,
+                 antialias: AntiAliasFilter | None = None) -> LinearModel:
     """Modal state-space model (eq. 4): inputs the 2 actuator voltages (V), disturbance the
     vertical tip force (N), outputs the 2 sensor voltages (V).
 
@@ -268,6 +310,11 @@ def linear_model(params: InvertedLParams, n_modes: int = 6,
     static gains equal the full FE model's; the env's simulation model uses it. (The
     actuator-to-sensor static gain is exactly zero, since a moment pair strains only its own
     patch span, while six truncated modes alone give 4 % of the first resonance peak.)
+
+    ``antialias`` (an :class:`AntiAliasFilter`) puts the acquisition filter in series with
+    both sensors (:func:`vibrogym.plants.linear.filter_outputs`): the state becomes
+    ``[modal state (2 n_modes), filter states of sensor 1, of sensor 2]`` and the outputs
+    are the filtered sensor voltages (then ``D = F = 0``).
     """
     md = modal_analysis(params, n_modes)
     fe = md.fe
@@ -278,10 +325,11 @@ def linear_model(params: InvertedLParams, n_modes: int = 6,
         modal_static = -model.C @ np.linalg.solve(model.A, np.hstack([model.B, model.E]))
         fe_static = fe.Cs @ np.linalg.solve(fe.K, np.hstack([fe.Ba, fe.Bd]))
         D, F = np.hsplit(fe_static - modal_static, [2])
-    return LinearModel(model.A, model.B, model.C, D=D, E=model.E, F=F,
-                       input_names=("actuator_1_V", "actuator_2_V"),
-                       disturbance_names=("tip_force_N",),
-                       output_names=("sensor_1_V", "sensor_2_V"))
+    out = LinearModel(model.A, model.B, model.C, D=D, E=model.E, F=F,
+                      input_names=("actuator_1_V", "actuator_2_V"),
+                      disturbance_names=("tip_force_N",),
+                      output_names=("sensor_1_V", "sensor_2_V"))
+    return out if antialias is None else filter_outputs(out, antialias.model())
 
 
 def natural_frequencies(vertical_length: float, horizontal_length: float, tip_mass: float,

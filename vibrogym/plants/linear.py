@@ -10,6 +10,9 @@ with ``u`` the control inputs, ``d`` the disturbance inputs (forces, not measure
 the outputs, all in SI units. It discretizes exactly (zero-order hold through the matrix
 exponential, disturbance channel included), evaluates its frequency response, reports poles,
 natural frequencies and damping, and exports to :class:`control.StateSpace`.
+:func:`butterworth_lowpass` and :func:`filter_outputs` put an analog (anti-aliasing) filter
+in every output path, so the filter states become part of the model and of its exact
+discretization.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
+import scipy.signal
 
 from vibrogym.errors import ParameterError, ShapeError
 
@@ -291,3 +295,62 @@ def modal_model(omega, zeta, input_shapes, output_shapes, disturbance_shapes=Non
         E = np.zeros((2 * r, Em.shape[1]))
         E[1::2] = Em
     return LinearModel(A, B, C, E=E)
+
+
+def butterworth_lowpass(order: int, cutoff_hz: float) -> LinearModel:
+    """Analog Butterworth low-pass filter (SISO, unit static gain) as a :class:`LinearModel`.
+
+    Designed with :func:`scipy.signal.butter` (``analog=True``, cut-off ``cutoff_hz`` Hz at
+    -3 dB), realized with :func:`scipy.signal.zpk2ss` and diagonally balanced
+    (:func:`scipy.linalg.matrix_balance`), so its states are of the order of its input. It is
+    strictly proper (``D = 0``).
+
+    Parameters
+    ----------
+    order : 1 <= order <= 8.
+    cutoff_hz : cut-off frequency (Hz), positive.
+    """
+    from vibrogym.errors import check_range
+
+    n = int(check_range("order", order, 1, 8))
+    if n != order:
+        raise ParameterError(f"order = {order!r} must be an integer in [1, 8]")
+    fc = check_range("cutoff_hz", cutoff_hz, np.finfo(float).tiny, np.inf, "Hz")
+    z, p, k = scipy.signal.butter(n, 2 * np.pi * fc, btype="low", analog=True, output="zpk")
+    A, B, C, _ = scipy.signal.zpk2ss(z, p, k)
+    _, (scale, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    A = A * (1.0 / scale)[:, None] * scale[None, :]
+    B, C = B / scale[:, None], C * scale[None, :]
+    g = B.max()  # input scale: states of the order of the (static) input
+    return LinearModel(A, B / g, C * g, D=np.zeros((1, 1)))
+
+
+def filter_outputs(model: LinearModel, filt: LinearModel) -> LinearModel:
+    """``model`` with the strictly proper SISO filter ``filt`` in series with every output.
+
+    The state becomes ``[x, xf_1, ..., xf_p]`` (the plant's state first, then the filter
+    states of output 1, 2, ...)::
+
+        x'    = A x + B u + E d
+        xf_i' = Af xf_i + bf (C_i x + D_i u + F_i d)
+        y_i   = cf xf_i
+
+    so the plant's feedthrough enters the filter and the result has ``D = F = 0``.
+    """
+    if filt.n_inputs != 1 or filt.n_outputs != 1:
+        raise ShapeError(f"filt must be SISO, got {filt.n_outputs} x {filt.n_inputs}")
+    if np.any(filt.D):
+        raise ParameterError("filt must be strictly proper (D = 0)")
+    n, p, nf = model.n_states, model.n_outputs, filt.n_states
+    eye = np.eye(p)
+    Bf, Cf = np.kron(eye, filt.B), np.kron(eye, filt.C)
+    A = np.block([[model.A, np.zeros((n, p * nf))], [Bf @ model.C, np.kron(eye, filt.A)]])
+    B = np.vstack([model.B, Bf @ model.D])
+    E = np.vstack([model.E, Bf @ model.F])
+    C = np.hstack([np.zeros((p, n)), Cf])
+    names = model.state_names
+    if names:
+        names = names + tuple(f"filter_{o}_{k}" for o in range(p) for k in range(nf))
+    return LinearModel(A, B, C, E=E, input_names=model.input_names,
+                       disturbance_names=model.disturbance_names,
+                       output_names=model.output_names, state_names=names)
