@@ -15,13 +15,19 @@ def _env(scenario="impulse", **kw):
 def test_initial_estimate_is_the_exact_arx_of_the_2g_design_model():
     env = _env(episode_length_s=1.0)
     dm = env.unwrapped.design_model(tip_mass=0.002).discretize(env.unwrapped.dt)
-    ctrl = ALQGController.from_env(env)
-    ref = state_space_to_arx(dm.Ad, dm.Bd, dm.C, 2)
+    ctrl = ALQGController.from_env(env)  # order 4: 2 modes + 2 x 2 filter states = 8 states
+    ref = state_space_to_arx(dm.Ad, dm.Bd, dm.C, 4)
     np.testing.assert_allclose(ctrl.initial.A, ref.A)
-    # the least-squares route (used for other orders) finds the same model at order 2
-    dm3 = type(dm)(dm.Ad, dm.Bd, dm.Ed, dm.C, dm.D, dm.F, dm.dt)
-    ls = initial_arx(dm3, 2)
-    np.testing.assert_allclose(ls.A, ref.A, atol=1e-8)
+    # the least-squares route (used when n_states != order * p) finds the same model: the
+    # unfiltered 4-state model with one extra unreachable state, at order 2
+    d4 = env.unwrapped.design_model(tip_mass=0.002, antialias=False).discretize(env.unwrapped.dt)
+    ref2 = state_space_to_arx(d4.Ad, d4.Bd, d4.C, 2)
+    Z = np.zeros((4, 1))
+    d5 = type(d4)(np.block([[d4.Ad, Z], [Z.T, 0.5]]), np.vstack([d4.Bd, [[0.0, 0.0]]]),
+                  np.vstack([d4.Ed, [[0.0]]]), np.hstack([d4.C, np.zeros((2, 1))]), d4.D, d4.F,
+                  d4.dt)
+    ls = initial_arx(d5, 2)
+    np.testing.assert_allclose(ls.A, ref2.A, rtol=1e-4, atol=1e-6)  # RLS prior p0 = 1e6
 
 
 def test_redesign_guard_keeps_last_good_controller_and_counts():

@@ -28,7 +28,9 @@ def test_linear_baselines_stabilise_the_six_mode_simulation(name):
     env = gym.make(ENV_ID)
     ctrl = baselines.make(name, env)
     loop = control.feedback(_sim_plant(env), ctrl.as_statespace(env.unwrapped.dt), sign=+1)
-    assert np.abs(loop.poles()).max() < 0.97
+    # 0.98: the design weights (DESIGN_CONTROL_WEIGHT = 32 on R) keep the designs off the
+    # amplifier limit; measured 0.9745 (LQG) and 0.9776 (pole placement)
+    assert np.abs(loop.poles()).max() < 0.98
 
 
 def test_lqg_gains_match_python_control_riccati():
@@ -36,7 +38,7 @@ def test_lqg_gains_match_python_control_riccati():
     ctrl = baselines.make("lqg", env)
     u = env.unwrapped
     d = u.design_model().discretize(u.dt).sampled()
-    Q, R = u.cost_weights()
+    Q, R = u.design_weights()
     Qx = d.C.T @ Q @ d.C
     K, _, _ = control.dlqr(d.Ad, d.Bd, (Qx + Qx.T) / 2, R + d.D.T @ Q @ d.D, d.C.T @ Q @ d.D,
                            method="scipy")
@@ -56,12 +58,14 @@ def test_baselines_beat_open_loop_at_the_design_payload():
 
 
 def test_fixed_designs_after_the_payload_change():
-    """Designed for 2 g, run with 10 g: the LQG (fictitious-noise robust tuning) still helps,
-    the pole-placement design (poles pinned to the 2 g frequencies) does worse than the open
-    loop: the paper's motivation for adaptive control."""
+    """Designed for 2 g, run with 10 g: the LQG (fictitious-noise robust tuning) still helps.
+    Before the anti-aliasing filter and the design weights the pole-placement design was
+    unstable there (-26 vs -6.4 open loop); with them (poles at 5 % damping, the filter in
+    the design model) it stays stable and helps (measured -2.42), but less than the LQG
+    (-2.02)."""
     r = _returns("payload_change_10g", ("open_loop", "lqg", "pole_placement"))
     assert r["lqg"] > r["open_loop"] / 3
-    assert r["pole_placement"] < r["open_loop"]
+    assert r["open_loop"] < r["pole_placement"] < r["lqg"]
 
 
 def test_windowed_observation_uses_newest_sample():

@@ -47,8 +47,9 @@ def test_payload_change_keeps_physical_state_continuous():
     assert info["tip_mass"] == pytest.approx(0.02)
     new = core.bank.models[core.model_id[0]][4]
     for part in (0, 1):  # displacements, velocities
-        before = old.Phi @ x_mid[part::2]
-        after = new.Phi @ core.x[0, part::2]
+        nm = core.n_modal  # modal states first, then the anti-aliasing filter states
+        before = old.Phi @ x_mid[part:nm:2]
+        after = new.Phi @ core.x[0, part:nm:2]
         assert np.linalg.norm(after - before) < 0.02 * np.linalg.norm(before)
 
 
@@ -80,8 +81,9 @@ def test_design_model_is_nominal_not_episode_truth():
     env = gym.make(ENV_ID, tip_mass=0.002)
     env.reset(seed=0, options={"tip_mass": 0.02})
     design = env.unwrapped.design_model()
-    assert design.n_states == 4  # 2 design modes vs 6 simulated
-    f_design = design.natural_frequencies()[0] / (2 * np.pi)
+    assert design.n_states == 8  # 2 design modes (vs 6 simulated) + 2 x 2 filter states
+    assert env.unwrapped.design_model(antialias=False).n_states == 4
+    f_design = env.unwrapped.design_model(antialias=False).natural_frequencies()[0] / (2 * np.pi)
     np.testing.assert_allclose(f_design, vibrogym.plants.inverted_l.natural_frequencies(0.1, 0.1, 0.002, 2))
 
 

@@ -99,9 +99,15 @@ class ALQGController(BaseController):
         self.reset()
 
     @classmethod
-    def from_env(cls, env, *, order: int = 2, tip_mass=None, **kwargs) -> "ALQGController":
+    def from_env(cls, env, *, order: int = 4, tip_mass=None, **kwargs) -> "ALQGController":
         """Start from the env's design model (at ``tip_mass``, default nominal: the 2 g
-        design of the paper's experiment) and its reward weights."""
+        design of the paper's experiment) and its ``design_weights()``.
+
+        ``order`` 4 (default): the 2x2 ARX of order 4 has the 8 states of the design model
+        (2 modes + the two 2nd-order anti-aliasing filters), so it represents it exactly. The
+        paper's order 2 (4 states) cannot represent the filtered sensors: measured on
+        ``payload_change_10g`` (seed 0), cost after the second impulse 0.95 (order 2) vs
+        0.80 (order 4); the fixed 2 g LQG 1.01 (docs/adaptive.md)."""
         u = env.unwrapped
         dm = u.design_model(tip_mass=tip_mass).discretize(u.dt)
         Q, R = u.design_weights()

@@ -56,14 +56,15 @@ from vibrogym.errors import ParameterError, ShapeError, check_range
 from vibrogym.identification.lvq import LVQ1, competitive_clustering
 from vibrogym.identification.spectral import (apparent_frequency, estimate_natural_frequencies,
                                               schroeder_multisine)
+from vibrogym.envs.inverted_l import DESIGN_CONTROL_WEIGHT
 from vibrogym.plants import inverted_l as plant
-from vibrogym.plants.linear import LinearModel, modal_model
+from vibrogym.plants.linear import LinearModel, filter_outputs, modal_model
 
 __all__ = ["TableConfig", "SwitchingTable", "build_table", "cache_dir", "closed_loop_matrix",
            "design_lqg", "SwitchedObserver", "LVQSwitchingController"]
 
 #: Bump when the algorithm of :func:`build_table` changes (part of the cache key).
-TABLE_VERSION = 1
+TABLE_VERSION = 2
 
 
 def cache_dir(path=None) -> Path:
@@ -76,7 +77,7 @@ def cache_dir(path=None) -> Path:
 
 # ----------------------------------------------------------------------------- design tools
 def design_lqg(model: LinearModel, dt: float, Q, R, W, V, *, action_scale=220.0,
-               name: str = "lqg") -> LQGController:
+               name: str = "lqg", antialias: plant.AntiAliasFilter | None = None) -> LQGController:
     """LQG for a continuous modal model (ZOH at ``dt``), designed in scaled coordinates.
 
     The modal states of the inverted-L are in sqrt(kg) m (1e-5 ... 1e-4) while its sensor
@@ -85,12 +86,15 @@ def design_lqg(model: LinearModel, dt: float, Q, R, W, V, *, action_scale=220.0,
     gains of each mode (positions by ``1/|c_k|``, velocities by ``w_k/|c_k|``) fixes that; the
     controller's input-output behaviour does not depend on the state coordinates.
     ``W`` is the covariance of the disturbance input ``E`` (held over a sample), ``V`` of
-    the sensor noise.
+    the sensor noise. ``antialias``: the acquisition filter, put in series with the sensors
+    (:func:`~vibrogym.plants.linear.filter_outputs`); its states (of the order of volts)
+    are not scaled.
     """
-    dm = model.discretize(dt)
-    n = dm.Ad.shape[0]
-    s = np.ones(n)
-    cols = np.abs(dm.C).max(axis=0)
+    full = model if antialias is None else filter_outputs(model, antialias.model())
+    dm = full.discretize(dt)
+    n = model.n_states
+    s = np.ones(dm.Ad.shape[0])
+    cols = np.abs(model.C).max(axis=0)
     omega = np.sqrt(np.maximum(-np.diag(model.A, -1)[0::2], 0.0)) if n % 2 == 0 else None
     for i in range(0, n - 1, 2):
         c = cols[i] if cols[i] > 0 else 1.0
@@ -168,7 +172,7 @@ class SwitchedObserver(ObserverController):
 class TableConfig:
     """Everything the offline table depends on (with the members' models, the cache key).
 
-    Weights ``Q`` (1/V^2) and ``R`` (1/V^2) are the env's reward weights; ``process_noise_n``
+    Weights ``Q`` (1/V^2) and ``R`` (1/V^2) are the env's ``design_weights()``; ``process_noise_n``
     is the std of the tip force per sample (N) for the Kalman filters, ``sensor_noise_v`` the
     (fictitious) sensor noise std (V); defaults = the env's ``design_noise()``.
     """
@@ -178,14 +182,17 @@ class TableConfig:
     check_modes: int = 6
     design_modes: int = 2
     Q: tuple = ((0.04, 0.0), (0.0, 0.04))
-    R: tuple = ((1.0 / 220.0**2, 0.0), (0.0, 1.0 / 220.0**2))
+    R: tuple = ((DESIGN_CONTROL_WEIGHT / 220.0**2, 0.0), (0.0, DESIGN_CONTROL_WEIGHT / 220.0**2))
     process_noise_n: float = 0.01
     sensor_noise_v: float = 1.0
-    rho0: float = 2.0
+    rho0: float = 1.0
+    cost_tolerance: float = 0.1
     rho_factor: float = 2.0
     rho_max: float = 1e8
+    antialias_order: int = plant.DEFAULT_ANTIALIAS.order
+    antialias_cutoff_hz: float = plant.DEFAULT_ANTIALIAS.cutoff_hz
     stability_radius: float = 0.9999
-    region_radius: float = 0.99
+    region_radius: float = 0.997
     n_start: int = 1
     seed: int = 0
     cluster_epochs: int = 30
@@ -245,11 +252,19 @@ class SwitchingTable:
                                                    *ctrl.realization()))
 
 
+def _antialias(cfg: TableConfig) -> plant.AntiAliasFilter | None:
+    """The acquisition filter of the config (``antialias_order = 0``: none)."""
+    if cfg.antialias_order == 0:
+        return None
+    return plant.AntiAliasFilter(int(cfg.antialias_order), float(cfg.antialias_cutoff_hz))
+
+
 def _member_data(cfg: TableConfig):
     feats, freqs, sims, designs = [], [], [], []
     for v, h, mass in cfg.grid:
         p = plant.InvertedLParams(vertical_length=v, horizontal_length=h, tip_mass=mass)
-        sims.append(plant.linear_model(p, cfg.check_modes, static_correction=True).discretize(cfg.dt))
+        sims.append(plant.linear_model(p, cfg.check_modes, static_correction=True,
+                                       antialias=_antialias(cfg)).discretize(cfg.dt))
         md = plant.modal_analysis(p, max(cfg.check_modes, cfg.design_modes))
         f = md.omega[:2] / (2 * np.pi)
         freqs.append(f)
@@ -282,7 +297,35 @@ def _design_class(cfg, design_member, freqs, rho):
     W = np.array([[cfg.process_noise_n**2]])
     V = cfg.sensor_noise_v**2 * np.eye(2)
     return design_lqg(_class_model(design_member, freqs), cfg.dt, np.array(cfg.Q),
-                      rho * np.array(cfg.R), W, V, action_scale=cfg.action_scale)
+                      rho * np.array(cfg.R), W, V, action_scale=cfg.action_scale,
+                      antialias=_antialias(cfg))
+
+
+def _impulse_costs(ctrl, sims, members, cfg) -> np.ndarray:
+    """Cost ``sum_k z'Qz + u'Ru`` (design weights ``Q``, ``R``; no saturation, no noise) of
+    each member's tip-impulse response (1 N s) in closed loop with ``ctrl`` (unsaturated).
+
+    From the discrete Lyapunov equation of the closed loop of the member's simulation model
+    and the controller's realization (:func:`closed_loop_matrix`); the impulse puts the
+    member's state at ``Ed / dt`` times ``dt`` (a 1 N s force held over one sample).
+    """
+    import scipy.linalg
+
+    Ac, Bc, Cc, Dc = ctrl.realization()
+    Q, R = np.array(cfg.Q), np.array(cfg.R)
+    out = []
+    for i in members:
+        s = sims[i]
+        Acl = closed_loop_matrix(s.Ad, s.Bd, s.C, s.D, Ac, Bc, Cc, Dc)
+        n, m = s.Ad.shape[0], s.Bd.shape[1]
+        M = np.linalg.inv(np.eye(m) - Dc @ s.D)
+        U = M @ np.hstack([Dc @ s.C, Cc])  # u = U [x; xc]
+        Z = np.hstack([s.C, np.zeros((s.C.shape[0], Ac.shape[0]))]) + s.D @ U
+        W = Z.T @ Q @ Z + U.T @ R @ U
+        P = scipy.linalg.solve_discrete_lyapunov(Acl.T, (W + W.T) / 2)
+        x0 = np.concatenate([s.Ed[:, 0] / s.dt, np.zeros(Ac.shape[0])])
+        out.append(float(x0 @ P @ x0))
+    return np.array(out)
 
 
 def _radii(ctrl, sims, members) -> np.ndarray:
@@ -312,6 +355,9 @@ def build_table(cfg: TableConfig | None = None, *, cache: str | os.PathLike | No
                 data = {k: z[k] for k in z.files if k != "key"}
                 return SwitchingTable(key=key, config=cfg, loaded_from_cache=True, **data)
     n = len(cfg.grid)
+    own = (np.array([_impulse_costs(_design_class(cfg, designs[i], freqs[i], cfg.rho0), sims,
+                                    [i], cfg)[0] for i in range(n)])
+           if np.isfinite(cfg.cost_tolerance) else None)
     for N in range(int(cfg.n_start), n + 1):
         centres, labels = competitive_clustering(feats, N, seed=cfg.seed, epochs=cfg.cluster_epochs)
         classes, ok = [], True
@@ -322,6 +368,9 @@ def build_table(cfg: TableConfig | None = None, *, cache: str | os.PathLike | No
             try:
                 ctrl = _design_class(cfg, designs[medoid], true_centre, cfg.rho0)
                 stable = bool(np.all(_radii(ctrl, sims, members) < cfg.stability_radius))
+                if stable and np.isfinite(cfg.cost_tolerance):
+                    cost = _impulse_costs(ctrl, sims, members, cfg)
+                    stable = bool(np.all(cost <= (1.0 + cfg.cost_tolerance) * own[members]))
             except (ValueError, ArithmeticError, np.linalg.LinAlgError, Warning):
                 stable = False
             if not stable:
@@ -377,6 +426,10 @@ def table_config_from_env(env, grid=None, **overrides) -> TableConfig:
               process_noise_n=float(np.max(noise["disturbance_std"])),
               sensor_noise_v=float(np.max(noise["sensor_std"])),
               action_scale=float(np.asarray(u.action_scale).ravel()[0]))
+    filt = u.core.antialias
+    kw.update(antialias_order=0 if filt is None else int(filt.order),
+              antialias_cutoff_hz=plant.DEFAULT_ANTIALIAS.cutoff_hz if filt is None
+              else float(filt.cutoff_hz))
     if grid is not None:
         kw["grid"] = tuple(tuple(map(float, g)) for g in grid)
     kw.update(overrides)

@@ -12,6 +12,9 @@ Reported per run (noise-free sensor signals, ``info["sensor_true"]``):
 * ``ts1``, ``ts2``: 2 % settling time (s, :func:`vibrogym.evaluation.metrics.settling_time`)
   after the first impulse (record up to the second) and after the second (to the end);
   ``inf`` = did not settle (or diverged);
+* ``A m<k> s<j>``: modal amplitude (dB re 1 V) of mode k at sensor j after the second
+  impulse (:func:`~vibrogym.evaluation.metrics.modal_amplitude_db`, the paper's "modal
+  amplitude" columns) at the new payload's natural frequencies (apparent at 200 Hz);
 * ``att m<k> s<j>``: attenuation (dB) of mode k at sensor j after the second impulse,
   open loop over closed loop (:func:`~vibrogym.evaluation.metrics.modal_attenuation`) at the
   new payload's natural frequencies (apparent at 200 Hz);
@@ -29,11 +32,12 @@ import numpy as np
 
 import vibrogym  # noqa: F401  (registers the envs)
 from vibrogym.baselines.alqg import ALQGController
-from vibrogym.baselines.lvq_switching import (LVQSwitchingController, _radii, _design_class,
-                                              build_table, table_config_from_env)
+from vibrogym.baselines.lvq_switching import (LVQSwitchingController, _antialias, _radii,
+                                              _design_class, build_table,
+                                              table_config_from_env)
 from vibrogym.envs.inverted_l import SCENARIOS
 from vibrogym.errors import ParameterError
-from vibrogym.evaluation.metrics import modal_attenuation, settling_time
+from vibrogym.evaluation.metrics import modal_amplitude_db, modal_attenuation, settling_time
 from vibrogym.identification.spectral import apparent_frequency
 from vibrogym.plants import inverted_l as plant
 
@@ -54,7 +58,8 @@ def fixed_lqg(env, table):
     p = plant.InvertedLParams(vertical_length=nom.vertical_length,
                               horizontal_length=nom.horizontal_length, tip_mass=nom.tip_mass)
     design = plant.linear_model(p, cfg.design_modes)
-    sim = [plant.linear_model(p, cfg.check_modes, static_correction=True).discretize(cfg.dt)]
+    sim = [plant.linear_model(p, cfg.check_modes, static_correction=True,
+                              antialias=_antialias(cfg)).discretize(cfg.dt)]
     freqs = plant.modal_analysis(p, 2).omega / (2 * np.pi)
     rho = cfg.rho0
     while True:
@@ -119,8 +124,10 @@ def run_experiment(payloads=(10, 20), *, episode_length_s: float = 8.0, seed: in
                    "Vpk1": float(np.abs(v[:, 0]).max()), "Vpk2": float(np.abs(v[:, 1]).max())}
             att = (modal_attenuation(y_open[k2:], y[k2:], fs, f_new) if ok
                    else np.full((2, 2), np.nan))
+            amp = modal_amplitude_db(y[k2:], fs, f_new) if ok else np.full((2, 2), np.nan)
             for k in range(2):
                 for j in range(2):
+                    row[f"A m{k + 1} s{j + 1}"] = float(amp[k, j])
                     row[f"att m{k + 1} s{j + 1}"] = float(att[k, j])
             if ctrl is not None:
                 info = ctrl.episode_info()
@@ -133,7 +140,8 @@ def run_experiment(payloads=(10, 20), *, episode_length_s: float = 8.0, seed: in
 
 
 def format_rows(rows) -> str:
-    cols = ["ts1", "ts2", "att m1 s1", "att m1 s2", "att m2 s1", "att m2 s2", "Vpk1", "Vpk2"]
+    cols = ["ts1", "ts2", "A m1 s1", "A m1 s2", "A m2 s1", "A m2 s2",
+            "att m1 s1", "att m1 s2", "att m2 s1", "att m2 s2", "Vpk1", "Vpk2"]
     head = f"{'payload':>7} {'controller':30s} " + " ".join(f"{c:>9s}" for c in cols)
     lines = [head, "-" * len(head)]
     for r in rows:
