@@ -13,12 +13,19 @@ Offline (:func:`build_table`, cached on disk)
    member nearest the centre (the paper says only that the shapes barely change); design an
    LQG (LQR with the env's weights ``(Q, rho0 R)`` + steady-state Kalman filter); close the
    loop of *every member's own simulation model* with its class's output-feedback
-   controller and require all closed-loop eigenvalues inside ``|z| < stability_radius``.
-   If any member fails, ``N -> N + 1``.
+   controller and require all closed-loop eigenvalues inside ``|z| < stability_radius``
+   (the paper's criterion) **and** its tip-impulse cost (:func:`_impulse_costs`, design
+   weights, no noise) within ``1 + cost_tolerance`` of the cost with the member's own
+   matched design. If any member fails, ``N -> N + 1``. With stability alone a single
+   class covers our 160 systems (our LQG is far more tolerant of frequency mismatch than the
+   paper's LQR); the cost criterion splits the grid as finely as the controller's
+   sensitivity demands: tolerance 0.2 / 0.1 / 0.05 / 0.02 gives 5 / 6 / 11 / 36 classes
+   (default 0.02: 36, the paper 32; built in about 70 s, cached).
 3. Per class, raise the control weight ``rho <- rho_factor * rho`` until the closed-loop
-   eigenvalues of all its members lie in the region ``|z| <= region_radius`` (a decay-rate
-   margin; as ``rho`` grows the loop tends to the open-loop plant with a stable observer,
-   so a region that contains the open-loop poles is always reached).
+   eigenvalues of all its members lie in the region ``|z| <= region_radius`` (default
+   0.997, which contains every member's open-loop poles, 1 % damping at >= 13.8 Hz:
+   |z| <= 0.9957, so as ``rho`` grows the loop, which tends to the open-loop plant with a
+   stable observer, always reaches it).
 4. Train an LVQ1 network (one prototype per class) on the members' (f1, f2) -> class.
 
 Frequencies are *apparent* frequencies at the control rate
@@ -186,7 +193,7 @@ class TableConfig:
     process_noise_n: float = 0.01
     sensor_noise_v: float = 1.0
     rho0: float = 1.0
-    cost_tolerance: float = 0.1
+    cost_tolerance: float = 0.02
     rho_factor: float = 2.0
     rho_max: float = 1e8
     antialias_order: int = plant.DEFAULT_ANTIALIAS.order
