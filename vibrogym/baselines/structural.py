@@ -90,8 +90,8 @@ def _pole_placement(env, *, damping: float = 0.05, observer_speedup: float = 1.0
     (speed-up 0.5-1, damping 0.3-0.7); 0.05 with observer (1.0, 0.3): 0.26, 177 V, the
     one setting on the scan that stays clearly below 200 V (the pole locations, not the LQ
     weights of G0, set the gain). A 2x faster observer puts the second mode's observer
-    poles above the Nyquist frequency, where ``exp(s dt)`` aliases them, and the loop was
-    unstable)."""
+    poles above the Nyquist frequency, where ``exp(s dt)`` aliases them, and the loop is
+    unstable."""
     zeta = check_range("damping", damping, 0.0, 0.99)
     speed = check_range("observer_speedup", observer_speedup, 0.1, 100.0)
     zeta_o = check_range("observer_damping", observer_damping, 0.0, 0.99)

@@ -23,10 +23,12 @@ amplifier). Values outside [-1, 1] saturate like the amplifier and are flagged i
 | 2k | sensor 1 voltage (vertical limb), sample t - (obs_window-1-k) | V |
 | 2k+1 | sensor 2 voltage (horizontal limb), same sample | V |
 
-Each sample is ``V_s = Gamma (theta_2 - theta_1) + v``, with white Gaussian noise ``v`` of
-standard deviation ``sensor_noise_v`` (default 0.02 V); the simulation model adds the static
-contribution of the truncated modes as a feedthrough (see
-:func:`vibrogym.plants.inverted_l.linear_model`).
+Each sample is ``V_s = H_aa * (Gamma (theta_2 - theta_1)) + v``: the sensor voltage through
+the acquisition's anti-aliasing filter ``H_aa`` (analog Butterworth, ``antialias_order``
+default 2, ``antialias_cutoff_hz`` default 80 Hz, :data:`~vibrogym.plants.inverted_l.DEFAULT_ANTIALIAS`;
+``antialias_order=0``: none), with white Gaussian noise ``v`` of standard deviation
+``sensor_noise_v`` (default 0.02 V); the simulation model adds the static contribution of
+the truncated modes as a feedthrough (see :func:`vibrogym.plants.inverted_l.linear_model`).
 
 ## Rewards
 ``r_k = -reward_scale * (y_k' Q y_k + u_k' R u_k)`` with ``y_k`` the noise-free sensor
@@ -34,8 +36,10 @@ voltages after the step (V), ``u_k`` the applied actuator voltages (V),
 ``Q = I / sensor_ref_v^2``, ``R = control_weight * I / 220^2`` and ``reward_scale = dt``
 (so the return is the time integral of the normalised cost). Defaults ``sensor_ref_v = 5``,
 ``control_weight = 1``: after the default impulse the open loop returns
-about -4.5 over 10 s, the LQG baseline about -0.76. ``env.cost_weights()`` returns ``(Q, R)``, so an LQG design
-optimises exactly this cost.
+about -4.2 over 10 s, the LQG baseline about -1.14. ``env.cost_weights()`` returns ``(Q, R)``;
+the baselines design with ``env.design_weights()`` = ``(Q, DESIGN_CONTROL_WEIGHT R)``
+(factor 32, chosen so that the nominal LQG stays below 0.7 x 220 V on the default impulse:
+an LQG with the reward's own ``R`` saturates the amplifier there).
 
 ## Starting State
 At rest (or at the static deflection of an ``initial_deflection`` excitation). The default
@@ -52,7 +56,9 @@ itself. There is no physical failure, so ``terminated`` is always false.
 ``scenario`` (name or dict, the default for every reset), ``sim_modes`` (2-12),
 ``design_modes`` (1-sim_modes), ``control_rate_hz`` (default 200), ``episode_length_s``,
 ``sensor_noise_v``, ``sensor_ref_v``, ``control_weight``, ``obs_window`` (1-64),
-``expose_state`` (adds ``info["state"]``), ``dtype`` (``"float64"``, default, or
+``expose_state`` (adds ``info["state"]``: the modal state, then the anti-aliasing filter
+states of sensor 1 and sensor 2), ``antialias_order`` (0-8, default 2),
+``antialias_cutoff_hz`` (Hz, default 80), ``dtype`` (``"float64"``, default, or
 ``"float32"``: the precision of the simulation, see :mod:`vibrogym.envs.stacked` and
 ``docs/backends.md``), ``render_mode`` (``"rgb_array"``).
 
@@ -81,6 +87,8 @@ with the ``fast`` extra the single env runs a compiled kernel, :mod:`vibrogym.en
 
 ## Version History
 * v0: initial release.
+* (next version, issue 19) anti-aliasing filter in the measurement chain (changes every
+  seeded trajectory; ``antialias_order=0`` gives the v0 chain); ``design_weights()``.
 """
 
 from __future__ import annotations
@@ -410,10 +418,13 @@ class InvertedLCore(StackedLinearCore):
         """Noise intensities for model-based designs: ``disturbance_std`` (N, of the ZOH-held
         tip force, 0.01 N) and ``sensor_std`` (V): a *fictitious* measurement noise of 1 V
         (the device of Norlander's thesis for its beam LQG designs, ch. 5.3, "R2"; not a
-        value of the inverted-L paper), not the env's true 0.02 V. With the true level the
-        Kalman filter is so fast that the aliased third mode (328 Hz sampled at 200 Hz) and
-        the truncated modes destabilise the loop (measured: closed-loop spectral radius
-        1.8-2.1 for control weights 0.1-10); with 1 V it is 0.93."""
+        value of the inverted-L paper), not the env's true 0.02 V. Without the anti-aliasing
+        filter and with the reward's weights, the true level made the Kalman filter so fast
+        that the aliased third mode (328 Hz sampled at 200 Hz) and the truncated modes
+        destabilised the loop (closed-loop spectral radius 1.8-2.1 for control weights
+        0.1-10; 0.93 with 1 V). With the filter and the design weights both levels are
+        stable (0.9621 true, 0.9622 with 1 V; docs/inverted_l.md); 1 V is kept as the
+        robust default."""
         return {"disturbance_std": np.array([0.01]), "sensor_std": np.full(2, 1.0)}
 
 
