@@ -12,6 +12,7 @@ from vibrogym.baselines.alqg import ALQGController
 from vibrogym.baselines.lvq_switching import LVQSwitchingController
 from vibrogym.commands.payload_experiment import reduced_grid
 from vibrogym.envs.inverted_l import DESIGN_CONTROL_WEIGHT
+from vibrogym.evaluation.metrics import settling_time
 from vibrogym.identification.spectral import apparent_frequency
 from vibrogym.plants import inverted_l as plant
 
@@ -21,14 +22,15 @@ ENV_ID = "vibrogym/InvertedL-v0"
 def _episode(env, ctrl, seed):
     obs, _ = env.reset(seed=seed)
     ctrl.reset(seed)
-    rewards, volts = [], []
+    rewards, volts, ys = [], [], []
     done = False
     while not done:
         obs, r, te, tr, info = env.step(ctrl.act(obs))
         rewards.append(r)
         volts.append(info["voltage"])
+        ys.append(info["sensor_true"])
         done = te or tr
-    return np.array(rewards), np.array(volts)
+    return np.array(rewards), np.array(volts), np.array(ys)
 
 
 # ----------------------------------------------------------------------------- filter
@@ -79,6 +81,29 @@ def test_env_simulates_the_filtered_chain_exactly():
                                atol=1e-12 * np.abs(out).max())
 
 
+def _sim_radius(env, ctrl):
+    """Spectral radius of the env's own simulation model (6 modes, filter when present) in
+    feedback with the controller's unsaturated realization."""
+    from vibrogym.baselines.lvq_switching import closed_loop_matrix
+
+    m = env.unwrapped.core.bank.models[0]  # (Ad', Bd', Ed', C', modal, D', F', M)
+    A = closed_loop_matrix(m[0].T, m[1].T, m[3].T, m[5].T, *ctrl.realization())
+    return np.abs(np.linalg.eigvals(A)).max()
+
+
+def test_filter_removes_the_aliasing_instability_of_a_fast_kalman_filter():
+    """Reward weights (design factor undone) and a 0.1 V Kalman sensor noise: without the
+    anti-aliasing filter the aliased third mode destabilises the nominal LQG (measured
+    radius 1.077), with the filter in plant and design model it is stable (0.900)."""
+    radii = {}
+    for order in (0, 2):
+        env = gym.make(ENV_ID, antialias_order=order)
+        ctrl = baselines.make("lqg", env, control_weight_scale=1 / DESIGN_CONTROL_WEIGHT,
+                              sensor_std=0.1)
+        radii[order] = _sim_radius(env, ctrl)
+    assert radii[0] > 1.0 > 0.95 > radii[2]
+
+
 def test_antialias_can_be_switched_off_and_is_validated():
     env = gym.make(ENV_ID, antialias_order=0)
     assert env.unwrapped.core.antialias is None
@@ -105,7 +130,7 @@ def test_default_impulse_stays_inside_the_amplifier_range(name):
     ol = -vibrogym.rollout(env, baselines.make("open_loop", env), seed=0).episode_return
     ctrl = baselines.make(name, env)
     for seed in range(5):
-        r, v = _episode(env, ctrl, seed)
+        r, v, _ = _episode(env, ctrl, seed)
         assert np.abs(v).max() <= 200.0
         assert -r.sum() < (0.35 if name == "lqg" else 0.5) * ol
 
@@ -132,11 +157,15 @@ def test_alqg_converges_to_the_lqg_of_the_new_payload_and_beats_the_fixed_design
     dt = env.unwrapped.dt
     k2 = int(round(3.6 / dt))
     alqg = ALQGController.from_env(env)
-    r_a, v_a = _episode(env, alqg, 0)
+    r_a, v_a, y_a = _episode(env, alqg, 0)
     fixed = baselines.make("lqg", env)
-    r_f, _ = _episode(env, fixed, 0)
+    r_f, _, y_f = _episode(env, fixed, 0)
     assert -r_a[k2:].sum() < -r_f[k2:].sum()
     assert np.abs(v_a).max() <= 200.0
+    # ... and it settles after the second impulse no later than the fixed design (measured
+    # 0.71 vs 1.04 s at 10 g, 1.03 vs 1.67 s at 20 g; v0: 1.68 vs 0.43 s)
+    fs = 1.0 / dt
+    assert settling_time(y_a, fs, 0.02, 3.6) <= settling_time(y_f, fs, 0.02, 3.6)
     # the converged design at the second impulse
     env2 = gym.make(ENV_ID, scenario=scen, episode_length_s=3.6)
     _episode(env2, alqg, 0)
@@ -157,7 +186,7 @@ def lvq_env():
 
 
 def test_lvq_switches_to_the_right_class_over_seeds(lvq_env, tmp_path_factory):
-    """Reduced grid (20 systems; the cost criterion gives 8 classes there): at 10 g the first
+    """Reduced grid (20 systems; the cost criterion gives 13 classes there): at 10 g the first
     identification window (R = 512, 2.56 s) selects the class of the true 10 g
     configuration in every one of 6 seeds."""
     ctrl = LVQSwitchingController.from_env(lvq_env, window=512, grid=reduced_grid(),

@@ -81,3 +81,13 @@ def test_invalid_parameters_name_field_and_range(field, value):
 def test_inverted_l_params_reject_bad_gap_and_poisson(field, value):
     with pytest.raises(ParameterError, match=field):
         il.InvertedLParams(**{field: value})
+
+
+def test_frequencies_fall_monotonically_with_either_limb_length():
+    """Our Euler-Bernoulli frame: lengthening either limb lowers all three frequencies, at
+    every payload of the grid (issue 19: the paper's Table 3 is reported non-monotonic in
+    limb length, which this model cannot reproduce; see docs/inverted_l.md)."""
+    for m in il.GRID_TIP_MASS_KG:
+        F = np.array([[il.natural_frequencies(v, h, m, 3) for h in il.GRID_HORIZONTAL_M]
+                      for v in il.GRID_VERTICAL_M])
+        assert np.all(np.diff(F, axis=0) < 0) and np.all(np.diff(F, axis=1) < 0)

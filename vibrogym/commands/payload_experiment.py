@@ -155,8 +155,9 @@ def add_parser(sub):
     p = sub.add_parser(
         "payload-experiment", help="inverted-L varying-payload experiment (LVQ switching, ALQG)",
         description="Open loop, fixed 2 g LQG, LVQ switching (R = 512, 256) and ALQG on the "
-                    "payload_change_10g / _20g scenarios: settling times (s), modal "
-                    "attenuation per mode and sensor (dB), peak voltages (V).")
+                    "payload_change_10g / _20g scenarios, in the paper's layout: settling "
+                    "times (s), modal amplitude (dB re 1 V) and attenuation (dB) per mode "
+                    "and sensor, peak voltages (V).")
     p.add_argument("--payloads", type=int, nargs="+", default=[10, 20], choices=[10, 20],
                    help="new payloads (g)")
     p.add_argument("--episode-length-s", type=float, default=8.0, help="episode length (s)")

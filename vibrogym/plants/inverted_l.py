@@ -201,11 +201,12 @@ class AntiAliasFilter:
 
 
 #: The env's default acquisition filter. Chosen (measured, docs/inverted_l.md "Measurement
-#: chain") as the lowest order and highest cut-off below the 100 Hz Nyquist frequency of
-#: the 200 Hz control rate that attenuates the third mode (287-470 Hz over the paper's grid)
-#: by >= 20 dB relative to the pass band while keeping the phase lag at the second mode
-#: (<= 108 Hz over the grid, 70 Hz at the nominal 2 g) within what the model-based designs
-#: absorb: second order, cut-off 80 Hz (-23 dB at 328 Hz, -56 deg at 70 Hz).
+#: chain"): a cut-off below the 100 Hz Nyquist frequency of the 200 Hz control rate and the
+#: lowest order that attenuates the third mode (279-501 Hz over the paper's grid, 328 Hz at
+#: the nominal 2 g) by >= 20 dB: second order, cut-off 80 Hz (-24.5 dB at 328 Hz; phase lag
+#: 79 deg at the nominal second mode, 70 Hz, which the designs see in their model). A 4th
+#: order at 80 Hz or a 2nd order at 60/100 Hz changed the nominal LQG's cost ratio by
+#: < 0.01 of the open loop (docs/inverted_l.md).
 DEFAULT_ANTIALIAS = AntiAliasFilter()
 
 
