@@ -198,3 +198,15 @@ def test_lvq_switches_to_the_right_class_over_seeds(lvq_env, tmp_path_factory):
     for seed in range(6):
         _episode(lvq_env, ctrl, seed)
         assert ctrl.switches == 1 and ctrl.current == right
+
+
+def test_lvq_switching_stays_inside_the_amplifier_range_on_the_default_impulse(tmp_path):
+    """The class designs use the same design weights: peak |u| <= 200 V on the default
+    impulse over 5 seeds (reduced grid, temporary cache)."""
+    env = gym.make(ENV_ID, episode_length_s=4.0)
+    ol = -vibrogym.rollout(env, baselines.make("open_loop", env), seed=0).episode_return
+    ctrl = LVQSwitchingController.from_env(env, grid=reduced_grid(), cache=tmp_path)
+    for seed in range(5):
+        r, v, _ = _episode(env, ctrl, seed)
+        assert np.abs(v).max() <= 200.0
+        assert -r.sum() < 0.5 * ol
