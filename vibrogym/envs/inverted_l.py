@@ -23,10 +23,12 @@ amplifier). Values outside [-1, 1] saturate like the amplifier and are flagged i
 | 2k | sensor 1 voltage (vertical limb), sample t - (obs_window-1-k) | V |
 | 2k+1 | sensor 2 voltage (horizontal limb), same sample | V |
 
-Each sample is ``V_s = Gamma (theta_2 - theta_1) + v``, with white Gaussian noise ``v`` of
-standard deviation ``sensor_noise_v`` (default 0.02 V); the simulation model adds the static
-contribution of the truncated modes as a feedthrough (see
-:func:`vibrogym.plants.inverted_l.linear_model`).
+Each sample is ``V_s = H_aa * (Gamma (theta_2 - theta_1)) + v``: the sensor voltage through
+the acquisition's anti-aliasing filter ``H_aa`` (analog Butterworth, ``antialias_order``
+default 2, ``antialias_cutoff_hz`` default 80 Hz, :data:`~vibrogym.plants.inverted_l.DEFAULT_ANTIALIAS`;
+``antialias_order=0``: none), with white Gaussian noise ``v`` of standard deviation
+``sensor_noise_v`` (default 0.02 V); the simulation model adds the static contribution of
+the truncated modes as a feedthrough (see :func:`vibrogym.plants.inverted_l.linear_model`).
 
 ## Rewards
 ``r_k = -reward_scale * (y_k' Q y_k + u_k' R u_k)`` with ``y_k`` the noise-free sensor
@@ -34,8 +36,10 @@ voltages after the step (V), ``u_k`` the applied actuator voltages (V),
 ``Q = I / sensor_ref_v^2``, ``R = control_weight * I / 220^2`` and ``reward_scale = dt``
 (so the return is the time integral of the normalised cost). Defaults ``sensor_ref_v = 5``,
 ``control_weight = 1``: after the default impulse the open loop returns
-about -4.5 over 10 s, the LQG baseline about -0.76. ``env.cost_weights()`` returns ``(Q, R)``, so an LQG design
-optimises exactly this cost.
+about -4.2 over 10 s, the LQG baseline about -1.14. ``env.cost_weights()`` returns ``(Q, R)``;
+the baselines design with ``env.design_weights()`` = ``(Q, DESIGN_CONTROL_WEIGHT R)``
+(factor 32, chosen so that the nominal LQG stays below 0.7 x 220 V on the default impulse:
+an LQG with the reward's own ``R`` saturates the amplifier there).
 
 ## Starting State
 At rest (or at the static deflection of an ``initial_deflection`` excitation). The default
@@ -52,7 +56,9 @@ itself. There is no physical failure, so ``terminated`` is always false.
 ``scenario`` (name or dict, the default for every reset), ``sim_modes`` (2-12),
 ``design_modes`` (1-sim_modes), ``control_rate_hz`` (default 200), ``episode_length_s``,
 ``sensor_noise_v``, ``sensor_ref_v``, ``control_weight``, ``obs_window`` (1-64),
-``expose_state`` (adds ``info["state"]``), ``dtype`` (``"float64"``, default, or
+``expose_state`` (adds ``info["state"]``: the modal state, then the anti-aliasing filter
+states of sensor 1 and sensor 2), ``antialias_order`` (0-8, default 2),
+``antialias_cutoff_hz`` (Hz, default 80), ``dtype`` (``"float64"``, default, or
 ``"float32"``: the precision of the simulation, see :mod:`vibrogym.envs.stacked` and
 ``docs/backends.md``), ``render_mode`` (``"rgb_array"``).
 
@@ -81,6 +87,8 @@ with the ``fast`` extra the single env runs a compiled kernel, :mod:`vibrogym.en
 
 ## Version History
 * v0: initial release.
+* (next version, issue 19) anti-aliasing filter in the measurement chain (changes every
+  seeded trajectory; ``antialias_order=0`` gives the v0 chain); ``design_weights()``.
 """
 
 from __future__ import annotations
@@ -123,8 +131,20 @@ SCENARIO_KEYS = {"name", "vertical_length", "horizontal_length", "tip_mass", "pa
 MAX_AMPLITUDE = {"impulse": 0.05, "initial_deflection": 0.005, "random": 1.0}
 CONFIG_KEYS = {"vertical_length", "horizontal_length", "tip_mass", "scenario", "sim_modes",
                "design_modes", "control_rate_hz", "episode_length_s", "sensor_noise_v",
-               "sensor_ref_v", "control_weight", "obs_window", "expose_state", "dtype"}
+               "sensor_ref_v", "control_weight", "obs_window", "expose_state", "dtype",
+               "antialias_order", "antialias_cutoff_hz"}
 RENDER_AMPLIFICATION = 50.0
+
+#: Factor on the reward's control weight ``R`` in :meth:`InvertedLCore.design_weights`.
+#: With the reward's own ``R`` the nominal LQG (and ALQG, LVQ switching, pole placement)
+#: drives the amplifier into its +-220 V limit after the default 1e-3 N s impulse: the
+#: board's "LQG" was then a bang-bang controller, not the linear LQG of the theory. Rule:
+#: the smallest power of two for which the nominal LQG's peak voltage on the default
+#: impulse is <= 0.7 * 220 V = 154 V (no saturation, 30 % margin for larger disturbances
+#: and noise). Measured (seeds 0-4, 2nd-order 80 Hz anti-aliasing filter, the env's
+#: ``design_noise``): factor 1: 220 V (saturated), cost 0.145 of the open loop; 16: 188 V,
+#: 0.211; 32: 132 V, 0.270; 64: 88 V, 0.351. Asserted in ``tests/test_design_weights.py``.
+DESIGN_CONTROL_WEIGHT = 32.0
 
 
 #: Discretized models shared by all cores of the process, keyed by (modes, dt, configuration):
@@ -142,8 +162,8 @@ class _ModelBank:
     ``stacked[i]`` is that ``M`` alone (the list the core's hot path indexes).
     """
 
-    def __init__(self, n_modes: int, dt: float):
-        self.n_modes, self.dt = n_modes, dt
+    def __init__(self, n_modes: int, dt: float, antialias: plant.AntiAliasFilter | None):
+        self.n_modes, self.dt, self.antialias = n_modes, dt, antialias
         self.keys: dict[tuple, int] = {}
         self.models: list = []
         self.stacked: list = []
@@ -151,11 +171,12 @@ class _ModelBank:
     def index(self, vertical: float, horizontal: float, tip_mass: float) -> int:
         key = (round(vertical, 9), round(horizontal, 9), round(tip_mass, 12))
         if key not in self.keys:
-            shared = (self.n_modes, self.dt, key)
+            shared = (self.n_modes, self.dt, self.antialias, key)
             if shared not in _SHARED_MODELS:
                 params = plant.InvertedLParams(vertical_length=vertical, horizontal_length=horizontal,
                                                tip_mass=tip_mass)
-                d = plant.linear_model(params, self.n_modes, static_correction=True).discretize(self.dt)
+                d = plant.linear_model(params, self.n_modes, static_correction=True,
+                                       antialias=self.antialias).discretize(self.dt)
                 mats = [m.T.copy() for m in (d.Ad, d.Bd, d.Ed, d.C, d.D, d.F)]
                 for m in mats:
                     m.flags.writeable = False
@@ -185,7 +206,8 @@ class InvertedLCore(StackedLinearCore):
              "scenario": "impulse", "sim_modes": 6, "design_modes": 2, "control_rate_hz": 200.0,
              "episode_length_s": 10.0, "sensor_noise_v": 0.02, "sensor_ref_v": 5.0,
              "control_weight": 1.0, "obs_window": 1, "expose_state": False, "dtype": "float64",
-             **config}
+             "antialias_order": plant.DEFAULT_ANTIALIAS.order,
+             "antialias_cutoff_hz": plant.DEFAULT_ANTIALIAS.cutoff_hz, **config}
         self.nominal = plant.InvertedLParams(vertical_length=c["vertical_length"],
                                              horizontal_length=c["horizontal_length"],
                                              tip_mass=c["tip_mass"])
@@ -201,6 +223,9 @@ class InvertedLCore(StackedLinearCore):
         rho = check_range("control_weight", c["control_weight"], 0.0, 1e6)
         self.obs_window = int(check_range("obs_window", c["obs_window"], 1, 64))
         self.expose_state = bool(c["expose_state"])
+        order = int(check_range("antialias_order", c["antialias_order"], 0, 8))
+        self.antialias = (None if order == 0 else plant.AntiAliasFilter(
+            order, check_range("antialias_cutoff_hz", c["antialias_cutoff_hz"], 1.0, 1e5, "Hz")))
         self.Q = np.eye(2) / ref**2
         self.R = rho * np.eye(2) / VOLTAGE_LIMIT_V**2
         self.reward_scale = self.dt
@@ -208,12 +233,13 @@ class InvertedLCore(StackedLinearCore):
         self.default_scenario = self._resolve(c["scenario"] if isinstance(c["scenario"], dict)
                                               else {"name": c["scenario"]})
 
-        n, nx = int(num_envs), 2 * self.sim_modes
+        self.n_modal = 2 * self.sim_modes  # modal states first, then the filter states
+        n, nx = int(num_envs), self.n_modal + 2 * order
         self.noise_dim = 3  # two sensor noises, one random-force innovation
         self.single_action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.single_observation_space = spaces.Box(-np.inf, np.inf, (2 * self.obs_window,),
                                                    np.float32)
-        self.bank = _ModelBank(self.sim_modes, self.dt)
+        self.bank = _ModelBank(self.sim_modes, self.dt, self.antialias)
         self.models = self.bank.stacked
         self.model_id = np.zeros(n, dtype=np.intp)
         self.geometry = np.tile([self.nominal.vertical_length, self.nominal.horizontal_length], (n, 1))
@@ -275,13 +301,20 @@ class InvertedLCore(StackedLinearCore):
         return np.where(t >= 0, t + 1, -1)
 
     def _initial_state(self, mid: int, tip_deflection: float) -> np.ndarray:
-        """Modal state of the static deflection with the tip displaced by ``tip_deflection`` (m)."""
-        x0 = np.zeros(2 * self.sim_modes)
+        """State of the static deflection with the tip displaced by ``tip_deflection`` (m):
+        modal displacements of the static shape, and the anti-aliasing filters settled at
+        the static sensor voltages (the structure was held there long enough)."""
+        x0 = np.zeros(self.nx)
         if tip_deflection:
             md = self.bank.models[mid][4]
             q = np.linalg.solve(md.fe.K, md.fe.Bd[:, 0])
             q *= tip_deflection / q[md.fe.tip_dof]
-            x0[0::2] = md.Phi.T @ (md.fe.M @ q)
+            x0[:self.n_modal:2] = md.Phi.T @ (md.fe.M @ q)
+            if self.antialias is not None:
+                Ad, C = self.bank.models[mid][0].T, self.bank.models[mid][3].T
+                # filter states at rest: the fixed point of x = Ad x with the modal part fixed
+                r, nm = slice(self.n_modal, None), self.n_modal
+                x0[r] = np.linalg.solve(np.eye(self.nx - nm) - Ad[r, r], Ad[r, :nm] @ x0[:nm])
         return x0
 
     # -- payload changes (scheduled events of the hot path) ------------------------------
@@ -298,8 +331,9 @@ class InvertedLCore(StackedLinearCore):
             mid = self.bank.index(*self.geometry[i], mass)
             new = self.bank.models[mid]
             T = new[4].Phi.T @ new[4].fe.M @ old.Phi  # (r, r) modal map, same mesh
-            x[i, 0::2] = T @ x[i, 0::2]
-            x[i, 1::2] = T @ x[i, 1::2]
+            nm = self.n_modal  # the filter states (after the modal ones) are continuous
+            x[i, :nm:2] = T @ x[i, :nm:2]
+            x[i, 1:nm:2] = T @ x[i, 1:nm:2]
             y[i] = x[i] @ new[3] + u[i] @ new[5] + f[i] * new[6][0]
             self.model_id[i] = mid
             self.tip_mass[i] = mass
@@ -333,7 +367,7 @@ class InvertedLCore(StackedLinearCore):
 
     def render_copy(self, i):
         md = self.bank.models[self.model_id[i]][4]
-        q = md.Phi @ self.x[i, 0::2]
+        q = md.Phi @ self.x[i, :self.n_modal:2]
         disp = np.vstack([np.zeros(2), q.reshape(-1, 3)[:, :2]])
         return draw_inverted_l(md.fe.nodes, disp, RENDER_AMPLIFICATION, md.fe.patch_nodes,
                                self.input[i], self.tip_mass[i], self.k[i] * self.dt)
@@ -341,22 +375,32 @@ class InvertedLCore(StackedLinearCore):
     # -- design interface ----------------------------------------------------------------
     def design_model(self, tip_mass: float | None = None, vertical_length: float | None = None,
                      horizontal_length: float | None = None, n_modes: int | None = None,
-                     static_correction: bool = True):
+                     static_correction: bool = True, antialias: bool = True):
         """Nominal continuous-time design model (:func:`vibrogym.plants.inverted_l.linear_model`)
         for a chosen configuration (default: the env's nominal one), ``n_modes`` default
         ``design_modes``. Inputs: actuator volts; disturbance: tip force (N); outputs:
         sensor volts. ``static_correction`` (default True) includes the truncated modes'
         static feedthrough; without it (the paper's eq. 4) every cheap-control LQG design is
-        destabilised by that 0.02 V/V actuator-to-sensor feedthrough of the simulation."""
+        destabilised by that 0.02 V/V actuator-to-sensor feedthrough of the simulation.
+        ``antialias`` (default True) includes the env's acquisition filter in the
+        measurement path (the filter is published: it is part of the rig, not of the
+        unknown structure); the state is then ``[modal states, filter states]``."""
         p = plant.InvertedLParams(
             vertical_length=self.nominal.vertical_length if vertical_length is None else vertical_length,
             horizontal_length=self.nominal.horizontal_length if horizontal_length is None else horizontal_length,
             tip_mass=self.nominal.tip_mass if tip_mass is None else tip_mass)
         return plant.linear_model(p, self.design_modes if n_modes is None else int(n_modes),
-                                  static_correction=static_correction)
+                                  static_correction=static_correction,
+                                  antialias=self.antialias if antialias else None)
 
     def cost_weights(self):
         return self.Q.copy(), self.R.copy()
+
+    def design_weights(self):
+        """``(Q, DESIGN_CONTROL_WEIGHT * R)``: the weights of every model-based baseline
+        (LQG, pole placement's LQ cost, ALQG, LVQ switching's class designs); see
+        :data:`DESIGN_CONTROL_WEIGHT` for how the factor was chosen."""
+        return self.Q.copy(), DESIGN_CONTROL_WEIGHT * self.R
 
     def evaluation_hints(self) -> dict:
         """See :meth:`BatchedCore.evaluation_hints`; modes: the first two (the paper's)."""
@@ -374,10 +418,13 @@ class InvertedLCore(StackedLinearCore):
         """Noise intensities for model-based designs: ``disturbance_std`` (N, of the ZOH-held
         tip force, 0.01 N) and ``sensor_std`` (V): a *fictitious* measurement noise of 1 V
         (the device of Norlander's thesis for its beam LQG designs, ch. 5.3, "R2"; not a
-        value of the inverted-L paper), not the env's true 0.02 V. With the true level the
-        Kalman filter is so fast that the aliased third mode (328 Hz sampled at 200 Hz) and
-        the truncated modes destabilise the loop (measured: closed-loop spectral radius
-        1.8-2.1 for control weights 0.1-10); with 1 V it is 0.93."""
+        value of the inverted-L paper), not the env's true 0.02 V. Without the anti-aliasing
+        filter and with the reward's weights, the true level made the Kalman filter so fast
+        that the aliased third mode (328 Hz sampled at 200 Hz) and the truncated modes
+        destabilised the loop (closed-loop spectral radius 1.8-2.1 for control weights
+        0.1-10; 0.93 with 1 V). With the filter and the design weights both levels are
+        stable (0.9621 true, 0.9622 with 1 V; docs/inverted_l.md); 1 V is kept as the
+        robust default."""
         return {"disturbance_std": np.array([0.01]), "sensor_std": np.full(2, 1.0)}
 
 
