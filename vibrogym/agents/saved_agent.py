@@ -118,6 +118,9 @@ class AgentController(BaseController):
     model : an SB3 / sb3-contrib model (``PPO``, ``SAC``, ``TD3``, ``RecurrentPPO``).
     normalization : the observation normalisation it was trained with (None: none).
     name : leaderboard name.
+    legacy_scale : for agents trained before the envs scaled their observations
+        (:mod:`vibrogym.envs.observation`): the env's ``observation_scale``, by which each
+        observation is multiplied back to the physical units the agent saw (None: none).
 
     ``act`` takes one observation (the env's single shape) or a batch ``(n, *shape)``
     (``supports_batch = True``) and returns actions in [-1, 1] (float64). A recurrent
@@ -126,10 +129,12 @@ class AgentController(BaseController):
 
     supports_batch = True
 
-    def __init__(self, model, normalization: ObsNormalization | None = None, name: str = "agent"):
+    def __init__(self, model, normalization: ObsNormalization | None = None, name: str = "agent",
+                 legacy_scale=None):
         super().__init__(model.action_space.shape)
         self.model = model
         self.normalization = normalization
+        self.legacy_scale = None if legacy_scale is None else np.asarray(legacy_scale, float)
         self.name = name
         self.obs_shape = tuple(model.observation_space.shape)
         self.recurrent = hasattr(model.policy, "lstm_actor")
@@ -145,6 +150,8 @@ class AgentController(BaseController):
             raise ShapeError(f"observation has shape {obs.shape}, expected {self.obs_shape} "
                              f"or (n, *{self.obs_shape})")
         x = obs if batched else obs[None]
+        if self.legacy_scale is not None:
+            x = (x * self.legacy_scale).astype(np.float32)  # what the env observed then
         if self.normalization is not None:
             x = self.normalization.apply(x)
         x = x.astype(np.float32)
@@ -269,9 +276,24 @@ class SavedAgent:
 
         return gym.make(self.env_id, **{**self.env_kwargs, **overrides})
 
+    @property
+    def observation_scaled(self) -> bool:
+        """Whether it was trained on the scaled observations of :mod:`vibrogym.envs.observation`
+        (``agent.json``'s ``observation_scaled``; agents saved before have none)."""
+        return bool(self.metadata.get("observation_scaled", False))
+
     def controller(self, env=None) -> AgentController:
-        """The agent as a controller; checks the spaces against ``env`` when given."""
+        """The agent as a controller; checks the spaces against ``env`` when given.
+
+        An agent trained before the observations were scaled gets them multiplied back by the
+        env's ``observation_scale`` (:class:`AgentController`'s ``legacy_scale``)."""
         model = self.load_model()
+        legacy = None
+        if not self.observation_scaled:
+            scale_env = env if env is not None else self.make_env()
+            legacy = getattr(scale_env.unwrapped, "observation_scale", None)
+            if scale_env is not env:
+                scale_env.close()
         if env is not None:
             obs, act = env.observation_space, env.action_space
             if hasattr(env, "single_observation_space"):
@@ -280,7 +302,7 @@ class SavedAgent:
                 raise ShapeError(f"agent {str(self.path)!r} expects observations {model.observation_space.shape} "
                                  f"and actions {model.action_space.shape}, the env has {obs.shape} and "
                                  f"{act.shape} (was it trained with env_kwargs {self.env_kwargs}?)")
-        return AgentController(model, self.normalization(), name=self.name)
+        return AgentController(model, self.normalization(), name=self.name, legacy_scale=legacy)
 
 
 def is_agent_dir(path) -> bool:
@@ -307,7 +329,8 @@ def save_agent(path: str | Path, model, config: AgentConfig, *, vec_normalize=No
     meta = {"format": FORMAT, "format_version": FORMAT_VERSION, "name": name,
             "algo": config.algo, "policy": config.policy, "env_id": config.env_id,
             "env_version": _env_version(config.env_id), "env_kwargs": config.env_kwargs,
-            "normalize": norm is not None, "num_timesteps": int(model.num_timesteps),
+            "normalize": norm is not None, "observation_scaled": True,
+            "num_timesteps": int(model.num_timesteps),
             "seed": seed, "observation_shape": list(model.observation_space.shape),
             "action_shape": list(model.action_space.shape), "versions": _versions(),
             "evaluation": evaluation or {}, "metrics": metrics or {}}

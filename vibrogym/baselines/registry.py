@@ -3,6 +3,17 @@
 ``make(name, env, **options)`` designs a controller from what the env publishes (its design
 model, sample time, action scale, reward weights and nominal noise levels), never from the
 simulator's hidden state. ``available(env)`` lists the names that apply to an env.
+
+Every controller ``make`` returns sees the measurements in the physical units of the design
+model: it is wrapped in :class:`PhysicalObservation`, which multiplies the env's scaled
+observation by the published ``env.observation_scale`` (:mod:`vibrogym.envs.observation`).
+Controllers built directly (``LQGController.from_model`` ...) get the same with
+:func:`physical`.
+
+Kinds: ``kind="controller"`` (default) entries are competitors; ``kind="bound"`` entries
+(:mod:`vibrogym.baselines.bounds`) are upper bounds that read privileged information through
+the env's oracle interface (:class:`vibrogym.envs.adapters.OracleAccess`); the leaderboard
+shows them as bounds, not as competitors (``describe()[name].kind``).
 """
 
 from __future__ import annotations
@@ -14,7 +25,7 @@ from typing import Callable
 import numpy as np
 
 from vibrogym.baselines.base import BaseController, ControllerWrapper
-from vibrogym.errors import ParameterError
+from vibrogym.errors import ParameterError, check_choice
 
 
 @dataclass(frozen=True)
@@ -26,16 +37,27 @@ class BaselineSpec:
     builder: Callable
     description: str
     env_ids: tuple[str, ...] | None = None
+    kind: str = "controller"
 
+    @property
+    def is_bound(self) -> bool:
+        """An upper bound (privileged information), not a competitor."""
+        return self.kind == "bound"
+
+
+#: Values of :attr:`BaselineSpec.kind`.
+KINDS = ("controller", "bound")
 
 _REGISTRY: dict[str, BaselineSpec] = {}
 
 
-def register(name: str, description: str, env_ids=None):
-    """Decorator registering a baseline builder under ``name``."""
+def register(name: str, description: str, env_ids=None, kind: str = "controller"):
+    """Decorator registering a baseline builder under ``name`` (``kind``: one of :data:`KINDS`)."""
+    check_choice("kind", kind, KINDS)
+
     def wrap(builder):
         _REGISTRY[name] = BaselineSpec(name, builder, description,
-                                       None if env_ids is None else tuple(env_ids))
+                                       None if env_ids is None else tuple(env_ids), kind)
         return builder
     return wrap
 
@@ -51,6 +73,13 @@ def available(env=None) -> list[str]:
     env_id = env if isinstance(env, str) or env is None else _env_id(env)
     return sorted(name for name, spec in _REGISTRY.items()
                   if env is None or spec.env_ids is None or env_id in spec.env_ids)
+
+
+def is_bound(name: str) -> bool:
+    """Whether the registered baseline ``name`` is a bound (False for unknown names)."""
+    _load_builtin()
+    spec = _REGISTRY.get(name)
+    return spec is not None and spec.is_bound
 
 
 def describe() -> dict[str, BaselineSpec]:
@@ -76,8 +105,31 @@ def make(name: str, env, **options) -> BaseController:
     env_id = _env_id(env)
     if spec.env_ids is not None and env_id not in spec.env_ids:
         raise ParameterError(f"baseline {name!r} applies to {list(spec.env_ids)}, not {env_id!r}")
-    controller = spec.builder(env.unwrapped, **options)
-    return controller
+    base = env.unwrapped
+    if getattr(base, "observation_mode", "sensors") != "sensors" and spec.kind != "bound":
+        raise ParameterError(f"baseline {name!r} closes the loop on the sensors: make the env "
+                             f"with observation='sensors', not {base.observation_mode!r}")
+    return physical(base, spec.builder(base, **options))
+
+
+class PhysicalObservation(ControllerWrapper):
+    """Feeds ``inner`` the observation times ``scale`` (the env's published
+    ``observation_scale``): the measurements in the physical units it was designed in."""
+
+    def __init__(self, inner: BaseController, scale):
+        super().__init__(inner)
+        self.observation_scale = np.asarray(scale, dtype=float)
+        self.supports_batch = getattr(inner, "supports_batch", False)
+
+    def act(self, observation):
+        return self.inner.act(np.asarray(observation, dtype=float) * self.observation_scale)
+
+
+def physical(env, controller: BaseController) -> BaseController:
+    """``controller`` wrapped in :class:`PhysicalObservation` with ``env.observation_scale``
+    (unchanged for an env without one, e.g. a plain Gymnasium env)."""
+    scale = getattr(env.unwrapped, "observation_scale", None)
+    return controller if scale is None else PhysicalObservation(controller, scale)
 
 
 class LatestSample(ControllerWrapper):
@@ -106,4 +158,4 @@ def _load_builtin():
     global _LOADED
     if not _LOADED:
         _LOADED = True
-        from vibrogym.baselines import adaptive, amb, structural  # noqa: F401
+        from vibrogym.baselines import adaptive, amb, bounds, robust, structural  # noqa: F401

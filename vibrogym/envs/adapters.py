@@ -61,6 +61,55 @@ class _DesignAccess:
         """Nominal noise levels for model-based designs (``disturbance_std``, ``sensor_std``)."""
         return self.core.design_noise()
 
+    @property
+    def observation_scale(self) -> np.ndarray:
+        """Physical units per unit of each observation entry (read-only, float64): the
+        declared scales of :mod:`vibrogym.envs.observation` (``obs * observation_scale`` is
+        the measurement in the units of :meth:`design_model`)."""
+        return self.core.obs_map.scale
+
+    @property
+    def observation_mode(self) -> str:
+        """``"sensors"`` or ``"state"`` (the oracle setting), see :mod:`vibrogym.envs.observation`."""
+        return self.core.obs_map.mode
+
+
+class OracleAccess:
+    """PRIVILEGED information about the simulation's truth, for **bounds only**.
+
+    Classical baselines and agents must not use it (they get the design interface); the
+    upper-bound controllers of :mod:`vibrogym.baselines.bounds` (registered with
+    ``kind="bound"``) read the truth through these named methods instead of reaching into
+    the core. ``i`` selects the copy of a vector env (0 for the single env). Which of them
+    an env has: ``hasattr(env.core, name)`` (the AMB env has ``oracle_params`` and
+    ``oracle_state`` only).
+
+    * ``oracle_params(i)``: the true, current physical parameters (e.g. the payload).
+    * ``oracle_model(i, **params)``: the simulation's own discrete model (all modes, physical
+      units) at the true or at given parameters.
+    * ``oracle_state(i)``: the simulation state now.
+    * ``oracle_noise(i)``: the true noise levels of the episode.
+    * ``oracle_state_map(old, new)``: the state map the simulation applies at a parameter
+      change (inverted-L payload changes).
+    """
+
+    core: BatchedCore
+
+    def oracle_params(self, i: int = 0) -> dict:
+        return self.core.oracle_params(i)
+
+    def oracle_model(self, i: int = 0, **params):
+        return self.core.oracle_model(i, **params)
+
+    def oracle_state(self, i: int = 0) -> np.ndarray:
+        return self.core.oracle_state(i)
+
+    def oracle_noise(self, i: int = 0) -> dict:
+        return self.core.oracle_noise(i)
+
+    def oracle_state_map(self, old: dict, new: dict) -> np.ndarray:
+        return self.core.oracle_state_map(old, new)
+
 
 def _check_render_mode(render_mode):
     if render_mode not in (None, "rgb_array"):
@@ -68,7 +117,7 @@ def _check_render_mode(render_mode):
     return render_mode
 
 
-class CoreEnv(_DesignAccess, gym.Env):
+class CoreEnv(_DesignAccess, OracleAccess, gym.Env):
     """A single Gymnasium env over a batched core with one copy (subclasses set ``core_class``)."""
 
     core_class: type[BatchedCore]
@@ -128,7 +177,7 @@ class CoreEnv(_DesignAccess, gym.Env):
         return self.core.render_copy(0)
 
 
-class CoreVectorEnv(_DesignAccess, VectorEnv):
+class CoreVectorEnv(_DesignAccess, OracleAccess, VectorEnv):
     """A native vector env over a batched core (subclasses set ``core_class``).
 
     Parameters

@@ -94,6 +94,7 @@ from vibrogym.envs import fast
 from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
 from vibrogym.envs.batched import BatchedCore
 from vibrogym.envs.excitation import EventSchedule, ObservationWindow, grow_columns
+from vibrogym.envs.observation import ObservationMap
 from vibrogym.envs.rendering import figure_to_rgb, new_figure
 from vibrogym.envs.scenario import merge_scenario, timed_events
 from vibrogym.errors import ParameterError, check_keys, check_range
@@ -111,7 +112,13 @@ SCENARIO_KEYS = {"name", "start_offset", "start_offset_std", "speed_rpm", "unbal
                  "unbalance_phase", "force_steps", "sensor_noise_m"}
 CONFIG_KEYS = {"scenario", "internal_controller", "control_rate_hz", "substeps",
                "episode_length_s", "sensor_noise_m", "force_noise_n", "gap_ref_m",
-               "control_weight", "touchdown_penalty", "obs_window", "expose_state", "plant"}
+               "control_weight", "touchdown_penalty", "obs_window", "observation",
+               "expose_state", "plant"}
+#: Declared scale of the gaps (m): the sensor observation is ``gap / 2^-17 m`` (7.63 um, a power
+#: of two near the reward's 10 um, :mod:`vibrogym.envs.observation`; touchdown at 26).
+GAP_SCALE_M = 2.0**-17
+#: Declared bandwidth of the state scale (Hz): velocity scale = position scale x 2 pi x this.
+STATE_SCALE_BANDWIDTH_HZ = 50.0
 MAX_FORCE_N = 5.0
 _TOUCHDOWN = PACKED["touchdown"]
 SUBSTEP_RATE_HZ = 10000.0
@@ -132,8 +139,8 @@ class AMBSpindleCore(BatchedCore):
         c = {"scenario": "levitate", "internal_controller": True, "control_rate_hz": 2500.0,
              "substeps": None, "episode_length_s": 1.0, "sensor_noise_m": 0.2e-6,
              "force_noise_n": 0.0, "gap_ref_m": 10e-6, "control_weight": 1.0,
-             "touchdown_penalty": 100.0, "obs_window": 1, "expose_state": False,
-             "plant": None, **config}
+             "touchdown_penalty": 100.0, "obs_window": 1, "observation": "sensors",
+             "expose_state": False, "plant": None, **config}
         plant_kw = {} if c["plant"] is None else dict(c["plant"])
         check_keys("plant", plant_kw, {f.name for f in fields(AMBParams)})
         self.params = AMBParams(**plant_kw)
@@ -167,8 +174,9 @@ class AMBSpindleCore(BatchedCore):
         self.state_dim = N_STATES
         self.noise_dim = 8  # 4 sensor noises, 4 process forces
         self.single_action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
-        self.single_observation_space = spaces.Box(-np.inf, np.inf, (4 * self.obs_window,),
-                                                   np.float32)
+        self.obs_map = ObservationMap(c["observation"], np.full(4, GAP_SCALE_M),
+                                      self._state_scale(), self.obs_window)
+        self.single_observation_space = self.obs_map.space
         self.pd = DecentralizedPD(self.dt, num_copies=n) if self.internal_controller else None
         o = self.pd.order if self.pd is not None else 1
         self._cols = fast.amb_layout(o)
@@ -407,7 +415,18 @@ class AMBSpindleCore(BatchedCore):
         return -self.reward_scale * cost - self.touchdown_penalty * (touched & ~before)
 
     def observe(self):
-        return self.window.obs
+        """The observation of :attr:`obs_map` (:mod:`vibrogym.envs.observation`; a new array)."""
+        return self.obs_map(self.window.obs, self.sim.state)
+
+    def _state_scale(self) -> np.ndarray:
+        """Declared state scale (module docstring): positions that move the rotor by
+        :data:`GAP_SCALE_M` at the farther bearing, velocities that do so at
+        :data:`STATE_SCALE_BANDWIDTH_HZ`, coil currents by the current limit."""
+        zb = np.max(np.abs(self.params.bearing_z))
+        phi = np.max(np.abs(self.params.mode_shape(np.asarray(self.params.bearing_z))))
+        pos = GAP_SCALE_M / np.array([1.0, zb, phi, 1.0, zb, phi])
+        vel = pos * (2 * np.pi * STATE_SCALE_BANDWIDTH_HZ)
+        return np.concatenate([pos, vel, np.full(4, self.params.current_limit)])
 
     def info(self):
         sim = self.sim
@@ -468,6 +487,15 @@ class AMBSpindleCore(BatchedCore):
 
     def cost_weights(self):
         return self.Q.copy(), self.R.copy()
+
+    # -- privileged interface (bounds only: see vibrogym.envs.adapters.OracleAccess) -----
+    def oracle_params(self, i: int = 0) -> dict:
+        """PRIVILEGED. Copy ``i``'s true operating point: ``speed_rpm``."""
+        return {"speed_rpm": float(self.sim.speed_rpm[i])}
+
+    def oracle_state(self, i: int = 0) -> np.ndarray:
+        """PRIVILEGED. Copy ``i``'s simulation state (16, :data:`~vibrogym.plants.amb.rotor.STATE_NAMES`)."""
+        return np.array(self.sim.state[i], dtype=float)
 
     def design_noise(self) -> dict:
         """``disturbance_std`` (N per bearing axis: the process force, at least 0.01 N) and

@@ -90,12 +90,13 @@ import numpy as np
 from gymnasium import spaces
 
 from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
+from vibrogym.envs.observation import ObservationMap, stationary_std
 from vibrogym.envs.rendering import figure_to_rgb, new_figure
 from vibrogym.envs.scenario import merge_scenario, parse_excitation
 from vibrogym.envs.stacked import StackedLinearCore, stacked_matrix
 from vibrogym.errors import check_choice, check_keys, check_range
 from vibrogym.plants import beam as plant
-from vibrogym.plants.linear import LinearModel
+from vibrogym.plants.linear import DiscreteModel, LinearModel
 
 PARAMS = plant.DEFAULT_PARAMS
 VOLTAGE_LIMIT_V = PARAMS.voltage_limit
@@ -109,8 +110,11 @@ SCENARIOS = {
 SCENARIO_KEYS = {"name", "excitation", "sensor_noise"}
 MAX_AMPLITUDE = {"impulse": 0.05, "initial_deflection": 0.05, "random": 1.0}
 CONFIG_KEYS = {"scenario", "control_rate_hz", "episode_length_s", "sensor_noise",
-               "strain_ref", "control_weight", "obs_window", "design_model", "expose_state",
-               "dtype"}
+               "strain_ref", "control_weight", "obs_window", "observation", "design_model",
+               "expose_state", "dtype"}
+#: Declared scale of the strain (microstrain): the sensor observation is ``strain / 8`` (a
+#: power of two, :mod:`vibrogym.envs.observation`).
+STRAIN_SCALE = 8.0
 RENDER_AMPLIFICATION = 5.0
 
 
@@ -144,7 +148,7 @@ class ViscoelasticBeamCore(StackedLinearCore):
         check_keys("ViscoelasticBeam-v0", config, CONFIG_KEYS)
         c = {"scenario": "impulse", "control_rate_hz": 1000.0, "episode_length_s": 5.0,
              "sensor_noise": 0.02, "strain_ref": 1.0, "control_weight": 1.0, "obs_window": 1,
-             "design_model": "method1", "expose_state": False, "dtype": "float64", **config}
+             "observation": "sensors", "design_model": "method1", "expose_state": False, "dtype": "float64", **config}
         rate = check_range("control_rate_hz", c["control_rate_hz"], 800.0, 5000.0, "Hz")
         self.dt = 1.0 / rate
         length = check_range("episode_length_s", c["episode_length_s"], self.dt, 3600.0, "s")
@@ -168,13 +172,16 @@ class ViscoelasticBeamCore(StackedLinearCore):
         n, nx = int(num_envs), self.model[0].shape[0]
         self.noise_dim = 2  # sensor noise, random-force innovation
         self.single_action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
-        self.single_observation_space = spaces.Box(-np.inf, np.inf, (self.obs_window,),
-                                                   np.float32)
         self.models = [stacked_matrix(*self.model[:6], self.action_scale)]
         self.model_id = np.zeros(n, dtype=np.intp)
         self.noise_std = np.zeros((n, 1))
         weights = -self.reward_scale * np.array([self.Q[0, 0], 0.0, 0.0, self.R[0, 0]])
         self._init_stacked(n, nx, 1, 3, 1, weights, self.obs_window, c["dtype"])
+        self.obs_map = ObservationMap(
+            c["observation"], [STRAIN_SCALE],
+            stationary_std(self.model[0].T, self.model[2].T, self.design_noise()["disturbance_std"]),
+            self.obs_window)
+        self.single_observation_space = self.obs_map.space
         self._regroup()
 
     # -- scenarios -----------------------------------------------------------------------
@@ -259,6 +266,32 @@ class ViscoelasticBeamCore(StackedLinearCore):
 
     def cost_weights(self):
         return self.Q.copy(), self.R.copy()
+
+    # -- privileged interface (bounds only: see vibrogym.envs.adapters.OracleAccess) -----
+    def oracle_params(self, i: int = 0) -> dict:
+        """PRIVILEGED. The beam has no varying parameter: an empty dict."""
+        return {}
+
+    def oracle_model(self, i: int = 0, all_outputs: bool = False):
+        """PRIVILEGED. The simulation model itself (:func:`vibrogym.plants.beam.simulation_model`,
+        20 states), discretized exactly at ``dt``; strain in microstrain (plus the deflections
+        in m with ``all_outputs``). The env samples it as
+        :meth:`~vibrogym.plants.linear.DiscreteModel.sampled`."""
+        AdT, BdT, EdT, CT, DT, FT, _ = self.model
+        rows = slice(None) if all_outputs else slice(0, 1)
+        return DiscreteModel(AdT.T, BdT.T, EdT.T, CT.T[rows], DT.T[rows], FT.T[rows], self.dt)
+
+    def oracle_state(self, i: int = 0) -> np.ndarray:
+        """PRIVILEGED. Copy ``i``'s simulation state (a copy)."""
+        return np.array(self.x[i], dtype=float)
+
+    def oracle_noise(self, i: int = 0) -> dict:
+        """PRIVILEGED. Copy ``i``'s true noise: ``sensor_std`` (microstrain), ``force_std``
+        (N, the random tip force's stationary std, 0 without one), ``force_pole`` (its
+        low-pass pole per step)."""
+        return {"sensor_std": np.array([float(self.noise_std[i, 0])]),
+                "force_std": float(self.excitation.random_std[i]),
+                "force_pole": float(self.excitation.random_pole[i])}
 
     def evaluation_hints(self) -> dict:
         """See :meth:`BatchedCore.evaluation_hints`. Scored outputs: the strain (microstrain,

@@ -90,6 +90,7 @@ from gymnasium import spaces
 
 from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
 from vibrogym.envs.excitation import grow_columns
+from vibrogym.envs.observation import ObservationMap, stationary_std
 from vibrogym.envs.rendering import draw_inverted_l
 from vibrogym.envs.scenario import merge_scenario, parse_excitation, timed_events
 from vibrogym.envs.stacked import StackedLinearCore, stacked_matrix
@@ -123,7 +124,11 @@ SCENARIO_KEYS = {"name", "vertical_length", "horizontal_length", "tip_mass", "pa
 MAX_AMPLITUDE = {"impulse": 0.05, "initial_deflection": 0.005, "random": 1.0}
 CONFIG_KEYS = {"vertical_length", "horizontal_length", "tip_mass", "scenario", "sim_modes",
                "design_modes", "control_rate_hz", "episode_length_s", "sensor_noise_v",
-               "sensor_ref_v", "control_weight", "obs_window", "expose_state", "dtype"}
+               "sensor_ref_v", "control_weight", "obs_window", "observation", "expose_state",
+               "dtype"}
+#: Declared scale of each sensor voltage (V): the sensor observation is ``V_s / 8 V`` (a power
+#: of two, :mod:`vibrogym.envs.observation`).
+SENSOR_SCALE_V = 8.0
 RENDER_AMPLIFICATION = 50.0
 
 
@@ -184,8 +189,8 @@ class InvertedLCore(StackedLinearCore):
         c = {"vertical_length": 0.100, "horizontal_length": 0.100, "tip_mass": 0.002,
              "scenario": "impulse", "sim_modes": 6, "design_modes": 2, "control_rate_hz": 200.0,
              "episode_length_s": 10.0, "sensor_noise_v": 0.02, "sensor_ref_v": 5.0,
-             "control_weight": 1.0, "obs_window": 1, "expose_state": False, "dtype": "float64",
-             **config}
+             "control_weight": 1.0, "obs_window": 1, "observation": "sensors",
+             "expose_state": False, "dtype": "float64", **config}
         self.nominal = plant.InvertedLParams(vertical_length=c["vertical_length"],
                                              horizontal_length=c["horizontal_length"],
                                              tip_mass=c["tip_mass"])
@@ -211,8 +216,6 @@ class InvertedLCore(StackedLinearCore):
         n, nx = int(num_envs), 2 * self.sim_modes
         self.noise_dim = 3  # two sensor noises, one random-force innovation
         self.single_action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
-        self.single_observation_space = spaces.Box(-np.inf, np.inf, (2 * self.obs_window,),
-                                                   np.float32)
         self.bank = _ModelBank(self.sim_modes, self.dt)
         self.models = self.bank.stacked
         self.model_id = np.zeros(n, dtype=np.intp)
@@ -225,6 +228,12 @@ class InvertedLCore(StackedLinearCore):
             [np.diag(self.Q), np.diag(self.R)]), self.obs_window, c["dtype"])
         self.bank.index(self.nominal.vertical_length, self.nominal.horizontal_length,
                         self.nominal.tip_mass)  # model 0: the nominal one, before any reset
+        nominal = self.bank.models[0]
+        self.obs_map = ObservationMap(
+            c["observation"], np.full(2, SENSOR_SCALE_V),
+            stationary_std(nominal[0].T, nominal[2].T, self.design_noise()["disturbance_std"]),
+            self.obs_window)
+        self.single_observation_space = self.obs_map.space
         self._regroup()
 
     # -- scenarios -----------------------------------------------------------------------
@@ -357,6 +366,46 @@ class InvertedLCore(StackedLinearCore):
 
     def cost_weights(self):
         return self.Q.copy(), self.R.copy()
+
+    # -- privileged interface (bounds only: see vibrogym.envs.adapters.OracleAccess) -----
+    def oracle_params(self, i: int = 0) -> dict:
+        """PRIVILEGED. Copy ``i``'s true configuration now (m, m, kg)."""
+        return {"vertical_length": float(self.geometry[i, 0]),
+                "horizontal_length": float(self.geometry[i, 1]),
+                "tip_mass": float(self.tip_mass[i])}
+
+    def _params(self, i: int, params: dict) -> plant.InvertedLParams:
+        check_keys("oracle parameters", params, {"vertical_length", "horizontal_length", "tip_mass"})
+        return plant.InvertedLParams(**{**self.oracle_params(i), **params})
+
+    def oracle_model(self, i: int = 0, **params):
+        """PRIVILEGED. The simulation's discrete model (all ``sim_modes`` modes, the static
+        correction, exact ZOH at ``dt``; physical units) at copy ``i``'s true configuration
+        or at ``params`` (``tip_mass`` ...). The env samples it as
+        :meth:`~vibrogym.plants.linear.DiscreteModel.sampled`."""
+        p = self._params(i, params)
+        return plant.linear_model(p, self.sim_modes, static_correction=True).discretize(self.dt)
+
+    def oracle_state(self, i: int = 0) -> np.ndarray:
+        """PRIVILEGED. Copy ``i``'s simulation state (modal, ``[eta_1, deta_1, ...]``), a copy."""
+        return np.array(self.x[i], dtype=float)
+
+    def oracle_noise(self, i: int = 0) -> dict:
+        """PRIVILEGED. Copy ``i``'s true noise: ``sensor_std`` (V, per sensor),
+        ``force_std`` (N, the random tip force's stationary std, 0 without one) and
+        ``force_pole`` (its first-order low-pass pole per step: ``f+ = a f + sqrt(1-a^2)
+        force_std w``)."""
+        return {"sensor_std": np.full(2, float(self.noise_std[i, 0])),
+                "force_std": float(self.excitation.random_std[i]),
+                "force_pole": float(self.excitation.random_pole[i])}
+
+    def oracle_state_map(self, old: dict, new: dict) -> np.ndarray:
+        """PRIVILEGED. ``(nx, nx)`` map of the modal state at a payload change from the
+        configuration ``old`` to ``new`` (dicts as :meth:`oracle_params`), the map the
+        simulation applies (module docstring)."""
+        a = plant.modal_analysis(self._params(0, old), self.sim_modes)
+        b = plant.modal_analysis(self._params(0, new), self.sim_modes)
+        return np.kron(b.Phi.T @ b.fe.M @ a.Phi, np.eye(2))
 
     def evaluation_hints(self) -> dict:
         """See :meth:`BatchedCore.evaluation_hints`; modes: the first two (the paper's)."""

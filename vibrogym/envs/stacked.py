@@ -304,7 +304,8 @@ class StackedLinearCore(BatchedCore):
         """Scheduled events after the state update (``self.k`` already advanced)."""
 
     def observe(self):
-        return self.window.obs
+        """The observation of :attr:`obs_map` (:mod:`vibrogym.envs.observation`; a new array)."""
+        return self.obs_map(self.window.obs, self.x)
 
     def info(self):
         return self._info_from(self.x, self.y_true, self.input, self.force, self.k * self.dt,

@@ -116,6 +116,10 @@ class TorchLinearCore:
         self._views = [{k: b[r] for k, r in rows.items()} for b in self._bufs]
         self._win = torch.zeros(h.window.buf.shape, dtype=torch.float32, device=device)
         self._obs = self._win.view(n, -1)
+        om = h.obs_map  # declared scales (vibrogym.envs.observation)
+        self._obs_scale = torch.tensor(np.tile(om.sensor_scale, h.window.window),
+                                       dtype=torch.float32, device=device)
+        self._state_scale = torch.tensor(om.state_scale, dtype=dtype, device=device)
         self._w = torch.as_tensor(h._w, device=device)
         self._t0 = torch.zeros(n, dtype=torch.float64, device=device)  # reset steps (exact)
         self._on_cpu = device.type == "cpu"
@@ -196,8 +200,10 @@ class TorchLinearCore:
         return reward, np.zeros(self.num_envs, dtype=bool)
 
     def observe(self) -> torch.Tensor:
-        """``(n, obs_dim)`` float32 observations (a view of the device window)."""
-        return self._obs
+        """``(n, obs_dim)`` float32 observations of the host's :attr:`obs_map` (a new tensor)."""
+        if self.host.obs_map.is_state:
+            return (self.x / self._state_scale).float()
+        return self._obs / self._obs_scale
 
     @property
     def x(self) -> torch.Tensor:
