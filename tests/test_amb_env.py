@@ -103,7 +103,7 @@ def test_noise_free_copies_draw_no_normals():
         assert env._noise._width.tolist() == [width, width]
         for _ in range(10):
             obs, _, _, _, info = env.step(np.full((2, 4), 0.1, dtype=np.float32))
-        exact = np.array_equal(obs, info["gap_true"].astype(np.float32))
+        exact = np.array_equal(obs * env.observation_scale, info["gap_true"].astype(np.float32))
         assert exact == (noise == 0.0)
 
 

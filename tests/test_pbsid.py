@@ -37,7 +37,7 @@ def closed_loop_data():
     action = np.zeros((2, 4))
     noise_rng = np.random.default_rng(5)
     for k in range(n_fast):
-        Y[k] = core.observe()  # the measurement the internal controller acts on
+        Y[k] = core.observe() * core.obs_map.scale  # the measured gaps (m) the PD acts on
         Y0[k] = core.y_true
         action[0, :2] = w[k] / core.params.current_limit  # horizontal plane, copy 0
         action[1, 2:] = w[k] / core.params.current_limit  # vertical plane, copy 1

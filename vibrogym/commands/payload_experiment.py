@@ -31,6 +31,7 @@ import vibrogym  # noqa: F401  (registers the envs)
 from vibrogym.baselines.alqg import ALQGController
 from vibrogym.baselines.lvq_switching import (LVQSwitchingController, _radii, _design_class,
                                               build_table, table_config_from_env)
+from vibrogym.baselines.registry import physical
 from vibrogym.envs.inverted_l import SCENARIOS
 from vibrogym.errors import ParameterError
 from vibrogym.evaluation.metrics import modal_attenuation, settling_time
@@ -69,6 +70,7 @@ def fixed_lqg(env, table):
 def _episode(env, ctrl, seed):
     obs, _ = env.reset(seed=seed)
     if ctrl is not None:
+        ctrl = physical(env, ctrl)  # designed in volts: fed the measurement in volts
         ctrl.reset(seed)
     ys, us = [], []
     done = False

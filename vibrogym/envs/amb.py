@@ -22,15 +22,25 @@ amplifier (``info["current_saturated"]``); actions outside [-1, 1] are clipped a
 ``info["saturated"]``; NaN/inf or a wrong shape raise :class:`~vibrogym.errors.ActionError`.
 
 ## Observation Space
-``Box(-inf, inf, (4 * obs_window,), float32)``: the measured gaps of the last ``obs_window``
-samples, oldest first (SI units, metres: scale them, e.g. with ``VecNormalize``, for RL).
+``observation="sensors"`` (default): ``Box(-inf, inf, (4 * obs_window,), float32)``, the
+measured gaps of the last ``obs_window`` samples, oldest first, each divided by the declared
+scale 2^-17 m = 7.63 um (:data:`GAP_SCALE_M`; a power of two near the reward's 10 um, so
+``obs * env.unwrapped.observation_scale`` is the measured float32 gap in m exactly; the
+0.2 mm touchdown clearance is 26.2).
 
-| index | observation | unit |
-|---|---|---|
-| 4k + 0 | horizontal displacement at the left sensor (z = -0.12 m) | m |
-| 4k + 1 | horizontal displacement at the right sensor (z = +0.12 m) | m |
-| 4k + 2 | vertical displacement at the left sensor | m |
-| 4k + 3 | vertical displacement at the right sensor | m |
+| index | observation | unit | scale (1 =) |
+|---|---|---|---|
+| 4k + 0 | horizontal displacement at the left sensor (z = -0.12 m) | m | 7.63 um |
+| 4k + 1 | horizontal displacement at the right sensor (z = +0.12 m) | m | 7.63 um |
+| 4k + 2 | vertical displacement at the left sensor | m | 7.63 um |
+| 4k + 3 | vertical displacement at the right sensor | m | 7.63 um |
+
+``observation="state"`` (**oracle setting, an upper bound**; ``obs_window`` must be 1):
+``Box(-inf, inf, (16,), float32)``, the simulation state
+(:data:`~vibrogym.plants.amb.rotor.STATE_NAMES`), divided by declared physical scales
+rounded to powers of two: translations by 7.63 um, tilts and the bending coordinate by what
+moves the farther bearing by 7.63 um, velocities by those times 2 pi 50 Hz
+(:data:`STATE_SCALE_BANDWIDTH_HZ`), coil currents by the 0.5 A limit.
 
 Each sample is the true displacement plus white Gaussian noise of ``sensor_noise_m``
 (default 0.2 um).
@@ -58,7 +68,8 @@ clearance (``info["termination_reason"] == "touchdown"``); truncation at
 (default 2500), ``substeps`` (default: a 10 kHz sub-step rate), ``episode_length_s``,
 ``sensor_noise_m``, ``force_noise_n`` (white process force at each bearing axis, std per
 control period, default 0), ``gap_ref_m``, ``control_weight``, ``touchdown_penalty``,
-``obs_window`` (1-64), ``expose_state`` (adds ``info["state"]``), ``plant`` (dict of
+``obs_window`` (1-64), ``observation`` (``"sensors"``, default, or ``"state"``: see
+Observation Space), ``expose_state`` (adds ``info["state"]``), ``plant`` (dict of
 :class:`~vibrogym.plants.amb.AMBParams` fields), ``render_mode`` (``"rgb_array"``).
 
 Scenario keys (``reset(options=...)`` or ``scenario=``): ``name``, ``start_offset`` (4 bearing
@@ -79,8 +90,12 @@ all copies are stepped by array operations (up to 64 copies, with the ``fast`` e
 compiled per-copy step of :mod:`vibrogym.envs.fast`); copy ``i`` seeded with ``seed + i``
 reproduces the single env seeded with ``seed + i`` (to rounding).
 
+Privileged interface (bounds only, :class:`~vibrogym.envs.adapters.OracleAccess`):
+``oracle_params`` (the speed) and ``oracle_state``.
+
 ## Version History
-* v0: initial release.
+* v0: initial release; observations scaled by the declared 2^-17 m, ``observation`` keyword
+  (issue 13).
 """
 
 from __future__ import annotations

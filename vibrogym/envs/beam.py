@@ -20,12 +20,19 @@ problem hard.
 ``info["saturated"]``; NaN/inf or a wrong shape raise :class:`~vibrogym.errors.ActionError`.
 
 ## Observation Space
-``Box(-inf, inf, (obs_window,), float32)``: the measured strain of the last ``obs_window``
-samples, oldest first.
+``observation="sensors"`` (default): ``Box(-inf, inf, (obs_window,), float32)``, the
+measured strain of the last ``obs_window`` samples, oldest first, divided by the declared
+scale of 8 microstrain (:data:`STRAIN_SCALE`; a power of two, so ``obs *
+env.unwrapped.observation_scale`` is the measured float32 strain exactly).
 
-| index | observation | unit |
-|---|---|---|
-| k | strain on top of the upper patch at xs = 27.5 mm, sample t - (obs_window-1-k) | microstrain (1e-6 m/m) |
+| index | observation | unit | scale (1 =) |
+|---|---|---|---|
+| k | strain on top of the upper patch at xs = 27.5 mm, sample t - (obs_window-1-k) | microstrain (1e-6 m/m) | 8 microstrain |
+
+``observation="state"`` (**oracle setting, an upper bound**; ``obs_window`` must be 1):
+``Box(-inf, inf, (20,), float32)``, the state of the balanced 20-state simulation model,
+each entry divided by its open-loop stationary standard deviation under the design's
+0.05 N white tip force, rounded to a power of two (``env.unwrapped.observation_scale``).
 
 Each sample is the model strain plus white Gaussian noise of standard deviation
 ``sensor_noise`` (default 0.02 microstrain, a foil gauge on a bridge amplifier at 1 kHz
@@ -53,7 +60,8 @@ itself. There is no physical failure, so ``terminated`` is always false.
 ``control_rate_hz`` (default 1000, range 800-5000: the simulation model's fastest mode,
 2324 rad/s, must lie below the Nyquist frequency; at 1 kHz the zero-order-hold lag at the
 third peak is 7.7 degrees), ``episode_length_s``, ``sensor_noise`` (microstrain),
-``strain_ref`` (microstrain), ``control_weight``, ``obs_window`` (1-64), ``design_model``
+``strain_ref`` (microstrain), ``control_weight``, ``obs_window`` (1-64), ``observation``
+(``"sensors"``, default, or ``"state"``: see Observation Space), ``design_model``
 (the default name for :meth:`design_model`: ``"method1"``), ``expose_state`` (research
 option: adds ``info["state"]``, the simulation state), ``dtype`` (``"float64"``, default, or
 ``"float32"``: the precision of the simulation, see :mod:`vibrogym.envs.stacked` and
@@ -78,8 +86,12 @@ all_outputs=False)`` (:func:`vibrogym.plants.beam.design_model`, strain in micro
 seeded with ``seed + i`` reproduces the single env seeded with ``seed + i`` (to rounding; see
 :mod:`vibrogym.envs.stacked` and :mod:`vibrogym.envs.fast`).
 
+Privileged interface (bounds only, :class:`~vibrogym.envs.adapters.OracleAccess`):
+``oracle_params`` (empty), ``oracle_model``, ``oracle_state``, ``oracle_noise``.
+
 ## Version History
-* v0: initial release.
+* v0: initial release; observations scaled by the declared 8 microstrain, ``observation``
+  keyword (issue 13).
 """
 
 from __future__ import annotations

@@ -15,13 +15,22 @@ amplifier). Values outside [-1, 1] saturate like the amplifier and are flagged i
 ``info["saturated"]``; NaN/inf or a wrong shape raise :class:`~vibrogym.errors.ActionError`.
 
 ## Observation Space
-``Box(-inf, inf, (2 * obs_window,), float32)``: the measured sensor voltages of the last
-``obs_window`` samples, oldest first.
+``observation="sensors"`` (default): ``Box(-inf, inf, (2 * obs_window,), float32)``, the
+measured sensor voltages of the last ``obs_window`` samples, oldest first, each divided by
+the declared scale of 8 V (:data:`SENSOR_SCALE_V`; a power of two, so ``obs *
+env.unwrapped.observation_scale`` is the measured float32 voltage exactly).
 
-| index | observation | unit |
-|---|---|---|
-| 2k | sensor 1 voltage (vertical limb), sample t - (obs_window-1-k) | V |
-| 2k+1 | sensor 2 voltage (horizontal limb), same sample | V |
+| index | observation | unit | scale (1 =) |
+|---|---|---|---|
+| 2k | sensor 1 voltage (vertical limb), sample t - (obs_window-1-k) | V | 8 V |
+| 2k+1 | sensor 2 voltage (horizontal limb), same sample | V | 8 V |
+
+``observation="state"`` (**oracle setting, an upper bound**: no real controller measures
+it; ``obs_window`` must be 1): ``Box(-inf, inf, (2 * sim_modes,), float32)``, the modal
+simulation state ``[eta_1, deta_1/dt, eta_2, ...]`` (mass-normalised modal coordinates,
+sqrt(kg) m and its rate) of the *current* payload's modes, each divided by its open-loop
+stationary standard deviation under the design's 0.01 N white tip force at the nominal
+configuration, rounded to a power of two (``env.unwrapped.observation_scale``).
 
 Each sample is ``V_s = Gamma (theta_2 - theta_1) + v``, with white Gaussian noise ``v`` of
 standard deviation ``sensor_noise_v`` (default 0.02 V); the simulation model adds the static
@@ -52,6 +61,7 @@ itself. There is no physical failure, so ``terminated`` is always false.
 ``scenario`` (name or dict, the default for every reset), ``sim_modes`` (2-12),
 ``design_modes`` (1-sim_modes), ``control_rate_hz`` (default 200), ``episode_length_s``,
 ``sensor_noise_v``, ``sensor_ref_v``, ``control_weight``, ``obs_window`` (1-64),
+``observation`` (``"sensors"``, default, or ``"state"``: see Observation Space),
 ``expose_state`` (adds ``info["state"]``), ``dtype`` (``"float64"``, default, or
 ``"float32"``: the precision of the simulation, see :mod:`vibrogym.envs.stacked` and
 ``docs/backends.md``), ``render_mode`` (``"rgb_array"``).
@@ -79,8 +89,12 @@ configuration share one stacked matrix product, :mod:`vibrogym.envs.stacked`); c
 seeded with ``seed + i`` reproduces the single env seeded with ``seed + i`` (to rounding:
 with the ``fast`` extra the single env runs a compiled kernel, :mod:`vibrogym.envs.fast`).
 
+Privileged interface (bounds only, :class:`~vibrogym.envs.adapters.OracleAccess`):
+``oracle_params``, ``oracle_model``, ``oracle_state``, ``oracle_noise``, ``oracle_state_map``.
+
 ## Version History
-* v0: initial release.
+* v0: initial release; observations scaled by the declared 8 V, ``observation`` keyword
+  (issue 13).
 """
 
 from __future__ import annotations

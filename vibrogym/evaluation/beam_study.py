@@ -164,7 +164,7 @@ def run_study(models=MODELS, r2_values=R2_VALUES, *, seed: int = 0,
                 1e3 * float(np.sqrt(np.mean(ep.infos["deflection_tip"] ** 2))),
                 float(np.abs(ep.infos["voltage"]).max()))
 
-    from vibrogym.baselines import make
+    from vibrogym.baselines import make, physical
 
     open_row = dict(zip(("episode_return", "strain_rms", "tip_rms_mm", "voltage_peak"),
                         time_row(make("open_loop", env))))
@@ -176,7 +176,7 @@ def run_study(models=MODELS, r2_values=R2_VALUES, *, seed: int = 0,
             fe = frequency_evaluation(ctrl, model_ct, G_ref, omega, dt, peaks)
             loop = control.feedback(sim_strain, ctrl.as_statespace(dt), sign=+1)
             radius = float(np.abs(loop.poles()).max())
-            ret, s_rms, t_rms, v_pk = time_row(ctrl)
+            ret, s_rms, t_rms, v_pk = time_row(physical(env, ctrl))  # fed microstrain
             rows.append(StudyRow(name, float(r2), tuple(float(a) for a in fe["attenuation_db"]),
                                  fe["rs"], fe["rs_omega"], radius, ret, s_rms, t_rms, v_pk))
     env.close()

@@ -34,11 +34,22 @@ from vibrogym.errors import ParameterError
 BACKENDS = ("process", "ray", "serial")
 
 
+#: Env keywords that change only what a controller observes (not the plant or the task): a
+#: saved agent is scored with the values it was trained with.
+OBSERVATION_KWARGS = ("obs_window", "observation")
+
+
 def make_env(job: Job):
-    """The job's env: ``gymnasium.make(env_id, **env_kwargs, episode_length_s=...)``."""
+    """The job's env: ``gymnasium.make(env_id, **env_kwargs, episode_length_s=...)``; for a
+    saved agent with the :data:`OBSERVATION_KWARGS` of its own ``env_kwargs``."""
     import vibrogym  # noqa: F401  (registers the envs in worker processes)
 
     kwargs = dict(job.env_kwargs)
+    if job.controller_spec.kind != "baseline":
+        from vibrogym.agents.saved_agent import SavedAgent
+
+        trained = SavedAgent.load(resolve_agent_path(job.controller_spec.agent)).env_kwargs
+        kwargs.update({k: trained[k] for k in OBSERVATION_KWARGS if k in trained})
     if job.episode_length_s is not None:
         kwargs["episode_length_s"] = job.episode_length_s
     return gym.make(job.env_id, **kwargs)

@@ -1,6 +1,7 @@
 # PPO hyper-parameters (rl-baselines3-zoo format: env id -> block, plus `default`).
 # Each env block repeats `default` through the YAML merge key `<<: *default`, so this file
 # also works as `python -m rl_zoo3.train --algo ppo --env ID --gym-packages vibrogym -conf <this>`.
+# env_kwargs.obs_window: the agents' observation window (the envs' own default stays 1).
 # Numbers: PyYAML reads `1e6` as a string; vibrogym accepts that, rl-zoo3 wants `!!float 1e6`.
 default: &default
   policy: MlpPolicy
@@ -21,9 +22,15 @@ default: &default
 
 vibrogym/InvertedL-v0:
   <<: *default
+  env_kwargs:
+    obs_window: 8  # issue 13: benchmarks/obs_window_fit.py, docs/protocol_baselines.md
 
 vibrogym/ViscoelasticBeam-v0:
   <<: *default
+  env_kwargs:
+    obs_window: 64  # issue 13: benchmarks/obs_window_fit.py, docs/protocol_baselines.md
 
 vibrogym/AMBSpindle-v0:
   <<: *default
+  env_kwargs:
+    obs_window: 8  # issue 13: benchmarks/obs_window_fit.py, docs/protocol_baselines.md

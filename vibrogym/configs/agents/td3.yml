@@ -18,9 +18,15 @@ default: &default
 
 vibrogym/InvertedL-v0:
   <<: *default
+  env_kwargs:
+    obs_window: 8  # issue 13: benchmarks/obs_window_fit.py, docs/protocol_baselines.md
 
 vibrogym/ViscoelasticBeam-v0:
   <<: *default
+  env_kwargs:
+    obs_window: 64  # issue 13: benchmarks/obs_window_fit.py, docs/protocol_baselines.md
 
 vibrogym/AMBSpindle-v0:
   <<: *default
+  env_kwargs:
+    obs_window: 8  # issue 13: benchmarks/obs_window_fit.py, docs/protocol_baselines.md
