@@ -155,3 +155,27 @@ def test_bad_observation_arguments_name_the_field():
     env = gym.make("vibrogym/InvertedL-v0", observation="state")
     with pytest.raises(ParameterError, match="sensors"):
         make("lqg", env)
+
+
+def test_runner_scores_an_agent_with_its_own_observation_window(tmp_path):
+    """An agent trained with ``obs_window=8`` is scored on an env with that window (the
+    suite's other keywords kept), a baseline on the suite's own env."""
+    import json
+
+    from vibrogym.evaluation.runner import make_env
+    from vibrogym.evaluation.suites import ControllerSpec, Job
+
+    meta = json.loads((__import__("pathlib").Path(vibrogym.__file__).parent / "reference_agents"
+                       / "ppo-InvertedL-v0" / "agent.json").read_text())
+    meta["env_kwargs"] = {"obs_window": 8, "sensor_noise_v": 0.5}
+    (tmp_path / "agent.json").write_text(json.dumps(meta))
+    (tmp_path / "model.zip").write_bytes(b"")
+    (tmp_path / "vecnormalize.npz").write_bytes(b"")
+    kw = {"sensor_noise_v": 0.01}
+    agent = Job("s", "vibrogym/InvertedL-v0", "impulse", "a", 0, env_kwargs=kw,
+                controller_spec=ControllerSpec(label="a", agent=str(tmp_path)))
+    env = make_env(agent)
+    assert env.observation_space.shape == (16,)
+    assert env.unwrapped.core.sensor_noise_v == 0.01  # the suite's noise, not the agent's
+    base = Job("s", "vibrogym/InvertedL-v0", "impulse", "lqg", 0, env_kwargs=kw)
+    assert make_env(base).observation_space.shape == (2,)
