@@ -77,6 +77,8 @@ def test_impulse_cost_matches_the_simulated_loop():
         z = Cz @ x
         total += z @ (w * z)
         x = Acl @ x
+        if z @ (w * z) < 1e-14 * total:  # decayed (|z| = 0.9996 creep poles: ~1e5 steps)
+            break
     assert impulse_cost(plant, ctrl, Q, R) == pytest.approx(total, rel=1e-6)
 
 

@@ -46,7 +46,6 @@ def clairvoyant_lqg(env, params: dict | None = None) -> LQGController:
     params = env.oracle_params() if params is None else params
     noise = env.oracle_noise()
     s = env.oracle_model(**params).sampled()
-    n = s.Ad.shape[0]
     Q, R = env.cost_weights()
     G = s.Ed.copy()
     Ad = s.Ad.copy()
@@ -58,10 +57,8 @@ def clairvoyant_lqg(env, params: dict | None = None) -> LQGController:
     else:
         W = np.diag(np.atleast_1d(env.design_noise()["disturbance_std"]) ** 2)
     V = np.diag(np.maximum(noise["sensor_std"], 1e-9) ** 2)
-    ctrl = LQGController(Ad, s.Bd, s.C, s.D, Q, R, W, V, G=G, action_scale=env.action_scale,
+    return LQGController(Ad, s.Bd, s.C, s.D, Q, R, W, V, G=G, action_scale=env.action_scale,
                          dt=s.dt, name="bound_clairvoyant_lqg")
-    ctrl.n_plant_states = n
-    return ctrl
 
 
 class ClairvoyantLQG(BaseController):

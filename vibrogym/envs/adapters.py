@@ -80,9 +80,8 @@ class OracleAccess:
     Classical baselines and agents must not use it (they get the design interface); the
     upper-bound controllers of :mod:`vibrogym.baselines.bounds` (registered with
     ``kind="bound"``) read the truth through these named methods instead of reaching into
-    the core. ``i`` selects the copy of a vector env (0 for the single env). Which of them
-    an env has: ``hasattr(env.core, name)`` (the AMB env has ``oracle_params`` and
-    ``oracle_state`` only).
+    the core. ``i`` selects the copy of a vector env (0 for the single env). The AMB env has
+    ``oracle_params`` and ``oracle_state`` only (the others raise ``AttributeError``).
 
     * ``oracle_params(i)``: the true, current physical parameters (e.g. the payload).
     * ``oracle_model(i, **params)``: the simulation's own discrete model (all modes, physical
