@@ -293,17 +293,6 @@ class ViscoelasticBeamCore(StackedLinearCore):
         rows = slice(None) if all_outputs else slice(0, 1)
         return DiscreteModel(AdT.T, BdT.T, EdT.T, CT.T[rows], DT.T[rows], FT.T[rows], self.dt)
 
-    def oracle_state(self, i: int = 0) -> np.ndarray:
-        """PRIVILEGED. Copy ``i``'s simulation state (a copy)."""
-        return np.array(self.x[i], dtype=float)
-
-    def oracle_noise(self, i: int = 0) -> dict:
-        """PRIVILEGED. Copy ``i``'s true noise: ``sensor_std`` (microstrain), ``force_std``
-        (N, the random tip force's stationary std, 0 without one), ``force_pole`` (its
-        low-pass pole per step)."""
-        return {"sensor_std": np.array([float(self.noise_std[i, 0])]),
-                "force_std": float(self.excitation.random_std[i]),
-                "force_pole": float(self.excitation.random_pole[i])}
 
     def evaluation_hints(self) -> dict:
         """See :meth:`BatchedCore.evaluation_hints`. Scored outputs: the strain (microstrain,

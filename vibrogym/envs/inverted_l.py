@@ -400,18 +400,6 @@ class InvertedLCore(StackedLinearCore):
         p = self._params(i, params)
         return plant.linear_model(p, self.sim_modes, static_correction=True).discretize(self.dt)
 
-    def oracle_state(self, i: int = 0) -> np.ndarray:
-        """PRIVILEGED. Copy ``i``'s simulation state (modal, ``[eta_1, deta_1, ...]``), a copy."""
-        return np.array(self.x[i], dtype=float)
-
-    def oracle_noise(self, i: int = 0) -> dict:
-        """PRIVILEGED. Copy ``i``'s true noise: ``sensor_std`` (V, per sensor),
-        ``force_std`` (N, the random tip force's stationary std, 0 without one) and
-        ``force_pole`` (its first-order low-pass pole per step: ``f+ = a f + sqrt(1-a^2)
-        force_std w``)."""
-        return {"sensor_std": np.full(2, float(self.noise_std[i, 0])),
-                "force_std": float(self.excitation.random_std[i]),
-                "force_pole": float(self.excitation.random_pole[i])}
 
     def oracle_state_map(self, old: dict, new: dict) -> np.ndarray:
         """PRIVILEGED. ``(nx, nx)`` map of the modal state at a payload change from the

@@ -303,6 +303,20 @@ class StackedLinearCore(BatchedCore):
     def _on_event(self) -> None:
         """Scheduled events after the state update (``self.k`` already advanced)."""
 
+    # -- privileged interface shared by the linear envs (bounds only: OracleAccess) -----
+    def oracle_state(self, i: int = 0) -> np.ndarray:
+        """PRIVILEGED. Copy ``i``'s simulation state (float64, a copy)."""
+        return np.array(self.x[i], dtype=float)
+
+    def oracle_noise(self, i: int = 0) -> dict:
+        """PRIVILEGED. Copy ``i``'s true noise: ``sensor_std`` ((p,), the measured outputs'
+        units), ``force_std`` (N, the random tip force's stationary std, 0 without one) and
+        ``force_pole`` (its first-order low-pass pole per step: ``f+ = a f + sqrt(1-a^2)
+        force_std w``)."""
+        return {"sensor_std": np.full(self.p, float(self.noise_std[i, 0])),
+                "force_std": float(self.excitation.random_std[i]),
+                "force_pole": float(self.excitation.random_pole[i])}
+
     def observe(self):
         """The observation of :attr:`obs_map` (:mod:`vibrogym.envs.observation`; a new array)."""
         return self.obs_map(self.window.obs, self.x)
