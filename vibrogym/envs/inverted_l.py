@@ -15,13 +15,23 @@ amplifier). Values outside [-1, 1] saturate like the amplifier and are flagged i
 ``info["saturated"]``; NaN/inf or a wrong shape raise :class:`~vibrogym.errors.ActionError`.
 
 ## Observation Space
-``Box(-inf, inf, (2 * obs_window,), float32)``: the measured sensor voltages of the last
-``obs_window`` samples, oldest first.
+``observation="sensors"`` (default): ``Box(-inf, inf, (2 * obs_window,), float32)``, the
+measured sensor voltages of the last ``obs_window`` samples, oldest first, each divided by
+the declared scale of 8 V (:data:`SENSOR_SCALE_V`; a power of two, so ``obs *
+env.unwrapped.observation_scale`` is the measured float32 voltage exactly).
 
-| index | observation | unit |
-|---|---|---|
-| 2k | sensor 1 voltage (vertical limb), sample t - (obs_window-1-k) | V |
-| 2k+1 | sensor 2 voltage (horizontal limb), same sample | V |
+| index | observation | unit | scale (1 =) |
+|---|---|---|---|
+| 2k | sensor 1 voltage (vertical limb), sample t - (obs_window-1-k) | V | 8 V |
+| 2k+1 | sensor 2 voltage (horizontal limb), same sample | V | 8 V |
+
+``observation="state"`` (**oracle setting, an upper bound**: no real controller measures
+it; ``obs_window`` must be 1): ``Box(-inf, inf, (2 * sim_modes + 2 * antialias_order,),
+float32)``, the simulation state: the modal state ``[eta_1, deta_1/dt, eta_2, ...]``
+(mass-normalised modal coordinates, sqrt(kg) m and its rate) of the *current* payload's
+modes, then the anti-aliasing filter states of sensor 1 and sensor 2, each divided by its open-loop
+stationary standard deviation under the design's 0.01 N white tip force at the nominal
+configuration, rounded to a power of two (``env.unwrapped.observation_scale``).
 
 Each sample is ``V_s = H_aa * (Gamma (theta_2 - theta_1)) + v``: the sensor voltage through
 the acquisition's anti-aliasing filter ``H_aa`` (analog Butterworth, ``antialias_order``
@@ -56,6 +66,7 @@ itself. There is no physical failure, so ``terminated`` is always false.
 ``scenario`` (name or dict, the default for every reset), ``sim_modes`` (2-12),
 ``design_modes`` (1-sim_modes), ``control_rate_hz`` (default 200), ``episode_length_s``,
 ``sensor_noise_v``, ``sensor_ref_v``, ``control_weight``, ``obs_window`` (1-64),
+``observation`` (``"sensors"``, default, or ``"state"``: see Observation Space),
 ``expose_state`` (adds ``info["state"]``: the modal state, then the anti-aliasing filter
 states of sensor 1 and sensor 2), ``antialias_order`` (0-8, default 2),
 ``antialias_cutoff_hz`` (Hz, default 80), ``dtype`` (``"float64"``, default, or
@@ -85,10 +96,14 @@ configuration share one stacked matrix product, :mod:`vibrogym.envs.stacked`); c
 seeded with ``seed + i`` reproduces the single env seeded with ``seed + i`` (to rounding:
 with the ``fast`` extra the single env runs a compiled kernel, :mod:`vibrogym.envs.fast`).
 
+Privileged interface (bounds only, :class:`~vibrogym.envs.adapters.OracleAccess`):
+``oracle_params``, ``oracle_model``, ``oracle_state``, ``oracle_noise``, ``oracle_state_map``.
+
 ## Version History
 * v0: initial release.
 * (next version, issue 19) anti-aliasing filter in the measurement chain (changes every
   seeded trajectory; ``antialias_order=0`` gives the v0 chain); ``design_weights()``.
+* (next version, issue 13) observations scaled by the declared 8 V, ``observation`` keyword.
 """
 
 from __future__ import annotations
@@ -98,6 +113,7 @@ from gymnasium import spaces
 
 from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
 from vibrogym.envs.excitation import grow_columns
+from vibrogym.envs.observation import ObservationMap, stationary_std
 from vibrogym.envs.rendering import draw_inverted_l
 from vibrogym.envs.scenario import merge_scenario, parse_excitation, timed_events
 from vibrogym.envs.stacked import StackedLinearCore, stacked_matrix
@@ -131,8 +147,11 @@ SCENARIO_KEYS = {"name", "vertical_length", "horizontal_length", "tip_mass", "pa
 MAX_AMPLITUDE = {"impulse": 0.05, "initial_deflection": 0.005, "random": 1.0}
 CONFIG_KEYS = {"vertical_length", "horizontal_length", "tip_mass", "scenario", "sim_modes",
                "design_modes", "control_rate_hz", "episode_length_s", "sensor_noise_v",
-               "sensor_ref_v", "control_weight", "obs_window", "expose_state", "dtype",
-               "antialias_order", "antialias_cutoff_hz"}
+               "sensor_ref_v", "control_weight", "obs_window", "observation", "expose_state",
+               "dtype", "antialias_order", "antialias_cutoff_hz"}
+#: Declared scale of each sensor voltage (V): the sensor observation is ``V_s / 8 V`` (a power
+#: of two, :mod:`vibrogym.envs.observation`).
+SENSOR_SCALE_V = 8.0
 RENDER_AMPLIFICATION = 50.0
 
 #: Factor on the reward's control weight ``R`` in :meth:`InvertedLCore.design_weights`.
@@ -205,7 +224,8 @@ class InvertedLCore(StackedLinearCore):
         c = {"vertical_length": 0.100, "horizontal_length": 0.100, "tip_mass": 0.002,
              "scenario": "impulse", "sim_modes": 6, "design_modes": 2, "control_rate_hz": 200.0,
              "episode_length_s": 10.0, "sensor_noise_v": 0.02, "sensor_ref_v": 5.0,
-             "control_weight": 1.0, "obs_window": 1, "expose_state": False, "dtype": "float64",
+             "control_weight": 1.0, "obs_window": 1, "observation": "sensors",
+             "expose_state": False, "dtype": "float64",
              "antialias_order": plant.DEFAULT_ANTIALIAS.order,
              "antialias_cutoff_hz": plant.DEFAULT_ANTIALIAS.cutoff_hz, **config}
         self.nominal = plant.InvertedLParams(vertical_length=c["vertical_length"],
@@ -237,8 +257,6 @@ class InvertedLCore(StackedLinearCore):
         n, nx = int(num_envs), self.n_modal + 2 * order
         self.noise_dim = 3  # two sensor noises, one random-force innovation
         self.single_action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
-        self.single_observation_space = spaces.Box(-np.inf, np.inf, (2 * self.obs_window,),
-                                                   np.float32)
         self.bank = _ModelBank(self.sim_modes, self.dt, self.antialias)
         self.models = self.bank.stacked
         self.model_id = np.zeros(n, dtype=np.intp)
@@ -251,6 +269,12 @@ class InvertedLCore(StackedLinearCore):
             [np.diag(self.Q), np.diag(self.R)]), self.obs_window, c["dtype"])
         self.bank.index(self.nominal.vertical_length, self.nominal.horizontal_length,
                         self.nominal.tip_mass)  # model 0: the nominal one, before any reset
+        nominal = self.bank.models[0]
+        self.obs_map = ObservationMap(
+            c["observation"], np.full(2, SENSOR_SCALE_V),
+            stationary_std(nominal[0].T, nominal[2].T, self.design_noise()["disturbance_std"]),
+            self.obs_window)
+        self.single_observation_space = self.obs_map.space
         self._regroup()
 
     # -- scenarios -----------------------------------------------------------------------
@@ -401,6 +425,37 @@ class InvertedLCore(StackedLinearCore):
         (LQG, pole placement's LQ cost, ALQG, LVQ switching's class designs); see
         :data:`DESIGN_CONTROL_WEIGHT` for how the factor was chosen."""
         return self.Q.copy(), DESIGN_CONTROL_WEIGHT * self.R
+
+    # -- privileged interface (bounds only: see vibrogym.envs.adapters.OracleAccess) -----
+    def oracle_params(self, i: int = 0) -> dict:
+        """PRIVILEGED. Copy ``i``'s true configuration now (m, m, kg)."""
+        return {"vertical_length": float(self.geometry[i, 0]),
+                "horizontal_length": float(self.geometry[i, 1]),
+                "tip_mass": float(self.tip_mass[i])}
+
+    def _params(self, i: int, params: dict) -> plant.InvertedLParams:
+        check_keys("oracle parameters", params, {"vertical_length", "horizontal_length", "tip_mass"})
+        return plant.InvertedLParams(**{**self.oracle_params(i), **params})
+
+    def oracle_model(self, i: int = 0, **params):
+        """PRIVILEGED. The simulation's discrete model (all ``sim_modes`` modes, the static
+        correction, exact ZOH at ``dt``; physical units) at copy ``i``'s true configuration
+        or at ``params`` (``tip_mass`` ...). The env samples it as
+        :meth:`~vibrogym.plants.linear.DiscreteModel.sampled`."""
+        p = self._params(i, params)
+        return plant.linear_model(p, self.sim_modes, static_correction=True,
+                                  antialias=self.antialias).discretize(self.dt)
+
+    def oracle_state_map(self, old: dict, new: dict) -> np.ndarray:
+        """PRIVILEGED. ``(nx, nx)`` map of the modal state at a payload change from the
+        configuration ``old`` to ``new`` (dicts as :meth:`oracle_params`), the map the
+        simulation applies (module docstring)."""
+        a = plant.modal_analysis(self._params(0, old), self.sim_modes)
+        b = plant.modal_analysis(self._params(0, new), self.sim_modes)
+        T = np.eye(self.x.shape[1])  # the filter states (after the modal ones) carry over
+        T[:self.n_modal, :self.n_modal] = np.kron(b.Phi.T @ b.fe.M @ a.Phi, np.eye(2))
+        return T
+
 
     def evaluation_hints(self) -> dict:
         """See :meth:`BatchedCore.evaluation_hints`; modes: the first two (the paper's)."""
