@@ -5,6 +5,7 @@ import numpy as np
 
 import vibrogym  # noqa: F401
 from vibrogym.baselines.alqg import ALQGController, initial_arx
+from vibrogym.baselines.registry import physical
 from vibrogym.identification.rls import state_space_to_arx
 
 
@@ -15,7 +16,7 @@ def _env(scenario="impulse", **kw):
 def test_initial_estimate_is_the_exact_arx_of_the_2g_design_model():
     env = _env(episode_length_s=1.0)
     dm = env.unwrapped.design_model(tip_mass=0.002).discretize(env.unwrapped.dt)
-    ctrl = ALQGController.from_env(env)  # order 4: 2 modes + 2 x 2 filter states = 8 states
+    ctrl = physical(env, ALQGController.from_env(env))  # order 4: 2 modes + 2 x 2 filter states = 8 states
     ref = state_space_to_arx(dm.Ad, dm.Bd, dm.C, 4)
     np.testing.assert_allclose(ctrl.initial.A, ref.A)
     # the least-squares route (used when n_states != order * p) finds the same model: the
@@ -32,29 +33,30 @@ def test_initial_estimate_is_the_exact_arx_of_the_2g_design_model():
 
 def test_redesign_guard_keeps_last_good_controller_and_counts():
     env = _env(episode_length_s=1.0)
-    ctrl = ALQGController.from_env(env, redesign_every=1)
+    inner = ALQGController.from_env(env, redesign_every=1)
+    ctrl = physical(env, inner)  # the env's observations are scaled (issue 13)
     obs, _ = env.reset(seed=0)
     ctrl.reset()
     for _ in range(5):
         obs, *_ = env.step(ctrl.act(obs))
-    good = ctrl.observer
+    good = inner.observer
     # an unstabilizable estimate: unstable AR part, zero input matrices
-    d = ctrl.rls.n_params
+    d = inner.rls.n_params
     theta = np.zeros((d, 2))
     theta[:2] = -2.5 * np.eye(2)  # A_1 = -2.5 I: y(t) = 2.5 y(t-1) + ..., pole at z = 2.5
     theta[4:] = 0.0
-    ctrl.rls.theta = theta
-    ctrl._adapted_since = True
-    ctrl.rls.delta = 1e9  # freeze further adaptation
+    inner.rls.theta = theta
+    inner._adapted_since = True
+    inner.rls.delta = 1e9  # freeze further adaptation
     obs, *_ = env.step(ctrl.act(obs))
-    info = ctrl.episode_info()
+    info = inner.episode_info()
     assert info["redesign_failures"] == 1
-    assert ctrl.observer is good
+    assert inner.observer is good
 
 
 def test_alqg_adapts_and_stays_bounded_on_the_10g_scenario():
     env = _env("payload_change_10g", episode_length_s=5.0)
-    ctrl = ALQGController.from_env(env, rho=2.0)
+    ctrl = physical(env, ALQGController.from_env(env, rho=2.0))
     obs, _ = env.reset(seed=0)
     ctrl.reset()
     ys = []

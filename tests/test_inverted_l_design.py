@@ -10,6 +10,7 @@ import vibrogym  # noqa: F401
 from vibrogym import baselines
 from vibrogym.baselines.alqg import ALQGController
 from vibrogym.baselines.lvq_switching import LVQSwitchingController
+from vibrogym.baselines.registry import physical
 from vibrogym.commands.payload_experiment import reduced_grid
 from vibrogym.envs.inverted_l import DESIGN_CONTROL_WEIGHT
 from vibrogym.evaluation.metrics import settling_time
@@ -156,7 +157,7 @@ def test_alqg_converges_to_the_lqg_of_the_new_payload_and_beats_the_fixed_design
     env = gym.make(ENV_ID, scenario=scen, episode_length_s=6.0)
     dt = env.unwrapped.dt
     k2 = int(round(3.6 / dt))
-    alqg = ALQGController.from_env(env)
+    alqg = physical(env, ALQGController.from_env(env))
     r_a, v_a, y_a = _episode(env, alqg, 0)
     fixed = baselines.make("lqg", env)
     r_f, _, y_f = _episode(env, fixed, 0)
@@ -189,8 +190,8 @@ def test_lvq_switches_to_the_right_class_over_seeds(lvq_env, tmp_path_factory):
     """Reduced grid (20 systems; the cost criterion gives 13 classes there): at 10 g the first
     identification window (R = 512, 2.56 s) selects the class of the true 10 g
     configuration in every one of 6 seeds."""
-    ctrl = LVQSwitchingController.from_env(lvq_env, window=512, grid=reduced_grid(),
-                                           cache=tmp_path_factory.mktemp("lvq"))
+    ctrl = physical(lvq_env, LVQSwitchingController.from_env(
+        lvq_env, window=512, grid=reduced_grid(), cache=tmp_path_factory.mktemp("lvq")))
     assert ctrl.table.n_classes >= 4
     f = apparent_frequency(plant.natural_frequencies(0.1, 0.1, 0.010, 2), 200.0)
     right = int(ctrl.table.classify(f)[0])
@@ -205,7 +206,7 @@ def test_lvq_switching_stays_inside_the_amplifier_range_on_the_default_impulse(t
     impulse over 5 seeds (reduced grid, temporary cache)."""
     env = gym.make(ENV_ID, episode_length_s=4.0)
     ol = -vibrogym.rollout(env, baselines.make("open_loop", env), seed=0).episode_return
-    ctrl = LVQSwitchingController.from_env(env, grid=reduced_grid(), cache=tmp_path)
+    ctrl = physical(env, LVQSwitchingController.from_env(env, grid=reduced_grid(), cache=tmp_path))
     for seed in range(5):
         r, v, _ = _episode(env, ctrl, seed)
         assert np.abs(v).max() <= 200.0
