@@ -1,0 +1,54 @@
+# AMB spindle over a speed range with unbalance (protocol v1; Balini et al.), with the rig's
+# internal PD on (open_loop = that PD alone). Learners train at 1000-4000 or 5000-8000 rpm
+# with unbalance 0.5-1.5 or 2.5-4 ug m (any phase) and 0-2 random 4-axis force steps up to
+# 1 N; the test split runs at 4500 and 9000 rpm, 2 ug m and a 1.5 N step, never drawn.
+name: amb_unbalance
+version: 1
+description: AMB spindle, unbalance over a speed range; held-out speeds and unbalance.
+env:
+  id: vibrogym/AMBSpindle-v0
+  kwargs: {}
+episode_length_s: 0.5                # 1250 samples at 2.5 kHz
+primary_score: cost_ratio
+reference: hinf                      # the AMB has no LQG baseline: the model-based H-infinity
+bounds: [bound_clairvoyant_lqg, bound_lqr]
+normalise_by: bound_clairvoyant_lqg
+budgets: [1.0e5, 1.0e6]
+prior:
+  design_model: {speed_rpm: 0.0}     # env.design_model(speed_rpm=...): the linearised plant
+  parameters:
+    speed_rpm: [0.0, 10000.0]        # rpm
+    unbalance_kg_m: [0.0, 5.0e-6]    # kg m
+training:
+  parameters:
+    speed_rpm: [[1000.0, 4000.0], [5000.0, 8000.0]]
+    unbalance_kg_m: [[0.5e-6, 1.5e-6], [2.5e-6, 4.0e-6]]
+    unbalance_phase: [-3.141592653589793, 3.141592653589793]
+  fixed:
+    start_offset_std: 5.0e-6
+  events:
+    force_steps:
+      count: [0, 2]
+      time: [0.05, 0.45]
+      fields:
+        force: {size: 4, support: [-1.0, 1.0]}
+validation: {seeds: [100, 101], samples: 6, sample_seed: 20264}
+test:
+  seeds: [1000, 1001, 1002, 1003, 1004]
+  scenarios:
+    unbalance_4500rpm:
+      description: 2 ug m unbalance at 4500 rpm (held-out speed and unbalance)
+      options: {speed_rpm: 4500.0, unbalance_kg_m: 2.0e-6, unbalance_phase: 0.0,
+                start_offset_std: 5.0e-6, force_steps: []}
+    unbalance_9000rpm:
+      description: 2 ug m unbalance at 9000 rpm (extrapolated speed)
+      options: {speed_rpm: 9000.0, unbalance_kg_m: 2.0e-6, unbalance_phase: 0.0,
+                start_offset_std: 5.0e-6, force_steps: []}
+    unbalance_step_6000rpm:
+      description: 2 ug m at 6000 rpm, 1.5 N vertical step at both bearings at 0.25 s
+      options:
+        speed_rpm: 6000.0
+        unbalance_kg_m: 2.0e-6
+        unbalance_phase: 0.0
+        start_offset_std: 5.0e-6
+        force_steps: [{time: 0.25, force: [0.0, 0.0, -1.5, -1.5]}]

@@ -1,0 +1,45 @@
+# Viscoelastic cantilever (thesis ch. 5.3), protocol v1. Learners train on 1-4 tip impulses
+# of random sign and amplitude 0.2-2 mN s at random times; the test split uses 3 mN s (the
+# env's default impulse, about 5 mm of tip amplitude) and a released static deflection,
+# neither of which training produces. Designers get the order-6 Method 1 model only.
+name: beam_impulse
+version: 1
+description: Viscoelastic beam, tip impulses; held-out amplitude and initial deflection.
+env:
+  id: vibrogym/ViscoelasticBeam-v0
+  kwargs: {}
+episode_length_s: 5.0                # 5000 samples at 1 kHz
+primary_score: cost_ratio
+reference: lqg
+bounds: [bound_clairvoyant_lqg, bound_lqr]
+normalise_by: bound_clairvoyant_lqg
+budgets: [1.0e5, 1.0e6]
+prior:
+  design_model: {model: method1}     # the reduced model; never the simulation model
+  parameters: {}                     # the beam has no uncertain parameter in this task
+training:
+  events:
+    excitation:
+      count: [1, 4]
+      time: [0.05, 4.5]
+      fixed: {kind: impulse}
+      fields:
+        amplitude: [[-2.0e-3, -0.2e-3], [0.2e-3, 2.0e-3]]
+validation: {seeds: [100, 101], samples: 6, sample_seed: 20263}
+test:
+  seeds: [1000, 1001, 1002, 1003, 1004]
+  scenarios:
+    impulse_3mNs:
+      description: 3 mN s tip impulse at 0.05 s (held-out amplitude)
+      options:
+        excitation: [{kind: impulse, time: 0.05, amplitude: 3.0e-3}]
+    impulse_pair:
+      description: -3 mN s at 0.05 s, +2.5 mN s at 2.5 s
+      options:
+        excitation:
+          - {kind: impulse, time: 0.05, amplitude: -3.0e-3}
+          - {kind: impulse, time: 2.5, amplitude: 2.5e-3}
+    initial_deflection:
+      description: released from a 10 mm static tip deflection (held-out kind)
+      options:
+        excitation: [{kind: initial_deflection, amplitude: 0.01}]

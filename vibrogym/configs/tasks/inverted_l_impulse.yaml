@@ -1,0 +1,62 @@
+# Inverted-L frame, tip impulses, payload and limb lengths near nominal (protocol v1).
+# Learners train on random impulse trains (1-4 impulses, random times and signs, amplitudes
+# 0.2-0.8 or 1.2-3 mN s) on frames of 96-100 mm limbs with 2-4 g payloads; the test split
+# uses the 1 mN s amplitude that training never draws, and a 92 mm vertical limb.
+name: inverted_l_impulse
+version: 1
+description: Inverted-L, suppress tip impulses; held-out impulse amplitude and limb length.
+env:
+  id: vibrogym/InvertedL-v0
+  kwargs: {tip_mass: 0.002}          # the nominal configuration (100/100 mm limbs, 2 g)
+episode_length_s: 5.12               # 1024 samples at 200 Hz
+primary_score: cost_ratio
+reference: lqg
+equal_prior: lqg_robust
+bounds: [bound_clairvoyant_lqg, bound_lqr]
+normalise_by: bound_clairvoyant_lqg
+budgets: [1.0e5, 1.0e6]
+prior:
+  design_model: {tip_mass: 0.002}    # env.design_model(tip_mass=0.002): 2 modes, nominal frame
+  parameters:
+    tip_mass: [0.002, 0.004]         # kg
+    vertical_length: [0.090, 0.100]  # m
+    horizontal_length: [0.090, 0.100]
+training:
+  parameters:
+    tip_mass: [0.002, 0.004]
+    vertical_length: [0.096, 0.100]
+    horizontal_length: [0.096, 0.100]
+  events:
+    excitation:
+      count: [1, 4]
+      time: [0.05, 4.5]
+      fixed: {kind: impulse}
+      fields:
+        amplitude: [[-3.0e-3, -1.2e-3], [-0.8e-3, -0.2e-3], [0.2e-3, 0.8e-3], [1.2e-3, 3.0e-3]]
+validation: {seeds: [100, 101], samples: 6, sample_seed: 20261}
+test:
+  seeds: [1000, 1001, 1002, 1003, 1004]
+  scenarios:
+    impulse_1mNs:
+      description: 1 mN s tip impulse at 0.05 s, nominal frame (held-out amplitude)
+      options:
+        tip_mass: 0.002
+        vertical_length: 0.100
+        horizontal_length: 0.100
+        excitation: [{kind: impulse, time: 0.05, amplitude: 1.0e-3}]
+    impulse_pair:
+      description: -1 mN s at 0.05 s, +1 mN s at 2.56 s, 3 g payload
+      options:
+        tip_mass: 0.003
+        vertical_length: 0.100
+        horizontal_length: 0.100
+        excitation:
+          - {kind: impulse, time: 0.05, amplitude: -1.0e-3}
+          - {kind: impulse, time: 2.56, amplitude: 1.0e-3}
+    short_vertical:
+      description: 1 mN s at 0.05 s on a 92 mm vertical limb (held-out length)
+      options:
+        tip_mass: 0.002
+        vertical_length: 0.092
+        horizontal_length: 0.100
+        excitation: [{kind: impulse, time: 0.05, amplitude: 1.0e-3}]

@@ -1,0 +1,438 @@
+"""Benchmark tasks: named, versioned YAML files validated into a frozen :class:`Task`.
+
+A task fixes everything a benchmark result depends on (see ``docs/protocol.md``): the env
+and its keyword arguments, the training distribution, validation and held-out test
+scenarios, the primary score, the training budgets, and the *declared prior*: what a
+designer of a classical controller may assume (the nominal design model and the parameter
+ranges) -- never the simulator's matrices at the test values.
+
+File format (``vibrogym/configs/tasks/<name>.yaml``, shipped as package data)
+----------------------------------------------------------------------------------
+.. code-block:: yaml
+
+    name: inverted_l_payload          # must equal the file name
+    version: 1                        # bump on any change that alters scores
+    description: one line
+    env: {id: vibrogym/InvertedL-v0, kwargs: {tip_mass: 0.002}}
+    episode_length_s: 10.24           # training, validation and test episodes
+    primary_score: cost_ratio         # see PRIMARY_SCORES
+    reference: lqg                    # nominal classical design: P(improvement) is over it
+    equal_prior: lqg_robust           # classical design from the declared prior only
+    bounds: [bound_clairvoyant_lqg, bound_lqr]   # oracle rows, shown as bounds
+    normalise_by: bound_clairvoyant_lqg          # the bound that scores 1 (open loop: 0)
+    budgets: [1.0e5, 1.0e6]           # env steps a learner may use
+    prior:
+      design_model: {tip_mass: 0.002} # env.design_model(**this)
+      parameters: {tip_mass: [0.002, 0.020]}     # ranges a designer may assume (SI)
+    training:
+      parameters: {tip_mass: [[0.002, 0.008], [0.012, 0.020]]}  # union of intervals
+      fixed: {}                        # scenario keys passed unchanged
+      events:
+        payload_changes: {count: [1, 3], time: [0.5, 9.5],
+                          fields: {tip_mass: [[0.002, 0.008], [0.012, 0.020]]}}
+        excitation: {count: [2, 5], time: [0.05, 9.5], fixed: {kind: impulse},
+                     fields: {amplitude: [[-2.0e-3, -0.5e-3], [0.5e-3, 2.0e-3]]}}
+    validation: {seeds: [100, 101], samples: 6, sample_seed: 2024}
+    test:
+      seeds: [1000, 1001, 1002, 1003, 1004]
+      scenarios:                       # as in a suite: name -> {options, description}
+        jump_2_to_10g: {options: {...}}
+    controllers: ["*"]                # as in a suite; default: every applicable baseline
+
+Rules checked on load (each error names the dotted field, the value and what is allowed):
+test scenarios spell their options out (no ``name``), use only keys the training
+distribution sets, lie outside the training distribution on at least one value
+(:meth:`~vibrogym.tasks.distribution.TrainingDistribution.violations`) and inside the
+declared prior's ranges; validation and test seeds are disjoint; event times lie within
+the episode.
+"""
+
+from __future__ import annotations
+
+import difflib
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from vibrogym.errors import ParameterError
+from vibrogym.evaluation import suites as S
+from vibrogym.tasks.distribution import EventSpec, Support, TrainingDistribution
+
+__all__ = ["PRIMARY_SCORES", "TASKS_DIR", "Prior", "Split", "Task", "TaskError",
+           "available_tasks", "load_task", "task_from_dict"]
+
+#: Directory of the bundled tasks (shipped as package data).
+TASKS_DIR = Path(__file__).resolve().parents[1] / "configs" / "tasks"
+#: Primary scores a task may name -> (description, lower is better).
+PRIMARY_SCORES = {
+    "cost_ratio": ("LQ cost over the open loop's on the same scenario and seed", True),
+    "lq_cost": ("LQ cost (negative episode return)", True),
+}
+_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
+_TOP_KEYS = ("name", "version", "description", "env", "episode_length_s", "primary_score",
+             "reference", "equal_prior", "bounds", "normalise_by", "budgets", "prior",
+             "training", "validation", "test", "controllers")
+_REQUIRED = ("version", "env", "episode_length_s", "primary_score", "budgets", "prior",
+             "training", "validation", "test")
+
+
+class TaskError(ParameterError):
+    """A task file is malformed; the message starts with the field's dotted path."""
+
+
+@dataclass(frozen=True)
+class Prior:
+    """What a classical designer may know: ``design_model`` (keyword arguments of the env's
+    ``design_model``) and ``parameters`` (name -> ``(low, high)``, SI units)."""
+
+    design_model: dict = field(default_factory=dict, hash=False)
+    parameters: dict = field(default_factory=dict, hash=False)
+
+    def as_dict(self) -> dict:
+        return {"design_model": dict(self.design_model),
+                "parameters": {k: list(v) for k, v in self.parameters.items()}}
+
+
+@dataclass(frozen=True)
+class Split:
+    """Evaluation seeds and scenarios (:class:`~vibrogym.evaluation.suites.Scenario`)."""
+
+    seeds: tuple[int, ...]
+    scenarios: tuple[S.Scenario, ...]
+
+
+@dataclass(frozen=True)
+class Task:
+    """A validated task (see the module docstring)."""
+
+    name: str
+    version: int
+    description: str
+    env_id: str
+    env_kwargs: dict = field(hash=False)
+    episode_length_s: float
+    primary_score: str
+    reference: str
+    equal_prior: str | None
+    bounds: tuple[str, ...]
+    normalise_by: str | None
+    budgets: tuple[int, ...]
+    prior: Prior
+    training: TrainingDistribution
+    validation: Split
+    test: Split
+    controllers: tuple[S.ControllerSpec, ...]
+    source: str | None = None
+
+    @property
+    def suite_name(self) -> str:
+        """Name under which the test split's jobs are stored (``<name>-v<version>``)."""
+        return f"{self.name}-v{self.version}"
+
+    @property
+    def lower_is_better(self) -> bool:
+        return PRIMARY_SCORES[self.primary_score][1]
+
+    def suite(self, split: str = "test", controllers=None) -> S.Suite:
+        """The split as a one-entry :class:`~vibrogym.evaluation.suites.Suite`.
+
+        ``controllers`` (specs) replace the task's own list; the suite is named
+        :attr:`suite_name` (``-validation`` appended for the validation split).
+        """
+        if split not in ("test", "validation"):
+            raise TaskError(f"split = {split!r} is not one of ['test', 'validation']")
+        sp = self.test if split == "test" else self.validation
+        entry = S.SuiteEntry(env_id=self.env_id, scenarios=sp.scenarios,
+                             controllers=tuple(controllers or self.controllers),
+                             seeds=sp.seeds, episode_length_s=self.episode_length_s,
+                             env_kwargs=self.env_kwargs)
+        name = self.suite_name + ("" if split == "test" else "-validation")
+        return S.Suite(name=name, entries=(entry,), description=self.description,
+                       source=self.source)
+
+    def sample_training_scenario(self, rng: np.random.Generator) -> dict:
+        """One training episode's ``reset(options=...)`` (:meth:`TrainingDistribution.sample`)."""
+        return self.training.sample(rng)
+
+
+# --------------------------------------------------------------------------- parsing
+def _support(path: str, value) -> Support:
+    """``[lo, hi]`` or ``[[lo, hi], ...]`` -> :class:`Support` (sorted, lo <= hi)."""
+    if isinstance(value, list) and len(value) == 2 and not isinstance(value[0], list):
+        value = [value]
+    if not isinstance(value, list) or not value or not all(
+            isinstance(iv, list) and len(iv) == 2 for iv in value):
+        S._fail(path, value, "an interval [low, high] or a list of intervals")
+    out = []
+    for j, (a, b) in enumerate(value):
+        a = S._number(f"{path}[{j}][0]", a, -1e12, 1e12, "")
+        b = S._number(f"{path}[{j}][1]", b, -1e12, 1e12, "")
+        if a > b:
+            S._fail(f"{path}[{j}]", [a, b], "an interval with low <= high")
+        out.append((a, b))
+    return Support(tuple(sorted(out)))
+
+
+def _int_range(path: str, value, low: int, high: int) -> tuple[int, int]:
+    ok = (isinstance(value, list) and len(value) == 2
+          and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
+          and low <= value[0] <= value[1] <= high)
+    if not ok:
+        S._fail(path, value, f"[min, max] integers with {low} <= min <= max <= {high}")
+    return int(value[0]), int(value[1])
+
+
+def _event_spec(path: str, value, length: float) -> EventSpec:
+    m = S._mapping(path, value, "a mapping with 'count', 'time', 'fields'")
+    S._check_keys(path, m, ("count", "time", "fields", "fixed"), required=("count", "time"))
+    count = _int_range(f"{path}.count", m["count"], 0, 1000)
+    time = _support(f"{path}.time", m["time"])
+    if len(time.intervals) != 1 or time.low < 0 or time.high > length:
+        S._fail(f"{path}.time", m["time"], f"one interval within the episode [0, {length:g}] s")
+    fields = {}
+    for name, spec in S._mapping(f"{path}.fields", m.get("fields")).items():
+        where = f"{path}.fields.{name}"
+        if isinstance(spec, dict):
+            S._check_keys(where, spec, ("size", "support"), required=("size", "support"))
+            size = _int_range(f"{where}.size", [spec["size"], spec["size"]], 1, 64)[0]
+            fields[name] = (size, _support(f"{where}.support", spec["support"]))
+        else:
+            fields[name] = _support(where, spec)
+    fixed = S._json_data(f"{path}.fixed", S._mapping(f"{path}.fixed", m.get("fixed")))
+    both = (set(fields) & set(fixed)) | ({"time"} & (set(fields) | set(fixed)))
+    if both:
+        raise TaskError(f"{path}: keys {sorted(both)} are given twice (time, fields, fixed)")
+    return EventSpec(count=count, time=time.intervals[0], fields=fields, fixed=fixed)
+
+
+def _training(path: str, value, length: float) -> TrainingDistribution:
+    m = S._mapping(path, value, "a mapping with 'parameters', 'fixed', 'events'")
+    S._check_keys(path, m, ("parameters", "fixed", "events"))
+    params = {k: _support(f"{path}.parameters.{k}", v)
+              for k, v in S._mapping(f"{path}.parameters", m.get("parameters")).items()}
+    fixed = S._json_data(f"{path}.fixed", S._mapping(f"{path}.fixed", m.get("fixed")))
+    events = {k: _event_spec(f"{path}.events.{k}", v, length)
+              for k, v in S._mapping(f"{path}.events", m.get("events")).items()}
+    keys = [*params, *fixed, *events]
+    dup = sorted({k for k in keys if keys.count(k) > 1})
+    if dup:
+        raise TaskError(f"{path}: scenario keys {dup} appear in more than one of "
+                        f"parameters / fixed / events")
+    if not keys:
+        raise TaskError(f"{path}: the training distribution sets no scenario key")
+    return TrainingDistribution(parameters=params, fixed=fixed, events=events)
+
+
+def _prior(path: str, value) -> Prior:
+    m = S._mapping(path, value, "a mapping with 'design_model' and 'parameters'")
+    S._check_keys(path, m, ("design_model", "parameters"), required=("parameters",))
+    design = S._json_data(f"{path}.design_model", S._mapping(f"{path}.design_model",
+                                                              m.get("design_model")))
+    params = {}
+    for k, v in S._mapping(f"{path}.parameters", m["parameters"]).items():
+        sup = _support(f"{path}.parameters.{k}", v)
+        if len(sup.intervals) != 1:
+            S._fail(f"{path}.parameters.{k}", v, "one interval [low, high]")
+        params[k] = sup.intervals[0]
+    return Prior(design_model=design, parameters=params)
+
+
+def _prior_values(options: dict, key: str) -> list:
+    """Every value a scenario gives a prior parameter ``key`` (top level or in events)."""
+    vals = [options[key]] if key in options else []
+    for v in options.values():
+        if isinstance(v, list):
+            vals += [ev[key] for ev in v if isinstance(ev, dict) and key in ev]
+    return vals
+
+
+def _test_split(path: str, value, training: TrainingDistribution, prior: Prior,
+                length: float) -> Split:
+    m = S._mapping(path, value, "a mapping with 'seeds' and 'scenarios'")
+    S._check_keys(path, m, ("seeds", "scenarios"), required=("seeds", "scenarios"))
+    seeds = S._seeds(f"{path}.seeds", m["seeds"])
+    scen = S._mapping(f"{path}.scenarios", m["scenarios"], "a mapping name -> scenario")
+    if not scen:
+        S._fail(f"{path}.scenarios", m["scenarios"], "a non-empty mapping")
+    scenarios = []
+    for name, sv in scen.items():
+        where = f"{path}.scenarios.{name}"
+        sc = S._scenario(where, name, sv)
+        if sc.episode_length_s is not None and sc.episode_length_s != length:
+            S._fail(f"{where}.episode_length_s", sc.episode_length_s,
+                    f"the task's episode_length_s ({length:g} s): one length per task")
+        for key in sc.options:
+            if key not in training.keys:
+                hint = ("spell the scenario out instead of naming it" if key == "name" else
+                        "add it to training.parameters, .fixed or .events")
+                raise TaskError(f"{where}.options.{key}: the training distribution does not "
+                                f"set {key!r}, so held-out cannot be checked; {hint}")
+        outside = [v for v in training.violations(sc.options) if v.on_value]
+        if not outside:
+            raise TaskError(f"{where}.options: {sc.options!r} lies inside the training "
+                            f"distribution; a test scenario needs a held-out value")
+        for key, (lo, hi) in prior.parameters.items():
+            for v in _prior_values(sc.options, key):
+                if not (isinstance(v, (int, float)) and lo <= v <= hi):
+                    S._fail(f"{where}.options.{key}", v,
+                            f"within the declared prior prior.parameters.{key} "
+                            f"[{lo:g}, {hi:g}]")
+        for key, spec in training.events.items():
+            evs = sc.options.get(key, [])
+            for j, ev in enumerate(evs if isinstance(evs, list) else [evs]):
+                t = ev.get("time") if isinstance(ev, dict) else None
+                if t is not None and not 0 <= t <= length:
+                    S._fail(f"{where}.options.{key}[{j}].time", t,
+                            f"within the episode [0, {length:g}] s")
+        scenarios.append(sc)
+    return Split(seeds=seeds, scenarios=tuple(scenarios))
+
+
+def _validation_split(path: str, value, training: TrainingDistribution) -> Split:
+    """Validation scenarios: ``samples`` fixed draws from the training distribution
+    (generator seeded with ``sample_seed``), so selection never looks at the test split."""
+    m = S._mapping(path, value, "a mapping with 'seeds', 'samples', 'sample_seed'")
+    S._check_keys(path, m, ("seeds", "samples", "sample_seed"),
+                  required=("seeds", "samples", "sample_seed"))
+    seeds = S._seeds(f"{path}.seeds", m["seeds"])
+    n = _int_range(f"{path}.samples", [m["samples"], m["samples"]], 1, 1000)[0]
+    seed = S._seeds(f"{path}.sample_seed", [m["sample_seed"]])[0]
+    rng = np.random.default_rng(seed)
+    scenarios = tuple(S.Scenario(name=f"val{k:02d}", options=training.sample(rng),
+                                 description="draw from the training distribution")
+                      for k in range(n))
+    return Split(seeds=seeds, scenarios=scenarios)
+
+
+def _name_list(path: str, value) -> tuple[str, ...]:
+    if value is None:
+        return ()
+    if not isinstance(value, list) or not all(isinstance(v, str) and S._LABEL.match(v)
+                                              for v in value):
+        S._fail(path, value, "a list of baseline names")
+    return tuple(value)
+
+
+def task_from_dict(data, name: str, *, env_ids=S.KNOWN_ENV_IDS, source: str | None = None
+                   ) -> Task:
+    """Validate parsed task data into a :class:`Task` (see the module docstring).
+
+    Raises
+    ------
+    TaskError
+        ``tasks.<name>.<dotted field>: <value> is not <what is allowed>``.
+    """
+    try:
+        return _task(data, name, env_ids, source)
+    except TaskError:
+        raise
+    except S.SuiteError as exc:
+        raise TaskError(str(exc)) from None
+
+
+def _task(data, name, env_ids, source) -> Task:
+    root = f"tasks.{name}"
+    m = S._mapping(root, data, "a mapping (a task)")
+    S._check_keys(root, m, _TOP_KEYS, required=_REQUIRED)
+    if m.get("name", name) != name:
+        S._fail(f"{root}.name", m["name"], f"the file name {name!r}")
+    S._text(root, name, _NAME, "a task name (lower case letters, digits, _)")
+    version = m["version"]
+    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+        S._fail(f"{root}.version", version, "a positive integer")
+    desc = m.get("description", "")
+    if not isinstance(desc, str):
+        S._fail(f"{root}.description", desc, "a string")
+    env = S._mapping(f"{root}.env", m["env"], "a mapping with 'id' and 'kwargs'")
+    S._check_keys(f"{root}.env", env, ("id", "kwargs"), required=("id",))
+    env_id = S._text(f"{root}.env.id", env["id"], S._ENV_ID,
+                     "an env id like 'vibrogym/InvertedL-v0'")
+    if env_ids is not None and env_id not in env_ids:
+        close = difflib.get_close_matches(env_id, list(env_ids), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise TaskError(f"{root}.env.id: {env_id!r} is not one of {sorted(env_ids)}{hint}")
+    kwargs = S._json_data(f"{root}.env.kwargs", S._mapping(f"{root}.env.kwargs",
+                                                            env.get("kwargs")))
+    if "episode_length_s" in kwargs:
+        raise TaskError(f"{root}.env.kwargs.episode_length_s: give it as the task's "
+                        f"top-level episode_length_s")
+    length = S._number(f"{root}.episode_length_s", m["episode_length_s"], 1e-3, 1e4, "s")
+    score = m["primary_score"]
+    if score not in PRIMARY_SCORES:
+        S._fail(f"{root}.primary_score", score, f"one of {sorted(PRIMARY_SCORES)}")
+    reference = S._text(f"{root}.reference", m.get("reference", "lqg"), S._LABEL,
+                        "a baseline name")
+    equal_prior = m.get("equal_prior")
+    if equal_prior is not None:
+        S._text(f"{root}.equal_prior", equal_prior, S._LABEL, "a baseline name")
+    bounds = _name_list(f"{root}.bounds", m.get("bounds"))
+    normalise_by = m.get("normalise_by")
+    if normalise_by is not None and normalise_by not in bounds:
+        S._fail(f"{root}.normalise_by", normalise_by, f"one of the task's bounds {list(bounds)}")
+    budgets = m["budgets"]
+    if not isinstance(budgets, list) or not budgets:
+        S._fail(f"{root}.budgets", budgets, "a non-empty list of env-step counts")
+    budgets = tuple(int(S._number(f"{root}.budgets[{i}]", b, 1, 1e12, "steps"))
+                    for i, b in enumerate(budgets))
+    if list(budgets) != sorted(set(budgets)):
+        S._fail(f"{root}.budgets", list(budgets), "increasing distinct step counts")
+    prior = _prior(f"{root}.prior", m["prior"])
+    training = _training(f"{root}.training", m["training"], length)
+    unknown = sorted(set(prior.parameters) - _sampled_names(training))
+    if unknown:
+        raise TaskError(f"{root}.prior.parameters: {unknown} are not varied by the training "
+                        f"distribution (parameters or event fields)")
+    test = _test_split(f"{root}.test", m["test"], training, prior, length)
+    validation = _validation_split(f"{root}.validation", m["validation"], training)
+    common = sorted(set(test.seeds) & set(validation.seeds))
+    if common:
+        raise TaskError(f"{root}.validation.seeds: {common} are also test seeds; "
+                        f"validation and test seeds must be disjoint")
+    ctrls = m.get("controllers", [S.ALL_BASELINES])
+    if not isinstance(ctrls, list) or not ctrls:
+        S._fail(f"{root}.controllers", ctrls, "a non-empty list of controllers")
+    controllers = tuple(S._controller(f"{root}.controllers[{i}]", c, None)
+                        for i, c in enumerate(ctrls))
+    return Task(name=name, version=version, description=desc, env_id=env_id,
+                env_kwargs=kwargs, episode_length_s=length, primary_score=score,
+                reference=reference, equal_prior=equal_prior, bounds=bounds,
+                normalise_by=normalise_by, budgets=budgets, prior=prior, training=training,
+                validation=validation, test=test, controllers=controllers, source=source)
+
+
+def _sampled_names(training: TrainingDistribution) -> set[str]:
+    names = set(training.parameters)
+    for spec in training.events.values():
+        names |= set(spec.fields)
+    return names
+
+
+def available_tasks(directory: Path | str = TASKS_DIR) -> list[str]:
+    """Names of the tasks in ``directory`` (default: the bundled ``configs/tasks``)."""
+    return sorted(p.stem for p in Path(directory).glob("*.yaml"))
+
+
+def load_task(name_or_path, *, env_ids=S.KNOWN_ENV_IDS) -> Task:
+    """Load and validate a task by bundled name (``"inverted_l_payload"``) or file path.
+
+    An unknown name raises :class:`TaskError` listing the bundled tasks (closest first).
+    """
+    text = str(name_or_path)
+    path = Path(text)
+    if path.suffix not in (".yaml", ".yml"):
+        names = available_tasks()
+        if text not in names:  # names only: a bundled lookup never climbs out of TASKS_DIR
+            close = difflib.get_close_matches(text, names, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise TaskError(f"task {text!r} is not one of {names}{hint}; "
+                            f"or pass a path to a .yaml file")
+        path = TASKS_DIR / f"{text}.yaml"
+    if not path.is_file():
+        raise TaskError(f"task file {str(path)!r} does not exist")
+    try:
+        data = S.load_yaml(path)
+    except S.SuiteError as exc:
+        raise TaskError(f"tasks.{path.stem} ({path}): {exc}") from None
+    return task_from_dict(data, path.stem, env_ids=env_ids, source=str(path))
