@@ -19,7 +19,13 @@ def add_parser(sub):
     p.add_argument("--suite", default="quick",
                    help="a bundled suite (see `vibrogym list`: quick, standard) or a YAML path "
                         "(default: quick)")
-    p.add_argument("--store", default=None, help="results database (default: results/<suite>.sqlite)")
+    p.add_argument("--task", default=None, metavar="NAME",
+                   help="run a task's test split instead of a suite: a bundled task (see "
+                        "`vibrogym list`), a task YAML path, or 'all'; every applicable "
+                        "baseline, the bundled agents of its env and each --agent")
+    p.add_argument("--store", default=None,
+                   help="results database (default: results/<suite>.sqlite, "
+                        "results/tasks.sqlite with --task)")
     p.add_argument("--workers", type=int, default=None, help="parallel worker processes (default: CPU count)")
     p.add_argument("--backend", choices=["process", "ray", "serial"], default="process")
     p.add_argument("--agent", action="append", default=[], metavar="DIR",
@@ -69,7 +75,36 @@ def suite_jobs(suite_name: str, agents: list[str]):
     return suite, jobs
 
 
+def run_tasks(args) -> int:
+    """``bench --task``: each task's test split into one store, then its task leaderboard."""
+    from vibrogym.evaluation import task_board
+    from vibrogym.evaluation.runner import run_jobs
+    from vibrogym.evaluation.store import ResultStore
+    from vibrogym.tasks import available_tasks, load_task
+    from vibrogym.tasks.jobs import task_jobs
+
+    tasks = [load_task(n) for n in (available_tasks() if args.task == "all" else [args.task])]
+    store_path = Path(args.store or default_store("tasks"))
+    failed = 0
+    with ResultStore(store_path) as store:
+        boards = []
+        for task in tasks:
+            counts = run_jobs(task_jobs(task, args.agent), store, workers=args.workers,
+                              backend=args.backend, save_series=args.save_series,
+                              progress=args.progress, retry_failed=args.retry_failed)
+            print(f"task {task.suite_name}: {counts['total']} jobs, {counts['skipped']} "
+                  f"already done, {counts['done']} run, {counts['failed']} failed -> {store_path}")
+            failed += counts["failed"]
+            boards.append(task_board.build_board(store, task))
+        if args.leaderboard:
+            print()
+            print(task_board.to_markdown(boards))
+    return 1 if failed else 0
+
+
 def run(args) -> int:
+    if args.task is not None:
+        return run_tasks(args)
     from vibrogym.evaluation.leaderboard import build_tables, to_markdown
     from vibrogym.evaluation.runner import run_jobs
     from vibrogym.evaluation.store import ResultStore

@@ -1,0 +1,99 @@
+"""The jobs of a task's test split: every applicable baseline plus saved agents.
+
+Agents are labelled ``<family>.s<training seed>`` (:func:`agent_label`): the family is the
+agent's ``name`` in ``agent.json`` or else its algorithm, so the task leaderboard
+(:mod:`vibrogym.evaluation.task_board`) aggregates all training seeds of a family into one
+row (:func:`split_label` reads the label back).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+import sys
+from pathlib import Path
+
+from vibrogym.evaluation.suites import ALL_BASELINES, ControllerSpec, Job, expand
+from vibrogym.tasks.spec import Task, TaskError
+
+__all__ = ["agent_label", "bundled_agents", "split_label", "task_jobs"]
+
+_SEEDED = re.compile(r"^(?P<family>.+)\.s(?P<seed>\d+)$")
+REFERENCE_AGENTS = Path(__file__).resolve().parents[1] / "reference_agents"
+
+
+def agent_label(family: str, seed: int | None) -> str:
+    """``<family>.s<seed>`` (or the family alone when the seed is unknown), with characters
+    outside ``[A-Za-z0-9_.+-]`` replaced by ``_``."""
+    family = re.sub(r"[^A-Za-z0-9_.+-]", "_", family)
+    if not family[:1].isalpha():
+        family = "agent_" + family
+    return family if seed is None else f"{family}.s{int(seed)}"
+
+
+def split_label(label: str) -> tuple[str, int | None]:
+    """``("ppo", 3)`` for ``"ppo.s3"``; ``(label, None)`` for a label without a seed."""
+    m = _SEEDED.match(label)
+    return (m["family"], int(m["seed"])) if m else (label, None)
+
+
+def bundled_agents(env_id: str) -> list[Path]:
+    """The committed reference agents (``vibrogym/reference_agents/*``) trained on ``env_id``."""
+    from vibrogym.agents.saved_agent import SavedAgent, is_agent_dir
+
+    if not REFERENCE_AGENTS.is_dir():
+        return []
+    out = []
+    for d in sorted(REFERENCE_AGENTS.iterdir()):
+        if is_agent_dir(d) and SavedAgent.load(d).env_id == env_id:
+            out.append(d)
+    return out
+
+
+def task_jobs(task: Task, agents=(), *, bundled: bool = True, available=None) -> list[Job]:
+    """All jobs of ``task``'s test split.
+
+    Parameters
+    ----------
+    task : Task
+    agents : iterable of str or Path
+        Saved agent directories; those for another env raise :class:`TaskError`.
+    bundled : bool
+        Also run the bundled reference agents of the task's env.
+    available : callable, optional
+        ``available(env_id) -> baseline names`` (default: the baseline registry); the
+        task's ``"*"`` becomes these. ``open_loop`` (the score's reference) always runs.
+
+    Agents are skipped with a note on stderr when stable-baselines3 is not installed.
+    """
+    from vibrogym import baselines
+
+    available = baselines.available if available is None else available
+    specs = list(task.controllers)
+    if not any(c.label in ("open_loop", ALL_BASELINES) for c in specs):
+        specs.insert(0, ControllerSpec(label="open_loop", baseline="open_loop"))
+    dirs = [Path(a) for a in agents]
+    if bundled:
+        dirs += bundled_agents(task.env_id)
+    if dirs and importlib.util.find_spec("stable_baselines3") is None:
+        print(f"note: skipping {len(dirs)} agents: stable-baselines3 is not installed "
+              f"(pip install 'vibrogym[rl]')", file=sys.stderr)
+        dirs = []
+    labels = {c.label: None for c in specs}
+    from vibrogym.agents.saved_agent import SavedAgent
+
+    for d in dirs:
+        agent = SavedAgent.load(d)
+        if agent.env_id != task.env_id:
+            raise TaskError(f"agent {str(d)!r} was trained on {agent.env_id!r}; task "
+                            f"{task.name!r} runs {task.env_id!r}")
+        label = agent_label(agent.metadata.get("name") or agent.algo, agent.seed)
+        if label in labels:
+            if labels[label] == d.resolve():
+                continue
+            raise TaskError(f"agents {str(labels[label])!r} and {str(d)!r} both have the label "
+                            f"{label!r} (family and training seed); set a distinct 'name' in "
+                            f"one agent.json")
+        labels[label] = d.resolve()
+        specs.append(ControllerSpec(label=label, agent=str(d.resolve())))
+    return expand(task.suite(controllers=specs), available=available)
