@@ -65,7 +65,7 @@ def test_expand_is_the_cartesian_product_in_a_fixed_order():
 
 def test_job_key_is_sha256_of_the_documented_canonical_config():
     job = S.expand(parse(BASE))[0]
-    config = {"schema": 1, "suite": "t", "env_id": "vibrogym/InvertedL-v0", "env_kwargs": {},
+    config = {"schema": 2, "suite": "t", "env_id": "vibrogym/InvertedL-v0", "env_kwargs": {},
               "scenario": {"name": "impulse", "options": {"excitation": {"kind": "impulse"}}},
               "controller": {"label": "open_loop", "baseline": "open_loop", "agent": None,
                              "options": {}},

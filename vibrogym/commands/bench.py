@@ -39,7 +39,7 @@ def suite_jobs(suite_name: str, agents: list[str]):
 
     import vibrogym  # noqa: F401
     from vibrogym import baselines
-    from vibrogym.evaluation.suites import ControllerSpec, Job, expand, load_suite
+    from vibrogym.evaluation.suites import expand, load_suite
 
     suite = load_suite(suite_name, env_ids=[e for e in gym.registry if e.startswith("vibrogym/")])
     jobs = expand(suite, available=baselines.available)
@@ -50,23 +50,49 @@ def suite_jobs(suite_name: str, agents: list[str]):
                   f"installed (pip install 'vibrogym[rl]')", file=sys.stderr)
         return suite, [j for j in jobs if j.controller_spec.kind != "agent"]
     if agents:
-        from vibrogym.agents.saved_agent import SavedAgent
-
-        for path in agents:
-            agent = SavedAgent.load(path)
-            label = Path(path).resolve().name
-            spec = ControllerSpec(label=label, agent=str(Path(path).resolve()))
-            for entry in suite.entries:
-                if entry.env_id != agent.env_id:
-                    continue
-                for sc in entry.scenarios:
-                    for seed in entry.seeds:
-                        jobs.append(Job(suite=suite.name, env_id=entry.env_id, scenario=sc.name,
-                                        controller=label, seed=seed, scenario_options=sc.options,
-                                        controller_spec=spec,
-                                        episode_length_s=sc.episode_length_s or entry.episode_length_s,
-                                        env_kwargs=entry.env_kwargs))
+        jobs += _agent_jobs(suite, jobs, agents)
     return suite, jobs
+
+
+def _agent_jobs(suite, jobs, agents: list[str]):
+    """Jobs of the ``--agent`` directories on every entry of their env; refuses an agent
+    whose env is not in the suite or whose label is already taken or a baseline's name
+    (it would be mistaken for that controller's row)."""
+    from vibrogym import baselines
+    from vibrogym.agents.saved_agent import SavedAgent
+    from vibrogym.evaluation.suites import ControllerSpec, Job, SuiteError, valid_label
+
+    out, taken = [], {}
+    for j in jobs:
+        taken.setdefault(j.env_id, set()).add(j.controller)
+    for path in agents:
+        agent = SavedAgent.load(path)
+        label = agent.metadata.get("name") or Path(path).resolve().name
+        envs = [e for e in suite.entries if e.env_id == agent.env_id]
+        if not envs:
+            raise SuiteError(f"--agent {path!r} is an agent for {agent.env_id}, which suite "
+                             f"{suite.name!r} does not run (its envs: "
+                             f"{sorted({e.env_id for e in suite.entries})})")
+        if not valid_label(label):
+            raise SuiteError(f"--agent {path!r}: its name {label!r} is not a valid label "
+                             f"(letters, digits, _ . + -, starting with a letter); rename the "
+                             f"directory or set \"name\" in its agent.json")
+        if label in taken.setdefault(agent.env_id, set()) | set(baselines.available(agent.env_id)):
+            raise SuiteError(f"--agent {path!r}: the label {label!r} is already a controller "
+                             f"of suite {suite.name!r} on {agent.env_id}; rename the directory "
+                             f"or set \"name\" in its agent.json")
+        taken[agent.env_id].add(label)
+        spec = ControllerSpec(label=label, agent=str(Path(path).resolve())).with_digest()
+        version = jobs[0].suite_version if jobs else None
+        for entry in envs:
+            for sc in entry.scenarios:
+                for seed in entry.seeds:
+                    out.append(Job(suite=suite.name, env_id=entry.env_id, scenario=sc.name,
+                                   controller=label, seed=seed, scenario_options=sc.options,
+                                   controller_spec=spec,
+                                   episode_length_s=sc.episode_length_s or entry.episode_length_s,
+                                   env_kwargs=entry.env_kwargs, suite_version=version))
+    return out
 
 
 def run(args) -> int:
@@ -78,6 +104,10 @@ def run(args) -> int:
     store_path = Path(args.store or default_store(suite.name))
     store_path.parent.mkdir(parents=True, exist_ok=True)
     with ResultStore(store_path) as store:
+        damaged = []
+        store.rows(status=None, damaged=damaged)
+        for row in damaged:
+            print(f"note: recomputing damaged {row}", file=sys.stderr)
         counts = run_jobs(jobs, store, workers=args.workers, backend=args.backend,
                           save_series=args.save_series, progress=args.progress,
                           retry_failed=args.retry_failed)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from vibrogym.errors import ParameterError
@@ -9,12 +10,15 @@ from vibrogym.errors import ParameterError
 
 def add_parser(sub):
     p = sub.add_parser("leaderboard", help="render results as Markdown, CSV or HTML",
-                       description="Aggregate the finished jobs of a results store per env and "
-                                   "scenario (mean and spread over seeds).")
+                       description="Aggregate the finished jobs of a results store per suite, env "
+                                   "and scenario (mean and spread over seeds). Opens the store "
+                                   "read-only. Exit code 1 if damaged rows were left out.")
     p.add_argument("--store", default="results/quick.sqlite", help="results database")
     p.add_argument("--suite", default=None, help="only this suite's jobs")
     p.add_argument("--format", choices=["markdown", "csv", "html"], default="markdown")
     p.add_argument("--output", default=None, help="write to this file instead of stdout")
+    p.add_argument("--include-stale", action="store_true",
+                   help="also show jobs of earlier definitions of a suite (own tables)")
     return p
 
 
@@ -24,13 +28,15 @@ def run(args) -> int:
 
     if not Path(args.store).exists():
         raise ParameterError(f"--store {args.store!r} does not exist (run `vibrogym bench` first)")
-    with ResultStore(args.store) as store:
-        tables = build_tables(store, suite=args.suite)
-        text = {"markdown": lambda: to_markdown(tables), "csv": lambda: to_csv(tables),
-                "html": lambda: to_html(tables, store)}[args.format]()
+    with ResultStore(args.store, readonly=True) as store:
+        board = build_tables(store, suite=args.suite, include_stale=args.include_stale)
+        text = {"markdown": lambda: to_markdown(board), "csv": lambda: to_csv(board),
+                "html": lambda: to_html(board, store)}[args.format]()
     if args.output:
         Path(args.output).write_text(text)
         print(f"wrote {args.output}")
     else:
         print(text)
-    return 0
+    for note in board.notes():
+        print(f"vibrogym leaderboard: note: {note}", file=sys.stderr)
+    return 1 if board.damaged else 0

@@ -28,9 +28,11 @@ def run(args) -> int:
 
     if not Path(args.store).exists():
         raise ParameterError(f"--store {args.store!r} does not exist (run `vibrogym bench` first)")
-    with ResultStore(args.store) as store:
+    with ResultStore(args.store, readonly=True) as store:
+        stale = store.stale_keys()
         rows = [r for r in store.rows(env_id=args.env, scenario=args.scenario,
-                                      controller=args.controller) if r.seed == args.seed]
+                                      controller=args.controller)
+                if r.seed == args.seed and r.key not in stale]
         if not rows:
             raise ParameterError(f"no finished job {args.env} / {args.scenario} / "
                                  f"{args.controller} / seed {args.seed} in {args.store}")

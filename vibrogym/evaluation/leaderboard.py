@@ -18,6 +18,11 @@ Columns (mean +- sample standard deviation over seeds):
 Rendered as Markdown (for the README/docs), CSV, or a self-contained HTML page with plots
 (bar charts per metric, time responses and spectra open vs closed loop when the time series
 were saved with ``bench --save-series``).
+
+Rows are identified by their job's full identity, never by label alone: one table per
+suite, env, scenario and setting; a label naming two controllers is an error; the
+references are the bare ``open_loop`` and ``lqg`` baselines; stale rows (an edited suite)
+and damaged rows are left out and listed under the tables.
 """
 
 from __future__ import annotations
@@ -33,9 +38,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vibrogym.evaluation.store import ResultStore
+from vibrogym.errors import ParameterError
+from vibrogym.evaluation.store import DamagedRow, ResultRow, ResultStore
+from vibrogym.evaluation.suites import canonical_json, job_key
 
+#: Reference baselines of the ratio columns, found by identity (baseline name without
+#: design options), never by label: an agent labelled ``lqg`` is not the LQG reference.
 REFERENCES = ("open_loop", "lqg")
+
+
+class LeaderboardError(ParameterError):
+    """The stored rows cannot be tabulated unambiguously (e.g. one label, two controllers)."""
 
 
 @dataclass
@@ -45,6 +58,7 @@ class Entry:
     controller: str
     seeds: list[int]
     values: dict[str, list[float]] = field(default_factory=dict)
+    reference: str | None = None  # "open_loop" / "lqg" when it is that reference baseline
 
     def mean_std(self, name: str):
         v = np.asarray(self.values.get(name, []), dtype=float)
@@ -57,11 +71,57 @@ class Entry:
 
 @dataclass
 class Table:
+    """One leaderboard table: the rows of one suite, env, scenario and setting.
+
+    ``setting`` is a short hash of the env kwargs, scenario options and episode length
+    (shown only when two tables would otherwise share a title); ``stale`` marks a table
+    of rows from an earlier definition of the suite (``include_stale=True``).
+    """
+
+    suite: str
     env_id: str
     scenario: str
     entries: list[Entry]
     n_modes: int
     keys: dict = field(default_factory=dict)  # controller -> {seed: job key}
+    with_series: set = field(default_factory=set)  # job keys that have stored time series
+    setting: str = ""
+    stale: str | None = None  # the suite version of a stale table
+    show_setting: bool = False
+
+    @property
+    def title(self) -> str:
+        out = f"{self.env_id} / {self.scenario}"
+        if self.show_setting:
+            out += f" [setting {self.setting}]"
+        if self.stale:
+            out += f" (stale: earlier suite definition {self.stale[:8]})"
+        return out
+
+
+@dataclass
+class Board:
+    """The tables of a store plus the rows left out of them (listed under the tables)."""
+
+    tables: list[Table]
+    stale: list[ResultRow] = field(default_factory=list)
+    damaged: list[DamagedRow] = field(default_factory=list)
+
+    def notes(self) -> list[str]:
+        """One line per reason rows were left out, naming the jobs (at most 10 each)."""
+        out = []
+        if self.stale:
+            names = [f"{r.suite} / {r.env_id} / {r.scenario} / {r.controller} / seed {r.seed}"
+                     for r in self.stale]
+            more = f"; ... and {len(names) - 10} more" if len(names) > 10 else ""
+            out.append(f"{len(self.stale)} stale job(s) left out (planned from an earlier "
+                       f"definition of their suite; `--include-stale` shows them): "
+                       f"{'; '.join(names[:10])}{more}")
+        if self.damaged:
+            more = f"; ... and {len(self.damaged) - 10} more" if len(self.damaged) > 10 else ""
+            out.append(f"{len(self.damaged)} damaged row(s) left out (rerun `vibrogym bench` "
+                       f"to recompute them): {'; '.join(map(str, self.damaged[:10]))}{more}")
+        return out
 
 
 def _modes(metrics: dict) -> int:
@@ -69,39 +129,97 @@ def _modes(metrics: dict) -> int:
     return max(ks, default=0)
 
 
-def build_tables(store: ResultStore, suite: str | None = None) -> list[Table]:
-    """Aggregate the store's finished rows (optionally of one suite) into tables."""
-    groups: dict[tuple, dict[str, dict[int, object]]] = defaultdict(lambda: defaultdict(dict))
-    for row in store.rows(suite=suite, status="done"):
-        groups[(row.env_id, row.scenario)][row.controller][row.seed] = row
-    tables = []
-    for (env_id, scenario), by_ctrl in sorted(groups.items()):
-        n_modes = max((_modes(r.metrics) for rows in by_ctrl.values() for r in rows.values()),
-                      default=0)
-        refs = {name: {s: r.metrics.get("lq_cost") for s, r in by_ctrl.get(name, {}).items()}
-                for name in REFERENCES}
-        entries, keys = [], {}
-        order = sorted(by_ctrl, key=lambda c: (c not in REFERENCES, c))
-        for ctrl in order:
-            rows = by_ctrl[ctrl]
-            e = Entry(ctrl, sorted(rows))
-            keys[ctrl] = {s: r.key for s, r in rows.items()}
-            for seed in e.seeds:
-                m = rows[seed].metrics
-                for name in ("settling_time_s", "u_peak", "return", "lq_cost", "terminated"):
-                    if name in m:
-                        e.values.setdefault(name, []).append(m[name])
-                for k in range(1, n_modes + 1):
-                    att = [v for key, v in m.items() if key.startswith(f"mode{k}_attenuation_db_")]
-                    if att:
-                        e.values.setdefault(f"att_m{k}", []).append(float(np.min(att)))
-                for ref in REFERENCES:
-                    base = refs[ref].get(seed)
-                    if base and m.get("lq_cost") is not None:
-                        e.values.setdefault(f"cost/{ref}", []).append(m["lq_cost"] / base)
-            entries.append(e)
-        tables.append(Table(env_id, scenario, entries, n_modes, keys))
-    return tables
+def _reference(controller: dict) -> str | None:
+    """The reference this controller config *is* (a bare open_loop or lqg baseline)."""
+    if controller.get("baseline") in REFERENCES and not controller.get("options"):
+        return controller["baseline"]
+    return None
+
+
+def _setting(config: dict) -> str:
+    """Short hash of what makes two rows of one env and scenario comparable."""
+    return job_key({"env_kwargs": config.get("env_kwargs"),
+                    "scenario": config.get("scenario"),
+                    "episode_length_s": config.get("episode_length_s")})[:8]
+
+
+def build_tables(store: ResultStore, suite: str | None = None, *,
+                 include_stale: bool = False) -> Board:
+    """Aggregate the store's finished rows (optionally of one suite) into tables.
+
+    One table per (suite, env, scenario, setting): rows of different suites, env kwargs,
+    scenario options or episode lengths are never mixed. Within a table a controller
+    label must name one controller (same kind, name or path, options and agent digest);
+    two would make its row ambiguous and raise :class:`LeaderboardError`. The ratio
+    columns divide by the rows that *are* the open-loop and LQG baselines (by identity).
+    Stale rows (:meth:`ResultStore.stale_keys`) are left out unless ``include_stale``
+    (then in tables of their own); damaged rows are left out. Both are listed in
+    :meth:`Board.notes`.
+    """
+    damaged: list[DamagedRow] = []
+    rows = store.rows(suite=suite, status="done", damaged=damaged)
+    stale_keys = store.stale_keys(suite)
+    board = Board([], damaged=damaged)
+    groups: dict[tuple, dict[str, dict[int, ResultRow]]] = defaultdict(lambda: defaultdict(dict))
+    identity: dict[tuple, str] = {}
+    for row in rows:
+        stale = row.key in stale_keys
+        if stale and not include_stale:
+            board.stale.append(row)
+            continue
+        group = (row.suite, row.suite_version if stale else None, row.env_id, row.scenario,
+                 _setting(row.config))
+        ident = canonical_json(row.config.get("controller"))
+        first = identity.setdefault((group, row.controller), ident)
+        if first != ident:
+            raise LeaderboardError(
+                f"suite {row.suite!r}, {row.env_id} / {row.scenario}: the label "
+                f"{row.controller!r} names two different controllers ({first} and {ident}); "
+                f"labels must be unique: relabel one and bench again")
+        groups[group][row.controller][row.seed] = row
+    titles = defaultdict(int)
+    for g in groups:
+        titles[g[:4]] += 1
+    for group, by_ctrl in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1] or "",
+                                                                 *kv[0][2:])):
+        board.tables.append(_table(group, by_ctrl, show_setting=titles[group[:4]] > 1))
+    return board
+
+
+def _table(group: tuple, by_ctrl: dict[str, dict[int, ResultRow]], show_setting: bool) -> Table:
+    suite, stale, env_id, scenario, setting = group
+    n_modes = max((_modes(r.metrics) for rows in by_ctrl.values() for r in rows.values()),
+                  default=0)
+    kinds = {c: _reference(next(iter(rows.values())).config.get("controller", {}))
+             for c, rows in by_ctrl.items()}
+    refs = {name: {} for name in REFERENCES}
+    for c, rows in by_ctrl.items():
+        if kinds[c] is not None:
+            refs[kinds[c]] = {s: r.metrics.get("lq_cost") for s, r in rows.items()}
+    entries, keys, with_series = [], {}, set()
+    order = sorted(by_ctrl, key=lambda c: (kinds[c] is None,
+                                           REFERENCES.index(kinds[c]) if kinds[c] else 0, c))
+    for ctrl in order:
+        rows = by_ctrl[ctrl]
+        e = Entry(ctrl, sorted(rows), reference=kinds[ctrl])
+        keys[ctrl] = {s: r.key for s, r in rows.items()}
+        with_series |= {r.key for r in rows.values() if r.has_series}
+        for seed in e.seeds:
+            m = rows[seed].metrics
+            for name in ("settling_time_s", "u_peak", "return", "lq_cost", "terminated"):
+                if name in m:
+                    e.values.setdefault(name, []).append(m[name])
+            for k in range(1, n_modes + 1):
+                att = [v for key, v in m.items() if key.startswith(f"mode{k}_attenuation_db_")]
+                if att:
+                    e.values.setdefault(f"att_m{k}", []).append(float(np.min(att)))
+            for ref in REFERENCES:
+                base = refs[ref].get(seed)
+                if base and m.get("lq_cost") is not None:
+                    e.values.setdefault(f"cost/{ref}", []).append(m["lq_cost"] / base)
+        entries.append(e)
+    return Table(suite, env_id, scenario, entries, n_modes, keys, with_series, setting, stale,
+                 show_setting)
 
 
 def _fmt(mean: float, std: float, digits: int = 3) -> str:
@@ -139,28 +257,44 @@ def rows_of(table: Table) -> list[list[str]]:
     return out
 
 
-def to_markdown(tables: list[Table]) -> str:
+def _by_suite(board: Board):
+    """``(suite, tables)`` in the board's order."""
+    out: dict[str, list[Table]] = {}
+    for t in board.tables:
+        out.setdefault(t.suite, []).append(t)
+    return out.items()
+
+
+def to_markdown(board: Board) -> str:
+    """One ``## Suite`` section per suite, one table per env and scenario, then the notes."""
     parts = []
-    for t in tables:
-        cols = columns(t)
-        parts.append(f"### {t.env_id} / {t.scenario}\n")
-        parts.append("| " + " | ".join(cols) + " |")
-        parts.append("|" + "---|" * len(cols))
-        parts += ["| " + " | ".join(r) + " |" for r in rows_of(t)]
-        parts.append("")
-    return "\n".join(parts) if parts else "(no finished jobs in the store)\n"
+    for suite, tables in _by_suite(board):
+        parts.append(f"## Suite {suite}\n")
+        for t in tables:
+            cols = columns(t)
+            parts.append(f"### {t.title}\n")
+            parts.append("| " + " | ".join(cols) + " |")
+            parts.append("|" + "---|" * len(cols))
+            parts += ["| " + " | ".join(r) + " |" for r in rows_of(t)]
+            parts.append("")
+    if not board.tables:
+        parts.append("(no finished jobs in the store)\n")
+    parts += [f"Note: {n}\n" for n in board.notes()]
+    return "\n".join(parts)
 
 
-def to_csv(tables: list[Table]) -> str:
+def to_csv(board: Board) -> str:
+    """Long format: one line per (suite, table, controller, metric) with mean, std and n."""
     buf = io.StringIO()
     w = csv.writer(buf)
-    w.writerow(["env", "scenario", "controller", "seeds", "metric", "mean", "std", "n"])
-    for t in tables:
+    w.writerow(["suite", "env", "scenario", "setting", "stale", "controller", "seeds", "metric",
+                "mean", "std", "n"])
+    for t in board.tables:
         for e in t.entries:
             for name in sorted(e.values):
                 mean, std = e.mean_std(name)
-                w.writerow([t.env_id, t.scenario, e.controller, len(e.seeds), name,
-                            repr(mean), repr(std), len(e.values[name])])
+                w.writerow([t.suite, t.env_id, t.scenario, t.setting, t.stale or "", e.controller,
+                            len(e.seeds), name, repr(mean), repr(std), len(e.values[name])])
     return buf.getvalue()
 
 
@@ -191,16 +325,19 @@ def _bar_chart(table: Table, metric: str, label: str) -> str | None:
 
 
 def _series_plots(store: ResultStore, table: Table) -> list[tuple[str, str]]:
-    """Time responses and spectra (open vs closed loop) of seed-0-like jobs with series."""
+    """Time responses and spectra (open vs closed loop) of the first seed of each controller,
+    for the jobs whose time series were stored (none after ``bench --no-save-series``)."""
     from vibrogym.envs.rendering import new_figure
 
     images = []
     for e in table.entries:
-        if e.controller == "open_loop":
+        if e.reference == "open_loop":
             continue
         key = table.keys[e.controller][e.seeds[0]]
+        if key not in table.with_series:
+            continue
         series = store.load_series(key)
-        if not series or "open_loop_outputs" not in series:
+        if "open_loop_outputs" not in series:
             continue
         y, yo = series["outputs"], series["open_loop_outputs"]
         fs = float(series["fs"])
@@ -224,31 +361,37 @@ def _series_plots(store: ResultStore, table: Table) -> list[tuple[str, str]]:
     return images
 
 
-def to_html(tables: list[Table], store: ResultStore | None = None,
+def to_html(board: Board, store: ResultStore | None = None,
             title: str = "vibrogym leaderboard") -> str:
-    """A self-contained HTML page (plots embedded as PNG data URIs)."""
+    """A self-contained HTML page (plots embedded as PNG data URIs; every text escaped)."""
     esc = html.escape
     out = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{esc(title)}</title>",
            "<style>body{font-family:sans-serif;margin:2em}table{border-collapse:collapse}"
            "td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}"
            "td:first-child{text-align:left}img{margin:4px}</style></head><body>",
            f"<h1>{esc(title)}</h1>"]
-    if not tables:
+    if not board.tables:
         out.append("<p>No finished jobs in the store.</p>")
-    for t in tables:
-        out.append(f"<h2 id='{esc(t.env_id)}-{esc(t.scenario)}'>{esc(t.env_id)} / {esc(t.scenario)}</h2>")
-        out.append("<table class='leaderboard'><tr>" + "".join(f"<th>{esc(c)}</th>" for c in columns(t)) + "</tr>")
-        for r in rows_of(t):
-            out.append("<tr>" + "".join(f"<td>{esc(c)}</td>" for c in r) + "</tr>")
-        out.append("</table><div>")
-        for metric, label in (("cost/open_loop", "cost / open loop"), ("settling_time_s", "settling time (s)"),
-                              ("u_peak", "peak command")):
-            img = _bar_chart(t, metric, label)
-            if img:
-                out.append(f"<img alt='{esc(label)}' src='{img}'>")
-        if store is not None:
-            for ctrl, img in _series_plots(store, t):
-                out.append(f"<img alt='response {esc(ctrl)}' src='{img}'>")
-        out.append("</div>")
+    for suite, tables in _by_suite(board):
+        out.append(f"<h2>Suite {esc(suite)}</h2>")
+        for t in tables:
+            anchor = esc(f"{t.suite}-{t.env_id}-{t.scenario}-{t.setting}", quote=True)
+            out.append(f"<h3 id='{anchor}'>{esc(t.title)}</h3>")
+            out.append("<table class='leaderboard'><tr>"
+                       + "".join(f"<th>{esc(c)}</th>" for c in columns(t)) + "</tr>")
+            for r in rows_of(t):
+                out.append("<tr>" + "".join(f"<td>{esc(c)}</td>" for c in r) + "</tr>")
+            out.append("</table><div>")
+            for metric, label in (("cost/open_loop", "cost / open loop"),
+                                  ("settling_time_s", "settling time (s)"),
+                                  ("u_peak", "peak command")):
+                img = _bar_chart(t, metric, label)
+                if img:
+                    out.append(f"<img alt='{esc(label)}' src='{img}'>")
+            if store is not None:
+                for ctrl, img in _series_plots(store, t):
+                    out.append(f"<img alt='response {esc(ctrl)}' src='{img}'>")
+            out.append("</div>")
+    out += [f"<p class='note'>{esc(n)}</p>" for n in board.notes()]
     out.append("</body></html>")
     return "\n".join(out)

@@ -28,7 +28,7 @@ import numpy as np
 
 from vibrogym.evaluation.metrics import episode_metrics
 from vibrogym.evaluation.store import ResultStore
-from vibrogym.evaluation.suites import Job
+from vibrogym.evaluation.suites import Job, agent_digest, resolve_agent_path
 from vibrogym.errors import ParameterError
 
 BACKENDS = ("process", "ray", "serial")
@@ -45,7 +45,11 @@ def make_env(job: Job):
 
 
 def make_controller(job: Job, env):
-    """Design the job's baseline, or load its saved agent (trusted directories only)."""
+    """Design the job's baseline, or load its saved agent.
+
+    An agent's files must still have the :func:`~vibrogym.evaluation.suites.agent_digest`
+    the job was planned with (part of its key): a directory edited since is refused.
+    """
     spec = job.controller_spec
     if spec.kind == "baseline":
         from vibrogym import baselines
@@ -53,21 +57,11 @@ def make_controller(job: Job, env):
         return baselines.make(spec.baseline, env, **spec.options)
     from vibrogym.agents.saved_agent import SavedAgent
 
-    return SavedAgent.load(resolve_agent_path(spec.agent)).controller(env)
-
-
-def resolve_agent_path(path: str) -> str:
-    """An agent path as given, or relative to the installed ``vibrogym`` package (where the
-    bundled suites' ``reference_agents/...`` live) when it does not exist relative to the
-    working directory."""
-    from pathlib import Path
-
-    from vibrogym.evaluation.suites import SUITES_DIR
-
-    p = Path(path).expanduser()
-    if p.is_absolute() or p.exists():
-        return str(p)
-    return str(SUITES_DIR.parents[1] / p)
+    path = resolve_agent_path(spec.agent)
+    if spec.digest is not None and agent_digest(path) != spec.digest:
+        raise ParameterError(f"agent {spec.agent!r}: its files changed since the job was "
+                             f"planned (digest {spec.digest}); rerun the bench to plan anew")
+    return SavedAgent.load(path).controller(env)
 
 
 def _episode(job: Job, controller_factory: Callable):
@@ -205,7 +199,10 @@ def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = N
     Parameters
     ----------
     jobs : the suite's jobs (already-finished ones are skipped).
-    store : the results store (written from this process only).
+    store : the results store (written from this process only, under its
+        :meth:`~vibrogym.evaluation.store.ResultStore.writer_lock`: a second run on the
+        same store is refused). Jobs carrying a ``suite_version`` register it as their
+        suite's current definition first (stale rows, see :mod:`.store`).
     workers : parallel processes (default: the CPU count; 1 runs in this process).
     backend : ``"process"`` (local processes), ``"ray"`` (needs ``pip install ray``) or
         ``"serial"``.
@@ -218,12 +215,24 @@ def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = N
     """
     if backend not in BACKENDS:
         raise ParameterError(f"backend = {backend!r} is not one of {list(BACKENDS)}")
-    jobs = list(jobs)
-    todo = store.pending(jobs, retry_failed=retry_failed)
-    counts = {"total": len(jobs), "skipped": len(jobs) - len(todo), "done": 0, "failed": 0}
     workers = int(os.cpu_count() or 1) if workers is None else int(workers)
     if workers < 1:
         raise ParameterError(f"workers = {workers} must be >= 1")
+    jobs = list(jobs)
+    with store.writer_lock():
+        versions: dict[tuple[str, str], list[str]] = {}
+        for job in jobs:
+            if job.suite_version is not None:
+                versions.setdefault((job.suite, job.suite_version), []).append(job.key)
+        for (suite, version), keys in versions.items():
+            store.register_version(suite, version, keys)
+        return _run_pending(jobs, store, workers, backend, save_series, progress, retry_failed)
+
+
+def _run_pending(jobs, store, workers, backend, save_series, progress, retry_failed):
+    """:func:`run_jobs` once the store's writer lock is held."""
+    todo = store.pending(jobs, retry_failed=retry_failed)
+    counts = {"total": len(jobs), "skipped": len(jobs) - len(todo), "done": 0, "failed": 0}
     bar = None
     if progress:
         from tqdm import tqdm

@@ -10,27 +10,52 @@ Usage by a runner
         metrics, series = run_episode(job)          # the runner's own code
         store.record(job, metrics, series=series, started_at=t0)
 
+Reading commands open the store with ``ResultStore(path, readonly=True)`` (SQLite URI
+``mode=ro``): nothing is created or written, so a read-only file renders.
+
 Guarantees
 ----------
 * **One row per job key**, enforced by the primary key on ``jobs.key``
-  (:attr:`vibrogym.evaluation.suites.Job.key`). :meth:`ResultStore.record` is an upsert
-  that never overwrites a ``done`` row, so a job recorded twice (two workers, a rerun)
-  keeps its first result.
+  (:attr:`vibrogym.evaluation.suites.Job.key`, a hash of the job's full identity).
+  :meth:`ResultStore.record` never overwrites a ``done`` row that verifies, so a job
+  recorded twice (two workers, a rerun) keeps its first result.
 * **Atomic, durable writes**: the database runs in WAL mode with ``synchronous=FULL``;
   each record (row plus optional time series) is one ``BEGIN IMMEDIATE ... COMMIT``
   transaction. A process killed at any instant (Ctrl-C, ``kill -9``) leaves every earlier
   job committed and the interrupted one absent, so :meth:`ResultStore.pending` returns
   exactly the jobs still to run.
-* **Concurrent writers** (several worker processes, each with its own ``ResultStore``)
-  are serialised by SQLite's lock with a ``timeout_s`` wait. A runner may equally write
-  only from its parent process. Do not share one instance across a ``fork``.
+* **Verified rows**: each row carries a SHA-256 ``checksum`` of its values and each time
+  series one of its bytes. A row that does not verify (flipped bytes that SQLite's own
+  ``integrity_check`` cannot see) is *damaged*: :meth:`rows` reports it by job (or skips
+  it into a list the caller passes), :meth:`pending` lists it again, and :meth:`record`
+  replaces it.
+* **Clear errors**: a missing, truncated, random-bytes or directory "store", a read-only
+  file opened for writing, or SQLite errors on the way raise :class:`StoreError`
+  (a :class:`~vibrogym.errors.ParameterError`) with one line naming the file and the cause.
+* **Concurrent writers** (several processes, each with its own ``ResultStore``) are
+  serialised by SQLite's lock with a ``timeout_s`` wait. A benchmark run takes
+  :meth:`writer_lock` (an exclusive ``flock`` on ``<store>.lock``, released by the OS
+  when the process dies, even by ``kill -9``), so a second bench on the same store is
+  refused with a message instead of computing every job again. Do not share one
+  instance across a ``fork``.
+
+Suite versions
+--------------
+:meth:`register_version` records, per suite name, each definition that was run (its
+:attr:`~vibrogym.evaluation.suites.Job.suite_version`) and the keys of its jobs. The
+version run last is the suite's current one; a row of that suite whose key is not among
+the current version's jobs (its episode length, a scenario option, an agent's files ...
+were edited since) is *stale*: :meth:`stale_keys` lists it and the leaderboard leaves it
+out by default. Unchanged jobs stay current across an edit (same key), so an edit
+reruns only what changed. Suites never registered (rows written through the API only)
+have no stale rows.
 
 Rows hold the job's identity columns, ``status`` (``done`` or ``failed``; failed jobs
 are pending again unless ``retry_failed=False``), the metrics and the full job config as
 JSON (non-finite floats are written as ``Infinity``/``NaN``, which :mod:`json` reads back:
 a settling time of ``inf`` stays "did not settle"), the error text, the package version,
 the git commit of the source tree if any, start/finish times (Unix seconds, UTC), the
-wall time and any extra timings (JSON).
+wall time, any extra timings (JSON), the suite version and the checksum.
 
 Time series (outputs, actions, rewards ... for plots) are stored as a compressed ``.npz``
 (:func:`numpy.savez_compressed`) BLOB in a ``series`` table, in the same transaction as
@@ -39,11 +64,15 @@ the row: one file to copy, no orphans, and ``load_series`` never sees half a wri
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import io
 import json
+import os
 import socket
 import sqlite3
 import time
+import urllib.parse
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -54,9 +83,10 @@ import numpy as np
 import vibrogym
 from vibrogym.errors import ParameterError
 
-__all__ = ["ResultRow", "ResultStore", "git_commit"]
+__all__ = ["DamagedRow", "ResultRow", "ResultStore", "StoreError", "git_commit"]
 
-SCHEMA_VERSION = 1
+#: 2: row and series checksums, suite versions (a version-1 store is refused: bench anew).
+SCHEMA_VERSION = 2
 STATUSES = ("done", "failed")
 
 _SCHEMA = """
@@ -79,28 +109,54 @@ CREATE TABLE IF NOT EXISTS jobs (
     finished_at REAL NOT NULL,
     wall_s REAL,
     timings TEXT NOT NULL,
-    attempts INTEGER NOT NULL DEFAULT 1
+    suite_version TEXT,
+    attempts INTEGER NOT NULL DEFAULT 1,
+    checksum TEXT NOT NULL
 );
 CREATE INDEX IF NOT EXISTS jobs_by_table ON jobs (suite, env_id, scenario, controller);
 CREATE TABLE IF NOT EXISTS series (
     key TEXT PRIMARY KEY REFERENCES jobs (key) ON DELETE CASCADE,
-    npz BLOB NOT NULL
+    npz BLOB NOT NULL,
+    checksum TEXT NOT NULL
+);
+CREATE TABLE IF NOT EXISTS suite_versions (
+    suite TEXT NOT NULL,
+    version TEXT NOT NULL,
+    run_no INTEGER NOT NULL,
+    last_run_at REAL NOT NULL,
+    PRIMARY KEY (suite, version)
+);
+CREATE TABLE IF NOT EXISTS version_jobs (
+    version TEXT NOT NULL,
+    key TEXT NOT NULL,
+    PRIMARY KEY (version, key)
 );
 """
 
-_UPSERT = """
-INSERT INTO jobs (key, suite, env_id, scenario, controller, seed, status, metrics, config,
-                  error, version, git_commit, host, started_at, finished_at, wall_s, timings)
-VALUES (:key, :suite, :env_id, :scenario, :controller, :seed, :status, :metrics, :config,
-        :error, :version, :git_commit, :host, :started_at, :finished_at, :wall_s, :timings)
-ON CONFLICT (key) DO UPDATE SET
-    status = excluded.status, metrics = excluded.metrics, config = excluded.config,
-    error = excluded.error, version = excluded.version, git_commit = excluded.git_commit,
-    host = excluded.host, started_at = excluded.started_at,
-    finished_at = excluded.finished_at, wall_s = excluded.wall_s, timings = excluded.timings,
-    attempts = jobs.attempts + 1
-WHERE jobs.status <> 'done'
-"""
+#: Columns covered by a row's checksum, in this order (everything but attempts/checksum).
+_CHECKED = ("key", "suite", "env_id", "scenario", "controller", "seed", "status", "metrics",
+            "config", "error", "version", "git_commit", "host", "started_at", "finished_at",
+            "wall_s", "timings", "suite_version")
+_COLUMNS = _CHECKED + ("attempts", "checksum")
+
+
+class StoreError(ParameterError):
+    """The results store cannot be used as asked (missing, damaged, read-only, locked)."""
+
+
+def _checksum(values: Mapping) -> str:
+    """SHA-256 (32 hex digits) of a row's checked values as canonical JSON."""
+    text = json.dumps([values[c] for c in _CHECKED], separators=(",", ":"), ensure_ascii=True)
+    return hashlib.sha256(text.encode("ascii")).hexdigest()[:32]
+
+
+def _blob_checksum(blob: bytes) -> str:
+    return hashlib.sha256(blob).hexdigest()[:32]
+
+
+def _decode(raw: bytes) -> str:
+    """SQLite text -> str without failing on damaged bytes (the checksum then fails)."""
+    return raw.decode("utf-8", "surrogateescape")
 
 
 def git_commit(path: str | Path | None = None) -> str | None:
@@ -162,8 +218,43 @@ class ResultRow:
     finished_at: float
     wall_s: float | None
     timings: dict
+    suite_version: str | None
     attempts: int
     has_series: bool
+
+
+@dataclass(frozen=True)
+class DamagedRow:
+    """A stored row whose values do not match its checksum (or cannot be parsed).
+
+    The identity fields are as stored, so they may themselves be damaged.
+    """
+
+    key: str
+    suite: Any
+    env_id: Any
+    scenario: Any
+    controller: Any
+    seed: Any
+    reason: str
+
+    def __str__(self):
+        return (f"job {self.key!r} ({self.suite} / {self.env_id} / {self.scenario} / "
+                f"{self.controller} / seed {self.seed}): {self.reason}")
+
+
+def _parse_row(rec: Mapping, has_series: bool) -> ResultRow:
+    """A verified :class:`ResultRow`; raises ValueError/TypeError when the row is damaged."""
+    if not isinstance(rec["checksum"], str) or _checksum(rec) != rec["checksum"]:
+        raise ValueError("its values do not match its checksum")
+    d = {c: rec[c] for c in _CHECKED}
+    for col in ("metrics", "config", "timings"):
+        d[col] = json.loads(d[col])
+        if not isinstance(d[col], dict):
+            raise ValueError(f"{col} is not a JSON object")
+    if not isinstance(d["seed"], int) or d["status"] not in STATUSES:
+        raise ValueError("seed or status has the wrong type")
+    return ResultRow(**d, attempts=int(rec["attempts"]), has_series=has_series)
 
 
 def _metrics_json(metrics: Mapping) -> str:
@@ -189,35 +280,104 @@ class ResultStore:
     Parameters
     ----------
     path : str or Path
-        Database file, created with its parent directory if missing; ``":memory:"`` for a
-        throw-away store.
+        Database file, created with its parent directory if missing (unless
+        ``readonly``); ``":memory:"`` for a throw-away store.
     timeout_s : float
         How long a write waits for another process's lock before raising.
+    readonly : bool
+        Open an existing store for reading only (SQLite ``mode=ro``): nothing is created
+        or written, and any write raises :class:`StoreError`.
+
+    Raises
+    ------
+    StoreError
+        If the path is a directory, does not exist (``readonly``), is not a vibrogym
+        results store (random bytes, truncated, another database), has another schema
+        version, or cannot be written (a read-only file opened for writing).
     """
 
-    def __init__(self, path: str | Path, timeout_s: float = 60.0):
+    def __init__(self, path: str | Path, timeout_s: float = 60.0, readonly: bool = False):
         self.path = str(path)
-        if self.path != ":memory:":
-            Path(self.path).parent.mkdir(parents=True, exist_ok=True)
-        self._con = sqlite3.connect(self.path, timeout=timeout_s, isolation_level=None)
-        self._con.execute("PRAGMA journal_mode=WAL")
-        self._con.execute("PRAGMA synchronous=FULL")
-        self._con.execute("PRAGMA foreign_keys=ON")
-        self._con.execute(f"PRAGMA busy_timeout={int(timeout_s * 1000)}")
-        with self._transaction():
-            for statement in _SCHEMA.split(";"):  # not executescript: it would COMMIT
-                if statement.strip():
-                    self._con.execute(statement)
-            self._con.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)",
-                              (str(SCHEMA_VERSION),))
-        stored = self._con.execute(
-            "SELECT value FROM meta WHERE name = 'schema_version'").fetchone()[0]
-        if int(stored) != SCHEMA_VERSION:
-            self._con.close()
-            raise ParameterError(f"results store {self.path!r} has schema version {stored}, "
-                                 f"this vibrogym reads version {SCHEMA_VERSION}")
+        self.readonly = bool(readonly)
+        memory = self.path == ":memory:"
+        self._con = None
+        if not memory:
+            p = Path(self.path)
+            if p.is_dir():
+                raise StoreError(f"results store {self.path!r} is a directory, not a store file")
+            if self.readonly and not p.is_file():
+                raise StoreError(f"results store {self.path!r} does not exist "
+                                 f"(run `vibrogym bench` first)")
+            if not self.readonly:
+                try:
+                    p.parent.mkdir(parents=True, exist_ok=True)
+                except OSError as exc:
+                    raise StoreError(f"results store {self.path!r}: cannot create its folder "
+                                     f"({exc.strerror})") from None
+        with self._errors(close=True):
+            if self.readonly:
+                uri = f"file:{urllib.parse.quote(str(Path(self.path).resolve()))}?mode=ro"
+                self._con = sqlite3.connect(uri, uri=True, timeout=timeout_s,
+                                            isolation_level=None)
+            else:
+                self._con = sqlite3.connect(self.path, timeout=timeout_s, isolation_level=None)
+            self._con.text_factory = _decode
+            self._con.execute(f"PRAGMA busy_timeout={int(timeout_s * 1000)}")
+            self._con.execute("PRAGMA foreign_keys=ON")
+            if not self.readonly:
+                self._con.execute("PRAGMA journal_mode=WAL")
+                self._con.execute("PRAGMA synchronous=FULL")
+                with self._transaction():
+                    for statement in _SCHEMA.split(";"):  # not executescript: it would COMMIT
+                        if statement.strip():
+                            self._con.execute(statement)
+                    self._con.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)",
+                                      (str(SCHEMA_VERSION),))
+            self._check_schema()
         self._commit = git_commit()
         self._host = socket.gethostname()
+
+    def _check_schema(self):
+        try:
+            rec = self._con.execute(
+                "SELECT value FROM meta WHERE name = 'schema_version'").fetchone()
+        except sqlite3.OperationalError:  # no meta table: another SQLite database
+            rec = None
+        if rec is None:
+            self._con.close()
+            raise StoreError(f"results store {self.path!r} is a SQLite database but not a "
+                             f"vibrogym results store (no schema version)")
+        if str(rec[0]) != str(SCHEMA_VERSION):
+            self._con.close()
+            raise StoreError(f"results store {self.path!r} has schema version {rec[0]}, "
+                             f"this vibrogym reads version {SCHEMA_VERSION}; bench into a new "
+                             f"--store")
+
+    @contextlib.contextmanager
+    def _errors(self, close: bool = False):
+        """Translate SQLite's errors into one-line :class:`StoreError` s naming the file
+        (``close``: also close the connection, for a failed open)."""
+        try:
+            yield
+        except sqlite3.Error as exc:
+            if close and self._con is not None:
+                with contextlib.suppress(sqlite3.Error):
+                    self._con.close()
+            msg = str(exc)
+            low = msg.lower()
+            if "readonly" in low or "read-only" in low:
+                why = ("is read-only: `vibrogym bench` needs to write it (the leaderboard and "
+                       "plot commands only read it)")
+            elif "not a database" in low or "malformed" in low or "disk i/o" in low:
+                why = ("is damaged or not a vibrogym results store (truncated, overwritten?): "
+                       "restore a copy or bench into a new --store")
+            elif "locked" in low or "busy" in low:
+                why = "is locked by another process (waited for the timeout)"
+            elif "unable to open" in low:
+                why = "cannot be opened (check the path and its permissions)"
+            else:
+                why = "cannot be used"
+            raise StoreError(f"results store {self.path!r} {why} (SQLite: {msg})") from None
 
     # -- transactions ---------------------------------------------------------------
     class _Tx:
@@ -235,6 +395,45 @@ class ResultStore:
     def _transaction(self):
         return ResultStore._Tx(self._con)
 
+    @contextlib.contextmanager
+    def writer_lock(self, what: str = "a vibrogym bench"):
+        """Hold the store's single-writer lock (``flock`` on ``<path>.lock``) while running.
+
+        Raises :class:`StoreError` at once, naming the holder, if another process holds
+        it. The OS releases the lock when its holder exits in any way (``kill -9``
+        included), so it never needs clearing by hand. No-op for ``":memory:"`` and where
+        ``fcntl`` is missing (Windows).
+        """
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover (Windows)
+            fcntl = None
+        if self.path == ":memory:" or fcntl is None:
+            yield
+            return
+        if self.readonly:
+            raise StoreError(f"results store {self.path!r} is opened read-only; cannot write")
+        lock = Path(self.path + ".lock")
+        try:
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise StoreError(f"results store {self.path!r}: cannot create its lock file "
+                             f"{str(lock)!r} ({exc.strerror})") from None
+        try:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                holder = os.pread(fd, 400, 0).decode("utf-8", "replace").strip() or "unknown"
+                raise StoreError(f"results store {self.path!r} is being written by another "
+                                 f"process ({holder}); wait for it to finish or use another "
+                                 f"--store") from None
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{what}, pid {os.getpid()} on {socket.gethostname()}, since "
+                          f"{time.strftime('%Y-%m-%d %H:%M:%S UTC', time.gmtime())}".encode(), 0)
+            yield
+        finally:
+            os.close(fd)  # releases the flock
+
     # -- writing ----------------------------------------------------------------------
     def record(self, job, metrics: Mapping[str, float], *, status: str = "done",
                error: str | None = None, series: Mapping[str, Any] | None = None,
@@ -246,7 +445,7 @@ class ResultStore:
         ----------
         job : vibrogym.evaluation.suites.Job
             Any object with ``key``, ``suite``, ``env_id``, ``scenario``, ``controller``,
-            ``seed`` and ``config()``.
+            ``seed`` and ``config()`` (and optionally ``suite_version``).
         metrics : mapping of str to float
             The flat metrics row (e.g. :func:`vibrogym.evaluation.metrics.episode_metrics`).
         status : {"done", "failed"}
@@ -263,7 +462,8 @@ class ResultStore:
         Returns
         -------
         bool
-            True if written; False if the key already holds a ``done`` row (kept as it was).
+            True if written; False if the key already holds a verified ``done`` row (kept
+            as it was). A damaged row under the key is replaced.
         """
         if status not in STATUSES:
             raise ParameterError(f"status = {status!r} is not one of {list(STATUSES)}")
@@ -275,37 +475,83 @@ class ResultStore:
             "metrics": _metrics_json(metrics),
             "config": json.dumps(job.config(), sort_keys=True),
             "error": error, "version": vibrogym.__version__, "git_commit": self._commit,
-            "host": self._host, "started_at": started_at, "finished_at": finished_at,
-            "wall_s": wall, "timings": _metrics_json(timings or {}),
+            "host": self._host, "started_at": None if started_at is None else float(started_at),
+            "finished_at": finished_at, "wall_s": wall, "timings": _metrics_json(timings or {}),
+            "suite_version": getattr(job, "suite_version", None),
         }
+        row["checksum"] = _checksum(row)
         blob = None
         if series is not None:
             buf = io.BytesIO()
             np.savez_compressed(buf, **{k: np.asarray(v) for k, v in series.items()})
             blob = buf.getvalue()
-        with self._transaction() as con:
-            written = con.execute(_UPSERT, row).rowcount == 1
-            if written:
-                con.execute("DELETE FROM series WHERE key = ?", (job.key,))
-                if blob is not None:
-                    con.execute("INSERT INTO series VALUES (?, ?)", (job.key, blob))
-        return written
+        with self._errors(), self._transaction() as con:
+            old = con.execute(f"SELECT {', '.join(_COLUMNS)} FROM jobs WHERE key = ?",
+                              (job.key,)).fetchone()
+            attempts = 1
+            if old is not None:
+                old = dict(zip(_COLUMNS, old))
+                try:
+                    if _parse_row(old, False).status == "done":
+                        return False
+                except (ValueError, TypeError):
+                    pass  # damaged: replaced below
+                attempts = int(old["attempts"]) + 1 if isinstance(old["attempts"], int) else 1
+                con.execute("DELETE FROM jobs WHERE key = ?", (job.key,))  # cascades to series
+            con.execute(f"INSERT INTO jobs ({', '.join(_COLUMNS)}) VALUES "
+                        f"({', '.join(':' + c for c in _COLUMNS)})", {**row, "attempts": attempts})
+            if blob is not None:
+                con.execute("INSERT INTO series VALUES (?, ?, ?)",
+                            (job.key, blob, _blob_checksum(blob)))
+        return True
+
+    def register_version(self, suite: str, version: str, keys: Iterable[str]) -> None:
+        """Record that ``version`` of ``suite`` (with jobs ``keys``) is being run now.
+
+        It becomes the suite's current version; keys accumulate (a bench adding agents to
+        the same definition adds their jobs). See the module docstring.
+        """
+        with self._errors(), self._transaction() as con:
+            run_no = con.execute("SELECT COALESCE(MAX(run_no), 0) + 1 FROM suite_versions"
+                                 ).fetchone()[0]
+            con.execute("INSERT INTO suite_versions VALUES (?, ?, ?, ?) ON CONFLICT "
+                        "(suite, version) DO UPDATE SET run_no = excluded.run_no, "
+                        "last_run_at = excluded.last_run_at",
+                        (suite, version, run_no, time.time()))
+            con.executemany("INSERT OR IGNORE INTO version_jobs VALUES (?, ?)",
+                            [(version, k) for k in keys])
 
     # -- reading ----------------------------------------------------------------------
+    def _scan(self, where: str = "", args: tuple = ()):
+        """(verified rows, damaged rows) matching ``where``, in key order."""
+        cols = ", ".join(f"jobs.{c}" for c in _COLUMNS)
+        with self._errors():
+            recs = self._con.execute(
+                f"SELECT {cols}, series.key IS NOT NULL FROM jobs LEFT JOIN series "
+                f"ON series.key = jobs.key {where} ORDER BY jobs.key", args).fetchall()
+        good, bad = [], []
+        for rec in recs:
+            d = dict(zip(_COLUMNS, rec[:-1]))
+            try:
+                good.append(_parse_row(d, bool(rec[-1])))
+            except (ValueError, TypeError) as exc:
+                bad.append(DamagedRow(d["key"], d["suite"], d["env_id"], d["scenario"],
+                                      d["controller"], d["seed"], f"damaged row: {exc}"))
+        return good, bad
+
     def done_keys(self) -> set[str]:
-        """Keys of the jobs finished successfully."""
-        cur = self._con.execute("SELECT key FROM jobs WHERE status = 'done'")
-        return {k for (k,) in cur}
+        """Keys of the jobs finished successfully (rows that verify)."""
+        return {r.key for r in self._scan("WHERE jobs.status = 'done'")[0]}
 
     def pending(self, jobs: Iterable, retry_failed: bool = True) -> list:
         """The jobs (in their given order) that still have to run.
 
-        A job is pending unless its key holds a ``done`` row (or, with
-        ``retry_failed=False``, any row). Duplicates in ``jobs`` are returned once.
+        A job is pending unless its key holds a verified ``done`` row (or, with
+        ``retry_failed=False``, any verified row); a damaged row is pending again.
+        Duplicates in ``jobs`` are returned once.
         """
-        cur = self._con.execute("SELECT key FROM jobs" if not retry_failed else
-                                "SELECT key FROM jobs WHERE status = 'done'")
-        finished = {k for (k,) in cur}
+        good = self._scan()[0]
+        finished = {r.key for r in good if r.status == "done" or not retry_failed}
         out, seen = [], set()
         for job in jobs:
             if job.key not in finished and job.key not in seen:
@@ -314,49 +560,73 @@ class ResultStore:
         return out
 
     def get(self, key: str) -> ResultRow | None:
-        """The row of ``key``, or None."""
-        rows = self._select("WHERE jobs.key = ?", (key,))
+        """The row of ``key``, or None (:class:`StoreError` if it is damaged)."""
+        rows = self.rows(status=None, key=key)
         return rows[0] if rows else None
 
     def rows(self, *, suite: str | None = None, env_id: str | None = None,
              scenario: str | None = None, controller: str | None = None,
-             status: str | None = "done") -> list[ResultRow]:
-        """Rows matching every given filter (``status=None``: any status), in key order."""
+             status: str | None = "done", key: str | None = None,
+             damaged: list | None = None) -> list[ResultRow]:
+        """Verified rows matching every given filter (``status=None``: any status).
+
+        Damaged rows (see the module docstring) raise :class:`StoreError` naming each
+        job, unless a list is passed as ``damaged``: they are then appended to it as
+        :class:`DamagedRow` and left out.
+        """
         where, args = [], []
         for col, val in (("suite", suite), ("env_id", env_id), ("scenario", scenario),
-                         ("controller", controller), ("status", status)):
+                         ("controller", controller), ("status", status), ("key", key)):
             if val is not None:
                 where.append(f"jobs.{col} = ?")
                 args.append(val)
-        return self._select(("WHERE " + " AND ".join(where)) if where else "", tuple(args))
+        good, bad = self._scan(("WHERE " + " AND ".join(where)) if where else "", tuple(args))
+        if bad and damaged is None:
+            shown = "; ".join(map(str, bad[:5])) + (f"; ... and {len(bad) - 5} more"
+                                                   if len(bad) > 5 else "")
+            raise StoreError(f"results store {self.path!r} has {len(bad)} damaged row(s): "
+                             f"{shown}")
+        if damaged is not None:
+            damaged.extend(bad)
+        return good
 
-    def _select(self, where: str, args: tuple) -> list[ResultRow]:
-        cur = self._con.execute(
-            "SELECT jobs.*, series.key IS NOT NULL FROM jobs "
-            f"LEFT JOIN series ON series.key = jobs.key {where} ORDER BY jobs.key", args)
-        names = [d[0] for d in cur.description][:-1]
-        out = []
-        for rec in cur:
-            d = dict(zip(names, rec[:-1]))
-            for col in ("metrics", "config", "timings"):
-                d[col] = json.loads(d[col])
-            out.append(ResultRow(**d, has_series=bool(rec[-1])))
-        return out
+    def stale_keys(self, suite: str | None = None) -> set[str]:
+        """Keys of stored jobs not in their suite's current version (see the module doc)."""
+        query = """
+            SELECT jobs.key FROM jobs JOIN suite_versions AS cur ON cur.suite = jobs.suite
+            WHERE cur.run_no = (SELECT MAX(run_no) FROM suite_versions WHERE suite = cur.suite)
+              AND jobs.key NOT IN (SELECT key FROM version_jobs WHERE version = cur.version)
+        """
+        args: tuple = ()
+        if suite is not None:
+            query += " AND jobs.suite = ?"
+            args = (suite,)
+        with self._errors():
+            return {k for (k,) in self._con.execute(query, args)}
 
     def load_series(self, key: str) -> dict[str, np.ndarray]:
-        """The time series saved with job ``key`` (KeyError if none were saved)."""
-        rec = self._con.execute("SELECT npz FROM series WHERE key = ?", (key,)).fetchone()
+        """The time series saved with job ``key`` (KeyError if none were saved;
+        :class:`StoreError` if they are damaged)."""
+        with self._errors():
+            rec = self._con.execute("SELECT npz, checksum FROM series WHERE key = ?",
+                                    (key,)).fetchone()
         if rec is None:
             raise KeyError(f"no time series stored for job {key!r}")
-        with np.load(io.BytesIO(rec[0]), allow_pickle=False) as z:
+        blob, checksum = rec
+        if not isinstance(blob, bytes) or _blob_checksum(blob) != checksum:
+            raise StoreError(f"results store {self.path!r}: the time series of job {key!r} "
+                             f"are damaged (checksum mismatch)")
+        with np.load(io.BytesIO(blob), allow_pickle=False) as z:
             return {k: z[k] for k in z.files}
 
     def __len__(self) -> int:
-        return self._con.execute("SELECT COUNT(*) FROM jobs").fetchone()[0]
+        with self._errors():
+            return self._con.execute("SELECT COUNT(*) FROM jobs").fetchone()[0]
 
     def close(self) -> None:
         """Close the connection (also on ``with ResultStore(...) as store:`` exit)."""
-        self._con.close()
+        if self._con is not None:
+            self._con.close()
 
     def __enter__(self):
         return self
@@ -364,4 +634,3 @@ class ResultStore:
     def __exit__(self, *exc):
         self.close()
         return False
-

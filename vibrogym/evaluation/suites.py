@@ -35,8 +35,22 @@ Only the structure is validated here: scenario ``options`` and ``env_kwargs`` ar
 dicts that the envs validate on ``reset``/``make``; ``options`` of a baseline go to
 ``vibrogym.baselines.make(name, env, **options)``. Relative agent paths are relative to the
 working directory of the runner, or else to the installed package (the bundled
-``reference_agents/...``, :func:`vibrogym.evaluation.runner.resolve_agent_path`). Errors name the field, the value and what is allowed, e.g.
-``suites.quick.jobs[2].seeds: 'abc' is not a list of integers``.
+``reference_agents/...``, :func:`resolve_agent_path`). Errors name the field, the value and
+what is allowed, e.g. ``suites.quick.jobs[2].seeds: 'abc' is not a list of integers``.
+
+Identity
+--------
+A job's :attr:`Job.key` hashes its whole configuration: env id and keyword arguments,
+scenario name and options, episode length, seed, suite name and the controller (baseline
+name and options, or agent path *and* :func:`agent_digest`, a SHA-256 of the agent
+directory's files, so a retrained agent in the same directory is a new job). :func:`expand`
+also stamps every job with :attr:`Job.suite_version`, a hash of the sorted keys of all the
+suite's jobs: the results store records which jobs belong to the latest definition of a
+suite, so jobs of an edited suite are recognised as stale (:mod:`.store`).
+
+Safety: :func:`load_yaml` refuses texts over :data:`MAX_YAML_BYTES` and documents with more
+than :data:`MAX_YAML_ALIASES` aliases (a "billion laughs" alias bomb expands a few hundred
+bytes into gigabytes); a bundled suite name is a plain name, never a path.
 
 YAML 1.1 (PyYAML) reads ``1e6`` as a string; :func:`load_yaml` resolves it as a float, and
 number fields also accept such strings, so ``1e-3`` means 0.001 everywhere.
@@ -44,6 +58,7 @@ number fields also accept such strings, so ``1e-3`` means 0.001 everywhere.
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import hashlib
 import itertools
@@ -69,13 +84,16 @@ __all__ = [
     "Suite",
     "SuiteEntry",
     "SuiteError",
+    "agent_digest",
     "available_suites",
     "canonical_json",
     "expand",
     "job_key",
     "load_suite",
     "load_yaml",
+    "resolve_agent_path",
     "suite_from_dict",
+    "valid_label",
 ]
 
 #: Env ids a suite may name unless the caller passes its own list (the registry's ids).
@@ -86,7 +104,8 @@ SUITES_DIR = Path(__file__).resolve().parents[1] / "configs" / "suites"
 #: Controller entry meaning "every baseline that applies to the env" (see :func:`expand`).
 ALL_BASELINES = "*"
 #: Version of the job-key recipe; bump it (and say so) if :meth:`Job.config` changes.
-KEY_SCHEMA = 1
+#: 2: an agent controller's config carries the ``digest`` of its files.
+KEY_SCHEMA = 2
 
 _NUMBER = re.compile(r"^[-+]?(?:\d[\d_]*(?:\.[\d_]*)?|\.\d[\d_]*)(?:[eE][-+]?\d+)?$")
 _LABEL = re.compile(r"^[A-Za-z][A-Za-z0-9_.+-]*$")
@@ -98,8 +117,28 @@ class SuiteError(ParameterError):
 
 
 # --------------------------------------------------------------------------- YAML
+#: Largest suite text :func:`load_yaml` parses (bytes); the bundled suites are ~5 kB.
+MAX_YAML_BYTES = 1 << 20
+#: Most aliases (``*name``) one document may use.
+MAX_YAML_ALIASES = 256
+#: Most nodes the document may have once every alias is expanded (a 675-byte alias bomb
+#: expands to ~10^9); the bundled suites have a few hundred.
+MAX_YAML_NODES = 100_000
+
+
 class _Loader(yaml.SafeLoader):
-    """SafeLoader that reads ``1e6`` as a float and rejects duplicate mapping keys."""
+    """SafeLoader that reads ``1e6`` as a float, rejects duplicate mapping keys and counts
+    aliases (see :data:`MAX_YAML_ALIASES`)."""
+
+    aliases = 0
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            self.aliases += 1
+            if self.aliases > MAX_YAML_ALIASES:
+                raise SuiteError(f"more than {MAX_YAML_ALIASES} YAML aliases; a suite needs "
+                                 f"few or none (refused as a possible alias bomb)")
+        return super().compose_node(parent, index)
 
     def construct_mapping(self, node, deep=False):
         seen = set()
@@ -118,13 +157,67 @@ _Loader.add_implicit_resolver(
 )
 
 
-def load_yaml(path_or_text) -> Any:
-    """Parse YAML safely (a :class:`~pathlib.Path` is read, a ``str`` is the text itself)."""
-    text = Path(path_or_text).read_text() if isinstance(path_or_text, Path) else path_or_text
+def _expanded_nodes(root) -> int:
+    """Node count of a composed YAML graph with every alias expanded (memoised per node)."""
+    memo: dict[int, int] = {}
+
+    def count(node) -> int:
+        if id(node) in memo:
+            return memo[id(node)]
+        memo[id(node)] = MAX_YAML_NODES + 1  # a cycle (recursive alias) counts as too big
+        n = 1
+        if isinstance(node, yaml.MappingNode):
+            n += sum(count(k) + count(v) for k, v in node.value)
+        elif isinstance(node, yaml.SequenceNode):
+            n += sum(count(v) for v in node.value)
+        memo[id(node)] = n = min(n, MAX_YAML_NODES + 1)
+        return n
+
+    return count(root)
+
+
+def _read_text(path: Path) -> str:
+    """A suite file's text, size-capped; errors never quote the file's content."""
     try:
-        return yaml.load(text, Loader=_Loader)  # noqa: S506 (SafeLoader subclass)
+        with open(path, "rb") as f:
+            data = f.read(MAX_YAML_BYTES + 1)
+    except OSError as exc:
+        raise SuiteError(f"suite file {str(path)!r} cannot be read ({exc.strerror})") from None
+    if len(data) > MAX_YAML_BYTES:
+        raise SuiteError(f"suite file {str(path)!r} is larger than {MAX_YAML_BYTES} bytes")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise SuiteError(f"suite file {str(path)!r} is not UTF-8 text") from None
+
+
+def load_yaml(path_or_text) -> Any:
+    """Parse YAML safely (a :class:`~pathlib.Path` is read, a ``str`` is the text itself).
+
+    Size, alias and expanded-node caps (:data:`MAX_YAML_BYTES`, :data:`MAX_YAML_ALIASES`,
+    :data:`MAX_YAML_NODES`) are enforced before any Python object is built. Syntax errors
+    give the line and column, never the offending text.
+    """
+    text = _read_text(path_or_text) if isinstance(path_or_text, Path) else path_or_text
+    if len(text.encode("utf-8", "surrogatepass")) > MAX_YAML_BYTES:
+        raise SuiteError(f"YAML text is larger than {MAX_YAML_BYTES} bytes")
+    loader = _Loader(text)  # noqa: S506 (SafeLoader subclass)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        if _expanded_nodes(node) > MAX_YAML_NODES:
+            raise SuiteError(f"the YAML expands to more than {MAX_YAML_NODES} nodes through "
+                             f"its aliases (refused as a possible alias bomb)")
+        return loader.construct_document(node)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise SuiteError(f"not valid YAML{where}: {exc.problem or exc.context}") from None
     except yaml.YAMLError as exc:
-        raise SuiteError(f"not valid YAML: {exc}") from None
+        raise SuiteError(f"not valid YAML ({type(exc).__name__})") from None
+    finally:
+        loader.dispose()
 
 
 # --------------------------------------------------------------------------- typed config
@@ -133,13 +226,15 @@ class ControllerSpec:
     """One controller of a suite entry: a baseline (by name) or a saved agent (by path).
 
     ``label`` is its leaderboard name, unique within an entry (default: the baseline name,
-    or the agent directory's name).
+    or the agent directory's name). ``digest`` (agents only) is the :func:`agent_digest` of
+    the directory's files, filled in by :func:`expand`; it is part of the job key.
     """
 
     label: str
     baseline: str | None = None
     agent: str | None = None
     options: dict = field(default_factory=dict, hash=False)
+    digest: str | None = None
 
     @property
     def kind(self) -> str:
@@ -147,8 +242,46 @@ class ControllerSpec:
         return "baseline" if self.baseline is not None else "agent"
 
     def config(self) -> dict:
-        return {"label": self.label, "baseline": self.baseline, "agent": self.agent,
-                "options": self.options}
+        out = {"label": self.label, "baseline": self.baseline, "agent": self.agent,
+               "options": self.options}
+        if self.kind == "agent":
+            out["digest"] = self.digest
+        return out
+
+    def with_digest(self) -> ControllerSpec:
+        """This spec with ``digest`` set from the agent directory's files (agents only)."""
+        if self.kind != "agent":
+            return self
+        return dataclasses.replace(self, digest=agent_digest(resolve_agent_path(self.agent)))
+
+
+def resolve_agent_path(path: str) -> str:
+    """An agent path as given, or relative to the installed ``vibrogym`` package (where the
+    bundled suites' ``reference_agents/...`` live) when it does not exist relative to the
+    working directory."""
+    p = Path(path).expanduser()
+    if p.is_absolute() or p.exists():
+        return str(p)
+    return str(SUITES_DIR.parents[1] / p)
+
+
+def agent_digest(path: str | Path) -> str | None:
+    """SHA-256 (32 hex digits) of an agent directory's regular files, names and bytes.
+
+    Hashes every file directly in the directory (sorted by name; the agent format has no
+    sub-directories), so any change to weights, metadata or normalisation gives a new
+    digest and hence new job keys. None if ``path`` is not a directory (the job then
+    fails when it runs, with the loader's message).
+    """
+    p = Path(path)
+    if not p.is_dir():
+        return None
+    h = hashlib.sha256()
+    for f in sorted(q for q in p.iterdir() if q.is_file()):
+        data = f.read_bytes()
+        h.update(f"{f.name}\0{len(data)}\0".encode("utf-8", "surrogateescape"))
+        h.update(data)
+    return h.hexdigest()[:32]
 
 
 @dataclass(frozen=True)
@@ -195,8 +328,11 @@ class Job:
     :attr:`key` is the first 32 hex digits of the SHA-256 of :meth:`config` serialised as
     canonical JSON (sorted keys, no spaces, ASCII): equal configs give equal keys on any
     machine and Python version, and any change (a scenario option, a controller option,
-    the suite name) gives a new key, so stale results are never reused. Jobs compare and
-    hash by key.
+    the suite name, an agent's files) gives a new key, so stale results are never reused.
+    Jobs compare and hash by key.
+
+    ``suite_version`` (set by :func:`expand`; not part of the key) names the definition of
+    the suite the job was planned from, so the store can tell current jobs from stale ones.
     """
 
     suite: str
@@ -208,6 +344,7 @@ class Job:
     controller_spec: ControllerSpec | None = None
     episode_length_s: float | None = None
     env_kwargs: dict = field(default_factory=dict)
+    suite_version: str | None = None
     key: str = field(init=False)
 
     def __post_init__(self):
@@ -238,6 +375,12 @@ class Job:
 
     def __hash__(self):
         return hash(self.key)
+
+
+def valid_label(text) -> bool:
+    """Whether ``text`` can be a controller or scenario label (letters, digits, ``_ . + -``,
+    starting with a letter)."""
+    return isinstance(text, str) and bool(_LABEL.match(text))
 
 
 def canonical_json(data) -> str:
@@ -425,6 +568,11 @@ def suite_from_dict(data, name: str, *, env_ids: Iterable[str] | None = KNOWN_EN
         With a message ``suites.<name>.<field path>: <value> is not <what is allowed>``.
     """
     root = f"suites.{name}"
+    if not isinstance(data, Mapping) or "jobs" not in data:
+        # the type only: a file that is not a suite (passed by mistake) is never quoted
+        got = "a mapping" if isinstance(data, Mapping) else f"a {type(data).__name__}"
+        raise SuiteError(f"{root}: missing required key 'jobs' (a suite is a mapping with "
+                         f"'jobs'; got {got})")
     m = _mapping(root, data, "a mapping with 'jobs'")
     _check_keys(root, m, ("name", "description", "defaults", "jobs"), required=("jobs",))
     if "name" in m:
@@ -455,20 +603,26 @@ def load_suite(name_or_path, *, env_ids: Iterable[str] | None = KNOWN_ENV_IDS,
                controllers: Iterable[str] | None = None) -> Suite:
     """Load and validate a suite by bundled name (``"quick"``) or by file path.
 
-    See :func:`suite_from_dict` for ``env_ids`` and ``controllers``. An unknown name raises
-    :class:`SuiteError` listing the bundled suites with the closest match.
+    See :func:`suite_from_dict` for ``env_ids`` and ``controllers``. A bundled name is a
+    plain name (letters, digits, ``_ . + -``, no ``/``): it never climbs out of
+    :data:`SUITES_DIR`. A path must name a ``.yaml``/``.yml``/``.json`` file. An unknown
+    name raises :class:`SuiteError` listing the bundled suites with the closest match;
+    errors never quote a file's content (see :func:`load_yaml`).
     """
     path = Path(name_or_path)
     if not path.suffix and not path.exists():
-        path = SUITES_DIR / f"{name_or_path}.yaml"
-        if not path.exists():
-            names = available_suites()
-            close = difflib.get_close_matches(str(name_or_path), names, n=1)
+        name = str(name_or_path)
+        names = available_suites()
+        if not _LABEL.match(name) or name not in names:
+            close = difflib.get_close_matches(name, names, n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise SuiteError(f"suite {str(name_or_path)!r} is not one of {names}{hint}; "
+            raise SuiteError(f"suite {name!r} is not one of {names}{hint}; "
                              f"or pass a path to a .yaml file")
+        path = SUITES_DIR / f"{name}.yaml"
+    if path.suffix.lower() not in (".yaml", ".yml", ".json"):
+        raise SuiteError(f"suite file {str(path)!r} is not a .yaml, .yml or .json file")
     if not path.is_file():
-        raise SuiteError(f"suite file {str(path)!r} does not exist")
+        raise SuiteError(f"suite file {str(path)!r} does not exist or is not a file")
     try:
         data = load_yaml(path)
     except SuiteError as exc:
@@ -507,22 +661,34 @@ def expand(suite: Suite, available=None) -> list[Job]:
     available : callable, optional
         ``available(env_id) -> iterable of baseline names`` that apply to the env (e.g.
         wrapping ``vibrogym.baselines.available``); required when an entry lists ``"*"``,
-        which becomes those baselines (sorted, minus labels the entry lists itself).
+        which becomes those baselines (sorted, minus labels the entry lists itself). When
+        given, an agent may not carry a baseline's name as its label.
 
     Returns
     -------
     list of Job
         Order: entries as written, then scenario, controller, seed (the seed varies
-        fastest). A scenario's ``episode_length_s`` overrides its entry's.
+        fastest). A scenario's ``episode_length_s`` overrides its entry's. Agent specs
+        carry their :func:`agent_digest`; every job carries the suite's version, the hash
+        of the sorted keys of all its jobs (:attr:`Job.suite_version`).
 
     Raises
     ------
     SuiteError
-        If two entries produce the same job (the same key), or ``"*"`` without ``available``.
+        If two entries produce the same job (the same key), an agent's label is a
+        baseline's name, or ``"*"`` without ``available``.
     """
     jobs, seen = [], {}
     for i, e in enumerate(suite.entries):
-        controllers = _resolve_all(suite, i, e, available)
+        controllers = [c.with_digest() for c in _resolve_all(suite, i, e, available)]
+        if available is not None:
+            names = set(available(e.env_id))
+            for c in controllers:
+                if c.kind == "agent" and c.label in names:
+                    raise SuiteError(
+                        f"suites.{suite.name}.jobs[{i}].controllers: the agent {c.agent!r} has "
+                        f"the label {c.label!r}, which is the name of a baseline; give it "
+                        f"another 'label' (its rows would be mistaken for the baseline's)")
         for sc, ctrl, seed in itertools.product(e.scenarios, controllers, e.seeds):
             job = Job(suite=suite.name, env_id=e.env_id, scenario=sc.name,
                       controller=ctrl.label, seed=seed, scenario_options=sc.options,
@@ -534,4 +700,5 @@ def expand(suite: Suite, available=None) -> list[Job]:
                                  f"{ctrl.label} / seed {seed} repeats jobs[{seen[job.key]}]")
             seen[job.key] = i
             jobs.append(job)
-    return jobs
+    version = job_key(sorted(seen))
+    return [dataclasses.replace(j, suite_version=version) for j in jobs]
