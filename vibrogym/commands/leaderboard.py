@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from vibrogym.errors import ParameterError
@@ -9,8 +10,9 @@ from vibrogym.errors import ParameterError
 
 def add_parser(sub):
     p = sub.add_parser("leaderboard", help="render results as Markdown, CSV or HTML",
-                       description="Aggregate the finished jobs of a results store per env and "
-                                   "scenario (mean and spread over seeds).")
+                       description="Aggregate the finished jobs of a results store per suite, env "
+                                   "and scenario (mean and spread over seeds). Opens the store "
+                                   "read-only. Exit code 1 if damaged rows were left out.")
     p.add_argument("--store", default="results/quick.sqlite", help="results database")
     p.add_argument("--suite", default=None, help="only this suite's jobs")
     p.add_argument("--task", default=None, metavar="NAME",
@@ -18,6 +20,8 @@ def add_parser(sub):
                         "from a store written by `bench --task`")
     p.add_argument("--format", choices=["markdown", "csv", "html"], default="markdown")
     p.add_argument("--output", default=None, help="write to this file instead of stdout")
+    p.add_argument("--include-stale", action="store_true",
+                   help="also show jobs of earlier definitions of a suite (own tables)")
     return p
 
 
@@ -28,27 +32,32 @@ def run(args) -> int:
     if not Path(args.store).exists():
         raise ParameterError(f"--store {args.store!r} does not exist (run `vibrogym bench` first)")
     if args.task is not None:
-        return _write(args, _task_text(args))
-    with ResultStore(args.store) as store:
-        tables = build_tables(store, suite=args.suite)
-        text = {"markdown": lambda: to_markdown(tables), "csv": lambda: to_csv(tables),
-                "html": lambda: to_html(tables, store)}[args.format]()
-    return _write(args, text)
+        return _task_board(args)
+    with ResultStore(args.store, readonly=True) as store:
+        board = build_tables(store, suite=args.suite, include_stale=args.include_stale)
+        text = {"markdown": lambda: to_markdown(board), "csv": lambda: to_csv(board),
+                "html": lambda: to_html(board, store)}[args.format]()
+    if args.output:
+        Path(args.output).write_text(text)
+        print(f"wrote {args.output}")
+    else:
+        print(text)
+    for note in board.notes():
+        print(f"vibrogym leaderboard: note: {note}", file=sys.stderr)
+    return 1 if board.damaged else 0
 
 
-def _task_text(args) -> str:
+def _task_board(args) -> int:
+    """``leaderboard --task``: the task leaderboard (:mod:`vibrogym.evaluation.task_board`)."""
     from vibrogym.evaluation import task_board
     from vibrogym.evaluation.store import ResultStore
     from vibrogym.tasks import available_tasks, load_task
 
     tasks = [load_task(n) for n in (available_tasks() if args.task == "all" else [args.task])]
-    with ResultStore(args.store) as store:
+    with ResultStore(args.store, readonly=True) as store:
         boards = [task_board.build_board(store, t) for t in tasks]
-    return {"markdown": task_board.to_markdown, "csv": task_board.to_csv,
+    text = {"markdown": task_board.to_markdown, "csv": task_board.to_csv,
             "html": task_board.to_html}[args.format](boards)
-
-
-def _write(args, text: str) -> int:
     if args.output:
         Path(args.output).write_text(text)
         print(f"wrote {args.output}")

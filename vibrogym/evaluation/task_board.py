@@ -71,17 +71,28 @@ def _kind(task, name: str, is_agent: bool) -> str:
 
 
 def build_board(store, task, *, n_resamples: int = st.N_RESAMPLES, seed: int = 0) -> TaskBoard:
-    """Aggregate ``store``'s finished jobs of ``task``'s test split into a :class:`TaskBoard`."""
+    """Aggregate ``store``'s finished jobs of ``task``'s test split into a :class:`TaskBoard`.
+
+    Stale jobs (of an earlier definition of the task, :meth:`ResultStore.stale_keys`) and
+    damaged rows are left out, each with a note.
+    """
     from vibrogym.tasks.jobs import split_label
 
-    rows = store.rows(suite=task.suite_name, status="done")
+    damaged = []
+    rows = store.rows(suite=task.suite_name, status="done", damaged=damaged)
+    stale = store.stale_keys(task.suite_name)
     cost = defaultdict(dict)  # label -> {(scenario, seed): lq_cost}
     agents = set()
     for r in rows:
+        if r.key in stale:
+            continue
         cost[r.controller][(r.scenario, r.seed)] = float(r.metrics["lq_cost"])
         if (r.config.get("controller") or {}).get("agent"):
             agents.add(r.controller)
     board = TaskBoard(task, [])
+    if stale:
+        board.notes.append(f"{len(stale)} stale jobs (of an earlier task definition) left out")
+    board.notes += [f"left out {d}" for d in damaged]
     open_loop = cost.get("open_loop", {})
     bound = cost.get(task.normalise_by, {}) if task.normalise_by else {}
     if not open_loop:
