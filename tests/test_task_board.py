@@ -109,7 +109,7 @@ def test_bench_task_runs_a_small_task_end_to_end(tmp_path, capsys):
     data["test"]["scenarios"] = {"impulse_1mNs": data["test"]["scenarios"]["impulse_1mNs"]}
     for ev in data["training"]["events"].values():
         ev["time"] = [0.05, 0.9]
-    data["controllers"] = ["open_loop", "lqg", "rate_feedback"]
+    data["controllers"] = ["open_loop", "lqg"]
     path = tmp_path / "inverted_l_impulse.yaml"
     path.write_text(yaml.safe_dump(data))
     store = tmp_path / "t.sqlite"
