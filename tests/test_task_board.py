@@ -123,3 +123,13 @@ def test_bench_task_runs_a_small_task_end_to_end(tmp_path, capsys):
     rows = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))
     lqg = next(r for r in rows if r["controller"] == "lqg")
     assert 0 < float(lqg["score_iqm"]) < 1  # LQG beats the open loop on the impulse
+
+
+def test_equal_prior_baseline_gets_the_declared_prior():
+    task = load_task("inverted_l_impulse")  # prior: tip mass 2-4 g, not the env's 2-20 g
+    jobs = task_jobs(task, bundled=False,
+                     available=lambda env_id: ["open_loop", "lqg", task.equal_prior])
+    robust = {j.controller_spec.options["prior"]["parameters"]["tip_mass"][1]
+              for j in jobs if j.controller == task.equal_prior}
+    assert robust == {0.004}
+    assert all(not j.controller_spec.options for j in jobs if j.controller == "lqg")

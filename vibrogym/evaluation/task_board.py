@@ -185,7 +185,9 @@ def _header(board: TaskBoard) -> list[str]:
              f" x {len(t.test.seeds)} evaluation seeds; score: `{t.primary_score}` "
              f"({PRIMARY_SCORES[t.primary_score][0]}; "
              f"{'lower' if t.lower_is_better else 'higher'} is better); normalised: "
-             f"open loop = 0, `{t.normalise_by}` = 1; P(better than `{t.reference}`)."]
+             + (f"open loop = 0, `{t.normalise_by}` = 1" if t.normalise_by else
+                "none (the task declares no bound)")
+             + f"; P(better than `{t.reference}`) over runs."]
     return lines + [f"note: {n}" for n in board.notes]
 
 

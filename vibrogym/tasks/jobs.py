@@ -50,6 +50,26 @@ def bundled_agents(env_id: str) -> list[Path]:
     return out
 
 
+def _baselines(task: Task, available) -> list[ControllerSpec]:
+    """The task's controller specs with ``"*"`` expanded (every applicable baseline, sorted),
+    ``open_loop`` added if missing, and the equal-prior baseline given the declared prior
+    (``options={"prior": task.prior.as_dict()}``) unless the task sets its options."""
+    explicit = {c.label for c in task.controllers if c.label != ALL_BASELINES}
+    out = []
+    for c in task.controllers:
+        if c.label != ALL_BASELINES:
+            out.append(c)
+            continue
+        out += [ControllerSpec(label=n, baseline=n) for n in sorted(available(task.env_id))
+                if n not in explicit]
+    if not any(c.label == "open_loop" for c in out):
+        out.insert(0, ControllerSpec(label="open_loop", baseline="open_loop"))
+    return [ControllerSpec(label=c.label, baseline=c.baseline,
+                           options={"prior": task.prior.as_dict()})
+            if c.baseline is not None and c.baseline == task.equal_prior and not c.options
+            else c for c in out]
+
+
 def task_jobs(task: Task, agents=(), *, bundled: bool = True, available=None) -> list[Job]:
     """All jobs of ``task``'s test split.
 
@@ -62,16 +82,16 @@ def task_jobs(task: Task, agents=(), *, bundled: bool = True, available=None) ->
         Also run the bundled reference agents of the task's env.
     available : callable, optional
         ``available(env_id) -> baseline names`` (default: the baseline registry); the
-        task's ``"*"`` becomes these. ``open_loop`` (the score's reference) always runs.
+        task's ``"*"`` becomes these. ``open_loop`` (the score's reference) always runs;
+        the task's ``equal_prior`` baseline gets ``options={"prior": ...}``, the declared
+        prior (:meth:`~vibrogym.tasks.spec.Prior.as_dict`).
 
     Agents are skipped with a note on stderr when stable-baselines3 is not installed.
     """
     from vibrogym import baselines
 
     available = baselines.available if available is None else available
-    specs = list(task.controllers)
-    if not any(c.label in ("open_loop", ALL_BASELINES) for c in specs):
-        specs.insert(0, ControllerSpec(label="open_loop", baseline="open_loop"))
+    specs = _baselines(task, available)
     dirs = [Path(a) for a in agents]
     if bundled:
         dirs += bundled_agents(task.env_id)

@@ -11,8 +11,7 @@ env:
 episode_length_s: 0.5                # 1250 samples at 2.5 kHz
 primary_score: cost_ratio
 reference: hinf                      # the AMB has no LQG baseline: the model-based H-infinity
-bounds: [bound_clairvoyant_lqg, bound_lqr]
-normalise_by: bound_clairvoyant_lqg
+bounds: []                           # no bound for the nonlinear AMB yet: no normalised score
 budgets: [1.0e5, 1.0e6]
 prior:
   design_model: {speed_rpm: 0.0}     # env.design_model(speed_rpm=...): the linearised plant
