@@ -5,6 +5,6 @@ names (``open_loop``, ``lqg``, ``pole_placement`` ...). See :mod:`vibrogym.basel
 """
 
 from vibrogym.baselines.base import BaseController, Controller
-from vibrogym.baselines.registry import available, describe, is_bound, make, register
+from vibrogym.baselines.registry import available, describe, make, register
 
-__all__ = ["BaseController", "Controller", "available", "describe", "is_bound", "make", "register"]
+__all__ = ["BaseController", "Controller", "available", "describe", "make", "register"]

@@ -3,12 +3,6 @@
 ``make(name, env, **options)`` designs a controller from what the env publishes (its design
 model, sample time, action scale, reward weights and nominal noise levels), never from the
 simulator's hidden state. ``available(env)`` lists the names that apply to an env.
-
-The one exception are *bounds* (``kind="bound"``, :data:`KINDS`): oracle designs that may
-read the simulator's truth (the true plant at every instant, the full state) to show how
-much headroom a task has. They are registered like the others, marked by their kind, and
-the task leaderboard (:mod:`vibrogym.evaluation.task_board`) shows them as bounds, never
-ranked against the controllers. :func:`is_bound` tells them apart.
 """
 
 from __future__ import annotations
@@ -23,48 +17,27 @@ from vibrogym.baselines.base import BaseController, ControllerWrapper
 from vibrogym.errors import ParameterError
 
 
-#: Kinds of registered baselines: ``"controller"`` (designed from what the env publishes, a
-#: competitor) and ``"bound"`` (an oracle that may use the simulator's truth: shown as a bound).
-KINDS = ("controller", "bound")
-
-
 @dataclass(frozen=True)
 class BaselineSpec:
     """One registered baseline: its builder ``builder(env_unwrapped, **options)``, a one-line
-    description, the env ids it applies to (``None``: every env) and its kind (:data:`KINDS`)."""
+    description and the env ids it applies to (``None``: every env)."""
 
     name: str
     builder: Callable
     description: str
     env_ids: tuple[str, ...] | None = None
-    kind: str = "controller"
-
-    @property
-    def is_bound(self) -> bool:
-        """True for an oracle bound (``kind == "bound"``)."""
-        return self.kind == "bound"
 
 
 _REGISTRY: dict[str, BaselineSpec] = {}
 
 
-def register(name: str, description: str, env_ids=None, kind: str = "controller"):
-    """Decorator registering a baseline builder under ``name`` (``kind``: one of :data:`KINDS`)."""
-    if kind not in KINDS:
-        raise ParameterError(f"baseline {name!r}: kind = {kind!r} is not one of {list(KINDS)}")
-
+def register(name: str, description: str, env_ids=None):
+    """Decorator registering a baseline builder under ``name``."""
     def wrap(builder):
         _REGISTRY[name] = BaselineSpec(name, builder, description,
-                                       None if env_ids is None else tuple(env_ids), kind)
+                                       None if env_ids is None else tuple(env_ids))
         return builder
     return wrap
-
-
-def is_bound(name: str) -> bool:
-    """True if ``name`` is a registered baseline of kind ``"bound"`` (False if unknown)."""
-    _load_builtin()
-    spec = _REGISTRY.get(name)
-    return spec is not None and spec.is_bound
 
 
 def _env_id(env) -> str | None:

@@ -12,8 +12,8 @@ Each row aggregates *runs*: training seeds (agents labelled ``<family>.s<seed>``
 Columns (:mod:`vibrogym.evaluation.statistics`): the IQM of each with its 95 % stratified
 bootstrap CI (strata: the test scenarios), the probability of improvement over the task's
 ``reference`` (the nominal LQG), and the rank by the primary score with ties (overlapping
-CIs) marked. Bounds (``kind="bound"`` in the baseline registry or listed in the task's
-``bounds``) come first, as bounds: never ranked.
+CIs) marked. Bounds (listed in the task's ``bounds``, or registered with
+``kind="bound"`` in the baseline registry) come first, as bounds: never ranked.
 """
 
 from __future__ import annotations
@@ -63,7 +63,8 @@ def _kind(task, name: str, is_agent: bool) -> str:
 
     if is_agent:
         return "agent"
-    if name in task.bounds or baselines.is_bound(name):
+    spec = baselines.describe().get(name)  # registry kind "bound" (branch i13b's marker)
+    if name in task.bounds or getattr(spec, "kind", "controller") == "bound":
         return "bound"
     if name in ("open_loop", task.reference, task.equal_prior):
         return "reference"
