@@ -77,6 +77,7 @@ def test_markdown_csv_and_html_carry_the_statistics(board):
     assert "| bound | bound_clairvoyant_lqg | bound |" in md
     assert "| 2 (tie: 1) | ppo | agent | 30 (2 training seeds) | 0.225 [" in md
     assert "P(better than lqg)" in md and "0.50" in md
+    assert "ppo: 2 training seed(s), the protocol asks >= 5" in md
     rows = list(csv.DictReader(io.StringIO(TB.to_csv([board]))))
     ppo = next(r for r in rows if r["controller"] == "ppo")
     assert float(ppo["score_iqm"]) == pytest.approx(0.225)

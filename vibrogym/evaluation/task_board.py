@@ -32,6 +32,8 @@ from vibrogym.evaluation import statistics as st
 __all__ = ["Row", "TaskBoard", "build_board", "columns", "to_csv", "to_html", "to_markdown"]
 
 KIND_ORDER = ("bound", "reference", "classical", "agent")
+#: Training seeds the protocol asks of every learned row; fewer get a note on the board.
+MIN_TRAIN_SEEDS = 5
 
 
 @dataclass
@@ -128,6 +130,9 @@ def build_board(store, task, *, n_resamples: int = st.N_RESAMPLES, seed: int = 0
         if norm:
             row.normalised = st.aggregate(norm, n_resamples=n_resamples, seed=seed)
         board.rows.append(row)
+        if row.kind == "agent" and len(row.train_seeds) < MIN_TRAIN_SEEDS:
+            board.notes.append(f"{family}: {len(row.train_seeds)} training seed(s), the "
+                               f"protocol asks >= {MIN_TRAIN_SEEDS}")
     ref = per_family.get(task.reference, ({}, {}))[0]
     if not ref:
         board.notes.append(f"reference {task.reference!r} has no runs: no P(improvement)")
