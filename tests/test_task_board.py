@@ -134,3 +134,11 @@ def test_equal_prior_baseline_gets_the_declared_prior():
               for j in jobs if j.controller == task.equal_prior}
     assert robust == {0.004}
     assert all(not j.controller_spec.options for j in jobs if j.controller == "lqg")
+
+
+def test_list_shows_the_tasks(capsys):
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    for name in ("inverted_l_impulse-v1", "inverted_l_payload-v1", "beam_impulse-v1",
+                 "amb_unbalance-v1"):
+        assert name in out

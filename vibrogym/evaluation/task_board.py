@@ -110,7 +110,7 @@ def build_board(store, task, *, n_resamples: int = st.N_RESAMPLES, seed: int = 0
         for (sc, s), j in runs.items():
             families[family][(tseed, sc, s)] = j
     per_family = {}
-    for family, runs in families.items():
+    for family, runs in sorted(families.items()):
         score, norm = defaultdict(list), defaultdict(list)
         for (_, sc, s), j in sorted(runs.items(), key=lambda kv: str(kv[0])):
             j_open = open_loop.get((sc, s))
