@@ -60,6 +60,13 @@ def suite_jobs(suite_name: str, agents: list[str]):
     return suite, jobs
 
 
+def print_failed(store, suite: str) -> None:
+    """One line per failed job of ``suite``: its identity and the first line of its error."""
+    for row in store.rows(suite=suite, status="failed"):
+        first = (row.error or "").splitlines()[0] if row.error else "?"
+        print(f"  failed: {row.env_id} / {row.scenario} / {row.controller} / seed {row.seed}: {first}")
+
+
 def run_tasks(args) -> int:
     """``bench --task``: each task's test split into one store, then its task leaderboard."""
     from vibrogym.evaluation import task_board
@@ -80,6 +87,8 @@ def run_tasks(args) -> int:
             print(f"task {task.suite_name}: {counts['total']} jobs, {counts['skipped']} "
                   f"already done, {counts['done']} run, {counts['failed']} failed -> {store_path}")
             failed += counts["failed"]
+            if counts["failed"]:
+                print_failed(store, task.suite_name)
             boards.append(task_board.build_board(store, task))
         if args.leaderboard:
             print()
@@ -149,9 +158,7 @@ def run(args) -> int:
         print(f"suite {suite.name}: {counts['total']} jobs, {counts['skipped']} already done, "
               f"{counts['done']} run, {counts['failed']} failed -> {store_path}")
         if counts["failed"]:
-            for row in store.rows(suite=suite.name, status="failed"):
-                first = (row.error or "").splitlines()[0] if row.error else "?"
-                print(f"  failed: {row.env_id} / {row.scenario} / {row.controller} / seed {row.seed}: {first}")
+            print_failed(store, suite.name)
         if args.leaderboard:
             print()
             print(to_markdown(build_tables(store, suite=suite.name)))
