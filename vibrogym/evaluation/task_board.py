@@ -31,7 +31,6 @@ from vibrogym.evaluation import statistics as st
 
 __all__ = ["Row", "TaskBoard", "build_board", "columns", "to_csv", "to_html", "to_markdown"]
 
-KIND_ORDER = ("bound", "reference", "classical", "agent")
 #: Training seeds the protocol asks of every learned row; fewer get a note on the board.
 MIN_TRAIN_SEEDS = 5
 
@@ -41,7 +40,7 @@ class Row:
     """One controller family on one task."""
 
     name: str
-    kind: str  # one of KIND_ORDER
+    kind: str  # "bound", "reference" (open loop, nominal and equal-prior design), "classical", "agent"
     train_seeds: tuple
     score: st.Aggregate | None = None
     normalised: st.Aggregate | None = None
