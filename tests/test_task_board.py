@@ -142,3 +142,10 @@ def test_list_shows_the_tasks(capsys):
     for name in ("inverted_l_impulse-v1", "inverted_l_payload-v1", "beam_impulse-v1",
                  "amb_unbalance-v1"):
         assert name in out
+
+
+def test_bench_task_refuses_an_agent_no_task_runs(tmp_path, capsys):
+    inv = TASKS_DIR.parents[1] / "reference_agents" / "ppo-InvertedL-v0"
+    assert main(["bench", "--task", "beam_impulse", "--agent", str(inv),
+                 "--store", str(tmp_path / "x.sqlite")]) == 2
+    assert "which no task of --task 'beam_impulse' runs" in capsys.readouterr().err

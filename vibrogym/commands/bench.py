@@ -68,20 +68,31 @@ def print_failed(store, suite: str) -> None:
 
 
 def run_tasks(args) -> int:
-    """``bench --task``: each task's test split into one store, then its task leaderboard."""
+    """``bench --task``: each task's test split into one store, then its task leaderboard.
+
+    Each ``--agent`` runs on the tasks of its env (an agent no task can run is an error)."""
     from vibrogym.evaluation import task_board
     from vibrogym.evaluation.runner import run_jobs
     from vibrogym.evaluation.store import ResultStore
     from vibrogym.tasks import available_tasks, load_task
     from vibrogym.tasks.jobs import task_jobs
 
+    from vibrogym.agents.saved_agent import SavedAgent
+    from vibrogym.tasks import TaskError
+
     tasks = [load_task(n) for n in (available_tasks() if args.task == "all" else [args.task])]
+    agent_env = {path: SavedAgent.load(path).env_id for path in args.agent}
+    for path, env_id in agent_env.items():
+        if not any(t.env_id == env_id for t in tasks):
+            raise TaskError(f"--agent {path!r} is an agent for {env_id}, which no task of "
+                            f"--task {args.task!r} runs")
     store_path = Path(args.store or default_store("tasks"))
     failed = 0
     with ResultStore(store_path) as store:
         boards = []
         for task in tasks:
-            counts = run_jobs(task_jobs(task, args.agent), store, workers=args.workers,
+            agents = [p for p, env_id in agent_env.items() if env_id == task.env_id]
+            counts = run_jobs(task_jobs(task, agents), store, workers=args.workers,
                               backend=args.backend, save_series=args.save_series,
                               progress=args.progress, retry_failed=args.retry_failed)
             print(f"task {task.suite_name}: {counts['total']} jobs, {counts['skipped']} "
