@@ -239,8 +239,9 @@ def _chart(board: TaskBoard) -> str | None:
     rows = [r for r in board.rows if np.isfinite(r.score.iqm)]
     if not rows:
         return None
-    fig = new_figure(560, 40 + 22 * len(rows))
-    ax = fig.add_axes([0.3, 0.12, 0.65, 0.8])
+    height = 80 + 22 * len(rows)  # px: 50 below the axes for the label, 30 above
+    fig = new_figure(560, height)
+    ax = fig.add_axes([0.3, 50 / height, 0.65, 1 - 80 / height])
     y = np.arange(len(rows))[::-1]
     iqm = np.array([r.score.iqm for r in rows])
     lo = np.array([r.score.iqm - (r.score.low if np.isfinite(r.score.low) else r.score.iqm)
