@@ -19,7 +19,13 @@ def add_parser(sub):
     p.add_argument("--suite", default="quick",
                    help="a bundled suite (see `vibrogym list`: quick, standard) or a YAML path "
                         "(default: quick)")
-    p.add_argument("--store", default=None, help="results database (default: results/<suite>.sqlite)")
+    p.add_argument("--task", default=None, metavar="NAME",
+                   help="run a task's test split instead of a suite: a bundled task (see "
+                        "`vibrogym list`), a task YAML path, or 'all'; every applicable "
+                        "baseline, the bundled agents of its env and each --agent")
+    p.add_argument("--store", default=None,
+                   help="results database (default: results/<suite>.sqlite, "
+                        "results/tasks.sqlite with --task)")
     p.add_argument("--workers", type=int, default=None, help="parallel worker processes (default: CPU count)")
     p.add_argument("--backend", choices=["process", "ray", "serial"], default="process")
     p.add_argument("--agent", action="append", default=[], metavar="DIR",
@@ -39,7 +45,7 @@ def suite_jobs(suite_name: str, agents: list[str]):
 
     import vibrogym  # noqa: F401
     from vibrogym import baselines
-    from vibrogym.evaluation.suites import ControllerSpec, Job, expand, load_suite
+    from vibrogym.evaluation.suites import expand, load_suite
 
     suite = load_suite(suite_name, env_ids=[e for e in gym.registry if e.startswith("vibrogym/")])
     jobs = expand(suite, available=baselines.available)
@@ -50,26 +56,101 @@ def suite_jobs(suite_name: str, agents: list[str]):
                   f"installed (pip install 'vibrogym[rl]')", file=sys.stderr)
         return suite, [j for j in jobs if j.controller_spec.kind != "agent"]
     if agents:
-        from vibrogym.agents.saved_agent import SavedAgent
-
-        for path in agents:
-            agent = SavedAgent.load(path)
-            label = Path(path).resolve().name
-            spec = ControllerSpec(label=label, agent=str(Path(path).resolve()))
-            for entry in suite.entries:
-                if entry.env_id != agent.env_id:
-                    continue
-                for sc in entry.scenarios:
-                    for seed in entry.seeds:
-                        jobs.append(Job(suite=suite.name, env_id=entry.env_id, scenario=sc.name,
-                                        controller=label, seed=seed, scenario_options=sc.options,
-                                        controller_spec=spec,
-                                        episode_length_s=sc.episode_length_s or entry.episode_length_s,
-                                        env_kwargs=entry.env_kwargs))
+        jobs += _agent_jobs(suite, jobs, agents)
     return suite, jobs
 
 
+def print_failed(store, suite: str) -> None:
+    """One line per failed job of ``suite``: its identity and the first line of its error."""
+    for row in store.rows(suite=suite, status="failed"):
+        first = (row.error or "").splitlines()[0] if row.error else "?"
+        print(f"  failed: {row.env_id} / {row.scenario} / {row.controller} / seed {row.seed}: {first}")
+
+
+def run_tasks(args) -> int:
+    """``bench --task``: each task's test split into one store, then its task leaderboard.
+
+    Each ``--agent`` runs on the tasks of its env (an agent no task can run is an error)."""
+    from vibrogym.evaluation import task_board
+    from vibrogym.evaluation.runner import run_jobs
+    from vibrogym.evaluation.store import ResultStore
+    from vibrogym.tasks import available_tasks, load_task
+    from vibrogym.tasks.jobs import task_jobs
+
+    from vibrogym.agents.saved_agent import SavedAgent
+    from vibrogym.tasks import TaskError
+
+    tasks = [load_task(n) for n in (available_tasks() if args.task == "all" else [args.task])]
+    agent_env = {path: SavedAgent.load(path).env_id for path in args.agent}
+    for path, env_id in agent_env.items():
+        if not any(t.env_id == env_id for t in tasks):
+            raise TaskError(f"--agent {path!r} is an agent for {env_id}, which no task of "
+                            f"--task {args.task!r} runs")
+    store_path = Path(args.store or default_store("tasks"))
+    failed = 0
+    with ResultStore(store_path) as store:
+        boards = []
+        for task in tasks:
+            agents = [p for p, env_id in agent_env.items() if env_id == task.env_id]
+            counts = run_jobs(task_jobs(task, agents), store, workers=args.workers,
+                              backend=args.backend, save_series=args.save_series,
+                              progress=args.progress, retry_failed=args.retry_failed)
+            print(f"task {task.suite_name}: {counts['total']} jobs, {counts['skipped']} "
+                  f"already done, {counts['done']} run, {counts['failed']} failed -> {store_path}")
+            failed += counts["failed"]
+            if counts["failed"]:
+                print_failed(store, task.suite_name)
+            boards.append(task_board.build_board(store, task))
+        if args.leaderboard:
+            print()
+            print(task_board.to_markdown(boards))
+    return 1 if failed else 0
+
+
+def _agent_jobs(suite, jobs, agents: list[str]):
+    """Jobs of the ``--agent`` directories on every entry of their env; refuses an agent
+    whose env is not in the suite or whose label is already taken or a baseline's name
+    (it would be mistaken for that controller's row)."""
+    from vibrogym import baselines
+    from vibrogym.agents.saved_agent import SavedAgent
+    from vibrogym.evaluation.suites import ControllerSpec, Job, SuiteError, valid_label
+
+    out, taken = [], {}
+    for j in jobs:
+        taken.setdefault(j.env_id, set()).add(j.controller)
+    for path in agents:
+        agent = SavedAgent.load(path)
+        label = agent.metadata.get("name") or Path(path).resolve().name
+        envs = [e for e in suite.entries if e.env_id == agent.env_id]
+        if not envs:
+            raise SuiteError(f"--agent {path!r} is an agent for {agent.env_id}, which suite "
+                             f"{suite.name!r} does not run (its envs: "
+                             f"{sorted({e.env_id for e in suite.entries})})")
+        if not valid_label(label):
+            raise SuiteError(f"--agent {path!r}: its name {label!r} is not a valid label "
+                             f"(letters, digits, _ . + -, starting with a letter); rename the "
+                             f"directory or set \"name\" in its agent.json")
+        if label in taken.setdefault(agent.env_id, set()) | set(baselines.available(agent.env_id)):
+            raise SuiteError(f"--agent {path!r}: the label {label!r} is already a controller "
+                             f"of suite {suite.name!r} on {agent.env_id}; rename the directory "
+                             f"or set \"name\" in its agent.json")
+        taken[agent.env_id].add(label)
+        spec = ControllerSpec(label=label, agent=str(Path(path).resolve())).with_digest()
+        version = jobs[0].suite_version if jobs else None
+        for entry in envs:
+            for sc in entry.scenarios:
+                for seed in entry.seeds:
+                    out.append(Job(suite=suite.name, env_id=entry.env_id, scenario=sc.name,
+                                   controller=label, seed=seed, scenario_options=sc.options,
+                                   controller_spec=spec,
+                                   episode_length_s=sc.episode_length_s or entry.episode_length_s,
+                                   env_kwargs=entry.env_kwargs, suite_version=version))
+    return out
+
+
 def run(args) -> int:
+    if args.task is not None:
+        return run_tasks(args)
     from vibrogym.evaluation.leaderboard import build_tables, to_markdown
     from vibrogym.evaluation.runner import run_jobs
     from vibrogym.evaluation.store import ResultStore
@@ -78,15 +159,17 @@ def run(args) -> int:
     store_path = Path(args.store or default_store(suite.name))
     store_path.parent.mkdir(parents=True, exist_ok=True)
     with ResultStore(store_path) as store:
+        damaged = []
+        store.rows(status=None, damaged=damaged)
+        for row in damaged:
+            print(f"note: recomputing damaged {row}", file=sys.stderr)
         counts = run_jobs(jobs, store, workers=args.workers, backend=args.backend,
                           save_series=args.save_series, progress=args.progress,
                           retry_failed=args.retry_failed)
         print(f"suite {suite.name}: {counts['total']} jobs, {counts['skipped']} already done, "
               f"{counts['done']} run, {counts['failed']} failed -> {store_path}")
         if counts["failed"]:
-            for row in store.rows(suite=suite.name, status="failed"):
-                first = (row.error or "").splitlines()[0] if row.error else "?"
-                print(f"  failed: {row.env_id} / {row.scenario} / {row.controller} / seed {row.seed}: {first}")
+            print_failed(store, suite.name)
         if args.leaderboard:
             print()
             print(to_markdown(build_tables(store, suite=suite.name)))
