@@ -1,7 +1,11 @@
 """Project exception classes.
 
 Every input check raises one of these (never ``assert``, which vanishes under ``python -O``).
-They derive from the built-in exception a caller would expect, so ``except ValueError`` works.
+All derive from :class:`VibrogymError` (the errors a user can fix: a bad name, an
+out-of-range value, an unreadable file) *and* from the built-in exception a caller would
+expect, so ``except ValueError`` works. The command line (:mod:`vibrogym.cli`) prints a
+:class:`VibrogymError` as one line and exits with status 2; any other exception is a bug
+and keeps its traceback.
 """
 
 from __future__ import annotations
@@ -9,16 +13,32 @@ from __future__ import annotations
 import numpy as np
 
 
-class ParameterError(ValueError):
+class VibrogymError(Exception):
+    """Base of the errors a user can fix; the CLI shows them as one line (exit status 2)."""
+
+
+class ParameterError(VibrogymError, ValueError):
     """A physical or configuration parameter is outside its allowed range."""
 
 
-class ActionError(ValueError):
+class ActionError(VibrogymError, ValueError):
     """An action has the wrong shape or contains NaN/inf."""
 
 
-class ShapeError(ValueError):
+class ShapeError(VibrogymError, ValueError):
     """A matrix or signal has the wrong dimensions."""
+
+
+class OptionError(VibrogymError, TypeError):
+    """Unknown keyword arguments or options (a ``TypeError``, like an unknown kwarg)."""
+
+
+class InputFileError(VibrogymError, OSError):
+    """A file or directory a user named is missing, unreadable or of the wrong kind."""
+
+
+class MissingDependencyError(VibrogymError, ModuleNotFoundError):
+    """An optional dependency (an extra such as ``rl`` or ``ray``) is not installed."""
 
 
 def check_range(name: str, value, low: float, high: float, unit: str = "") -> float:
@@ -47,9 +67,10 @@ def check_choice(name: str, value, allowed) -> str:
 
 
 def check_keys(name: str, mapping: dict, allowed) -> None:
-    """Raise :class:`TypeError` naming unknown keys of ``mapping`` (like unknown kwargs)."""
+    """Raise :class:`OptionError` (a ``TypeError``, like unknown kwargs) naming unknown keys
+    of ``mapping``."""
     unknown = set(mapping) - set(allowed)
     if unknown:
-        raise TypeError(
+        raise OptionError(
             f"{name}: unknown key(s) {sorted(unknown)}; allowed keys are {sorted(allowed)}"
         )

@@ -40,7 +40,7 @@ from typing import Any
 
 import yaml
 
-from vibrogym.errors import ParameterError
+from vibrogym.errors import InputFileError, OptionError, ParameterError
 
 ALGOS = ("ppo", "sac", "td3", "recurrent_ppo")
 DEFAULT_POLICY = {"ppo": "MlpPolicy", "sac": "MlpPolicy", "td3": "MlpPolicy",
@@ -175,7 +175,7 @@ class AgentConfig:
         d = self.to_dict()
         for key, value in changes.items():
             if key not in RESERVED:
-                raise TypeError(f"cannot override {key!r}; overridable fields are {sorted(RESERVED)}")
+                raise OptionError(f"cannot override {key!r}; overridable fields are {sorted(RESERVED)}")
             d[key] = value
         return from_dict(self.algo, self.env_id, d, self.source)
 
@@ -300,7 +300,7 @@ def load_config(algo: str, env_id: str, path: str | Path | None = None) -> Agent
     check_env_id(env_id)
     path = Path(path) if path is not None else CONFIG_DIR / f"{algo}.yml"
     if not path.is_file():
-        raise FileNotFoundError(f"config file {str(path)!r} does not exist")
+        raise InputFileError(f"config file {str(path)!r} does not exist")
     with open(path, encoding="utf-8") as f:
         try:
             data = yaml.safe_load(f)

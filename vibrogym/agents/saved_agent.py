@@ -239,7 +239,13 @@ class SavedAgent:
             raise AgentFormatError(f"{what}: it was trained with normalisation but {NORM_FILE} is missing")
         config = {}
         if (p / CONFIG_FILE).is_file():
-            config = yaml.safe_load((p / CONFIG_FILE).read_text(encoding="utf-8")) or {}
+            try:
+                config = yaml.safe_load((p / CONFIG_FILE).read_text(encoding="utf-8")) or {}
+            except (yaml.YAMLError, UnicodeDecodeError) as exc:
+                first = str(exc).splitlines()[0]
+                raise AgentFormatError(f"{what}: {CONFIG_FILE} is not valid YAML ({first})") from None
+            if not isinstance(config, dict):
+                raise AgentFormatError(f"{what}: {CONFIG_FILE} is not a mapping")
         return cls(p, meta["algo"], meta["env_id"], meta["env_version"], dict(meta["env_kwargs"]),
                    int(meta["num_timesteps"]), meta["seed"], dict(meta["metrics"]), config, meta)
 
@@ -256,7 +262,13 @@ class SavedAgent:
         """Unpickle and return the SB3 model (trusted agents only, see the module warning)."""
         from vibrogym.agents.train import algo_class
 
-        model = algo_class(self.algo).load(self.path / MODEL_FILE, env=env, device=device)
+        try:
+            model = algo_class(self.algo).load(self.path / MODEL_FILE, env=env, device=device)
+        except Exception as exc:  # noqa: BLE001  (any failure to read the file is the file's)
+            raise AgentFormatError(
+                f"{str(self.path)!r}: {MODEL_FILE} cannot be loaded as a {self.algo} model "
+                f"(agent.json's algo) - truncated, or saved by another algorithm? "
+                f"({type(exc).__name__}: {exc})") from exc
         obs_shape, act_shape = tuple(self.metadata["observation_shape"]), tuple(self.metadata["action_shape"])
         if model.observation_space.shape != obs_shape or model.action_space.shape != act_shape:
             raise AgentFormatError(f"{str(self.path)!r}: model spaces {model.observation_space.shape}/"

@@ -38,7 +38,7 @@ from vibrogym.agents.hyperparams import AgentConfig, check_algo
 from vibrogym.agents.saved_agent import (AgentController, AgentFormatError, ObsNormalization,
                                          SavedAgent, is_agent_dir, save_agent)
 from vibrogym.agents.sb3_vec_env import make_sb3_vec_env
-from vibrogym.errors import ParameterError
+from vibrogym.errors import InputFileError, ParameterError
 from vibrogym.rollout import Episode, rollout
 
 
@@ -190,12 +190,12 @@ def _load_checkpoint(config: AgentConfig, resume: Path, venv, tb_dir):
     elif resume.is_file() and resume.suffix == ".zip":
         norm_path = _checkpoint_sibling(resume, "vecnormalize")
         if config.normalize and norm_path is None:
-            raise FileNotFoundError(f"resume: no VecNormalize statistics beside {str(resume)!r} "
+            raise InputFileError(f"resume: no VecNormalize statistics beside {str(resume)!r} "
                                     "(expected <prefix>_vecnormalize_<steps>_steps.pkl)")
         env = VecNormalize.load(str(norm_path), venv) if norm_path is not None else venv
         zip_path = resume
     else:
-        raise FileNotFoundError(f"resume: {str(resume)!r} is neither a checkpoint .zip nor an agent directory")
+        raise InputFileError(f"resume: {str(resume)!r} is neither a checkpoint .zip nor an agent directory")
     try:
         model = cls.load(zip_path, env=env, device="cpu", tensorboard_log=str(tb_dir))
     except (ValueError, KeyError, TypeError) as exc:
@@ -228,7 +228,15 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
     progress : show SB3's progress bar (needs tqdm and rich).
     checkpoint_freq : env steps between checkpoints (default ``total_steps // 5``; 0: none).
     eval_settings : the fixed evaluation scenario and frequency (default: the env's default
-        scenario, seed 0, ``total_steps // 5``).
+        scenario, seed 0, ``total_steps // 5``). Both periods are floored at one update
+        cycle (:func:`floor_frequency`).
+
+    Raises
+    ------
+    ParameterError
+        For a budget that trains nothing (:func:`check_budget`): below one PPO rollout, or
+        not above SAC / TD3's ``learning_starts``. PPO budgets are rounded up to whole
+        rollouts (SB3 collects nothing less).
     metrics_fn : ``f(episode, env) -> dict`` replacing :func:`default_metrics`.
     torch_threads : torch intra-op threads during training (restored afterwards; None: leave
         torch's default). The default 1 is much faster for these small networks: with the
@@ -248,14 +256,54 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
         torch.set_num_threads(previous_threads)
 
 
+ON_POLICY = ("ppo", "recurrent_ppo")
+#: SB3's default ``n_steps`` of PPO (env steps per copy and rollout) when a config has none.
+SB3_DEFAULT_N_STEPS = 2048
+
+
+def rollout_steps(config: AgentConfig) -> int:
+    """Env steps of one model update cycle: ``n_steps * n_envs`` for PPO / recurrent PPO
+    (SB3 always collects whole rollouts), ``n_envs`` for SAC / TD3 (one vector step)."""
+    if config.algo in ON_POLICY:
+        return int(config.algo_kwargs.get("n_steps", SB3_DEFAULT_N_STEPS)) * config.n_envs
+    return config.n_envs
+
+
+def check_budget(config: AgentConfig, total: int) -> int:
+    """The env steps SB3 will run for a budget of ``total`` (rounded up to whole rollouts),
+    or a :class:`~vibrogym.errors.ParameterError` for a budget that cannot train anything:
+    below one PPO rollout, or not above SAC / TD3's ``learning_starts``."""
+    if total < 1:
+        raise ParameterError(f"total_steps = {total} must be a positive number of env steps")
+    unit = rollout_steps(config)
+    if config.algo in ON_POLICY and total < unit:
+        raise ParameterError(
+            f"total_steps = {total} is less than one {config.algo} rollout (n_steps "
+            f"{unit // config.n_envs} x n_envs {config.n_envs} = {unit} env steps); give at "
+            f"least {unit}, or lower n_steps / n_envs in the config")
+    starts = int(config.algo_kwargs.get("learning_starts", 100))
+    if config.algo not in ON_POLICY and total <= starts:
+        raise ParameterError(
+            f"total_steps = {total} does not exceed {config.algo}'s learning_starts = "
+            f"{starts}: the policy would never be updated; give more steps or lower "
+            f"learning_starts in the config")
+    return -(-total // unit) * unit
+
+
+def floor_frequency(freq: int, config: AgentConfig) -> int:
+    """A checkpoint / evaluation period (env steps) floored at one update cycle
+    (:func:`rollout_steps`: more often would save or score the same weights); 0 stays 0."""
+    return 0 if freq == 0 else max(int(freq), rollout_steps(config))
+
+
 def _train(config, output_dir, *, seed, total_steps, resume, progress, checkpoint_freq,
            eval_settings, metrics_fn, verbose, name) -> TrainResult:
     t0 = time.perf_counter()
     out = Path(output_dir)
     logs = out / "logs"
     total = int(config.n_timesteps if total_steps is None else total_steps)
-    if total < 1:
-        raise ParameterError(f"total_steps = {total} must be a positive number of env steps")
+    if resume is None:
+        check_budget(config, total)
     if seed is None:
         seed = int(np.random.SeedSequence().entropy % (2**31 - 1))
     seed = int(seed)
@@ -279,8 +327,9 @@ def _train(config, output_dir, *, seed, total_steps, resume, progress, checkpoin
     if settings.env_kwargs is None:
         settings = dataclasses.replace(settings, env_kwargs=dict(config.env_kwargs))
     if eval_settings is None:
-        settings.freq = max(total // 5, 1)
-    ckpt = max(total // 5, 1) if checkpoint_freq is None else int(checkpoint_freq)
+        settings.freq = total // 5
+    settings.freq = floor_frequency(settings.freq, config)
+    ckpt = floor_frequency(total // 5 if checkpoint_freq is None else checkpoint_freq, config)
     eval_cb = EvalCallback(config.env_id, settings, metrics_fn, verbose)
     callbacks: list[BaseCallback] = [eval_cb]
     if ckpt > 0:
@@ -312,5 +361,6 @@ def _train(config, output_dir, *, seed, total_steps, resume, progress, checkpoin
                        metrics, eval_cb.history, model)
 
 
-__all__ = ["EvalCallback", "EvalSettings", "TrainResult", "algo_class", "default_metrics",
-           "evaluate_model", "is_agent_dir", "model_kwargs", "train", "AgentFormatError"]
+__all__ = ["EvalCallback", "EvalSettings", "TrainResult", "algo_class", "check_budget",
+           "default_metrics", "evaluate_model", "floor_frequency", "is_agent_dir",
+           "model_kwargs", "rollout_steps", "train", "AgentFormatError"]

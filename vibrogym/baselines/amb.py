@@ -415,14 +415,15 @@ def hammerstein_controller(env, method: str, *, kp: float = 2.7e4, ki: float = 5
 
 
 @register("hammerstein_inverse", "force-domain PID with integral action + inverse of the "
-                                 "magnet force law (standard method, thesis 5.2)", env_ids=AMB)
+                                 "magnet force law (standard method, thesis 5.2)", env_ids=AMB,
+          forwards=(hammerstein_controller,), fixed=("method",))
 def _hammerstein_inverse(env, *, cancel_internal: bool = True, **options):
     return _wrap(env, hammerstein_controller(env, "inverse", **options), cancel_internal)
 
 
 @register("hammerstein_integrating", "force-domain PID with integral action + integrating "
                                      "linearization di/dt = (v - f_x dx/dt) / f_i (thesis 5.2)",
-          env_ids=AMB)
+          env_ids=AMB, forwards=(hammerstein_controller,), fixed=("method",))
 def _hammerstein_integrating(env, *, cancel_internal: bool = True, **options):
     return _wrap(env, hammerstein_controller(env, "integrating", **options), cancel_internal)
 

@@ -2,42 +2,124 @@
 
 ``make(name, env, **options)`` designs a controller from what the env publishes (its design
 model, sample time, action scale, reward weights and nominal noise levels), never from the
-simulator's hidden state. ``available(env)`` lists the names that apply to an env.
+simulator's hidden state. ``available(env)`` lists the names that apply to an env;
+``option_defaults(name, env)`` the options a baseline takes, which ``make`` checks before designing.
+
+Controllers of your own (docs/plugins.md) register with :func:`register` in a module that
+is either named on the command line (``--plugin my.module``, :func:`load_plugin`) or
+advertised by an installed package in the entry-point group ``vibrogym.controllers``
+(:data:`ENTRY_POINT_GROUP`). Both are imported in every worker process of a benchmark
+too: :func:`load_plugin` records its modules in the environment variable
+``VIBROGYM_PLUGINS``, which the workers inherit.
 """
 
 from __future__ import annotations
 
 import difflib
+import importlib
+import inspect
+import os
+import sys
 from dataclasses import dataclass
+from importlib.metadata import entry_points
 from typing import Callable
 
 import numpy as np
 
 from vibrogym.baselines.base import BaseController, ControllerWrapper
-from vibrogym.errors import ParameterError
+from vibrogym.errors import OptionError, ParameterError
+
+#: Entry-point group whose entries (a module, or a builder function) add controllers.
+ENTRY_POINT_GROUP = "vibrogym.controllers"
+#: Environment variable listing ``--plugin`` modules (comma-separated) for worker processes.
+PLUGINS_ENV = "VIBROGYM_PLUGINS"
+#: In ``forwards``: the builder passes its remaining options to ``env.design_model``.
+DESIGN_MODEL = "design_model"
 
 
 @dataclass(frozen=True)
 class BaselineSpec:
     """One registered baseline: its builder ``builder(env_unwrapped, **options)``, a one-line
-    description and the env ids it applies to (``None``: every env)."""
+    description, the env ids it applies to (``None``: every env), and where a builder with
+    ``**options`` forwards them (``forwards``: callables whose keyword parameters with
+    defaults are options too, or :data:`DESIGN_MODEL`; ``fixed``: names the builder sets
+    itself)."""
 
     name: str
     builder: Callable
     description: str
     env_ids: tuple[str, ...] | None = None
+    forwards: tuple = ()
+    fixed: tuple[str, ...] = ()
 
 
 _REGISTRY: dict[str, BaselineSpec] = {}
 
 
-def register(name: str, description: str, env_ids=None):
-    """Decorator registering a baseline builder under ``name``."""
+def register(name: str, description: str, env_ids=None, *, forwards=(), fixed=()):
+    """Decorator registering a baseline builder ``builder(env, **options)`` under ``name``.
+
+    Parameters
+    ----------
+    name : the baseline's name (leaderboard label, ``--controller`` value).
+    description : one line for ``vibrogym list``.
+    env_ids : the env ids it applies to (default: every env).
+    forwards : where a builder with ``**options`` passes them on: callables (their keyword
+        parameters with defaults become options) or :data:`DESIGN_MODEL`. Without it, the
+        options of a builder with ``**options`` are not checked before the design.
+    fixed : option names the builder sets itself (refused as options).
+    """
     def wrap(builder):
         _REGISTRY[name] = BaselineSpec(name, builder, description,
-                                       None if env_ids is None else tuple(env_ids))
+                                       None if env_ids is None else tuple(env_ids),
+                                       tuple(forwards), tuple(fixed))
         return builder
     return wrap
+
+
+def _keyword_defaults(fn, skip_first: bool) -> tuple[dict, bool]:
+    """Keyword parameters of ``fn`` that have defaults, and whether it takes ``**kwargs``."""
+    params = list(inspect.signature(fn).parameters.values())
+    if skip_first and params and params[0].kind != params[0].VAR_KEYWORD:
+        params = params[1:]  # the env
+    out = {p.name: p.default for p in params
+           if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+           and p.default is not p.empty and p.name not in ("self", "cls", "env")}
+    return out, any(p.kind == p.VAR_KEYWORD for p in params)
+
+
+def option_defaults(name: str, env=None) -> dict | None:
+    """The options of baseline ``name`` with their defaults (None: not checkable, the
+    builder takes ``**options`` it does not declare). Design-model options (the builder
+    ``forwards`` :data:`DESIGN_MODEL`) are included when ``env`` is given."""
+    spec = _spec(name)
+    out, open_ended = _keyword_defaults(spec.builder, skip_first=True)
+    if open_ended and not spec.forwards:
+        return None
+    for target in spec.forwards:
+        if target == DESIGN_MODEL:
+            if env is not None:
+                out.update(env.unwrapped.design_options())
+            continue
+        more, open_ended = _keyword_defaults(target, skip_first=False)
+        out.update(more)
+    for key in spec.fixed:
+        out.pop(key, None)
+    return out
+
+
+def check_options(name: str, env, opts: dict) -> None:
+    """Raise :class:`~vibrogym.errors.OptionError` naming options that baseline ``name``
+    does not take on ``env`` (with close matches and the allowed names)."""
+    allowed = option_defaults(name, env)
+    if allowed is None:
+        return
+    unknown = sorted(set(opts) - set(allowed))
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], list(allowed), n=2)
+        hint = f" (did you mean {', '.join(close)}?)" if close else ""
+        raise OptionError(f"baseline {name!r}: unknown option(s) {unknown}{hint}; it takes "
+                          f"{sorted(allowed) or 'no options'}")
 
 
 def _env_id(env) -> str | None:
@@ -59,25 +141,39 @@ def describe() -> dict[str, BaselineSpec]:
     return dict(_REGISTRY)
 
 
+def _spec(name: str) -> BaselineSpec:
+    """The registered spec of ``name``, or a ParameterError with close matches."""
+    _load_builtin()
+    if name not in _REGISTRY:
+        close = difflib.get_close_matches(name, list(_REGISTRY), n=3)
+        hint = f"; did you mean {', '.join(close)}?" if close else ""
+        raise ParameterError(f"baseline {name!r} is not one of {sorted(_REGISTRY)}{hint} "
+                             f"(a controller of your own: --plugin MODULE, docs/plugins.md)")
+    return _REGISTRY[name]
+
+
+def check(name: str, env, opts: dict | None = None) -> BaselineSpec:
+    """Everything :func:`make` checks before designing: the name is registered, applies to
+    ``env`` (an env instance), and takes ``opts``. Returns the spec."""
+    if isinstance(env, str):
+        raise TypeError(f"env must be an env instance, e.g. gymnasium.make({env!r}), not a string")
+    spec = _spec(name)
+    env_id = _env_id(env)
+    if spec.env_ids is not None and env_id not in spec.env_ids:
+        raise ParameterError(f"baseline {name!r} applies to {list(spec.env_ids)}, not {env_id!r}")
+    check_options(name, env, opts or {})
+    return spec
+
+
 def make(name: str, env, **options) -> BaseController:
     """Design the baseline ``name`` for ``env`` (a Gymnasium env made with ``gymnasium.make``).
 
     Raises :class:`~vibrogym.errors.ParameterError` for an unknown name (with close matches)
-    or a baseline that does not apply to the env; unknown options raise ``TypeError``.
+    or a baseline that does not apply to the env, :class:`~vibrogym.errors.OptionError` (a
+    ``TypeError``) for options it does not take (:func:`check`).
     """
-    _load_builtin()
-    if isinstance(env, str):
-        raise TypeError(f"env must be an env instance, e.g. gymnasium.make({env!r}), not a string")
-    if name not in _REGISTRY:
-        close = difflib.get_close_matches(name, list(_REGISTRY), n=3)
-        hint = f"; did you mean {', '.join(close)}?" if close else ""
-        raise ParameterError(f"baseline {name!r} is not one of {sorted(_REGISTRY)}{hint}")
-    spec = _REGISTRY[name]
-    env_id = _env_id(env)
-    if spec.env_ids is not None and env_id not in spec.env_ids:
-        raise ParameterError(f"baseline {name!r} applies to {list(spec.env_ids)}, not {env_id!r}")
-    controller = spec.builder(env.unwrapped, **options)
-    return controller
+    spec = check(name, env, options)
+    return spec.builder(env.unwrapped, **options)
 
 
 class LatestSample(ControllerWrapper):
@@ -98,12 +194,52 @@ def windowed(env, controller: BaseController, n_outputs: int) -> BaseController:
     return controller
 
 
+def load_plugin(module: str) -> None:
+    """Import ``module`` (dotted path; it registers its controllers with :func:`register`)
+    and record it in ``VIBROGYM_PLUGINS`` so that worker processes import it as well.
+
+    The working directory is searched after the installed packages, as for ``python -m``.
+    Raises :class:`~vibrogym.errors.ParameterError` when the module itself cannot be found;
+    errors raised while importing it (bugs in the plugin) propagate unchanged.
+    """
+    if os.getcwd() not in sys.path:
+        sys.path.append(os.getcwd())
+    try:
+        importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        if exc.name is None or not (module == exc.name or module.startswith(exc.name + ".")):
+            raise  # the plugin imports something that is missing: its own error
+        raise ParameterError(f"--plugin {module!r}: no module named {exc.name!r} (a dotted "
+                             f"module path importable from the working directory or an "
+                             f"installed package, not a file name)") from None
+    listed = [m for m in os.environ.get(PLUGINS_ENV, "").split(",") if m]
+    if module not in listed:
+        os.environ[PLUGINS_ENV] = ",".join([*listed, module])
+
+
+def _load_entry_points() -> None:
+    """Load the ``vibrogym.controllers`` entry points: a module registers on import; a
+    builder function is registered under the entry point's name (description: the first
+    line of its docstring; ``env_ids``: its ``env_ids`` attribute, if any)."""
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        obj = ep.load()
+        if callable(obj) and ep.name not in _REGISTRY:
+            doc = (inspect.getdoc(obj) or ep.value).splitlines()[0]
+            register(ep.name, doc, getattr(obj, "env_ids", None))(obj)
+
+
 _LOADED = False
 
 
 def _load_builtin():
-    """Import the modules that register the built-in baselines (once)."""
+    """Import the built-in baselines, the entry-point plugins and the ``VIBROGYM_PLUGINS``
+    modules (once per process)."""
     global _LOADED
     if not _LOADED:
         _LOADED = True
         from vibrogym.baselines import adaptive, amb, structural  # noqa: F401
+
+        _load_entry_points()
+        for module in os.environ.get(PLUGINS_ENV, "").split(","):
+            if module:
+                load_plugin(module)

@@ -12,7 +12,7 @@ import numpy as np
 from vibrogym.baselines.base import BaseController
 from vibrogym.baselines.lqg import LQGController
 from vibrogym.baselines.pole_placement import PolePlacementController
-from vibrogym.baselines.registry import register, windowed
+from vibrogym.baselines.registry import DESIGN_MODEL, register, windowed
 from vibrogym.errors import ParameterError, check_range
 
 STRUCTURES = ("vibrogym/InvertedL-v0", "vibrogym/ViscoelasticBeam-v0")
@@ -30,7 +30,8 @@ class OpenLoop(BaseController):
         return np.zeros(shape, dtype=np.float32)
 
 
-@register("open_loop", "zero action (uncontrolled plant)")
+@register("open_loop", "zero action: the plant as it comes (the bare structure; on the AMB "
+                       "the rig's internal PD, which the env closes by default)")
 def _open_loop(env):
     return OpenLoop(env.action_space.shape)
 
@@ -55,7 +56,7 @@ def _design_setup(env, model_options: dict, disturbance_std, sensor_std, sampled
 
 
 @register("lqg", "discrete LQG (LQR + steady-state Kalman) on the env's design model, "
-                 "weights from the reward", env_ids=STRUCTURES)
+                 "weights from the reward", env_ids=STRUCTURES, forwards=(DESIGN_MODEL,))
 def _lqg(env, *, disturbance_std=None, sensor_std=None, control_weight_scale: float = 1.0,
          integral_rows=None, **model_options):
     """LQG with the reward's weights; ``control_weight_scale`` multiplies R (e.g. the thesis's
@@ -74,7 +75,7 @@ def _lqg(env, *, disturbance_std=None, sensor_std=None, control_weight_scale: fl
 # loop); the thesis uses LQG there.
 @register("pole_placement", "observer-based state feedback, multi-input pole placement "
                             "(thesis 5.1) with G0 optimised for the reward's LQ cost",
-          env_ids=("vibrogym/InvertedL-v0",))
+          env_ids=("vibrogym/InvertedL-v0",), forwards=(DESIGN_MODEL,))
 def _pole_placement(env, *, damping: float = 0.2, observer_speedup: float = 1.0,
                     observer_damping: float = 0.5, method: str = "optimal", **model_options):
     """Poles: the design model's natural frequencies with damping ratio ``damping``;
@@ -134,7 +135,7 @@ def _rate_ctrl(env, gain, tf, n_outputs):
 
 @register("rate_feedback", "collocated rate feedback u = -g dy/dt per actuator/sensor pair, "
                            "gain chosen for the best damped design-model loop",
-          env_ids=STRUCTURES)
+          env_ids=STRUCTURES, forwards=(DESIGN_MODEL,))
 def _rate_feedback(env, *, gain=None, tf: float | None = None, n_gains: int = 61,
                    **model_options):
     """``u_i = -g s / (tf s + 1) y_i`` (:class:`~vibrogym.baselines.pid.RateFeedbackController`,

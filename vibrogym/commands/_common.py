@@ -1,16 +1,34 @@
-"""Helpers shared by the CLI subcommands."""
+"""Helpers shared by the CLI subcommands: argument types, option parsing, output paths."""
 
 from __future__ import annotations
 
+import argparse
 import difflib
+import sqlite3
+from pathlib import Path
 
-import gymnasium as gym
+from vibrogym.errors import InputFileError, ParameterError
 
-from vibrogym.errors import ParameterError
+#: Seeds are unsigned 32-bit integers (what ``numpy.random.SeedSequence`` and Gymnasium take).
+SEED_MAX = 2**32 - 1
+
+
+def seed(text: str) -> int:
+    """argparse ``type`` of a seed: an integer in [0, 2**32 - 1]."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer seed") from None
+    if not 0 <= value <= SEED_MAX:
+        raise argparse.ArgumentTypeError(f"seed {value} is outside the allowed range "
+                                         f"[0, {SEED_MAX}]")
+    return value
 
 
 def check_env_id(env_id: str) -> str:
     """The env id if registered, else a :class:`ParameterError` with close matches."""
+    import gymnasium as gym
+
     import vibrogym  # noqa: F401  (registers the envs)
 
     if env_id not in gym.registry:
@@ -21,18 +39,68 @@ def check_env_id(env_id: str) -> str:
     return env_id
 
 
-def parse_options(pairs: list[str] | None) -> dict:
-    """``["key=value", ...]`` -> dict; values parsed as YAML scalars (numbers, booleans)."""
+def env_scenarios(env_id: str) -> list[str]:
+    """The named scenarios of a registered env (its module's ``SCENARIOS``)."""
+    import importlib
+
+    from vibrogym.envs import ENV_IDS
+
+    module = importlib.import_module(ENV_IDS[env_id][0].split(":")[0])
+    return sorted(getattr(module, "SCENARIOS", {}))
+
+
+def parse_options(pairs: list[str] | None, flag: str = "--option") -> dict:
+    """``["key=value", ...]`` -> dict; each value parsed by ``yaml.safe_load`` (numbers,
+    booleans, lists, mappings; never code). Dashes in keys become underscores."""
     import yaml
 
     out = {}
     for pair in pairs or []:
-        if "=" not in pair:
-            raise ParameterError(f"--option {pair!r} must look like key=value")
-        key, value = pair.split("=", 1)
-        out[key.strip().replace("-", "_")] = yaml.safe_load(value)
+        key, sep, value = pair.partition("=")
+        key = key.strip().replace("-", "_")
+        if not sep or not key.isidentifier():
+            raise ParameterError(f"{flag} {pair!r} must look like key=value (key a name)")
+        try:
+            out[key] = yaml.safe_load(value)
+        except yaml.YAMLError as exc:
+            first = str(exc).splitlines()[0]
+            raise ParameterError(f"{flag} {pair!r}: the value {value!r} is not valid YAML "
+                                 f"({first})") from None
     return out
 
 
 def default_store(suite: str) -> str:
     return f"results/{suite}.sqlite"
+
+
+def output_file(path, flag: str = "--output") -> Path:
+    """``path`` as a file to write: refuses a directory or a parent that is a file, creates
+    missing parent directories."""
+    p = Path(path)
+    if p.is_dir():
+        raise InputFileError(f"{flag} {str(path)!r} is a directory; name a file in it")
+    for parent in p.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise InputFileError(f"{flag} {str(path)!r}: {str(parent)!r} is a file, "
+                                     f"not a directory")
+            break
+    p.parent.mkdir(parents=True, exist_ok=True)
+    return p
+
+
+def open_store(path, *, must_exist: bool, flag: str = "--store"):
+    """A :class:`~vibrogym.evaluation.store.ResultStore` at ``path``, or an
+    :class:`~vibrogym.errors.InputFileError` naming the flag (missing when ``must_exist``,
+    a directory, a parent that is a file, a file that is not an SQLite database)."""
+    from vibrogym.evaluation.store import ResultStore
+
+    p = Path(path)
+    if must_exist and not p.exists():
+        raise InputFileError(f"{flag} {str(path)!r} does not exist (run `vibrogym bench` first)")
+    p = output_file(p, flag)
+    try:
+        return ResultStore(p)
+    except sqlite3.DatabaseError as exc:
+        raise InputFileError(f"{flag} {str(path)!r} is not a vibrogym results database "
+                             f"({exc})") from None

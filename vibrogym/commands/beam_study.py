@@ -8,6 +8,7 @@ env). See :mod:`vibrogym.evaluation.beam_study`.
 
 from __future__ import annotations
 
+from vibrogym.commands._common import seed
 from vibrogym.errors import check_range
 
 
@@ -22,7 +23,7 @@ def add_parser(sub):
                    choices=["method1", "method2", "subspace"], help="reduced models")
     p.add_argument("--r2", type=float, nargs="+", default=[1.0, 0.1, 0.01],
                    help="measurement-noise intensities R2 (microstrain^2)")
-    p.add_argument("--seed", type=int, default=0, help="env seed (sensor noise)")
+    p.add_argument("--seed", type=seed, default=0, help="env seed (sensor noise)")
     p.add_argument("--episode-length-s", type=float, default=5.0, help="episode length (s)")
     p.add_argument("--n-freq", type=int, default=1500,
                    help="log-spaced frequencies from 1 rad/s to Nyquist (plus peak bands)")

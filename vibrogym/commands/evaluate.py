@@ -1,12 +1,21 @@
-"""``vibrogym evaluate``: score one controller (baseline name or saved agent) on seeded episodes."""
+"""``vibrogym evaluate``: score one controller (baseline name or saved agent) on seeded episodes.
+
+``--scenario`` is a named scenario of the env (``impulse`` ...) or a scenario of a bundled
+suite (``unbalance_3000rpm`` of ``standard``; ``SUITE:NAME`` picks one suite's version of a
+name several define). A suite scenario brings its suite entry's ``env_kwargs`` and episode
+length, so the numbers are those of the suite's leaderboard row. ``--scenario-option
+key=value`` adds or overrides scenario options (values read as YAML: numbers, lists ...).
+"""
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
 
-from vibrogym.commands._common import check_env_id, parse_options
+from vibrogym.commands._common import check_env_id, env_scenarios, parse_options, seed
 from vibrogym.errors import ParameterError
+
+SHOWN = ("return", "lq_cost", "settling_time_s", "u_peak", "u_saturated_fraction")
 
 
 def add_parser(sub):
@@ -16,45 +25,114 @@ def add_parser(sub):
     p.add_argument("--env", required=True, help="env id, e.g. vibrogym/InvertedL-v0")
     p.add_argument("--controller", required=True,
                    help="baseline name (see `vibrogym list`) or a saved agent directory")
-    p.add_argument("--scenario", default=None, help="named scenario of the env (default: its default)")
-    p.add_argument("--seeds", type=int, nargs="+", default=[0])
-    p.add_argument("--episode-length-s", type=float, default=None)
+    p.add_argument("--scenario", default=None,
+                   help="a named scenario of the env, or of a bundled suite's entry for the env "
+                        "(e.g. unbalance_3000rpm; SUITE:NAME to choose the suite); default: the "
+                        "env's default scenario")
+    p.add_argument("--scenario-option", action="append", metavar="KEY=VALUE",
+                   help="scenario option added to / overriding the scenario's, e.g. "
+                        "--scenario-option speed_rpm=3000 (repeatable; value read as YAML)")
+    p.add_argument("--seeds", type=seed, nargs="+", default=[0], metavar="SEED",
+                   help="episode seeds (sensor noise, random starts), one row each (default: 0)")
+    p.add_argument("--episode-length-s", type=float, default=None,
+                   help="episode length in s (default: the suite scenario's, else the env's)")
     p.add_argument("--option", action="append", metavar="KEY=VALUE",
                    help="baseline design option, e.g. --option control_weight_scale=10 (repeatable)")
+    p.add_argument("--plugin", action="append", default=[], metavar="MODULE",
+                   help="import MODULE first: it registers controllers of your own "
+                        "(docs/plugins.md; repeatable)")
     return p
 
 
-def run(args) -> int:
-    from vibrogym.evaluation.runner import run_job
-    from vibrogym.evaluation.suites import ControllerSpec, Job
+def suite_scenarios(env_id: str, name: str) -> list:
+    """``(suite name, entry, scenario)`` of every bundled suite whose entry for ``env_id``
+    defines scenario ``name`` (``SUITE:NAME`` looks in that suite only)."""
+    from vibrogym.evaluation.suites import available_suites, load_suite
 
-    env_id = check_env_id(args.env)
-    options = parse_options(args.option)
+    suite_name, _, scen = name.rpartition(":")
+    names = [suite_name] if suite_name else available_suites()
+    found = []
+    for s in names:
+        suite = load_suite(s, env_ids=None)
+        for entry in suite.entries:
+            for sc in entry.scenarios:
+                if entry.env_id == env_id and sc.name == scen:
+                    found.append((suite.name, entry, sc))
+    return found
+
+
+def resolve_scenario(env_id: str, name: str | None, extra: dict):
+    """``(label, options, env_kwargs, episode_length_s)`` of ``--scenario`` (see the module
+    docstring); an env's own named scenario wins over a suite's of the same name."""
+    from vibrogym.evaluation.suites import canonical_json
+
+    if name is None:
+        return "default", dict(extra), {}, None
+    named = env_scenarios(env_id)
+    if ":" not in name and name in named:
+        return name, {"name": name, **extra}, {}, None
+    found = suite_scenarios(env_id, name)
+    if not found:
+        raise ParameterError(f"--scenario {name!r} is not one of the env's {named} or a "
+                             f"bundled suite's scenarios for {env_id} (see `vibrogym list`)")
+    configs = {canonical_json([e.env_kwargs, sc.options, sc.episode_length_s or e.episode_length_s])
+               for _, e, sc in found}
+    if len(configs) > 1:
+        choices = ", ".join(f"{s}:{sc.name}" for s, _, sc in found)
+        raise ParameterError(f"--scenario {name!r} differs between suites; choose one of {choices}")
+    suite, entry, sc = found[0]
+    return (f"{suite}:{sc.name}", {**sc.options, **extra}, dict(entry.env_kwargs),
+            sc.episode_length_s or entry.episode_length_s)
+
+
+def _controller_spec(args, options):
+    from vibrogym.evaluation.suites import ControllerSpec
+
     if Path(args.controller).is_dir():
-        from vibrogym.agents.saved_agent import SavedAgent
-
-        SavedAgent.load(args.controller)  # refuses anything that is not a saved agent
         if options:
             raise ParameterError(f"--option {sorted(options)} applies to baselines; a saved "
                                  f"agent takes no design options")
-        spec = ControllerSpec(label=Path(args.controller).name, agent=str(Path(args.controller).resolve()))
-    else:
-        spec = ControllerSpec(label=args.controller, baseline=args.controller, options=options)
-    shown = ("return", "lq_cost", "settling_time_s", "u_peak", "u_saturated_fraction")
-    print(f"{env_id} / {args.scenario or 'default'} / {spec.label}")
-    print("seed  " + "  ".join(f"{k:>20s}" for k in shown) + "  attenuation (dB, mode/sensor)")
-    for seed in args.seeds:
-        job = Job(suite="evaluate", env_id=env_id, scenario=args.scenario or "default",
-                  controller=spec.label, seed=seed,
-                  scenario_options={"name": args.scenario} if args.scenario else {},
-                  controller_spec=spec, episode_length_s=args.episode_length_s)
+        path = str(Path(args.controller).resolve())
+        return ControllerSpec(label=Path(args.controller).name, agent=path)
+    return ControllerSpec(label=args.controller, baseline=args.controller, options=options)
+
+
+def _row(seed_: int, metrics: dict) -> str:
+    cells = []
+    for k in SHOWN:
+        v = metrics.get(k, math.nan)
+        cells.append(f"{'did not settle':>20s}" if k == "settling_time_s" and math.isinf(v)
+                     else f"{v:20.4g}")
+    att = {k.replace("_attenuation_db_", "/"): round(v, 1) for k, v in metrics.items()
+           if "_attenuation_db_" in k}
+    return f"{seed_:<4d}  " + "  ".join(cells) + f"  {att}"
+
+
+def run(args) -> int:
+    from vibrogym.baselines import load_plugin
+    from vibrogym.evaluation.preflight import check_jobs
+    from vibrogym.evaluation.runner import run_job
+    from vibrogym.evaluation.suites import Job
+
+    for module in args.plugin:
+        load_plugin(module)
+    env_id = check_env_id(args.env)
+    options = parse_options(args.option)
+    extra = parse_options(args.scenario_option, flag="--scenario-option")
+    label, scenario_options, env_kwargs, length = resolve_scenario(env_id, args.scenario, extra)
+    spec = _controller_spec(args, options)
+    jobs = [Job(suite="evaluate", env_id=env_id, scenario=label, controller=spec.label, seed=s,
+                scenario_options=scenario_options, controller_spec=spec,
+                episode_length_s=args.episode_length_s or length, env_kwargs=env_kwargs)
+            for s in args.seeds]
+    check_jobs(jobs)  # nothing is printed before a bad name, option or agent is reported
+    for i, job in enumerate(jobs):
         metrics, _, _ = run_job(job)
-        cells = []
-        for k in shown:
-            v = metrics.get(k, math.nan)
-            cells.append(f"{'did not settle':>20s}" if k == "settling_time_s" and math.isinf(v)
-                         else f"{v:20.4g}")
-        att = {k.replace("_attenuation_db_", "/"): round(v, 1) for k, v in metrics.items()
-               if "_attenuation_db_" in k}
-        print(f"{seed:<4d}  " + "  ".join(cells) + f"  {att}")
+        if i == 0:  # after the first design too: a failing design prints no table
+            print(f"{env_id} / {label} / {spec.label}")
+            if env_kwargs or extra or job.episode_length_s:
+                print(f"  env_kwargs {env_kwargs}, scenario options {scenario_options}, "
+                      f"episode length {job.episode_length_s or 'default'} s")
+            print("seed  " + "  ".join(f"{k:>20s}" for k in SHOWN) + "  attenuation (dB, mode/sensor)")
+        print(_row(job.seed, metrics))
     return 0

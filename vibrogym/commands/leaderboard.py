@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from vibrogym.errors import ParameterError
+from vibrogym.commands._common import open_store, output_file
 
 
 def add_parser(sub):
@@ -20,17 +18,15 @@ def add_parser(sub):
 
 def run(args) -> int:
     from vibrogym.evaluation.leaderboard import build_tables, to_csv, to_html, to_markdown
-    from vibrogym.evaluation.store import ResultStore
 
-    if not Path(args.store).exists():
-        raise ParameterError(f"--store {args.store!r} does not exist (run `vibrogym bench` first)")
-    with ResultStore(args.store) as store:
+    output = output_file(args.output) if args.output else None
+    with open_store(args.store, must_exist=True) as store:
         tables = build_tables(store, suite=args.suite)
         text = {"markdown": lambda: to_markdown(tables), "csv": lambda: to_csv(tables),
                 "html": lambda: to_html(tables, store)}[args.format]()
-    if args.output:
-        Path(args.output).write_text(text)
-        print(f"wrote {args.output}")
+    if output is not None:
+        output.write_text(text)
+        print(f"wrote {output}")
     else:
         print(text)
     return 0

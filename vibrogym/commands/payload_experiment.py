@@ -21,7 +21,6 @@ Reported per run (noise-free sensor signals, ``info["sensor_true"]``):
 from __future__ import annotations
 
 import argparse
-
 import math
 
 import gymnasium as gym
@@ -31,6 +30,7 @@ import vibrogym  # noqa: F401  (registers the envs)
 from vibrogym.baselines.alqg import ALQGController
 from vibrogym.baselines.lvq_switching import (LVQSwitchingController, _radii, _design_class,
                                               build_table, table_config_from_env)
+from vibrogym.commands._common import seed as seed_type
 from vibrogym.envs.inverted_l import SCENARIOS
 from vibrogym.errors import ParameterError
 from vibrogym.evaluation.metrics import modal_attenuation, settling_time
@@ -152,7 +152,7 @@ def add_parser(sub):
     p.add_argument("--payloads", type=int, nargs="+", default=[10, 20], choices=[10, 20],
                    help="new payloads (g)")
     p.add_argument("--episode-length-s", type=float, default=8.0, help="episode length (s)")
-    p.add_argument("--seed", type=int, default=0, help="env seed (sensor noise)")
+    p.add_argument("--seed", type=seed_type, default=0, help="env seed (sensor noise)")
     p.add_argument("--windows", type=int, nargs="+", default=[512, 256],
                    help="LVQ identification windows R (samples)")
     p.add_argument("--grid", choices=["paper", "reduced"], default="paper",

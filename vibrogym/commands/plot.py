@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
 
+from vibrogym.commands._common import open_store, output_file, seed
 from vibrogym.errors import ParameterError
 
 
@@ -17,18 +19,24 @@ def add_parser(sub):
     p.add_argument("--env", required=True)
     p.add_argument("--scenario", required=True)
     p.add_argument("--controller", required=True)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--output", default="plot.png")
+    p.add_argument("--seed", type=seed, default=0)
+    p.add_argument("--output", default=None,
+                   help="PNG to write (default: beside the store, "
+                        "<store dir>/plots/<env>_<scenario>_<controller>_s<seed>.png)")
     return p
+
+
+def default_output(args) -> Path:
+    """``<store dir>/plots/<env>_<scenario>_<controller>_s<seed>.png`` (safe characters)."""
+    parts = (args.env.split("/")[-1], args.scenario, args.controller, f"s{args.seed}")
+    name = "_".join(re.sub(r"[^A-Za-z0-9.+-]+", "-", x) for x in parts)
+    return Path(args.store).parent / "plots" / f"{name}.png"
 
 
 def run(args) -> int:
     from vibrogym.envs.rendering import new_figure
-    from vibrogym.evaluation.store import ResultStore
 
-    if not Path(args.store).exists():
-        raise ParameterError(f"--store {args.store!r} does not exist (run `vibrogym bench` first)")
-    with ResultStore(args.store) as store:
+    with open_store(args.store, must_exist=True) as store:
         rows = [r for r in store.rows(env_id=args.env, scenario=args.scenario,
                                       controller=args.controller) if r.seed == args.seed]
         if not rows:
@@ -37,6 +45,7 @@ def run(args) -> int:
         if not rows[0].has_series:
             raise ParameterError("that job has no stored time series (run bench with --save-series)")
         series = store.load_series(rows[0].key)
+    output = output_file(args.output or default_output(args))
     y, fs = series["outputs"], float(series["fs"])
     t = np.arange(y.shape[0]) / fs
     fig = new_figure(900, 300 * y.shape[1])
@@ -57,6 +66,6 @@ def run(args) -> int:
             ax.axvline(fk, color="k", ls=":", lw=0.8)
         ax.set_xlabel("frequency (Hz)")
     fig.tight_layout()
-    fig.savefig(args.output)
-    print(f"wrote {args.output}")
+    fig.savefig(output)
+    print(f"wrote {output}")
     return 0

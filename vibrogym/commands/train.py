@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import re
 from pathlib import Path
 
 from vibrogym.agents.hyperparams import ALGOS, check_env_id, load_config, parse_number
+from vibrogym.commands._common import seed as seed_type
 
 
 def _positive_int(name, low=1):
@@ -40,8 +42,9 @@ def add_parser(sub):
                    help="hyper-parameter YAML (default vibrogym/configs/agents/<algo>.yml)")
     p.add_argument("--total-steps", metavar="N", type=_positive_int("--total-steps"), default=None,
                    help="training budget in env steps (default: the config's n_timesteps; "
-                        "with --resume: the total including the checkpoint's steps)")
-    p.add_argument("--seed", metavar="S", type=int, default=None,
+                        "with --resume: the total including the checkpoint's steps); PPO "
+                        "rounds it up to whole rollouts and refuses less than one")
+    p.add_argument("--seed", metavar="S", type=seed_type, default=None,
                    help="random seed (default: drawn from the OS, printed and saved)")
     p.add_argument("--n-envs", metavar="K", type=_positive_int("--n-envs"), default=None,
                    help="parallel env copies (default: the config's n_envs)")
@@ -51,12 +54,14 @@ def add_parser(sub):
                    help="continue from a checkpoint .zip (DIR/logs/checkpoints) or an agent directory "
                         "(its files are unpickled: trusted checkpoints only)")
     p.add_argument("--checkpoint-freq", metavar="N", type=_positive_int("--checkpoint-freq", low=0), default=None,
-                   help="env steps between checkpoints (default total/5; 0 disables)")
+                   help="env steps between checkpoints (default total/5, at least one rollout "
+                        "of n_steps x n_envs; 0 disables)")
     p.add_argument("--eval-freq", metavar="N", type=_positive_int("--eval-freq", low=0), default=None,
-                   help="env steps between evaluations on the fixed scenario (default total/5; 0: only at the end)")
+                   help="env steps between evaluations on the fixed scenario (default total/5, at "
+                        "least one rollout; 0: only at the end)")
     p.add_argument("--eval-scenario", metavar="NAME", default=None,
                    help="named scenario of the evaluation episode (default: the env's default)")
-    p.add_argument("--eval-seed", metavar="S", type=int, default=0,
+    p.add_argument("--eval-seed", metavar="S", type=seed_type, default=0,
                    help="seed of the evaluation episode (default 0)")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
                    help="show a progress bar (default on)")
@@ -74,27 +79,38 @@ def run(args) -> int:
     if changes:
         config = config.replace(**changes)
 
+    import gymnasium as gym
     import numpy as np
 
+    from vibrogym.errors import MissingDependencyError
+
+    try:
+        from vibrogym.agents.train import EvalSettings, check_budget, train
+    except ModuleNotFoundError as exc:
+        raise MissingDependencyError(f"train needs {exc.name} (pip install 'vibrogym[rl]')",
+                                     name=exc.name) from exc
+    total = config.n_timesteps
+    steps = check_budget(config, total) if args.resume is None else total
+    rounded = f" ({args.algo} runs {steps}: whole rollouts)" if steps != total else ""
+    scenario = None if args.eval_scenario is None else {"name": args.eval_scenario}
+    with gym.make(args.env, **config.env_kwargs) as probe:  # a bad scenario fails now
+        probe.reset(seed=args.eval_seed, options=scenario)
     seed = args.seed if args.seed is not None else int(np.random.SeedSequence().entropy % (2**31 - 1))
     env_name = re.sub(r"[^A-Za-z0-9.-]+", "-", args.env.split("/")[-1])
     output = args.output or Path("runs") / f"{args.algo}-{env_name}-s{seed}"
     print(f"vibrogym train: algo {args.algo}, env {args.env}, seed {seed}, "
-          f"{config.n_timesteps} steps on {config.n_envs} copies, config {config.source}, "
+          f"{total} steps on {config.n_envs} copies{rounded}, config {config.source}, "
           f"output {output}", flush=True)
-
-    from vibrogym.agents.train import EvalSettings, train
-
-    total = config.n_timesteps
-    freq = max(total // 5, 1) if args.eval_freq is None else args.eval_freq
-    settings = EvalSettings(scenario=None if args.eval_scenario is None else {"name": args.eval_scenario},
-                            seed=args.eval_seed, freq=freq)
+    freq = total // 5 if args.eval_freq is None else args.eval_freq
+    settings = EvalSettings(scenario=scenario, seed=args.eval_seed, freq=freq)
     result = train(config, output, seed=seed, resume=args.resume, progress=args.progress,
                    checkpoint_freq=args.checkpoint_freq, eval_settings=settings)
     m = result.metrics
-    print(json.dumps({"agent": str(result.agent.path), "seed": result.seed,
-                      "num_timesteps": result.num_timesteps,
-                      "wall_time_s": round(result.wall_time_s, 1),
-                      "eval_return": m.get("return"), "eval_lq_cost": m.get("lq_cost"),
-                      "eval_settling_time_s": m.get("settling_time_s")}))
+    summary = {"agent": str(result.agent.path), "seed": result.seed,
+               "num_timesteps": result.num_timesteps, "wall_time_s": round(result.wall_time_s, 1),
+               "eval_return": m.get("return"), "eval_lq_cost": m.get("lq_cost"),
+               "eval_settling_time_s": m.get("settling_time_s")}
+    # strict JSON: a non-finite metric (inf = did not settle) becomes null
+    print(json.dumps({k: None if isinstance(v, float) and not math.isfinite(v) else v
+                      for k, v in summary.items()}, allow_nan=False))
     return 0

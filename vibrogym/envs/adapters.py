@@ -53,6 +53,14 @@ class _DesignAccess:
         """The env's published design model (see the env's docstring); never the hidden truth."""
         return self.core.design_model(**kwargs)
 
+    def design_options(self) -> dict:
+        """The keyword arguments :meth:`design_model` accepts, with their defaults (what a
+        baseline's design-model options may name)."""
+        import inspect
+
+        return {k: p.default for k, p in inspect.signature(self.core.design_model).parameters.items()
+                if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+
     def cost_weights(self):
         """``(Q, R)`` in physical units: ``reward = -reward_scale * (y'Qy + u'Ru)``."""
         return self.core.cost_weights()

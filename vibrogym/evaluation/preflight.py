@@ -1,0 +1,82 @@
+"""Check a list of jobs before any of them runs.
+
+A benchmark that fails on its last job after an hour, because a suite names an unknown
+baseline or misspells a scenario option, wastes the hour. :func:`check_jobs` does what the
+runner would do up to the design, once per distinct configuration, in this process:
+
+* every env with its ``env_kwargs`` and episode length (``gymnasium.make``: the env
+  validates its keyword arguments);
+* every scenario's options (``env.reset(seed=..., options=...)``: the env validates them);
+* every baseline: registered, applies to the env, takes the given options
+  (:func:`vibrogym.baselines.check`; the option *values* are checked by the design itself);
+* every saved agent: an agent directory (:meth:`~vibrogym.agents.saved_agent.SavedAgent.load`,
+  metadata only: nothing is unpickled) trained on the job's env.
+
+Errors are :class:`~vibrogym.evaluation.suites.SuiteError` naming the job's env, scenario
+and controller. Designing the controllers is left to the jobs (some take minutes).
+"""
+
+from __future__ import annotations
+
+from typing import Iterable
+
+from vibrogym.errors import VibrogymError
+from vibrogym.evaluation.suites import Job, SuiteError, canonical_json
+
+__all__ = ["check_jobs"]
+
+
+def _where(job: Job, what: str = "") -> str:
+    return f"suite {job.suite}: {job.env_id} / {job.scenario} / {job.controller}{what}"
+
+
+def _check_controller(job: Job, env) -> None:
+    spec = job.controller_spec
+    if spec.kind == "baseline":
+        from vibrogym import baselines
+
+        baselines.check(spec.baseline, env, spec.options)
+        return
+    from vibrogym.agents.saved_agent import SavedAgent
+    from vibrogym.evaluation.runner import resolve_agent_path
+
+    agent = SavedAgent.load(resolve_agent_path(spec.agent))
+    if agent.env_id != job.env_id:
+        raise SuiteError(f"agent {spec.agent!r} was trained on {agent.env_id}, not {job.env_id}")
+
+
+def check_jobs(jobs: Iterable[Job]) -> None:
+    """Raise :class:`~vibrogym.evaluation.suites.SuiteError` for the first job whose env,
+    scenario options or controller would fail before its episode starts (see the module
+    docstring); each distinct env configuration is made once."""
+    from vibrogym.evaluation.runner import make_env
+
+    groups: dict[str, list[Job]] = {}
+    for job in jobs:
+        key = canonical_json([job.env_id, job.env_kwargs, job.episode_length_s])
+        groups.setdefault(key, []).append(job)
+    for group in groups.values():
+        first = group[0]
+        try:
+            env = make_env(first)
+        except VibrogymError as exc:
+            raise SuiteError(f"{_where(first, ' (env_kwargs)')}: {exc}") from exc
+        try:
+            scenarios, controllers = set(), set()
+            for job in group:
+                options = canonical_json(job.scenario_options)
+                if options not in scenarios:
+                    scenarios.add(options)
+                    try:
+                        env.reset(seed=job.seed, options=job.scenario_options or None)
+                    except VibrogymError as exc:
+                        raise SuiteError(f"{_where(job, ' (scenario options)')}: {exc}") from exc
+                ctrl = canonical_json(job.controller_spec.config())
+                if ctrl not in controllers:
+                    controllers.add(ctrl)
+                    try:
+                        _check_controller(job, env)
+                    except VibrogymError as exc:
+                        raise SuiteError(f"{_where(job)}: {exc}") from exc
+        finally:
+            env.close()
