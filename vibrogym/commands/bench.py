@@ -7,7 +7,7 @@ import importlib.util
 import sys
 from pathlib import Path
 
-from vibrogym.commands._common import default_store
+from vibrogym.commands._common import default_store, open_store
 
 
 def add_parser(sub):
@@ -30,6 +30,9 @@ def add_parser(sub):
     p.add_argument("--retry-failed", action=argparse.BooleanOptionalAction, default=True)
     p.add_argument("--leaderboard", action=argparse.BooleanOptionalAction, default=True,
                    help="print the suite's leaderboard (Markdown) at the end")
+    p.add_argument("--plugin", action="append", default=[], metavar="MODULE",
+                   help="import MODULE first (also in every worker): it registers controllers "
+                        "of your own that the suite may name (docs/plugins.md; repeatable)")
     return p
 
 
@@ -41,7 +44,8 @@ def suite_jobs(suite_name: str, agents: list[str]):
     from vibrogym import baselines
     from vibrogym.evaluation.suites import ControllerSpec, Job, expand, load_suite
 
-    suite = load_suite(suite_name, env_ids=[e for e in gym.registry if e.startswith("vibrogym/")])
+    suite = load_suite(suite_name, env_ids=[e for e in gym.registry if e.startswith("vibrogym/")],
+                       controllers=baselines.available())
     jobs = expand(suite, available=baselines.available)
     if importlib.util.find_spec("stable_baselines3") is None:
         agent_jobs = [j for j in jobs if j.controller_spec.kind == "agent"]
@@ -70,14 +74,17 @@ def suite_jobs(suite_name: str, agents: list[str]):
 
 
 def run(args) -> int:
+    from vibrogym.baselines import load_plugin
     from vibrogym.evaluation.leaderboard import build_tables, to_markdown
+    from vibrogym.evaluation.preflight import check_jobs
     from vibrogym.evaluation.runner import run_jobs
-    from vibrogym.evaluation.store import ResultStore
 
+    for module in args.plugin:
+        load_plugin(module)
     suite, jobs = suite_jobs(args.suite, args.agent)
+    check_jobs(jobs)  # every env kwarg, scenario option and controller before any job runs
     store_path = Path(args.store or default_store(suite.name))
-    store_path.parent.mkdir(parents=True, exist_ok=True)
-    with ResultStore(store_path) as store:
+    with open_store(store_path, must_exist=False) as store:
         counts = run_jobs(jobs, store, workers=args.workers, backend=args.backend,
                           save_series=args.save_series, progress=args.progress,
                           retry_failed=args.retry_failed)
