@@ -7,7 +7,7 @@ import importlib.util
 import sys
 from pathlib import Path
 
-from vibrogym.commands._common import default_store, open_store
+from vibrogym.commands._common import default_store, open_store, output_file
 
 
 def add_parser(sub):
@@ -82,8 +82,8 @@ def run(args) -> int:
     for module in args.plugin:
         load_plugin(module)
     suite, jobs = suite_jobs(args.suite, args.agent)
+    store_path = output_file(args.store or default_store(suite.name), "--store")
     check_jobs(jobs)  # every env kwarg, scenario option and controller before any job runs
-    store_path = Path(args.store or default_store(suite.name))
     with open_store(store_path, must_exist=False) as store:
         counts = run_jobs(jobs, store, workers=args.workers, backend=args.backend,
                           save_series=args.save_series, progress=args.progress,

@@ -27,7 +27,7 @@ __all__ = ["check_jobs"]
 
 
 def _where(job: Job, what: str = "") -> str:
-    return f"suite {job.suite}: {job.env_id} / {job.scenario} / {job.controller}{what}"
+    return f"{job.env_id} / {job.scenario} / {job.controller}{what}"
 
 
 def _check_controller(job: Job, env) -> None:
