@@ -10,11 +10,17 @@ The registered ``vector_entry_point`` of each id is a small factory (:func:`make
 that dispatches on the keyword ``backend``: ``"numpy"`` (default) gives the native numpy
 vector env of :data:`ENV_IDS`, ``"torch"`` the :class:`~vibrogym.envs.torch_backend.TorchVectorEnv`
 (linear envs only; torch is imported only then, see ``docs/backends.md``).
+
+Both entry points are registered as strings (``"vibrogym.envs:vector_InvertedL_v0"``: that
+factory bound to its id, see :func:`vector_entry_point`), so ``gymnasium.spec(id).to_json()``
+serialises every spec (Gymnasium cannot serialise callables; Minari's ``DataCollector``
+stores the spec as JSON).
 """
 
 from __future__ import annotations
 
 import functools
+import re
 
 import gymnasium as gym
 from gymnasium.envs.registration import load_env_creator
@@ -66,6 +72,17 @@ def make_vector_env(env_id: str, num_envs: int = 1, *, backend: str = "numpy", d
                           **kwargs)
 
 
+def vector_entry_point(env_id: str) -> str:
+    """The registered string vector entry point of ``env_id``: ``"vibrogym.envs:vector_<name>"``,
+    a module attribute holding :func:`make_vector_env` bound to the id."""
+    return f"{__name__}:vector_{re.sub(r'[^0-9A-Za-z]', '_', env_id.split('/')[-1])}"
+
+
+for _env_id in ENV_IDS:  # the attributes the string entry points name
+    globals()[vector_entry_point(_env_id).split(":")[1]] = functools.partial(make_vector_env,
+                                                                             _env_id)
+
+
 def register_envs() -> None:
     """Register every env id with Gymnasium (idempotent).
 
@@ -75,5 +92,5 @@ def register_envs() -> None:
     for env_id, (entry, _) in ENV_IDS.items():
         if env_id not in gym.registry:
             gym.register(id=env_id, entry_point=entry,
-                         vector_entry_point=functools.partial(make_vector_env, env_id),
+                         vector_entry_point=vector_entry_point(env_id),
                          max_episode_steps=None)

@@ -1,0 +1,64 @@
+"""Outside clients: Gymnasium's spec serialisation, Minari datasets, python-control designs."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.envs.registration import EnvSpec
+
+import vibrogym
+from vibrogym import baselines
+from vibrogym.envs import ENV_IDS
+
+IDS = [e for e in gym.registry if e.startswith("vibrogym/")]
+
+
+def test_every_registered_id_is_covered():
+    assert sorted(IDS) == sorted(ENV_IDS)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_spec_to_json_round_trips(env_id):
+    """``to_json`` used to fail on the ``functools.partial`` vector entry point."""
+    spec = gym.spec(env_id)
+    again = EnvSpec.from_json(spec.to_json())
+    assert again == spec and isinstance(again.vector_entry_point, str)
+    # the spec read back builds both envs (its string entry points resolve)
+    with gym.make(again, episode_length_s=0.1) as env:
+        assert env.spec.id == env_id
+    venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point",
+                        episode_length_s=0.1)
+    assert venv.num_envs == 2
+    venv.close()
+
+
+def test_made_env_spec_with_kwargs_serialises():
+    with gym.make("vibrogym/InvertedL-v0", tip_mass=0.01, scenario="impulse") as env:
+        again = EnvSpec.from_json(env.spec.to_json())
+    assert again.kwargs == {"tip_mass": 0.01, "scenario": "impulse"}
+
+
+# the baselines return float64 actions; Minari's check wants the space's float32 dtype
+@pytest.mark.filterwarnings("ignore:Action is not in action space")
+def test_minari_records_a_dataset(tmp_path, monkeypatch):
+    """Record two LQG episodes with ``minari.DataCollector`` (optional extra ``minari``);
+    the stored steps equal a rollout of the same controller and seeds without Minari."""
+    minari = pytest.importorskip("minari")
+    pytest.importorskip("jax")  # minari[create]: the collector's episode buffers
+    pytest.importorskip("h5py")  # minari[hdf5]: the storage
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
+    make = lambda: gym.make("vibrogym/InvertedL-v0", episode_length_s=0.5, scenario="impulse")
+    env = minari.DataCollector(make(), record_infos=False)
+    ctrl = baselines.make("lqg", env.env)
+    for seed in (0, 1):
+        vibrogym.rollout(env, ctrl, seed=seed)
+    with pytest.warns(UserWarning):  # no description / eval env given: Minari warns
+        ds = env.create_dataset(dataset_id="vibrogym/invertedl-lqg-v0", algorithm_name="lqg")
+    assert ds.total_episodes == 2 and ds.total_steps == 2 * 100  # 0.5 s at 200 Hz
+    assert ds.spec.env_spec.id == "vibrogym/InvertedL-v0"
+    reference = make()
+    for seed, episode in zip((0, 1), ds.iterate_episodes()):
+        ep = vibrogym.rollout(reference, ctrl, seed=seed)
+        np.testing.assert_array_equal(episode.actions, np.asarray(ep.actions))
+        np.testing.assert_allclose(episode.rewards, ep.rewards, rtol=1e-6)
+        np.testing.assert_array_equal(episode.observations[1:], np.asarray(ep.observations[1:]))
+    assert ds.recover_environment().spec.id == "vibrogym/InvertedL-v0"
