@@ -62,3 +62,34 @@ def test_minari_records_a_dataset(tmp_path, monkeypatch):
         np.testing.assert_allclose(episode.rewards, ep.rewards, rtol=1e-6)
         np.testing.assert_array_equal(episode.observations[1:], np.asarray(ep.observations[1:]))
     assert ds.recover_environment().spec.id == "vibrogym/InvertedL-v0"
+
+
+@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("sampled", [False, True])
+def test_python_control_dlqr_works_on_the_published_design_model(env_id, sampled):
+    """``control.dlqr(Ad, Bd, C.T @ Q @ C, R)`` with its default (SLICOT) method, as a
+    python-control user writes it: it failed in the modal / physical coordinates ("poor
+    scaling", or the absolute symmetry test of ``C.T @ Q @ C``). The gain is the one of
+    the env's own coordinates, mapped by the state scale (``u = -K x``, ``x_model = S x``),
+    and so are the closed-loop poles (SciPy's solver on those coordinates, rtol 1e-6)."""
+    import control
+
+    u = gym.make(env_id).unwrapped
+    Q, R = u.cost_weights()
+    scaled, raw = u.design_model(), u.design_model(coordinates="model")
+    d, d0 = scaled.discretize(u.dt), raw.discretize(u.dt)
+    if sampled:
+        d, d0 = d.sampled(), d0.sampled()
+    K, _, poles = control.dlqr(d.Ad, d.Bd, d.C.T @ Q @ d.C, R)
+    Qx = d0.C.T @ Q @ d0.C
+    K0, _, poles0 = control.dlqr(d0.Ad, d0.Bd, (Qx + Qx.T) / 2, R, method="scipy")
+    S = np.concatenate([scaled.state_scale, np.ones(d.Ad.shape[0] - scaled.n_states)])
+    np.testing.assert_allclose(K, K0 * S[None, :], rtol=1e-6, atol=1e-9 * np.abs(K).max())
+    np.testing.assert_allclose(np.sort_complex(poles), np.sort_complex(poles0), rtol=1e-6,
+                               atol=1e-12)  # the sampled form's poles at z = 0
+    np.testing.assert_allclose(np.sort_complex(scaled.poles()), np.sort_complex(raw.poles()),
+                               rtol=1e-9)
+    w = np.logspace(0, 3.5, 7)
+    H = raw.frequency_response(w)
+    np.testing.assert_allclose(scaled.frequency_response(w), H, rtol=1e-9,
+                               atol=1e-12 * np.abs(H).max())  # structural zeros: ~1e-20

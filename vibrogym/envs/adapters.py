@@ -31,7 +31,10 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from vibrogym.envs.batched import _WITHIN_ONE, BatchedCore, NoiseStreams, check_action
-from vibrogym.errors import ParameterError
+from vibrogym.errors import ParameterError, check_choice
+
+#: Values of ``design_model(coordinates=...)``.
+COORDINATES = ("scaled", "model")
 
 
 class _DesignAccess:
@@ -49,17 +52,34 @@ class _DesignAccess:
         """Physical actuator units per unit of normalised action."""
         return self.core.action_scale
 
-    def design_model(self, **kwargs):
-        """The env's published design model (see the env's docstring); never the hidden truth."""
-        return self.core.design_model(**kwargs)
+    def design_model(self, *, coordinates: str = "scaled", **kwargs):
+        """The env's published design model (see the env's docstring); never the hidden truth.
+
+        ``coordinates="scaled"`` (default): the model in well-scaled states
+        (:meth:`~vibrogym.plants.linear.LinearModel.scaled` with the reward's output
+        weights, ``sqrt(diag(Q))``), so that python-control's
+        ``dlqr(Ad, Bd, C.T @ Q @ C, R)`` works as written; ``state_scale`` maps back
+        (``x_model = state_scale * x``). ``"model"``: the env's own coordinates (modal or
+        physical, see its docstring). Same poles and input-output behaviour either way.
+        Other keywords: the env's (:meth:`design_options`).
+        """
+        check_choice("coordinates", coordinates, COORDINATES)
+        model = self.core.design_model(**kwargs)
+        if coordinates == "model":
+            return model
+        q = np.sqrt(np.abs(np.diag(self.core.cost_weights()[0])))
+        weight = np.zeros(model.n_outputs)  # outputs beyond the cost's (the beam's
+        weight[:q.size] = q[:model.n_outputs]  # all_outputs) keep the same states
+        return model.scaled(weight)
 
     def design_options(self) -> dict:
         """The keyword arguments :meth:`design_model` accepts, with their defaults (what a
         baseline's design-model options may name)."""
         import inspect
 
-        return {k: p.default for k, p in inspect.signature(self.core.design_model).parameters.items()
-                if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+        out = {k: p.default for k, p in inspect.signature(self.core.design_model).parameters.items()
+               if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+        return {**out, "coordinates": "scaled"}
 
     def cost_weights(self):
         """``(Q, R)`` in physical units: ``reward = -reward_scale * (y'Qy + u'Ru)``."""

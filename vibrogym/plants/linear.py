@@ -111,6 +111,9 @@ class LinearModel:
     disturbance_names: tuple[str, ...] = field(default=())
     output_names: tuple[str, ...] = field(default=())
     state_names: tuple[str, ...] = field(default=())
+    #: ``(n,)``: this model's state ``x`` is the original state divided by it
+    #: (``x_original = state_scale * x``, see :meth:`scaled`); None: the original coordinates.
+    state_scale: np.ndarray | None = field(default=None, compare=False)
 
     def __post_init__(self):
         A = as_matrix("A", self.A, None, None)
@@ -245,12 +248,65 @@ class LinearModel:
             kwargs["outputs"] = list(self.output_names)
         return control.ss(self.A, Bsel, self.C, Dsel, **kwargs)
 
+    def with_state_scale(self, scale) -> "LinearModel":
+        """The same model in the states ``x / scale`` (a diagonal similarity transform:
+        ``A' = S^-1 A S``, ``B' = S^-1 B``, ``E' = S^-1 E``, ``C' = C S`` with ``S =
+        diag(scale)``; same poles, same input-output behaviour)."""
+        d = np.asarray(scale, dtype=float).reshape(-1)
+        if d.shape != (self.n_states,) or not np.all(np.isfinite(d)) or np.any(d <= 0):
+            raise ParameterError(f"state scale must be {self.n_states} positive finite numbers, "
+                                 f"got {scale!r}")
+        total = d if self.state_scale is None else self.state_scale * d
+        return LinearModel(self.A * d[None, :] / d[:, None], self.B / d[:, None], self.C * d[None, :],
+                           self.D, self.E / d[:, None], self.F, self.input_names,
+                           self.disturbance_names, self.output_names, self.state_names, total)
+
+    def scaled(self, output_weight=None) -> "LinearModel":
+        """The model in well-scaled states, for designs with off-the-shelf solvers.
+
+        Physical or modal coordinates can be badly scaled (the inverted-L's modal model has
+        ``|C| ~ 6e5`` V per modal unit and ``|B| ~ 2e-3``): python-control's
+        ``dlqr(Ad, Bd, C.T @ Q @ C, R)`` then fails (SLICOT's "poor scaling", or its
+        absolute symmetry test of ``C.T @ Q @ C``). Two diagonal steps fix it:
+
+        1. SLICOT ``TB01ID`` (through slycot, as MATLAB's ``ssbal``) balances the system
+           matrix ``[[A, [B E]], [W C, 0]]`` by powers of 10 (``W = diag(output_weight)``);
+        2. one power of 2 for every state makes ``max |W C| `` lie in (0.7, 1.4], so
+           ``C.T @ W**2 @ C`` has entries of order one.
+
+        Parameters
+        ----------
+        output_weight : (p,) array, optional
+            Weights of the outputs (e.g. the square roots of the diagonal of the reward's
+            ``Q``; zero for outputs the cost does not see); default ones.
+
+        Returns
+        -------
+        LinearModel
+            The same model (poles, frequency response, ``D``, ``F``) in the states
+            ``x / state_scale``; :attr:`state_scale` records the factors.
+        """
+        import slycot
+
+        w = np.ones(self.n_outputs) if output_weight is None else np.asarray(output_weight, float)
+        if w.shape != (self.n_outputs,) or np.any(w < 0) or not np.any(w > 0):
+            raise ParameterError(f"output_weight must be {self.n_outputs} non-negative numbers, "
+                                 f"not all zero, got {output_weight!r}")
+        n, BE = self.n_states, np.hstack([self.B, self.E])
+        *_, scale = slycot.tb01id(n, BE.shape[1], self.n_outputs, 0.0, self.A.copy(), BE.copy(),
+                                  w[:, None] * self.C, job="A")
+        step = self.with_state_scale(scale)
+        peak = np.abs(w[:, None] * step.C).max()
+        return step if peak == 0 else step.with_state_scale(
+            np.full(n, 2.0 ** -np.round(np.log2(peak))))
+
     def output_subset(self, rows) -> "LinearModel":
         """The same model with only the outputs ``rows`` (indices)."""
         rows = list(rows)
         names = tuple(self.output_names[i] for i in rows) if self.output_names else ()
         return LinearModel(self.A, self.B, self.C[rows], self.D[rows], self.E, self.F[rows],
-                           self.input_names, self.disturbance_names, names, self.state_names)
+                           self.input_names, self.disturbance_names, names, self.state_names,
+                           self.state_scale)
 
 
 def modal_model(omega, zeta, input_shapes, output_shapes, disturbance_shapes=None,
