@@ -35,7 +35,7 @@ def test_lqg_gains_match_python_control_riccati():
     env = gym.make(ENV_ID)
     ctrl = baselines.make("lqg", env)
     u = env.unwrapped
-    d = u.design_model().discretize(u.dt).sampled()
+    d = u.design_model(coordinates="model").discretize(u.dt).sampled()
     Q, R = u.cost_weights()
     Qx = d.C.T @ Q @ d.C
     K, _, _ = control.dlqr(d.Ad, d.Bd, (Qx + Qx.T) / 2, R + d.D.T @ Q @ d.D, d.C.T @ Q @ d.D,

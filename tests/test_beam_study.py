@@ -36,7 +36,8 @@ def sim_strain(env):
 def test_lqg_gain_is_python_controls_dlqr_on_the_sampled_model(env):
     ctrl = bs.design_lqg(env, "method1", 0.1)
     u = env.unwrapped
-    A, B, C, _ = bs.augmented_design(u.design_model(model="method1").discretize(u.dt))
+    design = u.design_model(model="method1", coordinates="model")
+    A, B, C, _ = bs.augmented_design(design.discretize(u.dt))
     Q, R = u.cost_weights()
     K, _, _ = control.dlqr(A, B, C.T @ Q @ C, R, method="scipy")
     np.testing.assert_allclose(ctrl.K, K, rtol=1e-8, atol=1e-12)
@@ -54,7 +55,8 @@ def test_frequency_evaluation_matches_the_exact_sampled_loop(env, sim_strain, mo
     omega = np.unique(np.concatenate([wk * np.linspace(0.85, 1.15, 121) for wk in peaks]))
     G = 1e6 * plant.simulation_model(plant.DEFAULT_PARAMS).frequency_response(omega, "all")[:, 0]
     ctrl = bs.design_lqg(env, model, r2)
-    fe = bs.frequency_evaluation(ctrl, u.design_model(model=model), G, omega, dt, peaks)
+    fe = bs.frequency_evaluation(ctrl, u.design_model(model=model, coordinates="model"), G,
+                                  omega, dt, peaks)
     z = np.exp(1j * omega * dt)
     Pu, Pd = (bs._freq(s, z) for s in sim_strain)
     Y = Pd / (1 - Pu * bs._freq(ctrl.as_statespace(dt), z))

@@ -103,7 +103,7 @@ class ALQGController(BaseController):
         """Start from the env's design model (at ``tip_mass``, default nominal: the 2 g
         design of the paper's experiment) and its reward weights."""
         u = env.unwrapped
-        dm = u.design_model(tip_mass=tip_mass).discretize(u.dt)
+        dm = u.design_model(tip_mass=tip_mass, coordinates="model").discretize(u.dt)
         Q, R = u.cost_weights()
         kwargs.setdefault("action_scale", float(np.asarray(u.action_scale).ravel()[0]))
         kwargs.setdefault("noise_floor_v", max(float(u.core.sensor_noise_v), 1e-6))

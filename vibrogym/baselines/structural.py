@@ -1,7 +1,9 @@
 """Baselines for the linear structural envs (inverted-L, beam) and generic ones (open loop).
 
 Every design reads the env's design interface: ``design_model(**model_options)`` (the
-nominal or reduced continuous model), ``dt``, ``action_scale``, ``cost_weights()`` (the
+nominal or reduced continuous model, in the env's own coordinates unless an option says
+``coordinates="scaled"``: the designs were tuned there, and the optimised pole placement
+depends on the coordinates, 1.3 % LQ cost on the inverted-L impulse), ``dt``, ``action_scale``, ``cost_weights()`` (the
 reward's Q, R, so LQG minimises the agents' cost) and ``design_noise()``.
 """
 
@@ -41,7 +43,7 @@ def _design_setup(env, model_options: dict, disturbance_std, sensor_std, sampled
 
     The discrete model is :meth:`~vibrogym.plants.linear.DiscreteModel.sampled` (the
     feedthrough reaches the controller one sample late, as the envs sample it)."""
-    model = env.design_model(**model_options)
+    model = env.design_model(**{"coordinates": "model", **model_options})
     dmodel = model.discretize(env.dt)
     dmodel = dmodel.sampled() if sampled else dmodel
     noise = env.design_noise()
@@ -146,7 +148,7 @@ def _rate_feedback(env, *, gain=None, tf: float | None = None, n_gains: int = 61
     closed loop with the design model as the env samples it (:func:`sampled_plant`)."""
     import control
 
-    model = env.design_model(**model_options)
+    model = env.design_model(**{"coordinates": "model", **model_options})
     dmodel = model.discretize(env.dt)
     p = model.n_outputs
     if gain is not None:

@@ -65,7 +65,7 @@ def design_lqg(env, model: str, r2: float, r1: float | None = None) -> LQGContro
     """LQG on design model ``model`` with measurement-noise variance ``r2`` (microstrain^2)
     and process-noise variance ``r1`` (N^2, default the env's design disturbance)."""
     u = env.unwrapped
-    d = u.design_model(model=model).discretize(u.dt)
+    d = u.design_model(model=model, coordinates="model").discretize(u.dt)
     A, B, C, G = augmented_design(d)
     Q, R = u.cost_weights()
     if r1 is None:
@@ -170,7 +170,7 @@ def run_study(models=MODELS, r2_values=R2_VALUES, *, seed: int = 0,
                         time_row(make("open_loop", env))))
     rows = []
     for name in models:
-        model_ct = u.design_model(model=name)
+        model_ct = u.design_model(model=name, coordinates="model")
         for r2 in r2_values:
             ctrl = design_lqg(env, name, r2)
             fe = frequency_evaluation(ctrl, model_ct, G_ref, omega, dt, peaks)
