@@ -184,3 +184,38 @@ def test_closed_pipe_is_quiet(empty_store):
     err = proc.stderr.read().decode()
     assert proc.wait(timeout=120) == 141
     assert err == "", err
+
+
+def test_train_floors_its_periods_and_prints_strict_json(tmp_path, capsys):
+    """A small budget is honoured in whole rollouts, with checkpoint and evaluation periods
+    floored at one rollout (``--total-steps 100`` used to write 256 checkpoints in 2048
+    steps), and the summary line is strict JSON (``Infinity`` for "did not settle" was not)."""
+    pytest.importorskip("stable_baselines3")
+    import yaml
+
+    from vibrogym.agents.hyperparams import load_config
+    from vibrogym.agents.train import check_budget, floor_frequency, rollout_steps
+
+    ppo = load_config("ppo", INVL)
+    assert rollout_steps(ppo) == 256 * 8 and check_budget(ppo, 3000) == 4096
+    assert floor_frequency(20, ppo) == 2048 and floor_frequency(0, ppo) == 0
+    sac = load_config("sac", INVL)
+    assert rollout_steps(sac) == sac.n_envs and floor_frequency(1, sac) == sac.n_envs
+    block = {"policy": "MlpPolicy", "n_envs": 2, "normalize": True, "n_steps": 64,
+             "batch_size": 64, "n_epochs": 1, "policy_kwargs": {"net_arch": [8]},
+             "env_kwargs": {"episode_length_s": 0.25}}
+    cfg = tmp_path / "ppo.yml"
+    cfg.write_text(yaml.safe_dump({INVL: block}))
+    out_dir = tmp_path / "agent"
+    code, out, err = run_cli(["train", "--algo", "ppo", "--env", INVL, "--config", cfg,
+                              "--total-steps", "300", "--seed", "1", "--output", out_dir,
+                              "--no-progress"], capsys)
+    assert code == 0, err
+    assert "300 steps on 2 copies (ppo runs 384: whole rollouts)" in out
+    summary = json.loads(out.strip().splitlines()[-1],
+                         parse_constant=lambda c: pytest.fail(f"{c} is not JSON"))
+    assert summary["num_timesteps"] == 384  # 3 rollouts of 64 x 2
+    checkpoints = sorted((out_dir / "logs" / "checkpoints").glob("model_*_steps.zip"))
+    assert [p.name for p in checkpoints] == [f"model_{k}_steps.zip" for k in (128, 256, 384)]
+    steps = [e["step"] for e in json.loads((out_dir / "logs" / "evaluations.json").read_text())]
+    assert steps == [128, 256, 384]

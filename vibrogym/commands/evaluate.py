@@ -24,7 +24,8 @@ def add_parser(sub):
                                    "scenario and print the benchmark metrics per seed.")
     p.add_argument("--env", required=True, help="env id, e.g. vibrogym/InvertedL-v0")
     p.add_argument("--controller", required=True,
-                   help="baseline name (see `vibrogym list`) or a saved agent directory")
+                   help="baseline name (see `vibrogym list`) or a saved agent directory (e.g. "
+                        "reference_agents/ppo-InvertedL-v0, the bundled ones)")
     p.add_argument("--scenario", default=None,
                    help="a named scenario of the env, or of a bundled suite's entry for the env "
                         "(e.g. unbalance_3000rpm; SUITE:NAME to choose the suite); default: the "
@@ -86,14 +87,17 @@ def resolve_scenario(env_id: str, name: str | None, extra: dict):
 
 
 def _controller_spec(args, options):
+    from vibrogym.evaluation.runner import resolve_agent_path
     from vibrogym.evaluation.suites import ControllerSpec
 
-    if Path(args.controller).is_dir():
+    path = Path(args.controller)
+    if "/" in args.controller:  # a path: also the bundled reference_agents/...
+        path = Path(resolve_agent_path(args.controller))
+    if path.is_dir():
         if options:
             raise ParameterError(f"--option {sorted(options)} applies to baselines; a saved "
                                  f"agent takes no design options")
-        path = str(Path(args.controller).resolve())
-        return ControllerSpec(label=Path(args.controller).name, agent=path)
+        return ControllerSpec(label=path.name, agent=str(path.resolve()))
     return ControllerSpec(label=args.controller, baseline=args.controller, options=options)
 
 
