@@ -101,8 +101,7 @@ def option_defaults(name: str, env=None) -> dict | None:
             if env is not None:
                 out.update(env.unwrapped.design_options())
             continue
-        more, open_ended = _keyword_defaults(target, skip_first=False)
-        out.update(more)
+        out.update(_keyword_defaults(target, skip_first=False)[0])
     for key in spec.fixed:
         out.pop(key, None)
     return out
@@ -199,6 +198,8 @@ def load_plugin(module: str) -> None:
     and record it in ``VIBROGYM_PLUGINS`` so that worker processes import it as well.
 
     The working directory is searched after the installed packages, as for ``python -m``.
+    Call it before the first :func:`~vibrogym.evaluation.runner.run_jobs` of a process: the
+    process backend's server process keeps the environment it started with.
     Raises :class:`~vibrogym.errors.ParameterError` when the module itself cannot be found;
     errors raised while importing it (bugs in the plugin) propagate unchanged.
     """
