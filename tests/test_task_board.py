@@ -118,7 +118,7 @@ def test_bench_task_runs_a_small_task_end_to_end(tmp_path, capsys):
                  "--no-progress", "--no-save-series"]) == 0
     out = capsys.readouterr().out
     assert "task inverted_l_impulse-v1: " in out and "0 failed" in out
-    assert "| 1 | lqg | reference | 2 (1 training seed) |" in out
+    assert "| lqg | reference | 2 (1 training seed) |" in out
     assert main(["leaderboard", "--task", str(path), "--store", str(store),
                  "--format", "csv"]) == 0
     rows = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))

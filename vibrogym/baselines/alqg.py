@@ -109,7 +109,7 @@ class ALQGController(BaseController):
         ``payload_change_10g`` (seed 0), cost after the second impulse 0.95 (order 2) vs
         0.80 (order 4); the fixed 2 g LQG 1.01 (docs/adaptive.md)."""
         u = env.unwrapped
-        dm = u.design_model(tip_mass=tip_mass).discretize(u.dt)
+        dm = u.design_model(tip_mass=tip_mass, coordinates="model").discretize(u.dt)
         Q, R = u.design_weights()
         kwargs.setdefault("action_scale", float(np.asarray(u.action_scale).ravel()[0]))
         kwargs.setdefault("noise_floor_v", max(float(u.core.sensor_noise_v), 1e-6))

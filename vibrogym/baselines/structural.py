@@ -1,9 +1,11 @@
 """Baselines for the linear structural envs (inverted-L, beam) and generic ones (open loop).
 
 Every design reads the env's design interface: ``design_model(**model_options)`` (the
-nominal or reduced continuous model), ``dt``, ``action_scale``, ``design_weights()`` (the
-reward's Q, R unless the env documents a heavier control weight that keeps its designs off
-the actuator limits) and ``design_noise()``.
+nominal or reduced continuous model, in the env's own coordinates unless an option says
+``coordinates="scaled"``: the designs were tuned there, and the optimised pole placement
+depends on the coordinates, 1.3 % LQ cost on the inverted-L impulse), ``dt``,
+``action_scale``, ``design_weights()`` (the reward's Q, R unless the env documents a heavier
+control weight that keeps its designs off the actuator limits) and ``design_noise()``.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import numpy as np
 from vibrogym.baselines.base import BaseController
 from vibrogym.baselines.lqg import LQGController
 from vibrogym.baselines.pole_placement import PolePlacementController
-from vibrogym.baselines.registry import register, windowed
+from vibrogym.baselines.registry import DESIGN_MODEL, register, windowed
 from vibrogym.errors import ParameterError, check_range
 
 STRUCTURES = ("vibrogym/InvertedL-v0", "vibrogym/ViscoelasticBeam-v0")
@@ -31,7 +33,8 @@ class OpenLoop(BaseController):
         return np.zeros(shape, dtype=np.float32)
 
 
-@register("open_loop", "zero action (uncontrolled plant)")
+@register("open_loop", "zero action: the plant as it comes (the bare structure; on the AMB "
+                       "the rig's internal PD, which the env closes by default)")
 def _open_loop(env):
     return OpenLoop(env.action_space.shape)
 
@@ -41,7 +44,7 @@ def _design_setup(env, model_options: dict, disturbance_std, sensor_std, sampled
 
     The discrete model is :meth:`~vibrogym.plants.linear.DiscreteModel.sampled` (the
     feedthrough reaches the controller one sample late, as the envs sample it)."""
-    model = env.design_model(**model_options)
+    model = env.design_model(**{"coordinates": "model", **model_options})
     dmodel = model.discretize(env.dt)
     dmodel = dmodel.sampled() if sampled else dmodel
     noise = env.design_noise()
@@ -56,7 +59,7 @@ def _design_setup(env, model_options: dict, disturbance_std, sensor_std, sampled
 
 
 @register("lqg", "discrete LQG (LQR + steady-state Kalman) on the env's design model, "
-                 "weights from the reward", env_ids=STRUCTURES)
+                 "weights from the reward", env_ids=STRUCTURES, forwards=(DESIGN_MODEL,))
 def _lqg(env, *, disturbance_std=None, sensor_std=None, control_weight_scale: float = 1.0,
          integral_rows=None, **model_options):
     """LQG with the env's ``design_weights()``; ``control_weight_scale`` multiplies R (e.g.
@@ -76,7 +79,7 @@ def _lqg(env, *, disturbance_std=None, sensor_std=None, control_weight_scale: fl
 # loop); the thesis uses LQG there.
 @register("pole_placement", "observer-based state feedback, multi-input pole placement "
                             "(thesis 5.1) with G0 optimised for the reward's LQ cost",
-          env_ids=("vibrogym/InvertedL-v0",))
+          env_ids=("vibrogym/InvertedL-v0",), forwards=(DESIGN_MODEL,))
 def _pole_placement(env, *, damping: float = 0.05, observer_speedup: float = 1.0,
                     observer_damping: float = 0.3, method: str = "optimal", **model_options):
     """Poles: the design model's natural frequencies with damping ratio ``damping``;
@@ -148,7 +151,7 @@ def _rate_ctrl(env, gain, tf, n_outputs):
 
 @register("rate_feedback", "collocated rate feedback u = -g dy/dt per actuator/sensor pair, "
                            "gain chosen for the best damped design-model loop",
-          env_ids=STRUCTURES)
+          env_ids=STRUCTURES, forwards=(DESIGN_MODEL,))
 def _rate_feedback(env, *, gain=None, tf: float | None = None, n_gains: int = 61,
                    **model_options):
     """``u_i = -g s / (tf s + 1) y_i`` (:class:`~vibrogym.baselines.pid.RateFeedbackController`,
@@ -159,7 +162,7 @@ def _rate_feedback(env, *, gain=None, tf: float | None = None, n_gains: int = 61
     closed loop with the design model as the env samples it (:func:`sampled_plant`)."""
     import control
 
-    model = env.design_model(**model_options)
+    model = env.design_model(**{"coordinates": "model", **model_options})
     dmodel = model.discretize(env.dt)
     p = model.n_outputs
     if gain is not None:

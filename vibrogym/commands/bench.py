@@ -7,7 +7,7 @@ import importlib.util
 import sys
 from pathlib import Path
 
-from vibrogym.commands._common import default_store
+from vibrogym.commands._common import default_store, open_store, output_file
 
 
 def add_parser(sub):
@@ -36,6 +36,9 @@ def add_parser(sub):
     p.add_argument("--retry-failed", action=argparse.BooleanOptionalAction, default=True)
     p.add_argument("--leaderboard", action=argparse.BooleanOptionalAction, default=True,
                    help="print the suite's leaderboard (Markdown) at the end")
+    p.add_argument("--plugin", action="append", default=[], metavar="MODULE",
+                   help="import MODULE first (also in every worker): it registers controllers "
+                        "of your own that the suite may name (docs/plugins.md; repeatable)")
     return p
 
 
@@ -47,7 +50,8 @@ def suite_jobs(suite_name: str, agents: list[str]):
     from vibrogym import baselines
     from vibrogym.evaluation.suites import expand, load_suite
 
-    suite = load_suite(suite_name, env_ids=[e for e in gym.registry if e.startswith("vibrogym/")])
+    suite = load_suite(suite_name, env_ids=[e for e in gym.registry if e.startswith("vibrogym/")],
+                       controllers=baselines.available())
     jobs = expand(suite, available=baselines.available)
     if importlib.util.find_spec("stable_baselines3") is None:
         agent_jobs = [j for j in jobs if j.controller_spec.kind == "agent"]
@@ -72,8 +76,8 @@ def run_tasks(args) -> int:
 
     Each ``--agent`` runs on the tasks of its env (an agent no task can run is an error)."""
     from vibrogym.evaluation import task_board
+    from vibrogym.evaluation.preflight import check_jobs
     from vibrogym.evaluation.runner import run_jobs
-    from vibrogym.evaluation.store import ResultStore
     from vibrogym.tasks import available_tasks, load_task
     from vibrogym.tasks.jobs import task_jobs
 
@@ -86,13 +90,15 @@ def run_tasks(args) -> int:
         if not any(t.env_id == env_id for t in tasks):
             raise TaskError(f"--agent {path!r} is an agent for {env_id}, which no task of "
                             f"--task {args.task!r} runs")
-    store_path = Path(args.store or default_store("tasks"))
+    store_path = output_file(args.store or default_store("tasks"), "--store")
+    jobs = {task.suite_name: task_jobs(task, [p for p, e in agent_env.items() if e == task.env_id])
+            for task in tasks}
+    check_jobs([j for js in jobs.values() for j in js])  # before any job runs
     failed = 0
-    with ResultStore(store_path) as store:
+    with open_store(store_path, must_exist=False) as store:
         boards = []
         for task in tasks:
-            agents = [p for p, env_id in agent_env.items() if env_id == task.env_id]
-            counts = run_jobs(task_jobs(task, agents), store, workers=args.workers,
+            counts = run_jobs(jobs[task.suite_name], store, workers=args.workers,
                               backend=args.backend, save_series=args.save_series,
                               progress=args.progress, retry_failed=args.retry_failed)
             print(f"task {task.suite_name}: {counts['total']} jobs, {counts['skipped']} "
@@ -149,16 +155,19 @@ def _agent_jobs(suite, jobs, agents: list[str]):
 
 
 def run(args) -> int:
+    from vibrogym.baselines import load_plugin
+    from vibrogym.evaluation.leaderboard import build_tables, to_markdown
+    from vibrogym.evaluation.preflight import check_jobs
+    from vibrogym.evaluation.runner import run_jobs
+
+    for module in args.plugin:
+        load_plugin(module)
     if args.task is not None:
         return run_tasks(args)
-    from vibrogym.evaluation.leaderboard import build_tables, to_markdown
-    from vibrogym.evaluation.runner import run_jobs
-    from vibrogym.evaluation.store import ResultStore
-
     suite, jobs = suite_jobs(args.suite, args.agent)
-    store_path = Path(args.store or default_store(suite.name))
-    store_path.parent.mkdir(parents=True, exist_ok=True)
-    with ResultStore(store_path) as store:
+    store_path = output_file(args.store or default_store(suite.name), "--store")
+    check_jobs(jobs)  # every env kwarg, scenario option and controller before any job runs
+    with open_store(store_path, must_exist=False) as store:
         damaged = []
         store.rows(status=None, damaged=damaged)
         for row in damaged:

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
-from vibrogym.errors import ParameterError
+from vibrogym.commands._common import open_store, output_file
 
 
 def add_parser(sub):
@@ -27,19 +26,17 @@ def add_parser(sub):
 
 def run(args) -> int:
     from vibrogym.evaluation.leaderboard import build_tables, to_csv, to_html, to_markdown
-    from vibrogym.evaluation.store import ResultStore
 
-    if not Path(args.store).exists():
-        raise ParameterError(f"--store {args.store!r} does not exist (run `vibrogym bench` first)")
+    output = output_file(args.output) if args.output else None
     if args.task is not None:
-        return _task_board(args)
-    with ResultStore(args.store, readonly=True) as store:
+        return _task_board(args, output)
+    with open_store(args.store, must_exist=True, readonly=True) as store:
         board = build_tables(store, suite=args.suite, include_stale=args.include_stale)
         text = {"markdown": lambda: to_markdown(board), "csv": lambda: to_csv(board),
                 "html": lambda: to_html(board, store)}[args.format]()
-    if args.output:
-        Path(args.output).write_text(text)
-        print(f"wrote {args.output}")
+    if output is not None:
+        output.write_text(text)
+        print(f"wrote {output}")
     else:
         print(text)
     for note in board.notes():
@@ -47,20 +44,19 @@ def run(args) -> int:
     return 1 if board.damaged else 0
 
 
-def _task_board(args) -> int:
+def _task_board(args, output) -> int:
     """``leaderboard --task``: the task leaderboard (:mod:`vibrogym.evaluation.task_board`)."""
     from vibrogym.evaluation import task_board
-    from vibrogym.evaluation.store import ResultStore
     from vibrogym.tasks import available_tasks, load_task
 
     tasks = [load_task(n) for n in (available_tasks() if args.task == "all" else [args.task])]
-    with ResultStore(args.store, readonly=True) as store:
+    with open_store(args.store, must_exist=True, readonly=True) as store:
         boards = [task_board.build_board(store, t) for t in tasks]
     text = {"markdown": task_board.to_markdown, "csv": task_board.to_csv,
             "html": task_board.to_html}[args.format](boards)
-    if args.output:
-        Path(args.output).write_text(text)
-        print(f"wrote {args.output}")
+    if output is not None:
+        output.write_text(text)
+        print(f"wrote {output}")
     else:
         print(text)
     return 0
