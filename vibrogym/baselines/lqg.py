@@ -276,8 +276,8 @@ class LQGController(ObserverController):
     Parameters
     ----------
     Ad, Bd, C, D : discrete design model (``D`` may be ``None``).
-    Q : (p, p) output weight; R : (m, m) weight on the physical command (the cost
-    ``z'Qz + u'Ru``, ``z = C x + D u``; use the env's reward weights).
+    Q : (p, p) output weight (``(pz, pz)`` with ``Cz``); R : (m, m) weight on the physical
+    command (the cost ``z'Qz + u'Ru``; use the env's reward weights).
     W : (q, q) process-noise covariance (of ``w`` entering through ``G``).
     V : (p, p) measurement-noise covariance.
     G : (n, q) process-noise input (default identity: ``W`` is then a state covariance).
@@ -285,6 +285,10 @@ class LQGController(ObserverController):
     action_scale : physical units per unit action.
     integral_rows : output indices to integrate (optional); Qi : (r, r) weight on the
     integrals (default identity); dt : sample time (s), needed with integral action.
+    Cz, Dz : (pz, n), (pz, m) performance output ``z = Cz x + Dz u`` that the cost weighs
+    (default ``C, D``: the measurement itself). The Kalman filter always uses ``C, D``; only
+    the LQR weights change (:func:`output_weights` on ``Cz, Dz``). Used by the beam, whose
+    score is the tip deflection while the sensor is a strain gauge.
 
     Attributes
     ----------
@@ -294,7 +298,7 @@ class LQGController(ObserverController):
     name = "lqg"
 
     def __init__(self, Ad, Bd, C, D, Q, R, W, V, *, G=None, H=None, action_scale=1.0,
-                 integral_rows=None, Qi=None, dt=None, name=None):
+                 integral_rows=None, Qi=None, dt=None, name=None, Cz=None, Dz=None):
         Ad = as_matrix("Ad", Ad, None, None)
         n = Ad.shape[0]
         Bd = as_matrix("Bd", Bd, n, None)
@@ -303,7 +307,12 @@ class LQGController(ObserverController):
         p = C.shape[0]
         D = np.zeros((p, m)) if D is None else as_matrix("D", D, p, m)
         G = np.eye(n) if G is None else G
-        Qx, Ru, N = output_weights(C, D, Q, R)
+        if Cz is None:
+            Cz, Dz = C, D
+        else:
+            Cz = as_matrix("Cz", Cz, None, n)
+            Dz = np.zeros((Cz.shape[0], m)) if Dz is None else as_matrix("Dz", Dz, Cz.shape[0], m)
+        Qx, Ru, N = output_weights(Cz, Dz, Q, R)
         rows = np.asarray([] if integral_rows is None else integral_rows, dtype=int)
         r = rows.size
         if r:
