@@ -104,11 +104,7 @@ def test_sampled_simulation_model_does_not_alias(ref_band):
         return np.stack([d.C[:1] @ np.linalg.solve(np.exp(1j * w * dt) * np.eye(n) - d.Ad, Bd)
                          + Dd for w in omega])
 
-    # 5 % clear of anti-resonances: sampling moves the zeros of a sampled system, and the deep
-    # voltage-to-strain anti-resonance at 304 rad/s (-15 dB) is 1.1 dB off at 291 rad/s in the
-    # sampled model while the continuous model is within 0.06 dB there (physics, no alias)
-    assert _db_error_away_from_antiresonances(sampled_strain(sim), ref_band[:, :1],
-                                              rel=0.05) < 1.0
+    assert _db_error_away_from_antiresonances(sampled_strain(sim), ref_band[:, :1]) < 1.0
     # the full default model sampled as it is: its stiff modes alias into the band
     upper = W_BAND > 300.0
     err = 20 * np.log10(np.abs(sampled_strain(fem_model(), W_BAND[upper])[:, 0, 0]

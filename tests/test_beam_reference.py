@@ -86,10 +86,10 @@ def test_three_peaks_below_300_rad_s():
     # Thesis Fig. 5.6: the first three resonance peaks lie below about 300 rad/s.
     peaks = resonance_peaks(n_peaks=4)
     assert np.all(peaks[:3] < 300.0) and peaks[3] > 300.0
-    # values of the default beam (0.2 mm patches on [5, 105] mm), cross-checked with an
-    # independent 80-element FE solution (fem_frequency_response, 0.07 % grid): 16.31,
-    # 100.87, 276.00 rad/s
-    np.testing.assert_allclose(peaks[:3], [16.32, 100.90, 276.04], rtol=5e-3)
+    # values of the default beam (0.2 mm patches on [5, 155] mm), cross-checked with an
+    # independent 80-element FE solution (fem_frequency_response, 0.07 % grid): 18.08,
+    # 106.47, 276.60 rad/s
+    np.testing.assert_allclose(peaks[:3], [18.09, 106.49, 276.67], rtol=5e-3)
 
 
 def test_well_conditioned_and_accurate_to_1e4_rad_s():

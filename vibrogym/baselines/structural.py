@@ -54,6 +54,20 @@ def _design_setup(env, model_options: dict, disturbance_std, sensor_std, sampled
     return model, dmodel, W, V
 
 
+def performance_output(env, model_options: dict) -> dict:
+    """``{"Cz": ..., "Dz": ...}`` of the output the env's reward weighs, on the states of the
+    sampled design model (:func:`_design_setup`), or ``{}`` when the reward weighs the
+    measured outputs (``env.performance_model`` returns None).
+
+    In the sampled form the output after step ``k`` is the model's output at ``k + 1``, and
+    the reward of step ``k`` weighs exactly that sample, so ``z = Cz x`` with ``Dz = 0``."""
+    perf = env.performance_model(**model_options)
+    if perf is None:
+        return {}
+    s = perf.discretize(env.dt).sampled()
+    return {"Cz": s.C, "Dz": s.D}
+
+
 @register("lqg", "discrete LQG (LQR + steady-state Kalman) on the env's design model, "
                  "weights from the reward", env_ids=STRUCTURES)
 def _lqg(env, *, disturbance_std=None, sensor_std=None, control_weight_scale: float = 1.0,
@@ -64,7 +78,8 @@ def _lqg(env, *, disturbance_std=None, sensor_std=None, control_weight_scale: fl
     model, dmodel, W, V = _design_setup(env, model_options, disturbance_std, sensor_std)
     Q, R = env.cost_weights()
     ctrl = LQGController.from_model(dmodel, Q, R * scale, W, V, action_scale=env.action_scale,
-                                    integral_rows=integral_rows, name="lqg")
+                                    integral_rows=integral_rows, name="lqg",
+                                    **performance_output(env, model_options))
     return windowed(env, ctrl, model.n_outputs)
 
 

@@ -57,6 +57,11 @@ class _DesignAccess:
         """``(Q, R)`` in physical units: ``reward = -reward_scale * (y'Qy + u'Ru)``."""
         return self.core.cost_weights()
 
+    def performance_model(self, **kwargs):
+        """The outputs the reward weighs on the design model's states (None: the measured
+        outputs themselves; see :meth:`BatchedCore.performance_model`)."""
+        return self.core.performance_model(**kwargs)
+
     def design_noise(self) -> dict:
         """Nominal noise levels for model-based designs (``disturbance_std``, ``sensor_std``)."""
         return self.core.design_noise()

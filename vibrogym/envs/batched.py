@@ -330,6 +330,13 @@ class BatchedCore(abc.ABC):
         frequencies at the end of the episode, or None for a non-modal plant)."""
         return {}
 
+    def performance_model(self, **kwargs):
+        """The outputs ``z`` that the reward's ``Q`` weighs, as a
+        :class:`~vibrogym.plants.linear.LinearModel` on the states of
+        ``design_model(**kwargs)``; ``None`` (the default) when they are the measured outputs
+        of the design model themselves."""
+        return None
+
     @abc.abstractmethod
     def design_noise(self) -> dict:
         """``{"disturbance_std": (q,), "sensor_std": (p,)}``: nominal noise levels for designs."""

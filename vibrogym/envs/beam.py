@@ -109,8 +109,11 @@ SCENARIOS = {
 SCENARIO_KEYS = {"name", "excitation", "sensor_noise"}
 MAX_AMPLITUDE = {"impulse": 0.05, "initial_deflection": 0.05, "random": 1.0}
 CONFIG_KEYS = {"scenario", "control_rate_hz", "episode_length_s", "sensor_noise",
-               "strain_ref", "control_weight", "obs_window", "design_model", "expose_state",
-               "dtype"}
+               "strain_ref", "deflection_ref", "control_weight", "cost_output", "obs_window",
+               "design_model", "expose_state", "dtype"}
+#: Values of ``cost_output``: the output the reward weighs, with its row in
+#: ``design_model(all_outputs=True)`` (and in the simulation model's outputs).
+COST_OUTPUTS = {"tip": 2, "strain": 0}
 RENDER_AMPLIFICATION = 5.0
 
 
@@ -143,7 +146,8 @@ class ViscoelasticBeamCore(StackedLinearCore):
     def __init__(self, num_envs: int, **config):
         check_keys("ViscoelasticBeam-v0", config, CONFIG_KEYS)
         c = {"scenario": "impulse", "control_rate_hz": 1000.0, "episode_length_s": 5.0,
-             "sensor_noise": 0.02, "strain_ref": 1.0, "control_weight": 1.0, "obs_window": 1,
+             "sensor_noise": 0.02, "strain_ref": 1.0, "deflection_ref": 0.01,
+             "control_weight": 1.0, "cost_output": "tip", "obs_window": 1,
              "design_model": "method1", "expose_state": False, "dtype": "float64", **config}
         rate = check_range("control_rate_hz", c["control_rate_hz"], 800.0, 5000.0, "Hz")
         self.dt = 1.0 / rate
@@ -153,12 +157,15 @@ class ViscoelasticBeamCore(StackedLinearCore):
         self.sensor_noise = check_range("sensor_noise", c["sensor_noise"], 0.0, 1e3,
                                         "microstrain")
         ref = check_range("strain_ref", c["strain_ref"], 1e-6, 1e6, "microstrain")
+        tip_ref = check_range("deflection_ref", c["deflection_ref"], 1e-9, 10.0, "m")
+        self.cost_output = check_choice("cost_output", c["cost_output"], tuple(COST_OUTPUTS))
+        self.cost_row = COST_OUTPUTS[self.cost_output]
         rho = check_range("control_weight", c["control_weight"], 0.0, 1e6)
         self.obs_window = int(check_range("obs_window", c["obs_window"], 1, 64))
         self.default_design = check_choice("design_model", c["design_model"],
                                            plant.DESIGN_MODELS)
         self.expose_state = bool(c["expose_state"])
-        self.Q = np.array([[1.0 / ref**2]])
+        self.Q = np.array([[1.0 / (tip_ref if self.cost_output == "tip" else ref)**2]])
         self.R = np.array([[rho / VOLTAGE_LIMIT_V**2]])
         self.reward_scale = self.dt
         self.action_scale = np.array([VOLTAGE_LIMIT_V])
@@ -173,7 +180,8 @@ class ViscoelasticBeamCore(StackedLinearCore):
         self.models = [stacked_matrix(*self.model[:6], self.action_scale)]
         self.model_id = np.zeros(n, dtype=np.intp)
         self.noise_std = np.zeros((n, 1))
-        weights = -self.reward_scale * np.array([self.Q[0, 0], 0.0, 0.0, self.R[0, 0]])
+        weights = np.zeros(4)  # per squared [strain, w(xs), w(L), voltage]
+        weights[[self.cost_row, 3]] = -self.reward_scale * np.array([self.Q[0, 0], self.R[0, 0]])
         self._init_stacked(n, nx, 1, 3, 1, weights, self.obs_window, c["dtype"])
         self._regroup()
 
@@ -258,7 +266,17 @@ class ViscoelasticBeamCore(StackedLinearCore):
         return out if all_outputs else out.output_subset([0])
 
     def cost_weights(self):
+        """``(Q, R)``: ``Q`` (1, 1) on the performance output (:meth:`performance_model`: the tip
+        deflection in m, or the strain in microstrain with ``cost_output="strain"``), ``R``
+        (1, 1) per V^2."""
         return self.Q.copy(), self.R.copy()
+
+    def performance_model(self, model: str | None = None) -> LinearModel:
+        """The output the reward weighs, ``z``, on the states of :meth:`design_model` (same
+        model name, same realization): the tip deflection (m) by default, the strain
+        (microstrain) with ``cost_output="strain"``. A design minimises ``z'Qz + u'Ru`` with
+        :meth:`cost_weights` and estimates the state from the measured strain."""
+        return self.design_model(model, all_outputs=True).output_subset([self.cost_row])
 
     def evaluation_hints(self) -> dict:
         """See :meth:`BatchedCore.evaluation_hints`. Scored outputs: the strain (microstrain,
@@ -274,12 +292,14 @@ class ViscoelasticBeamCore(StackedLinearCore):
 
     def design_noise(self) -> dict:
         """Noise levels for model-based designs: ``disturbance_std`` 0.05 N (the default
-        random tip force) and a *fictitious* ``sensor_std`` of 1 microstrain, i.e. the
-        thesis's R2 = 1 (its LQG studies add a fictitious measurement noise, ch. 5.3.1). Of
-        R2 in {1, 0.1, 0.01} (`vibrogym beam-study`, docs/baselines.md) R2 = 1 is the one
-        where every reduced model passes the robust-stability test max|T Delta| < 1 (0.43 for
-        Method 1) and it also has the best impulse return (-6.56 vs -9.89 and -8.99)."""
-        return {"disturbance_std": np.array([0.05]), "sensor_std": np.array([1.0])}
+        random tip force) and a *fictitious* ``sensor_std`` of 10 microstrain, the thesis's
+        R2 = 1 (its LQG studies add a fictitious measurement noise, ch. 5.3.1; ``vibrogym
+        beam-study`` scales R2 by it). With 1 microstrain the LQG on the strain cost
+        destabilises the fourth mode (541 rad/s, outside every order-6 model) for all three
+        reduced models, and the tip-cost LQG on Method 2 saturates (loop radius 1.009); with
+        10 microstrain all six designs are stable on the simulation model and the default
+        LQG lowers the tip RMS by 5.8 dB (docs/beam.md)."""
+        return {"disturbance_std": np.array([0.05]), "sensor_std": np.array([10.0])}
 
 
 class ViscoelasticBeamEnv(CoreEnv):

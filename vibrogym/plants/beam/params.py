@@ -89,7 +89,7 @@ class BeamParams:
     modulus_increments: tuple = (0.59e9, 0.31e9, 0.63e9)
     relaxation_times: tuple = (1.0 / 3.0, 1.0 / 100.0, 1.0 / 3000.0)
     patch_start: float = 0.005
-    patch_end: float = 0.105
+    patch_end: float = 0.155
     patch_thickness: float = 0.0002
     patch_modulus: float = 61e9
     patch_density: float = 7750.0
