@@ -151,14 +151,21 @@ def _rate_ctrl(env, gain, tf, n_outputs):
                            "gain chosen for the best damped design-model loop",
           env_ids=STRUCTURES)
 def _rate_feedback(env, *, gain=None, tf: float | None = None, n_gains: int = 61,
-                   **model_options):
+                   gain_margin: float = 3.0, **model_options):
     """``u_i = -g s / (tf s + 1) y_i`` (:class:`~vibrogym.baselines.pid.RateFeedbackController`,
     sensor ``i`` to actuator ``i``; ``tf`` default ``2 dt``). Without ``gain`` (physical
     command per unit sensor rate, scalar, per channel or a matrix), ``g`` is the scalar of
     either sign, on a log grid of ``n_gains`` magnitudes spanning 8 decades around the gain
     that makes the rate loop gain 1 at a design-model resonance, that maximises the smallest damping ratio of the
-    closed loop with the design model as the env samples it (:func:`sampled_plant`)."""
+    closed loop with the design model as the env samples it (:func:`sampled_plant`), among
+    the gains whose loop stays stable at ``gain_margin`` times the gain (default 3, a 9.5 dB
+    gain margin: on the beam the design models lack the modes above 300 rad/s, and the
+    best-damped gain is unstable on the simulation model without a margin (loop radius 1.18
+    with Method 1) and with a 6 dB margin (1.017); with 9.5 dB all three are stable. The
+    inverted-L's gain is the same with or without the margin)."""
     import control
+
+    margin = check_range("gain_margin", gain_margin, 1.0, 100.0)
 
     model = env.design_model(**model_options)
     dmodel = model.discretize(env.dt)
@@ -176,6 +183,9 @@ def _rate_feedback(env, *, gain=None, tf: float | None = None, n_gains: int = 61
         K = _rate_ctrl(env, g, tf, p).as_statespace()
         z = control.feedback(plant, K, sign=+1).poles()
         if np.max(np.abs(z)) >= 1.0:
+            continue
+        K_margin = _rate_ctrl(env, margin * g, tf, p).as_statespace()
+        if np.max(np.abs(control.feedback(plant, K_margin, sign=+1).poles())) >= 1.0:
             continue
         s = np.log(z[np.abs(z.imag) > 1e-9]) / env.dt  # oscillatory poles only
         zeta = np.min(-s.real / np.abs(s)) if s.size else 1.0

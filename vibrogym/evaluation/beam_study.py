@@ -10,26 +10,32 @@ no unit; ``R2 = 1`` is the env's default LQG). The Kalman filter always uses the
 the LQR weighs the env's performance output (:meth:`performance_model`). Each controller is
 then
 
-* evaluated on the **reference model** (the exact infinite-dimensional frequency response)
-  in the frequency domain: the closed-loop tip-force-to-strain and tip-force-to-tip-deflection
-  responses at the first three resonance peaks against the open loop (dB), and the
-  robust-stability test
-  ``max_w |T(jw) Delta(jw)| < 1`` with ``Delta = G_ref / G_model - 1`` the relative model
-  error of the control channel and ``T`` the complementary sensitivity of the nominal
-  (design-model) loop;
-* simulated in time on the **simulation model** (the env, impulse scenario): return,
-  strain and tip-deflection RMS, peak voltage; and checked for closed-loop stability on it
+* evaluated in the frequency domain on the **sampled simulation model** (the converged GSLS
+  finite-element model of the same PDE that the env runs; within 0.03 dB of the exact
+  reference response on 1-500 rad/s for the strain): the closed-loop tip-force-to-strain
+  and tip-force-to-tip-deflection responses at the first three resonance peaks against the
+  open loop (dB), and the robust-stability test ``max_w |T Delta| < 1`` with
+  ``Delta = P_sim / P_model - 1`` the relative error of the sampled control channel and ``T``
+  the complementary sensitivity of the nominal (design-model) loop;
+* simulated in time on the simulation model (the env, impulse scenario): return, strain
+  and tip-deflection RMS, peak voltage; and checked for closed-loop stability on it
   (eigenvalues of the sampled loop).
 
-Sampled-data treatment. The controllers are discrete (1 kHz, the env's rate) and designed
-on the design model *as the env samples it*
+Why the sampled simulation model and not the continuous reference response. The thesis
+evaluates continuous controllers on the reference frequency response. Ours are discrete
+(1 kHz, the env's rate), designed on the design model *as the env samples it*
 (:func:`vibrogym.baselines.structural.sampled_plant`: the observation after a step holds
-``D u[k]``, so the feedthrough reaches the controller one sample late). In the frequency
-domain the loop is ``L(w) = -P_model(e^{jwh}) K(e^{jwh}) (1 + Delta(jw))``: the nominal
-discrete loop, exact, times the continuous relative error of the plant (the zero-order hold
-and sampler factors cancel in the ratio below the Nyquist frequency). The disturbance
-response is ``G_d,ref(jw) / (1 + L(w))``. This approximation is checked against the exact
-sampled loop on the (state-space) simulation model in ``tests/test_beam_study.py``.
+``D u[k]``, so a feedthrough reaches the controller one sample late, while a smooth response
+arrives through the zero-order hold, about half a sample late). How much of the
+voltage-to-strain response is "feedthrough" is not determined by the continuous response
+alone, and with the resonant ``G_u`` of the default beam the difference moves the
+closed-loop peaks by several dB: the earlier approximation (nominal discrete loop times the
+continuous relative error) was up to 7 dB off the exact sampled loop. On the simulation
+model the sampled loop is exact, and the robust-stability test is then the exact small-gain
+condition for the loop the env runs (nominal loop stable and ``|T Delta| < 1`` on the unit
+circle imply a stable loop with the simulation model). The thesis ran its time simulations
+on a high-order (n = 11) Method-1 model for the same reason: the reference exists only as a
+frequency response.
 """
 
 from __future__ import annotations
@@ -96,58 +102,71 @@ def _freq(sys, z):
     return np.array([(C @ np.linalg.solve(zz * eye - A, B) + D)[0, 0] for zz in z])
 
 
-def frequency_evaluation(ctrl: LQGController, model_ct, G_true, omega, dt, peaks,
-                         band: float = 0.15, H_true=None) -> dict:
-    """Closed-loop evaluation of a discrete controller against a "true" plant.
+def _sampled(model, row: int, scale: float, disturbance: bool = False):
+    """``control.StateSpace`` of output ``row`` (times ``scale``) from ``u`` (or from ``d``) of
+    the discrete ``model``, as the env samples it (:func:`sampled_plant`)."""
+    from vibrogym.baselines.structural import sampled_plant
+    from vibrogym.plants.linear import DiscreteModel
+
+    C, D, F = (scale * M[row:row + 1] for M in (model.C, model.D, model.F))
+    if disturbance:
+        return sampled_plant(DiscreteModel(model.Ad, model.Ed, model.Bd, C, F, D, model.dt))
+    return sampled_plant(DiscreteModel(model.Ad, model.Bd, model.Ed, C, D, F, model.dt))
+
+
+def sampled_channels(model, dt: float) -> dict:
+    """Sampled SISO channels of a continuous beam model (outputs ``[strain, w(xs), w(L)]``,
+    strain in strain): ``{"strain": (from u, from d), "tip": (from u, from d)}``, strain in
+    microstrain, tip deflection in m."""
+    d = model.discretize(dt)
+    return {"strain": (_sampled(d, 0, MICROSTRAIN), _sampled(d, 0, MICROSTRAIN, True)),
+            "tip": (_sampled(d, 2, 1.0), _sampled(d, 2, 1.0, True))}
+
+
+def frequency_evaluation(ctrl: LQGController, model_ct, true_channels: dict, omega, dt,
+                         peaks, band: float = 0.15) -> dict:
+    """Closed-loop evaluation of a discrete controller against a "true" sampled plant.
 
     Parameters
     ----------
     ctrl : the designed controller (``as_statespace``: strain (microstrain) -> V).
-    model_ct : continuous design model (microstrain); its sampled form is the nominal loop.
-    G_true : (k, 2) complex, true ``[G_u, G_d]`` on ``omega`` (microstrain per V, per N).
+    model_ct : continuous design model (strain in microstrain); its sampled form is the
+        nominal loop.
+    true_channels : :func:`sampled_channels` of the true plant (the simulation model).
     omega : (k,) rad/s, below the Nyquist frequency ``pi / dt``.
     peaks : resonance frequencies (rad/s); ``band`` the relative half-width searched.
-    H_true : (k, 2) complex, optional: true ``[H_u, H_d]`` of the tip deflection (m per V,
-    per N); adds ``tip_attenuation_db``.
 
     Returns
     -------
-    dict: ``open_db``, ``closed_db`` (peak levels, dB re 1 microstrain/N), ``attenuation_db``
-    (open minus closed), ``rs`` (``max |T Delta|``), ``rs_omega`` (where), ``S`` (k,), and
-    ``tip_attenuation_db`` with ``H_true`` (the tip responds to the loop's command
-    ``u = K y``: ``H_d + H_u K G_d S``).
+    dict: ``open_db``, ``closed_db`` (strain peak levels, dB re 1 microstrain/N),
+    ``attenuation_db`` (open minus closed), ``tip_attenuation_db`` (the same for the tip
+    deflection), ``rs`` (``max |T Delta|``), ``rs_omega`` (where), ``S`` (k,) the true
+    sensitivity.
     """
     from vibrogym.baselines.structural import sampled_plant
 
     z = np.exp(1j * omega * dt)
     P = _freq(sampled_plant(model_ct.discretize(dt)), z)
     K = _freq(ctrl.as_statespace(dt), z)
-    L = -P * K
-    Gm = model_ct.frequency_response(omega, inputs="u")[:, 0, 0]
-    delta = G_true[:, 0] / Gm - 1.0
+    Pu, Pd = (_freq(c, z) for c in true_channels["strain"])
+    Tu, Td = (_freq(c, z) for c in true_channels["tip"])
+    L = -P * K  # positive-feedback controller u = K y
     T = L / (1.0 + L)
-    S_true = 1.0 / (1.0 + L * (1.0 + delta))
-    Y = G_true[:, 1] * S_true
-    def peak_attenuation(open_resp, closed_resp):
-        out = []
-        for wk in peaks:
-            sel = np.abs(omega / wk - 1.0) <= band
-            out.append(20 * np.log10(np.abs(open_resp[sel]).max()
-                                     / np.abs(closed_resp[sel]).max()))
-        return np.array(out)
+    delta = Pu / P - 1.0
+    S_true = 1.0 / (1.0 - Pu * K)
+    Y = Pd * S_true
+    tip = Td + Tu * K * Y
 
-    open_db = np.array([20 * np.log10(np.abs(G_true[np.abs(omega / wk - 1.0) <= band, 1]).max())
-                        for wk in peaks])
-    attenuation = peak_attenuation(G_true[:, 1], Y)
+    def peak_db(resp):
+        return np.array([20 * np.log10(np.abs(resp[np.abs(omega / wk - 1.0) <= band]).max())
+                         for wk in peaks])
+
     td = np.abs(T * delta)
     i = int(np.argmax(td))
-    out = {"open_db": open_db, "closed_db": open_db - attenuation,
-           "attenuation_db": attenuation, "rs": float(td[i]), "rs_omega": float(omega[i]),
-           "S": S_true}
-    if H_true is not None:
-        tip = H_true[:, 1] + H_true[:, 0] * K * Y  # u = K y (positive-feedback convention)
-        out["tip_attenuation_db"] = peak_attenuation(H_true[:, 1], tip)
-    return out
+    return {"open_db": peak_db(Pd), "closed_db": peak_db(Y),
+            "attenuation_db": peak_db(Pd) - peak_db(Y),
+            "tip_attenuation_db": peak_db(Td) - peak_db(tip),
+            "rs": float(td[i]), "rs_omega": float(omega[i]), "S": S_true}
 
 
 @dataclass
@@ -156,9 +175,9 @@ class StudyRow:
 
     model: str
     r2: float
-    attenuation_db: tuple  # strain, peaks 1-3, reference model
-    tip_attenuation_db: tuple  # tip deflection, peaks 1-3, reference model
-    rs: float  # max |T Delta| on the reference model
+    attenuation_db: tuple  # strain, peaks 1-3, sampled simulation model
+    tip_attenuation_db: tuple  # tip deflection, peaks 1-3, sampled simulation model
+    rs: float  # max |T Delta|, Delta the sampled simulation model's relative error
     rs_omega: float  # rad/s
     sim_radius: float  # largest |z| of the sampled loop with the simulation model
     episode_return: float
@@ -175,8 +194,6 @@ def run_study(models=MODELS, r2_values=R2_VALUES, *, cost_output: str = "strain"
     loop's time data)."""
     import control
 
-    from vibrogym.baselines.structural import sampled_plant
-
     env = gym.make(ENV_ID, episode_length_s=episode_length_s, cost_output=cost_output)
     u = env.unwrapped
     dt = u.dt
@@ -184,14 +201,8 @@ def run_study(models=MODELS, r2_values=R2_VALUES, *, cost_output: str = "strain"
     peaks = plant.resonance_peaks(plant.DEFAULT_PARAMS, 3)
     omega = np.unique(np.concatenate([omega, np.concatenate(
         [wk * np.linspace(0.85, 1.15, 301) for wk in peaks])]))
-    ref = plant.reference_frequency_response(omega)
-    G_ref, H_ref = MICROSTRAIN * ref[:, 0, :], ref[:, 2, :]
     sim = plant.simulation_model(plant.DEFAULT_PARAMS)
-    sim_d = sim.discretize(dt)
-    sim_strain = sampled_plant(type(sim_d)(sim_d.Ad, sim_d.Bd, sim_d.Ed, MICROSTRAIN * sim_d.C[:1],
-                                           MICROSTRAIN * sim_d.D[:1], MICROSTRAIN * sim_d.F[:1],
-                                           dt))
-
+    channels = sampled_channels(sim, dt)
     def time_row(ctrl):
         ep = rollout(env, ctrl, seed=seed, options={"name": scenario})
         return (float(ep.episode_return), float(np.sqrt(np.mean(ep.infos["strain_true"] ** 2))),
@@ -207,8 +218,8 @@ def run_study(models=MODELS, r2_values=R2_VALUES, *, cost_output: str = "strain"
         model_ct = u.design_model(model=name)
         for r2 in r2_values:
             ctrl = design_lqg(env, name, r2)
-            fe = frequency_evaluation(ctrl, model_ct, G_ref, omega, dt, peaks, H_true=H_ref)
-            loop = control.feedback(sim_strain, ctrl.as_statespace(dt), sign=+1)
+            fe = frequency_evaluation(ctrl, model_ct, channels, omega, dt, peaks)
+            loop = control.feedback(channels["strain"][0], ctrl.as_statespace(dt), sign=+1)
             radius = float(np.abs(loop.poles()).max())
             ret, s_rms, t_rms, v_pk = time_row(ctrl)
             rows.append(StudyRow(name, float(r2), tuple(float(a) for a in fe["attenuation_db"]),
