@@ -399,7 +399,19 @@ def test_reference_training_beats_the_open_loop(sb3, tmp_path, algo, steps, marg
     assert r.metrics["return"] > open_loop + margin, (r.metrics["return"], open_loop)
 
 
-def test_committed_reference_agents_load_and_replay_their_metrics():
+_AGENT_DIRS = sorted(p.parent for p in (ROOT / "vibrogym" / "reference_agents").glob("*/agent.json"))
+# trained on the beam before issue 19 (0.5 mm patches, strain reward); the env's physics and
+# reward changed, so they cannot replay their metrics until retrained for the bumped env id
+_STALE = pytest.mark.xfail(strict=True, reason="beam agent trained before issue 19; retrain")
+
+
+def test_reference_agents_bundled():
+    assert len(_AGENT_DIRS) == 10, _AGENT_DIRS
+
+
+@pytest.mark.parametrize("d", [pytest.param(d, id=d.name, marks=[_STALE] if "Beam" in d.name
+                                            else []) for d in _AGENT_DIRS])
+def test_committed_reference_agents_load_and_replay_their_metrics(d):
     """The bundled agents (vibrogym/reference_agents/) replay exactly the metrics stored in
     their agent.json."""
     pytest.importorskip("stable_baselines3")
@@ -407,11 +419,8 @@ def test_committed_reference_agents_load_and_replay_their_metrics():
     from vibrogym.agents.train import default_metrics
     from vibrogym.rollout import rollout
 
-    dirs = sorted(p.parent for p in (ROOT / "vibrogym" / "reference_agents").glob("*/agent.json"))
-    assert len(dirs) == 10, dirs
-    for d in dirs:
-        agent = SavedAgent.load(d)
-        env = agent.make_env()
-        ev = agent.metadata["evaluation"]
-        ep = rollout(env, agent.controller(env), seed=ev["seed"], options=ev["scenario"])
-        assert default_metrics(ep, env)["return"] == pytest.approx(agent.metrics["return"], rel=1e-9), d
+    agent = SavedAgent.load(d)
+    env = agent.make_env()
+    ev = agent.metadata["evaluation"]
+    ep = rollout(env, agent.controller(env), seed=ev["seed"], options=ev["scenario"])
+    assert default_metrics(ep, env)["return"] == pytest.approx(agent.metrics["return"], rel=1e-9), d

@@ -137,7 +137,7 @@ def test_api_spaces_saturation_and_infos():
     _, r, term, trunc, info = venv.step(torch.tensor([[2.0], [0.5]]))
     assert r.shape == (2,) and r.dtype == torch.float64 and term.shape == trunc.shape == (2,)
     np.testing.assert_array_equal(info["saturated"].numpy(), [[True], [False]])
-    assert info["voltage"][0].item() == pytest.approx(200.0)  # saturated at the amplifier
+    assert info["voltage"][0].item() == pytest.approx(100.0)  # saturated at the amplifier (+-100 V)
     assert {"time", "excitation_force", "voltage", "strain_true"} <= set(info)
     with pytest.raises(ActionError, match="NaN"):
         venv.step(torch.tensor([[float("nan")], [0.0]]))

@@ -8,15 +8,17 @@ patch voltage from the measured strain to damp the vibration. The beam is a dist
 (infinite-dimensional) system with a viscoelastic (GSLS) material: the env simulates a
 converged finite-element model (:func:`vibrogym.plants.beam.simulation_model`: 20 GSLS
 elements, modes above 2500 rad/s residualized, balanced residualization to 20 states,
-within 0.05 dB of the exact response on 1-500 rad/s for the strain), while controllers get
-order-6 reduced models (:meth:`design_model`). The voltage-to-strain path is dominated by a
-feedthrough (the patch strains the gauge directly), the tip-force-to-strain path has three
-resonance peaks below 300 rad/s (15, 95, 268 rad/s) of 4-27 dB: that is what makes the
-problem hard.
+within 0.2 dB of the exact response on 1-500 rad/s away from anti-resonances), while
+controllers get order-6 reduced models (:meth:`design_model`). Both strain responses are
+resonant below 300 rad/s (peaks at 18, 106, 277 rad/s; tip-force-to-strain 4-29 dB over
+its static gain, voltage-to-strain 11-13 dB, with deep anti-resonances), the fourth mode
+(514 rad/s) lies outside every reduced model, and about half of the voltage-to-strain static
+gain is the patch's own local strain. The task is to damp the beam, scored on the tip
+deflection, while the controller sees only the gauge: what makes the problem hard.
 
 ## Action Space
 ``Box(-1, 1, (1,), float32)``: the patch voltage normalised to the amplifier limit of
-+-200 V. Values outside [-1, 1] saturate like the amplifier and are flagged in
++-100 V. Values outside [-1, 1] saturate like the amplifier and are flagged in
 ``info["saturated"]``; NaN/inf or a wrong shape raise :class:`~vibrogym.errors.ActionError`.
 
 ## Observation Space
@@ -25,18 +27,29 @@ samples, oldest first.
 
 | index | observation | unit |
 |---|---|---|
-| k | strain on top of the upper patch at xs = 27.5 mm, sample t - (obs_window-1-k) | microstrain (1e-6 m/m) |
+| k | strain on top of the upper patch at xs = 77.5 mm, sample t - (obs_window-1-k) | microstrain (1e-6 m/m) |
 
 Each sample is the model strain plus white Gaussian noise of standard deviation
 ``sensor_noise`` (default 0.02 microstrain, a foil gauge on a bridge amplifier at 1 kHz
 bandwidth). The design models and ``cost_weights`` use the same unit (microstrain).
 
 ## Rewards
-``r_k = -reward_scale * (Q y_k^2 + R u_k^2)`` with ``y_k`` the noise-free strain after the
-step (microstrain), ``u_k`` the applied voltage (V), ``Q = 1 / strain_ref^2``, ``R =
-control_weight / 200^2`` and ``reward_scale = dt``, so the return is the time integral of the
-normalised cost (thesis eq. 5.23, ``V = E[Q1 y^2 + Q2 u^2]``). Defaults ``strain_ref = 1``
-microstrain and ``control_weight = 1``. ``env.cost_weights()`` returns ``(Q, R)``.
+``r_k = -reward_scale * (Q z_k^2 + R u_k^2)`` with ``z_k`` the *performance output* after
+the step, ``u_k`` the applied voltage (V), ``R = control_weight / 100^2`` and
+``reward_scale = dt``, so the return is the time integral of the normalised cost. The
+performance output is separate from the measurement (``cost_output``):
+
+* ``"tip"`` (default): the tip deflection ``info["deflection_tip"]`` (m), ``Q = 1 /
+  deflection_ref^2`` (default 10 mm): the reward measures how much the beam vibrates.
+* ``"strain"``: the measured strain (microstrain), ``Q = 1 / strain_ref^2`` (default 1
+  microstrain): the thesis's task (eq. 5.23, ``V = E[Q1 y^2 + Q2 u^2]``), named as such.
+  The gauge sits on the actuator, so a controller can lower this cost by cancelling the
+  patch's local strain rather than by damping the beam (docs/beam.md).
+
+``env.cost_weights()`` returns ``(Q, R)`` and ``env.performance_model()`` the output ``z`` on
+the states of the design model, so a model-based design minimises the reward's cost while
+estimating from the strain. Default LQG (Method 1, tip cost) after the impulse: tip RMS 1.99
+-> 0.88 mm (-7.1 dB), peak 33 V, return -0.197 -> -0.053.
 
 ## Starting State
 At rest, or for an ``initial_deflection`` excitation at the fully relaxed static shape under
@@ -51,9 +64,10 @@ itself. There is no physical failure, so ``terminated`` is always false.
 ``gymnasium.make("vibrogym/ViscoelasticBeam-v0", **kwargs)`` with keyword arguments
 ``scenario`` (name in :data:`SCENARIOS` or dict, the default for every reset),
 ``control_rate_hz`` (default 1000, range 800-5000: the simulation model's fastest mode,
-2324 rad/s, must lie below the Nyquist frequency; at 1 kHz the zero-order-hold lag at the
-third peak is 7.7 degrees), ``episode_length_s``, ``sensor_noise`` (microstrain),
-``strain_ref`` (microstrain), ``control_weight``, ``obs_window`` (1-64), ``design_model``
+2500 rad/s, must lie below the Nyquist frequency; at 1 kHz the zero-order-hold lag at the
+third peak is 7.9 degrees), ``episode_length_s``, ``sensor_noise`` (microstrain),
+``cost_output`` (``"tip"`` or ``"strain"``), ``deflection_ref`` (m), ``strain_ref``
+(microstrain), ``control_weight``, ``obs_window`` (1-64), ``design_model``
 (the default name for :meth:`design_model`: ``"method1"``), ``expose_state`` (research
 option: adds ``info["state"]``, the simulation state), ``dtype`` (``"float64"``, default, or
 ``"float32"``: the precision of the simulation, see :mod:`vibrogym.envs.stacked` and
@@ -69,8 +83,8 @@ and ``deflection_tip`` (m), ``saturated``, and ``state`` with ``expose_state=Tru
 
 Design interface: ``design_model(model="method1" | "method2" | "subspace",
 all_outputs=False)`` (:func:`vibrogym.plants.beam.design_model`, strain in microstrain;
-``all_outputs`` adds the deflections in m), ``cost_weights()``, ``design_noise()``, ``dt``,
-``action_scale``.
+``all_outputs`` adds the deflections in m), ``performance_model(model=...)``,
+``cost_weights()``, ``design_noise()``, ``dt``, ``action_scale``.
 
 ## Vectorized environment
 ``gymnasium.make_vec("vibrogym/ViscoelasticBeam-v0", num_envs=N)`` gives
@@ -79,7 +93,8 @@ seeded with ``seed + i`` reproduces the single env seeded with ``seed + i`` (to 
 :mod:`vibrogym.envs.stacked` and :mod:`vibrogym.envs.fast`).
 
 ## Version History
-* v0: initial release.
+* v0: initial release. Issue 19 (this branch; the id bump is the lead's): 0.2 mm patches on
+  [5, 155] mm, +-100 V; reward on the tip deflection by default (``cost_output``).
 """
 
 from __future__ import annotations

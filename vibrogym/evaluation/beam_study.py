@@ -179,6 +179,7 @@ class StudyRow:
     tip_attenuation_db: tuple  # tip deflection, peaks 1-3, sampled simulation model
     rs: float  # max |T Delta|, Delta the sampled simulation model's relative error
     rs_omega: float  # rad/s
+    s_peak_db: float  # max |S| of the true sampled loop (dB), up to Nyquist
     sim_radius: float  # largest |z| of the sampled loop with the simulation model
     episode_return: float
     strain_rms: float  # microstrain
@@ -224,7 +225,9 @@ def run_study(models=MODELS, r2_values=R2_VALUES, *, cost_output: str = "strain"
             ret, s_rms, t_rms, v_pk = time_row(ctrl)
             rows.append(StudyRow(name, float(r2), tuple(float(a) for a in fe["attenuation_db"]),
                                  tuple(float(a) for a in fe["tip_attenuation_db"]),
-                                 fe["rs"], fe["rs_omega"], radius, ret, s_rms, t_rms, v_pk))
+                                 fe["rs"], fe["rs_omega"],
+                                 float(20 * np.log10(np.abs(fe["S"]).max())), radius, ret,
+                                 s_rms, t_rms, v_pk))
     env.close()
     return rows, open_row
 
@@ -232,15 +235,16 @@ def run_study(models=MODELS, r2_values=R2_VALUES, *, cost_output: str = "strain"
 def format_table(rows, open_row, markdown: bool = False) -> str:
     """The study as a text (or Markdown) table."""
     head = ["model", "R2", "strain att. peak 1/2/3 (dB)", "tip att. peak 1/2/3 (dB)",
-            "max|T Delta|", "at (rad/s)", "sim |z|max", "return", "strain RMS (ue)",
+            "max|T Delta|", "at (rad/s)", "max|S| (dB)", "sim |z|max", "return", "strain RMS (ue)",
             "tip RMS (mm)", "V peak"]
-    body = [["open loop", "-", "0 / 0 / 0", "0 / 0 / 0", "-", "-", "-",
+    body = [["open loop", "-", "0 / 0 / 0", "0 / 0 / 0", "-", "-", "-", "-",
              f"{open_row['episode_return']:.4g}", f"{open_row['strain_rms']:.3f}",
              f"{open_row['tip_rms_mm']:.3f}", "0"]]
     for r in rows:
         body.append([r.model, f"{r.r2:g}", " / ".join(f"{a:.1f}" for a in r.attenuation_db),
                      " / ".join(f"{a:.1f}" for a in r.tip_attenuation_db),
-                     f"{r.rs:.3g}", f"{r.rs_omega:.0f}", f"{r.sim_radius:.4f}",
+                     f"{r.rs:.3g}", f"{r.rs_omega:.0f}", f"{r.s_peak_db:.1f}",
+                     f"{r.sim_radius:.4f}",
                      f"{r.episode_return:.4g}", f"{r.strain_rms:.3f}", f"{r.tip_rms_mm:.3f}",
                      f"{r.voltage_peak:.0f}"])
     if markdown:

@@ -12,11 +12,16 @@ Uppsala tech. rep. 2011-013) and the measured GSLS parameters they cite were not
 us. The values below are therefore *chosen*, each for the reason given, so that the plant
 has the features the thesis describes: the first three resonance peaks of the strain
 response lie below about 300 rad/s (Fig. 5.6), the beam is lightly damped by its material,
-and the patches change the structure markedly (sec. 5.3.3: "the piezoelectric actuators
-have a significant impact on the structural properties").
+the patches change the structure markedly (sec. 5.3.3: "the piezoelectric actuators have a
+significant impact on the structural properties"), and the voltage-to-strain response
+``G_u`` is a *resonant* response that a three-mode model describes: the thesis fits it with
+the modal structure (5.24) plus a direct term, scales Method 2's pure modal sum (5.31) to its
+static gain and finds "the general shape ... very similar to that of the reference model",
+and its Model-1 controllers "suppress the three first resonance peaks significantly". None
+of that holds when ``G_u`` is mostly the patch's own local strain (a feedthrough).
 
 * Host beam: PMMA, 0.80 m x 30 mm x 5 mm. With these dimensions the first three strain
-  peaks lie near 15, 100 and 285 rad/s (a 0.5 m beam puts only two peaks below 300 rad/s).
+  peaks lie near 18, 106 and 277 rad/s (a 0.5 m beam puts only two peaks below 300 rad/s).
   Density 1190 kg/m^3 (typical of cast PMMA, 1170-1200 kg/m^3).
 * Material model: a three-term generalized standard linear solid (GSLS; thesis eq. 5.13 with
   a complex modulus)
@@ -28,19 +33,35 @@ have a significant impact on the structural properties").
   band 10-1000 rad/s) and ``E_inf, dE_k`` fitted by least squares (done once, offline) to a
   flat loss factor of 0.05 and a storage modulus of 3.5 GPa at 100 rad/s: typical values for
   PMMA at room temperature in the acoustic range (its beta relaxation gives a broad, nearly
-  flat loss factor of 0.04-0.06). Result: E' = 3.30-3.72 GPa and loss factor 0.044-0.059
+  flat loss factor of 0.04-0.06). Result: E' = 3.30-3.72 GPa and loss factor 0.044-0.060
   over 10-1000 rad/s (asserted in ``tests/test_beam_reference.py``).
 * Patches: PZT-5A-like ceramic (E = 61 GPa, rho = 7750 kg/m^3, |d31| = 171 pm/V; the values
-  also used by the inverted-L plant), 0.5 mm thick, full beam width, on [5, 55] mm: near the
-  clamp, where the low modes have their largest curvature. The ceramic is taken as elastic.
+  also used by the inverted-L plant), full beam width, taken as elastic.
+
+  - Thickness 0.2 mm: a standard thickness of thin PZT plates and patch transducers (e.g.
+    the 0.2 mm ceramic of PI's DuraAct P-876.A12 patch; its data sheet, as we recall it --
+    not checked in this session -- gives -100 to +400 V). The earlier 0.5 mm pair stiffened
+    the patch segment 14-fold and made ``G_u`` 95 % feedthrough (peak-to-static ratio
+    1.21); at 0.2 mm the patch pair adds ``E_p I_p`` = 4.5 times the host's ``E I``.
+  - Span [5, 155] mm (three 50 mm patches end to end per face, wired in parallel, modelled
+    as one continuous patch). The patch length sets how much of ``G_u`` the modes carry:
+    on [5, 55] mm the ``G_u`` peaks rise 3.9 / 3.6 / 4.5 dB over its static level, on
+    [5, 105] mm 8.7 / 8.6 / 9.8 dB, on [5, 155] mm 13.2 / 12.9 / 10.8 dB, each followed by a
+    deep anti-resonance (-14 to -22 dB). 150 mm also nearly cancels the actuation of the
+    fourth mode (514 rad/s: its ``G_u`` peak is 1.9 dB *below* the static level, against
+    +6.7 dB at 100 mm): the slope difference of its mode shape across the patch nearly
+    vanishes, a spatial filter against spillover into the first mode that no order-6
+    model has (Preumont, *Vibration Control of Active Structures*, 3rd ed., ch. 4 and 13
+    on actuator placement and spillover). The numbers of this comparison are printed by
+    ``vibrogym beam-study`` and asserted in ``tests/test_beam_study.py``.
 * Actuation: the pair is driven in anti-phase (bimorph), so it produces a pure bending
-  moment ``Theta * u`` with ``Theta = E_p d31 b (h + t_p)`` (the resultant of the free
-  piezoelectric stress ``E_p d31 u / t_p`` over both patches; standard laminate theory,
-  e.g. Preumont, *Vibration Control of Active Structures*, 3rd ed., ch. 4), acting as
-  equal and opposite moments at ``x1`` and ``x2``.
-* Amplifier limit: +-200 V (a common range of piezo amplifiers; 0.5 mm PZT-5A tolerates
-  about 1 kV/mm in the poling direction and a few hundred V/mm against it, so 400 V/mm is
-  within the usual bipolar rating). Used by the env to normalise the action.
+  moment ``Theta * u`` with ``Theta = E_p d31 b (h + t_p)`` = 1.63e-3 N m/V (the resultant
+  of the free piezoelectric stress ``E_p d31 u / t_p`` over both patches; standard laminate
+  theory, e.g. Preumont, ch. 4), acting as equal and opposite moments at ``x1`` and ``x2``.
+* Amplifier limit: +-100 V, i.e. +-500 V/mm on 0.2 mm: within the reverse-field rating of
+  soft PZT patches (each patch of the anti-phase pair sees the negative field on one half
+  cycle), as for the 0.2 mm DuraAct range quoted above. Used by the env to normalise the
+  action.
 
 Units: SI (m, kg, s, Pa, V, N); strain is dimensionless (m/m).
 """

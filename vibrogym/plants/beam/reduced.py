@@ -18,11 +18,12 @@ which is what a 2-state-per-mode realization can hold).
   the reference, one damping ratio fitted to the first peak of ``G_d`` (log-magnitude least
   squares on +-20 %), numerators ``phi_k''(xs) [phi_k'(x2) - phi_k'(x1)]`` and
   ``phi_k''(xs) phi_k(L)`` scaled to the reference static gains (eq. 5.31-5.32, one scale
-  factor per input). ``G_u`` is the exception: its static gain is almost all local patch
-  strain (a feedthrough the modal sum does not have); scaling three modes up to it, or using
-  the homogeneous beam's own participation factor ``Theta / (rho A L)`` (the patches are 16
-  times stiffer than the host, so the homogeneous curvature at the patch is far too large),
-  puts the resonances of ``G_u`` 20-35 dB too high. So, in the spirit of the method (every
+  factor per input). ``G_u`` is the exception: about half of its static gain is local patch
+  strain (a feedthrough the modal sum does not have: Method 1's direct term is 47 % of
+  ``G_u(0)``); scaling three modes up to it puts the first ``G_u`` peak 12 dB too high (and
+  the homogeneous beam's own participation factor ``Theta / (rho A L)`` is worse still: the
+  patch segment is 5.5 times stiffer than the host, so the homogeneous curvature at the patch
+  is far too large). So, in the spirit of the method (every
   free constant tuned on the first mode), ``theta_u`` is fitted on the first peak of ``G_u``
   and a direct term matches its static gain (our reading; see ``docs/beam.md``).
 * ``subspace``: frequency-domain subspace identification (McKelvey, Akcay & Ljung 1996,
@@ -31,8 +32,9 @@ which is what a 2-state-per-mode realization can hold).
   six channels at once (each scaled to unit magnitude), then inverse zero-order hold to
   continuous time, as in the thesis. The band must end just above the third peak: the
   unweighted fit spends an order-6 model on everything below the Nyquist frequency, so with
-  the fourth mode (522 rad/s) in band it fails, and a Tustin map (all modes squeezed below
-  Nyquist) fails likewise.
+  the fourth mode (514 rad/s) in band it fails, and a Tustin map (all modes squeezed below
+  Nyquist) fails likewise. It misses the deep anti-resonances of ``G_u`` (124 and 316 rad/s),
+  so its ``G_u`` is the least accurate of the three (docs/beam.md).
 """
 
 from __future__ import annotations
