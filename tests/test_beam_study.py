@@ -116,6 +116,20 @@ def test_robustness_test_separates_the_models(study):
         assert r.rs >= 1.0 or r.sim_radius < 1.0
 
 
+def test_tip_cost_damps_the_first_mode_robustly(study):
+    """The env's default cost (tip deflection) on Method 1, R2 = 1: tip peak 1 attenuated by
+    16 dB (the strain design: 2 dB), robust (max |T Delta| 0.03) but with a higher
+    sensitivity peak than the strain design (max |S| 7.6 vs 2.3 dB): thesis 5.3.1's
+    deflection design was "not at all satisfying"; here it damps, at some robustness cost."""
+    rows, _ = study
+    tip, _ = bs.run_study(("method1",), (1.0,), cost_output="tip", episode_length_s=1.0,
+                          n_freq=600)
+    tip, strain = tip[0], rows["method1", 1.0]
+    assert tip.tip_attenuation_db[0] > 12.0 > 4.0 > strain.tip_attenuation_db[0]
+    assert tip.rs < 0.1 and tip.sim_radius < strain.sim_radius
+    assert tip.s_peak_db > strain.s_peak_db + 3.0
+
+
 def test_study_table(study):
     rows, open_row = study
     table = bs.format_table(list(rows.values()), open_row, markdown=True)
