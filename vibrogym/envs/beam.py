@@ -294,9 +294,9 @@ class ViscoelasticBeamCore(StackedLinearCore):
         return self.design_model(model, all_outputs=True).output_subset([self.cost_row])
 
     def evaluation_hints(self) -> dict:
-        """See :meth:`BatchedCore.evaluation_hints`. Scored outputs: the strain (microstrain,
-        what the reward weighs) *and* the tip deflection (m), so the leaderboard shows whether
-        a controller damps the beam or only quiets the gauge; modes: the first three
+        """See :meth:`BatchedCore.evaluation_hints`. Scored outputs: the strain (microstrain)
+        *and* the tip deflection (m, what the default reward weighs), so the leaderboard shows
+        whether a controller damps the beam or only quiets the gauge; modes: the first three
         resonance peaks of the reference model."""
         ends = [self.excitation.end_time(0)]
         return {"output_key": ["strain_true", "deflection_tip"], "command_key": "voltage",
@@ -309,11 +309,11 @@ class ViscoelasticBeamCore(StackedLinearCore):
         """Noise levels for model-based designs: ``disturbance_std`` 0.05 N (the default
         random tip force) and a *fictitious* ``sensor_std`` of 10 microstrain, the thesis's
         R2 = 1 (its LQG studies add a fictitious measurement noise, ch. 5.3.1; ``vibrogym
-        beam-study`` scales R2 by it). With 1 microstrain the LQG on the strain cost
-        destabilises the fourth mode (541 rad/s, outside every order-6 model) for all three
-        reduced models, and the tip-cost LQG on Method 2 saturates (loop radius 1.009); with
-        10 microstrain all six designs are stable on the simulation model and the default
-        LQG lowers the tip RMS by 5.8 dB (docs/beam.md)."""
+        beam-study`` scales R2 by it). With 1 microstrain the strain-cost LQG on Method 1
+        and on the subspace model and the tip-cost LQG on Method 2 are unstable on the
+        simulation model (loop radii 1.002, 1.006, 1.011: modes the order-6 models lack or
+        misplace); with 10 microstrain all six designs are stable and the default LQG lowers
+        the tip RMS by 7.1 dB (docs/beam.md)."""
         return {"disturbance_std": np.array([0.05]), "sensor_std": np.array([10.0])}
 
 
