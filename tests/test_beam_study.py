@@ -1,6 +1,7 @@
 """The beam LQG study (vibrogym.evaluation.beam_study), its CLI command, and rate feedback."""
 
 import argparse
+from dataclasses import replace
 
 import control
 import gymnasium as gym
@@ -146,6 +147,14 @@ def test_plant_summary_shape():
     assert np.all(np.diff(np.r_[s["peaks"], 350.0]) > 0) and s["peaks"][2] < 300.0
     # peak-to-static ratio of G_u (the issue's measure of feedthrough dominance): 4.6
     assert 10 ** (s["gu_peak_db"].max() / 20) > 4.0
+    # the patch span: the fourth mode's G_u peak is below the static level on [5, 155] mm
+    # (measured -1.9 dB) but 6.7 dB above it on [5, 105] mm; the old 0.5 mm pair on
+    # [5, 55] mm gave 1.7 / 1.6 / 2.1 dB (peak-to-static ratio 1.21)
+    assert bs.plant_summary(n_peaks=4)["gu_peak_db"][3] < 0.0
+    p100 = replace(plant.DEFAULT_PARAMS, patch_end=0.105)
+    assert bs.plant_summary(p100, n_peaks=4)["gu_peak_db"][3] > 5.0
+    old = replace(plant.DEFAULT_PARAMS, patch_thickness=0.5e-3, patch_end=0.055)
+    np.testing.assert_allclose(bs.plant_summary(old)["gu_peak_db"], [1.7, 1.6, 2.1], atol=0.2)
 
 
 def test_cli_command_prints_the_table(capsys):
