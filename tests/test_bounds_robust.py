@@ -73,12 +73,13 @@ def test_impulse_cost_matches_the_simulated_loop():
     Acl, Ecl, Cz = closed_loop(plant, ctrl)
     w = np.concatenate([np.diag(Q), np.diag(R)])
     x, total = Ecl[:, 0].copy(), 0.0
+    x0 = x @ x
     for _ in range(400_000):
         z = Cz @ x
         total += z @ (w * z)
         x = Acl @ x
-        if z @ (w * z) < 1e-14 * total:  # decayed (|z| = 0.9996 creep poles: ~1e5 steps)
-            break
+        if x @ x < 1e-24 * x0:  # the state decayed (a per-term test can stop at a zero
+            break               # crossing of the oscillation; creep poles: ~1e5 steps)
     assert impulse_cost(plant, ctrl, Q, R) == pytest.approx(total, rel=1e-6)
 
 

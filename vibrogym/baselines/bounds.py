@@ -19,7 +19,9 @@ only through the env's named, privileged oracle interface
     Full-state LQR on the true simulation state (read each step, exact, noise-free) with
     the gain of the true model at the true parameters: no estimation error at all.
 
-Both use the reward's weights (``cost_weights``), so they optimise the scored cost. They are
+Both use the reward's weights (``cost_weights``) on the output the reward weighs
+(``oracle_performance_model``: the beam's tip deflection by default), so they optimise the
+scored cost. They are
 bounds in the LQG sense (optimal for the linear Gaussian problem they solve), not proofs
 that no controller does better on an impulse: ``tests/test_bounds.py`` checks that each ties
 or beats the nominal ``lqg`` on its scenarios.
@@ -46,6 +48,7 @@ def clairvoyant_lqg(env, params: dict | None = None) -> LQGController:
     params = env.oracle_params() if params is None else params
     noise = env.oracle_noise()
     s = env.oracle_model(**params).sampled()
+    z = env.oracle_performance_model(**params).sampled()  # the output the reward weighs
     Q, R = env.cost_weights()
     G = s.Ed.copy()
     Ad = s.Ad.copy()
@@ -58,7 +61,7 @@ def clairvoyant_lqg(env, params: dict | None = None) -> LQGController:
         W = np.diag(np.atleast_1d(env.design_noise()["disturbance_std"]) ** 2)
     V = np.diag(np.maximum(noise["sensor_std"], 1e-9) ** 2)
     return LQGController(Ad, s.Bd, s.C, s.D, Q, R, W, V, G=G, action_scale=env.action_scale,
-                         dt=s.dt, name="bound_clairvoyant_lqg")
+                         dt=s.dt, name="bound_clairvoyant_lqg", Cz=z.C, Dz=z.D)
 
 
 class ClairvoyantLQG(BaseController):
@@ -129,7 +132,7 @@ class FullStateLQR(BaseController):
         """``K`` (physical command per state) at ``params``."""
         key = _params_key(params)
         if key not in self._gains:
-            d = self.env.oracle_model(**params)
+            d = self.env.oracle_performance_model(**params)  # the output the reward weighs
             Q, R = self.env.cost_weights()
             # the reward's output is the one after the step: y+ = C Ad x + (C Bd + D) u
             Qx, Ru, N = output_weights(d.C @ d.Ad, d.C @ d.Bd + d.D, Q, R)

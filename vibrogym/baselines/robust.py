@@ -17,8 +17,10 @@ simulator's matrices at the test values. The designer here is a multi-model sele
 3. the candidate with the smallest ``criterion`` of those ratios (``"mean"``, default, or
    ``"worst"``) is the controller.
 
-Everything comes from the env's design interface (``design_model``, ``cost_weights``,
-``design_noise``, ``dt``, ``action_scale``): no oracle.
+Everything comes from the env's design interface (``design_model``, ``performance_model``,
+``design_weights`` for the designs, ``cost_weights`` for the scores, ``design_noise``, ``dt``,
+``action_scale``): no oracle. The designs follow the nominal ``lqg``'s rules exactly (its
+design weights and performance output), so the two differ only in the model they use.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ import scipy.linalg
 
 from vibrogym.baselines.lqg import LQGController
 from vibrogym.baselines.registry import register
-from vibrogym.baselines.structural import STRUCTURES, _design_setup
+from vibrogym.baselines.structural import STRUCTURES, _design_setup, performance_output
 from vibrogym.errors import ParameterError, check_choice, check_range
 from vibrogym.plants import beam as beam_plant
 from vibrogym.plants import inverted_l as il_plant
@@ -36,7 +38,7 @@ from vibrogym.plants import inverted_l as il_plant
 CRITERIA = ("mean", "worst")
 
 
-def closed_loop(plant, ctrl):
+def closed_loop(plant, ctrl, Cz=None):
     """The loop of a discrete ``plant`` (strictly proper, e.g. a
     :meth:`~vibrogym.plants.linear.DiscreteModel.sampled` model) with an
     :class:`~vibrogym.baselines.lqg.ObserverController` (unsaturated, its
@@ -46,7 +48,8 @@ def closed_loop(plant, ctrl):
     -------
     Acl : closed-loop state matrix, state ``[plant, controller]``.
     Ecl : disturbance input of the loop.
-    Cz : rows ``[y; u]`` of the loop (outputs, physical commands).
+    Cz : rows ``[z; u]`` of the loop: the performance output ``z = Cz x`` of the plant's
+        states (argument ``Cz``; default the measured outputs ``y``), physical commands.
     """
     if np.any(plant.D) or np.any(plant.F):
         raise ParameterError("closed_loop needs a strictly proper plant (use model.sampled())")
@@ -54,7 +57,8 @@ def closed_loop(plant, ctrl):
     Ap, Bp, Ep, Cp = plant.Ad, plant.Bd, plant.Ed, plant.C
     Acl = np.block([[Ap + Bp @ Dc @ Cp, Bp @ Cc], [Bc @ Cp, Ac]])
     Ecl = np.vstack([Ep, np.zeros((Ac.shape[0], Ep.shape[1]))])
-    Cz = np.block([[Cp, np.zeros((Cp.shape[0], Ac.shape[0]))], [Dc @ Cp, Cc]])
+    Cp_z = Cp if Cz is None else np.asarray(Cz, dtype=float)
+    Cz = np.block([[Cp_z, np.zeros((Cp_z.shape[0], Ac.shape[0]))], [Dc @ Cp, Cc]])
     return Acl, Ecl, Cz
 
 
@@ -63,10 +67,11 @@ def spectral_radius(plant, ctrl) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(closed_loop(plant, ctrl)[0]))))
 
 
-def impulse_cost(plant, ctrl, Q, R) -> float:
-    """``sum_k y_k'Q y_k + u_k'R u_k`` after a unit impulse on each disturbance input (summed),
-    ``inf`` for an unstable loop."""
-    Acl, Ecl, Cz = closed_loop(plant, ctrl)
+def impulse_cost(plant, ctrl, Q, R, Cz=None) -> float:
+    """``sum_k z_k'Q z_k + u_k'R u_k`` after a unit impulse on each disturbance input (summed),
+    ``inf`` for an unstable loop; ``z`` the performance output ``Cz x`` (default the measured
+    outputs)."""
+    Acl, Ecl, Cz = closed_loop(plant, ctrl, Cz)
     if np.max(np.abs(np.linalg.eigvals(Acl))) >= 1.0:
         return np.inf
     Wz = scipy.linalg.block_diag(Q, R)
@@ -83,13 +88,15 @@ def impulse_cost(plant, ctrl, Q, R) -> float:
 
 
 def _lqg(env, model_options: dict, sensor_std=None) -> tuple:
-    """The nominal ``lqg`` design on ``env.design_model(**model_options)`` and its sampled
-    discrete model (the plant it is scored on)."""
+    """The nominal ``lqg`` design (the env's ``design_weights`` on the output the reward
+    weighs) on ``env.design_model(**model_options)``, its sampled discrete model (the plant it
+    is scored on) and that plant's performance output matrix (None: the measured outputs)."""
     _, dmodel, W, V = _design_setup(env, model_options, None, sensor_std)
-    Q, R = env.cost_weights()
+    Q, R = env.design_weights()
+    perf = performance_output(env, model_options)
     ctrl = LQGController.from_model(dmodel, Q, R, W, V, action_scale=env.action_scale,
-                                    name="lqg_robust")
-    return ctrl, dmodel.sampled()
+                                    name="lqg_robust", **perf)
+    return ctrl, dmodel, perf.get("Cz")  # dmodel is already the sampled form
 
 
 def select(env, candidates: list[dict], evaluations: list[dict], criterion: str = "mean"):
@@ -120,15 +127,15 @@ def select(env, candidates: list[dict], evaluations: list[dict], criterion: str 
 
     plants, own = [], []
     for ev in evaluations:
-        ctrl, plant = design(ev)
-        plants.append(plant)
-        own.append(impulse_cost(plant, ctrl, Q, R))
+        ctrl, plant, Cz = design(ev)
+        plants.append((plant, Cz))
+        own.append(impulse_cost(plant, ctrl, Q, R, Cz))
     ratios = np.empty((len(candidates), len(evaluations)))
     designs = []
     for i, cand in enumerate(candidates):
-        ctrl, _ = design(cand["model"], cand.get("sensor_std"))
+        ctrl, _, _ = design(cand["model"], cand.get("sensor_std"))
         designs.append(ctrl)
-        ratios[i] = [impulse_cost(p, ctrl, Q, R) / j for p, j in zip(plants, own)]
+        ratios[i] = [impulse_cost(p, ctrl, Q, R, Cz) / j for (p, Cz), j in zip(plants, own)]
     score = ratios.mean(axis=1) if criterion == "mean" else ratios.max(axis=1)
     if not np.isfinite(score).any():
         raise ParameterError("lqg_robust: no candidate stabilises every model of the prior")

@@ -89,6 +89,16 @@ class _DesignAccess:
         """``(Q, R)`` the model-based baselines design with (default: :meth:`cost_weights`)."""
         return self.core.design_weights()
 
+    def performance_model(self, *, coordinates: str = "scaled", **kwargs):
+        """The outputs the reward weighs on the states of :meth:`design_model` with the same
+        ``coordinates`` and keywords (None: the measured outputs themselves; see
+        :meth:`BatchedCore.performance_model`)."""
+        check_choice("coordinates", coordinates, COORDINATES)
+        perf = self.core.performance_model(**kwargs)
+        if perf is None or coordinates == "model":
+            return perf
+        return perf.with_state_scale(self.design_model(**kwargs).state_scale)
+
     def design_noise(self) -> dict:
         """Nominal noise levels for model-based designs (``disturbance_std``, ``sensor_std``)."""
         return self.core.design_noise()
@@ -118,6 +128,8 @@ class OracleAccess:
     * ``oracle_params(i)``: the true, current physical parameters (e.g. the payload).
     * ``oracle_model(i, **params)``: the simulation's own discrete model (all modes, physical
       units) at the true or at given parameters.
+    * ``oracle_performance_model(i, **params)``: the same model with the outputs the reward
+      weighs (the measured ones, or the beam's tip deflection by default).
     * ``oracle_state(i)``: the simulation state now.
     * ``oracle_noise(i)``: the true noise levels of the episode.
     * ``oracle_state_map(old, new)``: the state map the simulation applies at a parameter
@@ -131,6 +143,9 @@ class OracleAccess:
 
     def oracle_model(self, i: int = 0, **params):
         return self.core.oracle_model(i, **params)
+
+    def oracle_performance_model(self, i: int = 0, **params):
+        return self.core.oracle_performance_model(i, **params)
 
     def oracle_state(self, i: int = 0) -> np.ndarray:
         return self.core.oracle_state(i)

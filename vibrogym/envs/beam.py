@@ -8,15 +8,17 @@ patch voltage from the measured strain to damp the vibration. The beam is a dist
 (infinite-dimensional) system with a viscoelastic (GSLS) material: the env simulates a
 converged finite-element model (:func:`vibrogym.plants.beam.simulation_model`: 20 GSLS
 elements, modes above 2500 rad/s residualized, balanced residualization to 20 states,
-within 0.05 dB of the exact response on 1-500 rad/s for the strain), while controllers get
-order-6 reduced models (:meth:`design_model`). The voltage-to-strain path is dominated by a
-feedthrough (the patch strains the gauge directly), the tip-force-to-strain path has three
-resonance peaks below 300 rad/s (15, 95, 268 rad/s) of 4-27 dB: that is what makes the
-problem hard.
+within 0.2 dB of the exact response on 1-500 rad/s away from anti-resonances), while
+controllers get order-6 reduced models (:meth:`design_model`). Both strain responses are
+resonant below 300 rad/s (peaks at 18, 106, 277 rad/s; tip-force-to-strain 4-29 dB over
+its static gain, voltage-to-strain 11-13 dB, with deep anti-resonances), the fourth mode
+(514 rad/s) lies outside every reduced model, and about half of the voltage-to-strain static
+gain is the patch's own local strain. The task is to damp the beam, scored on the tip
+deflection, while the controller sees only the gauge: what makes the problem hard.
 
 ## Action Space
 ``Box(-1, 1, (1,), float32)``: the patch voltage normalised to the amplifier limit of
-+-200 V. Values outside [-1, 1] saturate like the amplifier and are flagged in
++-100 V. Values outside [-1, 1] saturate like the amplifier and are flagged in
 ``info["saturated"]``; NaN/inf or a wrong shape raise :class:`~vibrogym.errors.ActionError`.
 
 ## Observation Space
@@ -27,7 +29,7 @@ env.unwrapped.observation_scale`` is the measured float32 strain exactly).
 
 | index | observation | unit | scale (1 =) |
 |---|---|---|---|
-| k | strain on top of the upper patch at xs = 27.5 mm, sample t - (obs_window-1-k) | microstrain (1e-6 m/m) | 8 microstrain |
+| k | strain on top of the upper patch at xs = 77.5 mm, sample t - (obs_window-1-k) | microstrain (1e-6 m/m) | 8 microstrain |
 
 ``observation="state"`` (**oracle setting, an upper bound**; ``obs_window`` must be 1):
 ``Box(-inf, inf, (20,), float32)``, the state of the balanced 20-state simulation model,
@@ -39,11 +41,22 @@ Each sample is the model strain plus white Gaussian noise of standard deviation
 bandwidth). The design models and ``cost_weights`` use the same unit (microstrain).
 
 ## Rewards
-``r_k = -reward_scale * (Q y_k^2 + R u_k^2)`` with ``y_k`` the noise-free strain after the
-step (microstrain), ``u_k`` the applied voltage (V), ``Q = 1 / strain_ref^2``, ``R =
-control_weight / 200^2`` and ``reward_scale = dt``, so the return is the time integral of the
-normalised cost (thesis eq. 5.23, ``V = E[Q1 y^2 + Q2 u^2]``). Defaults ``strain_ref = 1``
-microstrain and ``control_weight = 1``. ``env.cost_weights()`` returns ``(Q, R)``.
+``r_k = -reward_scale * (Q z_k^2 + R u_k^2)`` with ``z_k`` the *performance output* after
+the step, ``u_k`` the applied voltage (V), ``R = control_weight / 100^2`` and
+``reward_scale = dt``, so the return is the time integral of the normalised cost. The
+performance output is separate from the measurement (``cost_output``):
+
+* ``"tip"`` (default): the tip deflection ``info["deflection_tip"]`` (m), ``Q = 1 /
+  deflection_ref^2`` (default 10 mm): the reward measures how much the beam vibrates.
+* ``"strain"``: the measured strain (microstrain), ``Q = 1 / strain_ref^2`` (default 1
+  microstrain): the thesis's task (eq. 5.23, ``V = E[Q1 y^2 + Q2 u^2]``), named as such.
+  The gauge sits on the actuator, so a controller can lower this cost by cancelling the
+  patch's local strain rather than by damping the beam (docs/beam.md).
+
+``env.cost_weights()`` returns ``(Q, R)`` and ``env.performance_model()`` the output ``z`` on
+the states of the design model, so a model-based design minimises the reward's cost while
+estimating from the strain. Default LQG (Method 1, tip cost) after the impulse: tip RMS 1.99
+-> 0.88 mm (-7.1 dB), peak 33 V, return -0.197 -> -0.053.
 
 ## Starting State
 At rest, or for an ``initial_deflection`` excitation at the fully relaxed static shape under
@@ -58,9 +71,10 @@ itself. There is no physical failure, so ``terminated`` is always false.
 ``gymnasium.make("vibrogym/ViscoelasticBeam-v0", **kwargs)`` with keyword arguments
 ``scenario`` (name in :data:`SCENARIOS` or dict, the default for every reset),
 ``control_rate_hz`` (default 1000, range 800-5000: the simulation model's fastest mode,
-2324 rad/s, must lie below the Nyquist frequency; at 1 kHz the zero-order-hold lag at the
-third peak is 7.7 degrees), ``episode_length_s``, ``sensor_noise`` (microstrain),
-``strain_ref`` (microstrain), ``control_weight``, ``obs_window`` (1-64), ``observation``
+2500 rad/s, must lie below the Nyquist frequency; at 1 kHz the zero-order-hold lag at the
+third peak is 7.9 degrees), ``episode_length_s``, ``sensor_noise`` (microstrain),
+``cost_output`` (``"tip"`` or ``"strain"``), ``deflection_ref`` (m), ``strain_ref``
+(microstrain), ``control_weight``, ``obs_window`` (1-64), ``observation``
 (``"sensors"``, default, or ``"state"``: see Observation Space), ``design_model``
 (the default name for :meth:`design_model`: ``"method1"``), ``expose_state`` (research
 option: adds ``info["state"]``, the simulation state), ``dtype`` (``"float64"``, default, or
@@ -77,8 +91,8 @@ and ``deflection_tip`` (m), ``saturated``, and ``state`` with ``expose_state=Tru
 
 Design interface: ``design_model(model="method1" | "method2" | "subspace",
 all_outputs=False)`` (:func:`vibrogym.plants.beam.design_model`, strain in microstrain;
-``all_outputs`` adds the deflections in m), ``cost_weights()``, ``design_noise()``, ``dt``,
-``action_scale``.
+``all_outputs`` adds the deflections in m), ``performance_model(model=...)``,
+``cost_weights()``, ``design_noise()``, ``dt``, ``action_scale``.
 
 ## Vectorized environment
 ``gymnasium.make_vec("vibrogym/ViscoelasticBeam-v0", num_envs=N)`` gives
@@ -90,8 +104,11 @@ Privileged interface (bounds only, :class:`~vibrogym.envs.adapters.OracleAccess`
 ``oracle_params`` (empty), ``oracle_model``, ``oracle_state``, ``oracle_noise``.
 
 ## Version History
-* v0: initial release; observations scaled by the declared 8 microstrain, ``observation``
-  keyword (issue 13).
+* v0: initial release.
+* (next version, issue 19) 0.2 mm patches on [5, 155] mm, +-100 V; reward on the tip
+  deflection by default (``cost_output``).
+* (next version, issue 13) observations scaled by the declared 8 microstrain,
+  ``observation`` keyword.
 """
 
 from __future__ import annotations
@@ -122,11 +139,14 @@ SCENARIOS = {
 SCENARIO_KEYS = {"name", "excitation", "sensor_noise"}
 MAX_AMPLITUDE = {"impulse": 0.05, "initial_deflection": 0.05, "random": 1.0}
 CONFIG_KEYS = {"scenario", "control_rate_hz", "episode_length_s", "sensor_noise",
-               "strain_ref", "control_weight", "obs_window", "observation", "design_model",
-               "expose_state", "dtype"}
+               "strain_ref", "deflection_ref", "control_weight", "cost_output", "obs_window",
+               "observation", "design_model", "expose_state", "dtype"}
 #: Declared scale of the strain (microstrain): the sensor observation is ``strain / 8`` (a
 #: power of two, :mod:`vibrogym.envs.observation`).
 STRAIN_SCALE = 8.0
+#: Values of ``cost_output``: the output the reward weighs, with its row in
+#: ``design_model(all_outputs=True)`` (and in the simulation model's outputs).
+COST_OUTPUTS = {"tip": 2, "strain": 0}
 RENDER_AMPLIFICATION = 5.0
 
 
@@ -159,8 +179,10 @@ class ViscoelasticBeamCore(StackedLinearCore):
     def __init__(self, num_envs: int, **config):
         check_keys("ViscoelasticBeam-v0", config, CONFIG_KEYS)
         c = {"scenario": "impulse", "control_rate_hz": 1000.0, "episode_length_s": 5.0,
-             "sensor_noise": 0.02, "strain_ref": 1.0, "control_weight": 1.0, "obs_window": 1,
-             "observation": "sensors", "design_model": "method1", "expose_state": False, "dtype": "float64", **config}
+             "sensor_noise": 0.02, "strain_ref": 1.0, "deflection_ref": 0.01,
+             "control_weight": 1.0, "cost_output": "tip", "obs_window": 1,
+             "observation": "sensors", "design_model": "method1", "expose_state": False,
+             "dtype": "float64", **config}
         rate = check_range("control_rate_hz", c["control_rate_hz"], 800.0, 5000.0, "Hz")
         self.dt = 1.0 / rate
         length = check_range("episode_length_s", c["episode_length_s"], self.dt, 3600.0, "s")
@@ -169,12 +191,15 @@ class ViscoelasticBeamCore(StackedLinearCore):
         self.sensor_noise = check_range("sensor_noise", c["sensor_noise"], 0.0, 1e3,
                                         "microstrain")
         ref = check_range("strain_ref", c["strain_ref"], 1e-6, 1e6, "microstrain")
+        tip_ref = check_range("deflection_ref", c["deflection_ref"], 1e-9, 10.0, "m")
+        self.cost_output = check_choice("cost_output", c["cost_output"], tuple(COST_OUTPUTS))
+        self.cost_row = COST_OUTPUTS[self.cost_output]
         rho = check_range("control_weight", c["control_weight"], 0.0, 1e6)
         self.obs_window = int(check_range("obs_window", c["obs_window"], 1, 64))
         self.default_design = check_choice("design_model", c["design_model"],
                                            plant.DESIGN_MODELS)
         self.expose_state = bool(c["expose_state"])
-        self.Q = np.array([[1.0 / ref**2]])
+        self.Q = np.array([[1.0 / (tip_ref if self.cost_output == "tip" else ref)**2]])
         self.R = np.array([[rho / VOLTAGE_LIMIT_V**2]])
         self.reward_scale = self.dt
         self.action_scale = np.array([VOLTAGE_LIMIT_V])
@@ -187,7 +212,8 @@ class ViscoelasticBeamCore(StackedLinearCore):
         self.models = [stacked_matrix(*self.model[:6], self.action_scale)]
         self.model_id = np.zeros(n, dtype=np.intp)
         self.noise_std = np.zeros((n, 1))
-        weights = -self.reward_scale * np.array([self.Q[0, 0], 0.0, 0.0, self.R[0, 0]])
+        weights = np.zeros(4)  # per squared [strain, w(xs), w(L), voltage]
+        weights[[self.cost_row, 3]] = -self.reward_scale * np.array([self.Q[0, 0], self.R[0, 0]])
         self._init_stacked(n, nx, 1, 3, 1, weights, self.obs_window, c["dtype"])
         self.obs_map = ObservationMap(
             c["observation"], [STRAIN_SCALE],
@@ -277,6 +303,9 @@ class ViscoelasticBeamCore(StackedLinearCore):
         return out if all_outputs else out.output_subset([0])
 
     def cost_weights(self):
+        """``(Q, R)``: ``Q`` (1, 1) on the performance output (:meth:`performance_model`: the tip
+        deflection in m, or the strain in microstrain with ``cost_output="strain"``), ``R``
+        (1, 1) per V^2."""
         return self.Q.copy(), self.R.copy()
 
     # -- privileged interface (bounds only: see vibrogym.envs.adapters.OracleAccess) -----
@@ -293,11 +322,24 @@ class ViscoelasticBeamCore(StackedLinearCore):
         rows = slice(None) if all_outputs else slice(0, 1)
         return DiscreteModel(AdT.T, BdT.T, EdT.T, CT.T[rows], DT.T[rows], FT.T[rows], self.dt)
 
+    def oracle_performance_model(self, i: int = 0):
+        """PRIVILEGED. :meth:`oracle_model` with the output the reward weighs (the tip
+        deflection in m, or the strain with ``cost_output="strain"``)."""
+        m = self.oracle_model(i, all_outputs=True)
+        r = [self.cost_row]
+        return DiscreteModel(m.Ad, m.Bd, m.Ed, m.C[r], m.D[r], m.F[r], m.dt)
+
+    def performance_model(self, model: str | None = None) -> LinearModel:
+        """The output the reward weighs, ``z``, on the states of :meth:`design_model` (same
+        model name, same realization): the tip deflection (m) by default, the strain
+        (microstrain) with ``cost_output="strain"``. A design minimises ``z'Qz + u'Ru`` with
+        :meth:`cost_weights` and estimates the state from the measured strain."""
+        return self.design_model(model, all_outputs=True).output_subset([self.cost_row])
 
     def evaluation_hints(self) -> dict:
-        """See :meth:`BatchedCore.evaluation_hints`. Scored outputs: the strain (microstrain,
-        what the reward weighs) *and* the tip deflection (m), so the leaderboard shows whether
-        a controller damps the beam or only quiets the gauge; modes: the first three
+        """See :meth:`BatchedCore.evaluation_hints`. Scored outputs: the strain (microstrain)
+        *and* the tip deflection (m, what the default reward weighs), so the leaderboard shows
+        whether a controller damps the beam or only quiets the gauge; modes: the first three
         resonance peaks of the reference model."""
         ends = [self.excitation.end_time(0)]
         return {"output_key": ["strain_true", "deflection_tip"], "command_key": "voltage",
@@ -308,12 +350,14 @@ class ViscoelasticBeamCore(StackedLinearCore):
 
     def design_noise(self) -> dict:
         """Noise levels for model-based designs: ``disturbance_std`` 0.05 N (the default
-        random tip force) and a *fictitious* ``sensor_std`` of 1 microstrain, i.e. the
-        thesis's R2 = 1 (its LQG studies add a fictitious measurement noise, ch. 5.3.1). Of
-        R2 in {1, 0.1, 0.01} (`vibrogym beam-study`, docs/baselines.md) R2 = 1 is the one
-        where every reduced model passes the robust-stability test max|T Delta| < 1 (0.43 for
-        Method 1) and it also has the best impulse return (-6.56 vs -9.89 and -8.99)."""
-        return {"disturbance_std": np.array([0.05]), "sensor_std": np.array([1.0])}
+        random tip force) and a *fictitious* ``sensor_std`` of 10 microstrain, the thesis's
+        R2 = 1 (its LQG studies add a fictitious measurement noise, ch. 5.3.1; ``vibrogym
+        beam-study`` scales R2 by it). With 1 microstrain the strain-cost LQG on Method 1
+        and on the subspace model and the tip-cost LQG on Method 2 are unstable on the
+        simulation model (loop radii 1.002, 1.006, 1.011: modes the order-6 models lack or
+        misplace); with 10 microstrain all six designs are stable and the default LQG lowers
+        the tip RMS by 7.1 dB (docs/beam.md)."""
+        return {"disturbance_std": np.array([0.05]), "sensor_std": np.array([10.0])}
 
 
 class ViscoelasticBeamEnv(CoreEnv):

@@ -304,6 +304,11 @@ class StackedLinearCore(BatchedCore):
         """Scheduled events after the state update (``self.k`` already advanced)."""
 
     # -- privileged interface shared by the linear envs (bounds only: OracleAccess) -----
+    def oracle_performance_model(self, i: int = 0, **params):
+        """PRIVILEGED. :meth:`oracle_model` with the outputs the reward weighs (here the
+        measured outputs; an env with a separate performance output overrides it)."""
+        return self.oracle_model(i, **params)
+
     def oracle_state(self, i: int = 0) -> np.ndarray:
         """PRIVILEGED. Copy ``i``'s simulation state (float64, a copy)."""
         return np.array(self.x[i], dtype=float)
