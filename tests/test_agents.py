@@ -233,8 +233,9 @@ def test_smoke_training_writes_an_agent(trained, algo):
     r = trained[algo]
     assert SMOKE_STEPS <= r.num_timesteps < SMOKE_STEPS + 4 * 64 * 2 and r.seed == 3
     d = r.agent.path
-    for f in ("agent.json", "model.zip", "vecnormalize.npz", "config.yml"):
+    for f in ("agent.json", "policy.safetensors", "vecnormalize.npz", "config.yml"):
         assert (d / f).is_file(), f
+    assert not (d / "model.zip").exists()  # the safe format only: nothing to unpickle
     assert list((d / "logs" / "tb").rglob("events.out.tfevents.*"))
     assert sorted(p.name for p in (d / "logs" / "checkpoints").glob("*.zip"))[0] == "model_1000_steps.zip"
     assert [e["step"] for e in r.evaluations][-1] == r.num_timesteps and len(r.evaluations) >= 2
@@ -323,7 +324,7 @@ def test_loading_a_non_agent_path_fails_clearly(trained, tmp_path):
         SavedAgent.load(tmp_path)
     meta = json.loads((trained["ppo"].agent.path / "agent.json").read_text())
     (tmp_path / "agent.json").write_text(json.dumps(meta))
-    with pytest.raises(AgentFormatError, match="model.zip is missing"):
+    with pytest.raises(AgentFormatError, match="policy.safetensors is missing"):
         SavedAgent.load(tmp_path)
     agent = SavedAgent.load(trained["ppo"].agent.path)
     with pytest.raises(ValueError, match=r"expects observations \(2,\)"):

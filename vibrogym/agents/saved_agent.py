@@ -1,21 +1,28 @@
-"""Saved agents: a directory with the trained model and everything needed to replay it.
+"""Saved agents: a directory with the trained policy and everything needed to replay it.
 
-Layout of an agent directory (written by :func:`save_agent`, read by :meth:`SavedAgent.load`)::
+Layout of an agent directory (written by :func:`save_agent`, read by :meth:`SavedAgent.load`),
+format version 2::
 
     agent.json          format marker and version, algo, env id and version, env kwargs,
-                        policy, seed, training steps, spaces, package versions, metrics
-    model.zip           the stable-baselines3 model (``model.save``)
+                        policy name and ``policy_spec`` (class name and constructor
+                        arguments as plain JSON), seed, training steps, spaces, package
+                        versions, metrics
+    policy.safetensors  the policy's weights: tensors only (safetensors)
     vecnormalize.npz    observation/return normalisation statistics (only if normalised):
                         plain arrays, loaded without unpickling
     config.yml          the hyper-parameters it was trained with (an rl-zoo3-style block)
 
-.. warning::
-   ``model.zip`` is an SB3 archive whose entries are *unpickled* on load (cloudpickle),
-   which can run arbitrary code. Load only agents you trust (your own, or from this
-   repository). :meth:`SavedAgent.load` reads only the JSON metadata; the model is unpickled
-   when :meth:`SavedAgent.load_model` or :meth:`SavedAgent.controller` is called.
+Loading never unpickles anything by default: the architecture is rebuilt by name from
+``agent.json`` and the weights are read as tensors (:mod:`vibrogym.agents.safe_policy`).
 
-:class:`AgentController` plays a saved (or in-training) model through the common
+Legacy agents (format version 1) hold an SB3 ``model.zip`` instead of the weights, whose
+entries are *unpickled* on load (cloudpickle): that runs whatever code the file's author
+put there. They load only with an explicit opt-in, ``trust=True`` here
+(``--trust-agent`` on ``vibrogym evaluate``/``bench``); otherwise
+:class:`UntrustedAgentError` says why. :func:`convert_agent` turns a trusted legacy agent
+into the safe format once.
+
+:class:`AgentController` plays a saved (or in-training) policy through the common
 controller protocol (:mod:`vibrogym.baselines.base`): deterministic actions, with the saved
 observation normalisation applied, recurrent state kept within an episode.
 """
@@ -37,15 +44,23 @@ from vibrogym.baselines.base import BaseController
 from vibrogym.errors import ParameterError, ShapeError
 
 FORMAT = "vibrogym-agent"
-FORMAT_VERSION = 1
-META_FILE, MODEL_FILE, NORM_FILE, CONFIG_FILE = ("agent.json", "model.zip", "vecnormalize.npz",
-                                                 "config.yml")
+#: 2: weights as safetensors + ``policy_spec`` (safe); 1: a pickled SB3 ``model.zip``.
+FORMAT_VERSION = 2
+LEGACY_FORMAT_VERSION = 1
+META_FILE, WEIGHTS_FILE, NORM_FILE, CONFIG_FILE = ("agent.json", "policy.safetensors",
+                                                   "vecnormalize.npz", "config.yml")
+#: The legacy pickled SB3 archive (format 1; still accepted with ``trust=True``).
+MODEL_FILE = "model.zip"
 _REQUIRED_META = {"format", "format_version", "algo", "env_id", "env_version", "env_kwargs",
                   "observation_shape", "action_shape", "num_timesteps", "seed", "metrics"}
 
 
 class AgentFormatError(ParameterError):
     """A path is not a vibrogym agent directory (or one of an unsupported format version)."""
+
+
+class UntrustedAgentError(AgentFormatError):
+    """A legacy (pickled) agent was to be loaded without the explicit trust opt-in."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -115,7 +130,8 @@ class AgentController(BaseController):
 
     Parameters
     ----------
-    model : an SB3 / sb3-contrib model (``PPO``, ``SAC``, ``TD3``, ``RecurrentPPO``).
+    model : an SB3 / sb3-contrib model (``PPO``, ``SAC``, ``TD3``, ``RecurrentPPO``) or its
+        policy (what :meth:`SavedAgent.load_policy` rebuilds); both ``predict`` alike.
     normalization : the observation normalisation it was trained with (None: none).
     name : leaderboard name.
 
@@ -132,9 +148,8 @@ class AgentController(BaseController):
         self.normalization = normalization
         self.name = name
         self.obs_shape = tuple(model.observation_space.shape)
-        self.recurrent = hasattr(model.policy, "lstm_actor")
+        self.recurrent = hasattr(getattr(model, "policy", model), "lstm_actor")
         self._state = None
-
     def reset(self, seed: int | None = None) -> None:
         self._state = None
 
@@ -203,18 +218,18 @@ class SavedAgent:
 
     @classmethod
     def load(cls, path: str | Path) -> SavedAgent:
-        """Read and check an agent directory's metadata (no code is unpickled here).
+        """Read and check an agent directory's metadata (nothing is unpickled here).
 
         Raises :class:`AgentFormatError` for anything that is not such a directory
-        (a file, a bare ``.zip``, a missing or malformed ``agent.json``, a missing model).
+        (a file, a bare ``.zip``, a missing or malformed ``agent.json``, missing weights).
         """
         p = Path(path)
         what = f"{str(p)!r} is not a vibrogym agent directory"
         if not p.exists():
             raise AgentFormatError(f"{what}: it does not exist")
         if not p.is_dir():
-            hint = (" (a bare SB3 .zip; an agent directory holds model.zip with agent.json, "
-                    "written by `vibrogym train`)" if p.suffix == ".zip" else "")
+            hint = (" (a bare SB3 .zip; an agent directory holds agent.json with its "
+                    "weights, written by `vibrogym train`)" if p.suffix == ".zip" else "")
             raise AgentFormatError(f"{what}: it is a file{hint}")
         meta_path = p / META_FILE
         if not meta_path.is_file():
@@ -225,16 +240,20 @@ class SavedAgent:
             raise AgentFormatError(f"{what}: {META_FILE} is not valid JSON ({exc})") from None
         if not isinstance(meta, dict) or meta.get("format") != FORMAT:
             raise AgentFormatError(f"{what}: {META_FILE} has no \"format\": \"{FORMAT}\" marker")
-        if meta.get("format_version") != FORMAT_VERSION:
-            raise AgentFormatError(f"{str(p)!r}: agent format version {meta.get('format_version')!r} "
-                                   f"is not supported (this vibrogym reads {FORMAT_VERSION})")
-        missing = _REQUIRED_META - set(meta)
+        version = meta.get("format_version")
+        if version not in (FORMAT_VERSION, LEGACY_FORMAT_VERSION):
+            raise AgentFormatError(f"{str(p)!r}: agent format version {version!r} is not "
+                                   f"supported (this vibrogym reads {LEGACY_FORMAT_VERSION} "
+                                   f"and {FORMAT_VERSION})")
+        missing = _REQUIRED_META - set(meta) | ({"policy", "policy_spec"} - set(meta)
+                                               if version == FORMAT_VERSION else set())
         if missing:
             raise AgentFormatError(f"{what}: {META_FILE} lacks {sorted(missing)}")
         if meta["algo"] not in ALGOS:
             raise AgentFormatError(f"{str(p)!r}: algo {meta['algo']!r} is not one of {list(ALGOS)}")
-        if not (p / MODEL_FILE).is_file():
-            raise AgentFormatError(f"{what}: {MODEL_FILE} is missing")
+        needed = WEIGHTS_FILE if version == FORMAT_VERSION else MODEL_FILE
+        if not (p / needed).is_file():
+            raise AgentFormatError(f"{what}: {needed} is missing")
         if meta.get("normalize") and not (p / NORM_FILE).is_file():
             raise AgentFormatError(f"{what}: it was trained with normalisation but {NORM_FILE} is missing")
         config = {}
@@ -248,19 +267,58 @@ class SavedAgent:
         """Leaderboard name: ``agent.json``'s ``name``, else the directory name."""
         return self.metadata.get("name") or self.path.name
 
+    @property
+    def is_legacy(self) -> bool:
+        """Whether this is a format-1 agent (a pickled ``model.zip``, trusted loading only)."""
+        return self.metadata["format_version"] == LEGACY_FORMAT_VERSION
+
     def normalization(self) -> ObsNormalization | None:
         f = self.path / NORM_FILE
         return ObsNormalization.load(f) if f.is_file() else None
 
-    def load_model(self, env=None, device: str = "cpu"):
-        """Unpickle and return the SB3 model (trusted agents only, see the module warning)."""
+    def _check_spaces(self, obs_shape, act_shape) -> None:
+        want = tuple(self.metadata["observation_shape"]), tuple(self.metadata["action_shape"])
+        if (tuple(obs_shape), tuple(act_shape)) != want:
+            raise AgentFormatError(f"{str(self.path)!r}: policy spaces {tuple(obs_shape)}/"
+                                   f"{tuple(act_shape)} differ from agent.json {want[0]}/{want[1]}")
+
+    def load_policy(self, device: str = "cpu"):
+        """The policy rebuilt from ``agent.json`` and ``policy.safetensors`` (no unpickling;
+        :func:`vibrogym.agents.safe_policy.build_policy`). Format-2 agents only."""
+        from vibrogym.agents.safe_policy import SpecError, build_policy
+
+        if self.is_legacy:
+            raise UntrustedAgentError(self.legacy_message())
+        try:
+            policy = build_policy(self.algo, self.metadata["policy"], self.metadata["policy_spec"],
+                                  self.path / WEIGHTS_FILE, device=device)
+        except SpecError as exc:
+            raise AgentFormatError(f"{str(self.path)!r}: {exc}") from None
+        self._check_spaces(policy.observation_space.shape, policy.action_space.shape)
+        return policy
+
+    def legacy_message(self) -> str:
+        """Why a legacy agent needs the trust opt-in (the text of :class:`UntrustedAgentError`)."""
+        return (f"agent {str(self.path)!r} is a legacy agent (format 1): its {MODEL_FILE} is a "
+                f"pickled SB3 archive, and unpickling runs any code its author put in it. Load "
+                f"it only if you trust where it came from: --trust-agent (trust=True in the "
+                f"API); or convert it once to the safe format with "
+                f"`python -m vibrogym.agents.convert DIR` (which asks for the same trust)")
+
+    def load_model(self, env=None, device: str = "cpu", *, trust: bool = False):
+        """Unpickle and return the legacy SB3 model (``model.zip``; needs ``trust=True``).
+
+        Raises :class:`UntrustedAgentError` without ``trust`` (see the module docstring).
+        """
         from vibrogym.agents.train import algo_class
 
+        if not (self.path / MODEL_FILE).is_file():
+            raise AgentFormatError(f"{str(self.path)!r} has no {MODEL_FILE} (a safe-format "
+                                   f"agent: use load_policy)")
+        if not trust:
+            raise UntrustedAgentError(self.legacy_message())
         model = algo_class(self.algo).load(self.path / MODEL_FILE, env=env, device=device)
-        obs_shape, act_shape = tuple(self.metadata["observation_shape"]), tuple(self.metadata["action_shape"])
-        if model.observation_space.shape != obs_shape or model.action_space.shape != act_shape:
-            raise AgentFormatError(f"{str(self.path)!r}: model spaces {model.observation_space.shape}/"
-                                   f"{model.action_space.shape} differ from agent.json {obs_shape}/{act_shape}")
+        self._check_spaces(model.observation_space.shape, model.action_space.shape)
         return model
 
     def make_env(self, **overrides):
@@ -269,9 +327,13 @@ class SavedAgent:
 
         return gym.make(self.env_id, **{**self.env_kwargs, **overrides})
 
-    def controller(self, env=None) -> AgentController:
-        """The agent as a controller; checks the spaces against ``env`` when given."""
-        model = self.load_model()
+    def controller(self, env=None, *, trust: bool = False) -> AgentController:
+        """The agent as a controller; checks the spaces against ``env`` when given.
+
+        Safe-format agents are rebuilt without unpickling; a legacy agent needs
+        ``trust=True`` (:class:`UntrustedAgentError` otherwise).
+        """
+        model = self.load_model(trust=trust) if self.is_legacy else self.load_policy()
         if env is not None:
             obs, act = env.observation_space, env.action_space
             if hasattr(env, "single_observation_space"):
@@ -289,27 +351,59 @@ def is_agent_dir(path) -> bool:
     return p.is_dir() and (p / META_FILE).is_file()
 
 
+def _write_safe(p: Path, policy, meta: dict) -> None:
+    """Weights and ``agent.json`` (format 2, with the policy spec) of ``policy`` in ``p``."""
+    from vibrogym.agents.safe_policy import policy_spec, save_weights
+
+    meta = {**meta, "format_version": FORMAT_VERSION, "policy_spec": policy_spec(policy)}
+    save_weights(policy, p / WEIGHTS_FILE)
+    (p / META_FILE).write_text(json.dumps(_jsonable(meta), indent=2) + "\n",
+                               encoding="utf-8")
+
+
 def save_agent(path: str | Path, model, config: AgentConfig, *, vec_normalize=None,
                seed: int | None = None, metrics: dict | None = None,
                evaluation: dict | None = None, name: str | None = None) -> SavedAgent:
-    """Write an agent directory at ``path`` (created; existing agent files overwritten)."""
+    """Write an agent directory at ``path`` in the safe format (created; existing agent
+    files overwritten, a legacy ``model.zip`` removed)."""
     p = Path(path)
     p.mkdir(parents=True, exist_ok=True)
-    model.save(p / MODEL_FILE)
     norm = None
     if vec_normalize is not None:
         norm = ObsNormalization.from_vec_normalize(vec_normalize)
         norm.save(p / NORM_FILE)
     elif (p / NORM_FILE).exists():
         (p / NORM_FILE).unlink()
+    if (p / MODEL_FILE).exists():
+        (p / MODEL_FILE).unlink()
     (p / CONFIG_FILE).write_text(yaml.safe_dump({config.env_id: config.to_dict()}, sort_keys=False),
                                  encoding="utf-8")
-    meta = {"format": FORMAT, "format_version": FORMAT_VERSION, "name": name,
+    meta = {"format": FORMAT, "name": name,
             "algo": config.algo, "policy": config.policy, "env_id": config.env_id,
             "env_version": _env_version(config.env_id), "env_kwargs": config.env_kwargs,
             "normalize": norm is not None, "num_timesteps": int(model.num_timesteps),
             "seed": seed, "observation_shape": list(model.observation_space.shape),
             "action_shape": list(model.action_space.shape), "versions": _versions(),
             "evaluation": evaluation or {}, "metrics": metrics or {}}
-    (p / META_FILE).write_text(json.dumps(_jsonable(meta), indent=2) + "\n", encoding="utf-8")
+    _write_safe(p, model.policy, meta)
     return SavedAgent.load(p)
+
+
+def convert_agent(path: str | Path, *, trust: bool = False, keep_legacy: bool = False) -> SavedAgent:
+    """Convert a legacy agent directory (pickled ``model.zip``) to the safe format in place.
+
+    Loading the legacy model unpickles it, so this needs ``trust=True`` like any legacy
+    load. Writes ``policy.safetensors`` and a format-2 ``agent.json`` (every other field
+    kept); removes ``model.zip`` unless ``keep_legacy``. The converted agent predicts the
+    same actions (the same tensors in the same architecture).
+    """
+    agent = SavedAgent.load(path)
+    if not agent.is_legacy:
+        return agent
+    model = agent.load_model(trust=trust)
+    meta = dict(agent.metadata)
+    meta["versions"] = {**meta.get("versions", {}), "converted_with": _versions()}
+    _write_safe(agent.path, model.policy, meta)
+    if not keep_legacy:
+        (agent.path / MODEL_FILE).unlink()
+    return SavedAgent.load(agent.path)

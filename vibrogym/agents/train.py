@@ -2,8 +2,9 @@
 
 One run writes, under ``output_dir``:
 
-* the saved agent (``agent.json``, ``model.zip``, ``vecnormalize.npz``, ``config.yml``; see
-  :mod:`vibrogym.agents.saved_agent`), with the metrics of the final evaluation;
+* the saved agent in the safe format (``agent.json``, ``policy.safetensors``,
+  ``vecnormalize.npz``, ``config.yml``; see :mod:`vibrogym.agents.saved_agent`), with the
+  metrics of the final evaluation;
 * ``logs/tb/``: TensorBoard event files (SB3's ``rollout/``, ``train/`` scalars and this
   module's ``eval/`` scalars);
 * ``logs/checkpoints/``: periodic checkpoints ``model_<steps>_steps.zip`` with
@@ -172,9 +173,14 @@ def _checkpoint_sibling(checkpoint: Path, kind: str) -> Path | None:
 def _load_checkpoint(config: AgentConfig, resume: Path, venv, tb_dir):
     """Model (and the VecNormalize-wrapped env) from a checkpoint zip or an agent directory.
 
+    A safe-format agent directory is resumed without unpickling: a new model of
+    ``config`` gets the saved policy weights and step count (the optimizer state and a
+    replay buffer start afresh).
+
     .. warning::
-       The model zip, the ``*_vecnormalize_*.pkl`` and ``*_replay_buffer_*.pkl`` files are
-       *unpickled*, which can run arbitrary code: resume only from checkpoints you trust.
+       A checkpoint zip (or a legacy agent's ``model.zip``) and the ``*_vecnormalize_*.pkl``
+       and ``*_replay_buffer_*.pkl`` files are *unpickled*, which can run arbitrary code:
+       resume only from your own checkpoints or ones you trust (naming one is the opt-in).
     """
     cls = algo_class(config.algo)
     if resume.is_file() and is_agent_dir(resume.parent) and resume.name == "model.zip":
@@ -186,6 +192,18 @@ def _load_checkpoint(config: AgentConfig, resume: Path, venv, tb_dir):
                                  f"not {config.algo} on {config.env_id}")
         norm = saved.normalization()
         env = norm.to_vec_normalize(venv) if norm is not None else venv
+        if not saved.is_legacy:
+            model = cls(config.policy, env, device="cpu", tensorboard_log=str(tb_dir),
+                        **model_kwargs(config, int(np.prod(venv.action_space.shape))))
+            try:
+                model.policy.load_state_dict(saved.load_policy().state_dict(), strict=True)
+            except RuntimeError as exc:
+                raise ParameterError(f"resume: the weights of {str(resume)!r} do not fit the "
+                                     f"{config.algo} config: {str(exc).splitlines()[0]}") from None
+            model.num_timesteps = saved.num_timesteps
+            if isinstance(env, VecNormalize):
+                env.training = True
+            return model, env
         zip_path = resume / "model.zip"
     elif resume.is_file() and resume.suffix == ".zip":
         norm_path = _checkpoint_sibling(resume, "vecnormalize")

@@ -24,6 +24,8 @@ def add_parser(sub):
     p.add_argument("--backend", choices=["process", "ray", "serial"], default="process")
     p.add_argument("--agent", action="append", default=[], metavar="DIR",
                    help="a saved agent directory to benchmark beside the baselines (repeatable)")
+    p.add_argument("--trust-agent", action="store_true",
+                   help="allow legacy agents (pickled SB3 model.zip): loading one runs its code")
     p.add_argument("--save-series", action=argparse.BooleanOptionalAction, default=True,
                    help="store each job's time series for plots (default: on)")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True)
@@ -33,8 +35,9 @@ def add_parser(sub):
     return p
 
 
-def suite_jobs(suite_name: str, agents: list[str]):
-    """The suite's jobs with every saved agent added to the entries of its env."""
+def suite_jobs(suite_name: str, agents: list[str], trust_agents: bool = False):
+    """The suite's jobs with every saved agent added to the entries of its env (a legacy,
+    pickled agent only with ``trust_agents``)."""
     import gymnasium as gym
 
     import vibrogym  # noqa: F401
@@ -50,16 +53,16 @@ def suite_jobs(suite_name: str, agents: list[str]):
                   f"installed (pip install 'vibrogym[rl]')", file=sys.stderr)
         return suite, [j for j in jobs if j.controller_spec.kind != "agent"]
     if agents:
-        jobs += _agent_jobs(suite, jobs, agents)
+        jobs += _agent_jobs(suite, jobs, agents, trust_agents)
     return suite, jobs
 
 
-def _agent_jobs(suite, jobs, agents: list[str]):
+def _agent_jobs(suite, jobs, agents: list[str], trust_agents: bool):
     """Jobs of the ``--agent`` directories on every entry of their env; refuses an agent
     whose env is not in the suite or whose label is already taken or a baseline's name
     (it would be mistaken for that controller's row)."""
     from vibrogym import baselines
-    from vibrogym.agents.saved_agent import SavedAgent
+    from vibrogym.agents.saved_agent import SavedAgent, UntrustedAgentError
     from vibrogym.evaluation.suites import ControllerSpec, Job, SuiteError, valid_label
 
     out, taken = [], {}
@@ -67,6 +70,8 @@ def _agent_jobs(suite, jobs, agents: list[str]):
         taken.setdefault(j.env_id, set()).add(j.controller)
     for path in agents:
         agent = SavedAgent.load(path)
+        if agent.is_legacy and not trust_agents:
+            raise UntrustedAgentError(agent.legacy_message())
         label = agent.metadata.get("name") or Path(path).resolve().name
         envs = [e for e in suite.entries if e.env_id == agent.env_id]
         if not envs:
@@ -100,7 +105,7 @@ def run(args) -> int:
     from vibrogym.evaluation.runner import run_jobs
     from vibrogym.evaluation.store import ResultStore
 
-    suite, jobs = suite_jobs(args.suite, args.agent)
+    suite, jobs = suite_jobs(args.suite, args.agent, args.trust_agent)
     store_path = Path(args.store or default_store(suite.name))
     store_path.parent.mkdir(parents=True, exist_ok=True)
     with ResultStore(store_path) as store:
@@ -110,7 +115,7 @@ def run(args) -> int:
             print(f"note: recomputing damaged {row}", file=sys.stderr)
         counts = run_jobs(jobs, store, workers=args.workers, backend=args.backend,
                           save_series=args.save_series, progress=args.progress,
-                          retry_failed=args.retry_failed)
+                          retry_failed=args.retry_failed, trust_agents=args.trust_agent)
         print(f"suite {suite.name}: {counts['total']} jobs, {counts['skipped']} already done, "
               f"{counts['done']} run, {counts['failed']} failed -> {store_path}")
         if counts["failed"]:

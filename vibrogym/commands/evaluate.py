@@ -21,6 +21,8 @@ def add_parser(sub):
     p.add_argument("--episode-length-s", type=float, default=None)
     p.add_argument("--option", action="append", metavar="KEY=VALUE",
                    help="baseline design option, e.g. --option control_weight_scale=10 (repeatable)")
+    p.add_argument("--trust-agent", action="store_true",
+                   help="allow a legacy agent (pickled SB3 model.zip): loading it runs its code")
     return p
 
 
@@ -48,7 +50,7 @@ def run(args) -> int:
                   controller=spec.label, seed=seed,
                   scenario_options={"name": args.scenario} if args.scenario else {},
                   controller_spec=spec, episode_length_s=args.episode_length_s)
-        metrics, _, _ = run_job(job)
+        metrics, _, _ = run_job(job, trust_agents=args.trust_agent)
         cells = []
         for k in shown:
             v = metrics.get(k, math.nan)

@@ -44,11 +44,13 @@ def make_env(job: Job):
     return gym.make(job.env_id, **kwargs)
 
 
-def make_controller(job: Job, env):
+def make_controller(job: Job, env, trust_agents: bool = False):
     """Design the job's baseline, or load its saved agent.
 
     An agent's files must still have the :func:`~vibrogym.evaluation.suites.agent_digest`
-    the job was planned with (part of its key): a directory edited since is refused.
+    the job was planned with (part of its key): a directory edited since is refused. A
+    legacy (pickled) agent loads only with ``trust_agents`` (see
+    :mod:`vibrogym.agents.saved_agent`).
     """
     spec = job.controller_spec
     if spec.kind == "baseline":
@@ -61,7 +63,7 @@ def make_controller(job: Job, env):
     if spec.digest is not None and agent_digest(path) != spec.digest:
         raise ParameterError(f"agent {spec.agent!r}: its files changed since the job was "
                              f"planned (digest {spec.digest}); rerun the bench to plan anew")
-    return SavedAgent.load(path).controller(env)
+    return SavedAgent.load(path).controller(env, trust=trust_agents)
 
 
 def _episode(job: Job, controller_factory: Callable):
@@ -130,10 +132,10 @@ def score_episode(ep, env, open_loop_outputs=None, hints=None) -> dict[str, floa
     return metrics
 
 
-def _play_and_score(job: Job, save_series: bool):
+def _play_and_score(job: Job, save_series: bool, trust_agents: bool):
     """Play the job, score it, and close its env whatever happens."""
     t0 = time.perf_counter()
-    env, ep, hints, wall = _episode(job, lambda env: make_controller(job, env))
+    env, ep, hints, wall = _episode(job, lambda env: make_controller(job, env, trust_agents))
     design_s = time.perf_counter() - t0 - wall
     try:
         return _score_job(job, env, ep, hints, save_series), design_s, wall
@@ -167,7 +169,7 @@ def _score_job(job: Job, env, ep, hints, save_series: bool):
     return metrics, series
 
 
-def run_job(job: Job, save_series: bool = False):
+def run_job(job: Job, save_series: bool = False, trust_agents: bool = False):
     """Play one job; return ``(metrics, series, timings)``.
 
     ``metrics`` is the flat dict of :func:`~vibrogym.evaluation.metrics.episode_metrics`
@@ -176,15 +178,15 @@ def run_job(job: Job, save_series: bool = False):
     (``info_<name>``). ``series`` holds ``outputs``, ``commands``, ``rewards`` (and the
     open-loop outputs) when ``save_series``.
     """
-    (metrics, series), design_s, wall = _play_and_score(job, save_series)
+    (metrics, series), design_s, wall = _play_and_score(job, save_series, trust_agents)
     return metrics, series, {"design_s": design_s, "episode_s": wall}
 
 
-def _run_one(job: Job, save_series: bool):
+def _run_one(job: Job, save_series: bool, trust_agents: bool = False):
     """Worker entry point: never raises, so one failing job does not stop the run."""
     start = time.time()
     try:
-        metrics, series, timings = run_job(job, save_series)
+        metrics, series, timings = run_job(job, save_series, trust_agents)
         return job, "done", metrics, series, timings, None, start
     except Exception as exc:  # noqa: BLE001  (recorded as a failed job with its traceback)
         return job, "failed", {}, None, {}, f"{type(exc).__name__}: {exc}\n" \
@@ -193,7 +195,7 @@ def _run_one(job: Job, save_series: bool):
 
 def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = None,
              backend: str = "process", save_series: bool = False, progress: bool = True,
-             retry_failed: bool = True) -> dict[str, int]:
+             retry_failed: bool = True, trust_agents: bool = False) -> dict[str, int]:
     """Run the jobs not yet in ``store`` and record each as it finishes.
 
     Parameters
@@ -208,6 +210,7 @@ def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = N
         ``"serial"``.
     save_series : store the time series of each job (compressed) for plots.
     progress : show a progress bar (tqdm) on stderr.
+    trust_agents : allow legacy (pickled) agents, whose loading runs their code.
 
     Returns
     -------
@@ -226,10 +229,12 @@ def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = N
                 versions.setdefault((job.suite, job.suite_version), []).append(job.key)
         for (suite, version), keys in versions.items():
             store.register_version(suite, version, keys)
-        return _run_pending(jobs, store, workers, backend, save_series, progress, retry_failed)
+        return _run_pending(jobs, store, workers, backend, save_series, progress, retry_failed,
+                            trust_agents)
 
 
-def _run_pending(jobs, store, workers, backend, save_series, progress, retry_failed):
+def _run_pending(jobs, store, workers, backend, save_series, progress, retry_failed,
+                 trust_agents):
     """:func:`run_jobs` once the store's writer lock is held."""
     todo = store.pending(jobs, retry_failed=retry_failed)
     counts = {"total": len(jobs), "skipped": len(jobs) - len(todo), "done": 0, "failed": 0}
@@ -251,13 +256,13 @@ def _run_pending(jobs, store, workers, backend, save_series, progress, retry_fai
     try:
         if backend == "serial" or workers == 1 or len(todo) <= 1:
             for job in todo:
-                finish(_run_one(job, save_series))
+                finish(_run_one(job, save_series, trust_agents))
         elif backend == "process":
             # forkserver: workers fork from a clean server process, never from this one,
             # whose BLAS/torch threads would deadlock a forked child
             ctx = multiprocessing.get_context("forkserver")
             with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-                futures = [pool.submit(_run_one, job, save_series) for job in todo]
+                futures = [pool.submit(_run_one, job, save_series, trust_agents) for job in todo]
                 try:
                     for fut in cf.as_completed(futures):
                         finish(fut.result())
@@ -266,14 +271,14 @@ def _run_pending(jobs, store, workers, backend, save_series, progress, retry_fai
                         fut.cancel()
                     raise
         else:
-            _run_ray(todo, workers, save_series, finish)
+            _run_ray(todo, workers, save_series, trust_agents, finish)
     finally:
         if bar is not None:
             bar.close()
     return counts
 
 
-def _run_ray(todo, workers, save_series, finish):
+def _run_ray(todo, workers, save_series, trust_agents, finish):
     try:
         import ray
     except ImportError:
@@ -281,7 +286,7 @@ def _run_ray(todo, workers, save_series, finish):
     if not ray.is_initialized():
         ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
     remote = ray.remote(_run_one)
-    pending = [remote.remote(job, save_series) for job in todo]
+    pending = [remote.remote(job, save_series, trust_agents) for job in todo]
     while pending:
         ready, pending = ray.wait(pending, num_returns=1)
         finish(ray.get(ready[0]))

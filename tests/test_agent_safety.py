@@ -1,0 +1,153 @@
+"""Safe agent format: converted reference agents act exactly like their legacy SB3 zips,
+and a crafted pickle payload in a legacy zip never runs without the explicit opt-in."""
+
+import base64
+import json
+import pickle
+import shutil
+import zipfile
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from vibrogym.cli import main
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("safetensors")
+
+ROOT = Path(__file__).resolve().parents[1]
+REFERENCE = ROOT / "vibrogym" / "reference_agents"
+LEGACY = ROOT / "tests" / "data" / "legacy_agents"  # the zips the agents were converted from
+ENV = "vibrogym/InvertedL-v0"
+
+
+def _legacy_model(agent):
+    from vibrogym.agents.train import algo_class
+
+    return algo_class(agent.algo).load(LEGACY / f"{agent.path.name}.zip", device="cpu")
+
+
+def _returns(agent, legacy, **env_kwargs):
+    """Returns of the legacy model and the converted agent on the agent's evaluation seed."""
+    from vibrogym.agents.saved_agent import AgentController
+    from vibrogym.rollout import rollout
+
+    ev = agent.metadata["evaluation"]
+    options = ev["scenario"] if not env_kwargs else None
+    out = []
+    for controller in (AgentController(legacy, agent.normalization()), agent.controller()):
+        env = agent.make_env(**env_kwargs)
+        out.append(rollout(env, controller, seed=ev["seed"], options=options).episode_return)
+    return out
+
+
+NAMES = sorted(p.name for p in REFERENCE.iterdir())
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_converted_reference_agent_acts_like_its_legacy_zip(name):
+    """Same actions (bit for bit: zero tolerance) on 500 normalised observations (a
+    sequence for the LSTM), and the same return on a short episode of the default
+    scenario (the full evaluation episodes: the slow test below)."""
+    from vibrogym.agents.saved_agent import SavedAgent
+
+    agent = SavedAgent.load(REFERENCE / name)
+    assert not agent.is_legacy and not (agent.path / "model.zip").exists()
+    legacy, policy = _legacy_model(agent), agent.load_policy()
+    obs = np.random.default_rng(0).normal(0.0, 2.0, (500, *agent.metadata["observation_shape"]))
+    obs = obs.astype(np.float32)
+    if agent.algo == "recurrent_ppo":
+        state_a = state_b = None
+        start = np.ones(1, dtype=bool)
+        for o in obs:
+            a, state_a = legacy.predict(o[None], state=state_a, episode_start=start,
+                                        deterministic=True)
+            b, state_b = policy.predict(o[None], state=state_b, episode_start=start,
+                                        deterministic=True)
+            np.testing.assert_array_equal(a, b)
+            start = np.zeros(1, dtype=bool)
+    else:
+        np.testing.assert_array_equal(legacy.predict(obs, deterministic=True)[0],
+                                      policy.predict(obs, deterministic=True)[0])
+    # the LSTM agent's default scenario (payload change) has impulses at 1.0 s and 3.6 s
+    a, b = _returns(agent, legacy, episode_length_s=3.7 if agent.env_kwargs else 0.25)
+    assert a == b
+
+
+@pytest.mark.slow  # ~2 min on 2 shared cores
+@pytest.mark.parametrize("name", NAMES)
+def test_converted_reference_agent_has_the_legacy_evaluation_return(name):
+    """The evaluation episode of agent.json (scenario, seed, full length): equal returns."""
+    from vibrogym.agents.saved_agent import SavedAgent
+
+    agent = SavedAgent.load(REFERENCE / name)
+    a, b = _returns(agent, _legacy_model(agent))
+    assert a == b
+
+
+def _malicious_agent(tmp_path: Path, marker: Path) -> Path:
+    """A legacy-format copy of the PPO reference agent whose model.zip ``data`` entry
+    carries a pickle that writes ``marker`` when unpickled."""
+
+    class Payload:
+        def __reduce__(self):
+            return (exec, (f"open({str(marker)!r}, 'w').write('pwned')",))
+
+    d = tmp_path / "evil-InvertedL"
+    d.mkdir()
+    for f in ("vecnormalize.npz", "config.yml"):
+        shutil.copy(REFERENCE / "ppo-InvertedL-v0" / f, d / f)
+    meta = json.loads((REFERENCE / "ppo-InvertedL-v0" / "agent.json").read_text())
+    meta.pop("policy_spec")
+    (d / "agent.json").write_text(json.dumps({**meta, "format_version": 1}))
+    with zipfile.ZipFile(LEGACY / "ppo-InvertedL-v0.zip") as src, \
+            zipfile.ZipFile(d / "model.zip", "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "data":
+                entries = json.loads(data)
+                entries["policy_class"][":serialized:"] = base64.b64encode(
+                    pickle.dumps(Payload())).decode()
+                data = json.dumps(entries).encode()
+            dst.writestr(item, data)
+    return d
+
+
+def test_the_payload_is_real_with_the_opt_in(tmp_path):
+    """Control: with trust=True the crafted zip does run its code (so the tests below
+    would see it if the default path unpickled)."""
+    from vibrogym.agents.saved_agent import SavedAgent
+
+    marker = tmp_path / "ran"
+    agent = SavedAgent.load(_malicious_agent(tmp_path, marker))
+    with pytest.raises(Exception):  # noqa: B017 (the payload replaced the policy class)
+        agent.controller(trust=True)
+    assert marker.read_text() == "pwned"
+
+
+def test_malicious_zip_does_not_run_in_evaluate_or_bench(tmp_path, capsys):
+    from vibrogym.agents.saved_agent import SavedAgent, UntrustedAgentError
+
+    marker = tmp_path / "ran"
+    evil = _malicious_agent(tmp_path, marker)
+    with pytest.raises(UntrustedAgentError, match="unpickling runs any code"):
+        SavedAgent.load(evil).controller(gym.make(ENV))
+    assert main(["evaluate", "--env", ENV, "--controller", str(evil)]) == 2
+    err = capsys.readouterr().err
+    assert "legacy agent" in err and "--trust-agent" in err
+    suite = {"name": "evil", "defaults": {"seeds": [0, 1], "controllers": ["open_loop", str(evil)]},
+             "jobs": [{"env": ENV, "episode_length_s": 0.2, "scenarios": {"default": {}}}]}
+    path = tmp_path / "evil.yaml"
+    path.write_text(json.dumps(suite))
+    db = tmp_path / "r.sqlite"
+    assert main(["bench", "--suite", str(path), "--store", str(db), "--no-progress",
+                 "--agent", str(evil)]) == 2  # refused before anything runs
+    assert "--trust-agent" in capsys.readouterr().err
+    # A suite listing the directory: the jobs run in worker processes and fail clearly.
+    assert main(["bench", "--suite", str(path), "--store", str(db), "--no-progress",
+                 "--workers", "2", "--no-leaderboard"]) == 1
+    out = capsys.readouterr().out
+    assert out.count("UntrustedAgentError") == 2 and "legacy agent" in out
+    assert not marker.exists()

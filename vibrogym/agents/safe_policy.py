@@ -1,0 +1,209 @@
+"""Policies stored without pickle: architecture as JSON, weights as safetensors.
+
+An SB3 ``model.zip`` keeps its policy class, spaces and keyword arguments as cloudpickle
+blobs, and :func:`pickle.loads` runs whatever code the file's author put in them. The
+vibrogym agent format (version 2, :mod:`vibrogym.agents.saved_agent`) instead stores:
+
+* ``agent.json`` -> ``"policy_spec"``: the policy class *name* and its constructor keyword
+  arguments as plain JSON (:func:`policy_spec`): numbers, strings, lists; spaces as
+  ``{"type": "Box", "low": [...], "high": [...], "dtype": "float32"}``; classes
+  (activation, optimizer, features extractor) as names looked up in fixed allow-lists;
+* ``policy.safetensors``: the policy's ``state_dict`` (`safetensors
+  <https://huggingface.co/docs/safetensors>`_: a JSON header plus raw tensor bytes, no
+  code by design).
+
+:func:`build_policy` rebuilds the class named by the algorithm's own ``policy_aliases``
+(``MlpPolicy`` -> ``ActorCriticPolicy`` ...) with those arguments, then loads the weights
+with a strict key and shape check. Anything not on the allow-lists is refused with
+:class:`~vibrogym.agents.saved_agent.AgentFormatError`; nothing is imported by a name read
+from the file. The rebuilt policy predicts exactly like the trained model
+(``model.predict`` is ``model.policy.predict``).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vibrogym.errors import ParameterError
+
+__all__ = ["build_policy", "policy_spec", "save_weights"]
+
+#: Constructor arguments that hold classes, and the classes each may name.
+_CLASS_ARGS = ("activation_fn", "optimizer_class", "features_extractor_class")
+#: Recurrent (sb3-contrib) arguments SB3's ``_get_constructor_parameters`` leaves out.
+_LSTM_ARGS = ("lstm_hidden_size", "n_lstm_layers", "shared_lstm", "enable_critic_lstm")
+
+
+class SpecError(ParameterError):
+    """A policy spec cannot be written or read as plain data."""
+
+
+def _allowed_classes(arg: str) -> dict[str, type]:
+    import torch
+    from stable_baselines3.common.torch_layers import FlattenExtractor
+
+    nn = torch.nn
+    lists = {
+        "activation_fn": (nn.Tanh, nn.ReLU, nn.ELU, nn.LeakyReLU, nn.GELU, nn.SiLU,
+                          nn.Sigmoid, nn.Softplus, nn.Identity),
+        "optimizer_class": (torch.optim.Adam, torch.optim.AdamW, torch.optim.SGD,
+                            torch.optim.RMSprop),
+        "features_extractor_class": (FlattenExtractor,),
+    }
+    return {c.__name__: c for c in lists[arg]}
+
+
+def _plain(name: str, value):
+    """``value`` if it is plain JSON data (finite numbers), else :class:`SpecError`."""
+    if value is None or isinstance(value, (bool, str, int)):
+        return value
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            raise SpecError(f"policy argument {name} = {value!r} is not a finite number")
+        return value
+    if isinstance(value, (list, tuple)):
+        return [_plain(name, v) for v in value]
+    if isinstance(value, dict) and all(isinstance(k, str) for k in value):
+        return {k: _plain(f"{name}.{k}", v) for k, v in value.items()}
+    if isinstance(value, (np.integer, np.floating, np.bool_)):
+        return _plain(name, value.item())
+    raise SpecError(f"policy argument {name} = {value!r} cannot be stored as plain data")
+
+
+def _space_to_json(name: str, space) -> dict:
+    from gymnasium import spaces
+
+    if type(space) is not spaces.Box:
+        raise SpecError(f"policy argument {name}: only Box spaces are supported, got {space}")
+
+    def bounds(a):  # +-inf as strings: strict JSON has no infinities
+        return [v if math.isfinite(v) else ("inf" if v > 0 else "-inf")
+                for v in np.asarray(a, dtype=float).ravel().tolist()]
+
+    return {"type": "Box", "shape": list(space.shape), "dtype": str(space.dtype),
+            "low": bounds(space.low), "high": bounds(space.high)}
+
+
+def _space_from_json(name: str, data) -> Any:
+    from gymnasium import spaces
+
+    if not isinstance(data, dict) or data.get("type") != "Box":
+        raise SpecError(f"policy_spec {name}: {data!r} is not a Box space description")
+    dtype = data.get("dtype")
+    if dtype not in ("float32", "float64"):
+        raise SpecError(f"policy_spec {name}.dtype = {dtype!r} is not float32 or float64")
+    shape = tuple(data.get("shape", ()))
+    if not all(isinstance(n, int) and n > 0 for n in shape) or not shape:
+        raise SpecError(f"policy_spec {name}.shape = {data.get('shape')!r} is not a list of "
+                        f"positive integers")
+    try:
+        low = np.array([float(v) for v in data["low"]], dtype=dtype).reshape(shape)
+        high = np.array([float(v) for v in data["high"]], dtype=dtype).reshape(shape)
+    except (KeyError, TypeError, ValueError):
+        raise SpecError(f"policy_spec {name}: low/high are not {int(np.prod(shape))} numbers "
+                        f"each") from None
+    return spaces.Box(low=low, high=high, shape=shape, dtype=dtype)
+
+
+def policy_spec(policy) -> dict:
+    """The JSON description of an SB3 policy: ``{"class": name, "kwargs": {...}}``.
+
+    Raises :class:`SpecError` if an argument is neither plain data, a Box space nor an
+    allow-listed class (then the policy cannot be stored safely).
+    """
+    params = dict(policy._get_constructor_parameters())
+    params.pop("lr_schedule", None)  # a training-time schedule: rebuilt as a constant
+    if hasattr(policy, "lstm_actor"):
+        lstm = policy.lstm_actor
+        params.update(lstm_hidden_size=lstm.hidden_size, n_lstm_layers=lstm.num_layers,
+                      shared_lstm=bool(policy.shared_lstm),
+                      enable_critic_lstm=policy.lstm_critic is not None)
+    kwargs = {}
+    for name, value in params.items():
+        if name in ("observation_space", "action_space"):
+            kwargs[name] = _space_to_json(name, value)
+        elif name in _CLASS_ARGS:
+            allowed = _allowed_classes(name)
+            if allowed.get(getattr(value, "__name__", None)) is not value:
+                raise SpecError(f"policy argument {name} = {value!r} is not one of "
+                                f"{sorted(allowed)}")
+            kwargs[name] = {"class": value.__name__}
+        else:
+            kwargs[name] = _plain(name, value)
+    return {"class": type(policy).__name__, "kwargs": kwargs}
+
+
+def _policy_class(algo: str, alias: str, name: str):
+    from vibrogym.agents.train import algo_class
+
+    cls = algo_class(algo).policy_aliases.get(alias)
+    if cls is None or cls.__name__ != name:
+        raise SpecError(f"policy_spec.class = {name!r} is not the class of {algo} policy "
+                        f"{alias!r} ({None if cls is None else cls.__name__})")
+    return cls
+
+
+def build_policy(algo: str, alias: str, spec: dict, weights: Path, device: str = "cpu"):
+    """Rebuild a policy from :func:`policy_spec` output and load ``weights`` (safetensors).
+
+    Parameters
+    ----------
+    algo : one of :data:`~vibrogym.agents.hyperparams.ALGOS`.
+    alias : the SB3 policy name (``MlpPolicy``, ``MlpLstmPolicy``).
+    spec : ``agent.json``'s ``policy_spec``.
+    weights : the ``policy.safetensors`` file.
+
+    Returns
+    -------
+    The policy in evaluation mode (``predict`` as ``model.predict``).
+    """
+    import torch
+    from safetensors import SafetensorError
+    from safetensors.torch import load_file
+
+    if not isinstance(spec, dict) or not isinstance(spec.get("kwargs"), dict):
+        raise SpecError(f"policy_spec = {spec!r} is not {{'class': name, 'kwargs': {{...}}}}")
+    cls = _policy_class(algo, alias, spec.get("class"))
+    kwargs = {}
+    for name, value in spec["kwargs"].items():
+        if name in ("observation_space", "action_space"):
+            kwargs[name] = _space_from_json(name, value)
+        elif name in _CLASS_ARGS:
+            allowed = _allowed_classes(name)
+            cname = value.get("class") if isinstance(value, dict) else None
+            if cname not in allowed:
+                raise SpecError(f"policy_spec {name} = {value!r} is not one of "
+                                f"{sorted(allowed)}")
+            kwargs[name] = allowed[cname]
+        else:
+            kwargs[name] = _plain(name, value)
+    try:
+        with torch.random.fork_rng(devices=[]):  # the throw-away init leaves torch's RNG alone
+            policy = cls(lr_schedule=lambda _: 0.0, **kwargs)
+    except TypeError as exc:
+        raise SpecError(f"policy_spec kwargs do not fit {cls.__name__}: {exc}") from None
+    try:
+        state = load_file(str(weights), device=device)
+    except (SafetensorError, OSError, ValueError) as exc:
+        raise SpecError(f"{str(weights)!r} is not a readable safetensors file ({exc})") from None
+    try:
+        policy.load_state_dict(state, strict=True)
+    except RuntimeError as exc:
+        first = str(exc).splitlines()[0:3]
+        raise SpecError(f"{str(weights)!r} does not match the policy described in agent.json: "
+                        f"{' '.join(first)}") from None
+    policy.to(device)
+    policy.set_training_mode(False)
+    return policy
+
+
+def save_weights(policy, path: Path) -> None:
+    """Write the policy's ``state_dict`` as safetensors (contiguous CPU copies)."""
+    from safetensors.torch import save_file
+
+    state = {k: v.detach().cpu().contiguous().clone() for k, v in policy.state_dict().items()}
+    save_file(state, str(path), metadata={"format": "vibrogym-policy"})
