@@ -9,15 +9,21 @@ same env, scenario and seed as the reference of the modal attenuations.
 :func:`run_jobs` runs the pending jobs of a store on local worker processes
 (``concurrent.futures``) or on Ray (optional), writing each finished job from the parent
 process in its own transaction: an interrupted run (Ctrl-C, ``kill -9``) resumes where it
-stopped, with no job lost or duplicated (see :mod:`vibrogym.evaluation.store`).
+stopped, with no job lost or duplicated (see :mod:`vibrogym.evaluation.store`). Local
+workers exit when the parent dies (:func:`exit_with_parent`), so a killed bench leaves no
+process behind.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import ctypes
 import math
 import multiprocessing
 import os
+import signal
+import sys
+import threading
 import time
 import traceback
 from functools import lru_cache
@@ -32,6 +38,7 @@ from vibrogym.evaluation.suites import Job, agent_digest, resolve_agent_path
 from vibrogym.errors import ParameterError
 
 BACKENDS = ("process", "ray", "serial")
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
 
 def make_env(job: Job):
@@ -182,6 +189,34 @@ def run_job(job: Job, save_series: bool = False, trust_agents: bool = False):
     return metrics, series, {"design_s": design_s, "episode_s": wall}
 
 
+def exit_with_parent(parent_pid: int, poll_s: float = 0.5) -> None:
+    """Worker initializer: end this worker as soon as its parent (the bench) dies.
+
+    A worker killed with its parent would otherwise keep running (and holding memory)
+    after a ``kill -9`` of the bench, blocked on a queue nobody writes to. On Linux,
+    ``prctl(PR_SET_PDEATHSIG, SIGKILL)`` has the kernel kill it at once; everywhere, a
+    daemon thread checks every ``poll_s`` seconds that the parent is still
+    ``parent_pid`` (an orphan is re-parented) and exits otherwise. Workers write nothing
+    (the parent records results), so exiting abruptly loses nothing.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):  # pragma: no cover (no libc prctl)
+            pass
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        os._exit(1)
+
+    def watch():
+        while True:
+            time.sleep(poll_s)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="vibrogym-parent-watch", daemon=True).start()
+
+
 def _run_one(job: Job, save_series: bool, trust_agents: bool = False):
     """Worker entry point: never raises, so one failing job does not stop the run."""
     start = time.time()
@@ -258,10 +293,14 @@ def _run_pending(jobs, store, workers, backend, save_series, progress, retry_fai
             for job in todo:
                 finish(_run_one(job, save_series, trust_agents))
         elif backend == "process":
-            # forkserver: workers fork from a clean server process, never from this one,
-            # whose BLAS/torch threads would deadlock a forked child
-            ctx = multiprocessing.get_context("forkserver")
-            with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            # spawn: fresh interpreters, never forked from this process (whose BLAS/torch
+            # threads would deadlock a forked child), and children of this process, so
+            # they can watch it (a forkserver would be their parent, and it outlives a
+            # kill -9 of this process)
+            ctx = multiprocessing.get_context("spawn")
+            with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
+                                        initializer=exit_with_parent,
+                                        initargs=(os.getpid(),)) as pool:
                 futures = [pool.submit(_run_one, job, save_series, trust_agents) for job in todo]
                 try:
                     for fut in cf.as_completed(futures):

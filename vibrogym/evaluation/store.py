@@ -324,6 +324,12 @@ class ResultStore:
             self._con.text_factory = _decode
             self._con.execute(f"PRAGMA busy_timeout={int(timeout_s * 1000)}")
             self._con.execute("PRAGMA foreign_keys=ON")
+            tables = {name for (name,) in self._con.execute(
+                "SELECT name FROM sqlite_master WHERE type = 'table'")}
+            if tables and "meta" not in tables:  # never adopt another application's database
+                self._con.close()
+                raise StoreError(f"results store {self.path!r} is a SQLite database but not a "
+                                 f"vibrogym results store (tables {sorted(tables)[:5]})")
             if not self.readonly:
                 self._con.execute("PRAGMA journal_mode=WAL")
                 self._con.execute("PRAGMA synchronous=FULL")

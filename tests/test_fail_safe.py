@@ -1,0 +1,274 @@
+"""Suites, stores and workers fail safely: YAML bombs, damaged and read-only stores,
+row checksums, a second writer, orphaned workers, suite-file errors that quote nothing."""
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vibrogym.cli import main
+from vibrogym.evaluation import suites as S
+from vibrogym.evaluation.store import ResultStore, StoreError
+from vibrogym.evaluation.suites import Job
+
+ROOT = Path(__file__).resolve().parents[1]
+SUITE = {"name": "safe", "defaults": {"seeds": [0, 1], "controllers": ["open_loop", "lqg"]},
+         "jobs": [{"env": "vibrogym/InvertedL-v0", "episode_length_s": 0.3,
+                   "scenarios": {"impulse": {}}}]}
+
+
+def write_suite(tmp_path, data=SUITE):
+    path = tmp_path / f"{data['name']}.yaml"
+    path.write_text(json.dumps(data))
+    return path
+
+
+def bench(suite_file, db, *extra):
+    return main(["bench", "--suite", str(suite_file), "--store", str(db), "--workers", "1",
+                 "--no-progress", *extra])
+
+
+@pytest.fixture(scope="module")
+def benched(tmp_path_factory):
+    """A finished 4-job store (copied by the tests that damage it)."""
+    d = tmp_path_factory.mktemp("safe")
+    db = d / "r.sqlite"
+    assert bench(write_suite(d), db, "--no-leaderboard") == 0
+    con = sqlite3.connect(db)
+    con.execute("PRAGMA wal_checkpoint(TRUNCATE)")  # everything in the main file
+    con.close()
+    return db
+
+
+def copy(db, tmp_path) -> Path:
+    out = tmp_path / "copy.sqlite"
+    out.write_bytes(db.read_bytes())
+    return out
+
+
+# ----------------------------------------------------------------------------- YAML
+def test_alias_bomb_is_refused_fast():
+    """The 'billion laughs': 9 levels of 9 aliases, ~10^9 strings once expanded."""
+    lines = ['a0: &a0 ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]']
+    for i in range(1, 9):
+        lines.append(f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 9) + "]")
+    text = "\n".join(lines) + "\njobs: *a8\n"
+    assert len(text) < 800
+    t0 = time.perf_counter()
+    with pytest.raises(S.SuiteError, match="alias bomb"):
+        S.load_yaml(text)
+    assert time.perf_counter() - t0 < 5.0  # a generous bound: refused before expanding
+    many = "x: &x 1\nl: [" + ", ".join(["*x"] * (S.MAX_YAML_ALIASES + 1)) + "]\n"
+    with pytest.raises(S.SuiteError, match=f"more than {S.MAX_YAML_ALIASES} YAML aliases"):
+        S.load_yaml(many)
+    with pytest.raises(S.SuiteError, match="larger than"):
+        S.load_yaml("a: 1\n" * (S.MAX_YAML_BYTES // 4))
+    recursive = "a: &a [*a]\n"
+    with pytest.raises(S.SuiteError):
+        S.load_yaml(recursive)
+    assert S.load_yaml("d: &d {x: 1}\ne: *d\n") == {"d": {"x": 1}, "e": {"x": 1}}  # still fine
+
+
+def test_suite_errors_never_quote_the_file(tmp_path, capsys):
+    secret = "hunter2-secret"
+    cases = {"passwd.yaml": f"root:x:0:0:{secret}:/root:/bin/bash\n",
+             "config.yaml": f"password: {secret}\nuser: admin\n",
+             "broken.yaml": f"key: [unclosed {secret}\n",
+             "binary.yaml": None}
+    for name, text in cases.items():
+        path = tmp_path / name
+        if text is None:
+            path.write_bytes(bytes(range(256)) + secret.encode())
+        else:
+            path.write_text(text)
+        assert bench(path, tmp_path / "r.sqlite") == 2, name
+        err = capsys.readouterr().err
+        assert secret not in err and err.count("\n") == 1, (name, err)
+    plain = tmp_path / "notes.txt"
+    plain.write_text(secret)
+    assert bench(plain, tmp_path / "r.sqlite") == 2
+    err = capsys.readouterr().err
+    assert "is not a .yaml, .yml or .json file" in err and secret not in err
+
+
+def test_bundled_suite_lookup_never_climbs_out():
+    for name in ("../suites/quick", "../../../etc/passwd", "..", "quick/../quick", "/quick"):
+        with pytest.raises(S.SuiteError, match="is not one of|does not exist|is not a .yaml"):
+            S.load_suite(name)
+    assert S.load_suite("quick").name == "quick"
+
+
+# ----------------------------------------------------------------------------- stores
+def test_damaged_store_files_give_one_clear_error(benched, tmp_path, capsys):
+    rng = np.random.default_rng(0)
+    (tmp_path / "random.sqlite").write_bytes(rng.bytes(8192))
+    data = benched.read_bytes()
+    (tmp_path / "truncated.sqlite").write_bytes(data[: len(data) // 2])
+    (tmp_path / "header.sqlite").write_bytes(data[:100])
+    (tmp_path / "dir.sqlite").mkdir()
+    empty = sqlite3.connect(tmp_path / "other.sqlite")
+    empty.execute("CREATE TABLE t (x)")
+    empty.close()
+    for name in ("random", "truncated", "header", "dir", "other"):
+        db = tmp_path / f"{name}.sqlite"
+        for cmd in (["leaderboard", "--store", str(db)],
+                    ["bench", "--suite", str(write_suite(tmp_path)), "--store", str(db),
+                     "--no-progress", "--workers", "1"]):
+            code = main(cmd)
+            err = capsys.readouterr().err
+            assert code == 2, (name, cmd[0], err)
+            assert "results store" in err and "Traceback" not in err and err.count("\n") == 1
+
+
+def test_reading_commands_open_read_only(benched, tmp_path, capsys):
+    db = copy(benched, tmp_path)
+    db.chmod(0o444)
+    before = (db.read_bytes(), db.stat().st_mtime_ns)
+    assert main(["leaderboard", "--store", str(db), "--format", "csv"]) == 0
+    assert main(["plot", "--store", str(db), "--env", "vibrogym/InvertedL-v0", "--scenario",
+                 "impulse", "--controller", "lqg", "--output", str(tmp_path / "p.png")]) == 0
+    assert (db.read_bytes(), db.stat().st_mtime_ns) == before
+    with ResultStore(db, readonly=True) as store:
+        assert len(store) == 4
+        with pytest.raises(StoreError, match="read-only"):
+            store.record(Job(suite="x", env_id="vibrogym/InvertedL-v0", scenario="s",
+                             controller="lqg", seed=0), {})
+    with pytest.raises(StoreError, match="does not exist"):
+        ResultStore(tmp_path / "missing.sqlite", readonly=True)
+    if os.geteuid() != 0:  # root writes through file permissions
+        assert bench(write_suite(tmp_path), db) == 2
+        assert "is read-only" in capsys.readouterr().err
+
+
+def test_damaged_rows_are_reported_by_job_and_recomputed(benched, tmp_path, capsys):
+    """A changed value passes SQLite's integrity_check; the row checksum catches it."""
+    db = copy(benched, tmp_path)
+    con = sqlite3.connect(db)
+    key, metrics = con.execute("SELECT key, metrics FROM jobs WHERE controller = 'lqg' "
+                               "AND seed = 1").fetchone()
+    con.execute("UPDATE jobs SET metrics = ? WHERE key = ?",
+                (metrics.replace('"lq_cost": ', '"lq_cost": 1'), key))
+    con.commit()
+    assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+    con.close()
+    assert main(["leaderboard", "--store", str(db)]) == 1
+    captured = capsys.readouterr()
+    assert "1 damaged row(s) left out" in captured.err and key in captured.err
+    assert "lqg / seed 1" in captured.err and "| lqg | 1 |" in captured.out  # seed 0 only
+    with ResultStore(db, readonly=True) as store:
+        with pytest.raises(StoreError, match=f"1 damaged row.*{key}"):
+            store.rows()
+    assert bench(write_suite(tmp_path), db, "--no-leaderboard") == 0
+    captured = capsys.readouterr()
+    assert "recomputing damaged job" in captured.err
+    assert "4 jobs, 3 already done, 1 run" in captured.out
+    with ResultStore(db, readonly=True) as store:
+        assert len(store.rows()) == 4 and store.get(key).attempts == 2
+
+
+def test_flipped_bytes_never_crash_the_reading_commands(benched, tmp_path, capsys):
+    rng = np.random.default_rng(1)
+    for trial in range(8):
+        db = copy(benched, tmp_path)
+        data = bytearray(db.read_bytes())
+        for pos in rng.integers(4096, len(data), 200):  # after page 1 (the schema)
+            data[pos] ^= 1 << int(rng.integers(8))
+        db.write_bytes(bytes(data))
+        code = main(["leaderboard", "--store", str(db)])
+        err = capsys.readouterr().err
+        assert code in (0, 1, 2) and "Traceback" not in err, (trial, err)
+        assert code == 0 or "damaged" in err
+
+
+def test_time_series_checksum(benched, tmp_path):
+    db = copy(benched, tmp_path)
+    con = sqlite3.connect(db)
+    key, blob = con.execute("SELECT key, npz FROM series LIMIT 1").fetchone()
+    con.execute("UPDATE series SET npz = ? WHERE key = ?", (blob[:-1] + b"x", key))
+    con.commit()
+    con.close()
+    with ResultStore(db, readonly=True) as store:
+        with pytest.raises(StoreError, match="time series of job .* are damaged"):
+            store.load_series(key)
+
+
+def test_a_second_bench_on_the_same_store_is_refused(benched, tmp_path, capsys):
+    db = copy(benched, tmp_path)
+    with ResultStore(db) as store, store.writer_lock("test holder"):
+        assert bench(write_suite(tmp_path), db) == 2
+        err = capsys.readouterr().err
+        assert "is being written by another process (test holder, pid" in err
+    assert bench(write_suite(tmp_path), db, "--no-leaderboard") == 0  # released
+
+
+# ----------------------------------------------------------------------------- workers
+def _state(pid: int) -> str | None:
+    """The /proc state letter of ``pid`` (None: gone)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError, IndexError):
+        return None
+
+
+def _read(path: str) -> bytes:
+    try:
+        return Path(path).read_bytes()
+    except OSError:  # the process just exited
+        return b""
+
+
+def _threads(pid: int) -> int:
+    try:
+        return len(list(Path(f"/proc/{pid}/task").iterdir()))
+    except OSError:
+        return 0
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_workers_exit_when_the_bench_parent_is_killed(tmp_path):
+    """kill -9 of the bench process only: no worker (nor resource tracker) survives."""
+    suite = dict(SUITE, defaults={"seeds": list(range(40)), "controllers": ["open_loop", "lqg"]})
+    suite["jobs"] = [dict(SUITE["jobs"][0], episode_length_s=2.0)]
+    path = write_suite(tmp_path, suite)
+    proc = subprocess.Popen([sys.executable, "-m", "vibrogym.cli", "bench", "--suite", str(path),
+                             "--store", str(tmp_path / "r.sqlite"), "--workers", "2",
+                             "--no-progress", "--no-leaderboard"],
+                            env={**os.environ, "PYTHONPATH": str(ROOT)},
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    kids: list[int] = []
+    while time.monotonic() < deadline:
+        time.sleep(0.2)
+        kids = _children(proc.pid)
+        workers = [p for p in kids if b"spawn_main" in _read(f"/proc/{p}/cmdline")]
+        # initialised: the watch thread runs beside the main thread (BLAS: 1 thread)
+        if len(workers) == 2 and all(_threads(p) >= 2 for p in workers):
+            break
+    assert len(kids) >= 3, kids  # 2 workers and the resource tracker
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    deadline = time.monotonic() + 5.0
+    alive = kids
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.1)
+        alive = [p for p in kids if _state(p) not in (None, "Z")]
+    assert not alive, [(p, _read(f"/proc/{p}/cmdline")[:80]) for p in alive]
