@@ -6,6 +6,9 @@ They derive from the built-in exception a caller would expect, so ``except Value
 
 from __future__ import annotations
 
+import numbers
+from collections.abc import Mapping
+
 import numpy as np
 
 
@@ -21,22 +24,69 @@ class ShapeError(ValueError):
     """A matrix or signal has the wrong dimensions."""
 
 
+class EnvStateError(RuntimeError):
+    """An env method was called in the wrong state (``step`` before ``reset``, or after the
+    episode ended without a new ``reset``)."""
+
+
+def _is_number(value) -> bool:
+    """A real number (int, float, numpy scalar or 0-d array), never a bool or a string."""
+    if isinstance(value, np.ndarray):
+        return value.ndim == 0 and value.dtype.kind in "iuf"
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
 def check_range(name: str, value, low: float, high: float, unit: str = "") -> float:
     """Return ``value`` as float if ``low <= value <= high``, else raise :class:`ParameterError`.
 
     The message names the parameter, the value and the allowed range, e.g.
-    ``tip_mass_kg = 0.5 kg is outside the allowed range [0.002, 0.02] kg``.
+    ``tip_mass_kg = 0.5 kg is outside the allowed range [0.002, 0.02] kg``. Strings and
+    booleans are refused (``"3"`` or ``True`` are not numbers here).
     """
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a number, got {value!r}") from None
+    if not _is_number(value):
+        raise ParameterError(f"{name} must be a number, got {value!r}")
+    v = float(value)
     if not np.isfinite(v) or v < low or v > high:
         u = f" {unit}" if unit else ""
         raise ParameterError(
             f"{name} = {value!r}{u} is outside the allowed range [{low:g}, {high:g}]{u}"
         )
     return v
+
+
+def check_int(name: str, value, low: int, high: int) -> int:
+    """Return ``value`` as int if it is an integer (not a bool, not 2.5) in [low, high]."""
+    is_int = isinstance(value, (numbers.Integral, np.integer)) and not isinstance(
+        value, (bool, np.bool_))
+    if not is_int:
+        raise ParameterError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
+    if not low <= int(value) <= high:
+        raise ParameterError(f"{name} = {value!r} is outside the allowed range [{low}, {high}]")
+    return int(value)
+
+
+def check_bool(name: str, value) -> bool:
+    """Return ``value`` if it is a bool (``True``/``False``, numpy bools); ``"no"``, 0 or
+    None are refused, never read as truth values."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ParameterError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
+def check_seed(name: str, value) -> int | None:
+    """Return a seed: None or an integer >= 0 (numpy integers included; not a bool)."""
+    if value is None:
+        return None
+    return check_int(name, value, 0, 2**63 - 1)
+
+
+def check_mapping(name: str, value, what: str = "a dict") -> dict:
+    """Return ``dict(value)`` for a mapping with string keys; None gives ``{}``."""
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping) or not all(isinstance(k, str) for k in value):
+        raise ParameterError(f"{name} must be {what} or None, got {value!r}")
+    return dict(value)
 
 
 def check_choice(name: str, value, allowed) -> str:

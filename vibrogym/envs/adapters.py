@@ -31,7 +31,11 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from vibrogym.envs.batched import _WITHIN_ONE, BatchedCore, NoiseStreams, check_action
-from vibrogym.errors import ParameterError
+from vibrogym.errors import EnvStateError, ParameterError, check_mapping, check_seed
+
+_NOT_RESET = "call reset() before step()"
+_ENDED = ("the episode has ended (terminated or truncated): call reset() before stepping "
+          "again")
 
 
 class _DesignAccess:
@@ -86,7 +90,7 @@ class CoreEnv(_DesignAccess, gym.Env):
         self._reset_done = False
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
+        super().reset(seed=check_seed("seed", seed))
         idx = np.zeros(1, dtype=np.intp)
         self.core.reset_copies(idx, [self.np_random], options)
         self._noise.assign(idx, [self.np_random], self.core.noise_widths(idx))
@@ -101,7 +105,7 @@ class CoreEnv(_DesignAccess, gym.Env):
         # float array goes to the core's compiled `step_one` when it has one, without the
         # float64 copy; the noise slice and the core's `info_copy` skip work in the usual case.
         if not self._reset_done:
-            raise RuntimeError("call reset() before step()")
+            raise EnvStateError(_NOT_RESET if self._steps == 0 else _ENDED)
         core = self.core
         if (type(action) is np.ndarray and action.shape == self._shape and action.dtype.char in "fd"
                 and all(map(_WITHIN_ONE, map(abs, action.tolist())))):
@@ -118,8 +122,10 @@ class CoreEnv(_DesignAccess, gym.Env):
         self._steps += 1
         info = core.info_copy(0)
         info["saturated"] = saturated
-        return (core.observe()[0].copy(), done[0], done[1], self._steps >= core.episode_steps,
-                info)
+        truncated = self._steps >= core.episode_steps
+        if done[1] or truncated:
+            self._reset_done = False  # the episode is over: the next step needs a reset()
+        return core.observe()[0].copy(), done[0], done[1], truncated, info
 
     def render(self):
         if self.render_mode is None:
@@ -184,9 +190,10 @@ class CoreVectorEnv(_DesignAccess, VectorEnv):
     def _seeds(self, seed):
         if seed is None:
             return [None] * self.num_envs
-        if isinstance(seed, (int, np.integer)):
-            return [int(seed) + i for i in range(self.num_envs)]
-        seeds = list(seed)
+        if not isinstance(seed, (list, tuple, np.ndarray)):
+            first = check_seed("seed", seed)
+            return [first + i for i in range(self.num_envs)]
+        seeds = [check_seed(f"seed[{i}]", s) for i, s in enumerate(seed)]
         if len(seeds) != self.num_envs:
             raise ParameterError(f"seed has {len(seeds)} entries, expected num_envs = {self.num_envs}")
         return seeds
@@ -229,12 +236,14 @@ class CoreVectorEnv(_DesignAccess, VectorEnv):
 
     # -- VectorEnv API -------------------------------------------------------------------
     def reset(self, *, seed=None, options: dict | None = None):
-        options = dict(options) if options else {}
+        options = check_mapping("reset options", options, "a dict (scenario keys, reset_mask)")
         mask = options.pop("reset_mask", None)
         if mask is None:
             idx = np.arange(self.num_envs)
         else:
-            mask = np.asarray(mask, dtype=bool)
+            mask = np.asarray(mask)
+            if mask.dtype != bool:
+                raise ParameterError(f"reset_mask must be booleans, got {mask.dtype} values")
             if mask.shape != (self.num_envs,):
                 raise ParameterError(f"reset_mask has shape {mask.shape}, expected ({self.num_envs},)")
             idx = np.flatnonzero(mask)
@@ -248,7 +257,7 @@ class CoreVectorEnv(_DesignAccess, VectorEnv):
 
     def step(self, actions):
         if not self._reset_done:
-            raise RuntimeError("call reset() before step()")
+            raise EnvStateError(_NOT_RESET)
         a, saturated = self._check_action(actions, self.action_space.shape)
         mode = self.metadata["autoreset_mode"]
         pending = self._pending if self._any_pending else None  # (only set in NEXT_STEP)

@@ -96,7 +96,8 @@ from vibrogym.envs.batched import BatchedCore
 from vibrogym.envs.excitation import EventSchedule, ObservationWindow, grow_columns
 from vibrogym.envs.rendering import figure_to_rgb, new_figure
 from vibrogym.envs.scenario import merge_scenario, timed_events
-from vibrogym.errors import ParameterError, check_keys, check_range
+from vibrogym.errors import (ParameterError, check_bool, check_int, check_keys, check_mapping,
+                             check_range)
 from vibrogym.plants.amb import AMBParams, AMBSimulator, DecentralizedPD, linear_model
 from vibrogym.plants.amb.rotor import N_POS, N_STATES
 from vibrogym.plants.amb.simulate import PACKED, PACKED_WIDTH
@@ -134,7 +135,7 @@ class AMBSpindleCore(BatchedCore):
              "force_noise_n": 0.0, "gap_ref_m": 10e-6, "control_weight": 1.0,
              "touchdown_penalty": 100.0, "obs_window": 1, "expose_state": False,
              "plant": None, **config}
-        plant_kw = {} if c["plant"] is None else dict(c["plant"])
+        plant_kw = check_mapping("plant", c["plant"], "a dict of AMBParams fields")
         check_keys("plant", plant_kw, {f.name for f in fields(AMBParams)})
         self.params = AMBParams(**plant_kw)
         rate = check_range("control_rate_hz", c["control_rate_hz"], 500.0, 20000.0, "Hz")
@@ -142,7 +143,7 @@ class AMBSpindleCore(BatchedCore):
         sub = c["substeps"]
         if sub is None:
             sub = max(1, int(round(SUBSTEP_RATE_HZ / rate)))
-        sub = int(check_range("substeps", sub, 1, 64))
+        sub = check_int("substeps", sub, 1, 64)
         length = check_range("episode_length_s", c["episode_length_s"], self.dt, 3600.0, "s")
         self.episode_steps = int(round(length / self.dt))
         self.episode_length = self.episode_steps * self.dt
@@ -152,9 +153,9 @@ class AMBSpindleCore(BatchedCore):
         rho = check_range("control_weight", c["control_weight"], 0.0, 1e6)
         self.touchdown_penalty = check_range("touchdown_penalty", c["touchdown_penalty"],
                                              0.0, 1e9)
-        self.obs_window = int(check_range("obs_window", c["obs_window"], 1, 64))
-        self.expose_state = bool(c["expose_state"])
-        self.internal_controller = bool(c["internal_controller"])
+        self.obs_window = check_int("obs_window", c["obs_window"], 1, 64)
+        self.expose_state = check_bool("expose_state", c["expose_state"])
+        self.internal_controller = check_bool("internal_controller", c["internal_controller"])
         limit = self.params.current_limit
         self.Q = np.eye(4) / ref**2
         self.R = rho * np.eye(4) / limit**2

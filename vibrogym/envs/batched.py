@@ -214,15 +214,23 @@ def check_action(action, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray
 
     Returns the action clipped to [-1, 1] (float64, a new array) and a boolean array of the
     saturated entries (a new array: users keep their infos). Raises
-    :class:`~vibrogym.errors.ActionError` for a wrong shape or NaN/inf entries (never
-    silently clipped).
+    :class:`~vibrogym.errors.ActionError` for a wrong shape, NaN/inf entries (never
+    silently clipped) or anything but real numbers (strings, bools, complex numbers,
+    dicts, ragged lists are refused, never converted).
 
     Fast path: an action already inside [-1, 1] (the usual case) is recognised by one range
     test, which NaN and inf fail, and skips the finiteness search and the clip; small
     actions are tested on Python floats (``abs(v) <= 1`` mapped in C), which is cheaper than
     numpy calls on a few numbers.
     """
-    a = np.array(action, dtype=np.float64)
+    try:
+        raw = np.asarray(action)
+    except ValueError:  # ragged nested lists
+        raise ActionError(f"action {action!r} is not a rectangular array of numbers") from None
+    if raw.dtype.kind not in "iuf":  # strings, bools, complex, objects (dicts, None ...)
+        raise ActionError(f"action must be real numbers (float or int), got {raw.dtype} "
+                          f"values: {action!r}"[:300])
+    a = np.array(raw, dtype=np.float64)
     if a.shape != shape:
         raise ActionError(f"action has shape {a.shape}, expected {shape}")
     if a.size <= _SMALL_ACTION:

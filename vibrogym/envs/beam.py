@@ -93,7 +93,7 @@ from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
 from vibrogym.envs.rendering import figure_to_rgb, new_figure
 from vibrogym.envs.scenario import merge_scenario, parse_excitation
 from vibrogym.envs.stacked import StackedLinearCore, stacked_matrix
-from vibrogym.errors import check_choice, check_keys, check_range
+from vibrogym.errors import check_bool, check_choice, check_int, check_keys, check_range
 from vibrogym.plants import beam as plant
 from vibrogym.plants.linear import LinearModel
 
@@ -154,10 +154,10 @@ class ViscoelasticBeamCore(StackedLinearCore):
                                         "microstrain")
         ref = check_range("strain_ref", c["strain_ref"], 1e-6, 1e6, "microstrain")
         rho = check_range("control_weight", c["control_weight"], 0.0, 1e6)
-        self.obs_window = int(check_range("obs_window", c["obs_window"], 1, 64))
+        self.obs_window = check_int("obs_window", c["obs_window"], 1, 64)
         self.default_design = check_choice("design_model", c["design_model"],
                                            plant.DESIGN_MODELS)
-        self.expose_state = bool(c["expose_state"])
+        self.expose_state = check_bool("expose_state", c["expose_state"])
         self.Q = np.array([[1.0 / ref**2]])
         self.R = np.array([[rho / VOLTAGE_LIMIT_V**2]])
         self.reward_scale = self.dt

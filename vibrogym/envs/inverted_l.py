@@ -93,7 +93,7 @@ from vibrogym.envs.excitation import grow_columns
 from vibrogym.envs.rendering import draw_inverted_l
 from vibrogym.envs.scenario import merge_scenario, parse_excitation, timed_events
 from vibrogym.envs.stacked import StackedLinearCore, stacked_matrix
-from vibrogym.errors import check_keys, check_range
+from vibrogym.errors import check_bool, check_int, check_keys, check_range
 from vibrogym.plants import inverted_l as plant
 
 VOLTAGE_LIMIT_V = 220.0
@@ -189,8 +189,8 @@ class InvertedLCore(StackedLinearCore):
         self.nominal = plant.InvertedLParams(vertical_length=c["vertical_length"],
                                              horizontal_length=c["horizontal_length"],
                                              tip_mass=c["tip_mass"])
-        self.sim_modes = int(check_range("sim_modes", c["sim_modes"], 2, 12))
-        self.design_modes = int(check_range("design_modes", c["design_modes"], 1, self.sim_modes))
+        self.sim_modes = check_int("sim_modes", c["sim_modes"], 2, 12)
+        self.design_modes = check_int("design_modes", c["design_modes"], 1, self.sim_modes)
         rate = check_range("control_rate_hz", c["control_rate_hz"], 20.0, 20000.0, "Hz")
         self.dt = 1.0 / rate
         length = check_range("episode_length_s", c["episode_length_s"], self.dt, 3600.0, "s")
@@ -199,8 +199,8 @@ class InvertedLCore(StackedLinearCore):
         self.sensor_noise_v = check_range("sensor_noise_v", c["sensor_noise_v"], 0.0, 100.0, "V")
         ref = check_range("sensor_ref_v", c["sensor_ref_v"], 1e-9, 1e6, "V")
         rho = check_range("control_weight", c["control_weight"], 0.0, 1e6)
-        self.obs_window = int(check_range("obs_window", c["obs_window"], 1, 64))
-        self.expose_state = bool(c["expose_state"])
+        self.obs_window = check_int("obs_window", c["obs_window"], 1, 64)
+        self.expose_state = check_bool("expose_state", c["expose_state"])
         self.Q = np.eye(2) / ref**2
         self.R = rho * np.eye(2) / VOLTAGE_LIMIT_V**2
         self.reward_scale = self.dt

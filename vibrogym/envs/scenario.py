@@ -5,10 +5,10 @@ schedules. Each env lists its own keys; this module checks the shared excitation
 
 ``excitation``: one event dict or a list of them, each with ``kind`` and
 
-* ``"impulse"``: ``time`` (s, default 0), ``amplitude`` (N s): a force pulse of
+* ``"impulse"``: ``time`` (s, default 0), ``amplitude`` (N s, required): a force pulse of
   ``amplitude / dt`` held over one control period starting at ``time``;
-* ``"initial_deflection"``: ``amplitude`` (m): the static deflection of the disturbance
-  point under a force there, released at t = 0 from rest;
+* ``"initial_deflection"``: ``amplitude`` (m, required): the static deflection of the
+  disturbance point under a force there, released at t = 0 from rest;
 * ``"random"``: ``start``/``stop`` (s), ``std`` (N), ``cutoff_hz`` (Hz): Gaussian force,
   first-order low-pass filtered (unit variance after the filter, scaled by ``std``), held
   over each control period;
@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vibrogym.errors import ParameterError, check_keys, check_range
+from vibrogym.errors import ParameterError, check_keys, check_mapping, check_range
 
 EVENT_KEYS = {
     "impulse": {"kind", "time", "amplitude"},
@@ -65,13 +65,15 @@ def parse_excitation(value, episode_length: float, max_amplitude: dict) -> Excit
         check_keys(where, ev, EVENT_KEYS[kind])
         if kind == "impulse":
             lim = max_amplitude["impulse"]
+            _require_amplitude(where, ev, lim, "N s")
             exc.impulses.append((
                 check_range(f"{where}.time", ev.get("time", 0.0), 0.0, episode_length, "s"),
-                check_range(f"{where}.amplitude", ev.get("amplitude", lim / 10), -lim, lim, "N s"),
+                check_range(f"{where}.amplitude", ev["amplitude"], -lim, lim, "N s"),
             ))
         elif kind == "initial_deflection":
             lim = max_amplitude["initial_deflection"]
-            exc.initial_deflection = check_range(f"{where}.amplitude", ev.get("amplitude", lim / 10),
+            _require_amplitude(where, ev, lim, "m")
+            exc.initial_deflection = check_range(f"{where}.amplitude", ev["amplitude"],
                                                  -lim, lim, "m")
         elif kind == "random":
             if exc.random is not None:
@@ -85,14 +87,22 @@ def parse_excitation(value, episode_length: float, max_amplitude: dict) -> Excit
     return exc
 
 
+def _require_amplitude(where: str, event: dict, limit: float, unit: str) -> None:
+    """An impulse or initial deflection must say how large it is (no silent default)."""
+    if "amplitude" not in event:
+        raise ParameterError(f"{where}.amplitude is missing: give the {event['kind']} "
+                             f"amplitude in [{-limit:g}, {limit:g}] {unit}")
+
+
 def merge_scenario(defaults: dict, named: dict, options: dict | None, allowed) -> dict:
     """Resolve ``options`` into a full scenario: a ``name`` picks a named scenario, the other
     keys override it; unknown keys raise ``TypeError`` naming them."""
-    options = dict(options or {})
+    options = check_mapping("reset options (a scenario)", options,
+                            f"a dict of scenario keys {sorted(set(allowed) | {'name'})}")
     name = options.pop("name", None)
     base = dict(defaults)
     if name is not None:
-        if name not in named:
+        if not isinstance(name, str) or name not in named:
             raise ParameterError(f"scenario name = {name!r} is not one of {sorted(named)}")
         base.update(named[name])
     check_keys("scenario", options, allowed)
