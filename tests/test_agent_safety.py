@@ -151,3 +151,30 @@ def test_malicious_zip_does_not_run_in_evaluate_or_bench(tmp_path, capsys):
     out = capsys.readouterr().out
     assert out.count("UntrustedAgentError") == 2 and "legacy agent" in out
     assert not marker.exists()
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda m: m["policy_spec"]["kwargs"].update(activation_fn={"class": "system"}),
+     "activation_fn .* is not one of"),
+    (lambda m: m["policy_spec"].update({"class": "Popen"}), "is not the class of ppo policy"),
+    (lambda m: m["policy_spec"]["kwargs"].update(net_arch=[10**9]), "net_arch"),
+    (lambda m: m["policy_spec"]["kwargs"].update(net_arch=[32, 32]), "does not match the policy"),
+    (lambda m: m["policy_spec"]["kwargs"]["observation_space"].update(dtype="object"), "dtype"),
+    (lambda m: m["policy_spec"]["kwargs"].update(no_such_argument=1), "do not fit"),
+])
+def test_a_tampered_policy_spec_is_refused(tmp_path, change, message):
+    """Nothing is looked up by a name from the file outside the allow-lists, a hostile
+    size cannot allocate a huge network, and weights must fit the described architecture."""
+    from vibrogym.agents.saved_agent import AgentFormatError, SavedAgent
+
+    d = tmp_path / "agent"
+    shutil.copytree(REFERENCE / "ppo-InvertedL-v0", d)
+    meta = json.loads((d / "agent.json").read_text())
+    change(meta)
+    (d / "agent.json").write_text(json.dumps(meta))
+    with pytest.raises(AgentFormatError, match=message):
+        SavedAgent.load(d).controller()
+    (d / "policy.safetensors").write_bytes(b"\x00" * 64)
+    (d / "agent.json").write_text((REFERENCE / "ppo-InvertedL-v0" / "agent.json").read_text())
+    with pytest.raises(AgentFormatError, match="not a readable safetensors file"):
+        SavedAgent.load(d).controller()

@@ -35,7 +35,8 @@ def test_free_decay_follows_first_mode():
 
 
 def test_static_voltage_gives_reference_static_strain():
-    env = gym.make(ENV_ID, sensor_noise=0.0, scenario={"excitation": {"kind": "none"}})
+    env = gym.make(ENV_ID, sensor_noise=0.0, scenario={"excitation": {"kind": "none"}},
+                   episode_length_s=6.0)
     env.reset(seed=0)
     # 6 s: the GSLS creep (slowest pole 2.5 rad/s) has settled; the first mode still rings
     # (zeta 0.024), so average over its last two periods (844 steps)

@@ -23,7 +23,8 @@ CASES = {
         "name": "payload_change_10g", "payload_changes": [{"time": 0.2, "tip_mass": 0.010}],
         "excitation": {"kind": "random", "std": 0.005}}}, 1.2, 260),
     "vibrogym/ViscoelasticBeam-v0": ({"episode_length_s": 0.2, "obs_window": 3, "scenario": {
-        "excitation": [{"kind": "random", "std": 0.05}, {"kind": "impulse", "time": 0.01}]}},
+        "excitation": [{"kind": "random", "std": 0.05},
+                       {"kind": "impulse", "time": 0.01, "amplitude": 0.005}]}},
         1.2, 500),
     "vibrogym/AMBSpindle-v0": ({"episode_length_s": 0.04, "force_noise_n": 0.05, "scenario": {
         "name": "unbalance", "force_steps": [{"time": 0.01, "force": [0.5, 0, -1.0, 0]}]}},

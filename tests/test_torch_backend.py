@@ -30,7 +30,8 @@ CASES = {
         "excitation": [{"kind": "random", "std": 0.005},
                        {"kind": "impulse", "time": 0.1, "amplitude": 0.001}]}}, 1.2, 230),
     "vibrogym/ViscoelasticBeam-v0": ({"episode_length_s": 0.1, "expose_state": True, "scenario": {
-        "excitation": [{"kind": "random", "std": 0.05}, {"kind": "impulse", "time": 0.01}]}},
+        "excitation": [{"kind": "random", "std": 0.05},
+                       {"kind": "impulse", "time": 0.01, "amplitude": 0.005}]}},
         1.2, 230),
 }
 

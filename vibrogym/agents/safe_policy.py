@@ -147,6 +147,32 @@ def _policy_class(algo: str, alias: str, name: str):
     return cls
 
 
+#: Largest layer width / LSTM size and count a spec may ask for (memory, not code, is
+#: what a hostile spec could exhaust: the network is allocated before the weights load).
+MAX_WIDTH, MAX_LAYERS = 4096, 16
+
+
+def _check_sizes(kwargs: dict) -> None:
+    def widths(value):
+        if isinstance(value, dict):
+            return [w for v in value.values() for w in widths(v)]
+        return list(value) if isinstance(value, list) else [value]
+
+    sizes = {"net_arch": widths(kwargs.get("net_arch") or []),
+             "lstm_hidden_size": [kwargs.get("lstm_hidden_size", 1)]}
+    for name, values in sizes.items():
+        if len(values) > MAX_LAYERS or not all(
+                isinstance(w, int) and not isinstance(w, bool) and 1 <= w <= MAX_WIDTH
+                for w in values):
+            raise SpecError(f"policy_spec {name} = {kwargs.get(name)!r} is not at most "
+                            f"{MAX_LAYERS} layer sizes in [1, {MAX_WIDTH}]")
+    for name in ("n_lstm_layers", "n_critics"):
+        value = kwargs.get(name, 1)
+        if not isinstance(value, int) or isinstance(value, bool) or not 1 <= value <= MAX_LAYERS:
+            raise SpecError(f"policy_spec {name} = {value!r} is not an integer in "
+                            f"[1, {MAX_LAYERS}]")
+
+
 def build_policy(algo: str, alias: str, spec: dict, weights: Path, device: str = "cpu"):
     """Rebuild a policy from :func:`policy_spec` output and load ``weights`` (safetensors).
 
@@ -181,6 +207,7 @@ def build_policy(algo: str, alias: str, spec: dict, weights: Path, device: str =
             kwargs[name] = allowed[cname]
         else:
             kwargs[name] = _plain(name, value)
+    _check_sizes(kwargs)
     try:
         with torch.random.fork_rng(devices=[]):  # the throw-away init leaves torch's RNG alone
             policy = cls(lr_schedule=lambda _: 0.0, **kwargs)

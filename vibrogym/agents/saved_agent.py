@@ -49,6 +49,8 @@ FORMAT_VERSION = 2
 LEGACY_FORMAT_VERSION = 1
 META_FILE, WEIGHTS_FILE, NORM_FILE, CONFIG_FILE = ("agent.json", "policy.safetensors",
                                                    "vecnormalize.npz", "config.yml")
+#: Largest ``agent.json`` read (bytes); the reference agents' are ~3 kB.
+MAX_META_BYTES = 1 << 20
 #: The legacy pickled SB3 archive (format 1; still accepted with ``trust=True``).
 MODEL_FILE = "model.zip"
 _REQUIRED_META = {"format", "format_version", "algo", "env_id", "env_version", "env_kwargs",
@@ -234,6 +236,8 @@ class SavedAgent:
         meta_path = p / META_FILE
         if not meta_path.is_file():
             raise AgentFormatError(f"{what}: {META_FILE} is missing")
+        if meta_path.stat().st_size > MAX_META_BYTES:
+            raise AgentFormatError(f"{what}: {META_FILE} is larger than {MAX_META_BYTES} bytes")
         try:
             meta = json.loads(meta_path.read_text(encoding="utf-8"))
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
@@ -257,8 +261,13 @@ class SavedAgent:
         if meta.get("normalize") and not (p / NORM_FILE).is_file():
             raise AgentFormatError(f"{what}: it was trained with normalisation but {NORM_FILE} is missing")
         config = {}
-        if (p / CONFIG_FILE).is_file():
-            config = yaml.safe_load((p / CONFIG_FILE).read_text(encoding="utf-8")) or {}
+        if (p / CONFIG_FILE).is_file():  # size- and alias-capped: an agent is untrusted data
+            from vibrogym.evaluation.suites import SuiteError, load_yaml
+
+            try:
+                config = load_yaml(p / CONFIG_FILE) or {}
+            except SuiteError as exc:
+                raise AgentFormatError(f"{what}: {CONFIG_FILE}: {exc}") from None
         return cls(p, meta["algo"], meta["env_id"], meta["env_version"], dict(meta["env_kwargs"]),
                    int(meta["num_timesteps"]), meta["seed"], dict(meta["metrics"]), config, meta)
 
