@@ -11,6 +11,13 @@ action checks and amplifier saturation, and truncation at the episode length: th
 truncate themselves (their spec has ``max_episode_steps=None``), so a user-chosen
 ``episode_length_s`` is honoured without a conflicting ``TimeLimit`` wrapper.
 
+Misuse is refused, never reinterpreted: a seed must be None or an integer >= 0 (a list of
+them for a vector env), ``options`` a dict, an action real numbers of the right shape
+(strings, bools, complex numbers, dicts, ragged lists raise
+:class:`~vibrogym.errors.ActionError`), and the single env's ``step`` after the episode
+ended (terminated or truncated) raises :class:`~vibrogym.errors.EnvStateError` until the
+next ``reset()``.
+
 ``info`` keys (single env: scalars/arrays of one copy; vector env: arrays with a leading
 copy axis and a boolean mask ``_key`` each): the core's keys (see each env's docstring) plus
 ``saturated`` (bool per actuator: the action was clipped to [-1, 1]).
