@@ -42,6 +42,8 @@ def add_parser(sub):
     p.add_argument("--plugin", action="append", default=[], metavar="MODULE",
                    help="import MODULE first: it registers controllers of your own "
                         "(docs/plugins.md; repeatable)")
+    p.add_argument("--trust-agent", action="store_true",
+                   help="allow a legacy agent (pickled SB3 model.zip): loading it runs its code")
     return p
 
 
@@ -131,7 +133,7 @@ def run(args) -> int:
             for s in args.seeds]
     check_jobs(jobs)  # nothing is printed before a bad name, option or agent is reported
     for i, job in enumerate(jobs):
-        metrics, _, _ = run_job(job)
+        metrics, _, _ = run_job(job, trust_agents=args.trust_agent)
         if i == 0:  # after the first design too: a failing design prints no table
             print(f"{env_id} / {label} / {spec.label}")
             if env_kwargs or extra or job.episode_length_s:

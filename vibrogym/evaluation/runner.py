@@ -9,15 +9,21 @@ same env, scenario and seed as the reference of the modal attenuations.
 :func:`run_jobs` runs the pending jobs of a store on local worker processes
 (``concurrent.futures``) or on Ray (optional), writing each finished job from the parent
 process in its own transaction: an interrupted run (Ctrl-C, ``kill -9``) resumes where it
-stopped, with no job lost or duplicated (see :mod:`vibrogym.evaluation.store`).
+stopped, with no job lost or duplicated (see :mod:`vibrogym.evaluation.store`). Local
+workers exit when the parent dies (:func:`exit_with_parent`), so a killed bench leaves no
+process behind.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import ctypes
 import math
 import multiprocessing
 import os
+import signal
+import sys
+import threading
 import time
 import traceback
 from functools import lru_cache
@@ -32,6 +38,7 @@ from vibrogym.evaluation.suites import Job, agent_digest, resolve_agent_path
 from vibrogym.errors import ParameterError
 
 BACKENDS = ("process", "ray", "serial")
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
 
 #: Env keywords that change only what a controller observes (not the plant or the task): a
@@ -55,11 +62,13 @@ def make_env(job: Job):
     return gym.make(job.env_id, **kwargs)
 
 
-def make_controller(job: Job, env):
+def make_controller(job: Job, env, trust_agents: bool = False):
     """Design the job's baseline, or load its saved agent.
 
     An agent's files must still have the :func:`~vibrogym.evaluation.suites.agent_digest`
-    the job was planned with (part of its key): a directory edited since is refused.
+    the job was planned with (part of its key): a directory edited since is refused. A
+    legacy (pickled) agent loads only with ``trust_agents`` (see
+    :mod:`vibrogym.agents.saved_agent`).
     """
     spec = job.controller_spec
     if spec.kind == "baseline":
@@ -72,7 +81,7 @@ def make_controller(job: Job, env):
     if spec.digest is not None and agent_digest(path) != spec.digest:
         raise ParameterError(f"agent {spec.agent!r}: its files changed since the job was "
                              f"planned (digest {spec.digest}); rerun the bench to plan anew")
-    return SavedAgent.load(path).controller(env)
+    return SavedAgent.load(path).controller(env, trust=trust_agents)
 
 
 def _episode(job: Job, controller_factory: Callable):
@@ -141,10 +150,10 @@ def score_episode(ep, env, open_loop_outputs=None, hints=None) -> dict[str, floa
     return metrics
 
 
-def _play_and_score(job: Job, save_series: bool):
+def _play_and_score(job: Job, save_series: bool, trust_agents: bool):
     """Play the job, score it, and close its env whatever happens."""
     t0 = time.perf_counter()
-    env, ep, hints, wall = _episode(job, lambda env: make_controller(job, env))
+    env, ep, hints, wall = _episode(job, lambda env: make_controller(job, env, trust_agents))
     design_s = time.perf_counter() - t0 - wall
     try:
         return _score_job(job, env, ep, hints, save_series), design_s, wall
@@ -178,7 +187,7 @@ def _score_job(job: Job, env, ep, hints, save_series: bool):
     return metrics, series
 
 
-def run_job(job: Job, save_series: bool = False):
+def run_job(job: Job, save_series: bool = False, trust_agents: bool = False):
     """Play one job; return ``(metrics, series, timings)``.
 
     ``metrics`` is the flat dict of :func:`~vibrogym.evaluation.metrics.episode_metrics`
@@ -187,15 +196,43 @@ def run_job(job: Job, save_series: bool = False):
     (``info_<name>``). ``series`` holds ``outputs``, ``commands``, ``rewards`` (and the
     open-loop outputs) when ``save_series``.
     """
-    (metrics, series), design_s, wall = _play_and_score(job, save_series)
+    (metrics, series), design_s, wall = _play_and_score(job, save_series, trust_agents)
     return metrics, series, {"design_s": design_s, "episode_s": wall}
 
 
-def _run_one(job: Job, save_series: bool):
+def exit_with_parent(parent_pid: int, poll_s: float = 0.5) -> None:
+    """Worker initializer: end this worker as soon as its parent (the bench) dies.
+
+    A worker killed with its parent would otherwise keep running (and holding memory)
+    after a ``kill -9`` of the bench, blocked on a queue nobody writes to. On Linux,
+    ``prctl(PR_SET_PDEATHSIG, SIGKILL)`` has the kernel kill it at once; everywhere, a
+    daemon thread checks every ``poll_s`` seconds that the parent is still
+    ``parent_pid`` (an orphan is re-parented) and exits otherwise. Workers write nothing
+    (the parent records results), so exiting abruptly loses nothing.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):  # pragma: no cover (no libc prctl)
+            pass
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        os._exit(1)
+
+    def watch():
+        while True:
+            time.sleep(poll_s)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="vibrogym-parent-watch", daemon=True).start()
+
+
+def _run_one(job: Job, save_series: bool, trust_agents: bool = False):
     """Worker entry point: never raises, so one failing job does not stop the run."""
     start = time.time()
     try:
-        metrics, series, timings = run_job(job, save_series)
+        metrics, series, timings = run_job(job, save_series, trust_agents)
         return job, "done", metrics, series, timings, None, start
     except Exception as exc:  # noqa: BLE001  (recorded as a failed job with its traceback)
         return job, "failed", {}, None, {}, f"{type(exc).__name__}: {exc}\n" \
@@ -204,7 +241,7 @@ def _run_one(job: Job, save_series: bool):
 
 def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = None,
              backend: str = "process", save_series: bool = False, progress: bool = True,
-             retry_failed: bool = True) -> dict[str, int]:
+             retry_failed: bool = True, trust_agents: bool = False) -> dict[str, int]:
     """Run the jobs not yet in ``store`` and record each as it finishes.
 
     Parameters
@@ -219,6 +256,7 @@ def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = N
         ``"serial"``.
     save_series : store the time series of each job (compressed) for plots.
     progress : show a progress bar (tqdm) on stderr.
+    trust_agents : allow legacy (pickled) agents, whose loading runs their code.
 
     Returns
     -------
@@ -237,10 +275,12 @@ def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = N
                 versions.setdefault((job.suite, job.suite_version), []).append(job.key)
         for (suite, version), keys in versions.items():
             store.register_version(suite, version, keys)
-        return _run_pending(jobs, store, workers, backend, save_series, progress, retry_failed)
+        return _run_pending(jobs, store, workers, backend, save_series, progress, retry_failed,
+                            trust_agents)
 
 
-def _run_pending(jobs, store, workers, backend, save_series, progress, retry_failed):
+def _run_pending(jobs, store, workers, backend, save_series, progress, retry_failed,
+                 trust_agents):
     """:func:`run_jobs` once the store's writer lock is held."""
     todo = store.pending(jobs, retry_failed=retry_failed)
     counts = {"total": len(jobs), "skipped": len(jobs) - len(todo), "done": 0, "failed": 0}
@@ -262,13 +302,17 @@ def _run_pending(jobs, store, workers, backend, save_series, progress, retry_fai
     try:
         if backend == "serial" or workers == 1 or len(todo) <= 1:
             for job in todo:
-                finish(_run_one(job, save_series))
+                finish(_run_one(job, save_series, trust_agents))
         elif backend == "process":
-            # forkserver: workers fork from a clean server process, never from this one,
-            # whose BLAS/torch threads would deadlock a forked child
-            ctx = multiprocessing.get_context("forkserver")
-            with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-                futures = [pool.submit(_run_one, job, save_series) for job in todo]
+            # spawn: fresh interpreters, never forked from this process (whose BLAS/torch
+            # threads would deadlock a forked child), and children of this process, so
+            # they can watch it (a forkserver would be their parent, and it outlives a
+            # kill -9 of this process)
+            ctx = multiprocessing.get_context("spawn")
+            with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
+                                        initializer=exit_with_parent,
+                                        initargs=(os.getpid(),)) as pool:
+                futures = [pool.submit(_run_one, job, save_series, trust_agents) for job in todo]
                 try:
                     for fut in cf.as_completed(futures):
                         finish(fut.result())
@@ -277,14 +321,14 @@ def _run_pending(jobs, store, workers, backend, save_series, progress, retry_fai
                         fut.cancel()
                     raise
         else:
-            _run_ray(todo, workers, save_series, finish)
+            _run_ray(todo, workers, save_series, trust_agents, finish)
     finally:
         if bar is not None:
             bar.close()
     return counts
 
 
-def _run_ray(todo, workers, save_series, finish):
+def _run_ray(todo, workers, save_series, trust_agents, finish):
     try:
         import ray
     except ImportError:
@@ -292,7 +336,7 @@ def _run_ray(todo, workers, save_series, finish):
     if not ray.is_initialized():
         ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
     remote = ray.remote(_run_one)
-    pending = [remote.remote(job, save_series) for job in todo]
+    pending = [remote.remote(job, save_series, trust_agents) for job in todo]
     while pending:
         ready, pending = ray.wait(pending, num_returns=1)
         finish(ray.get(ready[0]))
