@@ -37,7 +37,9 @@ def _returns(agent, legacy, **env_kwargs):
     ev = agent.metadata["evaluation"]
     options = ev["scenario"] if not env_kwargs else None
     out = []
-    for controller in (AgentController(legacy, agent.normalization()), agent.controller()):
+    safe = agent.controller()  # legacy_scale: the observations back in physical units
+    for controller in (AgentController(legacy, agent.normalization(),
+                                       legacy_scale=safe.legacy_scale), safe):
         env = agent.make_env(**env_kwargs)
         out.append(rollout(env, controller, seed=ev["seed"], options=options).episode_return)
     return out

@@ -103,17 +103,17 @@ def test_damaged_agent_directories(agent_copy, capsys):
     bad_config = agent_copy("bad_config")
     (bad_config / "config.yml").write_text("a: [1\n")
     assert_user_error(["evaluate", "--env", INVL, "--controller", bad_config], capsys,
-                      "config.yml is not valid YAML")
+                      "config.yml: not valid YAML")
     truncated = agent_copy("truncated")
-    data = (truncated / "model.zip").read_bytes()
-    (truncated / "model.zip").write_bytes(data[: len(data) // 3])
+    data = (truncated / "policy.safetensors").read_bytes()
+    (truncated / "policy.safetensors").write_bytes(data[: len(data) // 3])
     assert_user_error(["evaluate", "--env", INVL, "--controller", truncated], capsys,
-                      "model.zip cannot be loaded as a ppo model")
+                      "is not a readable safetensors file")
     wrong_algo = agent_copy("wrong_algo")
     meta = json.loads((wrong_algo / "agent.json").read_text())
     (wrong_algo / "agent.json").write_text(json.dumps({**meta, "algo": "sac"}))
     assert_user_error(["evaluate", "--env", INVL, "--controller", wrong_algo], capsys,
-                      "cannot be loaded as a sac model")
+                      "policy_spec")
     assert_user_error(["evaluate", "--env", "vibrogym/AMBSpindle-v0", "--controller",
                        agent_copy("other_env")], capsys, "was trained on vibrogym/InvertedL-v0")
 

@@ -87,8 +87,11 @@ def test_python_control_dlqr_works_on_the_published_design_model(env_id, sampled
     np.testing.assert_allclose(K, K0 * S[None, :], rtol=1e-6, atol=1e-9 * np.abs(K).max())
     np.testing.assert_allclose(np.sort_complex(poles), np.sort_complex(poles0), rtol=1e-6,
                                atol=1e-12)  # the sampled form's poles at z = 0
-    np.testing.assert_allclose(np.sort_complex(scaled.poles()), np.sort_complex(raw.poles()),
-                               rtol=1e-9)
+    # repeated poles (the two sensors' identical anti-aliasing filters) swap order at
+    # rounding level: sort by rounded parts
+    def ordered(p):
+        return p[np.lexsort((np.round(p.imag, 6), np.round(p.real, 6)))]
+    np.testing.assert_allclose(ordered(scaled.poles()), ordered(raw.poles()), rtol=1e-9)
     w = np.logspace(0, 3.5, 7)
     H = raw.frequency_response(w)
     np.testing.assert_allclose(scaled.frequency_response(w), H, rtol=1e-9,

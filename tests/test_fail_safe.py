@@ -124,7 +124,7 @@ def test_damaged_store_files_give_one_clear_error(benched, tmp_path, capsys):
             code = main(cmd)
             err = capsys.readouterr().err
             assert code == 2, (name, cmd[0], err)
-            assert "results store" in err and "Traceback" not in err and err.count("\n") == 1
+            assert ("results store" in err or "--store" in err) and "Traceback" not in err and err.count("\n") == 1
 
 
 def test_reading_commands_open_read_only(benched, tmp_path, capsys):

@@ -169,7 +169,7 @@ def test_runner_scores_an_agent_with_its_own_observation_window(tmp_path):
                        / "ppo-InvertedL-v0" / "agent.json").read_text())
     meta["env_kwargs"] = {"obs_window": 8, "sensor_noise_v": 0.5}
     (tmp_path / "agent.json").write_text(json.dumps(meta))
-    (tmp_path / "model.zip").write_bytes(b"")
+    (tmp_path / "policy.safetensors").write_bytes(b"")
     (tmp_path / "vecnormalize.npz").write_bytes(b"")
     kw = {"sensor_noise_v": 0.01}
     agent = Job("s", "vibrogym/InvertedL-v0", "impulse", "a", 0, env_kwargs=kw,
