@@ -21,7 +21,7 @@ import vibrogym
 from vibrogym import baselines
 from vibrogym.evaluation.runner import score_episode
 
-ENV_ID = "vibrogym/AMBSpindle-v0"
+ENV_ID = "vibrogym/AMBSpindle-v1"
 SCENARIOS = {"3000 rpm": {"name": "unbalance", "speed_rpm": 3000.0},
              "6000 rpm": {"name": "unbalance", "speed_rpm": 6000.0},
              "9000 rpm": {"name": "unbalance", "speed_rpm": 9000.0},

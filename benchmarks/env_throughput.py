@@ -55,13 +55,13 @@ BLOCK = 256  # steps of one noise block
 NOISE_FREE_N = 1024
 #: Envs whose random benchmark actions end episodes early (touchdown) are also timed with
 #: zero actions (the AMB levitates under its internal controller): the label suffix.
-STEADY = {"vibrogym/AMBSpindle-v0": " (zero action, no touchdown)"}
+STEADY = {"vibrogym/AMBSpindle-v1": " (zero action, no touchdown)"}
 #: Keyword arguments that switch an env's measurement noise off (noise-free rows).
-NOISE_OFF = {"vibrogym/InvertedL-v0": {"sensor_noise_v": 0.0},
-             "vibrogym/ViscoelasticBeam-v0": {"sensor_noise": 0.0},
-             "vibrogym/AMBSpindle-v0": {"sensor_noise_m": 0.0}}
+NOISE_OFF = {"vibrogym/InvertedL-v1": {"sensor_noise_v": 0.0},
+             "vibrogym/ViscoelasticBeam-v1": {"sensor_noise": 0.0},
+             "vibrogym/AMBSpindle-v1": {"sensor_noise_m": 0.0}}
 #: The linear envs: also timed in float32 and on the torch backend (CPU) at N = 1024.
-LINEAR = ("vibrogym/InvertedL-v0", "vibrogym/ViscoelasticBeam-v0")
+LINEAR = ("vibrogym/InvertedL-v1", "vibrogym/ViscoelasticBeam-v1")
 #: Row variants at N = 1024 -> the env keyword arguments that make them.
 VARIANTS = {None: lambda env_id: {}, "noise-free": lambda env_id: NOISE_OFF[env_id],
             "float32": lambda env_id: {"dtype": "float32"},
@@ -273,8 +273,8 @@ def tables(label: str, res: dict) -> str:
 
 
 #: Single-env targets of issue 9: ratio to CartPole-v1, or a real-time factor (AMB).
-SINGLE_TARGET = {"vibrogym/AMBSpindle-v0": ("real-time factor", 50.0),
-                 "vibrogym/AMBSpindle-v0" + STEADY["vibrogym/AMBSpindle-v0"]: ("real-time factor", 50.0)}
+SINGLE_TARGET = {"vibrogym/AMBSpindle-v1": ("real-time factor", 50.0),
+                 "vibrogym/AMBSpindle-v1" + STEADY["vibrogym/AMBSpindle-v1"]: ("real-time factor", 50.0)}
 
 
 def targets(label: str, res: dict) -> str:

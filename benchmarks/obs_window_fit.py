@@ -30,9 +30,9 @@ from vibrogym.baselines import make
 
 #: env id -> (teacher, env kwargs of the fitting episodes, reset options, scored scenario)
 CASES = {
-    "vibrogym/InvertedL-v0": ("lqg", {"scenario": "random"}, "impulse"),
-    "vibrogym/ViscoelasticBeam-v0": ("lqg", {"scenario": "random"}, "impulse"),
-    "vibrogym/AMBSpindle-v0": ("hinf", {"scenario": "levitate", "force_noise_n": 0.3}, "offset"),
+    "vibrogym/InvertedL-v1": ("lqg", {"scenario": "random"}, "impulse"),
+    "vibrogym/ViscoelasticBeam-v1": ("lqg", {"scenario": "random"}, "impulse"),
+    "vibrogym/AMBSpindle-v1": ("hinf", {"scenario": "levitate", "force_noise_n": 0.3}, "offset"),
 }
 
 

@@ -20,7 +20,7 @@ pytest.importorskip("safetensors")
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = ROOT / "vibrogym" / "reference_agents"
 LEGACY = ROOT / "tests" / "data" / "legacy_agents"  # the zips the agents were converted from
-ENV = "vibrogym/InvertedL-v0"
+ENV = "vibrogym/InvertedL-v1"
 
 
 def _legacy_model(agent):
@@ -100,11 +100,11 @@ def _malicious_agent(tmp_path: Path, marker: Path) -> Path:
     d = tmp_path / "evil-InvertedL"
     d.mkdir()
     for f in ("vecnormalize.npz", "config.yml"):
-        shutil.copy(REFERENCE / "ppo-InvertedL-v0" / f, d / f)
-    meta = json.loads((REFERENCE / "ppo-InvertedL-v0" / "agent.json").read_text())
+        shutil.copy(REFERENCE / "ppo-InvertedL-v1" / f, d / f)
+    meta = json.loads((REFERENCE / "ppo-InvertedL-v1" / "agent.json").read_text())
     meta.pop("policy_spec")
     (d / "agent.json").write_text(json.dumps({**meta, "format_version": 1}))
-    with zipfile.ZipFile(LEGACY / "ppo-InvertedL-v0.zip") as src, \
+    with zipfile.ZipFile(LEGACY / "ppo-InvertedL-v1.zip") as src, \
             zipfile.ZipFile(d / "model.zip", "w") as dst:
         for item in src.infolist():
             data = src.read(item)
@@ -170,13 +170,13 @@ def test_a_tampered_policy_spec_is_refused(tmp_path, change, message):
     from vibrogym.agents.saved_agent import AgentFormatError, SavedAgent
 
     d = tmp_path / "agent"
-    shutil.copytree(REFERENCE / "ppo-InvertedL-v0", d)
+    shutil.copytree(REFERENCE / "ppo-InvertedL-v1", d)
     meta = json.loads((d / "agent.json").read_text())
     change(meta)
     (d / "agent.json").write_text(json.dumps(meta))
     with pytest.raises(AgentFormatError, match=message):
         SavedAgent.load(d).controller()
     (d / "policy.safetensors").write_bytes(b"\x00" * 64)
-    (d / "agent.json").write_text((REFERENCE / "ppo-InvertedL-v0" / "agent.json").read_text())
+    (d / "agent.json").write_text((REFERENCE / "ppo-InvertedL-v1" / "agent.json").read_text())
     with pytest.raises(AgentFormatError, match="not a readable safetensors file"):
         SavedAgent.load(d).controller()

@@ -32,7 +32,7 @@ from vibrogym.envs import ENV_IDS
 from vibrogym.errors import ParameterError
 
 ROOT = Path(__file__).resolve().parents[1]
-ENV = "vibrogym/InvertedL-v0"
+ENV = "vibrogym/InvertedL-v1"
 ALGOS = ("ppo", "sac", "td3", "recurrent_ppo")
 #: Tiny settings: 0.5 s episodes (100 steps), 16-unit networks, short rollouts.
 TINY = {
@@ -75,7 +75,7 @@ def trained(sb3, tmp_path_factory):
 
 # ----------------------------------------------------------------------------- configs
 def test_agents_package_imports_without_torch():
-    code = ("import sys, vibrogym.agents as a; c = a.load_config('ppo', 'vibrogym/InvertedL-v0');"
+    code = ("import sys, vibrogym.agents as a; c = a.load_config('ppo', 'vibrogym/InvertedL-v1');"
             "assert 'torch' not in sys.modules and 'stable_baselines3' not in sys.modules, "
             "sorted(m for m in sys.modules if 'torch' in m)[:3]; print(c.n_envs)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
@@ -140,13 +140,13 @@ def test_config_errors_name_field_value_and_allowed(block, message):
 
 
 def test_unknown_ids_suggest_close_matches(tmp_path):
-    with pytest.raises(ParameterError, match="did you mean 'vibrogym/InvertedL-v0'"):
+    with pytest.raises(ParameterError, match="did you mean 'vibrogym/InvertedL-v1'"):
         load_config("ppo", "vibrogym/InvertedL-v9")
     with pytest.raises(ParameterError, match="did you mean 'recurrent_ppo'"):
         load_config("recurrent-ppo", ENV)
     empty = tmp_path / "x.yml"
     empty.write_text("other/Env-v0: {}\n")
-    with pytest.raises(ParameterError, match="no block for 'vibrogym/InvertedL-v0' and no 'default'"):
+    with pytest.raises(ParameterError, match="no block for 'vibrogym/InvertedL-v1' and no 'default'"):
         load_config("ppo", ENV, empty)
 
 

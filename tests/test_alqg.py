@@ -10,7 +10,7 @@ from vibrogym.identification.rls import state_space_to_arx
 
 
 def _env(scenario="impulse", **kw):
-    return gym.make("vibrogym/InvertedL-v0", scenario=scenario, **kw)
+    return gym.make("vibrogym/InvertedL-v1", scenario=scenario, **kw)
 
 
 def test_initial_estimate_is_the_exact_arx_of_the_2g_design_model():

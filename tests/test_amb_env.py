@@ -1,4 +1,4 @@
-"""AMBSpindle-v0: Gymnasium conformance, determinism, single vs vector, levitation, touchdown."""
+"""AMBSpindle-v1: Gymnasium conformance, determinism, single vs vector, levitation, touchdown."""
 
 import numpy as np
 import pytest

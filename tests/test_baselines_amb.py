@@ -11,7 +11,7 @@ from vibrogym import baselines
 from vibrogym.plants.amb import AMBParams, linear_model, plane_linear_model
 from vibrogym.plants.amb.magnet import pair_force
 
-ENV_ID = "vibrogym/AMBSpindle-v0"
+ENV_ID = "vibrogym/AMBSpindle-v1"
 DT = 1 / 2500
 CLEARANCE = AMBParams().touchdown_clearance
 

@@ -12,7 +12,7 @@ from vibrogym.baselines.structural import sampled_plant
 from vibrogym.errors import ParameterError
 from vibrogym.plants import inverted_l as il
 
-ENV_ID = "vibrogym/InvertedL-v0"
+ENV_ID = "vibrogym/InvertedL-v1"
 
 
 def _sim_plant(env):

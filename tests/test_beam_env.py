@@ -1,4 +1,4 @@
-"""ViscoelasticBeam-v0: Gymnasium conformance, determinism, single vs vector, physics, bad input."""
+"""ViscoelasticBeam-v1: Gymnasium conformance, determinism, single vs vector, physics, bad input."""
 
 
 import gymnasium as gym
@@ -9,7 +9,7 @@ import vibrogym  # noqa: F401  (registers the envs)
 from vibrogym.errors import ActionError, ParameterError
 from vibrogym.plants.beam import reference_frequency_response
 
-ENV_ID = "vibrogym/ViscoelasticBeam-v0"
+ENV_ID = "vibrogym/ViscoelasticBeam-v1"
 VOLTS = 100.0  # amplifier limit of the default beam (vibrogym.plants.beam.params)
 if ENV_ID not in gym.registry:  # until vibrogym.envs registers it
     gym.register(id=ENV_ID, entry_point="vibrogym.envs.beam:ViscoelasticBeamEnv",

@@ -16,7 +16,7 @@ from vibrogym.evaluation import beam_study as bs
 from vibrogym.plants import beam as plant
 from vibrogym.plants.linear import DiscreteModel
 
-ENV_ID = "vibrogym/ViscoelasticBeam-v0"
+ENV_ID = "vibrogym/ViscoelasticBeam-v1"
 
 
 @pytest.fixture(scope="module")
@@ -181,5 +181,5 @@ def test_rate_feedback_on_both_structures():
     r = vibrogym.rollout(env, ctrl, seed=1).episode_return
     r0 = vibrogym.rollout(env, baselines.make("open_loop", env), seed=1).episode_return
     assert r > r0
-    il = gym.make("vibrogym/InvertedL-v0")
+    il = gym.make("vibrogym/InvertedL-v1")
     assert baselines.make("rate_feedback", il).G.shape == (2, 2)

@@ -18,7 +18,7 @@ from vibrogym import baselines
 SUITE = {
     "name": "tiny",
     "defaults": {"seeds": [0, 1], "controllers": ["open_loop", "lqg", "pole_placement"]},
-    "jobs": [{"env": "vibrogym/InvertedL-v0", "episode_length_s": 1.0,
+    "jobs": [{"env": "vibrogym/InvertedL-v1", "episode_length_s": 1.0,
               "scenarios": {"impulse": {"options": {"excitation": {"kind": "impulse", "time": 0.05,
                                                                    "amplitude": 1.0e-3}}}}}],
 }
@@ -90,15 +90,15 @@ def test_cli_bench_resume_and_leaderboard(tmp_path, capsys):
     assert main(["leaderboard", "--store", str(db), "--format", "html", "--output", str(html_file)]) == 0
     assert html_file.read_text().startswith("<!DOCTYPE html>")
     png = tmp_path / "lqg.png"
-    assert main(["plot", "--store", str(db), "--env", "vibrogym/InvertedL-v0", "--scenario", "impulse",
+    assert main(["plot", "--store", str(db), "--env", "vibrogym/InvertedL-v1", "--scenario", "impulse",
                  "--controller", "lqg", "--output", str(png)]) == 0
     assert png.read_bytes()[:4] == b"\x89PNG"
 
 
 def test_cli_errors_exit_2(capsys):
     assert main(["evaluate", "--env", "vibrogym/InvertedL-v1", "--controller", "lqg"]) == 2
-    assert "did you mean vibrogym/InvertedL-v0" in capsys.readouterr().err
-    assert main(["evaluate", "--env", "vibrogym/InvertedL-v0", "--controller", "lqq"]) == 2
+    assert "did you mean vibrogym/InvertedL-v1" in capsys.readouterr().err
+    assert main(["evaluate", "--env", "vibrogym/InvertedL-v1", "--controller", "lqq"]) == 2
     assert "did you mean lqg" in capsys.readouterr().err
     assert main(["leaderboard", "--store", "/nonexistent.sqlite"]) == 2
 

@@ -18,7 +18,7 @@ from vibrogym.baselines.robust import closed_loop, impulse_cost, spectral_radius
 from vibrogym.baselines.structural import sampled_plant
 from vibrogym.plants.inverted_l import TIP_MASS_RANGE_KG
 
-IL, BEAM = "vibrogym/InvertedL-v0", "vibrogym/ViscoelasticBeam-v0"
+IL, BEAM = "vibrogym/InvertedL-v1", "vibrogym/ViscoelasticBeam-v1"
 
 
 def _return(env_id, name, scenario, seed=0):

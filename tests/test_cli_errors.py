@@ -17,8 +17,8 @@ import pytest
 from vibrogym.cli import main
 from vibrogym.evaluation.store import ResultStore
 
-INVL = "vibrogym/InvertedL-v0"
-REFERENCE_AGENT = Path(__file__).resolve().parents[1] / "vibrogym/reference_agents/ppo-InvertedL-v0"
+INVL = "vibrogym/InvertedL-v1"
+REFERENCE_AGENT = Path(__file__).resolve().parents[1] / "vibrogym/reference_agents/ppo-InvertedL-v1"
 
 
 def run_cli(argv, capsys):
@@ -74,7 +74,7 @@ def agent_copy(tmp_path):
     (["evaluate", "--env", INVL, "--controller", "lqg", "--option", "k=1"], "unknown option(s) ['k']"),
     (["evaluate", "--env", INVL, "--controller", "lqg", "--scenario-option", "foo=1"],
      "unknown key(s) ['foo']"),
-    (["evaluate", "--env", "vibrogym/AMBSpindle-v0", "--controller", "pid", "--scenario",
+    (["evaluate", "--env", "vibrogym/AMBSpindle-v1", "--controller", "pid", "--scenario",
       "quick:impulse"], "is not one of the env's"),
     (["evaluate", "--env", INVL, "--controller", "lqg", "--plugin", "no_such_plugin_module"],
      "no module named 'no_such_plugin_module'"),
@@ -114,8 +114,8 @@ def test_damaged_agent_directories(agent_copy, capsys):
     (wrong_algo / "agent.json").write_text(json.dumps({**meta, "algo": "sac"}))
     assert_user_error(["evaluate", "--env", INVL, "--controller", wrong_algo], capsys,
                       "policy_spec")
-    assert_user_error(["evaluate", "--env", "vibrogym/AMBSpindle-v0", "--controller",
-                       agent_copy("other_env")], capsys, "was trained on vibrogym/InvertedL-v0")
+    assert_user_error(["evaluate", "--env", "vibrogym/AMBSpindle-v1", "--controller",
+                       agent_copy("other_env")], capsys, "was trained on vibrogym/InvertedL-v1")
 
 
 def test_train_refuses_a_budget_below_one_rollout(capsys):

@@ -32,7 +32,7 @@ def test_spec_to_json_round_trips(env_id):
 
 
 def test_made_env_spec_with_kwargs_serialises():
-    with gym.make("vibrogym/InvertedL-v0", tip_mass=0.01, scenario="impulse") as env:
+    with gym.make("vibrogym/InvertedL-v1", tip_mass=0.01, scenario="impulse") as env:
         again = EnvSpec.from_json(env.spec.to_json())
     assert again.kwargs == {"tip_mass": 0.01, "scenario": "impulse"}
 
@@ -46,7 +46,7 @@ def test_minari_records_a_dataset(tmp_path, monkeypatch):
     pytest.importorskip("jax")  # minari[create]: the collector's episode buffers
     pytest.importorskip("h5py")  # minari[hdf5]: the storage
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
-    make = lambda: gym.make("vibrogym/InvertedL-v0", episode_length_s=0.5, scenario="impulse")
+    make = lambda: gym.make("vibrogym/InvertedL-v1", episode_length_s=0.5, scenario="impulse")
     env = minari.DataCollector(make(), record_infos=False)
     ctrl = baselines.make("lqg", env.env)
     for seed in (0, 1):
@@ -54,14 +54,14 @@ def test_minari_records_a_dataset(tmp_path, monkeypatch):
     with pytest.warns(UserWarning):  # no description / eval env given: Minari warns
         ds = env.create_dataset(dataset_id="vibrogym/invertedl-lqg-v0", algorithm_name="lqg")
     assert ds.total_episodes == 2 and ds.total_steps == 2 * 100  # 0.5 s at 200 Hz
-    assert ds.spec.env_spec.id == "vibrogym/InvertedL-v0"
+    assert ds.spec.env_spec.id == "vibrogym/InvertedL-v1"
     reference = make()
     for seed, episode in zip((0, 1), ds.iterate_episodes()):
         ep = vibrogym.rollout(reference, ctrl, seed=seed)
         np.testing.assert_array_equal(episode.actions, np.asarray(ep.actions))
         np.testing.assert_allclose(episode.rewards, ep.rewards, rtol=1e-6)
         np.testing.assert_array_equal(episode.observations[1:], np.asarray(ep.observations[1:]))
-    assert ds.recover_environment().spec.id == "vibrogym/InvertedL-v0"
+    assert ds.recover_environment().spec.id == "vibrogym/InvertedL-v1"
 
 
 @pytest.mark.parametrize("env_id", IDS)

@@ -19,14 +19,14 @@ from vibrogym.errors import ActionError
 
 #: env id -> (kwargs of a short episode with random excitation, action amplitude, steps)
 CASES = {
-    "vibrogym/InvertedL-v0": ({"episode_length_s": 0.5, "scenario": {
+    "vibrogym/InvertedL-v1": ({"episode_length_s": 0.5, "scenario": {
         "name": "payload_change_10g", "payload_changes": [{"time": 0.2, "tip_mass": 0.010}],
         "excitation": {"kind": "random", "std": 0.005}}}, 1.2, 260),
-    "vibrogym/ViscoelasticBeam-v0": ({"episode_length_s": 0.2, "obs_window": 3, "scenario": {
+    "vibrogym/ViscoelasticBeam-v1": ({"episode_length_s": 0.2, "obs_window": 3, "scenario": {
         "excitation": [{"kind": "random", "std": 0.05},
                        {"kind": "impulse", "time": 0.01, "amplitude": 0.005}]}},
         1.2, 500),
-    "vibrogym/AMBSpindle-v0": ({"episode_length_s": 0.04, "force_noise_n": 0.05, "scenario": {
+    "vibrogym/AMBSpindle-v1": ({"episode_length_s": 0.04, "force_noise_n": 0.05, "scenario": {
         "name": "unbalance", "force_steps": [{"time": 0.01, "force": [0.5, 0, -1.0, 0]}]}},
         0.3, 230),
 }

@@ -20,7 +20,7 @@ from vibrogym.evaluation.suites import Job
 
 ROOT = Path(__file__).resolve().parents[1]
 SUITE = {"name": "safe", "defaults": {"seeds": [0, 1], "controllers": ["open_loop", "lqg"]},
-         "jobs": [{"env": "vibrogym/InvertedL-v0", "episode_length_s": 0.3,
+         "jobs": [{"env": "vibrogym/InvertedL-v1", "episode_length_s": 0.3,
                    "scenarios": {"impulse": {}}}]}
 
 
@@ -132,13 +132,13 @@ def test_reading_commands_open_read_only(benched, tmp_path, capsys):
     db.chmod(0o444)
     before = (db.read_bytes(), db.stat().st_mtime_ns)
     assert main(["leaderboard", "--store", str(db), "--format", "csv"]) == 0
-    assert main(["plot", "--store", str(db), "--env", "vibrogym/InvertedL-v0", "--scenario",
+    assert main(["plot", "--store", str(db), "--env", "vibrogym/InvertedL-v1", "--scenario",
                  "impulse", "--controller", "lqg", "--output", str(tmp_path / "p.png")]) == 0
     assert (db.read_bytes(), db.stat().st_mtime_ns) == before
     with ResultStore(db, readonly=True) as store:
         assert len(store) == 4
         with pytest.raises(StoreError, match="read-only"):
-            store.record(Job(suite="x", env_id="vibrogym/InvertedL-v0", scenario="s",
+            store.record(Job(suite="x", env_id="vibrogym/InvertedL-v1", scenario="s",
                              controller="lqg", seed=0), {})
     with pytest.raises(StoreError, match="does not exist"):
         ResultStore(tmp_path / "missing.sqlite", readonly=True)

@@ -17,16 +17,16 @@ from vibrogym.envs.batched import NoiseStreams
 pytestmark = pytest.mark.skipif(not fast.HAVE_NUMBA, reason="numba not installed")
 
 CASES = [
-    ("vibrogym/InvertedL-v0", {"episode_length_s": 1.5}, None),
-    ("vibrogym/InvertedL-v0", {"episode_length_s": 1.5, "obs_window": 3},
+    ("vibrogym/InvertedL-v1", {"episode_length_s": 1.5}, None),
+    ("vibrogym/InvertedL-v1", {"episode_length_s": 1.5, "obs_window": 3},
      {"payload_changes": [{"time": 0.5, "tip_mass": 0.010}],
       "excitation": [{"kind": "impulse", "time": 0.2, "amplitude": 0.001},
                      {"kind": "impulse", "time": 1.0, "amplitude": 0.001}]}),
-    ("vibrogym/InvertedL-v0", {"episode_length_s": 1.0}, {"name": "random"}),
-    ("vibrogym/ViscoelasticBeam-v0", {"episode_length_s": 0.4}, None),
-    ("vibrogym/AMBSpindle-v0", {"episode_length_s": 0.2}, None),
-    ("vibrogym/AMBSpindle-v0", {"episode_length_s": 0.2}, {"name": "unbalance"}),
-    ("vibrogym/AMBSpindle-v0", {"episode_length_s": 0.2, "force_noise_n": 0.1},
+    ("vibrogym/InvertedL-v1", {"episode_length_s": 1.0}, {"name": "random"}),
+    ("vibrogym/ViscoelasticBeam-v1", {"episode_length_s": 0.4}, None),
+    ("vibrogym/AMBSpindle-v1", {"episode_length_s": 0.2}, None),
+    ("vibrogym/AMBSpindle-v1", {"episode_length_s": 0.2}, {"name": "unbalance"}),
+    ("vibrogym/AMBSpindle-v1", {"episode_length_s": 0.2, "force_noise_n": 0.1},
      {"name": "force_step"}),
 ]
 

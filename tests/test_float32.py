@@ -30,12 +30,12 @@ from vibrogym.errors import ParameterError
 OBS_TOL, RETURN_TOL = 5e-5, 1e-4
 
 CASES = [
-    ("vibrogym/InvertedL-v0", None, None),
-    ("vibrogym/InvertedL-v0", "payload_change_10g", "lqg"),
-    ("vibrogym/InvertedL-v0", "payload_change_10g", None),
-    ("vibrogym/ViscoelasticBeam-v0", None, None),
-    ("vibrogym/ViscoelasticBeam-v0", None, "lqg"),
-    ("vibrogym/ViscoelasticBeam-v0", "random", None),
+    ("vibrogym/InvertedL-v1", None, None),
+    ("vibrogym/InvertedL-v1", "payload_change_10g", "lqg"),
+    ("vibrogym/InvertedL-v1", "payload_change_10g", None),
+    ("vibrogym/ViscoelasticBeam-v1", None, None),
+    ("vibrogym/ViscoelasticBeam-v1", None, "lqg"),
+    ("vibrogym/ViscoelasticBeam-v1", "random", None),
 ]
 
 
@@ -70,20 +70,20 @@ def test_float32_error_against_float64(env_id, scenario, controller):
 
 
 def test_float32_buffers_and_bad_dtype():
-    core = gym.make("vibrogym/ViscoelasticBeam-v0", dtype="float32").unwrapped.core
+    core = gym.make("vibrogym/ViscoelasticBeam-v1", dtype="float32").unwrapped.core
     assert core._MT.dtype == np.float32 and core._bufs[0].dtype == np.float32
     assert core._w.dtype == np.float32 and core._scale.dtype == np.float32
-    assert gym.make("vibrogym/InvertedL-v0", dtype=np.float32).unwrapped.core.dtype == np.float32
+    assert gym.make("vibrogym/InvertedL-v1", dtype=np.float32).unwrapped.core.dtype == np.float32
     with pytest.raises(ParameterError, match=r"dtype = 'float16' is not one of \['float32', 'float64'\]"):
-        gym.make("vibrogym/InvertedL-v0", dtype="float16")
+        gym.make("vibrogym/InvertedL-v1", dtype="float16")
     with pytest.raises(ParameterError, match="dtype"):
-        gym.make_vec("vibrogym/ViscoelasticBeam-v0", num_envs=2,
+        gym.make_vec("vibrogym/ViscoelasticBeam-v1", num_envs=2,
                      vectorization_mode="vector_entry_point", dtype="int32")
     with pytest.raises(TypeError, match="dtype"):  # the nonlinear AMB env stays float64
-        gym.make("vibrogym/AMBSpindle-v0", dtype="float32")
+        gym.make("vibrogym/AMBSpindle-v1", dtype="float32")
 
 
-@pytest.mark.parametrize("env_id", ["vibrogym/InvertedL-v0", "vibrogym/ViscoelasticBeam-v0"])
+@pytest.mark.parametrize("env_id", ["vibrogym/InvertedL-v1", "vibrogym/ViscoelasticBeam-v1"])
 def test_float32_vector_env_matches_single_env(env_id):
     """Copy i of the float32 vector env follows the float32 single env seeded seed + i (to
     float32 rounding: the products are summed in another order) and stays within the float32
@@ -119,7 +119,7 @@ def test_float32_kernel_matches_numpy_path(monkeypatch):
     runs = {}
     for compiled in (True, False):
         monkeypatch.setattr(stacked, "HAVE_NUMBA", compiled)
-        env = gym.make("vibrogym/InvertedL-v0", dtype="float32", episode_length_s=2.0)
+        env = gym.make("vibrogym/InvertedL-v1", dtype="float32", episode_length_s=2.0)
         core = env.unwrapped.core
         calls = []
         original = core.step_one

@@ -18,7 +18,7 @@ import pytest
 import vibrogym  # noqa: F401
 from vibrogym.errors import ActionError, EnvStateError, ParameterError, ShapeError
 
-ENVS = ("vibrogym/InvertedL-v0", "vibrogym/ViscoelasticBeam-v0", "vibrogym/AMBSpindle-v0")
+ENVS = ("vibrogym/InvertedL-v1", "vibrogym/ViscoelasticBeam-v1", "vibrogym/AMBSpindle-v1")
 SHORT = {"episode_length_s": 0.05}
 CLEAR = (ParameterError, ActionError, ShapeError, EnvStateError, TypeError)
 
@@ -37,13 +37,13 @@ CONFIGS = [
     ("unknown kwarg", {"no_such_option": 1}, "no_such_option"),
 ]
 ENV_CONFIGS = {
-    "vibrogym/InvertedL-v0": [
+    "vibrogym/InvertedL-v1": [
         ("sim_modes=2.7", {"sim_modes": 2.7}, "sim_modes"),
         ("sim_modes='6'", {"sim_modes": "6"}, "sim_modes"),
         ("design_modes=1.5", {"design_modes": 1.5}, "design_modes"),
     ],
-    "vibrogym/ViscoelasticBeam-v0": [],
-    "vibrogym/AMBSpindle-v0": [
+    "vibrogym/ViscoelasticBeam-v1": [],
+    "vibrogym/AMBSpindle-v1": [
         ("internal_controller=no", {"internal_controller": "no"}, "internal_controller"),
         ("internal_controller=0", {"internal_controller": 0}, "internal_controller"),
         ("substeps=2.5", {"substeps": 2.5}, "substeps"),
@@ -131,7 +131,7 @@ def _cases():
         for case, kw, field in CONFIGS + ENV_CONFIGS[env_id]:
             yield f"{short} make {case}", env_id, "make", kw, field
         for case, kw, field in RESETS:
-            if short == "AMBSpindle-v0" and "excitation" in str(kw.get("options")):
+            if short == "AMBSpindle-v1" and "excitation" in str(kw.get("options")):
                 field = "excitation"  # the AMB has no excitation key: unknown key, named
             yield f"{short} reset {case}", env_id, "reset", kw, field
         for case, kw, field in VECTOR_RESETS:
@@ -201,10 +201,10 @@ def test_good_input_still_works():
         venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", **SHORT)
         venv.reset(seed=[1, np.int64(2)])
         venv.step(np.zeros((2, n)))
-    amb = gym.make("vibrogym/AMBSpindle-v0", internal_controller=False, substeps=np.int32(4),
+    amb = gym.make("vibrogym/AMBSpindle-v1", internal_controller=False, substeps=np.int32(4),
                    plant={}, **SHORT)
     amb.reset(seed=0)
-    inv = gym.make("vibrogym/InvertedL-v0", sim_modes=np.int64(4), **SHORT)
+    inv = gym.make("vibrogym/InvertedL-v1", sim_modes=np.int64(4), **SHORT)
     inv.reset(seed=0, options={"excitation": {"kind": "impulse", "time": 0.01,
                                               "amplitude": 1e-3}})
 

@@ -13,12 +13,12 @@ from vibrogym.evaluation.store import ResultStore
 from vibrogym.evaluation.suites import (SUITES_DIR, ControllerSpec, Job, SuiteError,
                                         agent_digest, expand, suite_from_dict)
 
-AGENT = SUITES_DIR.parents[1] / "reference_agents" / "ppo-InvertedL-v0"
+AGENT = SUITES_DIR.parents[1] / "reference_agents" / "ppo-InvertedL-v1"
 
 
 def suite(name="tiny", length=0.5, controllers=("open_loop", "lqg")):
     return {"name": name, "defaults": {"seeds": [0], "controllers": list(controllers)},
-            "jobs": [{"env": "vibrogym/InvertedL-v0", "episode_length_s": length,
+            "jobs": [{"env": "vibrogym/InvertedL-v1", "episode_length_s": length,
                       "scenarios": {"impulse": {"options": {"excitation": {
                           "kind": "impulse", "time": 0.05, "amplitude": 1.0e-3}}}}}]}
 
@@ -32,7 +32,7 @@ def bench(tmp_path, data, db, *extra):
 
 def fake(seed=0, label="lqg", cost=1.0, suite_name="s", **spec):
     spec = ControllerSpec(label=label, **(spec or {"baseline": label}))
-    return Job(suite=suite_name, env_id="vibrogym/InvertedL-v0", scenario="impulse",
+    return Job(suite=suite_name, env_id="vibrogym/InvertedL-v1", scenario="impulse",
                controller=label, seed=seed, controller_spec=spec), {"lq_cost": cost}
 
 
@@ -54,9 +54,9 @@ def test_agent_directory_named_lqg_is_refused(tmp_path, capsys):
 
 
 def test_agent_for_an_env_not_in_the_suite_is_an_error(tmp_path, capsys):
-    amb = SUITES_DIR.parents[1] / "reference_agents" / "ppo-AMBSpindle-v0"
+    amb = SUITES_DIR.parents[1] / "reference_agents" / "ppo-AMBSpindle-v1"
     assert bench(tmp_path, suite(), tmp_path / "r.sqlite", "--agent", str(amb)) == 2
-    assert "vibrogym/AMBSpindle-v0, which suite 'tiny' does not run" in capsys.readouterr().err
+    assert "vibrogym/AMBSpindle-v1, which suite 'tiny' does not run" in capsys.readouterr().err
 
 
 def test_edited_suite_jobs_are_stale_listed_and_left_out(tmp_path, capsys):
@@ -80,7 +80,7 @@ def test_edited_suite_jobs_are_stale_listed_and_left_out(tmp_path, capsys):
         assert lqg.values["return"] == [new["lqg"]]
         md = to_markdown(board)
         assert "2 stale job(s) left out" in md
-        assert "tiny / vibrogym/InvertedL-v0 / impulse / lqg" in md
+        assert "tiny / vibrogym/InvertedL-v1 / impulse / lqg" in md
         both = build_tables(store, include_stale=True)
         assert len(both.tables) == 2 and not both.stale
         assert [t.stale is not None for t in both.tables] == [False, True]

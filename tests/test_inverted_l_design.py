@@ -17,7 +17,7 @@ from vibrogym.evaluation.metrics import settling_time
 from vibrogym.identification.spectral import apparent_frequency
 from vibrogym.plants import inverted_l as plant
 
-ENV_ID = "vibrogym/InvertedL-v0"
+ENV_ID = "vibrogym/InvertedL-v1"
 
 
 def _episode(env, ctrl, seed):

@@ -1,4 +1,4 @@
-"""InvertedL-v0: Gymnasium conformance, determinism, single vs vector, physics, bad input."""
+"""InvertedL-v1: Gymnasium conformance, determinism, single vs vector, physics, bad input."""
 
 
 import gymnasium as gym
@@ -9,7 +9,7 @@ import vibrogym  # noqa: F401  (registers the envs)
 from vibrogym.envs.inverted_l import InvertedLVectorEnv
 from vibrogym.errors import ActionError, ParameterError
 
-ENV_ID = "vibrogym/InvertedL-v0"
+ENV_ID = "vibrogym/InvertedL-v1"
 
 
 def test_free_decay_matches_modal_damping():

@@ -86,7 +86,7 @@ def test_competitive_clustering_and_lvq1_on_separated_blobs():
 
 
 def test_online_controller_switches_after_a_payload_change(table, tmp_path):
-    env = gym.make("vibrogym/InvertedL-v0", scenario="payload_change_20g", episode_length_s=4.0)
+    env = gym.make("vibrogym/InvertedL-v1", scenario="payload_change_20g", episode_length_s=4.0)
     ctrl = LVQSwitchingController.from_env(env, window=256, grid=CFG.grid, cache=tmp_path)
     c0 = ctrl.current
     assert c0 == int(table.classify(apparent_frequency(

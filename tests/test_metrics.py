@@ -352,7 +352,7 @@ def test_amb_force_step_settles_with_every_classical_controller():
     from vibrogym.evaluation.runner import score_episode
 
     for name, lo, hi in (("open_loop", 0.04, 0.08), ("pid", 0.05, 0.09)):
-        env = gym.make("vibrogym/AMBSpindle-v0", scenario="force_step", episode_length_s=0.5)
+        env = gym.make("vibrogym/AMBSpindle-v1", scenario="force_step", episode_length_s=0.5)
         ep = vibrogym.rollout(env, baselines.make(name, env), seed=0)
         ts = score_episode(ep, env)["settling_time_s"]
         assert lo < ts < hi, (name, ts)

@@ -21,14 +21,14 @@ from vibrogym.baselines.registry import PhysicalObservation
 from vibrogym.envs.observation import ObservationMap
 from vibrogym.errors import ParameterError
 
-ENVS = ["vibrogym/InvertedL-v0", "vibrogym/ViscoelasticBeam-v0", "vibrogym/AMBSpindle-v0"]
+ENVS = ["vibrogym/InvertedL-v1", "vibrogym/ViscoelasticBeam-v1", "vibrogym/AMBSpindle-v1"]
 #: a scored scenario per env with its most exciting default
-SCENARIO = {"vibrogym/InvertedL-v0": "payload_change_10g",
-            "vibrogym/ViscoelasticBeam-v0": "impulse", "vibrogym/AMBSpindle-v0": "offset"}
-SENSOR_KEY = {"vibrogym/InvertedL-v0": "sensor_true", "vibrogym/ViscoelasticBeam-v0": "strain_true",
-              "vibrogym/AMBSpindle-v0": "gap_true"}
-NOMINAL = {"vibrogym/InvertedL-v0": "lqg", "vibrogym/ViscoelasticBeam-v0": "lqg",
-           "vibrogym/AMBSpindle-v0": "pid"}
+SCENARIO = {"vibrogym/InvertedL-v1": "payload_change_10g",
+            "vibrogym/ViscoelasticBeam-v1": "impulse", "vibrogym/AMBSpindle-v1": "offset"}
+SENSOR_KEY = {"vibrogym/InvertedL-v1": "sensor_true", "vibrogym/ViscoelasticBeam-v1": "strain_true",
+              "vibrogym/AMBSpindle-v1": "gap_true"}
+NOMINAL = {"vibrogym/InvertedL-v1": "lqg", "vibrogym/ViscoelasticBeam-v1": "lqg",
+           "vibrogym/AMBSpindle-v1": "pid"}
 
 
 def _episode(env, controller, seed=0, steps=None):
@@ -60,9 +60,9 @@ def test_state_mode_returns_the_state_exactly(env_id):
 
 @pytest.mark.parametrize("env_id", ENVS)
 def test_sensor_mode_is_the_measurement_over_the_published_scale(env_id):
-    noise = {"vibrogym/InvertedL-v0": {"sensor_noise_v": 0.0},
-             "vibrogym/ViscoelasticBeam-v0": {"sensor_noise": 0.0},
-             "vibrogym/AMBSpindle-v0": {"sensor_noise_m": 0.0}}[env_id]
+    noise = {"vibrogym/InvertedL-v1": {"sensor_noise_v": 0.0},
+             "vibrogym/ViscoelasticBeam-v1": {"sensor_noise": 0.0},
+             "vibrogym/AMBSpindle-v1": {"sensor_noise_m": 0.0}}[env_id]
     env = gym.make(env_id, obs_window=3, scenario=SCENARIO[env_id], **noise)
     scale = env.unwrapped.observation_scale
     p = scale.size // 3
@@ -108,12 +108,12 @@ def _unit_scaled(env):
                                   np.ones_like(om.state_scale), core.obs_window)
 
 
-@pytest.mark.parametrize("env_id,name", [("vibrogym/InvertedL-v0", "lqg"),
-                                         ("vibrogym/InvertedL-v0", "alqg"),
-                                         ("vibrogym/ViscoelasticBeam-v0", "lqg"),
-                                         ("vibrogym/ViscoelasticBeam-v0", "rate_feedback"),
-                                         ("vibrogym/AMBSpindle-v0", "pid"),
-                                         ("vibrogym/AMBSpindle-v0", "hinf")])
+@pytest.mark.parametrize("env_id,name", [("vibrogym/InvertedL-v1", "lqg"),
+                                         ("vibrogym/InvertedL-v1", "alqg"),
+                                         ("vibrogym/ViscoelasticBeam-v1", "lqg"),
+                                         ("vibrogym/ViscoelasticBeam-v1", "rate_feedback"),
+                                         ("vibrogym/AMBSpindle-v1", "pid"),
+                                         ("vibrogym/AMBSpindle-v1", "hinf")])
 def test_baselines_play_exactly_as_on_unscaled_observations(env_id, name):
     scaled = gym.make(env_id, scenario=SCENARIO[env_id])
     ctrl = make(name, scaled)
@@ -149,10 +149,10 @@ def test_state_mode_single_equals_vector(env_id):
 
 def test_bad_observation_arguments_name_the_field():
     with pytest.raises(ParameterError, match="observation"):
-        gym.make("vibrogym/InvertedL-v0", observation="pixels")
+        gym.make("vibrogym/InvertedL-v1", observation="pixels")
     with pytest.raises(ParameterError, match="obs_window"):
-        gym.make("vibrogym/ViscoelasticBeam-v0", observation="state", obs_window=4)
-    env = gym.make("vibrogym/InvertedL-v0", observation="state")
+        gym.make("vibrogym/ViscoelasticBeam-v1", observation="state", obs_window=4)
+    env = gym.make("vibrogym/InvertedL-v1", observation="state")
     with pytest.raises(ParameterError, match="sensors"):
         make("lqg", env)
 
@@ -166,16 +166,16 @@ def test_runner_scores_an_agent_with_its_own_observation_window(tmp_path):
     from vibrogym.evaluation.suites import ControllerSpec, Job
 
     meta = json.loads((__import__("pathlib").Path(vibrogym.__file__).parent / "reference_agents"
-                       / "ppo-InvertedL-v0" / "agent.json").read_text())
+                       / "ppo-InvertedL-v1" / "agent.json").read_text())
     meta["env_kwargs"] = {"obs_window": 8, "sensor_noise_v": 0.5}
     (tmp_path / "agent.json").write_text(json.dumps(meta))
     (tmp_path / "policy.safetensors").write_bytes(b"")
     (tmp_path / "vecnormalize.npz").write_bytes(b"")
     kw = {"sensor_noise_v": 0.01}
-    agent = Job("s", "vibrogym/InvertedL-v0", "impulse", "a", 0, env_kwargs=kw,
+    agent = Job("s", "vibrogym/InvertedL-v1", "impulse", "a", 0, env_kwargs=kw,
                 controller_spec=ControllerSpec(label="a", agent=str(tmp_path)))
     env = make_env(agent)
     assert env.observation_space.shape == (16,)
     assert env.unwrapped.core.sensor_noise_v == 0.01  # the suite's noise, not the agent's
-    base = Job("s", "vibrogym/InvertedL-v0", "impulse", "lqg", 0, env_kwargs=kw)
+    base = Job("s", "vibrogym/InvertedL-v1", "impulse", "lqg", 0, env_kwargs=kw)
     assert make_env(base).observation_space.shape == (2,)

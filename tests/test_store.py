@@ -28,7 +28,7 @@ from vibrogym.evaluation.store import ResultStore
 from vibrogym.evaluation.suites import Job
 
 db, log, n, pause = sys.argv[1], sys.argv[2], int(sys.argv[3]), float(sys.argv[4])
-jobs = [Job(suite="kill", env_id="vibrogym/InvertedL-v0", scenario="impulse",
+jobs = [Job(suite="kill", env_id="vibrogym/InvertedL-v1", scenario="impulse",
             controller="lqg", seed=i) for i in range(n)]
 store = ResultStore(db)
 with open(log, "a") as f:
@@ -42,7 +42,7 @@ with open(log, "a") as f:
 
 
 def make_job(seed=0, **kw):
-    base = dict(suite="quick", env_id="vibrogym/InvertedL-v0", scenario="impulse",
+    base = dict(suite="quick", env_id="vibrogym/InvertedL-v1", scenario="impulse",
                 controller="lqg", seed=seed)
     return Job(**{**base, **kw})
 

@@ -7,9 +7,9 @@ import pytest
 
 from vibrogym.evaluation import suites as S
 
-AVAILABLE = {"vibrogym/InvertedL-v0": ["open_loop", "lqg", "pole_placement"],
-             "vibrogym/ViscoelasticBeam-v0": ["open_loop", "lqg"],
-             "vibrogym/AMBSpindle-v0": ["open_loop", "decentralized"]}
+AVAILABLE = {"vibrogym/InvertedL-v1": ["open_loop", "lqg", "pole_placement"],
+             "vibrogym/ViscoelasticBeam-v1": ["open_loop", "lqg"],
+             "vibrogym/AMBSpindle-v1": ["open_loop", "decentralized"]}
 
 
 def parse(text, name="t", **kw):
@@ -18,7 +18,7 @@ def parse(text, name="t", **kw):
 
 BASE = """
 jobs:
-  - env: vibrogym/InvertedL-v0
+  - env: vibrogym/InvertedL-v1
     scenarios: {impulse: {options: {excitation: {kind: impulse}}}}
     controllers: [open_loop, lqg]
     seeds: [0, 1]
@@ -52,7 +52,7 @@ def test_quick_suite_is_small_and_standard_has_the_payload_experiment():
     assert opts["payload_changes"] == [{"time": 2.56, "tip_mass": 0.010}]
     twenty = next(j for j in std if j.scenario == "payload_change_20g")
     assert twenty.scenario_options["payload_changes"][0]["tip_mass"] == 0.020
-    beam = {j.controller for j in std if j.env_id == "vibrogym/ViscoelasticBeam-v0"}
+    beam = {j.controller for j in std if j.env_id == "vibrogym/ViscoelasticBeam-v1"}
     assert {"lqg", "lqg_method2", "lqg_subspace"} <= beam  # model-accuracy study (lqg = Method 1)
 
 
@@ -65,7 +65,7 @@ def test_expand_is_the_cartesian_product_in_a_fixed_order():
 
 def test_job_key_is_sha256_of_the_documented_canonical_config():
     job = S.expand(parse(BASE))[0]
-    config = {"schema": 2, "suite": "t", "env_id": "vibrogym/InvertedL-v0", "env_kwargs": {},
+    config = {"schema": 2, "suite": "t", "env_id": "vibrogym/InvertedL-v1", "env_kwargs": {},
               "scenario": {"name": "impulse", "options": {"excitation": {"kind": "impulse"}}},
               "controller": {"label": "open_loop", "baseline": "open_loop", "agent": None,
                              "options": {}},
@@ -86,7 +86,7 @@ def test_yaml_reads_exponent_numbers_as_floats():
     assert data == {"a": 1e6, "b": -2.5e-3, "c": 1e3, "d": "1e6", "e": 12, "f": 1000}
     assert isinstance(data["a"], float)
     # A quoted or foreign-parsed '1e6' in a number field is accepted as the number.
-    suite = S.suite_from_dict({"jobs": [{"env": "vibrogym/InvertedL-v0",
+    suite = S.suite_from_dict({"jobs": [{"env": "vibrogym/InvertedL-v1",
                                          "scenarios": {"s": {"episode_length_s": "2e0"}},
                                          "controllers": ["lqg"], "seeds": [0],
                                          "episode_length_s": "1e1"}]}, "t")
@@ -103,9 +103,9 @@ def test_yaml_reads_exponent_numbers_as_floats():
      "jobs[0].episode_length_s: -1 is not in the allowed range [1e-06, 100000] s"),
     (("episode_length_s: 2.56", "episode_length_s: long"),
      "jobs[0].episode_length_s: 'long' is not a number"),
-    (("env: vibrogym/InvertedL-v0", "env: vibrogym/InvertedL-v1"),
+    (("env: vibrogym/InvertedL-v1", "env: vibrogym/InvertedL-v1"),
      "jobs[0].env: 'vibrogym/InvertedL-v1' is not one of"),
-    (("env: vibrogym/InvertedL-v0", "env: InvertedL"), "jobs[0].env: 'InvertedL' is not an env id"),
+    (("env: vibrogym/InvertedL-v1", "env: InvertedL"), "jobs[0].env: 'InvertedL' is not an env id"),
     (("seeds: [0, 1]", "seed: [0, 1]"), "jobs[0]: unknown key 'seed' (did you mean 'seeds'?)"),
     (("controllers: [open_loop, lqg]", "controllers: []"),
      "jobs[0].controllers: [] is not a non-empty list"),
@@ -150,22 +150,22 @@ name: mine
 defaults: {seeds: [3], episode_length_s: 1e0, controllers: ["*", {baseline: lqg, label: lqg_r,
            options: {control_weight_scale: 1e-1}}, ./agents/ppo-invl/]}
 jobs:
-  - env: vibrogym/InvertedL-v0
+  - env: vibrogym/InvertedL-v1
     scenarios: {a: {}}
-  - env: vibrogym/AMBSpindle-v0
+  - env: vibrogym/AMBSpindle-v1
     scenarios: {b: {episode_length_s: 0.25}}
     seeds: [7, 8]
 """
     suite = parse(text, name="file_stem")
     assert suite.name == "mine"  # the file's own name wins over the file stem
     jobs = S.expand(suite, available=AVAILABLE.__getitem__)
-    inv = [j for j in jobs if j.env_id == "vibrogym/InvertedL-v0"]
+    inv = [j for j in jobs if j.env_id == "vibrogym/InvertedL-v1"]
     assert [j.controller for j in inv] == ["lqg", "open_loop", "pole_placement", "lqg_r",
                                            "ppo-invl"]
     assert inv[3].controller_spec.options == {"control_weight_scale": 0.1}
     agent = inv[4].controller_spec
     assert agent.kind == "agent" and agent.agent == "./agents/ppo-invl/"
     assert all(j.seed == 3 and j.episode_length_s == 1.0 for j in inv)
-    amb = [j for j in jobs if j.env_id == "vibrogym/AMBSpindle-v0"]
+    amb = [j for j in jobs if j.env_id == "vibrogym/AMBSpindle-v1"]
     assert {j.seed for j in amb} == {7, 8} and {j.episode_length_s for j in amb} == {0.25}
     assert len(amb) == 2 * 4  # decentralized, open_loop, lqg_r, agent

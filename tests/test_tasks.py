@@ -16,8 +16,8 @@ TASKS = available_tasks()
 def test_bundled_tasks_cover_the_protocol():
     assert {"inverted_l_impulse", "inverted_l_payload", "beam_impulse", "amb_unbalance"} <= set(TASKS)
     envs = {load_task(n).env_id for n in TASKS}
-    assert envs == {"vibrogym/InvertedL-v0", "vibrogym/ViscoelasticBeam-v0",
-                    "vibrogym/AMBSpindle-v0"}
+    assert envs == {"vibrogym/InvertedL-v1", "vibrogym/ViscoelasticBeam-v1",
+                    "vibrogym/AMBSpindle-v1"}
     pay = load_task("inverted_l_payload")
     assert pay.prior.parameters["tip_mass"] == (0.002, 0.020)
     assert "payload_changes" in pay.training.events and pay.budgets == (100000, 1000000)

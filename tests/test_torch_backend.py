@@ -24,12 +24,12 @@ from vibrogym.errors import ActionError, ParameterError  # noqa: E402
 
 #: env id -> (kwargs: impulse + random force (+ payload change), action amplitude, steps)
 CASES = {
-    "vibrogym/InvertedL-v0": ({"episode_length_s": 0.5, "expose_state": True, "obs_window": 2,
+    "vibrogym/InvertedL-v1": ({"episode_length_s": 0.5, "expose_state": True, "obs_window": 2,
                                "scenario": {
         "payload_changes": [{"time": 0.2, "tip_mass": 0.010}],
         "excitation": [{"kind": "random", "std": 0.005},
                        {"kind": "impulse", "time": 0.1, "amplitude": 0.001}]}}, 1.2, 230),
-    "vibrogym/ViscoelasticBeam-v0": ({"episode_length_s": 0.1, "expose_state": True, "scenario": {
+    "vibrogym/ViscoelasticBeam-v1": ({"episode_length_s": 0.1, "expose_state": True, "scenario": {
         "excitation": [{"kind": "random", "std": 0.05},
                        {"kind": "impulse", "time": 0.01, "amplitude": 0.005}]}},
         1.2, 230),
@@ -114,7 +114,7 @@ def test_float32_matches_numpy_float32(env_id):
 
 
 def test_copy_i_is_the_single_env_seeded_seed_plus_i():
-    env_id = "vibrogym/InvertedL-v0"
+    env_id = "vibrogym/InvertedL-v1"
     vt = TorchVectorEnv(env_id, 3, episode_length_s=0.2, scenario="random")
     obs = [vt.reset(seed=20)[0][2].numpy()]
     single = gym.make(env_id, episode_length_s=0.2, scenario="random")
@@ -127,7 +127,7 @@ def test_copy_i_is_the_single_env_seeded_seed_plus_i():
 
 
 def test_api_spaces_saturation_and_infos():
-    venv = gym.make_vec("vibrogym/ViscoelasticBeam-v0", num_envs=2,
+    venv = gym.make_vec("vibrogym/ViscoelasticBeam-v1", num_envs=2,
                         vectorization_mode="vector_entry_point", backend="torch")
     env = venv.unwrapped
     assert isinstance(env, TorchVectorEnv) and env.device == torch.device("cpu")
@@ -149,7 +149,7 @@ def test_api_spaces_saturation_and_infos():
     assert o1.data_ptr() != o2.data_ptr()  # observations do not share memory
     with pytest.warns(UserWarning, match="render_mode"):
         assert venv.render() is None
-    frames = TorchVectorEnv("vibrogym/InvertedL-v0", 1, render_mode="rgb_array")
+    frames = TorchVectorEnv("vibrogym/InvertedL-v1", 1, render_mode="rgb_array")
     frames.reset(seed=0)
     frames.step(torch.full((1, 2), 0.5))
     assert frames.render()[0].std() > 0
@@ -158,21 +158,21 @@ def test_api_spaces_saturation_and_infos():
 def test_bad_backend_device_dtype_and_amb_rejected():
     kw = {"num_envs": 2, "vectorization_mode": "vector_entry_point"}
     with pytest.raises(ParameterError, match=r"backend = 'jax' is not one of \['numpy', 'torch'\]"):
-        gym.make_vec("vibrogym/InvertedL-v0", backend="jax", **kw)
+        gym.make_vec("vibrogym/InvertedL-v1", backend="jax", **kw)
     with pytest.raises(ParameterError, match="device = 'cpu' needs backend='torch'"):
-        gym.make_vec("vibrogym/InvertedL-v0", device="cpu", **kw)
+        gym.make_vec("vibrogym/InvertedL-v1", device="cpu", **kw)
     with pytest.raises(ParameterError, match="device = 'tpu7' is not a torch device"):
-        gym.make_vec("vibrogym/InvertedL-v0", backend="torch", device="tpu7", **kw)
+        gym.make_vec("vibrogym/InvertedL-v1", backend="torch", device="tpu7", **kw)
     if not torch.cuda.is_available():
         with pytest.raises(ParameterError, match="device = 'cuda' is not available"):
-            TorchVectorEnv("vibrogym/InvertedL-v0", 2, device="cuda")
+            TorchVectorEnv("vibrogym/InvertedL-v1", 2, device="cuda")
     with pytest.raises(ParameterError, match="dtype"):
-        TorchVectorEnv("vibrogym/InvertedL-v0", 2, dtype=torch.float16)
+        TorchVectorEnv("vibrogym/InvertedL-v1", 2, dtype=torch.float16)
     with pytest.raises(ParameterError, match="only the linear envs"):
-        gym.make_vec("vibrogym/AMBSpindle-v0", backend="torch", **kw)
+        gym.make_vec("vibrogym/AMBSpindle-v1", backend="torch", **kw)
     with pytest.raises(ParameterError, match="env_id"):
         TorchVectorEnv("vibrogym/NoSuch-v0", 2)
-    env = TorchVectorEnv("vibrogym/InvertedL-v0", 2, dtype="float32")
+    env = TorchVectorEnv("vibrogym/InvertedL-v1", 2, dtype="float32")
     assert env.dtype == torch.float32 and env.core.host.dtype == np.float32
 
 
@@ -180,11 +180,11 @@ def test_without_torch_numpy_works_and_torch_backend_says_why(monkeypatch):
     monkeypatch.setitem(sys.modules, "torch", None)  # as if torch were not installed
     monkeypatch.delitem(sys.modules, "vibrogym.envs.torch_backend")
     kw = {"num_envs": 2, "vectorization_mode": "vector_entry_point"}
-    venv = gym.make_vec("vibrogym/InvertedL-v0", **kw)
+    venv = gym.make_vec("vibrogym/InvertedL-v1", **kw)
     venv.reset(seed=0)
     assert isinstance(venv.step(np.zeros((2, 2)))[0], np.ndarray)
     with pytest.raises(ModuleNotFoundError, match="backend='torch' needs PyTorch"):
-        gym.make_vec("vibrogym/InvertedL-v0", backend="torch", **kw)
+        gym.make_vec("vibrogym/InvertedL-v1", backend="torch", **kw)
 
 
 def test_float32_actions_are_checked_in_float64_like_numpy():
@@ -193,7 +193,7 @@ def test_float32_actions_are_checked_in_float64_like_numpy():
     acts = np.array([[1.0 + 1e-8, 0.5], [1e39, -1e39]])
     flags = {}
     for backend in ("numpy", "torch"):
-        env = gym.make_vec("vibrogym/InvertedL-v0", num_envs=2, vectorization_mode="vector_entry_point",
+        env = gym.make_vec("vibrogym/InvertedL-v1", num_envs=2, vectorization_mode="vector_entry_point",
                            backend=backend, dtype="float32")
         env.reset(seed=0)
         _, _, _, _, info = env.step(acts)

@@ -18,7 +18,7 @@ from vibrogym.evaluation.runner import score_episode
 from vibrogym.plants.amb import AMBParams, linear_model
 from vibrogym.plants.amb.rotor import rpm_to_rad_s
 
-ENV_ID = "vibrogym/AMBSpindle-v0"
+ENV_ID = "vibrogym/AMBSpindle-v1"
 DT = 1 / 2500
 PARAMS = AMBParams()
 

@@ -1,6 +1,6 @@
 """vibrogym: Gymnasium benchmark suite for active vibration control.
 
-``import vibrogym`` registers the envs (``vibrogym/InvertedL-v0`` ...) with Gymnasium.
+``import vibrogym`` registers the envs (``vibrogym/InvertedL-v1`` ...) with Gymnasium.
 ``vibrogym.rollout(env, controller, seed=None, options=None)`` plays a controller through an
 episode (see :mod:`vibrogym.rollout`); ``vibrogym.baselines.make(name, env)`` designs the
 classical baselines.

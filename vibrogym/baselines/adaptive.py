@@ -13,7 +13,7 @@ from vibrogym.baselines.alqg import ALQGController
 from vibrogym.baselines.lvq_switching import LVQSwitchingController
 from vibrogym.baselines.registry import register
 
-INVERTED_L = ("vibrogym/InvertedL-v0",)
+INVERTED_L = ("vibrogym/InvertedL-v1",)
 
 
 @register("lvq_switching", "LVQ classification switching of LQG gains (Kumar et al. sec. 4), "

@@ -1,4 +1,4 @@
-"""Baselines for ``vibrogym/AMBSpindle-v0``: PID, H-infinity, Hammerstein linearizations.
+"""Baselines for ``vibrogym/AMBSpindle-v1``: PID, H-infinity, Hammerstein linearizations.
 
 Every design reads what the env publishes: the linearisation ``design_model(speed_rpm)``
 (4 currents in, 4 gaps out, 16 states: rigid body, first bending mode, amplifiers), the
@@ -68,7 +68,7 @@ from vibrogym.errors import ParameterError, ShapeError, check_range
 from vibrogym.plants.amb import AMBParams, DecentralizedPD, plane_linear_model
 from vibrogym.plants.amb.rotor import PLANE_AXES, PLANE_POS, rotor_matrices
 
-AMB = ("vibrogym/AMBSpindle-v0",)
+AMB = ("vibrogym/AMBSpindle-v1",)
 UM = 1e6  # design unit of the gaps (micrometres) inside the H-infinity synthesis
 
 
@@ -578,7 +578,7 @@ def results_table(seed: int = 0, scenario: str = "unbalance",
     runs = [("open loop + rig PD (internal_controller=True)", True, "open_loop")]
     runs += [(n, False, n) for n in names]
     for label, internal, name in runs:
-        env = gym.make("vibrogym/AMBSpindle-v0", internal_controller=internal, scenario=scenario)
+        env = gym.make("vibrogym/AMBSpindle-v1", internal_controller=internal, scenario=scenario)
         ep = rollout(env, make(name, env), seed=seed)
         g, i = ep.infos["gap_true"], ep.infos["current_command"]
         lines.append(f"| {label} | {ep.episode_return:.3f} | {int(ep.lengths)} | "

@@ -22,10 +22,10 @@ def add_parser(sub):
     p = sub.add_parser("evaluate", help="score a baseline or saved agent on seeded episodes",
                        description="Play a controller through seeded episodes of one env and "
                                    "scenario and print the benchmark metrics per seed.")
-    p.add_argument("--env", required=True, help="env id, e.g. vibrogym/InvertedL-v0")
+    p.add_argument("--env", required=True, help="env id, e.g. vibrogym/InvertedL-v1")
     p.add_argument("--controller", required=True,
                    help="baseline name (see `vibrogym list`) or a saved agent directory (e.g. "
-                        "reference_agents/ppo-InvertedL-v0, the bundled ones)")
+                        "reference_agents/ppo-InvertedL-v1, the bundled ones)")
     p.add_argument("--scenario", default=None,
                    help="a named scenario of the env, or of a bundled suite's entry for the env "
                         "(e.g. unbalance_3000rpm; SUITE:NAME to choose the suite); default: the "

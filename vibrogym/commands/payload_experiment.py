@@ -97,7 +97,7 @@ def run_experiment(payloads=(10, 20), *, episode_length_s: float = 8.0, seed: in
         if payload not in SCENARIO_NAMES:
             raise ParameterError(f"payload = {payload!r} g is not one of {sorted(SCENARIO_NAMES)}")
         name = SCENARIO_NAMES[payload]
-        env = gym.make("vibrogym/InvertedL-v0", scenario=name, episode_length_s=episode_length_s)
+        env = gym.make("vibrogym/InvertedL-v1", scenario=name, episode_length_s=episode_length_s)
         u = env.unwrapped
         fs = 1.0 / u.dt
         t_imp = sorted(ev["time"] for ev in SCENARIOS[name]["excitation"])

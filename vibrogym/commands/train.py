@@ -2,8 +2,8 @@
 
 Example::
 
-    vibrogym train --algo ppo --env vibrogym/InvertedL-v0 --total-steps 200000 --seed 1 \\
-        --output agents/ppo-InvertedL-v0
+    vibrogym train --algo ppo --env vibrogym/InvertedL-v1 --total-steps 200000 --seed 1 \\
+        --output agents/ppo-InvertedL-v1
 
 Hyper-parameters come from ``vibrogym/configs/agents/<algo>.yml`` (or ``--config``); the flags
 override ``n_timesteps`` and ``n_envs``. The seed (drawn from the OS when not given) is
@@ -37,7 +37,7 @@ def add_parser(sub):
         description="Train a stable-baselines3 / sb3-contrib agent on a vibrogym env and save "
                     "it as an agent directory (model, normalisation, config, metrics).")
     p.add_argument("--algo", required=True, choices=ALGOS, help="the algorithm")
-    p.add_argument("--env", required=True, metavar="ID", help="env id, e.g. vibrogym/InvertedL-v0")
+    p.add_argument("--env", required=True, metavar="ID", help="env id, e.g. vibrogym/InvertedL-v1")
     p.add_argument("--config", metavar="PATH", type=Path, default=None,
                    help="hyper-parameter YAML (default vibrogym/configs/agents/<algo>.yml)")
     p.add_argument("--total-steps", metavar="N", type=_positive_int("--total-steps"), default=None,

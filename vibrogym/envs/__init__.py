@@ -2,16 +2,16 @@
 
 | id | module |
 |---|---|
-| ``vibrogym/InvertedL-v0`` | :mod:`vibrogym.envs.inverted_l` |
-| ``vibrogym/ViscoelasticBeam-v0`` | :mod:`vibrogym.envs.beam` |
-| ``vibrogym/AMBSpindle-v0`` | :mod:`vibrogym.envs.amb` |
+| ``vibrogym/InvertedL-v1`` | :mod:`vibrogym.envs.inverted_l` |
+| ``vibrogym/ViscoelasticBeam-v1`` | :mod:`vibrogym.envs.beam` |
+| ``vibrogym/AMBSpindle-v1`` | :mod:`vibrogym.envs.amb` |
 
 The registered ``vector_entry_point`` of each id is a small factory (:func:`make_vector_env`)
 that dispatches on the keyword ``backend``: ``"numpy"`` (default) gives the native numpy
 vector env of :data:`ENV_IDS`, ``"torch"`` the :class:`~vibrogym.envs.torch_backend.TorchVectorEnv`
 (linear envs only; torch is imported only then, see ``docs/backends.md``).
 
-Both entry points are registered as strings (``"vibrogym.envs:vector_InvertedL_v0"``: that
+Both entry points are registered as strings (``"vibrogym.envs:vector_InvertedL_v1"``: that
 factory bound to its id, see :func:`vector_entry_point`), so ``gymnasium.spec(id).to_json()``
 serialises every spec (Gymnasium cannot serialise callables; Minari's ``DataCollector``
 stores the spec as JSON).
@@ -28,11 +28,11 @@ from gymnasium.envs.registration import load_env_creator
 from vibrogym.errors import ParameterError, check_choice
 
 ENV_IDS = {
-    "vibrogym/InvertedL-v0": ("vibrogym.envs.inverted_l:InvertedLEnv",
+    "vibrogym/InvertedL-v1": ("vibrogym.envs.inverted_l:InvertedLEnv",
                               "vibrogym.envs.inverted_l:InvertedLVectorEnv"),
-    "vibrogym/ViscoelasticBeam-v0": ("vibrogym.envs.beam:ViscoelasticBeamEnv",
+    "vibrogym/ViscoelasticBeam-v1": ("vibrogym.envs.beam:ViscoelasticBeamEnv",
                                      "vibrogym.envs.beam:ViscoelasticBeamVectorEnv"),
-    "vibrogym/AMBSpindle-v0": ("vibrogym.envs.amb:AMBSpindleEnv",
+    "vibrogym/AMBSpindle-v1": ("vibrogym.envs.amb:AMBSpindleEnv",
                                "vibrogym.envs.amb:AMBSpindleVectorEnv"),
 }
 

@@ -1,4 +1,4 @@
-"""``vibrogym/AMBSpindle-v0``: a spindle levitated by two radial active magnetic bearings.
+"""``vibrogym/AMBSpindle-v1``: a spindle levitated by two radial active magnetic bearings.
 
 ## Description
 An MBC500-like horizontal rotor on two radial magnetic bearings (Balini et al. 2010; plant in
@@ -63,7 +63,7 @@ clearance (``info["termination_reason"] == "touchdown"``); truncation at
 ``episode_length_s`` (default 1 s = 2500 steps at 2.5 kHz); the env truncates itself.
 
 ## Arguments
-``gymnasium.make("vibrogym/AMBSpindle-v0", **kwargs)``: ``scenario`` (name in
+``gymnasium.make("vibrogym/AMBSpindle-v1", **kwargs)``: ``scenario`` (name in
 :data:`SCENARIOS` or dict), ``internal_controller`` (bool, default True), ``control_rate_hz``
 (default 2500), ``substeps`` (default: a 10 kHz sub-step rate), ``episode_length_s``,
 ``sensor_noise_m``, ``force_noise_n`` (white process force at each bearing axis, std per
@@ -86,7 +86,7 @@ current, before saturation), ``coil_current`` (A, amplifier output incl. weight 
 speed sensor) for controllers, which the observation does not carry.
 
 ## Vectorized environment
-``gymnasium.make_vec("vibrogym/AMBSpindle-v0", num_envs=N)`` gives :class:`AMBSpindleVectorEnv`;
+``gymnasium.make_vec("vibrogym/AMBSpindle-v1", num_envs=N)`` gives :class:`AMBSpindleVectorEnv`;
 all copies are stepped by array operations (up to 64 copies, with the ``fast`` extra, by the
 compiled per-copy step of :mod:`vibrogym.envs.fast`); copy ``i`` seeded with ``seed + i``
 reproduces the single env seeded with ``seed + i`` (to rounding).
@@ -95,8 +95,10 @@ Privileged interface (bounds only, :class:`~vibrogym.envs.adapters.OracleAccess`
 ``oracle_params`` (the speed) and ``oracle_state``.
 
 ## Version History
-* v0: initial release; observations scaled by the declared 2^-17 m, ``observation`` keyword
-  (issue 13).
+* v1: observations divided by the declared 2^-17 m (~7.6 um) per gap,
+  ``observation="sensors"|"state"``, ``tachometer_rpm()``; invalid input is refused. The
+  dynamics and noise are those of v0 (the observation values change by the scale only).
+* v0: initial release.
 """
 
 from __future__ import annotations
@@ -152,7 +154,7 @@ class AMBSpindleCore(BatchedCore):
     render_fps = 25
 
     def __init__(self, num_envs: int, **config):
-        check_keys("AMBSpindle-v0", config, CONFIG_KEYS)
+        check_keys("AMBSpindle-v1", config, CONFIG_KEYS)
         c = {"scenario": "levitate", "internal_controller": True, "control_rate_hz": 2500.0,
              "substeps": None, "episode_length_s": 1.0, "sensor_noise_m": 0.2e-6,
              "force_noise_n": 0.0, "gap_ref_m": 10e-6, "control_weight": 1.0,

@@ -1,4 +1,4 @@
-"""``vibrogym/ViscoelasticBeam-v0``: active damping of a viscoelastic piezo-laminated beam.
+"""``vibrogym/ViscoelasticBeam-v1``: active damping of a viscoelastic piezo-laminated beam.
 
 ## Description
 A PMMA cantilever (0.80 m x 30 mm x 5 mm) with a pair of PZT patches near the clamp and a
@@ -68,7 +68,7 @@ Truncation at ``episode_length_s`` (default 5 s = 5000 steps at 1 kHz); the env 
 itself. There is no physical failure, so ``terminated`` is always false.
 
 ## Arguments
-``gymnasium.make("vibrogym/ViscoelasticBeam-v0", **kwargs)`` with keyword arguments
+``gymnasium.make("vibrogym/ViscoelasticBeam-v1", **kwargs)`` with keyword arguments
 ``scenario`` (name in :data:`SCENARIOS` or dict, the default for every reset),
 ``control_rate_hz`` (default 1000, range 800-5000: the simulation model's fastest mode,
 2500 rad/s, must lie below the Nyquist frequency; at 1 kHz the zero-order-hold lag at the
@@ -95,7 +95,7 @@ all_outputs=False)`` (:func:`vibrogym.plants.beam.design_model`, strain in micro
 ``cost_weights()``, ``design_noise()``, ``dt``, ``action_scale``.
 
 ## Vectorized environment
-``gymnasium.make_vec("vibrogym/ViscoelasticBeam-v0", num_envs=N)`` gives
+``gymnasium.make_vec("vibrogym/ViscoelasticBeam-v1", num_envs=N)`` gives
 :class:`ViscoelasticBeamVectorEnv`: all copies stepped by one matrix product; copy ``i``
 seeded with ``seed + i`` reproduces the single env seeded with ``seed + i`` (to rounding; see
 :mod:`vibrogym.envs.stacked` and :mod:`vibrogym.envs.fast`).
@@ -104,11 +104,12 @@ Privileged interface (bounds only, :class:`~vibrogym.envs.adapters.OracleAccess`
 ``oracle_params`` (empty), ``oracle_model``, ``oracle_state``, ``oracle_noise``.
 
 ## Version History
+* v1: 0.2 mm PZT pair on [5, 155] mm and a +-100 V amplifier (was 0.5 mm on [5, 55] mm,
+  +-200 V), reward on the tip deflection by default (``cost_output="tip"``; ``"strain"`` is
+  the thesis's gauge cost): every seeded trajectory and reward changes. Observations divided
+  by the declared 8 microstrain, ``observation="sensors"|"state"``, ``performance_model()``;
+  invalid input is refused.
 * v0: initial release.
-* (next version, issue 19) 0.2 mm patches on [5, 155] mm, +-100 V; reward on the tip
-  deflection by default (``cost_output``).
-* (next version, issue 13) observations scaled by the declared 8 microstrain,
-  ``observation`` keyword.
 """
 
 from __future__ import annotations
@@ -177,7 +178,7 @@ class ViscoelasticBeamCore(StackedLinearCore):
     render_fps = 50
 
     def __init__(self, num_envs: int, **config):
-        check_keys("ViscoelasticBeam-v0", config, CONFIG_KEYS)
+        check_keys("ViscoelasticBeam-v1", config, CONFIG_KEYS)
         c = {"scenario": "impulse", "control_rate_hz": 1000.0, "episode_length_s": 5.0,
              "sensor_noise": 0.02, "strain_ref": 1.0, "deflection_ref": 0.01,
              "control_weight": 1.0, "cost_output": "tip", "obs_window": 1,

@@ -1,4 +1,4 @@
-"""``vibrogym/InvertedL-v0``: the inverted-L smart structure with a varying payload.
+"""``vibrogym/InvertedL-v1``: the inverted-L smart structure with a varying payload.
 
 ## Description
 A steel inverted-L frame (vertical limb clamped at the base, horizontal limb joined at its
@@ -60,7 +60,7 @@ Truncation at ``episode_length_s`` (default 10 s = 2000 steps at 200 Hz); the en
 itself. There is no physical failure, so ``terminated`` is always false.
 
 ## Arguments
-``gymnasium.make("vibrogym/InvertedL-v0", **kwargs)`` with keyword arguments
+``gymnasium.make("vibrogym/InvertedL-v1", **kwargs)`` with keyword arguments
 ``vertical_length`` (m, 0.074-0.100), ``horizontal_length`` (m, 0.084-0.100), ``tip_mass``
 (kg, 0.002-0.020) (the nominal configuration: the design model and the default scenario),
 ``scenario`` (name or dict, the default for every reset), ``sim_modes`` (2-12),
@@ -90,7 +90,7 @@ projected onto the new mass-normalised modes, ``eta_new = Phi_new' M_new Phi_old
 (modal state) when ``expose_state=True``.
 
 ## Vectorized environment
-``gymnasium.make_vec("vibrogym/InvertedL-v0", num_envs=N)`` gives
+``gymnasium.make_vec("vibrogym/InvertedL-v1", num_envs=N)`` gives
 :class:`InvertedLVectorEnv`: all copies stepped by array operations (copies sharing a
 configuration share one stacked matrix product, :mod:`vibrogym.envs.stacked`); copy ``i``
 seeded with ``seed + i`` reproduces the single env seeded with ``seed + i`` (to rounding:
@@ -100,10 +100,12 @@ Privileged interface (bounds only, :class:`~vibrogym.envs.adapters.OracleAccess`
 ``oracle_params``, ``oracle_model``, ``oracle_state``, ``oracle_noise``, ``oracle_state_map``.
 
 ## Version History
+* v1: the acquisition's anti-aliasing filter in the measurement chain (2nd-order
+  Butterworth, 80 Hz; ``antialias_order=0`` gives the v0 chain): every seeded trajectory
+  changes. Observations divided by the declared 8 V, ``observation="sensors"|"state"``;
+  ``design_weights()`` (the baselines' heavier control weight); invalid input is refused
+  (strings, bools, non-integers, stepping after the end, impulses without amplitude).
 * v0: initial release.
-* (next version, issue 19) anti-aliasing filter in the measurement chain (changes every
-  seeded trajectory; ``antialias_order=0`` gives the v0 chain); ``design_weights()``.
-* (next version, issue 13) observations scaled by the declared 8 V, ``observation`` keyword.
 """
 
 from __future__ import annotations
@@ -220,7 +222,7 @@ class InvertedLCore(StackedLinearCore):
     render_fps = 50
 
     def __init__(self, num_envs: int, **config):
-        check_keys("InvertedL-v0", config, CONFIG_KEYS)
+        check_keys("InvertedL-v1", config, CONFIG_KEYS)
         c = {"vertical_length": 0.100, "horizontal_length": 0.100, "tip_mass": 0.002,
              "scenario": "impulse", "sim_modes": 6, "design_modes": 2, "control_rate_hz": 200.0,
              "episode_length_s": 10.0, "sensor_noise_v": 0.02, "sensor_ref_v": 5.0,

@@ -32,7 +32,7 @@ each key ``k`` paired with a bool mask ``_k``: the env's keys (``time`` float64 
 configuration entries float64, the signals in ``dtype``; see each env's docstring) plus
 ``saturated`` (bool ``(n, m)``), and in ``SAME_STEP`` mode ``final_obs`` / ``final_info``.
 
-Only the linear envs (``vibrogym/InvertedL-v0``, ``vibrogym/ViscoelasticBeam-v0``) are
+Only the linear envs (``vibrogym/InvertedL-v1``, ``vibrogym/ViscoelasticBeam-v1``) are
 supported: the AMB spindle's step is nonlinear (sub-steps with the exact magnet forces,
 touchdown detection per copy) and was not ported; asking for it raises
 :class:`~vibrogym.errors.ParameterError`. The CUDA path is written for but has not been
@@ -255,7 +255,7 @@ class TorchVectorEnv(CoreVectorEnv):
 
     Parameters
     ----------
-    env_id : ``"vibrogym/InvertedL-v0"`` or ``"vibrogym/ViscoelasticBeam-v0"`` (the AMB env
+    env_id : ``"vibrogym/InvertedL-v1"`` or ``"vibrogym/ViscoelasticBeam-v1"`` (the AMB env
         raises :class:`~vibrogym.errors.ParameterError`, see the module docstring).
     num_envs : number of copies.
     device : torch device of the state and of everything returned (default ``"cpu"``).

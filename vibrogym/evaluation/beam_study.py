@@ -51,7 +51,7 @@ from vibrogym.rollout import rollout
 
 R2_VALUES = (1.0, 0.1, 0.01)
 MODELS = plant.DESIGN_MODELS
-ENV_ID = "vibrogym/ViscoelasticBeam-v0"
+ENV_ID = "vibrogym/ViscoelasticBeam-v1"
 MICROSTRAIN = 1e6
 
 

@@ -16,7 +16,7 @@ File format
       episode_length_s: 2.0
       controllers: [open_loop, lqg]
     jobs:                            # one entry per env (an env may appear several times)
-      - env: vibrogym/InvertedL-v0
+      - env: vibrogym/InvertedL-v1
         env_kwargs: {sensor_noise_v: 0.02}   # gymnasium.make keyword arguments
         scenarios:                   # name -> scenario
           impulse:
@@ -97,8 +97,8 @@ __all__ = [
 ]
 
 #: Env ids a suite may name unless the caller passes its own list (the registry's ids).
-KNOWN_ENV_IDS = ("vibrogym/InvertedL-v0", "vibrogym/ViscoelasticBeam-v0",
-                 "vibrogym/AMBSpindle-v0")
+KNOWN_ENV_IDS = ("vibrogym/InvertedL-v1", "vibrogym/ViscoelasticBeam-v1",
+                 "vibrogym/AMBSpindle-v1")
 #: Directory of the bundled suites (``vibrogym/configs/suites``, shipped as package data).
 SUITES_DIR = Path(__file__).resolve().parents[1] / "configs" / "suites"
 #: Controller entry meaning "every baseline that applies to the env" (see :func:`expand`).
@@ -515,7 +515,7 @@ def _entry(path, value, defaults: dict, env_ids, known) -> SuiteEntry:
     m = _mapping(path, value, "a mapping (one env's jobs)")
     _check_keys(path, m, _ENTRY_KEYS, required=("env", "scenarios"))
     m = {**defaults, **m}
-    env_id = _text(f"{path}.env", m["env"], _ENV_ID, "an env id like 'vibrogym/InvertedL-v0'")
+    env_id = _text(f"{path}.env", m["env"], _ENV_ID, "an env id like 'vibrogym/InvertedL-v1'")
     if env_ids is not None and env_id not in env_ids:
         close = difflib.get_close_matches(env_id, list(env_ids), n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else ""

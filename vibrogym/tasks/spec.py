@@ -13,7 +13,7 @@ File format (``vibrogym/configs/tasks/<name>.yaml``, shipped as package data)
     name: inverted_l_payload          # must equal the file name
     version: 1                        # bump on any change that alters scores
     description: one line
-    env: {id: vibrogym/InvertedL-v0, kwargs: {tip_mass: 0.002}}
+    env: {id: vibrogym/InvertedL-v1, kwargs: {tip_mass: 0.002}}
     episode_length_s: 10.24           # training, validation and test episodes
     primary_score: cost_ratio         # see PRIMARY_SCORES
     reference: lqg                    # nominal classical design: P(improvement) is over it
@@ -348,7 +348,7 @@ def _task(data, name, env_ids, source) -> Task:
     env = S._mapping(f"{root}.env", m["env"], "a mapping with 'id' and 'kwargs'")
     S._check_keys(f"{root}.env", env, ("id", "kwargs"), required=("id",))
     env_id = S._text(f"{root}.env.id", env["id"], S._ENV_ID,
-                     "an env id like 'vibrogym/InvertedL-v0'")
+                     "an env id like 'vibrogym/InvertedL-v1'")
     if env_ids is not None and env_id not in env_ids:
         close = difflib.get_close_matches(env_id, list(env_ids), n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else ""

@@ -20,17 +20,17 @@ default: &default
     net_arch: [64, 64]
     log_std_init: -1.0
 
-vibrogym/InvertedL-v0:
+vibrogym/InvertedL-v1:
   <<: *default
   env_kwargs:
     obs_window: 8  # issue 13: benchmarks/obs_window_fit.py, docs/protocol_baselines.md
 
-vibrogym/ViscoelasticBeam-v0:
+vibrogym/ViscoelasticBeam-v1:
   <<: *default
   env_kwargs:
     obs_window: 64  # issue 13: benchmarks/obs_window_fit.py, docs/protocol_baselines.md
 
-vibrogym/AMBSpindle-v0:
+vibrogym/AMBSpindle-v1:
   <<: *default
   env_kwargs:
     obs_window: 8  # issue 13: benchmarks/obs_window_fit.py, docs/protocol_baselines.md

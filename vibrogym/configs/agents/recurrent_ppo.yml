@@ -19,13 +19,13 @@ default: &default
     lstm_hidden_size: 32
     log_std_init: -1.0
 
-vibrogym/InvertedL-v0:
+vibrogym/InvertedL-v1:
   <<: *default
   env_kwargs:
     scenario: payload_change_10g
 
-vibrogym/ViscoelasticBeam-v0:
+vibrogym/ViscoelasticBeam-v1:
   <<: *default
 
-vibrogym/AMBSpindle-v0:
+vibrogym/AMBSpindle-v1:
   <<: *default

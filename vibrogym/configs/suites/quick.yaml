@@ -11,10 +11,10 @@ defaults:
 
 jobs:
   # 200 Hz control rate: 2.56 s = 512 samples (the paper's identification window R).
-  - env: vibrogym/InvertedL-v0
+  - env: vibrogym/InvertedL-v1
     env_kwargs: {tip_mass: 0.002}
     episode_length_s: 2.56
-    controllers: ["*", reference_agents/ppo-InvertedL-v0, reference_agents/sac-InvertedL-v0, reference_agents/td3-InvertedL-v0, reference_agents/recurrent_ppo-InvertedL-v0]
+    controllers: ["*", reference_agents/ppo-InvertedL-v1, reference_agents/sac-InvertedL-v1, reference_agents/td3-InvertedL-v1, reference_agents/recurrent_ppo-InvertedL-v1]
     scenarios:
       impulse:
         description: tip impulse 1e-3 N s at 0.05 s, 2 g payload
@@ -22,9 +22,9 @@ jobs:
           excitation: {kind: impulse, time: 0.05, amplitude: 1.0e-3}
 
   # Tip impulse on the viscoelastic cantilever (the envs' shared excitation format).
-  - env: vibrogym/ViscoelasticBeam-v0
+  - env: vibrogym/ViscoelasticBeam-v1
     episode_length_s: 2.0
-    controllers: ["*", reference_agents/ppo-ViscoelasticBeam-v0, reference_agents/sac-ViscoelasticBeam-v0, reference_agents/td3-ViscoelasticBeam-v0]
+    controllers: ["*", reference_agents/ppo-ViscoelasticBeam-v1, reference_agents/sac-ViscoelasticBeam-v1, reference_agents/td3-ViscoelasticBeam-v1]
     scenarios:
       impulse:
         description: tip force impulse at 0.01 s
@@ -33,9 +33,9 @@ jobs:
 
   # AMB spindle with its rig-like internal PD on (open_loop = that PD alone); the other
   # baselines replace it (they cancel it exactly and close their own loop).
-  - env: vibrogym/AMBSpindle-v0
+  - env: vibrogym/AMBSpindle-v1
     episode_length_s: 0.5
-    controllers: ["*", reference_agents/ppo-AMBSpindle-v0, reference_agents/sac-AMBSpindle-v0, reference_agents/td3-AMBSpindle-v0]
+    controllers: ["*", reference_agents/ppo-AMBSpindle-v1, reference_agents/sac-AMBSpindle-v1, reference_agents/td3-AMBSpindle-v1]
     scenarios:
       unbalance:
         description: 6000 rpm, unbalance 2e-6 kg m, small random start offset

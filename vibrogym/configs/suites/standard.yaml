@@ -9,10 +9,10 @@ defaults:
 
 jobs:
   # Inverted-L (Kumar et al.): controllers designed for the 2 g nominal payload.
-  - env: vibrogym/InvertedL-v0
+  - env: vibrogym/InvertedL-v1
     env_kwargs: {tip_mass: 0.002}
     episode_length_s: 10.24          # 2048 samples at 200 Hz
-    controllers: ["*", reference_agents/ppo-InvertedL-v0, reference_agents/sac-InvertedL-v0, reference_agents/td3-InvertedL-v0, reference_agents/recurrent_ppo-InvertedL-v0]
+    controllers: ["*", reference_agents/ppo-InvertedL-v1, reference_agents/sac-InvertedL-v1, reference_agents/td3-InvertedL-v1, reference_agents/recurrent_ppo-InvertedL-v1]
     scenarios:
       impulse:
         description: tip impulse 1e-3 N s at 0.05 s, 2 g payload
@@ -49,15 +49,15 @@ jobs:
   # evaluated on the converged simulation - the model-accuracy study. The design-model
   # option is passed to env.design_model(**options) by the lqg baseline; plain `lqg` is
   # the Method 1 design (the env's default design model).
-  - env: vibrogym/ViscoelasticBeam-v0
+  - env: vibrogym/ViscoelasticBeam-v1
     episode_length_s: 5.0
     controllers:
       - "*"
       - {baseline: lqg, label: lqg_method2, options: {model: method2}}
       - {baseline: lqg, label: lqg_subspace, options: {model: subspace}}
-      - reference_agents/ppo-ViscoelasticBeam-v0
-      - reference_agents/sac-ViscoelasticBeam-v0
-      - reference_agents/td3-ViscoelasticBeam-v0
+      - reference_agents/ppo-ViscoelasticBeam-v1
+      - reference_agents/sac-ViscoelasticBeam-v1
+      - reference_agents/td3-ViscoelasticBeam-v1
     scenarios:
       impulse:
         description: tip force impulse at 0.01 s
@@ -74,9 +74,9 @@ jobs:
 
   # AMB spindle (Balini et al.) with its rig-like internal PD on: open_loop is that PD
   # alone; the other baselines cancel it exactly and close their own loop.
-  - env: vibrogym/AMBSpindle-v0
+  - env: vibrogym/AMBSpindle-v1
     episode_length_s: 1.0
-    controllers: ["*", reference_agents/ppo-AMBSpindle-v0, reference_agents/sac-AMBSpindle-v0, reference_agents/td3-AMBSpindle-v0]
+    controllers: ["*", reference_agents/ppo-AMBSpindle-v1, reference_agents/sac-AMBSpindle-v1, reference_agents/td3-AMBSpindle-v1]
     scenarios:
       offset:
         description: released 50-100 um off centre at standstill

@@ -6,7 +6,7 @@ name: amb_unbalance
 version: 1
 description: AMB spindle, unbalance over a speed range; held-out speeds and unbalance.
 env:
-  id: vibrogym/AMBSpindle-v0
+  id: vibrogym/AMBSpindle-v1
   kwargs: {}
 episode_length_s: 0.5                # 1250 samples at 2.5 kHz
 primary_score: cost_ratio

@@ -6,7 +6,7 @@ name: beam_impulse
 version: 1
 description: Viscoelastic beam, tip impulses; held-out amplitude and initial deflection.
 env:
-  id: vibrogym/ViscoelasticBeam-v0
+  id: vibrogym/ViscoelasticBeam-v1
   kwargs: {}
 episode_length_s: 5.0                # 5000 samples at 1 kHz
 primary_score: cost_ratio

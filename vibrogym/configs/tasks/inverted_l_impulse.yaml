@@ -6,7 +6,7 @@ name: inverted_l_impulse
 version: 1
 description: Inverted-L, suppress tip impulses; held-out impulse amplitude and limb length.
 env:
-  id: vibrogym/InvertedL-v0
+  id: vibrogym/InvertedL-v1
   kwargs: {tip_mass: 0.002}          # the nominal configuration (100/100 mm limbs, 2 g)
 episode_length_s: 5.12               # 1024 samples at 200 Hz
 primary_score: cost_ratio

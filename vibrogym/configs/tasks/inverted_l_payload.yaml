@@ -6,7 +6,7 @@ name: inverted_l_payload
 version: 1
 description: Inverted-L, payload jumps mid-episode (2-20 g); held-out payloads 9-11 g.
 env:
-  id: vibrogym/InvertedL-v0
+  id: vibrogym/InvertedL-v1
   kwargs: {tip_mass: 0.002}
 episode_length_s: 10.24              # 2048 samples at 200 Hz
 primary_score: cost_ratio

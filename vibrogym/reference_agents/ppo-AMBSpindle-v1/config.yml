@@ -1,18 +1,16 @@
-vibrogym/InvertedL-v0:
-  policy: MlpLstmPolicy
+vibrogym/AMBSpindle-v1:
+  policy: MlpPolicy
   n_envs: 8
   n_timesteps: 300000
   normalize: true
   policy_kwargs:
     net_arch:
     - 64
-    lstm_hidden_size: 32
+    - 64
     log_std_init: -1.0
-  env_kwargs:
-    scenario: payload_change_10g
   n_steps: 256
-  batch_size: 512
-  n_epochs: 5
+  batch_size: 256
+  n_epochs: 10
   gamma: 0.99
   gae_lambda: 0.95
   learning_rate: lin_0.0003

@@ -1,4 +1,4 @@
-vibrogym/ViscoelasticBeam-v0:
+vibrogym/InvertedL-v1:
   policy: MlpPolicy
   n_envs: 4
   n_timesteps: 100000
@@ -11,8 +11,9 @@ vibrogym/ViscoelasticBeam-v0:
   buffer_size: 100000
   learning_starts: 2000
   batch_size: 256
+  tau: 0.01
   gamma: 0.99
   train_freq: 8
-  gradient_steps: 2
-  noise_type: normal
-  noise_std: 0.1
+  gradient_steps: 8
+  ent_coef: auto
+  target_entropy: -6.0

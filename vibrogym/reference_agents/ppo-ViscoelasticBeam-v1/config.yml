@@ -1,4 +1,4 @@
-vibrogym/ViscoelasticBeam-v0:
+vibrogym/ViscoelasticBeam-v1:
   policy: MlpPolicy
   n_envs: 8
   n_timesteps: 300000

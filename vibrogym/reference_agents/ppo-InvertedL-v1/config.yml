@@ -1,4 +1,4 @@
-vibrogym/InvertedL-v0:
+vibrogym/InvertedL-v1:
   policy: MlpPolicy
   n_envs: 8
   n_timesteps: 300000
