@@ -10,7 +10,7 @@ env:
   kwargs: {}
 episode_length_s: 0.5                # 1250 samples at 2.5 kHz
 primary_score: cost_ratio
-reference: hinf                      # the AMB has no LQG baseline: the model-based H-infinity
+reference: lqg_amb                   # the LQG on the linearised design model at the tachometer speed
 bounds: []                           # no bound for the nonlinear AMB yet: no normalised score
 budgets: [1.0e5, 1.0e6]
 prior:
