@@ -138,23 +138,28 @@ class VibroVecEnv(VecEnv):
 
 
 def make_native_vec_env(env_id: str, n_envs: int, env_kwargs: dict | None = None,
-                        autoreset_mode=AutoresetMode.SAME_STEP) -> gym.vector.VectorEnv:
-    """``gymnasium.make_vec(env_id, n_envs, "vector_entry_point", autoreset_mode=...)``."""
+                        autoreset_mode=AutoresetMode.SAME_STEP, scenario_sampler=None
+                        ) -> gym.vector.VectorEnv:
+    """``gymnasium.make_vec(env_id, n_envs, "vector_entry_point", autoreset_mode=...)``;
+    ``scenario_sampler`` (e.g. a task's training distribution): every copy's reset draws its
+    own scenario from it (:class:`~vibrogym.envs.adapters.CoreVectorEnv`)."""
     check_env_id(env_id)
     spec = gym.spec(env_id)
     if spec.vector_entry_point is None:
         raise ParameterError(f"env {env_id!r} has no native vector implementation")
+    extra = {} if scenario_sampler is None else {"scenario_sampler": scenario_sampler}
     return gym.make_vec(env_id, num_envs=int(n_envs), vectorization_mode="vector_entry_point",
-                        autoreset_mode=autoreset_mode, **dict(env_kwargs or {}))
+                        autoreset_mode=autoreset_mode, **extra, **dict(env_kwargs or {}))
 
 
 def make_sb3_vec_env(env_id: str, n_envs: int = 1, seed: int | None = None,
                      env_kwargs: dict | None = None, info_keys: Sequence[str] = (),
-                     monitor: bool = True) -> VecEnv:
+                     monitor: bool = True, scenario_sampler=None) -> VecEnv:
     """An SB3 ``VecEnv`` of ``n_envs`` copies of ``env_id`` (native vector env inside),
     wrapped in ``VecMonitor`` when ``monitor``; ``seed`` seeds copy ``i`` with ``seed + i``
-    at the first ``reset()``."""
-    venv: VecEnv = VibroVecEnv(make_native_vec_env(env_id, n_envs, env_kwargs), info_keys)
+    at the first ``reset()``; ``scenario_sampler``: see :func:`make_native_vec_env`."""
+    venv: VecEnv = VibroVecEnv(make_native_vec_env(env_id, n_envs, env_kwargs,
+                                                   scenario_sampler=scenario_sampler), info_keys)
     if seed is not None:
         venv.seed(int(seed))
     if monitor:

@@ -231,7 +231,8 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
           total_steps: int | None = None, resume: str | Path | None = None,
           progress: bool = True, checkpoint_freq: int | None = None,
           eval_settings: EvalSettings | None = None, metrics_fn: Callable | None = None,
-          verbose: int = 0, name: str | None = None, torch_threads: int | None = 1) -> TrainResult:
+          verbose: int = 0, name: str | None = None, torch_threads: int | None = 1,
+          task=None) -> TrainResult:
     """Train ``config.algo`` on ``config.env_id`` and save the agent in ``output_dir``.
 
     Parameters
@@ -256,12 +257,27 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
         not above SAC / TD3's ``learning_starts``. PPO budgets are rounded up to whole
         rollouts (SB3 collects nothing less).
     metrics_fn : ``f(episode, env) -> dict`` replacing :func:`default_metrics`.
+    task : None (every episode runs the env's default scenario) or a
+        :class:`~vibrogym.tasks.Task` on ``config.env_id``: the env gets the task's keyword
+        arguments and episode length (over the config's ``env_kwargs``) and every copy draws
+        each episode's scenario from the task's training distribution with its own generator
+        (:func:`vibrogym.tasks.training.make_training_vec_env`'s hook); the task is saved in
+        the agent's ``evaluation["task"]``.
     torch_threads : torch intra-op threads during training (restored afterwards; None: leave
         torch's default). The default 1 is much faster for these small networks: with the
         cores shared, torch's spinning worker threads made an LSTM update 50x slower here.
     """
     import torch
 
+    sampler = None
+    if task is not None:
+        from vibrogym.tasks.training import training_env_kwargs
+
+        if task.env_id != config.env_id:
+            raise ParameterError(f"task {task.name!r} runs {task.env_id!r}, not the config's "
+                                 f"env {config.env_id!r}")
+        config = config.replace(env_kwargs={**config.env_kwargs, **training_env_kwargs(task)})
+        sampler = task.training
     previous_threads = torch.get_num_threads()
     if torch_threads is not None:
         torch.set_num_threads(int(torch_threads))
@@ -269,7 +285,8 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
         return _train(config, output_dir, seed=seed, total_steps=total_steps, resume=resume,
                       progress=progress, checkpoint_freq=checkpoint_freq,
                       eval_settings=eval_settings, metrics_fn=metrics_fn, verbose=verbose,
-                      name=name)
+                      name=name, scenario_sampler=sampler,
+                      task_name=None if task is None else task.suite_name)
     finally:
         torch.set_num_threads(previous_threads)
 
@@ -315,7 +332,7 @@ def floor_frequency(freq: int, config: AgentConfig) -> int:
 
 
 def _train(config, output_dir, *, seed, total_steps, resume, progress, checkpoint_freq,
-           eval_settings, metrics_fn, verbose, name) -> TrainResult:
+           eval_settings, metrics_fn, verbose, name, scenario_sampler, task_name) -> TrainResult:
     t0 = time.perf_counter()
     out = Path(output_dir)
     logs = out / "logs"
@@ -328,7 +345,8 @@ def _train(config, output_dir, *, seed, total_steps, resume, progress, checkpoin
     if resume is not None and Path(resume).resolve() == out.resolve():
         raise ParameterError("resume from an agent directory needs a different --output directory")
     logs.mkdir(parents=True, exist_ok=True)
-    venv = make_sb3_vec_env(config.env_id, config.n_envs, seed=seed, env_kwargs=config.env_kwargs)
+    venv = make_sb3_vec_env(config.env_id, config.n_envs, seed=seed, env_kwargs=config.env_kwargs,
+                            scenario_sampler=scenario_sampler)
     cls = algo_class(config.algo)
     if resume is not None:
         model, env = _load_checkpoint(config, Path(resume), venv, logs / "tb")
@@ -372,7 +390,8 @@ def _train(config, output_dir, *, seed, total_steps, resume, progress, checkpoin
     vn = model.get_vec_normalize_env()
     agent = save_agent(out, model, config, vec_normalize=vn, seed=seed, metrics=metrics,
                        evaluation={"scenario": settings.scenario, "seed": settings.seed,
-                                   "env_kwargs": settings.env_kwargs},
+                                   "env_kwargs": settings.env_kwargs,
+                                   **({} if task_name is None else {"task": task_name})},
                        name=name)
     env.close()
     return TrainResult(agent, seed, int(model.num_timesteps), time.perf_counter() - t0,

@@ -293,7 +293,8 @@ def _load_builtin():
     global _LOADED
     if not _LOADED:
         _LOADED = True
-        from vibrogym.baselines import adaptive, amb, bounds, robust, structural  # noqa: F401
+        from vibrogym.baselines import (adaptive, amb, amb_bound, bounds, robust,  # noqa: F401
+                                        structural)
 
         _load_entry_points()
         for module in os.environ.get(PLUGINS_ENV, "").split(","):

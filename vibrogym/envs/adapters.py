@@ -134,7 +134,8 @@ class OracleAccess:
     upper-bound controllers of :mod:`vibrogym.baselines.bounds` (registered with
     ``kind="bound"``) read the truth through these named methods instead of reaching into
     the core. ``i`` selects the copy of a vector env (0 for the single env). The AMB env has
-    ``oracle_params`` and ``oracle_state`` only (the others raise ``AttributeError``).
+    ``oracle_params``, ``oracle_state`` and ``oracle_disturbances`` only (the others raise
+    ``AttributeError``; ``oracle_disturbances`` exists on the AMB only).
 
     * ``oracle_params(i)``: the true, current physical parameters (e.g. the payload).
     * ``oracle_model(i, **params)``: the simulation's own discrete model (all modes, physical
@@ -145,6 +146,8 @@ class OracleAccess:
     * ``oracle_noise(i)``: the true noise levels of the episode.
     * ``oracle_state_map(old, new)``: the state map the simulation applies at a parameter
       change (inverted-L payload changes).
+    * ``oracle_disturbances(i)``: the exogenous forces now (AMB: unbalance and its angle,
+      external bearing forces).
     """
 
     core: BatchedCore
@@ -166,6 +169,15 @@ class OracleAccess:
 
     def oracle_state_map(self, old: dict, new: dict) -> np.ndarray:
         return self.core.oracle_state_map(old, new)
+
+    def oracle_disturbances(self, i: int = 0) -> dict:
+        return self.core.oracle_disturbances(i)
+
+
+def scenario_generator(seed: int | None) -> np.random.Generator:
+    """The generator of a copy's scenario draws for env seed ``seed``:
+    ``SeedSequence([seed, 1])``, never the env's own noise stream (None: fresh entropy)."""
+    return np.random.default_rng(None if seed is None else np.random.SeedSequence([int(seed), 1]))
 
 
 def _check_render_mode(render_mode):
@@ -248,10 +260,20 @@ class CoreVectorEnv(_DesignAccess, OracleAccess, VectorEnv):
         ``reset(options={"reset_mask": mask})``).
     render_mode : None or ``"rgb_array"``; ``render()`` returns a tuple of frames.
 
+    scenario_sampler : None (default) or an object with ``sample(rng) -> dict`` (a task's
+        training distribution, :class:`~vibrogym.tasks.distribution.TrainingDistribution`):
+        every reset of a copy, explicit or autoreset, then runs a fresh draw
+        ``sampler.sample(g_i)`` from copy ``i``'s own generator ``g_i`` (seeded
+        :func:`scenario_generator` ``(s + i)`` by ``reset(seed=s)``, fresh entropy when never
+        seeded), with the ``options`` of an explicit ``reset()`` overriding drawn keys. Copy
+        ``i`` then reproduces the single env wrapped in
+        :class:`~vibrogym.tasks.training.SampledScenarios` and seeded ``s + i``; the copies'
+        last draws are in :attr:`scenarios`.
+
     Autoreset restarts a finished copy with the env's *default* scenario (the constructor's
-    ``scenario``), not with the ``options`` of the last ``reset()``, as Gymnasium's vector
-    envs do; to run a scenario across autoresets, pass it as ``scenario=`` when making the
-    env.
+    ``scenario``), or a new draw of ``scenario_sampler``, not with the ``options`` of the
+    last ``reset()``, as Gymnasium's vector envs do; to run a scenario across autoresets,
+    pass it as ``scenario=`` when making the env.
     **config : the env's keyword arguments (see the single env's docstring).
     """
 
@@ -260,7 +282,7 @@ class CoreVectorEnv(_DesignAccess, OracleAccess, VectorEnv):
                 "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, num_envs: int = 1, *, autoreset_mode=AutoresetMode.NEXT_STEP,
-                 render_mode: str | None = None, **config):
+                 render_mode: str | None = None, scenario_sampler=None, **config):
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ParameterError(f"num_envs = {num_envs!r} must be a positive integer")
         try:
@@ -279,6 +301,13 @@ class CoreVectorEnv(_DesignAccess, OracleAccess, VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._noise = NoiseStreams(self.num_envs, self.core.noise_dim)
         self._rngs: list = [None] * self.num_envs
+        if scenario_sampler is not None and not callable(getattr(scenario_sampler, "sample", None)):
+            raise ParameterError(f"scenario_sampler = {scenario_sampler!r} has no sample(rng) "
+                                 f"method (e.g. a task's training distribution)")
+        self.scenario_sampler = scenario_sampler
+        self._scenario_rngs: list = [None] * self.num_envs
+        #: The scenario of each copy's running episode (``scenario_sampler`` draws; else None).
+        self.scenarios: list = [None] * self.num_envs
         # step counters: copy i has taken `_t - _t0[i]` steps; `_t_trunc` is the first `_t`
         # at which some copy reaches the episode length (no per-copy work before it)
         self._t = 0
@@ -305,7 +334,16 @@ class CoreVectorEnv(_DesignAccess, OracleAccess, VectorEnv):
             if seeds is not None or self._rngs[i] is None:
                 self._rngs[i] = seeding.np_random(None if seeds is None else seeds[k])[0]
         rngs = [self._rngs[i] for i in idx]
-        self.core.reset_copies(idx, rngs, options)
+        if self.scenario_sampler is None:
+            self.core.reset_copies(idx, rngs, options)
+        else:  # one draw per copy from its own generator (a Python loop at resets only)
+            for k, i in enumerate(idx):
+                if seeds is not None or self._scenario_rngs[i] is None:
+                    self._scenario_rngs[i] = scenario_generator(
+                        None if seeds is None else seeds[k])
+                self.scenarios[i] = {**self.scenario_sampler.sample(self._scenario_rngs[i]),
+                                     **(options or {})}
+                self.core.reset_copies(idx[k:k + 1], [rngs[k]], self.scenarios[i])
         self._noise.assign(idx, rngs, self.core.noise_widths(idx))
         self._t0[idx] = self._t
         self._t_trunc = int(self._t0.min()) + self.core.episode_steps

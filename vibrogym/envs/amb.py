@@ -92,7 +92,8 @@ compiled per-copy step of :mod:`vibrogym.envs.fast`); copy ``i`` seeded with ``s
 reproduces the single env seeded with ``seed + i`` (to rounding).
 
 Privileged interface (bounds only, :class:`~vibrogym.envs.adapters.OracleAccess`):
-``oracle_params`` (the speed) and ``oracle_state``.
+``oracle_params`` (the speed), ``oracle_state`` and ``oracle_disturbances`` (the true
+unbalance, its angle and input map, the external force).
 
 ## Version History
 * v1: observations divided by the declared 2^-17 m (~7.6 um) per gap,
@@ -515,6 +516,25 @@ class AMBSpindleCore(BatchedCore):
     def oracle_state(self, i: int = 0) -> np.ndarray:
         """PRIVILEGED. Copy ``i``'s simulation state (16, :data:`~vibrogym.plants.amb.rotor.STATE_NAMES`)."""
         return np.array(self.sim.state[i], dtype=float)
+
+    def oracle_disturbances(self, i: int = 0) -> dict:
+        """PRIVILEGED. Copy ``i``'s exogenous forces now (what no rig controller knows):
+
+        * ``unbalance_kg_m``, ``unbalance_angle`` (rad): the unbalance and the angle
+          ``theta`` of its force ``U Omega^2 [cos theta, sin theta]`` (N, x and y) at the
+          start of the coming step; ``speed_rad_s``: ``Omega``;
+        * ``unbalance_input``: ``(16, 2)``, how that force (x, y) enters the state derivative
+          of :meth:`design_model` (``E_u``, at the unbalance's axial position);
+        * ``external_force``: ``(4,)`` the external bearing forces (N) held over the last
+          step (a force step shows one step late).
+        """
+        from vibrogym.plants.amb.rotor import state_matrices
+
+        sim = self.sim
+        Bq = state_matrices(self.params, 0.0)[2]  # (16, 6): generalised forces -> s'
+        return {"unbalance_kg_m": float(sim.unbalance[i]),
+                "unbalance_angle": float(sim.theta[i]), "speed_rad_s": float(sim.omega[i]),
+                "unbalance_input": Bq @ sim._Tu.T, "external_force": self.force[i].copy()}
 
     def design_noise(self) -> dict:
         """``disturbance_std`` (N per bearing axis: the process force, at least 0.01 N) and
