@@ -30,6 +30,7 @@ from vibrogym.agents.hyperparams import (
 )
 from vibrogym.envs import ENV_IDS
 from vibrogym.errors import ParameterError
+from vibrogym.tasks import load_task
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = "vibrogym/InvertedL-v1"
@@ -355,6 +356,35 @@ def test_cli_train_records_the_seed(sb3, tmp_path, capsys):
     bad = parser.parse_args(["train", "--algo", "ppo", "--env", "vibrogym/InvertedL"])
     with pytest.raises(ParameterError, match="did you mean"):
         cmd.run(bad)
+
+
+def test_cli_train_on_a_task_uses_its_env_and_training_distribution(sb3, tmp_path, capsys):
+    from vibrogym.commands import train as cmd
+
+    cfg = tmp_path / "ppo.yml"
+    block = tiny_config("ppo").to_dict()
+    block["env_kwargs"] = {**block["env_kwargs"], "obs_window": 3}
+    cfg.write_text(yaml.safe_dump({ENV: block}))
+    parser = argparse.ArgumentParser()
+    cmd.add_parser(parser.add_subparsers())
+    args = parser.parse_args(["train", "--algo", "ppo", "--task", "inverted_l_impulse",
+                              "--config", str(cfg), "--total-steps", "128", "--seed", "2",
+                              "--n-envs", "2", "--output", str(tmp_path / "a"),
+                              "--no-progress", "--checkpoint-freq", "0", "--eval-freq", "0"])
+    assert cmd.run(args) == 0
+    assert "task inverted_l_impulse-v1 (training distribution)" in capsys.readouterr().out
+    meta = json.loads((tmp_path / "a" / "agent.json").read_text())
+    task = load_task("inverted_l_impulse")
+    assert meta["evaluation"]["task"] == "inverted_l_impulse-v1"
+    # the task's kwargs and episode length win over the config's (SHORT: 0.5 s episodes)
+    assert meta["env_kwargs"]["episode_length_s"] == task.episode_length_s
+    assert meta["env_kwargs"]["obs_window"] == 3  # the agent's own observation setting stays
+    assert meta["evaluation"]["scenario"] == task.validation.scenarios[0].options
+    bad = parser.parse_args(["train", "--algo", "ppo", "--task", "beam_impulse", "--env", ENV])
+    with pytest.raises(ParameterError, match="differs from --task 'beam_impulse'"):
+        cmd.run(bad)
+    with pytest.raises(ParameterError, match="give --env ID or --task NAME"):
+        cmd.run(parser.parse_args(["train", "--algo", "ppo"]))
 
 
 @pytest.mark.slow  # rl-zoo3 alone takes ~6 s to import (optuna, huggingface_hub ...) here

@@ -293,8 +293,8 @@ def _load_builtin():
     global _LOADED
     if not _LOADED:
         _LOADED = True
-        from vibrogym.baselines import (adaptive, amb, amb_bound, bounds, robust,  # noqa: F401
-                                        structural)
+        from vibrogym.baselines import (adaptive, amb, amb_bound, amb_robust,  # noqa: F401
+                                        bounds, robust, structural)
 
         _load_entry_points()
         for module in os.environ.get(PLUGINS_ENV, "").split(","):

@@ -5,6 +5,12 @@ Example::
     vibrogym train --algo ppo --env vibrogym/InvertedL-v1 --total-steps 200000 --seed 1 \\
         --output agents/ppo-InvertedL-v1
 
+or on a benchmark task's training distribution (env id and kwargs from the task; each env copy
+draws every episode's scenario with its own generator; evaluation on the task's first
+validation scenario unless ``--eval-scenario``)::
+
+    vibrogym train --algo ppo --task inverted_l_payload --total-steps 200000 --seed 1
+
 Hyper-parameters come from ``vibrogym/configs/agents/<algo>.yml`` (or ``--config``); the flags
 override ``n_timesteps`` and ``n_envs``. The seed (drawn from the OS when not given) is
 printed and saved in the agent's ``agent.json``. Needs the ``rl`` extra (torch, SB3).
@@ -20,6 +26,7 @@ from pathlib import Path
 
 from vibrogym.agents.hyperparams import ALGOS, check_env_id, load_config, parse_number
 from vibrogym.commands._common import seed as seed_type
+from vibrogym.errors import ParameterError
 
 
 def _positive_int(name, low=1):
@@ -37,7 +44,12 @@ def add_parser(sub):
         description="Train a stable-baselines3 / sb3-contrib agent on a vibrogym env and save "
                     "it as an agent directory (model, normalisation, config, metrics).")
     p.add_argument("--algo", required=True, choices=ALGOS, help="the algorithm")
-    p.add_argument("--env", required=True, metavar="ID", help="env id, e.g. vibrogym/InvertedL-v1")
+    p.add_argument("--env", metavar="ID", default=None,
+                   help="env id, e.g. vibrogym/InvertedL-v1 (default: the --task's env)")
+    p.add_argument("--task", metavar="NAME", default=None,
+                   help="train on this benchmark task's training distribution (bundled name "
+                        "or .yaml path, see 'vibrogym list'): its env and kwargs, a fresh "
+                        "scenario per episode and copy")
     p.add_argument("--config", metavar="PATH", type=Path, default=None,
                    help="hyper-parameter YAML (default vibrogym/configs/agents/<algo>.yml)")
     p.add_argument("--total-steps", metavar="N", type=_positive_int("--total-steps"), default=None,
@@ -69,6 +81,17 @@ def add_parser(sub):
 
 
 def run(args) -> int:
+    task = None
+    if args.task is not None:
+        from vibrogym.tasks import load_task
+
+        task = load_task(args.task)
+        if args.env is not None and args.env != task.env_id:
+            raise ParameterError(f"--env {args.env!r} differs from --task {task.name!r}'s env "
+                                 f"{task.env_id!r}; leave --env out")
+        args.env = task.env_id
+    elif args.env is None:
+        raise ParameterError("give --env ID or --task NAME")
     check_env_id(args.env)
     config = load_config(args.algo, args.env, args.config)
     changes = {}
@@ -93,18 +116,26 @@ def run(args) -> int:
     steps = check_budget(config, total) if args.resume is None else total
     rounded = f" ({args.algo} runs {steps}: whole rollouts)" if steps != total else ""
     scenario = None if args.eval_scenario is None else {"name": args.eval_scenario}
-    with gym.make(args.env, **config.env_kwargs) as probe:  # a bad scenario fails now
+    probe_kwargs = dict(config.env_kwargs)
+    if task is not None:
+        from vibrogym.tasks import training_env_kwargs
+
+        probe_kwargs.update(training_env_kwargs(task))
+        if scenario is None:  # checkpoint selection looks at validation, never at test
+            scenario = dict(task.validation.scenarios[0].options)
+    with gym.make(args.env, **probe_kwargs) as probe:  # a bad scenario fails now
         probe.reset(seed=args.eval_seed, options=scenario)
     seed = args.seed if args.seed is not None else int(np.random.SeedSequence().entropy % (2**31 - 1))
     env_name = re.sub(r"[^A-Za-z0-9.-]+", "-", args.env.split("/")[-1])
     output = args.output or Path("runs") / f"{args.algo}-{env_name}-s{seed}"
-    print(f"vibrogym train: algo {args.algo}, env {args.env}, seed {seed}, "
+    on_task = "" if task is None else f", task {task.suite_name} (training distribution)"
+    print(f"vibrogym train: algo {args.algo}, env {args.env}{on_task}, seed {seed}, "
           f"{total} steps on {config.n_envs} copies{rounded}, config {config.source}, "
           f"output {output}", flush=True)
     freq = total // 5 if args.eval_freq is None else args.eval_freq
     settings = EvalSettings(scenario=scenario, seed=args.eval_seed, freq=freq)
     result = train(config, output, seed=seed, resume=args.resume, progress=args.progress,
-                   checkpoint_freq=args.checkpoint_freq, eval_settings=settings)
+                   checkpoint_freq=args.checkpoint_freq, eval_settings=settings, task=task)
     m = result.metrics
     summary = {"agent": str(result.agent.path), "seed": result.seed,
                "num_timesteps": result.num_timesteps, "wall_time_s": round(result.wall_time_s, 1),

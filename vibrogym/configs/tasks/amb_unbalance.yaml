@@ -11,7 +11,9 @@ env:
 episode_length_s: 0.5                # 1250 samples at 2.5 kHz
 primary_score: cost_ratio
 reference: lqg_amb                   # the LQG on the linearised design model at the tachometer speed
-bounds: []                           # no bound for the nonlinear AMB yet: no normalised score
+equal_prior: robust_unbalance        # best LQG / H-inf / PD + synchronous compensator over the prior
+bounds: [bound_amb_clairvoyant]      # LQG at the true speed + exact feed-forward of the true forces
+normalise_by: bound_amb_clairvoyant
 budgets: [1.0e5, 1.0e6]
 prior:
   design_model: {speed_rpm: 0.0}     # env.design_model(speed_rpm=...): the linearised plant
