@@ -23,10 +23,16 @@ LEGACY = ROOT / "tests" / "data" / "legacy_agents"  # the zips the agents were c
 ENV = "vibrogym/InvertedL-v1"
 
 
+def _legacy_zip(name: str):
+    """The legacy zip of reference agent ``name``: it keeps the v0 env id the agents were
+    trained on (``env_version`` 0 in their agent.json) when the ids moved to v1."""
+    return LEGACY / f"{name.rsplit('-v', 1)[0]}-v0.zip"
+
+
 def _legacy_model(agent):
     from vibrogym.agents.train import algo_class
 
-    return algo_class(agent.algo).load(LEGACY / f"{agent.path.name}.zip", device="cpu")
+    return algo_class(agent.algo).load(_legacy_zip(agent.path.name), device="cpu")
 
 
 def _returns(agent, legacy, **env_kwargs):
@@ -104,7 +110,7 @@ def _malicious_agent(tmp_path: Path, marker: Path) -> Path:
     meta = json.loads((REFERENCE / "ppo-InvertedL-v1" / "agent.json").read_text())
     meta.pop("policy_spec")
     (d / "agent.json").write_text(json.dumps({**meta, "format_version": 1}))
-    with zipfile.ZipFile(LEGACY / "ppo-InvertedL-v1.zip") as src, \
+    with zipfile.ZipFile(_legacy_zip("ppo-InvertedL-v1")) as src, \
             zipfile.ZipFile(d / "model.zip", "w") as dst:
         for item in src.infolist():
             data = src.read(item)
