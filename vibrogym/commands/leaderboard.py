@@ -52,8 +52,8 @@ def _task_board(args, output) -> int:
     tasks = [load_task(n) for n in (available_tasks() if args.task == "all" else [args.task])]
     with open_store(args.store, must_exist=True, readonly=True) as store:
         boards = [task_board.build_board(store, t) for t in tasks]
-    text = {"markdown": task_board.to_markdown, "csv": task_board.to_csv,
-            "html": task_board.to_html}[args.format](boards)
+        text = (task_board.to_html(boards, store) if args.format == "html" else
+                {"markdown": task_board.to_markdown, "csv": task_board.to_csv}[args.format](boards))
     if output is not None:
         output.write_text(text)
         print(f"wrote {output}")

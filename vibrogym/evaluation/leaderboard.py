@@ -15,9 +15,10 @@ Columns (mean +- sample standard deviation over seeds):
   the LQG baseline's on the same seed (lower is better, 1 = no better);
 * ``return``: the episode return; ``failed``: episodes that ended by a physical failure.
 
-Rendered as Markdown (for the README/docs), CSV, or a self-contained HTML page with plots
-(bar charts per metric, time responses and spectra open vs closed loop when the time series
-were saved with ``bench --save-series``).
+Rendered as Markdown (for the README/docs), CSV, or a self-contained HTML page
+(:mod:`vibrogym.evaluation.html_report`: summary, contents, rows ranked by cost / open loop
+with ties marked, log-scale charts, labelled responses open vs closed loop when the time
+series were saved with ``bench --save-series``, learning curves of agents).
 
 Rows are identified by their job's full identity, never by label alone: one table per
 suite, env, scenario and setting; a label naming two controllers is an error; the
@@ -27,9 +28,7 @@ and damaged rows are left out and listed under the tables.
 
 from __future__ import annotations
 
-import base64
 import csv
-import html
 import io
 import math
 import re
@@ -40,7 +39,9 @@ import numpy as np
 
 from vibrogym.errors import ParameterError
 from vibrogym.evaluation.store import DamagedRow, ResultRow, ResultStore
-from vibrogym.evaluation.suites import canonical_json, job_key
+from vibrogym.evaluation import html_report as H
+from vibrogym.evaluation import statistics as st
+from vibrogym.evaluation.suites import canonical_json, job_key, resolve_agent_path
 
 #: Reference baselines of the ratio columns, found by identity (baseline name without
 #: design options), never by label: an agent labelled ``lqg`` is not the LQG reference.
@@ -59,6 +60,7 @@ class Entry:
     seeds: list[int]
     values: dict[str, list[float]] = field(default_factory=dict)
     reference: str | None = None  # "open_loop" / "lqg" when it is that reference baseline
+    agent: str | None = None  # the agent directory of an agent row
 
     def mean_std(self, name: str):
         v = np.asarray(self.values.get(name, []), dtype=float)
@@ -88,6 +90,7 @@ class Table:
     setting: str = ""
     stale: str | None = None  # the suite version of a stale table
     show_setting: bool = False
+    env_kwargs: dict = field(default_factory=dict)  # of the rows (one setting: all the same)
 
     @property
     def title(self) -> str:
@@ -201,7 +204,8 @@ def _table(group: tuple, by_ctrl: dict[str, dict[int, ResultRow]], show_setting:
                                            REFERENCES.index(kinds[c]) if kinds[c] else 0, c))
     for ctrl in order:
         rows = by_ctrl[ctrl]
-        e = Entry(ctrl, sorted(rows), reference=kinds[ctrl])
+        e = Entry(ctrl, sorted(rows), reference=kinds[ctrl],
+                  agent=(next(iter(rows.values())).config.get("controller") or {}).get("agent"))
         keys[ctrl] = {s: r.key for s, r in rows.items()}
         with_series |= {r.key for r in rows.values() if r.has_series}
         for seed in e.seeds:
@@ -218,8 +222,9 @@ def _table(group: tuple, by_ctrl: dict[str, dict[int, ResultRow]], show_setting:
                 if base and m.get("lq_cost") is not None:
                     e.values.setdefault(f"cost/{ref}", []).append(m["lq_cost"] / base)
         entries.append(e)
+    any_row = next(iter(next(iter(by_ctrl.values())).values()))
     return Table(suite, env_id, scenario, entries, n_modes, keys, with_series, setting, stale,
-                 show_setting)
+                 show_setting, any_row.config.get("env_kwargs") or {})
 
 
 def _fmt(mean: float, std: float, digits: int = 3) -> str:
@@ -298,100 +303,120 @@ def to_csv(board: Board) -> str:
     return buf.getvalue()
 
 
-def _png(fig) -> str:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
+def ranking(table: Table, n_resamples: int = 1000) -> list[tuple[Entry, str, object, int | None, tuple]]:
+    """The table's rows for the page, best first: ``(entry, kind, aggregate, rank, tied_with)``.
+
+    Score: the LQ cost over the open loop's on the same seed (or the LQ cost where the
+    table has no open loop), IQM and 95 % bootstrap CI over seeds
+    (:mod:`vibrogym.evaluation.statistics`); ties are overlapping CIs. Bounds come first,
+    unranked; rows without a score last.
+    """
+    metric = "cost/open_loop" if any(e.values.get("cost/open_loop") for e in table.entries) \
+        else "lq_cost"
+    kinds = {e.controller: H.controller_kind(e.controller, e.agent is not None,
+                                             references=REFERENCES)
+             for e in table.entries}
+    aggs = {e.controller: st.aggregate(np.asarray(e.values[metric], dtype=float),
+                                       n_resamples=n_resamples)
+            for e in table.entries if e.values.get(metric)}
+    order = {n: (rk, tied) for n, rk, tied in
+             st.rank({n: a for n, a in aggs.items() if kinds[n] != "bound"})}
+    rows = [(e, kinds[e.controller], aggs.get(e.controller), *order.get(e.controller, (None, ())))
+            for e in table.entries]
+    return sorted(rows, key=lambda r: (r[1] != "bound", r[2] is None, r[3] or 0,
+                                       r[2].iqm if r[2] else 0.0, r[0].controller))
 
 
-def _bar_chart(table: Table, metric: str, label: str) -> str | None:
-    from vibrogym.envs.rendering import new_figure
-
-    names, means, stds = [], [], []
-    for e in table.entries:
-        mean, std = e.mean_std(metric)
-        if np.isfinite(mean):
-            names.append(e.controller)
-            means.append(mean)
-            stds.append(std)
-    if not names:
-        return None
-    fig = new_figure(520, 300)
-    ax = fig.add_axes([0.32, 0.18, 0.63, 0.72])
-    ax.barh(names, means, xerr=stds, color="tab:blue", alpha=0.8)
-    ax.set_xlabel(label)
-    ax.set_title(f"{table.scenario}: {label}", fontsize=10)
-    return _png(fig)
+def _anchor(t: Table) -> str:
+    return H.anchor(t.suite, t.env_id, t.scenario, t.setting)
 
 
-def _series_plots(store: ResultStore, table: Table) -> list[tuple[str, str]]:
-    """Time responses and spectra (open vs closed loop) of the first seed of each controller,
-    for the jobs whose time series were stored (none after ``bench --no-save-series``)."""
-    from vibrogym.envs.rendering import new_figure
+def _ratio(agg) -> str:
+    return "-" if agg is None else H.fmt_ci(agg.iqm, agg.low, agg.high)
 
-    images = []
-    for e in table.entries:
-        if e.reference == "open_loop":
+
+def _summary(board: Board, ranked: dict) -> str:
+    """One line per table: best controller, the LQG, the best agent (cost / open loop)."""
+    rows = []
+    for t in board.tables:
+        rk = ranked[id(t)]
+
+        def best(kinds):
+            return next((r for r in rk if r[1] in kinds and r[3] is not None
+                         and r[0].reference != "open_loop"), None)
+
+        lqg = next((r for r in rk if r[0].reference == "lqg"), None)
+        cells = [f"{r[0].controller}: {_ratio(r[2])}" if r else "-"
+                 for r in (best(("classical", "reference")), best(("agent",)))]
+        rows.append([(f"<a href='#{_anchor(t)}'>{H.esc(t.title)}</a>",), t.suite, cells[0],
+                     _ratio(lqg[2]) if lqg else "-", cells[1]])
+    cols = ["env / scenario", "suite", "best controller: cost/OL IQM [95% CI]",
+            "LQG: cost/OL", "best agent: cost/OL"]
+    return (H.table(cols, rows, css_class="summary", name_col=0) + "<p class='note'>cost/OL: LQ cost over the open "
+            "loop's on the same seed (lower is better, 1 = no better); IQM and 95 % bootstrap "
+            "CI over seeds.</p>")
+
+
+def _responses(store: ResultStore, table: Table, ranked) -> str:
+    """Open loop, LQG, best controller and best agent on their first common seed."""
+    picks = [r[0] for r in ranked if r[0].reference == "lqg"]
+    for kinds in (("classical",), ("agent",)):
+        picks += [r[0] for r in ranked if r[1] in kinds and r[3] is not None][:1]
+    for seed in sorted({s for e in picks for s in e.seeds}):
+        keys = {e.controller: table.keys[e.controller].get(seed) for e in picks}
+        keys = {c: k for c, k in keys.items() if k in table.with_series}
+        if not keys:
             continue
-        key = table.keys[e.controller][e.seeds[0]]
-        if key not in table.with_series:
-            continue
-        series = store.load_series(key)
-        if "open_loop_outputs" not in series:
-            continue
-        y, yo = series["outputs"], series["open_loop_outputs"]
-        fs = float(series["fs"])
-        t = np.arange(y.shape[0]) / fs
-        fig = new_figure(720, 320)
-        ax1 = fig.add_axes([0.08, 0.15, 0.4, 0.72])
-        ax1.plot(t, yo[:, 0], color="0.6", lw=0.8, label="open loop")
-        ax1.plot(t, y[:, 0], color="tab:red", lw=0.8, label=e.controller)
-        ax1.set_xlabel("time (s)")
-        ax1.set_title("output 1", fontsize=10)
-        ax1.legend(fontsize=8)
-        ax2 = fig.add_axes([0.57, 0.15, 0.4, 0.72])
-        f = np.fft.rfftfreq(y.shape[0], 1 / fs)
-        ax2.semilogy(f, np.abs(np.fft.rfft(yo[:, 0])) + 1e-30, color="0.6", lw=0.8)
-        ax2.semilogy(f, np.abs(np.fft.rfft(y[:, 0])) + 1e-30, color="tab:red", lw=0.8)
-        for fk in series.get("mode_freqs_hz", []):
-            ax2.axvline(fk, color="k", ls=":", lw=0.8)
-        ax2.set_xlabel("frequency (Hz)")
-        ax2.set_title("spectrum, modes dotted", fontsize=10)
-        images.append((e.controller, _png(fig)))
-    return images
+        series = {c: store.load_series(k) for c, k in keys.items()}
+        first = next(iter(series.values()))
+        curves = {"open loop": first["open_loop_outputs"]} if "open_loop_outputs" in first else {}
+        curves.update({c: s["outputs"] for c, s in series.items()})
+        labels = H.output_labels(table.env_id, table.env_kwargs, first["outputs"].shape[1])
+        uri = H.response_chart(curves, float(first["fs"]), labels, first.get("mode_freqs_hz", ()))
+        return f"<h3>Responses, seed {seed}</h3>" + H.img(uri, f"responses {table.title}")
+    return ""
+
+
+def _section(board: Board, t: Table, ranked, store) -> str:
+    cols = ["rank"] + columns(t)
+    body_rows = dict(zip((e.controller for e in t.entries), rows_of(t)))
+    rows = [["bound" if kind == "bound" else "-" if rank is None else
+             f"{rank}" + (f" (tie: {', '.join(map(str, tied))})" if tied else "")]
+            + body_rows[e.controller] for e, kind, _, rank, tied in ranked]
+    out = [H.table(cols, rows, [r[1] for r in ranked], "leaderboard")]
+    uri = H.score_chart([(e.controller, kind, a.iqm, a.low, a.high) for e, kind, a, _, _ in ranked
+                         if a is not None], "cost / open loop: IQM, 95 % CI over seeds")
+    if uri:
+        out.append(H.img(uri, "cost / open loop"))
+    for metric, label in (("settling_time_s", "settling time (s): mean ± s.d."),
+                          ("u_peak", "peak command (V or A): mean ± s.d.")):
+        items = [(e.controller, kind, *_mean_band(e, metric)) for e, kind, *_ in ranked]
+        uri = H.score_chart(items, label, None)
+        if uri:
+            out.append(H.img(uri, label))
+    if store is not None:
+        out.append(_responses(store, t, ranked))
+    agents = {e.controller: resolve_agent_path(e.agent) for e, *_ in ranked if e.agent}
+    out.append(H.learning_section(agents))
+    return "\n".join(out)
+
+
+def _mean_band(e: Entry, metric: str) -> tuple[float, float, float]:
+    mean, std = e.mean_std(metric)
+    return (mean, mean - std, mean + std) if math.isfinite(std) else (mean, math.nan, math.nan)
 
 
 def to_html(board: Board, store: ResultStore | None = None,
             title: str = "vibrogym leaderboard") -> str:
-    """A self-contained HTML page (plots embedded as PNG data URIs; every text escaped)."""
-    esc = html.escape
-    out = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{esc(title)}</title>",
-           "<style>body{font-family:sans-serif;margin:2em}table{border-collapse:collapse}"
-           "td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}"
-           "td:first-child{text-align:left}img{margin:4px}</style></head><body>",
-           f"<h1>{esc(title)}</h1>"]
+    """The self-contained page (:mod:`vibrogym.evaluation.html_report`): a summary of every
+    env and scenario, contents, then per table its ranked rows, a log-scale cost chart,
+    settling-time and peak-command charts, the responses (when the store holds time
+    series) and the agents' learning curves."""
+    ranked = {id(t): ranking(t) for t in board.tables}
+    sections = [(_anchor(t), f"Suite {t.suite}: {t.title}", _section(board, t, ranked[id(t)], store))
+                for t in board.tables]
+    intro = ["Rows: bounds first (never ranked), then by cost / open loop; 'tie: k' marks "
+             "rows whose 95 % CI overlaps rank k's."]
     if not board.tables:
-        out.append("<p>No finished jobs in the store.</p>")
-    for suite, tables in _by_suite(board):
-        out.append(f"<h2>Suite {esc(suite)}</h2>")
-        for t in tables:
-            anchor = esc(f"{t.suite}-{t.env_id}-{t.scenario}-{t.setting}", quote=True)
-            out.append(f"<h3 id='{anchor}'>{esc(t.title)}</h3>")
-            out.append("<table class='leaderboard'><tr>"
-                       + "".join(f"<th>{esc(c)}</th>" for c in columns(t)) + "</tr>")
-            for r in rows_of(t):
-                out.append("<tr>" + "".join(f"<td>{esc(c)}</td>" for c in r) + "</tr>")
-            out.append("</table><div>")
-            for metric, label in (("cost/open_loop", "cost / open loop"),
-                                  ("settling_time_s", "settling time (s)"),
-                                  ("u_peak", "peak command")):
-                img = _bar_chart(t, metric, label)
-                if img:
-                    out.append(f"<img alt='{esc(label)}' src='{img}'>")
-            if store is not None:
-                for ctrl, img in _series_plots(store, t):
-                    out.append(f"<img alt='response {esc(ctrl)}' src='{img}'>")
-            out.append("</div>")
-    out += [f"<p class='note'>{esc(n)}</p>" for n in board.notes()]
-    out.append("</body></html>")
-    return "\n".join(out)
+        intro.append("No finished jobs in the store.")
+    return H.page(title, intro, _summary(board, ranked), sections, board.notes())

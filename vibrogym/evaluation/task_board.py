@@ -28,6 +28,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vibrogym.evaluation import statistics as st
+from vibrogym.evaluation import html_report as H
+from vibrogym.evaluation.html_report import controller_kind
+from vibrogym.evaluation.suites import resolve_agent_path
 
 __all__ = ["Row", "TaskBoard", "build_board", "columns", "to_csv", "to_html", "to_markdown"]
 
@@ -48,6 +51,7 @@ class Row:
     rank: int | None = None
     tied_with: tuple = ()
     runs: dict = field(default_factory=dict)  # scenario -> list of scores
+    agents: dict = field(default_factory=dict)  # label -> agent directory (agent rows)
 
 
 @dataclass
@@ -57,19 +61,14 @@ class TaskBoard:
     task: object
     rows: list
     notes: list = field(default_factory=list)
+    keys: dict = field(default_factory=dict)  # label -> {(scenario, seed): job key}
+    with_series: set = field(default_factory=set)  # job keys with stored time series
+    env_kwargs: dict = field(default_factory=dict)  # of the stored jobs (for output labels)
 
 
 def _kind(task, name: str, is_agent: bool) -> str:
-    from vibrogym import baselines
-
-    if is_agent:
-        return "agent"
-    spec = baselines.describe().get(name)  # registry kind "bound" (branch i13b's marker)
-    if name in task.bounds or getattr(spec, "kind", "controller") == "bound":
-        return "bound"
-    if name in ("open_loop", task.reference, task.equal_prior):
-        return "reference"
-    return "classical"
+    return controller_kind(name, is_agent, task.bounds,
+                           ("open_loop", task.reference, task.equal_prior))
 
 
 def build_board(store, task, *, n_resamples: int = st.N_RESAMPLES, seed: int = 0) -> TaskBoard:
@@ -84,14 +83,18 @@ def build_board(store, task, *, n_resamples: int = st.N_RESAMPLES, seed: int = 0
     rows = store.rows(suite=task.suite_name, status="done", damaged=damaged)
     stale = store.stale_keys(task.suite_name)
     cost = defaultdict(dict)  # label -> {(scenario, seed): lq_cost}
-    agents = set()
+    agents = {}  # label -> agent directory
+    board = TaskBoard(task, [])
     for r in rows:
         if r.key in stale:
             continue
         cost[r.controller][(r.scenario, r.seed)] = float(r.metrics["lq_cost"])
+        board.keys.setdefault(r.controller, {})[(r.scenario, r.seed)] = r.key
+        board.env_kwargs = r.config.get("env_kwargs") or {}
+        if r.has_series:
+            board.with_series.add(r.key)
         if (r.config.get("controller") or {}).get("agent"):
-            agents.add(r.controller)
-    board = TaskBoard(task, [])
+            agents[r.controller] = r.config["controller"]["agent"]
     if stale:
         board.notes.append(f"{len(stale)} stale jobs (of an earlier task definition) left out")
     board.notes += [f"left out {d}" for d in damaged]
@@ -102,10 +105,12 @@ def build_board(store, task, *, n_resamples: int = st.N_RESAMPLES, seed: int = 0
     if task.normalise_by and not bound:
         board.notes.append(f"bound {task.normalise_by!r} has no runs: no normalised score")
     families = defaultdict(dict)  # family -> {(train_seed, scenario, seed): cost}
-    kinds = {}
+    kinds, family_agents = {}, defaultdict(dict)
     for label, runs in cost.items():
         family, tseed = split_label(label) if label in agents else (label, None)
         kinds[family] = _kind(task, family, label in agents)
+        if label in agents:
+            family_agents[family][label] = agents[label]
         for (sc, s), j in runs.items():
             families[family][(tseed, sc, s)] = j
     per_family = {}
@@ -124,7 +129,7 @@ def build_board(store, task, *, n_resamples: int = st.N_RESAMPLES, seed: int = 0
         if not score:
             continue
         row = Row(family, kinds[family], tuple(sorted({t for t, _, _ in runs}, key=str)),
-                  runs=dict(score))
+                  runs=dict(score), agents=family_agents.get(family, {}))
         row.score = st.aggregate(score, n_resamples=n_resamples, seed=seed)
         if norm:
             row.normalised = st.aggregate(norm, n_resamples=n_resamples, seed=seed)
@@ -231,49 +236,93 @@ def to_csv(boards: list[TaskBoard]) -> str:
     return buf.getvalue()
 
 
-def _chart(board: TaskBoard) -> str | None:
-    """Horizontal bars of the score IQM with the CI as error bars (PNG data URI)."""
-    from vibrogym.envs.rendering import new_figure
-    from vibrogym.evaluation.leaderboard import _png
-
-    rows = [r for r in board.rows if np.isfinite(r.score.iqm)]
-    if not rows:
-        return None
-    height = 80 + 22 * len(rows)  # px: 50 below the axes for the label, 30 above
-    fig = new_figure(560, height)
-    ax = fig.add_axes([0.3, 50 / height, 0.65, 1 - 80 / height])
-    y = np.arange(len(rows))[::-1]
-    iqm = np.array([r.score.iqm for r in rows])
-    lo = np.array([r.score.iqm - (r.score.low if np.isfinite(r.score.low) else r.score.iqm)
-                   for r in rows])
-    hi = np.array([(r.score.high if np.isfinite(r.score.high) else r.score.iqm) - r.score.iqm
-                   for r in rows])
-    colors = ["0.6" if r.kind == "bound" else "tab:blue" for r in rows]
-    ax.barh(y, iqm, xerr=[lo, hi], color=colors, alpha=0.85)
-    ax.set_yticks(y, [r.name for r in rows], fontsize=8)
-    ax.set_xlabel(f"{board.task.primary_score} (IQM, 95 % CI; grey: bounds)")
-    return _png(fig)
+def _best(board: TaskBoard, kinds) -> Row | None:
+    """The best-ranked row of ``kinds`` (not the open loop)."""
+    ranked = [r for r in board.rows if r.kind in kinds and r.rank is not None
+              and r.name != "open_loop"]
+    return min(ranked, key=lambda r: r.rank, default=None)
 
 
-def to_html(boards: list[TaskBoard], title: str = "vibrogym task leaderboard") -> str:
-    """A self-contained HTML page: per task its header, table and an IQM +- CI chart."""
-    esc = html.escape
-    out = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{esc(title)}</title>",
-           "<style>body{font-family:sans-serif;margin:2em}table{border-collapse:collapse}"
-           "td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}"
-           "td:nth-child(2){text-align:left}tr.bound{color:#666;font-style:italic}</style>"
-           "</head><body>", f"<h1>{esc(title)}</h1>"]
+def _summary_cell(board: TaskBoard, row: Row | None, with_name: bool = True) -> str:
+    if row is None:
+        return "-"
+    agg = row.normalised or row.score
+    value = H.fmt_ci(agg.iqm, agg.low, agg.high)
+    return f"{row.name}: {value}" if with_name else value
+
+
+def _summary(boards: list[TaskBoard]) -> str:
+    """One line per task: best controller, nominal LQG (the reference), best agent."""
+    rows = []
     for b in boards:
-        out.append(f"<h2 id='{esc(b.task.name)}'>{esc(b.task.name)} (v{b.task.version})</h2>")
-        out += [f"<p>{esc(line)}</p>" for line in _header(b)]
-        out.append("<table class='task-board'><tr>"
-                   + "".join(f"<th>{esc(c)}</th>" for c in columns(b)) + "</tr>")
-        for r in b.rows:
-            out.append(f"<tr class='{esc(r.kind)}'>"
-                       + "".join(f"<td>{esc(c)}</td>" for c in _cells(b, r)) + "</tr>")
-        out.append("</table>")
-        img = _chart(b)
-        if img:
-            out.append(f"<div><img alt='{esc(b.task.name)} scores' src='{img}'></div>")
-    out.append("</body></html>")
+        ref = next((r for r in b.rows if r.name == b.task.reference), None)
+        a = H.anchor("task", b.task.name)
+        rows.append([(f"<a href='#{a}'>{H.esc(b.task.name)}</a>",),
+                     "normalised" if b.task.normalise_by else b.task.primary_score,
+                     _summary_cell(b, _best(b, ("classical", "reference"))),
+                     _summary_cell(b, ref, with_name=False),
+                     _summary_cell(b, _best(b, ("agent",)))])
+    cols = ["task", "score shown", "best controller IQM [95% CI]",
+            "nominal LQG (reference) IQM [95% CI]", "best agent IQM [95% CI]"]
+    return (H.table(cols, rows, css_class="summary", name_col=0) + "<p class='note'>normalised: open loop = 0, the "
+            "task's bound = 1 (higher is better); tasks without a bound show their primary "
+            "score.</p>")
+
+
+def _responses(board: TaskBoard, store) -> str:
+    """Open loop, reference, best controller and best agent on the first stored test run."""
+    keys = board.keys
+    picks = [board.task.reference] + [r.name for r in (_best(board, ("classical",)),)
+                                      if r is not None]
+    agent = _best(board, ("agent",))
+    if agent is not None:
+        picks.append(sorted(agent.agents)[0])
+    for sc in board.task.test.scenarios:
+        for seed in board.task.test.seeds:
+            run = {lab: keys.get(lab, {}).get((sc.name, seed)) for lab in picks}
+            run = {lab: k for lab, k in run.items() if k in board.with_series}
+            if not run:
+                continue
+            series = {lab: store.load_series(k) for lab, k in run.items()}
+            first = next(iter(series.values()))
+            ol = keys.get("open_loop", {}).get((sc.name, seed))
+            y_open = (store.load_series(ol)["outputs"] if ol in board.with_series
+                      else first.get("open_loop_outputs"))
+            curves = {} if y_open is None else {"open loop": y_open}
+            curves.update({lab: s["outputs"] for lab, s in series.items()})
+            labels = H.output_labels(board.task.env_id, board.env_kwargs,
+                                     first["outputs"].shape[1])
+            uri = H.response_chart(curves, float(first["fs"]), labels,
+                                   first.get("mode_freqs_hz", ()))
+            return (f"<h3>Responses: scenario {H.esc(sc.name)}, seed {seed}</h3>"
+                    + H.img(uri, f"{board.task.name} responses"))
+    return ("<p class='missing'>no time series stored (bench with --save-series for "
+            "response plots)</p>")
+
+
+def _section(board: TaskBoard, store) -> str:
+    out = [f"<p>{H.esc(line)}</p>" for line in _header(board)]
+    out.append(H.table(columns(board), [_cells(board, r) for r in board.rows],
+                       [r.kind for r in board.rows], "task-board"))
+    uri = H.score_chart([(r.name, r.kind, r.score.iqm, r.score.low, r.score.high)
+                         for r in board.rows],
+                        f"{board.task.primary_score} IQM, 95 % CI",
+                        1.0 if board.task.primary_score == "cost_ratio" else None)
+    if uri:
+        out.append(H.img(uri, f"{board.task.name} scores"))
+    if store is not None:
+        out.append(_responses(board, store))
+    agents = {lab: resolve_agent_path(p) for r in board.rows for lab, p in r.agents.items()}
+    out.append(H.learning_section(agents))
     return "\n".join(out)
+
+
+def to_html(boards: list[TaskBoard], store=None, title: str = "vibrogym task leaderboard") -> str:
+    """The self-contained page (:mod:`vibrogym.evaluation.html_report`): a summary of every
+    task, contents, then per task its header, ranked table, log-scale score chart, the
+    responses (when ``store`` holds time series) and the agents' learning curves."""
+    sections = [(H.anchor("task", b.task.name), f"{b.task.name} (v{b.task.version})",
+                 _section(b, store)) for b in boards]
+    intro = ["Rows: bounds first (never ranked), then by rank; 'tie: k' marks rows whose 95 % "
+             "CI overlaps rank k's."]
+    return H.page(title, intro, _summary(boards), sections)

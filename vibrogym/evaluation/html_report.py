@@ -1,0 +1,334 @@
+"""The self-contained HTML page of the leaderboards, shared by the suite and task boards.
+
+One file, no external assets: inline CSS, plots as base64 PNG data URIs (matplotlib's Agg
+canvas). Every text from a store, a task or an agent directory is escaped
+(:func:`html.escape`); anchors are reduced to ``[A-Za-z0-9_.-]``. The page has a summary
+table at the top (each linking to its section), a table of contents, then one section per
+table. Plots:
+
+* :func:`score_chart`: IQM / mean with its interval per controller, on a log axis when
+  every value is positive (cost ratios span 0.01 to 1000); bounds are grey hollow
+  diamonds, references green squares, classical controllers blue dots, agents orange
+  triangles; the open loop's 1 is a dashed line;
+* :func:`response_chart`: time response and spectrum per scored output, open vs closed
+  loop, each titled with the output's name and unit (:func:`output_labels`, from what the
+  env publishes);
+* :func:`learning_curve`: the periodic evaluations that ``vibrogym train`` stores in an
+  agent directory (``logs/evaluations.json``, or ``evaluations.json`` beside the model in
+  the bundled reference agents); a labelled note where none is stored.
+"""
+
+from __future__ import annotations
+
+import base64
+import functools
+import html
+import io
+import json
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["KINDS", "anchor", "controller_kind", "learning_curve", "output_labels", "page",
+           "png", "response_chart", "score_chart", "table"]
+
+esc = html.escape
+
+#: Row kinds, their marker style on the charts (colour, marker, filled) and legend label.
+KINDS = {"bound": ("0.45", "D", False, "bound (not a competitor)"),
+         "reference": ("tab:green", "s", True, "reference"),
+         "classical": ("tab:blue", "o", True, "classical"),
+         "agent": ("tab:orange", "^", True, "agent")}
+
+CSS = """body{font-family:system-ui,sans-serif;margin:1.5em 2em;color:#222;max-width:1300px}
+h1{margin-bottom:.2em}h2{border-bottom:2px solid #ccc;padding-bottom:.2em;margin-top:2em}
+table{border-collapse:collapse;margin:.6em 0}
+td,th{border:1px solid #bbb;padding:3px 8px;text-align:right;vertical-align:top}
+th{background:#eef}td.name,th.name{text-align:left}
+tr.bound{color:#666;font-style:italic;background:#f4f4f4}tr.agent{background:#fff7ec}
+tr.reference{background:#f0faf0}table.summary td{text-align:left}.tie{color:#a60;font-weight:bold}
+nav ul{columns:2;font-size:.95em}.note{color:#555;font-size:.9em}
+.missing{color:#a00;font-style:italic}img{margin:4px;max-width:100%}
+.legend span{display:inline-block;padding:0 6px;margin-right:6px}"""
+
+
+def anchor(*parts) -> str:
+    """An HTML id from ``parts``: characters outside ``[A-Za-z0-9_.-]`` become ``-``."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "-", "-".join(map(str, parts))).strip("-") or "x"
+
+
+def controller_kind(name: str, is_agent: bool, bounds=(), references=()) -> str:
+    """``"agent"``, ``"bound"`` (listed in ``bounds`` or registered with ``kind="bound"``),
+    ``"reference"`` (in ``references``) or ``"classical"``."""
+    from vibrogym import baselines
+
+    if is_agent:
+        return "agent"
+    spec = baselines.describe().get(name)
+    if name in bounds or getattr(spec, "kind", "controller") == "bound":
+        return "bound"
+    return "reference" if name in references else "classical"
+
+
+def png(fig) -> str:
+    """A matplotlib figure as a ``data:image/png;base64,...`` URI."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def img(uri: str, alt: str) -> str:
+    return f"<img alt='{esc(alt, quote=True)}' src='{uri}'>"
+
+
+def table(cols, rows, classes=None, css_class: str = "board", name_col: int = 1) -> str:
+    """An HTML table; ``rows`` are lists of cell strings (escaped here) or ``(html,)``
+    tuples (trusted markup built by this module); ``classes`` one CSS class per row."""
+    def cell(tag, c, i):
+        body = c[0] if isinstance(c, tuple) else esc(str(c))
+        return f"<{tag}{' class=name' if i == name_col else ''}>{body}</{tag}>"
+
+    out = [f"<table class=\"{css_class}\"><tr>"
+           + "".join(cell("th", c, i) for i, c in enumerate(cols)) + "</tr>"]
+    for k, r in enumerate(rows):
+        cls = f" class='{esc(classes[k], quote=True)}'" if classes else ""
+        out.append(f"<tr{cls}>" + "".join(cell("td", c, i) for i, c in enumerate(r)) + "</tr>")
+    return "\n".join(out + ["</table>"])
+
+
+def page(title: str, intro: list[str], summary: str, sections: list[tuple[str, str, str]],
+         notes=()) -> str:
+    """The whole page: title, intro lines, the summary, a table of contents of
+    ``sections`` (``(anchor, title, body html)``), the sections and the notes."""
+    toc = "".join(f"<li><a href='#{a}'>{esc(t)}</a></li>" for a, t, _ in sections)
+    out = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{esc(title)}</title>",
+           f"<style>{CSS}</style></head><body>", f"<h1>{esc(title)}</h1>"]
+    out += [f"<p class='note'>{esc(line)}</p>" for line in intro]
+    out.append(f"<h2 id='summary'>Summary</h2>{summary}")
+    out.append(f"<nav><h2 id='contents'>Contents</h2><ul>{toc}</ul></nav>")
+    for a, t, body in sections:
+        out.append(f"<section><h2 id='{a}'>{esc(t)}</h2>{body}"
+                   f"<p class='note'><a href='#summary'>back to the summary</a></p></section>")
+    out += [f"<p class='note'>Note: {esc(n)}</p>" for n in notes]
+    out.append("</body></html>")
+    return "\n".join(out)
+
+
+def score_chart(items, xlabel: str, ref_line: float | None = 1.0) -> str | None:
+    """Dot-and-interval chart, best at the top.
+
+    ``items``: ``(name, kind, centre, low, high)`` (``low``/``high`` NaN: no interval),
+    in display order. Log x axis when every finite value is positive and they span more
+    than a factor of 10 (cost ratios: 0.01 to 1000), else linear.
+    """
+    from vibrogym.envs.rendering import new_figure
+
+    items = [i for i in items if np.isfinite(i[2])]
+    if not items:
+        return None
+    vals = np.array([v for i in items for v in i[2:] if np.isfinite(v)])
+    log = bool(np.all(vals > 0) and vals.max() > 10 * vals.min())
+    height = 110 + 22 * len(items)
+    fig = new_figure(640, height)
+    ax = fig.add_axes([0.3, 55 / height, 0.66, 1 - 105 / height])
+    seen = set()
+    for y, (name, kind, c, lo, hi) in zip(range(len(items))[::-1], items):
+        colour, marker, filled, label = KINDS.get(kind, KINDS["classical"])
+        err = None
+        if np.isfinite(lo) and np.isfinite(hi):
+            err = [[max(c - lo, 0.0)], [max(hi - c, 0.0)]]
+        ax.errorbar([c], [y], xerr=err, fmt=marker, color=colour, ms=7, capsize=3,
+                    mfc=colour if filled else "white", ls="none",
+                    label=None if kind in seen else label)
+        seen.add(kind)
+    if ref_line is not None and (not log or ref_line > 0):
+        ax.axvline(ref_line, color="k", ls="--", lw=0.8)
+    if log:
+        ax.set_xscale("log")
+    ax.set_yticks(range(len(items))[::-1], [i[0] for i in items], fontsize=8)
+    ax.set_ylim(-0.7, len(items) - 0.3)
+    ax.grid(True, axis="x", which="both", alpha=0.3)
+    ax.set_xlabel(xlabel + (" (log scale)" if log else ""), fontsize=9)
+    ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(0.0, 1.01), ncol=4,
+              frameon=False, borderaxespad=0.0)
+    return png(fig)
+
+
+_INFO_UNIT = r"``{key}``(?:\s+and\s+``\w+``)?\s+\((?P<unit>[^,)]+)"
+
+
+def _unit_of(doc: str, key: str) -> str | None:
+    """The unit an env's docstring gives an info key: "``key`` (V, ...)" or "``key`` and
+    ``other`` (m)" (the envs' "``info`` keys:" paragraphs)."""
+    m = re.search(_INFO_UNIT.format(key=re.escape(key)), doc or "")
+    return m.group("unit").strip() if m else None
+
+
+#: SI prefixes for the response axes: exponent -> symbol.
+_PREFIX = {-9: "n", -6: "µ", -3: "m", 0: ""}
+
+
+def _scaled(label: str, peak: float) -> tuple[str, float]:
+    """``("x left (µm)", 1e6)`` for ``"x left (m)"`` and a peak of 1e-5: a prefix for
+    the SI units m, V, A, N so the axis needs no "1e-5" offset."""
+    m = re.fullmatch(r"(?P<name>.*)\((?P<unit>m|V|A|N)\)", label)
+    if m is None or not np.isfinite(peak) or peak <= 0:
+        return label, 1.0
+    exp = int(min(max(math.floor(math.log10(peak) / 3) * 3, -9), 0))
+    return f"{m.group('name')}({_PREFIX[exp]}{m.group('unit')})", 10.0 ** -exp
+
+
+def _humanise(name: str) -> str:
+    """``sensor1`` -> ``sensor 1``, ``tip_deflection`` -> ``tip deflection``."""
+    return re.sub(r"(?<=[A-Za-z])(?=\d)", " ", str(name).replace("_", " ")).strip()
+
+
+@functools.lru_cache(maxsize=32)
+def _labels(env_id: str, kwargs_json: str) -> tuple[str, ...]:
+    import gymnasium as gym
+
+    import vibrogym  # noqa: F401  (registers the ids)
+
+    env = gym.make(env_id, **json.loads(kwargs_json))
+    try:
+        hints = env.unwrapped.core.evaluation_hints()
+        doc = type(env.unwrapped).__doc__ or ""
+    finally:
+        env.close()
+    names = hints.get("output_names") or []
+    keys = hints.get("output_key")
+    keys = [keys] * len(names) if isinstance(keys, str) else list(keys or [])
+    out = []
+    for k, name in enumerate(names):
+        unit = _unit_of(doc, keys[k]) if k < len(keys) else None
+        out.append(f"{_humanise(name)} ({unit})" if unit else _humanise(name))
+    return tuple(out)
+
+
+def output_labels(env_id: str, env_kwargs: dict | None, n: int) -> list[str]:
+    """Names and units of the ``n`` scored outputs, e.g. ``"sensor 1 (V)"``.
+
+    Names from the env core's ``evaluation_hints()["output_names"]``; units from the env's
+    documentation of the info keys the outputs are read from (``output_key``). Falls back
+    to ``"output k"`` where the env cannot be made or publishes less.
+    """
+    try:
+        labels = list(_labels(env_id, json.dumps(env_kwargs or {}, sort_keys=True)))
+    except Exception:  # noqa: BLE001 - a label is never worth failing the page over
+        labels = []
+    return labels[:n] + [f"output {k + 1}" for k in range(len(labels), n)]
+
+
+def response_chart(curves: dict[str, np.ndarray], fs: float, labels: list[str],
+                   mode_freqs=()) -> str:
+    """Time responses (left) and amplitude spectra (right), one row per output.
+
+    ``curves``: legend label -> ``(T, p)`` outputs; the first is drawn grey (the open loop).
+    """
+    from vibrogym.envs.rendering import new_figure
+
+    first = next(iter(curves.values()))
+    p = first.shape[1]
+    fig = new_figure(900, 60 + 190 * p)
+    colours = ["0.6", "tab:red", "tab:blue", "tab:orange", "tab:green", "tab:purple"]
+    axes = fig.subplots(p, 2, squeeze=False)
+    fig.subplots_adjust(left=0.1, right=0.98, top=1 - 30 / (60 + 190 * p),
+                        bottom=45 / (60 + 190 * p), hspace=0.55, wspace=0.22)
+    for k in range(p):
+        at, af = axes[k]
+        label, scale = _scaled(labels[k], max(float(np.max(np.abs(y[:, k]), initial=0.0))
+                                               for y in curves.values()))
+        for (name, y), colour in zip(curves.items(), colours):
+            t = np.arange(y.shape[0]) / fs
+            at.plot(t, scale * y[:, k], color=colour, lw=0.8, label=name)
+            f = np.fft.rfftfreq(y.shape[0], 1 / fs)
+            af.semilogy(f, scale * np.abs(np.fft.rfft(y[:, k])) / y.shape[0] + 1e-30,
+                        color=colour, lw=0.8)
+        for fk in mode_freqs:
+            af.axvline(fk, color="k", ls=":", lw=0.8)
+        at.set_title(label, fontsize=10)
+        at.set_ylabel(label, fontsize=8)
+        af.set_title(f"{label}: amplitude spectrum (modes dotted)", fontsize=10)
+        unit = re.search(r"\(([^()]*)\)$", label)
+        af.set_ylabel("|FFT| / N" + (f" ({unit.group(1)})" if unit else ""), fontsize=8)
+        if k == 0:
+            at.legend(fontsize=7)
+    axes[-1][0].set_xlabel("time (s)")
+    axes[-1][1].set_xlabel("frequency (Hz)")
+    return png(fig)
+
+
+def evaluation_history(agent_dir: str | Path) -> list[dict] | None:
+    """The periodic evaluations ``vibrogym train`` stored with an agent (JSON, never code):
+    ``logs/evaluations.json`` or ``evaluations.json``; None where neither exists or
+    parses as a list."""
+    for rel in ("logs/evaluations.json", "evaluations.json"):
+        path = Path(agent_dir) / rel
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, ValueError):
+            continue
+        if isinstance(data, list):
+            return data
+    return None
+
+
+def learning_curve(agents: dict[str, str], metric: str = "lq_cost") -> tuple[str | None, list]:
+    """Learning curves (``metric`` of the periodic training evaluations vs env steps) of
+    ``agents`` (label -> agent directory); ``(png or None, labels with no history)``."""
+    from vibrogym.envs.rendering import new_figure
+
+    curves, missing = {}, []
+    for label, path in sorted(agents.items()):
+        hist = evaluation_history(path) or []
+        pts = [(h["step"], h["metrics"][metric]) for h in hist
+               if isinstance(h, dict) and isinstance(h.get("metrics"), dict)
+               and isinstance(h["metrics"].get(metric), (int, float))
+               and isinstance(h.get("step"), (int, float))]
+        if pts:
+            curves[label] = np.array(pts, dtype=float)
+        else:
+            missing.append(label)
+    if not curves:
+        return None, missing
+    fig = new_figure(620, 300)
+    ax = fig.add_axes([0.12, 0.16, 0.84, 0.72])
+    for label, c in curves.items():
+        ax.plot(c[:, 0], c[:, 1], marker="o", ms=3, lw=1, label=label)
+    if all(np.all(c[:, 1] > 0) for c in curves.values()):
+        ax.set_yscale("log")
+    ax.set_xlabel("env steps")
+    ax.set_ylabel(f"{metric} (training evaluation)")
+    ax.set_title("learning curves: periodic evaluations stored by `vibrogym train`", fontsize=9)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    return png(fig), missing
+
+
+def learning_section(agents: dict[str, str]) -> str:
+    """The learning-curve block of a section: the chart and/or a "no learning curve
+    stored" note naming the agents without a history."""
+    if not agents:
+        return ""
+    uri, missing = learning_curve(agents)
+    out = ["<h3>Learning curves</h3>"]
+    if uri:
+        out.append(img(uri, "learning curves"))
+        out.append("<p class='note'>lq_cost of the periodic evaluation episodes during "
+                   "training (the env's default scenario, not this board's test split).</p>")
+    if missing:
+        out.append("<p class='missing'>no learning curve stored for: "
+                   + esc(", ".join(missing)) + " (the agent directory has no "
+                   "evaluations.json)</p>")
+    return "\n".join(out)
+
+
+def fmt_ci(centre: float, low: float, high: float) -> str:
+    """``"0.225 [0.15, 0.3]"``, ``"0.225"`` without an interval, ``"-"`` without a value."""
+    if centre is None or not math.isfinite(centre):
+        return "-"
+    if not (math.isfinite(low) and math.isfinite(high)):
+        return f"{centre:.4g}"
+    return f"{centre:.4g} [{low:.4g}, {high:.4g}]"
