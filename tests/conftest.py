@@ -1,4 +1,4 @@
-"""Test-session settings.
+"""Test-session settings and the headless-Chromium fixture.
 
 One BLAS/OpenMP thread per process: the suite's arrays are small, and on a 2-core machine
 OpenBLAS's default threading makes small products and identifications several times
@@ -7,6 +7,30 @@ slower when another process competes (measured: one PBSID identification 3 s ins
 """
 
 import os
+import shutil
+import subprocess
+
+import pytest
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
+@pytest.fixture()
+def chromium_dom(tmp_path):
+    """``render(path) -> DOM``: the page as headless Chromium parsed it (Debian's
+    ``chromium``; skipped where it is not installed; .ci/run installs it)."""
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        pytest.skip("Debian's chromium is not installed (.ci/run installs it)")
+
+    def render(page):
+        out = subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu",
+                              "--disable-background-networking", "--disable-component-update",
+                              "--no-first-run", f"--user-data-dir={tmp_path / 'profile'}",
+                              "--virtual-time-budget=3000",
+                              "--run-all-compositor-stages-before-draw", "--dump-dom",
+                              page.as_uri()], capture_output=True, text=True, timeout=60)
+        return out.stdout
+
+    return render

@@ -1,7 +1,6 @@
 """Benchmark runner, leaderboard and CLI on a small inverted-L suite (seconds)."""
 
 import json
-import shutil
 import subprocess
 import sys
 
@@ -56,23 +55,35 @@ def test_leaderboard_formats(store):
     csv_text = to_csv(tables)
     assert "cost/open_loop" in csv_text and csv_text.count("\n") > 10
     page = to_html(tables, store)
-    assert page.count("<img") >= 5 and "data:image/png;base64," in page
+    # cost, settling-time and peak-command charts plus one response figure
+    assert page.count("<img") == 4 and "data:image/png;base64," in page
+    assert "<h2 id='summary'>Summary</h2>" in page and "<h2 id='contents'>" in page
+    assert "src='http" not in page and "<link" not in page and "<script" not in page
 
 
-def test_html_renders_in_headless_chromium(store, tmp_path):
-    browser = shutil.which("chromium") or shutil.which("chromium-browser")
-    if browser is None:
-        pytest.skip("Debian's chromium is not installed (.ci/run installs it)")
+def test_html_rows_are_ranked_by_cost_ratio(store):
+    from vibrogym.evaluation.leaderboard import ranking
+
+    ranked = ranking(build_tables(store, suite="tiny").tables[0])
+    names = [e.controller for e, *_ in ranked]
+    ratios = [a.iqm for _, _, a, _, _ in ranked]
+    assert ratios == sorted(ratios) and names[-1] == "open_loop"  # open loop: ratio 1, last
+    assert [r for *_, r, _ in ranked] == [1, 2, 3]
+    lqg = next(r for r in ranked if r[0].controller == "lqg")
+    assert lqg[2].iqm == pytest.approx(np.mean(lqg[0].values["cost/open_loop"]))  # 2 seeds
+
+
+def test_html_renders_in_headless_chromium(store, tmp_path, chromium_dom):
     page = tmp_path / "board.html"
     page.write_text(to_html(build_tables(store, suite="tiny"), store))
-    out = subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu",
-                          "--disable-background-networking", "--disable-component-update",
-                          "--no-first-run", f"--user-data-dir={tmp_path / 'profile'}",
-                          "--virtual-time-budget=3000",
-                          "--run-all-compositor-stages-before-draw", "--dump-dom", page.as_uri()],
-                         capture_output=True, text=True, timeout=60)
-    assert "<table class=\"leaderboard\">" in out.stdout
-    assert out.stdout.count("data:image/png;base64,") >= 5
+    dom = chromium_dom(page)
+    assert "<table class=\"leaderboard\">" in dom
+    assert dom.count("data:image/png;base64,") == 4
+    # the summary lists every table, linking to its section
+    summary = dom.split("id=\"summary\"")[1].split("id=\"contents\"")[0]
+    for t in build_tables(store, suite="tiny").tables:
+        assert t.title in summary
+        assert f"href=\"#{t.suite}-" in summary
 
 
 def test_cli_bench_resume_and_leaderboard(tmp_path, capsys):

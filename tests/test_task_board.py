@@ -1,6 +1,7 @@
 """Task leaderboard on a synthetic store with known answers, and `bench --task` end to end."""
 
 import csv
+import html
 import io
 
 import pytest
@@ -86,6 +87,52 @@ def test_markdown_csv_and_html_carry_the_statistics(board):
     assert float(ppo["p_improvement"]) == pytest.approx(0.5)
     page = TB.to_html([board])
     assert "<tr class='bound'>" in page and "0.225 [" in page and "data:image/png" in page
+    # the agents' directories (/agents/ppo.s1 ...) do not exist: said so, nothing drawn
+    assert "no learning curve stored for: ppo.s1, ppo.s2" in page
+    summary = page.split("id='summary'")[1].split("id='contents'")[0]
+    # best controller: lqg (rank 1, normalised (10 - 2.02) / 9); best agent: ppo
+    assert "href='#task-inverted_l_payload'" in summary and "ppo: " in summary
+    assert "lqg: 0.88" in summary
+
+
+def _all_task_boards(label="pole_placement"):
+    """Every bundled task on a synthetic store: open loop, the bound, the reference, one
+    classical row (``label``) and a one-seed agent family."""
+    from vibrogym.tasks import available_tasks
+
+    store, boards = ResultStore(":memory:"), []
+    for name in available_tasks():
+        task = load_task(name)
+        _record(store, task, "open_loop", lambda sc, s: 10.0)
+        if task.normalise_by:
+            _record(store, task, task.normalise_by, lambda sc, s: 1.0)
+        _record(store, task, task.reference, lambda sc, s: 2.0 + 0.001 * s)
+        _record(store, task, label, lambda sc, s: 5.0)
+        _record(store, task, "ppo.s1", lambda sc, s: 3.0, agent=True)
+        boards.append(TB.build_board(store, task, n_resamples=200))
+    return boards
+
+
+def test_html_page_renders_in_chromium_and_summarises_every_task(tmp_path, chromium_dom):
+    boards = _all_task_boards()
+    page = tmp_path / "tasks.html"
+    page.write_text(TB.to_html(boards))
+    dom = chromium_dom(page)
+    summary = dom.split("id=\"summary\"")[1].split("id=\"contents\"")[0]
+    contents = dom.split("id=\"contents\"")[1].split("</nav>")[0]
+    assert len(boards) == 4
+    for b in boards:
+        name = b.task.name
+        assert f"<a href=\"#task-{name}\">{name}</a>" in summary  # linked summary row
+        assert f"href=\"#task-{name}\"" in contents and f"id=\"task-{name}\"" in dom
+    assert dom.count("<table class=\"task-board\">") == 4
+    assert dom.count("data:image/png;base64,") == 4  # one score chart per task
+
+
+def test_html_escapes_labels_from_the_store():
+    evil = "<img src=x onerror=alert(1)>"
+    page = TB.to_html(_all_task_boards(label=evil)[:1])
+    assert evil not in page and html.escape(evil) in page
 
 
 def test_agent_labels_round_trip():

@@ -31,7 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["KINDS", "anchor", "controller_kind", "learning_curve", "output_labels", "page",
+__all__ = ["KINDS", "anchor", "controller_kind", "evaluation_history", "fmt_ci", "img",
+           "learning_curve", "learning_section", "log_axis", "output_labels", "page",
            "png", "response_chart", "score_chart", "table"]
 
 esc = html.escape
@@ -116,6 +117,13 @@ def page(title: str, intro: list[str], summary: str, sections: list[tuple[str, s
     return "\n".join(out)
 
 
+def log_axis(values) -> bool:
+    """True if the finite ``values`` are all positive and span more than a factor of 10."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return bool(v.size and np.all(v > 0) and v.max() > 10 * v.min())
+
+
 def score_chart(items, xlabel: str, ref_line: float | None = 1.0) -> str | None:
     """Dot-and-interval chart, best at the top.
 
@@ -128,8 +136,7 @@ def score_chart(items, xlabel: str, ref_line: float | None = 1.0) -> str | None:
     items = [i for i in items if np.isfinite(i[2])]
     if not items:
         return None
-    vals = np.array([v for i in items for v in i[2:] if np.isfinite(v)])
-    log = bool(np.all(vals > 0) and vals.max() > 10 * vals.min())
+    log = log_axis([v for i in items for v in i[2:]])
     height = 110 + 22 * len(items)
     fig = new_figure(640, height)
     ax = fig.add_axes([0.3, 55 / height, 0.66, 1 - 105 / height])
