@@ -49,7 +49,7 @@ table{border-collapse:collapse;margin:.6em 0}
 td,th{border:1px solid #bbb;padding:3px 8px;text-align:right;vertical-align:top}
 th{background:#eef}td.name,th.name{text-align:left}
 tr.bound{color:#666;font-style:italic;background:#f4f4f4}tr.agent{background:#fff7ec}
-tr.reference{background:#f0faf0}table.summary td{text-align:left}.tie{color:#a60;font-weight:bold}
+tr.reference{background:#f0faf0}table.summary td,table.summary th{text-align:left}.tie{color:#a60;font-weight:bold}
 nav ul{columns:2;font-size:.95em}.note{color:#555;font-size:.9em}
 .missing{color:#a00;font-style:italic}img{margin:4px;max-width:100%}
 .legend span{display:inline-block;padding:0 6px;margin-right:6px}"""

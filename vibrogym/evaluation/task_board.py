@@ -257,8 +257,11 @@ def _summary(boards: list[TaskBoard]) -> str:
     for b in boards:
         ref = next((r for r in b.rows if r.name == b.task.reference), None)
         a = H.anchor("task", b.task.name)
-        rows.append([(f"<a href='#{a}'>{H.esc(b.task.name)}</a>",),
-                     "normalised" if b.task.normalise_by else b.task.primary_score,
+        link = (f"<a href='#{a}'>{H.esc(b.task.name)}</a>",)
+        if not b.rows:
+            rows.append([link, "-", "no runs in this store", "-", "-"])
+            continue
+        rows.append([link, "normalised" if b.task.normalise_by else b.task.primary_score,
                      _summary_cell(b, _best(b, ("classical", "reference"))),
                      _summary_cell(b, ref, with_name=False),
                      _summary_cell(b, _best(b, ("agent",)))])
@@ -302,6 +305,9 @@ def _responses(board: TaskBoard, store) -> str:
 
 def _section(board: TaskBoard, store) -> str:
     out = [f"<p>{H.esc(line)}</p>" for line in _header(board)]
+    if not board.rows:
+        return "\n".join(out + [f"<p class='missing'>no finished runs of this task in the "
+                                 f"store (`vibrogym bench --task {H.esc(board.task.name)}`)</p>"])
     out.append(H.table(columns(board), [_cells(board, r) for r in board.rows],
                        [r.kind for r in board.rows], "task-board"))
     uri = H.score_chart([(r.name, r.kind, r.score.iqm, r.score.low, r.score.high)
