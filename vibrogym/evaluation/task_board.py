@@ -19,16 +19,13 @@ CIs) marked. Bounds (listed in the task's ``bounds``, or registered with
 from __future__ import annotations
 
 import csv
-import html
 import io
 import math
 from collections import defaultdict
 from dataclasses import dataclass, field
 
-import numpy as np
-
-from vibrogym.evaluation import statistics as st
 from vibrogym.evaluation import html_report as H
+from vibrogym.evaluation import statistics as st
 from vibrogym.evaluation.html_report import controller_kind
 from vibrogym.evaluation.suites import resolve_agent_path
 
