@@ -22,12 +22,6 @@ def test_output_labels_fall_back_to_numbers():
     assert H.output_labels("vibrogym/InvertedL-v1", {}, 3)[2] == "output 3"
 
 
-def test_unit_of_reads_single_keys_and_pairs():
-    doc = "``a`` (V, applied), ``b``\nand ``c`` (m), ``d`` (microstrain, noise-free)"
-    assert [H._unit_of(doc, k) for k in "abcd"] == ["V", "m", "m", "microstrain"]
-    assert H._unit_of(doc, "e") is None
-
-
 def test_axis_prefix_removes_the_offset():
     assert H._scaled("x left (m)", 1.2e-5) == ("x left (µm)", 1e6)
     assert H._scaled("sensor 1 (V)", 25.0) == ("sensor 1 (V)", 1.0)

@@ -548,6 +548,7 @@ class AMBSpindleCore(BatchedCore):
         return {"output_key": "gap_true", "command_key": "current_command",
                 "command_limit": self.action_scale.copy(),
                 "output_names": ["x_left", "x_right", "y_left", "y_right"],
+                "output_units": ["m", "m", "m", "m"],
                 "command_names": ["i_x_left", "i_x_right", "i_y_left", "i_y_right"],
                 "excitation_end_s": float(ev.max() * self.dt) if ev.size else 0.0,
                 "mode_freqs_hz": np.array([self.params.bending_frequency_hz]),

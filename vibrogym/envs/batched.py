@@ -340,7 +340,7 @@ class BatchedCore(abc.ABC):
         """What the evaluation needs to score copy 0's episode (not shown to controllers):
         ``output_key`` / ``command_key`` (info keys of the noise-free outputs and the applied
         physical commands), ``command_limit`` ((m,) physical), ``output_names``,
-        ``command_names``, ``excitation_end_s`` (s) and ``mode_freqs_hz`` (the true natural
+        ``output_units`` (the outputs' physical units, e.g. ``"V"``), ``command_names``, ``excitation_end_s`` (s) and ``mode_freqs_hz`` (the true natural
         frequencies at the end of the episode, or None for a non-modal plant)."""
         return {}
 

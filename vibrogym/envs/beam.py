@@ -345,7 +345,8 @@ class ViscoelasticBeamCore(StackedLinearCore):
         ends = [self.excitation.end_time(0)]
         return {"output_key": ["strain_true", "deflection_tip"], "command_key": "voltage",
                 "command_limit": self.action_scale.copy(),
-                "output_names": ["strain", "tip_deflection"], "command_names": ["voltage"],
+                "output_names": ["strain", "tip_deflection"],
+                "output_units": ["microstrain", "m"], "command_names": ["voltage"],
                 "excitation_end_s": float(max(ends)),
                 "mode_freqs_hz": _mode_freqs_hz()}
 

@@ -468,7 +468,7 @@ class InvertedLCore(StackedLinearCore):
         omega = self.bank.models[self.model_id[0]][4].omega[:2]
         return {"output_key": "sensor_true", "command_key": "voltage",
                 "command_limit": self.action_scale.copy(),
-                "output_names": ["sensor1", "sensor2"], "command_names": ["actuator1", "actuator2"],
+                "output_names": ["sensor1", "sensor2"], "output_units": ["V", "V"], "command_names": ["actuator1", "actuator2"],
                 "excitation_end_s": float(max(ends)), "mode_freqs_hz": omega / (2 * np.pi)}
 
     def design_noise(self) -> dict:

@@ -163,16 +163,6 @@ def score_chart(items, xlabel: str, ref_line: float | None = 1.0) -> str | None:
     return png(fig)
 
 
-_INFO_UNIT = r"``{key}``(?:\s+and\s+``\w+``)?\s+\((?P<unit>[^,)]+)"
-
-
-def _unit_of(doc: str, key: str) -> str | None:
-    """The unit an env's docstring gives an info key: "``key`` (V, ...)" or "``key`` and
-    ``other`` (m)" (the envs' "``info`` keys:" paragraphs)."""
-    m = re.search(_INFO_UNIT.format(key=re.escape(key)), doc or "")
-    return m.group("unit").strip() if m else None
-
-
 #: SI prefixes for the response axes: exponent -> symbol.
 _PREFIX = {-9: "n", -6: "µ", -3: "m", 0: ""}
 
@@ -201,25 +191,20 @@ def _labels(env_id: str, kwargs_json: str) -> tuple[str, ...]:
     env = gym.make(env_id, **json.loads(kwargs_json))
     try:
         hints = env.unwrapped.core.evaluation_hints()
-        doc = type(env.unwrapped).__doc__ or ""
     finally:
         env.close()
     names = hints.get("output_names") or []
-    keys = hints.get("output_key")
-    keys = [keys] * len(names) if isinstance(keys, str) else list(keys or [])
-    out = []
-    for k, name in enumerate(names):
-        unit = _unit_of(doc, keys[k]) if k < len(keys) else None
-        out.append(f"{_humanise(name)} ({unit})" if unit else _humanise(name))
-    return tuple(out)
+    units = list(hints.get("output_units") or [])
+    return tuple(f"{_humanise(name)} ({units[k]})" if k < len(units) else _humanise(name)
+                 for k, name in enumerate(names))
 
 
 def output_labels(env_id: str, env_kwargs: dict | None, n: int) -> list[str]:
     """Names and units of the ``n`` scored outputs, e.g. ``"sensor 1 (V)"``.
 
-    Names from the env core's ``evaluation_hints()["output_names"]``; units from the env's
-    documentation of the info keys the outputs are read from (``output_key``). Falls back
-    to ``"output k"`` where the env cannot be made or publishes less.
+    Names and units from the env core's ``evaluation_hints()`` (``output_names``,
+    ``output_units``). Falls back to ``"output k"`` where the env cannot be made or
+    publishes less.
     """
     try:
         labels = list(_labels(env_id, json.dumps(env_kwargs or {}, sort_keys=True)))
