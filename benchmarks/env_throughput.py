@@ -50,6 +50,8 @@ import subprocess
 import sys
 import time
 
+from vibrogym.envs import catalog
+
 SIZES = (1, 64, 1024, 8192)
 BLOCK = 256  # steps of one noise block
 NOISE_FREE_N = 1024
@@ -57,11 +59,9 @@ NOISE_FREE_N = 1024
 #: zero actions (the AMB levitates under its internal controller): the label suffix.
 STEADY = {"vibrogym/AMBSpindle-v1": " (zero action, no touchdown)"}
 #: Keyword arguments that switch an env's measurement noise off (noise-free rows).
-NOISE_OFF = {"vibrogym/InvertedL-v1": {"sensor_noise_v": 0.0},
-             "vibrogym/ViscoelasticBeam-v1": {"sensor_noise": 0.0},
-             "vibrogym/AMBSpindle-v1": {"sensor_noise_m": 0.0}}
+NOISE_OFF = {e.id: {e.sensor_noise_kwarg: 0.0} for e in catalog.ENVS}
 #: The linear envs: also timed in float32 and on the torch backend (CPU) at N = 1024.
-LINEAR = ("vibrogym/InvertedL-v1", "vibrogym/ViscoelasticBeam-v1")
+LINEAR = catalog.env_ids(linear=True)
 #: Row variants at N = 1024 -> the env keyword arguments that make them.
 VARIANTS = {None: lambda env_id: {}, "noise-free": lambda env_id: NOISE_OFF[env_id],
             "float32": lambda env_id: {"dtype": "float32"},

@@ -9,7 +9,7 @@ from vibrogym.evaluation import suites as S
 
 AVAILABLE = {"vibrogym/InvertedL-v1": ["open_loop", "lqg", "pole_placement"],
              "vibrogym/ViscoelasticBeam-v1": ["open_loop", "lqg"],
-             "vibrogym/AMBSpindle-v1": ["open_loop", "decentralized"]}
+             "vibrogym/AMBSpindle-v1": ["open_loop", "pid"]}
 
 
 def parse(text, name="t", **kw):
@@ -103,8 +103,8 @@ def test_yaml_reads_exponent_numbers_as_floats():
      "jobs[0].episode_length_s: -1 is not in the allowed range [1e-06, 100000] s"),
     (("episode_length_s: 2.56", "episode_length_s: long"),
      "jobs[0].episode_length_s: 'long' is not a number"),
-    (("env: vibrogym/InvertedL-v1", "env: vibrogym/InvertedL-v1"),
-     "jobs[0].env: 'vibrogym/InvertedL-v1' is not one of"),
+    (("env: vibrogym/InvertedL-v1", "env: vibrogym/InvertedL-v9"),
+     "jobs[0].env: 'vibrogym/InvertedL-v9' is not one of"),
     (("env: vibrogym/InvertedL-v1", "env: InvertedL"), "jobs[0].env: 'InvertedL' is not an env id"),
     (("seeds: [0, 1]", "seed: [0, 1]"), "jobs[0]: unknown key 'seed' (did you mean 'seeds'?)"),
     (("controllers: [open_loop, lqg]", "controllers: []"),
@@ -168,4 +168,4 @@ jobs:
     assert all(j.seed == 3 and j.episode_length_s == 1.0 for j in inv)
     amb = [j for j in jobs if j.env_id == "vibrogym/AMBSpindle-v1"]
     assert {j.seed for j in amb} == {7, 8} and {j.episode_length_s for j in amb} == {0.25}
-    assert len(amb) == 2 * 4  # decentralized, open_loop, lqg_r, agent
+    assert len(amb) == 2 * 4  # pid, open_loop, lqg_r, agent

@@ -12,8 +12,9 @@ from __future__ import annotations
 from vibrogym.baselines.alqg import ALQGController
 from vibrogym.baselines.lvq_switching import LVQSwitchingController
 from vibrogym.baselines.registry import register
+from vibrogym.envs import catalog
 
-INVERTED_L = ("vibrogym/InvertedL-v1",)
+INVERTED_L = catalog.env_ids("kumar")
 
 
 @register("lvq_switching", "LVQ classification switching of LQG gains (Kumar et al. sec. 4), "

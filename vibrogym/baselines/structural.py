@@ -16,9 +16,10 @@ from vibrogym.baselines.base import BaseController
 from vibrogym.baselines.lqg import LQGController
 from vibrogym.baselines.pole_placement import PolePlacementController
 from vibrogym.baselines.registry import DESIGN_MODEL, register, windowed
+from vibrogym.envs import catalog
 from vibrogym.errors import ParameterError, check_range
 
-STRUCTURES = ("vibrogym/InvertedL-v1", "vibrogym/ViscoelasticBeam-v1")
+STRUCTURES = catalog.env_ids("structure")
 
 
 class OpenLoop(BaseController):
@@ -94,7 +95,7 @@ def _lqg(env, *, disturbance_std=None, sensor_std=None, control_weight_scale: fl
 # loop); the thesis uses LQG there.
 @register("pole_placement", "observer-based state feedback, multi-input pole placement "
                             "(thesis 5.1) with G0 optimised for the reward's LQ cost",
-          env_ids=("vibrogym/InvertedL-v1",), forwards=(DESIGN_MODEL,))
+          env_ids=catalog.env_ids("kumar"), forwards=(DESIGN_MODEL,))
 def _pole_placement(env, *, damping: float = 0.05, observer_speedup: float = 1.0,
                     observer_damping: float = 0.3, method: str = "optimal", **model_options):
     """Poles: the design model's natural frequencies with damping ratio ``damping``;

@@ -25,16 +25,11 @@ import re
 import gymnasium as gym
 from gymnasium.envs.registration import load_env_creator
 
+from vibrogym.envs.catalog import ENVS
 from vibrogym.errors import ParameterError, check_choice
 
-ENV_IDS = {
-    "vibrogym/InvertedL-v1": ("vibrogym.envs.inverted_l:InvertedLEnv",
-                              "vibrogym.envs.inverted_l:InvertedLVectorEnv"),
-    "vibrogym/ViscoelasticBeam-v1": ("vibrogym.envs.beam:ViscoelasticBeamEnv",
-                                     "vibrogym.envs.beam:ViscoelasticBeamVectorEnv"),
-    "vibrogym/AMBSpindle-v1": ("vibrogym.envs.amb:AMBSpindleEnv",
-                               "vibrogym.envs.amb:AMBSpindleVectorEnv"),
-}
+#: ``{id: (entry point, vector entry point)}``, derived from :data:`vibrogym.envs.catalog.ENVS`.
+ENV_IDS = {e.id: (e.entry_point, e.vector_entry_point) for e in ENVS}
 
 #: Values of the ``backend`` keyword of ``gym.make_vec(..., vectorization_mode="vector_entry_point")``.
 BACKENDS = ("numpy", "torch")

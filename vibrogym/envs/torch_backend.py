@@ -87,8 +87,9 @@ def _host_vector_class(env_id: str):
         raise ParameterError(f"env_id = {env_id!r} is not one of {sorted(ENV_IDS)}")
     cls = load_env_creator(ENV_IDS[env_id][1])
     if not issubclass(cls.core_class, StackedLinearCore):
-        linear = sorted(k for k, v in ENV_IDS.items()
-                        if issubclass(load_env_creator(v[1]).core_class, StackedLinearCore))
+        from vibrogym.envs.catalog import env_ids
+
+        linear = sorted(env_ids(linear=True))
         raise ParameterError(
             f"the torch backend supports only the linear envs {linear}, not {env_id!r} (its "
             "step is nonlinear: sub-steps with the exact magnet forces and touchdown; use "

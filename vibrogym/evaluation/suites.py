@@ -72,6 +72,7 @@ from typing import Any
 
 import yaml
 
+from vibrogym.envs import catalog
 from vibrogym.errors import ParameterError
 
 __all__ = [
@@ -96,9 +97,9 @@ __all__ = [
     "valid_label",
 ]
 
-#: Env ids a suite may name unless the caller passes its own list (the registry's ids).
-KNOWN_ENV_IDS = ("vibrogym/InvertedL-v1", "vibrogym/ViscoelasticBeam-v1",
-                 "vibrogym/AMBSpindle-v1")
+#: Env ids a suite may name unless the caller passes its own list (the registry's ids,
+#: :func:`vibrogym.envs.catalog.env_ids`).
+KNOWN_ENV_IDS = catalog.env_ids()
 #: Directory of the bundled suites (``vibrogym/configs/suites``, shipped as package data).
 SUITES_DIR = Path(__file__).resolve().parents[1] / "configs" / "suites"
 #: Controller entry meaning "every baseline that applies to the env" (see :func:`expand`).

@@ -1,0 +1,84 @@
+"""The env registry (:mod:`vibrogym.envs.catalog`): every registered env provides what a
+plant must provide, and every env-id list of the package derives from the registry."""
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.envs.registration import load_env_creator
+
+import vibrogym  # noqa: F401  (registers the envs)
+from vibrogym import baselines
+from vibrogym.envs import ENV_IDS, catalog
+from vibrogym.envs.stacked import StackedLinearCore
+from vibrogym.errors import ParameterError
+from vibrogym.evaluation import suites
+from vibrogym.tasks import available_tasks, load_task
+
+ROOT = Path(__file__).resolve().parents[1]
+IDS = [e.id for e in catalog.ENVS]
+
+
+def test_registration_and_lists_derive_from_the_registry():
+    assert list(ENV_IDS) == IDS
+    assert all(env_id in gym.registry for env_id in IDS)
+    assert suites.KNOWN_ENV_IDS == tuple(IDS)
+    assert len(set(IDS)) == len(IDS)
+    with pytest.raises(ParameterError, match="env_id = 'vibrogym/Nope-v1' is not one of"):
+        catalog.entry("vibrogym/Nope-v1")
+    with pytest.raises(ParameterError, match="family = 'rotor' is not one of"):
+        catalog.env_ids("rotor")
+
+
+def test_every_baseline_applies_to_registered_envs_only():
+    for name, spec in baselines.describe().items():
+        if spec.env_ids is not None:
+            assert set(spec.env_ids) <= set(IDS), name
+            # declared by family: exactly the envs of some family
+            assert any(set(spec.env_ids) == set(catalog.env_ids(f)) for f in catalog.FAMILIES), name
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_registered_env_provides_what_a_plant_must(env_id):
+    e = catalog.entry(env_id)
+    assert e.families and set(e.families) <= set(catalog.FAMILIES)
+    # files: the doc page names the id, the tests exist, the plant imports
+    doc = ROOT / e.doc
+    assert doc.is_file() and env_id in doc.read_text(), e.doc
+    for t in e.tests:
+        assert (ROOT / t).is_file(), t
+    __import__(e.plant)
+    # the vector class is the declared one; linearity matches the core
+    vec = load_env_creator(e.vector_entry_point)
+    assert e.linear == issubclass(vec.core_class, StackedLinearCore)
+    # the design interface
+    noise_std = 2.5e-6  # inside every plant's range (V, microstrain, m)
+    env = gym.make(env_id, **{e.sensor_noise_kwarg: noise_std})
+    u = env.unwrapped
+    assert u.sensor_noise_std == noise_std
+    assert u.dt > 0 and np.all(np.asarray(u.action_scale) > 0)
+    model = u.design_model()
+    Q, R = u.cost_weights()
+    assert Q.shape[0] == Q.shape[1] and R.shape == (model.B.shape[1],) * 2
+    noise = u.design_noise()
+    assert set(noise) == {"disturbance_std", "sensor_std"}
+    assert noise["sensor_std"].shape == (model.C.shape[0],)
+    assert isinstance(u.design_parameters(), dict)
+    hints = u.evaluation_hints()
+    assert {"output_key", "command_key", "command_limit"} <= set(hints)
+    # at least one designed baseline besides the open loop
+    assert set(baselines.available(env)) - {"open_loop"}
+    env.close()
+
+
+def test_declared_tasks_are_the_bundled_tasks():
+    declared = {t: e.id for e in catalog.ENVS for t in e.tasks}
+    bundled = {name: load_task(name).env_id for name in available_tasks()}
+    assert declared == bundled
+
+
+def test_bundled_suites_name_registered_envs():
+    for path in sorted(suites.SUITES_DIR.glob("*.yaml")):
+        suite = suites.load_suite(path)  # checks env ids against KNOWN_ENV_IDS
+        assert {entry.env_id for entry in suite.entries} <= set(IDS), path.name

@@ -1,0 +1,105 @@
+"""The one registry of vibrogym envs and their declared capabilities (no Gymnasium import).
+
+Every list of env ids outside this module derives from :data:`ENVS`: the Gymnasium
+registration (:data:`vibrogym.envs.ENV_IDS`), the ids a suite or task may name
+(:data:`vibrogym.evaluation.suites.KNOWN_ENV_IDS`), the envs each baseline applies to
+(``env_ids=`` of :func:`vibrogym.baselines.registry.register`, taken from :func:`env_ids`
+by family), the benchmarks and the tests. ``tests/test_catalog.py`` walks :data:`ENVS` and
+fails when a registered env lacks what a plant must provide (the design interface, its doc
+page, its tests, its declared tasks).
+
+Adding a plant is one :class:`EnvEntry` here (see ``docs/contributing.md``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from vibrogym.errors import check_choice
+
+__all__ = ["ENVS", "FAMILIES", "EnvEntry", "entry", "env_ids"]
+
+#: Env families a baseline may apply to: ``"structure"`` (linear structures with piezo
+#: actuators, the LQG family), ``"kumar"`` (the inverted-L frame of Kumar et al., the
+#: adaptive and pole-placement baselines), ``"amb"`` (active magnetic bearings).
+FAMILIES = ("structure", "kumar", "amb")
+
+
+@dataclass(frozen=True)
+class EnvEntry:
+    """One registered env and what it declares.
+
+    Attributes
+    ----------
+    id : the Gymnasium id (``"vibrogym/<Name>-v<k>"``).
+    entry_point : ``"module:Class"`` of the single env.
+    vector_entry_point : ``"module:Class"`` of the native numpy vector env.
+    families : the :data:`FAMILIES` it belongs to (a baseline registered for a family
+        applies to every env of it).
+    linear : True when the simulated plant is linear time-invariant between events (the
+        torch backend and the linear benchmarks run only these).
+    sensor_noise_kwarg : the env keyword of the sensor noise standard deviation (the
+        plants keep their own units in the name: V, V, m); the design interface exposes it
+        as ``design_noise()["sensor_std"]`` under one name.
+    doc : the env's page under ``docs/``.
+    plant : the package or module of its physics under ``vibrogym.plants``.
+    tests : the test files of its env (under ``tests/``).
+    tasks : the bundled protocol tasks (``vibrogym/configs/tasks/<name>.yaml``) on it.
+    """
+
+    id: str
+    entry_point: str
+    vector_entry_point: str
+    families: tuple[str, ...]
+    linear: bool
+    sensor_noise_kwarg: str
+    doc: str
+    plant: str
+    tests: tuple[str, ...]
+    tasks: tuple[str, ...] = ()
+
+    @property
+    def name(self) -> str:
+        """The id without namespace and version (``"InvertedL"``)."""
+        return self.id.split("/")[-1].rsplit("-v", 1)[0]
+
+
+ENVS: tuple[EnvEntry, ...] = (
+    EnvEntry(id="vibrogym/InvertedL-v1",
+             entry_point="vibrogym.envs.inverted_l:InvertedLEnv",
+             vector_entry_point="vibrogym.envs.inverted_l:InvertedLVectorEnv",
+             families=("structure", "kumar"), linear=True, sensor_noise_kwarg="sensor_noise_v",
+             doc="docs/inverted_l.md", plant="vibrogym.plants.inverted_l",
+             tests=("tests/test_inverted_l_env.py", "tests/test_inverted_l_design.py"),
+             tasks=("inverted_l_impulse", "inverted_l_payload")),
+    EnvEntry(id="vibrogym/ViscoelasticBeam-v1",
+             entry_point="vibrogym.envs.beam:ViscoelasticBeamEnv",
+             vector_entry_point="vibrogym.envs.beam:ViscoelasticBeamVectorEnv",
+             families=("structure",), linear=True, sensor_noise_kwarg="sensor_noise",
+             doc="docs/beam.md", plant="vibrogym.plants.beam",
+             tests=("tests/test_beam_env.py",), tasks=("beam_impulse",)),
+    EnvEntry(id="vibrogym/AMBSpindle-v1",
+             entry_point="vibrogym.envs.amb:AMBSpindleEnv",
+             vector_entry_point="vibrogym.envs.amb:AMBSpindleVectorEnv",
+             families=("amb",), linear=False, sensor_noise_kwarg="sensor_noise_m",
+             doc="docs/amb.md", plant="vibrogym.plants.amb",
+             tests=("tests/test_amb_env.py",), tasks=("amb_unbalance",)),
+)
+
+_BY_ID = {e.id: e for e in ENVS}
+
+
+def entry(env_id: str) -> EnvEntry:
+    """The :class:`EnvEntry` of ``env_id`` (:class:`~vibrogym.errors.ParameterError` naming
+    the registered ids otherwise)."""
+    return _BY_ID[check_choice("env_id", env_id, tuple(_BY_ID))]
+
+
+def env_ids(family: str | None = None, *, linear: bool | None = None) -> tuple[str, ...]:
+    """The registered ids, in registry order, of ``family`` (default: all) and, when
+    ``linear`` is given, with that linearity."""
+    if family is not None:
+        check_choice("family", family, FAMILIES)
+    return tuple(e.id for e in ENVS
+                 if (family is None or family in e.families)
+                 and (linear is None or e.linear == linear))
