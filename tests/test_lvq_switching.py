@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import vibrogym  # noqa: F401
-from vibrogym.baselines.lvq_switching import (LVQSwitchingController, TableConfig, _antialias,
-                                              build_table)
+from vibrogym.baselines.lvq_switching import (LVQSwitchingController, TableConfig,
+                                              antialias_filter, build_table)
 from vibrogym.baselines.lqg import ObserverController
 from vibrogym.commands.payload_experiment import reduced_grid
 from vibrogym.identification.lvq import LVQ1, competitive_clustering
@@ -25,7 +25,7 @@ def table(tmp_path_factory):
 def _sim(v, h, m, cfg=CFG):
     p = plant.InvertedLParams(vertical_length=v, horizontal_length=h, tip_mass=m)
     return plant.linear_model(p, cfg.check_modes, static_correction=True,
-                              antialias=_antialias(cfg)).discretize(cfg.dt)
+                              antialias=antialias_filter(cfg)).discretize(cfg.dt)
 
 
 def test_every_grid_member_is_stable_with_its_class_controller(table):

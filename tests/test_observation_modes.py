@@ -176,6 +176,6 @@ def test_runner_scores_an_agent_with_its_own_observation_window(tmp_path):
                 controller_spec=ControllerSpec(label="a", agent=str(tmp_path)))
     env = make_env(agent)
     assert env.observation_space.shape == (16,)
-    assert env.unwrapped.core.sensor_noise_v == 0.01  # the suite's noise, not the agent's
+    assert env.unwrapped.sensor_noise_std == 0.01  # the suite's noise, not the agent's
     base = Job("s", "vibrogym/InvertedL-v1", "impulse", "lqg", 0, env_kwargs=kw)
     assert make_env(base).observation_space.shape == (2,)

@@ -112,7 +112,7 @@ class ALQGController(BaseController):
         dm = u.design_model(tip_mass=tip_mass, coordinates="model").discretize(u.dt)
         Q, R = u.design_weights()
         kwargs.setdefault("action_scale", float(np.asarray(u.action_scale).ravel()[0]))
-        kwargs.setdefault("noise_floor_v", max(float(u.core.sensor_noise_v), 1e-6))
+        kwargs.setdefault("noise_floor_v", max(float(u.sensor_noise_std), 1e-6))
         return cls(initial_arx(dm, order), Q, R, **kwargs)
 
     def _design(self, model: ARXModel, W) -> SwitchedObserver | None:

@@ -48,6 +48,7 @@ Registered names
 from __future__ import annotations
 
 from functools import lru_cache
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -64,19 +65,23 @@ from vibrogym.baselines.hinf import (
 from vibrogym.baselines.pid import PIDController
 from vibrogym.baselines.registry import register
 from vibrogym.baselines.unbalance import SpeedScheduled, design_compensator
+from vibrogym.envs import catalog
 from vibrogym.errors import ParameterError, ShapeError, check_range
 from vibrogym.plants.amb import AMBParams, DecentralizedPD, plane_linear_model
 from vibrogym.plants.amb.rotor import PLANE_AXES, PLANE_POS, rotor_matrices
 
-AMB = ("vibrogym/AMBSpindle-v1",)
+AMB = catalog.env_ids("amb")
 UM = 1e6  # design unit of the gaps (micrometres) inside the H-infinity synthesis
 
 
-def _core(env):
-    core = getattr(env, "core", None)
-    if core is None or not hasattr(core, "params"):
+def _design(env) -> SimpleNamespace:
+    """The AMB env's :meth:`design_parameters` (``params``, ``internal_controller``, ``pd``,
+    ``i_eq``) as attributes."""
+    facts = getattr(env, "design_parameters", None)
+    facts = facts() if callable(facts) else {}
+    if "params" not in facts:
         raise ParameterError("expected the unwrapped AMBSpindle env (env.unwrapped)")
-    return core
+    return SimpleNamespace(**facts)
 
 
 def _notch(dt: float, notch_hz: float | None, zeta_zero: float, zeta_pole: float):
@@ -190,9 +195,9 @@ class CancelInternal(ControllerWrapper):
 
 
 def _wrap(env, ctrl, cancel_internal: bool):
-    core = _core(env)
-    if core.internal_controller and cancel_internal:
-        return CancelInternal(ctrl, core.pd.linear_model(), env.action_scale)
+    facts = _design(env)
+    if facts.internal_controller and cancel_internal:
+        return CancelInternal(ctrl, facts.pd.linear_model(), env.action_scale)
     return ctrl
 
 
@@ -207,7 +212,7 @@ def _pid(env, *, kp: float = 2500.0, ki: float = 5e4, kd: float = 5.0,
     :class:`~vibrogym.plants.amb.DecentralizedPD`) plus integral action with corner
     ``ki / kp = 20 rad/s``. Closed-loop (linearization, 2.5 kHz): stable at 0 and 6000 rpm,
     checked in ``tests/test_baselines_amb.py``."""
-    _core(env)
+    _design(env)
     check_range("kp", kp, 0.0, 1e6, "A/m")
     check_range("ki", ki, 0.0, 1e8, "A/(m s)")
     check_range("kd", kd, 0.0, 1e4, "A s/m")
@@ -317,10 +322,10 @@ def design_hinf(params: AMBParams, dt: float, bandwidth_rad_s: float = 30.0,
 def _hinf(env, *, bandwidth_rad_s: float = 30.0, max_sensitivity: float = 2.0,
           low_freq_error: float = 1e-3, margin: float = 1.1, cancel_internal: bool = True):
     """See :func:`design_hinf`; defaults from the scan in ``docs/baselines.md``."""
-    core = _core(env)
+    facts = _design(env)
     check_range("bandwidth_rad_s", bandwidth_rad_s, 0.1, 1e4, "rad/s")
     check_range("margin", margin, 1.0, 10.0)
-    out = design_hinf(core.params, float(env.dt), float(bandwidth_rad_s),
+    out = design_hinf(facts.params, float(env.dt), float(bandwidth_rad_s),
                       float(max_sensitivity), float(low_freq_error), float(margin))
     ctrl = LinearController(out["K"], action_scale=env.action_scale, name="hinf")
     ctrl.design = out
@@ -406,8 +411,8 @@ def hammerstein_controller(env, method: str, *, kp: float = 2.7e4, ki: float = 5
     action at +-0.5 A about the weight current first, so a vertical axis cannot go below
     ``-0.5 + 2 i_w`` = -0.33 A total; the controller does not know (rare: pulling down).
     """
-    core = _core(env)
-    p = core.params
+    facts = _design(env)
+    p = facts.params
     for name, v, hi in (("kp", kp, 1e8), ("ki", ki, 1e10), ("kd", kd, 1e5)):
         check_range(name, v, 0.0, hi)
     nl = magnet_force(p.force_constant, p.bias_current, p.air_gap,
@@ -417,11 +422,11 @@ def hammerstein_controller(env, method: str, *, kp: float = 2.7e4, ki: float = 5
                                   method == "integrating", action_scale=p.current_limit,
                                   measurement_index=np.arange(4),
                                   nonlinearity_input_index=np.arange(4, 8),
-                                  z0=nl.f(np.asarray(core.i_eq, dtype=float), 0.0),
+                                  z0=nl.f(np.asarray(facts.i_eq, dtype=float), 0.0),
                                   steady_start=True,
                                   name=f"hammerstein_{method}")
     scale = np.asarray(env.action_scale, dtype=float)
-    return CommandOffset(BearingEstimate(inner, p), core.i_eq, scale)
+    return CommandOffset(BearingEstimate(inner, p), facts.i_eq, scale)
 
 
 @register("hammerstein_inverse", "force-domain PID with integral action + inverse of the "
@@ -463,10 +468,10 @@ def _scheduled(env, name: str, base, *, unbalance: bool, mu: float, standstill: 
     the env's design model at that speed (none at standstill unless ``standstill``).
     ``internal_pd``: ``base`` is the rig's own PD, which the env already runs when its
     internal controller is on; only the compensator is then commanded."""
-    core = _core(env)
+    facts = _design(env)
     check_range("mu", mu, 1e-6, 0.5)
     tacho = _tachometer(env)
-    rig_on = internal_pd and core.internal_controller
+    rig_on = internal_pd and facts.internal_controller
 
     def design(speed_rpm: float):
         plant = _sampled(env.design_model(speed_rpm=float(speed_rpm)), float(env.dt))
@@ -487,7 +492,7 @@ def _rig_pd(env):
 def _notched_hinf(env, notch_hz: float | None, **weights):
     import control
 
-    K = design_hinf(_core(env).params, float(env.dt), **weights)["K"]
+    K = design_hinf(_design(env).params, float(env.dt), **weights)["K"]
     if notch_hz is None:
         return K
     return K * control.append(*([_notch(env.dt, notch_hz, 0.05, 0.5)] * 4))

@@ -67,8 +67,9 @@ from vibrogym.envs.inverted_l import DESIGN_CONTROL_WEIGHT
 from vibrogym.plants import inverted_l as plant
 from vibrogym.plants.linear import LinearModel, filter_outputs, modal_model
 
-__all__ = ["TableConfig", "SwitchingTable", "build_table", "cache_dir", "closed_loop_matrix",
-           "design_lqg", "SwitchedObserver", "LVQSwitchingController"]
+__all__ = ["TableConfig", "SwitchingTable", "antialias_filter", "build_table", "cache_dir",
+           "closed_loop_matrix", "closed_loop_radii", "design_class", "design_lqg",
+           "SwitchedObserver", "LVQSwitchingController"]
 
 #: Bump when the algorithm of :func:`build_table` changes (part of the cache key).
 TABLE_VERSION = 2
@@ -259,7 +260,7 @@ class SwitchingTable:
                                                    *ctrl.realization()))
 
 
-def _antialias(cfg: TableConfig) -> plant.AntiAliasFilter | None:
+def antialias_filter(cfg: TableConfig) -> plant.AntiAliasFilter | None:
     """The acquisition filter of the config (``antialias_order = 0``: none)."""
     if cfg.antialias_order == 0:
         return None
@@ -271,7 +272,7 @@ def _member_data(cfg: TableConfig):
     for v, h, mass in cfg.grid:
         p = plant.InvertedLParams(vertical_length=v, horizontal_length=h, tip_mass=mass)
         sims.append(plant.linear_model(p, cfg.check_modes, static_correction=True,
-                                       antialias=_antialias(cfg)).discretize(cfg.dt))
+                                       antialias=antialias_filter(cfg)).discretize(cfg.dt))
         md = plant.modal_analysis(p, max(cfg.check_modes, cfg.design_modes))
         f = md.omega[:2] / (2 * np.pi)
         freqs.append(f)
@@ -300,12 +301,15 @@ def _class_model(design: LinearModel, freqs_hz) -> LinearModel:
                        disturbance_shapes=design.E[1::2])
 
 
-def _design_class(cfg, design_member, freqs, rho):
+def design_class(cfg, design_member, freqs, rho):
+    """The LQG of one class: the class model of ``design_member`` ((vertical, horizontal,
+    tip mass) in m, m, kg) at the class's natural frequencies ``freqs`` (Hz), control weight
+    ``rho * R``, the table's noise levels and acquisition filter (``cfg``: :class:`TableConfig`)."""
     W = np.array([[cfg.process_noise_n**2]])
     V = cfg.sensor_noise_v**2 * np.eye(2)
     return design_lqg(_class_model(design_member, freqs), cfg.dt, np.array(cfg.Q),
                       rho * np.array(cfg.R), W, V, action_scale=cfg.action_scale,
-                      antialias=_antialias(cfg))
+                      antialias=antialias_filter(cfg))
 
 
 def _impulse_costs(ctrl, sims, members, cfg) -> np.ndarray:
@@ -335,7 +339,9 @@ def _impulse_costs(ctrl, sims, members, cfg) -> np.ndarray:
     return np.array(out)
 
 
-def _radii(ctrl, sims, members) -> np.ndarray:
+def closed_loop_radii(ctrl, sims, members) -> np.ndarray:
+    """Spectral radius of the closed loop of controller ``ctrl`` with each simulation model
+    ``sims[i]`` (:class:`~vibrogym.plants.linear.DiscreteModel`), ``i`` in ``members``."""
     real = ctrl.realization()
     return np.array([_spectral_radius(closed_loop_matrix(sims[i].Ad, sims[i].Bd, sims[i].C,
                                                          sims[i].D, *real)) for i in members])
@@ -362,7 +368,7 @@ def build_table(cfg: TableConfig | None = None, *, cache: str | os.PathLike | No
                 data = {k: z[k] for k in z.files if k != "key"}
                 return SwitchingTable(key=key, config=cfg, loaded_from_cache=True, **data)
     n = len(cfg.grid)
-    own = (np.array([_impulse_costs(_design_class(cfg, designs[i], freqs[i], cfg.rho0), sims,
+    own = (np.array([_impulse_costs(design_class(cfg, designs[i], freqs[i], cfg.rho0), sims,
                                     [i], cfg)[0] for i in range(n)])
            if np.isfinite(cfg.cost_tolerance) else None)
     for N in range(int(cfg.n_start), n + 1):
@@ -373,8 +379,8 @@ def build_table(cfg: TableConfig | None = None, *, cache: str | os.PathLike | No
             true_centre = freqs[members].mean(axis=0)
             medoid = members[np.argmin(((freqs[members] - true_centre) ** 2).sum(axis=1))]
             try:
-                ctrl = _design_class(cfg, designs[medoid], true_centre, cfg.rho0)
-                stable = bool(np.all(_radii(ctrl, sims, members) < cfg.stability_radius))
+                ctrl = design_class(cfg, designs[medoid], true_centre, cfg.rho0)
+                stable = bool(np.all(closed_loop_radii(ctrl, sims, members) < cfg.stability_radius))
                 if stable and np.isfinite(cfg.cost_tolerance):
                     cost = _impulse_costs(ctrl, sims, members, cfg)
                     stable = bool(np.all(cost <= (1.0 + cfg.cost_tolerance) * own[members]))
@@ -396,8 +402,8 @@ def build_table(cfg: TableConfig | None = None, *, cache: str | os.PathLike | No
     for c, (members, medoid, true_centre) in enumerate(classes):
         r = cfg.rho0
         while True:
-            ctrl = _design_class(cfg, designs[medoid], true_centre, r)
-            rad = _radii(ctrl, sims, members)
+            ctrl = design_class(cfg, designs[medoid], true_centre, r)
+            rad = closed_loop_radii(ctrl, sims, members)
             if np.all(rad <= cfg.region_radius):
                 break
             r *= cfg.rho_factor
@@ -427,13 +433,14 @@ def table_config_from_env(env, grid=None, **overrides) -> TableConfig:
     u = env.unwrapped
     Q, R = u.design_weights()
     noise = u.design_noise()
+    facts = u.design_parameters()
     kw = dict(dt=float(u.dt), Q=tuple(map(tuple, np.asarray(Q, float))),
-              R=tuple(map(tuple, np.asarray(R, float))), check_modes=int(u.core.sim_modes),
-              design_modes=int(u.core.design_modes),
+              R=tuple(map(tuple, np.asarray(R, float))), check_modes=int(facts["sim_modes"]),
+              design_modes=int(facts["design_modes"]),
               process_noise_n=float(np.max(noise["disturbance_std"])),
               sensor_noise_v=float(np.max(noise["sensor_std"])),
               action_scale=float(np.asarray(u.action_scale).ravel()[0]))
-    filt = u.core.antialias
+    filt = facts["antialias"]
     kw.update(antialias_order=0 if filt is None else int(filt.order),
               antialias_cutoff_hz=plant.DEFAULT_ANTIALIAS.cutoff_hz if filt is None
               else float(filt.cutoff_hz))
@@ -485,7 +492,7 @@ class LVQSwitchingController(BaseController):
         configuration (or of ``initial_tip_mass``, kg, on the nominal limbs)."""
         cfg = table_config_from_env(env, grid, **(table_overrides or {}))
         table = build_table(cfg, cache=cache)
-        nom = env.unwrapped.core.nominal
+        nom = env.unwrapped.design_parameters()["nominal"]
         mass = nom.tip_mass if initial_tip_mass is None else initial_tip_mass
         f0 = plant.natural_frequencies(nom.vertical_length, nom.horizontal_length, mass, 2)
         c0 = int(table.classify(apparent_frequency(f0, 1.0 / cfg.dt))[0])

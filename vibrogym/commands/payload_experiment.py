@@ -31,8 +31,8 @@ import numpy as np
 
 import vibrogym  # noqa: F401  (registers the envs)
 from vibrogym.baselines.alqg import ALQGController
-from vibrogym.baselines.lvq_switching import (LVQSwitchingController, _antialias, _radii,
-                                              _design_class, build_table,
+from vibrogym.baselines.lvq_switching import (LVQSwitchingController, antialias_filter,
+                                              build_table, closed_loop_radii, design_class,
                                               table_config_from_env)
 from vibrogym.baselines.registry import physical
 from vibrogym.commands._common import seed as seed_type
@@ -55,17 +55,17 @@ def fixed_lqg(env, table):
     """The non-adaptive LQG of the 2 g design, by the table's rule: the control weight is
     raised from ``rho0`` until its own 2 g simulation model's poles lie in the region."""
     cfg = table.config
-    nom = env.unwrapped.core.nominal
+    nom = env.unwrapped.design_parameters()["nominal"]
     p = plant.InvertedLParams(vertical_length=nom.vertical_length,
                               horizontal_length=nom.horizontal_length, tip_mass=nom.tip_mass)
     design = plant.linear_model(p, cfg.design_modes)
     sim = [plant.linear_model(p, cfg.check_modes, static_correction=True,
-                              antialias=_antialias(cfg)).discretize(cfg.dt)]
+                              antialias=antialias_filter(cfg)).discretize(cfg.dt)]
     freqs = plant.modal_analysis(p, 2).omega / (2 * np.pi)
     rho = cfg.rho0
     while True:
-        ctrl = _design_class(cfg, design, freqs, rho)
-        if _radii(ctrl, sim, [0])[0] <= cfg.region_radius or rho > cfg.rho_max:
+        ctrl = design_class(cfg, design, freqs, rho)
+        if closed_loop_radii(ctrl, sim, [0])[0] <= cfg.region_radius or rho > cfg.rho_max:
             break
         rho *= cfg.rho_factor
     ctrl.name = "lqg_fixed_2g"
@@ -110,7 +110,7 @@ def run_experiment(payloads=(10, 20), *, episode_length_s: float = 8.0, seed: in
             ctrls.append((f"LVQ switching R={w}", c))
         if alqg:
             ctrls.append(("ALQG", ALQGController.from_env(env, rho=rho)))
-        nom = u.core.nominal
+        nom = u.design_parameters()["nominal"]
         f_new = apparent_frequency(plant.natural_frequencies(
             nom.vertical_length, nom.horizontal_length, payload / 1000.0, 2), fs)
         k2 = int(round(t_imp[-1] * fs))

@@ -115,6 +115,24 @@ class _DesignAccess:
         return self.core.design_noise()
 
     @property
+    def sensor_noise_std(self) -> float:
+        """The configured measurement noise standard deviation of each sensor, in the
+        sensor's unit (V on the inverted L, microstrain on the beam, m on the AMB): the env
+        keyword ``sensor_noise_v`` / ``sensor_noise`` / ``sensor_noise_m`` (the catalog's
+        ``sensor_noise_kwarg``), one name here. Not the design noise of :meth:`design_noise`."""
+        return float(self.core.sensor_noise_std)
+
+    def design_parameters(self) -> dict:
+        """The plant's nominal design facts a designer may know, per plant (the keys are
+        documented in each core's ``design_parameters``; the beam has none)."""
+        return self.core.design_parameters()
+
+    def evaluation_hints(self) -> dict:
+        """What the evaluation needs to score copy 0's episode (not shown to controllers;
+        see :meth:`vibrogym.envs.batched.BatchedCore.evaluation_hints`)."""
+        return self.core.evaluation_hints()
+
+    @property
     def observation_scale(self) -> np.ndarray:
         """Physical units per unit of each observation entry (read-only, float64): the
         declared scales of :mod:`vibrogym.envs.observation` (``obs * observation_scale`` is

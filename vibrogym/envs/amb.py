@@ -172,7 +172,7 @@ class AMBSpindleCore(BatchedCore):
         length = check_range("episode_length_s", c["episode_length_s"], self.dt, 3600.0, "s")
         self.episode_steps = int(round(length / self.dt))
         self.episode_length = self.episode_steps * self.dt
-        self.sensor_noise = check_range("sensor_noise_m", c["sensor_noise_m"], 0.0, 1e-4, "m")
+        self.sensor_noise_std = check_range("sensor_noise_m", c["sensor_noise_m"], 0.0, 1e-4, "m")
         self.force_noise = check_range("force_noise_n", c["force_noise_n"], 0.0, 10.0, "N")
         ref = check_range("gap_ref_m", c["gap_ref_m"], 1e-9, 1e-3, "m")
         rho = check_range("control_weight", c["control_weight"], 0.0, 1e6)
@@ -273,7 +273,7 @@ class AMBSpindleCore(BatchedCore):
     def _resolve(self, options: dict | None) -> dict:
         s = merge_scenario({"start_offset": [0.0] * 4, "start_offset_std": 0.0,
                             "speed_rpm": 0.0, "unbalance_kg_m": 0.0, "unbalance_phase": 0.0,
-                            "force_steps": [], "sensor_noise_m": self.sensor_noise},
+                            "force_steps": [], "sensor_noise_m": self.sensor_noise_std},
                            SCENARIOS, options, SCENARIO_KEYS)
         lim = 0.7 * self.params.touchdown_clearance
         off = np.asarray(s["start_offset"], dtype=float)
@@ -516,11 +516,18 @@ class AMBSpindleCore(BatchedCore):
         """PRIVILEGED. Copy ``i``'s simulation state (16, :data:`~vibrogym.plants.amb.rotor.STATE_NAMES`)."""
         return np.array(self.sim.state[i], dtype=float)
 
+    def design_parameters(self) -> dict:
+        """``params`` (:class:`~vibrogym.plants.amb.AMBParams`), ``internal_controller``
+        (bool), ``pd`` (the rig's :class:`~vibrogym.plants.amb.DecentralizedPD`, or None
+        without the internal controller) and ``i_eq`` ((4,) A, the bias/equilibrium currents)."""
+        return {"params": self.params, "internal_controller": self.internal_controller,
+                "pd": self.pd, "i_eq": self.i_eq}
+
     def design_noise(self) -> dict:
         """``disturbance_std`` (N per bearing axis: the process force, at least 0.01 N) and
         ``sensor_std`` (m: the sensor noise, at least 0.01 um)."""
         return {"disturbance_std": np.full(4, max(self.force_noise, 0.01)),
-                "sensor_std": np.full(4, max(self.sensor_noise, 1e-8))}
+                "sensor_std": np.full(4, max(self.sensor_noise_std, 1e-8))}
 
     def evaluation_hints(self) -> dict:
         table = self.schedule.table("force_step")[0]

@@ -344,6 +344,10 @@ class BatchedCore(abc.ABC):
         frequencies at the end of the episode, or None for a non-modal plant)."""
         return {}
 
+    def design_parameters(self) -> dict:
+        """The plant's nominal design facts beyond the design model (none by default)."""
+        return {}
+
     def performance_model(self, **kwargs):
         """The outputs ``z`` that the reward's ``Q`` weighs, as a
         :class:`~vibrogym.plants.linear.LinearModel` on the states of

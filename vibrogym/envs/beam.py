@@ -189,7 +189,7 @@ class ViscoelasticBeamCore(StackedLinearCore):
         length = check_range("episode_length_s", c["episode_length_s"], self.dt, 3600.0, "s")
         self.episode_steps = int(round(length / self.dt))
         self.episode_length = self.episode_steps * self.dt
-        self.sensor_noise = check_range("sensor_noise", c["sensor_noise"], 0.0, 1e3,
+        self.sensor_noise_std = check_range("sensor_noise", c["sensor_noise"], 0.0, 1e3,
                                         "microstrain")
         ref = check_range("strain_ref", c["strain_ref"], 1e-6, 1e6, "microstrain")
         tip_ref = check_range("deflection_ref", c["deflection_ref"], 1e-9, 10.0, "m")
@@ -226,7 +226,7 @@ class ViscoelasticBeamCore(StackedLinearCore):
     # -- scenarios -----------------------------------------------------------------------
     def _resolve(self, options: dict | None) -> dict:
         s = merge_scenario({"excitation": SCENARIOS["impulse"]["excitation"],
-                            "sensor_noise": self.sensor_noise}, SCENARIOS, options,
+                            "sensor_noise": self.sensor_noise_std}, SCENARIOS, options,
                            SCENARIO_KEYS)
         return {"sensor_noise": check_range("scenario.sensor_noise", s["sensor_noise"], 0.0,
                                             1e3, "microstrain"),

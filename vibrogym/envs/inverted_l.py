@@ -240,7 +240,7 @@ class InvertedLCore(StackedLinearCore):
         length = check_range("episode_length_s", c["episode_length_s"], self.dt, 3600.0, "s")
         self.episode_steps = int(round(length / self.dt))
         self.episode_length = self.episode_steps * self.dt
-        self.sensor_noise_v = check_range("sensor_noise_v", c["sensor_noise_v"], 0.0, 100.0, "V")
+        self.sensor_noise_std = check_range("sensor_noise_v", c["sensor_noise_v"], 0.0, 100.0, "V")
         ref = check_range("sensor_ref_v", c["sensor_ref_v"], 1e-9, 1e6, "V")
         rho = check_range("control_weight", c["control_weight"], 0.0, 1e6)
         self.obs_window = check_int("obs_window", c["obs_window"], 1, 64)
@@ -285,7 +285,7 @@ class InvertedLCore(StackedLinearCore):
                             "horizontal_length": self.nominal.horizontal_length,
                             "tip_mass": self.nominal.tip_mass, "payload_changes": [],
                             "excitation": SCENARIOS["impulse"]["excitation"],
-                            "sensor_noise_v": self.sensor_noise_v},
+                            "sensor_noise_v": self.sensor_noise_std},
                            SCENARIOS, options, SCENARIO_KEYS)
         r = {"vertical_length": check_range("scenario.vertical_length", s["vertical_length"],
                                             *plant.VERTICAL_RANGE_M, "m"),
@@ -470,6 +470,13 @@ class InvertedLCore(StackedLinearCore):
                 "command_limit": self.action_scale.copy(),
                 "output_names": ["sensor1", "sensor2"], "command_names": ["actuator1", "actuator2"],
                 "excitation_end_s": float(max(ends)), "mode_freqs_hz": omega / (2 * np.pi)}
+
+    def design_parameters(self) -> dict:
+        """``nominal`` (:class:`~vibrogym.plants.inverted_l.InvertedLParams`, the nominal
+        limbs and tip mass), ``sim_modes`` / ``design_modes`` (modes of the simulation and of
+        the design model) and ``antialias`` (the acquisition filter, or None)."""
+        return {"nominal": self.nominal, "sim_modes": self.sim_modes,
+                "design_modes": self.design_modes, "antialias": self.antialias}
 
     def design_noise(self) -> dict:
         """Noise intensities for model-based designs: ``disturbance_std`` (N, of the ZOH-held

@@ -93,7 +93,7 @@ def _episode(job: Job, controller_factory: Callable):
         t0 = time.perf_counter()
         ep = rollout(env, controller, seed=job.seed, options=job.scenario_options or None)
         wall = time.perf_counter() - t0
-        hints = env.unwrapped.core.evaluation_hints()
+        hints = env.unwrapped.evaluation_hints()
     except BaseException:
         env.close()
         raise
@@ -130,7 +130,7 @@ def score_episode(ep, env, open_loop_outputs=None, hints=None) -> dict[str, floa
     physical commands, excitation end, natural frequencies); ``open_loop_outputs`` (same
     scenario and seed) adds the modal attenuations.
     """
-    hints = env.unwrapped.core.evaluation_hints() if hints is None else hints
+    hints = env.unwrapped.evaluation_hints() if hints is None else hints
     y, u = _signals(ep, hints)
     modes = hints.get("mode_freqs_hz")
     metrics = episode_metrics(
