@@ -116,6 +116,17 @@ def check_choice(name: str, value, allowed) -> str:
     return value
 
 
+def as_matrix(name: str, value, rows: int | None, cols: int | None) -> np.ndarray:
+    """``value`` as a float 2-D matrix, checked against ``(rows, cols)`` (None: any);
+    raises :class:`~vibrogym.errors.ShapeError` naming ``name``."""
+    m = np.atleast_2d(np.asarray(value, dtype=float))
+    if m.ndim != 2:
+        raise ShapeError(f"{name} must be a 2-D matrix, got shape {m.shape}")
+    if (rows is not None and m.shape[0] != rows) or (cols is not None and m.shape[1] != cols):
+        raise ShapeError(f"{name} has shape {m.shape}, expected ({rows}, {cols})")
+    return m
+
+
 def check_keys(name: str, mapping: dict, allowed) -> None:
     """Raise :class:`OptionError` (a ``TypeError``, like unknown kwargs) naming unknown keys
     of ``mapping``."""

@@ -46,8 +46,7 @@ import numpy as np
 import scipy.linalg
 
 from vibrogym.baselines.base import BaseController
-from vibrogym.errors import ParameterError, ShapeError
-from vibrogym.plants.linear import as_matrix
+from vibrogym.errors import ParameterError, ShapeError, as_matrix
 
 __all__ = [
     "output_weights", "discrete_lqr", "KalmanGains", "kalman_gains",

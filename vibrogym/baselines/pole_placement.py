@@ -42,8 +42,7 @@ import scipy.linalg
 import scipy.optimize
 
 from vibrogym.baselines.lqg import ObserverController
-from vibrogym.errors import ParameterError, ShapeError
-from vibrogym.plants.linear import as_matrix
+from vibrogym.errors import ParameterError, ShapeError, as_matrix
 
 __all__ = [
     "pole_polynomial", "hankel_matrix", "real_jordan_matrix", "gamma_matrix",

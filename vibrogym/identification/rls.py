@@ -38,8 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vibrogym.errors import ParameterError, ShapeError, check_range
-from vibrogym.plants.linear import as_matrix
+from vibrogym.errors import ParameterError, ShapeError, as_matrix, check_range
 
 __all__ = ["ARXModel", "MultivariableRLS", "arx_to_state_space", "state_space_to_arx"]
 

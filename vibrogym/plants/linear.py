@@ -23,18 +23,7 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from vibrogym.errors import ParameterError, ShapeError
-
-
-def as_matrix(name: str, value, rows: int | None, cols: int | None) -> np.ndarray:
-    """``value`` as a float 2-D matrix, checked against ``(rows, cols)`` (None: any);
-    raises :class:`~vibrogym.errors.ShapeError` naming ``name``."""
-    m = np.atleast_2d(np.asarray(value, dtype=float))
-    if m.ndim != 2:
-        raise ShapeError(f"{name} must be a 2-D matrix, got shape {m.shape}")
-    if (rows is not None and m.shape[0] != rows) or (cols is not None and m.shape[1] != cols):
-        raise ShapeError(f"{name} has shape {m.shape}, expected ({rows}, {cols})")
-    return m
+from vibrogym.errors import ParameterError, ShapeError, as_matrix
 
 
 @dataclass(frozen=True)
