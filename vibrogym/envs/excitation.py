@@ -39,9 +39,9 @@ def grow_columns(arr: np.ndarray, width: int, fill) -> np.ndarray:
 class EventSchedule:
     """Named tables of per-copy event steps ``(n, e)`` (``-1``: no event) and a quiet counter.
 
-    ``quiet`` is the number of coming steps on which no copy has any event; a core calls
-    :meth:`tick` once per step: it returns True on a step where some copy has an event
-    (then the core handles its tables and calls :meth:`recount` after advancing ``k``).
+    ``quiet`` is the number of coming steps on which no copy has any event; a core counts it
+    down once per step, and on a step where it is 0 (some copy has an event) handles its
+    tables and calls :meth:`recount` after advancing ``k``.
     """
 
     def __init__(self, num_envs: int):
@@ -76,13 +76,6 @@ class EventSchedule:
         ahead = np.concatenate(ahead)
         ahead = ahead[ahead >= 0]
         self.quiet = int(ahead.min()) if ahead.size else NEVER
-
-    def tick(self) -> bool:
-        """True if some copy has an event on this step; else count the quiet step down."""
-        if self.quiet:
-            self.quiet -= 1
-            return False
-        return True
 
 
 class ForceExcitation:
@@ -148,7 +141,7 @@ class ForceExcitation:
               out_zero: bool) -> bool:
         """Write the force of the step starting at ``k`` into ``out`` ((n,), may be strided).
 
-        ``event``: the schedule's :meth:`~EventSchedule.tick` of this step; ``innovation``:
+        ``event``: some copy has an event on this step (the schedule's ``quiet`` is 0); ``innovation``:
         the (n,) standard normals of the random filter times :attr:`random_gain` (the core
         scales the whole noise row in one product); ``out_zero``: ``out`` is known to hold
         zeros. Returns whether ``out`` is all zero afterwards (then it was not touched).
@@ -188,7 +181,7 @@ class ObservationWindow:
     """The last ``window`` measured samples of ``p`` signals per copy, float32, oldest first.
 
     :attr:`obs` is the ``(n, window * p)`` observation of all copies (a view of the buffer,
-    valid until the next :meth:`push`).
+    valid until the next :meth:`push_T`).
     """
 
     def __init__(self, num_envs: int, window: int, p: int):
@@ -212,14 +205,9 @@ class ObservationWindow:
         self.buf[idx] = 0.0
         self.buf[idx, -1] = y
 
-    def push(self, y: np.ndarray, noise: np.ndarray) -> None:
-        """Append the sample ``y + noise`` ((n, p) each, noise already scaled), as float32."""
-        if self.window > 1:
-            self.buf[:, :-1] = self.buf[:, 1:]
-        np.add(y, noise, out=self.last)
-
     def push_T(self, y_T: np.ndarray, noise_T: np.ndarray, last_T: np.ndarray) -> None:
-        """:meth:`push` from feature-major ``(p, n)`` arrays; ``last_T`` is ``self.last.T``."""
+        """Append the sample ``y + noise`` (noise already scaled) as float32, from
+        feature-major ``(p, n)`` arrays; ``last_T`` is ``self.last.T``."""
         if self.window > 1:
             self.buf[:, :-1] = self.buf[:, 1:]
         np.add(y_T, noise_T, out=last_T)

@@ -13,8 +13,9 @@ of a few such calls is bounded by call overhead, not arithmetic. With numba inst
 
 Without numba (or with the environment variable ``VIBROGYM_NUMBA=0``) :data:`HAVE_NUMBA` is
 False and the numpy code paths run instead. Both give the same trajectories to rounding: the
-kernels add the same terms in a different order (checked in ``tests/test_fast_kernels.py``:
-1e-12 relative on the linear envs, 1e-9 on the AMB over full episodes). Why hand-written:
+kernels add the same terms in a different order (checked in ``tests/test_fast_kernels.py``
+over whole episodes, the AMB included: observations (float32) to 1e-6 relative, rewards to
+1e-9 relative). Why hand-written:
 no library offers a fused "matrix product + noise + reward" step, and these loops are the
 plain definitions of the numpy expressions they replace.
 """

@@ -40,7 +40,7 @@ frequency response.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
@@ -256,10 +256,6 @@ def format_table(rows, open_row, markdown: bool = False) -> str:
     widths = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(head)]
     fmt = "  ".join(f"{{:>{w}}}" for w in widths)
     return "\n".join([fmt.format(*head)] + [fmt.format(*b) for b in body])
-
-
-def rows_as_dicts(rows) -> list[dict]:
-    return [asdict(r) for r in rows]
 
 
 def plant_summary(params=None, n_peaks: int = 3) -> dict:

@@ -69,7 +69,7 @@ Units: SI everywhere (m, kg, s, V, N); :func:`natural_frequencies` returns Hz.
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -345,7 +345,3 @@ def paper_grid():
     """The paper's 160 configurations as a list of (vertical_m, horizontal_m, tip_mass_kg)."""
     return list(itertools.product(GRID_VERTICAL_M, GRID_HORIZONTAL_M, GRID_TIP_MASS_KG))
 
-
-def with_configuration(params: InvertedLParams, **changes) -> InvertedLParams:
-    """A copy of ``params`` with some fields changed (validated)."""
-    return replace(params, **changes)

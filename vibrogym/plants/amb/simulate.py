@@ -7,13 +7,14 @@ weight, ``f_ext`` external forces at the bearings and ``f_unb`` the synchronous 
 ``U Omega^2 [cos(theta), sin(theta)]``, ``theta = Omega t + theta_0``, at axial position
 ``unbalance_z``.
 
-Integrator: exponential Euler on the residual (first-order exponential time differencing).
+Integrator: exponential time differencing of second order (ETD2, Adams-Bashforth form).
 ``A s + B i_cmd`` holds everything linear, including the magnets' linearisation at the
 equilibrium (:func:`~vibrogym.plants.amb.rotor.state_matrices`); over a sub-step ``h``
 it is integrated exactly by the matrix exponential (per-copy propagators, because ``A``
-depends on each copy's speed), and the remaining forces (magnet residual
-``F - k_i i - K_x x``, weight, external, unbalance at the sub-step midpoint) are held over
-the sub-step. The unstable rigid modes, the stiff amplifier lag and the 500 Hz bending mode
+depends on each copy's speed). The magnet residual ``F - k_i i - K_x x`` is extrapolated
+linearly over the sub-step from its last two values (the ``int e^{A(h-t)} t dt`` slope
+channel of the propagator); the weight and the external forces are held and the unbalance
+is taken at the sub-step midpoint. The unstable rigid modes, the stiff amplifier lag and the 500 Hz bending mode
 are therefore exact; only the slowly varying residual is approximated. Why hand-written:
 scipy's ODE solvers are per-trajectory and adaptive (a Python loop over copies); this
 scheme is one batched matrix product per sub-step. The sub-step choice is checked against
@@ -395,7 +396,3 @@ class AMBSimulator:
         """Coil control currents (A), (n, 4)."""
         return self.state[:, 2 * N_POS:].copy()
 
-    def bearing_forces(self) -> np.ndarray:
-        """Exact magnet forces (N) at the bearing axes, (n, 4)."""
-        x = self.bearing_displacements()
-        return pair_force(self.currents(), x, self._k, self._i0, self._g0)
