@@ -103,6 +103,37 @@ def test_vector_matches_single_env(env_id, num_envs):
 
 
 @pytest.mark.parametrize("env_id", sorted(ENV_IDS))
+@pytest.mark.parametrize("expose_state", [False, True])
+def test_single_env_info_is_the_vector_info_of_its_copy(env_id, expose_state):
+    """The single env's ``info`` (the core's ``info_copy``, its hot path) has the keys, the
+    types, dtypes and shapes of the vector env's ``info[key][0]`` (the core's ``info``) and
+    the same values: bit-equal except what the compiled single-env kernel adds in another
+    order (rounding, as in test_vector_matches_single_env)."""
+    kwargs = {**CASES[env_id][0], "expose_state": expose_state}
+    single = gym.make(env_id, **kwargs)
+    venv = gym.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point", **kwargs)
+    acts = _actions(env_id, single.action_space.shape)[:40]
+    _, sinfo = single.reset(seed=5)
+    _, vinfo = venv.reset(seed=5)
+    for a in [None, *acts]:
+        if a is not None:
+            *_, sinfo = single.step(a)
+            *_, vinfo = venv.step(a[None])
+        assert set(sinfo) == {k for k in vinfo if not k.startswith("_")}
+        for key, value in sinfo.items():
+            ref = vinfo[key][0]
+            assert type(value) is type(ref), key
+            assert np.shape(value) == np.shape(ref), key
+            assert getattr(value, "dtype", None) == getattr(ref, "dtype", None), key
+            if np.asarray(ref).dtype.kind in "fc":
+                np.testing.assert_allclose(value, ref, rtol=1e-9,
+                                           atol=1e-12 * max(np.abs(ref).max(), 1e-300),
+                                           err_msg=key)
+            else:
+                assert np.array_equal(value, ref), key
+
+
+@pytest.mark.parametrize("env_id", sorted(ENV_IDS))
 def test_same_step_autoreset_reports_final_obs(env_id):
     kwargs = dict(CASES[env_id][0])
     venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point",

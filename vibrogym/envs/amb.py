@@ -462,12 +462,12 @@ class AMBSpindleCore(BatchedCore):
     def info_copy(self, i):
         row = self.sim.packed[i].copy()  # one copy; the array entries are views of it
         yt, cmd, force, sat = self._info_slices
-        td = bool(row[PACKED["touchdown"]])
+        td = row[PACKED["touchdown"]] != 0.0  # numpy scalars: the types of info()[key][i]
         out = {"time": np.float64((self._t - int(self._t0[i])) * self.dt), "gap_true": row[yt],
                "current_command": row[cmd], "coil_current": row[2 * N_POS:N_STATES],
                "current_saturated": row[sat] != 0.0, "external_force": row[force],
-               "speed_rpm": float(self.sim.speed_rpm[i]), "touchdown": td,
-               "termination_reason": "touchdown" if td else ""}
+               "speed_rpm": self.sim.speed_rpm[i], "touchdown": td,
+               "termination_reason": np.str_("touchdown" if td else "")}
         if self.expose_state:
             out["state"] = row[:N_STATES]
         return out
