@@ -7,6 +7,12 @@ from gymnasium.vector import AutoresetMode
 from vibrogym.envs.amb import AMBSpindleEnv, AMBSpindleVectorEnv
 from vibrogym.errors import ActionError, ParameterError
 
+#: The short, demanding configuration of tests/test_env_contract.py for this env: (kwargs of
+#: an episode with random excitation crossing an autoreset, action amplitude, steps).
+CONTRACT_CASE = ({"episode_length_s": 0.04, "force_noise_n": 0.05, "scenario": {
+    "name": "unbalance", "force_steps": [{"time": 0.01, "force": [0.5, 0, -1.0, 0]}]}},
+    0.3, 230)
+
 
 @pytest.mark.parametrize("scenario", ["unbalance", "force_step", "offset"])
 def test_internal_controller_levitates_a_whole_episode(scenario):

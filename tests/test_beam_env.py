@@ -10,6 +10,12 @@ from vibrogym.errors import ActionError, ParameterError
 from vibrogym.plants.beam import reference_frequency_response
 
 ENV_ID = "vibrogym/ViscoelasticBeam-v1"
+#: The short, demanding configuration of tests/test_env_contract.py for this env: (kwargs of
+#: an episode with random excitation crossing an autoreset, action amplitude, steps).
+CONTRACT_CASE = ({"episode_length_s": 0.2, "obs_window": 3, "scenario": {
+    "excitation": [{"kind": "random", "std": 0.05},
+                   {"kind": "impulse", "time": 0.01, "amplitude": 0.005}]}},
+    1.2, 500)
 VOLTS = 100.0  # amplifier limit of the default beam (vibrogym.plants.beam.params)
 if ENV_ID not in gym.registry:  # until vibrogym.envs registers it
     gym.register(id=ENV_ID, entry_point="vibrogym.envs.beam:ViscoelasticBeamEnv",

@@ -5,7 +5,9 @@ actions beyond the amplifier range, and episodes short enough that the runs cros
 autoreset. Env-specific physics lives in the per-env test files.
 """
 
+import importlib
 import pickle
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -14,26 +16,18 @@ from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode
 
 import vibrogym  # noqa: F401  (registers the envs)
-from vibrogym.envs import ENV_IDS
+from vibrogym.envs import ENV_IDS, catalog
 from vibrogym.errors import ActionError
 
-#: env id -> (kwargs of a short episode with random excitation, action amplitude, steps)
-CASES = {
-    "vibrogym/InvertedL-v1": ({"episode_length_s": 0.5, "scenario": {
-        "name": "payload_change_10g", "payload_changes": [{"time": 0.2, "tip_mass": 0.010}],
-        "excitation": {"kind": "random", "std": 0.005}}}, 1.2, 260),
-    "vibrogym/ViscoelasticBeam-v1": ({"episode_length_s": 0.2, "obs_window": 3, "scenario": {
-        "excitation": [{"kind": "random", "std": 0.05},
-                       {"kind": "impulse", "time": 0.01, "amplitude": 0.005}]}},
-        1.2, 500),
-    "vibrogym/AMBSpindle-v1": ({"episode_length_s": 0.04, "force_noise_n": 0.05, "scenario": {
-        "name": "unbalance", "force_steps": [{"time": 0.01, "force": [0.5, 0, -1.0, 0]}]}},
-        0.3, 230),
-}
+
+def _case(env_id):
+    """``CONTRACT_CASE`` of the env's first test file (``tests`` of its
+    :class:`~vibrogym.envs.catalog.EnvEntry`): (kwargs of a short episode with random excitation, action amplitude, steps)."""
+    return importlib.import_module(Path(catalog.entry(env_id).tests[0]).stem).CONTRACT_CASE
 
 
-def test_every_registered_env_has_a_case():
-    assert set(CASES) == set(ENV_IDS)
+#: env id -> its case (a registered env without one fails the collection of this module)
+CASES = {env_id: _case(env_id) for env_id in ENV_IDS}
 
 
 def _actions(env_id, shape, seed=1):

@@ -10,6 +10,11 @@ from vibrogym.envs.inverted_l import InvertedLVectorEnv
 from vibrogym.errors import ActionError, ParameterError
 
 ENV_ID = "vibrogym/InvertedL-v1"
+#: The short, demanding configuration of tests/test_env_contract.py for this env: (kwargs of
+#: an episode with random excitation crossing an autoreset, action amplitude, steps).
+CONTRACT_CASE = ({"episode_length_s": 0.5, "scenario": {
+    "name": "payload_change_10g", "payload_changes": [{"time": 0.2, "tip_mass": 0.010}],
+    "excitation": {"kind": "random", "std": 0.005}}}, 1.2, 260)
 
 
 def test_free_decay_matches_modal_damping():
