@@ -1,5 +1,8 @@
 """Gymnasium environments of vibrogym, registered on ``import vibrogym``.
 
+The envs and their declared capabilities are listed once, in :mod:`vibrogym.envs.catalog`
+(:data:`ENV_IDS` below derives from it); today:
+
 | id | module |
 |---|---|
 | ``vibrogym/InvertedL-v1`` | :mod:`vibrogym.envs.inverted_l` |
