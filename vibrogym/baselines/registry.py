@@ -113,9 +113,22 @@ def _keyword_defaults(fn, skip_first: bool) -> tuple[dict, bool]:
 
 
 def option_defaults(name: str, env=None) -> dict | None:
-    """The options of baseline ``name`` with their defaults (None: not checkable, the
-    builder takes ``**options`` it does not declare). Design-model options (the builder
-    ``forwards`` :data:`DESIGN_MODEL`) are included when ``env`` is given."""
+    """The options of baseline ``name`` with their defaults.
+
+    Parameters
+    ----------
+    name : str
+        A registered baseline name.
+    env : gymnasium.Env, optional
+        With it, the design-model options (the builder ``forwards`` :data:`DESIGN_MODEL`)
+        are included.
+
+    Returns
+    -------
+    dict or None
+        ``{option: default}``; None when not checkable (the builder takes ``**options`` it
+        does not declare).
+    """
     spec = _spec(name)
     out, open_ended = _keyword_defaults(spec.builder, skip_first=True)
     if open_ended and not spec.forwards:
@@ -151,7 +164,18 @@ def _env_id(env) -> str | None:
 
 
 def available(env=None) -> list[str]:
-    """Registered baseline names (those that apply to ``env`` when given: an env or an id)."""
+    """Registered baseline names.
+
+    Parameters
+    ----------
+    env : gymnasium.Env or str, optional
+        An env or an env id: only the baselines that apply to it (default: all).
+
+    Returns
+    -------
+    list of str
+        Sorted names.
+    """
     _load_builtin()
     env_id = env if isinstance(env, str) or env is None else _env_id(env)
     return sorted(name for name, spec in _REGISTRY.items()
@@ -159,14 +183,31 @@ def available(env=None) -> list[str]:
 
 
 def is_bound(name: str) -> bool:
-    """Whether the registered baseline ``name`` is a bound (False for unknown names)."""
+    """Whether the registered baseline ``name`` is a bound.
+
+    Parameters
+    ----------
+    name : str
+        A baseline name.
+
+    Returns
+    -------
+    bool
+        True for a ``kind="bound"`` baseline; False otherwise and for unknown names.
+    """
     _load_builtin()
     spec = _REGISTRY.get(name)
     return spec is not None and spec.is_bound
 
 
 def describe() -> dict[str, BaselineSpec]:
-    """All registered baselines with their descriptions."""
+    """All registered baselines.
+
+    Returns
+    -------
+    dict of str to BaselineSpec
+        Name -> its :class:`BaselineSpec` (builder, description, env ids, kind ...), a copy.
+    """
     _load_builtin()
     return dict(_REGISTRY)
 
@@ -183,8 +224,29 @@ def _spec(name: str) -> BaselineSpec:
 
 
 def check(name: str, env, opts: dict | None = None) -> BaselineSpec:
-    """Everything :func:`make` checks before designing: the name is registered, applies to
-    ``env`` (an env instance), and takes ``opts``. Returns the spec."""
+    """Everything :func:`make` checks before designing, without designing.
+
+    Parameters
+    ----------
+    name : str
+        The baseline; must be registered.
+    env : gymnasium.Env
+        An env instance (not an id); the baseline must apply to it.
+    opts : dict, optional
+        Options; each must be one the baseline takes on ``env``.
+
+    Returns
+    -------
+    BaselineSpec
+        The registered spec of ``name``.
+
+    Raises
+    ------
+    ParameterError
+        Unknown name (with close matches) or a baseline that does not apply to ``env``.
+    OptionError
+        An option it does not take (with close matches and the allowed names).
+    """
     if isinstance(env, str):
         raise TypeError(f"env must be an env instance, e.g. gymnasium.make({env!r}), not a string")
     spec = _spec(name)
@@ -196,11 +258,30 @@ def check(name: str, env, opts: dict | None = None) -> BaselineSpec:
 
 
 def make(name: str, env, **options) -> BaseController:
-    """Design the baseline ``name`` for ``env`` (a Gymnasium env made with ``gymnasium.make``).
+    """Design the baseline ``name`` for ``env``.
 
-    Raises :class:`~vibrogym.errors.ParameterError` for an unknown name (with close matches)
-    or a baseline that does not apply to the env, :class:`~vibrogym.errors.OptionError` (a
-    ``TypeError``) for options it does not take (:func:`check`).
+    Parameters
+    ----------
+    name : str
+        A registered baseline (:func:`available`).
+    env : gymnasium.Env
+        An env made with ``gymnasium.make`` (the builder reads its unwrapped design
+        interface), observing the sensors (bounds excepted).
+    **options
+        The baseline's options (:func:`option_defaults`).
+
+    Returns
+    -------
+    BaseController
+        The designed controller, fed the measurements in physical units (:func:`physical`).
+
+    Raises
+    ------
+    ParameterError
+        Unknown name (with close matches), a baseline that does not apply to the env, or an
+        env not observing its sensors.
+    OptionError
+        (a ``TypeError``) Options it does not take (:func:`check`).
     """
     spec = check(name, env, options)
     base = env.unwrapped
@@ -224,8 +305,21 @@ class PhysicalObservation(ControllerWrapper):
 
 
 def physical(env, controller: BaseController) -> BaseController:
-    """``controller`` wrapped in :class:`PhysicalObservation` with ``env.observation_scale``
-    (unchanged for an env without one, e.g. a plain Gymnasium env)."""
+    """``controller`` fed the measurements in physical units.
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        Its unwrapped ``observation_scale`` (physical units per observation unit) is used.
+    controller : BaseController
+        Designed in the physical units of the env's design model.
+
+    Returns
+    -------
+    BaseController
+        ``controller`` wrapped in :class:`PhysicalObservation`; unchanged for an env without
+        ``observation_scale`` (e.g. a plain Gymnasium env).
+    """
     scale = getattr(env.unwrapped, "observation_scale", None)
     return controller if scale is None else PhysicalObservation(controller, scale)
 
