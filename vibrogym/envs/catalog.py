@@ -90,14 +90,44 @@ _BY_ID = {e.id: e for e in ENVS}
 
 
 def entry(env_id: str) -> EnvEntry:
-    """The :class:`EnvEntry` of ``env_id`` (:class:`~vibrogym.errors.ParameterError` naming
-    the registered ids otherwise)."""
+    """The registry entry of one env.
+
+    Parameters
+    ----------
+    env_id : str
+        A registered id.
+
+    Returns
+    -------
+    EnvEntry
+
+    Raises
+    ------
+    ParameterError
+        ``env_id`` is not registered (the message lists the registered ids).
+    """
     return _BY_ID[check_choice("env_id", env_id, tuple(_BY_ID))]
 
 
 def env_ids(family: str | None = None, *, linear: bool | None = None) -> tuple[str, ...]:
-    """The registered ids, in registry order, of ``family`` (default: all) and, when
-    ``linear`` is given, with that linearity."""
+    """Registered env ids, in registry order.
+
+    Parameters
+    ----------
+    family : str, optional
+        One of :data:`FAMILIES`: only its envs (default: every env).
+    linear : bool, optional
+        Only the linear (True) or nonlinear (False) envs (default: both).
+
+    Returns
+    -------
+    tuple of str
+
+    Raises
+    ------
+    ParameterError
+        ``family`` is not one of :data:`FAMILIES`.
+    """
     if family is not None:
         check_choice("family", family, FAMILIES)
     return tuple(e.id for e in ENVS
