@@ -5,7 +5,9 @@ actions beyond the amplifier range, and episodes short enough that the runs cros
 autoreset. Env-specific physics lives in the per-env test files.
 """
 
+import importlib
 import pickle
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -14,26 +16,18 @@ from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode
 
 import vibrogym  # noqa: F401  (registers the envs)
-from vibrogym.envs import ENV_IDS
+from vibrogym.envs import ENV_IDS, catalog
 from vibrogym.errors import ActionError
 
-#: env id -> (kwargs of a short episode with random excitation, action amplitude, steps)
-CASES = {
-    "vibrogym/InvertedL-v1": ({"episode_length_s": 0.5, "scenario": {
-        "name": "payload_change_10g", "payload_changes": [{"time": 0.2, "tip_mass": 0.010}],
-        "excitation": {"kind": "random", "std": 0.005}}}, 1.2, 260),
-    "vibrogym/ViscoelasticBeam-v1": ({"episode_length_s": 0.2, "obs_window": 3, "scenario": {
-        "excitation": [{"kind": "random", "std": 0.05},
-                       {"kind": "impulse", "time": 0.01, "amplitude": 0.005}]}},
-        1.2, 500),
-    "vibrogym/AMBSpindle-v1": ({"episode_length_s": 0.04, "force_noise_n": 0.05, "scenario": {
-        "name": "unbalance", "force_steps": [{"time": 0.01, "force": [0.5, 0, -1.0, 0]}]}},
-        0.3, 230),
-}
+
+def _case(env_id):
+    """``CONTRACT_CASE`` of the env's first test file (``tests`` of its
+    :class:`~vibrogym.envs.catalog.EnvEntry`): (kwargs of a short episode with random excitation, action amplitude, steps)."""
+    return importlib.import_module(Path(catalog.entry(env_id).tests[0]).stem).CONTRACT_CASE
 
 
-def test_every_registered_env_has_a_case():
-    assert set(CASES) == set(ENV_IDS)
+#: env id -> its case (a registered env without one fails the collection of this module)
+CASES = {env_id: _case(env_id) for env_id in ENV_IDS}
 
 
 def _actions(env_id, shape, seed=1):
@@ -100,6 +94,37 @@ def test_vector_matches_single_env(env_id, num_envs):
         scale = np.abs(single).max()
         np.testing.assert_allclose(vec[:, i], single, rtol=1e-6, atol=1e-9 * scale)
         np.testing.assert_allclose(vrew[:, i], srew, rtol=1e-9, atol=1e-12 * np.abs(srew).max())
+
+
+@pytest.mark.parametrize("env_id", sorted(ENV_IDS))
+@pytest.mark.parametrize("expose_state", [False, True])
+def test_single_env_info_is_the_vector_info_of_its_copy(env_id, expose_state):
+    """The single env's ``info`` (the core's ``info_copy``, its hot path) has the keys, the
+    types, dtypes and shapes of the vector env's ``info[key][0]`` (the core's ``info``) and
+    the same values: bit-equal except what the compiled single-env kernel adds in another
+    order (rounding, as in test_vector_matches_single_env)."""
+    kwargs = {**CASES[env_id][0], "expose_state": expose_state}
+    single = gym.make(env_id, **kwargs)
+    venv = gym.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point", **kwargs)
+    acts = _actions(env_id, single.action_space.shape)[:40]
+    _, sinfo = single.reset(seed=5)
+    _, vinfo = venv.reset(seed=5)
+    for a in [None, *acts]:
+        if a is not None:
+            *_, sinfo = single.step(a)
+            *_, vinfo = venv.step(a[None])
+        assert set(sinfo) == {k for k in vinfo if not k.startswith("_")}
+        for key, value in sinfo.items():
+            ref = vinfo[key][0]
+            assert type(value) is type(ref), key
+            assert np.shape(value) == np.shape(ref), key
+            assert getattr(value, "dtype", None) == getattr(ref, "dtype", None), key
+            if np.asarray(ref).dtype.kind in "fc":
+                np.testing.assert_allclose(value, ref, rtol=1e-9,
+                                           atol=1e-12 * max(np.abs(ref).max(), 1e-300),
+                                           err_msg=key)
+            else:
+                assert np.array_equal(value, ref), key
 
 
 @pytest.mark.parametrize("env_id", sorted(ENV_IDS))

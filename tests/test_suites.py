@@ -9,7 +9,7 @@ from vibrogym.evaluation import suites as S
 
 AVAILABLE = {"vibrogym/InvertedL-v1": ["open_loop", "lqg", "pole_placement"],
              "vibrogym/ViscoelasticBeam-v1": ["open_loop", "lqg"],
-             "vibrogym/AMBSpindle-v1": ["open_loop", "decentralized"]}
+             "vibrogym/AMBSpindle-v1": ["open_loop", "pid"]}
 
 
 def parse(text, name="t", **kw):
@@ -168,4 +168,4 @@ jobs:
     assert all(j.seed == 3 and j.episode_length_s == 1.0 for j in inv)
     amb = [j for j in jobs if j.env_id == "vibrogym/AMBSpindle-v1"]
     assert {j.seed for j in amb} == {7, 8} and {j.episode_length_s for j in amb} == {0.25}
-    assert len(amb) == 2 * 4  # decentralized, open_loop, lqg_r, agent
+    assert len(amb) == 2 * 4  # pid, open_loop, lqg_r, agent

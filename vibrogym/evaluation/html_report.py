@@ -190,7 +190,7 @@ def _labels(env_id: str, kwargs_json: str) -> tuple[str, ...]:
 
     env = gym.make(env_id, **json.loads(kwargs_json))
     try:
-        hints = env.unwrapped.core.evaluation_hints()
+        hints = env.unwrapped.evaluation_hints()
     finally:
         env.close()
     names = hints.get("output_names") or []
