@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vibrogym.baselines.amb import (AMB, _core, _lqg_design, _notched_hinf, _rig_pd,
+from vibrogym.baselines.amb import (AMB, _design, _lqg_design, _notched_hinf, _rig_pd,
                                     _sampled, _scheduled)
 from vibrogym.baselines.registry import register
 from vibrogym.baselines.unbalance import design_compensator
@@ -143,7 +143,7 @@ def _robust_unbalance(env, *, speed_range=SPEED_RANGE_RPM,
     horizon = check_range("horizon_s", horizon_s, 10 * float(env.dt), 10.0, "s")
     check_choice("criterion", criterion, ("mean", "worst"))
     speeds = tuple(float(s) for s in np.linspace(lo, hi, n))
-    key = (repr(_core(env).params), float(env.dt), speeds, u_hi, force, horizon, criterion)
+    key = (repr(_design(env).params), float(env.dt), speeds, u_hi, force, horizon, criterion)
     if key not in _SELECTED:
         costs = candidate_costs(env, speeds, u_hi, force, horizon)
         _SELECTED[key] = (select_unbalance_design(costs, criterion), costs)
