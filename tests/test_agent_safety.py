@@ -1,5 +1,14 @@
-"""Safe agent format: converted reference agents act exactly like their legacy SB3 zips,
-and a crafted pickle payload in a legacy zip never runs without the explicit opt-in."""
+"""Safe agent format: converting a legacy SB3 zip gives an agent that acts exactly like
+the zip, and a crafted pickle payload in a legacy zip never runs without the explicit opt-in.
+
+The fixtures under tests/data/legacy_agents/ are legacy (format 1) agent directories of the
+v0-trained inverted-L reference agents, one per algorithm (``model.zip``, the pickled SB3
+archive, with its ``agent.json`` and normalisation). They were trained before the envs
+scaled their observations and before the anti-aliasing filter, so they are played with the
+settings they need: ``antialias_order: 0`` (their ``env_kwargs``) and the observations
+multiplied back to physical units (``legacy_scale``, which ``SavedAgent.controller`` applies
+to any agent without ``observation_scaled``).
+"""
 
 import base64
 import json
@@ -19,92 +28,98 @@ pytest.importorskip("safetensors")
 
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = ROOT / "vibrogym" / "reference_agents"
-LEGACY = ROOT / "tests" / "data" / "legacy_agents"  # the zips the agents were converted from
+LEGACY = ROOT / "tests" / "data" / "legacy_agents"  # trusted fixtures: our own v0 agents
 ENV = "vibrogym/InvertedL-v1"
+NAMES = sorted(p.name for p in LEGACY.iterdir() if (p / "model.zip").is_file())
 
 
-def _legacy_model(agent):
-    from vibrogym.agents.train import algo_class
+def _converted(tmp_path, name):
+    """The legacy fixture ``name``, its SB3 model (unpickled: trusted) and its conversion
+    (a copy in ``tmp_path`` converted with ``vibrogym.agents.convert``)."""
+    from vibrogym.agents.convert import main as convert
+    from vibrogym.agents.saved_agent import SavedAgent
 
-    return algo_class(agent.algo).load(LEGACY / f"{agent.path.name}.zip", device="cpu")
+    legacy = SavedAgent.load(LEGACY / name)
+    assert legacy.is_legacy and not legacy.observation_scaled
+    d = tmp_path / name
+    shutil.copytree(LEGACY / name, d)
+    assert convert(["--trust-agent", str(d)]) == 0
+    agent = SavedAgent.load(d)
+    assert not agent.is_legacy and not (d / "model.zip").exists()
+    assert agent.metadata["format_version"] == 2 and "policy_spec" in agent.metadata
+    return legacy, legacy.load_model(trust=True), agent
 
 
-def _returns(agent, legacy, **env_kwargs):
-    """Returns of the legacy model and the converted agent on the agent's evaluation seed."""
+def _returns(legacy, model, agent, **env_kwargs):
+    """Returns of the legacy model and the converted agent on the evaluation seed of
+    ``agent.json``, both with the v0 settings (env_kwargs, legacy_scale)."""
     from vibrogym.agents.saved_agent import AgentController
     from vibrogym.rollout import rollout
 
     ev = agent.metadata["evaluation"]
-    options = ev["scenario"] if not env_kwargs else None
     out = []
-    safe = agent.controller()  # legacy_scale: the observations back in physical units
-    for controller in (AgentController(legacy, agent.normalization(),
+    safe = agent.controller()
+    assert safe.legacy_scale is not None  # v0-trained: physical-unit observations
+    for controller in (AgentController(model, legacy.normalization(),
                                        legacy_scale=safe.legacy_scale), safe):
         env = agent.make_env(**env_kwargs)
-        out.append(rollout(env, controller, seed=ev["seed"], options=options).episode_return)
+        out.append(rollout(env, controller, seed=ev["seed"], options=ev["scenario"]).episode_return)
     return out
 
 
-NAMES = sorted(p.name for p in REFERENCE.iterdir())
+def test_legacy_fixtures_cover_every_algorithm():
+    from vibrogym.agents.saved_agent import ALGOS
+
+    assert sorted(n.split("-")[0] for n in NAMES) == sorted(ALGOS)
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_converted_reference_agent_acts_like_its_legacy_zip(name):
+def test_converted_legacy_agent_acts_like_its_zip(tmp_path, name):
     """Same actions (bit for bit: zero tolerance) on 500 normalised observations (a
-    sequence for the LSTM), and the same return on a short episode of the default
-    scenario (the full evaluation episodes: the slow test below)."""
-    from vibrogym.agents.saved_agent import SavedAgent
-
-    agent = SavedAgent.load(REFERENCE / name)
-    assert not agent.is_legacy and not (agent.path / "model.zip").exists()
-    legacy, policy = _legacy_model(agent), agent.load_policy()
+    sequence for the LSTM), and the same return on a short episode of the agent's own
+    scenario with the v0 settings (the full evaluation episodes: the slow test below)."""
+    legacy, model, agent = _converted(tmp_path, name)
+    policy = agent.load_policy()
     obs = np.random.default_rng(0).normal(0.0, 2.0, (500, *agent.metadata["observation_shape"]))
     obs = obs.astype(np.float32)
     if agent.algo == "recurrent_ppo":
         state_a = state_b = None
         start = np.ones(1, dtype=bool)
         for o in obs:
-            a, state_a = legacy.predict(o[None], state=state_a, episode_start=start,
-                                        deterministic=True)
+            a, state_a = model.predict(o[None], state=state_a, episode_start=start,
+                                       deterministic=True)
             b, state_b = policy.predict(o[None], state=state_b, episode_start=start,
                                         deterministic=True)
             np.testing.assert_array_equal(a, b)
             start = np.zeros(1, dtype=bool)
     else:
-        np.testing.assert_array_equal(legacy.predict(obs, deterministic=True)[0],
+        np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0],
                                       policy.predict(obs, deterministic=True)[0])
-    # the LSTM agent's default scenario (payload change) has impulses at 1.0 s and 3.6 s
-    a, b = _returns(agent, legacy, episode_length_s=3.7 if agent.env_kwargs else 0.25)
+    # the LSTM agent's scenario (payload change) has impulses at 1.0 s and 3.6 s
+    a, b = _returns(legacy, model, agent,
+                    episode_length_s=3.7 if agent.algo == "recurrent_ppo" else 0.25)
     assert a == b
 
 
-@pytest.mark.slow  # ~2 min on 2 shared cores
+@pytest.mark.slow  # ~1 min on 2 shared cores
 @pytest.mark.parametrize("name", NAMES)
-def test_converted_reference_agent_has_the_legacy_evaluation_return(name):
+def test_converted_legacy_agent_has_the_zips_evaluation_return(tmp_path, name):
     """The evaluation episode of agent.json (scenario, seed, full length): equal returns."""
-    from vibrogym.agents.saved_agent import SavedAgent
-
-    agent = SavedAgent.load(REFERENCE / name)
-    a, b = _returns(agent, _legacy_model(agent))
+    a, b = _returns(*_converted(tmp_path, name))
     assert a == b
 
 
 def _malicious_agent(tmp_path: Path, marker: Path) -> Path:
-    """A legacy-format copy of the PPO reference agent whose model.zip ``data`` entry
-    carries a pickle that writes ``marker`` when unpickled."""
+    """A copy of the legacy PPO fixture whose model.zip ``data`` entry carries a pickle
+    that writes ``marker`` when unpickled."""
 
     class Payload:
         def __reduce__(self):
             return (exec, (f"open({str(marker)!r}, 'w').write('pwned')",))
 
     d = tmp_path / "evil-InvertedL"
-    d.mkdir()
-    for f in ("vecnormalize.npz", "config.yml"):
-        shutil.copy(REFERENCE / "ppo-InvertedL-v1" / f, d / f)
-    meta = json.loads((REFERENCE / "ppo-InvertedL-v1" / "agent.json").read_text())
-    meta.pop("policy_spec")
-    (d / "agent.json").write_text(json.dumps({**meta, "format_version": 1}))
-    with zipfile.ZipFile(LEGACY / "ppo-InvertedL-v1.zip") as src, \
+    shutil.copytree(LEGACY / "ppo-InvertedL-v0", d, ignore=shutil.ignore_patterns("model.zip"))
+    with zipfile.ZipFile(LEGACY / "ppo-InvertedL-v0" / "model.zip") as src, \
             zipfile.ZipFile(d / "model.zip", "w") as dst:
         for item in src.infolist():
             data = src.read(item)

@@ -401,20 +401,41 @@ def test_reference_training_beats_the_open_loop(sb3, tmp_path, algo, steps, marg
 
 
 _AGENT_DIRS = sorted(p.parent for p in (ROOT / "vibrogym" / "reference_agents").glob("*/agent.json"))
-# trained on the beam before issue 19 (0.5 mm patches, strain reward); the env's physics and
-# reward changed, so they cannot replay their metrics until retrained for the bumped env id
-_STALE = pytest.mark.xfail(strict=True, reason="beam agent trained before issue 19; retrain")
 
 
 def test_reference_agents_bundled():
+    """Ten agents, all trained on the current envs (v1: scaled observations), none legacy."""
+    from vibrogym.agents.saved_agent import SavedAgent
+
     assert len(_AGENT_DIRS) == 10, _AGENT_DIRS
+    for d in _AGENT_DIRS:
+        agent = SavedAgent.load(d)
+        assert d.name == f"{agent.algo}-{agent.env_id.split('/')[1]}", d
+        assert agent.env_version == gym.spec(agent.env_id).version, d
+        assert agent.observation_scaled and not agent.is_legacy, d
 
 
-@pytest.mark.parametrize("d", [pytest.param(d, id=d.name, marks=[_STALE] if "Beam" in d.name
-                                            else []) for d in _AGENT_DIRS])
-def test_committed_reference_agents_load_and_replay_their_metrics(d):
-    """The bundled agents (vibrogym/reference_agents/) replay exactly the metrics stored in
-    their agent.json."""
+@pytest.fixture
+def one_torch_thread():
+    """Torch with one intra-op thread (as in training), restored afterwards."""
+    torch = pytest.importorskip("torch")
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.mark.parametrize("d", _AGENT_DIRS, ids=[d.name for d in _AGENT_DIRS])
+def test_committed_reference_agents_load_and_replay_their_metrics(d, one_torch_thread):
+    """The bundled agents (vibrogym/reference_agents/) replay the return stored in their
+    agent.json (computed at the end of training, with one torch thread).
+
+    Measured for the v1 agents on this machine: the replayed returns equal the stored ones
+    bit for bit, with 1 or 2 torch threads and OpenBLAS threads, also under full load of both
+    cores. The closed loops saturate and some are chaotic, so one ulp of a float32 policy
+    output can grow to percent-level differences in the return; the thread count is fixed
+    to training's so that a BLAS that splits work by thread count cannot differ from the
+    stored run, and rel=1e-9 allows only summation-order noise in the return itself."""
     pytest.importorskip("stable_baselines3")
     from vibrogym.agents.saved_agent import SavedAgent
     from vibrogym.agents.train import default_metrics

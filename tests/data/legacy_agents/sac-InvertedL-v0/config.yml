@@ -1,0 +1,19 @@
+vibrogym/InvertedL-v1:
+  policy: MlpPolicy
+  n_envs: 4
+  n_timesteps: 100000
+  normalize: true
+  policy_kwargs:
+    net_arch:
+    - 64
+    - 64
+  learning_rate: 0.001
+  buffer_size: 100000
+  learning_starts: 2000
+  batch_size: 256
+  tau: 0.01
+  gamma: 0.99
+  train_freq: 8
+  gradient_steps: 8
+  ent_coef: auto
+  target_entropy: -6.0
