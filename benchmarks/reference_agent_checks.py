@@ -7,7 +7,9 @@ For every agent directory given (default: the ten in ``vibrogym/reference_agents
   equilibrium: no deflection, no excitation); for a recurrent policy after 200 such steps
   from a fresh state (its LSTM settles);
 * the LQ cost relative to the open loop on the agent's evaluation scenario and seed;
-* a long-horizon episode, 10x the env's episode length (as trained) on the same scenario: the RMS of
+* a long-horizon episode, 10x the env's episode length (as trained) on the same scenario,
+  without sensor noise (so a decaying response goes to zero and what remains is the loop's
+  own oscillation, not noise fed back): the RMS of
   the noise-free scored outputs over the first and the last tenth of
   the episode, their ratio (< 1: the response decays, > 1: it grows) and whether the
   episode terminated early (AMB touchdown).
@@ -30,6 +32,9 @@ from vibrogym.evaluation.runner import _signals
 from vibrogym.rollout import rollout
 
 ROOT = Path(__file__).resolve().parents[1]
+#: The sensor-noise keyword of each env (set to 0 for the long-horizon episode).
+NOISE_KWARG = {"vibrogym/InvertedL-v1": "sensor_noise_v", "vibrogym/ViscoelasticBeam-v1": "sensor_noise",
+               "vibrogym/AMBSpindle-v1": "sensor_noise_m"}
 
 
 def at_rest_action(agent, env) -> np.ndarray:
@@ -53,7 +58,8 @@ def check(d: Path) -> dict:
     cost_ol = default_metrics(ol, env_ol)["lq_cost"]
     core = env.unwrapped.core
     length = 10 * core.episode_steps * core.dt  # 10x the (training) episode length
-    long_env = agent.make_env(episode_length_s=length)
+    quiet = {"episode_length_s": length, NOISE_KWARG[agent.env_id]: 0.0}
+    long_env = agent.make_env(**quiet)
     long = rollout(long_env, agent.controller(long_env), seed=ev["seed"], options=ev["scenario"])
     y, _ = _signals(long, long_env.unwrapped.core.evaluation_hints())
     n_full = 10 * core.episode_steps
@@ -62,9 +68,13 @@ def check(d: Path) -> dict:
     last = np.sqrt(np.mean(y[-tenth:] ** 2, axis=0))
     worst = int(np.argmax(last / first))
     first, last = float(first[worst]), float(last[worst])
+    ol_env = agent.make_env(**quiet)
+    ol_long = rollout(ol_env, make("open_loop", ol_env), seed=ev["seed"], options=ev["scenario"])
+    y_ol, _ = _signals(ol_long, ol_env.unwrapped.core.evaluation_hints())
+    ol_last = float(np.sqrt(np.mean(y_ol[-tenth:, worst] ** 2)))
     return {"agent": d.name, "rest": rest, "cost": cost, "cost_ol": cost_ol,
             "ratio": cost / cost_ol, "long_s": length, "steps": len(y), "n_full": n_full,
-            "rms_first": first, "rms_last": last, "growth": last / first,
+            "rms_first": first, "rms_last": last, "ol_last": ol_last, "growth": last / first,
             "terminated": bool(np.any(long.terminated))}
 
 
@@ -78,7 +88,7 @@ def main(argv: list[str]) -> int:
         r = check(d)
         rest = ", ".join(f"{x:+.3f}" for x in np.atleast_1d(r["rest"]))
         end = (f"terminated after {r['steps']}/{r['n_full']} steps" if r["terminated"]
-               else f"{r['growth']:.3g} ({r['rms_first']:.3g} -> {r['rms_last']:.3g}, {r['long_s']:g} s)")
+               else f"{r['growth']:.3g} ({r['rms_first']:.3g} -> {r['rms_last']:.3g}; open loop's last tenth {r['ol_last']:.3g}; {r['long_s']:g} s)")
         print(f"| `{r['agent']}` | {rest} | {r['ratio']:.3g} ({r['cost']:.4g} / {r['cost_ol']:.4g}) | {end} |",
               flush=True)
     return 0

@@ -8,6 +8,8 @@ vibrogym/ViscoelasticBeam-v1:
     - 64
     - 64
     log_std_init: -1.0
+  env_kwargs:
+    obs_window: 64
   n_steps: 256
   batch_size: 256
   n_epochs: 10
