@@ -403,19 +403,11 @@ def test_reference_training_beats_the_open_loop(sb3, tmp_path, algo, steps, marg
 _AGENT_DIRS = sorted(p.parent for p in (ROOT / "vibrogym" / "reference_agents").glob("*/agent.json"))
 
 
-# Still the v0-trained agents (not retrained on v1 before the deadline of the retraining,
-# see docs/agents.md): their env changed, so they are not v1 agents and (the beam's physics
-# and reward changed) cannot replay their metrics. Strict: retraining one makes it xpass.
-_NOT_RETRAINED = {"sac-ViscoelasticBeam-v1"}
-_STALE = pytest.mark.xfail(strict=True, reason="v0-trained agent, not yet retrained on v1")
-
-
 def test_reference_agents_bundled():
     assert len(_AGENT_DIRS) == 10, _AGENT_DIRS
 
 
-@pytest.mark.parametrize("d", [pytest.param(d, id=d.name, marks=[_STALE] if d.name in
-                                            _NOT_RETRAINED else []) for d in _AGENT_DIRS])
+@pytest.mark.parametrize("d", _AGENT_DIRS, ids=[d.name for d in _AGENT_DIRS])
 def test_reference_agent_is_trained_on_the_current_env(d):
     """Named after its algorithm and env, trained on the env version now registered, on the
     scaled observations, and in the safe format."""
@@ -437,9 +429,7 @@ def one_torch_thread():
     torch.set_num_threads(before)
 
 
-@pytest.mark.parametrize("d", [pytest.param(d, id=d.name, marks=[_STALE] if "Beam" in d.name and
-                                            d.name in _NOT_RETRAINED else [])
-                               for d in _AGENT_DIRS])
+@pytest.mark.parametrize("d", _AGENT_DIRS, ids=[d.name for d in _AGENT_DIRS])
 def test_committed_reference_agents_load_and_replay_their_metrics(d, one_torch_thread):
     """The bundled agents (vibrogym/reference_agents/) replay the return stored in their
     agent.json (computed at the end of training, with one torch thread).

@@ -7,6 +7,8 @@ vibrogym/ViscoelasticBeam-v1:
     net_arch:
     - 64
     - 64
+  env_kwargs:
+    obs_window: 64
   learning_rate: 0.001
   buffer_size: 100000
   learning_starts: 2000
