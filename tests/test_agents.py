@@ -240,7 +240,7 @@ def test_smoke_training_writes_an_agent(trained, algo):
     assert sorted(p.name for p in (d / "logs" / "checkpoints").glob("*.zip"))[0] == "model_1000_steps.zip"
     assert [e["step"] for e in r.evaluations][-1] == r.num_timesteps and len(r.evaluations) >= 2
     meta = json.loads((d / "agent.json").read_text())
-    assert meta["env_id"] == ENV and meta["env_version"] == 0 and meta["seed"] == 3
+    assert meta["env_id"] == ENV and meta["env_version"] == gym.spec(ENV).version and meta["seed"] == 3
     assert meta["env_kwargs"] == SHORT and meta["versions"]["vibrogym"] == vibrogym.__version__
     assert np.isfinite(meta["metrics"]["return"]) and meta["metrics"]["n_steps"] == 100.0
 
