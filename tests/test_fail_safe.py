@@ -54,17 +54,25 @@ def copy(db, tmp_path) -> Path:
 
 
 # ----------------------------------------------------------------------------- YAML
-def test_alias_bomb_is_refused_fast():
-    """The 'billion laughs': 9 levels of 9 aliases, ~10^9 strings once expanded."""
+def test_alias_bomb_is_refused_before_expanding():
+    """The 'billion laughs': 9 levels of 9 aliases, ~10^9 strings once expanded. Refused
+    before expansion: the load's peak allocation stays below 20 MB (tracemalloc; expanding
+    it would take gigabytes), a deterministic check rather than a timing."""
+    import tracemalloc
+
     lines = ['a0: &a0 ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]']
     for i in range(1, 9):
         lines.append(f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 9) + "]")
     text = "\n".join(lines) + "\njobs: *a8\n"
     assert len(text) < 800
-    t0 = time.perf_counter()
-    with pytest.raises(S.SuiteError, match="alias bomb"):
-        S.load_yaml(text)
-    assert time.perf_counter() - t0 < 5.0  # a generous bound: refused before expanding
+    tracemalloc.start()
+    try:
+        with pytest.raises(S.SuiteError, match="alias bomb"):
+            S.load_yaml(text)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 20e6
     many = "x: &x 1\nl: [" + ", ".join(["*x"] * (S.MAX_YAML_ALIASES + 1)) + "]\n"
     with pytest.raises(S.SuiteError, match=f"more than {S.MAX_YAML_ALIASES} YAML aliases"):
         S.load_yaml(many)
