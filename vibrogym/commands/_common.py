@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import difflib
-import sqlite3
 from pathlib import Path
 
 from vibrogym.errors import InputFileError, ParameterError
@@ -92,16 +91,20 @@ def output_file(path, flag: str = "--output") -> Path:
 def open_store(path, *, must_exist: bool, flag: str = "--store", readonly: bool = False):
     """A :class:`~vibrogym.evaluation.store.ResultStore` at ``path``, or an
     :class:`~vibrogym.errors.InputFileError` naming the flag (missing when ``must_exist``,
-    a directory, a parent that is a file, a file that is not an SQLite database).
-    ``readonly``: opened read-only (reading commands; nothing is written)."""
+    a directory, a parent that is a file); a damaged or foreign file is the store's own
+    :class:`~vibrogym.evaluation.store.StoreError`. ``readonly``: opened read-only
+    (reading commands; nothing is written)."""
     from vibrogym.evaluation.store import ResultStore
 
     p = Path(path)
     if must_exist and not p.exists():
         raise InputFileError(f"{flag} {str(path)!r} does not exist (run `vibrogym bench` first)")
-    p = output_file(p, flag)
-    try:
-        return ResultStore(p, readonly=readonly)
-    except sqlite3.DatabaseError as exc:
-        raise InputFileError(f"{flag} {str(path)!r} is not a vibrogym results database "
-                             f"({exc})") from None
+    return ResultStore(output_file(p, flag), readonly=readonly)
+
+
+def named_tasks(name: str) -> list:
+    """The tasks ``--task NAME`` names: every bundled task for ``"all"``, else the one task
+    (a bundled name or a YAML path; :func:`vibrogym.tasks.load_task`)."""
+    from vibrogym.tasks import available_tasks, load_task
+
+    return [load_task(n) for n in (available_tasks() if name == "all" else [name])]

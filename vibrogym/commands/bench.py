@@ -7,7 +7,7 @@ import importlib.util
 import sys
 from pathlib import Path
 
-from vibrogym.commands._common import default_store, open_store, output_file
+from vibrogym.commands._common import default_store, named_tasks, open_store, output_file
 
 
 def add_parser(sub):
@@ -78,16 +78,14 @@ def run_tasks(args) -> int:
     """``bench --task``: each task's test split into one store, then its task leaderboard.
 
     Each ``--agent`` runs on the tasks of its env (an agent no task can run is an error)."""
+    from vibrogym.agents.saved_agent import SavedAgent
     from vibrogym.evaluation import task_board
     from vibrogym.evaluation.preflight import check_jobs
     from vibrogym.evaluation.runner import run_jobs
-    from vibrogym.tasks import available_tasks, load_task
+    from vibrogym.tasks import TaskError
     from vibrogym.tasks.jobs import task_jobs
 
-    from vibrogym.agents.saved_agent import SavedAgent
-    from vibrogym.tasks import TaskError
-
-    tasks = [load_task(n) for n in (available_tasks() if args.task == "all" else [args.task])]
+    tasks = named_tasks(args.task)
     agent_env = {path: SavedAgent.load(path).env_id for path in args.agent}
     for path, env_id in agent_env.items():
         if not any(t.env_id == env_id for t in tasks):

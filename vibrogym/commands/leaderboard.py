@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from vibrogym.commands._common import open_store, output_file
+from vibrogym.commands._common import named_tasks, open_store, output_file
 
 
 def add_parser(sub):
@@ -47,9 +47,8 @@ def run(args) -> int:
 def _task_board(args, output) -> int:
     """``leaderboard --task``: the task leaderboard (:mod:`vibrogym.evaluation.task_board`)."""
     from vibrogym.evaluation import task_board
-    from vibrogym.tasks import available_tasks, load_task
 
-    tasks = [load_task(n) for n in (available_tasks() if args.task == "all" else [args.task])]
+    tasks = named_tasks(args.task)
     with open_store(args.store, must_exist=True, readonly=True) as store:
         boards = [task_board.build_board(store, t) for t in tasks]
         text = (task_board.to_html(boards, store) if args.format == "html" else
