@@ -399,14 +399,20 @@ def _write_safe(p: Path, policy, meta: dict) -> None:
 
 def save_agent(path: str | Path, model, config: AgentConfig, *, vec_normalize=None,
                seed: int | None = None, metrics: dict | None = None,
-               evaluation: dict | None = None, name: str | None = None) -> SavedAgent:
+               evaluation: dict | None = None, name: str | None = None,
+               normalization: ObsNormalization | None = None,
+               extra: dict | None = None) -> SavedAgent:
     """Write an agent directory at ``path`` in the safe format (created; existing agent
-    files overwritten, a legacy ``model.zip`` removed)."""
+    files overwritten, a legacy ``model.zip`` removed).
+
+    The normalisation is ``normalization`` if given, else ``vec_normalize``'s statistics;
+    ``extra`` adds fields to ``agent.json`` (e.g. ``selection``)."""
     p = Path(path)
     p.mkdir(parents=True, exist_ok=True)
-    norm = None
-    if vec_normalize is not None:
+    norm = normalization
+    if norm is None and vec_normalize is not None:
         norm = ObsNormalization.from_vec_normalize(vec_normalize)
+    if norm is not None:
         norm.save(p / NORM_FILE)
     elif (p / NORM_FILE).exists():
         (p / NORM_FILE).unlink()
@@ -421,7 +427,7 @@ def save_agent(path: str | Path, model, config: AgentConfig, *, vec_normalize=No
             "num_timesteps": int(model.num_timesteps),
             "seed": seed, "observation_shape": list(model.observation_space.shape),
             "action_shape": list(model.action_space.shape), "versions": _versions(),
-            "evaluation": evaluation or {}, "metrics": metrics or {}}
+            "evaluation": evaluation or {}, "metrics": metrics or {}, **(extra or {})}
     _write_safe(p, model.policy, meta)
     return SavedAgent.load(p)
 

@@ -11,7 +11,11 @@ One run writes, under ``output_dir``:
   ``model_vecnormalize_<steps>_steps.pkl`` (and the replay buffer for SAC/TD3), written by
   SB3's ``CheckpointCallback``; pass one to ``resume`` to continue: training goes on from
   its step count up to ``total_steps``;
-* ``logs/evaluations.json``: every periodic evaluation (step, metrics).
+* ``logs/evaluations.json``: every periodic evaluation (step, metrics);
+* with a task: ``learning_curve.json`` (small, shipped with the agent): the validation score
+  of every periodic evaluation against env steps, and which one was selected. The saved
+  weights are those of the *best* validation score, not the last
+  (:mod:`vibrogym.agents.validation`); ``agent.json["selection"]`` says which step.
 
 The periodic evaluation plays the current policy deterministically (observation
 normalisation applied, statistics frozen) through one episode of a fixed seeded scenario
@@ -109,19 +113,59 @@ def evaluate_model(model, normalization: ObsNormalization | None, env, settings:
     return (metrics_fn or default_metrics)(ep, env)
 
 
-class EvalCallback(BaseCallback):
-    """Every ``settings.freq`` env steps: evaluate, log ``eval/<metric>``, keep the history."""
+@dataclasses.dataclass
+class Candidate:
+    """A policy as it would be shipped at one evaluation (a copy; its rest bias folded when
+    the run folds it) with its normalisation and validation score."""
 
-    def __init__(self, env_id: str, settings: EvalSettings, metrics_fn=None, verbose: int = 0):
+    step: int
+    score: float
+    policy: Any
+    normalization: ObsNormalization | None
+    rest_bias: list | None
+
+
+class EvalCallback(BaseCallback):
+    """Every ``settings.freq`` env steps: evaluate, log ``eval/<metric>``, keep the history.
+
+    With ``validation`` (a :class:`~vibrogym.agents.validation.ValidationSet`) each
+    evaluation also scores the policy as it would be shipped on the task's validation runs
+    (``eval/validation_score``) and keeps the best :class:`Candidate` (lowest score, the
+    earlier on ties) in :attr:`best`; ``fold_rest`` folds each candidate's at-rest output
+    into its last layer first (:func:`vibrogym.agents.checks.fold_rest_bias`).
+    """
+
+    def __init__(self, env_id: str, settings: EvalSettings, metrics_fn=None, verbose: int = 0,
+                 validation=None, fold_rest: bool = False):
         super().__init__(verbose)
         self.env = gym.make(env_id, **(settings.env_kwargs or {}))
         self.settings, self.metrics_fn = settings, metrics_fn
+        self.validation, self.fold_rest = validation, fold_rest
         self.history: list[dict[str, Any]] = []
+        self.curve: list[dict[str, Any]] = []
+        self.best: Candidate | None = None
         self._next = None
+        self._t0 = time.perf_counter()
 
     def _on_training_start(self) -> None:
         f = self.settings.freq
         self._next = (self.num_timesteps // f + 1) * f if f > 0 else None
+
+    def _candidate(self, norm: ObsNormalization | None) -> Candidate:
+        import copy
+
+        from vibrogym.agents.checks import fold_rest_bias
+
+        policy = copy.deepcopy(self.model.policy)
+        policy.set_training_mode(False)
+        bias = fold_rest_bias(policy, norm).tolist() if self.fold_rest else None
+        score, per_run = self.validation.score(AgentController(policy, norm))
+        step = int(self.model.num_timesteps)
+        self.curve = [c for c in self.curve if c["step"] != step]
+        self.curve.append({"step": step, "validation_score": score,
+                           "per_run": [round(float(x), 6) for x in per_run],
+                           "wall_s": round(time.perf_counter() - self._t0, 1)})
+        return Candidate(step, score, policy, norm, bias)
 
     def evaluate(self, log: bool = True) -> dict[str, float]:
         vn = self.model.get_vec_normalize_env()
@@ -131,8 +175,14 @@ class EvalCallback(BaseCallback):
         if self.history and self.history[-1]["step"] == step:
             self.history.pop()  # the final evaluation repeats a periodic one at the same step
         self.history.append({"step": step, "metrics": metrics})
+        if self.validation is not None:
+            cand = self._candidate(norm)
+            if self.best is None or cand.score < self.best.score or cand.step == self.best.step:
+                self.best = cand
+            metrics = {**metrics, "validation_score": cand.score}
         if log:
-            for key in ("return", "lq_cost", "settling_time_s", "u_peak", "u_saturated_fraction"):
+            for key in ("return", "lq_cost", "settling_time_s", "u_peak", "u_saturated_fraction",
+                        "validation_score"):
                 if key in metrics and np.isfinite(metrics[key]):
                     self.logger.record(f"eval/{key}", metrics[key])
         if self.verbose:
@@ -232,7 +282,7 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
           progress: bool = True, checkpoint_freq: int | None = None,
           eval_settings: EvalSettings | None = None, metrics_fn: Callable | None = None,
           verbose: int = 0, name: str | None = None, torch_threads: int | None = 1,
-          task=None) -> TrainResult:
+          task=None, fold_rest: bool | None = None) -> TrainResult:
     """Train ``config.algo`` on ``config.env_id`` and save the agent in ``output_dir``.
 
     Parameters
@@ -262,7 +312,12 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
         arguments and episode length (over the config's ``env_kwargs``) and every copy draws
         each episode's scenario from the task's training distribution with its own generator
         (:func:`vibrogym.tasks.training.make_training_vec_env`'s hook); the task is saved in
-        the agent's ``evaluation["task"]``.
+        the agent's ``evaluation["task"]``. Every evaluation then also scores the policy on
+        the task's validation runs and the best one is saved
+        (:mod:`vibrogym.agents.validation`), with ``learning_curve.json``.
+    fold_rest : fold each candidate's at-rest output into its last layer before it is
+        scored and saved (:func:`vibrogym.agents.checks.fold_rest_bias`); default (None):
+        with a task.
     torch_threads : torch intra-op threads during training (restored afterwards; None: leave
         torch's default). The default 1 is much faster for these small networks: with the
         cores shared, torch's spinning worker threads made an LSTM update 50x slower here.
@@ -276,7 +331,8 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
         if task.env_id != config.env_id:
             raise ParameterError(f"task {task.name!r} runs {task.env_id!r}, not the config's "
                                  f"env {config.env_id!r}")
-        config = config.replace(env_kwargs={**config.env_kwargs, **training_env_kwargs(task)})
+        own = {k: v for k, v in config.env_kwargs.items() if k != "scenario"}  # the task's draws
+        config = config.replace(env_kwargs={**own, **training_env_kwargs(task)})
         sampler = task.training
     previous_threads = torch.get_num_threads()
     if torch_threads is not None:
@@ -285,13 +341,18 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
         return _train(config, output_dir, seed=seed, total_steps=total_steps, resume=resume,
                       progress=progress, checkpoint_freq=checkpoint_freq,
                       eval_settings=eval_settings, metrics_fn=metrics_fn, verbose=verbose,
-                      name=name, scenario_sampler=sampler,
-                      task_name=None if task is None else task.suite_name)
+                      name=name, scenario_sampler=sampler, task=task,
+                      fold_rest=task is not None if fold_rest is None else bool(fold_rest))
     finally:
         torch.set_num_threads(previous_threads)
 
 
 ON_POLICY = ("ppo", "recurrent_ppo")
+#: ``learning_curve.json``: the validation curve of a task run, shipped with the agent.
+CURVE_FILE = "learning_curve.json"
+#: The checkpoint-selection rule (:mod:`vibrogym.agents.validation`), stored with the agent.
+SELECTION_RULE = ("lowest mean primary score over the task's validation runs (scenarios x "
+                  "seeds), policy as shipped; ties: the earlier step")
 #: SB3's default ``n_steps`` of PPO (env steps per copy and rollout) when a config has none.
 SB3_DEFAULT_N_STEPS = 2048
 
@@ -332,7 +393,8 @@ def floor_frequency(freq: int, config: AgentConfig) -> int:
 
 
 def _train(config, output_dir, *, seed, total_steps, resume, progress, checkpoint_freq,
-           eval_settings, metrics_fn, verbose, name, scenario_sampler, task_name) -> TrainResult:
+           eval_settings, metrics_fn, verbose, name, scenario_sampler, task, fold_rest
+           ) -> TrainResult:
     t0 = time.perf_counter()
     out = Path(output_dir)
     logs = out / "logs"
@@ -366,7 +428,12 @@ def _train(config, output_dir, *, seed, total_steps, resume, progress, checkpoin
         settings.freq = total // 5
     settings.freq = floor_frequency(settings.freq, config)
     ckpt = floor_frequency(total // 5 if checkpoint_freq is None else checkpoint_freq, config)
-    eval_cb = EvalCallback(config.env_id, settings, metrics_fn, verbose)
+    validation = None
+    if task is not None:
+        from vibrogym.agents.validation import ValidationSet
+
+        validation = ValidationSet(task, dict(config.env_kwargs))
+    eval_cb = EvalCallback(config.env_id, settings, metrics_fn, verbose, validation, fold_rest)
     callbacks: list[BaseCallback] = [eval_cb]
     if ckpt > 0:
         callbacks.append(CheckpointCallback(
@@ -384,15 +451,31 @@ def _train(config, output_dir, *, seed, total_steps, resume, progress, checkpoin
     metrics = eval_cb.evaluate(log=remaining > 0)
     if remaining > 0:
         model.logger.dump(model.num_timesteps)
-    eval_cb.env.close()
     (logs / "evaluations.json").write_text(json.dumps(eval_cb.history, indent=1) + "\n",
                                            encoding="utf-8")
     vn = model.get_vec_normalize_env()
-    agent = save_agent(out, model, config, vec_normalize=vn, seed=seed, metrics=metrics,
-                       evaluation={"scenario": settings.scenario, "seed": settings.seed,
-                                   "env_kwargs": settings.env_kwargs,
-                                   **({} if task_name is None else {"task": task_name})},
-                       name=name)
+    norm = ObsNormalization.from_vec_normalize(vn) if vn is not None else None
+    evaluation = {"scenario": settings.scenario, "seed": settings.seed,
+                  "env_kwargs": settings.env_kwargs}
+    extra = {}
+    best = eval_cb.best
+    if best is not None:
+        model.policy.load_state_dict(best.policy.state_dict())
+        norm = best.normalization
+        metrics = evaluate_model(model.policy, norm, eval_cb.env, settings, metrics_fn)
+        evaluation["task"] = task.suite_name
+        extra["selection"] = {"rule": SELECTION_RULE, "step": best.step, "score": best.score,
+                              "total_steps": int(model.num_timesteps),
+                              "rest_bias_folded": best.rest_bias}
+        curve = {"task": task.suite_name, "rule": SELECTION_RULE,
+                 "runs": [[name_, seed_] for name_, _, seed_ in validation.runs],
+                 "open_loop_cost": validation.open_loop.round(6).tolist(),
+                 "selected_step": best.step, "points": eval_cb.curve}
+        (out / CURVE_FILE).write_text(json.dumps(curve, indent=1) + "\n", encoding="utf-8")
+        validation.close()
+    eval_cb.env.close()
+    agent = save_agent(out, model, config, normalization=norm, seed=seed, metrics=metrics,
+                       evaluation=evaluation, name=name, extra=extra)
     env.close()
     return TrainResult(agent, seed, int(model.num_timesteps), time.perf_counter() - t0,
                        metrics, eval_cb.history, model)

@@ -1,7 +1,9 @@
 # SAC hyper-parameters (rl-baselines3-zoo format, see ppo.yml).
-# On InvertedL-v1, SB3's defaults-like setting (lr 3e-4, 2 gradient steps per 32 env steps,
-# target entropy -dim(A) = -2) stayed near the open loop after 1e5 steps (return -4.12 vs
-# -4.455); a lower entropy target and 4x the gradient steps reach about -2.5 in 2e4 steps.
+# Replay ratio at rl-baselines3-zoo's level for continuous control (its MuJoCo / PyBullet
+# blocks: train_freq 1, gradient_steps 1, learning_starts 10000 of 1e6): one gradient step
+# per env step (4 copies: 4 gradient steps per vector step), learning_starts 5000 of the
+# 1e5 budget. The lower entropy target (-6 instead of -dim(A) = -2) and lr 1e-3 are kept
+# from the earlier tuning on InvertedL-v1 (there SB3's defaults stayed near the open loop).
 default: &default
   policy: MlpPolicy
   n_envs: 4
@@ -9,12 +11,12 @@ default: &default
   normalize: true
   learning_rate: !!float 1e-3
   buffer_size: 100000
-  learning_starts: 2000
+  learning_starts: 5000
   batch_size: 256
   tau: 0.01
   gamma: 0.99
-  train_freq: 8
-  gradient_steps: 8
+  train_freq: 1
+  gradient_steps: 4
   ent_coef: auto
   target_entropy: -6.0
   policy_kwargs:

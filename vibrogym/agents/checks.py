@@ -1,0 +1,166 @@
+"""Checks a learned agent must pass before it is shipped: at-rest action and long horizon.
+
+* **At-rest action** (:func:`rest_action`): the deterministic action on the all-zero
+  observation (the equilibrium: no deflection, no excitation, nothing measured), in units
+  of the action limit (actions are in [-1, 1]); for a recurrent policy after
+  :data:`REST_STEPS` such steps from a fresh state, so its LSTM has settled. A linear
+  controller outputs exactly zero there; a learned one that commands a constant force at
+  rest wastes actuator range and, on the AMB, pushes the rotor off centre. Agents with
+  ``max |a_rest|`` above :data:`REST_TOLERANCE` (2 % of the range) are refused.
+  :func:`fold_rest_bias` removes a policy's rest output by shifting the bias of its last
+  layer (before the squashing ``tanh`` of SAC / TD3), so the rest output becomes zero
+  exactly; the folded policy is then the deployed one, and it is the one that is scored.
+* **Long horizon** (:func:`long_horizon`): one episode :data:`HORIZON_FACTOR` times the
+  agent's training episode length (the env's other settings unchanged, sensor noise
+  included), scored by the RMS of the noise-free scored outputs over the last tenth of the
+  episode divided by that over the first tenth (the worst output). An agent whose ratio
+  exceeds :data:`GROWTH_LIMIT`, or whose episode terminates (AMB touchdown), destabilises.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+__all__ = ["GROWTH_LIMIT", "HORIZON_FACTOR", "REST_STEPS", "REST_TOLERANCE", "LongHorizon",
+           "fold_rest_bias", "long_horizon", "rest_action"]
+
+#: Largest at-rest action allowed, as a fraction of the action range half-width (actions
+#: in [-1, 1]): 2 % (issue 18's acceptance).
+REST_TOLERANCE = 0.02
+#: Steps of zero observation before a recurrent policy's at-rest action is read.
+REST_STEPS = 200
+#: Long-horizon episode length over the training episode length (issue 18: at least 10).
+HORIZON_FACTOR = 10
+#: Largest allowed RMS ratio (last tenth / first tenth) of the long-horizon episode. The
+#: first tenth holds the scenario's events, so a stable loop decays to its noise floor
+#: (ratio well below 1); under persistent excitation (the AMB's unbalance) a stable loop
+#: stays at its forced response (ratio near 1): 10 % above that is growth.
+GROWTH_LIMIT = 1.1
+
+
+def rest_action(controller, obs_shape, steps: int | None = None) -> np.ndarray:
+    """The controller's action on the zero observation (after ``steps`` of them; default
+    :data:`REST_STEPS` for a recurrent policy, else 1), from a fresh :meth:`reset`."""
+    controller.reset(None)
+    zero = np.zeros(tuple(obs_shape))
+    if steps is None:
+        steps = REST_STEPS if getattr(controller, "recurrent", False) else 1
+    for _ in range(int(steps)):
+        a = controller.act(zero)
+    return np.asarray(a, dtype=float)
+
+
+def _pre_squash(policy, obs, state=None):
+    """``(output before any squashing, its last layer)`` of ``policy`` at ``obs`` (a tensor)."""
+    from stable_baselines3.common.policies import ActorCriticPolicy
+    from stable_baselines3.sac.policies import SACPolicy
+    from stable_baselines3.td3.policies import TD3Policy
+
+    if isinstance(policy, SACPolicy):
+        mean, _, _ = policy.actor.get_action_dist_params(obs)
+        return mean, policy.actor.mu
+    if isinstance(policy, TD3Policy):
+        actor = policy.actor
+        features = actor.extract_features(obs, actor.features_extractor)
+        return actor.mu[:-1](features), actor.mu[-2]
+    if isinstance(policy, ActorCriticPolicy):
+        if hasattr(policy, "lstm_actor"):
+            import torch
+
+            dist, _ = policy.get_distribution(obs, state, torch.zeros(len(obs)))
+        else:
+            dist = policy.get_distribution(obs)
+        if policy.squash_output:
+            raise NotImplementedError("fold_rest_bias: squashed PPO outputs are not supported")
+        return dist.distribution.mean, policy.action_net
+    raise TypeError(f"fold_rest_bias: {type(policy).__name__} is not an SB3 PPO / SAC / TD3 "
+                    f"/ recurrent-PPO policy")
+
+
+def fold_rest_bias(policy, normalization=None) -> np.ndarray:
+    """Shift the bias of ``policy``'s last layer so that its deterministic action on the
+    zero observation is zero; return the pre-squash output that was removed.
+
+    ``normalization`` (:class:`~vibrogym.agents.saved_agent.ObsNormalization`) is the one
+    the policy is played with. For a recurrent policy the output is read after
+    :data:`REST_STEPS` zero observations (the LSTM state there does not depend on the
+    bias changed). Exact at rest; elsewhere the policy changes by the same constant.
+    """
+    import torch
+
+    obs_shape = tuple(policy.observation_space.shape)
+    x = np.zeros((1, *obs_shape))
+    if normalization is not None:
+        x = normalization.apply(x)
+    obs = torch.as_tensor(np.asarray(x, dtype=np.float32))
+    state = None
+    if hasattr(policy, "lstm_actor"):
+        states = None
+        for k in range(REST_STEPS):
+            _, states = policy.predict(x.astype(np.float32), state=states,
+                                       episode_start=np.array([k == 0]), deterministic=True)
+        state = tuple(torch.as_tensor(s) for s in states)
+    with torch.no_grad():
+        out, layer = _pre_squash(policy, obs, state)
+        layer.bias -= out[0]
+    return out[0].numpy().astype(float)
+
+
+@dataclasses.dataclass(frozen=True)
+class LongHorizon:
+    """Result of :func:`long_horizon` (RMS in the scored output's unit)."""
+
+    length_s: float
+    steps: int
+    expected_steps: int
+    rms_first: float
+    rms_last: float
+    output: int
+    terminated: bool
+
+    @property
+    def growth(self) -> float:
+        """RMS over the last tenth / over the first tenth (worst output)."""
+        return self.rms_last / self.rms_first if self.rms_first > 0 else float("inf")
+
+    @property
+    def stable(self) -> bool:
+        """No termination and a growth of at most :data:`GROWTH_LIMIT`."""
+        return not self.terminated and self.growth <= GROWTH_LIMIT
+
+    def verdict(self) -> str:
+        if self.terminated:
+            return f"terminated after {self.steps}/{self.expected_steps} steps: destabilises"
+        word = "stable" if self.stable else "destabilises"
+        return (f"{word}: RMS last/first tenth {self.growth:.3g} "
+                f"({self.rms_first:.3g} -> {self.rms_last:.3g}; {self.length_s:g} s)")
+
+
+def long_horizon(env_factory, controller_factory, episode_length_s: float, *, seed: int = 0,
+                 options: dict | None = None, factor: int = HORIZON_FACTOR) -> LongHorizon:
+    """Play one episode ``factor`` x ``episode_length_s`` long and compare the RMS of the
+    scored outputs over its last and first tenths (see the module docstring).
+
+    ``env_factory(episode_length_s=...)`` makes the env; ``controller_factory(env)`` the
+    controller; ``seed`` and ``options`` go to ``reset``.
+    """
+    from vibrogym.evaluation.runner import _signals
+    from vibrogym.rollout import rollout
+
+    length = factor * float(episode_length_s)
+    env = env_factory(episode_length_s=length)
+    try:
+        ep = rollout(env, controller_factory(env), seed=seed, options=options)
+        y, _ = _signals(ep, env.unwrapped.evaluation_hints())
+        expected = int(env.unwrapped.core.episode_steps)
+    finally:
+        env.close()
+    tenth = max(expected // 10, 1)
+    first = np.sqrt(np.mean(y[:tenth] ** 2, axis=0))
+    last = np.sqrt(np.mean(y[-tenth:] ** 2, axis=0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        worst = int(np.nanargmax(np.where(first > 0, last / first, np.inf)))
+    return LongHorizon(length, len(y), expected, float(first[worst]), float(last[worst]),
+                       worst, bool(np.any(ep.terminated)))

@@ -1,0 +1,103 @@
+"""Checkpoint selection on a task's *validation* split (protocol v1, ``docs/protocol.md``).
+
+The rule (written down in ``docs/agents.md``): every ``eval_freq`` env steps of a
+``vibrogym train --task NAME`` run, the current policy -- exactly as it would be shipped
+(normalisation frozen, deterministic, its at-rest output folded away when the run folds
+it) -- plays every validation run of the task (each validation scenario x each validation
+seed, :attr:`vibrogym.tasks.Task.validation`; never a test scenario), and its
+**validation score** is the *mean* over those runs of the task's primary score
+(``cost_ratio``: LQ cost over the open loop's on the same scenario and seed). The mean, not
+the IQM: a checkpoint that diverges on a few validation runs must not be selected. The
+lowest score wins; ties go to the earlier checkpoint. That checkpoint's weights and
+normalisation statistics are the ones saved (:func:`vibrogym.agents.train.train`).
+
+The runs are played in lockstep (one batched policy call per step for all of them) on
+single envs made exactly like the bench runner's (:func:`vibrogym.evaluation.runner.make_env`:
+the task's env kwargs, its episode length and the agent's observation kwargs), so a
+validation score is what ``bench`` would give on the validation split.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import gymnasium as gym
+import numpy as np
+
+from vibrogym.errors import ParameterError
+from vibrogym.evaluation.metrics import lq_cost
+
+__all__ = ["ValidationSet", "play_lockstep", "validation_runs"]
+
+
+def validation_runs(task) -> list[tuple[str, dict, int]]:
+    """``(scenario name, reset options, seed)`` of every validation run of ``task``."""
+    return [(sc.name, dict(sc.options), int(seed))
+            for sc in task.validation.scenarios for seed in task.validation.seeds]
+
+
+def play_lockstep(envs: list, runs: list[tuple[str, dict, int]],
+                  act: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+    """LQ cost of each run, played in lockstep: ``act`` maps the stacked observations of
+    all runs (``(n_runs, *obs_shape)``) to their actions.
+
+    ``envs[i]`` plays ``runs[i]`` (``reset(seed=..., options=...)``). A run that terminates
+    (AMB touchdown) stops, its cost including the env's failure penalty as in the runner;
+    its row keeps its last observation (so a recurrent policy's rows stay aligned) and its
+    actions are ignored.
+    """
+    obs = [env.reset(seed=seed, options=opts)[0] for env, (_, opts, seed) in zip(envs, runs)]
+    rewards = [[] for _ in runs]
+    alive = np.ones(len(runs), dtype=bool)
+    while alive.any():
+        actions = np.asarray(act(np.stack(obs)))
+        for i in np.flatnonzero(alive):
+            obs[i], r, term, trunc, _ = envs[i].step(actions[i])
+            rewards[i].append(r)
+            alive[i] = not (term or trunc)
+    return np.array([lq_cost(r) for r in rewards])
+
+
+@dataclasses.dataclass
+class ValidationSet:
+    """The validation runs of a task with their open-loop costs (computed once).
+
+    Parameters
+    ----------
+    task : :class:`vibrogym.tasks.Task`
+    env_kwargs : the keyword arguments of the env the agent plays (the task's, its episode
+        length and the agent's observation kwargs, :func:`vibrogym.tasks.training_env_kwargs`).
+    """
+
+    task: object
+    env_kwargs: dict
+
+    def __post_init__(self):
+        import vibrogym  # noqa: F401  (registers the envs)
+
+        if self.task.primary_score not in ("cost_ratio", "lq_cost"):
+            raise ParameterError(f"task {self.task.name!r}: primary_score = "
+                                 f"{self.task.primary_score!r} has no validation rule")
+        self.runs = validation_runs(self.task)
+        self.envs = [gym.make(self.task.env_id, **self.env_kwargs) for _ in self.runs]
+        shape = self.envs[0].action_space.shape
+        self.open_loop = play_lockstep(self.envs, self.runs,
+                                       lambda o: np.zeros((len(o), *shape)))
+
+    def costs(self, controller) -> np.ndarray:
+        """LQ cost of each validation run of a batch-capable controller (``act`` on a batch;
+        reset once for the whole batch, as a recurrent policy's state is per batch row)."""
+        controller.reset(None)
+        return play_lockstep(self.envs, self.runs, controller.act)
+
+    def score(self, controller) -> tuple[float, np.ndarray]:
+        """``(validation score, per-run primary scores)``: the mean of the task's primary
+        score over the validation runs (see the module docstring; lower is better)."""
+        j = self.costs(controller)
+        per_run = j / self.open_loop if self.task.primary_score == "cost_ratio" else j
+        return float(np.mean(per_run)), per_run
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
