@@ -23,7 +23,8 @@ import dataclasses
 
 import numpy as np
 
-__all__ = ["GROWTH_LIMIT", "HORIZON_FACTOR", "REST_STEPS", "REST_TOLERANCE", "LongHorizon",
+__all__ = ["CHECKS_FILE", "GROWTH_LIMIT", "HORIZON_FACTOR", "REST_STEPS", "REST_TOLERANCE",
+           "LongHorizon", "check_agent",
            "fold_rest_bias", "long_horizon", "rest_action"]
 
 #: Largest at-rest action allowed, as a fraction of the action range half-width (actions
@@ -164,3 +165,49 @@ def long_horizon(env_factory, controller_factory, episode_length_s: float, *, se
         worst = int(np.nanargmax(np.where(first > 0, last / first, np.inf)))
     return LongHorizon(length, len(y), expected, float(first[worst]), float(last[worst]),
                        worst, bool(np.any(ep.terminated)))
+
+
+#: Written by :func:`check_agent` into the agent directory (read by the task board).
+CHECKS_FILE = "checks.json"
+
+
+def check_agent(agent_dir, *, write: bool = False) -> dict:
+    """At-rest action and long-horizon verdict of a saved agent, as deployed.
+
+    The long-horizon episode replays the agent's own evaluation scenario and seed
+    (``agent.json["evaluation"]``: for a task-trained agent a *validation* scenario, never a
+    test one) in the env it was trained in (its ``env_kwargs``), :data:`HORIZON_FACTOR`
+    times as long. Returns a JSON-able dict (``rest_action``, ``rest_ok``,
+    ``long_horizon`` (the verdict's numbers), ``stable``, ``ok`` = both, ``reasons``);
+    ``write`` stores it as :data:`CHECKS_FILE` in the agent directory.
+    """
+    import json
+    from pathlib import Path
+
+    from vibrogym.agents.saved_agent import SavedAgent
+
+    agent = SavedAgent.load(agent_dir)
+    env = agent.make_env()
+    try:
+        rest = rest_action(agent.controller(env), env.observation_space.shape)
+        length = env.unwrapped.core.episode_steps * env.unwrapped.dt
+    finally:
+        env.close()
+    ev = agent.metadata.get("evaluation") or {}
+    lh = long_horizon(agent.make_env, agent.controller, length, seed=int(ev.get("seed") or 0),
+                      options=ev.get("scenario"))
+    rest_ok = bool(np.max(np.abs(rest)) <= REST_TOLERANCE)
+    reasons = []
+    if not rest_ok:
+        reasons.append(f"at-rest action {np.round(rest, 4).tolist()} exceeds "
+                       f"{REST_TOLERANCE:.0%} of the action range")
+    if not lh.stable:
+        reasons.append(f"long horizon: {lh.verdict()}")
+    out = {"rest_action": rest.tolist(), "rest_tolerance": REST_TOLERANCE, "rest_ok": rest_ok,
+           "long_horizon": {**dataclasses.asdict(lh), "growth": lh.growth,
+                            "limit": GROWTH_LIMIT, "verdict": lh.verdict()},
+           "stable": lh.stable, "ok": rest_ok and lh.stable, "reasons": reasons}
+    if write:
+        Path(agent_dir, CHECKS_FILE).write_text(json.dumps(out, indent=1) + "\n",
+                                                encoding="utf-8")
+    return out

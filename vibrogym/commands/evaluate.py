@@ -114,6 +114,20 @@ def _row(seed_: int, metrics: dict) -> str:
     return f"{seed_:<4d}  " + "  ".join(cells) + f"  {att}"
 
 
+def observed(job) -> dict:
+    """The :data:`~vibrogym.evaluation.runner.OBSERVATION_KWARGS` a saved agent's job is
+    played with (its own, from ``agent.json``; :func:`vibrogym.evaluation.runner.make_env`)."""
+    from vibrogym.evaluation.runner import OBSERVATION_KWARGS, make_env
+
+    env = make_env(job)
+    try:
+        played = {"obs_window": env.unwrapped.core.obs_window,
+                  "observation": env.unwrapped.observation_mode}
+    finally:
+        env.close()
+    return {k: played[k] for k in OBSERVATION_KWARGS}
+
+
 def run(args) -> int:
     from vibrogym.baselines import load_plugin
     from vibrogym.evaluation.preflight import check_jobs
@@ -139,6 +153,8 @@ def run(args) -> int:
             if env_kwargs or extra or job.episode_length_s:
                 print(f"  env_kwargs {env_kwargs}, scenario options {scenario_options}, "
                       f"episode length {job.episode_length_s or 'default'} s")
+            if spec.agent is not None:
+                print(f"  the agent's observation settings (as trained): {observed(job)}")
             print("seed  " + "  ".join(f"{k:>20s}" for k in SHOWN) + "  attenuation (dB, mode/sensor)")
         print(_row(job.seed, metrics))
     return 0

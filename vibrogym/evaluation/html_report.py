@@ -13,9 +13,14 @@ table. Plots:
 * :func:`response_chart`: time response and spectrum per scored output, open vs closed
   loop, each titled with the output's name and unit (:func:`output_labels`, from what the
   env publishes);
-* :func:`learning_curve`: the periodic evaluations that ``vibrogym train`` stores in an
-  agent directory (``logs/evaluations.json``, or ``evaluations.json`` beside the model in
-  the bundled reference agents); a labelled note where none is stored.
+* :func:`validation_bands`: the validation score against env steps that ``vibrogym train
+  --task`` stores with an agent (``learning_curve.json``), per family (``ppo.s1``,
+  ``ppo.s2`` ... -> ``ppo``): the median over training seeds with the band between the
+  25th and 75th percentiles, the selected checkpoints marked;
+* :func:`learning_curve`: for agents without one, the periodic evaluations that
+  ``vibrogym train`` stores in an agent directory (``logs/evaluations.json``, or
+  ``evaluations.json`` beside the model in the bundled reference agents); a labelled note
+  where neither is stored.
 """
 
 from __future__ import annotations
@@ -32,7 +37,8 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["KINDS", "anchor", "controller_kind", "evaluation_history", "fmt_ci", "img",
-           "learning_curve", "learning_section", "log_axis", "output_labels", "page",
+           "learning_curve", "learning_section", "log_axis", "validation_bands",
+           "validation_curve", "validation_figure", "output_labels", "page",
            "png", "response_chart", "score_chart", "table"]
 
 esc = html.escape
@@ -299,13 +305,89 @@ def learning_curve(agents: dict[str, str], metric: str = "lq_cost") -> tuple[str
     return png(fig), missing
 
 
+def validation_curve(agent_dir: str | Path) -> dict | None:
+    """``{"steps", "scores", "selected"}`` from an agent's ``learning_curve.json`` (JSON,
+    never code; written by ``vibrogym train --task``); None where there is none."""
+    try:
+        data = json.loads((Path(agent_dir) / "learning_curve.json").read_text())
+        pts = [(float(p["step"]), float(p["validation_score"])) for p in data["points"]]
+        selected = float(data["selected_step"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    if not pts:
+        return None
+    steps, scores = np.array(sorted(pts)).T
+    return {"steps": steps, "scores": scores, "selected": selected}
+
+
+def validation_bands(agents: dict[str, str]) -> tuple[dict, list]:
+    """Per family (labels ``<family>.s<seed>``): ``{"steps", "median", "q25", "q75",
+    "seeds", "selected"}`` over the training seeds, at the steps every seed evaluated; and
+    the labels with no ``learning_curve.json``."""
+    from vibrogym.tasks.jobs import split_label
+
+    by_family, missing = {}, []
+    for label, path in sorted(agents.items()):
+        curve = validation_curve(path)
+        if curve is None:
+            missing.append(label)
+        else:
+            by_family.setdefault(split_label(label)[0], []).append(curve)
+    out = {}
+    for family, curves in by_family.items():
+        common = sorted(set.intersection(*(set(c["steps"]) for c in curves)))
+        if not common:
+            continue
+        y = np.array([[c["scores"][np.searchsorted(c["steps"], s)] for s in common]
+                      for c in curves])
+        q25, med, q75 = np.percentile(y, [25, 50, 75], axis=0)
+        out[family] = {"steps": np.array(common), "median": med, "q25": q25, "q75": q75,
+                       "seeds": len(curves), "selected": [c["selected"] for c in curves]}
+    return out, missing
+
+
+def validation_figure(bands: dict, title: str = "validation score during training"):
+    """A matplotlib figure of :func:`validation_bands` (median line, IQR band, selected
+    checkpoints as ticks on the axis), or None when ``bands`` is empty."""
+    from vibrogym.envs.rendering import new_figure
+
+    if not bands:
+        return None
+    fig = new_figure(620, 320)
+    ax = fig.add_axes([0.12, 0.15, 0.84, 0.73])
+    for k, (family, b) in enumerate(sorted(bands.items())):
+        colour = f"C{k % 10}"
+        ax.plot(b["steps"], b["median"], color=colour, marker="o", ms=3, lw=1.2,
+                label=f"{family} (median of {b['seeds']} seeds, IQR band)")
+        ax.fill_between(b["steps"], b["q25"], b["q75"], color=colour, alpha=0.2, lw=0)
+        ax.plot(b["selected"], np.full(len(b["selected"]), np.nanmin(b["q25"])), "|",
+                color=colour, ms=10, mew=1.5)
+    if all(np.all(b["q25"] > 0) for b in bands.values()):
+        ax.set_yscale("log")
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("validation score (mean cost ratio)")
+    ax.set_title(f"{title}; | = selected checkpoints", fontsize=9)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    return fig
+
+
 def learning_section(agents: dict[str, str]) -> str:
-    """The learning-curve block of a section: the chart and/or a "no learning curve
-    stored" note naming the agents without a history."""
+    """The learning-curve block of a section: the validation bands of the agents that
+    store ``learning_curve.json``, the training evaluations of the others, and a "no
+    learning curve stored" note naming the agents with neither."""
     if not agents:
         return ""
-    uri, missing = learning_curve(agents)
     out = ["<h3>Learning curves</h3>"]
+    bands, rest = validation_bands(agents)
+    fig = validation_figure(bands)
+    if fig is not None:
+        out.append(img(png(fig), "validation learning curves"))
+        out.append("<p class='note'>validation score (mean cost ratio over the task's "
+                   "validation runs, the checkpoint-selection score; never the test split) "
+                   "against env steps: median over training seeds, band from the 25th to the "
+                   "75th percentile.</p>")
+    uri, missing = learning_curve({lab: agents[lab] for lab in rest}) if rest else (None, [])
     if uri:
         out.append(img(uri, "learning curves"))
         out.append("<p class='note'>lq_cost of the periodic evaluation episodes during "

@@ -29,7 +29,7 @@ from vibrogym.evaluation import statistics as st
 from vibrogym.evaluation.html_report import controller_kind
 from vibrogym.evaluation.suites import resolve_agent_path
 
-__all__ = ["Row", "TaskBoard", "build_board", "columns", "to_csv", "to_html", "to_markdown"]
+__all__ = ["Row", "TaskBoard", "agent_flags", "build_board", "columns", "to_csv", "to_html", "to_markdown"]
 
 #: Training seeds the protocol asks of every learned row; fewer get a note on the board.
 MIN_TRAIN_SEEDS = 5
@@ -49,6 +49,7 @@ class Row:
     tied_with: tuple = ()
     runs: dict = field(default_factory=dict)  # scenario -> list of scores
     agents: dict = field(default_factory=dict)  # label -> agent directory (agent rows)
+    flags: list = field(default_factory=list)  # agent checks failed (:func:`agent_flags`)
 
 
 @dataclass
@@ -134,6 +135,9 @@ def build_board(store, task, *, n_resamples: int = st.N_RESAMPLES, seed: int = 0
         if row.kind == "agent" and len(row.train_seeds) < MIN_TRAIN_SEEDS:
             board.notes.append(f"{family}: {len(row.train_seeds)} training seed(s), the "
                                f"protocol asks >= {MIN_TRAIN_SEEDS}")
+        if row.kind == "agent":
+            row.flags, unchecked = agent_flags(row.agents)
+            board.notes += [f"{family}: {f}" for f in row.flags + unchecked]
     ref = per_family.get(task.reference, ({}, {}))[0]
     if not ref:
         board.notes.append(f"reference {task.reference!r} has no runs: no P(improvement)")
@@ -148,6 +152,33 @@ def build_board(store, task, *, n_resamples: int = st.N_RESAMPLES, seed: int = 0
     sign = 1.0 if task.lower_is_better else -1.0
     board.rows.sort(key=lambda r: (r.kind != "bound", r.rank or 0, sign * r.score.iqm, r.name))
     return board
+
+
+def agent_flags(agents: dict) -> tuple[list[str], list[str]]:
+    """What the agents' ``checks.json`` (:func:`vibrogym.agents.checks.check_agent`, written
+    when an agent is shipped) says against them: ``(flags, unchecked)``, one flag per failed
+    check (destabilises over the long horizon, more than the tolerance at rest) and a note
+    naming the agents that were never checked (no ``checks.json``)."""
+    import json
+    from pathlib import Path
+
+    from vibrogym.agents.checks import CHECKS_FILE
+
+    out, unchecked = [], []
+    for label, path in sorted(agents.items()):
+        try:
+            checks = json.loads(Path(resolve_agent_path(path), CHECKS_FILE).read_text())
+        except (OSError, ValueError):
+            unchecked.append(label)
+            continue
+        if not isinstance(checks, dict):
+            unchecked.append(label)
+            continue
+        out += [f"{label} {reason}" for reason in checks.get("reasons", [])
+                if isinstance(reason, str)]
+    note = [f"{', '.join(unchecked)}: no {CHECKS_FILE} (at-rest action and long horizon "
+            f"not checked)"] if unchecked else []
+    return out, note
 
 
 # --------------------------------------------------------------------------- rendering
@@ -179,7 +210,8 @@ def _runs(row: Row) -> str:
 
 def _cells(board: TaskBoard, row: Row) -> list[str]:
     p = "-" if math.isnan(row.p_improvement) else f"{row.p_improvement:.2f}"
-    return [_rank(row), row.name, row.kind, _runs(row), _ci(row.score), _ci(row.normalised), p]
+    kind = f"{row.kind} (flagged)" if row.flags else row.kind
+    return [_rank(row), row.name, kind, _runs(row), _ci(row.score), _ci(row.normalised), p]
 
 
 def _header(board: TaskBoard) -> list[str]:

@@ -37,17 +37,27 @@ def split_label(label: str) -> tuple[str, int | None]:
     return (m["family"], int(m["seed"])) if m else (label, None)
 
 
-def bundled_agents(env_id: str) -> list[Path]:
-    """The committed reference agents (``vibrogym/reference_agents/*``) trained on ``env_id``."""
+def bundled_agents(env_id: str, task: str | None = None) -> list[Path]:
+    """The committed reference agents (``vibrogym/reference_agents/*``) trained on ``env_id``.
+
+    With ``task`` (a suite name ``<name>-v<version>``): those trained on that task's
+    training distribution (``agent.json["evaluation"]["task"]``) where there are any, else
+    those trained on no task (an agent of another task never appears on this one's board).
+    """
     from vibrogym.agents.saved_agent import SavedAgent, is_agent_dir
 
     if not REFERENCE_AGENTS.is_dir():
         return []
-    out = []
+    found = {}
     for d in sorted(REFERENCE_AGENTS.iterdir()):
-        if is_agent_dir(d) and SavedAgent.load(d).env_id == env_id:
-            out.append(d)
-    return out
+        if is_agent_dir(d):
+            agent = SavedAgent.load(d)
+            if agent.env_id == env_id:
+                found[d] = (agent.metadata.get("evaluation") or {}).get("task")
+    if task is None:
+        return list(found)
+    mine = [d for d, t in found.items() if t == task]
+    return mine or [d for d, t in found.items() if t is None]
 
 
 def _baselines(task: Task, available) -> list[ControllerSpec]:
@@ -79,7 +89,8 @@ def task_jobs(task: Task, agents=(), *, bundled: bool = True, available=None) ->
     agents : iterable of str or Path
         Saved agent directories; those for another env raise :class:`TaskError`.
     bundled : bool
-        Also run the bundled reference agents of the task's env.
+        Also run the bundled reference agents of the task's env (those trained on this
+        task where there are any, :func:`bundled_agents`).
     available : callable, optional
         ``available(env_id) -> baseline names`` (default: the baseline registry); the
         task's ``"*"`` becomes these. ``open_loop`` (the score's reference) always runs;
@@ -94,7 +105,7 @@ def task_jobs(task: Task, agents=(), *, bundled: bool = True, available=None) ->
     specs = _baselines(task, available)
     dirs = [Path(a) for a in agents]
     if bundled:
-        dirs += bundled_agents(task.env_id)
+        dirs += bundled_agents(task.env_id, task.suite_name)
     if dirs and importlib.util.find_spec("stable_baselines3") is None:
         print(f"note: skipping {len(dirs)} agents: stable-baselines3 is not installed "
               f"(pip install 'vibrogym[rl]')", file=sys.stderr)
