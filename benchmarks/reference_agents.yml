@@ -6,19 +6,21 @@
 # into runs/reference/<task>/<family>.s<seed>/; a finished run (agent.json and
 # learning_curve.json present) is skipped, so the script resumes.
 #
-# Budgets (2 CPU cores shared with other jobs, one training process): PPO-family rows at
-# the task's first budget 1e5; SAC / TD3 at a replay ratio of 1 cost 14-24 ms per gradient
-# step here (under load), so 1e5 updates (25-40 min per run) do not fit: they run 1.5e4 env
-# steps (learning_starts 1500, 1.35e4 updates). The second budget 1e6 is not run.
+# Budgets: this machine's 2 cores were shared with four other jobs during the training
+# (load 7-8, this nice-10 process got about 20 % of one core), so the planned budgets did not
+# fit: PPO-family rows run 5e4 env steps (half the task's first budget 1e5; PPO rounds up
+# to whole rollouts: 51200); SAC / TD3 keep a replay ratio of 1 (one gradient step per env
+# step) and run 1e4 env steps (learning_starts 1000, 9e3 updates). The second budget 1e6 is
+# not run. Order: the rows the issue asks about first.
 output: runs/reference
 runs:
-  - {task: inverted_l_payload, family: ppo, algo: ppo, config: ppo.yml,
-     steps: 1.0e+5, eval_freq: 12288, seeds: [1, 2, 3, 4, 5]}
   - {task: inverted_l_payload, family: ppo_linear, algo: ppo, config: ppo_linear.yml,
-     steps: 1.0e+5, eval_freq: 12288, seeds: [1, 2, 3, 4, 5]}
+     steps: 5.0e+4, eval_freq: 8192, seeds: [1, 2, 3, 4, 5]}
+  - {task: inverted_l_payload, family: ppo, algo: ppo, config: ppo.yml,
+     steps: 5.0e+4, eval_freq: 8192, seeds: [1, 2, 3, 4, 5]}
   - {task: inverted_l_payload, family: td3, algo: td3, config: td3.yml,
-     steps: 1.5e+4, eval_freq: 3000, seeds: [1, 2, 3], overrides: {learning_starts: 1500}}
+     steps: 1.0e+4, eval_freq: 2000, seeds: [1, 2, 3], overrides: {learning_starts: 1000}}
   - {task: inverted_l_payload, family: sac, algo: sac, config: sac.yml,
-     steps: 1.5e+4, eval_freq: 3000, seeds: [1, 2, 3], overrides: {learning_starts: 1500}}
+     steps: 1.0e+4, eval_freq: 2000, seeds: [1, 2, 3], overrides: {learning_starts: 1000}}
   - {task: inverted_l_payload, family: recurrent_ppo, algo: recurrent_ppo,
-     config: recurrent_ppo.yml, steps: 5.0e+4, eval_freq: 8192, seeds: [1, 2, 3, 4, 5]}
+     config: recurrent_ppo.yml, steps: 2.5e+4, eval_freq: 8192, seeds: [1, 2, 3, 4, 5]}

@@ -433,20 +433,53 @@ def test_reference_training_beats_the_open_loop(sb3, tmp_path, algo, steps, marg
 _AGENT_DIRS = sorted(p.parent for p in (ROOT / "vibrogym" / "reference_agents").glob("*/agent.json"))
 
 
+def _trained_task(d: Path):
+    """The task an agent was trained on (``agent.json["evaluation"]["task"]``), or None."""
+    return (json.loads((d / "agent.json").read_text()).get("evaluation") or {}).get("task")
+
+
+_TASK_AGENTS = [d for d in _AGENT_DIRS if _trained_task(d)]
+
+
 def test_reference_agents_bundled():
-    assert len(_AGENT_DIRS) == 10, _AGENT_DIRS
+    """The ten agents of the suites (one per algorithm and env), plus the task agents."""
+    assert len([d for d in _AGENT_DIRS if not _trained_task(d)]) == 10, _AGENT_DIRS
 
 
 @pytest.mark.parametrize("d", _AGENT_DIRS, ids=[d.name for d in _AGENT_DIRS])
 def test_reference_agent_is_trained_on_the_current_env(d):
-    """Named after its algorithm and env, trained on the env version now registered, on the
-    scaled observations, and in the safe format."""
+    """Named after its algorithm and env (a task agent: its family, task and seed), trained
+    on the env version now registered, on the scaled observations, and in the safe format."""
     from vibrogym.agents.saved_agent import SavedAgent
 
     agent = SavedAgent.load(d)
-    assert d.name == f"{agent.algo}-{agent.env_id.split('/')[1]}", d
+    task = _trained_task(d)
+    if task:
+        assert d.name == f"{agent.name}-{task.rsplit('-v', 1)[0]}-s{agent.seed}", d
+    else:
+        assert d.name == f"{agent.algo}-{agent.env_id.split('/')[1]}", d
     assert agent.env_version == gym.spec(agent.env_id).version, d
     assert agent.observation_scaled and not agent.is_legacy, d
+
+
+@pytest.mark.parametrize("d", _TASK_AGENTS, ids=[d.name for d in _TASK_AGENTS])
+def test_task_agents_ship_their_selection_curve_and_checks(d):
+    """A shipped task agent holds its learning curve, was selected by it, passed the
+    at-rest check when shipped (checks.json) and still does (recomputed here)."""
+    pytest.importorskip("stable_baselines3")
+    from vibrogym.agents.checks import REST_TOLERANCE, rest_action
+    from vibrogym.agents.saved_agent import SavedAgent
+
+    agent = SavedAgent.load(d)
+    curve = json.loads((d / "learning_curve.json").read_text())
+    checks = json.loads((d / "checks.json").read_text())
+    best = min(curve["points"], key=lambda p: (p["validation_score"], p["step"]))
+    assert agent.metadata["selection"]["step"] == curve["selected_step"] == best["step"]
+    assert checks["rest_ok"]
+    env = agent.make_env()
+    rest = rest_action(agent.controller(env), env.observation_space.shape)
+    assert np.max(np.abs(rest)) <= REST_TOLERANCE
+    np.testing.assert_allclose(rest, checks["rest_action"], atol=1e-6)
 
 
 @pytest.fixture

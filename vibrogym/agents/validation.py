@@ -28,13 +28,21 @@ import numpy as np
 from vibrogym.errors import ParameterError
 from vibrogym.evaluation.metrics import lq_cost
 
-__all__ = ["ValidationSet", "play_lockstep", "validation_runs"]
+__all__ = ["ValidationSet", "play_lockstep", "split_runs", "validation_runs"]
+
+
+def split_runs(task, split: str = "validation") -> list[tuple[str, dict, int]]:
+    """``(scenario name, reset options, seed)`` of every run of ``task``'s ``split``
+    (``"validation"``, the only one training looks at, or ``"test"``, for scoring)."""
+    if split not in ("validation", "test"):
+        raise ParameterError(f"split = {split!r} is not one of ['validation', 'test']")
+    sp = task.validation if split == "validation" else task.test
+    return [(sc.name, dict(sc.options), int(seed)) for sc in sp.scenarios for seed in sp.seeds]
 
 
 def validation_runs(task) -> list[tuple[str, dict, int]]:
     """``(scenario name, reset options, seed)`` of every validation run of ``task``."""
-    return [(sc.name, dict(sc.options), int(seed))
-            for sc in task.validation.scenarios for seed in task.validation.seeds]
+    return split_runs(task, "validation")
 
 
 def play_lockstep(envs: list, runs: list[tuple[str, dict, int]],
@@ -68,10 +76,13 @@ class ValidationSet:
     task : :class:`vibrogym.tasks.Task`
     env_kwargs : the keyword arguments of the env the agent plays (the task's, its episode
         length and the agent's observation kwargs, :func:`vibrogym.tasks.training_env_kwargs`).
+    split : ``"validation"`` (training's selection; the default) or ``"test"`` (the same
+        scoring of the held-out split, for reports after training).
     """
 
     task: object
     env_kwargs: dict
+    split: str = "validation"
 
     def __post_init__(self):
         import vibrogym  # noqa: F401  (registers the envs)
@@ -79,7 +90,7 @@ class ValidationSet:
         if self.task.primary_score not in ("cost_ratio", "lq_cost"):
             raise ParameterError(f"task {self.task.name!r}: primary_score = "
                                  f"{self.task.primary_score!r} has no validation rule")
-        self.runs = validation_runs(self.task)
+        self.runs = split_runs(self.task, self.split)
         self.envs = [gym.make(self.task.env_id, **self.env_kwargs) for _ in self.runs]
         shape = self.envs[0].action_space.shape
         self.open_loop = play_lockstep(self.envs, self.runs,
