@@ -269,3 +269,24 @@ def test_validation_bands_are_median_and_iqr_over_seeds(tmp_path):
     assert b["seeds"] == 4 and sorted(b["selected"]) == [100, 100, 200, 200]
     html = H.learning_section(agents)
     assert "alt='validation learning curves'" in html and "sac.s1" in html
+
+
+def test_bundled_agents_of_a_task_are_those_trained_on_it(tmp_path, monkeypatch):
+    """A task's board runs the bundled agents trained on that task where there are any, else
+    those trained on no task; never another task's agents."""
+    import shutil
+
+    from vibrogym.evaluation.suites import resolve_agent_path
+    from vibrogym.tasks import jobs
+
+    src = resolve_agent_path("reference_agents/ppo-InvertedL-v1")
+    for name, task in (("plain", None), ("payload", "inverted_l_payload-v1")):
+        shutil.copytree(src, tmp_path / name)
+        meta = json.loads((tmp_path / name / "agent.json").read_text())
+        meta["evaluation"] = {**meta["evaluation"], **({"task": task} if task else {})}
+        (tmp_path / name / "agent.json").write_text(json.dumps(meta))
+    monkeypatch.setattr(jobs, "REFERENCE_AGENTS", tmp_path)
+    assert jobs.bundled_agents(ENV, "inverted_l_payload-v1") == [tmp_path / "payload"]
+    assert jobs.bundled_agents(ENV, "inverted_l_impulse-v1") == [tmp_path / "plain"]
+    assert jobs.bundled_agents(ENV) == [tmp_path / "payload", tmp_path / "plain"]
+    assert jobs.bundled_agents("vibrogym/AMBSpindle-v1", "amb_unbalance-v1") == []
