@@ -177,9 +177,26 @@ class AgentController(BaseController):
             action, self._state = self.model.predict(x, state=self._state, episode_start=start,
                                                      deterministic=True)
         else:
-            action, _ = self.model.predict(x, deterministic=True)
+            action = self._predict(x)
         action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
         return action if batched else action[0]
+
+
+    def _predict(self, x: np.ndarray) -> np.ndarray:
+        """``policy.predict(x, deterministic=True)`` without its per-call input checks: the
+        same tensor operations (``_predict``, then SB3's unscaling of a squashed output or
+        its clip to the action space), so the same actions bit for bit, about 2x faster
+        for these small networks."""
+        import torch
+
+        policy = getattr(self.model, "policy", self.model)
+        policy.set_training_mode(False)
+        with torch.no_grad():
+            out = policy._predict(torch.as_tensor(x, device=policy.device), deterministic=True)
+        out = out.cpu().numpy().reshape((-1, *policy.action_space.shape))
+        if policy.squash_output:
+            return policy.unscale_action(out)
+        return np.clip(out, policy.action_space.low, policy.action_space.high)
 
 
 def _env_version(env_id: str) -> int | None:
