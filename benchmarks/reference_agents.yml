@@ -11,16 +11,19 @@
 # fit: PPO-family rows run 5e4 env steps (half the task's first budget 1e5; PPO rounds up
 # to whole rollouts: 51200); SAC / TD3 keep a replay ratio of 1 (one gradient step per env
 # step) and run 1e4 env steps (learning_starts 1000, 9e3 updates). The second budget 1e6 is
-# not run. Order: the rows the issue asks about first.
+# not run. Order: the rows the issue asks about first; recurrent PPO (an LSTM update costs
+# more) at 2.5e4 steps, its seeds 4-5 last.
 output: runs/reference
 runs:
   - {task: inverted_l_payload, family: ppo_linear, algo: ppo, config: ppo_linear.yml,
      steps: 5.0e+4, eval_freq: 8192, seeds: [1, 2, 3, 4, 5]}
   - {task: inverted_l_payload, family: ppo, algo: ppo, config: ppo.yml,
      steps: 5.0e+4, eval_freq: 8192, seeds: [1, 2, 3, 4, 5]}
+  - {task: inverted_l_payload, family: recurrent_ppo, algo: recurrent_ppo,
+     config: recurrent_ppo.yml, steps: 2.5e+4, eval_freq: 8192, seeds: [1, 2, 3]}
   - {task: inverted_l_payload, family: td3, algo: td3, config: td3.yml,
      steps: 1.0e+4, eval_freq: 2000, seeds: [1, 2, 3], overrides: {learning_starts: 1000}}
   - {task: inverted_l_payload, family: sac, algo: sac, config: sac.yml,
      steps: 1.0e+4, eval_freq: 2000, seeds: [1, 2, 3], overrides: {learning_starts: 1000}}
   - {task: inverted_l_payload, family: recurrent_ppo, algo: recurrent_ppo,
-     config: recurrent_ppo.yml, steps: 2.5e+4, eval_freq: 8192, seeds: [1, 2, 3, 4, 5]}
+     config: recurrent_ppo.yml, steps: 2.5e+4, eval_freq: 8192, seeds: [4, 5]}
