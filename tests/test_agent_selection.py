@@ -15,8 +15,8 @@ import pytest
 import yaml
 
 import vibrogym  # noqa: F401  (registers the envs)
-from vibrogym.agents.checks import (GROWTH_LIMIT, REST_TOLERANCE, check_agent, fold_rest_bias,
-                                    long_horizon, rest_action)
+from vibrogym.agents.checks import (GROWTH_LIMIT, REST_TOLERANCE, SUSTAIN_FACTOR, check_agent,
+                                    fold_rest_bias, long_horizon, rest_action)
 from vibrogym.agents.hyperparams import from_dict, load_config
 from vibrogym.tasks import load_task
 
@@ -114,9 +114,15 @@ def test_long_horizon_passes_a_decaying_loop_and_flags_a_growing_one():
     ok = long_horizon(factory, lambda env: OpenLoop(env.action_space.shape), 0.5, seed=0)
     assert ok.length_s == pytest.approx(5.0) and ok.steps == ok.expected_steps == 1000
     assert ok.stable and ok.growth < 1.0, ok  # the damped structure after its impulse
-    bad = long_horizon(factory, _GrowingSine, 0.5, seed=0)
+    bad = long_horizon(factory, _GrowingSine, 0.5, seed=0, open_loop=True)
     assert not bad.stable and bad.growth > GROWTH_LIMIT, bad
     assert bad.verdict().startswith("destabilises")
+    # the open loop played beside it is the noise floor: the sine stays far above it
+    assert bad.sustained and bad.rms_last > SUSTAIN_FACTOR * bad.open_loop_rms_last
+    same = long_horizon(factory, lambda env: OpenLoop(env.action_space.shape), 0.5, seed=0,
+                        open_loop=True)
+    assert same.open_loop_rms_last == pytest.approx(same.rms_last, rel=1e-12)  # same episode
+    assert not same.sustained
 
 
 def _tiny_task_config(tmp_path, algo="ppo"):

@@ -15,6 +15,9 @@
   included), scored by the RMS of the noise-free scored outputs over the last tenth of the
   episode divided by that over the first tenth (the worst output). An agent whose ratio
   exceeds :data:`GROWTH_LIMIT`, or whose episode terminates (AMB touchdown), destabilises.
+  With the open loop played on the same episode, a loop whose last tenth stays above
+  :data:`SUSTAIN_FACTOR` x the open loop's (the damped structure's noise floor) does not
+  come to rest (a self-sustained oscillation): flagged, not refused.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ import dataclasses
 import numpy as np
 
 __all__ = ["CHECKS_FILE", "GROWTH_LIMIT", "HORIZON_FACTOR", "REST_STEPS", "REST_TOLERANCE",
+           "SUSTAIN_FACTOR",
            "LongHorizon", "check_agent",
            "fold_rest_bias", "long_horizon", "rest_action"]
 
@@ -39,6 +43,10 @@ HORIZON_FACTOR = 10
 #: (ratio well below 1); under persistent excitation (the AMB's unbalance) a stable loop
 #: stays at its forced response (ratio near 1): 10 % above that is growth.
 GROWTH_LIMIT = 1.1
+#: A loop whose last-tenth RMS exceeds this multiple of the open loop's on the same
+#: long-horizon episode (the noise floor of the damped structure) does not come to rest:
+#: a self-sustained oscillation (flagged, not refused).
+SUSTAIN_FACTOR = 10.0
 
 
 def rest_action(controller, obs_shape, steps: int | None = None) -> np.ndarray:
@@ -120,11 +128,19 @@ class LongHorizon:
     rms_last: float
     output: int
     terminated: bool
+    open_loop_rms_last: float | None = None
 
     @property
     def growth(self) -> float:
         """RMS over the last tenth / over the first tenth (worst output)."""
         return self.rms_last / self.rms_first if self.rms_first > 0 else float("inf")
+
+    @property
+    def sustained(self) -> bool:
+        """Whether the last tenth's RMS exceeds :data:`SUSTAIN_FACTOR` x the open loop's
+        (a self-sustained oscillation; False when the open loop was not played)."""
+        ol = self.open_loop_rms_last
+        return ol is not None and self.rms_last > SUSTAIN_FACTOR * ol
 
     @property
     def stable(self) -> bool:
@@ -135,36 +151,52 @@ class LongHorizon:
         if self.terminated:
             return f"terminated after {self.steps}/{self.expected_steps} steps: destabilises"
         word = "stable" if self.stable else "destabilises"
+        ol = ("" if self.open_loop_rms_last is None else
+              f"; open loop's last tenth {self.open_loop_rms_last:.3g}"
+              + (", does not come to rest" if self.sustained else ""))
         return (f"{word}: RMS last/first tenth {self.growth:.3g} "
-                f"({self.rms_first:.3g} -> {self.rms_last:.3g}; {self.length_s:g} s)")
+                f"({self.rms_first:.3g} -> {self.rms_last:.3g}; {self.length_s:g} s{ol})")
 
 
-def long_horizon(env_factory, controller_factory, episode_length_s: float, *, seed: int = 0,
-                 options: dict | None = None, factor: int = HORIZON_FACTOR) -> LongHorizon:
-    """Play one episode ``factor`` x ``episode_length_s`` long and compare the RMS of the
-    scored outputs over its last and first tenths (see the module docstring).
-
-    ``env_factory(episode_length_s=...)`` makes the env; ``controller_factory(env)`` the
-    controller; ``seed`` and ``options`` go to ``reset``.
-    """
+def _outputs(env_factory, controller_factory, length, seed, options):
     from vibrogym.evaluation.runner import _signals
     from vibrogym.rollout import rollout
 
-    length = factor * float(episode_length_s)
     env = env_factory(episode_length_s=length)
     try:
         ep = rollout(env, controller_factory(env), seed=seed, options=options)
         y, _ = _signals(ep, env.unwrapped.evaluation_hints())
-        expected = int(env.unwrapped.core.episode_steps)
+        return y, int(env.unwrapped.core.episode_steps), bool(np.any(ep.terminated))
     finally:
         env.close()
+
+
+def long_horizon(env_factory, controller_factory, episode_length_s: float, *, seed: int = 0,
+                 options: dict | None = None, factor: int = HORIZON_FACTOR,
+                 open_loop: bool = False) -> LongHorizon:
+    """Play one episode ``factor`` x ``episode_length_s`` long and compare the RMS of the
+    scored outputs over its last and first tenths (see the module docstring).
+
+    ``env_factory(episode_length_s=...)`` makes the env; ``controller_factory(env)`` the
+    controller; ``seed`` and ``options`` go to ``reset``. ``open_loop`` also plays the open
+    loop on the same episode for :attr:`LongHorizon.open_loop_rms_last`.
+    """
+    length = factor * float(episode_length_s)
+    y, expected, terminated = _outputs(env_factory, controller_factory, length, seed, options)
     tenth = max(expected // 10, 1)
     first = np.sqrt(np.mean(y[:tenth] ** 2, axis=0))
     last = np.sqrt(np.mean(y[-tenth:] ** 2, axis=0))
     with np.errstate(divide="ignore", invalid="ignore"):
         worst = int(np.nanargmax(np.where(first > 0, last / first, np.inf)))
+    ol_last = None
+    if open_loop:
+        from vibrogym.baselines.structural import OpenLoop
+
+        y_ol, _, _ = _outputs(env_factory, lambda env: OpenLoop(env.action_space.shape),
+                              length, seed, options)
+        ol_last = float(np.sqrt(np.mean(y_ol[-tenth:, worst] ** 2)))
     return LongHorizon(length, len(y), expected, float(first[worst]), float(last[worst]),
-                       worst, bool(np.any(ep.terminated)))
+                       worst, terminated, ol_last)
 
 
 #: Written by :func:`check_agent` into the agent directory (read by the task board).
@@ -195,18 +227,19 @@ def check_agent(agent_dir, *, write: bool = False) -> dict:
         env.close()
     ev = agent.metadata.get("evaluation") or {}
     lh = long_horizon(agent.make_env, agent.controller, length, seed=int(ev.get("seed") or 0),
-                      options=ev.get("scenario"))
+                      options=ev.get("scenario"), open_loop=True)
     rest_ok = bool(np.max(np.abs(rest)) <= REST_TOLERANCE)
     reasons = []
     if not rest_ok:
         reasons.append(f"at-rest action {np.round(rest, 4).tolist()} exceeds "
                        f"{REST_TOLERANCE:.0%} of the action range")
-    if not lh.stable:
+    if not lh.stable or lh.sustained:
         reasons.append(f"long horizon: {lh.verdict()}")
     out = {"rest_action": rest.tolist(), "rest_tolerance": REST_TOLERANCE, "rest_ok": rest_ok,
            "long_horizon": {**dataclasses.asdict(lh), "growth": lh.growth,
                             "limit": GROWTH_LIMIT, "verdict": lh.verdict()},
-           "stable": lh.stable, "ok": rest_ok and lh.stable, "reasons": reasons}
+           "stable": lh.stable, "sustained": lh.sustained, "ok": not reasons,
+           "reasons": reasons}
     if write:
         Path(agent_dir, CHECKS_FILE).write_text(json.dumps(out, indent=1) + "\n",
                                                 encoding="utf-8")
