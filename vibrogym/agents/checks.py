@@ -27,7 +27,7 @@ import dataclasses
 import numpy as np
 
 __all__ = ["CHECKS_FILE", "GROWTH_LIMIT", "HORIZON_FACTOR", "REST_STEPS", "REST_TOLERANCE",
-           "SUSTAIN_FACTOR",
+           "SUSTAIN_FACTOR", "open_loop_outputs",
            "LongHorizon", "check_agent",
            "fold_rest_bias", "long_horizon", "rest_action"]
 
@@ -171,15 +171,28 @@ def _outputs(env_factory, controller_factory, length, seed, options):
         env.close()
 
 
+def open_loop_outputs(env_factory, length_s: float, seed: int, options) -> np.ndarray:
+    """Scored outputs of the open loop over an episode of ``length_s`` (as in
+    :func:`long_horizon`)."""
+    from vibrogym.baselines.structural import OpenLoop
+
+    return _outputs(env_factory, lambda env: OpenLoop(env.action_space.shape), length_s,
+                    seed, options)[0]
+
+
+_OPEN_LOOP_CACHE: dict = {}
+
+
 def long_horizon(env_factory, controller_factory, episode_length_s: float, *, seed: int = 0,
                  options: dict | None = None, factor: int = HORIZON_FACTOR,
-                 open_loop: bool = False) -> LongHorizon:
+                 open_loop=False) -> LongHorizon:
     """Play one episode ``factor`` x ``episode_length_s`` long and compare the RMS of the
     scored outputs over its last and first tenths (see the module docstring).
 
     ``env_factory(episode_length_s=...)`` makes the env; ``controller_factory(env)`` the
-    controller; ``seed`` and ``options`` go to ``reset``. ``open_loop`` also plays the open
-    loop on the same episode for :attr:`LongHorizon.open_loop_rms_last`.
+    controller; ``seed`` and ``options`` go to ``reset``. ``open_loop=True`` also plays the
+    open loop on the same episode for :attr:`LongHorizon.open_loop_rms_last` (or pass its
+    scored outputs, :func:`open_loop_outputs`, to reuse them).
     """
     length = factor * float(episode_length_s)
     y, expected, terminated = _outputs(env_factory, controller_factory, length, seed, options)
@@ -189,11 +202,9 @@ def long_horizon(env_factory, controller_factory, episode_length_s: float, *, se
     with np.errstate(divide="ignore", invalid="ignore"):
         worst = int(np.nanargmax(np.where(first > 0, last / first, np.inf)))
     ol_last = None
-    if open_loop:
-        from vibrogym.baselines.structural import OpenLoop
-
-        y_ol, _, _ = _outputs(env_factory, lambda env: OpenLoop(env.action_space.shape),
-                              length, seed, options)
+    if open_loop is not False:
+        y_ol = (open_loop if isinstance(open_loop, np.ndarray)
+                else open_loop_outputs(env_factory, length, seed, options))
         ol_last = float(np.sqrt(np.mean(y_ol[-tenth:, worst] ** 2)))
     return LongHorizon(length, len(y), expected, float(first[worst]), float(last[worst]),
                        worst, terminated, ol_last)
@@ -226,8 +237,17 @@ def check_agent(agent_dir, *, write: bool = False) -> dict:
     finally:
         env.close()
     ev = agent.metadata.get("evaluation") or {}
-    lh = long_horizon(agent.make_env, agent.controller, length, seed=int(ev.get("seed") or 0),
-                      options=ev.get("scenario"), open_loop=True)
+    seed, options = int(ev.get("seed") or 0), ev.get("scenario")
+    from vibrogym.evaluation.runner import OBSERVATION_KWARGS
+    from vibrogym.evaluation.suites import canonical_json
+
+    plant = {k: v for k, v in agent.env_kwargs.items() if k not in OBSERVATION_KWARGS}
+    key = canonical_json([agent.env_id, plant, length, seed, options])  # what the open loop sees
+    if key not in _OPEN_LOOP_CACHE:
+        _OPEN_LOOP_CACHE[key] = open_loop_outputs(agent.make_env, HORIZON_FACTOR * length,
+                                                  seed, options)
+    lh = long_horizon(agent.make_env, agent.controller, length, seed=seed, options=options,
+                      open_loop=_OPEN_LOOP_CACHE[key])
     rest_ok = bool(np.max(np.abs(rest)) <= REST_TOLERANCE)
     reasons = []
     if not rest_ok:
