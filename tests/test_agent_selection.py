@@ -16,7 +16,8 @@ import yaml
 
 import vibrogym  # noqa: F401  (registers the envs)
 from vibrogym.agents.checks import (GROWTH_LIMIT, REST_TOLERANCE, SUSTAIN_FACTOR, check_agent,
-                                    fold_rest_bias, long_horizon, rest_action)
+                                    fold_rest_bias, long_horizon, reference_outputs,
+                                    rest_action)
 from vibrogym.agents.hyperparams import from_dict, load_config
 from vibrogym.tasks import load_task
 
@@ -106,6 +107,7 @@ class _GrowingSine:
 
 
 def test_long_horizon_passes_a_decaying_loop_and_flags_a_growing_one():
+    from vibrogym import baselines
     from vibrogym.baselines.structural import OpenLoop
 
     def factory(**kw):
@@ -114,15 +116,16 @@ def test_long_horizon_passes_a_decaying_loop_and_flags_a_growing_one():
     ok = long_horizon(factory, lambda env: OpenLoop(env.action_space.shape), 0.5, seed=0)
     assert ok.length_s == pytest.approx(5.0) and ok.steps == ok.expected_steps == 1000
     assert ok.stable and ok.growth < 1.0, ok  # the damped structure after its impulse
-    bad = long_horizon(factory, _GrowingSine, 0.5, seed=0, open_loop=True)
+    ref = reference_outputs(factory, "lqg", 5.0, 0, None)  # the nominal LQG, same episode
+    bad = long_horizon(factory, _GrowingSine, 0.5, seed=0, reference=ref)
     assert not bad.stable and bad.growth > GROWTH_LIMIT, bad
     assert bad.verdict().startswith("destabilises")
-    # the open loop played beside it is the noise floor: the sine stays far above it
-    assert bad.sustained and bad.rms_last > SUSTAIN_FACTOR * bad.open_loop_rms_last
-    same = long_horizon(factory, lambda env: OpenLoop(env.action_space.shape), 0.5, seed=0,
-                        open_loop=True)
-    assert same.open_loop_rms_last == pytest.approx(same.rms_last, rel=1e-12)  # same episode
-    assert not same.sustained
+    # the LQG's noise floor under the same sensor noise: the sine stays far above it
+    assert bad.sustained and bad.rms_last > SUSTAIN_FACTOR * bad.reference_rms_last
+    same = long_horizon(factory, lambda env: baselines.make("lqg", env), 0.5, seed=0,
+                        reference=ref)
+    assert same.reference_rms_last == pytest.approx(same.rms_last, rel=1e-12)  # same loop
+    assert same.stable and not same.sustained
 
 
 def _tiny_task_config(tmp_path, algo="ppo"):

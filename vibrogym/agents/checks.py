@@ -15,9 +15,10 @@
   included), scored by the RMS of the noise-free scored outputs over the last tenth of the
   episode divided by that over the first tenth (the worst output). An agent whose ratio
   exceeds :data:`GROWTH_LIMIT`, or whose episode terminates (AMB touchdown), destabilises.
-  With the open loop played on the same episode, a loop whose last tenth stays above
-  :data:`SUSTAIN_FACTOR` x the open loop's (the damped structure's noise floor) does not
-  come to rest (a self-sustained oscillation): flagged, not refused.
+  For an agent trained on a task, the task's nominal design (``reference``, e.g. the LQG)
+  plays the same episode: a loop whose last tenth stays above :data:`SUSTAIN_FACTOR` x the
+  reference's (its noise floor under the same sensor noise) does not come to rest (a
+  self-sustained oscillation): flagged, not refused.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import dataclasses
 import numpy as np
 
 __all__ = ["CHECKS_FILE", "GROWTH_LIMIT", "HORIZON_FACTOR", "REST_STEPS", "REST_TOLERANCE",
-           "SUSTAIN_FACTOR", "open_loop_outputs",
+           "SUSTAIN_FACTOR", "reference_outputs",
            "LongHorizon", "check_agent",
            "fold_rest_bias", "long_horizon", "rest_action"]
 
@@ -43,9 +44,10 @@ HORIZON_FACTOR = 10
 #: (ratio well below 1); under persistent excitation (the AMB's unbalance) a stable loop
 #: stays at its forced response (ratio near 1): 10 % above that is growth.
 GROWTH_LIMIT = 1.1
-#: A loop whose last-tenth RMS exceeds this multiple of the open loop's on the same
-#: long-horizon episode (the noise floor of the damped structure) does not come to rest:
-#: a self-sustained oscillation (flagged, not refused).
+#: A loop whose last-tenth RMS exceeds this multiple of the task's nominal design's (its
+#: ``reference``, e.g. the LQG) on the same long-horizon episode does not come to rest: it
+#: sustains an oscillation well above the noise floor that a good linear loop holds with
+#: the same sensor noise (flagged, not refused).
 SUSTAIN_FACTOR = 10.0
 
 
@@ -128,7 +130,7 @@ class LongHorizon:
     rms_last: float
     output: int
     terminated: bool
-    open_loop_rms_last: float | None = None
+    reference_rms_last: float | None = None
 
     @property
     def growth(self) -> float:
@@ -137,10 +139,10 @@ class LongHorizon:
 
     @property
     def sustained(self) -> bool:
-        """Whether the last tenth's RMS exceeds :data:`SUSTAIN_FACTOR` x the open loop's
-        (a self-sustained oscillation; False when the open loop was not played)."""
-        ol = self.open_loop_rms_last
-        return ol is not None and self.rms_last > SUSTAIN_FACTOR * ol
+        """Whether the last tenth's RMS exceeds :data:`SUSTAIN_FACTOR` x the reference
+        loop's (a self-sustained oscillation; False when no reference was played)."""
+        ref = self.reference_rms_last
+        return ref is not None and self.rms_last > SUSTAIN_FACTOR * ref
 
     @property
     def stable(self) -> bool:
@@ -151,8 +153,8 @@ class LongHorizon:
         if self.terminated:
             return f"terminated after {self.steps}/{self.expected_steps} steps: destabilises"
         word = "stable" if self.stable else "destabilises"
-        ol = ("" if self.open_loop_rms_last is None else
-              f"; open loop's last tenth {self.open_loop_rms_last:.3g}"
+        ol = ("" if self.reference_rms_last is None else
+              f"; the reference loop's last tenth {self.reference_rms_last:.3g}"
               + (", does not come to rest" if self.sustained else ""))
         return (f"{word}: RMS last/first tenth {self.growth:.3g} "
                 f"({self.rms_first:.3g} -> {self.rms_last:.3g}; {self.length_s:g} s{ol})")
@@ -171,28 +173,29 @@ def _outputs(env_factory, controller_factory, length, seed, options):
         env.close()
 
 
-def open_loop_outputs(env_factory, length_s: float, seed: int, options) -> np.ndarray:
-    """Scored outputs of the open loop over an episode of ``length_s`` (as in
-    :func:`long_horizon`)."""
-    from vibrogym.baselines.structural import OpenLoop
+def reference_outputs(env_factory, baseline: str, length_s: float, seed: int,
+                      options) -> np.ndarray:
+    """Scored outputs of the registered ``baseline`` over an episode of ``length_s`` (as
+    in :func:`long_horizon`)."""
+    from vibrogym import baselines
 
-    return _outputs(env_factory, lambda env: OpenLoop(env.action_space.shape), length_s,
+    return _outputs(env_factory, lambda env: baselines.make(baseline, env), length_s,
                     seed, options)[0]
 
 
-_OPEN_LOOP_CACHE: dict = {}
+_REFERENCE_CACHE: dict = {}
 
 
 def long_horizon(env_factory, controller_factory, episode_length_s: float, *, seed: int = 0,
                  options: dict | None = None, factor: int = HORIZON_FACTOR,
-                 open_loop=False) -> LongHorizon:
+                 reference: np.ndarray | None = None) -> LongHorizon:
     """Play one episode ``factor`` x ``episode_length_s`` long and compare the RMS of the
     scored outputs over its last and first tenths (see the module docstring).
 
     ``env_factory(episode_length_s=...)`` makes the env; ``controller_factory(env)`` the
-    controller; ``seed`` and ``options`` go to ``reset``. ``open_loop=True`` also plays the
-    open loop on the same episode for :attr:`LongHorizon.open_loop_rms_last` (or pass its
-    scored outputs, :func:`open_loop_outputs`, to reuse them).
+    controller; ``seed`` and ``options`` go to ``reset``. ``reference``: the scored outputs
+    of a reference loop on the same episode (:func:`reference_outputs`), for
+    :attr:`LongHorizon.reference_rms_last`.
     """
     length = factor * float(episode_length_s)
     y, expected, terminated = _outputs(env_factory, controller_factory, length, seed, options)
@@ -201,13 +204,10 @@ def long_horizon(env_factory, controller_factory, episode_length_s: float, *, se
     last = np.sqrt(np.mean(y[-tenth:] ** 2, axis=0))
     with np.errstate(divide="ignore", invalid="ignore"):
         worst = int(np.nanargmax(np.where(first > 0, last / first, np.inf)))
-    ol_last = None
-    if open_loop is not False:
-        y_ol = (open_loop if isinstance(open_loop, np.ndarray)
-                else open_loop_outputs(env_factory, length, seed, options))
-        ol_last = float(np.sqrt(np.mean(y_ol[-tenth:, worst] ** 2)))
+    ref_last = (None if reference is None
+                else float(np.sqrt(np.mean(reference[-tenth:, worst] ** 2))))
     return LongHorizon(length, len(y), expected, float(first[worst]), float(last[worst]),
-                       worst, terminated, ol_last)
+                       worst, terminated, ref_last)
 
 
 #: Written by :func:`check_agent` into the agent directory (read by the task board).
@@ -241,13 +241,21 @@ def check_agent(agent_dir, *, write: bool = False) -> dict:
     from vibrogym.evaluation.runner import OBSERVATION_KWARGS
     from vibrogym.evaluation.suites import canonical_json
 
-    plant = {k: v for k, v in agent.env_kwargs.items() if k not in OBSERVATION_KWARGS}
-    key = canonical_json([agent.env_id, plant, length, seed, options])  # what the open loop sees
-    if key not in _OPEN_LOOP_CACHE:
-        _OPEN_LOOP_CACHE[key] = open_loop_outputs(agent.make_env, HORIZON_FACTOR * length,
-                                                  seed, options)
+    task = ev.get("task")
+    ref_y = None
+    if task:  # the task's nominal design, e.g. the LQG, on the same episode
+        from vibrogym.tasks import load_task
+
+        baseline = load_task(task.rsplit("-v", 1)[0]).reference
+        plant = {k: v for k, v in agent.env_kwargs.items() if k not in OBSERVATION_KWARGS}
+        key = canonical_json([agent.env_id, plant, length, seed, options, baseline])
+        if key not in _REFERENCE_CACHE:
+            _REFERENCE_CACHE[key] = reference_outputs(
+                lambda **kw: agent.make_env(**{"obs_window": 1, **kw}), baseline,
+                HORIZON_FACTOR * length, seed, options)
+        ref_y = _REFERENCE_CACHE[key]
     lh = long_horizon(agent.make_env, agent.controller, length, seed=seed, options=options,
-                      open_loop=_OPEN_LOOP_CACHE[key])
+                      reference=ref_y)
     rest_ok = bool(np.max(np.abs(rest)) <= REST_TOLERANCE)
     reasons = []
     if not rest_ok:
