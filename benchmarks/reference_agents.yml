@@ -22,8 +22,12 @@ runs:
   - {task: inverted_l_payload, family: recurrent_ppo, algo: recurrent_ppo,
      config: recurrent_ppo.yml, steps: 2.5e+4, eval_freq: 8192, seeds: [1, 2, 3]}
   - {task: inverted_l_payload, family: td3, algo: td3, config: td3.yml,
-     steps: 1.0e+4, eval_freq: 2000, seeds: [1, 2, 3], overrides: {learning_starts: 1000}}
+     steps: 1.0e+4, eval_freq: 2000, seeds: [1], overrides: {learning_starts: 1000}}
   - {task: inverted_l_payload, family: sac, algo: sac, config: sac.yml,
-     steps: 1.0e+4, eval_freq: 2000, seeds: [1, 2, 3], overrides: {learning_starts: 1000}}
+     steps: 1.0e+4, eval_freq: 2000, seeds: [1], overrides: {learning_starts: 1000}}
+  - {task: inverted_l_payload, family: td3, algo: td3, config: td3.yml,
+     steps: 1.0e+4, eval_freq: 2000, seeds: [2, 3], overrides: {learning_starts: 1000}}
+  - {task: inverted_l_payload, family: sac, algo: sac, config: sac.yml,
+     steps: 1.0e+4, eval_freq: 2000, seeds: [2, 3], overrides: {learning_starts: 1000}}
   - {task: inverted_l_payload, family: recurrent_ppo, algo: recurrent_ppo,
      config: recurrent_ppo.yml, steps: 2.5e+4, eval_freq: 8192, seeds: [4, 5]}
