@@ -243,6 +243,10 @@ class ViscoelasticBeamCore(StackedLinearCore):
         x0 = x_static * (exc.initial_deflection / tip_per_newton)
         self._start(idx, x0, x0 @ CT)
 
+    def discrete_matrices(self, model: int) -> dict:
+        """See :meth:`StackedLinearCore.discrete_matrices` (outputs microstrain, m, m)."""
+        return dict(zip(("Ad", "Bd", "Ed", "C", "D", "F"), (a.T for a in self.model[:6])))
+
     def _info_from(self, x, y, u, f, time, copy):
         out = {"time": time, "excitation_force": copy(f), "voltage": copy(u[:, 0]),
                "strain_true": copy(y[:, 0]), "deflection_sensor": copy(y[:, 1]),

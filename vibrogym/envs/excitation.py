@@ -181,7 +181,7 @@ class ObservationWindow:
     """The last ``window`` measured samples of ``p`` signals per copy, float32, oldest first.
 
     :attr:`obs` is the ``(n, window * p)`` observation of all copies (a view of the buffer,
-    valid until the next :meth:`push_T`).
+    valid until the next step; :func:`vibrogym.envs.functional.push_window` appends a sample).
     """
 
     def __init__(self, num_envs: int, window: int, p: int):
@@ -204,10 +204,3 @@ class ObservationWindow:
         """Start copies ``idx`` with zeros and the noise-free sample ``y`` ((k, p)) last."""
         self.buf[idx] = 0.0
         self.buf[idx, -1] = y
-
-    def push_T(self, y_T: np.ndarray, noise_T: np.ndarray, last_T: np.ndarray) -> None:
-        """Append the sample ``y + noise`` (noise already scaled) as float32, from
-        feature-major ``(p, n)`` arrays; ``last_T`` is ``self.last.T``."""
-        if self.window > 1:
-            self.buf[:, :-1] = self.buf[:, 1:]
-        np.add(y_T, noise_T, out=last_T)

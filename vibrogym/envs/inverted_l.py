@@ -346,25 +346,38 @@ class InvertedLCore(StackedLinearCore):
     # -- payload changes (scheduled events of the hot path) ------------------------------
     def _on_event(self):
         """Re-project the state of copies whose payload changes now (see module docstring)
-        and recompute their outputs with the new model."""
+        and recompute their outputs with the new model; returns the maps applied
+        (:meth:`StackedLinearCore._on_event`)."""
         hit = self.schedule.due("payload", self.k - 1)
         if not hit.any():
-            return
+            return None
         x, y, u, f = self.x, self.y_true, self.input, self.force
+        nm = self.n_modal  # the filter states (after the modal ones) are continuous
+        maps = {"cols": [], "S": [], "C": [], "D": [], "F": []}
         for i, j in zip(*np.nonzero(hit)):  # only at change events, a few copies at a time
             old = self.bank.models[self.model_id[i]][4]
             mass = self.change_mass[i, j]
             mid = self.bank.index(*self.geometry[i], mass)
             new = self.bank.models[mid]
             T = new[4].Phi.T @ new[4].fe.M @ old.Phi  # (r, r) modal map, same mesh
-            nm = self.n_modal  # the filter states (after the modal ones) are continuous
             x[i, :nm:2] = T @ x[i, :nm:2]
             x[i, 1:nm:2] = T @ x[i, 1:nm:2]
             y[i] = x[i] @ new[3] + u[i] @ new[5] + f[i] * new[6][0]
             self.model_id[i] = mid
             self.tip_mass[i] = mass
+            S = np.eye(self.nx)
+            S[:nm, :nm] = np.kron(T, np.eye(2))
+            for key, value in zip(("cols", "S", "C", "D", "F"), (i, S, new[3].T, new[5].T, new[6][0])):
+                maps[key].append(value)
         self._info_cache.clear()
         self._regroup()
+        return {k: np.array(v) for k, v in maps.items()}
+
+    def discrete_matrices(self, model: int) -> dict:
+        """See :meth:`StackedLinearCore.discrete_matrices` (physical units: V, N, V)."""
+        mats = self.bank.models[model]
+        return dict(zip(("Ad", "Bd", "Ed", "C", "D", "F"),
+                        (mats[k].T for k in (0, 1, 2, 3, 5, 6))))
 
     def _info_from(self, x, y, u, f, time, copy):
         out = {"time": time, "tip_mass": copy(self.tip_mass),

@@ -33,23 +33,27 @@ the payload re-projection stay float64 (they are written into the buffers). floa
 memory traffic of the product; its error against float64 is measured in
 ``tests/test_float32.py`` and ``docs/backends.md``.
 
-Shared pieces: the step is split into :meth:`StackedLinearCore._excite` (noise scaling, the
-event schedule, the excitation force: host bookkeeping) and
-:meth:`StackedLinearCore._advance` (flip the buffers, count the step, handle events), so that
-the torch backend (:mod:`vibrogym.envs.torch_backend`) runs the same bookkeeping around its
-own device product; :meth:`StackedLinearCore._info_from` builds ``info`` from the signals
-with an array library's copy function.
+The step itself is :func:`vibrogym.envs.functional.linear_step` (written once against the
+array API; here with the numpy work buffers as ``out=``). Backends that keep the state
+elsewhere (:mod:`vibrogym.envs.torch_backend`) drive the core through the small public
+protocol :class:`LinearCoreProtocol`: :meth:`StackedLinearCore.begin_step` (noise scaling,
+event schedule, excitation force: host bookkeeping), the product on their own arrays,
+:meth:`StackedLinearCore.end_step` (count the step, run scheduled events, return their
+state maps), and :meth:`StackedLinearCore.info_from` (the ``info`` dict from the signals,
+in any array library).
 """
 
 from __future__ import annotations
 
 import abc
+from typing import Protocol
 
 import numpy as np
 
 from vibrogym.envs.batched import BatchedCore
 from vibrogym.envs.excitation import EventSchedule, ForceExcitation, ObservationWindow
 from vibrogym.envs.fast import HAVE_NUMBA, linear_step_one
+from vibrogym.envs.functional import linear_step, stacked_matrix  # noqa: F401 (re-exported)
 from vibrogym.errors import check_choice
 
 #: Allowed values of the ``dtype`` keyword of the linear envs.
@@ -74,24 +78,43 @@ def _copy_numpy(a: np.ndarray) -> np.ndarray:
     return a.copy("K")
 
 
-def stacked_matrix(AdT, BdT, EdT, CT, DT, FT, scale) -> np.ndarray:
-    """``M`` of the module docstring from the transposed discrete matrices (read-only).
+class LinearCoreProtocol(Protocol):
+    """What a backend needs from a linear core (:class:`StackedLinearCore` implements it).
 
-    Rows ``[a (m), f (1), x (nx)]``, columns ``[x' (nx), y (q), u (m)]``; ``scale`` (m,)
-    physical units per unit action.
+    Sizes ``num_envs`` (n), ``nx``, ``m``, ``q``, ``p``; ``dt`` (s); ``obs_map``
+    (:class:`~vibrogym.envs.observation.ObservationMap`); ``window``
+    (:class:`~vibrogym.envs.excitation.ObservationWindow`, its ``buf`` (n, W, p) float32);
+    ``action_scale`` (m,); the state views ``x`` (n, nx), ``y_true`` (n, q), ``input``
+    (n, m), ``force`` (n,) and the step counts ``k`` (n,).
     """
-    nx, m, q = AdT.shape[0], BdT.shape[0], CT.shape[1]
-    s = np.asarray(scale, dtype=float)[:, None]
-    M = np.zeros((m + 1 + nx, nx + q + m))
-    M[:m, :nx] = s * BdT
-    M[:m, nx:nx + q] = s * (BdT @ CT + DT)
-    M[:m, nx + q:] = np.diag(s[:, 0])
-    M[m, :nx] = EdT[0]
-    M[m, nx:nx + q] = EdT[0] @ CT + FT[0]
-    M[m + 1:, :nx] = AdT
-    M[m + 1:, nx:nx + q] = AdT @ CT
-    M.flags.writeable = False
-    return M
+
+    num_envs: int
+    nx: int
+    m: int
+    q: int
+    p: int
+    dt: float
+
+    @property
+    def reward_weights(self) -> np.ndarray:
+        """(q + m,) reward per squared ``[y, u]``."""
+
+    def model_groups(self) -> list:
+        """``[(model index, copies (k,) int array), ...]``: which model each copy runs."""
+
+    def discrete_matrices(self, model: int) -> dict:
+        """``{"Ad", "Bd", "Ed", "C", "D", "F"}`` of model ``model`` (float64, read-only)."""
+
+    def begin_step(self, noise: np.ndarray) -> tuple:
+        """Host bookkeeping before a step; returns ``(sensor noise (p, n) or None, force
+        (n,) N or None when zero, event)``."""
+
+    def end_step(self, event: bool, state=None):
+        """Count the step; on event steps write ``state`` (None or ``(x, y, u)`` copy-major
+        numpy arrays) first, run the events and return their state maps (or None)."""
+
+    def info_from(self, x, y, u, f, time, copy) -> dict:
+        """The ``info`` dict from the signals (any array library)."""
 
 
 class StackedLinearCore(BatchedCore):
@@ -250,15 +273,50 @@ class StackedLinearCore(BatchedCore):
         src, dst = self._views[b], self._views[1 - b]
         np.copyto(src["a"], action.T)
         parts, event = self._excite(b, noise)
-        if self._groups is None:
-            np.matmul(self._MT, src["in"], out=dst["out"])
-        else:
-            for MT, cols in self._groups:
-                dst["out"][:, cols] = MT @ src["in"][:, cols]
-        self._advance(event)
-        self.window.push_T(dst["meas"], parts[2], self._last_T)
-        reward = self._w @ np.square(dst["yu"], out=self._sq)
+        _, _, reward = linear_step(self._MT, src["in"], self._w, self.window.buf, parts[2],
+                                   nx=self.nx, p=self.p, groups=self._groups,
+                                   between=lambda out: (self._advance(event), out)[1],
+                                   out=dst["out"], last_T=self._last_T, sq=self._sq)
         return reward, np.zeros(self.num_envs, dtype=bool)
+
+    # -- the public core protocol (LinearCoreProtocol) -----------------------------------
+    @property
+    def reward_weights(self) -> np.ndarray:
+        """(q + m,) reward per squared ``[y, u]`` (negative, ``dt``-scaled; read-only view)."""
+        w = self._w.view()
+        w.flags.writeable = False
+        return w
+
+    def model_groups(self) -> list:
+        """``[(model index, copies), ...]``: the copies (int arrays) that run each model of
+        ``self.models`` now (one entry when all share one)."""
+        ids = np.unique(self.model_id)
+        return [(int(g), np.flatnonzero(self.model_id == g)) for g in ids]
+
+    @abc.abstractmethod
+    def discrete_matrices(self, model: int) -> dict:
+        """``{"Ad", "Bd", "Ed", "C", "D", "F"}``: the ZOH model ``self.models[model]`` is
+        stacked from (float64; outputs in the env's units)."""
+
+    def begin_step(self, noise: np.ndarray) -> tuple:
+        """Bookkeeping before a step whose product a backend runs on its own arrays:
+        returns ``(sensor noise, force, event)``, the scaled sensor noise ``(p, n)`` (None
+        when no copy draws any), the excitation force ``(n,)`` in N (None when zero) and
+        whether a scheduled event falls on this step (pass it to :meth:`end_step`)."""
+        b = self._cur
+        parts, event = self._excite(b, noise)
+        return (None if parts[0] is None else parts[2],
+                None if self._fzero[b] else self._views[b]["f"], event)
+
+    def end_step(self, event: bool, state=None):
+        """After the product: count the step; on event steps with ``state`` (``(x, y, u)``:
+        the backend's result, copy-major numpy arrays) written into the work buffers first,
+        run the events. Returns the events' state maps (see :meth:`_on_event`) or None."""
+        return self._advance(event, state)
+
+    def info_from(self, x, y, u, f, time, copy) -> dict:
+        """The ``info`` dict from the signals of the current step (see :meth:`_info_from`)."""
+        return self._info_from(x, y, u, f, time, copy)
 
     def _excite(self, b: int, noise: np.ndarray) -> tuple:
         """Bookkeeping before the product of a step from buffer ``b``: scale the noise row,
@@ -277,14 +335,19 @@ class StackedLinearCore(BatchedCore):
                                                    self._fzero[b])
         return parts, event
 
-    def _advance(self, event: bool) -> None:
+    def _advance(self, event: bool, state=None):
         """After the product: the result buffer becomes the current one, the step is counted
-        and, on event steps, :meth:`_on_event` runs and the schedule is recounted."""
+        and, on event steps, :meth:`_on_event` runs (after ``state`` is written, see
+        :meth:`end_step`) and the schedule is recounted; returns its state maps."""
         self._cur = 1 - self._cur
         self._t += 1
         if event:
-            self._on_event()
+            if state is not None:
+                self.x[...], self.y_true[...], self.input[...] = state
+            maps = self._on_event()
             self.schedule.recount(self.k)
+            return maps
+        return None
 
     def step_one(self, action, noise):
         """The compiled single-copy step (:func:`vibrogym.envs.fast.linear_step_one`) on quiet
@@ -300,8 +363,12 @@ class StackedLinearCore(BatchedCore):
         self._t += 1
         return reward, False
 
-    def _on_event(self) -> None:
-        """Scheduled events after the state update (``self.k`` already advanced)."""
+    def _on_event(self):
+        """Scheduled events after the state update (``self.k`` already advanced). Returns
+        None, or the linear maps they applied, for backends that keep the state elsewhere:
+        a dict with ``cols`` (h,) the copies hit, ``S`` (h, nx, nx), ``C`` (h, q, nx), ``D``
+        (h, q, m), ``F`` (h, q): ``x <- S x``, then ``y <- C x + D u + F f`` per copy."""
+        return None
 
     # -- privileged interface shared by the linear envs (bounds only: OracleAccess) -----
     def oracle_performance_model(self, i: int = 0, **params):

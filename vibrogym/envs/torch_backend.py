@@ -49,8 +49,9 @@ from gymnasium.envs.registration import load_env_creator
 from gymnasium.vector import AutoresetMode
 
 from vibrogym.envs.adapters import CoreVectorEnv
+from vibrogym.envs.functional import linear_step, stacked_matrix
 from vibrogym.envs.stacked import StackedLinearCore, check_dtype
-from vibrogym.errors import ActionError, ParameterError
+from vibrogym.errors import ActionError, ParameterError, ShapeError
 
 #: torch dtypes by name (the ``dtype`` argument of :class:`TorchVectorEnv`).
 TORCH_DTYPES = {"float32": torch.float32, "float64": torch.float64}
@@ -98,37 +99,39 @@ def _host_vector_class(env_id: str):
 
 
 class TorchLinearCore:
-    """A :class:`~vibrogym.envs.stacked.StackedLinearCore` whose state lives on a torch device.
+    """A linear core whose state lives on a torch device, out-of-place (differentiable).
 
     ``host`` is the numpy core (built with the same ``dtype``): it keeps the configuration,
-    the scenarios, the schedule, the excitation and the noise scaling; this class mirrors its
-    two work buffers and its observation window on ``device`` and runs the product, the
-    measurement, the window and the reward there (see the module docstring). Attributes it
-    does not define (``dt``, ``episode_steps``, the spaces, ``noise_dim``, ``noise_widths``,
-    the design interface ...) are the host core's.
+    the scenarios, the schedule, the excitation and the noise scaling, and is driven through
+    its public protocol (:class:`~vibrogym.envs.stacked.LinearCoreProtocol`). This class
+    keeps the state ``x`` (nx, n), outputs ``y`` (q, n), inputs ``u`` (m, n), force ``f``
+    (n,) and the observation window (n, W, p) as tensors, replaced (never written in place)
+    by :func:`vibrogym.envs.functional.linear_step` every step, so that autograd follows a
+    whole episode (see :meth:`TorchVectorEnv.detach`, :meth:`TorchVectorEnv.set_state`,
+    :meth:`TorchVectorEnv.model_parameters`). Attributes it does not define (``dt``,
+    ``episode_steps``, the spaces, ``noise_dim``, ``noise_widths``, the design interface ...)
+    are the host core's.
     """
 
     def __init__(self, host: StackedLinearCore, device: torch.device, dtype: torch.dtype):
         self.host, self.device, self.dtype = host, device, dtype
-        h, n = host, host.num_envs
-        self.num_envs = n
-        self._bufs = tuple(torch.zeros(b.shape, dtype=dtype, device=device) for b in h._bufs)
-        rows = h.layout()
-        self._views = [{k: b[r] for k, r in rows.items()} for b in self._bufs]
-        self._win = torch.zeros(h.window.buf.shape, dtype=torch.float32, device=device)
-        self._obs = self._win.view(n, -1)
-        om = h.obs_map  # declared scales (vibrogym.envs.observation)
-        self._obs_scale = torch.tensor(np.tile(om.sensor_scale, h.window.window),
+        n = self.num_envs = host.num_envs
+        self._on_cpu = device.type == "cpu"
+        self._x = torch.zeros((host.nx, n), dtype=dtype, device=device)
+        self._y = torch.zeros((host.q, n), dtype=dtype, device=device)
+        self._u = torch.zeros((host.m, n), dtype=dtype, device=device)
+        self._f = torch.zeros(n, dtype=dtype, device=device)
+        self._win = torch.zeros(host.window.buf.shape, dtype=torch.float32, device=device)
+        om = host.obs_map  # declared scales (vibrogym.envs.observation)
+        self._obs_scale = torch.tensor(np.tile(om.sensor_scale, host.window.window),
                                        dtype=torch.float32, device=device)
         self._state_scale = torch.tensor(om.state_scale, dtype=dtype, device=device)
-        self._w = torch.as_tensor(h._w, device=device)
-        self._t0 = torch.zeros(n, dtype=torch.float64, device=device)  # reset steps (exact)
-        self._on_cpu = device.type == "cpu"
-        self._no_noise = torch.zeros((h.p, n), dtype=dtype, device=device)
-        # payload changes re-project the state in numpy: sync around the host's events
-        self._event_sync = type(h)._on_event is not StackedLinearCore._on_event
-        self._host_MT = None
-        self._sync_models()
+        self._w = torch.tensor(np.array(host.reward_weights), dtype=dtype, device=device)
+        self._zero_row = torch.zeros((1, n), dtype=dtype, device=device)
+        self._params: list[dict] = []  # per host model: discrete matrices (leaf tensors)
+        self._MT: dict[int, torch.Tensor] = {}  # per host model: stacked matrix (cached)
+        self._groups = None
+        self._ids = None
 
     def __getattr__(self, name):
         if name.startswith("_") or name == "host":
@@ -136,95 +139,157 @@ class TorchLinearCore:
         return getattr(self.host, name)
 
     # -- host <-> device -------------------------------------------------------------------
-    def _put(self, a: np.ndarray) -> torch.Tensor:
+    def _put(self, a) -> torch.Tensor:
         """A host array on the device (shares memory on the CPU; used at once)."""
         t = torch.from_numpy(np.ascontiguousarray(a))
         return t if self._on_cpu else t.to(self.device)
 
-    def _sync_models(self) -> None:
-        """The host's (grouped) transposed stacked matrices on the device, after a regroup."""
-        h = self.host
-        if h._MT is self._host_MT:
-            return
-        self._host_MT = h._MT
-        self._MT = self._put(h._MT)
-        self._groups = None if h._groups is None else [
-            (self._put(MT), self._put(cols)) for MT, cols in h._groups]
+    def model_parameters(self) -> list[dict]:
+        """Per model of the host core (index as its ``model_id``): the discrete matrices
+        ``{"Ad", "Bd", "Ed", "C", "D", "F"}`` as leaf tensors in ``dtype`` (the ones the
+        simulation uses: set ``requires_grad_()`` on them, then :meth:`detach` to rebuild
+        the stacked matrices from them)."""
+        while len(self._params) < len(self.host.models):
+            mats = self.host.discrete_matrices(len(self._params))
+            self._params.append({k: torch.tensor(np.array(v), dtype=self.dtype,
+                                                 device=self.device) for k, v in mats.items()})
+        return self._params
 
-    def _download(self, b: int, rows: slice) -> None:
-        self.host._bufs[b][rows] = self._bufs[b][rows].cpu().numpy()
+    def _model_T(self, i: int) -> torch.Tensor:
+        if i not in self._MT:
+            P = self.model_parameters()[i]
+            self._MT[i] = stacked_matrix(*(P[k].T for k in ("Ad", "Bd", "Ed", "C", "D", "F")),
+                                         self.host.action_scale).T
+        return self._MT[i]
+
+    def _sync_models(self) -> None:
+        """The model groups of the host (after resets and events)."""
+        h = self.host
+        ids = h.model_id.copy()
+        if self._ids is not None and np.array_equal(ids, self._ids):
+            return
+        self._ids = ids
+        groups = h.model_groups()
+        self._groups = None if len(groups) == 1 else [
+            (g, self._put(np.isin(np.arange(self.num_envs), cols))) for g, cols in groups]
+        self._single = groups[0][0]
+
+    def _stacked(self):
+        """``(MT, groups)`` for :func:`~vibrogym.envs.functional.stacked_product`."""
+        if self._groups is None:
+            return self._model_T(self._single), None
+        return None, [(self._model_T(g), mask) for g, mask in self._groups]
+
+    def detach(self) -> None:
+        """Cut the autograd graph: the state, outputs, force and window become leaves
+        (truncated back-propagation through time), and the stacked matrices are rebuilt
+        from :meth:`model_parameters` on the next step."""
+        self._x, self._y, self._u, self._f, self._win = (
+            t.detach() for t in (self._x, self._y, self._u, self._f, self._win))
+        self._MT.clear()
+
+    def set_state(self, x: torch.Tensor) -> None:
+        """Replace the state of all copies by ``x`` ((n, nx), may require grad): the outputs
+        become ``C x + D u + F f`` of each copy's model and the newest window sample their
+        noise-free measured part (as a reset does)."""
+        h = self.host
+        if tuple(x.shape) != (self.num_envs, h.nx):
+            raise ShapeError(f"state has shape {tuple(x.shape)}, expected ({self.num_envs}, {h.nx})")
+        self._x = x.to(device=self.device, dtype=self.dtype).T
+        self._sync_models()
+        self._y = self._outputs(self._x)
+        self._win = torch.cat([self._win[:, :-1], self._y[:h.p].T[:, None].float()], dim=1)
+
+    def _outputs(self, x):
+        """``C x + D u + F f`` of every copy with its model's matrices (feature-major)."""
+        groups = [(self._single, None)] if self._groups is None else self._groups
+        y = None
+        for g, mask in groups:
+            P = self.model_parameters()[g]
+            yg = P["C"] @ x + P["D"] @ self._u + P["F"][:, :1] * self._f
+            y = yg if y is None else torch.where(mask, yg, y)
+        return y
 
     # -- BatchedCore interface ---------------------------------------------------------------
     def reset_copies(self, idx, rngs, options) -> None:
-        """The host core restarts copies ``idx``; their columns go to the device."""
+        """The host core restarts copies ``idx``; their columns replace the device's."""
         h = self.host
         h.reset_copies(idx, rngs, options)
         idx = np.asarray(idx, dtype=np.int64)
         cols = self._put(idx)
-        m, b = h.m, h._cur
-        self._bufs[b][m:, cols] = self._put(h._bufs[b][m:, idx])  # force, x, y, u
-        self._bufs[1 - b][m, cols] = self._put(h._bufs[1 - b][m, idx])
-        self._win[cols] = self._put(h.window.buf[idx])
-        self._t0[cols] = self._put(h._t0[idx].astype(np.float64))
+        dt = self.dtype
+        self._x = self._x.index_copy(1, cols, self._put(h.x[idx].T).to(dt))
+        self._y = self._y.index_copy(1, cols, self._put(h.y_true[idx].T).to(dt))
+        self._u = self._u.index_copy(1, cols, self._put(h.input[idx].T).to(dt))
+        self._f = self._f.index_copy(0, cols, self._put(h.force[idx]).to(dt))
+        self._win = self._win.index_copy(0, cols, self._put(h.window.buf[idx]))
         self._sync_models()
 
     def step(self, action: torch.Tensor, noise: np.ndarray):
-        """One step of all copies: host bookkeeping (:meth:`StackedLinearCore._excite`,
-        :meth:`StackedLinearCore._advance`) around the device product. ``action`` (n, m)
-        on the device, already checked; ``noise`` the host's standard normals."""
+        """One step of all copies: the host's bookkeeping
+        (:meth:`~vibrogym.envs.stacked.StackedLinearCore.begin_step`, ``end_step``) around
+        :func:`~vibrogym.envs.functional.linear_step` on the device tensors. ``action``
+        (n, m) on the device, already checked; ``noise`` the host's standard normals."""
         h = self.host
-        b = h._cur
-        was_zero = h._fzero[b]
-        parts, event = h._excite(b, noise)
-        src, dst = self._views[b], self._views[1 - b]
-        src["a"].copy_(action.T)
-        if not (was_zero and h._fzero[b]):  # keep the device force row equal to the host's
-            src["f"].copy_(self._put(h._views[b]["f"]))
-        if self._groups is None:
-            torch.matmul(self._MT, src["in"], out=dst["out"])
-        else:
-            for MT, cols in self._groups:
-                dst["out"][:, cols] = MT @ src["in"][:, cols]
-        sync = event and self._event_sync
-        if sync:
-            self._download(1 - b, slice(h.m + 1, None))
-        h._advance(event)
-        if sync:
-            dst["out"].copy_(self._put(h._views[1 - b]["out"]))
-            self._sync_models()
-        noise_T = self._no_noise if parts[0] is None else self._put(parts[1]).T[:h.p]
-        win = self._win
-        if win.shape[1] > 1:
-            win[:, :-1] = win[:, 1:].clone()
-        win[:, -1] = (dst["meas"] + noise_T).T
-        reward = self._w @ dst["yu"].square()
+        sensor_noise, force, event = h.begin_step(noise)
+        f = self._zero_row if force is None else self._put(force.copy())[None]
+        inp = torch.cat([action.T, f, self._x])
+        noise_T = None if sensor_noise is None else self._put(sensor_noise)
+        MT, groups = self._stacked()
+        nx, q = h.nx, h.q
+
+        def events(out):
+            if not event:
+                h.end_step(False)
+                return out
+            x, y, u = out[:nx], out[nx:nx + q], out[nx + q:]
+            maps = h.end_step(True, tuple(t.detach().T.cpu().numpy() for t in (x, y, u)))
+            if maps is None:
+                return out
+            x, y = self._apply_maps(maps, x, y, u, f[0])
+            return torch.cat([x, y, u])
+
+        out, self._win, reward = linear_step(MT, inp, self._w, self._win, noise_T, nx=nx,
+                                             p=h.p, groups=groups, between=events)
+        self._x, self._y, self._u, self._f = out[:nx], out[nx:nx + q], out[nx + q:], f[0]
         return reward, np.zeros(self.num_envs, dtype=bool)
+
+    def _apply_maps(self, maps: dict, x, y, u, f):
+        """The host's event maps (:meth:`StackedLinearCore._on_event`) on the device state:
+        ``x <- S x``, ``y <- C x + D u + F f`` for the copies hit; models regrouped."""
+        cols = self._put(maps["cols"].astype(np.int64))
+        S, C, D, F = (self._put(maps[k]).to(self.dtype) for k in ("S", "C", "D", "F"))
+        xs = torch.einsum("hij,jh->ih", S, x[:, cols])
+        ys = (torch.einsum("hij,jh->ih", C, xs) + torch.einsum("hij,jh->ih", D, u[:, cols])
+              + F.T * f[cols])
+        self._sync_models()
+        return x.index_copy(1, cols, xs), y.index_copy(1, cols, ys)
 
     def observe(self) -> torch.Tensor:
         """``(n, obs_dim)`` float32 observations of the host's :attr:`obs_map` (a new tensor)."""
         if self.host.obs_map.is_state:
             return (self.x / self._state_scale).float()
-        return self._obs / self._obs_scale
+        return self._win.reshape(self.num_envs, -1) / self._obs_scale
 
     @property
     def x(self) -> torch.Tensor:
-        """``(n, nx)`` state of all copies on the device (a view)."""
-        return self._views[self.host._cur]["x"].T
+        """``(n, nx)`` state of all copies on the device."""
+        return self._x.T
 
     @property
     def y_true(self) -> torch.Tensor:
-        """``(n, q)`` noise-free outputs after the step just taken (a view)."""
-        return self._views[self.host._cur]["y"].T
+        """``(n, q)`` noise-free outputs after the step just taken."""
+        return self._y.T
 
     @property
     def input(self) -> torch.Tensor:
-        """``(n, m)`` applied physical inputs of the step just taken (a view)."""
-        return self._views[self.host._cur]["u"].T
+        """``(n, m)`` applied physical inputs of the step just taken."""
+        return self._u.T
 
     @property
     def force(self) -> torch.Tensor:
-        """``(n,)`` excitation force of the step just taken (N; a view)."""
-        return self._views[1 - self.host._cur]["f"]
+        """``(n,)`` excitation force of the step just taken (N)."""
+        return self._f
 
     def _copy(self, a) -> torch.Tensor:
         """A new device tensor from a device signal or a host configuration array."""
@@ -234,15 +299,15 @@ class TorchLinearCore:
 
     def info(self) -> dict:
         """The env's ``info`` keys as device tensors (built by the host core's
-        :meth:`~vibrogym.envs.stacked.StackedLinearCore._info_from`)."""
-        h = self.host
-        time = (h._t - self._t0) * h.dt  # as numpy's (t - t0) * dt: exact integers, one product
-        return h._info_from(self.x, self.y_true, self.input, self.force, time, self._copy)
+        :meth:`~vibrogym.envs.stacked.StackedLinearCore.info_from`)."""
+        time = self._put(self.host.k * self.host.dt)  # numpy's exact (t - t0) * dt
+        return self.host.info_from(self.x, self.y_true, self.input, self.force, time, self._copy)
 
     def render_copy(self, i: int) -> np.ndarray:
         """The host core's frame of copy ``i`` after copying the device state to the host."""
-        self._download(self.host._cur, slice(self.host.m, None))
-        return self.host.render_copy(i)
+        h = self.host
+        h.x[i], h.input[i] = (t[i].detach().cpu().numpy() for t in (self.x, self.input))
+        return h.render_copy(i)
 
 
 def _make_core(host_core_class, device, dtype, num_envs, **config):
@@ -284,6 +349,30 @@ class TorchVectorEnv(CoreVectorEnv):
                                             (self.dtype, name))
         super().__init__(num_envs, autoreset_mode=autoreset_mode, render_mode=render_mode,
                          **config)
+
+    # -- gradients -------------------------------------------------------------------------
+    def detach(self) -> None:
+        """Cut the autograd graph at the current step (truncated back-propagation through
+        time): call it after ``loss.backward()`` and before stepping on
+        (:meth:`TorchLinearCore.detach`)."""
+        self.core.detach()
+
+    def set_state(self, x) -> None:
+        """Start the copies from state ``x`` ((n, nx) tensor, may require grad); see
+        :meth:`TorchLinearCore.set_state`. Call it after ``reset()``."""
+        self.core.set_state(torch.as_tensor(x))
+
+    def model_parameters(self, requires_grad: bool = False) -> list[dict]:
+        """The discrete model matrices the simulation uses, per model
+        (:meth:`TorchLinearCore.model_parameters`); ``requires_grad=True`` marks them and
+        rebuilds the stacked matrices from them (a :meth:`detach`)."""
+        params = self.core.model_parameters()
+        if requires_grad:
+            for P in params:
+                for t in P.values():
+                    t.requires_grad_(True)
+            self.core.detach()
+        return params
 
     def reset(self, *, seed=None, options: dict | None = None):
         """As the numpy vector env's; a ``reset_mask`` may also be a bool tensor (any device)."""
