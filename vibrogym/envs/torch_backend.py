@@ -389,7 +389,7 @@ class TorchVectorEnv(CoreVectorEnv):
         a = torch.as_tensor(actions, device=self.device).to(torch.float64)
         if tuple(a.shape) != shape:
             raise ActionError(f"action has shape {tuple(a.shape)}, expected {shape}")
-        peak = float(a.abs().max()) if a.numel() else 0.0
+        peak = float(a.detach().abs().max()) if a.numel() else 0.0
         if peak <= 1.0:
             return a.to(self.dtype), torch.zeros(shape, dtype=torch.bool, device=self.device)
         if not np.isfinite(peak) or not bool(torch.isfinite(a).all()):
