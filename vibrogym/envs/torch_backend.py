@@ -212,17 +212,25 @@ class TorchLinearCore:
 
     # -- BatchedCore interface ---------------------------------------------------------------
     def reset_copies(self, idx, rngs, options) -> None:
-        """The host core restarts copies ``idx``; their columns replace the device's."""
+        """The host core restarts copies ``idx``; their columns replace the device's. When
+        every copy restarts, the tensors start a new autograd graph (and the stacked
+        matrices are rebuilt from :meth:`model_parameters`); a partial reset keeps the
+        other copies' graph."""
         h = self.host
         h.reset_copies(idx, rngs, options)
         idx = np.asarray(idx, dtype=np.int64)
-        cols = self._put(idx)
         dt = self.dtype
-        self._x = self._x.index_copy(1, cols, self._put(h.x[idx].T).to(dt))
-        self._y = self._y.index_copy(1, cols, self._put(h.y_true[idx].T).to(dt))
-        self._u = self._u.index_copy(1, cols, self._put(h.input[idx].T).to(dt))
-        self._f = self._f.index_copy(0, cols, self._put(h.force[idx]).to(dt))
-        self._win = self._win.index_copy(0, cols, self._put(h.window.buf[idx]))
+        new = [self._put(a).to(dt) for a in (h.x[idx].T, h.y_true[idx].T, h.input[idx].T,
+                                              h.force[idx])] + [self._put(h.window.buf[idx])]
+        if idx.size == self.num_envs and np.array_equal(idx, np.arange(self.num_envs)):
+            self._x, self._y, self._u, self._f, self._win = new
+            self._MT.clear()
+        else:
+            cols = self._put(idx)
+            self._x, self._y, self._u = (t.index_copy(1, cols, v) for t, v in
+                                         zip((self._x, self._y, self._u), new[:3]))
+            self._f = self._f.index_copy(0, cols, new[3])
+            self._win = self._win.index_copy(0, cols, new[4])
         self._sync_models()
 
     def step(self, action: torch.Tensor, noise: np.ndarray):
