@@ -1,0 +1,140 @@
+"""Gradients through the linear envs (torch, CPU, float64) against central differences.
+
+Check: for an input ``theta`` (actions, initial state, model matrices) and a random direction
+``v`` (standard normals times ``|theta|`` entrywise), the autograd directional derivative ``grad L . v`` equals the central difference
+``(L(theta + eps v) - L(theta - eps v)) / (2 eps)`` to 1e-6 relative. Error budget: the
+losses are quadratic in the actions and the initial state (the central difference is exact
+up to rounding, ~1e-16 * |L| / (eps |dL|) ~ 1e-9 here) and polynomials in the model
+matrices (truncation ~eps^2 |L'''| / |L'| ~ 1e-10 with the relative step 1e-6 used).
+Saturated entries (|a| = 1.3) have zero derivative on both sides of the perturbation.
+"""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+import vibrogym  # noqa: E402,F401  (registers the envs)
+from vibrogym.envs.functional import initial_state, linear_params, step  # noqa: E402
+
+LINEAR = ("vibrogym/InvertedL-v1", "vibrogym/ViscoelasticBeam-v1")
+RTOL = 1e-6
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """One torch thread: these tiny products only lose from threading on a shared machine."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+def _directional_check(loss_fn, inputs: dict, seed: int = 0):
+    """Autograd vs central differences along a random direction, per named input."""
+    leaves = {k: v.detach().clone().requires_grad_(True) for k, v in inputs.items()}
+    loss = loss_fn(**leaves)
+    grads = torch.autograd.grad(loss, list(leaves.values()))
+    gen = torch.Generator().manual_seed(seed)
+    for (name, x), g in zip(leaves.items(), grads):
+        v = torch.randn(x.shape, generator=gen, dtype=x.dtype) * x.detach().abs()
+        eps = 1e-6  # relative to each entry (the matrices' entries span many decades)
+        with torch.no_grad():
+            hi = loss_fn(**{**inputs, name: inputs[name] + eps * v})
+            lo = loss_fn(**{**inputs, name: inputs[name] - eps * v})
+        fd = float(hi - lo) / (2 * eps)
+        ad = float((g * v).sum())
+        assert ad != 0.0, name
+        assert abs(ad - fd) <= RTOL * abs(fd), (name, ad, fd)
+
+
+@pytest.mark.parametrize("env_id", LINEAR)
+def test_functional_gradients_actions_state_matrices(env_id):
+    env = gym.make(env_id, scenario="initial_deflection", obs_window=3, expose_state=True)
+    _, info = env.reset(seed=0)
+    params = linear_params(env, xp=torch)
+    steps, n, m = 40, 2, params.m
+    gen = torch.Generator().manual_seed(1)
+    acts = torch.rand((steps, n, m), generator=gen, dtype=torch.float64) * 1.6 - 0.8
+    acts[3, 0, 0] = 1.3  # a saturated entry
+    noise = torch.randn((steps, n, params.p), generator=gen, dtype=torch.float64)
+    force = torch.zeros((steps, n), dtype=torch.float64)
+    force[5] = 0.2  # an impulse (N over one period)
+    x0 = torch.as_tensor(np.tile(info["state"], (n, 1)))
+
+    def loss(actions, x0, Ad, Bd, C):
+        p = type(params)(**{**params.__dict__, "Ad": Ad, "Bd": Bd, "C": C})
+        state = initial_state(p, x0)
+        total = 0.0
+        for k in range(steps):
+            state, obs, r = step(p, state, actions[k], noise[k], force[k])
+            total = total - r.sum() / params.dt + 1e-3 * obs.square().sum()
+        return total
+
+    _directional_check(loss, {"actions": acts, "x0": x0, "Ad": params.Ad, "Bd": params.Bd,
+                              "C": params.C})
+
+
+def _env_loss(venv, seed, actions, x0, Ad):
+    """-(sum of rewards) / dt of one run of the torch vector env from state ``x0`` with the
+    nominal model's ``Ad`` replaced (``model_parameters`` entries are what it simulates)."""
+    venv.reset(seed=seed)
+    venv.unwrapped.model_parameters()[0]["Ad"] = Ad
+    venv.unwrapped.detach()  # rebuild the stacked matrices from the parameters
+    venv.unwrapped.set_state(x0)
+    total = 0.0
+    for a in actions:
+        _, r, *_ = venv.step(a)
+        total = total - r.sum()
+    return total / venv.unwrapped.core.dt
+
+
+@pytest.mark.parametrize("env_id", LINEAR)
+def test_env_gradients_through_a_whole_episode(env_id):
+    scenario = {"excitation": [{"kind": "impulse", "time": 0.02, "amplitude": 0.002},
+                               {"kind": "initial_deflection", "amplitude": 0.001}]}
+    if "Inverted" in env_id:
+        scenario["payload_changes"] = [{"time": 0.1, "tip_mass": 0.012}]
+    venv = gym.make_vec(env_id, 2, vectorization_mode="vector_entry_point", backend="torch",
+                        episode_length_s=0.25 if "Inverted" in env_id else 0.05,
+                        scenario=scenario)
+    steps = venv.unwrapped.core.episode_steps
+    venv.reset(seed=3)
+    x_start = venv.unwrapped.core.x.detach().clone()
+    base_Ad = venv.unwrapped.model_parameters()[0]["Ad"].detach().clone()
+    gen = torch.Generator().manual_seed(2)
+    acts = torch.rand((steps,) + venv.action_space.shape, generator=gen, dtype=torch.float64)
+    acts = acts * 1.6 - 0.8
+    acts[1, 1, 0] = -1.3
+
+    def loss(actions, x0, Ad):
+        return _env_loss(venv, 3, actions, x0, Ad)
+
+    _directional_check(loss, {"actions": acts, "x0": x_start, "Ad": base_Ad})
+
+
+def test_no_in_place_errors_and_truncated_bptt():
+    venv = gym.make_vec("vibrogym/InvertedL-v1", 4, vectorization_mode="vector_entry_point",
+                        backend="torch", scenario="payload_change_10g")
+    venv.reset(seed=0)
+    params = venv.unwrapped.model_parameters(requires_grad=True)
+    x0 = venv.unwrapped.core.x.detach().clone().requires_grad_(True)
+    venv.unwrapped.set_state(x0)
+    first = torch.full((4, 2), 0.3, dtype=torch.float64, requires_grad=True)
+    loss = 0.0
+    for k in range(150):  # across the payload change at 0.5 s = step 100
+        _, r, *_ = venv.step(first if k == 0 else torch.zeros((4, 2)))
+        loss = loss - r.sum()
+    loss.backward()
+    assert first.grad.abs().sum() > 0 and x0.grad.abs().sum() > 0
+    assert params[0]["Ad"].grad.abs().sum() > 0 and params[0]["Bd"].grad.abs().sum() > 0
+    g_first = first.grad.clone()
+    venv.unwrapped.detach()  # truncated BPTT: the next segment starts a new graph
+    second = torch.full((4, 2), 0.2, dtype=torch.float64, requires_grad=True)
+    loss = 0.0
+    for k in range(20):
+        _, r, *_ = venv.step(second)
+        loss = loss - r.sum()
+    loss.backward()  # no "backward through the graph a second time"
+    assert torch.equal(first.grad, g_first) and second.grad.abs().sum() > 0
