@@ -420,3 +420,23 @@ class TorchVectorEnv(CoreVectorEnv):
 
     def _outputs(self, obs, reward, terminated, truncated, infos) -> tuple:
         return obs.clone(), reward, self._to_out(terminated), self._to_out(truncated), infos
+
+
+def numpy_wrapped(venv: TorchVectorEnv, wrapper, *args, **kwargs):
+    """``venv`` inside a numpy-only Gymnasium vector wrapper, tensors outside.
+
+    Gymnasium's stateful vector wrappers (``RecordEpisodeStatistics``,
+    ``NormalizeObservation``, ``NormalizeReward`` ...) keep numpy statistics and fail on
+    tensors. This returns ``ArrayConversion(wrapper(ArrayConversion(venv, torch -> numpy)),
+    numpy -> torch)`` (``gymnasium.wrappers.vector.ArrayConversion``): the wrapper sees the
+    numpy arrays it was written for, the caller gets tensors on ``venv.device`` and may pass
+    tensors as actions. Per step the observations, rewards, flags and infos make one round
+    trip to the host, and no gradient passes the wrapper (use the bare env for gradients).
+
+    Example: ``numpy_wrapped(venv, gymnasium.wrappers.vector.NormalizeReward, gamma=0.99)``.
+    """
+    from gymnasium.wrappers.vector import ArrayConversion
+
+    inner = ArrayConversion(venv, env_xp=torch, target_xp=np, env_device=venv.device)
+    return ArrayConversion(wrapper(inner, *args, **kwargs), env_xp=np, target_xp=torch,
+                           target_device=venv.device)
