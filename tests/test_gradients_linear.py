@@ -138,3 +138,47 @@ def test_no_in_place_errors_and_truncated_bptt():
         loss = loss - r.sum()
     loss.backward()  # no "backward through the graph a second time"
     assert torch.equal(first.grad, g_first) and second.grad.abs().sum() > 0
+
+
+def test_tip_mass_gradient_through_modes_and_zoh():
+    """d(cost)/d(tip mass) through the differentiable modal model and ZOH
+    (:func:`vibrogym.envs.torch_models.inverted_l_discrete`), torch env and functional API.
+
+    Model: equal to the env's own (numpy: scipy's generalised eigh and expm) to 1e-6
+    relative (measured 1.2e-7 at 12 g: the lowest eigenvalue of the stiffness matrix,
+    condition number 3.7e9, is known to ~eps * cond in either computation). Gradient:
+    central differences in the mass with a relative step 3e-4, tolerance 1e-4: measured
+    differences to autograd 2.3e-3 / 2.0e-5 / 1.5e-5 / 2.3e-4 at steps 1e-2 / 1e-3 / 1e-4 /
+    1e-5 (truncation ~h^2 above, the eigen-decomposition's rounding ~1e-9 / h below)."""
+    from vibrogym.envs.torch_models import inverted_l_discrete
+
+    venv = gym.make_vec("vibrogym/InvertedL-v1", 2, vectorization_mode="vector_entry_point",
+                        backend="torch", episode_length_s=0.3,
+                        scenario={"tip_mass": 0.012, "excitation": {"kind": "impulse",
+                                                                    "time": 0.01, "amplitude": 0.001}})
+    venv.reset(seed=0)
+    core = venv.unwrapped.core.host
+    ref = core.discrete_matrices(int(core.model_id[0]))
+    got = inverted_l_discrete(torch.tensor(0.012), venv)
+    for key, value in ref.items():
+        err = np.abs(got[key].numpy() - value).max() / max(np.abs(value).max(), 1e-300)
+        assert err < 1e-6, (key, err)
+    acts = torch.full((venv.unwrapped.core.episode_steps, 2, 2), 0.1, dtype=torch.float64)
+
+    def cost(mass):
+        venv.reset(seed=0)
+        venv.unwrapped.model_parameters()[int(core.model_id[0])].update(
+            inverted_l_discrete(mass, venv))
+        venv.unwrapped.detach()
+        total = 0.0
+        for a in acts:
+            _, r, *_ = venv.step(a)
+            total = total - r.sum()
+        return total / core.dt
+
+    mass = torch.tensor(0.012, dtype=torch.float64, requires_grad=True)
+    (grad,) = torch.autograd.grad(cost(mass), mass)
+    h = 3e-4 * 0.012
+    with torch.no_grad():
+        fd = (cost(torch.tensor(0.012 + h)) - cost(torch.tensor(0.012 - h))) / (2 * h)
+    assert grad != 0 and abs(float(grad) - float(fd)) <= 1e-4 * abs(float(fd))
