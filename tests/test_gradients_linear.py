@@ -182,3 +182,18 @@ def test_tip_mass_gradient_through_modes_and_zoh():
     with torch.no_grad():
         fd = (cost(torch.tensor(0.012 + h)) - cost(torch.tensor(0.012 - h))) / (2 * h)
     assert grad != 0 and abs(float(grad) - float(fd)) <= 1e-4 * abs(float(fd))
+
+
+def test_docs_example():
+    """The "Gradients" example of docs/backends.md, run as written: the LQ cost of the
+    optimised linear policy is at most half the open loop's (measured: 666 -> 134)."""
+    import pathlib
+    import re
+
+    doc = (pathlib.Path(__file__).parents[1] / "docs" / "backends.md").read_text()
+    section = doc[doc.index("## Gradients"):]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    scope: dict = {}
+    exec(compile(code, "docs/backends.md", "exec"), scope)
+    costs = scope["costs"]
+    assert len(costs) == 10 and costs[-1] < 0.5 * costs[0]
