@@ -9,20 +9,28 @@ keeps the state of all copies on the device and reuses the numpy core
 
 What runs where, per step:
 
-* **device**: the stacked product ``[a, f, x] -> [x', y, u]`` of all copies (one
-  ``torch.matmul``, or one per payload group), the noisy measurement and the observation
-  window, the reward, the action check and saturation, the info tensors;
-* **host** (the numpy core, cheap or rare): seeding and the per-copy noise streams
-  (:class:`~vibrogym.envs.batched.NoiseStreams`: copy ``i`` equals the numpy env seeded
-  ``seed + i``), the noise scaling, the event schedule and the excitation force (the random
-  force filter runs there when a copy has one), resets, and the payload-change
-  re-projection of the inverted-L env (on event steps the state goes device -> host, the
-  numpy code runs, the state goes back).
+* **device**: the step :func:`vibrogym.envs.functional.linear_step` (the stacked product
+  ``[a, f, x] -> [x', y, u]`` of all copies, one per payload group selected with ``where``,
+  the noisy measurement, the observation window, the reward), out-of-place, so autograd
+  follows it (see "Gradients" below); the action check and saturation; the info tensors;
+* **host** (the numpy core through its public
+  :class:`~vibrogym.envs.stacked.LinearCoreProtocol`): seeding and the per-copy noise
+  streams (:class:`~vibrogym.envs.batched.NoiseStreams`: copy ``i`` equals the numpy env
+  seeded ``seed + i``), the noise scaling, the event schedule and the excitation force (the
+  random force filter runs there when a copy has one), resets, and the payload changes of
+  the inverted-L env (on event steps the state goes device -> host, the numpy core picks the
+  new models and returns the re-projection maps, which are applied on the device).
 
-Transfers per step: the scaled noise ``(n, p + 1)`` and, on steps with a force, the force row
-``(n,)`` host -> device (the noise blocks are drawn per 256 steps on the host but handed out
-per step); the action check reads one scalar back (``max |a|``: NaN and out-of-range
+Transfers per step: the scaled sensor noise ``(p, n)`` and, on steps with a force, the force
+row ``(n,)`` host -> device (the noise blocks are drawn per 256 steps on the host but handed
+out per step); the action check reads one scalar back (``max |a|``: NaN and out-of-range
 actions); terminations and truncations are built on the host ``(n,)`` and sent over.
+
+Gradients: :meth:`TorchVectorEnv.model_parameters` (the discrete model matrices, leaf
+tensors), :meth:`TorchVectorEnv.set_state` (an initial state that may require grad),
+:meth:`TorchVectorEnv.detach` (cut the graph: truncated back-propagation through time); a
+reset of all copies starts a new graph. Gymnasium's numpy-only vector wrappers run through
+:func:`numpy_wrapped`. See ``docs/backends.md`` ("Gradients").
 
 Returned values: observations float32 ``(n, obs_dim)``; rewards ``(n,)`` in the env's
 ``dtype`` (``torch.float64`` default, or ``torch.float32``: the reward is computed on the
@@ -34,9 +42,10 @@ configuration entries float64, the signals in ``dtype``; see each env's docstrin
 
 Only the linear envs (``vibrogym/InvertedL-v1``, ``vibrogym/ViscoelasticBeam-v1``) are
 supported: the AMB spindle's step is nonlinear (sub-steps with the exact magnet forces,
-touchdown detection per copy) and was not ported; asking for it raises
+touchdown detection per copy) and is not served here; asking for it raises
 :class:`~vibrogym.errors.ParameterError`. The CUDA path is written for but has not been
-tested on a GPU here (the development machine has none); the tests run on the CPU.
+tested on a GPU here (the development machine has none; ``docs/backends.md`` names the
+untested code paths); the tests run on the CPU.
 """
 
 from __future__ import annotations
