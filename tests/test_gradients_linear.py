@@ -197,3 +197,21 @@ def test_docs_example():
     exec(compile(code, "docs/backends.md", "exec"), scope)
     costs = scope["costs"]
     assert len(costs) == 10 and costs[-1] < 0.5 * costs[0]
+
+
+@pytest.mark.parametrize("mode", ["next_step", "same_step"])
+@pytest.mark.parametrize("observation", ["sensors", "state"])
+def test_backward_across_autoresets(mode, observation):
+    """A policy's gradient through 2.5 episodes with autoresets (all copies at once: a new
+    graph for the state, the old rewards keep theirs): finite and non-zero, no error."""
+    venv = gym.make_vec("vibrogym/InvertedL-v1", 3, vectorization_mode="vector_entry_point",
+                        backend="torch", autoreset_mode=mode, episode_length_s=0.1,
+                        observation=observation)
+    obs, _ = venv.reset(seed=0)
+    K = torch.zeros(2, obs.shape[1], dtype=torch.float64, requires_grad=True)
+    loss = 0.0
+    for _ in range(50):  # 20 steps per episode
+        obs, r, *_ = venv.step(obs.double() @ K.T + 0.1)
+        loss = loss - r.sum()
+    loss.backward()
+    assert torch.isfinite(K.grad).all() and K.grad.abs().sum() > 0

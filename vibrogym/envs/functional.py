@@ -255,7 +255,9 @@ def linear_params(env_or_id, *, xp=np, dtype=None, device=None, model: int = 0,
         inverted-L adds one per payload it has met).
 
     The model is the simulation's (the env's hidden truth: all simulated modes, privileged
-    like ``oracle_model``), in the units of the env's outputs.
+    like ``oracle_model``), in the units of the env's outputs; ``sensor_std`` is copy 0's
+    sensor noise of its current episode (an env made from an id is reset first: its default
+    scenario's noise).
     """
     from vibrogym.envs.stacked import StackedLinearCore
 
@@ -263,6 +265,7 @@ def linear_params(env_or_id, *, xp=np, dtype=None, device=None, model: int = 0,
         import gymnasium as gym
 
         env_or_id = gym.make(env_or_id, **config)
+        env_or_id.reset(seed=0)  # the default scenario's sensor noise
     elif config:
         raise ParameterError(f"config {sorted(config)} is only taken with an env id")
     core = getattr(env_or_id.unwrapped, "core", None)
