@@ -199,7 +199,7 @@ def test_docs_example():
     assert len(costs) == 10 and costs[-1] < 0.5 * costs[0]
 
 
-@pytest.mark.parametrize("mode", ["next_step", "same_step"])
+@pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
 @pytest.mark.parametrize("observation", ["sensors", "state"])
 def test_backward_across_autoresets(mode, observation):
     """A policy's gradient through 2.5 episodes with autoresets (all copies at once: a new
