@@ -190,7 +190,8 @@ class LinearParams:
     p, window, dt : measured outputs, observation window (samples), control period (s).
     MT : the transposed stacked matrix (:func:`stacked_matrix`); built by
         :func:`prepare` (else on every :func:`step`, which keeps a parameter's gradient
-        path explicit).
+        path explicit). It is not recomputed by ``dataclasses.replace``: after replacing a
+        matrix of prepared parameters, call :func:`prepare` again.
     """
 
     Ad: Any
