@@ -55,6 +55,18 @@ from vibrogym.errors import ParameterError, ShapeError
 
 
 # -- the definition (feature-major; numpy and torch) -------------------------------------
+_NAMESPACES: dict = {}
+
+
+def _namespace(a):
+    """``array_namespace(a)``, cached per array type (the lookup costs tens of microseconds,
+    more than a step's arithmetic on small batches)."""
+    xp = _NAMESPACES.get(type(a))
+    if xp is None:
+        xp = _NAMESPACES[type(a)] = array_namespace(a)
+    return xp
+
+
 def _device(a):
     """The array's device (None for numpy, whose namespace takes ``device=None``)."""
     return None if isinstance(a, np.ndarray) else a.device
@@ -108,7 +120,7 @@ def stacked_product(MT, inp, *, groups=None, out=None):
         return out
     if groups is None:
         return MT @ inp
-    xp = array_namespace(inp)
+    xp = _namespace(inp)
     result = None
     for MT_g, mask in groups:
         part = MT_g @ inp
@@ -130,7 +142,7 @@ def push_window(window, meas_T, noise_T=None, *, last_T=None):
             window[:, :-1] = window[:, 1:]
         np.add(meas_T, noise_T, out=last_T)
         return window
-    xp = array_namespace(window, meas_T)
+    xp = _namespace(window)
     sample = meas_T if noise_T is None else meas_T + noise_T
     newest = xp.astype(xp.permute_dims(sample, (1, 0)), window.dtype)[:, None, :]
     return xp.concat([window[:, 1:], newest], axis=1)
@@ -229,7 +241,7 @@ def transposed_stacked(params: LinearParams):
     """``MT`` of ``params`` (:func:`stacked_matrix` transposed), in their namespace."""
     if params.MT is not None:
         return params.MT
-    xp = array_namespace(params.Ad)
+    xp = _namespace(params.Ad)
     T = [xp.permute_dims(a, (1, 0)) for a in (params.Ad, params.Bd, params.Ed, params.C,
                                                params.D, params.F)]
     return xp.permute_dims(stacked_matrix(*T, params.scale), (1, 0))
@@ -291,7 +303,7 @@ def linear_params(env_or_id, *, xp=np, dtype=None, device=None, model: int = 0,
 def initial_state(params: LinearParams, x0, *, force=None) -> LinearState:
     """The state at rest at ``x0`` ((n, nx)): the window holds zeros and, newest, the
     noise-free measured outputs ``C x0 + F f`` (the envs' reset; ``force`` (n,) N or None)."""
-    xp = array_namespace(x0)
+    xp = _namespace(x0)
     if x0.ndim != 2 or x0.shape[1] != params.nx:
         raise ShapeError(f"x0 has shape {tuple(x0.shape)}, expected (n, {params.nx})")
     y = x0 @ xp.permute_dims(params.C[:params.p], (1, 0))
@@ -323,7 +335,7 @@ def step(params: LinearParams, state: LinearState, action, noise=None, force=Non
     Out-of-place throughout: differentiable with respect to every input array and every
     array of ``params`` (torch autograd).
     """
-    xp = array_namespace(state.x, action)
+    xp = _namespace(state.x)
     x, n, nx = state.x, state.x.shape[0], params.nx
     a = xp.clip(action, -1.0, 1.0)
     f = (xp.zeros((1, n), dtype=x.dtype, device=_device(x)) if force is None
