@@ -118,7 +118,8 @@ from vibrogym.envs.excitation import grow_columns
 from vibrogym.envs.observation import ObservationMap, stationary_std
 from vibrogym.envs.rendering import draw_inverted_l
 from vibrogym.envs.scenario import merge_scenario, parse_excitation, timed_events
-from vibrogym.envs.stacked import StackedLinearCore, stacked_matrix
+from vibrogym.envs.functional import stacked_matrix
+from vibrogym.envs.stacked import StackedLinearCore
 from vibrogym.errors import check_bool, check_int, check_keys, check_range
 from vibrogym.plants import inverted_l as plant
 
@@ -179,7 +180,7 @@ class _ModelBank:
     """Discretized simulation models keyed by configuration (vertical, horizontal, tip mass).
 
     ``models[i]`` is ``(Ad', Bd', Ed', C', modal data, D', F', M)`` (transposed for row-state
-    products; ``M`` the stacked matrix of :func:`~vibrogym.envs.stacked.stacked_matrix`);
+    products; ``M`` the stacked matrix of :func:`~vibrogym.envs.functional.stacked_matrix`);
     ``stacked[i]`` is that ``M`` alone (the list the core's hot path indexes).
     """
 

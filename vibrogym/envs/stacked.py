@@ -53,7 +53,7 @@ import numpy as np
 from vibrogym.envs.batched import BatchedCore
 from vibrogym.envs.excitation import EventSchedule, ForceExcitation, ObservationWindow
 from vibrogym.envs.fast import HAVE_NUMBA, linear_step_one
-from vibrogym.envs.functional import linear_step, stacked_matrix  # noqa: F401 (re-exported)
+from vibrogym.envs.functional import linear_step
 from vibrogym.errors import check_choice
 
 #: Allowed values of the ``dtype`` keyword of the linear envs.
@@ -120,7 +120,8 @@ class LinearCoreProtocol(Protocol):
 class StackedLinearCore(BatchedCore):
     """Batched linear structural core (see the module docstring); subclasses set the model.
 
-    A subclass sets ``self.models`` (a list of stacked matrices, :func:`stacked_matrix`),
+    A subclass sets ``self.models`` (a list of stacked matrices,
+    :func:`~vibrogym.envs.functional.stacked_matrix`),
     ``self.model_id`` ((n,) index per copy) and ``self.noise_std`` ((n, 1) sensor noise per
     copy), calls :meth:`_init_stacked` in its ``__init__`` and :meth:`_start` from
     ``reset_copies`` (after ``self.excitation.reset``), and may override :meth:`_on_event`
