@@ -67,11 +67,17 @@ def test_minari_records_a_dataset(tmp_path, monkeypatch):
 @pytest.mark.parametrize("env_id", IDS)
 @pytest.mark.parametrize("sampled", [False, True])
 def test_python_control_dlqr_works_on_the_published_design_model(env_id, sampled):
-    """``control.dlqr(Ad, Bd, C.T @ Q @ C, R)`` with its default (SLICOT) method, as a
-    python-control user writes it: it failed in the modal / physical coordinates ("poor
-    scaling", or the absolute symmetry test of ``C.T @ Q @ C``). The gain is the one of
-    the env's own coordinates, mapped by the state scale (``u = -K x``, ``x_model = S x``),
-    and so are the closed-loop poles (SciPy's solver on those coordinates, rtol 1e-6)."""
+    """``control.dlqr(Ad, Bd, Qx, R)`` with its default (SLICOT) method on the published
+    (scaled) design model: it failed in the modal / physical coordinates ("poor scaling").
+    The gain is the one of the env's own coordinates, mapped by the state scale
+    (``u = -K x``, ``x_model = S x``), and so are the closed-loop poles (SciPy's solver on
+    those coordinates, rtol 1e-6).
+
+    ``Qx = C.T @ Q @ C`` is symmetrised first: python-control 0.10 tests symmetry with an
+    absolute tolerance (``M - M.T < eps``), which a product symmetric to rounding fails as
+    soon as its entries exceed about 1 (the beam's sampled model: entries up to 1.3e3,
+    asymmetry 4.4e-16 with numpy 2.4), so whether the unsymmetrised product passes depends on
+    the BLAS kernel, not on the model."""
     import control
 
     u = gym.make(env_id).unwrapped
@@ -80,7 +86,8 @@ def test_python_control_dlqr_works_on_the_published_design_model(env_id, sampled
     d, d0 = scaled.discretize(u.dt), raw.discretize(u.dt)
     if sampled:
         d, d0 = d.sampled(), d0.sampled()
-    K, _, poles = control.dlqr(d.Ad, d.Bd, d.C.T @ Q @ d.C, R)
+    Qs = d.C.T @ Q @ d.C
+    K, _, poles = control.dlqr(d.Ad, d.Bd, (Qs + Qs.T) / 2, R)
     Qx = d0.C.T @ Q @ d0.C
     K0, _, poles0 = control.dlqr(d0.Ad, d0.Bd, (Qx + Qx.T) / 2, R, method="scipy")
     S = np.concatenate([scaled.state_scale, np.ones(d.Ad.shape[0] - scaled.n_states)])
