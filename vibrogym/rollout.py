@@ -11,7 +11,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from gymnasium.vector import VectorEnv
 
 
 @dataclass
@@ -62,6 +61,8 @@ def rollout(env, controller, seed: int | None = None, options: dict | None = Non
     seed, options : passed to ``env.reset`` (and ``seed`` to ``controller.reset``).
     max_steps : stop after this many steps even if the episode has not ended.
     """
+    from gymnasium.vector import VectorEnv  # here: ``import vibrogym`` imports no Gymnasium
+
     if isinstance(env, VectorEnv):
         return _rollout_vector(env, controller, seed, options, max_steps)
     obs, reset_info = env.reset(seed=seed, options=options)

@@ -1,4 +1,5 @@
-"""Gymnasium environments of vibrogym, registered on ``import vibrogym``.
+"""Gymnasium environments of vibrogym, registered with Gymnasium when this package is imported
+(which ``import vibrogym`` arranges in either import order, see :mod:`vibrogym`).
 
 The envs and their declared capabilities are listed once, in :mod:`vibrogym.envs.catalog`
 (:data:`ENV_IDS` below derives from it); today:
@@ -92,3 +93,6 @@ def register_envs() -> None:
             gym.register(id=env_id, entry_point=entry,
                          vector_entry_point=vector_entry_point(env_id),
                          max_episode_steps=None)
+
+
+register_envs()

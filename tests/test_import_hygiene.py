@@ -1,0 +1,75 @@
+"""``import vibrogym`` imports no Gymnasium and still registers the envs in either import
+order (the one-shot import hook of :mod:`vibrogym`); the plants stay numpy/scipy only.
+
+Each case runs in a fresh interpreter (``sys.modules`` of this one already holds Gymnasium).
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+IDS = ("vibrogym/InvertedL-v1", "vibrogym/ViscoelasticBeam-v1", "vibrogym/AMBSpindle-v1")
+
+
+def _run(code: str) -> str:
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=300)
+    assert r.returncode == 0, r.stderr
+    return r.stdout.strip()
+
+
+@pytest.mark.parametrize("module", ["vibrogym", "vibrogym.plants.linear", "vibrogym.plants",
+                                    "vibrogym.plants.inverted_l", "vibrogym.plants.beam",
+                                    "vibrogym.plants.amb", "vibrogym.identification.pbsid",
+                                    "vibrogym.errors"])
+def test_no_gymnasium_behind_physics_imports(module):
+    out = _run(f"import json, sys, {module}\n"
+               "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] == 'gymnasium')))")
+    assert json.loads(out) == []
+
+
+# the same checks after either import order: make, make_vec (the native vector entry point),
+# the spec's JSON (string entry points), the hook gone from sys.meta_path afterwards
+CHECK = """
+import sys
+import gymnasium as gym
+for env_id in {ids!r}:
+    env = gym.make(env_id)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == env.observation_space.shape
+    vec = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
+    assert type(vec).__name__.endswith("VectorEnv") and vec.num_envs == 2
+    assert gym.spec(env_id).to_json().startswith('{{"id": "' + env_id)
+    env.close(); vec.close()
+assert not [f for f in sys.meta_path if type(f).__name__ == "_RegisterAfterGymnasium"]
+print("ok")
+"""
+
+
+@pytest.mark.parametrize("first", ["import vibrogym", "import gymnasium", "import gymnasium.spaces",
+                                   "import vibrogym.envs.catalog", "import vibrogym.plants.linear"])
+def test_registration_in_either_import_order(first):
+    imports = {"import vibrogym": "import vibrogym; import gymnasium",
+               "import gymnasium": "import gymnasium; import vibrogym",
+               "import gymnasium.spaces": "import vibrogym; import gymnasium.spaces",
+               "import vibrogym.envs.catalog": "import vibrogym.envs.catalog",
+               "import vibrogym.plants.linear": "import vibrogym.plants.linear; import gymnasium"}
+    assert _run(imports[first] + "\n" + CHECK.format(ids=IDS)) == "ok"
+
+
+def test_gymnasium_module_syntax_and_the_untouched_loader():
+    """``gym.make("vibrogym:<id>")`` (Gymnasium's own ``module:EnvId`` form) works, and
+    Gymnasium's module keeps its own loader (the hook's wrapper leaves no trace)."""
+    code = ("import vibrogym, gymnasium as gym, importlib.machinery as m\n"
+            "assert type(gym.__loader__) is m.SourceFileLoader, gym.__loader__\n"
+            "assert type(gym.__spec__.loader) is m.SourceFileLoader\n"
+            "print('ok')")
+    assert _run(code) == "ok"
+    code = ("import gymnasium as gym\n"
+            "env = gym.make('vibrogym:vibrogym/InvertedL-v1'); print(env.spec.id)")
+    assert _run(code) == "vibrogym/InvertedL-v1"
