@@ -76,7 +76,7 @@ def test_windowed_observation_uses_newest_sample():
 
 def test_registry_errors():
     env = gym.make(ENV_ID)
-    with pytest.raises(ParameterError, match="did you mean lqg"):
+    with pytest.raises(ParameterError, match="did you mean 'lqg'"):
         baselines.make("lqq", env)
     with pytest.raises(TypeError):
         baselines.make("lqg", env, bogus_option=1)

@@ -108,9 +108,9 @@ def test_cli_bench_resume_and_leaderboard(tmp_path, capsys):
 
 def test_cli_errors_exit_2(capsys):
     assert main(["evaluate", "--env", "vibrogym/InvertedL-v2", "--controller", "lqg"]) == 2
-    assert "did you mean vibrogym/InvertedL-v1" in capsys.readouterr().err
+    assert "did you mean 'vibrogym/InvertedL-v1'" in capsys.readouterr().err
     assert main(["evaluate", "--env", "vibrogym/InvertedL-v1", "--controller", "lqq"]) == 2
-    assert "did you mean lqg" in capsys.readouterr().err
+    assert "did you mean 'lqg'" in capsys.readouterr().err
     assert main(["leaderboard", "--store", "/nonexistent.sqlite"]) == 2
 
 

@@ -69,7 +69,7 @@ def agent_copy(tmp_path):
     (["evaluate", "--env", INVL, "--controller", "lqg", "--option", "oops"], "key=value"),
     (["evaluate", "--env", INVL, "--controller", "lqg", "--scenario-option", "speed=[1"],
      "--scenario-option"),
-    (["evaluate", "--env", INVL, "--controller", "lqgx"], "did you mean lqg"),
+    (["evaluate", "--env", INVL, "--controller", "lqgx"], "did you mean 'lqg'"),
     (["evaluate", "--env", INVL, "--controller", "lqg", "--scenario", "nope"], "'nope' is not one"),
     (["evaluate", "--env", INVL, "--controller", "lqg", "--option", "k=1"], "unknown option(s) ['k']"),
     (["evaluate", "--env", INVL, "--controller", "lqg", "--scenario-option", "foo=1"],

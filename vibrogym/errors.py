@@ -10,8 +10,9 @@ and keeps its traceback.
 
 from __future__ import annotations
 
+import difflib
 import numbers
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 
 import numpy as np
 
@@ -109,10 +110,38 @@ def check_mapping(name: str, value, what: str = "a dict") -> dict:
     return dict(value)
 
 
+def did_you_mean(word, choices: Iterable, n: int = 1, cutoff: float = 0.6) -> str:
+    """The hint appended to an error about an unknown name.
+
+    Parameters
+    ----------
+    word : str
+        The unknown name (anything else gives no hint).
+    choices : iterable of str
+        The known names (non-strings among them are ignored).
+    n : int
+        At most this many suggestions, closest first.
+    cutoff : float
+        Similarity in [0, 1] a suggestion needs (:func:`difflib.get_close_matches`).
+
+    Returns
+    -------
+    str
+        ``" (did you mean 'a' or 'b'?)"``, or ``""`` when no known name is close.
+    """
+    if not isinstance(word, str):
+        return ""
+    close = difflib.get_close_matches(word, [c for c in choices if isinstance(c, str)], n=n,
+                                      cutoff=cutoff)
+    return f" (did you mean {' or '.join(map(repr, close))}?)" if close else ""
+
+
 def check_choice(name: str, value, allowed) -> str:
-    """Raise :class:`ParameterError` unless ``value`` is one of ``allowed``."""
+    """Raise :class:`ParameterError` unless ``value`` is one of ``allowed`` (the message
+    lists them, with a :func:`did_you_mean` hint)."""
     if value not in allowed:
-        raise ParameterError(f"{name} = {value!r} is not one of {sorted(allowed)}")
+        raise ParameterError(f"{name} = {value!r} is not one of {sorted(allowed)}"
+                             f"{did_you_mean(value, allowed)}")
     return value
 
 

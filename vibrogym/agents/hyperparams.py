@@ -33,14 +33,13 @@ everything else
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import re
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from vibrogym.errors import InputFileError, OptionError, ParameterError
+from vibrogym.errors import InputFileError, OptionError, ParameterError, did_you_mean
 
 ALGOS = ("ppo", "sac", "td3", "recurrent_ppo")
 DEFAULT_POLICY = {"ppo": "MlpPolicy", "sac": "MlpPolicy", "td3": "MlpPolicy",
@@ -140,16 +139,14 @@ def check_env_id(env_id: str) -> str:
     from vibrogym.envs import ENV_IDS
 
     if env_id not in ENV_IDS:
-        close = difflib.get_close_matches(env_id, list(ENV_IDS), n=3, cutoff=0.5)
-        hint = f"; did you mean {' or '.join(map(repr, close))}?" if close else ""
+        hint = did_you_mean(env_id, ENV_IDS, n=3, cutoff=0.5)
         raise ParameterError(f"env id {env_id!r} is not one of {sorted(ENV_IDS)}{hint}")
     return env_id
 
 
 def check_algo(algo: str) -> str:
     if algo not in ALGOS:
-        close = difflib.get_close_matches(str(algo), ALGOS, n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
+        hint = did_you_mean(str(algo), ALGOS)
         raise ParameterError(f"algo = {algo!r} is not one of {list(ALGOS)}{hint}")
     return algo
 
@@ -208,8 +205,7 @@ def _mapping(name: str, value) -> dict:
 def _unknown(name: str, keys, allowed) -> None:
     bad = sorted(set(keys) - set(allowed))
     if bad:
-        hints = {k: difflib.get_close_matches(k, sorted(allowed), n=1) for k in bad}
-        hint = "".join(f"; {k!r}: did you mean {h[0]!r}?" for k, h in hints.items() if h)
+        hint = "".join(f"; {k!r}{h}" for k in bad if (h := did_you_mean(k, sorted(allowed))))
         raise ParameterError(f"{name}: unknown key(s) {bad}; allowed are {sorted(allowed)}{hint}")
 
 

@@ -26,7 +26,6 @@ shows them as bounds, not as competitors (``describe()[name].kind``).
 
 from __future__ import annotations
 
-import difflib
 import importlib
 import inspect
 import os
@@ -38,7 +37,7 @@ from typing import Callable
 import numpy as np
 
 from vibrogym.baselines.base import BaseController, ControllerWrapper
-from vibrogym.errors import OptionError, ParameterError, check_choice
+from vibrogym.errors import OptionError, ParameterError, check_choice, did_you_mean
 
 #: Entry-point group whose entries (a module, or a builder function) add controllers.
 ENTRY_POINT_GROUP = "vibrogym.controllers"
@@ -152,8 +151,7 @@ def check_options(name: str, env, opts: dict) -> None:
         return
     unknown = sorted(set(opts) - set(allowed))
     if unknown:
-        close = difflib.get_close_matches(unknown[0], list(allowed), n=2)
-        hint = f" (did you mean {', '.join(close)}?)" if close else ""
+        hint = did_you_mean(unknown[0], allowed, n=2)
         raise OptionError(f"baseline {name!r}: unknown option(s) {unknown}{hint}; it takes "
                           f"{sorted(allowed) or 'no options'}")
 
@@ -216,8 +214,7 @@ def _spec(name: str) -> BaselineSpec:
     """The registered spec of ``name``, or a ParameterError with close matches."""
     _load_builtin()
     if name not in _REGISTRY:
-        close = difflib.get_close_matches(name, list(_REGISTRY), n=3)
-        hint = f"; did you mean {', '.join(close)}?" if close else ""
+        hint = did_you_mean(name, _REGISTRY, n=3)
         raise ParameterError(f"baseline {name!r} is not one of {sorted(_REGISTRY)}{hint} "
                              f"(a controller of your own: --plugin MODULE, docs/plugins.md)")
     return _REGISTRY[name]

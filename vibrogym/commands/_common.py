@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import difflib
 from pathlib import Path
 
-from vibrogym.errors import InputFileError, ParameterError
+from vibrogym.errors import InputFileError, ParameterError, did_you_mean
 
 #: Seeds are unsigned 32-bit integers (what ``numpy.random.SeedSequence`` and Gymnasium take).
 SEED_MAX = 2**32 - 1
@@ -32,8 +31,7 @@ def check_env_id(env_id: str) -> str:
 
     if env_id not in gym.registry:
         ours = [e for e in gym.registry if e.startswith("vibrogym/")]
-        close = difflib.get_close_matches(env_id, ours, n=3, cutoff=0.4)
-        hint = f"; did you mean {', '.join(close)}?" if close else f"; known: {', '.join(ours)}"
+        hint = did_you_mean(env_id, ours, n=3, cutoff=0.4) or f"; known: {', '.join(ours)}"
         raise ParameterError(f"--env {env_id!r} is not a registered env{hint}")
     return env_id
 

@@ -59,7 +59,6 @@ number fields also accept such strings, so ``1e-3`` means 0.001 everywhere.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import hashlib
 import itertools
 import json
@@ -73,7 +72,7 @@ from typing import Any
 import yaml
 
 from vibrogym.envs import catalog
-from vibrogym.errors import ParameterError
+from vibrogym.errors import ParameterError, did_you_mean
 
 __all__ = [
     "ALL_BASELINES",
@@ -408,8 +407,7 @@ def _check_keys(path: str, mapping: Mapping, allowed: Iterable[str], required=()
     allowed = sorted(allowed)
     for k in mapping:
         if k not in allowed:
-            close = difflib.get_close_matches(str(k), allowed, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            hint = did_you_mean(str(k), allowed)
             raise SuiteError(f"{path}: unknown key {k!r}{hint}; allowed keys are {allowed}")
     for k in required:
         if k not in mapping:
@@ -481,8 +479,7 @@ def _controller(path, value, known) -> ControllerSpec:
         name = _text(f"{path}.baseline", m["baseline"], _LABEL,
                      "a baseline name (letters, digits, _ . + -)")
         if known is not None and name not in known:
-            close = difflib.get_close_matches(name, sorted(known), n=3)
-            hint = f" (did you mean {', '.join(map(repr, close))}?)" if close else ""
+            hint = did_you_mean(name, sorted(known), n=3)
             raise SuiteError(f"{path}.baseline: {name!r} is not one of {sorted(known)}{hint}")
         default_label, agent = name, None
     else:
@@ -518,8 +515,7 @@ def _entry(path, value, defaults: dict, env_ids, known) -> SuiteEntry:
     m = {**defaults, **m}
     env_id = _text(f"{path}.env", m["env"], _ENV_ID, "an env id like 'vibrogym/InvertedL-v1'")
     if env_ids is not None and env_id not in env_ids:
-        close = difflib.get_close_matches(env_id, list(env_ids), n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        hint = did_you_mean(env_id, env_ids)
         raise SuiteError(f"{path}.env: {env_id!r} is not one of {sorted(env_ids)}{hint}")
     scen = _mapping(f"{path}.scenarios", m["scenarios"], "a mapping of scenario name -> scenario")
     if not scen:
@@ -615,8 +611,7 @@ def load_suite(name_or_path, *, env_ids: Iterable[str] | None = KNOWN_ENV_IDS,
         name = str(name_or_path)
         names = available_suites()
         if not _LABEL.match(name) or name not in names:
-            close = difflib.get_close_matches(name, names, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            hint = did_you_mean(name, names)
             raise SuiteError(f"suite {name!r} is not one of {names}{hint}; "
                              f"or pass a path to a .yaml file")
         path = SUITES_DIR / f"{name}.yaml"

@@ -49,14 +49,13 @@ the episode.
 
 from __future__ import annotations
 
-import difflib
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from vibrogym.errors import ParameterError
+from vibrogym.errors import ParameterError, did_you_mean
 from vibrogym.evaluation import suites as S
 from vibrogym.tasks.distribution import EventSpec, Support, TrainingDistribution
 
@@ -350,8 +349,7 @@ def _task(data, name, env_ids, source) -> Task:
     env_id = S._text(f"{root}.env.id", env["id"], S._ENV_ID,
                      "an env id like 'vibrogym/InvertedL-v1'")
     if env_ids is not None and env_id not in env_ids:
-        close = difflib.get_close_matches(env_id, list(env_ids), n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        hint = did_you_mean(env_id, env_ids)
         raise TaskError(f"{root}.env.id: {env_id!r} is not one of {sorted(env_ids)}{hint}")
     kwargs = S._json_data(f"{root}.env.kwargs", S._mapping(f"{root}.env.kwargs",
                                                             env.get("kwargs")))
@@ -424,8 +422,7 @@ def load_task(name_or_path, *, env_ids=S.KNOWN_ENV_IDS) -> Task:
     if path.suffix not in (".yaml", ".yml"):
         names = available_tasks()
         if text not in names:  # names only: a bundled lookup never climbs out of TASKS_DIR
-            close = difflib.get_close_matches(text, names, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            hint = did_you_mean(text, names)
             raise TaskError(f"task {text!r} is not one of {names}{hint}; "
                             f"or pass a path to a .yaml file")
         path = TASKS_DIR / f"{text}.yaml"
