@@ -28,13 +28,11 @@ import torch
 from vibrogym.agents.saved_agent import SavedAgent
 from vibrogym.agents.train import default_metrics
 from vibrogym.baselines.registry import make
+from vibrogym.envs import catalog
 from vibrogym.evaluation.runner import _signals
 from vibrogym.rollout import rollout
 
 ROOT = Path(__file__).resolve().parents[1]
-#: The sensor-noise keyword of each env (set to 0 for the long-horizon episode).
-NOISE_KWARG = {"vibrogym/InvertedL-v1": "sensor_noise_v", "vibrogym/ViscoelasticBeam-v1": "sensor_noise",
-               "vibrogym/AMBSpindle-v1": "sensor_noise_m"}
 
 
 def at_rest_action(agent, env) -> np.ndarray:
@@ -58,7 +56,8 @@ def check(d: Path) -> dict:
     cost_ol = default_metrics(ol, env_ol)["lq_cost"]
     core = env.unwrapped.core
     length = 10 * core.episode_steps * core.dt  # 10x the (training) episode length
-    quiet = {"episode_length_s": length, NOISE_KWARG[agent.env_id]: 0.0}
+    # the env's own sensor-noise keyword (the one a saved agent's env_kwargs may hold), set to 0
+    quiet = {"episode_length_s": length, catalog.entry(agent.env_id).sensor_noise_kwarg: 0.0}
     long_env = agent.make_env(**quiet)
     long = rollout(long_env, agent.controller(long_env), seed=ev["seed"], options=ev["scenario"])
     y, _ = _signals(long, long_env.unwrapped.core.evaluation_hints())

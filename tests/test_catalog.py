@@ -1,6 +1,8 @@
 """The env registry (:mod:`vibrogym.envs.catalog`): every registered env provides what a
 plant must provide, and every env-id list of the package derives from the registry."""
 
+import ast
+import re
 from pathlib import Path
 
 import gymnasium as gym
@@ -11,6 +13,7 @@ from gymnasium.envs.registration import load_env_creator
 import vibrogym  # noqa: F401  (registers the envs)
 from vibrogym import baselines
 from vibrogym.envs import ENV_IDS, catalog
+from vibrogym.envs.config import EnvConfig
 from vibrogym.envs.stacked import StackedLinearCore
 from vibrogym.errors import ParameterError
 from vibrogym.evaluation import suites
@@ -52,6 +55,15 @@ def test_registered_env_provides_what_a_plant_must(env_id):
     # the vector class is the declared one; linearity matches the core
     vec = load_env_creator(e.vector_entry_point)
     assert e.linear == issubclass(vec.core_class, StackedLinearCore)
+    # one env module (place 2 of docs/contributing.md): both entry points, the core and its
+    # frozen config live in it
+    module = e.entry_point.split(":")[0]
+    assert e.vector_entry_point.split(":")[0] == module
+    assert load_env_creator(e.entry_point).core_class is vec.core_class
+    assert vec.core_class.__module__ == module
+    config = vec.core_class.config_class
+    assert issubclass(config, EnvConfig) and config.__module__ == module
+    assert e.sensor_noise_kwarg in config.ALIASES  # the old keyword stays accepted
     # the design interface
     noise_std = 2.5e-6  # inside every plant's range (V, microstrain, m)
     env = gym.make(env_id, **{e.sensor_noise_kwarg: noise_std})
@@ -82,3 +94,27 @@ def test_bundled_suites_name_registered_envs():
     for path in sorted(suites.SUITES_DIR.glob("*.yaml")):
         suite = suites.load_suite(path)  # checks env ids against KNOWN_ENV_IDS
         assert {entry.env_id for entry in suite.entries} <= set(IDS), path.name
+
+
+def _string_constants(tree):
+    """The string constants of a module that are not docstrings."""
+    docs = {id(n.body[0].value) for n in ast.walk(tree)
+            if isinstance(n, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+            and n.body and isinstance(n.body[0], ast.Expr)
+            and isinstance(n.body[0].value, ast.Constant)}
+    return [n.value for n in ast.walk(tree) if isinstance(n, ast.Constant)
+            and isinstance(n.value, str) and id(n) not in docs]
+
+
+def test_no_env_id_list_outside_the_registry():
+    """Adding a plant touches five places (docs/contributing.md) only if no module keeps its
+    own list of env ids: outside the catalog a module's code (docstrings aside) may name
+    one env (a study of that env, a help example), never several."""
+    pattern = re.compile("|".join(map(re.escape, IDS)))
+    lists = {}
+    for path in sorted((ROOT / "vibrogym").rglob("*.py")):
+        named = {m for text in _string_constants(ast.parse(path.read_text()))
+                 for m in pattern.findall(text)}
+        if len(named) > 1:
+            lists[str(path.relative_to(ROOT))] = sorted(named)
+    assert lists == {"vibrogym/envs/catalog.py": sorted(IDS)}

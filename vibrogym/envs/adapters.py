@@ -118,8 +118,9 @@ class _DesignAccess:
     def sensor_noise_std(self) -> float:
         """The configured measurement noise standard deviation of each sensor, in the
         sensor's unit (V on the inverted L, microstrain on the beam, m on the AMB): the env
-        keyword ``sensor_noise_v`` / ``sensor_noise`` / ``sensor_noise_m`` (the catalog's
-        ``sensor_noise_kwarg``), one name here. Not the design noise of :meth:`design_noise`."""
+        keyword ``sensor_noise_std`` (old names ``sensor_noise_v`` / ``sensor_noise`` /
+        ``sensor_noise_m``, the catalog's ``sensor_noise_kwarg``, kept as aliases). Not the
+        design noise of :meth:`design_noise`."""
         return float(self.core.sensor_noise_std)
 
     def design_parameters(self) -> dict:

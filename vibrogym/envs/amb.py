@@ -42,7 +42,7 @@ rounded to powers of two: translations by 7.63 um, tilts and the bending coordin
 moves the farther bearing by 7.63 um, velocities by those times 2 pi 50 Hz
 (:data:`STATE_SCALE_BANDWIDTH_HZ`), coil currents by the 0.5 A limit.
 
-Each sample is the true displacement plus white Gaussian noise of ``sensor_noise_m``
+Each sample is the true displacement plus white Gaussian noise of ``sensor_noise_std``
 (default 0.2 um).
 
 ## Rewards
@@ -66,11 +66,13 @@ clearance (``info["termination_reason"] == "touchdown"``); truncation at
 ``gymnasium.make("vibrogym/AMBSpindle-v1", **kwargs)``: ``scenario`` (name in
 :data:`SCENARIOS` or dict), ``internal_controller`` (bool, default True), ``control_rate_hz``
 (default 2500), ``substeps`` (default: a 10 kHz sub-step rate), ``episode_length_s``,
-``sensor_noise_m``, ``force_noise_n`` (white process force at each bearing axis, std per
+``sensor_noise_std`` (m; ``sensor_noise_m``, its old name, is an alias), ``force_noise_n`` (white process force at each bearing axis, std per
 control period, default 0), ``gap_ref_m``, ``control_weight``, ``touchdown_penalty``,
 ``obs_window`` (1-64), ``observation`` (``"sensors"``, default, or ``"state"``: see
 Observation Space), ``expose_state`` (adds ``info["state"]``), ``plant`` (dict of
-:class:`~vibrogym.plants.amb.AMBParams` fields), ``render_mode`` (``"rgb_array"``).
+:class:`~vibrogym.plants.amb.AMBParams` fields), ``render_mode`` (``"rgb_array"``). Units,
+defaults and ranges: the frozen :class:`~vibrogym.envs.config.AMBSpindleConfig`
+(``env.unwrapped.core.config``).
 
 Scenario keys (``reset(options=...)`` or ``scenario=``): ``name``, ``start_offset`` (4 bearing
 displacements, m, each within 0.7 clearance), ``start_offset_std`` (m), ``speed_rpm``
@@ -104,7 +106,8 @@ unbalance, its angle and input map, the external force).
 
 from __future__ import annotations
 
-from dataclasses import fields
+from dataclasses import dataclass, fields
+from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
@@ -112,12 +115,12 @@ from gymnasium import spaces
 from vibrogym.envs import fast
 from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
 from vibrogym.envs.batched import BatchedCore
+from vibrogym.envs.config import EnvConfig, one_step, param
 from vibrogym.envs.excitation import EventSchedule, ObservationWindow, grow_columns
 from vibrogym.envs.observation import ObservationMap
 from vibrogym.envs.rendering import figure_to_rgb, new_figure
 from vibrogym.envs.scenario import merge_scenario, timed_events
-from vibrogym.errors import (ParameterError, check_bool, check_int, check_keys, check_mapping,
-                             check_range)
+from vibrogym.errors import ParameterError, check_range
 from vibrogym.plants.amb import AMBParams, AMBSimulator, DecentralizedPD, linear_model
 from vibrogym.plants.amb.rotor import N_POS, N_STATES
 from vibrogym.plants.amb.simulate import PACKED, PACKED_WIDTH
@@ -130,10 +133,6 @@ SCENARIOS = {
 }
 SCENARIO_KEYS = {"name", "start_offset", "start_offset_std", "speed_rpm", "unbalance_kg_m",
                  "unbalance_phase", "force_steps", "sensor_noise_m"}
-CONFIG_KEYS = {"scenario", "internal_controller", "control_rate_hz", "substeps",
-               "episode_length_s", "sensor_noise_m", "force_noise_n", "gap_ref_m",
-               "control_weight", "touchdown_penalty", "obs_window", "observation",
-               "expose_state", "plant"}
 #: Declared scale of the gaps (m): the sensor observation is ``gap / 2^-17 m`` (7.63 um, a power
 #: of two near the reward's 10 um, :mod:`vibrogym.envs.observation`; touchdown at 26).
 GAP_SCALE_M = 2.0**-17
@@ -142,6 +141,39 @@ STATE_SCALE_BANDWIDTH_HZ = 50.0
 MAX_FORCE_N = 5.0
 _TOUCHDOWN = PACKED["touchdown"]
 SUBSTEP_RATE_HZ = 10000.0
+
+
+@dataclass(frozen=True)
+class AMBSpindleConfig(EnvConfig):
+    """Keyword arguments of ``vibrogym/AMBSpindle-v1`` (see :mod:`vibrogym.envs.amb`)."""
+
+    ENV: ClassVar[str] = "AMBSpindle-v1"
+    ALIASES: ClassVar[dict[str, str]] = {"sensor_noise_m": "sensor_noise_std"}
+
+    plant: Any = param(None, "plant", "AMBParams fields overriding the defaults",
+                       choices=tuple(f.name for f in fields(AMBParams)),
+                       what="a dict of AMBParams fields")
+    control_rate_hz: float = param(2500.0, "number", "control (sampling) rate", "Hz",
+                                   500.0, 20000.0)
+    substeps: int | None = param(None, "optional_integer", "integration sub-steps per "
+                                 "control step (None: about 10 kHz)", "", 1, 64)
+    episode_length_s: float = param(1.0, "number", "episode length (rounded to whole steps)",
+                                    "s", one_step, 3600.0)
+    sensor_noise_std: float = param(0.2e-6, "number", "gap sensor noise standard deviation",
+                                    "m", 0.0, 1e-4)
+    force_noise_n: float = param(0.0, "number", "random process force standard deviation",
+                                 "N", 0.0, 10.0)
+    gap_ref_m: float = param(10e-6, "number", "gap of unit cost", "m", 1e-9, 1e-3)
+    control_weight: float = param(1.0, "number", "factor on the reward's control cost", "",
+                                  0.0, 1e6)
+    touchdown_penalty: float = param(100.0, "number", "reward penalty at touchdown", "",
+                                     0.0, 1e9)
+    obs_window: int = param(1, "integer", "observations stacked per step", "", 1, 64)
+    expose_state: bool = param(False, "bool", "add the simulation state to info")
+    internal_controller: bool = param(True, "bool", "the decentralised PD closes the loop "
+                                      "(the agent adds to its commands)")
+    scenario: Any = param("levitate", "downstream", "default scenario (a name or a dict)")
+    observation: str = param("sensors", "downstream", "observation mode")
 
 
 def _column(name: str, doc: str) -> property:
@@ -153,35 +185,23 @@ class AMBSpindleCore(BatchedCore):
     """Batched physics and task of the AMB spindle env (see the module docstring)."""
 
     render_fps = 25
+    config_class = AMBSpindleConfig
 
     def __init__(self, num_envs: int, **config):
-        check_keys("AMBSpindle-v1", config, CONFIG_KEYS)
-        c = {"scenario": "levitate", "internal_controller": True, "control_rate_hz": 2500.0,
-             "substeps": None, "episode_length_s": 1.0, "sensor_noise_m": 0.2e-6,
-             "force_noise_n": 0.0, "gap_ref_m": 10e-6, "control_weight": 1.0,
-             "touchdown_penalty": 100.0, "obs_window": 1, "observation": "sensors",
-             "expose_state": False, "plant": None, **config}
-        plant_kw = check_mapping("plant", c["plant"], "a dict of AMBParams fields")
-        check_keys("plant", plant_kw, {f.name for f in fields(AMBParams)})
-        self.params = AMBParams(**plant_kw)
-        rate = check_range("control_rate_hz", c["control_rate_hz"], 500.0, 20000.0, "Hz")
-        self.dt = 1.0 / rate
-        sub = c["substeps"]
-        if sub is None:
-            sub = max(1, int(round(SUBSTEP_RATE_HZ / rate)))
-        sub = check_int("substeps", sub, 1, 64)
-        length = check_range("episode_length_s", c["episode_length_s"], self.dt, 3600.0, "s")
-        self.episode_steps = int(round(length / self.dt))
+        c = self.config = AMBSpindleConfig.from_kwargs(**config)
+        self.params = AMBParams(**(c.plant or {}))
+        self.dt = 1.0 / c.control_rate_hz
+        sub = (c.substeps if c.substeps is not None
+               else max(1, int(round(SUBSTEP_RATE_HZ / c.control_rate_hz))))
+        self.episode_steps = int(round(c.episode_length_s / self.dt))
         self.episode_length = self.episode_steps * self.dt
-        self.sensor_noise_std = check_range("sensor_noise_m", c["sensor_noise_m"], 0.0, 1e-4, "m")
-        self.force_noise = check_range("force_noise_n", c["force_noise_n"], 0.0, 10.0, "N")
-        ref = check_range("gap_ref_m", c["gap_ref_m"], 1e-9, 1e-3, "m")
-        rho = check_range("control_weight", c["control_weight"], 0.0, 1e6)
-        self.touchdown_penalty = check_range("touchdown_penalty", c["touchdown_penalty"],
-                                             0.0, 1e9)
-        self.obs_window = check_int("obs_window", c["obs_window"], 1, 64)
-        self.expose_state = check_bool("expose_state", c["expose_state"])
-        self.internal_controller = check_bool("internal_controller", c["internal_controller"])
+        self.sensor_noise_std = c.sensor_noise_std
+        self.force_noise = c.force_noise_n
+        ref, rho = c.gap_ref_m, c.control_weight
+        self.touchdown_penalty = c.touchdown_penalty
+        self.obs_window = c.obs_window
+        self.expose_state = c.expose_state
+        self.internal_controller = c.internal_controller
         limit = self.params.current_limit
         self.Q = np.eye(4) / ref**2
         self.R = rho * np.eye(4) / limit**2
@@ -194,7 +214,7 @@ class AMBSpindleCore(BatchedCore):
         self.state_dim = N_STATES
         self.noise_dim = 8  # 4 sensor noises, 4 process forces
         self.single_action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
-        self.obs_map = ObservationMap(c["observation"], np.full(4, GAP_SCALE_M),
+        self.obs_map = ObservationMap(c.observation, np.full(4, GAP_SCALE_M),
                                       self._state_scale(), self.obs_window)
         self.single_observation_space = self.obs_map.space
         self.pd = DecentralizedPD(self.dt, num_copies=n) if self.internal_controller else None
@@ -204,8 +224,8 @@ class AMBSpindleCore(BatchedCore):
         self.sim = AMBSimulator(self.params, n, self.dt, sub,
                                 extra_columns=self._cols["std"].stop - PACKED_WIDTH)
         self.i_eq = self.sim.i_eq
-        self.default_scenario = self._resolve(c["scenario"] if isinstance(c["scenario"], dict)
-                                              else {"name": c["scenario"]})
+        self.default_scenario = self._resolve(c.scenario if isinstance(c.scenario, dict)
+                                              else {"name": c.scenario})
         self._t = 0
         self._t0 = np.zeros(n, dtype=np.int64)
         self.schedule = EventSchedule(n)

@@ -37,7 +37,7 @@ each entry divided by its open-loop stationary standard deviation under the desi
 0.05 N white tip force, rounded to a power of two (``env.unwrapped.observation_scale``).
 
 Each sample is the model strain plus white Gaussian noise of standard deviation
-``sensor_noise`` (default 0.02 microstrain, a foil gauge on a bridge amplifier at 1 kHz
+``sensor_noise_std`` (default 0.02 microstrain, a foil gauge on a bridge amplifier at 1 kHz
 bandwidth). The design models and ``cost_weights`` use the same unit (microstrain).
 
 ## Rewards
@@ -72,14 +72,16 @@ itself. There is no physical failure, so ``terminated`` is always false.
 ``scenario`` (name in :data:`SCENARIOS` or dict, the default for every reset),
 ``control_rate_hz`` (default 1000, range 800-5000: the simulation model's fastest mode,
 2500 rad/s, must lie below the Nyquist frequency; at 1 kHz the zero-order-hold lag at the
-third peak is 7.9 degrees), ``episode_length_s``, ``sensor_noise`` (microstrain),
+third peak is 7.9 degrees), ``episode_length_s``, ``sensor_noise_std`` (microstrain; ``sensor_noise``, its old
+name, is an alias),
 ``cost_output`` (``"tip"`` or ``"strain"``), ``deflection_ref`` (m), ``strain_ref``
 (microstrain), ``control_weight``, ``obs_window`` (1-64), ``observation``
 (``"sensors"``, default, or ``"state"``: see Observation Space), ``design_model``
 (the default name for :meth:`design_model`: ``"method1"``), ``expose_state`` (research
 option: adds ``info["state"]``, the simulation state), ``dtype`` (``"float64"``, default, or
 ``"float32"``: the precision of the simulation, see :mod:`vibrogym.envs.stacked` and
-``docs/backends.md``), ``render_mode`` (``"rgb_array"``).
+``docs/backends.md``), ``render_mode`` (``"rgb_array"``). Units, defaults and ranges: the
+frozen :class:`~vibrogym.envs.config.ViscoelasticBeamConfig` (``env.unwrapped.core.config``).
 
 Scenario keys (``reset(options=...)`` or ``scenario=``): ``name``, ``excitation`` (see
 :mod:`vibrogym.envs.scenario`: ``impulse`` up to 0.05 N s, ``initial_deflection`` up to
@@ -114,17 +116,20 @@ Privileged interface (bounds only, :class:`~vibrogym.envs.adapters.OracleAccess`
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
 
 from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
+from vibrogym.envs.config import EnvConfig, one_step, param
 from vibrogym.envs.observation import ObservationMap, stationary_std
 from vibrogym.envs.rendering import figure_to_rgb, new_figure
 from vibrogym.envs.scenario import merge_scenario, parse_excitation
 from vibrogym.envs.stacked import StackedLinearCore, stacked_matrix
-from vibrogym.errors import check_bool, check_choice, check_int, check_keys, check_range
+from vibrogym.errors import check_range
 from vibrogym.plants import beam as plant
 from vibrogym.plants.linear import DiscreteModel, LinearModel
 
@@ -138,17 +143,44 @@ SCENARIOS = {
     "random": {"excitation": {"kind": "random", "std": 0.05, "cutoff_hz": 50.0}},
 }
 SCENARIO_KEYS = {"name", "excitation", "sensor_noise"}
-MAX_AMPLITUDE = {"impulse": 0.05, "initial_deflection": 0.05, "random": 1.0}
-CONFIG_KEYS = {"scenario", "control_rate_hz", "episode_length_s", "sensor_noise",
-               "strain_ref", "deflection_ref", "control_weight", "cost_output", "obs_window",
-               "observation", "design_model", "expose_state", "dtype"}
-#: Declared scale of the strain (microstrain): the sensor observation is ``strain / 8`` (a
-#: power of two, :mod:`vibrogym.envs.observation`).
-STRAIN_SCALE = 8.0
 #: Values of ``cost_output``: the output the reward weighs, with its row in
 #: ``design_model(all_outputs=True)`` (and in the simulation model's outputs).
 COST_OUTPUTS = {"tip": 2, "strain": 0}
+MAX_AMPLITUDE = {"impulse": 0.05, "initial_deflection": 0.05, "random": 1.0}
+#: Declared scale of the strain (microstrain): the sensor observation is ``strain / 8`` (a
+#: power of two, :mod:`vibrogym.envs.observation`).
+STRAIN_SCALE = 8.0
 RENDER_AMPLIFICATION = 5.0
+
+
+@dataclass(frozen=True)
+class ViscoelasticBeamConfig(EnvConfig):
+    """Keyword arguments of ``vibrogym/ViscoelasticBeam-v1`` (see :mod:`vibrogym.envs.beam`)."""
+
+    ENV: ClassVar[str] = "ViscoelasticBeam-v1"
+    ALIASES: ClassVar[dict[str, str]] = {"sensor_noise": "sensor_noise_std"}
+
+    control_rate_hz: float = param(1000.0, "number", "control (sampling) rate", "Hz",
+                                   800.0, 5000.0)
+    episode_length_s: float = param(5.0, "number", "episode length (rounded to whole steps)",
+                                    "s", one_step, 3600.0)
+    sensor_noise_std: float = param(0.02, "number", "strain sensor noise standard deviation",
+                                    "microstrain", 0.0, 1e3)
+    strain_ref: float = param(1.0, "number", "strain of unit cost (cost_output='strain')",
+                              "microstrain", 1e-6, 1e6)
+    deflection_ref: float = param(0.01, "number", "tip deflection of unit cost "
+                                  "(cost_output='tip')", "m", 1e-9, 10.0)
+    cost_output: str = param("tip", "choice", "the output the reward weighs",
+                             choices=tuple(COST_OUTPUTS))
+    control_weight: float = param(1.0, "number", "factor on the reward's control cost", "",
+                                  0.0, 1e6)
+    obs_window: int = param(1, "integer", "observations stacked per step", "", 1, 64)
+    design_model: str = param("method1", "choice", "the reduced model published for design",
+                              choices=plant.DESIGN_MODELS)
+    expose_state: bool = param(False, "bool", "add the simulation state to info")
+    scenario: Any = param("impulse", "downstream", "default scenario (a name or a dict)")
+    observation: str = param("sensors", "downstream", "observation mode")
+    dtype: str = param("float64", "downstream", "precision of the simulation")
 
 
 @lru_cache(maxsize=1)
@@ -176,36 +208,27 @@ class ViscoelasticBeamCore(StackedLinearCore):
     :meth:`StackedLinearCore.step` (one stacked product per step)."""
 
     render_fps = 50
+    config_class = ViscoelasticBeamConfig
 
     def __init__(self, num_envs: int, **config):
-        check_keys("ViscoelasticBeam-v1", config, CONFIG_KEYS)
-        c = {"scenario": "impulse", "control_rate_hz": 1000.0, "episode_length_s": 5.0,
-             "sensor_noise": 0.02, "strain_ref": 1.0, "deflection_ref": 0.01,
-             "control_weight": 1.0, "cost_output": "tip", "obs_window": 1,
-             "observation": "sensors", "design_model": "method1", "expose_state": False,
-             "dtype": "float64", **config}
-        rate = check_range("control_rate_hz", c["control_rate_hz"], 800.0, 5000.0, "Hz")
-        self.dt = 1.0 / rate
-        length = check_range("episode_length_s", c["episode_length_s"], self.dt, 3600.0, "s")
-        self.episode_steps = int(round(length / self.dt))
+        c = self.config = ViscoelasticBeamConfig.from_kwargs(**config)
+        self.dt = 1.0 / c.control_rate_hz
+        self.episode_steps = int(round(c.episode_length_s / self.dt))
         self.episode_length = self.episode_steps * self.dt
-        self.sensor_noise_std = check_range("sensor_noise", c["sensor_noise"], 0.0, 1e3,
-                                        "microstrain")
-        ref = check_range("strain_ref", c["strain_ref"], 1e-6, 1e6, "microstrain")
-        tip_ref = check_range("deflection_ref", c["deflection_ref"], 1e-9, 10.0, "m")
-        self.cost_output = check_choice("cost_output", c["cost_output"], tuple(COST_OUTPUTS))
+        self.sensor_noise_std = c.sensor_noise_std
+        ref, tip_ref = c.strain_ref, c.deflection_ref
+        self.cost_output = c.cost_output
         self.cost_row = COST_OUTPUTS[self.cost_output]
-        rho = check_range("control_weight", c["control_weight"], 0.0, 1e6)
-        self.obs_window = check_int("obs_window", c["obs_window"], 1, 64)
-        self.default_design = check_choice("design_model", c["design_model"],
-                                           plant.DESIGN_MODELS)
-        self.expose_state = check_bool("expose_state", c["expose_state"])
+        rho = c.control_weight
+        self.obs_window = c.obs_window
+        self.default_design = c.design_model
+        self.expose_state = c.expose_state
         self.Q = np.array([[1.0 / (tip_ref if self.cost_output == "tip" else ref)**2]])
         self.R = np.array([[rho / VOLTAGE_LIMIT_V**2]])
         self.reward_scale = self.dt
         self.action_scale = np.array([VOLTAGE_LIMIT_V])
-        self.default_scenario = self._resolve(c["scenario"] if isinstance(c["scenario"], dict)
-                                              else {"name": c["scenario"]})
+        self.default_scenario = self._resolve(c.scenario if isinstance(c.scenario, dict)
+                                              else {"name": c.scenario})
         self.model = _discrete_model(self.dt)
         n, nx = int(num_envs), self.model[0].shape[0]
         self.noise_dim = 2  # sensor noise, random-force innovation
@@ -215,9 +238,9 @@ class ViscoelasticBeamCore(StackedLinearCore):
         self.noise_std = np.zeros((n, 1))
         weights = np.zeros(4)  # per squared [strain, w(xs), w(L), voltage]
         weights[[self.cost_row, 3]] = -self.reward_scale * np.array([self.Q[0, 0], self.R[0, 0]])
-        self._init_stacked(n, nx, 1, 3, 1, weights, self.obs_window, c["dtype"])
+        self._init_stacked(n, nx, 1, 3, 1, weights, self.obs_window, c.dtype)
         self.obs_map = ObservationMap(
-            c["observation"], [STRAIN_SCALE],
+            c.observation, [STRAIN_SCALE],
             stationary_std(self.model[0].T, self.model[2].T, self.design_noise()["disturbance_std"]),
             self.obs_window)
         self.single_observation_space = self.obs_map.space

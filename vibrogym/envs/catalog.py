@@ -38,9 +38,10 @@ class EnvEntry:
         applies to every env of it).
     linear : True when the simulated plant is linear time-invariant between events (the
         torch backend and the linear benchmarks run only these).
-    sensor_noise_kwarg : the env keyword of the sensor noise standard deviation (the
-        plants keep their own units in the name: V, V, m); the design interface exposes it
-        as ``design_noise()["sensor_std"]`` under one name.
+    sensor_noise_kwarg : the env's old keyword of the sensor noise standard deviation (with
+        the plant's unit in the name), an alias of the shared ``sensor_noise_std`` of its
+        config (:mod:`vibrogym.envs.config`) and the name of the per-reset scenario option;
+        the design interface exposes the value as ``design_noise()["sensor_std"]``.
     doc : the env's page under ``docs/``.
     plant : the package or module of its physics under ``vibrogym.plants``.
     tests : the test files of its env (under ``tests/``).

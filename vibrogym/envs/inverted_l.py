@@ -37,7 +37,7 @@ Each sample is ``V_s = H_aa * (Gamma (theta_2 - theta_1)) + v``: the sensor volt
 the acquisition's anti-aliasing filter ``H_aa`` (analog Butterworth, ``antialias_order``
 default 2, ``antialias_cutoff_hz`` default 80 Hz, :data:`~vibrogym.plants.inverted_l.DEFAULT_ANTIALIAS`;
 ``antialias_order=0``: none), with white Gaussian noise ``v`` of standard deviation
-``sensor_noise_v`` (default 0.02 V); the simulation model adds the static contribution of
+``sensor_noise_std`` (default 0.02 V); the simulation model adds the static contribution of
 the truncated modes as a feedthrough (see :func:`vibrogym.plants.inverted_l.linear_model`).
 
 ## Rewards
@@ -65,13 +65,15 @@ itself. There is no physical failure, so ``terminated`` is always false.
 (kg, 0.002-0.020) (the nominal configuration: the design model and the default scenario),
 ``scenario`` (name or dict, the default for every reset), ``sim_modes`` (2-12),
 ``design_modes`` (1-sim_modes), ``control_rate_hz`` (default 200), ``episode_length_s``,
-``sensor_noise_v``, ``sensor_ref_v``, ``control_weight``, ``obs_window`` (1-64),
+``sensor_noise_std`` (V; ``sensor_noise_v``, its old name, is an alias), ``sensor_ref_v``,
+``control_weight``, ``obs_window`` (1-64),
 ``observation`` (``"sensors"``, default, or ``"state"``: see Observation Space),
 ``expose_state`` (adds ``info["state"]``: the modal state, then the anti-aliasing filter
 states of sensor 1 and sensor 2), ``antialias_order`` (0-8, default 2),
 ``antialias_cutoff_hz`` (Hz, default 80), ``dtype`` (``"float64"``, default, or
 ``"float32"``: the precision of the simulation, see :mod:`vibrogym.envs.stacked` and
-``docs/backends.md``), ``render_mode`` (``"rgb_array"``).
+``docs/backends.md``), ``render_mode`` (``"rgb_array"``). Units, defaults and ranges: the
+frozen :class:`~vibrogym.envs.config.InvertedLConfig` (``env.unwrapped.core.config``).
 
 Scenario keys (``reset(options=...)`` or ``scenario=``): ``name`` (one of
 :data:`SCENARIOS`), ``vertical_length``, ``horizontal_length``, ``tip_mass`` (kg, at t = 0),
@@ -110,16 +112,20 @@ Privileged interface (bounds only, :class:`~vibrogym.envs.adapters.OracleAccess`
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
 import numpy as np
 from gymnasium import spaces
 
 from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
+from vibrogym.envs.config import EnvConfig, one_step, param
 from vibrogym.envs.excitation import grow_columns
 from vibrogym.envs.observation import ObservationMap, stationary_std
 from vibrogym.envs.rendering import draw_inverted_l
 from vibrogym.envs.scenario import merge_scenario, parse_excitation, timed_events
 from vibrogym.envs.stacked import StackedLinearCore, stacked_matrix
-from vibrogym.errors import check_bool, check_int, check_keys, check_range
+from vibrogym.errors import check_keys, check_range
 from vibrogym.plants import inverted_l as plant
 
 VOLTAGE_LIMIT_V = 220.0
@@ -147,10 +153,6 @@ SCENARIOS = {
 SCENARIO_KEYS = {"name", "vertical_length", "horizontal_length", "tip_mass", "payload_changes",
                  "excitation", "sensor_noise_v"}
 MAX_AMPLITUDE = {"impulse": 0.05, "initial_deflection": 0.005, "random": 1.0}
-CONFIG_KEYS = {"vertical_length", "horizontal_length", "tip_mass", "scenario", "sim_modes",
-               "design_modes", "control_rate_hz", "episode_length_s", "sensor_noise_v",
-               "sensor_ref_v", "control_weight", "obs_window", "observation", "expose_state",
-               "dtype", "antialias_order", "antialias_cutoff_hz"}
 #: Declared scale of each sensor voltage (V): the sensor observation is ``V_s / 8 V`` (a power
 #: of two, :mod:`vibrogym.envs.observation`).
 SENSOR_SCALE_V = 8.0
@@ -166,6 +168,41 @@ RENDER_AMPLIFICATION = 50.0
 #: ``design_noise``): factor 1: 220 V (saturated), cost 0.145 of the open loop; 16: 188 V,
 #: 0.211; 32: 132 V, 0.270; 64: 88 V, 0.351. Asserted in ``tests/test_design_weights.py``.
 DESIGN_CONTROL_WEIGHT = 32.0
+
+
+@dataclass(frozen=True)
+class InvertedLConfig(EnvConfig):
+    """Keyword arguments of ``vibrogym/InvertedL-v1`` (see :mod:`vibrogym.envs.inverted_l`)."""
+
+    ENV: ClassVar[str] = "InvertedL-v1"
+    ALIASES: ClassVar[dict[str, str]] = {"sensor_noise_v": "sensor_noise_std"}
+
+    vertical_length: float = param(0.100, "number", "nominal vertical limb length", "m",
+                                   *plant.VERTICAL_RANGE_M)
+    horizontal_length: float = param(0.100, "number", "nominal horizontal limb length", "m",
+                                     *plant.HORIZONTAL_RANGE_M)
+    tip_mass: float = param(0.002, "number", "nominal tip payload", "kg", *plant.TIP_MASS_RANGE_KG)
+    sim_modes: int = param(6, "integer", "modes of the simulated plant", "", 2, 12)
+    design_modes: int = param(2, "integer", "modes of the published design model", "", 1,
+                              lambda c: c.sim_modes)
+    control_rate_hz: float = param(200.0, "number", "control (sampling) rate", "Hz",
+                                   20.0, 20000.0)
+    episode_length_s: float = param(10.0, "number", "episode length (rounded to whole steps)",
+                                    "s", one_step, 3600.0)
+    sensor_noise_std: float = param(0.02, "number", "sensor noise standard deviation", "V",
+                                    0.0, 100.0)
+    sensor_ref_v: float = param(5.0, "number", "sensor voltage of unit cost", "V", 1e-9, 1e6)
+    control_weight: float = param(1.0, "number", "factor on the reward's control cost", "",
+                                  0.0, 1e6)
+    obs_window: int = param(1, "integer", "observations stacked per step", "", 1, 64)
+    expose_state: bool = param(False, "bool", "add the simulation state to info")
+    antialias_order: int = param(plant.DEFAULT_ANTIALIAS.order, "integer",
+                                 "order of the sensors' anti-aliasing filter (0: none)", "", 0, 8)
+    antialias_cutoff_hz: float = param(plant.DEFAULT_ANTIALIAS.cutoff_hz, "number",
+                                       "anti-aliasing filter cut-off", "Hz", 1.0, 1e5)
+    scenario: Any = param("impulse", "downstream", "default scenario (a name or a dict)")
+    observation: str = param("sensors", "downstream", "observation mode")
+    dtype: str = param("float64", "downstream", "precision of the simulation")
 
 
 #: Discretized models shared by all cores of the process, keyed by (modes, dt, configuration):
@@ -220,40 +257,30 @@ class InvertedLCore(StackedLinearCore):
     """
 
     render_fps = 50
+    config_class = InvertedLConfig
 
     def __init__(self, num_envs: int, **config):
-        check_keys("InvertedL-v1", config, CONFIG_KEYS)
-        c = {"vertical_length": 0.100, "horizontal_length": 0.100, "tip_mass": 0.002,
-             "scenario": "impulse", "sim_modes": 6, "design_modes": 2, "control_rate_hz": 200.0,
-             "episode_length_s": 10.0, "sensor_noise_v": 0.02, "sensor_ref_v": 5.0,
-             "control_weight": 1.0, "obs_window": 1, "observation": "sensors",
-             "expose_state": False, "dtype": "float64",
-             "antialias_order": plant.DEFAULT_ANTIALIAS.order,
-             "antialias_cutoff_hz": plant.DEFAULT_ANTIALIAS.cutoff_hz, **config}
-        self.nominal = plant.InvertedLParams(vertical_length=c["vertical_length"],
-                                             horizontal_length=c["horizontal_length"],
-                                             tip_mass=c["tip_mass"])
-        self.sim_modes = check_int("sim_modes", c["sim_modes"], 2, 12)
-        self.design_modes = check_int("design_modes", c["design_modes"], 1, self.sim_modes)
-        rate = check_range("control_rate_hz", c["control_rate_hz"], 20.0, 20000.0, "Hz")
-        self.dt = 1.0 / rate
-        length = check_range("episode_length_s", c["episode_length_s"], self.dt, 3600.0, "s")
-        self.episode_steps = int(round(length / self.dt))
+        c = self.config = InvertedLConfig.from_kwargs(**config)
+        self.nominal = plant.InvertedLParams(vertical_length=c.vertical_length,
+                                             horizontal_length=c.horizontal_length,
+                                             tip_mass=c.tip_mass)
+        self.sim_modes, self.design_modes = c.sim_modes, c.design_modes
+        self.dt = 1.0 / c.control_rate_hz
+        self.episode_steps = int(round(c.episode_length_s / self.dt))
         self.episode_length = self.episode_steps * self.dt
-        self.sensor_noise_std = check_range("sensor_noise_v", c["sensor_noise_v"], 0.0, 100.0, "V")
-        ref = check_range("sensor_ref_v", c["sensor_ref_v"], 1e-9, 1e6, "V")
-        rho = check_range("control_weight", c["control_weight"], 0.0, 1e6)
-        self.obs_window = check_int("obs_window", c["obs_window"], 1, 64)
-        self.expose_state = check_bool("expose_state", c["expose_state"])
-        order = check_int("antialias_order", c["antialias_order"], 0, 8)
-        self.antialias = (None if order == 0 else plant.AntiAliasFilter(
-            order, check_range("antialias_cutoff_hz", c["antialias_cutoff_hz"], 1.0, 1e5, "Hz")))
+        self.sensor_noise_std = c.sensor_noise_std
+        ref, rho = c.sensor_ref_v, c.control_weight
+        self.obs_window = c.obs_window
+        self.expose_state = c.expose_state
+        order = c.antialias_order
+        self.antialias = (None if order == 0 else
+                          plant.AntiAliasFilter(order, c.antialias_cutoff_hz))
         self.Q = np.eye(2) / ref**2
         self.R = rho * np.eye(2) / VOLTAGE_LIMIT_V**2
         self.reward_scale = self.dt
         self.action_scale = np.full(2, VOLTAGE_LIMIT_V)
-        self.default_scenario = self._resolve(c["scenario"] if isinstance(c["scenario"], dict)
-                                              else {"name": c["scenario"]})
+        self.default_scenario = self._resolve(c.scenario if isinstance(c.scenario, dict)
+                                              else {"name": c.scenario})
 
         self.n_modal = 2 * self.sim_modes  # modal states first, then the filter states
         n, nx = int(num_envs), self.n_modal + 2 * order
@@ -268,12 +295,12 @@ class InvertedLCore(StackedLinearCore):
         self.change_mass = np.zeros((n, 0))
         self._info_cache: dict[int, tuple] = {}
         self._init_stacked(n, nx, 2, 2, 2, -self.reward_scale * np.concatenate(
-            [np.diag(self.Q), np.diag(self.R)]), self.obs_window, c["dtype"])
+            [np.diag(self.Q), np.diag(self.R)]), self.obs_window, c.dtype)
         self.bank.index(self.nominal.vertical_length, self.nominal.horizontal_length,
                         self.nominal.tip_mass)  # model 0: the nominal one, before any reset
         nominal = self.bank.models[0]
         self.obs_map = ObservationMap(
-            c["observation"], np.full(2, SENSOR_SCALE_V),
+            c.observation, np.full(2, SENSOR_SCALE_V),
             stationary_std(nominal[0].T, nominal[2].T, self.design_noise()["disturbance_std"]),
             self.obs_window)
         self.single_observation_space = self.obs_map.space
