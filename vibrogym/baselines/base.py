@@ -39,7 +39,13 @@ class Controller(Protocol):
 
 
 class BaseController:
-    """Convenience base class: stores ``name`` and the action shape, default no-op hooks."""
+    """Convenience base class: stores ``name`` and the action shape, default no-op hooks.
+
+    Parameters
+    ----------
+    action_shape : tuple of int
+        Shape of one action (the env's ``action_space.shape``).
+    """
 
     name = "controller"
     supports_batch = False

@@ -89,6 +89,11 @@ def register(name: str, description: str, env_ids=None, kind: str = "controller"
         options of a builder with ``**options`` are not checked before the design.
     kind : one of :data:`KINDS` (``"bound"``: an upper bound, not a competitor).
     fixed : option names the builder sets itself (refused as options).
+
+    Returns
+    -------
+    callable
+        The decorator; it returns the builder unchanged.
     """
     check_choice("kind", kind, KINDS)
 
@@ -346,8 +351,17 @@ def load_plugin(module: str) -> None:
     The working directory is searched after the installed packages, as for ``python -m``.
     Call it before the first :func:`~vibrogym.evaluation.runner.run_jobs` of a process: the
     process backend's server process keeps the environment it started with.
-    Raises :class:`~vibrogym.errors.ParameterError` when the module itself cannot be found;
-    errors raised while importing it (bugs in the plugin) propagate unchanged.
+
+    Parameters
+    ----------
+    module : str
+        Dotted module path.
+
+    Raises
+    ------
+    ParameterError
+        The module itself cannot be found; errors raised while importing it (bugs in the
+        plugin) propagate unchanged.
     """
     if os.getcwd() not in sys.path:
         sys.path.append(os.getcwd())

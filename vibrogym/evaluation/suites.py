@@ -605,6 +605,24 @@ def load_suite(name_or_path, *, env_ids: Iterable[str] | None = KNOWN_ENV_IDS,
     :data:`SUITES_DIR`. A path must name a ``.yaml``/``.yml``/``.json`` file. An unknown
     name raises :class:`SuiteError` listing the bundled suites with the closest match;
     errors never quote a file's content (see :func:`load_yaml`).
+
+    Parameters
+    ----------
+    name_or_path : str or path-like
+        A bundled suite's name, or the path of a suite file.
+    env_ids : iterable of str or None
+        Env ids allowed (default :data:`KNOWN_ENV_IDS`); None accepts any well-formed id.
+    controllers : iterable of str or None
+        Baseline names allowed; None (default) skips the check.
+
+    Returns
+    -------
+    Suite
+
+    Raises
+    ------
+    SuiteError
+        An unknown name, a path that is not a suite file, or a malformed suite.
     """
     path = Path(name_or_path)
     if not path.suffix and not path.exists():

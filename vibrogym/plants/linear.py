@@ -32,6 +32,15 @@ class DiscreteModel:
 
     ``x[k+1] = Ad x[k] + Bd u[k] + Ed d[k]``, ``y[k] = C x[k] + D u[k] + F d[k]``, with
     ``u`` and ``d`` held constant over each sample interval.
+
+    Attributes
+    ----------
+    Ad, Bd, Ed : array
+        Discrete state, input and disturbance matrices ``(n, n)``, ``(n, m)``, ``(n, q)``.
+    C, D, F : array
+        Output matrices ``(p, n)``, ``(p, m)``, ``(p, q)`` (as in continuous time).
+    dt : float
+        Sample time (s).
     """
 
     Ad: np.ndarray
@@ -92,6 +101,9 @@ class LinearModel:
     E : (n, q) array, optional, disturbance inputs (zero columns when absent).
     F : (p, q) array, optional, disturbance feedthrough (zeros).
     input_names, disturbance_names, output_names, state_names : labels (optional).
+    state_scale : (n,) array, optional
+        Factors of a scaled state (``x_original = state_scale * x``, see :meth:`scaled`);
+        None: the original coordinates.
     """
 
     A: np.ndarray
@@ -318,6 +330,11 @@ def modal_model(omega, zeta, input_shapes, output_shapes, disturbance_shapes=Non
     output_shapes : (p, r) modal displacement output coefficients ``c_k``.
     disturbance_shapes : (r, q) modal disturbance coefficients ``e_k`` (optional).
     output_velocity_shapes : (p, r) modal velocity output coefficients (optional).
+
+    Returns
+    -------
+    LinearModel
+        ``2 r`` states, the inputs, disturbances and outputs of the shapes given.
     """
     omega = np.asarray(omega, dtype=float)
     r = omega.size

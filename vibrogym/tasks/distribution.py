@@ -37,6 +37,11 @@ class Support:
 
     :meth:`sample` draws uniformly over the union (an interval is picked with probability
     proportional to its length; if every interval is a point, each point equally often).
+
+    Attributes
+    ----------
+    intervals : tuple of (float, float)
+        The intervals ``(low, high)``, ``low <= high``, sorted by ``low``.
     """
 
     intervals: tuple[tuple[float, float], ...]
@@ -68,9 +73,20 @@ class Support:
 
 @dataclass(frozen=True)
 class EventSpec:
-    """How one list-valued scenario key is drawn: ``count`` (inclusive integer range) events
-    at uniform times in ``time`` (s), each with ``fields`` (name -> :class:`Support`, or
-    ``(size, Support)`` for a vector such as a 4-axis force) and ``fixed`` entries."""
+    """How one list-valued scenario key (``payload_changes``, ``excitation`` ...) is drawn.
+
+    Attributes
+    ----------
+    count : (int, int)
+        Inclusive range of the number of events.
+    time : (float, float)
+        Range of the event times (s), drawn uniformly.
+    fields : dict
+        Name -> :class:`Support`, or ``(size, Support)`` for a vector such as a 4-axis
+        force: the drawn entries of each event.
+    fixed : dict
+        Entries every event gets unchanged (``{"kind": "impulse"}``).
+    """
 
     count: tuple[int, int]
     time: tuple[float, float]
@@ -96,9 +112,15 @@ class EventSpec:
 class Violation(NamedTuple):
     """One place where a scenario lies outside a training distribution.
 
-    ``field`` is the dotted scenario path (``tip_mass``, ``excitation[0].amplitude``,
-    ``excitation.count``), ``value`` what the scenario has, ``support`` what training can
-    produce (as text).
+    Attributes
+    ----------
+    field : str
+        The dotted scenario path (``tip_mass``, ``excitation[0].amplitude``,
+        ``excitation.count``).
+    value : object
+        What the scenario has.
+    support : str
+        What training can produce (as text).
     """
 
     field: str
@@ -116,7 +138,16 @@ class Violation(NamedTuple):
 
 @dataclass(frozen=True)
 class TrainingDistribution:
-    """Per-episode scenario sampler of a task (see the module docstring)."""
+    """Per-episode scenario sampler of a task (see the module docstring).
+
+    Attributes
+    ----------
+    parameters : dict
+        Scalar scenario key -> :class:`Support` it is drawn from.
+    fixed : dict
+        Scenario keys passed unchanged.
+    events : dict
+        List-valued scenario key -> :class:`EventSpec`."""
 
     parameters: dict = field(default_factory=dict, hash=False)  # key -> Support
     fixed: dict = field(default_factory=dict, hash=False)  # key -> value
@@ -211,6 +242,18 @@ def _copy(v):
 
 
 def episode_generators(seed: int, n: int) -> list[np.random.Generator]:
-    """``n`` independent generators (one per env copy) from one seed
-    (``SeedSequence(seed).spawn(n)``): copy ``i``'s stream does not depend on ``n``."""
+    """``n`` independent generators (one per env copy) from one seed.
+
+    ``SeedSequence(seed).spawn(n)``: copy ``i``'s stream does not depend on ``n``.
+
+    Parameters
+    ----------
+    seed : int
+        The root seed.
+    n : int
+        Number of generators.
+
+    Returns
+    -------
+    list of numpy.random.Generator"""
     return [np.random.default_rng(s) for s in np.random.SeedSequence(int(seed)).spawn(int(n))]

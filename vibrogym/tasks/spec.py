@@ -83,8 +83,15 @@ class TaskError(ParameterError):
 
 @dataclass(frozen=True)
 class Prior:
-    """What a classical designer may know: ``design_model`` (keyword arguments of the env's
-    ``design_model``) and ``parameters`` (name -> ``(low, high)``, SI units)."""
+    """What a classical designer may know (the task's declared prior).
+
+    Attributes
+    ----------
+    design_model : dict
+        Keyword arguments of the env's ``design_model`` (the nominal design model).
+    parameters : dict
+        Parameter name -> ``(low, high)``: the ranges a designer may assume (SI units).
+    """
 
     design_model: dict = field(default_factory=dict, hash=False)
     parameters: dict = field(default_factory=dict, hash=False)
@@ -96,7 +103,15 @@ class Prior:
 
 @dataclass(frozen=True)
 class Split:
-    """Evaluation seeds and scenarios (:class:`~vibrogym.evaluation.suites.Scenario`)."""
+    """Evaluation seeds and scenarios of a validation or test split.
+
+    Attributes
+    ----------
+    seeds : tuple of int
+        The evaluation seeds (``reset(seed=...)``).
+    scenarios : tuple of :class:`~vibrogym.evaluation.suites.Scenario`
+        The scenarios, each played with every seed.
+    """
 
     seeds: tuple[int, ...]
     scenarios: tuple[S.Scenario, ...]
@@ -104,7 +119,45 @@ class Split:
 
 @dataclass(frozen=True)
 class Task:
-    """A validated task (see the module docstring)."""
+    """A validated task (see the module docstring for the file format and its rules).
+
+    Attributes
+    ----------
+    name : str
+        The task's name (its file name).
+    version : int
+        Bumped on any change that alters scores.
+    description : str
+        One line.
+    env_id : str
+        The registered env.
+    env_kwargs : dict
+        Its keyword arguments (``gymnasium.make(env_id, **env_kwargs)``).
+    episode_length_s : float
+        Length of training, validation and test episodes (s).
+    primary_score : str
+        One of :data:`PRIMARY_SCORES`.
+    reference : str
+        The nominal classical design that P(improvement) is measured against.
+    equal_prior : str or None
+        The classical design from the declared prior only.
+    bounds : tuple of str
+        Oracle rows, shown as bounds.
+    normalise_by : str or None
+        The bound that scores 1 (the open loop scores 0).
+    budgets : tuple of int
+        Env steps a learner may use.
+    prior : Prior
+        What a classical designer may know.
+    training : TrainingDistribution
+        The per-episode scenario distribution of training.
+    validation, test : Split
+        The validation and held-out test splits.
+    controllers : tuple of :class:`~vibrogym.evaluation.suites.ControllerSpec`
+        The controllers its board plays (default: every applicable baseline).
+    source : str or None
+        The file it was read from.
+    """
 
     name: str
     version: int
@@ -318,6 +371,21 @@ def task_from_dict(data, name: str, *, env_ids=S.KNOWN_ENV_IDS, source: str | No
                    ) -> Task:
     """Validate parsed task data into a :class:`Task` (see the module docstring).
 
+    Parameters
+    ----------
+    data : dict
+        The parsed file (YAML or JSON).
+    name : str
+        The task's name (``data["name"]`` must equal it).
+    env_ids : iterable of str
+        The env ids the task may name (default: every registered env).
+    source : str, optional
+        Where the data came from (kept in :attr:`Task.source`).
+
+    Returns
+    -------
+    Task
+
     Raises
     ------
     TaskError
@@ -408,14 +476,39 @@ def _sampled_names(training: TrainingDistribution) -> set[str]:
 
 
 def available_tasks(directory: Path | str = TASKS_DIR) -> list[str]:
-    """Names of the tasks in ``directory`` (default: the bundled ``configs/tasks``)."""
+    """Names of the tasks in a directory.
+
+    Parameters
+    ----------
+    directory : path-like
+        Where to look (default: the bundled ``configs/tasks``).
+
+    Returns
+    -------
+    list of str
+        The file names without ``.yaml``, sorted.
+    """
     return sorted(p.stem for p in Path(directory).glob("*.yaml"))
 
 
 def load_task(name_or_path, *, env_ids=S.KNOWN_ENV_IDS) -> Task:
     """Load and validate a task by bundled name (``"inverted_l_payload"``) or file path.
 
-    An unknown name raises :class:`TaskError` listing the bundled tasks (closest first).
+    Parameters
+    ----------
+    name_or_path : str or path-like
+        A bundled task's name, or the path of a task file.
+    env_ids : iterable of str
+        The env ids the task may name (default: every registered env).
+
+    Returns
+    -------
+    Task
+
+    Raises
+    ------
+    TaskError
+        An unknown name (listing the bundled tasks, closest first) or a malformed file.
     """
     text = str(name_or_path)
     path = Path(text)

@@ -22,6 +22,13 @@ class SampledScenarios(gym.Wrapper):
     native vector envs do the same per copy with ``scenario_sampler=`` (see
     :func:`make_training_vec_env`): copy ``i`` seeded ``s + i`` reproduces this wrapper
     seeded ``s + i``.
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        The env to wrap.
+    distribution : TrainingDistribution
+        What each episode's scenario is drawn from.
     """
 
     def __init__(self, env: gym.Env, distribution):
@@ -40,13 +47,38 @@ class SampledScenarios(gym.Wrapper):
 
 
 def training_env_kwargs(task, **env_kwargs) -> dict:
-    """The task's env keyword arguments and episode length, overridden by ``env_kwargs``."""
+    """The task's env keyword arguments and episode length, overridden by ``env_kwargs``.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    **env_kwargs
+        Env keyword arguments that override the task's.
+
+    Returns
+    -------
+    dict
+        ``gymnasium.make`` keyword arguments.
+    """
     return {**task.env_kwargs, "episode_length_s": task.episode_length_s, **env_kwargs}
 
 
 def make_training_env(task, **env_kwargs) -> SampledScenarios:
-    """``gymnasium.make`` of the task's env (:func:`training_env_kwargs`), wrapped in
-    :class:`SampledScenarios` with its training distribution."""
+    """``gymnasium.make`` of the task's env, wrapped in :class:`SampledScenarios` with its
+    training distribution.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    **env_kwargs
+        Env keyword arguments that override the task's (:func:`training_env_kwargs`).
+
+    Returns
+    -------
+    SampledScenarios
+    """
     import vibrogym  # noqa: F401  (registers the envs)
 
     return SampledScenarios(gym.make(task.env_id, **training_env_kwargs(task, **env_kwargs)),
@@ -58,7 +90,23 @@ def make_training_vec_env(task, num_envs: int, *, autoreset_mode=None, **env_kwa
     copies draw every episode from the training distribution
     (:class:`~vibrogym.envs.adapters.CoreVectorEnv`'s ``scenario_sampler``): each copy its
     own generator, copy ``i`` seeded ``s + i`` as :func:`make_training_env` seeded ``s + i``.
-    ``autoreset_mode``: default Gymnasium's ``NEXT_STEP``."""
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    num_envs : int
+        Number of copies.
+    autoreset_mode : gymnasium.vector.AutoresetMode, optional
+        Default: Gymnasium's ``NEXT_STEP``.
+    **env_kwargs
+        Env keyword arguments that override the task's (:func:`training_env_kwargs`).
+
+    Returns
+    -------
+    gymnasium.vector.VectorEnv
+        The env's native vector env (:class:`~vibrogym.envs.adapters.CoreVectorEnv`).
+    """
     import vibrogym  # noqa: F401  (registers the envs)
 
     extra = {} if autoreset_mode is None else {"autoreset_mode": autoreset_mode}
