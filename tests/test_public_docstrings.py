@@ -1,5 +1,5 @@
 """Numpydoc on the public surface: every callable exported in ``__all__`` of the
-subpackages below documents each of its parameters in a ``Parameters`` section (classes:
+(sub)packages below documents each of its parameters in a ``Parameters`` section (classes:
 ``Parameters`` or, for dataclasses, ``Attributes``) and, for a function that returns a
 value, has a ``Returns`` (or ``Yields``) section.
 
@@ -16,8 +16,12 @@ import textwrap
 
 import pytest
 
-PACKAGES = ("vibrogym.baselines", "vibrogym.evaluation", "vibrogym.tasks",
-            "vibrogym.identification", "vibrogym.plants")
+#: The subpackages' ``__init__`` exports; ``vibrogym.identification`` exports nothing from
+#: its ``__init__`` (importing one method must not import all), so its modules' ``__all__``.
+PACKAGES = ("vibrogym.baselines", "vibrogym.evaluation", "vibrogym.tasks", "vibrogym.plants",
+            "vibrogym.identification.excitation", "vibrogym.identification.frequency_subspace",
+            "vibrogym.identification.lvq", "vibrogym.identification.pbsid",
+            "vibrogym.identification.rls", "vibrogym.identification.spectral")
 
 SECTION = re.compile(r"^(?P<title>[A-Z][A-Za-z ]+)\n-{3,}\n(?P<body>.*?)(?=^[A-Z][A-Za-z ]+\n-{3,}\n|\Z)",
                      re.M | re.S)

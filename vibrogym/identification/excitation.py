@@ -19,6 +19,8 @@ import scipy.signal
 
 from vibrogym.errors import ParameterError, check_range
 
+__all__ = ["filtered_prbs", "fir_decimate"]
+
 
 def filtered_prbs(n_samples: int, fs: float, cutoff_hz: float, amplitude: float = 1.0,
                   n_channels: int = 1, order: int = 4, seed: int = 0,
@@ -36,6 +38,10 @@ def filtered_prbs(n_samples: int, fs: float, cutoff_hz: float, amplitude: float 
     order : int, Butterworth order.
     seed : int, seeds the shifts, signs and the register state.
     nbits : int, shift-register length (period ``2**nbits - 1`` samples).
+
+    Returns
+    -------
+    ndarray, shape (n_samples, n_channels)
     """
     if not isinstance(n_samples, (int, np.integer)) or n_samples < 1:
         raise ParameterError(f"n_samples = {n_samples!r} must be a positive integer")

@@ -28,6 +28,8 @@ import scipy.linalg
 
 from vibrogym.errors import ParameterError, ShapeError
 
+__all__ = ["frequency_subspace", "inverse_tustin", "inverse_zoh"]
+
 
 def frequency_subspace(G, order: int, block_rows: int | None = None,
                        return_singular_values: bool = False):
@@ -104,8 +106,26 @@ def _fit_bd(A, C, G, z):
 def inverse_zoh(A, B, dt: float):
     """Continuous ``(Ac, Bc)`` whose zero-order-hold sampling at ``dt`` gives ``(A, B)``.
 
-    Principal matrix logarithm of ``[[A, B], [0, I]]``; raises ``ParameterError`` when
-    ``A`` has eigenvalues on the closed negative real axis (no real logarithm).
+    Principal matrix logarithm of ``[[A, B], [0, I]]``.
+
+    Parameters
+    ----------
+    A : (n, n) array
+        Discrete state matrix.
+    B : (n, m) array
+        Discrete input matrix.
+    dt : float
+        Sample time (s).
+
+    Returns
+    -------
+    Ac : (n, n) ndarray
+    Bc : (n, m) ndarray
+
+    Raises
+    ------
+    ParameterError
+        ``A`` has eigenvalues on the closed negative real axis (no real logarithm).
     """
     n, m = B.shape
     ev = np.linalg.eigvals(A)
@@ -124,6 +144,18 @@ def inverse_tustin(A, B, C, D, dt: float):
 
     With ``s = (2/dt) (z - 1)/(z + 1)`` the continuous response at ``w_c = (2/dt)
     tan(w dt / 2)`` equals the discrete one at ``w``.
+
+    Parameters
+    ----------
+    A, B, C, D : array
+        The discrete model (``(n, n)``, ``(n, m)``, ``(p, n)``, ``(p, m)``).
+    dt : float
+        Sample time (s).
+
+    Returns
+    -------
+    Ac, Bc, Cc, Dc : ndarray
+        The continuous model, same shapes.
     """
     n = A.shape[0]
     IpA = np.eye(n) + A

@@ -50,10 +50,30 @@ import scipy.optimize
 
 from vibrogym.errors import ParameterError, ShapeError, check_choice
 
+__all__ = ["IdentifiedModel", "gcv_ridge", "horizons", "moesp", "pbsid_opt", "pole_spread", "select_order", "stabilised_order"]
+
 
 @dataclass(frozen=True)
 class IdentifiedModel:
-    """Discrete-time innovation model identified from data (sample time ``dt``, s)."""
+    """Discrete-time innovation model identified from data.
+
+    ``x+ = A x + B u + K e``, ``y = C x + D u + e``.
+
+    Attributes
+    ----------
+    A, B, C, D : ndarray
+        The model matrices (in the data's units).
+    K : ndarray or None
+        The Kalman (innovation) gain; None when the method gives none (MOESP).
+    dt : float
+        Sample time (s).
+    singular_values : ndarray
+        The singular values the order was read from.
+    order : int
+        The model order.
+    rho : float
+        The ridge parameter chosen by generalised cross-validation (0: none).
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -110,11 +130,28 @@ def gcv_ridge(Phi: np.ndarray, Y: np.ndarray, rho_grid=None,
               return_r: bool = False) -> tuple[np.ndarray, float]:
     """Tikhonov-regularised LS ``min ||Y - Xi Phi||^2 + rho^2 ||Xi||^2`` with GCV for ``rho``.
 
-    ``Phi`` (d, N) regressor, ``Y`` (l, N). With ``Phi = U S V'`` the solution is
-    ``Xi = Y V diag(s / (s^2 + rho^2)) U'`` and the GCV function
-    ``N ||Y - Xi Phi||^2 / (N - sum s^2/(s^2 + rho^2))^2`` is minimised over ``log rho``
-    (grid search, then a bounded scalar refinement). Returns ``(Xi, rho)`` (and the
-    triangular factor ``R11`` of ``Phi' = Q1 R11`` when ``return_r``).
+    With ``Phi = U S V'`` the solution is ``Xi = Y V diag(s / (s^2 + rho^2)) U'`` and the
+    GCV function ``N ||Y - Xi Phi||^2 / (N - sum s^2/(s^2 + rho^2))^2`` is minimised over
+    ``log rho`` (grid search, then a bounded scalar refinement).
+
+    Parameters
+    ----------
+    Phi : (d, N) array
+        Regressor.
+    Y : (l, N) array
+        Regressand.
+    rho_grid : array, optional
+        Values of ``rho`` for the grid search (default: 33 log-spaced values from
+        ``1e-8 s_max`` to ``s_max``, ``s_max`` the largest singular value of ``Phi``).
+    return_r : bool
+        Also return the triangular factor ``R11`` of ``Phi' = Q1 R11``.
+
+    Returns
+    -------
+    Xi : (l, d) ndarray
+    rho : float
+    R11 : (d, d) ndarray
+        Only with ``return_r``.
     """
     # One thin QR of [Phi' Y'] = Q [[R11, R12], [0, R22]] (cheap for N >> d), then the small
     # SVD R11' = U S W': Phi = U S (Q1 W)', the coordinates of Y along V = Q1 W are R12' W and
@@ -150,7 +187,21 @@ def gcv_ridge(Phi: np.ndarray, Y: np.ndarray, rho_grid=None,
 
 
 def select_order(sv: np.ndarray, gap_ratio: float = 2.0, n_max: int | None = None) -> int:
-    """Largest ``n <= n_max`` with ``sv[n-1] / sv[n] > gap_ratio`` (1 if there is none)."""
+    """Largest ``n <= n_max`` with ``sv[n-1] / sv[n] > gap_ratio`` (1 if there is none).
+
+    Parameters
+    ----------
+    sv : array
+        Singular values, descending.
+    gap_ratio : float
+        The ratio a gap must exceed.
+    n_max : int, optional
+        Largest order considered (default ``len(sv) - 1``).
+
+    Returns
+    -------
+    int
+    """
     sv = np.asarray(sv, dtype=float)
     n_max = sv.size - 1 if n_max is None else min(int(n_max), sv.size - 1)
     ratios = sv[:n_max] / np.maximum(sv[1:n_max + 1], np.finfo(float).tiny)
@@ -220,6 +271,17 @@ def pole_spread(reference, others) -> float:
 
     Distances in the z-plane relative to ``max(|1 - z|, 0.05)`` (about the relative error of
     the continuous pole for slow poles; absolute near ``z = 0``). 0 when all agree.
+
+    Parameters
+    ----------
+    reference : array
+        Discrete poles.
+    others : iterable of array
+        Discrete poles of the models compared with it.
+
+    Returns
+    -------
+    float
     """
     worst = 0.0
     for z in np.asarray(reference):
@@ -231,7 +293,16 @@ def pole_spread(reference, others) -> float:
 
 def horizons(p: int) -> list[int]:
     """The past horizons of the stabilisation diagram: ``0.6 p, 0.8 p, p, 1.2 p`` (rounded,
-    distinct, at least 2), ``p`` first."""
+    distinct, at least 2), ``p`` first.
+
+    Parameters
+    ----------
+    p : int
+        The main past horizon.
+
+    Returns
+    -------
+    list of int"""
     out = [int(p)]
     for k in (0.6, 0.8, 1.2):
         q = max(2, int(round(k * p)))
@@ -249,7 +320,23 @@ def stabilised_order(factors: list[dict], n_max: int = 20, candidate_ratio: floa
     candidate_ratio`` in ``factors[0]``, largest first; the first whose order-``n`` models
     agree across the horizons (:func:`pole_spread` ``<= max_spread``) is returned. Falls
     back to the gap rule (:func:`select_order` with ``candidate_ratio``) if none does.
-    Returns ``(n, {candidate: spread})``.
+
+    Parameters
+    ----------
+    factors : list of dict
+        The decompositions, the main horizon first.
+    n_max : int
+        Largest order considered.
+    candidate_ratio : float
+        Gap ratio of a candidate order.
+    max_spread : float
+        Largest :func:`pole_spread` of an accepted order.
+
+    Returns
+    -------
+    n : int
+    spreads : dict
+        Candidate order -> its pole spread.
     """
     sv = factors[0]["sv"]
     n_max = min(int(n_max), sv.size - 1, *(f["sv"].size for f in factors))
@@ -271,7 +358,8 @@ def pbsid_opt(u, y, p: int = 20, f: int | None = None, order: int | None = None,
 
     Parameters
     ----------
-    u : (N, r) inputs, y : (N, l) outputs (means are removed here).
+    u : (N, r) inputs (means are removed here).
+    y : (N, l) outputs (means are removed here).
     p, f : past and future window lengths (``f <= p``; default ``f = p``).
     order : model order, or None to select it by ``rule``.
     dt : sample time (s) stored in the model.
@@ -320,6 +408,21 @@ def moesp(u, y, f: int = 20, order: int | None = None, dt: float = 1.0,
     invariance of the estimated observability matrix; ``B, D`` (and the initial state) from
     linear least squares on the output equation. Consistent for open-loop data with white
     measurement noise; biased with feedback (the future inputs correlate with the noise).
+
+    Parameters
+    ----------
+    u : (N, r) inputs (means are removed here).
+    y : (N, l) outputs (means are removed here).
+    f : past and future block size.
+    order : model order, or None to select it with :func:`select_order`.
+    dt : sample time (s) stored in the model.
+    feedthrough : estimate ``D`` (False: ``D = 0``).
+    gap_ratio, n_max : parameters of :func:`select_order`.
+
+    Returns
+    -------
+    IdentifiedModel
+        With ``K = None``.
     """
     u, y = _check_data(u, y)
     u = u - u.mean(axis=0)

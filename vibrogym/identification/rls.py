@@ -45,7 +45,15 @@ __all__ = ["ARXModel", "MultivariableRLS", "arx_to_state_space", "state_space_to
 
 @dataclass(frozen=True)
 class ARXModel:
-    """``y(t) + sum_i A[i-1] y(t-i) = sum_i B[i-1] u(t-i)``; ``A`` (n, p, p), ``B`` (n, p, m)."""
+    """ARX model ``y(t) + sum_i A[i-1] y(t-i) = sum_i B[i-1] u(t-i)``.
+
+    Attributes
+    ----------
+    A : (n, p, p) ndarray
+        Output coefficients (``n`` the order, ``p`` outputs).
+    B : (n, p, m) ndarray
+        Input coefficients (``m`` inputs).
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -75,6 +83,10 @@ def arx_to_state_space(model: ARXModel):
     ``x_i(t+1) = -A_i x_1(t) + x_{i+1}(t) + B_i u(t)`` (``x_{n+1} = 0``). Eliminating the
     states gives back the difference equation, so the realization is exact.
 
+    Parameters
+    ----------
+    model : ARXModel
+
     Returns
     -------
     Ad : (n p, n p); Bd : (n p, m); C : (p, n p); Ke : (n p, p) the equation-error input
@@ -102,6 +114,17 @@ def state_space_to_arx(Ad, Bd, C, order: int) -> ARXModel:
     ``O = [C; C Ad; ...; C Ad^(order-1)]``. Then ``C Ad^n = -sum_i A_i C Ad^(n-i)`` gives
     ``[A_n, ..., A_1] = -C Ad^n O^-1`` and matching Markov parameters gives
     ``B_i = sum_{j=0}^{i-1} A_j C Ad^(i-1-j) Bd`` (``A_0 = I``).
+
+    Parameters
+    ----------
+    Ad, Bd, C : array
+        The discrete model (``(n, n)``, ``(n, m)``, ``(p, n)``).
+    order : int
+        The ARX order.
+
+    Returns
+    -------
+    ARXModel
     """
     Ad = as_matrix("Ad", Ad, None, None)
     N = Ad.shape[0]

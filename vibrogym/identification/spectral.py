@@ -63,6 +63,18 @@ def apparent_frequency(f, fs):
     """Frequency (Hz) at which a sinusoid of frequency ``f`` shows in samples taken at ``fs``.
 
     Folding about multiples of the Nyquist frequency: ``|f - fs * round(f / fs)|``.
+
+    Parameters
+    ----------
+    f : float or array
+        The true frequency (Hz).
+    fs : float
+        The sampling rate (Hz).
+
+    Returns
+    -------
+    float or ndarray
+        In ``[0, fs / 2]`` (Hz).
     """
     f = np.asarray(f, dtype=float)
     fs = check_range("fs", fs, 1e-12, np.inf, "Hz")
@@ -162,6 +174,21 @@ def schroeder_multisine(n_samples: int, fs: float, f_band, amplitude: float,
     ``f_band`` (Hz), phases ``phi_k = -pi k (k - 1) / K`` (low crest factor). Channel ``c``
     uses the same lines with its sequence shifted by ``c * period / n_channels`` samples, so
     the channels are uncorrelated over a period.
+
+    Parameters
+    ----------
+    n_samples : int
+        Length (the period repeats).
+    fs : float
+        Sampling rate (Hz).
+    f_band : (float, float)
+        Lowest and highest line frequency (Hz), the highest at most ``fs / 2``.
+    amplitude : float
+        Peak value of each channel.
+    n_channels : int
+        Number of channels.
+    period : int, optional
+        Samples per period (default 256): the line spacing is ``fs / period``.
 
     Returns
     -------
