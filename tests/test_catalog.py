@@ -109,12 +109,15 @@ def _string_constants(tree):
 def test_no_env_id_list_outside_the_registry():
     """Adding a plant touches five places (docs/contributing.md) only if no module keeps its
     own list of env ids: outside the catalog a module's code (docstrings aside) may name
-    one env (a study of that env, a help example), never several."""
+    one env (a study of that env, a help example), never several; the benchmarks too."""
     pattern = re.compile("|".join(map(re.escape, IDS)))
     lists = {}
-    for path in sorted((ROOT / "vibrogym").rglob("*.py")):
+    for path in sorted([*(ROOT / "vibrogym").rglob("*.py"), *(ROOT / "benchmarks").glob("*.py")]):
         named = {m for text in _string_constants(ast.parse(path.read_text()))
                  for m in pattern.findall(text)}
         if len(named) > 1:
             lists[str(path.relative_to(ROOT))] = sorted(named)
-    assert lists == {"vibrogym/envs/catalog.py": sorted(IDS)}
+    # the one exception: a study whose per-env settings (baseline, training scenario) are
+    # its subject; a new env is simply not in that study
+    assert lists == {"vibrogym/envs/catalog.py": sorted(IDS),
+                     "benchmarks/obs_window_fit.py": sorted(IDS)}
