@@ -33,6 +33,7 @@ everything else
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import re
 from pathlib import Path
 from typing import Any
@@ -146,7 +147,8 @@ def check_env_id(env_id: str) -> str:
 
 def check_algo(algo: str) -> str:
     if algo not in ALGOS:
-        hint = did_you_mean(str(algo), ALGOS)
+        close = difflib.get_close_matches(str(algo), ALGOS, n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
         raise ParameterError(f"algo = {algo!r} is not one of {list(ALGOS)}{hint}")
     return algo
 
