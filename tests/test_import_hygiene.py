@@ -29,7 +29,8 @@ def _run(code: str) -> str:
                                     "vibrogym.errors"])
 def test_no_gymnasium_behind_physics_imports(module):
     out = _run(f"import json, sys, {module}\n"
-               "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] == 'gymnasium')))")
+               "print(json.dumps(sorted(m for m in sys.modules "
+               "if m.split('.')[0] == 'gymnasium')))")
     assert json.loads(out) == []
 
 

@@ -65,7 +65,8 @@ def test_plugin_options_are_checked_before_any_job(example, tmp_path):
     (work / "typo.yaml").write_text(suite.replace("name: my_suite", "name: typo"))
     done = cli(["bench", "--plugin", "velocity_feedback", "--suite", "typo.yaml",
                 "--no-progress"], work)
-    assert done.returncode == 2 and "unknown option(s) ['gian'] (did you mean 'gain'?)" in done.stderr
+    assert done.returncode == 2
+    assert "unknown option(s) ['gian'] (did you mean 'gain'?)" in done.stderr
     assert not (work / "results" / "typo.sqlite").exists()
     done = cli(["bench", "--suite", "my_suite.yaml", "--no-progress"], work)  # no --plugin
     assert done.returncode == 2 and "'velocity_feedback' is not one of" in done.stderr

@@ -23,7 +23,8 @@ PACKAGES = ("vibrogym.baselines", "vibrogym.evaluation", "vibrogym.tasks", "vibr
             "vibrogym.identification.lvq", "vibrogym.identification.pbsid",
             "vibrogym.identification.rls", "vibrogym.identification.spectral")
 
-SECTION = re.compile(r"^(?P<title>[A-Z][A-Za-z ]+)\n-{3,}\n(?P<body>.*?)(?=^[A-Z][A-Za-z ]+\n-{3,}\n|\Z)",
+NAME = r"[A-Z][A-Za-z ]+"  # a section title, underlined with dashes on the next line
+SECTION = re.compile(rf"^(?P<title>{NAME})\n-{{3,}}\n(?P<body>.*?)(?=^{NAME}\n-{{3,}}\n|\Z)",
                      re.M | re.S)
 
 

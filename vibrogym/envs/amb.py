@@ -66,12 +66,13 @@ clearance (``info["termination_reason"] == "touchdown"``); truncation at
 ``gymnasium.make("vibrogym/AMBSpindle-v1", **kwargs)``: ``scenario`` (name in
 :data:`SCENARIOS` or dict), ``internal_controller`` (bool, default True), ``control_rate_hz``
 (default 2500), ``substeps`` (default: a 10 kHz sub-step rate), ``episode_length_s``,
-``sensor_noise_std`` (m; ``sensor_noise_m``, its old name, is an alias), ``force_noise_n`` (white process force at each bearing axis, std per
-control period, default 0), ``gap_ref_m``, ``control_weight``, ``touchdown_penalty``,
-``obs_window`` (1-64), ``observation`` (``"sensors"``, default, or ``"state"``: see
-Observation Space), ``expose_state`` (adds ``info["state"]``), ``plant`` (dict of
+``sensor_noise_std`` (m; ``sensor_noise_m``, its old name, is an alias), ``force_noise_n``
+(white process force at each bearing axis, std per control period, default 0),
+``gap_ref_m``, ``control_weight``, ``touchdown_penalty``, ``obs_window`` (1-64),
+``observation`` (``"sensors"``, default, or ``"state"``: see Observation Space),
+``expose_state`` (adds ``info["state"]``), ``plant`` (dict of
 :class:`~vibrogym.plants.amb.AMBParams` fields), ``render_mode`` (``"rgb_array"``). Units,
-defaults and ranges: the frozen :class:`~vibrogym.envs.config.AMBSpindleConfig`
+defaults and ranges: the frozen :class:`AMBSpindleConfig`
 (``env.unwrapped.core.config``).
 
 Scenario keys (``reset(options=...)`` or ``scenario=``): ``name``, ``start_offset`` (4 bearing

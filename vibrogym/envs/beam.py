@@ -70,18 +70,18 @@ itself. There is no physical failure, so ``terminated`` is always false.
 ## Arguments
 ``gymnasium.make("vibrogym/ViscoelasticBeam-v1", **kwargs)`` with keyword arguments
 ``scenario`` (name in :data:`SCENARIOS` or dict, the default for every reset),
-``control_rate_hz`` (default 1000, range 800-5000: the simulation model's fastest mode,
-2500 rad/s, must lie below the Nyquist frequency; at 1 kHz the zero-order-hold lag at the
-third peak is 7.9 degrees), ``episode_length_s``, ``sensor_noise_std`` (microstrain; ``sensor_noise``, its old
-name, is an alias),
-``cost_output`` (``"tip"`` or ``"strain"``), ``deflection_ref`` (m), ``strain_ref``
-(microstrain), ``control_weight``, ``obs_window`` (1-64), ``observation``
-(``"sensors"``, default, or ``"state"``: see Observation Space), ``design_model``
-(the default name for :meth:`design_model`: ``"method1"``), ``expose_state`` (research
-option: adds ``info["state"]``, the simulation state), ``dtype`` (``"float64"``, default, or
-``"float32"``: the precision of the simulation, see :mod:`vibrogym.envs.stacked` and
-``docs/backends.md``), ``render_mode`` (``"rgb_array"``). Units, defaults and ranges: the
-frozen :class:`~vibrogym.envs.config.ViscoelasticBeamConfig` (``env.unwrapped.core.config``).
+``control_rate_hz`` (default 1000, range 800-5000: the simulation model's fastest mode, 2500
+rad/s, must lie below the Nyquist frequency; at 1 kHz the zero-order-hold lag at the third
+peak is 7.9 degrees), ``episode_length_s``, ``sensor_noise_std`` (microstrain;
+``sensor_noise``, its old name, is an alias), ``cost_output`` (``"tip"`` or ``"strain"``),
+``deflection_ref`` (m), ``strain_ref`` (microstrain), ``control_weight``, ``obs_window``
+(1-64), ``observation`` (``"sensors"``, default, or ``"state"``: see Observation Space),
+``design_model`` (the default name for :meth:`design_model`: ``"method1"``),
+``expose_state`` (research option: adds ``info["state"]``, the simulation state), ``dtype``
+(``"float64"``, default, or ``"float32"``: the precision of the simulation, see
+:mod:`vibrogym.envs.stacked` and ``docs/backends.md``), ``render_mode`` (``"rgb_array"``).
+Units, defaults and ranges: the frozen :class:`ViscoelasticBeamConfig`
+(``env.unwrapped.core.config``).
 
 Scenario keys (``reset(options=...)`` or ``scenario=``): ``name``, ``excitation`` (see
 :mod:`vibrogym.envs.scenario`: ``impulse`` up to 0.05 N s, ``initial_deflection`` up to

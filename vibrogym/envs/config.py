@@ -1,11 +1,12 @@
 """Frozen, validated configuration of each env (gymnax's ``EnvParams``, apart from state).
 
 Each env's keyword arguments (``gymnasium.make(id, **kwargs)``) are one frozen dataclass, a
-subclass of :class:`EnvConfig` defined next to its core in the env module, built by :meth:`EnvConfig.from_kwargs` and checked field by field in
-``__post_init__``: a field's metadata declares its unit, its allowed range or values, and
-its meaning; the errors name the field, the value and the allowed range, as everywhere in
-the package (``control_rate_hz = 5 Hz is outside the allowed range [20, 20000] Hz``).
-Unknown keywords raise :class:`~vibrogym.errors.OptionError` (a ``TypeError``).
+subclass of :class:`EnvConfig` defined next to its core in the env module, built by
+:meth:`EnvConfig.from_kwargs` and checked field by field in ``__post_init__``: a field's
+metadata declares its unit, its allowed range or values, and its meaning; the errors name
+the field, the value and the allowed range, as everywhere in the package
+(``control_rate_hz = 5 Hz is outside the allowed range [20, 20000] Hz``). Unknown keywords
+raise :class:`~vibrogym.errors.OptionError` (a ``TypeError``).
 
 Each core names its class (``core_class.config_class``) and keeps the instance as
 ``core.config``: :class:`~vibrogym.envs.inverted_l.InvertedLConfig`,

@@ -50,7 +50,8 @@ import scipy.optimize
 
 from vibrogym.errors import ParameterError, ShapeError, check_choice
 
-__all__ = ["IdentifiedModel", "gcv_ridge", "horizons", "moesp", "pbsid_opt", "pole_spread", "select_order", "stabilised_order"]
+__all__ = ["IdentifiedModel", "gcv_ridge", "horizons", "moesp", "pbsid_opt", "pole_spread",
+           "select_order", "stabilised_order"]
 
 
 @dataclass(frozen=True)
