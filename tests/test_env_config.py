@@ -14,7 +14,7 @@ from gymnasium.envs.registration import load_env_creator
 
 import vibrogym  # noqa: F401  (registers the envs)
 from vibrogym.envs import catalog
-from vibrogym.envs.config import EnvConfig, describe
+from vibrogym.envs.config import EnvConfig
 from vibrogym.errors import OptionError, ParameterError
 
 IDS = [e.id for e in catalog.ENVS]
@@ -51,10 +51,9 @@ def test_the_core_keeps_its_frozen_config(env_id):
 def test_every_field_is_documented_and_checked_against_its_range(env_id):
     cls = _config_class(env_id)
     doc = importlib.import_module(catalog.entry(env_id).entry_point.split(":")[0]).__doc__
-    for row in describe(cls):
-        assert row["doc"] and f"``{row['name']}``" in doc, row["name"]  # the env docstring names it
     for f in dataclasses.fields(cls):
         m = f.metadata
+        assert m["doc"] and f"``{f.name}``" in doc, f.name  # the env docstring names it
         if m["kind"] not in ("number", "integer") or callable(m["high"]) or callable(m["low"]):
             continue
         low, high = m["low"], m["high"]

@@ -11,7 +11,7 @@ raise :class:`~vibrogym.errors.OptionError` (a ``TypeError``).
 Each core names its class (``core_class.config_class``) and keeps the instance as
 ``core.config``: :class:`~vibrogym.envs.inverted_l.InvertedLConfig`,
 :class:`~vibrogym.envs.beam.ViscoelasticBeamConfig`,
-:class:`~vibrogym.envs.amb.AMBSpindleConfig`. :func:`describe` lists a config's fields.
+:class:`~vibrogym.envs.amb.AMBSpindleConfig`.
 
 Shared names: the same concept has the same field name in every env (``scenario``,
 ``control_rate_hz``, ``episode_length_s``, ``sensor_noise_std``, ``control_weight``,
@@ -28,21 +28,44 @@ and ``dtype`` (:func:`~vibrogym.envs.stacked.check_dtype`).
 
 from __future__ import annotations
 
-from dataclasses import MISSING, dataclass, field, fields
+from dataclasses import dataclass, field, fields
 from typing import Any, ClassVar
 
 from vibrogym.errors import (OptionError, ParameterError, check_bool, check_choice, check_int,
                              check_keys, check_mapping, check_range)
 
-__all__ = ["EnvConfig", "describe", "one_step", "param"]
+__all__ = ["EnvConfig", "one_step", "param"]
+
 
 def param(default, kind: str, doc: str, unit: str = "", low=None, high=None,
            choices=(), what: str = "") -> Any:
-    """A config field. ``kind``: ``number`` / ``integer`` (``low <= value <= high``; a bound
-    may be a function of the config, for ranges that depend on an earlier field), ``bool``,
-    ``choice`` (one of ``choices``), ``optional_integer`` (None or an integer), ``plant``
-    (a mapping of plant-parameter fields, ``choices`` the allowed keys, ``what`` its
-    description in errors) or ``downstream``."""
+    """A field of an :class:`EnvConfig` subclass, its checks in the field's metadata.
+
+    Parameters
+    ----------
+    default
+        The default value.
+    kind : str
+        ``"number"`` / ``"integer"`` (``low <= value <= high``), ``"bool"``, ``"choice"``
+        (one of ``choices``), ``"optional_integer"`` (None or an integer in range),
+        ``"plant"`` (a dict of plant-parameter fields, ``choices`` the allowed keys) or
+        ``"downstream"`` (passed on as given, checked where it is used).
+    doc : str
+        What the field means (one line).
+    unit : str
+        Its unit, shown in errors (``"Hz"``; empty: none).
+    low, high : float or callable, optional
+        The allowed range; a bound may be a function of the config for ranges that depend
+        on an earlier field.
+    choices : tuple
+        Allowed values (``"choice"``) or keys (``"plant"``).
+    what : str
+        How errors describe a ``"plant"`` mapping (``"a dict of AMBParams fields"``).
+
+    Returns
+    -------
+    dataclasses.Field
+    """
     return field(default=default, metadata={"kind": kind, "doc": doc, "unit": unit, "low": low,
                                             "high": high, "choices": choices, "what": what})
 
@@ -125,36 +148,6 @@ class EnvConfig:
                 if msg.startswith(new + " "):
                     raise type(exc)(old + msg[len(new):]) from None
             raise
-
-
-def describe(config_class: type[EnvConfig]) -> list[dict]:
-    """One row per field of ``config_class``: its name, default, unit, allowed values, meaning.
-
-    Parameters
-    ----------
-    config_class : type
-        A subclass of :class:`EnvConfig`.
-
-    Returns
-    -------
-    list of dict
-        Keys ``name``, ``default``, ``unit``, ``allowed`` (text; a bound that depends on
-        another field reads ``"depends"``), ``doc``, ``aliases``.
-    """
-    rows = []
-    for f in fields(config_class):
-        m = f.metadata
-        if m["kind"] in ("number", "integer", "optional_integer"):
-            lo, hi = (("depends" if callable(b) else f"{b:g}") for b in (m["low"], m["high"]))
-            allowed = f"[{lo}, {hi}]" + (" or None" if m["kind"] == "optional_integer" else "")
-        elif m["kind"] in ("choice", "plant"):
-            allowed = ", ".join(map(str, m["choices"]))
-        else:
-            allowed = {"bool": "True, False"}.get(m["kind"], "see the env docstring")
-        rows.append({"name": f.name, "default": None if f.default is MISSING else f.default,
-                     "unit": m["unit"], "allowed": allowed, "doc": m["doc"],
-                     "aliases": [a for a, n in config_class.ALIASES.items() if n == f.name]})
-    return rows
 
 
 def one_step(cfg) -> float:
