@@ -125,7 +125,7 @@ from vibrogym.envs.observation import ObservationMap, stationary_std
 from vibrogym.envs.rendering import draw_inverted_l
 from vibrogym.envs.scenario import merge_scenario, parse_excitation, timed_events
 from vibrogym.envs.stacked import StackedLinearCore, stacked_matrix
-from vibrogym.errors import check_keys, check_range
+from vibrogym.errors import check_bool, check_int, check_keys, check_range
 from vibrogym.plants import inverted_l as plant
 
 VOLTAGE_LIMIT_V = 220.0
