@@ -42,11 +42,15 @@ import yaml
 
 from vibrogym.errors import InputFileError, OptionError, ParameterError
 
+#: The stable-baselines3 / sb3-contrib algorithms.
 ALGOS = ("ppo", "sac", "td3", "recurrent_ppo")
+#: Every trainer of ``vibrogym train``: the SB3 ones and vibrogym's analytic policy
+#: gradient (:mod:`vibrogym.agents.apg`, back-propagation through the torch backend).
+ALL_ALGOS = ALGOS + ("apg",)
 DEFAULT_POLICY = {"ppo": "MlpPolicy", "sac": "MlpPolicy", "td3": "MlpPolicy",
-                  "recurrent_ppo": "MlpLstmPolicy"}
+                  "recurrent_ppo": "MlpLstmPolicy", "apg": "linear"}
 POLICIES = {"ppo": ("MlpPolicy",), "sac": ("MlpPolicy",), "td3": ("MlpPolicy",),
-            "recurrent_ppo": ("MlpLstmPolicy",)}
+            "recurrent_ppo": ("MlpLstmPolicy",), "apg": ("linear", "mlp")}
 
 _ON_POLICY = {"learning_rate", "n_steps", "batch_size", "n_epochs", "gamma", "gae_lambda",
               "clip_range", "clip_range_vf", "normalize_advantage", "ent_coef", "vf_coef",
@@ -61,11 +65,14 @@ ALGO_KWARGS = {
     "sac": _OFF_POLICY | {"ent_coef", "target_update_interval", "target_entropy", "use_sde",
                           "sde_sample_freq", "use_sde_at_warmup"},
     "td3": _OFF_POLICY | {"policy_delay", "target_policy_noise", "target_noise_clip"},
+    # APG: Adam's step size, the truncated back-propagation window (env steps) and the
+    # gradient-norm clip (:mod:`vibrogym.agents.apg`)
+    "apg": {"learning_rate", "horizon", "max_grad_norm"},
 }
 #: Integer-valued algorithm arguments (whole numbers, ``1e5`` strings allowed).
 _INT_KWARGS = {"n_steps", "batch_size", "n_epochs", "buffer_size", "learning_starts",
                "gradient_steps", "sde_sample_freq", "target_update_interval",
-               "policy_delay", "stats_window_size", "train_freq"}
+               "policy_delay", "stats_window_size", "train_freq", "horizon"}
 _BOOL_KWARGS = {"normalize_advantage", "use_sde", "use_sde_at_warmup", "optimize_memory_usage"}
 _SCHEDULE_KWARGS = {"learning_rate", "clip_range", "clip_range_vf"}
 NOISE_TYPES = ("normal", "ornstein-uhlenbeck")
@@ -75,6 +82,11 @@ ACTIVATIONS = ("relu", "tanh", "elu", "leaky_relu", "gelu")
 POLICY_KWARGS = {"net_arch", "activation_fn", "log_std_init", "ortho_init", "squash_output",
                  "full_std", "use_expln", "n_critics", "share_features_extractor",
                  "lstm_hidden_size", "n_lstm_layers", "shared_lstm", "enable_critic_lstm"}
+#: ``policy_kwargs`` of the APG policies (:mod:`vibrogym.agents.apg`): past actions fed
+#: back, the output map, and the MLP's layers.
+APG_POLICY_KWARGS = {"action_window", "squash", "net_arch", "activation_fn"}
+#: Output maps of the APG policies into the action range.
+SQUASHES = ("tanh", "clip")
 NORMALIZE_KWARGS = {"norm_obs", "norm_reward", "clip_obs", "clip_reward", "epsilon"}
 RESERVED = {"policy", "n_envs", "n_timesteps", "normalize", "policy_kwargs", "env_kwargs"}
 
@@ -135,6 +147,14 @@ def parse_schedule(name: str, value):
     return float(parse_number(name, value))
 
 
+def activation_class(name: str):
+    """The ``torch.nn`` class of an activation named in :data:`ACTIVATIONS` (imports torch)."""
+    import torch.nn as nn
+
+    return {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU,
+            "gelu": nn.GELU}[name]
+
+
 def check_env_id(env_id: str) -> str:
     """Raise :class:`ParameterError` (with close matches) unless ``env_id`` is a vibrogym id."""
     from vibrogym.envs import ENV_IDS
@@ -147,10 +167,10 @@ def check_env_id(env_id: str) -> str:
 
 
 def check_algo(algo: str) -> str:
-    if algo not in ALGOS:
-        close = difflib.get_close_matches(str(algo), ALGOS, n=1)
+    if algo not in ALL_ALGOS:
+        close = difflib.get_close_matches(str(algo), ALL_ALGOS, n=1)
         hint = f"; did you mean {close[0]!r}?" if close else ""
-        raise ParameterError(f"algo = {algo!r} is not one of {list(ALGOS)}{hint}")
+        raise ParameterError(f"algo = {algo!r} is not one of {list(ALL_ALGOS)}{hint}")
     return algo
 
 
@@ -223,9 +243,9 @@ def _net_arch(value):
     return [parse_number(f"{where}[{i}]", w, integer=True, low=1, high=4096) for i, w in enumerate(value)]
 
 
-def _policy_kwargs(value) -> dict:
+def _policy_kwargs(value, algo: str) -> dict:
     pk = _mapping("policy_kwargs", value)
-    _unknown("policy_kwargs", pk, POLICY_KWARGS)
+    _unknown("policy_kwargs", pk, APG_POLICY_KWARGS if algo == "apg" else POLICY_KWARGS)
     if "net_arch" in pk:
         pk["net_arch"] = _net_arch(pk["net_arch"])
     if "activation_fn" in pk and pk["activation_fn"] not in ACTIVATIONS:
@@ -234,6 +254,12 @@ def _policy_kwargs(value) -> dict:
     for key in ("lstm_hidden_size", "n_lstm_layers", "n_critics"):
         if key in pk:
             pk[key] = parse_number(f"policy_kwargs.{key}", pk[key], integer=True, low=1, high=4096)
+    if "action_window" in pk:
+        pk["action_window"] = parse_number("policy_kwargs.action_window", pk["action_window"],
+                                           integer=True, low=0, high=64)
+    if "squash" in pk and pk["squash"] not in SQUASHES:
+        raise ParameterError(f"policy_kwargs.squash = {pk['squash']!r} is not one of "
+                             f"{list(SQUASHES)}")
     if "log_std_init" in pk:
         pk["log_std_init"] = float(parse_number("policy_kwargs.log_std_init", pk["log_std_init"]))
     return pk
@@ -282,13 +308,17 @@ def from_dict(algo: str, env_id: str, block: dict, source: str = "") -> AgentCon
     if policy not in POLICIES[algo]:
         raise ParameterError(f"policy = {policy!r} is not one of {list(POLICIES[algo])} for {algo}")
     normalize, normalize_kwargs = _normalize(block.get("normalize", False))
+    if algo == "apg" and normalize:
+        raise ParameterError(f"normalize = {block.get('normalize')!r}: apg trains on the env's "
+                             f"scaled observations through the differentiable plant and has "
+                             f"no normalisation; set normalize: false")
     return AgentConfig(
         algo=algo, env_id=env_id, policy=policy,
         n_envs=parse_number("n_envs", block.get("n_envs", 1), integer=True, low=1, high=4096),
         n_timesteps=parse_number("n_timesteps", block.get("n_timesteps", 100_000), integer=True,
                                  low=1, high=10**10),
         normalize=normalize, normalize_kwargs=normalize_kwargs,
-        policy_kwargs=_policy_kwargs(block.get("policy_kwargs")),
+        policy_kwargs=_policy_kwargs(block.get("policy_kwargs"), algo),
         env_kwargs=_mapping("env_kwargs", block.get("env_kwargs")),
         algo_kwargs=_algo_kwargs(algo, block), source=source)
 

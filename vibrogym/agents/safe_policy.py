@@ -137,14 +137,23 @@ def policy_spec(policy) -> dict:
     return {"class": type(policy).__name__, "kwargs": kwargs}
 
 
-def _policy_class(algo: str, alias: str, name: str):
-    from vibrogym.agents.train import algo_class
+def _policy_class(algo: str, alias: str, name: str) -> tuple[type, dict]:
+    """The class that ``algo``'s policy aliases name ``alias`` (checked against the
+    stored class ``name``) and the constructor arguments it needs beyond the spec."""
+    if algo == "apg":  # vibrogym's own torch modules (vibrogym.agents.apg)
+        from vibrogym.agents.apg import POLICY_ALIASES as aliases
 
-    cls = algo_class(algo).policy_aliases.get(alias)
+        extra = {}
+    else:
+        from vibrogym.agents.train import algo_class
+
+        aliases = algo_class(algo).policy_aliases
+        extra = {"lr_schedule": lambda _: 0.0}  # SB3's: a training-time schedule
+    cls = aliases.get(alias)
     if cls is None or cls.__name__ != name:
         raise SpecError(f"policy_spec.class = {name!r} is not the class of {algo} policy "
                         f"{alias!r} ({None if cls is None else cls.__name__})")
-    return cls
+    return cls, extra
 
 
 #: Largest layer width / LSTM size and count a spec may ask for (memory, not code, is
@@ -178,8 +187,9 @@ def build_policy(algo: str, alias: str, spec: dict, weights: Path, device: str =
 
     Parameters
     ----------
-    algo : one of :data:`~vibrogym.agents.hyperparams.ALGOS`.
-    alias : the SB3 policy name (``MlpPolicy``, ``MlpLstmPolicy``).
+    algo : one of :data:`~vibrogym.agents.hyperparams.ALL_ALGOS`.
+    alias : the policy name (SB3's ``MlpPolicy``, ``MlpLstmPolicy``; apg's ``linear``,
+        ``mlp``).
     spec : ``agent.json``'s ``policy_spec``.
     weights : the ``policy.safetensors`` file.
 
@@ -193,7 +203,7 @@ def build_policy(algo: str, alias: str, spec: dict, weights: Path, device: str =
 
     if not isinstance(spec, dict) or not isinstance(spec.get("kwargs"), dict):
         raise SpecError(f"policy_spec = {spec!r} is not {{'class': name, 'kwargs': {{...}}}}")
-    cls = _policy_class(algo, alias, spec.get("class"))
+    cls, extra = _policy_class(algo, alias, spec.get("class"))
     kwargs = {}
     for name, value in spec["kwargs"].items():
         if name in ("observation_space", "action_space"):
@@ -210,7 +220,7 @@ def build_policy(algo: str, alias: str, spec: dict, weights: Path, device: str =
     _check_sizes(kwargs)
     try:
         with torch.random.fork_rng(devices=[]):  # the throw-away init leaves torch's RNG alone
-            policy = cls(lr_schedule=lambda _: 0.0, **kwargs)
+            policy = cls(**extra, **kwargs)
     except TypeError as exc:
         raise SpecError(f"policy_spec kwargs do not fit {cls.__name__}: {exc}") from None
     try:

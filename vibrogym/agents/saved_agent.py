@@ -39,7 +39,7 @@ import numpy as np
 import yaml
 
 import vibrogym
-from vibrogym.agents.hyperparams import ALGOS, AgentConfig
+from vibrogym.agents.hyperparams import ALGOS, ALL_ALGOS, AgentConfig  # noqa: F401  (ALGOS: re-exported)
 from vibrogym.baselines.base import BaseController
 from vibrogym.errors import ParameterError, ShapeError
 
@@ -155,7 +155,8 @@ class AgentController(BaseController):
         self.legacy_scale = None if legacy_scale is None else np.asarray(legacy_scale, float)
         self.name = name
         self.obs_shape = tuple(model.observation_space.shape)
-        self.recurrent = hasattr(getattr(model, "policy", model), "lstm_actor")
+        policy = getattr(model, "policy", model)  # SB3's LSTM, or an apg policy's action history
+        self.recurrent = bool(getattr(policy, "is_recurrent", hasattr(policy, "lstm_actor")))
         self._state = None
     def reset(self, seed: int | None = None) -> None:
         self._state = None
@@ -260,8 +261,9 @@ class SavedAgent:
                                                if version == FORMAT_VERSION else set())
         if missing:
             raise AgentFormatError(f"{what}: {META_FILE} lacks {sorted(missing)}")
-        if meta["algo"] not in ALGOS:
-            raise AgentFormatError(f"{str(p)!r}: algo {meta['algo']!r} is not one of {list(ALGOS)}")
+        if meta["algo"] not in ALL_ALGOS:
+            raise AgentFormatError(f"{str(p)!r}: algo {meta['algo']!r} is not one of "
+                                   f"{list(ALL_ALGOS)}")
         needed = WEIGHTS_FILE if version == FORMAT_VERSION else MODEL_FILE
         if not (p / needed).is_file():
             raise AgentFormatError(f"{what}: {needed} is missing")

@@ -35,7 +35,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, CallbackList
 from stable_baselines3.common.vec_env import VecNormalize
 
-from vibrogym.agents.hyperparams import AgentConfig, check_algo
+from vibrogym.agents.hyperparams import AgentConfig, activation_class, check_algo
 from vibrogym.agents.saved_agent import (AgentController, AgentFormatError, ObsNormalization,
                                          SavedAgent, is_agent_dir, save_agent)
 from vibrogym.agents.sb3_vec_env import make_sb3_vec_env
@@ -55,13 +55,6 @@ def algo_class(algo: str):
     return {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
 
 
-def _activation(name: str):
-    import torch.nn as nn
-
-    return {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU,
-            "gelu": nn.GELU}[name]
-
-
 def model_kwargs(config: AgentConfig, action_dim: int) -> dict[str, Any]:
     """Constructor keyword arguments of the algorithm (schedules and noise resolved)."""
     kw = dict(config.algo_kwargs)
@@ -74,7 +67,7 @@ def model_kwargs(config: AgentConfig, action_dim: int) -> dict[str, Any]:
         kw["action_noise"] = cls(mean=np.zeros(action_dim), sigma=sigma)
     pk = dict(config.policy_kwargs)
     if "activation_fn" in pk:
-        pk["activation_fn"] = _activation(pk["activation_fn"])
+        pk["activation_fn"] = activation_class(pk["activation_fn"])
     if pk:
         kw["policy_kwargs"] = pk
     return kw
