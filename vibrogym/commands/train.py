@@ -1,4 +1,4 @@
-"""``vibrogym train``: train a stable-baselines3 / sb3-contrib agent on a vibrogym env.
+"""``vibrogym train``: train a stable-baselines3 / sb3-contrib or an APG agent on a vibrogym env.
 
 Example::
 
@@ -14,6 +14,12 @@ validation scenario unless ``--eval-scenario``)::
 Hyper-parameters come from ``vibrogym/configs/agents/<algo>.yml`` (or ``--config``); the flags
 override ``n_timesteps`` and ``n_envs``. The seed (drawn from the OS when not given) is
 printed and saved in the agent's ``agent.json``. Needs the ``rl`` extra (torch, SB3).
+
+``--algo apg`` (:mod:`vibrogym.agents.apg`: analytic policy gradient, back-propagation
+through the differentiable torch backend) needs ``--task``; it takes ``--policy
+linear|mlp`` and ``--horizon H`` and selects its checkpoint on the task's validation split::
+
+    vibrogym train --algo apg --task inverted_l_payload --seed 1 --output agents/apg-s1
 """
 
 from __future__ import annotations
@@ -24,7 +30,8 @@ import math
 import re
 from pathlib import Path
 
-from vibrogym.agents.hyperparams import ALGOS, check_env_id, load_config, parse_number
+from vibrogym.agents.hyperparams import (ALL_ALGOS, POLICIES, check_env_id, load_config,
+                                         parse_number)
 from vibrogym.commands._common import seed as seed_type
 from vibrogym.errors import ParameterError
 
@@ -38,12 +45,21 @@ def _positive_int(name, low=1):
     return parse
 
 
+def _os_seed() -> int:
+    """A seed drawn from the OS (printed and saved with the agent)."""
+    import numpy as np
+
+    return int(np.random.SeedSequence().entropy % (2**31 - 1))
+
+
 def add_parser(sub):
     p = sub.add_parser(
         "train", help="train an RL agent (stable-baselines3) on an env",
         description="Train a stable-baselines3 / sb3-contrib agent on a vibrogym env and save "
                     "it as an agent directory (model, normalisation, config, metrics).")
-    p.add_argument("--algo", required=True, choices=ALGOS, help="the algorithm")
+    p.add_argument("--algo", required=True, choices=ALL_ALGOS,
+                   help="the algorithm (apg: analytic policy gradient through the "
+                        "differentiable torch backend, with --task)")
     p.add_argument("--env", metavar="ID", default=None,
                    help="env id, e.g. vibrogym/InvertedL-v1 (default: the --task's env)")
     p.add_argument("--task", metavar="NAME", default=None,
@@ -76,8 +92,55 @@ def add_parser(sub):
     p.add_argument("--eval-seed", metavar="S", type=seed_type, default=0,
                    help="seed of the evaluation episode (default 0)")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
-                   help="show a progress bar (default on)")
+                   help="show a progress bar (default on; apg prints a line per validation)")
+    p.add_argument("--policy", choices=POLICIES["apg"], default=None,
+                   help="apg only: the policy (default: the config's; linear = ARX output "
+                        "feedback on the history, mlp = a small network on it)")
+    p.add_argument("--horizon", metavar="H", type=_positive_int("--horizon"), default=None,
+                   help="apg only: env steps per truncated back-propagation window "
+                        "(default: the config's)")
     return p
+
+
+#: Flags of the SB3 trainers that apg does not take.
+_NOT_APG = ("resume", "checkpoint_freq", "eval_scenario")
+
+
+def _run_apg(args, task, config) -> int:
+    """``vibrogym train --algo apg``: :func:`vibrogym.agents.apg.train` on ``task``."""
+    from vibrogym.agents.hyperparams import from_dict
+    from vibrogym.errors import MissingDependencyError
+
+    if task is None:
+        raise ParameterError("--algo apg trains on a task's training distribution and selects "
+                             "on its validation split: give --task NAME (see 'vibrogym list')")
+    given = [f"--{k.replace('_', '-')}" for k in _NOT_APG if getattr(args, k) is not None]
+    if given:
+        raise ParameterError(f"{', '.join(given)}: not available with --algo apg (it selects "
+                             f"the checkpoint on the task's validation split itself)")
+    changes = {k: v for k, v in (("policy", args.policy), ("horizon", args.horizon))
+               if v is not None}
+    if changes:
+        config = from_dict("apg", config.env_id, {**config.to_dict(), **changes}, config.source)
+    try:
+        from vibrogym.agents import apg
+    except ModuleNotFoundError as exc:
+        raise MissingDependencyError(f"train --algo apg needs {exc.name} (pip install "
+                                     f"'vibrogym[rl]')", name=exc.name) from exc
+    seed = args.seed if args.seed is not None else _os_seed()
+    output = args.output or Path("runs") / f"apg-{task.name}-s{seed}"
+    print(f"vibrogym train: algo apg ({config.policy} policy), task {task.suite_name} "
+          f"(training distribution), seed {seed}, {config.n_timesteps} steps on "
+          f"{config.n_envs} copies, config {config.source}, output {output}", flush=True)
+    result = apg.train(config, output, task=task, seed=seed, eval_freq=args.eval_freq,
+                       verbose=args.progress)
+    m = result.metrics
+    print(json.dumps({"agent": str(result.agent.path), "seed": result.seed,
+                      "num_timesteps": result.num_timesteps,
+                      "wall_time_s": round(result.wall_time_s, 1),
+                      "selected_step": m["selected_step"],
+                      f"validation_{task.primary_score}_iqm": m["validation_score"]}))
+    return 0
 
 
 def run(args) -> int:
@@ -94,6 +157,10 @@ def run(args) -> int:
         raise ParameterError("give --env ID or --task NAME")
     check_env_id(args.env)
     config = load_config(args.algo, args.env, args.config)
+    apg_only = [f for f, v in (("--policy", args.policy), ("--horizon", args.horizon))
+                if v is not None]
+    if apg_only and args.algo != "apg":
+        raise ParameterError(f"{', '.join(apg_only)}: only with --algo apg")
     changes = {}
     if args.n_envs is not None:
         changes["n_envs"] = args.n_envs
@@ -101,9 +168,10 @@ def run(args) -> int:
         changes["n_timesteps"] = args.total_steps
     if changes:
         config = config.replace(**changes)
+    if args.algo == "apg":
+        return _run_apg(args, task, config)
 
     import gymnasium as gym
-    import numpy as np
 
     from vibrogym.errors import MissingDependencyError
 
@@ -125,7 +193,7 @@ def run(args) -> int:
             scenario = dict(task.validation.scenarios[0].options)
     with gym.make(args.env, **probe_kwargs) as probe:  # a bad scenario fails now
         probe.reset(seed=args.eval_seed, options=scenario)
-    seed = args.seed if args.seed is not None else int(np.random.SeedSequence().entropy % (2**31 - 1))
+    seed = args.seed if args.seed is not None else _os_seed()
     env_name = re.sub(r"[^A-Za-z0-9.-]+", "-", args.env.split("/")[-1])
     output = args.output or Path("runs") / f"{args.algo}-{env_name}-s{seed}"
     on_task = "" if task is None else f", task {task.suite_name} (training distribution)"

@@ -1,0 +1,38 @@
+# Analytic policy gradient (vibrogym.agents.apg): back-propagation through the torch backend
+# over a task's training distribution (`vibrogym train --algo apg --task NAME`). Same format
+# as ppo.yml (env id -> block, `default` merged under it); the keys:
+#   policy          linear (ARX output feedback) | mlp
+#   n_envs          parallel copies of the torch vector env
+#   n_timesteps     budget in env steps, all copies together (the tasks declare 1e5 and 1e6)
+#   learning_rate   Adam's step size (a number or lin_<x>)
+#   horizon         env steps per truncated back-propagation window
+#   max_grad_norm   gradient-norm clip per update
+#   policy_kwargs   action_window (past actions fed back), squash (tanh | clip);
+#                   mlp only: net_arch, activation_fn
+#   env_kwargs      obs_window: the history the policy sees (the task's kwargs override)
+# normalize must stay false: the envs' observations are already scaled.
+default: &default
+  policy: linear
+  n_envs: 16
+  n_timesteps: !!float 1e6
+  normalize: false
+  learning_rate: 3.0e-3
+  horizon: 64
+  max_grad_norm: 1.0
+  policy_kwargs:
+    action_window: 8
+
+vibrogym/InvertedL-v1:
+  <<: *default
+  env_kwargs:
+    obs_window: 8
+
+vibrogym/ViscoelasticBeam-v1:
+  <<: *default
+  env_kwargs:
+    obs_window: 64
+
+vibrogym/AMBSpindle-v1:
+  <<: *default
+  env_kwargs:
+    obs_window: 8
