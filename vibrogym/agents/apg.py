@@ -425,7 +425,7 @@ def _train(config, out, task, seed, eval_freq, name, verbose) -> ApgResult:
             skipped += 1  # a diverged window: no step
         steps += h * config.n_envs
         t_ep += h
-        losses.append({"step": steps, "loss": float(loss), "grad_norm": norm})
+        losses.append({"step": steps, "loss": float(loss.detach()), "grad_norm": norm})
         obs, state = _cut_graph(env, obs, state)
         if t_ep == episode_steps:
             obs, _ = env.reset()
