@@ -109,7 +109,7 @@ from dataclasses import fields
 import numpy as np
 from gymnasium import spaces
 
-from vibrogym.envs import fast
+from vibrogym.envs import amb_kernel, fast
 from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
 from vibrogym.envs.batched import BatchedCore
 from vibrogym.envs.excitation import EventSchedule, ObservationWindow, grow_columns
@@ -199,7 +199,7 @@ class AMBSpindleCore(BatchedCore):
         self.single_observation_space = self.obs_map.space
         self.pd = DecentralizedPD(self.dt, num_copies=n) if self.internal_controller else None
         o = self.pd.order if self.pd is not None else 1
-        self._cols = fast.amb_layout(o)
+        self._cols = amb_kernel.amb_layout(o)
         self._info_slices = tuple(self._cols[k] for k in ("y_true", "command", "force", "saturated"))
         self.sim = AMBSimulator(self.params, n, self.dt, sub,
                                 extra_columns=self._cols["std"].stop - PACKED_WIDTH)
@@ -250,7 +250,7 @@ class AMBSpindleCore(BatchedCore):
         return self._col("pd").reshape(self.num_envs, 4, -1)
 
     def _kernel_constants(self) -> np.ndarray:
-        """Constants of :func:`vibrogym.envs.fast.amb_step` (order fixed there)."""
+        """Constants of :func:`vibrogym.envs.amb_kernel.amb_step` (order fixed there)."""
         sim = self.sim
         return np.concatenate([
             [sim._num0, sim._g0, sim._limit, sim._clear2, self.dt, self.touchdown_penalty,
@@ -351,10 +351,9 @@ class AMBSpindleCore(BatchedCore):
             self._const = self._kernel_constants()
         if sim._shared is not None and (self._mats is None or self._mats[0] is not sim._shared):
             Mz, Gu, g = sim._shared
-            self._mats = (sim._shared, fast.amb_matrices(sim._P, Mz, Gu, g, sim._TbT, sim._TsT,
-                                                         self._pdm))
-        self._use_kernel = (fast.HAVE_NUMBA and self.num_envs <= fast.AMB_KERNEL_MAX_COPIES
-                            and sim._tau != 0)
+            self._mats = (sim._shared, *amb_kernel.amb_matrices(sim._P, Mz, Gu, g, sim._TbT,
+                                                                sim._TsT, self._pdm))
+        self._use_kernel = fast.HAVE_NUMBA and sim._tau != 0
         self._kernel_ready = (self._use_kernel and self.obs_window == 1 and self.num_envs == 1
                               and sim._shared is not None and self._mats[0] is sim._shared)
 
@@ -382,8 +381,8 @@ class AMBSpindleCore(BatchedCore):
             self.window.buf[:, :-1] = self.window.buf[:, 1:]
         if self._use_kernel and self.sim._shared is not None and self._mats[0] is self.sim._shared:
             reward = np.empty(self.num_envs)
-            fast.amb_step(action, noise, self.sim.packed, self._mats[1], self._const,
-                          self.window.last, reward)
+            amb_kernel.amb_step(action, noise, self.sim.packed, self._const, self._mats[1],
+                                self._mats[2], self.window.last, reward)
         else:
             reward = self._step_numpy(action, noise)
         self._t += 1
@@ -397,8 +396,9 @@ class AMBSpindleCore(BatchedCore):
         if not (self._kernel_ready and sched.quiet):
             return None
         sched.quiet -= 1
-        reward = fast.amb_step(action.reshape(1, 4), noise, self.sim.packed, self._mats[1],
-                               self._const, self.window.last, self._reward1)
+        reward = amb_kernel.amb_step(action.reshape(1, 4), noise, self.sim.packed, self._const,
+                                     self._mats[1], self._mats[2], self.window.last,
+                                     self._reward1)
         self._t += 1
         return reward, bool(self.sim.packed[0, _TOUCHDOWN])
 

@@ -1,0 +1,285 @@
+"""Compiled fast path of the AMB spindle's control period (numba, the ``fast`` extra).
+
+The definition of the step is :mod:`vibrogym.plants.amb.dynamics` (array-API, numpy and
+torch); this module is the same arithmetic fused into one numba kernel over all copies of a
+vector env (or the one copy of the single env), held equal to the definition by
+``tests/test_fast_kernels.py``. It replaces, per control period, about 15 numpy calls per
+sub-step by one call.
+
+How it is fast, and why its results do not depend on the batch size:
+
+* **Feature-major chunks.** Copies are processed in chunks of :data:`CHUNK`: a chunk's packed
+  rows (:func:`amb_layout`) are transposed into a ``(columns, chunk)`` work array, so every
+  operation below runs over a contiguous row of copies and LLVM vectorises it (SIMD over
+  copies); the rows are written back at the end.
+* **Sparse propagators.** The sub-step matrices (magnet coordinates ``P``, propagator ``Mz``,
+  held-input map ``Gu``) are mostly exact zeros (decoupled planes at standstill, structural
+  zeros of the maps); :func:`amb_matrices` keeps each output's non-zero terms *in their row
+  order*, so every sum adds the same non-zero products in the same order as the dense
+  row-by-row sum it replaces (adding an exact ``0 * z`` term changes nothing for finite
+  ``z``). Each copy's arithmetic is therefore the same sequence of IEEE operations whatever
+  the chunk, the batch size or the vector width (numba compiles without fast-math, so no
+  reassociation or fused multiply-add): copy ``i`` of a vector env equals the single env
+  seeded ``seed + i`` bit for bit.
+* No Python-level work per copy; the division is compiled without zero checks
+  (``error_model="numpy"``: a frozen copy's values are computed and discarded).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vibrogym.envs.fast import HAVE_NUMBA, numba
+
+#: Copies per feature-major chunk (work arrays of ~60 x CHUNK doubles stay in L1/L2).
+CHUNK = 64
+
+#: Per-copy row of the AMB kernel: the simulator's part (state ``s`` (16), previous magnet
+#: residual (4), unbalance angle (rad), speed (rad/s), unbalance force amplitude
+#: ``U Omega^2`` (N), touchdown flag) then the env's part (PD states (4 x o), last
+#: measured gaps (4, m), held external force (4, N), command about the weight current
+#: (4, A), noise-free gaps (4, m), amplifier saturation flags (4, 0/1), sensor noise std
+#: (m)). See :func:`amb_layout`.
+AMB_SIM_FIELDS = (("s", 16), ("r_prev", 4), ("theta", 1), ("omega", 1), ("unb_amp", 1),
+                  ("touchdown", 1))
+AMB_SIM_WIDTH = 24
+
+
+def amb_layout(pd_states: int) -> dict[str, slice]:
+    """Column slices of the packed per-copy row of :func:`amb_step` (``pd_states`` = o)."""
+    fields = AMB_SIM_FIELDS + (("pd", 4 * pd_states), ("y_meas", 4), ("force", 4),
+                               ("command", 4), ("y_true", 4), ("saturated", 4), ("std", 1))
+    out, c = {}, 0
+    for name, width in fields:
+        out[name] = slice(c, c + width)
+        c += width
+    return out
+
+
+def _sparse_columns(M: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(ptr, row, val)``: the non-zero entries of each column of ``M``, rows ascending."""
+    ptr, rows, vals = [0], [], []
+    for col in range(M.shape[1]):
+        nz = np.flatnonzero(M[:, col])
+        rows.extend(nz.tolist())
+        vals.extend(M[nz, col].tolist())
+        ptr.append(len(rows))
+    return np.array(ptr, dtype=np.int64), np.array(rows, dtype=np.int64), np.array(vals)
+
+
+def amb_matrices(P, Mz, Gu, g, TbT, TsT, pdm) -> tuple[np.ndarray, np.ndarray]:
+    """The constant matrices of :func:`amb_step` as ``(floats, ints)``.
+
+    ``P`` (16, 20) state -> magnet coordinates, ``Mz`` (26, 16) sub-step propagator rows,
+    ``Gu`` (4, 16) held-command map, ``g`` (16,) held weight, ``TbT`` / ``TsT`` (6, 4)
+    bearing / sensor maps, ``pdm`` (o + 3, o) the PD's ``[A'; B'; C; [D, 0...]]``.
+    ``ints`` starts with 6 offsets into itself (the column pointers and rows of ``P``,
+    ``Mz``, ``Gu``), ``floats`` with 7 offsets (as floats) of the values, ``g``, ``TbT``,
+    ``TsT`` and ``pdm`` blocks.
+    """
+    blocks = [_sparse_columns(np.asarray(M, dtype=float)) for M in (P, Mz, Gu)]
+    ints, fl = [], []
+    i_off = 6
+    f_off = 7
+    i_head, f_head = [], []
+    for ptr, row, val in blocks:
+        i_head += [i_off + len(ints), i_off + len(ints) + ptr.size]
+        ints += ptr.tolist() + row.tolist()
+        f_head.append(f_off + len(fl))
+        fl += val.tolist()
+    for dense in (g, TbT, TsT, pdm):
+        f_head.append(f_off + len(fl))
+        fl += np.asarray(dense, dtype=float).ravel().tolist()
+    return (np.array(f_head + fl, dtype=float), np.array(i_head + ints, dtype=np.int64))
+
+
+def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
+    """One control period of every copy of the AMB env (one packed row of ``st`` per copy).
+
+    ``st``: rows of :func:`amb_layout`; ``mf``, ``mi``: :func:`amb_matrices` of the sub-step
+    propagator of :class:`~vibrogym.plants.amb.simulate.AMBSimulator` (one speed for all
+    copies), the bearing/sensor maps and the PD; ``c`` the constants of
+    :meth:`vibrogym.envs.amb.AMBSpindleCore._kernel_constants`. Writes the newest
+    measurement into ``obs_last`` (n, 4) and the rewards into ``reward`` (n,); returns the
+    reward of the last copy (the single env's reward). The arithmetic is that of
+    :func:`vibrogym.plants.amb.dynamics.control_period` (see the module docstring).
+    """
+    n, width = st.shape
+    nw = noise.shape[1]
+    num0, g0, limit, clear2 = c[0], c[1], c[2], c[3]
+    dt, penalty, rscale, force_noise = c[4], c[5], c[6], c[7]
+    substeps, has_pd, has_unb, o = int(c[8]), c[9] != 0.0, c[10] != 0.0, int(c[11])
+    p_ptr, p_row, m_ptr, m_row, u_ptr, u_row = mi[0], mi[1], mi[2], mi[3], mi[4], mi[5]
+    p_val, m_val, u_val = int(mf[0]), int(mf[1]), int(mf[2])
+    g_off, tb_off, ts_off, pd_off = int(mf[3]), int(mf[4]), int(mf[5]), int(mf[6])
+    ns = 16
+    o_r, o_th, o_om, o_ua, o_td = 16, 20, 21, 22, 23
+    o_pd = 24
+    o_y = o_pd + 4 * o
+    o_f, o_cmd, o_yt, o_sat, o_std = o_y + 4, o_y + 8, o_y + 12, o_y + 16, o_y + 20
+    B = CHUNK if n > CHUNK else n
+    buf = np.empty((width, B))
+    z = np.empty((26, B))
+    t = np.empty((20, B))
+    held = np.empty((ns, B))
+    cmd = np.empty((4, B))
+    fext = np.empty((4, B))
+    rp = np.empty((4, B))
+    acc = np.empty(B)
+    pdn = np.empty((o, B))
+    frozen = np.empty(B, dtype=np.bool_)
+    for i0 in range(0, n, B):
+        m = min(B, n - i0)
+        for b in range(m):
+            for col in range(width):
+                buf[col, b] = st[i0 + b, col]
+        # command: action (+ the internal PD on the last measurement), about the weight current
+        for a in range(4):
+            sc = c[16 + a]
+            for b in range(m):
+                cmd[a, b] = action[i0 + b, a] * sc  # u (the total command comes below)
+            if has_pd:
+                xo = o_pd + a * o
+                for b in range(m):
+                    acc[b] = 0.0
+                for k in range(o):
+                    ck = mf[pd_off + (o + 1) * o + k]
+                    for b in range(m):
+                        acc[b] += buf[xo + k, b] * ck
+                dd = mf[pd_off + (o + 2) * o]
+                for b in range(m):
+                    acc[b] += dd * buf[o_y + a, b]
+                for k in range(o):
+                    for b in range(m):
+                        pdn[k, b] = 0.0
+                    for l in range(o):
+                        alk = mf[pd_off + l * o + k]
+                        for b in range(m):
+                            pdn[k, b] += buf[xo + l, b] * alk
+                    bk = mf[pd_off + o * o + k]
+                    for b in range(m):
+                        pdn[k, b] = pdn[k, b] + buf[o_y + a, b] * bk
+                for k in range(o):
+                    for b in range(m):
+                        buf[xo + k, b] = pdn[k, b]
+                for b in range(m):
+                    cmd[a, b] += acc[b]
+            ieq = c[12 + a]
+            for b in range(m):
+                u = cmd[a, b]
+                buf[o_cmd + a, b] = u
+                v = u + ieq
+                cmd[a, b] = -limit if v < -limit else (limit if v > limit else v)
+                buf[o_sat + a, b] = 1.0 if abs(v) > limit else 0.0
+                fext[a, b] = buf[o_f + a, b]
+            if nw > 4 + a:
+                for b in range(m):
+                    fext[a, b] += force_noise * noise[i0 + b, 4 + a]
+        # held inputs: Gu' cmd + g (non-zero terms in row order)
+        for r in range(ns):
+            for b in range(m):
+                held[r, b] = 0.0
+            for e in range(mi[u_ptr + r], mi[u_ptr + r + 1]):
+                a = mi[u_row + e]
+                val = mf[u_val + e]
+                for b in range(m):
+                    held[r, b] += cmd[a, b] * val
+            gr = mf[g_off + r]
+            for b in range(m):
+                held[r, b] += gr
+        for r in range(ns):
+            for b in range(m):
+                z[r, b] = buf[r, b]
+        for a in range(4):
+            for b in range(m):
+                rp[a, b] = buf[o_r + a, b]
+        for j in range(substeps):
+            for col in range(20):  # magnet coordinates t = P' s
+                for b in range(m):
+                    t[col, b] = 0.0
+                for e in range(mi[p_ptr + col], mi[p_ptr + col + 1]):
+                    r = mi[p_row + e]
+                    val = mf[p_val + e]
+                    for b in range(m):
+                        t[col, b] += z[r, b] * val
+            for a in range(4):  # exact pair force minus its linearisation
+                for b in range(m):
+                    qp = (num0 + t[a, b]) / (g0 - t[8 + a, b])
+                    qm = (num0 + t[4 + a, b]) / (g0 - t[12 + a, b])
+                    res = (qp * qp - qm * qm) - t[16 + a, b]
+                    z[22 + a, b] = res - rp[a, b]
+                    z[16 + a, b] = res + fext[a, b]
+                    rp[a, b] = res
+            if has_unb:
+                mid = c[28 + j]
+                for b in range(m):
+                    ang = buf[o_th, b] + buf[o_om, b] * mid
+                    z[20, b] = buf[o_ua, b] * np.cos(ang)
+                    z[21, b] = buf[o_ua, b] * np.sin(ang)
+            else:
+                for b in range(m):
+                    z[20, b] = 0.0
+                    z[21, b] = 0.0
+            for col in range(ns):  # s_next = Mz' z + held
+                for b in range(m):
+                    t[col, b] = 0.0
+                for e in range(mi[m_ptr + col], mi[m_ptr + col + 1]):
+                    r = mi[m_row + e]
+                    val = mf[m_val + e]
+                    for b in range(m):
+                        t[col, b] += z[r, b] * val
+            for col in range(ns):
+                for b in range(m):
+                    z[col, b] = t[col, b] + held[col, b]
+        # touchdown (copies already down keep their state and residual: frozen)
+        for b in range(m):
+            frozen[b] = buf[o_td, b] != 0.0
+            if frozen[b]:
+                continue
+            for r in range(ns):
+                buf[r, b] = z[r, b]
+            for a in range(4):
+                buf[o_r + a, b] = rp[a, b]
+            left = 0.0
+            right = 0.0
+            for a in range(4):
+                x = 0.0
+                for r in range(6):
+                    x += z[r, b] * mf[tb_off + r * 4 + a]
+                if a % 2 == 0:
+                    left += x * x
+                else:
+                    right += x * x
+            if max(left, right) >= clear2:
+                buf[o_td, b] = 1.0
+        for b in range(m):
+            buf[o_th, b] += buf[o_om, b] * dt
+        # measurement and reward
+        for b in range(m):
+            acc[b] = 0.0
+        for a in range(4):
+            for b in range(m):
+                y = 0.0
+                for r in range(6):
+                    y += buf[r, b] * mf[ts_off + r * 4 + a]
+                buf[o_yt + a, b] = y
+                ym = y
+                if nw > a:
+                    ym += buf[o_std, b] * noise[i0 + b, a]
+                buf[o_y + a, b] = ym
+                obs_last[i0 + b, a] = ym
+                u = buf[o_cmd + a, b]
+                acc[b] += c[20 + a] * (y * y) + c[24 + a] * (u * u)
+        for b in range(m):
+            rew = -rscale * acc[b]
+            if buf[o_td, b] != 0.0 and not frozen[b]:
+                rew -= penalty
+            reward[i0 + b] = rew
+        for b in range(m):
+            for col in range(width):
+                st[i0 + b, col] = buf[col, b]
+    return reward[n - 1]
+
+
+amb_step = (numba.njit(cache=True, nogil=True, error_model="numpy")(_amb_step) if HAVE_NUMBA
+            else None)
