@@ -12,7 +12,8 @@ The envs and their declared capabilities are listed once, in :mod:`vibrogym.envs
 The registered ``vector_entry_point`` of each id is a small factory (:func:`make_vector_env`)
 that dispatches on the keyword ``backend``: ``"numpy"`` (default) gives the native numpy
 vector env of :data:`ENV_IDS`, ``"torch"`` the :class:`~vibrogym.envs.torch_backend.TorchVectorEnv`
-(linear envs only; torch is imported only then, see ``docs/backends.md``).
+(the AMB: :class:`~vibrogym.envs.amb_torch.AMBTorchVectorEnv`; torch is imported only then,
+see ``docs/backends.md``).
 
 Both entry points are registered as strings (``"vibrogym.envs:vector_InvertedL_v1"``: that
 factory bound to its id, see :func:`vector_entry_point`), so ``gymnasium.spec(id).to_json()``
@@ -47,7 +48,8 @@ def make_vector_env(env_id: str, num_envs: int = 1, *, backend: str = "numpy", d
     env_id : a key of :data:`ENV_IDS`.
     num_envs : number of copies.
     backend : ``"numpy"`` (default: the env's numpy vector env) or ``"torch"``
-        (:class:`~vibrogym.envs.torch_backend.TorchVectorEnv`, the linear envs only).
+        (:class:`~vibrogym.envs.torch_backend.TorchVectorEnv`; for the AMB the
+        differentiable :class:`~vibrogym.envs.amb_torch.AMBTorchVectorEnv`).
     device : torch device (``"cpu"``, ``"cuda"`` ...; default ``"cpu"``); only with
         ``backend="torch"``.
     **kwargs : the vector env's keyword arguments (``autoreset_mode``, ``render_mode``,
@@ -66,8 +68,12 @@ def make_vector_env(env_id: str, num_envs: int = 1, *, backend: str = "numpy", d
             raise
         raise ModuleNotFoundError("backend='torch' needs PyTorch (pip install torch); the "
                                   "default backend='numpy' does not", name="torch") from None
-    return TorchVectorEnv(env_id, num_envs, device="cpu" if device is None else device,
-                          **kwargs)
+    device = "cpu" if device is None else device
+    if env_id == "vibrogym/AMBSpindle-v1":  # the nonlinear AMB has its own torch env
+        from vibrogym.envs.amb_torch import AMBTorchVectorEnv
+
+        return AMBTorchVectorEnv(num_envs, device=device, **kwargs)
+    return TorchVectorEnv(env_id, num_envs, device=device, **kwargs)
 
 
 def vector_entry_point(env_id: str) -> str:

@@ -118,7 +118,7 @@ from vibrogym.envs.rendering import figure_to_rgb, new_figure
 from vibrogym.envs.scenario import merge_scenario, timed_events
 from vibrogym.errors import (ParameterError, check_bool, check_int, check_keys, check_mapping,
                              check_range)
-from vibrogym.plants.amb import AMBParams, AMBSimulator, DecentralizedPD, linear_model
+from vibrogym.plants.amb import AMBParams, AMBSimulator, DecentralizedPD, dynamics, linear_model
 from vibrogym.plants.amb.rotor import N_POS, N_STATES
 from vibrogym.plants.amb.simulate import PACKED, PACKED_WIDTH
 
@@ -212,6 +212,7 @@ class AMBSpindleCore(BatchedCore):
         self.event_force = np.zeros((n, 0, 4))
         self.window = ObservationWindow(n, self.obs_window, 4)
         self._pdm = self._pd_matrices(o)
+        self._env_constants = self.env_constants()
         self._const = None  # kernel constants and matrices, rebuilt at reset
         self._mats = None
         self._use_kernel = self._kernel_ready = False
@@ -367,16 +368,27 @@ class AMBSpindleCore(BatchedCore):
         return np.where(noisy, self.noise_dim, 0).astype(np.intp)
 
     # -- dynamics ------------------------------------------------------------------------
-    def step(self, action, noise):
+    def events(self) -> bool:
+        """The schedule's part of a step, before the dynamics: on event steps the force steps
+        due now set :attr:`force`. Returns whether this is an event step (pass it to
+        :meth:`tick` after the dynamics)."""
         sched = self.schedule
         if sched.quiet:
             sched.quiet -= 1
-            event = False
-        else:
-            event = True
-            hit = sched.due("force_step", self.k)
-            for i, j in zip(*np.nonzero(hit)):  # only on event steps
-                self.force[i] = self.event_force[i, j]
+            return False
+        hit = sched.due("force_step", self.k)
+        for i, j in zip(*np.nonzero(hit)):  # only on event steps
+            self.force[i] = self.event_force[i, j]
+        return True
+
+    def tick(self, event: bool) -> None:
+        """Count the step taken (after :meth:`events` and the dynamics)."""
+        self._t += 1
+        if event:
+            self.schedule.recount(self.k)
+
+    def step(self, action, noise):
+        event = self.events()
         if self.obs_window > 1:
             self.window.buf[:, :-1] = self.window.buf[:, 1:]
         if self._use_kernel and self.sim._shared is not None and self._mats[0] is self.sim._shared:
@@ -385,9 +397,7 @@ class AMBSpindleCore(BatchedCore):
                                 self._mats[2], self.window.last, reward)
         else:
             reward = self._step_numpy(action, noise)
-        self._t += 1
-        if event:
-            sched.recount(self.k)
+        self.tick(event)
         return reward, self.sim.touchdown
 
     def step_one(self, action, noise):
@@ -402,37 +412,34 @@ class AMBSpindleCore(BatchedCore):
         self._t += 1
         return reward, bool(self.sim.packed[0, _TOUCHDOWN])
 
+    def env_constants(self) -> dynamics.EnvConstants:
+        """The env's constants of :func:`vibrogym.plants.amb.dynamics.env_step` (numpy)."""
+        pd = None if self.pd is None else (self.pd._AT, self.pd._BT, self.pd._C, self.pd._D)
+        return dynamics.EnvConstants(self.action_scale, self.i_eq, pd, self.sim._TsT, self._qd,
+                                     self._rd, self.reward_scale, self.touchdown_penalty,
+                                     self.force_noise)
+
     def _step_numpy(self, action, noise):
-        """The step of :meth:`step` in batched numpy (any number of copies and speeds)."""
-        w = noise.shape[1]
-        u = action * self.action_scale
+        """The step of :meth:`step` by the definition :func:`~vibrogym.plants.amb.dynamics.env_step`
+        (batched numpy; any number of copies and speeds)."""
+        sim, n = self.sim, self.num_envs
+        pd = self._col("pd")
+        X = None if self.pd is None else np.ascontiguousarray(pd).reshape(4 * n, -1)
         y_meas = self._col("y_meas")
-        if self.pd is not None:  # DecentralizedPD.__call__ on the packed states, as 2-D products
-            n, pd = self.num_envs, self.pd
-            cols = self._col("pd")
-            X = cols.reshape(4 * n, -1) if cols.flags.c_contiguous else cols.copy().reshape(4 * n, -1)
-            y = y_meas.reshape(-1)
-            u = u + (X @ pd._C + pd._D * y).reshape(n, 4)
-            X = X @ pd._AT
-            X += y[:, None] * pd._BT
-            cols[:] = X.reshape(n, -1)
-        self.command[:] = u
-        self._col("saturated")[:] = np.abs(u + self.i_eq) > self.params.current_limit
-        f = self.force
-        if self.force_noise > 0 and w > 4:
-            f = f + self.force_noise * noise[:, 4:8]
-        before = self.sim.touchdown
-        self.sim.advance(u + self.i_eq, f)
-        y = self.sim.gaps()
-        self.y_true[:] = y
-        if w:
-            np.add(y, self._col("std") * noise[:, :4], out=y_meas)
-        else:
-            y_meas[:] = y
+        out = dynamics.env_step(
+            sim.state, sim._r_prev, X, y_meas, self.force, sim.theta, sim.omega,
+            sim.packed[:, PACKED["unb_amp"]] if sim._has_unbalance else None, sim.touchdown,
+            self._col("std"), action, noise, self._env_constants, sim.propagators(),
+            sim.magnet, sim._mid, sim._limit, sim._clear2, sim._TbT, sim._tau == 0)
+        sim.commit(out["s"], out["r_prev"], out["touchdown"])
+        if X is not None:
+            pd[:] = out["pd_state"].reshape(n, -1)
+        self.command[:] = out["command"]
+        self._col("saturated")[:] = out["saturated"]
+        self.y_true[:] = out["y_true"]
+        y_meas[:] = out["y_meas"]
         self.window.last[:] = y_meas
-        touched = self.sim.touchdown
-        cost = (y * y) @ self._qd + (u * u) @ self._rd
-        return -self.reward_scale * cost - self.touchdown_penalty * (touched & ~before)
+        return out["reward"]
 
     def observe(self):
         """The observation of :attr:`obs_map` (:mod:`vibrogym.envs.observation`; a new array)."""

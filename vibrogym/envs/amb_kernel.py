@@ -93,6 +93,22 @@ def amb_matrices(P, Mz, Gu, g, TbT, TsT, pdm) -> tuple[np.ndarray, np.ndarray]:
     return (np.array(f_head + fl, dtype=float), np.array(i_head + ints, dtype=np.int64))
 
 
+def _sparse_dot_py(out, z, mi, mf, col, rows, vals, m):
+    """``out[:m] = sum_e z[row_e, :m] * val_e`` over the non-zero entries ``e`` of column
+    pointer ``col`` (:func:`amb_matrices`), from 0.0, in row order."""
+    for b in range(m):
+        out[b] = 0.0
+    for e in range(mi[col], mi[col + 1]):
+        zr = z[mi[rows + e]]
+        val = mf[vals + e]
+        for b in range(m):
+            out[b] += zr[b] * val
+
+
+_sparse_dot = (numba.njit(nogil=True, inline="always", error_model="numpy")(_sparse_dot_py)
+               if HAVE_NUMBA else _sparse_dot_py)
+
+
 def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
     """One control period of every copy of the AMB env (one packed row of ``st`` per copy).
 
@@ -128,6 +144,7 @@ def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
     acc = np.empty(B)
     pdn = np.empty((o, B))
     frozen = np.empty(B, dtype=np.bool_)
+    y4 = np.empty((4, B))
     for i0 in range(0, n, B):
         m = min(B, n - i0)
         for b in range(m):
@@ -140,30 +157,33 @@ def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
                 cmd[a, b] = action[i0 + b, a] * sc  # u (the total command comes below)
             if has_pd:
                 xo = o_pd + a * o
+                ya, ca = buf[o_y + a], cmd[a]
                 for b in range(m):
                     acc[b] = 0.0
                 for k in range(o):
-                    ck = mf[pd_off + (o + 1) * o + k]
+                    ck, xk = mf[pd_off + (o + 1) * o + k], buf[xo + k]
                     for b in range(m):
-                        acc[b] += buf[xo + k, b] * ck
+                        acc[b] += xk[b] * ck
                 dd = mf[pd_off + (o + 2) * o]
                 for b in range(m):
-                    acc[b] += dd * buf[o_y + a, b]
+                    acc[b] += dd * ya[b]
                 for k in range(o):
+                    pk = pdn[k]
                     for b in range(m):
-                        pdn[k, b] = 0.0
+                        pk[b] = 0.0
                     for l in range(o):
-                        alk = mf[pd_off + l * o + k]
+                        alk, xl = mf[pd_off + l * o + k], buf[xo + l]
                         for b in range(m):
-                            pdn[k, b] += buf[xo + l, b] * alk
+                            pk[b] += xl[b] * alk
                     bk = mf[pd_off + o * o + k]
                     for b in range(m):
-                        pdn[k, b] = pdn[k, b] + buf[o_y + a, b] * bk
+                        pk[b] = pk[b] + ya[b] * bk
                 for k in range(o):
+                    pk, xk = pdn[k], buf[xo + k]
                     for b in range(m):
-                        buf[xo + k, b] = pdn[k, b]
+                        xk[b] = pk[b]
                 for b in range(m):
-                    cmd[a, b] += acc[b]
+                    ca[b] += acc[b]
             ieq = c[12 + a]
             for b in range(m):
                 u = cmd[a, b]
@@ -177,16 +197,11 @@ def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
                     fext[a, b] += force_noise * noise[i0 + b, 4 + a]
         # held inputs: Gu' cmd + g (non-zero terms in row order)
         for r in range(ns):
-            for b in range(m):
-                held[r, b] = 0.0
-            for e in range(mi[u_ptr + r], mi[u_ptr + r + 1]):
-                a = mi[u_row + e]
-                val = mf[u_val + e]
-                for b in range(m):
-                    held[r, b] += cmd[a, b] * val
+            _sparse_dot(held[r], cmd, mi, mf, u_ptr + r, u_row, u_val, m)
             gr = mf[g_off + r]
+            hr = held[r]
             for b in range(m):
-                held[r, b] += gr
+                hr[b] += gr
         for r in range(ns):
             for b in range(m):
                 z[r, b] = buf[r, b]
@@ -195,21 +210,17 @@ def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
                 rp[a, b] = buf[o_r + a, b]
         for j in range(substeps):
             for col in range(20):  # magnet coordinates t = P' s
-                for b in range(m):
-                    t[col, b] = 0.0
-                for e in range(mi[p_ptr + col], mi[p_ptr + col + 1]):
-                    r = mi[p_row + e]
-                    val = mf[p_val + e]
-                    for b in range(m):
-                        t[col, b] += z[r, b] * val
+                _sparse_dot(t[col], z, mi, mf, p_ptr + col, p_row, p_val, m)
             for a in range(4):  # exact pair force minus its linearisation
+                ip, im, xp, xm, lin = t[a], t[4 + a], t[8 + a], t[12 + a], t[16 + a]
+                zd, zr, ra, fa = z[22 + a], z[16 + a], rp[a], fext[a]
                 for b in range(m):
-                    qp = (num0 + t[a, b]) / (g0 - t[8 + a, b])
-                    qm = (num0 + t[4 + a, b]) / (g0 - t[12 + a, b])
-                    res = (qp * qp - qm * qm) - t[16 + a, b]
-                    z[22 + a, b] = res - rp[a, b]
-                    z[16 + a, b] = res + fext[a, b]
-                    rp[a, b] = res
+                    qp = (num0 + ip[b]) / (g0 - xp[b])
+                    qm = (num0 + im[b]) / (g0 - xm[b])
+                    res = (qp * qp - qm * qm) - lin[b]
+                    zd[b] = res - ra[b]
+                    zr[b] = res + fa[b]
+                    ra[b] = res
             if has_unb:
                 mid = c[28 + j]
                 for b in range(m):
@@ -221,55 +232,66 @@ def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
                     z[20, b] = 0.0
                     z[21, b] = 0.0
             for col in range(ns):  # s_next = Mz' z + held
-                for b in range(m):
-                    t[col, b] = 0.0
-                for e in range(mi[m_ptr + col], mi[m_ptr + col + 1]):
-                    r = mi[m_row + e]
-                    val = mf[m_val + e]
-                    for b in range(m):
-                        t[col, b] += z[r, b] * val
+                _sparse_dot(t[col], z, mi, mf, m_ptr + col, m_row, m_val, m)
             for col in range(ns):
+                tc, hc, zc = t[col], held[col], z[col]
                 for b in range(m):
-                    z[col, b] = t[col, b] + held[col, b]
+                    zc[b] = tc[b] + hc[b]
         # touchdown (copies already down keep their state and residual: frozen)
+        for a in range(4):  # bearing displacements of the new state, into t[:4]
+            xa = t[a]
+            for b in range(m):
+                xa[b] = 0.0
+            for r in range(6):
+                v = mf[tb_off + r * 4 + a]
+                zr = z[r]
+                for b in range(m):
+                    xa[b] += zr[b] * v
         for b in range(m):
             frozen[b] = buf[o_td, b] != 0.0
-            if frozen[b]:
-                continue
-            for r in range(ns):
-                buf[r, b] = z[r, b]
-            for a in range(4):
-                buf[o_r + a, b] = rp[a, b]
+        for r in range(ns):
+            br, zr = buf[r], z[r]
+            for b in range(m):
+                br[b] = br[b] if frozen[b] else zr[b]
+        for a in range(4):
+            br, ra = buf[o_r + a], rp[a]
+            for b in range(m):
+                br[b] = br[b] if frozen[b] else ra[b]
+        for b in range(m):
             left = 0.0
+            left += t[0, b] * t[0, b]
+            left += t[2, b] * t[2, b]
             right = 0.0
-            for a in range(4):
-                x = 0.0
-                for r in range(6):
-                    x += z[r, b] * mf[tb_off + r * 4 + a]
-                if a % 2 == 0:
-                    left += x * x
-                else:
-                    right += x * x
-            if max(left, right) >= clear2:
+            right += t[1, b] * t[1, b]
+            right += t[3, b] * t[3, b]
+            if not frozen[b] and max(left, right) >= clear2:
                 buf[o_td, b] = 1.0
         for b in range(m):
             buf[o_th, b] += buf[o_om, b] * dt
         # measurement and reward
+        for a in range(4):
+            ya = y4[a]
+            for b in range(m):
+                ya[b] = 0.0
+            for r in range(6):
+                v = mf[ts_off + r * 4 + a]
+                br = buf[r]
+                for b in range(m):
+                    ya[b] += br[b] * v
         for b in range(m):
             acc[b] = 0.0
         for a in range(4):
+            qa, ra = c[20 + a], c[24 + a]
+            ya, yt, ym, ua = y4[a], buf[o_yt + a], buf[o_y + a], buf[o_cmd + a]
             for b in range(m):
-                y = 0.0
-                for r in range(6):
-                    y += buf[r, b] * mf[ts_off + r * 4 + a]
-                buf[o_yt + a, b] = y
-                ym = y
-                if nw > a:
-                    ym += buf[o_std, b] * noise[i0 + b, a]
-                buf[o_y + a, b] = ym
-                obs_last[i0 + b, a] = ym
-                u = buf[o_cmd + a, b]
-                acc[b] += c[20 + a] * (y * y) + c[24 + a] * (u * u)
+                yt[b] = ya[b]
+                ym[b] = ya[b]
+            if nw > a:
+                for b in range(m):
+                    ym[b] += buf[o_std, b] * noise[i0 + b, a]
+            for b in range(m):
+                obs_last[i0 + b, a] = ym[b]
+                acc[b] += qa * (ya[b] * ya[b]) + ra * (ua[b] * ua[b])
         for b in range(m):
             rew = -rscale * acc[b]
             if buf[o_td, b] != 0.0 and not frozen[b]:

@@ -29,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from vibrogym.errors import ParameterError, check_range
+from vibrogym.plants.amb.dynamics import pd_step
 
 
 class DecentralizedPD:
@@ -97,9 +98,11 @@ class DecentralizedPD:
 
     def __call__(self, y: np.ndarray) -> np.ndarray:
         """Current commands (A) ``(n, 4)`` from gaps ``y`` (m) ``(n, 4)``; advances the state."""
-        u = self.xc @ self._C + self._D * y
-        self.xc = self.xc @ self._AT + y[..., None] * self._BT
-        return u
+        n = self.xc.shape[0]
+        u, X = pd_step(self.xc.reshape(4 * n, self.order), np.reshape(y, -1), self._AT,
+                       self._BT, self._C, self._D)
+        self.xc = X.reshape(n, 4, self.order)
+        return u.reshape(n, 4)
 
     def linear_model(self):
         """Discrete ``control.StateSpace`` of the 4x4 diagonal controller (gaps in, A out)."""

@@ -43,6 +43,7 @@ import numpy as np
 import scipy.linalg
 
 from vibrogym.errors import ParameterError, ShapeError
+from vibrogym.plants.amb import dynamics
 from vibrogym.plants.amb.magnet import pair_force
 from vibrogym.plants.amb.params import AMBParams
 from vibrogym.plants.amb.rotor import (
@@ -145,9 +146,6 @@ class AMBSimulator:
         self._Mz = np.zeros((self.n, N_Z, N_STATES))
         self._Gu = np.zeros((self.n, 4, N_STATES))
         self._g0vec = np.zeros((self.n, N_STATES))
-        self._zT = np.zeros((N_Z, self.n))
-        self._tT = np.zeros((20, self.n))
-        self._snT = np.zeros((N_STATES, self.n))
         # s @ P = sqrt(k) [i, -i] (8), [x_b, -x_b] (8), linearised force k_i i + K_x x_b (4):
         # the pair force is then sum of squares of (sqrt(k) i0 + P1 s) / (g0 - P2 s).
         L = np.zeros((4, N_STATES))
@@ -161,6 +159,7 @@ class AMBSimulator:
         self._P = P
         self._PT = np.ascontiguousarray(P.T)
         self._num0 = rk * self._i0
+        self.magnet = dynamics.Magnet(self._num0, self._g0)
         self._clear2 = p.touchdown_clearance**2
         self._mid = (np.arange(self.substeps) + 0.5) * self.h  # sub-step midpoints (s)
         self._has_unbalance = False
@@ -185,7 +184,6 @@ class AMBSimulator:
     def _update_unbalance(self) -> None:
         amp = np.multiply(self.unbalance, np.square(self.omega), out=self.packed[:, PACKED["unb_amp"]])
         self._has_unbalance = bool(amp.any())
-        self._zT[N_STATES + 4:N_STATES + 6] = 0.0  # unbalance rows (refilled if any)
 
     # -- propagators -----------------------------------------------------------------------
     def _propagators(self, speed_rpm: float):
@@ -299,66 +297,29 @@ class AMBSimulator:
         touched down do not move; a copy whose radial bearing displacement has reached the
         clearance at the end of the period is flagged in :attr:`touchdown` and frozen.
         """
-        # Feature-major work arrays (rows = signals, columns = copies): every elementwise
-        # operation runs over contiguous rows of n copies (numpy iterates an (n, 4) column
-        # slice of an (n, 20) array row by row, which costs more than the arithmetic).
-        lim = self._limit
-        cmd = np.minimum(np.maximum(i_cmd, -lim), lim)
-        frozen = self.touchdown
-        any_frozen = bool(frozen.any())
-        zT = self._zT
-        sT = zT[:N_STATES]  # the state lives in the first rows of the work matrix z'
-        sT[:] = self.state.T
-        s0 = sT.copy() if any_frozen else None
-        if self._tau == 0:
-            sT[2 * N_POS:] = cmd.T
-        shared = self._shared  # all copies at one speed: plain 2-D products (BLAS)
-        if shared is not None:
-            MzT, GuT, g = self._shared_T
-            heldT = GuT @ cmd.T
-            heldT += g[:, None]
-        else:
-            heldT = (self._g0vec + np.matmul(cmd[:, None, :], self._Gu)[:, 0]).T
-        if self._has_unbalance:
-            ang = self.theta[None, :] + self._mid[:, None] * self.omega[None, :]
-            amp = (self.unbalance * self.omega**2)[None, :]
-            fux, fuy = amp * np.cos(ang), amp * np.sin(ang)  # (substeps, n)
-        num0, g0 = self._num0, self._g0
-        PT = self._PT
-        zr, zu, zd = zT[N_STATES:N_STATES + 4], zT[N_STATES + 4:N_STATES + 6], zT[N_STATES + 6:]
-        fT = None if f_ext is None else np.ascontiguousarray(np.asarray(f_ext, dtype=float).T)
-        r_prev = np.array(self._r_prev.T)
-        t = self._tT
-        for j in range(self.substeps):
-            np.matmul(PT, sT, out=t)
-            q = (num0 + t[:8]) / (g0 - t[8:16])
-            q *= q
-            r = q[:4] - q[4:]
-            r -= t[16:]  # exact pair force minus its linearisation
-            np.subtract(r, r_prev, out=zd)
-            if fT is None:
-                zr[:] = r
-            else:
-                np.add(r, fT, out=zr)
-            if self._has_unbalance:
-                zu[0] = fux[j]
-                zu[1] = fuy[j]
-            r_prev = r
-            if shared is not None:
-                np.add(np.matmul(MzT, zT, out=self._snT), heldT, out=sT)
-            else:
-                np.add(np.matmul(zT.T[:, None, :], self._Mz)[:, 0].T, heldT, out=sT)
-        if any_frozen:
-            sT[:, frozen] = s0[:, frozen]
-            r_prev[:, frozen] = self._r_prev[frozen].T
-        self._r_prev = r_prev.T
-        self.state = sT.T
-        x = self._TbT.T @ sT[:N_POS]
-        x *= x
-        reached = np.maximum(x[0] + x[2], x[1] + x[3]) >= self._clear2
-        self.touchdown = frozen | reached
+        f = np.zeros((self.n, 4)) if f_ext is None else np.asarray(f_ext, dtype=float)
+        sT, r_prev, touchdown = dynamics.advance(
+            np.ascontiguousarray(self.state.T), self._r_prev.T, i_cmd, f, self.theta,
+            self.omega, self.packed[:, PACKED["unb_amp"]] if self._has_unbalance else None,
+            self.touchdown, self.propagators(), self.magnet, self._mid, self._limit,
+            self._clear2, self._TbT, self._tau == 0)
+        self.commit(sT.T, r_prev.T, touchdown)
+
+    def commit(self, state, r_prev, touchdown) -> None:
+        """Store the result of a control period of every copy and advance the clocks
+        (:func:`vibrogym.plants.amb.dynamics.advance` gives the arguments)."""
+        self._r_prev = r_prev
+        self.state = state
+        self.touchdown = touchdown
         self.theta = self.theta + self.omega * self.dt
         self.time = self.time + self.dt
+
+    def propagators(self) -> dynamics.Propagators:
+        """The sub-step matrices of the copies' speeds (:class:`~.dynamics.Propagators`)."""
+        if self._shared is not None:
+            MzT, GuT, g = self._shared_T
+            return dynamics.Propagators(self._PT, MzT, GuT, g, None, None)
+        return dynamics.Propagators(self._PT, None, None, self._g0vec, self._Mz, self._Gu)
 
     def advance_rk4(self, i_cmd, f_ext=None, substeps: int | None = None) -> None:
         """Advance one control period by classical RK4 on :meth:`rhs` (cross-check only)."""

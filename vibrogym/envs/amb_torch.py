@@ -1,0 +1,192 @@
+"""Differentiable torch vector env of ``vibrogym/AMBSpindle-v1``.
+
+``gym.make_vec("vibrogym/AMBSpindle-v1", N, vectorization_mode="vector_entry_point",
+backend="torch")`` gives :class:`AMBTorchVectorEnv`: the numpy vector env's seeding, noise
+streams, autoreset and truncation (:class:`~vibrogym.envs.adapters.CoreVectorEnv`, unchanged)
+around :class:`AMBTorchCore`, which holds the copies' state as torch tensors and steps it by
+the one definition :func:`vibrogym.plants.amb.dynamics.env_step` (the functional API
+:mod:`vibrogym.envs.amb_functional` on the env's parameters). Nothing on the graph is
+written in place, so ``loss.backward()`` through an episode reaches the actions, the initial
+state (:attr:`AMBTorchCore.state`, replace a field by a tensor that requires grad after
+``reset``) and the plant parameters (``AMBTorchVectorEnv(..., force_constant=k,
+bias_current=i0, air_gap=g0)`` with tensors that require grad; see
+:mod:`vibrogym.envs.amb_functional` for what is differentiable and what is not).
+
+The host (numpy core) keeps the bookkeeping: scenarios and resets (a reset copy's state is
+taken from the host's reset rows by a ``torch.where``, which also cuts that copy's graph),
+the force-step schedule, the noise streams (copy ``i`` equals the numpy env seeded
+``seed + i``: trajectories agree to rounding, ``tests/test_amb_torch.py``). Touchdown
+terminates the copy (the host reads the flags back, one ``(n,)`` transfer per step).
+
+Returned: observations ``(n, obs_dim)`` in the env's dtype (float64 by default, not float32 as
+numpy's: gradients need the precision); rewards ``(n,)``; infos ``time``, ``gap_true``,
+``current_command``, ``coil_current``, ``current_saturated``, ``external_force``,
+``speed_rpm``, ``touchdown``, ``saturated`` (tensors; no ``termination_reason`` strings).
+
+Truncated back-propagation: :meth:`AMBTorchVectorEnv.detach` (``env.unwrapped.detach()``)
+cuts the graph of the state and the observation window; the next steps start a new graph.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import torch
+from gymnasium.vector import AutoresetMode
+
+from vibrogym.envs.adapters import CoreVectorEnv
+from vibrogym.envs.amb import AMBSpindleCore
+from vibrogym.envs.amb_functional import AMBState, params_from_core
+from vibrogym.envs.torch_backend import TorchVectorEnv, resolve_device, resolve_dtype
+from vibrogym.errors import ParameterError
+from vibrogym.plants.amb import dynamics
+from vibrogym.plants.amb.rotor import N_POS, N_STATES
+
+class AMBTorchCore:
+    """The AMB core with its state on a torch device (see the module docstring)."""
+
+    def __init__(self, host: AMBSpindleCore, device: torch.device, dtype: torch.dtype,
+                 magnet: dict):
+        if host.sim._tau == 0:
+            raise ParameterError("plant.amplifier_bandwidth_hz = 0 (ideal amplifier) is not "
+                                 "supported by backend='torch'")
+        self.host = host
+        self.device, self.dtype = device, dtype
+        self._magnet = magnet
+        self.params = None
+        self._prop_key = None
+        self.state: AMBState | None = None
+        self.window = None  # (n, obs_window, 4) measured gaps, oldest first
+        n = host.num_envs
+        z = lambda *shape: torch.zeros(shape, dtype=dtype, device=device)  # noqa: E731
+        self.command, self.y_true, self.saturated = z(n, 4), z(n, 4), torch.zeros(
+            (n, 4), dtype=torch.bool, device=device)
+        self._obs_scale = self._put(host.obs_map.scale)
+
+    def __getattr__(self, name):  # the host core's configuration and design interface
+        if name == "host":
+            raise AttributeError(name)
+        return getattr(self.host, name)
+
+    def _put(self, a) -> torch.Tensor:
+        return torch.as_tensor(np.asarray(a, dtype=float), dtype=self.dtype, device=self.device)
+
+    def _host_state(self) -> AMBState:
+        """The host's packed rows as an :class:`AMBState` of device tensors."""
+        h, sim = self.host, self.host.sim
+        pd = h._col("pd")
+        return AMBState(self._put(sim.state), self._put(sim._r_prev),
+                        None if h.pd is None else self._put(pd).reshape(4 * h.num_envs, -1),
+                        self._put(h._col("y_meas")), self._put(h.force), self._put(sim.theta),
+                        self._put(sim.omega), self._put(sim.packed[:, 22]),
+                        torch.as_tensor(sim.touchdown, device=self.device),
+                        self._put(h._col("std")))
+
+    def reset_copies(self, idx, rngs, options) -> None:
+        self.host.reset_copies(idx, rngs, options)
+        sim = self.host.sim
+        key = id(sim._shared) if sim._shared is not None else tuple(sim.speed_rpm.tolist())
+        if key != self._prop_key:  # new propagators (another speed): new parameters
+            self.params = params_from_core(self.host, dtype=self.dtype, device=self.device,
+                                           **self._magnet)
+            self._prop_key = key
+        fresh = self._host_state()
+        gaps = fresh.s[:, :N_POS] @ self.params.env.TsT
+        win = gaps[:, None, :].expand(-1, self.host.obs_window, -1)
+        if self.state is None or len(idx) == self.host.num_envs:
+            self.state, self.window = fresh, win
+        else:
+            mask = torch.zeros(self.host.num_envs, dtype=torch.bool, device=self.device)
+            mask[torch.as_tensor(idx, device=self.device)] = True
+            self.state = AMBState(*(None if new is None else torch.where(
+                mask.reshape((-1,) + (1,) * (new.dim() - 1)) if new.shape[0] == mask.shape[0]
+                else mask.repeat_interleave(4)[:, None], new, old)
+                for new, old in zip(fresh, self.state)))
+            self.window = torch.where(mask[:, None, None], win, self.window)
+        rows = torch.as_tensor(idx, device=self.device)
+        keep = torch.ones(self.host.num_envs, dtype=torch.bool, device=self.device)
+        keep[rows] = False
+        self.command = torch.where(keep[:, None], self.command, 0.0)
+        self.y_true = torch.where(keep[:, None], self.y_true, gaps)
+
+    def step(self, action: torch.Tensor, noise: np.ndarray):
+        """One step of all copies (``action`` (n, 4) on the device, checked and clipped)."""
+        h, p = self.host, self.params
+        event = h.events()
+        st = self.state
+        if event:  # the schedule set new held forces on the host
+            st = st._replace(force=self._put(h.force))
+        out = dynamics.env_step(st.s, st.r_prev, st.pd, st.y_meas, st.force, st.theta,
+                                st.omega, st.unb_amp, st.touchdown, st.std, action,
+                                self._put(noise), p.env, p.prop, p.magnet, p.mid, p.limit,
+                                p.clear2, p.TbT)
+        self.state = st._replace(s=out["s"], r_prev=out["r_prev"], pd=out["pd_state"],
+                                 y_meas=out["y_meas"], touchdown=out["touchdown"],
+                                 theta=st.theta + st.omega * p.dt)
+        self.window = torch.cat([self.window[:, 1:], out["y_meas"][:, None, :]], dim=1)
+        self.command, self.y_true, self.saturated = out["command"], out["y_true"], out["saturated"]
+        h.tick(event)
+        td = out["touchdown"].cpu().numpy()
+        h.sim.touchdown = td  # the host's flag (its resets and info read it)
+        return out["reward"], td
+
+    def detach(self) -> None:
+        """Cut the graph of the state and the observation window (truncated BPTT)."""
+        self.state = self.state.detach()
+        self.window = self.window.detach()
+        self.command, self.y_true = self.command.detach(), self.y_true.detach()
+
+    def observe(self) -> torch.Tensor:
+        if self.host.obs_map.is_state:
+            return self.state.s / self._obs_scale
+        return self.window.reshape(self.window.shape[0], -1) / self._obs_scale
+
+    def info(self) -> dict:
+        h = self.host
+        return {"time": torch.as_tensor(h.k * h.dt, device=self.device),
+                "gap_true": self.y_true, "current_command": self.command,
+                "coil_current": self.state.s[:, 2 * N_POS:N_STATES],
+                "current_saturated": self.saturated, "external_force": self.state.force,
+                "speed_rpm": torch.as_tensor(h.sim.speed_rpm, device=self.device),
+                "touchdown": self.state.touchdown}
+
+    def render_copy(self, i: int) -> np.ndarray:
+        self.host.sim.state[i] = self.state.s[i].detach().cpu().numpy()
+        return self.host.render_copy(i)
+
+
+def _make_core(device, dtype, magnet, num_envs, **config):
+    """``core_class`` of :class:`AMBTorchVectorEnv` (module level: picklable)."""
+    return AMBTorchCore(AMBSpindleCore(num_envs, **config), device, dtype, magnet)
+
+
+class AMBTorchVectorEnv(TorchVectorEnv):
+    """The AMB spindle's vector env on torch, differentiable (see the module docstring).
+
+    Parameters
+    ----------
+    num_envs : number of copies.
+    device : torch device (default ``"cpu"``; CUDA untested here).
+    dtype : ``torch.float64`` (default) or ``torch.float32``.
+    force_constant, bias_current, air_gap : the magnet law's ``k`` (N m^2/A^2), ``i0`` (A),
+        ``g0`` (m) as floats or tensors (e.g. requiring grad); default the plant's.
+    autoreset_mode, render_mode, **config : as for the numpy vector env and the env.
+    """
+
+    def __init__(self, num_envs: int = 1, *, device="cpu", dtype=torch.float64,
+                 autoreset_mode=AutoresetMode.NEXT_STEP, render_mode: str | None = None,
+                 force_constant=None, bias_current=None, air_gap=None, **config):
+        self.device = resolve_device(device)
+        self.dtype, _ = resolve_dtype(dtype)
+        self._on_cpu = self.device.type == "cpu"
+        magnet = {"force_constant": force_constant, "bias_current": bias_current,
+                  "air_gap": air_gap}
+        self.core_class = functools.partial(_make_core, self.device, self.dtype, magnet)
+        CoreVectorEnv.__init__(self, num_envs, autoreset_mode=autoreset_mode,
+                               render_mode=render_mode, **config)
+
+    def detach(self) -> None:
+        """Cut the autograd graph of every copy's state (truncated back-propagation through
+        time); the values are unchanged."""
+        self.core.detach()
