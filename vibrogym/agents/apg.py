@@ -245,7 +245,7 @@ class ValidationSplit:
         self.env = gym.make_vec(task.env_id, num_envs=len(self.runs),
                                 vectorization_mode="vector_entry_point",
                                 **{**env_kwargs, "episode_length_s": task.episode_length_s})
-        self.open_loop = self.lq_costs(lambda obs: np.zeros(self.env.action_space.shape))
+        self.open_loop = self.play(lambda obs: np.zeros(self.env.action_space.shape))[0]
 
     def _reset(self):
         seeds = [s for _, s, _ in self.runs]
@@ -255,17 +255,20 @@ class ValidationSplit:
             obs, _ = self.env.reset(seed=seeds, options={**options, "reset_mask": mask})
         return obs
 
-    def lq_costs(self, act) -> np.ndarray:
-        """LQ cost (``-sum r``, up to and including a terminating step) of each run with
-        ``act(obs batch) -> action batch``."""
+    def play(self, act) -> tuple[np.ndarray, np.ndarray]:
+        """``(LQ cost, terminated)`` of each run with ``act(obs batch) -> action batch``: the
+        cost ``-sum r`` up to and including a terminating step (a failure's penalty counts),
+        and whether the run ended by a physical failure (AMB touchdown)."""
         obs = self._reset()
         cost = np.zeros(len(self.runs))
         alive = np.ones(len(self.runs), dtype=bool)
+        failed = np.zeros(len(self.runs), dtype=bool)
         while alive.any():
             obs, reward, terminated, truncated, _ = self.env.step(act(obs))
             cost -= np.where(alive, reward, 0.0)
+            failed |= alive & terminated
             alive &= ~(terminated | truncated)
-        return cost
+        return cost, failed
 
     def score(self, policy: _HistoryPolicy) -> dict[str, float]:
         """``score`` (the IQM of the primary score over the runs; lower is better),
@@ -276,11 +279,11 @@ class ValidationSplit:
 
         controller = AgentController(policy)
         controller.reset()
-        cost = self.lq_costs(controller.act)
+        cost, failed = self.play(controller.act)
         ratio = cost / self.open_loop
         primary = ratio if self.task.primary_score == "cost_ratio" else cost
         return {"score": iqm(primary), "cost_ratio": iqm(ratio), "lq_cost": iqm(cost),
-                "runs": len(cost)}
+                "runs": len(cost), "terminated": int(failed.sum())}
 
     def close(self):
         self.env.close()
@@ -393,9 +396,10 @@ def _train(config, out, task, seed, eval_freq, name, verbose) -> ApgResult:
         if metrics["score"] < best["score"]:  # strict: the earliest of equal scores stays
             best.update(metrics, step=step, state=copy.deepcopy(policy.state_dict()))
         if verbose:
+            failed = f", {metrics['terminated']} terminated" if metrics["terminated"] else ""
             print(f"apg: {step} env steps, validation {task.primary_score} IQM "
-                  f"{metrics['score']:.4g} (best {best['score']:.4g} at {best['step']})",
-                  file=sys.stderr, flush=True)
+                  f"{metrics['score']:.4g}{failed} (best {best['score']:.4g} at "
+                  f"{best['step']})", file=sys.stderr, flush=True)
 
     validate(0)
     obs, _ = env.reset(seed=seed)
