@@ -23,7 +23,10 @@ file works with ``python -m rl_zoo3.train -conf``). Keys of a block:
 ``env_kwargs``
     Keyword arguments of the env (``gymnasium.make(env_id, **env_kwargs)``).
 everything else
-    Keyword arguments of the algorithm, checked against :data:`ALGO_KWARGS`.
+    Keyword arguments of the algorithm, checked against :data:`ALGO_KWARGS` (for ``apg``,
+    :mod:`vibrogym.agents.apg`: ``learning_rate``, ``horizon``, ``max_grad_norm``; its
+    ``policy`` is ``linear`` or ``mlp``, its ``policy_kwargs`` :data:`APG_POLICY_KWARGS`,
+    and ``normalize`` must be false).
     ``learning_rate`` and ``clip_range`` may be a schedule ``lin_<x>`` (linear from ``x`` at
     the start to 0 at the end, rl-zoo3's meaning), parsed by :func:`parse_schedule`.
     TD3/SAC accept rl-zoo3's ``noise_type`` (``normal`` | ``ornstein-uhlenbeck``) and

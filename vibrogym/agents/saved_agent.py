@@ -39,7 +39,7 @@ import numpy as np
 import yaml
 
 import vibrogym
-from vibrogym.agents.hyperparams import ALGOS, ALL_ALGOS, AgentConfig  # noqa: F401  (ALGOS: re-exported)
+from vibrogym.agents.hyperparams import ALGOS, ALL_ALGOS, AgentConfig  # noqa: F401 (ALGOS)
 from vibrogym.baselines.base import BaseController
 from vibrogym.errors import ParameterError, ShapeError
 
@@ -128,12 +128,15 @@ class ObsNormalization:
 
 
 class AgentController(BaseController):
-    """A trained SB3 policy as a controller: deterministic, normalisation applied.
+    """A trained policy as a controller: deterministic, normalisation applied.
 
     Parameters
     ----------
     model : an SB3 / sb3-contrib model (``PPO``, ``SAC``, ``TD3``, ``RecurrentPPO``) or its
-        policy (what :meth:`SavedAgent.load_policy` rebuilds); both ``predict`` alike.
+        policy (what :meth:`SavedAgent.load_policy` rebuilds), or an APG policy
+        (:mod:`vibrogym.agents.apg`); all ``predict`` alike. A policy whose
+        ``is_recurrent`` is true (APG with past actions fed back) or that has an LSTM
+        keeps its state between calls.
     normalization : the observation normalisation it was trained with (None: none).
     name : leaderboard name.
     legacy_scale : for agents trained before the envs scaled their observations
