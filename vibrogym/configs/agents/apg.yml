@@ -30,8 +30,14 @@ vibrogym/InvertedL-v1:
 
 vibrogym/ViscoelasticBeam-v1:
   <<: *default
+  # the first mode is at 2.9 Hz (1 kHz control): windows of 1 s (3 periods); 64 ms windows
+  # and Adam steps of 3e-3 on a 64-sample window drove the loop unstable (docs/agents.md)
+  n_envs: 4
+  n_timesteps: !!float 2e5
+  learning_rate: 1.0e-3
+  horizon: 1000
   env_kwargs:
-    obs_window: 64
+    obs_window: 8
 
 vibrogym/AMBSpindle-v1:
   <<: *default
