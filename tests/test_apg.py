@@ -239,3 +239,17 @@ def test_cli_trains_and_records(task, tmp_path, capsys):
     config = yaml.safe_load((tmp_path / "a" / "config.yml").read_text())[ENV]
     assert (config["horizon"], config["policy"], config["n_envs"]) == (16, "mlp", 2)
     assert Path(summary["agent"]).name == "a"
+
+
+@pytest.mark.slow  # the acceptance training: 1e5 env steps, about 1.5 min here
+def test_default_training_on_the_payload_task_beats_the_equal_prior_lqg(tmp_path):
+    """The shipped config on ``inverted_l_payload`` (seed 1) ends below the equal-prior
+    LQG's test cost ratio (0.301, docs/leaderboard.md) on the *validation* split (measured
+    0.161; docs/agents.md), without touchdown-like failures (the inverted-L has none)."""
+    from vibrogym.tasks import load_task
+
+    task = load_task("inverted_l_payload")
+    result = apg.train(load_config("apg", task.env_id), tmp_path / "a", task=task, seed=1,
+                       verbose=False)
+    assert result.metrics["validation_score"] < 0.25
+    assert result.evaluations[0]["metrics"]["score"] == 1.0
