@@ -138,3 +138,80 @@ def test_no_in_place_errors_and_truncated_bptt():
         loss = loss - r.sum()
     loss.backward()  # no "backward through the graph a second time"
     assert torch.equal(first.grad, g_first) and second.grad.abs().sum() > 0
+
+
+def test_tip_mass_gradient_through_modes_and_zoh():
+    """d(cost)/d(tip mass) through the differentiable modal model and ZOH
+    (:func:`vibrogym.envs.torch_models.inverted_l_discrete`), torch env and functional API.
+
+    Model: equal to the env's own (numpy: scipy's generalised eigh and expm) to 1e-6
+    relative (measured 1.2e-7 at 12 g: the lowest eigenvalue of the stiffness matrix,
+    condition number 3.7e9, is known to ~eps * cond in either computation). Gradient:
+    central differences in the mass with a relative step 3e-4, tolerance 1e-4: measured
+    differences to autograd 2.3e-3 / 2.0e-5 / 1.5e-5 / 2.3e-4 at steps 1e-2 / 1e-3 / 1e-4 /
+    1e-5 (truncation ~h^2 above, the eigen-decomposition's rounding ~1e-9 / h below)."""
+    from vibrogym.envs.torch_models import inverted_l_discrete
+
+    venv = gym.make_vec("vibrogym/InvertedL-v1", 2, vectorization_mode="vector_entry_point",
+                        backend="torch", episode_length_s=0.3,
+                        scenario={"tip_mass": 0.012, "excitation": {"kind": "impulse",
+                                                                    "time": 0.01, "amplitude": 0.001}})
+    venv.reset(seed=0)
+    core = venv.unwrapped.core.host
+    ref = core.discrete_matrices(int(core.model_id[0]))
+    got = inverted_l_discrete(torch.tensor(0.012), venv)
+    for key, value in ref.items():
+        err = np.abs(got[key].numpy() - value).max() / max(np.abs(value).max(), 1e-300)
+        assert err < 1e-6, (key, err)
+    acts = torch.full((venv.unwrapped.core.episode_steps, 2, 2), 0.1, dtype=torch.float64)
+
+    def cost(mass):
+        venv.reset(seed=0)
+        venv.unwrapped.model_parameters()[int(core.model_id[0])].update(
+            inverted_l_discrete(mass, venv))
+        venv.unwrapped.detach()
+        total = 0.0
+        for a in acts:
+            _, r, *_ = venv.step(a)
+            total = total - r.sum()
+        return total / core.dt
+
+    mass = torch.tensor(0.012, dtype=torch.float64, requires_grad=True)
+    (grad,) = torch.autograd.grad(cost(mass), mass)
+    h = 3e-4 * 0.012
+    with torch.no_grad():
+        fd = (cost(torch.tensor(0.012 + h)) - cost(torch.tensor(0.012 - h))) / (2 * h)
+    assert grad != 0 and abs(float(grad) - float(fd)) <= 1e-4 * abs(float(fd))
+
+
+def test_docs_example():
+    """The "Gradients" example of docs/backends.md, run as written: the LQ cost of the
+    optimised linear policy is at most half the open loop's (measured: 666 -> 134)."""
+    import pathlib
+    import re
+
+    doc = (pathlib.Path(__file__).parents[1] / "docs" / "backends.md").read_text()
+    section = doc[doc.index("## Gradients"):]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    scope: dict = {}
+    exec(compile(code, "docs/backends.md", "exec"), scope)
+    costs = scope["costs"]
+    assert len(costs) == 10 and costs[-1] < 0.5 * costs[0]
+
+
+@pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
+@pytest.mark.parametrize("observation", ["sensors", "state"])
+def test_backward_across_autoresets(mode, observation):
+    """A policy's gradient through 2.5 episodes with autoresets (all copies at once: a new
+    graph for the state, the old rewards keep theirs): finite and non-zero, no error."""
+    venv = gym.make_vec("vibrogym/InvertedL-v1", 3, vectorization_mode="vector_entry_point",
+                        backend="torch", autoreset_mode=mode, episode_length_s=0.1,
+                        observation=observation)
+    obs, _ = venv.reset(seed=0)
+    K = torch.zeros(2, obs.shape[1], dtype=torch.float64, requires_grad=True)
+    loss = 0.0
+    for _ in range(50):  # 20 steps per episode
+        obs, r, *_ = venv.step(obs.double() @ K.T + 0.1)
+        loss = loss - r.sum()
+    loss.backward()
+    assert torch.isfinite(K.grad).all() and K.grad.abs().sum() > 0
