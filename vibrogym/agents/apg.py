@@ -17,7 +17,7 @@ to ``max_grad_norm`` and ``torch.optim.Adam`` takes one step; then the graph is 
 (the env state, the observation and the policy's own history are detached) and the episode
 goes on. Windows never straddle an episode: every ``episode_steps`` all copies are reset
 and draw new scenarios. The budget is counted in env steps of all copies together, as for
-the SB3 trainers.
+the SB3 trainers, rounded up to whole windows (1e5 on 16 copies x 64 steps: 100,352).
 
 Policies (the ``policy`` of the config, ``--policy`` of ``vibrogym train``), both on the
 env's history observation (its ``obs_window`` last measurements) and, with
@@ -453,7 +453,8 @@ def _train(config, out, task, seed, eval_freq, name, verbose) -> ApgResult:
                    skipped_updates=skipped)
     evaluation = {"task": task.suite_name, "split": "validation",
                   "selection": f"lowest IQM of {task.primary_score} over the validation split "
-                               f"(before training and every {freq} env steps; earliest on ties)",
+                               f"(before training, {f'every {freq} env steps, ' if freq else ''}"
+                               f"and at the end; earliest on ties)",
                   "env_kwargs": config.env_kwargs}
     agent = save_agent(out, ApgModel(policy, steps), config, seed=seed, metrics=metrics,
                        evaluation=evaluation, name=name)
