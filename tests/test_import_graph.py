@@ -26,6 +26,11 @@ LAZY_UPWARD = {
     ("vibrogym.agents.train", "vibrogym.evaluation.runner"),
     # ... and builds the training env of a protocol task
     ("vibrogym.agents.train", "vibrogym.tasks.training"),
+    # APG validates on a task's validation split through the runner's jobs and scores them
+    # with the protocol's statistics, and builds the task's training env
+    ("vibrogym.agents.apg", "vibrogym.evaluation.suites"),
+    ("vibrogym.agents.apg", "vibrogym.evaluation.statistics"),
+    ("vibrogym.agents.apg", "vibrogym.tasks.training"),
     # the task board (a leaderboard view) expands and loads tasks
     ("vibrogym.evaluation.task_board", "vibrogym.tasks.jobs"),
     ("vibrogym.evaluation.task_board", "vibrogym.tasks.spec"),

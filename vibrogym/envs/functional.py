@@ -284,8 +284,10 @@ def linear_params(env_or_id, *, xp=np, dtype=None, device=None, model: int = 0,
     core = getattr(env_or_id.unwrapped, "core", None)
     core = getattr(core, "host", core)  # the torch backend's numpy core
     if not isinstance(core, StackedLinearCore):
-        raise ParameterError(f"env {env_or_id!r} is not a linear vibrogym env "
-                             "(vibrogym/InvertedL-v1 or vibrogym/ViscoelasticBeam-v1)")
+        from vibrogym.envs.catalog import ENVS
+
+        raise ParameterError(f"env {env_or_id!r} is not a linear vibrogym env (one of "
+                             f"{[e.id for e in ENVS if e.linear]})")
     mats = core.discrete_matrices(model)
     dt_ = dtype if dtype is not None else (xp.float64 if hasattr(xp, "float64") else None)
 
