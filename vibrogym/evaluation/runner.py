@@ -17,6 +17,7 @@ process behind.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import ctypes
 import math
 import multiprocessing
@@ -27,11 +28,13 @@ import threading
 import time
 import traceback
 from functools import lru_cache
+from pathlib import Path
 from typing import Callable, Iterable
 
 import gymnasium as gym
 import numpy as np
 
+from vibrogym.evaluation.design_cache import DesignCache, design_key
 from vibrogym.evaluation.metrics import episode_metrics
 from vibrogym.evaluation.store import ResultStore
 from vibrogym.evaluation.suites import Job, agent_digest, resolve_agent_path
@@ -77,11 +80,37 @@ def make_controller(job: Job, env, trust_agents: bool = False):
         return baselines.make(spec.baseline, env, **spec.options)
     from vibrogym.agents.saved_agent import SavedAgent
 
+    return SavedAgent.load(check_agent_digest(spec)).controller(env, trust=trust_agents)
+
+
+def check_agent_digest(spec) -> Path:
+    """The agent directory of ``spec``; refused when its files changed since planning."""
     path = resolve_agent_path(spec.agent)
     if spec.digest is not None and agent_digest(path) != spec.digest:
         raise ParameterError(f"agent {spec.agent!r}: its files changed since the job was "
                              f"planned (digest {spec.digest}); rerun the bench to plan anew")
-    return SavedAgent.load(path).controller(env, trust=trust_agents)
+    return path
+
+
+@contextlib.contextmanager
+def one_torch_thread(job: Job):
+    """Torch on one intra-op thread while an agent's job runs (restored afterwards).
+
+    An agent acts on one observation per step: its networks are far too small for threads,
+    and with the cores shared by the workers torch's spinning threads made a recurrent PPO
+    episode 13x slower (57 s vs 4.5 s on 2 cores, identical actions bit for bit; the same
+    effect :func:`vibrogym.agents.train.train` avoids with ``torch_threads=1``)."""
+    if job.controller_spec.kind == "baseline":
+        yield
+        return
+    import torch
+
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
 
 
 def _episode(job: Job, controller_factory: Callable):
@@ -89,10 +118,11 @@ def _episode(job: Job, controller_factory: Callable):
 
     env = make_env(job)
     try:
-        controller = controller_factory(env)
-        t0 = time.perf_counter()
-        ep = rollout(env, controller, seed=job.seed, options=job.scenario_options or None)
-        wall = time.perf_counter() - t0
+        with one_torch_thread(job):
+            controller = controller_factory(env)
+            t0 = time.perf_counter()
+            ep = rollout(env, controller, seed=job.seed, options=job.scenario_options or None)
+            wall = time.perf_counter() - t0
         hints = env.unwrapped.evaluation_hints()
     except BaseException:
         env.close()
@@ -150,10 +180,25 @@ def score_episode(ep, env, open_loop_outputs=None, hints=None) -> dict[str, floa
     return metrics
 
 
+#: This process's designed controllers (a worker designs each controller once per env
+#: configuration; see :mod:`vibrogym.evaluation.design_cache`).
+DESIGNS = DesignCache()
+
+
+def cached_controller(job: Job, env, trust_agents: bool = False):
+    """:func:`make_controller` through this process's :data:`DESIGNS` (an agent's files are
+    checked against the job's digest every time)."""
+    spec = job.controller_spec
+    if spec.kind != "baseline":
+        check_agent_digest(spec)
+    key = design_key(job.env_id, job.env_kwargs, job.episode_length_s, spec.config())
+    return DESIGNS.controller(key, env, lambda e: make_controller(job, e, trust_agents))
+
+
 def _play_and_score(job: Job, save_series: bool, trust_agents: bool):
     """Play the job, score it, and close its env whatever happens."""
     t0 = time.perf_counter()
-    env, ep, hints, wall = _episode(job, lambda env: make_controller(job, env, trust_agents))
+    env, ep, hints, wall = _episode(job, lambda env: cached_controller(job, env, trust_agents))
     design_s = time.perf_counter() - t0 - wall
     try:
         return _score_job(job, env, ep, hints, save_series), design_s, wall
