@@ -168,8 +168,8 @@ def test_bad_backend_device_dtype_and_amb_rejected():
             TorchVectorEnv("vibrogym/InvertedL-v1", 2, device="cuda")
     with pytest.raises(ParameterError, match="dtype"):
         TorchVectorEnv("vibrogym/InvertedL-v1", 2, dtype=torch.float16)
-    with pytest.raises(ParameterError, match="only the linear envs"):
-        gym.make_vec("vibrogym/AMBSpindle-v1", backend="torch", **kw)
+    with pytest.raises(ParameterError, match="only the linear envs"):  # the AMB has its own
+        TorchVectorEnv("vibrogym/AMBSpindle-v1", 2)  # (make_vec dispatches: amb_torch)
     with pytest.raises(ParameterError, match="env_id"):
         TorchVectorEnv("vibrogym/NoSuch-v0", 2)
     env = TorchVectorEnv("vibrogym/InvertedL-v1", 2, dtype="float32")

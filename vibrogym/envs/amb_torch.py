@@ -70,7 +70,7 @@ class AMBTorchCore:
         return getattr(self.host, name)
 
     def _put(self, a) -> torch.Tensor:
-        return torch.as_tensor(np.asarray(a, dtype=float), dtype=self.dtype, device=self.device)
+        return torch.as_tensor(np.array(a, dtype=float), dtype=self.dtype, device=self.device)
 
     def _host_state(self) -> AMBState:
         """The host's packed rows as an :class:`AMBState` of device tensors."""
@@ -109,6 +109,8 @@ class AMBTorchCore:
         keep[rows] = False
         self.command = torch.where(keep[:, None], self.command, 0.0)
         self.y_true = torch.where(keep[:, None], self.y_true, gaps)
+        eq_sat = torch.as_tensor(self.host._eq_saturated, device=self.device)
+        self.saturated = torch.where(keep[:, None], self.saturated, eq_sat)
 
     def step(self, action: torch.Tensor, noise: np.ndarray):
         """One step of all copies (``action`` (n, 4) on the device, checked and clipped)."""
@@ -132,7 +134,11 @@ class AMBTorchCore:
         return out["reward"], td
 
     def detach(self) -> None:
-        """Cut the graph of the state and the observation window (truncated BPTT)."""
+        """Cut the graph of the state and the observation window (truncated BPTT), and
+        rebuild the parameters' derived tensors from their leaves (``sqrt(k) i0`` ...), whose
+        graph the last ``backward()`` freed."""
+        self.params = params_from_core(self.host, dtype=self.dtype, device=self.device,
+                                       **self._magnet)
         self.state = self.state.detach()
         self.window = self.window.detach()
         self.command, self.y_true = self.command.detach(), self.y_true.detach()
