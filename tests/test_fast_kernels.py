@@ -106,3 +106,47 @@ def test_noise_stream_runs_on_across_resets_without_a_new_seed():
     np.testing.assert_array_equal(np.array(got), ref)
     ns.assign(np.array([1]), [np.random.default_rng(6)])  # a new seed: a new stream
     np.testing.assert_array_equal(ns.draw()[1], ref[0])
+
+
+@pytest.mark.parametrize("scenario,kw", [("unbalance", {"force_noise_n": 0.1}),
+                                         ("levitate", {"internal_controller": False})])
+def test_amb_vector_kernel_matches_definition_and_single_envs(scenario, kw, monkeypatch):
+    """The fused kernel over 130 copies (three chunks of :data:`amb_kernel.CHUNK`, the last
+    partial) against the array-API definition (the numpy path, :mod:`vibrogym.plants.amb.dynamics`):
+    rewards to 1e-9 relative, observations (float32) to 1e-6 (BLAS and the kernel sum in
+    different orders); and copy i bit for bit equal to the single env seeded seed + i
+    (the kernel's arithmetic per copy does not depend on its chunk)."""
+    from vibrogym.envs import amb_kernel
+    from vibrogym.envs.amb import AMBSpindleEnv, AMBSpindleVectorEnv
+
+    n, steps = 130, 60
+    assert n > 2 * amb_kernel.CHUNK
+    acts = np.random.default_rng(3).uniform(-1.2, 1.2, (steps, n, 4)).astype(np.float32)
+    runs = {}
+    for compiled in (True, False):
+        monkeypatch.setattr(fast, "HAVE_NUMBA", compiled)
+        venv = AMBSpindleVectorEnv(n, scenario=scenario, episode_length_s=0.02, **kw)
+        obs = [venv.reset(seed=9)[0]]
+        rew, term = [], []
+        for a in acts:
+            o, r, te, _, _ = venv.step(a)
+            obs.append(o), rew.append(r), term.append(te)
+        runs[compiled] = np.array(obs), np.array(rew), np.array(term)
+    (o_k, r_k, t_k), (o_d, r_d, t_d) = runs[True], runs[False]
+    assert t_d.sum() > 0  # touchdowns (and autoresets) inside the window
+    np.testing.assert_array_equal(t_k, t_d)
+    np.testing.assert_allclose(r_k, r_d, rtol=1e-9, atol=1e-12 * np.abs(r_d).max())
+    np.testing.assert_allclose(o_k, o_d, rtol=1e-6, atol=1e-6 * np.abs(o_d).max())
+    monkeypatch.setattr(fast, "HAVE_NUMBA", True)
+    for i in (0, 64, 129):
+        env = AMBSpindleEnv(scenario=scenario, episode_length_s=0.02, **kw)
+        seq, done = [env.reset(seed=9 + i)[0]], False
+        for a in acts[:, i]:
+            if done:
+                seq.append(env.reset()[0])
+                done = False
+                continue
+            o, _, te, tr, _ = env.step(a)
+            seq.append(o)
+            done = te or tr
+        np.testing.assert_array_equal(np.array(seq), o_k[:, i])
