@@ -87,9 +87,12 @@ speed sensor) for controllers, which the observation does not carry.
 
 ## Vectorized environment
 ``gymnasium.make_vec("vibrogym/AMBSpindle-v1", num_envs=N)`` gives :class:`AMBSpindleVectorEnv`;
-all copies are stepped by array operations (up to 64 copies, with the ``fast`` extra, by the
-compiled per-copy step of :mod:`vibrogym.envs.fast`); copy ``i`` seeded with ``seed + i``
-reproduces the single env seeded with ``seed + i`` (to rounding).
+all copies are stepped by the one definition of the step (:mod:`vibrogym.plants.amb.dynamics`,
+batched numpy) or, with the ``fast`` extra, by its compiled form, one numba kernel over all
+copies (:mod:`vibrogym.envs.amb_kernel`); copy ``i`` seeded with ``seed + i`` reproduces the
+single env seeded with ``seed + i`` (bit for bit with the kernel, to rounding without it).
+``backend="torch"`` gives the differentiable :class:`~vibrogym.envs.amb_torch.AMBTorchVectorEnv`
+(``docs/backends.md``).
 
 Privileged interface (bounds only, :class:`~vibrogym.envs.adapters.OracleAccess`):
 ``oracle_params`` (the speed), ``oracle_state`` and ``oracle_disturbances`` (the true

@@ -22,7 +22,9 @@ How it is fast, and why its results do not depend on the batch size:
   reassociation or fused multiply-add): copy ``i`` of a vector env equals the single env
   seeded ``seed + i`` bit for bit.
 * No Python-level work per copy; the division is compiled without zero checks
-  (``error_model="numpy"``: a frozen copy's values are computed and discarded).
+  (``error_model="numpy"``: a frozen copy's values are computed and discarded). With one
+  copy (the single env) the sparse sums run as scalar loops: setting up a vector loop per
+  term would cost more than the term.
 """
 
 from __future__ import annotations
@@ -42,7 +44,6 @@ CHUNK = 64
 #: (m)). See :func:`amb_layout`.
 AMB_SIM_FIELDS = (("s", 16), ("r_prev", 4), ("theta", 1), ("omega", 1), ("unb_amp", 1),
                   ("touchdown", 1))
-AMB_SIM_WIDTH = 24
 
 
 def amb_layout(pd_states: int) -> dict[str, slice]:
@@ -93,22 +94,6 @@ def amb_matrices(P, Mz, Gu, g, TbT, TsT, pdm) -> tuple[np.ndarray, np.ndarray]:
     return (np.array(f_head + fl, dtype=float), np.array(i_head + ints, dtype=np.int64))
 
 
-def _sparse_dot_py(out, z, mi, mf, col, rows, vals, m):
-    """``out[:m] = sum_e z[row_e, :m] * val_e`` over the non-zero entries ``e`` of column
-    pointer ``col`` (:func:`amb_matrices`), from 0.0, in row order."""
-    for b in range(m):
-        out[b] = 0.0
-    for e in range(mi[col], mi[col + 1]):
-        zr = z[mi[rows + e]]
-        val = mf[vals + e]
-        for b in range(m):
-            out[b] += zr[b] * val
-
-
-_sparse_dot = (numba.njit(nogil=True, inline="always", error_model="numpy")(_sparse_dot_py)
-               if HAVE_NUMBA else _sparse_dot_py)
-
-
 def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
     """One control period of every copy of the AMB env (one packed row of ``st`` per copy).
 
@@ -118,7 +103,7 @@ def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
     :meth:`vibrogym.envs.amb.AMBSpindleCore._kernel_constants`. Writes the newest
     measurement into ``obs_last`` (n, 4) and the rewards into ``reward`` (n,); returns the
     reward of the last copy (the single env's reward). The arithmetic is that of
-    :func:`vibrogym.plants.amb.dynamics.control_period` (see the module docstring).
+    :func:`vibrogym.plants.amb.dynamics.env_step` (see the module docstring).
     """
     n, width = st.shape
     nw = noise.shape[1]
@@ -157,33 +142,30 @@ def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
                 cmd[a, b] = action[i0 + b, a] * sc  # u (the total command comes below)
             if has_pd:
                 xo = o_pd + a * o
-                ya, ca = buf[o_y + a], cmd[a]
                 for b in range(m):
                     acc[b] = 0.0
                 for k in range(o):
-                    ck, xk = mf[pd_off + (o + 1) * o + k], buf[xo + k]
+                    ck = mf[pd_off + (o + 1) * o + k]
                     for b in range(m):
-                        acc[b] += xk[b] * ck
+                        acc[b] += buf[xo + k, b] * ck
                 dd = mf[pd_off + (o + 2) * o]
                 for b in range(m):
-                    acc[b] += dd * ya[b]
+                    acc[b] += dd * buf[o_y + a, b]
                 for k in range(o):
-                    pk = pdn[k]
                     for b in range(m):
-                        pk[b] = 0.0
+                        pdn[k, b] = 0.0
                     for l in range(o):
-                        alk, xl = mf[pd_off + l * o + k], buf[xo + l]
+                        alk = mf[pd_off + l * o + k]
                         for b in range(m):
-                            pk[b] += xl[b] * alk
+                            pdn[k, b] += buf[xo + l, b] * alk
                     bk = mf[pd_off + o * o + k]
                     for b in range(m):
-                        pk[b] = pk[b] + ya[b] * bk
+                        pdn[k, b] = pdn[k, b] + buf[o_y + a, b] * bk
                 for k in range(o):
-                    pk, xk = pdn[k], buf[xo + k]
                     for b in range(m):
-                        xk[b] = pk[b]
+                        buf[xo + k, b] = pdn[k, b]
                 for b in range(m):
-                    ca[b] += acc[b]
+                    cmd[a, b] += acc[b]
             ieq = c[12 + a]
             for b in range(m):
                 u = cmd[a, b]
@@ -197,11 +179,22 @@ def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
                     fext[a, b] += force_noise * noise[i0 + b, 4 + a]
         # held inputs: Gu' cmd + g (non-zero terms in row order)
         for r in range(ns):
-            _sparse_dot(held[r], cmd, mi, mf, u_ptr + r, u_row, u_val, m)
-            gr = mf[g_off + r]
-            hr = held[r]
+            if m == 1:  # the single env: a scalar sum (no vector-loop set-up per term)
+                s1 = 0.0
+                for e in range(mi[u_ptr + r], mi[u_ptr + r + 1]):
+                    s1 += cmd[mi[u_row + e], 0] * mf[u_val + e]
+                held[r, 0] = s1 + mf[g_off + r]
+                continue
             for b in range(m):
-                hr[b] += gr
+                held[r, b] = 0.0
+            for e in range(mi[u_ptr + r], mi[u_ptr + r + 1]):
+                rr = mi[u_row + e]
+                val = mf[u_val + e]
+                for b in range(m):
+                    held[r, b] += cmd[rr, b] * val
+            gr = mf[g_off + r]
+            for b in range(m):
+                held[r, b] += gr
         for r in range(ns):
             for b in range(m):
                 z[r, b] = buf[r, b]
@@ -210,17 +203,27 @@ def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
                 rp[a, b] = buf[o_r + a, b]
         for j in range(substeps):
             for col in range(20):  # magnet coordinates t = P' s
-                _sparse_dot(t[col], z, mi, mf, p_ptr + col, p_row, p_val, m)
-            for a in range(4):  # exact pair force minus its linearisation
-                ip, im, xp, xm, lin = t[a], t[4 + a], t[8 + a], t[12 + a], t[16 + a]
-                zd, zr, ra, fa = z[22 + a], z[16 + a], rp[a], fext[a]
+                if m == 1:  # the single env: a scalar sum (no vector-loop set-up per term)
+                    s1 = 0.0
+                    for e in range(mi[p_ptr + col], mi[p_ptr + col + 1]):
+                        s1 += z[mi[p_row + e], 0] * mf[p_val + e]
+                    t[col, 0] = s1
+                    continue
                 for b in range(m):
-                    qp = (num0 + ip[b]) / (g0 - xp[b])
-                    qm = (num0 + im[b]) / (g0 - xm[b])
-                    res = (qp * qp - qm * qm) - lin[b]
-                    zd[b] = res - ra[b]
-                    zr[b] = res + fa[b]
-                    ra[b] = res
+                    t[col, b] = 0.0
+                for e in range(mi[p_ptr + col], mi[p_ptr + col + 1]):
+                    rr = mi[p_row + e]
+                    val = mf[p_val + e]
+                    for b in range(m):
+                        t[col, b] += z[rr, b] * val
+            for a in range(4):  # exact pair force minus its linearisation
+                for b in range(m):
+                    qp = (num0 + t[a, b]) / (g0 - t[8 + a, b])
+                    qm = (num0 + t[4 + a, b]) / (g0 - t[12 + a, b])
+                    res = (qp * qp - qm * qm) - t[16 + a, b]
+                    z[22 + a, b] = res - rp[a, b]
+                    z[16 + a, b] = res + fext[a, b]
+                    rp[a, b] = res
             if has_unb:
                 mid = c[28 + j]
                 for b in range(m):
@@ -232,31 +235,38 @@ def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
                     z[20, b] = 0.0
                     z[21, b] = 0.0
             for col in range(ns):  # s_next = Mz' z + held
-                _sparse_dot(t[col], z, mi, mf, m_ptr + col, m_row, m_val, m)
-            for col in range(ns):
-                tc, hc, zc = t[col], held[col], z[col]
+                if m == 1:  # the single env: a scalar sum (no vector-loop set-up per term)
+                    s1 = 0.0
+                    for e in range(mi[m_ptr + col], mi[m_ptr + col + 1]):
+                        s1 += z[mi[m_row + e], 0] * mf[m_val + e]
+                    t[col, 0] = s1
+                    continue
                 for b in range(m):
-                    zc[b] = tc[b] + hc[b]
+                    t[col, b] = 0.0
+                for e in range(mi[m_ptr + col], mi[m_ptr + col + 1]):
+                    rr = mi[m_row + e]
+                    val = mf[m_val + e]
+                    for b in range(m):
+                        t[col, b] += z[rr, b] * val
+            for col in range(ns):
+                for b in range(m):
+                    z[col, b] = t[col, b] + held[col, b]
         # touchdown (copies already down keep their state and residual: frozen)
         for a in range(4):  # bearing displacements of the new state, into t[:4]
-            xa = t[a]
             for b in range(m):
-                xa[b] = 0.0
+                t[a, b] = 0.0
             for r in range(6):
                 v = mf[tb_off + r * 4 + a]
-                zr = z[r]
                 for b in range(m):
-                    xa[b] += zr[b] * v
+                    t[a, b] += z[r, b] * v
         for b in range(m):
             frozen[b] = buf[o_td, b] != 0.0
         for r in range(ns):
-            br, zr = buf[r], z[r]
             for b in range(m):
-                br[b] = br[b] if frozen[b] else zr[b]
+                buf[r, b] = buf[r, b] if frozen[b] else z[r, b]
         for a in range(4):
-            br, ra = buf[o_r + a], rp[a]
             for b in range(m):
-                br[b] = br[b] if frozen[b] else ra[b]
+                buf[o_r + a, b] = buf[o_r + a, b] if frozen[b] else rp[a, b]
         for b in range(m):
             left = 0.0
             left += t[0, b] * t[0, b]
@@ -270,28 +280,25 @@ def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
             buf[o_th, b] += buf[o_om, b] * dt
         # measurement and reward
         for a in range(4):
-            ya = y4[a]
             for b in range(m):
-                ya[b] = 0.0
+                y4[a, b] = 0.0
             for r in range(6):
                 v = mf[ts_off + r * 4 + a]
-                br = buf[r]
                 for b in range(m):
-                    ya[b] += br[b] * v
+                    y4[a, b] += buf[r, b] * v
         for b in range(m):
             acc[b] = 0.0
         for a in range(4):
             qa, ra = c[20 + a], c[24 + a]
-            ya, yt, ym, ua = y4[a], buf[o_yt + a], buf[o_y + a], buf[o_cmd + a]
             for b in range(m):
-                yt[b] = ya[b]
-                ym[b] = ya[b]
+                buf[o_yt + a, b] = y4[a, b]
+                buf[o_y + a, b] = y4[a, b]
             if nw > a:
                 for b in range(m):
-                    ym[b] += buf[o_std, b] * noise[i0 + b, a]
+                    buf[o_y + a, b] += buf[o_std, b] * noise[i0 + b, a]
             for b in range(m):
-                obs_last[i0 + b, a] = ym[b]
-                acc[b] += qa * (ya[b] * ya[b]) + ra * (ua[b] * ua[b])
+                obs_last[i0 + b, a] = buf[o_y + a, b]
+                acc[b] += qa * (y4[a, b] * y4[a, b]) + ra * (buf[o_cmd + a, b] * buf[o_cmd + a, b])
         for b in range(m):
             rew = -rscale * acc[b]
             if buf[o_td, b] != 0.0 and not frozen[b]:

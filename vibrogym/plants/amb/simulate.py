@@ -23,13 +23,15 @@ and in ``docs/amb.md``: default 4 sub-steps per 2.5 kHz control period (10 kHz).
 :meth:`AMBSimulator.rhs` is the full nonlinear right-hand side, for the reference and for
 an RK4 cross-check (:meth:`AMBSimulator.advance_rk4`).
 
-Two implementations of the same scheme: :meth:`AMBSimulator.advance` (batched numpy, in
-feature-major work arrays so that every elementwise operation runs over a row of all
-copies) and, for the env, the compiled per-copy loop :func:`vibrogym.envs.fast.amb_step`
-(numba, optional extra ``fast``), which reads the simulator's packed per-copy rows
-(:attr:`AMBSimulator.packed`) and agrees with ``advance`` to rounding
-(``tests/test_fast_kernels.py``); the accuracy against the fine reference above holds for
-both.
+One definition of the scheme: :func:`vibrogym.plants.amb.dynamics.advance` (array API:
+numpy here and in the env's numpy path, torch in :mod:`vibrogym.envs.amb_torch`), in
+feature-major arrays so that every elementwise operation runs over a row of all copies;
+:meth:`AMBSimulator.advance` calls it on the simulator's arrays. The env's compiled fast
+path :func:`vibrogym.envs.amb_kernel.amb_step` (numba, optional extra ``fast``) is the same
+arithmetic fused over all copies, reading the simulator's packed per-copy rows
+(:attr:`AMBSimulator.packed`); it agrees with the definition to rounding
+(``tests/test_fast_kernels.py``), and the accuracy against the fine reference above holds
+for both.
 
 Touchdown: when the radial displacement at a bearing reaches the clearance (checked at the
 end of every control period: at the 0.4 ms period a falling rotor moves a few tens of um at
@@ -63,7 +65,7 @@ N_Z = N_STATES + 4 + 2 + 4
 #: magnet residual (4), unbalance angle (rad), speed (rad/s), unbalance force amplitude
 #: ``U Omega^2`` (N), touchdown flag (0/1). A caller may ask for ``extra_columns`` after
 #: them (the env keeps its controller and measurement there, for the compiled step of
-#: :mod:`vibrogym.envs.fast`).
+#: :mod:`vibrogym.envs.amb_kernel`).
 PACKED = {"state": slice(0, N_STATES), "r_prev": slice(N_STATES, N_STATES + 4),
           "theta": N_STATES + 4, "omega": N_STATES + 5, "unb_amp": N_STATES + 6,
           "touchdown": N_STATES + 7}
