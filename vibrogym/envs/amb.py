@@ -409,9 +409,9 @@ class AMBSpindleCore(BatchedCore):
         if not (self._kernel_ready and sched.quiet):
             return None
         sched.quiet -= 1
-        reward = amb_kernel.amb_step(action.reshape(1, 4), noise, self.sim.packed, self._const,
-                                     self._mats[1], self._mats[2], self.window.last,
-                                     self._reward1)
+        reward = amb_kernel.amb_step_one(action.reshape(1, 4), noise, self.sim.packed,
+                                         self._const, self._mats[1], self._mats[2],
+                                         self.window.last, self._reward1)
         self._t += 1
         return reward, bool(self.sim.packed[0, _TOUCHDOWN])
 

@@ -29,6 +29,8 @@ How it is fast, and why its results do not depend on the batch size:
 
 from __future__ import annotations
 
+import types
+
 import numpy as np
 
 from vibrogym.envs.fast import HAVE_NUMBA, numba
@@ -131,7 +133,7 @@ def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
     frozen = np.empty(B, dtype=np.bool_)
     y4 = np.empty((4, B))
     for i0 in range(0, n, B):
-        m = min(B, n - i0)
+        m = 1 if CHUNK == 1 else min(B, n - i0)  # (a compile-time 1 in amb_step_one)
         for b in range(m):
             for col in range(width):
                 buf[col, b] = st[i0 + b, col]
@@ -310,5 +312,19 @@ def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
     return reward[n - 1]
 
 
-amb_step = (numba.njit(cache=True, nogil=True, error_model="numpy")(_amb_step) if HAVE_NUMBA
-            else None)
+def _compile(chunk: int, name: str):
+    """``_amb_step`` compiled with the chunk size ``chunk`` as a compile-time constant (its
+    own module globals): with ``chunk = 1`` every loop over the chunk has one iteration
+    known to the compiler, which removes them (the single env's kernel)."""
+    if not HAVE_NUMBA:
+        return None
+    fn = types.FunctionType(_amb_step.__code__, {**_amb_step.__globals__, "CHUNK": chunk},
+                            name)
+    fn.__qualname__ = name
+    return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+
+
+#: The kernel over any number of copies (chunks of :data:`CHUNK`).
+amb_step = _compile(CHUNK, "amb_step")
+#: The same kernel for exactly one copy (the single env; same arithmetic, no chunk loops).
+amb_step_one = _compile(1, "amb_step_one")
