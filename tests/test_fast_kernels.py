@@ -1,8 +1,10 @@
 """Compiled single-env kernels (numba, extra ``fast``) against the numpy paths; noise streams.
 
-The kernels of :mod:`vibrogym.envs.fast` add the same terms as the numpy code in another
-order, so trajectories agree to rounding: observations (float32) to 1e-6 relative, rewards
-to 1e-9 relative over whole episodes (the AMB with its unstable open loop included; the
+The kernels of :mod:`vibrogym.envs.fast` and :mod:`vibrogym.envs.amb_kernel` (the AMB's
+compiled step, held equal here to its definition :mod:`vibrogym.plants.amb.dynamics`, the
+numpy path) add the same terms as the numpy code in another order, so trajectories agree
+to rounding: observations (float32) to 1e-6 relative, rewards to 1e-9 relative over whole
+episodes (the AMB with its unstable open loop included; the
 internal PD keeps it bounded). Without numba these tests are skipped.
 """
 
