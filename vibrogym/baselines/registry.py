@@ -26,7 +26,6 @@ shows them as bounds, not as competitors (``describe()[name].kind``).
 
 from __future__ import annotations
 
-import difflib
 import importlib
 import inspect
 import os
@@ -38,7 +37,7 @@ from typing import Callable
 import numpy as np
 
 from vibrogym.baselines.base import BaseController, ControllerWrapper
-from vibrogym.errors import OptionError, ParameterError, check_choice
+from vibrogym.errors import OptionError, ParameterError, check_choice, did_you_mean
 
 #: Entry-point group whose entries (a module, or a builder function) add controllers.
 ENTRY_POINT_GROUP = "vibrogym.controllers"
@@ -90,6 +89,11 @@ def register(name: str, description: str, env_ids=None, kind: str = "controller"
         options of a builder with ``**options`` are not checked before the design.
     kind : one of :data:`KINDS` (``"bound"``: an upper bound, not a competitor).
     fixed : option names the builder sets itself (refused as options).
+
+    Returns
+    -------
+    callable
+        The decorator; it returns the builder unchanged.
     """
     check_choice("kind", kind, KINDS)
 
@@ -152,8 +156,7 @@ def check_options(name: str, env, opts: dict) -> None:
         return
     unknown = sorted(set(opts) - set(allowed))
     if unknown:
-        close = difflib.get_close_matches(unknown[0], list(allowed), n=2)
-        hint = f" (did you mean {', '.join(close)}?)" if close else ""
+        hint = did_you_mean(unknown[0], allowed, n=2)
         raise OptionError(f"baseline {name!r}: unknown option(s) {unknown}{hint}; it takes "
                           f"{sorted(allowed) or 'no options'}")
 
@@ -216,8 +219,7 @@ def _spec(name: str) -> BaselineSpec:
     """The registered spec of ``name``, or a ParameterError with close matches."""
     _load_builtin()
     if name not in _REGISTRY:
-        close = difflib.get_close_matches(name, list(_REGISTRY), n=3)
-        hint = f"; did you mean {', '.join(close)}?" if close else ""
+        hint = did_you_mean(name, _REGISTRY, n=3)
         raise ParameterError(f"baseline {name!r} is not one of {sorted(_REGISTRY)}{hint} "
                              f"(a controller of your own: --plugin MODULE, docs/plugins.md)")
     return _REGISTRY[name]
@@ -349,8 +351,17 @@ def load_plugin(module: str) -> None:
     The working directory is searched after the installed packages, as for ``python -m``.
     Call it before the first :func:`~vibrogym.evaluation.runner.run_jobs` of a process: the
     process backend's server process keeps the environment it started with.
-    Raises :class:`~vibrogym.errors.ParameterError` when the module itself cannot be found;
-    errors raised while importing it (bugs in the plugin) propagate unchanged.
+
+    Parameters
+    ----------
+    module : str
+        Dotted module path.
+
+    Raises
+    ------
+    ParameterError
+        The module itself cannot be found; errors raised while importing it (bugs in the
+        plugin) propagate unchanged.
     """
     if os.getcwd() not in sys.path:
         sys.path.append(os.getcwd())
