@@ -114,15 +114,19 @@ def test_env_backward_reaches_actions_state_and_parameters_and_detach_cuts():
     env = AMBTorchVectorEnv(2, bias_current=i0, scenario="unbalance", episode_length_s=0.04)
     env.reset(seed=0)
     core = env.unwrapped.core
+    (params,) = env.model_parameters(requires_grad=True)  # k, i0, g0 as new leaves
+    k = params["force_constant"]
+    assert params["bias_current"].item() == i0.item()  # the value given to the env
     s0 = core.state.s.clone().requires_grad_()
-    core.state = core.state._replace(s=s0)
+    env.set_state(s0)
     first = torch.full((2, 4), 0.1, dtype=torch.float64, requires_grad=True)
     later = torch.full((2, 4), -0.1, dtype=torch.float64, requires_grad=True)
     loss = -env.step(first)[1].sum()
     for _ in range(20):
         loss = loss - env.step(later)[1].sum()
     loss.backward()
-    for g in (first.grad, later.grad, s0.grad, i0.grad):
+    i0 = params["bias_current"]
+    for g in (first.grad, later.grad, s0.grad, i0.grad, k.grad):
         assert g is not None and torch.isfinite(g).all() and g.abs().sum() > 0
     env.unwrapped.detach()  # truncated BPTT: the next loss no longer reaches `first`
     first.grad = i0.grad = None

@@ -7,9 +7,10 @@ around :class:`AMBTorchCore`, which holds the copies' state as torch tensors and
 the one definition :func:`vibrogym.plants.amb.dynamics.env_step` (the functional API
 :mod:`vibrogym.envs.amb_functional` on the env's parameters). Nothing on the graph is
 written in place, so ``loss.backward()`` through an episode reaches the actions, the initial
-state (:attr:`AMBTorchCore.state`, replace a field by a tensor that requires grad after
-``reset``) and the plant parameters (``AMBTorchVectorEnv(..., force_constant=k,
-bias_current=i0, air_gap=g0)`` with tensors that require grad; see
+state (:meth:`AMBTorchVectorEnv.set_state` after ``reset``, or any field of
+:attr:`AMBTorchCore.state`) and the plant parameters (``AMBTorchVectorEnv(...,
+force_constant=k, bias_current=i0, air_gap=g0)`` with tensors that require grad, or
+:meth:`AMBTorchVectorEnv.model_parameters` ``(requires_grad=True)``; see
 :mod:`vibrogym.envs.amb_functional` for what is differentiable and what is not).
 
 The host (numpy core) keeps the bookkeeping: scenarios and resets (a reset copy's state is
@@ -133,6 +134,29 @@ class AMBTorchCore:
         h.sim.touchdown = td  # the host's flag (its resets and info read it)
         return out["reward"], td
 
+    def set_state(self, s) -> None:
+        """Start the copies from rotor states ``s`` ((n, 16) tensor, may require grad; call
+        after ``reset()``); the magnet residual of the last sub-step is recomputed from it,
+        the PD states and the last measurement stay those of the reset."""
+        s = torch.as_tensor(s, dtype=self.dtype, device=self.device)
+        r = dynamics.magnet_residual(self.params.prop.PT @ s.T, self.params.magnet).T
+        self.state = self.state._replace(s=s, r_prev=r)
+
+    def model_parameters(self) -> list[dict]:
+        """The magnet law's parameters the simulation uses (one model): ``force_constant``,
+        ``bias_current``, ``air_gap`` (tensors)."""
+        p = self.params
+        return [{"force_constant": p.force_constant, "bias_current": p.bias_current,
+                 "air_gap": p.air_gap}]
+
+    def mark_parameters(self) -> list[dict]:
+        """:meth:`model_parameters` as new leaves that require grad, the simulation rebuilt
+        from them (a :meth:`detach`)."""
+        self._magnet = {k: v.detach().clone().requires_grad_(True)
+                        for k, v in self.model_parameters()[0].items()}
+        self.detach()
+        return self.model_parameters()
+
     def detach(self) -> None:
         """Cut the graph of the state and the observation window (truncated BPTT), and
         rebuild the parameters' derived tensors from their leaves (``sqrt(k) i0`` ...), whose
@@ -196,3 +220,16 @@ class AMBTorchVectorEnv(TorchVectorEnv):
         """Cut the autograd graph of every copy's state (truncated back-propagation through
         time); the values are unchanged."""
         self.core.detach()
+
+    def set_state(self, s) -> None:
+        """Start the copies from rotor states ``s`` ((n, 16), may require grad; after
+        ``reset()``): :meth:`AMBTorchCore.set_state`."""
+        self.core.set_state(s)
+
+    def model_parameters(self, requires_grad: bool = False) -> list[dict]:
+        """The magnet law's parameters (``force_constant``, ``bias_current``, ``air_gap``;
+        one model); ``requires_grad=True`` makes them new leaves that require grad and
+        rebuilds the simulation from them (as the linear torch env's method)."""
+        if requires_grad:
+            return self.core.mark_parameters()
+        return self.core.model_parameters()
