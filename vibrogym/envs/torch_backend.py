@@ -42,7 +42,8 @@ configuration entries float64, the signals in ``dtype``; see each env's docstrin
 
 Only the linear envs (``vibrogym/InvertedL-v1``, ``vibrogym/ViscoelasticBeam-v1``) are
 supported: the AMB spindle's step is nonlinear (sub-steps with the exact magnet forces,
-touchdown detection per copy) and is not served here; asking for it raises
+touchdown detection per copy) and is not served here (``make_vec(..., backend="torch")``
+gives it :class:`~vibrogym.envs.amb_torch.AMBTorchVectorEnv`); asking this class for it raises
 :class:`~vibrogym.errors.ParameterError`. The CUDA path is written for but has not been
 tested on a GPU here (the development machine has none; ``docs/backends.md`` names the
 untested code paths); the tests run on the CPU.
