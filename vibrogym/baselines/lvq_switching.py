@@ -328,7 +328,7 @@ def _impulse_costs(ctrl, sims, members, cfg) -> np.ndarray:
     for i in members:
         s = sims[i]
         Acl = closed_loop_matrix(s.Ad, s.Bd, s.C, s.D, Ac, Bc, Cc, Dc)
-        n, m = s.Ad.shape[0], s.Bd.shape[1]
+        m = s.Bd.shape[1]
         M = np.linalg.inv(np.eye(m) - Dc @ s.D)
         U = M @ np.hstack([Dc @ s.C, Cc])  # u = U [x; xc]
         Z = np.hstack([s.C, np.zeros((s.C.shape[0], Ac.shape[0]))]) + s.D @ U

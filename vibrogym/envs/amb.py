@@ -124,8 +124,7 @@ from vibrogym.envs.excitation import EventSchedule, ObservationWindow, grow_colu
 from vibrogym.envs.observation import ObservationMap
 from vibrogym.envs.rendering import figure_to_rgb, new_figure
 from vibrogym.envs.scenario import merge_scenario, timed_events
-from vibrogym.errors import (ParameterError, check_bool, check_int, check_keys, check_mapping,
-                             check_range)
+from vibrogym.errors import ParameterError, check_range
 from vibrogym.plants.amb import AMBParams, AMBSimulator, DecentralizedPD, dynamics, linear_model
 from vibrogym.plants.amb.rotor import N_POS, N_STATES
 from vibrogym.plants.amb.simulate import PACKED, PACKED_WIDTH

@@ -130,7 +130,7 @@ from vibrogym.envs.rendering import figure_to_rgb, new_figure
 from vibrogym.envs.scenario import merge_scenario, parse_excitation
 from vibrogym.envs.functional import stacked_matrix
 from vibrogym.envs.stacked import StackedLinearCore
-from vibrogym.errors import check_bool, check_choice, check_int, check_keys, check_range
+from vibrogym.errors import check_range
 from vibrogym.plants import beam as plant
 from vibrogym.plants.linear import DiscreteModel, LinearModel
 

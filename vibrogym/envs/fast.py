@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import os
 
-import numpy as np
 
 try:
     if os.environ.get("VIBROGYM_NUMBA", "1") == "0":

@@ -126,7 +126,7 @@ from vibrogym.envs.rendering import draw_inverted_l
 from vibrogym.envs.scenario import merge_scenario, parse_excitation, timed_events
 from vibrogym.envs.functional import stacked_matrix
 from vibrogym.envs.stacked import StackedLinearCore
-from vibrogym.errors import check_bool, check_int, check_keys, check_range
+from vibrogym.errors import check_keys, check_range
 from vibrogym.plants import inverted_l as plant
 
 VOLTAGE_LIMIT_V = 220.0
@@ -365,7 +365,7 @@ class InvertedLCore(StackedLinearCore):
             q *= tip_deflection / q[md.fe.tip_dof]
             x0[:self.n_modal:2] = md.Phi.T @ (md.fe.M @ q)
             if self.antialias is not None:
-                Ad, C = self.bank.models[mid][0].T, self.bank.models[mid][3].T
+                Ad = self.bank.models[mid][0].T
                 # filter states at rest: the fixed point of x = Ad x with the modal part fixed
                 r, nm = slice(self.n_modal, None), self.n_modal
                 x0[r] = np.linalg.solve(np.eye(self.nx - nm) - Ad[r, r], Ad[r, :nm] @ x0[:nm])
