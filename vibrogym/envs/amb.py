@@ -42,7 +42,7 @@ rounded to powers of two: translations by 7.63 um, tilts and the bending coordin
 moves the farther bearing by 7.63 um, velocities by those times 2 pi 50 Hz
 (:data:`STATE_SCALE_BANDWIDTH_HZ`), coil currents by the 0.5 A limit.
 
-Each sample is the true displacement plus white Gaussian noise of ``sensor_noise_m``
+Each sample is the true displacement plus white Gaussian noise of ``sensor_noise_std``
 (default 0.2 um).
 
 ## Rewards
@@ -66,11 +66,14 @@ clearance (``info["termination_reason"] == "touchdown"``); truncation at
 ``gymnasium.make("vibrogym/AMBSpindle-v1", **kwargs)``: ``scenario`` (name in
 :data:`SCENARIOS` or dict), ``internal_controller`` (bool, default True), ``control_rate_hz``
 (default 2500), ``substeps`` (default: a 10 kHz sub-step rate), ``episode_length_s``,
-``sensor_noise_m``, ``force_noise_n`` (white process force at each bearing axis, std per
-control period, default 0), ``gap_ref_m``, ``control_weight``, ``touchdown_penalty``,
-``obs_window`` (1-64), ``observation`` (``"sensors"``, default, or ``"state"``: see
-Observation Space), ``expose_state`` (adds ``info["state"]``), ``plant`` (dict of
-:class:`~vibrogym.plants.amb.AMBParams` fields), ``render_mode`` (``"rgb_array"``).
+``sensor_noise_std`` (m; ``sensor_noise_m``, its old name, is an alias), ``force_noise_n``
+(white process force at each bearing axis, std per control period, default 0),
+``gap_ref_m``, ``control_weight``, ``touchdown_penalty``, ``obs_window`` (1-64),
+``observation`` (``"sensors"``, default, or ``"state"``: see Observation Space),
+``expose_state`` (adds ``info["state"]``), ``plant`` (dict of
+:class:`~vibrogym.plants.amb.AMBParams` fields), ``render_mode`` (``"rgb_array"``). Units,
+defaults and ranges: the frozen :class:`AMBSpindleConfig`
+(``env.unwrapped.core.config``).
 
 Scenario keys (``reset(options=...)`` or ``scenario=``): ``name``, ``start_offset`` (4 bearing
 displacements, m, each within 0.7 clearance), ``start_offset_std`` (m), ``speed_rpm``
@@ -87,9 +90,12 @@ speed sensor) for controllers, which the observation does not carry.
 
 ## Vectorized environment
 ``gymnasium.make_vec("vibrogym/AMBSpindle-v1", num_envs=N)`` gives :class:`AMBSpindleVectorEnv`;
-all copies are stepped by array operations (up to 64 copies, with the ``fast`` extra, by the
-compiled per-copy step of :mod:`vibrogym.envs.fast`); copy ``i`` seeded with ``seed + i``
-reproduces the single env seeded with ``seed + i`` (to rounding).
+all copies are stepped by the one definition of the step (:mod:`vibrogym.plants.amb.dynamics`,
+batched numpy) or, with the ``fast`` extra, by its compiled form, one numba kernel over all
+copies (:mod:`vibrogym.envs.amb_kernel`); copy ``i`` seeded with ``seed + i`` reproduces the
+single env seeded with ``seed + i`` (bit for bit with the kernel, to rounding without it).
+``backend="torch"`` gives the differentiable :class:`~vibrogym.envs.amb_torch.AMBTorchVectorEnv`
+(``docs/backends.md``).
 
 Privileged interface (bounds only, :class:`~vibrogym.envs.adapters.OracleAccess`):
 ``oracle_params`` (the speed), ``oracle_state`` and ``oracle_disturbances`` (the true
@@ -104,21 +110,22 @@ unbalance, its angle and input map, the external force).
 
 from __future__ import annotations
 
-from dataclasses import fields
+from dataclasses import dataclass, fields
+from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
 
-from vibrogym.envs import fast
+from vibrogym.envs import amb_kernel, fast
 from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
 from vibrogym.envs.batched import BatchedCore
+from vibrogym.envs.config import EnvConfig, one_step, param
 from vibrogym.envs.excitation import EventSchedule, ObservationWindow, grow_columns
 from vibrogym.envs.observation import ObservationMap
 from vibrogym.envs.rendering import figure_to_rgb, new_figure
 from vibrogym.envs.scenario import merge_scenario, timed_events
-from vibrogym.errors import (ParameterError, check_bool, check_int, check_keys, check_mapping,
-                             check_range)
-from vibrogym.plants.amb import AMBParams, AMBSimulator, DecentralizedPD, linear_model
+from vibrogym.errors import ParameterError, check_range
+from vibrogym.plants.amb import AMBParams, AMBSimulator, DecentralizedPD, dynamics, linear_model
 from vibrogym.plants.amb.rotor import N_POS, N_STATES
 from vibrogym.plants.amb.simulate import PACKED, PACKED_WIDTH
 
@@ -130,10 +137,6 @@ SCENARIOS = {
 }
 SCENARIO_KEYS = {"name", "start_offset", "start_offset_std", "speed_rpm", "unbalance_kg_m",
                  "unbalance_phase", "force_steps", "sensor_noise_m"}
-CONFIG_KEYS = {"scenario", "internal_controller", "control_rate_hz", "substeps",
-               "episode_length_s", "sensor_noise_m", "force_noise_n", "gap_ref_m",
-               "control_weight", "touchdown_penalty", "obs_window", "observation",
-               "expose_state", "plant"}
 #: Declared scale of the gaps (m): the sensor observation is ``gap / 2^-17 m`` (7.63 um, a power
 #: of two near the reward's 10 um, :mod:`vibrogym.envs.observation`; touchdown at 26).
 GAP_SCALE_M = 2.0**-17
@@ -142,6 +145,39 @@ STATE_SCALE_BANDWIDTH_HZ = 50.0
 MAX_FORCE_N = 5.0
 _TOUCHDOWN = PACKED["touchdown"]
 SUBSTEP_RATE_HZ = 10000.0
+
+
+@dataclass(frozen=True)
+class AMBSpindleConfig(EnvConfig):
+    """Keyword arguments of ``vibrogym/AMBSpindle-v1`` (see :mod:`vibrogym.envs.amb`)."""
+
+    ENV: ClassVar[str] = "AMBSpindle-v1"
+    ALIASES: ClassVar[dict[str, str]] = {"sensor_noise_m": "sensor_noise_std"}
+
+    plant: Any = param(None, "plant", "AMBParams fields overriding the defaults",
+                       choices=tuple(f.name for f in fields(AMBParams)),
+                       what="a dict of AMBParams fields")
+    control_rate_hz: float = param(2500.0, "number", "control (sampling) rate", "Hz",
+                                   500.0, 20000.0)
+    substeps: int | None = param(None, "optional_integer", "integration sub-steps per "
+                                 "control step (None: about 10 kHz)", "", 1, 64)
+    episode_length_s: float = param(1.0, "number", "episode length (rounded to whole steps)",
+                                    "s", one_step, 3600.0)
+    sensor_noise_std: float = param(0.2e-6, "number", "gap sensor noise standard deviation",
+                                    "m", 0.0, 1e-4)
+    force_noise_n: float = param(0.0, "number", "random process force standard deviation",
+                                 "N", 0.0, 10.0)
+    gap_ref_m: float = param(10e-6, "number", "gap of unit cost", "m", 1e-9, 1e-3)
+    control_weight: float = param(1.0, "number", "factor on the reward's control cost", "",
+                                  0.0, 1e6)
+    touchdown_penalty: float = param(100.0, "number", "reward penalty at touchdown", "",
+                                     0.0, 1e9)
+    obs_window: int = param(1, "integer", "observations stacked per step", "", 1, 64)
+    expose_state: bool = param(False, "bool", "add the simulation state to info")
+    internal_controller: bool = param(True, "bool", "the decentralised PD closes the loop "
+                                      "(the agent adds to its commands)")
+    scenario: Any = param("levitate", "downstream", "default scenario (a name or a dict)")
+    observation: str = param("sensors", "downstream", "observation mode")
 
 
 def _column(name: str, doc: str) -> property:
@@ -153,35 +189,23 @@ class AMBSpindleCore(BatchedCore):
     """Batched physics and task of the AMB spindle env (see the module docstring)."""
 
     render_fps = 25
+    config_class = AMBSpindleConfig
 
     def __init__(self, num_envs: int, **config):
-        check_keys("AMBSpindle-v1", config, CONFIG_KEYS)
-        c = {"scenario": "levitate", "internal_controller": True, "control_rate_hz": 2500.0,
-             "substeps": None, "episode_length_s": 1.0, "sensor_noise_m": 0.2e-6,
-             "force_noise_n": 0.0, "gap_ref_m": 10e-6, "control_weight": 1.0,
-             "touchdown_penalty": 100.0, "obs_window": 1, "observation": "sensors",
-             "expose_state": False, "plant": None, **config}
-        plant_kw = check_mapping("plant", c["plant"], "a dict of AMBParams fields")
-        check_keys("plant", plant_kw, {f.name for f in fields(AMBParams)})
-        self.params = AMBParams(**plant_kw)
-        rate = check_range("control_rate_hz", c["control_rate_hz"], 500.0, 20000.0, "Hz")
-        self.dt = 1.0 / rate
-        sub = c["substeps"]
-        if sub is None:
-            sub = max(1, int(round(SUBSTEP_RATE_HZ / rate)))
-        sub = check_int("substeps", sub, 1, 64)
-        length = check_range("episode_length_s", c["episode_length_s"], self.dt, 3600.0, "s")
-        self.episode_steps = int(round(length / self.dt))
+        c = self.config = AMBSpindleConfig.from_kwargs(**config)
+        self.params = AMBParams(**(c.plant or {}))
+        self.dt = 1.0 / c.control_rate_hz
+        sub = (c.substeps if c.substeps is not None
+               else max(1, int(round(SUBSTEP_RATE_HZ / c.control_rate_hz))))
+        self.episode_steps = int(round(c.episode_length_s / self.dt))
         self.episode_length = self.episode_steps * self.dt
-        self.sensor_noise_std = check_range("sensor_noise_m", c["sensor_noise_m"], 0.0, 1e-4, "m")
-        self.force_noise = check_range("force_noise_n", c["force_noise_n"], 0.0, 10.0, "N")
-        ref = check_range("gap_ref_m", c["gap_ref_m"], 1e-9, 1e-3, "m")
-        rho = check_range("control_weight", c["control_weight"], 0.0, 1e6)
-        self.touchdown_penalty = check_range("touchdown_penalty", c["touchdown_penalty"],
-                                             0.0, 1e9)
-        self.obs_window = check_int("obs_window", c["obs_window"], 1, 64)
-        self.expose_state = check_bool("expose_state", c["expose_state"])
-        self.internal_controller = check_bool("internal_controller", c["internal_controller"])
+        self.sensor_noise_std = c.sensor_noise_std
+        self.force_noise = c.force_noise_n
+        ref, rho = c.gap_ref_m, c.control_weight
+        self.touchdown_penalty = c.touchdown_penalty
+        self.obs_window = c.obs_window
+        self.expose_state = c.expose_state
+        self.internal_controller = c.internal_controller
         limit = self.params.current_limit
         self.Q = np.eye(4) / ref**2
         self.R = rho * np.eye(4) / limit**2
@@ -194,24 +218,25 @@ class AMBSpindleCore(BatchedCore):
         self.state_dim = N_STATES
         self.noise_dim = 8  # 4 sensor noises, 4 process forces
         self.single_action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
-        self.obs_map = ObservationMap(c["observation"], np.full(4, GAP_SCALE_M),
+        self.obs_map = ObservationMap(c.observation, np.full(4, GAP_SCALE_M),
                                       self._state_scale(), self.obs_window)
         self.single_observation_space = self.obs_map.space
         self.pd = DecentralizedPD(self.dt, num_copies=n) if self.internal_controller else None
         o = self.pd.order if self.pd is not None else 1
-        self._cols = fast.amb_layout(o)
+        self._cols = amb_kernel.amb_layout(o)
         self._info_slices = tuple(self._cols[k] for k in ("y_true", "command", "force", "saturated"))
         self.sim = AMBSimulator(self.params, n, self.dt, sub,
                                 extra_columns=self._cols["std"].stop - PACKED_WIDTH)
         self.i_eq = self.sim.i_eq
-        self.default_scenario = self._resolve(c["scenario"] if isinstance(c["scenario"], dict)
-                                              else {"name": c["scenario"]})
+        self.default_scenario = self._resolve(c.scenario if isinstance(c.scenario, dict)
+                                              else {"name": c.scenario})
         self._t = 0
         self._t0 = np.zeros(n, dtype=np.int64)
         self.schedule = EventSchedule(n)
         self.event_force = np.zeros((n, 0, 4))
         self.window = ObservationWindow(n, self.obs_window, 4)
         self._pdm = self._pd_matrices(o)
+        self._env_constants = self.env_constants()
         self._const = None  # kernel constants and matrices, rebuilt at reset
         self._mats = None
         self._use_kernel = self._kernel_ready = False
@@ -250,7 +275,7 @@ class AMBSpindleCore(BatchedCore):
         return self._col("pd").reshape(self.num_envs, 4, -1)
 
     def _kernel_constants(self) -> np.ndarray:
-        """Constants of :func:`vibrogym.envs.fast.amb_step` (order fixed there)."""
+        """Constants of :func:`vibrogym.envs.amb_kernel.amb_step` (order fixed there)."""
         sim = self.sim
         return np.concatenate([
             [sim._num0, sim._g0, sim._limit, sim._clear2, self.dt, self.touchdown_penalty,
@@ -351,10 +376,9 @@ class AMBSpindleCore(BatchedCore):
             self._const = self._kernel_constants()
         if sim._shared is not None and (self._mats is None or self._mats[0] is not sim._shared):
             Mz, Gu, g = sim._shared
-            self._mats = (sim._shared, fast.amb_matrices(sim._P, Mz, Gu, g, sim._TbT, sim._TsT,
-                                                         self._pdm))
-        self._use_kernel = (fast.HAVE_NUMBA and self.num_envs <= fast.AMB_KERNEL_MAX_COPIES
-                            and sim._tau != 0)
+            self._mats = (sim._shared, *amb_kernel.amb_matrices(sim._P, Mz, Gu, g, sim._TbT,
+                                                                sim._TsT, self._pdm))
+        self._use_kernel = fast.HAVE_NUMBA and sim._tau != 0
         self._kernel_ready = (self._use_kernel and self.obs_window == 1 and self.num_envs == 1
                               and sim._shared is not None and self._mats[0] is sim._shared)
 
@@ -368,27 +392,36 @@ class AMBSpindleCore(BatchedCore):
         return np.where(noisy, self.noise_dim, 0).astype(np.intp)
 
     # -- dynamics ------------------------------------------------------------------------
-    def step(self, action, noise):
+    def events(self) -> bool:
+        """The schedule's part of a step, before the dynamics: on event steps the force steps
+        due now set :attr:`force`. Returns whether this is an event step (pass it to
+        :meth:`tick` after the dynamics)."""
         sched = self.schedule
         if sched.quiet:
             sched.quiet -= 1
-            event = False
-        else:
-            event = True
-            hit = sched.due("force_step", self.k)
-            for i, j in zip(*np.nonzero(hit)):  # only on event steps
-                self.force[i] = self.event_force[i, j]
+            return False
+        hit = sched.due("force_step", self.k)
+        for i, j in zip(*np.nonzero(hit)):  # only on event steps
+            self.force[i] = self.event_force[i, j]
+        return True
+
+    def tick(self, event: bool) -> None:
+        """Count the step taken (after :meth:`events` and the dynamics)."""
+        self._t += 1
+        if event:
+            self.schedule.recount(self.k)
+
+    def step(self, action, noise):
+        event = self.events()
         if self.obs_window > 1:
             self.window.buf[:, :-1] = self.window.buf[:, 1:]
         if self._use_kernel and self.sim._shared is not None and self._mats[0] is self.sim._shared:
             reward = np.empty(self.num_envs)
-            fast.amb_step(action, noise, self.sim.packed, self._mats[1], self._const,
-                          self.window.last, reward)
+            amb_kernel.amb_step(action, noise, self.sim.packed, self._const, self._mats[1],
+                                self._mats[2], self.window.last, reward)
         else:
             reward = self._step_numpy(action, noise)
-        self._t += 1
-        if event:
-            sched.recount(self.k)
+        self.tick(event)
         return reward, self.sim.touchdown
 
     def step_one(self, action, noise):
@@ -397,42 +430,40 @@ class AMBSpindleCore(BatchedCore):
         if not (self._kernel_ready and sched.quiet):
             return None
         sched.quiet -= 1
-        reward = fast.amb_step(action.reshape(1, 4), noise, self.sim.packed, self._mats[1],
-                               self._const, self.window.last, self._reward1)
+        reward = amb_kernel.amb_step_one(action.reshape(1, 4), noise, self.sim.packed,
+                                         self._const, self._mats[1], self._mats[2],
+                                         self.window.last, self._reward1)
         self._t += 1
         return reward, bool(self.sim.packed[0, _TOUCHDOWN])
 
+    def env_constants(self) -> dynamics.EnvConstants:
+        """The env's constants of :func:`vibrogym.plants.amb.dynamics.env_step` (numpy)."""
+        pd = None if self.pd is None else (self.pd._AT, self.pd._BT, self.pd._C, self.pd._D)
+        return dynamics.EnvConstants(self.action_scale, self.i_eq, pd, self.sim._TsT, self._qd,
+                                     self._rd, self.reward_scale, self.touchdown_penalty,
+                                     self.force_noise)
+
     def _step_numpy(self, action, noise):
-        """The step of :meth:`step` in batched numpy (any number of copies and speeds)."""
-        w = noise.shape[1]
-        u = action * self.action_scale
+        """The step of :meth:`step` by the definition :func:`~vibrogym.plants.amb.dynamics.env_step`
+        (batched numpy; any number of copies and speeds)."""
+        sim, n = self.sim, self.num_envs
+        pd = self._col("pd")
+        X = None if self.pd is None else np.ascontiguousarray(pd).reshape(4 * n, -1)
         y_meas = self._col("y_meas")
-        if self.pd is not None:  # DecentralizedPD.__call__ on the packed states, as 2-D products
-            n, pd = self.num_envs, self.pd
-            cols = self._col("pd")
-            X = cols.reshape(4 * n, -1) if cols.flags.c_contiguous else cols.copy().reshape(4 * n, -1)
-            y = y_meas.reshape(-1)
-            u = u + (X @ pd._C + pd._D * y).reshape(n, 4)
-            X = X @ pd._AT
-            X += y[:, None] * pd._BT
-            cols[:] = X.reshape(n, -1)
-        self.command[:] = u
-        self._col("saturated")[:] = np.abs(u + self.i_eq) > self.params.current_limit
-        f = self.force
-        if self.force_noise > 0 and w > 4:
-            f = f + self.force_noise * noise[:, 4:8]
-        before = self.sim.touchdown
-        self.sim.advance(u + self.i_eq, f)
-        y = self.sim.gaps()
-        self.y_true[:] = y
-        if w:
-            np.add(y, self._col("std") * noise[:, :4], out=y_meas)
-        else:
-            y_meas[:] = y
+        out = dynamics.env_step(
+            sim.state, sim._r_prev, X, y_meas, self.force, sim.theta, sim.omega,
+            sim.packed[:, PACKED["unb_amp"]] if sim._has_unbalance else None, sim.touchdown,
+            self._col("std"), action, noise, self._env_constants, sim.propagators(),
+            sim.magnet, sim._mid, sim._limit, sim._clear2, sim._TbT, sim._tau == 0)
+        sim.commit(out["s"], out["r_prev"], out["touchdown"])
+        if X is not None:
+            pd[:] = out["pd_state"].reshape(n, -1)
+        self.command[:] = out["command"]
+        self._col("saturated")[:] = out["saturated"]
+        self.y_true[:] = out["y_true"]
+        y_meas[:] = out["y_meas"]
         self.window.last[:] = y_meas
-        touched = self.sim.touchdown
-        cost = (y * y) @ self._qd + (u * u) @ self._rd
-        return -self.reward_scale * cost - self.touchdown_penalty * (touched & ~before)
+        return out["reward"]
 
     def observe(self):
         """The observation of :attr:`obs_map` (:mod:`vibrogym.envs.observation`; a new array)."""
