@@ -20,7 +20,8 @@ from vibrogym.errors import ParameterError
 
 torch = pytest.importorskip("torch")
 
-from vibrogym.agents import apg  # noqa: E402  (needs torch)
+from vibrogym.agents import apg
+from vibrogym.agents.validation import ValidationSet  # noqa: E402  (needs torch)
 from vibrogym.agents.hyperparams import from_dict, load_config  # noqa: E402
 from vibrogym.agents.saved_agent import SavedAgent  # noqa: E402
 from vibrogym.tasks import task_from_dict  # noqa: E402
@@ -99,7 +100,7 @@ def test_training_lowers_the_loss_and_the_validation_cost(trained, task):
 
 
 def test_the_saved_checkpoint_is_the_best_validation_score(trained, task):
-    """Selection rule: the lowest validation IQM (the earliest on ties) is saved, and the
+    """Selection rule: the lowest mean validation score (the earliest on ties) is saved, and the
     reloaded agent scores it again exactly (same policy, same validation episodes)."""
     hist = json.loads((trained.agent.path / "logs" / "evaluations.json").read_text())
     best = min(range(len(hist)), key=lambda i: (hist[i]["metrics"]["score"], i))
@@ -108,8 +109,8 @@ def test_the_saved_checkpoint_is_the_best_validation_score(trained, task):
     assert meta["metrics"]["validation_score"] == hist[best]["metrics"]["score"]
     assert meta["algo"] == "apg" and meta["evaluation"]["task"] == "short_payload-v1"
     policy = SavedAgent.load(trained.agent.path).load_policy()
-    split = apg.ValidationSplit(task, meta["env_kwargs"])
-    assert split.score(policy)["score"] == hist[best]["metrics"]["score"]
+    split = ValidationSet(task, meta["env_kwargs"])
+    assert apg.validation_metrics(split, policy)["score"] == hist[best]["metrics"]["score"]
     split.close()
 
 

@@ -36,8 +36,9 @@ Selection: before training and every ``eval_freq`` env steps, the policy plays t
 *validation* split (each validation scenario with each validation seed, on the numpy env,
 as the benchmark runner plays the test split) and is scored with the task's primary score
 (``cost_ratio``: LQ cost over the open loop's on the same scenario and seed); the
-checkpoint with the lowest interquartile mean (:func:`vibrogym.evaluation.statistics.iqm`,
-the leaderboard's statistic) is saved, the earliest among equal scores. The test split is
+checkpoint with the lowest *mean* over the runs is saved, the earliest among equal scores:
+the protocol's rule, shared with the SB3 agents (:mod:`vibrogym.agents.validation`, the
+mean so that a checkpoint diverging on a few runs is never picked). The test split is
 never played. Every validation is stored in ``logs/evaluations.json`` (the learning
 curve), every update's loss in ``logs/training.json``.
 
@@ -68,7 +69,7 @@ from vibrogym.agents.hyperparams import (AgentConfig, LinearSchedule, SQUASHES,
 from vibrogym.errors import ParameterError
 
 __all__ = ["ApgModel", "ApgResult", "LinearPolicy", "MlpPolicy", "POLICY_ALIASES",
-           "ValidationSplit", "check_budget", "make_policy", "train"]
+           "check_budget", "make_policy", "train", "validation_metrics"]
 
 #: Defaults of the hyper-parameters a config may leave out.
 DEFAULTS = {"learning_rate": 3e-3, "horizon": 64, "max_grad_norm": 1.0}
@@ -227,66 +228,19 @@ class ApgModel:
 
 
 # ------------------------------------------------------------------------- validation
-class ValidationSplit:
-    """The task's validation split played on one numpy vector env, one copy per
-    (scenario, seed) run, as the benchmark runner plays a split (its env kwargs, the
-    episode length, ``reset(seed, options)``), and scored by the task's primary score.
+def validation_metrics(validation, policy: _HistoryPolicy) -> dict[str, float]:
+    """The validation of ``policy`` on a :class:`~vibrogym.agents.validation.ValidationSet`
+    (the protocol's selection rule, shared with the SB3 agents): ``score`` (the mean of the
+    task's primary score over the validation runs; lower is better), ``cost_ratio`` and
+    ``lq_cost`` (means), ``runs`` and ``terminated`` (runs ended by a failure)."""
+    from vibrogym.agents.saved_agent import AgentController
 
-    The open loop's LQ cost of every run (the reference of ``cost_ratio``) is computed once.
-    """
-
-    def __init__(self, task, env_kwargs: dict):
-        from vibrogym.evaluation.suites import ControllerSpec, expand
-
-        self.task = task
-        jobs = expand(task.suite("validation", controllers=[
-            ControllerSpec(label="open_loop", baseline="open_loop")]))
-        self.runs = [(j.scenario, j.seed, j.scenario_options) for j in jobs]
-        self.env = gym.make_vec(task.env_id, num_envs=len(self.runs),
-                                vectorization_mode="vector_entry_point",
-                                **{**env_kwargs, "episode_length_s": task.episode_length_s})
-        self.open_loop = self.play(lambda obs: np.zeros(self.env.action_space.shape))[0]
-
-    def _reset(self):
-        seeds = [s for _, s, _ in self.runs]
-        obs = None
-        for i, (_, _, options) in enumerate(self.runs):
-            mask = np.arange(len(self.runs)) == i
-            obs, _ = self.env.reset(seed=seeds, options={**options, "reset_mask": mask})
-        return obs
-
-    def play(self, act) -> tuple[np.ndarray, np.ndarray]:
-        """``(LQ cost, terminated)`` of each run with ``act(obs batch) -> action batch``: the
-        cost ``-sum r`` up to and including a terminating step (a failure's penalty counts),
-        and whether the run ended by a physical failure (AMB touchdown)."""
-        obs = self._reset()
-        cost = np.zeros(len(self.runs))
-        alive = np.ones(len(self.runs), dtype=bool)
-        failed = np.zeros(len(self.runs), dtype=bool)
-        while alive.any():
-            obs, reward, terminated, truncated, _ = self.env.step(act(obs))
-            cost -= np.where(alive, reward, 0.0)
-            failed |= alive & terminated
-            alive &= ~(terminated | truncated)
-        return cost, failed
-
-    def score(self, policy: _HistoryPolicy) -> dict[str, float]:
-        """``score`` (the IQM of the primary score over the runs; lower is better),
-        ``cost_ratio`` (IQM), ``lq_cost`` (IQM) and ``terminated`` (runs ended by a
-        failure) of ``policy``, played as a controller."""
-        from vibrogym.agents.saved_agent import AgentController
-        from vibrogym.evaluation.statistics import iqm
-
-        controller = AgentController(policy)
-        controller.reset()
-        cost, failed = self.play(controller.act)
-        ratio = cost / self.open_loop
-        primary = ratio if self.task.primary_score == "cost_ratio" else cost
-        return {"score": iqm(primary), "cost_ratio": iqm(ratio), "lq_cost": iqm(cost),
-                "runs": len(cost), "terminated": int(failed.sum())}
-
-    def close(self):
-        self.env.close()
+    failed = np.zeros(len(validation.runs), dtype=bool)
+    costs = validation.costs(AgentController(policy), failed)
+    score, _ = validation.score_costs(costs)
+    return {"score": score, "cost_ratio": float(np.mean(costs / validation.open_loop)),
+            "lq_cost": float(np.mean(costs)), "runs": len(costs),
+            "terminated": int(failed.sum())}
 
 
 # --------------------------------------------------------------------------- training
@@ -384,20 +338,22 @@ def _train(config, out, task, seed, eval_freq, name, verbose) -> ApgResult:
     policy = make_policy(config, env.single_observation_space, env.single_action_space)
     lr = hp["learning_rate"]
     optimizer = torch.optim.Adam(policy.parameters(), lr=lr(1.0) if callable(lr) else lr)
-    validation = ValidationSplit(task, config.env_kwargs)
+    from vibrogym.agents.validation import ValidationSet
+
+    validation = ValidationSet(task, dict(config.env_kwargs))
     evaluations, losses = [], []
     best = {"score": math.inf}
 
     def validate(step: int) -> None:
         policy.eval()
-        metrics = validation.score(policy)
+        metrics = validation_metrics(validation, policy)
         policy.train()
         evaluations.append({"step": step, "metrics": metrics})
         if metrics["score"] < best["score"]:  # strict: the earliest of equal scores stays
             best.update(metrics, step=step, state=copy.deepcopy(policy.state_dict()))
         if verbose:
             failed = f", {metrics['terminated']} terminated" if metrics["terminated"] else ""
-            print(f"apg: {step} env steps, validation {task.primary_score} IQM "
+            print(f"apg: {step} env steps, validation {task.primary_score} mean "
                   f"{metrics['score']:.4g}{failed} (best {best['score']:.4g} at "
                   f"{best['step']})", file=sys.stderr, flush=True)
 
@@ -452,7 +408,7 @@ def _train(config, out, task, seed, eval_freq, name, verbose) -> ApgResult:
     metrics.update(selected_step=best["step"], wall_time_s=round(wall, 1),
                    skipped_updates=skipped)
     evaluation = {"task": task.suite_name, "split": "validation",
-                  "selection": f"lowest IQM of {task.primary_score} over the validation split "
+                  "selection": f"lowest mean {task.primary_score} over the validation split "
                                f"(before training, {f'every {freq} env steps, ' if freq else ''}"
                                f"and at the end; earliest on ties)",
                   "env_kwargs": config.env_kwargs}

@@ -46,14 +46,16 @@ def validation_runs(task) -> list[tuple[str, dict, int]]:
 
 
 def play_lockstep(envs: list, runs: list[tuple[str, dict, int]],
-                  act: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+                  act: Callable[[np.ndarray], np.ndarray],
+                  failed: np.ndarray | None = None) -> np.ndarray:
     """LQ cost of each run, played in lockstep: ``act`` maps the stacked observations of
     all runs (``(n_runs, *obs_shape)``) to their actions.
 
     ``envs[i]`` plays ``runs[i]`` (``reset(seed=..., options=...)``). A run that terminates
     (AMB touchdown) stops, its cost including the env's failure penalty as in the runner;
     its row keeps its last observation (so a recurrent policy's rows stay aligned) and its
-    actions are ignored.
+    actions are ignored. ``failed`` (a bool array, one entry per run), when given, is set
+    where a run ended by termination (a physical failure) rather than by its time limit.
     """
     obs = [env.reset(seed=seed, options=opts)[0] for env, (_, opts, seed) in zip(envs, runs)]
     rewards = [[] for _ in runs]
@@ -64,6 +66,8 @@ def play_lockstep(envs: list, runs: list[tuple[str, dict, int]],
             obs[i], r, term, trunc, _ = envs[i].step(actions[i])
             rewards[i].append(r)
             alive[i] = not (term or trunc)
+            if failed is not None and term:
+                failed[i] = True
     return np.array([lq_cost(r) for r in rewards])
 
 
@@ -96,17 +100,22 @@ class ValidationSet:
         self.open_loop = play_lockstep(self.envs, self.runs,
                                        lambda o: np.zeros((len(o), *shape)))
 
-    def costs(self, controller) -> np.ndarray:
+    def costs(self, controller, failed: np.ndarray | None = None) -> np.ndarray:
         """LQ cost of each validation run of a batch-capable controller (``act`` on a batch;
-        reset once for the whole batch, as a recurrent policy's state is per batch row)."""
+        reset once for the whole batch, as a recurrent policy's state is per batch row);
+        ``failed``: see :func:`play_lockstep`."""
         controller.reset(None)
-        return play_lockstep(self.envs, self.runs, controller.act)
+        return play_lockstep(self.envs, self.runs, controller.act, failed)
 
-    def score(self, controller) -> tuple[float, np.ndarray]:
+    def score(self, controller, failed: np.ndarray | None = None) -> tuple[float, np.ndarray]:
         """``(validation score, per-run primary scores)``: the mean of the task's primary
-        score over the validation runs (see the module docstring; lower is better)."""
-        j = self.costs(controller)
-        per_run = j / self.open_loop if self.task.primary_score == "cost_ratio" else j
+        score over the validation runs (see the module docstring; lower is better);
+        ``failed``: see :func:`play_lockstep`."""
+        return self.score_costs(self.costs(controller, failed))
+
+    def score_costs(self, costs: np.ndarray) -> tuple[float, np.ndarray]:
+        """:meth:`score` of the LQ costs of the validation runs (the rule, in one place)."""
+        per_run = costs / self.open_loop if self.task.primary_score == "cost_ratio" else costs
         return float(np.mean(per_run)), per_run
 
     def close(self) -> None:
