@@ -29,7 +29,7 @@ from vibrogym.agents.saved_agent import SavedAgent
 from vibrogym.agents.train import default_metrics
 from vibrogym.baselines.registry import make
 from vibrogym.envs import catalog
-from vibrogym.evaluation.runner import _signals
+from vibrogym.evaluation.runner import scored_signals
 from vibrogym.rollout import rollout
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -60,7 +60,7 @@ def check(d: Path) -> dict:
     quiet = {"episode_length_s": length, catalog.entry(agent.env_id).sensor_noise_kwarg: 0.0}
     long_env = agent.make_env(**quiet)
     long = rollout(long_env, agent.controller(long_env), seed=ev["seed"], options=ev["scenario"])
-    y, _ = _signals(long, long_env.unwrapped.core.evaluation_hints())
+    y, _ = scored_signals(long, long_env.unwrapped.core.evaluation_hints())
     n_full = 10 * core.episode_steps
     tenth = n_full // 10
     first = np.sqrt(np.mean(y[:tenth] ** 2, axis=0))  # per scored output
@@ -69,7 +69,7 @@ def check(d: Path) -> dict:
     first, last = float(first[worst]), float(last[worst])
     ol_env = agent.make_env(**quiet)
     ol_long = rollout(ol_env, make("open_loop", ol_env), seed=ev["seed"], options=ev["scenario"])
-    y_ol, _ = _signals(ol_long, ol_env.unwrapped.core.evaluation_hints())
+    y_ol, _ = scored_signals(ol_long, ol_env.unwrapped.core.evaluation_hints())
     ol_last = float(np.sqrt(np.mean(y_ol[-tenth:, worst] ** 2)))
     return {"agent": d.name, "rest": rest, "cost": cost, "cost_ol": cost_ol,
             "ratio": cost / cost_ol, "long_s": length, "steps": len(y), "n_full": n_full,

@@ -23,7 +23,7 @@ from pathlib import Path
 
 from vibrogym.agents.checks import CHECKS_FILE, check_agent
 from vibrogym.agents.saved_agent import SavedAgent
-from vibrogym.agents.train import CURVE_FILE
+from vibrogym.agents.validation import CURVE_FILE
 from vibrogym.tasks.jobs import REFERENCE_AGENTS
 
 FILES = ("agent.json", "policy.safetensors", "vecnormalize.npz", "config.yml", CURVE_FILE,

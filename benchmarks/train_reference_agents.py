@@ -22,7 +22,8 @@ from pathlib import Path
 import yaml
 
 from vibrogym.agents.hyperparams import CONFIG_DIR, from_dict, load_config, parse_number
-from vibrogym.agents.train import CURVE_FILE, EvalSettings, train
+from vibrogym.agents.train import EvalSettings, train
+from vibrogym.agents.validation import CURVE_FILE
 from vibrogym.tasks import load_task
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -123,6 +123,7 @@ def test_saved_agent_round_trips_to_identical_actions(trained):
 
     d = trained.agent.path
     assert sorted(p.name for p in d.iterdir() if p.is_file()) == ["agent.json", "config.yml",
+                                                                  "learning_curve.json",
                                                                   "policy.safetensors"]
     agent = SavedAgent.load(d)
     env = agent.make_env()

@@ -26,11 +26,18 @@ LAZY_UPWARD = {
     ("vibrogym.agents.train", "vibrogym.evaluation.runner"),
     # ... and builds the training env of a protocol task
     ("vibrogym.agents.train", "vibrogym.tasks.training"),
-    # APG validates on a task's validation split through the runner's jobs and scores them
-    # with the protocol's statistics, and builds the task's training env
-    ("vibrogym.agents.apg", "vibrogym.evaluation.suites"),
-    ("vibrogym.agents.apg", "vibrogym.evaluation.statistics"),
+    # the long-horizon check scores an agent's outputs as the runner does, against the
+    # task's reference design on the same episode (cached by the canonical job JSON)
+    ("vibrogym.agents.checks", "vibrogym.evaluation.runner"),
+    ("vibrogym.agents.checks", "vibrogym.evaluation.suites"),
+    ("vibrogym.agents.checks", "vibrogym.tasks"),
+    # checkpoint selection scores validation runs with the benchmark's LQ cost (a module
+    # of plain functions: no import back into agents)
+    ("vibrogym.agents.validation", "vibrogym.evaluation.metrics"),
+    # APG builds the task's training env
     ("vibrogym.agents.apg", "vibrogym.tasks.training"),
+    # the HTML board groups agent labels (<family>.s<seed>) into families for the curves
+    ("vibrogym.evaluation.html_report", "vibrogym.tasks.jobs"),
     # the task board (a leaderboard view) expands and loads tasks
     ("vibrogym.evaluation.task_board", "vibrogym.tasks.jobs"),
     ("vibrogym.evaluation.task_board", "vibrogym.tasks.spec"),

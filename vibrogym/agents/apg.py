@@ -232,15 +232,16 @@ def validation_metrics(validation, policy: _HistoryPolicy) -> dict[str, float]:
     """The validation of ``policy`` on a :class:`~vibrogym.agents.validation.ValidationSet`
     (the protocol's selection rule, shared with the SB3 agents): ``score`` (the mean of the
     task's primary score over the validation runs; lower is better), ``cost_ratio`` and
-    ``lq_cost`` (means), ``runs`` and ``terminated`` (runs ended by a failure)."""
+    ``lq_cost`` (means), ``runs``, ``terminated`` (runs ended by a failure) and ``per_run``
+    (the primary score of each run, an array)."""
     from vibrogym.agents.saved_agent import AgentController
 
     failed = np.zeros(len(validation.runs), dtype=bool)
     costs = validation.costs(AgentController(policy), failed)
-    score, _ = validation.score_costs(costs)
+    score, per_run = validation.score_costs(costs)
     return {"score": score, "cost_ratio": float(np.mean(costs / validation.open_loop)),
             "lq_cost": float(np.mean(costs)), "runs": len(costs),
-            "terminated": int(failed.sum())}
+            "terminated": int(failed.sum()), "per_run": per_run}
 
 
 # --------------------------------------------------------------------------- training
@@ -338,16 +339,18 @@ def _train(config, out, task, seed, eval_freq, name, verbose) -> ApgResult:
     policy = make_policy(config, env.single_observation_space, env.single_action_space)
     lr = hp["learning_rate"]
     optimizer = torch.optim.Adam(policy.parameters(), lr=lr(1.0) if callable(lr) else lr)
-    from vibrogym.agents.validation import ValidationSet
+    from vibrogym.agents.validation import ValidationSet, curve_point, write_learning_curve
 
     validation = ValidationSet(task, dict(config.env_kwargs))
-    evaluations, losses = [], []
+    evaluations, losses, points = [], [], []
     best = {"score": math.inf}
 
     def validate(step: int) -> None:
         policy.eval()
         metrics = validation_metrics(validation, policy)
         policy.train()
+        points.append(curve_point(step, metrics["score"], metrics.pop("per_run"),
+                                  time.perf_counter() - t0))
         evaluations.append({"step": step, "metrics": metrics})
         if metrics["score"] < best["score"]:  # strict: the earliest of equal scores stays
             best.update(metrics, step=step, state=copy.deepcopy(policy.state_dict()))
@@ -395,11 +398,12 @@ def _train(config, out, task, seed, eval_freq, name, verbose) -> ApgResult:
             next_eval += freq
     validate(steps)
     env.close()
-    validation.close()
     policy.load_state_dict(best["state"])
     policy.eval()
     logs = out / "logs"
     logs.mkdir(parents=True, exist_ok=True)
+    write_learning_curve(out, validation, best["step"], points)
+    validation.close()
     (logs / "evaluations.json").write_text(json.dumps(evaluations, indent=1) + "\n",
                                            encoding="utf-8")
     (logs / "training.json").write_text(json.dumps(losses) + "\n", encoding="utf-8")

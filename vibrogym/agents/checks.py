@@ -161,13 +161,13 @@ class LongHorizon:
 
 
 def _outputs(env_factory, controller_factory, length, seed, options):
-    from vibrogym.evaluation.runner import _signals
+    from vibrogym.evaluation.runner import scored_signals
     from vibrogym.rollout import rollout
 
     env = env_factory(episode_length_s=length)
     try:
         ep = rollout(env, controller_factory(env), seed=seed, options=options)
-        y, _ = _signals(ep, env.unwrapped.evaluation_hints())
+        y, _ = scored_signals(ep, env.unwrapped.evaluation_hints())
         return y, int(env.unwrapped.core.episode_steps), bool(np.any(ep.terminated))
     finally:
         env.close()

@@ -43,6 +43,7 @@ from vibrogym.agents.hyperparams import AgentConfig, activation_class, check_alg
 from vibrogym.agents.saved_agent import (AgentController, AgentFormatError, ObsNormalization,
                                          SavedAgent, is_agent_dir, save_agent)
 from vibrogym.agents.sb3_vec_env import make_sb3_vec_env
+from vibrogym.agents.validation import SELECTION_RULE, curve_point, write_learning_curve
 from vibrogym.errors import InputFileError, ParameterError
 from vibrogym.rollout import Episode, rollout
 
@@ -155,9 +156,7 @@ class EvalCallback(BaseCallback):
         score, per_run = self.validation.score(AgentController(policy, norm))
         step = int(self.model.num_timesteps)
         self.curve = [c for c in self.curve if c["step"] != step]
-        self.curve.append({"step": step, "validation_score": score,
-                           "per_run": [round(float(x), 6) for x in per_run],
-                           "wall_s": round(time.perf_counter() - self._t0, 1)})
+        self.curve.append(curve_point(step, score, per_run, time.perf_counter() - self._t0))
         return Candidate(step, score, policy, norm, bias)
 
     def evaluate(self, log: bool = True) -> dict[str, float]:
@@ -341,11 +340,6 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
 
 
 ON_POLICY = ("ppo", "recurrent_ppo")
-#: ``learning_curve.json``: the validation curve of a task run, shipped with the agent.
-CURVE_FILE = "learning_curve.json"
-#: The checkpoint-selection rule (:mod:`vibrogym.agents.validation`), stored with the agent.
-SELECTION_RULE = ("lowest mean primary score over the task's validation runs (scenarios x "
-                  "seeds), policy as shipped; ties: the earlier step")
 #: SB3's default ``n_steps`` of PPO (env steps per copy and rollout) when a config has none.
 SB3_DEFAULT_N_STEPS = 2048
 
@@ -460,11 +454,7 @@ def _train(config, output_dir, *, seed, total_steps, resume, progress, checkpoin
         extra["selection"] = {"rule": SELECTION_RULE, "step": best.step, "score": best.score,
                               "total_steps": int(model.num_timesteps),
                               "rest_bias_folded": best.rest_bias}
-        curve = {"task": task.suite_name, "rule": SELECTION_RULE,
-                 "runs": [[name_, seed_] for name_, _, seed_ in validation.runs],
-                 "open_loop_cost": validation.open_loop.round(6).tolist(),
-                 "selected_step": best.step, "points": eval_cb.curve}
-        (out / CURVE_FILE).write_text(json.dumps(curve, indent=1) + "\n", encoding="utf-8")
+        write_learning_curve(out, validation, best.step, eval_cb.curve)
         validation.close()
     eval_cb.env.close()
     agent = save_agent(out, model, config, normalization=norm, seed=seed, metrics=metrics,

@@ -20,7 +20,9 @@ validation score is what ``bench`` would give on the validation split.
 from __future__ import annotations
 
 import dataclasses
+import json
 from collections.abc import Callable
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -28,7 +30,14 @@ import numpy as np
 from vibrogym.errors import ParameterError
 from vibrogym.evaluation.metrics import lq_cost
 
-__all__ = ["ValidationSet", "play_lockstep", "split_runs", "validation_runs"]
+__all__ = ["CURVE_FILE", "SELECTION_RULE", "ValidationSet", "curve_point", "play_lockstep",
+           "split_runs", "validation_runs", "write_learning_curve"]
+
+#: ``learning_curve.json``: the validation curve of a task run, shipped with the agent.
+CURVE_FILE = "learning_curve.json"
+#: The checkpoint-selection rule, stored with the agent.
+SELECTION_RULE = ("lowest mean primary score over the task's validation runs (scenarios x "
+                  "seeds), policy as shipped; ties: the earlier step")
 
 
 def split_runs(task, split: str = "validation") -> list[tuple[str, dict, int]]:
@@ -121,3 +130,30 @@ class ValidationSet:
     def close(self) -> None:
         for env in self.envs:
             env.close()
+
+
+def curve_point(step: int, score: float, per_run, wall_s: float) -> dict:
+    """One point of a learning curve: the validation ``score`` after ``step`` env steps, the
+    per-run primary scores and the training wall time so far (s)."""
+    return {"step": int(step), "validation_score": float(score),
+            "per_run": [round(float(x), 6) for x in per_run], "wall_s": round(float(wall_s), 1)}
+
+
+def write_learning_curve(out, validation: ValidationSet, selected_step: int,
+                         points: list[dict]) -> None:
+    """Write ``out/learning_curve.json`` (:data:`CURVE_FILE`): the task, the rule, the
+    validation runs with their open-loop costs, the selected step and the points
+    (:func:`curve_point`), read by the HTML board and ``benchmarks/plot_learning_curves.py``.
+
+    Parameters
+    ----------
+    out : the agent directory (a path).
+    validation : the :class:`ValidationSet` the points were scored on.
+    selected_step : the env step of the shipped checkpoint.
+    points : the curve, in training order.
+    """
+    curve = {"task": validation.task.suite_name, "rule": SELECTION_RULE,
+             "runs": [[name, seed] for name, _, seed in validation.runs],
+             "open_loop_cost": validation.open_loop.round(6).tolist(),
+             "selected_step": int(selected_step), "points": points}
+    (Path(out) / CURVE_FILE).write_text(json.dumps(curve, indent=1) + "\n", encoding="utf-8")

@@ -130,7 +130,7 @@ def _episode(job: Job, controller_factory: Callable):
     return env, ep, hints, wall
 
 
-def _signals(ep, hints):
+def scored_signals(ep, hints):
     """Scored outputs (one info key or a list of them, stacked as columns) and commands."""
     n = len(ep.rewards)
     keys = hints.get("output_key")
@@ -150,7 +150,7 @@ def _open_loop_outputs(config_json: str, job: Job):
 
     env, ep, hints, _ = _episode(job, lambda env: OpenLoop(env.action_space.shape))
     env.close()
-    return _signals(ep, hints)[0]
+    return scored_signals(ep, hints)[0]
 
 
 def score_episode(ep, env, open_loop_outputs=None, hints=None) -> dict[str, float]:
@@ -161,7 +161,7 @@ def score_episode(ep, env, open_loop_outputs=None, hints=None) -> dict[str, floa
     scenario and seed) adds the modal attenuations.
     """
     hints = env.unwrapped.evaluation_hints() if hints is None else hints
-    y, u = _signals(ep, hints)
+    y, u = scored_signals(ep, hints)
     modes = hints.get("mode_freqs_hz")
     metrics = episode_metrics(
         y, u, ep.rewards, 1.0 / env.unwrapped.dt,
@@ -208,7 +208,7 @@ def _play_and_score(job: Job, save_series: bool, trust_agents: bool):
 
 def _score_job(job: Job, env, ep, hints, save_series: bool):
     """Metrics and (optionally) the time series of a played job (see :func:`run_job`)."""
-    y, u = _signals(ep, hints)
+    y, u = scored_signals(ep, hints)
     modes = hints.get("mode_freqs_hz")
     y_open = None
     if modes is not None and job.controller_spec.baseline != "open_loop":
