@@ -83,7 +83,7 @@ def _variants(env_id: str) -> list[tuple[int, str | None]]:
     return rows[:at] + [(NOISE_FREE_N, v) for v in extra] + rows[at:]
 
 
-def _median_rounds(fns: dict, repeats: int) -> dict:
+def median_rounds(fns: dict, repeats: int) -> dict:
     """Median seconds of each callable over ``repeats`` interleaved rounds."""
     times = {k: [] for k in fns}
     for _ in range(repeats):
@@ -174,7 +174,7 @@ def measure(env_ids, repeats: int, steps: int, sync_max: int) -> dict:
         actions = list(rng.uniform(-1, 1, (steps,) + m).astype(np.float32))
         env.step(actions[0])  # the passive checker's first-step checks are not timed
         cart.step(cart_actions[0])
-        t = _median_rounds({"env": _single_loop(env, actions),
+        t = median_rounds({"env": _single_loop(env, actions),
                             "cart": _single_loop(cart, cart_actions)}, repeats)
         dt = env.unwrapped.dt
         out["single"][env_id] = {"env_us": t["env"] / steps * 1e6, "cartpole_us": t["cart"] / steps * 1e6,
@@ -182,7 +182,7 @@ def measure(env_ids, repeats: int, steps: int, sync_max: int) -> dict:
         if env_id in STEADY:  # also without the resets that random actions provoke
             env.reset(seed=0)
             zeros = [np.zeros(m, dtype=np.float32)] * steps
-            t = _median_rounds({"env": _single_loop(env, zeros),
+            t = median_rounds({"env": _single_loop(env, zeros),
                                 "cart": _single_loop(cart, cart_actions)}, repeats)
             out["single"][env_id + STEADY[env_id]] = {
                 "env_us": t["env"] / steps * 1e6, "cartpole_us": t["cart"] / steps * 1e6,
@@ -221,7 +221,7 @@ def measure(env_ids, repeats: int, steps: int, sync_max: int) -> dict:
                 sync.reset(seed=0)
                 sync_k = max(4, min(k, steps // n))
                 fns["sync"] = _vector_loop(sync, acts[:sync_k])
-            t = _median_rounds(fns, repeats)
+            t = median_rounds(fns, repeats)
             row = {"N": n, "state_dim": nx, "variant": variant,
                    "native_us": t["native"] / k * 1e6, "cartpole_vec_us": t["cartpole_vec"] / k * 1e6,
                    "roofline_us": t["roofline"] / k * 1e6, "work_us": t["work"] / k * 1e6,

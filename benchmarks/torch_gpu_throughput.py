@@ -22,14 +22,13 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import gymnasium as gym
 import numpy as np
 import torch
 
 import vibrogym  # noqa: F401  (registers the envs)
+from env_throughput import median_rounds  # the sibling script (benchmarks/ on sys.path)
 from vibrogym.envs import catalog
 
 SIZES = (1024, 16384, 65536)
@@ -72,13 +71,7 @@ def _rounds(env_id: str, n: int, device: torch.device, steps: int, repeats: int)
     fns = {"numpy": numpy_round, "torch": torch_round, "torch+grad": grad_round}
     for f in fns.values():  # warm-up (allocations, kernels, caches)
         f()
-    times = {k: [] for k in fns}
-    for _ in range(repeats):
-        for k, f in fns.items():
-            t0 = time.perf_counter()
-            f()
-            times[k].append(time.perf_counter() - t0)
-    return {k: n * steps / statistics.median(v) for k, v in times.items()}
+    return {k: n * steps / t for k, t in median_rounds(fns, repeats).items()}
 
 
 def main(argv=None) -> None:
