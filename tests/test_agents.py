@@ -511,8 +511,18 @@ def test_committed_reference_agents_load_and_replay_their_metrics(d, one_torch_t
     from vibrogym.rollout import rollout
 
     agent = SavedAgent.load(d)
-    env = agent.make_env()
     ev = agent.metadata["evaluation"]
+    if ev.get("split") == "validation":  # APG: scored on the validation split, no episode
+        from vibrogym.agents.apg import validation_metrics
+        from vibrogym.agents.validation import ValidationSet
+        from vibrogym.tasks import load_task
+
+        split = ValidationSet(load_task(ev["task"].rsplit("-v", 1)[0]), agent.env_kwargs)
+        score = validation_metrics(split, agent.load_policy())["score"]
+        split.close()
+        assert score == agent.metrics["validation_score"], d
+        return
+    env = agent.make_env()
     returns = [default_metrics(rollout(env, agent.controller(env), seed=ev["seed"],
                                        options=ev["scenario"]), env)["return"] for _ in range(2)]
     assert returns[0] == returns[1], d

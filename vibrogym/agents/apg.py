@@ -339,7 +339,8 @@ def _train(config, out, task, seed, eval_freq, name, verbose) -> ApgResult:
     policy = make_policy(config, env.single_observation_space, env.single_action_space)
     lr = hp["learning_rate"]
     optimizer = torch.optim.Adam(policy.parameters(), lr=lr(1.0) if callable(lr) else lr)
-    from vibrogym.agents.validation import ValidationSet, curve_point, write_learning_curve
+    from vibrogym.agents.validation import (SELECTION_RULE, ValidationSet, curve_point,
+                                            write_learning_curve)
 
     validation = ValidationSet(task, dict(config.env_kwargs))
     evaluations, losses, points = [], [], []
@@ -416,6 +417,8 @@ def _train(config, out, task, seed, eval_freq, name, verbose) -> ApgResult:
                                f"(before training, {f'every {freq} env steps, ' if freq else ''}"
                                f"and at the end; earliest on ties)",
                   "env_kwargs": config.env_kwargs}
+    selection = {"rule": SELECTION_RULE, "step": best["step"], "score": best["score"],
+                 "total_steps": steps, "rest_bias_folded": None}  # no bias: zero at rest
     agent = save_agent(out, ApgModel(policy, steps), config, seed=seed, metrics=metrics,
-                       evaluation=evaluation, name=name)
+                       evaluation=evaluation, name=name, extra={"selection": selection})
     return ApgResult(agent, seed, steps, wall, metrics, evaluations, policy)
