@@ -121,6 +121,7 @@ from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
 from vibrogym.envs.batched import BatchedCore
 from vibrogym.envs.config import EnvConfig, one_step, param
 from vibrogym.envs.excitation import EventSchedule, ObservationWindow, grow_columns
+from vibrogym.envs.functional import shift_window
 from vibrogym.envs.observation import ObservationMap
 from vibrogym.envs.rendering import figure_to_rgb, new_figure
 from vibrogym.envs.scenario import merge_scenario, timed_events
@@ -413,8 +414,7 @@ class AMBSpindleCore(BatchedCore):
 
     def step(self, action, noise):
         event = self.events()
-        if self.obs_window > 1:
-            self.window.buf[:, :-1] = self.window.buf[:, 1:]
+        shift_window(self.window.buf)
         if self._use_kernel and self.sim._shared is not None and self._mats[0] is self.sim._shared:
             reward = np.empty(self.num_envs)
             amb_kernel.amb_step(action, noise, self.sim.packed, self._const, self._mats[1],

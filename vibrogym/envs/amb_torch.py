@@ -39,6 +39,7 @@ from gymnasium.vector import AutoresetMode
 from vibrogym.envs.adapters import CoreVectorEnv
 from vibrogym.envs.amb import AMBSpindleCore
 from vibrogym.envs.amb_functional import AMBState, params_from_core
+from vibrogym.envs.functional import push_window
 from vibrogym.envs.torch_backend import TorchVectorEnv, resolve_device, resolve_dtype
 from vibrogym.errors import ParameterError
 from vibrogym.plants.amb import dynamics
@@ -127,7 +128,7 @@ class AMBTorchCore:
         self.state = st._replace(s=out["s"], r_prev=out["r_prev"], pd=out["pd_state"],
                                  y_meas=out["y_meas"], touchdown=out["touchdown"],
                                  theta=st.theta + st.omega * p.dt)
-        self.window = torch.cat([self.window[:, 1:], out["y_meas"][:, None, :]], dim=1)
+        self.window = push_window(self.window, out["y_meas"].T)
         self.command, self.y_true, self.saturated = out["command"], out["y_true"], out["saturated"]
         h.tick(event)
         td = out["touchdown"].cpu().numpy()

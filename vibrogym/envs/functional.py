@@ -128,6 +128,15 @@ def stacked_product(MT, inp, *, groups=None, out=None):
     return result
 
 
+def shift_window(window):
+    """Drop the oldest sample of a numpy observation window ``(n, W, p)`` in place, so that
+    its last row can take the new one (the in-place half of :func:`push_window`; the AMB
+    kernel writes that row itself)."""
+    if window.shape[1] > 1:
+        window[:, :-1] = window[:, 1:]
+    return window
+
+
 def push_window(window, meas_T, noise_T=None, *, last_T=None):
     """The observation window after appending the noisy sample ``meas + noise``.
 
@@ -138,8 +147,7 @@ def push_window(window, meas_T, noise_T=None, *, last_T=None):
     without it a new window is returned (out-of-place, differentiable).
     """
     if last_T is not None:
-        if window.shape[1] > 1:
-            window[:, :-1] = window[:, 1:]
+        shift_window(window)
         np.add(meas_T, noise_T, out=last_T)
         return window
     xp = _namespace(window)
