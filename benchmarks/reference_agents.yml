@@ -31,3 +31,7 @@ runs:
      steps: 1.0e+4, eval_freq: 2000, seeds: [2, 3], overrides: {learning_starts: 1000}}
   - {task: inverted_l_payload, family: recurrent_ppo, algo: recurrent_ppo,
      config: recurrent_ppo.yml, steps: 2.5e+4, eval_freq: 8192, seeds: [4, 5]}
+  # 2026-12-21, nothing else running: PPO at the task's first declared budget (1e5 env
+  # steps; 5e4 above), its own family so the board shows both budgets
+  - {task: inverted_l_payload, family: ppo_1e5, algo: ppo, config: ppo.yml,
+     steps: 1.0e+5, eval_freq: 16384, seeds: [1, 2, 3, 4, 5]}
