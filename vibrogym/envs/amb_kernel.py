@@ -96,6 +96,33 @@ def amb_matrices(P, Mz, Gu, g, TbT, TsT, pdm) -> tuple[np.ndarray, np.ndarray]:
     return (np.array(f_head + fl, dtype=float), np.array(i_head + ints, dtype=np.int64))
 
 
+def _sparse_product_py(out, src, mi, mf, ptr, row, val, ncols, m):
+    """``out[col, :m] = sum_e src[row_e, :m] * val_e`` for ``col < ncols``: one column of a
+    sparse matrix (:func:`_sparse_columns`' layout in ``mi`` / ``mf`` at the offsets ``ptr``,
+    ``row``, ``val``) per output row, its non-zero terms summed in row order. One copy
+    (``m == 1``, the single env) takes a scalar sum: no vector-loop set-up per term."""
+    for col in range(ncols):
+        if m == 1:
+            s1 = 0.0
+            for e in range(mi[ptr + col], mi[ptr + col + 1]):
+                s1 += src[mi[row + e], 0] * mf[val + e]
+            out[col, 0] = s1
+            continue
+        for b in range(m):
+            out[col, b] = 0.0
+        for e in range(mi[ptr + col], mi[ptr + col + 1]):
+            rr = mi[row + e]
+            v = mf[val + e]
+            for b in range(m):
+                out[col, b] += src[rr, b] * v
+
+
+#: :func:`_sparse_product_py` compiled and inlined into the kernel (numba), the name the
+#: kernel calls.
+_sparse_product = (numba.njit(inline="always", cache=True, nogil=True)(_sparse_product_py)
+                   if HAVE_NUMBA else _sparse_product_py)
+
+
 def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
     """One control period of every copy of the AMB env (one packed row of ``st`` per copy).
 
@@ -180,20 +207,8 @@ def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
                 for b in range(m):
                     fext[a, b] += force_noise * noise[i0 + b, 4 + a]
         # held inputs: Gu' cmd + g (non-zero terms in row order)
+        _sparse_product(held, cmd, mi, mf, u_ptr, u_row, u_val, ns, m)
         for r in range(ns):
-            if m == 1:  # the single env: a scalar sum (no vector-loop set-up per term)
-                s1 = 0.0
-                for e in range(mi[u_ptr + r], mi[u_ptr + r + 1]):
-                    s1 += cmd[mi[u_row + e], 0] * mf[u_val + e]
-                held[r, 0] = s1 + mf[g_off + r]
-                continue
-            for b in range(m):
-                held[r, b] = 0.0
-            for e in range(mi[u_ptr + r], mi[u_ptr + r + 1]):
-                rr = mi[u_row + e]
-                val = mf[u_val + e]
-                for b in range(m):
-                    held[r, b] += cmd[rr, b] * val
             gr = mf[g_off + r]
             for b in range(m):
                 held[r, b] += gr
@@ -204,20 +219,7 @@ def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
             for b in range(m):
                 rp[a, b] = buf[o_r + a, b]
         for j in range(substeps):
-            for col in range(20):  # magnet coordinates t = P' s
-                if m == 1:  # the single env: a scalar sum (no vector-loop set-up per term)
-                    s1 = 0.0
-                    for e in range(mi[p_ptr + col], mi[p_ptr + col + 1]):
-                        s1 += z[mi[p_row + e], 0] * mf[p_val + e]
-                    t[col, 0] = s1
-                    continue
-                for b in range(m):
-                    t[col, b] = 0.0
-                for e in range(mi[p_ptr + col], mi[p_ptr + col + 1]):
-                    rr = mi[p_row + e]
-                    val = mf[p_val + e]
-                    for b in range(m):
-                        t[col, b] += z[rr, b] * val
+            _sparse_product(t, z, mi, mf, p_ptr, p_row, p_val, 20, m)  # magnet coords P' s
             for a in range(4):  # exact pair force minus its linearisation
                 for b in range(m):
                     qp = (num0 + t[a, b]) / (g0 - t[8 + a, b])
@@ -236,20 +238,7 @@ def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
                 for b in range(m):
                     z[20, b] = 0.0
                     z[21, b] = 0.0
-            for col in range(ns):  # s_next = Mz' z + held
-                if m == 1:  # the single env: a scalar sum (no vector-loop set-up per term)
-                    s1 = 0.0
-                    for e in range(mi[m_ptr + col], mi[m_ptr + col + 1]):
-                        s1 += z[mi[m_row + e], 0] * mf[m_val + e]
-                    t[col, 0] = s1
-                    continue
-                for b in range(m):
-                    t[col, b] = 0.0
-                for e in range(mi[m_ptr + col], mi[m_ptr + col + 1]):
-                    rr = mi[m_row + e]
-                    val = mf[m_val + e]
-                    for b in range(m):
-                        t[col, b] += z[rr, b] * val
+            _sparse_product(t, z, mi, mf, m_ptr, m_row, m_val, ns, m)  # s_next = Mz' z + held
             for col in range(ns):
                 for b in range(m):
                     z[col, b] = t[col, b] + held[col, b]
