@@ -15,8 +15,10 @@
 # more) at 2.5e4 steps, its seeds 4-5 last.
 output: runs/reference
 runs:
+  # (ppo_linear: first run at 5e4 steps with learning rate 3e-4, test 0.700; retrained on
+  # 2026-12-21 at 1e5 steps with 1e-3, see ppo_linear.yml)
   - {task: inverted_l_payload, family: ppo_linear, algo: ppo, config: ppo_linear.yml,
-     steps: 5.0e+4, eval_freq: 8192, seeds: [1, 2, 3, 4, 5]}
+     steps: 1.0e+5, eval_freq: 16384, seeds: [1, 2, 3, 4, 5]}
   - {task: inverted_l_payload, family: ppo, algo: ppo, config: ppo.yml,
      steps: 5.0e+4, eval_freq: 8192, seeds: [1, 2, 3, 4, 5]}
   - {task: inverted_l_payload, family: recurrent_ppo, algo: recurrent_ppo,
@@ -35,3 +37,40 @@ runs:
   # steps; 5e4 above), its own family so the board shows both budgets
   - {task: inverted_l_payload, family: ppo_1e5, algo: ppo, config: ppo.yml,
      steps: 1.0e+5, eval_freq: 16384, seeds: [1, 2, 3, 4, 5]}
+  # 2026-12-21 (second session): the other three tasks, one training process at a time on
+  # one of the two cores. PPO at the first declared budget first (the rows the board needs
+  # most), then recurrent PPO, linear PPO, SAC / TD3 (replay ratio 1, 1e4 env steps).
+  - {task: inverted_l_impulse, family: ppo_1e5, algo: ppo, config: ppo.yml,
+     steps: 1.0e+5, eval_freq: 16384, seeds: [1, 2, 3, 4, 5]}
+  - {task: beam_impulse, family: ppo_1e5, algo: ppo, config: ppo.yml,
+     steps: 1.0e+5, eval_freq: 16384, seeds: [1, 2, 3, 4, 5]}
+  - {task: amb_unbalance, family: ppo_1e5, algo: ppo, config: ppo.yml,
+     steps: 1.0e+5, eval_freq: 16384, seeds: [1, 2, 3, 4, 5]}
+  - {task: inverted_l_impulse, family: recurrent_ppo, algo: recurrent_ppo,
+     config: recurrent_ppo.yml, steps: 2.5e+4, eval_freq: 8192, seeds: [1, 2, 3, 4, 5]}
+  - {task: beam_impulse, family: recurrent_ppo, algo: recurrent_ppo,
+     config: recurrent_ppo.yml, steps: 2.5e+4, eval_freq: 8192, seeds: [1, 2, 3, 4, 5]}
+  - {task: amb_unbalance, family: recurrent_ppo, algo: recurrent_ppo,
+     config: recurrent_ppo.yml, steps: 2.5e+4, eval_freq: 8192, seeds: [1, 2, 3, 4, 5]}
+  - {task: inverted_l_impulse, family: ppo_linear, algo: ppo, config: ppo_linear.yml,
+     steps: 1.0e+5, eval_freq: 16384, seeds: [1, 2, 3, 4, 5]}
+  - {task: beam_impulse, family: ppo_linear, algo: ppo, config: ppo_linear.yml,
+     steps: 1.0e+5, eval_freq: 16384, seeds: [1, 2, 3, 4, 5]}
+  - {task: amb_unbalance, family: ppo_linear, algo: ppo, config: ppo_linear.yml,
+     steps: 1.0e+5, eval_freq: 16384, seeds: [1, 2, 3, 4, 5]}
+  - {task: inverted_l_impulse, family: sac, algo: sac, config: sac.yml,
+     steps: 1.0e+4, eval_freq: 2000, seeds: [1, 2, 3], overrides: {learning_starts: 1000}}
+  - {task: inverted_l_impulse, family: td3, algo: td3, config: td3.yml,
+     steps: 1.0e+4, eval_freq: 2000, seeds: [1, 2, 3], overrides: {learning_starts: 1000}}
+  - {task: beam_impulse, family: sac, algo: sac, config: sac.yml,
+     steps: 1.0e+4, eval_freq: 2000, seeds: [1, 2, 3], overrides: {learning_starts: 1000}}
+  - {task: beam_impulse, family: td3, algo: td3, config: td3.yml,
+     steps: 1.0e+4, eval_freq: 2000, seeds: [1, 2, 3], overrides: {learning_starts: 1000}}
+  - {task: amb_unbalance, family: sac, algo: sac, config: sac.yml,
+     steps: 1.0e+4, eval_freq: 2000, seeds: [1, 2, 3], overrides: {learning_starts: 1000}}
+  - {task: amb_unbalance, family: td3, algo: td3, config: td3.yml,
+     steps: 1.0e+4, eval_freq: 2000, seeds: [1, 2, 3], overrides: {learning_starts: 1000}}
+  # the task's second declared budget, 1e6 env steps, on the payload task only (the other
+  # core's share of the session)
+  - {task: inverted_l_payload, family: ppo_1e6, algo: ppo, config: ppo.yml,
+     steps: 1.0e+6, eval_freq: 65536, seeds: [1, 2, 3, 4, 5]}

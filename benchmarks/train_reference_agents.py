@@ -41,7 +41,6 @@ def main(argv=None) -> int:
     plan = yaml.safe_load(args.plan.read_text())
     out_root = ROOT / plan.get("output", "runs/reference")
     log = out_root / "runs.json"
-    done = json.loads(log.read_text()) if log.is_file() else []
     for entry in plan["runs"]:
         if args.only and entry["task"] != args.only:
             continue
@@ -69,6 +68,8 @@ def main(argv=None) -> int:
                    "wall_time_s": round(wall, 1), "selected_step": sel["step"],
                    "validation_score": sel["score"]}
             (d / "run.json").write_text(json.dumps(row, indent=1) + "\n")
+            # re-read: another plan (e.g. --only TASK on the other core) may have logged runs
+            done = json.loads(log.read_text()) if log.is_file() else []
             done = [r for r in done if r["dir"] != row["dir"]] + [row]
             log.write_text(json.dumps(done, indent=1) + "\n")
             print(json.dumps(row), flush=True)

@@ -13,7 +13,7 @@ default: &default
   n_epochs: 10
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: lin_3e-4
+  learning_rate: lin_1e-3  # validation, inverted_l_payload, 1e5 steps, 1 seed: 3e-4 0.235, 1e-3 0.181, 3e-3 0.199
   clip_range: 0.2
   ent_coef: 0.0
   policy_kwargs:
