@@ -6,13 +6,15 @@
 # into runs/reference/<task>/<family>.s<seed>/; a finished run (agent.json and
 # learning_curve.json present) is skipped, so the script resumes.
 #
-# Budgets: this machine's 2 cores were shared with four other jobs during the training
-# (load 7-8, this nice-10 process got about 20 % of one core), so the planned budgets did not
-# fit: PPO-family rows run 5e4 env steps (half the task's first budget 1e5; PPO rounds up
-# to whole rollouts: 51200); SAC / TD3 keep a replay ratio of 1 (one gradient step per env
-# step) and run 1e4 env steps (learning_starts 1000, 9e3 updates). The second budget 1e6 is
-# not run. Order: the rows the issue asks about first; recurrent PPO (an LSTM update costs
-# more) at 2.5e4 steps, its seeds 4-5 last.
+# Budgets (first round, 2026-12-21 morning): the 2 cores were shared with four other jobs
+# (load 7-8, this nice-10 process got about 20 % of one core), so the PPO-family rows of
+# inverted_l_payload ran 5e4 env steps (half the task's first budget; PPO rounds up to whole
+# rollouts: 51200); SAC / TD3 keep a replay ratio of 1 (one gradient step per env step) and
+# run 1e4 env steps (learning_starts 1000, 9e3 updates); recurrent PPO 2.5e4 (an LSTM
+# update costs more). Second round (afternoon, nothing else running, two plans at once, one
+# per core: `--only inverted_l_payload` on one): PPO at the first budget 1e5 on every task,
+# linear PPO at 1e5 (retrained, learning rate 1e-3), the second budget 1e6 for PPO on the
+# payload task, and every family on the other three tasks.
 output: runs/reference
 runs:
   # (ppo_linear: first run at 5e4 steps with learning rate 3e-4, test 0.700; retrained on

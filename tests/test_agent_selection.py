@@ -128,6 +128,36 @@ def test_long_horizon_passes_a_decaying_loop_and_flags_a_growing_one():
     assert same.stable and not same.sustained
 
 
+def test_long_horizon_growth_under_late_forcing_is_judged_against_the_reference():
+    """On the AMB the first validation draw steps its forces at 0.41 s, late in the first
+    tenth (0-0.5 s) of the 5 s long-horizon episode: the stable PD alone grows 2.0x there by
+    last/first tenth. Against the nominal LQG on the same episode (which grows the same
+    way) it is stable; without a reference the growth alone decides (destabilises), and a
+    loop ending well above the reference still destabilises."""
+    from dataclasses import replace
+
+    from vibrogym import baselines
+    from vibrogym.baselines.structural import OpenLoop
+
+    amb = "vibrogym/AMBSpindle-v1"
+    options = {"speed_rpm": 7483.0, "unbalance_kg_m": 3.4e-6, "unbalance_phase": 2.79,
+               "start_offset_std": 5e-6,
+               "force_steps": [{"time": 0.4126, "force": [-0.33, 0.08, 0.55, 0.49]},
+                               {"time": 0.4183, "force": [0.42, -0.39, 0.53, -0.14]}]}
+
+    def factory(**kw):
+        return gym.make(amb, **kw)
+
+    ref = reference_outputs(factory, "lqg_amb", 5.0, 0, options)
+    pd = long_horizon(factory, lambda env: OpenLoop(env.action_space.shape), 0.5, seed=0,
+                      options=options, reference=ref)
+    assert pd.growth > 1.5 * GROWTH_LIMIT and not pd.terminated, pd
+    assert pd.rms_last <= GROWTH_LIMIT * pd.reference_rms_last
+    assert pd.stable and pd.verdict().startswith("stable"), pd.verdict()
+    assert not replace(pd, reference_rms_last=None).stable  # growth alone
+    assert not replace(pd, reference_rms_last=pd.rms_last / (1.01 * GROWTH_LIMIT)).stable
+
+
 def _tiny_task_config(tmp_path, algo="ppo"):
     block = {**load_config(algo, ENV).to_dict(), "n_steps": 64, "batch_size": 64,
              "n_epochs": 2, "n_envs": 2, "policy_kwargs": {"net_arch": [8]},

@@ -18,7 +18,11 @@
   For an agent trained on a task, the task's nominal design (``reference``, e.g. the LQG)
   plays the same episode: a loop whose last tenth stays above :data:`SUSTAIN_FACTOR` x the
   reference's (its noise floor under the same sensor noise) does not come to rest (a
-  self-sustained oscillation): flagged, not refused.
+  self-sustained oscillation): flagged, not refused. A loop whose ratio exceeds the limit
+  but whose last tenth ends within :data:`GROWTH_LIMIT` x the reference's is stable: its
+  growth is the episode's own forcing, which the known-stable reference shows as well (on
+  the AMB a validation draw's force steps late in the first tenth and the persistent
+  unbalance make the first tenth the quietest: the LQG and the PD alone grow 2.0x there).
 """
 
 from __future__ import annotations
@@ -146,8 +150,14 @@ class LongHorizon:
 
     @property
     def stable(self) -> bool:
-        """No termination and a growth of at most :data:`GROWTH_LIMIT`."""
-        return not self.terminated and self.growth <= GROWTH_LIMIT
+        """No termination, and a growth of at most :data:`GROWTH_LIMIT` or a last tenth
+        within :data:`GROWTH_LIMIT` x the reference loop's (the episode's forcing, not the
+        loop, grew; see the module docstring)."""
+        if self.terminated:
+            return False
+        ref = self.reference_rms_last
+        return (self.growth <= GROWTH_LIMIT
+                or (ref is not None and self.rms_last <= GROWTH_LIMIT * ref))
 
     def verdict(self) -> str:
         if self.terminated:

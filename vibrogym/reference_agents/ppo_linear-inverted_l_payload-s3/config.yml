@@ -1,7 +1,7 @@
 vibrogym/InvertedL-v1:
   policy: MlpPolicy
   n_envs: 8
-  n_timesteps: 50000
+  n_timesteps: 100000
   normalize: true
   policy_kwargs:
     net_arch:
@@ -19,6 +19,6 @@ vibrogym/InvertedL-v1:
   n_epochs: 10
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: lin_0.0003
+  learning_rate: lin_0.001
   clip_range: 0.2
   ent_coef: 0.0
