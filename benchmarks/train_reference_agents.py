@@ -6,14 +6,18 @@ on the task's training distribution, selected on its validation runs
 ``<output>/<task>/<family>.s<seed>/``. A run whose directory holds ``agent.json`` and
 ``learning_curve.json`` is finished and skipped; an unfinished one is trained afresh. Each
 run's wall time goes to ``run.json`` in its directory and to ``<output>/runs.json``.
+Several processes may run the same plan at once (e.g. one per core): each claims a run
+before training it (``<family>.s<seed>.claim``, created exclusively, holding its PID) and
+skips runs claimed by a live process; a claim left by a dead process is taken over.
 
-Usage: ``nice -n 10 python benchmarks/train_reference_agents.py [--plan PATH] [--only TASK]``
+Usage: ``nice -n 10 python benchmarks/train_reference_agents.py [--plan PATH] [--only TASK ...]``
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import sys
 import time
@@ -33,16 +37,40 @@ def finished(d: Path) -> bool:
     return (d / "agent.json").is_file() and (d / CURVE_FILE).is_file()
 
 
+def claim(d: Path) -> Path | None:
+    """Claim run ``d`` for this process: the claim file's path, or None if a live process
+    holds it. The file is created with ``O_EXCL``, so two processes never both get it."""
+    path = d.with_name(d.name + ".claim")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    for _ in range(2):
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            try:
+                os.kill(int(path.read_text() or "0"), 0)
+                return None  # held by a live process
+            except (ValueError, ProcessLookupError, FileNotFoundError):
+                path.unlink(missing_ok=True)  # stale: its process is gone
+                continue
+            except PermissionError:
+                return None
+        with os.fdopen(fd, "w") as f:
+            f.write(str(os.getpid()))
+        return path
+    return None
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--plan", type=Path, default=ROOT / "benchmarks" / "reference_agents.yml")
-    p.add_argument("--only", default=None, help="train this task's entries only")
+    p.add_argument("--only", nargs="+", default=None, metavar="TASK",
+                   help="train these tasks' entries only")
     args = p.parse_args(argv)
     plan = yaml.safe_load(args.plan.read_text())
     out_root = ROOT / plan.get("output", "runs/reference")
     log = out_root / "runs.json"
     for entry in plan["runs"]:
-        if args.only and entry["task"] != args.only:
+        if args.only and entry["task"] not in args.only:
             continue
         task = load_task(entry["task"])
         config = load_config(entry["algo"], task.env_id, CONFIG_DIR / entry["config"])
@@ -52,6 +80,12 @@ def main(argv=None) -> int:
         for seed in entry["seeds"]:
             d = out_root / task.name / f"{entry['family']}.s{seed}"
             if finished(d):
+                continue
+            held = claim(d)
+            if held is None or finished(d):
+                if held is not None:
+                    held.unlink()
+                print(f"skipping {d.relative_to(ROOT)}: another process trains it", flush=True)
                 continue
             if d.exists():
                 shutil.rmtree(d)
@@ -68,11 +102,11 @@ def main(argv=None) -> int:
                    "wall_time_s": round(wall, 1), "selected_step": sel["step"],
                    "validation_score": sel["score"]}
             (d / "run.json").write_text(json.dumps(row, indent=1) + "\n")
-            # re-read: another plan (e.g. --only TASK on the other core) may have logged runs
-            done = json.loads(log.read_text()) if log.is_file() else []
-            done = [r for r in done if r["dir"] != row["dir"]] + [row]
+            # the log is rebuilt from every run's run.json (other processes' runs included)
+            done = [json.loads(f.read_text()) for f in sorted(out_root.glob("*/*/run.json"))]
             log.write_text(json.dumps(done, indent=1) + "\n")
             print(json.dumps(row), flush=True)
+            held.unlink()
     return 0
 
 
