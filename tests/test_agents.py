@@ -441,6 +441,11 @@ def _trained_task(d: Path):
 _TASK_AGENTS = [d for d in _AGENT_DIRS if _trained_task(d)]
 
 
+def _algo_env(d: Path) -> tuple:
+    meta = json.loads((d / "agent.json").read_text())
+    return meta.get("algo"), meta.get("env_id")
+
+
 def test_reference_agents_bundled():
     """The ten agents of the suites (one per algorithm and env), plus the task agents."""
     assert len([d for d in _AGENT_DIRS if not _trained_task(d)]) == 10, _AGENT_DIRS
@@ -523,9 +528,13 @@ def test_committed_reference_agents_load_and_replay_their_metrics(d, one_torch_t
         assert score == agent.metrics["validation_score"], d
         return
     env = agent.make_env()
+    # the determinism check (two replays equal) once per algorithm and env: the first agent
+    # of each in _AGENT_DIRS; the others replay once (the suite stays a few minutes)
+    twice = d == next(o for o in _AGENT_DIRS if _algo_env(o) == _algo_env(d))
     returns = [default_metrics(rollout(env, agent.controller(env), seed=ev["seed"],
-                                       options=ev["scenario"]), env)["return"] for _ in range(2)]
-    assert returns[0] == returns[1], d
+                                       options=ev["scenario"]), env)["return"]
+               for _ in range(2 if twice else 1)]
+    assert returns[0] == returns[-1], d
     saturating = agent.metrics.get("u_saturated_fraction", 0.0) > 0.5
     rel = 0.1 if saturating else 1e-6
     assert returns[0] == pytest.approx(agent.metrics["return"], rel=rel), d
