@@ -76,8 +76,9 @@ runs:
   # core's share of the session)
   - {task: inverted_l_payload, family: ppo_1e6, algo: ppo, config: ppo.yml,
      steps: 1.0e+6, eval_freq: 65536, seeds: [1, 2, 3, 4, 5]}
-  # recurrent PPO at the first declared budget (1e5) where it is the strongest PPO variant
-  # at 2.5e4 (its own family so the board shows both budgets)
+  # recurrent PPO at the first declared budget (1e5) on the inverted-L tasks: at 2.5e4 its
+  # validation curves are still falling, and the suite's one-seed recurrent PPO (3e5 steps,
+  # default scenario) scores 0.165 on inverted_l_impulse (own family: both budgets shown)
   - {task: inverted_l_impulse, family: recurrent_ppo_1e5, algo: recurrent_ppo,
      config: recurrent_ppo.yml, steps: 1.0e+5, eval_freq: 16384, seeds: [1, 2, 3, 4, 5]}
   - {task: inverted_l_payload, family: recurrent_ppo_1e5, algo: recurrent_ppo,
