@@ -185,13 +185,13 @@ def test_a_tampered_policy_spec_is_refused(tmp_path, change, message):
     from vibrogym.agents.saved_agent import AgentFormatError, SavedAgent
 
     d = tmp_path / "agent"
-    shutil.copytree(REFERENCE / "ppo-InvertedL-v1", d)
+    shutil.copytree(REFERENCE / "ppo_1e5-inverted_l_impulse-s1", d)
     meta = json.loads((d / "agent.json").read_text())
     change(meta)
     (d / "agent.json").write_text(json.dumps(meta))
     with pytest.raises(AgentFormatError, match=message):
         SavedAgent.load(d).controller()
     (d / "policy.safetensors").write_bytes(b"\x00" * 64)
-    (d / "agent.json").write_text((REFERENCE / "ppo-InvertedL-v1" / "agent.json").read_text())
+    (d / "agent.json").write_text((REFERENCE / "ppo_1e5-inverted_l_impulse-s1" / "agent.json").read_text())
     with pytest.raises(AgentFormatError, match="not a readable safetensors file"):
         SavedAgent.load(d).controller()

@@ -234,17 +234,24 @@ def test_evaluate_plays_an_agent_in_its_trained_observation_setting(selected, ca
 
 
 def test_evaluate_finds_a_bundled_agent_by_its_suite_name(tmp_path, monkeypatch, capsys):
-    """`reference_agents/ppo-InvertedL-v1` (the name the suites use) resolves from any
-    working directory, and replays the LQ cost stored in its agent.json at training time."""
+    """`reference_agents/ppo_1e5-inverted_l_impulse-s1` (the name the suites use) resolves
+    from any working directory, and replays the LQ cost stored in its agent.json at training
+    time on its evaluation scenario (a validation draw of its task, passed as scenario
+    options) and episode length."""
     pytest.importorskip("stable_baselines3")
     from vibrogym.agents.saved_agent import SavedAgent
     from vibrogym.cli import main
     from vibrogym.evaluation.suites import resolve_agent_path
 
     monkeypatch.chdir(tmp_path)
-    name = "reference_agents/ppo-InvertedL-v1"
-    stored = SavedAgent.load(resolve_agent_path(name)).metrics["lq_cost"]
-    assert main(["evaluate", "--env", ENV, "--controller", name]) == 0
+    name = "reference_agents/ppo_1e5-inverted_l_impulse-s1"
+    agent = SavedAgent.load(resolve_agent_path(name))
+    stored, ev = agent.metrics["lq_cost"], agent.metadata["evaluation"]
+    options = [a for k, v in ev["scenario"].items()
+               for a in ("--scenario-option", f"{k}={json.dumps(v)}")]
+    assert main(["evaluate", "--env", ENV, "--controller", name, *options, "--seeds",
+                 str(ev["seed"]), "--episode-length-s",
+                 str(agent.env_kwargs["episode_length_s"])]) == 0
     row = capsys.readouterr().out.strip().splitlines()[-1].split()
     assert float(row[2]) == pytest.approx(stored, rel=1e-3)  # printed with 4 digits
 
@@ -318,7 +325,7 @@ def test_bundled_agents_of_a_task_are_those_trained_on_it(tmp_path, monkeypatch)
     from vibrogym.evaluation.suites import resolve_agent_path
     from vibrogym.tasks import jobs
 
-    src = resolve_agent_path("reference_agents/ppo-InvertedL-v1")
+    src = resolve_agent_path("reference_agents/ppo_1e5-inverted_l_impulse-s1")
     for name, task in (("plain", None), ("payload", "inverted_l_payload-v1")):
         shutil.copytree(src, tmp_path / name)
         meta = json.loads((tmp_path / name / "agent.json").read_text())

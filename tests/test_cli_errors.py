@@ -18,7 +18,7 @@ from vibrogym.cli import main
 from vibrogym.evaluation.store import ResultStore
 
 INVL = "vibrogym/InvertedL-v1"
-REFERENCE_AGENT = Path(__file__).resolve().parents[1] / "vibrogym/reference_agents/ppo-InvertedL-v1"
+REFERENCE_AGENT = Path(__file__).resolve().parents[1] / "vibrogym/reference_agents/ppo_1e5-inverted_l_impulse-s1"
 
 
 def run_cli(argv, capsys):

@@ -76,7 +76,7 @@ def test_cached_agent_scores_bit_identically(monkeypatch):
     pytest.importorskip("torch")
     from vibrogym.evaluation.suites import agent_digest, resolve_agent_path
 
-    name = "reference_agents/ppo-InvertedL-v1"
+    name = "reference_agents/ppo_1e5-inverted_l_impulse-s1"
     path = resolve_agent_path(name)
     spec = ControllerSpec(label="ppo", agent=name, digest=agent_digest(path))
     jobs = [_job("vibrogym/InvertedL-v1", "ppo", IMPULSE, 0.4, seed, spec) for seed in (0, 1)]

@@ -13,7 +13,7 @@ from vibrogym.evaluation.store import ResultStore
 from vibrogym.evaluation.suites import (SUITES_DIR, ControllerSpec, Job, SuiteError,
                                         agent_digest, expand, suite_from_dict)
 
-AGENT = SUITES_DIR.parents[1] / "reference_agents" / "ppo-InvertedL-v1"
+AGENT = SUITES_DIR.parents[1] / "reference_agents" / "ppo_1e5-inverted_l_impulse-s1"
 
 
 def suite(name="tiny", length=0.5, controllers=("open_loop", "lqg")):
@@ -36,16 +36,25 @@ def fake(seed=0, label="lqg", cost=1.0, suite_name="s", **spec):
                controller=label, seed=seed, controller_spec=spec), {"lq_cost": cost}
 
 
+def _unnamed_copy(dest):
+    """A copy of :data:`AGENT` without the ``name`` of its agent.json (then the directory
+    name is its label, as for an agent trained without a name)."""
+    shutil.copytree(AGENT, dest)
+    meta = json.loads((dest / "agent.json").read_text())
+    del meta["name"]
+    (dest / "agent.json").write_text(json.dumps(meta))
+
+
 def test_agent_directory_named_lqg_is_refused(tmp_path, capsys):
     """`bench --agent <dir>/lqg` used to replace the LQG row with the agent's numbers."""
-    shutil.copytree(AGENT, tmp_path / "lqg")
+    _unnamed_copy(tmp_path / "lqg")
     db = tmp_path / "r.sqlite"
     assert bench(tmp_path, suite(), db, "--agent", str(tmp_path / "lqg")) == 2
     err = capsys.readouterr().err
     assert "the label 'lqg' is already a controller" in err and "agent.json" in err
     assert not db.exists() or len(ResultStore(db, readonly=True)) == 0
     # Also a baseline name the suite does not run (it would pose as that baseline).
-    shutil.copytree(AGENT, tmp_path / "pole_placement")
+    _unnamed_copy(tmp_path / "pole_placement")
     assert bench(tmp_path, suite(), db, "--agent", str(tmp_path / "pole_placement")) == 2
     # And in a suite file: an agent labelled like a baseline is refused at expansion.
     data = suite(controllers=["open_loop", {"agent": str(tmp_path / "lqg"), "label": "lqg"}])
@@ -54,7 +63,7 @@ def test_agent_directory_named_lqg_is_refused(tmp_path, capsys):
 
 
 def test_agent_for_an_env_not_in_the_suite_is_an_error(tmp_path, capsys):
-    amb = SUITES_DIR.parents[1] / "reference_agents" / "ppo-AMBSpindle-v1"
+    amb = SUITES_DIR.parents[1] / "reference_agents" / "ppo_1e5-amb_unbalance-s1"
     assert bench(tmp_path, suite(), tmp_path / "r.sqlite", "--agent", str(amb)) == 2
     assert "vibrogym/AMBSpindle-v1, which suite 'tiny' does not run" in capsys.readouterr().err
 

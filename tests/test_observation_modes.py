@@ -166,7 +166,7 @@ def test_runner_scores_an_agent_with_its_own_observation_window(tmp_path):
     from vibrogym.evaluation.suites import ControllerSpec, Job
 
     meta = json.loads((__import__("pathlib").Path(vibrogym.__file__).parent / "reference_agents"
-                       / "ppo-InvertedL-v1" / "agent.json").read_text())
+                       / "ppo_1e5-inverted_l_impulse-s1" / "agent.json").read_text())
     meta["env_kwargs"] = {"obs_window": 8, "sensor_noise_v": 0.5}
     (tmp_path / "agent.json").write_text(json.dumps(meta))
     (tmp_path / "policy.safetensors").write_bytes(b"")

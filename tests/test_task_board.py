@@ -145,7 +145,7 @@ def test_task_jobs_always_run_the_open_loop_and_refuse_foreign_agents():
     task = load_task("beam_impulse")
     jobs = task_jobs(task, bundled=False, available=lambda env_id: ["lqg", "open_loop"])
     assert {j.controller for j in jobs} == {"lqg", "open_loop"}
-    inv = TASKS_DIR.parents[1] / "reference_agents" / "ppo-InvertedL-v1"
+    inv = TASKS_DIR.parents[1] / "reference_agents" / "ppo_1e5-inverted_l_impulse-s1"
     with pytest.raises(ValueError, match="was trained on 'vibrogym/InvertedL-v1'"):
         task_jobs(task, [inv], bundled=False, available=lambda env_id: ["open_loop"])
 
@@ -192,7 +192,7 @@ def test_list_shows_the_tasks(capsys):
 
 
 def test_bench_task_refuses_an_agent_no_task_runs(tmp_path, capsys):
-    inv = TASKS_DIR.parents[1] / "reference_agents" / "ppo-InvertedL-v1"
+    inv = TASKS_DIR.parents[1] / "reference_agents" / "ppo_1e5-inverted_l_impulse-s1"
     assert main(["bench", "--task", "beam_impulse", "--agent", str(inv),
                  "--store", str(tmp_path / "x.sqlite")]) == 2
     assert "which no task of --task 'beam_impulse' runs" in capsys.readouterr().err

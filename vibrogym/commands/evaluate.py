@@ -25,7 +25,7 @@ def add_parser(sub):
     p.add_argument("--env", required=True, help="env id, e.g. vibrogym/InvertedL-v1")
     p.add_argument("--controller", required=True,
                    help="baseline name (see `vibrogym list`) or a saved agent directory (e.g. "
-                        "reference_agents/ppo-InvertedL-v1, the bundled ones)")
+                        "reference_agents/ppo_1e5-inverted_l_impulse-s1, the bundled ones)")
     p.add_argument("--scenario", default=None,
                    help="a named scenario of the env, or of a bundled suite's entry for the env "
                         "(e.g. unbalance_3000rpm; SUITE:NAME to choose the suite); default: the "
