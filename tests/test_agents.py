@@ -447,8 +447,17 @@ def _algo_env(d: Path) -> tuple:
 
 
 def test_reference_agents_bundled():
-    """The ten agents of the suites (one per algorithm and env), plus the task agents."""
-    assert len([d for d in _AGENT_DIRS if not _trained_task(d)]) == 10, _AGENT_DIRS
+    """Every bundled agent is a task agent (trained on a task's training distribution and
+    selected on its validation split; the suites play seed 1 of them): every task has
+    agents of every SB3 family, and none is left from the single-scenario suite agents."""
+    assert _AGENT_DIRS and all(_trained_task(d) for d in _AGENT_DIRS), _AGENT_DIRS
+    algos = {}
+    for d in _AGENT_DIRS:
+        algos.setdefault(_trained_task(d), set()).add(_algo_env(d)[0])
+    assert set(algos) == {"inverted_l_payload-v1", "inverted_l_impulse-v1", "beam_impulse-v1",
+                          "amb_unbalance-v1"}, algos
+    for task, found in algos.items():
+        assert {"ppo", "recurrent_ppo"} <= found, (task, found)
 
 
 @pytest.mark.parametrize("d", _AGENT_DIRS, ids=[d.name for d in _AGENT_DIRS])

@@ -2,7 +2,8 @@
 # The README's main command (`vibrogym bench --suite quick`); sized to finish in a few
 # minutes on 2 CPU cores. Scenario options go unchanged to env.reset(options=...), which
 # validates them; "*" stands for every baseline registered for the env; reference_agents/... are the
-# committed reference agents (skipped with a note when stable-baselines3 is not installed).
+# committed reference agents (skipped with a note when stable-baselines3 is not installed):
+# seed 1 of the agents trained on the protocol's tasks (<family>-<task>-s1, docs/agents.md).
 name: quick
 description: Smoke benchmark - every baseline on every env, one impulse response, seed 0.
 defaults:
@@ -14,7 +15,7 @@ jobs:
   - env: vibrogym/InvertedL-v1
     env_kwargs: {tip_mass: 0.002}
     episode_length_s: 2.56
-    controllers: ["*", reference_agents/ppo-InvertedL-v1, reference_agents/sac-InvertedL-v1, reference_agents/td3-InvertedL-v1, reference_agents/recurrent_ppo-InvertedL-v1]
+    controllers: ["*", reference_agents/ppo_1e5-inverted_l_impulse-s1, reference_agents/sac-inverted_l_impulse-s1, reference_agents/td3-inverted_l_impulse-s1, reference_agents/recurrent_ppo-inverted_l_payload-s1]
     scenarios:
       impulse:
         description: tip impulse 1e-3 N s at 0.05 s, 2 g payload
@@ -24,7 +25,7 @@ jobs:
   # Tip impulse on the viscoelastic cantilever (the envs' shared excitation format).
   - env: vibrogym/ViscoelasticBeam-v1
     episode_length_s: 2.0
-    controllers: ["*", reference_agents/ppo-ViscoelasticBeam-v1, reference_agents/sac-ViscoelasticBeam-v1, reference_agents/td3-ViscoelasticBeam-v1]
+    controllers: ["*", reference_agents/ppo_1e5-beam_impulse-s1, reference_agents/sac-beam_impulse-s1, reference_agents/td3-beam_impulse-s1]
     scenarios:
       impulse:
         description: tip force impulse at 0.01 s
@@ -35,7 +36,8 @@ jobs:
   # baselines replace it (they cancel it exactly and close their own loop).
   - env: vibrogym/AMBSpindle-v1
     episode_length_s: 0.5
-    controllers: ["*", reference_agents/ppo-AMBSpindle-v1, reference_agents/sac-AMBSpindle-v1, reference_agents/td3-AMBSpindle-v1]
+    # no SAC / TD3 agent: those trained on amb_unbalance touch down (refused, docs/agents.md)
+    controllers: ["*", reference_agents/ppo_1e5-amb_unbalance-s1]
     scenarios:
       unbalance:
         description: 6000 rpm, unbalance 2e-6 kg m, small random start offset

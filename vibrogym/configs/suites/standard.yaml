@@ -1,6 +1,7 @@
 # Standard suite: the leaderboard. Five seeds per job; the paper experiments.
 # Scenario options go unchanged to env.reset(options=...), which validates them.
-# "*" stands for every baseline registered for the env; labelled variants follow it.
+# "*" stands for every baseline registered for the env; labelled variants follow it;
+# reference_agents/<family>-<task>-s1: seed 1 of the protocol's task agents (docs/agents.md).
 name: standard
 description: Leaderboard suite - impulse, random and payload-change scenarios, 5 seeds.
 defaults:
@@ -12,7 +13,7 @@ jobs:
   - env: vibrogym/InvertedL-v1
     env_kwargs: {tip_mass: 0.002}
     episode_length_s: 10.24          # 2048 samples at 200 Hz
-    controllers: ["*", reference_agents/ppo-InvertedL-v1, reference_agents/sac-InvertedL-v1, reference_agents/td3-InvertedL-v1, reference_agents/recurrent_ppo-InvertedL-v1]
+    controllers: ["*", reference_agents/ppo_1e5-inverted_l_impulse-s1, reference_agents/sac-inverted_l_impulse-s1, reference_agents/td3-inverted_l_impulse-s1, reference_agents/recurrent_ppo-inverted_l_payload-s1]
     scenarios:
       impulse:
         description: tip impulse 1e-3 N s at 0.05 s, 2 g payload
@@ -55,9 +56,9 @@ jobs:
       - "*"
       - {baseline: lqg, label: lqg_method2, options: {model: method2}}
       - {baseline: lqg, label: lqg_subspace, options: {model: subspace}}
-      - reference_agents/ppo-ViscoelasticBeam-v1
-      - reference_agents/sac-ViscoelasticBeam-v1
-      - reference_agents/td3-ViscoelasticBeam-v1
+      - reference_agents/ppo_1e5-beam_impulse-s1
+      - reference_agents/sac-beam_impulse-s1
+      - reference_agents/td3-beam_impulse-s1
     scenarios:
       impulse:
         description: tip force impulse at 0.01 s
@@ -76,7 +77,8 @@ jobs:
   # alone; the other baselines cancel it exactly and close their own loop.
   - env: vibrogym/AMBSpindle-v1
     episode_length_s: 1.0
-    controllers: ["*", reference_agents/ppo-AMBSpindle-v1, reference_agents/sac-AMBSpindle-v1, reference_agents/td3-AMBSpindle-v1]
+    # no SAC / TD3 agent: those trained on amb_unbalance touch down (refused, docs/agents.md)
+    controllers: ["*", reference_agents/ppo_1e5-amb_unbalance-s1]
     scenarios:
       offset:
         description: released 50-100 um off centre at standstill
