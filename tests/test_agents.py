@@ -448,8 +448,9 @@ def _algo_env(d: Path) -> tuple:
 
 def test_reference_agents_bundled():
     """Every bundled agent is a task agent (trained on a task's training distribution and
-    selected on its validation split; the suites play seed 1 of them): every task has
-    agents of every SB3 family, and none is left from the single-scenario suite agents."""
+    selected on its validation split; the suites play seed 1 of them), none is left from
+    the single-scenario suite agents, every task has PPO and recurrent-PPO agents and every
+    task but the AMB SAC and TD3 ones (the AMB's touched down and were refused: docs/agents.md)."""
     assert _AGENT_DIRS and all(_trained_task(d) for d in _AGENT_DIRS), _AGENT_DIRS
     algos = {}
     for d in _AGENT_DIRS:
@@ -458,6 +459,7 @@ def test_reference_agents_bundled():
                           "amb_unbalance-v1"}, algos
     for task, found in algos.items():
         assert {"ppo", "recurrent_ppo"} <= found, (task, found)
+        assert ({"sac", "td3"} <= found) == (task != "amb_unbalance-v1"), (task, found)
 
 
 @pytest.mark.parametrize("d", _AGENT_DIRS, ids=[d.name for d in _AGENT_DIRS])
