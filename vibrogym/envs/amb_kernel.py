@@ -123,6 +123,24 @@ _sparse_product = (numba.njit(inline="always", cache=True, nogil=True)(_sparse_p
                    if HAVE_NUMBA else _sparse_product_py)
 
 
+def _bearing_product_py(out, src, mf, off, m):
+    """``out[a, :m] = sum_r src[r, :m] * mf[off + 4 r + a]`` for the 4 bearing axes
+    ``a`` and the 6 rigid-body coordinates ``r`` (a dense 6 x 4 map stored row-major at
+    ``off``: the bearing displacements or the sensor gaps), summed in ``r`` order."""
+    for a in range(4):
+        for b in range(m):
+            out[a, b] = 0.0
+        for r in range(6):
+            v = mf[off + r * 4 + a]
+            for b in range(m):
+                out[a, b] += src[r, b] * v
+
+
+#: :func:`_bearing_product_py` compiled and inlined into the kernel (numba).
+_bearing_product = (numba.njit(inline="always", cache=True, nogil=True)(_bearing_product_py)
+                    if HAVE_NUMBA else _bearing_product_py)
+
+
 def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
     """One control period of every copy of the AMB env (one packed row of ``st`` per copy).
 
@@ -243,13 +261,7 @@ def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
                 for b in range(m):
                     z[col, b] = t[col, b] + held[col, b]
         # touchdown (copies already down keep their state and residual: frozen)
-        for a in range(4):  # bearing displacements of the new state, into t[:4]
-            for b in range(m):
-                t[a, b] = 0.0
-            for r in range(6):
-                v = mf[tb_off + r * 4 + a]
-                for b in range(m):
-                    t[a, b] += z[r, b] * v
+        _bearing_product(t, z, mf, tb_off, m)  # bearing displacements of the new state
         for b in range(m):
             frozen[b] = buf[o_td, b] != 0.0
         for r in range(ns):
@@ -270,13 +282,7 @@ def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
         for b in range(m):
             buf[o_th, b] += buf[o_om, b] * dt
         # measurement and reward
-        for a in range(4):
-            for b in range(m):
-                y4[a, b] = 0.0
-            for r in range(6):
-                v = mf[ts_off + r * 4 + a]
-                for b in range(m):
-                    y4[a, b] += buf[r, b] * v
+        _bearing_product(y4, buf, mf, ts_off, m)  # sensor gaps of the new state
         for b in range(m):
             acc[b] = 0.0
         for a in range(4):
