@@ -266,6 +266,36 @@ def test_save_load_round_trip_gives_identical_actions(trained, algo):
         np.testing.assert_allclose(loaded.act(obs), a_live, rtol=0, atol=1e-6)
 
 
+@pytest.mark.parametrize("name", ["ppo_1e5-beam_impulse-s1", "sac-inverted_l_impulse-s1",
+                                  "td3-beam_impulse-s1", "recurrent_ppo-inverted_l_payload-s1"])
+def test_agent_controller_acts_as_sb3_predict_bit_for_bit(sb3, name):
+    """``AgentController.act`` skips SB3's per-call checks, sets the eval mode once and keeps
+    an LSTM's state as tensors; the actions must still be those of the policy's own
+    ``predict(deterministic=True)`` bit for bit: over a closed-loop episode, on a batch of
+    three observations, and after a ``reset`` (the LSTM state starts again from zero)."""
+    from vibrogym.agents.saved_agent import SavedAgent
+
+    agent = SavedAgent.load(ROOT / "vibrogym" / "reference_agents" / name)
+    controller, env = agent.controller(), agent.make_env()
+    policy = getattr(controller.model, "policy", controller.model)
+    obs, _ = env.reset(seed=3)
+    for episode in range(2):
+        controller.reset()
+        state = None
+        for k in range(120):
+            batch = np.stack([obs, 1.1 * obs, 0.9 * obs + 0.01])
+            x = batch if controller.normalization is None else controller.normalization.apply(batch)
+            x = x.astype(np.float32)
+            if controller.recurrent:
+                ref, state = policy.predict(x, state=state, episode_start=np.full(3, k == 0),
+                                            deterministic=True)
+            else:
+                ref, _ = policy.predict(x, deterministic=True)
+            action = controller.act(batch)
+            np.testing.assert_array_equal(action, np.clip(ref.astype(np.float64), -1, 1))
+            obs, *_ = env.step(action[0])
+
+
 def test_evaluation_of_a_saved_agent_is_deterministic(trained):
     from vibrogym.agents.saved_agent import SavedAgent
     from vibrogym.agents.train import default_metrics

@@ -9,6 +9,7 @@ from vibrogym.baselines.hammerstein import (
     magnet_force, pi_increment,
 )
 from vibrogym.errors import ParameterError
+from vibrogym.plants.amb.magnet import pair_current, pair_force
 from vibrogym.plants.linear import LinearModel
 
 TAU, KP, KI, R = 0.5, 1.0, 4.0, 1.5  # plant 1/(TAU s + 1); PI; setpoint step
@@ -34,21 +35,21 @@ def test_invert_is_vectorised_and_exact():
         invert(CUBIC, 1e12, saturate=False)
 
 
-def _magnet_inverse_closed_form(F, x):
-    """F(i, x) is quadratic in i: A2 i^2 + A1 i + A2 i0^2 = F / k; the root that is
-    continuous through A2 = 0 (x = 0), written without cancellation."""
-    k, i0, g0 = 2.5e-7, 1.0, 1e-3
-    ia, ib = 1 / (g0 - x) ** 2, 1 / (g0 + x) ** 2
-    A2, A1 = ia - ib, 2 * i0 * (ia + ib)
-    c = A2 * i0**2 - F / k
-    return -2 * c / (A1 + np.sqrt(A1**2 - 4 * A2 * c))
-
-
-def test_invert_magnet_against_closed_form():
+def test_invert_magnet_closed_form_against_bracketing():
+    """The magnet's closed-form inverse (``pair_current``, what :func:`invert` uses) against
+    Chandrupatla's bracketing root finder on the same force law (``bracket=True``; its
+    tolerance 1e-14 A), and the round trip ``F(f^-1(F)) = F``."""
     F = np.linspace(-0.5, 0.5, 9)[:, None]  # inside F(+-i0, x) for every x below
-    x = np.array([-3e-4, 0.0, 1e-4, 3e-4])[None, :]
-    i = invert(MAG, F, np.broadcast_to(x, (9, 4)))
-    np.testing.assert_allclose(i, _magnet_inverse_closed_form(F, x), atol=1e-12)
+    x = np.broadcast_to(np.array([-3e-4, 0.0, 1e-4, 3e-4])[None, :], (9, 4))
+    i = invert(MAG, F, x)
+    np.testing.assert_allclose(i, invert(MAG, F, x, bracket=True), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(MAG.f(i, x), np.broadcast_to(F, (9, 4)), rtol=0, atol=1e-14)
+    rng = np.random.default_rng(0)  # currents across the whole range, gaps up to 0.8 g0
+    ii, xx = rng.uniform(-1, 1, 1000), rng.uniform(-8e-4, 8e-4, 1000)
+    np.testing.assert_allclose(pair_current(pair_force(ii, xx, 2.5e-7, 1.0, 1e-3), xx,
+                                            2.5e-7, 1.0, 1e-3), ii, rtol=0, atol=1e-12)
+    # saturated: the ends of the range, as the bracketing path gives them
+    assert invert(MAG, 1e3, 0.0)[()] == 1.0 and invert(MAG, -1e3, 2e-4)[()] == -1.0
 
 
 def test_magnet_derivatives_and_linearization_constants():
@@ -105,7 +106,7 @@ def _magnet_continuous(form):
 
     def standard(t, s):
         x, xd, I = s
-        i = _magnet_inverse_closed_form(MKP * (MR - x) + I, x)  # = invert(); fast in the ODE
+        i = pair_current(MKP * (MR - x) + I, x, 2.5e-7, 1.0, 1e-3)  # = invert(MAG, ...)
         return [xd, accel(x, xd, i), MKI * (MR - x)]
 
     def integrating(t, s):

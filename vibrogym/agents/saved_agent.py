@@ -161,6 +161,8 @@ class AgentController(BaseController):
         policy = getattr(model, "policy", model)  # SB3's LSTM, or an apg policy's action history
         self.recurrent = bool(getattr(policy, "is_recurrent", hasattr(policy, "lstm_actor")))
         self._state = None
+        self._torch_device = None
+
     def reset(self, seed: int | None = None) -> None:
         self._state = None
 
@@ -176,27 +178,70 @@ class AgentController(BaseController):
         if self.normalization is not None:
             x = self.normalization.apply(x)
         x = x.astype(np.float32)
-        if self.recurrent:
+        policy = getattr(self.model, "policy", self.model)
+        if hasattr(policy, "lstm_actor"):
+            action = self._predict_lstm(policy, x)
+        elif self.recurrent:
             start = np.full(len(x), self._state is None, dtype=bool)
             action, self._state = self.model.predict(x, state=self._state, episode_start=start,
                                                      deterministic=True)
         else:
-            action = self._predict(x)
+            action = self._predict(policy, x)
         action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
         return action if batched else action[0]
 
+    def _device(self, policy):
+        """The policy's device, read once (SB3's ``device`` property walks the parameters
+        on every read)."""
+        if self._torch_device is None:
+            self._torch_device = policy.device
+        return self._torch_device
 
-    def _predict(self, x: np.ndarray) -> np.ndarray:
+    @staticmethod
+    def _eval_mode(policy) -> None:
+        """SB3's ``set_training_mode(False)``, only when the policy is in training mode
+        (walking the module tree on every step took a third of an agent job)."""
+        if policy.training:
+            policy.set_training_mode(False)
+
+    def _predict(self, policy, x: np.ndarray) -> np.ndarray:
         """``policy.predict(x, deterministic=True)`` without its per-call input checks: the
         same tensor operations (``_predict``, then SB3's unscaling of a squashed output or
         its clip to the action space), so the same actions bit for bit, about 2x faster
-        for these small networks."""
+        for these small networks (``tests/test_agents.py`` holds them equal)."""
         import torch
 
-        policy = getattr(self.model, "policy", self.model)
-        policy.set_training_mode(False)
+        self._eval_mode(policy)
         with torch.no_grad():
-            out = policy._predict(torch.as_tensor(x, device=policy.device), deterministic=True)
+            out = policy._predict(torch.as_tensor(x, device=self._device(policy)),
+                                  deterministic=True)
+        return self._to_action_space(policy, out)
+
+    def _predict_lstm(self, policy, x: np.ndarray) -> np.ndarray:
+        """sb3-contrib's ``RecurrentActorCriticPolicy.predict(x, state, episode_start,
+        deterministic=True)`` with the LSTM state kept as float32 tensors between calls (SB3
+        round-trips it through numpy every step, losslessly): the same tensor operations,
+        so the same actions and states bit for bit. Zero states and ``episode_start`` true
+        on the first call after :meth:`reset`, as SB3 starts them."""
+        import torch
+
+        self._eval_mode(policy)
+        with torch.no_grad():
+            device = self._device(policy)
+            obs = torch.as_tensor(x, device=device)
+            start = self._state is None
+            if start:
+                zeros = torch.zeros((policy.lstm_hidden_state_shape[0], len(x),
+                                     policy.lstm_hidden_state_shape[2]), device=device)
+                self._state = (zeros, zeros)
+            starts = torch.full((len(x),), float(start), device=device)
+            out, self._state = policy._predict(obs, lstm_states=self._state,
+                                               episode_starts=starts, deterministic=True)
+        return self._to_action_space(policy, out)
+
+    @staticmethod
+    def _to_action_space(policy, out) -> np.ndarray:
+        """SB3's end of ``predict``: numpy, then unscaled (squashed output) or clipped."""
         out = out.cpu().numpy().reshape((-1, *policy.action_space.shape))
         if policy.squash_output:
             return policy.unscale_action(out)

@@ -63,6 +63,9 @@ class StaticNonlinearity:
     u_range : ``(lo, hi)``, the interval on which ``f`` is strictly increasing in ``u``
         (the bracket of the inverse).
     name : label.
+    inverse : callable ``(z, y) -> u`` or ``None``: ``f``'s inverse in closed form on
+        ``u_range`` (for ``z`` in ``[f(lo, y), f(hi, y)]``); without one :func:`invert`
+        finds the root numerically.
     """
 
     f: Callable
@@ -70,6 +73,7 @@ class StaticNonlinearity:
     f_y: Callable | None
     u_range: tuple[float, float]
     name: str = "nonlinearity"
+    inverse: Callable | None = None
 
 
 def cubic_nonlinearity(a: float = 1.0, u_max: float = 1e3) -> StaticNonlinearity:
@@ -94,8 +98,10 @@ def magnet_force(k: float, i0: float, g0: float,
     (A), nominal gap ``g0`` (m), ``k = mu0 N^2 A_pole / 4`` (N m^2/A^2); linearization
     ``F ~ 4 k i0 / g0^2 i + 4 k i0^2 / g0^3 x``. Increasing in ``i`` on ``(-i0, i0)``;
     ``u_range`` is ``+-current_limit`` (the amplifier's limit, at most ``i0``; default ``i0``).
+    The inverse is closed-form (``F`` is quadratic in ``i``:
+    :func:`~vibrogym.plants.amb.magnet.pair_current`).
     """
-    from vibrogym.plants.amb.magnet import force_derivatives, pair_force
+    from vibrogym.plants.amb.magnet import force_derivatives, pair_current, pair_force
 
     for name, v in (("k", k), ("i0", i0), ("g0", g0)):
         if not (np.isfinite(v) and v > 0):
@@ -113,13 +119,20 @@ def magnet_force(k: float, i0: float, g0: float,
     def f_y(i, x):
         return force_derivatives(i, x, k, i0, g0)[1]
 
-    return StaticNonlinearity(f=f, f_u=f_u, f_y=f_y, u_range=(-lim, lim), name="magnet_force")
+    def inverse(force, x):
+        return pair_current(force, x, k, i0, g0)
+
+    return StaticNonlinearity(f=f, f_u=f_u, f_y=f_y, u_range=(-lim, lim), name="magnet_force",
+                              inverse=inverse)
 
 
-def invert(nl: StaticNonlinearity, z, y=None, *, saturate: bool = True) -> np.ndarray:
+def invert(nl: StaticNonlinearity, z, y=None, *, saturate: bool = True,
+           bracket: bool = False) -> np.ndarray:
     """Standard method: ``u = f^-1(z; y)`` on ``nl.u_range``, elementwise (vectorised).
 
-    Uses :func:`scipy.optimize.elementwise.find_root` (Chandrupatla's bracketing method).
+    Uses ``nl.inverse`` (closed form) where the nonlinearity has one and ``bracket`` is
+    false, else :func:`scipy.optimize.elementwise.find_root` (Chandrupatla's bracketing
+    method, to 1e-14 in ``u``; about 3 ms per call, the magnet's closed form 20 us).
     ``z`` outside ``[f(lo), f(hi)]`` gives the end of the range when ``saturate`` (the
     inverse of a saturated actuator), else :class:`ParameterError`.
     """
@@ -132,6 +145,9 @@ def invert(nl: StaticNonlinearity, z, y=None, *, saturate: bool = True) -> np.nd
     if np.any(outside) and not saturate:
         raise ParameterError(f"z is outside the range of {nl.name} on u_range = {nl.u_range}")
     zc = np.clip(z, zlo, zhi)
+    if nl.inverse is not None and not bracket:
+        inside = np.clip(nl.inverse(zc, y), lo, hi)
+        return np.where(zc <= zlo, lo, np.where(zc >= zhi, hi, inside))
     res = elementwise.find_root(lambda u, zz, yy: nl.f(u, yy) - zz,
                                 (np.full(z.shape, lo), np.full(z.shape, hi)), args=(zc, y),
                                 tolerances={"xatol": 1e-14, "xrtol": 4 * np.finfo(float).eps})

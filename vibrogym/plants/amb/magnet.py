@@ -36,6 +36,25 @@ def pair_force(i, x, k: float, i0: float, g0: float) -> np.ndarray:
     return k * ((i0 + i) ** 2 / (g0 - x) ** 2 - (i0 - i) ** 2 / (g0 + x) ** 2)
 
 
+def pair_current(force, x, k: float, i0: float, g0: float) -> np.ndarray:
+    """The control current (A) at which :func:`pair_force` gives ``force`` (N) at gap ``x``.
+
+    ``F`` is quadratic in ``i``: with ``a = 1/(g0 - x)^2`` and ``b = 1/(g0 + x)^2``,
+    ``F/k = A i^2 + B i + A i0^2`` where ``A = a - b`` and ``B = 2 i0 (a + b)``; its
+    discriminant ``B^2 - 4 A (A i0^2 - F/k) = 16 a b i0^2 + 4 A F/k``. The root on the
+    increasing branch (``|i| < i0``; the one that stays finite as ``A -> 0`` at ``x = 0``,
+    where ``F`` is linear in ``i``) is taken in the form without cancellation,
+    ``i = -2 C / (B + sqrt(disc))`` with ``C = A i0^2 - F/k``. Exact up to rounding (a few
+    ulp); ``force`` must lie in ``[F(-i0, x), F(i0, x)]`` (else NaN or a root outside).
+    """
+    f = np.asarray(force, dtype=float)
+    x = np.asarray(x, dtype=float)
+    a, b = 1.0 / (g0 - x) ** 2, 1.0 / (g0 + x) ** 2
+    A, B = a - b, 2.0 * i0 * (a + b)
+    C = A * i0**2 - f / k
+    return -2.0 * C / (B + np.sqrt(16.0 * a * b * i0**2 + 4.0 * A * (f / k)))
+
+
 def force_derivatives(i, x, k: float, i0: float, g0: float) -> tuple[np.ndarray, np.ndarray]:
     """Partial derivatives ``(dF/di (N/A), dF/dx (N/m))`` of :func:`pair_force`.
 
