@@ -162,6 +162,7 @@ class AgentController(BaseController):
         self.recurrent = bool(getattr(policy, "is_recurrent", hasattr(policy, "lstm_actor")))
         self._state = None
         self._torch_device = None
+        self._head = None  # deterministic_head(policy), built on the first call
 
     def reset(self, seed: int | None = None) -> None:
         self._state = None
@@ -206,26 +207,30 @@ class AgentController(BaseController):
 
     def _predict(self, policy, x: np.ndarray) -> np.ndarray:
         """``policy.predict(x, deterministic=True)`` without its per-call input checks: the
-        same tensor operations (``_predict``, then SB3's unscaling of a squashed output or
-        its clip to the action space), so the same actions bit for bit, about 2x faster
-        for these small networks (``tests/test_agents.py`` holds them equal)."""
+        same tensor operations (:func:`deterministic_head`, then SB3's unscaling of a
+        squashed output or its clip to the action space), so the same actions bit for bit
+        (``tests/test_agents.py`` holds them equal), 2-4x faster for these small networks."""
         import torch
 
         self._eval_mode(policy)
+        if self._head is None:
+            self._head = deterministic_head(policy)
         with torch.no_grad():
-            out = policy._predict(torch.as_tensor(x, device=self._device(policy)),
-                                  deterministic=True)
+            out = self._head(torch.as_tensor(x, device=self._device(policy)))
         return self._to_action_space(policy, out)
 
     def _predict_lstm(self, policy, x: np.ndarray) -> np.ndarray:
         """sb3-contrib's ``RecurrentActorCriticPolicy.predict(x, state, episode_start,
         deterministic=True)`` with the LSTM state kept as float32 tensors between calls (SB3
-        round-trips it through numpy every step, losslessly): the same tensor operations,
-        so the same actions and states bit for bit. Zero states and ``episode_start`` true
-        on the first call after :meth:`reset`, as SB3 starts them."""
+        round-trips it through numpy every step, losslessly) and the mean action read
+        without building the distribution (:func:`deterministic_head`): the same tensor
+        operations, so the same actions and states bit for bit. Zero states and
+        ``episode_start`` true on the first call after :meth:`reset`, as SB3 starts them."""
         import torch
 
         self._eval_mode(policy)
+        if self._head is None:
+            self._head = deterministic_head(policy)
         with torch.no_grad():
             device = self._device(policy)
             obs = torch.as_tensor(x, device=device)
@@ -235,8 +240,7 @@ class AgentController(BaseController):
                                      policy.lstm_hidden_state_shape[2]), device=device)
                 self._state = (zeros, zeros)
             starts = torch.full((len(x),), float(start), device=device)
-            out, self._state = policy._predict(obs, lstm_states=self._state,
-                                               episode_starts=starts, deterministic=True)
+            out, self._state = self._head(obs, self._state, starts)
         return self._to_action_space(policy, out)
 
     @staticmethod
@@ -246,6 +250,54 @@ class AgentController(BaseController):
         if policy.squash_output:
             return policy.unscale_action(out)
         return np.clip(out, policy.action_space.low, policy.action_space.high)
+
+
+def deterministic_head(policy):
+    """The deterministic action of an SB3 policy as one chain of its own modules.
+
+    SB3's ``_predict(obs, deterministic=True)`` builds a torch distribution per call and
+    returns its mode; for the shipped policy types the mode is a plain function of the
+    network's output, computed here by the same modules in the same order, so the result
+    is the same tensor bit for bit:
+
+    * ``ActorCriticPolicy`` (PPO) with a diagonal Gaussian, no SDE: the mode is the mean,
+      ``action_net(mlp_extractor.forward_actor(features))``;
+    * sb3-contrib's ``RecurrentActorCriticPolicy``: the same after the actor LSTM
+      (``_process_sequence``), returning ``(action, lstm_states)``; call it as
+      ``head(obs, lstm_states, episode_starts)``;
+    * ``SACPolicy`` without SDE: the squashed Gaussian's mode ``tanh(mu(latent_pi(features)))``.
+
+    Anything else (TD3, whose ``_predict`` is already its actor; APG; SDE; other
+    distributions) gets ``policy._predict(obs, deterministic=True)``.
+    """
+    from stable_baselines3.common.distributions import DiagGaussianDistribution
+    from stable_baselines3.common.policies import ActorCriticPolicy, BaseModel
+    from stable_baselines3.sac.policies import SACPolicy
+
+    def features(module, extractor, obs):  # SB3's BaseModel.extract_features, not an override
+        return BaseModel.extract_features(module, obs, extractor)
+
+    if (isinstance(policy, ActorCriticPolicy) and not policy.use_sde
+            and type(policy.action_dist) is DiagGaussianDistribution):
+        if hasattr(policy, "lstm_actor"):
+            def recurrent(obs, lstm_states, episode_starts):
+                latent, lstm_states = policy._process_sequence(
+                    features(policy, policy.pi_features_extractor, obs), lstm_states, episode_starts,
+                    policy.lstm_actor)
+                return policy.action_net(policy.mlp_extractor.forward_actor(latent)), lstm_states
+            return recurrent
+        return lambda obs: policy.action_net(policy.mlp_extractor.forward_actor(
+            features(policy, policy.pi_features_extractor, obs)))
+    if isinstance(policy, SACPolicy) and not policy.actor.use_sde:
+        import torch
+
+        actor = policy.actor
+        return lambda obs: torch.tanh(actor.mu(actor.latent_pi(
+            features(actor, actor.features_extractor, obs))))
+    if hasattr(policy, "lstm_actor"):
+        return lambda obs, lstm_states, episode_starts: policy._predict(
+            obs, lstm_states=lstm_states, episode_starts=episode_starts, deterministic=True)
+    return lambda obs: policy._predict(obs, deterministic=True)
 
 
 def _env_version(env_id: str) -> int | None:
