@@ -559,13 +559,20 @@ class AMBSpindleCore(BatchedCore):
         * ``external_force``: ``(4,)`` the external bearing forces (N) held over the last
           step (a force step shows one step late).
         """
-        from vibrogym.plants.amb.rotor import state_matrices
-
         sim = self.sim
-        Bq = state_matrices(self.params, 0.0)[2]  # (16, 6): generalised forces -> s'
         return {"unbalance_kg_m": float(sim.unbalance[i]),
                 "unbalance_angle": float(sim.theta[i]), "speed_rad_s": float(sim.omega[i]),
-                "unbalance_input": Bq @ sim._Tu.T, "external_force": self.force[i].copy()}
+                "unbalance_input": self._force_input() @ sim._Tu.T,
+                "external_force": self.force[i].copy()}
+
+    def _force_input(self) -> np.ndarray:
+        """``(16, 6)``: generalised forces -> state derivative of :meth:`design_model` (the
+        standstill ``state_matrices``' input map), computed once (a bound reads it every step)."""
+        if getattr(self, "_Bq", None) is None:
+            from vibrogym.plants.amb.rotor import state_matrices
+
+            self._Bq = state_matrices(self.params, 0.0)[2]
+        return self._Bq
 
     def design_parameters(self) -> dict:
         """``params`` (:class:`~vibrogym.plants.amb.AMBParams`), ``internal_controller``
