@@ -1,23 +1,33 @@
-"""Wall time of the protocol's test splits with and without the runner's design cache.
+"""Wall time of a benchmark run: with and without the design cache, or against a revision.
 
 Runs every job of the chosen tasks' test splits (``vibrogym bench --task``'s jobs: the
-baselines, the bounds and the bundled agents) into a fresh temporary store, once with the
-design cache switched off (``VIBROGYM_DESIGN_CACHE=0``: every job designs its controller
-anew, the behaviour before :mod:`vibrogym.evaluation.design_cache`) and once with it, in
-alternating rounds in this one invocation so both see the same machine load. Prints the wall
-times, their ratio, and checks that both runs stored the same metrics for every job (bit for
-bit: the cache must not change a result).
+baselines, the bounds and the bundled agents) or of a suite (``--suite``) into fresh
+temporary stores, in alternating rounds in this one invocation so both candidates see the
+same machine load, and prints the wall times, their ratio and whether both stored the same
+metrics for every job:
+
+* default: the design cache switched off (``VIBROGYM_DESIGN_CACHE=0``: every job designs
+  its controller anew, the behaviour before :mod:`vibrogym.evaluation.design_cache`)
+  against switched on; the metrics must be equal bit for bit (the cache must not change a
+  result);
+* ``--against REV``: the code of git revision ``REV`` (checked out into a temporary
+  worktree and imported through ``PYTHONPATH``, same interpreter and packages) against the
+  working tree; the controllers whose metrics differ are listed with their largest
+  relative difference. Each tree first plays the quick suite once (numba compiles its
+  kernels into the tree's cache; not timed).
 
 Usage::
 
     python benchmarks/bench_wall_time.py                          # all tasks, 2 workers
     python benchmarks/bench_wall_time.py --task inverted_l_impulse --workers 1
+    python benchmarks/bench_wall_time.py --suite standard --against 80a4c53
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import subprocess
 import sys
@@ -28,44 +38,108 @@ from pathlib import Path
 from vibrogym.evaluation.store import ResultStore
 
 
-def run_bench(task: str, workers: int, store: Path, cache: bool) -> float:
-    """Seconds of one ``vibrogym bench --task`` run into ``store`` (a subprocess)."""
-    env = dict(os.environ, VIBROGYM_DESIGN_CACHE="32" if cache else "0")
-    cmd = [sys.executable, "-m", "vibrogym.cli", "bench", "--task", task, "--store", str(store),
+def run_bench(target: list[str], workers: int, store: Path, env: dict | None = None) -> float:
+    """Seconds of one ``vibrogym bench`` run of ``target`` (``["--task", T]`` or
+    ``["--suite", S]``) into ``store`` (a subprocess with the environment ``env``, started
+    in its ``PYTHONPATH`` tree if it names one: ``python -m`` puts the working directory
+    first on the path)."""
+    cmd = [sys.executable, "-m", "vibrogym.cli", "bench", *target, "--store", str(store),
            "--workers", str(workers), "--no-progress", "--no-leaderboard", "--no-save-series"]
     t0 = time.perf_counter()
-    subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL)
+    subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL,
+                   cwd=(env or {}).get("PYTHONPATH") or None)
     return time.perf_counter() - t0
 
 
-def stored_metrics(store: Path) -> dict[str, dict]:
-    """``{job key: metrics}`` of a store."""
+def stored_metrics(store: Path) -> dict[str, tuple[str, dict]]:
+    """``{job key: (controller, metrics)}`` of a store."""
     with ResultStore(store, readonly=True) as s:
-        return {r.key: r.metrics for r in s.rows()}
+        return {r.key: (r.controller, r.metrics) for r in s.rows()}
+
+
+def _same(x, y) -> bool:
+    return x == y or (isinstance(x, float) and isinstance(y, float) and math.isnan(x)
+                      and math.isnan(y))
+
+
+def differences(a: dict, b: dict) -> dict[str, float]:
+    """``{controller: largest relative difference of a metric}`` over the jobs of ``a`` and
+    ``b`` whose metrics are not equal (NaN equals NaN; inf for a missing job or key)."""
+    out: dict[str, float] = {}
+    for key in a.keys() | b.keys():
+        if key not in a or key not in b:
+            ctl = (a.get(key) or b.get(key))[0]
+            out[ctl] = math.inf
+            continue
+        ctl, ma = a[key]
+        mb = b[key][1]
+        for name in ma.keys() | mb.keys():
+            x, y = ma.get(name), mb.get(name)
+            if _same(x, y):
+                continue
+            try:
+                rel = abs(x - y) / max(abs(x), 1e-300)
+            except TypeError:
+                rel = math.inf
+            out[ctl] = max(out.get(ctl, 0.0), rel)
+    return out
+
+
+def _worktree(rev: str, where: Path) -> Path:
+    """A detached git worktree of ``rev`` at ``where`` (removed by :func:`_drop_worktree`)."""
+    subprocess.run(["git", "worktree", "add", "--detach", str(where), rev], check=True,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return where
+
+
+def _drop_worktree(where: Path) -> None:
+    subprocess.run(["git", "worktree", "remove", "--force", str(where)], check=False,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--task", default="all", help="a bundled task or 'all' (default)")
+    what = ap.add_mutually_exclusive_group()
+    what.add_argument("--task", default=None, help="a bundled task or 'all' (the default)")
+    what.add_argument("--suite", default=None, help="a bundled suite (e.g. standard)")
+    ap.add_argument("--against", metavar="REV", default=None,
+                    help="time the code of git revision REV against the working tree")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--rounds", type=int, default=1, help="alternating rounds per mode")
+    ap.add_argument("--rounds", type=int, default=1, help="alternating rounds per candidate")
     args = ap.parse_args(argv)
-    times: dict[bool, list[float]] = {False: [], True: []}
-    metrics: dict[bool, dict] = {}
+    target = ["--suite", args.suite] if args.suite else ["--task", args.task or "all"]
     with tempfile.TemporaryDirectory() as tmp:
-        for r in range(args.rounds):
-            for cache in (False, True):
-                store = Path(tmp) / f"{'cache' if cache else 'nocache'}-{r}.sqlite"
-                times[cache].append(run_bench(args.task, args.workers, store, cache))
-                metrics[cache] = stored_metrics(store)
-    before, after = min(times[False]), min(times[True])
-    same = metrics[False] == metrics[True]
-    print(json.dumps({"task": args.task, "workers": args.workers, "jobs": len(metrics[True]),
-                      "wall_s_without_cache": round(before, 1),
-                      "wall_s_with_cache": round(after, 1),
-                      "speedup": round(before / after, 2),
-                      "identical_metrics": same}, indent=2))
-    return 0 if same else 1
+        if args.against:
+            tree = _worktree(args.against, Path(tmp) / "tree")
+            old_env = dict(os.environ, PYTHONPATH=str(tree))
+            candidates = {f"revision {args.against}": old_env, "working tree": dict(os.environ)}
+        else:
+            candidates = {"without cache": dict(os.environ, VIBROGYM_DESIGN_CACHE="0"),
+                          "with cache": dict(os.environ, VIBROGYM_DESIGN_CACHE="32")}
+        try:
+            if args.against:  # compile each tree's numba kernels once, untimed
+                for name, env in candidates.items():
+                    run_bench(["--suite", "quick"], args.workers, Path(tmp) / f"warm-{len(name)}.sqlite", env)
+            times = {name: [] for name in candidates}
+            metrics = {}
+            for r in range(args.rounds):
+                for i, (name, env) in enumerate(candidates.items()):
+                    store = Path(tmp) / f"run{i}-{r}.sqlite"
+                    times[name].append(run_bench(target, args.workers, store, env))
+                    metrics[name] = stored_metrics(store)
+        finally:
+            if args.against:
+                _drop_worktree(Path(tmp) / "tree")
+    (first, t_first), (second, t_second) = ((k, min(v)) for k, v in times.items())
+    diff = differences(metrics[first], metrics[second])
+    print(json.dumps({"target": " ".join(target), "workers": args.workers,
+                      "jobs": len(metrics[second]), f"wall_s {first}": round(t_first, 1),
+                      f"wall_s {second}": round(t_second, 1),
+                      "speedup": round(t_first / t_second, 2),
+                      "identical_metrics": not diff,
+                      "differing controllers (largest relative difference)":
+                          {k: float(f"{v:.2g}") for k, v in sorted(diff.items())}}, indent=2))
+    return 0 if (args.against or not diff) else 1
 
 
 if __name__ == "__main__":
