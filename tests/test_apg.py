@@ -255,3 +255,19 @@ def test_default_training_on_the_payload_task_beats_the_equal_prior_lqg(tmp_path
                        verbose=False)
     assert result.metrics["validation_score"] < 0.25
     assert result.evaluations[0]["metrics"]["score"] == 1.0
+
+
+def test_a_memoryless_apg_policy_plays_through_the_agent_controller():
+    """``action_window = 0`` (no action history: not recurrent) goes through the policy's own
+    ``predict`` too; it has no SB3 ``_predict`` (it used to fail on ``policy.device``)."""
+    from vibrogym.agents.saved_agent import AgentController
+
+    env = gym.make(ENV, obs_window=4)
+    policy = apg.LinearPolicy(env.observation_space, env.action_space, action_window=0)
+    torch.manual_seed(0)
+    for p in policy.parameters():
+        p.data.normal_(0.0, 0.5)
+    obs = np.random.default_rng(2).normal(size=(20, 8)).astype(np.float32)
+    controller = AgentController(policy)
+    assert not controller.recurrent
+    np.testing.assert_array_equal(controller.act(obs), policy.predict(obs)[0].astype(np.float64))

@@ -182,7 +182,7 @@ class AgentController(BaseController):
         policy = getattr(self.model, "policy", self.model)
         if hasattr(policy, "lstm_actor"):
             action = self._predict_lstm(policy, x)
-        elif self.recurrent:
+        elif self.recurrent or not hasattr(policy, "_predict"):  # (an APG policy: its predict)
             start = np.full(len(x), self._state is None, dtype=bool)
             action, self._state = self.model.predict(x, state=self._state, episode_start=start,
                                                      deterministic=True)
