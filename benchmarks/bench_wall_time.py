@@ -51,10 +51,12 @@ def run_bench(target: list[str], workers: int, store: Path, env: dict | None = N
     return time.perf_counter() - t0
 
 
-def stored_metrics(store: Path) -> dict[str, tuple[str, dict]]:
-    """``{job key: (controller, metrics)}`` of a store."""
+def stored_metrics(store: Path) -> dict[tuple, tuple[str, dict]]:
+    """``{(suite, env, scenario, controller, seed): (controller, metrics)}`` of a store (not
+    by job key: an agent's key holds its directory, which differs between two trees)."""
     with ResultStore(store, readonly=True) as s:
-        return {r.key: (r.controller, r.metrics) for r in s.rows()}
+        return {(r.suite, r.env_id, r.scenario, r.controller, r.seed): (r.controller, r.metrics)
+                for r in s.rows()}
 
 
 def _same(x, y) -> bool:

@@ -49,6 +49,7 @@ import statistics
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 from vibrogym.envs import catalog
 
@@ -352,9 +353,21 @@ def main(argv=None):
                                            f"numpy {np.__version__}, numba {_numba_version()}",
                                    when=time.strftime("%Y-%m-%d"),
                                    repeats=args.repeats, steps=args.steps))
-        with open(args.markdown, "w") as f:
-            f.write(header + "\n## Targets\n\n" + "\n".join(summary) + "\n## Measurements\n\n"
-                    + "\n".join(text) + PAGE_TAIL)
+        notes = _kept_notes(args.markdown)  # (read before the page is rewritten)
+        Path(args.markdown).write_text(header + "\n## Targets\n\n" + "\n".join(summary)
+                                       + "\n## Measurements\n\n" + "\n".join(text) + notes)
+
+
+def _kept_notes(path: str) -> str:
+    """The hand-written part of an existing page: everything from its ``## Notes`` heading
+    on (the notes explain the tables and record measurements made by other scripts), or
+    an empty ``## Notes`` section for a new page."""
+    try:
+        old = Path(path).read_text()
+    except FileNotFoundError:
+        old = ""
+    at = old.find("\n## Notes")
+    return old[at:] if at >= 0 else "\n## Notes\n\n(none yet)\n"
 
 
 def _numba_version() -> str:
@@ -373,64 +386,6 @@ medians. The numbers are from a shared 2-core machine with other jobs running: c
 ratios within one run, not absolute times across runs.
 """
 
-PAGE_TAIL = """
-## Notes
-
-* **OpenBLAS threads: use `OPENBLAS_NUM_THREADS=1`** (the recommended default). Both
-  settings are measured. With the small state sizes of these envs (tens of states) a matrix
-  product is too small to split across threads; on the shared 2-core machine one thread was
-  as fast or faster at nearly every N, and with other processes competing the default
-  threading collapses at large N. vibrogym does not change the threading itself (it cannot
-  once numpy is imported): set the variable before starting Python.
-* **Single env.** A numpy call costs about 0.3-0.7 us on the tiny arrays of one copy, so
-  the single-env step is bounded by the number of calls. The linear envs make one stacked
-  product `[a, f, x] @ M -> [x', y, u]` per step (`vibrogym.envs.stacked`); with the `fast`
-  extra (numba) the quiet steps (no scheduled event, no random force) and every AMB step
-  run as one compiled call (`vibrogym.envs.fast`); the numpy-only table shows an install
-  without it. Both paths give the same trajectories to rounding (`tests/test_fast_kernels.py`).
-* **AMB single env.** The benchmark's actions are uniform in [-1, 1], i.e. random +-0.5 A
-  current steps on all four axes at 2.5 kHz on top of the internal controller: the rotor
-  touches down after about 45 steps, so that figure includes an env reset (about 50 us,
-  halved in this version by resetting only the copies' rows) every 45 steps, i.e. it
-  measures the reset as much as the simulator. The "zero action" row is the same env
-  levitating, without resets: the simulator itself (4 nonlinear sub-steps per step).
-* **What bounds the inverted-L vector env: drawing its noise.** Each copy draws its noise
-  from its own seeded generator (so copy `i` of a vector env equals the single env seeded
-  `seed + i`), in 256-step blocks. numpy's generators cost 8.6-13 ns per normal on this
-  machine (measured: PCG64 10.3, SFC64 8.6, Philox 13.0, MT19937 12.7 ns; float32 output
-  9.4 ns), and the column "noise % of roofline" shows that drawing the inverted-L's 3
-  normals per copy and step *alone* takes about twice the whole roofline product of its 12
-  states. The 50 % target leaves half the roofline time for everything, so it cannot be met
-  with per-copy seeded numpy streams, whatever the rest costs; without noise (the
-  noise-free row: no normals drawn, `BatchedCore.noise_widths`) the simulator meets it.
-  Dropping the random-force innovation that is drawn also when the scenario has no random
-  force (it keeps the seeded streams of v0) would save a third of the noise, not enough
-  (about 130 % of the roofline would remain). A faster generator would have to be
-  hand-written (e.g. a counter-based one in numba): not done, it would replace a
-  well-kept library for the one number and change every seeded trajectory. The beam has
-  one sensor and 20 states, so its noise is a smaller share and it meets the target.
-* **AMB vector env.** Four nonlinear sub-steps per control period: the "% work" column
-  (the bare products of those sub-steps alone, `_work_roofline`) shows that its arithmetic
-  is about five times the single-product roofline of its 16 states, so the 50 % of that
-  roofline is out of reach by construction (at most about 20 % even with free magnet
-  forces); the native env is within a factor of about 7 of its own bare products. With the
-  random benchmark actions about 20 of 1024 copies touch down and reset per step.
-* **Noise streams across resets.** A copy's stream runs on across resets that do not pass a
-  new seed (one stream per seeding; `NoiseStreams.assign`): a copy that touches down after
-  45 steps no longer throws away the rest of its 256-step block (this made the AMB vector
-  env about 1.5x faster). Seeded resets, and thus every benchmark and leaderboard episode,
-  are unchanged. A noise-free AMB copy draws no normals.
-* **float32 and torch rows** (`docs/backends.md`): `dtype="float32"` is timed against a
-  float32 roofline (1.6-1.9x as fast as the float64 one, while the noise draws stay float64);
-  the torch backend on the CPU is slower than numpy (each torch call costs a few
-  microseconds) and is meant for GPUs, where nothing leaves the device but the per-step
-  noise and flags.
-* **Fast paths** (see the docstrings): feature-major work buffers (every per-signal
-  operation runs over a contiguous row of all copies), ping-pong stacked buffers (no state
-  copy), event schedules that skip all excitation bookkeeping between events
-  (`vibrogym.envs.excitation`), step-major noise blocks (one contiguous slice per step), the
-  single env's `info` built from `BatchedCore.info_copy`.
-"""
 
 
 if __name__ == "__main__":

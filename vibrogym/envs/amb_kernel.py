@@ -19,8 +19,12 @@ How it is fast, and why its results do not depend on the batch size:
   row-by-row sum it replaces (adding an exact ``0 * z`` term changes nothing for finite
   ``z``). Each copy's arithmetic is therefore the same sequence of IEEE operations whatever
   the chunk, the batch size or the vector width (numba compiles without fast-math, so no
-  reassociation or fused multiply-add): copy ``i`` of a vector env equals the single env
-  seeded ``seed + i`` bit for bit.
+  reassociation or fused multiply-add): a copy's step does not depend on the chunk or the
+  batch size, bit for bit (measured 2026-12-21: 15 identical copies, every lane equal to
+  :data:`amb_step_one`). The env's reset is not covered: its start gaps and PD states come
+  from numpy products of the reset rows, whose last bits depend on how many rows are reset
+  together, so copy ``i`` of a vector env matches the single env seeded ``seed + i`` to
+  rounding (about 1e-16 of the state), not bit for bit (docs/performance.md).
 * No Python-level work per copy; the division is compiled without zero checks
   (``error_model="numpy"``: a frozen copy's values are computed and discarded). With one
   copy (the single env) the sparse sums run as scalar loops: setting up a vector loop per
