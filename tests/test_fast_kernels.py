@@ -110,6 +110,35 @@ def test_noise_stream_runs_on_across_resets_without_a_new_seed():
     np.testing.assert_array_equal(ns.draw()[1], ref[0])
 
 
+def test_drifted_noise_reads_are_the_same_compiled_and_in_numpy(monkeypatch):
+    """Copies at different block positions (after partial resets), some frozen (about to
+    reset): the compiled gather (``fast.gather_noise``) serves the same arrays, positions
+    and fast-path switch as the numpy indexing it replaces, bit for bit."""
+    from vibrogym.envs import fast
+
+    if fast.gather_noise is None:
+        pytest.skip("numba not installed")
+
+    def run():
+        n, block = 9, 8
+        ns = NoiseStreams(n, 2, block)
+        ns.assign(np.arange(n), [np.random.default_rng(i) for i in range(n)])
+        out, mask = [], np.random.default_rng(0)
+        for k in range(30):
+            if k in (3, 11):  # partial resets with new streams: positions drift apart
+                idx = np.array([1, 4]) if k == 3 else np.array([0, 7, 8])
+                ns.assign(idx, [np.random.default_rng(100 + k + i) for i in idx])
+            frozen = (mask.random(n) < 0.2) if k % 4 == 1 else None
+            out.append(ns.draw(frozen).copy())
+            out.append(ns._pos.copy() if ns._common < 0 else np.full(n, ns._common))
+        return out
+
+    compiled = run()
+    monkeypatch.setattr(fast, "gather_noise", None)
+    for a, b in zip(compiled, run(), strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
 @pytest.mark.parametrize("scenario,kw", [("unbalance", {"force_noise_n": 0.1}),
                                          ("levitate", {"internal_controller": False})])
 def test_amb_vector_kernel_matches_definition_and_single_envs(scenario, kw, monkeypatch):

@@ -20,6 +20,7 @@ import abc
 
 import numpy as np
 
+from vibrogym.envs import fast
 from vibrogym.errors import ActionError
 
 #: Standard normals are drawn per copy in blocks of this many steps (amortises the Python
@@ -60,6 +61,7 @@ class NoiseStreams:
         self._width = np.full(num_envs, self.dim, dtype=np.intp)
         self._pos = np.full(num_envs, self.block, dtype=np.intp)
         self._common = self.block  # the position shared by all copies, or -1 (use _pos)
+        self._no_frozen = np.zeros(num_envs, dtype=bool)
         self._rngs: list[np.random.Generator | None] = [None] * num_envs
         self._alloc(self.dim)
 
@@ -189,14 +191,20 @@ class NoiseStreams:
             self._refill(idx.tolist())
             self._pos[idx] = 0
             self._s_ok = False
-        if frozen is None:
+        if fast.gather_noise is not None:  # one compiled pass (same numbers)
+            out = np.empty((self._rows.size, self._cbuf.shape[2]))
+            lined_up = fast.gather_noise(self._cbuf, self._pos,
+                                         self._no_frozen if frozen is None else frozen, out)
+        elif frozen is None:
             out = self._cbuf[self._rows, self._pos]
             self._pos += 1
+            lined_up = bool((self._pos == self._pos[0]).all())
         else:  # (a frozen copy may sit at the end of its block: read a valid row, zero it)
             out = self._cbuf[self._rows, np.minimum(self._pos, self.block - 1)]
             out[frozen] = 0.0
             self._pos += ~frozen
-        if (self._pos == self._pos[0]).all():
+            lined_up = bool((self._pos == self._pos[0]).all())
+        if lined_up:
             self._common = int(self._pos[0])  # lined up again: back to the fast path
         return out
 

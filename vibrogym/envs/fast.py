@@ -7,7 +7,10 @@ of a few such calls is bounded by call overhead, not arithmetic. With numba inst
 * :func:`linear_step_one`: the stacked product of :mod:`vibrogym.envs.stacked` on quiet
   steps (no scheduled event, no random force; the numpy path handles the others);
 * the AMB spindle's control period, in its own module :mod:`vibrogym.envs.amb_kernel`
-  (one kernel over all copies of a vector env).
+  (one kernel over all copies of a vector env);
+* :func:`gather_noise`: one step of the per-copy noise blocks of copies that read their
+  blocks at different positions (:class:`vibrogym.envs.batched.NoiseStreams` after partial
+  resets); a copy of numbers, so both paths give the same arrays bit for bit.
 
 Without numba (or with the environment variable ``VIBROGYM_NUMBA=0``) :data:`HAVE_NUMBA` is
 False and the numpy code paths run instead. Both give the same trajectories to rounding: the
@@ -73,3 +76,28 @@ def _linear_step_one(a, noise, scale, src, dst, MT, win, wts):
 
 
 linear_step_one = _njit(_linear_step_one)
+
+
+def _gather_noise_py(cbuf, pos, frozen, out):
+    """``out[i] = cbuf[i, pos[i]]`` and ``pos[i] += 1`` for every copy ``i`` not ``frozen``;
+    a frozen copy gets a zero row and keeps its position. Returns whether every position is
+    equal afterwards (the copies lined up again)."""
+    n, _, w = cbuf.shape
+    for i in range(n):
+        if frozen[i]:
+            for j in range(w):
+                out[i, j] = 0.0
+        else:
+            p = pos[i]
+            for j in range(w):
+                out[i, j] = cbuf[i, p, j]
+            pos[i] = p + 1
+    for i in range(1, n):
+        if pos[i] != pos[0]:
+            return False
+    return True
+
+
+#: :func:`_gather_noise_py` compiled (None without numba: the numpy path runs).
+gather_noise = _njit(_gather_noise_py)
+
