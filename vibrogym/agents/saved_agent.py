@@ -167,6 +167,14 @@ class AgentController(BaseController):
     def reset(self, seed: int | None = None) -> None:
         self._state = None
 
+    def __getstate__(self):
+        """Copies and pickles leave out the cached head and device: the head is a closure
+        over *this* controller's policy (``deepcopy`` would share it with the original), so a
+        copy builds its own on its first call."""
+        state = dict(self.__dict__)
+        state["_head"] = state["_torch_device"] = None
+        return state
+
     def act(self, observation):
         obs = np.asarray(observation, dtype=np.float64)
         batched = obs.shape[1:] == self.obs_shape

@@ -119,6 +119,23 @@ class Candidate:
     rest_bias: list | None
 
 
+def _without_last_distribution(policy) -> dict:
+    """A ``deepcopy`` memo that copies the tensors and torch distributions that SB3 leaves on
+    the policy's action-distribution objects (``action_dist.distribution``, SAC's
+    ``gaussian_actions``: the last training batch's, part of its autograd graph, which
+    ``deepcopy`` refuses) as None: they are scratch values of the last call, not part of
+    the policy."""
+    import torch
+
+    memo: dict = {}
+    for module in policy.modules():
+        dist = getattr(module, "action_dist", None)
+        for value in vars(dist).values() if dist is not None else ():
+            if isinstance(value, (torch.Tensor, torch.distributions.Distribution)):
+                memo[id(value)] = None
+    return memo
+
+
 class EvalCallback(BaseCallback):
     """Every ``settings.freq`` env steps: evaluate, log ``eval/<metric>``, keep the history.
 
@@ -150,7 +167,7 @@ class EvalCallback(BaseCallback):
 
         from vibrogym.agents.checks import fold_rest_bias
 
-        policy = copy.deepcopy(self.model.policy)
+        policy = copy.deepcopy(self.model.policy, _without_last_distribution(self.model.policy))
         policy.set_training_mode(False)
         bias = fold_rest_bias(policy, norm).tolist() if self.fold_rest else None
         score, per_run = self.validation.score(AgentController(policy, norm))
