@@ -296,6 +296,31 @@ def test_agent_controller_acts_as_sb3_predict_bit_for_bit(sb3, name):
             obs, *_ = env.step(action[0])
 
 
+def test_a_copied_agent_controller_acts_through_its_own_policy(sb3):
+    """``deepcopy`` of a controller that has acted (the runner's design cache copies
+    controllers) leaves out the cached head, a closure over the original's policy: the
+    copy builds its own, acts the same, and changing the original's weights afterwards
+    does not reach it."""
+    import copy
+
+    import torch
+
+    from vibrogym.agents.saved_agent import SavedAgent
+
+    agent = SavedAgent.load(ROOT / "vibrogym" / "reference_agents" / "ppo_1e5-beam_impulse-s1")
+    controller = agent.controller()
+    space = agent.make_env().observation_space  # (at rest the agents act 0: use an offset)
+    obs = np.random.default_rng(0).normal(0.0, 1.0, space.shape).astype(np.float32)
+    action = controller.act(obs)
+    assert np.abs(action).max() > 1e-3
+    twin = copy.deepcopy(controller)
+    with torch.no_grad():
+        for p in controller.model.parameters():
+            p.mul_(0.0)
+    np.testing.assert_array_equal(twin.act(obs), action)
+    assert not np.array_equal(controller.act(obs), action)
+
+
 def test_evaluation_of_a_saved_agent_is_deterministic(trained):
     from vibrogym.agents.saved_agent import SavedAgent
     from vibrogym.agents.train import default_metrics
