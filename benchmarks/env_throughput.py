@@ -387,6 +387,5 @@ ratios within one run, not absolute times across runs.
 """
 
 
-
 if __name__ == "__main__":
     main()
