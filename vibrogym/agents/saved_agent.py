@@ -206,12 +206,15 @@ class AgentController(BaseController):
             self._torch_device = policy.device
         return self._torch_device
 
-    @staticmethod
-    def _eval_mode(policy) -> None:
-        """SB3's ``set_training_mode(False)``, only when the policy is in training mode
-        (walking the module tree on every step took a third of an agent job)."""
+    def _ready_head(self, policy):
+        """The policy in eval mode (SB3's ``set_training_mode(False)``, only when it is in
+        training mode: walking the module tree on every step took a third of an agent job)
+        and its :func:`deterministic_head`, built on the first call."""
         if policy.training:
             policy.set_training_mode(False)
+        if self._head is None:
+            self._head = deterministic_head(policy)
+        return self._head
 
     def _predict(self, policy, x: np.ndarray) -> np.ndarray:
         """``policy.predict(x, deterministic=True)`` without its per-call input checks: the
@@ -220,11 +223,9 @@ class AgentController(BaseController):
         (``tests/test_agents.py`` holds them equal), 2-4x faster for these small networks."""
         import torch
 
-        self._eval_mode(policy)
-        if self._head is None:
-            self._head = deterministic_head(policy)
+        head = self._ready_head(policy)
         with torch.no_grad():
-            out = self._head(torch.as_tensor(x, device=self._device(policy)))
+            out = head(torch.as_tensor(x, device=self._device(policy)))
         return self._to_action_space(policy, out)
 
     def _predict_lstm(self, policy, x: np.ndarray) -> np.ndarray:
@@ -236,9 +237,7 @@ class AgentController(BaseController):
         ``episode_start`` true on the first call after :meth:`reset`, as SB3 starts them."""
         import torch
 
-        self._eval_mode(policy)
-        if self._head is None:
-            self._head = deterministic_head(policy)
+        head = self._ready_head(policy)
         with torch.no_grad():
             device = self._device(policy)
             obs = torch.as_tensor(x, device=device)
@@ -248,7 +247,7 @@ class AgentController(BaseController):
                                      policy.lstm_hidden_state_shape[2]), device=device)
                 self._state = (zeros, zeros)
             starts = torch.full((len(x),), float(start), device=device)
-            out, self._state = self._head(obs, self._state, starts)
+            out, self._state = head(obs, self._state, starts)
         return self._to_action_space(policy, out)
 
     @staticmethod

@@ -195,14 +195,14 @@ class NoiseStreams:
             out = np.empty((self._rows.size, self._cbuf.shape[2]))
             lined_up = fast.gather_noise(self._cbuf, self._pos,
                                          self._no_frozen if frozen is None else frozen, out)
-        elif frozen is None:
-            out = self._cbuf[self._rows, self._pos]
-            self._pos += 1
-            lined_up = bool((self._pos == self._pos[0]).all())
-        else:  # (a frozen copy may sit at the end of its block: read a valid row, zero it)
-            out = self._cbuf[self._rows, np.minimum(self._pos, self.block - 1)]
-            out[frozen] = 0.0
-            self._pos += ~frozen
+        else:
+            if frozen is None:
+                out = self._cbuf[self._rows, self._pos]
+                self._pos += 1
+            else:  # (a frozen copy may sit at the end of its block: read a valid row, zero it)
+                out = self._cbuf[self._rows, np.minimum(self._pos, self.block - 1)]
+                out[frozen] = 0.0
+                self._pos += ~frozen
             lined_up = bool((self._pos == self._pos[0]).all())
         if lined_up:
             self._common = int(self._pos[0])  # lined up again: back to the fast path
