@@ -19,8 +19,68 @@ def test_bundled_tasks_cover_the_protocol():
     assert envs == {"vibrogym/InvertedL-v1", "vibrogym/ViscoelasticBeam-v1",
                     "vibrogym/AMBSpindle-v1"}
     pay = load_task("inverted_l_payload")
-    assert pay.prior.parameters["tip_mass"] == (0.002, 0.020)
+    # protocol v2: the designer's prior is the training support (2-8 g u 12-20 g)
+    assert pay.prior.parameters["tip_mass"] == ((0.002, 0.008), (0.012, 0.020))
+    assert pay.prior.as_dict()["parameters"]["tip_mass"] == [[0.002, 0.008], [0.012, 0.020]]
     assert "payload_changes" in pay.training.events and pay.budgets == (100000, 1000000)
+    assert pay.equal_prior_baselines == ("lqg_robust", "mpc_robust")
+
+
+@pytest.mark.parametrize("name", TASKS)
+def test_v2_test_splits_extrapolate_and_priors_hold_no_test_value(name):
+    """Every bundled task has a declared extrapolation scenario with a value beyond the
+    training range's hull, and no held-out test value lies inside the designer's prior."""
+    task = load_task(name)
+    kinds = [task.held_out[sc.name] for sc in task.test.scenarios]
+    assert "extrapolation" in kinds
+    supports = {}
+    for k, sup in task.training.parameters.items():
+        supports.setdefault(k, []).append(sup)
+    for spec in task.training.events.values():
+        for k, f in spec.fields.items():
+            supports.setdefault(k, []).append(f if hasattr(f, "intervals") else f[1])
+    for sc in task.test.scenarios:
+        held = [v for v in task.training.violations(sc.options) if v.on_value]
+        beyond = [v for v in held if v.beyond]
+        if task.held_out[sc.name] == "extrapolation":
+            assert beyond, sc.name
+        else:
+            assert held and not beyond, sc.name
+        for v in held:  # a held-out value never lies in the prior (v2)
+            key = v.field.split(".")[-1].split("[")[0]
+            values = v.value if isinstance(v.value, list) else [v.value]
+            for iv in task.prior.parameters.get(key, ()):
+                assert not any(isinstance(x, (int, float)) and iv[0] <= x <= iv[1]
+                               for x in values), (sc.name, key, values, iv)
+    hull = {k: (min(s.low for s in ss), max(s.high for s in ss)) for k, ss in supports.items()}
+    for k, ivs in task.prior.parameters.items():  # the prior never leaves the training support
+        for lo, hi in ivs:
+            assert hull[k][0] <= lo <= hi <= hull[k][1]
+            assert any(a <= lo and hi <= b for s in supports[k] for a, b in s.intervals)
+
+
+def test_extrapolation_value_of_the_payload_task_lies_beyond_the_training_range():
+    task = load_task("inverted_l_payload")
+    sc = next(s for s in task.test.scenarios if task.held_out[s.name] == "extrapolation")
+    amps = [abs(e["amplitude"]) for e in sc.options["excitation"]]
+    top = max(b for a, b in task.training.events["excitation"].fields["amplitude"].intervals)
+    assert min(amps) > top  # 3 mN s > 2 mN s: outside the support's hull, not in a gap
+
+
+def test_tuning_grids_expand_in_declaration_order_and_are_validated():
+    task = load_task("inverted_l_payload")
+    grid = task.tuning_grid("lqg")
+    assert len(grid) == 18 and grid[0] == {"control_weight_scale": 0.03125, "sensor_std": 0.3}
+    assert grid[1] == {"control_weight_scale": 0.03125, "sensor_std": 1.0}  # last varies fastest
+    assert task.tuning_grid("open_loop") == []
+    _bad(lambda d: d["tuning"].update(bound_lqr={"x": [1]}), r"tuning.bound_lqr: .* bounds are not tuned")
+    _bad(lambda d: d["tuning"].update(lqg={"control_weight_scale": []}),
+         r"tuning.lqg.control_weight_scale: \[\] is not a non-empty list")
+    _bad(lambda d: d["tuning"].update(lqg={"a": list(range(9)), "b": list(range(8))}),
+         r"tuning.lqg: .* a grid of at most 64 points \(it has 72\)")
+    _bad(lambda d: d["tuning"].update(lqg={"a": [1, 1]}), r"tuning.lqg.a: \[1, 1\] is not distinct values")
+    _bad(lambda d: d.update(training_versions=[1]), r"training_versions: \[1\] is not a list of versions 1..2")
+    _bad(lambda d: d.update(observation={"tip_mass": 0.003}), r"observation: \['tip_mass'\] are already env.kwargs")
 
 
 @pytest.mark.parametrize("name", TASKS)
@@ -100,7 +160,7 @@ def test_errors_name_the_field():
     _bad(lambda d: d["validation"].update(seeds=[1000]), r"validation.seeds: \[1000\] are also test seeds")
 
 
-def test_test_scenarios_must_be_held_out_explicit_and_inside_the_prior():
+def test_test_scenarios_must_be_held_out_explicit_and_declared():
     def inside(d):  # 8 g is a training value: nothing held out any more
         d["test"]["scenarios"]["jump_2_to_10g"]["options"]["payload_changes"][0]["tip_mass"] = 0.008
     _bad(inside, r"test.scenarios.jump_2_to_10g.options: .* lies inside the training distribution")
@@ -113,9 +173,28 @@ def test_test_scenarios_must_be_held_out_explicit_and_inside_the_prior():
         d["test"]["scenarios"]["jump_2_to_10g"]["options"]["sensor_noise_v"] = 0.05
     _bad(unset, r"options.sensor_noise_v: the training distribution does not set 'sensor_noise_v'")
 
-    def beyond_prior(d):
-        d["prior"]["parameters"]["tip_mass"] = [0.002, 0.009]
-    _bad(beyond_prior, r"jump_2_to_10g.options.tip_mass: 0.01 is not within the declared prior")
+    def prior_beyond_training(d):  # v2: the prior holds only what a learner sees
+        d["prior"]["parameters"]["tip_mass"] = [0.002, 0.020]
+    _bad(prior_beyond_training, r"prior.parameters.tip_mass\[0\]: \[0.002, 0.02\] is not an "
+                                r"interval inside the training support")
+
+    def undeclared(d):
+        del d["test"]["scenarios"]["jump_2_to_10g"]["held_out"]
+    _bad(undeclared, r"jump_2_to_10g.held_out: None is not one of \['interpolation', 'extrapolation'\]")
+
+    def wrong_kind(d):  # 10 g lies in the gap 8-12 g: interpolation, not extrapolation
+        d["test"]["scenarios"]["jump_2_to_10g"]["held_out"] = "extrapolation"
+    _bad(wrong_kind, r"jump_2_to_10g.held_out: 'extrapolation', but every held-out value lies "
+                     r"inside the training range")
+
+    def wrong_kind2(d):
+        d["test"]["scenarios"]["jump_2_to_10g_3mNs"]["held_out"] = "interpolation"
+    _bad(wrong_kind2, r"jump_2_to_10g_3mNs.held_out: 'interpolation', but .*amplitude = 0.003 "
+                      r".* lies beyond the training range")
+
+    def no_extrapolation(d):
+        del d["test"]["scenarios"]["jump_2_to_10g_3mNs"]
+    _bad(no_extrapolation, r"test.scenarios: no scenario has held_out: extrapolation")
 
 
 def test_load_task_by_name_or_path(tmp_path):

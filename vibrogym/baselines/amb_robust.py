@@ -11,8 +11,8 @@ synchronous compensator (:mod:`vibrogym.baselines.unbalance`):
 * ``pd_unbalance``: the rig's PD + compensator (integral action at standstill).
 
 Each candidate is scored on the env's *design models* (``design_model(speed_rpm)``, the
-published linearisation) at ``n_grid`` speeds evenly over the declared range, never at the
-test values, by the reward's LQ cost ``dt sum (y'Qy + u'Ru)`` over ``horizon_s`` of two
+published linearisation) at ``n_grid`` speeds over the declared range (a union of
+intervals since protocol v2: the training support), never at the test values, by the reward's LQ cost ``dt sum (y'Qy + u'Ru)`` over ``horizon_s`` of two
 deterministic linear episodes from rest: the declared upper unbalance switched on at
 ``t = 0`` (a static unbalance at mid-span, i.e. half its force at each bearing of a plane;
 averaged over the phases 0 and 90 degrees), plus a step of ``force_step_n`` on every bearing
@@ -28,9 +28,10 @@ import numpy as np
 
 from vibrogym.baselines.amb import (AMB, _design, _lqg_design, _notched_hinf, _rig_pd,
                                     _sampled, _scheduled)
+from vibrogym.baselines.prior_grid import as_intervals, union_grid
 from vibrogym.baselines.registry import register
 from vibrogym.baselines.unbalance import design_compensator
-from vibrogym.errors import ParameterError, check_choice, check_int, check_range
+from vibrogym.errors import ParameterError, check_choice, check_range
 
 __all__ = ["CANDIDATES", "candidate_costs", "select_unbalance_design"]
 
@@ -125,7 +126,9 @@ def _robust_unbalance(env, *, speed_range=SPEED_RANGE_RPM,
                       n_grid: int = 5, horizon_s: float = 0.5, criterion: str = "mean",
                       cancel_internal: bool = True, prior: dict | None = None):
     """Options: ``speed_range`` (rpm) and ``unbalance_range`` (kg m; the upper end is scored),
-    or ``prior`` (a task's ``prior.as_dict()``: its ``parameters.speed_rpm`` and
+    each an interval or a union of intervals (the ``n_grid`` speeds are spread over the
+    union, :func:`~vibrogym.baselines.prior_grid.union_grid`, never in its gaps), or
+    ``prior`` (a task's ``prior.as_dict()``: its ``parameters.speed_rpm`` and
     ``parameters.unbalance_kg_m`` replace them); ``force_step_n`` (N, the training
     distribution's largest step), ``n_grid`` speeds, ``horizon_s`` (s), ``criterion``
     (``"mean"`` | ``"worst"``). ``ctrl.selection`` holds the chosen candidate and the costs."""
@@ -133,16 +136,14 @@ def _robust_unbalance(env, *, speed_range=SPEED_RANGE_RPM,
         params = dict(prior.get("parameters") or {})
         speed_range = params.get("speed_rpm", speed_range)
         unbalance_range = params.get("unbalance_kg_m", unbalance_range)
-    lo, hi = (check_range(f"speed_range[{k}]", v, 0.0, 10000.0, "rpm")
-              for k, v in enumerate(speed_range))
-    if not lo < hi:
-        raise ParameterError(f"speed_range = {list(speed_range)!r} must be increasing")
-    u_hi = check_range("unbalance_range[1]", unbalance_range[1], 0.0, 1e-4, "kg m")
+    speed_iv = as_intervals("speed_range", speed_range, 0.0, 10000.0, "rpm")
+    if speed_iv[0][0] == speed_iv[-1][1]:
+        raise ParameterError(f"speed_range = {list(speed_range)!r} must span more than one speed")
+    u_hi = as_intervals("unbalance_range", unbalance_range, 0.0, 1e-4, "kg m")[-1][1]
     force = check_range("force_step_n", force_step_n, 0.0, 5.0, "N")
-    n = check_int("n_grid", n_grid, 2, 50)
     horizon = check_range("horizon_s", horizon_s, 10 * float(env.dt), 10.0, "s")
     check_choice("criterion", criterion, ("mean", "worst"))
-    speeds = tuple(float(s) for s in np.linspace(lo, hi, n))
+    speeds = tuple(float(s) for s in union_grid("n_grid", speed_iv, n_grid))
     key = (repr(_design(env).params), float(env.dt), speeds, u_hi, force, horizon, criterion)
     if key not in _SELECTED:
         costs = candidate_costs(env, speeds, u_hi, force, horizon)

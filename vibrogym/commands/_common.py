@@ -106,3 +106,25 @@ def named_tasks(name: str) -> list:
     from vibrogym.tasks import available_tasks, load_task
 
     return [load_task(n) for n in (available_tasks() if name == "all" else [name])]
+
+
+def task_boards(tasks, store) -> list:
+    """The task leaderboards of ``tasks`` from ``store``
+    (:func:`vibrogym.evaluation.task_board.build_board`), each showing its tuned baselines'
+    selections as read back from the stored validation runs
+    (:func:`vibrogym.tasks.tuning.select`; a note on the board when they are missing)."""
+    from vibrogym.evaluation import task_board
+    from vibrogym.tasks import TaskError
+    from vibrogym.tasks.tuning import select
+
+    boards = []
+    for t in tasks:
+        try:
+            tuning, note = {b: s.as_row() for b, s in select(t, store).items()}, None
+        except TaskError as exc:
+            tuning, note = {}, f"selected options not shown: {exc}"
+        board = task_board.build_board(store, t, tuning=tuning)
+        if note:
+            board.notes.append(note)
+        boards.append(board)
+    return boards

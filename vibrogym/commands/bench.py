@@ -7,7 +7,8 @@ import importlib.util
 import sys
 from pathlib import Path
 
-from vibrogym.commands._common import default_store, named_tasks, open_store, output_file
+from vibrogym.commands._common import (default_store, named_tasks, open_store, output_file,
+                                       task_boards)
 
 
 def add_parser(sub):
@@ -75,15 +76,20 @@ def print_failed(store, suite: str) -> None:
 
 
 def run_tasks(args) -> int:
-    """``bench --task``: each task's test split into one store, then its task leaderboard.
+    """``bench --task``: per task, first the tuning grids on the validation split
+    (:mod:`vibrogym.tasks.tuning`), then the test split with the selected options (and the
+    as-published rows), into one store; then the task leaderboards.
 
-    Each ``--agent`` runs on the tasks of its env (an agent no task can run is an error)."""
+    Each ``--agent`` runs on the tasks of its env (an agent no task can run is an error).
+    A grid point whose design fails is out of the selection (listed, not an error); a
+    failed test job is (exit code 1)."""
     from vibrogym.agents.saved_agent import SavedAgent
     from vibrogym.evaluation import task_board
     from vibrogym.evaluation.preflight import check_jobs
     from vibrogym.evaluation.runner import run_jobs
     from vibrogym.tasks import TaskError
     from vibrogym.tasks.jobs import task_jobs
+    from vibrogym.tasks.tuning import select, selection_summary, validation_jobs
 
     tasks = named_tasks(args.task)
     agent_env = {path: SavedAgent.load(path).env_id for path in args.agent}
@@ -92,26 +98,39 @@ def run_tasks(args) -> int:
             raise TaskError(f"--agent {path!r} is an agent for {env_id}, which no task of "
                             f"--task {args.task!r} runs")
     store_path = output_file(args.store or default_store("tasks"), "--store")
-    jobs = {task.suite_name: task_jobs(task, [p for p, e in agent_env.items() if e == task.env_id])
-            for task in tasks}
-    check_jobs([j for js in jobs.values() for j in js])  # before any job runs
+    tuning = {task.suite_name: validation_jobs(task) for task in tasks}
+    check_jobs([j for js in tuning.values() for j in js])  # before any job runs
+    run = dict(workers=args.workers, backend=args.backend, progress=args.progress,
+               retry_failed=args.retry_failed)
     failed = 0
     with open_store(store_path, must_exist=False) as store:
-        boards = []
         for task in tasks:
-            counts = run_jobs(jobs[task.suite_name], store, workers=args.workers,
-                              backend=args.backend, save_series=args.save_series,
-                              progress=args.progress, retry_failed=args.retry_failed,
-                              trust_agents=args.trust_agent)
+            jobs = tuning[task.suite_name]
+            if not jobs:
+                continue
+            counts = run_jobs(jobs, store, save_series=False, **run)
+            print(f"task {task.suite_name} validation (tuning grids): {counts['total']} jobs, "
+                  f"{counts['skipped']} already done, {counts['done']} run, "
+                  f"{counts['failed']} failed (those grid points are out)")
+            if counts["failed"]:
+                print_failed(store, jobs[0].suite)
+        for task in tasks:
+            selections = select(task, store)
+            for line in selection_summary(selections):
+                print(f"  selected on validation: {line}")
+            jobs = task_jobs(task, [p for p, e in agent_env.items() if e == task.env_id],
+                             selections=selections)
+            check_jobs(jobs)
+            counts = run_jobs(jobs, store, save_series=args.save_series,
+                              trust_agents=args.trust_agent, **run)
             print(f"task {task.suite_name}: {counts['total']} jobs, {counts['skipped']} "
                   f"already done, {counts['done']} run, {counts['failed']} failed -> {store_path}")
             failed += counts["failed"]
             if counts["failed"]:
                 print_failed(store, task.suite_name)
-            boards.append(task_board.build_board(store, task))
         if args.leaderboard:
             print()
-            print(task_board.to_markdown(boards))
+            print(task_board.to_markdown(task_boards(tasks, store)))
     return 1 if failed else 0
 
 

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import sys
 
-from vibrogym.commands._common import named_tasks, open_store, output_file
+from vibrogym.commands._common import named_tasks, open_store, output_file, task_boards
+from vibrogym.errors import ParameterError
 
 
 def add_parser(sub):
@@ -21,6 +22,10 @@ def add_parser(sub):
     p.add_argument("--output", default=None, help="write to this file instead of stdout")
     p.add_argument("--include-stale", action="store_true",
                    help="also show jobs of earlier definitions of a suite (own tables)")
+    p.add_argument("--test-log", action="store_true",
+                   help="with --task: instead of the board, the test-evaluation log (every "
+                        "recipe ever scored on the tasks' test splits, current and replaced; "
+                        "Markdown)")
     return p
 
 
@@ -30,15 +35,13 @@ def run(args) -> int:
     output = output_file(args.output) if args.output else None
     if args.task is not None:
         return _task_board(args, output)
+    if args.test_log:
+        raise ParameterError("--test-log lists a task's test evaluations: give --task NAME|all")
     with open_store(args.store, must_exist=True, readonly=True) as store:
         board = build_tables(store, suite=args.suite, include_stale=args.include_stale)
         text = {"markdown": lambda: to_markdown(board), "csv": lambda: to_csv(board),
                 "html": lambda: to_html(board, store)}[args.format]()
-    if output is not None:
-        output.write_text(text)
-        print(f"wrote {output}")
-    else:
-        print(text)
+    _write(text, output)
     for note in board.notes():
         print(f"vibrogym leaderboard: note: {note}", file=sys.stderr)
     return 1 if board.damaged else 0
@@ -50,9 +53,17 @@ def _task_board(args, output) -> int:
 
     tasks = named_tasks(args.task)
     with open_store(args.store, must_exist=True, readonly=True) as store:
-        boards = [task_board.build_board(store, t) for t in tasks]
+        if args.test_log:
+            from vibrogym.evaluation import test_log
+
+            return _write(test_log.to_markdown(test_log.test_log(store, tasks)), output)
+        boards = task_boards(tasks, store)
         text = (task_board.to_html(boards, store) if args.format == "html" else
                 {"markdown": task_board.to_markdown, "csv": task_board.to_csv}[args.format](boards))
+    return _write(text, output)
+
+
+def _write(text: str, output) -> int:
     if output is not None:
         output.write_text(text)
         print(f"wrote {output}")

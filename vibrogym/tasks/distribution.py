@@ -121,11 +121,17 @@ class Violation(NamedTuple):
         What the scenario has.
     support : str
         What training can produce (as text).
+    beyond : bool
+        The value lies beyond the training *range*: outside the hull ``[low, high]`` of
+        its support, or of a kind training never produces (a fixed entry changed, a field
+        training never sets). False for a value in a gap inside the range, an event time or
+        an event count.
     """
 
     field: str
     value: object
     support: str
+    beyond: bool = False
 
     @property
     def on_value(self) -> bool:
@@ -186,10 +192,10 @@ class TrainingDistribution:
             if key in self.parameters:
                 support = self.parameters[key]
                 if not _is_number(value) or not support.contains(float(value)):
-                    out.append(Violation(key, value, str(support)))
+                    out.append(Violation(key, value, str(support), _beyond([value], support)))
             elif key in self.fixed:
                 if value != self.fixed[key]:
-                    out.append(Violation(key, value, f"always {self.fixed[key]!r}"))
+                    out.append(Violation(key, value, f"always {self.fixed[key]!r}", True))
             elif key in self.events:
                 out += _event_violations(key, value, self.events[key])
         return out
@@ -212,7 +218,8 @@ def _event_violations(key: str, value, spec: EventSpec) -> list[Violation]:
                     out.append(Violation(f"{where}.time", v, f"[{lo:g}, {hi:g}] s"))
             elif name in spec.fixed:
                 if v != spec.fixed[name]:
-                    out.append(Violation(f"{where}.{name}", v, f"always {spec.fixed[name]!r}"))
+                    out.append(Violation(f"{where}.{name}", v, f"always {spec.fixed[name]!r}",
+                                         True))
             elif name in spec.fields:
                 f = spec.fields[name]
                 size, support = (None, f) if isinstance(f, Support) else f
@@ -221,12 +228,20 @@ def _event_violations(key: str, value, spec: EventSpec) -> list[Violation]:
                     _is_number(x) and support.contains(float(x)) for x in vals)
                 if not ok:
                     out.append(Violation(f"{where}.{name}", v, str(support)
-                                         + ("" if size is None else f" x {size}")))
+                                         + ("" if size is None else f" x {size}"),
+                                         size is not None and len(vals) != size
+                                         or _beyond(vals, support)))
             else:
-                out.append(Violation(f"{where}.{name}", v, "never set in training"))
+                out.append(Violation(f"{where}.{name}", v, "never set in training", True))
         if "time" not in ev:
             out.append(Violation(f"{where}.time", None, f"[{lo:g}, {hi:g}] s"))
     return out
+
+
+def _beyond(values, support: Support) -> bool:
+    """Whether any of ``values`` is not a number in the hull ``[low, high]`` of ``support``."""
+    return any(not _is_number(x) or not support.low <= float(x) <= support.high
+               for x in values)
 
 
 def _is_number(v) -> bool:

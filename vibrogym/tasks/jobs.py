@@ -8,6 +8,7 @@ row (:func:`split_label` reads the label back).
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import re
 import sys
@@ -37,12 +38,14 @@ def split_label(label: str) -> tuple[str, int | None]:
     return (m["family"], int(m["seed"])) if m else (label, None)
 
 
-def bundled_agents(env_id: str, task: str | None = None) -> list[Path]:
+def bundled_agents(env_id: str, task: str | tuple[str, ...] | None = None) -> list[Path]:
     """The committed reference agents (``vibrogym/reference_agents/*``) trained on ``env_id``.
 
-    With ``task`` (a suite name ``<name>-v<version>``): those trained on that task's
-    training distribution (``agent.json["evaluation"]["task"]``) where there are any, else
-    those trained on no task (an agent of another task never appears on this one's board).
+    With ``task`` (a suite name ``<name>-v<version>``, or several: a task's
+    :attr:`~vibrogym.tasks.Task.training_suite_names`, the versions that share its training
+    distribution): those trained on one of them (``agent.json["evaluation"]["task"]``)
+    where there are any, else those trained on no task (an agent of another task never
+    appears on this one's board).
     """
     from vibrogym.agents.saved_agent import SavedAgent, is_agent_dir
 
@@ -56,14 +59,19 @@ def bundled_agents(env_id: str, task: str | None = None) -> list[Path]:
                 found[d] = (agent.metadata.get("evaluation") or {}).get("task")
     if task is None:
         return list(found)
-    mine = [d for d, t in found.items() if t == task]
+    names = (task,) if isinstance(task, str) else tuple(task)
+    mine = [d for d, t in found.items() if t in names]
     return mine or [d for d, t in found.items() if t is None]
 
 
-def _baselines(task: Task, available) -> list[ControllerSpec]:
+def _baselines(task: Task, available, selections) -> list[ControllerSpec]:
     """The task's controller specs with ``"*"`` expanded (every applicable baseline, sorted),
-    ``open_loop`` added if missing, and the equal-prior baseline given the declared prior
-    (``options={"prior": task.prior.as_dict()}``) unless the task sets its options."""
+    ``open_loop`` added if missing, the equal-prior baselines given the declared prior
+    (``options={"prior": task.prior.as_dict()}``) unless the task sets their options, and
+    each tuned baseline twice: with its selected options under its own name and with its
+    defaults as :func:`~vibrogym.tasks.tuning.published_label` (``lqg.published``)."""
+    from vibrogym.tasks.tuning import published_label
+
     explicit = {c.label for c in task.controllers if c.label != ALL_BASELINES}
     out = []
     for c in task.controllers:
@@ -74,13 +82,28 @@ def _baselines(task: Task, available) -> list[ControllerSpec]:
                 if n not in explicit]
     if not any(c.label == "open_loop" for c in out):
         out.insert(0, ControllerSpec(label="open_loop", baseline="open_loop"))
-    return [ControllerSpec(label=c.label, baseline=c.baseline,
-                           options={"prior": task.prior.as_dict()})
-            if c.baseline is not None and c.baseline == task.equal_prior and not c.options
-            else c for c in out]
+    tuned = [c.label for c in out if c.baseline in task.tuning and c.label == c.baseline]
+    missing = [b for b in tuned if b not in (selections or {})]
+    if missing:
+        raise TaskError(f"task {task.name!r} tunes {missing} on its validation split: pass "
+                        f"their selections (vibrogym.tasks.tuning.select after the "
+                        f"validation_jobs ran; bench --task does both)")
+    specs = []
+    for c in out:
+        prior = ({"prior": task.prior.as_dict()}
+                 if c.baseline in task.equal_prior_baselines and not c.options else {})
+        if c.label in tuned:
+            specs.append(ControllerSpec(label=c.label, baseline=c.baseline,
+                                        options={**selections[c.label].options, **prior}))
+            specs.append(ControllerSpec(label=published_label(c.label), baseline=c.baseline,
+                                        options={**c.options, **prior}))
+        else:
+            specs.append(dataclasses.replace(c, options={**c.options, **prior}) if prior else c)
+    return specs
 
 
-def task_jobs(task: Task, agents=(), *, bundled: bool = True, available=None) -> list[Job]:
+def task_jobs(task: Task, agents=(), *, bundled: bool = True, available=None,
+              selections=None) -> list[Job]:
     """All jobs of ``task``'s test split.
 
     Parameters
@@ -94,15 +117,18 @@ def task_jobs(task: Task, agents=(), *, bundled: bool = True, available=None) ->
     available : callable, optional
         ``available(env_id) -> baseline names`` (default: the baseline registry); the
         task's ``"*"`` becomes these. ``open_loop`` (the score's reference) always runs;
-        the task's ``equal_prior`` baseline gets ``options={"prior": ...}``, the declared
+        the task's ``equal_prior`` baselines get ``options={"prior": ...}``, the declared
         prior (:meth:`~vibrogym.tasks.spec.Prior.as_dict`).
+    selections : dict, optional
+        Baseline -> :class:`~vibrogym.tasks.tuning.Selection` for every tuned baseline
+        among the jobs (:func:`vibrogym.tasks.tuning.select`); required when there is one.
 
     Agents are skipped with a note on stderr when stable-baselines3 is not installed.
     """
     from vibrogym import baselines
 
     available = baselines.available if available is None else available
-    specs = _baselines(task, available)
+    specs = _baselines(task, available, selections)
     dirs = [Path(a) for a in agents]
     if bundled:
         dirs += bundled_agents(task.env_id, task.suite_name)

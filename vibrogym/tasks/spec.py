@@ -17,7 +17,7 @@ File format (``vibrogym/configs/tasks/<name>.yaml``, shipped as package data)
     episode_length_s: 10.24           # training, validation and test episodes
     primary_score: cost_ratio         # see PRIMARY_SCORES
     reference: lqg                    # nominal classical design: P(improvement) is over it
-    equal_prior: lqg_robust           # classical design from the declared prior only
+    equal_prior: [lqg_robust, mpc_robust]   # classical designs from the declared prior only
     bounds: [bound_clairvoyant_lqg, bound_lqr]   # oracle rows, shown as bounds
     normalise_by: bound_clairvoyant_lqg          # the bound that scores 1 (open loop: 0)
     budgets: [1.0e5, 1.0e6]           # env steps a learner may use
@@ -49,6 +49,7 @@ the episode.
 
 from __future__ import annotations
 
+import itertools
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -72,7 +73,13 @@ PRIMARY_SCORES = {
 _NAME = re.compile(r"^[a-z][a-z0-9_]*$")
 _TOP_KEYS = ("name", "version", "description", "env", "episode_length_s", "primary_score",
              "reference", "equal_prior", "bounds", "normalise_by", "budgets", "prior",
-             "training", "validation", "test", "controllers")
+             "training", "validation", "test", "controllers", "observation",
+             "training_versions", "tuning")
+#: How a test scenario holds out (``held_out:``): a value in a gap *inside* the training
+#: support's range, or *beyond* it (or of a kind training never produces).
+HELD_OUT = ("interpolation", "extrapolation")
+#: Most grid points one baseline's tuning grid may have (each costs a validation run set).
+MAX_GRID_POINTS = 64
 _REQUIRED = ("version", "env", "episode_length_s", "primary_score", "budgets", "prior",
              "training", "validation", "test")
 
@@ -90,15 +97,21 @@ class Prior:
     design_model : dict
         Keyword arguments of the env's ``design_model`` (the nominal design model).
     parameters : dict
-        Parameter name -> ``(low, high)``: the ranges a designer may assume (SI units).
+        Parameter name -> tuple of ``(low, high)`` intervals (a union, SI units): the values
+        a designer may assume. Protocol v2: a subset of the training support (the same
+        information a learner gets), so no held-out test value lies in it.
     """
 
     design_model: dict = field(default_factory=dict, hash=False)
     parameters: dict = field(default_factory=dict, hash=False)
 
     def as_dict(self) -> dict:
+        """``{"design_model": {...}, "parameters": {name: [low, high] or [[low, high], ...]}}``
+        (one interval as a pair, a union as a list of pairs), as the equal-prior baselines
+        take it (their ``prior`` option)."""
         return {"design_model": dict(self.design_model),
-                "parameters": {k: list(v) for k, v in self.parameters.items()}}
+                "parameters": {k: list(v[0]) if len(v) == 1 else [list(iv) for iv in v]
+                               for k, v in self.parameters.items()}}
 
 
 @dataclass(frozen=True)
@@ -140,7 +153,7 @@ class Task:
     reference : str
         The nominal classical design that P(improvement) is measured against.
     equal_prior : str or None
-        The classical design from the declared prior only.
+        The (first) classical design from the declared prior only.
     bounds : tuple of str
         Oracle rows, shown as bounds.
     normalise_by : str or None
@@ -155,6 +168,23 @@ class Task:
         The validation and held-out test splits.
     controllers : tuple of :class:`~vibrogym.evaluation.suites.ControllerSpec`
         The controllers its board plays (default: every applicable baseline).
+    equal_prior_baselines : tuple of str
+        Every equal-prior design of the task (``equal_prior:`` a name or a list; e.g. the
+        equal-prior LQG and MPC): each gets the declared prior as its ``prior`` option.
+    held_out : dict
+        Test scenario name -> one of :data:`HELD_OUT` (checked against the training
+        support on load).
+    observation : dict
+        Env keyword arguments a learner's env may set beyond :attr:`env_kwargs` (the
+        sensors the classical rows read: the AMB's tachometer, the beam's own past
+        commands); ``vibrogym train --task`` applies them.
+    training_versions : tuple of int
+        The versions of this task whose env, episode length, training distribution and
+        validation split equal this one's: agents trained on any of them are this
+        version's agents (the current version is always included).
+    tuning : dict
+        Baseline name -> ``{option: (values, ...)}``: the grid its options are selected
+        from on the validation split (:mod:`vibrogym.tasks.tuning`).
     source : str or None
         The file it was read from.
     """
@@ -176,6 +206,11 @@ class Task:
     validation: Split
     test: Split
     controllers: tuple[S.ControllerSpec, ...]
+    equal_prior_baselines: tuple[str, ...] = ()
+    held_out: dict = field(default_factory=dict, hash=False)
+    observation: dict = field(default_factory=dict, hash=False)
+    training_versions: tuple[int, ...] = ()
+    tuning: dict = field(default_factory=dict, hash=False)
     source: str | None = None
 
     @property
@@ -203,6 +238,19 @@ class Task:
         name = self.suite_name + ("" if split == "test" else "-validation")
         return S.Suite(name=name, entries=(entry,), description=self.description,
                        source=self.source)
+
+    @property
+    def training_suite_names(self) -> tuple[str, ...]:
+        """``<name>-v<k>`` for every :attr:`training_versions` entry: the task names an agent
+        trained on this task's distribution may record (``agent.json["evaluation"]["task"]``)."""
+        return tuple(f"{self.name}-v{k}" for k in self.training_versions)
+
+    def tuning_grid(self, baseline: str) -> list[dict]:
+        """The option sets of ``baseline``'s tuning grid, in declaration order (the last
+        option varies fastest); ``[]`` when the task tunes nothing of it."""
+        grid = self.tuning.get(baseline, {})
+        return [dict(zip(grid, values)) for values in itertools.product(*grid.values())] \
+            if grid else []
 
     def sample_training_scenario(self, rng: np.random.Generator) -> dict:
         """One training episode's ``reset(options=...)`` (:meth:`TrainingDistribution.sample`)."""
@@ -282,35 +330,54 @@ def _prior(path: str, value) -> Prior:
     S._check_keys(path, m, ("design_model", "parameters"), required=("parameters",))
     design = S._json_data(f"{path}.design_model", S._mapping(f"{path}.design_model",
                                                               m.get("design_model")))
-    params = {}
-    for k, v in S._mapping(f"{path}.parameters", m["parameters"]).items():
-        sup = _support(f"{path}.parameters.{k}", v)
-        if len(sup.intervals) != 1:
-            S._fail(f"{path}.parameters.{k}", v, "one interval [low, high]")
-        params[k] = sup.intervals[0]
+    params = {k: _support(f"{path}.parameters.{k}", v).intervals
+              for k, v in S._mapping(f"{path}.parameters", m["parameters"]).items()}
     return Prior(design_model=design, parameters=params)
 
 
-def _prior_values(options: dict, key: str) -> list:
-    """Every value a scenario gives a prior parameter ``key`` (top level or in events)."""
-    vals = [options[key]] if key in options else []
-    for v in options.values():
-        if isinstance(v, list):
-            vals += [ev[key] for ev in v if isinstance(ev, dict) and key in ev]
-    return vals
+def _training_supports(training: TrainingDistribution) -> dict[str, list[Support]]:
+    """Parameter / event-field name -> the training supports it is drawn from."""
+    out: dict[str, list[Support]] = {}
+    for k, sup in training.parameters.items():
+        out.setdefault(k, []).append(sup)
+    for spec in training.events.values():
+        for k, f in spec.fields.items():
+            out.setdefault(k, []).append(f if isinstance(f, Support) else f[1])
+    return out
 
 
-def _test_split(path: str, value, training: TrainingDistribution, prior: Prior,
-                length: float) -> Split:
+def _check_prior_in_training(path: str, prior: Prior, training: TrainingDistribution):
+    """Every prior interval must lie inside one training interval of the same name: the
+    designer knows what the learner knows, and never a held-out value."""
+    supports = _training_supports(training)
+    for k, intervals in prior.parameters.items():
+        if k not in supports:
+            raise TaskError(f"{path}.parameters: {k!r} is not varied by the training "
+                            f"distribution (parameters or event fields)")
+        allowed = [iv for sup in supports[k] for iv in sup.intervals]
+        for j, (lo, hi) in enumerate(intervals):
+            if not any(a <= lo and hi <= b for a, b in allowed):
+                S._fail(f"{path}.parameters.{k}[{j}]", [lo, hi],
+                        f"an interval inside the training support "
+                        f"{' u '.join(str(s) for s in supports[k])} (protocol v2: a designer "
+                        f"knows what a learner knows)")
+
+
+def _test_split(path: str, value, training: TrainingDistribution, length: float
+                ) -> tuple[Split, dict]:
     m = S._mapping(path, value, "a mapping with 'seeds' and 'scenarios'")
     S._check_keys(path, m, ("seeds", "scenarios"), required=("seeds", "scenarios"))
     seeds = S._seeds(f"{path}.seeds", m["seeds"])
     scen = S._mapping(f"{path}.scenarios", m["scenarios"], "a mapping name -> scenario")
     if not scen:
         S._fail(f"{path}.scenarios", m["scenarios"], "a non-empty mapping")
-    scenarios = []
+    scenarios, held_out = [], {}
     for name, sv in scen.items():
         where = f"{path}.scenarios.{name}"
+        sv = dict(S._mapping(where, sv, "a mapping with 'options' and 'held_out'"))
+        kind = sv.pop("held_out", None)
+        if kind not in HELD_OUT:
+            S._fail(f"{where}.held_out", kind, f"one of {list(HELD_OUT)}")
         sc = S._scenario(where, name, sv)
         if sc.episode_length_s is not None and sc.episode_length_s != length:
             S._fail(f"{where}.episode_length_s", sc.episode_length_s,
@@ -325,12 +392,7 @@ def _test_split(path: str, value, training: TrainingDistribution, prior: Prior,
         if not outside:
             raise TaskError(f"{where}.options: {sc.options!r} lies inside the training "
                             f"distribution; a test scenario needs a held-out value")
-        for key, (lo, hi) in prior.parameters.items():
-            for v in _prior_values(sc.options, key):
-                if not (isinstance(v, (int, float)) and lo <= v <= hi):
-                    S._fail(f"{where}.options.{key}", v,
-                            f"within the declared prior prior.parameters.{key} "
-                            f"[{lo:g}, {hi:g}]")
+        held_out[name] = _held_out_kind(where, kind, outside)
         for key, spec in training.events.items():
             evs = sc.options.get(key, [])
             for j, ev in enumerate(evs if isinstance(evs, list) else [evs]):
@@ -339,7 +401,23 @@ def _test_split(path: str, value, training: TrainingDistribution, prior: Prior,
                     S._fail(f"{where}.options.{key}[{j}].time", t,
                             f"within the episode [0, {length:g}] s")
         scenarios.append(sc)
-    return Split(seeds=seeds, scenarios=tuple(scenarios))
+    if "extrapolation" not in held_out.values():
+        raise TaskError(f"{path}.scenarios: no scenario has held_out: extrapolation; protocol "
+                        f"v2 asks for at least one beyond the training range")
+    return Split(seeds=seeds, scenarios=tuple(scenarios)), held_out
+
+
+def _held_out_kind(where: str, kind: str, outside: list) -> str:
+    """Check a test scenario's declared ``held_out`` kind against its held-out values."""
+    beyond = [str(v) for v in outside if v.beyond]
+    if kind == "extrapolation" and not beyond:
+        raise TaskError(f"{where}.held_out: 'extrapolation', but every held-out value lies "
+                        f"inside the training range ({'; '.join(map(str, outside))}); declare "
+                        f"'interpolation'")
+    if kind == "interpolation" and beyond:
+        raise TaskError(f"{where}.held_out: 'interpolation', but {'; '.join(beyond)} lies "
+                        f"beyond the training range; declare 'extrapolation'")
+    return kind
 
 
 def _validation_split(path: str, value, training: TrainingDistribution) -> Split:
@@ -431,8 +509,9 @@ def _task(data, name, env_ids, source) -> Task:
     reference = S._text(f"{root}.reference", m.get("reference", "lqg"), S._LABEL,
                         "a baseline name")
     equal_prior = m.get("equal_prior")
-    if equal_prior is not None:
-        S._text(f"{root}.equal_prior", equal_prior, S._LABEL, "a baseline name")
+    equal_prior = [] if equal_prior is None else (
+        [equal_prior] if isinstance(equal_prior, str) else equal_prior)
+    equal_prior = _name_list(f"{root}.equal_prior", equal_prior)
     bounds = _name_list(f"{root}.bounds", m.get("bounds"))
     normalise_by = m.get("normalise_by")
     if normalise_by is not None and normalise_by not in bounds:
@@ -446,11 +525,8 @@ def _task(data, name, env_ids, source) -> Task:
         S._fail(f"{root}.budgets", list(budgets), "increasing distinct step counts")
     prior = _prior(f"{root}.prior", m["prior"])
     training = _training(f"{root}.training", m["training"], length)
-    unknown = sorted(set(prior.parameters) - _sampled_names(training))
-    if unknown:
-        raise TaskError(f"{root}.prior.parameters: {unknown} are not varied by the training "
-                        f"distribution (parameters or event fields)")
-    test = _test_split(f"{root}.test", m["test"], training, prior, length)
+    _check_prior_in_training(f"{root}.prior", prior, training)
+    test, held_out = _test_split(f"{root}.test", m["test"], training, length)
     validation = _validation_split(f"{root}.validation", m["validation"], training)
     common = sorted(set(test.seeds) & set(validation.seeds))
     if common:
@@ -461,18 +537,54 @@ def _task(data, name, env_ids, source) -> Task:
         S._fail(f"{root}.controllers", ctrls, "a non-empty list of controllers")
     controllers = tuple(S._controller(f"{root}.controllers[{i}]", c, None)
                         for i, c in enumerate(ctrls))
+    observation = S._json_data(f"{root}.observation",
+                               S._mapping(f"{root}.observation", m.get("observation")))
+    both = sorted(set(observation) & set(kwargs))
+    if both:
+        raise TaskError(f"{root}.observation: {both} are already env.kwargs (the observation "
+                        f"lists what a learner may add)")
+    tv = m.get("training_versions", [version])
+    if not (isinstance(tv, list) and tv and all(
+            isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= version for v in tv)
+            and version in tv):
+        S._fail(f"{root}.training_versions", tv, f"a list of versions 1..{version} that "
+                                                 f"includes the current version {version}")
+    tuning = _tuning(f"{root}.tuning", m.get("tuning"), bounds)
     return Task(name=name, version=version, description=desc, env_id=env_id,
                 env_kwargs=kwargs, episode_length_s=length, primary_score=score,
-                reference=reference, equal_prior=equal_prior, bounds=bounds,
-                normalise_by=normalise_by, budgets=budgets, prior=prior, training=training,
-                validation=validation, test=test, controllers=controllers, source=source)
+                reference=reference, equal_prior=equal_prior[0] if equal_prior else None,
+                bounds=bounds, normalise_by=normalise_by, budgets=budgets, prior=prior,
+                training=training, validation=validation, test=test, controllers=controllers,
+                equal_prior_baselines=equal_prior, held_out=held_out, observation=observation,
+                training_versions=tuple(sorted(set(tv))), tuning=tuning, source=source)
 
 
-def _sampled_names(training: TrainingDistribution) -> set[str]:
-    names = set(training.parameters)
-    for spec in training.events.values():
-        names |= set(spec.fields)
-    return names
+def _tuning(path: str, value, bounds) -> dict:
+    """``tuning: {baseline: {option: [values, ...]}}`` -> the same with tuples; a bound is
+    never tuned (it is not a competitor), and a grid has at most :data:`MAX_GRID_POINTS`."""
+    out = {}
+    for name, grid in S._mapping(path, value, "a mapping baseline -> {option: [values]}").items():
+        where = f"{path}.{name}"
+        S._text(where, name, S._LABEL, "a baseline name")
+        if name in bounds:
+            raise TaskError(f"{where}: {name!r} is a bound of the task; bounds are not tuned")
+        grid = S._mapping(where, grid, "a mapping option -> list of values")
+        if not grid:
+            S._fail(where, grid, "a non-empty mapping option -> list of values")
+        opts, size = {}, 1
+        for opt, values in grid.items():
+            if not isinstance(values, list) or not values:
+                S._fail(f"{where}.{opt}", values, "a non-empty list of option values")
+            values = S._json_data(f"{where}.{opt}", values)
+            if len({S.canonical_json(v) for v in values}) != len(values):
+                S._fail(f"{where}.{opt}", values, "distinct values")
+            opts[opt] = tuple(values)
+            size *= len(values)
+        if size > MAX_GRID_POINTS:
+            S._fail(where, {k: list(v) for k, v in opts.items()},
+                    f"a grid of at most {MAX_GRID_POINTS} points (it has {size})")
+        out[name] = opts
+    return out
 
 
 def available_tasks(directory: Path | str = TASKS_DIR) -> list[str]:

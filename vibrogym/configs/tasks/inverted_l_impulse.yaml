@@ -1,9 +1,11 @@
-# Inverted-L frame, tip impulses, payload and limb lengths near nominal (protocol v1).
+# Inverted-L frame, tip impulses, payload and limb lengths near nominal (protocol v2;
+# v1 had the same training distribution and validation split, so its agents are v2's).
 # Learners train on random impulse trains (1-4 impulses, random times and signs, amplitudes
 # 0.2-0.8 or 1.2-3 mN s) on frames of 96-100 mm limbs with 2-4 g payloads; the test split
 # uses the 1 mN s amplitude that training never draws, and a 92 mm vertical limb.
 name: inverted_l_impulse
-version: 1
+version: 2
+training_versions: [1, 2]
 description: Inverted-L, suppress tip impulses; held-out impulse amplitude and limb length.
 env:
   id: vibrogym/InvertedL-v1
@@ -11,16 +13,16 @@ env:
 episode_length_s: 5.12               # 1024 samples at 200 Hz
 primary_score: cost_ratio
 reference: lqg
-equal_prior: lqg_robust
+equal_prior: [lqg_robust, mpc_robust]
 bounds: [bound_clairvoyant_lqg, bound_lqr]
 normalise_by: bound_clairvoyant_lqg
 budgets: [1.0e5, 1.0e6]
 prior:
   design_model: {tip_mass: 0.002}    # env.design_model(tip_mass=0.002): 2 modes, nominal frame
-  parameters:
+  parameters:                        # v2: the training support (what a learner knows)
     tip_mass: [0.002, 0.004]         # kg
-    vertical_length: [0.090, 0.100]  # m
-    horizontal_length: [0.090, 0.100]
+    vertical_length: [0.096, 0.100]  # m
+    horizontal_length: [0.096, 0.100]
 training:
   parameters:
     tip_mass: [0.002, 0.004]
@@ -33,12 +35,21 @@ training:
       fixed: {kind: impulse}
       fields:
         amplitude: [[-3.0e-3, -1.2e-3], [-0.8e-3, -0.2e-3], [0.2e-3, 0.8e-3], [1.2e-3, 3.0e-3]]
+tuning:                              # protocol v2: selected on the validation split
+  lqg: {control_weight_scale: [0.03125, 0.0625, 0.125, 0.25, 0.5, 1.0], sensor_std: [0.3, 1.0, 3.0]}
+  lqg_robust: {control_weight_scale: [0.03125, 0.125, 0.5, 1.0], sensor_std: [0.3, 1.0]}
+  pole_placement: {damping: [0.02, 0.05, 0.1, 0.2], observer_speedup: [0.5, 1.0]}
+  alqg: {rho: [0.03125, 0.125, 0.5, 1.0]}
+  rate_feedback: {gain_margin: [1.5, 3.0, 6.0]}
+  mpc: {control_weight_scale: [0.5, 1.0, 2.0, 4.0], horizon: [10, 20]}
+  mpc_robust: {control_weight_scale: [0.5, 1.0, 2.0, 4.0], horizon: [10, 20]}
 validation: {seeds: [100, 101], samples: 6, sample_seed: 20261}
 test:
   seeds: [1000, 1001, 1002, 1003, 1004]
   scenarios:
     impulse_1mNs:
       description: 1 mN s tip impulse at 0.05 s, nominal frame (held-out amplitude)
+      held_out: interpolation          # 1 mN s lies in the gap 0.8-1.2 mN s
       options:
         tip_mass: 0.002
         vertical_length: 0.100
@@ -46,6 +57,7 @@ test:
         excitation: [{kind: impulse, time: 0.05, amplitude: 1.0e-3}]
     impulse_pair:
       description: -1 mN s at 0.05 s, +1 mN s at 2.56 s, 3 g payload
+      held_out: interpolation
       options:
         tip_mass: 0.003
         vertical_length: 0.100
@@ -55,6 +67,7 @@ test:
           - {kind: impulse, time: 2.56, amplitude: 1.0e-3}
     short_vertical:
       description: 1 mN s at 0.05 s on a 92 mm vertical limb (held-out length)
+      held_out: extrapolation          # 92 mm lies below the trained 96-100 mm
       options:
         tip_mass: 0.002
         vertical_length: 0.092
