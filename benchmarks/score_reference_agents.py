@@ -11,7 +11,9 @@ designs are played through :func:`vibrogym.evaluation.runner.run_job`, the bench
 Per agent it prints the wall time and selected step (``run.json``, ``agent.json``) and the
 checks (``checks.json``, :mod:`vibrogym.agents.checks`).
 
-Usage: ``python benchmarks/score_reference_agents.py --task inverted_l_payload DIR ...``
+Usage: ``python benchmarks/score_reference_agents.py --task inverted_l_payload --store
+results/tasks.sqlite DIR ...`` (the store of a ``bench --task`` run, for the tuned designs'
+selections)
 (writes ``--json PATH`` too when given).
 """
 
@@ -31,12 +33,16 @@ from vibrogym.agents.validation import ValidationSet
 from vibrogym.evaluation import statistics as st
 from vibrogym.evaluation.runner import OBSERVATION_KWARGS, run_job
 from vibrogym.tasks import load_task, training_env_kwargs
+from vibrogym.evaluation.store import ResultStore
 from vibrogym.tasks.jobs import task_jobs
+from vibrogym.tasks.tuning import select
 
 
-def baseline_ratios(task, names, open_loop: dict) -> dict:
-    """name -> {scenario: [cost ratio per test seed]} through the bench runner."""
-    jobs = [j for j in task_jobs(task, bundled=False) if j.controller in names]
+def baseline_ratios(task, names, open_loop: dict, selections: dict) -> dict:
+    """name -> {scenario: [cost ratio per test seed]} through the bench runner (the tuned
+    baselines with their ``selections``, :func:`vibrogym.tasks.tuning.select`)."""
+    jobs = [j for j in task_jobs(task, bundled=False, available=lambda env_id: names,
+                                 selections=selections) if j.controller in names]
     out = {n: defaultdict(list) for n in names}
     for job in sorted(jobs, key=lambda j: (j.controller, j.scenario, j.seed)):
         cost = run_job(job)[0]["lq_cost"]
@@ -59,6 +65,9 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--task", required=True)
     p.add_argument("--json", type=Path, default=None)
+    p.add_argument("--store", type=Path, required=True,
+                   help="a bench store holding the task's validation runs (the tuned "
+                        "reference and equal-prior designs' selections are read from it)")
     p.add_argument("dirs", nargs="+", type=Path)
     args = p.parse_args(argv)
     torch.set_num_threads(1)
@@ -85,7 +94,9 @@ def main(argv=None) -> int:
                           "rest_action": checks.get("rest_action"),
                           "long_horizon": (checks.get("long_horizon") or {}).get("verdict")})
     refs = [n for n in (task.reference, task.equal_prior) if n]
-    base = baseline_ratios(task, refs, open_loop)
+    with ResultStore(args.store, readonly=True) as store:
+        selections = select(task, store)
+    base = baseline_ratios(task, refs, open_loop, selections)
     rows = {**{n: base[n] for n in refs}, **{f: dict(v) for f, v in families.items()}}
     print(f"| row | training seeds | test cost_ratio IQM [95% CI] | "
           + " | ".join(f"P(better than {n})" for n in refs) + " |")

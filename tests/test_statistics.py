@@ -88,3 +88,125 @@ def test_rank_orders_by_iqm_and_marks_overlapping_cis():
 def test_aggregate_counts_runs():
     agg = S.aggregate({"s1": [1.0, 2.0, 3.0], "s2": [2.0, 3.0]}, n_resamples=200)
     assert agg.n_runs == 5 and agg.low <= agg.iqm <= agg.high
+
+
+# ------------------------------------------------------------------ by training seed
+def _two_level(rng, n_seeds, n_runs=5, offsets=(-0.5, 0.0, 0.5), within=0.1):
+    """Seed means ~ N(0, 1) shared by every scenario, scenario offsets symmetric about 0,
+    runs = seed mean + offset + N(0, within^2): the population IQM of a run is 0 (the
+    population is symmetric about 0)."""
+    mu = rng.normal(size=n_seeds)
+    return {f"sc{i}": {k: mu[k] + nu + rng.normal(0.0, within, n_runs) for k in range(n_seeds)}
+            for i, nu in enumerate(offsets)}
+
+
+def _coverage(n_seeds, run_level, trials=200, n_resamples=500):
+    """Coverage of 0 by the hierarchical CI (and by the run-level stratified CI)."""
+    rng = np.random.default_rng(7)
+    hier = runs = 0
+    for t in range(trials):
+        data = _two_level(rng, n_seeds)
+        _, lo, hi = S.hierarchical_iqm_ci(data, n_resamples=n_resamples, seed=t)
+        hier += lo <= 0.0 <= hi
+        if run_level:
+            _, lo, hi = S.iqm_ci({sc: np.concatenate(list(per.values()))
+                                  for sc, per in data.items()}, n_resamples=n_resamples, seed=t)
+            runs += lo <= 0.0 <= hi
+    return hier / trials, runs / trials
+
+
+def test_hierarchical_ci_covers_where_the_seed_effect_dominates():
+    # 500 resamples instead of 2000 keep this fast: the endpoints' Monte Carlo error (about
+    # 0.1 bootstrap s.d.) moves the coverage by well under the binomial spread used below.
+    # Percentile bootstrap over K clusters: about mean +- z s sqrt((K-1)/K) / sqrt(K), so
+    # it covers P(|t_{K-1}| < z sqrt((K-1)/K)): 0.846 for K = 5, 0.929 for K = 20 (the
+    # small-sample shortfall of any plug-in interval, not a defect of the resampling).
+    def predicted(k):
+        return 2 * stats.t.cdf(1.96 * math.sqrt((k - 1) / k), k - 1) - 1
+
+    assert predicted(5) == pytest.approx(0.846, abs=1e-3)
+    sd5 = math.sqrt(predicted(5) * (1 - predicted(5)) / 200)  # binomial s.d., 2.6 %
+    hier, runs = _coverage(5, run_level=True)
+    assert abs(hier - predicted(5)) <= 3 * sd5  # 5 seeds x 5 runs x 3 scenarios
+    # the run-level CI treats the 75 runs as independent where there are 5 seeds: its
+    # width is ~0.27 of the IQM's true 95 % spread (0.47 against 2 x 1.96 / sqrt(5) = 1.75),
+    # so it covers ~P(|Z| < 0.53) = 0.40 (binomial s.d. 3.5 %): assert 4 s.d. above that
+    assert runs <= 0.55 and hier - runs >= 0.25
+    # with 20 seeds the hierarchical CI is close to nominal: within 3 binomial s.d. (1.5 %)
+    # of 0.95 above and of the t prediction below
+    hier20, _ = _coverage(20, run_level=False)
+    sd = math.sqrt(0.95 * 0.05 / 200)
+    assert predicted(20) - 3 * sd <= hier20 <= 0.95 + 3 * sd
+
+
+def test_hierarchical_ci_of_one_seed_is_the_stratified_bootstrap():
+    rng = np.random.default_rng(3)
+    strata = {"a": rng.exponential(size=8), "b": rng.exponential(size=12),
+              "c": rng.exponential(size=20)}
+    point, lo, hi = S.iqm_ci(strata, n_resamples=20000, seed=1)
+    hpoint, hlo, hhi = S.hierarchical_iqm_ci({sc: {None: v} for sc, v in strata.items()},
+                                             n_resamples=20000, seed=2)
+    assert hpoint == point == S.iqm(strata)
+    # same statistic, independent streams: with 20000 resamples an endpoint's Monte Carlo
+    # s.d. is ~0.02 bootstrap s.d., i.e. ~0.5 % of the width (width ~ 3.9 s.d.); allow 4 %
+    assert hhi - hlo == pytest.approx(hi - lo, rel=0.04)
+    assert hlo == pytest.approx(lo, abs=0.04 * (hi - lo))
+    assert hhi == pytest.approx(hi, abs=0.04 * (hi - lo))
+
+
+def test_hierarchical_ci_exact_answers():
+    # runs constant within each seed: the CI is that of a bootstrap over the seeds' values.
+    # Two seeds (0 and 1, every scenario): the drawn pair is {0,0}, {0,1}, {1,1} with
+    # probability 1/4, 1/2, 1/4 and the pooled IQM 0, 0.5, 1: percentiles 2.5 and 97.5 are
+    # exactly 0 and 1, and so are 20 and 80 (P(IQM = 0) = 1/4 > 0.2) -- only because one
+    # draw of seeds is shared by the scenarios (drawn per scenario, P(0) = 1/64)
+    const = {sc: {1: np.zeros(4), 2: np.ones(4)} for sc in "abc"}
+    assert S.hierarchical_iqm_ci(const) == (0.5, 0.0, 1.0)
+    assert S.hierarchical_iqm_ci(const, confidence=0.6) == (0.5, 0.0, 1.0)
+    # identical seeds, constant scenarios: every resample pools the same set -> zero width
+    same = {"a": {k: np.zeros(3) for k in range(4)}, "b": {k: np.ones(3) for k in range(4)}}
+    assert S.hierarchical_iqm_ci(same) == (0.5, 0.5, 0.5)
+    # one seed, one run per scenario: nothing to resample (as iqm_ci)
+    point, lo, hi = S.hierarchical_iqm_ci({"a": {None: [2.0]}, "b": {None: [4.0]}})
+    assert point == 3.0 and math.isnan(lo) and math.isnan(hi)
+    # a seed missing from a scenario adds nothing there when drawn
+    gap = {"a": {1: [0.0, 0.0], 2: [1.0, 1.0]}, "b": {1: [5.0, 5.0]}}
+    point, lo, hi = S.hierarchical_iqm_ci(gap, n_resamples=500)
+    assert point == S.iqm([0, 0, 1, 1, 5, 5]) and 0.0 <= lo <= point <= hi <= 5.0
+    agg = S.hierarchical_aggregate(gap, n_resamples=200)
+    assert agg.n_runs == 6 and agg.iqm == point
+
+
+def test_hierarchical_ci_refuses_bad_input():
+    with pytest.raises(ParameterError, match="not a mapping scenario"):
+        S.hierarchical_iqm_ci({"a": [1.0, 2.0]})
+    with pytest.raises(ParameterError, match=r"runs\['a'\]\[1\].*NaN or inf"):
+        S.hierarchical_iqm_ci({"a": {1: [1.0, math.nan]}})
+    with pytest.raises(ParameterError, match="no runs"):
+        S.hierarchical_iqm_ci({"a": {1: []}})
+    with pytest.raises(ParameterError, match="confidence"):
+        S.hierarchical_iqm_ci({"a": {1: [1.0, 2.0]}}, confidence=0.0)
+    with pytest.raises(ParameterError, match=r"n_resamples = 0 .*\[1, inf\)"):
+        S.hierarchical_iqm_ci({"a": {1: [1.0, 2.0]}}, n_resamples=0)
+
+
+def test_seed_probability_of_improvement_against_pair_counting():
+    rng = np.random.default_rng(5)
+    x = {sc: {k: rng.normal(0.0, 1.0, rng.integers(1, 6)) for k in range(4)} for sc in "abc"}
+    y = {sc: {k: rng.normal(0.3, 1.0, rng.integers(1, 6)) for k in range(3)} for sc in "abd"}
+    direct = []
+    for sc in "ab":  # the common scenarios, equal weight
+        mx = np.array([v.mean() for v in x[sc].values()])
+        my = np.array([v.mean() for v in y[sc].values()])
+        direct.append(np.mean(mx[:, None] < my[None, :])
+                      + 0.5 * np.mean(mx[:, None] == my[None, :]))
+    assert S.seed_probability_of_improvement(x, y) == pytest.approx(np.mean(direct), abs=1e-12)
+    assert S.seed_probability_of_improvement(x, y, lower_is_better=False) == \
+        pytest.approx(1 - np.mean(direct), abs=1e-12)
+    # against a one-seed reference: the fraction of the candidate's seeds with a better mean,
+    # although every single run overlaps the reference's runs
+    cand = {"a": {1: [0.0, 3.0], 2: [1.0, 4.0], 3: [2.0, 5.0], 4: [3.0, 6.0]}}  # means 1.5..4.5
+    ref = {"a": {None: [1.0, 5.0]}}  # mean 3
+    assert S.seed_probability_of_improvement(cand, ref) == 0.5
+    assert S.seed_probability_of_improvement(cand, {"a": {None: [2.0, 5.0]}}) == 0.625  # a tie
+    assert S.seed_means(cand)["a"].tolist() == [1.5, 2.5, 3.5, 4.5]

@@ -248,7 +248,7 @@ def check_agent(agent_dir, *, write: bool = False) -> dict:
         env.close()
     ev = agent.metadata.get("evaluation") or {}
     seed, options = int(ev.get("seed") or 0), ev.get("scenario")
-    from vibrogym.evaluation.runner import OBSERVATION_KWARGS
+    from vibrogym.envs.observation import OBSERVATION_KWARGS  # incl. obs_actions, obs_speed
     from vibrogym.evaluation.suites import canonical_json
 
     task = ev.get("task")
@@ -260,8 +260,12 @@ def check_agent(agent_dir, *, write: bool = False) -> dict:
         plant = {k: v for k, v in agent.env_kwargs.items() if k not in OBSERVATION_KWARGS}
         key = canonical_json([agent.env_id, plant, length, seed, options, baseline])
         if key not in _REFERENCE_CACHE:
+            import gymnasium as gym
+
+            # the baseline observes the sensors alone (no learner-only extras such as
+            # obs_actions): the agent's plant and task kwargs, the default observation
             _REFERENCE_CACHE[key] = reference_outputs(
-                lambda **kw: agent.make_env(**{"obs_window": 1, **kw}), baseline,
+                lambda **kw: gym.make(agent.env_id, **{**plant, **kw}), baseline,
                 HORIZON_FACTOR * length, seed, options)
         ref_y = _REFERENCE_CACHE[key]
     lh = long_horizon(agent.make_env, agent.controller, length, seed=seed, options=options,

@@ -3,13 +3,15 @@
 One file, no external assets: inline CSS, plots as base64 PNG data URIs (matplotlib's Agg
 canvas). Every text from a store, a task or an agent directory is escaped
 (:func:`html.escape`); anchors are reduced to ``[A-Za-z0-9_.-]``. The page has a summary
-table at the top (each linking to its section), a table of contents, then one section per
-table. Plots:
+at the top (the task board puts its generated headline there, above a table whose rows
+link to their sections), a table of contents, then one section per table. Row kinds
+(:func:`controller_kind`, :data:`KINDS`) are CSS classes of the table rows. Plots:
 
 * :func:`score_chart`: IQM / mean with its interval per controller, on a log axis when
   every value is positive (cost ratios span 0.01 to 1000); bounds are grey hollow
-  diamonds, references green squares, classical controllers blue dots, agents orange
-  triangles; the open loop's 1 is a dashed line;
+  diamonds, references green squares, as-published classical designs hollow cyan squares,
+  classical controllers blue dots, agents orange triangles, agents trained on simulator
+  gradients purple triangles pointing down; the open loop's 1 is a dashed line;
 * :func:`response_chart`: time response and spectrum per scored output, open vs closed
   loop, each titled with the output's name and unit (:func:`output_labels`, from what the
   env publishes);
@@ -36,8 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["KINDS", "anchor", "controller_kind", "evaluation_history", "fmt_ci", "img",
-           "learning_curve", "learning_section", "log_axis", "validation_bands",
+__all__ = ["GRADIENT_ALGOS", "KINDS", "PUBLISHED_SUFFIX", "anchor", "controller_kind",
+           "evaluation_history", "fmt_ci", "img", "learning_curve", "learning_section", "log_axis", "validation_bands",
            "validation_curve", "validation_figure", "output_labels", "page",
            "png", "response_chart", "score_chart", "table"]
 
@@ -47,7 +49,17 @@ esc = html.escape
 KINDS = {"bound": ("0.45", "D", False, "bound (not a competitor)"),
          "reference": ("tab:green", "s", True, "reference"),
          "classical": ("tab:blue", "o", True, "classical"),
-         "agent": ("tab:orange", "^", True, "agent")}
+         "published": ("tab:cyan", "s", False, "classical, as published"),
+         "agent": ("tab:orange", "^", True, "agent"),
+         "gradient": ("tab:purple", "v", True, "agent, simulator gradients")}
+
+#: Training algorithms that read the simulator's gradients (``agent.json["algo"]``, one of
+#: :data:`vibrogym.agents.hyperparams.ALL_ALGOS`): their agents are rows of kind "gradient".
+GRADIENT_ALGOS = ("apg",)
+
+#: Label suffix of a classical design run with its paper's settings (``lqg.published``),
+#: shown beside the same design tuned on the validation split (``lqg``).
+PUBLISHED_SUFFIX = ".published"
 
 CSS = """body{font-family:system-ui,sans-serif;margin:1.5em 2em;color:#222;max-width:1300px}
 h1{margin-bottom:.2em}h2{border-bottom:2px solid #ccc;padding-bottom:.2em;margin-top:2em}
@@ -55,7 +67,9 @@ table{border-collapse:collapse;margin:.6em 0}
 td,th{border:1px solid #bbb;padding:3px 8px;text-align:right;vertical-align:top}
 th{background:#eef}td.name,th.name{text-align:left}
 tr.bound{color:#666;font-style:italic;background:#f4f4f4}tr.agent{background:#fff7ec}
-tr.reference{background:#f0faf0}table.summary td,table.summary th{text-align:left}.tie{color:#a60;font-weight:bold}
+tr.reference{background:#f0faf0}tr.published{background:#eef8fb}tr.gradient{background:#f6f0fb}
+tr.flagged{color:#a33}ul.headline li{margin:.3em 0}
+table.summary td,table.summary th{text-align:left}.tie{color:#a60;font-weight:bold}
 nav ul{columns:2;font-size:.95em}.note{color:#555;font-size:.9em}
 .missing{color:#a00;font-style:italic}img{margin:4px;max-width:100%}
 .legend span{display:inline-block;padding:0 6px;margin-right:6px}"""
@@ -66,17 +80,40 @@ def anchor(*parts) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "-", "-".join(map(str, parts))).strip("-") or "x"
 
 
-def controller_kind(name: str, is_agent: bool, bounds=(), references=()) -> str:
-    """``"agent"``, ``"bound"`` (listed in ``bounds`` or registered with ``kind="bound"``),
-    ``"reference"`` (in ``references``) or ``"classical"``."""
+def controller_kind(name: str, is_agent: bool, bounds=(), references=(), algos=()) -> str:
+    """A row's kind (a key of :data:`KINDS`), by what it was allowed to know.
+
+    Parameters
+    ----------
+    name : str
+        The row's label (a family for agents, e.g. ``ppo``).
+    is_agent : bool
+        Whether the row is a saved agent.
+    bounds, references : sequence of str
+        Labels to show as bounds and as references.
+    algos : iterable of str
+        The training algorithms of the row's agents (``agent.json["algo"]``).
+
+    Returns
+    -------
+    str
+        ``"gradient"`` for an agent with any algorithm in :data:`GRADIENT_ALGOS`,
+        ``"agent"`` for other agents; ``"bound"`` when ``name`` (or the design it is the
+        published version of) is in ``bounds`` or registered with ``kind="bound"``;
+        ``"reference"`` (in ``references``); ``"published"`` for a label ending in
+        :data:`PUBLISHED_SUFFIX`; else ``"classical"``.
+    """
     from vibrogym import baselines
 
     if is_agent:
-        return "agent"
-    spec = baselines.describe().get(name)
-    if name in bounds or getattr(spec, "kind", "controller") == "bound":
+        return "gradient" if any(a in GRADIENT_ALGOS for a in algos) else "agent"
+    base = name.removesuffix(PUBLISHED_SUFFIX)
+    spec = baselines.describe().get(base)
+    if name in bounds or base in bounds or getattr(spec, "kind", "controller") == "bound":
         return "bound"
-    return "reference" if name in references else "classical"
+    if name in references:
+        return "reference"
+    return "published" if name != base else "classical"
 
 
 def png(fig) -> str:

@@ -1,4 +1,4 @@
-"""The task leaderboard (protocol v1): per task, one row per controller family.
+"""The task leaderboard (protocol v2): per task, one row per controller family.
 
 Each row aggregates *runs*: training seeds (agents labelled ``<family>.s<seed>``,
 :func:`vibrogym.tasks.jobs.split_label`; a baseline's design is deterministic, one
@@ -7,32 +7,82 @@ Each row aggregates *runs*: training seeds (agents labelled ``<family>.s<seed>``
 * ``score``: the task's primary score (:data:`vibrogym.tasks.spec.PRIMARY_SCORES`), e.g.
   ``cost_ratio`` = LQ cost / the open loop's LQ cost on the same scenario and seed;
 * ``normalised``: ``(J_open - J) / (J_open - J_bound)`` on the same scenario and seed, with
-  the task's ``normalise_by`` bound: 0 = open loop, 1 = the bound.
+  the task's ``normalise_by`` bound: 0 = open loop, 1 = the bound;
+* the stored actuator metrics ``u_peak`` (peak applied command, physical units, max over
+  actuators) and ``u_saturated_fraction`` (fraction of samples with any actuator at its
+  limit) of :func:`vibrogym.evaluation.metrics.episode_metrics`.
 
-Columns (:mod:`vibrogym.evaluation.statistics`): the IQM of each with its 95 % stratified
-bootstrap CI (strata: the test scenarios), the probability of improvement over the task's
-``reference`` (the nominal LQG), and the rank by the primary score with ties (overlapping
-CIs) marked. Bounds (listed in the task's ``bounds``, or registered with
-``kind="bound"`` in the baseline registry) come first, as bounds: never ranked.
+Statistics (:mod:`vibrogym.evaluation.statistics`), by the unit of replication, the
+training seed: the IQM of the score and of the normalised score with the 95 % hierarchical
+bootstrap CI (:func:`~vibrogym.evaluation.statistics.hierarchical_iqm_ci`: training seeds,
+then runs, stratified by test scenario; one seed = the stratified bootstrap over runs), the
+probability of improvement over the task's ``reference`` at the seed level
+(:func:`~vibrogym.evaluation.statistics.seed_probability_of_improvement`), the rank by
+the primary score with ties (overlapping CIs) marked. Also per row: the training-seed
+count, the fewest env steps any of its agents trained for, the peak command (max over its
+runs), the saturated fraction (mean over its runs), the IQM per scenario.
+
+Rows by information (:func:`vibrogym.evaluation.html_report.controller_kind`), each table
+ranked within itself only:
+
+* the **main** table: bounds first (listed in the task's ``bounds``, or registered with
+  ``kind="bound"``; never ranked), then the ranked ordinary rows: the reference, classical
+  designs (tuned on the validation split where the caller says so, ``tuning``), the
+  as-published classical designs (``<design>.published``) and the learned agents trained
+  to at least the task's smallest budget;
+* **gradient**: agents trained on the simulator's gradients (``agent.json["algo"]`` in
+  :data:`~vibrogym.evaluation.html_report.GRADIENT_ALGOS`), ranked among themselves;
+* **below budget**: agent rows of which some agent trained for fewer env steps than
+  ``min(task.budgets)`` (or whose ``agent.json`` cannot be read, so the budget cannot be
+  checked), never ranked.
+
+An agent row whose ``checks.json`` reports a failure (:func:`agent_flags`) is listed,
+marked flagged, and gets no rank. :func:`headline` states per task who wins from these
+numbers alone.
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import json
 import math
+import numbers
 from collections import defaultdict
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 
+import numpy as np
+
+from vibrogym.errors import OptionError, ParameterError
 from vibrogym.evaluation import html_report as H
 from vibrogym.evaluation import statistics as st
 from vibrogym.evaluation.html_report import controller_kind
 from vibrogym.evaluation.suites import resolve_agent_path
 
-__all__ = ["Row", "TaskBoard", "agent_flags", "build_board", "columns", "to_csv", "to_html", "to_markdown"]
+__all__ = ["CLASSICAL_KINDS", "Row", "TABLES", "TaskBoard", "agent_flags", "build_board",
+           "columns", "headline", "to_csv", "to_html", "to_markdown"]
 
 #: Training seeds the protocol asks of every learned row; fewer get a note on the board.
 MIN_TRAIN_SEEDS = 5
+
+#: The tables of a task's section, in page order: key -> title (None: the main table;
+#: ``{budget}``: the task's smallest budget).
+TABLES = {"main": None,
+          "gradient": "Trained on simulator gradients: ranked among themselves, never "
+                      "against the rest",
+          "below_budget": "Below the declared budget (fewer than {budget} env steps, or no "
+                          "readable agent.json): never ranked"}
+
+#: Kinds of the ordinary classical rows that the headline compares agents with.
+CLASSICAL_KINDS = ("reference", "classical", "published")
+
+#: Keys of a ``tuning`` entry of :func:`build_board`.
+TUNING_KEYS = ("options", "validation_score", "grid_size")
+
+#: Size limit of the JSON files read from an agent directory (``agent.json``, ``checks.json``).
+MAX_AGENT_JSON_BYTES = 1 << 20
 
 
 @dataclass
@@ -40,21 +90,27 @@ class Row:
     """One controller family on one task."""
 
     name: str
-    kind: str  # "bound", "reference" (open loop, nominal and equal-prior design), "classical", "agent"
+    kind: str  # a key of html_report.KINDS
     train_seeds: tuple
     score: st.Aggregate | None = None
     normalised: st.Aggregate | None = None
     p_improvement: float = math.nan
     rank: int | None = None
     tied_with: tuple = ()
-    runs: dict = field(default_factory=dict)  # scenario -> list of scores
+    runs: dict = field(default_factory=dict)  # scenario -> {training seed: list of scores}
     agents: dict = field(default_factory=dict)  # label -> agent directory (agent rows)
     flags: list = field(default_factory=list)  # agent checks failed (:func:`agent_flags`)
+    table: str = "main"  # a key of TABLES
+    num_timesteps: int | None = None  # fewest env steps any of its agents trained for
+    per_scenario: dict = field(default_factory=dict)  # scenario -> IQM of the score
+    u_peak: float = math.nan  # peak applied command, max over the runs
+    saturated: float = math.nan  # fraction of samples with an actuator at its limit, mean
+    tuning: dict | None = None  # the validated ``tuning`` entry of this row
 
 
 @dataclass
 class TaskBoard:
-    """The rows of one task, bounds first, then ranked best first."""
+    """The rows of one task, table by table (:data:`TABLES`), bounds first, then by rank."""
 
     task: object
     rows: list
@@ -64,29 +120,140 @@ class TaskBoard:
     env_kwargs: dict = field(default_factory=dict)  # of the stored jobs (for output labels)
 
 
-def _kind(task, name: str, is_agent: bool) -> str:
-    return controller_kind(name, is_agent, task.bounds,
-                           ("open_loop", task.reference, task.equal_prior))
+def _read_json(path: Path):
+    """The JSON value in ``path`` (at most :data:`MAX_AGENT_JSON_BYTES`; never code), or
+    None where it is missing, too large or not JSON."""
+    try:
+        if path.stat().st_size > MAX_AGENT_JSON_BYTES:
+            return None
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):  # UnicodeDecodeError is a ValueError
+        return None
 
 
-def build_board(store, task, *, n_resamples: int = st.N_RESAMPLES, seed: int = 0) -> TaskBoard:
+def _agent_meta(path: str) -> dict:
+    """An agent directory's ``agent.json`` as a dict (``{}`` where it cannot be read)."""
+    from vibrogym.agents.saved_agent import META_FILE
+
+    meta = _read_json(Path(resolve_agent_path(path), META_FILE))
+    return meta if isinstance(meta, dict) else {}
+
+
+def _check_tuning(tuning) -> dict:
+    """``tuning`` (label -> ``{"options", "validation_score", "grid_size"}``) checked."""
+    if tuning is None:
+        return {}
+    if not isinstance(tuning, Mapping):
+        raise ParameterError(f"tuning: {type(tuning).__name__} is not a mapping label -> "
+                             f"{{{', '.join(map(repr, TUNING_KEYS))}}}")
+    out = {}
+    for label, entry in tuning.items():
+        where = f"tuning[{label!r}]"
+        if not isinstance(entry, Mapping):
+            raise ParameterError(f"{where}: {entry!r} is not a mapping with the keys "
+                                 f"{list(TUNING_KEYS)}")
+        if set(entry) - set(TUNING_KEYS):
+            raise OptionError(f"{where}: unknown keys {sorted(set(entry) - set(TUNING_KEYS))};"
+                              f" allowed: {list(TUNING_KEYS)}")
+        if set(TUNING_KEYS) - set(entry):
+            raise ParameterError(f"{where}: lacks {sorted(set(TUNING_KEYS) - set(entry))}")
+        options, score, size = (entry[k] for k in TUNING_KEYS)
+        if not isinstance(options, Mapping):
+            raise ParameterError(f"{where}.options: {options!r} is not a mapping name -> value")
+        if (not isinstance(score, numbers.Real) or isinstance(score, bool)
+                or not math.isfinite(score)):
+            raise ParameterError(f"{where}.validation_score: {score!r} is not a finite number")
+        if not isinstance(size, numbers.Integral) or isinstance(size, bool) or size < 1:
+            raise ParameterError(f"{where}.grid_size: {size!r} is outside the allowed range "
+                                 f"of integers [1, inf)")
+        out[label] = {"options": dict(options), "validation_score": float(score),
+                      "grid_size": int(size)}
+    return out
+
+
+def build_board(store, task, *, tuning: Mapping | None = None,
+                n_resamples: int = st.N_RESAMPLES, seed: int = 0) -> TaskBoard:
     """Aggregate ``store``'s finished jobs of ``task``'s test split into a :class:`TaskBoard`.
 
-    Stale jobs (of an earlier definition of the task, :meth:`ResultStore.stale_keys`) and
-    damaged rows are left out, each with a note.
+    Parameters
+    ----------
+    store : ResultStore
+        The results (:class:`vibrogym.evaluation.store.ResultStore`).
+    task : Task
+        The task (:func:`vibrogym.tasks.load_task`).
+    tuning : mapping, optional
+        Label -> ``{"options": {name: value}, "validation_score": float, "grid_size": int}``:
+        the options selected for a classical row on the validation split, its validation
+        score and the number of settings tried; shown beside the row. None: no tuning shown.
+    n_resamples, seed : int
+        Bootstrap resamples and seed (:func:`~vibrogym.evaluation.statistics.hierarchical_iqm_ci`).
+
+    Returns
+    -------
+    TaskBoard
+        Stale jobs (of an earlier definition of the task, :meth:`ResultStore.stale_keys`)
+        and damaged rows are left out, each with a note.
     """
+    tuning = _check_tuning(tuning)
+    board = TaskBoard(task, [])
+    families, family_agents, actuator = _collect(store, task, board)
+    open_loop = families.get("open_loop", {}).get(None, {})
+    bound = families.get(task.normalise_by, {}).get(None, {}) if task.normalise_by else {}
+    if not open_loop:
+        board.notes.append("no open-loop runs: scores and normalised scores need them")
+    if task.normalise_by and not bound:
+        board.notes.append(f"bound {task.normalise_by!r} has no runs: no normalised score")
+    scored = {family: _scores(task, runs, open_loop, bound)
+              for family, runs in sorted(families.items())}
+    for family, (score, norm) in scored.items():
+        if not score:
+            continue
+        agents = family_agents.get(family, {})
+        metas = {lab: _agent_meta(p) for lab, p in agents.items()}
+        row = Row(family, controller_kind(family, bool(agents), task.bounds,
+                                          ("open_loop", task.reference, task.equal_prior),
+                                          [m.get("algo") for m in metas.values()]),
+                  tuple(sorted(families[family], key=str)), runs=score, agents=agents,
+                  tuning=tuning.get(family))
+        row.score = st.hierarchical_aggregate(score, n_resamples=n_resamples, seed=seed)
+        if norm:
+            row.normalised = st.hierarchical_aggregate(norm, n_resamples=n_resamples, seed=seed)
+        row.per_scenario = {sc: st.iqm(per) for sc, per in score.items()}
+        peak, saturated = np.array(actuator[family], dtype=float).reshape(-1, 2).T
+        row.u_peak, row.saturated = _over_runs(peak, np.max), _over_runs(saturated, np.mean)
+        if agents:
+            _learned(board, row, metas, min(task.budgets))
+        board.rows.append(row)
+    board.notes += [f"tuning of {label!r}: no such row on this board"
+                    for label in sorted(set(tuning) - {r.name for r in board.rows})]
+    ref = scored.get(task.reference, ({}, {}))[0]
+    if not ref:
+        board.notes.append(f"reference {task.reference!r} has no runs: no P(improvement)")
+    for row in board.rows:
+        if ref and row.name != task.reference:
+            row.p_improvement = st.seed_probability_of_improvement(row.runs, ref,
+                                                                   task.lower_is_better)
+    _rank(board)
+    return board
+
+
+def _collect(store, task, board: TaskBoard) -> tuple[dict, dict, dict]:
+    """Read ``store``'s finished test jobs of ``task`` (noting stale and damaged ones on
+    ``board``, filling its job keys): ``families`` (family -> {training seed ->
+    {(scenario, seed): lq_cost}}, the seed None for a baseline), ``family_agents``
+    (family -> {label: agent directory}) and ``actuator`` (family -> [(u_peak,
+    u_saturated_fraction)] per run, NaN where not stored)."""
     from vibrogym.tasks.jobs import split_label
 
     damaged = []
     rows = store.rows(suite=task.suite_name, status="done", damaged=damaged)
     stale = store.stale_keys(task.suite_name)
-    cost = defaultdict(dict)  # label -> {(scenario, seed): lq_cost}
+    runs = defaultdict(dict)  # label -> {(scenario, seed): row}
     agents = {}  # label -> agent directory
-    board = TaskBoard(task, [])
     for r in rows:
         if r.key in stale:
             continue
-        cost[r.controller][(r.scenario, r.seed)] = float(r.metrics["lq_cost"])
+        runs[r.controller][(r.scenario, r.seed)] = r
         board.keys.setdefault(r.controller, {})[(r.scenario, r.seed)] = r.key
         board.env_kwargs = r.config.get("env_kwargs") or {}
         if r.has_series:
@@ -96,81 +263,92 @@ def build_board(store, task, *, n_resamples: int = st.N_RESAMPLES, seed: int = 0
     if stale:
         board.notes.append(f"{len(stale)} stale jobs (of an earlier task definition) left out")
     board.notes += [f"left out {d}" for d in damaged]
-    open_loop = cost.get("open_loop", {})
-    bound = cost.get(task.normalise_by, {}) if task.normalise_by else {}
-    if not open_loop:
-        board.notes.append("no open-loop runs: scores and normalised scores need them")
-    if task.normalise_by and not bound:
-        board.notes.append(f"bound {task.normalise_by!r} has no runs: no normalised score")
-    families = defaultdict(dict)  # family -> {(train_seed, scenario, seed): cost}
-    kinds, family_agents = {}, defaultdict(dict)
-    for label, runs in cost.items():
+    families = defaultdict(lambda: defaultdict(dict))
+    family_agents, actuator = defaultdict(dict), defaultdict(list)
+    for label, by_run in runs.items():
         family, tseed = split_label(label) if label in agents else (label, None)
-        kinds[family] = _kind(task, family, label in agents)
         if label in agents:
             family_agents[family][label] = agents[label]
-        for (sc, s), j in runs.items():
-            families[family][(tseed, sc, s)] = j
-    per_family = {}
-    for family, runs in sorted(families.items()):
-        score, norm = defaultdict(list), defaultdict(list)
-        for (_, sc, s), j in sorted(runs.items(), key=lambda kv: str(kv[0])):
-            j_open = open_loop.get((sc, s))
-            if task.primary_score == "lq_cost":
-                score[sc].append(j)
-            elif j_open:
-                score[sc].append(j / j_open)
-            j_bound = bound.get((sc, s))
-            if j_open is not None and j_bound is not None and j_open != j_bound:
-                norm[sc].append((j_open - j) / (j_open - j_bound))
-        per_family[family] = (dict(score), dict(norm))
-        if not score:
-            continue
-        row = Row(family, kinds[family], tuple(sorted({t for t, _, _ in runs}, key=str)),
-                  runs=dict(score), agents=family_agents.get(family, {}))
-        row.score = st.aggregate(score, n_resamples=n_resamples, seed=seed)
-        if norm:
-            row.normalised = st.aggregate(norm, n_resamples=n_resamples, seed=seed)
-        board.rows.append(row)
-        if row.kind == "agent" and len(row.train_seeds) < MIN_TRAIN_SEEDS:
-            board.notes.append(f"{family}: {len(row.train_seeds)} training seed(s), the "
-                               f"protocol asks >= {MIN_TRAIN_SEEDS}")
-        if row.kind == "agent":
-            row.flags, unchecked = agent_flags(row.agents)
-            board.notes += [f"{family}: {f}" for f in row.flags + unchecked]
-    ref = per_family.get(task.reference, ({}, {}))[0]
-    if not ref:
-        board.notes.append(f"reference {task.reference!r} has no runs: no P(improvement)")
-    for row in board.rows:
-        if ref and row.name != task.reference:
-            row.p_improvement = st.probability_of_improvement(row.runs, ref, task.lower_is_better)
-    ranked = {r.name: r.score for r in board.rows if r.kind != "bound"}
-    order = {name: (rk, tied) for name, rk, tied in st.rank(ranked, task.lower_is_better)}
-    for row in board.rows:
-        if row.name in order:
-            row.rank, row.tied_with = order[row.name]
+        for key, r in by_run.items():
+            families[family][tseed][key] = float(r.metrics["lq_cost"])
+            actuator[family].append((r.metrics.get("u_peak", math.nan),
+                                     r.metrics.get("u_saturated_fraction", math.nan)))
+    return families, family_agents, actuator
+
+
+def _over_runs(values: np.ndarray, reduce) -> float:
+    """``reduce`` of the finite ``values`` (the runs that store the metric); NaN if none."""
+    v = values[np.isfinite(values)]
+    return float(reduce(v)) if v.size else math.nan
+
+
+def _scores(task, runs: dict, open_loop: dict, bound: dict) -> tuple[dict, dict]:
+    """A family's runs (``{train seed: {(scenario, seed): lq_cost}}``) as the primary score
+    and the normalised score, each ``{scenario: {train seed: [runs]}}``."""
+    score = defaultdict(lambda: defaultdict(list))
+    norm = defaultdict(lambda: defaultdict(list))
+    flat = sorted(((t, sc, s, j) for t, by_run in runs.items() for (sc, s), j in by_run.items()),
+                  key=lambda run: str(run[:3]))
+    for tseed, sc, s, j in flat:
+        j_open = open_loop.get((sc, s))
+        if task.primary_score == "lq_cost":
+            score[sc][tseed].append(j)
+        elif j_open:
+            score[sc][tseed].append(j / j_open)
+        j_bound = bound.get((sc, s))
+        if j_open is not None and j_bound is not None and j_open != j_bound:
+            norm[sc][tseed].append((j_open - j) / (j_open - j_bound))
+    return ({sc: dict(v) for sc, v in score.items()}, {sc: dict(v) for sc, v in norm.items()})
+
+
+def _learned(board: TaskBoard, row: Row, metas: dict, min_budget: int) -> None:
+    """A learned row's flags, training budget and table, with their notes."""
+    row.flags, unchecked = agent_flags(row.agents)
+    board.notes += [f"{row.name}: {f}" for f in row.flags + unchecked]
+    steps = {lab: m.get("num_timesteps") for lab, m in metas.items()}
+    unknown = sorted(lab for lab, n in steps.items() if isinstance(n, bool)
+                     or not isinstance(n, numbers.Real) or not math.isfinite(n))
+    known = [n for lab, n in steps.items() if lab not in unknown]
+    row.num_timesteps = None if unknown else int(min(known))
+    if unknown:
+        board.notes.append(f"{row.name}: {', '.join(unknown)}: no readable agent.json "
+                           f"(num_timesteps): the training budget cannot be checked")
+    if unknown or row.num_timesteps < min_budget:
+        row.table = "below_budget"
+    elif row.kind == "gradient":
+        row.table = "gradient"
+    if len(row.train_seeds) < MIN_TRAIN_SEEDS:
+        board.notes.append(f"{row.name}: {len(row.train_seeds)} training seed(s), the "
+                           f"protocol asks >= {MIN_TRAIN_SEEDS}")
+
+
+def _rank(board: TaskBoard) -> None:
+    """Rank the main and gradient tables each among themselves (bounds, flagged rows and
+    the below-budget table unranked) and sort the rows for display."""
+    task = board.task
+    for table in ("main", "gradient"):
+        ranked = {r.name: r.score for r in board.rows
+                  if r.table == table and r.kind != "bound" and not r.flags}
+        order = {n: (rk, tied) for n, rk, tied in st.rank(ranked, task.lower_is_better)}
+        for row in board.rows:
+            if row.table == table and row.name in order:
+                row.rank, row.tied_with = order[row.name]
     sign = 1.0 if task.lower_is_better else -1.0
-    board.rows.sort(key=lambda r: (r.kind != "bound", r.rank or 0, sign * r.score.iqm, r.name))
-    return board
+    tables = list(TABLES)
+    board.rows.sort(key=lambda r: (tables.index(r.table), r.kind != "bound", r.rank is None,
+                                   r.rank or 0, sign * r.score.iqm, r.name))
 
 
 def agent_flags(agents: dict) -> tuple[list[str], list[str]]:
     """What the agents' ``checks.json`` (:func:`vibrogym.agents.checks.check_agent`, written
     when an agent is shipped) says against them: ``(flags, unchecked)``, one flag per failed
     check (destabilises over the long horizon, more than the tolerance at rest) and a note
-    naming the agents that were never checked (no ``checks.json``)."""
-    import json
-    from pathlib import Path
-
+    naming the agents that were never checked (no readable ``checks.json``)."""
     from vibrogym.agents.checks import CHECKS_FILE
 
     out, unchecked = [], []
     for label, path in sorted(agents.items()):
-        try:
-            checks = json.loads(Path(resolve_agent_path(path), CHECKS_FILE).read_text())
-        except (OSError, ValueError):
-            unchecked.append(label)
-            continue
+        checks = _read_json(Path(resolve_agent_path(path), CHECKS_FILE))
         if not isinstance(checks, dict):
             unchecked.append(label)
             continue
@@ -181,37 +359,130 @@ def agent_flags(agents: dict) -> tuple[list[str], list[str]]:
     return out, note
 
 
+# --------------------------------------------------------------------------- the headline
+def _best(board: TaskBoard, kinds, table: str = "main") -> Row | None:
+    """The best-ranked row of ``kinds`` in ``table`` (not the open loop); flagged rows have
+    no rank and so never count."""
+    ranked = [r for r in board.rows if r.kind in kinds and r.table == table
+              and r.rank is not None and r.name != "open_loop"]
+    return min(ranked, key=lambda r: (r.rank, r.name), default=None)
+
+
+def _seeds(n: int) -> str:
+    return f"{n} training seed{'s' if n != 1 else ''}"
+
+
+def _described(board: TaskBoard, row: Row) -> str:
+    """``"ppo (cost_ratio IQM 0.15 [0.12, 0.18], 5 training seeds)"``."""
+    a = row.score
+    return (f"{row.name} ({board.task.primary_score} IQM {H.fmt_ci(a.iqm, a.low, a.high)}, "
+            f"{_seeds(len(row.train_seeds))})")
+
+
+def headline(boards: list[TaskBoard]) -> list[str]:
+    """One sentence per task saying who wins, from the boards' numbers only.
+
+    The best ranked ordinary classical row (kinds :data:`CLASSICAL_KINDS`, not the open
+    loop) against the best ranked agent of the main table (so unflagged and trained to at
+    least the task's smallest budget), by the primary score's IQM and 95 % CI: "a learned
+    agent wins" when the agent's CI lies entirely on the better side of the classical
+    row's (below it for costs), "classical wins" in the mirror case, else "no significant
+    difference". A row without a CI counts as its point. Rows trained on simulator
+    gradients, bounds and the below-budget table take no part.
+    """
+    out = []
+    for b in boards:
+        name = f"{b.task.name}-v{b.task.version}"
+        classical, agent = _best(b, CLASSICAL_KINDS), _best(b, ("agent",))
+        if classical is None:
+            out.append(f"{name}: no ranked classical row in this store, no comparison.")
+            continue
+        if agent is None:
+            left_out = [f"{r.name} ({'flagged' if r.flags else 'below the budget'})"
+                        for r in b.rows if r.kind == "agent"]
+            out.append(f"{name}: no agent row qualifies (ranked, unflagged, trained for at "
+                       f"least {min(b.task.budgets)} env steps"
+                       + (f"; left out: {', '.join(left_out)}" if left_out else "")
+                       + f"); the best classical row is {_described(b, classical)}.")
+            continue
+        (a_lo, a_hi), (c_lo, c_hi) = agent.score.interval, classical.score.interval
+        agent_better, classical_better = (a_hi < c_lo, c_hi < a_lo) if b.task.lower_is_better \
+            else (a_lo > c_hi, c_lo > a_hi)
+        if agent_better:
+            out.append(f"{name}: a learned agent wins: {_described(b, agent)} beats "
+                       f"{_described(b, classical)}; the 95 % CIs do not overlap.")
+        elif classical_better:
+            out.append(f"{name}: classical wins: {_described(b, classical)} beats "
+                       f"{_described(b, agent)}; the 95 % CIs do not overlap.")
+        else:
+            out.append(f"{name}: no significant difference between {_described(b, agent)} "
+                       f"and {_described(b, classical)}: the 95 % CIs overlap.")
+    return out
+
+
 # --------------------------------------------------------------------------- rendering
 def columns(board: TaskBoard) -> list[str]:
-    """Column titles of a task's table."""
-    return ["rank", "controller", "kind", "runs", f"{board.task.primary_score} IQM [95% CI]",
-            "normalised IQM [95% CI]", f"P(better than {board.task.reference})"]
+    """Column titles of a task's tables (the same for each of :data:`TABLES`)."""
+    return ["rank", "controller", "kind", "seeds", "runs", "train steps",
+            f"{board.task.primary_score} IQM [95% CI]", "normalised IQM [95% CI]",
+            f"P(better than {board.task.reference})", "peak command", "saturated (%)"]
 
 
 def _ci(a: st.Aggregate | None) -> str:
-    if a is None:
-        return "-"
-    if math.isnan(a.low):
-        return f"{a.iqm:.4g}"
-    return f"{a.iqm:.4g} [{a.low:.4g}, {a.high:.4g}]"
+    return "-" if a is None else H.fmt_ci(a.iqm, a.low, a.high)
 
 
-def _rank(row: Row) -> str:
+def _rank_cell(row: Row) -> str:
     if row.kind == "bound":
         return "bound"
+    if row.rank is None:
+        return "-"
     tie = f" (tie: {', '.join(map(str, row.tied_with))})" if row.tied_with else ""
     return f"{row.rank}{tie}"
 
 
-def _runs(row: Row) -> str:
-    n_train = len(row.train_seeds)
-    return f"{row.score.n_runs} ({n_train} training seed{'s' if n_train != 1 else ''})"
+def _number(x: float, fmt: str) -> str:
+    return "-" if not math.isfinite(x) else format(x, fmt)
 
 
 def _cells(board: TaskBoard, row: Row) -> list[str]:
-    p = "-" if math.isnan(row.p_improvement) else f"{row.p_improvement:.2f}"
     kind = f"{row.kind} (flagged)" if row.flags else row.kind
-    return [_rank(row), row.name, kind, _runs(row), _ci(row.score), _ci(row.normalised), p]
+    return [_rank_cell(row), row.name, kind, str(len(row.train_seeds)),
+            str(row.score.n_runs), "-" if row.num_timesteps is None else str(row.num_timesteps),
+            _ci(row.score), _ci(row.normalised), _number(row.p_improvement, ".2f"),
+            _number(row.u_peak, ".4g"), _number(100 * row.saturated, ".3g")]
+
+
+def _scenario_names(board: TaskBoard) -> list[str]:
+    """The test scenarios in the task's order, then any other stored one."""
+    names = [s.name for s in board.task.test.scenarios]
+    return names + sorted({sc for r in board.rows for sc in r.per_scenario} - set(names))
+
+
+def _tables(board: TaskBoard) -> list[tuple[str | None, list[str], list[list[str]], list]]:
+    """The tables of a task's section, as ``(title or None, columns, cells, rows)``: the
+    main table, the gradient and below-budget tables where they have rows, the options
+    selected on validation where given, and the scores per scenario."""
+    out = []
+    for key, title in TABLES.items():
+        rows = [r for r in board.rows if r.table == key]
+        if rows:
+            out.append((title and title.format(budget=min(board.task.budgets)), columns(board),
+                        [_cells(board, r) for r in rows], rows))
+    tuned = [r for r in board.rows if r.tuning]
+    if tuned:
+        out.append(("Selected on the validation split",
+                    ["controller", "selected options", "validation score", "grid size"],
+                    [[r.name, ", ".join(f"{k}={v}" for k, v in sorted(r.tuning["options"].items()))
+                      or "(defaults)", f"{r.tuning['validation_score']:.4g}",
+                      str(r.tuning["grid_size"])] for r in tuned], tuned))
+    if board.rows:
+        names = _scenario_names(board)
+        out.append((f"Per scenario: {board.task.primary_score} IQM",
+                    ["controller", "kind"] + names,
+                    [[r.name, r.kind] + [_number(r.per_scenario.get(n, math.nan), ".4g")
+                                         for n in names] for r in board.rows], board.rows))
+    return out
 
 
 def _header(board: TaskBoard) -> list[str]:
@@ -226,50 +497,68 @@ def _header(board: TaskBoard) -> list[str]:
              f"{'lower' if t.lower_is_better else 'higher'} is better); normalised: "
              + (f"open loop = 0, `{t.normalise_by}` = 1" if t.normalise_by else
                 "none (the task declares no bound)")
-             + f"; P(better than `{t.reference}`) over runs."]
+             + f"; 95 % CIs: hierarchical bootstrap (training seeds, then runs, by scenario); "
+               f"P(better than `{t.reference}`) over training seeds' mean scores; peak "
+               f"command: the largest applied command of the row's runs (V or A); "
+               f"saturated: mean share of samples with an actuator at its limit."]
     return lines + [f"note: {n}" for n in board.notes]
 
 
 def to_markdown(boards: list[TaskBoard]) -> str:
-    """One section per task: header lines and the table (bounds first, then by rank)."""
-    parts = []
+    """The :func:`headline`, then one section per task: header lines and its tables
+    (:data:`TABLES`, the options selected on validation, the scores per scenario)."""
+    if not boards:
+        return "(no tasks)\n"
+    parts = ["Headline (generated from the boards' numbers):", ""]
+    parts += [f"- {line}" for line in headline(boards)] + [""]
     for b in boards:
         parts.append(f"### {b.task.name} (v{b.task.version})\n")
         parts += [f"{line}  " for line in _header(b)]
         parts.append("")
-        cols = columns(b)
-        parts.append("| " + " | ".join(cols) + " |")
-        parts.append("|" + "---|" * len(cols))
-        parts += ["| " + " | ".join(_cells(b, r)) + " |" for r in b.rows]
-        parts.append("")
-    return "\n".join(parts) if parts else "(no tasks)\n"
+        for title, cols, cells, _ in _tables(b):
+            if title:
+                parts += [f"{title}:", ""]
+            parts.append("| " + " | ".join(cols) + " |")
+            parts.append("|" + "---|" * len(cols))
+            parts += ["| " + " | ".join(c) + " |" for c in cells]
+            parts.append("")
+    return "\n".join(parts)
 
 
 def to_csv(boards: list[TaskBoard]) -> str:
-    """One line per (task, row) with the numbers unformatted."""
+    """One line per (task, row) with the numbers unformatted.
+
+    ``table`` is a key of :data:`TABLES`; ``saturated_fraction`` a fraction (not %);
+    ``selected_options`` JSON (empty without tuning); one ``score_iqm[<scenario>]``
+    column per test scenario of any of the boards (empty where the task has no such
+    scenario).
+    """
+    scenarios = list(dict.fromkeys(n for b in boards for n in _scenario_names(b)))
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(["task", "version", "controller", "kind", "rank", "tied_with", "n_runs",
                 "n_train_seeds", "score", "score_iqm", "score_low", "score_high",
                 "normalised_iqm", "normalised_low", "normalised_high", "reference",
-                "p_improvement"])
+                "p_improvement", "table", "flagged", "num_timesteps", "u_peak",
+                "saturated_fraction", "selected_options", "validation_score", "grid_size"]
+               + [f"score_iqm[{n}]" for n in scenarios])
     for b in boards:
         for r in b.rows:
-            n = r.normalised
+            n, t = r.normalised, r.tuning or {}
             w.writerow([b.task.name, b.task.version, r.name, r.kind,
                         "" if r.rank is None else r.rank, " ".join(map(str, r.tied_with)),
                         r.score.n_runs, len(r.train_seeds), b.task.primary_score,
                         repr(r.score.iqm), repr(r.score.low), repr(r.score.high),
                         repr(n.iqm) if n else "", repr(n.low) if n else "",
-                        repr(n.high) if n else "", b.task.reference, repr(r.p_improvement)])
+                        repr(n.high) if n else "", b.task.reference, repr(r.p_improvement),
+                        r.table, int(bool(r.flags)),
+                        "" if r.num_timesteps is None else r.num_timesteps,
+                        repr(r.u_peak), repr(r.saturated),
+                        json.dumps(t["options"], sort_keys=True, default=str) if t else "",
+                        repr(t["validation_score"]) if t else "", t.get("grid_size", "")]
+                       + [repr(r.per_scenario[s]) if s in r.per_scenario else ""
+                          for s in scenarios])
     return buf.getvalue()
-
-
-def _best(board: TaskBoard, kinds) -> Row | None:
-    """The best-ranked row of ``kinds`` (not the open loop)."""
-    ranked = [r for r in board.rows if r.kind in kinds and r.rank is not None
-              and r.name != "open_loop"]
-    return min(ranked, key=lambda r: r.rank, default=None)
 
 
 def _summary_cell(board: TaskBoard, row: Row | None, with_name: bool = True) -> str:
@@ -281,7 +570,8 @@ def _summary_cell(board: TaskBoard, row: Row | None, with_name: bool = True) -> 
 
 
 def _summary(boards: list[TaskBoard]) -> str:
-    """One line per task: best controller, nominal LQG (the reference), best agent."""
+    """The headline, then one line per task: best classical row, the reference, best agent
+    (as in :func:`headline`: ranked in the main table, so unflagged and at budget)."""
     rows = []
     for b in boards:
         ref = next((r for r in b.rows if r.name == b.task.reference), None)
@@ -291,20 +581,23 @@ def _summary(boards: list[TaskBoard]) -> str:
             rows.append([link, "-", "no runs in this store", "-", "-"])
             continue
         rows.append([link, "normalised" if b.task.normalise_by else b.task.primary_score,
-                     _summary_cell(b, _best(b, ("classical", "reference"))),
+                     _summary_cell(b, _best(b, CLASSICAL_KINDS)),
                      _summary_cell(b, ref, with_name=False),
                      _summary_cell(b, _best(b, ("agent",)))])
     cols = ["task", "score shown", "best controller IQM [95% CI]",
             "nominal LQG (reference) IQM [95% CI]", "best agent IQM [95% CI]"]
-    return (H.table(cols, rows, css_class="summary", name_col=0) + "<p class='note'>normalised: open loop = 0, the "
-            "task's bound = 1 (higher is better); tasks without a bound show their primary "
-            "score.</p>")
+    lines = "".join(f"<li>{H.esc(line)}</li>" for line in headline(boards))
+    return (f"<ul class='headline'>{lines}</ul>"
+            + H.table(cols, rows, css_class="summary", name_col=0) + "<p class='note'>"
+            "normalised: open loop = 0, the task's bound = 1 (higher is better); tasks "
+            "without a bound show their primary score. Best agent: ranked in the main table "
+            "(unflagged, trained to the declared budget, not on simulator gradients).</p>")
 
 
 def _responses(board: TaskBoard, store) -> str:
     """Open loop, reference, best controller and best agent on the first stored test run."""
     keys = board.keys
-    picks = [board.task.reference] + [r.name for r in (_best(board, ("classical",)),)
+    picks = [board.task.reference] + [r.name for r in (_best(board, ("classical", "published")),)
                                       if r is not None]
     agent = _best(board, ("agent",))
     if agent is not None:
@@ -337,8 +630,12 @@ def _section(board: TaskBoard, store) -> str:
     if not board.rows:
         return "\n".join(out + [f"<p class='missing'>no finished runs of this task in the "
                                  f"store (`vibrogym bench --task {H.esc(board.task.name)}`)</p>"])
-    out.append(H.table(columns(board), [_cells(board, r) for r in board.rows],
-                       [r.kind for r in board.rows], "task-board"))
+    for title, cols, cells, rows in _tables(board):
+        if title:
+            out.append(f"<h3>{H.esc(title)}</h3>")
+        css = "task-board" if title is None else "task-detail"
+        out.append(H.table(cols, cells, [r.kind + (" flagged" if r.flags else "") for r in rows],
+                           css, name_col=1 if cols[0] == "rank" else 0))
     uri = H.score_chart([(r.name, r.kind, r.score.iqm, r.score.low, r.score.high)
                          for r in board.rows],
                         f"{board.task.primary_score} IQM, 95 % CI",
@@ -353,11 +650,13 @@ def _section(board: TaskBoard, store) -> str:
 
 
 def to_html(boards: list[TaskBoard], store=None, title: str = "vibrogym task leaderboard") -> str:
-    """The self-contained page (:mod:`vibrogym.evaluation.html_report`): a summary of every
-    task, contents, then per task its header, ranked table, log-scale score chart, the
-    responses (when ``store`` holds time series) and the agents' learning curves."""
+    """The self-contained page (:mod:`vibrogym.evaluation.html_report`): the headline and a
+    summary of every task, contents, then per task its header, tables, log-scale score
+    chart, the responses (when ``store`` holds time series) and the agents' learning
+    curves."""
     sections = [(H.anchor("task", b.task.name), f"{b.task.name} (v{b.task.version})",
                  _section(b, store)) for b in boards]
     intro = ["Rows: bounds first (never ranked), then by rank; 'tie: k' marks rows whose 95 % "
-             "CI overlaps rank k's."]
+             "CI overlaps rank k's. Agents trained on simulator gradients are ranked among "
+             "themselves; agents below the declared budget and flagged agents are not ranked."]
     return H.page(title, intro, _summary(boards), sections)
