@@ -24,6 +24,7 @@ from vibrogym.evaluation.store import ResultStore
 from vibrogym.evaluation.suites import ControllerSpec, Job, Scenario
 from vibrogym.tasks import load_task
 from vibrogym.tasks.jobs import agent_label, split_label, task_jobs
+from vibrogym.tasks.tuning import Selection
 from vibrogym.tasks.spec import TASKS_DIR
 
 SEEDS = (1000, 1001, 1002, 1003, 1004)
@@ -342,8 +343,10 @@ def test_agent_labels_round_trip():
 
 def test_task_jobs_always_run_the_open_loop_and_refuse_foreign_agents():
     task = load_task("beam_impulse")
-    jobs = task_jobs(task, bundled=False, available=lambda env_id: ["lqg", "open_loop"])
-    assert {j.controller for j in jobs} == {"lqg", "open_loop"}
+    sel = {"lqg": Selection("lqg", {"control_weight_scale": 0.5}, 0.3, (), 12)}
+    jobs = task_jobs(task, bundled=False, available=lambda env_id: ["lqg", "open_loop"],
+                     selections=sel)
+    assert {j.controller for j in jobs} == {"lqg", "lqg.published", "open_loop"}
     inv = TASKS_DIR.parents[1] / "reference_agents" / "ppo_1e5-inverted_l_impulse-s1"
     with pytest.raises(ValueError, match="was trained on 'vibrogym/InvertedL-v1'"):
         task_jobs(task, [inv], bundled=False, available=lambda env_id: ["open_loop"])
@@ -357,7 +360,8 @@ def test_bench_task_runs_a_small_task_end_to_end(tmp_path, capsys):
     for ev in data["training"]["events"].values():
         ev["time"] = [0.05, 0.9]
     data["controllers"] = ["open_loop", "lqg"]
-    data.pop("tuning", None)  # the board as such: no validation runs to select from
+    data["tuning"] = {"lqg": {"control_weight_scale": [0.03125, 1.0]}}
+    data["validation"].update(samples=1, seeds=[100])
     path = tmp_path / "inverted_l_impulse.yaml"
     path.write_text(yaml.safe_dump(data))
     store = tmp_path / "t.sqlite"
@@ -365,7 +369,10 @@ def test_bench_task_runs_a_small_task_end_to_end(tmp_path, capsys):
                  "--no-progress", "--no-save-series"]) == 0
     out = capsys.readouterr().out
     assert f"task inverted_l_impulse-v{data['version']}: " in out and "0 failed" in out
+    assert "validation (tuning grids): 3 jobs" in out  # 2 grid points + the open loop, 1 run
+    assert "selected on validation: lqg: control_weight_scale=" in out
     assert out.index("Headline") < out.index("| lqg | reference | 1 | 2 | - |")
+    assert "| lqg.published | published | 1 | 2 |" in out
     assert main(["leaderboard", "--task", str(path), "--store", str(store),
                  "--format", "csv"]) == 0
     rows = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))
@@ -375,7 +382,8 @@ def test_bench_task_runs_a_small_task_end_to_end(tmp_path, capsys):
 
 def test_equal_prior_baseline_gets_the_declared_prior():
     task = load_task("inverted_l_impulse")  # prior: tip mass 2-4 g, not the env's 2-20 g
-    jobs = task_jobs(task, bundled=False,
+    sel = {b: Selection(b, {}, 0.3, (), 12) for b in ("lqg", "lqg_robust")}
+    jobs = task_jobs(task, bundled=False, selections=sel,
                      available=lambda env_id: ["open_loop", "lqg", task.equal_prior])
     robust = {j.controller_spec.options["prior"]["parameters"]["tip_mass"][1]
               for j in jobs if j.controller == task.equal_prior}
@@ -386,8 +394,8 @@ def test_equal_prior_baseline_gets_the_declared_prior():
 def test_list_shows_the_tasks(capsys):
     assert main(["list"]) == 0
     out = capsys.readouterr().out
-    for name in ("inverted_l_impulse-v1", "inverted_l_payload-v1", "beam_impulse-v1",
-                 "amb_unbalance-v1"):
+    for name in ("inverted_l_impulse-v2", "inverted_l_payload-v2", "beam_impulse-v2",
+                 "amb_unbalance-v2"):
         assert name in out
 
 
