@@ -41,8 +41,15 @@ ENV_CONFIGS = {
         ("sim_modes=2.7", {"sim_modes": 2.7}, "sim_modes"),
         ("sim_modes='6'", {"sim_modes": "6"}, "sim_modes"),
         ("design_modes=1.5", {"design_modes": 1.5}, "design_modes"),
+        ("obs_actions='yes'", {"obs_actions": "yes"}, "obs_actions"),
+        ("obs_actions=1", {"obs_actions": 1}, "obs_actions"),
+        ("obs_actions with state", {"obs_actions": True, "observation": "state"}, "obs_actions"),
     ],
-    "vibrogym/ViscoelasticBeam-v1": [],
+    "vibrogym/ViscoelasticBeam-v1": [
+        ("obs_actions='yes'", {"obs_actions": "yes"}, "obs_actions"),
+        ("obs_actions=None", {"obs_actions": None}, "obs_actions"),
+        ("obs_actions with state", {"obs_actions": True, "observation": "state"}, "obs_actions"),
+    ],
     "vibrogym/AMBSpindle-v1": [
         ("internal_controller=no", {"internal_controller": "no"}, "internal_controller"),
         ("internal_controller=0", {"internal_controller": 0}, "internal_controller"),
@@ -51,6 +58,9 @@ ENV_CONFIGS = {
         ("plant=5", {"plant": 5}, "plant"),
         ("plant=[1]", {"plant": [1, 2]}, "plant"),
         ("plant='x'", {"plant": "x"}, "plant"),
+        ("obs_speed='yes'", {"obs_speed": "yes"}, "obs_speed"),
+        ("obs_speed=1", {"obs_speed": 1}, "obs_speed"),
+        ("obs_actions on the AMB", {"obs_actions": True}, "obs_actions"),
     ],
 }
 

@@ -318,7 +318,12 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
     metrics_fn : ``f(episode, env) -> dict`` replacing :func:`default_metrics`.
     task : None (every episode runs the env's default scenario) or a
         :class:`~vibrogym.tasks.Task` on ``config.env_id``: the env gets the task's keyword
-        arguments and episode length (over the config's ``env_kwargs``) and every copy draws
+        arguments, its declared learner observation (``task.observation``, e.g.
+        ``obs_actions``) and episode length over the config's ``env_kwargs``
+        (:func:`vibrogym.tasks.training.learner_env_kwargs`: the config's own observation
+        keys such as ``obs_window`` stay, one that contradicts the declared observation is
+        refused with a :class:`~vibrogym.errors.ParameterError`), all saved in the agent's
+        ``env_kwargs``; every copy draws
         each episode's scenario from the task's training distribution with its own generator
         (:func:`vibrogym.tasks.training.make_training_vec_env`'s hook); the task is saved in
         the agent's ``evaluation["task"]``. Every evaluation then also scores the policy on
@@ -335,13 +340,13 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
 
     sampler = None
     if task is not None:
-        from vibrogym.tasks.training import training_env_kwargs
+        from vibrogym.tasks.training import learner_env_kwargs
 
         if task.env_id != config.env_id:
             raise ParameterError(f"task {task.name!r} runs {task.env_id!r}, not the config's "
                                  f"env {config.env_id!r}")
         own = {k: v for k, v in config.env_kwargs.items() if k != "scenario"}  # the task's draws
-        config = config.replace(env_kwargs={**own, **training_env_kwargs(task)})
+        config = config.replace(env_kwargs=learner_env_kwargs(task, own))
         sampler = task.training
     previous_threads = torch.get_num_threads()
     if torch_threads is not None:

@@ -121,11 +121,12 @@ def observed(job) -> dict:
 
     env = make_env(job)
     try:
-        played = {"obs_window": env.unwrapped.core.obs_window,
+        config = env.unwrapped.core.config  # obs_window; obs_actions / obs_speed if the env has one
+        played = {**{k: getattr(config, k) for k in OBSERVATION_KWARGS if hasattr(config, k)},
                   "observation": env.unwrapped.observation_mode}
     finally:
         env.close()
-    return {k: played[k] for k in OBSERVATION_KWARGS}
+    return {k: played[k] for k in OBSERVATION_KWARGS if k in played}
 
 
 def run(args) -> int:

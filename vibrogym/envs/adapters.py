@@ -141,6 +141,14 @@ class _DesignAccess:
         return self.core.obs_map.scale
 
     @property
+    def observation_layout(self) -> dict:
+        """Where each block of the observation lies: ``{"sensors" | "state": slice}`` and,
+        with the learner options, ``"actions"`` (``obs_actions``) or ``"speed"``
+        (``obs_speed``) after it (:attr:`vibrogym.envs.observation.ObservationMap.layout`; a
+        copy). A controller that reads the measurements only takes the first block."""
+        return dict(self.core.obs_map.layout)
+
+    @property
     def observation_mode(self) -> str:
         """``"sensors"`` or ``"state"`` (the oracle setting), see :mod:`vibrogym.envs.observation`."""
         return self.core.obs_map.mode

@@ -34,6 +34,16 @@ scale 2^-17 m = 7.63 um (:data:`GAP_SCALE_M`; a power of two near the reward's 1
 | 4k + 1 | horizontal displacement at the right sensor (z = +0.12 m) | m | 7.63 um |
 | 4k + 2 | vertical displacement at the left sensor | m | 7.63 um |
 | 4k + 3 | vertical displacement at the right sensor | m | 7.63 um |
+| 4 obs_window | with ``obs_speed=True``: the tachometer reading ``tachometer_rpm()``, in [0, 1] | rpm | 10000 rpm |
+
+``obs_speed=True`` appends one entry, the rotor speed of the running episode as the rig's
+tachometer reads it (``env.unwrapped.tachometer_rpm()``, the input of the synchronous
+baselines), divided by :data:`~vibrogym.envs.observation.SPEED_SCALE_RPM` = 10000 rpm (the
+scenarios' speed range onto [0, 1], the entry's bounds; float32). It is not windowed: the
+speed is constant over an episode, so one entry per step carries all of it. It follows the
+gaps with ``observation="state"`` too (the state does not hold the speed). Without it a
+learner with an 8-sample window sees 3.2 ms of gaps (a quarter revolution at 4500 rpm) and
+must infer the speed that the classical rows read directly (docs/amb.md).
 
 ``observation="state"`` (**oracle setting, an upper bound**; ``obs_window`` must be 1):
 ``Box(-inf, inf, (16,), float32)``, the simulation state
@@ -69,6 +79,7 @@ clearance (``info["termination_reason"] == "touchdown"``); truncation at
 ``sensor_noise_std`` (m; ``sensor_noise_m``, its old name, is an alias), ``force_noise_n``
 (white process force at each bearing axis, std per control period, default 0),
 ``gap_ref_m``, ``control_weight``, ``touchdown_penalty``, ``obs_window`` (1-64),
+``obs_speed`` (bool, default False: append the tachometer reading, see Observation Space),
 ``observation`` (``"sensors"``, default, or ``"state"``: see Observation Space),
 ``expose_state`` (adds ``info["state"]``), ``plant`` (dict of
 :class:`~vibrogym.plants.amb.AMBParams` fields), ``render_mode`` (``"rgb_array"``). Units,
@@ -86,7 +97,7 @@ current, before saturation), ``coil_current`` (A, amplifier output incl. weight 
 ``current_saturated``, ``external_force`` (N), ``speed_rpm``, ``touchdown`` (bool),
 ``termination_reason`` (``"touchdown"`` or ``""``), ``saturated``, and ``state`` (16) when
 ``expose_state=True``. ``env.unwrapped.tachometer_rpm()`` reads the rotor speed (the rig's
-speed sensor) for controllers, which the observation does not carry.
+speed sensor) for controllers; the observation carries it only with ``obs_speed=True``.
 
 ## Vectorized environment
 ``gymnasium.make_vec("vibrogym/AMBSpindle-v1", num_envs=N)`` gives :class:`AMBSpindleVectorEnv`;
@@ -102,6 +113,8 @@ Privileged interface (bounds only, :class:`~vibrogym.envs.adapters.OracleAccess`
 unbalance, its angle and input map, the external force).
 
 ## Version History
+* v1, later: ``obs_speed`` (the tachometer reading in the observation) added, off by
+  default: the default observation, space and every seeded trajectory are unchanged.
 * v1: observations divided by the declared 2^-17 m (~7.6 um) per gap,
   ``observation="sensors"|"state"``, ``tachometer_rpm()``; invalid input is refused. The
   dynamics and noise are those of v0 (the observation values change by the scale only).
@@ -122,7 +135,7 @@ from vibrogym.envs.batched import BatchedCore
 from vibrogym.envs.config import EnvConfig, one_step, param
 from vibrogym.envs.excitation import EventSchedule, ObservationWindow, grow_columns
 from vibrogym.envs.functional import shift_window
-from vibrogym.envs.observation import ObservationMap
+from vibrogym.envs.observation import SPEED_SCALE_RPM, ObservationMap, ObservationPart
 from vibrogym.envs.rendering import figure_to_rgb, new_figure
 from vibrogym.envs.scenario import merge_scenario, timed_events
 from vibrogym.errors import ParameterError, check_range
@@ -174,6 +187,8 @@ class AMBSpindleConfig(EnvConfig):
     touchdown_penalty: float = param(100.0, "number", "reward penalty at touchdown", "",
                                      0.0, 1e9)
     obs_window: int = param(1, "integer", "observations stacked per step", "", 1, 64)
+    obs_speed: bool = param(False, "bool", "append the tachometer reading (rpm / 10000) to "
+                            "the observation")
     expose_state: bool = param(False, "bool", "add the simulation state to info")
     internal_controller: bool = param(True, "bool", "the decentralised PD closes the loop "
                                       "(the agent adds to its commands)")
@@ -219,8 +234,13 @@ class AMBSpindleCore(BatchedCore):
         self.state_dim = N_STATES
         self.noise_dim = 8  # 4 sensor noises, 4 process forces
         self.single_action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
+        self.obs_speed = c.obs_speed
+        parts = ((ObservationPart("speed", [SPEED_SCALE_RPM], 0.0, 1.0),) if self.obs_speed
+                 else ())
         self.obs_map = ObservationMap(c.observation, np.full(4, GAP_SCALE_M),
-                                      self._state_scale(), self.obs_window)
+                                      self._state_scale(), self.obs_window, parts)
+        # obs_speed: each copy's tachometer reading / SPEED_SCALE_RPM, set at its reset
+        self._speed_obs = np.zeros((n, 1), dtype=np.float32)
         self.single_observation_space = self.obs_map.space
         self.pd = DecentralizedPD(self.dt, num_copies=n) if self.internal_controller else None
         o = self.pd.order if self.pd is not None else 1
@@ -347,6 +367,7 @@ class AMBSpindleCore(BatchedCore):
         states = np.repeat(sim.s_eq[None], idx.size, axis=0)
         states[:, self._rigid] += offsets @ self._offset_map  # rigid motion, at rest
         sim.reset(idx, states, sc["speed_rpm"], sc["unbalance_kg_m"], sc["unbalance_phase"])
+        self._speed_obs[idx, 0] = sim.speed_rpm[idx] / SPEED_SCALE_RPM
         gaps = states[:, :N_POS] @ sim._TsT
         if self.pd is not None:  # as if levitated at the start offset (no derivative kick)
             self.pd.xc = self._pd_state()  # the PD works on the packed rows in place
@@ -466,8 +487,10 @@ class AMBSpindleCore(BatchedCore):
         return out["reward"]
 
     def observe(self):
-        """The observation of :attr:`obs_map` (:mod:`vibrogym.envs.observation`; a new array)."""
-        return self.obs_map(self.window.obs, self.sim.state)
+        """The observation of :attr:`obs_map` (:mod:`vibrogym.envs.observation`; a new array):
+        the gap window (or the state), then the tachometer entry with ``obs_speed``."""
+        return self.obs_map(self.window.obs, self.sim.state,
+                            (self._speed_obs,) if self.obs_speed else ())
 
     def _state_scale(self) -> np.ndarray:
         """Declared state scale (module docstring): positions that move the rotor by

@@ -39,6 +39,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from vibrogym.errors import ParameterError
 from vibrogym.plants.amb import dynamics
 from vibrogym.plants.amb.rotor import N_POS
 
@@ -146,10 +147,18 @@ def amb_params(*, xp=None, dtype=None, device=None, force_constant=None, bias_cu
                air_gap=None, **env_kwargs) -> AMBStepParams:
     """:class:`AMBStepParams` of ``AMBSpindle-v1`` made with ``env_kwargs`` (the env's
     keyword arguments; the scenario's speed and unbalance are taken from its default
-    scenario). See :func:`params_from_core` for the magnet parameters."""
+    scenario; ``obs_speed=True`` is refused with a
+    :class:`~vibrogym.errors.ParameterError`, :func:`step` observes the gaps only). See
+    :func:`params_from_core` for the magnet parameters."""
     from vibrogym.envs.amb import AMBSpindleCore
 
     core = AMBSpindleCore(1, **env_kwargs)
+    if core.obs_speed:
+        raise ParameterError(
+            "obs_speed = True is not supported by the functional API "
+            "(vibrogym.envs.amb_functional): its step returns the newest gaps only (the speed "
+            "is state.omega, rad/s); use the torch vector env (backend='torch'), which "
+            "supports it")
     core.reset_copies(np.zeros(1, dtype=np.intp), [np.random.default_rng(0)], None)
     return params_from_core(core, xp=xp, dtype=dtype, device=device,
                             force_constant=force_constant, bias_current=bias_current,

@@ -19,6 +19,9 @@ the force-step schedule, the noise streams (copy ``i`` equals the numpy env seed
 ``seed + i``: trajectories agree to rounding, ``tests/test_amb_torch.py``). Touchdown
 terminates the copy (the host reads the flags back, one ``(n,)`` transfer per step).
 
+``obs_speed=True`` is supported (the host's tachometer entry, set at each copy's reset,
+appended to the observation; no gradient: the speed is a scenario constant).
+
 Returned: observations ``(n, obs_dim)`` in the env's dtype (float64 by default, not float32 as
 numpy's: gradients need the precision); rewards ``(n,)``; infos ``time``, ``gap_true``,
 ``current_command``, ``coil_current``, ``current_saturated``, ``external_force``,
@@ -64,7 +67,9 @@ class AMBTorchCore:
         z = lambda *shape: torch.zeros(shape, dtype=dtype, device=device)  # noqa: E731
         self.command, self.y_true, self.saturated = z(n, 4), z(n, 4), torch.zeros(
             (n, 4), dtype=torch.bool, device=device)
-        self._obs_scale = self._put(host.obs_map.scale)
+        om = host.obs_map
+        self._obs_scale = self._put(om.scale[:om.base_dim])  # the gaps' (or state's) scale
+        self._speed = None  # obs_speed: (n, 1) tachometer reading / SPEED_SCALE_RPM
 
     def __getattr__(self, name):  # the host core's configuration and design interface
         if name == "host":
@@ -106,6 +111,8 @@ class AMBTorchCore:
                 else mask.repeat_interleave(4)[:, None], new, old)
                 for new, old in zip(fresh, self.state)))
             self.window = torch.where(mask[:, None, None], win, self.window)
+        if self.host.obs_speed:  # the host's float32 entry, in the env's dtype
+            self._speed = torch.as_tensor(self.host._speed_obs, device=self.device).to(self.dtype)
         rows = torch.as_tensor(idx, device=self.device)
         keep = torch.ones(self.host.num_envs, dtype=torch.bool, device=self.device)
         keep[rows] = False
@@ -170,8 +177,10 @@ class AMBTorchCore:
 
     def observe(self) -> torch.Tensor:
         if self.host.obs_map.is_state:
-            return self.state.s / self._obs_scale
-        return self.window.reshape(self.window.shape[0], -1) / self._obs_scale
+            obs = self.state.s / self._obs_scale
+        else:
+            obs = self.window.reshape(self.window.shape[0], -1) / self._obs_scale
+        return obs if self._speed is None else torch.cat([obs, self._speed], dim=1)
 
     def info(self) -> dict:
         h = self.host

@@ -30,6 +30,16 @@ env.unwrapped.observation_scale`` is the measured float32 strain exactly).
 | index | observation | unit | scale (1 =) |
 |---|---|---|---|
 | k | strain on top of the upper patch at xs = 77.5 mm, sample t - (obs_window-1-k) | microstrain (1e-6 m/m) | 8 microstrain |
+| obs_window + k | with ``obs_actions=True``: the applied (clipped) action of step t - (obs_window-1-k), in [-1, 1] | normalised voltage | 100 V |
+
+``obs_actions=True`` appends the controller's own past commands (bounds [-1, 1], the other
+entries unbounded): after the step that applied action ``a_t`` (clipped to [-1, 1], rounded
+to float32) the newest action entry is ``a_t`` and the newest strain sample what that step
+produced; entries older than the episode are zeros (after ``reset`` all are). A linear
+controller needs its past inputs as well as its past outputs to act as an observer (an ARX
+law ``u_t = sum b_k y_{t-k} + sum c_k u_{t-k}``, what a Kalman filter plus LQ gain is);
+the classical rows have them by construction, so this gives a learner the same sensors
+(docs/beam.md). Its ``observation_scale`` entries are ``action_scale`` (V per unit action).
 
 ``observation="state"`` (**oracle setting, an upper bound**; ``obs_window`` must be 1):
 ``Box(-inf, inf, (20,), float32)``, the state of the balanced 20-state simulation model,
@@ -75,7 +85,9 @@ rad/s, must lie below the Nyquist frequency; at 1 kHz the zero-order-hold lag at
 peak is 7.9 degrees), ``episode_length_s``, ``sensor_noise_std`` (microstrain;
 ``sensor_noise``, its old name, is an alias), ``cost_output`` (``"tip"`` or ``"strain"``),
 ``deflection_ref`` (m), ``strain_ref`` (microstrain), ``control_weight``, ``obs_window``
-(1-64), ``observation`` (``"sensors"``, default, or ``"state"``: see Observation Space),
+(1-64), ``obs_actions`` (bool, default False: append the last ``obs_window`` applied actions,
+see Observation Space; needs ``observation="sensors"``), ``observation`` (``"sensors"``,
+default, or ``"state"``: see Observation Space),
 ``design_model`` (the default name for :meth:`design_model`: ``"method1"``),
 ``expose_state`` (research option: adds ``info["state"]``, the simulation state), ``dtype``
 (``"float64"``, default, or ``"float32"``: the precision of the simulation, see
@@ -106,6 +118,8 @@ Privileged interface (bounds only, :class:`~vibrogym.envs.adapters.OracleAccess`
 ``oracle_params`` (empty), ``oracle_model``, ``oracle_state``, ``oracle_noise``.
 
 ## Version History
+* v1, later: ``obs_actions`` (the past applied actions in the observation) added, off by
+  default: the default observation, space and every seeded trajectory are unchanged.
 * v1: 0.2 mm PZT pair on [5, 155] mm and a +-100 V amplifier (was 0.5 mm on [5, 55] mm,
   +-200 V), reward on the tip deflection by default (``cost_output="tip"``; ``"strain"`` is
   the thesis's gauge cost): every seeded trajectory and reward changes. Observations divided
@@ -125,7 +139,7 @@ from gymnasium import spaces
 
 from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
 from vibrogym.envs.config import EnvConfig, one_step, param
-from vibrogym.envs.observation import ObservationMap, stationary_std
+from vibrogym.envs.observation import stationary_std
 from vibrogym.envs.rendering import figure_to_rgb, new_figure
 from vibrogym.envs.scenario import merge_scenario, parse_excitation
 from vibrogym.envs.functional import stacked_matrix
@@ -176,6 +190,8 @@ class ViscoelasticBeamConfig(EnvConfig):
     control_weight: float = param(1.0, "number", "factor on the reward's control cost", "",
                                   0.0, 1e6)
     obs_window: int = param(1, "integer", "observations stacked per step", "", 1, 64)
+    obs_actions: bool = param(False, "bool", "append the last obs_window applied actions "
+                              "to the observation")
     design_model: str = param("method1", "choice", "the reduced model published for design",
                               choices=plant.DESIGN_MODELS)
     expose_state: bool = param(False, "bool", "add the simulation state to info")
@@ -239,12 +255,10 @@ class ViscoelasticBeamCore(StackedLinearCore):
         self.noise_std = np.zeros((n, 1))
         weights = np.zeros(4)  # per squared [strain, w(xs), w(L), voltage]
         weights[[self.cost_row, 3]] = -self.reward_scale * np.array([self.Q[0, 0], self.R[0, 0]])
-        self._init_stacked(n, nx, 1, 3, 1, weights, self.obs_window, c.dtype)
-        self.obs_map = ObservationMap(
+        self._init_stacked(n, nx, 1, 3, 1, weights, self.obs_window, c.dtype, c.obs_actions)
+        self._init_observation(
             c.observation, [STRAIN_SCALE],
-            stationary_std(self.model[0].T, self.model[2].T, self.design_noise()["disturbance_std"]),
-            self.obs_window)
-        self.single_observation_space = self.obs_map.space
+            stationary_std(self.model[0].T, self.model[2].T, self.design_noise()["disturbance_std"]))
         self._regroup()
 
     # -- scenarios -----------------------------------------------------------------------

@@ -178,29 +178,55 @@ class ForceExcitation:
 
 
 class ObservationWindow:
-    """The last ``window`` measured samples of ``p`` signals per copy, float32, oldest first.
+    """The last ``window`` measured samples of ``p`` signals per copy, float32, oldest first,
+    and optionally the last ``window`` applied actions of ``actions`` entries.
 
     :attr:`obs` is the ``(n, window * p)`` observation of all copies (a view of the buffer,
     valid until the next step; :func:`vibrogym.envs.functional.push_window` appends a sample).
+
+    Action history (``actions = m > 0``, the linear envs' ``obs_actions=True``): :attr:`abuf`
+    ``(n, window, m)`` float32 holds the normalised, clipped actions of the last ``window``
+    steps, oldest first; :meth:`push_actions` appends the action of the step being taken, so
+    after ``k`` steps the newest row is the action of step ``k`` (the one that produced the
+    newest sample) and rows older than the reset are zeros. :attr:`actions` is its
+    ``(n, window * m)`` view (None without it).
     """
 
-    def __init__(self, num_envs: int, window: int, p: int):
-        self.window, self.p = int(window), int(p)
+    def __init__(self, num_envs: int, window: int, p: int, actions: int = 0):
+        self.window, self.p, self.m = int(window), int(p), int(actions)
         self.buf = np.zeros((int(num_envs), self.window, self.p), dtype=np.float32)
+        self.abuf = (np.zeros((int(num_envs), self.window, self.m), dtype=np.float32)
+                     if self.m else None)
         self._make_views()
 
     def _make_views(self) -> None:
         self.obs = self.buf.reshape(self.buf.shape[0], self.window * self.p)
         self.last = self.buf[:, -1]
+        abuf = getattr(self, "abuf", None)
+        self.actions = None if abuf is None else abuf.reshape(abuf.shape[0], self.window * self.m)
 
     def __getstate__(self):
-        return {k: v for k, v in self.__dict__.items() if k not in ("obs", "last")}
+        return {k: v for k, v in self.__dict__.items() if k not in ("obs", "last", "actions")}
 
     def __setstate__(self, state):
-        self.__dict__.update(state)
+        self.__dict__.update({"m": 0, "abuf": None, **state})  # (pickles from before abuf)
         self._make_views()
 
     def reset(self, idx, y: np.ndarray) -> None:
-        """Start copies ``idx`` with zeros and the noise-free sample ``y`` ((k, p)) last."""
+        """Start copies ``idx`` with zeros and the noise-free sample ``y`` ((k, p)) last (and
+        an action history of zeros)."""
         self.buf[idx] = 0.0
         self.buf[idx, -1] = y
+        if self.abuf is not None:
+            self.abuf[idx] = 0.0
+
+    def push_actions(self, action: np.ndarray) -> None:
+        """Append the applied actions ``action`` ((n, m) or, for one copy, (m,); normalised,
+        in [-1, 1]) of the step being taken to every copy's action history (rounded to
+        float32; a no-op without one)."""
+        abuf = self.abuf
+        if abuf is None:
+            return
+        if self.window > 1:
+            abuf[:, :-1] = abuf[:, 1:]
+        abuf[:, -1] = action

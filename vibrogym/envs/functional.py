@@ -275,6 +275,9 @@ def linear_params(env_or_id, *, xp=np, dtype=None, device=None, model: int = 0,
     model : which of the env's discrete models (``0``: the env's nominal configuration; the
         inverted-L adds one per payload it has met).
 
+    An env with ``obs_actions=True`` is refused (:class:`~vibrogym.errors.ParameterError`:
+    :func:`step`'s observation is the sensor window only).
+
     The model is the simulation's (the env's hidden truth: all simulated modes, privileged
     like ``oracle_model``), in the units of the env's outputs; ``sensor_std`` is copy 0's
     sensor noise of its current episode (an env made from an id is reset first: its default
@@ -296,6 +299,12 @@ def linear_params(env_or_id, *, xp=np, dtype=None, device=None, model: int = 0,
 
         raise ParameterError(f"env {env_or_id!r} is not a linear vibrogym env (one of "
                              f"{[e.id for e in ENVS if e.linear]})")
+    if core.window.m:
+        raise ParameterError(
+            "obs_actions = True is not supported by the functional API "
+            "(vibrogym.envs.functional): its LinearState holds no action history; feed your "
+            "own past actions to your policy, or use the torch vector env (backend='torch'), "
+            "which supports it")
     mats = core.discrete_matrices(model)
     dt_ = dtype if dtype is not None else (xp.float64 if hasattr(xp, "float64") else None)
 

@@ -24,6 +24,16 @@ env.unwrapped.observation_scale`` is the measured float32 voltage exactly).
 |---|---|---|---|
 | 2k | sensor 1 voltage (vertical limb), sample t - (obs_window-1-k) | V | 8 V |
 | 2k+1 | sensor 2 voltage (horizontal limb), same sample | V | 8 V |
+| 2 obs_window + 2k | with ``obs_actions=True``: applied (clipped) action 1 of step t - (obs_window-1-k), in [-1, 1] | normalised voltage | 220 V |
+| 2 obs_window + 2k+1 | with ``obs_actions=True``: applied action 2 of the same step | normalised voltage | 220 V |
+
+``obs_actions=True`` appends the controller's own past commands (bounds [-1, 1], the other
+entries unbounded): after the step that applied action ``a_t`` (clipped to [-1, 1], rounded
+to float32) the newest action pair is ``a_t``, the newest sensor pair what that step
+produced; entries older than the episode are zeros (after ``reset`` all are). With them a
+linear policy can act as an observer-based controller (ARX: past outputs *and* inputs), as
+the classical rows do (docs/inverted_l.md). Its ``observation_scale`` entries are
+``action_scale`` (V per unit action).
 
 ``observation="state"`` (**oracle setting, an upper bound**: no real controller measures
 it; ``obs_window`` must be 1): ``Box(-inf, inf, (2 * sim_modes + 2 * antialias_order,),
@@ -66,7 +76,8 @@ itself. There is no physical failure, so ``terminated`` is always false.
 ``scenario`` (name or dict, the default for every reset), ``sim_modes`` (2-12),
 ``design_modes`` (1-sim_modes), ``control_rate_hz`` (default 200), ``episode_length_s``,
 ``sensor_noise_std`` (V; ``sensor_noise_v``, its old name, is an alias), ``sensor_ref_v``,
-``control_weight``, ``obs_window`` (1-64),
+``control_weight``, ``obs_window`` (1-64), ``obs_actions`` (bool, default False: append the
+last ``obs_window`` applied actions, see Observation Space; needs ``observation="sensors"``),
 ``observation`` (``"sensors"``, default, or ``"state"``: see Observation Space),
 ``expose_state`` (adds ``info["state"]``: the modal state, then the anti-aliasing filter
 states of sensor 1 and sensor 2), ``antialias_order`` (0-8, default 2),
@@ -102,6 +113,8 @@ Privileged interface (bounds only, :class:`~vibrogym.envs.adapters.OracleAccess`
 ``oracle_params``, ``oracle_model``, ``oracle_state``, ``oracle_noise``, ``oracle_state_map``.
 
 ## Version History
+* v1, later: ``obs_actions`` (the past applied actions in the observation) added, off by
+  default: the default observation, space and every seeded trajectory are unchanged.
 * v1: the acquisition's anti-aliasing filter in the measurement chain (2nd-order
   Butterworth, 80 Hz; ``antialias_order=0`` gives the v0 chain): every seeded trajectory
   changes. Observations divided by the declared 8 V, ``observation="sensors"|"state"``;
@@ -121,7 +134,7 @@ from gymnasium import spaces
 from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
 from vibrogym.envs.config import EnvConfig, one_step, param
 from vibrogym.envs.excitation import grow_columns
-from vibrogym.envs.observation import ObservationMap, stationary_std
+from vibrogym.envs.observation import stationary_std
 from vibrogym.envs.rendering import draw_inverted_l
 from vibrogym.envs.scenario import merge_scenario, parse_excitation, timed_events
 from vibrogym.envs.functional import stacked_matrix
@@ -196,6 +209,8 @@ class InvertedLConfig(EnvConfig):
     control_weight: float = param(1.0, "number", "factor on the reward's control cost", "",
                                   0.0, 1e6)
     obs_window: int = param(1, "integer", "observations stacked per step", "", 1, 64)
+    obs_actions: bool = param(False, "bool", "append the last obs_window applied actions "
+                              "to the observation")
     expose_state: bool = param(False, "bool", "add the simulation state to info")
     antialias_order: int = param(plant.DEFAULT_ANTIALIAS.order, "integer",
                                  "order of the sensors' anti-aliasing filter (0: none)", "", 0, 8)
@@ -296,15 +311,13 @@ class InvertedLCore(StackedLinearCore):
         self.change_mass = np.zeros((n, 0))
         self._info_cache: dict[int, tuple] = {}
         self._init_stacked(n, nx, 2, 2, 2, -self.reward_scale * np.concatenate(
-            [np.diag(self.Q), np.diag(self.R)]), self.obs_window, c.dtype)
+            [np.diag(self.Q), np.diag(self.R)]), self.obs_window, c.dtype, c.obs_actions)
         self.bank.index(self.nominal.vertical_length, self.nominal.horizontal_length,
                         self.nominal.tip_mass)  # model 0: the nominal one, before any reset
         nominal = self.bank.models[0]
-        self.obs_map = ObservationMap(
+        self._init_observation(
             c.observation, np.full(2, SENSOR_SCALE_V),
-            stationary_std(nominal[0].T, nominal[2].T, self.design_noise()["disturbance_std"]),
-            self.obs_window)
-        self.single_observation_space = self.obs_map.space
+            stationary_std(nominal[0].T, nominal[2].T, self.design_noise()["disturbance_std"]))
         self._regroup()
 
     # -- scenarios -----------------------------------------------------------------------

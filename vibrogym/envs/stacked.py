@@ -21,6 +21,12 @@ per-signal operation runs over a contiguous row of all copies. Per step and batc
 calls (action copy, product, noise scaling, noisy measurement, reward, terminated flags),
 plus the excitation force on the steps that have one.
 
+Action history (``obs_actions=True``, :meth:`StackedLinearCore._init_observation`): the
+step also appends the applied (clipped) action to the window's ``abuf`` (one shifted copy
+of ``(n, W, m)`` float32, in :meth:`StackedLinearCore.step` and after the compiled
+:meth:`StackedLinearCore.step_one`), and the observation appends it after the sensors. Off
+(the default) nothing of it runs and the observation is the sensor window alone.
+
 Results match the plain two-equation update to rounding (the products are associated
 differently: ``C (Ad x)`` becomes ``(C Ad) x``), about 1e-15 relative.
 
@@ -54,7 +60,8 @@ from vibrogym.envs.batched import BatchedCore
 from vibrogym.envs.excitation import EventSchedule, ForceExcitation, ObservationWindow
 from vibrogym.envs.fast import HAVE_NUMBA, linear_step_one
 from vibrogym.envs.functional import linear_step
-from vibrogym.errors import check_choice
+from vibrogym.envs.observation import ObservationMap, ObservationPart
+from vibrogym.errors import ParameterError, check_choice
 
 #: Allowed values of the ``dtype`` keyword of the linear envs.
 DTYPES = ("float32", "float64")
@@ -83,7 +90,8 @@ class LinearCoreProtocol(Protocol):
 
     Sizes ``num_envs`` (n), ``nx``, ``m``, ``q``, ``p``; ``dt`` (s); ``obs_map``
     (:class:`~vibrogym.envs.observation.ObservationMap`); ``window``
-    (:class:`~vibrogym.envs.excitation.ObservationWindow`, its ``buf`` (n, W, p) float32);
+    (:class:`~vibrogym.envs.excitation.ObservationWindow`, its ``buf`` (n, W, p) float32 and,
+    with ``obs_actions``, ``abuf`` (n, W, m) float32, else None);
     ``action_scale`` (m,); the state views ``x`` (n, nx), ``y_true`` (n, q), ``input``
     (n, m), ``force`` (n,) and the step counts ``k`` (n,).
     """
@@ -131,9 +139,12 @@ class StackedLinearCore(BatchedCore):
     """
 
     def _init_stacked(self, num_envs: int, nx: int, m: int, q: int, p: int,
-                      weights: np.ndarray, obs_window: int, dtype="float64") -> None:
+                      weights: np.ndarray, obs_window: int, dtype="float64",
+                      obs_actions: bool = False) -> None:
         """Allocate the work buffers. ``weights`` ((q + m,)): reward per squared output/input;
-        ``dtype``: see the module docstring (checked with :func:`check_dtype`)."""
+        ``dtype``: see the module docstring (checked with :func:`check_dtype`);
+        ``obs_actions``: keep the action history of the observation (see
+        :meth:`_init_observation`)."""
         n = self.num_envs = int(num_envs)
         self.dtype = dt = check_dtype(dtype)
         self._zero = dt.type(0.0)
@@ -155,9 +166,27 @@ class StackedLinearCore(BatchedCore):
         self._t0 = np.zeros(n, dtype=np.int64)
         self.schedule = EventSchedule(n)
         self.excitation = ForceExcitation(n, self.dt, self.schedule)
-        self.window = ObservationWindow(n, obs_window, p)
+        self.window = ObservationWindow(n, obs_window, p, m if obs_actions else 0)
         self._groups = None  # None: all copies share the model self._M
         self._make_views()
+
+    def _init_observation(self, mode: str, sensor_scale, state_scale) -> None:
+        """Set :attr:`obs_map` and ``single_observation_space``: the sensors (or the state) of
+        :class:`~vibrogym.envs.observation.ObservationMap` and, with the action history of
+        :meth:`_init_stacked` (``obs_actions=True``), the part ``"actions"``: the last
+        ``obs_window`` applied actions, normalised and clipped as the action space (bounds
+        [-1, 1], scale ``action_scale`` per entry), oldest first, ``m`` entries per step.
+        Requires ``action_scale`` and :meth:`_init_stacked` first."""
+        window = self.window
+        parts = ()
+        if window.m:
+            parts = (ObservationPart("actions", np.tile(self.action_scale, window.window),
+                                     -1.0, 1.0),)
+        self.obs_map = ObservationMap(mode, sensor_scale, state_scale, window.window, parts)
+        if window.m and self.obs_map.is_state:
+            raise ParameterError("obs_actions = True needs observation='sensors' (the state "
+                                 "already holds the whole history)")
+        self.single_observation_space = self.obs_map.space
 
     def layout(self) -> dict:
         """Rows of the work buffers by name (slices; ``"f"`` an int): ``a`` action, ``f`` force,
@@ -273,6 +302,8 @@ class StackedLinearCore(BatchedCore):
         b = self._cur
         src, dst = self._views[b], self._views[1 - b]
         np.copyto(src["a"], action.T)
+        if self.window.m:
+            self.window.push_actions(action)
         parts, event = self._excite(b, noise)
         _, _, reward = linear_step(self._MT, src["in"], self._w, self.window.buf, parts[2],
                                    nx=self.nx, p=self.p, groups=self._groups,
@@ -360,6 +391,8 @@ class StackedLinearCore(BatchedCore):
         self.schedule.quiet -= 1
         reward = linear_step_one(action, noise[0], self._scale[0], self._bufs[b],
                                  self._bufs[1 - b], self._MT, self.window.buf[0], self._w)
+        if self.window.m:
+            self.window.push_actions(action)
         self._cur = 1 - b
         self._t += 1
         return reward, False
@@ -391,8 +424,10 @@ class StackedLinearCore(BatchedCore):
                 "force_pole": float(self.excitation.random_pole[i])}
 
     def observe(self):
-        """The observation of :attr:`obs_map` (:mod:`vibrogym.envs.observation`; a new array)."""
-        return self.obs_map(self.window.obs, self.x)
+        """The observation of :attr:`obs_map` (:mod:`vibrogym.envs.observation`; a new array):
+        the sensor window (or the state), then the action history with ``obs_actions``."""
+        acts = self.window.actions
+        return self.obs_map(self.window.obs, self.x, () if acts is None else (acts,))
 
     def info(self):
         return self._info_from(self.x, self.y_true, self.input, self.force, self.k * self.dt,

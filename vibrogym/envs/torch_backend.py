@@ -40,6 +40,9 @@ each key ``k`` paired with a bool mask ``_k``: the env's keys (``time`` float64 
 configuration entries float64, the signals in ``dtype``; see each env's docstring) plus
 ``saturated`` (bool ``(n, m)``), and in ``SAME_STEP`` mode ``final_obs`` / ``final_info``.
 
+``obs_actions=True`` is supported: the action history is a device tensor updated out of
+place from the checked, clipped actions (gradients reach them), equal to the numpy env's.
+
 Only the linear envs (``vibrogym/InvertedL-v1``, ``vibrogym/ViscoelasticBeam-v1``) are
 supported: the AMB spindle's step is nonlinear (sub-steps with the exact magnet forces,
 touchdown detection per copy) and is not served here (``make_vec(..., backend="torch")``
@@ -132,6 +135,11 @@ class TorchLinearCore:
         self._u = torch.zeros((host.m, n), dtype=dtype, device=device)
         self._f = torch.zeros(n, dtype=dtype, device=device)
         self._win = torch.zeros(host.window.buf.shape, dtype=torch.float32, device=device)
+        # obs_actions: the last W applied actions (n, W, m) float32, oldest first (as the host's
+        # ObservationWindow.abuf; out-of-place like the window, so gradients reach the actions)
+        abuf = host.window.abuf
+        self._awin = (None if abuf is None else
+                      torch.zeros(abuf.shape, dtype=torch.float32, device=device))
         om = host.obs_map  # declared scales (vibrogym.envs.observation)
         self._obs_scale = torch.tensor(np.tile(om.sensor_scale, host.window.window),
                                        dtype=torch.float32, device=device)
@@ -196,6 +204,8 @@ class TorchLinearCore:
         from :meth:`model_parameters` on the next step."""
         self._x, self._y, self._u, self._f, self._win = (
             t.detach() for t in (self._x, self._y, self._u, self._f, self._win))
+        if self._awin is not None:
+            self._awin = self._awin.detach()
         self._MT.clear()
 
     def set_state(self, x: torch.Tensor) -> None:
@@ -234,6 +244,8 @@ class TorchLinearCore:
                                               h.force[idx])] + [self._put(h.window.buf[idx])]
         if idx.size == self.num_envs and np.array_equal(idx, np.arange(self.num_envs)):
             self._x, self._y, self._u, self._f, self._win = new
+            if self._awin is not None:
+                self._awin = torch.zeros_like(self._awin)
             self._MT.clear()
         else:
             cols = self._put(idx)
@@ -241,6 +253,8 @@ class TorchLinearCore:
                                          zip((self._x, self._y, self._u), new[:3]))
             self._f = self._f.index_copy(0, cols, new[3])
             self._win = self._win.index_copy(0, cols, new[4])
+            if self._awin is not None:
+                self._awin = self._awin.index_fill(0, cols, 0.0)
         self._sync_models()
 
     def step(self, action: torch.Tensor, noise: np.ndarray):
@@ -270,6 +284,8 @@ class TorchLinearCore:
         out, self._win, reward = linear_step(MT, inp, self._w, self._win, noise_T, nx=nx,
                                              p=h.p, groups=groups, between=events)
         self._x, self._y, self._u, self._f = out[:nx], out[nx:nx + q], out[nx + q:], f[0]
+        if self._awin is not None:  # the applied (clipped) actions, newest last
+            self._awin = torch.cat([self._awin[:, 1:], action.to(torch.float32)[:, None]], dim=1)
         return reward, np.zeros(self.num_envs, dtype=bool)
 
     def _apply_maps(self, maps: dict, x, y, u, f):
@@ -287,7 +303,10 @@ class TorchLinearCore:
         """``(n, obs_dim)`` float32 observations of the host's :attr:`obs_map` (a new tensor)."""
         if self.host.obs_map.is_state:
             return (self.x / self._state_scale).float()
-        return self._win.reshape(self.num_envs, -1) / self._obs_scale
+        obs = self._win.reshape(self.num_envs, -1) / self._obs_scale
+        if self._awin is None:
+            return obs
+        return torch.cat([obs, self._awin.reshape(self.num_envs, -1)], dim=1)
 
     @property
     def x(self) -> torch.Tensor:

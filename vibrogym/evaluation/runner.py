@@ -34,6 +34,9 @@ from typing import Callable, Iterable
 import gymnasium as gym
 import numpy as np
 
+# OBSERVATION_KWARGS: env keywords that change only what a controller observes; a saved
+# agent is scored with the values it was trained with
+from vibrogym.envs.observation import OBSERVATION_KWARGS
 from vibrogym.evaluation.design_cache import DesignCache, design_key
 from vibrogym.evaluation.metrics import episode_metrics
 from vibrogym.evaluation.store import ResultStore
@@ -42,11 +45,6 @@ from vibrogym.errors import ParameterError
 
 BACKENDS = ("process", "ray", "serial")
 _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
-
-
-#: Env keywords that change only what a controller observes (not the plant or the task): a
-#: saved agent is scored with the values it was trained with.
-OBSERVATION_KWARGS = ("obs_window", "observation")
 
 
 def make_env(job: Job):

@@ -11,19 +11,21 @@ File format (``vibrogym/configs/tasks/<name>.yaml``, shipped as package data)
 .. code-block:: yaml
 
     name: inverted_l_payload          # must equal the file name
-    version: 1                        # bump on any change that alters scores
+    version: 2                        # bump on any change that alters scores
+    training_versions: [1, 2]         # versions with this same training + validation
     description: one line
     env: {id: vibrogym/InvertedL-v1, kwargs: {tip_mass: 0.002}}
     episode_length_s: 10.24           # training, validation and test episodes
     primary_score: cost_ratio         # see PRIMARY_SCORES
-    reference: lqg                    # nominal classical design: P(improvement) is over it
+    reference: lqg                    # nominal classical design (tuned): P(improvement) is over it
     equal_prior: [lqg_robust, mpc_robust]   # classical designs from the declared prior only
     bounds: [bound_clairvoyant_lqg, bound_lqr]   # oracle rows, shown as bounds
     normalise_by: bound_clairvoyant_lqg          # the bound that scores 1 (open loop: 0)
     budgets: [1.0e5, 1.0e6]           # env steps a learner may use
+    observation: {}                   # env kwargs a learner may add (the sensors classical rows read)
     prior:
       design_model: {tip_mass: 0.002} # env.design_model(**this)
-      parameters: {tip_mass: [0.002, 0.020]}     # ranges a designer may assume (SI)
+      parameters: {tip_mass: [[0.002, 0.008], [0.012, 0.020]]}  # inside the training support
     training:
       parameters: {tip_mass: [[0.002, 0.008], [0.012, 0.020]]}  # union of intervals
       fixed: {}                        # scenario keys passed unchanged
@@ -32,19 +34,26 @@ File format (``vibrogym/configs/tasks/<name>.yaml``, shipped as package data)
                           fields: {tip_mass: [[0.002, 0.008], [0.012, 0.020]]}}
         excitation: {count: [2, 5], time: [0.05, 9.5], fixed: {kind: impulse},
                      fields: {amplitude: [[-2.0e-3, -0.5e-3], [0.5e-3, 2.0e-3]]}}
+    tuning:                            # classical knobs, selected on validation (tasks.tuning)
+      lqg: {control_weight_scale: [0.03125, 0.25, 1.0], sensor_std: [0.3, 1.0]}
     validation: {seeds: [100, 101], samples: 6, sample_seed: 2024}
     test:
       seeds: [1000, 1001, 1002, 1003, 1004]
       scenarios:                       # as in a suite: name -> {options, description}
-        jump_2_to_10g: {options: {...}}
+        jump_2_to_10g: {held_out: interpolation, options: {...}}
+        jump_2_to_10g_3mNs: {held_out: extrapolation, options: {...}}
     controllers: ["*"]                # as in a suite; default: every applicable baseline
 
 Rules checked on load (each error names the dotted field, the value and what is allowed):
 test scenarios spell their options out (no ``name``), use only keys the training
-distribution sets, lie outside the training distribution on at least one value
-(:meth:`~vibrogym.tasks.distribution.TrainingDistribution.violations`) and inside the
-declared prior's ranges; validation and test seeds are disjoint; event times lie within
-the episode.
+distribution sets and lie outside the training distribution on at least one value
+(:meth:`~vibrogym.tasks.distribution.TrainingDistribution.violations`); each declares
+``held_out: interpolation`` (every held-out value in a gap inside the training range) or
+``extrapolation`` (a value beyond the range's hull, or of a kind training never produces),
+checked, and at least one is an extrapolation; every prior interval lies inside the
+training support (protocol v2: a designer knows what a learner knows, so no held-out value
+is in the prior); validation and test seeds are disjoint; event times lie within the
+episode; a tuning grid has at most :data:`MAX_GRID_POINTS` points and never tunes a bound.
 """
 
 from __future__ import annotations

@@ -1,13 +1,79 @@
-"""Training envs that draw each episode's scenario from a task's training distribution."""
+"""Training envs that draw each episode's scenario from a task's training distribution.
+
+A learner's env is the task's env (``Task.env_kwargs``, its episode length) plus the
+*declared observation* ``Task.observation``: the env keywords that give learners the sensors
+the classical rows read through the design interface (protocol v2: ``obs_actions`` on the
+beam, the controller's own past commands; ``obs_speed`` on the AMB spindle, the tachometer).
+:func:`training_env_kwargs` applies them; an agent may add its own observation settings
+(``obs_window``) but not contradict the declaration (:func:`check_learner_kwargs`).
+"""
 
 from __future__ import annotations
 
 import gymnasium as gym
 
 from vibrogym.envs.adapters import scenario_generator
+from vibrogym.errors import ParameterError
 
-__all__ = ["SampledScenarios", "make_training_env", "make_training_vec_env",
-           "training_env_kwargs"]
+__all__ = ["LEARNER_SENSORS", "SampledScenarios", "check_learner_kwargs", "learner_env_kwargs",
+           "make_training_env", "make_training_vec_env", "training_env_kwargs"]
+
+#: Env keywords that add a sensor to the default observation (off by default). A learner on a
+#: task may switch one on only where the task's ``observation`` declares it.
+LEARNER_SENSORS = ("obs_actions", "obs_speed")
+
+
+def check_learner_kwargs(task, env_kwargs, where: str = "env_kwargs") -> None:
+    """Refuse learner env keywords that contradict the task's declared observation.
+
+    Parameters
+    ----------
+    task : Task
+        The task (``task.observation``: the keywords its learners' envs get).
+    env_kwargs : dict
+        The learner's own env keyword arguments (e.g. an agent config's ``env_kwargs``).
+    where : str
+        How the error names them.
+
+    Raises
+    ------
+    ParameterError
+        A key of ``task.observation`` set to another value, or a :data:`LEARNER_SENSORS`
+        keyword switched on that the task does not declare (a sensor the classical rows of
+        its board do not have either).
+    """
+    declared = dict(task.observation)
+    bad = [f"{k} = {v!r} (the task declares {declared[k]!r})"
+           for k, v in env_kwargs.items() if k in declared and v != declared[k]]
+    bad += [f"{k} = {v!r} (the task does not declare it)" for k, v in env_kwargs.items()
+            if k in LEARNER_SENSORS and k not in declared and v not in (False,)]  # np.False_ too
+    if bad:
+        raise ParameterError(
+            f"task {task.name!r} declares the learner observation {declared}; {where} "
+            f"sets {', '.join(bad)}: drop the key (the task's value applies)")
+
+
+def learner_env_kwargs(task, agent_env_kwargs,
+                       where: str = "the agent config's env_kwargs") -> dict:
+    """The env keyword arguments of an agent trained on ``task``: the agent's own
+    (``agent_env_kwargs``, e.g. its ``obs_window``) under the task's (:func:`training_env_kwargs`:
+    the task's env kwargs, declared observation and episode length win), after
+    :func:`check_learner_kwargs`.
+
+    Parameters
+    ----------
+    task : Task
+    agent_env_kwargs : dict
+    where : str
+        How an error names ``agent_env_kwargs``.
+
+    Returns
+    -------
+    dict
+        What the agent trains, validates and is saved with (its ``env_kwargs``).
+    """
+    check_learner_kwargs(task, agent_env_kwargs, where)
+    return {**agent_env_kwargs, **training_env_kwargs(task)}
 
 
 class SampledScenarios(gym.Wrapper):
@@ -47,21 +113,30 @@ class SampledScenarios(gym.Wrapper):
 
 
 def training_env_kwargs(task, **env_kwargs) -> dict:
-    """The task's env keyword arguments and episode length, overridden by ``env_kwargs``.
+    """The task's env keyword arguments, declared learner observation (``task.observation``)
+    and episode length, overridden by ``env_kwargs``.
 
     Parameters
     ----------
     task : Task
         The task.
     **env_kwargs
-        Env keyword arguments that override the task's.
+        Env keyword arguments that override the task's; those that contradict its declared
+        observation are refused (:func:`check_learner_kwargs`).
 
     Returns
     -------
     dict
         ``gymnasium.make`` keyword arguments.
+
+    Raises
+    ------
+    ParameterError
+        See :func:`check_learner_kwargs`.
     """
-    return {**task.env_kwargs, "episode_length_s": task.episode_length_s, **env_kwargs}
+    check_learner_kwargs(task, env_kwargs)
+    return {**task.env_kwargs, **task.observation, "episode_length_s": task.episode_length_s,
+            **env_kwargs}
 
 
 def make_training_env(task, **env_kwargs) -> SampledScenarios:

@@ -16,6 +16,8 @@ equal_prior: robust_unbalance        # best LQG / H-inf / PD + synchronous compe
 bounds: [bound_amb_clairvoyant]      # LQG at the true speed + exact feed-forward of the true forces
 normalise_by: bound_amb_clairvoyant
 budgets: [1.0e5, 1.0e6]
+# v2 sensor parity: a learner reads the tachometer, as the synchronous compensators do
+observation: {obs_speed: true}
 prior:
   design_model: {speed_rpm: 0.0}     # env.design_model(speed_rpm=...): the linearised plant
   parameters:                        # v2: the training support (what a learner knows)

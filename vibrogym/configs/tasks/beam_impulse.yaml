@@ -15,6 +15,8 @@ reference: lqg
 bounds: [bound_clairvoyant_lqg, bound_lqr]
 normalise_by: bound_clairvoyant_lqg
 budgets: [1.0e5, 1.0e6]
+# v2 sensor parity: a learner may see its own past commands, as the LQG's observer does
+observation: {obs_actions: true}
 prior:
   design_model: {model: method1}     # the reduced model; never the simulation model
   parameters: {}                     # the beam has no uncertain parameter in this task

@@ -17,6 +17,8 @@ equal_prior: [lqg_robust, mpc_robust]
 bounds: [bound_clairvoyant_lqg, bound_lqr]
 normalise_by: bound_clairvoyant_lqg
 budgets: [1.0e5, 1.0e6]
+# v2 sensor parity: a learner may see its own past commands, as the LQG's observer does
+observation: {obs_actions: true}
 prior:
   design_model: {tip_mass: 0.002}    # env.design_model(tip_mass=0.002): 2 modes, nominal frame
   parameters:                        # v2: the training support (what a learner knows)
