@@ -32,7 +32,7 @@ from vibrogym.agents.saved_agent import SavedAgent
 from vibrogym.agents.validation import ValidationSet
 from vibrogym.evaluation import statistics as st
 from vibrogym.evaluation.runner import OBSERVATION_KWARGS, run_job
-from vibrogym.tasks import load_task, training_env_kwargs
+from vibrogym.tasks import load_task
 from vibrogym.evaluation.store import ResultStore
 from vibrogym.tasks.jobs import task_jobs
 from vibrogym.tasks.tuning import select
@@ -76,7 +76,10 @@ def main(argv=None) -> int:
     for d in args.dirs:
         agent = SavedAgent.load(d)
         obs = {k: agent.env_kwargs[k] for k in OBSERVATION_KWARGS if k in agent.env_kwargs}
-        vs = ValidationSet(task, training_env_kwargs(task, **obs), split="test")
+        # as the bench runner makes it (runner.make_env): the task's env and the agent's
+        # own observation keywords, not the task's declared learner observation
+        vs = ValidationSet(task, {**task.env_kwargs, "episode_length_s": task.episode_length_s,
+                                  **obs}, split="test")
         try:
             _, ratios = vs.score(agent.controller())
         finally:
