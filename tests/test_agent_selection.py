@@ -230,7 +230,8 @@ def test_evaluate_plays_an_agent_in_its_trained_observation_setting(selected, ca
 
     assert main(["evaluate", "--env", ENV, "--controller", str(selected)]) == 0
     out = capsys.readouterr().out
-    assert "{'obs_window': 3, 'observation': 'sensors'}" in out
+    # as trained on the v2 task: its window, sensors, and the declared past commands
+    assert "{'obs_window': 3, 'observation': 'sensors', 'obs_actions': True}" in out
 
 
 def test_evaluate_finds_a_bundled_agent_by_its_suite_name(tmp_path, monkeypatch, capsys):

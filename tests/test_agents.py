@@ -427,10 +427,10 @@ def test_cli_train_on_a_task_uses_its_env_and_training_distribution(sb3, tmp_pat
                               "--n-envs", "2", "--output", str(tmp_path / "a"),
                               "--no-progress", "--checkpoint-freq", "0", "--eval-freq", "0"])
     assert cmd.run(args) == 0
-    assert "task inverted_l_impulse-v1 (training distribution)" in capsys.readouterr().out
+    assert "task inverted_l_impulse-v2 (training distribution)" in capsys.readouterr().out
     meta = json.loads((tmp_path / "a" / "agent.json").read_text())
     task = load_task("inverted_l_impulse")
-    assert meta["evaluation"]["task"] == "inverted_l_impulse-v1"
+    assert meta["evaluation"]["task"] == "inverted_l_impulse-v2"
     # the task's kwargs and episode length win over the config's (SHORT: 0.5 s episodes)
     assert meta["env_kwargs"]["episode_length_s"] == task.episode_length_s
     assert meta["env_kwargs"]["obs_window"] == 3  # the agent's own observation setting stays
@@ -591,7 +591,10 @@ def test_committed_reference_agents_load_and_replay_their_metrics(d, one_torch_t
         split = ValidationSet(load_task(ev["task"].rsplit("-v", 1)[0]), agent.env_kwargs)
         score = validation_metrics(split, agent.load_policy())["score"]
         split.close()
-        assert score == agent.metrics["validation_score"], d
+        # computed on the training machine: its float32 policy products round differently
+        # on another CPU (on an AMD EPYC the five APG scores replay within rel 3.2e-8);
+        # the linear policy never saturates on these runs, so rel 1e-6 as above
+        assert score == pytest.approx(agent.metrics["validation_score"], rel=1e-6), d
         return
     env = agent.make_env()
     # the determinism check (two replays equal) once per algorithm and env: the first agent

@@ -99,7 +99,8 @@ def test_bound_beats_every_classical_competitor():
 
 def test_equal_prior_design_reads_the_prior_only(monkeypatch):
     """``robust_unbalance`` is selected on design models at a grid over the declared speed
-    range (none at a test speed), never through the oracle (disabled here)."""
+    range (v2: the training support, 1000-4000 u 5000-8000 rpm; no point in its gap, none at
+    a test speed), never through the oracle (disabled here)."""
     env = _env()
     u = env.unwrapped
     for attr in ("oracle_params", "oracle_state", "oracle_disturbances"):
@@ -108,7 +109,7 @@ def test_equal_prior_design_reads_the_prior_only(monkeypatch):
     while not hasattr(ctrl, "selection"):
         ctrl = ctrl.inner
     sel = ctrl.selection
-    assert sel["speeds_rpm"] == [0.0, 2500.0, 5000.0, 7500.0, 10000.0]
+    assert sel["speeds_rpm"] == [1000.0, 2500.0, 4000.0, 5000.0, 8000.0]
     test_speeds = {sc.options["speed_rpm"] for sc in TASK.test.scenarios}
     assert not test_speeds & set(sel["speeds_rpm"])
     costs = {k: np.mean(v) for k, v in sel["costs"].items()}

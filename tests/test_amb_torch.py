@@ -100,11 +100,15 @@ def test_gradients_match_finite_differences():
         e[i, j] = 1.0
         got = float(offset.grad[i, j])
         assert got == pytest.approx(fd(lambda h: (kk, oo + h * e, aa), 1e-9), rel=1e-5)
+    # action step 1e-4: the loss is ~140, so a quotient over 2h carries ~eps * 140 / (2h) of
+    # rounding (1.5e-8 at h = 1e-6: 2e-5 of the smallest gradient here, 7.9e-4, which
+    # failed rel 1e-5 on an AMD EPYC); at 1e-4 rounding is 1.5e-10 and the truncation error
+    # measured below 1e-8 relative
     for t, i, j in ((0, 0, 1), (10, 1, 0), (39, 0, 3), (5, 1, 2)):
         e = torch.zeros_like(aa)
         e[t, i, j] = 1.0
         got = float(actions.grad[t, i, j])
-        assert got == pytest.approx(fd(lambda h: (kk, oo, aa + h * e), 1e-6), rel=1e-5,
+        assert got == pytest.approx(fd(lambda h: (kk, oo, aa + h * e), 1e-4), rel=1e-5,
                                     abs=1e-12)
     assert float(k.grad) != 0.0 and float(offset.grad.abs().min()) > 0.0
 

@@ -28,12 +28,13 @@ from vibrogym.tasks import task_from_dict  # noqa: E402
 
 ENV = "vibrogym/InvertedL-v1"
 #: The payload task shortened to 256-step episodes: payload jumps and impulses within 1.28 s,
-#: a held-out 10 g payload.
+#: a held-out 10 g payload (and a 3 mN s impulse beyond the trained 2 mN s).
 SHORT_TASK = {
     "name": "short_payload", "version": 1, "episode_length_s": 1.28,
     "env": {"id": ENV, "kwargs": {"tip_mass": 0.002}},
     "primary_score": "cost_ratio", "reference": "lqg", "budgets": [1.0e5],
-    "prior": {"design_model": {"tip_mass": 0.002}, "parameters": {"tip_mass": [0.002, 0.020]}},
+    "prior": {"design_model": {"tip_mass": 0.002},
+              "parameters": {"tip_mass": [[0.002, 0.008], [0.012, 0.020]]}},
     "training": {
         "parameters": {"tip_mass": [[0.002, 0.008], [0.012, 0.020]]},
         "events": {
@@ -42,9 +43,13 @@ SHORT_TASK = {
             "excitation": {"count": [1, 2], "time": [0.05, 0.8], "fixed": {"kind": "impulse"},
                            "fields": {"amplitude": [[-2.0e-3, -0.5e-3], [0.5e-3, 2.0e-3]]}}}},
     "validation": {"seeds": [100], "samples": 3, "sample_seed": 5},
-    "test": {"seeds": [1000], "scenarios": {"jump_to_10g": {"options": {
-        "tip_mass": 0.002, "payload_changes": [{"time": 0.3, "tip_mass": 0.010}],
-        "excitation": [{"kind": "impulse", "time": 0.05, "amplitude": 1.0e-3}]}}}},
+    "test": {"seeds": [1000], "scenarios": {
+        "jump_to_10g": {"held_out": "interpolation", "options": {
+            "tip_mass": 0.002, "payload_changes": [{"time": 0.3, "tip_mass": 0.010}],
+            "excitation": [{"kind": "impulse", "time": 0.05, "amplitude": 1.0e-3}]}},
+        "jump_to_10g_3mNs": {"held_out": "extrapolation", "options": {
+            "tip_mass": 0.002, "payload_changes": [{"time": 0.3, "tip_mass": 0.010}],
+            "excitation": [{"kind": "impulse", "time": 0.05, "amplitude": 3.0e-3}]}}}},
     "controllers": ["open_loop"],
 }
 TINY = {"policy": "linear", "n_envs": 4, "n_timesteps": 4 * 32 * 24, "learning_rate": 1e-2,

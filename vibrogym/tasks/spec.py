@@ -368,8 +368,8 @@ def _check_prior_in_training(path: str, prior: Prior, training: TrainingDistribu
             if not any(a <= lo and hi <= b for a, b in allowed):
                 S._fail(f"{path}.parameters.{k}[{j}]", [lo, hi],
                         f"an interval inside the training support "
-                        f"{' u '.join(str(s) for s in supports[k])} (protocol v2: a designer "
-                        f"knows what a learner knows)")
+                        f"{' u '.join(dict.fromkeys(str(s) for s in supports[k]))} (protocol "
+                        f"v2: a designer knows what a learner knows)")
 
 
 def _test_split(path: str, value, training: TrainingDistribution, length: float
