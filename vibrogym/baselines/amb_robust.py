@@ -137,8 +137,6 @@ def _robust_unbalance(env, *, speed_range=SPEED_RANGE_RPM,
         speed_range = params.get("speed_rpm", speed_range)
         unbalance_range = params.get("unbalance_kg_m", unbalance_range)
     speed_iv = as_intervals("speed_range", speed_range, 0.0, 10000.0, "rpm")
-    if speed_iv[0][0] == speed_iv[-1][1]:
-        raise ParameterError(f"speed_range = {list(speed_range)!r} must span more than one speed")
     u_hi = as_intervals("unbalance_range", unbalance_range, 0.0, 1e-4, "kg m")[-1][1]
     force = check_range("force_step_n", force_step_n, 0.0, 5.0, "N")
     horizon = check_range("horizon_s", horizon_s, 10 * float(env.dt), 10.0, "s")

@@ -290,6 +290,11 @@ def make(name: str, env, **options) -> BaseController:
     if getattr(base, "observation_mode", "sensors") != "sensors" and spec.kind != "bound":
         raise ParameterError(f"baseline {name!r} closes the loop on the sensors: make the env "
                              f"with observation='sensors', not {base.observation_mode!r}")
+    extra = sorted(set(getattr(base, "observation_layout", {})) - {"sensors"})
+    if extra and spec.kind != "bound":
+        raise ParameterError(f"baseline {name!r} reads the measured sensors only: make the env "
+                             f"without the learners' extra observation entries {extra} "
+                             f"(obs_actions / obs_speed off)")
     return physical(base, spec.builder(base, **options))
 
 
@@ -399,7 +404,7 @@ def _load_builtin():
     if not _LOADED:
         _LOADED = True
         from vibrogym.baselines import (adaptive, amb, amb_bound, amb_robust,  # noqa: F401
-                                        bounds, robust, structural)
+                                        bounds, mpc, robust, structural)
 
         _load_entry_points()
         for module in os.environ.get(PLUGINS_ENV, "").split(","):

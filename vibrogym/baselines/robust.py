@@ -29,6 +29,7 @@ import numpy as np
 import scipy.linalg
 
 from vibrogym.baselines.lqg import LQGController
+from vibrogym.baselines.prior_grid import as_intervals, union_grid
 from vibrogym.baselines.registry import register
 from vibrogym.baselines.structural import STRUCTURES, _design_setup, performance_output
 from vibrogym.errors import ParameterError, check_choice, check_range
@@ -87,19 +88,22 @@ def impulse_cost(plant, ctrl, Q, R, Cz=None) -> float:
     return float(np.trace(Ecl.T @ P @ Ecl))
 
 
-def _lqg(env, model_options: dict, sensor_std=None) -> tuple:
+def _lqg(env, model_options: dict, sensor_std=None, control_weight_scale: float = 1.0
+         ) -> tuple:
     """The nominal ``lqg`` design (the env's ``design_weights`` on the output the reward
-    weighs) on ``env.design_model(**model_options)``, its sampled discrete model (the plant it
-    is scored on) and that plant's performance output matrix (None: the measured outputs)."""
+    weighs, ``R`` times ``control_weight_scale``) on ``env.design_model(**model_options)``,
+    its sampled discrete model (the plant it is scored on) and that plant's performance
+    output matrix (None: the measured outputs)."""
     _, dmodel, W, V = _design_setup(env, model_options, None, sensor_std)
     Q, R = env.design_weights()
     perf = performance_output(env, model_options)
-    ctrl = LQGController.from_model(dmodel, Q, R, W, V, action_scale=env.action_scale,
-                                    name="lqg_robust", **perf)
+    ctrl = LQGController.from_model(dmodel, Q, R * control_weight_scale, W, V,
+                                    action_scale=env.action_scale, name="lqg_robust", **perf)
     return ctrl, dmodel, perf.get("Cz")  # dmodel is already the sampled form
 
 
-def select(env, candidates: list[dict], evaluations: list[dict], criterion: str = "mean"):
+def select(env, candidates: list[dict], evaluations: list[dict], criterion: str = "mean",
+           control_weight_scale: float = 1.0):
     """Pick the candidate design of the module docstring.
 
     Parameters
@@ -107,6 +111,8 @@ def select(env, candidates: list[dict], evaluations: list[dict], criterion: str 
     candidates : keyword sets ``{"model": {...design_model options}, "sensor_std": ...}``.
     evaluations : ``design_model`` option sets of the prior's evaluation models.
     criterion : ``"mean"`` or ``"worst"`` of the cost ratios.
+    control_weight_scale : multiplies the candidates' ``R`` (the evaluation models' own
+        designs, which only weigh the models, keep the nominal one).
 
     Returns
     -------
@@ -115,14 +121,15 @@ def select(env, candidates: list[dict], evaluations: list[dict], criterion: str 
         ``candidates``.
     """
     check_choice("criterion", criterion, CRITERIA)
+    scale = check_range("control_weight_scale", control_weight_scale, 1e-9, 1e9)
     Q, R = env.cost_weights()
     cache: dict = {}
 
-    def design(model: dict, sensor_std=None):
+    def design(model: dict, sensor_std=None, scale=1.0):
         key = (repr(sorted((k, round(v, 12) if isinstance(v, float) else v)
-                           for k, v in model.items())), repr(sensor_std))
+                           for k, v in model.items())), repr(sensor_std), scale)
         if key not in cache:
-            cache[key] = _lqg(env, model, sensor_std)
+            cache[key] = _lqg(env, model, sensor_std, scale)
         return cache[key]
 
     plants, own = [], []
@@ -133,7 +140,7 @@ def select(env, candidates: list[dict], evaluations: list[dict], criterion: str 
     ratios = np.empty((len(candidates), len(evaluations)))
     designs = []
     for i, cand in enumerate(candidates):
-        ctrl, _, _ = design(cand["model"], cand.get("sensor_std"))
+        ctrl, _, _ = design(cand["model"], cand.get("sensor_std"), scale)
         designs.append(ctrl)
         ratios[i] = [impulse_cost(p, ctrl, Q, R, Cz) / j for (p, Cz), j in zip(plants, own)]
     score = ratios.mean(axis=1) if criterion == "mean" else ratios.max(axis=1)
@@ -143,11 +150,6 @@ def select(env, candidates: list[dict], evaluations: list[dict], criterion: str 
     ctrl = designs[best]
     ctrl.design, ctrl.candidates, ctrl.cost_ratios = candidates[best], candidates, ratios
     return ctrl
-
-
-def _grid(name: str, low_high, n: int) -> np.ndarray:
-    n = int(check_range(name, n, 2, 100))
-    return np.linspace(low_high[0], low_high[1], n)
 
 
 @register("lqg_robust", "equal-prior LQG: the nominal design repeated over the declared "
@@ -163,21 +165,26 @@ def _lqg_robust(env, **options):
 
 def lqg_robust_inverted_l(env, *, tip_mass_range=il_plant.TIP_MASS_RANGE_KG,
                           n_candidates: int = 19, n_grid: int = 10, criterion: str = "mean",
+                          control_weight_scale: float = 1.0, sensor_std=None,
                           prior: dict | None = None):
     """Payload candidates and evaluation grid: ``n_candidates`` and ``n_grid`` evenly spaced
-    payloads (kg) over ``tip_mass_range`` (default the declared 2-20 g). ``prior``: a task's
-    declared prior (``{"parameters": {"tip_mass": [low, high]}}``); its payload range
-    replaces ``tip_mass_range``."""
+    payloads (kg) over ``tip_mass_range`` (default the declared 2-20 g), ``[low, high]`` or
+    a union of disjoint intervals ``[[low, high], ...]``
+    (:func:`~vibrogym.baselines.prior_grid.as_intervals`; the points are shared among the
+    intervals by length, each keeping its ends: :func:`~vibrogym.baselines.prior_grid.union_grid`).
+    ``control_weight_scale`` multiplies the design weight ``R`` and ``sensor_std`` sets the
+    candidates' Kalman sensor noise, as in ``lqg`` (the knobs a task's tuning grid turns);
+    the evaluation designs keep the nominal rules.
+    ``prior``: a task's declared prior (``{"parameters": {"tip_mass": [low, high]}}``, or a
+    union there); its payload range replaces ``tip_mass_range``."""
     if prior is not None:
         tip_mass_range = dict(prior.get("parameters") or {}).get("tip_mass", tip_mass_range)
-    low, high = (check_range(f"tip_mass_range[{k}]", v, *il_plant.TIP_MASS_RANGE_KG, "kg")
-                 for k, v in enumerate(tip_mass_range))
-    if not low < high:
-        raise ParameterError(f"tip_mass_range = {tip_mass_range!r} must be increasing")
-    cands = [{"model": {"tip_mass": float(m)}}
-             for m in _grid("n_candidates", (low, high), n_candidates)]
-    evals = [{"tip_mass": float(m)} for m in _grid("n_grid", (low, high), n_grid)]
-    ctrl = select(env, cands, evals, criterion)
+    intervals = as_intervals("tip_mass_range", tip_mass_range, *il_plant.TIP_MASS_RANGE_KG,
+                             "kg")
+    cands = [{"model": {"tip_mass": float(m)}, "sensor_std": sensor_std}
+             for m in union_grid("n_candidates", intervals, n_candidates)]
+    evals = [{"tip_mass": float(m)} for m in union_grid("n_grid", intervals, n_grid)]
+    ctrl = select(env, cands, evals, criterion, control_weight_scale)
     ctrl.design_tip_mass = ctrl.design["model"]["tip_mass"]
     return ctrl
 
