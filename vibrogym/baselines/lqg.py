@@ -212,21 +212,30 @@ class ObserverController(BaseController):
         self._saturated = 0
         self._steps = 0
 
-    def act(self, observation) -> np.ndarray:
+    def _measurement(self, observation) -> np.ndarray:
+        """The observation as the measurement vector ``y``; wrong shapes and NaN refused."""
         y = np.asarray(observation, dtype=float)
         if y.shape != (self.C.shape[0],):
             raise ShapeError(f"observation has shape {y.shape}, expected ({self.C.shape[0]},)")
         if not np.all(np.isfinite(y)):
             raise ValueError("observation contains NaN or inf")
+        return y
+
+    def _estimate(self, y: np.ndarray, u: np.ndarray) -> None:
+        """Measurement and time update with the applied (clipped) physical command ``u``."""
+        e = y - self.C @ self._xbar - self.D @ u
+        self._x_hat = self._xbar + self.Mx @ e
+        self._xbar = self.Ad @ self._x_hat + self.Bd @ u + self.Mw @ e
+
+    def act(self, observation) -> np.ndarray:
+        y = self._measurement(observation)
         xi = np.concatenate([self._xbar, self._q])
         x_hat = self._Hx @ xi + self._Hy @ y
         u = -self.K @ x_hat - self.Ki @ self._q
         action = np.clip(u / self.scale, -1.0, 1.0)
         sat = bool(np.any(np.abs(u / self.scale) > 1.0))
         u = action * self.scale
-        e = y - self.C @ self._xbar - self.D @ u
-        self._x_hat = self._xbar + self.Mx @ e
-        self._xbar = self.Ad @ self._x_hat + self.Bd @ u + self.Mw @ e
+        self._estimate(y, u)
         if self.rows.size and not sat:
             self._q = self._q + self.dt * y[self.rows]
         self._saturated += sat

@@ -94,7 +94,7 @@ from vibrogym.baselines.registry import DESIGN_MODEL, register, windowed
 from vibrogym.baselines.robust import lqg_robust_inverted_l
 from vibrogym.baselines.structural import STRUCTURES, _design_setup, performance_output
 from vibrogym.envs import catalog
-from vibrogym.errors import (ParameterError, ShapeError, check_bool, check_choice, check_int,
+from vibrogym.errors import (ParameterError, check_bool, check_choice, check_int,
                              check_range)
 
 __all__ = ["DEFAULT_HORIZON", "DEFAULT_SOLVER", "SOLVER_SETTINGS", "MPCController",
@@ -259,11 +259,7 @@ class MPCController(LQGController):
         return np.clip(sol.x, -1.0, 1.0).reshape(self.horizon, -1)
 
     def act(self, observation) -> np.ndarray:
-        y = np.asarray(observation, dtype=float)
-        if y.shape != (self.C.shape[0],):
-            raise ShapeError(f"observation has shape {y.shape}, expected ({self.C.shape[0]},)")
-        if not np.all(np.isfinite(y)):
-            raise ValueError("observation contains NaN or inf")
+        y = self._measurement(observation)
         x_hat = self._Hx @ self._xbar + self._Hy @ y  # the LQG's estimate (D = 0, no integrals)
         moves = self.solve(x_hat)
         if moves is None:
@@ -273,10 +269,7 @@ class MPCController(LQGController):
         else:
             self._warm = np.vstack([moves[1:], moves[-1:]]).ravel() if self.warm_start else None
             action = moves[0]
-        u = action * self.scale
-        e = y - self.C @ self._xbar
-        self._x_hat = self._xbar + self.Mx @ e
-        self._xbar = self.Ad @ self._x_hat + self.Bd @ u + self.Mw @ e
+        self._estimate(y, action * self.scale)
         self._saturated += bool(np.any(np.abs(action) >= 1.0 - ON_BOUND))
         self._steps += 1
         return action
