@@ -28,7 +28,10 @@ def test_validation_jobs_play_only_validation_draws():
     task = _task()
     jobs = validation_jobs(task, AVAILABLE)
     assert {j.suite for j in jobs} == {"inverted_l_payload-v2-validation"}
-    assert sorted({j.controller for j in jobs}) == ["lqg.t00", "lqg.t01", "open_loop"]
+    labels = [grid_label("lqg", p) for p in task.tuning_grid("lqg")]
+    assert sorted({j.controller for j in jobs}) == sorted(labels + ["open_loop"])
+    assert labels[0] == grid_label("lqg", {"control_weight_scale": 0.03125})  # by content
+    assert len(set(labels)) == 2 and all(lab.startswith("lqg.g") for lab in labels)
     test_names = {sc.name for sc in task.test.scenarios}
     assert {j.scenario for j in jobs} == {"val00", "val01"} and not test_names & {j.scenario for j in jobs}
     assert {j.seed for j in jobs} == {100}
@@ -49,13 +52,14 @@ def test_selection_uses_the_validation_runs_only(tmp_path):
                        controller=j.controller, seed=1000, scenario_options={},
                        controller_spec=j.controller_spec, episode_length_s=j.episode_length_s,
                        env_kwargs=j.env_kwargs)
-            store.record(fake, {"lq_cost": 1e-9 if j.controller == "lqg.t01" else 1e9})
+            store.record(fake, {"lq_cost": 1e-9 if j.controller == grid_label(
+                "lqg", {"control_weight_scale": 1.0}) else 1e9})
         sel = select(task, store, AVAILABLE)["lqg"]
         rows = {(r.controller, r.scenario, r.seed): r.metrics["lq_cost"]
                 for r in store.rows(suite="inverted_l_payload-v2-validation")}
     by_hand = {}
-    for k in (0, 1):
-        ratios = [rows[(grid_label("lqg", k), sc, 100)] / rows[("open_loop", sc, 100)]
+    for k, point in enumerate(task.tuning_grid("lqg")):
+        ratios = [rows[(grid_label("lqg", point), sc, 100)] / rows[("open_loop", sc, 100)]
                   for sc in ("val00", "val01")]
         by_hand[k] = sum(ratios) / 2
     best = min(by_hand, key=lambda k: (by_hand[k], k))
@@ -72,10 +76,11 @@ def test_a_failed_grid_point_is_out_and_missing_runs_refuse(tmp_path):
     task = _task()
     jobs = validation_jobs(task, AVAILABLE)
     with ResultStore(tmp_path / "s.sqlite") as store:
-        with pytest.raises(TaskError, match=r"validation runs of lqg.t00 .* are not in the store"):
+        first = grid_label("lqg", {"control_weight_scale": 0.03125})
+        with pytest.raises(TaskError, match=rf"validation runs of {first} .* are not in the store"):
             select(task, store, AVAILABLE)
         for j in jobs:
-            if j.controller == "lqg.t00":
+            if j.controller == first:
                 store.record(j, {}, status="failed", error="design failed")
             else:
                 store.record(j, {"lq_cost": 2.0 if j.controller == "open_loop" else 1.0})
@@ -100,3 +105,9 @@ def test_task_jobs_play_the_selection_and_the_published_design():
     assert opts["lqg_robust"] == {"control_weight_scale": 0.03125, **prior}
     assert opts["lqg_robust.published"] == prior
     assert {j.suite for j in jobs} == {task.suite_name}
+
+
+def test_a_grid_that_gains_a_point_keeps_the_stored_runs_of_the_others():
+    small = validation_jobs(_task(lqg={"control_weight_scale": [0.03125, 1.0]}), AVAILABLE)
+    large = validation_jobs(_task(lqg={"control_weight_scale": [0.01, 0.03125, 1.0]}), AVAILABLE)
+    assert {j.key for j in small} < {j.key for j in large}  # same keys: nothing reruns

@@ -24,11 +24,12 @@ reads them back and refuses to select while any grid point lacks a run.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from collections import defaultdict
 from dataclasses import dataclass, field
 
-from vibrogym.evaluation.suites import ControllerSpec, Job, expand
+from vibrogym.evaluation.suites import ControllerSpec, Job, canonical_json, expand
 from vibrogym.tasks.spec import Task, TaskError
 
 __all__ = ["PUBLISHED_SUFFIX", "Selection", "grid_label", "published_label", "select",
@@ -38,9 +39,12 @@ __all__ = ["PUBLISHED_SUFFIX", "Selection", "grid_label", "published_label", "se
 PUBLISHED_SUFFIX = ".published"
 
 
-def grid_label(baseline: str, index: int) -> str:
-    """Label of grid point ``index`` of ``baseline`` on the validation split (``lqg.t03``)."""
-    return f"{baseline}.t{index:02d}"
+def grid_label(baseline: str, options: dict) -> str:
+    """Label of ``baseline``'s grid point ``options`` on the validation split: the baseline
+    and 8 hex digits of the options' hash (``lqg.g1a2b3c4d``), so a grid that gains or loses
+    points keeps the stored runs of the points it still has (no index shifts)."""
+    digest = hashlib.sha256(canonical_json(options).encode()).hexdigest()[:8]
+    return f"{baseline}.g{digest}"
 
 
 def published_label(baseline: str) -> str:
@@ -108,16 +112,15 @@ def validation_jobs(task: Task, available=None) -> list[Job]:
     Returns
     -------
     list of Job
-        Suite ``<name>-v<version>-validation``; grid point ``k`` of ``lqg`` is labelled
-        :func:`grid_label` ``("lqg", k)``. Empty when the task tunes nothing.
+        Suite ``<name>-v<version>-validation``; grid point ``options`` of ``lqg`` is
+        labelled :func:`grid_label` ``("lqg", options)``. Empty when the task tunes nothing.
     """
     from vibrogym import baselines
 
     available = baselines.available if available is None else available
-    specs = [ControllerSpec(label=grid_label(b, k), baseline=b,
+    specs = [ControllerSpec(label=grid_label(b, point), baseline=b,
                             options={**point, **_prior_options(task, b)})
-             for b in tuned_baselines(task, available)
-             for k, point in enumerate(task.tuning_grid(b))]
+             for b in tuned_baselines(task, available) for point in task.tuning_grid(b)]
     if not specs:
         return []
     specs.insert(0, ControllerSpec(label="open_loop", baseline="open_loop"))
@@ -174,12 +177,12 @@ def select(task: Task, store, available=None) -> dict[str, Selection]:
     out = {}
     for b in tuned_baselines(task, available):
         grid = []
-        for k, point in enumerate(task.tuning_grid(b)):
-            got = scores.get(grid_label(b, k), {})
+        for point in task.tuning_grid(b):
+            got = scores.get(grid_label(b, point), {})
             missing = [r for r in runs if r not in got]
             if missing:
                 raise TaskError(f"{task.name}: {len(missing)} of {len(runs)} validation runs "
-                                f"of {grid_label(b, k)} ({b} {point}) are not in the store; "
+                                f"of {grid_label(b, point)} ({b} {point}) are not in the store; "
                                 f"run the validation jobs first (bench --task resumes them)")
             grid.append((point, math.fsum(got[r] for r in runs) / len(runs)))
         finite = [(i, s) for i, (_, s) in enumerate(grid) if math.isfinite(s)]

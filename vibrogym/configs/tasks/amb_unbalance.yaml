@@ -37,15 +37,16 @@ training:
       fields:
         force: {size: 4, support: [-1.0, 1.0]}
 tuning:                              # protocol v2: selected on the validation split
-  lqg_amb: {control_weight_scale: [0.1, 0.3, 1.0, 3.0, 10.0]}
-  lqg_unbalance: {control_weight_scale: [0.3, 1.0, 3.0], mu: [0.003, 0.01, 0.03]}
-  hinf: {bandwidth_rad_s: [15.0, 30.0, 60.0], max_sensitivity: [1.5, 2.0, 3.0]}
+  # widened where the first run of 2026-12-22 selected an edge point
+  lqg_amb: {control_weight_scale: [0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0]}
+  lqg_unbalance: {control_weight_scale: [0.03, 0.1, 0.3, 1.0, 3.0], mu: [0.001, 0.003, 0.01, 0.03]}
+  hinf: {bandwidth_rad_s: [30.0, 60.0, 120.0, 240.0], max_sensitivity: [1.2, 1.5, 2.0]}
   hinf_unbalance: {mu: [0.003, 0.01, 0.03]}
   pd_unbalance: {mu: [0.003, 0.01, 0.03]}
-  pid: {kp: [1250.0, 2500.0, 5000.0], kd: [2.5, 5.0, 10.0]}
+  pid: {kp: [1250.0, 2500.0, 5000.0], kd: [5.0, 10.0, 20.0, 40.0]}
   robust_unbalance: {criterion: [mean, worst]}
-  hammerstein_inverse: {kp: [13500.0, 27000.0, 54000.0]}
-  hammerstein_integrating: {kp: [13500.0, 27000.0, 54000.0]}
+  hammerstein_inverse: {kp: [27000.0, 54000.0, 108000.0, 216000.0]}
+  hammerstein_integrating: {kp: [27000.0, 54000.0, 108000.0, 216000.0]}
 validation: {seeds: [100, 101], samples: 6, sample_seed: 20264}
 test:
   seeds: [1000, 1001, 1002, 1003, 1004]
