@@ -118,25 +118,27 @@ def _coverage(n_seeds, run_level, trials=200, n_resamples=500):
 def test_hierarchical_ci_covers_where_the_seed_effect_dominates():
     # 500 resamples instead of 2000 keep this fast: the endpoints' Monte Carlo error (about
     # 0.1 bootstrap s.d.) moves the coverage by well under the binomial spread used below.
-    # Percentile bootstrap over K clusters: about mean +- z s sqrt((K-1)/K) / sqrt(K), so
-    # it covers P(|t_{K-1}| < z sqrt((K-1)/K)): 0.846 for K = 5, 0.929 for K = 20 (the
-    # small-sample shortfall of any plug-in interval, not a defect of the resampling).
-    def predicted(k):
+    # The bare percentile bootstrap over K clusters is about mean +- z s sqrt((K-1)/K) /
+    # sqrt(K): it would cover P(|t_{K-1}| < z sqrt((K-1)/K)), 0.846 for K = 5 and 0.929 for
+    # K = 20; few_seeds_factor widens it to mean +- t_{K-1} s / sqrt(K): nominal 0.95.
+    def bare(k):
         return 2 * stats.t.cdf(1.96 * math.sqrt((k - 1) / k), k - 1) - 1
 
-    assert predicted(5) == pytest.approx(0.846, abs=1e-3)
-    sd5 = math.sqrt(predicted(5) * (1 - predicted(5)) / 200)  # binomial s.d., 2.6 %
+    assert bare(5) == pytest.approx(0.846, abs=1e-3)
+    assert S.few_seeds_factor(5) == pytest.approx(
+        math.sqrt(5 / 4) * stats.t.ppf(0.975, 4) / stats.norm.ppf(0.975), rel=1e-12)
+    assert S.few_seeds_factor(1) == 1.0
+    sd = math.sqrt(0.95 * 0.05 / 200)  # binomial s.d. of 200 trials at 0.95: 1.5 %
     hier, runs = _coverage(5, run_level=True)
-    assert abs(hier - predicted(5)) <= 3 * sd5  # 5 seeds x 5 runs x 3 scenarios
+    # 5 seeds x 5 runs x 3 scenarios: within 3 s.d. of nominal, and clearly above the bare
+    # percentile interval's 0.846 (the IQM of a symmetric population behaves like the mean)
+    assert abs(hier - 0.95) <= 3 * sd and hier > bare(5) + 2 * sd
     # the run-level CI treats the 75 runs as independent where there are 5 seeds: its
     # width is ~0.27 of the IQM's true 95 % spread (0.47 against 2 x 1.96 / sqrt(5) = 1.75),
     # so it covers ~P(|Z| < 0.53) = 0.40 (binomial s.d. 3.5 %): assert 4 s.d. above that
     assert runs <= 0.55 and hier - runs >= 0.25
-    # with 20 seeds the hierarchical CI is close to nominal: within 3 binomial s.d. (1.5 %)
-    # of 0.95 above and of the t prediction below
     hier20, _ = _coverage(20, run_level=False)
-    sd = math.sqrt(0.95 * 0.05 / 200)
-    assert predicted(20) - 3 * sd <= hier20 <= 0.95 + 3 * sd
+    assert abs(hier20 - 0.95) <= 3 * sd
 
 
 def test_hierarchical_ci_of_one_seed_is_the_stratified_bootstrap():
@@ -160,9 +162,14 @@ def test_hierarchical_ci_exact_answers():
     # probability 1/4, 1/2, 1/4 and the pooled IQM 0, 0.5, 1: percentiles 2.5 and 97.5 are
     # exactly 0 and 1, and so are 20 and 80 (P(IQM = 0) = 1/4 > 0.2) -- only because one
     # draw of seeds is shared by the scenarios (drawn per scenario, P(0) = 1/64)
+    # (before the few-seeds widening about the point 0.5, by few_seeds_factor(2, level))
     const = {sc: {1: np.zeros(4), 2: np.ones(4)} for sc in "abc"}
-    assert S.hierarchical_iqm_ci(const) == (0.5, 0.0, 1.0)
-    assert S.hierarchical_iqm_ci(const, confidence=0.6) == (0.5, 0.0, 1.0)
+    for level in (0.95, 0.6):
+        c = S.few_seeds_factor(2, level)
+        point, lo, hi = S.hierarchical_iqm_ci(const, confidence=level)
+        assert point == 0.5
+        assert lo == pytest.approx(0.5 - 0.5 * c, rel=1e-12)
+        assert hi == pytest.approx(0.5 + 0.5 * c, rel=1e-12)
     # identical seeds, constant scenarios: every resample pools the same set -> zero width
     same = {"a": {k: np.zeros(3) for k in range(4)}, "b": {k: np.ones(3) for k in range(4)}}
     assert S.hierarchical_iqm_ci(same) == (0.5, 0.5, 0.5)
@@ -172,7 +179,9 @@ def test_hierarchical_ci_exact_answers():
     # a seed missing from a scenario adds nothing there when drawn
     gap = {"a": {1: [0.0, 0.0], 2: [1.0, 1.0]}, "b": {1: [5.0, 5.0]}}
     point, lo, hi = S.hierarchical_iqm_ci(gap, n_resamples=500)
-    assert point == S.iqm([0, 0, 1, 1, 5, 5]) and 0.0 <= lo <= point <= hi <= 5.0
+    assert point == S.iqm([0, 0, 1, 1, 5, 5]) and lo <= point <= hi
+    c = S.few_seeds_factor(2)  # the bare percentile interval lies within [0, 5]
+    assert point - (point - lo) / c >= 0.0 and point + (hi - point) / c <= 5.0
     agg = S.hierarchical_aggregate(gap, n_resamples=200)
     assert agg.n_runs == 6 and agg.iqm == point
 

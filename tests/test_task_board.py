@@ -106,9 +106,12 @@ def test_rows_aggregate_runs_with_known_answers(board):
     assert ppo.train_seeds == (1, 2) and ppo.score.n_runs == 30 and ppo.num_timesteps == 100_352
     # 15 runs at 0.15 and 15 at 0.30; scipy's trim_mean cuts int(7.5) = 7 runs per end,
     # leaving 8 at 0.15 and 8 at 0.30 -> IQM 0.225. Runs constant within each of two seeds:
-    # the hierarchical CI is exactly [0.15, 0.30] (both seeds drawn alike w.p. 1/4 each)
+    # the percentile interval is exactly [0.15, 0.30] (both seeds drawn alike w.p. 1/4
+    # each), widened about 0.225 by the few-seeds factor of two seeds (9.17)
     assert ppo.score.iqm == pytest.approx(0.225)
-    assert (ppo.score.low, ppo.score.high) == pytest.approx((0.15, 0.30))
+    c2 = TB.st.few_seeds_factor(2)
+    assert (ppo.score.low, ppo.score.high) == pytest.approx((0.225 - 0.075 * c2,
+                                                             0.225 + 0.075 * c2))
     # normalised (J_OL - J) / (J_OL - J_bound): pole placement 5/9, 4/9, 3/9 -> IQM 4/9
     assert rows["pole_placement"].normalised.iqm == pytest.approx(4 / 9)
     assert rows["pole_placement"].per_scenario == pytest.approx({"s1": 0.5, "s2": 0.6, "s3": 0.7})
@@ -131,8 +134,9 @@ def test_tables_ranks_flags_and_budgets(board):
     ranks = {r.name: (r.rank, r.tied_with) for r in board.rows}
     assert ranks["lqg"][0] == 1 and ranks["ppo"][0] == 2 and ranks["lqg.published"][0] == 3
     assert ranks["open_loop"][0] == 5
-    # ppo's CI [0.15, 0.30] covers lqg's (about 0.202) and lqg.published's point 0.25
-    assert ranks["ppo"][1] == (1, 3) and ranks["lqg"][1] == (2,)
+    # ppo's CI (two seeds: [-0.46, 0.91]) covers lqg's (about 0.202), lqg.published's 0.25
+    # and pole placement's 0.6
+    assert ranks["ppo"][1] == (1, 3, 4) and ranks["lqg"][1] == (2,)
     # flagged: listed, no rank although the cheapest; below budget: no rank; the APG row is
     # ranked among the gradient rows only
     assert ranks["bad"] == (None, ()) and ranks["sac"] == (None, ())
@@ -145,12 +149,12 @@ def test_markdown_csv_and_html_carry_the_statistics(board):
     md = TB.to_markdown([board])
     assert md.index("Headline") < md.index("### toy (v1)")
     assert "| bound | bound_clairvoyant_lqg | bound | 1 | 15 | - |" in md
-    assert "| 2 (tie: 1, 3) | ppo | agent | 2 | 30 | 100352 | 0.225 [0.15, 0.3] |" in md
+    assert "| 2 (tie: 1, 3, 4) | ppo | agent | 2 | 30 | 100352 | 0.225 [-0.4626, 0.9126] |" in md
     assert "| - | bad | agent (flagged) | 1 | 15 | 100352 | 0.02 [0.02, 0.02] |" in md
     assert "| lqg | reference | 1 | 15 | - | 0.202 [" in md
     assert "| - | 3 | 10 |" in md  # lqg: peak command 3, saturated 10 %
     assert "Trained on simulator gradients: ranked among themselves" in md
-    assert "| 1 | apg | gradient | 2 | 30 | 100352 | 0.055 [0.05, 0.06] |" in md
+    assert "| 1 | apg | gradient | 2 | 30 | 100352 | 0.055 [0.009159, 0.1008] |" in md
     assert "Below the declared budget (fewer than 100000 env steps" in md
     assert "| - | sac | agent | 2 | 30 | 10000 | 0.1 [0.1, 0.1] |" in md
     assert "Per scenario: cost_ratio IQM:" in md
@@ -161,8 +165,9 @@ def test_markdown_csv_and_html_carry_the_statistics(board):
     by = {r["controller"]: r for r in rows}
     ppo = by["ppo"]
     assert float(ppo["score_iqm"]) == pytest.approx(0.225)
-    assert ppo["rank"] == "2" and ppo["tied_with"] == "1 3" and ppo["n_train_seeds"] == "2"
-    assert float(ppo["score_low"]) == pytest.approx(0.15) and ppo["table"] == "main"
+    assert ppo["rank"] == "2" and ppo["tied_with"] == "1 3 4" and ppo["n_train_seeds"] == "2"
+    assert float(ppo["score_low"]) == pytest.approx(0.225 - 0.075 * TB.st.few_seeds_factor(2))
+    assert ppo["table"] == "main"
     assert float(ppo["p_improvement"]) == pytest.approx(0.5)
     assert by["bad"]["flagged"] == "1" and by["bad"]["rank"] == ""
     assert by["sac"]["table"] == "below_budget" and by["sac"]["num_timesteps"] == "10000"
@@ -171,7 +176,7 @@ def test_markdown_csv_and_html_carry_the_statistics(board):
     assert float(by["lqg"]["saturated_fraction"]) == pytest.approx(0.1)
     assert float(by["pole_placement"]["score_iqm[s3]"]) == pytest.approx(0.7)
     page = TB.to_html([board])
-    assert "<tr class='bound'>" in page and "0.225 [0.15, 0.3]" in page
+    assert "<tr class='bound'>" in page and "0.225 [-0.4626, 0.9126]" in page
     assert "<tr class='agent flagged'>" in page and "<tr class='gradient'>" in page
     assert "data:image/png" in page
     # the agents' directories hold no learning curves: said so, nothing drawn
@@ -193,15 +198,17 @@ def test_headline_states_the_three_outcomes_and_a_missing_agent(tmp_path):
         return TB.headline([TB.build_board(store, task, n_resamples=500)])
 
     lqg = "lqg (cost_ratio IQM 0.2 [0.2, 0.2], 1 training seed)"
-    assert sentence((1.0, 1.2), tmp_path / "a") == [
-        f"toy-v1: a learned agent wins: ppo (cost_ratio IQM 0.11 [0.1, 0.12], 2 training "
-        f"seeds) beats {lqg}; the 95 % CIs do not overlap."]
-    assert sentence((3.0, 3.2), tmp_path / "b") == [
-        f"toy-v1: classical wins: {lqg} beats ppo (cost_ratio IQM 0.31 [0.3, 0.32], 2 "
+    # five seeds each (two would leave any difference insignificant: few_seeds_factor(2)
+    # is 9.17); the third case overlaps with two
+    assert sentence((1.0, 1.05, 1.1, 1.15, 1.2), tmp_path / "a") == [
+        f"toy-v1: a learned agent wins: ppo (cost_ratio IQM 0.11 [0.09904, 0.121], 5 "
+        f"training seeds) beats {lqg}; the 95 % CIs do not overlap."]
+    assert sentence((3.0, 3.05, 3.1, 3.15, 3.2), tmp_path / "b") == [
+        f"toy-v1: classical wins: {lqg} beats ppo (cost_ratio IQM 0.31 [0.299, 0.321], 5 "
         f"training seeds); the 95 % CIs do not overlap."]
     assert sentence((1.5, 2.5), tmp_path / "c") == [
-        f"toy-v1: no significant difference between ppo (cost_ratio IQM 0.2 [0.15, 0.25], 2 "
-        f"training seeds) and {lqg}: the 95 % CIs overlap."]
+        f"toy-v1: no significant difference between ppo (cost_ratio IQM 0.2 [-0.2584, "
+        f"0.6584], 2 training seeds) and {lqg}: the 95 % CIs overlap."]
     assert sentence((), tmp_path / "d") == [
         f"toy-v1: no agent row qualifies (ranked, unflagged, trained for at least 100000 env "
         f"steps; left out: bad (flagged), sac (below the budget)); the best classical row is "
@@ -211,10 +218,11 @@ def test_headline_states_the_three_outcomes_and_a_missing_agent(tmp_path):
     # only with its CI entirely above
     rewards = _task(primary_score="lq_cost", lower_is_better=False)
     (tmp_path / "e").mkdir()
-    store = _store(tmp_path / "e", rewards, ppo=(20.0, 22.0))
+    store = _store(tmp_path / "e", rewards, ppo=(20.0, 20.5, 21.0, 21.5, 22.0))
     assert TB.headline([TB.build_board(store, rewards, n_resamples=500)]) == [
-        "toy-v1: a learned agent wins: ppo (lq_cost IQM 21 [20, 22], 2 training seeds) beats "
-        "pole_placement (lq_cost IQM 6 [6, 6], 1 training seed); the 95 % CIs do not overlap."]
+        "toy-v1: a learned agent wins: ppo (lq_cost IQM 21 [19.9, 22.1], 5 training seeds) "
+        "beats pole_placement (lq_cost IQM 6 [6, 6], 1 training seed); the 95 % CIs do not "
+        "overlap."]
     assert TB.to_markdown([]) == "(no tasks)\n"
 
 

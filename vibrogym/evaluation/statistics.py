@@ -53,9 +53,9 @@ from scipy import stats
 
 from vibrogym.errors import ParameterError
 
-__all__ = ["Aggregate", "aggregate", "hierarchical_aggregate", "hierarchical_iqm_ci", "iqm",
-           "iqm_ci", "probability_of_improvement", "rank", "seed_means",
-           "seed_probability_of_improvement"]
+__all__ = ["Aggregate", "aggregate", "few_seeds_factor", "hierarchical_aggregate",
+           "hierarchical_iqm_ci", "iqm", "iqm_ci", "probability_of_improvement", "rank",
+           "seed_means", "seed_probability_of_improvement"]
 
 #: Bootstrap resamples (rliable's default for interval estimates is 2000).
 N_RESAMPLES = 2000
@@ -246,8 +246,9 @@ def hierarchical_iqm_ci(runs: Mapping, confidence: float = 0.95,
     -------
     (iqm, low, high) : tuple of float
         ``iqm``: :func:`scipy.stats.trim_mean` ``(pooled runs, 0.25)``, as :func:`iqm`.
-        ``low``/``high``: the percentile interval of the resampled IQMs; NaN when there is
-        a single training seed and no scenario has two runs (nothing to resample).
+        ``low``/``high``: the percentile interval of the resampled IQMs, widened about
+        the point by :func:`few_seeds_factor` (1 for one seed); NaN when there is a single
+        training seed and no scenario has two runs (nothing to resample).
 
     Notes
     -----
@@ -267,8 +268,9 @@ def hierarchical_iqm_ci(runs: Mapping, confidence: float = 0.95,
     Few seeds make any plug-in interval short: where the seed effect dominates, the
     percentile interval is about ``mean +- z s sqrt((K-1)/K) / sqrt(K)`` and covers
     ``P(|t_{K-1}| < z sqrt((K-1)/K))``, 0.85 for ``K = 5`` and 0.93 for ``K = 20`` at a
-    nominal 0.95 (``tests/test_statistics.py`` measures both); a bootstrap over runs alone
-    covers about 0.4 there.
+    nominal 0.95; the interval returned is therefore widened about the point by
+    :func:`few_seeds_factor`, which brings both to nominal (``tests/test_statistics.py``
+    measures all three); a bootstrap over runs alone covers about 0.4 there.
 
     The draws are vectorised: per scenario an ``(n_resamples, K, n_max)`` array of run
     indices, positions past a drawn seed's run count set to NaN, and
@@ -311,7 +313,32 @@ def hierarchical_iqm_ci(runs: Mapping, confidence: float = 0.95,
         parts.append(values.reshape(b, -1))
     boot = stats.trim_mean(np.concatenate(parts, axis=1), 0.25, axis=-1, nan_policy="omit")
     low, high = np.percentile(boot, [50 * (1 - confidence), 50 * (1 + confidence)])
-    return point, float(low), float(high)
+    c = few_seeds_factor(k, confidence)
+    return point, float(point - c * (point - low)), float(point + c * (high - point))
+
+
+def few_seeds_factor(n_seeds: int, confidence: float = 0.95) -> float:
+    """Widening of the percentile interval for ``n_seeds`` training seeds (clusters).
+
+    ``sqrt(K / (K - 1)) * t_{K-1}(q) / z(q)`` with ``q = (1 + confidence) / 2``: the
+    percentile bootstrap over ``K`` clusters estimates the spread of a mean with the
+    plug-in variance (a factor ``(K - 1) / K`` short) and uses normal quantiles where the
+    studentised mean of ``K`` clusters has ``K - 1`` degrees of freedom; this is the
+    few-clusters correction of [1]_ (section VI: ``G / (G - 1)`` scaling and ``T(G - 1)``
+    critical values). 1 for one seed (a classical design: no seed level to resample).
+    5 seeds at 95 %: 1.58, restoring nominal coverage where the seed effect dominates
+    (``tests/test_statistics.py``: 0.85 without it).
+
+    References
+    ----------
+    .. [1] A. C. Cameron, D. L. Miller, "A Practitioner's Guide to Cluster-Robust
+       Inference", Journal of Human Resources 50(2), 317-372, 2015.
+    """
+    k = int(n_seeds)
+    if k < 2:
+        return 1.0
+    q = 0.5 * (1.0 + confidence)
+    return float(math.sqrt(k / (k - 1)) * stats.t.ppf(q, k - 1) / stats.norm.ppf(q))
 
 
 def hierarchical_aggregate(runs: Mapping, confidence: float = 0.95,
