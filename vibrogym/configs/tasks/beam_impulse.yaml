@@ -29,11 +29,12 @@ training:
       fields:
         amplitude: [[-2.0e-3, -0.2e-3], [0.2e-3, 2.0e-3]]
 tuning:                              # protocol v2: selected on the validation split
-  # widened where the first run selected an edge (lqg: 3 microstrain; mpc: horizon 10)
-  lqg: {control_weight_scale: [0.25, 0.5, 1.0, 2.0, 4.0], sensor_std: [1.0, 3.0, 10.0, 30.0]}
+  # widened where a run selected an edge (first run: lqg 3 microstrain, mpc horizon 10;
+  # second: lqg 1, mpc 3 microstrain)
+  lqg: {control_weight_scale: [0.25, 0.5, 1.0, 2.0, 4.0], sensor_std: [0.3, 1.0, 3.0, 10.0]}
   lqg_robust: {criterion: [mean, worst]}
   rate_feedback: {gain_margin: [2.0, 3.0, 6.0]}
-  mpc: {control_weight_scale: [0.5, 1.0, 2.0, 4.0], horizon: [5, 10, 20], sensor_std: [3.0, 10.0]}
+  mpc: {control_weight_scale: [0.5, 1.0, 2.0, 4.0], horizon: [5, 10, 20], sensor_std: [1.0, 3.0]}
 validation: {seeds: [100, 101], samples: 6, sample_seed: 20263}
 test:
   seeds: [1000, 1001, 1002, 1003, 1004]

@@ -44,7 +44,8 @@ tuning:                              # protocol v2: selected on the validation s
   # control_weight_scale multiplies the published design weight 32 R (lqg, lqg_robust;
   # 1/32 = the reward's own R) or the reward's R (mpc, mpc_robust). Grids widened where the
   # first run of 2026-12-22 selected an edge point (lqg: 1/32 and 0.3 V; pole placement:
-  # damping 0.2; rate feedback: margin 1.5), so no selection sits on an edge it could cross.
+  # damping 0.2; rate feedback: margin 1.5; a second run: mpc 0.1 V), so no selection sits
+  # on an edge it could cross (rate feedback scores alike at every margin: ties go first).
   lqg: {control_weight_scale: [0.0078125, 0.015625, 0.03125, 0.0625, 0.125, 0.25, 1.0],
         sensor_std: [0.03, 0.1, 0.3, 1.0]}
   lqg_robust: {control_weight_scale: [0.0078125, 0.015625, 0.03125, 0.125],
@@ -52,9 +53,10 @@ tuning:                              # protocol v2: selected on the validation s
   pole_placement: {damping: [0.05, 0.1, 0.2, 0.3, 0.4], observer_speedup: [0.5, 1.0]}
   alqg: {rho: [0.03125, 0.125, 0.5, 1.0]}
   rate_feedback: {gain_margin: [1.1, 1.5, 3.0]}
-  mpc: {control_weight_scale: [0.25, 0.5, 1.0, 2.0], horizon: [10, 20], sensor_std: [0.1, 0.3, 1.0]}
+  mpc: {control_weight_scale: [0.25, 0.5, 1.0, 2.0], horizon: [10, 20],
+        sensor_std: [0.03, 0.1, 0.3]}
   mpc_robust: {control_weight_scale: [0.25, 0.5, 1.0, 2.0], horizon: [10, 20],
-               sensor_std: [0.1, 0.3, 1.0]}
+               sensor_std: [0.03, 0.1, 0.3]}
 validation: {seeds: [100, 101], samples: 6, sample_seed: 20262}
 test:
   seeds: [1000, 1001, 1002, 1003, 1004]
