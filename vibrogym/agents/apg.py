@@ -282,7 +282,7 @@ class ApgResult:
 
 def train(config: AgentConfig, output_dir: str | Path, *, task, seed: int | None = None,
           eval_freq: int | None = None, torch_threads: int | None = 1, name: str | None = None,
-          verbose: bool = True) -> ApgResult:
+          verbose: bool = True, extra: dict | None = None) -> ApgResult:
     """Train an APG policy on ``task``'s training distribution and save the agent.
 
     Parameters
@@ -302,6 +302,7 @@ def train(config: AgentConfig, output_dir: str | Path, *, task, seed: int | None
         before training and at the end).
     torch_threads : torch intra-op threads during training (restored after; None: leave).
     verbose : print a line per validation to stderr.
+    extra : more fields for ``agent.json`` (e.g. a sweep's ``{"sweep": {...}}``).
 
     Returns
     -------
@@ -320,12 +321,12 @@ def train(config: AgentConfig, output_dir: str | Path, *, task, seed: int | None
     if torch_threads is not None:
         torch.set_num_threads(int(torch_threads))
     try:
-        return _train(config, Path(output_dir), task, seed, eval_freq, name, verbose)
+        return _train(config, Path(output_dir), task, seed, eval_freq, name, verbose, extra)
     finally:
         torch.set_num_threads(previous)
 
 
-def _train(config, out, task, seed, eval_freq, name, verbose) -> ApgResult:
+def _train(config, out, task, seed, eval_freq, name, verbose, extra=None) -> ApgResult:
     from vibrogym.agents.saved_agent import save_agent
 
     t0 = time.perf_counter()
@@ -422,5 +423,6 @@ def _train(config, out, task, seed, eval_freq, name, verbose) -> ApgResult:
     selection = {"rule": SELECTION_RULE, "step": best["step"], "score": best["score"],
                  "total_steps": steps, "rest_bias_folded": None}  # no bias: zero at rest
     agent = save_agent(out, ApgModel(policy, steps), config, seed=seed, metrics=metrics,
-                       evaluation=evaluation, name=name, extra={"selection": selection})
+                       evaluation=evaluation, name=name,
+                       extra={**(extra or {}), "selection": selection})
     return ApgResult(agent, seed, steps, wall, metrics, evaluations, policy)

@@ -291,7 +291,7 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
           progress: bool = True, checkpoint_freq: int | None = None,
           eval_settings: EvalSettings | None = None, metrics_fn: Callable | None = None,
           verbose: int = 0, name: str | None = None, torch_threads: int | None = 1,
-          task=None, fold_rest: bool | None = None) -> TrainResult:
+          task=None, fold_rest: bool | None = None, extra: dict | None = None) -> TrainResult:
     """Train ``config.algo`` on ``config.env_id`` and save the agent in ``output_dir``.
 
     Parameters
@@ -335,6 +335,8 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
     torch_threads : torch intra-op threads during training (restored afterwards; None: leave
         torch's default). The default 1 is much faster for these small networks: with the
         cores shared, torch's spinning worker threads made an LSTM update 50x slower here.
+    extra : more fields for ``agent.json`` (e.g. a sweep's ``{"sweep": {...}}``: the study
+        and the hyper-parameters it chose; :mod:`vibrogym.tasks.sweep`).
     """
     import torch
 
@@ -356,7 +358,8 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
                       progress=progress, checkpoint_freq=checkpoint_freq,
                       eval_settings=eval_settings, metrics_fn=metrics_fn, verbose=verbose,
                       name=name, scenario_sampler=sampler, task=task,
-                      fold_rest=task is not None if fold_rest is None else bool(fold_rest))
+                      fold_rest=task is not None if fold_rest is None else bool(fold_rest),
+                      extra=extra)
     finally:
         torch.set_num_threads(previous_threads)
 
@@ -402,8 +405,8 @@ def floor_frequency(freq: int, config: AgentConfig) -> int:
 
 
 def _train(config, output_dir, *, seed, total_steps, resume, progress, checkpoint_freq,
-           eval_settings, metrics_fn, verbose, name, scenario_sampler, task, fold_rest
-           ) -> TrainResult:
+           eval_settings, metrics_fn, verbose, name, scenario_sampler, task, fold_rest,
+           extra=None) -> TrainResult:
     t0 = time.perf_counter()
     out = Path(output_dir)
     logs = out / "logs"
@@ -466,7 +469,7 @@ def _train(config, output_dir, *, seed, total_steps, resume, progress, checkpoin
     norm = ObsNormalization.from_vec_normalize(vn) if vn is not None else None
     evaluation = {"scenario": settings.scenario, "seed": settings.seed,
                   "env_kwargs": settings.env_kwargs}
-    extra = {}
+    extra = dict(extra or {})
     best = eval_cb.best
     if best is not None:
         model.policy.load_state_dict(best.policy.state_dict())

@@ -20,6 +20,14 @@ through the differentiable torch backend) needs ``--task``; it takes ``--policy
 linear|mlp`` and ``--horizon H`` and selects its checkpoint on the task's validation split::
 
     vibrogym train --algo apg --task inverted_l_payload --seed 1 --output agents/apg-s1
+
+``--sweep PLAN`` runs a declared sweep instead (:mod:`vibrogym.tasks.sweep`): per (task,
+family) of the plan an Optuna search on the validation split, then every seed at the full
+budget with the best values, as Ray tasks (``--backend ray``, local with ``--workers`` CPUs
+or a cluster with ``--address``) or in this process (``--backend serial``); resumable::
+
+    vibrogym train --sweep reference --dry-run
+    vibrogym train --sweep reference --backend ray --workers 2
 """
 
 from __future__ import annotations
@@ -34,6 +42,14 @@ from vibrogym.agents.hyperparams import (ALL_ALGOS, POLICIES, check_env_id, load
                                          parse_number)
 from vibrogym.commands._common import seed as seed_type
 from vibrogym.errors import ParameterError
+
+#: ``--backend`` of ``--sweep`` (:data:`vibrogym.tasks.sweep.BACKENDS`).
+BACKENDS = ("ray", "serial")
+#: Flags of a single training run, refused with ``--sweep`` (the plan declares them).
+_SINGLE_RUN = ("algo", "env", "task", "config", "total_steps", "seed", "n_envs", "resume",
+               "checkpoint_freq", "eval_freq", "eval_scenario", "policy", "horizon")
+#: Flags that only mean something with ``--sweep``.
+_SWEEP_ONLY = ("backend", "address", "workers", "only")
 
 
 def _positive_int(name, low=1):
@@ -57,9 +73,9 @@ def add_parser(sub):
         "train", help="train an RL agent (stable-baselines3) on an env",
         description="Train a stable-baselines3 / sb3-contrib agent on a vibrogym env and save "
                     "it as an agent directory (model, normalisation, config, metrics).")
-    p.add_argument("--algo", required=True, choices=ALL_ALGOS,
+    p.add_argument("--algo", choices=ALL_ALGOS, default=None,
                    help="the algorithm (apg: analytic policy gradient through the "
-                        "differentiable torch backend, with --task)")
+                        "differentiable torch backend, with --task); required unless --sweep")
     p.add_argument("--env", metavar="ID", default=None,
                    help="env id, e.g. vibrogym/InvertedL-v1 (default: the --task's env)")
     p.add_argument("--task", metavar="NAME", default=None,
@@ -99,6 +115,26 @@ def add_parser(sub):
     p.add_argument("--horizon", metavar="H", type=_positive_int("--horizon"), default=None,
                    help="apg only: env steps per truncated back-propagation window "
                         "(default: the config's)")
+    g = p.add_argument_group("sweeps (docs/agents.md, 'Sweeps')")
+    g.add_argument("--sweep", metavar="PLAN", default=None,
+                   help="run a sweep plan (bundled name, e.g. 'reference', or .yaml path): "
+                        "Optuna searches on validation, then the final runs; resumable. "
+                        "--output names its output folder (default: the plan's)")
+    g.add_argument("--backend", choices=BACKENDS, default=None,
+                   help="with --sweep: ray (Ray tasks, default) or serial (this process, "
+                        "one run after another)")
+    g.add_argument("--address", metavar="ADDR", default=None,
+                   help="with --sweep --backend ray: a Ray cluster's address (e.g. auto, "
+                        "ray://HEAD:10001; default: a local Ray instance)")
+    g.add_argument("--workers", metavar="N", type=_positive_int("--workers"), default=None,
+                   help="with --sweep: CPUs of the local Ray instance, one run each "
+                        "(default: the CPU count)")
+    g.add_argument("--only", metavar="NAME", nargs="+", default=None,
+                   help="with --sweep: only the entries of these tasks, families or "
+                        "task/family pairs")
+    g.add_argument("--dry-run", action="store_true",
+                   help="with --sweep: list the runs it would do and which are finished, "
+                        "train nothing")
     return p
 
 
@@ -143,7 +179,37 @@ def _run_apg(args, task, config) -> int:
     return 0
 
 
+def _run_sweep(args) -> int:
+    """``vibrogym train --sweep PLAN``: :func:`vibrogym.tasks.sweep.run_sweep`."""
+    from vibrogym.tasks.sweep import run_sweep
+    from vibrogym.tasks.sweep_plan import load_plan
+
+    given = [f"--{k.replace('_', '-')}" for k in _SINGLE_RUN if getattr(args, k) is not None]
+    if given:
+        raise ParameterError(f"{', '.join(given)}: not with --sweep (the plan declares each "
+                             f"run's task, algorithm, config, budget and seeds)")
+    backend = args.backend or "ray"
+    if args.address is not None and backend != "ray":
+        raise ParameterError("--address: only with --backend ray")
+    plan = load_plan(args.sweep).select(args.only)
+    counts = run_sweep(plan, backend=backend, workers=args.workers, address=args.address,
+                       output=args.output, dry_run=args.dry_run,
+                       echo=lambda line: print(line, flush=True))
+    print(json.dumps({"sweep": plan.name, **counts}))
+    return 1 if counts.get("failed") else 0
+
+
 def run(args) -> int:
+    if getattr(args, "sweep", None) is not None:
+        return _run_sweep(args)
+    sweep_flags = [f"--{k.replace('_', '-')}" for k in _SWEEP_ONLY
+                   if getattr(args, k, None) is not None]
+    sweep_flags += ["--dry-run"] if getattr(args, "dry_run", False) else []
+    if sweep_flags:
+        raise ParameterError(f"{', '.join(sweep_flags)}: only with --sweep PLAN")
+    if args.algo is None:
+        raise ParameterError("give --algo ALGO (one of " + ", ".join(ALL_ALGOS) + ") or "
+                             "--sweep PLAN")
     task = None
     if args.task is not None:
         from vibrogym.tasks import load_task
