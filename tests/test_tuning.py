@@ -111,3 +111,18 @@ def test_a_grid_that_gains_a_point_keeps_the_stored_runs_of_the_others():
     small = validation_jobs(_task(lqg={"control_weight_scale": [0.03125, 1.0]}), AVAILABLE)
     large = validation_jobs(_task(lqg={"control_weight_scale": [0.01, 0.03125, 1.0]}), AVAILABLE)
     assert {j.key for j in small} < {j.key for j in large}  # same keys: nothing reruns
+
+
+def test_v1_agents_are_the_v2_tasks_agents():
+    """The v2 tasks keep v1's training distribution and validation split
+    (``training_versions: [1, 2]``), so the bundled agents trained on v1 play their boards."""
+    pytest.importorskip("stable_baselines3")
+    from vibrogym.tasks import load_task
+
+    for name, n_agents in (("inverted_l_payload", 41), ("amb_unbalance", 15)):
+        task = load_task(name)
+        assert task.training_suite_names == (f"{name}-v1", f"{name}-v2")
+        sels = {b: Selection(b, {}, 0.1, (), 12) for b in task.tuning}
+        agents = {j.controller_spec.agent for j in task_jobs(task, selections=sels)
+                  if j.controller_spec.agent}
+        assert len(agents) == n_agents

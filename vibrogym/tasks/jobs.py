@@ -131,7 +131,7 @@ def task_jobs(task: Task, agents=(), *, bundled: bool = True, available=None,
     specs = _baselines(task, available, selections)
     dirs = [Path(a) for a in agents]
     if bundled:
-        dirs += bundled_agents(task.env_id, task.suite_name)
+        dirs += bundled_agents(task.env_id, task.training_suite_names)
     if dirs and importlib.util.find_spec("stable_baselines3") is None:
         print(f"note: skipping {len(dirs)} agents: stable-baselines3 is not installed "
               f"(pip install 'vibrogym[rl]')", file=sys.stderr)
