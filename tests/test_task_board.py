@@ -34,6 +34,7 @@ def _task(**changes):
     fields = dict(name="toy", version=1, description="a synthetic task",
                   env_id="vibrogym/InvertedL-v1", env_kwargs={}, primary_score="cost_ratio",
                   lower_is_better=True, reference="lqg", equal_prior="lqg_robust",
+                  equal_prior_baselines=("lqg_robust",),
                   bounds=("bound_clairvoyant_lqg",), normalise_by="bound_clairvoyant_lqg",
                   budgets=(100_000, 1_000_000),
                   test=SimpleNamespace(seeds=SEEDS,

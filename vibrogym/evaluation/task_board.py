@@ -210,8 +210,8 @@ def build_board(store, task, *, tuning: Mapping | None = None,
             continue
         agents = family_agents.get(family, {})
         metas = {lab: _agent_meta(p) for lab, p in agents.items()}
-        row = Row(family, controller_kind(family, bool(agents), task.bounds,
-                                          ("open_loop", task.reference, task.equal_prior),
+        references = ("open_loop", task.reference, *task.equal_prior_baselines)
+        row = Row(family, controller_kind(family, bool(agents), task.bounds, references,
                                           [m.get("algo") for m in metas.values()]),
                   tuple(sorted(families[family], key=str)), runs=score, agents=agents,
                   tuning=tuning.get(family))
