@@ -70,8 +70,9 @@ def test_extrapolation_value_of_the_payload_task_lies_beyond_the_training_range(
 def test_tuning_grids_expand_in_declaration_order_and_are_validated():
     task = load_task("inverted_l_payload")
     grid = task.tuning_grid("lqg")
-    assert len(grid) == 18 and grid[0] == {"control_weight_scale": 0.03125, "sensor_std": 0.3}
-    assert grid[1] == {"control_weight_scale": 0.03125, "sensor_std": 1.0}  # last varies fastest
+    assert len(grid) == 28 and grid[0] == {"control_weight_scale": 0.0078125, "sensor_std": 0.03}
+    assert grid[1] == {"control_weight_scale": 0.0078125, "sensor_std": 0.1}  # last varies fastest
+    assert {"control_weight_scale": 0.03125, "sensor_std": 0.3} in grid  # the reward's own R
     assert task.tuning_grid("open_loop") == []
     _bad(lambda d: d["tuning"].update(bound_lqr={"x": [1]}), r"tuning.bound_lqr: .* bounds are not tuned")
     _bad(lambda d: d["tuning"].update(lqg={"control_weight_scale": []}),

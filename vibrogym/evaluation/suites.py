@@ -86,6 +86,7 @@ __all__ = [
     "SuiteError",
     "agent_digest",
     "available_suites",
+    "bundled_file",
     "canonical_json",
     "expand",
     "job_key",
@@ -594,6 +595,28 @@ def suite_from_dict(data, name: str, *, env_ids: Iterable[str] | None = KNOWN_EN
 def available_suites(directory: Path | str = SUITES_DIR) -> list[str]:
     """Names of the suites in ``directory`` (default: the bundled ``vibrogym/configs/suites``)."""
     return sorted(p.stem for p in Path(directory).glob("*.yaml"))
+
+
+def bundled_file(name_or_path, directory: Path, names, what: str, error=None) -> Path:
+    """The YAML file a bundled-name-or-path argument names (``--task``, ``--sweep``).
+
+    ``name_or_path`` without a ``.yaml`` / ``.yml`` suffix must be one of ``names`` (a
+    bundled file of ``directory``; names only, so a lookup never climbs out of it), else it
+    is a path. Errors (``error``, default :class:`SuiteError`) say ``what`` was asked for,
+    list the bundled names with the closest match, and never quote a file's content.
+    """
+    error = SuiteError if error is None else error
+    text = str(name_or_path)
+    path = Path(text)
+    if path.suffix not in (".yaml", ".yml"):
+        names = list(names)
+        if text not in names:
+            raise error(f"{what} {text!r} is not one of {names}{did_you_mean(text, names)}; "
+                        f"or pass a path to a .yaml file")
+        path = Path(directory) / f"{text}.yaml"
+    if not path.is_file():
+        raise error(f"{what} file {str(path)!r} does not exist")
+    return path
 
 
 def load_suite(name_or_path, *, env_ids: Iterable[str] | None = KNOWN_ENV_IDS,

@@ -631,17 +631,7 @@ def load_task(name_or_path, *, env_ids=S.KNOWN_ENV_IDS) -> Task:
     TaskError
         An unknown name (listing the bundled tasks, closest first) or a malformed file.
     """
-    text = str(name_or_path)
-    path = Path(text)
-    if path.suffix not in (".yaml", ".yml"):
-        names = available_tasks()
-        if text not in names:  # names only: a bundled lookup never climbs out of TASKS_DIR
-            hint = did_you_mean(text, names)
-            raise TaskError(f"task {text!r} is not one of {names}{hint}; "
-                            f"or pass a path to a .yaml file")
-        path = TASKS_DIR / f"{text}.yaml"
-    if not path.is_file():
-        raise TaskError(f"task file {str(path)!r} does not exist")
+    path = S.bundled_file(name_or_path, TASKS_DIR, available_tasks(), "task", TaskError)
     try:
         data = S.load_yaml(path)
     except S.SuiteError as exc:

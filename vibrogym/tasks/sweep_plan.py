@@ -489,16 +489,7 @@ def load_plan(name_or_path) -> SweepPlan:
     PlanError
         An unknown name (listing the bundled plans) or a malformed file.
     """
-    text = str(name_or_path)
-    path = Path(text)
-    if path.suffix not in (".yaml", ".yml"):
-        names = available_plans()
-        if text not in names:
-            raise PlanError(f"sweep plan {text!r} is not one of {names}; or pass a path to "
-                            f"a .yaml file")
-        path = SWEEPS_DIR / f"{text}.yaml"
-    if not path.is_file():
-        raise PlanError(f"sweep plan {str(path)!r} does not exist")
+    path = S.bundled_file(name_or_path, SWEEPS_DIR, available_plans(), "sweep plan", PlanError)
     try:
         data = S.load_yaml(path)
     except S.SuiteError as exc:
