@@ -6,6 +6,7 @@ envs' PCG64 streams (docs/performance.md) would time something else.
 """
 
 import importlib.util
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -18,10 +19,17 @@ PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "noise_generators.py
 
 @pytest.fixture(scope="module")
 def bench():
+    # imported as a real module (in sys.modules): numba's on-disk cache of its cache=True
+    # kernels rebuilds their environment by importing the module, which fails for a module
+    # known to no one (the second run of the suite then raised ModuleNotFoundError)
     spec = importlib.util.spec_from_file_location("noise_generators", PATH)
     mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    sys.modules[spec.name] = mod
+    try:
+        spec.loader.exec_module(mod)
+        yield mod
+    finally:
+        sys.modules.pop(spec.name, None)
 
 
 def test_philox_words_equal_numpy(bench):
