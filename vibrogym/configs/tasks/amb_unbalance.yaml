@@ -37,11 +37,13 @@ training:
       fields:
         force: {size: 4, support: [-1.0, 1.0]}
 tuning:                              # protocol v2: selected on the validation split
-  # widened where a run of 2026-12-22 selected an edge point (twice for the LQGs and H-inf)
-  lqg_amb: {control_weight_scale: [0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0]}
-  lqg_unbalance: {control_weight_scale: [0.003, 0.01, 0.03, 0.1, 0.3, 1.0],
+  # widened where a run of 2026-12-22 selected an edge point (three times for the LQGs: their
+  # validation score keeps falling with R; H-infinity's peak sensitivity stops at 1.05 > 1)
+  lqg_amb: {control_weight_scale: [0.0001, 0.0003, 0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0,
+                                   3.0, 10.0]}
+  lqg_unbalance: {control_weight_scale: [0.0003, 0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0],
                   mu: [0.0003, 0.001, 0.003, 0.01]}
-  hinf: {bandwidth_rad_s: [60.0, 120.0, 240.0, 480.0], max_sensitivity: [1.1, 1.2, 1.5]}
+  hinf: {bandwidth_rad_s: [60.0, 120.0, 240.0, 480.0], max_sensitivity: [1.05, 1.1, 1.2, 1.5]}
   hinf_unbalance: {mu: [0.003, 0.01, 0.03]}
   pd_unbalance: {mu: [0.003, 0.01, 0.03]}
   pid: {kp: [1250.0, 2500.0, 5000.0], kd: [5.0, 10.0, 20.0, 40.0]}
