@@ -88,7 +88,7 @@ def run_tasks(args) -> int:
     from vibrogym.evaluation.preflight import check_jobs
     from vibrogym.evaluation.runner import run_jobs
     from vibrogym.tasks import TaskError
-    from vibrogym.tasks.jobs import task_jobs
+    from vibrogym.tasks.jobs import agent_jobs, task_jobs
     from vibrogym.tasks.tuning import select, selection_summary, validation_jobs
 
     tasks = named_tasks(args.task)
@@ -99,7 +99,11 @@ def run_tasks(args) -> int:
                             f"--task {args.task!r} runs")
     store_path = output_file(args.store or default_store("tasks"), "--store")
     tuning = {task.suite_name: validation_jobs(task) for task in tasks}
-    check_jobs([j for js in tuning.values() for j in js])  # before any job runs
+    # every agent and grid point checked before any job runs (the tuned test jobs follow
+    # from the validation runs; their options are grid points checked here)
+    agents = [j for task in tasks
+              for j in agent_jobs(task, [p for p, e in agent_env.items() if e == task.env_id])]
+    check_jobs([j for js in tuning.values() for j in js] + agents)
     run = dict(workers=args.workers, backend=args.backend, progress=args.progress,
                retry_failed=args.retry_failed)
     failed = 0
@@ -112,8 +116,7 @@ def run_tasks(args) -> int:
             print(f"task {task.suite_name} validation (tuning grids): {counts['total']} jobs, "
                   f"{counts['skipped']} already done, {counts['done']} run, "
                   f"{counts['failed']} failed (those grid points are out)")
-            if counts["failed"]:
-                print_failed(store, jobs[0].suite)
+            _print_out_of_selection(store, jobs)
         for task in tasks:
             selections = select(task, store)
             for line in selection_summary(selections):
@@ -132,6 +135,21 @@ def run_tasks(args) -> int:
             print()
             print(task_board.to_markdown(task_boards(tasks, store)))
     return 1 if failed else 0
+
+
+def _print_out_of_selection(store, jobs) -> None:
+    """One line per grid point of ``jobs`` with failed validation runs (out of the selection):
+    its label, options, how many runs failed and the first line of the first error."""
+    keys = {j.key: j for j in jobs}
+    failed: dict[str, list] = {}
+    for row in store.rows(suite=jobs[0].suite, status="failed"):
+        if row.key in keys:
+            failed.setdefault(row.controller, []).append(row)
+    for label, rows in sorted(failed.items()):
+        spec = next(j.controller_spec for j in jobs if j.controller == label)
+        opts = {k: v for k, v in spec.options.items() if k != "prior"}
+        first = (rows[0].error or "?").splitlines()[0]
+        print(f"  out of the selection: {label} {opts}: {len(rows)} runs failed ({first})")
 
 
 def _agent_jobs(suite, jobs, agents: list[str], trust_agents: bool):

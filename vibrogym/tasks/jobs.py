@@ -17,7 +17,7 @@ from pathlib import Path
 from vibrogym.evaluation.suites import ALL_BASELINES, ControllerSpec, Job, expand
 from vibrogym.tasks.spec import Task, TaskError
 
-__all__ = ["agent_label", "bundled_agents", "split_label", "task_jobs"]
+__all__ = ["agent_jobs", "agent_label", "bundled_agents", "split_label", "task_jobs"]
 
 _SEEDED = re.compile(r"^(?P<family>.+)\.s(?P<seed>\d+)$")
 REFERENCE_AGENTS = Path(__file__).resolve().parents[1] / "reference_agents"
@@ -129,6 +129,20 @@ def task_jobs(task: Task, agents=(), *, bundled: bool = True, available=None,
 
     available = baselines.available if available is None else available
     specs = _baselines(task, available, selections)
+    specs += _agent_specs(task, agents, bundled, {c.label for c in specs})
+    return expand(task.suite(controllers=specs), available=available)
+
+
+def agent_jobs(task: Task, agents=(), *, bundled: bool = True) -> list[Job]:
+    """The agent jobs of ``task``'s test split alone (:func:`task_jobs`' agents, same keys):
+    for checking agents before the validation runs that the baselines' jobs wait for."""
+    return expand(task.suite(controllers=_agent_specs(task, agents, bundled, set())),
+                  available=lambda env_id: [])
+
+
+def _agent_specs(task: Task, agents, bundled: bool, taken: set) -> list[ControllerSpec]:
+    """Specs of the saved agents (and, with ``bundled``, the task's bundled agents), labelled
+    ``<family>.s<seed>``; a label in ``taken`` or used twice is refused."""
     dirs = [Path(a) for a in agents]
     if bundled:
         dirs += bundled_agents(task.env_id, task.training_suite_names)
@@ -136,9 +150,9 @@ def task_jobs(task: Task, agents=(), *, bundled: bool = True, available=None,
         print(f"note: skipping {len(dirs)} agents: stable-baselines3 is not installed "
               f"(pip install 'vibrogym[rl]')", file=sys.stderr)
         dirs = []
-    labels = {c.label: None for c in specs}
     from vibrogym.agents.saved_agent import SavedAgent
 
+    labels, specs = dict.fromkeys(taken), []
     for d in dirs:
         agent = SavedAgent.load(d)
         if agent.env_id != task.env_id:
@@ -153,4 +167,4 @@ def task_jobs(task: Task, agents=(), *, bundled: bool = True, available=None,
                             f"one agent.json")
         labels[label] = d.resolve()
         specs.append(ControllerSpec(label=label, agent=str(d.resolve())))
-    return expand(task.suite(controllers=specs), available=available)
+    return specs
