@@ -126,3 +126,24 @@ def test_v1_agents_are_the_v2_tasks_agents():
         agents = {j.controller_spec.agent for j in task_jobs(task, selections=sels)
                   if j.controller_spec.agent}
         assert len(agents) == n_agents
+
+
+class _NoTestSplit:
+    """A test split that fails the test on any use."""
+
+    def __getattr__(self, name):
+        pytest.fail(f"the tuning read the test split ({name})")
+
+
+def test_tuning_runs_with_the_test_split_disabled(tmp_path):
+    """Grid jobs and the selection never touch ``task.test`` (replaced by a split that
+    fails on any attribute access)."""
+    import dataclasses
+
+    task = dataclasses.replace(_task(), test=_NoTestSplit())
+    jobs = validation_jobs(task, AVAILABLE)
+    with ResultStore(tmp_path / "s.sqlite") as store:
+        for j in jobs:
+            store.record(j, {"lq_cost": 2.0 if j.controller == "open_loop" else 1.0})
+        sel = select(task, store, AVAILABLE)["lqg"]
+    assert sel.validation_score == 0.5 and sel.n_runs == 2
