@@ -1,4 +1,5 @@
-"""Wall time of a benchmark run: with and without the design cache, or against a revision.
+"""Wall time of a benchmark run: batched or per episode, with and without the design cache,
+or against a revision.
 
 Runs every job of the chosen tasks' test splits (``vibrogym bench --task``'s jobs: the
 baselines, the bounds and the bundled agents) or of a suite (``--suite``) into fresh
@@ -10,6 +11,10 @@ metrics for every job:
   its controller anew, the behaviour before :mod:`vibrogym.evaluation.design_cache`)
   against switched on; the metrics must be equal bit for bit (the cache must not change a
   result);
+* ``--batched``: the per-episode runner (``bench --batch-size 1``: every job its own
+  episode) against the batched one (the default: the seeds of a controller and scenario
+  as one vector env, :mod:`vibrogym.evaluation.batched`); the metrics agree to rounding,
+  and the largest relative difference per controller is listed (docs/performance.md);
 * ``--against REV``: the code of git revision ``REV`` (checked out into a temporary
   worktree and imported through ``PYTHONPATH``, same interpreter and packages) against the
   working tree; the controllers whose metrics differ are listed with their largest
@@ -21,6 +26,7 @@ Usage::
     python benchmarks/bench_wall_time.py                          # all tasks, 2 workers
     python benchmarks/bench_wall_time.py --task inverted_l_impulse --workers 1
     python benchmarks/bench_wall_time.py --suite standard --against 80a4c53
+    python benchmarks/bench_wall_time.py --task all --batched
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ import argparse
 import json
 import math
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -38,13 +45,15 @@ from pathlib import Path
 from vibrogym.evaluation.store import ResultStore
 
 
-def run_bench(target: list[str], workers: int, store: Path, env: dict | None = None) -> float:
+def run_bench(target: list[str], workers: int, store: Path, env: dict | None = None,
+              extra: tuple[str, ...] = ()) -> float:
     """Seconds of one ``vibrogym bench`` run of ``target`` (``["--task", T]`` or
     ``["--suite", S]``) into ``store`` (a subprocess with the environment ``env``, started
     in its ``PYTHONPATH`` tree if it names one: ``python -m`` puts the working directory
-    first on the path)."""
+    first on the path; ``extra``: more bench arguments)."""
     cmd = [sys.executable, "-m", "vibrogym.cli", "bench", *target, "--store", str(store),
-           "--workers", str(workers), "--no-progress", "--no-leaderboard", "--no-save-series"]
+           "--workers", str(workers), "--no-progress", "--no-leaderboard", "--no-save-series",
+           *extra]
     t0 = time.perf_counter()
     subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL,
                    cwd=(env or {}).get("PYTHONPATH") or None)
@@ -104,14 +113,23 @@ def main(argv=None) -> int:
     what = ap.add_mutually_exclusive_group()
     what.add_argument("--task", default=None, help="a bundled task or 'all' (the default)")
     what.add_argument("--suite", default=None, help="a bundled suite (e.g. standard)")
-    ap.add_argument("--against", metavar="REV", default=None,
-                    help="time the code of git revision REV against the working tree")
+    how = ap.add_mutually_exclusive_group()
+    how.add_argument("--against", metavar="REV", default=None,
+                     help="time the code of git revision REV against the working tree")
+    how.add_argument("--batched", action="store_true",
+                     help="time the per-episode runner (--batch-size 1) against the batched")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--keep", metavar="DIR", default=None,
+                    help="copy each candidate's store of the last round into DIR")
     ap.add_argument("--rounds", type=int, default=1, help="alternating rounds per candidate")
     args = ap.parse_args(argv)
     target = ["--suite", args.suite] if args.suite else ["--task", args.task or "all"]
+    extra = {}
     with tempfile.TemporaryDirectory() as tmp:
-        if args.against:
+        if args.batched:
+            candidates = {"per-episode": dict(os.environ), "batched": dict(os.environ)}
+            extra = {"per-episode": ("--batch-size", "1")}
+        elif args.against:
             tree = _worktree(args.against, Path(tmp) / "tree")
             old_env = dict(os.environ, PYTHONPATH=str(tree))
             candidates = {f"revision {args.against}": old_env, "working tree": dict(os.environ)}
@@ -127,8 +145,12 @@ def main(argv=None) -> int:
             for r in range(args.rounds):
                 for i, (name, env) in enumerate(candidates.items()):
                     store = Path(tmp) / f"run{i}-{r}.sqlite"
-                    times[name].append(run_bench(target, args.workers, store, env))
+                    times[name].append(run_bench(target, args.workers, store, env,
+                                                 extra.get(name, ())))
                     metrics[name] = stored_metrics(store)
+                    if args.keep and r == args.rounds - 1:
+                        Path(args.keep).mkdir(parents=True, exist_ok=True)
+                        shutil.copyfile(store, Path(args.keep) / (name.replace(" ", "_") + ".sqlite"))
         finally:
             if args.against:
                 _drop_worktree(Path(tmp) / "tree")
@@ -139,9 +161,10 @@ def main(argv=None) -> int:
                       f"wall_s {second}": round(t_second, 1),
                       "speedup": round(t_first / t_second, 2),
                       "identical_metrics": not diff,
+                      "largest relative difference": max(diff.values(), default=0.0),
                       "differing controllers (largest relative difference)":
                           {k: float(f"{v:.2g}") for k, v in sorted(diff.items())}}, indent=2))
-    return 0 if (args.against or not diff) else 1
+    return 0 if (args.against or args.batched or not diff) else 1
 
 
 if __name__ == "__main__":

@@ -20,7 +20,9 @@ class Episode:
 
     ``observations`` has ``T + 1`` rows (the reset observation first); ``actions``,
     ``rewards`` and every ``infos[key]`` have ``T`` rows (step ``k`` maps observation ``k``
-    to ``k + 1``). ``reset_info`` is the info of the reset.
+    to ``k + 1``). ``reset_info`` is the info of the reset. ``controller_info`` is the
+    controller's ``episode_info()`` at the end of the episode (vector env: a list, copy
+    ``i``'s entry taken at the step its episode ended, see :meth:`copy`).
     """
 
     observations: np.ndarray
@@ -37,6 +39,22 @@ class Episode:
     @property
     def episode_return(self):
         return self.rewards.sum(axis=0)
+
+    def copy(self, i: int) -> Episode:
+        """Copy ``i`` of a vector env's episode as the episode of a single env: its
+        ``lengths[i]`` steps, its own ``controller_info``."""
+        n = int(self.lengths[i])
+        return Episode(self.observations[:n + 1, i], self.actions[:n, i], self.rewards[:n, i],
+                       {k: v[:n, i] for k, v in self.infos.items()},
+                       np.asarray(self.terminated[i]), np.asarray(self.truncated[i]),
+                       np.asarray(n), _copy_entry(self.reset_info, i),
+                       self.controller_info[i], self.dt)
+
+
+def _copy_entry(info: dict, i: int) -> dict:
+    """Copy ``i``'s values of a vector env's info dict (the ``_key`` masks left out)."""
+    return {k: v[i] for k, v in info.items()
+            if not k.startswith("_") and isinstance(v, np.ndarray) and v.ndim}
 
 
 def _stack(infos: list[dict]) -> dict[str, np.ndarray]:
@@ -94,6 +112,7 @@ def _rollout_vector(env, controller, seed, options, max_steps) -> Episode:
     term_all = np.zeros(n, dtype=bool)
     trunc_all = np.zeros(n, dtype=bool)
     observations, actions, rewards, infos = [obs], [], [], []
+    copy_infos: list = [None] * n
     while alive.any() and (max_steps is None or len(actions) < max_steps):
         action = np.asarray(controller.act(obs))
         obs, reward, term, trunc, info = env.step(action)
@@ -102,9 +121,21 @@ def _rollout_vector(env, controller, seed, options, max_steps) -> Episode:
         rewards.append(np.where(alive, reward, 0.0))
         infos.append(info)
         lengths += alive
+        ended = (term | trunc) & alive
         term_all |= term & alive
         trunc_all |= trunc & alive
         alive &= ~(term | trunc)
+        if ended.any():  # a copy's diagnostics as they were at the end of its episode
+            _take_infos(controller, copy_infos, np.flatnonzero(ended))
+    _take_infos(controller, copy_infos, [i for i in range(n) if copy_infos[i] is None])
     return Episode(np.asarray(observations), np.asarray(actions), np.asarray(rewards),
                    _stack(infos) if infos else {}, term_all, trunc_all, lengths, reset_info,
-                   controller.episode_info(), getattr(env, "dt", None))
+                   copy_infos, getattr(env, "dt", None))
+
+
+def _take_infos(controller, copy_infos: list, idx) -> None:
+    """Store the controller's ``episode_infos()`` entries of copies ``idx``."""
+    if len(idx):
+        every = controller.episode_infos()
+        for i in idx:
+            copy_infos[i] = every[i] if len(every) > 1 else dict(every[0])

@@ -53,7 +53,7 @@ from typing import Any
 
 import numpy as np
 
-from vibrogym.baselines.base import BaseController, ControllerWrapper
+from vibrogym.baselines.base import BaseController, ControllerWrapper, CopyState, counts
 from vibrogym.baselines.hammerstein import LinearizingController, magnet_force
 from vibrogym.baselines.hinf import (
     LinearController,
@@ -158,7 +158,7 @@ class NotchedPID(BaseController):
         return self.pid.as_statespace() * N4
 
 
-class CancelInternal(ControllerWrapper):
+class CancelInternal(CopyState, ControllerWrapper):
     """Run ``inner`` (designed for the bare plant) on an env whose internal PD is on.
 
     The env's command is ``pd(y) + scale * action``; this wrapper returns
@@ -168,30 +168,39 @@ class CancelInternal(ControllerWrapper):
     within the action range. ``episode_info`` adds ``cancel_clipped_steps``.
     """
 
+    wraps_batches = True
+
     def __init__(self, inner: BaseController, pd_model, action_scale):
         super().__init__(inner)
         self.scale = np.asarray(action_scale, dtype=float)
         self.A, self.B = np.asarray(pd_model.A), np.asarray(pd_model.B)
         self.C, self.D = np.asarray(pd_model.C), np.asarray(pd_model.D)
+        # the steady state of a constant gap y is x = (I - A)^-1 B y
+        self._steady = np.linalg.solve(np.eye(self.A.shape[0]) - self.A, self.B)
         self.reset()
 
-    def reset(self, seed=None):
-        self.inner.reset(seed)
-        self._x = None
-        self._clipped = 0
+    def initial_state(self) -> dict[str, np.ndarray]:
+        """Replica state (set from the first sample: ``_fresh``) and the clip counter."""
+        return {"_x": np.zeros(self.A.shape[0]), "_fresh": np.ones(()),
+                "_clipped": np.zeros(())}
+
+    def reset(self, seed=None, mask=None):
+        super().reset(seed, mask)
+        self.reset_states(mask)
 
     def act(self, observation):
-        y = np.asarray(observation, dtype=float)
-        if self._x is None:  # the env resets its PD to the steady state of the first sample
-            self._x = np.linalg.solve(np.eye(self.A.shape[0]) - self.A, self.B @ y)
-        u_pd = self.C @ self._x + self.D @ y
-        self._x = self.A @ self._x + self.B @ y
+        y = self.lead(np.asarray(observation, dtype=float), self.B.shape[1])
+        # the env resets its PD to the steady state of the first sample
+        x = np.where(self._fresh[..., None] > 0, y @ self._steady.T, self._x)
+        u_pd = x @ self.C.T + y @ self.D.T
+        self._x = x @ self.A.T + y @ self.B.T
+        self._fresh = np.zeros_like(self._fresh)
         a = np.asarray(self.inner.act(observation), dtype=float) - u_pd / self.scale
-        self._clipped += bool(np.any(np.abs(a) > 1.0))
+        self._clipped = self._clipped + np.any(np.abs(a) > 1.0, axis=-1)
         return np.clip(a, -1.0, 1.0)
 
     def episode_info(self):
-        return {**self.inner.episode_info(), "cancel_clipped_steps": self._clipped}
+        return {**self.inner.episode_info(), "cancel_clipped_steps": counts(self._clipped)}
 
 
 def _wrap(env, ctrl, cancel_internal: bool):
@@ -351,11 +360,13 @@ class BearingEstimate(ControllerWrapper):
                                      @ np.linalg.inv(mats.Ts[np.ix_(axes, rigid)]))
         self.M = M
 
+    wraps_batches = True
+
     def act(self, observation):
         y = np.asarray(observation, dtype=float)
-        if y.shape != (4,):
-            raise ShapeError(f"observation has shape {y.shape}, expected (4,)")
-        return self.inner.act(np.concatenate([y, self.M @ y]))
+        if y.shape[-1:] != (4,) or y.ndim > 2:
+            raise ShapeError(f"observation has shape {y.shape}, expected (4,) or (n, 4)")
+        return self.inner.act(np.concatenate([y, y @ self.M.T], axis=-1))
 
 
 def force_increment(dt: float, kp: float, ki: float, kd: float, derivative_filter_hz: float,
@@ -382,6 +393,8 @@ def force_increment(dt: float, kp: float, ki: float, kd: float, derivative_filte
 class CommandOffset(ControllerWrapper):
     """Returns ``inner``'s action minus ``offset / scale``: the inner controller commands the
     total coil current (A), the env's action is the command about the weight current."""
+
+    wraps_batches = True
 
     def __init__(self, inner: BaseController, offset, scale):
         super().__init__(inner)

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from vibrogym.baselines.base import BaseController
+from vibrogym.baselines.base import BaseController, CopyState, counts
 from vibrogym.errors import ParameterError, ShapeError, check_choice
 
 __all__ = [
@@ -192,7 +192,7 @@ def mixed_sensitivity(plant, Wp, Wu) -> HinfDesign:
     return HinfDesign(K=K, gamma=float(info[0]), plant=plant, Wp=Wp, Wu=Wu)
 
 
-class LinearController(BaseController):
+class LinearController(CopyState, BaseController):
     """Runs a discrete :class:`control.StateSpace` controller from observation to physical command.
 
     ``xc[k+1] = Ac xc[k] + Bc y[k]``, ``u[k] = Cc xc[k] + Dc y[k]``, action ``clip(u / scale)``.
@@ -209,6 +209,7 @@ class LinearController(BaseController):
     """
 
     name = "linear"
+    supports_batch = True
 
     def __init__(self, controller, *, action_scale=1.0, observation_index=None, name=None):
         import control
@@ -233,24 +234,24 @@ class LinearController(BaseController):
             self.name = name
         self.reset()
 
-    def reset(self, seed: int | None = None) -> None:
-        """Zero the controller state."""
-        self._x = np.zeros(self.Ac.shape[0])
-        self._saturated = 0
+    def initial_state(self) -> dict[str, np.ndarray]:
+        """Zero controller state and saturation count."""
+        return {"_x": np.zeros(self.Ac.shape[0]), "_saturated": np.zeros(())}
+
+    def reset(self, seed: int | None = None, mask=None) -> None:
+        """Zero the controller state (of the ``mask`` copies)."""
+        self.reset_states(mask)
 
     def act(self, observation) -> np.ndarray:
         y = np.asarray(observation, dtype=float)
         if self.index is not None:
-            y = y[self.index]
-        if y.shape != (self.Bc.shape[1],):
-            raise ShapeError(f"controller input has shape {y.shape}, expected ({self.Bc.shape[1]},)")
-        if not np.all(np.isfinite(y)):
-            raise ValueError("observation contains NaN or inf")
-        u = self.Cc @ self._x + self.Dc @ y
-        self._x = self.Ac @ self._x + self.Bc @ y
+            y = y[..., self.index]
+        y = self.lead(y, self.Bc.shape[1])
+        u = self._x @ self.Cc.T + y @ self.Dc.T
+        self._x = self._x @ self.Ac.T + y @ self.Bc.T
         a = u / self.scale
-        self._saturated += bool(np.any(np.abs(a) > 1.0))
+        self._saturated = self._saturated + np.any(np.abs(a) > 1.0, axis=-1)
         return np.clip(a, -1.0, 1.0)
 
     def episode_info(self) -> dict[str, Any]:
-        return {"saturated_steps": self._saturated}
+        return {"saturated_steps": counts(self._saturated)}

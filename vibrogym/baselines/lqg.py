@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from vibrogym.baselines.base import BaseController
+from vibrogym.baselines.base import BaseController, CopyState, counts
 from vibrogym.errors import ParameterError, ShapeError, as_matrix
 
 __all__ = [
@@ -153,7 +153,7 @@ def _action_scale(value, m: int) -> np.ndarray:
     return s
 
 
-class ObserverController(BaseController):
+class ObserverController(CopyState, BaseController):
     """Observer-based state feedback in current-estimator form (see the module docstring).
 
     Parameters
@@ -168,6 +168,7 @@ class ObserverController(BaseController):
     """
 
     name = "observer_feedback"
+    supports_batch = True
 
     def __init__(self, Ad, Bd, C, D, K, Mx, Mw=None, *, action_scale=1.0, Ki=None,
                  integral_rows=None, dt=None, name=None):
@@ -204,47 +205,45 @@ class ObserverController(BaseController):
     def n_states(self) -> int:
         return self.Ad.shape[0]
 
-    def reset(self, seed: int | None = None) -> None:
-        """Zero the prior estimate and the integrators."""
-        self._xbar = np.zeros(self.n_states)
-        self._q = np.zeros(self.rows.size)
-        self._x_hat = np.zeros(self.n_states)
-        self._saturated = 0
-        self._steps = 0
+    def initial_state(self) -> dict[str, np.ndarray]:
+        """Prior estimate, output integrals, last estimate and counters: all zero."""
+        n = self.n_states
+        return {"_xbar": np.zeros(n), "_q": np.zeros(self.rows.size), "_x_hat": np.zeros(n),
+                "_saturated": np.zeros(()), "_steps": np.zeros(())}
+
+    def reset(self, seed: int | None = None, mask=None) -> None:
+        """Zero the prior estimate and the integrators (of the ``mask`` copies)."""
+        self.reset_states(mask)
 
     def _measurement(self, observation) -> np.ndarray:
-        """The observation as the measurement vector ``y``; wrong shapes and NaN refused."""
-        y = np.asarray(observation, dtype=float)
-        if y.shape != (self.C.shape[0],):
-            raise ShapeError(f"observation has shape {y.shape}, expected ({self.C.shape[0]},)")
-        if not np.all(np.isfinite(y)):
-            raise ValueError("observation contains NaN or inf")
-        return y
+        """The observation as the measurement vector ``y`` (``(p,)`` or ``(n, p)``); wrong
+        shapes and NaN refused."""
+        return self.lead(np.asarray(observation, dtype=float), self.C.shape[0])
 
     def _estimate(self, y: np.ndarray, u: np.ndarray) -> None:
         """Measurement and time update with the applied (clipped) physical command ``u``."""
-        e = y - self.C @ self._xbar - self.D @ u
-        self._x_hat = self._xbar + self.Mx @ e
-        self._xbar = self.Ad @ self._x_hat + self.Bd @ u + self.Mw @ e
+        e = y - self._xbar @ self.C.T - u @ self.D.T
+        self._x_hat = self._xbar + e @ self.Mx.T
+        self._xbar = self._x_hat @ self.Ad.T + u @ self.Bd.T + e @ self.Mw.T
 
     def act(self, observation) -> np.ndarray:
         y = self._measurement(observation)
-        xi = np.concatenate([self._xbar, self._q])
-        x_hat = self._Hx @ xi + self._Hy @ y
-        u = -self.K @ x_hat - self.Ki @ self._q
+        xi = np.concatenate([self._xbar, self._q], axis=-1)
+        x_hat = xi @ self._Hx.T + y @ self._Hy.T
+        u = -(x_hat @ self.K.T) - self._q @ self.Ki.T
         action = np.clip(u / self.scale, -1.0, 1.0)
-        sat = bool(np.any(np.abs(u / self.scale) > 1.0))
+        sat = np.any(np.abs(u / self.scale) > 1.0, axis=-1)
         u = action * self.scale
         self._estimate(y, u)
-        if self.rows.size and not sat:
-            self._q = self._q + self.dt * y[self.rows]
-        self._saturated += sat
-        self._steps += 1
+        if self.rows.size:
+            self._q = self._q + np.where(sat[..., None], 0.0, self.dt * y[..., self.rows])
+        self._saturated = self._saturated + sat
+        self._steps = self._steps + 1
         return action
 
     def episode_info(self) -> dict[str, Any]:
-        return {"x_hat": self._x_hat.copy(), "saturated_steps": self._saturated,
-                "steps": self._steps}
+        return {"x_hat": self._x_hat.copy(), "saturated_steps": counts(self._saturated),
+                "steps": counts(self._steps)}
 
     def realization(self):
         """Matrices ``(Ac, Bc, Cc, Dc)`` of the unsaturated controller ``y -> u`` (physical).

@@ -137,6 +137,8 @@ class SwitchedObserver(ObserverController):
     sees like the rest of the (clipped) command.
     """
 
+    supports_batch = False  # one observation at a time (batches: baselines.batch.PerCopy)
+
     def switch(self, Ad, Bd, C, D, K, Mx, Mw=None, xbar=None) -> None:
         counters = (self._saturated, self._steps)
         ObserverController.__init__(self, Ad, Bd, C, D, K, Mx, Mw, action_scale=self.scale,

@@ -204,6 +204,8 @@ class MPCController(LQGController):
         puts the solvers' absolute tolerances on a unit scale).
     """
 
+    supports_batch = False  # one observation at a time (batches: baselines.batch.PerCopy)
+
     name = "mpc"
 
     def __init__(self, Ad, Bd, C, D, Q, R, W, V, *, G=None, H=None, action_scale=1.0,

@@ -28,8 +28,8 @@ from typing import Any
 
 import numpy as np
 
-from vibrogym.baselines.base import BaseController
-from vibrogym.errors import ParameterError, ShapeError
+from vibrogym.baselines.base import BaseController, CopyState, counts
+from vibrogym.errors import ParameterError
 
 __all__ = ["PIDController", "RateFeedbackController"]
 
@@ -48,8 +48,11 @@ def _check_dt(dt):
     return float(dt)
 
 
-class _SensorController(BaseController):
-    """Shared observation handling: selection, shape and finiteness checks."""
+class _SensorController(CopyState, BaseController):
+    """Shared observation handling: selection, shape and finiteness checks; per-copy states
+    (one implementation for one env and a batch, :class:`~vibrogym.baselines.base.CopyState`)."""
+
+    supports_batch = True
 
     def __init__(self, m, observation_index, action_scale, name):
         super().__init__((m,))
@@ -58,15 +61,16 @@ class _SensorController(BaseController):
         if name is not None:
             self.name = name
 
+    def reset(self, seed: int | None = None, mask=None) -> None:
+        """Initial states (of the ``mask`` copies): zero integrators and filters, and the
+        first sample's rate taken as zero."""
+        self.reset_states(mask)
+
     def _measure(self, observation, p):
         y = np.asarray(observation, dtype=float)
         if self.index is not None:
-            y = y[self.index]
-        if y.shape != (p,):
-            raise ShapeError(f"controller input has shape {y.shape}, expected ({p},)")
-        if not np.all(np.isfinite(y)):
-            raise ValueError("observation contains NaN or inf")
-        return y
+            y = y[..., self.index]
+        return self.lead(y, p)
 
 
 class PIDController(_SensorController):
@@ -106,18 +110,16 @@ class PIDController(_SensorController):
         self._b = self.kd / (self.tf + self.dt)
         self.reset()
 
-    def reset(self, seed: int | None = None) -> None:
-        """Zero the integrators and derivative filters."""
+    def initial_state(self) -> dict[str, np.ndarray]:
+        """Integrators, derivative filters, last error (``_fresh``: none yet), counter."""
         m = self.action_shape[0]
-        self._I = np.zeros(m)
-        self._D = np.zeros(m)
-        self._e_prev = None
-        self._saturated = 0
+        return {"_I": np.zeros(m), "_D": np.zeros(m), "_e_prev": np.zeros(m),
+                "_fresh": np.ones(()), "_saturated": np.zeros(())}
 
     def act(self, observation) -> np.ndarray:
         y = self._measure(observation, self.action_shape[0])
         e = self.setpoint - y
-        e_prev = e if self._e_prev is None else self._e_prev
+        e_prev = np.where(self._fresh[..., None] > 0, e, self._e_prev)
         self._D = self._a * self._D + self._b * (e - e_prev)
         u = self.kp * e + self._I + self._D
         a = u / self.scale
@@ -125,11 +127,12 @@ class PIDController(_SensorController):
         integrate = ~(sat & (np.sign(e) == np.sign(u))) if self.anti_windup else np.ones_like(sat)
         self._I = self._I + np.where(integrate, self.ki * self.dt * e, 0.0)
         self._e_prev = e
-        self._saturated += bool(np.any(sat))
+        self._fresh = np.zeros_like(self._fresh)
+        self._saturated = self._saturated + np.any(sat, axis=-1)
         return np.clip(a, -1.0, 1.0)
 
     def episode_info(self) -> dict[str, Any]:
-        return {"integrator": self._I.copy(), "saturated_steps": self._saturated}
+        return {"integrator": self._I.copy(), "saturated_steps": counts(self._saturated)}
 
     def as_statespace(self):
         """The unsaturated controller as a discrete :class:`control.StateSpace` ``y -> u``.
@@ -190,23 +193,24 @@ class RateFeedbackController(_SensorController):
         self._b = 1.0 / (self.tf + self.dt)
         self.reset()
 
-    def reset(self, seed: int | None = None) -> None:
-        """Zero the differentiator states."""
-        self._d = np.zeros(self.G.shape[1])
-        self._y_prev = None
-        self._saturated = 0
+    def initial_state(self) -> dict[str, np.ndarray]:
+        """Differentiator states, last sample (``_fresh``: none yet), counter."""
+        p = self.G.shape[1]
+        return {"_d": np.zeros(p), "_y_prev": np.zeros(p), "_fresh": np.ones(()),
+                "_saturated": np.zeros(())}
 
     def act(self, observation) -> np.ndarray:
         y = self._measure(observation, self.G.shape[1])
-        y_prev = y if self._y_prev is None else self._y_prev
+        y_prev = np.where(self._fresh[..., None] > 0, y, self._y_prev)
         self._d = self._a * self._d + self._b * (y - y_prev)
         self._y_prev = y
-        a = -(self.G @ self._d) / self.scale
-        self._saturated += bool(np.any(np.abs(a) > 1.0))
+        self._fresh = np.zeros_like(self._fresh)
+        a = -(self._d @ self.G.T) / self.scale
+        self._saturated = self._saturated + np.any(np.abs(a) > 1.0, axis=-1)
         return np.clip(a, -1.0, 1.0)
 
     def episode_info(self) -> dict[str, Any]:
-        return {"rate_estimate": self._d.copy(), "saturated_steps": self._saturated}
+        return {"rate_estimate": self._d.copy(), "saturated_steps": counts(self._saturated)}
 
     def as_statespace(self):
         """Unsaturated controller ``y -> u`` as a discrete StateSpace (state ``[d, y_prev]``)."""

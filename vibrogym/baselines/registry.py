@@ -302,10 +302,11 @@ class PhysicalObservation(ControllerWrapper):
     """Feeds ``inner`` the observation times ``scale`` (the env's published
     ``observation_scale``): the measurements in the physical units it was designed in."""
 
+    wraps_batches = True
+
     def __init__(self, inner: BaseController, scale):
         super().__init__(inner)
         self.observation_scale = np.asarray(scale, dtype=float)
-        self.supports_batch = getattr(inner, "supports_batch", False)
 
     def act(self, observation):
         return self.inner.act(np.asarray(observation, dtype=float) * self.observation_scale)
@@ -334,12 +335,14 @@ def physical(env, controller: BaseController) -> BaseController:
 class LatestSample(ControllerWrapper):
     """Feeds a controller only the newest ``p`` measurements of a windowed observation."""
 
+    wraps_batches = True
+
     def __init__(self, inner: BaseController, p: int):
         super().__init__(inner)
         self.p = int(p)
 
     def act(self, observation):
-        return self.inner.act(np.asarray(observation)[-self.p:])
+        return self.inner.act(np.asarray(observation)[..., -self.p:])
 
 
 def windowed(env, controller: BaseController, n_outputs: int) -> BaseController:

@@ -39,6 +39,7 @@ the rig's speed sensor), read on the first step after each reset;
 
 from __future__ import annotations
 
+import copy
 from typing import Callable
 
 import numpy as np
@@ -152,15 +153,21 @@ class SpeedScheduled(BaseController):
     ``u = K y``; cached per speed) and runs it (:class:`~vibrogym.baselines.hinf.LinearController`:
     zero initial state, command clipped at ``action_scale``).
 
+    Batched (``act`` on ``(n, 4)``): copy ``i`` reads ``tachometer(i)`` (the vector env's
+    :meth:`~vibrogym.envs.amb.AMBSpindleVectorEnv.tachometer_rpm`), and the copies of one
+    speed play one batched :class:`~vibrogym.baselines.hinf.LinearController`.
+
     Parameters
     ----------
     design : callable ``speed_rpm -> control.StateSpace``.
-    tachometer : callable ``() -> float`` (rpm), e.g. ``env.tachometer_rpm``.
+    tachometer : callable ``(i=0) -> float`` (rpm), e.g. ``env.tachometer_rpm``.
     action_scale : physical units per unit action.
     name : leaderboard identifier.
     """
 
-    def __init__(self, design: Callable, tachometer: Callable[[], float], action_scale,
+    supports_batch = True
+
+    def __init__(self, design: Callable, tachometer: Callable[..., float], action_scale,
                  name: str, n_actions: int = 4):
         super().__init__((n_actions,))
         self.design_fn, self.tachometer = design, tachometer
@@ -170,24 +177,57 @@ class SpeedScheduled(BaseController):
         self.reset()
 
     def controller_for(self, speed_rpm: float) -> LinearController:
-        """The (cached) running controller for ``speed_rpm``."""
+        """The (cached) controller design for ``speed_rpm`` (a copy runs per episode)."""
         key = float(speed_rpm)
         if key not in self._cache:
             self._cache[key] = LinearController(self.design_fn(key),
                                                 action_scale=self.action_scale, name=self.name)
         return self._cache[key]
 
-    def reset(self, seed: int | None = None) -> None:
-        self._active = None
+    def reset(self, seed: int | None = None, mask=None) -> None:
+        if mask is not None and getattr(self, "_groups", None) is not None:
+            raise ParameterError(f"{self.name}: a speed-scheduled batch restarts all its "
+                                 f"copies together (reset without mask)")
+        self._groups = None  # [(copy indices or None (one env), running controller)]
         self.speed_rpm = None
+        self.num_copies = None
+
+    def _start(self, observation) -> None:
+        """Read the tachometer of every copy and start one controller per speed."""
+        obs = np.asarray(observation)
+        if obs.ndim == 1:
+            self.speed_rpm = float(self.tachometer())
+            groups = [(None, self.speed_rpm)]
+        else:
+            self.num_copies = len(obs)
+            self.speed_rpm = np.array([float(self.tachometer(i)) for i in range(len(obs))])
+            groups = [(np.flatnonzero(self.speed_rpm == s), s) for s in np.unique(self.speed_rpm)]
+        self._groups = []
+        for idx, speed in groups:
+            ctrl = copy.deepcopy(self.controller_for(speed))
+            ctrl.reset()
+            self._groups.append((idx, ctrl))
 
     def act(self, observation):
-        if self._active is None:
-            self.speed_rpm = float(self.tachometer())
-            self._active = self.controller_for(self.speed_rpm)
-            self._active.reset()
-        return self._active.act(observation)
+        if self._groups is None:
+            self._start(observation)
+        if self._groups[0][0] is None:
+            return self._groups[0][1].act(observation)
+        obs = np.asarray(observation)
+        out = np.empty(obs.shape[:-1] + self.action_shape)
+        for idx, ctrl in self._groups:
+            out[idx] = ctrl.act(obs[idx])
+        return out
 
     def episode_info(self):
-        info = {} if self._active is None else self._active.episode_info()
-        return {**info, "speed_rpm": np.nan if self.speed_rpm is None else self.speed_rpm}
+        """The running controller's diagnostics and ``speed_rpm`` (batched: per copy)."""
+        if self._groups is None:
+            return {"speed_rpm": np.nan}
+        if self._groups[0][0] is None:
+            return {**self._groups[0][1].episode_info(), "speed_rpm": self.speed_rpm}
+        per_copy: list = [None] * self.speed_rpm.size
+        for idx, ctrl in self._groups:
+            for k, info in zip(idx, ctrl.episode_infos()):
+                per_copy[k] = info
+        return {**{key: np.array([info[key] for info in per_copy]) for key in per_copy[0]},
+                "speed_rpm": self.speed_rpm}

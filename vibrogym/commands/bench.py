@@ -12,6 +12,8 @@ from vibrogym.commands._common import (default_store, named_tasks, open_store, o
 
 
 def add_parser(sub):
+    from vibrogym.evaluation.batched import DEFAULT_BATCH_SIZE
+
     p = sub.add_parser(
         "bench", help="run a benchmark suite (resumable) and print the leaderboard",
         description="Run every (controller, env, scenario, seed) job of a suite, in parallel, "
@@ -29,6 +31,10 @@ def add_parser(sub):
                         "results/tasks.sqlite with --task)")
     p.add_argument("--workers", type=int, default=None, help="parallel worker processes (default: CPU count)")
     p.add_argument("--backend", choices=["process", "ray", "serial"], default="process")
+    p.add_argument("--batch-size", type=int, default=DEFAULT_BATCH_SIZE, metavar="N",
+                   help="jobs that differ only in their seed play as one vector env of up to "
+                        f"N copies (default {DEFAULT_BATCH_SIZE}; 1: one episode per job, "
+                        "the per-episode runner); rows are the same to rounding")
     p.add_argument("--agent", action="append", default=[], metavar="DIR",
                    help="a saved agent directory to benchmark beside the baselines (repeatable)")
     p.add_argument("--trust-agent", action="store_true",
@@ -105,7 +111,7 @@ def run_tasks(args) -> int:
               for j in agent_jobs(task, [p for p, e in agent_env.items() if e == task.env_id])]
     check_jobs([j for js in tuning.values() for j in js] + agents)
     run = dict(workers=args.workers, backend=args.backend, progress=args.progress,
-               retry_failed=args.retry_failed)
+               retry_failed=args.retry_failed, batch_size=args.batch_size)
     failed = 0
     with open_store(store_path, must_exist=False) as store:
         for task in tasks:
@@ -215,7 +221,8 @@ def run(args) -> int:
             print(f"note: recomputing damaged {row}", file=sys.stderr)
         counts = run_jobs(jobs, store, workers=args.workers, backend=args.backend,
                           save_series=args.save_series, progress=args.progress,
-                          retry_failed=args.retry_failed, trust_agents=args.trust_agent)
+                          retry_failed=args.retry_failed, trust_agents=args.trust_agent,
+                          batch_size=args.batch_size)
         print(f"suite {suite.name}: {counts['total']} jobs, {counts['skipped']} already done, "
               f"{counts['done']} run, {counts['failed']} failed -> {store_path}")
         if counts["failed"]:

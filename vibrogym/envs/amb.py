@@ -625,21 +625,26 @@ class AMBSpindleCore(BatchedCore):
                 "settling_floor": 1e-6}
 
 
-class AMBSpindleEnv(CoreEnv):
-    __doc__ = __doc__
-    core_class = AMBSpindleCore
+class _Tachometer:
+    """The rig's speed sensor, on the single and the vector env."""
 
-    def tachometer_rpm(self) -> float:
-        """Rotor speed (rpm) of the running episode, as the rig's speed sensor reads it.
+    def tachometer_rpm(self, i: int = 0) -> float:
+        """Rotor speed (rpm) of copy ``i``'s running episode, as the rig's speed sensor
+        reads it.
 
         A rig knows its spindle speed (the drive sets it, a once-per-revolution sensor
         measures it); the gap observation does not contain it. Public input of speed-
         scheduled and synchronous (unbalance) controllers (:mod:`vibrogym.baselines.unbalance`);
         0 before the first reset."""
-        return float(self.core.sim.speed_rpm[0])
+        return float(self.core.sim.speed_rpm[i])
 
 
-class AMBSpindleVectorEnv(CoreVectorEnv):
+class AMBSpindleEnv(_Tachometer, CoreEnv):
+    __doc__ = __doc__
+    core_class = AMBSpindleCore
+
+
+class AMBSpindleVectorEnv(_Tachometer, CoreVectorEnv):
     """Native vector version of :class:`AMBSpindleEnv` (see the module docstring)."""
 
     core_class = AMBSpindleCore

@@ -1,5 +1,9 @@
 """Run benchmark jobs: one seeded episode per job, scored and written to the results store.
 
+Jobs that differ only in their seed play together as the copies of one vector env
+(:mod:`vibrogym.evaluation.batched`, ``run_jobs(batch_size=...)``); each is still scored
+and stored as its own row.
+
 A job (:class:`vibrogym.evaluation.suites.Job`) names an env, a scenario, a controller (a
 baseline or a saved agent) and a seed. :func:`run_job` plays it and computes
 :func:`vibrogym.evaluation.metrics.episode_metrics` on the env's noise-free outputs and its
@@ -37,6 +41,7 @@ import numpy as np
 # OBSERVATION_KWARGS: env keywords that change only what a controller observes; a saved
 # agent is scored with the values it was trained with
 from vibrogym.envs.observation import OBSERVATION_KWARGS
+from vibrogym.evaluation.batched import DEFAULT_BATCH_SIZE, make_batches, run_batch_safe
 from vibrogym.evaluation.design_cache import DesignCache, design_key
 from vibrogym.evaluation.metrics import episode_metrics
 from vibrogym.evaluation.store import ResultStore
@@ -47,11 +52,9 @@ BACKENDS = ("process", "ray", "serial")
 _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
 
-def make_env(job: Job):
-    """The job's env: ``gymnasium.make(env_id, **env_kwargs, episode_length_s=...)``; for a
-    saved agent with the :data:`OBSERVATION_KWARGS` of its own ``env_kwargs``."""
-    import vibrogym  # noqa: F401  (registers the envs in worker processes)
-
+def env_kwargs(job: Job) -> dict:
+    """The job's env keywords: ``env_kwargs`` plus ``episode_length_s``; for a saved agent
+    with the :data:`OBSERVATION_KWARGS` of its own ``env_kwargs``."""
     kwargs = dict(job.env_kwargs)
     if job.controller_spec.kind != "baseline":
         from vibrogym.agents.saved_agent import SavedAgent
@@ -60,7 +63,14 @@ def make_env(job: Job):
         kwargs.update({k: trained[k] for k in OBSERVATION_KWARGS if k in trained})
     if job.episode_length_s is not None:
         kwargs["episode_length_s"] = job.episode_length_s
-    return gym.make(job.env_id, **kwargs)
+    return kwargs
+
+
+def make_env(job: Job):
+    """The job's env: ``gymnasium.make(env_id, **env_kwargs(job))``."""
+    import vibrogym  # noqa: F401  (registers the envs in worker processes)
+
+    return gym.make(job.env_id, **env_kwargs(job))
 
 
 def make_controller(job: Job, env, trust_agents: bool = False):
@@ -156,7 +166,8 @@ def score_episode(ep, env, open_loop_outputs=None, hints=None) -> dict[str, floa
 
     Scored signals come from the env core's ``evaluation_hints`` (noise-free outputs,
     physical commands, excitation end, natural frequencies); ``open_loop_outputs`` (same
-    scenario and seed) adds the modal attenuations.
+    scenario and seed) adds the modal attenuations. ``env`` is the env that played it (a
+    single env, or the vector env whose copy ``ep`` is: :meth:`~vibrogym.rollout.Episode.copy`).
     """
     hints = env.unwrapped.evaluation_hints() if hints is None else hints
     y, u = scored_signals(ep, hints)
@@ -204,21 +215,32 @@ def _play_and_score(job: Job, save_series: bool, trust_agents: bool):
         env.close()
 
 
-def _score_job(job: Job, env, ep, hints, save_series: bool):
-    """Metrics and (optionally) the time series of a played job (see :func:`run_job`)."""
+def needs_open_loop(job: Job, hints) -> bool:
+    """Whether the job's metrics need the open loop of its scenario and seed (the modal
+    attenuations: the env publishes natural frequencies, and the job is not the open loop)."""
+    return hints.get("mode_freqs_hz") is not None and job.controller_spec.baseline != "open_loop"
+
+
+def open_loop_job(job: Job) -> Job:
+    """The open-loop job of ``job``'s env, scenario and seed (the attenuations' reference)."""
+    return Job(suite=job.suite, env_id=job.env_id, scenario=job.scenario, controller="open_loop",
+               seed=job.seed, scenario_options=job.scenario_options,
+               episode_length_s=job.episode_length_s, env_kwargs=job.env_kwargs)
+
+
+def _score_job(job: Job, env, ep, hints, save_series: bool, y_open=None):
+    """Metrics and (optionally) the time series of a played job (see :func:`run_job`), with
+    the open-loop outputs ``y_open`` of its scenario and seed (computed here when needed and
+    not given)."""
     y, u = scored_signals(ep, hints)
     modes = hints.get("mode_freqs_hz")
-    y_open = None
-    if modes is not None and job.controller_spec.baseline != "open_loop":
+    if y_open is None and needs_open_loop(job, hints):
         from vibrogym.evaluation.suites import canonical_json
 
-        reference = Job(suite=job.suite, env_id=job.env_id, scenario=job.scenario,
-                        controller="open_loop", seed=job.seed,
-                        scenario_options=job.scenario_options,
-                        episode_length_s=job.episode_length_s, env_kwargs=job.env_kwargs)
+        reference = open_loop_job(job)
         y_open = _open_loop_outputs(canonical_json(reference.config()), reference)
-        if y_open.shape != y.shape:  # the closed loop failed early (terminated)
-            y_open = None
+    if y_open is not None and y_open.shape != y.shape:  # the closed loop failed early
+        y_open = None
     metrics = score_episode(ep, env, y_open, hints)
     fs = 1.0 / env.unwrapped.dt
     series = None
@@ -284,7 +306,8 @@ def _run_one(job: Job, save_series: bool, trust_agents: bool = False):
 
 def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = None,
              backend: str = "process", save_series: bool = False, progress: bool = True,
-             retry_failed: bool = True, trust_agents: bool = False) -> dict[str, int]:
+             retry_failed: bool = True, trust_agents: bool = False,
+             batch_size: int = DEFAULT_BATCH_SIZE) -> dict[str, int]:
     """Run the jobs not yet in ``store`` and record each as it finishes.
 
     Parameters
@@ -300,6 +323,11 @@ def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = N
     save_series : store the time series of each job (compressed) for plots.
     progress : show a progress bar (tqdm) on stderr.
     trust_agents : allow legacy (pickled) agents, whose loading runs their code.
+    batch_size : jobs that differ only in their seed play as one vector env of up to this
+        many copies (:mod:`vibrogym.evaluation.batched`; default
+        :data:`~vibrogym.evaluation.batched.DEFAULT_BATCH_SIZE`); 1 plays every job as its
+        own episode (the per-episode runner). Each job is still one row, recorded as its
+        batch finishes: an interrupted run loses at most its unfinished batches.
 
     Returns
     -------
@@ -310,6 +338,10 @@ def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = N
     workers = int(os.cpu_count() or 1) if workers is None else int(workers)
     if workers < 1:
         raise ParameterError(f"workers = {workers} must be >= 1")
+    if isinstance(batch_size, bool) or not isinstance(batch_size, (int, np.integer)) \
+            or batch_size < 1:
+        raise ParameterError(f"batch_size = {batch_size!r} must be an integer >= 1 "
+                             f"(1: one episode per job)")
     jobs = list(jobs)
     with store.writer_lock():
         versions: dict[tuple[str, str], list[str]] = {}
@@ -319,13 +351,14 @@ def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = N
         for (suite, version), keys in versions.items():
             store.register_version(suite, version, keys)
         return _run_pending(jobs, store, workers, backend, save_series, progress, retry_failed,
-                            trust_agents)
+                            trust_agents, int(batch_size))
 
 
 def _run_pending(jobs, store, workers, backend, save_series, progress, retry_failed,
-                 trust_agents):
+                 trust_agents, batch_size):
     """:func:`run_jobs` once the store's writer lock is held."""
     todo = store.pending(jobs, retry_failed=retry_failed)
+    batches = make_batches(todo, batch_size)
     counts = {"total": len(jobs), "skipped": len(jobs) - len(todo), "done": 0, "failed": 0}
     bar = None
     if progress:
@@ -333,19 +366,19 @@ def _run_pending(jobs, store, workers, backend, save_series, progress, retry_fai
 
         bar = tqdm(total=len(todo), desc="bench", unit="job", dynamic_ncols=True)
 
-    def finish(result):
-        job, status, metrics, series, timings, error, start = result
-        store.record(job, metrics, status=status, error=error, series=series,
-                     started_at=start, timings=timings)
-        counts[status] += 1
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix_str(f"{job.env_id.split('/')[-1]} {job.controller} ({status})")
+    def finish(results):
+        for job, status, metrics, series, timings, error, start in results:
+            store.record(job, metrics, status=status, error=error, series=series,
+                         started_at=start, timings=timings)
+            counts[status] += 1
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix_str(f"{job.env_id.split('/')[-1]} {job.controller} ({status})")
 
     try:
-        if backend == "serial" or workers == 1 or len(todo) <= 1:
-            for job in todo:
-                finish(_run_one(job, save_series, trust_agents))
+        if backend == "serial" or workers == 1 or len(batches) <= 1:
+            for batch in batches:
+                finish(run_batch_safe(batch, save_series, trust_agents))
         elif backend == "process":
             # spawn: fresh interpreters, never forked from this process (whose BLAS/torch
             # threads would deadlock a forked child), and children of this process, so
@@ -355,7 +388,8 @@ def _run_pending(jobs, store, workers, backend, save_series, progress, retry_fai
             with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
                                         initializer=exit_with_parent,
                                         initargs=(os.getpid(),)) as pool:
-                futures = [pool.submit(_run_one, job, save_series, trust_agents) for job in todo]
+                futures = [pool.submit(run_batch_safe, batch, save_series, trust_agents)
+                           for batch in batches]
                 try:
                     for fut in cf.as_completed(futures):
                         finish(fut.result())
@@ -364,22 +398,22 @@ def _run_pending(jobs, store, workers, backend, save_series, progress, retry_fai
                         fut.cancel()
                     raise
         else:
-            _run_ray(todo, workers, save_series, trust_agents, finish)
+            _run_ray(batches, workers, save_series, trust_agents, finish)
     finally:
         if bar is not None:
             bar.close()
     return counts
 
 
-def _run_ray(todo, workers, save_series, trust_agents, finish):
+def _run_ray(batches, workers, save_series, trust_agents, finish):
     try:
         import ray
     except ImportError:
         raise ParameterError("backend 'ray' needs Ray: pip install 'vibrogym[ray]'") from None
     if not ray.is_initialized():
         ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-    remote = ray.remote(_run_one)
-    pending = [remote.remote(job, save_series, trust_agents) for job in todo]
+    remote = ray.remote(run_batch_safe)
+    pending = [remote.remote(batch, save_series, trust_agents) for batch in batches]
     while pending:
         ready, pending = ray.wait(pending, num_returns=1)
         finish(ray.get(ready[0]))

@@ -1,0 +1,139 @@
+"""Batched evaluation: the jobs that differ only in their seed play as one native vector env.
+
+A benchmark's jobs come in groups that share everything but the seed (a controller on a
+scenario with 12 or 25 seeds). :func:`run_batch` plays such a group as the copies of one
+native vector env (``vibrogym.envs.make_vector_env``, copy ``i`` seeded with job ``i``'s
+seed and reset with the scenario's options), the controller designed once on a single env
+(through the runner's design cache) and played on the batch through
+:func:`vibrogym.baselines.batch.for_batch` (one array operation per step for the
+batch-capable controllers and the agents, one copy per env copy for the others). Each
+copy's episode (:meth:`vibrogym.rollout.Episode.copy`) is scored by the runner's own
+scoring (:func:`vibrogym.evaluation.runner._score_job`), with the open loop of the same
+seeds played as one batch too, and becomes one store row, keyed as a per-episode job.
+
+Copy ``i`` of a vector env follows the single env seeded with the same seed up to the
+rounding of a block product (the env's batched step adds in another order than its
+single-copy step; float32 agent networks likewise), so a batched row equals its
+per-episode row to rounding, not bit for bit: ``benchmarks/bench_wall_time.py --batched``
+measures the largest relative difference of every metric over whole task boards
+(docs/performance.md). A batch that fails is played again job by job, so a failing seed
+is recorded with its own error and the others as usual.
+"""
+
+from __future__ import annotations
+
+import time
+from functools import lru_cache
+
+import numpy as np
+
+from vibrogym.evaluation.suites import Job, canonical_json
+
+#: Copies per batch by default (a task's test split has 25 seeds per scenario, its
+#: validation split 12).
+DEFAULT_BATCH_SIZE = 32
+
+
+def batch_key(job: Job) -> str:
+    """What the jobs of one batch share: the job's configuration without its seed."""
+    config = job.config()
+    del config["seed"]
+    return canonical_json(config)
+
+
+def make_batches(jobs, size: int) -> list[list[Job]]:
+    """``jobs`` grouped by :func:`batch_key` (first appearance order), in chunks of at most
+    ``size`` (1: every job alone, the per-episode runner)."""
+    groups: dict[str, list[Job]] = {}
+    for job in jobs:
+        groups.setdefault(batch_key(job), []).append(job)
+    return [group[k:k + size] for group in groups.values() for k in range(0, len(group), size)]
+
+
+def make_vector_env(job: Job, n: int):
+    """The native vector env of ``n`` copies of ``job``'s env (same keywords as the
+    runner's single env, :func:`~vibrogym.evaluation.runner.env_kwargs`)."""
+    import vibrogym  # noqa: F401  (registers the envs in worker processes)
+    from vibrogym.envs import make_vector_env as native
+    from vibrogym.evaluation.runner import env_kwargs
+
+    return native(job.env_id, n, **env_kwargs(job))
+
+
+def _play(jobs: list[Job], controller_factory):
+    """Play ``jobs`` (one batch) with ``controller_factory(single_env)``'s controller:
+    ``(vector env, episode, design seconds, episode seconds)``."""
+    from vibrogym.baselines.batch import for_batch
+    from vibrogym.evaluation.runner import make_env, one_torch_thread
+    from vibrogym.rollout import rollout
+
+    first = jobs[0]
+    t0 = time.perf_counter()
+    single = make_env(first)
+    vec = make_vector_env(first, len(jobs))
+    try:
+        with one_torch_thread(first):
+            controller = for_batch(controller_factory(single), single, vec)
+            t1 = time.perf_counter()
+            ep = rollout(vec, controller, seed=[job.seed for job in jobs],
+                         options=first.scenario_options or None)
+            wall = time.perf_counter() - t1
+    except BaseException:
+        vec.close()
+        raise
+    finally:
+        single.close()
+    return vec, ep, t1 - t0, wall
+
+
+@lru_cache(maxsize=16)
+def _open_loop_batch(references: tuple[Job, ...]) -> list[np.ndarray]:
+    """Open-loop outputs of each reference job (one batch; cached per worker)."""
+    from vibrogym.baselines.structural import OpenLoop
+    from vibrogym.evaluation.runner import scored_signals
+
+    vec, ep, _, _ = _play(list(references), lambda env: OpenLoop(env.action_space.shape))
+    try:
+        hints = vec.unwrapped.evaluation_hints()
+        return [scored_signals(ep.copy(i), hints)[0] for i in range(len(references))]
+    finally:
+        vec.close()
+
+
+def run_batch(jobs: list[Job], save_series: bool = False, trust_agents: bool = False):
+    """Play one batch; return ``(metrics, series, timings)`` per job, as
+    :func:`~vibrogym.evaluation.runner.run_job` does for one (``design_s`` and
+    ``episode_s`` are the batch's divided by its size)."""
+    from vibrogym.evaluation.runner import (_score_job, cached_controller, needs_open_loop,
+                                            open_loop_job)
+
+    jobs = list(jobs)
+    first = jobs[0]
+    vec, ep, design_s, wall = _play(jobs, lambda env: cached_controller(first, env, trust_agents))
+    try:
+        hints = vec.unwrapped.evaluation_hints()
+        y_open = [None] * len(jobs)
+        if needs_open_loop(first, hints):
+            y_open = _open_loop_batch(tuple(open_loop_job(job) for job in jobs))
+        timings = {"design_s": design_s / len(jobs), "episode_s": wall / len(jobs)}
+        return [(*_score_job(job, vec, ep.copy(i), hints, save_series, y_open[i]), timings)
+                for i, job in enumerate(jobs)]
+    finally:
+        vec.close()
+
+
+def run_batch_safe(jobs: list[Job], save_series: bool, trust_agents: bool = False) -> list:
+    """Worker entry point: :func:`run_batch` as the runner's result tuples (one per job);
+    a batch that raises is played again job by job (each failure recorded with its own
+    traceback)."""
+    from vibrogym.evaluation.runner import _run_one
+
+    if len(jobs) == 1:
+        return [_run_one(jobs[0], save_series, trust_agents)]
+    start = time.time()
+    try:
+        results = run_batch(jobs, save_series, trust_agents)
+    except Exception:  # noqa: BLE001  (each job again, alone, to record its own outcome)
+        return [_run_one(job, save_series, trust_agents) for job in jobs]
+    return [(job, "done", metrics, series, timings, None, start)
+            for job, (metrics, series, timings) in zip(jobs, results)]
