@@ -149,6 +149,7 @@ class AgentController(BaseController):
     """
 
     supports_batch = True
+    batch_exact = False  # float32 networks: a block forward rounds rows differently
 
     def __init__(self, model, normalization: ObsNormalization | None = None, name: str = "agent",
                  legacy_scale=None):

@@ -63,6 +63,10 @@ class BaseController:
 
     name = "controller"
     supports_batch = False
+    #: Whether the batched form agrees with playing each copy alone to float64 rounding
+    #: (False for float32 networks: a block product rounds each row at float32 level, see
+    #: :func:`vibrogym.baselines.batch.for_batch`).
+    batch_exact = True
 
     def __init__(self, action_shape: tuple[int, ...]):
         self.action_shape = tuple(action_shape)

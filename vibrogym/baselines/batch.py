@@ -61,21 +61,45 @@ class CopyView:
         return self  # a view: copies of a controller share the env it views
 
 
+def env_layers(env) -> list:
+    """The objects of ``env`` a controller may hold: each wrapper, the unwrapped env, its core."""
+    layers, e = [], env
+    while e is not None and all(e is not other for other in layers):
+        layers.append(e)
+        e = getattr(e, "env", None)
+    unwrapped = getattr(env, "unwrapped", env)
+    if all(unwrapped is not other for other in layers):
+        layers.append(unwrapped)
+    core = getattr(unwrapped, "core", None)
+    if core is not None:
+        layers.append(core)
+    return layers
+
+
 def _memo(design_env, target) -> dict:
     """``deepcopy`` memo mapping ``design_env``'s wrappers and unwrapped env to ``target``
     (its core is left out: no controller holds a core, and a single env's core has no
     counterpart among one copy's objects)."""
-    from vibrogym.evaluation.design_cache import env_layers
-
     core = getattr(design_env.unwrapped, "core", None)
     return {id(layer): target for layer in env_layers(design_env) if layer is not core}
 
 
-def for_batch(controller: BaseController, design_env, vector_env) -> BaseController:
+def for_batch(controller: BaseController, design_env, vector_env, *,
+              float32_blocks: bool = False) -> BaseController:
     """``controller`` (designed on ``design_env``, not yet played) as a batch controller
     for ``vector_env``: itself re-bound to the vector env when it is batch-capable, else a
-    :class:`PerCopy` of one copy per env copy (see the module docstring)."""
-    if getattr(controller, "supports_batch", False):
+    :class:`PerCopy` of one copy per env copy (see the module docstring).
+
+    A controller whose batched form is not ``batch_exact`` (the agents: float32 networks,
+    whose block forward rounds each row differently from a one-row forward, up to 1.2e-7
+    in an action) takes that block forward with ``float32_blocks=True`` (one call per step
+    for the batch, 14-19x faster per episode than one env at a time; results equal to
+    rounding at float32 level, docs/performance.md), and otherwise plays as a
+    :class:`PerCopy`, each copy's network computing exactly what it computes alone (the
+    batch then differs from one env at a time by the env's float64 rounding only, at about
+    the speed of one env at a time)."""
+    exact = getattr(controller, "batch_exact", True) or float32_blocks
+    if getattr(controller, "supports_batch", False) and exact:
         return copy.deepcopy(controller, _memo(design_env, vector_env.unwrapped))
     return PerCopy([copy.deepcopy(controller, _memo(design_env, CopyView(vector_env, i)))
                     for i in range(vector_env.num_envs)])

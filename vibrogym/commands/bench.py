@@ -35,6 +35,10 @@ def add_parser(sub):
                    help="jobs that differ only in their seed play as one vector env of up to "
                         f"N copies (default {DEFAULT_BATCH_SIZE}; 1: one episode per job, "
                         "the per-episode runner); rows are the same to rounding")
+    p.add_argument("--exact-agents", action="store_true",
+                   help="in a batch, run an agent's network one copy at a time, as per "
+                        "episode (default: one float32 forward per step for the batch, "
+                        "rows equal to float32 rounding, 14-19x faster)")
     p.add_argument("--agent", action="append", default=[], metavar="DIR",
                    help="a saved agent directory to benchmark beside the baselines (repeatable)")
     p.add_argument("--trust-agent", action="store_true",
@@ -111,7 +115,8 @@ def run_tasks(args) -> int:
               for j in agent_jobs(task, [p for p, e in agent_env.items() if e == task.env_id])]
     check_jobs([j for js in tuning.values() for j in js] + agents)
     run = dict(workers=args.workers, backend=args.backend, progress=args.progress,
-               retry_failed=args.retry_failed, batch_size=args.batch_size)
+               retry_failed=args.retry_failed, batch_size=args.batch_size,
+               exact_agents=args.exact_agents)
     failed = 0
     with open_store(store_path, must_exist=False) as store:
         for task in tasks:
@@ -222,7 +227,7 @@ def run(args) -> int:
         counts = run_jobs(jobs, store, workers=args.workers, backend=args.backend,
                           save_series=args.save_series, progress=args.progress,
                           retry_failed=args.retry_failed, trust_agents=args.trust_agent,
-                          batch_size=args.batch_size)
+                          batch_size=args.batch_size, exact_agents=args.exact_agents)
         print(f"suite {suite.name}: {counts['total']} jobs, {counts['skipped']} already done, "
               f"{counts['done']} run, {counts['failed']} failed -> {store_path}")
         if counts["failed"]:

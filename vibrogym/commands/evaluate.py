@@ -132,7 +132,7 @@ def observed(job) -> dict:
 def run(args) -> int:
     from vibrogym.baselines import load_plugin
     from vibrogym.evaluation.preflight import check_jobs
-    from vibrogym.evaluation.runner import run_job
+    from vibrogym.evaluation.batched import run_batch
     from vibrogym.evaluation.suites import Job
 
     for module in args.plugin:
@@ -147,9 +147,10 @@ def run(args) -> int:
                 episode_length_s=args.episode_length_s or length, env_kwargs=env_kwargs)
             for s in args.seeds]
     check_jobs(jobs)  # nothing is printed before a bad name, option or agent is reported
-    for i, job in enumerate(jobs):
-        metrics, _, _ = run_job(job, trust_agents=args.trust_agent)
-        if i == 0:  # after the first design too: a failing design prints no table
+    # the seeds play as one vector env (rows equal to the per-episode ones to rounding)
+    results = run_batch(jobs, trust_agents=args.trust_agent)
+    for i, (job, (metrics, _, _)) in enumerate(zip(jobs, results)):
+        if i == 0:  # after the design too: a failing design prints no table
             print(f"{env_id} / {label} / {spec.label}")
             if env_kwargs or extra or job.episode_length_s:
                 print(f"  env_kwargs {env_kwargs}, scenario options {scenario_options}, "

@@ -13,10 +13,11 @@ seeds played as one batch too, and becomes one store row, keyed as a per-episode
 
 Copy ``i`` of a vector env follows the single env seeded with the same seed up to the
 rounding of a block product (the env's batched step adds in another order than its
-single-copy step; float32 agent networks likewise), so a batched row equals its
-per-episode row to rounding, not bit for bit: ``benchmarks/bench_wall_time.py --batched``
-measures the largest relative difference of every metric over whole task boards
-(docs/performance.md). A batch that fails is played again job by job, so a failing seed
+single-copy step), so a batched row equals its per-episode row to rounding, not bit for
+bit; an agent's float32 network forward on the block rounds at float32 level (1.2e-7 in
+an action), unless ``exact_agents`` plays it one copy at a time (its forward as alone,
+no faster than per episode). ``benchmarks/bench_wall_time.py --batched`` measures the largest
+relative difference of every metric over whole task boards (docs/performance.md). A batch that fails is played again job by job, so a failing seed
 is recorded with its own error and the others as usual.
 """
 
@@ -60,9 +61,10 @@ def make_vector_env(job: Job, n: int):
     return native(job.env_id, n, **env_kwargs(job))
 
 
-def _play(jobs: list[Job], controller_factory):
+def _play(jobs: list[Job], controller_factory, exact_agents: bool = False):
     """Play ``jobs`` (one batch) with ``controller_factory(single_env)``'s controller:
-    ``(vector env, episode, design seconds, episode seconds)``."""
+    ``(vector env, episode, design seconds, episode seconds)``; an agent takes its float32
+    block forward unless ``exact_agents`` (:func:`vibrogym.baselines.batch.for_batch`)."""
     from vibrogym.baselines.batch import for_batch
     from vibrogym.evaluation.runner import make_env, one_torch_thread
     from vibrogym.rollout import rollout
@@ -73,7 +75,8 @@ def _play(jobs: list[Job], controller_factory):
     vec = make_vector_env(first, len(jobs))
     try:
         with one_torch_thread(first):
-            controller = for_batch(controller_factory(single), single, vec)
+            controller = for_batch(controller_factory(single), single, vec,
+                                   float32_blocks=not exact_agents)
             t1 = time.perf_counter()
             ep = rollout(vec, controller, seed=[job.seed for job in jobs],
                          options=first.scenario_options or None)
@@ -100,16 +103,20 @@ def _open_loop_batch(references: tuple[Job, ...]) -> list[np.ndarray]:
         vec.close()
 
 
-def run_batch(jobs: list[Job], save_series: bool = False, trust_agents: bool = False):
+def run_batch(jobs: list[Job], save_series: bool = False, trust_agents: bool = False,
+              exact_agents: bool = False):
     """Play one batch; return ``(metrics, series, timings)`` per job, as
     :func:`~vibrogym.evaluation.runner.run_job` does for one (``design_s`` and
-    ``episode_s`` are the batch's divided by its size)."""
+    ``episode_s`` are the batch's divided by its size). ``exact_agents``: an agent's network
+    runs one copy at a time, as per episode (default: its block forward, equal to float32
+    rounding)."""
     from vibrogym.evaluation.runner import (_score_job, cached_controller, needs_open_loop,
                                             open_loop_job)
 
     jobs = list(jobs)
     first = jobs[0]
-    vec, ep, design_s, wall = _play(jobs, lambda env: cached_controller(first, env, trust_agents))
+    vec, ep, design_s, wall = _play(jobs, lambda env: cached_controller(first, env, trust_agents),
+                                    exact_agents)
     try:
         hints = vec.unwrapped.evaluation_hints()
         y_open = [None] * len(jobs)
@@ -122,7 +129,8 @@ def run_batch(jobs: list[Job], save_series: bool = False, trust_agents: bool = F
         vec.close()
 
 
-def run_batch_safe(jobs: list[Job], save_series: bool, trust_agents: bool = False) -> list:
+def run_batch_safe(jobs: list[Job], save_series: bool, trust_agents: bool = False,
+                   exact_agents: bool = False) -> list:
     """Worker entry point: :func:`run_batch` as the runner's result tuples (one per job);
     a batch that raises is played again job by job (each failure recorded with its own
     traceback)."""
@@ -132,7 +140,7 @@ def run_batch_safe(jobs: list[Job], save_series: bool, trust_agents: bool = Fals
         return [_run_one(jobs[0], save_series, trust_agents)]
     start = time.time()
     try:
-        results = run_batch(jobs, save_series, trust_agents)
+        results = run_batch(jobs, save_series, trust_agents, exact_agents)
     except Exception:  # noqa: BLE001  (each job again, alone, to record its own outcome)
         return [_run_one(job, save_series, trust_agents) for job in jobs]
     return [(job, "done", metrics, series, timings, None, start)

@@ -26,6 +26,8 @@ import os
 from collections import OrderedDict
 from collections.abc import Callable
 
+from vibrogym.baselines.batch import env_layers
+
 #: Designs kept per process (least recently used dropped first); a task has about 15
 #: controllers per env configuration. The environment variable ``VIBROGYM_DESIGN_CACHE``
 #: overrides it (``0`` switches the cache off: every job designs anew, as before the cache;
@@ -44,21 +46,6 @@ def configured_size() -> int:
         raise ParameterError(f"VIBROGYM_DESIGN_CACHE = {text!r} must be a non-negative integer "
                              f"(designs kept per process; 0 = no cache)")
     return int(text)
-
-
-def env_layers(env) -> list:
-    """The objects of ``env`` a controller may hold: each wrapper, the unwrapped env, its core."""
-    layers, e = [], env
-    while e is not None and all(e is not other for other in layers):
-        layers.append(e)
-        e = getattr(e, "env", None)
-    unwrapped = getattr(env, "unwrapped", env)
-    if all(unwrapped is not other for other in layers):
-        layers.append(unwrapped)
-    core = getattr(unwrapped, "core", None)
-    if core is not None:
-        layers.append(core)
-    return layers
 
 
 class DesignCache:

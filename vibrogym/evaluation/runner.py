@@ -307,7 +307,8 @@ def _run_one(job: Job, save_series: bool, trust_agents: bool = False):
 def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = None,
              backend: str = "process", save_series: bool = False, progress: bool = True,
              retry_failed: bool = True, trust_agents: bool = False,
-             batch_size: int = DEFAULT_BATCH_SIZE) -> dict[str, int]:
+             batch_size: int = DEFAULT_BATCH_SIZE, exact_agents: bool = False
+             ) -> dict[str, int]:
     """Run the jobs not yet in ``store`` and record each as it finishes.
 
     Parameters
@@ -328,6 +329,9 @@ def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = N
         :data:`~vibrogym.evaluation.batched.DEFAULT_BATCH_SIZE`); 1 plays every job as its
         own episode (the per-episode runner). Each job is still one row, recorded as its
         batch finishes: an interrupted run loses at most its unfinished batches.
+    exact_agents : in a batch, run an agent's network one copy at a time, as per episode
+        (default: one float32 forward per step for the batch, equal to the per-episode
+        rows to float32 rounding, many times faster).
 
     Returns
     -------
@@ -351,11 +355,11 @@ def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = N
         for (suite, version), keys in versions.items():
             store.register_version(suite, version, keys)
         return _run_pending(jobs, store, workers, backend, save_series, progress, retry_failed,
-                            trust_agents, int(batch_size))
+                            (trust_agents, bool(exact_agents)), int(batch_size))
 
 
 def _run_pending(jobs, store, workers, backend, save_series, progress, retry_failed,
-                 trust_agents, batch_size):
+                 agent_flags, batch_size):
     """:func:`run_jobs` once the store's writer lock is held."""
     todo = store.pending(jobs, retry_failed=retry_failed)
     batches = make_batches(todo, batch_size)
@@ -378,7 +382,7 @@ def _run_pending(jobs, store, workers, backend, save_series, progress, retry_fai
     try:
         if backend == "serial" or workers == 1 or len(batches) <= 1:
             for batch in batches:
-                finish(run_batch_safe(batch, save_series, trust_agents))
+                finish(run_batch_safe(batch, save_series, *agent_flags))
         elif backend == "process":
             # spawn: fresh interpreters, never forked from this process (whose BLAS/torch
             # threads would deadlock a forked child), and children of this process, so
@@ -388,7 +392,7 @@ def _run_pending(jobs, store, workers, backend, save_series, progress, retry_fai
             with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
                                         initializer=exit_with_parent,
                                         initargs=(os.getpid(),)) as pool:
-                futures = [pool.submit(run_batch_safe, batch, save_series, trust_agents)
+                futures = [pool.submit(run_batch_safe, batch, save_series, *agent_flags)
                            for batch in batches]
                 try:
                     for fut in cf.as_completed(futures):
@@ -398,14 +402,14 @@ def _run_pending(jobs, store, workers, backend, save_series, progress, retry_fai
                         fut.cancel()
                     raise
         else:
-            _run_ray(batches, workers, save_series, trust_agents, finish)
+            _run_ray(batches, workers, save_series, agent_flags, finish)
     finally:
         if bar is not None:
             bar.close()
     return counts
 
 
-def _run_ray(batches, workers, save_series, trust_agents, finish):
+def _run_ray(batches, workers, save_series, agent_flags, finish):
     try:
         import ray
     except ImportError:
@@ -413,7 +417,7 @@ def _run_ray(batches, workers, save_series, trust_agents, finish):
     if not ray.is_initialized():
         ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
     remote = ray.remote(run_batch_safe)
-    pending = [remote.remote(batch, save_series, trust_agents) for batch in batches]
+    pending = [remote.remote(batch, save_series, *agent_flags) for batch in batches]
     while pending:
         ready, pending = ray.wait(pending, num_returns=1)
         finish(ray.get(ready[0]))
