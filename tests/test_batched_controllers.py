@@ -158,3 +158,23 @@ def test_vector_rollout_takes_each_copys_info_when_it_ends():
     assert bool(ep.terminated[0]) and not bool(ep.terminated[1])
     assert ep.controller_info[0]["calls"] == ep.lengths[0] < ep.lengths[1]
     assert ep.controller_info[1]["calls"] == ep.lengths[1]
+
+
+def test_evaluation_hints_are_per_copy():
+    """Copy ``i``'s hints are those of the single env that played its scenario (the
+    natural frequencies follow its payload, the excitation end its own schedule)."""
+    env_id = "vibrogym/InvertedL-v1"
+    options = [{"tip_mass": 0.002}, {"tip_mass": 0.02, "excitation": {
+        "kind": "impulse", "time": 0.1, "amplitude": 1.0e-3}}]
+    vec = make_vector_env(env_id, 2, episode_length_s=0.2)
+    ep = rollout(vec, for_batch(baselines.make("open_loop", gym.make(env_id)),
+                                gym.make(env_id), vec), seed=[0, 1], options=options)
+    assert ep.lengths.tolist() == [40, 40]
+    for i, opts in enumerate(options):
+        env = gym.make(env_id, episode_length_s=0.2)
+        rollout(env, baselines.make("open_loop", env), seed=i, options=opts)
+        single, copy = env.unwrapped.evaluation_hints(), vec.unwrapped.evaluation_hints(i)
+        np.testing.assert_array_equal(copy["mode_freqs_hz"], single["mode_freqs_hz"])
+        assert copy["excitation_end_s"] == single["excitation_end_s"]
+    assert not np.array_equal(vec.unwrapped.evaluation_hints(0)["mode_freqs_hz"],
+                              vec.unwrapped.evaluation_hints(1)["mode_freqs_hz"])

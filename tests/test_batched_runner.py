@@ -37,10 +37,16 @@ CASES = [("vibrogym/InvertedL-v1", "lqg", IMPULSE, 0.5),
           {"speed_rpm": 4500.0, "unbalance_kg_m": 2.0e-6, "unbalance_phase": 0.0}, 0.05)]
 
 
-def _jobs(seeds=(0, 1, 2), cases=CASES, spec=None):
-    return [Job(suite="batch-test", env_id=e, scenario="s", controller=c, seed=s,
-                scenario_options=o, episode_length_s=t, controller_spec=spec)
-            for e, c, o, t in cases for s in seeds]
+#: A second scenario for the inverted-L rows: the copies of one batch then reset with two
+#: sets of options (a payload jump besides the impulse).
+PAYLOAD = {**IMPULSE, "tip_mass": 0.02, "payload_changes": [{"time": 0.2, "tip_mass": 0.01}]}
+
+
+def _jobs(seeds=(0, 1, 2), cases=CASES, spec=None, scenarios=(("s", None),)):
+    return [Job(suite="batch-test", env_id=e, scenario=name, controller=c, seed=s,
+                scenario_options=o if options is None else options, episode_length_s=t,
+                controller_spec=spec)
+            for e, c, o, t in cases for name, options in scenarios for s in seeds]
 
 
 def _metrics(path) -> dict:
@@ -61,23 +67,28 @@ def _assert_close(a: dict, b: dict, rel=1e-9):
 
 
 def test_batched_rows_equal_the_per_episode_rows(tmp_path):
-    jobs = _jobs()
+    jobs = _jobs() + _jobs(cases=CASES[:2], scenarios=(("payload", PAYLOAD),))
+    assert len(make_batches(jobs, 32)) == len(CASES)  # the payload jobs join the impulse's
     for size, name in ((1, "single"), (32, "batched")):
         with ResultStore(tmp_path / f"{name}.sqlite") as store:
             counts = run_jobs(jobs, store, workers=1, progress=False, batch_size=size)
-        assert counts == {"total": 12, "skipped": 0, "done": 12, "failed": 0}
+        assert counts == {"total": 18, "skipped": 0, "done": 18, "failed": 0}
     single, batched = _metrics(tmp_path / "single.sqlite"), _metrics(tmp_path / "batched.sqlite")
     assert single.keys() == batched.keys() == {job.key for job in jobs}
     for key in single:
         _assert_close(single[key], batched[key])
 
 
-def test_batches_group_by_everything_but_the_seed():
+def test_batches_group_by_everything_but_scenario_and_seed():
     jobs = _jobs(seeds=range(5))
     batches = make_batches(jobs, 3)
     assert [len(b) for b in batches] == [3, 2] * len(CASES)
     for batch in batches:
         assert len({(j.env_id, j.controller) for j in batch}) == 1
+    shorter = [Job(**{**{f: getattr(j, f) for f in ("suite", "env_id", "scenario",
+                                                     "controller", "seed", "scenario_options")},
+                      "episode_length_s": 0.2}) for j in jobs[:2]]
+    assert len(make_batches(jobs[:2] + shorter, 32)) == 2  # another episode length
     assert sorted(j.key for b in batches for j in b) == sorted(j.key for j in jobs)
     assert all(len(b) == 1 for b in make_batches(jobs, 1))
 

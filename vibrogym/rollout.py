@@ -69,20 +69,26 @@ def _stack(infos: list[dict]) -> dict[str, np.ndarray]:
 
 
 def rollout(env, controller, seed: int | None = None, options: dict | None = None,
-            max_steps: int | None = None) -> Episode:
+            max_steps: int | None = None, on_copy_end=None) -> Episode:
     """Run ``controller`` through one episode of ``env`` and return its arrays.
 
     Parameters
     ----------
     env : a Gymnasium env or a native vibrogym ``VectorEnv``.
     controller : an object with ``reset(seed)``, ``act(obs)``, ``episode_info()``.
-    seed, options : passed to ``env.reset`` (and ``seed`` to ``controller.reset``).
+    seed, options : passed to ``env.reset`` (and ``seed`` to ``controller.reset``). For a
+        vector env ``options`` may also be a list of one dict per copy (each copy's
+        scenario): the copies with equal options are reset together, by masked resets
+        (``reset_mask``) before the first step.
     max_steps : stop after this many steps even if the episode has not ended.
+    on_copy_end : vector env only: ``on_copy_end(indices)`` is called right after the step
+        in which those copies' episodes ended (before an autoreset restarts them), e.g. to
+        read what the env knows about each finished episode.
     """
     from gymnasium.vector import VectorEnv  # here: ``import vibrogym`` imports no Gymnasium
 
     if isinstance(env, VectorEnv):
-        return _rollout_vector(env, controller, seed, options, max_steps)
+        return _rollout_vector(env, controller, seed, options, max_steps, on_copy_end)
     obs, reset_info = env.reset(seed=seed, options=options)
     controller.reset(seed)
     observations, actions, rewards, infos = [obs], [], [], []
@@ -100,11 +106,11 @@ def rollout(env, controller, seed: int | None = None, options: dict | None = Non
                    getattr(env.unwrapped, "dt", None))
 
 
-def _rollout_vector(env, controller, seed, options, max_steps) -> Episode:
+def _rollout_vector(env, controller, seed, options, max_steps, on_copy_end) -> Episode:
     if not getattr(controller, "supports_batch", False):
         raise TypeError(f"controller {getattr(controller, 'name', controller)!r} acts on one "
                         "observation at a time; use a single env or a batch-capable controller")
-    obs, reset_info = env.reset(seed=seed, options=options)
+    obs, reset_info = _reset_vector(env, seed, options)
     controller.reset(seed)
     n = env.num_envs
     alive = np.ones(n, dtype=bool)
@@ -127,10 +133,36 @@ def _rollout_vector(env, controller, seed, options, max_steps) -> Episode:
         alive &= ~(term | trunc)
         if ended.any():  # a copy's diagnostics as they were at the end of its episode
             _take_infos(controller, copy_infos, np.flatnonzero(ended))
-    _take_infos(controller, copy_infos, [i for i in range(n) if copy_infos[i] is None])
+            if on_copy_end is not None:
+                on_copy_end(np.flatnonzero(ended))
+    unfinished = [i for i in range(n) if copy_infos[i] is None]  # (max_steps)
+    _take_infos(controller, copy_infos, unfinished)
+    if on_copy_end is not None and unfinished:
+        on_copy_end(np.asarray(unfinished))
     return Episode(np.asarray(observations), np.asarray(actions), np.asarray(rewards),
                    _stack(infos) if infos else {}, term_all, trunc_all, lengths, reset_info,
                    copy_infos, getattr(env, "dt", None))
+
+
+def _reset_vector(env, seed, options):
+    """``env.reset(seed=seed, options=options)``; ``options`` a list: one masked reset per
+    distinct scenario (its copies), ``seed`` then one per copy or None."""
+    if not isinstance(options, (list, tuple)):
+        return env.reset(seed=seed, options=options)
+    n = env.num_envs
+    if len(options) != n:
+        raise ValueError(f"options has {len(options)} entries, expected num_envs = {n}")
+    if seed is not None and np.ndim(seed) == 0:
+        seed = [int(seed) + i for i in range(n)]
+    groups: dict[str, list[int]] = {}
+    for i, opts in enumerate(options):
+        groups.setdefault(repr(sorted((opts or {}).items())), []).append(i)
+    for idx in groups.values():
+        mask = np.zeros(n, dtype=bool)
+        mask[idx] = True
+        obs, reset_info = env.reset(seed=seed, options={**(options[idx[0]] or {}),
+                                                        "reset_mask": mask})
+    return obs, reset_info
 
 
 def _take_infos(controller, copy_infos: list, idx) -> None:

@@ -32,7 +32,7 @@ def add_parser(sub):
     p.add_argument("--workers", type=int, default=None, help="parallel worker processes (default: CPU count)")
     p.add_argument("--backend", choices=["process", "ray", "serial"], default="process")
     p.add_argument("--batch-size", type=int, default=DEFAULT_BATCH_SIZE, metavar="N",
-                   help="jobs that differ only in their seed play as one vector env of up to "
+                   help="jobs that differ only in scenario and seed play as one vector env of up to "
                         f"N copies (default {DEFAULT_BATCH_SIZE}; 1: one episode per job, "
                         "the per-episode runner); rows are the same to rounding")
     p.add_argument("--exact-agents", action="store_true",

@@ -128,10 +128,11 @@ class _DesignAccess:
         documented in each core's ``design_parameters``; the beam has none)."""
         return self.core.design_parameters()
 
-    def evaluation_hints(self) -> dict:
-        """What the evaluation needs to score copy 0's episode (not shown to controllers;
-        see :meth:`vibrogym.envs.batched.BatchedCore.evaluation_hints`)."""
-        return self.core.evaluation_hints()
+    def evaluation_hints(self, i: int = 0) -> dict:
+        """What the evaluation needs to score copy ``i``'s episode (not shown to controllers;
+        see :meth:`vibrogym.envs.batched.BatchedCore.evaluation_hints`; read it when the
+        episode has ended, before the copy restarts)."""
+        return self.core.evaluation_hints(i) if i else self.core.evaluation_hints()
 
     @property
     def observation_scale(self) -> np.ndarray:

@@ -610,8 +610,9 @@ class AMBSpindleCore(BatchedCore):
         return {"disturbance_std": np.full(4, max(self.force_noise, 0.01)),
                 "sensor_std": np.full(4, max(self.sensor_noise_std, 1e-8))}
 
-    def evaluation_hints(self) -> dict:
-        table = self.schedule.table("force_step")[0]
+    def evaluation_hints(self, i: int = 0) -> dict:
+        """See :meth:`BatchedCore.evaluation_hints`; mode: the rotor's first bending mode."""
+        table = self.schedule.table("force_step")[i]
         ev = table[table >= 0]
         return {"output_key": "gap_true", "command_key": "current_command",
                 "command_limit": self.action_scale.copy(),

@@ -344,8 +344,8 @@ class BatchedCore(abc.ABC):
         design that saturates its actuators (documented in the env)."""
         return self.cost_weights()
 
-    def evaluation_hints(self) -> dict:
-        """What the evaluation needs to score copy 0's episode (not shown to controllers):
+    def evaluation_hints(self, i: int = 0) -> dict:
+        """What the evaluation needs to score copy ``i``'s episode (not shown to controllers):
         ``output_key`` / ``command_key`` (info keys of the noise-free outputs and the applied
         physical commands), ``command_limit`` ((m,) physical), ``output_names``,
         ``output_units`` (the outputs' physical units, e.g. ``"V"``), ``command_names``, ``excitation_end_s`` (s) and ``mode_freqs_hz`` (the true natural

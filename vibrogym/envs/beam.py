@@ -379,12 +379,12 @@ class ViscoelasticBeamCore(StackedLinearCore):
         :meth:`cost_weights` and estimates the state from the measured strain."""
         return self.design_model(model, all_outputs=True).output_subset([self.cost_row])
 
-    def evaluation_hints(self) -> dict:
+    def evaluation_hints(self, i: int = 0) -> dict:
         """See :meth:`BatchedCore.evaluation_hints`. Scored outputs: the strain (microstrain)
         *and* the tip deflection (m, what the default reward weighs), so the leaderboard shows
         whether a controller damps the beam or only quiets the gauge; modes: the first three
         resonance peaks of the reference model."""
-        ends = [self.excitation.end_time(0)]
+        ends = [self.excitation.end_time(i)]
         return {"output_key": ["strain_true", "deflection_tip"], "command_key": "voltage",
                 "command_limit": self.action_scale.copy(),
                 "output_names": ["strain", "tip_deflection"],

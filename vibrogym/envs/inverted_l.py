@@ -513,13 +513,13 @@ class InvertedLCore(StackedLinearCore):
         return T
 
 
-    def evaluation_hints(self) -> dict:
+    def evaluation_hints(self, i: int = 0) -> dict:
         """See :meth:`BatchedCore.evaluation_hints`; modes: the first two (the paper's)."""
-        ends = [self.excitation.end_time(0)]
-        changes = self.change_step[0]
+        ends = [self.excitation.end_time(i)]
+        changes = self.change_step[i]
         if changes.size:
             ends.append(max(changes.max(), 0) * self.dt)
-        omega = self.bank.models[self.model_id[0]][4].omega[:2]
+        omega = self.bank.models[self.model_id[i]][4].omega[:2]
         return {"output_key": "sensor_true", "command_key": "voltage",
                 "command_limit": self.action_scale.copy(),
                 "output_names": ["sensor1", "sensor2"], "output_units": ["V", "V"], "command_names": ["actuator1", "actuator2"],

@@ -1,9 +1,10 @@
-"""Batched evaluation: the jobs that differ only in their seed play as one native vector env.
+"""Batched evaluation: a controller's jobs on one env play as one native vector env.
 
-A benchmark's jobs come in groups that share everything but the seed (a controller on a
-scenario with 12 or 25 seeds). :func:`run_batch` plays such a group as the copies of one
+A benchmark's jobs come in groups that share everything but the scenario and the seed (a
+controller on a task's test scenarios with 5 evaluation seeds each, or on its 12
+validation samples with 2). :func:`run_batch` plays such a group as the copies of one
 native vector env (``vibrogym.envs.make_vector_env``, copy ``i`` seeded with job ``i``'s
-seed and reset with the scenario's options), the controller designed once on a single env
+seed and reset with its scenario's options), the controller designed once on a single env
 (through the runner's design cache) and played on the batch through
 :func:`vibrogym.baselines.batch.for_batch` (one array operation per step for the
 batch-capable controllers and the agents, one copy per env copy for the others). Each
@@ -30,15 +31,17 @@ import numpy as np
 
 from vibrogym.evaluation.suites import Job, canonical_json
 
-#: Copies per batch by default (a task's test split has 25 seeds per scenario, its
-#: validation split 12).
+#: Copies per batch by default (a controller's jobs on a task's test split are 15-20, on
+#: its validation split 24).
 DEFAULT_BATCH_SIZE = 32
 
 
 def batch_key(job: Job) -> str:
-    """What the jobs of one batch share: the job's configuration without its seed."""
+    """What the jobs of one batch share: the job's configuration without its seed and
+    scenario (the env, its keywords and episode length, the controller; the design
+    depends on nothing else, see :mod:`vibrogym.evaluation.design_cache`)."""
     config = job.config()
-    del config["seed"]
+    del config["seed"], config["scenario"]
     return canonical_json(config)
 
 
@@ -63,8 +66,11 @@ def make_vector_env(job: Job, n: int):
 
 def _play(jobs: list[Job], controller_factory, exact_agents: bool = False):
     """Play ``jobs`` (one batch) with ``controller_factory(single_env)``'s controller:
-    ``(vector env, episode, design seconds, episode seconds)``; an agent takes its float32
-    block forward unless ``exact_agents`` (:func:`vibrogym.baselines.batch.for_batch`)."""
+    ``(episode, per-copy evaluation hints, design seconds, episode seconds)``; an agent takes
+    its float32 block forward unless ``exact_agents``
+    (:func:`vibrogym.baselines.batch.for_batch`). Each copy's ``evaluation_hints`` are read
+    as its episode ends (they depend on its scenario: natural frequencies after a payload
+    change, excitation end), before an autoreset restarts it."""
     from vibrogym.baselines.batch import for_batch
     from vibrogym.evaluation.runner import make_env, one_torch_thread
     from vibrogym.rollout import rollout
@@ -73,20 +79,25 @@ def _play(jobs: list[Job], controller_factory, exact_agents: bool = False):
     t0 = time.perf_counter()
     single = make_env(first)
     vec = make_vector_env(first, len(jobs))
+    hints: list = [None] * len(jobs)
+
+    def read_hints(ended):
+        for i in ended:
+            hints[i] = vec.unwrapped.evaluation_hints(int(i))
+
     try:
         with one_torch_thread(first):
             controller = for_batch(controller_factory(single), single, vec,
                                    float32_blocks=not exact_agents)
             t1 = time.perf_counter()
             ep = rollout(vec, controller, seed=[job.seed for job in jobs],
-                         options=first.scenario_options or None)
+                         options=[job.scenario_options or None for job in jobs],
+                         on_copy_end=read_hints)
             wall = time.perf_counter() - t1
-    except BaseException:
-        vec.close()
-        raise
     finally:
         single.close()
-    return vec, ep, t1 - t0, wall
+        vec.close()
+    return ep, hints, t1 - t0, wall
 
 
 @lru_cache(maxsize=16)
@@ -95,12 +106,8 @@ def _open_loop_batch(references: tuple[Job, ...]) -> list[np.ndarray]:
     from vibrogym.baselines.structural import OpenLoop
     from vibrogym.evaluation.runner import scored_signals
 
-    vec, ep, _, _ = _play(list(references), lambda env: OpenLoop(env.action_space.shape))
-    try:
-        hints = vec.unwrapped.evaluation_hints()
-        return [scored_signals(ep.copy(i), hints)[0] for i in range(len(references))]
-    finally:
-        vec.close()
+    ep, hints, _, _ = _play(list(references), lambda env: OpenLoop(env.action_space.shape))
+    return [scored_signals(ep.copy(i), hints[i])[0] for i in range(len(references))]
 
 
 def run_batch(jobs: list[Job], save_series: bool = False, trust_agents: bool = False,
@@ -115,18 +122,14 @@ def run_batch(jobs: list[Job], save_series: bool = False, trust_agents: bool = F
 
     jobs = list(jobs)
     first = jobs[0]
-    vec, ep, design_s, wall = _play(jobs, lambda env: cached_controller(first, env, trust_agents),
-                                    exact_agents)
-    try:
-        hints = vec.unwrapped.evaluation_hints()
-        y_open = [None] * len(jobs)
-        if needs_open_loop(first, hints):
-            y_open = _open_loop_batch(tuple(open_loop_job(job) for job in jobs))
-        timings = {"design_s": design_s / len(jobs), "episode_s": wall / len(jobs)}
-        return [(*_score_job(job, vec, ep.copy(i), hints, save_series, y_open[i]), timings)
-                for i, job in enumerate(jobs)]
-    finally:
-        vec.close()
+    ep, hints, design_s, wall = _play(
+        jobs, lambda env: cached_controller(first, env, trust_agents), exact_agents)
+    y_open = [None] * len(jobs)
+    if needs_open_loop(first, hints[0]):
+        y_open = _open_loop_batch(tuple(open_loop_job(job) for job in jobs))
+    timings = {"design_s": design_s / len(jobs), "episode_s": wall / len(jobs)}
+    return [(*_score_job(job, None, ep.copy(i), hints[i], save_series, y_open[i]), timings)
+            for i, job in enumerate(jobs)]
 
 
 def run_batch_safe(jobs: list[Job], save_series: bool, trust_agents: bool = False,

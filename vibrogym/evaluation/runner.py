@@ -1,8 +1,8 @@
 """Run benchmark jobs: one seeded episode per job, scored and written to the results store.
 
-Jobs that differ only in their seed play together as the copies of one vector env
-(:mod:`vibrogym.evaluation.batched`, ``run_jobs(batch_size=...)``); each is still scored
-and stored as its own row.
+Jobs that differ only in their scenario and seed play together as the copies of one vector
+env (:mod:`vibrogym.evaluation.batched`, ``run_jobs(batch_size=...)``); each is still
+scored and stored as its own row.
 
 A job (:class:`vibrogym.evaluation.suites.Job`) names an env, a scenario, a controller (a
 baseline or a saved agent) and a seed. :func:`run_job` plays it and computes
@@ -166,14 +166,16 @@ def score_episode(ep, env, open_loop_outputs=None, hints=None) -> dict[str, floa
 
     Scored signals come from the env core's ``evaluation_hints`` (noise-free outputs,
     physical commands, excitation end, natural frequencies); ``open_loop_outputs`` (same
-    scenario and seed) adds the modal attenuations. ``env`` is the env that played it (a
-    single env, or the vector env whose copy ``ep`` is: :meth:`~vibrogym.rollout.Episode.copy`).
+    scenario and seed) adds the modal attenuations. ``env`` is the env that played it; it is
+    read only for what ``ep`` and ``hints`` do not give (the sample time ``ep.dt``, the
+    hints of its copy 0), so a copy of a vector env's episode
+    (:meth:`~vibrogym.rollout.Episode.copy`) is scored with ``env=None`` and its own hints.
     """
     hints = env.unwrapped.evaluation_hints() if hints is None else hints
     y, u = scored_signals(ep, hints)
     modes = hints.get("mode_freqs_hz")
     metrics = episode_metrics(
-        y, u, ep.rewards, 1.0 / env.unwrapped.dt,
+        y, u, ep.rewards, 1.0 / _dt(ep, env),
         excitation_end_s=float(hints.get("excitation_end_s", 0.0)),
         mode_freqs=None if modes is None else list(modes), open_loop_outputs=open_loop_outputs,
         action_limit=hints.get("command_limit", 1.0), output_names=hints.get("output_names"),
@@ -187,6 +189,11 @@ def score_episode(ep, env, open_loop_outputs=None, hints=None) -> dict[str, floa
         if np.ndim(value) == 0 and isinstance(value, (int, float, np.integer, np.floating)):
             metrics[f"info_{key}"] = float(value)
     return metrics
+
+
+def _dt(ep, env) -> float:
+    """The sample time (s) of a played episode: its own, else its env's."""
+    return float(ep.dt) if ep.dt is not None else float(env.unwrapped.dt)
 
 
 #: This process's designed controllers (a worker designs each controller once per env
@@ -242,7 +249,7 @@ def _score_job(job: Job, env, ep, hints, save_series: bool, y_open=None):
     if y_open is not None and y_open.shape != y.shape:  # the closed loop failed early
         y_open = None
     metrics = score_episode(ep, env, y_open, hints)
-    fs = 1.0 / env.unwrapped.dt
+    fs = 1.0 / _dt(ep, env)
     series = None
     if save_series:
         series = {"outputs": y, "commands": u, "rewards": np.asarray(ep.rewards),
@@ -324,7 +331,7 @@ def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = N
     save_series : store the time series of each job (compressed) for plots.
     progress : show a progress bar (tqdm) on stderr.
     trust_agents : allow legacy (pickled) agents, whose loading runs their code.
-    batch_size : jobs that differ only in their seed play as one vector env of up to this
+    batch_size : jobs that differ only in scenario and seed play as one vector env of up to this
         many copies (:mod:`vibrogym.evaluation.batched`; default
         :data:`~vibrogym.evaluation.batched.DEFAULT_BATCH_SIZE`); 1 plays every job as its
         own episode (the per-episode runner). Each job is still one row, recorded as its
