@@ -85,6 +85,26 @@ def test_rank_orders_by_iqm_and_marks_overlapping_cis():
     assert [r[1] for r in same] == [1, 1]
 
 
+def test_rank_treats_iqms_equal_to_rounding_as_equal():
+    """Two rows that compute the same loop (the beam's unconstrained MPC and its LQG) and
+    differ by rounding share a rank and are listed by name, whichever rounds lower, and
+    neither is more likely better (0.5); a difference above :data:`IQM_TIE_RTOL` still
+    orders them."""
+    for delta in (+3e-13, -3e-13):
+        rows = {"mpc": S.Aggregate(0.3036 * (1 + delta), 0.30, 0.31, 15),
+                "lqg": S.Aggregate(0.3036, 0.30, 0.31, 15), "pid": S.Aggregate(0.5, 0.4, 0.6, 5)}
+        assert S.rank(rows) == [("lqg", 1, (1,)), ("mpc", 1, (1,)), ("pid", 3, ())]
+    apart = {"mpc": S.Aggregate(0.3036 * (1 - 1e-6), 0.30, 0.31, 15),
+             "lqg": S.Aggregate(0.3036, 0.30, 0.31, 15)}
+    assert [r[:2] for r in S.rank(apart)] == [("mpc", 1), ("lqg", 2)]
+    same_loop = {"sc": np.array([0.3036, 0.41, 0.52]) * (1 + 3e-13)}
+    assert S.probability_of_improvement(same_loop, {"sc": [0.3036, 0.41, 0.52]}) == \
+        pytest.approx(0.5)
+    both_inf = {"a": S.Aggregate(math.inf, math.inf, math.inf, 3),
+                "b": S.Aggregate(math.inf, math.inf, math.inf, 3)}
+    assert [r[1] for r in S.rank(both_inf)] == [1, 1]
+
+
 def test_aggregate_counts_runs():
     agg = S.aggregate({"s1": [1.0, 2.0, 3.0], "s2": [2.0, 3.0]}, n_resamples=200)
     assert agg.n_runs == 5 and agg.low <= agg.iqm <= agg.high

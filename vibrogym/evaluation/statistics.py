@@ -146,6 +146,22 @@ def iqm_ci(scores, confidence: float = 0.95, n_resamples: int = N_RESAMPLES,
     return point, float(ci.low), float(ci.high)
 
 
+#: Scores within this relative distance of each other are equal for ranking and for the
+#: probability of improvement: two designs
+#: that compute the same loop (the beam's MPC with no active constraint and its LQG) differ
+#: only by rounding, which the runner does not fix (a batched and a per-episode run differ
+#: by up to 2.4e-9 on the test splits' selected rows, docs/performance.md); far below any
+#: difference the CIs resolve.
+IQM_TIE_RTOL = 1e-8
+
+
+def _rounding_ties(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a`` with each entry within :data:`IQM_TIE_RTOL` of an entry of ``b`` replaced by
+    that entry (so that rounding-level differences count as ties)."""
+    close = np.isclose(a[:, None], b[None, :], rtol=IQM_TIE_RTOL, atol=0.0)
+    return np.where(close.any(axis=1), b[close.argmax(axis=1)], a)
+
+
 def probability_of_improvement(x, y, lower_is_better: bool = True) -> float:
     """``P(X better than Y) + P(X = Y) / 2`` over runs, averaged over common strata.
 
@@ -162,7 +178,8 @@ def probability_of_improvement(x, y, lower_is_better: bool = True) -> float:
     float in [0, 1]
         0.5 means no difference. Per stratum it is ``U / (n m)``, the Mann-Whitney U
         statistic of :func:`scipy.stats.mannwhitneyu` for the samples ``(y, x)`` (costs) or
-        ``(x, y)`` (rewards). NaN if no stratum is common.
+        ``(x, y)`` (rewards), with scores equal to rounding (:data:`IQM_TIE_RTOL`) counted
+        as ties. NaN if no stratum is common.
     """
     if not isinstance(x, Mapping):
         x, y = {0: x}, {0: y}
@@ -174,6 +191,7 @@ def probability_of_improvement(x, y, lower_is_better: bool = True) -> float:
         b = np.asarray(y[key], dtype=float).ravel()
         if not a.size or not b.size:
             continue
+        a = _rounding_ties(a, b)
         first, second = (b, a) if lower_is_better else (a, b)
         u = stats.mannwhitneyu(first, second, alternative="two-sided").statistic
         values.append(float(u) / (a.size * b.size))
@@ -384,6 +402,8 @@ def seed_probability_of_improvement(x: Mapping, y: Mapping, lower_is_better: boo
     return probability_of_improvement(seed_means(x), seed_means(y), lower_is_better)
 
 
+
+
 def rank(rows: Mapping[str, Aggregate], lower_is_better: bool = True
          ) -> list[tuple[str, int, tuple[int, ...]]]:
     """Rank rows by IQM; mark ties by overlapping confidence intervals.
@@ -391,16 +411,25 @@ def rank(rows: Mapping[str, Aggregate], lower_is_better: bool = True
     Returns
     -------
     list of (name, rank, tied_with)
-        Sorted best first; ``rank`` is the 1-based position (equal IQMs share the lower
-        rank), ``tied_with`` the ranks of the other rows whose CI overlaps this row's.
+        Sorted best first; ``rank`` is the 1-based position (IQMs equal within
+        :data:`IQM_TIE_RTOL` of the group's best share its rank and are listed by name),
+        ``tied_with`` the ranks of the other rows whose CI overlaps this row's.
     """
     sign = 1.0 if lower_is_better else -1.0
-    order = sorted(rows, key=lambda n: (sign * rows[n].iqm, n))
-    ranks, prev = {}, None
-    for i, name in enumerate(order):
-        ranks[name] = ranks[prev] if prev is not None and rows[name].iqm == rows[prev].iqm \
-            else i + 1
-        prev = name
+    groups: list[list[str]] = []
+    for name in sorted(rows, key=lambda n: (sign * rows[n].iqm, n)):
+        head = rows[groups[-1][0]].iqm if groups else None
+        if head is not None and (rows[name].iqm == head
+                                 or abs(rows[name].iqm - head) <= IQM_TIE_RTOL * abs(head)):
+            groups[-1].append(name)
+        else:
+            groups.append([name])
+    order, ranks = [], {}
+    for group in groups:
+        first = len(order) + 1
+        for name in sorted(group):
+            ranks[name] = first
+            order.append(name)
     out = []
     for name in order:
         tied = tuple(sorted({ranks[o] for o in order

@@ -335,8 +335,9 @@ def _rank(board: TaskBoard) -> None:
                 row.rank, row.tied_with = order[row.name]
     sign = 1.0 if task.lower_is_better else -1.0
     tables = list(TABLES)
+    # rows of one rank (IQMs equal to rounding, statistics.IQM_TIE_RTOL) by name
     board.rows.sort(key=lambda r: (tables.index(r.table), r.kind != "bound", r.rank is None,
-                                   r.rank or 0, sign * r.score.iqm, r.name))
+                                   r.rank or 0, 0.0 if r.rank else sign * r.score.iqm, r.name))
 
 
 def agent_flags(agents: dict) -> tuple[list[str], list[str]]:
