@@ -93,7 +93,7 @@ def for_batch(controller: BaseController, design_env, vector_env, *,
     A controller whose batched form is not ``batch_exact`` (the agents: float32 networks,
     whose block forward rounds each row differently from a one-row forward, up to 1.2e-7
     in an action) takes that block forward with ``float32_blocks=True`` (one call per step
-    for the batch, 14-19x faster per episode than one env at a time; results equal to
+    for the batch, 10-19x faster per episode than one env at a time; results equal to
     rounding at float32 level, docs/performance.md), and otherwise plays as a
     :class:`PerCopy`, each copy's network computing exactly what it computes alone (the
     batch then differs from one env at a time by the env's float64 rounding only, at about

@@ -38,7 +38,7 @@ def add_parser(sub):
     p.add_argument("--exact-agents", action="store_true",
                    help="in a batch, run an agent's network one copy at a time, as per "
                         "episode (default: one float32 forward per step for the batch, "
-                        "rows equal to float32 rounding, 14-19x faster)")
+                        "rows equal to float32 rounding, 10-19x faster)")
     p.add_argument("--agent", action="append", default=[], metavar="DIR",
                    help="a saved agent directory to benchmark beside the baselines (repeatable)")
     p.add_argument("--trust-agent", action="store_true",

@@ -10,15 +10,17 @@ seed and reset with its scenario's options), the controller designed once on a s
 batch-capable controllers and the agents, one copy per env copy for the others). Each
 copy's episode (:meth:`vibrogym.rollout.Episode.copy`) is scored by the runner's own
 scoring (:func:`vibrogym.evaluation.runner._score_job`), with the open loop of the same
-seeds played as one batch too, and becomes one store row, keyed as a per-episode job.
+scenarios and seeds played as one batch too, and becomes one store row, keyed as a
+per-episode job.
 
 Copy ``i`` of a vector env follows the single env seeded with the same seed up to the
 rounding of a block product (the env's batched step adds in another order than its
 single-copy step), so a batched row equals its per-episode row to rounding, not bit for
 bit; an agent's float32 network forward on the block rounds at float32 level (1.2e-7 in
 an action), unless ``exact_agents`` plays it one copy at a time (its forward as alone,
-no faster than per episode). ``benchmarks/bench_wall_time.py --batched`` measures the largest
-relative difference of every metric over whole task boards (docs/performance.md). A batch that fails is played again job by job, so a failing seed
+no faster than per episode). ``benchmarks/bench_wall_time.py --batched`` measures the
+largest relative difference of every metric over whole task boards (docs/performance.md,
+"Batched evaluation"). A batch that fails is played again job by job, so a failing seed
 is recorded with its own error and the others as usual.
 """
 
