@@ -39,7 +39,6 @@ the rig's speed sensor), read on the first step after each reset;
 
 from __future__ import annotations
 
-import copy
 from typing import Callable
 
 import numpy as np
@@ -177,7 +176,7 @@ class SpeedScheduled(BaseController):
         self.reset()
 
     def controller_for(self, speed_rpm: float) -> LinearController:
-        """The (cached) controller design for ``speed_rpm`` (a copy runs per episode)."""
+        """The (cached) running controller for ``speed_rpm``."""
         key = float(speed_rpm)
         if key not in self._cache:
             self._cache[key] = LinearController(self.design_fn(key),
@@ -204,7 +203,7 @@ class SpeedScheduled(BaseController):
             groups = [(np.flatnonzero(self.speed_rpm == s), s) for s in np.unique(self.speed_rpm)]
         self._groups = []
         for idx, speed in groups:
-            ctrl = copy.deepcopy(self.controller_for(speed))
+            ctrl = self.controller_for(speed)  # one per speed: groups never share one
             ctrl.reset()
             self._groups.append((idx, ctrl))
 

@@ -132,7 +132,7 @@ class _DesignAccess:
         """What the evaluation needs to score copy ``i``'s episode (not shown to controllers;
         see :meth:`vibrogym.envs.batched.BatchedCore.evaluation_hints`; read it when the
         episode has ended, before the copy restarts)."""
-        return self.core.evaluation_hints(i) if i else self.core.evaluation_hints()
+        return self.core.evaluation_hints(i)
 
     @property
     def observation_scale(self) -> np.ndarray:

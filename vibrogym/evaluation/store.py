@@ -274,6 +274,42 @@ def _metrics_json(metrics: Mapping) -> str:
     return json.dumps(out, sort_keys=True)
 
 
+@contextlib.contextmanager
+def exclusive_lock(lock: Path, holder: str, *, busy, cannot_open=None):
+    """Hold an exclusive ``flock`` on the file ``lock`` (created if missing), with ``holder``
+    written into it for whoever finds it taken.
+
+    Raises ``busy(held_by)`` at once (``held_by``: the holder text found in the file) if
+    another process holds it, ``cannot_open(OSError)`` (or the ``OSError``) if the file
+    cannot be created. The OS releases the lock when its holder exits in any way
+    (``kill -9`` included), so it never needs clearing by hand. No-op where ``fcntl`` is
+    missing (Windows). Used by the results store's writer lock and the training sweep's
+    output lock.
+    """
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover (Windows)
+        yield
+        return
+    try:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as exc:
+        if cannot_open is None:
+            raise
+        raise cannot_open(exc) from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            held_by = os.pread(fd, 400, 0).decode("utf-8", "replace").strip() or "unknown"
+            raise busy(held_by) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, holder.encode(), 0)
+        yield
+    finally:
+        os.close(fd)  # releases the flock
+
+
 class ResultStore:
     """Results of benchmark jobs in one SQLite file (see the module docstring).
 
@@ -410,35 +446,23 @@ class ResultStore:
         included), so it never needs clearing by hand. No-op for ``":memory:"`` and where
         ``fcntl`` is missing (Windows).
         """
-        try:
-            import fcntl
-        except ImportError:  # pragma: no cover (Windows)
-            fcntl = None
-        if self.path == ":memory:" or fcntl is None:
+        if self.path == ":memory:":
             yield
             return
         if self.readonly:
             raise StoreError(f"results store {self.path!r} is opened read-only; cannot write")
         lock = Path(self.path + ".lock")
-        try:
-            fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
-        except OSError as exc:
-            raise StoreError(f"results store {self.path!r}: cannot create its lock file "
-                             f"{str(lock)!r} ({exc.strerror})") from None
-        try:
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
-                holder = os.pread(fd, 400, 0).decode("utf-8", "replace").strip() or "unknown"
-                raise StoreError(f"results store {self.path!r} is being written by another "
-                                 f"process ({holder}); wait for it to finish or use another "
-                                 f"--store") from None
-            os.ftruncate(fd, 0)
-            os.pwrite(fd, f"{what}, pid {os.getpid()} on {socket.gethostname()}, since "
-                          f"{time.strftime('%Y-%m-%d %H:%M:%S UTC', time.gmtime())}".encode(), 0)
+        holder = (f"{what}, pid {os.getpid()} on {socket.gethostname()}, since "
+                  f"{time.strftime('%Y-%m-%d %H:%M:%S UTC', time.gmtime())}")
+        with exclusive_lock(
+                lock, holder,
+                busy=lambda held_by: StoreError(
+                    f"results store {self.path!r} is being written by another process "
+                    f"({held_by}); wait for it to finish or use another --store"),
+                cannot_open=lambda exc: StoreError(
+                    f"results store {self.path!r}: cannot create its lock file "
+                    f"{str(lock)!r} ({exc.strerror})")):
             yield
-        finally:
-            os.close(fd)  # releases the flock
 
     # -- writing ----------------------------------------------------------------------
     def record(self, job, metrics: Mapping[str, float], *, status: str = "done",

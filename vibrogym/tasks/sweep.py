@@ -48,6 +48,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from vibrogym.errors import InputFileError, ParameterError
+from vibrogym.evaluation.store import exclusive_lock
 from vibrogym.tasks.spec import TaskError
 from vibrogym.tasks.sweep_backends import THREAD_ENV, LazyBackend, RayBackend, SerialBackend
 from vibrogym.tasks.sweep_plan import Entry, SweepPlan
@@ -293,25 +294,14 @@ def _dry_run(plan: SweepPlan, root: Path, echo) -> dict:
 @contextlib.contextmanager
 def _output_lock(root: Path):
     """Hold ``root/sweep.lock`` (``flock``; released by the OS however this process ends)."""
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover (Windows)
-        yield
-        return
     root.mkdir(parents=True, exist_ok=True)
-    fd = os.open(root / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            holder = os.pread(fd, 200, 0).decode("utf-8", "replace").strip() or "unknown"
-            raise InputFileError(f"sweep output {str(root)!r} is used by another sweep "
-                                 f"({holder}); wait for it or give another --output") from None
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"pid {os.getpid()}\n".encode(), 0)
+
+    def busy(held_by: str) -> InputFileError:
+        return InputFileError(f"sweep output {str(root)!r} is used by another sweep "
+                              f"({held_by}); wait for it or give another --output")
+
+    with exclusive_lock(root / LOCK_FILE, f"pid {os.getpid()}\n", busy=busy):
         yield
-    finally:
-        os.close(fd)
 
 
 def write_summary(root: Path) -> list[dict]:
