@@ -9,7 +9,7 @@ config and declares, per family, the Optuna search space around it:
 .. code-block:: yaml
 
     version: 1
-    output: runs/reference-v2          # relative to the working directory (--output wins)
+    output: training/reference-v2          # relative to the working directory (--output wins)
     defaults:                          # merged under every run (search: key by key)
       seeds: [1, 2, 3, 4, 5]
       search: {seed: 0}

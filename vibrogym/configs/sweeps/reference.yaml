@@ -19,7 +19,7 @@
 # (20 s a run). The search seed 0 is not one of the reported seeds.
 version: 1
 description: protocol v2 reference agents, Optuna on validation then 5 seeds at 1e5 env steps
-output: runs/reference-v2
+output: training/reference-v2
 defaults:
   seeds: [1, 2, 3, 4, 5]
   search: {seed: 0}
