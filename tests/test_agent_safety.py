@@ -170,6 +170,31 @@ def test_malicious_zip_does_not_run_in_evaluate_or_bench(tmp_path, capsys):
     assert not marker.exists()
 
 
+def test_train_resume_refuses_pickles_without_the_opt_in(tmp_path, capsys):
+    """``train --resume`` from a crafted checkpoint zip or legacy agent directory stops
+    before unpickling; with ``--trust-agent`` (the control) the payload does run."""
+    from vibrogym.agents.hyperparams import load_config
+    from vibrogym.agents.train import train
+
+    marker = tmp_path / "ran"
+    evil = _malicious_agent(tmp_path, marker)
+    ckpt = tmp_path / "checkpoints" / "model_1000_steps.zip"
+    ckpt.parent.mkdir()
+    shutil.copy(evil / "model.zip", ckpt)
+    for resume in (evil, evil / "model.zip", ckpt):
+        assert main(["train", "--algo", "ppo", "--env", ENV, "--total-steps", "2000",
+                     "--resume", str(resume), "--output", str(tmp_path / "out"),
+                     "--no-progress"]) == 2
+        err = capsys.readouterr().err
+        assert "unpickling runs any code" in err and "--trust-agent" in err, err
+        assert not marker.exists()
+    with pytest.raises(Exception):  # noqa: B017 (the payload replaced the policy class)
+        train(load_config("ppo", ENV).replace(n_timesteps=2000, normalize=False),
+              tmp_path / "out", seed=0,
+              resume=ckpt, progress=False, checkpoint_freq=0, trust_resume=True)
+    assert marker.read_text() == "pwned"
+
+
 @pytest.mark.parametrize("change, message", [
     (lambda m: m["policy_spec"]["kwargs"].update(activation_fn={"class": "system"}),
      "activation_fn .* is not one of"),

@@ -345,7 +345,8 @@ def test_resume_continues_the_step_count(trained, tmp_path, algo):
 
     ckpt = trained[algo].agent.path / "logs" / "checkpoints" / "model_1000_steps.zip"
     r = train(tiny_config(algo, n_timesteps=3000), tmp_path / "resumed", seed=4, resume=ckpt,
-              progress=False, checkpoint_freq=0, eval_settings=EvalSettings(seed=7))
+              progress=False, checkpoint_freq=0, eval_settings=EvalSettings(seed=7),
+              trust_resume=True)  # our own checkpoint: a pickle, loaded with the opt-in
     assert 3000 <= r.num_timesteps < 3000 + 4 * 64 and r.agent.num_timesteps == r.num_timesteps
     # TensorBoard continues at the checkpoint's step count (no restart at 0)
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator

@@ -41,7 +41,6 @@ import re
 from pathlib import Path
 from typing import Any
 
-import yaml
 
 from vibrogym.errors import InputFileError, OptionError, ParameterError, did_you_mean
 
@@ -332,11 +331,12 @@ def load_config(algo: str, env_id: str, path: str | Path | None = None) -> Agent
     path = Path(path) if path is not None else CONFIG_DIR / f"{algo}.yml"
     if not path.is_file():
         raise InputFileError(f"config file {str(path)!r} does not exist")
-    with open(path, encoding="utf-8") as f:
-        try:
-            data = yaml.safe_load(f)
-        except yaml.YAMLError as exc:
-            raise ParameterError(f"config file {str(path)!r} is not valid YAML: {exc}") from None
+    from vibrogym.evaluation.suites import SuiteError, load_yaml  # the one capped loader
+
+    try:
+        data = load_yaml(path)
+    except SuiteError as exc:
+        raise ParameterError(f"config file {str(path)!r}: {exc}") from None
     if not isinstance(data, dict):
         raise ParameterError(f"config file {str(path)!r} must map env ids (and 'default') to blocks")
     if env_id not in data and "default" not in data:

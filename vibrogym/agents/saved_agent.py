@@ -32,6 +32,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import platform
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -51,6 +52,9 @@ META_FILE, WEIGHTS_FILE, NORM_FILE, CONFIG_FILE = ("agent.json", "policy.safeten
                                                    "vecnormalize.npz", "config.yml")
 #: Largest ``agent.json`` read (bytes); the reference agents' are ~3 kB.
 MAX_META_BYTES = 1 << 20
+#: Largest file read from an agent directory (bytes): weights, a legacy zip, curves; the
+#: reference agents' largest is ~60 kB, a 5-million-parameter float32 policy 20 MB.
+MAX_AGENT_FILE_BYTES = 64 << 20
 #: The legacy pickled SB3 archive (format 1; still accepted with ``trust=True``).
 MODEL_FILE = "model.zip"
 _REQUIRED_META = {"format", "format_version", "algo", "env_id", "env_version", "env_kwargs",
@@ -59,6 +63,33 @@ _REQUIRED_META = {"format", "format_version", "algo", "env_id", "env_version", "
 
 class AgentFormatError(ParameterError):
     """A path is not a vibrogym agent directory (or one of an unsupported format version)."""
+
+
+def _check_meta_types(path: Path, meta: dict) -> None:
+    """Refuse ``agent.json`` fields of the wrong type with one :class:`AgentFormatError`
+    line (a string or NaN step count, an env id that would import a module ...)."""
+    from vibrogym.envs.catalog import check_env_id
+
+    where = f"{str(path)!r}: {META_FILE}"
+    steps = meta["num_timesteps"]
+    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
+        raise AgentFormatError(f"{where}: num_timesteps = {steps!r} is not a whole number >= 0")
+    seed = meta["seed"]
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
+        raise AgentFormatError(f"{where}: seed = {seed!r} is not an integer or null")
+    for key in ("env_kwargs", "metrics"):
+        if not isinstance(meta[key], dict):
+            raise AgentFormatError(f"{where}: {key} is not a mapping")
+    for key in ("observation_shape", "action_shape"):
+        shape = meta[key]
+        if not isinstance(shape, list) or len(shape) > 4 or not all(
+                isinstance(n, int) and not isinstance(n, bool) and 0 < n <= 4096 for n in shape):
+            raise AgentFormatError(f"{where}: {key} = {shape!r} is not a list of at most 4 "
+                                   f"sizes in [1, 4096]")
+    try:
+        check_env_id(meta["env_id"], field=f"{where}: env_id")
+    except ParameterError as exc:
+        raise AgentFormatError(str(exc)) from None
 
 
 class UntrustedAgentError(AgentFormatError):
@@ -115,15 +146,29 @@ class ObsNormalization:
 
     @classmethod
     def load(cls, path: Path) -> ObsNormalization:
-        with np.load(path, allow_pickle=False) as z:
-            missing = {f.name for f in dataclasses.fields(cls)} - set(z.files)
-            if missing:
-                raise AgentFormatError(f"{path} lacks normalisation entries {sorted(missing)}")
-            kw = {}
-            for f in dataclasses.fields(cls):
-                v = z[f.name]
-                kw[f.name] = (bool(v) if f.type in ("bool", bool) else
-                              float(v) if f.type in ("float", float) else v.astype(float))
+        """Read the statistics of a ``vecnormalize.npz`` (never unpickled; a file that is
+        not such an archive is an :class:`AgentFormatError`)."""
+        from vibrogym.untrusted import regular_file
+
+        regular_file(path, max_bytes=MAX_AGENT_FILE_BYTES, root=Path(path).parent,
+                     what="normalisation file")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                missing = {f.name for f in dataclasses.fields(cls)} - set(z.files)
+                if missing:
+                    raise AgentFormatError(f"{path} lacks normalisation entries "
+                                           f"{sorted(missing)}")
+                kw = {}
+                for f in dataclasses.fields(cls):
+                    v = z[f.name]
+                    kw[f.name] = (bool(v) if f.type in ("bool", bool) else
+                                  float(v) if f.type in ("float", float) else v.astype(float))
+        except (ValueError, TypeError, OSError, EOFError, zipfile.BadZipFile) as exc:
+            raise AgentFormatError(f"{str(path)!r} is not a readable normalisation archive "
+                                   f"({type(exc).__name__}: {str(exc)[:120]})") from None
+        if kw["obs_mean"].shape != kw["obs_var"].shape or kw["obs_mean"].ndim > 2:
+            raise AgentFormatError(f"{str(path)!r}: obs_mean {kw['obs_mean'].shape} and "
+                                   f"obs_var {kw['obs_var'].shape} are not one vector shape")
         return cls(**kw)
 
 
@@ -367,14 +412,14 @@ class SavedAgent:
                     "weights, written by `vibrogym train`)" if p.suffix == ".zip" else "")
             raise AgentFormatError(f"{what}: it is a file{hint}")
         meta_path = p / META_FILE
-        if not meta_path.is_file():
+        if not meta_path.exists():
             raise AgentFormatError(f"{what}: {META_FILE} is missing")
-        if meta_path.stat().st_size > MAX_META_BYTES:
-            raise AgentFormatError(f"{what}: {META_FILE} is larger than {MAX_META_BYTES} bytes")
+        from vibrogym.untrusted import UntrustedFileError, read_json, regular_file
+
         try:
-            meta = json.loads(meta_path.read_text(encoding="utf-8"))
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise AgentFormatError(f"{what}: {META_FILE} is not valid JSON ({exc})") from None
+            meta = read_json(meta_path, max_bytes=MAX_META_BYTES, root=p, what=META_FILE)
+        except UntrustedFileError as exc:
+            raise AgentFormatError(f"{what}: {exc}") from None
         if not isinstance(meta, dict) or meta.get("format") != FORMAT:
             raise AgentFormatError(f"{what}: {META_FILE} has no \"format\": \"{FORMAT}\" marker")
         version = meta.get("format_version")
@@ -389,11 +434,19 @@ class SavedAgent:
         if meta["algo"] not in ALL_ALGOS:
             raise AgentFormatError(f"{str(p)!r}: algo {meta['algo']!r} is not one of "
                                    f"{list(ALL_ALGOS)}")
+        _check_meta_types(p, meta)
         needed = WEIGHTS_FILE if version == FORMAT_VERSION else MODEL_FILE
-        if not (p / needed).is_file():
+        if not (p / needed).exists():
             raise AgentFormatError(f"{what}: {needed} is missing")
-        if meta.get("normalize") and not (p / NORM_FILE).is_file():
+        if meta.get("normalize") and not (p / NORM_FILE).exists():
             raise AgentFormatError(f"{what}: it was trained with normalisation but {NORM_FILE} is missing")
+        for name in (needed, NORM_FILE, CONFIG_FILE):
+            if (p / name).exists() or (p / name).is_symlink():
+                try:
+                    regular_file(p / name, max_bytes=MAX_AGENT_FILE_BYTES, root=p,
+                                 what=f"agent file {name}")
+                except UntrustedFileError as exc:
+                    raise AgentFormatError(str(exc)) from None
         config = {}
         if (p / CONFIG_FILE).is_file():  # size- and alias-capped: an agent is untrusted data
             from vibrogym.evaluation.suites import SuiteError, load_yaml
@@ -474,7 +527,10 @@ class SavedAgent:
         """``gymnasium.make(env_id, **env_kwargs)`` with the agent's env arguments."""
         import gymnasium as gym
 
-        return gym.make(self.env_id, **{**self.env_kwargs, **overrides})
+        from vibrogym.envs.catalog import check_env_id
+
+        return gym.make(check_env_id(self.env_id, field="agent.json env_id"),
+                        **{**self.env_kwargs, **overrides})
 
     @property
     def observation_scaled(self) -> bool:

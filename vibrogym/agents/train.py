@@ -41,7 +41,8 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from vibrogym.agents.hyperparams import AgentConfig, activation_class, check_algo
 from vibrogym.agents.saved_agent import (AgentController, AgentFormatError, ObsNormalization,
-                                         SavedAgent, is_agent_dir, save_agent)
+                                         SavedAgent, UntrustedAgentError, is_agent_dir,
+                                         save_agent)
 from vibrogym.agents.sb3_vec_env import make_sb3_vec_env
 from vibrogym.agents.validation import SELECTION_RULE, curve_point, write_learning_curve
 from vibrogym.errors import InputFileError, ParameterError
@@ -229,23 +230,24 @@ def _checkpoint_sibling(checkpoint: Path, kind: str) -> Path | None:
     return p if p.is_file() else None
 
 
-def _load_checkpoint(config: AgentConfig, resume: Path, venv, tb_dir):
+def _load_checkpoint(config: AgentConfig, resume: Path, venv, tb_dir, trust: bool = False):
     """Model (and the VecNormalize-wrapped env) from a checkpoint zip or an agent directory.
 
     A safe-format agent directory is resumed without unpickling: a new model of
     ``config`` gets the saved policy weights and step count (the optimizer state and a
     replay buffer start afresh).
 
-    .. warning::
-       A checkpoint zip (or a legacy agent's ``model.zip``) and the ``*_vecnormalize_*.pkl``
-       and ``*_replay_buffer_*.pkl`` files are *unpickled*, which can run arbitrary code:
-       resume only from your own checkpoints or ones you trust (naming one is the opt-in).
+    A checkpoint zip (or a legacy agent's ``model.zip``) and the ``*_vecnormalize_*.pkl``
+    and ``*_replay_buffer_*.pkl`` files are *unpickled*, which can run arbitrary code: they
+    load only with ``trust`` (``--trust-agent``), else :class:`UntrustedAgentError`.
     """
     cls = algo_class(config.algo)
     if resume.is_file() and is_agent_dir(resume.parent) and resume.name == "model.zip":
         resume = resume.parent  # an agent's model.zip: resume from the whole agent directory
     if resume.is_dir():
         saved = SavedAgent.load(resume)
+        if saved.is_legacy and not trust:
+            raise UntrustedAgentError(f"resume: {saved.legacy_message()}")
         if (saved.algo, saved.env_id) != (config.algo, config.env_id):
             raise ParameterError(f"resume: {str(resume)!r} is a {saved.algo} agent on {saved.env_id}, "
                                  f"not {config.algo} on {config.env_id}")
@@ -265,6 +267,13 @@ def _load_checkpoint(config: AgentConfig, resume: Path, venv, tb_dir):
             return model, env
         zip_path = resume / "model.zip"
     elif resume.is_file() and resume.suffix == ".zip":
+        if not trust:
+            raise UntrustedAgentError(
+                f"resume: {str(resume)!r} is a pickled SB3 checkpoint (and its VecNormalize / "
+                f"replay-buffer .pkl files beside it): unpickling runs any code its author put "
+                f"in it. Resume from it only if you trust where it came from: --trust-agent "
+                f"(trust_resume=True in the API); a safe-format agent directory resumes "
+                f"without it")
         norm_path = _checkpoint_sibling(resume, "vecnormalize")
         if config.normalize and norm_path is None:
             raise InputFileError(f"resume: no VecNormalize statistics beside {str(resume)!r} "
@@ -291,7 +300,8 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
           progress: bool = True, checkpoint_freq: int | None = None,
           eval_settings: EvalSettings | None = None, metrics_fn: Callable | None = None,
           verbose: int = 0, name: str | None = None, torch_threads: int | None = 1,
-          task=None, fold_rest: bool | None = None, extra: dict | None = None) -> TrainResult:
+          task=None, fold_rest: bool | None = None, extra: dict | None = None,
+          trust_resume: bool = False) -> TrainResult:
     """Train ``config.algo`` on ``config.env_id`` and save the agent in ``output_dir``.
 
     Parameters
@@ -303,6 +313,8 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
     total_steps : the training budget in env steps (default ``config.n_timesteps``); when
         resuming, training continues from the checkpoint's step count up to this total.
     resume : a checkpoint ``.zip`` from ``logs/checkpoints`` or an agent directory.
+    trust_resume : allow a pickled ``resume`` (a checkpoint zip, a legacy agent), whose
+        loading runs its code; a safe-format agent directory needs no trust.
     progress : show SB3's progress bar (needs tqdm and rich).
     checkpoint_freq : env steps between checkpoints (default ``total_steps // 5``; 0: none).
     eval_settings : the fixed evaluation scenario and frequency (default: the env's default
@@ -359,7 +371,7 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
                       eval_settings=eval_settings, metrics_fn=metrics_fn, verbose=verbose,
                       name=name, scenario_sampler=sampler, task=task,
                       fold_rest=task is not None if fold_rest is None else bool(fold_rest),
-                      extra=extra)
+                      extra=extra, trust_resume=trust_resume)
     finally:
         torch.set_num_threads(previous_threads)
 
@@ -406,7 +418,7 @@ def floor_frequency(freq: int, config: AgentConfig) -> int:
 
 def _train(config, output_dir, *, seed, total_steps, resume, progress, checkpoint_freq,
            eval_settings, metrics_fn, verbose, name, scenario_sampler, task, fold_rest,
-           extra=None) -> TrainResult:
+           extra=None, trust_resume=False) -> TrainResult:
     t0 = time.perf_counter()
     out = Path(output_dir)
     logs = out / "logs"
@@ -423,7 +435,8 @@ def _train(config, output_dir, *, seed, total_steps, resume, progress, checkpoin
                             scenario_sampler=scenario_sampler)
     cls = algo_class(config.algo)
     if resume is not None:
-        model, env = _load_checkpoint(config, Path(resume), venv, logs / "tb")
+        model, env = _load_checkpoint(config, Path(resume), venv, logs / "tb",
+                                      trust_resume)
         model.set_random_seed(seed)
     else:
         env = venv

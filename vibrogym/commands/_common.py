@@ -24,16 +24,10 @@ def seed(text: str) -> int:
 
 
 def check_env_id(env_id: str) -> str:
-    """The env id if registered, else a :class:`ParameterError` with close matches."""
-    import gymnasium as gym
+    """``--env``: :func:`vibrogym.envs.catalog.check_env_id`."""
+    from vibrogym.envs.catalog import check_env_id as check
 
-    import vibrogym  # noqa: F401  (registers the envs)
-
-    if env_id not in gym.registry:
-        ours = [e for e in gym.registry if e.startswith("vibrogym/")]
-        hint = did_you_mean(env_id, ours, n=3, cutoff=0.4) or f"; known: {', '.join(ours)}"
-        raise ParameterError(f"--env {env_id!r} is not a registered env{hint}")
-    return env_id
+    return check(env_id, field="--env")
 
 
 def env_scenarios(env_id: str) -> list[str]:
@@ -47,9 +41,10 @@ def env_scenarios(env_id: str) -> list[str]:
 
 
 def parse_options(pairs: list[str] | None, flag: str = "--option") -> dict:
-    """``["key=value", ...]`` -> dict; each value parsed by ``yaml.safe_load`` (numbers,
-    booleans, lists, mappings; never code). Dashes in keys become underscores."""
-    import yaml
+    """``["key=value", ...]`` -> dict; each value parsed by the project's one YAML loader
+    (:func:`vibrogym.evaluation.suites.load_yaml`: numbers, booleans, lists, mappings; never
+    code; alias, size and depth caps). Dashes in keys become underscores."""
+    from vibrogym.evaluation.suites import SuiteError, load_yaml
 
     out = {}
     for pair in pairs or []:
@@ -58,11 +53,9 @@ def parse_options(pairs: list[str] | None, flag: str = "--option") -> dict:
         if not sep or not key.isidentifier():
             raise ParameterError(f"{flag} {pair!r} must look like key=value (key a name)")
         try:
-            out[key] = yaml.safe_load(value)
-        except yaml.YAMLError as exc:
-            first = str(exc).splitlines()[0]
-            raise ParameterError(f"{flag} {pair!r}: the value {value!r} is not valid YAML "
-                                 f"({first})") from None
+            out[key] = load_yaml(value)
+        except SuiteError as exc:
+            raise ParameterError(f"{flag} {pair!r}: {exc}") from None
     return out
 
 

@@ -47,6 +47,7 @@ from vibrogym.errors import ParameterError
 BACKENDS = ("ray", "serial")
 #: Flags of a single training run, refused with ``--sweep`` (the plan declares them).
 _SINGLE_RUN = ("algo", "env", "task", "config", "total_steps", "seed", "n_envs", "resume",
+               "trust_agent",
                "checkpoint_freq", "eval_freq", "eval_scenario", "policy", "horizon")
 #: Flags that only mean something with ``--sweep``.
 _SWEEP_ONLY = ("backend", "address", "workers", "only")
@@ -95,8 +96,11 @@ def add_parser(sub):
     p.add_argument("--output", metavar="DIR", type=Path, default=None,
                    help="agent directory to write (default runs/<algo>-<env>-s<seed>)")
     p.add_argument("--resume", metavar="CHECKPOINT", type=Path, default=None,
-                   help="continue from a checkpoint .zip (DIR/logs/checkpoints) or an agent directory "
-                        "(its files are unpickled: trusted checkpoints only)")
+                   help="continue from a safe-format agent directory, or (with --trust-agent) "
+                        "a pickled checkpoint .zip (DIR/logs/checkpoints) or legacy agent")
+    p.add_argument("--trust-agent", action="store_true", default=None,
+                   help="with --resume: allow a pickled checkpoint or legacy agent, whose "
+                        "loading runs any code its author put in it")
     p.add_argument("--checkpoint-freq", metavar="N", type=_positive_int("--checkpoint-freq", low=0), default=None,
                    help="env steps between checkpoints (default total/5, at least one rollout "
                         "of n_steps x n_envs; 0 disables)")
@@ -139,7 +143,7 @@ def add_parser(sub):
 
 
 #: Flags of the SB3 trainers that apg does not take.
-_NOT_APG = ("resume", "checkpoint_freq", "eval_scenario")
+_NOT_APG = ("resume", "trust_agent", "checkpoint_freq", "eval_scenario")
 
 
 def _run_apg(args, task, config) -> int:
@@ -227,6 +231,8 @@ def run(args) -> int:
                 if v is not None]
     if apg_only and args.algo != "apg":
         raise ParameterError(f"{', '.join(apg_only)}: only with --algo apg")
+    if args.trust_agent and args.resume is None:
+        raise ParameterError("--trust-agent: only with --resume (the checkpoint it trusts)")
     changes = {}
     if args.n_envs is not None:
         changes["n_envs"] = args.n_envs
@@ -269,7 +275,8 @@ def run(args) -> int:
     freq = total // 5 if args.eval_freq is None else args.eval_freq
     settings = EvalSettings(scenario=scenario, seed=args.eval_seed, freq=freq)
     result = train(config, output, seed=seed, resume=args.resume, progress=args.progress,
-                   checkpoint_freq=args.checkpoint_freq, eval_settings=settings, task=task)
+                   checkpoint_freq=args.checkpoint_freq, eval_settings=settings, task=task,
+                   trust_resume=bool(args.trust_agent))
     m = result.metrics
     summary = {"agent": str(result.agent.path), "seed": result.seed,
                "num_timesteps": result.num_timesteps, "wall_time_s": round(result.wall_time_s, 1),

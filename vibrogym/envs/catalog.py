@@ -15,9 +15,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from vibrogym.errors import check_choice
+from vibrogym.errors import ParameterError, check_choice, did_you_mean
 
-__all__ = ["ENVS", "FAMILIES", "EnvEntry", "entry", "env_ids"]
+__all__ = ["ENVS", "FAMILIES", "EnvEntry", "check_env_id", "entry", "env_ids"]
 
 #: Env families a baseline may apply to: ``"structure"`` (linear structures with piezo
 #: actuators, the LQG family), ``"kumar"`` (the inverted-L frame of Kumar et al., the
@@ -134,3 +134,29 @@ def env_ids(family: str | None = None, *, linear: bool | None = None) -> tuple[s
     return tuple(e.id for e in ENVS
                  if (family is None or family in e.families)
                  and (linear is None or e.linear == linear))
+
+
+def check_env_id(env_id, field: str = "env id") -> str:
+    """``env_id`` if Gymnasium knows it under a plain id, else :class:`ParameterError`.
+
+    Every env id read from data (a store row, a suite, a task, an agent) passes here before
+    it reaches ``gymnasium.make``. A plain id is one of :data:`ENVS` or one that a plugin
+    imported in this process (``--plugin``) registered. Gymnasium's ``module:Name`` form,
+    which makes ``gymnasium.make`` import ``module``, is refused whatever follows the colon,
+    so a file can never choose a module to import.
+    """
+    import gymnasium as gym
+
+    import vibrogym.envs  # noqa: F401  (registers the envs)
+
+    if not isinstance(env_id, str):
+        raise ParameterError(f"{field} = {env_id!r} is not a string")
+    if ":" in env_id:
+        raise ParameterError(f"{field} = {env_id!r}: the 'module:Name' form is refused (it "
+                             f"would import a module named by data); give a registered id "
+                             f"such as {ENVS[0].id!r}")
+    if env_id not in gym.registry:
+        ours = [e.id for e in ENVS]
+        hint = did_you_mean(env_id, ours, n=3, cutoff=0.4) or f"; known: {', '.join(ours)}"
+        raise ParameterError(f"{field} = {env_id!r} is not a registered env{hint}")
+    return env_id

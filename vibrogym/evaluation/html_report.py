@@ -229,9 +229,11 @@ def _humanise(name: str) -> str:
 def _labels(env_id: str, kwargs_json: str) -> tuple[str, ...]:
     import gymnasium as gym
 
-    import vibrogym  # noqa: F401  (registers the ids)
+    from vibrogym.envs.catalog import check_env_id
 
-    env = gym.make(env_id, **json.loads(kwargs_json))
+    # the id comes from a store row: checked before gym.make, which would import a
+    # 'module:Name' id's module
+    env = gym.make(check_env_id(env_id, field="store row env_id"), **json.loads(kwargs_json))
     try:
         hints = env.unwrapped.evaluation_hints()
     finally:

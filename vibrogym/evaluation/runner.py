@@ -68,9 +68,9 @@ def env_kwargs(job: Job) -> dict:
 
 def make_env(job: Job):
     """The job's env: ``gymnasium.make(env_id, **env_kwargs(job))``."""
-    import vibrogym  # noqa: F401  (registers the envs in worker processes)
+    from vibrogym.envs.catalog import check_env_id  # registers the envs in worker processes
 
-    return gym.make(job.env_id, **env_kwargs(job))
+    return gym.make(check_env_id(job.env_id, field="job env_id"), **env_kwargs(job))
 
 
 def make_controller(job: Job, env, trust_agents: bool = False):

@@ -73,6 +73,7 @@ import yaml
 
 from vibrogym.envs import catalog
 from vibrogym.errors import ParameterError, did_you_mean
+from vibrogym.untrusted import MAX_DEPTH
 
 __all__ = [
     "ALL_BASELINES",
@@ -128,10 +129,12 @@ MAX_YAML_NODES = 100_000
 
 
 class _Loader(yaml.SafeLoader):
-    """SafeLoader that reads ``1e6`` as a float, rejects duplicate mapping keys and counts
-    aliases (see :data:`MAX_YAML_ALIASES`)."""
+    """SafeLoader that reads ``1e6`` as a float, rejects duplicate mapping keys, counts
+    aliases (see :data:`MAX_YAML_ALIASES`) and refuses nesting past
+    :data:`vibrogym.untrusted.MAX_DEPTH` before it recurses further."""
 
     aliases = 0
+    depth = 0
 
     def compose_node(self, parent, index):
         if self.check_event(yaml.AliasEvent):
@@ -139,11 +142,19 @@ class _Loader(yaml.SafeLoader):
             if self.aliases > MAX_YAML_ALIASES:
                 raise SuiteError(f"more than {MAX_YAML_ALIASES} YAML aliases; a suite needs "
                                  f"few or none (refused as a possible alias bomb)")
-        return super().compose_node(parent, index)
+        self.depth += 1
+        try:
+            if self.depth > MAX_DEPTH:
+                raise SuiteError(f"the YAML nests deeper than {MAX_DEPTH} levels")
+            return super().compose_node(parent, index)
+        finally:
+            self.depth -= 1
 
     def construct_mapping(self, node, deep=False):
         seen = set()
         for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":  # ``<<: *base`` (flattened below)
+                continue
             key = self.construct_object(key_node, deep=deep)
             if key in seen:
                 raise SuiteError(f"duplicate key {key!r} at line {key_node.start_mark.line + 1}")
@@ -178,14 +189,13 @@ def _expanded_nodes(root) -> int:
 
 
 def _read_text(path: Path) -> str:
-    """A suite file's text, size-capped; errors never quote the file's content."""
+    """A YAML file's text (a regular file, size-capped); errors never quote its content."""
+    from vibrogym.untrusted import UntrustedFileError, read_bytes
+
     try:
-        with open(path, "rb") as f:
-            data = f.read(MAX_YAML_BYTES + 1)
-    except OSError as exc:
-        raise SuiteError(f"suite file {str(path)!r} cannot be read ({exc.strerror})") from None
-    if len(data) > MAX_YAML_BYTES:
-        raise SuiteError(f"suite file {str(path)!r} is larger than {MAX_YAML_BYTES} bytes")
+        data = read_bytes(path, max_bytes=MAX_YAML_BYTES, what="YAML file")
+    except UntrustedFileError as exc:
+        raise SuiteError(str(exc)) from None
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError:
@@ -272,14 +282,19 @@ def agent_digest(path: str | Path) -> str | None:
     Hashes every file directly in the directory (sorted by name; the agent format has no
     sub-directories), so any change to weights, metadata or normalisation gives a new
     digest and hence new job keys. None if ``path`` is not a directory (the job then
-    fails when it runs, with the loader's message).
+    fails when it runs, with the loader's message). A file that is a symlink out of the
+    directory or larger than :data:`~vibrogym.agents.saved_agent.MAX_AGENT_FILE_BYTES`
+    is refused (:class:`~vibrogym.untrusted.UntrustedFileError`) before it is read.
     """
+    from vibrogym.agents.saved_agent import MAX_AGENT_FILE_BYTES
+    from vibrogym.untrusted import read_bytes
+
     p = Path(path)
     if not p.is_dir():
         return None
     h = hashlib.sha256()
-    for f in sorted(q for q in p.iterdir() if q.is_file()):
-        data = f.read_bytes()
+    for f in sorted(q for q in p.iterdir() if q.is_file()):  # is_file: no FIFO, no device
+        data = read_bytes(f, max_bytes=MAX_AGENT_FILE_BYTES, root=p, what="agent file")
         h.update(f"{f.name}\0{len(data)}\0".encode("utf-8", "surrogateescape"))
         h.update(data)
     return h.hexdigest()[:32]
@@ -518,6 +533,10 @@ def _entry(path, value, defaults: dict, env_ids, known) -> SuiteEntry:
     if env_ids is not None and env_id not in env_ids:
         hint = did_you_mean(env_id, env_ids)
         raise SuiteError(f"{path}.env: {env_id!r} is not one of {sorted(env_ids)}{hint}")
+    try:  # any id (env_ids None) must still be registered and never 'module:Name'
+        catalog.check_env_id(env_id, field=f"{path}.env")
+    except ParameterError as exc:
+        raise SuiteError(str(exc)) from None
     scen = _mapping(f"{path}.scenarios", m["scenarios"], "a mapping of scenario name -> scenario")
     if not scen:
         _fail(f"{path}.scenarios", m["scenarios"], "a non-empty mapping")
