@@ -220,3 +220,43 @@ def test_a_tampered_policy_spec_is_refused(tmp_path, change, message):
     (d / "agent.json").write_text((REFERENCE / "ppo_1e5-inverted_l_impulse-s1" / "agent.json").read_text())
     with pytest.raises(AgentFormatError, match="not a readable safetensors file"):
         SavedAgent.load(d).controller()
+
+
+_MEMORY_PROBE = """
+import json, resource, sys
+from vibrogym.agents.saved_agent import AgentFormatError, SavedAgent
+import torch, stable_baselines3, sb3_contrib  # imported before the baseline is taken
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+try:
+    SavedAgent.load(sys.argv[1]).controller()
+    print(json.dumps({"refused": None}))
+except AgentFormatError as exc:
+    grown = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before
+    print(json.dumps({"refused": str(exc), "grown_kib": grown}))
+"""
+
+
+@pytest.mark.parametrize("source, change", [
+    ("sac-inverted_l_impulse-s3",  # 16 critics of 16 layers of 4096: ~15 GiB if allocated
+     lambda kw: kw.update(n_critics=16, net_arch=[4096] * 16)),
+    ("recurrent_ppo-inverted_l_payload-s1",  # a 4096-wide LSTM over 16 layers
+     lambda kw: kw.update(lstm_hidden_size=4096, n_lstm_layers=16)),
+])
+def test_a_memory_bomb_spec_is_refused_before_allocation(tmp_path, source, change):
+    """A few-kB agent.json that describes a huge network within the width / depth caps is
+    refused on its parameter count, counted on torch's meta device: the process grows by
+    less than 100 MB (peak RSS, measured in a fresh interpreter)."""
+    import subprocess
+    import sys
+
+    d = tmp_path / "agent"
+    shutil.copytree(REFERENCE / source, d)
+    meta = json.loads((d / "agent.json").read_text())
+    change(meta["policy_spec"]["kwargs"])
+    (d / "agent.json").write_text(json.dumps(meta))
+    assert (d / "agent.json").stat().st_size < 8000
+    out = subprocess.run([sys.executable, "-c", _MEMORY_PROBE, str(d)], capture_output=True,
+                         text=True, timeout=120, check=True).stdout
+    result = json.loads(out.splitlines()[-1])
+    assert result["refused"] and "parameters, more than the" in result["refused"]
+    assert result["grown_kib"] < 100 * 1024, result

@@ -22,6 +22,7 @@ from the file. The rebuilt policy predicts exactly like the trained model
 
 from __future__ import annotations
 
+import contextlib
 import math
 from pathlib import Path
 from typing import Any
@@ -161,6 +162,39 @@ def _policy_class(algo: str, alias: str, name: str) -> tuple[type, dict]:
 MAX_WIDTH, MAX_LAYERS = 4096, 16
 
 
+#: Most parameters (and buffers) a policy may have: 20 MB of float32; the reference
+#: agents' largest has ~13,000. Checked on the architecture (built on torch's ``meta``
+#: device, which allocates nothing) before the real network is allocated.
+MAX_PARAMETERS = 5_000_000
+
+
+@contextlib.contextmanager
+def _allocation_free(torch):
+    """Build modules on torch's ``meta`` device (shapes only, no storage). SB3 moves its
+    sub-networks ``.to(device)`` while it builds a policy, which a meta tensor cannot do,
+    so ``Module.to`` is a no-op for the duration (the probe is discarded; this process
+    builds no other module meanwhile)."""
+    original = torch.nn.Module.to
+    torch.nn.Module.to = lambda self, *args, **kwargs: self
+    try:
+        with torch.device("meta"):
+            yield
+    finally:
+        torch.nn.Module.to = original
+
+
+def _weights_size(weights: Path) -> int:
+    """Number of values stored in a safetensors file, read from its header only (no tensor
+    is loaded)."""
+    from safetensors import SafetensorError, safe_open
+
+    try:
+        with safe_open(str(weights), framework="pt") as f:
+            return sum(math.prod(f.get_slice(k).get_shape()) for k in f.keys())
+    except (SafetensorError, OSError, ValueError) as exc:
+        raise SpecError(f"{str(weights)!r} is not a readable safetensors file ({exc})") from None
+
+
 def _check_sizes(kwargs: dict) -> None:
     def widths(value):
         if isinstance(value, dict):
@@ -218,8 +252,19 @@ def build_policy(algo: str, alias: str, spec: dict, weights: Path, device: str =
         else:
             kwargs[name] = _plain(name, value)
     _check_sizes(kwargs)
+    declared = _weights_size(weights)
     try:
         with torch.random.fork_rng(devices=[]):  # the throw-away init leaves torch's RNG alone
+            with _allocation_free(torch):  # the architecture's size, no memory allocated
+                probe = cls(**extra, **kwargs)
+            size = sum(t.numel() for t in probe.state_dict().values())
+            if size > MAX_PARAMETERS:
+                raise SpecError(f"policy_spec describes {size:,} parameters, more than the "
+                                f"{MAX_PARAMETERS:,} allowed")
+            if size != declared:
+                raise SpecError(f"{str(weights)!r} does not match the policy described in "
+                                f"agent.json: {declared:,} stored values for {size:,} "
+                                f"parameters")
             policy = cls(**extra, **kwargs)
     except TypeError as exc:
         raise SpecError(f"policy_spec kwargs do not fit {cls.__name__}: {exc}") from None
