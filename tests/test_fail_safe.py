@@ -17,6 +17,7 @@ from vibrogym.cli import main
 from vibrogym.evaluation import suites as S
 from vibrogym.evaluation.store import ResultStore, StoreError
 from vibrogym.evaluation.suites import Job
+from vibrogym.safe_yaml import MAX_YAML_ALIASES, MAX_YAML_BYTES, YAMLInputError, load_yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 SUITE = {"name": "safe", "defaults": {"seeds": [0, 1], "controllers": ["open_loop", "lqg"]},
@@ -67,21 +68,21 @@ def test_alias_bomb_is_refused_before_expanding():
     assert len(text) < 800
     tracemalloc.start()
     try:
-        with pytest.raises(S.SuiteError, match="alias bomb"):
-            S.load_yaml(text)
+        with pytest.raises(YAMLInputError, match="alias bomb"):
+            load_yaml(text)
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
     assert peak < 20e6
-    many = "x: &x 1\nl: [" + ", ".join(["*x"] * (S.MAX_YAML_ALIASES + 1)) + "]\n"
-    with pytest.raises(S.SuiteError, match=f"more than {S.MAX_YAML_ALIASES} YAML aliases"):
-        S.load_yaml(many)
-    with pytest.raises(S.SuiteError, match="larger than"):
-        S.load_yaml("a: 1\n" * (S.MAX_YAML_BYTES // 4))
+    many = "x: &x 1\nl: [" + ", ".join(["*x"] * (MAX_YAML_ALIASES + 1)) + "]\n"
+    with pytest.raises(YAMLInputError, match=f"more than {MAX_YAML_ALIASES} YAML aliases"):
+        load_yaml(many)
+    with pytest.raises(YAMLInputError, match="larger than"):
+        load_yaml("a: 1\n" * (MAX_YAML_BYTES // 4))
     recursive = "a: &a [*a]\n"
-    with pytest.raises(S.SuiteError):
-        S.load_yaml(recursive)
-    assert S.load_yaml("d: &d {x: 1}\ne: *d\n") == {"d": {"x": 1}, "e": {"x": 1}}  # still fine
+    with pytest.raises(YAMLInputError):
+        load_yaml(recursive)
+    assert load_yaml("d: &d {x: 1}\ne: *d\n") == {"d": {"x": 1}, "e": {"x": 1}}  # still fine
 
 
 def test_suite_errors_never_quote_the_file(tmp_path, capsys):

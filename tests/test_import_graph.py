@@ -20,8 +20,6 @@ PKG = ROOT / "vibrogym"
 #: module-level layering (commands > tasks > evaluation > agents' saved-agent format), each a
 #: deliberate lazy import.
 LAZY_UPWARD = {
-    # the saved-agent loader reads an agent's config.yml with the suites' capped YAML loader
-    ("vibrogym.agents.saved_agent", "vibrogym.evaluation.suites"),
     # training scores its periodic evaluations with the runner's metrics ...
     ("vibrogym.agents.train", "vibrogym.evaluation.runner"),
     # ... and builds the training env of a protocol task

@@ -6,6 +6,7 @@ import json
 import pytest
 
 from vibrogym.evaluation import suites as S
+from vibrogym.safe_yaml import YAMLInputError, load_yaml
 
 AVAILABLE = {"vibrogym/InvertedL-v1": ["open_loop", "lqg", "pole_placement"],
              "vibrogym/ViscoelasticBeam-v1": ["open_loop", "lqg"],
@@ -13,7 +14,7 @@ AVAILABLE = {"vibrogym/InvertedL-v1": ["open_loop", "lqg", "pole_placement"],
 
 
 def parse(text, name="t", **kw):
-    return S.suite_from_dict(S.load_yaml(text), name, **kw)
+    return S.suite_from_dict(load_yaml(text), name, **kw)
 
 
 BASE = """
@@ -82,7 +83,7 @@ def test_job_key_is_sha256_of_the_documented_canonical_config():
 
 
 def test_yaml_reads_exponent_numbers_as_floats():
-    data = S.load_yaml("a: 1e6\nb: -2.5E-3\nc: 1.0e+3\nd: '1e6'\ne: 12\nf: 1_000")
+    data = load_yaml("a: 1e6\nb: -2.5E-3\nc: 1.0e+3\nd: '1e6'\ne: 12\nf: 1_000")
     assert data == {"a": 1e6, "b": -2.5e-3, "c": 1e3, "d": "1e6", "e": 12, "f": 1000}
     assert isinstance(data["a"], float)
     # A quoted or foreign-parsed '1e6' in a number field is accepted as the number.
@@ -131,8 +132,8 @@ def test_structural_errors():
         parse("description: x")
     with pytest.raises(S.SuiteError, match=r"suites.t.jobs\[0\]: missing required key 'seeds'"):
         parse(BASE.replace("    seeds: [0, 1]\n", ""))
-    with pytest.raises(S.SuiteError, match="duplicate key 'seeds' at line"):
-        S.load_yaml("seeds: [0]\nseeds: [1]\n")
+    with pytest.raises(YAMLInputError, match="duplicate key 'seeds' at line"):
+        load_yaml("seeds: [0]\nseeds: [1]\n")
     with pytest.raises(S.SuiteError, match="not one of .*did you mean 'lqg'"):
         parse(BASE.replace("lqg]", "lqgg]"), controllers=["open_loop", "lqg"])
     with pytest.raises(S.SuiteError, match=r"suite 'quik' is not one of .*did you mean 'quick'"):

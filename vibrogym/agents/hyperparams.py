@@ -43,6 +43,7 @@ from typing import Any
 
 
 from vibrogym.errors import InputFileError, OptionError, ParameterError, did_you_mean
+from vibrogym.safe_yaml import YAMLInputError, load_yaml
 
 #: The stable-baselines3 / sb3-contrib algorithms.
 ALGOS = ("ppo", "sac", "td3", "recurrent_ppo")
@@ -331,11 +332,9 @@ def load_config(algo: str, env_id: str, path: str | Path | None = None) -> Agent
     path = Path(path) if path is not None else CONFIG_DIR / f"{algo}.yml"
     if not path.is_file():
         raise InputFileError(f"config file {str(path)!r} does not exist")
-    from vibrogym.evaluation.suites import SuiteError, load_yaml  # the one capped loader
-
     try:
         data = load_yaml(path)
-    except SuiteError as exc:
+    except YAMLInputError as exc:
         raise ParameterError(f"config file {str(path)!r}: {exc}") from None
     if not isinstance(data, dict):
         raise ParameterError(f"config file {str(path)!r} must map env ids (and 'default') to blocks")

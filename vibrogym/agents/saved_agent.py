@@ -449,11 +449,11 @@ class SavedAgent:
                     raise AgentFormatError(str(exc)) from None
         config = {}
         if (p / CONFIG_FILE).is_file():  # size- and alias-capped: an agent is untrusted data
-            from vibrogym.evaluation.suites import SuiteError, load_yaml
+            from vibrogym.safe_yaml import YAMLInputError, load_yaml
 
             try:
                 config = load_yaml(p / CONFIG_FILE) or {}
-            except SuiteError as exc:
+            except YAMLInputError as exc:
                 raise AgentFormatError(f"{what}: {CONFIG_FILE}: {exc}") from None
         return cls(p, meta["algo"], meta["env_id"], meta["env_version"], dict(meta["env_kwargs"]),
                    int(meta["num_timesteps"]), meta["seed"], dict(meta["metrics"]), config, meta)

@@ -42,9 +42,9 @@ def env_scenarios(env_id: str) -> list[str]:
 
 def parse_options(pairs: list[str] | None, flag: str = "--option") -> dict:
     """``["key=value", ...]`` -> dict; each value parsed by the project's one YAML loader
-    (:func:`vibrogym.evaluation.suites.load_yaml`: numbers, booleans, lists, mappings; never
+    (:func:`vibrogym.safe_yaml.load_yaml`: numbers, booleans, lists, mappings; never
     code; alias, size and depth caps). Dashes in keys become underscores."""
-    from vibrogym.evaluation.suites import SuiteError, load_yaml
+    from vibrogym.safe_yaml import YAMLInputError, load_yaml
 
     out = {}
     for pair in pairs or []:
@@ -54,7 +54,7 @@ def parse_options(pairs: list[str] | None, flag: str = "--option") -> dict:
             raise ParameterError(f"{flag} {pair!r} must look like key=value (key a name)")
         try:
             out[key] = load_yaml(value)
-        except SuiteError as exc:
+        except YAMLInputError as exc:
             raise ParameterError(f"{flag} {pair!r}: {exc}") from None
     return out
 

@@ -301,12 +301,10 @@ def evaluation_history(agent_dir: str | Path) -> list[dict] | None:
     """The periodic evaluations ``vibrogym train`` stored with an agent (JSON, never code):
     ``logs/evaluations.json`` or ``evaluations.json``; None where neither exists or
     parses as a list."""
+    from vibrogym.evaluation.task_board import read_agent_json
+
     for rel in ("logs/evaluations.json", "evaluations.json"):
-        path = Path(agent_dir) / rel
-        try:
-            data = json.loads(path.read_text())
-        except (OSError, ValueError):
-            continue
+        data = read_agent_json(Path(agent_dir) / rel)
         if isinstance(data, list):
             return data
     return None
@@ -347,8 +345,10 @@ def learning_curve(agents: dict[str, str], metric: str = "lq_cost") -> tuple[str
 def validation_curve(agent_dir: str | Path) -> dict | None:
     """``{"steps", "scores", "selected"}`` from an agent's ``learning_curve.json`` (JSON,
     never code; written by ``vibrogym train --task``); None where there is none."""
+    from vibrogym.evaluation.task_board import read_agent_json
+
+    data = read_agent_json(Path(agent_dir) / "learning_curve.json")
     try:
-        data = json.loads((Path(agent_dir) / "learning_curve.json").read_text())
         pts = [(float(p["step"]), float(p["validation_score"])) for p in data["points"]]
         selected = float(data["selected_step"])
     except (OSError, ValueError, KeyError, TypeError):

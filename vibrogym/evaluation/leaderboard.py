@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vibrogym.errors import ParameterError
-from vibrogym.evaluation.store import DamagedRow, ResultRow, ResultStore
+from vibrogym.evaluation.store import DamagedRow, ResultRow, ResultStore, StoreError
 from vibrogym.evaluation import html_report as H
 from vibrogym.evaluation import statistics as st
 from vibrogym.evaluation.suites import canonical_json, job_key, resolve_agent_path
@@ -367,7 +367,12 @@ def _responses(store: ResultStore, table: Table, ranked) -> str:
         keys = {c: k for c, k in keys.items() if k in table.with_series}
         if not keys:
             continue
-        series = {c: store.load_series(k) for c, k in keys.items()}
+        try:
+            series = {c: store.load_series(k) for c, k in keys.items()}
+        except StoreError:  # damaged: left out here (bench --save-series recomputes them)
+            continue
+        if not all({"outputs", "fs"} <= set(v) for v in series.values()):
+            continue  # not what the runner writes
         first = next(iter(series.values()))
         curves = {"open loop": first["open_loop_outputs"]} if "open_loop_outputs" in first else {}
         curves.update({c: s["outputs"] for c, s in series.items()})

@@ -368,7 +368,7 @@ def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = N
 def _run_pending(jobs, store, workers, backend, save_series, progress, retry_failed,
                  agent_flags, batch_size):
     """:func:`run_jobs` once the store's writer lock is held."""
-    todo = store.pending(jobs, retry_failed=retry_failed)
+    todo = store.pending(jobs, retry_failed=retry_failed, series=save_series)
     batches = make_batches(todo, batch_size)
     counts = {"total": len(jobs), "skipped": len(jobs) - len(todo), "done": 0, "failed": 0}
     bar = None

@@ -73,6 +73,7 @@ import socket
 import sqlite3
 import time
 import urllib.parse
+import zipfile
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -82,6 +83,7 @@ import numpy as np
 
 import vibrogym
 from vibrogym.errors import ParameterError
+from vibrogym.untrusted import UntrustedFileError, parse_json
 
 __all__ = ["DamagedRow", "ResultRow", "ResultStore", "StoreError", "git_commit"]
 
@@ -249,12 +251,67 @@ def _parse_row(rec: Mapping, has_series: bool) -> ResultRow:
         raise ValueError("its values do not match its checksum")
     d = {c: rec[c] for c in _CHECKED}
     for col in ("metrics", "config", "timings"):
-        d[col] = json.loads(d[col])
+        try:
+            d[col] = parse_json(d[col], col)  # nesting capped
+        except UntrustedFileError as exc:
+            raise ValueError(str(exc)) from None
         if not isinstance(d[col], dict):
             raise ValueError(f"{col} is not a JSON object")
+    for col in ("metrics", "timings"):  # what _metrics_json writes: name -> number or null
+        if not all(isinstance(v, (int, float)) or v is None for v in d[col].values()):
+            raise ValueError(f"{col} holds a value that is not a number")
     if not isinstance(d["seed"], int) or d["status"] not in STATUSES:
         raise ValueError("seed or status has the wrong type")
     return ResultRow(**d, attempts=int(rec["attempts"]), has_series=has_series)
+
+
+#: Caps on a job's stored time series (what :func:`vibrogym.evaluation.runner` writes:
+#: ``outputs``, ``commands`` and ``open_loop_outputs`` of shape (samples, channels),
+#: ``rewards``, ``fs``, ``mode_freqs_hz``); a series past them is damaged, not plotted.
+#: The longest bundled episode has 25,000 samples of at most 4 channels (the AMB).
+MAX_SERIES_BYTES, MAX_SERIES_SAMPLES, MAX_SERIES_CHANNELS = 64 << 20, 2_000_000, 16
+_SERIES_2D = ("outputs", "commands", "open_loop_outputs")
+
+
+def _checked_series(blob: bytes) -> dict[str, np.ndarray]:
+    """The arrays of a stored series archive, each checked (uncompressed size from the zip
+    directory before anything is inflated, numeric dtype, shapes and caps above); raises
+    ValueError for anything else."""
+    with np.load(io.BytesIO(blob), allow_pickle=False) as z:
+        if sum(i.file_size for i in z.zip.infolist()) > MAX_SERIES_BYTES:
+            raise ValueError(f"more than {MAX_SERIES_BYTES} bytes uncompressed")
+        out = {k: z[k] for k in z.files}
+    for name, a in out.items():
+        if a.dtype.kind not in "fiub":
+            raise ValueError(f"{name} has dtype {a.dtype}, not a number")
+        if a.ndim > 2 or (a.ndim == 2 and a.shape[1] > MAX_SERIES_CHANNELS) \
+                or (a.ndim >= 1 and a.shape[0] > MAX_SERIES_SAMPLES):
+            raise ValueError(f"{name} has shape {a.shape} (at most {MAX_SERIES_SAMPLES} "
+                             f"samples of {MAX_SERIES_CHANNELS} channels)")
+    for name in _SERIES_2D:
+        if name in out and out[name].ndim != 2:
+            raise ValueError(f"{name} has shape {out[name].shape}, not (samples, channels)")
+    if "fs" in out and (out["fs"].size != 1 or not 0 < float(out["fs"].reshape(())) < 1e7):
+        raise ValueError("the sampling rate fs is not one number in (0, 1e7) Hz")
+    if "open_loop_outputs" in out and out["open_loop_outputs"].shape != \
+            out.get("outputs", np.empty(0)).shape:
+        raise ValueError("open_loop_outputs and outputs differ in shape")
+    return out
+
+
+def _blob_ok(blob, checksum) -> bool:
+    return isinstance(blob, bytes) and _blob_checksum(blob) == checksum
+
+
+def _series_ok(blob, checksum) -> bool:
+    """Whether a stored series blob verifies (checksum) and passes :func:`_checked_series`."""
+    if not _blob_ok(blob, checksum):
+        return False
+    try:
+        _checked_series(blob)
+    except (ValueError, TypeError, OSError, EOFError, zipfile.BadZipFile):
+        return False
+    return True
 
 
 def _metrics_json(metrics: Mapping) -> str:
@@ -523,7 +580,12 @@ class ResultStore:
                 old = dict(zip(_COLUMNS, old))
                 try:
                     if _parse_row(old, False).status == "done":
-                        return False
+                        if blob is None or self._series_intact(job.key, con):
+                            return False
+                        con.execute("DELETE FROM series WHERE key = ?", (job.key,))
+                        con.execute("INSERT INTO series VALUES (?, ?, ?)",
+                                    (job.key, blob, _blob_checksum(blob)))
+                        return True  # a done row keeps its metrics; damaged series replaced
                 except (ValueError, TypeError):
                     pass  # damaged: replaced below
                 attempts = int(old["attempts"]) + 1 if isinstance(old["attempts"], int) else 1
@@ -569,19 +631,37 @@ class ResultStore:
                                       d["controller"], d["seed"], f"damaged row: {exc}"))
         return good, bad
 
+    def _series_intact(self, key: str, con=None) -> bool:
+        """Whether job ``key`` has no stored series or series that verify (checksum and
+        :func:`_checked_series`)."""
+        rec = (con or self._con).execute("SELECT npz, checksum FROM series WHERE key = ?",
+                                         (key,)).fetchone()
+        return rec is None or _series_ok(*rec)
+
+    def damaged_series_keys(self) -> set[str]:
+        """Keys of the jobs whose stored time series fail their checksum or checks (read
+        one at a time)."""
+        with self._errors():
+            keys = [k for (k,) in self._con.execute("SELECT key FROM series")]
+            return {k for k in keys if not self._series_intact(k)}
+
     def done_keys(self) -> set[str]:
         """Keys of the jobs finished successfully (rows that verify)."""
         return {r.key for r in self._scan("WHERE jobs.status = 'done'")[0]}
 
-    def pending(self, jobs: Iterable, retry_failed: bool = True) -> list:
+    def pending(self, jobs: Iterable, retry_failed: bool = True, series: bool = False) -> list:
         """The jobs (in their given order) that still have to run.
 
         A job is pending unless its key holds a verified ``done`` row (or, with
-        ``retry_failed=False``, any verified row); a damaged row is pending again.
-        Duplicates in ``jobs`` are returned once.
+        ``retry_failed=False``, any verified row); a damaged row is pending again, and with
+        ``series`` (a run that saves time series) so is a job whose stored series are
+        damaged (:meth:`put` then replaces only the series). Duplicates in ``jobs`` are
+        returned once.
         """
         good = self._scan()[0]
         finished = {r.key for r in good if r.status == "done" or not retry_failed}
+        if series:
+            finished -= self.damaged_series_keys()
         out, seen = [], set()
         for job in jobs:
             if job.key not in finished and job.key not in seen:
@@ -643,11 +723,14 @@ class ResultStore:
         if rec is None:
             raise KeyError(f"no time series stored for job {key!r}")
         blob, checksum = rec
-        if not isinstance(blob, bytes) or _blob_checksum(blob) != checksum:
+        if not _blob_ok(blob, checksum):
             raise StoreError(f"results store {self.path!r}: the time series of job {key!r} "
                              f"are damaged (checksum mismatch)")
-        with np.load(io.BytesIO(blob), allow_pickle=False) as z:
-            return {k: z[k] for k in z.files}
+        try:
+            return _checked_series(blob)
+        except (ValueError, TypeError, OSError, EOFError, zipfile.BadZipFile) as exc:
+            raise StoreError(f"results store {self.path!r}: the time series of job {key!r} "
+                             f"are damaged ({str(exc)[:160]})") from None
 
     def __len__(self) -> int:
         with self._errors():

@@ -48,11 +48,10 @@ also stamps every job with :attr:`Job.suite_version`, a hash of the sorted keys 
 suite's jobs: the results store records which jobs belong to the latest definition of a
 suite, so jobs of an edited suite are recognised as stale (:mod:`.store`).
 
-Safety: :func:`load_yaml` refuses texts over :data:`MAX_YAML_BYTES` and documents with more
-than :data:`MAX_YAML_ALIASES` aliases (a "billion laughs" alias bomb expands a few hundred
-bytes into gigabytes); a bundled suite name is a plain name, never a path.
+Safety: suites are read by :func:`vibrogym.safe_yaml.load_yaml` (size, alias, node and
+depth caps; never code); a bundled suite name is a plain name, never a path.
 
-YAML 1.1 (PyYAML) reads ``1e6`` as a string; :func:`load_yaml` resolves it as a float, and
+YAML 1.1 (PyYAML) reads ``1e6`` as a string; the loader resolves it as a float, and
 number fields also accept such strings, so ``1e-3`` means 0.001 everywhere.
 """
 
@@ -69,11 +68,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from vibrogym.envs import catalog
 from vibrogym.errors import ParameterError, did_you_mean
-from vibrogym.untrusted import MAX_DEPTH
+from vibrogym.safe_yaml import YAMLInputError, load_yaml
 
 __all__ = [
     "ALL_BASELINES",
@@ -92,7 +89,6 @@ __all__ = [
     "expand",
     "job_key",
     "load_suite",
-    "load_yaml",
     "resolve_agent_path",
     "suite_from_dict",
     "valid_label",
@@ -116,119 +112,6 @@ _ENV_ID = re.compile(r"^[A-Za-z0-9_.-]+/[A-Za-z0-9_.-]+-v\d+$")
 
 class SuiteError(ParameterError):
     """A suite file is malformed; the message starts with the field's dotted path."""
-
-
-# --------------------------------------------------------------------------- YAML
-#: Largest suite text :func:`load_yaml` parses (bytes); the bundled suites are ~5 kB.
-MAX_YAML_BYTES = 1 << 20
-#: Most aliases (``*name``) one document may use.
-MAX_YAML_ALIASES = 256
-#: Most nodes the document may have once every alias is expanded (a 675-byte alias bomb
-#: expands to ~10^9); the bundled suites have a few hundred.
-MAX_YAML_NODES = 100_000
-
-
-class _Loader(yaml.SafeLoader):
-    """SafeLoader that reads ``1e6`` as a float, rejects duplicate mapping keys, counts
-    aliases (see :data:`MAX_YAML_ALIASES`) and refuses nesting past
-    :data:`vibrogym.untrusted.MAX_DEPTH` before it recurses further."""
-
-    aliases = 0
-    depth = 0
-
-    def compose_node(self, parent, index):
-        if self.check_event(yaml.AliasEvent):
-            self.aliases += 1
-            if self.aliases > MAX_YAML_ALIASES:
-                raise SuiteError(f"more than {MAX_YAML_ALIASES} YAML aliases; a suite needs "
-                                 f"few or none (refused as a possible alias bomb)")
-        self.depth += 1
-        try:
-            if self.depth > MAX_DEPTH:
-                raise SuiteError(f"the YAML nests deeper than {MAX_DEPTH} levels")
-            return super().compose_node(parent, index)
-        finally:
-            self.depth -= 1
-
-    def construct_mapping(self, node, deep=False):
-        seen = set()
-        for key_node, _ in node.value:
-            if key_node.tag == "tag:yaml.org,2002:merge":  # ``<<: *base`` (flattened below)
-                continue
-            key = self.construct_object(key_node, deep=deep)
-            if key in seen:
-                raise SuiteError(f"duplicate key {key!r} at line {key_node.start_mark.line + 1}")
-            seen.add(key)
-        return super().construct_mapping(node, deep=deep)
-
-
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:\d[\d_]*)[eE][-+]?\d+$"),  # 1e6, -2E-3: YAML 1.1 needs a dot
-    list("-+0123456789"),
-)
-
-
-def _expanded_nodes(root) -> int:
-    """Node count of a composed YAML graph with every alias expanded (memoised per node)."""
-    memo: dict[int, int] = {}
-
-    def count(node) -> int:
-        if id(node) in memo:
-            return memo[id(node)]
-        memo[id(node)] = MAX_YAML_NODES + 1  # a cycle (recursive alias) counts as too big
-        n = 1
-        if isinstance(node, yaml.MappingNode):
-            n += sum(count(k) + count(v) for k, v in node.value)
-        elif isinstance(node, yaml.SequenceNode):
-            n += sum(count(v) for v in node.value)
-        memo[id(node)] = n = min(n, MAX_YAML_NODES + 1)
-        return n
-
-    return count(root)
-
-
-def _read_text(path: Path) -> str:
-    """A YAML file's text (a regular file, size-capped); errors never quote its content."""
-    from vibrogym.untrusted import UntrustedFileError, read_bytes
-
-    try:
-        data = read_bytes(path, max_bytes=MAX_YAML_BYTES, what="YAML file")
-    except UntrustedFileError as exc:
-        raise SuiteError(str(exc)) from None
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError:
-        raise SuiteError(f"suite file {str(path)!r} is not UTF-8 text") from None
-
-
-def load_yaml(path_or_text) -> Any:
-    """Parse YAML safely (a :class:`~pathlib.Path` is read, a ``str`` is the text itself).
-
-    Size, alias and expanded-node caps (:data:`MAX_YAML_BYTES`, :data:`MAX_YAML_ALIASES`,
-    :data:`MAX_YAML_NODES`) are enforced before any Python object is built. Syntax errors
-    give the line and column, never the offending text.
-    """
-    text = _read_text(path_or_text) if isinstance(path_or_text, Path) else path_or_text
-    if len(text.encode("utf-8", "surrogatepass")) > MAX_YAML_BYTES:
-        raise SuiteError(f"YAML text is larger than {MAX_YAML_BYTES} bytes")
-    loader = _Loader(text)  # noqa: S506 (SafeLoader subclass)
-    try:
-        node = loader.get_single_node()
-        if node is None:
-            return None
-        if _expanded_nodes(node) > MAX_YAML_NODES:
-            raise SuiteError(f"the YAML expands to more than {MAX_YAML_NODES} nodes through "
-                             f"its aliases (refused as a possible alias bomb)")
-        return loader.construct_document(node)
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise SuiteError(f"not valid YAML{where}: {exc.problem or exc.context}") from None
-    except yaml.YAMLError as exc:
-        raise SuiteError(f"not valid YAML ({type(exc).__name__})") from None
-    finally:
-        loader.dispose()
 
 
 # --------------------------------------------------------------------------- typed config
@@ -681,7 +564,7 @@ def load_suite(name_or_path, *, env_ids: Iterable[str] | None = KNOWN_ENV_IDS,
         raise SuiteError(f"suite file {str(path)!r} does not exist or is not a file")
     try:
         data = load_yaml(path)
-    except SuiteError as exc:
+    except YAMLInputError as exc:
         raise SuiteError(f"suites.{path.stem} ({path}): {exc}") from None
     return suite_from_dict(data, path.stem, env_ids=env_ids, controllers=controllers,
                            source=str(path))

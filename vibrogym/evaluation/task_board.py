@@ -60,6 +60,7 @@ from vibrogym.evaluation import html_report as H
 from vibrogym.evaluation import statistics as st
 from vibrogym.evaluation.html_report import controller_kind
 from vibrogym.evaluation.suites import resolve_agent_path
+from vibrogym.evaluation.store import StoreError
 
 __all__ = ["CLASSICAL_KINDS", "Row", "TABLES", "TaskBoard", "agent_flags", "build_board",
            "columns", "headline", "to_csv", "to_html", "to_markdown"]
@@ -120,14 +121,16 @@ class TaskBoard:
     env_kwargs: dict = field(default_factory=dict)  # of the stored jobs (for output labels)
 
 
-def _read_json(path: Path):
-    """The JSON value in ``path`` (at most :data:`MAX_AGENT_JSON_BYTES`; never code), or
-    None where it is missing, too large or not JSON."""
+def read_agent_json(path: Path):
+    """The JSON value of a file in an agent directory (a regular file inside it, at most
+    :data:`MAX_AGENT_JSON_BYTES`, nesting capped: :func:`vibrogym.untrusted.read_json`;
+    never code), or None where it is missing, refused or not JSON."""
+    from vibrogym.untrusted import UntrustedFileError, read_json
+
     try:
-        if path.stat().st_size > MAX_AGENT_JSON_BYTES:
-            return None
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):  # UnicodeDecodeError is a ValueError
+        return read_json(path, max_bytes=MAX_AGENT_JSON_BYTES, root=Path(path).parent,
+                         what="agent file")
+    except UntrustedFileError:
         return None
 
 
@@ -135,7 +138,7 @@ def _agent_meta(path: str) -> dict:
     """An agent directory's ``agent.json`` as a dict (``{}`` where it cannot be read)."""
     from vibrogym.agents.saved_agent import META_FILE
 
-    meta = _read_json(Path(resolve_agent_path(path), META_FILE))
+    meta = read_agent_json(Path(resolve_agent_path(path), META_FILE))
     return meta if isinstance(meta, dict) else {}
 
 
@@ -349,7 +352,7 @@ def agent_flags(agents: dict) -> tuple[list[str], list[str]]:
 
     out, unchecked = [], []
     for label, path in sorted(agents.items()):
-        checks = _read_json(Path(resolve_agent_path(path), CHECKS_FILE))
+        checks = read_agent_json(Path(resolve_agent_path(path), CHECKS_FILE))
         if not isinstance(checks, dict):
             unchecked.append(label)
             continue
@@ -609,11 +612,16 @@ def _responses(board: TaskBoard, store) -> str:
             run = {lab: k for lab, k in run.items() if k in board.with_series}
             if not run:
                 continue
-            series = {lab: store.load_series(k) for lab, k in run.items()}
-            first = next(iter(series.values()))
-            ol = keys.get("open_loop", {}).get((sc.name, seed))
-            y_open = (store.load_series(ol)["outputs"] if ol in board.with_series
-                      else first.get("open_loop_outputs"))
+            try:
+                series = {lab: store.load_series(k) for lab, k in run.items()}
+                first = next(iter(series.values()))
+                ol = keys.get("open_loop", {}).get((sc.name, seed))
+                y_open = (store.load_series(ol)["outputs"] if ol in board.with_series
+                          else first.get("open_loop_outputs"))
+            except (StoreError, KeyError):  # damaged or incomplete: left out (bench
+                continue                       # --save-series recomputes damaged series)
+            if not all({"outputs", "fs"} <= set(v) for v in series.values()):
+                continue  # not what the runner writes
             curves = {} if y_open is None else {"open loop": y_open}
             curves.update({lab: s["outputs"] for lab, s in series.items()})
             labels = H.output_labels(board.task.env_id, board.env_kwargs,

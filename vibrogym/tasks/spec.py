@@ -67,6 +67,7 @@ import numpy as np
 
 from vibrogym.errors import ParameterError, did_you_mean
 from vibrogym.evaluation import suites as S
+from vibrogym.safe_yaml import YAMLInputError, load_yaml
 from vibrogym.tasks.distribution import EventSpec, Support, TrainingDistribution
 
 __all__ = ["PRIMARY_SCORES", "TASKS_DIR", "Prior", "Split", "Task", "TaskError",
@@ -482,7 +483,7 @@ def task_from_dict(data, name: str, *, env_ids=S.KNOWN_ENV_IDS, source: str | No
         return _task(data, name, env_ids, source)
     except TaskError:
         raise
-    except S.SuiteError as exc:
+    except YAMLInputError as exc:
         raise TaskError(str(exc)) from None
 
 
@@ -633,7 +634,7 @@ def load_task(name_or_path, *, env_ids=S.KNOWN_ENV_IDS) -> Task:
     """
     path = S.bundled_file(name_or_path, TASKS_DIR, available_tasks(), "task", TaskError)
     try:
-        data = S.load_yaml(path)
-    except S.SuiteError as exc:
+        data = load_yaml(path)
+    except YAMLInputError as exc:
         raise TaskError(f"tasks.{path.stem} ({path}): {exc}") from None
     return task_from_dict(data, path.stem, env_ids=env_ids, source=str(path))

@@ -220,7 +220,7 @@ def _land(root: Path, dest: str, files: dict) -> Path:
 
 # --------------------------------------------------------------------------- the plan's runs
 def _task_data(entry: Entry) -> tuple[dict, str]:
-    from vibrogym.evaluation.suites import load_yaml
+    from vibrogym.safe_yaml import load_yaml
     from vibrogym.tasks.spec import TASKS_DIR
 
     path = Path(entry.task_ref) if entry.task_ref.endswith((".yaml", ".yml")) \

@@ -60,6 +60,7 @@ from vibrogym.agents.hyperparams import (ALGO_KWARGS, APG_POLICY_KWARGS, CONFIG_
                                          POLICY_KWARGS, check_algo, from_dict, load_config)
 from vibrogym.errors import ParameterError, did_you_mean
 from vibrogym.evaluation import suites as S
+from vibrogym.safe_yaml import YAMLInputError, load_yaml
 from vibrogym.tasks.spec import TASKS_DIR, TaskError, available_tasks
 
 __all__ = ["PLAN_VERSION", "SWEEPS_DIR", "Entry", "Family", "Param", "PlanError", "Search",
@@ -470,7 +471,7 @@ def plan_from_dict(data, name: str, *, base: Path | str = ".", source: str | Non
                                 f"(one entry per task and family)")
             seen[e.key] = i
             entries.append(e)
-    except S.SuiteError as exc:
+    except YAMLInputError as exc:
         raise PlanError(str(exc)) from None
     return SweepPlan(name=name, output=output, families=families, runs=tuple(entries),
                      source=source)
@@ -491,7 +492,7 @@ def load_plan(name_or_path) -> SweepPlan:
     """
     path = S.bundled_file(name_or_path, SWEEPS_DIR, available_plans(), "sweep plan", PlanError)
     try:
-        data = S.load_yaml(path)
-    except S.SuiteError as exc:
+        data = load_yaml(path)
+    except YAMLInputError as exc:
         raise PlanError(f"sweep plan {str(path)!r}: {exc}") from None
     return plan_from_dict(data, path.stem, base=path.parent, source=str(path))
