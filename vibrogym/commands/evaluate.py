@@ -1,5 +1,9 @@
 """``vibrogym evaluate``: score one controller (baseline name or saved agent) on seeded episodes.
 
+``--task NAME`` instead of ``--env`` scores one row of that task's board on its test split
+(``--split validation`` for the other) with the board's own numbers
+(:mod:`vibrogym.commands._evaluate_task`); ``--format table|json|csv``.
+
 ``--scenario`` is a named scenario of the env (``impulse`` ...) or a scenario of a bundled
 suite (``unbalance_3000rpm`` of ``standard``; ``SUITE:NAME`` picks one suite's version of a
 name several define). A suite scenario brings its suite entry's ``env_kwargs`` and episode
@@ -9,23 +13,49 @@ key=value`` adds or overrides scenario options (values read as YAML: numbers, li
 
 from __future__ import annotations
 
+import argparse
 import math
 from pathlib import Path
 
 from vibrogym.commands._common import check_env_id, env_scenarios, parse_options, seed
-from vibrogym.errors import ParameterError
+from vibrogym.errors import InputFileError, ParameterError
 
 SHOWN = ("return", "lq_cost", "settling_time_s", "u_peak", "u_saturated_fraction")
 
 
 def add_parser(sub):
-    p = sub.add_parser("evaluate", help="score a baseline or saved agent on seeded episodes",
+    p = sub.add_parser("evaluate", help="score a baseline or saved agent on seeded episodes, "
+                                        "or one row of a task's board",
                        description="Play a controller through seeded episodes of one env and "
-                                   "scenario and print the benchmark metrics per seed.")
-    p.add_argument("--env", required=True, help="env id, e.g. vibrogym/InvertedL-v1")
-    p.add_argument("--controller", required=True,
+                                   "scenario and print the benchmark metrics per seed; or, "
+                                   "with --task, play one row on a task's test split and "
+                                   "print the board's numbers for it.")
+    p.add_argument("--env", default=None, help="env id, e.g. vibrogym/InvertedL-v1 (or --task)")
+    p.add_argument("--task", default=None, metavar="NAME",
+                   help="score one row of this task's board (bundled name or YAML path, see "
+                        "`vibrogym list`): the row beside the open loop and the task's bound, "
+                        "on its test split; prints the board's columns (score IQM with its "
+                        "95 %% CI, normalised score, peak command ...) and the score per "
+                        "scenario with a mean row")
+    p.add_argument("--controller", default=None,
                    help="baseline name (see `vibrogym list`) or a saved agent directory (e.g. "
                         "reference_agents/ppo_1e5-inverted_l_impulse-s1, the bundled ones)")
+    p.add_argument("--agent", default=None, metavar="DIR",
+                   help="with --task: a saved agent directory (as --controller DIR)")
+    p.add_argument("--split", choices=["test", "validation"], default="test",
+                   help="with --task: the split to play (default: test, the board's)")
+    p.add_argument("--format", choices=["table", "json", "csv"], default="table",
+                   help="with --task: output format (default: table, Markdown)")
+    p.add_argument("--store", default=None, metavar="PATH",
+                   help="with --task: results store to play into and read from (e.g. "
+                        "results/tasks.sqlite: runs already there are reused, and its "
+                        "reference runs give P(improvement)); default: a temporary store, "
+                        "deleted afterwards")
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=False,
+                   help="with --task: a progress bar on stderr (default off)")
+    p.add_argument("--exact-agents", action="store_true",
+                   help="with --task: an agent's network one copy at a time, as per "
+                        "episode (default: one float32 forward for the batch)")
     p.add_argument("--scenario", default=None,
                    help="a named scenario of the env, or of a bundled suite's entry for the env "
                         "(e.g. unbalance_3000rpm; SUITE:NAME to choose the suite); default: the "
@@ -33,7 +63,7 @@ def add_parser(sub):
     p.add_argument("--scenario-option", action="append", metavar="KEY=VALUE",
                    help="scenario option added to / overriding the scenario's, e.g. "
                         "--scenario-option speed_rpm=3000 (repeatable; value read as YAML)")
-    p.add_argument("--seeds", type=seed, nargs="+", default=[0], metavar="SEED",
+    p.add_argument("--seeds", type=seed, nargs="+", default=None, metavar="SEED",
                    help="episode seeds (sensor noise, random starts), one row each (default: 0)")
     p.add_argument("--episode-length-s", type=float, default=None,
                    help="episode length in s (default: the suite scenario's, else the env's)")
@@ -45,6 +75,23 @@ def add_parser(sub):
     p.add_argument("--trust-agent", action="store_true",
                    help="allow a legacy agent (pickled SB3 model.zip): loading it runs its code")
     return p
+
+
+def agent_dir(text: str, flag: str) -> Path | None:
+    """The agent directory ``text`` names (a path: it holds a ``/`` or exists, relative to
+    the working directory or the installed package, :func:`resolve_agent_path`), None
+    for a baseline name; an :class:`~vibrogym.errors.InputFileError` naming ``flag`` when
+    the path is not a directory. ``--agent`` always names a path."""
+    from vibrogym.evaluation.suites import resolve_agent_path
+
+    if flag != "--agent" and "/" not in text and not Path(text).exists():
+        return None
+    path = Path(resolve_agent_path(text))
+    if not path.exists():
+        raise InputFileError(f"{flag} {text!r}: the agent directory does not exist")
+    if not path.is_dir():
+        raise InputFileError(f"{flag} {text!r} is a file, not an agent directory")
+    return path
 
 
 def suite_scenarios(env_id: str, name: str) -> list:
@@ -89,13 +136,10 @@ def resolve_scenario(env_id: str, name: str | None, extra: dict):
 
 
 def _controller_spec(args, options):
-    from vibrogym.evaluation.runner import resolve_agent_path
     from vibrogym.evaluation.suites import ControllerSpec
 
-    path = Path(args.controller)
-    if "/" in args.controller:  # a path: also the bundled reference_agents/...
-        path = Path(resolve_agent_path(args.controller))
-    if path.is_dir():
+    path = agent_dir(args.controller, "--controller")
+    if path is not None:
         if options:
             raise ParameterError(f"--option {sorted(options)} applies to baselines; a saved "
                                  f"agent takes no design options")
@@ -137,8 +181,18 @@ def run(args) -> int:
 
     for module in args.plugin:
         load_plugin(module)
-    env_id = check_env_id(args.env)
     options = parse_options(args.option)
+    if args.task is not None:
+        from vibrogym.commands._evaluate_task import evaluate_task
+
+        return evaluate_task(args, options)
+    for flag in ("agent", "store"):
+        if getattr(args, flag) is not None:
+            raise ParameterError(f"--{flag}: only with --task (without it: --controller DIR)")
+    if args.env is None or args.controller is None:
+        raise ParameterError("give --env ID and --controller NAME|DIR, or --task NAME")
+    env_id = check_env_id(args.env)
+    args.seeds = args.seeds or [0]
     extra = parse_options(args.scenario_option, flag="--scenario-option")
     label, scenario_options, env_kwargs, length = resolve_scenario(env_id, args.scenario, extra)
     spec = _controller_spec(args, options)

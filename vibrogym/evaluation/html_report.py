@@ -61,6 +61,10 @@ GRADIENT_ALGOS = ("apg",)
 #: shown beside the same design tuned on the validation split (``lqg``).
 PUBLISHED_SUFFIX = ".published"
 
+#: Font sizes of the page's charts (points; the figures are drawn at 80 dpi, so 10 pt is
+#: 11 px): legends and tick labels, axis labels, titles. Readable on the page at 100 %.
+SMALL_FONT, LABEL_FONT, TITLE_FONT = 10, 11, 12
+
 CSS = """body{font-family:system-ui,sans-serif;margin:1.5em 2em;color:#222;max-width:1300px}
 h1{margin-bottom:.2em}h2{border-bottom:2px solid #ccc;padding-bottom:.2em;margin-top:2em}
 table{border-collapse:collapse;margin:.6em 0}
@@ -197,11 +201,11 @@ def score_chart(items, xlabel: str, ref_line: float | None = 1.0) -> str | None:
         ax.axvline(ref_line, color="k", ls="--", lw=0.8)
     if log:
         ax.set_xscale("log")
-    ax.set_yticks(range(len(items))[::-1], [i[0] for i in items], fontsize=8)
+    ax.set_yticks(range(len(items))[::-1], [i[0] for i in items], fontsize=LABEL_FONT)
     ax.set_ylim(-0.7, len(items) - 0.3)
     ax.grid(True, axis="x", which="both", alpha=0.3)
-    ax.set_xlabel(xlabel + (" (log scale)" if log else ""), fontsize=9)
-    ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(0.0, 1.01), ncol=4,
+    ax.set_xlabel(xlabel + (" (log scale)" if log else ""), fontsize=LABEL_FONT)
+    ax.legend(fontsize=SMALL_FONT, loc="lower left", bbox_to_anchor=(0.0, 1.01), ncol=4,
               frameon=False, borderaxespad=0.0)
     return png(fig)
 
@@ -283,13 +287,14 @@ def response_chart(curves: dict[str, np.ndarray], fs: float, labels: list[str],
                         color=colour, lw=0.8)
         for fk in mode_freqs:
             af.axvline(fk, color="k", ls=":", lw=0.8)
-        at.set_title(label, fontsize=10)
-        at.set_ylabel(label, fontsize=8)
-        af.set_title(f"{label}: amplitude spectrum (modes dotted)", fontsize=10)
+        at.set_title(label, fontsize=TITLE_FONT)
+        at.set_ylabel(label, fontsize=LABEL_FONT)
+        af.set_title(f"{label}: amplitude spectrum (modes dotted)", fontsize=TITLE_FONT)
         unit = re.search(r"\(([^()]*)\)$", label)
-        af.set_ylabel("|FFT| / N" + (f" ({unit.group(1)})" if unit else ""), fontsize=8)
+        af.set_ylabel("|FFT| / N" + (f" ({unit.group(1)})" if unit else ""),
+                      fontsize=LABEL_FONT)
         if k == 0:
-            at.legend(fontsize=7)
+            at.legend(fontsize=SMALL_FONT)
     axes[-1][0].set_xlabel("time (s)")
     axes[-1][1].set_xlabel("frequency (Hz)")
     return png(fig)
@@ -334,12 +339,25 @@ def learning_curve(agents: dict[str, str], metric: str = "lq_cost") -> tuple[str
         ax.plot(c[:, 0], c[:, 1], marker="o", ms=3, lw=1, label=label)
     if all(np.all(c[:, 1] > 0) for c in curves.values()):
         ax.set_yscale("log")
-    ax.set_xlabel("env steps")
+    _steps_axis(ax, [c[:, 0] for c in curves.values()])
     ax.set_ylabel(f"{metric} (training evaluation)")
-    ax.set_title("learning curves: periodic evaluations stored by `vibrogym train`", fontsize=9)
+    ax.set_title("learning curves: periodic evaluations stored by `vibrogym train`",
+                 fontsize=TITLE_FONT)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=SMALL_FONT)
     return png(fig), missing
+
+
+def _steps_axis(ax, steps) -> None:
+    """The env-steps x axis of a learning-curve chart: logarithmic when every step is
+    positive (budgets of 1e5 and 1e6 on one chart: a linear axis squeezes the 1e5 curves
+    into its first tenth), else linear."""
+    if all(np.all(np.asarray(s) > 0) for s in steps):
+        ax.set_xscale("log")
+        ax.set_xlabel("env steps (log scale)", fontsize=LABEL_FONT)
+    else:
+        ax.set_xlabel("env steps", fontsize=LABEL_FONT)
+    ax.tick_params(labelsize=SMALL_FONT)
 
 
 def validation_curve(agent_dir: str | Path) -> dict | None:
@@ -401,11 +419,11 @@ def validation_figure(bands: dict, title: str = "validation score during trainin
                 color=colour, ms=10, mew=1.5)
     if all(np.all(b["q25"] > 0) for b in bands.values()):
         ax.set_yscale("log")
-    ax.set_xlabel("env steps")
+    _steps_axis(ax, [b["steps"] for b in bands.values()])
     ax.set_ylabel("validation score (mean cost ratio)")
-    ax.set_title(f"{title}; | = selected checkpoints", fontsize=9)
+    ax.set_title(f"{title}; | = selected checkpoints", fontsize=TITLE_FONT)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=SMALL_FONT)
     return fig
 
 

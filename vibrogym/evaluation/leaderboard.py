@@ -12,7 +12,8 @@ Columns (mean +- sample standard deviation over seeds):
   as the open loop; per-output values are in the CSV and the store;
 * ``u_peak``: peak actuator command (physical units: V or A);
 * ``cost/OL`` and ``cost/LQG``: the LQ cost (negative return) over the open loop's and over
-  the LQG baseline's on the same seed (lower is better, 1 = no better);
+  the env's nominal LQG's (:data:`NOMINAL_LQG`: ``lqg``, on the AMB ``lqg_amb``) on the
+  same seed (lower is better, 1 = no better);
 * ``return``: the episode return; ``failed``: episodes that ended by a physical failure.
 
 Rendered as Markdown (for the README/docs), CSV, or a self-contained HTML page
@@ -22,7 +23,7 @@ series were saved with ``bench --save-series``, learning curves of agents).
 
 Rows are identified by their job's full identity, never by label alone: one table per
 suite, env, scenario and setting; a label naming two controllers is an error; the
-references are the bare ``open_loop`` and ``lqg`` baselines; stale rows (an edited suite)
+references are the bare ``open_loop`` and nominal LQG baselines; stale rows (an edited suite)
 and damaged rows are left out and listed under the tables.
 """
 
@@ -46,6 +47,9 @@ from vibrogym.evaluation.suites import canonical_json, job_key, resolve_agent_pa
 #: Reference baselines of the ratio columns, found by identity (baseline name without
 #: design options), never by label: an agent labelled ``lqg`` is not the LQG reference.
 REFERENCES = ("open_loop", "lqg")
+#: The baselines that are their env's nominal LQG (the ``lqg`` reference of the ratio
+#: columns): ``lqg`` on the structural envs, ``lqg_amb`` on the AMB (which has no ``lqg``).
+NOMINAL_LQG = ("lqg", "lqg_amb")
 
 
 class LeaderboardError(ParameterError):
@@ -133,10 +137,12 @@ def _modes(metrics: dict) -> int:
 
 
 def _reference(controller: dict) -> str | None:
-    """The reference this controller config *is* (a bare open_loop or lqg baseline)."""
-    if controller.get("baseline") in REFERENCES and not controller.get("options"):
-        return controller["baseline"]
-    return None
+    """The reference this controller config *is*: ``"open_loop"`` (the bare open loop),
+    ``"lqg"`` (a bare :data:`NOMINAL_LQG` baseline) or None."""
+    if controller.get("options"):
+        return None
+    baseline = controller.get("baseline")
+    return "lqg" if baseline in NOMINAL_LQG else baseline if baseline in REFERENCES else None
 
 
 def _setting(config: dict) -> str:
@@ -314,7 +320,7 @@ def ranking(table: Table, n_resamples: int = 1000) -> list[tuple[Entry, str, obj
     metric = "cost/open_loop" if any(e.values.get("cost/open_loop") for e in table.entries) \
         else "lq_cost"
     kinds = {e.controller: H.controller_kind(e.controller, e.agent is not None,
-                                             references=REFERENCES)
+                                             references=REFERENCES + NOMINAL_LQG)
              for e in table.entries}
     aggs = {e.controller: st.aggregate(np.asarray(e.values[metric], dtype=float),
                                        n_resamples=n_resamples)
@@ -350,11 +356,13 @@ def _summary(board: Board, ranked: dict) -> str:
                  for r in (best(("classical", "reference")), best(("agent",)))]
         rows.append([(f"<a href='#{_anchor(t)}'>{H.esc(t.title)}</a>",), t.suite, cells[0],
                      _ratio(lqg[2]) if lqg else "-", cells[1]])
-    cols = ["env / scenario", "suite", "best controller: cost/OL IQM [95% CI]",
-            "LQG: cost/OL", "best agent: cost/OL"]
-    return (H.table(cols, rows, css_class="summary", name_col=0) + "<p class='note'>cost/OL: LQ cost over the open "
-            "loop's on the same seed (lower is better, 1 = no better); IQM and 95 % bootstrap "
-            "CI over seeds.</p>")
+    cols = ["env / scenario", "suite", "best controller: cost/OL IQM", "LQG: cost/OL IQM",
+            "best agent: cost/OL IQM"]
+    return (H.table(cols, rows, css_class="summary", name_col=0) + "<p class='note'>cost/OL: LQ "
+            "cost over the open loop's on the same seed (lower is better, 1 = no better); IQM "
+            "over seeds, with its 95 % bootstrap CI in brackets where one is computed (a row "
+            "with too few seeds shows the IQM alone); LQG: the env's nominal LQG (lqg, on "
+            "the AMB lqg_amb).</p>")
 
 
 def _responses(store: ResultStore, table: Table, ranked) -> str:

@@ -620,6 +620,13 @@ class ResultStore:
             damaged.extend(bad)
         return good
 
+    def current_version(self, suite: str) -> str | None:
+        """The version of ``suite`` run last (:meth:`register_version`), None if none was."""
+        with self._errors():
+            row = self._con.execute("SELECT version FROM suite_versions WHERE suite = ? "
+                                    "ORDER BY run_no DESC LIMIT 1", (suite,)).fetchone()
+        return None if row is None else row[0]
+
     def stale_keys(self, suite: str | None = None) -> set[str]:
         """Keys of stored jobs not in their suite's current version (see the module doc)."""
         query = """

@@ -61,8 +61,9 @@ from vibrogym.evaluation import statistics as st
 from vibrogym.evaluation.html_report import controller_kind
 from vibrogym.evaluation.suites import resolve_agent_path
 
-__all__ = ["CLASSICAL_KINDS", "Row", "TABLES", "TaskBoard", "agent_flags", "build_board",
-           "columns", "headline", "to_csv", "to_html", "to_markdown"]
+__all__ = ["CLASSICAL_KINDS", "RECORD_COLUMNS", "Row", "TABLES", "TaskBoard", "agent_flags",
+           "build_board", "cells", "columns", "headline", "row_record", "to_csv", "to_html",
+           "to_markdown"]
 
 #: Training seeds the protocol asks of every learned row; fewer get a note on the board.
 MIN_TRAIN_SEEDS = 5
@@ -118,6 +119,17 @@ class TaskBoard:
     keys: dict = field(default_factory=dict)  # label -> {(scenario, seed): job key}
     with_series: set = field(default_factory=set)  # job keys with stored time series
     env_kwargs: dict = field(default_factory=dict)  # of the stored jobs (for output labels)
+    split: str = "test"  # the split whose runs the rows aggregate ("test" or "validation")
+
+    @property
+    def scenarios(self) -> tuple:
+        """The scenarios of the board's split (:attr:`Task.test` or :attr:`Task.validation`)."""
+        return (self.task.test if self.split == "test" else self.task.validation).scenarios
+
+    @property
+    def seeds(self) -> tuple:
+        """The evaluation seeds of the board's split."""
+        return (self.task.test if self.split == "test" else self.task.validation).seeds
 
 
 def _read_json(path: Path):
@@ -172,7 +184,8 @@ def _check_tuning(tuning) -> dict:
 
 
 def build_board(store, task, *, tuning: Mapping | None = None,
-                n_resamples: int = st.N_RESAMPLES, seed: int = 0) -> TaskBoard:
+                n_resamples: int = st.N_RESAMPLES, seed: int = 0,
+                split: str = "test") -> TaskBoard:
     """Aggregate ``store``'s finished jobs of ``task``'s test split into a :class:`TaskBoard`.
 
     Parameters
@@ -187,6 +200,9 @@ def build_board(store, task, *, tuning: Mapping | None = None,
         score and the number of settings tried; shown beside the row. None: no tuning shown.
     n_resamples, seed : int
         Bootstrap resamples and seed (:func:`~vibrogym.evaluation.statistics.hierarchical_iqm_ci`).
+    split : {"test", "validation"}
+        The split whose runs are aggregated (suite ``task.suite(split).name``; the official
+        board is the test split's; ``vibrogym evaluate --split validation`` shows the other).
 
     Returns
     -------
@@ -195,7 +211,11 @@ def build_board(store, task, *, tuning: Mapping | None = None,
         and damaged rows are left out, each with a note.
     """
     tuning = _check_tuning(tuning)
-    board = TaskBoard(task, [])
+    from vibrogym.tasks.spec import SPLITS, TaskError
+
+    if split not in SPLITS:
+        raise TaskError(f"split = {split!r} is not one of {list(SPLITS)}")
+    board = TaskBoard(task, [], split=split)
     families, family_agents, actuator = _collect(store, task, board)
     open_loop = families.get("open_loop", {}).get(None, {})
     bound = families.get(task.normalise_by, {}).get(None, {}) if task.normalise_by else {}
@@ -246,8 +266,9 @@ def _collect(store, task, board: TaskBoard) -> tuple[dict, dict, dict]:
     from vibrogym.tasks.jobs import split_label
 
     damaged = []
-    rows = store.rows(suite=task.suite_name, status="done", damaged=damaged)
-    stale = store.stale_keys(task.suite_name)
+    suite = task.suite_name if board.split == "test" else task.suite(board.split).name
+    rows = store.rows(suite=suite, status="done", damaged=damaged)
+    stale = store.stale_keys(suite)
     runs = defaultdict(dict)  # label -> {(scenario, seed): row}
     agents = {}  # label -> agent directory
     for r in rows:
@@ -446,7 +467,8 @@ def _number(x: float, fmt: str) -> str:
     return "-" if not math.isfinite(x) else format(x, fmt)
 
 
-def _cells(board: TaskBoard, row: Row) -> list[str]:
+def cells(board: TaskBoard, row: Row) -> list[str]:
+    """A row's cells under :func:`columns`, formatted as on the board."""
     kind = f"{row.kind} (flagged)" if row.flags else row.kind
     return [_rank_cell(row), row.name, kind, str(len(row.train_seeds)),
             str(row.score.n_runs), "-" if row.num_timesteps is None else str(row.num_timesteps),
@@ -456,7 +478,7 @@ def _cells(board: TaskBoard, row: Row) -> list[str]:
 
 def _scenario_names(board: TaskBoard) -> list[str]:
     """The test scenarios in the task's order, then any other stored one."""
-    names = [s.name for s in board.task.test.scenarios]
+    names = [s.name for s in board.scenarios]
     return names + sorted({sc for r in board.rows for sc in r.per_scenario} - set(names))
 
 
@@ -469,7 +491,7 @@ def _tables(board: TaskBoard) -> list[tuple[str | None, list[str], list[list[str
         rows = [r for r in board.rows if r.table == key]
         if rows:
             out.append((title and title.format(budget=min(board.task.budgets)), columns(board),
-                        [_cells(board, r) for r in rows], rows))
+                        [cells(board, r) for r in rows], rows))
     tuned = [r for r in board.rows if r.tuning]
     if tuned:
         out.append(("Selected on the validation split",
@@ -491,9 +513,9 @@ def _header(board: TaskBoard) -> list[str]:
     from vibrogym.tasks.spec import PRIMARY_SCORES
 
     lines = [f"{t.description}",
-             f"env `{t.env_id}` {t.env_kwargs or ''}; test split: "
-             f"{len(t.test.scenarios)} scenarios ({', '.join(s.name for s in t.test.scenarios)})"
-             f" x {len(t.test.seeds)} evaluation seeds; score: `{t.primary_score}` "
+             f"env `{t.env_id}` {t.env_kwargs or ''}; {board.split} split: "
+             f"{len(board.scenarios)} scenarios ({', '.join(s.name for s in board.scenarios)})"
+             f" x {len(board.seeds)} evaluation seeds; score: `{t.primary_score}` "
              f"({PRIMARY_SCORES[t.primary_score][0]}; "
              f"{'lower' if t.lower_is_better else 'higher'} is better); normalised: "
              + (f"open loop = 0, `{t.normalise_by}` = 1" if t.normalise_by else
@@ -502,7 +524,7 @@ def _header(board: TaskBoard) -> list[str]:
                f"P(better than `{t.reference}`) over training seeds' mean scores; peak "
                f"command: the largest applied command of the row's runs (V or A); "
                f"saturated: mean share of samples with an actuator at its limit."]
-    return lines + [f"note: {n}" for n in board.notes]
+    return lines
 
 
 def to_markdown(boards: list[TaskBoard]) -> str:
@@ -523,40 +545,77 @@ def to_markdown(boards: list[TaskBoard]) -> str:
             parts.append("|" + "---|" * len(cols))
             parts += ["| " + " | ".join(c) + " |" for c in cells]
             parts.append("")
+        if b.notes:  # below the tables: the board first
+            parts += [f"note: {n}  " for n in b.notes] + [""]
     return "\n".join(parts)
 
 
+#: Columns of :func:`row_record` (and of :func:`to_csv`, before the per-scenario IQMs).
+RECORD_COLUMNS = ("task", "version", "split", "controller", "kind", "rank", "tied_with",
+                  "n_runs", "n_train_seeds", "score", "score_iqm", "score_low", "score_high",
+                  "score_mean", "normalised_iqm", "normalised_low", "normalised_high",
+                  "reference", "p_improvement", "table", "flagged", "num_timesteps", "u_peak",
+                  "saturated_fraction", "selected_options", "validation_score", "grid_size")
+
+
+def row_record(board: TaskBoard, row: Row) -> dict:
+    """One row's numbers, unformatted, keyed by :data:`RECORD_COLUMNS` (None where the row
+    has no such number: no normalised score, no rank, no tuning).
+
+    ``score_mean`` is the plain mean of the primary score over all the row's runs (beside
+    the IQM); ``saturated_fraction`` a fraction (not %); ``selected_options`` a dict (None
+    without tuning); ``tied_with`` a list of ranks. Not-a-number stays ``nan``.
+    """
+    n, t = row.normalised, row.tuning or {}
+    runs = [x for per_seed in row.runs.values() for xs in per_seed.values() for x in xs]
+    return {"task": board.task.name, "version": board.task.version, "split": board.split,
+            "controller": row.name, "kind": row.kind, "rank": row.rank,
+            "tied_with": list(row.tied_with), "n_runs": row.score.n_runs,
+            "n_train_seeds": len(row.train_seeds), "score": board.task.primary_score,
+            "score_iqm": row.score.iqm, "score_low": row.score.low,
+            "score_high": row.score.high,
+            "score_mean": float(np.mean(runs)) if runs else math.nan,
+            "normalised_iqm": n.iqm if n else None, "normalised_low": n.low if n else None,
+            "normalised_high": n.high if n else None, "reference": board.task.reference,
+            "p_improvement": row.p_improvement, "table": row.table,
+            "flagged": bool(row.flags), "num_timesteps": row.num_timesteps,
+            "u_peak": row.u_peak, "saturated_fraction": row.saturated,
+            "selected_options": dict(t["options"]) if t else None,
+            "validation_score": t.get("validation_score"), "grid_size": t.get("grid_size")}
+
+
+def _csv_cell(value) -> str:
+    """A :func:`row_record` value as a CSV cell: floats by ``repr`` (exact), booleans 0/1,
+    None empty, lists space-separated, dicts as sorted JSON."""
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return str(int(value))
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, list):
+        return " ".join(map(str, value))
+    if isinstance(value, dict):
+        return json.dumps(value, sort_keys=True, default=str)
+    return str(value)
+
+
 def to_csv(boards: list[TaskBoard]) -> str:
-    """One line per (task, row) with the numbers unformatted.
+    """One line per (task, row) with the numbers unformatted: :func:`row_record`'s columns,
+    then one ``score_iqm[<scenario>]`` column per scenario of any of the boards (empty
+    where the task has no such scenario).
 
     ``table`` is a key of :data:`TABLES`; ``saturated_fraction`` a fraction (not %);
-    ``selected_options`` JSON (empty without tuning); one ``score_iqm[<scenario>]``
-    column per test scenario of any of the boards (empty where the task has no such
-    scenario).
+    ``selected_options`` JSON (empty without tuning).
     """
     scenarios = list(dict.fromkeys(n for b in boards for n in _scenario_names(b)))
     buf = io.StringIO()
     w = csv.writer(buf)
-    w.writerow(["task", "version", "controller", "kind", "rank", "tied_with", "n_runs",
-                "n_train_seeds", "score", "score_iqm", "score_low", "score_high",
-                "normalised_iqm", "normalised_low", "normalised_high", "reference",
-                "p_improvement", "table", "flagged", "num_timesteps", "u_peak",
-                "saturated_fraction", "selected_options", "validation_score", "grid_size"]
-               + [f"score_iqm[{n}]" for n in scenarios])
+    w.writerow(list(RECORD_COLUMNS) + [f"score_iqm[{n}]" for n in scenarios])
     for b in boards:
         for r in b.rows:
-            n, t = r.normalised, r.tuning or {}
-            w.writerow([b.task.name, b.task.version, r.name, r.kind,
-                        "" if r.rank is None else r.rank, " ".join(map(str, r.tied_with)),
-                        r.score.n_runs, len(r.train_seeds), b.task.primary_score,
-                        repr(r.score.iqm), repr(r.score.low), repr(r.score.high),
-                        repr(n.iqm) if n else "", repr(n.low) if n else "",
-                        repr(n.high) if n else "", b.task.reference, repr(r.p_improvement),
-                        r.table, int(bool(r.flags)),
-                        "" if r.num_timesteps is None else r.num_timesteps,
-                        repr(r.u_peak), repr(r.saturated),
-                        json.dumps(t["options"], sort_keys=True, default=str) if t else "",
-                        repr(t["validation_score"]) if t else "", t.get("grid_size", "")]
+            record = row_record(b, r)
+            w.writerow([_csv_cell(record[k]) for k in RECORD_COLUMNS]
                        + [repr(r.per_scenario[s]) if s in r.per_scenario else ""
                           for s in scenarios])
     return buf.getvalue()
@@ -603,8 +662,8 @@ def _responses(board: TaskBoard, store) -> str:
     agent = _best(board, ("agent",))
     if agent is not None:
         picks.append(sorted(agent.agents)[0])
-    for sc in board.task.test.scenarios:
-        for seed in board.task.test.seeds:
+    for sc in board.scenarios:
+        for seed in board.seeds:
             run = {lab: keys.get(lab, {}).get((sc.name, seed)) for lab in picks}
             run = {lab: k for lab, k in run.items() if k in board.with_series}
             if not run:
@@ -630,7 +689,8 @@ def _section(board: TaskBoard, store) -> str:
     out = [f"<p>{H.esc(line)}</p>" for line in _header(board)]
     if not board.rows:
         return "\n".join(out + [f"<p class='missing'>no finished runs of this task in the "
-                                 f"store (`vibrogym bench --task {H.esc(board.task.name)}`)</p>"])
+                                 f"store (`vibrogym bench --task {H.esc(board.task.name)}`)</p>",
+                                 _notes_html(board)])
     for title, cols, cells, rows in _tables(board):
         if title:
             out.append(f"<h3>{H.esc(title)}</h3>")
@@ -647,7 +707,18 @@ def _section(board: TaskBoard, store) -> str:
         out.append(_responses(board, store))
     agents = {lab: resolve_agent_path(p) for r in board.rows for lab, p in r.agents.items()}
     out.append(H.learning_section(agents))
-    return "\n".join(out)
+    return "\n".join(out + [_notes_html(board)])
+
+
+def _notes_html(board: TaskBoard) -> str:
+    """The board's notes folded into one ``<details>`` element below its tables and plots
+    (empty without notes)."""
+    if not board.notes:
+        return ""
+    items = "".join(f"<li>{H.esc(n)}</li>" for n in board.notes)
+    return (f"<details class='notes'><summary>{len(board.notes)} note"
+            f"{'s' if len(board.notes) != 1 else ''} on this board</summary><ul>{items}</ul>"
+            f"</details>")
 
 
 def to_html(boards: list[TaskBoard], store=None, title: str = "vibrogym task leaderboard") -> str:

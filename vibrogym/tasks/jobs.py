@@ -17,7 +17,7 @@ from pathlib import Path
 from vibrogym.evaluation.suites import ALL_BASELINES, ControllerSpec, Job, expand
 from vibrogym.tasks.spec import Task, TaskError
 
-__all__ = ["agent_jobs", "agent_label", "bundled_agents", "split_label", "task_jobs"]
+__all__ = ["agent_jobs", "agent_label", "bundled_agents", "row_jobs", "split_label", "task_jobs"]
 
 _SEEDED = re.compile(r"^(?P<family>.+)\.s(?P<seed>\d+)$")
 REFERENCE_AGENTS = Path(__file__).resolve().parents[1] / "reference_agents"
@@ -64,14 +64,9 @@ def bundled_agents(env_id: str, task: str | tuple[str, ...] | None = None) -> li
     return mine or [d for d, t in found.items() if t is None]
 
 
-def _baselines(task: Task, available, selections) -> list[ControllerSpec]:
-    """The task's controller specs with ``"*"`` expanded (every applicable baseline, sorted),
-    ``open_loop`` added if missing, the equal-prior baselines given the declared prior
-    (``options={"prior": task.prior.as_dict()}``) unless the task sets their options, and
-    each tuned baseline twice: with its selected options under its own name and with its
-    defaults as :func:`~vibrogym.tasks.tuning.published_label` (``lqg.published``)."""
-    from vibrogym.tasks.tuning import published_label
-
+def _declared(task: Task, available) -> list[ControllerSpec]:
+    """The task's controller specs with ``"*"`` expanded (every applicable baseline, sorted)
+    and ``open_loop`` added if missing; options as the task declares them."""
     explicit = {c.label for c in task.controllers if c.label != ALL_BASELINES}
     out = []
     for c in task.controllers:
@@ -82,6 +77,35 @@ def _baselines(task: Task, available, selections) -> list[ControllerSpec]:
                 if n not in explicit]
     if not any(c.label == "open_loop" for c in out):
         out.insert(0, ControllerSpec(label="open_loop", baseline="open_loop"))
+    return out
+
+
+def _prior(task: Task, c: ControllerSpec) -> dict:
+    """``{"prior": ...}`` for an equal-prior baseline without options of its own, else {}."""
+    return ({"prior": task.prior.as_dict()}
+            if c.baseline in task.equal_prior_baselines and not c.options else {})
+
+
+def _published(task: Task, c: ControllerSpec) -> ControllerSpec:
+    """``c`` as the board plays it without a validation selection: its declared options
+    plus the prior (:func:`_prior`), labelled :func:`~vibrogym.tasks.tuning.published_label`
+    (``lqg.published``) when the task tunes it."""
+    from vibrogym.tasks.tuning import published_label
+
+    prior = _prior(task, c)
+    if c.baseline in task.tuning and c.label == c.baseline:
+        return ControllerSpec(label=published_label(c.label), baseline=c.baseline,
+                              options={**c.options, **prior})
+    return dataclasses.replace(c, options={**c.options, **prior}) if prior else c
+
+
+def _baselines(task: Task, available, selections) -> list[ControllerSpec]:
+    """The task's controller specs (:func:`_declared`), the equal-prior baselines given the
+    declared prior (``options={"prior": task.prior.as_dict()}``) unless the task sets their
+    options, and each tuned baseline twice: with its selected options under its own name
+    and with its defaults as :func:`~vibrogym.tasks.tuning.published_label`
+    (``lqg.published``, :func:`_published`)."""
+    out = _declared(task, available)
     tuned = [c.label for c in out if c.baseline in task.tuning and c.label == c.baseline]
     missing = [b for b in tuned if b not in (selections or {})]
     if missing:
@@ -90,16 +114,71 @@ def _baselines(task: Task, available, selections) -> list[ControllerSpec]:
                         f"validation_jobs ran; bench --task does both)")
     specs = []
     for c in out:
-        prior = ({"prior": task.prior.as_dict()}
-                 if c.baseline in task.equal_prior_baselines and not c.options else {})
         if c.label in tuned:
             specs.append(ControllerSpec(label=c.label, baseline=c.baseline,
-                                        options={**selections[c.label].options, **prior}))
-            specs.append(ControllerSpec(label=published_label(c.label), baseline=c.baseline,
-                                        options={**c.options, **prior}))
-        else:
-            specs.append(dataclasses.replace(c, options={**c.options, **prior}) if prior else c)
+                                        options={**selections[c.label].options,
+                                                 **_prior(task, c)}))
+        specs.append(_published(task, c))
     return specs
+
+
+def row_jobs(task: Task, *, agent=None, baseline: str | None = None, options=None,
+             split: str = "test", available=None) -> tuple[str, list[Job]]:
+    """The jobs that score one row of ``task``'s board on ``split`` (``vibrogym evaluate
+    --task``): the row's own, plus the open loop (the score's denominator) and the task's
+    ``normalise_by`` bound (the normalised score's 1), so the board's own aggregation
+    (:func:`vibrogym.evaluation.task_board.build_board`) gives the row its numbers.
+
+    Parameters
+    ----------
+    task : Task
+    agent : str or Path, optional
+        A saved agent directory (labelled as on the board, :func:`agent_label`).
+    baseline : str, optional
+        A baseline name (exactly one of ``agent`` and ``baseline``). A baseline the task
+        tunes plays as its as-published row (``lqg.published``, the board's spec: the
+        selection needs the whole validation grid, ``bench --task``); with ``options`` it
+        plays those options, labelled :func:`~vibrogym.tasks.tuning.grid_label`.
+    options : dict, optional
+        Design options of ``baseline``.
+    split : {"test", "validation"}
+    available : callable, optional
+        ``available(env_id) -> baseline names`` (default: the baseline registry).
+
+    Returns
+    -------
+    (label, jobs)
+        The row's label on the board and the jobs (suite ``task.suite(split).name``).
+    """
+    from vibrogym import baselines
+    from vibrogym.tasks.tuning import grid_label
+
+    if (agent is None) == (baseline is None):
+        raise TaskError("row_jobs: give exactly one of agent and baseline")
+    available = baselines.available if available is None else available
+    declared = {c.label: c for c in _declared(task, available)}
+    context = ["open_loop"] + ([task.normalise_by] if task.normalise_by else [])
+    specs = [_published(task, declared.get(n) or ControllerSpec(label=n, baseline=n))
+             for n in context]
+    if agent is not None:
+        found = _agent_specs(task, [agent], False, {s.label for s in specs})
+        if not found:  # stable-baselines3 missing (_agent_specs printed a note)
+            from vibrogym.errors import MissingDependencyError
+
+            raise MissingDependencyError("playing a saved agent needs stable-baselines3 and "
+                                         "torch: pip install 'vibrogym[rl]'",
+                                         name="stable_baselines3")
+        own = found[0]
+    elif options:
+        own = ControllerSpec(label=grid_label(baseline, options), baseline=baseline,
+                             options={**options, **_prior(task, ControllerSpec(
+                                 label=baseline, baseline=baseline))})
+    else:
+        own = _published(task, declared.get(baseline)
+                         or ControllerSpec(label=baseline, baseline=baseline))
+    if own.label not in {s.label for s in specs}:
+        specs.append(own)
+    return own.label, expand(task.suite(split, controllers=specs), available=available)
 
 
 def task_jobs(task: Task, agents=(), *, bundled: bool = True, available=None,

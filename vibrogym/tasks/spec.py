@@ -93,6 +93,10 @@ _REQUIRED = ("version", "env", "episode_length_s", "primary_score", "budgets", "
              "training", "validation", "test")
 
 
+#: The evaluation splits of a task (:meth:`Task.suite`).
+SPLITS = ("test", "validation")
+
+
 class TaskError(ParameterError):
     """A task file is malformed; the message starts with the field's dotted path."""
 
@@ -237,8 +241,8 @@ class Task:
         ``controllers`` (specs) replace the task's own list; the suite is named
         :attr:`suite_name` (``-validation`` appended for the validation split).
         """
-        if split not in ("test", "validation"):
-            raise TaskError(f"split = {split!r} is not one of ['test', 'validation']")
+        if split not in SPLITS:
+            raise TaskError(f"split = {split!r} is not one of {list(SPLITS)}")
         sp = self.test if split == "test" else self.validation
         entry = S.SuiteEntry(env_id=self.env_id, scenarios=sp.scenarios,
                              controllers=tuple(controllers or self.controllers),
