@@ -189,6 +189,8 @@ def run(args) -> int:
     for flag in ("agent", "store"):
         if getattr(args, flag) is not None:
             raise ParameterError(f"--{flag}: only with --task (without it: --controller DIR)")
+    if args.format != "table" or args.split != "test":
+        raise ParameterError("--format and --split: only with --task NAME")
     if args.env is None or args.controller is None:
         raise ParameterError("give --env ID and --controller NAME|DIR, or --task NAME")
     env_id = check_env_id(args.env)

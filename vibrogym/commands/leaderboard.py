@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import sys
 
-from vibrogym.commands._common import named_tasks, open_store, output_file, task_boards
-from vibrogym.errors import ParameterError
+from vibrogym.commands._common import (default_store, named_tasks, open_store, output_file,
+                                       task_boards)
+from vibrogym.errors import InputFileError, ParameterError
 
 
 def add_parser(sub):
@@ -13,7 +14,9 @@ def add_parser(sub):
                        description="Aggregate the finished jobs of a results store per suite, env "
                                    "and scenario (mean and spread over seeds). Opens the store "
                                    "read-only. Exit code 1 if damaged rows were left out.")
-    p.add_argument("--store", default="results/quick.sqlite", help="results database")
+    p.add_argument("--store", default=None,
+                   help=f"results database (default: {default_store('quick')}; with --task "
+                        f"{default_store('tasks')}, which `bench --task` writes)")
     p.add_argument("--suite", default=None, help="only this suite's jobs")
     p.add_argument("--task", default=None, metavar="NAME",
                    help="render the task leaderboard of a task ('all': every bundled task) "
@@ -37,7 +40,8 @@ def run(args) -> int:
         return _task_board(args, output)
     if args.test_log:
         raise ParameterError("--test-log lists a task's test evaluations: give --task NAME|all")
-    with open_store(args.store, must_exist=True, readonly=True) as store:
+    store_path = args.store or default_store("quick")
+    with open_store(store_path, must_exist=True, readonly=True) as store:
         board = build_tables(store, suite=args.suite, include_stale=args.include_stale)
         text = {"markdown": lambda: to_markdown(board), "csv": lambda: to_csv(board),
                 "html": lambda: to_html(board, store)}[args.format]()
@@ -52,12 +56,23 @@ def _task_board(args, output) -> int:
     from vibrogym.evaluation import task_board
 
     tasks = named_tasks(args.task)
-    with open_store(args.store, must_exist=True, readonly=True) as store:
+    path = args.store or default_store("tasks")
+    run = f"vibrogym bench --task {args.task}" + (f" --store {args.store}" if args.store else "")
+    try:
+        store = open_store(path, must_exist=True, readonly=True)
+    except InputFileError:
+        raise InputFileError(f"--store {path!r} does not exist: run `{run}` first (or "
+                             f"`vibrogym evaluate --task NAME --agent DIR` for one row)") from None
+    with store:
         if args.test_log:
             from vibrogym.evaluation import test_log
 
             return _write(test_log.to_markdown(test_log.test_log(store, tasks)), output)
         boards = task_boards(tasks, store)
+        empty = [b.task.suite_name for b in boards if not b.rows]
+        if len(empty) == len(boards):
+            raise InputFileError(f"--store {path!r} holds no finished test runs of "
+                                 f"{', '.join(empty)}: run `{run}` first")
         text = (task_board.to_html(boards, store) if args.format == "html" else
                 {"markdown": task_board.to_markdown, "csv": task_board.to_csv}[args.format](boards))
     return _write(text, output)

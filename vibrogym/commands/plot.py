@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vibrogym.commands._common import open_store, output_file, seed
+from vibrogym.commands._common import default_store, open_store, output_file, seed
 from vibrogym.errors import ParameterError
 
 
@@ -15,7 +15,9 @@ def add_parser(sub):
     p = sub.add_parser("plot", help="plot a stored job's response (PNG)",
                        description="Plot the time response and spectrum of one job stored by "
                                    "`vibrogym bench --save-series`, against the open loop.")
-    p.add_argument("--store", default="results/quick.sqlite")
+    p.add_argument("--store", default=default_store("quick"),
+                   help="results database (default: %(default)s; `bench --task` writes "
+                        f"{default_store('tasks')})")
     p.add_argument("--env", required=True)
     p.add_argument("--scenario", required=True)
     p.add_argument("--controller", required=True)
