@@ -36,6 +36,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from stable_baselines3.common import callbacks as sb3_callbacks
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, CallbackList
 from stable_baselines3.common.vec_env import VecNormalize
 
@@ -377,6 +378,24 @@ def rollout_steps(config: AgentConfig) -> int:
     return config.n_envs
 
 
+class StepProgressBar(sb3_callbacks.ProgressBarCallback):
+    """SB3's progress bar (tqdm with rich), sized to the env steps training really runs.
+
+    SB3 sizes its bar by the requested budget but collects whole update cycles
+    (:func:`rollout_steps`: a PPO rollout of ``n_steps x n_envs``), so a 20,000-step PPO
+    run ended at "20,480/20,000"; this bar ends at the real count, 20,480/20,480.
+    """
+
+    def __init__(self, unit: int):
+        super().__init__()
+        self.unit = int(unit)
+
+    def _on_training_start(self) -> None:
+        # SB3 has added the checkpoint's steps to total_timesteps when resuming
+        remaining = self.locals["total_timesteps"] - self.model.num_timesteps
+        self.pbar = sb3_callbacks.tqdm(total=-(-remaining // self.unit) * self.unit)
+
+
 def check_budget(config: AgentConfig, total: int) -> int:
     """The env steps SB3 will run for a budget of ``total`` (rounded up to whole rollouts),
     or a :class:`~vibrogym.errors.ParameterError` for a budget that cannot train anything:
@@ -452,9 +471,11 @@ def _train(config, output_dir, *, seed, total_steps, resume, progress, checkpoin
             save_freq=max(ckpt // config.n_envs, 1), save_path=str(logs / "checkpoints"),
             name_prefix="model", save_vecnormalize=config.normalize,
             save_replay_buffer=hasattr(model, "replay_buffer")))
+    if progress:
+        callbacks.append(StepProgressBar(rollout_steps(config)))
     remaining = total - int(model.num_timesteps)
     if remaining > 0:
-        model.learn(remaining, callback=CallbackList(callbacks), progress_bar=progress,
+        model.learn(remaining, callback=CallbackList(callbacks), progress_bar=False,
                     reset_num_timesteps=resume is None, tb_log_name=config.algo)
     else:
         eval_cb.init_callback(model)

@@ -1,5 +1,5 @@
 """``vibrogym list``: registered envs with their named scenarios, baselines with their
-options, suites."""
+options, suites and tasks; ``vibrogym list agents``: the bundled reference agents."""
 
 from __future__ import annotations
 
@@ -10,9 +10,49 @@ def add_parser(sub):
                                    "suites' scenarios and their design-model options), the "
                                    "baselines that apply to each with their options and "
                                    "defaults, and the suites.")
+    p.add_argument("what", nargs="?", choices=["all", "agents"], default="all",
+                   help="agents: the bundled reference agents (vibrogym/reference_agents/) "
+                        "with task, family, algorithm, budget, seed and validation score; "
+                        "all (default): envs, baselines, suites and tasks")
     p.add_argument("--plugin", action="append", default=[], metavar="MODULE",
                    help="import MODULE first, to list its controllers too (repeatable)")
     return p
+
+
+#: Columns of ``vibrogym list agents``.
+AGENT_COLUMNS = ("agent", "task", "family", "algo", "budget", "seed", "validation score")
+
+
+def agent_rows(root=None) -> list[tuple]:
+    """One row per agent directory under ``root`` (default: the bundled
+    ``vibrogym/reference_agents``), by :data:`AGENT_COLUMNS`: its directory name, the task it
+    was trained on (``agent.json["evaluation"]["task"]``, ``-`` for none), family (its
+    ``name``, else the algorithm), algorithm, budget (env steps trained), training seed and
+    the validation score it was selected by (the mean primary score over the task's
+    validation runs; ``-`` without one). Reads ``agent.json`` only (nothing is unpickled)."""
+    from vibrogym.agents.saved_agent import SavedAgent, is_agent_dir
+    from vibrogym.tasks.jobs import REFERENCE_AGENTS
+
+    root = REFERENCE_AGENTS if root is None else root
+    rows = []
+    for d in sorted(p for p in root.iterdir() if is_agent_dir(p)):
+        meta = SavedAgent.load(d).metadata
+        score = (meta.get("metrics") or {}).get("validation_score")
+        rows.append((d.name, (meta.get("evaluation") or {}).get("task") or "-",
+                     meta.get("name") or meta["algo"], meta["algo"],
+                     f"{meta.get('num_timesteps', '-')}", f"{meta.get('seed', '-')}",
+                     "-" if score is None else f"{score:.4g}"))
+    return rows
+
+
+def _list_agents() -> int:
+    rows = agent_rows()
+    widths = [max(len(str(c)) for c in col) for col in zip(AGENT_COLUMNS, *rows)]
+    for row in (AGENT_COLUMNS, *rows):
+        print("  ".join(f"{c:<{w}}" for c, w in zip(row, widths)).rstrip())
+    print(f"{len(rows)} bundled agents (play one: vibrogym evaluate --task TASK --agent "
+          f"reference_agents/AGENT)")
+    return 0
 
 
 def _defaults(options: dict) -> str:
@@ -20,6 +60,8 @@ def _defaults(options: dict) -> str:
 
 
 def run(args) -> int:
+    if args.what == "agents":
+        return _list_agents()
     import gymnasium as gym
 
     import vibrogym  # noqa: F401  (registers the envs)
@@ -58,4 +100,5 @@ def run(args) -> int:
     for name in available_tasks():
         task = load_task(name)
         print(f"  {task.suite_name:24s} {task.description}")
+    print(f"agents: {len(agent_rows())} bundled reference agents (`vibrogym list agents`)")
     return 0

@@ -61,6 +61,49 @@ def _positive_int(name, low=1):
     return parse
 
 
+def default_output(algo: str, task, env_id: str, seed: int) -> Path:
+    """The agent directory of a run without ``--output``, the same layout for every family:
+    ``runs/<algo>-<task name>-s<seed>`` on a task (as the bundled
+    ``reference_agents/<family>-<task>-s<seed>``), else ``runs/<algo>-<env name>-s<seed>``
+    (``InvertedL-v1`` for ``vibrogym/InvertedL-v1``)."""
+    where = task.name if task is not None else env_id.split("/")[-1]
+    return Path("runs") / f"{algo}-{re.sub(r'[^A-Za-z0-9._-]+', '-', where)}-s{seed}"
+
+
+def summary(result, task) -> dict:
+    """The end-of-training summary of every family: where the agent went, its seed, env
+    steps, wall time (s), and on a task the checkpoint selected on the validation split
+    (``selected_step``) with its score ``validation_<score>_mean`` (the mean of the
+    task's primary score over the validation runs, :data:`vibrogym.agents.validation.SELECTION_RULE`);
+    non-finite values become None (strict JSON)."""
+    meta = result.agent.metadata
+    selection = meta.get("selection") or {}
+    m = result.metrics
+    out = {"agent": str(result.agent.path), "seed": result.seed,
+           "num_timesteps": result.num_timesteps, "wall_time_s": round(result.wall_time_s, 1)}
+    if task is not None:
+        out["selected_step"] = selection.get("step", m.get("selected_step"))
+        out[f"validation_{task.primary_score}_mean"] = selection.get(
+            "score", m.get("validation_score"))
+    out.update({f"eval_{k}": m.get(k) for k in ("return", "lq_cost", "settling_time_s")
+                if k in m})
+    return {k: None if isinstance(v, float) and not math.isfinite(v) else v
+            for k, v in out.items()}
+
+
+def print_summary(result, task) -> None:
+    """:func:`summary` as a sentence, then as one JSON line (the last line: scripts read it)."""
+    s = summary(result, task)
+    chosen = ""
+    if task is not None:
+        score = s[f"validation_{task.primary_score}_mean"]
+        chosen = (f"; selected on validation: step {s['selected_step']}, mean "
+                  f"{task.primary_score} {'-' if score is None else format(score, '.4g')}")
+    print(f"vibrogym train: done: {s['num_timesteps']} env steps in {s['wall_time_s']} s"
+          f"{chosen}; agent in {s['agent']}", flush=True)
+    print(json.dumps(s, allow_nan=False))
+
+
 def _os_seed() -> int:
     """A seed drawn from the OS (printed and saved with the agent)."""
     import numpy as np
@@ -93,7 +136,8 @@ def add_parser(sub):
     p.add_argument("--n-envs", metavar="K", type=_positive_int("--n-envs"), default=None,
                    help="parallel env copies (default: the config's n_envs)")
     p.add_argument("--output", metavar="DIR", type=Path, default=None,
-                   help="agent directory to write (default runs/<algo>-<env>-s<seed>)")
+                   help="agent directory to write (default runs/<algo>-<task>-s<seed> with "
+                        "--task, else runs/<algo>-<env>-s<seed>; every algorithm alike)")
     p.add_argument("--resume", metavar="CHECKPOINT", type=Path, default=None,
                    help="continue from a checkpoint .zip (DIR/logs/checkpoints) or an agent directory "
                         "(its files are unpickled: trusted checkpoints only)")
@@ -164,18 +208,13 @@ def _run_apg(args, task, config) -> int:
         raise MissingDependencyError(f"train --algo apg needs {exc.name} (pip install "
                                      f"'vibrogym[rl]')", name=exc.name) from exc
     seed = args.seed if args.seed is not None else _os_seed()
-    output = args.output or Path("runs") / f"apg-{task.name}-s{seed}"
+    output = args.output or default_output("apg", task, config.env_id, seed)
     print(f"vibrogym train: algo apg ({config.policy} policy), task {task.suite_name} "
           f"(training distribution), seed {seed}, {config.n_timesteps} steps on "
           f"{config.n_envs} copies, config {config.source}, output {output}", flush=True)
     result = apg.train(config, output, task=task, seed=seed, eval_freq=args.eval_freq,
                        verbose=args.progress)
-    m = result.metrics
-    print(json.dumps({"agent": str(result.agent.path), "seed": result.seed,
-                      "num_timesteps": result.num_timesteps,
-                      "wall_time_s": round(result.wall_time_s, 1),
-                      "selected_step": m["selected_step"],
-                      f"validation_{task.primary_score}_iqm": m["validation_score"]}))
+    print_summary(result, task)
     return 0
 
 
@@ -260,8 +299,7 @@ def run(args) -> int:
     with gym.make(args.env, **probe_kwargs) as probe:  # a bad scenario fails now
         probe.reset(seed=args.eval_seed, options=scenario)
     seed = args.seed if args.seed is not None else _os_seed()
-    env_name = re.sub(r"[^A-Za-z0-9.-]+", "-", args.env.split("/")[-1])
-    output = args.output or Path("runs") / f"{args.algo}-{env_name}-s{seed}"
+    output = args.output or default_output(args.algo, task, args.env, seed)
     on_task = "" if task is None else f", task {task.suite_name} (training distribution)"
     print(f"vibrogym train: algo {args.algo}, env {args.env}{on_task}, seed {seed}, "
           f"{total} steps on {config.n_envs} copies{rounded}, config {config.source}, "
@@ -270,12 +308,5 @@ def run(args) -> int:
     settings = EvalSettings(scenario=scenario, seed=args.eval_seed, freq=freq)
     result = train(config, output, seed=seed, resume=args.resume, progress=args.progress,
                    checkpoint_freq=args.checkpoint_freq, eval_settings=settings, task=task)
-    m = result.metrics
-    summary = {"agent": str(result.agent.path), "seed": result.seed,
-               "num_timesteps": result.num_timesteps, "wall_time_s": round(result.wall_time_s, 1),
-               "eval_return": m.get("return"), "eval_lq_cost": m.get("lq_cost"),
-               "eval_settling_time_s": m.get("settling_time_s")}
-    # strict JSON: a non-finite metric (inf = did not settle) becomes null
-    print(json.dumps({k: None if isinstance(v, float) and not math.isfinite(v) else v
-                      for k, v in summary.items()}, allow_nan=False))
+    print_summary(result, task)
     return 0
