@@ -74,3 +74,34 @@ def test_gymnasium_module_syntax_and_the_untouched_loader():
     code = ("import gymnasium as gym\n"
             "env = gym.make('vibrogym:vibrogym/InvertedL-v1'); print(env.spec.id)")
     assert _run(code) == "vibrogym/InvertedL-v1"
+
+
+def test_help_imports_neither_scipy_nor_torch():
+    """``vibrogym --help`` builds every subcommand's parser without the designs' scipy or
+    the agents' torch (lazy imports: it took 2-14 s with them; measured in the README)."""
+    out = _run("import json, sys\n"
+               "from vibrogym.cli import build_parser\n"
+               "build_parser().format_help()\n"
+               "print(json.dumps(sorted({m.split('.')[0] for m in sys.modules} & "
+               "{'scipy', 'torch', 'stable_baselines3', 'matplotlib', 'numba'})))")
+    assert json.loads(out) == []
+
+
+def test_a_missing_rl_extra_is_one_line_naming_it():
+    """Without torch, playing a saved agent is a one-line error naming the rl extra (exit 2)
+    (a meta-path finder hides torch and stable-baselines3 in a fresh interpreter)."""
+    code = ("import sys\n"
+            "class Hide:\n"
+            "    def find_spec(self, name, path=None, target=None):\n"
+            "        if name.split('.')[0] in ('torch', 'stable_baselines3', 'sb3_contrib'):\n"
+            "            raise ModuleNotFoundError(f'No module named {name!r}', name=name)\n"
+            "sys.meta_path.insert(0, Hide())\n"
+            "from vibrogym.cli import main\n"
+            "sys.exit(main(['evaluate', '--env', 'vibrogym/ViscoelasticBeam-v1', "
+            "'--controller', 'reference_agents/ppo_1e5-beam_impulse-s1']))\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=300)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.strip().splitlines() == [
+        "vibrogym evaluate: error: this needs torch, part of the rl extra: pip install "
+        "'vibrogym[rl]'"]

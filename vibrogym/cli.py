@@ -8,6 +8,9 @@ Exit status and messages:
 * ``2``: an error the user can fix, printed as one line ``vibrogym <command>: error: ...``
   on stderr: bad arguments (argparse) and every :class:`vibrogym.errors.VibrogymError`
   (bad names, out-of-range values, unreadable files). ``--debug`` adds the traceback.
+* ``2`` too, as one line naming the ``rl`` extra, when a package of that extra (torch,
+  stable-baselines3, sb3-contrib) is missing where a command needs it (playing a saved
+  agent, training); other missing modules are bugs.
 * ``1``: any other exception, with its traceback: that is a bug, not a user error.
 * ``130``: Ctrl-C. ``141`` (128 + SIGPIPE, what ``yes | head`` gives): the reader of stdout
   went away (``vibrogym leaderboard --format csv | head -3``); nothing is printed.
@@ -27,6 +30,8 @@ from vibrogym.errors import VibrogymError
 #: Subcommands in the order ``--help`` lists them (module names under vibrogym.commands).
 COMMANDS = ("list", "evaluate", "bench", "leaderboard", "plot", "train", "payload-experiment",
             "beam-study")
+#: Top-level modules of the ``rl`` extra (``pip install 'vibrogym[rl]'``).
+RL_EXTRA = ("torch", "stable_baselines3", "sb3_contrib")
 #: Exit status of a user error (as argparse uses for bad arguments).
 USER_ERROR = 2
 #: Exit status when stdout's reader closed the pipe (128 + SIGPIPE).
@@ -90,6 +95,14 @@ def main(argv: list[str] | None = None) -> int:
         if args.debug:
             traceback.print_exc()
         print(f"vibrogym {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+        return USER_ERROR
+    except ModuleNotFoundError as exc:
+        if (exc.name or "").split(".")[0] not in RL_EXTRA:
+            raise
+        if args.debug:
+            traceback.print_exc()
+        print(f"vibrogym {args.command}: error: this needs {exc.name.split('.')[0]}, part of "
+              f"the rl extra: pip install 'vibrogym[rl]'", file=sys.stderr)
         return USER_ERROR
 
 

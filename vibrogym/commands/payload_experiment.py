@@ -26,27 +26,21 @@ from __future__ import annotations
 import argparse
 import math
 
-import gymnasium as gym
 import numpy as np
 
-import vibrogym  # noqa: F401  (registers the envs)
-from vibrogym.baselines.alqg import ALQGController
-from vibrogym.baselines.lvq_switching import (LVQSwitchingController, antialias_filter,
-                                              build_table, closed_loop_radii, design_class,
-                                              table_config_from_env)
-from vibrogym.baselines.registry import physical
 from vibrogym.commands._common import seed as seed_type
-from vibrogym.envs.inverted_l import SCENARIOS
 from vibrogym.errors import ParameterError
-from vibrogym.evaluation.metrics import modal_amplitude_db, modal_attenuation, settling_time
-from vibrogym.identification.spectral import apparent_frequency
-from vibrogym.plants import inverted_l as plant
+
+# The designs, plant and metrics (scipy) are imported where they are used, so that
+# `vibrogym --help`, which builds every subcommand's parser, stays fast.
 
 SCENARIO_NAMES = {10: "payload_change_10g", 20: "payload_change_20g"}
 
 
 def reduced_grid():
     """A small grid for quick runs: 100/100 mm and 74/84 mm limbs, payloads 2-20 g."""
+    from vibrogym.plants import inverted_l as plant
+
     return [(v, h, m) for v, h in ((0.100, 0.100), (0.074, 0.084))
             for m in plant.GRID_TIP_MASS_KG]
 
@@ -54,6 +48,9 @@ def reduced_grid():
 def fixed_lqg(env, table):
     """The non-adaptive LQG of the 2 g design, by the table's rule: the control weight is
     raised from ``rho0`` until its own 2 g simulation model's poles lie in the region."""
+    from vibrogym.baselines.lvq_switching import antialias_filter, closed_loop_radii, design_class
+    from vibrogym.plants import inverted_l as plant
+
     cfg = table.config
     nom = env.unwrapped.design_parameters()["nominal"]
     p = plant.InvertedLParams(vertical_length=nom.vertical_length,
@@ -73,6 +70,8 @@ def fixed_lqg(env, table):
 
 
 def _episode(env, ctrl, seed):
+    from vibrogym.baselines.registry import physical
+
     obs, _ = env.reset(seed=seed)
     if ctrl is not None:
         ctrl = physical(env, ctrl)  # designed in volts: fed the measurement in volts
@@ -91,6 +90,17 @@ def _episode(env, ctrl, seed):
 def run_experiment(payloads=(10, 20), *, episode_length_s: float = 8.0, seed: int = 0,
                    windows=(512, 256), grid=None, cache=None, alqg: bool = True):
     """Run the experiment; returns (rows, table). Each row is a dict of the metrics."""
+    import gymnasium as gym
+
+    import vibrogym  # noqa: F401  (registers the envs)
+    from vibrogym.baselines.alqg import ALQGController
+    from vibrogym.baselines.lvq_switching import (LVQSwitchingController, build_table,
+                                                  table_config_from_env)
+    from vibrogym.envs.inverted_l import SCENARIOS
+    from vibrogym.evaluation.metrics import modal_amplitude_db, modal_attenuation, settling_time
+    from vibrogym.identification.spectral import apparent_frequency
+    from vibrogym.plants import inverted_l as plant
+
     rows = []
     table = None
     for payload in payloads:
