@@ -376,6 +376,8 @@ def _run_pending(jobs, store, workers, backend, save_series, progress, retry_fai
         from tqdm import tqdm
 
         bar = tqdm(total=len(todo), desc="bench", unit="job", dynamic_ncols=True)
+    running: dict = {}  # batch id -> its label, while it plays (design and episodes)
+    beat = _Heartbeat(bar, running) if bar is not None else None
 
     def finish(results):
         for job, status, metrics, series, timings, error, start in results:
@@ -388,8 +390,12 @@ def _run_pending(jobs, store, workers, backend, save_series, progress, retry_fai
 
     try:
         if backend == "serial" or workers == 1 or len(batches) <= 1:
-            for batch in batches:
+            for k, batch in enumerate(batches):
+                running[k] = _batch_label(batch)
+                if beat is not None:
+                    beat.show()
                 finish(run_batch_safe(batch, save_series, *agent_flags))
+                del running[k]
         elif backend == "process":
             # spawn: fresh interpreters, never forked from this process (whose BLAS/torch
             # threads would deadlock a forked child), and children of this process, so
@@ -401,6 +407,9 @@ def _run_pending(jobs, store, workers, backend, save_series, progress, retry_fai
                                         initargs=(os.getpid(),)) as pool:
                 futures = [pool.submit(run_batch_safe, batch, save_series, *agent_flags)
                            for batch in batches]
+                if beat is not None:  # the batches a worker has taken, shown every second
+                    beat.running_of = lambda: {k: _batch_label(b) for k, (b, f) in
+                                               enumerate(zip(batches, futures)) if f.running()}
                 try:
                     for fut in cf.as_completed(futures):
                         finish(fut.result())
@@ -411,9 +420,60 @@ def _run_pending(jobs, store, workers, backend, save_series, progress, retry_fai
         else:
             _run_ray(batches, workers, save_series, agent_flags, finish)
     finally:
+        if beat is not None:
+            beat.stop()
         if bar is not None:
             bar.close()
     return counts
+
+
+def _batch_label(batch) -> str:
+    """``"AMBSpindle-v1 hinf_amb"``: what a batch plays (its env and controller)."""
+    return f"{batch[0].env_id.split('/')[-1]} {batch[0].controller}"
+
+
+class _Heartbeat:
+    """Redraws the progress bar every ``period_s`` seconds from a daemon thread, naming the
+    batches being played, so a design that takes a minute (the AMB's H-infinity designs)
+    shows as "playing AMBSpindle-v1 hinf_amb" with a growing elapsed time instead of a
+    frozen line.
+
+    ``running`` (batch id -> label) is what the serial runner plays; ``running_of`` (set by
+    the process backend) reads which batches its workers have taken."""
+
+    def __init__(self, bar, running: dict, period_s: float = 1.0):
+        import threading
+
+        self.bar, self.running, self.period_s = bar, running, float(period_s)
+        self.running_of = None
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._loop, name="vibrogym-progress",
+                                        daemon=True)
+        self._thread.start()
+
+    def labels(self) -> list[str]:
+        """The labels of the batches playing now (at most 3 named, then a count)."""
+        now = self.running_of() if self.running_of is not None else dict(self.running)
+        names = sorted(set(now.values()))
+        return names[:3] + ([f"+{len(names) - 3} more"] if len(names) > 3 else [])
+
+    def show(self) -> None:
+        """Name the playing batches on the bar and redraw it."""
+        labels = self.labels()
+        with self._lock:
+            if labels:
+                self.bar.set_description_str(f"bench (playing {', '.join(labels)})",
+                                             refresh=False)
+            self.bar.refresh()
+
+    def _loop(self) -> None:
+        while not self._stop.wait(self.period_s):
+            self.show()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join()
 
 
 def _run_ray(batches, workers, save_series, agent_flags, finish):
