@@ -4,16 +4,23 @@ One BLAS/OpenMP thread per process: the suite's arrays are small, and on a 2-cor
 OpenBLAS's default threading makes small products and identifications several times
 slower when another process competes (measured: one PBSID identification 3 s instead of
 0.25 s). Set before numpy is imported by any test module.
+
+The results stores' signing key is a throw-away file per test session.
 """
 
 import os
 import shutil
 import subprocess
+import tempfile
+from pathlib import Path
 
 import pytest
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+# Stores sign their rows with a key outside the store (vibrogym.evaluation.provenance): the
+# tests' key lives in a temporary folder, never in the user's ~/.config.
+os.environ["VIBROGYM_SIGNING_KEY"] = str(Path(tempfile.mkdtemp(prefix="vibrogym-key-")) / "signing.key")
 
 
 @pytest.fixture()

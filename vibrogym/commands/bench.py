@@ -47,6 +47,9 @@ def add_parser(sub):
                    help="store each job's time series for plots (default: on)")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True)
     p.add_argument("--retry-failed", action=argparse.BooleanOptionalAction, default=True)
+    p.add_argument("--keep-unverified", action="store_true",
+                   help="keep finished rows this machine cannot verify (not signed with its "
+                        "key: another machine's, or edited) instead of recomputing them")
     p.add_argument("--leaderboard", action=argparse.BooleanOptionalAction, default=True,
                    help="print the suite's leaderboard (Markdown) at the end")
     p.add_argument("--plugin", action="append", default=[], metavar="MODULE",
@@ -85,6 +88,20 @@ def print_failed(store, suite: str) -> None:
         print(f"  failed: {row.env_id} / {row.scenario} / {row.controller} / seed {row.seed}: {first}")
 
 
+def report_recomputed(store, keep_unverified: bool) -> None:
+    """One stderr note per damaged row, and one for the unverified rows, that this bench
+    recomputes when the jobs are still planned (:mod:`vibrogym.evaluation.provenance`)."""
+    damaged = []
+    rows = store.rows(status=None, damaged=damaged)
+    for row in damaged:
+        print(f"note: recomputing damaged {row}", file=sys.stderr)
+    unverified = [r for r in rows if not r.verified]
+    if unverified and not keep_unverified and store.can_sign:
+        print(f"note: recomputing the planned jobs among {len(unverified)} unverified row(s) "
+              f"(not signed with this machine's key; --keep-unverified keeps them)",
+              file=sys.stderr)
+
+
 def run_tasks(args) -> int:
     """``bench --task``: per task, first the tuning grids on the validation split
     (:mod:`vibrogym.tasks.tuning`), then the test split with the selected options (and the
@@ -116,9 +133,10 @@ def run_tasks(args) -> int:
     check_jobs([j for js in tuning.values() for j in js] + agents)
     run = dict(workers=args.workers, backend=args.backend, progress=args.progress,
                retry_failed=args.retry_failed, batch_size=args.batch_size,
-               exact_agents=args.exact_agents)
+               exact_agents=args.exact_agents, keep_unverified=args.keep_unverified)
     failed = 0
     with open_store(store_path, must_exist=False) as store:
+        report_recomputed(store, args.keep_unverified)
         for task in tasks:
             jobs = tuning[task.suite_name]
             if not jobs:
@@ -220,14 +238,12 @@ def run(args) -> int:
     store_path = output_file(args.store or default_store(suite.name), "--store")
     check_jobs(jobs)  # every env kwarg, scenario option and controller before any job runs
     with open_store(store_path, must_exist=False) as store:
-        damaged = []
-        store.rows(status=None, damaged=damaged)
-        for row in damaged:
-            print(f"note: recomputing damaged {row}", file=sys.stderr)
+        report_recomputed(store, args.keep_unverified)
         counts = run_jobs(jobs, store, workers=args.workers, backend=args.backend,
                           save_series=args.save_series, progress=args.progress,
                           retry_failed=args.retry_failed, trust_agents=args.trust_agent,
-                          batch_size=args.batch_size, exact_agents=args.exact_agents)
+                          batch_size=args.batch_size, exact_agents=args.exact_agents,
+                          keep_unverified=args.keep_unverified)
         print(f"suite {suite.name}: {counts['total']} jobs, {counts['skipped']} already done, "
               f"{counts['done']} run, {counts['failed']} failed -> {store_path}")
         if counts["failed"]:

@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vibrogym.errors import ParameterError
+from vibrogym.evaluation.provenance import unverified_note
 from vibrogym.evaluation.store import DamagedRow, ResultRow, ResultStore, StoreError
 from vibrogym.evaluation import html_report as H
 from vibrogym.evaluation import statistics as st
@@ -113,6 +114,8 @@ class Board:
     tables: list[Table]
     stale: list[ResultRow] = field(default_factory=list)
     damaged: list[DamagedRow] = field(default_factory=list)
+    #: Rows in the tables that this machine cannot verify (:mod:`.provenance`).
+    shown: list[ResultRow] = field(default_factory=list)
 
     def notes(self) -> list[str]:
         """One line per reason rows were left out, naming the jobs (at most 10 each)."""
@@ -128,6 +131,8 @@ class Board:
             more = f"; ... and {len(self.damaged) - 10} more" if len(self.damaged) > 10 else ""
             out.append(f"{len(self.damaged)} damaged row(s) left out (rerun `vibrogym bench` "
                        f"to recompute them): {'; '.join(map(str, self.damaged[:10]))}{more}")
+        if (note := unverified_note(self.shown)) is not None:
+            out.append(note)
         return out
 
 
@@ -186,6 +191,7 @@ def build_tables(store: ResultStore, suite: str | None = None, *,
                 f"{row.controller!r} names two different controllers ({first} and {ident}); "
                 f"labels must be unique: relabel one and bench again")
         groups[group][row.controller][row.seed] = row
+        board.shown.append(row)
     titles = defaultdict(int)
     for g in groups:
         titles[g[:4]] += 1

@@ -314,8 +314,8 @@ def _run_one(job: Job, save_series: bool, trust_agents: bool = False):
 def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = None,
              backend: str = "process", save_series: bool = False, progress: bool = True,
              retry_failed: bool = True, trust_agents: bool = False,
-             batch_size: int = DEFAULT_BATCH_SIZE, exact_agents: bool = False
-             ) -> dict[str, int]:
+             batch_size: int = DEFAULT_BATCH_SIZE, exact_agents: bool = False,
+             keep_unverified: bool = True) -> dict[str, int]:
     """Run the jobs not yet in ``store`` and record each as it finishes.
 
     Parameters
@@ -339,6 +339,8 @@ def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = N
     exact_agents : in a batch, run an agent's network one copy at a time, as per episode
         (default: one float32 forward per step for the batch, equal to the per-episode
         rows to float32 rounding, many times faster).
+    keep_unverified : count a finished row this machine cannot verify (not signed with its
+        key, :mod:`.provenance`) as done; False (bench's default) recomputes it.
 
     Returns
     -------
@@ -361,14 +363,15 @@ def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = N
                 versions.setdefault((job.suite, job.suite_version), []).append(job.key)
         for (suite, version), keys in versions.items():
             store.register_version(suite, version, keys)
-        return _run_pending(jobs, store, workers, backend, save_series, progress, retry_failed,
+        todo = store.pending(jobs, retry_failed=retry_failed, series=save_series,
+                             keep_unverified=keep_unverified)
+        return _run_pending(jobs, todo, store, workers, backend, save_series, progress,
                             (trust_agents, bool(exact_agents)), int(batch_size))
 
 
-def _run_pending(jobs, store, workers, backend, save_series, progress, retry_failed,
-                 agent_flags, batch_size):
-    """:func:`run_jobs` once the store's writer lock is held."""
-    todo = store.pending(jobs, retry_failed=retry_failed, series=save_series)
+def _run_pending(jobs, todo, store, workers, backend, save_series, progress, agent_flags,
+                 batch_size):
+    """:func:`run_jobs` once the store's writer lock is held and the pending jobs known."""
     batches = make_batches(todo, batch_size)
     counts = {"total": len(jobs), "skipped": len(jobs) - len(todo), "done": 0, "failed": 0}
     bar = None

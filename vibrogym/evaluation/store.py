@@ -65,7 +65,9 @@ the row: one file to copy, no orphans, and ``load_series`` never sees half a wri
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import hashlib
+import hmac
 import io
 import json
 import os
@@ -83,6 +85,7 @@ import numpy as np
 
 import vibrogym
 from vibrogym.errors import ParameterError
+from vibrogym.evaluation import provenance
 from vibrogym.untrusted import UntrustedFileError, parse_json
 
 __all__ = ["DamagedRow", "ResultRow", "ResultStore", "StoreError", "git_commit"]
@@ -120,6 +123,13 @@ CREATE TABLE IF NOT EXISTS series (
     key TEXT PRIMARY KEY REFERENCES jobs (key) ON DELETE CASCADE,
     npz BLOB NOT NULL,
     checksum TEXT NOT NULL
+);
+CREATE TABLE IF NOT EXISTS provenance (
+    key TEXT PRIMARY KEY REFERENCES jobs (key) ON DELETE CASCADE,
+    machine TEXT NOT NULL,
+    code_hash TEXT NOT NULL,
+    signer TEXT NOT NULL,
+    mac TEXT NOT NULL
 );
 CREATE TABLE IF NOT EXISTS suite_versions (
     suite TEXT NOT NULL,
@@ -223,6 +233,12 @@ class ResultRow:
     suite_version: str | None
     attempts: int
     has_series: bool
+    #: Signed with this machine's key and the signature matches (:mod:`.provenance`).
+    verified: bool = False
+    #: Where it was computed (JSON: host, CPU, versions) and the package's code hash, as
+    #: recorded by the writer (None for a row written without provenance).
+    machine: str | None = None
+    code_hash: str | None = None
 
 
 @dataclass(frozen=True)
@@ -245,7 +261,7 @@ class DamagedRow:
                 f"{self.controller} / seed {self.seed}): {self.reason}")
 
 
-def _parse_row(rec: Mapping, has_series: bool) -> ResultRow:
+def _parse_row(rec: Mapping, has_series: bool, **provenance) -> ResultRow:
     """A verified :class:`ResultRow`; raises ValueError/TypeError when the row is damaged."""
     if not isinstance(rec["checksum"], str) or _checksum(rec) != rec["checksum"]:
         raise ValueError("its values do not match its checksum")
@@ -262,7 +278,7 @@ def _parse_row(rec: Mapping, has_series: bool) -> ResultRow:
             raise ValueError(f"{col} holds a value that is not a number")
     if not isinstance(d["seed"], int) or d["status"] not in STATUSES:
         raise ValueError("seed or status has the wrong type")
-    return ResultRow(**d, attempts=int(rec["attempts"]), has_series=has_series)
+    return ResultRow(**d, attempts=int(rec["attempts"]), has_series=has_series, **provenance)
 
 
 #: Caps on a job's stored time series (what :func:`vibrogym.evaluation.runner` writes:
@@ -433,8 +449,15 @@ class ResultStore:
                     self._con.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)",
                                       (str(SCHEMA_VERSION),))
             self._check_schema()
+            self._has_provenance = self.readonly is False or "provenance" in tables
         self._commit = git_commit()
         self._host = socket.gethostname()
+        try:
+            self._key = provenance.load_key(create=not self.readonly)
+        except UntrustedFileError as exc:
+            self._con.close()
+            raise StoreError(str(exc)) from None
+        self._signer = None if self._key is None else provenance.signer_id(self._key)
 
     def _check_schema(self):
         try:
@@ -444,8 +467,8 @@ class ResultStore:
             rec = None
         if rec is None:
             self._con.close()
-            raise StoreError(f"results store {self.path!r} is a SQLite database but not a "
-                             f"vibrogym results store (no schema version)")
+            raise StoreError(f"results store {self.path!r} is damaged or not a vibrogym "
+                             f"results store (no schema version)")
         if str(rec[0]) != str(SCHEMA_VERSION):
             self._con.close()
             raise StoreError(f"results store {self.path!r} has schema version {rec[0]}, "
@@ -579,12 +602,14 @@ class ResultStore:
             if old is not None:
                 old = dict(zip(_COLUMNS, old))
                 try:
-                    if _parse_row(old, False).status == "done":
+                    if _parse_row(old, False).status == "done" \
+                            and self._stored_signature(con, job.key, old["checksum"]) is not False:
                         if blob is None or self._series_intact(job.key, con):
                             return False
                         con.execute("DELETE FROM series WHERE key = ?", (job.key,))
                         con.execute("INSERT INTO series VALUES (?, ?, ?)",
                                     (job.key, blob, _blob_checksum(blob)))
+                        self._sign(con, job.key, old["checksum"], _blob_checksum(blob))
                         return True  # a done row keeps its metrics; damaged series replaced
                 except (ValueError, TypeError):
                     pass  # damaged: replaced below
@@ -595,7 +620,47 @@ class ResultStore:
             if blob is not None:
                 con.execute("INSERT INTO series VALUES (?, ?, ?)",
                             (job.key, blob, _blob_checksum(blob)))
+            self._sign(con, job.key, row["checksum"], None if blob is None else _blob_checksum(blob))
         return True
+
+    # -- provenance (see vibrogym.evaluation.provenance) ------------------------------
+    @property
+    def can_sign(self) -> bool:
+        """Whether this process has a signing key (so it can verify and sign rows)."""
+        return self._key is not None
+
+    def _mac(self, key: str, row_checksum, series_checksum, machine, code) -> str:
+        return provenance.mac(self._key, key, str(row_checksum), str(series_checksum or "-"),
+                              str(machine), str(code))
+
+    def _sign(self, con, key: str, row_checksum: str, series_checksum: str | None) -> None:
+        """Record where row ``key`` was computed and sign it with this machine's key (the
+        signer and MAC left empty when there is no key: the row is then unverified)."""
+        machine, code = provenance.machine(), provenance.code_hash()
+        signed = self._key is not None
+        con.execute("INSERT OR REPLACE INTO provenance VALUES (?, ?, ?, ?, ?)",
+                    (key, machine, code, self._signer if signed else "",
+                     self._mac(key, row_checksum, series_checksum, machine, code) if signed else ""))
+
+    def _signature(self, key, row_checksum, series_checksum, machine, code, signer, mac):
+        """True: signed with this machine's key and matching; False: this key's fingerprint
+        but no match (edited after it was signed); None: unverified (unsigned, signed with
+        another key, or no key on this machine)."""
+        if self._key is None or not signer or signer != self._signer:
+            return None
+        return isinstance(mac, str) and hmac.compare_digest(
+            mac, self._mac(key, row_checksum, series_checksum, machine, code))
+
+    def _stored_signature(self, con, key: str, row_checksum: str):
+        """:meth:`_signature` of the row stored under ``key`` (the writer's view). A row
+        this machine cannot verify counts as not kept when it has a key (None -> False)."""
+        rec = con.execute("SELECT series.checksum, provenance.machine, provenance.code_hash, "
+                          "provenance.signer, provenance.mac FROM jobs "
+                          "LEFT JOIN series ON series.key = jobs.key "
+                          "LEFT JOIN provenance ON provenance.key = jobs.key "
+                          "WHERE jobs.key = ?", (key,)).fetchone()
+        state = self._signature(key, row_checksum, *rec)
+        return bool(state) if self._key is not None else None
 
     def register_version(self, suite: str, version: str, keys: Iterable[str]) -> None:
         """Record that ``version`` of ``suite`` (with jobs ``keys``) is being run now.
@@ -615,17 +680,33 @@ class ResultStore:
 
     # -- reading ----------------------------------------------------------------------
     def _scan(self, where: str = "", args: tuple = ()):
-        """(verified rows, damaged rows) matching ``where``, in key order."""
+        """(rows that pass their checksum and signature, damaged rows) matching ``where``,
+        in key order."""
         cols = ", ".join(f"jobs.{c}" for c in _COLUMNS)
+        if self._has_provenance:
+            prov = ("provenance.machine, provenance.code_hash, provenance.signer, provenance.mac",
+                    "LEFT JOIN provenance ON provenance.key = jobs.key")
+        else:  # a store written before provenance, opened read-only: every row unverified
+            prov = ("NULL, NULL, NULL, NULL", "")
         with self._errors():
             recs = self._con.execute(
-                f"SELECT {cols}, series.key IS NOT NULL FROM jobs LEFT JOIN series "
-                f"ON series.key = jobs.key {where} ORDER BY jobs.key", args).fetchall()
+                f"SELECT {cols}, series.checksum, {prov[0]} FROM jobs LEFT JOIN series "
+                f"ON series.key = jobs.key {prov[1]} {where} ORDER BY jobs.key", args).fetchall()
         good, bad = [], []
+        n = len(_COLUMNS)
         for rec in recs:
-            d = dict(zip(_COLUMNS, rec[:-1]))
+            d = dict(zip(_COLUMNS, rec[:n]))
+            series_checksum, machine, code, signer, mac = rec[n:]
             try:
-                good.append(_parse_row(d, bool(rec[-1])))
+                row = _parse_row(d, series_checksum is not None,
+                                 machine=machine if isinstance(machine, str) else None,
+                                 code_hash=code if isinstance(code, str) else None)
+                state = self._signature(d["key"], d["checksum"], series_checksum, machine, code,
+                                        signer, mac)
+                if state is False:
+                    raise ValueError("its signature does not match (edited after this "
+                                     "machine signed it)")
+                good.append(dataclasses.replace(row, verified=bool(state)))
             except (ValueError, TypeError) as exc:
                 bad.append(DamagedRow(d["key"], d["suite"], d["env_id"], d["scenario"],
                                       d["controller"], d["seed"], f"damaged row: {exc}"))
@@ -649,17 +730,22 @@ class ResultStore:
         """Keys of the jobs finished successfully (rows that verify)."""
         return {r.key for r in self._scan("WHERE jobs.status = 'done'")[0]}
 
-    def pending(self, jobs: Iterable, retry_failed: bool = True, series: bool = False) -> list:
+    def pending(self, jobs: Iterable, retry_failed: bool = True, series: bool = False,
+                keep_unverified: bool = True) -> list:
         """The jobs (in their given order) that still have to run.
 
-        A job is pending unless its key holds a verified ``done`` row (or, with
-        ``retry_failed=False``, any verified row); a damaged row is pending again, and with
-        ``series`` (a run that saves time series) so is a job whose stored series are
-        damaged (:meth:`put` then replaces only the series). Duplicates in ``jobs`` are
-        returned once.
+        A job is pending unless its key holds a ``done`` row that passes its checksum (or,
+        with ``retry_failed=False``, any such row); a damaged row (checksum, or a signature
+        of this machine's key that does not match) is pending again, and with ``series`` (a
+        run that saves time series) so is a job whose stored series are damaged
+        (:meth:`record` then replaces only the series). With ``keep_unverified=False``
+        (bench's default) a row this machine cannot verify is pending too, when it has a
+        signing key (:mod:`.provenance`). Duplicates in ``jobs`` are returned once.
         """
         good = self._scan()[0]
-        finished = {r.key for r in good if r.status == "done" or not retry_failed}
+        trust_all = keep_unverified or self._key is None
+        finished = {r.key for r in good if (r.status == "done" or not retry_failed)
+                    and (trust_all or r.verified)}
         if series:
             finished -= self.damaged_series_keys()
         out, seen = [], set()

@@ -265,6 +265,28 @@ class Job:
             "episode_length_s": self.episode_length_s,
         }
 
+    @classmethod
+    def from_config(cls, config: Mapping, suite_version: str | None = None) -> Job:
+        """The job whose :meth:`config` is ``config`` (a stored row's, read back to re-run
+        it); :class:`SuiteError` when it is not one (a field missing or of the wrong kind).
+        The env id is checked against the registry by the runner before anything is made."""
+        try:
+            if config.get("schema") != KEY_SCHEMA:
+                raise KeyError("schema")
+            scenario, ctrl = config["scenario"], dict(config["controller"])
+            job = cls(suite=str(config["suite"]), env_id=str(config["env_id"]),
+                      scenario=str(scenario["name"]), controller=str(ctrl["label"]),
+                      seed=int(config["seed"]), scenario_options=dict(scenario["options"]),
+                      controller_spec=ControllerSpec(**ctrl),
+                      episode_length_s=config["episode_length_s"],
+                      env_kwargs=dict(config["env_kwargs"]), suite_version=suite_version)
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise SuiteError(f"a stored job config is not a vibrogym job of key schema "
+                             f"{KEY_SCHEMA} ({type(exc).__name__}: {exc})") from None
+        if job.config() != dict(config):
+            raise SuiteError("a stored job config does not read back as the same job")
+        return job
+
     def __eq__(self, other):
         return isinstance(other, Job) and other.key == self.key
 

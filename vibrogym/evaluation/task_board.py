@@ -60,6 +60,7 @@ from vibrogym.evaluation import html_report as H
 from vibrogym.evaluation import statistics as st
 from vibrogym.evaluation.html_report import controller_kind
 from vibrogym.evaluation.suites import resolve_agent_path
+from vibrogym.evaluation.provenance import unverified_note
 from vibrogym.evaluation.store import StoreError
 
 __all__ = ["CLASSICAL_KINDS", "RECORD_COLUMNS", "Row", "TABLES", "TaskBoard", "agent_flags",
@@ -287,6 +288,9 @@ def _collect(store, task, board: TaskBoard) -> tuple[dict, dict, dict]:
     if stale:
         board.notes.append(f"{len(stale)} stale jobs (of an earlier task definition) left out")
     board.notes += [f"left out {d}" for d in damaged]
+    current = [r for r in rows if r.key not in stale]
+    if (note := unverified_note(current)) is not None:
+        board.notes.append(note)
     families = defaultdict(lambda: defaultdict(dict))
     family_agents, actuator = defaultdict(dict), defaultdict(list)
     for label, by_run in runs.items():
