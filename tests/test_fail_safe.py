@@ -217,6 +217,81 @@ def test_a_second_bench_on_the_same_store_is_refused(benched, tmp_path, capsys):
     assert bench(write_suite(tmp_path), db, "--no-leaderboard") == 0  # released
 
 
+@pytest.mark.parametrize("link", ["symlink", "hardlink"])
+def test_a_link_to_the_store_is_the_same_store(benched, tmp_path, capsys, link):
+    """The writer lock keys on the file (real path, device + inode), not the name used."""
+    db = copy(benched, tmp_path)
+    other = tmp_path / "elsewhere"
+    other.mkdir()
+    alias = other / "alias.sqlite"
+    alias.symlink_to(db) if link == "symlink" else os.link(db, alias)
+    with ResultStore(db) as store, store.writer_lock("test holder"):
+        assert bench(write_suite(tmp_path), alias) == 2
+        assert "is being written by another process (test holder" in capsys.readouterr().err
+
+
+def _immutable(path: Path, on: bool) -> bool:
+    """``chattr +i/-i`` (refuses writes even to root, as a read-only mount does)."""
+    out = subprocess.run(["chattr", "+i" if on else "-i", str(path)], capture_output=True)
+    return out.returncode == 0
+
+
+def test_a_wal_store_reads_from_a_read_only_folder(benched, tmp_path):
+    """SQLite cannot open a WAL database read-only where it cannot create the ``-shm``
+    file; a store closed by its writer is in rollback-journal mode, and the reader falls
+    back to ``immutable`` for one that is not."""
+    folder = tmp_path / "ro"
+    folder.mkdir()
+    db = folder / "r.sqlite"
+    db.write_bytes(benched.read_bytes())
+    con = sqlite3.connect(db)
+    assert con.execute("PRAGMA journal_mode=WAL").fetchone()[0] == "wal"  # as a writer leaves it
+    con.close()
+    for side in ("-wal", "-shm"):
+        Path(str(db) + side).unlink(missing_ok=True)
+    if not _immutable(folder, True):
+        pytest.skip("chattr +i is not available here")
+    try:
+        with ResultStore(db, readonly=True) as store:
+            assert len(store.rows()) == 4
+        assert main(["leaderboard", "--store", str(db), "--format", "csv"]) == 0
+    finally:
+        _immutable(folder, False)
+    with ResultStore(db) as store:  # a writer's close leaves rollback-journal mode
+        assert store._con.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    con = sqlite3.connect(db)
+    assert con.execute("PRAGMA journal_mode").fetchone()[0] == "delete"
+    con.close()
+
+
+def test_a_full_disk_says_so_and_keeps_the_finished_rows(benched, tmp_path):
+    """A write past a file-size limit (EFBIG, as a full disk gives ENOSPC) is reported as
+    such, not as a damaged store; the rows already in the store stay readable."""
+    db = copy(benched, tmp_path)
+    size = db.stat().st_size
+    code = f"""
+import resource, sys
+from vibrogym.evaluation.store import ResultStore, StoreError
+from vibrogym.evaluation.suites import Job
+resource.setrlimit(resource.RLIMIT_FSIZE, ({size + 16384}, {size + 16384}))
+store = ResultStore({str(db)!r})
+try:
+    for i in range(10000):
+        store.record(Job(suite="x", env_id="vibrogym/InvertedL-v1", scenario="s",
+                         controller="lqg", seed=i), {{"lq_cost": 1.0, "pad": float(i)}},
+                     series={{"outputs": [[float(i)] * 8] * 64}})
+except StoreError as exc:
+    print(exc)
+    sys.exit(3)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 3, out.stderr[-2000:]
+    assert "disk is full or a file-size limit" in out.stdout and "damaged" not in out.stdout
+    with ResultStore(db, readonly=True) as store:
+        assert len(store.rows(suite="safe")) == 4
+
+
 # ----------------------------------------------------------------------------- workers
 def _state(pid: int) -> str | None:
     """The /proc state letter of ``pid`` (None: gone)."""

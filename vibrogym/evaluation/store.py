@@ -73,6 +73,7 @@ import json
 import os
 import socket
 import sqlite3
+import tempfile
 import time
 import urllib.parse
 import zipfile
@@ -150,6 +151,12 @@ _CHECKED = ("key", "suite", "env_id", "scenario", "controller", "seed", "status"
             "config", "error", "version", "git_commit", "host", "started_at", "finished_at",
             "wall_s", "timings", "suite_version")
 _COLUMNS = _CHECKED + ("attempts", "checksum")
+
+
+#: SQLite extended result codes of a failed write (the file system refused it: EFBIG past
+#: a file-size limit, ENOSPC on some file systems): not damage.
+_WRITE_FAILURES = ("SQLITE_IOERR_WRITE", "SQLITE_IOERR_FSYNC", "SQLITE_IOERR_TRUNCATE",
+                   "SQLITE_IOERR_SHMSIZE", "SQLITE_IOERR_DIR_FSYNC")
 
 
 class StoreError(ParameterError):
@@ -425,16 +432,10 @@ class ResultStore:
                                      f"({exc.strerror})") from None
         with self._errors(close=True):
             if self.readonly:
-                uri = f"file:{urllib.parse.quote(str(Path(self.path).resolve()))}?mode=ro"
-                self._con = sqlite3.connect(uri, uri=True, timeout=timeout_s,
-                                            isolation_level=None)
+                tables = self._open_readonly(timeout_s)
             else:
                 self._con = sqlite3.connect(self.path, timeout=timeout_s, isolation_level=None)
-            self._con.text_factory = _decode
-            self._con.execute(f"PRAGMA busy_timeout={int(timeout_s * 1000)}")
-            self._con.execute("PRAGMA foreign_keys=ON")
-            tables = {name for (name,) in self._con.execute(
-                "SELECT name FROM sqlite_master WHERE type = 'table'")}
+                tables = self._tables(timeout_s)
             if tables and "meta" not in tables:  # never adopt another application's database
                 self._con.close()
                 raise StoreError(f"results store {self.path!r} is a SQLite database but not a "
@@ -458,6 +459,32 @@ class ResultStore:
             self._con.close()
             raise StoreError(str(exc)) from None
         self._signer = None if self._key is None else provenance.signer_id(self._key)
+
+    def _tables(self, timeout_s: float) -> set[str]:
+        """Configure the fresh connection; the names of the database's tables."""
+        self._con.text_factory = _decode
+        self._con.execute(f"PRAGMA busy_timeout={int(timeout_s * 1000)}")
+        self._con.execute("PRAGMA foreign_keys=ON")
+        return {name for (name,) in self._con.execute(
+            "SELECT name FROM sqlite_master WHERE type = 'table'")}
+
+    def _open_readonly(self, timeout_s: float) -> set[str]:
+        """Open with SQLite's ``mode=ro``; where that cannot work (a WAL store on a read-only
+        mount: SQLite cannot create the ``-shm`` file) open it as ``immutable``, which
+        is exact for a store a bench closed (:meth:`close` leaves it in rollback-journal
+        mode with its WAL checkpointed)."""
+        base = f"file:{urllib.parse.quote(str(Path(self.path).resolve()))}?mode=ro"
+        try:
+            self._con = sqlite3.connect(base, uri=True, timeout=timeout_s, isolation_level=None)
+            return self._tables(timeout_s)
+        except sqlite3.OperationalError as exc:
+            if "unable to open" not in str(exc).lower() and "readonly" not in str(exc).lower():
+                raise
+            if self._con is not None:
+                self._con.close()
+            self._con = sqlite3.connect(base + "&immutable=1", uri=True, timeout=timeout_s,
+                                        isolation_level=None)
+            return self._tables(timeout_s)
 
     def _check_schema(self):
         try:
@@ -487,7 +514,12 @@ class ResultStore:
                     self._con.close()
             msg = str(exc)
             low = msg.lower()
-            if "readonly" in low or "read-only" in low:
+            code = getattr(exc, "sqlite_errorname", "") or ""
+            if code == "SQLITE_FULL" or "disk is full" in low or code in _WRITE_FAILURES:
+                why = ("could not be written: the disk is full or a file-size limit was "
+                       "reached; the rows already finished are kept: free space (or raise "
+                       "the limit) and bench again")
+            elif "readonly" in low or "read-only" in low:
                 why = ("is read-only: `vibrogym bench` needs to write it (the leaderboard and "
                        "plot commands only read it)")
             elif "not a database" in low or "malformed" in low or "disk i/o" in low:
@@ -519,7 +551,9 @@ class ResultStore:
 
     @contextlib.contextmanager
     def writer_lock(self, what: str = "a vibrogym bench"):
-        """Hold the store's single-writer lock (``flock`` on ``<path>.lock``) while running.
+        """Hold the store's single-writer lock (``flock`` on the files of
+        :meth:`_lock_files`, so a symlink or hard link to the store is the same store)
+        while running.
 
         Raises :class:`StoreError` at once, naming the holder, if another process holds
         it. The OS releases the lock when its holder exits in any way (``kill -9``
@@ -531,18 +565,29 @@ class ResultStore:
             return
         if self.readonly:
             raise StoreError(f"results store {self.path!r} is opened read-only; cannot write")
-        lock = Path(self.path + ".lock")
         holder = (f"{what}, pid {os.getpid()} on {socket.gethostname()}, since "
                   f"{time.strftime('%Y-%m-%d %H:%M:%S UTC', time.gmtime())}")
-        with exclusive_lock(
-                lock, holder,
-                busy=lambda held_by: StoreError(
-                    f"results store {self.path!r} is being written by another process "
-                    f"({held_by}); wait for it to finish or use another --store"),
-                cannot_open=lambda exc: StoreError(
-                    f"results store {self.path!r}: cannot create its lock file "
-                    f"{str(lock)!r} ({exc.strerror})")):
+        with contextlib.ExitStack() as stack:
+            for lock in self._lock_files():
+                stack.enter_context(exclusive_lock(
+                    lock, holder,
+                    busy=lambda held_by: StoreError(
+                        f"results store {self.path!r} is being written by another process "
+                        f"({held_by}); wait for it to finish or use another --store"),
+                    cannot_open=lambda exc, lock=lock: StoreError(
+                        f"results store {self.path!r}: cannot create its lock file "
+                        f"{str(lock)!r} ({exc.strerror})")))
             yield
+
+    def _lock_files(self) -> list[Path]:
+        """The writer lock's files: ``<real path>.lock`` next to the store (one name for
+        every symlink to it, and seen by other machines sharing the folder) and one keyed
+        by the file's identity, device and inode, in the temporary folder (one for every
+        hard link to it on this machine)."""
+        real = Path(os.path.realpath(self.path))
+        st = real.stat()
+        ident = Path(tempfile.gettempdir()) / f"vibrogym-store-{st.st_dev}-{st.st_ino}.lock"
+        return [Path(str(real) + ".lock"), ident]
 
     # -- writing ----------------------------------------------------------------------
     def record(self, job, metrics: Mapping[str, float], *, status: str = "done",
@@ -830,9 +875,21 @@ class ResultStore:
             return self._con.execute("SELECT COUNT(*) FROM jobs").fetchone()[0]
 
     def close(self) -> None:
-        """Close the connection (also on ``with ResultStore(...) as store:`` exit)."""
-        if self._con is not None:
-            self._con.close()
+        """Close the connection (also on ``with ResultStore(...) as store:`` exit).
+
+        A writer first checkpoints the WAL into the main file and switches the store to
+        rollback-journal mode, so the file alone holds every row and opens read-only
+        anywhere (a read-only mount included); the next writer turns WAL on again. Where
+        another connection still has the store open, the switch is skipped (it stays WAL).
+        """
+        if self._con is None:
+            return
+        if not self.readonly and self.path != ":memory:":
+            with contextlib.suppress(sqlite3.Error):
+                self._con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+                self._con.execute("PRAGMA journal_mode=DELETE")
+        self._con.close()
+        self._con = None
 
     def __enter__(self):
         return self
