@@ -222,6 +222,24 @@ def test_a_tampered_policy_spec_is_refused(tmp_path, change, message):
         SavedAgent.load(d).controller()
 
 
+@pytest.mark.parametrize("dtype", ["bool", "int8"])
+def test_weights_of_another_dtype_are_refused_not_cast(tmp_path, dtype):
+    """A BOOL or I8 tensor would be cast by ``load_state_dict`` without a word."""
+    import torch
+    from safetensors.torch import load_file, save_file
+
+    from vibrogym.agents.saved_agent import AgentFormatError, SavedAgent
+
+    d = tmp_path / "agent"
+    shutil.copytree(REFERENCE / "ppo_1e5-inverted_l_impulse-s1", d)
+    state = load_file(str(d / "policy.safetensors"))
+    first = sorted(state)[0]
+    state[first] = state[first].to(getattr(torch, dtype))
+    save_file(state, str(d / "policy.safetensors"))
+    with pytest.raises(AgentFormatError, match=f"tensor {first!r} is stored as torch.{dtype}"):
+        SavedAgent.load(d).controller()
+
+
 _MEMORY_PROBE = """
 import json, resource, sys
 from vibrogym.agents.saved_agent import AgentFormatError, SavedAgent

@@ -272,6 +272,12 @@ def build_policy(algo: str, alias: str, spec: dict, weights: Path, device: str =
         state = load_file(str(weights), device=device)
     except (SafetensorError, OSError, ValueError) as exc:
         raise SpecError(f"{str(weights)!r} is not a readable safetensors file ({exc})") from None
+    own = policy.state_dict()
+    cast = sorted(k for k in state if k in own and state[k].dtype != own[k].dtype)
+    if cast:  # load_state_dict would cast a BOOL or I8 tensor silently
+        k = cast[0]
+        raise SpecError(f"{str(weights)!r}: tensor {k!r} is stored as {state[k].dtype}, the "
+                        f"policy holds {own[k].dtype} ({len(cast)} tensor(s) of the wrong dtype)")
     try:
         policy.load_state_dict(state, strict=True)
     except RuntimeError as exc:

@@ -133,21 +133,20 @@ def _table(board, row, shown, wall_s, counts) -> str:
     """Markdown tables: the board's columns (without the rank, which would rank against
     whatever the store holds) for the row and its context rows, then the score per scenario
     with the mean row."""
-    from vibrogym.evaluation import task_board
+    from vibrogym.evaluation import markdown as md, task_board
 
     t = board.task
     cols = task_board.columns(board)[1:]
     lines = [f"{t.name} (v{t.version}), {board.split} split: {len(board.scenarios)} scenarios "
              f"x {len(board.seeds)} evaluation seeds; row {row.name} ({row.kind}); "
              f"{counts['done']} runs played, {counts['skipped']} reused, {counts['failed']} "
-             f"failed, {wall_s:.1f} s", "",
-             "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    lines += ["| " + " | ".join(task_board.cells(board, r)[1:]) + " |" for r in shown]
+             f"failed, {wall_s:.1f} s", ""]
+    lines += md.table(cols, (task_board.cells(board, r)[1:] for r in shown))
     score = t.primary_score
-    lines += ["", f"{row.name}: {score} per scenario", "",
-              f"| scenario | runs | {score} IQM | {score} mean |", "|---|---|---|---|"]
-    lines += [f"| {p['scenario']} | {p['n_runs']} | {_number(p['score_iqm'])} | "
-              f"{_number(p['score_mean'])} |" for p in per_scenario(board, row)]
+    lines += ["", f"{row.name}: {score} per scenario", ""]
+    lines += md.table(["scenario", "runs", f"{score} IQM", f"{score} mean"],
+                      ([p["scenario"], p["n_runs"], _number(p["score_iqm"]),
+                        _number(p["score_mean"])] for p in per_scenario(board, row)))
     lines += [""] + [f"note: {n}" for n in board.notes if n.startswith(row.name)
                      or "P(improvement)" in n]
     return "\n".join(lines).rstrip()

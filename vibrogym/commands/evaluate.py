@@ -200,7 +200,8 @@ def run(args) -> int:
     spec = _controller_spec(args, options)
     jobs = [Job(suite="evaluate", env_id=env_id, scenario=label, controller=spec.label, seed=s,
                 scenario_options=scenario_options, controller_spec=spec,
-                episode_length_s=args.episode_length_s or length, env_kwargs=env_kwargs)
+                episode_length_s=length if args.episode_length_s is None
+                else args.episode_length_s, env_kwargs=env_kwargs)
             for s in args.seeds]
     check_jobs(jobs)  # nothing is printed before a bad name, option or agent is reported
     # the seeds play as one vector env (rows equal to the per-episode ones to rounding)

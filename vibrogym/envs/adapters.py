@@ -38,9 +38,12 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from vibrogym.envs.batched import _WITHIN_ONE, BatchedCore, NoiseStreams, check_action
-from vibrogym.errors import (EnvStateError, ParameterError, check_choice, check_mapping,
-                             check_seed)
+from vibrogym.errors import (EnvStateError, ParameterError, check_choice, check_int,
+                             check_mapping, check_seed)
 
+#: Most copies of one native vector env (the torch backend's benchmarks use 16,384; a
+#: bound on the arrays that ``num_envs`` sizes).
+MAX_NUM_ENVS = 1 << 22
 #: Values of ``design_model(coordinates=...)``.
 COORDINATES = ("scaled", "model")
 _NOT_RESET = "call reset() before step()"
@@ -62,6 +65,12 @@ class _DesignAccess:
     def action_scale(self) -> np.ndarray:
         """Physical actuator units per unit of normalised action."""
         return self.core.action_scale
+
+    @property
+    def episode_steps(self) -> int:
+        """Control steps of one episode (``episode_length_s`` over :attr:`dt`, rounded); the
+        env truncates itself after them."""
+        return int(self.core.episode_steps)
 
     def design_model(self, *, coordinates: str = "scaled", **kwargs):
         """The env's published design model (see the env's docstring); never the hidden truth.
@@ -311,8 +320,7 @@ class CoreVectorEnv(_DesignAccess, OracleAccess, VectorEnv):
 
     def __init__(self, num_envs: int = 1, *, autoreset_mode=AutoresetMode.NEXT_STEP,
                  render_mode: str | None = None, scenario_sampler=None, **config):
-        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ParameterError(f"num_envs = {num_envs!r} must be a positive integer")
+        check_int("num_envs", num_envs, 1, MAX_NUM_ENVS)
         try:
             autoreset_mode = AutoresetMode(autoreset_mode)
         except ValueError:

@@ -42,6 +42,7 @@ from vibrogym.errors import ParameterError
 from vibrogym.evaluation.provenance import unverified_note
 from vibrogym.evaluation.store import DamagedRow, ResultRow, ResultStore, StoreError
 from vibrogym.evaluation import html_report as H
+from vibrogym.evaluation import markdown as md
 from vibrogym.evaluation import statistics as st
 from vibrogym.evaluation.suites import canonical_json, job_key, resolve_agent_path
 
@@ -286,17 +287,15 @@ def to_markdown(board: Board) -> str:
     """One ``## Suite`` section per suite, one table per env and scenario, then the notes."""
     parts = []
     for suite, tables in _by_suite(board):
-        parts.append(f"## Suite {suite}\n")
+        parts.append(f"## Suite {md.cell(suite)}\n")
         for t in tables:
             cols = columns(t)
-            parts.append(f"### {t.title}\n")
-            parts.append("| " + " | ".join(cols) + " |")
-            parts.append("|" + "---|" * len(cols))
-            parts += ["| " + " | ".join(r) + " |" for r in rows_of(t)]
+            parts.append(f"### {md.cell(t.title)}\n")
+            parts += md.table(cols, rows_of(t))
             parts.append("")
     if not board.tables:
         parts.append("(no finished jobs in the store)\n")
-    parts += [f"Note: {n}\n" for n in board.notes()]
+    parts += [f"Note: {md.cell(n)}\n" for n in board.notes()]
     return "\n".join(parts)
 
 

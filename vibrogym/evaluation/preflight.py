@@ -5,7 +5,10 @@ baseline or misspells a scenario option, wastes the hour. :func:`check_jobs` doe
 runner would do up to the design, once per distinct configuration, in this process:
 
 * every env with its ``env_kwargs`` and episode length (``gymnasium.make``: the env
-  validates its keyword arguments);
+  validates its keyword arguments), and the episode's steps at most
+  :data:`MAX_EPISODE_STEPS` (an AMB episode of 3600 s at 20 kHz, within the env's own
+  ranges, is 7.2e7 steps whose series exhaust memory after a minute);
+* at most :data:`MAX_JOBS` jobs in one run;
 * every scenario's options (``env.reset(seed=..., options=...)``: the env validates them);
 * every baseline: registered, applies to the env, takes the given options
   (:func:`vibrogym.baselines.check`; the option *values* are checked by the design itself);
@@ -21,9 +24,17 @@ from __future__ import annotations
 from typing import Iterable
 
 from vibrogym.errors import VibrogymError
+from vibrogym.evaluation.store import MAX_SERIES_SAMPLES
 from vibrogym.evaluation.suites import Job, SuiteError, canonical_json
 
-__all__ = ["check_jobs"]
+__all__ = ["MAX_EPISODE_STEPS", "MAX_JOBS", "check_jobs"]
+
+#: Most control steps one benchmark episode may have (the results store keeps at most
+#: :data:`vibrogym.evaluation.store.MAX_SERIES_SAMPLES` samples per series; the longest
+#: bundled episode has 25,000).
+MAX_EPISODE_STEPS = MAX_SERIES_SAMPLES
+#: Most jobs one benchmark run may plan (the bundled tasks plan ~2,100 with their grids).
+MAX_JOBS = 1_000_000
 
 
 def _where(job: Job, what: str = "") -> str:
@@ -51,6 +62,10 @@ def check_jobs(jobs: Iterable[Job]) -> None:
     docstring); each distinct env configuration is made once."""
     from vibrogym.evaluation.runner import make_env
 
+    jobs = list(jobs)
+    if len(jobs) > MAX_JOBS:
+        raise SuiteError(f"{len(jobs)} jobs planned, more than the {MAX_JOBS} one run may "
+                         f"play (fewer seeds, scenarios or controllers)")
     groups: dict[str, list[Job]] = {}
     for job in jobs:
         key = canonical_json([job.env_id, job.env_kwargs, job.episode_length_s])
@@ -61,6 +76,12 @@ def check_jobs(jobs: Iterable[Job]) -> None:
             env = make_env(first)
         except VibrogymError as exc:
             raise SuiteError(f"{_where(first, ' (env_kwargs)')}: {exc}") from exc
+        steps = env.unwrapped.episode_steps
+        if steps > MAX_EPISODE_STEPS:
+            env.close()
+            raise SuiteError(f"{_where(first)}: an episode of {steps} control steps "
+                             f"(episode_length_s x control_rate_hz) is more than the "
+                             f"{MAX_EPISODE_STEPS} a benchmark job may play")
         try:
             scenarios, controllers = set(), set()
             for job in group:

@@ -57,6 +57,7 @@ import numpy as np
 
 from vibrogym.errors import OptionError, ParameterError
 from vibrogym.evaluation import html_report as H
+from vibrogym.evaluation import markdown as md
 from vibrogym.evaluation import statistics as st
 from vibrogym.evaluation.html_report import controller_kind
 from vibrogym.evaluation.suites import resolve_agent_path
@@ -548,12 +549,10 @@ def to_markdown(boards: list[TaskBoard]) -> str:
         for title, cols, cells, _ in _tables(b):
             if title:
                 parts += [f"{title}:", ""]
-            parts.append("| " + " | ".join(cols) + " |")
-            parts.append("|" + "---|" * len(cols))
-            parts += ["| " + " | ".join(c) + " |" for c in cells]
+            parts += md.table(cols, cells)
             parts.append("")
         if b.notes:  # below the tables: the board first
-            parts += [f"note: {n}  " for n in b.notes] + [""]
+            parts += [f"note: {md.cell(n)}  " for n in b.notes] + [""]
     return "\n".join(parts)
 
 
