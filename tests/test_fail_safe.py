@@ -356,3 +356,42 @@ def test_workers_exit_when_the_bench_parent_is_killed(tmp_path):
         time.sleep(0.1)
         alive = [p for p in kids if _state(p) not in (None, "Z")]
     assert not alive, [(p, _read(f"/proc/{p}/cmdline")[:80]) for p in alive]
+
+
+def test_ctrl_c_keeps_finished_jobs_and_returns_promptly(tmp_path):
+    """SIGINT to the bench's process group (what Ctrl-C sends): the workers ignore it, the
+    parent records what finishes within the grace period, stops the rest, says what was
+    kept and exits 130 without waiting for the running batches; the rerun plays exactly
+    the jobs that were not kept."""
+    data = {"name": "intr", "defaults": {"seeds": list(range(12)), "controllers": ["lqg"]},
+            "jobs": [{"env": "vibrogym/InvertedL-v1", "episode_length_s": 4.0,
+                      "scenarios": {"impulse": {}}}]}
+    suite = write_suite(tmp_path, data)
+    db = tmp_path / "r.sqlite"
+    cmd = [sys.executable, "-m", "vibrogym.cli", "bench", "--suite", str(suite), "--store",
+           str(db), "--workers", "2", "--batch-size", "1", "--no-progress", "--no-leaderboard"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    deadline = time.time() + 240
+    while time.time() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+        if db.exists():
+            try:
+                with ResultStore(db, readonly=True) as store:
+                    if len(store) >= 2:
+                        break
+            except StoreError:
+                pass
+    assert proc.poll() is None, proc.communicate()
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)  # the grace period is 3 s; a hang fails here
+    assert proc.returncode == 130, err[-2000:]
+    assert "interrupted: the" in err and "Traceback" not in err, err[-2000:]
+    kept = int(err.split("interrupted: the ")[1].split()[0])
+    with ResultStore(db, readonly=True) as store:
+        assert len(store.rows()) == kept >= 2
+    assert subprocess.run(cmd, capture_output=True, text=True, timeout=600).returncode == 0
+    with ResultStore(db, readonly=True) as store:
+        rows = store.rows()
+    assert len(rows) == 12 and len({r.key for r in rows}) == 12
+    assert sum(r.attempts for r in rows) == 12  # nothing recorded twice

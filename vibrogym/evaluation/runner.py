@@ -290,6 +290,9 @@ def exit_with_parent(parent_pid: int, poll_s: float = 0.5) -> None:
             pass
     if os.getppid() != parent_pid:  # the parent died before prctl took effect
         os._exit(1)
+    # Ctrl-C reaches the whole process group: the parent decides (see _run_pending), so a
+    # worker finishing its batch during the grace period is not cut off by the same signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def watch():
         while True:
@@ -392,42 +395,80 @@ def _run_pending(jobs, todo, store, workers, backend, save_series, progress, age
                 bar.set_postfix_str(f"{job.env_id.split('/')[-1]} {job.controller} ({status})")
 
     try:
-        if backend == "serial" or workers == 1 or len(batches) <= 1:
-            for k, batch in enumerate(batches):
-                running[k] = _batch_label(batch)
-                if beat is not None:
-                    beat.show()
-                finish(run_batch_safe(batch, save_series, *agent_flags))
-                del running[k]
-        elif backend == "process":
-            # spawn: fresh interpreters, never forked from this process (whose BLAS/torch
-            # threads would deadlock a forked child), and children of this process, so
-            # they can watch it (a forkserver would be their parent, and it outlives a
-            # kill -9 of this process)
-            ctx = multiprocessing.get_context("spawn")
-            with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                                        initializer=exit_with_parent,
-                                        initargs=(os.getpid(),)) as pool:
-                futures = [pool.submit(run_batch_safe, batch, save_series, *agent_flags)
-                           for batch in batches]
-                if beat is not None:  # the batches a worker has taken, shown every second
-                    beat.running_of = lambda: {k: _batch_label(b) for k, (b, f) in
-                                               enumerate(zip(batches, futures)) if f.running()}
-                try:
-                    for fut in cf.as_completed(futures):
-                        finish(fut.result())
-                except BaseException:
-                    for fut in futures:
-                        fut.cancel()
-                    raise
-        else:
-            _run_ray(batches, workers, save_series, agent_flags, finish)
+        _play(batches, backend, workers, save_series, agent_flags, finish, running, beat)
+    except KeyboardInterrupt:
+        kept = counts["done"] + counts["failed"]
+        print(f"\ninterrupted: the {kept} job(s) finished in this run are kept in "
+              f"{store.path}; the {len(todo) - kept} unfinished one(s) run when the same "
+              f"command runs again", file=sys.stderr)
+        raise
     finally:
         if beat is not None:
             beat.stop()
         if bar is not None:
             bar.close()
     return counts
+
+
+#: Seconds a Ctrl-C waits for the batches being played to finish (and be recorded) before
+#: their workers are stopped; their jobs then rerun on the next run.
+INTERRUPT_GRACE_S = 3.0
+
+
+def _interrupted(pool, futures, recorded: set, finish) -> None:
+    """After Ctrl-C: cancel the batches not started, record those that finish within
+    :data:`INTERRUPT_GRACE_S`, stop the workers still playing (nothing half-played is
+    ever recorded) and return at once instead of waiting for them."""
+    for fut in futures:
+        fut.cancel()
+    running = [f for f in futures if f.running() or (f.done() and not f.cancelled())]
+    cf.wait(running, timeout=INTERRUPT_GRACE_S)
+    for fut in running:
+        if fut.done() and fut not in recorded and fut.exception() is None:
+            finish(fut.result())
+            recorded.add(fut)
+    for child in multiprocessing.active_children():  # the pool's workers
+        child.terminate()
+    pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _play(batches, backend, workers, save_series, agent_flags, finish, running, beat) -> None:
+    """Play the batches on the backend, calling ``finish`` with each batch's results."""
+    if backend == "serial" or workers == 1 or len(batches) <= 1:
+        for k, batch in enumerate(batches):
+            running[k] = _batch_label(batch)
+            if beat is not None:
+                beat.show()
+            finish(run_batch_safe(batch, save_series, *agent_flags))
+            del running[k]
+    elif backend == "process":
+        # spawn: fresh interpreters, never forked from this process (whose BLAS/torch
+        # threads would deadlock a forked child), and children of this process, so
+        # they can watch it (a forkserver would be their parent, and it outlives a
+        # kill -9 of this process)
+        ctx = multiprocessing.get_context("spawn")
+        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
+                                    initializer=exit_with_parent,
+                                    initargs=(os.getpid(),)) as pool:
+            futures = [pool.submit(run_batch_safe, batch, save_series, *agent_flags)
+                       for batch in batches]
+            if beat is not None:  # the batches a worker has taken, shown every second
+                beat.running_of = lambda: {k: _batch_label(b) for k, (b, f) in
+                                           enumerate(zip(batches, futures)) if f.running()}
+            recorded: set = set()
+            try:
+                for fut in cf.as_completed(futures):
+                    finish(fut.result())
+                    recorded.add(fut)
+            except KeyboardInterrupt:
+                _interrupted(pool, futures, recorded, finish)
+                raise
+            except BaseException:
+                for fut in futures:
+                    fut.cancel()
+                raise
+    else:
+        _run_ray(batches, workers, save_series, agent_flags, finish)
 
 
 def _batch_label(batch) -> str:
