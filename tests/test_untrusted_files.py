@@ -324,3 +324,24 @@ def test_markdown_cells_cannot_break_their_table():
     assert md.cell("ppo_1e5.s1") == "ppo_1e5.s1"  # plain names stay as written
     lines = md.table(["x|y"], [["1\n2"]])
     assert lines == ["| x\\|y |", "|---|", "| 1 2 |"]
+
+
+def test_an_edited_agent_is_a_new_row_and_its_old_rows_are_replaced(agent, tmp_path, capsys):
+    """Its job key holds the files' digest: the edit reruns it, the old row is left out with
+    a note, and neither bench nor leaderboard refuses the store."""
+    suite = tmp_path / "s.yaml"
+    suite.write_text(json.dumps(SUITE))
+    db = tmp_path / "r.sqlite"
+    argv = ["bench", "--suite", str(suite), "--agent", str(agent), "--store", str(db),
+            "--workers", "1", "--no-progress"]
+    assert main(argv) == 0
+    capsys.readouterr()
+    meta = json.loads((agent / "agent.json").read_text())
+    meta["metrics"]["edited"] = 1.0
+    (agent / "agent.json").write_text(json.dumps(meta))
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "3 jobs, 2 already done, 1 run" in out and "1 row(s) of apg left out" in out
+    assert main(["leaderboard", "--store", str(db), "--format", "csv"]) == 0
+    apg = [line.split(",") for line in capsys.readouterr().out.splitlines() if ",apg," in line]
+    assert apg and all(cols[6] == "1" for cols in apg)  # one seed: the rows never mixed

@@ -115,6 +115,8 @@ class Board:
     tables: list[Table]
     stale: list[ResultRow] = field(default_factory=list)
     damaged: list[DamagedRow] = field(default_factory=list)
+    #: Rows of an agent whose files changed since (:func:`superseded`), left out.
+    replaced: list[ResultRow] = field(default_factory=list)
     #: Rows in the tables that this machine cannot verify (:mod:`.provenance`).
     shown: list[ResultRow] = field(default_factory=list)
 
@@ -132,9 +134,48 @@ class Board:
             more = f"; ... and {len(self.damaged) - 10} more" if len(self.damaged) > 10 else ""
             out.append(f"{len(self.damaged)} damaged row(s) left out (rerun `vibrogym bench` "
                        f"to recompute them): {'; '.join(map(str, self.damaged[:10]))}{more}")
+        if self.replaced:
+            out.append(replaced_note(self.replaced))
         if (note := unverified_note(self.shown)) is not None:
             out.append(note)
         return out
+
+
+def superseded(rows: list[ResultRow]) -> tuple[list[ResultRow], list[ResultRow]]:
+    """``(current, replaced)``: the rows of an agent whose files changed since they ran.
+
+    An agent's job key holds its :func:`~vibrogym.evaluation.suites.agent_digest`, so an
+    edited (retrained, re-converted) agent directory benched again gives new rows under
+    the same label and path. Of the digests of one (suite, label) whose controllers are
+    otherwise identical, the rows of the one that finished last are current; the others
+    are replaced (shown as such, never mixed into one row and never a refusal of the
+    store). Labels naming genuinely different controllers are left to the caller.
+    """
+    groups: dict[tuple, list[ResultRow]] = defaultdict(list)
+    for r in rows:
+        ctrl = r.config.get("controller")
+        if isinstance(ctrl, dict) and ctrl.get("agent") is not None:
+            groups[(r.suite, r.controller)].append(r)
+    old: set[str] = set()
+    for group in groups.values():
+        latest: dict = {}
+        bases = set()
+        for r in group:
+            ctrl = dict(r.config["controller"])
+            digest = ctrl.pop("digest", None)
+            bases.add(canonical_json(ctrl))
+            latest[digest] = max(latest.get(digest, -math.inf), r.finished_at)
+        if len(latest) > 1 and len(bases) == 1:
+            newest = max(latest, key=latest.get)
+            old |= {r.key for r in group if r.config["controller"].get("digest") != newest}
+    return [r for r in rows if r.key not in old], [r for r in rows if r.key in old]
+
+
+def replaced_note(rows: list[ResultRow]) -> str:
+    """The note on the rows :func:`superseded` left out."""
+    labels = sorted({r.controller for r in rows})
+    return (f"{len(rows)} row(s) of {', '.join(labels[:10])} left out: the agent's files "
+            f"changed since they ran (the rows of its current files are shown)")
 
 
 def _modes(metrics: dict) -> int:
@@ -172,9 +213,9 @@ def build_tables(store: ResultStore, suite: str | None = None, *,
     :meth:`Board.notes`.
     """
     damaged: list[DamagedRow] = []
-    rows = store.rows(suite=suite, status="done", damaged=damaged)
+    rows, replaced = superseded(store.rows(suite=suite, status="done", damaged=damaged))
     stale_keys = store.stale_keys(suite)
-    board = Board([], damaged=damaged)
+    board = Board([], damaged=damaged, replaced=replaced)
     groups: dict[tuple, dict[str, dict[int, ResultRow]]] = defaultdict(lambda: defaultdict(dict))
     identity: dict[tuple, str] = {}
     for row in rows:

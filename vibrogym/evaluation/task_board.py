@@ -61,6 +61,7 @@ from vibrogym.evaluation import markdown as md
 from vibrogym.evaluation import statistics as st
 from vibrogym.evaluation.html_report import controller_kind
 from vibrogym.evaluation.suites import resolve_agent_path
+from vibrogym.evaluation.leaderboard import replaced_note, superseded
 from vibrogym.evaluation.provenance import unverified_note
 from vibrogym.evaluation.store import StoreError
 
@@ -272,7 +273,9 @@ def _collect(store, task, board: TaskBoard) -> tuple[dict, dict, dict]:
 
     damaged = []
     suite = task.suite_name if board.split == "test" else task.suite(board.split).name
-    rows = store.rows(suite=suite, status="done", damaged=damaged)
+    rows, replaced = superseded(store.rows(suite=suite, status="done", damaged=damaged))
+    if replaced:
+        board.notes.append(replaced_note(replaced))
     stale = store.stale_keys(suite)
     runs = defaultdict(dict)  # label -> {(scenario, seed): row}
     agents = {}  # label -> agent directory
