@@ -170,6 +170,31 @@ def test_malicious_zip_does_not_run_in_evaluate_or_bench(tmp_path, capsys):
     assert not marker.exists()
 
 
+@pytest.mark.parametrize("argv", [
+    ["evaluate", "--task", "inverted_l_impulse", "--agent", "EVIL"],
+    ["evaluate", "--env", ENV, "--controller", "EVIL", "--seeds", "0", "1"],
+    ["bench", "--task", "inverted_l_impulse", "--agent", "EVIL", "--store", "STORE"],
+    ["bench", "--suite", "quick", "--agent", "EVIL", "--store", "STORE"],
+    ["train", "--algo", "ppo", "--env", ENV, "--total-steps", "2000", "--resume", "EVIL",
+     "--output", "OUT"],
+    ["convert", "EVIL"],
+], ids=["evaluate-task", "evaluate", "bench-task", "bench-suite", "train-resume", "convert"])
+def test_no_entry_point_runs_the_payload_without_the_opt_in(tmp_path, capsys, argv):
+    """Every CLI entry point that takes an agent directory, with a crafted pickle in it:
+    refused with one line naming ``--trust-agent``, and the payload's marker never appears."""
+    from vibrogym.agents.convert import main as convert
+
+    marker = tmp_path / "ran"
+    evil = _malicious_agent(tmp_path, marker)
+    subs = {"EVIL": str(evil), "STORE": str(tmp_path / "r.sqlite"), "OUT": str(tmp_path / "o")}
+    argv = [subs.get(a, a) for a in argv]
+    code = convert(argv[1:]) if argv[0] == "convert" else main(argv + ["--no-progress"] * (
+        argv[0] in ("bench", "train", "evaluate") and "--task" in argv or argv[0] == "train"))
+    err = capsys.readouterr().err
+    assert code == 2 and "--trust-agent" in err and "Traceback" not in err, (code, err)
+    assert not marker.exists()
+
+
 def test_train_resume_refuses_pickles_without_the_opt_in(tmp_path, capsys):
     """``train --resume`` from a crafted checkpoint zip or legacy agent directory stops
     before unpickling; with ``--trust-agent`` (the control) the payload does run."""

@@ -286,9 +286,9 @@ def test_check_agent_refuses_a_biased_agent_and_the_board_flags_it(sb3, tmp_path
 
     score = st.aggregate({"a": [1.0, 2.0]}, n_resamples=100)
     row = task_board.Row("ppo", "agent", (1, 2), score=score, flags=flags)
-    assert task_board._cells(None, row)[1:3] == ["ppo", "agent (flagged)"]
+    assert task_board.cells(None, row)[1:3] == ["ppo", "agent (flagged)"]
     row.flags = []
-    assert task_board._cells(None, row)[2] == "agent"
+    assert task_board.cells(None, row)[2] == "agent"
 
 
 def test_validation_bands_are_median_and_iqr_over_seeds(tmp_path):

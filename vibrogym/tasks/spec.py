@@ -487,7 +487,7 @@ def task_from_dict(data, name: str, *, env_ids=S.KNOWN_ENV_IDS, source: str | No
         return _task(data, name, env_ids, source)
     except TaskError:
         raise
-    except YAMLInputError as exc:
+    except S.SuiteError as exc:
         raise TaskError(str(exc)) from None
 
 

@@ -471,7 +471,7 @@ def plan_from_dict(data, name: str, *, base: Path | str = ".", source: str | Non
                                 f"(one entry per task and family)")
             seen[e.key] = i
             entries.append(e)
-    except YAMLInputError as exc:
+    except S.SuiteError as exc:
         raise PlanError(str(exc)) from None
     return SweepPlan(name=name, output=output, families=families, runs=tuple(entries),
                      source=source)
