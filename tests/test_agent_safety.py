@@ -162,11 +162,11 @@ def test_malicious_zip_does_not_run_in_evaluate_or_bench(tmp_path, capsys):
     assert main(["bench", "--suite", str(path), "--store", str(db), "--no-progress",
                  "--agent", str(evil)]) == 2  # refused before anything runs
     assert "--trust-agent" in capsys.readouterr().err
-    # A suite listing the directory: the jobs run in worker processes and fail clearly.
+    # A suite listing the directory: refused by the preflight before any worker starts.
     assert main(["bench", "--suite", str(path), "--store", str(db), "--no-progress",
-                 "--workers", "2", "--no-leaderboard"]) == 1
-    out = capsys.readouterr().out
-    assert out.count("UntrustedAgentError") == 2 and "legacy agent" in out
+                 "--workers", "2", "--no-leaderboard"]) == 2
+    err = capsys.readouterr().err
+    assert "legacy agent" in err and "--trust-agent" in err
     assert not marker.exists()
 
 

@@ -77,7 +77,8 @@ def evaluate_task(args, options: dict) -> int:
     check_args(args)
     task = load_task(args.task)
     label, jobs = _row(args, task, options)
-    check_jobs(jobs)  # nothing runs before a bad name, option or agent is reported
+    # nothing runs before a bad name, option or (untrusted) agent is reported
+    check_jobs(jobs, args.trust_agent)
     with tempfile.TemporaryDirectory(prefix="vibrogym-evaluate-") as tmp:
         path = args.store or Path(tmp) / "evaluate.sqlite"
         if args.store and Path(args.store).is_dir():

@@ -130,7 +130,7 @@ def run_tasks(args) -> int:
     # from the validation runs; their options are grid points checked here)
     agents = [j for task in tasks
               for j in agent_jobs(task, [p for p, e in agent_env.items() if e == task.env_id])]
-    check_jobs([j for js in tuning.values() for j in js] + agents)
+    check_jobs([j for js in tuning.values() for j in js] + agents, args.trust_agent)
     run = dict(workers=args.workers, backend=args.backend, progress=args.progress,
                retry_failed=args.retry_failed, batch_size=args.batch_size,
                exact_agents=args.exact_agents, keep_unverified=args.keep_unverified)
@@ -152,7 +152,7 @@ def run_tasks(args) -> int:
                 print(f"  selected on validation: {line}")
             jobs = task_jobs(task, [p for p, e in agent_env.items() if e == task.env_id],
                              selections=selections)
-            check_jobs(jobs)
+            check_jobs(jobs, args.trust_agent)
             counts = run_jobs(jobs, store, save_series=args.save_series,
                               trust_agents=args.trust_agent, **run)
             print(f"task {task.suite_name}: {counts['total']} jobs, {counts['skipped']} "
@@ -236,7 +236,8 @@ def run(args) -> int:
         return run_tasks(args)
     suite, jobs = suite_jobs(args.suite, args.agent, args.trust_agent)
     store_path = output_file(args.store or default_store(suite.name), "--store")
-    check_jobs(jobs)  # every env kwarg, scenario option and controller before any job runs
+    # every env kwarg, scenario option and controller before any job runs
+    check_jobs(jobs, args.trust_agent)
     with open_store(store_path, must_exist=False) as store:
         report_recomputed(store, args.keep_unverified)
         counts = run_jobs(jobs, store, workers=args.workers, backend=args.backend,

@@ -203,7 +203,8 @@ def run(args) -> int:
                 episode_length_s=length if args.episode_length_s is None
                 else args.episode_length_s, env_kwargs=env_kwargs)
             for s in args.seeds]
-    check_jobs(jobs)  # nothing is printed before a bad name, option or agent is reported
+    # nothing is printed before a bad name, option or (untrusted) agent is reported
+    check_jobs(jobs, args.trust_agent)
     # the seeds play as one vector env (rows equal to the per-episode ones to rounding)
     results = run_batch(jobs, trust_agents=args.trust_agent)
     for i, (job, (metrics, _, _)) in enumerate(zip(jobs, results)):

@@ -13,7 +13,8 @@ runner would do up to the design, once per distinct configuration, in this proce
 * every baseline: registered, applies to the env, takes the given options
   (:func:`vibrogym.baselines.check`; the option *values* are checked by the design itself);
 * every saved agent: an agent directory (:meth:`~vibrogym.agents.saved_agent.SavedAgent.load`,
-  metadata only: nothing is unpickled) trained on the job's env.
+  metadata only: nothing is unpickled) trained on the job's env, and not a legacy (pickled)
+  agent unless ``trust_agents`` (:class:`~vibrogym.agents.saved_agent.UntrustedAgentError`).
 
 Errors are :class:`~vibrogym.evaluation.suites.SuiteError` naming the job's env, scenario
 and controller. Designing the controllers is left to the jobs (some take minutes).
@@ -41,7 +42,7 @@ def _where(job: Job, what: str = "") -> str:
     return f"{job.env_id} / {job.scenario} / {job.controller}{what}"
 
 
-def _check_controller(job: Job, env) -> None:
+def _check_controller(job: Job, env, trust_agents: bool) -> None:
     spec = job.controller_spec
     if spec.kind == "baseline":
         from vibrogym import baselines
@@ -52,11 +53,15 @@ def _check_controller(job: Job, env) -> None:
     from vibrogym.evaluation.runner import resolve_agent_path
 
     agent = SavedAgent.load(resolve_agent_path(spec.agent))
+    if agent.is_legacy and not trust_agents:
+        from vibrogym.agents.saved_agent import UntrustedAgentError
+
+        raise UntrustedAgentError(agent.legacy_message())
     if agent.env_id != job.env_id:
         raise SuiteError(f"agent {spec.agent!r} was trained on {agent.env_id}, not {job.env_id}")
 
 
-def check_jobs(jobs: Iterable[Job]) -> None:
+def check_jobs(jobs: Iterable[Job], trust_agents: bool = False) -> None:
     """Raise :class:`~vibrogym.evaluation.suites.SuiteError` for the first job whose env,
     scenario options or controller would fail before its episode starts (see the module
     docstring); each distinct env configuration is made once."""
@@ -96,7 +101,7 @@ def check_jobs(jobs: Iterable[Job]) -> None:
                 if ctrl not in controllers:
                     controllers.add(ctrl)
                     try:
-                        _check_controller(job, env)
+                        _check_controller(job, env, trust_agents)
                     except VibrogymError as exc:
                         raise SuiteError(f"{_where(job)}: {exc}") from exc
         finally:
