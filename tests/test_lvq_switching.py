@@ -7,7 +7,9 @@ import pytest
 
 import vibrogym  # noqa: F401
 from vibrogym.baselines.lvq_switching import (LVQSwitchingController, TableConfig,
-                                              antialias_filter, build_table)
+                                              antialias_filter, build_table, closed_loop_poles,
+                                              design_class, member_models)
+from vibrogym.baselines.pole_region import PoleRegion
 from vibrogym.baselines.lqg import ObserverController
 from vibrogym.commands.payload_experiment import reduced_grid
 from vibrogym.identification.lvq import LVQ1, competitive_clustering
@@ -28,10 +30,19 @@ def _sim(v, h, m, cfg=CFG):
                               antialias=antialias_filter(cfg)).discretize(cfg.dt)
 
 
-def test_every_grid_member_is_stable_with_its_class_controller(table):
+def _damp_decay(loop):
+    """Slowest decay rate (1/s) of a discrete python-control system, from control.damp
+    (wn = |ln z| / dt, zeta = -Re(ln z) / |ln z|): decay = zeta wn; independent of
+    vibrogym.baselines.pole_region."""
+    wn, zeta, _ = control.damp(loop, doprint=False)
+    return float(np.min(zeta * wn))
+
+
+def test_every_grid_member_is_in_the_region_with_its_class_controller(table):
     """Each member's own 6-mode simulation model in feedback with its class LQG: the poles of
-    python-control's interconnection (independent of closed_loop_matrix) lie inside
-    |z| <= region_radius."""
+    python-control's interconnection (independent of closed_loop_matrix) decay at least as
+    fast as the region demands (tolerance 1e-6 1/s: the two eigenvalue routes agree to
+    ~1e-10 in |z|, i.e. 2e-8 1/s at dt = 5 ms), and the stored radius and decay match."""
     assert table.n_classes >= 2
     for i, (v, h, m) in enumerate(CFG.grid):
         c = int(table.member_labels[i])
@@ -40,8 +51,49 @@ def test_every_grid_member_is_stable_with_its_class_controller(table):
         P = control.ss(sim.Ad, sim.Bd, sim.C, sim.D, CFG.dt)
         loop = control.feedback(P, ctrl.as_statespace(dt=CFG.dt), sign=+1)
         radius = np.abs(control.poles(loop)).max()
-        assert radius <= CFG.region_radius + 1e-9
+        decay = _damp_decay(loop)
+        assert decay >= table.region[0] - 1e-6
         assert radius == pytest.approx(table.member_radius[i], abs=1e-8)
+        assert decay == pytest.approx(table.member_decay[i], abs=1e-6)
+
+
+def test_region_is_the_nominal_designs_own_and_binds(table):
+    """The default region is the decay rate of the nominal 2 g design on its own plant
+    (python-control: control.damp of its closed loop); it binds: the 2-20 g grid gets
+    several distinct class weights, and each class's weight is the largest of its ladder
+    (one step up puts some member outside the region)."""
+    _, f, sim, design = member_models(CFG, *CFG.nominal)
+    nominal = design_class(CFG, design, f, CFG.rho0)
+    P = control.ss(sim.Ad, sim.Bd, sim.C, sim.D, CFG.dt)
+    loop = control.feedback(P, nominal.as_statespace(dt=CFG.dt), sign=+1)
+    assert table.region[0] == pytest.approx(_damp_decay(loop), rel=1e-7)
+    assert 5.0 < table.region[0] < 10.0  # measured 7.71 1/s: the first mode, zeta 0.045
+    assert table.region[1] == 0.0
+    assert len(np.unique(np.round(table.rho, 9))) >= 2
+    heavy = table.member_labels[CFG.grid.index((0.1, 0.1, 0.020))]
+    light = table.member_labels[CFG.grid.index((0.1, 0.1, 0.002))]
+    assert table.rho[heavy] < table.rho[light]  # a slower class needs more control
+    region = PoleRegion(*table.region)
+    data = [member_models(CFG, *g) for g in CFG.grid]
+    sims = [d[2] for d in data]
+    true_f = np.array([d[1] for d in data])
+    for c in range(table.n_classes):
+        members = np.flatnonzero(table.member_labels == c)
+        # the class model's shapes: the member nearest the class's true centre frequencies
+        medoid = members[np.argmin(((true_f[members] - table.class_freqs[c]) ** 2).sum(axis=1))]
+        mine = design_class(CFG, data[medoid][3], table.class_freqs[c], table.rho[c])
+        np.testing.assert_allclose(mine.K, table.K[c], rtol=1e-9)  # the table's own design
+        up = design_class(CFG, data[medoid][3], table.class_freqs[c],
+                          table.rho[c] * CFG.rho_factor)
+        poles = closed_loop_poles(up, sims, members)
+        assert not all(region.contains(z, CFG.dt) for z in poles)
+
+
+def test_without_reweighting_every_class_keeps_rho0(tmp_path):
+    grid = tuple(g for g in CFG.grid if g[:2] == (0.1, 0.1))
+    t = build_table(TableConfig(grid=grid, reweight=False), cache=tmp_path)
+    np.testing.assert_array_equal(t.rho, np.full(t.n_classes, 1.0))
+    assert t.member_decay.min() < t.region[0]  # ... and then heavy members are slower
 
 
 def test_lvq_classifies_payloads_between_grid_points(table):
@@ -103,3 +155,33 @@ def test_online_controller_switches_after_a_payload_change(table, tmp_path):
     _, f1, f2, c_last = info["history"][-1]
     assert c_last == info["class"]
     assert f2 == pytest.approx(f20[1], rel=0.05) and f1 == pytest.approx(f20[0], rel=0.15)
+
+
+def test_decay_and_damping_agree_with_python_control_damp():
+    """decay_and_damping against control.damp (wn, zeta from ln z / dt) on a random stable
+    discrete system, including a real negative pole; tolerance 1e-9 relative (both are the
+    same closed form in double precision)."""
+    from vibrogym.baselines.pole_region import decay_and_damping
+
+    sys = control.drss(7, 1, 1, dt=0.01)
+    sys = control.ss(np.block([[sys.A, np.zeros((7, 1))], [np.zeros((1, 7)), -0.5]]),
+                     np.ones((8, 1)), np.ones((1, 8)), 0, 0.01)
+    wn, zeta, poles = control.damp(sys, doprint=False)
+    sigma, z = decay_and_damping(poles, 0.01)
+    np.testing.assert_allclose(sigma, zeta * wn, rtol=1e-9)
+    np.testing.assert_allclose(z, zeta, rtol=1e-9)
+    region = PoleRegion.achieved_by(poles, 0.01)
+    assert region.contains(poles, 0.01)
+    assert not PoleRegion(region.min_decay_rate * 1.01).contains(poles, 0.01)
+    assert region.radius(0.01) == pytest.approx(np.abs(poles).max(), rel=1e-12)
+
+
+def test_weight_search_raises_when_no_weight_reaches_the_region():
+    from vibrogym.baselines.pole_region import weight_into_region
+    from vibrogym.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="rho_min"):  # a loop whose pole never moves
+        weight_into_region(lambda r: r, lambda r: [np.array([0.999])], PoleRegion(10.0), 0.005)
+    rho, _ = weight_into_region(lambda r: r, lambda r: [np.array([np.exp(-0.005 * 8.0 / r)])],
+                                PoleRegion(4.0), 0.005, factor=2.0)
+    assert rho == 2.0  # decay 8 / rho >= 4: the largest power of two is 2

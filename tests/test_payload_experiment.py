@@ -35,3 +35,16 @@ def test_experiment_rows_are_consistent(tmp_path):
     # measured 1.08 s (fixed 2 g LQG: 1.69 s); modal amplitudes below the open loop's
     assert math.isfinite(lvq["ts2"]) and lvq["ts2"] < 1.5
     assert all(lvq[f"A m{k} s{j}"] < ol[f"A m{k} s{j}"] - 3.0 for k in (1, 2) for j in (1, 2))
+
+
+def test_scenario_scaling_and_ordering_counts():
+    sc = pe.scenario_dict(10, 0.25)
+    assert [ev["amplitude"] for ev in sc["excitation"]] == [0.00025, 0.00025]
+    assert pe.scenario_dict(10)["excitation"][0]["amplitude"] == 0.001  # the named one kept
+    rows = [{"payload_g": p, "seed": s, "controller": c, "ts2": t}
+            for p, s, c, t in [(10, 0, "LVQ switching R=512", 0.5), (10, 0, "ALQG", 0.7),
+                               (10, 0, "fixed LQG 2 g (rho 1)", 1.0),
+                               (20, 0, "LVQ switching R=512", 0.9), (20, 0, "ALQG", 0.7),
+                               (20, 0, "fixed LQG 2 g (rho 1)", 0.9)]]
+    assert pe.ordering_counts(rows) == {"LVQ switching R=512 < ALQG < fixed LQG": 1,
+                                        "ALQG < LVQ switching R=512 < fixed LQG": 1}

@@ -21,11 +21,16 @@ Offline (:func:`build_table`, cached on disk)
    paper's LQR); the cost criterion splits the grid as finely as the controller's
    sensitivity demands: tolerance 0.2 / 0.1 / 0.05 / 0.02 gives 5 / 6 / 11 / 36 classes
    (default 0.02: 36, the paper 32; built in about 70 s, cached).
-3. Per class, raise the control weight ``rho <- rho_factor * rho`` until the closed-loop
-   eigenvalues of all its members lie in the region ``|z| <= region_radius`` (default
-   0.997, which contains every member's open-loop poles, 1 % damping at >= 13.8 Hz:
-   |z| <= 0.9957, so as ``rho`` grows the loop, which tends to the open-loop plant with a
-   stable observer, always reaches it).
+3. Per class, re-weight until every member meets one common closed-loop specification (the
+   source's sec. 4.1, "uniform CL performance"): the region (:class:`~vibrogym.baselines.
+   pole_region.PoleRegion`) of decay rate ``>= region_decay_rate`` (1/s) and damping ratio
+   ``>= region_damping``; by default (``None``) the decay rate the nominal design
+   (``TableConfig.nominal``, the 2 g configuration, weight ``rho0``) achieves on its own
+   simulation model (7.7 1/s on 100/100 mm limbs: its first closed-loop mode). The weight is
+   the largest ``rho0 * rho_factor^k`` that puts every member's closed-loop poles in the
+   region (:func:`~vibrogym.baselines.pole_region.weight_into_region`): heavier, slower
+   classes get more control, lighter, faster ones less. ``reweight=False`` keeps ``rho0``
+   for every class (table v2, where the disc ``|z| <= 0.997`` never bound).
 4. Train an LVQ1 network (one prototype per class) on the members' (f1, f2) -> class.
 
 Frequencies are *apparent* frequencies at the control rate
@@ -59,6 +64,7 @@ import numpy as np
 
 from vibrogym.baselines.base import BaseController
 from vibrogym.baselines.lqg import LQGController, ObserverController
+from vibrogym.baselines.pole_region import PoleRegion, decay_and_damping, weight_into_region
 from vibrogym.errors import ParameterError, ShapeError, check_range
 from vibrogym.identification.lvq import LVQ1, competitive_clustering
 from vibrogym.identification.spectral import (apparent_frequency, estimate_natural_frequencies,
@@ -68,11 +74,12 @@ from vibrogym.plants import inverted_l as plant
 from vibrogym.plants.linear import LinearModel, filter_outputs, modal_model
 
 __all__ = ["TableConfig", "SwitchingTable", "antialias_filter", "build_table", "cache_dir",
-           "closed_loop_matrix", "closed_loop_radii", "design_class", "design_lqg",
+           "closed_loop_matrix", "closed_loop_poles", "closed_loop_radii", "design_class",
+           "design_lqg", "member_models", "region_weight", "table_region",
            "SwitchedObserver", "LVQSwitchingController"]
 
 #: Bump when the algorithm of :func:`build_table` changes (part of the cache key).
-TABLE_VERSION = 2
+TABLE_VERSION = 3
 
 
 def cache_dir(path=None) -> Path:
@@ -185,6 +192,13 @@ class TableConfig:
     Weights ``Q`` (1/V^2) and ``R`` (1/V^2) are the env's ``design_weights()``; ``process_noise_n``
     is the std of the tip force per sample (N) for the Kalman filters, ``sensor_noise_v`` the
     (fictitious) sensor noise std (V); defaults = the env's ``design_noise()``.
+
+    Step 3's region: ``region_decay_rate`` (1/s) and ``region_damping`` (-), ``None`` = the
+    value the design of ``nominal`` ((vertical, horizontal, tip mass) in m, m, kg) with
+    weight ``rho0`` achieves on its own simulation model. The damping default is 0 (off):
+    the apparent damping of a pole near the Nyquist frequency is bounded whatever the
+    weight (the 74/95 mm, 2 g member's f2 = 99.6 Hz reaches 0.019 at most, the nominal's
+    minimum is 0.020). ``reweight=False``: every class keeps ``rho0``.
     """
 
     grid: tuple = field(default_factory=lambda: tuple(plant.paper_grid()))
@@ -197,12 +211,16 @@ class TableConfig:
     sensor_noise_v: float = 1.0
     rho0: float = 1.0
     cost_tolerance: float = 0.02
-    rho_factor: float = 2.0
+    rho_factor: float = 2**0.25
+    rho_min: float = 1e-4
     rho_max: float = 1e8
     antialias_order: int = plant.DEFAULT_ANTIALIAS.order
     antialias_cutoff_hz: float = plant.DEFAULT_ANTIALIAS.cutoff_hz
     stability_radius: float = 0.9999
-    region_radius: float = 0.997
+    nominal: tuple = (0.100, 0.100, 0.002)
+    region_decay_rate: float | None = None
+    region_damping: float | None = 0.0
+    reweight: bool = True
     n_start: int = 1
     seed: int = 0
     cluster_epochs: int = 30
@@ -225,6 +243,8 @@ class SwitchingTable:
     member_features: np.ndarray  # (n, 2) apparent f1, f2 (Hz)
     member_labels: np.ndarray  # (n,)
     member_radius: np.ndarray  # (n,) closed-loop spectral radius with the final class gains
+    member_decay: np.ndarray  # (n,) slowest closed-loop decay rate (1/s), final class gains
+    region: np.ndarray  # (2,) the step-3 region: min decay rate (1/s), min damping ratio
     centres: np.ndarray  # (N, 2) class centres in feature space (Hz)
     class_freqs: np.ndarray  # (N, 2) true centre frequencies of the class models (Hz)
     rho: np.ndarray  # (N,) control-weight multiplier per class
@@ -269,18 +289,21 @@ def antialias_filter(cfg: TableConfig) -> plant.AntiAliasFilter | None:
     return plant.AntiAliasFilter(int(cfg.antialias_order), float(cfg.antialias_cutoff_hz))
 
 
+def member_models(cfg: TableConfig, vertical: float, horizontal: float, tip_mass: float):
+    """One configuration's table inputs: apparent and true (f1, f2) (Hz), its simulation
+    model (``check_modes`` modes, static correction, filter; ZOH at ``dt``) and its
+    ``design_modes`` design model. Lengths in m, mass in kg."""
+    p = plant.InvertedLParams(vertical_length=vertical, horizontal_length=horizontal,
+                              tip_mass=tip_mass)
+    sim = plant.linear_model(p, cfg.check_modes, static_correction=True,
+                             antialias=antialias_filter(cfg)).discretize(cfg.dt)
+    f = plant.modal_analysis(p, max(cfg.check_modes, cfg.design_modes)).omega[:2] / (2 * np.pi)
+    return apparent_frequency(f, 1.0 / cfg.dt), f, sim, plant.linear_model(p, cfg.design_modes)
+
+
 def _member_data(cfg: TableConfig):
-    feats, freqs, sims, designs = [], [], [], []
-    for v, h, mass in cfg.grid:
-        p = plant.InvertedLParams(vertical_length=v, horizontal_length=h, tip_mass=mass)
-        sims.append(plant.linear_model(p, cfg.check_modes, static_correction=True,
-                                       antialias=antialias_filter(cfg)).discretize(cfg.dt))
-        md = plant.modal_analysis(p, max(cfg.check_modes, cfg.design_modes))
-        f = md.omega[:2] / (2 * np.pi)
-        freqs.append(f)
-        feats.append(apparent_frequency(f, 1.0 / cfg.dt))
-        designs.append(plant.linear_model(p, cfg.design_modes))
-    return np.array(feats), np.array(freqs), sims, designs
+    feats, freqs, sims, designs = zip(*(member_models(cfg, *g) for g in cfg.grid))
+    return np.array(feats), np.array(freqs), list(sims), list(designs)
 
 
 def _key(cfg: TableConfig, sims) -> str:
@@ -341,12 +364,39 @@ def _impulse_costs(ctrl, sims, members, cfg) -> np.ndarray:
     return np.array(out)
 
 
-def closed_loop_radii(ctrl, sims, members) -> np.ndarray:
-    """Spectral radius of the closed loop of controller ``ctrl`` with each simulation model
-    ``sims[i]`` (:class:`~vibrogym.plants.linear.DiscreteModel`), ``i`` in ``members``."""
+def closed_loop_poles(ctrl, sims, members) -> list[np.ndarray]:
+    """Closed-loop eigenvalues of controller ``ctrl`` with each simulation model ``sims[i]``
+    (:class:`~vibrogym.plants.linear.DiscreteModel`), ``i`` in ``members``."""
     real = ctrl.realization()
-    return np.array([_spectral_radius(closed_loop_matrix(sims[i].Ad, sims[i].Bd, sims[i].C,
-                                                         sims[i].D, *real)) for i in members])
+    return [np.linalg.eigvals(closed_loop_matrix(sims[i].Ad, sims[i].Bd, sims[i].C, sims[i].D,
+                                                 *real)) for i in members]
+
+
+def closed_loop_radii(ctrl, sims, members) -> np.ndarray:
+    """Spectral radius of the closed loop of ``ctrl`` with each ``sims[i]``, ``i`` in ``members``."""
+    return np.array([np.abs(z).max() for z in closed_loop_poles(ctrl, sims, members)])
+
+
+def table_region(cfg: TableConfig) -> PoleRegion:
+    """Step 3's region: ``cfg.region_decay_rate`` / ``cfg.region_damping``, each ``None``
+    replaced by what the ``rho0`` design of ``cfg.nominal`` achieves on its own simulation
+    model."""
+    _, f, sim, design = member_models(cfg, *cfg.nominal)
+    ctrl = design_class(cfg, design, f, cfg.rho0)
+    got = PoleRegion.achieved_by(closed_loop_poles(ctrl, [sim], [0])[0], cfg.dt)
+    return PoleRegion(got.min_decay_rate if cfg.region_decay_rate is None
+                      else float(cfg.region_decay_rate),
+                      got.min_damping if cfg.region_damping is None else float(cfg.region_damping))
+
+
+def region_weight(cfg: TableConfig, region: PoleRegion, design, freqs, sims, members):
+    """Step 3 for one class: ``(rho, ctrl)``, the largest weight (a power of
+    ``cfg.rho_factor`` times ``rho0``) whose design (:func:`design_class` of the model
+    ``design`` at ``freqs``, Hz) puts every member's closed-loop poles in ``region``."""
+    return weight_into_region(lambda r: design_class(cfg, design, freqs, r),
+                              lambda c: closed_loop_poles(c, sims, members), region, cfg.dt,
+                              rho0=cfg.rho0, factor=cfg.rho_factor, rho_min=cfg.rho_min,
+                              rho_max=cfg.rho_max)
 
 
 def build_table(cfg: TableConfig | None = None, *, cache: str | os.PathLike | None = None,
@@ -359,8 +409,8 @@ def build_table(cfg: TableConfig | None = None, *, cache: str | os.PathLike | No
     """
     cfg = TableConfig() if cfg is None else cfg
     check_range("stability_radius", cfg.stability_radius, 0.0, 1.0)
-    check_range("region_radius", cfg.region_radius, 0.0, cfg.stability_radius)
     check_range("rho_factor", cfg.rho_factor, 1.0 + 1e-9, 1e3)
+    check_range("rho_min", cfg.rho_min, 1e-12, cfg.rho0)
     feats, freqs, sims, designs = _member_data(cfg)
     key = _key(cfg, sims)
     path = cache_dir(cache) / f"lvq_table_{key[:24]}.npz"
@@ -401,24 +451,24 @@ def build_table(cfg: TableConfig | None = None, *, cache: str | os.PathLike | No
     mats = {k: [] for k in ("Ad", "Bd", "C", "D", "K", "Mx", "Mw")}
     rho = np.empty(N)
     radius = np.empty(n)
+    region = table_region(cfg)
+    decay = np.empty(n)
     for c, (members, medoid, true_centre) in enumerate(classes):
-        r = cfg.rho0
-        while True:
-            ctrl = design_class(cfg, designs[medoid], true_centre, r)
-            rad = closed_loop_radii(ctrl, sims, members)
-            if np.all(rad <= cfg.region_radius):
-                break
-            r *= cfg.rho_factor
-            if r > cfg.rho_max:
-                raise ParameterError(f"class {c}: no control weight up to rho_max = {cfg.rho_max:g} "
-                                     f"puts all poles in |z| <= {cfg.region_radius}")
+        if cfg.reweight:
+            r, ctrl = region_weight(cfg, region, designs[medoid], true_centre, sims, members)
+        else:
+            r, ctrl = cfg.rho0, design_class(cfg, designs[medoid], true_centre, cfg.rho0)
+        poles = closed_loop_poles(ctrl, sims, members)
         rho[c] = r
-        radius[members] = rad
+        radius[members] = [np.abs(z).max() for z in poles]
+        decay[members] = [decay_and_damping(z, cfg.dt)[0].min() for z in poles]
         for k, v in zip(mats, (ctrl.Ad, ctrl.Bd, ctrl.C, ctrl.D, ctrl.K, ctrl.Mx, ctrl.Mw)):
             mats[k].append(v)
     net = LVQ1(N).fit(feats, labels, epochs=cfg.lvq_epochs, learning_rate=cfg.lvq_learning_rate,
                       seed=cfg.seed)
     data = dict(member_features=feats, member_labels=labels, member_radius=radius,
+                member_decay=decay,
+                region=np.array([region.min_decay_rate, region.min_damping]),
                 centres=centres, class_freqs=np.array([t for _, _, t in classes]), rho=rho,
                 prototypes=net.prototypes, prototype_labels=net.prototype_labels,
                 classes_tried=tried, **{k: np.array(v) for k, v in mats.items()})
@@ -442,6 +492,9 @@ def table_config_from_env(env, grid=None, **overrides) -> TableConfig:
               process_noise_n=float(np.max(noise["disturbance_std"])),
               sensor_noise_v=float(np.max(noise["sensor_std"])),
               action_scale=float(np.asarray(u.action_scale).ravel()[0]))
+    nom = facts["nominal"]
+    kw["nominal"] = (float(nom.vertical_length), float(nom.horizontal_length),
+                     float(nom.tip_mass))
     filt = facts["antialias"]
     kw.update(antialias_order=0 if filt is None else int(filt.order),
               antialias_cutoff_hz=plant.DEFAULT_ANTIALIAS.cutoff_hz if filt is None
