@@ -12,12 +12,13 @@ import numpy as np
 import pytest
 import scipy.signal
 
+from vibrogym.baselines.amb_identified import closed_loop_records
 from vibrogym.envs.amb import AMBSpindleCore
 from vibrogym.errors import ParameterError, ShapeError
 from vibrogym.identification.excitation import filtered_prbs, fir_decimate
 from vibrogym.identification.pbsid import (horizons, moesp, pbsid_opt, pole_spread,
                                           select_order)
-from vibrogym.plants.amb import plane_linear_model
+from vibrogym.plants.amb import AMBParams, plane_linear_model
 
 FAST_HZ, DECIMATE, N_ID = 10000.0, 6, 6000
 PLANES = {"x": (0, [0, 1]), "y": (1, [2, 3])}
@@ -25,26 +26,7 @@ PLANES = {"x": (0, [0, 1]), "y": (1, [2, 3])}
 
 @pytest.fixture(scope="module")
 def closed_loop_data():
-    n_fast = N_ID * DECIMATE + 240
-    core = AMBSpindleCore(2, control_rate_hz=FAST_HZ, episode_length_s=10.0,
-                          sensor_noise_m=0.2e-6, scenario={"start_offset_std": 0.0})
-    rngs = [np.random.default_rng(s) for s in (11, 12)]
-    core.reset_copies(np.arange(2), rngs, None)
-    w = filtered_prbs(n_fast, FAST_HZ, 800.0, 0.05, n_channels=2, seed=3)
-    y_eq = core.sim.s_eq[:6] @ core.sim.Ts.T
-    U = np.zeros((n_fast, 2, 4))
-    Y = np.zeros((n_fast, 2, 4))
-    Y0 = np.zeros((n_fast, 2, 4))
-    action = np.zeros((2, 4))
-    noise_rng = np.random.default_rng(5)
-    for k in range(n_fast):
-        Y[k] = core.observe() * core.obs_map.scale  # the measured gaps (m) the PD acts on
-        Y0[k] = core.y_true
-        action[0, :2] = w[k] / core.params.current_limit  # horizontal plane, copy 0
-        action[1, 2:] = w[k] / core.params.current_limit  # vertical plane, copy 1
-        core.step(action, noise_rng.standard_normal((2, 8)))
-        U[k] = core.command  # controller output + excitation (A about the weight current)
-    assert not core.sim.touchdown.any()
+    U, Y, Y0, y_eq = closed_loop_records(AMBParams(), N_ID)
     data = {}
     for plane, (c, ax) in PLANES.items():
         dec = [fir_decimate(a[:, c, ax], DECIMATE)[40:] for a in (U, Y - y_eq, Y0 - y_eq)]

@@ -272,7 +272,16 @@ def uncertainty_weight(plane: str, params: AMBParams, dt: float, margin: float =
     truth = control.series(control.append(delay, delay), full)
     w = np.geomspace(1.0, np.pi / dt, 3000) if omega is None else np.asarray(omega)
     err = additive_error(truth, rig, w)
-    wb = 2 * np.pi * params.bending_frequency_hz
+    return cover_error(err, w, 2 * np.pi * params.bending_frequency_hz, margin), w, err
+
+
+def cover_error(err, w, wb: float, margin: float = 1.1):
+    """The weight of :func:`uncertainty_weight` for an error curve ``err`` (um/A) on the grid
+    ``w`` (rad/s) with a resonance at ``wb`` (rad/s): first-order high-pass plus a band-pass
+    (damping 0.03) at ``wb``, scaled so that ``|W_u| >= margin * err`` on the grid. Returns
+    a :class:`control.TransferFunction`."""
+    import control
+
     below = w < 0.5 * wb
     hf = err[below].max()
     corner = w[np.argmax(err >= hf / np.sqrt(2))]  # |W1| is hf / sqrt(2) at its corner
@@ -283,7 +292,7 @@ def uncertainty_weight(plane: str, params: AMBParams, dt: float, margin: float =
     W0 = W1 + W2
     mag = np.abs(W0(1j * w)).ravel()
     alpha = margin * np.max(err / mag)
-    return control.tf(alpha * W0), w, err
+    return control.tf(alpha * W0)
 
 
 @lru_cache(maxsize=8)

@@ -406,8 +406,8 @@ def _load_builtin():
     global _LOADED
     if not _LOADED:
         _LOADED = True
-        from vibrogym.baselines import (adaptive, amb, amb_bound, amb_robust,  # noqa: F401
-                                        bounds, mpc, robust, structural)
+        from vibrogym.baselines import (adaptive, amb, amb_bound, amb_identified,  # noqa: F401
+                                        amb_robust, bounds, mpc, robust, structural)
 
         _load_entry_points()
         for module in os.environ.get(PLUGINS_ENV, "").split(","):
