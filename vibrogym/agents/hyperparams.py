@@ -41,9 +41,9 @@ import re
 from pathlib import Path
 from typing import Any
 
-import yaml
 
 from vibrogym.errors import InputFileError, OptionError, ParameterError, did_you_mean
+from vibrogym.safe_yaml import YAMLInputError, load_yaml
 
 #: The stable-baselines3 / sb3-contrib algorithms.
 ALGOS = ("ppo", "sac", "td3", "recurrent_ppo")
@@ -332,11 +332,10 @@ def load_config(algo: str, env_id: str, path: str | Path | None = None) -> Agent
     path = Path(path) if path is not None else CONFIG_DIR / f"{algo}.yml"
     if not path.is_file():
         raise InputFileError(f"config file {str(path)!r} does not exist")
-    with open(path, encoding="utf-8") as f:
-        try:
-            data = yaml.safe_load(f)
-        except yaml.YAMLError as exc:
-            raise ParameterError(f"config file {str(path)!r} is not valid YAML: {exc}") from None
+    try:
+        data = load_yaml(path)
+    except YAMLInputError as exc:
+        raise ParameterError(f"config file {str(path)!r}: {exc}") from None
     if not isinstance(data, dict):
         raise ParameterError(f"config file {str(path)!r} must map env ids (and 'default') to blocks")
     if env_id not in data and "default" not in data:

@@ -26,28 +26,21 @@ from __future__ import annotations
 import argparse
 import math
 
-import gymnasium as gym
 import numpy as np
 
-import vibrogym  # noqa: F401  (registers the envs)
-from vibrogym.baselines.alqg import ALQGController
-from vibrogym.baselines.lvq_switching import (LVQSwitchingController, build_table,
-                                              design_class, member_models, region_weight,
-                                              table_config_from_env)
-from vibrogym.baselines.pole_region import PoleRegion
-from vibrogym.baselines.registry import physical
 from vibrogym.commands._common import seed as seed_type
-from vibrogym.envs.inverted_l import SCENARIOS
 from vibrogym.errors import ParameterError, check_range
-from vibrogym.evaluation.metrics import modal_amplitude_db, modal_attenuation, settling_time
-from vibrogym.identification.spectral import apparent_frequency
-from vibrogym.plants import inverted_l as plant
+
+# The designs, plant and metrics (scipy) are imported where they are used, so that
+# `vibrogym --help`, which builds every subcommand's parser, stays fast.
 
 SCENARIO_NAMES = {10: "payload_change_10g", 20: "payload_change_20g"}
 
 
 def reduced_grid():
     """A small grid for quick runs: 100/100 mm and 74/84 mm limbs, payloads 2-20 g."""
+    from vibrogym.plants import inverted_l as plant
+
     return [(v, h, m) for v, h in ((0.100, 0.100), (0.074, 0.084))
             for m in plant.GRID_TIP_MASS_KG]
 
@@ -59,6 +52,9 @@ def fixed_lqg(env, table, tip_mass: float | None = None, *, reweight: bool = Fal
     simulation model (:func:`~vibrogym.baselines.lvq_switching.region_weight`); else
     ``rho0``. For the nominal both give ``rho0`` (the default region is its own).
     Returns ``(controller, rho)``."""
+    from vibrogym.baselines.lvq_switching import design_class, member_models, region_weight
+    from vibrogym.baselines.pole_region import PoleRegion
+
     cfg = table.config
     nom = env.unwrapped.design_parameters()["nominal"]
     mass = nom.tip_mass if tip_mass is None else float(tip_mass)
@@ -73,6 +69,8 @@ def fixed_lqg(env, table, tip_mass: float | None = None, *, reweight: bool = Fal
 
 
 def _episode(env, ctrl, seed):
+    from vibrogym.baselines.registry import physical
+
     obs, _ = env.reset(seed=seed)
     if ctrl is not None:
         ctrl = physical(env, ctrl)  # designed in volts: fed the measurement in volts
@@ -91,6 +89,8 @@ def _episode(env, ctrl, seed):
 def scenario_dict(payload: int, impulse_scale: float = 1.0) -> dict:
     """The scenario of a payload (g) with both tip impulses scaled by ``impulse_scale``
     (1 = the paper's protocol, 1e-3 N s each)."""
+    from vibrogym.envs.inverted_l import SCENARIOS
+
     if payload not in SCENARIO_NAMES:
         raise ParameterError(f"payload = {payload!r} g is not one of {sorted(SCENARIO_NAMES)}")
     check_range("impulse_scale", impulse_scale, 1e-3, 50.0)
@@ -115,6 +115,16 @@ def run_experiment(payloads=(10, 20), *, episode_length_s: float = 8.0, seed: in
     ``rho0`` and with its own region weight (a reference that knows the change).
     ``table_overrides``: :class:`~vibrogym.baselines.lvq_switching.TableConfig` fields.
     """
+    import gymnasium as gym
+
+    import vibrogym  # noqa: F401  (registers the envs)
+    from vibrogym.baselines.alqg import ALQGController
+    from vibrogym.baselines.lvq_switching import (LVQSwitchingController, build_table,
+                                                  table_config_from_env)
+    from vibrogym.evaluation.metrics import modal_amplitude_db, modal_attenuation, settling_time
+    from vibrogym.identification.spectral import apparent_frequency
+    from vibrogym.plants import inverted_l as plant
+
     rows = []
     table = None
     env_kw = {} if sensor_noise_v is None else {"sensor_noise_std": float(sensor_noise_v)}
