@@ -399,18 +399,43 @@ def force_increment(dt: float, kp: float, ki: float, kd: float, derivative_filte
     return control.append(*([control.ss(V)] * 4))
 
 
-class CommandOffset(ControllerWrapper):
+class CommandOffset(CopyState, ControllerWrapper):
     """Returns ``inner``'s action minus ``offset / scale``: the inner controller commands the
-    total coil current (A), the env's action is the command about the weight current."""
+    total coil current (A), the env's action is the command about the weight current.
+
+    ``release_steps``: the offset is subtracted gradually, ``(1 - exp(-k / release_steps))``
+    of it at the ``k``-th step of an episode (``k = 0`` first), so the command starts at the
+    env's own weight current and moves to ``inner``'s total current (a per-copy step count);
+    ``None`` (default): all of it from the first step.
+    """
 
     wraps_batches = True
 
-    def __init__(self, inner: BaseController, offset, scale):
+    def __init__(self, inner: BaseController, offset, scale, release_steps: float | None = None):
         super().__init__(inner)
         self.shift = np.asarray(offset, dtype=float) / np.asarray(scale, dtype=float)
+        if release_steps is not None:
+            release_steps = check_range("release_steps", release_steps, 1e-6, 1e9)
+        self.release_steps = release_steps
+        self.reset()
+
+    def initial_state(self) -> dict[str, np.ndarray]:
+        """The step count of the episode."""
+        return {"_k": np.zeros(())}
+
+    def reset(self, seed=None, mask=None):
+        super().reset(seed, mask)
+        self.reset_states(mask)
 
     def act(self, observation):
-        return np.asarray(self.inner.act(observation), dtype=float) - self.shift
+        y = np.asarray(observation, dtype=float)
+        self.lead(y, y.shape[-1])
+        a = np.asarray(self.inner.act(observation), dtype=float)
+        if self.release_steps is None:
+            return a - self.shift
+        part = -np.expm1(-self._k / self.release_steps)
+        self._k = self._k + 1.0
+        return a - part[..., None] * self.shift
 
 
 def hammerstein_controller(env, method: str, *, kp: float = 2.7e4, ki: float = 5.4e5,
@@ -540,6 +565,41 @@ def _pd_unbalance(env, *, mu: float = 0.01, standstill: bool = True,
     pd = _rig_pd(env)
     return _scheduled(env, "pd_unbalance", lambda s: pd, unbalance=True, mu=mu,
                       standstill=standstill, internal_pd=True, cancel_internal=cancel_internal)
+
+
+@register("pd_gravity", "the rig's PD without gravity pre-compensation: no weight current, "
+                        "the rotor rests off centre where the PD carries the weight",
+          env_ids=AMB)
+def _pd_gravity(env, *, release_s: float | None = 0.02, cancel_internal: bool = True):
+    """The rig's decentralized PD (:class:`~vibrogym.plants.amb.DecentralizedPD` defaults:
+    2500 A/m, 5 A s/m, 1.5 kHz derivative filter, 500 Hz notch) as a plain PD under gravity,
+    without the weight-current pre-compensation: the env's weight current ``i_eq``
+    (published in ``design_parameters()``, 0.169 A in each vertical coil) is taken off the
+    command (:class:`CommandOffset`), so the coils carry the PD's current alone and its
+    proportional action has to hold the weight.
+
+    Rest position: the bearing displacement ``x`` with ``F(-k_p y_s(x), x) = m g / 2``
+    (exact pair force :func:`~vibrogym.plants.amb.magnet.pair_force`; ``y_s = x + (phi(z_s)
+    - phi(z_b)) q_y`` the sensor reading, ``q_y`` the static bending sag): -138.2 um at the
+    bearings, -137.9 um at the sensors for the default plant (69 % of the 200 um touchdown
+    clearance; the centre linearization predicts ``-m g / (2 (k_i k_p - k_x))`` = -135 um).
+    There the restoring stiffness is ``k_p dF/di - dF/dx`` = 24.5 kN/m per bearing (27.2 at
+    the centre); the second root, about -256 um, is unstable. No integral action removes
+    the offset (``pid`` and ``pd_unbalance`` at standstill have it).
+
+    ``release_s`` (s): every episode starts levitated at the centre on the weight current;
+    taking it off in one sample is a 3.7 N step per bearing that the PD catches only at
+    207 um (touchdown, measured on ``levitate``, seed 0), so the compensation is released
+    exponentially with this time constant (:class:`CommandOffset` ``release_steps``;
+    0.02 s: peak 138.3 um, no overshoot). ``None``: all at once.
+    """
+    facts = _design(env)
+    ctrl = LinearController(_rig_pd(env), action_scale=env.action_scale, name="pd_gravity")
+    steps = None
+    if release_s is not None and check_range("release_s", release_s, 0.0, 10.0, "s") > 0:
+        steps = release_s / env.dt
+    return _wrap(env, CommandOffset(ctrl, facts.i_eq, env.action_scale, release_steps=steps),
+                 cancel_internal)
 
 
 @register("hinf_unbalance", "H-infinity per plane behind the rig's 500 Hz notch plus "
