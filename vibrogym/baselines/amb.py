@@ -43,6 +43,12 @@ Registered names
     feed-forward, :mod:`vibrogym.baselines.unbalance`). The speed is read from the env's
     tachometer (``env.unwrapped.tachometer_rpm()``) at the first step of each episode and
     the controller designed for it (:class:`~vibrogym.baselines.unbalance.SpeedScheduled`).
+``pd_gravity``
+    The rig's PD without the weight-current pre-compensation: rests 138 um below the centre
+    (:func:`_pd_gravity`, docs/amb.md).
+``hinf_identified`` / ``hinf_identified_reduced``
+    H-infinity on the PBSID-identified model, full order and balanced-truncated
+    (:mod:`vibrogym.baselines.amb_identified`).
 """
 
 from __future__ import annotations
