@@ -1,6 +1,6 @@
 """H-infinity on the PBSID-identified AMB model (vibrogym.baselines.amb_identified): the
 identified model against the first-principles linearization, the balanced truncation against
-an independent gramian computation and its error bound, both designs on the full 16-state
+an independent square-root truncation, gramians and its error bound, both designs on the full 16-state
 linearization (python-control) and on the nonlinear env."""
 
 import control
@@ -40,15 +40,63 @@ def test_identified_rigid_poles_match_the_linearization(ident):
         assert wb(got) == pytest.approx(wb(true), rel=1e-3)
 
 
-def _stable_part(G):
-    """The stable subsystem of G by an ordered real Schur form and a Sylvester decoupling
-    (computed here, independently of slycot's AB09MD)."""
+def _additive_split(G):
+    """``G - D = G_s + G_u``: stable and unstable subsystems by an ordered real Schur form
+    ``[[A11, A12], [0, A22]]`` and the Sylvester decoupling ``A11 X - X A22 + A12 = 0``
+    (state map ``[[I, X], [0, I]]``: ``B_s = B1 - X B2``, ``C_u = C2 + C1 X``); computed here
+    with scipy, independently of slycot's AB09MD. Returns ``((A, B, C) stable, (A, B, C)
+    unstable)``."""
     A, B, C = (np.asarray(x) for x in (G.A, G.B, G.C))
     T, Z, ns = scipy.linalg.schur(A, output="real", sort="lhp")
     Bt, Ct = Z.T @ B, C @ Z
     A11, A12, A22 = T[:ns, :ns], T[:ns, ns:], T[ns:, ns:]
-    X = scipy.linalg.solve_sylvester(A11, -A22, -A12)  # A11 X - X A22 + A12 = 0
-    return A11, Bt[:ns] + X @ Bt[ns:], Ct[:, :ns]
+    X = scipy.linalg.solve_sylvester(A11, -A22, -A12)  # A11 X - X A22 = -A12
+    return ((A11, Bt[:ns] - X @ Bt[ns:], Ct[:, :ns]),
+            (A22, Bt[ns:], Ct[:, ns:] + Ct[:, :ns] @ X))
+
+
+def _gramians(A, B, C):
+    P = scipy.linalg.solve_continuous_lyapunov(A, -B @ B.T)
+    Q = scipy.linalg.solve_continuous_lyapunov(A.T, -C.T @ C)
+    return (P + P.T) / 2, (Q + Q.T) / 2
+
+
+def _square_root_truncation(A, B, C, r):
+    """Balanced truncation of a stable ``(A, B, C)`` to ``r`` states by the square-root
+    method (Laub, Heath, Paige & Ward 1987): Cholesky factors ``P = Lp Lp'``, ``Q = Lq Lq'``,
+    SVD ``Lq' Lp = U S V'``, projections ``W' = S_r^-1/2 U_r' Lq'``, ``V = Lp V_r S_r^-1/2``.
+    Returns ``(Ar, Br, Cr, hankel singular values)``."""
+    P, Q = _gramians(A, B, C)
+    Lp, Lq = np.linalg.cholesky(P), np.linalg.cholesky(Q)
+    U, s, Vt = np.linalg.svd(Lq.T @ Lp)
+    S = np.diag(s[:r] ** -0.5)
+    Wt, V = S @ U[:, :r].T @ Lq.T, Lp @ Vt[:r].T @ S
+    return Wt @ A @ V, Wt @ B, C @ V, s
+
+
+def _response(sys_, w):
+    return np.array([sys_(1j * x) for x in w])
+
+
+def test_balanced_truncation_equals_an_independent_square_root_truncation(ident):
+    """Order 8 -> 4 (python-control ``balred``, ``method="truncate"``): equal to the
+    square-root balanced truncation of the stable part (computed here with scipy) plus the
+    unstable part kept as it is, on a 500-point grid 1-1e5 rad/s (relative to the peak
+    response, 1e-9: both are exact algorithms on a 6-state stable part with well separated
+    Hankel values; measured 6e-14). The additive split itself reproduces ``G`` (1e-10)."""
+    w = np.geomspace(1.0, 1e5, 500)
+    for G in ident.values():
+        (As, Bs, Cs), (Au, Bu, Cu) = _additive_split(G)
+        D = np.asarray(G.D)
+        parts = control.parallel(control.ss(As, Bs, Cs, D), control.ss(Au, Bu, Cu, 0))
+        full = _response(G, w)
+        scale = np.abs(full).max()
+        assert np.abs(_response(parts, w) - full).max() <= 1e-10 * scale
+        Ar, Br, Cr, _ = _square_root_truncation(As, Bs, Cs, 4 - Au.shape[0])
+        mine = control.parallel(control.ss(Ar, Br, Cr, D), control.ss(Au, Bu, Cu, 0))
+        Gr = reduce_model(G, 4)
+        got = _response(Gr, w)
+        assert np.abs(got - _response(mine, w)).max() <= 1e-9 * np.abs(got).max()
 
 
 def test_balanced_truncation_keeps_the_unstable_poles_and_meets_its_error_bound(ident):
@@ -62,13 +110,11 @@ def test_balanced_truncation_keeps_the_unstable_poles_and_meets_its_error_bound(
         assert Gr.nstates == 4
         np.testing.assert_allclose(_unstable(np.linalg.eigvals(np.asarray(Gr.A))),
                                    _unstable(np.linalg.eigvals(np.asarray(G.A))), rtol=1e-8)
-        As, Bs, Cs = _stable_part(G)
-        P = scipy.linalg.solve_continuous_lyapunov(As, -Bs @ Bs.T)
-        Q = scipy.linalg.solve_continuous_lyapunov(As.T, -Cs.T @ Cs)
+        (As, Bs, Cs), (Au, _, _) = _additive_split(G)
+        P, Q = _gramians(As, Bs, Cs)
         hsv = np.sort(np.sqrt(np.abs(np.linalg.eigvals(P @ Q))))[::-1]
         np.testing.assert_allclose(hsv, control.hsvd(control.ss(As, Bs, Cs, 0)), rtol=1e-6)
-        n_unstable = G.nstates - As.shape[0]
-        bound = 2 * hsv[4 - n_unstable:].sum()
+        bound = 2 * hsv[4 - Au.shape[0]:].sum()
         w = np.geomspace(1.0, 1e5, 2000)
         err = np.array([np.linalg.svd(G(1j * x) - Gr(1j * x), compute_uv=False)[0] for x in w])
         assert err.max() <= bound * (1 + 1e-6)
