@@ -3,9 +3,12 @@
 Protocol (digest section 2, Kumar, Singh & Chandrawat sec. 6): controllers designed for a
 2 g payload; at t = 0.5 s the payload becomes 10 g (scenario ``payload_change_10g``) or
 20 g (``payload_change_20g``); tip impulses at 1.0 s and, after the first 512-sample
-identification window, at 3.6 s. Compared: open loop, fixed LQG (2 g design), LVQ
-classification switching with R = 512 and 256, and ALQG. All runs of a scenario use the
-same seed (same sensor noise).
+identification window, at 3.6 s. Compared: open loop, fixed LQG (2 g design), the LQG
+designed on the true new payload (weight ``rho0``, and its own step-3 region weight: a
+reference that knows the change), LVQ classification switching with R = 512 and 256, and
+ALQG. All runs of a scenario use the same seed (same sensor noise); several seeds give the
+ordering counts of :func:`ordering_counts`. Realism options (issue 28, docs/adaptive.md):
+sensor noise, impulse scale, ALQG order / forgetting / dead zone; LVQ region options.
 
 Reported per run (noise-free sensor signals, ``info["sensor_true"]``):
 
