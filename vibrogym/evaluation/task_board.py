@@ -57,9 +57,12 @@ import numpy as np
 
 from vibrogym.errors import OptionError, ParameterError
 from vibrogym.evaluation import html_report as H
+from vibrogym.evaluation import markdown as md
 from vibrogym.evaluation import statistics as st
 from vibrogym.evaluation.html_report import controller_kind
 from vibrogym.evaluation.suites import resolve_agent_path
+from vibrogym.evaluation.leaderboard import replaced_note, superseded
+from vibrogym.evaluation.provenance import unverified_note
 from vibrogym.evaluation.store import StoreError
 
 __all__ = ["CLASSICAL_KINDS", "RECORD_COLUMNS", "Row", "TABLES", "TaskBoard", "agent_flags",
@@ -270,7 +273,9 @@ def _collect(store, task, board: TaskBoard) -> tuple[dict, dict, dict]:
 
     damaged = []
     suite = task.suite_name if board.split == "test" else task.suite(board.split).name
-    rows = store.rows(suite=suite, status="done", damaged=damaged)
+    rows, replaced = superseded(store.rows(suite=suite, status="done", damaged=damaged))
+    if replaced:
+        board.notes.append(replaced_note(replaced))
     stale = store.stale_keys(suite)
     runs = defaultdict(dict)  # label -> {(scenario, seed): row}
     agents = {}  # label -> agent directory
@@ -287,6 +292,9 @@ def _collect(store, task, board: TaskBoard) -> tuple[dict, dict, dict]:
     if stale:
         board.notes.append(f"{len(stale)} stale jobs (of an earlier task definition) left out")
     board.notes += [f"left out {d}" for d in damaged]
+    current = [r for r in rows if r.key not in stale]
+    if (note := unverified_note(current)) is not None:
+        board.notes.append(note)
     families = defaultdict(lambda: defaultdict(dict))
     family_agents, actuator = defaultdict(dict), defaultdict(list)
     for label, by_run in runs.items():
@@ -544,12 +552,10 @@ def to_markdown(boards: list[TaskBoard]) -> str:
         for title, cols, cells, _ in _tables(b):
             if title:
                 parts += [f"{title}:", ""]
-            parts.append("| " + " | ".join(cols) + " |")
-            parts.append("|" + "---|" * len(cols))
-            parts += ["| " + " | ".join(c) + " |" for c in cells]
+            parts += md.table(cols, cells)
             parts.append("")
         if b.notes:  # below the tables: the board first
-            parts += [f"note: {n}  " for n in b.notes] + [""]
+            parts += [f"note: {md.cell(n)}  " for n in b.notes] + [""]
     return "\n".join(parts)
 
 
