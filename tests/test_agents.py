@@ -428,10 +428,11 @@ def test_cli_train_on_a_task_uses_its_env_and_training_distribution(sb3, tmp_pat
                               "--n-envs", "2", "--output", str(tmp_path / "a"),
                               "--no-progress", "--checkpoint-freq", "0", "--eval-freq", "0"])
     assert cmd.run(args) == 0
-    assert "task inverted_l_impulse-v2 (training distribution)" in capsys.readouterr().out
-    meta = json.loads((tmp_path / "a" / "agent.json").read_text())
     task = load_task("inverted_l_impulse")
-    assert meta["evaluation"]["task"] == "inverted_l_impulse-v2"
+    name = f"inverted_l_impulse-v{task.version}"
+    assert f"task {name} (training distribution)" in capsys.readouterr().out
+    meta = json.loads((tmp_path / "a" / "agent.json").read_text())
+    assert meta["evaluation"]["task"] == name
     # the task's kwargs and episode length win over the config's (SHORT: 0.5 s episodes)
     assert meta["env_kwargs"]["episode_length_s"] == task.episode_length_s
     assert meta["env_kwargs"]["obs_window"] == 3  # the agent's own observation setting stays

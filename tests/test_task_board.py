@@ -403,7 +403,7 @@ def test_equal_prior_baseline_gets_the_declared_prior():
 def test_list_shows_the_tasks(capsys):
     assert main(["list"]) == 0
     out = capsys.readouterr().out
-    for name in ("inverted_l_impulse-v2", "inverted_l_payload-v2", "beam_impulse-v2",
+    for name in ("inverted_l_impulse-v3", "inverted_l_payload-v3", "beam_impulse-v2",
                  "amb_unbalance-v2"):
         assert name in out
 

@@ -80,7 +80,7 @@ def test_tuning_grids_expand_in_declaration_order_and_are_validated():
     _bad(lambda d: d["tuning"].update(lqg={"a": list(range(9)), "b": list(range(8))}),
          r"tuning.lqg: .* a grid of at most 64 points \(it has 72\)")
     _bad(lambda d: d["tuning"].update(lqg={"a": [1, 1]}), r"tuning.lqg.a: \[1, 1\] is not distinct values")
-    _bad(lambda d: d.update(training_versions=[1]), r"training_versions: \[1\] is not a list of versions 1..2")
+    _bad(lambda d: d.update(training_versions=[1]), r"training_versions: \[1\] is not a list of versions 1..3")
     _bad(lambda d: d.update(observation={"tip_mass": 0.003}), r"observation: \['tip_mass'\] are already env.kwargs")
 
 

@@ -1,11 +1,12 @@
 # Inverted-L frame, tip impulses, payload and limb lengths near nominal (protocol v2;
-# v1 had the same training distribution and validation split, so its agents are v2's).
+# v1 had the same training distribution and validation split, so its agents are v2's and
+# v3's; v3, 2026-12: LVQ switching's table version 3 changes that row's scores).
 # Learners train on random impulse trains (1-4 impulses, random times and signs, amplitudes
 # 0.2-0.8 or 1.2-3 mN s) on frames of 96-100 mm limbs with 2-4 g payloads; the test split
 # uses the 1 mN s amplitude that training never draws, and a 92 mm vertical limb.
 name: inverted_l_impulse
-version: 2
-training_versions: [1, 2]
+version: 3
+training_versions: [1, 2, 3]
 description: Inverted-L, suppress tip impulses; held-out impulse amplitude and limb length.
 env:
   id: vibrogym/InvertedL-v1

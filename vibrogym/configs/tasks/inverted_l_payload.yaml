@@ -1,13 +1,15 @@
 # Inverted-L payload adaptation (protocol v2; the paper's experiment, digest section 2).
-# v1 had the same training distribution and validation split, so its agents are v2's.
+# v1 had the same training distribution and validation split, so its agents are v2's and
+# v3's. v3 (2026-12): LVQ switching's table version 3 (per-class weighting into one common
+# closed-loop pole region, docs/adaptive.md) changes that row's scores.
 # Learners train on episodes whose payload starts anywhere in 2-8 g or 12-20 g and jumps
 # 1-3 times to other such values at random times, with 2-6 impulses of random sign and
 # amplitude 0.5-2 mN s; the test split jumps to 9-11 g, which training never draws
 # (interpolation), and one scenario has 3 mN s impulses, beyond the trained 2 mN s
 # (extrapolation; the env's payload range, 2-20 g, is the training range's hull).
 name: inverted_l_payload
-version: 2
-training_versions: [1, 2]
+version: 3
+training_versions: [1, 2, 3]
 description: Inverted-L, payload jumps mid-episode (2-20 g); held-out payloads 9-11 g.
 env:
   id: vibrogym/InvertedL-v1
