@@ -8,10 +8,11 @@ import io
 import json
 
 import pytest
-import yaml
 
 from vibrogym.cli import main
 from vibrogym.tasks.spec import TASKS_DIR
+
+from small_tasks import small_impulse_task
 
 AGENT = TASKS_DIR.parents[1] / "reference_agents" / "ppo_1e5-inverted_l_impulse-s1"
 
@@ -20,18 +21,8 @@ AGENT = TASKS_DIR.parents[1] / "reference_agents" / "ppo_1e5-inverted_l_impulse-
 def small_task(tmp_path_factory):
     """``inverted_l_impulse`` cut down: 1 s episodes, one test scenario x 2 seeds, one
     validation sample x 1 seed, lqg tuned on a 2-point grid."""
-    data = yaml.safe_load((TASKS_DIR / "inverted_l_impulse.yaml").read_text())
-    data["episode_length_s"] = 1.0
-    data["test"]["seeds"] = [1000, 1001]
-    data["test"]["scenarios"] = {"short_vertical": data["test"]["scenarios"]["short_vertical"]}
-    for ev in data["training"]["events"].values():
-        ev["time"] = [0.05, 0.9]
-    data["controllers"] = ["open_loop", "lqg", "bound_clairvoyant_lqg"]
-    data["tuning"] = {"lqg": {"control_weight_scale": [0.03125, 1.0]}}
-    data["validation"].update(samples=1, seeds=[100])
-    path = tmp_path_factory.mktemp("task") / "inverted_l_impulse.yaml"
-    path.write_text(yaml.safe_dump(data))
-    return path
+    return small_impulse_task(tmp_path_factory.mktemp("task"),
+                              ["open_loop", "lqg", "bound_clairvoyant_lqg"])[0]
 
 
 def _json(capsys, argv):

@@ -14,7 +14,6 @@ import math
 from types import SimpleNamespace
 
 import pytest
-import yaml
 
 from vibrogym.cli import main
 from vibrogym.errors import OptionError, ParameterError
@@ -26,6 +25,8 @@ from vibrogym.tasks import load_task
 from vibrogym.tasks.jobs import agent_label, split_label, task_jobs
 from vibrogym.tasks.tuning import Selection
 from vibrogym.tasks.spec import TASKS_DIR
+
+from small_tasks import small_impulse_task
 
 SEEDS = (1000, 1001, 1002, 1003, 1004)
 
@@ -362,17 +363,7 @@ def test_task_jobs_always_run_the_open_loop_and_refuse_foreign_agents():
 
 
 def test_bench_task_runs_a_small_task_end_to_end(tmp_path, capsys):
-    data = yaml.safe_load((TASKS_DIR / "inverted_l_impulse.yaml").read_text())
-    data["episode_length_s"] = 1.0
-    data["test"]["seeds"] = [1000, 1001]
-    data["test"]["scenarios"] = {"short_vertical": data["test"]["scenarios"]["short_vertical"]}
-    for ev in data["training"]["events"].values():
-        ev["time"] = [0.05, 0.9]
-    data["controllers"] = ["open_loop", "lqg"]
-    data["tuning"] = {"lqg": {"control_weight_scale": [0.03125, 1.0]}}
-    data["validation"].update(samples=1, seeds=[100])
-    path = tmp_path / "inverted_l_impulse.yaml"
-    path.write_text(yaml.safe_dump(data))
+    path, data = small_impulse_task(tmp_path, ["open_loop", "lqg"])
     store = tmp_path / "t.sqlite"
     assert main(["bench", "--task", str(path), "--store", str(store), "--workers", "1",
                  "--no-progress", "--no-save-series"]) == 0
