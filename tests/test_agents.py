@@ -433,6 +433,9 @@ def test_cli_train_on_a_task_uses_its_env_and_training_distribution(sb3, tmp_pat
     assert f"task {name} (training distribution)" in capsys.readouterr().out
     meta = json.loads((tmp_path / "a" / "agent.json").read_text())
     assert meta["evaluation"]["task"] == name
+    # what it was computed on, so a last-bits difference elsewhere names its cause
+    assert meta["machine"]["cpu"] and "host" not in meta["machine"]
+    assert all({"internal_api", "architecture"} <= set(b) for b in meta["machine"]["blas"])
     # the task's kwargs and episode length win over the config's (SHORT: 0.5 s episodes)
     assert meta["env_kwargs"]["episode_length_s"] == task.episode_length_s
     assert meta["env_kwargs"]["obs_window"] == 3  # the agent's own observation setting stays

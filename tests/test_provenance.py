@@ -61,7 +61,7 @@ def test_rows_are_signed_and_record_where_they_were_computed(benched):
         rows = store.rows()
     assert len(rows) == 4 and all(r.verified for r in rows)
     machine = json.loads(rows[0].machine)
-    assert set(machine) >= {"host", "cpu", "python", "numpy", "vibrogym"}
+    assert set(machine) >= {"host", "cpu", "blas", "python", "numpy", "vibrogym"}
     assert rows[0].code_hash == provenance.code_hash() and len(rows[0].code_hash) == 32
 
 

@@ -43,6 +43,7 @@ import vibrogym
 from vibrogym.agents.hyperparams import ALGOS, ALL_ALGOS, AgentConfig  # noqa: F401 (ALGOS)
 from vibrogym.baselines.base import BaseController
 from vibrogym.errors import ParameterError, ShapeError
+from vibrogym.machine import describe
 
 FORMAT = "vibrogym-agent"
 #: 2: weights as safetensors + ``policy_spec`` (safe); 1: a pickled SB3 ``model.zip``.
@@ -610,6 +611,7 @@ def save_agent(path: str | Path, model, config: AgentConfig, *, vec_normalize=No
             "num_timesteps": int(model.num_timesteps),
             "seed": seed, "observation_shape": list(model.observation_space.shape),
             "action_shape": list(model.action_space.shape), "versions": _versions(),
+            "machine": describe(host=False),
             "evaluation": evaluation or {}, "metrics": metrics or {}, **(extra or {})}
     _write_safe(p, model.policy, meta)
     return SavedAgent.load(p)

@@ -4,7 +4,8 @@ A row's checksum (:mod:`.store`) detects *damage*: flipped bytes, a torn write. 
 nothing about *origin*: it is an unkeyed SHA-256 that anyone editing the file can
 recompute. Provenance is therefore separate. Each row written by a bench records
 
-* ``machine``: host name, CPU model, platform, Python and numpy versions (JSON);
+* ``machine``: host name, CPU model, the BLAS library and kernel, platform, Python and
+  numpy versions (JSON, :func:`vibrogym.machine.describe`);
 * ``code_hash``: a SHA-256 over the installed package's source and bundled configs
   (:func:`code_hash`; a pip install has no git commit, an edited checkout has one that
   does not describe it);
@@ -37,15 +38,12 @@ import hashlib
 import hmac
 import json
 import os
-import platform
 import secrets
-import socket
 from collections import Counter
 from pathlib import Path
 
-import numpy as np
-
 import vibrogym
+from vibrogym.machine import describe
 from vibrogym.untrusted import UntrustedFileError, read_bytes
 
 __all__ = ["KEY_ENV", "code_hash", "key_path", "load_key", "machine", "mac", "signer_id",
@@ -110,23 +108,11 @@ def mac(key: bytes, *fields: str) -> str:
     return hmac.new(key, msg, hashlib.sha256).hexdigest()
 
 
-def _cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 @functools.lru_cache(maxsize=1)
 def machine() -> str:
-    """What this process computes on, as canonical JSON (host, CPU, platform, versions)."""
-    return json.dumps({"host": socket.gethostname(), "cpu": _cpu_model(),
-                       "platform": platform.platform(), "python": platform.python_version(),
-                       "numpy": np.__version__, "vibrogym": vibrogym.__version__},
-                      sort_keys=True, separators=(",", ":"))
+    """What this process computes on, as canonical JSON (:func:`vibrogym.machine.describe`:
+    host, CPU, BLAS kernel, platform, versions)."""
+    return json.dumps(describe(), sort_keys=True, separators=(",", ":"))
 
 
 @functools.lru_cache(maxsize=1)
