@@ -45,17 +45,21 @@ def _unnamed_copy(dest):
     (dest / "agent.json").write_text(json.dumps(meta))
 
 
-def test_agent_directory_named_lqg_is_refused(tmp_path, capsys):
-    """`bench --agent <dir>/lqg` used to replace the LQG row with the agent's numbers."""
+def test_agent_directory_named_lqg_cannot_pose_as_lqg(tmp_path, capsys):
+    """`bench --agent <dir>/lqg` used to replace the LQG row with the agent's numbers; an
+    agent's label is now its submission (name or algorithm, recipe, seed), never the
+    directory's name."""
+    from vibrogym.agents.submission import submission
+
     _unnamed_copy(tmp_path / "lqg")
     db = tmp_path / "r.sqlite"
-    assert bench(tmp_path, suite(), db, "--agent", str(tmp_path / "lqg")) == 2
-    err = capsys.readouterr().err
-    assert "the label 'lqg' is already a controller" in err and "agent.json" in err
-    assert not db.exists() or len(ResultStore(db, readonly=True)) == 0
-    # Also a baseline name the suite does not run (it would pose as that baseline).
-    _unnamed_copy(tmp_path / "pole_placement")
-    assert bench(tmp_path, suite(), db, "--agent", str(tmp_path / "pole_placement")) == 2
+    assert bench(tmp_path, suite(), db, "--agent", str(tmp_path / "lqg")) == 0
+    label = submission(tmp_path / "lqg").label
+    assert label.startswith("ppo+") and label.endswith(".s1")
+    with ResultStore(db, readonly=True) as store:
+        rows = {r.controller: r for r in store.rows()}
+    assert set(rows) == {"open_loop", "lqg", label}
+    assert rows["lqg"].config["controller"]["baseline"] == "lqg"
     # And in a suite file: an agent labelled like a baseline is refused at expansion.
     data = suite(controllers=["open_loop", {"agent": str(tmp_path / "lqg"), "label": "lqg"}])
     with pytest.raises(SuiteError, match="the label 'lqg', which is the name of a baseline"):

@@ -40,14 +40,26 @@ def _task(**changes):
                   test=SimpleNamespace(seeds=SEEDS,
                                        scenarios=tuple(Scenario(n) for n in ("s1", "s2", "s3"))))
     fields.update(changes)
-    return SimpleNamespace(suite_name=f"{fields['name']}-v{fields['version']}", **fields)
+    suite_name = f"{fields['name']}-v{fields['version']}"
+    return SimpleNamespace(suite_name=suite_name, training_suite_names=(suite_name,), **fields)
+
+
+@pytest.fixture(autouse=True)
+def synthetic_agents_are_bundled(monkeypatch):
+    """The synthetic agents of this module stand for bundled reference agents (labelled
+    ``<family>.s<seed>``, :mod:`vibrogym.agents.submission`); test_submissions.py tests
+    the fence between bundled and user rows."""
+    from vibrogym.agents import submission
+
+    monkeypatch.setattr(submission, "is_bundled", lambda path: True)
 
 
 def _agent(root, label, algo="ppo", steps=100_352, reasons=()):
     """An agent directory with the fields the board reads; a checks.json when checked."""
     d = root / label
     d.mkdir()
-    (d / "agent.json").write_text(json.dumps({"algo": algo, "num_timesteps": steps}))
+    (d / "agent.json").write_text(json.dumps({"algo": algo, "num_timesteps": steps,
+                                              "evaluation": {"task": "toy-v1"}}))
     (d / "checks.json").write_text(json.dumps({"ok": not reasons, "reasons": list(reasons)}))
     return str(d)
 

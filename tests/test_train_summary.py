@@ -17,6 +17,12 @@ def _result(metrics, selection=None, path="runs/x"):
                            num_timesteps=20480, wall_time_s=12.34, metrics=metrics)
 
 
+def s_row(result):
+    from vibrogym.agents.submission import submission
+
+    return submission(result.agent.path, result.agent.metadata).family
+
+
 def test_every_family_writes_the_same_folder_layout():
     task = load_task("inverted_l_payload")
     names = {algo: cmd.default_output(algo, task, task.env_id, 7).name
@@ -33,8 +39,10 @@ def test_summary_names_the_selected_step_validation_mean_and_place(capsys):
     cmd.print_summary(r, task)
     first, last = capsys.readouterr().out.strip().splitlines()
     assert first == ("vibrogym train: done: 20480 env steps in 12.3 s; selected on "
-                     "validation: step 10240, mean cost_ratio 0.25; agent in runs/x")
+                     "validation: step 10240, mean cost_ratio 0.25; agent in runs/x (board row "
+                     f"{s_row(r)})")
     s = json.loads(last)
+    assert s["board_row"] == s_row(r) and s["board_row"].startswith("x+")
     assert s["selected_step"] == 10240 and s["validation_cost_ratio_mean"] == 0.25
     assert s["eval_settling_time_s"] is None and not any(k.endswith("_iqm") for k in s)
     # APG records its selection in the metrics too; without a task there is none

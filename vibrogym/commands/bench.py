@@ -101,8 +101,11 @@ def run_tasks(args) -> int:
     from vibrogym.tasks.jobs import agent_jobs, task_jobs
     from vibrogym.tasks.tuning import select, selection_summary, validation_jobs
 
+    from vibrogym.agents.submission import agent_dirs
+
     tasks = named_tasks(args.task)
-    agent_env = {path: SavedAgent.load(path).env_id for path in args.agent}
+    agent_env = {str(d): SavedAgent.load(d).env_id for path in args.agent
+                 for d in agent_dirs(path)}
     for path, env_id in agent_env.items():
         if not any(t.env_id == env_id for t in tasks):
             raise TaskError(f"--agent {path!r} is an agent for {env_id}, which no task of "
@@ -164,34 +167,39 @@ def _print_out_of_selection(store, jobs) -> None:
 
 
 def _agent_jobs(suite, jobs, agents: list[str], trust_agents: bool):
-    """Jobs of the ``--agent`` directories on every entry of their env; refuses an agent
+    """Jobs of the ``--agent`` directories (agent or submission directories,
+    :func:`~vibrogym.agents.submission.agent_dirs`) on every entry of their env, each
+    labelled by its submission (``<name>+<recipe>.s<seed>``, a bundled agent
+    ``<family>.s<seed>``: :class:`~vibrogym.agents.submission.Submission`); refuses an agent
     whose env is not in the suite or whose label is already taken or a baseline's name
     (it would be mistaken for that controller's row)."""
     from vibrogym import baselines
     from vibrogym.agents.saved_agent import SavedAgent, UntrustedAgentError
     from vibrogym.evaluation.suites import ControllerSpec, Job, SuiteError, valid_label
 
+    from vibrogym.agents.submission import agent_dirs, submission
+
     out, taken = [], {}
     for j in jobs:
         taken.setdefault(j.env_id, set()).add(j.controller)
-    for path in agents:
+    for path in [d for a in agents for d in agent_dirs(a)]:
         agent = SavedAgent.load(path)
         if agent.is_legacy and not trust_agents:
             raise UntrustedAgentError(agent.legacy_message())
-        label = agent.metadata.get("name") or Path(path).resolve().name
+        label = submission(path, agent.metadata).label
         envs = [e for e in suite.entries if e.env_id == agent.env_id]
         if not envs:
-            raise SuiteError(f"--agent {path!r} is an agent for {agent.env_id}, which suite "
+            raise SuiteError(f"--agent {str(path)!r} is an agent for {agent.env_id}, which suite "
                              f"{suite.name!r} does not run (its envs: "
                              f"{sorted({e.env_id for e in suite.entries})})")
         if not valid_label(label):
-            raise SuiteError(f"--agent {path!r}: its name {label!r} is not a valid label "
-                             f"(letters, digits, _ . + -, starting with a letter); rename the "
-                             f"directory or set \"name\" in its agent.json")
+            raise SuiteError(f"--agent {str(path)!r}: its name {label!r} is not a valid "
+                             f"label (letters, digits, _ . + -, starting with a letter); set "
+                             f"\"name\" in its agent.json")
         if label in taken.setdefault(agent.env_id, set()) | set(baselines.available(agent.env_id)):
-            raise SuiteError(f"--agent {path!r}: the label {label!r} is already a controller "
-                             f"of suite {suite.name!r} on {agent.env_id}; rename the directory "
-                             f"or set \"name\" in its agent.json")
+            raise SuiteError(f"--agent {str(path)!r}: the label {label!r} is already a "
+                             f"controller of suite {suite.name!r} on {agent.env_id} (the same "
+                             f"submission and seed given twice?)")
         taken[agent.env_id].add(label)
         spec = ControllerSpec(label=label, agent=str(Path(path).resolve())).with_digest()
         version = jobs[0].suite_version if jobs else None

@@ -46,7 +46,7 @@ from vibrogym.errors import ParameterError
 #: ``--backend`` of ``--sweep`` (:data:`vibrogym.tasks.sweep.BACKENDS`).
 BACKENDS = ("ray", "serial")
 #: Flags of a single training run, refused with ``--sweep`` (the plan declares them).
-_SINGLE_RUN = ("algo", "env", "task", "config", "total_steps", "seed", "n_envs", "resume",
+_SINGLE_RUN = ("algo", "env", "task", "config", "total_steps", "seed", "n_envs", "resume", "name",
                "trust_agent",
                "checkpoint_freq", "eval_freq", "eval_scenario", "policy", "horizon")
 #: Flags that only mean something with ``--sweep``.
@@ -71,8 +71,42 @@ def default_output(algo: str, task, env_id: str, seed: int) -> Path:
     return Path("runs") / f"{algo}-{re.sub(r'[^A-Za-z0-9._-]+', '-', where)}-s{seed}"
 
 
+def _name(text: str) -> str:
+    """``--name``: a submission name (:func:`vibrogym.agents.submission.check_name`)."""
+    from vibrogym.agents.submission import SubmissionError, check_name
+
+    try:
+        return check_name(text)
+    except SubmissionError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("--name ")) from None
+
+
+def submission_name(args, task, budget: int) -> str:
+    """The run's submission name: ``--name``, else
+    :func:`~vibrogym.agents.submission.default_name` of the algorithm, the task (or env)
+    and the budget."""
+    from vibrogym.agents.submission import default_name
+
+    if args.name is not None:
+        return args.name
+    where = task.name if task is not None else args.env.split("/")[-1]
+    return default_name(args.algo, where, budget)
+
+
+def output_dir(args, task, env_id: str, seed: int) -> Path:
+    """``--output``, else ``runs/<name>/s<seed>`` with ``--name`` (a submission directory:
+    ``--agent runs/<name>`` then takes every seed as one row), else
+    :func:`default_output`."""
+    if args.output is not None:
+        return args.output
+    if args.name is not None:
+        return Path("runs") / args.name / f"s{seed}"
+    return default_output(args.algo, task, env_id, seed)
+
+
 def summary(result, task) -> dict:
-    """The end-of-training summary of every family: where the agent went, its seed, env
+    """The end-of-training summary of every family: where the agent went, its submission
+    name and board row (``<name>+<recipe>``, :mod:`vibrogym.agents.submission`), its seed, env
     steps, wall time (s), and on a task the checkpoint selected on the validation split
     (``selected_step``) with its score ``validation_<score>_mean`` (the mean of the
     task's primary score over the validation runs, :data:`vibrogym.agents.validation.SELECTION_RULE`);
@@ -80,7 +114,10 @@ def summary(result, task) -> dict:
     meta = result.agent.metadata
     selection = meta.get("selection") or {}
     m = result.metrics
-    out = {"agent": str(result.agent.path), "seed": result.seed,
+    from vibrogym.agents.submission import submission
+
+    out = {"agent": str(result.agent.path), "name": meta.get("name"),
+           "board_row": submission(result.agent.path, meta).family, "seed": result.seed,
            "num_timesteps": result.num_timesteps, "wall_time_s": round(result.wall_time_s, 1)}
     if task is not None:
         out["selected_step"] = selection.get("step", m.get("selected_step"))
@@ -101,7 +138,7 @@ def print_summary(result, task) -> None:
         chosen = (f"; selected on validation: step {s['selected_step']}, mean "
                   f"{task.primary_score} {'-' if score is None else format(score, '.4g')}")
     print(f"vibrogym train: done: {s['num_timesteps']} env steps in {s['wall_time_s']} s"
-          f"{chosen}; agent in {s['agent']}", flush=True)
+          f"{chosen}; agent in {s['agent']} (board row {s['board_row']})", flush=True)
     print(json.dumps(s, allow_nan=False))
 
 
@@ -136,9 +173,15 @@ def add_parser(sub):
                    help="random seed (default: drawn from the OS, printed and saved)")
     p.add_argument("--n-envs", metavar="K", type=_positive_int("--n-envs"), default=None,
                    help="parallel env copies (default: the config's n_envs)")
+    p.add_argument("--name", metavar="NAME", type=_name, default=None,
+                   help="submission name, written to agent.json: board rows group the seeds "
+                        "of one name and recipe (default <algo>-<task or env>-<budget>, "
+                        "e.g. ppo-inverted_l_payload-2e5; a bundled agent family's name is "
+                        "refused)")
     p.add_argument("--output", metavar="DIR", type=Path, default=None,
-                   help="agent directory to write (default runs/<algo>-<task>-s<seed> with "
-                        "--task, else runs/<algo>-<env>-s<seed>; every algorithm alike)")
+                   help="agent directory to write (default runs/<name>/s<seed> with --name, "
+                        "else runs/<algo>-<task>-s<seed> with --task, else "
+                        "runs/<algo>-<env>-s<seed>; every algorithm alike)")
     p.add_argument("--resume", metavar="CHECKPOINT", type=Path, default=None,
                    help="continue from a safe-format agent directory, or (with --trust-agent) "
                         "a pickled checkpoint .zip (DIR/logs/checkpoints) or legacy agent")
@@ -212,12 +255,14 @@ def _run_apg(args, task, config) -> int:
         raise MissingDependencyError(f"train --algo apg needs {exc.name} (pip install "
                                      f"'vibrogym[rl]')", name=exc.name) from exc
     seed = args.seed if args.seed is not None else _os_seed()
-    output = args.output or default_output("apg", task, config.env_id, seed)
-    print(f"vibrogym train: algo apg ({config.policy} policy), task {task.suite_name} "
-          f"(training distribution), seed {seed}, {config.n_timesteps} steps on "
-          f"{config.n_envs} copies, config {config.source}, output {output}", flush=True)
+    output = output_dir(args, task, config.env_id, seed)
+    name = submission_name(args, task, config.n_timesteps)
+    print(f"vibrogym train: {name}: algo apg ({config.policy} policy), task "
+          f"{task.suite_name} (training distribution), seed {seed}, {config.n_timesteps} "
+          f"steps on {config.n_envs} copies, config {config.source}, output {output}",
+          flush=True)
     result = apg.train(config, output, task=task, seed=seed, eval_freq=args.eval_freq,
-                       verbose=args.progress)
+                       verbose=args.progress, name=name)
     print_summary(result, task)
     return 0
 
@@ -305,15 +350,16 @@ def run(args) -> int:
     with gym.make(args.env, **probe_kwargs) as probe:  # a bad scenario fails now
         probe.reset(seed=args.eval_seed, options=scenario)
     seed = args.seed if args.seed is not None else _os_seed()
-    output = args.output or default_output(args.algo, task, args.env, seed)
+    output = output_dir(args, task, args.env, seed)
+    name = submission_name(args, task, steps)
     on_task = "" if task is None else f", task {task.suite_name} (training distribution)"
-    print(f"vibrogym train: algo {args.algo}, env {args.env}{on_task}, seed {seed}, "
+    print(f"vibrogym train: {name}: algo {args.algo}, env {args.env}{on_task}, seed {seed}, "
           f"{total} steps on {config.n_envs} copies{rounded}, config {config.source}, "
           f"output {output}", flush=True)
     freq = total // 5 if args.eval_freq is None else args.eval_freq
     settings = EvalSettings(scenario=scenario, seed=args.eval_seed, freq=freq)
     result = train(config, output, seed=seed, resume=args.resume, progress=args.progress,
                    checkpoint_freq=args.checkpoint_freq, eval_settings=settings, task=task,
-                   trust_resume=bool(args.trust_agent))
+                   trust_resume=bool(args.trust_agent), name=name)
     print_summary(result, task)
     return 0

@@ -2,7 +2,10 @@
 
 Each row aggregates *runs*: training seeds (agents labelled ``<family>.s<seed>``,
 :func:`vibrogym.tasks.jobs.split_label`; a baseline's design is deterministic, one
-"training seed") x evaluation seeds x the task's test scenarios. Per run:
+"training seed") x evaluation seeds x the task's test scenarios. An agent row is one
+submission (:mod:`vibrogym.agents.submission`): a bundled reference family (``ppo``) or a
+user's ``<name>+<recipe digest>``, never both; an agent trained on another task than the
+board's gets a note. Per run:
 
 * ``score``: the task's primary score (:data:`vibrogym.tasks.spec.PRIMARY_SCORES`), e.g.
   ``cost_ratio`` = LQ cost / the open loop's LQ cost on the same scenario and seed;
@@ -290,7 +293,7 @@ def _collect(store, task, board: TaskBoard) -> tuple[dict, dict, dict]:
     families = defaultdict(lambda: defaultdict(dict))
     family_agents, actuator = defaultdict(dict), defaultdict(list)
     for label, by_run in runs.items():
-        family, tseed = split_label(label) if label in agents else (label, None)
+        family, tseed = _agent_family(label, agents[label]) if label in agents else (label, None)
         if label in agents:
             family_agents[family][label] = agents[label]
         for key, r in by_run.items():
@@ -298,6 +301,22 @@ def _collect(store, task, board: TaskBoard) -> tuple[dict, dict, dict]:
             actuator[family].append((r.metrics.get("u_peak", math.nan),
                                      r.metrics.get("u_saturated_fraction", math.nan)))
     return families, family_agents, actuator
+
+
+def _agent_family(label: str, path: str) -> tuple[str, int | None]:
+    """``(row, training seed)`` of an agent's runs: its label's family and seed
+    (:func:`~vibrogym.tasks.jobs.split_label`). A label without a recipe (``ppo.s7``, as
+    stores written before submissions had identities label every agent) belongs to a
+    bundled row only if its directory is a bundled reference agent; any other gets its
+    recipe (``ppo+<recipe>``, :func:`~vibrogym.agents.submission.recipe_digest`), so it
+    can never extend a bundled row."""
+    from vibrogym.agents.submission import is_bundled, recipe_digest
+    from vibrogym.tasks.jobs import split_label
+
+    family, tseed = split_label(label)
+    if "+" not in family and not is_bundled(resolve_agent_path(path)):
+        family = f"{family}+{recipe_digest(resolve_agent_path(path))}"
+    return family, tseed
 
 
 def _over_runs(values: np.ndarray, reduce) -> float:
@@ -327,8 +346,14 @@ def _scores(task, runs: dict, open_loop: dict, bound: dict) -> tuple[dict, dict]
 
 def _learned(board: TaskBoard, row: Row, metas: dict, min_budget: int) -> None:
     """A learned row's flags, training budget and table, with their notes."""
+    from vibrogym.tasks.jobs import task_note
+
     row.flags, unchecked = agent_flags(row.agents)
     board.notes += [f"{row.name}: {f}" for f in row.flags + unchecked]
+    trained_on = {(m.get("evaluation") or {}).get("task") if isinstance(
+        m.get("evaluation"), dict) else None for m in metas.values()}
+    board.notes += [n for t in sorted(trained_on, key=str)
+                    if (n := task_note(row.name, t, board.task))]
     steps = {lab: m.get("num_timesteps") for lab, m in metas.items()}
     unknown = sorted(lab for lab, n in steps.items() if isinstance(n, bool)
                      or not isinstance(n, numbers.Real) or not math.isfinite(n))

@@ -1,9 +1,13 @@
 """The jobs of a task's test split: every applicable baseline plus saved agents.
 
-Agents are labelled ``<family>.s<training seed>`` (:func:`agent_label`): the family is the
-agent's ``name`` in ``agent.json`` or else its algorithm, so the task leaderboard
-(:mod:`vibrogym.evaluation.task_board`) aggregates all training seeds of a family into one
-row (:func:`split_label` reads the label back).
+Agents are labelled by their submission identity (:mod:`vibrogym.agents.submission`):
+``<family>.s<training seed>`` (:func:`agent_label`), the family a bundled reference agent's
+``name`` (``ppo``, ``ppo_1e5``: the labels, hence the job keys, of the committed results),
+any other agent's ``<name>+<recipe digest>``, so the task leaderboard
+(:mod:`vibrogym.evaluation.task_board`) aggregates the training seeds of one submission
+into one row (:func:`split_label` reads the label back) and a user's agent never joins a
+bundled row. An agent trained on another task than the board's gets a note
+(:func:`task_note`).
 """
 
 from __future__ import annotations
@@ -14,22 +18,33 @@ import re
 import sys
 from pathlib import Path
 
+from vibrogym.agents.submission import REFERENCE_AGENTS, clean_family
 from vibrogym.evaluation.suites import ALL_BASELINES, ControllerSpec, Job, expand
 from vibrogym.tasks.spec import Task, TaskError
 
-__all__ = ["agent_jobs", "agent_label", "bundled_agents", "row_jobs", "split_label", "task_jobs"]
+__all__ = ["agent_jobs", "agent_label", "bundled_agents", "row_jobs", "split_label",
+           "task_jobs", "task_note"]
 
 _SEEDED = re.compile(r"^(?P<family>.+)\.s(?P<seed>\d+)$")
-REFERENCE_AGENTS = Path(__file__).resolve().parents[1] / "reference_agents"
 
 
 def agent_label(family: str, seed: int | None) -> str:
     """``<family>.s<seed>`` (or the family alone when the seed is unknown), with characters
-    outside ``[A-Za-z0-9_.+-]`` replaced by ``_``."""
-    family = re.sub(r"[^A-Za-z0-9_.+-]", "_", family)
-    if not family[:1].isalpha():
-        family = "agent_" + family
+    outside ``[A-Za-z0-9_.+-]`` replaced by ``_``
+    (:func:`~vibrogym.agents.submission.clean_family`)."""
+    family = clean_family(family)
     return family if seed is None else f"{family}.s{int(seed)}"
+
+
+def task_note(label: str, trained_on: str | None, task: Task) -> str | None:
+    """The one-line note for an agent whose training task is not ``task`` (None when it
+    trained on one of :attr:`~vibrogym.tasks.Task.training_suite_names`)."""
+    if trained_on in task.training_suite_names:
+        return None
+    where = ("on no task (its env's default scenario)" if trained_on is None
+             else f"on task {trained_on!r}")
+    return (f"{label}: trained {where}, not on this board's task {task.suite_name!r}: "
+            f"scored here out of its training distribution")
 
 
 def split_label(label: str) -> tuple[str, int | None]:
@@ -133,7 +148,8 @@ def row_jobs(task: Task, *, agent=None, baseline: str | None = None, options=Non
     ----------
     task : Task
     agent : str or Path, optional
-        A saved agent directory (labelled as on the board, :func:`agent_label`).
+        A saved agent directory, or a submission directory of several training seeds
+        (:func:`~vibrogym.agents.submission.agent_dirs`), labelled as on the board.
     baseline : str, optional
         A baseline name (exactly one of ``agent`` and ``baseline``). A baseline the task
         tunes plays as its as-published row (``lqg.published``, the board's spec: the
@@ -148,7 +164,8 @@ def row_jobs(task: Task, *, agent=None, baseline: str | None = None, options=Non
     Returns
     -------
     (label, jobs)
-        The row's label on the board and the jobs (suite ``task.suite(split).name``).
+        The row's name on the board (an agent's family, ``<name>+<recipe>``; a baseline's
+        label) and the jobs (suite ``task.suite(split).name``).
     """
     from vibrogym import baselines
     from vibrogym.tasks.tuning import grid_label
@@ -160,7 +177,7 @@ def row_jobs(task: Task, *, agent=None, baseline: str | None = None, options=Non
     context = ["open_loop"] + ([task.normalise_by] if task.normalise_by else [])
     specs = [_published(task, declared.get(n) or ControllerSpec(label=n, baseline=n))
              for n in context]
-    if agent is not None:
+    if agent is not None:  # one agent directory or a submission's (its seeds: one row)
         found = _agent_specs(task, [agent], False, {s.label for s in specs})
         if not found:  # stable-baselines3 missing (_agent_specs printed a note)
             from vibrogym.errors import MissingDependencyError
@@ -168,8 +185,15 @@ def row_jobs(task: Task, *, agent=None, baseline: str | None = None, options=Non
             raise MissingDependencyError("playing a saved agent needs stable-baselines3 and "
                                          "torch: pip install 'vibrogym[rl]'",
                                          name="stable_baselines3")
-        own = found[0]
-    elif options:
+        families = sorted({split_label(s.label)[0] for s in found})
+        if len(families) > 1:
+            raise TaskError(f"agent {str(agent)!r} holds {len(families)} submissions "
+                            f"{families} (different names or recipes): name one of its "
+                            f"agent directories")
+        label = families[0]
+        return label, expand(task.suite(split, controllers=specs + found),
+                             available=available)
+    if options:
         own = ControllerSpec(label=grid_label(baseline, options), baseline=baseline,
                              options={**options, **_prior(task, ControllerSpec(
                                  label=baseline, baseline=baseline))})
@@ -220,11 +244,16 @@ def agent_jobs(task: Task, agents=(), *, bundled: bool = True) -> list[Job]:
 
 
 def _agent_specs(task: Task, agents, bundled: bool, taken: set) -> list[ControllerSpec]:
-    """Specs of the saved agents (and, with ``bundled``, the task's bundled agents), labelled
-    ``<family>.s<seed>``; a label in ``taken`` or used twice is refused."""
-    dirs = [Path(a) for a in agents]
+    """Specs of the saved agents (each ``agents`` entry an agent or a submission directory,
+    :func:`~vibrogym.agents.submission.agent_dirs`) and, with ``bundled``, the task's
+    bundled agents, labelled by their submission (:class:`~vibrogym.agents.submission.Submission`);
+    a label in ``taken`` or used by two directories is refused; an agent trained on another
+    task gets a note on stderr (:func:`task_note`)."""
+    from vibrogym.agents.submission import agent_dirs, is_bundled, submission
+
+    dirs = [(d, False) for a in agents for d in agent_dirs(a)]
     if bundled:
-        dirs += bundled_agents(task.env_id, task.training_suite_names)
+        dirs += [(d, True) for d in bundled_agents(task.env_id, task.training_suite_names)]
     if dirs and importlib.util.find_spec("stable_baselines3") is None:
         print(f"note: skipping {len(dirs)} agents: stable-baselines3 is not installed "
               f"(pip install 'vibrogym[rl]')", file=sys.stderr)
@@ -232,18 +261,22 @@ def _agent_specs(task: Task, agents, bundled: bool, taken: set) -> list[Controll
     from vibrogym.agents.saved_agent import SavedAgent
 
     labels, specs = dict.fromkeys(taken), []
-    for d in dirs:
+    for d, reference in dirs:
         agent = SavedAgent.load(d)
         if agent.env_id != task.env_id:
             raise TaskError(f"agent {str(d)!r} was trained on {agent.env_id!r}; task "
                             f"{task.name!r} runs {task.env_id!r}")
-        label = agent_label(agent.metadata.get("name") or agent.algo, agent.seed)
+        who = submission(d, agent.metadata, bundled=reference or is_bundled(d))
+        label = who.label
         if label in labels:
             if labels[label] == d.resolve():
                 continue
-            raise TaskError(f"agents {str(labels[label])!r} and {str(d)!r} both have the label "
-                            f"{label!r} (family and training seed); set a distinct 'name' in "
-                            f"one agent.json")
+            raise TaskError(f"agents {str(labels[label])!r} and {str(d)!r} are both "
+                            f"{label!r} (one submission, one training seed): give one "
+                            f"another seed or name (vibrogym train --name)")
         labels[label] = d.resolve()
+        note = None if reference else task_note(label, who.task, task)
+        if note:
+            print(f"note: {note}", file=sys.stderr)
         specs.append(ControllerSpec(label=label, agent=str(d.resolve())))
     return specs
