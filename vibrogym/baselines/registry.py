@@ -12,6 +12,17 @@ advertised by an installed package in the entry-point group ``vibrogym.controlle
 too: :func:`load_plugin` records its modules in the environment variable
 ``VIBROGYM_PLUGINS``, which the workers inherit.
 
+Official boards are reproducible from the package alone: :func:`available` (what a suite's
+or task's ``"*"`` stands for) lists the built-in baselines and only the plugin controllers
+*named* in this process: by :func:`load_plugin` (``--plugin MODULE``), by :func:`select`
+(``--controller NAME``) or registered by the running code itself; a controller merely
+installed (an entry point) or inherited (``VIBROGYM_PLUGINS``) stays out
+(``available(installed=True)`` lists it too) though every command can still design it by
+name. Each plugin controller records where it came from (:func:`provenance`: the
+distribution or module and its version), which :func:`vibrogym.evaluation.suites.expand`
+puts in its jobs (so the store and the pages say which plugins produced a board). A plugin
+may not take a built-in baseline's name (:class:`PluginError`).
+
 Every controller ``make`` returns sees the measurements in the physical units of the design
 model: it is wrapped in :class:`PhysicalObservation`, which multiplies the env's scaled
 observation by the published ``env.observation_scale`` (:mod:`vibrogym.envs.observation`).
@@ -26,12 +37,17 @@ shows them as bounds, not as competitors (``describe()[name].kind``).
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import hashlib
 import importlib
+import importlib.metadata
 import inspect
 import os
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib.metadata import entry_points
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -62,6 +78,12 @@ class BaselineSpec:
     kind: str = "controller"
     forwards: tuple = ()
     fixed: tuple[str, ...] = ()
+    #: How it was registered: one of :data:`ORIGINS`.
+    origin: str = "builtin"
+    #: The plugin module it came from (None for a built-in baseline).
+    module: str | None = None
+    #: ``{"name": distribution or module, "version": ...}`` of a plugin (None: built-in).
+    plugin: dict | None = field(default=None, compare=False)
 
     @property
     def is_bound(self) -> bool:
@@ -71,8 +93,24 @@ class BaselineSpec:
 
 #: Values of :attr:`BaselineSpec.kind`.
 KINDS = ("controller", "bound")
+#: Values of :attr:`BaselineSpec.origin`: part of the package; a ``--plugin`` /
+#: :func:`load_plugin` module; an installed entry point; a ``VIBROGYM_PLUGINS`` module
+#: imported on start; a :func:`register` call of the running code (a script, a test).
+ORIGINS = ("builtin", "command", "entry_point", "environment", "code")
+#: Origins whose controllers are on the boards without being named (:func:`available`).
+_NAMED_ORIGINS = ("builtin", "command", "code")
 
 _REGISTRY: dict[str, BaselineSpec] = {}
+#: The plugin being imported: ``(origin, module, provenance or None)``, innermost last.
+_LOADING: list[tuple[str, str, dict | None]] = []
+#: Plugin modules and controller names named in this process (:func:`load_plugin`,
+#: :func:`select`).
+_SELECTED_MODULES: set[str] = set()
+_SELECTED_NAMES: set[str] = set()
+
+
+class PluginError(ParameterError):
+    """A plugin that may not register what it registers (a built-in baseline's name)."""
 
 
 def register(name: str, description: str, env_ids=None, kind: str = "controller", *,
@@ -98,11 +136,78 @@ def register(name: str, description: str, env_ids=None, kind: str = "controller"
     check_choice("kind", kind, KINDS)
 
     def wrap(builder):
+        module = getattr(builder, "__module__", None) or ""
+        if module.split(".")[0] == "vibrogym":
+            origin, plugin_module, plugin = "builtin", None, None
+        else:
+            _import_builtin()  # a plugin never registers before the baselines it may not shadow
+            origin, plugin_module, plugin = _LOADING[-1] if _LOADING else ("code", module, None)
+            held = _REGISTRY.get(name)
+            if held is not None and held.origin == "builtin":
+                raise PluginError(f"plugin {(plugin or {}).get('name', plugin_module)!r} "
+                                  f"registers {name!r}, the name of a built-in baseline: "
+                                  f"register it under another name")
+            plugin = plugin or provenance_of_module(plugin_module)
         _REGISTRY[name] = BaselineSpec(name, builder, description,
                                        None if env_ids is None else tuple(env_ids),
-                                       kind, tuple(forwards), tuple(fixed))
+                                       kind, tuple(forwards), tuple(fixed), origin,
+                                       plugin_module, plugin)
         return builder
     return wrap
+
+
+@functools.lru_cache(maxsize=1)
+def _distributions_of_modules() -> dict:
+    """Top-level module -> names of the installed distributions that provide it."""
+    try:
+        return importlib.metadata.packages_distributions()
+    except Exception:  # a broken installation must not stop the registry
+        return {}
+
+
+def provenance_of_module(module: str) -> dict:
+    """``{"name", "version"}`` of a plugin module: its installed distribution's name and
+    version where one provides it, else the module's name with its ``__version__``, else
+    ``"unversioned, sha256 <12 hex digits of its source file>"`` (so an edited local
+    plugin is told apart), else ``"unknown"``."""
+    top = module.split(".")[0]
+    for dist in _distributions_of_modules().get(top, ()):
+        with contextlib.suppress(importlib.metadata.PackageNotFoundError):
+            return {"name": dist, "version": importlib.metadata.version(dist)}
+    mod = sys.modules.get(module) or sys.modules.get(top)
+    version = getattr(mod, "__version__", None)
+    if isinstance(version, str) and version:
+        return {"name": module, "version": version}
+    source = getattr(mod, "__file__", None)
+    if source and Path(source).is_file():
+        digest = hashlib.sha256(Path(source).read_bytes()).hexdigest()[:12]
+        return {"name": module, "version": f"unversioned, sha256 {digest}"}
+    return {"name": module, "version": "unknown"}
+
+
+def provenance(name: str) -> dict | None:
+    """Where the registered controller ``name`` came from: ``{"name": distribution or
+    module, "version": ...}`` for a plugin's (:func:`provenance_of_module`), None for a
+    built-in baseline or an unknown name."""
+    _load_builtin()
+    spec = _REGISTRY.get(name)
+    return None if spec is None or spec.origin == "builtin" else dict(spec.plugin or {})
+
+
+def select(name: str) -> None:
+    """Put the registered controller ``name`` on the boards of this process
+    (``--controller NAME``): :func:`available` then lists it (where it applies) though it
+    was only installed; a :class:`~vibrogym.errors.ParameterError` with close matches for an
+    unknown name."""
+    _spec(name)
+    _SELECTED_NAMES.add(name)
+
+
+def on_boards(spec: BaselineSpec) -> bool:
+    """Whether ``spec`` joins a board's ``"*"``: built-in, or named in this process
+    (see the module docstring)."""
+    return (spec.origin in _NAMED_ORIGINS or spec.module in _SELECTED_MODULES
+            or spec.name in _SELECTED_NAMES)
 
 
 def _keyword_defaults(fn, skip_first: bool) -> tuple[dict, bool]:
@@ -166,13 +271,18 @@ def _env_id(env) -> str | None:
     return getattr(spec, "id", None)
 
 
-def available(env=None) -> list[str]:
-    """Registered baseline names.
+def available(env=None, *, installed: bool = False) -> list[str]:
+    """Registered baseline names: what a board's ``"*"`` stands for.
 
     Parameters
     ----------
     env : gymnasium.Env or str, optional
         An env or an env id: only the baselines that apply to it (default: all).
+    installed : bool
+        Also the plugin controllers that are only installed (entry points) or inherited
+        (``VIBROGYM_PLUGINS``) and were not named in this process (:func:`on_boards`);
+        by default those stay out, so what a bundled board plays never depends on what
+        is installed.
 
     Returns
     -------
@@ -182,7 +292,8 @@ def available(env=None) -> list[str]:
     _load_builtin()
     env_id = env if isinstance(env, str) or env is None else _env_id(env)
     return sorted(name for name, spec in _REGISTRY.items()
-                  if env is None or spec.env_ids is None or env_id in spec.env_ids)
+                  if (env is None or spec.env_ids is None or env_id in spec.env_ids)
+                  and (installed or on_boards(spec)))
 
 
 def is_bound(name: str) -> bool:
@@ -352,9 +463,11 @@ def windowed(env, controller: BaseController, n_outputs: int) -> BaseController:
     return controller
 
 
-def load_plugin(module: str) -> None:
+def load_plugin(module: str, *, named: bool = True) -> None:
     """Import ``module`` (dotted path; it registers its controllers with :func:`register`)
     and record it in ``VIBROGYM_PLUGINS`` so that worker processes import it as well.
+    ``named`` (``--plugin``; False for the ``VIBROGYM_PLUGINS`` modules a process imports
+    on start): its controllers join the boards' ``"*"`` (:func:`available`).
 
     The working directory is searched after the installed packages, as for ``python -m``.
     Call it before the first :func:`~vibrogym.evaluation.runner.run_jobs` of a process: the
@@ -373,6 +486,9 @@ def load_plugin(module: str) -> None:
     """
     if os.getcwd() not in sys.path:
         sys.path.append(os.getcwd())
+    if named:
+        _SELECTED_MODULES.add(module)
+    _LOADING.append(("command" if named else "environment", module, None))
     try:
         importlib.import_module(module)
     except ModuleNotFoundError as exc:
@@ -381,23 +497,50 @@ def load_plugin(module: str) -> None:
         raise ParameterError(f"--plugin {module!r}: no module named {exc.name!r} (a dotted "
                              f"module path importable from the working directory or an "
                              f"installed package, not a file name)") from None
+    finally:
+        _LOADING.pop()
     listed = [m for m in os.environ.get(PLUGINS_ENV, "").split(",") if m]
     if module not in listed:
         os.environ[PLUGINS_ENV] = ",".join([*listed, module])
 
 
+def _entry_point_provenance(ep) -> dict:
+    """``{"name", "version"}`` of the distribution that advertises ``ep``."""
+    dist = getattr(ep, "dist", None)
+    if dist is not None:
+        with contextlib.suppress(Exception):
+            return {"name": dist.metadata["Name"] or dist.name, "version": dist.version}
+    return provenance_of_module(ep.module)
+
+
 def _load_entry_points() -> None:
     """Load the ``vibrogym.controllers`` entry points: a module registers on import; a
     builder function is registered under the entry point's name (description: the first
-    line of its docstring; ``env_ids``: its ``env_ids`` attribute, if any)."""
+    line of its docstring; ``env_ids``: its ``env_ids`` attribute, if any). Their
+    controllers are installed, not named (:func:`available` leaves them out)."""
     for ep in entry_points(group=ENTRY_POINT_GROUP):
-        obj = ep.load()
-        if callable(obj) and ep.name not in _REGISTRY:
-            doc = (inspect.getdoc(obj) or ep.value).splitlines()[0]
-            register(ep.name, doc, getattr(obj, "env_ids", None))(obj)
+        _LOADING.append(("entry_point", ep.module, _entry_point_provenance(ep)))
+        try:
+            obj = ep.load()
+            if callable(obj) and (
+                    ep.name not in _REGISTRY or _REGISTRY[ep.name].origin == "builtin"):
+                doc = (inspect.getdoc(obj) or ep.value).splitlines()[0]
+                register(ep.name, doc, getattr(obj, "env_ids", None))(obj)
+        finally:
+            _LOADING.pop()
 
 
 _LOADED = False
+_BUILTIN_IMPORTED = False
+
+
+def _import_builtin():
+    """Import the built-in baselines (once per process)."""
+    global _BUILTIN_IMPORTED
+    if not _BUILTIN_IMPORTED:
+        _BUILTIN_IMPORTED = True
+        from vibrogym.baselines import (adaptive, amb, amb_bound, amb_robust,  # noqa: F401
+                                        bounds, mpc, robust, structural)
 
 
 def _load_builtin():
@@ -406,10 +549,8 @@ def _load_builtin():
     global _LOADED
     if not _LOADED:
         _LOADED = True
-        from vibrogym.baselines import (adaptive, amb, amb_bound, amb_robust,  # noqa: F401
-                                        bounds, mpc, robust, structural)
-
+        _import_builtin()
         _load_entry_points()
         for module in os.environ.get(PLUGINS_ENV, "").split(","):
             if module:
-                load_plugin(module)
+                load_plugin(module, named=False)

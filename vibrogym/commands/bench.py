@@ -50,8 +50,12 @@ def add_parser(sub):
     p.add_argument("--leaderboard", action=argparse.BooleanOptionalAction, default=True,
                    help="print the suite's leaderboard (Markdown) at the end")
     p.add_argument("--plugin", action="append", default=[], metavar="MODULE",
-                   help="import MODULE first (also in every worker): it registers controllers "
-                        "of your own that the suite may name (docs/plugins.md; repeatable)")
+                   help="import MODULE first (also in every worker): its controllers join "
+                        "the suite's or task's '*' (docs/plugins.md; repeatable); a plugin "
+                        "that is only installed never joins a board")
+    p.add_argument("--controller", action="append", default=[], metavar="NAME",
+                   help="a registered controller (e.g. an installed plugin's) that joins the "
+                        "suite's or task's '*' on the envs it applies to (repeatable)")
     return p
 
 
@@ -220,8 +224,12 @@ def run(args) -> int:
     from vibrogym.evaluation.preflight import check_jobs
     from vibrogym.evaluation.runner import run_jobs
 
+    from vibrogym.baselines.registry import select
+
     for module in args.plugin:
         load_plugin(module)
+    for name in args.controller:
+        select(name)
     if args.task is not None:
         return run_tasks(args)
     suite, jobs = suite_jobs(args.suite, args.agent, args.trust_agent)

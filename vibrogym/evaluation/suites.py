@@ -122,6 +122,10 @@ class ControllerSpec:
     ``label`` is its leaderboard name, unique within an entry (default: the baseline name,
     or the agent directory's name). ``digest`` (agents only) is the :func:`agent_digest` of
     the directory's files, filled in by :func:`expand`; it is part of the job key.
+    ``plugin`` (a plugin's controller only) is its
+    :func:`~vibrogym.baselines.registry.provenance`, ``{"name", "version"}``, filled in by
+    :func:`expand` and part of the job key too (a new plugin version gives new jobs; a
+    built-in baseline's key has no such entry, unchanged).
     """
 
     label: str
@@ -129,6 +133,7 @@ class ControllerSpec:
     agent: str | None = None
     options: dict = field(default_factory=dict, hash=False)
     digest: str | None = None
+    plugin: dict | None = field(default=None, hash=False)
 
     @property
     def kind(self) -> str:
@@ -140,7 +145,20 @@ class ControllerSpec:
                "options": self.options}
         if self.kind == "agent":
             out["digest"] = self.digest
+        if self.plugin is not None:
+            out["plugin"] = self.plugin
         return out
+
+    def with_provenance(self) -> ControllerSpec:
+        """This spec with what identifies its code: an agent's ``digest``
+        (:meth:`with_digest`), a plugin controller's ``plugin``
+        (:func:`~vibrogym.baselines.registry.provenance`); a built-in baseline unchanged."""
+        if self.kind == "agent":
+            return self.with_digest()
+        from vibrogym.baselines.registry import provenance
+
+        found = provenance(self.baseline)
+        return self if found is None else dataclasses.replace(self, plugin=found)
 
     def with_digest(self) -> ControllerSpec:
         """This spec with ``digest`` set from the agent directory's files (agents only)."""
@@ -608,7 +626,8 @@ def expand(suite: Suite, available=None) -> list[Job]:
     list of Job
         Order: entries as written, then scenario, controller, seed (the seed varies
         fastest). A scenario's ``episode_length_s`` overrides its entry's. Agent specs
-        carry their :func:`agent_digest`; every job carries the suite's version, the hash
+        carry their :func:`agent_digest`, plugin controllers their provenance
+        (:meth:`ControllerSpec.with_provenance`); every job carries the suite's version, the hash
         of the sorted keys of all its jobs (:attr:`Job.suite_version`).
 
     Raises
@@ -619,7 +638,7 @@ def expand(suite: Suite, available=None) -> list[Job]:
     """
     jobs, seen = [], {}
     for i, e in enumerate(suite.entries):
-        controllers = [c.with_digest() for c in _resolve_all(suite, i, e, available)]
+        controllers = [c.with_provenance() for c in _resolve_all(suite, i, e, available)]
         if available is not None:
             names = set(available(e.env_id))
             for c in controllers:
