@@ -74,7 +74,8 @@ def test_plugin_options_are_checked_before_any_job(example, tmp_path):
 
 def test_entry_point_plugins_are_found_without_flags(example, tmp_path):
     """An installed distribution's ``vibrogym.controllers`` entry point (a minimal
-    ``*.dist-info`` on the path is what pip installs) is loaded by every command."""
+    ``*.dist-info`` on the path is what pip installs) is loaded by every command, and
+    listed as installed (test_plugin_fence.py: it joins no bundled board unnamed)."""
     work, _ = example
     dist = tmp_path / "vf_demo-0.1.dist-info"
     dist.mkdir()
@@ -84,5 +85,10 @@ def test_entry_point_plugins_are_found_without_flags(example, tmp_path):
     path = os.pathsep.join([str(ROOT), str(tmp_path), str(work)])
     done = cli(["list"], work, PYTHONPATH=path)
     assert done.returncode == 0, done.stderr
-    listed = {line.split()[0] for line in done.stdout.splitlines() if line.startswith("  ")}
-    assert {"vf_builder", "velocity_feedback"} <= listed
+    listed = {line.split()[0]: line for line in done.stdout.splitlines()
+              if line.startswith("  ")}
+    assert {"vf_builder", "velocity_feedback"} <= set(listed)
+    # installed, not named: listed with its distribution, kept off the bundled boards
+    for name in ("vf_builder", "velocity_feedback"):
+        assert listed[name].endswith("[plugin vf-demo 0.1; installed: joins a board only "
+                                     "with --plugin MODULE or --controller NAME]"), listed[name]

@@ -59,6 +59,19 @@ def _defaults(options: dict) -> str:
     return ", ".join(f"{k}={v!r}" for k, v in options.items()) or "none"
 
 
+def _origin(spec) -> str:
+    """`` [plugin NAME VERSION ...]`` for a plugin's controller (and whether the boards'
+    ``"*"`` plays it), empty for a built-in baseline."""
+    from vibrogym.baselines.registry import on_boards
+
+    if spec.origin == "builtin":
+        return ""
+    p = spec.plugin or {}
+    where = ("joins the boards' '*'" if on_boards(spec) else
+             "installed: joins a board only with --plugin MODULE or --controller NAME")
+    return f" [plugin {p.get('name', spec.module)} {p.get('version', '?')}; {where}]"
+
+
 def run(args) -> int:
     if args.what == "agents":
         return _list_agents()
@@ -85,11 +98,11 @@ def run(args) -> int:
             names = [sc.name for e in suite.entries if e.env_id == env_id for sc in e.scenarios]
             if names:
                 print(f"    suite {suite.name}: {', '.join(names)} (--scenario {suite.name}:NAME)")
-        print(f"    baselines: {', '.join(baselines.available(env_id))}")
+        print(f"    baselines: {', '.join(baselines.available(env_id, installed=True))}")
         print(f"    design-model options (env.design_model): {_defaults(design)}")
     print("baselines (--option KEY=VALUE):")
     for name, spec in baselines.describe().items():
-        print(f"  {name:24s} {spec.description}")
+        print(f"  {name:24s} {spec.description}{_origin(spec)}")
         opts = baselines.option_defaults(name)
         shown = "not declared (see its docstring)" if opts is None else _defaults(opts)
         if DESIGN_MODEL in spec.forwards:
