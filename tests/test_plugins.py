@@ -50,6 +50,9 @@ def test_the_documented_example_reaches_the_leaderboard(example):
     work, (evaluate_out, _, board) = example
     assert "velocity_feedback" in evaluate_out.splitlines()[0]
     assert any(line.startswith("| velocity_feedback") for line in board.splitlines()), board
+    # the page names the plugin that produced it: a local file, so its source digest
+    assert re.match(r"Produced by vibrogym \S+ plus plugins: velocity_feedback unversioned, "
+                    r"sha256 [0-9a-f]{12} \(velocity_feedback\)\.", board), board[:200]
     with ResultStore(work / "results" / "my_suite.sqlite") as store:
         rows = store.rows(suite="my_suite")
     assert len(rows) == 6 and all(r.status == "done" for r in rows)

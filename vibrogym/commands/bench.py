@@ -40,7 +40,9 @@ def add_parser(sub):
                         "episode (default: one float32 forward per step for the batch, "
                         "rows equal to float32 rounding, 10-19x faster)")
     p.add_argument("--agent", action="append", default=[], metavar="DIR",
-                   help="a saved agent directory to benchmark beside the baselines (repeatable)")
+                   help="a saved agent directory, or a submission directory runs/NAME of "
+                        "`train --name NAME` (every seed), to benchmark beside the baselines: "
+                        "its rows are <name>+<recipe>, never a bundled agent's (repeatable)")
     p.add_argument("--trust-agent", action="store_true",
                    help="allow legacy agents (pickled SB3 model.zip): loading one runs its code")
     p.add_argument("--save-series", action=argparse.BooleanOptionalAction, default=True,

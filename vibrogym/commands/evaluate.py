@@ -41,7 +41,9 @@ def add_parser(sub):
                    help="baseline name (see `vibrogym list`) or a saved agent directory (e.g. "
                         "reference_agents/ppo_1e5-inverted_l_impulse-s1, the bundled ones)")
     p.add_argument("--agent", default=None, metavar="DIR",
-                   help="with --task: a saved agent directory (as --controller DIR)")
+                   help="with --task: a saved agent directory (as --controller DIR), or a "
+                        "submission directory runs/NAME of `train --name NAME` (its seeds: "
+                        "one row)")
     p.add_argument("--split", choices=["test", "validation"], default="test",
                    help="with --task: the split to play (default: test, the board's)")
     p.add_argument("--format", choices=["table", "json", "csv"], default="table",
