@@ -378,10 +378,11 @@ def validation_curve(agent_dir: str | Path) -> dict | None:
 
 
 def validation_bands(agents: dict[str, str]) -> tuple[dict, list]:
-    """Per family (labels ``<family>.s<seed>``): ``{"steps", "median", "q25", "q75",
+    """Per board row (labels ``<family>.s<seed>``, grouped as the task board groups them:
+    :func:`~vibrogym.tasks.jobs.agent_row`): ``{"steps", "median", "q25", "q75",
     "seeds", "selected"}`` over the training seeds, at the steps every seed evaluated; and
     the labels with no ``learning_curve.json``."""
-    from vibrogym.tasks.jobs import split_label
+    from vibrogym.tasks.jobs import agent_row
 
     by_family, missing = {}, []
     for label, path in sorted(agents.items()):
@@ -389,7 +390,7 @@ def validation_bands(agents: dict[str, str]) -> tuple[dict, list]:
         if curve is None:
             missing.append(label)
         else:
-            by_family.setdefault(split_label(label)[0], []).append(curve)
+            by_family.setdefault(agent_row(label, path)[0], []).append(curve)
     out = {}
     for family, curves in by_family.items():
         common = sorted(set.intersection(*(set(c["steps"]) for c in curves)))

@@ -271,7 +271,7 @@ def _collect(store, task, board: TaskBoard) -> tuple[dict, dict, dict]:
     {(scenario, seed): lq_cost}}, the seed None for a baseline), ``family_agents``
     (family -> {label: agent directory}) and ``actuator`` (family -> [(u_peak,
     u_saturated_fraction)] per run, NaN where not stored)."""
-    from vibrogym.tasks.jobs import split_label
+    from vibrogym.tasks.jobs import agent_row
 
     damaged = []
     suite = task.suite_name if board.split == "test" else task.suite(board.split).name
@@ -296,7 +296,7 @@ def _collect(store, task, board: TaskBoard) -> tuple[dict, dict, dict]:
     families = defaultdict(lambda: defaultdict(dict))
     family_agents, actuator = defaultdict(dict), defaultdict(list)
     for label, by_run in runs.items():
-        family, tseed = _agent_family(label, agents[label]) if label in agents else (label, None)
+        family, tseed = agent_row(label, agents[label]) if label in agents else (label, None)
         if label in agents:
             family_agents[family][label] = agents[label]
         for key, r in by_run.items():
@@ -304,22 +304,6 @@ def _collect(store, task, board: TaskBoard) -> tuple[dict, dict, dict]:
             actuator[family].append((r.metrics.get("u_peak", math.nan),
                                      r.metrics.get("u_saturated_fraction", math.nan)))
     return families, family_agents, actuator
-
-
-def _agent_family(label: str, path: str) -> tuple[str, int | None]:
-    """``(row, training seed)`` of an agent's runs: its label's family and seed
-    (:func:`~vibrogym.tasks.jobs.split_label`). A label without a recipe (``ppo.s7``, as
-    stores written before submissions had identities label every agent) belongs to a
-    bundled row only if its directory is a bundled reference agent; any other gets its
-    recipe (``ppo+<recipe>``, :func:`~vibrogym.agents.submission.recipe_digest`), so it
-    can never extend a bundled row."""
-    from vibrogym.agents.submission import is_bundled, recipe_digest
-    from vibrogym.tasks.jobs import split_label
-
-    family, tseed = split_label(label)
-    if "+" not in family and not is_bundled(resolve_agent_path(path)):
-        family = f"{family}+{recipe_digest(resolve_agent_path(path))}"
-    return family, tseed
 
 
 def _over_runs(values: np.ndarray, reduce) -> float:

@@ -22,7 +22,7 @@ from vibrogym.agents.submission import REFERENCE_AGENTS, clean_family
 from vibrogym.evaluation.suites import ALL_BASELINES, ControllerSpec, Job, expand
 from vibrogym.tasks.spec import Task, TaskError
 
-__all__ = ["agent_jobs", "agent_label", "bundled_agents", "row_jobs", "split_label",
+__all__ = ["agent_jobs", "agent_label", "agent_row", "bundled_agents", "row_jobs", "split_label",
            "task_jobs", "task_note"]
 
 _SEEDED = re.compile(r"^(?P<family>.+)\.s(?P<seed>\d+)$")
@@ -51,6 +51,22 @@ def split_label(label: str) -> tuple[str, int | None]:
     """``("ppo", 3)`` for ``"ppo.s3"``; ``(label, None)`` for a label without a seed."""
     m = _SEEDED.match(label)
     return (m["family"], int(m["seed"])) if m else (label, None)
+
+
+def agent_row(label: str, path: str) -> tuple[str, int | None]:
+    """``(board row, training seed)`` of a stored agent job: its label's family and seed
+    (:func:`split_label`). A label without a recipe (``ppo.s7``, as stores written before
+    submissions had identities label every agent) belongs to a bundled row only if its
+    directory is a bundled reference agent; any other gets its recipe (``ppo+<recipe>``,
+    :func:`~vibrogym.agents.submission.recipe_digest`), so it never extends a bundled row.
+    The task boards and the HTML learning curves group agents by it."""
+    from vibrogym.agents.submission import is_bundled, recipe_digest
+    from vibrogym.evaluation.suites import resolve_agent_path
+
+    family, tseed = split_label(label)
+    if "+" not in family and not is_bundled(resolve_agent_path(path)):
+        family = f"{family}+{recipe_digest(resolve_agent_path(path))}"
+    return family, tseed
 
 
 def bundled_agents(env_id: str, task: str | tuple[str, ...] | None = None) -> list[Path]:
