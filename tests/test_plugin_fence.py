@@ -155,3 +155,26 @@ def test_the_pages_say_which_plugins_produced_them():
     assert leaderboard.to_markdown(board).startswith(
         f"Produced by vibrogym {vibrogym.__version__} plus plugins: vf-fence-demo 0.3 (vf).")
     assert "plugins: vf-fence-demo 0.3 (vf)" in leaderboard.to_html(board)
+
+
+def test_bench_controller_must_name_a_controller_of_the_board(fresh_registry, tmp_path, capsys):
+    import json
+
+    from vibrogym.cli import main
+
+    def make_amb_only(env):
+        return None
+
+    registry.register("amb_only", "AMB only", env_ids=["vibrogym/AMBSpindle-v1"])(make_amb_only)
+    suite = tmp_path / "tiny.yaml"
+    suite.write_text(json.dumps({"name": "tiny", "defaults": {"seeds": [0], "controllers": ["*"]},
+                                 "jobs": [{"env": "vibrogym/InvertedL-v1", "episode_length_s": 0.5,
+                                           "scenarios": {"impulse": {"options": {}}}}]}))
+    argv = ["bench", "--suite", str(suite), "--store", str(tmp_path / "r.sqlite"),
+            "--no-progress", "--controller"]
+    assert main(argv + ["amb_only"]) == 2
+    assert ("--controller 'amb_only' applies to none of the envs of suite 'tiny' (it applies "
+            "to ['vibrogym/AMBSpindle-v1'])") in capsys.readouterr().err
+    assert main(argv + ["amb_onyl"]) == 2
+    assert "did you mean 'amb_only'" in capsys.readouterr().err
+    assert not (tmp_path / "r.sqlite").exists()

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from vibrogym.commands._common import (default_store, named_tasks, open_store, output_file,
                                        task_boards)
+from vibrogym.errors import ParameterError
 
 
 def add_parser(sub):
@@ -84,6 +85,19 @@ def suite_jobs(suite_name: str, agents: list[str], trust_agents: bool = False):
     return suite, jobs
 
 
+def check_named(names, env_ids, where: str) -> None:
+    """Refuse a ``--controller NAME`` that applies to none of ``env_ids`` (the envs of
+    ``where``): it would join no board. Names the envs it applies to."""
+    from vibrogym import baselines
+
+    for name in names:
+        if not any(name in baselines.available(e) for e in env_ids):
+            envs = baselines.describe()[name].env_ids
+            raise ParameterError(f"--controller {name!r} applies to none of the envs of "
+                                 f"{where} (it applies to "
+                                 f"{'every env' if envs is None else list(envs)})")
+
+
 def print_failed(store, suite: str) -> None:
     """One line per failed job of ``suite``: its identity and the first line of its error."""
     for row in store.rows(suite=suite, status="failed"):
@@ -122,6 +136,7 @@ def run_tasks(args) -> int:
     # from the validation runs; their options are grid points checked here)
     agents = [j for task in tasks
               for j in agent_jobs(task, [p for p, e in agent_env.items() if e == task.env_id])]
+    check_named(args.controller, {t.env_id for t in tasks}, f"--task {args.task!r}")
     check_jobs([j for js in tuning.values() for j in js] + agents)
     run = dict(workers=args.workers, backend=args.backend, progress=args.progress,
                retry_failed=args.retry_failed, batch_size=args.batch_size,
@@ -235,6 +250,7 @@ def run(args) -> int:
     if args.task is not None:
         return run_tasks(args)
     suite, jobs = suite_jobs(args.suite, args.agent, args.trust_agent)
+    check_named(args.controller, {e.env_id for e in suite.entries}, f"suite {suite.name!r}")
     store_path = output_file(args.store or default_store(suite.name), "--store")
     check_jobs(jobs)  # every env kwarg, scenario option and controller before any job runs
     with open_store(store_path, must_exist=False) as store:
