@@ -82,13 +82,18 @@ def _name(text: str) -> str:
 
 
 def submission_name(args, task, budget: int) -> str:
-    """The run's submission name: ``--name``, else
+    """The run's submission name: ``--name``, else the name of the agent directory it
+    resumes (``--resume DIR``: the run continues that submission; a bundled agent's name
+    is never inherited), else
     :func:`~vibrogym.agents.submission.default_name` of the algorithm, the task (or env)
-    and the budget."""
-    from vibrogym.agents.submission import default_name
+    and the requested budget."""
+    from vibrogym.agents.submission import default_name, is_bundled, submission
 
     if args.name is not None:
         return args.name
+    resume = getattr(args, "resume", None)
+    if resume is not None and Path(resume, "agent.json").is_file() and not is_bundled(resume):
+        return submission(resume).name
     where = task.name if task is not None else args.env.split("/")[-1]
     return default_name(args.algo, where, budget)
 
@@ -351,7 +356,7 @@ def run(args) -> int:
         probe.reset(seed=args.eval_seed, options=scenario)
     seed = args.seed if args.seed is not None else _os_seed()
     output = output_dir(args, task, args.env, seed)
-    name = submission_name(args, task, steps)
+    name = submission_name(args, task, total)
     on_task = "" if task is None else f", task {task.suite_name} (training distribution)"
     print(f"vibrogym train: {name}: algo {args.algo}, env {args.env}{on_task}, seed {seed}, "
           f"{total} steps on {config.n_envs} copies{rounded}, config {config.source}, "
