@@ -466,8 +466,6 @@ def windowed(env, controller: BaseController, n_outputs: int) -> BaseController:
 def load_plugin(module: str, *, named: bool = True) -> None:
     """Import ``module`` (dotted path; it registers its controllers with :func:`register`)
     and record it in ``VIBROGYM_PLUGINS`` so that worker processes import it as well.
-    ``named`` (``--plugin``; False for the ``VIBROGYM_PLUGINS`` modules a process imports
-    on start): its controllers join the boards' ``"*"`` (:func:`available`).
 
     The working directory is searched after the installed packages, as for ``python -m``.
     Call it before the first :func:`~vibrogym.evaluation.runner.run_jobs` of a process: the
@@ -477,6 +475,10 @@ def load_plugin(module: str, *, named: bool = True) -> None:
     ----------
     module : str
         Dotted module path.
+    named : bool
+        The module was named (``--plugin``, or this call in your code): its controllers
+        join the boards' ``"*"``. False for the ``VIBROGYM_PLUGINS`` modules a process
+        imports on start (a worker, an inherited environment).
 
     Raises
     ------

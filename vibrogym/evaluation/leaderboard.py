@@ -22,7 +22,7 @@ with ties marked, log-scale charts, labelled responses open vs closed loop when 
 series were saved with ``bench --save-series``, learning curves of agents).
 
 Every page says which code produced it: the vibrogym version and each plugin (name and
-version) whose controllers have rows (:mod:`.provenance`).
+version) whose controllers have rows (:mod:`.produced_by`).
 
 Rows are identified by their job's full identity, never by label alone: one table per
 suite, env, scenario and setting; a label naming two controllers is an error; the
@@ -44,7 +44,7 @@ import numpy as np
 from vibrogym.errors import ParameterError
 from vibrogym.evaluation.store import DamagedRow, ResultRow, ResultStore, StoreError
 from vibrogym.evaluation import html_report as H
-from vibrogym.evaluation import provenance
+from vibrogym.evaluation import produced_by
 from vibrogym.evaluation import statistics as st
 from vibrogym.evaluation.suites import canonical_json, job_key, resolve_agent_path
 
@@ -117,7 +117,7 @@ class Board:
     tables: list[Table]
     stale: list[ResultRow] = field(default_factory=list)
     damaged: list[DamagedRow] = field(default_factory=list)
-    plugins: dict = field(default_factory=dict)  # label -> plugin provenance (.provenance)
+    plugins: dict = field(default_factory=dict)  # label -> plugin provenance (.produced_by)
 
     def notes(self) -> list[str]:
         """One line per reason rows were left out, naming the jobs (at most 10 each)."""
@@ -191,7 +191,7 @@ def build_tables(store: ResultStore, suite: str | None = None, *,
                 f"{row.controller!r} names two different controllers ({first} and {ident}); "
                 f"labels must be unique: relabel one and bench again")
         groups[group][row.controller][row.seed] = row
-        provenance.collect(board.plugins, row)
+        produced_by.collect(board.plugins, row)
     titles = defaultdict(int)
     for g in groups:
         titles[g[:4]] += 1
@@ -284,7 +284,7 @@ def _by_suite(board: Board):
 
 def to_markdown(board: Board) -> str:
     """One ``## Suite`` section per suite, one table per env and scenario, then the notes."""
-    parts = [provenance.line(board.plugins) + "\n"]
+    parts = [produced_by.line(board.plugins) + "\n"]
     for suite, tables in _by_suite(board):
         parts.append(f"## Suite {suite}\n")
         for t in tables:
@@ -435,7 +435,7 @@ def to_html(board: Board, store: ResultStore | None = None,
     sections = [(_anchor(t), f"Suite {t.suite}: {t.title}", _section(board, t, ranked[id(t)], store))
                 for t in board.tables]
     intro = ["Rows: bounds first (never ranked), then by cost / open loop; 'tie: k' marks "
-             "rows whose 95 % CI overlaps rank k's.", provenance.line(board.plugins)]
+             "rows whose 95 % CI overlaps rank k's.", produced_by.line(board.plugins)]
     if not board.tables:
         intro.append("No finished jobs in the store.")
     return H.page(title, intro, _summary(board, ranked), sections, board.notes())

@@ -60,7 +60,7 @@ import numpy as np
 
 from vibrogym.errors import OptionError, ParameterError
 from vibrogym.evaluation import html_report as H
-from vibrogym.evaluation import provenance
+from vibrogym.evaluation import produced_by
 from vibrogym.evaluation import statistics as st
 from vibrogym.evaluation.html_report import controller_kind
 from vibrogym.evaluation.suites import resolve_agent_path
@@ -125,7 +125,7 @@ class TaskBoard:
     with_series: set = field(default_factory=set)  # job keys with stored time series
     env_kwargs: dict = field(default_factory=dict)  # of the stored jobs (for output labels)
     split: str = "test"  # the split whose runs the rows aggregate ("test" or "validation")
-    plugins: dict = field(default_factory=dict)  # label -> plugin provenance (.provenance)
+    plugins: dict = field(default_factory=dict)  # label -> plugin provenance (.produced_by)
 
     @property
     def scenarios(self) -> tuple:
@@ -283,7 +283,7 @@ def _collect(store, task, board: TaskBoard) -> tuple[dict, dict, dict]:
         if r.key in stale:
             continue
         runs[r.controller][(r.scenario, r.seed)] = r
-        provenance.collect(board.plugins, r)
+        produced_by.collect(board.plugins, r)
         board.keys.setdefault(r.controller, {})[(r.scenario, r.seed)] = r.key
         board.env_kwargs = r.config.get("env_kwargs") or {}
         if r.has_series:
@@ -539,7 +539,7 @@ def _header(board: TaskBoard) -> list[str]:
                f"P(better than `{t.reference}`) over training seeds' mean scores; peak "
                f"command: the largest applied command of the row's runs (V or A); "
                f"saturated: mean share of samples with an actuator at its limit.",
-             provenance.line(board.plugins)]
+             produced_by.line(board.plugins)]
     return lines
 
 

@@ -5,6 +5,7 @@ module and its version, :meth:`vibrogym.evaluation.suites.ControllerSpec.with_pr
 so a board read back from the store knows which plugins produced it, whatever is installed
 where it is rendered. :func:`collect` gathers them from stored rows; :func:`line` is the
 sentence the Markdown and HTML boards print (:mod:`.task_board`, :mod:`.leaderboard`).
+(:mod:`.provenance` is the other provenance: which machine and code computed each row.)
 """
 
 from __future__ import annotations
