@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vibrogym.errors import ParameterError
+from vibrogym.evaluation.provenance import unverified_note
 from vibrogym.evaluation.store import DamagedRow, ResultRow, ResultStore, StoreError
 from vibrogym.evaluation import html_report as H
 from vibrogym.evaluation import produced_by
@@ -118,6 +119,8 @@ class Board:
     stale: list[ResultRow] = field(default_factory=list)
     damaged: list[DamagedRow] = field(default_factory=list)
     plugins: dict = field(default_factory=dict)  # label -> plugin provenance (.produced_by)
+    #: Rows in the tables that this machine cannot verify (:mod:`.provenance`).
+    shown: list[ResultRow] = field(default_factory=list)
 
     def notes(self) -> list[str]:
         """One line per reason rows were left out, naming the jobs (at most 10 each)."""
@@ -133,6 +136,8 @@ class Board:
             more = f"; ... and {len(self.damaged) - 10} more" if len(self.damaged) > 10 else ""
             out.append(f"{len(self.damaged)} damaged row(s) left out (rerun `vibrogym bench` "
                        f"to recompute them): {'; '.join(map(str, self.damaged[:10]))}{more}")
+        if (note := unverified_note(self.shown)) is not None:
+            out.append(note)
         return out
 
 
@@ -192,6 +197,7 @@ def build_tables(store: ResultStore, suite: str | None = None, *,
                 f"labels must be unique: relabel one and bench again")
         groups[group][row.controller][row.seed] = row
         produced_by.collect(board.plugins, row)
+        board.shown.append(row)
     titles = defaultdict(int)
     for g in groups:
         titles[g[:4]] += 1
