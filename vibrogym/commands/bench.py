@@ -254,12 +254,10 @@ def _agent_jobs(suite, jobs, agents: list[str], trust_agents: bool):
 
 
 def run(args) -> int:
-    from vibrogym.baselines import load_plugin
+    from vibrogym.baselines.registry import load_plugin, select
     from vibrogym.evaluation.leaderboard import build_tables, to_markdown
     from vibrogym.evaluation.preflight import check_jobs
     from vibrogym.evaluation.runner import run_jobs
-
-    from vibrogym.baselines.registry import select
 
     for module in args.plugin:
         load_plugin(module)
