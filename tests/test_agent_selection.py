@@ -303,12 +303,12 @@ def test_validation_bands_are_median_and_iqr_over_seeds(tmp_path):
         pts = [{"step": s, "validation_score": seed * (1.0 + s / 1000)} for s in (100, 200)]
         (d / "learning_curve.json").write_text(json.dumps(
             {"points": pts, "selected_step": 100 * (1 + seed % 2)}))
-        agents[f"ppo.s{seed}"] = str(d)
+        agents[f"mine+abcd1234.s{seed}"] = str(d)  # one submission's seeds (a user's)
     (tmp_path / "none").mkdir()
     agents["sac.s1"] = str(tmp_path / "none")
     bands, missing = H.validation_bands(agents)
-    assert missing == ["sac.s1"] and list(bands) == ["ppo"]
-    b = bands["ppo"]
+    assert missing == ["sac.s1"] and list(bands) == ["mine+abcd1234"]
+    b = bands["mine+abcd1234"]
     np.testing.assert_array_equal(b["steps"], [100, 200])
     np.testing.assert_allclose(b["median"], [2.5 * 1.1, 2.5 * 1.2])
     np.testing.assert_allclose(b["q25"], [1.75 * 1.1, 1.75 * 1.2])
