@@ -68,7 +68,8 @@ def install(tmp_path, monkeypatch, entry_points: str, module: str = "vf_fence_de
     dist = tmp_path / "vf_fence_demo-0.3.dist-info"
     dist.mkdir()
     (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: vf-fence-demo\nVersion: 0.3\n")
-    (dist / "entry_points.txt").write_text("[vibrogym.controllers]\n" + textwrap.dedent(entry_points))
+    (dist / "entry_points.txt").write_text("[vibrogym.controllers]\n"
+                                           + textwrap.dedent(entry_points))
     monkeypatch.syspath_prepend(str(tmp_path))
     monkeypatch.setattr(registry, "_LOADED", False)  # a new process reads the entry points
 

@@ -30,8 +30,9 @@ from pathlib import Path
 
 from vibrogym.errors import InputFileError, ParameterError
 
-__all__ = ["REFERENCE_AGENTS", "Submission", "agent_dirs", "bundled_names", "check_name", "clean_family",
-           "default_name", "is_bundled", "recipe_digest", "submission"]
+__all__ = ["REFERENCE_AGENTS", "Submission", "SubmissionError", "agent_dirs", "bundled_names",
+           "check_name", "clean_family", "default_name", "is_bundled", "recipe_digest",
+           "submission"]
 
 #: The committed reference agents (package data): the bundled namespace.
 REFERENCE_AGENTS = Path(__file__).resolve().parents[1] / "reference_agents"

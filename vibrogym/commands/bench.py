@@ -262,7 +262,10 @@ def run(args) -> int:
     for module in args.plugin:
         load_plugin(module)
     for name in args.controller:
-        select(name)
+        try:
+            select(name)
+        except ParameterError as exc:
+            raise ParameterError(f"--controller: {exc}") from None
     if args.task is not None:
         return run_tasks(args)
     suite, jobs = suite_jobs(args.suite, args.agent, args.trust_agent)
