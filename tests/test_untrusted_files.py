@@ -341,7 +341,11 @@ def test_an_edited_agent_is_a_new_row_and_its_old_rows_are_replaced(agent, tmp_p
     (agent / "agent.json").write_text(json.dumps(meta))
     assert main(argv) == 0
     out = capsys.readouterr().out
-    assert "3 jobs, 2 already done, 1 run" in out and "1 row(s) of apg left out" in out
+    from vibrogym.agents.submission import submission
+
+    label = submission(agent).label  # a user's copy: apg+<recipe>.s1, never the bundled apg
+    assert "3 jobs, 2 already done, 1 run" in out and f"1 row(s) of {label} left out" in out
     assert main(["leaderboard", "--store", str(db), "--format", "csv"]) == 0
-    apg = [line.split(",") for line in capsys.readouterr().out.splitlines() if ",apg," in line]
+    apg = [line.split(",") for line in capsys.readouterr().out.splitlines()
+           if f",{label}," in line]
     assert apg and all(cols[6] == "1" for cols in apg)  # one seed: the rows never mixed
