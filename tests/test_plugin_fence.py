@@ -149,9 +149,15 @@ def test_the_pages_say_which_plugins_produced_them():
                                                                  task, n_resamples=50)])
     assert f"Produced by vibrogym {vibrogym.__version__} plus plugins: vf-fence-demo 0.3 (vf)." \
         in with_plugin
+    assert "plugins: vf-fence-demo 0.3 (vf)" in task_board.to_html(
+        [task_board.build_board(_row_store(task, plugin), task, n_resamples=50)])
     plain = task_board.to_markdown([task_board.build_board(_row_store(task), task,
                                                            n_resamples=50)])
     assert "(built-in controllers only)" in plain
+    hostile = {"name": "x|<b>", "version": "1"}  # the store's text, escaped in Markdown
+    page = task_board.to_markdown([task_board.build_board(_row_store(task, hostile), task,
+                                                          n_resamples=50)])
+    assert "plugins: x\\|&lt;b&gt; 1 (vf)" in page and "<b>" not in page
     board = leaderboard.build_tables(_row_store(task, plugin))
     assert leaderboard.to_markdown(board).startswith(
         f"Produced by vibrogym {vibrogym.__version__} plus plugins: vf-fence-demo 0.3 (vf).")
