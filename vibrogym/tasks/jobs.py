@@ -59,13 +59,20 @@ def agent_row(label: str, path: str) -> tuple[str, int | None]:
     submissions had identities label every agent) belongs to a bundled row only if its
     directory is a bundled reference agent; any other gets its recipe (``ppo+<recipe>``,
     :func:`~vibrogym.agents.submission.recipe_digest`), so it never extends a bundled row.
-    The task boards and the HTML learning curves group agents by it."""
+    A stored path of another installation counts as bundled when it names a bundled agent
+    by its place (``.../vibrogym/reference_agents/<dir>`` with ``<dir>`` shipped here):
+    a store moved between machines keeps its bundled rows. The task boards and the HTML
+    learning curves group agents by it."""
     from vibrogym.agents.submission import is_bundled, recipe_digest
     from vibrogym.evaluation.suites import resolve_agent_path
 
     family, tseed = split_label(label)
-    if "+" not in family and not is_bundled(resolve_agent_path(path)):
-        family = f"{family}+{recipe_digest(resolve_agent_path(path))}"
+    where = Path(resolve_agent_path(path))
+    shipped = (where.parent.name == REFERENCE_AGENTS.name
+               and where.parent.parent.name == REFERENCE_AGENTS.parent.name
+               and (REFERENCE_AGENTS / where.name).is_dir())
+    if "+" not in family and not (is_bundled(where) or shipped):
+        family = f"{family}+{recipe_digest(where)}"
     return family, tseed
 
 
