@@ -162,11 +162,36 @@ def test_malicious_zip_does_not_run_in_evaluate_or_bench(tmp_path, capsys):
     assert main(["bench", "--suite", str(path), "--store", str(db), "--no-progress",
                  "--agent", str(evil)]) == 2  # refused before anything runs
     assert "--trust-agent" in capsys.readouterr().err
-    # A suite listing the directory: the jobs run in worker processes and fail clearly.
+    # A suite listing the directory: refused by the preflight before any worker starts.
     assert main(["bench", "--suite", str(path), "--store", str(db), "--no-progress",
-                 "--workers", "2", "--no-leaderboard"]) == 1
-    out = capsys.readouterr().out
-    assert out.count("UntrustedAgentError") == 2 and "legacy agent" in out
+                 "--workers", "2", "--no-leaderboard"]) == 2
+    err = capsys.readouterr().err
+    assert "legacy agent" in err and "--trust-agent" in err
+    assert not marker.exists()
+
+
+@pytest.mark.parametrize("argv", [
+    ["evaluate", "--task", "inverted_l_impulse", "--agent", "EVIL"],
+    ["evaluate", "--env", ENV, "--controller", "EVIL", "--seeds", "0", "1"],
+    ["bench", "--task", "inverted_l_impulse", "--agent", "EVIL", "--store", "STORE"],
+    ["bench", "--suite", "quick", "--agent", "EVIL", "--store", "STORE"],
+    ["train", "--algo", "ppo", "--env", ENV, "--total-steps", "2000", "--resume", "EVIL",
+     "--output", "OUT"],
+    ["convert", "EVIL"],
+], ids=["evaluate-task", "evaluate", "bench-task", "bench-suite", "train-resume", "convert"])
+def test_no_entry_point_runs_the_payload_without_the_opt_in(tmp_path, capsys, argv):
+    """Every CLI entry point that takes an agent directory, with a crafted pickle in it:
+    refused with one line naming ``--trust-agent``, and the payload's marker never appears."""
+    from vibrogym.agents.convert import main as convert
+
+    marker = tmp_path / "ran"
+    evil = _malicious_agent(tmp_path, marker)
+    subs = {"EVIL": str(evil), "STORE": str(tmp_path / "r.sqlite"), "OUT": str(tmp_path / "o")}
+    argv = [subs.get(a, a) for a in argv]
+    code = convert(argv[1:]) if argv[0] == "convert" else main(argv + ["--no-progress"] * (
+        argv[0] in ("bench", "train", "evaluate") and "--task" in argv or argv[0] == "train"))
+    err = capsys.readouterr().err
+    assert code == 2 and "--trust-agent" in err and "Traceback" not in err, (code, err)
     assert not marker.exists()
 
 

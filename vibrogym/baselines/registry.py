@@ -541,8 +541,8 @@ def _import_builtin():
     global _BUILTIN_IMPORTED
     if not _BUILTIN_IMPORTED:
         _BUILTIN_IMPORTED = True
-        from vibrogym.baselines import (adaptive, amb, amb_bound, amb_robust,  # noqa: F401
-                                        bounds, mpc, robust, structural)
+        from vibrogym.baselines import (adaptive, amb, amb_bound, amb_identified,  # noqa: F401
+                                        amb_robust, bounds, mpc, robust, structural)
 
 
 def _load_builtin():
