@@ -11,7 +11,7 @@ import json
 import shutil
 
 import pytest
-import yaml
+from small_tasks import small_impulse_task, small_payload_task
 
 from vibrogym.agents import submission as S
 from vibrogym.cli import main
@@ -19,7 +19,6 @@ from vibrogym.evaluation import task_board
 from vibrogym.evaluation.store import ResultStore
 from vibrogym.evaluation.suites import ControllerSpec, Job
 from vibrogym.tasks import load_task
-from vibrogym.tasks.spec import TASKS_DIR
 
 BUNDLED = S.REFERENCE_AGENTS / "ppo-inverted_l_payload-s1"
 
@@ -95,19 +94,7 @@ def trained(tmp_path_factory):
     """The cut-down task and ``runs/mine/s7``: PPO, 256 env steps, ``--name mine``."""
     pytest.importorskip("stable_baselines3")
     work = tmp_path_factory.mktemp("submission")
-    data = yaml.safe_load((TASKS_DIR / "inverted_l_payload.yaml").read_text())
-    data["episode_length_s"] = 1.0
-    for ev in data["training"]["events"].values():
-        ev["time"] = [0.05, 0.9]
-    data["test"]["seeds"] = [1000, 1001]
-    data["test"]["scenarios"] = {"jump": {"held_out": "extrapolation", "options": {
-        "tip_mass": 0.002, "payload_changes": [{"time": 0.5, "tip_mass": 0.010}],
-        "excitation": [{"kind": "impulse", "time": 0.05, "amplitude": 3.0e-3}]}}}
-    data["controllers"] = ["open_loop", "lqg", "bound_clairvoyant_lqg"]
-    data["tuning"] = {"lqg": {"control_weight_scale": [0.03125]}}
-    data["validation"].update(samples=1, seeds=[100])
-    task = work / "inverted_l_payload.yaml"
-    task.write_text(yaml.safe_dump(data))
+    task, _ = small_payload_task(work, ["open_loop", "lqg", "bound_clairvoyant_lqg"])
     with pytest.MonkeyPatch.context() as mp:
         mp.chdir(work)
         assert main(["train", "--algo", "ppo", "--task", str(task), "--name", "mine",
@@ -148,19 +135,21 @@ def test_bench_task_gives_the_submission_its_own_row(trained, capsys):
     assert not any("trained on" in n for n in board.notes)  # every agent trained on it
 
 
-def test_evaluate_prints_the_row_and_notes_another_task(trained, capsys):
+def test_evaluate_prints_the_row_and_notes_another_task(trained, tmp_path, capsys):
     work, task = trained
-    assert main(["evaluate", "--task", str(task), "--agent", str(work / "runs" / "mine"),
-                 "--no-progress"]) == 0
+    mine = work / "runs" / "mine"
+    assert main(["evaluate", "--task", str(task), "--agent", str(mine), "--no-progress"]) == 0
     out = capsys.readouterr().out
-    family = f"mine+{S.recipe_digest(work / 'runs' / 'mine' / 's7')}"
+    family = f"mine+{S.recipe_digest(mine / 's7')}"
     assert f"row {family} (agent)" in out and f"| {family} |" in out
     assert "trained on" not in out
-    impulse = load_task("inverted_l_impulse")
-    from vibrogym.tasks.jobs import task_note
-
-    note = task_note(family, "inverted_l_payload-v2", impulse)
-    assert note == (f"{family}: trained on task 'inverted_l_payload-v2', not on this "
-                    f"board's task 'inverted_l_impulse-v2': scored here out of its "
-                    f"training distribution")
-    assert task_note(family, "inverted_l_impulse-v1", impulse) is None
+    # the same agent on another task of its env: scored, with the one-line note
+    impulse, _ = small_impulse_task(tmp_path, ["open_loop", "lqg", "bound_clairvoyant_lqg"])
+    assert main(["evaluate", "--task", str(impulse), "--agent", str(mine),
+                 "--no-progress"]) == 0
+    captured = capsys.readouterr()
+    trained_on, board = load_task(task).suite_name, load_task(impulse).suite_name
+    note = (f"{family}: trained on task {trained_on!r}, not on this board's task "
+            f"{board!r}: scored here out of its training distribution")
+    assert f"note: {note}" in captured.out.splitlines()
+    assert f"note: {family}.s7: trained on task {trained_on!r}" in captured.err
