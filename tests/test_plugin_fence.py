@@ -57,7 +57,8 @@ def fresh_registry(monkeypatch):
     monkeypatch.setattr(registry, "_LOADED", False)
     monkeypatch.setattr(registry, "_SELECTED_MODULES", set())
     monkeypatch.setattr(registry, "_SELECTED_NAMES", set())
-    monkeypatch.delenv(registry.PLUGINS_ENV, raising=False)
+    monkeypatch.setenv(registry.PLUGINS_ENV, "")  # restored afterwards even if absent now
+    monkeypatch.delenv(registry.PLUGINS_ENV)  # (load_plugin below sets it)
     return registry
 
 
