@@ -50,6 +50,9 @@ def test_the_documented_example_reaches_the_leaderboard(example):
     work, (evaluate_out, _, board) = example
     assert "velocity_feedback" in evaluate_out.splitlines()[0]
     assert any(line.startswith("| velocity_feedback") for line in board.splitlines()), board
+    # the page names the plugin that produced it: a local file, so its source digest
+    assert re.match(r"Produced by vibrogym \S+ plus plugins: velocity_feedback unversioned, "
+                    r"sha256 [0-9a-f]{12} \(velocity_feedback\)\.", board), board[:200]
     with ResultStore(work / "results" / "my_suite.sqlite") as store:
         rows = store.rows(suite="my_suite")
     assert len(rows) == 6 and all(r.status == "done" for r in rows)
@@ -74,7 +77,8 @@ def test_plugin_options_are_checked_before_any_job(example, tmp_path):
 
 def test_entry_point_plugins_are_found_without_flags(example, tmp_path):
     """An installed distribution's ``vibrogym.controllers`` entry point (a minimal
-    ``*.dist-info`` on the path is what pip installs) is loaded by every command."""
+    ``*.dist-info`` on the path is what pip installs) is loaded by every command, and
+    listed as installed (test_plugin_fence.py: it joins no bundled board unnamed)."""
     work, _ = example
     dist = tmp_path / "vf_demo-0.1.dist-info"
     dist.mkdir()
@@ -84,5 +88,10 @@ def test_entry_point_plugins_are_found_without_flags(example, tmp_path):
     path = os.pathsep.join([str(ROOT), str(tmp_path), str(work)])
     done = cli(["list"], work, PYTHONPATH=path)
     assert done.returncode == 0, done.stderr
-    listed = {line.split()[0] for line in done.stdout.splitlines() if line.startswith("  ")}
-    assert {"vf_builder", "velocity_feedback"} <= listed
+    listed = {line.split()[0]: line for line in done.stdout.splitlines()
+              if line.startswith("  ")}
+    assert {"vf_builder", "velocity_feedback"} <= set(listed)
+    # installed, not named: listed with its distribution, kept off the bundled boards
+    for name in ("vf_builder", "velocity_feedback"):
+        assert listed[name].endswith("[plugin vf-demo 0.1; installed: joins a board only "
+                                     "with --plugin MODULE or --controller NAME]"), listed[name]

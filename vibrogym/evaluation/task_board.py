@@ -2,7 +2,10 @@
 
 Each row aggregates *runs*: training seeds (agents labelled ``<family>.s<seed>``,
 :func:`vibrogym.tasks.jobs.split_label`; a baseline's design is deterministic, one
-"training seed") x evaluation seeds x the task's test scenarios. Per run:
+"training seed") x evaluation seeds x the task's test scenarios. An agent row is one
+submission (:mod:`vibrogym.agents.submission`): a bundled reference family (``ppo``) or a
+user's ``<name>+<recipe digest>``, never both; an agent trained on another task than the
+board's gets a note. Per run:
 
 * ``score``: the task's primary score (:data:`vibrogym.tasks.spec.PRIMARY_SCORES`), e.g.
   ``cost_ratio`` = LQ cost / the open loop's LQ cost on the same scenario and seed;
@@ -57,6 +60,7 @@ import numpy as np
 
 from vibrogym.errors import OptionError, ParameterError
 from vibrogym.evaluation import html_report as H
+from vibrogym.evaluation import produced_by
 from vibrogym.evaluation import markdown as md
 from vibrogym.evaluation import statistics as st
 from vibrogym.evaluation.html_report import controller_kind
@@ -124,6 +128,7 @@ class TaskBoard:
     with_series: set = field(default_factory=set)  # job keys with stored time series
     env_kwargs: dict = field(default_factory=dict)  # of the stored jobs (for output labels)
     split: str = "test"  # the split whose runs the rows aggregate ("test" or "validation")
+    plugins: dict = field(default_factory=dict)  # label -> plugin provenance (.produced_by)
 
     @property
     def scenarios(self) -> tuple:
@@ -269,7 +274,7 @@ def _collect(store, task, board: TaskBoard) -> tuple[dict, dict, dict]:
     {(scenario, seed): lq_cost}}, the seed None for a baseline), ``family_agents``
     (family -> {label: agent directory}) and ``actuator`` (family -> [(u_peak,
     u_saturated_fraction)] per run, NaN where not stored)."""
-    from vibrogym.tasks.jobs import split_label
+    from vibrogym.tasks.jobs import agent_row
 
     damaged = []
     suite = task.suite_name if board.split == "test" else task.suite(board.split).name
@@ -283,6 +288,7 @@ def _collect(store, task, board: TaskBoard) -> tuple[dict, dict, dict]:
         if r.key in stale:
             continue
         runs[r.controller][(r.scenario, r.seed)] = r
+        produced_by.collect(board.plugins, r)
         board.keys.setdefault(r.controller, {})[(r.scenario, r.seed)] = r.key
         board.env_kwargs = r.config.get("env_kwargs") or {}
         if r.has_series:
@@ -298,7 +304,7 @@ def _collect(store, task, board: TaskBoard) -> tuple[dict, dict, dict]:
     families = defaultdict(lambda: defaultdict(dict))
     family_agents, actuator = defaultdict(dict), defaultdict(list)
     for label, by_run in runs.items():
-        family, tseed = split_label(label) if label in agents else (label, None)
+        family, tseed = agent_row(label, agents[label]) if label in agents else (label, None)
         if label in agents:
             family_agents[family][label] = agents[label]
         for key, r in by_run.items():
@@ -335,8 +341,14 @@ def _scores(task, runs: dict, open_loop: dict, bound: dict) -> tuple[dict, dict]
 
 def _learned(board: TaskBoard, row: Row, metas: dict, min_budget: int) -> None:
     """A learned row's flags, training budget and table, with their notes."""
+    from vibrogym.tasks.jobs import task_note
+
     row.flags, unchecked = agent_flags(row.agents)
     board.notes += [f"{row.name}: {f}" for f in row.flags + unchecked]
+    trained_on = {(m.get("evaluation") or {}).get("task") if isinstance(
+        m.get("evaluation"), dict) else None for m in metas.values()}
+    board.notes += [n for t in sorted(trained_on, key=str)
+                    if (n := task_note(row.name, t, board.task))]
     steps = {lab: m.get("num_timesteps") for lab, m in metas.items()}
     unknown = sorted(lab for lab, n in steps.items() if isinstance(n, bool)
                      or not isinstance(n, numbers.Real) or not math.isfinite(n))
@@ -534,7 +546,8 @@ def _header(board: TaskBoard) -> list[str]:
              + f"; 95 % CIs: hierarchical bootstrap (training seeds, then runs, by scenario); "
                f"P(better than `{t.reference}`) over training seeds' mean scores; peak "
                f"command: the largest applied command of the row's runs (V or A); "
-               f"saturated: mean share of samples with an actuator at its limit."]
+               f"saturated: mean share of samples with an actuator at its limit.",
+             produced_by.line(board.plugins)]
     return lines
 
 
@@ -547,7 +560,7 @@ def to_markdown(boards: list[TaskBoard]) -> str:
     parts += [f"- {line}" for line in headline(boards)] + [""]
     for b in boards:
         parts.append(f"### {b.task.name} (v{b.task.version})\n")
-        parts += [f"{line}  " for line in _header(b)]
+        parts += [f"{md.cell(line)}  " for line in _header(b)]  # plugin names: the store's
         parts.append("")
         for title, cols, cells, _ in _tables(b):
             if title:
