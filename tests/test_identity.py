@@ -146,9 +146,24 @@ def test_references_are_found_by_identity_not_label(tmp_path):
 def test_one_label_two_controllers_is_refused(tmp_path):
     with ResultStore(tmp_path / "r.sqlite") as store:
         store.record(*fake(seed=0, label="ppo", agent="agents/ppo", digest="aa"))
-        store.record(*fake(seed=1, label="ppo", agent="agents/ppo", digest="bb"))
+        store.record(*fake(seed=1, label="ppo", agent="agents/other", digest="bb"))
         with pytest.raises(LeaderboardError, match="label 'ppo' names two different"):
             build_tables(store)
+
+
+def test_an_edited_agents_older_rows_are_replaced_not_refused(tmp_path):
+    """Same label and path, new files (digest): the rows of the digest finished last are
+    the board's, the older ones are left out with a note (issue 31.4)."""
+    with ResultStore(tmp_path / "r.sqlite") as store:
+        store.record(*fake(seed=0, label="ppo", agent="agents/ppo", digest="aa", cost=5.0),
+                     finished_at=1.0)
+        store.record(*fake(seed=1, label="ppo", agent="agents/ppo", digest="bb"),
+                     finished_at=2.0)
+        board = build_tables(store)
+    (table,) = board.tables
+    assert set(table.keys["ppo"]) == {1}
+    assert [r.seed for r in board.replaced] == [0]
+    assert any("1 row(s) of ppo left out: the agent's files changed" in n for n in board.notes())
 
 
 def test_agent_digest_is_part_of_the_key_and_checked_before_running(tmp_path):
