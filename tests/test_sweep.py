@@ -196,7 +196,8 @@ def test_ray_trains_two_runs_and_a_rerun_skips_them(task_file, tmp_path, local_r
         assert sw.finished(d)
         meta = json.loads((d / "agent.json").read_text())
         assert meta["seed"] == seed and meta["name"] == "lin"
-        assert meta["evaluation"]["task"] == "tiny_impulse-v2" and "sweep" not in meta
+        version = yaml.safe_load(Path(task_file).read_text())["version"]
+        assert meta["evaluation"]["task"] == f"tiny_impulse-v{version}" and "sweep" not in meta
     rows = json.loads((tmp_path / sw.RUNS_FILE).read_text())
     assert sorted((r["kind"], r["seed"]) for r in rows) == [("final", 1), ("final", 2)]
     assert all(r["validation_score"] > 0 and r["steps"] == 128 for r in rows)

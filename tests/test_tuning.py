@@ -27,7 +27,7 @@ def _task(**tuning):
 def test_validation_jobs_play_only_validation_draws():
     task = _task()
     jobs = validation_jobs(task, AVAILABLE)
-    assert {j.suite for j in jobs} == {"inverted_l_payload-v2-validation"}
+    assert {j.suite for j in jobs} == {f"inverted_l_payload-v{task.version}-validation"}
     labels = [grid_label("lqg", p) for p in task.tuning_grid("lqg")]
     assert sorted({j.controller for j in jobs}) == sorted(labels + ["open_loop"])
     assert labels[0] == grid_label("lqg", {"control_weight_scale": 0.03125})  # by content
@@ -56,7 +56,7 @@ def test_selection_uses_the_validation_runs_only(tmp_path):
                 "lqg", {"control_weight_scale": 1.0}) else 1e9})
         sel = select(task, store, AVAILABLE)["lqg"]
         rows = {(r.controller, r.scenario, r.seed): r.metrics["lq_cost"]
-                for r in store.rows(suite="inverted_l_payload-v2-validation")}
+                for r in store.rows(suite=f"inverted_l_payload-v{task.version}-validation")}
     by_hand = {}
     for k, point in enumerate(task.tuning_grid("lqg")):
         ratios = [rows[(grid_label("lqg", point), sc, 100)] / rows[("open_loop", sc, 100)]
@@ -113,15 +113,17 @@ def test_a_grid_that_gains_a_point_keeps_the_stored_runs_of_the_others():
     assert {j.key for j in small} < {j.key for j in large}  # same keys: nothing reruns
 
 
-def test_v1_agents_are_the_v2_tasks_agents():
-    """The v2 tasks keep v1's training distribution and validation split
-    (``training_versions: [1, 2]``), so the bundled agents trained on v1 play their boards."""
+def test_v1_agents_are_the_current_tasks_agents():
+    """The tasks keep v1's training distribution and validation split (``training_versions:
+    [1, 2]``; the inverted-L tasks' v3 changed only the LVQ row: ``[1, 2, 3]``), so the
+    bundled agents trained on v1 play their boards."""
     pytest.importorskip("stable_baselines3")
     from vibrogym.tasks import load_task
 
     for name, n_agents in (("inverted_l_payload", 41), ("amb_unbalance", 15)):
         task = load_task(name)
-        assert task.training_suite_names == (f"{name}-v1", f"{name}-v2")
+        assert task.training_suite_names == tuple(f"{name}-v{v}"
+                                                  for v in range(1, task.version + 1))
         sels = {b: Selection(b, {}, 0.1, (), 12) for b in task.tuning}
         agents = {j.controller_spec.agent for j in task_jobs(task, selections=sels)
                   if j.controller_spec.agent}
