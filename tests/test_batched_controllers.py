@@ -2,7 +2,8 @@
 
 Independent computation: each copy of a batched rollout on the native vector env is played
 again alone, by a freshly designed controller on the single env seeded with the copy's
-seed (the per-episode path every result was computed with before batching). Tolerances:
+seed (the per-episode path every result was computed with before batching); both forms
+return every action in the action space's dtype (float32; issue 30). Tolerances:
 the vector env's step and the controllers' block products add in another order than one
 copy's (last-bit differences, ``<= 1.9e-17`` absolute per step on the inverted-L, measured
 in the batching issue), which stable closed loops keep at rounding level: returns within
@@ -45,6 +46,9 @@ def test_batched_copy_plays_as_the_single_env(env_id, name):
         alone = rollout(env, baselines.make(name, env), seed=seed, options=OPTIONS[env_id])
         copy = ep.copy(i)
         assert len(copy.rewards) == len(alone.rewards)
+        # every step's action in the action space's dtype (float32), single and batched form
+        assert copy.actions.dtype == alone.actions.dtype == env.action_space.dtype
+        assert all(env.action_space.contains(a) for a in alone.actions)
         assert bool(copy.terminated) == bool(alone.terminated)
         np.testing.assert_allclose(copy.actions, alone.actions, rtol=0, atol=1e-9)
         assert copy.episode_return == pytest.approx(alone.episode_return, rel=1e-9)

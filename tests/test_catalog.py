@@ -74,8 +74,9 @@ def test_registered_env_provides_what_a_plant_must(env_id):
     Q, R = u.cost_weights()
     assert Q.shape[0] == Q.shape[1] and R.shape == (model.B.shape[1],) * 2
     noise = u.design_noise()
-    assert set(noise) == {"disturbance_std", "sensor_std"}
+    assert set(noise) == {"disturbance_std", "sensor_std", "W", "V"}
     assert noise["sensor_std"].shape == (model.C.shape[0],)
+    assert noise["W"].shape == (model.E.shape[1],) * 2 and noise["V"].shape == (model.C.shape[0],) * 2
     assert isinstance(u.design_parameters(), dict)
     hints = u.evaluation_hints()
     assert {"output_key", "command_key", "command_limit"} <= set(hints)

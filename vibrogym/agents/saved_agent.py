@@ -478,9 +478,17 @@ class SavedAgent:
 
     @property
     def observation_scaled(self) -> bool:
-        """Whether it was trained on the scaled observations of :mod:`vibrogym.envs.observation`
-        (``agent.json``'s ``observation_scaled``; agents saved before have none)."""
-        return bool(self.metadata.get("observation_scaled", False))
+        """Whether it was trained on the scaled observations of :mod:`vibrogym.envs.observation`:
+        ``agent.json``'s ``observation_scaled``; without one (agents saved before the flag, a
+        hand-written ``agent.json``), whether its ``env_version`` (the version it trained on)
+        is :data:`~vibrogym.envs.observation.SCALED_SINCE_VERSION` or later: every vibrogym
+        agent trained on v1 saw scaled observations, every v0 agent physical units."""
+        from vibrogym.envs.observation import SCALED_SINCE_VERSION
+
+        if "observation_scaled" in self.metadata:
+            return bool(self.metadata["observation_scaled"])
+        version = self.env_version
+        return isinstance(version, int) and version >= SCALED_SINCE_VERSION
 
     def controller(self, env=None, *, trust: bool = False) -> AgentController:
         """The agent as a controller; checks the spaces against ``env`` when given.

@@ -143,7 +143,8 @@ class PerCopy(BaseController):
         if obs.shape[:1] != (self.num_copies,):
             raise ShapeError(f"observation has shape {obs.shape}, expected "
                              f"({self.num_copies}, ...): one row per copy")
-        return np.stack([np.asarray(c.act(o), dtype=float) for c, o in zip(self.copies, obs)])
+        # the copies' own dtype (the env's action dtype for what ``baselines.make`` returns)
+        return np.stack([np.asarray(c.act(o)) for c, o in zip(self.copies, obs)])
 
     def episode_info(self) -> dict[str, Any]:
         return {}

@@ -13,8 +13,11 @@ too: :func:`load_plugin` records its modules in the environment variable
 ``VIBROGYM_PLUGINS``, which the workers inherit.
 
 Every controller ``make`` returns sees the measurements in the physical units of the design
-model: it is wrapped in :class:`PhysicalObservation`, which multiplies the env's scaled
-observation by the published ``env.observation_scale`` (:mod:`vibrogym.envs.observation`).
+model and returns actions in the env's action space dtype (float32 for every vibrogym env):
+it is wrapped in :class:`PhysicalObservation`, which multiplies the env's scaled observation
+by the published ``env.observation_scale`` (:mod:`vibrogym.envs.observation`) and casts the
+action the designed controller returns (its states stay float64: only the returned action is
+rounded, as the env would otherwise receive float64 numbers outside its float32 space).
 Controllers built directly (``LQGController.from_model`` ...) get the same with
 :func:`physical`.
 
@@ -275,7 +278,8 @@ def make(name: str, env, **options) -> BaseController:
     Returns
     -------
     BaseController
-        The designed controller, fed the measurements in physical units (:func:`physical`).
+        The designed controller, fed the measurements in physical units, its actions in the
+        env's action space dtype (:func:`physical`).
 
     Raises
     ------
@@ -300,16 +304,23 @@ def make(name: str, env, **options) -> BaseController:
 
 class PhysicalObservation(ControllerWrapper):
     """Feeds ``inner`` the observation times ``scale`` (the env's published
-    ``observation_scale``): the measurements in the physical units it was designed in."""
+    ``observation_scale``): the measurements in the physical units it was designed in; and
+    returns ``inner``'s action cast to ``action_dtype`` (the env's action space dtype; None:
+    as ``inner`` returns it). ``inner`` computes in float64 throughout: only the returned
+    action is rounded."""
 
     wraps_batches = True
 
-    def __init__(self, inner: BaseController, scale):
+    def __init__(self, inner: BaseController, scale, action_dtype=None):
         super().__init__(inner)
         self.observation_scale = np.asarray(scale, dtype=float)
+        self.action_dtype = None if action_dtype is None else np.dtype(action_dtype)
 
     def act(self, observation):
-        return self.inner.act(np.asarray(observation, dtype=float) * self.observation_scale)
+        action = self.inner.act(np.asarray(observation, dtype=float) * self.observation_scale)
+        if self.action_dtype is None:
+            return action
+        return np.asarray(action).astype(self.action_dtype, copy=False)
 
 
 def physical(env, controller: BaseController) -> BaseController:
@@ -325,11 +336,18 @@ def physical(env, controller: BaseController) -> BaseController:
     Returns
     -------
     BaseController
-        ``controller`` wrapped in :class:`PhysicalObservation`; unchanged for an env without
-        ``observation_scale`` (e.g. a plain Gymnasium env).
+        ``controller`` wrapped in :class:`PhysicalObservation` (its actions cast to the env's
+        action space dtype); unchanged for an env without ``observation_scale`` (e.g. a
+        plain Gymnasium env).
     """
-    scale = getattr(env.unwrapped, "observation_scale", None)
-    return controller if scale is None else PhysicalObservation(controller, scale)
+    base = env.unwrapped
+    scale = getattr(base, "observation_scale", None)
+    if scale is None:
+        return controller
+    space = getattr(base, "single_action_space", None)  # a vector env's: one copy's
+    if space is None:
+        space = base.action_space
+    return PhysicalObservation(controller, scale, space.dtype)
 
 
 class LatestSample(ControllerWrapper):

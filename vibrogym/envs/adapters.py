@@ -111,8 +111,23 @@ class _DesignAccess:
         return perf.with_state_scale(self.design_model(**kwargs).state_scale)
 
     def design_noise(self) -> dict:
-        """Nominal noise levels for model-based designs (``disturbance_std``, ``sensor_std``)."""
-        return self.core.design_noise()
+        """Nominal noise levels for model-based designs.
+
+        Returns
+        -------
+        dict
+            ``disturbance_std`` ((q,), the units of the design model's disturbance inputs,
+            N on every env) and ``sensor_std`` ((p,), the sensors' units: V, microstrain, m),
+            as each env documents them; ``W`` ((q, q), their squares: the covariance of the
+            held disturbance samples) and ``V`` ((p, p), the sensor noise covariance), both
+            diagonal, hence exactly symmetric. The state-noise covariance ``Ed W Ed'`` of a
+            discretized design model is
+            :meth:`~vibrogym.plants.linear.DiscreteModel.process_noise_covariance`.
+        """
+        noise = dict(self.core.design_noise())
+        d_std = np.atleast_1d(np.asarray(noise["disturbance_std"], dtype=float))
+        s_std = np.atleast_1d(np.asarray(noise["sensor_std"], dtype=float))
+        return {**noise, "W": np.diag(d_std**2), "V": np.diag(s_std**2)}
 
     @property
     def sensor_noise_std(self) -> float:

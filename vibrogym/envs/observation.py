@@ -54,6 +54,11 @@ OBSERVATION_MODES = ("sensors", "state")
 #: ``OBSERVATION_KWARGS`` should be this tuple).
 OBSERVATION_KWARGS = ("obs_window", "observation", "obs_actions", "obs_speed")
 
+#: The first version of every vibrogym env id whose observations are divided by the declared
+#: scales (the envs' Version History: v1 introduced them; v0 observed physical units). An
+#: agent trained on an id of this version or later saw scaled observations.
+SCALED_SINCE_VERSION = 1
+
 #: The tachometer scale of ``obs_speed`` (rpm per unit observation): the AMB's speed range
 #: [0, 10000] rpm maps onto [0, 1].
 SPEED_SCALE_RPM = 10000.0

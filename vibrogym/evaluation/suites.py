@@ -192,17 +192,21 @@ def _read_text(path: Path) -> str:
         raise SuiteError(f"suite file {str(path)!r} is not UTF-8 text") from None
 
 
-def load_yaml(path_or_text) -> Any:
+def load_yaml(path_or_text, loader: type | None = None) -> Any:
     """Parse YAML safely (a :class:`~pathlib.Path` is read, a ``str`` is the text itself).
 
     Size, alias and expanded-node caps (:data:`MAX_YAML_BYTES`, :data:`MAX_YAML_ALIASES`,
     :data:`MAX_YAML_NODES`) are enforced before any Python object is built. Syntax errors
-    give the line and column, never the offending text.
+    give the line and column, never the offending text. ``loader``: a subclass of this
+    module's safe loader with constructors of its own (default: the loader itself; e.g.
+    :mod:`vibrogym.agents.zoo` reads rl-zoo3's ``OrderedDict`` tag as a dict).
     """
+    if loader is not None and not issubclass(loader, _Loader):
+        raise TypeError("loader must subclass vibrogym.evaluation.suites._Loader (safe)")
     text = _read_text(path_or_text) if isinstance(path_or_text, Path) else path_or_text
     if len(text.encode("utf-8", "surrogatepass")) > MAX_YAML_BYTES:
         raise SuiteError(f"YAML text is larger than {MAX_YAML_BYTES} bytes")
-    loader = _Loader(text)  # noqa: S506 (SafeLoader subclass)
+    loader = (loader or _Loader)(text)  # noqa: S506 (SafeLoader subclass)
     try:
         node = loader.get_single_node()
         if node is None:

@@ -59,6 +59,24 @@ class DiscreteModel:
             self.Ad, np.hstack([self.Bd, self.Ed]), self.C, np.hstack([self.D, self.F]), self.dt
         )
 
+    def process_noise_covariance(self, W) -> np.ndarray:
+        """``Ed W Ed'``: the covariance of the state increment that disturbance samples of
+        covariance ``W`` ((q, q), e.g. ``env.design_noise()["W"]``, N^2) drive, in this
+        model's state units squared; exactly symmetric.
+
+        The product is symmetric only to rounding, and python-control's Riccati solvers
+        (``control.dlqe``, ``dare``) test symmetry with an absolute tolerance (machine
+        epsilon), which a product with entries above about one fails: the beam's scaled
+        design model has entries up to 1.5e3 and an asymmetry of 1e-13, so
+        ``control.dlqe(Ad, Ed, C, W, V)`` raises "QN must be a symmetric matrix". Pass
+        this matrix with the identity as noise input instead:
+        ``control.dlqe(Ad, np.eye(n), C, model.process_noise_covariance(W), V)``.
+        """
+        q = self.Ed.shape[1]
+        W = as_matrix("W (disturbance covariance)", W, q, q)
+        M = self.Ed @ W @ self.Ed.T
+        return (M + M.T) / 2  # floating-point addition commutes: exactly symmetric
+
     def sampled(self) -> "DiscreteModel":
         """The model as the vibrogym envs sample it: feedthrough one sample late.
 
