@@ -67,9 +67,9 @@ _CUSTOM_OBJECTS = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0,
 
 
 def _zoo_loader():
-    """The YAML loader class of the zoo's files (:func:`vibrogym.evaluation.suites.load_yaml`'s
-    size and alias caps, plus the ``OrderedDict`` tag as a plain dict)."""
-    from vibrogym.evaluation.suites import _Loader
+    """The YAML loader class of the zoo's files (:func:`vibrogym.safe_yaml.load_yaml`'s
+    size, alias, node and depth caps, plus the ``OrderedDict`` tag as a plain dict)."""
+    from vibrogym.safe_yaml import _Loader
 
     class ZooLoader(_Loader):
         pass
@@ -91,11 +91,11 @@ def _zoo_loader():
 
 
 def _read_zoo_yaml(path: Path) -> dict:
-    from vibrogym.evaluation.suites import SuiteError, load_yaml
+    from vibrogym.safe_yaml import YAMLInputError, load_yaml
 
     try:
         data = load_yaml(path, loader=_zoo_loader())
-    except SuiteError as exc:
+    except YAMLInputError as exc:
         raise AgentFormatError(f"{str(path)!r}: {exc} (only plain YAML and the zoo's "
                                f"OrderedDict tag are read)") from None
     if not isinstance(data, dict):

@@ -48,11 +48,10 @@ also stamps every job with :attr:`Job.suite_version`, a hash of the sorted keys 
 suite's jobs: the results store records which jobs belong to the latest definition of a
 suite, so jobs of an edited suite are recognised as stale (:mod:`.store`).
 
-Safety: :func:`load_yaml` refuses texts over :data:`MAX_YAML_BYTES` and documents with more
-than :data:`MAX_YAML_ALIASES` aliases (a "billion laughs" alias bomb expands a few hundred
-bytes into gigabytes); a bundled suite name is a plain name, never a path.
+Safety: suites are read by :func:`vibrogym.safe_yaml.load_yaml` (size, alias, node and
+depth caps; never code); a bundled suite name is a plain name, never a path.
 
-YAML 1.1 (PyYAML) reads ``1e6`` as a string; :func:`load_yaml` resolves it as a float, and
+YAML 1.1 (PyYAML) reads ``1e6`` as a string; the loader resolves it as a float, and
 number fields also accept such strings, so ``1e-3`` means 0.001 everywhere.
 """
 
@@ -69,10 +68,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from vibrogym.envs import catalog
 from vibrogym.errors import ParameterError, did_you_mean
+from vibrogym.safe_yaml import YAMLInputError, load_yaml
 
 __all__ = [
     "ALL_BASELINES",
@@ -91,7 +89,6 @@ __all__ = [
     "expand",
     "job_key",
     "load_suite",
-    "load_yaml",
     "resolve_agent_path",
     "suite_from_dict",
     "valid_label",
@@ -115,114 +112,6 @@ _ENV_ID = re.compile(r"^[A-Za-z0-9_.-]+/[A-Za-z0-9_.-]+-v\d+$")
 
 class SuiteError(ParameterError):
     """A suite file is malformed; the message starts with the field's dotted path."""
-
-
-# --------------------------------------------------------------------------- YAML
-#: Largest suite text :func:`load_yaml` parses (bytes); the bundled suites are ~5 kB.
-MAX_YAML_BYTES = 1 << 20
-#: Most aliases (``*name``) one document may use.
-MAX_YAML_ALIASES = 256
-#: Most nodes the document may have once every alias is expanded (a 675-byte alias bomb
-#: expands to ~10^9); the bundled suites have a few hundred.
-MAX_YAML_NODES = 100_000
-
-
-class _Loader(yaml.SafeLoader):
-    """SafeLoader that reads ``1e6`` as a float, rejects duplicate mapping keys and counts
-    aliases (see :data:`MAX_YAML_ALIASES`)."""
-
-    aliases = 0
-
-    def compose_node(self, parent, index):
-        if self.check_event(yaml.AliasEvent):
-            self.aliases += 1
-            if self.aliases > MAX_YAML_ALIASES:
-                raise SuiteError(f"more than {MAX_YAML_ALIASES} YAML aliases; a suite needs "
-                                 f"few or none (refused as a possible alias bomb)")
-        return super().compose_node(parent, index)
-
-    def construct_mapping(self, node, deep=False):
-        seen = set()
-        for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=deep)
-            if key in seen:
-                raise SuiteError(f"duplicate key {key!r} at line {key_node.start_mark.line + 1}")
-            seen.add(key)
-        return super().construct_mapping(node, deep=deep)
-
-
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:\d[\d_]*)[eE][-+]?\d+$"),  # 1e6, -2E-3: YAML 1.1 needs a dot
-    list("-+0123456789"),
-)
-
-
-def _expanded_nodes(root) -> int:
-    """Node count of a composed YAML graph with every alias expanded (memoised per node)."""
-    memo: dict[int, int] = {}
-
-    def count(node) -> int:
-        if id(node) in memo:
-            return memo[id(node)]
-        memo[id(node)] = MAX_YAML_NODES + 1  # a cycle (recursive alias) counts as too big
-        n = 1
-        if isinstance(node, yaml.MappingNode):
-            n += sum(count(k) + count(v) for k, v in node.value)
-        elif isinstance(node, yaml.SequenceNode):
-            n += sum(count(v) for v in node.value)
-        memo[id(node)] = n = min(n, MAX_YAML_NODES + 1)
-        return n
-
-    return count(root)
-
-
-def _read_text(path: Path) -> str:
-    """A suite file's text, size-capped; errors never quote the file's content."""
-    try:
-        with open(path, "rb") as f:
-            data = f.read(MAX_YAML_BYTES + 1)
-    except OSError as exc:
-        raise SuiteError(f"suite file {str(path)!r} cannot be read ({exc.strerror})") from None
-    if len(data) > MAX_YAML_BYTES:
-        raise SuiteError(f"suite file {str(path)!r} is larger than {MAX_YAML_BYTES} bytes")
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError:
-        raise SuiteError(f"suite file {str(path)!r} is not UTF-8 text") from None
-
-
-def load_yaml(path_or_text, loader: type | None = None) -> Any:
-    """Parse YAML safely (a :class:`~pathlib.Path` is read, a ``str`` is the text itself).
-
-    Size, alias and expanded-node caps (:data:`MAX_YAML_BYTES`, :data:`MAX_YAML_ALIASES`,
-    :data:`MAX_YAML_NODES`) are enforced before any Python object is built. Syntax errors
-    give the line and column, never the offending text. ``loader``: a subclass of this
-    module's safe loader with constructors of its own (default: the loader itself; e.g.
-    :mod:`vibrogym.agents.zoo` reads rl-zoo3's ``OrderedDict`` tag as a dict).
-    """
-    if loader is not None and not issubclass(loader, _Loader):
-        raise TypeError("loader must subclass vibrogym.evaluation.suites._Loader (safe)")
-    text = _read_text(path_or_text) if isinstance(path_or_text, Path) else path_or_text
-    if len(text.encode("utf-8", "surrogatepass")) > MAX_YAML_BYTES:
-        raise SuiteError(f"YAML text is larger than {MAX_YAML_BYTES} bytes")
-    loader = (loader or _Loader)(text)  # noqa: S506 (SafeLoader subclass)
-    try:
-        node = loader.get_single_node()
-        if node is None:
-            return None
-        if _expanded_nodes(node) > MAX_YAML_NODES:
-            raise SuiteError(f"the YAML expands to more than {MAX_YAML_NODES} nodes through "
-                             f"its aliases (refused as a possible alias bomb)")
-        return loader.construct_document(node)
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise SuiteError(f"not valid YAML{where}: {exc.problem or exc.context}") from None
-    except yaml.YAMLError as exc:
-        raise SuiteError(f"not valid YAML ({type(exc).__name__})") from None
-    finally:
-        loader.dispose()
 
 
 # --------------------------------------------------------------------------- typed config
@@ -276,14 +165,19 @@ def agent_digest(path: str | Path) -> str | None:
     Hashes every file directly in the directory (sorted by name; the agent format has no
     sub-directories), so any change to weights, metadata or normalisation gives a new
     digest and hence new job keys. None if ``path`` is not a directory (the job then
-    fails when it runs, with the loader's message).
+    fails when it runs, with the loader's message). A file that is a symlink out of the
+    directory or larger than :data:`~vibrogym.agents.saved_agent.MAX_AGENT_FILE_BYTES`
+    is refused (:class:`~vibrogym.untrusted.UntrustedFileError`) before it is read.
     """
+    from vibrogym.agents.saved_agent import MAX_AGENT_FILE_BYTES
+    from vibrogym.untrusted import read_bytes
+
     p = Path(path)
     if not p.is_dir():
         return None
     h = hashlib.sha256()
-    for f in sorted(q for q in p.iterdir() if q.is_file()):
-        data = f.read_bytes()
+    for f in sorted(q for q in p.iterdir() if q.is_file()):  # is_file: no FIFO, no device
+        data = read_bytes(f, max_bytes=MAX_AGENT_FILE_BYTES, root=p, what="agent file")
         h.update(f"{f.name}\0{len(data)}\0".encode("utf-8", "surrogateescape"))
         h.update(data)
     return h.hexdigest()[:32]
@@ -522,6 +416,10 @@ def _entry(path, value, defaults: dict, env_ids, known) -> SuiteEntry:
     if env_ids is not None and env_id not in env_ids:
         hint = did_you_mean(env_id, env_ids)
         raise SuiteError(f"{path}.env: {env_id!r} is not one of {sorted(env_ids)}{hint}")
+    try:  # any id (env_ids None) must still be registered and never 'module:Name'
+        catalog.check_env_id(env_id, field=f"{path}.env")
+    except ParameterError as exc:
+        raise SuiteError(str(exc)) from None
     scen = _mapping(f"{path}.scenarios", m["scenarios"], "a mapping of scenario name -> scenario")
     if not scen:
         _fail(f"{path}.scenarios", m["scenarios"], "a non-empty mapping")
@@ -666,7 +564,7 @@ def load_suite(name_or_path, *, env_ids: Iterable[str] | None = KNOWN_ENV_IDS,
         raise SuiteError(f"suite file {str(path)!r} does not exist or is not a file")
     try:
         data = load_yaml(path)
-    except SuiteError as exc:
+    except YAMLInputError as exc:
         raise SuiteError(f"suites.{path.stem} ({path}): {exc}") from None
     return suite_from_dict(data, path.stem, env_ids=env_ids, controllers=controllers,
                            source=str(path))
