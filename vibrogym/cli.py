@@ -28,8 +28,8 @@ from vibrogym import __version__
 from vibrogym.errors import VibrogymError
 
 #: Subcommands in the order ``--help`` lists them (module names under vibrogym.commands).
-COMMANDS = ("list", "evaluate", "bench", "leaderboard", "plot", "train", "payload-experiment",
-            "beam-study")
+COMMANDS = ("list", "evaluate", "bench", "leaderboard", "plot", "train", "convert",
+            "payload-experiment", "beam-study")
 #: Top-level modules of the ``rl`` extra (``pip install 'vibrogym[rl]'``).
 RL_EXTRA = ("torch", "stable_baselines3", "sb3_contrib")
 #: Exit status of a user error (as argparse uses for bad arguments).

@@ -6,7 +6,9 @@
 
 Converting loads the legacy model, which unpickles it: run it only on agents you trust
 (hence the required ``--trust-agent``). Afterwards the directory loads without any
-unpickling (:func:`vibrogym.agents.saved_agent.convert_agent`).
+unpickling (:func:`vibrogym.agents.saved_agent.convert_agent`). ``vibrogym convert
+--trust-agent DIR`` does the same, and also converts rl-zoo3 runs and SB3 archives
+(:mod:`vibrogym.commands.convert`).
 """
 
 from __future__ import annotations

@@ -499,7 +499,7 @@ class SavedAgent:
                 f"pickled SB3 archive, and unpickling runs any code its author put in it. Load "
                 f"it only if you trust where it came from: --trust-agent (trust=True in the "
                 f"API); or convert it once to the safe format with "
-                f"`python -m vibrogym.agents.convert DIR` (which asks for the same trust)")
+                f"`vibrogym convert --trust-agent DIR` (which asks for the same trust)")
 
     def load_model(self, env=None, device: str = "cpu", *, trust: bool = False):
         """Unpickle and return the legacy SB3 model (``model.zip``; needs ``trust=True``).

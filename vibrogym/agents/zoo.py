@@ -43,9 +43,10 @@ from typing import Any
 
 import yaml
 
-from vibrogym.agents.saved_agent import (CONFIG_FILE, FORMAT, NORM_FILE, AgentFormatError,
-                                         ObsNormalization, SavedAgent, UntrustedAgentError,
-                                         _env_version, _jsonable, _versions, _write_safe)
+from vibrogym.agents.saved_agent import (CONFIG_FILE, FORMAT, MAX_AGENT_FILE_BYTES, NORM_FILE,
+                                         AgentFormatError, ObsNormalization, SavedAgent,
+                                         UntrustedAgentError, _env_version, _jsonable,
+                                         _versions, _write_safe)
 from vibrogym.errors import ParameterError
 
 __all__ = ["ZOO_ALGOS", "ZooRun", "import_sb3", "import_zoo_run", "read_zoo_run",
@@ -110,15 +111,16 @@ def observation_scaled_for(env_id: str) -> bool:
     :class:`~vibrogym.agents.saved_agent.AgentFormatError` (it cannot be told)."""
     import gymnasium as gym
 
-    import vibrogym.envs  # noqa: F401  (registers the ids)
+    from vibrogym.envs.catalog import check_env_id
     from vibrogym.envs.observation import SCALED_SINCE_VERSION
-    from vibrogym.errors import did_you_mean
 
     why = "so it cannot be told whether the agent saw scaled observations"
-    known = sorted(e for e in gym.registry if e.startswith("vibrogym/"))
-    if env_id not in known:
-        raise AgentFormatError(f"env {env_id!r} is not a registered vibrogym env "
-                               f"({', '.join(known)}){did_you_mean(env_id, known)}, {why}")
+    try:
+        check_env_id(env_id, field="env")
+    except ParameterError as exc:
+        raise AgentFormatError(f"{exc}, {why}") from None
+    if not env_id.startswith("vibrogym/"):
+        raise AgentFormatError(f"env {env_id!r} is not a vibrogym env, {why}")
     version = gym.spec(env_id).version
     if version is None or version < SCALED_SINCE_VERSION:
         raise AgentFormatError(f"env {env_id!r} has version {version}, before the scaled "
@@ -227,10 +229,16 @@ def _trust_message(files) -> str:
 
 
 def _load_vec_normalize(path: Path, obs_shape) -> ObsNormalization:
-    """The statistics of a pickled ``VecNormalize`` (``VecNormalize.save``), checked."""
+    """The statistics of a pickled ``VecNormalize`` (``VecNormalize.save``), checked; read
+    bounded (:func:`vibrogym.untrusted.read_bytes`) before it is unpickled."""
+    from vibrogym.untrusted import UntrustedFileError, read_bytes
+
     try:
-        with open(path, "rb") as f:
-            vn = pickle.load(f)  # noqa: S301 (trusted by the caller's opt-in)
+        data = read_bytes(path, max_bytes=MAX_AGENT_FILE_BYTES, what="VecNormalize pickle")
+    except UntrustedFileError as exc:
+        raise AgentFormatError(str(exc)) from None
+    try:
+        vn = pickle.loads(data)  # noqa: S301 (trusted by the caller's opt-in)
         norm = ObsNormalization.from_vec_normalize(vn)
     except Exception as exc:  # noqa: BLE001  (any failure to read the file is the file's)
         raise AgentFormatError(f"{str(path)!r} is not a readable VecNormalize pickle "
@@ -286,10 +294,14 @@ def import_sb3(model: str | Path, output: str | Path, *, algo: str, env_id: str,
 
     algo = check_choice("algo", algo, tuple(ALGOS))
     model, out = Path(model), Path(output)
+    from vibrogym.untrusted import UntrustedFileError, regular_file
+
     files = [model] + ([Path(vecnormalize)] if vecnormalize is not None else [])
     for f in files:
-        if not f.is_file():
-            raise AgentFormatError(f"{str(f)!r} does not exist or is not a file")
+        try:
+            regular_file(f, max_bytes=MAX_AGENT_FILE_BYTES, what="file to convert")
+        except UntrustedFileError as exc:
+            raise AgentFormatError(str(exc)) from None
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise ParameterError(f"output {str(out)!r} exists and is not an empty directory "
                              f"(choose a new one)")
