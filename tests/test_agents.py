@@ -455,6 +455,18 @@ def test_rl_zoo3_trains_a_vibrogym_env(sb3, tmp_path):
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     zips = list(tmp_path.rglob("*.zip"))
     assert zips, list(tmp_path.rglob("*"))
+    # ... and the run reaches the board in one command (tests/test_zoo_import.py tests the
+    # conversion on a zoo-layout run without rl-zoo3): its env kwargs are the command line's
+    from vibrogym.agents.saved_agent import SavedAgent
+    from vibrogym.cli import main
+
+    run = tmp_path / "ppo" / f"{ENV.replace('/', '-')}_1"
+    out = tmp_path / "agent"
+    assert main(["convert", "--from-zoo", str(run), "--output", str(out), "--trust-agent"]) == 0
+    agent = SavedAgent.load(out)
+    assert agent.env_kwargs == {"episode_length_s": 0.5} and agent.seed == 0
+    assert agent.metadata["normalize"] and agent.observation_scaled
+    assert main(["evaluate", "--env", ENV, "--controller", str(out)]) == 0
 
 
 # ----------------------------------------------------------------------------- reference runs

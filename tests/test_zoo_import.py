@@ -4,20 +4,18 @@ and ``--from-sb3`` (:mod:`vibrogym.agents.zoo`).
 The zoo run is built here in the zoo's own layout (``exp_manager.py``: ``<log>/<algo>/<env
 name>_<id>/<env name>.zip``, ``<env name>/{args,config}.yml`` written by ``yaml.dump`` of an
 ``OrderedDict``, ``<env name>/vecnormalize.pkl`` by ``VecNormalize.save``) from a tiny SB3
-PPO training, so the conversion is tested without rl_zoo3; only the test that runs
-``rl_zoo3.train`` itself needs it (skipped without). Independent check: the converted
+PPO training, so the conversion is tested without rl_zoo3; the real ``rl_zoo3.train`` run, converted
+and evaluated, is ``tests/test_agents.py::test_rl_zoo3_trains_a_vibrogym_env`` (``slow``,
+skipped without rl_zoo3). Independent check: the converted
 agent's actions equal SB3's own ``predict`` on the zoo's normalised observations
 (``VecNormalize.normalize_obs``), step by step on a seeded episode.
 """
 
 import json
 import shutil
-import subprocess
-import sys
 from collections import OrderedDict
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
@@ -219,22 +217,3 @@ def test_python_tags_in_zoo_yaml_never_run(zoo_run, tmp_path, capsys):
                      str(tmp_path / name / "out"), "--trust-agent"]) == 2
         assert "OrderedDict" in capsys.readouterr().err
         assert not marker.exists()
-
-
-def test_rl_zoo3_train_output_converts(tmp_path):
-    """The real thing: ``python -m rl_zoo3.train`` (64 steps of PPO with normalisation on
-    the inverted L), converted and evaluated. Needs rl_zoo3 (skipped without)."""
-    pytest.importorskip("rl_zoo3")
-    conf = tmp_path / "ppo.yml"
-    conf.write_text(yaml.safe_dump({ENV: {
-        "n_timesteps": 64, "policy": "MlpPolicy", "n_steps": 64, "batch_size": 32,
-        "n_epochs": 1, "normalize": True, "policy_kwargs": "dict(net_arch=[8, 8])"}}))
-    subprocess.run([sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", ENV,
-                    "--gym-packages", "vibrogym", "-conf", str(conf), "-f", str(tmp_path / "logs"),
-                    "--seed", "3", "--eval-freq", "-1", "--device", "cpu"],
-                   check=True, capture_output=True, timeout=300)
-    run = tmp_path / "logs" / "ppo" / f"{ENV_NAME}_1"
-    out = tmp_path / "agent"
-    assert main(["convert", "--from-zoo", str(run), "--output", str(out), "--trust-agent"]) == 0
-    assert main(["evaluate", "--env", ENV, "--controller", str(out)]) == 0
-    assert gym.spec(ENV).version == 1

@@ -114,21 +114,26 @@ def _read_text(path: Path) -> str:
         raise YAMLInputError(f"YAML file {str(path)!r} is not UTF-8 text") from None
 
 
-def load_yaml(path_or_text, loader: type | None = None) -> Any:
+def load_yaml(path_or_text, constructors: dict | None = None) -> Any:
     """Parse YAML safely (a :class:`~pathlib.Path` is read, a ``str`` is the text itself).
 
     Size, alias and expanded-node caps (:data:`MAX_YAML_BYTES`, :data:`MAX_YAML_ALIASES`,
     :data:`MAX_YAML_NODES`) are enforced before any Python object is built. Syntax errors
-    give the line and column, never the offending text. ``loader``: a subclass of this
-    module's safe loader with constructors of its own (default: the loader itself; e.g.
-    :mod:`vibrogym.agents.zoo` reads rl-zoo3's ``OrderedDict`` tag as a dict).
+    give the line and column, never the offending text.
+
+    ``constructors``: ``{tag: constructor(loader, node)}`` added to the safe loader for this
+    call only, for a file format with a tag of its own that is plain data (e.g.
+    :mod:`vibrogym.agents.zoo` builds rl-zoo3's ``OrderedDict`` tag as a dict); a
+    constructor builds plain data and may raise ``yaml.constructor.ConstructorError``.
     """
-    if loader is not None and not (isinstance(loader, type) and issubclass(loader, _Loader)):
-        raise TypeError("loader must subclass vibrogym.safe_yaml._Loader (safe)")
+    loader_class = _Loader
+    if constructors:
+        loader_class = type("_ExtendedLoader", (_Loader,), {"yaml_constructors": {
+            **_Loader.yaml_constructors, **constructors}})
     text = _read_text(path_or_text) if isinstance(path_or_text, Path) else path_or_text
     if len(text.encode("utf-8", "surrogatepass")) > MAX_YAML_BYTES:
         raise YAMLInputError(f"YAML text is larger than {MAX_YAML_BYTES} bytes")
-    loader = (loader or _Loader)(text)  # noqa: S506 (SafeLoader subclass)
+    loader = loader_class(text)  # noqa: S506 (SafeLoader subclass)
     try:
         node = loader.get_single_node()
         if node is None:

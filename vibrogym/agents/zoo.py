@@ -67,35 +67,27 @@ _CUSTOM_OBJECTS = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0,
                    "clip_range": lambda _: 0.0}
 
 
-def _zoo_loader():
-    """The YAML loader class of the zoo's files (:func:`vibrogym.safe_yaml.load_yaml`'s
-    size, alias, node and depth caps, plus the ``OrderedDict`` tag as a plain dict)."""
-    from vibrogym.safe_yaml import _Loader
-
-    class ZooLoader(_Loader):
-        pass
-
-    def ordered_dict(loader, node):
-        if not isinstance(node, yaml.SequenceNode) or len(node.value) != 1:
-            raise yaml.constructor.ConstructorError(
-                None, None, "an OrderedDict that is not one list of [key, value] pairs",
-                node.start_mark)
-        pairs = loader.construct_sequence(node.value[0], deep=True)
-        if not all(isinstance(p, list) and len(p) == 2 for p in pairs):
-            raise yaml.constructor.ConstructorError(
-                None, None, "an OrderedDict entry that is not a [key, value] pair",
-                node.start_mark)
-        return dict(pairs)
-
-    ZooLoader.add_constructor(_ORDERED_DICT_TAG, ordered_dict)
-    return ZooLoader
+def _ordered_dict(loader, node) -> dict:
+    """rl-zoo3's ``!!python/object/apply:collections.OrderedDict [[[key, value], ...]]``
+    as a plain dict (nothing imported or called)."""
+    if not isinstance(node, yaml.SequenceNode) or len(node.value) != 1:
+        raise yaml.constructor.ConstructorError(
+            None, None, "an OrderedDict that is not one list of [key, value] pairs",
+            node.start_mark)
+    pairs = loader.construct_sequence(node.value[0], deep=True)
+    if not all(isinstance(p, list) and len(p) == 2
+               and isinstance(p[0], (str, int, float, bool, type(None))) for p in pairs):
+        raise yaml.constructor.ConstructorError(
+            None, None, "an OrderedDict entry that is not a [key, value] pair with a scalar key",
+            node.start_mark)
+    return dict(pairs)
 
 
 def _read_zoo_yaml(path: Path) -> dict:
     from vibrogym.safe_yaml import YAMLInputError, load_yaml
 
     try:
-        data = load_yaml(path, loader=_zoo_loader())
+        data = load_yaml(path, constructors={_ORDERED_DICT_TAG: _ordered_dict})
     except YAMLInputError as exc:
         raise AgentFormatError(f"{str(path)!r}: {exc} (only plain YAML and the zoo's "
                                f"OrderedDict tag are read)") from None

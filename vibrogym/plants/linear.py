@@ -60,20 +60,34 @@ class DiscreteModel:
         )
 
     def process_noise_covariance(self, W) -> np.ndarray:
-        """``Ed W Ed'``: the covariance of the state increment that disturbance samples of
-        covariance ``W`` ((q, q), e.g. ``env.design_noise()["W"]``, N^2) drive, in this
-        model's state units squared; exactly symmetric.
+        """The covariance of the state increment that the disturbance samples drive.
 
-        The product is symmetric only to rounding, and python-control's Riccati solvers
-        (``control.dlqe``, ``dare``) test symmetry with an absolute tolerance (machine
-        epsilon), which a product with entries above about one fails: the beam's scaled
-        design model has entries up to 1.5e3 and an asymmetry of 1e-13, so
-        ``control.dlqe(Ad, Ed, C, W, V)`` raises "QN must be a symmetric matrix". Pass
-        this matrix with the identity as noise input instead:
-        ``control.dlqe(Ad, np.eye(n), C, model.process_noise_covariance(W), V)``.
+        Parameters
+        ----------
+        W : (q, q) array_like
+            Covariance of the held disturbance samples (e.g. ``env.design_noise()["W"]``,
+            N^2 on every vibrogym env).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``Ed W Ed'`` ((n, n), this model's state units squared), exactly symmetric.
+
+        Notes
+        -----
+        The plain product is symmetric only to rounding, and python-control's Riccati
+        solvers (``control.dlqe``, ``dare``) test symmetry absolutely, ``M - M' < eps``
+        (machine epsilon, ``control.mateqn._is_symmetric``), which a product with entries
+        above about one fails: the beam's scaled design model has entries up to 1.5e3 and
+        an asymmetry of 1e-13, so ``control.dlqe(Ad, Ed, C, W, V)`` raises "QN must be a
+        symmetric matrix". Pass this matrix with the identity as noise input instead:
+        ``control.dlqe(Ad, np.eye(n), C, model.process_noise_covariance(W), V)`` (the
+        identity products are exact, so the symmetry survives).
         """
         q = self.Ed.shape[1]
         W = as_matrix("W (disturbance covariance)", W, q, q)
+        if not np.allclose(W, W.T, rtol=1e-12, atol=0):
+            raise ParameterError("W (disturbance covariance) is not symmetric")
         M = self.Ed @ W @ self.Ed.T
         return (M + M.T) / 2  # floating-point addition commutes: exactly symmetric
 
