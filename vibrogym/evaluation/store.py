@@ -65,12 +65,15 @@ the row: one file to copy, no orphans, and ``load_series`` never sees half a wri
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import hashlib
+import hmac
 import io
 import json
 import os
 import socket
 import sqlite3
+import tempfile
 import time
 import urllib.parse
 import zipfile
@@ -83,6 +86,7 @@ import numpy as np
 
 import vibrogym
 from vibrogym.errors import ParameterError
+from vibrogym.evaluation import provenance
 from vibrogym.untrusted import UntrustedFileError, parse_json
 
 __all__ = ["DamagedRow", "ResultRow", "ResultStore", "StoreError", "git_commit"]
@@ -121,6 +125,13 @@ CREATE TABLE IF NOT EXISTS series (
     npz BLOB NOT NULL,
     checksum TEXT NOT NULL
 );
+CREATE TABLE IF NOT EXISTS provenance (
+    key TEXT PRIMARY KEY REFERENCES jobs (key) ON DELETE CASCADE,
+    machine TEXT NOT NULL,
+    code_hash TEXT NOT NULL,
+    signer TEXT NOT NULL,
+    mac TEXT NOT NULL
+);
 CREATE TABLE IF NOT EXISTS suite_versions (
     suite TEXT NOT NULL,
     version TEXT NOT NULL,
@@ -140,6 +151,12 @@ _CHECKED = ("key", "suite", "env_id", "scenario", "controller", "seed", "status"
             "config", "error", "version", "git_commit", "host", "started_at", "finished_at",
             "wall_s", "timings", "suite_version")
 _COLUMNS = _CHECKED + ("attempts", "checksum")
+
+
+#: SQLite extended result codes of a failed write (the file system refused it: EFBIG past
+#: a file-size limit, ENOSPC on some file systems): not damage.
+_WRITE_FAILURES = ("SQLITE_IOERR_WRITE", "SQLITE_IOERR_FSYNC", "SQLITE_IOERR_TRUNCATE",
+                   "SQLITE_IOERR_SHMSIZE", "SQLITE_IOERR_DIR_FSYNC")
 
 
 class StoreError(ParameterError):
@@ -223,6 +240,12 @@ class ResultRow:
     suite_version: str | None
     attempts: int
     has_series: bool
+    #: Signed with this machine's key and the signature matches (:mod:`.provenance`).
+    verified: bool = False
+    #: Where it was computed (JSON: host, CPU, versions) and the package's code hash, as
+    #: recorded by the writer (None for a row written without provenance).
+    machine: str | None = None
+    code_hash: str | None = None
 
 
 @dataclass(frozen=True)
@@ -245,7 +268,7 @@ class DamagedRow:
                 f"{self.controller} / seed {self.seed}): {self.reason}")
 
 
-def _parse_row(rec: Mapping, has_series: bool) -> ResultRow:
+def _parse_row(rec: Mapping, has_series: bool, **provenance) -> ResultRow:
     """A verified :class:`ResultRow`; raises ValueError/TypeError when the row is damaged."""
     if not isinstance(rec["checksum"], str) or _checksum(rec) != rec["checksum"]:
         raise ValueError("its values do not match its checksum")
@@ -262,7 +285,7 @@ def _parse_row(rec: Mapping, has_series: bool) -> ResultRow:
             raise ValueError(f"{col} holds a value that is not a number")
     if not isinstance(d["seed"], int) or d["status"] not in STATUSES:
         raise ValueError("seed or status has the wrong type")
-    return ResultRow(**d, attempts=int(rec["attempts"]), has_series=has_series)
+    return ResultRow(**d, attempts=int(rec["attempts"]), has_series=has_series, **provenance)
 
 
 #: Caps on a job's stored time series (what :func:`vibrogym.evaluation.runner` writes:
@@ -409,16 +432,10 @@ class ResultStore:
                                      f"({exc.strerror})") from None
         with self._errors(close=True):
             if self.readonly:
-                uri = f"file:{urllib.parse.quote(str(Path(self.path).resolve()))}?mode=ro"
-                self._con = sqlite3.connect(uri, uri=True, timeout=timeout_s,
-                                            isolation_level=None)
+                tables = self._open_readonly(timeout_s)
             else:
                 self._con = sqlite3.connect(self.path, timeout=timeout_s, isolation_level=None)
-            self._con.text_factory = _decode
-            self._con.execute(f"PRAGMA busy_timeout={int(timeout_s * 1000)}")
-            self._con.execute("PRAGMA foreign_keys=ON")
-            tables = {name for (name,) in self._con.execute(
-                "SELECT name FROM sqlite_master WHERE type = 'table'")}
+                tables = self._tables(timeout_s)
             if tables and "meta" not in tables:  # never adopt another application's database
                 self._con.close()
                 raise StoreError(f"results store {self.path!r} is a SQLite database but not a "
@@ -433,8 +450,41 @@ class ResultStore:
                     self._con.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)",
                                       (str(SCHEMA_VERSION),))
             self._check_schema()
+            self._has_provenance = self.readonly is False or "provenance" in tables
         self._commit = git_commit()
         self._host = socket.gethostname()
+        try:
+            self._key = provenance.load_key(create=not self.readonly)
+        except UntrustedFileError as exc:
+            self._con.close()
+            raise StoreError(str(exc)) from None
+        self._signer = None if self._key is None else provenance.signer_id(self._key)
+
+    def _tables(self, timeout_s: float) -> set[str]:
+        """Configure the fresh connection; the names of the database's tables."""
+        self._con.text_factory = _decode
+        self._con.execute(f"PRAGMA busy_timeout={int(timeout_s * 1000)}")
+        self._con.execute("PRAGMA foreign_keys=ON")
+        return {name for (name,) in self._con.execute(
+            "SELECT name FROM sqlite_master WHERE type = 'table'")}
+
+    def _open_readonly(self, timeout_s: float) -> set[str]:
+        """Open with SQLite's ``mode=ro``; where that cannot work (a WAL store on a read-only
+        mount: SQLite cannot create the ``-shm`` file) open it as ``immutable``, which
+        is exact for a store a bench closed (:meth:`close` leaves it in rollback-journal
+        mode with its WAL checkpointed)."""
+        base = f"file:{urllib.parse.quote(str(Path(self.path).resolve()))}?mode=ro"
+        try:
+            self._con = sqlite3.connect(base, uri=True, timeout=timeout_s, isolation_level=None)
+            return self._tables(timeout_s)
+        except sqlite3.OperationalError as exc:
+            if "unable to open" not in str(exc).lower() and "readonly" not in str(exc).lower():
+                raise
+            if self._con is not None:
+                self._con.close()
+            self._con = sqlite3.connect(base + "&immutable=1", uri=True, timeout=timeout_s,
+                                        isolation_level=None)
+            return self._tables(timeout_s)
 
     def _check_schema(self):
         try:
@@ -444,8 +494,8 @@ class ResultStore:
             rec = None
         if rec is None:
             self._con.close()
-            raise StoreError(f"results store {self.path!r} is a SQLite database but not a "
-                             f"vibrogym results store (no schema version)")
+            raise StoreError(f"results store {self.path!r} is damaged or not a vibrogym "
+                             f"results store (no schema version)")
         if str(rec[0]) != str(SCHEMA_VERSION):
             self._con.close()
             raise StoreError(f"results store {self.path!r} has schema version {rec[0]}, "
@@ -464,7 +514,12 @@ class ResultStore:
                     self._con.close()
             msg = str(exc)
             low = msg.lower()
-            if "readonly" in low or "read-only" in low:
+            code = getattr(exc, "sqlite_errorname", "") or ""
+            if code == "SQLITE_FULL" or "disk is full" in low or code in _WRITE_FAILURES:
+                why = ("could not be written: the disk is full or a file-size limit was "
+                       "reached; the rows already finished are kept: free space (or raise "
+                       "the limit) and bench again")
+            elif "readonly" in low or "read-only" in low:
                 why = ("is read-only: `vibrogym bench` needs to write it (the leaderboard and "
                        "plot commands only read it)")
             elif "not a database" in low or "malformed" in low or "disk i/o" in low:
@@ -496,7 +551,9 @@ class ResultStore:
 
     @contextlib.contextmanager
     def writer_lock(self, what: str = "a vibrogym bench"):
-        """Hold the store's single-writer lock (``flock`` on ``<path>.lock``) while running.
+        """Hold the store's single-writer lock (``flock`` on the files of
+        :meth:`_lock_files`, so a symlink or hard link to the store is the same store)
+        while running.
 
         Raises :class:`StoreError` at once, naming the holder, if another process holds
         it. The OS releases the lock when its holder exits in any way (``kill -9``
@@ -508,18 +565,29 @@ class ResultStore:
             return
         if self.readonly:
             raise StoreError(f"results store {self.path!r} is opened read-only; cannot write")
-        lock = Path(self.path + ".lock")
         holder = (f"{what}, pid {os.getpid()} on {socket.gethostname()}, since "
                   f"{time.strftime('%Y-%m-%d %H:%M:%S UTC', time.gmtime())}")
-        with exclusive_lock(
-                lock, holder,
-                busy=lambda held_by: StoreError(
-                    f"results store {self.path!r} is being written by another process "
-                    f"({held_by}); wait for it to finish or use another --store"),
-                cannot_open=lambda exc: StoreError(
-                    f"results store {self.path!r}: cannot create its lock file "
-                    f"{str(lock)!r} ({exc.strerror})")):
+        with contextlib.ExitStack() as stack:
+            for lock in self._lock_files():
+                stack.enter_context(exclusive_lock(
+                    lock, holder,
+                    busy=lambda held_by: StoreError(
+                        f"results store {self.path!r} is being written by another process "
+                        f"({held_by}); wait for it to finish or use another --store"),
+                    cannot_open=lambda exc, lock=lock: StoreError(
+                        f"results store {self.path!r}: cannot create its lock file "
+                        f"{str(lock)!r} ({exc.strerror})")))
             yield
+
+    def _lock_files(self) -> list[Path]:
+        """The writer lock's files: ``<real path>.lock`` next to the store (one name for
+        every symlink to it, and seen by other machines sharing the folder) and one keyed
+        by the file's identity, device and inode, in the temporary folder (one for every
+        hard link to it on this machine)."""
+        real = Path(os.path.realpath(self.path))
+        st = real.stat()
+        ident = Path(tempfile.gettempdir()) / f"vibrogym-store-{st.st_dev}-{st.st_ino}.lock"
+        return [Path(str(real) + ".lock"), ident]
 
     # -- writing ----------------------------------------------------------------------
     def record(self, job, metrics: Mapping[str, float], *, status: str = "done",
@@ -579,12 +647,14 @@ class ResultStore:
             if old is not None:
                 old = dict(zip(_COLUMNS, old))
                 try:
-                    if _parse_row(old, False).status == "done":
+                    if _parse_row(old, False).status == "done" \
+                            and self._stored_signature(con, job.key, old["checksum"]) is not False:
                         if blob is None or self._series_intact(job.key, con):
                             return False
                         con.execute("DELETE FROM series WHERE key = ?", (job.key,))
                         con.execute("INSERT INTO series VALUES (?, ?, ?)",
                                     (job.key, blob, _blob_checksum(blob)))
+                        self._sign(con, job.key, old["checksum"], _blob_checksum(blob))
                         return True  # a done row keeps its metrics; damaged series replaced
                 except (ValueError, TypeError):
                     pass  # damaged: replaced below
@@ -595,7 +665,47 @@ class ResultStore:
             if blob is not None:
                 con.execute("INSERT INTO series VALUES (?, ?, ?)",
                             (job.key, blob, _blob_checksum(blob)))
+            self._sign(con, job.key, row["checksum"], None if blob is None else _blob_checksum(blob))
         return True
+
+    # -- provenance (see vibrogym.evaluation.provenance) ------------------------------
+    @property
+    def can_sign(self) -> bool:
+        """Whether this process has a signing key (so it can verify and sign rows)."""
+        return self._key is not None
+
+    def _mac(self, key: str, row_checksum, series_checksum, machine, code) -> str:
+        return provenance.mac(self._key, key, str(row_checksum), str(series_checksum or "-"),
+                              str(machine), str(code))
+
+    def _sign(self, con, key: str, row_checksum: str, series_checksum: str | None) -> None:
+        """Record where row ``key`` was computed and sign it with this machine's key (the
+        signer and MAC left empty when there is no key: the row is then unverified)."""
+        machine, code = provenance.machine(), provenance.code_hash()
+        signed = self._key is not None
+        con.execute("INSERT OR REPLACE INTO provenance VALUES (?, ?, ?, ?, ?)",
+                    (key, machine, code, self._signer if signed else "",
+                     self._mac(key, row_checksum, series_checksum, machine, code) if signed else ""))
+
+    def _signature(self, key, row_checksum, series_checksum, machine, code, signer, mac):
+        """True: signed with this machine's key and matching; False: this key's fingerprint
+        but no match (edited after it was signed); None: unverified (unsigned, signed with
+        another key, or no key on this machine)."""
+        if self._key is None or not signer or signer != self._signer:
+            return None
+        return isinstance(mac, str) and hmac.compare_digest(
+            mac, self._mac(key, row_checksum, series_checksum, machine, code))
+
+    def _stored_signature(self, con, key: str, row_checksum: str):
+        """:meth:`_signature` of the row stored under ``key`` (the writer's view). A row
+        this machine cannot verify counts as not kept when it has a key (None -> False)."""
+        rec = con.execute("SELECT series.checksum, provenance.machine, provenance.code_hash, "
+                          "provenance.signer, provenance.mac FROM jobs "
+                          "LEFT JOIN series ON series.key = jobs.key "
+                          "LEFT JOIN provenance ON provenance.key = jobs.key "
+                          "WHERE jobs.key = ?", (key,)).fetchone()
+        state = self._signature(key, row_checksum, *rec)
+        return bool(state) if self._key is not None else None
 
     def register_version(self, suite: str, version: str, keys: Iterable[str]) -> None:
         """Record that ``version`` of ``suite`` (with jobs ``keys``) is being run now.
@@ -615,17 +725,33 @@ class ResultStore:
 
     # -- reading ----------------------------------------------------------------------
     def _scan(self, where: str = "", args: tuple = ()):
-        """(verified rows, damaged rows) matching ``where``, in key order."""
+        """(rows that pass their checksum and signature, damaged rows) matching ``where``,
+        in key order."""
         cols = ", ".join(f"jobs.{c}" for c in _COLUMNS)
+        if self._has_provenance:
+            prov = ("provenance.machine, provenance.code_hash, provenance.signer, provenance.mac",
+                    "LEFT JOIN provenance ON provenance.key = jobs.key")
+        else:  # a store written before provenance, opened read-only: every row unverified
+            prov = ("NULL, NULL, NULL, NULL", "")
         with self._errors():
             recs = self._con.execute(
-                f"SELECT {cols}, series.key IS NOT NULL FROM jobs LEFT JOIN series "
-                f"ON series.key = jobs.key {where} ORDER BY jobs.key", args).fetchall()
+                f"SELECT {cols}, series.checksum, {prov[0]} FROM jobs LEFT JOIN series "
+                f"ON series.key = jobs.key {prov[1]} {where} ORDER BY jobs.key", args).fetchall()
         good, bad = [], []
+        n = len(_COLUMNS)
         for rec in recs:
-            d = dict(zip(_COLUMNS, rec[:-1]))
+            d = dict(zip(_COLUMNS, rec[:n]))
+            series_checksum, machine, code, signer, mac = rec[n:]
             try:
-                good.append(_parse_row(d, bool(rec[-1])))
+                row = _parse_row(d, series_checksum is not None,
+                                 machine=machine if isinstance(machine, str) else None,
+                                 code_hash=code if isinstance(code, str) else None)
+                state = self._signature(d["key"], d["checksum"], series_checksum, machine, code,
+                                        signer, mac)
+                if state is False:
+                    raise ValueError("its signature does not match (edited after this "
+                                     "machine signed it)")
+                good.append(dataclasses.replace(row, verified=bool(state)))
             except (ValueError, TypeError) as exc:
                 bad.append(DamagedRow(d["key"], d["suite"], d["env_id"], d["scenario"],
                                       d["controller"], d["seed"], f"damaged row: {exc}"))
@@ -649,17 +775,22 @@ class ResultStore:
         """Keys of the jobs finished successfully (rows that verify)."""
         return {r.key for r in self._scan("WHERE jobs.status = 'done'")[0]}
 
-    def pending(self, jobs: Iterable, retry_failed: bool = True, series: bool = False) -> list:
+    def pending(self, jobs: Iterable, retry_failed: bool = True, series: bool = False,
+                keep_unverified: bool = True) -> list:
         """The jobs (in their given order) that still have to run.
 
-        A job is pending unless its key holds a verified ``done`` row (or, with
-        ``retry_failed=False``, any verified row); a damaged row is pending again, and with
-        ``series`` (a run that saves time series) so is a job whose stored series are
-        damaged (:meth:`put` then replaces only the series). Duplicates in ``jobs`` are
-        returned once.
+        A job is pending unless its key holds a ``done`` row that passes its checksum (or,
+        with ``retry_failed=False``, any such row); a damaged row (checksum, or a signature
+        of this machine's key that does not match) is pending again, and with ``series`` (a
+        run that saves time series) so is a job whose stored series are damaged
+        (:meth:`record` then replaces only the series). With ``keep_unverified=False``
+        (bench's default) a row this machine cannot verify is pending too, when it has a
+        signing key (:mod:`.provenance`). Duplicates in ``jobs`` are returned once.
         """
         good = self._scan()[0]
-        finished = {r.key for r in good if r.status == "done" or not retry_failed}
+        trust_all = keep_unverified or self._key is None
+        finished = {r.key for r in good if (r.status == "done" or not retry_failed)
+                    and (trust_all or r.verified)}
         if series:
             finished -= self.damaged_series_keys()
         out, seen = [], set()
@@ -744,9 +875,21 @@ class ResultStore:
             return self._con.execute("SELECT COUNT(*) FROM jobs").fetchone()[0]
 
     def close(self) -> None:
-        """Close the connection (also on ``with ResultStore(...) as store:`` exit)."""
-        if self._con is not None:
-            self._con.close()
+        """Close the connection (also on ``with ResultStore(...) as store:`` exit).
+
+        A writer first checkpoints the WAL into the main file and switches the store to
+        rollback-journal mode, so the file alone holds every row and opens read-only
+        anywhere (a read-only mount included); the next writer turns WAL on again. Where
+        another connection still has the store open, the switch is skipped (it stays WAL).
+        """
+        if self._con is None:
+            return
+        if not self.readonly and self.path != ":memory:":
+            with contextlib.suppress(sqlite3.Error):
+                self._con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+                self._con.execute("PRAGMA journal_mode=DELETE")
+        self._con.close()
+        self._con = None
 
     def __enter__(self):
         return self
