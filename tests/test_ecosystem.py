@@ -139,7 +139,7 @@ def test_readme_python_control_lqg_is_the_bundled_lqg(env_id, capsys):
     nominal LQG: the same episode cost, seed 0, within 1e-6 relative (the acceptance bound
     is 1e-3). Both solve the same two Riccati equations, by different solvers (SLICOT /
     SciPy) in different coordinates (scaled / modal, the AMB's in micrometres), so the
-    gains differ at solver rounding: measured 4e-16 (inverted L), 5e-11 (beam), 1.6e-8
+    gains differ at solver rounding: measured 4e-16 (inverted L), 1.2e-10 (beam), 1.6e-8
     (AMB) on the cost. Weighing the measured output instead (the README's earlier recipe)
     differs by far more on the beam, 4.1x, which the second assertion checks."""
     import control  # noqa: F401  (the recipe's import; a core dependency)

@@ -126,7 +126,12 @@ def test_zoo_run_converts_and_plays_as_sb3(zoo_run, tmp_path, capsys):
 
 def test_a_zoo_agent_is_scored_by_evaluate(zoo_run, tmp_path, capsys):
     """The acceptance's path: convert, then ``vibrogym evaluate`` plays it (no trust needed
-    afterwards) and prints its metrics."""
+    afterwards) and prints its metrics; the run itself, or its bare zip, is refused with the
+    conversion command to run."""
+    for path, hint in ((zoo_run[0], "vibrogym convert --from-zoo"),
+                       (zoo_run[0] / f"{ENV_NAME}.zip", "vibrogym convert --from-sb3")):
+        assert main(["evaluate", "--env", ENV, "--controller", str(path)]) == 2
+        assert hint in capsys.readouterr().err
     out = tmp_path / "agent"
     assert main(["convert", "--from-zoo", str(zoo_run[0] / ENV_NAME), "--output", str(out),
                  "--trust-agent"]) == 0

@@ -408,12 +408,10 @@ class SavedAgent:
         if not p.exists():
             raise AgentFormatError(f"{what}: it does not exist")
         if not p.is_dir():
-            hint = (" (a bare SB3 .zip; an agent directory holds agent.json with its "
-                    "weights, written by `vibrogym train`)" if p.suffix == ".zip" else "")
-            raise AgentFormatError(f"{what}: it is a file{hint}")
+            raise AgentFormatError(f"{what}: it is a file{conversion_hint(p)}")
         meta_path = p / META_FILE
         if not meta_path.exists():
-            raise AgentFormatError(f"{what}: {META_FILE} is missing")
+            raise AgentFormatError(f"{what}: {META_FILE} is missing{conversion_hint(p)}")
         from vibrogym.untrusted import UntrustedFileError, read_json, regular_file
 
         try:
@@ -570,6 +568,21 @@ class SavedAgent:
                                  f"and actions {model.action_space.shape}, the env has {obs.shape} and "
                                  f"{act.shape} (was it trained with env_kwargs {self.env_kwargs}?)")
         return AgentController(model, self.normalization(), name=self.name, legacy_scale=legacy)
+
+
+def conversion_hint(path) -> str:
+    """A note for an error message when ``path`` is what ``vibrogym convert`` turns into an
+    agent directory: an SB3 ``.zip`` or an rl-zoo3 run directory (``args.yml`` in it or in
+    its ``<env name>/``); ``""`` otherwise."""
+    p = Path(path)
+    if p.suffix == ".zip" and p.is_file():
+        return (" (a bare SB3 .zip; an agent directory holds agent.json with its weights, "
+                "written by `vibrogym train`, or by `vibrogym convert --from-sb3 ZIP --algo "
+                "ALGO --env ID --output DIR --trust-agent` from the zip)")
+    if p.is_dir() and ((p / "args.yml").is_file() or any(p.glob("*/args.yml"))):
+        return (f" (an rl-zoo3 run: convert it once with `vibrogym convert --from-zoo "
+                f"{str(p)} --output DIR --trust-agent`)")
+    return ""
 
 
 def is_agent_dir(path) -> bool:

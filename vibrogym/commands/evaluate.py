@@ -90,7 +90,10 @@ def agent_dir(text: str, flag: str) -> Path | None:
     if not path.exists():
         raise InputFileError(f"{flag} {text!r}: the agent directory does not exist")
     if not path.is_dir():
-        raise InputFileError(f"{flag} {text!r} is a file, not an agent directory")
+        from vibrogym.agents.saved_agent import conversion_hint
+
+        raise InputFileError(f"{flag} {text!r} is a file, not an agent "
+                             f"directory{conversion_hint(path)}")
     return path
 
 
