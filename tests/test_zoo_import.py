@@ -16,6 +16,7 @@ import shutil
 from collections import OrderedDict
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
@@ -222,3 +223,40 @@ def test_python_tags_in_zoo_yaml_never_run(zoo_run, tmp_path, capsys):
                      str(tmp_path / name / "out"), "--trust-agent"]) == 2
         assert "OrderedDict" in capsys.readouterr().err
         assert not marker.exists()
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3", "recurrent_ppo"])
+def test_every_zoo_algorithm_converts_and_acts_as_sb3(algo, tmp_path):
+    """``--from-sb3`` (the zoo route's converter) for the other algorithms vibrogym rebuilds
+    (rl-zoo3's ``sac``, ``td3``, ``ppo_lstm``): 64 training steps without normalisation, then
+    the converted agent's actions equal SB3's ``predict`` along a seeded episode (recurrent
+    PPO: with its LSTM state carried, ``episode_start`` on the first step)."""
+    import torch
+
+    from vibrogym.agents.saved_agent import SavedAgent
+    from vibrogym.agents.train import algo_class
+    from vibrogym.rollout import rollout
+
+    torch.set_num_threads(1)
+    env = gym.make(ENV, episode_length_s=0.2)
+    kwargs = ({"n_steps": 32, "batch_size": 32, "n_epochs": 1} if algo == "recurrent_ppo"
+              else {"learning_starts": 16, "batch_size": 16})
+    policy = "MlpLstmPolicy" if algo == "recurrent_ppo" else "MlpPolicy"
+    arch = {"lstm_hidden_size": 8, "net_arch": [8]} if algo == "recurrent_ppo" else {
+        "net_arch": [8, 8]}
+    model = algo_class(algo)(policy, env, seed=5, device="cpu", policy_kwargs=arch, **kwargs)
+    model.learn(64)
+    model.save(tmp_path / "model")
+    out = tmp_path / "agent"
+    assert main(["convert", "--from-sb3", str(tmp_path / "model.zip"), "--algo", algo,
+                 "--env", ENV, "--env-kwargs", "{episode_length_s: 0.2}", "--output", str(out),
+                 "--trust-agent"]) == 0
+    agent = SavedAgent.load(out)
+    assert agent.algo == algo and not agent.metadata["normalize"] and agent.observation_scaled
+    ep = rollout(env, agent.controller(env), seed=2)
+    state, want = None, []
+    for k, obs in enumerate(ep.observations[:len(ep.actions)]):
+        a, state = model.predict(obs, state=state, episode_start=np.array([k == 0]),
+                                 deterministic=True)
+        want.append(a)
+    np.testing.assert_allclose(ep.actions, np.clip(want, -1, 1), rtol=0, atol=1e-6)
