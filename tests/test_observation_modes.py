@@ -121,7 +121,9 @@ def test_baselines_play_exactly_as_on_unscaled_observations(env_id, name):
     np.testing.assert_array_equal(ctrl.observation_scale, scaled.unwrapped.observation_scale)
     plain = gym.make(env_id, scenario=SCENARIO[env_id])
     _unit_scaled(plain)
-    inner = make(name, plain).inner  # designed alike; fed the unscaled observation directly
+    # designed alike; fed the unscaled observation directly (scale 1), its action cast to the
+    # action space's float32 as ``make`` casts it (issue 30)
+    inner = PhysicalObservation(make(name, plain).inner, 1.0, plain.action_space.dtype)
     a = vibrogym.rollout(scaled, ctrl, seed=3, max_steps=1500)
     b = vibrogym.rollout(plain, inner, seed=3, max_steps=1500)
     np.testing.assert_array_equal(a.actions, b.actions)
