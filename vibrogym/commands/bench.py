@@ -9,6 +9,7 @@ from pathlib import Path
 
 from vibrogym.commands._common import (default_store, named_tasks, open_store, output_file,
                                        task_boards)
+from vibrogym.errors import ParameterError
 
 
 def add_parser(sub):
@@ -40,7 +41,9 @@ def add_parser(sub):
                         "episode (default: one float32 forward per step for the batch, "
                         "rows equal to float32 rounding, 10-19x faster)")
     p.add_argument("--agent", action="append", default=[], metavar="DIR",
-                   help="a saved agent directory to benchmark beside the baselines (repeatable)")
+                   help="a saved agent directory, or a submission directory runs/NAME of "
+                        "`train --name NAME` (every seed), to benchmark beside the baselines: "
+                        "its rows are <name>+<recipe>, never a bundled agent's (repeatable)")
     p.add_argument("--trust-agent", action="store_true",
                    help="allow legacy agents (pickled SB3 model.zip): loading one runs its code")
     p.add_argument("--save-series", action=argparse.BooleanOptionalAction, default=True,
@@ -53,8 +56,12 @@ def add_parser(sub):
     p.add_argument("--leaderboard", action=argparse.BooleanOptionalAction, default=True,
                    help="print the suite's leaderboard (Markdown) at the end")
     p.add_argument("--plugin", action="append", default=[], metavar="MODULE",
-                   help="import MODULE first (also in every worker): it registers controllers "
-                        "of your own that the suite may name (docs/plugins.md; repeatable)")
+                   help="import MODULE first (also in every worker): its controllers join "
+                        "the suite's or task's '*' (docs/plugins.md; repeatable); a plugin "
+                        "that is only installed never joins a board")
+    p.add_argument("--controller", action="append", default=[], metavar="NAME",
+                   help="a registered controller (e.g. an installed plugin's) that joins the "
+                        "suite's or task's '*' on the envs it applies to (repeatable)")
     return p
 
 
@@ -79,6 +86,19 @@ def suite_jobs(suite_name: str, agents: list[str], trust_agents: bool = False):
     if agents:
         jobs += _agent_jobs(suite, jobs, agents, trust_agents)
     return suite, jobs
+
+
+def check_named(names, env_ids, where: str) -> None:
+    """Refuse a ``--controller NAME`` that applies to none of ``env_ids`` (the envs of
+    ``where``): it would join no board. Names the envs it applies to."""
+    from vibrogym import baselines
+
+    for name in names:
+        if not any(name in baselines.available(e) for e in env_ids):
+            envs = baselines.describe()[name].env_ids
+            raise ParameterError(f"--controller {name!r} applies to none of the envs of "
+                                 f"{where} (it applies to "
+                                 f"{'every env' if envs is None else list(envs)})")
 
 
 def print_failed(store, suite: str) -> None:
@@ -118,8 +138,11 @@ def run_tasks(args) -> int:
     from vibrogym.tasks.jobs import agent_jobs, task_jobs
     from vibrogym.tasks.tuning import select, selection_summary, validation_jobs
 
+    from vibrogym.agents.submission import agent_dirs
+
     tasks = named_tasks(args.task)
-    agent_env = {path: SavedAgent.load(path).env_id for path in args.agent}
+    agent_env = {str(d): SavedAgent.load(d).env_id for path in args.agent
+                 for d in agent_dirs(path)}
     for path, env_id in agent_env.items():
         if not any(t.env_id == env_id for t in tasks):
             raise TaskError(f"--agent {path!r} is an agent for {env_id}, which no task of "
@@ -130,6 +153,7 @@ def run_tasks(args) -> int:
     # from the validation runs; their options are grid points checked here)
     agents = [j for task in tasks
               for j in agent_jobs(task, [p for p, e in agent_env.items() if e == task.env_id])]
+    check_named(args.controller, {t.env_id for t in tasks}, f"--task {args.task!r}")
     check_jobs([j for js in tuning.values() for j in js] + agents, args.trust_agent)
     run = dict(workers=args.workers, backend=args.backend, progress=args.progress,
                retry_failed=args.retry_failed, batch_size=args.batch_size,
@@ -182,34 +206,39 @@ def _print_out_of_selection(store, jobs) -> None:
 
 
 def _agent_jobs(suite, jobs, agents: list[str], trust_agents: bool):
-    """Jobs of the ``--agent`` directories on every entry of their env; refuses an agent
+    """Jobs of the ``--agent`` directories (agent or submission directories,
+    :func:`~vibrogym.agents.submission.agent_dirs`) on every entry of their env, each
+    labelled by its submission (``<name>+<recipe>.s<seed>``, a bundled agent
+    ``<family>.s<seed>``: :class:`~vibrogym.agents.submission.Submission`); refuses an agent
     whose env is not in the suite or whose label is already taken or a baseline's name
     (it would be mistaken for that controller's row)."""
     from vibrogym import baselines
     from vibrogym.agents.saved_agent import SavedAgent, UntrustedAgentError
     from vibrogym.evaluation.suites import ControllerSpec, Job, SuiteError, valid_label
 
+    from vibrogym.agents.submission import agent_dirs, submission
+
     out, taken = [], {}
     for j in jobs:
         taken.setdefault(j.env_id, set()).add(j.controller)
-    for path in agents:
+    for path in [d for a in agents for d in agent_dirs(a)]:
         agent = SavedAgent.load(path)
         if agent.is_legacy and not trust_agents:
             raise UntrustedAgentError(agent.legacy_message())
-        label = agent.metadata.get("name") or Path(path).resolve().name
+        label = submission(path, agent.metadata).label
         envs = [e for e in suite.entries if e.env_id == agent.env_id]
         if not envs:
-            raise SuiteError(f"--agent {path!r} is an agent for {agent.env_id}, which suite "
+            raise SuiteError(f"--agent {str(path)!r} is an agent for {agent.env_id}, which suite "
                              f"{suite.name!r} does not run (its envs: "
                              f"{sorted({e.env_id for e in suite.entries})})")
         if not valid_label(label):
-            raise SuiteError(f"--agent {path!r}: its name {label!r} is not a valid label "
-                             f"(letters, digits, _ . + -, starting with a letter); rename the "
-                             f"directory or set \"name\" in its agent.json")
+            raise SuiteError(f"--agent {str(path)!r}: its name {label!r} is not a valid "
+                             f"label (letters, digits, _ . + -, starting with a letter); set "
+                             f"\"name\" in its agent.json")
         if label in taken.setdefault(agent.env_id, set()) | set(baselines.available(agent.env_id)):
-            raise SuiteError(f"--agent {path!r}: the label {label!r} is already a controller "
-                             f"of suite {suite.name!r} on {agent.env_id}; rename the directory "
-                             f"or set \"name\" in its agent.json")
+            raise SuiteError(f"--agent {str(path)!r}: the label {label!r} is already a "
+                             f"controller of suite {suite.name!r} on {agent.env_id} (the same "
+                             f"submission and seed given twice?)")
         taken[agent.env_id].add(label)
         spec = ControllerSpec(label=label, agent=str(Path(path).resolve())).with_digest()
         version = jobs[0].suite_version if jobs else None
@@ -225,16 +254,22 @@ def _agent_jobs(suite, jobs, agents: list[str], trust_agents: bool):
 
 
 def run(args) -> int:
-    from vibrogym.baselines import load_plugin
+    from vibrogym.baselines.registry import load_plugin, select
     from vibrogym.evaluation.leaderboard import build_tables, to_markdown
     from vibrogym.evaluation.preflight import check_jobs
     from vibrogym.evaluation.runner import run_jobs
 
     for module in args.plugin:
         load_plugin(module)
+    for name in args.controller:
+        try:
+            select(name)
+        except ParameterError as exc:
+            raise ParameterError(f"--controller: {exc}") from None
     if args.task is not None:
         return run_tasks(args)
     suite, jobs = suite_jobs(args.suite, args.agent, args.trust_agent)
+    check_named(args.controller, {e.env_id for e in suite.entries}, f"suite {suite.name!r}")
     store_path = output_file(args.store or default_store(suite.name), "--store")
     # every env kwarg, scenario option and controller before any job runs
     check_jobs(jobs, args.trust_agent)
