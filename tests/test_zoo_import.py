@@ -142,19 +142,22 @@ def test_a_zoo_agent_is_scored_by_evaluate(zoo_run, tmp_path, capsys):
     assert "lq_cost" in text and "agent" in text.lower(), text
 
 
-def test_a_converted_agent_never_takes_a_bundled_row_name(zoo_run, tmp_path, capsys):
-    """Without ``--name`` the row is the output directory's name; a bundled family's name
-    (``ppo``, the bundled PPO row) is refused, given or defaulted, before anything is read."""
+def test_a_converted_agent_is_a_submission_of_its_own(zoo_run, tmp_path, capsys):
+    """Without ``--name`` the submission is named as ``train`` names a run
+    (``<algo>-<env>-<steps>``); a bundled family's name (``ppo``) is refused before anything
+    is read, so a converted agent never joins a bundled row."""
     from vibrogym.agents.saved_agent import SavedAgent
+    from vibrogym.agents.submission import submission
 
-    for argv in (["--output", str(tmp_path / "ppo")], ["--output", str(tmp_path / "x"),
-                                                        "--name", "ppo"]):
-        assert main(["convert", "--from-zoo", str(zoo_run[0]), "--trust-agent", *argv]) == 2
-        assert "bundled reference agent family" in capsys.readouterr().err
-    assert not (tmp_path / "ppo").exists() and not (tmp_path / "x").exists()
     assert main(["convert", "--from-zoo", str(zoo_run[0]), "--trust-agent", "--output",
-                 str(tmp_path / "my-zoo-ppo")]) == 0
-    assert SavedAgent.load(tmp_path / "my-zoo-ppo").metadata["name"] == "my-zoo-ppo"
+                 str(tmp_path / "x"), "--name", "ppo"]) == 2
+    assert "bundled reference agent family" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+    out = tmp_path / "ppo"  # a directory name is no submission name
+    assert main(["convert", "--from-zoo", str(zoo_run[0]), "--trust-agent", "--output",
+                 str(out)]) == 0
+    assert SavedAgent.load(out).metadata["name"] == "ppo-vibrogym-InvertedL-v1-64"
+    assert submission(out).family.startswith("ppo-vibrogym-InvertedL-v1-64+")
 
 
 def test_an_agent_json_without_the_flag_follows_its_env_version(zoo_run, tmp_path):

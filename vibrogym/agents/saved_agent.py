@@ -625,17 +625,48 @@ def save_agent(path: str | Path, model, config: AgentConfig, *, vec_normalize=No
         (p / MODEL_FILE).unlink()
     (p / CONFIG_FILE).write_text(yaml.safe_dump({config.env_id: config.to_dict()}, sort_keys=False),
                                  encoding="utf-8")
-    meta = {"format": FORMAT, "name": name,
-            "algo": config.algo, "policy": config.policy, "env_id": config.env_id,
-            "env_version": _env_version(config.env_id), "env_kwargs": config.env_kwargs,
-            "normalize": norm is not None, "observation_scaled": True,
-            "num_timesteps": int(model.num_timesteps),
-            "seed": seed, "observation_shape": list(model.observation_space.shape),
+    meta = new_agent_meta(model, name=name, algo=config.algo, policy=config.policy,
+                          env_id=config.env_id, env_kwargs=config.env_kwargs,
+                          normalize=norm is not None, seed=seed, evaluation=evaluation,
+                          metrics=metrics, extra=extra)
+    _write_safe(p, model.policy, meta)
+    return SavedAgent.load(p)
+
+
+def new_agent_meta(model, *, name: str | None, algo: str, policy: str, env_id: str,
+                   env_kwargs: dict, normalize: bool, seed: int | None,
+                   evaluation: dict | None = None, metrics: dict | None = None,
+                   extra: dict | None = None) -> dict:
+    """``agent.json`` of an agent written now (:func:`save_agent`, and the imports of
+    :mod:`vibrogym.agents.zoo`), less what :func:`_write_safe` adds (format version, policy
+    spec).
+
+    Parameters
+    ----------
+    model : the SB3 model (its ``num_timesteps`` and spaces are recorded).
+    name : the submission name (None: none recorded).
+    algo, policy : vibrogym's algorithm name and the policy alias (``MlpPolicy`` ...).
+    env_id, env_kwargs : the env it trained on and its keyword arguments.
+    normalize : whether observation normalisation statistics are written beside it.
+    seed : the training seed (None: unknown).
+    evaluation, metrics, extra : ``agent.json``'s evaluation settings, metrics and extra
+        fields (e.g. ``selection``, ``source``).
+
+    Returns
+    -------
+    dict
+        The fields; ``observation_scaled`` is true: every env an agent is written for now
+        scales its observations (an import checks that first,
+        :func:`vibrogym.agents.zoo.observation_scaled_for`).
+    """
+    return {"format": FORMAT, "name": name, "algo": algo, "policy": policy, "env_id": env_id,
+            "env_version": _env_version(env_id), "env_kwargs": env_kwargs,
+            "normalize": bool(normalize), "observation_scaled": True,
+            "num_timesteps": int(model.num_timesteps), "seed": seed,
+            "observation_shape": list(model.observation_space.shape),
             "action_shape": list(model.action_space.shape), "versions": _versions(),
             "machine": describe(host=False),
             "evaluation": evaluation or {}, "metrics": metrics or {}, **(extra or {})}
-    _write_safe(p, model.policy, meta)
-    return SavedAgent.load(p)
 
 
 def convert_agent(path: str | Path, *, trust: bool = False, keep_legacy: bool = False) -> SavedAgent:

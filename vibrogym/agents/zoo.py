@@ -43,10 +43,11 @@ from typing import Any
 
 import yaml
 
-from vibrogym.agents.saved_agent import (CONFIG_FILE, FORMAT, MAX_AGENT_FILE_BYTES, NORM_FILE,
+from vibrogym.agents.saved_agent import (CONFIG_FILE, MAX_AGENT_FILE_BYTES, NORM_FILE,
                                          AgentFormatError, ObsNormalization, SavedAgent,
-                                         UntrustedAgentError, _env_version, _jsonable,
-                                         _versions, _write_safe)
+                                         UntrustedAgentError, _jsonable, _write_safe,
+                                         new_agent_meta)
+from vibrogym.agents.submission import check_name, default_name
 from vibrogym.errors import ParameterError
 
 __all__ = ["ZOO_ALGOS", "ZooRun", "import_sb3", "import_zoo_run", "read_zoo_run",
@@ -268,7 +269,11 @@ def import_sb3(model: str | Path, output: str | Path, *, algo: str, env_id: str,
         observation scaling follows from the id (:func:`observation_scaled_for`).
     vecnormalize : the ``VecNormalize.save`` pickle it trained with (None: none).
     trust : required: both files are pickles (:class:`UntrustedAgentError` otherwise).
-    name, seed : ``agent.json``'s leaderboard name and training seed.
+    name : the submission name, the agent's board row
+        (:func:`vibrogym.agents.submission.check_name`: never a bundled family's); None:
+        :func:`~vibrogym.agents.submission.default_name` of the algorithm, env and steps
+        (``ppo-vibrogym-InvertedL-v1-100000``).
+    seed : the training seed recorded in ``agent.json`` (None: unknown).
     config : the hyper-parameters to keep as ``config.yml`` (plain data).
     source : where it came from, kept in ``agent.json["source"]``.
 
@@ -297,7 +302,9 @@ def import_sb3(model: str | Path, output: str | Path, *, algo: str, env_id: str,
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise ParameterError(f"output {str(out)!r} exists and is not an empty directory "
                              f"(choose a new one)")
-    scaled = observation_scaled_for(env_id)
+    if name is not None:
+        check_name(name, flag="name")
+    observation_scaled_for(env_id)  # or AgentFormatError: what it observed is unknown
     env_kwargs = dict(env_kwargs or {})
     try:
         env = gym.make(env_id, **env_kwargs)
@@ -325,14 +332,11 @@ def import_sb3(model: str | Path, output: str | Path, *, algo: str, env_id: str,
                                f"{sb3.action_space.high}], {env_id} in [-1, 1]")
     norm = None if vecnormalize is None else _load_vec_normalize(Path(vecnormalize),
                                                                  obs_space.shape)
-    meta = {"format": FORMAT, "name": name, "algo": algo,
-            "policy": _policy_alias(algo, sb3.policy), "env_id": env_id,
-            "env_version": _env_version(env_id), "env_kwargs": env_kwargs,
-            "normalize": norm is not None, "observation_scaled": scaled,
-            "num_timesteps": int(sb3.num_timesteps), "seed": seed,
-            "observation_shape": list(obs_space.shape), "action_shape": list(act_space.shape),
-            "versions": _versions(), "evaluation": {}, "metrics": {},
-            "source": {"model": str(model), **(source or {})}}
+    if name is None:
+        name = default_name(algo, env_id, int(sb3.num_timesteps))
+    meta = new_agent_meta(sb3, name=name, algo=algo, policy=_policy_alias(algo, sb3.policy),
+                          env_id=env_id, env_kwargs=env_kwargs, normalize=norm is not None,
+                          seed=seed, extra={"source": {"model": str(model), **(source or {})}})
     from vibrogym.agents.safe_policy import policy_spec
 
     policy_spec(sb3.policy)  # storable as plain data (SpecError), before anything is written

@@ -55,9 +55,9 @@ def add_parser(sub):
                    help="with --from-zoo / --from-sb3: the agent directory to write (new or "
                         "empty)")
     p.add_argument("--name", default=None,
-                   help="with --from-zoo / --from-sb3: the agent's leaderboard row name "
-                        "(default: the output directory's name; never a bundled agent "
-                        "family's, e.g. ppo)")
+                   help="with --from-zoo / --from-sb3: the submission name, the agent's "
+                        "board row (default: <algo>-<env>-<steps>, as train names a run; "
+                        "never a bundled agent family's, e.g. ppo)")
     p.add_argument("--trust-agent", action="store_true",
                    help="required: the files are pickles, and reading them runs their code")
     p.add_argument("--keep-legacy", action="store_true",
@@ -80,33 +80,6 @@ def _env_kwargs(text: str | None) -> dict:
     if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
         raise ParameterError(f"--env-kwargs {text!r} is not a YAML mapping of names")
     return value
-
-
-def bundled_families() -> set[str]:
-    """The row names of the bundled reference agents (``agent.json``'s ``name``, else the
-    algorithm: what the boards group agents by), which a converted agent may not take."""
-    from vibrogym.agents.saved_agent import SavedAgent, is_agent_dir
-    from vibrogym.tasks.jobs import REFERENCE_AGENTS
-
-    if not REFERENCE_AGENTS.is_dir():
-        return set()
-    return {(a.metadata.get("name") or a.algo) for a in
-            (SavedAgent.load(d) for d in sorted(REFERENCE_AGENTS.iterdir()) if is_agent_dir(d))}
-
-
-def row_name(name: str | None, output: Path) -> str:
-    """The converted agent's leaderboard name: ``--name``, else the output directory's
-    name; never a bundled family's (:func:`bundled_families`), so its rows stay its own."""
-    from vibrogym.errors import ParameterError
-
-    chosen = name if name is not None else output.name
-    if not chosen or not chosen.strip():
-        raise ParameterError("--name must not be empty")
-    if chosen in bundled_families():
-        how = "--name" if name is not None else f"the output directory's name ({output.name!r})"
-        raise ParameterError(f"{how}: {chosen!r} is the name of a bundled reference agent "
-                             f"family; its rows would mix with theirs (give --name NAME)")
-    return chosen
 
 
 def run(args) -> int:
@@ -132,7 +105,11 @@ def run(args) -> int:
         raise ParameterError(f"{sources[0]} needs --output DIR (the agent directory to write)")
     from vibrogym.agents import zoo
 
-    name = row_name(args.name, args.output)
+    name = None
+    if args.name is not None:
+        from vibrogym.agents.submission import check_name
+
+        name = check_name(args.name)
     if args.from_zoo is not None:
         for flag in ("algo", "env", "env_kwargs", "vecnormalize"):
             if getattr(args, flag) is not None:
