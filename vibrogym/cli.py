@@ -28,7 +28,7 @@ from vibrogym import __version__
 from vibrogym.errors import VibrogymError
 
 #: Subcommands in the order ``--help`` lists them (module names under vibrogym.commands).
-COMMANDS = ("list", "evaluate", "bench", "leaderboard", "plot", "verify", "train",
+COMMANDS = ("list", "evaluate", "bench", "leaderboard", "plot", "verify", "train", "convert",
             "payload-experiment", "beam-study")
 #: Top-level modules of the ``rl`` extra (``pip install 'vibrogym[rl]'``).
 RL_EXTRA = ("torch", "stable_baselines3", "sb3_contrib")

@@ -409,12 +409,10 @@ class SavedAgent:
         if not p.exists():
             raise AgentFormatError(f"{what}: it does not exist")
         if not p.is_dir():
-            hint = (" (a bare SB3 .zip; an agent directory holds agent.json with its "
-                    "weights, written by `vibrogym train`)" if p.suffix == ".zip" else "")
-            raise AgentFormatError(f"{what}: it is a file{hint}")
+            raise AgentFormatError(f"{what}: it is a file{conversion_hint(p)}")
         meta_path = p / META_FILE
         if not meta_path.exists():
-            raise AgentFormatError(f"{what}: {META_FILE} is missing")
+            raise AgentFormatError(f"{what}: {META_FILE} is missing{conversion_hint(p)}")
         from vibrogym.untrusted import UntrustedFileError, read_json, regular_file
 
         try:
@@ -500,7 +498,7 @@ class SavedAgent:
                 f"pickled SB3 archive, and unpickling runs any code its author put in it. Load "
                 f"it only if you trust where it came from: --trust-agent (trust=True in the "
                 f"API); or convert it once to the safe format with "
-                f"`python -m vibrogym.agents.convert DIR` (which asks for the same trust)")
+                f"`vibrogym convert --trust-agent DIR` (which asks for the same trust)")
 
     def load_model(self, env=None, device: str = "cpu", *, trust: bool = False):
         """Unpickle and return the legacy SB3 model (``model.zip``; needs ``trust=True``).
@@ -535,9 +533,17 @@ class SavedAgent:
 
     @property
     def observation_scaled(self) -> bool:
-        """Whether it was trained on the scaled observations of :mod:`vibrogym.envs.observation`
-        (``agent.json``'s ``observation_scaled``; agents saved before have none)."""
-        return bool(self.metadata.get("observation_scaled", False))
+        """Whether it was trained on the scaled observations of :mod:`vibrogym.envs.observation`:
+        ``agent.json``'s ``observation_scaled``; without one (agents saved before the flag, a
+        hand-written ``agent.json``), whether its ``env_version`` (the version it trained on)
+        is :data:`~vibrogym.envs.observation.SCALED_SINCE_VERSION` or later: every vibrogym
+        agent trained on v1 saw scaled observations, every v0 agent physical units."""
+        from vibrogym.envs.observation import SCALED_SINCE_VERSION
+
+        if "observation_scaled" in self.metadata:
+            return bool(self.metadata["observation_scaled"])
+        version = self.env_version
+        return isinstance(version, int) and version >= SCALED_SINCE_VERSION
 
     def controller(self, env=None, *, trust: bool = False) -> AgentController:
         """The agent as a controller; checks the spaces against ``env`` when given.
@@ -563,6 +569,21 @@ class SavedAgent:
                                  f"and actions {model.action_space.shape}, the env has {obs.shape} and "
                                  f"{act.shape} (was it trained with env_kwargs {self.env_kwargs}?)")
         return AgentController(model, self.normalization(), name=self.name, legacy_scale=legacy)
+
+
+def conversion_hint(path) -> str:
+    """A note for an error message when ``path`` is what ``vibrogym convert`` turns into an
+    agent directory: an SB3 ``.zip`` or an rl-zoo3 run directory (``args.yml`` in it or in
+    its ``<env name>/``); ``""`` otherwise."""
+    p = Path(path)
+    if p.suffix == ".zip" and p.is_file():
+        return (" (a bare SB3 .zip; an agent directory holds agent.json with its weights, "
+                "written by `vibrogym train`, or by `vibrogym convert --from-sb3 ZIP --algo "
+                "ALGO --env ID --output DIR --trust-agent` from the zip)")
+    if p.is_dir() and ((p / "args.yml").is_file() or any(p.glob("*/args.yml"))):
+        return (f" (an rl-zoo3 run: convert it once with `vibrogym convert --from-zoo "
+                f"{str(p)} --output DIR --trust-agent`)")
+    return ""
 
 
 def is_agent_dir(path) -> bool:
@@ -604,17 +625,48 @@ def save_agent(path: str | Path, model, config: AgentConfig, *, vec_normalize=No
         (p / MODEL_FILE).unlink()
     (p / CONFIG_FILE).write_text(yaml.safe_dump({config.env_id: config.to_dict()}, sort_keys=False),
                                  encoding="utf-8")
-    meta = {"format": FORMAT, "name": name,
-            "algo": config.algo, "policy": config.policy, "env_id": config.env_id,
-            "env_version": _env_version(config.env_id), "env_kwargs": config.env_kwargs,
-            "normalize": norm is not None, "observation_scaled": True,
-            "num_timesteps": int(model.num_timesteps),
-            "seed": seed, "observation_shape": list(model.observation_space.shape),
+    meta = new_agent_meta(model, name=name, algo=config.algo, policy=config.policy,
+                          env_id=config.env_id, env_kwargs=config.env_kwargs,
+                          normalize=norm is not None, seed=seed, evaluation=evaluation,
+                          metrics=metrics, extra=extra)
+    _write_safe(p, model.policy, meta)
+    return SavedAgent.load(p)
+
+
+def new_agent_meta(model, *, name: str | None, algo: str, policy: str, env_id: str,
+                   env_kwargs: dict, normalize: bool, seed: int | None,
+                   evaluation: dict | None = None, metrics: dict | None = None,
+                   extra: dict | None = None) -> dict:
+    """``agent.json`` of an agent written now (:func:`save_agent`, and the imports of
+    :mod:`vibrogym.agents.zoo`), less what :func:`_write_safe` adds (format version, policy
+    spec).
+
+    Parameters
+    ----------
+    model : the SB3 model (its ``num_timesteps`` and spaces are recorded).
+    name : the submission name (None: none recorded).
+    algo, policy : vibrogym's algorithm name and the policy alias (``MlpPolicy`` ...).
+    env_id, env_kwargs : the env it trained on and its keyword arguments.
+    normalize : whether observation normalisation statistics are written beside it.
+    seed : the training seed (None: unknown).
+    evaluation, metrics, extra : ``agent.json``'s evaluation settings, metrics and extra
+        fields (e.g. ``selection``, ``source``).
+
+    Returns
+    -------
+    dict
+        The fields; ``observation_scaled`` is true: every env an agent is written for now
+        scales its observations (an import checks that first,
+        :func:`vibrogym.agents.zoo.observation_scaled_for`).
+    """
+    return {"format": FORMAT, "name": name, "algo": algo, "policy": policy, "env_id": env_id,
+            "env_version": _env_version(env_id), "env_kwargs": env_kwargs,
+            "normalize": bool(normalize), "observation_scaled": True,
+            "num_timesteps": int(model.num_timesteps), "seed": seed,
+            "observation_shape": list(model.observation_space.shape),
             "action_shape": list(model.action_space.shape), "versions": _versions(),
             "machine": describe(host=False),
             "evaluation": evaluation or {}, "metrics": metrics or {}, **(extra or {})}
-    _write_safe(p, model.policy, meta)
-    return SavedAgent.load(p)
 
 
 def convert_agent(path: str | Path, *, trust: bool = False, keep_legacy: bool = False) -> SavedAgent:
