@@ -158,7 +158,7 @@ def test_the_pages_say_which_plugins_produced_them():
     hostile = {"name": "x|<b>", "version": "1"}  # the store's text, escaped in Markdown
     page = task_board.to_markdown([task_board.build_board(_row_store(task, hostile), task,
                                                           n_resamples=50)])
-    assert "plugins: x\\|&lt;b&gt; 1 (vf)" in page and "<b>" not in page
+    assert "plugins: x\\|&lt;b> 1 (vf)" in page and "<b>" not in page
     board = leaderboard.build_tables(_row_store(task, plugin))
     assert leaderboard.to_markdown(board).startswith(
         f"Produced by vibrogym {vibrogym.__version__} plus plugins: vf-fence-demo 0.3 (vf).")

@@ -320,7 +320,7 @@ def test_small_inputs_are_checked(capsys):
 def test_markdown_cells_cannot_break_their_table():
     from vibrogym.evaluation import markdown as md
 
-    assert md.cell("a|b\nc <script>&") == "a\\|b c &lt;script&gt;&amp;"
+    assert md.cell("a|b\nc <script>& >= 5") == "a\\|b c &lt;script>& >= 5"
     assert md.cell("ppo_1e5.s1") == "ppo_1e5.s1"  # plain names stay as written
     lines = md.table(["x|y"], [["1\n2"]])
     assert lines == ["| x\\|y |", "|---|", "| 1 2 |"]

@@ -2,9 +2,10 @@
 
 Cells hold names read from stores, suites and agent files (env ids, labels, scenario
 names, notes), which the project does not control once a store comes from elsewhere. A
-``|`` would split a cell, a newline end the table, and ``<``/``>``/``&`` become raw HTML
-where the Markdown is rendered (GitHub, a docs site): :func:`cell` escapes exactly those,
-so names that are plain text stay as written in a terminal.
+``|`` would split a cell, a newline end the table, and ``<`` open raw HTML where the
+Markdown is rendered (GitHub, a docs site): :func:`cell` escapes exactly those (``<`` as
+``&lt;``; without a ``<`` no tag can start, so ``>`` and ``&`` stay), so text such as
+"``>= 5``" stays as written in a terminal.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ __all__ = ["cell", "table"]
 def cell(text) -> str:
     """``text`` as one Markdown table cell (see the module docstring)."""
     out = " ".join(str(text).split())  # newlines and tabs become spaces
-    for raw, escaped in (("&", "&amp;"), ("<", "&lt;"), (">", "&gt;"), ("|", "\\|")):
+    for raw, escaped in (("<", "&lt;"), ("|", "\\|")):
         out = out.replace(raw, escaped)
     return out
 

@@ -4,11 +4,12 @@ vibrogym/InvertedL-v1:
   n_timesteps: 100000
   normalize: false
   policy_kwargs:
-    action_window: 8
+    action_window: 4
   env_kwargs:
     obs_window: 8
     tip_mass: 0.002
+    obs_actions: true
     episode_length_s: 10.24
-  learning_rate: lin_0.03
-  horizon: 64
+  learning_rate: lin_0.0562772
+  horizon: 32
   max_grad_norm: 1.0

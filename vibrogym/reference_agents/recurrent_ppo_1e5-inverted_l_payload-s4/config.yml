@@ -6,16 +6,17 @@ vibrogym/InvertedL-v1:
   policy_kwargs:
     net_arch:
     - 64
-    lstm_hidden_size: 32
+    lstm_hidden_size: 64
     log_std_init: -1.0
   env_kwargs:
     tip_mass: 0.002
+    obs_actions: true
     episode_length_s: 10.24
-  n_steps: 256
-  batch_size: 512
-  n_epochs: 5
+  n_steps: 128
+  batch_size: 256
+  n_epochs: 10
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: lin_0.0003
+  learning_rate: lin_0.000174336
   clip_range: 0.2
   ent_coef: 0.0
