@@ -523,15 +523,20 @@ def test_reference_agents_bundled():
     selected on its validation split; the suites play seed 1 of them), none is left from
     the single-scenario suite agents, every task has PPO and recurrent-PPO agents and every
     task but the AMB SAC and TD3 ones (the AMB's touched down and were refused: docs/agents.md)."""
+    from vibrogym.tasks import load_task
+
     assert _AGENT_DIRS and all(_trained_task(d) for d in _AGENT_DIRS), _AGENT_DIRS
     algos = {}
     for d in _AGENT_DIRS:
-        algos.setdefault(_trained_task(d), set()).add(_algo_env(d)[0])
-    assert set(algos) == {"inverted_l_payload-v1", "inverted_l_impulse-v1", "beam_impulse-v1",
-                          "amb_unbalance-v1"}, algos
+        name, version = _trained_task(d).rsplit("-v", 1)
+        # trained on a version whose training distribution is the current task's
+        assert int(version) in load_task(name).training_versions, d
+        algos.setdefault(name, set()).add(_algo_env(d)[0])
+    assert set(algos) == {"inverted_l_payload", "inverted_l_impulse", "beam_impulse",
+                          "amb_unbalance"}, algos
     for task, found in algos.items():
         assert {"ppo", "recurrent_ppo"} <= found, (task, found)
-        assert ({"sac", "td3"} <= found) == (task != "amb_unbalance-v1"), (task, found)
+        assert ({"sac", "td3"} <= found) == (task != "amb_unbalance"), (task, found)
 
 
 @pytest.mark.parametrize("d", _AGENT_DIRS, ids=[d.name for d in _AGENT_DIRS])

@@ -9,6 +9,7 @@ import pytest
 from vibrogym.cli import main
 from vibrogym.commands import train as cmd
 from vibrogym.tasks import load_task
+from vibrogym.tasks.jobs import REFERENCE_AGENTS
 
 
 def _result(metrics, selection=None, path="runs/x"):
@@ -74,6 +75,8 @@ def test_list_agents_shows_the_bundled_agents(capsys):
                                 "validation", "score"]
     rows = {line.split()[0]: line.split() for line in lines[1:-1]}
     assert len(rows) == 103 and lines[-1].startswith("103 bundled agents")
-    row = rows["apg-inverted_l_payload-s1"]
-    assert row[1:6] == ["inverted_l_payload-v1", "apg", "apg", "100352", "1"]
-    assert float(row[6]) == pytest.approx(0.1574, abs=1e-4)
+    name = "apg-inverted_l_payload-s1"
+    meta = json.loads((REFERENCE_AGENTS / name / "agent.json").read_text())
+    row = rows[name]
+    assert row[1:6] == [meta["evaluation"]["task"], "apg", "apg", "100352", "1"]
+    assert float(row[6]) == pytest.approx(meta["metrics"]["validation_score"], abs=1e-4)
