@@ -2,6 +2,7 @@
 #
 #   make test    set up .venv if it is missing, then run the test suite
 #   make bench   set up .venv if it is missing, then run the quick benchmark suite
+#   make lint    ruff's checks of pyproject.toml [tool.ruff] (also run by .ci/run)
 #
 # The environment is created only when .venv/bin/vibrogym is missing (delete .venv to
 # start over). TORCH pins the CPU build that lies on this machine's disk, so pip does not
@@ -17,13 +18,16 @@ TORCH_INDEX ?=
 EXTRAS ?= all
 SUITE ?= quick
 
-.PHONY: test bench venv
+.PHONY: test bench lint venv
 
 test: $(VENV)/bin/vibrogym
 	$(VENV)/bin/python -m pytest -q
 
 bench: $(VENV)/bin/vibrogym
 	$(VENV)/bin/vibrogym bench --suite $(SUITE)
+
+lint: $(VENV)/bin/vibrogym
+	$(VENV)/bin/ruff check vibrogym tests benchmarks
 
 venv: $(VENV)/bin/vibrogym
 

@@ -101,7 +101,7 @@ def main(argv=None) -> int:
         selections = select(task, store)
     base = baseline_ratios(task, refs, open_loop, selections)
     rows = {**{n: base[n] for n in refs}, **{f: dict(v) for f, v in families.items()}}
-    print(f"| row | training seeds | test cost_ratio IQM [95% CI] | "
+    print("| row | training seeds | test cost_ratio IQM [95% CI] | "
           + " | ".join(f"P(better than {n})" for n in refs) + " |")
     print("|---|---|---|" + "---|" * len(refs))
     summary = {}

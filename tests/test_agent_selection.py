@@ -136,7 +136,6 @@ def test_long_horizon_growth_under_late_forcing_is_judged_against_the_reference(
     loop ending well above the reference still destabilises."""
     from dataclasses import replace
 
-    from vibrogym import baselines
     from vibrogym.baselines.structural import OpenLoop
 
     amb = "vibrogym/AMBSpindle-v1"

@@ -20,7 +20,7 @@ from vibrogym.errors import ParameterError
 
 torch = pytest.importorskip("torch")
 
-from vibrogym.agents import apg
+from vibrogym.agents import apg  # noqa: E402  (needs torch)
 from vibrogym.agents.validation import ValidationSet  # noqa: E402  (needs torch)
 from vibrogym.agents.hyperparams import from_dict, load_config  # noqa: E402
 from vibrogym.agents.saved_agent import SavedAgent  # noqa: E402

@@ -50,7 +50,9 @@ def test_minari_records_a_dataset(tmp_path, monkeypatch):
     pytest.importorskip("jax")  # minari[create]: the collector's episode buffers
     pytest.importorskip("h5py")  # minari[hdf5]: the storage
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
-    make = lambda: gym.make("vibrogym/InvertedL-v1", episode_length_s=0.5, scenario="impulse")
+    def make():
+        return gym.make("vibrogym/InvertedL-v1", episode_length_s=0.5, scenario="impulse")
+
     env = minari.DataCollector(make(), record_infos=False)
     ctrl = baselines.make("lqg", env.env)
     for seed in (0, 1):

@@ -46,7 +46,7 @@ import numpy as np
 import scipy.linalg
 
 from vibrogym.baselines.base import BaseController, CopyState, counts
-from vibrogym.errors import ParameterError, ShapeError, as_matrix
+from vibrogym.errors import ParameterError, as_matrix
 
 __all__ = [
     "output_weights", "discrete_lqr", "KalmanGains", "kalman_gains",

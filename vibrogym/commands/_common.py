@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from vibrogym.errors import InputFileError, ParameterError, did_you_mean
+from vibrogym.errors import InputFileError, ParameterError
 
 #: Seeds are unsigned 32-bit integers (what ``numpy.random.SeedSequence`` and Gymnasium take).
 SEED_MAX = 2**32 - 1

@@ -66,7 +66,6 @@ import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 from vibrogym.envs import catalog
 from vibrogym.errors import ParameterError, did_you_mean
