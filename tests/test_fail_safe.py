@@ -315,6 +315,15 @@ def _threads(pid: int) -> int:
         return 0
 
 
+def _poll(condition, polls: int, period_s: float) -> None:
+    """Call ``condition`` every ``period_s`` until it holds, at most ``polls`` times (a
+    bounded wait for another process; the caller asserts on what it found)."""
+    for _ in range(polls):
+        time.sleep(period_s)
+        if condition():
+            return
+
+
 def _children(pid: int) -> list[int]:
     out = []
     for stat in Path("/proc").glob("[0-9]*/stat"):
@@ -338,23 +347,25 @@ def test_workers_exit_when_the_bench_parent_is_killed(tmp_path):
                              "--no-progress", "--no-leaderboard"],
                             env={**os.environ, "PYTHONPATH": str(ROOT)},
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 120
     kids: list[int] = []
-    while time.monotonic() < deadline:
-        time.sleep(0.2)
-        kids = _children(proc.pid)
+
+    def workers_ready() -> bool:
+        kids[:] = _children(proc.pid)
         workers = [p for p in kids if b"spawn_main" in _read(f"/proc/{p}/cmdline")]
         # initialised: the watch thread runs beside the main thread (BLAS: 1 thread)
-        if len(workers) == 2 and all(_threads(p) >= 2 for p in workers):
-            break
+        return len(workers) == 2 and all(_threads(p) >= 2 for p in workers)
+
+    _poll(workers_ready, polls=600, period_s=0.2)
     assert len(kids) >= 3, kids  # 2 workers and the resource tracker
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    deadline = time.monotonic() + 5.0
-    alive = kids
-    while alive and time.monotonic() < deadline:
-        time.sleep(0.1)
-        alive = [p for p in kids if _state(p) not in (None, "Z")]
+    alive = list(kids)
+
+    def all_gone() -> bool:
+        alive[:] = [p for p in kids if _state(p) not in (None, "Z")]
+        return not alive
+
+    _poll(all_gone, polls=50, period_s=0.1)
     assert not alive, [(p, _read(f"/proc/{p}/cmdline")[:80]) for p in alive]
 
 
@@ -372,16 +383,16 @@ def test_ctrl_c_keeps_finished_jobs_and_returns_promptly(tmp_path):
            str(db), "--workers", "2", "--batch-size", "1", "--no-progress", "--no-leaderboard"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
-    deadline = time.time() + 240
-    while time.time() < deadline and proc.poll() is None:
-        time.sleep(0.2)
-        if db.exists():
-            try:
-                with ResultStore(db, readonly=True) as store:
-                    if len(store) >= 2:
-                        break
-            except StoreError:
-                pass
+    def two_rows_or_exited() -> bool:
+        if proc.poll() is not None:
+            return True
+        try:
+            with ResultStore(db, readonly=True) as store:
+                return len(store) >= 2
+        except StoreError:  # not created yet
+            return False
+
+    _poll(two_rows_or_exited, polls=1200, period_s=0.2)
     assert proc.poll() is None, proc.communicate()
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=60)  # the grace period is 3 s; a hang fails here

@@ -65,9 +65,10 @@ def add_parser(sub):
     return p
 
 
-def suite_jobs(suite_name: str, agents: list[str], trust_agents: bool = False):
+def suite_jobs(suite_name: str, agents: list[str]):
     """The suite's jobs with every saved agent added to the entries of its env (a legacy,
-    pickled agent only with ``trust_agents``)."""
+    pickled agent is refused by the preflight, :func:`~vibrogym.evaluation.preflight.check_jobs`,
+    unless ``--trust-agent``)."""
     import gymnasium as gym
 
     import vibrogym  # noqa: F401
@@ -84,7 +85,7 @@ def suite_jobs(suite_name: str, agents: list[str], trust_agents: bool = False):
                   f"installed (pip install 'vibrogym[rl]')", file=sys.stderr)
         return suite, [j for j in jobs if j.controller_spec.kind != "agent"]
     if agents:
-        jobs += _agent_jobs(suite, jobs, agents, trust_agents)
+        jobs += _agent_jobs(suite, jobs, agents)
     return suite, jobs
 
 
@@ -205,7 +206,7 @@ def _print_out_of_selection(store, jobs) -> None:
         print(f"  out of the selection: {label} {opts}: {len(rows)} runs failed ({first})")
 
 
-def _agent_jobs(suite, jobs, agents: list[str], trust_agents: bool):
+def _agent_jobs(suite, jobs, agents: list[str]):
     """Jobs of the ``--agent`` directories (agent or submission directories,
     :func:`~vibrogym.agents.submission.agent_dirs`) on every entry of their env, each
     labelled by its submission (``<name>+<recipe>.s<seed>``, a bundled agent
@@ -213,7 +214,7 @@ def _agent_jobs(suite, jobs, agents: list[str], trust_agents: bool):
     whose env is not in the suite or whose label is already taken or a baseline's name
     (it would be mistaken for that controller's row)."""
     from vibrogym import baselines
-    from vibrogym.agents.saved_agent import SavedAgent, UntrustedAgentError
+    from vibrogym.agents.saved_agent import SavedAgent
     from vibrogym.evaluation.suites import ControllerSpec, Job, SuiteError, valid_label
 
     from vibrogym.agents.submission import agent_dirs, submission
@@ -223,8 +224,6 @@ def _agent_jobs(suite, jobs, agents: list[str], trust_agents: bool):
         taken.setdefault(j.env_id, set()).add(j.controller)
     for path in [d for a in agents for d in agent_dirs(a)]:
         agent = SavedAgent.load(path)
-        if agent.is_legacy and not trust_agents:
-            raise UntrustedAgentError(agent.legacy_message())
         label = submission(path, agent.metadata).label
         envs = [e for e in suite.entries if e.env_id == agent.env_id]
         if not envs:
@@ -268,7 +267,7 @@ def run(args) -> int:
             raise ParameterError(f"--controller: {exc}") from None
     if args.task is not None:
         return run_tasks(args)
-    suite, jobs = suite_jobs(args.suite, args.agent, args.trust_agent)
+    suite, jobs = suite_jobs(args.suite, args.agent)
     check_named(args.controller, {e.env_id for e in suite.entries}, f"suite {suite.name!r}")
     store_path = output_file(args.store or default_store(suite.name), "--store")
     # every env kwarg, scenario option and controller before any job runs

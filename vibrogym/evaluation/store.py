@@ -648,7 +648,7 @@ class ResultStore:
                 old = dict(zip(_COLUMNS, old))
                 try:
                     if _parse_row(old, False).status == "done" \
-                            and self._stored_signature(con, job.key, old["checksum"]) is not False:
+                            and self._vouched_for(con, job.key, old["checksum"]):
                         if blob is None or self._series_intact(job.key, con):
                             return False
                         con.execute("DELETE FROM series WHERE key = ?", (job.key,))
@@ -696,16 +696,17 @@ class ResultStore:
         return isinstance(mac, str) and hmac.compare_digest(
             mac, self._mac(key, row_checksum, series_checksum, machine, code))
 
-    def _stored_signature(self, con, key: str, row_checksum: str):
-        """:meth:`_signature` of the row stored under ``key`` (the writer's view). A row
-        this machine cannot verify counts as not kept when it has a key (None -> False)."""
+    def _vouched_for(self, con, key: str, row_checksum: str) -> bool:
+        """Whether the done row stored under ``key`` is kept by :meth:`record`: always
+        without a key (nothing can be verified), else only if it verifies with this key."""
+        if self._key is None:
+            return True
         rec = con.execute("SELECT series.checksum, provenance.machine, provenance.code_hash, "
                           "provenance.signer, provenance.mac FROM jobs "
                           "LEFT JOIN series ON series.key = jobs.key "
                           "LEFT JOIN provenance ON provenance.key = jobs.key "
                           "WHERE jobs.key = ?", (key,)).fetchone()
-        state = self._signature(key, row_checksum, *rec)
-        return bool(state) if self._key is not None else None
+        return bool(self._signature(key, row_checksum, *rec))
 
     def register_version(self, suite: str, version: str, keys: Iterable[str]) -> None:
         """Record that ``version`` of ``suite`` (with jobs ``keys``) is being run now.
