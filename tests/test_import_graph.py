@@ -25,9 +25,8 @@ LAZY_UPWARD = {
     # ... and builds the training env of a protocol task
     ("vibrogym.agents.train", "vibrogym.tasks.training"),
     # the long-horizon check scores an agent's outputs as the runner does, against the
-    # task's reference design on the same episode (cached by the canonical job JSON)
+    # task's reference design on the same episode
     ("vibrogym.agents.checks", "vibrogym.evaluation.runner"),
-    ("vibrogym.agents.checks", "vibrogym.evaluation.suites"),
     ("vibrogym.agents.checks", "vibrogym.tasks"),
     # checkpoint selection scores validation runs with the benchmark's LQ cost (a module
     # of plain functions: no import back into agents)

@@ -249,7 +249,7 @@ def check_agent(agent_dir, *, write: bool = False) -> dict:
     ev = agent.metadata.get("evaluation") or {}
     seed, options = int(ev.get("seed") or 0), ev.get("scenario")
     from vibrogym.envs.observation import OBSERVATION_KWARGS  # incl. obs_actions, obs_speed
-    from vibrogym.evaluation.suites import canonical_json
+    from vibrogym.schema import canonical_json
 
     task = ev.get("task")
     ref_y = None

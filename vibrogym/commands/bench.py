@@ -215,7 +215,8 @@ def _agent_jobs(suite, jobs, agents: list[str]):
     (it would be mistaken for that controller's row)."""
     from vibrogym import baselines
     from vibrogym.agents.saved_agent import SavedAgent
-    from vibrogym.evaluation.suites import ControllerSpec, Job, SuiteError, valid_label
+    from vibrogym.evaluation.suites import ControllerSpec, Job, SuiteError
+    from vibrogym.schema import valid_label
 
     from vibrogym.agents.submission import agent_dirs, submission
 

@@ -119,7 +119,7 @@ def suite_scenarios(env_id: str, name: str) -> list:
 def resolve_scenario(env_id: str, name: str | None, extra: dict):
     """``(label, options, env_kwargs, episode_length_s)`` of ``--scenario`` (see the module
     docstring); an env's own named scenario wins over a suite's of the same name."""
-    from vibrogym.evaluation.suites import canonical_json
+    from vibrogym.schema import canonical_json
 
     if name is None:
         return "default", dict(extra), {}, None

@@ -31,7 +31,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from vibrogym.evaluation.suites import Job, canonical_json
+from vibrogym.evaluation.suites import Job
+from vibrogym.schema import canonical_json
 
 #: Copies per batch by default (a controller's jobs on a task's test split are 15-20, on
 #: its validation split 24).

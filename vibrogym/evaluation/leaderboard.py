@@ -48,7 +48,8 @@ from vibrogym.evaluation import html_report as H
 from vibrogym.evaluation import produced_by
 from vibrogym.evaluation import markdown as md
 from vibrogym.evaluation import statistics as st
-from vibrogym.evaluation.suites import canonical_json, job_key, resolve_agent_path
+from vibrogym.evaluation.suites import job_key, resolve_agent_path
+from vibrogym.schema import canonical_json
 
 #: Reference baselines of the ratio columns, found by identity (baseline name without
 #: design options), never by label: an agent labelled ``lqg`` is not the LQG reference.

@@ -26,7 +26,8 @@ from typing import Iterable
 
 from vibrogym.errors import VibrogymError
 from vibrogym.evaluation.store import MAX_SERIES_SAMPLES
-from vibrogym.evaluation.suites import Job, SuiteError, canonical_json
+from vibrogym.evaluation.suites import Job, SuiteError
+from vibrogym.schema import canonical_json
 
 __all__ = ["MAX_EPISODE_STEPS", "MAX_JOBS", "check_jobs"]
 

@@ -242,7 +242,7 @@ def _score_job(job: Job, env, ep, hints, save_series: bool, y_open=None):
     y, u = scored_signals(ep, hints)
     modes = hints.get("mode_freqs_hz")
     if y_open is None and needs_open_loop(job, hints):
-        from vibrogym.evaluation.suites import canonical_json
+        from vibrogym.schema import canonical_json
 
         reference = open_loop_job(job)
         y_open = _open_loop_outputs(canonical_json(reference.config()), reference)

@@ -60,9 +60,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import itertools
-import json
-import math
-import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -70,6 +67,8 @@ from pathlib import Path
 from vibrogym.envs import catalog
 from vibrogym.errors import ParameterError, did_you_mean
 from vibrogym.safe_yaml import YAMLInputError, load_yaml
+from vibrogym.schema import (ENV_ID, LABEL, SchemaError, as_json_data, as_mapping, as_number,
+                             as_seeds, as_text, canonical_json, check_keys, fail)
 
 __all__ = [
     "ALL_BASELINES",
@@ -83,14 +82,13 @@ __all__ = [
     "SuiteError",
     "agent_digest",
     "available_suites",
-    "bundled_file",
-    "canonical_json",
     "expand",
     "job_key",
     "load_suite",
+    "parse_controller",
+    "parse_scenario",
     "resolve_agent_path",
     "suite_from_dict",
-    "valid_label",
 ]
 
 #: Env ids a suite may name unless the caller passes its own list (the registry's ids,
@@ -104,12 +102,8 @@ ALL_BASELINES = "*"
 #: 2: an agent controller's config carries the ``digest`` of its files.
 KEY_SCHEMA = 2
 
-_NUMBER = re.compile(r"^[-+]?(?:\d[\d_]*(?:\.[\d_]*)?|\.\d[\d_]*)(?:[eE][-+]?\d+)?$")
-_LABEL = re.compile(r"^[A-Za-z][A-Za-z0-9_.+-]*$")
-_ENV_ID = re.compile(r"^[A-Za-z0-9_.-]+/[A-Za-z0-9_.-]+-v\d+$")
 
-
-class SuiteError(ParameterError):
+class SuiteError(SchemaError):
     """A suite file is malformed; the message starts with the field's dotted path."""
 
 
@@ -315,18 +309,6 @@ class Job:
         return hash(self.key)
 
 
-def valid_label(text) -> bool:
-    """Whether ``text`` can be a controller or scenario label (letters, digits, ``_ . + -``,
-    starting with a letter)."""
-    return isinstance(text, str) and bool(_LABEL.match(text))
-
-
-def canonical_json(data) -> str:
-    """Canonical JSON text of ``data`` (sorted keys, no whitespace, ASCII, no NaN/inf)."""
-    return json.dumps(data, sort_keys=True, separators=(",", ":"), ensure_ascii=True,
-                      allow_nan=False)
-
-
 def job_key(config: Mapping) -> str:
     """Stable key of a job configuration: SHA-256 of its canonical JSON, 32 hex digits."""
     try:
@@ -337,70 +319,15 @@ def job_key(config: Mapping) -> str:
 
 
 # --------------------------------------------------------------------------- validation
-def _fail(path: str, value, allowed: str):
-    raise SuiteError(f"{path}: {value!r} is not {allowed}")
+def parse_controller(path: str, value, known) -> ControllerSpec:
+    """One controller entry (a baseline name, an agent path -- a string with ``/`` or
+    starting with ``.`` / ``~`` --, ``"*"``, or a mapping with exactly one of ``baseline``
+    and ``agent``, and ``label`` / ``options``) as a :class:`ControllerSpec`.
 
-
-def _check_keys(path: str, mapping: Mapping, allowed: Iterable[str], required=()):
-    allowed = sorted(allowed)
-    for k in mapping:
-        if k not in allowed:
-            hint = did_you_mean(str(k), allowed)
-            raise SuiteError(f"{path}: unknown key {k!r}{hint}; allowed keys are {allowed}")
-    for k in required:
-        if k not in mapping:
-            raise SuiteError(f"{path}: missing required key {k!r}")
-
-
-def _mapping(path, value, allowed: str = "a mapping") -> dict:
-    if value is None:
-        return {}
-    if not isinstance(value, Mapping):
-        _fail(path, value, allowed)
-    for k in value:
-        if not isinstance(k, str):
-            raise SuiteError(f"{path}: key {k!r} is not a string")
-    return dict(value)
-
-
-def _text(path, value, pattern: re.Pattern | None = None, allowed="a non-empty string") -> str:
-    if not isinstance(value, str) or not value or (pattern and not pattern.match(value)):
-        _fail(path, value, allowed)
-    return value
-
-
-def _number(path, value, low: float, high: float, unit: str) -> float:
-    if isinstance(value, str) and _NUMBER.match(value.strip()):
-        value = float(value.replace("_", ""))
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        _fail(path, value, f"a number in [{low:g}, {high:g}] {unit}".rstrip())
-    if not low <= value <= high:
-        _fail(path, value, f"in the allowed range [{low:g}, {high:g}] {unit}".rstrip())
-    return float(value)
-
-
-def _seeds(path, value) -> tuple[int, ...]:
-    ok = isinstance(value, list) and value and all(
-        isinstance(s, int) and not isinstance(s, bool) for s in value)
-    if not ok:
-        _fail(path, value, "a list of integers")
-    if any(s < 0 or s >= 2**32 for s in value):
-        _fail(path, value, "a list of integers in [0, 2**32)")
-    if len(set(value)) != len(value):
-        _fail(path, value, "a list of distinct integers")
-    return tuple(value)
-
-
-def _json_data(path, value):
-    """Reject values a job key cannot hash (non-string keys, NaN, objects)."""
-    try:
-        canonical_json(value)
-    except (TypeError, ValueError) as exc:
-        raise SuiteError(f"{path}: {value!r} is not plain data ({exc})") from None
-    return value
-
-
-def _controller(path, value, known) -> ControllerSpec:
+    ``known``: the baseline names allowed (None: any well-formed name). Errors name
+    ``path`` (:class:`SuiteError`, or :class:`~vibrogym.schema.SchemaError` from a field
+    validator).
+    """
     if value == ALL_BASELINES:
         return ControllerSpec(label=ALL_BASELINES, baseline=ALL_BASELINES)
     if isinstance(value, str):
@@ -408,14 +335,14 @@ def _controller(path, value, known) -> ControllerSpec:
             value = {"agent": value}
         else:
             value = {"baseline": value}
-    m = _mapping(path, value, "a baseline name, an agent path or a mapping")
-    _check_keys(path, m, ("baseline", "agent", "label", "options"))
+    m = as_mapping(path, value, "a baseline name, an agent path or a mapping")
+    check_keys(path, m, ("baseline", "agent", "label", "options"))
     if ("baseline" in m) == ("agent" in m):
         raise SuiteError(f"{path}: {value!r} must have exactly one of 'baseline' or 'agent'")
-    options = _json_data(f"{path}.options", _mapping(f"{path}.options", m.get("options")))
+    options = as_json_data(f"{path}.options", as_mapping(f"{path}.options", m.get("options")))
     if "baseline" in m:
-        name = _text(f"{path}.baseline", m["baseline"], _LABEL,
-                     "a baseline name (letters, digits, _ . + -)")
+        name = as_text(f"{path}.baseline", m["baseline"], LABEL,
+                       "a baseline name (letters, digits, _ . + -)")
         if known is not None and name not in known:
             hint = did_you_mean(name, sorted(known), n=3)
             raise SuiteError(f"{path}.baseline: {name!r} is not one of {sorted(known)}{hint}")
@@ -423,24 +350,27 @@ def _controller(path, value, known) -> ControllerSpec:
     else:
         if options:
             raise SuiteError(f"{path}.options: an agent takes no options, got {options!r}")
-        agent = _text(f"{path}.agent", m["agent"], allowed="an agent directory path")
+        agent = as_text(f"{path}.agent", m["agent"], allowed="an agent directory path")
         default_label, name = Path(agent.rstrip("/")).name or agent, None
-    label = _text(f"{path}.label", m.get("label", default_label), _LABEL,
-                  "a label (letters, digits, _ . + -, starting with a letter)")
+    label = as_text(f"{path}.label", m.get("label", default_label), LABEL,
+                    "a label (letters, digits, _ . + -, starting with a letter)")
     return ControllerSpec(label=label, baseline=name, agent=agent, options=options)
 
 
-def _scenario(path, name, value) -> Scenario:
-    _text(path, name, _LABEL, "a scenario name (letters, digits, _ . + -)")
-    m = _mapping(path, value, "a mapping with 'options' (and optionally 'episode_length_s')")
-    _check_keys(path, m, ("options", "episode_length_s", "description"))
-    options = _json_data(f"{path}.options", _mapping(f"{path}.options", m.get("options")))
+def parse_scenario(path: str, name: str, value) -> Scenario:
+    """Scenario ``name`` (a label) of a ``scenarios`` mapping, its value a mapping with
+    ``options`` (plain data for ``env.reset(options=...)``), optionally
+    ``episode_length_s`` (s, in [1e-6, 1e5]) and ``description``, as a :class:`Scenario`."""
+    as_text(path, name, LABEL, "a scenario name (letters, digits, _ . + -)")
+    m = as_mapping(path, value, "a mapping with 'options' (and optionally 'episode_length_s')")
+    check_keys(path, m, ("options", "episode_length_s", "description"))
+    options = as_json_data(f"{path}.options", as_mapping(f"{path}.options", m.get("options")))
     length = m.get("episode_length_s")
     if length is not None:
-        length = _number(f"{path}.episode_length_s", length, 1e-6, 1e5, "s")
+        length = as_number(f"{path}.episode_length_s", length, 1e-6, 1e5, "s")
     desc = m.get("description", "")
     if not isinstance(desc, str):
-        _fail(f"{path}.description", desc, "a string")
+        fail(f"{path}.description", desc, "a string")
     return Scenario(name=name, options=options, episode_length_s=length, description=desc)
 
 
@@ -448,10 +378,10 @@ _ENTRY_KEYS = ("env", "env_kwargs", "scenarios", "controllers", "seeds", "episod
 
 
 def _entry(path, value, defaults: dict, env_ids, known) -> SuiteEntry:
-    m = _mapping(path, value, "a mapping (one env's jobs)")
-    _check_keys(path, m, _ENTRY_KEYS, required=("env", "scenarios"))
+    m = as_mapping(path, value, "a mapping (one env's jobs)")
+    check_keys(path, m, _ENTRY_KEYS, required=("env", "scenarios"))
     m = {**defaults, **m}
-    env_id = _text(f"{path}.env", m["env"], _ENV_ID, "an env id like 'vibrogym/InvertedL-v1'")
+    env_id = as_text(f"{path}.env", m["env"], ENV_ID, "an env id like 'vibrogym/InvertedL-v1'")
     if env_ids is not None and env_id not in env_ids:
         hint = did_you_mean(env_id, env_ids)
         raise SuiteError(f"{path}.env: {env_id!r} is not one of {sorted(env_ids)}{hint}")
@@ -459,14 +389,15 @@ def _entry(path, value, defaults: dict, env_ids, known) -> SuiteEntry:
         catalog.check_env_id(env_id, field=f"{path}.env")
     except ParameterError as exc:
         raise SuiteError(str(exc)) from None
-    scen = _mapping(f"{path}.scenarios", m["scenarios"], "a mapping of scenario name -> scenario")
+    scen = as_mapping(f"{path}.scenarios", m["scenarios"],
+                      "a mapping of scenario name -> scenario")
     if not scen:
-        _fail(f"{path}.scenarios", m["scenarios"], "a non-empty mapping")
-    scenarios = tuple(_scenario(f"{path}.scenarios.{k}", k, v) for k, v in scen.items())
+        fail(f"{path}.scenarios", m["scenarios"], "a non-empty mapping")
+    scenarios = tuple(parse_scenario(f"{path}.scenarios.{k}", k, v) for k, v in scen.items())
     ctrls = m.get("controllers")
     if not isinstance(ctrls, list) or not ctrls:
-        _fail(f"{path}.controllers", ctrls, "a non-empty list of controllers")
-    controllers = tuple(_controller(f"{path}.controllers[{i}]", c, known)
+        fail(f"{path}.controllers", ctrls, "a non-empty list of controllers")
+    controllers = tuple(parse_controller(f"{path}.controllers[{i}]", c, known)
                         for i, c in enumerate(ctrls))
     labels = [c.label for c in controllers]
     dup = sorted({x for x in labels if labels.count(x) > 1})
@@ -475,11 +406,12 @@ def _entry(path, value, defaults: dict, env_ids, known) -> SuiteEntry:
                          f"give each a distinct 'label'")
     if "seeds" not in m:
         raise SuiteError(f"{path}: missing required key 'seeds' (here or in 'defaults')")
-    seeds = _seeds(f"{path}.seeds", m["seeds"])
+    seeds = as_seeds(f"{path}.seeds", m["seeds"])
     length = m.get("episode_length_s")
     if length is not None:
-        length = _number(f"{path}.episode_length_s", length, 1e-6, 1e5, "s")
-    kwargs = _json_data(f"{path}.env_kwargs", _mapping(f"{path}.env_kwargs", m.get("env_kwargs")))
+        length = as_number(f"{path}.episode_length_s", length, 1e-6, 1e5, "s")
+    kwargs = as_json_data(f"{path}.env_kwargs",
+                          as_mapping(f"{path}.env_kwargs", m.get("env_kwargs")))
     return SuiteEntry(env_id=env_id, scenarios=scenarios, controllers=controllers, seeds=seeds,
                       episode_length_s=length, env_kwargs=kwargs)
 
@@ -506,26 +438,36 @@ def suite_from_dict(data, name: str, *, env_ids: Iterable[str] | None = KNOWN_EN
     SuiteError
         With a message ``suites.<name>.<field path>: <value> is not <what is allowed>``.
     """
+    try:
+        return _suite(data, name, env_ids, controllers, source)
+    except SuiteError:
+        raise
+    except SchemaError as exc:  # a field validator's (vibrogym.schema)
+        raise SuiteError(str(exc)) from None
+
+
+def _suite(data, name, env_ids, controllers, source) -> Suite:
     root = f"suites.{name}"
     if not isinstance(data, Mapping) or "jobs" not in data:
         # the type only: a file that is not a suite (passed by mistake) is never quoted
         got = "a mapping" if isinstance(data, Mapping) else f"a {type(data).__name__}"
         raise SuiteError(f"{root}: missing required key 'jobs' (a suite is a mapping with "
                          f"'jobs'; got {got})")
-    m = _mapping(root, data, "a mapping with 'jobs'")
-    _check_keys(root, m, ("name", "description", "defaults", "jobs"), required=("jobs",))
+    m = as_mapping(root, data, "a mapping with 'jobs'")
+    check_keys(root, m, ("name", "description", "defaults", "jobs"), required=("jobs",))
     if "name" in m:
-        name = _text(f"{root}.name", m["name"], _LABEL, "a suite name (letters, digits, _ . + -)")
+        name = as_text(f"{root}.name", m["name"], LABEL,
+                       "a suite name (letters, digits, _ . + -)")
         root = f"suites.{name}"
     desc = m.get("description", "")
     if not isinstance(desc, str):
-        _fail(f"{root}.description", desc, "a string")
-    defaults = _mapping(f"{root}.defaults", m.get("defaults"))
-    _check_keys(f"{root}.defaults", defaults,
-                ("env_kwargs", "controllers", "seeds", "episode_length_s"))
+        fail(f"{root}.description", desc, "a string")
+    defaults = as_mapping(f"{root}.defaults", m.get("defaults"))
+    check_keys(f"{root}.defaults", defaults,
+               ("env_kwargs", "controllers", "seeds", "episode_length_s"))
     jobs = m["jobs"]
     if not isinstance(jobs, list) or not jobs:
-        _fail(f"{root}.jobs", jobs, "a non-empty list of env entries")
+        fail(f"{root}.jobs", jobs, "a non-empty list of env entries")
     known = None if controllers is None else set(controllers)
     ids = None if env_ids is None else tuple(env_ids)
     entries = tuple(_entry(f"{root}.jobs[{i}]", e, defaults, ids, known)
@@ -536,28 +478,6 @@ def suite_from_dict(data, name: str, *, env_ids: Iterable[str] | None = KNOWN_EN
 def available_suites(directory: Path | str = SUITES_DIR) -> list[str]:
     """Names of the suites in ``directory`` (default: the bundled ``vibrogym/configs/suites``)."""
     return sorted(p.stem for p in Path(directory).glob("*.yaml"))
-
-
-def bundled_file(name_or_path, directory: Path, names, what: str, error=None) -> Path:
-    """The YAML file a bundled-name-or-path argument names (``--task``, ``--sweep``).
-
-    ``name_or_path`` without a ``.yaml`` / ``.yml`` suffix must be one of ``names`` (a
-    bundled file of ``directory``; names only, so a lookup never climbs out of it), else it
-    is a path. Errors (``error``, default :class:`SuiteError`) say ``what`` was asked for,
-    list the bundled names with the closest match, and never quote a file's content.
-    """
-    error = SuiteError if error is None else error
-    text = str(name_or_path)
-    path = Path(text)
-    if path.suffix not in (".yaml", ".yml"):
-        names = list(names)
-        if text not in names:
-            raise error(f"{what} {text!r} is not one of {names}{did_you_mean(text, names)}; "
-                        f"or pass a path to a .yaml file")
-        path = Path(directory) / f"{text}.yaml"
-    if not path.is_file():
-        raise error(f"{what} file {str(path)!r} does not exist")
-    return path
 
 
 def load_suite(name_or_path, *, env_ids: Iterable[str] | None = KNOWN_ENV_IDS,
@@ -592,7 +512,7 @@ def load_suite(name_or_path, *, env_ids: Iterable[str] | None = KNOWN_ENV_IDS,
     if not path.suffix and not path.exists():
         name = str(name_or_path)
         names = available_suites()
-        if not _LABEL.match(name) or name not in names:
+        if not LABEL.match(name) or name not in names:
             hint = did_you_mean(name, names)
             raise SuiteError(f"suite {name!r} is not one of {names}{hint}; "
                              f"or pass a path to a .yaml file")

@@ -22,7 +22,7 @@ import re
 from collections import defaultdict
 from dataclasses import dataclass
 
-from vibrogym.evaluation.suites import canonical_json
+from vibrogym.schema import canonical_json
 
 __all__ = ["LogEntry", "test_log", "to_markdown"]
 

@@ -68,6 +68,8 @@ import numpy as np
 from vibrogym.errors import ParameterError, did_you_mean
 from vibrogym.evaluation import suites as S
 from vibrogym.safe_yaml import YAMLInputError, load_yaml
+from vibrogym.schema import (ENV_ID, LABEL, SchemaError, as_json_data, as_mapping, as_number,
+                             as_seeds, as_text, bundled_file, canonical_json, check_keys, fail)
 from vibrogym.tasks.distribution import EventSpec, Support, TrainingDistribution
 
 __all__ = ["PRIMARY_SCORES", "TASKS_DIR", "Prior", "Split", "Task", "TaskError",
@@ -278,13 +280,13 @@ def _support(path: str, value) -> Support:
         value = [value]
     if not isinstance(value, list) or not value or not all(
             isinstance(iv, list) and len(iv) == 2 for iv in value):
-        S._fail(path, value, "an interval [low, high] or a list of intervals")
+        fail(path, value, "an interval [low, high] or a list of intervals")
     out = []
     for j, (a, b) in enumerate(value):
-        a = S._number(f"{path}[{j}][0]", a, -1e12, 1e12, "")
-        b = S._number(f"{path}[{j}][1]", b, -1e12, 1e12, "")
+        a = as_number(f"{path}[{j}][0]", a, -1e12, 1e12, "")
+        b = as_number(f"{path}[{j}][1]", b, -1e12, 1e12, "")
         if a > b:
-            S._fail(f"{path}[{j}]", [a, b], "an interval with low <= high")
+            fail(f"{path}[{j}]", [a, b], "an interval with low <= high")
         out.append((a, b))
     return Support(tuple(sorted(out)))
 
@@ -294,27 +296,27 @@ def _int_range(path: str, value, low: int, high: int) -> tuple[int, int]:
           and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
           and low <= value[0] <= value[1] <= high)
     if not ok:
-        S._fail(path, value, f"[min, max] integers with {low} <= min <= max <= {high}")
+        fail(path, value, f"[min, max] integers with {low} <= min <= max <= {high}")
     return int(value[0]), int(value[1])
 
 
 def _event_spec(path: str, value, length: float) -> EventSpec:
-    m = S._mapping(path, value, "a mapping with 'count', 'time', 'fields'")
-    S._check_keys(path, m, ("count", "time", "fields", "fixed"), required=("count", "time"))
+    m = as_mapping(path, value, "a mapping with 'count', 'time', 'fields'")
+    check_keys(path, m, ("count", "time", "fields", "fixed"), required=("count", "time"))
     count = _int_range(f"{path}.count", m["count"], 0, 1000)
     time = _support(f"{path}.time", m["time"])
     if len(time.intervals) != 1 or time.low < 0 or time.high > length:
-        S._fail(f"{path}.time", m["time"], f"one interval within the episode [0, {length:g}] s")
+        fail(f"{path}.time", m["time"], f"one interval within the episode [0, {length:g}] s")
     fields = {}
-    for name, spec in S._mapping(f"{path}.fields", m.get("fields")).items():
+    for name, spec in as_mapping(f"{path}.fields", m.get("fields")).items():
         where = f"{path}.fields.{name}"
         if isinstance(spec, dict):
-            S._check_keys(where, spec, ("size", "support"), required=("size", "support"))
+            check_keys(where, spec, ("size", "support"), required=("size", "support"))
             size = _int_range(f"{where}.size", [spec["size"], spec["size"]], 1, 64)[0]
             fields[name] = (size, _support(f"{where}.support", spec["support"]))
         else:
             fields[name] = _support(where, spec)
-    fixed = S._json_data(f"{path}.fixed", S._mapping(f"{path}.fixed", m.get("fixed")))
+    fixed = as_json_data(f"{path}.fixed", as_mapping(f"{path}.fixed", m.get("fixed")))
     both = (set(fields) & set(fixed)) | ({"time"} & (set(fields) | set(fixed)))
     if both:
         raise TaskError(f"{path}: keys {sorted(both)} are given twice (time, fields, fixed)")
@@ -322,13 +324,13 @@ def _event_spec(path: str, value, length: float) -> EventSpec:
 
 
 def _training(path: str, value, length: float) -> TrainingDistribution:
-    m = S._mapping(path, value, "a mapping with 'parameters', 'fixed', 'events'")
-    S._check_keys(path, m, ("parameters", "fixed", "events"))
+    m = as_mapping(path, value, "a mapping with 'parameters', 'fixed', 'events'")
+    check_keys(path, m, ("parameters", "fixed", "events"))
     params = {k: _support(f"{path}.parameters.{k}", v)
-              for k, v in S._mapping(f"{path}.parameters", m.get("parameters")).items()}
-    fixed = S._json_data(f"{path}.fixed", S._mapping(f"{path}.fixed", m.get("fixed")))
+              for k, v in as_mapping(f"{path}.parameters", m.get("parameters")).items()}
+    fixed = as_json_data(f"{path}.fixed", as_mapping(f"{path}.fixed", m.get("fixed")))
     events = {k: _event_spec(f"{path}.events.{k}", v, length)
-              for k, v in S._mapping(f"{path}.events", m.get("events")).items()}
+              for k, v in as_mapping(f"{path}.events", m.get("events")).items()}
     keys = [*params, *fixed, *events]
     dup = sorted({k for k in keys if keys.count(k) > 1})
     if dup:
@@ -340,12 +342,12 @@ def _training(path: str, value, length: float) -> TrainingDistribution:
 
 
 def _prior(path: str, value) -> Prior:
-    m = S._mapping(path, value, "a mapping with 'design_model' and 'parameters'")
-    S._check_keys(path, m, ("design_model", "parameters"), required=("parameters",))
-    design = S._json_data(f"{path}.design_model", S._mapping(f"{path}.design_model",
+    m = as_mapping(path, value, "a mapping with 'design_model' and 'parameters'")
+    check_keys(path, m, ("design_model", "parameters"), required=("parameters",))
+    design = as_json_data(f"{path}.design_model", as_mapping(f"{path}.design_model",
                                                               m.get("design_model")))
     params = {k: _support(f"{path}.parameters.{k}", v).intervals
-              for k, v in S._mapping(f"{path}.parameters", m["parameters"]).items()}
+              for k, v in as_mapping(f"{path}.parameters", m["parameters"]).items()}
     return Prior(design_model=design, parameters=params)
 
 
@@ -371,31 +373,31 @@ def _check_prior_in_training(path: str, prior: Prior, training: TrainingDistribu
         allowed = [iv for sup in supports[k] for iv in sup.intervals]
         for j, (lo, hi) in enumerate(intervals):
             if not any(a <= lo and hi <= b for a, b in allowed):
-                S._fail(f"{path}.parameters.{k}[{j}]", [lo, hi],
-                        f"an interval inside the training support "
-                        f"{' u '.join(dict.fromkeys(str(s) for s in supports[k]))} (protocol "
-                        f"v2: a designer knows what a learner knows)")
+                fail(f"{path}.parameters.{k}[{j}]", [lo, hi],
+                     f"an interval inside the training support "
+                     f"{' u '.join(dict.fromkeys(str(s) for s in supports[k]))} (protocol "
+                     f"v2: a designer knows what a learner knows)")
 
 
 def _test_split(path: str, value, training: TrainingDistribution, length: float
                 ) -> tuple[Split, dict]:
-    m = S._mapping(path, value, "a mapping with 'seeds' and 'scenarios'")
-    S._check_keys(path, m, ("seeds", "scenarios"), required=("seeds", "scenarios"))
-    seeds = S._seeds(f"{path}.seeds", m["seeds"])
-    scen = S._mapping(f"{path}.scenarios", m["scenarios"], "a mapping name -> scenario")
+    m = as_mapping(path, value, "a mapping with 'seeds' and 'scenarios'")
+    check_keys(path, m, ("seeds", "scenarios"), required=("seeds", "scenarios"))
+    seeds = as_seeds(f"{path}.seeds", m["seeds"])
+    scen = as_mapping(f"{path}.scenarios", m["scenarios"], "a mapping name -> scenario")
     if not scen:
-        S._fail(f"{path}.scenarios", m["scenarios"], "a non-empty mapping")
+        fail(f"{path}.scenarios", m["scenarios"], "a non-empty mapping")
     scenarios, held_out = [], {}
     for name, sv in scen.items():
         where = f"{path}.scenarios.{name}"
-        sv = dict(S._mapping(where, sv, "a mapping with 'options' and 'held_out'"))
+        sv = dict(as_mapping(where, sv, "a mapping with 'options' and 'held_out'"))
         kind = sv.pop("held_out", None)
         if kind not in HELD_OUT:
-            S._fail(f"{where}.held_out", kind, f"one of {list(HELD_OUT)}")
-        sc = S._scenario(where, name, sv)
+            fail(f"{where}.held_out", kind, f"one of {list(HELD_OUT)}")
+        sc = S.parse_scenario(where, name, sv)
         if sc.episode_length_s is not None and sc.episode_length_s != length:
-            S._fail(f"{where}.episode_length_s", sc.episode_length_s,
-                    f"the task's episode_length_s ({length:g} s): one length per task")
+            fail(f"{where}.episode_length_s", sc.episode_length_s,
+                 f"the task's episode_length_s ({length:g} s): one length per task")
         for key in sc.options:
             if key not in training.keys:
                 hint = ("spell the scenario out instead of naming it" if key == "name" else
@@ -412,8 +414,8 @@ def _test_split(path: str, value, training: TrainingDistribution, length: float
             for j, ev in enumerate(evs if isinstance(evs, list) else [evs]):
                 t = ev.get("time") if isinstance(ev, dict) else None
                 if t is not None and not 0 <= t <= length:
-                    S._fail(f"{where}.options.{key}[{j}].time", t,
-                            f"within the episode [0, {length:g}] s")
+                    fail(f"{where}.options.{key}[{j}].time", t,
+                         f"within the episode [0, {length:g}] s")
         scenarios.append(sc)
     if "extrapolation" not in held_out.values():
         raise TaskError(f"{path}.scenarios: no scenario has held_out: extrapolation; protocol "
@@ -437,12 +439,12 @@ def _held_out_kind(where: str, kind: str, outside: list) -> str:
 def _validation_split(path: str, value, training: TrainingDistribution) -> Split:
     """Validation scenarios: ``samples`` fixed draws from the training distribution
     (generator seeded with ``sample_seed``), so selection never looks at the test split."""
-    m = S._mapping(path, value, "a mapping with 'seeds', 'samples', 'sample_seed'")
-    S._check_keys(path, m, ("seeds", "samples", "sample_seed"),
-                  required=("seeds", "samples", "sample_seed"))
-    seeds = S._seeds(f"{path}.seeds", m["seeds"])
+    m = as_mapping(path, value, "a mapping with 'seeds', 'samples', 'sample_seed'")
+    check_keys(path, m, ("seeds", "samples", "sample_seed"),
+               required=("seeds", "samples", "sample_seed"))
+    seeds = as_seeds(f"{path}.seeds", m["seeds"])
     n = _int_range(f"{path}.samples", [m["samples"], m["samples"]], 1, 1000)[0]
-    seed = S._seeds(f"{path}.sample_seed", [m["sample_seed"]])[0]
+    seed = as_seeds(f"{path}.sample_seed", [m["sample_seed"]])[0]
     rng = np.random.default_rng(seed)
     scenarios = tuple(S.Scenario(name=f"val{k:02d}", options=training.sample(rng),
                                  description="draw from the training distribution")
@@ -453,9 +455,9 @@ def _validation_split(path: str, value, training: TrainingDistribution) -> Split
 def _name_list(path: str, value) -> tuple[str, ...]:
     if value is None:
         return ()
-    if not isinstance(value, list) or not all(isinstance(v, str) and S._LABEL.match(v)
+    if not isinstance(value, list) or not all(isinstance(v, str) and LABEL.match(v)
                                               for v in value):
-        S._fail(path, value, "a list of baseline names")
+        fail(path, value, "a list of baseline names")
     return tuple(value)
 
 
@@ -487,40 +489,40 @@ def task_from_dict(data, name: str, *, env_ids=S.KNOWN_ENV_IDS, source: str | No
         return _task(data, name, env_ids, source)
     except TaskError:
         raise
-    except S.SuiteError as exc:
+    except SchemaError as exc:
         raise TaskError(str(exc)) from None
 
 
 def _task(data, name, env_ids, source) -> Task:
     root = f"tasks.{name}"
-    m = S._mapping(root, data, "a mapping (a task)")
-    S._check_keys(root, m, _TOP_KEYS, required=_REQUIRED)
+    m = as_mapping(root, data, "a mapping (a task)")
+    check_keys(root, m, _TOP_KEYS, required=_REQUIRED)
     if m.get("name", name) != name:
-        S._fail(f"{root}.name", m["name"], f"the file name {name!r}")
-    S._text(root, name, _NAME, "a task name (lower case letters, digits, _)")
+        fail(f"{root}.name", m["name"], f"the file name {name!r}")
+    as_text(root, name, _NAME, "a task name (lower case letters, digits, _)")
     version = m["version"]
     if isinstance(version, bool) or not isinstance(version, int) or version < 1:
-        S._fail(f"{root}.version", version, "a positive integer")
+        fail(f"{root}.version", version, "a positive integer")
     desc = m.get("description", "")
     if not isinstance(desc, str):
-        S._fail(f"{root}.description", desc, "a string")
-    env = S._mapping(f"{root}.env", m["env"], "a mapping with 'id' and 'kwargs'")
-    S._check_keys(f"{root}.env", env, ("id", "kwargs"), required=("id",))
-    env_id = S._text(f"{root}.env.id", env["id"], S._ENV_ID,
+        fail(f"{root}.description", desc, "a string")
+    env = as_mapping(f"{root}.env", m["env"], "a mapping with 'id' and 'kwargs'")
+    check_keys(f"{root}.env", env, ("id", "kwargs"), required=("id",))
+    env_id = as_text(f"{root}.env.id", env["id"], ENV_ID,
                      "an env id like 'vibrogym/InvertedL-v1'")
     if env_ids is not None and env_id not in env_ids:
         hint = did_you_mean(env_id, env_ids)
         raise TaskError(f"{root}.env.id: {env_id!r} is not one of {sorted(env_ids)}{hint}")
-    kwargs = S._json_data(f"{root}.env.kwargs", S._mapping(f"{root}.env.kwargs",
+    kwargs = as_json_data(f"{root}.env.kwargs", as_mapping(f"{root}.env.kwargs",
                                                             env.get("kwargs")))
     if "episode_length_s" in kwargs:
         raise TaskError(f"{root}.env.kwargs.episode_length_s: give it as the task's "
                         f"top-level episode_length_s")
-    length = S._number(f"{root}.episode_length_s", m["episode_length_s"], 1e-3, 1e4, "s")
+    length = as_number(f"{root}.episode_length_s", m["episode_length_s"], 1e-3, 1e4, "s")
     score = m["primary_score"]
     if score not in PRIMARY_SCORES:
-        S._fail(f"{root}.primary_score", score, f"one of {sorted(PRIMARY_SCORES)}")
-    reference = S._text(f"{root}.reference", m.get("reference", "lqg"), S._LABEL,
+        fail(f"{root}.primary_score", score, f"one of {sorted(PRIMARY_SCORES)}")
+    reference = as_text(f"{root}.reference", m.get("reference", "lqg"), LABEL,
                         "a baseline name")
     equal_prior = m.get("equal_prior")
     equal_prior = [] if equal_prior is None else (
@@ -529,14 +531,14 @@ def _task(data, name, env_ids, source) -> Task:
     bounds = _name_list(f"{root}.bounds", m.get("bounds"))
     normalise_by = m.get("normalise_by")
     if normalise_by is not None and normalise_by not in bounds:
-        S._fail(f"{root}.normalise_by", normalise_by, f"one of the task's bounds {list(bounds)}")
+        fail(f"{root}.normalise_by", normalise_by, f"one of the task's bounds {list(bounds)}")
     budgets = m["budgets"]
     if not isinstance(budgets, list) or not budgets:
-        S._fail(f"{root}.budgets", budgets, "a non-empty list of env-step counts")
-    budgets = tuple(int(S._number(f"{root}.budgets[{i}]", b, 1, 1e12, "steps"))
+        fail(f"{root}.budgets", budgets, "a non-empty list of env-step counts")
+    budgets = tuple(int(as_number(f"{root}.budgets[{i}]", b, 1, 1e12, "steps"))
                     for i, b in enumerate(budgets))
     if list(budgets) != sorted(set(budgets)):
-        S._fail(f"{root}.budgets", list(budgets), "increasing distinct step counts")
+        fail(f"{root}.budgets", list(budgets), "increasing distinct step counts")
     prior = _prior(f"{root}.prior", m["prior"])
     training = _training(f"{root}.training", m["training"], length)
     _check_prior_in_training(f"{root}.prior", prior, training)
@@ -548,11 +550,11 @@ def _task(data, name, env_ids, source) -> Task:
                         f"validation and test seeds must be disjoint")
     ctrls = m.get("controllers", [S.ALL_BASELINES])
     if not isinstance(ctrls, list) or not ctrls:
-        S._fail(f"{root}.controllers", ctrls, "a non-empty list of controllers")
-    controllers = tuple(S._controller(f"{root}.controllers[{i}]", c, None)
+        fail(f"{root}.controllers", ctrls, "a non-empty list of controllers")
+    controllers = tuple(S.parse_controller(f"{root}.controllers[{i}]", c, None)
                         for i, c in enumerate(ctrls))
-    observation = S._json_data(f"{root}.observation",
-                               S._mapping(f"{root}.observation", m.get("observation")))
+    observation = as_json_data(f"{root}.observation",
+                               as_mapping(f"{root}.observation", m.get("observation")))
     both = sorted(set(observation) & set(kwargs))
     if both:
         raise TaskError(f"{root}.observation: {both} are already env.kwargs (the observation "
@@ -561,7 +563,7 @@ def _task(data, name, env_ids, source) -> Task:
     if not (isinstance(tv, list) and tv and all(
             isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= version for v in tv)
             and version in tv):
-        S._fail(f"{root}.training_versions", tv, f"a list of versions 1..{version} that "
+        fail(f"{root}.training_versions", tv, f"a list of versions 1..{version} that "
                                                  f"includes the current version {version}")
     tuning = _tuning(f"{root}.tuning", m.get("tuning"), bounds)
     return Task(name=name, version=version, description=desc, env_id=env_id,
@@ -577,26 +579,26 @@ def _tuning(path: str, value, bounds) -> dict:
     """``tuning: {baseline: {option: [values, ...]}}`` -> the same with tuples; a bound is
     never tuned (it is not a competitor), and a grid has at most :data:`MAX_GRID_POINTS`."""
     out = {}
-    for name, grid in S._mapping(path, value, "a mapping baseline -> {option: [values]}").items():
+    for name, grid in as_mapping(path, value, "a mapping baseline -> {option: [values]}").items():
         where = f"{path}.{name}"
-        S._text(where, name, S._LABEL, "a baseline name")
+        as_text(where, name, LABEL, "a baseline name")
         if name in bounds:
             raise TaskError(f"{where}: {name!r} is a bound of the task; bounds are not tuned")
-        grid = S._mapping(where, grid, "a mapping option -> list of values")
+        grid = as_mapping(where, grid, "a mapping option -> list of values")
         if not grid:
-            S._fail(where, grid, "a non-empty mapping option -> list of values")
+            fail(where, grid, "a non-empty mapping option -> list of values")
         opts, size = {}, 1
         for opt, values in grid.items():
             if not isinstance(values, list) or not values:
-                S._fail(f"{where}.{opt}", values, "a non-empty list of option values")
-            values = S._json_data(f"{where}.{opt}", values)
-            if len({S.canonical_json(v) for v in values}) != len(values):
-                S._fail(f"{where}.{opt}", values, "distinct values")
+                fail(f"{where}.{opt}", values, "a non-empty list of option values")
+            values = as_json_data(f"{where}.{opt}", values)
+            if len({canonical_json(v) for v in values}) != len(values):
+                fail(f"{where}.{opt}", values, "distinct values")
             opts[opt] = tuple(values)
             size *= len(values)
         if size > MAX_GRID_POINTS:
-            S._fail(where, {k: list(v) for k, v in opts.items()},
-                    f"a grid of at most {MAX_GRID_POINTS} points (it has {size})")
+            fail(where, {k: list(v) for k, v in opts.items()},
+                 f"a grid of at most {MAX_GRID_POINTS} points (it has {size})")
         out[name] = opts
     return out
 
@@ -636,7 +638,7 @@ def load_task(name_or_path, *, env_ids=S.KNOWN_ENV_IDS) -> Task:
     TaskError
         An unknown name (listing the bundled tasks, closest first) or a malformed file.
     """
-    path = S.bundled_file(name_or_path, TASKS_DIR, available_tasks(), "task", TaskError)
+    path = bundled_file(name_or_path, TASKS_DIR, available_tasks(), "task", TaskError)
     try:
         data = load_yaml(path)
     except YAMLInputError as exc:

@@ -59,8 +59,9 @@ from pathlib import Path
 from vibrogym.agents.hyperparams import (ALGO_KWARGS, APG_POLICY_KWARGS, CONFIG_DIR,
                                          POLICY_KWARGS, check_algo, from_dict, load_config)
 from vibrogym.errors import ParameterError, did_you_mean
-from vibrogym.evaluation import suites as S
 from vibrogym.safe_yaml import YAMLInputError, load_yaml
+from vibrogym.schema import (SchemaError, as_mapping, as_number, as_seeds, as_text, bundled_file,
+                             check_keys, fail)
 from vibrogym.tasks.spec import TASKS_DIR, TaskError, available_tasks
 
 __all__ = ["PLAN_VERSION", "SWEEPS_DIR", "Entry", "Family", "Param", "PlanError", "Search",
@@ -223,15 +224,15 @@ class SweepPlan:
 
 # --------------------------------------------------------------------------- parsing
 def _int(path, value, low, high, unit="") -> int:
-    x = S._number(path, value, low, high, unit)
+    x = as_number(path, value, low, high, unit)
     if x != int(x):
-        S._fail(path, value, "a whole number")
+        fail(path, value, "a whole number")
     return int(x)
 
 
 def _bool(path, value) -> bool:
     if not isinstance(value, bool):
-        S._fail(path, value, "true or false")
+        fail(path, value, "true or false")
     return value
 
 
@@ -240,37 +241,37 @@ def _scalar(value) -> bool:
 
 
 def _param(path, name, value, algo) -> Param:
-    m = S._mapping(path, value)
+    m = as_mapping(path, value)
     kind = m.get("type")
     if kind not in PARAM_TYPES:
-        S._fail(f"{path}.type", kind, f"one of {list(PARAM_TYPES)}")
+        fail(f"{path}.type", kind, f"one of {list(PARAM_TYPES)}")
     top, _, sub = name.partition(".")
     allowed = sorted(ALGO_KWARGS[algo] | {"n_envs"})
     if sub:
         kwargs = APG_POLICY_KWARGS if algo == "apg" else POLICY_KWARGS
         if top != "policy_kwargs" or sub not in kwargs or "." in sub:
-            S._fail(path, name, f"a searchable key of {algo}: one of {allowed} or "
+            fail(path, name, f"a searchable key of {algo}: one of {allowed} or "
                                 f"policy_kwargs.<one of {sorted(kwargs)}>")
     elif name not in allowed:
         hint = did_you_mean(name, allowed)
         raise PlanError(f"{path}: {name!r} is not a searchable key of {algo}{hint}; "
                         f"allowed are {allowed} and policy_kwargs.<key>")
     if kind == "categorical":
-        S._check_keys(path, m, ("type", "choices"), required=("choices",))
+        check_keys(path, m, ("type", "choices"), required=("choices",))
         choices = m["choices"]
         if isinstance(choices, dict):
             if not choices or not all(isinstance(k, str) and k for k in choices):
-                S._fail(f"{path}.choices", choices, "a non-empty mapping label -> value "
+                fail(f"{path}.choices", choices, "a non-empty mapping label -> value "
                                                     "(labels non-empty strings)")
             return Param(name, kind, choices=tuple(choices), values=dict(choices))
         if not isinstance(choices, list) or not choices or not all(map(_scalar, choices)):
-            S._fail(f"{path}.choices", choices, "a non-empty list of numbers, strings or "
+            fail(f"{path}.choices", choices, "a non-empty list of numbers, strings or "
                                                 "booleans (or a mapping label -> value)")
         if len({repr(c) for c in choices}) != len(choices):
-            S._fail(f"{path}.choices", choices, "a list of distinct values")
+            fail(f"{path}.choices", choices, "a list of distinct values")
         return Param(name, kind, choices=tuple(choices))
-    S._check_keys(path, m, ("type", "low", "high", "log", "step", "schedule"),
-                  required=("low", "high"))
+    check_keys(path, m, ("type", "low", "high", "log", "step", "schedule"),
+               required=("low", "high"))
     log = _bool(f"{path}.log", m.get("log", False))
     if kind == "int":
         if "schedule" in m:
@@ -285,43 +286,43 @@ def _param(path, name, value, algo) -> Param:
         return Param(name, kind, low=low, high=high, log=log, step=step)
     if "step" in m:
         raise PlanError(f"{path}.step: only an int parameter has a step")
-    low = S._number(f"{path}.low", m["low"], math.ulp(0.0) if log else -1e300, 1e300,
+    low = as_number(f"{path}.low", m["low"], math.ulp(0.0) if log else -1e300, 1e300,
                     "(log scale: above 0)" if log else "")
-    high = S._number(f"{path}.high", m["high"], math.nextafter(low, math.inf), 1e300,
+    high = as_number(f"{path}.high", m["high"], math.nextafter(low, math.inf), 1e300,
                      f"(above low = {low:g})")
     schedule = m.get("schedule")
     if schedule is not None and schedule not in SCHEDULES:
-        S._fail(f"{path}.schedule", schedule, f"one of {list(SCHEDULES)}")
+        fail(f"{path}.schedule", schedule, f"one of {list(SCHEDULES)}")
     return Param(name, kind, low=low, high=high, log=log, schedule=schedule)
 
 
 def _search(path, value, algo) -> Search:
-    m = S._mapping(path, value)
-    S._check_keys(path, m, ("trials", "startup_trials", "parallel", "space"),
-                  required=("trials", "space"))
+    m = as_mapping(path, value)
+    check_keys(path, m, ("trials", "startup_trials", "parallel", "space"),
+               required=("trials", "space"))
     trials = _int(f"{path}.trials", m["trials"], 1, MAX_TRIALS, "trials")
     startup = _int(f"{path}.startup_trials", m.get("startup_trials", 5), 0, MAX_TRIALS)
     parallel = _int(f"{path}.parallel", m.get("parallel", 1), 1, 1024)
-    space = S._mapping(f"{path}.space", m["space"])
+    space = as_mapping(f"{path}.space", m["space"])
     if not space:
-        S._fail(f"{path}.space", m["space"], "a non-empty mapping parameter -> distribution")
+        fail(f"{path}.space", m["space"], "a non-empty mapping parameter -> distribution")
     params = tuple(_param(f"{path}.space.{k}", k, v, algo) for k, v in space.items())
     return Search(trials, params, startup, parallel)
 
 
 def _file(path, value, base: Path, bundled: Path, what: str) -> Path:
     """A bare file name -> ``bundled / name``; a path -> relative to the plan's folder."""
-    text = S._text(path, value)
+    text = as_text(path, value)
     p = Path(text)
     full = bundled / text if len(p.parts) == 1 else (p if p.is_absolute() else base / p)
     if not full.is_file():
-        S._fail(path, value, f"an existing {what} (looked for {str(full)!r})")
+        fail(path, value, f"an existing {what} (looked for {str(full)!r})")
     return full
 
 
 def _family(path, name, value, base: Path) -> Family:
-    m = S._mapping(path, value)
-    S._check_keys(path, m, ("algo", "config", "search"), required=("algo",))
+    m = as_mapping(path, value)
+    check_keys(path, m, ("algo", "config", "search"), required=("algo",))
     try:
         algo = check_algo(m["algo"])
     except ParameterError as exc:
@@ -356,7 +357,7 @@ def _task(path, value, base: Path):
     """``(reference, task)``: a bundled name, or a ``.yaml`` path relative to the plan."""
     from vibrogym.tasks.spec import load_task
 
-    text = S._text(path, value)
+    text = as_text(path, value)
     ref = text
     if Path(text).suffix in (".yaml", ".yml"):
         p = Path(text)
@@ -376,12 +377,12 @@ _RUN_SEARCH_KEYS = ("budget", "eval_freq", "seed")
 
 
 def _entry(path, value, defaults, families, base: Path, root: str) -> Entry:
-    m = S._mapping(path, value)
-    S._check_keys(path, m, _RUN_KEYS, required=("task", "family"))
+    m = as_mapping(path, value)
+    check_keys(path, m, _RUN_KEYS, required=("task", "family"))
     m = {**defaults, **m, "search": {**defaults.get("search", {}), **(m.get("search") or {})}}
     fam = families.get(m["family"])
     if fam is None:
-        S._fail(f"{path}.family", m["family"], f"a family of the plan (one of "
+        fail(f"{path}.family", m["family"], f"a family of the plan (one of "
                                                f"{sorted(families)})")
     ref, task = _task(f"{path}.task", m["task"], base)
     config = _file(f"{path}.config", m["config"], base, CONFIG_DIR, "agent config file") \
@@ -397,14 +398,14 @@ def _entry(path, value, defaults, families, base: Path, root: str) -> Entry:
         if m.get("eval_freq") is not None else None
     if "seeds" not in m:
         raise PlanError(f"{path}: missing required key 'seeds' (here or under defaults)")
-    seeds = S._seeds(f"{path}.seeds", m["seeds"])
+    seeds = as_seeds(f"{path}.seeds", m["seeds"])
     if len(seeds) > MAX_SEEDS:
-        S._fail(f"{path}.seeds", m["seeds"], f"at most {MAX_SEEDS} seeds")
-    overrides = S._mapping(f"{path}.overrides", m.get("overrides"))
+        fail(f"{path}.seeds", m["seeds"], f"at most {MAX_SEEDS} seeds")
+    overrides = as_mapping(f"{path}.overrides", m.get("overrides"))
     if "n_timesteps" in overrides:
         raise PlanError(f"{path}.overrides.n_timesteps: the budget is the run's 'budget' key")
-    sm = S._mapping(f"{path}.search", m["search"])
-    S._check_keys(f"{path}.search", sm, _RUN_SEARCH_KEYS)
+    sm = as_mapping(f"{path}.search", m["search"])
+    check_keys(f"{path}.search", sm, _RUN_SEARCH_KEYS)
     search_budget = _int(f"{path}.search.budget", sm["budget"], 1, budget,
                          f"env steps (at most budget = {budget})") if "budget" in sm else budget
     search_eval = _int(f"{path}.search.eval_freq", sm["eval_freq"], 0, 1e10, "env steps") \
@@ -443,26 +444,26 @@ def plan_from_dict(data, name: str, *, base: Path | str = ".", source: str | Non
     """
     base = Path(base)
     try:
-        m = S._mapping(name, data)
-        S._check_keys(name, m, ("version", "output", "defaults", "families", "runs",
-                                "description"), required=("version", "families", "runs"))
+        m = as_mapping(name, data)
+        check_keys(name, m, ("version", "output", "defaults", "families", "runs",
+                             "description"), required=("version", "families", "runs"))
         if m["version"] != PLAN_VERSION:
-            S._fail(f"{name}.version", m["version"], f"{PLAN_VERSION} (this vibrogym's plan "
+            fail(f"{name}.version", m["version"], f"{PLAN_VERSION} (this vibrogym's plan "
                                                      f"format)")
-        output = Path(S._text(f"{name}.output", m.get("output", f"runs/sweep-{name}")))
-        defaults = S._mapping(f"{name}.defaults", m.get("defaults"))
-        S._check_keys(f"{name}.defaults", defaults, ("seeds", "budget", "eval_freq", "search"))
-        fams = S._mapping(f"{name}.families", m["families"])
+        output = Path(as_text(f"{name}.output", m.get("output", f"runs/sweep-{name}")))
+        defaults = as_mapping(f"{name}.defaults", m.get("defaults"))
+        check_keys(f"{name}.defaults", defaults, ("seeds", "budget", "eval_freq", "search"))
+        fams = as_mapping(f"{name}.families", m["families"])
         if not fams:
-            S._fail(f"{name}.families", m["families"], "a non-empty mapping name -> family")
+            fail(f"{name}.families", m["families"], "a non-empty mapping name -> family")
         families = {}
         for k, v in fams.items():
-            S._text(f"{name}.families", k, _FAMILY, "a family name (a letter, then letters, "
+            as_text(f"{name}.families", k, _FAMILY, "a family name (a letter, then letters, "
                                                     "digits, _ or -: it names directories)")
             families[k] = _family(f"{name}.families.{k}", k, v, base)
         runs = m["runs"]
         if not isinstance(runs, list) or not runs:
-            S._fail(f"{name}.runs", runs, "a non-empty list of run entries")
+            fail(f"{name}.runs", runs, "a non-empty list of run entries")
         entries, seen = [], {}
         for i, r in enumerate(runs):
             e = _entry(f"{name}.runs[{i}]", r, defaults, families, base, name)
@@ -471,7 +472,7 @@ def plan_from_dict(data, name: str, *, base: Path | str = ".", source: str | Non
                                 f"(one entry per task and family)")
             seen[e.key] = i
             entries.append(e)
-    except S.SuiteError as exc:
+    except SchemaError as exc:
         raise PlanError(str(exc)) from None
     return SweepPlan(name=name, output=output, families=families, runs=tuple(entries),
                      source=source)
@@ -490,7 +491,7 @@ def load_plan(name_or_path) -> SweepPlan:
     PlanError
         An unknown name (listing the bundled plans) or a malformed file.
     """
-    path = S.bundled_file(name_or_path, SWEEPS_DIR, available_plans(), "sweep plan", PlanError)
+    path = bundled_file(name_or_path, SWEEPS_DIR, available_plans(), "sweep plan", PlanError)
     try:
         data = load_yaml(path)
     except YAMLInputError as exc:

@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vibrogym.evaluation.suites import canonical_json
+from vibrogym.schema import canonical_json
 from vibrogym.tasks.sweep_plan import Entry, PlanError, Search, set_value
 
 __all__ = ["STUDY_FILE", "SearchStudy", "declaration", "read_status"]

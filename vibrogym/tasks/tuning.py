@@ -29,7 +29,8 @@ import math
 from collections import defaultdict
 from dataclasses import dataclass, field
 
-from vibrogym.evaluation.suites import ControllerSpec, Job, canonical_json, expand
+from vibrogym.evaluation.suites import ControllerSpec, Job, expand
+from vibrogym.schema import canonical_json
 from vibrogym.tasks.spec import Task, TaskError
 
 __all__ = ["PUBLISHED_SUFFIX", "Selection", "grid_label", "published_label", "select",
