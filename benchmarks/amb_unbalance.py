@@ -4,7 +4,7 @@ Per scenario (unbalance 2e-6 kg m at 3000 / 6000 / 9000 rpm, the 1 N force step)
 controller: the LQ cost over the cost of the env's default internal PD alone (the suite's
 ``open_loop`` row on the AMB), the worst bending-mode attenuation (dB, spectral peak within
 10 % of 500 Hz, rig PD over controller: positive = less bending than the PD) and the
-settling time (``vibrogym.evaluation.runner.score_episode``); mean (and worst) over seeds,
+settling time (``vibrogym.scoring.episode.score_episode``); mean (and worst) over seeds,
 1 s episodes. Prints a Markdown table (docs/baselines.md, AMB). Several minutes.
 
     python benchmarks/amb_unbalance.py [--seeds 5] [--controllers pid,hinf,...]
@@ -19,7 +19,7 @@ import numpy as np
 
 import vibrogym
 from vibrogym import baselines
-from vibrogym.evaluation.runner import score_episode
+from vibrogym.scoring.episode import score_episode
 
 ENV_ID = "vibrogym/AMBSpindle-v1"
 SCENARIOS = {"3000 rpm": {"name": "unbalance", "speed_rpm": 3000.0},

@@ -20,17 +20,10 @@ PKG = ROOT / "vibrogym"
 #: module-level layering (commands > tasks > evaluation > agents' saved-agent format), each a
 #: deliberate lazy import.
 LAZY_UPWARD = {
-    # training scores its periodic evaluations with the runner's metrics ...
-    ("vibrogym.agents.train", "vibrogym.evaluation.runner"),
-    # ... and builds the training env of a protocol task
+    # training builds the training env of a protocol task
     ("vibrogym.agents.train", "vibrogym.tasks.training"),
-    # the long-horizon check scores an agent's outputs as the runner does, against the
-    # task's reference design on the same episode
-    ("vibrogym.agents.checks", "vibrogym.evaluation.runner"),
+    # the long-horizon check plays the task's reference design on the same episode
     ("vibrogym.agents.checks", "vibrogym.tasks"),
-    # checkpoint selection scores validation runs with the benchmark's LQ cost (a module
-    # of plain functions: no import back into agents)
-    ("vibrogym.agents.validation", "vibrogym.evaluation.metrics"),
     # APG builds the task's training env
     ("vibrogym.agents.apg", "vibrogym.tasks.training"),
     # the HTML board groups agent labels (<family>.s<seed>) into families for the curves

@@ -13,7 +13,7 @@ from vibrogym.baselines.lvq_switching import LVQSwitchingController
 from vibrogym.baselines.registry import physical
 from vibrogym.commands.payload_experiment import reduced_grid
 from vibrogym.envs.inverted_l import DESIGN_CONTROL_WEIGHT
-from vibrogym.evaluation.metrics import settling_time
+from vibrogym.scoring.metrics import settling_time
 from vibrogym.identification.spectral import apparent_frequency
 from vibrogym.plants import inverted_l as plant
 

@@ -1,4 +1,4 @@
-"""Metrics on signals with known answers (vibrogym.evaluation.metrics).
+"""Metrics on signals with known answers (vibrogym.scoring.metrics).
 
 Every expected value here is computed independently of the implementation: closed-form
 decay times of a damped oscillator, amplitudes of synthesised sinusoids, and textbook loop
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from vibrogym.errors import ParameterError, ShapeError
-from vibrogym.evaluation import metrics as M
+from vibrogym.scoring import metrics as M
 
 
 def damped(fs, f, zeta, seconds, phase=0.0, amp=1.0):
@@ -297,7 +297,7 @@ def test_episode_metrics_row_agrees_with_the_individual_metrics():
 def test_episode_metrics_settling_not_applicable_when_excited_to_the_end():
     """Random forcing up to the last sample leaves no free response: NaN, not a number
     that looks good and not an error."""
-    from vibrogym.evaluation.metrics import episode_metrics
+    from vibrogym.scoring.metrics import episode_metrics
 
     fs = 100.0
     y = np.random.default_rng(0).standard_normal((200, 2))
@@ -349,10 +349,22 @@ def test_amb_force_step_settles_with_every_classical_controller():
 
     import vibrogym
     from vibrogym import baselines
-    from vibrogym.evaluation.runner import score_episode
+    from vibrogym.scoring.episode import score_episode
 
     for name, lo, hi in (("open_loop", 0.04, 0.08), ("pid", 0.05, 0.09)):
         env = gym.make("vibrogym/AMBSpindle-v1", scenario="force_step", episode_length_s=0.5)
         ep = vibrogym.rollout(env, baselines.make(name, env), seed=0)
         ts = score_episode(ep, env)["settling_time_s"]
         assert lo < ts < hi, (name, ts)
+
+
+def test_the_former_module_name_names_the_same_metrics():
+    """``vibrogym.evaluation.metrics`` (the metrics' home before they moved below the agents)
+    and the package-level names of ``vibrogym.evaluation`` are :mod:`vibrogym.scoring.metrics`'s
+    objects, not copies."""
+    import vibrogym.evaluation as E
+    from vibrogym.evaluation import metrics as old
+
+    assert old.__all__ == M.__all__
+    assert all(getattr(old, name) is getattr(M, name) for name in M.__all__)
+    assert E.settling_time is M.settling_time and E.episode_metrics is M.episode_metrics

@@ -14,7 +14,7 @@ from vibrogym.baselines.amb import _lqg_design, _notched_hinf, _rig_pd, _sampled
 from vibrogym.baselines.amb_lqg import design_lqg
 from vibrogym.baselines.unbalance import (design_compensator, frequency_response,
                                           input_sensitivity, loop_radius)
-from vibrogym.evaluation.runner import score_episode
+from vibrogym.scoring.episode import score_episode
 from vibrogym.plants.amb import AMBParams, linear_model
 from vibrogym.plants.amb.rotor import rpm_to_rad_s
 

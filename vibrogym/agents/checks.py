@@ -31,6 +31,9 @@ import dataclasses
 
 import numpy as np
 
+from vibrogym.rollout import rollout
+from vibrogym.scoring.episode import scored_signals
+
 __all__ = ["CHECKS_FILE", "GROWTH_LIMIT", "HORIZON_FACTOR", "REST_STEPS", "REST_TOLERANCE",
            "SUSTAIN_FACTOR", "reference_outputs",
            "LongHorizon", "check_agent",
@@ -171,9 +174,6 @@ class LongHorizon:
 
 
 def _outputs(env_factory, controller_factory, length, seed, options):
-    from vibrogym.evaluation.runner import scored_signals
-    from vibrogym.rollout import rollout
-
     env = env_factory(episode_length_s=length)
     try:
         ep = rollout(env, controller_factory(env), seed=seed, options=options)

@@ -48,6 +48,7 @@ from vibrogym.agents.sb3_vec_env import make_sb3_vec_env
 from vibrogym.agents.validation import SELECTION_RULE, curve_point, write_learning_curve
 from vibrogym.errors import InputFileError, ParameterError
 from vibrogym.rollout import Episode, rollout
+from vibrogym.scoring.episode import score_episode
 
 
 def algo_class(algo: str):
@@ -82,11 +83,9 @@ def model_kwargs(config: AgentConfig, action_dim: int) -> dict[str, Any]:
 
 def default_metrics(episode: Episode, env) -> dict[str, float]:
     """Benchmark metrics of one evaluation episode: the runner's own scoring
-    (:func:`vibrogym.evaluation.runner.score_episode`: the env's noise-free outputs and
+    (:func:`vibrogym.scoring.episode.score_episode`: the env's noise-free outputs and
     physical commands, excitation end and modes from its ``evaluation_hints``), without the
     open-loop reference, so no modal attenuations."""
-    from vibrogym.evaluation.runner import score_episode
-
     return score_episode(episode, env)
 
 

@@ -28,7 +28,7 @@ import gymnasium as gym
 import numpy as np
 
 from vibrogym.errors import ParameterError
-from vibrogym.evaluation.metrics import lq_cost
+from vibrogym.scoring.metrics import lq_cost
 
 __all__ = ["CURVE_FILE", "SELECTION_RULE", "ValidationSet", "curve_point", "play_lockstep",
            "split_runs", "validation_runs", "write_learning_curve"]

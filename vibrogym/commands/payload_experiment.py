@@ -12,14 +12,14 @@ sensor noise, impulse scale, ALQG order / forgetting / dead zone; LVQ region opt
 
 Reported per run (noise-free sensor signals, ``info["sensor_true"]``):
 
-* ``ts1``, ``ts2``: 2 % settling time (s, :func:`vibrogym.evaluation.metrics.settling_time`)
+* ``ts1``, ``ts2``: 2 % settling time (s, :func:`vibrogym.scoring.metrics.settling_time`)
   after the first impulse (record up to the second) and after the second (to the end);
   ``inf`` = did not settle (or diverged);
 * ``A m<k> s<j>``: modal amplitude (dB re 1 V) of mode k at sensor j after the second
-  impulse (:func:`~vibrogym.evaluation.metrics.modal_amplitude_db`, the paper's "modal
+  impulse (:func:`~vibrogym.scoring.metrics.modal_amplitude_db`, the paper's "modal
   amplitude" columns) at the new payload's natural frequencies (apparent at 200 Hz);
 * ``att m<k> s<j>``: attenuation (dB) of mode k at sensor j after the second impulse,
-  open loop over closed loop (:func:`~vibrogym.evaluation.metrics.modal_attenuation`) at the
+  open loop over closed loop (:func:`~vibrogym.scoring.metrics.modal_attenuation`) at the
   new payload's natural frequencies (apparent at 200 Hz);
 * ``Vpk1``, ``Vpk2``: peak actuator voltages (V).
 """
@@ -124,7 +124,7 @@ def run_experiment(payloads=(10, 20), *, episode_length_s: float = 8.0, seed: in
     from vibrogym.baselines.alqg import ALQGController
     from vibrogym.baselines.lvq_switching import (LVQSwitchingController, build_table,
                                                   table_config_from_env)
-    from vibrogym.evaluation.metrics import modal_amplitude_db, modal_attenuation, settling_time
+    from vibrogym.scoring.metrics import modal_amplitude_db, modal_attenuation, settling_time
     from vibrogym.identification.spectral import apparent_frequency
     from vibrogym.plants import inverted_l as plant
 

@@ -107,7 +107,7 @@ def _play(jobs: list[Job], controller_factory, exact_agents: bool = False):
 def _open_loop_batch(references: tuple[Job, ...]) -> list[np.ndarray]:
     """Open-loop outputs of each reference job (one batch; cached per worker)."""
     from vibrogym.baselines.structural import OpenLoop
-    from vibrogym.evaluation.runner import scored_signals
+    from vibrogym.scoring.episode import scored_signals
 
     ep, hints, _, _ = _play(list(references), lambda env: OpenLoop(env.action_space.shape))
     return [scored_signals(ep.copy(i), hints[i])[0] for i in range(len(references))]

@@ -5,10 +5,11 @@ env (:mod:`vibrogym.evaluation.batched`, ``run_jobs(batch_size=...)``); each is 
 scored and stored as its own row.
 
 A job (:class:`vibrogym.evaluation.suites.Job`) names an env, a scenario, a controller (a
-baseline or a saved agent) and a seed. :func:`run_job` plays it and computes
-:func:`vibrogym.evaluation.metrics.episode_metrics` on the env's noise-free outputs and its
-applied physical commands (``evaluation_hints`` of the env core), with the open loop of the
-same env, scenario and seed as the reference of the modal attenuations.
+baseline or a saved agent) and a seed. :func:`run_job` plays it and scores it
+(:func:`vibrogym.scoring.episode.score_episode`: :func:`vibrogym.scoring.metrics.episode_metrics`
+on the env's noise-free outputs and its applied physical commands, ``evaluation_hints`` of
+the env core), with the open loop of the same env, scenario and seed as the reference of the
+modal attenuations.
 
 :func:`run_jobs` runs the pending jobs of a store on local worker processes
 (``concurrent.futures``) or on Ray (optional), writing each finished job from the parent
@@ -23,7 +24,6 @@ from __future__ import annotations
 import concurrent.futures as cf
 import contextlib
 import ctypes
-import math
 import multiprocessing
 import os
 import signal
@@ -43,10 +43,10 @@ import numpy as np
 from vibrogym.envs.observation import OBSERVATION_KWARGS
 from vibrogym.evaluation.batched import DEFAULT_BATCH_SIZE, make_batches, run_batch_safe
 from vibrogym.evaluation.design_cache import DesignCache, design_key
-from vibrogym.evaluation.metrics import episode_metrics
 from vibrogym.evaluation.store import ResultStore
 from vibrogym.evaluation.suites import Job, agent_digest, resolve_agent_path
 from vibrogym.errors import ParameterError
+from vibrogym.scoring.episode import sample_time, score_episode, scored_signals
 
 BACKENDS = ("process", "ray", "serial")
 _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
@@ -138,19 +138,6 @@ def _episode(job: Job, controller_factory: Callable):
     return env, ep, hints, wall
 
 
-def scored_signals(ep, hints):
-    """Scored outputs (one info key or a list of them, stacked as columns) and commands."""
-    n = len(ep.rewards)
-    keys = hints.get("output_key")
-    if keys is None:
-        y = np.asarray(ep.observations[1:], dtype=float).reshape(n, -1)
-    else:
-        keys = [keys] if isinstance(keys, str) else list(keys)
-        y = np.column_stack([np.asarray(ep.infos[k], dtype=float).reshape(n, -1) for k in keys])
-    u = ep.infos[hints["command_key"]] if hints.get("command_key") else ep.actions
-    return y, np.asarray(u, dtype=float).reshape(n, -1)
-
-
 @lru_cache(maxsize=64)
 def _open_loop_outputs(config_json: str, job: Job):
     """Open-loop outputs of the job's env, scenario and seed (cached per worker)."""
@@ -159,41 +146,6 @@ def _open_loop_outputs(config_json: str, job: Job):
     env, ep, hints, _ = _episode(job, lambda env: OpenLoop(env.action_space.shape))
     env.close()
     return scored_signals(ep, hints)[0]
-
-
-def score_episode(ep, env, open_loop_outputs=None, hints=None) -> dict[str, float]:
-    """The benchmark metrics of one played episode (see :func:`run_job`).
-
-    Scored signals come from the env core's ``evaluation_hints`` (noise-free outputs,
-    physical commands, excitation end, natural frequencies); ``open_loop_outputs`` (same
-    scenario and seed) adds the modal attenuations. ``env`` is the env that played it; it is
-    read only for what ``ep`` and ``hints`` do not give (the sample time ``ep.dt``, the
-    hints of its copy 0), so a copy of a vector env's episode
-    (:meth:`~vibrogym.rollout.Episode.copy`) is scored with ``env=None`` and its own hints.
-    """
-    hints = env.unwrapped.evaluation_hints() if hints is None else hints
-    y, u = scored_signals(ep, hints)
-    modes = hints.get("mode_freqs_hz")
-    metrics = episode_metrics(
-        y, u, ep.rewards, 1.0 / _dt(ep, env),
-        excitation_end_s=float(hints.get("excitation_end_s", 0.0)),
-        mode_freqs=None if modes is None else list(modes), open_loop_outputs=open_loop_outputs,
-        action_limit=hints.get("command_limit", 1.0), output_names=hints.get("output_names"),
-        action_names=hints.get("command_names"), settling_floor=hints.get("settling_floor", 0.0))
-    metrics["return"] = float(ep.episode_return)
-    metrics["terminated"] = float(bool(ep.terminated))
-    if ep.terminated:  # a physical failure (touchdown) never counts as settled
-        for key in [k for k in metrics if k.startswith("settling_time_s")]:
-            metrics[key] = math.inf
-    for key, value in (ep.controller_info or {}).items():
-        if np.ndim(value) == 0 and isinstance(value, (int, float, np.integer, np.floating)):
-            metrics[f"info_{key}"] = float(value)
-    return metrics
-
-
-def _dt(ep, env) -> float:
-    """The sample time (s) of a played episode: its own, else its env's."""
-    return float(ep.dt) if ep.dt is not None else float(env.unwrapped.dt)
 
 
 #: This process's designed controllers (a worker designs each controller once per env
@@ -249,7 +201,7 @@ def _score_job(job: Job, env, ep, hints, save_series: bool, y_open=None):
     if y_open is not None and y_open.shape != y.shape:  # the closed loop failed early
         y_open = None
     metrics = score_episode(ep, env, y_open, hints)
-    fs = 1.0 / _dt(ep, env)
+    fs = 1.0 / sample_time(ep, env)
     series = None
     if save_series:
         series = {"outputs": y, "commands": u, "rewards": np.asarray(ep.rewards),
@@ -262,7 +214,7 @@ def _score_job(job: Job, env, ep, hints, save_series: bool, y_open=None):
 def run_job(job: Job, save_series: bool = False, trust_agents: bool = False):
     """Play one job; return ``(metrics, series, timings)``.
 
-    ``metrics`` is the flat dict of :func:`~vibrogym.evaluation.metrics.episode_metrics`
+    ``metrics`` is the flat dict of :func:`~vibrogym.scoring.metrics.episode_metrics`
     plus ``return`` (the episode return), ``terminated`` (1.0 if the episode ended by a
     physical failure) and the controller's numeric ``episode_info`` entries
     (``info_<name>``). ``series`` holds ``outputs``, ``commands``, ``rewards`` (and the

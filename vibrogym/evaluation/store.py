@@ -602,7 +602,7 @@ class ResultStore:
             Any object with ``key``, ``suite``, ``env_id``, ``scenario``, ``controller``,
             ``seed`` and ``config()`` (and optionally ``suite_version``).
         metrics : mapping of str to float
-            The flat metrics row (e.g. :func:`vibrogym.evaluation.metrics.episode_metrics`).
+            The flat metrics row (e.g. :func:`vibrogym.scoring.metrics.episode_metrics`).
         status : {"done", "failed"}
             ``failed`` rows keep the ``error`` text and are pending again by default.
         series : mapping of str to array_like, optional

@@ -13,7 +13,7 @@ board's gets a note. Per run:
   the task's ``normalise_by`` bound: 0 = open loop, 1 = the bound;
 * the stored actuator metrics ``u_peak`` (peak applied command, physical units, max over
   actuators) and ``u_saturated_fraction`` (fraction of samples with any actuator at its
-  limit) of :func:`vibrogym.evaluation.metrics.episode_metrics`.
+  limit) of :func:`vibrogym.scoring.metrics.episode_metrics`.
 
 Statistics (:mod:`vibrogym.evaluation.statistics`), by the unit of replication, the
 training seed: the IQM of the score and of the normalised score with the 95 % hierarchical
