@@ -17,7 +17,7 @@ from pathlib import Path
 
 from vibrogym.agents.saved_agent import SavedAgent
 from vibrogym.evaluation.html_report import validation_bands, validation_figure
-from vibrogym.tasks.jobs import agent_label
+from vibrogym.agents.submission import agent_label
 
 
 def main(argv=None) -> int:

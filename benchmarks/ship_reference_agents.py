@@ -24,6 +24,7 @@ from pathlib import Path
 from vibrogym.agents.checks import CHECKS_FILE, check_agent
 from vibrogym.agents.saved_agent import SavedAgent
 from vibrogym.agents.validation import CURVE_FILE
+from vibrogym.tasks import load_task
 from vibrogym.tasks.jobs import REFERENCE_AGENTS
 
 FILES = ("agent.json", "policy.safetensors", "vecnormalize.npz", "config.yml", CURVE_FILE,
@@ -35,6 +36,13 @@ def shipped_name(agent: SavedAgent) -> str:
     return f"{agent.name}-{task}-s{agent.seed}"
 
 
+def trained_on(agent: SavedAgent):
+    """The task ``agent`` trained on (``agent.json["evaluation"]["task"]``, ``<name>-v<k>``:
+    the bundled task ``<name>``), or None."""
+    task = (agent.metadata.get("evaluation") or {}).get("task")
+    return load_task(task.rsplit("-v", 1)[0]) if task else None
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("dirs", nargs="+", type=Path)
@@ -43,8 +51,8 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     refused = 0
     for d in args.dirs:
-        res = check_agent(d, write=True)
         agent = SavedAgent.load(d)
+        res = check_agent(d, task=trained_on(agent), write=True)
         lh = res["long_horizon"]["verdict"]
         rest = ", ".join(f"{x:+.4f}" for x in res["rest_action"])
         ok = res["rest_ok"] and (res["stable"] or args.allow_unstable)

@@ -26,7 +26,8 @@ from vibrogym.evaluation import task_board
 from vibrogym.evaluation.runner import run_jobs
 from vibrogym.evaluation.store import ResultStore
 from vibrogym.tasks import load_task
-from vibrogym.tasks.jobs import split_label, task_jobs
+from vibrogym.agents.submission import split_label
+from vibrogym.tasks.jobs import task_jobs
 from vibrogym.tasks.tuning import select, validation_jobs
 
 

@@ -241,7 +241,7 @@ def test_evaluate_finds_a_bundled_agent_by_its_suite_name(tmp_path, monkeypatch,
     pytest.importorskip("stable_baselines3")
     from vibrogym.agents.saved_agent import SavedAgent
     from vibrogym.cli import main
-    from vibrogym.evaluation.suites import resolve_agent_path
+    from vibrogym.agents.directory import resolve_agent_path
 
     monkeypatch.chdir(tmp_path)
     name = "reference_agents/ppo_1e5-inverted_l_impulse-s1"
@@ -254,6 +254,21 @@ def test_evaluate_finds_a_bundled_agent_by_its_suite_name(tmp_path, monkeypatch,
                  str(agent.env_kwargs["episode_length_s"])]) == 0
     row = capsys.readouterr().out.strip().splitlines()[-1].split()
     assert float(row[2]) == pytest.approx(stored, rel=1e-3)  # printed with 4 digits
+
+
+def test_check_agent_takes_the_task_its_agent_trained_on():
+    """The long-horizon check plays the agent's training task's reference design: the caller
+    passes that task (agents sit below tasks); a missing or another task is refused before
+    anything is played."""
+    from vibrogym.agents.directory import resolve_agent_path
+    from vibrogym.errors import ParameterError
+
+    d = resolve_agent_path("reference_agents/ppo_1e5-inverted_l_impulse-s1")
+    with pytest.raises(ParameterError, match=r"trained on task 'inverted_l_impulse-v\d+', the "
+                                             r"task given is none"):
+        check_agent(d)
+    with pytest.raises(ParameterError, match=r"the task given is beam_impulse-v\d+"):
+        check_agent(d, task=load_task("beam_impulse"))
 
 
 def test_check_agent_refuses_a_biased_agent_and_the_board_flags_it(sb3, tmp_path):
@@ -322,7 +337,7 @@ def test_bundled_agents_of_a_task_are_those_trained_on_it(tmp_path, monkeypatch)
     those trained on no task; never another task's agents."""
     import shutil
 
-    from vibrogym.evaluation.suites import resolve_agent_path
+    from vibrogym.agents.directory import resolve_agent_path
     from vibrogym.tasks import jobs
 
     src = resolve_agent_path("reference_agents/ppo_1e5-inverted_l_impulse-s1")

@@ -74,7 +74,7 @@ def test_cached_design_scores_bit_identically(env_id, controller, options, lengt
 
 def test_cached_agent_scores_bit_identically(monkeypatch):
     pytest.importorskip("torch")
-    from vibrogym.evaluation.suites import agent_digest, resolve_agent_path
+    from vibrogym.agents.directory import agent_digest, resolve_agent_path
 
     name = "reference_agents/ppo_1e5-inverted_l_impulse-s1"
     path = resolve_agent_path(name)

@@ -7,11 +7,12 @@ import shutil
 import pytest
 
 from vibrogym import baselines
+from vibrogym.agents.directory import agent_digest
 from vibrogym.cli import main
 from vibrogym.evaluation.leaderboard import LeaderboardError, build_tables, to_csv, to_markdown
 from vibrogym.evaluation.store import ResultStore
-from vibrogym.evaluation.suites import (SUITES_DIR, ControllerSpec, Job, SuiteError,
-                                        agent_digest, expand, suite_from_dict)
+from vibrogym.evaluation.suites import (SUITES_DIR, ControllerSpec, Job, SuiteError, expand,
+                                        suite_from_dict)
 
 AGENT = SUITES_DIR.parents[1] / "reference_agents" / "ppo_1e5-inverted_l_impulse-s1"
 

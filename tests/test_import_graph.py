@@ -17,21 +17,16 @@ ROOT = Path(__file__).resolve().parents[1]
 PKG = ROOT / "vibrogym"
 
 #: ``(importing module, imported module)`` edges inside functions that point against the
-#: module-level layering (commands > tasks > evaluation > agents' saved-agent format), each a
-#: deliberate lazy import.
-LAZY_UPWARD = {
-    # training builds the training env of a protocol task
-    ("vibrogym.agents.train", "vibrogym.tasks.training"),
-    # the long-horizon check plays the task's reference design on the same episode
-    ("vibrogym.agents.checks", "vibrogym.tasks"),
-    # APG builds the task's training env
-    ("vibrogym.agents.apg", "vibrogym.tasks.training"),
-    # the HTML board groups agent labels (<family>.s<seed>) into families for the curves
-    ("vibrogym.evaluation.html_report", "vibrogym.tasks.jobs"),
-    # the task board (a leaderboard view) expands and loads tasks
-    ("vibrogym.evaluation.task_board", "vibrogym.tasks.jobs"),
-    ("vibrogym.evaluation.task_board", "vibrogym.tasks.spec"),
-}
+#: module-level layering (commands > tasks > evaluation > agents / baselines > envs > plants),
+#: each a deliberate lazy import with its reason. Empty since issue 32: the import graph with
+#: every function-level import is acyclic too. The former entries went away by moving what
+#: the lower layer needed below it: the config validators and canonical JSON to
+#: :mod:`vibrogym.schema`, the metrics and episode scoring to :mod:`vibrogym.scoring`, the
+#: agent directory's path and digest and the submission labels to ``vibrogym.agents``; a
+#: task is passed in (``Task.learner_env_kwargs``, ``check_agent(..., task=...)``,
+#: ``Task.split``, ``Task.training_note``) instead of being imported. Add an entry only with
+#: the reason no such move works.
+LAZY_UPWARD: set[tuple[str, str]] = set()
 
 
 def _module_name(path: Path) -> str:

@@ -390,7 +390,6 @@ def _task(name, observation):
 
 def test_training_env_gets_the_tasks_declared_observation():
     from vibrogym.tasks import make_training_env, make_training_vec_env, training_env_kwargs
-    from vibrogym.tasks.training import learner_env_kwargs
 
     task = _task("beam_impulse", {"obs_actions": True})
     kw = training_env_kwargs(task)
@@ -400,20 +399,20 @@ def test_training_env_gets_the_tasks_declared_observation():
     venv = make_training_vec_env(task, 2, obs_window=4)
     assert venv.single_observation_space == env.observation_space
     # the agent's own keys stay (obs_window); the task's declared ones are added
-    merged = learner_env_kwargs(task, {"obs_window": 4, "obs_actions": True})
+    merged = task.learner_env_kwargs({"obs_window": 4, "obs_actions": True})
     assert merged["obs_window"] == 4 and merged["obs_actions"] is True
     with pytest.raises(ParameterError, match=r"task 'beam_impulse' declares the learner "
                                              r"observation \{'obs_actions': True\}; the agent "
                                              r"config's env_kwargs sets obs_actions = False"):
-        learner_env_kwargs(task, {"obs_actions": False})
+        task.learner_env_kwargs({"obs_actions": False})
     with pytest.raises(ParameterError, match=r"obs_actions = False"):
         training_env_kwargs(task, obs_actions=False)
     # a sensor the task does not declare is refused too (the inverted-L declares none)
     bare = _task("inverted_l_impulse", {})
     with pytest.raises(ParameterError,
                        match=r"obs_actions = True \(the task does not declare it\)"):
-        learner_env_kwargs(bare, {"obs_actions": True})
-    off = learner_env_kwargs(bare, {"obs_actions": np.False_})["obs_actions"]
+        bare.learner_env_kwargs({"obs_actions": True})
+    off = bare.learner_env_kwargs({"obs_actions": np.False_})["obs_actions"]
     assert not off and gym.make(bare.env_id, obs_actions=off).observation_space.shape == (2,)
     amb = _task("amb_unbalance", {"obs_speed": True})
     assert gym.make(amb.env_id, **training_env_kwargs(amb)).observation_space.shape == (5,)

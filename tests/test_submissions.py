@@ -82,7 +82,7 @@ def test_an_old_store_label_never_joins_a_bundled_row(tmp_path):
     rows = {r.name: r for r in task_board.build_board(store, task, n_resamples=20).rows}
     assert rows["ppo"].train_seeds == (1,)
     assert rows[f"ppo+{S.recipe_digest(user)}"].train_seeds == (7,)
-    from vibrogym.tasks.jobs import agent_row
+    from vibrogym.agents.submission import agent_row
 
     moved = f"/elsewhere/site-packages/vibrogym/reference_agents/{BUNDLED.name}"
     assert agent_row("ppo.s1", moved) == ("ppo", 1)  # a store from another installation

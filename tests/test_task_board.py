@@ -7,6 +7,7 @@ bundled YAML, so they test the board alone; agents are directories holding only 
 """
 
 import csv
+import functools
 import html
 import io
 import json
@@ -21,10 +22,11 @@ from vibrogym.evaluation import task_board as TB
 from vibrogym.evaluation.html_report import controller_kind
 from vibrogym.evaluation.store import ResultStore
 from vibrogym.evaluation.suites import ControllerSpec, Job, Scenario
+from vibrogym.agents.submission import agent_label, split_label
 from vibrogym.tasks import load_task
-from vibrogym.tasks.jobs import agent_label, split_label, task_jobs
+from vibrogym.tasks.jobs import task_jobs
 from vibrogym.tasks.tuning import Selection
-from vibrogym.tasks.spec import TASKS_DIR
+from vibrogym.tasks.spec import TASKS_DIR, Task
 
 from small_tasks import small_impulse_task
 
@@ -42,7 +44,12 @@ def _task(**changes):
                                        scenarios=tuple(Scenario(n) for n in ("s1", "s2", "s3"))))
     fields.update(changes)
     suite_name = f"{fields['name']}-v{fields['version']}"
-    return SimpleNamespace(suite_name=suite_name, training_suite_names=(suite_name,), **fields)
+    task = SimpleNamespace(suite_name=suite_name, training_suite_names=(suite_name,), **fields)
+    # what the board asks a task beyond its fields: the real Task's code on these fields
+    task.split = functools.partial(Task.split, task)
+    task.training_note = functools.partial(Task.training_note, task)
+    task.primary_score_description = Task.primary_score_description.fget(task)
+    return task
 
 
 @pytest.fixture(autouse=True)

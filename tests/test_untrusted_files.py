@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vibrogym.agents import hyperparams
+from vibrogym.agents import directory, hyperparams
 from vibrogym.agents.saved_agent import SavedAgent
 from vibrogym.cli import main
 from vibrogym.errors import VibrogymError
@@ -26,7 +26,7 @@ from vibrogym.evaluation.store import _CHECKED, _blob_checksum, _checksum
 from vibrogym.tasks.spec import TASKS_DIR, load_task
 from vibrogym.untrusted import MAX_DEPTH
 
-AGENT = S.resolve_agent_path("reference_agents/apg-inverted_l_payload-s1")
+AGENT = directory.resolve_agent_path("reference_agents/apg-inverted_l_payload-s1")
 PEAK_BYTES = 300e6
 SUITE = {"name": "hostile", "defaults": {"seeds": [0], "controllers": ["open_loop", "lqg"]},
          "jobs": [{"env": "vibrogym/InvertedL-v1", "episode_length_s": 0.2,
@@ -100,7 +100,7 @@ def test_a_sparse_giant_in_an_agent_directory_is_refused_by_its_digest(agent, tm
     with open(agent / "extra.bin", "wb") as f:
         f.truncate(8 << 30)
     with pytest.raises(VibrogymError, match="more than the .* allowed"):
-        bounded(S.agent_digest, agent)
+        bounded(directory.agent_digest, agent)
     suite = tmp_path / "s.yaml"
     suite.write_text(json.dumps(SUITE))
     err = one_line_error(capsys, ["bench", "--suite", str(suite), "--agent", str(agent),
@@ -116,7 +116,7 @@ def test_a_symlink_out_of_an_agent_directory_is_not_followed(agent, tmp_path):
     with pytest.raises(VibrogymError, match="points outside"):
         SavedAgent.load(agent)
     with pytest.raises(VibrogymError, match="points outside"):
-        S.agent_digest(agent)
+        directory.agent_digest(agent)
 
 
 @pytest.mark.parametrize("field, value, message", [

@@ -293,7 +293,7 @@ def train(config: AgentConfig, output_dir: str | Path, *, task, seed: int | None
         per truncated back-propagation window), ``max_grad_norm``, ``policy_kwargs``,
         ``env_kwargs`` (e.g. ``obs_window``; the task's kwargs, declared observation and
         episode length override, and a key contradicting the declared observation is
-        refused: :func:`vibrogym.tasks.training.learner_env_kwargs`).
+        refused: :meth:`vibrogym.tasks.Task.learner_env_kwargs`).
     output_dir : the agent directory to write (logs in ``output_dir/logs``).
     task : the :class:`~vibrogym.tasks.Task` (training distribution, validation split).
     seed : seeds the policy's initialisation and copy ``i`` of the env with ``seed + i``
@@ -308,14 +308,12 @@ def train(config: AgentConfig, output_dir: str | Path, *, task, seed: int | None
     -------
     ApgResult, with the saved agent (the checkpoint of the best validation score).
     """
-    from vibrogym.tasks.training import learner_env_kwargs
-
     if config.algo != "apg":
         raise ParameterError(f"config.algo = {config.algo!r}: apg.train trains 'apg' configs")
     if task.env_id != config.env_id:
         raise ParameterError(f"task {task.name!r} runs {task.env_id!r}, not the config's env "
                              f"{config.env_id!r}")
-    config = config.replace(env_kwargs=learner_env_kwargs(task, dict(config.env_kwargs)))
+    config = config.replace(env_kwargs=task.learner_env_kwargs(dict(config.env_kwargs)))
     seed = int(np.random.SeedSequence().entropy % (2**31 - 1)) if seed is None else int(seed)
     previous = torch.get_num_threads()
     if torch_threads is not None:

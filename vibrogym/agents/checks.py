@@ -31,7 +31,9 @@ import dataclasses
 
 import numpy as np
 
+from vibrogym.errors import ParameterError
 from vibrogym.rollout import rollout
+from vibrogym.schema import canonical_json
 from vibrogym.scoring.episode import scored_signals
 
 __all__ = ["CHECKS_FILE", "GROWTH_LIMIT", "HORIZON_FACTOR", "REST_STEPS", "REST_TOLERANCE",
@@ -224,7 +226,7 @@ def long_horizon(env_factory, controller_factory, episode_length_s: float, *, se
 CHECKS_FILE = "checks.json"
 
 
-def check_agent(agent_dir, *, write: bool = False) -> dict:
+def check_agent(agent_dir, *, task=None, write: bool = False) -> dict:
     """At-rest action and long-horizon verdict of a saved agent, as deployed.
 
     The long-horizon episode replays the agent's own evaluation scenario and seed
@@ -233,6 +235,13 @@ def check_agent(agent_dir, *, write: bool = False) -> dict:
     times as long. Returns a JSON-able dict (``rest_action``, ``rest_ok``,
     ``long_horizon`` (the verdict's numbers), ``stable``, ``ok`` = both, ``reasons``);
     ``write`` stores it as :data:`CHECKS_FILE` in the agent directory.
+
+    ``task`` (a :class:`vibrogym.tasks.Task`, e.g. :func:`vibrogym.tasks.load_task` of the
+    name before ``-v`` in ``agent.json["evaluation"]["task"]``): the task the agent trained
+    on, whose nominal design (``task.reference``, e.g. the LQG) plays the same long-horizon
+    episode for :attr:`LongHorizon.reference_rms_last`. Required for an agent trained on a
+    task, refused for an agent trained on another one or on none (the caller passes the
+    task so that this module, below ``vibrogym.tasks``, never loads one).
     """
     import json
     from pathlib import Path
@@ -240,23 +249,28 @@ def check_agent(agent_dir, *, write: bool = False) -> dict:
     from vibrogym.agents.saved_agent import SavedAgent
 
     agent = SavedAgent.load(agent_dir)
+    ev = agent.metadata.get("evaluation") or {}
+    trained_on = ev.get("task")
+    if (task is None) != (not trained_on) or (
+            task is not None and trained_on not in task.training_suite_names):
+        mine = "none" if task is None else f"{task.suite_name} (training versions " \
+                                            f"{list(task.training_suite_names)})"
+        raise ParameterError(f"check_agent({str(agent_dir)!r}): the agent trained on task "
+                             f"{trained_on!r}, the task given is {mine}: pass the task it "
+                             f"trained on (vibrogym.tasks.load_task), or none for an agent "
+                             f"trained on no task")
     env = agent.make_env()
     try:
         rest = rest_action(agent.controller(env), env.observation_space.shape)
         length = env.unwrapped.core.episode_steps * env.unwrapped.dt
     finally:
         env.close()
-    ev = agent.metadata.get("evaluation") or {}
     seed, options = int(ev.get("seed") or 0), ev.get("scenario")
     from vibrogym.envs.observation import OBSERVATION_KWARGS  # incl. obs_actions, obs_speed
-    from vibrogym.schema import canonical_json
 
-    task = ev.get("task")
     ref_y = None
-    if task:  # the task's nominal design, e.g. the LQG, on the same episode
-        from vibrogym.tasks import load_task
-
-        baseline = load_task(task.rsplit("-v", 1)[0]).reference
+    if task is not None:  # the task's nominal design, e.g. the LQG, on the same episode
+        baseline = task.reference
         plant = {k: v for k, v in agent.env_kwargs.items() if k not in OBSERVATION_KWARGS}
         key = canonical_json([agent.env_id, plant, length, seed, options, baseline])
         if key not in _REFERENCE_CACHE:

@@ -28,11 +28,12 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from vibrogym.agents.directory import resolve_agent_path
 from vibrogym.errors import InputFileError, ParameterError
 
-__all__ = ["REFERENCE_AGENTS", "Submission", "SubmissionError", "agent_dirs", "bundled_names",
-           "check_name", "clean_family", "default_name", "is_bundled", "recipe_digest",
-           "submission"]
+__all__ = ["REFERENCE_AGENTS", "Submission", "SubmissionError", "agent_dirs", "agent_label",
+           "agent_row", "bundled_names", "check_name", "clean_family", "default_name",
+           "is_bundled", "recipe_digest", "split_label", "submission"]
 
 #: The committed reference agents (package data): the bundled namespace.
 REFERENCE_AGENTS = Path(__file__).resolve().parents[1] / "reference_agents"
@@ -44,6 +45,8 @@ RECIPE_DIGITS = 8
 #: ``agent.json`` fields that are part of the recipe (with ``config.yml``).
 RECIPE_FIELDS = ("algo", "policy", "env_id", "env_version", "env_kwargs", "normalize",
                  "observation_scaled", "evaluation")
+#: A job label with a training seed: ``<family>.s<seed>``.
+_SEEDED = re.compile(r"^(?P<family>.+)\.s(?P<seed>\d+)$")
 
 
 class SubmissionError(ParameterError):
@@ -72,6 +75,39 @@ def clean_family(family: str) -> str:
     and ``agent_`` is prefixed when it does not start with a letter."""
     family = re.sub(r"[^A-Za-z0-9_.+-]", "_", str(family))
     return family if family[:1].isalpha() else "agent_" + family
+
+
+def agent_label(family: str, seed: int | None) -> str:
+    """``<family>.s<seed>`` (or the family alone when the seed is unknown), with characters
+    outside ``[A-Za-z0-9_.+-]`` replaced by ``_`` (:func:`clean_family`)."""
+    family = clean_family(family)
+    return family if seed is None else f"{family}.s{int(seed)}"
+
+
+def split_label(label: str) -> tuple[str, int | None]:
+    """``("ppo", 3)`` for ``"ppo.s3"``; ``(label, None)`` for a label without a seed."""
+    m = _SEEDED.match(label)
+    return (m["family"], int(m["seed"])) if m else (label, None)
+
+
+def agent_row(label: str, path: str) -> tuple[str, int | None]:
+    """``(board row, training seed)`` of a stored agent job: its label's family and seed
+    (:func:`split_label`). A label without a recipe (``ppo.s7``, as stores written before
+    submissions had identities label every agent) belongs to a bundled row only if its
+    directory is a bundled reference agent; any other gets its recipe (``ppo+<recipe>``,
+    :func:`recipe_digest`), so it never extends a bundled row. A stored path of another
+    installation counts as bundled when it names a bundled agent by its place
+    (``.../vibrogym/reference_agents/<dir>`` with ``<dir>`` shipped here): a store moved
+    between machines keeps its bundled rows. The task boards and the HTML learning curves
+    group agents by it."""
+    family, tseed = split_label(label)
+    where = Path(resolve_agent_path(path))
+    shipped = (where.parent.name == REFERENCE_AGENTS.name
+               and where.parent.parent.name == REFERENCE_AGENTS.parent.name
+               and (REFERENCE_AGENTS / where.name).is_dir())
+    if "+" not in family and not (is_bundled(where) or shipped):
+        family = f"{family}+{recipe_digest(where)}"
+    return family, tseed
 
 
 def is_bundled(path) -> bool:

@@ -332,7 +332,7 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
         :class:`~vibrogym.tasks.Task` on ``config.env_id``: the env gets the task's keyword
         arguments, its declared learner observation (``task.observation``, e.g.
         ``obs_actions``) and episode length over the config's ``env_kwargs``
-        (:func:`vibrogym.tasks.training.learner_env_kwargs`: the config's own observation
+        (:meth:`vibrogym.tasks.Task.learner_env_kwargs`: the config's own observation
         keys such as ``obs_window`` stay, one that contradicts the declared observation is
         refused with a :class:`~vibrogym.errors.ParameterError`), all saved in the agent's
         ``env_kwargs``; every copy draws
@@ -354,13 +354,11 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
 
     sampler = None
     if task is not None:
-        from vibrogym.tasks.training import learner_env_kwargs
-
         if task.env_id != config.env_id:
             raise ParameterError(f"task {task.name!r} runs {task.env_id!r}, not the config's "
                                  f"env {config.env_id!r}")
         own = {k: v for k, v in config.env_kwargs.items() if k != "scenario"}  # the task's draws
-        config = config.replace(env_kwargs=learner_env_kwargs(task, own))
+        config = config.replace(env_kwargs=task.learner_env_kwargs(own))
         sampler = task.training
     previous_threads = torch.get_num_threads()
     if torch_threads is not None:

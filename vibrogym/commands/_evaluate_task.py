@@ -103,7 +103,7 @@ def evaluate_task(args, options: dict) -> int:
 
 def task_row_family(label: str) -> str:
     """The board row a job label belongs to (an agent's ``<family>.s<seed>`` -> family)."""
-    from vibrogym.tasks.jobs import split_label
+    from vibrogym.agents.submission import split_label
 
     return split_label(label)[0]
 

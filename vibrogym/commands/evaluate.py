@@ -84,7 +84,7 @@ def agent_dir(text: str, flag: str) -> Path | None:
     the working directory or the installed package, :func:`resolve_agent_path`), None
     for a baseline name; an :class:`~vibrogym.errors.InputFileError` naming ``flag`` when
     the path is not a directory. ``--agent`` always names a path."""
-    from vibrogym.evaluation.suites import resolve_agent_path
+    from vibrogym.agents.directory import resolve_agent_path
 
     if flag != "--agent" and "/" not in text and not Path(text).exists():
         return None

@@ -347,9 +347,7 @@ def run(args) -> int:
     scenario = None if args.eval_scenario is None else {"name": args.eval_scenario}
     probe_kwargs = dict(config.env_kwargs)
     if task is not None:  # a config that contradicts the task's declared observation fails now
-        from vibrogym.tasks.training import learner_env_kwargs
-
-        probe_kwargs = learner_env_kwargs(task, probe_kwargs)
+        probe_kwargs = task.learner_env_kwargs(probe_kwargs)
         if scenario is None:  # checkpoint selection looks at validation, never at test
             scenario = dict(task.validation.scenarios[0].options)
     with gym.make(args.env, **probe_kwargs) as probe:  # a bad scenario fails now

@@ -379,10 +379,10 @@ def validation_curve(agent_dir: str | Path) -> dict | None:
 
 def validation_bands(agents: dict[str, str]) -> tuple[dict, list]:
     """Per board row (labels ``<family>.s<seed>``, grouped as the task board groups them:
-    :func:`~vibrogym.tasks.jobs.agent_row`): ``{"steps", "median", "q25", "q75",
+    :func:`~vibrogym.agents.submission.agent_row`): ``{"steps", "median", "q25", "q75",
     "seeds", "selected"}`` over the training seeds, at the steps every seed evaluated; and
     the labels with no ``learning_curve.json``."""
-    from vibrogym.tasks.jobs import agent_row
+    from vibrogym.agents.submission import agent_row
 
     by_family, missing = {}, []
     for label, path in sorted(agents.items()):

@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from vibrogym.agents.directory import resolve_agent_path
 from vibrogym.errors import ParameterError
 from vibrogym.evaluation.provenance import unverified_note
 from vibrogym.evaluation.store import DamagedRow, ResultRow, ResultStore, StoreError
@@ -48,7 +49,7 @@ from vibrogym.evaluation import html_report as H
 from vibrogym.evaluation import produced_by
 from vibrogym.evaluation import markdown as md
 from vibrogym.evaluation import statistics as st
-from vibrogym.evaluation.suites import job_key, resolve_agent_path
+from vibrogym.evaluation.suites import job_key
 from vibrogym.schema import canonical_json
 
 #: Reference baselines of the ratio columns, found by identity (baseline name without
@@ -150,7 +151,7 @@ class Board:
 def superseded(rows: list[ResultRow]) -> tuple[list[ResultRow], list[ResultRow]]:
     """``(current, replaced)``: the rows of an agent whose files changed since they ran.
 
-    An agent's job key holds its :func:`~vibrogym.evaluation.suites.agent_digest`, so an
+    An agent's job key holds its :func:`~vibrogym.agents.directory.agent_digest`, so an
     edited (retrained, re-converted) agent directory benched again gives new rows under
     the same label and path. Of the digests of one (suite, label) whose controllers are
     otherwise identical, the rows of the one that finished last are current; the others

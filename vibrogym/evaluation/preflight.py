@@ -51,7 +51,7 @@ def _check_controller(job: Job, env, trust_agents: bool) -> None:
         baselines.check(spec.baseline, env, spec.options)
         return
     from vibrogym.agents.saved_agent import SavedAgent
-    from vibrogym.evaluation.runner import resolve_agent_path
+    from vibrogym.agents.directory import resolve_agent_path
 
     agent = SavedAgent.load(resolve_agent_path(spec.agent))
     if agent.is_legacy and not trust_agents:

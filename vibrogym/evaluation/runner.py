@@ -40,11 +40,12 @@ import numpy as np
 
 # OBSERVATION_KWARGS: env keywords that change only what a controller observes; a saved
 # agent is scored with the values it was trained with
+from vibrogym.agents.directory import agent_digest, resolve_agent_path
 from vibrogym.envs.observation import OBSERVATION_KWARGS
 from vibrogym.evaluation.batched import DEFAULT_BATCH_SIZE, make_batches, run_batch_safe
 from vibrogym.evaluation.design_cache import DesignCache, design_key
 from vibrogym.evaluation.store import ResultStore
-from vibrogym.evaluation.suites import Job, agent_digest, resolve_agent_path
+from vibrogym.evaluation.suites import Job
 from vibrogym.errors import ParameterError
 from vibrogym.scoring.episode import sample_time, score_episode, scored_signals
 
@@ -76,7 +77,7 @@ def make_env(job: Job):
 def make_controller(job: Job, env, trust_agents: bool = False):
     """Design the job's baseline, or load its saved agent.
 
-    An agent's files must still have the :func:`~vibrogym.evaluation.suites.agent_digest`
+    An agent's files must still have the :func:`~vibrogym.agents.directory.agent_digest`
     the job was planned with (part of its key): a directory edited since is refused. A
     legacy (pickled) agent loads only with ``trust_agents`` (see
     :mod:`vibrogym.agents.saved_agent`).

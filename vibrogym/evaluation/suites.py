@@ -35,15 +35,16 @@ Only the structure is validated here: scenario ``options`` and ``env_kwargs`` ar
 dicts that the envs validate on ``reset``/``make``; ``options`` of a baseline go to
 ``vibrogym.baselines.make(name, env, **options)``. Relative agent paths are relative to the
 working directory of the runner, or else to the installed package (the bundled
-``reference_agents/...``, :func:`resolve_agent_path`). Errors name the field, the value and
-what is allowed, e.g. ``suites.quick.jobs[2].seeds: 'abc' is not a list of integers``.
+``reference_agents/...``, :func:`vibrogym.agents.directory.resolve_agent_path`). Errors name
+the field, the value and what is allowed, e.g. ``suites.quick.jobs[2].seeds: 'abc' is not a list of integers``.
 
 Identity
 --------
 A job's :attr:`Job.key` hashes its whole configuration: env id and keyword arguments,
 scenario name and options, episode length, seed, suite name and the controller (baseline
-name and options, or agent path *and* :func:`agent_digest`, a SHA-256 of the agent
-directory's files, so a retrained agent in the same directory is a new job). :func:`expand`
+name and options, or agent path *and* :func:`~vibrogym.agents.directory.agent_digest`, a
+SHA-256 of the agent directory's files, so a retrained agent in the same directory is a new
+job). :func:`expand`
 also stamps every job with :attr:`Job.suite_version`, a hash of the sorted keys of all the
 suite's jobs: the results store records which jobs belong to the latest definition of a
 suite, so jobs of an edited suite are recognised as stale (:mod:`.store`).
@@ -64,6 +65,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from vibrogym.agents.directory import agent_digest, resolve_agent_path
 from vibrogym.envs import catalog
 from vibrogym.errors import ParameterError, did_you_mean
 from vibrogym.safe_yaml import YAMLInputError, load_yaml
@@ -80,14 +82,12 @@ __all__ = [
     "Suite",
     "SuiteEntry",
     "SuiteError",
-    "agent_digest",
     "available_suites",
     "expand",
     "job_key",
     "load_suite",
     "parse_controller",
     "parse_scenario",
-    "resolve_agent_path",
     "suite_from_dict",
 ]
 
@@ -113,9 +113,9 @@ class ControllerSpec:
     """One controller of a suite entry: a baseline (by name) or a saved agent (by path).
 
     ``label`` is its leaderboard name, unique within an entry (default: the baseline name,
-    or the agent directory's name). ``digest`` (agents only) is the :func:`agent_digest` of
-    the directory's files, filled in by :func:`expand`; it is part of the job key.
-    ``plugin`` (a plugin's controller only) is its
+    or the agent directory's name). ``digest`` (agents only) is the
+    :func:`~vibrogym.agents.directory.agent_digest` of the directory's files, filled in by
+    :func:`expand`; it is part of the job key. ``plugin`` (a plugin's controller only) is its
     :func:`~vibrogym.baselines.registry.provenance`, ``{"name", "version"}``, filled in by
     :func:`expand` and part of the job key too (a new plugin version gives new jobs; a
     built-in baseline's key has no such entry, unchanged).
@@ -158,40 +158,6 @@ class ControllerSpec:
         if self.kind != "agent":
             return self
         return dataclasses.replace(self, digest=agent_digest(resolve_agent_path(self.agent)))
-
-
-def resolve_agent_path(path: str) -> str:
-    """An agent path as given, or relative to the installed ``vibrogym`` package (where the
-    bundled suites' ``reference_agents/...`` live) when it does not exist relative to the
-    working directory."""
-    p = Path(path).expanduser()
-    if p.is_absolute() or p.exists():
-        return str(p)
-    return str(SUITES_DIR.parents[1] / p)
-
-
-def agent_digest(path: str | Path) -> str | None:
-    """SHA-256 (32 hex digits) of an agent directory's regular files, names and bytes.
-
-    Hashes every file directly in the directory (sorted by name; the agent format has no
-    sub-directories), so any change to weights, metadata or normalisation gives a new
-    digest and hence new job keys. None if ``path`` is not a directory (the job then
-    fails when it runs, with the loader's message). A file that is a symlink out of the
-    directory or larger than :data:`~vibrogym.agents.saved_agent.MAX_AGENT_FILE_BYTES`
-    is refused (:class:`~vibrogym.untrusted.UntrustedFileError`) before it is read.
-    """
-    from vibrogym.agents.saved_agent import MAX_AGENT_FILE_BYTES
-    from vibrogym.untrusted import read_bytes
-
-    p = Path(path)
-    if not p.is_dir():
-        return None
-    h = hashlib.sha256()
-    for f in sorted(q for q in p.iterdir() if q.is_file()):  # is_file: no FIFO, no device
-        data = read_bytes(f, max_bytes=MAX_AGENT_FILE_BYTES, root=p, what="agent file")
-        h.update(f"{f.name}\0{len(data)}\0".encode("utf-8", "surrogateescape"))
-        h.update(data)
-    return h.hexdigest()[:32]
 
 
 @dataclass(frozen=True)
@@ -567,9 +533,10 @@ def expand(suite: Suite, available=None) -> list[Job]:
     list of Job
         Order: entries as written, then scenario, controller, seed (the seed varies
         fastest). A scenario's ``episode_length_s`` overrides its entry's. Agent specs
-        carry their :func:`agent_digest`, plugin controllers their provenance
-        (:meth:`ControllerSpec.with_provenance`); every job carries the suite's version, the hash
-        of the sorted keys of all its jobs (:attr:`Job.suite_version`).
+        carry their :func:`~vibrogym.agents.directory.agent_digest`, plugin controllers
+        their provenance (:meth:`ControllerSpec.with_provenance`); every job carries the
+        suite's version, the hash of the sorted keys of all its jobs
+        (:attr:`Job.suite_version`).
 
     Raises
     ------

@@ -1,7 +1,7 @@
 """The task leaderboard (protocol v2): per task, one row per controller family.
 
 Each row aggregates *runs*: training seeds (agents labelled ``<family>.s<seed>``,
-:func:`vibrogym.tasks.jobs.split_label`; a baseline's design is deterministic, one
+:func:`vibrogym.agents.submission.split_label`; a baseline's design is deterministic, one
 "training seed") x evaluation seeds x the task's test scenarios. An agent row is one
 submission (:mod:`vibrogym.agents.submission`): a bundled reference family (``ppo``) or a
 user's ``<name>+<recipe digest>``, never both; an agent trained on another task than the
@@ -58,13 +58,14 @@ from pathlib import Path
 
 import numpy as np
 
+from vibrogym.agents.directory import resolve_agent_path
+from vibrogym.agents.submission import agent_row
 from vibrogym.errors import OptionError, ParameterError
 from vibrogym.evaluation import html_report as H
 from vibrogym.evaluation import produced_by
 from vibrogym.evaluation import markdown as md
 from vibrogym.evaluation import statistics as st
 from vibrogym.evaluation.html_report import controller_kind
-from vibrogym.evaluation.suites import resolve_agent_path
 from vibrogym.evaluation.leaderboard import replaced_note, superseded
 from vibrogym.evaluation.provenance import unverified_note
 from vibrogym.evaluation.store import StoreError
@@ -133,12 +134,12 @@ class TaskBoard:
     @property
     def scenarios(self) -> tuple:
         """The scenarios of the board's split (:attr:`Task.test` or :attr:`Task.validation`)."""
-        return (self.task.test if self.split == "test" else self.task.validation).scenarios
+        return self.task.split(self.split).scenarios
 
     @property
     def seeds(self) -> tuple:
         """The evaluation seeds of the board's split."""
-        return (self.task.test if self.split == "test" else self.task.validation).seeds
+        return self.task.split(self.split).seeds
 
 
 def read_agent_json(path: Path):
@@ -222,10 +223,7 @@ def build_board(store, task, *, tuning: Mapping | None = None,
         and damaged rows are left out, each with a note.
     """
     tuning = _check_tuning(tuning)
-    from vibrogym.tasks.spec import SPLITS, TaskError
-
-    if split not in SPLITS:
-        raise TaskError(f"split = {split!r} is not one of {list(SPLITS)}")
+    task.split(split)  # a split the task does not have: its TaskError
     board = TaskBoard(task, [], split=split)
     families, family_agents, actuator = _collect(store, task, board)
     open_loop = families.get("open_loop", {}).get(None, {})
@@ -274,8 +272,6 @@ def _collect(store, task, board: TaskBoard) -> tuple[dict, dict, dict]:
     {(scenario, seed): lq_cost}}, the seed None for a baseline), ``family_agents``
     (family -> {label: agent directory}) and ``actuator`` (family -> [(u_peak,
     u_saturated_fraction)] per run, NaN where not stored)."""
-    from vibrogym.tasks.jobs import agent_row
-
     damaged = []
     suite = task.suite_name if board.split == "test" else task.suite(board.split).name
     rows, replaced = superseded(store.rows(suite=suite, status="done", damaged=damaged))
@@ -341,14 +337,12 @@ def _scores(task, runs: dict, open_loop: dict, bound: dict) -> tuple[dict, dict]
 
 def _learned(board: TaskBoard, row: Row, metas: dict, min_budget: int) -> None:
     """A learned row's flags, training budget and table, with their notes."""
-    from vibrogym.tasks.jobs import task_note
-
     row.flags, unchecked = agent_flags(row.agents)
     board.notes += [f"{row.name}: {f}" for f in row.flags + unchecked]
     trained_on = {(m.get("evaluation") or {}).get("task") if isinstance(
         m.get("evaluation"), dict) else None for m in metas.values()}
     board.notes += [n for t in sorted(trained_on, key=str)
-                    if (n := task_note(row.name, t, board.task))]
+                    if (n := board.task.training_note(row.name, t))]
     steps = {lab: m.get("num_timesteps") for lab, m in metas.items()}
     unknown = sorted(lab for lab, n in steps.items() if isinstance(n, bool)
                      or not isinstance(n, numbers.Real) or not math.isfinite(n))
@@ -533,13 +527,11 @@ def _tables(board: TaskBoard) -> list[tuple[str | None, list[str], list[list[str
 
 def _header(board: TaskBoard) -> list[str]:
     t = board.task
-    from vibrogym.tasks.spec import PRIMARY_SCORES
-
     lines = [f"{t.description}",
              f"env `{t.env_id}` {t.env_kwargs or ''}; {board.split} split: "
              f"{len(board.scenarios)} scenarios ({', '.join(s.name for s in board.scenarios)})"
              f" x {len(board.seeds)} evaluation seeds; score: `{t.primary_score}` "
-             f"({PRIMARY_SCORES[t.primary_score][0]}; "
+             f"({t.primary_score_description}; "
              f"{'lower' if t.lower_is_better else 'higher'} is better); normalised: "
              + (f"open loop = 0, `{t.normalise_by}` = 1" if t.normalise_by else
                 "none (the task declares no bound)")

@@ -1,80 +1,27 @@
 """The jobs of a task's test split: every applicable baseline plus saved agents.
 
 Agents are labelled by their submission identity (:mod:`vibrogym.agents.submission`):
-``<family>.s<training seed>`` (:func:`agent_label`), the family a bundled reference agent's
-``name`` (``ppo``, ``ppo_1e5``: the labels, hence the job keys, of the committed results),
-any other agent's ``<name>+<recipe digest>``, so the task leaderboard
-(:mod:`vibrogym.evaluation.task_board`) aggregates the training seeds of one submission
-into one row (:func:`split_label` reads the label back) and a user's agent never joins a
-bundled row. An agent trained on another task than the board's gets a note
-(:func:`task_note`).
+``<family>.s<training seed>`` (:func:`~vibrogym.agents.submission.agent_label`), the family
+a bundled reference agent's ``name`` (``ppo``, ``ppo_1e5``: the labels, hence the job keys,
+of the committed results), any other agent's ``<name>+<recipe digest>``, so the task
+leaderboard (:mod:`vibrogym.evaluation.task_board`) aggregates the training seeds of one
+submission into one row (:func:`~vibrogym.agents.submission.split_label` reads the label
+back) and a user's agent never joins a bundled row. An agent trained on another task than
+the board's gets a note (:meth:`vibrogym.tasks.Task.training_note`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import importlib.util
-import re
 import sys
 from pathlib import Path
 
-from vibrogym.agents.submission import REFERENCE_AGENTS, clean_family
+from vibrogym.agents.submission import REFERENCE_AGENTS, split_label
 from vibrogym.evaluation.suites import ALL_BASELINES, ControllerSpec, Job, expand
 from vibrogym.tasks.spec import Task, TaskError
 
-__all__ = ["agent_jobs", "agent_label", "agent_row", "bundled_agents", "row_jobs", "split_label",
-           "task_jobs", "task_note"]
-
-_SEEDED = re.compile(r"^(?P<family>.+)\.s(?P<seed>\d+)$")
-
-
-def agent_label(family: str, seed: int | None) -> str:
-    """``<family>.s<seed>`` (or the family alone when the seed is unknown), with characters
-    outside ``[A-Za-z0-9_.+-]`` replaced by ``_``
-    (:func:`~vibrogym.agents.submission.clean_family`)."""
-    family = clean_family(family)
-    return family if seed is None else f"{family}.s{int(seed)}"
-
-
-def task_note(label: str, trained_on: str | None, task: Task) -> str | None:
-    """The one-line note for an agent whose training task is not ``task`` (None when it
-    trained on one of :attr:`~vibrogym.tasks.Task.training_suite_names`)."""
-    if trained_on in task.training_suite_names:
-        return None
-    where = ("on no task (its env's default scenario)" if trained_on is None
-             else f"on task {trained_on!r}")
-    return (f"{label}: trained {where}, not on this board's task {task.suite_name!r}: "
-            f"scored here out of its training distribution")
-
-
-def split_label(label: str) -> tuple[str, int | None]:
-    """``("ppo", 3)`` for ``"ppo.s3"``; ``(label, None)`` for a label without a seed."""
-    m = _SEEDED.match(label)
-    return (m["family"], int(m["seed"])) if m else (label, None)
-
-
-def agent_row(label: str, path: str) -> tuple[str, int | None]:
-    """``(board row, training seed)`` of a stored agent job: its label's family and seed
-    (:func:`split_label`). A label without a recipe (``ppo.s7``, as stores written before
-    submissions had identities label every agent) belongs to a bundled row only if its
-    directory is a bundled reference agent; any other gets its recipe (``ppo+<recipe>``,
-    :func:`~vibrogym.agents.submission.recipe_digest`), so it never extends a bundled row.
-    A stored path of another installation counts as bundled when it names a bundled agent
-    by its place (``.../vibrogym/reference_agents/<dir>`` with ``<dir>`` shipped here):
-    a store moved between machines keeps its bundled rows. The task boards and the HTML
-    learning curves group agents by it."""
-    from vibrogym.agents.submission import is_bundled, recipe_digest
-    from vibrogym.evaluation.suites import resolve_agent_path
-
-    family, tseed = split_label(label)
-    where = Path(resolve_agent_path(path))
-    shipped = (where.parent.name == REFERENCE_AGENTS.name
-               and where.parent.parent.name == REFERENCE_AGENTS.parent.name
-               and (REFERENCE_AGENTS / where.name).is_dir())
-    if "+" not in family and not (is_bundled(where) or shipped):
-        family = f"{family}+{recipe_digest(where)}"
-    return family, tseed
-
+__all__ = ["agent_jobs", "bundled_agents", "row_jobs", "task_jobs"]
 
 def bundled_agents(env_id: str, task: str | tuple[str, ...] | None = None) -> list[Path]:
     """The committed reference agents (``vibrogym/reference_agents/*``) trained on ``env_id``.
@@ -271,7 +218,7 @@ def _agent_specs(task: Task, agents, bundled: bool, taken: set) -> list[Controll
     :func:`~vibrogym.agents.submission.agent_dirs`) and, with ``bundled``, the task's
     bundled agents, labelled by their submission (:class:`~vibrogym.agents.submission.Submission`);
     a label in ``taken`` or used by two directories is refused; an agent trained on another
-    task gets a note on stderr (:func:`task_note`)."""
+    task gets a note on stderr (:meth:`~vibrogym.tasks.Task.training_note`)."""
     from vibrogym.agents.submission import agent_dirs, is_bundled, submission
 
     dirs = [(d, False) for a in agents for d in agent_dirs(a)]
@@ -298,7 +245,7 @@ def _agent_specs(task: Task, agents, bundled: bool, taken: set) -> list[Controll
                             f"{label!r} (one submission, one training seed): give one "
                             f"another seed or name (vibrogym train --name)")
         labels[label] = d.resolve()
-        note = None if reference else task_note(label, who.task, task)
+        note = None if reference else task.training_note(label, who.task)
         if note:
             print(f"note: {note}", file=sys.stderr)
         specs.append(ControllerSpec(label=label, agent=str(d.resolve())))

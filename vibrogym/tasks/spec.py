@@ -238,15 +238,20 @@ class Task:
     def lower_is_better(self) -> bool:
         return PRIMARY_SCORES[self.primary_score][1]
 
+    def split(self, name: str) -> Split:
+        """The split ``name`` (one of :data:`SPLITS`: ``"test"`` or ``"validation"``);
+        :class:`TaskError` for another name."""
+        if name not in SPLITS:
+            raise TaskError(f"split = {name!r} is not one of {list(SPLITS)}")
+        return self.test if name == "test" else self.validation
+
     def suite(self, split: str = "test", controllers=None) -> S.Suite:
         """The split as a one-entry :class:`~vibrogym.evaluation.suites.Suite`.
 
         ``controllers`` (specs) replace the task's own list; the suite is named
         :attr:`suite_name` (``-validation`` appended for the validation split).
         """
-        if split not in SPLITS:
-            raise TaskError(f"split = {split!r} is not one of {list(SPLITS)}")
-        sp = self.test if split == "test" else self.validation
+        sp = self.split(split)
         entry = S.SuiteEntry(env_id=self.env_id, scenarios=sp.scenarios,
                              controllers=tuple(controllers or self.controllers),
                              seeds=sp.seeds, episode_length_s=self.episode_length_s,
@@ -271,6 +276,55 @@ class Task:
     def sample_training_scenario(self, rng: np.random.Generator) -> dict:
         """One training episode's ``reset(options=...)`` (:meth:`TrainingDistribution.sample`)."""
         return self.training.sample(rng)
+
+    def learner_env_kwargs(self, agent_env_kwargs: dict,
+                           where: str = "the agent config's env_kwargs") -> dict:
+        """The env keyword arguments of an agent trained on this task: the agent's own
+        (``agent_env_kwargs``, e.g. its ``obs_window``) under the task's
+        (:func:`~vibrogym.tasks.training.training_env_kwargs`: the task's env kwargs, declared
+        observation and episode length win), after
+        :func:`~vibrogym.tasks.training.check_learner_kwargs`.
+
+        A method of the task, so that the trainers (:func:`vibrogym.agents.train.train`,
+        :func:`vibrogym.agents.apg.train`), which sit below ``tasks``, ask the task object
+        they are given instead of importing this package.
+
+        Parameters
+        ----------
+        agent_env_kwargs : dict
+        where : str
+            How an error names ``agent_env_kwargs``.
+
+        Returns
+        -------
+        dict
+            What the agent trains, validates and is saved with (its ``env_kwargs``).
+
+        Raises
+        ------
+        ParameterError
+            ``agent_env_kwargs`` contradicts the declared observation.
+        """
+        from vibrogym.tasks.training import check_learner_kwargs, training_env_kwargs
+
+        check_learner_kwargs(self, agent_env_kwargs, where)
+        return {**agent_env_kwargs, **training_env_kwargs(self)}
+
+    @property
+    def primary_score_description(self) -> str:
+        """What :attr:`primary_score` measures (:data:`PRIMARY_SCORES`), for board headers."""
+        return PRIMARY_SCORES[self.primary_score][0]
+
+    def training_note(self, label: str, trained_on: str | None) -> str | None:
+        """The one-line board note for an agent ``label`` whose training task
+        (``agent.json["evaluation"]["task"]``, ``trained_on``) is not this one; None when it
+        trained on one of :attr:`training_suite_names`."""
+        if trained_on in self.training_suite_names:
+            return None
+        where = ("on no task (its env's default scenario)" if trained_on is None
+                 else f"on task {trained_on!r}")
+        return (f"{label}: trained {where}, not on this board's task {self.suite_name!r}: "
+                f"scored here out of its training distribution")
 
 
 # --------------------------------------------------------------------------- parsing

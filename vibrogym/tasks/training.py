@@ -5,7 +5,8 @@ A learner's env is the task's env (``Task.env_kwargs``, its episode length) plus
 the classical rows read through the design interface (protocol v2: ``obs_actions`` on the
 beam, the controller's own past commands; ``obs_speed`` on the AMB spindle, the tachometer).
 :func:`training_env_kwargs` applies them; an agent may add its own observation settings
-(``obs_window``) but not contradict the declaration (:func:`check_learner_kwargs`).
+(``obs_window``) but not contradict the declaration (:func:`check_learner_kwargs`;
+:meth:`vibrogym.tasks.Task.learner_env_kwargs` merges an agent's own keywords under them).
 """
 
 from __future__ import annotations
@@ -15,8 +16,8 @@ import gymnasium as gym
 from vibrogym.envs.adapters import scenario_generator
 from vibrogym.errors import ParameterError
 
-__all__ = ["LEARNER_SENSORS", "SampledScenarios", "check_learner_kwargs", "learner_env_kwargs",
-           "make_training_env", "make_training_vec_env", "training_env_kwargs"]
+__all__ = ["LEARNER_SENSORS", "SampledScenarios", "check_learner_kwargs", "make_training_env",
+           "make_training_vec_env", "training_env_kwargs"]
 
 #: Env keywords that add a sensor to the default observation (off by default). A learner on a
 #: task may switch one on only where the task's ``observation`` declares it.
@@ -51,29 +52,6 @@ def check_learner_kwargs(task, env_kwargs, where: str = "env_kwargs") -> None:
         raise ParameterError(
             f"task {task.name!r} declares the learner observation {declared}; {where} "
             f"sets {', '.join(bad)}: drop the key (the task's value applies)")
-
-
-def learner_env_kwargs(task, agent_env_kwargs,
-                       where: str = "the agent config's env_kwargs") -> dict:
-    """The env keyword arguments of an agent trained on ``task``: the agent's own
-    (``agent_env_kwargs``, e.g. its ``obs_window``) under the task's (:func:`training_env_kwargs`:
-    the task's env kwargs, declared observation and episode length win), after
-    :func:`check_learner_kwargs`.
-
-    Parameters
-    ----------
-    task : Task
-    agent_env_kwargs : dict
-    where : str
-        How an error names ``agent_env_kwargs``.
-
-    Returns
-    -------
-    dict
-        What the agent trains, validates and is saved with (its ``env_kwargs``).
-    """
-    check_learner_kwargs(task, agent_env_kwargs, where)
-    return {**agent_env_kwargs, **training_env_kwargs(task)}
 
 
 class SampledScenarios(gym.Wrapper):
