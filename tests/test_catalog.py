@@ -32,6 +32,9 @@ def test_registration_and_lists_derive_from_the_registry():
         catalog.entry("vibrogym/Nope-v1")
     with pytest.raises(ParameterError, match="family = 'rotor' is not one of"):
         catalog.env_ids("rotor")
+    assert [catalog.id_of(e.name) for e in catalog.ENVS] == IDS
+    with pytest.raises(ParameterError, match="env name = 'Beam' is not one of"):
+        catalog.id_of("Beam")
 
 
 def test_every_baseline_applies_to_registered_envs_only():
@@ -80,9 +83,29 @@ def test_registered_env_provides_what_a_plant_must(env_id):
     assert isinstance(u.design_parameters(), dict)
     hints = u.evaluation_hints()
     assert {"output_key", "command_key", "command_limit"} <= set(hints)
+    # the public accessors of what code outside envs/ once read from the core
+    assert isinstance(u.config, config) and u.config.sensor_noise_std == noise_std
+    assert u.episode_steps == u.core.episode_steps
     # at least one designed baseline besides the open loop
     assert set(baselines.available(env)) - {"open_loop"}
     env.close()
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_the_torch_backend_gives_the_env_the_catalog_names(env_id):
+    """``backend="torch"`` gives the entry's own torch env where it names one (the AMB),
+    else the generic linear one, which refuses a nonlinear env."""
+    pytest.importorskip("torch")
+    from vibrogym.envs.torch_backend import TorchVectorEnv
+
+    e = catalog.entry(env_id)
+    want = TorchVectorEnv if e.torch_vector_entry_point is None \
+        else load_env_creator(e.torch_vector_entry_point)
+    assert issubclass(want, TorchVectorEnv)
+    venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point",
+                        backend="torch")
+    assert type(venv.unwrapped) is want
+    venv.close()
 
 
 def test_declared_tasks_are_the_bundled_tasks():

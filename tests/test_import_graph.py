@@ -1,16 +1,23 @@
-"""The import graph of the package between its subpackages has no cycle.
+"""The import graph of the package between its subpackages has no cycle, and the layers
+keep to their contracts.
 
 Read from the source with :mod:`ast` (nothing is imported): a module's node is its
 subpackage (``vibrogym.plants.beam.fem`` -> ``plants``; a top-level module such as
 ``vibrogym.errors`` is a node of its own). Module-level imports (also those inside a
 top-level ``if`` / ``try``) must form an acyclic graph: that is what makes ``import`` order
 safe. Imports inside functions may point upwards only where :data:`LAZY_UPWARD` lists them
-(with the reason); the test fails when a new upward edge appears *or* a listed one is gone
-(so the list stays true, see ``docs/contributing.md``).
-"""
+(with the reason; today none); the test fails when a new upward edge appears *or* a listed
+one is gone (so the list stays true, see ``docs/contributing.md``).
 
+The contracts between layers (issue 32), each with a self-test on a planted violation: no
+private name of another subpackage, neither imported (``from x import _y``) nor read as a
+module attribute (``S._y``, :func:`private_reads`); no ``.core`` outside ``vibrogym/envs/``
+(:func:`core_reads`); no env-id literal outside ``vibrogym/envs/catalog.py``
+(:func:`env_id_literals`, which says what counts).
+"""
 import ast
 import graphlib
+import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -129,3 +136,174 @@ def test_no_private_names_imported_across_subpackages():
                 bad += [f"{me}:{st.lineno} {st.module}.{a.name}" for a in st.names
                         if a.name.startswith("_") and not a.name.endswith("__")]
     assert bad == []
+
+
+# --------------------------------------------------------------------------- contracts
+# The checks below read the package's source with ast, as the graph walk does; each takes one
+# module's name and text, so the self-tests plant a violation in a string.
+
+#: An env id (``vibrogym/<Name>-v<k>``) or the start of one (``vibrogym/<Name>``,
+#: ``vibrogym/<Name>-v``): what code branches on when it names an env.
+ENV_ID_LITERAL = re.compile(r"^vibrogym/[A-Z][A-Za-z0-9]*(?:-v\d*)?$")
+
+#: ``module:line`` of the one env-id literal outside the catalog that stays until the branch
+#: it holds is gone: removed by the LinearPlantSpec work
+ENV_ID_ALLOWED = {"vibrogym.baselines.robust:161"}
+
+
+def _is_module(name: str) -> bool:
+    """Whether ``name`` (``vibrogym.x.y``) is a module or package of the source tree."""
+    rel = ROOT.joinpath(*name.split("."))
+    return rel.with_suffix(".py").is_file() or (rel / "__init__.py").is_file()
+
+
+def _package_of(module: str) -> list[str]:
+    """The package a module's relative imports start from (a package is its own)."""
+    return module.split(".") if _is_module(module) and \
+        ROOT.joinpath(*module.split("."), "__init__.py").is_file() else module.split(".")[:-1]
+
+
+def _module_names(tree, me: str) -> dict[str, str]:
+    """Names a module binds to modules of the package: ``import vibrogym.x.y as S`` binds
+    ``S``, ``import vibrogym.x.y`` binds ``vibrogym``, ``from vibrogym.x import y [as z]``
+    binds ``y`` (``z``) where ``vibrogym.x.y`` is a module; relative imports likewise. Any
+    scope: a name bound to a module inside a function reads that module as well."""
+    out = {}
+    for st in ast.walk(tree):
+        if isinstance(st, ast.Import):
+            for a in st.names:
+                if a.name.split(".")[0] == "vibrogym":
+                    out[a.asname or "vibrogym"] = a.name if a.asname else "vibrogym"
+        elif isinstance(st, ast.ImportFrom):
+            base = st.module or ""
+            if st.level:
+                pkg = _package_of(me)
+                base = ".".join(pkg[:len(pkg) - st.level + 1] + ([st.module] if st.module else []))
+            if base.split(".")[0] == "vibrogym":
+                out.update({a.asname or a.name: f"{base}.{a.name}" for a in st.names
+                            if _is_module(f"{base}.{a.name}")})
+    return out
+
+
+def _module_of(expr, names: dict[str, str]) -> str | None:
+    """The package module an expression denotes (``S``, ``vibrogym.evaluation.suites``), or
+    None when it is not a module."""
+    if isinstance(expr, ast.Name):
+        return names.get(expr.id)
+    if isinstance(expr, ast.Attribute):
+        base = _module_of(expr.value, names)
+        if base is not None and _is_module(f"{base}.{expr.attr}"):
+            return f"{base}.{expr.attr}"
+    return None
+
+
+def private_reads(me: str, source: str) -> list[str]:
+    """``module._name`` reads of another subpackage's private names in ``source`` (module
+    ``me``): the attribute read directly on a module object (``S._fail`` after
+    ``from vibrogym.evaluation import suites as S``, ``vibrogym.tasks.spec._NAME``). Dunders
+    (``__version__``) are public; reads within one subpackage are its own business."""
+    tree = ast.parse(source)
+    names = _module_names(tree, me)
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and node.attr.startswith("_") \
+                and not (node.attr.startswith("__") and node.attr.endswith("__")):
+            owner = _module_of(node.value, names)
+            if owner is not None and _node(owner) != _node(me):
+                out.append(f"{me}:{node.lineno} {owner}.{node.attr}")
+    return out
+
+
+def core_reads(me: str, source: str) -> list[str]:
+    """Reads of an attribute named ``core`` in ``source`` (module ``me``) outside
+    ``vibrogym/envs/``.
+
+    In this package ``core`` is the envs' simulation core (``env.unwrapped.core``: its
+    arrays, its configuration, its hidden truth); outside ``envs/`` an env is read through
+    its public adapters (:class:`vibrogym.envs.adapters.CoreEnv`: ``episode_steps``,
+    ``config``, the design interface and ``OracleAccess``). Any attribute of that name
+    counts, whatever the object: a module outside ``envs/`` that wants an attribute called
+    ``core`` of its own picks another name, so the check needs no type inference.
+    """
+    if me == "vibrogym.envs" or me.startswith("vibrogym.envs."):
+        return []
+    return [f"{me}:{node.lineno}" for node in ast.walk(ast.parse(source))
+            if isinstance(node, ast.Attribute) and node.attr == "core"]
+
+
+def env_id_literals(me: str, source: str) -> list[str]:
+    """String constants in ``source`` (module ``me``) whose whole value is an env id or the
+    start of one (:data:`ENV_ID_LITERAL`), outside ``vibrogym/envs/catalog.py``.
+
+    What counts: any string constant of the code (a comparison, a ``startswith`` argument, a
+    dict key, a ``gym.make`` argument, a default, a module constant, a part of an f-string):
+    each ties that code to one env and one version, which the catalog alone should hold
+    (bumping ``-v1`` to ``-v2`` changes one file; code that studies one env names it by
+    :func:`vibrogym.envs.catalog.id_of`, code that branches on the env reads the entry's
+    capabilities). What does not: a string that is a statement of its own (a docstring, also
+    an attribute docstring), where ids are documentation, and comments (not in the tree);
+    an id inside a longer string (an error message's example, ``"an env id like
+    'vibrogym/InvertedL-v1'"``) is prose, not a reference.
+    """
+    if me == "vibrogym.envs.catalog":
+        return []
+    tree = ast.parse(source)
+    docs = {id(st.value) for st in ast.walk(tree)
+            if isinstance(st, ast.Expr) and isinstance(st.value, ast.Constant)}
+    return [f"{me}:{node.lineno}" for node in ast.walk(tree)
+            if isinstance(node, ast.Constant) and isinstance(node.value, str)
+            and id(node) not in docs and ENV_ID_LITERAL.match(node.value)]
+
+
+def _package_findings(check) -> list[str]:
+    return [hit for path in sorted(PKG.rglob("*.py"))
+            for hit in check(_module_name(path), path.read_text())]
+
+
+def test_no_private_module_attributes_read_across_subpackages():
+    """What :func:`test_no_private_names_imported_across_subpackages` asks of ``from``
+    imports, for attribute reads: no ``S._helper`` of another subpackage's module (the
+    suites' validators were read so before issue 32; they are :mod:`vibrogym.schema`'s
+    public functions now)."""
+    assert _package_findings(private_reads) == []
+
+
+def test_no_core_read_outside_the_envs():
+    assert _package_findings(core_reads) == []
+
+
+def test_no_env_id_literal_outside_the_catalog():
+    found = _package_findings(env_id_literals)
+    assert [f for f in found if f not in ENV_ID_ALLOWED] == []
+
+
+def test_the_contract_checks_find_planted_violations():
+    """The checkers themselves, each on a planted violation and on its allowed twin."""
+    planted = ("from vibrogym.evaluation import suites as S\n"
+               "import vibrogym.tasks.spec as T\nimport vibrogym.evaluation.store\n"
+               "def f(x):\n    from vibrogym import schema\n"
+               "    return S._fail, T._NAME, vibrogym.evaluation.store._CHECKED, schema.fail, "
+               "S.__name__, x._private\n")
+    assert private_reads("vibrogym.tasks.x", planted) == [
+        "vibrogym.tasks.x:6 vibrogym.evaluation.suites._fail",
+        "vibrogym.tasks.x:6 vibrogym.evaluation.store._CHECKED"]
+    assert private_reads("vibrogym.evaluation.x", planted) == [
+        "vibrogym.evaluation.x:6 vibrogym.tasks.spec._NAME"]
+    relative = "from . import suites\nsuites._fail\nfrom ..tasks import spec\nspec._NAME\n"
+    assert private_reads("vibrogym.evaluation.x", relative) == [
+        "vibrogym.evaluation.x:4 vibrogym.tasks.spec._NAME"]
+    reads = "n = env.unwrapped.core.episode_steps\nm = env.unwrapped.episode_steps\n"
+    assert core_reads("vibrogym.agents.x", reads) == ["vibrogym.agents.x:1"]
+    assert core_reads("vibrogym.envs.x", reads) == []
+    code = ('"""Docstring: gym.make("vibrogym/InvertedL-v1")."""\n'
+            'A = "vibrogym/InvertedL-v1"  # a comment: "vibrogym/AMBSpindle-v1"\n'
+            '"""An attribute docstring: vibrogym/AMBSpindle-v1."""\n'
+            'def f(env, k):\n'
+            '    """vibrogym/AMBSpindle-v1"""\n'
+            '    if env.spec.id.startswith("vibrogym/ViscoelasticBeam"):\n'
+            '        return {"vibrogym/AMBSpindle-v1": 1}, f"vibrogym/AMBSpindle-v{k}"\n'
+            '    raise ValueError("an env id like \'vibrogym/InvertedL-v1\'")\n')
+    assert env_id_literals("vibrogym.baselines.x", code) == [
+        "vibrogym.baselines.x:2", "vibrogym.baselines.x:6", "vibrogym.baselines.x:7",
+        "vibrogym.baselines.x:7"]
+    assert env_id_literals("vibrogym.envs.catalog", code) == []

@@ -332,7 +332,7 @@ def _train(config, out, task, seed, eval_freq, name, verbose, extra=None) -> Apg
     env = gym.make_vec(config.env_id, num_envs=config.n_envs,
                        vectorization_mode="vector_entry_point", backend="torch",
                        scenario_sampler=task.training, **config.env_kwargs)
-    episode_steps = int(env.unwrapped.core.episode_steps)
+    episode_steps = env.unwrapped.episode_steps
     check_budget(config, episode_steps)
     total = config.n_timesteps
     freq = total // 10 if eval_freq is None else int(eval_freq)

@@ -180,7 +180,7 @@ def _outputs(env_factory, controller_factory, length, seed, options):
     try:
         ep = rollout(env, controller_factory(env), seed=seed, options=options)
         y, _ = scored_signals(ep, env.unwrapped.evaluation_hints())
-        return y, int(env.unwrapped.core.episode_steps), bool(np.any(ep.terminated))
+        return y, env.unwrapped.episode_steps, bool(np.any(ep.terminated))
     finally:
         env.close()
 
@@ -262,7 +262,7 @@ def check_agent(agent_dir, *, task=None, write: bool = False) -> dict:
     env = agent.make_env()
     try:
         rest = rest_action(agent.controller(env), env.observation_space.shape)
-        length = env.unwrapped.core.episode_steps * env.unwrapped.dt
+        length = env.unwrapped.episode_steps * env.unwrapped.dt
     finally:
         env.close()
     seed, options = int(ev.get("seed") or 0), ev.get("scenario")

@@ -671,7 +671,8 @@ def results_table(seed: int = 0, scenario: str = "unbalance",
     runs = [("open loop + rig PD (internal_controller=True)", True, "open_loop")]
     runs += [(n, False, n) for n in names]
     for label, internal, name in runs:
-        env = gym.make("vibrogym/AMBSpindle-v1", internal_controller=internal, scenario=scenario)
+        env = gym.make(catalog.id_of("AMBSpindle"), internal_controller=internal,
+                       scenario=scenario)
         ep = rollout(env, make(name, env), seed=seed)
         g, i = ep.infos["gap_true"], ep.infos["current_command"]
         lines.append(f"| {label} | {ep.episode_return:.3f} | {int(ep.lengths)} | "

@@ -170,7 +170,7 @@ def observed(job) -> dict:
 
     env = make_env(job)
     try:
-        config = env.unwrapped.core.config  # obs_window; obs_actions / obs_speed if the env has one
+        config = env.unwrapped.config  # obs_window; obs_actions / obs_speed if the env has one
         played = {**{k: getattr(config, k) for k in OBSERVATION_KWARGS if hasattr(config, k)},
                   "observation": env.unwrapped.observation_mode}
     finally:

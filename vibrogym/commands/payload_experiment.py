@@ -124,17 +124,18 @@ def run_experiment(payloads=(10, 20), *, episode_length_s: float = 8.0, seed: in
     from vibrogym.baselines.alqg import ALQGController
     from vibrogym.baselines.lvq_switching import (LVQSwitchingController, build_table,
                                                   table_config_from_env)
-    from vibrogym.scoring.metrics import modal_amplitude_db, modal_attenuation, settling_time
+    from vibrogym.envs import catalog
     from vibrogym.identification.spectral import apparent_frequency
     from vibrogym.plants import inverted_l as plant
+    from vibrogym.scoring.metrics import modal_amplitude_db, modal_attenuation, settling_time
 
     rows = []
     table = None
     env_kw = {} if sensor_noise_v is None else {"sensor_noise_std": float(sensor_noise_v)}
     for payload in payloads:
         sc = scenario_dict(payload, impulse_scale)
-        env = gym.make("vibrogym/InvertedL-v1", scenario=sc, episode_length_s=episode_length_s,
-                       **env_kw)
+        env = gym.make(catalog.id_of("InvertedL"), scenario=sc,
+                       episode_length_s=episode_length_s, **env_kw)
         u = env.unwrapped
         fs = 1.0 / u.dt
         t_imp = sorted(ev["time"] for ev in sc["excitation"])

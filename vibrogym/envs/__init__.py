@@ -13,8 +13,9 @@ The envs and their declared capabilities are listed once, in :mod:`vibrogym.envs
 The registered ``vector_entry_point`` of each id is a small factory (:func:`make_vector_env`)
 that dispatches on the keyword ``backend``: ``"numpy"`` (default) gives the native numpy
 vector env of :data:`ENV_IDS`, ``"torch"`` the :class:`~vibrogym.envs.torch_backend.TorchVectorEnv`
-(the AMB: :class:`~vibrogym.envs.amb_torch.AMBTorchVectorEnv`; torch is imported only then,
-see ``docs/backends.md``).
+(an env whose catalog entry names a torch env of its own, ``torch_vector_entry_point``, gets
+that one: the AMB's :class:`~vibrogym.envs.amb_torch.AMBTorchVectorEnv`; torch is imported
+only then, see ``docs/backends.md``).
 
 Both entry points are registered as strings (``"vibrogym.envs:vector_InvertedL_v1"``: that
 factory bound to its id, see :func:`vector_entry_point`), so ``gymnasium.spec(id).to_json()``
@@ -30,6 +31,7 @@ import re
 import gymnasium as gym
 from gymnasium.envs.registration import load_env_creator
 
+from vibrogym.envs import catalog
 from vibrogym.envs.catalog import ENVS
 from vibrogym.errors import ParameterError, check_choice
 
@@ -49,8 +51,9 @@ def make_vector_env(env_id: str, num_envs: int = 1, *, backend: str = "numpy", d
     env_id : a key of :data:`ENV_IDS`.
     num_envs : number of copies.
     backend : ``"numpy"`` (default: the env's numpy vector env) or ``"torch"``
-        (:class:`~vibrogym.envs.torch_backend.TorchVectorEnv`; for the AMB the
-        differentiable :class:`~vibrogym.envs.amb_torch.AMBTorchVectorEnv`).
+        (:class:`~vibrogym.envs.torch_backend.TorchVectorEnv`, or the env's own torch env
+        that its catalog entry names: for the AMB the differentiable
+        :class:`~vibrogym.envs.amb_torch.AMBTorchVectorEnv`).
     device : torch device (``"cpu"``, ``"cuda"`` ...; default ``"cpu"``); only with
         ``backend="torch"``.
     **kwargs : the vector env's keyword arguments (``autoreset_mode``, ``render_mode``,
@@ -70,10 +73,9 @@ def make_vector_env(env_id: str, num_envs: int = 1, *, backend: str = "numpy", d
         raise ModuleNotFoundError("backend='torch' needs PyTorch (pip install torch); the "
                                   "default backend='numpy' does not", name="torch") from None
     device = "cpu" if device is None else device
-    if env_id == "vibrogym/AMBSpindle-v1":  # the nonlinear AMB has its own torch env
-        from vibrogym.envs.amb_torch import AMBTorchVectorEnv
-
-        return AMBTorchVectorEnv(num_envs, device=device, **kwargs)
+    own = catalog.entry(env_id).torch_vector_entry_point  # an env's own torch env (AMB)
+    if own is not None:
+        return load_env_creator(own)(num_envs, device=device, **kwargs)
     return TorchVectorEnv(env_id, num_envs, device=device, **kwargs)
 
 

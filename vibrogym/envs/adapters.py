@@ -72,6 +72,13 @@ class _DesignAccess:
         env truncates itself after them."""
         return int(self.core.episode_steps)
 
+    @property
+    def config(self):
+        """The env's configuration: the frozen, validated
+        :class:`~vibrogym.envs.config.EnvConfig` of its keyword arguments (defaults filled
+        in, SI units; gymnax's ``EnvParams``), e.g. ``env.unwrapped.config.obs_window``."""
+        return self.core.config
+
     def design_model(self, *, coordinates: str = "scaled", **kwargs):
         """The env's published design model (see the env's docstring); never the hidden truth.
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 from vibrogym.errors import ParameterError, check_choice, did_you_mean
 
-__all__ = ["ENVS", "FAMILIES", "EnvEntry", "check_env_id", "entry", "env_ids"]
+__all__ = ["ENVS", "FAMILIES", "EnvEntry", "check_env_id", "entry", "env_ids", "id_of"]
 
 #: Env families a baseline may apply to: ``"structure"`` (linear structures with piezo
 #: actuators, the LQG family), ``"kumar"`` (the inverted-L frame of Kumar et al., the
@@ -46,6 +46,11 @@ class EnvEntry:
     plant : the package or module of its physics under ``vibrogym.plants``.
     tests : the test files of its env (under ``tests/``).
     tasks : the bundled protocol tasks (``vibrogym/configs/tasks/<name>.yaml``) on it.
+    torch_vector_entry_point : ``"module:Class"`` of the env's own torch vector env
+        (``backend="torch"`` of :func:`vibrogym.envs.make_vector_env`, called as
+        ``Class(num_envs, device=..., **kwargs)``), for an env the generic one cannot run
+        (the nonlinear AMB: :class:`~vibrogym.envs.amb_torch.AMBTorchVectorEnv`); None: the
+        generic :class:`~vibrogym.envs.torch_backend.TorchVectorEnv` of a linear env.
     """
 
     id: str
@@ -58,6 +63,7 @@ class EnvEntry:
     plant: str
     tests: tuple[str, ...]
     tasks: tuple[str, ...] = ()
+    torch_vector_entry_point: str | None = None
 
     @property
     def name(self) -> str:
@@ -84,7 +90,8 @@ ENVS: tuple[EnvEntry, ...] = (
              vector_entry_point="vibrogym.envs.amb:AMBSpindleVectorEnv",
              families=("amb",), linear=False, sensor_noise_kwarg="sensor_noise_m",
              doc="docs/amb.md", plant="vibrogym.plants.amb",
-             tests=("tests/test_amb_env.py",), tasks=("amb_unbalance",)),
+             tests=("tests/test_amb_env.py",), tasks=("amb_unbalance",),
+             torch_vector_entry_point="vibrogym.envs.amb_torch:AMBTorchVectorEnv"),
 )
 
 _BY_ID = {e.id: e for e in ENVS}
@@ -108,6 +115,23 @@ def entry(env_id: str) -> EnvEntry:
         ``env_id`` is not registered (the message lists the registered ids).
     """
     return _BY_ID[check_choice("env_id", env_id, tuple(_BY_ID))]
+
+
+def id_of(name: str) -> str:
+    """The registered id of the env called ``name`` (:attr:`EnvEntry.name`: the id without
+    namespace and version, ``"ViscoelasticBeam"`` -> ``"vibrogym/ViscoelasticBeam-v1"``).
+
+    Code outside this module that studies one env names it so: its version lives here
+    alone, and bumping it (``-v2``) changes no other file (``tests/test_import_graph.py``
+    refuses env-id literals elsewhere).
+
+    Raises
+    ------
+    ParameterError
+        No registered env has that name (the message lists the names).
+    """
+    names = {e.name: e.id for e in ENVS}
+    return names[check_choice("env name", name, tuple(names))]
 
 
 def env_ids(family: str | None = None, *, linear: bool | None = None) -> tuple[str, ...]:

@@ -46,12 +46,13 @@ import gymnasium as gym
 import numpy as np
 
 from vibrogym.baselines.lqg import LQGController
+from vibrogym.envs import catalog
 from vibrogym.plants import beam as plant
 from vibrogym.rollout import rollout
 
 R2_VALUES = (1.0, 0.1, 0.01)
 MODELS = plant.DESIGN_MODELS
-ENV_ID = "vibrogym/ViscoelasticBeam-v1"
+ENV_ID = catalog.id_of("ViscoelasticBeam")
 MICROSTRAIN = 1e6
 
 
