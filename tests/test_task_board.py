@@ -22,6 +22,7 @@ from vibrogym.evaluation import task_board as TB
 from vibrogym.evaluation.html_report import controller_kind
 from vibrogym.evaluation.store import ResultStore
 from vibrogym.evaluation.suites import ControllerSpec, Job, Scenario
+from vibrogym.agents.directory import MAX_AGENT_JSON_BYTES
 from vibrogym.agents.submission import agent_label, split_label
 from vibrogym.tasks import load_task
 from vibrogym.tasks.jobs import task_jobs
@@ -284,7 +285,7 @@ def test_unreadable_agent_metadata_goes_below_the_budget(tmp_path):
     _record(store, task, "lqg", lambda sc, s: 2.0)
     _record(store, task, "ppo.s1", lambda sc, s: 1.0, agent=str(tmp_path / "gone"))
     (tmp_path / "huge").mkdir()
-    (tmp_path / "huge" / "agent.json").write_text(" " * (TB.MAX_AGENT_JSON_BYTES + 1))
+    (tmp_path / "huge" / "agent.json").write_text(" " * (MAX_AGENT_JSON_BYTES + 1))
     _record(store, task, "td3.s1", lambda sc, s: 1.0, agent=str(tmp_path / "huge"))
     board = TB.build_board(store, task, n_resamples=50)
     rows = {r.name: r for r in board.rows}

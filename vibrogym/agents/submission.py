@@ -28,7 +28,7 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from vibrogym.agents.directory import resolve_agent_path
+from vibrogym.agents.directory import agent_metadata, cached, resolve_agent_path
 from vibrogym.errors import InputFileError, ParameterError
 
 __all__ = ["REFERENCE_AGENTS", "Submission", "SubmissionError", "agent_dirs", "agent_label",
@@ -51,23 +51,6 @@ _SEEDED = re.compile(r"^(?P<family>.+)\.s(?P<seed>\d+)$")
 
 class SubmissionError(ParameterError):
     """A submission name that may not be used (malformed or a bundled family's)."""
-
-
-def _read_json(path: Path):
-    """The JSON of an agent file (bounded, :func:`vibrogym.untrusted.read_json`), or None."""
-    from vibrogym.untrusted import UntrustedFileError, read_json
-
-    try:
-        return read_json(path, max_bytes=1 << 20, root=path.parent, what="agent file")
-    except (UntrustedFileError, OSError, ValueError):
-        return None
-
-
-def _meta(path: Path) -> dict:
-    from vibrogym.agents.saved_agent import META_FILE
-
-    meta = _read_json(Path(path) / META_FILE)
-    return meta if isinstance(meta, dict) else {}
 
 
 def clean_family(family: str) -> str:
@@ -126,7 +109,7 @@ def bundled_names() -> frozenset:
         return frozenset()
     out = set()
     for d in REFERENCE_AGENTS.iterdir():
-        meta = _meta(d)
+        meta = agent_metadata(d)
         family = meta.get("name") or meta.get("algo")
         if isinstance(family, str):
             out.add(family)
@@ -171,12 +154,16 @@ def recipe_digest(path) -> str:
     its ``config.yml`` (the hyper-parameters and budget as trained; an agent without one,
     e.g. converted, hashes its ``num_timesteps`` instead) and the ``agent.json`` fields
     :data:`RECIPE_FIELDS`. The seed, the weights and the metrics are not part of it: the
-    training seeds of one recipe share it."""
+    training seeds of one recipe share it. Computed once per process while the directory
+    is unchanged (:func:`vibrogym.agents.directory.cached`)."""
+    return cached("recipe", path, _recipe_digest)
+
+
+def _recipe_digest(p: Path) -> str:
     from vibrogym.agents.saved_agent import CONFIG_FILE
     from vibrogym.safe_yaml import load_yaml
 
-    p = Path(path)
-    meta = _meta(p)
+    meta = agent_metadata(p)
     recipe = {k: meta.get(k) for k in RECIPE_FIELDS}
     config = p / CONFIG_FILE
     try:
@@ -225,7 +212,7 @@ def submission(path, metadata: dict | None = None, *, bundled: bool | None = Non
     """The :class:`Submission` of the agent directory ``path`` (``metadata``: its
     ``agent.json``, read when not given; ``bundled``: whether it is a reference agent,
     default :func:`is_bundled`)."""
-    meta = _meta(Path(path)) if metadata is None else metadata
+    meta = agent_metadata(path) if metadata is None else metadata
     name = meta.get("name") or meta.get("algo") or Path(path).name
     seed = meta.get("seed")
     seed = seed if isinstance(seed, int) and not isinstance(seed, bool) else None

@@ -131,7 +131,7 @@ def run_tasks(args) -> int:
     Each ``--agent`` runs on the tasks of its env (an agent no task can run is an error).
     A grid point whose design fails is out of the selection (listed, not an error); a
     failed test job is (exit code 1)."""
-    from vibrogym.agents.saved_agent import SavedAgent
+    from vibrogym.agents.directory import load_agent
     from vibrogym.evaluation import task_board
     from vibrogym.evaluation.preflight import check_jobs
     from vibrogym.evaluation.runner import run_jobs
@@ -142,7 +142,7 @@ def run_tasks(args) -> int:
     from vibrogym.agents.submission import agent_dirs
 
     tasks = named_tasks(args.task)
-    agent_env = {str(d): SavedAgent.load(d).env_id for path in args.agent
+    agent_env = {str(d): load_agent(d).env_id for path in args.agent
                  for d in agent_dirs(path)}
     for path, env_id in agent_env.items():
         if not any(t.env_id == env_id for t in tasks):
@@ -214,7 +214,7 @@ def _agent_jobs(suite, jobs, agents: list[str]):
     whose env is not in the suite or whose label is already taken or a baseline's name
     (it would be mistaken for that controller's row)."""
     from vibrogym import baselines
-    from vibrogym.agents.saved_agent import SavedAgent
+    from vibrogym.agents.directory import load_agent
     from vibrogym.evaluation.suites import ControllerSpec, Job, SuiteError
     from vibrogym.schema import valid_label
 
@@ -224,7 +224,7 @@ def _agent_jobs(suite, jobs, agents: list[str]):
     for j in jobs:
         taken.setdefault(j.env_id, set()).add(j.controller)
     for path in [d for a in agents for d in agent_dirs(a)]:
-        agent = SavedAgent.load(path)
+        agent = load_agent(path)
         label = submission(path, agent.metadata).label
         envs = [e for e in suite.entries if e.env_id == agent.env_id]
         if not envs:

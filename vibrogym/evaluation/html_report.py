@@ -306,7 +306,7 @@ def evaluation_history(agent_dir: str | Path) -> list[dict] | None:
     """The periodic evaluations ``vibrogym train`` stored with an agent (JSON, never code):
     ``logs/evaluations.json`` or ``evaluations.json``; None where neither exists or
     parses as a list."""
-    from vibrogym.evaluation.task_board import read_agent_json
+    from vibrogym.agents.directory import read_agent_json
 
     for rel in ("logs/evaluations.json", "evaluations.json"):
         data = read_agent_json(Path(agent_dir) / rel)
@@ -363,7 +363,7 @@ def _steps_axis(ax, steps) -> None:
 def validation_curve(agent_dir: str | Path) -> dict | None:
     """``{"steps", "scores", "selected"}`` from an agent's ``learning_curve.json`` (JSON,
     never code; written by ``vibrogym train --task``); None where there is none."""
-    from vibrogym.evaluation.task_board import read_agent_json
+    from vibrogym.agents.directory import read_agent_json
 
     data = read_agent_json(Path(agent_dir) / "learning_curve.json")
     try:

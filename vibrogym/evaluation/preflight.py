@@ -50,10 +50,9 @@ def _check_controller(job: Job, env, trust_agents: bool) -> None:
 
         baselines.check(spec.baseline, env, spec.options)
         return
-    from vibrogym.agents.saved_agent import SavedAgent
-    from vibrogym.agents.directory import resolve_agent_path
+    from vibrogym.agents.directory import load_agent, resolve_agent_path
 
-    agent = SavedAgent.load(resolve_agent_path(spec.agent))
+    agent = load_agent(resolve_agent_path(spec.agent))
     if agent.is_legacy and not trust_agents:
         from vibrogym.agents.saved_agent import UntrustedAgentError
 

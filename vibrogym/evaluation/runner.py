@@ -40,7 +40,7 @@ import numpy as np
 
 # OBSERVATION_KWARGS: env keywords that change only what a controller observes; a saved
 # agent is scored with the values it was trained with
-from vibrogym.agents.directory import agent_digest, resolve_agent_path
+from vibrogym.agents.directory import agent_digest, load_agent, resolve_agent_path
 from vibrogym.envs.observation import OBSERVATION_KWARGS
 from vibrogym.evaluation.batched import DEFAULT_BATCH_SIZE, make_batches, run_batch_safe
 from vibrogym.evaluation.design_cache import DesignCache, design_key
@@ -58,9 +58,7 @@ def env_kwargs(job: Job) -> dict:
     with the :data:`OBSERVATION_KWARGS` of its own ``env_kwargs``."""
     kwargs = dict(job.env_kwargs)
     if job.controller_spec.kind != "baseline":
-        from vibrogym.agents.saved_agent import SavedAgent
-
-        trained = SavedAgent.load(resolve_agent_path(job.controller_spec.agent)).env_kwargs
+        trained = load_agent(resolve_agent_path(job.controller_spec.agent)).env_kwargs
         kwargs.update({k: trained[k] for k in OBSERVATION_KWARGS if k in trained})
     if job.episode_length_s is not None:
         kwargs["episode_length_s"] = job.episode_length_s
@@ -87,9 +85,7 @@ def make_controller(job: Job, env, trust_agents: bool = False):
         from vibrogym import baselines
 
         return baselines.make(spec.baseline, env, **spec.options)
-    from vibrogym.agents.saved_agent import SavedAgent
-
-    return SavedAgent.load(check_agent_digest(spec)).controller(env, trust=trust_agents)
+    return load_agent(check_agent_digest(spec)).controller(env, trust=trust_agents)
 
 
 def check_agent_digest(spec) -> Path:
@@ -156,7 +152,8 @@ DESIGNS = DesignCache()
 
 def cached_controller(job: Job, env, trust_agents: bool = False):
     """:func:`make_controller` through this process's :data:`DESIGNS` (an agent's files are
-    checked against the job's digest every time)."""
+    checked against the job's digest every time; the digest is hashed again whenever the
+    directory changed, :func:`vibrogym.agents.directory.cached`)."""
     spec = job.controller_spec
     if spec.kind != "baseline":
         check_agent_digest(spec)

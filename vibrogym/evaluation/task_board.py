@@ -58,7 +58,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vibrogym.agents.directory import resolve_agent_path
+from vibrogym.agents.directory import agent_metadata, read_agent_json, resolve_agent_path
 from vibrogym.agents.submission import agent_row
 from vibrogym.errors import OptionError, ParameterError
 from vibrogym.evaluation import html_report as H
@@ -90,9 +90,6 @@ CLASSICAL_KINDS = ("reference", "classical", "published")
 
 #: Keys of a ``tuning`` entry of :func:`build_board`.
 TUNING_KEYS = ("options", "validation_score", "grid_size")
-
-#: Size limit of the JSON files read from an agent directory (``agent.json``, ``checks.json``).
-MAX_AGENT_JSON_BYTES = 1 << 20
 
 
 @dataclass
@@ -140,27 +137,6 @@ class TaskBoard:
     def seeds(self) -> tuple:
         """The evaluation seeds of the board's split."""
         return self.task.split(self.split).seeds
-
-
-def read_agent_json(path: Path):
-    """The JSON value of a file in an agent directory (a regular file inside it, at most
-    :data:`MAX_AGENT_JSON_BYTES`, nesting capped: :func:`vibrogym.untrusted.read_json`;
-    never code), or None where it is missing, refused or not JSON."""
-    from vibrogym.untrusted import UntrustedFileError, read_json
-
-    try:
-        return read_json(path, max_bytes=MAX_AGENT_JSON_BYTES, root=Path(path).parent,
-                         what="agent file")
-    except UntrustedFileError:
-        return None
-
-
-def _agent_meta(path: str) -> dict:
-    """An agent directory's ``agent.json`` as a dict (``{}`` where it cannot be read)."""
-    from vibrogym.agents.saved_agent import META_FILE
-
-    meta = read_agent_json(Path(resolve_agent_path(path), META_FILE))
-    return meta if isinstance(meta, dict) else {}
 
 
 def _check_tuning(tuning) -> dict:
@@ -238,7 +214,7 @@ def build_board(store, task, *, tuning: Mapping | None = None,
         if not score:
             continue
         agents = family_agents.get(family, {})
-        metas = {lab: _agent_meta(p) for lab, p in agents.items()}
+        metas = {lab: agent_metadata(resolve_agent_path(p)) for lab, p in agents.items()}
         references = ("open_loop", task.reference, *task.equal_prior_baselines)
         row = Row(family, controller_kind(family, bool(agents), task.bounds, references,
                                           [m.get("algo") for m in metas.values()]),

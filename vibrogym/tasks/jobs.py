@@ -32,14 +32,15 @@ def bundled_agents(env_id: str, task: str | tuple[str, ...] | None = None) -> li
     where there are any, else those trained on no task (an agent of another task never
     appears on this one's board).
     """
-    from vibrogym.agents.saved_agent import SavedAgent, is_agent_dir
+    from vibrogym.agents.directory import load_agent
+    from vibrogym.agents.saved_agent import is_agent_dir
 
     if not REFERENCE_AGENTS.is_dir():
         return []
     found = {}
     for d in sorted(REFERENCE_AGENTS.iterdir()):
         if is_agent_dir(d):
-            agent = SavedAgent.load(d)
+            agent = load_agent(d)
             if agent.env_id == env_id:
                 found[d] = (agent.metadata.get("evaluation") or {}).get("task")
     if task is None:
@@ -228,11 +229,11 @@ def _agent_specs(task: Task, agents, bundled: bool, taken: set) -> list[Controll
         print(f"note: skipping {len(dirs)} agents: stable-baselines3 is not installed "
               f"(pip install 'vibrogym[rl]')", file=sys.stderr)
         dirs = []
-    from vibrogym.agents.saved_agent import SavedAgent
+    from vibrogym.agents.directory import load_agent
 
     labels, specs = dict.fromkeys(taken), []
     for d, reference in dirs:
-        agent = SavedAgent.load(d)
+        agent = load_agent(d)
         if agent.env_id != task.env_id:
             raise TaskError(f"agent {str(d)!r} was trained on {agent.env_id!r}; task "
                             f"{task.name!r} runs {task.env_id!r}")
