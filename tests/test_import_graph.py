@@ -159,8 +159,8 @@ def _is_module(name: str) -> bool:
 
 def _package_of(module: str) -> list[str]:
     """The package a module's relative imports start from (a package is its own)."""
-    return module.split(".") if _is_module(module) and \
-        ROOT.joinpath(*module.split("."), "__init__.py").is_file() else module.split(".")[:-1]
+    parts = module.split(".")
+    return parts if ROOT.joinpath(*parts, "__init__.py").is_file() else parts[:-1]
 
 
 def _module_names(tree, me: str) -> dict[str, str]:
