@@ -13,9 +13,9 @@ One owner per process
 ---------------------
 One ``vibrogym bench --task`` plans an agent's jobs twice (the agent jobs checked before the
 validation runs, then the whole test split), checks them twice, plays them, and builds the
-board: before this module each step read the agent again, about nine parses of its
-``agent.json``, four hashes of all its files (the digest) and eleven reads of its
-``config.yml`` per agent, plus two scans of all 103 bundled agents. Every such read now goes
+board: before this module each step read the agent again, per agent nine parses of its
+``agent.json`` and eight of its ``config.yml`` (two of each in the two scans of all 103
+bundled agents) and four hashes of all its files (the digest). Every such read now goes
 through :func:`cached`, one per-process memo keyed by the resolved directory and validated
 by its :func:`signature`, the ``lstat`` and ``stat`` (inode, size, modification and change
 times in ns) of each entry: a file rewritten, replaced, added or removed changes it, so the
