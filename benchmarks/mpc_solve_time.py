@@ -7,8 +7,10 @@ that ``qpsolvers`` finds installed and each horizon of ``--horizons``, one close
 episode of the registered ``mpc`` (seed ``--seed``) is played and every step timed
 (``time.perf_counter``):
 
-* ``QP``: :meth:`~vibrogym.baselines.mpc.MPCController.solve` (setting the linear term,
-  the ``qpsolvers`` call, the checks), median and 95th percentile over the episode;
+* ``QP``: a solver-run step's QP (setting the linear term, the ``qpsolvers`` call, the
+  checks), median and 95th percentile over the steps that ran the solver (``solves``: those
+  whose unconstrained minimiser left the box; the others take the minimiser, one matrix
+  product inside ``act``);
 * ``solver``: the solver's own time inside that call (``Solution.solve_time`` of
   ``qpsolvers``: without its problem conversion), median;
 * ``act``: the whole controller step (observation scaling, estimator, QP), median and 95th
@@ -69,24 +71,24 @@ class Timed:
 
 
 def _timed_solves(inner):
-    """Record the time of every ``solve`` of the :class:`~vibrogym.baselines.mpc.MPCController`
-    ``inner`` and the solver's own time of each ``qpsolvers`` call; returns the two lists
-    (filled as the episode runs)."""
+    """Record the time of every solver-run QP of the
+    :class:`~vibrogym.baselines.mpc.MPCController` ``inner`` and the solver's own time of
+    each ``qpsolvers`` call; returns the two lists (filled as the episode runs)."""
     qp, own = [], []
-    solve, call = inner.solve, inner._solve
+    solve, call = inner._solve_qp, inner._solve
 
     def timed_call(*args, **kwargs):
         sol = call(*args, **kwargs)
         own.append(sol.solve_time)
         return sol
 
-    def timed_solve(x0):
+    def timed_solve(x0, warm):
         t0 = time.perf_counter()
-        out = solve(x0)
+        out = solve(x0, warm)
         qp.append(time.perf_counter() - t0)
         return out
 
-    inner._solve, inner.solve = timed_call, timed_solve
+    inner._solve, inner._solve_qp = timed_call, timed_solve
     return qp, own
 
 
@@ -126,8 +128,10 @@ def measure(env_id: str, factor: float, solvers, horizons, seed: int, cold: bool
         info = ep.controller_info
         reference.setdefault(n, ep.actions)  # the first solver's commands at this horizon
         rows.append({"env": env_id.split("/")[1], "impulse": f"x{factor:g}", "solver": solver,
-                     "N": n, "start": "warm" if warm else "cold", "qp": _us(qp),
-                     "qp95": _us(qp, 95), "own": _us(own), "act": _us(ctrl.times),
+                     "N": n, "start": "warm" if warm else "cold", "steps": len(ep.actions),
+                     "solves": info["qp_solves"],
+                     "qp": _us(qp) if qp else np.nan, "qp95": _us(qp, 95) if qp else np.nan,
+                     "own": _us(own) if own else np.nan, "act": _us(ctrl.times),
                      "act95": _us(ctrl.times, 95), "cost": ep.episode_return / free,
                      "sat": info["saturated_steps"], "fail": info["qp_failures"],
                      "diff": float(np.abs(ep.actions - reference[n]).max()),
@@ -138,14 +142,15 @@ def measure(env_id: str, factor: float, solvers, horizons, seed: int, cold: bool
 
 def table(rows: list[dict]) -> str:
     """Markdown table of the rows."""
-    head = ("| env | impulse | solver | N | start | QP median (us) | QP p95 (us) | "
+    head = ("| env | impulse | solver | N | start | steps / solver runs | QP median (us) | "
+            "QP p95 (us) | "
             "solver's own (us) | act median (us) | act p95 (us) | act / LQG act | "
             "LQG act (us) | cost / open loop | steps on a bound | QP failures | "
             "max abs command difference |")
     out = [head, "|" + "---|" * (head.count("|") - 1)]
     for r in rows:
         out.append(f"| {r['env']} | {r['impulse']} | {r['solver']} | {r['N']} | {r['start']} | "
-                   f"{r['qp']:.0f} | {r['qp95']:.0f} | {r['own']:.0f} | {r['act']:.0f} | "
+                   f"{r['steps']} / {r['solves']} | {r['qp']:.0f} | {r['qp95']:.0f} | {r['own']:.0f} | {r['act']:.0f} | "
                    f"{r['act95']:.0f} | {r['ratio']:.1f} | {r['lqg']:.0f} | {r['cost']:.5f} | "
                    f"{r['sat']} | {r['fail']} | {r['diff']:.1e} |")
     return "\n".join(out)

@@ -59,13 +59,13 @@ def test_batched_copy_plays_as_the_single_env(env_id, name):
 
 
 def test_native_batches_where_the_controller_allows():
-    """The linear designs act on the whole batch at once; the adaptive, predictive and
-    privileged ones through one copy per env copy."""
+    """The linear designs and the MPC (its QPs per copy inside) act on the whole batch at
+    once; the adaptive and privileged ones through one copy per env copy."""
     env = gym.make("vibrogym/InvertedL-v1")
     vec = make_vector_env("vibrogym/InvertedL-v1", 2)
-    for name in ("lqg", "pole_placement", "rate_feedback", "open_loop"):
+    for name in ("lqg", "pole_placement", "rate_feedback", "open_loop", "mpc", "mpc_robust"):
         assert not isinstance(for_batch(baselines.make(name, env), env, vec), PerCopy), name
-    for name in ("alqg", "lvq_switching", "mpc", "bound_clairvoyant_lqg"):
+    for name in ("alqg", "lvq_switching", "bound_clairvoyant_lqg"):
         assert isinstance(for_batch(baselines.make(name, env), env, vec), PerCopy), name
     amb = gym.make("vibrogym/AMBSpindle-v1")
     amb_vec = make_vector_env("vibrogym/AMBSpindle-v1", 2)

@@ -167,7 +167,10 @@ def test_other_solvers_give_the_same_commands(solver):
 
 def test_solver_failure_falls_back_to_the_clipped_lqr_and_is_counted():
     """A solver that finds nothing (the ``qpsolvers`` call replaced by one that reports no
-    solution): every step the clipped LQR command, each counted in the info."""
+    solution): every step whose unconstrained minimiser leaves the box (so the solver runs:
+    8 of the 20 at the default impulse) falls back to the clipped LQR command and is
+    counted; the other steps' first move is the LQR's too (the unconstrained optimum, to
+    rounding: 1e-12 of the unit limit), so the whole episode is the clipped LQR's."""
     env = gym.make(IL, episode_length_s=0.1)
     ctrl = baselines.make("mpc", env)
     inner = ctrl.inner
@@ -180,7 +183,8 @@ def test_solver_failure_falls_back_to_the_clipped_lqr_and_is_counted():
     ref = _reference_lqg(env)
     ref.reset(0)
     expected = np.array([ref.act(obs) for obs in ep.observations[:-1]])
-    assert ep.controller_info["qp_failures"] == len(ep.actions) == 20
+    info = ep.controller_info
+    assert 0 < info["qp_failures"] == info["qp_solves"] < len(ep.actions) == 20
     np.testing.assert_allclose(ep.actions, expected, rtol=0, atol=1e-12)
 
 

@@ -3,8 +3,10 @@
 A batch-capable controller (``supports_batch = True``, see :mod:`vibrogym.baselines.base`)
 plays the ``n`` copies of a native vector env with one array operation per step. Any other
 controller plays them through :class:`PerCopy`: ``n`` independent copies of it, one per env
-copy, each acting on its own observation (one QP per copy for the MPC, one adaptation per
-copy for the ALQG and LVQ switching, one oracle per copy for the bounds).
+copy, each acting on its own observation (one adaptation per copy for the ALQG and LVQ
+switching, one oracle per copy for the bounds). The MPC is batch-capable: its unconstrained
+minimisers are one product over the batch, and only the copies whose minimiser leaves the
+box solve their own QP (:mod:`vibrogym.baselines.mpc`).
 
 A controller is designed on a single env (:func:`vibrogym.baselines.make`), and some keep
 a reference to it: the bounds read its oracle, the speed-scheduled AMB designs its

@@ -58,8 +58,16 @@ strictly convex QP this small needs a few iterations, warm-started from the shif
 solution fewer where bounds stay active (the 5x impulse on the inverted-L: 65 us warm,
 90 us cold), and its solution is exact for its active set, not a tolerance away. (ProxQP
 warm-started with the primal guess ``qpsolvers`` passes stops up to 6.4e-5 of the limit
-short of a bound on the beam: use it with ``warm_start=False``.) The whole ``act`` then
-costs about 2.6 times the LQG's (about 105 against 40 us).
+short of a bound on the beam: use it with ``warm_start=False``.)
+
+No solver runs at most steps: the QP is strictly convex, so where its unconstrained
+minimiser ``V* = -H^-1 F x_0`` (:attr:`MPCController.free_moves`, one matrix product, for
+all copies of a batch at once) lies in the box it *is* the solution, and the step takes it
+(equal to the solver's to rounding: DAQP's first iterate is the same minimiser, from its own
+factorisation). Only the steps where ``V*`` leaves the box call the solver: 11 of 2000 on
+the inverted-L at the default impulse, 56 at 5 times it; none of 5000 on the beam, 219 at
+5 times (``episode_info()["qp_solves"]``). The whole ``act`` then costs 1.3-1.6 times the
+LQG's (before this shortcut, with a solver call at every step: 2.6 times).
 
 The default horizon :data:`DEFAULT_HORIZON` (20 steps: 0.1 s on the inverted-L, 20 ms on
 the beam) is where the closed-loop cost stops improving on the scenario that saturates
@@ -89,6 +97,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse
 
+from vibrogym.baselines.base import counts
 from vibrogym.baselines.lqg import LQGController, output_weights
 from vibrogym.baselines.registry import DESIGN_MODEL, register, windowed
 from vibrogym.baselines.robust import lqg_robust_inverted_l
@@ -202,9 +211,10 @@ class MPCController(LQGController):
     qp_hessian : (N m, N m), qp_linear : (N m, n): ``H`` and ``F`` of the normalised QP
         (both divided by the mean of ``diag(H)``, which leaves the minimiser unchanged and
         puts the solvers' absolute tolerances on a unit scale).
+    free_moves : (N m, n), ``-H^-1 F``: the unconstrained minimiser from an estimate.
     """
 
-    supports_batch = False  # one observation at a time (batches: baselines.batch.PerCopy)
+    supports_batch = True  # copies that need a QP solve it one at a time (see act)
 
     name = "mpc"
 
@@ -213,12 +223,14 @@ class MPCController(LQGController):
                  warm_start: bool = True, dt=None, name=None, Cz=None, Dz=None):
         import qpsolvers
 
+        # before the LQG's __init__, whose reset() reads the width of the move states
+        self.horizon = check_int("horizon", horizon, 1, MAX_HORIZON)
+        self._n_moves = self.horizon * np.shape(Bd)[1]
         super().__init__(Ad, Bd, C, D, Q, R, W, V, G=G, H=H, action_scale=action_scale,
                          dt=dt, name=name, Cz=Cz, Dz=Dz)
         if np.any(self.D):
             raise ParameterError("MPC needs a strictly proper design model (D = 0), e.g. "
                                  "the sampled model of DiscreteModel.sampled()")
-        self.horizon = check_int("horizon", horizon, 1, MAX_HORIZON)
         installed = [s for s in SOLVER_SETTINGS if s in qpsolvers.available_solvers]
         self.solver = check_choice("solver", solver, installed)
         self.warm_start = check_bool("warm_start", warm_start)
@@ -233,6 +245,7 @@ class MPCController(LQGController):
                               self.horizon)
         c = np.mean(np.diag(Hq))
         self.qp_hessian, self.qp_linear = Hq / c, Fq / c
+        self.free_moves = -np.linalg.solve(self.qp_hessian, self.qp_linear)
         self._solve, self._qp_error = qpsolvers.solve_problem, qpsolvers.exceptions.QPError
         # the sparse-only solvers (OSQP) get P as CSC once, not converted at every call
         P = (self.qp_hessian if self.solver in qpsolvers.dense_solvers
@@ -240,44 +253,77 @@ class MPCController(LQGController):
         ones = np.ones(self.horizon * m)
         self._problem = qpsolvers.Problem(P, 0 * ones, lb=-ones, ub=ones)
 
-    def reset(self, seed: int | None = None) -> None:
-        """Zero the estimate, the warm start and the counters."""
-        super().reset(seed)
-        self._warm = None
-        self._failures = 0
+    def initial_state(self) -> dict[str, np.ndarray]:
+        """The LQG's states, the warm start (the last moves shifted, and whether there is
+        one) and the counters of failed and of solver-run QPs: all zero."""
+        return {**super().initial_state(), "_warm": np.zeros(self._n_moves),
+                "_has_warm": np.zeros(()), "_failures": np.zeros(()), "_qp_calls": np.zeros(())}
 
-    def solve(self, x0) -> np.ndarray | None:
-        """The QP's normalised moves ``V`` ((N, m), rows ``v_i``) from the estimate ``x0``
-        (physical state of the design model), warm-started from the last solution shifted;
-        None if the solver finds none."""
+    def solve(self, x0, warm=None) -> np.ndarray | None:
+        """The QP's normalised moves ``V`` ((N, m), rows ``v_i``) from one estimate ``x0``
+        (physical state of the design model); None if the solver finds none.
+
+        When the unconstrained minimiser ``-H^-1 F x0`` (:attr:`free_moves`) lies in the box
+        it is the QP's solution (the QP is strictly convex) and no solver runs: the usual
+        case away from the limits. Otherwise the solver runs, started from ``warm`` (the
+        flattened moves to start from; None: its cold start).
+        """
+        free = self.free_moves @ x0
+        if np.all(np.abs(free) <= 1.0):
+            return free.reshape(self.horizon, -1)
+        moves = self._solve_qp(x0, warm)
+        return None if moves is None else moves.reshape(self.horizon, -1)
+
+    def _solve_qp(self, x0, warm) -> np.ndarray | None:
+        """The solver's flattened moves from ``x0`` (clipped to the box), or None."""
         self._problem.q = self.qp_linear @ x0
         try:
-            sol = self._solve(self._problem, self.solver, initvals=self._warm,
+            sol = self._solve(self._problem, self.solver, initvals=warm,
                               **SOLVER_SETTINGS[self.solver])
         except self._qp_error:
             return None
         if not sol.found or sol.x is None or not np.all(np.isfinite(sol.x)):
             return None
-        return np.clip(sol.x, -1.0, 1.0).reshape(self.horizon, -1)
+        return np.clip(sol.x, -1.0, 1.0)
 
     def act(self, observation) -> np.ndarray:
+        """The first move of each copy's QP. The unconstrained minimisers of all copies are
+        one matrix product; only the copies whose minimiser leaves the box run the solver
+        (one call each, warm-started from their own shifted moves; :meth:`solve`)."""
         y = self._measurement(observation)
-        x_hat = self._Hx @ self._xbar + self._Hy @ y  # the LQG's estimate (D = 0, no integrals)
-        moves = self.solve(x_hat)
-        if moves is None:
-            self._failures += 1
-            self._warm = None
-            action = np.clip(-self.K @ x_hat / self.scale, -1.0, 1.0)
-        else:
-            self._warm = np.vstack([moves[1:], moves[-1:]]).ravel() if self.warm_start else None
-            action = moves[0]
+        x_hat = self._xbar @ self._Hx.T + y @ self._Hy.T  # the LQG's estimate (D = 0, no integrals)
+        X, warm = np.atleast_2d(x_hat), np.atleast_2d(self._warm)
+        has_warm = np.atleast_1d(self._has_warm)
+        moves = X @ self.free_moves.T
+        m = self.scale.size
+        solved = np.abs(moves).max(axis=1) > 1.0
+        failed = np.zeros(len(X), dtype=bool)
+        for i in np.flatnonzero(solved):
+            sol = self._solve_qp(X[i], warm[i] if has_warm[i] else None)
+            if sol is None:
+                failed[i] = True
+                moves[i] = 0.0
+                moves[i, :m] = np.clip(-self.K @ X[i] / self.scale, -1.0, 1.0)
+            else:
+                moves[i] = sol
+        action = moves[:, :m].reshape(np.shape(x_hat)[:-1] + (m,))
+        if self.warm_start:
+            shifted = np.concatenate([moves[:, m:], moves[:, -m:]], axis=1)
+            self._warm = shifted.reshape(np.shape(self._warm))
+            self._has_warm = (~failed).astype(float).reshape(np.shape(self._has_warm))
+        self._failures = self._failures + failed.reshape(np.shape(self._failures))
+        self._qp_calls = self._qp_calls + solved.reshape(np.shape(self._qp_calls))
         self._estimate(y, action * self.scale)
-        self._saturated += bool(np.any(np.abs(action) >= 1.0 - ON_BOUND))
-        self._steps += 1
+        self._saturated = self._saturated + np.any(np.abs(action) >= 1.0 - ON_BOUND, axis=-1)
+        self._steps = self._steps + 1
         return action
 
     def episode_info(self) -> dict[str, Any]:
-        return {**super().episode_info(), "qp_failures": self._failures}
+        """The LQG's, with ``qp_failures`` (steps that fell back to the clipped LQR command)
+        and ``qp_solves`` (steps whose unconstrained minimiser left the box, so the solver
+        ran)."""
+        return {**super().episode_info(), "qp_failures": counts(self._failures),
+                "qp_solves": counts(self._qp_calls)}
 
 
 def _mpc_design(env, model_options: dict, name: str, *, horizon: int = DEFAULT_HORIZON,
