@@ -329,7 +329,8 @@ def test_bundled_agents_of_a_task_are_those_trained_on_it(tmp_path, monkeypatch)
     for name, task in (("plain", None), ("payload", "inverted_l_payload-v1")):
         shutil.copytree(src, tmp_path / name)
         meta = json.loads((tmp_path / name / "agent.json").read_text())
-        meta["evaluation"] = {**meta["evaluation"], **({"task": task} if task else {})}
+        plain = {k: v for k, v in meta["evaluation"].items() if k != "task"}
+        meta["evaluation"] = {**plain, **({"task": task} if task else {})}
         (tmp_path / name / "agent.json").write_text(json.dumps(meta))
     monkeypatch.setattr(jobs, "REFERENCE_AGENTS", tmp_path)
     assert jobs.bundled_agents(ENV, "inverted_l_payload-v1") == [tmp_path / "payload"]

@@ -7,16 +7,17 @@ vibrogym/InvertedL-v1:
     net_arch:
     - 64
     - 64
-    log_std_init: -1.0
+    log_std_init: -0.25720270992487937
   env_kwargs:
     obs_window: 8
     tip_mass: 0.002
+    obs_actions: true
     episode_length_s: 5.12
-  n_steps: 256
-  batch_size: 256
+  n_steps: 128
+  batch_size: 128
   n_epochs: 10
-  gamma: 0.99
+  gamma: 0.98
   gae_lambda: 0.95
-  learning_rate: lin_0.0003
+  learning_rate: lin_0.000303968
   clip_range: 0.2
   ent_coef: 0.0

@@ -9,16 +9,17 @@ vibrogym/InvertedL-v1:
       vf:
       - 64
       - 64
-    log_std_init: -1.0
+    log_std_init: -0.019667004882623962
   env_kwargs:
     obs_window: 8
     tip_mass: 0.002
+    obs_actions: true
     episode_length_s: 5.12
-  n_steps: 256
-  batch_size: 256
+  n_steps: 128
+  batch_size: 64
   n_epochs: 10
-  gamma: 0.99
+  gamma: 0.995
   gae_lambda: 0.95
-  learning_rate: lin_0.001
+  learning_rate: lin_0.000618223
   clip_range: 0.2
   ent_coef: 0.0
