@@ -97,11 +97,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"vibrogym {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return USER_ERROR
     except ModuleNotFoundError as exc:
-        if (exc.name or "").split(".")[0] not in RL_EXTRA:
+        missing = (exc.name or "").split(".")[0]
+        if missing not in RL_EXTRA:
             raise
         if args.debug:
             traceback.print_exc()
-        print(f"vibrogym {args.command}: error: this needs {exc.name.split('.')[0]}, part of "
+        print(f"vibrogym {args.command}: error: this needs {missing}, part of "
               f"the rl extra: pip install 'vibrogym[rl]'", file=sys.stderr)
         return USER_ERROR
 

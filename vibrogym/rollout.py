@@ -33,7 +33,7 @@ class Episode:
     truncated: np.ndarray
     lengths: np.ndarray
     reset_info: dict[str, Any] = field(default_factory=dict)
-    controller_info: dict[str, Any] = field(default_factory=dict)
+    controller_info: dict[str, Any] | list[Any] = field(default_factory=dict)
     dt: float | None = None
 
     @property
@@ -43,6 +43,9 @@ class Episode:
     def copy(self, i: int) -> Episode:
         """Copy ``i`` of a vector env's episode as the episode of a single env: its
         ``lengths[i]`` steps, its own ``controller_info``."""
+        if not isinstance(self.controller_info, list):
+            raise TypeError("Episode.copy(i) takes a copy of a vector env's episode; this is "
+                            "the episode of a single env")
         n = int(self.lengths[i])
         return Episode(self.observations[:n + 1, i], self.actions[:n, i], self.rewards[:n, i],
                        {k: v[:n, i] for k, v in self.infos.items()},
@@ -91,7 +94,10 @@ def rollout(env, controller, seed: int | None = None, options: dict | None = Non
         return _rollout_vector(env, controller, seed, options, max_steps, on_copy_end)
     obs, reset_info = env.reset(seed=seed, options=options)
     controller.reset(seed)
-    observations, actions, rewards, infos = [obs], [], [], []
+    observations: list[Any] = [obs]
+    actions: list[np.ndarray] = []
+    rewards: list[Any] = []
+    infos: list[dict] = []
     terminated = truncated = False
     while not (terminated or truncated) and (max_steps is None or len(actions) < max_steps):
         action = np.asarray(controller.act(obs))
@@ -117,7 +123,10 @@ def _rollout_vector(env, controller, seed, options, max_steps, on_copy_end) -> E
     lengths = np.zeros(n, dtype=np.int64)
     term_all = np.zeros(n, dtype=bool)
     trunc_all = np.zeros(n, dtype=bool)
-    observations, actions, rewards, infos = [obs], [], [], []
+    observations: list[Any] = [obs]
+    actions: list[np.ndarray] = []
+    rewards: list[np.ndarray] = []
+    infos: list[dict] = []
     copy_infos: list = [None] * n
     while alive.any() and (max_steps is None or len(actions) < max_steps):
         action = np.asarray(controller.act(obs))

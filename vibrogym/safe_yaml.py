@@ -128,8 +128,12 @@ def load_yaml(path_or_text, constructors: dict | None = None) -> Any:
     """
     loader_class = _Loader
     if constructors:
-        loader_class = type("_ExtendedLoader", (_Loader,), {"yaml_constructors": {
-            **_Loader.yaml_constructors, **constructors}})
+        table = {**_Loader.yaml_constructors, **constructors}
+
+        class _ExtendedLoader(_Loader):
+            yaml_constructors = table
+
+        loader_class = _ExtendedLoader
     text = _read_text(path_or_text) if isinstance(path_or_text, Path) else path_or_text
     if len(text.encode("utf-8", "surrogatepass")) > MAX_YAML_BYTES:
         raise YAMLInputError(f"YAML text is larger than {MAX_YAML_BYTES} bytes")
