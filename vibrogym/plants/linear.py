@@ -17,6 +17,7 @@ discretization.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -120,7 +121,7 @@ class DiscreteModel:
         return DiscreteModel(Ad, Bd, Ed, C, np.zeros((p, m)), np.zeros((p, q)), self.dt)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class LinearModel:
     """Continuous-time linear model ``(A, B, E, C, D, F)``; see the module docstring.
 
@@ -141,38 +142,44 @@ class LinearModel:
     A: np.ndarray
     B: np.ndarray
     C: np.ndarray
-    D: np.ndarray | None = None
-    E: np.ndarray | None = None
-    F: np.ndarray | None = None
-    input_names: tuple[str, ...] = field(default=())
-    disturbance_names: tuple[str, ...] = field(default=())
-    output_names: tuple[str, ...] = field(default=())
-    state_names: tuple[str, ...] = field(default=())
+    #: ``D``, ``E``, ``F`` are optional arguments of the constructor (None: zeros, no
+    #: disturbance input) but always arrays once built
+    D: np.ndarray
+    E: np.ndarray
+    F: np.ndarray
+    input_names: tuple[str, ...]
+    disturbance_names: tuple[str, ...]
+    output_names: tuple[str, ...]
+    state_names: tuple[str, ...]
     #: ``(n,)``: this model's state ``x`` is the original state divided by it
     #: (``x_original = state_scale * x``, see :meth:`scaled`); None: the original coordinates.
-    state_scale: np.ndarray | None = field(default=None, compare=False)
+    state_scale: np.ndarray | None = field(compare=False)
 
-    def __post_init__(self):
-        A = as_matrix("A", self.A, None, None)
+    def __init__(self, A, B, C, D=None, E=None, F=None, input_names: Iterable[str] = (),
+                 disturbance_names: Iterable[str] = (), output_names: Iterable[str] = (),
+                 state_names: Iterable[str] = (), state_scale: np.ndarray | None = None):
+        A = as_matrix("A", A, None, None)
         n = A.shape[0]
         if A.shape[1] != n:
             raise ShapeError(f"A must be square, got shape {A.shape}")
-        B = as_matrix("B", self.B, n, None) if np.size(self.B) else np.zeros((n, 0))
-        C = as_matrix("C", self.C, None, n)
+        B = as_matrix("B", B, n, None) if np.size(B) else np.zeros((n, 0))
+        C = as_matrix("C", C, None, n)
         p, m = C.shape[0], B.shape[1]
-        D = np.zeros((p, m)) if self.D is None else as_matrix("D", self.D, p, m)
-        E = np.zeros((n, 0)) if self.E is None or np.size(self.E) == 0 else as_matrix("E", self.E, n, None)
+        D = np.zeros((p, m)) if D is None else as_matrix("D", D, p, m)
+        E = np.zeros((n, 0)) if E is None or np.size(E) == 0 else as_matrix("E", E, n, None)
         q = E.shape[1]
-        F = np.zeros((p, q)) if self.F is None else as_matrix("F", self.F, p, q)
+        F = np.zeros((p, q)) if F is None else as_matrix("F", F, p, q)
         for name, value in (("A", A), ("B", B), ("C", C), ("D", D), ("E", E), ("F", F)):
             object.__setattr__(self, name, value)
-        for name, size in (
-            ("input_names", m), ("disturbance_names", q), ("output_names", p), ("state_names", n)
+        for name, given, size in (
+            ("input_names", input_names, m), ("disturbance_names", disturbance_names, q),
+            ("output_names", output_names, p), ("state_names", state_names, n)
         ):
-            labels = tuple(getattr(self, name))
+            labels = tuple(given)
             if labels and len(labels) != size:
                 raise ShapeError(f"{name} has {len(labels)} labels, expected {size}")
             object.__setattr__(self, name, labels)
+        object.__setattr__(self, "state_scale", state_scale)
 
     # -- sizes ---------------------------------------------------------------------------
     @property

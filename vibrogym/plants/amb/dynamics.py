@@ -29,12 +29,16 @@ state no longer depends on later actions).
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple, TypeAlias
 
 import array_api_compat
 import numpy as np
 
 from vibrogym.plants.amb.rotor import N_POS, N_STATES
+
+#: An array of whichever array-API namespace the step runs on (numpy or torch): the array
+#: API has no static type, so the fields below are typed for what they hold, not checked.
+Array: TypeAlias = Any
 
 
 def namespace(*arrays):
@@ -56,20 +60,20 @@ class Propagators(NamedTuple):
     (n, 26, 16), ``Gu`` (n, 4, 16), ``g`` (n, 16) and ``MzT = GuT = None``.
     """
 
-    PT: object  # (20, 16) state -> [sqrt(k) i, -sqrt(k) i, x_b, -x_b, k_i i + K_x x_b]
-    MzT: object
-    GuT: object
-    g: object
-    Mz: object
-    Gu: object
+    PT: Array  # (20, 16) state -> [sqrt(k) i, -sqrt(k) i, x_b, -x_b, k_i i + K_x x_b]
+    MzT: Array
+    GuT: Array
+    g: Array
+    Mz: Array
+    Gu: Array
 
 
 class Magnet(NamedTuple):
     """Constants of the exact magnet law in :func:`magnet_residual`: ``num0 = sqrt(k) i0``
     (sqrt(N) m), ``g0`` the nominal gap (m); ``k`` enters also through ``PT``'s current rows."""
 
-    num0: object
-    g0: object
+    num0: Array
+    g0: Array
 
 
 def pd_step(X, y, AT, BT, C, D):

@@ -66,9 +66,10 @@ N_Z = N_STATES + 4 + 2 + 4
 #: ``U Omega^2`` (N), touchdown flag (0/1). A caller may ask for ``extra_columns`` after
 #: them (the env keeps its controller and measurement there, for the compiled step of
 #: :mod:`vibrogym.envs.amb_kernel`).
-PACKED = {"state": slice(0, N_STATES), "r_prev": slice(N_STATES, N_STATES + 4),
-          "theta": N_STATES + 4, "omega": N_STATES + 5, "unb_amp": N_STATES + 6,
-          "touchdown": N_STATES + 7}
+PACKED: dict[str, slice | int] = {
+    "state": slice(0, N_STATES), "r_prev": slice(N_STATES, N_STATES + 4),
+    "theta": N_STATES + 4, "omega": N_STATES + 5, "unb_amp": N_STATES + 6,
+    "touchdown": N_STATES + 7}
 PACKED_WIDTH = N_STATES + 8
 
 
@@ -137,7 +138,8 @@ class AMBSimulator:
         # generalised force inputs of the held part: [residual/ext at bearings (4), unbalance (2)]
         self._Wq = np.vstack([mats.Tb, self._Tu])  # (6, 6): Q = Wq' w
         self._grav = mats.gravity_force
-        self._cache: dict[float, tuple[np.ndarray, ...]] = {}
+        # the propagators at a speed (rpm) and, keyed ("T", speed), their transposes
+        self._cache: dict[float | tuple[str, float], tuple[np.ndarray, ...]] = {}
         self.packed = np.zeros((self.n, PACKED_WIDTH + int(extra_columns)))
         self.state = self.s_eq
         self.speed_rpm = np.zeros(self.n)
@@ -165,7 +167,13 @@ class AMBSimulator:
         self._clear2 = p.touchdown_clearance**2
         self._mid = (np.arange(self.substeps) + 0.5) * self.h  # sub-step midpoints (s)
         self._has_unbalance = False
-        self._shared_speed = None  # the speed of all copies while they share one (rpm)
+        # the speed of all copies while they share one (rpm)
+        self._shared_speed: float | None = None
+        # set by set_speed: the shared speed's propagators (None: per-copy ones), their
+        # transposes and the shared speed in rad/s
+        self._shared: tuple[np.ndarray, ...] | None
+        self._shared_T: tuple[np.ndarray, ...]
+        self._shared_omega: float
         self.set_speed(np.arange(self.n), np.zeros(self.n))
 
     # -- packed per-copy arrays (views of `packed`; assignment writes into it) -------------

@@ -39,6 +39,7 @@ which is what a 2-state-per-mode realization can hold).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import lru_cache
 
 import numpy as np
@@ -98,7 +99,8 @@ def method1_model(params: BeamParams | None = None, n_modes: int = 3,
                   w_max: float = 300.0) -> LinearModel:
     """Method 1 (modal-structure fit); see the module docstring."""
     p = DEFAULT_PARAMS if params is None else params
-    omega, zeta = [], []
+    omega_fit: list[float] = []
+    zeta_fit: list[float] = []
     for wp in resonance_peaks(p, n_modes):
         w = np.linspace(0.9 * wp, 1.1 * wp, 81)
         g = reference_frequency_response(w, p)[:, 0, 1]
@@ -115,9 +117,9 @@ def method1_model(params: BeamParams | None = None, n_modes: int = 3,
         x0 = [wp, z0, -2 * z0 * wp**2 * gp.imag, 0.0, 0.0]
         x = scipy.optimize.least_squares(residual, x0, x_scale=[wp, z0, abs(x0[2]), scale,
                                                                 scale]).x
-        omega.append(x[0])
-        zeta.append(abs(x[1]))
-    omega, zeta = np.array(omega), np.array(zeta)
+        omega_fit.append(x[0])
+        zeta_fit.append(abs(x[1]))
+    omega, zeta = np.array(omega_fit), np.array(zeta_fit)
     w = np.geomspace(0.5, w_max, 400)
     H = reference_frequency_response(w, p)
     Gam = _modes(w, omega, zeta)
@@ -225,7 +227,8 @@ def subspace_model(params: BeamParams | None = None, order: int = 6,
 
 @lru_cache(maxsize=16)
 def _design_model(name: str, params: BeamParams) -> LinearModel:
-    build = {"method1": method1_model, "method2": method2_model, "subspace": subspace_model}
+    build: dict[str, Callable[[BeamParams], LinearModel]] = {
+        "method1": method1_model, "method2": method2_model, "subspace": subspace_model}
     return build[name](params)
 
 
