@@ -63,12 +63,12 @@ def competitive_clustering(X, n_clusters: int, *, seed: int = 0, epochs: int = 3
     rng = np.random.default_rng(seed)
     lr0 = check_range("learning_rate", learning_rate, 1e-9, 1.0)
     # Initial prototypes: farthest-point spread over distinct samples (start at a random one).
-    W = [distinct[rng.integers(distinct.shape[0])]]
-    d2 = ((distinct - W[0]) ** 2).sum(axis=1)
+    spread = [distinct[rng.integers(distinct.shape[0])]]
+    d2 = ((distinct - spread[0]) ** 2).sum(axis=1)
     for _ in range(1, N):
-        W.append(distinct[int(np.argmax(d2))])
-        d2 = np.minimum(d2, ((distinct - W[-1]) ** 2).sum(axis=1))
-    W = np.array(W, dtype=float)
+        spread.append(distinct[int(np.argmax(d2))])
+        d2 = np.minimum(d2, ((distinct - spread[-1]) ** 2).sum(axis=1))
+    W = np.array(spread, dtype=float)
     total = max(1, int(epochs)) * X.shape[0]
     step = 0
     for _ in range(max(1, int(epochs))):
@@ -113,12 +113,14 @@ class LVQ1:
     @property
     def linear_layer(self) -> np.ndarray:
         """(n_prototypes, n_classes) 0/1 matrix: the second (linear) layer of the network."""
-        self._check_fitted()
-        return np.eye(self.n_classes)[self.prototype_labels]
+        _, labels = self._fitted()
+        return np.eye(self.n_classes)[labels]
 
-    def _check_fitted(self):
-        if self.prototypes is None:
+    def _fitted(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(prototypes, prototype_labels)`` of a trained network."""
+        if self.prototypes is None or self.prototype_labels is None:
             raise ParameterError("LVQ1 is not trained: call fit() or set_weights() first")
+        return self.prototypes, self.prototype_labels
 
     def set_weights(self, prototypes, prototype_labels) -> "LVQ1":
         """Load trained weights (e.g. from a cache)."""
@@ -144,15 +146,16 @@ class LVQ1:
             raise ParameterError(f"classes {missing} have no training sample")
         rng = np.random.default_rng(seed)
         lr0 = check_range("learning_rate", learning_rate, 1e-9, 1.0)
-        P, lab = [], []
+        starts: list[np.ndarray] = []
+        start_labels: list[int] = []
         for c in range(self.n_classes):
             Xc = X[y == c]
             spread = Xc.std(axis=0)
             for j in range(self.per_class):
                 jitter = 0.0 if j == 0 else 0.5 * spread * rng.standard_normal(X.shape[1])
-                P.append(Xc.mean(axis=0) + jitter)
-                lab.append(c)
-        P, lab = np.array(P), np.array(lab)
+                starts.append(Xc.mean(axis=0) + jitter)
+                start_labels.append(c)
+        P, lab = np.array(starts), np.array(start_labels)
         total = max(1, int(epochs)) * X.shape[0]
         step = 0
         for _ in range(max(1, int(epochs))):
@@ -167,10 +170,10 @@ class LVQ1:
 
     def predict(self, X) -> np.ndarray:
         """Class of each row of ``X`` (nearest prototype, through the linear layer)."""
-        self._check_fitted()
+        prototypes, _ = self._fitted()
         X = _features(np.atleast_2d(X))
-        winners = _nearest(X, self.prototypes)
-        return np.argmax(np.eye(self.prototypes.shape[0])[winners] @ self.linear_layer, axis=1)
+        winners = _nearest(X, prototypes)
+        return np.argmax(np.eye(prototypes.shape[0])[winners] @ self.linear_layer, axis=1)
 
     def score(self, X, y) -> float:
         """Fraction of rows classified as ``y``."""

@@ -43,6 +43,7 @@ the estimates are biased: the comparison in ``docs/amb.md``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal, overload
 
 import numpy as np
 import scipy.linalg
@@ -127,8 +128,23 @@ def _block_past(z: np.ndarray, p: int) -> np.ndarray:
     return z[idx].transpose(0, 2, 1).reshape(p * m, cols)
 
 
+@overload
 def gcv_ridge(Phi: np.ndarray, Y: np.ndarray, rho_grid=None,
-              return_r: bool = False) -> tuple[np.ndarray, float]:
+              return_r: Literal[False] = False) -> tuple[np.ndarray, float]: ...
+
+
+@overload
+def gcv_ridge(Phi: np.ndarray, Y: np.ndarray, rho_grid=None, *,
+              return_r: Literal[True]) -> tuple[np.ndarray, float, np.ndarray]: ...
+
+
+@overload
+def gcv_ridge(Phi: np.ndarray, Y: np.ndarray, rho_grid=None, return_r: bool = False
+              ) -> tuple[np.ndarray, float] | tuple[np.ndarray, float, np.ndarray]: ...
+
+
+def gcv_ridge(Phi: np.ndarray, Y: np.ndarray, rho_grid=None, return_r: bool = False
+              ) -> tuple[np.ndarray, float] | tuple[np.ndarray, float, np.ndarray]:
     """Tikhonov-regularised LS ``min ||Y - Xi Phi||^2 + rho^2 ||Xi||^2`` with GCV for ``rho``.
 
     With ``Phi = U S V'`` the solution is ``Xi = Y V diag(s / (s^2 + rho^2)) U'`` and the
@@ -158,7 +174,7 @@ def gcv_ridge(Phi: np.ndarray, Y: np.ndarray, rho_grid=None,
     # SVD R11' = U S W': Phi = U S (Q1 W)', the coordinates of Y along V = Q1 W are R12' W and
     # ||Y||^2 = ||R12||^2 + ||R22||^2.
     d, N = Phi.shape
-    R = np.linalg.qr(np.hstack([Phi.T, Y.T]), mode="r")
+    R = _triangular_factor(np.hstack([Phi.T, Y.T]))
     U, s, Wt = np.linalg.svd(R[:d, :d].T)
     b = R[:d, d:].T @ Wt.T  # (l, d)
     yy = float(np.sum(R[:, d:] ** 2))
@@ -185,6 +201,12 @@ def gcv_ridge(Phi: np.ndarray, Y: np.ndarray, rho_grid=None,
     rho = float(np.exp(log_rho))
     Xi = (b * (s / (s**2 + rho**2))) @ U.T
     return (Xi, rho, R[:d, :d]) if return_r else (Xi, rho)
+
+
+def _triangular_factor(a: np.ndarray) -> np.ndarray:
+    """``R`` of the thin QR decomposition ``a = Q R`` (``np.linalg.qr(a, mode="r")``)."""
+    # numpy's stubs (2.4) give every mode the QRResult (Q, R) pair; mode "r" returns R alone
+    return np.linalg.qr(a, mode="r")  # type: ignore[return-value]
 
 
 def select_order(sv: np.ndarray, gap_ratio: float = 2.0, n_max: int | None = None) -> int:
@@ -443,7 +465,7 @@ def moesp(u, y, f: int = 20, order: int | None = None, dt: float = 1.0,
     Up, Uf = hank(us, 0), hank(us, f)
     Yp, Yf = hank(ys, 0), hank(ys, f)
     H = np.vstack([Uf, Up, Yp, Yf]) / np.sqrt(cols)
-    R = np.linalg.qr(H.T, mode="r").T  # lower-triangular L of H = L Q
+    R = _triangular_factor(H.T).T  # lower-triangular L of H = L Q
     a, b = f * r, f * r + f * (r + ell)
     L32 = R[b:, a:b]
     Us, sv, _ = np.linalg.svd(L32, full_matrices=False)
