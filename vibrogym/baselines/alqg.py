@@ -92,10 +92,11 @@ class ALQGController(BaseController):
         self.rls = MultivariableRLS(p, m, initial.order, forgetting=forgetting,
                                     dead_zone=dead_zone, dead_zone_smoothing=dead_zone_smoothing,
                                     p0=p0, initial=initial)
-        self.observer = self._design(initial, self.noise_floor**2 * np.eye(p))
-        if self.observer is None:
+        first = self._design(initial, self.noise_floor**2 * np.eye(p))
+        if first is None:
             raise ParameterError("the initial ARX model gives no stabilizing LQG design")
-        self._first = self.observer
+        self.observer: SwitchedObserver = first
+        self._first = first
         self.reset()
 
     @classmethod

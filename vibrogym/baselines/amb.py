@@ -185,6 +185,11 @@ class CancelInternal(CopyState, ControllerWrapper):
         self._steady = np.linalg.solve(np.eye(self.A.shape[0]) - self.A, self.B)
         self.reset()
 
+    # the per-copy states of initial_state(), set by reset_states() (base.CopyState)
+    _x: np.ndarray
+    _fresh: np.ndarray
+    _clipped: np.ndarray
+
     def initial_state(self) -> dict[str, np.ndarray]:
         """Replica state (set from the first sample: ``_fresh``) and the clip counter."""
         return {"_x": np.zeros(self.A.shape[0]), "_fresh": np.ones(()),
@@ -424,6 +429,9 @@ class CommandOffset(CopyState, ControllerWrapper):
             release_steps = check_range("release_steps", release_steps, 1e-6, 1e9)
         self.release_steps = release_steps
         self.reset()
+
+    # the per-copy states of initial_state(), set by reset_states() (base.CopyState)
+    _k: np.ndarray
 
     def initial_state(self) -> dict[str, np.ndarray]:
         """The step count of the episode."""

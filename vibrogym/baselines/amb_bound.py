@@ -53,6 +53,9 @@ from vibrogym.errors import ParameterError
 
 __all__ = ["ClairvoyantAMB", "steady_state_feedforward"]
 
+#: A design at one speed: the running LQG, F_unbalance (4, 2), F_force (4, 4).
+_Design = tuple[LinearController, np.ndarray, np.ndarray]
+
 
 def steady_state_feedforward(G: np.ndarray, H: np.ndarray, K: np.ndarray, Q, R) -> np.ndarray:
     """``F`` with ``u_ff = F W``: the feed-forward (complex amplitude per unit disturbance
@@ -88,10 +91,11 @@ class ClairvoyantAMB(BaseController):
                                  f"AMB bound")
         self.env = env
         self._lqg = _lqg_design(env, 1.0)
-        self._designs: dict[float, tuple] = {}
+        self._designs: dict[float, _Design] = {}
+        self._active: _Design | None  # the episode's design (reset(): None until the first act)
         self.reset()
 
-    def design(self, speed_rpm: float) -> tuple:
+    def design(self, speed_rpm: float) -> _Design:
         """``(controller, F_unbalance (4, 2), F_force (4, 4))`` at ``speed_rpm`` (cached):
         the LQG and the feed-forward maps of a unit unbalance force (x, y) at the rotation
         frequency and of a unit constant bearing force."""

@@ -32,7 +32,7 @@ a time play batches through :class:`vibrogym.baselines.batch.PerCopy`.
 
 from __future__ import annotations
 
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Protocol, cast, runtime_checkable
 
 import numpy as np
 
@@ -50,6 +50,13 @@ class Controller(Protocol):
     def act(self, observation: np.ndarray) -> np.ndarray: ...
 
     def episode_info(self) -> dict[str, Any]: ...
+
+
+class BatchController(Protocol):
+    """The reset of a controller's batched form (``supports_batch = True``; module
+    docstring): every copy, or only those where ``mask`` is true."""
+
+    def reset(self, seed=None, mask=None) -> None: ...
 
 
 class BaseController:
@@ -173,8 +180,8 @@ class ControllerWrapper(BaseController):
     def reset(self, seed: int | None = None, mask=None) -> None:
         if mask is None:
             self.inner.reset(seed)
-        else:
-            self.inner.reset(seed, mask=mask)
+        else:  # a batch's masked reset: inner plays batches (supports_batch), so takes mask
+            cast(BatchController, self.inner).reset(seed, mask=mask)
 
     def episode_info(self) -> dict[str, Any]:
         return self.inner.episode_info()

@@ -63,7 +63,8 @@ class CopyView:
 
 def env_layers(env) -> list:
     """The objects of ``env`` a controller may hold: each wrapper, the unwrapped env, its core."""
-    layers, e = [], env
+    layers: list[Any] = []
+    e = env
     while e is not None and all(e is not other for other in layers):
         layers.append(e)
         e = getattr(e, "env", None)

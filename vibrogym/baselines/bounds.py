@@ -78,6 +78,11 @@ class ClairvoyantLQG(BaseController):
         super().__init__(env.action_space.shape)
         self.env = env
         self._designs: dict[tuple, LQGController] = {}
+        # the episode (reset()): the parameters designed for, the LQG playing them (None
+        # until the first act) and the number of redesigns
+        self._params: dict | None
+        self.active: LQGController | None
+        self.switches: int
         self.reset()
 
     def _design(self, params: dict) -> LQGController:

@@ -270,6 +270,13 @@ class LinearizingController(BaseController):
         self.z0 = None if z0 is None else np.broadcast_to(np.asarray(z0, dtype=float), (m,)).copy()
         if name is not None:
             self.name = name
+        # the episode state (reset()): the nonlinearity's input and output at the last
+        # sample are None until the first sample of the episode
+        self._xc: np.ndarray
+        self._u: np.ndarray
+        self._y_nl: np.ndarray | None
+        self._ubar: np.ndarray | None
+        self._saturated: int
         self.reset()
 
     def reset(self, seed: int | None = None) -> None:
@@ -293,7 +300,7 @@ class LinearizingController(BaseController):
             raise ShapeError(f"measured signal has shape {y.shape}, expected ({m},)")
         y_nl = np.zeros(m) if self.nl.f_y is None else self._select(obs, self.ni)
         first = self._ubar is None
-        if first:
+        if self._ubar is None:  # the first sample of the episode
             if self.z0 is not None:
                 self._u = invert(self.nl, self.z0, y_nl)
                 self._ubar = self.z0.copy()
@@ -310,8 +317,11 @@ class LinearizingController(BaseController):
             self._ubar = self._ubar + self.dt * v
             u = invert(self.nl, self._ubar, y_nl)
         else:
-            dy = (y_nl - self._y_nl) if self.two_input else None
-            u = incremental_update(self.nl, self._u, self.dt * v, self._y_nl, dy)
+            y_prev = self._y_nl
+            if y_prev is None:  # set with _ubar at the first sample
+                raise RuntimeError("the last sample's nonlinearity input is missing")
+            dy = (y_nl - y_prev) if self.two_input else None
+            u = incremental_update(self.nl, self._u, self.dt * v, y_prev, dy)
         # the command range: the action limit and the nonlinearity's own range (e.g. the
         # amplifier limit of the total current when an operating current is added)
         lo = np.maximum(-lim, self.nl.u_range[0])

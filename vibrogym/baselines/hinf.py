@@ -210,6 +210,9 @@ class LinearController(CopyState, BaseController):
 
     name = "linear"
     supports_batch = True
+    #: What the designer reports about the design, for a baseline that made one (e.g. the
+    #: AMB H-infinity's weights, gamma and robustness norms); None when given as is.
+    design: dict[str, Any] | None = None
 
     def __init__(self, controller, *, action_scale=1.0, observation_index=None, name=None):
         import control
@@ -233,6 +236,10 @@ class LinearController(CopyState, BaseController):
         if name is not None:
             self.name = name
         self.reset()
+
+    # the per-copy states of initial_state(), set by reset_states() (base.CopyState)
+    _x: np.ndarray
+    _saturated: np.ndarray
 
     def initial_state(self) -> dict[str, np.ndarray]:
         """Zero controller state and saturation count."""

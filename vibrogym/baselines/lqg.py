@@ -205,6 +205,13 @@ class ObserverController(CopyState, BaseController):
     def n_states(self) -> int:
         return self.Ad.shape[0]
 
+    # the per-copy states of initial_state(), set by reset_states() (base.CopyState)
+    _xbar: np.ndarray
+    _q: np.ndarray
+    _x_hat: np.ndarray
+    _saturated: np.ndarray
+    _steps: np.ndarray
+
     def initial_state(self) -> dict[str, np.ndarray]:
         """Prior estimate, output integrals, last estimate and counters: all zero."""
         n = self.n_states

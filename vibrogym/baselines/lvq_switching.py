@@ -433,7 +433,7 @@ def build_table(cfg: TableConfig | None = None, *, cache: str | os.PathLike | No
             try:
                 ctrl = design_class(cfg, designs[medoid], true_centre, cfg.rho0)
                 stable = bool(np.all(closed_loop_radii(ctrl, sims, members) < cfg.stability_radius))
-                if stable and np.isfinite(cfg.cost_tolerance):
+                if stable and own is not None:  # (a finite cost_tolerance)
                     cost = _impulse_costs(ctrl, sims, members, cfg)
                     stable = bool(np.all(cost <= (1.0 + cfg.cost_tolerance) * own[members]))
             except (ValueError, ArithmeticError, np.linalg.LinAlgError, Warning):
@@ -448,7 +448,7 @@ def build_table(cfg: TableConfig | None = None, *, cache: str | os.PathLike | No
         raise ParameterError("class formation did not converge: some member is unstable with "
                              "every class design (raise rho0 or stability_radius)")
     tried = np.arange(int(cfg.n_start), N + 1)
-    mats = {k: [] for k in ("Ad", "Bd", "C", "D", "K", "Mx", "Mw")}
+    mats: dict[str, list[np.ndarray]] = {k: [] for k in ("Ad", "Bd", "C", "D", "K", "Mx", "Mw")}
     rho = np.empty(N)
     radius = np.empty(n)
     region = table_region(cfg)
@@ -486,7 +486,7 @@ def table_config_from_env(env, grid=None, **overrides) -> TableConfig:
     Q, R = u.design_weights()
     noise = u.design_noise()
     facts = u.design_parameters()
-    kw = dict(dt=float(u.dt), Q=tuple(map(tuple, np.asarray(Q, float))),
+    kw: dict[str, Any] = dict(dt=float(u.dt), Q=tuple(map(tuple, np.asarray(Q, float))),
               R=tuple(map(tuple, np.asarray(R, float))), check_modes=int(facts["sim_modes"]),
               design_modes=int(facts["design_modes"]),
               process_noise_n=float(np.max(noise["disturbance_std"])),
@@ -538,6 +538,10 @@ class LVQSwitchingController(BaseController):
                                                 2, period=1024) if self.excitation_v else None)
         self.observer = SwitchedObserver(*table.gains(self.initial_class),
                                          action_scale=table.config.action_scale, name=self.name)
+        # the episode (reset()): samples since the last identification, and each accepted
+        # identification's (step, f1 (Hz), f2 (Hz), class)
+        self._buffer: list[np.ndarray]
+        self.history: list[tuple[int, float, float, int]]
         self.reset()
 
     @classmethod

@@ -117,7 +117,7 @@ DEFAULT_SOLVER = "daqp"
 #: ``raise_error`` False (a failure is reported through ``found``); ProxQP on its dense
 #: backend; DAQP's defaults are tight already (an active-set solution is exact for its
 #: active set). Tested with qpsolvers 4.13, daqp 0.11, osqp 1.1.3, proxsuite 0.8.0.
-SOLVER_SETTINGS = {
+SOLVER_SETTINGS: dict[str, dict[str, Any]] = {
     "daqp": {},
     "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": False, "raise_error": False},
     "proxqp": {"eps_abs": 1e-9, "backend": "dense"},
@@ -239,9 +239,16 @@ class MPCController(LQGController):
              else scipy.sparse.csc_matrix(self.qp_hessian))
         ones = np.ones(self.horizon * m)
         self._problem = qpsolvers.Problem(P, 0 * ones, lb=-ones, ub=ones)
+        # the episode (reset()): the last solution shifted (None: cold start), QP failures
+        self._warm: np.ndarray | None
+        self._failures: int
 
-    def reset(self, seed: int | None = None) -> None:
-        """Zero the estimate, the warm start and the counters."""
+    def reset(self, seed: int | None = None, mask=None) -> None:
+        """Zero the estimate, the warm start and the counters (``mask``: refused, the MPC
+        plays one env at a time; :class:`~vibrogym.baselines.batch.PerCopy` plays batches)."""
+        if mask is not None:
+            raise TypeError(f"{self.name} plays one observation at a time: reset() takes no "
+                            "mask")
         super().reset(seed)
         self._warm = None
         self._failures = 0

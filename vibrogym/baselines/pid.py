@@ -110,6 +110,13 @@ class PIDController(_SensorController):
         self._b = self.kd / (self.tf + self.dt)
         self.reset()
 
+    # the per-copy states of initial_state(), set by reset_states() (base.CopyState)
+    _I: np.ndarray
+    _D: np.ndarray
+    _e_prev: np.ndarray
+    _fresh: np.ndarray
+    _saturated: np.ndarray
+
     def initial_state(self) -> dict[str, np.ndarray]:
         """Integrators, derivative filters, last error (``_fresh``: none yet), counter."""
         m = self.action_shape[0]
@@ -192,6 +199,12 @@ class RateFeedbackController(_SensorController):
         self._a = self.tf / (self.tf + self.dt)
         self._b = 1.0 / (self.tf + self.dt)
         self.reset()
+
+    # the per-copy states of initial_state(), set by reset_states() (base.CopyState)
+    _d: np.ndarray
+    _y_prev: np.ndarray
+    _fresh: np.ndarray
+    _saturated: np.ndarray
 
     def initial_state(self) -> dict[str, np.ndarray]:
         """Differentiator states, last sample (``_fresh``: none yet), counter."""

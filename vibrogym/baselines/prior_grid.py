@@ -38,8 +38,8 @@ def as_intervals(name: str, value, low: float, high: float, unit: str = ""
         raise ParameterError(f"{name} = {value!r} must be [low, high] or a union of "
                              f"intervals [[low, high], ...]{f' ({unit})' if unit else ''}")
     names = [name] if len(parts) == 1 else [f"{name}[{i}]" for i in range(len(parts))]
-    out = [tuple(check_range(f"{part}[{k}]", v, low, high, unit) for k, v in enumerate(p))
-           for part, p in zip(names, parts)]
+    out = [(check_range(f"{part}[0]", p[0], low, high, unit),
+            check_range(f"{part}[1]", p[1], low, high, unit)) for part, p in zip(names, parts)]
     if not all(a < b for a, b in out) or any(out[i][1] >= out[i + 1][0]
                                               for i in range(len(out) - 1)):
         raise ParameterError(f"{name} = {value!r}: each interval must be increasing and the "

@@ -48,6 +48,7 @@ import importlib.metadata
 import inspect
 import os
 import sys
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -160,7 +161,7 @@ def register(name: str, description: str, env_ids=None, kind: str = "controller"
 
 
 @functools.lru_cache(maxsize=1)
-def _distributions_of_modules() -> dict:
+def _distributions_of_modules() -> Mapping[str, list[str]]:
     """Top-level module -> names of the installed distributions that provide it."""
     try:
         return importlib.metadata.packages_distributions()

@@ -173,6 +173,11 @@ class SpeedScheduled(BaseController):
         self.action_scale = action_scale
         self.name = name
         self._cache: dict[float, LinearController] = {}
+        # the episode (reset(), then the first act()): [(copy indices or None (one env),
+        # running controller)] and the speed read (rpm; per copy when batched)
+        self._groups: list[tuple[np.ndarray | None, LinearController]] | None
+        self.speed_rpm: float | np.ndarray | None
+        self.num_copies: int | None
         self.reset()
 
     def controller_for(self, speed_rpm: float) -> LinearController:
@@ -191,30 +196,34 @@ class SpeedScheduled(BaseController):
         self.speed_rpm = None
         self.num_copies = None
 
-    def _start(self, observation) -> None:
-        """Read the tachometer of every copy and start one controller per speed."""
+    def _start(self, observation) -> list[tuple[np.ndarray | None, LinearController]]:
+        """Read the tachometer of every copy and start one controller per speed (the
+        groups, also kept as ``_groups``)."""
         obs = np.asarray(observation)
+        groups: list[tuple[np.ndarray | None, float]]
         if obs.ndim == 1:
-            self.speed_rpm = float(self.tachometer())
-            groups = [(None, self.speed_rpm)]
+            speed = float(self.tachometer())
+            self.speed_rpm = speed
+            groups = [(None, speed)]
         else:
             self.num_copies = len(obs)
-            self.speed_rpm = np.array([float(self.tachometer(i)) for i in range(len(obs))])
-            groups = [(np.flatnonzero(self.speed_rpm == s), s) for s in np.unique(self.speed_rpm)]
+            speeds = np.array([float(self.tachometer(i)) for i in range(len(obs))])
+            self.speed_rpm = speeds
+            groups = [(np.flatnonzero(speeds == s), s) for s in np.unique(speeds)]
         self._groups = []
         for idx, speed in groups:
             ctrl = self.controller_for(speed)  # one per speed: groups never share one
             ctrl.reset()
             self._groups.append((idx, ctrl))
+        return self._groups
 
     def act(self, observation):
-        if self._groups is None:
-            self._start(observation)
-        if self._groups[0][0] is None:
-            return self._groups[0][1].act(observation)
+        groups = self._start(observation) if self._groups is None else self._groups
+        if groups[0][0] is None:
+            return groups[0][1].act(observation)
         obs = np.asarray(observation)
         out = np.empty(obs.shape[:-1] + self.action_shape)
-        for idx, ctrl in self._groups:
+        for idx, ctrl in groups:
             out[idx] = ctrl.act(obs[idx])
         return out
 
@@ -224,8 +233,10 @@ class SpeedScheduled(BaseController):
             return {"speed_rpm": np.nan}
         if self._groups[0][0] is None:
             return {**self._groups[0][1].episode_info(), "speed_rpm": self.speed_rpm}
-        per_copy: list = [None] * self.speed_rpm.size
-        for idx, ctrl in self._groups:
+        # batched: every group has its copy indices, and the groups partition the copies
+        groups = [(idx, ctrl) for idx, ctrl in self._groups if idx is not None]
+        per_copy: list = [None] * sum(idx.size for idx, _ in groups)
+        for idx, ctrl in groups:
             for k, info in zip(idx, ctrl.episode_infos()):
                 per_copy[k] = info
         return {**{key: np.array([info[key] for info in per_copy]) for key in per_copy[0]},
