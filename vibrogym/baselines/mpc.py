@@ -126,7 +126,7 @@ DEFAULT_SOLVER = "daqp"
 #: ``raise_error`` False (a failure is reported through ``found``); ProxQP on its dense
 #: backend; DAQP's defaults are tight already (an active-set solution is exact for its
 #: active set). Tested with qpsolvers 4.13, daqp 0.11, osqp 1.1.3, proxsuite 0.8.0.
-SOLVER_SETTINGS = {
+SOLVER_SETTINGS: dict[str, dict[str, Any]] = {
     "daqp": {},
     "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": False, "raise_error": False},
     "proxqp": {"eps_abs": 1e-9, "backend": "dense"},
@@ -252,6 +252,12 @@ class MPCController(LQGController):
              else scipy.sparse.csc_matrix(self.qp_hessian))
         ones = np.ones(self.horizon * m)
         self._problem = qpsolvers.Problem(P, 0 * ones, lb=-ones, ub=ones)
+
+    # the per-copy states of initial_state(), set by reset_states() (base.CopyState)
+    _warm: np.ndarray
+    _has_warm: np.ndarray
+    _failures: np.ndarray
+    _qp_calls: np.ndarray
 
     def initial_state(self) -> dict[str, np.ndarray]:
         """The LQG's states, the warm start (the last moves shifted, and whether there is
