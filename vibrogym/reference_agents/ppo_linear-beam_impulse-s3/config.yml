@@ -9,15 +9,16 @@ vibrogym/ViscoelasticBeam-v1:
       vf:
       - 64
       - 64
-    log_std_init: -1.0
+    log_std_init: -1.7708438766225134
   env_kwargs:
     obs_window: 64
+    obs_actions: true
     episode_length_s: 5.0
-  n_steps: 256
-  batch_size: 256
-  n_epochs: 10
-  gamma: 0.99
+  n_steps: 128
+  batch_size: 128
+  n_epochs: 20
+  gamma: 0.995
   gae_lambda: 0.95
-  learning_rate: lin_0.001
+  learning_rate: lin_0.000187285
   clip_range: 0.2
   ent_coef: 0.0
