@@ -91,7 +91,7 @@ class _GrowingSine:
     supports_batch = False
 
     def __init__(self, env):
-        self.w = 2 * np.pi * env.unwrapped.evaluation_hints()["mode_freqs_hz"][0]
+        self.w = 2 * np.pi * env.unwrapped.evaluation_hints().mode_freqs_hz[0]
         self.dt, self.n = env.unwrapped.dt, env.unwrapped.core.episode_steps
         self.k = 0
 

@@ -18,7 +18,7 @@ ENV_ID = "vibrogym/InvertedL-v1"
 def _sim_plant(env):
     """The 6-mode simulation model as the env samples it (feedthrough one sample late)."""
     u = env.unwrapped
-    sim = il.linear_model(il.InvertedLParams(), u.core.sim_modes, static_correction=True)
+    sim = il.linear_model(il.InvertedLParams(), u.core.config.sim_modes, static_correction=True)
     return sampled_plant(sim.discretize(u.dt))
 
 

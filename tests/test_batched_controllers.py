@@ -178,7 +178,7 @@ def test_evaluation_hints_are_per_copy():
         env = gym.make(env_id, episode_length_s=0.2)
         rollout(env, baselines.make("open_loop", env), seed=i, options=opts)
         single, copy = env.unwrapped.evaluation_hints(), vec.unwrapped.evaluation_hints(i)
-        np.testing.assert_array_equal(copy["mode_freqs_hz"], single["mode_freqs_hz"])
-        assert copy["excitation_end_s"] == single["excitation_end_s"]
-    assert not np.array_equal(vec.unwrapped.evaluation_hints(0)["mode_freqs_hz"],
-                              vec.unwrapped.evaluation_hints(1)["mode_freqs_hz"])
+        np.testing.assert_array_equal(copy.mode_freqs_hz, single.mode_freqs_hz)
+        assert copy.excitation_end_s == single.excitation_end_s
+    assert not np.array_equal(vec.unwrapped.evaluation_hints(0).mode_freqs_hz,
+                              vec.unwrapped.evaluation_hints(1).mode_freqs_hz)

@@ -48,7 +48,7 @@ def test_static_voltage_gives_reference_static_strain():
     # 6 s: the GSLS creep (slowest pole 2.5 rad/s) has settled; the first mode still rings
     # (zeta 0.024), so average over its last two periods
     strain = [env.step(np.array([0.5]))[4]["strain_true"] for _ in range(6000)]
-    w1 = env.unwrapped.core.evaluation_hints()["mode_freqs_hz"][0] * 2 * np.pi
+    w1 = env.unwrapped.core.evaluation_hints().mode_freqs_hz[0] * 2 * np.pi
     n = int(round(2 * 2 * np.pi / w1 / env.unwrapped.dt))
     static = reference_frequency_response([0.0])[0, 0, 0].real * 0.5 * VOLTS * 1e6
     assert np.mean(strain[-n:]) == pytest.approx(static, rel=2e-3)

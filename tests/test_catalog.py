@@ -14,6 +14,7 @@ import vibrogym  # noqa: F401  (registers the envs)
 from vibrogym import baselines
 from vibrogym.envs import ENV_IDS, catalog
 from vibrogym.envs.config import EnvConfig
+from vibrogym.envs.contracts import DesignPrior, EvaluationHints
 from vibrogym.envs.stacked import StackedLinearCore
 from vibrogym.errors import ParameterError
 from vibrogym.evaluation import suites
@@ -79,7 +80,11 @@ def test_registered_env_provides_what_a_plant_must(env_id):
     assert noise["W"].shape == (model.E.shape[1],) * 2 and noise["V"].shape == (model.C.shape[0],) * 2
     assert isinstance(u.design_parameters(), dict)
     hints = u.evaluation_hints()
-    assert {"output_key", "command_key", "command_limit"} <= set(hints)
+    assert isinstance(hints, EvaluationHints)
+    assert hints.command_limit.shape == (model.B.shape[1],)
+    assert len(hints.output_names) == len(hints.output_units)
+    prior = u.design_prior()
+    assert prior is None or isinstance(prior, DesignPrior)
     # at least one designed baseline besides the open loop
     assert set(baselines.available(env)) - {"open_loop"}
     env.close()

@@ -13,7 +13,7 @@ from vibrogym.evaluation import html_report as H
     ("vibrogym/AMBSpindle-v1", ["x left (m)", "x right (m)", "y left (m)", "y right (m)"]),
 ])
 def test_output_labels_come_from_the_envs_hints_and_info_docs(env_id, expected):
-    # names: evaluation_hints()["output_names"]; units: the env's "info keys" paragraph
+    # names and units: evaluation_hints().output_names / .output_units
     assert H.output_labels(env_id, {}, len(expected)) == expected
 
 

@@ -69,7 +69,7 @@ def test_env_simulates_the_filtered_chain_exactly():
         ys.append(info["sensor_true"])
         fs.append(np.atleast_1d(info["excitation_force"])[:1])
     d = plant.linear_model(plant.InvertedLParams(), 6, static_correction=True,
-                           antialias=u.core.antialias).discretize(u.dt)
+                           antialias=u.design_parameters()["antialias"]).discretize(u.dt)
     _, y, _ = scipy.signal.dlsim((d.Ad, d.Ed, d.C, d.F, d.dt), np.array(fs))
     # the env reports the sample at the end of each step: y[k+1]
     x, out = np.zeros(d.Ad.shape[0]), []
@@ -87,8 +87,8 @@ def _sim_radius(env, ctrl):
     feedback with the controller's unsaturated realization."""
     from vibrogym.baselines.lvq_switching import closed_loop_matrix
 
-    m = env.unwrapped.core.bank.models[0]  # (Ad', Bd', Ed', C', modal, D', F', M)
-    A = closed_loop_matrix(m[0].T, m[1].T, m[3].T, m[5].T, *ctrl.realization())
+    m = env.unwrapped.core.bank[0]  # the nominal model (vibrogym.envs.linear_spec.ModelEntry)
+    A = closed_loop_matrix(m.AdT.T, m.BdT.T, m.CT.T, m.DT.T, *ctrl.realization())
     return np.abs(np.linalg.eigvals(A)).max()
 
 
@@ -107,7 +107,7 @@ def test_filter_removes_the_aliasing_instability_of_a_fast_kalman_filter():
 
 def test_antialias_can_be_switched_off_and_is_validated():
     env = gym.make(ENV_ID, antialias_order=0)
-    assert env.unwrapped.core.antialias is None
+    assert env.unwrapped.design_parameters()["antialias"] is None
     assert env.unwrapped.design_model().n_states == 4
     with pytest.raises(vibrogym.errors.ParameterError, match="antialias_cutoff_hz"):
         gym.make(ENV_ID, antialias_cutoff_hz=0.0)

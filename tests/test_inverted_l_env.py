@@ -23,7 +23,7 @@ def test_free_decay_matches_modal_damping():
                    scenario={"excitation": {"kind": "initial_deflection", "amplitude": 1e-3}})
     env.reset(seed=0)
     core = env.unwrapped.core
-    w1 = core.bank.models[0][4].omega[0]
+    w1 = core.bank[0].data.omega[0]
     energy = []
     for _ in range(400):
         _, _, _, _, info = env.step(np.zeros(2))
@@ -46,15 +46,15 @@ def test_payload_change_keeps_physical_state_continuous():
     core = env.unwrapped.core
     for _ in range(19):
         env.step(np.zeros(2))
-    AdT, _, _, _, old = core.bank.models[core.model_id[0]][:5]
-    x_mid = core.x[0] @ AdT  # the state at the change instant, still in the old modes
+    old = core.entry(0)
+    x_mid = core.x[0] @ old.AdT  # the state at the change instant, still in the old modes
     _, _, _, _, info = env.step(np.zeros(2))
     assert info["tip_mass"] == pytest.approx(0.02)
-    new = core.bank.models[core.model_id[0]][4]
+    new = core.entry(0)
     for part in (0, 1):  # displacements, velocities
-        nm = core.n_modal  # modal states first, then the anti-aliasing filter states
-        before = old.Phi @ x_mid[part:nm:2]
-        after = new.Phi @ core.x[0, part:nm:2]
+        nm = 2 * core.config.sim_modes  # modal states first, then the anti-aliasing filter states
+        before = old.data.Phi @ x_mid[part:nm:2]
+        after = new.data.Phi @ core.x[0, part:nm:2]
         assert np.linalg.norm(after - before) < 0.02 * np.linalg.norm(before)
 
 

@@ -95,11 +95,13 @@ class _DesignAccess:
     def design_options(self) -> dict:
         """The keyword arguments :meth:`design_model` accepts, with their defaults (what a
         baseline's design-model options may name)."""
-        import inspect
+        return {**self.core.design_options(), "coordinates": "scaled"}
 
-        out = {k: p.default for k, p in inspect.signature(self.core.design_model).parameters.items()
-               if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
-        return {**out, "coordinates": "scaled"}
+    def design_prior(self):
+        """What the plant declares about its uncertainty beyond the nominal design model: a
+        :class:`~vibrogym.envs.contracts.DesignPrior` (design-model keyword ranges and
+        published alternative models, the grid of the equal-prior designs), or None."""
+        return self.core.design_prior()
 
     def cost_weights(self):
         """``(Q, R)`` in physical units: ``reward = -reward_scale * (y'Qy + u'Ru)``."""
@@ -152,10 +154,10 @@ class _DesignAccess:
         documented in each core's ``design_parameters``; the beam has none)."""
         return self.core.design_parameters()
 
-    def evaluation_hints(self, i: int = 0) -> dict:
-        """What the evaluation needs to score copy ``i``'s episode (not shown to controllers;
-        see :meth:`vibrogym.envs.batched.BatchedCore.evaluation_hints`; read it when the
-        episode has ended, before the copy restarts)."""
+    def evaluation_hints(self, i: int = 0):
+        """What the evaluation needs to score copy ``i``'s episode (not shown to controllers):
+        a :class:`~vibrogym.envs.contracts.EvaluationHints`; read it when the episode has
+        ended, before the copy restarts."""
         return self.core.evaluation_hints(i)
 
     @property

@@ -133,6 +133,7 @@ from vibrogym.envs import amb_kernel, fast
 from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
 from vibrogym.envs.batched import BatchedCore
 from vibrogym.envs.config import EnvConfig, one_step, param
+from vibrogym.envs.contracts import EvaluationHints
 from vibrogym.envs.excitation import EventSchedule, ObservationWindow, grow_columns
 from vibrogym.envs.functional import shift_window
 from vibrogym.envs.observation import SPEED_SCALE_RPM, ObservationMap, ObservationPart
@@ -610,20 +611,21 @@ class AMBSpindleCore(BatchedCore):
         return {"disturbance_std": np.full(4, max(self.force_noise, 0.01)),
                 "sensor_std": np.full(4, max(self.sensor_noise_std, 1e-8))}
 
-    def evaluation_hints(self, i: int = 0) -> dict:
+    def evaluation_hints(self, i: int = 0) -> EvaluationHints:
         """See :meth:`BatchedCore.evaluation_hints`; mode: the rotor's first bending mode."""
         table = self.schedule.table("force_step")[i]
         ev = table[table >= 0]
-        return {"output_key": "gap_true", "command_key": "current_command",
-                "command_limit": self.action_scale.copy(),
-                "output_names": ["x_left", "x_right", "y_left", "y_right"],
-                "output_units": ["m", "m", "m", "m"],
-                "command_names": ["i_x_left", "i_x_right", "i_y_left", "i_y_right"],
-                "excitation_end_s": float(ev.max() * self.dt) if ev.size else 0.0,
-                "mode_freqs_hz": np.array([self.params.bending_frequency_hz]),
-                # settled within 1 um (0.5 % of the clearance, 5 x the sensor noise): the
-                # noise-driven gap motion, 0.5 um peak, is not a transient to settle
-                "settling_floor": 1e-6}
+        return EvaluationHints(
+            output_keys=("gap_true",), command_key="current_command",
+            command_limit=self.action_scale,
+            output_names=("x_left", "x_right", "y_left", "y_right"),
+            output_units=("m", "m", "m", "m"),
+            command_names=("i_x_left", "i_x_right", "i_y_left", "i_y_right"),
+            excitation_end_s=float(ev.max() * self.dt) if ev.size else 0.0,
+            mode_freqs_hz=np.array([self.params.bending_frequency_hz]),
+            # settled within 1 um (0.5 % of the clearance, 5 x the sensor noise): the
+            # noise-driven gap motion, 0.5 um peak, is not a transient to settle
+            settling_floor=1e-6)
 
 
 class _Tachometer:

@@ -17,6 +17,8 @@ the event/excitation/observation bookkeeping of :mod:`vibrogym.envs.excitation`.
 from __future__ import annotations
 
 import abc
+import inspect
+from typing import Any
 
 import numpy as np
 
@@ -259,10 +261,29 @@ def check_action(action, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray
 class BatchedCore(abc.ABC):
     """Physics and task of ``num_envs`` copies of one env, stepped by array operations.
 
-    Subclasses set in ``__init__``: ``num_envs``, ``dt`` (control period, s),
-    ``episode_steps``, ``single_observation_space`` (Box, float32),
-    ``single_action_space`` (Box(-1, 1), float32), ``noise_dim`` (standard normals consumed
-    per copy and step) and ``action_scale`` (physical units per unit action).
+    Subclasses set in ``__init__`` the attributes annotated below and implement the
+    abstract methods; the linear envs are all one subclass,
+    :class:`~vibrogym.envs.spec_core.LinearSpecCore`, that reads a declared plant
+    (:class:`~vibrogym.envs.linear_spec.LinearPlantSpec`).
+
+    Attributes
+    ----------
+    num_envs : int
+        Number of copies.
+    dt : float
+        Control period (s).
+    episode_steps : int
+        Control steps per episode (the adapters truncate after them).
+    single_observation_space : gymnasium.spaces.Box
+        One copy's observation space (float32).
+    single_action_space : gymnasium.spaces.Box
+        One copy's action space, ``Box(-1, 1)`` float32.
+    noise_dim : int
+        Standard normals each copy consumes per step (see :meth:`noise_widths`).
+    action_scale : (m,) array
+        Physical units per unit of normalised action (the amplifier limits).
+    config : EnvConfig
+        The frozen, validated keyword arguments (``config_class.from_kwargs``).
     """
 
     render_fps: int = 50
@@ -270,8 +291,11 @@ class BatchedCore(abc.ABC):
     num_envs: int
     dt: float
     episode_steps: int
+    single_observation_space: Any
+    single_action_space: Any
     noise_dim: int
     action_scale: np.ndarray
+    config: Any
 
     @abc.abstractmethod
     def reset_copies(self, idx: np.ndarray, rngs: list, options: dict | None) -> None:
@@ -344,17 +368,26 @@ class BatchedCore(abc.ABC):
         design that saturates its actuators (documented in the env)."""
         return self.cost_weights()
 
-    def evaluation_hints(self, i: int = 0) -> dict:
+    @abc.abstractmethod
+    def evaluation_hints(self, i: int = 0):
         """What the evaluation needs to score copy ``i``'s episode (not shown to controllers):
-        ``output_key`` / ``command_key`` (info keys of the noise-free outputs and the applied
-        physical commands), ``command_limit`` ((m,) physical), ``output_names``,
-        ``output_units`` (the outputs' physical units, e.g. ``"V"``), ``command_names``, ``excitation_end_s`` (s) and ``mode_freqs_hz`` (the true natural
-        frequencies at the end of the episode, or None for a non-modal plant)."""
-        return {}
+        a :class:`~vibrogym.envs.contracts.EvaluationHints` (the scored ``info`` keys, their
+        names and units, the command key and limits, the excitation end, the natural
+        frequencies, the settling floor)."""
 
     def design_parameters(self) -> dict:
         """The plant's nominal design facts beyond the design model (none by default)."""
         return {}
+
+    def design_options(self) -> dict:
+        """The keyword arguments :meth:`design_model` accepts, with their defaults."""
+        return {k: p.default for k, p in inspect.signature(self.design_model).parameters.items()
+                if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+
+    def design_prior(self):
+        """The :class:`~vibrogym.envs.contracts.DesignPrior` a multi-model design may grid
+        (the plant's declared uncertainty), or None (the default) when it declares none."""
+        return None
 
     def performance_model(self, **kwargs):
         """The outputs ``z`` that the reward's ``Q`` weighs, as a

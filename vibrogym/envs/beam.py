@@ -135,18 +135,15 @@ from functools import lru_cache
 from typing import Any, ClassVar
 
 import numpy as np
-from gymnasium import spaces
 
 from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
 from vibrogym.envs.config import EnvConfig, one_step, param
-from vibrogym.envs.observation import stationary_std
+from vibrogym.envs.contracts import DesignPrior
+from vibrogym.envs.linear_spec import LinearPlantSpec, NoiseSpec, RewardWeights, Scoring, Signal
 from vibrogym.envs.rendering import figure_to_rgb, new_figure
-from vibrogym.envs.scenario import merge_scenario, parse_excitation
-from vibrogym.envs.functional import stacked_matrix
-from vibrogym.envs.stacked import StackedLinearCore
-from vibrogym.errors import check_range
+from vibrogym.envs.spec_core import LinearSpecCore
 from vibrogym.plants import beam as plant
-from vibrogym.plants.linear import DiscreteModel, LinearModel
+from vibrogym.plants.linear import LinearModel
 
 PARAMS = plant.DEFAULT_PARAMS
 VOLTAGE_LIMIT_V = PARAMS.voltage_limit
@@ -157,7 +154,6 @@ SCENARIOS = {
     "initial_deflection": {"excitation": {"kind": "initial_deflection", "amplitude": 0.01}},
     "random": {"excitation": {"kind": "random", "std": 0.05, "cutoff_hz": 50.0}},
 }
-SCENARIO_KEYS = {"name", "excitation", "sensor_noise"}
 #: Values of ``cost_output``: the output the reward weighs, with its row in
 #: ``design_model(all_outputs=True)`` (and in the simulation model's outputs).
 COST_OUTPUTS = {"tip": 2, "strain": 0}
@@ -201,207 +197,117 @@ class ViscoelasticBeamConfig(EnvConfig):
 
 
 @lru_cache(maxsize=1)
-def _mode_freqs_hz() -> np.ndarray:
+def _reference_peaks_hz() -> np.ndarray:
     """First three resonance peaks of the reference tip-force-to-strain response (Hz)."""
     return plant.resonance_peaks(PARAMS, 3) / (2 * np.pi)
 
 
-@lru_cache(maxsize=8)
-def _discrete_model(dt: float):
-    """``(Ad', Bd', Ed', C', D', F', x_static)`` of the simulation model at ``dt``, transposed
-    for row-state products; outputs scaled to [microstrain, m, m]; ``x_static`` the relaxed
-    static state per newton of tip force."""
-    m = plant.simulation_model(PARAMS)
-    scale = np.array([MICROSTRAIN, 1.0, 1.0])
-    d = m.discretize(dt)
-    x_static = -np.linalg.solve(m.A, m.E[:, 0])
-    out = (d.Ad.T, d.Bd.T, d.Ed.T, (d.C * scale[:, None]).T, (d.D * scale[:, None]).T,
-           (d.F * scale[:, None]).T, x_static)
-    return tuple(np.ascontiguousarray(a) for a in out)
+def _mode_freqs_hz(c: ViscoelasticBeamConfig, entry) -> np.ndarray:
+    return _reference_peaks_hz()
 
 
-class ViscoelasticBeamCore(StackedLinearCore):
-    """Batched physics and task of the beam env (see the module docstring); the hot path is
-    :meth:`StackedLinearCore.step` (one stacked product per step)."""
+def _in_microstrain(m: LinearModel) -> LinearModel:
+    """``m`` with its outputs ``[strain, w(xs), w(L)]`` in [microstrain, m, m]."""
+    scale = np.array([MICROSTRAIN, 1.0, 1.0])[:, None]
+    return LinearModel(m.A, m.B, m.C * scale, m.D * scale, m.E, m.F * scale,
+                       m.input_names, m.disturbance_names, m.output_names)
 
-    render_fps = 50
-    config_class = ViscoelasticBeamConfig
 
-    def __init__(self, num_envs: int, **config):
-        c = self.config = ViscoelasticBeamConfig.from_kwargs(**config)
-        self.dt = 1.0 / c.control_rate_hz
-        self.episode_steps = int(round(c.episode_length_s / self.dt))
-        self.episode_length = self.episode_steps * self.dt
-        self.sensor_noise_std = c.sensor_noise_std
-        ref, tip_ref = c.strain_ref, c.deflection_ref
-        self.cost_output = c.cost_output
-        self.cost_row = COST_OUTPUTS[self.cost_output]
-        rho = c.control_weight
-        self.obs_window = c.obs_window
-        self.default_design = c.design_model
-        self.expose_state = c.expose_state
-        self.Q = np.array([[1.0 / (tip_ref if self.cost_output == "tip" else ref)**2]])
-        self.R = np.array([[rho / VOLTAGE_LIMIT_V**2]])
-        self.reward_scale = self.dt
-        self.action_scale = np.array([VOLTAGE_LIMIT_V])
-        self.default_scenario = self._resolve(c.scenario if isinstance(c.scenario, dict)
-                                              else {"name": c.scenario})
-        self.model = _discrete_model(self.dt)
-        n, nx = int(num_envs), self.model[0].shape[0]
-        self.noise_dim = 2  # sensor noise, random-force innovation
-        self.single_action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
-        self.models = [stacked_matrix(*self.model[:6], self.action_scale)]
-        self.model_id = np.zeros(n, dtype=np.intp)
-        self.noise_std = np.zeros((n, 1))
-        weights = np.zeros(4)  # per squared [strain, w(xs), w(L), voltage]
-        weights[[self.cost_row, 3]] = -self.reward_scale * np.array([self.Q[0, 0], self.R[0, 0]])
-        self._init_stacked(n, nx, 1, 3, 1, weights, self.obs_window, c.dtype, c.obs_actions)
-        self._init_observation(
-            c.observation, [STRAIN_SCALE],
-            stationary_std(self.model[0].T, self.model[2].T, self.design_noise()["disturbance_std"]))
-        self._regroup()
+def _model(c: ViscoelasticBeamConfig, values: dict) -> LinearModel:
+    """The converged simulation model (:func:`vibrogym.plants.beam.simulation_model`, 20
+    states), outputs in [microstrain, m, m]."""
+    return _in_microstrain(plant.simulation_model(PARAMS))
 
-    # -- scenarios -----------------------------------------------------------------------
-    def _resolve(self, options: dict | None) -> dict:
-        s = merge_scenario({"excitation": SCENARIOS["impulse"]["excitation"],
-                            "sensor_noise": self.sensor_noise_std}, SCENARIOS, options,
-                           SCENARIO_KEYS)
-        return {"sensor_noise": check_range("scenario.sensor_noise", s["sensor_noise"], 0.0,
-                                            1e3, "microstrain"),
-                "excitation": parse_excitation(s["excitation"], self.episode_length,
-                                               MAX_AMPLITUDE)}
 
-    def reset_copies(self, idx, rngs, options):
-        sc = self.default_scenario if options is None else self._resolve(options)
-        exc = sc["excitation"]
-        self.noise_std[idx] = sc["sensor_noise"]
-        self.excitation.reset(idx, exc)
-        CT, x_static = self.model[3], self.model[6]
-        tip_per_newton = x_static @ CT[:, 2]
-        x0 = x_static * (exc.initial_deflection / tip_per_newton)
-        self._start(idx, x0, x0 @ CT)
+def _reward(c: ViscoelasticBeamConfig) -> RewardWeights:
+    ref = c.deflection_ref if c.cost_output == "tip" else c.strain_ref
+    return RewardWeights((COST_OUTPUTS[c.cost_output],), np.array([[1.0 / ref**2]]),
+                         np.array([[c.control_weight / VOLTAGE_LIMIT_V**2]]))
 
-    def discrete_matrices(self, model: int) -> dict:
-        """See :meth:`StackedLinearCore.discrete_matrices` (outputs microstrain, m, m)."""
-        return dict(zip(("Ad", "Bd", "Ed", "C", "D", "F"), (a.T for a in self.model[:6])))
 
-    def _info_from(self, x, y, u, f, time, copy):
-        out = {"time": time, "excitation_force": copy(f), "voltage": copy(u[:, 0]),
-               "strain_true": copy(y[:, 0]), "deflection_sensor": copy(y[:, 1]),
-               "deflection_tip": copy(y[:, 2])}
-        if self.expose_state:
-            out["state"] = copy(x)
-        return out
+def design_model(c: ViscoelasticBeamConfig, model: str | None = None,
+                 all_outputs: bool = False) -> LinearModel:
+    """An order-6 design model (:func:`vibrogym.plants.beam.design_model`), fitted to the
+    exact reference response, never the simulation model. Input: voltage (V); disturbance:
+    tip force (N); output: strain in microstrain (the observation's unit), plus the
+    deflections at xs and the tip (m) with ``all_outputs``."""
+    out = _in_microstrain(plant.design_model(c.design_model if model is None else model, PARAMS))
+    return out if all_outputs else out.output_subset([0])
 
-    def info_copy(self, i):
-        """:meth:`info` of copy ``i`` alone, without building the batch arrays (single env)."""
-        row = self._row(i)  # [strain, deflection at xs, tip deflection, voltage]
-        time, force = self._time_force(i)
-        out = {"time": time, "excitation_force": force, "voltage": row[3],
-               "strain_true": row[0], "deflection_sensor": row[1], "deflection_tip": row[2]}
-        if self.expose_state:
-            out["state"] = self.x[i].copy()
-        return out
 
-    def render_copy(self, i):
-        """Side view: a sketch of the deflected beam (cubic through the clamp conditions and
-        the simulated deflections at xs and the tip, x ``RENDER_AMPLIFICATION``), the patches
-        coloured by their voltage, the tip force as an arrow."""
-        L, xs = PARAMS.length, PARAMS.xs
-        ws, wl = self.y_true[i, 1], self.y_true[i, 2]
-        a, b = np.linalg.solve([[xs**2, xs**3], [L**2, L**3]], [ws, wl])
-        x = np.linspace(0.0, L, 81)
-        w = RENDER_AMPLIFICATION * (a * x**2 + b * x**3)
-        fig = new_figure(640, 320)
-        ax = fig.add_axes([0.1, 0.15, 0.85, 0.72])
-        ax.plot([0, L * 1e3], [0, 0], color="0.8", lw=2)
-        ax.plot(x * 1e3, w * 1e3, color="k", lw=2)
-        on = (x >= PARAMS.patch_start) & (x <= PARAMS.patch_end)
-        u = self.input[i, 0]
-        colour = "tab:red" if u >= 0 else "tab:blue"
-        ax.plot(x[on] * 1e3, w[on] * 1e3, color=colour, lw=7, alpha=0.7)
-        ax.axvline(0, color="0.3", lw=4)
-        f = self.force[i]
-        if f:
-            ax.annotate("", (L * 1e3, w[-1] * 1e3), (L * 1e3, w[-1] * 1e3 - 40 * np.sign(f)),
-                        arrowprops={"arrowstyle": "->", "color": "tab:orange"})
-        ax.set_title(f"t = {self.k[i] * self.dt:5.2f} s   u = {u:+6.1f} V   "
-                     f"tip {wl * 1e3:+6.2f} mm (x{RENDER_AMPLIFICATION:g})", fontsize=10)
-        ax.set_xlim(-20, L * 1e3 + 20)
-        ax.set_ylim(-150, 150)
-        ax.set_xlabel("x (mm)")
-        ax.set_ylabel("deflection (mm, amplified)")
-        return figure_to_rgb(fig)
+def performance_model(c: ViscoelasticBeamConfig, model: str | None = None) -> LinearModel:
+    """The output the reward weighs, ``z``, on the states of :func:`design_model` (same model
+    name, same realization): the tip deflection (m) by default, the strain (microstrain)
+    with ``cost_output="strain"``. A design minimises ``z'Qz + u'Ru`` with ``cost_weights``
+    and estimates the state from the measured strain."""
+    return design_model(c, model, all_outputs=True).output_subset([COST_OUTPUTS[c.cost_output]])
 
-    # -- design interface ----------------------------------------------------------------
-    def design_model(self, model: str | None = None, all_outputs: bool = False) -> LinearModel:
-        """An order-6 design model (:func:`vibrogym.plants.beam.design_model`), fitted to the
-        exact reference response, never the simulation model. Input: voltage (V);
-        disturbance: tip force (N); output: strain in microstrain (the observation's unit),
-        plus the deflections at xs and the tip (m) with ``all_outputs``."""
-        m = plant.design_model(self.default_design if model is None else model, PARAMS)
-        scale = np.array([MICROSTRAIN, 1.0, 1.0])[:, None]
-        out = LinearModel(m.A, m.B, m.C * scale, m.D * scale, m.E, m.F * scale,
-                          m.input_names, m.disturbance_names, m.output_names)
-        return out if all_outputs else out.output_subset([0])
 
-    def cost_weights(self):
-        """``(Q, R)``: ``Q`` (1, 1) on the performance output (:meth:`performance_model`: the tip
-        deflection in m, or the strain in microstrain with ``cost_output="strain"``), ``R``
-        (1, 1) per V^2."""
-        return self.Q.copy(), self.R.copy()
+def _render(core, i: int) -> np.ndarray:
+    """Side view: a sketch of the deflected beam (cubic through the clamp conditions and the
+    simulated deflections at xs and the tip, x ``RENDER_AMPLIFICATION``), the patches
+    coloured by their voltage, the tip force as an arrow."""
+    L, xs = PARAMS.length, PARAMS.xs
+    ws, wl = core.y_true[i, 1], core.y_true[i, 2]
+    a, b = np.linalg.solve([[xs**2, xs**3], [L**2, L**3]], [ws, wl])
+    x = np.linspace(0.0, L, 81)
+    w = RENDER_AMPLIFICATION * (a * x**2 + b * x**3)
+    fig = new_figure(640, 320)
+    ax = fig.add_axes([0.1, 0.15, 0.85, 0.72])
+    ax.plot([0, L * 1e3], [0, 0], color="0.8", lw=2)
+    ax.plot(x * 1e3, w * 1e3, color="k", lw=2)
+    on = (x >= PARAMS.patch_start) & (x <= PARAMS.patch_end)
+    u = core.input[i, 0]
+    colour = "tab:red" if u >= 0 else "tab:blue"
+    ax.plot(x[on] * 1e3, w[on] * 1e3, color=colour, lw=7, alpha=0.7)
+    ax.axvline(0, color="0.3", lw=4)
+    f = core.force[i]
+    if f:
+        ax.annotate("", (L * 1e3, w[-1] * 1e3), (L * 1e3, w[-1] * 1e3 - 40 * np.sign(f)),
+                    arrowprops={"arrowstyle": "->", "color": "tab:orange"})
+    ax.set_title(f"t = {core.k[i] * core.dt:5.2f} s   u = {u:+6.1f} V   "
+                 f"tip {wl * 1e3:+6.2f} mm (x{RENDER_AMPLIFICATION:g})", fontsize=10)
+    ax.set_xlim(-20, L * 1e3 + 20)
+    ax.set_ylim(-150, 150)
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("deflection (mm, amplified)")
+    return figure_to_rgb(fig)
 
-    # -- privileged interface (bounds only: see vibrogym.envs.adapters.OracleAccess) -----
-    def oracle_params(self, i: int = 0) -> dict:
-        """PRIVILEGED. The beam has no varying parameter: an empty dict."""
-        return {}
 
-    def oracle_model(self, i: int = 0, all_outputs: bool = False):
-        """PRIVILEGED. The simulation model itself (:func:`vibrogym.plants.beam.simulation_model`,
-        20 states), discretized exactly at ``dt``; strain in microstrain (plus the deflections
-        in m with ``all_outputs``). The env samples it as
-        :meth:`~vibrogym.plants.linear.DiscreteModel.sampled`."""
-        AdT, BdT, EdT, CT, DT, FT, _ = self.model
-        rows = slice(None) if all_outputs else slice(0, 1)
-        return DiscreteModel(AdT.T, BdT.T, EdT.T, CT.T[rows], DT.T[rows], FT.T[rows], self.dt)
+#: The plant as data, run by :class:`~vibrogym.envs.spec_core.LinearSpecCore`. Initial
+#: deflection: the fully relaxed static state under a tip force, scaled to the requested tip
+#: deflection (output 2). Design noise: ``disturbance_std`` 0.05 N (the default random tip
+#: force) and a *fictitious* ``sensor_std`` of 10 microstrain, the thesis's R2 = 1 (its LQG
+#: studies add a fictitious measurement noise, ch. 5.3.1; ``vibrogym beam-study`` scales R2
+#: by it). With 1 microstrain the strain-cost LQG on Method 1 and on the subspace model and
+#: the tip-cost LQG on Method 2 are unstable on the simulation model (loop radii 1.002,
+#: 1.006, 1.011: modes the order-6 models lack or misplace); with 10 microstrain all six
+#: designs are stable and the default LQG lowers the tip RMS by 7.1 dB (docs/beam.md).
+#: Scored: the strain *and* the tip deflection (what the default reward weighs), so the
+#: board shows whether a controller damps the beam or only quiets the gauge. Design prior:
+#: the three published reduced models (the worst case over them by default).
+SPEC = LinearPlantSpec(
+    env=ViscoelasticBeamConfig.ENV, config_class=ViscoelasticBeamConfig, model=_model,
+    actuator_limit=(VOLTAGE_LIMIT_V,), measured=1, sensor_scale=(STRAIN_SCALE,),
+    noise=NoiseSpec("sensor_noise", 1e3, "microstrain", design_disturbance_std=(0.05,),
+                    design_sensor_std=(10.0,)),
+    reward=_reward, scenarios=SCENARIOS, max_amplitude=MAX_AMPLITUDE, deflection_output=2,
+    info=(Signal("voltage", "u", 0), Signal("strain_true", "y", 0),
+          Signal("deflection_sensor", "y", 1), Signal("deflection_tip", "y", 2)),
+    command_key="voltage",
+    scoring=Scoring(keys=("strain_true", "deflection_tip"), names=("strain", "tip_deflection"),
+                    units=("microstrain", "m"), command_names=("voltage",)),
+    mode_freqs_hz=_mode_freqs_hz, design_model=design_model,
+    performance_model=performance_model,
+    design_prior=DesignPrior(models=plant.DESIGN_MODELS, model_keyword="model",
+                             criterion="worst"),
+    render=_render)
 
-    def oracle_performance_model(self, i: int = 0):
-        """PRIVILEGED. :meth:`oracle_model` with the output the reward weighs (the tip
-        deflection in m, or the strain with ``cost_output="strain"``)."""
-        m = self.oracle_model(i, all_outputs=True)
-        r = [self.cost_row]
-        return DiscreteModel(m.Ad, m.Bd, m.Ed, m.C[r], m.D[r], m.F[r], m.dt)
 
-    def performance_model(self, model: str | None = None) -> LinearModel:
-        """The output the reward weighs, ``z``, on the states of :meth:`design_model` (same
-        model name, same realization): the tip deflection (m) by default, the strain
-        (microstrain) with ``cost_output="strain"``. A design minimises ``z'Qz + u'Ru`` with
-        :meth:`cost_weights` and estimates the state from the measured strain."""
-        return self.design_model(model, all_outputs=True).output_subset([self.cost_row])
+class ViscoelasticBeamCore(LinearSpecCore):
+    """Batched physics and task of the beam env: :data:`SPEC` on the generic core."""
 
-    def evaluation_hints(self, i: int = 0) -> dict:
-        """See :meth:`BatchedCore.evaluation_hints`. Scored outputs: the strain (microstrain)
-        *and* the tip deflection (m, what the default reward weighs), so the leaderboard shows
-        whether a controller damps the beam or only quiets the gauge; modes: the first three
-        resonance peaks of the reference model."""
-        ends = [self.excitation.end_time(i)]
-        return {"output_key": ["strain_true", "deflection_tip"], "command_key": "voltage",
-                "command_limit": self.action_scale.copy(),
-                "output_names": ["strain", "tip_deflection"],
-                "output_units": ["microstrain", "m"], "command_names": ["voltage"],
-                "excitation_end_s": float(max(ends)),
-                "mode_freqs_hz": _mode_freqs_hz()}
-
-    def design_noise(self) -> dict:
-        """Noise levels for model-based designs: ``disturbance_std`` 0.05 N (the default
-        random tip force) and a *fictitious* ``sensor_std`` of 10 microstrain, the thesis's
-        R2 = 1 (its LQG studies add a fictitious measurement noise, ch. 5.3.1; ``vibrogym
-        beam-study`` scales R2 by it). With 1 microstrain the strain-cost LQG on Method 1
-        and on the subspace model and the tip-cost LQG on Method 2 are unstable on the
-        simulation model (loop radii 1.002, 1.006, 1.011: modes the order-6 models lack or
-        misplace); with 10 microstrain all six designs are stable and the default LQG lowers
-        the tip RMS by 7.1 dB (docs/beam.md)."""
-        return {"disturbance_std": np.array([0.05]), "sensor_std": np.array([10.0])}
+    spec = SPEC
 
 
 class ViscoelasticBeamEnv(CoreEnv):

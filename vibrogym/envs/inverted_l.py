@@ -129,17 +129,14 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
-from gymnasium import spaces
 
 from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
 from vibrogym.envs.config import EnvConfig, one_step, param
-from vibrogym.envs.excitation import grow_columns
-from vibrogym.envs.observation import stationary_std
+from vibrogym.envs.contracts import DesignPrior, PriorRange
+from vibrogym.envs.linear_spec import (LinearPlantSpec, NoiseSpec, PlantParameter,
+                                       RewardWeights, Scoring, Signal)
 from vibrogym.envs.rendering import draw_inverted_l
-from vibrogym.envs.scenario import merge_scenario, parse_excitation, timed_events
-from vibrogym.envs.functional import stacked_matrix
-from vibrogym.envs.stacked import StackedLinearCore
-from vibrogym.errors import check_keys, check_range
+from vibrogym.envs.spec_core import LinearSpecCore
 from vibrogym.plants import inverted_l as plant
 
 VOLTAGE_LIMIT_V = 220.0
@@ -164,8 +161,6 @@ SCENARIOS = {
                        {"kind": "impulse", "time": 3.6, "amplitude": 0.001}],
     },
 }
-SCENARIO_KEYS = {"name", "vertical_length", "horizontal_length", "tip_mass", "payload_changes",
-                 "excitation", "sensor_noise_v"}
 MAX_AMPLITUDE = {"impulse": 0.05, "initial_deflection": 0.005, "random": 1.0}
 #: Declared scale of each sensor voltage (V): the sensor observation is ``V_s / 8 V`` (a power
 #: of two, :mod:`vibrogym.envs.observation`).
@@ -221,329 +216,147 @@ class InvertedLConfig(EnvConfig):
     dtype: str = param("float64", "downstream", "precision of the simulation")
 
 
-#: Discretized models shared by all cores of the process, keyed by (modes, dt, configuration):
-#: building one (finite elements, modal analysis, matrix exponential) takes milliseconds, which
-#: dominated ``gym.make`` and a ``SyncVectorEnv`` of many copies. The arrays are read-only.
-_SHARED_MODELS: dict[tuple, tuple] = {}
-_SHARED_MODELS_MAX = 4096
+def _params(values: dict) -> plant.InvertedLParams:
+    return plant.InvertedLParams(**values)
 
 
-class _ModelBank:
-    """Discretized simulation models keyed by configuration (vertical, horizontal, tip mass).
-
-    ``models[i]`` is ``(Ad', Bd', Ed', C', modal data, D', F', M)`` (transposed for row-state
-    products; ``M`` the stacked matrix of :func:`~vibrogym.envs.functional.stacked_matrix`);
-    ``stacked[i]`` is that ``M`` alone (the list the core's hot path indexes).
-    """
-
-    def __init__(self, n_modes: int, dt: float, antialias: plant.AntiAliasFilter | None):
-        self.n_modes, self.dt, self.antialias = n_modes, dt, antialias
-        self.keys: dict[tuple, int] = {}
-        self.models: list = []
-        self.stacked: list = []
-
-    def index(self, vertical: float, horizontal: float, tip_mass: float) -> int:
-        key = (round(vertical, 9), round(horizontal, 9), round(tip_mass, 12))
-        if key not in self.keys:
-            shared = (self.n_modes, self.dt, self.antialias, key)
-            if shared not in _SHARED_MODELS:
-                params = plant.InvertedLParams(vertical_length=vertical, horizontal_length=horizontal,
-                                               tip_mass=tip_mass)
-                d = plant.linear_model(params, self.n_modes, static_correction=True,
-                                       antialias=self.antialias).discretize(self.dt)
-                mats = [m.T.copy() for m in (d.Ad, d.Bd, d.Ed, d.C, d.D, d.F)]
-                for m in mats:
-                    m.flags.writeable = False
-                M = stacked_matrix(*mats, np.full(2, VOLTAGE_LIMIT_V))
-                if len(_SHARED_MODELS) >= _SHARED_MODELS_MAX:
-                    _SHARED_MODELS.pop(next(iter(_SHARED_MODELS)))
-                _SHARED_MODELS[shared] = (*mats[:4], plant.modal_analysis(params, self.n_modes),
-                                          *mats[4:], M)
-            self.keys[key] = len(self.models)
-            self.models.append(_SHARED_MODELS[shared])
-            self.stacked.append(_SHARED_MODELS[shared][7])
-        return self.keys[key]
+def _antialias(c: InvertedLConfig) -> plant.AntiAliasFilter | None:
+    """The acquisition's anti-aliasing filter of the config (None: ``antialias_order=0``)."""
+    return None if c.antialias_order == 0 else plant.AntiAliasFilter(c.antialias_order,
+                                                                      c.antialias_cutoff_hz)
 
 
-class InvertedLCore(StackedLinearCore):
-    """Batched physics and task of the inverted-L env (see the module docstring).
-
-    The hot path is :meth:`StackedLinearCore.step` (one stacked product per step); this class
-    adds the configuration, the scenarios and the payload changes (scheduled events).
-    """
-
-    render_fps = 50
-    config_class = InvertedLConfig
-
-    def __init__(self, num_envs: int, **config):
-        c = self.config = InvertedLConfig.from_kwargs(**config)
-        self.nominal = plant.InvertedLParams(vertical_length=c.vertical_length,
-                                             horizontal_length=c.horizontal_length,
-                                             tip_mass=c.tip_mass)
-        self.sim_modes, self.design_modes = c.sim_modes, c.design_modes
-        self.dt = 1.0 / c.control_rate_hz
-        self.episode_steps = int(round(c.episode_length_s / self.dt))
-        self.episode_length = self.episode_steps * self.dt
-        self.sensor_noise_std = c.sensor_noise_std
-        ref, rho = c.sensor_ref_v, c.control_weight
-        self.obs_window = c.obs_window
-        self.expose_state = c.expose_state
-        order = c.antialias_order
-        self.antialias = (None if order == 0 else
-                          plant.AntiAliasFilter(order, c.antialias_cutoff_hz))
-        self.Q = np.eye(2) / ref**2
-        self.R = rho * np.eye(2) / VOLTAGE_LIMIT_V**2
-        self.reward_scale = self.dt
-        self.action_scale = np.full(2, VOLTAGE_LIMIT_V)
-        self.default_scenario = self._resolve(c.scenario if isinstance(c.scenario, dict)
-                                              else {"name": c.scenario})
-
-        self.n_modal = 2 * self.sim_modes  # modal states first, then the filter states
-        n, nx = int(num_envs), self.n_modal + 2 * order
-        self.noise_dim = 3  # two sensor noises, one random-force innovation
-        self.single_action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
-        self.bank = _ModelBank(self.sim_modes, self.dt, self.antialias)
-        self.models = self.bank.stacked
-        self.model_id = np.zeros(n, dtype=np.intp)
-        self.geometry = np.tile([self.nominal.vertical_length, self.nominal.horizontal_length], (n, 1))
-        self.tip_mass = np.full(n, self.nominal.tip_mass)
-        self.noise_std = np.zeros((n, 1))
-        self.change_mass = np.zeros((n, 0))
-        self._info_cache: dict[int, tuple] = {}
-        self._init_stacked(n, nx, 2, 2, 2, -self.reward_scale * np.concatenate(
-            [np.diag(self.Q), np.diag(self.R)]), self.obs_window, c.dtype, c.obs_actions)
-        self.bank.index(self.nominal.vertical_length, self.nominal.horizontal_length,
-                        self.nominal.tip_mass)  # model 0: the nominal one, before any reset
-        nominal = self.bank.models[0]
-        self._init_observation(
-            c.observation, np.full(2, SENSOR_SCALE_V),
-            stationary_std(nominal[0].T, nominal[2].T, self.design_noise()["disturbance_std"]))
-        self._regroup()
-
-    # -- scenarios -----------------------------------------------------------------------
-    def _resolve(self, options: dict | None) -> dict:
-        s = merge_scenario({"vertical_length": self.nominal.vertical_length,
-                            "horizontal_length": self.nominal.horizontal_length,
-                            "tip_mass": self.nominal.tip_mass, "payload_changes": [],
-                            "excitation": SCENARIOS["impulse"]["excitation"],
-                            "sensor_noise_v": self.sensor_noise_std},
-                           SCENARIOS, options, SCENARIO_KEYS)
-        r = {"vertical_length": check_range("scenario.vertical_length", s["vertical_length"],
-                                            *plant.VERTICAL_RANGE_M, "m"),
-             "horizontal_length": check_range("scenario.horizontal_length", s["horizontal_length"],
-                                              *plant.HORIZONTAL_RANGE_M, "m"),
-             "tip_mass": check_range("scenario.tip_mass", s["tip_mass"], *plant.TIP_MASS_RANGE_KG, "kg"),
-             "sensor_noise_v": check_range("scenario.sensor_noise_v", s["sensor_noise_v"], 0.0, 100.0, "V"),
-             "excitation": parse_excitation(s["excitation"], self.episode_length, MAX_AMPLITUDE)}
-        changes = []
-        for where, ch in timed_events("payload_changes", s["payload_changes"], {"time", "tip_mass"},
-                                      "{'time': s, 'tip_mass': kg}"):
-            changes.append((check_range(f"{where}.time", ch.get("time"), self.dt, self.episode_length, "s"),
-                            check_range(f"{where}.tip_mass", ch.get("tip_mass"), *plant.TIP_MASS_RANGE_KG, "kg")))
-        r["payload_changes"] = sorted(changes)
-        return r
-
-    def reset_copies(self, idx, rngs, options):
-        sc = self.default_scenario if options is None else self._resolve(options)
-        exc = sc["excitation"]
-        mid = self.bank.index(sc["vertical_length"], sc["horizontal_length"], sc["tip_mass"])
-        self.model_id[idx] = mid
-        self.geometry[idx] = (sc["vertical_length"], sc["horizontal_length"])
-        self.tip_mass[idx] = sc["tip_mass"]
-        self.noise_std[idx] = sc["sensor_noise_v"]
-        self.excitation.reset(idx, exc)
-        # a payload change at step c acts at the end of the step that starts at c - 1
-        self.schedule.set("payload", idx, [int(round(t / self.dt)) - 1 for t, _ in sc["payload_changes"]])
-        self.change_mass = grow_columns(self.change_mass, len(sc["payload_changes"]), 0.0)
-        for j, (_, m) in enumerate(sc["payload_changes"]):
-            self.change_mass[idx, j] = m
-        x0 = self._initial_state(mid, exc.initial_deflection)
-        self._info_cache.clear()
-        self._start(idx, x0, x0 @ self.bank.models[mid][3])
-
-    @property
-    def change_step(self) -> np.ndarray:
-        """``(n, e)`` steps at whose end the payloads change (``-1``: none)."""
-        t = self.schedule.table("payload")
-        return np.where(t >= 0, t + 1, -1)
-
-    def _initial_state(self, mid: int, tip_deflection: float) -> np.ndarray:
-        """State of the static deflection with the tip displaced by ``tip_deflection`` (m):
-        modal displacements of the static shape, and the anti-aliasing filters settled at
-        the static sensor voltages (the structure was held there long enough)."""
-        x0 = np.zeros(self.nx)
-        if tip_deflection:
-            md = self.bank.models[mid][4]
-            q = np.linalg.solve(md.fe.K, md.fe.Bd[:, 0])
-            q *= tip_deflection / q[md.fe.tip_dof]
-            x0[:self.n_modal:2] = md.Phi.T @ (md.fe.M @ q)
-            if self.antialias is not None:
-                Ad = self.bank.models[mid][0].T
-                # filter states at rest: the fixed point of x = Ad x with the modal part fixed
-                r, nm = slice(self.n_modal, None), self.n_modal
-                x0[r] = np.linalg.solve(np.eye(self.nx - nm) - Ad[r, r], Ad[r, :nm] @ x0[:nm])
-        return x0
-
-    # -- payload changes (scheduled events of the hot path) ------------------------------
-    def _on_event(self):
-        """Re-project the state of copies whose payload changes now (see module docstring)
-        and recompute their outputs with the new model; returns the maps applied
-        (:meth:`StackedLinearCore._on_event`)."""
-        hit = self.schedule.due("payload", self.k - 1)
-        if not hit.any():
-            return None
-        x, y, u, f = self.x, self.y_true, self.input, self.force
-        nm = self.n_modal  # the filter states (after the modal ones) are continuous
-        maps = {"cols": [], "S": [], "C": [], "D": [], "F": []}
-        for i, j in zip(*np.nonzero(hit)):  # only at change events, a few copies at a time
-            old = self.bank.models[self.model_id[i]][4]
-            mass = self.change_mass[i, j]
-            mid = self.bank.index(*self.geometry[i], mass)
-            new = self.bank.models[mid]
-            T = new[4].Phi.T @ new[4].fe.M @ old.Phi  # (r, r) modal map, same mesh
-            x[i, :nm:2] = T @ x[i, :nm:2]
-            x[i, 1:nm:2] = T @ x[i, 1:nm:2]
-            y[i] = x[i] @ new[3] + u[i] @ new[5] + f[i] * new[6][0]
-            self.model_id[i] = mid
-            self.tip_mass[i] = mass
-            S = np.eye(self.nx)
-            S[:nm, :nm] = np.kron(T, np.eye(2))
-            for key, value in zip(("cols", "S", "C", "D", "F"), (i, S, new[3].T, new[5].T, new[6][0])):
-                maps[key].append(value)
-        self._info_cache.clear()
-        self._regroup()
-        return {k: np.array(v) for k, v in maps.items()}
-
-    def discrete_matrices(self, model: int) -> dict:
-        """See :meth:`StackedLinearCore.discrete_matrices` (physical units: V, N, V)."""
-        mats = self.bank.models[model]
-        return dict(zip(("Ad", "Bd", "Ed", "C", "D", "F"),
-                        (mats[k].T for k in (0, 1, 2, 3, 5, 6))))
-
-    def _info_from(self, x, y, u, f, time, copy):
-        out = {"time": time, "tip_mass": copy(self.tip_mass),
-               "vertical_length": copy(self.geometry[:, 0]),
-               "horizontal_length": copy(self.geometry[:, 1]),
-               "excitation_force": copy(f), "voltage": copy(u), "sensor_true": copy(y)}
-        if self.expose_state:
-            out["state"] = copy(x)
-        return out
-
-    def info_copy(self, i):
-        """:meth:`info` of copy ``i`` alone, without building the batch arrays (single env);
-        the configuration entries (numpy scalars, immutable) are cached between events."""
-        static = self._info_cache.get(i)
-        if static is None:
-            static = self._info_cache[i] = (self.tip_mass[i], self.geometry[i, 0],
-                                            self.geometry[i, 1])
-        row = self._row(i)  # [sensor_true (2), voltage (2)], a new array
-        time, force = self._time_force(i)
-        out = {"time": time, "tip_mass": static[0], "vertical_length": static[1],
-               "horizontal_length": static[2], "excitation_force": force, "voltage": row[2:],
-               "sensor_true": row[:2]}
-        if self.expose_state:
-            out["state"] = self.x[i].copy()
-        return out
-
-    def render_copy(self, i):
-        md = self.bank.models[self.model_id[i]][4]
-        q = md.Phi @ self.x[i, :self.n_modal:2]
-        disp = np.vstack([np.zeros(2), q.reshape(-1, 3)[:, :2]])
-        return draw_inverted_l(md.fe.nodes, disp, RENDER_AMPLIFICATION, md.fe.patch_nodes,
-                               self.input[i], self.tip_mass[i], self.k[i] * self.dt)
-
-    # -- design interface ----------------------------------------------------------------
-    def design_model(self, tip_mass: float | None = None, vertical_length: float | None = None,
-                     horizontal_length: float | None = None, n_modes: int | None = None,
-                     static_correction: bool = True, antialias: bool = True):
-        """Nominal continuous-time design model (:func:`vibrogym.plants.inverted_l.linear_model`)
-        for a chosen configuration (default: the env's nominal one), ``n_modes`` default
-        ``design_modes``. Inputs: actuator volts; disturbance: tip force (N); outputs:
-        sensor volts. ``static_correction`` (default True) includes the truncated modes'
-        static feedthrough; without it (the paper's eq. 4) every cheap-control LQG design is
-        destabilised by that 0.02 V/V actuator-to-sensor feedthrough of the simulation.
-        ``antialias`` (default True) includes the env's acquisition filter in the
-        measurement path (the filter is published: it is part of the rig, not of the
-        unknown structure); the state is then ``[modal states, filter states]``."""
-        p = plant.InvertedLParams(
-            vertical_length=self.nominal.vertical_length if vertical_length is None else vertical_length,
-            horizontal_length=self.nominal.horizontal_length if horizontal_length is None else horizontal_length,
-            tip_mass=self.nominal.tip_mass if tip_mass is None else tip_mass)
-        return plant.linear_model(p, self.design_modes if n_modes is None else int(n_modes),
-                                  static_correction=static_correction,
-                                  antialias=self.antialias if antialias else None)
-
-    def cost_weights(self):
-        return self.Q.copy(), self.R.copy()
-
-    def design_weights(self):
-        """``(Q, DESIGN_CONTROL_WEIGHT * R)``: the weights of every model-based baseline
-        (LQG, pole placement's LQ cost, ALQG, LVQ switching's class designs); see
-        :data:`DESIGN_CONTROL_WEIGHT` for how the factor was chosen."""
-        return self.Q.copy(), DESIGN_CONTROL_WEIGHT * self.R
-
-    # -- privileged interface (bounds only: see vibrogym.envs.adapters.OracleAccess) -----
-    def oracle_params(self, i: int = 0) -> dict:
-        """PRIVILEGED. Copy ``i``'s true configuration now (m, m, kg)."""
-        return {"vertical_length": float(self.geometry[i, 0]),
-                "horizontal_length": float(self.geometry[i, 1]),
-                "tip_mass": float(self.tip_mass[i])}
-
-    def _params(self, i: int, params: dict) -> plant.InvertedLParams:
-        check_keys("oracle parameters", params, {"vertical_length", "horizontal_length", "tip_mass"})
-        return plant.InvertedLParams(**{**self.oracle_params(i), **params})
-
-    def oracle_model(self, i: int = 0, **params):
-        """PRIVILEGED. The simulation's discrete model (all ``sim_modes`` modes, the static
-        correction, exact ZOH at ``dt``; physical units) at copy ``i``'s true configuration
-        or at ``params`` (``tip_mass`` ...). The env samples it as
-        :meth:`~vibrogym.plants.linear.DiscreteModel.sampled`."""
-        p = self._params(i, params)
-        return plant.linear_model(p, self.sim_modes, static_correction=True,
-                                  antialias=self.antialias).discretize(self.dt)
-
-    def oracle_state_map(self, old: dict, new: dict) -> np.ndarray:
-        """PRIVILEGED. ``(nx, nx)`` map of the modal state at a payload change from the
-        configuration ``old`` to ``new`` (dicts as :meth:`oracle_params`), the map the
-        simulation applies (module docstring)."""
-        a = plant.modal_analysis(self._params(0, old), self.sim_modes)
-        b = plant.modal_analysis(self._params(0, new), self.sim_modes)
-        T = np.eye(self.x.shape[1])  # the filter states (after the modal ones) carry over
-        T[:self.n_modal, :self.n_modal] = np.kron(b.Phi.T @ b.fe.M @ a.Phi, np.eye(2))
-        return T
+def _model(c: InvertedLConfig, values: dict):
+    """The simulation model: ``sim_modes`` modes, the static correction of the truncated
+    modes, the acquisition filter (:func:`vibrogym.plants.inverted_l.linear_model`)."""
+    return plant.linear_model(_params(values), c.sim_modes, static_correction=True,
+                              antialias=_antialias(c))
 
 
-    def evaluation_hints(self, i: int = 0) -> dict:
-        """See :meth:`BatchedCore.evaluation_hints`; modes: the first two (the paper's)."""
-        ends = [self.excitation.end_time(i)]
-        changes = self.change_step[i]
-        if changes.size:
-            ends.append(max(changes.max(), 0) * self.dt)
-        omega = self.bank.models[self.model_id[i]][4].omega[:2]
-        return {"output_key": "sensor_true", "command_key": "voltage",
-                "command_limit": self.action_scale.copy(),
-                "output_names": ["sensor1", "sensor2"], "output_units": ["V", "V"], "command_names": ["actuator1", "actuator2"],
-                "excitation_end_s": float(max(ends)), "mode_freqs_hz": omega / (2 * np.pi)}
+def _modal_data(c: InvertedLConfig, values: dict) -> plant.ModalData:
+    """The modal analysis behind :func:`_model` (mode shapes and the finite elements)."""
+    return plant.modal_analysis(_params(values), c.sim_modes)
 
-    def design_parameters(self) -> dict:
-        """``nominal`` (:class:`~vibrogym.plants.inverted_l.InvertedLParams`, the nominal
-        limbs and tip mass), ``sim_modes`` / ``design_modes`` (modes of the simulation and of
-        the design model) and ``antialias`` (the acquisition filter, or None)."""
-        return {"nominal": self.nominal, "sim_modes": self.sim_modes,
-                "design_modes": self.design_modes, "antialias": self.antialias}
 
-    def design_noise(self) -> dict:
-        """Noise intensities for model-based designs: ``disturbance_std`` (N, of the ZOH-held
-        tip force, 0.01 N) and ``sensor_std`` (V): a *fictitious* measurement noise of 1 V
-        (the device of Norlander's thesis for its beam LQG designs, ch. 5.3, "R2"; not a
-        value of the inverted-L paper), not the env's true 0.02 V. Without the anti-aliasing
-        filter and with the reward's weights, the true level made the Kalman filter so fast
-        that the aliased third mode (328 Hz sampled at 200 Hz) and the truncated modes
-        destabilised the loop (closed-loop spectral radius 1.8-2.1 for control weights
-        0.1-10; 0.93 with 1 V). With the filter and the design weights both levels are
-        stable (0.9621 true, 0.9622 with 1 V; docs/inverted_l.md); 1 V is kept as the
-        robust default."""
-        return {"disturbance_std": np.array([0.01]), "sensor_std": np.full(2, 1.0)}
+def _initial_state(c: InvertedLConfig, entry, tip_deflection: float) -> np.ndarray:
+    """State of the static deflection with the tip displaced by ``tip_deflection`` (m):
+    modal displacements of the static shape, and the anti-aliasing filters settled at the
+    static sensor voltages (the structure was held there long enough)."""
+    nx, nm = entry.AdT.shape[0], 2 * c.sim_modes  # modal states first, then the filter states
+    x0 = np.zeros(nx)
+    if tip_deflection:
+        md = entry.data
+        q = np.linalg.solve(md.fe.K, md.fe.Bd[:, 0])
+        q *= tip_deflection / q[md.fe.tip_dof]
+        x0[:nm:2] = md.Phi.T @ (md.fe.M @ q)
+        if nx > nm:
+            Ad = entry.AdT.T
+            # filter states at rest: the fixed point of x = Ad x with the modal part fixed
+            r = slice(nm, None)
+            x0[r] = np.linalg.solve(np.eye(nx - nm) - Ad[r, r], Ad[r, :nm] @ x0[:nm])
+    return x0
+
+
+def _carry_state(c: InvertedLConfig, old, new, x: np.ndarray) -> np.ndarray:
+    """Re-project a copy's modal state at a payload change (module docstring), in place; the
+    filter states (after the modal ones) are continuous. Returns the map applied."""
+    nm = 2 * c.sim_modes
+    T = new.data.Phi.T @ new.data.fe.M @ old.data.Phi  # (r, r) modal map, same mesh
+    x[:nm:2] = T @ x[:nm:2]
+    x[1:nm:2] = T @ x[1:nm:2]
+    S = np.eye(x.shape[0])
+    S[:nm, :nm] = np.kron(T, np.eye(2))
+    return S
+
+
+def _reward(c: InvertedLConfig) -> RewardWeights:
+    return RewardWeights((0, 1), np.eye(2) / c.sensor_ref_v**2,
+                         c.control_weight * np.eye(2) / VOLTAGE_LIMIT_V**2)
+
+
+def design_model(c: InvertedLConfig, tip_mass: float | None = None,
+                 vertical_length: float | None = None, horizontal_length: float | None = None,
+                 n_modes: int | None = None, static_correction: bool = True,
+                 antialias: bool = True):
+    """Nominal continuous-time design model (:func:`vibrogym.plants.inverted_l.linear_model`)
+    for a chosen configuration (default: the env's nominal one), ``n_modes`` default
+    ``design_modes``. Inputs: actuator volts; disturbance: tip force (N); outputs: sensor
+    volts. ``static_correction`` (default True) includes the truncated modes' static
+    feedthrough; without it (the paper's eq. 4) every cheap-control LQG design is
+    destabilised by that 0.02 V/V actuator-to-sensor feedthrough of the simulation.
+    ``antialias`` (default True) includes the env's acquisition filter in the measurement
+    path (the filter is published: it is part of the rig, not of the unknown structure);
+    the state is then ``[modal states, filter states]``."""
+    p = plant.InvertedLParams(
+        vertical_length=c.vertical_length if vertical_length is None else vertical_length,
+        horizontal_length=c.horizontal_length if horizontal_length is None else horizontal_length,
+        tip_mass=c.tip_mass if tip_mass is None else tip_mass)
+    return plant.linear_model(p, c.design_modes if n_modes is None else int(n_modes),
+                              static_correction=static_correction,
+                              antialias=_antialias(c) if antialias else None)
+
+
+def design_parameters(c: InvertedLConfig) -> dict:
+    """``nominal`` (:class:`~vibrogym.plants.inverted_l.InvertedLParams`, the nominal limbs
+    and tip mass), ``sim_modes`` / ``design_modes`` (modes of the simulation and of the
+    design model) and ``antialias`` (the acquisition filter, or None)."""
+    nominal = plant.InvertedLParams(vertical_length=c.vertical_length,
+                                    horizontal_length=c.horizontal_length, tip_mass=c.tip_mass)
+    return {"nominal": nominal, "sim_modes": c.sim_modes, "design_modes": c.design_modes,
+            "antialias": _antialias(c)}
+
+
+def _mode_freqs_hz(c: InvertedLConfig, entry) -> np.ndarray:
+    """The first two natural frequencies (Hz) of the model (the paper's modes)."""
+    return entry.data.omega[:2] / (2 * np.pi)
+
+
+def _render(core, i: int) -> np.ndarray:
+    md = core.entry(i).data
+    q = md.Phi @ core.x[i, :2 * core.config.sim_modes:2]
+    disp = np.vstack([np.zeros(2), q.reshape(-1, 3)[:, :2]])
+    return draw_inverted_l(md.fe.nodes, disp, RENDER_AMPLIFICATION, md.fe.patch_nodes,
+                           core.input[i], core.oracle_params(i)["tip_mass"], core.k[i] * core.dt)
+
+
+#: The plant as data, run by :class:`~vibrogym.envs.spec_core.LinearSpecCore`. Design noise:
+#: ``disturbance_std`` 0.01 N (the ZOH-held tip force) and a *fictitious* sensor noise of 1 V
+#: (the device of Norlander's thesis for its beam LQG designs, ch. 5.3, "R2"; not a value of
+#: the inverted-L paper), not the env's true 0.02 V. Without the anti-aliasing filter and
+#: with the reward's weights, the true level made the Kalman filter so fast that the aliased
+#: third mode (328 Hz sampled at 200 Hz) and the truncated modes destabilised the loop
+#: (closed-loop spectral radius 1.8-2.1 for control weights 0.1-10; 0.93 with 1 V). With the
+#: filter and the design weights both levels are stable (0.9621 true, 0.9622 with 1 V;
+#: docs/inverted_l.md); 1 V is kept as the robust default. Scored: both sensors; modes: the
+#: first two of the current payload (the paper's).
+SPEC = LinearPlantSpec(
+    env=InvertedLConfig.ENV, config_class=InvertedLConfig, model=_model,
+    model_options=("sim_modes", "antialias_order", "antialias_cutoff_hz"), model_data=_modal_data,
+    actuator_limit=(VOLTAGE_LIMIT_V, VOLTAGE_LIMIT_V), measured=2,
+    sensor_scale=(SENSOR_SCALE_V, SENSOR_SCALE_V),
+    noise=NoiseSpec("sensor_noise_v", 100.0, "V", design_disturbance_std=(0.01,),
+                    design_sensor_std=(1.0, 1.0)),
+    reward=_reward, design_control_weight=DESIGN_CONTROL_WEIGHT,
+    parameters=(PlantParameter("vertical_length", *plant.VERTICAL_RANGE_M, "m"),
+                PlantParameter("horizontal_length", *plant.HORIZONTAL_RANGE_M, "m"),
+                PlantParameter("tip_mass", *plant.TIP_MASS_RANGE_KG, "kg", changeable=True)),
+    changes="payload_changes", scenarios=SCENARIOS, max_amplitude=MAX_AMPLITUDE,
+    initial_state=_initial_state, carry_state=_carry_state,
+    info=(Signal("voltage", "u", slice(0, 2)), Signal("sensor_true", "y", slice(0, 2))),
+    command_key="voltage",
+    scoring=Scoring(keys=("sensor_true",), names=("sensor1", "sensor2"), units=("V", "V"),
+                    command_names=("actuator1", "actuator2")),
+    mode_freqs_hz=_mode_freqs_hz,
+    design_model=design_model, design_parameters=design_parameters,
+    design_prior=DesignPrior(ranges=(PriorRange("tip_mass", *plant.TIP_MASS_RANGE_KG, "kg"),),
+                             criterion="mean", n_candidates=19, n_grid=10),
+    render=_render)
+
+
+class InvertedLCore(LinearSpecCore):
+    """Batched physics and task of the inverted-L env: :data:`SPEC` on the generic core."""
+
+    spec = SPEC
 
 
 class InvertedLEnv(CoreEnv):

@@ -37,6 +37,7 @@ from dataclasses import replace
 import numpy as np
 import torch
 
+from vibrogym.envs.inverted_l import SPEC
 from vibrogym.errors import ParameterError
 from vibrogym.plants import inverted_l as plant
 
@@ -70,14 +71,15 @@ def inverted_l_discrete(tip_mass, env) -> dict:
     """
     core = env.unwrapped.core
     core = getattr(core, "host", core)
-    if not hasattr(core, "bank"):
+    if getattr(core, "spec", None) is not SPEC:
         raise ParameterError(f"env {env!r} is not the inverted-L env")
     m = torch.as_tensor(tip_mass, dtype=torch.float64)
     dev = m.device
-    params = replace(core.nominal, vertical_length=float(core.geometry[0, 0]),
-                     horizontal_length=float(core.geometry[0, 1]))
+    facts, now = core.design_parameters(), core.oracle_params(0)
+    params = replace(facts["nominal"], vertical_length=now["vertical_length"],
+                     horizontal_length=now["horizontal_length"])
     fe = plant.build_fe(params)
-    r = core.sim_modes
+    r = facts["sim_modes"]
 
     def t(a):
         return torch.as_tensor(np.asarray(a, dtype=float), device=dev)
@@ -107,8 +109,8 @@ def inverted_l_discrete(tip_mass, env) -> dict:
     fe_static = t(fe.Cs @ np.linalg.solve(fe.K, np.hstack([fe.Ba, fe.Bd])))
     DF = fe_static - modal_static
     D, F = DF[:, :2], DF[:, 2:]
-    if core.antialias is not None:  # filter_outputs: the filters after the plant's state
-        filt = core.antialias.model()
+    if facts["antialias"] is not None:  # filter_outputs: the filters after the plant's state
+        filt = facts["antialias"].model()
         p, nf, n = C.shape[0], filt.n_states, A.shape[0]
         eye = np.eye(p)
         Bf, Cf, Af = t(np.kron(eye, filt.B)), t(np.kron(eye, filt.C)), t(np.kron(eye, filt.A))

@@ -242,10 +242,8 @@ def _labels(env_id: str, kwargs_json: str) -> tuple[str, ...]:
         hints = env.unwrapped.evaluation_hints()
     finally:
         env.close()
-    names = hints.get("output_names") or []
-    units = list(hints.get("output_units") or [])
-    return tuple(f"{_humanise(name)} ({units[k]})" if k < len(units) else _humanise(name)
-                 for k, name in enumerate(names))
+    return tuple(f"{_humanise(name)} ({unit})"
+                 for name, unit in zip(hints.output_names, hints.output_units))
 
 
 def output_labels(env_id: str, env_kwargs: dict | None, n: int) -> list[str]:

@@ -139,16 +139,13 @@ def _episode(job: Job, controller_factory: Callable):
 
 
 def scored_signals(ep, hints):
-    """Scored outputs (one info key or a list of them, stacked as columns) and commands."""
+    """Scored outputs (the ``info`` keys ``hints.output_keys``, stacked as columns) and the
+    applied commands (``hints.command_key``) of a played episode, ``(T, p)`` and ``(T, m)``
+    (``hints``: the env's :class:`~vibrogym.envs.contracts.EvaluationHints`)."""
     n = len(ep.rewards)
-    keys = hints.get("output_key")
-    if keys is None:
-        y = np.asarray(ep.observations[1:], dtype=float).reshape(n, -1)
-    else:
-        keys = [keys] if isinstance(keys, str) else list(keys)
-        y = np.column_stack([np.asarray(ep.infos[k], dtype=float).reshape(n, -1) for k in keys])
-    u = ep.infos[hints["command_key"]] if hints.get("command_key") else ep.actions
-    return y, np.asarray(u, dtype=float).reshape(n, -1)
+    y = np.column_stack([np.asarray(ep.infos[k], dtype=float).reshape(n, -1)
+                         for k in hints.output_keys])
+    return y, np.asarray(ep.infos[hints.command_key], dtype=float).reshape(n, -1)
 
 
 @lru_cache(maxsize=64)
@@ -173,13 +170,12 @@ def score_episode(ep, env, open_loop_outputs=None, hints=None) -> dict[str, floa
     """
     hints = env.unwrapped.evaluation_hints() if hints is None else hints
     y, u = scored_signals(ep, hints)
-    modes = hints.get("mode_freqs_hz")
+    modes = hints.mode_freqs_hz
     metrics = episode_metrics(
-        y, u, ep.rewards, 1.0 / _dt(ep, env),
-        excitation_end_s=float(hints.get("excitation_end_s", 0.0)),
+        y, u, ep.rewards, 1.0 / _dt(ep, env), excitation_end_s=hints.excitation_end_s,
         mode_freqs=None if modes is None else list(modes), open_loop_outputs=open_loop_outputs,
-        action_limit=hints.get("command_limit", 1.0), output_names=hints.get("output_names"),
-        action_names=hints.get("command_names"), settling_floor=hints.get("settling_floor", 0.0))
+        action_limit=hints.command_limit, output_names=list(hints.output_names),
+        action_names=list(hints.command_names), settling_floor=hints.settling_floor)
     metrics["return"] = float(ep.episode_return)
     metrics["terminated"] = float(bool(ep.terminated))
     if ep.terminated:  # a physical failure (touchdown) never counts as settled
@@ -225,7 +221,7 @@ def _play_and_score(job: Job, save_series: bool, trust_agents: bool):
 def needs_open_loop(job: Job, hints) -> bool:
     """Whether the job's metrics need the open loop of its scenario and seed (the modal
     attenuations: the env publishes natural frequencies, and the job is not the open loop)."""
-    return hints.get("mode_freqs_hz") is not None and job.controller_spec.baseline != "open_loop"
+    return hints.mode_freqs_hz is not None and job.controller_spec.baseline != "open_loop"
 
 
 def open_loop_job(job: Job) -> Job:
@@ -240,7 +236,7 @@ def _score_job(job: Job, env, ep, hints, save_series: bool, y_open=None):
     the open-loop outputs ``y_open`` of its scenario and seed (computed here when needed and
     not given)."""
     y, u = scored_signals(ep, hints)
-    modes = hints.get("mode_freqs_hz")
+    modes = hints.mode_freqs_hz
     if y_open is None and needs_open_loop(job, hints):
         from vibrogym.evaluation.suites import canonical_json
 
