@@ -80,3 +80,21 @@ def test_lqg_robust_takes_the_tuning_knobs():
     assert light.design["sensor_std"] == 0.3
     with pytest.raises(ParameterError, match=r"control_weight_scale = 0 is outside"):
         baselines.make("lqg_robust", env, control_weight_scale=0, **kw)
+
+
+def test_lqg_robust_names_an_env_without_a_design_prior():
+    """The design prior is part of the design interface: an env that publishes none (the
+    AMB, whose equal-prior design is robust_unbalance) is refused by name, not guessed."""
+    from vibrogym.baselines.robust import lqg_robust
+
+    env = gym.make("vibrogym/AMBSpindle-v1").unwrapped
+    assert env.design_prior() is None
+    with pytest.raises(ParameterError, match=r"'vibrogym/AMBSpindle-v1' publishes no design prior"):
+        lqg_robust(env)
+
+
+def test_lqg_robust_beam_grid_options_need_ranges():
+    env = gym.make("vibrogym/ViscoelasticBeam-v1").unwrapped
+    assert env.design_prior().models == ("method1", "method2", "subspace")
+    with pytest.raises(ParameterError, match=r"n_candidates and n_grid need a prior with ranges"):
+        baselines.make("lqg_robust", env, n_grid=3)

@@ -90,8 +90,8 @@ import numpy as np
 import scipy.sparse
 
 from vibrogym.baselines.lqg import LQGController, output_weights
-from vibrogym.baselines.registry import DESIGN_MODEL, register, windowed
-from vibrogym.baselines.robust import lqg_robust_inverted_l
+from vibrogym.baselines.registry import DESIGN_MODEL, DESIGN_PRIOR, register, windowed
+from vibrogym.baselines.robust import lqg_robust
 from vibrogym.baselines.structural import STRUCTURES, _design_setup, performance_output
 from vibrogym.envs import catalog
 from vibrogym.errors import (ParameterError, check_bool, check_choice, check_int,
@@ -315,14 +315,14 @@ def _mpc(env, **options):
 
 @register("mpc_robust", "equal-prior MPC: mpc on the payload lqg_robust's multi-model "
                         "selection picks from the declared prior",
-          env_ids=catalog.env_ids("kumar"), forwards=(_mpc_design, lqg_robust_inverted_l))
+          env_ids=catalog.env_ids("kumar"), forwards=(_mpc_design, lqg_robust, DESIGN_PRIOR))
 def _mpc_robust(env, **options):
     """``mpc`` on ``env.design_model(**chosen)``, ``chosen`` the design model that
-    :func:`~vibrogym.baselines.robust.lqg_robust_inverted_l` selects with the remaining
-    options (``prior``, ``tip_mass_range``, ``n_candidates``, ``n_grid``, ``criterion``);
+    :func:`~vibrogym.baselines.robust.lqg_robust` selects with the remaining options
+    (``prior``, ``tip_mass_range``, ``n_candidates``, ``n_grid``, ``criterion``);
     ``design_tip_mass`` (kg) records it."""
     own, selection = _split(options)
-    chosen = lqg_robust_inverted_l(env, **selection).design["model"]
+    chosen = lqg_robust(env, **selection).design["model"]
     ctrl = _mpc_design(env, chosen, "mpc_robust", **own)
     ctrl.design_tip_mass = chosen["tip_mass"]
     return ctrl

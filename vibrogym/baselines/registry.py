@@ -64,6 +64,9 @@ ENTRY_POINT_GROUP = "vibrogym.controllers"
 PLUGINS_ENV = "VIBROGYM_PLUGINS"
 #: In ``forwards``: the builder passes its remaining options to ``env.design_model``.
 DESIGN_MODEL = "design_model"
+#: In ``forwards``: the builder takes a ``<name>_range`` option per range of the env's
+#: :class:`~vibrogym.envs.contracts.DesignPrior` (``env.design_prior()``).
+DESIGN_PRIOR = "design_prior"
 
 
 @dataclass(frozen=True)
@@ -71,8 +74,8 @@ class BaselineSpec:
     """One registered baseline: its builder ``builder(env_unwrapped, **options)``, a one-line
     description, the env ids it applies to (``None``: every env), and where a builder with
     ``**options`` forwards them (``forwards``: callables whose keyword parameters with
-    defaults are options too, or :data:`DESIGN_MODEL`; ``fixed``: names the builder sets
-    itself)."""
+    defaults are options too, :data:`DESIGN_MODEL` or :data:`DESIGN_PRIOR`; ``fixed``:
+    names the builder sets itself)."""
 
     name: str
     builder: Callable
@@ -126,8 +129,9 @@ def register(name: str, description: str, env_ids=None, kind: str = "controller"
     description : one line for ``vibrogym list``.
     env_ids : the env ids it applies to (default: every env).
     forwards : where a builder with ``**options`` passes them on: callables (their keyword
-        parameters with defaults become options) or :data:`DESIGN_MODEL`. Without it, the
-        options of a builder with ``**options`` are not checked before the design.
+        parameters with defaults become options), :data:`DESIGN_MODEL` or
+        :data:`DESIGN_PRIOR`. Without it, the options of a builder with ``**options`` are
+        not checked before the design.
     kind : one of :data:`KINDS` (``"bound"``: an upper bound, not a competitor).
     fixed : option names the builder sets itself (refused as options).
 
@@ -233,7 +237,8 @@ def option_defaults(name: str, env=None) -> dict | None:
         A registered baseline name.
     env : gymnasium.Env, optional
         With it, the design-model options (the builder ``forwards`` :data:`DESIGN_MODEL`)
-        are included.
+        and the design prior's ``<name>_range`` options (:data:`DESIGN_PRIOR`) are
+        included.
 
     Returns
     -------
@@ -249,8 +254,12 @@ def option_defaults(name: str, env=None) -> dict | None:
         if target == DESIGN_MODEL:
             if env is not None:
                 out.update(env.unwrapped.design_options())
-            continue
-        out.update(_keyword_defaults(target, skip_first=False)[0])
+        elif target == DESIGN_PRIOR:
+            prior = None if env is None else env.unwrapped.design_prior()
+            if prior is not None:
+                out.update(prior.range_options)
+        else:
+            out.update(_keyword_defaults(target, skip_first=False)[0])
     for key in spec.fixed:
         out.pop(key, None)
     return out

@@ -1,42 +1,46 @@
 """``lqg_robust``: the equal-prior classical baseline, designed from the declared prior only.
 
 A learned agent trained over a parameter range should be compared with a classical designer
-who knew as much: the nominal design model *and* the declared parameter range, never the
-simulator's matrices at the test values. The designer here is a multi-model selection:
+who knew as much: the nominal design model *and* the declared uncertainty, never the
+simulator's matrices at the test values. What a designer may know is the env's
+:class:`~vibrogym.envs.contracts.DesignPrior` (``env.design_prior()``): design-model keyword
+ranges (inverted-L: the payload, ``tip_mass`` 2-20 g) and published alternative design
+models (beam: its three reduced models). The designer here is a multi-model selection over it:
 
 1. candidates: the nominal ``lqg`` design (same weights, same fictitious noise) repeated on
-   the design models of a grid over the declared range (inverted-L: payloads from
-   ``TIP_MASS_RANGE_KG``, 2-20 g; beam: the three published reduced models, each with the
-   nominal fictitious sensor noise);
-2. each candidate is scored against every *evaluation* design model of the prior (inverted-L:
-   ``env.design_model(tip_mass=m)`` on the payload grid; beam: every reduced model) by the
-   closed-loop cost of a tip-force impulse, ``J = d' Ecl' P Ecl d`` with ``P`` the discrete
-   Lyapunov solution of the loop (:func:`closed_loop`, :func:`impulse_cost`), divided by the
-   cost of the design made for that evaluation model itself (so every model weighs alike);
-   a candidate that destabilises any evaluation model is out;
-3. the candidate with the smallest ``criterion`` of those ratios (``"mean"``, default, or
-   ``"worst"``) is the controller.
+   the design models of the prior: every published model (or the default one) combined
+   with every point of a grid over the ranges (``n_candidates`` points per range, one
+   range's points evenly spaced, a union of intervals sharing them by length:
+   :func:`~vibrogym.baselines.prior_grid.union_grid`; several ranges: their product);
+2. each candidate is scored against every *evaluation* design model (the same grid with
+   ``n_grid`` points) by the closed-loop cost of a tip-force impulse,
+   ``J = d' Ecl' P Ecl d`` with ``P`` the discrete Lyapunov solution of the loop
+   (:func:`closed_loop`, :func:`impulse_cost`), divided by the cost of the design made for
+   that evaluation model itself (so every model weighs alike); a candidate that
+   destabilises any evaluation model is out;
+3. the candidate with the smallest ``criterion`` of those ratios (``"mean"`` or
+   ``"worst"``; default: the prior's, inverted-L mean, beam worst) is the controller.
 
-Everything comes from the env's design interface (``design_model``, ``performance_model``,
-``design_weights`` for the designs, ``cost_weights`` for the scores, ``design_noise``, ``dt``,
-``action_scale``): no oracle. The designs follow the nominal ``lqg``'s rules exactly (its
-design weights and performance output), so the two differ only in the model they use.
+Everything comes from the env's design interface (``design_prior``, ``design_model``,
+``performance_model``, ``design_weights`` for the designs, ``cost_weights`` for the scores,
+``design_noise``, ``dt``, ``action_scale``): no oracle, no env-specific branch. The designs
+follow the nominal ``lqg``'s rules exactly (its design weights and performance output), so
+the two differ only in the model they use.
 """
 
 from __future__ import annotations
+
+import itertools
 
 import numpy as np
 import scipy.linalg
 
 from vibrogym.baselines.lqg import LQGController
 from vibrogym.baselines.prior_grid import as_intervals, union_grid
-from vibrogym.baselines.registry import register
+from vibrogym.baselines.registry import DESIGN_PRIOR, register
 from vibrogym.baselines.structural import STRUCTURES, _design_setup, performance_output
-from vibrogym.errors import ParameterError, check_choice, check_range
-from vibrogym.plants import beam as beam_plant
-from vibrogym.plants import inverted_l as il_plant
-
-CRITERIA = ("mean", "worst")
+from vibrogym.envs.contracts import CRITERIA
+from vibrogym.errors import OptionError, ParameterError, check_choice, check_range
 
 
 def closed_loop(plant, ctrl, Cz=None):
@@ -152,50 +156,89 @@ def select(env, candidates: list[dict], evaluations: list[dict], criterion: str 
     return ctrl
 
 
-@register("lqg_robust", "equal-prior LQG: the nominal design repeated over the declared "
-                        "prior (inverted-L: payload 2-20 g, best mean cost; beam: the reduced "
-                        "models, best worst case)", env_ids=STRUCTURES)
-def _lqg_robust(env, **options):
-    """Dispatch on the env (the beam's prior is its reduced models, the inverted-L's the
-    payload range)."""
-    if env.spec is not None and env.spec.id.startswith("vibrogym/ViscoelasticBeam"):
-        return lqg_robust_beam(env, **options)
-    return lqg_robust_inverted_l(env, **options)
+def _env_name(env) -> str:
+    spec = getattr(env, "spec", None)
+    return spec.id if spec is not None else type(env).__name__
 
 
-def lqg_robust_inverted_l(env, *, tip_mass_range=il_plant.TIP_MASS_RANGE_KG,
-                          n_candidates: int = 19, n_grid: int = 10, criterion: str = "mean",
-                          control_weight_scale: float = 1.0, sensor_std=None,
-                          prior: dict | None = None):
-    """Payload candidates and evaluation grid: ``n_candidates`` and ``n_grid`` evenly spaced
-    payloads (kg) over ``tip_mass_range`` (default the declared 2-20 g), ``[low, high]`` or
-    a union of disjoint intervals ``[[low, high], ...]``
-    (:func:`~vibrogym.baselines.prior_grid.as_intervals`; the points are shared among the
-    intervals by length, each keeping its ends: :func:`~vibrogym.baselines.prior_grid.union_grid`).
-    ``control_weight_scale`` multiplies the design weight ``R`` and ``sensor_std`` sets the
-    candidates' Kalman sensor noise, as in ``lqg`` (the knobs a task's tuning grid turns);
-    the evaluation designs keep the nominal rules.
-    ``prior``: a task's declared prior (``{"parameters": {"tip_mass": [low, high]}}``, or a
-    union there); its payload range replaces ``tip_mass_range``."""
-    if prior is not None:
-        tip_mass_range = dict(prior.get("parameters") or {}).get("tip_mass", tip_mass_range)
-    intervals = as_intervals("tip_mass_range", tip_mass_range, *il_plant.TIP_MASS_RANGE_KG,
-                             "kg")
-    cands = [{"model": {"tip_mass": float(m)}, "sensor_std": sensor_std}
-             for m in union_grid("n_candidates", intervals, n_candidates)]
-    evals = [{"tip_mass": float(m)} for m in union_grid("n_grid", intervals, n_grid)]
-    ctrl = select(env, cands, evals, criterion, control_weight_scale)
-    ctrl.design_tip_mass = ctrl.design["model"]["tip_mass"]
-    return ctrl
+@register("lqg_robust", "equal-prior LQG: the nominal design repeated over the env's declared "
+                        "design prior (inverted-L: payload 2-20 g, best mean cost; beam: the "
+                        "reduced models, best worst case)", env_ids=STRUCTURES,
+          forwards=(DESIGN_PRIOR,))
+def lqg_robust(env, *, criterion: str | None = None, n_candidates: int | None = None,
+               n_grid: int | None = None, control_weight_scale: float = 1.0, sensor_std=None,
+               prior: dict | None = None, **ranges):
+    """The selection of the module docstring over ``env.design_prior()``.
 
+    Parameters
+    ----------
+    env : an env (unwrapped) whose design interface publishes a
+        :class:`~vibrogym.envs.contracts.DesignPrior`.
+    criterion : ``"mean"`` or ``"worst"`` of the cost ratios (default: the prior's).
+    n_candidates, n_grid : grid points per range of the candidates and of the evaluation
+        models (default: the prior's, inverted-L 19 and 10); only for a prior with ranges.
+    control_weight_scale : multiplies the candidates' design weight ``R``; ``sensor_std``
+        sets their Kalman sensor noise, as in ``lqg`` (the knobs a task's tuning grid
+        turns); the evaluation designs keep the nominal rules.
+    prior : a task's declared prior (``{"parameters": {"tip_mass": [low, high]}}``, or a
+        union of intervals there): its range of a prior keyword replaces the default one;
+        parameters the env's prior does not range over (the inverted-L's limb lengths) are
+        not gridded.
+    **ranges : ``<name>_range`` per range of the env's prior (``tip_mass_range``, kg):
+        ``[low, high]`` or a union ``[[low, high], ...]`` inside the declared range
+        (:func:`~vibrogym.baselines.prior_grid.as_intervals`); default the declared range.
 
-def lqg_robust_beam(env, *, criterion: str = "worst", prior: dict | None = None):
-    """Candidates: the nominal LQG on each reduced model; evaluated on every reduced model
-    (the model uncertainty of the prior), worst case by default. (Lower fictitious sensor
-    noise looks better on all three reduced models but is worse on the simulation, whose
-    higher modes none of them has: R2 = 1 of ``design_noise`` stays.) ``prior`` is accepted
-    for the bench's sake; the beam's prior is its published reduced models."""
-    models = [{"model": m} for m in beam_plant.DESIGN_MODELS]
-    ctrl = select(env, [{"model": m} for m in models], models, criterion)
-    ctrl.design_model_name = ctrl.design["model"]["model"]
+    Returns
+    -------
+    LQGController
+        With ``design`` (its candidate: ``{"model": design-model keywords, "sensor_std"}``),
+        ``candidates``, ``cost_ratios`` ((n_candidates, n_evaluations)), ``design_<name>``
+        per range (``design_tip_mass``, kg) and, with published models,
+        ``design_model_name``.
+
+    Raises
+    ------
+    ParameterError
+        The env publishes no design prior (named), a grid option without ranges, a range
+        outside the declared one.
+    OptionError
+        A ``<name>_range`` option the env's prior does not have.
+    """
+    design_prior = env.design_prior()
+    if design_prior is None:
+        raise ParameterError(f"lqg_robust: env {_env_name(env)!r} publishes no design prior "
+                             f"(its design_prior() is None): nothing to design over")
+    allowed = design_prior.range_options
+    unknown = sorted(set(ranges) - set(allowed))
+    if unknown:
+        raise OptionError(f"lqg_robust: unknown option(s) {unknown} on {_env_name(env)!r}; "
+                          f"its prior's ranges are {sorted(allowed) or 'none'}")
+    if not design_prior.ranges and (n_candidates is not None or n_grid is not None):
+        raise ParameterError(f"lqg_robust: n_candidates and n_grid need a prior with ranges; "
+                             f"the prior of {_env_name(env)!r} has the models "
+                             f"{list(design_prior.models)} only")
+    declared = dict(prior.get("parameters") or {}) if prior is not None else {}
+    intervals = []
+    for r in design_prior.ranges:
+        value = declared.get(r.name, ranges.get(f"{r.name}_range", (r.low, r.high)))
+        intervals.append(as_intervals(f"{r.name}_range", value, r.low, r.high, r.unit))
+    n_candidates = design_prior.n_candidates if n_candidates is None else n_candidates
+    n_grid = design_prior.n_grid if n_grid is None else n_grid
+    key = design_prior.model_keyword
+    models = [{key: name} for name in design_prior.models] or [{}]
+
+    def model_sets(name: str, n: int) -> list[dict]:
+        grids = [union_grid(name, iv, n) for iv in intervals]
+        points = [{r.name: float(v) for r, v in zip(design_prior.ranges, combo)}
+                  for combo in itertools.product(*grids)]
+        return [{**m, **pt} for m in models for pt in points]
+
+    cands = [{"model": m, "sensor_std": sensor_std} for m in model_sets("n_candidates", n_candidates)]
+    evals = model_sets("n_grid", n_grid)
+    ctrl = select(env, cands, evals, design_prior.criterion if criterion is None else criterion,
+                  control_weight_scale)
+    for r in design_prior.ranges:
+        setattr(ctrl, f"design_{r.name}", ctrl.design["model"][r.name])
+    if design_prior.models:
+        ctrl.design_model_name = ctrl.design["model"][key]
     return ctrl

@@ -79,7 +79,7 @@ def run(args) -> int:
 
     import vibrogym  # noqa: F401  (registers the envs)
     from vibrogym import baselines
-    from vibrogym.baselines.registry import DESIGN_MODEL
+    from vibrogym.baselines.registry import DESIGN_MODEL, DESIGN_PRIOR
     from vibrogym.commands._common import env_scenarios
     from vibrogym.envs import ENV_IDS
     from vibrogym.evaluation.suites import available_suites, load_suite
@@ -107,6 +107,8 @@ def run(args) -> int:
         shown = "not declared (see its docstring)" if opts is None else _defaults(opts)
         if DESIGN_MODEL in spec.forwards:
             shown += "; plus the env's design-model options"
+        if DESIGN_PRIOR in spec.forwards:
+            shown += "; plus <name>_range per range of the env's design prior"
         print(f"  {'':24s} options: {shown}")
     print(f"suites: {', '.join(s.name for s in suites)}")
     print("tasks (`vibrogym bench --task NAME`):")
