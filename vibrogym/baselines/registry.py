@@ -56,6 +56,7 @@ from typing import Callable
 import numpy as np
 
 from vibrogym.baselines.base import BaseController, ControllerWrapper
+from vibrogym.envs import catalog
 from vibrogym.errors import OptionError, ParameterError, check_choice, did_you_mean
 
 #: Entry-point group whose entries (a module, or a builder function) add controllers.
@@ -304,7 +305,7 @@ def available(env=None, *, installed: bool = False) -> list[str]:
     _load_builtin()
     env_id = env if isinstance(env, str) or env is None else _env_id(env)
     return sorted(name for name, spec in _REGISTRY.items()
-                  if (env is None or spec.env_ids is None or env_id in spec.env_ids)
+                  if (env is None or spec.env_ids is None or catalog.covers(spec.env_ids, env_id))
                   and (installed or on_boards(spec)))
 
 
@@ -376,7 +377,7 @@ def check(name: str, env, opts: dict | None = None) -> BaselineSpec:
         raise TypeError(f"env must be an env instance, e.g. gymnasium.make({env!r}), not a string")
     spec = _spec(name)
     env_id = _env_id(env)
-    if spec.env_ids is not None and env_id not in spec.env_ids:
+    if spec.env_ids is not None and not catalog.covers(spec.env_ids, env_id):
         raise ParameterError(f"baseline {name!r} applies to {list(spec.env_ids)}, not {env_id!r}")
     check_options(name, env, opts or {})
     return spec

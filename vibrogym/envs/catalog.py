@@ -8,16 +8,20 @@ by family), the benchmarks and the tests. ``tests/test_catalog.py`` walks :data:
 fails when a registered env lacks what a plant must provide (the design interface, its doc
 page, its tests, its declared tasks).
 
-Adding a plant is one :class:`EnvEntry` here (see ``docs/contributing.md``).
+Adding a plant is one :class:`EnvEntry` here (see ``docs/contributing.md``). A plant that
+should exist only for a while (a test's throwaway plant, a notebook's experiment) is
+registered by :func:`temporary`, which undoes everything on exit.
 """
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
 from vibrogym.errors import ParameterError, check_choice, did_you_mean
 
-__all__ = ["ENVS", "FAMILIES", "EnvEntry", "check_env_id", "entry", "env_ids"]
+__all__ = ["ENVS", "FAMILIES", "EnvEntry", "check_env_id", "covers", "entry", "env_ids",
+           "temporary"]
 
 #: Env families a baseline may apply to: ``"structure"`` (linear structures with piezo
 #: actuators, the LQG family), ``"kumar"`` (the inverted-L frame of Kumar et al., the
@@ -88,6 +92,53 @@ ENVS: tuple[EnvEntry, ...] = (
 )
 
 _BY_ID = {e.id: e for e in ENVS}
+#: Entries registered for a while by :func:`temporary` (never part of :data:`ENVS`).
+_TEMPORARY: dict[str, EnvEntry] = {}
+
+
+@contextlib.contextmanager
+def temporary(new: EnvEntry):
+    """Register the env ``new`` inside a ``with`` block, and nothing of it after.
+
+    While the block runs, the id is registered with Gymnasium (its entry points as given,
+    ``max_episode_steps=None``: the env truncates itself), :func:`entry` and :func:`env_ids`
+    know it, and the baselines registered for one of its ``families`` apply to it
+    (:func:`covers`). The native vector env is its ``vector_entry_point`` itself (no
+    ``backend="torch"``). On exit, also after an error, all of it is undone. No file is
+    written: the entry points may name a module of a temporary directory on ``sys.path``.
+
+    Raises
+    ------
+    ParameterError
+        The id is already registered (with vibrogym or Gymnasium), or a family is unknown.
+    """
+    import gymnasium as gym
+
+    for family in new.families:
+        check_choice("family", family, FAMILIES)
+    if new.id in _BY_ID or new.id in _TEMPORARY or new.id in gym.registry:
+        raise ParameterError(f"env id {new.id!r} is already registered")
+    _TEMPORARY[new.id] = new
+    try:
+        gym.register(id=new.id, entry_point=new.entry_point,
+                     vector_entry_point=new.vector_entry_point, max_episode_steps=None)
+        yield new
+    finally:
+        _TEMPORARY.pop(new.id, None)
+        gym.registry.pop(new.id, None)
+
+
+def covers(ids, env_id: str) -> bool:
+    """Whether the env-id list ``ids`` (a baseline's ``env_ids``, taken from
+    :func:`env_ids` when its module was imported) covers ``env_id``: it names it, or
+    ``env_id`` is a :func:`temporary` entry and ``ids`` are exactly the registered envs of
+    one of its families."""
+    if env_id in ids:
+        return True
+    new = _TEMPORARY.get(env_id)
+    if new is None:
+        return False
+    return any(set(ids) == {e.id for e in ENVS if f in e.families} for f in new.families)
 
 
 def entry(env_id: str) -> EnvEntry:
@@ -107,11 +158,12 @@ def entry(env_id: str) -> EnvEntry:
     ParameterError
         ``env_id`` is not registered (the message lists the registered ids).
     """
-    return _BY_ID[check_choice("env_id", env_id, tuple(_BY_ID))]
+    known = {**_BY_ID, **_TEMPORARY}
+    return known[check_choice("env_id", env_id, tuple(known))]
 
 
 def env_ids(family: str | None = None, *, linear: bool | None = None) -> tuple[str, ...]:
-    """Registered env ids, in registry order.
+    """Registered env ids, in registry order (then the :func:`temporary` ones).
 
     Parameters
     ----------
@@ -131,7 +183,7 @@ def env_ids(family: str | None = None, *, linear: bool | None = None) -> tuple[s
     """
     if family is not None:
         check_choice("family", family, FAMILIES)
-    return tuple(e.id for e in ENVS
+    return tuple(e.id for e in (*ENVS, *_TEMPORARY.values())
                  if (family is None or family in e.families)
                  and (linear is None or e.linear == linear))
 
