@@ -109,6 +109,8 @@ all_outputs=False)`` (:func:`vibrogym.plants.beam.design_model`, strain in micro
 ``cost_weights()``, ``design_noise()``, ``dt``, ``action_scale``.
 
 ## Vectorized environment
+The plant is declared as :data:`SPEC` (a :class:`~vibrogym.envs.linear_spec.LinearPlantSpec`)
+and run by the generic :class:`~vibrogym.envs.spec_core.LinearSpecCore` for both envs.
 ``gymnasium.make_vec("vibrogym/ViscoelasticBeam-v1", num_envs=N)`` gives
 :class:`ViscoelasticBeamVectorEnv`: all copies stepped by one matrix product; copy ``i``
 seeded with ``seed + i`` reproduces the single env seeded with ``seed + i`` (to rounding; see

@@ -103,6 +103,8 @@ projected onto the new mass-normalised modes, ``eta_new = Phi_new' M_new Phi_old
 (modal state) when ``expose_state=True``.
 
 ## Vectorized environment
+The plant is declared as :data:`SPEC` (a :class:`~vibrogym.envs.linear_spec.LinearPlantSpec`)
+and run by the generic :class:`~vibrogym.envs.spec_core.LinearSpecCore` for both envs.
 ``gymnasium.make_vec("vibrogym/InvertedL-v1", num_envs=N)`` gives
 :class:`InvertedLVectorEnv`: all copies stepped by array operations (copies sharing a
 configuration share one stacked matrix product, :mod:`vibrogym.envs.stacked`); copy ``i``
@@ -167,7 +169,8 @@ MAX_AMPLITUDE = {"impulse": 0.05, "initial_deflection": 0.005, "random": 1.0}
 SENSOR_SCALE_V = 8.0
 RENDER_AMPLIFICATION = 50.0
 
-#: Factor on the reward's control weight ``R`` in :meth:`InvertedLCore.design_weights`.
+#: Factor on the reward's control weight ``R`` in ``design_weights()`` (the spec's
+#: ``design_control_weight``).
 #: With the reward's own ``R`` the nominal LQG (and ALQG, LVQ switching, pole placement)
 #: drives the amplifier into its +-220 V limit after the default 1e-3 N s impulse: the
 #: board's "LQG" was then a bang-bang controller, not the linear LQG of the theory. Rule:

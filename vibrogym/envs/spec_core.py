@@ -318,6 +318,7 @@ class LinearSpecCore(StackedLinearCore):
                 if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
 
     def performance_model(self, **options):
+        """The spec's ``performance_model`` (None: the reward weighs the measured outputs)."""
         if self.spec.performance_model is None:
             return None
         return self.spec.performance_model(self.config, **options)
@@ -331,16 +332,19 @@ class LinearSpecCore(StackedLinearCore):
         return self.Q.copy(), self.spec.design_control_weight * self.R
 
     def design_noise(self) -> dict:
+        """The spec's design noise levels (new arrays; see :class:`~vibrogym.envs.linear_spec.NoiseSpec`)."""
         noise = self.spec.noise
         return {"disturbance_std": np.array(noise.design_disturbance_std, dtype=float),
                 "sensor_std": np.array(noise.design_sensor_std, dtype=float)}
 
     def design_parameters(self) -> dict:
+        """The spec's ``design_parameters(config)`` (none by default)."""
         if self.spec.design_parameters is None:
             return {}
         return self.spec.design_parameters(self.config)
 
     def design_prior(self):
+        """The spec's :class:`~vibrogym.envs.contracts.DesignPrior` (or None)."""
         return self.spec.design_prior
 
     def evaluation_hints(self, i: int = 0) -> EvaluationHints:

@@ -128,14 +128,17 @@ class LinearCoreProtocol(Protocol):
 class StackedLinearCore(BatchedCore):
     """Batched linear structural core (see the module docstring); subclasses set the model.
 
-    A subclass sets ``self.models`` (a list of stacked matrices,
-    :func:`~vibrogym.envs.functional.stacked_matrix`),
-    ``self.model_id`` ((n,) index per copy) and ``self.noise_std`` ((n, 1) sensor noise per
-    copy), calls :meth:`_init_stacked` in its ``__init__`` and :meth:`_start` from
-    ``reset_copies`` (after ``self.excitation.reset``), and may override :meth:`_on_event`
-    (called after the state update on steps with scheduled events, e.g. payload changes).
-    The first ``p`` of the ``q`` outputs are measured; the noise row is
-    ``[sensor noises (p), random-force innovation]``.
+    The linear envs' one subclass is :class:`~vibrogym.envs.spec_core.LinearSpecCore`,
+    which reads a declared plant. A subclass sets ``self.models`` (a list of stacked
+    matrices, :func:`~vibrogym.envs.functional.stacked_matrix`), ``self.model_id`` ((n,)
+    index per copy) and ``self.noise_std`` ((n, 1) sensor noise per copy), calls
+    :meth:`_init_stacked` in its ``__init__`` (then :meth:`_init_observation` and
+    :meth:`_regroup`) and :meth:`_start` from ``reset_copies`` (after
+    ``self.excitation.reset``), and may override :meth:`_on_event` (called after the state
+    update on steps with scheduled events, e.g. payload changes); whatever changes
+    ``model_id`` outside :meth:`_start` must call :meth:`_regroup` afterwards (the hot
+    path's per-model groups). The first ``p`` of the ``q`` outputs are measured; the noise
+    row is ``[sensor noises (p), random-force innovation]``.
     """
 
     def _init_stacked(self, num_envs: int, nx: int, m: int, q: int, p: int,
@@ -252,7 +255,8 @@ class StackedLinearCore(BatchedCore):
 
     # -- reset helpers -------------------------------------------------------------------
     def _regroup(self) -> None:
-        """Group the copies by model (``_groups`` None when all share one)."""
+        """Group the copies by model (``_groups`` None when all share one): the transposed
+        stacked matrices the hot path multiplies, rebuilt from ``models`` and ``model_id``."""
         ids, dt = np.unique(self.model_id), self.dtype
         self._MT = np.ascontiguousarray(self.models[int(ids[0])].T, dtype=dt)
         self._groups = None if ids.size == 1 else [
