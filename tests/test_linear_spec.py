@@ -284,3 +284,16 @@ def test_nothing_stays_registered():
     with pytest.raises(ParameterError):
         catalog.entry(ENV_ID)
     assert "lqg" not in baselines.available(ENV_ID)
+
+
+def test_a_spec_that_does_not_fit_its_config_is_refused_by_name(two_mass):
+    from dataclasses import replace
+
+    from vibrogym.envs.linear_spec import PlantParameter
+
+    with pytest.raises(ParameterError, match=r"TwoMassConfig lacks the fields \['mass3'\]"):
+        replace(two_mass.SPEC, parameters=(PlantParameter("mass3", 0.1, 1.0, "kg"),))
+    with pytest.raises(ParameterError, match="give both or neither"):
+        replace(two_mass.SPEC, changes=None)
+    with pytest.raises(ParameterError, match="command_key = 'voltage' is not a 'u' signal"):
+        replace(two_mass.SPEC, command_key="voltage")

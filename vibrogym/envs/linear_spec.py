@@ -112,11 +112,12 @@ class RewardWeights:
 
     def __post_init__(self):
         object.__setattr__(self, "rows", tuple(int(r) for r in self.rows))
-        for name, M in (("Q", self.Q), ("R", self.R)):
-            M = np.asarray(M, dtype=float)
+        for name in ("Q", "R"):
+            M = np.asarray(getattr(self, name), dtype=float)
             if M.ndim != 2 or M.shape[0] != M.shape[1] or np.any(M != np.diag(np.diag(M))):
                 raise ShapeError(f"reward weight {name} must be a square diagonal matrix, "
                                  f"got shape {M.shape}")
+            object.__setattr__(self, name, M)
         if self.Q.shape[0] != len(self.rows):
             raise ShapeError(f"Q is {self.Q.shape}, expected one row per weighed output "
                              f"{self.rows}")
@@ -308,6 +309,13 @@ class LinearPlantSpec:
                                *self.model_options) if n not in names]
         if missing:
             raise ParameterError(f"{where}: {self.config_class.__name__} lacks the fields {missing}")
+        if not (self.measured >= 1 and all(v > 0 for v in self.actuator_limit)):
+            raise ParameterError(f"{where}: measured = {self.measured!r} must be >= 1 and the "
+                                 f"actuator limits {self.actuator_limit!r} positive")
+        sc = self.scoring
+        if len(sc.names) != len(sc.units) or len(sc.command_names) != len(self.actuator_limit):
+            raise ShapeError(f"{where}: scoring needs one unit per scored name and one command "
+                             f"name per actuator")
         if len(self.sensor_scale) != self.measured or len(self.noise.design_sensor_std) != self.measured:
             raise ShapeError(f"{where}: sensor_scale and noise.design_sensor_std need one entry "
                              f"per measured output ({self.measured})")
