@@ -128,11 +128,13 @@ def temporary(new: EnvEntry):
         gym.registry.pop(new.id, None)
 
 
-def covers(ids, env_id: str) -> bool:
+def covers(ids, env_id: str | None) -> bool:
     """Whether the env-id list ``ids`` (a baseline's ``env_ids``, taken from
     :func:`env_ids` when its module was imported) covers ``env_id``: it names it, or
     ``env_id`` is a :func:`temporary` entry and ``ids`` are exactly the registered envs of
-    one of its families."""
+    one of its families (an env without an id, None, is covered by none)."""
+    if env_id is None:
+        return False
     if env_id in ids:
         return True
     new = _TEMPORARY.get(env_id)
