@@ -140,8 +140,9 @@ from vibrogym.envs.rendering import figure_to_rgb, new_figure
 from vibrogym.envs.scenario import merge_scenario, timed_events
 from vibrogym.errors import ParameterError, check_range
 from vibrogym.plants.amb import AMBParams, AMBSimulator, DecentralizedPD, dynamics, linear_model
-from vibrogym.plants.amb.rotor import N_POS, N_STATES
-from vibrogym.plants.amb.simulate import PACKED, PACKED_WIDTH
+from vibrogym.plants.amb.layout import (CONSTANTS, N_AXES, NOISE, RIGID_COORDS, ROW, STATE,
+                                        AMBLayout, Block)
+from vibrogym.plants.amb.rotor import N_STATES, PLANE_POS
 
 SCENARIOS = {
     "levitate": {"start_offset_std": 20e-6},
@@ -157,7 +158,6 @@ GAP_SCALE_M = 2.0**-17
 #: Declared bandwidth of the state scale (Hz): velocity scale = position scale x 2 pi x this.
 STATE_SCALE_BANDWIDTH_HZ = 50.0
 MAX_FORCE_N = 5.0
-_TOUCHDOWN = PACKED["touchdown"]
 SUBSTEP_RATE_HZ = 10000.0
 
 
@@ -196,9 +196,9 @@ class AMBSpindleConfig(EnvConfig):
     observation: str = param("sensors", "downstream", "observation mode")
 
 
-def _column(name: str, doc: str) -> property:
-    """A read-only property: the packed column block ``name`` of all copies (a view)."""
-    return property(lambda self: self.sim.packed[:, self._cols[name]], doc=doc)
+def _column(block: Block, doc: str) -> property:
+    """A read-only property: the packed column block ``block`` of all copies (a view)."""
+    return property(lambda self: self.sim.packed[:, block.cols], doc=doc)
 
 
 class AMBSpindleCore(BatchedCore):
@@ -232,7 +232,7 @@ class AMBSpindleCore(BatchedCore):
         n = int(num_envs)
         self.num_envs = n
         self.state_dim = N_STATES
-        self.noise_dim = 8  # 4 sensor noises, 4 process forces
+        self.noise_dim = NOISE.width  # 4 sensor noises, 4 process forces
         self.single_action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
         self.obs_speed = c.obs_speed
         parts = ((ObservationPart("speed", [SPEED_SCALE_RPM], 0.0, 1.0),) if self.obs_speed
@@ -244,10 +244,10 @@ class AMBSpindleCore(BatchedCore):
         self.single_observation_space = self.obs_map.space
         self.pd = DecentralizedPD(self.dt, num_copies=n) if self.internal_controller else None
         o = self.pd.order if self.pd is not None else 1
-        self._cols = amb_kernel.amb_layout(o)
-        self._info_slices = tuple(self._cols[k] for k in ("y_true", "command", "force", "saturated"))
+        self.layout = AMBLayout.for_env(o, sub)  # the packed row and kernel constants
+        row = self.layout.row
         self.sim = AMBSimulator(self.params, n, self.dt, sub,
-                                extra_columns=self._cols["std"].stop - PACKED_WIDTH)
+                                extra_columns=row.width - row.simulator_width)
         self.i_eq = self.sim.i_eq
         self.default_scenario = self._resolve(c.scenario if isinstance(c.scenario, dict)
                                               else {"name": c.scenario})
@@ -256,53 +256,50 @@ class AMBSpindleCore(BatchedCore):
         self.schedule = EventSchedule(n)
         self.event_force = np.zeros((n, 0, 4))
         self.window = ObservationWindow(n, self.obs_window, 4)
-        self._pdm = self._pd_matrices(o)
         self._env_constants = self.env_constants()
         self._const = None  # kernel constants and matrices, rebuilt at reset
         self._mats = None
         self._use_kernel = self._kernel_ready = False
         self._reward1 = np.empty(1)
         # bearing offsets (4) -> the rigid coordinates: translation and tilt of both planes
-        self._rigid = [0, 1, 3, 4]
+        self._rigid = list(RIGID_COORDS)
         self._offset_map = np.linalg.inv(self.sim.Tb[:, self._rigid]).T
         self._eq_saturated = np.abs(self.i_eq) > self.params.current_limit
         if self.pd is not None:  # the PD's steady state per unit input, (I - A)^-1 B
             self._pd_gain = np.linalg.solve(np.eye(o) - self.pd._AT.T, self.pd._BT)
 
     # -- packed per-copy columns (views of sim.packed, shared with the compiled step) ----
-    def _col(self, name: str) -> np.ndarray:
-        return self.sim.packed[:, self._cols[name]]
+    def _col(self, block: Block) -> np.ndarray:
+        """The packed columns ``block`` (a :class:`~vibrogym.plants.amb.layout.RowLayout`
+        block) of all copies (a view)."""
+        return self.sim.packed[:, block.cols]
 
     @property
     def k(self) -> np.ndarray:
         """``(n,)`` steps since each copy's reset (a new array)."""
         return self._t - self._t0
 
-    command = _column("command", "``(n, 4)`` current commands about the weight current of "
+    command = _column(ROW.command, "``(n, 4)`` current commands about the weight current of "
                       "the step just taken (A).")
-    y_true = _column("y_true", "``(n, 4)`` noise-free gaps after the step just taken (m).")
-    noise_std = _column("std", "``(n, 1)`` sensor noise std of each copy's scenario (m).")
-    force = _column("force", "``(n, 4)`` external bearing forces held over the step (N).")
-
-    def _pd_matrices(self, o: int) -> np.ndarray:
-        """``(o + 3, o)``: the PD's ``A'``, ``B'``, ``C`` and ``[D, 0...]`` for the kernel."""
-        m = np.zeros((o + 3, o))
-        if self.pd is not None:
-            m[:o], m[o], m[o + 1], m[o + 2, 0] = self.pd._AT, self.pd._BT, self.pd._C, self.pd._D
-        return m
+    y_true = _column(ROW.y_true, "``(n, 4)`` noise-free gaps after the step just taken (m).")
+    noise_std = _column(ROW.std, "``(n, 1)`` sensor noise std of each copy's scenario (m).")
+    force = _column(ROW.force, "``(n, 4)`` external bearing forces held over the step (N).")
 
     def _pd_state(self) -> np.ndarray:
         """The PD states as a ``(n, 4, o)`` view of the packed rows."""
-        return self._col("pd").reshape(self.num_envs, 4, -1)
+        return self._col(self.layout.row.pd).reshape(self.num_envs, N_AXES, -1)
 
     def _kernel_constants(self) -> np.ndarray:
-        """Constants of :func:`vibrogym.envs.amb_kernel.amb_step` (order fixed there)."""
+        """Constants of :func:`vibrogym.envs.amb_kernel.amb_step`
+        (:class:`~vibrogym.plants.amb.layout.ConstantsLayout`)."""
         sim = self.sim
-        return np.concatenate([
-            [sim._num0, sim._g0, sim._limit, sim._clear2, self.dt, self.touchdown_penalty,
-             self.reward_scale, self.force_noise, sim.substeps, float(self.pd is not None),
-             float(sim._has_unbalance), self._pdm.shape[1]],
-            self.i_eq, self.action_scale, self._qd, self._rd, sim._mid]).astype(float)
+        return self.layout.constants.pack(
+            num0=sim._num0, g0=sim._g0, limit=sim._limit, clear2=sim._clear2, dt=self.dt,
+            touchdown_penalty=self.touchdown_penalty, reward_scale=self.reward_scale,
+            force_noise=self.force_noise, substeps=sim.substeps,
+            has_pd=float(self.pd is not None), has_unbalance=float(sim._has_unbalance),
+            pd_order=self.layout.pd_order, i_eq=self.i_eq, action_scale=self.action_scale,
+            qd=self._qd, rd=self._rd, mid=sim._mid)
 
     def __getstate__(self):
         state = dict(self.__dict__)
@@ -368,19 +365,18 @@ class AMBSpindleCore(BatchedCore):
         states[:, self._rigid] += offsets @ self._offset_map  # rigid motion, at rest
         sim.reset(idx, states, sc["speed_rpm"], sc["unbalance_kg_m"], sc["unbalance_phase"])
         self._speed_obs[idx, 0] = sim.speed_rpm[idx] / SPEED_SCALE_RPM
-        gaps = states[:, :N_POS] @ sim._TsT
+        gaps = states[:, STATE.position.cols] @ sim._TsT
         if self.pd is not None:  # as if levitated at the start offset (no derivative kick)
             self.pd.xc = self._pd_state()  # the PD works on the packed rows in place
             self.pd.xc[idx] = gaps[..., None] * self._pd_gain  # DecentralizedPD.reset(idx, gaps)
         self._t0[idx] = self._t
         row = self.sim.packed
-        cols = self._cols
-        row[idx, cols["std"]] = sc["sensor_noise_m"]
+        row[idx, ROW.std.cols] = sc["sensor_noise_m"]
         steps = [(int(round(t / self.dt)), f) for t, f in sc["force_steps"]]
-        row[idx, cols["force"]] = 0.0
+        row[idx, ROW.force.cols] = 0.0
         for step, f in steps:
             if step == 0:
-                row[idx, cols["force"]] = f
+                row[idx, ROW.force.cols] = f
         later = [(step, f) for step, f in steps if step > 0]
         if later or self.event_force.shape[1]:
             self.schedule.set("force_step", idx, [step for step, _ in later])
@@ -388,18 +384,19 @@ class AMBSpindleCore(BatchedCore):
             self.event_force[idx] = 0.0
             for j, (_, f) in enumerate(later):
                 self.event_force[idx, j] = f
-        row[idx, cols["command"]] = 0.0
-        row[idx, cols["saturated"]] = self._eq_saturated
-        row[idx, cols["y_true"]] = gaps
-        row[idx, cols["y_meas"]] = gaps  # noise enters from the first step on
+        row[idx, ROW.command.cols] = 0.0
+        row[idx, ROW.saturated.cols] = self._eq_saturated
+        row[idx, ROW.y_true.cols] = gaps
+        row[idx, ROW.y_meas.cols] = gaps  # noise enters from the first step on
         self.window.buf[idx] = gaps[:, None, :]
         self.schedule.recount(self.k)
-        if self._const is None or self._const[10] != float(sim._has_unbalance):
+        if (self._const is None
+                or self._const[CONSTANTS.has_unbalance.start] != float(sim._has_unbalance)):
             self._const = self._kernel_constants()
         if sim._shared is not None and (self._mats is None or self._mats[0] is not sim._shared):
             Mz, Gu, g = sim._shared
             self._mats = (sim._shared, *amb_kernel.amb_matrices(sim._P, Mz, Gu, g, sim._TbT,
-                                                                sim._TsT, self._pdm))
+                                                                sim._TsT, self._env_constants.pd))
         self._use_kernel = fast.HAVE_NUMBA and sim._tau != 0
         self._kernel_ready = (self._use_kernel and self.obs_window == 1 and self.num_envs == 1
                               and sim._shared is not None and self._mats[0] is sim._shared)
@@ -455,7 +452,7 @@ class AMBSpindleCore(BatchedCore):
                                          self._const, self._mats[1], self._mats[2],
                                          self.window.last, self._reward1)
         self._t += 1
-        return reward, bool(self.sim.packed[0, _TOUCHDOWN])
+        return reward, bool(self.sim.packed[0, ROW.touchdown.start])
 
     def env_constants(self) -> dynamics.EnvConstants:
         """The env's constants of :func:`vibrogym.plants.amb.dynamics.env_step` (numpy)."""
@@ -468,19 +465,19 @@ class AMBSpindleCore(BatchedCore):
         """The step of :meth:`step` by the definition :func:`~vibrogym.plants.amb.dynamics.env_step`
         (batched numpy; any number of copies and speeds)."""
         sim, n = self.sim, self.num_envs
-        pd = self._col("pd")
-        X = None if self.pd is None else np.ascontiguousarray(pd).reshape(4 * n, -1)
-        y_meas = self._col("y_meas")
+        pd = self._col(self.layout.row.pd)
+        X = None if self.pd is None else np.ascontiguousarray(pd).reshape(N_AXES * n, -1)
+        y_meas = self._col(ROW.y_meas)
         out = dynamics.env_step(
             sim.state, sim._r_prev, X, y_meas, self.force, sim.theta, sim.omega,
-            sim.packed[:, PACKED["unb_amp"]] if sim._has_unbalance else None, sim.touchdown,
-            self._col("std"), action, noise, self._env_constants, sim.propagators(),
+            sim.unb_amp if sim._has_unbalance else None, sim.touchdown,
+            self._col(ROW.std), action, noise, self._env_constants, sim.propagators(),
             sim.magnet, sim._mid, sim._limit, sim._clear2, sim._TbT, sim._tau == 0)
         sim.commit(out["s"], out["r_prev"], out["touchdown"])
         if X is not None:
             pd[:] = out["pd_state"].reshape(n, -1)
         self.command[:] = out["command"]
-        self._col("saturated")[:] = out["saturated"]
+        self._col(ROW.saturated)[:] = out["saturated"]
         self.y_true[:] = out["y_true"]
         y_meas[:] = out["y_meas"]
         self.window.last[:] = y_meas
@@ -507,7 +504,7 @@ class AMBSpindleCore(BatchedCore):
         td = sim.touchdown
         out = {"time": self.k * self.dt, "gap_true": self.y_true.copy(),
                "current_command": self.command.copy(), "coil_current": sim.currents(),
-               "current_saturated": self._col("saturated") != 0.0,
+               "current_saturated": self._col(ROW.saturated) != 0.0,
                "external_force": self.force.copy(), "speed_rpm": sim.speed_rpm.copy(),
                "touchdown": td, "termination_reason": np.where(td, "touchdown", "")}
         if self.expose_state:
@@ -516,25 +513,27 @@ class AMBSpindleCore(BatchedCore):
 
     def info_copy(self, i):
         row = self.sim.packed[i].copy()  # one copy; the array entries are views of it
-        yt, cmd, force, sat = self._info_slices
-        td = row[PACKED["touchdown"]] != 0.0  # numpy scalars: the types of info()[key][i]
-        out = {"time": np.float64((self._t - int(self._t0[i])) * self.dt), "gap_true": row[yt],
-               "current_command": row[cmd], "coil_current": row[2 * N_POS:N_STATES],
-               "current_saturated": row[sat] != 0.0, "external_force": row[force],
+        td = row[ROW.touchdown.start] != 0.0  # numpy scalars: the types of info()[key][i]
+        state = row[ROW.state.cols]
+        out = {"time": np.float64((self._t - int(self._t0[i])) * self.dt),
+               "gap_true": row[ROW.y_true.cols], "current_command": row[ROW.command.cols],
+               "coil_current": state[STATE.current.cols],
+               "current_saturated": row[ROW.saturated.cols] != 0.0,
+               "external_force": row[ROW.force.cols],
                "speed_rpm": self.sim.speed_rpm[i], "touchdown": td,
                "termination_reason": np.str_("touchdown" if td else "")}
         if self.expose_state:
-            out["state"] = row[:N_STATES]
+            out["state"] = state
         return out
 
     def render_copy(self, i):
         p = self.params
         fig = new_figure(480, 360)
         z = np.linspace(-p.rotor_length / 2, p.rotor_length / 2, 41)
-        q = self.sim.state[i, :N_POS]
+        q = self.sim.state[i, STATE.position.cols]
         phi = p.mode_shape(z)
-        for row, (plane, cols) in enumerate((("horizontal x", [0, 1, 2]),
-                                             ("vertical y", [3, 4, 5]))):
+        for row, (plane, cols) in enumerate((("horizontal x", PLANE_POS["x"]),
+                                             ("vertical y", PLANE_POS["y"]))):
             ax = fig.add_subplot(2, 1, row + 1)
             disp = q[cols[0]] + z * q[cols[1]] + phi * q[cols[2]]
             ax.plot(z * 1e3, disp * 1e6, "k", lw=3)

@@ -41,7 +41,8 @@ import numpy as np
 
 from vibrogym.errors import ParameterError
 from vibrogym.plants.amb import dynamics
-from vibrogym.plants.amb.rotor import N_POS
+from vibrogym.plants.amb.layout import MAGNET, RIGID_COORDS, STATE
+from vibrogym.plants.amb.rotor import N_STATES
 
 
 class AMBStepParams(NamedTuple):
@@ -120,8 +121,9 @@ def params_from_core(core, *, xp=None, dtype=None, device=None, force_constant=N
     g0 = T(sim._g0 if air_gap is None else air_gap)
     # the current rows of P' carry sqrt(k): PT = base + sqrt(k) E (same numbers as the sim's)
     pattern = np.zeros_like(sim._PT)
-    pattern[:4, 2 * N_POS:] = np.eye(4)
-    pattern[4:8, 2 * N_POS:] = -np.eye(4)
+    eye = np.eye(STATE.current.width)
+    pattern[MAGNET.i_pos.cols, STATE.current.cols] = eye
+    pattern[MAGNET.i_neg.cols, STATE.current.cols] = -eye
     rk = xp.sqrt(k)
     PT = T(np.where(pattern != 0, 0.0, sim._PT)) + rk * T(pattern)
     p = sim.propagators()
@@ -139,7 +141,7 @@ def params_from_core(core, *, xp=None, dtype=None, device=None, force_constant=N
                          sim._limit, sim._clear2, T(sim._TbT), sim._tau == 0, core.dt,
                          GAP_SCALE_M, T(sim.s_eq), T(core._offset_map),
                          None if pd is None else T(core._pd_gain),
-                         (float(sim.omega[0]), float(sim.packed[0, 22]), sc["unbalance_phase"]),
+                         (float(sim.omega[0]), float(sim.unb_amp[0]), sc["unbalance_phase"]),
                          k, i0, g0)
 
 
@@ -172,13 +174,12 @@ def reset(params: AMBStepParams, start_offset) -> AMBState:
     scenario's speed and unbalance, noise std 0: pass noise of width 0)."""
     xp = dynamics.namespace(start_offset)
     n = start_offset.shape[0]
-    rigid = start_offset @ params.offset_map  # (n, 4): x_c, beta_x, y_c, beta_y
+    rigid = start_offset @ params.offset_map  # (n, 4): the RIGID_COORDS x_c, beta_x, y_c, beta_y
     zero = xp.zeros((n,), dtype=start_offset.dtype)
-    cols = [rigid[:, 0], rigid[:, 1], zero, rigid[:, 2], rigid[:, 3]]
-    delta = xp.concat([xp.stack(cols, axis=1), xp.zeros((n, 11), dtype=start_offset.dtype)],
-                      axis=1)
-    s = params.s_eq + delta
-    gaps = s[:, :N_POS] @ params.env.TsT
+    cols = [rigid[:, RIGID_COORDS.index(j)] if j in RIGID_COORDS else zero
+            for j in range(N_STATES)]
+    s = params.s_eq + xp.stack(cols, axis=1)
+    gaps = s[:, STATE.position.cols] @ params.env.TsT
     sT = s.T
     r_prev = dynamics.magnet_residual(params.prop.PT @ sT, params.magnet).T
     pd = None if params.pd_gain is None else xp.reshape(gaps[..., None] * params.pd_gain,

@@ -46,7 +46,7 @@ from vibrogym.envs.functional import push_window
 from vibrogym.envs.torch_backend import TorchVectorEnv, resolve_device, resolve_dtype
 from vibrogym.errors import ParameterError
 from vibrogym.plants.amb import dynamics
-from vibrogym.plants.amb.rotor import N_POS, N_STATES
+from vibrogym.plants.amb.layout import N_AXES, ROW, STATE
 
 class AMBTorchCore:
     """The AMB core with its state on a torch device (see the module docstring)."""
@@ -82,13 +82,13 @@ class AMBTorchCore:
     def _host_state(self) -> AMBState:
         """The host's packed rows as an :class:`AMBState` of device tensors."""
         h, sim = self.host, self.host.sim
-        pd = h._col("pd")
+        pd = h._col(h.layout.row.pd)
         return AMBState(self._put(sim.state), self._put(sim._r_prev),
-                        None if h.pd is None else self._put(pd).reshape(4 * h.num_envs, -1),
-                        self._put(h._col("y_meas")), self._put(h.force), self._put(sim.theta),
-                        self._put(sim.omega), self._put(sim.packed[:, 22]),
+                        None if h.pd is None else self._put(pd).reshape(N_AXES * h.num_envs, -1),
+                        self._put(h._col(ROW.y_meas)), self._put(h.force), self._put(sim.theta),
+                        self._put(sim.omega), self._put(sim.unb_amp),
                         torch.as_tensor(sim.touchdown, device=self.device),
-                        self._put(h._col("std")))
+                        self._put(h._col(ROW.std)))
 
     def reset_copies(self, idx, rngs, options) -> None:
         self.host.reset_copies(idx, rngs, options)
@@ -99,7 +99,7 @@ class AMBTorchCore:
                                            **self._magnet)
             self._prop_key = key
         fresh = self._host_state()
-        gaps = fresh.s[:, :N_POS] @ self.params.env.TsT
+        gaps = fresh.s[:, STATE.position.cols] @ self.params.env.TsT
         win = gaps[:, None, :].expand(-1, self.host.obs_window, -1)
         if self.state is None or len(idx) == self.host.num_envs:
             self.state, self.window = fresh, win
@@ -108,7 +108,7 @@ class AMBTorchCore:
             mask[torch.as_tensor(idx, device=self.device)] = True
             self.state = AMBState(*(None if new is None else torch.where(
                 mask.reshape((-1,) + (1,) * (new.dim() - 1)) if new.shape[0] == mask.shape[0]
-                else mask.repeat_interleave(4)[:, None], new, old)
+                else mask.repeat_interleave(N_AXES)[:, None], new, old)
                 for new, old in zip(fresh, self.state)))
             self.window = torch.where(mask[:, None, None], win, self.window)
         if self.host.obs_speed:  # the host's float32 entry, in the env's dtype
@@ -186,7 +186,7 @@ class AMBTorchCore:
         h = self.host
         return {"time": torch.as_tensor(h.k * h.dt, device=self.device),
                 "gap_true": self.y_true, "current_command": self.command,
-                "coil_current": self.state.s[:, 2 * N_POS:N_STATES],
+                "coil_current": self.state.s[:, STATE.current.cols],
                 "current_saturated": self.saturated, "external_force": self.state.force,
                 "speed_rpm": torch.as_tensor(h.sim.speed_rpm, device=self.device),
                 "touchdown": self.state.touchdown}

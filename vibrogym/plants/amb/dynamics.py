@@ -34,7 +34,8 @@ from typing import NamedTuple
 import array_api_compat
 import numpy as np
 
-from vibrogym.plants.amb.rotor import N_POS, N_STATES
+from vibrogym.plants.amb.layout import AXIS, MAGNET, NOISE, STATE, SUBSTEP
+from vibrogym.plants.amb.rotor import N_STATES
 
 
 def namespace(*arrays):
@@ -82,15 +83,26 @@ def pd_step(X, y, AT, BT, C, D):
     return X @ C + D * y, X @ AT + y[:, None] * BT
 
 
-def magnet_residual(t, magnet: Magnet):
-    """Exact pair forces minus their linearisation, ``(4, n)`` N, from ``t = P' s`` (20, n).
+def pair_residual(num0, g0, i_pos, i_neg, x_pos, x_neg, linear):
+    """Exact force of opposing magnet pairs minus its linearisation (N), elementwise.
 
-    ``q = (sqrt(k) i0 +- sqrt(k) i) / (g0 -+ x)`` so that ``F = q_+^2 - q_-^2 =
-    k [(i0 + i)^2 / (g0 - x)^2 - (i0 - i)^2 / (g0 + x)^2]`` (:mod:`.magnet`).
+    ``q_+- = (num0 + i_pos|neg) / (g0 - x_pos|neg)`` and ``F = q_+^2 - q_-^2 =
+    k [(i0 + i)^2 / (g0 - x)^2 - (i0 - i)^2 / (g0 + x)^2]`` (:mod:`.magnet`; the arguments
+    are the :class:`~.layout.MagnetCoordinates` rows), less ``linear`` = ``k_i i + K_x x``.
+    Arithmetic operators only, so the same function runs on numpy arrays and torch
+    tensors (:func:`magnet_residual`) and, compiled, on the scalars of the fused kernel
+    :mod:`vibrogym.envs.amb_kernel`: the magnet law is written once for every backend.
     """
-    q = (magnet.num0 + t[:8]) / (magnet.g0 - t[8:16])
-    q = q * q
-    return q[:4] - q[4:] - t[16:]
+    qp = (num0 + i_pos) / (g0 - x_pos)
+    qm = (num0 + i_neg) / (g0 - x_neg)
+    return (qp * qp - qm * qm) - linear
+
+
+def magnet_residual(t, magnet: Magnet):
+    """Exact pair forces minus their linearisation, ``(4, n)`` N, from ``t = P' s`` (20, n)
+    (rows :data:`~.layout.MAGNET`; :func:`pair_residual` of each axis)."""
+    return pair_residual(magnet.num0, magnet.g0, t[MAGNET.i_pos.cols], t[MAGNET.i_neg.cols],
+                         t[MAGNET.x_pos.cols], t[MAGNET.x_neg.cols], t[MAGNET.linear.cols])
 
 
 def advance(sT, r_prev, cmd, f, theta, omega, unb_amp, touchdown, prop: Propagators,
@@ -116,13 +128,13 @@ def advance(sT, r_prev, cmd, f, theta, omega, unb_amp, touchdown, prop: Propagat
     cmd = xp.clip(cmd, -limit, limit)
     s0, r0 = sT, r_prev
     if ideal_amplifier:
-        sT = xp.concat([sT[:2 * N_POS], _rows(xp, cmd)], axis=0)
+        sT = xp.concat([sT[:STATE.current.start], _rows(xp, cmd)], axis=0)
     if prop.MzT is not None:
         heldT = prop.GuT @ cmd.T + prop.g[:, None]
     else:
         heldT = (prop.g + xp.matmul(cmd[:, None, :], prop.Gu)[:, 0]).T
     fT = _rows(xp, f)
-    zeros = xp.zeros((2, sT.shape[1]), dtype=sT.dtype)
+    zeros = xp.zeros((SUBSTEP.unbalance.width, sT.shape[1]), dtype=sT.dtype)
     for h in mid:
         r = magnet_residual(prop.PT @ sT, magnet)
         if unb_amp is None:
@@ -130,7 +142,7 @@ def advance(sT, r_prev, cmd, f, theta, omega, unb_amp, touchdown, prop: Propagat
         else:
             ang = theta + h * omega
             zu = xp.stack([unb_amp * xp.cos(ang), unb_amp * xp.sin(ang)], axis=0)
-        zT = xp.concat([sT, r + fT, zu, r - r_prev], axis=0)
+        zT = SUBSTEP.concat(xp, state=sT, force=r + fT, unbalance=zu, residual_step=r - r_prev)
         r_prev = r
         if prop.MzT is not None:
             sT = prop.MzT @ zT + heldT
@@ -138,9 +150,10 @@ def advance(sT, r_prev, cmd, f, theta, omega, unb_amp, touchdown, prop: Propagat
             sT = xp.matmul(zT.T[:, None, :], prop.Mz)[:, 0].T + heldT
     sT = xp.where(touchdown[None, :], s0, sT)
     r_prev = xp.where(touchdown[None, :], r0, r_prev)
-    x = TbT.T @ sT[:N_POS]
+    x = TbT.T @ sT[STATE.position.cols]
     x = x * x
-    reached = xp.maximum(x[0] + x[2], x[1] + x[3]) >= clear2
+    reached = xp.maximum(x[AXIS.x_left] + x[AXIS.y_left],
+                         x[AXIS.x_right] + x[AXIS.y_right]) >= clear2
     return sT, r_prev, touchdown | reached
 
 
@@ -184,14 +197,14 @@ def env_step(s, r_prev, pd_state, y_meas, force, theta, omega, unb_amp, touchdow
         u = u + xp.reshape(du, (n, 4))
     saturated = xp.abs(u + env.i_eq) > limit
     f = force
-    if env.force_noise > 0 and w > 4:
-        f = f + env.force_noise * noise[:, 4:8]
+    if env.force_noise > 0 and w > NOISE.force.start:
+        f = f + env.force_noise * noise[:, NOISE.force.cols]
     sT, r_new, td = advance(_rows(xp, s), _rows(xp, r_prev), u + env.i_eq, f, theta, omega,
                             unb_amp, touchdown, prop, magnet, mid, limit, clear2, TbT,
                             ideal_amplifier)
     s_new = sT.T
-    y = s_new[:, :N_POS] @ env.TsT
-    y_meas = y + std * noise[:, :4] if w else y
+    y = s_new[:, STATE.position.cols] @ env.TsT
+    y_meas = y + std * noise[:, NOISE.sensor.cols] if w else y
     cost = (y * y) @ env.qd + (u * u) @ env.rd
     new = xp.astype(td & ~touchdown, cost.dtype)
     reward = -env.reward_scale * cost - env.touchdown_penalty * new
@@ -201,4 +214,4 @@ def env_step(s, r_prev, pd_state, y_meas, force, theta, omega, unb_amp, touchdow
 
 
 __all__ = ["EnvConstants", "Magnet", "N_STATES", "Propagators", "advance", "env_step",
-           "magnet_residual", "namespace", "pd_step"]
+           "magnet_residual", "namespace", "pair_residual", "pd_step"]

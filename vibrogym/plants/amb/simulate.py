@@ -46,11 +46,12 @@ import scipy.linalg
 
 from vibrogym.errors import ParameterError, ShapeError
 from vibrogym.plants.amb import dynamics
+from vibrogym.plants.amb.layout import (AXIS, MAGNET, PROPAGATOR_INPUTS, ROW, STATE, SUBSTEP,
+                                        Block)
 from vibrogym.plants.amb.magnet import pair_force
 from vibrogym.plants.amb.params import AMBParams
 from vibrogym.plants.amb.rotor import (
     MAX_SPEED_RPM,
-    N_POS,
     N_STATES,
     axial_map,
     equilibrium,
@@ -59,22 +60,10 @@ from vibrogym.plants.amb.rotor import (
     state_matrices,
 )
 
-N_Z = N_STATES + 4 + 2 + 4
-
-#: Columns of the packed per-copy row (:attr:`AMBSimulator.packed`): state (16), previous
-#: magnet residual (4), unbalance angle (rad), speed (rad/s), unbalance force amplitude
-#: ``U Omega^2`` (N), touchdown flag (0/1). A caller may ask for ``extra_columns`` after
-#: them (the env keeps its controller and measurement there, for the compiled step of
-#: :mod:`vibrogym.envs.amb_kernel`).
-PACKED = {"state": slice(0, N_STATES), "r_prev": slice(N_STATES, N_STATES + 4),
-          "theta": N_STATES + 4, "omega": N_STATES + 5, "unb_amp": N_STATES + 6,
-          "touchdown": N_STATES + 7}
-PACKED_WIDTH = N_STATES + 8
-
-
-def _packed(name: str, doc: str) -> property:
-    """A property over the packed column(s) ``name``: a view; assignment writes into it."""
-    cols = PACKED[name]
+def _packed(block: Block, doc: str) -> property:
+    """A property over the packed column(s) ``block`` (a width-1 block as a 1-d column): a
+    view; assignment writes into it."""
+    cols = block.start if block.width == 1 else block.cols
 
     def get(self):
         return self.packed[:, cols]
@@ -94,12 +83,15 @@ class AMBSimulator:
     dt : float, control period (s), default 1/2500.
     substeps : int, sub-steps per control period (default 4: 10 kHz at 2.5 kHz control).
     unbalance_z : float, axial position (m) of the unbalance mass, default 0 (static unbalance).
-    extra_columns : int, columns appended to the packed per-copy row for the caller.
+    extra_columns : int, columns appended to the packed per-copy row for the caller (the
+        env keeps its controller and measurement there, for the compiled step of
+        :mod:`vibrogym.envs.amb_kernel`).
 
-    The per-copy arrays (:attr:`state`, :attr:`theta`, :attr:`omega`, :attr:`touchdown`, the
-    magnet residual) are columns of one packed ``(n, PACKED_WIDTH + extra_columns)`` array
-    :attr:`packed` (see :data:`PACKED`), so that a compiled step can take them as one
-    argument; assigning to the attributes writes into it.
+    The per-copy arrays (:attr:`state`, :attr:`theta`, :attr:`omega`, :attr:`unb_amp`,
+    :attr:`touchdown`, the magnet residual) are columns of one packed ``(n,
+    ROW.simulator_width + extra_columns)`` array :attr:`packed` (the simulator's blocks of
+    :class:`~vibrogym.plants.amb.layout.RowLayout`), so that a compiled step can take them
+    as one argument; assigning to the attributes writes into it.
     """
 
     def __init__(self, params: AMBParams | None = None, num_copies: int = 1,
@@ -133,31 +125,34 @@ class AMBSimulator:
         self._k, self._i0, self._g0 = p.force_constant, p.bias_current, p.air_gap
         self._tau = p.amplifier_time_constant
         self._limit = p.current_limit
-        self._Tu = axial_map(p, [unbalance_z, unbalance_z])[[0, 2]]  # (2, 6): x, y rows
+        self._Tu = axial_map(p, [unbalance_z, unbalance_z])[[AXIS.x_left, AXIS.y_left]]  # (2, 6): x, y
         # generalised force inputs of the held part: [residual/ext at bearings (4), unbalance (2)]
+        # (SUBSTEP's force and unbalance blocks)
         self._Wq = np.vstack([mats.Tb, self._Tu])  # (6, 6): Q = Wq' w
         self._grav = mats.gravity_force
         self._cache: dict[float, tuple[np.ndarray, ...]] = {}
-        self.packed = np.zeros((self.n, PACKED_WIDTH + int(extra_columns)))
+        self.packed = np.zeros((self.n, ROW.simulator_width + int(extra_columns)))
         self.state = self.s_eq
         self.speed_rpm = np.zeros(self.n)
         self.unbalance = np.zeros(self.n)  # kg m
         self.time = np.zeros(self.n)
         # per-copy propagator rows for z = [s (16), residual + f_ext (4), unbalance (2),
         # residual increment (4)]: s_next = z @ Mz + i_cmd @ Gu + g
-        self._Mz = np.zeros((self.n, N_Z, N_STATES))
+        self._Mz = np.zeros((self.n, SUBSTEP.width, N_STATES))
         self._Gu = np.zeros((self.n, 4, N_STATES))
         self._g0vec = np.zeros((self.n, N_STATES))
-        # s @ P = sqrt(k) [i, -i] (8), [x_b, -x_b] (8), linearised force k_i i + K_x x_b (4):
-        # the pair force is then sum of squares of (sqrt(k) i0 + P1 s) / (g0 - P2 s).
-        L = np.zeros((4, N_STATES))
-        L[:, :N_POS] = kx[:, None] * mats.Tb
-        L[:, 2 * N_POS:] = self._ki * np.eye(4)
+        # s @ P = the magnet coordinates (layout.MAGNET): sqrt(k) [i, -i], [x_b, -x_b],
+        # linearised force k_i i + K_x x_b; the pair force is then a difference of squares
+        # of (sqrt(k) i0 + P_i s) / (g0 - P_x s).
+        pos, cur, eye = STATE.position.cols, STATE.current.cols, np.eye(STATE.current.width)
+        L = np.zeros((MAGNET.linear.width, N_STATES))
+        L[:, pos] = kx[:, None] * mats.Tb
+        L[:, cur] = self._ki * eye
         rk = np.sqrt(self._k)
-        P = np.zeros((N_STATES, 20))
-        P[2 * N_POS:, :4], P[2 * N_POS:, 4:8] = rk * np.eye(4), -rk * np.eye(4)
-        P[:N_POS, 8:12], P[:N_POS, 12:16] = self._TbT, -self._TbT
-        P[:, 16:] = L.T
+        P = np.zeros((N_STATES, MAGNET.width))
+        P[cur, MAGNET.i_pos.cols], P[cur, MAGNET.i_neg.cols] = rk * eye, -rk * eye
+        P[pos, MAGNET.x_pos.cols], P[pos, MAGNET.x_neg.cols] = self._TbT, -self._TbT
+        P[:, MAGNET.linear.cols] = L.T
         self._P = P
         self._PT = np.ascontiguousarray(P.T)
         self._num0 = rk * self._i0
@@ -169,22 +164,24 @@ class AMBSimulator:
         self.set_speed(np.arange(self.n), np.zeros(self.n))
 
     # -- packed per-copy arrays (views of `packed`; assignment writes into it) -------------
-    state = _packed("state", "``(n, 16)`` states of all copies (a view).")
-    _r_prev = _packed("r_prev", "``(n, 4)`` magnet residual at the last sub-step (a view).")
-    theta = _packed("theta", "``(n,)`` unbalance angles (rad; a view).")
-    omega = _packed("omega", "``(n,)`` rotation speeds (rad/s; a view).")
+    state = _packed(ROW.state, "``(n, 16)`` states of all copies (a view).")
+    _r_prev = _packed(ROW.r_prev, "``(n, 4)`` magnet residual at the last sub-step (a view).")
+    theta = _packed(ROW.theta, "``(n,)`` unbalance angles (rad; a view).")
+    omega = _packed(ROW.omega, "``(n,)`` rotation speeds (rad/s; a view).")
+    unb_amp = _packed(ROW.unb_amp, "``(n,)`` unbalance force amplitudes ``U Omega^2`` (N; a "
+                      "view), set from :attr:`unbalance` and the speed at each reset.")
 
     @property
     def touchdown(self) -> np.ndarray:
         """``(n,)`` bool: copies touched down (a new array)."""
-        return self.packed[:, PACKED["touchdown"]] != 0.0
+        return self.packed[:, ROW.touchdown.start] != 0.0
 
     @touchdown.setter
     def touchdown(self, value):
-        self.packed[:, PACKED["touchdown"]] = value
+        self.packed[:, ROW.touchdown.start] = value
 
     def _update_unbalance(self) -> None:
-        amp = np.multiply(self.unbalance, np.square(self.omega), out=self.packed[:, PACKED["unb_amp"]])
+        amp = np.multiply(self.unbalance, np.square(self.omega), out=self.unb_amp)
         self._has_unbalance = bool(amp.any())
 
     # -- propagators -----------------------------------------------------------------------
@@ -193,6 +190,7 @@ class AMBSimulator:
         if key not in self._cache:
             A, B, Bq, _ = state_matrices(self.params, key)
             n, h = N_STATES, self.h
+            # columns: layout.PROPAGATOR_INPUTS (command, force and unbalance: Wq's rows, gravity)
             G = np.hstack([B, Bq @ self._Wq.T, Bq @ self._grav[:, None]])  # (16, 4 + 6 + 1)
             Gr = Bq @ self._mats.Tb.T  # (16, 4): residual slope channel
             g, r = G.shape[1], Gr.shape[1]
@@ -203,8 +201,11 @@ class AMBSimulator:
             big[n + g:n + g + r, n + g + r:] = np.eye(r)
             E = scipy.linalg.expm(big * h)
             Phi, Gam, Gam1 = E[:n, :n], E[:n, n:n + g], E[:n, n + g + r:] / h
-            Mz = np.vstack([Phi.T, Gam[:, 4:10].T, Gam1.T])
-            self._cache[key] = (Mz, Gam[:, :4].T.copy(), Gam[:, 10].copy())
+            cols = PROPAGATOR_INPUTS
+            Mz = SUBSTEP.concat(dynamics.namespace(Phi), state=Phi.T, force=Gam[:, cols.force.cols].T,
+                                unbalance=Gam[:, cols.unbalance.cols].T, residual_step=Gam1.T)
+            self._cache[key] = (Mz, Gam[:, cols.command.cols].T.copy(),
+                                Gam[:, cols.gravity.start].copy())
             self._cache[("T", key)] = tuple(np.ascontiguousarray(m.T) for m in self._cache[key])
         return self._cache[key]
 
@@ -250,16 +251,16 @@ class AMBSimulator:
         self._update_unbalance()
         self.theta[idx] = phase
         self.time[idx] = 0.0
-        self.packed[idx, PACKED["touchdown"]] = 0.0
+        self.packed[idx, ROW.touchdown.start] = 0.0
         self._r_prev[idx] = self._magnet_residual(state)
 
     # -- forces --------------------------------------------------------------------------
     def _magnet_residual(self, s: np.ndarray) -> np.ndarray:
         """Exact pair forces minus their linearisation ``k_i i + K_x x`` at the bearings (n, 4)."""
-        x = s[:, :N_POS] @ self._TbT
+        x = s[:, STATE.position.cols] @ self._TbT
         lim = 0.95 * self._g0
         np.minimum(np.maximum(x, -lim, out=x), lim, out=x)  # (np.clip's wrapper costs more)
-        i = s[:, 2 * N_POS:]
+        i = s[:, STATE.current.cols]
         return pair_force(i, x, self._k, self._i0, self._g0) - self._ki * i - self._kx * x
 
     def _unbalance_force(self, omega, unbalance, theta) -> np.ndarray:
@@ -278,7 +279,7 @@ class AMBSimulator:
         """
         s = np.atleast_2d(s)
         m = self._mats
-        q, v, i = s[:, :N_POS], s[:, N_POS:2 * N_POS], s[:, 2 * N_POS:]
+        q, v, i = s[:, STATE.position.cols], s[:, STATE.velocity.cols], s[:, STATE.current.cols]
         cmd = self.saturate(np.asarray(i_cmd, dtype=float))
         if self._tau == 0:
             i = np.broadcast_to(cmd, i.shape)
@@ -302,7 +303,7 @@ class AMBSimulator:
         f = np.zeros((self.n, 4)) if f_ext is None else np.asarray(f_ext, dtype=float)
         sT, r_prev, touchdown = dynamics.advance(
             np.ascontiguousarray(self.state.T), self._r_prev.T, i_cmd, f, self.theta,
-            self.omega, self.packed[:, PACKED["unb_amp"]] if self._has_unbalance else None,
+            self.omega, self.unb_amp if self._has_unbalance else None,
             self.touchdown, self.propagators(), self.magnet, self._mid, self._limit,
             self._clear2, self._TbT, self._tau == 0)
         self.commit(sT.T, r_prev.T, touchdown)
@@ -344,11 +345,11 @@ class AMBSimulator:
     # -- measurements --------------------------------------------------------------------
     def gaps(self) -> np.ndarray:
         """Sensor displacements (m) of all copies, (n, 4), axis order :data:`AXES`."""
-        return self.state[:, :N_POS] @ self._TsT
+        return self.state[:, STATE.position.cols] @ self._TsT
 
     def bearing_displacements(self) -> np.ndarray:
         """Rotor displacements (m) at the bearing axes, (n, 4)."""
-        return self.state[:, :N_POS] @ self._TbT
+        return self.state[:, STATE.position.cols] @ self._TbT
 
     def radial_bearing_displacement(self) -> np.ndarray:
         """Radial displacement (m) at the left and right bearings, (n, 2)."""
@@ -357,5 +358,5 @@ class AMBSimulator:
 
     def currents(self) -> np.ndarray:
         """Coil control currents (A), (n, 4)."""
-        return self.state[:, 2 * N_POS:].copy()
+        return self.state[:, STATE.current.cols].copy()
 
