@@ -59,7 +59,7 @@ class AMBStepParams(NamedTuple):
     dt: float  # s, control period
     gap_scale: float  # m per unit observation (GAP_SCALE_M)
     s_eq: object  # (16,) the levitated equilibrium
-    offset_map: object  # (4, 4) bearing offsets -> rigid coordinates [0, 1, 3, 4]
+    offset_map: object  # (4, 4) bearing offsets -> the rigid coordinates (layout.RIGID_COORDS)
     pd_gain: object  # (o,) the PD's steady state per unit gap, or None
     speed: tuple  # (omega rad/s, unbalance amplitude U Omega^2 N, phase rad)
     force_constant: object  # k (N m^2 / A^2), as given

@@ -354,7 +354,7 @@ class AMBSimulator:
     def radial_bearing_displacement(self) -> np.ndarray:
         """Radial displacement (m) at the left and right bearings, (n, 2)."""
         x = self.bearing_displacements()
-        return np.hypot(x[:, :2], x[:, 2:])
+        return np.hypot(x[:, [AXIS.x_left, AXIS.x_right]], x[:, [AXIS.y_left, AXIS.y_right]])
 
     def currents(self) -> np.ndarray:
         """Coil control currents (A), (n, 4)."""
