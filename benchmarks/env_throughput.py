@@ -59,12 +59,13 @@ NOISE_FREE_N = 1024
 #: Envs whose random benchmark actions end episodes early (touchdown) are also timed with
 #: zero actions (the AMB levitates under its internal controller): the label suffix.
 STEADY = {"vibrogym/AMBSpindle-v1": " (zero action, no touchdown)"}
-#: Keyword arguments that switch an env's measurement noise off (noise-free rows).
-NOISE_OFF = {e.id: {e.sensor_noise_kwarg: 0.0} for e in catalog.ENVS}
+#: Keyword arguments that switch an env's measurement noise off (noise-free rows): the
+#: shared config field of every env (vibrogym.envs.config).
+NOISE_OFF = {"sensor_noise_std": 0.0}
 #: The linear envs: also timed in float32 and on the torch backend (CPU) at N = 1024.
 LINEAR = catalog.env_ids(linear=True)
 #: Row variants at N = 1024 -> the env keyword arguments that make them.
-VARIANTS = {None: lambda env_id: {}, "noise-free": lambda env_id: NOISE_OFF[env_id],
+VARIANTS = {None: lambda env_id: {}, "noise-free": lambda env_id: NOISE_OFF,
             "float32": lambda env_id: {"dtype": "float32"},
             "torch-cpu": lambda env_id: {"backend": "torch", "device": "cpu"}}
 
@@ -72,7 +73,7 @@ VARIANTS = {None: lambda env_id: {}, "noise-free": lambda env_id: NOISE_OFF[env_
 def _variants(env_id: str) -> list[tuple[int, str | None]]:
     """``(N, variant)`` of the vector rows of ``env_id`` (plain rows at every size)."""
     rows = [(n, None) for n in SIZES]
-    extra = ["noise-free"] if env_id in NOISE_OFF else []
+    extra = ["noise-free"]
     if env_id in LINEAR:
         extra.append("float32")
         try:

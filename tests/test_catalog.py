@@ -63,10 +63,11 @@ def test_registered_env_provides_what_a_plant_must(env_id):
     assert vec.core_class.__module__ == module
     config = vec.core_class.config_class
     assert issubclass(config, EnvConfig) and config.__module__ == module
-    assert e.sensor_noise_kwarg in config.ALIASES  # the old keyword stays accepted
+    if e.sensor_noise_kwarg is not None:  # a declared old keyword stays accepted
+        assert config.ALIASES[e.sensor_noise_kwarg] == "sensor_noise_std"
     # the design interface
     noise_std = 2.5e-6  # inside every plant's range (V, microstrain, m)
-    env = gym.make(env_id, **{e.sensor_noise_kwarg: noise_std})
+    env = gym.make(env_id, sensor_noise_std=noise_std)
     u = env.unwrapped
     assert u.sensor_noise_std == noise_std
     assert u.dt > 0 and np.all(np.asarray(u.action_scale) > 0)

@@ -1,6 +1,6 @@
 """The frozen env configs (:mod:`vibrogym.envs.config`): one per registered env, every field
 validated with the field, value and range named, shared names with the old keywords as
-aliases giving bit-identical episodes."""
+aliases giving bit-identical episodes (where the catalog declares an old keyword)."""
 
 import dataclasses
 import importlib
@@ -10,18 +10,16 @@ import re
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.envs.registration import load_env_creator
 
 import vibrogym  # noqa: F401  (registers the envs)
+from catalog_cases import IDS
+from catalog_cases import config_class as _config_class
 from vibrogym.envs import catalog
 from vibrogym.envs.config import EnvConfig
 from vibrogym.errors import OptionError, ParameterError
 
-IDS = [e.id for e in catalog.ENVS]
-
-
-def _config_class(env_id):
-    return load_env_creator(catalog.entry(env_id).vector_entry_point).core_class.config_class
+#: The envs whose catalog entry declares an old sensor-noise keyword.
+WITH_ALIAS = [e.id for e in catalog.ENVS if e.sensor_noise_kwarg is not None]
 
 
 def _episode(env_id, **kwargs):
@@ -91,13 +89,21 @@ def test_ranges_that_depend_on_another_field():
 
 
 @pytest.mark.parametrize("env_id", IDS)
+def test_aliases_are_the_declared_old_keyword_only(env_id):
+    """A config's aliases are the old sensor-noise keyword its catalog entry declares, or
+    none (a new plant has the shared names only)."""
+    old = catalog.entry(env_id).sensor_noise_kwarg
+    assert _config_class(env_id).ALIASES == ({} if old is None else {old: "sensor_noise_std"})
+
+
+@pytest.mark.parametrize("env_id", WITH_ALIAS)
 def test_sensor_noise_has_one_name_and_the_old_one_as_alias(env_id):
     """``sensor_noise_std`` and the plant's old keyword (the catalog's ``sensor_noise_kwarg``)
     are the same field: same config, bit-identical episodes; both at once are refused."""
     old = catalog.entry(env_id).sensor_noise_kwarg
     cls = _config_class(env_id)
-    assert cls.ALIASES == {old: "sensor_noise_std"}
-    value = 4e-7 if env_id.endswith("AMBSpindle-v1") else 0.07
+    default = next(f.default for f in dataclasses.fields(cls) if f.name == "sensor_noise_std")
+    value = 2.0 * default  # inside the range, and not the default
     assert cls.from_kwargs(**{old: value}) == cls.from_kwargs(sensor_noise_std=value)
     np.testing.assert_array_equal(_episode(env_id, **{old: value}),
                                   _episode(env_id, sensor_noise_std=value))

@@ -5,9 +5,7 @@ actions beyond the amplifier range, and episodes short enough that the runs cros
 autoreset. Env-specific physics lives in the per-env test files.
 """
 
-import importlib
 import pickle
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -16,18 +14,12 @@ from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode
 
 import vibrogym  # noqa: F401  (registers the envs)
-from vibrogym.envs import ENV_IDS, catalog
+from catalog_cases import contract_case
+from vibrogym.envs import ENV_IDS
 from vibrogym.errors import ActionError
 
-
-def _case(env_id):
-    """``CONTRACT_CASE`` of the env's first test file (``tests`` of its
-    :class:`~vibrogym.envs.catalog.EnvEntry`): (kwargs of a short episode with random excitation, action amplitude, steps)."""
-    return importlib.import_module(Path(catalog.entry(env_id).tests[0]).stem).CONTRACT_CASE
-
-
 #: env id -> its case (a registered env without one fails the collection of this module)
-CASES = {env_id: _case(env_id) for env_id in ENV_IDS}
+CASES = {env_id: contract_case(env_id) for env_id in ENV_IDS}
 
 
 def _actions(env_id, shape, seed=1):

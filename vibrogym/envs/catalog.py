@@ -38,14 +38,16 @@ class EnvEntry:
         applies to every env of it).
     linear : True when the simulated plant is linear time-invariant between events (the
         torch backend and the linear benchmarks run only these).
-    sensor_noise_kwarg : the env's old keyword of the sensor noise standard deviation (with
-        the plant's unit in the name), an alias of the shared ``sensor_noise_std`` of its
-        config (:mod:`vibrogym.envs.config`) and the name of the per-reset scenario option;
-        the design interface exposes the value as ``design_noise()["sensor_std"]``.
     doc : the env's page under ``docs/``.
     plant : the package or module of its physics under ``vibrogym.plants``.
     tests : the test files of its env (under ``tests/``).
     tasks : the bundled protocol tasks (``vibrogym/configs/tasks/<name>.yaml``) on it.
+    sensor_noise_kwarg : the env's legacy keyword of the sensor noise standard deviation
+        (with the plant's unit in the name), kept as an alias of the shared
+        ``sensor_noise_std`` of its config (:mod:`vibrogym.envs.config`) and as the name of
+        the per-reset scenario option; None (the default) for an env that never had one:
+        a new plant uses ``sensor_noise_std`` only. The design interface exposes the value
+        as ``design_noise()["sensor_std"]``.
     """
 
     id: str
@@ -53,11 +55,11 @@ class EnvEntry:
     vector_entry_point: str
     families: tuple[str, ...]
     linear: bool
-    sensor_noise_kwarg: str
     doc: str
     plant: str
     tests: tuple[str, ...]
     tasks: tuple[str, ...] = ()
+    sensor_noise_kwarg: str | None = None
 
     @property
     def name(self) -> str:
