@@ -1,68 +1,79 @@
 """Bad env input is refused with a named error, never reinterpreted.
 
 Every case of issue #14 (config values of the wrong type, garbage actions, malformed
-``reset`` arguments, stepping after the episode ended), tried on each of the three envs
-(single and native vector form). A case passes when the env raises one of the project's
-error classes (:mod:`vibrogym.errors`; unknown keys: ``TypeError`` as for unknown keyword
-arguments) whose message names the field; a raw Python error (``AttributeError``,
-``KeyError`` ...) or a silently accepted value fails it. ``test_summary`` prints the
-counts (tried / refused clearly / accepted or raw).
+``reset`` arguments, stepping after the episode ended), tried on every registered env of
+:mod:`vibrogym.envs.catalog` (single and native vector form). The config cases of an env
+come from its frozen config (:mod:`vibrogym.envs.config`): each field gets the wrong-typed
+values of its declared kind, and the keywords of the other envs' configs that it lacks
+are refused as unknown; so a new plant is fuzzed on every keyword it declares. A case
+passes when the env raises one of the project's error classes (:mod:`vibrogym.errors`;
+unknown keys: ``TypeError`` as for unknown keyword arguments) whose message names the
+field; a raw Python error (``AttributeError``, ``KeyError`` ...) or a silently accepted
+value fails it. ``test_summary`` prints the counts (tried / refused clearly / accepted or
+raw).
 """
 
 from __future__ import annotations
+
+import dataclasses
+import importlib
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import vibrogym  # noqa: F401
-from vibrogym.errors import ActionError, EnvStateError, ParameterError, ShapeError
+from catalog_cases import IDS, config_class
+from vibrogym.errors import ActionError, EnvStateError, OptionError, ParameterError, ShapeError
 
-ENVS = ("vibrogym/InvertedL-v1", "vibrogym/ViscoelasticBeam-v1", "vibrogym/AMBSpindle-v1")
 SHORT = {"episode_length_s": 0.05}
 CLEAR = (ParameterError, ActionError, ShapeError, EnvStateError, TypeError)
 
-#: (case id, config kwargs, field named in the message) -- gym.make(...) must refuse.
+#: (case id, config kwargs, field named in the message) -- gym.make(...) must refuse, on
+#: every env: the downstream-checked scenario and an unknown keyword.
 CONFIGS = [
-    ("expose_state=no", {"expose_state": "no"}, "expose_state"),
-    ("expose_state=1", {"expose_state": 1}, "expose_state"),
-    ("expose_state=None", {"expose_state": None}, "expose_state"),
-    ("obs_window=2.5", {"obs_window": 2.5}, "obs_window"),
-    ("obs_window=True", {"obs_window": True}, "obs_window"),
-    ("obs_window='3'", {"obs_window": "3"}, "obs_window"),
-    ("episode_length_s='x'", {"episode_length_s": "x"}, "episode_length_s"),
-    ("episode_length_s=nan", {"episode_length_s": float("nan")}, "episode_length_s"),
     ("scenario=5", {"scenario": 5}, "scenario"),
     ("scenario=[1]", {"scenario": [1]}, "scenario"),
     ("unknown kwarg", {"no_such_option": 1}, "no_such_option"),
 ]
-ENV_CONFIGS = {
-    "vibrogym/InvertedL-v1": [
-        ("sim_modes=2.7", {"sim_modes": 2.7}, "sim_modes"),
-        ("sim_modes='6'", {"sim_modes": "6"}, "sim_modes"),
-        ("design_modes=1.5", {"design_modes": 1.5}, "design_modes"),
-        ("obs_actions='yes'", {"obs_actions": "yes"}, "obs_actions"),
-        ("obs_actions=1", {"obs_actions": 1}, "obs_actions"),
-        ("obs_actions with state", {"obs_actions": True, "observation": "state"}, "obs_actions"),
-    ],
-    "vibrogym/ViscoelasticBeam-v1": [
-        ("obs_actions='yes'", {"obs_actions": "yes"}, "obs_actions"),
-        ("obs_actions=None", {"obs_actions": None}, "obs_actions"),
-        ("obs_actions with state", {"obs_actions": True, "observation": "state"}, "obs_actions"),
-    ],
-    "vibrogym/AMBSpindle-v1": [
-        ("internal_controller=no", {"internal_controller": "no"}, "internal_controller"),
-        ("internal_controller=0", {"internal_controller": 0}, "internal_controller"),
-        ("substeps=2.5", {"substeps": 2.5}, "substeps"),
-        ("substeps=True", {"substeps": True}, "substeps"),
-        ("plant=5", {"plant": 5}, "plant"),
-        ("plant=[1]", {"plant": [1, 2]}, "plant"),
-        ("plant='x'", {"plant": "x"}, "plant"),
-        ("obs_speed='yes'", {"obs_speed": "yes"}, "obs_speed"),
-        ("obs_speed=1", {"obs_speed": 1}, "obs_speed"),
-        ("obs_actions on the AMB", {"obs_actions": True}, "obs_actions"),
-    ],
+#: Wrong-typed values per field kind of :func:`vibrogym.envs.config.param`.
+BAD_BY_KIND = {
+    "bool": [("no", "'no'"), (1, "1"), (None, "None")],
+    "integer": [(2.5, "2.5"), (True, "True"), ("3", "'3'")],
+    "optional_integer": [(2.5, "2.5"), (True, "True")],
+    "number": [("x", "'x'"), (float("nan"), "nan")],
+    "choice": [(5, "5"), ("no_such_choice", "'no_such_choice'")],
+    "plant": [(5, "5"), ([1, 2], "[1, 2]"), ("x", "'x'")],
 }
+
+
+def _fields(env_id):
+    return {f.name: f for f in dataclasses.fields(config_class(env_id))}
+
+
+def config_cases(env_id):
+    """(case id, kwargs, field) of ``env_id``'s config: the wrong types of each field's kind,
+    ``obs_actions`` with the state observation where the env has both, and every keyword of
+    another env that this one lacks (unknown here: refused, named)."""
+    own = _fields(env_id)
+    for name, f in own.items():
+        for value, text in BAD_BY_KIND.get(f.metadata["kind"], ()):
+            yield f"{name}={text}", {name: value}, name
+    if "obs_actions" in own:
+        yield "obs_actions with state", {"obs_actions": True, "observation": "state"}, "obs_actions"
+    others = sorted({name for other in IDS if other != env_id for name in _fields(other)} - set(own))
+    for name in others:
+        yield f"{name} (another env's keyword)", {name: True}, name
+
+
+def _takes_excitation(env_id) -> bool:
+    """Whether the env's scenarios have an ``excitation`` key (an empty list: no events)."""
+    try:
+        gym.make(env_id, **SHORT).reset(options={"excitation": []})
+    except OptionError as exc:
+        assert "excitation" in str(exc)
+        return False
+    return True
 
 
 def bad_actions(shape):
@@ -136,13 +147,14 @@ def _classify(case: str, field: str, fn) -> str:
 
 
 def _cases():
-    for env_id in ENVS:
+    for env_id in IDS:
         short = env_id.split("/")[1]
-        for case, kw, field in CONFIGS + ENV_CONFIGS[env_id]:
+        for case, kw, field in CONFIGS + list(config_cases(env_id)):
             yield f"{short} make {case}", env_id, "make", kw, field
+        excitation = _takes_excitation(env_id)
         for case, kw, field in RESETS:
-            if short == "AMBSpindle-v1" and "excitation" in str(kw.get("options")):
-                field = "excitation"  # the AMB has no excitation key: unknown key, named
+            if not excitation and "excitation" in str(kw.get("options")):
+                field = "excitation"  # no excitation key here: an unknown key, named
             yield f"{short} reset {case}", env_id, "reset", kw, field
         for case, kw, field in VECTOR_RESETS:
             yield f"{short} {case}", env_id, "vreset", kw, field
@@ -195,34 +207,44 @@ def test_bad_input_is_refused_clearly(case, env_id, what, arg, field):
     assert _classify(case, field, lambda: _attempt(env_id, what, arg)) == "clear"
 
 
-def test_good_input_still_works():
-    """The refusals above do not reject what is allowed (ints for floats, numpy ints,
-    a float32 or list action, seeds as numpy ints, a named scenario)."""
-    for env_id in ENVS:
-        env = gym.make(env_id, episode_length_s=np.float64(0.05), obs_window=np.int64(2),
-                       expose_state=np.bool_(True))
-        obs, info = env.reset(seed=np.int64(3), options={"name": next(iter(
-            type(env.unwrapped).__module__ and _scenario_names(env)))})
-        assert "state" in info
-        n = env.action_space.shape[0]
-        env.step([0.1] * n)
-        env.step(np.zeros(n, np.float32))
-        env.step(np.zeros(n, np.int64))
-        venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", **SHORT)
-        venv.reset(seed=[1, np.int64(2)])
-        venv.step(np.zeros((2, n)))
-    amb = gym.make("vibrogym/AMBSpindle-v1", internal_controller=False, substeps=np.int32(4),
-                   plant={}, **SHORT)
-    amb.reset(seed=0)
-    inv = gym.make("vibrogym/InvertedL-v1", sim_modes=np.int64(4), **SHORT)
-    inv.reset(seed=0, options={"excitation": {"kind": "impulse", "time": 0.01,
-                                              "amplitude": 1e-3}})
+def _numpy_defaults(env_id) -> dict:
+    """Every field of ``env_id``'s config with a number, integer or bool kind, at its
+    default but as a numpy scalar (np.float64 / np.int64 / np.bool_), plus an empty plant
+    mapping: all of it allowed."""
+    conv = {"number": np.float64, "integer": np.int64, "optional_integer": np.int32,
+            "bool": np.bool_}
+    out = {}
+    for name, f in _fields(env_id).items():
+        kind = f.metadata["kind"]
+        if kind == "plant":
+            out[name] = {}
+        elif kind in conv:  # an optional integer without default: its lowest value
+            out[name] = conv[kind](f.metadata["low"] if f.default is None else f.default)
+    return out
 
 
-def _scenario_names(env):
-    import importlib
-
-    return importlib.import_module(type(env.unwrapped).__module__).SCENARIOS
+@pytest.mark.parametrize("env_id", IDS)
+def test_good_input_still_works(env_id):
+    """The refusals above do not reject what is allowed (numpy scalars for every numeric
+    and bool keyword, ints for floats, a float32 or list action, seeds as numpy ints, a named
+    scenario)."""
+    env = gym.make(env_id, **_numpy_defaults(env_id))
+    env.reset(seed=0)
+    env = gym.make(env_id, episode_length_s=np.float64(0.05), obs_window=np.int64(2),
+                   expose_state=np.bool_(True))
+    names = importlib.import_module(type(env.unwrapped).__module__).SCENARIOS
+    obs, info = env.reset(seed=np.int64(3), options={"name": next(iter(names))})
+    assert "state" in info
+    n = env.action_space.shape[0]
+    env.step([0.1] * n)
+    env.step(np.zeros(n, np.float32))
+    env.step(np.zeros(n, np.int64))
+    venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", **SHORT)
+    venv.reset(seed=[1, np.int64(2)])
+    venv.step(np.zeros((2, n)))
+    if _takes_excitation(env_id):  # a valid excitation in the shared format is taken
+        gym.make(env_id, **SHORT).reset(seed=0, options={"excitation": {
+            "kind": "impulse", "time": 0.01, "amplitude": 1e-3}})
 
 
 def test_summary(capsys):
