@@ -16,9 +16,9 @@ import pytest
 torch = pytest.importorskip("torch")
 
 import vibrogym  # noqa: E402,F401  (registers the envs)
+from catalog_cases import LINEAR, contract_case  # noqa: E402
 from vibrogym.envs.functional import initial_state, linear_params, step  # noqa: E402
 
-LINEAR = ("vibrogym/InvertedL-v1", "vibrogym/ViscoelasticBeam-v1")
 RTOL = 1e-6
 
 
@@ -92,15 +92,14 @@ def _env_loss(venv, seed, actions, x0, Ad):
 
 @pytest.mark.parametrize("env_id", LINEAR)
 def test_env_gradients_through_a_whole_episode(env_id):
-    scenario = {"excitation": [{"kind": "impulse", "time": 0.02, "amplitude": 0.002},
-                               {"kind": "initial_deflection", "amplitude": 0.001}]}
-    if "Inverted" in env_id:
-        scenario["payload_changes"] = [{"time": 0.1, "tip_mass": 0.012}]
+    """The env's contract episode (random excitation and its events, the inverted-L's
+    payload change) from a state the excitation has moved."""
     venv = gym.make_vec(env_id, 2, vectorization_mode="vector_entry_point", backend="torch",
-                        episode_length_s=0.25 if "Inverted" in env_id else 0.05,
-                        scenario=scenario)
+                        **contract_case(env_id)[0])
     steps = venv.unwrapped.core.episode_steps
     venv.reset(seed=3)
+    for _ in range(10):  # a start state the random excitation has moved
+        venv.step(torch.zeros(venv.action_space.shape, dtype=torch.float64))
     x_start = venv.unwrapped.core.x.detach().clone()
     base_Ad = venv.unwrapped.model_parameters()[0]["Ad"].detach().clone()
     gen = torch.Generator().manual_seed(2)
@@ -199,16 +198,20 @@ def test_docs_example():
     assert len(costs) == 10 and costs[-1] < 0.5 * costs[0]
 
 
+@pytest.mark.parametrize("env_id", LINEAR)
 @pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
 @pytest.mark.parametrize("observation", ["sensors", "state"])
-def test_backward_across_autoresets(mode, observation):
+def test_backward_across_autoresets(env_id, mode, observation):
     """A policy's gradient through 2.5 episodes with autoresets (all copies at once: a new
-    graph for the state, the old rewards keep theirs): finite and non-zero, no error."""
-    venv = gym.make_vec("vibrogym/InvertedL-v1", 3, vectorization_mode="vector_entry_point",
-                        backend="torch", autoreset_mode=mode, episode_length_s=0.1,
-                        observation=observation)
+    graph for the state, the old rewards keep theirs): finite and non-zero, no error. No
+    scheduled excitation (20-step episodes): the policy's offset and the noise drive it."""
+    dt = gym.make(env_id).unwrapped.dt
+    venv = gym.make_vec(env_id, 3, vectorization_mode="vector_entry_point",
+                        backend="torch", autoreset_mode=mode, episode_length_s=20 * dt,
+                        observation=observation, scenario={"excitation": []})
     obs, _ = venv.reset(seed=0)
-    K = torch.zeros(2, obs.shape[1], dtype=torch.float64, requires_grad=True)
+    m = venv.single_action_space.shape[0]
+    K = torch.zeros(m, obs.shape[1], dtype=torch.float64, requires_grad=True)
     loss = 0.0
     for _ in range(50):  # 20 steps per episode
         obs, r, *_ = venv.step(obs.double() @ K.T + 0.1)

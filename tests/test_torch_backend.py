@@ -1,4 +1,11 @@
-"""The torch backend of the linear vector envs (CPU) against the numpy vector env.
+"""The torch backend of every registered env (CPU) against the numpy vector env.
+
+The envs come from :mod:`vibrogym.envs.catalog`, their episodes from each env's
+``CONTRACT_CASE`` (``tests/catalog_cases.py``): every linear env through
+:class:`~vibrogym.envs.torch_backend.TorchVectorEnv`, and every env, the nonlinear AMB
+included, through ``gym.make_vec(..., backend="torch")``, which gives each env its torch
+vector env (today the AMB's :class:`~vibrogym.envs.amb_torch.AMBTorchVectorEnv`, chosen in
+:func:`vibrogym.envs.make_vector_env`).
 
 Independent computation: the numpy vector env with the same seeds and actions. float64:
 states, noise-free outputs, inputs, forces and rewards to 1e-9 relative (measured: 3e-15;
@@ -19,25 +26,20 @@ from gymnasium.vector import AutoresetMode
 torch = pytest.importorskip("torch")
 
 import vibrogym  # noqa: E402,F401  (registers the envs)
+from catalog_cases import IDS, LINEAR, contract_case  # noqa: E402
+from vibrogym.envs import catalog  # noqa: E402
 from vibrogym.envs.torch_backend import TorchVectorEnv  # noqa: E402
 from vibrogym.errors import ActionError, ParameterError  # noqa: E402
 
-#: env id -> (kwargs: impulse + random force (+ payload change), action amplitude, steps)
-CASES = {
-    "vibrogym/InvertedL-v1": ({"episode_length_s": 0.5, "expose_state": True, "obs_window": 2,
-                               "scenario": {
-        "payload_changes": [{"time": 0.2, "tip_mass": 0.010}],
-        "excitation": [{"kind": "random", "std": 0.005},
-                       {"kind": "impulse", "time": 0.1, "amplitude": 0.001}]}}, 1.2, 230),
-    "vibrogym/ViscoelasticBeam-v1": ({"episode_length_s": 0.1, "expose_state": True, "scenario": {
-        "excitation": [{"kind": "random", "std": 0.05},
-                       {"kind": "impulse", "time": 0.01, "amplitude": 0.005}]}},
-        1.2, 230),
-}
+
+def _case(env_id):
+    """The env's contract case with the state in ``info`` (compared too)."""
+    kwargs, amp, steps = contract_case(env_id)
+    return {**kwargs, "expose_state": True}, amp, steps
 
 
 def _make(env_id, num_envs, backend, mode, **extra):
-    kw = dict(CASES[env_id][0], **extra)
+    kw = dict(_case(env_id)[0], **extra)
     return gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
                         autoreset_mode=mode, backend=backend, **kw)
 
@@ -54,7 +56,7 @@ def _compare(a, b, rtol, what):
 
 
 def _side_by_side(env_id, num_envs, mode, obs_rtol, rtol, dtype="float64", reset_at=None):
-    _, amp, steps = CASES[env_id]
+    _, amp, steps = _case(env_id)
     vn = _make(env_id, num_envs, "numpy", mode, dtype=dtype)
     vt = _make(env_id, num_envs, "torch", mode, dtype=dtype, device="cpu")
     acts = np.random.default_rng(3).uniform(-amp, amp, (steps, num_envs) + vn.single_action_space.shape)
@@ -91,26 +93,58 @@ def _side_by_side(env_id, num_envs, mode, obs_rtol, rtol, dtype="float64", reset
     return n_final
 
 
-@pytest.mark.parametrize("env_id", sorted(CASES))
+@pytest.mark.parametrize("env_id", LINEAR)
 @pytest.mark.parametrize("num_envs", [1, 4])
 @pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
 def test_float64_matches_numpy_vector_env(env_id, num_envs, mode):
-    """Impulse, random force, payload change (inverted-L), saturated actions and two
-    autoresets; SAME_STEP also compares ``final_obs``."""
+    """The contract case's random excitation and events (the inverted-L's payload change),
+    saturated actions and its autoresets; SAME_STEP also compares ``final_obs``."""
     n_final = _side_by_side(env_id, num_envs, mode, obs_rtol=1e-6, rtol=1e-9)
-    assert (n_final >= 2) == (mode == AutoresetMode.SAME_STEP)
+    assert (n_final >= 1) == (mode == AutoresetMode.SAME_STEP)
 
 
-@pytest.mark.parametrize("env_id", sorted(CASES))
+@pytest.mark.parametrize("env_id", LINEAR)
 def test_partial_resets_and_model_groups(env_id):
-    """DISABLED mode with a partial reset after the payload change: the copies then run
-    different models (the grouped product) and read their noise at different positions."""
+    """DISABLED mode with a partial reset after 60 steps (after the inverted-L's payload
+    change: its copies then run different models, the grouped product) and noise read at
+    different positions."""
     _side_by_side(env_id, 3, AutoresetMode.DISABLED, obs_rtol=1e-6, rtol=1e-9, reset_at=60)
 
 
-@pytest.mark.parametrize("env_id", sorted(CASES))
+@pytest.mark.parametrize("env_id", LINEAR)
 def test_float32_matches_numpy_float32(env_id):
     _side_by_side(env_id, 3, AutoresetMode.NEXT_STEP, obs_rtol=1e-5, rtol=1e-5, dtype="float32")
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_every_env_has_a_torch_vector_env_equal_to_numpy_and_differentiable(env_id):
+    """``gym.make_vec(id, backend="torch")`` of every catalog env (a linear one is a
+    :class:`TorchVectorEnv`, a nonlinear one its own subclass of it): the contract case's episode through its NEXT_STEP autoresets
+    gives the numpy vector env's terminations and truncations, its rewards to 1e-9
+    relative and its observations to 1e-6 (one float32 rounding on the numpy side), and
+    the rewards of the first 20 steps carry gradients to the actions (float64, CPU)."""
+    kwargs, amp, steps = contract_case(env_id)
+    kw = dict(kwargs, vectorization_mode="vector_entry_point")
+    vn = gym.make_vec(env_id, 3, **kw)
+    vt = gym.make_vec(env_id, 3, backend="torch", **kw)
+    assert isinstance(vt.unwrapped, TorchVectorEnv)  # a nonlinear env: its own subclass
+    assert (type(vt.unwrapped) is TorchVectorEnv) == catalog.entry(env_id).linear
+    acts = np.random.default_rng(7).uniform(-amp, amp, (steps, 3) + vn.single_action_space.shape)
+    _compare(vt.reset(seed=13)[0], vn.reset(seed=13)[0], 1e-6, "reset obs")
+    leaves, loss = [], 0.0
+    for k, a in enumerate(acts):
+        at = torch.tensor(a, requires_grad=True)
+        on, rn, ten, trn, _ = vn.step(a)
+        ot, rt, tet, trt, _ = vt.step(at)
+        _compare(ot.detach(), on, 1e-6, f"obs step {k}")
+        _compare(rt.detach(), rn, 1e-9, f"reward step {k}")
+        np.testing.assert_array_equal(_np(tet), ten)
+        np.testing.assert_array_equal(_np(trt), trn)
+        if k < 20:
+            leaves.append(at)
+            loss = loss - rt.sum()
+    loss.backward()
+    assert sum(float(a.grad.abs().sum()) for a in leaves) > 0
 
 
 def test_copy_i_is_the_single_env_seeded_seed_plus_i():
@@ -168,8 +202,9 @@ def test_bad_backend_device_dtype_and_amb_rejected():
             TorchVectorEnv("vibrogym/InvertedL-v1", 2, device="cuda")
     with pytest.raises(ParameterError, match="dtype"):
         TorchVectorEnv("vibrogym/InvertedL-v1", 2, dtype=torch.float16)
-    with pytest.raises(ParameterError, match="only the linear envs"):  # the AMB has its own
-        TorchVectorEnv("vibrogym/AMBSpindle-v1", 2)  # (make_vec dispatches: amb_torch)
+    for env_id in catalog.env_ids(linear=False):  # each has its own (make_vec dispatches)
+        with pytest.raises(ParameterError, match="only the linear envs"):
+            TorchVectorEnv(env_id, 2)
     with pytest.raises(ParameterError, match="env_id"):
         TorchVectorEnv("vibrogym/NoSuch-v0", 2)
     env = TorchVectorEnv("vibrogym/InvertedL-v1", 2, dtype="float32")

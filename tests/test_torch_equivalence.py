@@ -12,8 +12,10 @@ Independent computations and tolerances:
   brief's bound; the product is associated as in the env, ``C (Ad x)`` as ``(C Ad) x``,
   so the measured difference is ~1e-15);
 * the torch backend with actions that require grad (the autograd path, CPU, float64)
-  against the numpy vector env through an impulse, a random force, a payload change and
-  saturation: 1e-9 relative.
+  against the numpy vector env through each env's contract episode (random force, its
+  events: the inverted-L's payload change) and saturation: 1e-9 relative.
+
+The envs: every linear entry of :mod:`vibrogym.envs.catalog`.
 """
 
 import gymnasium as gym
@@ -21,11 +23,10 @@ import numpy as np
 import pytest
 
 import vibrogym  # noqa: F401  (registers the envs)
+from catalog_cases import LINEAR, contract_case
 from vibrogym.envs import fast
 from vibrogym.envs.functional import (initial_state, linear_params, linear_step, prepare,
                                       stacked_matrix, step)
-
-LINEAR = ("vibrogym/InvertedL-v1", "vibrogym/ViscoelasticBeam-v1")
 
 
 def _rel(a, b):
@@ -57,7 +58,7 @@ def test_numba_kernel_equals_the_definition(window):
 
 def _env_run(env_id, steps, scenario):
     env = gym.make(env_id, expose_state=True, obs_window=2, scenario=scenario,
-                   **{"sensor_noise_v" if "Inverted" in env_id else "sensor_noise": 0.0})
+                   sensor_noise_std=0.0)
     obs, info = env.reset(seed=1)
     acts = np.random.default_rng(2).uniform(-1.3, 1.3, (steps,) + env.action_space.shape)
     rec = {"x0": info["state"], "obs0": obs, "x": [], "obs": [], "reward": [], "force": []}
@@ -94,12 +95,10 @@ def test_functional_step_reproduces_the_env(env_id, backend):
 
 @pytest.mark.parametrize("env_id", LINEAR)
 def test_torch_autograd_path_equals_numpy(env_id):
+    """The env's contract episode (random excitation, its events: the inverted-L's payload
+    change) with actions that require grad."""
     torch = pytest.importorskip("torch")
-    scenario = {"excitation": [{"kind": "random", "std": 0.005},
-                               {"kind": "impulse", "time": 0.05, "amplitude": 0.001}]}
-    if "Inverted" in env_id:
-        scenario["payload_changes"] = [{"time": 0.1, "tip_mass": 0.012}]
-    kw = dict(episode_length_s=0.3, expose_state=True, scenario=scenario,
+    kw = dict(contract_case(env_id)[0], expose_state=True,
               vectorization_mode="vector_entry_point")
     vn = gym.make_vec(env_id, 3, **kw)
     vt = gym.make_vec(env_id, 3, backend="torch", **kw)
