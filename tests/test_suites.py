@@ -1,16 +1,19 @@
-"""Suite configs: validation messages, YAML number handling, expansion and job keys."""
+"""Suite configs: validation messages, YAML number handling, expansion and job keys.
+
+The baselines a suite's ``"*"`` stands for come from the baseline registry
+(:func:`vibrogym.baselines.available`, what ``vibrogym bench`` expands with), so the
+expectations below grow with the registry and the catalog."""
 
 import hashlib
 import json
 
 import pytest
 
+from vibrogym.baselines import available
 from vibrogym.evaluation import suites as S
 from vibrogym.safe_yaml import YAMLInputError, load_yaml
 
-AVAILABLE = {"vibrogym/InvertedL-v1": ["open_loop", "lqg", "pole_placement"],
-             "vibrogym/ViscoelasticBeam-v1": ["open_loop", "lqg"],
-             "vibrogym/AMBSpindle-v1": ["open_loop", "pid"]}
+INV, AMB = "vibrogym/InvertedL-v1", "vibrogym/AMBSpindle-v1"
 
 
 def parse(text, name="t", **kw):
@@ -31,21 +34,22 @@ def test_bundled_suites_load_and_expand():
     assert {"quick", "standard"} <= set(S.available_suites())
     for name in ("quick", "standard"):
         suite = S.load_suite(name)
-        jobs = S.expand(suite, available=AVAILABLE.__getitem__)
+        jobs = S.expand(suite, available=available)
         assert len({j.key for j in jobs}) == len(jobs)
         assert {j.env_id for j in jobs} == set(S.KNOWN_ENV_IDS)  # every env
-        for env_id, names in AVAILABLE.items():  # every baseline on every env
-            assert {j.controller for j in jobs if j.env_id == env_id} >= set(names)
+        for env_id in S.KNOWN_ENV_IDS:  # every baseline on every env
+            assert {j.controller for j in jobs if j.env_id == env_id} >= set(available(env_id))
 
 
 def test_quick_suite_is_small_and_standard_has_the_payload_experiment():
-    quick = S.expand(S.load_suite("quick"), available=AVAILABLE.__getitem__)
+    quick = S.expand(S.load_suite("quick"), available=available)
     baseline_jobs = [j for j in quick if j.controller_spec.kind == "baseline"]
-    assert len(baseline_jobs) == sum(len(v) for v in AVAILABLE.values())  # one job per pair
+    # one job per (env, baseline) pair
+    assert len(baseline_jobs) == sum(len(available(e)) for e in S.KNOWN_ENV_IDS)
     agents = {j.controller_spec.agent for j in quick if j.controller_spec.kind == "agent"}
     assert agents and all((S.SUITES_DIR.parents[1] / a / "agent.json").is_file() for a in agents)
     assert all(j.episode_length_s <= 3.0 for j in quick)
-    std = S.expand(S.load_suite("standard"), available=AVAILABLE.__getitem__)
+    std = S.expand(S.load_suite("standard"), available=available)
     pay = [j for j in std if j.scenario == "payload_change_10g"]
     assert pay and {j.seed for j in pay} == {0, 1, 2, 3, 4}
     opts = pay[0].scenario_options
@@ -159,14 +163,15 @@ jobs:
 """
     suite = parse(text, name="file_stem")
     assert suite.name == "mine"  # the file's own name wins over the file stem
-    jobs = S.expand(suite, available=AVAILABLE.__getitem__)
-    inv = [j for j in jobs if j.env_id == "vibrogym/InvertedL-v1"]
-    assert [j.controller for j in inv] == ["lqg", "open_loop", "pole_placement", "lqg_r",
-                                           "ppo-invl"]
-    assert inv[3].controller_spec.options == {"control_weight_scale": 0.1}
-    agent = inv[4].controller_spec
+    jobs = S.expand(suite, available=available)
+    inv = [j for j in jobs if j.env_id == INV]
+    star = sorted(available(INV))  # "*": the env's baselines, sorted, then the explicit ones
+    assert {"lqg", "open_loop", "pole_placement"} <= set(star)
+    assert [j.controller for j in inv] == star + ["lqg_r", "ppo-invl"]
+    assert inv[len(star)].controller_spec.options == {"control_weight_scale": 0.1}
+    agent = inv[len(star) + 1].controller_spec
     assert agent.kind == "agent" and agent.agent == "./agents/ppo-invl/"
     assert all(j.seed == 3 and j.episode_length_s == 1.0 for j in inv)
-    amb = [j for j in jobs if j.env_id == "vibrogym/AMBSpindle-v1"]
+    amb = [j for j in jobs if j.env_id == AMB]
     assert {j.seed for j in amb} == {7, 8} and {j.episode_length_s for j in amb} == {0.25}
-    assert len(amb) == 2 * 4  # pid, open_loop, lqg_r, agent
+    assert len(amb) == 2 * (len(available(AMB)) + 2)  # its baselines, lqg_r, the agent
