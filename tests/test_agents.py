@@ -21,6 +21,7 @@ import yaml
 
 import vibrogym
 from vibrogym.agents.hyperparams import (
+    ALL_ALGOS,
     CONFIG_DIR,
     LinearSchedule,
     from_dict,
@@ -117,13 +118,47 @@ def test_yaml_default_merge_and_overrides(tmp_path):
     assert again.to_dict() == c.to_dict()
 
 
-def test_shipped_configs_are_valid_for_every_env():
-    for algo in ALGOS:
-        data = yaml.safe_load((CONFIG_DIR / f"{algo}.yml").read_text())
-        for env_id in ENV_IDS:
-            assert env_id in data, (algo, env_id)  # complete blocks: rl-zoo3 does not merge
-            c = load_config(algo, env_id)
-            assert c.n_timesteps >= 10_000 and c.n_envs >= 1
+def _algo_of(path: Path) -> str:
+    """The algorithm of a shipped config file: its stem (``sac``) or the algorithm it is a
+    variant of (``ppo_linear`` -> ``ppo``)."""
+    return max((a for a in ALL_ALGOS if path.stem == a or path.stem.startswith(a + "_")),
+               key=len)
+
+
+SHIPPED = sorted(CONFIG_DIR.glob("*.yml"))
+
+
+def test_every_agent_family_ships_a_config():
+    assert {_algo_of(p) for p in SHIPPED} == set(ALL_ALGOS) and len(SHIPPED) >= 6
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+def test_shipped_configs_are_valid_for_every_env(path):
+    """Every registered env gets a valid config from every shipped file (its own block or
+    the ``default`` one); the blocks a file names are registered envs, each complete (it
+    repeats ``default`` through ``<<: *default``: rl-zoo3 does not merge)."""
+    algo, data = _algo_of(path), yaml.safe_load(path.read_text())
+    assert set(data) - {"default"} <= set(ENV_IDS), path.name
+    for env_id in ENV_IDS:
+        c = load_config(algo, env_id, path)
+        assert c.n_timesteps >= 10_000 and c.n_envs >= 1
+        if env_id in data:
+            assert set(data["default"]) <= set(data[env_id]), (path.name, env_id)
+
+
+def test_an_env_without_a_block_trains_with_the_default_block(tmp_path):
+    """A plant the file does not name (here: the shipped ppo.yml without the AMB's block)
+    gets the ``default`` block exactly, and its config says where it came from."""
+    amb = "vibrogym/AMBSpindle-v1"
+    data = yaml.safe_load((CONFIG_DIR / "ppo.yml").read_text())
+    del data[amb]
+    path = tmp_path / "ppo.yml"
+    path.write_text(yaml.safe_dump(data))
+    c = load_config("ppo", amb, path)
+    assert c.to_dict() == from_dict("ppo", amb, data["default"]).to_dict()
+    assert c.source == f"{path} (default block)" and "env_kwargs" not in c.to_dict()
+    named = load_config("ppo", ENV, path)
+    assert named.source == str(path) and named.env_kwargs == data[ENV]["env_kwargs"]
 
 
 @pytest.mark.parametrize("block, message", [

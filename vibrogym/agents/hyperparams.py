@@ -4,7 +4,13 @@ File format (the rl-baselines3-zoo convention, ``hyperparams/<algo>.yml``): one 
 algorithm, top-level keys are env ids plus an optional ``default`` block; the block of the
 requested env id is merged over ``default`` (rl-zoo3 itself does not merge, so the shipped
 files make each env block complete with a YAML merge key ``<<: *default``; then the same
-file works with ``python -m rl_zoo3.train -conf``). Keys of a block:
+file works with ``python -m rl_zoo3.train -conf``).
+
+An env the file does not name trains with the ``default`` block alone (and its
+:attr:`AgentConfig.source` says so): a new plant of :mod:`vibrogym.envs.catalog` has agent
+configs before anyone tunes them. Its own block (with ``<<: *default``) is needed only to
+tune it, or for rl-zoo3, which looks the env id up and has no fallback. A file with neither
+the env's block nor ``default`` is refused. Keys of a block:
 
 ``policy``
     SB3 policy name (``MlpPolicy``; ``MlpLstmPolicy`` for ``recurrent_ppo``).
@@ -326,7 +332,19 @@ def from_dict(algo: str, env_id: str, block: dict, source: str = "") -> AgentCon
 
 def load_config(algo: str, env_id: str, path: str | Path | None = None) -> AgentConfig:
     """Read the config of ``algo`` on ``env_id`` from ``path`` (default the shipped
-    ``vibrogym/configs/agents/<algo>.yml``): the env's block merged over ``default``."""
+    ``vibrogym/configs/agents/<algo>.yml``): the env's block merged over ``default``, or
+    ``default`` alone when the file names no block for the env (the config's ``source``
+    then ends with ``(default block)``).
+
+    Raises
+    ------
+    ParameterError
+        Unknown ``algo`` or ``env_id`` (with close matches), a file that is not a mapping,
+        one with neither a block for ``env_id`` nor a ``default`` block, or an invalid
+        value (named with the allowed range).
+    InputFileError
+        ``path`` does not exist.
+    """
     check_algo(algo)
     check_env_id(env_id)
     path = Path(path) if path is not None else CONFIG_DIR / f"{algo}.yml"
@@ -342,4 +360,5 @@ def load_config(algo: str, env_id: str, path: str | Path | None = None) -> Agent
         raise ParameterError(f"config file {str(path)!r} has no block for {env_id!r} and no "
                              f"'default' block; it has {sorted(map(str, data))}")
     block = {**_mapping("default", data.get("default")), **_mapping(env_id, data.get(env_id))}
-    return from_dict(algo, env_id, block, str(path))
+    source = str(path) if env_id in data else f"{path} (default block)"
+    return from_dict(algo, env_id, block, source)
