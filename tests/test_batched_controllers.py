@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 import vibrogym  # noqa: F401
+from catalog_cases import IDS, contract_case
 from vibrogym import baselines
 from vibrogym.baselines.batch import CopyView, PerCopy, for_batch
 from vibrogym.envs import make_vector_env
@@ -24,7 +25,8 @@ from vibrogym.errors import ShapeError
 from vibrogym.rollout import rollout
 
 SEEDS = [3, 4, 5]
-#: Short episodes (s) that still hold the envs' impulses / settling.
+#: Short episodes (s) that still hold the envs' impulses / settling (an env not listed: its
+#: contract case's episode, without options).
 LENGTHS = {"vibrogym/InvertedL-v1": 0.4, "vibrogym/ViscoelasticBeam-v1": 0.3,
            "vibrogym/AMBSpindle-v1": 0.04}
 #: Scenarios that make the adaptive and switching baselines act: a payload change on the
@@ -33,17 +35,20 @@ OPTIONS = {"vibrogym/InvertedL-v1": {"payload_changes": [{"time": 0.2, "tip_mass
            "vibrogym/ViscoelasticBeam-v1": {},
            "vibrogym/AMBSpindle-v1": {"speed_rpm": 4500.0, "unbalance_kg_m": 2.0e-6,
                                       "unbalance_phase": 0.0}}
-CASES = [(env_id, name) for env_id in LENGTHS for name in baselines.available(env_id)]
+#: Every (catalog env, baseline that applies to it) pair.
+CASES = [(env_id, name) for env_id in IDS for name in baselines.available(env_id)]
 
 
 @pytest.mark.parametrize("env_id,name", CASES, ids=[f"{e.split('/')[1]}-{n}" for e, n in CASES])
 def test_batched_copy_plays_as_the_single_env(env_id, name):
-    env = gym.make(env_id, episode_length_s=LENGTHS[env_id])
-    vec = make_vector_env(env_id, len(SEEDS), episode_length_s=LENGTHS[env_id])
+    length = LENGTHS.get(env_id, contract_case(env_id)[0]["episode_length_s"])
+    options = OPTIONS.get(env_id, {})
+    env = gym.make(env_id, episode_length_s=length)
+    vec = make_vector_env(env_id, len(SEEDS), episode_length_s=length)
     batch = for_batch(baselines.make(name, env), env, vec)
-    ep = rollout(vec, batch, seed=SEEDS, options=OPTIONS[env_id])
+    ep = rollout(vec, batch, seed=SEEDS, options=options)
     for i, seed in enumerate(SEEDS):
-        alone = rollout(env, baselines.make(name, env), seed=seed, options=OPTIONS[env_id])
+        alone = rollout(env, baselines.make(name, env), seed=seed, options=options)
         copy = ep.copy(i)
         assert len(copy.rewards) == len(alone.rewards)
         # every step's action in the action space's dtype (float32), single and batched form

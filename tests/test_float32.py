@@ -24,7 +24,8 @@ import pytest
 
 import vibrogym  # noqa: F401  (registers the envs)
 from vibrogym import baselines
-from vibrogym.envs import fast, stacked
+from catalog_cases import LINEAR
+from vibrogym.envs import catalog, fast, stacked
 from vibrogym.errors import ParameterError
 
 OBS_TOL, RETURN_TOL = 5e-5, 1e-4
@@ -79,17 +80,19 @@ def test_float32_buffers_and_bad_dtype():
     with pytest.raises(ParameterError, match="dtype"):
         gym.make_vec("vibrogym/ViscoelasticBeam-v1", num_envs=2,
                      vectorization_mode="vector_entry_point", dtype="int32")
-    with pytest.raises(TypeError, match="dtype"):  # the nonlinear AMB env stays float64
-        gym.make("vibrogym/AMBSpindle-v1", dtype="float32")
+    for env_id in catalog.env_ids(linear=False):  # the nonlinear envs stay float64
+        with pytest.raises(TypeError, match="dtype"):
+            gym.make(env_id, dtype="float32")
 
 
-@pytest.mark.parametrize("env_id", ["vibrogym/InvertedL-v1", "vibrogym/ViscoelasticBeam-v1"])
+@pytest.mark.parametrize("env_id", LINEAR)
 def test_float32_vector_env_matches_single_env(env_id):
     """Copy i of the float32 vector env follows the float32 single env seeded seed + i (to
     float32 rounding: the products are summed in another order) and stays within the float32
     tolerance of the float64 vector env, through an autoreset."""
     kw = {"episode_length_s": 0.3, "scenario": "random"}
-    acts = 0.5 * np.random.default_rng(1).uniform(-1, 1, (400, 3) + (2 if "Inverted" in env_id else 1,))
+    shape = gym.make(env_id).action_space.shape
+    acts = 0.5 * np.random.default_rng(1).uniform(-1, 1, (400, 3) + shape)
     runs = {}
     for dtype in ("float32", "float64"):
         venv = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point", dtype=dtype, **kw)

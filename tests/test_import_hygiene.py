@@ -12,8 +12,13 @@ from pathlib import Path
 
 import pytest
 
+from vibrogym.envs import catalog
+
 ROOT = Path(__file__).resolve().parents[1]
-IDS = ("vibrogym/InvertedL-v1", "vibrogym/ViscoelasticBeam-v1", "vibrogym/AMBSpindle-v1")
+IDS = catalog.env_ids()  # (the catalog imports no Gymnasium)
+#: Physics and toolbox modules, every catalog plant's included: none may import Gymnasium.
+PHYSICS = ["vibrogym", "vibrogym.plants.linear", "vibrogym.plants",
+           *(e.plant for e in catalog.ENVS), "vibrogym.identification.pbsid", "vibrogym.errors"]
 
 
 def _run(code: str) -> str:
@@ -23,10 +28,7 @@ def _run(code: str) -> str:
     return r.stdout.strip()
 
 
-@pytest.mark.parametrize("module", ["vibrogym", "vibrogym.plants.linear", "vibrogym.plants",
-                                    "vibrogym.plants.inverted_l", "vibrogym.plants.beam",
-                                    "vibrogym.plants.amb", "vibrogym.identification.pbsid",
-                                    "vibrogym.errors"])
+@pytest.mark.parametrize("module", PHYSICS)
 def test_no_gymnasium_behind_physics_imports(module):
     out = _run(f"import json, sys, {module}\n"
                "print(json.dumps(sorted(m for m in sys.modules "
