@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 import vibrogym  # noqa: F401
+from catalog_cases import IDS, contract_case
 from vibrogym import baselines
 from vibrogym.baselines.batch import CopyView, PerCopy, for_batch
 from vibrogym.envs import make_vector_env
@@ -24,7 +25,8 @@ from vibrogym.errors import ShapeError
 from vibrogym.rollout import rollout
 
 SEEDS = [3, 4, 5]
-#: Short episodes (s) that still hold the envs' impulses / settling.
+#: Short episodes (s) that still hold the envs' impulses / settling (an env not listed: its
+#: contract case's episode, without options).
 LENGTHS = {"vibrogym/InvertedL-v1": 0.4, "vibrogym/ViscoelasticBeam-v1": 0.3,
            "vibrogym/AMBSpindle-v1": 0.04}
 #: Scenarios that make the adaptive and switching baselines act: a payload change on the
@@ -33,17 +35,20 @@ OPTIONS = {"vibrogym/InvertedL-v1": {"payload_changes": [{"time": 0.2, "tip_mass
            "vibrogym/ViscoelasticBeam-v1": {},
            "vibrogym/AMBSpindle-v1": {"speed_rpm": 4500.0, "unbalance_kg_m": 2.0e-6,
                                       "unbalance_phase": 0.0}}
-CASES = [(env_id, name) for env_id in LENGTHS for name in baselines.available(env_id)]
+#: Every (catalog env, baseline that applies to it) pair.
+CASES = [(env_id, name) for env_id in IDS for name in baselines.available(env_id)]
 
 
 @pytest.mark.parametrize("env_id,name", CASES, ids=[f"{e.split('/')[1]}-{n}" for e, n in CASES])
 def test_batched_copy_plays_as_the_single_env(env_id, name):
-    env = gym.make(env_id, episode_length_s=LENGTHS[env_id])
-    vec = make_vector_env(env_id, len(SEEDS), episode_length_s=LENGTHS[env_id])
+    length = LENGTHS.get(env_id, contract_case(env_id)[0]["episode_length_s"])
+    options = OPTIONS.get(env_id, {})
+    env = gym.make(env_id, episode_length_s=length)
+    vec = make_vector_env(env_id, len(SEEDS), episode_length_s=length)
     batch = for_batch(baselines.make(name, env), env, vec)
-    ep = rollout(vec, batch, seed=SEEDS, options=OPTIONS[env_id])
+    ep = rollout(vec, batch, seed=SEEDS, options=options)
     for i, seed in enumerate(SEEDS):
-        alone = rollout(env, baselines.make(name, env), seed=seed, options=OPTIONS[env_id])
+        alone = rollout(env, baselines.make(name, env), seed=seed, options=options)
         copy = ep.copy(i)
         assert len(copy.rewards) == len(alone.rewards)
         # every step's action in the action space's dtype (float32), single and batched form
@@ -59,13 +64,13 @@ def test_batched_copy_plays_as_the_single_env(env_id, name):
 
 
 def test_native_batches_where_the_controller_allows():
-    """The linear designs act on the whole batch at once; the adaptive, predictive and
-    privileged ones through one copy per env copy."""
+    """The linear designs and the MPC (its QPs per copy inside) act on the whole batch at
+    once; the adaptive and privileged ones through one copy per env copy."""
     env = gym.make("vibrogym/InvertedL-v1")
     vec = make_vector_env("vibrogym/InvertedL-v1", 2)
-    for name in ("lqg", "pole_placement", "rate_feedback", "open_loop"):
+    for name in ("lqg", "pole_placement", "rate_feedback", "open_loop", "mpc", "mpc_robust"):
         assert not isinstance(for_batch(baselines.make(name, env), env, vec), PerCopy), name
-    for name in ("alqg", "lvq_switching", "mpc", "bound_clairvoyant_lqg"):
+    for name in ("alqg", "lvq_switching", "bound_clairvoyant_lqg"):
         assert isinstance(for_batch(baselines.make(name, env), env, vec), PerCopy), name
     amb = gym.make("vibrogym/AMBSpindle-v1")
     amb_vec = make_vector_env("vibrogym/AMBSpindle-v1", 2)
@@ -178,7 +183,7 @@ def test_evaluation_hints_are_per_copy():
         env = gym.make(env_id, episode_length_s=0.2)
         rollout(env, baselines.make("open_loop", env), seed=i, options=opts)
         single, copy = env.unwrapped.evaluation_hints(), vec.unwrapped.evaluation_hints(i)
-        np.testing.assert_array_equal(copy["mode_freqs_hz"], single["mode_freqs_hz"])
-        assert copy["excitation_end_s"] == single["excitation_end_s"]
-    assert not np.array_equal(vec.unwrapped.evaluation_hints(0)["mode_freqs_hz"],
-                              vec.unwrapped.evaluation_hints(1)["mode_freqs_hz"])
+        np.testing.assert_array_equal(copy.mode_freqs_hz, single.mode_freqs_hz)
+        assert copy.excitation_end_s == single.excitation_end_s
+    assert not np.array_equal(vec.unwrapped.evaluation_hints(0).mode_freqs_hz,
+                              vec.unwrapped.evaluation_hints(1).mode_freqs_hz)

@@ -14,6 +14,7 @@ import vibrogym  # noqa: F401  (registers the envs)
 from vibrogym import baselines
 from vibrogym.envs import ENV_IDS, catalog
 from vibrogym.envs.config import EnvConfig
+from vibrogym.envs.contracts import DesignPrior, EvaluationHints
 from vibrogym.envs.stacked import StackedLinearCore
 from vibrogym.errors import ParameterError
 from vibrogym.evaluation import suites
@@ -66,10 +67,11 @@ def test_registered_env_provides_what_a_plant_must(env_id):
     assert vec.core_class.__module__ == module
     config = vec.core_class.config_class
     assert issubclass(config, EnvConfig) and config.__module__ == module
-    assert e.sensor_noise_kwarg in config.ALIASES  # the old keyword stays accepted
+    if e.sensor_noise_kwarg is not None:  # a declared old keyword stays accepted
+        assert config.ALIASES[e.sensor_noise_kwarg] == "sensor_noise_std"
     # the design interface
     noise_std = 2.5e-6  # inside every plant's range (V, microstrain, m)
-    env = gym.make(env_id, **{e.sensor_noise_kwarg: noise_std})
+    env = gym.make(env_id, sensor_noise_std=noise_std)
     u = env.unwrapped
     assert u.sensor_noise_std == noise_std
     assert u.dt > 0 and np.all(np.asarray(u.action_scale) > 0)
@@ -82,7 +84,11 @@ def test_registered_env_provides_what_a_plant_must(env_id):
     assert noise["W"].shape == (model.E.shape[1],) * 2 and noise["V"].shape == (model.C.shape[0],) * 2
     assert isinstance(u.design_parameters(), dict)
     hints = u.evaluation_hints()
-    assert {"output_key", "command_key", "command_limit"} <= set(hints)
+    assert isinstance(hints, EvaluationHints)
+    assert hints.command_limit.shape == (model.B.shape[1],)
+    assert len(hints.output_names) == len(hints.output_units)
+    prior = u.design_prior()
+    assert prior is None or isinstance(prior, DesignPrior)
     # the public accessors of what code outside envs/ once read from the core
     assert isinstance(u.config, config) and u.config.sensor_noise_std == noise_std
     assert u.episode_steps == u.core.episode_steps

@@ -146,10 +146,6 @@ def test_no_private_names_imported_across_subpackages():
 #: ``vibrogym/<Name>-v``): what code branches on when it names an env.
 ENV_ID_LITERAL = re.compile(r"^vibrogym/[A-Z][A-Za-z0-9]*(?:-v\d*)?$")
 
-#: ``module:line`` of the one env-id literal outside the catalog that stays until the branch
-#: it holds is gone: removed by the LinearPlantSpec work
-ENV_ID_ALLOWED = {"vibrogym.baselines.robust:161"}
-
 
 def _is_module(name: str) -> bool:
     """Whether ``name`` (``vibrogym.x.y``) is a module or package of the source tree."""
@@ -273,8 +269,7 @@ def test_no_core_read_outside_the_envs():
 
 
 def test_no_env_id_literal_outside_the_catalog():
-    found = _package_findings(env_id_literals)
-    assert [f for f in found if f not in ENV_ID_ALLOWED] == []
+    assert _package_findings(env_id_literals) == []
 
 
 def test_the_contract_checks_find_planted_violations():

@@ -48,6 +48,7 @@ import importlib.metadata
 import inspect
 import os
 import sys
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -56,6 +57,7 @@ from typing import Callable
 import numpy as np
 
 from vibrogym.baselines.base import BaseController, ControllerWrapper
+from vibrogym.envs import catalog
 from vibrogym.errors import OptionError, ParameterError, check_choice, did_you_mean
 
 #: Entry-point group whose entries (a module, or a builder function) add controllers.
@@ -64,6 +66,9 @@ ENTRY_POINT_GROUP = "vibrogym.controllers"
 PLUGINS_ENV = "VIBROGYM_PLUGINS"
 #: In ``forwards``: the builder passes its remaining options to ``env.design_model``.
 DESIGN_MODEL = "design_model"
+#: In ``forwards``: the builder takes a ``<name>_range`` option per range of the env's
+#: :class:`~vibrogym.envs.contracts.DesignPrior` (``env.design_prior()``).
+DESIGN_PRIOR = "design_prior"
 
 
 @dataclass(frozen=True)
@@ -71,8 +76,8 @@ class BaselineSpec:
     """One registered baseline: its builder ``builder(env_unwrapped, **options)``, a one-line
     description, the env ids it applies to (``None``: every env), and where a builder with
     ``**options`` forwards them (``forwards``: callables whose keyword parameters with
-    defaults are options too, or :data:`DESIGN_MODEL`; ``fixed``: names the builder sets
-    itself)."""
+    defaults are options too, :data:`DESIGN_MODEL` or :data:`DESIGN_PRIOR`; ``fixed``:
+    names the builder sets itself)."""
 
     name: str
     builder: Callable
@@ -126,8 +131,9 @@ def register(name: str, description: str, env_ids=None, kind: str = "controller"
     description : one line for ``vibrogym list``.
     env_ids : the env ids it applies to (default: every env).
     forwards : where a builder with ``**options`` passes them on: callables (their keyword
-        parameters with defaults become options) or :data:`DESIGN_MODEL`. Without it, the
-        options of a builder with ``**options`` are not checked before the design.
+        parameters with defaults become options), :data:`DESIGN_MODEL` or
+        :data:`DESIGN_PRIOR`. Without it, the options of a builder with ``**options`` are
+        not checked before the design.
     kind : one of :data:`KINDS` (``"bound"``: an upper bound, not a competitor).
     fixed : option names the builder sets itself (refused as options).
 
@@ -160,7 +166,7 @@ def register(name: str, description: str, env_ids=None, kind: str = "controller"
 
 
 @functools.lru_cache(maxsize=1)
-def _distributions_of_modules() -> dict:
+def _distributions_of_modules() -> Mapping[str, list[str]]:
     """Top-level module -> names of the installed distributions that provide it."""
     try:
         return importlib.metadata.packages_distributions()
@@ -233,7 +239,8 @@ def option_defaults(name: str, env=None) -> dict | None:
         A registered baseline name.
     env : gymnasium.Env, optional
         With it, the design-model options (the builder ``forwards`` :data:`DESIGN_MODEL`)
-        are included.
+        and the design prior's ``<name>_range`` options (:data:`DESIGN_PRIOR`) are
+        included.
 
     Returns
     -------
@@ -249,8 +256,12 @@ def option_defaults(name: str, env=None) -> dict | None:
         if target == DESIGN_MODEL:
             if env is not None:
                 out.update(env.unwrapped.design_options())
-            continue
-        out.update(_keyword_defaults(target, skip_first=False)[0])
+        elif target == DESIGN_PRIOR:
+            prior = None if env is None else env.unwrapped.design_prior()
+            if prior is not None:
+                out.update(prior.range_options)
+        else:
+            out.update(_keyword_defaults(target, skip_first=False)[0])
     for key in spec.fixed:
         out.pop(key, None)
     return out
@@ -295,7 +306,7 @@ def available(env=None, *, installed: bool = False) -> list[str]:
     _load_builtin()
     env_id = env if isinstance(env, str) or env is None else _env_id(env)
     return sorted(name for name, spec in _REGISTRY.items()
-                  if (env is None or spec.env_ids is None or env_id in spec.env_ids)
+                  if (env is None or spec.env_ids is None or catalog.covers(spec.env_ids, env_id))
                   and (installed or on_boards(spec)))
 
 
@@ -367,7 +378,7 @@ def check(name: str, env, opts: dict | None = None) -> BaselineSpec:
         raise TypeError(f"env must be an env instance, e.g. gymnasium.make({env!r}), not a string")
     spec = _spec(name)
     env_id = _env_id(env)
-    if spec.env_ids is not None and env_id not in spec.env_ids:
+    if spec.env_ids is not None and not catalog.covers(spec.env_ids, env_id):
         raise ParameterError(f"baseline {name!r} applies to {list(spec.env_ids)}, not {env_id!r}")
     check_options(name, env, opts or {})
     return spec

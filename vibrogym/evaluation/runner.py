@@ -175,7 +175,7 @@ def _play_and_score(job: Job, save_series: bool, trust_agents: bool):
 def needs_open_loop(job: Job, hints) -> bool:
     """Whether the job's metrics need the open loop of its scenario and seed (the modal
     attenuations: the env publishes natural frequencies, and the job is not the open loop)."""
-    return hints.get("mode_freqs_hz") is not None and job.controller_spec.baseline != "open_loop"
+    return hints.mode_freqs_hz is not None and job.controller_spec.baseline != "open_loop"
 
 
 def open_loop_job(job: Job) -> Job:
@@ -190,7 +190,7 @@ def _score_job(job: Job, env, ep, hints, save_series: bool, y_open=None):
     the open-loop outputs ``y_open`` of its scenario and seed (computed here when needed and
     not given)."""
     y, u = scored_signals(ep, hints)
-    modes = hints.get("mode_freqs_hz")
+    modes = hints.mode_freqs_hz
     if y_open is None and needs_open_loop(job, hints):
         from vibrogym.schema import canonical_json
 

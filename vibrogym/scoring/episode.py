@@ -1,16 +1,16 @@
 """The benchmark metrics of one played episode, from the signals its env says are scored.
 
 An env publishes, through ``env.unwrapped.evaluation_hints()`` (the design interface, see
-``docs/contributing.md``), which signals score an episode: ``output_key`` (the ``info``
-key(s) of its noise-free performance outputs; absent: the observations),
-``command_key`` (the ``info`` key of its applied physical commands; absent: the
-normalised actions), ``command_limit``, ``excitation_end_s`` (s), ``mode_freqs_hz`` (Hz),
-``output_names`` / ``command_names`` and ``settling_floor``.
-:func:`score_episode` turns a played :class:`vibrogym.rollout.Episode` into the flat
-metrics row of :func:`vibrogym.scoring.metrics.episode_metrics` with them; the runner,
-training and the agents' checks all score through here.
+``docs/contributing.md``), which signals score an episode: an
+:class:`~vibrogym.envs.contracts.EvaluationHints` naming the ``info`` keys of its
+noise-free performance outputs (``output_keys``) and of its applied physical commands
+(``command_key``), the command limits, the excitation end (s), the natural frequencies (Hz),
+the output and command names and the settling floor. :func:`score_episode` turns a played
+:class:`vibrogym.rollout.Episode` into the flat metrics row of
+:func:`vibrogym.scoring.metrics.episode_metrics` with them; the runner, training and the
+agents' checks all score through here. The hints are read by attribute only, so this
+module imports nothing of ``vibrogym.envs``.
 """
-
 from __future__ import annotations
 
 import math
@@ -23,19 +23,13 @@ __all__ = ["sample_time", "score_episode", "scored_signals"]
 
 
 def scored_signals(ep, hints) -> tuple[np.ndarray, np.ndarray]:
-    """``(outputs (T, p), commands (T, m))`` of a played episode: the scored outputs (one
-    info key or a list of them, stacked as columns; the observations after each step when
-    ``hints`` name none) and the commands (``hints["command_key"]``'s info, else the
-    actions)."""
+    """Scored outputs (the ``info`` keys ``hints.output_keys``, stacked as columns) and the
+    applied commands (``hints.command_key``) of a played episode, ``(T, p)`` and ``(T, m)``
+    (``hints``: the env's :class:`~vibrogym.envs.contracts.EvaluationHints`)."""
     n = len(ep.rewards)
-    keys = hints.get("output_key")
-    if keys is None:
-        y = np.asarray(ep.observations[1:], dtype=float).reshape(n, -1)
-    else:
-        keys = [keys] if isinstance(keys, str) else list(keys)
-        y = np.column_stack([np.asarray(ep.infos[k], dtype=float).reshape(n, -1) for k in keys])
-    u = ep.infos[hints["command_key"]] if hints.get("command_key") else ep.actions
-    return y, np.asarray(u, dtype=float).reshape(n, -1)
+    y = np.column_stack([np.asarray(ep.infos[k], dtype=float).reshape(n, -1)
+                         for k in hints.output_keys])
+    return y, np.asarray(ep.infos[hints.command_key], dtype=float).reshape(n, -1)
 
 
 def score_episode(ep, env, open_loop_outputs=None, hints=None) -> dict[str, float]:
@@ -50,13 +44,12 @@ def score_episode(ep, env, open_loop_outputs=None, hints=None) -> dict[str, floa
     """
     hints = env.unwrapped.evaluation_hints() if hints is None else hints
     y, u = scored_signals(ep, hints)
-    modes = hints.get("mode_freqs_hz")
+    modes = hints.mode_freqs_hz
     metrics = episode_metrics(
-        y, u, ep.rewards, 1.0 / sample_time(ep, env),
-        excitation_end_s=float(hints.get("excitation_end_s", 0.0)),
+        y, u, ep.rewards, 1.0 / sample_time(ep, env), excitation_end_s=hints.excitation_end_s,
         mode_freqs=None if modes is None else list(modes), open_loop_outputs=open_loop_outputs,
-        action_limit=hints.get("command_limit", 1.0), output_names=hints.get("output_names"),
-        action_names=hints.get("command_names"), settling_floor=hints.get("settling_floor", 0.0))
+        action_limit=hints.command_limit, output_names=list(hints.output_names),
+        action_names=list(hints.command_names), settling_floor=hints.settling_floor)
     metrics["return"] = float(ep.episode_return)
     metrics["terminated"] = float(bool(ep.terminated))
     if ep.terminated:  # a physical failure (touchdown) never counts as settled
