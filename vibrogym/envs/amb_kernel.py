@@ -71,6 +71,7 @@ from vibrogym.plants.amb.layout import (
     STATE,
     SUBSTEP,
     Block,
+    lay_out,
     packed_layout,
 )
 from vibrogym.plants.amb.rotor import N_POS
@@ -112,8 +113,8 @@ class MatrixFloats(NamedTuple):
 #: fields, not its properties).
 _Z_ROWS, _T_ROWS = SUBSTEP.width, MAGNET.width
 #: The headers: one entry per block (its offset in the array that it starts).
-MATRIX_INTS = MatrixInts.lay_out(**dict.fromkeys(MatrixInts._fields, 1))
-MATRIX_FLOATS = MatrixFloats.lay_out(**dict.fromkeys(MatrixFloats._fields, 1))
+MATRIX_INTS = lay_out(MatrixInts, **dict.fromkeys(MatrixInts._fields, 1))
+MATRIX_FLOATS = lay_out(MatrixFloats, **dict.fromkeys(MatrixFloats._fields, 1))
 
 
 def _sparse_columns(M: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -36,7 +36,8 @@ the same for every configuration: the module-level instances :data:`ROW` and
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from collections.abc import Iterator
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -65,26 +66,38 @@ class Block(NamedTuple):
         return slice(self.start, self.stop)
 
 
+def lay_out(layout: type, **widths: int) -> Any:
+    """The ``layout`` (a :func:`packed_layout` named tuple class) whose blocks have
+    ``widths`` (one keyword per field), end to end.
+
+    Typed ``Any``: :func:`packed_layout` adds the layouts' shared methods (``width``,
+    ``concat``, ``pack``) at run time, which a type checker cannot see.
+    """
+    names = layout._fields  # type: ignore[attr-defined]  # a named tuple class
+    if set(widths) != set(names):
+        raise ParameterError(f"{layout.__name__} needs the widths of {list(names)}, got "
+                             f"{sorted(widths)}")
+    start, blocks = 0, []
+    for name in names:
+        width = int(widths[name])
+        if width < 0:
+            raise ParameterError(f"{layout.__name__}.{name} width = {width} must be >= 0")
+        blocks.append(Block(start, width))
+        start += width
+    return layout(*blocks)
+
+
 class _Packed:
     """The methods every layout below shares (its fields are :class:`Block` s laid end to
     end in field order). ``typing.NamedTuple`` takes no mixin base, so :func:`packed_layout`
     copies them onto each layout class."""
 
-    @classmethod
-    def lay_out(cls, **widths: int):
-        """The layout whose blocks have ``widths`` (one keyword per field), end to end."""
-        names = cls._fields
-        if set(widths) != set(names):
-            raise ParameterError(f"{cls.__name__} needs the widths of {list(names)}, got "
-                                 f"{sorted(widths)}")
-        start, blocks = 0, []
-        for name in names:
-            width = int(widths[name])
-            if width < 0:
-                raise ParameterError(f"{cls.__name__}.{name} width = {width} must be >= 0")
-            blocks.append(Block(start, width))
-            start += width
-        return cls(*blocks)
+    if TYPE_CHECKING:  # what the named tuples it is copied onto provide
+        _fields: tuple[str, ...]
+
+        def __getitem__(self, index: int) -> Block: ...
+
+        def __iter__(self) -> Iterator[Block]: ...
 
     @property
     def width(self) -> int:
@@ -114,7 +127,7 @@ class _Packed:
 
 def packed_layout(cls):
     """Class decorator: the named tuple ``cls`` gets :class:`_Packed`'s methods."""
-    for name in ("lay_out", "width", "concat", "pack"):
+    for name in ("width", "concat", "pack"):
         setattr(cls, name, _Packed.__dict__[name])
     return cls
 
@@ -154,7 +167,7 @@ class RowLayout(NamedTuple):
     @classmethod
     def for_pd_order(cls, order: int) -> RowLayout:
         """The row with ``order`` PD states per axis (0: the fixed blocks only)."""
-        return cls.lay_out(state=N_STATES, r_prev=N_AXES, theta=1, omega=1, unb_amp=1,
+        return lay_out(cls, state=N_STATES, r_prev=N_AXES, theta=1, omega=1, unb_amp=1,
                            touchdown=1, y_meas=N_AXES, force=N_AXES, command=N_AXES,
                            y_true=N_AXES, saturated=N_AXES, std=1, pd=N_AXES * order)
 
@@ -189,7 +202,7 @@ class ConstantsLayout(NamedTuple):
     @classmethod
     def for_substeps(cls, substeps: int) -> ConstantsLayout:
         """The constants of ``substeps`` sub-steps per control period (0: fixed blocks)."""
-        return cls.lay_out(num0=1, g0=1, limit=1, clear2=1, dt=1, touchdown_penalty=1,
+        return lay_out(cls, num0=1, g0=1, limit=1, clear2=1, dt=1, touchdown_penalty=1,
                            reward_scale=1, force_noise=1, substeps=1, has_pd=1,
                            has_unbalance=1, pd_order=1, i_eq=N_AXES, action_scale=N_AXES,
                            qd=N_AXES, rd=N_AXES, mid=substeps)
@@ -248,18 +261,18 @@ class BearingAxes(NamedTuple):
 
 #: Index of each bearing axis (``AXIS.y_left`` ...), in the order of :data:`~.params.AXES`.
 AXIS = BearingAxes(**{name: AXES.index(name) for name in BearingAxes._fields})
-STATE = StateLayout.lay_out(position=N_POS, velocity=N_POS, current=N_STATES - 2 * N_POS)
+STATE = lay_out(StateLayout, position=N_POS, velocity=N_POS, current=N_STATES - 2 * N_POS)
 #: The fixed blocks of every :class:`RowLayout` (the PD block at width 0).
 ROW = RowLayout.for_pd_order(0)
 #: The fixed blocks of every :class:`ConstantsLayout` (the midpoints at width 0).
 CONSTANTS = ConstantsLayout.for_substeps(0)
-SUBSTEP = SubstepInput.lay_out(state=N_STATES, force=N_AXES, unbalance=2,
+SUBSTEP = lay_out(SubstepInput, state=N_STATES, force=N_AXES, unbalance=2,
                                residual_step=N_AXES)
-PROPAGATOR_INPUTS = PropagatorInputs.lay_out(command=N_AXES, force=SUBSTEP.force.width,
+PROPAGATOR_INPUTS = lay_out(PropagatorInputs, command=N_AXES, force=SUBSTEP.force.width,
                                              unbalance=SUBSTEP.unbalance.width, gravity=1)
-MAGNET = MagnetCoordinates.lay_out(i_pos=N_AXES, i_neg=N_AXES, x_pos=N_AXES, x_neg=N_AXES,
+MAGNET = lay_out(MagnetCoordinates, i_pos=N_AXES, i_neg=N_AXES, x_pos=N_AXES, x_neg=N_AXES,
                                    linear=N_AXES)
-NOISE = NoiseColumns.lay_out(sensor=N_AXES, force=N_AXES)
+NOISE = lay_out(NoiseColumns, sensor=N_AXES, force=N_AXES)
 #: State indices of the rigid-body coordinates that a start offset at the bearings moves:
 #: translation and tilt of both planes (``x_c, beta_x, y_c, beta_y``).
 RIGID_COORDS = tuple(STATE_NAMES.index(name) for name in ("x_c", "beta_x", "y_c", "beta_y"))
