@@ -84,7 +84,7 @@ clearance (``info["termination_reason"] == "touchdown"``); truncation at
 ``expose_state`` (adds ``info["state"]``), ``plant`` (dict of
 :class:`~vibrogym.plants.amb.AMBParams` fields), ``render_mode`` (``"rgb_array"``). Units,
 defaults and ranges: the frozen :class:`AMBSpindleConfig`
-(``env.unwrapped.core.config``).
+(``env.unwrapped.config``).
 
 Scenario keys (``reset(options=...)`` or ``scenario=``): ``name``, ``start_offset`` (4 bearing
 displacements, m, each within 0.7 clearance), ``start_offset_std`` (m), ``speed_rpm``

@@ -93,7 +93,7 @@ default, or ``"state"``: see Observation Space),
 (``"float64"``, default, or ``"float32"``: the precision of the simulation, see
 :mod:`vibrogym.envs.stacked` and ``docs/backends.md``), ``render_mode`` (``"rgb_array"``).
 Units, defaults and ranges: the frozen :class:`ViscoelasticBeamConfig`
-(``env.unwrapped.core.config``).
+(``env.unwrapped.config``).
 
 Scenario keys (``reset(options=...)`` or ``scenario=``): ``name``, ``excitation`` (see
 :mod:`vibrogym.envs.scenario`: ``impulse`` up to 0.05 N s, ``initial_deflection`` up to

@@ -84,7 +84,7 @@ states of sensor 1 and sensor 2), ``antialias_order`` (0-8, default 2),
 ``antialias_cutoff_hz`` (Hz, default 80), ``dtype`` (``"float64"``, default, or
 ``"float32"``: the precision of the simulation, see :mod:`vibrogym.envs.stacked` and
 ``docs/backends.md``), ``render_mode`` (``"rgb_array"``). Units, defaults and ranges: the
-frozen :class:`InvertedLConfig` (``env.unwrapped.core.config``).
+frozen :class:`InvertedLConfig` (``env.unwrapped.config``).
 
 Scenario keys (``reset(options=...)`` or ``scenario=``): ``name`` (one of
 :data:`SCENARIOS`), ``vertical_length``, ``horizontal_length``, ``tip_mass`` (kg, at t = 0),

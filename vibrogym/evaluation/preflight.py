@@ -14,7 +14,8 @@ runner would do up to the design, once per distinct configuration, in this proce
   (:func:`vibrogym.baselines.check`; the option *values* are checked by the design itself);
 * every saved agent: an agent directory (:meth:`~vibrogym.agents.saved_agent.SavedAgent.load`,
   metadata only: nothing is unpickled) trained on the job's env, and not a legacy (pickled)
-  agent unless ``trust_agents`` (:class:`~vibrogym.agents.saved_agent.UntrustedAgentError`).
+  agent unless ``trust_agents`` (:class:`~vibrogym.agents.saved_agent.UntrustedAgentError`),
+  checked before its env is made (an agent's env keywords need not exist on another env).
 
 Errors are :class:`~vibrogym.evaluation.suites.SuiteError` naming the job's env, scenario
 and controller. Designing the controllers is left to the jobs (some take minutes).
@@ -43,14 +44,19 @@ def _where(job: Job, what: str = "") -> str:
     return f"{job.env_id} / {job.scenario} / {job.controller}{what}"
 
 
-def _check_controller(job: Job, env, trust_agents: bool) -> None:
-    spec = job.controller_spec
-    if spec.kind == "baseline":
-        from vibrogym import baselines
+def _check_baseline(job: Job, env) -> None:
+    from vibrogym import baselines
 
-        baselines.check(spec.baseline, env, spec.options)
-        return
+    spec = job.controller_spec
+    baselines.check(spec.baseline, env, spec.options)
+
+
+def _check_agent(job: Job, trust_agents: bool) -> None:
+    """A legacy agent without the opt-in, or one trained on another env, is refused before
+    its job's env is made (the agent's env keywords may not exist on the job's env)."""
     from vibrogym.agents.directory import load_agent, resolve_agent_path
+
+    spec = job.controller_spec
 
     agent = load_agent(resolve_agent_path(spec.agent))
     if agent.is_legacy and not trust_agents:
@@ -77,6 +83,15 @@ def check_jobs(jobs: Iterable[Job], trust_agents: bool = False) -> None:
         groups.setdefault(key, []).append(job)
     for group in groups.values():
         first = group[0]
+        agents = {}
+        for job in group:
+            if job.controller_spec.kind != "baseline":
+                agents.setdefault(job.controller_spec.agent, job)
+        for job in agents.values():
+            try:
+                _check_agent(job, trust_agents)
+            except VibrogymError as exc:
+                raise SuiteError(f"{_where(job)}: {exc}") from exc
         try:
             env = make_env(first)
         except VibrogymError as exc:
@@ -98,10 +113,10 @@ def check_jobs(jobs: Iterable[Job], trust_agents: bool = False) -> None:
                     except VibrogymError as exc:
                         raise SuiteError(f"{_where(job, ' (scenario options)')}: {exc}") from exc
                 ctrl = canonical_json(job.controller_spec.config())
-                if ctrl not in controllers:
+                if job.controller_spec.kind == "baseline" and ctrl not in controllers:
                     controllers.add(ctrl)
                     try:
-                        _check_controller(job, env, trust_agents)
+                        _check_baseline(job, env)
                     except VibrogymError as exc:
                         raise SuiteError(f"{_where(job)}: {exc}") from exc
         finally:
