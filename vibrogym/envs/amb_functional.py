@@ -41,6 +41,7 @@ import numpy as np
 
 from vibrogym.errors import ParameterError
 from vibrogym.plants.amb import dynamics
+from vibrogym.plants.amb.dynamics import Array
 from vibrogym.plants.amb.layout import MAGNET, RIGID_COORDS, STATE
 from vibrogym.plants.amb.rotor import N_STATES
 
@@ -54,17 +55,17 @@ class AMBStepParams(NamedTuple):
     mid: tuple  # sub-step midpoints (s)
     limit: float  # A, current limit
     clear2: float  # m^2, squared touchdown clearance
-    TbT: object  # (6, 4)
+    TbT: Array  # (6, 4)
     ideal_amplifier: bool
     dt: float  # s, control period
     gap_scale: float  # m per unit observation (GAP_SCALE_M)
-    s_eq: object  # (16,) the levitated equilibrium
-    offset_map: object  # (4, 4) bearing offsets -> the rigid coordinates (layout.RIGID_COORDS)
-    pd_gain: object  # (o,) the PD's steady state per unit gap, or None
+    s_eq: Array  # (16,) the levitated equilibrium
+    offset_map: Array  # (4, 4) bearing offsets -> the rigid coordinates (layout.RIGID_COORDS)
+    pd_gain: Array  # (o,) the PD's steady state per unit gap, or None
     speed: tuple  # (omega rad/s, unbalance amplitude U Omega^2 N, phase rad)
-    force_constant: object  # k (N m^2 / A^2), as given
-    bias_current: object  # i0 (A)
-    air_gap: object  # g0 (m)
+    force_constant: Array  # k (N m^2 / A^2), as given
+    bias_current: Array  # i0 (A)
+    air_gap: Array  # g0 (m)
 
 
 class AMBState(NamedTuple):
@@ -74,16 +75,16 @@ class AMBState(NamedTuple):
     ``unb_amp`` (n,) unbalance force amplitude (N), ``touchdown`` (n,) bool, ``std`` (n, 1)
     sensor noise std (m)."""
 
-    s: object
-    r_prev: object
-    pd: object
-    y_meas: object
-    force: object
-    theta: object
-    omega: object
-    unb_amp: object
-    touchdown: object
-    std: object
+    s: Array
+    r_prev: Array
+    pd: Array
+    y_meas: Array
+    force: Array
+    theta: Array
+    omega: Array
+    unb_amp: Array
+    touchdown: Array
+    std: Array
 
     def detach(self) -> AMBState:
         """The same values cut from the autograd graph (truncated back-propagation)."""

@@ -139,7 +139,10 @@ def amb_matrices(P, Mz, Gu, g, TbT, TsT, pd) -> tuple[np.ndarray, np.ndarray]:
     pointers and rows of ``P``, ``Mz``, ``Gu``), ``floats`` with :data:`MATRIX_FLOATS`
     (offsets, as floats, of the values, ``g``, ``TbT``, ``TsT`` and the PD blocks).
     """
-    ints, fl, i_head, f_head = [], [], {}, {}
+    ints: list[int] = []
+    fl: list[float] = []
+    i_head: dict[str, int] = {}
+    f_head: dict[str, int] = {}
     for name, M in (("p", P), ("mz", Mz), ("gu", Gu)):
         ptr, row, val = _sparse_columns(np.asarray(M, dtype=float))
         i_head[f"{name}_ptr"] = MATRIX_INTS.width + len(ints)

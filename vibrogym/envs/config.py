@@ -29,7 +29,7 @@ and ``dtype`` (:func:`~vibrogym.envs.stacked.check_dtype`).
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Self
 
 from vibrogym.errors import (OptionError, ParameterError, check_bool, check_choice, check_int,
                              check_keys, check_mapping, check_range)
@@ -111,7 +111,7 @@ class EnvConfig:
         return value  # optional_integer None, downstream
 
     @classmethod
-    def from_kwargs(cls, **kwargs) -> EnvConfig:
+    def from_kwargs(cls, **kwargs) -> Self:
         """The config of ``gymnasium.make(id, **kwargs)``.
 
         Parameters
@@ -123,7 +123,7 @@ class EnvConfig:
         Returns
         -------
         EnvConfig
-            The frozen, validated config.
+            The frozen, validated config (an instance of ``cls``).
 
         Raises
         ------

@@ -69,11 +69,11 @@ class EventSchedule:
 
     def recount(self, k: np.ndarray) -> None:
         """Recompute :attr:`quiet` for the copies now at steps ``k`` (after a reset or event)."""
-        ahead = [(t - k[:, None]).ravel() for t in self.tables.values() if t.size]
-        if not ahead:  # no events at all (the usual AMB reset): nothing to count
+        parts = [(t - k[:, None]).ravel() for t in self.tables.values() if t.size]
+        if not parts:  # no events at all (the usual AMB reset): nothing to count
             self.quiet = NEVER
             return
-        ahead = np.concatenate(ahead)
+        ahead = np.concatenate(parts)
         ahead = ahead[ahead >= 0]
         self.quiet = int(ahead.min()) if ahead.size else NEVER
 

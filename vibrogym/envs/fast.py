@@ -31,7 +31,7 @@ try:
         raise ImportError("disabled by VIBROGYM_NUMBA=0")
     import numba
 except ImportError:  # the numpy paths run instead
-    numba = None
+    numba = None  # type: ignore[assignment]  # optional import (no Optional module type)
 
 #: True when the compiled kernels are available (numba installed and not disabled).
 HAVE_NUMBA = numba is not None

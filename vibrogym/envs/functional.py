@@ -250,9 +250,9 @@ def transposed_stacked(params: LinearParams):
     if params.MT is not None:
         return params.MT
     xp = _namespace(params.Ad)
-    T = [xp.permute_dims(a, (1, 0)) for a in (params.Ad, params.Bd, params.Ed, params.C,
-                                               params.D, params.F)]
-    return xp.permute_dims(stacked_matrix(*T, params.scale), (1, 0))
+    AdT, BdT, EdT, CT, DT, FT = (xp.permute_dims(a, (1, 0)) for a in (
+        params.Ad, params.Bd, params.Ed, params.C, params.D, params.F))
+    return xp.permute_dims(stacked_matrix(AdT, BdT, EdT, CT, DT, FT, params.scale), (1, 0))
 
 
 def prepare(params: LinearParams) -> LinearParams:
@@ -312,8 +312,9 @@ def linear_params(env_or_id, *, xp=np, dtype=None, device=None, model: int = 0,
         return xp.asarray(np.array(a, dtype=float), dtype=dt_, device=device)
 
     om = core.obs_map
+    Ad, Bd, Ed, C, D, F = (arr(mats[k]) for k in ("Ad", "Bd", "Ed", "C", "D", "F"))
     return LinearParams(
-        *(arr(mats[k]) for k in ("Ad", "Bd", "Ed", "C", "D", "F")),
+        Ad, Bd, Ed, C, D, F,
         scale=arr(core.action_scale), weights=arr(core.reward_weights),
         sensor_std=arr(np.full(core.p, float(core.noise_std[0, 0]))),
         obs_scale=arr(om.scale), p=core.p, window=core.window.window, dt=float(core.dt))

@@ -146,7 +146,7 @@ VOLTAGE_LIMIT_V = 220.0
 #: Named scenarios; the payload-change ones are the paper's experiment (digest section 2):
 #: designed for 2 g, the payload becomes 10 g (or 20 g), excited, and excited again after
 #: the 512-sample identification window.
-SCENARIOS = {
+SCENARIOS: dict[str, dict] = {
     "impulse": {"excitation": {"kind": "impulse", "time": 0.05, "amplitude": 0.001}},
     "initial_deflection": {"excitation": {"kind": "initial_deflection", "amplitude": 0.001}},
     "random": {"excitation": {"kind": "random", "std": 0.005, "cutoff_hz": 80.0}},

@@ -36,7 +36,7 @@ classes (``docs/contributing.md``).
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Generic, Mapping, TypeVar
 
 import numpy as np
 
@@ -51,6 +51,9 @@ __all__ = ["LinearPlantSpec", "ModelEntry", "NoiseSpec", "PlantParameter", "Rewa
 #: Config fields the generic core reads (the shared names of :mod:`vibrogym.envs.config`).
 SHARED_FIELDS = ("scenario", "control_rate_hz", "episode_length_s", "sensor_noise_std",
                  "obs_window", "obs_actions", "observation", "expose_state", "dtype")
+
+#: The env's config class (what the spec's ``model`` and ``reward`` receive).
+ConfigT = TypeVar("ConfigT", bound=EnvConfig)
 
 
 @dataclass(frozen=True)
@@ -205,7 +208,7 @@ class ModelEntry:
 
 
 @dataclass(frozen=True, eq=False)
-class LinearPlantSpec:
+class LinearPlantSpec(Generic[ConfigT]):
     """A linear plant and its task, declared (see the module docstring).
 
     Attributes
@@ -273,13 +276,13 @@ class LinearPlantSpec:
     """
 
     env: str
-    config_class: type
-    model: Callable[[EnvConfig, dict], LinearModel]
+    config_class: type[ConfigT]
+    model: Callable[[ConfigT, dict], LinearModel]
     actuator_limit: tuple[float, ...]
     measured: int
     sensor_scale: tuple[float, ...]
     noise: NoiseSpec
-    reward: Callable[[EnvConfig], RewardWeights]
+    reward: Callable[[ConfigT], RewardWeights]
     info: tuple[Signal, ...]
     command_key: str
     scoring: Scoring

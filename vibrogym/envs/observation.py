@@ -41,6 +41,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 import scipy.linalg
 from gymnasium import spaces
 
@@ -103,7 +104,7 @@ class ObservationPart:
     """
 
     name: str
-    scale: np.ndarray
+    scale: npt.ArrayLike
     low: float | np.ndarray
     high: float | np.ndarray
 

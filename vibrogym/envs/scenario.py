@@ -17,6 +17,7 @@ schedules. Each env lists its own keys; this module checks the shared excitation
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -48,7 +49,8 @@ class Excitation:
         return max(t, default=0.0)
 
 
-def parse_excitation(value, episode_length: float, max_amplitude: dict) -> Excitation:
+def parse_excitation(value, episode_length: float,
+                     max_amplitude: Mapping[str, float]) -> Excitation:
     """Validate the ``excitation`` entry of a scenario.
 
     ``max_amplitude`` maps kinds to the largest allowed |amplitude| (``random``: std).
@@ -94,7 +96,8 @@ def _require_amplitude(where: str, event: dict, limit: float, unit: str) -> None
                              f"amplitude in [{-limit:g}, {limit:g}] {unit}")
 
 
-def merge_scenario(defaults: dict, named: dict, options: dict | None, allowed) -> dict:
+def merge_scenario(defaults: dict, named: Mapping[str, dict], options: dict | None,
+                   allowed) -> dict:
     """Resolve ``options`` into a full scenario: a ``name`` picks a named scenario, the other
     keys override it; unknown keys raise ``TypeError`` naming them."""
     options = check_mapping("reset options (a scenario)", options,

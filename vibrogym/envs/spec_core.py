@@ -144,7 +144,9 @@ class LinearSpecCore(StackedLinearCore):
             mats = [a.T.copy() for a in (d.Ad, d.Bd, d.Ed, d.C, d.D, d.F)]
             for a in mats:
                 a.flags.writeable = False
-            entry = ModelEntry(tuple(values), model, *mats, stacked_matrix(*mats, self.action_scale),
+            AdT, BdT, EdT, CT, DT, FT = mats
+            entry = ModelEntry(tuple(values), model, AdT, BdT, EdT, CT, DT, FT,
+                               stacked_matrix(AdT, BdT, EdT, CT, DT, FT, self.action_scale),
                                None if spec.model_data is None else spec.model_data(c, named))
             if len(_SHARED) >= _SHARED_MAX:
                 _SHARED.pop(next(iter(_SHARED)))
@@ -240,7 +242,7 @@ class LinearSpecCore(StackedLinearCore):
         if not hit.any():
             return None
         x, y, u, f = self.x, self.y_true, self.input, self.force
-        maps = {"cols": [], "S": [], "C": [], "D": [], "F": []}
+        maps: dict[str, list] = {"cols": [], "S": [], "C": [], "D": [], "F": []}
         for i, j in zip(*np.nonzero(hit)):  # only at change events, a few copies at a time
             values = self.param_values[i].copy()
             values[self._changeable] = self.change_values[i, j]

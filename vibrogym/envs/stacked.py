@@ -141,6 +141,10 @@ class StackedLinearCore(BatchedCore):
     row is ``[sensor noises (p), random-force innovation]``.
     """
 
+    models: list[np.ndarray]  # set by the subclass (see above)
+    model_id: np.ndarray
+    noise_std: np.ndarray
+
     def _init_stacked(self, num_envs: int, nx: int, m: int, q: int, p: int,
                       weights: np.ndarray, obs_window: int, dtype="float64",
                       obs_actions: bool = False) -> None:
@@ -170,7 +174,8 @@ class StackedLinearCore(BatchedCore):
         self.schedule = EventSchedule(n)
         self.excitation = ForceExcitation(n, self.dt, self.schedule)
         self.window = ObservationWindow(n, obs_window, p, m if obs_actions else 0)
-        self._groups = None  # None: all copies share the model self._M
+        # None: all copies share the model self._MT; else (MT, copies) per model
+        self._groups: list[tuple[np.ndarray, np.ndarray]] | None = None
         self._make_views()
 
     def _init_observation(self, mode: str, sensor_scale, state_scale) -> None:
@@ -181,7 +186,7 @@ class StackedLinearCore(BatchedCore):
         [-1, 1], scale ``action_scale`` per entry), oldest first, ``m`` entries per step.
         Requires ``action_scale`` and :meth:`_init_stacked` first."""
         window = self.window
-        parts = ()
+        parts: tuple[ObservationPart, ...] = ()
         if window.m:
             parts = (ObservationPart("actions", np.tile(self.action_scale, window.window),
                                      -1.0, 1.0),)
@@ -291,6 +296,7 @@ class StackedLinearCore(BatchedCore):
         """Contiguous work arrays for noise rows of width ``w`` (0, p or p + 1; the missing
         entries are zeros): ``(scale or None, scaled noise, sensor part (p, n), innovation)``."""
         n, p, dt = self.num_envs, self.p, self.dtype
+        parts: tuple[np.ndarray | None, np.ndarray, np.ndarray, np.ndarray]
         if w == 0:
             zeros = np.zeros((n, p + 1), dt)
             parts = (None, zeros, zeros[:, :p].T, zeros[:, p])
