@@ -75,7 +75,7 @@ def make_vector_env(env_id: str, num_envs: int = 1, *, backend: str = "numpy", d
     device = "cpu" if device is None else device
     own = catalog.entry(env_id).torch_vector_entry_point  # an env's own torch env (AMB)
     if own is not None:
-        return load_env_creator(own)(num_envs, device=device, **kwargs)
+        return load_env_creator(own)(num_envs=num_envs, device=device, **kwargs)
     return TorchVectorEnv(env_id, num_envs, device=device, **kwargs)
 
 

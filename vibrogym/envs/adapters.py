@@ -31,13 +31,16 @@ keep those on its device; the step logic itself exists once.
 
 from __future__ import annotations
 
+from typing import Any, Callable, cast
+
 import gymnasium as gym
 import numpy as np
+from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from vibrogym.envs.batched import _WITHIN_ONE, BatchedCore, NoiseStreams, check_action
+from vibrogym.envs.batched import _WITHIN_ONE, BatchedCore, Core, NoiseStreams, check_action
 from vibrogym.errors import (EnvStateError, ParameterError, check_choice, check_int,
                              check_mapping, check_seed)
 
@@ -54,7 +57,7 @@ _ENDED = ("the episode has ended (terminated or truncated): call reset() before 
 class _DesignAccess:
     """What a classical controller may read from an env (delegated to the core)."""
 
-    core: BatchedCore
+    core: Core
 
     @property
     def dt(self) -> float:
@@ -211,7 +214,7 @@ class OracleAccess:
       external bearing forces).
     """
 
-    core: BatchedCore
+    core: Core
 
     def oracle_params(self, i: int = 0) -> dict:
         return self.core.oracle_params(i)
@@ -338,7 +341,11 @@ class CoreVectorEnv(_DesignAccess, OracleAccess, VectorEnv):
     **config : the env's keyword arguments (see the single env's docstring).
     """
 
-    core_class: type[BatchedCore]
+    #: A :class:`~vibrogym.envs.batched.BatchedCore` subclass, or (the torch envs) a
+    #: factory ``(num_envs, **config)`` of their device cores.
+    core_class: Callable[..., Core]
+    single_action_space: spaces.Box
+    action_space: spaces.Box
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50,
                 "autoreset_mode": AutoresetMode.NEXT_STEP}
 
@@ -358,7 +365,8 @@ class CoreVectorEnv(_DesignAccess, OracleAccess, VectorEnv):
         self.single_observation_space = self.core.single_observation_space
         self.single_action_space = self.core.single_action_space
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        # (batch_space of a Box is a Box; its stub returns the base Space)
+        self.action_space = cast(spaces.Box, batch_space(self.single_action_space, self.num_envs))
         self._noise = NoiseStreams(self.num_envs, self.core.noise_dim)
         self._rngs: list = [None] * self.num_envs
         if scenario_sampler is not None and not callable(getattr(scenario_sampler, "sample", None)):
@@ -379,10 +387,10 @@ class CoreVectorEnv(_DesignAccess, OracleAccess, VectorEnv):
 
     # -- helpers -------------------------------------------------------------------------
     def _seeds(self, seed):
-        if seed is None:
-            return [None] * self.num_envs
         if not isinstance(seed, (list, tuple, np.ndarray)):
             first = check_seed("seed", seed)
+            if first is None:
+                return [None] * self.num_envs
             return [first + i for i in range(self.num_envs)]
         seeds = [check_seed(f"seed[{i}]", s) for i, s in enumerate(seed)]
         if len(seeds) != self.num_envs:
@@ -420,17 +428,15 @@ class CoreVectorEnv(_DesignAccess, OracleAccess, VectorEnv):
     _check_action = staticmethod(check_action)
 
     #: A host numpy array (masks, flags; a new one) as the env returns it (here: itself).
-    _to_out = staticmethod(np.asarray)
+    _to_out: Callable[[np.ndarray], Any] = staticmethod(np.asarray)
     #: A copy of the core's observations (which it overwrites on the next step).
-    _copy = staticmethod(np.ndarray.copy)
+    _copy: Callable[[Any], Any] = staticmethod(np.ndarray.copy)
 
-    @staticmethod
-    def _zero_where(reward, mask: np.ndarray):
+    def _zero_where(self, reward, mask: np.ndarray):
         """``reward`` with the entries of the host boolean ``mask`` set to 0."""
         return np.where(mask, 0.0, reward)
 
-    @staticmethod
-    def _outputs(obs, reward, terminated: np.ndarray, truncated: np.ndarray, infos) -> tuple:
+    def _outputs(self, obs, reward, terminated: np.ndarray, truncated: np.ndarray, infos) -> tuple:
         """``(obs, rewards, terminations, truncations, infos)`` as :meth:`step` returns them."""
         return obs.copy(), np.asarray(reward, dtype=np.float64), terminated, truncated, infos
 

@@ -145,7 +145,7 @@ from vibrogym.plants.amb.layout import (CONSTANTS, N_AXES, NOISE, RIGID_COORDS, 
                                         AMBLayout, Block)
 from vibrogym.plants.amb.rotor import N_STATES, PLANE_POS
 
-SCENARIOS = {
+SCENARIOS: dict[str, dict] = {
     "levitate": {"start_offset_std": 20e-6},
     "offset": {"start_offset": [50e-6, 50e-6, 100e-6, 100e-6]},
     "unbalance": {"speed_rpm": 6000.0, "unbalance_kg_m": 2e-6, "start_offset_std": 5e-6},
@@ -247,8 +247,8 @@ class AMBSpindleCore(BatchedCore):
         o = self.pd.order if self.pd is not None else 1
         self.layout = AMBLayout.for_env(o, sub)  # the packed row and kernel constants
         row = self.layout.row
-        self.sim = AMBSimulator(self.params, n, self.dt, sub,
-                                extra_columns=row.width - row.simulator_width)
+        extra = row.width - row.simulator_width  # type: ignore[attr-defined]  # added by packed_layout
+        self.sim = AMBSimulator(self.params, n, self.dt, sub, extra_columns=extra)
         self.i_eq = self.sim.i_eq
         self.default_scenario = self._resolve(c.scenario if isinstance(c.scenario, dict)
                                               else {"name": c.scenario})
@@ -258,8 +258,9 @@ class AMBSpindleCore(BatchedCore):
         self.event_force = np.zeros((n, 0, 4))
         self.window = ObservationWindow(n, self.obs_window, 4)
         self._env_constants = self.env_constants()
-        self._const = None  # kernel constants and matrices, rebuilt at reset
-        self._mats = None
+        # kernel constants and (propagators, float and int matrices), rebuilt at reset
+        self._const: np.ndarray | None = None
+        self._mats: tuple[tuple[np.ndarray, ...], np.ndarray, np.ndarray] | None = None
         self._use_kernel = self._kernel_ready = False
         self._reward1 = np.empty(1)
         # bearing offsets (4) -> the rigid coordinates: translation and tilt of both planes
@@ -294,7 +295,7 @@ class AMBSpindleCore(BatchedCore):
         """Constants of :func:`vibrogym.envs.amb_kernel.amb_step`
         (:class:`~vibrogym.plants.amb.layout.ConstantsLayout`)."""
         sim = self.sim
-        return self.layout.constants.pack(
+        return self.layout.constants.pack(  # type: ignore[attr-defined]  # added by packed_layout
             num0=sim._num0, g0=sim._g0, limit=sim._limit, clear2=sim._clear2, dt=self.dt,
             touchdown_penalty=self.touchdown_penalty, reward_scale=self.reward_scale,
             force_noise=self.force_noise, substeps=sim.substeps,
@@ -400,7 +401,8 @@ class AMBSpindleCore(BatchedCore):
                                                                 sim._TsT, self._env_constants.pd))
         self._use_kernel = fast.HAVE_NUMBA and sim._tau != 0
         self._kernel_ready = (self._use_kernel and self.obs_window == 1 and self.num_envs == 1
-                              and sim._shared is not None and self._mats[0] is sim._shared)
+                              and sim._shared is not None and self._mats is not None
+                              and self._mats[0] is sim._shared)
 
     def noise_widths(self, idx):
         """Normals per step of copies ``idx``: all 8 (4 sensor, 4 process-force) if the copy's
@@ -434,7 +436,8 @@ class AMBSpindleCore(BatchedCore):
     def step(self, action, noise):
         event = self.events()
         shift_window(self.window.buf)
-        if self._use_kernel and self.sim._shared is not None and self._mats[0] is self.sim._shared:
+        if (self._use_kernel and self.sim._shared is not None and self._mats is not None
+                and self._mats[0] is self.sim._shared):
             reward = np.empty(self.num_envs)
             amb_kernel.amb_step(action, noise, self.sim.packed, self._const, self._mats[1],
                                 self._mats[2], self.window.last, reward)
@@ -448,9 +451,12 @@ class AMBSpindleCore(BatchedCore):
         sched = self.schedule
         if not (self._kernel_ready and sched.quiet):
             return None
+        mats = self._mats
+        if mats is None:  # (_kernel_ready is only set with the matrices built)
+            raise RuntimeError("AMB kernel matrices missing: reset_copies() builds them")
         sched.quiet -= 1
         reward = amb_kernel.amb_step_one(action.reshape(1, 4), noise, self.sim.packed,
-                                         self._const, self._mats[1], self._mats[2],
+                                         self._const, mats[1], mats[2],
                                          self.window.last, self._reward1)
         self._t += 1
         return reward, bool(self.sim.packed[0, ROW.touchdown.start])
@@ -630,6 +636,8 @@ class AMBSpindleCore(BatchedCore):
 class _Tachometer:
     """The rig's speed sensor, on the single and the vector env."""
 
+    core: AMBSpindleCore
+
     def tachometer_rpm(self, i: int = 0) -> float:
         """Rotor speed (rpm) of copy ``i``'s running episode, as the rig's speed sensor
         reads it.
@@ -644,9 +652,11 @@ class _Tachometer:
 class AMBSpindleEnv(_Tachometer, CoreEnv):
     __doc__ = __doc__
     core_class = AMBSpindleCore
+    core: AMBSpindleCore
 
 
 class AMBSpindleVectorEnv(_Tachometer, CoreVectorEnv):
     """Native vector version of :class:`AMBSpindleEnv` (see the module docstring)."""
 
     core_class = AMBSpindleCore
+    core: AMBSpindleCore

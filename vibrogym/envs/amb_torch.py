@@ -41,10 +41,10 @@ from gymnasium.vector import AutoresetMode
 
 from vibrogym.envs.adapters import CoreVectorEnv
 from vibrogym.envs.amb import AMBSpindleCore
-from vibrogym.envs.amb_functional import AMBState, params_from_core
+from vibrogym.envs.amb_functional import AMBState, AMBStepParams, params_from_core
 from vibrogym.envs.functional import push_window
 from vibrogym.envs.torch_backend import TorchVectorEnv, resolve_device, resolve_dtype
-from vibrogym.errors import ParameterError
+from vibrogym.errors import EnvStateError, ParameterError
 from vibrogym.plants.amb import dynamics
 from vibrogym.plants.amb.layout import N_AXES, ROW, STATE
 
@@ -59,17 +59,19 @@ class AMBTorchCore:
         self.host = host
         self.device, self.dtype = device, dtype
         self._magnet = magnet
-        self.params = None
-        self._prop_key = None
+        # params, state and window: set by the first reset_copies() (see _episode)
+        self.params: AMBStepParams | None = None
+        self._prop_key: int | tuple[float, ...] | None = None
         self.state: AMBState | None = None
-        self.window = None  # (n, obs_window, 4) measured gaps, oldest first
+        self.window: torch.Tensor | None = None  # (n, obs_window, 4) measured gaps, oldest first
         n = host.num_envs
         z = lambda *shape: torch.zeros(shape, dtype=dtype, device=device)  # noqa: E731
         self.command, self.y_true, self.saturated = z(n, 4), z(n, 4), torch.zeros(
             (n, 4), dtype=torch.bool, device=device)
         om = host.obs_map
         self._obs_scale = self._put(om.scale[:om.base_dim])  # the gaps' (or state's) scale
-        self._speed = None  # obs_speed: (n, 1) tachometer reading / SPEED_SCALE_RPM
+        # obs_speed: (n, 1) tachometer reading / SPEED_SCALE_RPM
+        self._speed: torch.Tensor | None = None
 
     def __getattr__(self, name):  # the host core's configuration and design interface
         if name == "host":
@@ -78,6 +80,12 @@ class AMBTorchCore:
 
     def _put(self, a) -> torch.Tensor:
         return torch.as_tensor(np.array(a, dtype=float), dtype=self.dtype, device=self.device)
+
+    def _episode(self) -> tuple[AMBStepParams, AMBState, torch.Tensor]:
+        """``(params, state, window)`` of the running episodes (set by :meth:`reset_copies`)."""
+        if self.params is None or self.state is None or self.window is None:
+            raise EnvStateError("the AMB torch core has no episode yet: call reset() first")
+        return self.params, self.state, self.window
 
     def _host_state(self) -> AMBState:
         """The host's packed rows as an :class:`AMBState` of device tensors."""
@@ -94,14 +102,14 @@ class AMBTorchCore:
         self.host.reset_copies(idx, rngs, options)
         sim = self.host.sim
         key = id(sim._shared) if sim._shared is not None else tuple(sim.speed_rpm.tolist())
-        if key != self._prop_key:  # new propagators (another speed): new parameters
+        if self.params is None or key != self._prop_key:  # new propagators (another speed)
             self.params = params_from_core(self.host, dtype=self.dtype, device=self.device,
                                            **self._magnet)
             self._prop_key = key
         fresh = self._host_state()
         gaps = fresh.s[:, STATE.position.cols] @ self.params.env.TsT
         win = gaps[:, None, :].expand(-1, self.host.obs_window, -1)
-        if self.state is None or len(idx) == self.host.num_envs:
+        if self.state is None or self.window is None or len(idx) == self.host.num_envs:
             self.state, self.window = fresh, win
         else:
             mask = torch.zeros(self.host.num_envs, dtype=torch.bool, device=self.device)
@@ -123,9 +131,9 @@ class AMBTorchCore:
 
     def step(self, action: torch.Tensor, noise: np.ndarray):
         """One step of all copies (``action`` (n, 4) on the device, checked and clipped)."""
-        h, p = self.host, self.params
+        h = self.host
+        p, st, window = self._episode()
         event = h.events()
-        st = self.state
         if event:  # the schedule set new held forces on the host
             st = st._replace(force=self._put(h.force))
         out = dynamics.env_step(st.s, st.r_prev, st.pd, st.y_meas, st.force, st.theta,
@@ -135,7 +143,7 @@ class AMBTorchCore:
         self.state = st._replace(s=out["s"], r_prev=out["r_prev"], pd=out["pd_state"],
                                  y_meas=out["y_meas"], touchdown=out["touchdown"],
                                  theta=st.theta + st.omega * p.dt)
-        self.window = push_window(self.window, out["y_meas"].T)
+        self.window = push_window(window, out["y_meas"].T)
         self.command, self.y_true, self.saturated = out["command"], out["y_true"], out["saturated"]
         h.tick(event)
         td = out["touchdown"].cpu().numpy()
@@ -146,14 +154,15 @@ class AMBTorchCore:
         """Start the copies from rotor states ``s`` ((n, 16) tensor, may require grad; call
         after ``reset()``); the magnet residual of the last sub-step is recomputed from it,
         the PD states and the last measurement stay those of the reset."""
+        p, st, _ = self._episode()
         s = torch.as_tensor(s, dtype=self.dtype, device=self.device)
-        r = dynamics.magnet_residual(self.params.prop.PT @ s.T, self.params.magnet).T
-        self.state = self.state._replace(s=s, r_prev=r)
+        r = dynamics.magnet_residual(p.prop.PT @ s.T, p.magnet).T
+        self.state = st._replace(s=s, r_prev=r)
 
     def model_parameters(self) -> list[dict]:
         """The magnet law's parameters the simulation uses (one model): ``force_constant``,
         ``bias_current``, ``air_gap`` (tensors)."""
-        p = self.params
+        p = self._episode()[0]
         return [{"force_constant": p.force_constant, "bias_current": p.bias_current,
                  "air_gap": p.air_gap}]
 
@@ -169,30 +178,32 @@ class AMBTorchCore:
         """Cut the graph of the state and the observation window (truncated BPTT), and
         rebuild the parameters' derived tensors from their leaves (``sqrt(k) i0`` ...), whose
         graph the last ``backward()`` freed."""
+        _, state, window = self._episode()
         self.params = params_from_core(self.host, dtype=self.dtype, device=self.device,
                                        **self._magnet)
-        self.state = self.state.detach()
-        self.window = self.window.detach()
+        self.state = state.detach()
+        self.window = window.detach()
         self.command, self.y_true = self.command.detach(), self.y_true.detach()
 
     def observe(self) -> torch.Tensor:
+        _, state, window = self._episode()
         if self.host.obs_map.is_state:
-            obs = self.state.s / self._obs_scale
+            obs = state.s / self._obs_scale
         else:
-            obs = self.window.reshape(self.window.shape[0], -1) / self._obs_scale
+            obs = window.reshape(window.shape[0], -1) / self._obs_scale
         return obs if self._speed is None else torch.cat([obs, self._speed], dim=1)
 
     def info(self) -> dict:
-        h = self.host
+        h, state = self.host, self._episode()[1]
         return {"time": torch.as_tensor(h.k * h.dt, device=self.device),
                 "gap_true": self.y_true, "current_command": self.command,
-                "coil_current": self.state.s[:, STATE.current.cols],
-                "current_saturated": self.saturated, "external_force": self.state.force,
+                "coil_current": state.s[:, STATE.current.cols],
+                "current_saturated": self.saturated, "external_force": state.force,
                 "speed_rpm": torch.as_tensor(h.sim.speed_rpm, device=self.device),
-                "touchdown": self.state.touchdown}
+                "touchdown": state.touchdown}
 
     def render_copy(self, i: int) -> np.ndarray:
-        self.host.sim.state[i] = self.state.s[i].detach().cpu().numpy()
+        self.host.sim.state[i] = self._episode()[1].s[i].detach().cpu().numpy()
         return self.host.render_copy(i)
 
 
@@ -213,6 +224,8 @@ class AMBTorchVectorEnv(TorchVectorEnv):
         ``g0`` (m) as floats or tensors (e.g. requiring grad); default the plant's.
     autoreset_mode, render_mode, **config : as for the numpy vector env and the env.
     """
+
+    core: AMBTorchCore
 
     def __init__(self, num_envs: int = 1, *, device="cpu", dtype=torch.float64,
                  autoreset_mode=AutoresetMode.NEXT_STEP, render_mode: str | None = None,

@@ -11,19 +11,25 @@ Optional hooks a core may implement (defaults keep the plain contract):
 :meth:`BatchedCore.step_one` (a compiled single-copy step for the single env) and
 :meth:`BatchedCore.noise_widths` (copies that consume fewer normals per step, e.g. none
 without noise). The linear structural cores share :mod:`vibrogym.envs.stacked`, all cores
-the event/excitation/observation bookkeeping of :mod:`vibrogym.envs.excitation`.
+the event/excitation/observation bookkeeping of :mod:`vibrogym.envs.excitation`. The
+adapters drive a core through the :class:`Core` protocol (the interface of
+:class:`BatchedCore`, which the torch backends' device cores implement too).
 """
 
 from __future__ import annotations
 
 import abc
 import inspect
-from typing import Any
+from typing import TYPE_CHECKING, Any, Callable, ClassVar, Protocol
 
 import numpy as np
 
 from vibrogym.envs import fast
 from vibrogym.errors import ActionError
+
+if TYPE_CHECKING:
+    from vibrogym.envs.config import EnvConfig
+    from vibrogym.envs.observation import ObservationMap
 
 #: Standard normals are drawn per copy in blocks of this many steps (amortises the Python
 #: call into the generator; part of the seeded stream definition, so changing it changes
@@ -157,8 +163,11 @@ class NoiseStreams:
 
     def _transpose_all(self) -> None:
         """Copy the freshly refilled ``_cbuf`` into the step-major ``_sbuf``."""
-        cb = self._cbuf.view(self._records)[..., 0]  # (n, block) records of `width` normals
-        sb = self._sbuf.view(self._records)[..., 0]
+        records, sbuf = self._records, self._sbuf
+        if records is None or sbuf is None:
+            raise RuntimeError("NoiseStreams: no step-major buffer to transpose into")
+        cb = self._cbuf.view(records)[..., 0]  # (n, block) records of `width` normals
+        sb = sbuf.view(records)[..., 0]
         for c in range(0, self._rows.size, _CHUNK):
             sb[:, c:c + _CHUNK] = cb[c:c + _CHUNK].T
         self._s_ok = True
@@ -183,7 +192,8 @@ class NoiseStreams:
                     self._transpose_all()
                 p = 0
             self._common = p + 1
-            return self._sview[p] if self._s_ok else self._cview[:, p]
+            sview = self._sview
+            return sview[p] if self._s_ok and sview is not None else self._cview[:, p]
         self._split()
         exhausted = self._pos >= self.block
         if frozen is not None:
@@ -284,9 +294,18 @@ class BatchedCore(abc.ABC):
         Physical units per unit of normalised action (the amplifier limits).
     config : EnvConfig
         The frozen, validated keyword arguments (``config_class.from_kwargs``).
+    obs_map : ObservationMap
+        What a copy observes (:mod:`vibrogym.envs.observation`).
+    sensor_noise_std : float
+        The configured sensor noise standard deviation (the sensors' unit).
+
+    The privileged ``oracle_*`` methods (:class:`~vibrogym.envs.adapters.OracleAccess`) are
+    only annotated here: a core defines those it has, the others stay undefined
+    (``AttributeError``).
     """
 
     render_fps: int = 50
+    config_class: ClassVar[type[EnvConfig]]
 
     num_envs: int
     dt: float
@@ -296,6 +315,20 @@ class BatchedCore(abc.ABC):
     noise_dim: int
     action_scale: np.ndarray
     config: Any
+    obs_map: ObservationMap
+    sensor_noise_std: float
+
+    oracle_params: Callable[..., dict]
+    oracle_model: Callable[..., Any]
+    oracle_performance_model: Callable[..., Any]
+    oracle_state: Callable[..., np.ndarray]
+    oracle_noise: Callable[..., dict]
+    oracle_state_map: Callable[..., np.ndarray]
+    oracle_disturbances: Callable[..., dict]
+
+    @abc.abstractmethod
+    def __init__(self, num_envs: int, **config: Any) -> None:
+        """Build ``num_envs`` copies from the env's keyword arguments ``config``."""
 
     @abc.abstractmethod
     def reset_copies(self, idx: np.ndarray, rngs: list, options: dict | None) -> None:
@@ -355,7 +388,7 @@ class BatchedCore(abc.ABC):
 
     # -- design interface (what a classical controller may read; never the episode's truth)
     @abc.abstractmethod
-    def design_model(self, **kwargs):
+    def design_model(self, *args: Any, **kwargs: Any):  # (each env's own keywords)
         """Continuous-time :class:`~vibrogym.plants.linear.LinearModel` for design (physical units)."""
 
     @abc.abstractmethod
@@ -399,3 +432,71 @@ class BatchedCore(abc.ABC):
     @abc.abstractmethod
     def design_noise(self) -> dict:
         """``{"disturbance_std": (q,), "sensor_std": (p,)}``: nominal noise levels for designs."""
+
+
+class Core(Protocol):
+    """What the adapters (:mod:`vibrogym.envs.adapters`) drive: the interface of
+    :class:`BatchedCore` (see it for each member), implemented by its subclasses and by the
+    torch backends' device cores (:class:`~vibrogym.envs.torch_backend.TorchLinearCore`,
+    :class:`~vibrogym.envs.amb_torch.AMBTorchCore`), which define the step on their tensors
+    and forward the rest to their numpy host core. Arrays are numpy or torch (``Any``)."""
+
+    render_fps: int
+    num_envs: int
+    dt: float
+    episode_steps: int
+    single_observation_space: Any
+    single_action_space: Any
+    noise_dim: int
+    action_scale: np.ndarray
+    config: Any
+    obs_map: ObservationMap
+    sensor_noise_std: float
+
+    def oracle_params(self, i: int = 0) -> dict: ...
+
+    def oracle_model(self, i: int = 0, **params: Any) -> Any: ...
+
+    def oracle_performance_model(self, i: int = 0, **params: Any) -> Any: ...
+
+    def oracle_state(self, i: int = 0) -> np.ndarray: ...
+
+    def oracle_noise(self, i: int = 0) -> dict: ...
+
+    def oracle_state_map(self, old: dict, new: dict) -> np.ndarray: ...
+
+    def oracle_disturbances(self, i: int = 0) -> dict: ...
+
+    def reset_copies(self, idx: np.ndarray, rngs: list, options: dict | None) -> None: ...
+
+    def observe(self) -> Any: ...
+
+    def step(self, action: Any, noise: np.ndarray) -> tuple[Any, Any]: ...
+
+    def step_one(self, action: np.ndarray, noise: np.ndarray) -> Any: ...
+
+    def noise_widths(self, idx: np.ndarray) -> np.ndarray: ...
+
+    def info(self) -> dict: ...
+
+    def info_copy(self, i: int) -> dict: ...
+
+    def render_copy(self, i: int) -> np.ndarray: ...
+
+    def design_model(self, *args: Any, **kwargs: Any) -> Any: ...
+
+    def cost_weights(self) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def design_weights(self) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def evaluation_hints(self, i: int = 0) -> Any: ...
+
+    def design_parameters(self) -> dict: ...
+
+    def design_options(self) -> dict: ...
+
+    def design_prior(self) -> Any: ...
+
+    def performance_model(self, **kwargs: Any) -> Any: ...
+
+    def design_noise(self) -> dict: ...

@@ -54,7 +54,7 @@ class EnvEntry:
         as ``design_noise()["sensor_std"]``.
     torch_vector_entry_point : ``"module:Class"`` of the env's own torch vector env
         (``backend="torch"`` of :func:`vibrogym.envs.make_vector_env`, called as
-        ``Class(num_envs, device=..., **kwargs)``), for an env the generic one cannot run
+        ``Class(num_envs=..., device=..., **kwargs)``), for an env the generic one cannot run
         (the nonlinear AMB: :class:`~vibrogym.envs.amb_torch.AMBTorchVectorEnv`); None: the
         generic :class:`~vibrogym.envs.torch_backend.TorchVectorEnv` of a linear env.
     """

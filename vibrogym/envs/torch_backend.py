@@ -55,6 +55,7 @@ untested code paths); the tests run on the CPU.
 from __future__ import annotations
 
 import functools
+from typing import Any, Protocol
 
 import numpy as np
 import torch
@@ -62,6 +63,7 @@ from gymnasium.envs.registration import load_env_creator
 from gymnasium.vector import AutoresetMode
 
 from vibrogym.envs.adapters import CoreVectorEnv
+from vibrogym.envs.batched import Core
 from vibrogym.envs.functional import linear_step, stacked_matrix
 from vibrogym.envs.stacked import StackedLinearCore, check_dtype
 from vibrogym.errors import ActionError, ParameterError, ShapeError
@@ -99,8 +101,9 @@ def _host_vector_class(env_id: str):
 
     if env_id not in ENV_IDS:
         raise ParameterError(f"env_id = {env_id!r} is not one of {sorted(ENV_IDS)}")
-    cls = load_env_creator(ENV_IDS[env_id][1])
-    if not issubclass(cls.core_class, StackedLinearCore):
+    cls = load_env_creator(ENV_IDS[env_id][1])  # a CoreVectorEnv subclass
+    core_class = getattr(cls, "core_class", None)
+    if not (isinstance(core_class, type) and issubclass(core_class, StackedLinearCore)):
         from vibrogym.envs.catalog import env_ids
 
         linear = sorted(env_ids(linear=True))
@@ -148,8 +151,9 @@ class TorchLinearCore:
         self._zero_row = torch.zeros((1, n), dtype=dtype, device=device)
         self._params: list[dict] = []  # per host model: discrete matrices (leaf tensors)
         self._MT: dict[int, torch.Tensor] = {}  # per host model: stacked matrix (cached)
-        self._groups = None
-        self._ids = None
+        self._groups: list[tuple[int, torch.Tensor]] | None = None  # (model, copies mask)
+        self._ids: np.ndarray | None = None
+        self._single: int  # the model of all copies when _groups is None (_sync_models)
 
     def __getattr__(self, name):
         if name.startswith("_") or name == "host":
@@ -176,8 +180,8 @@ class TorchLinearCore:
     def _model_T(self, i: int) -> torch.Tensor:
         if i not in self._MT:
             P = self.model_parameters()[i]
-            self._MT[i] = stacked_matrix(*(P[k].T for k in ("Ad", "Bd", "Ed", "C", "D", "F")),
-                                         self.host.action_scale).T
+            AdT, BdT, EdT, CT, DT, FT = (P[k].T for k in ("Ad", "Bd", "Ed", "C", "D", "F"))
+            self._MT[i] = stacked_matrix(AdT, BdT, EdT, CT, DT, FT, self.host.action_scale).T
         return self._MT[i]
 
     def _sync_models(self) -> None:
@@ -227,7 +231,7 @@ class TorchLinearCore:
         for g, mask in groups:
             P = self.model_parameters()[g]
             yg = P["C"] @ x + P["D"] @ self._u + P["F"][:, :1] * self._f
-            y = yg if y is None else torch.where(mask, yg, y)
+            y = yg if y is None or mask is None else torch.where(mask, yg, y)
         return y
 
     # -- BatchedCore interface ---------------------------------------------------------------
@@ -347,6 +351,18 @@ class TorchLinearCore:
         return h.render_copy(i)
 
 
+class TorchCore(Core, Protocol):
+    """A core on a torch device (:class:`TorchLinearCore`,
+    :class:`~vibrogym.envs.amb_torch.AMBTorchCore`): the adapters' interface plus the
+    gradient methods :class:`TorchVectorEnv` delegates to."""
+
+    def detach(self) -> None: ...
+
+    def set_state(self, x: Any, /) -> None: ...
+
+    def model_parameters(self) -> list[dict]: ...
+
+
 def _make_core(host_core_class, device, dtype, num_envs, **config):
     """``core_class`` of :class:`TorchVectorEnv` (a module-level function, picklable)."""
     td, name = dtype
@@ -374,6 +390,8 @@ class TorchVectorEnv(CoreVectorEnv):
     ``gym.make_vec(env_id, num_envs=N, vectorization_mode="vector_entry_point",
     backend="torch", device=...)``.
     """
+
+    core: TorchCore
 
     def __init__(self, env_id: str, num_envs: int = 1, *, device="cpu", dtype=torch.float64,
                  autoreset_mode=AutoresetMode.NEXT_STEP, render_mode: str | None = None,
