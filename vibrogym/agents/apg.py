@@ -57,7 +57,7 @@ import math
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -314,7 +314,9 @@ def train(config: AgentConfig, output_dir: str | Path, *, task, seed: int | None
         raise ParameterError(f"task {task.name!r} runs {task.env_id!r}, not the config's env "
                              f"{config.env_id!r}")
     config = config.replace(env_kwargs=task.learner_env_kwargs(dict(config.env_kwargs)))
-    seed = int(np.random.SeedSequence().entropy % (2**31 - 1)) if seed is None else int(seed)
+    if seed is None:  # a fresh SeedSequence's entropy is an int drawn from the OS
+        seed = cast(int, np.random.SeedSequence().entropy) % (2**31 - 1)
+    seed = int(seed)
     previous = torch.get_num_threads()
     if torch_threads is not None:
         torch.set_num_threads(int(torch_threads))
@@ -332,7 +334,13 @@ def _train(config, out, task, seed, eval_freq, name, verbose, extra=None) -> Apg
     env = gym.make_vec(config.env_id, num_envs=config.n_envs,
                        vectorization_mode="vector_entry_point", backend="torch",
                        scenario_sampler=task.training, **config.env_kwargs)
-    episode_steps = env.unwrapped.episode_steps
+    from vibrogym.envs.adapters import CoreVectorEnv
+
+    native = env.unwrapped
+    if not isinstance(native, CoreVectorEnv):
+        raise ParameterError(f"{config.env_id}: apg trains on a native vibrogym vector env, "
+                             f"not a {type(native).__name__}")
+    episode_steps = native.episode_steps
     check_budget(config, episode_steps)
     total = config.n_timesteps
     freq = total // 10 if eval_freq is None else int(eval_freq)
@@ -345,7 +353,7 @@ def _train(config, out, task, seed, eval_freq, name, verbose, extra=None) -> Apg
 
     validation = ValidationSet(task, dict(config.env_kwargs))
     evaluations, losses, points = [], [], []
-    best = {"score": math.inf}
+    best: dict[str, Any] = {"score": math.inf}  # the best validation: metrics, step, state
 
     def validate(step: int) -> None:
         policy.eval()

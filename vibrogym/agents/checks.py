@@ -28,6 +28,7 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import numpy as np
 
@@ -89,12 +90,18 @@ def _pre_squash(policy, obs, state=None):
         if hasattr(policy, "lstm_actor"):
             import torch
 
-            dist, _ = policy.get_distribution(obs, state, torch.zeros(len(obs)))
+            # sb3-contrib's RecurrentActorCriticPolicy (an optional dependency, not imported)
+            lstm_policy: Any = policy
+            dist, _ = lstm_policy.get_distribution(obs, state, torch.zeros(len(obs)))
         else:
             dist = policy.get_distribution(obs)
         if policy.squash_output:
             raise NotImplementedError("fold_rest_bias: squashed PPO outputs are not supported")
-        return dist.distribution.mean, policy.action_net
+        torch_dist = dist.distribution
+        if isinstance(torch_dist, list):  # one per sub-space (MultiCategorical)
+            raise NotImplementedError("fold_rest_bias: multi-distribution outputs are not "
+                                      "supported")
+        return torch_dist.mean, policy.action_net
     raise TypeError(f"fold_rest_bias: {type(policy).__name__} is not an SB3 PPO / SAC / TD3 "
                     f"/ recurrent-PPO policy")
 
@@ -121,6 +128,8 @@ def fold_rest_bias(policy, normalization=None) -> np.ndarray:
         for k in range(REST_STEPS):
             _, states = policy.predict(x.astype(np.float32), state=states,
                                        episode_start=np.array([k == 0]), deterministic=True)
+        if states is None:
+            raise RuntimeError(f"{type(policy).__name__}.predict returned no LSTM state")
         state = tuple(torch.as_tensor(s) for s in states)
     with torch.no_grad():
         out, layer = _pre_squash(policy, obs, state)

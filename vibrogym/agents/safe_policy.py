@@ -129,16 +129,17 @@ def policy_spec(policy) -> dict:
             kwargs[name] = _space_to_json(name, value)
         elif name in _CLASS_ARGS:
             allowed = _allowed_classes(name)
-            if allowed.get(getattr(value, "__name__", None)) is not value:
+            cname = getattr(value, "__name__", None)
+            if not isinstance(cname, str) or allowed.get(cname) is not value:
                 raise SpecError(f"policy argument {name} = {value!r} is not one of "
                                 f"{sorted(allowed)}")
-            kwargs[name] = {"class": value.__name__}
+            kwargs[name] = {"class": cname}
         else:
             kwargs[name] = _plain(name, value)
     return {"class": type(policy).__name__, "kwargs": kwargs}
 
 
-def _policy_class(algo: str, alias: str, name: str) -> tuple[type, dict]:
+def _policy_class(algo: str, alias: str, name: str | None) -> tuple[type, dict]:
     """The class that ``algo``'s policy aliases name ``alias`` (checked against the
     stored class ``name``) and the constructor arguments it needs beyond the spec."""
     if algo == "apg":  # vibrogym's own torch modules (vibrogym.agents.apg)

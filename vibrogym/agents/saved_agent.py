@@ -130,11 +130,15 @@ class ObsNormalization:
 
     def to_vec_normalize(self, venv, training: bool = True):
         """A ``VecNormalize`` over ``venv`` carrying these statistics (resume/fine-tune)."""
+        from stable_baselines3.common.running_mean_std import RunningMeanStd
         from stable_baselines3.common.vec_env import VecNormalize
 
         vn = VecNormalize(venv, training=training, norm_obs=self.norm_obs,
                           norm_reward=self.norm_reward, clip_obs=self.clip_obs,
                           clip_reward=self.clip_reward, gamma=self.gamma, epsilon=self.epsilon)
+        if not isinstance(vn.obs_rms, RunningMeanStd):  # one per key of a Dict space
+            raise ParameterError(f"the observation space {venv.observation_space} is a Dict: "
+                                 "these statistics are of one observation vector")
         vn.obs_rms.mean, vn.obs_rms.var, vn.obs_rms.count = (self.obs_mean.copy(),
                                                              self.obs_var.copy(), self.obs_count)
         vn.ret_rms.mean, vn.ret_rms.var, vn.ret_rms.count = (self.ret_mean.copy(),
@@ -142,8 +146,8 @@ class ObsNormalization:
         return vn
 
     def save(self, path: Path) -> None:
-        np.savez(path, **{f.name: np.asarray(getattr(self, f.name))
-                          for f in dataclasses.fields(self)})
+        arrays = {f.name: np.asarray(getattr(self, f.name)) for f in dataclasses.fields(self)}
+        np.savez(path, **arrays)  # type: ignore[arg-type]  # mypy: **arrays may be allow_pickle
 
     @classmethod
     def load(cls, path: Path) -> ObsNormalization:
@@ -159,7 +163,7 @@ class ObsNormalization:
                 if missing:
                     raise AgentFormatError(f"{path} lacks normalisation entries "
                                            f"{sorted(missing)}")
-                kw = {}
+                kw: dict[str, Any] = {}
                 for f in dataclasses.fields(cls):
                     v = z[f.name]
                     kw[f.name] = (bool(v) if f.type in ("bool", bool) else
@@ -207,7 +211,9 @@ class AgentController(BaseController):
         self.obs_shape = tuple(model.observation_space.shape)
         policy = getattr(model, "policy", model)  # SB3's LSTM, or an apg policy's action history
         self.recurrent = bool(getattr(policy, "is_recurrent", hasattr(policy, "lstm_actor")))
-        self._state = None
+        # the policy's recurrent state: the LSTM's (h, c) tensors, or what an APG policy's
+        # predict returns (None: start afresh)
+        self._state: Any = None
         self._torch_device = None
         self._head = None  # deterministic_head(policy), built on the first call
 
@@ -334,11 +340,15 @@ def deterministic_head(policy):
     if (isinstance(policy, ActorCriticPolicy) and not policy.use_sde
             and type(policy.action_dist) is DiagGaussianDistribution):
         if hasattr(policy, "lstm_actor"):
+            # sb3-contrib's RecurrentActorCriticPolicy (an optional dependency, not imported)
+            lstm_policy: Any = policy
+
             def recurrent(obs, lstm_states, episode_starts):
-                latent, lstm_states = policy._process_sequence(
-                    features(policy, policy.pi_features_extractor, obs), lstm_states, episode_starts,
-                    policy.lstm_actor)
-                return policy.action_net(policy.mlp_extractor.forward_actor(latent)), lstm_states
+                latent, lstm_states = lstm_policy._process_sequence(
+                    features(lstm_policy, lstm_policy.pi_features_extractor, obs), lstm_states,
+                    episode_starts, lstm_policy.lstm_actor)
+                return (lstm_policy.action_net(lstm_policy.mlp_extractor.forward_actor(latent)),
+                        lstm_states)
             return recurrent
         return lambda obs: policy.action_net(policy.mlp_extractor.forward_actor(
             features(policy, policy.pi_features_extractor, obs)))
@@ -446,7 +456,7 @@ class SavedAgent:
                                  what=f"agent file {name}")
                 except UntrustedFileError as exc:
                     raise AgentFormatError(str(exc)) from None
-        config = {}
+        config: dict[str, Any] = {}
         if (p / CONFIG_FILE).is_file():  # size- and alias-capped: an agent is untrusted data
             from vibrogym.safe_yaml import YAMLInputError, load_yaml
 

@@ -21,7 +21,7 @@ and translates its outputs into SB3's contract (``common/vec_env/base_vec_env.py
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -48,30 +48,38 @@ class VibroVecEnv(VecEnv):
         mode = venv.metadata.get("autoreset_mode")
         if mode != AutoresetMode.SAME_STEP:
             raise ParameterError(f"the native vector env must use autoreset_mode=SAME_STEP, got {mode!r}")
+        shape = venv.single_action_space.shape
+        if shape is None:
+            raise ParameterError(f"the native vector env's action space "
+                                 f"{venv.single_action_space} has no shape")
         self.venv = venv
         self.info_keys = tuple(info_keys)
         self._actions: np.ndarray | None = None
+        self._action_shape: tuple[int, ...] = shape
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
 
     # -- core API -----------------------------------------------------------------------
     def reset(self) -> np.ndarray:
         seeds = None if all(s is None for s in self._seeds) else list(self._seeds)
         options = self._options
+        # a native vector env takes one seed per copy (as SyncVectorEnv does), which
+        # VectorEnv.reset's declared ``seed: int | None`` does not say
+        reset: Callable[..., tuple[np.ndarray, dict[str, Any]]] = self.venv.reset
         if all(not o for o in options):
-            obs, infos = self.venv.reset(seed=seeds)
+            obs, infos = reset(seed=seeds)
         elif all(o == options[0] for o in options):
-            obs, infos = self.venv.reset(seed=seeds, options=dict(options[0]))
+            obs, infos = reset(seed=seeds, options=dict(options[0]))
         else:  # different scenarios per copy: reset each group of equal options by mask
             for opt in {repr(o): o for o in options}.values():
                 mask = np.array([o == opt for o in options])
-                obs, infos = self.venv.reset(seed=seeds, options={**opt, "reset_mask": mask})
+                obs, infos = reset(seed=seeds, options={**opt, "reset_mask": mask})
         self.reset_infos = self._split(infos, np.ones(self.num_envs, dtype=bool))
         self._reset_seeds()
         self._reset_options()
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions).reshape((self.num_envs,) + self.action_space.shape)
+        self._actions = np.asarray(actions).reshape((self.num_envs,) + self._action_shape)
 
     def step_wait(self):
         if self._actions is None:
@@ -129,7 +137,10 @@ class VibroVecEnv(VecEnv):
     def get_images(self) -> Sequence[np.ndarray | None]:
         if self.render_mode != "rgb_array":
             return [None] * self.num_envs
-        return list(self.venv.render())
+        frames = self.venv.render()
+        if frames is None:
+            raise RuntimeError("the native vector env rendered nothing in render_mode 'rgb_array'")
+        return [np.asarray(f) for f in frames]
 
     @property
     def unwrapped_native(self) -> gym.vector.VectorEnv:

@@ -32,7 +32,7 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -156,7 +156,7 @@ class EvalCallback(BaseCallback):
         self.history: list[dict[str, Any]] = []
         self.curve: list[dict[str, Any]] = []
         self.best: Candidate | None = None
-        self._next = None
+        self._next: int | None = None  # the step of the next evaluation (None: no more)
         self._t0 = time.perf_counter()
 
     def _on_training_start(self) -> None:
@@ -442,7 +442,8 @@ def _train(config, output_dir, *, seed, total_steps, resume, progress, checkpoin
     if resume is None:
         check_budget(config, total)
     if seed is None:
-        seed = int(np.random.SeedSequence().entropy % (2**31 - 1))
+        # a fresh SeedSequence's entropy is an int drawn from the OS
+        seed = int(cast(int, np.random.SeedSequence().entropy) % (2**31 - 1))
     seed = int(seed)
     if resume is not None and Path(resume).resolve() == out.resolve():
         raise ParameterError("resume from an agent directory needs a different --output directory")
@@ -459,9 +460,12 @@ def _train(config, output_dir, *, seed, total_steps, resume, progress, checkpoin
         if config.normalize:
             nk = {"gamma": float(config.algo_kwargs.get("gamma", 0.99)), **config.normalize_kwargs}
             env = VecNormalize(venv, **nk)
+        action_shape = venv.action_space.shape
+        if action_shape is None:  # VibroVecEnv refuses such a space
+            raise ParameterError(f"{config.env_id}: the action space has no shape")
         model = cls(config.policy, env, seed=seed, device="cpu", verbose=verbose,
                     tensorboard_log=str(logs / "tb"),
-                    **model_kwargs(config, int(np.prod(venv.action_space.shape))))
+                    **model_kwargs(config, int(np.prod(action_shape))))
     settings = eval_settings or EvalSettings()
     if settings.env_kwargs is None:
         settings = dataclasses.replace(settings, env_kwargs=dict(config.env_kwargs))
@@ -503,6 +507,8 @@ def _train(config, output_dir, *, seed, total_steps, resume, progress, checkpoin
     extra = dict(extra or {})
     best = eval_cb.best
     if best is not None:
+        if validation is None:  # a candidate is kept only when scored on a validation set
+            raise RuntimeError("a selected checkpoint without a validation set")
         model.policy.load_state_dict(best.policy.state_dict())
         norm = best.normalization
         metrics = evaluate_model(model.policy, norm, eval_cb.env, settings, metrics_fn)

@@ -23,6 +23,7 @@ import dataclasses
 import json
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -40,7 +41,25 @@ SELECTION_RULE = ("lowest mean primary score over the task's validation runs (sc
                   "seeds), policy as shipped; ties: the earlier step")
 
 
-def split_runs(task, split: str = "validation") -> list[tuple[str, dict, int]]:
+class ValidatedTask(Protocol):
+    """What a :class:`ValidationSet` reads of its task (a :class:`vibrogym.tasks.Task`,
+    passed in rather than imported: the tasks layer sits above the agents)."""
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def env_id(self) -> str: ...
+    @property
+    def primary_score(self) -> str: ...
+    @property
+    def suite_name(self) -> str: ...
+    @property
+    def validation(self) -> Any: ...
+    @property
+    def test(self) -> Any: ...
+
+
+def split_runs(task: ValidatedTask, split: str = "validation") -> list[tuple[str, dict, int]]:
     """``(scenario name, reset options, seed)`` of every run of ``task``'s ``split``
     (``"validation"``, the only one training looks at, or ``"test"``, for scoring)."""
     if split not in ("validation", "test"):
@@ -49,7 +68,7 @@ def split_runs(task, split: str = "validation") -> list[tuple[str, dict, int]]:
     return [(sc.name, dict(sc.options), int(seed)) for sc in sp.scenarios for seed in sp.seeds]
 
 
-def validation_runs(task) -> list[tuple[str, dict, int]]:
+def validation_runs(task: ValidatedTask) -> list[tuple[str, dict, int]]:
     """``(scenario name, reset options, seed)`` of every validation run of ``task``."""
     return split_runs(task, "validation")
 
@@ -67,7 +86,7 @@ def play_lockstep(envs: list, runs: list[tuple[str, dict, int]],
     where a run ended by termination (a physical failure) rather than by its time limit.
     """
     obs = [env.reset(seed=seed, options=opts)[0] for env, (_, opts, seed) in zip(envs, runs)]
-    rewards = [[] for _ in runs]
+    rewards: list[list[float]] = [[] for _ in runs]
     alive = np.ones(len(runs), dtype=bool)
     while alive.any():
         actions = np.asarray(act(np.stack(obs)))
@@ -93,7 +112,7 @@ class ValidationSet:
         scoring of the held-out split, for reports after training).
     """
 
-    task: object
+    task: ValidatedTask
     env_kwargs: dict
     split: str = "validation"
 
@@ -106,6 +125,9 @@ class ValidationSet:
         self.runs = split_runs(self.task, self.split)
         self.envs = [gym.make(self.task.env_id, **self.env_kwargs) for _ in self.runs]
         shape = self.envs[0].action_space.shape
+        if shape is None:
+            raise ParameterError(f"{self.task.env_id}: the action space "
+                                 f"{self.envs[0].action_space} has no shape")
         self.open_loop = play_lockstep(self.envs, self.runs,
                                        lambda o: np.zeros((len(o), *shape)))
 

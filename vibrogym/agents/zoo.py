@@ -320,6 +320,8 @@ def import_sb3(model: str | Path, output: str | Path, *, algo: str, env_id: str,
                                f"({type(exc).__name__}: {exc})") from exc
     obs_space, act_space = env.observation_space, env.action_space
     env.close()
+    if not isinstance(act_space, gym.spaces.Box):
+        raise ParameterError(f"{env_id} acts in {act_space}, not a Box")
     if (sb3.observation_space.shape != obs_space.shape
             or sb3.action_space.shape != act_space.shape):
         raise AgentFormatError(

@@ -36,6 +36,7 @@ import argparse
 import json
 import math
 import re
+from typing import cast
 from pathlib import Path
 
 from vibrogym.agents.hyperparams import (ALL_ALGOS, POLICIES, check_env_id, load_config,
@@ -151,7 +152,8 @@ def _os_seed() -> int:
     """A seed drawn from the OS (printed and saved with the agent)."""
     import numpy as np
 
-    return int(np.random.SeedSequence().entropy % (2**31 - 1))
+    # a fresh SeedSequence's entropy is an int drawn from the OS
+    return int(cast(int, np.random.SeedSequence().entropy) % (2**31 - 1))
 
 
 def add_parser(sub):

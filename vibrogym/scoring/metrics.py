@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Mapping, Sequence
+from typing import TypedDict
 
 import numpy as np
 import scipy.fft
@@ -410,7 +411,16 @@ def peak(y) -> np.ndarray:
     return np.max(np.abs(_as_signal("y", y)), axis=0)
 
 
-def actuator_stats(u, limit, rtol: float = 1e-9) -> dict[str, np.ndarray | float]:
+class ActuatorStats(TypedDict):
+    """What :func:`actuator_stats` returns (a plain dict at run time)."""
+
+    peak: np.ndarray
+    rms: np.ndarray
+    saturated_fraction: np.ndarray
+    saturated_fraction_any: float
+
+
+def actuator_stats(u, limit, rtol: float = 1e-9) -> ActuatorStats:
     """Peak, RMS and saturation of actuator commands.
 
     Parameters
