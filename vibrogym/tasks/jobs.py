@@ -164,6 +164,8 @@ def row_jobs(task: Task, *, agent=None, baseline: str | None = None, options=Non
         label = families[0]
         return label, expand(task.suite(split, controllers=specs + found),
                              available=available)
+    if baseline is None:  # (neither: refused above; this tells the checker)
+        raise TaskError("row_jobs: give exactly one of agent and baseline")
     if options:
         own = ControllerSpec(label=grid_label(baseline, options), baseline=baseline,
                              options={**options, **_prior(task, ControllerSpec(

@@ -159,6 +159,7 @@ def _train_here(spec: RunSpec, out: Path) -> dict:
                                         source=spec.task_source))
     config = from_dict(spec.algo, spec.env_id, spec.block, spec.config_source)
     extra = {"sweep": spec.sweep} if spec.sweep else None
+    res: apg.ApgResult | TrainResult  # (both: .agent, .num_timesteps)
     if spec.algo == "apg":
         from vibrogym.agents import apg
 
@@ -166,7 +167,7 @@ def _train_here(spec: RunSpec, out: Path) -> dict:
         res = apg.train(config, out, task=task, seed=spec.seed, eval_freq=spec.eval_freq,
                         name=spec.family, verbose=False, extra=extra)
     else:
-        from vibrogym.agents.train import EvalSettings, train
+        from vibrogym.agents.train import EvalSettings, TrainResult, train
 
         t0 = time.perf_counter()
         freq = config.n_timesteps // 5 if spec.eval_freq is None else spec.eval_freq
@@ -377,8 +378,9 @@ def _drive(plan, root, backend, workers, address, echo) -> dict:
                 while st.can_ask():
                     number, params, block = st.ask()
                     block = {**block, "n_timesteps": e.search_budget}
-                    sweep = {"study": st.name, "storage": str(st.path), "trial": number,
-                             "params": params}
+                    sweep: dict[str, object] | None = {
+                        "study": st.name, "storage": str(st.path), "trial": number,
+                        "params": params}
                     runner.submit(_spec(e, "trial", block, e.search_seed,
                                         f"{search_dir(e)}/trial-{number:04d}",
                                         eval_freq=e.search_eval_freq, trial=number,

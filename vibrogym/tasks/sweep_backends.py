@@ -8,7 +8,8 @@ executes. With Ray, placement, queueing and retries of lost workers are Ray's.
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Callable
+from typing import Any, Protocol
 
 from vibrogym.errors import MissingDependencyError
 
@@ -16,6 +17,15 @@ __all__ = ["THREAD_ENV", "LazyBackend", "RayBackend", "SerialBackend"]
 
 #: Thread caps of the workers' numerical libraries (torch gets one thread from ``train``).
 THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+class Backend(Protocol):
+    """What the sweep driver calls on a backend (see the module docstring)."""
+
+    def submit(self, spec: Any) -> None: ...
+    def pending(self) -> int: ...
+    def next(self) -> tuple[Any, dict]: ...
+    def close(self) -> None: ...
 
 
 class SerialBackend:
@@ -101,8 +111,9 @@ class LazyBackend:
     """A backend started on the first :meth:`submit` (a rerun with nothing left to train
     never starts Ray)."""
 
-    def __init__(self, make):
-        self.make, self.backend = make, None
+    def __init__(self, make: Callable[[], Backend]):
+        self.make = make
+        self.backend: Backend | None = None
 
     def submit(self, spec: Any) -> None:
         if self.backend is None:
@@ -113,6 +124,8 @@ class LazyBackend:
         return 0 if self.backend is None else self.backend.pending()
 
     def next(self) -> tuple[Any, dict]:
+        if self.backend is None:
+            raise RuntimeError("LazyBackend.next() before any submit()")
         return self.backend.next()
 
     def close(self) -> None:

@@ -107,9 +107,12 @@ class Param:
         """The ``optuna.distributions`` object of this parameter (imports optuna)."""
         from optuna import distributions as D
 
-        if self.kind == "float":
-            return D.FloatDistribution(self.low, self.high, log=self.log)
-        if self.kind == "int":
+        if self.kind in ("float", "int"):
+            if self.low is None or self.high is None:
+                raise PlanError(f"parameter {self.name}: a {self.kind} parameter without "
+                                "low and high")
+            if self.kind == "float":
+                return D.FloatDistribution(self.low, self.high, log=self.log)
             return D.IntDistribution(int(self.low), int(self.high), log=self.log,
                                      step=self.step or 1)
         return D.CategoricalDistribution(list(self.choices))
@@ -130,7 +133,7 @@ class Param:
 
     def as_dict(self) -> dict:
         """The declaration as plain data (stored with the study, compared on resume)."""
-        d = {"name": self.name, "type": self.kind}
+        d: dict[str, object] = {"name": self.name, "type": self.kind}
         if self.kind == "categorical":
             d["choices"] = dict(self.values) if self.values is not None else list(self.choices)
         else:
@@ -276,14 +279,14 @@ def _param(path, name, value, algo) -> Param:
     if kind == "int":
         if "schedule" in m:
             raise PlanError(f"{path}.schedule: only a float parameter may be a schedule")
-        low = _int(f"{path}.low", m["low"], 1 if log else -2**62, 2**62)
-        high = _int(f"{path}.high", m["high"], low, 2**62, f"(at least low = {low})")
+        ilow = _int(f"{path}.low", m["low"], 1 if log else -2**62, 2**62)
+        ihigh = _int(f"{path}.high", m["high"], ilow, 2**62, f"(at least low = {ilow})")
         step = None
         if "step" in m:
             if log:
                 raise PlanError(f"{path}.step: a log-scaled int parameter has no step")
-            step = _int(f"{path}.step", m["step"], 1, max(high - low, 1))
-        return Param(name, kind, low=low, high=high, log=log, step=step)
+            step = _int(f"{path}.step", m["step"], 1, max(ihigh - ilow, 1))
+        return Param(name, kind, low=ilow, high=ihigh, log=log, step=step)
     if "step" in m:
         raise PlanError(f"{path}.step: only an int parameter has a step")
     low = as_number(f"{path}.low", m["low"], math.ulp(0.0) if log else -1e300, 1e300,
@@ -464,7 +467,8 @@ def plan_from_dict(data, name: str, *, base: Path | str = ".", source: str | Non
         runs = m["runs"]
         if not isinstance(runs, list) or not runs:
             fail(f"{name}.runs", runs, "a non-empty list of run entries")
-        entries, seen = [], {}
+        entries: list[Entry] = []
+        seen: dict[str, int] = {}  # entry key -> its index in runs
         for i, r in enumerate(runs):
             e = _entry(f"{name}.runs[{i}]", r, defaults, families, base, name)
             if e.key in seen:

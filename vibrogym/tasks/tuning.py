@@ -134,7 +134,7 @@ def _scores(task: Task, store, jobs: list[Job]) -> dict[str, dict[tuple, float]]
     design that cannot be made or does not run is out of the selection)."""
     stored = {r.key: r for r in store.rows(suite=task.suite(split="validation").name,
                                            status=None)}
-    cost = defaultdict(dict)
+    cost: defaultdict[str, dict[tuple, float]] = defaultdict(dict)
     for job in jobs:
         r = stored.get(job.key)
         if r is not None:
