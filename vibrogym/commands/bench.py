@@ -112,7 +112,9 @@ def print_failed(store, suite: str) -> None:
 def report_recomputed(store, keep_unverified: bool) -> None:
     """One stderr note per damaged row, and one for the unverified rows, that this bench
     recomputes when the jobs are still planned (:mod:`vibrogym.evaluation.provenance`)."""
-    damaged = []
+    from vibrogym.evaluation.store import DamagedRow
+
+    damaged: list[DamagedRow] = []
     rows = store.rows(status=None, damaged=damaged)
     for row in damaged:
         print(f"note: recomputing damaged {row}", file=sys.stderr)
@@ -220,7 +222,8 @@ def _agent_jobs(suite, jobs, agents: list[str]):
 
     from vibrogym.agents.submission import agent_dirs, submission
 
-    out, taken = [], {}
+    out: list[Job] = []
+    taken: dict[str, set[str]] = {}  # env id -> the controller labels of its jobs
     for j in jobs:
         taken.setdefault(j.env_id, set()).add(j.controller)
     for path in [d for a in agents for d in agent_dirs(a)]:

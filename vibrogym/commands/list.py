@@ -82,6 +82,7 @@ def run(args) -> int:
     from vibrogym.baselines.registry import DESIGN_MODEL, DESIGN_PRIOR
     from vibrogym.commands._common import env_scenarios
     from vibrogym.envs import ENV_IDS
+    from vibrogym.envs.adapters import CoreEnv
     from vibrogym.evaluation.suites import available_suites, load_suite
     from vibrogym.tasks import available_tasks, load_task
 
@@ -91,6 +92,8 @@ def run(args) -> int:
     print("envs:")
     for env_id in ENV_IDS:
         with gym.make(env_id) as env:
+            if not isinstance(env.unwrapped, CoreEnv):
+                raise TypeError(f"{env_id} is not a vibrogym CoreEnv (no design interface)")
             design = env.unwrapped.design_options()
         print(f"  {env_id}")
         print(f"    scenarios: {', '.join(env_scenarios(env_id))} (--scenario NAME)")

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from typing import Any
 
 import numpy as np
 
@@ -97,7 +98,10 @@ def scenario_dict(payload: int, impulse_scale: float = 1.0) -> dict:
     if payload not in SCENARIO_NAMES:
         raise ParameterError(f"payload = {payload!r} g is not one of {sorted(SCENARIO_NAMES)}")
     check_range("impulse_scale", impulse_scale, 1e-3, 50.0)
-    sc = dict(SCENARIOS[SCENARIO_NAMES[payload]])
+    named = SCENARIOS[SCENARIO_NAMES[payload]]
+    if not isinstance(named, dict):  # (a named scenario: a mapping of scenario keys)
+        raise ParameterError(f"scenario {SCENARIO_NAMES[payload]!r} is not a mapping")
+    sc = dict(named)
     sc["excitation"] = [dict(ev, amplitude=ev["amplitude"] * impulse_scale)
                         for ev in sc["excitation"]]
     return sc
@@ -125,18 +129,22 @@ def run_experiment(payloads=(10, 20), *, episode_length_s: float = 8.0, seed: in
     from vibrogym.baselines.lvq_switching import (LVQSwitchingController, build_table,
                                                   table_config_from_env)
     from vibrogym.envs import catalog
+    from vibrogym.envs.adapters import CoreEnv
     from vibrogym.identification.spectral import apparent_frequency
     from vibrogym.plants import inverted_l as plant
     from vibrogym.scoring.metrics import modal_amplitude_db, modal_attenuation, settling_time
 
     rows = []
     table = None
-    env_kw = {} if sensor_noise_v is None else {"sensor_noise_std": float(sensor_noise_v)}
+    env_kw: dict[str, Any] = ({} if sensor_noise_v is None
+                              else {"sensor_noise_std": float(sensor_noise_v)})
     for payload in payloads:
         sc = scenario_dict(payload, impulse_scale)
         env = gym.make(catalog.id_of("InvertedL"), scenario=sc,
                        episode_length_s=episode_length_s, **env_kw)
         u = env.unwrapped
+        if not isinstance(u, CoreEnv):
+            raise ParameterError(f"{catalog.id_of('InvertedL')} is not a vibrogym CoreEnv")
         fs = 1.0 / u.dt
         t_imp = sorted(ev["time"] for ev in sc["excitation"])
         cfg = table_config_from_env(env, grid, **(table_overrides or {}))

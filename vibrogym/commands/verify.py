@@ -65,12 +65,13 @@ def run(args) -> int:
     from vibrogym.commands._common import open_store
     from vibrogym.errors import VibrogymError, check_int, check_range
     from vibrogym.evaluation.runner import run_job
+    from vibrogym.evaluation.store import DamagedRow
     from vibrogym.evaluation.suites import Job
 
     check_int("--sample", args.sample, 0, 10**9)
     check_range("--rtol", args.rtol, 0.0, 1.0)
     with open_store(args.store, must_exist=True, readonly=True) as store:
-        damaged = []
+        damaged: list[DamagedRow] = []
         rows = store.rows(status="done", damaged=damaged)
         can_verify = store.can_sign
     verified = sum(r.verified for r in rows)

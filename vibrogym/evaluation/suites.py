@@ -217,7 +217,9 @@ class Job:
     controller: str
     seed: int
     scenario_options: dict = field(default_factory=dict)
-    controller_spec: ControllerSpec | None = None
+    # None (the default) stands for the baseline named ``controller``, set by __post_init__:
+    # always a ControllerSpec after construction, which a dataclass field cannot declare
+    controller_spec: ControllerSpec = None  # type: ignore[assignment]  # (see above)
     episode_length_s: float | None = None
     env_kwargs: dict = field(default_factory=dict)
     suite_version: str | None = None
