@@ -48,7 +48,7 @@ def _check_baseline(job: Job, env) -> None:
     from vibrogym import baselines
 
     spec = job.controller_spec
-    baselines.check(spec.baseline, env, spec.options)
+    baselines.check(spec.baseline_name, env, spec.options)
 
 
 def _check_agent(job: Job, trust_agents: bool) -> None:
@@ -58,7 +58,7 @@ def _check_agent(job: Job, trust_agents: bool) -> None:
 
     spec = job.controller_spec
 
-    agent = load_agent(resolve_agent_path(spec.agent))
+    agent = load_agent(resolve_agent_path(spec.agent_path))
     if agent.is_legacy and not trust_agents:
         from vibrogym.agents.saved_agent import UntrustedAgentError
 
@@ -83,7 +83,7 @@ def check_jobs(jobs: Iterable[Job], trust_agents: bool = False) -> None:
         groups.setdefault(key, []).append(job)
     for group in groups.values():
         first = group[0]
-        agents = {}
+        agents: dict[str | None, Job] = {}  # agent directory -> its first job
         for job in group:
             if job.controller_spec.kind != "baseline":
                 agents.setdefault(job.controller_spec.agent, job)

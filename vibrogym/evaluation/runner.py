@@ -32,7 +32,6 @@ import threading
 import time
 import traceback
 from functools import lru_cache
-from pathlib import Path
 from typing import Callable, Iterable
 
 import gymnasium as gym
@@ -45,7 +44,7 @@ from vibrogym.envs.observation import OBSERVATION_KWARGS
 from vibrogym.evaluation.batched import DEFAULT_BATCH_SIZE, make_batches, run_batch_safe
 from vibrogym.evaluation.design_cache import DesignCache, design_key
 from vibrogym.evaluation.store import ResultStore
-from vibrogym.evaluation.suites import Job
+from vibrogym.evaluation.suites import ControllerSpec, Job
 from vibrogym.errors import ParameterError
 from vibrogym.scoring.episode import sample_time, score_episode, scored_signals
 
@@ -58,7 +57,7 @@ def env_kwargs(job: Job) -> dict:
     with the :data:`OBSERVATION_KWARGS` of its own ``env_kwargs``."""
     kwargs = dict(job.env_kwargs)
     if job.controller_spec.kind != "baseline":
-        trained = load_agent(resolve_agent_path(job.controller_spec.agent)).env_kwargs
+        trained = load_agent(resolve_agent_path(job.controller_spec.agent_path)).env_kwargs
         kwargs.update({k: trained[k] for k in OBSERVATION_KWARGS if k in trained})
     if job.episode_length_s is not None:
         kwargs["episode_length_s"] = job.episode_length_s
@@ -84,13 +83,13 @@ def make_controller(job: Job, env, trust_agents: bool = False):
     if spec.kind == "baseline":
         from vibrogym import baselines
 
-        return baselines.make(spec.baseline, env, **spec.options)
+        return baselines.make(spec.baseline_name, env, **spec.options)
     return load_agent(check_agent_digest(spec)).controller(env, trust=trust_agents)
 
 
-def check_agent_digest(spec) -> Path:
+def check_agent_digest(spec: ControllerSpec) -> str:
     """The agent directory of ``spec``; refused when its files changed since planning."""
-    path = resolve_agent_path(spec.agent)
+    path = resolve_agent_path(spec.agent_path)
     if spec.digest is not None and agent_digest(path) != spec.digest:
         raise ParameterError(f"agent {spec.agent!r}: its files changed since the job was "
                              f"planned (digest {spec.digest}); rerun the bench to plan anew")

@@ -341,7 +341,7 @@ def _metrics_json(metrics: Mapping) -> str:
     """Flat metrics as JSON; numpy scalars become floats; anything else is an error."""
     if not isinstance(metrics, Mapping):
         raise TypeError(f"metrics must be a mapping of name -> number, got {type(metrics)}")
-    out = {}
+    out: dict[str, float | bool | None] = {}
     for name, v in metrics.items():
         if not isinstance(name, str):
             raise TypeError(f"metric name {name!r} is not a string")
@@ -416,7 +416,7 @@ class ResultStore:
         self.path = str(path)
         self.readonly = bool(readonly)
         memory = self.path == ":memory:"
-        self._con = None
+        self._con: sqlite3.Connection | None = None  # (None: not open yet, or closed)
         if not memory:
             p = Path(self.path)
             if p.is_dir():
@@ -437,17 +437,17 @@ class ResultStore:
                 self._con = sqlite3.connect(self.path, timeout=timeout_s, isolation_level=None)
                 tables = self._tables(timeout_s)
             if tables and "meta" not in tables:  # never adopt another application's database
-                self._con.close()
+                self._db.close()
                 raise StoreError(f"results store {self.path!r} is a SQLite database but not a "
                                  f"vibrogym results store (tables {sorted(tables)[:5]})")
             if not self.readonly:
-                self._con.execute("PRAGMA journal_mode=WAL")
-                self._con.execute("PRAGMA synchronous=FULL")
+                self._db.execute("PRAGMA journal_mode=WAL")
+                self._db.execute("PRAGMA synchronous=FULL")
                 with self._transaction():
                     for statement in _SCHEMA.split(";"):  # not executescript: it would COMMIT
                         if statement.strip():
-                            self._con.execute(statement)
-                    self._con.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)",
+                            self._db.execute(statement)
+                    self._db.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)",
                                       (str(SCHEMA_VERSION),))
             self._check_schema()
             self._has_provenance = self.readonly is False or "provenance" in tables
@@ -456,16 +456,23 @@ class ResultStore:
         try:
             self._key = provenance.load_key(create=not self.readonly)
         except UntrustedFileError as exc:
-            self._con.close()
+            self._db.close()
             raise StoreError(str(exc)) from None
         self._signer = None if self._key is None else provenance.signer_id(self._key)
 
+    @property
+    def _db(self) -> sqlite3.Connection:
+        """The open connection (:class:`StoreError` once the store is closed)."""
+        if self._con is None:
+            raise StoreError(f"results store {self.path!r} is closed")
+        return self._con
+
     def _tables(self, timeout_s: float) -> set[str]:
         """Configure the fresh connection; the names of the database's tables."""
-        self._con.text_factory = _decode
-        self._con.execute(f"PRAGMA busy_timeout={int(timeout_s * 1000)}")
-        self._con.execute("PRAGMA foreign_keys=ON")
-        return {name for (name,) in self._con.execute(
+        self._db.text_factory = _decode
+        self._db.execute(f"PRAGMA busy_timeout={int(timeout_s * 1000)}")
+        self._db.execute("PRAGMA foreign_keys=ON")
+        return {name for (name,) in self._db.execute(
             "SELECT name FROM sqlite_master WHERE type = 'table'")}
 
     def _open_readonly(self, timeout_s: float) -> set[str]:
@@ -481,23 +488,23 @@ class ResultStore:
             if "unable to open" not in str(exc).lower() and "readonly" not in str(exc).lower():
                 raise
             if self._con is not None:
-                self._con.close()
+                self._db.close()
             self._con = sqlite3.connect(base + "&immutable=1", uri=True, timeout=timeout_s,
                                         isolation_level=None)
             return self._tables(timeout_s)
 
     def _check_schema(self):
         try:
-            rec = self._con.execute(
+            rec = self._db.execute(
                 "SELECT value FROM meta WHERE name = 'schema_version'").fetchone()
         except sqlite3.OperationalError:  # no meta table: another SQLite database
             rec = None
         if rec is None:
-            self._con.close()
+            self._db.close()
             raise StoreError(f"results store {self.path!r} is damaged or not a vibrogym "
                              f"results store (no schema version)")
         if str(rec[0]) != str(SCHEMA_VERSION):
-            self._con.close()
+            self._db.close()
             raise StoreError(f"results store {self.path!r} has schema version {rec[0]}, "
                              f"this vibrogym reads version {SCHEMA_VERSION}; bench into a new "
                              f"--store")
@@ -511,7 +518,7 @@ class ResultStore:
         except sqlite3.Error as exc:
             if close and self._con is not None:
                 with contextlib.suppress(sqlite3.Error):
-                    self._con.close()
+                    self._db.close()
             msg = str(exc)
             low = msg.lower()
             code = getattr(exc, "sqlite_errorname", "") or ""
@@ -638,7 +645,8 @@ class ResultStore:
         blob = None
         if series is not None:
             buf = io.BytesIO()
-            np.savez_compressed(buf, **{k: np.asarray(v) for k, v in series.items()})
+            arrays = {k: np.asarray(v) for k, v in series.items()}
+            np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]  # mypy: **arrays may be allow_pickle
             blob = buf.getvalue()
         with self._errors(), self._transaction() as con:
             old = con.execute(f"SELECT {', '.join(_COLUMNS)} FROM jobs WHERE key = ?",
@@ -675,6 +683,8 @@ class ResultStore:
         return self._key is not None
 
     def _mac(self, key: str, row_checksum, series_checksum, machine, code) -> str:
+        if self._key is None:  # (the callers sign and verify only with a key)
+            raise StoreError(f"results store {self.path!r}: no signing key on this machine")
         return provenance.mac(self._key, key, str(row_checksum), str(series_checksum or "-"),
                               str(machine), str(code))
 
@@ -735,7 +745,7 @@ class ResultStore:
         else:  # a store written before provenance, opened read-only: every row unverified
             prov = ("NULL, NULL, NULL, NULL", "")
         with self._errors():
-            recs = self._con.execute(
+            recs = self._db.execute(
                 f"SELECT {cols}, series.checksum, {prov[0]} FROM jobs LEFT JOIN series "
                 f"ON series.key = jobs.key {prov[1]} {where} ORDER BY jobs.key", args).fetchall()
         good, bad = [], []
@@ -761,7 +771,7 @@ class ResultStore:
     def _series_intact(self, key: str, con=None) -> bool:
         """Whether job ``key`` has no stored series or series that verify (checksum and
         :func:`_checked_series`)."""
-        rec = (con or self._con).execute("SELECT npz, checksum FROM series WHERE key = ?",
+        rec = (con or self._db).execute("SELECT npz, checksum FROM series WHERE key = ?",
                                          (key,)).fetchone()
         return rec is None or _series_ok(*rec)
 
@@ -769,7 +779,7 @@ class ResultStore:
         """Keys of the jobs whose stored time series fail their checksum or checks (read
         one at a time)."""
         with self._errors():
-            keys = [k for (k,) in self._con.execute("SELECT key FROM series")]
+            keys = [k for (k,) in self._db.execute("SELECT key FROM series")]
             return {k for k in keys if not self._series_intact(k)}
 
     def done_keys(self) -> set[str]:
@@ -835,7 +845,7 @@ class ResultStore:
     def current_version(self, suite: str) -> str | None:
         """The version of ``suite`` run last (:meth:`register_version`), None if none was."""
         with self._errors():
-            row = self._con.execute("SELECT version FROM suite_versions WHERE suite = ? "
+            row = self._db.execute("SELECT version FROM suite_versions WHERE suite = ? "
                                     "ORDER BY run_no DESC LIMIT 1", (suite,)).fetchone()
         return None if row is None else row[0]
 
@@ -851,13 +861,13 @@ class ResultStore:
             query += " AND jobs.suite = ?"
             args = (suite,)
         with self._errors():
-            return {k for (k,) in self._con.execute(query, args)}
+            return {k for (k,) in self._db.execute(query, args)}
 
     def load_series(self, key: str) -> dict[str, np.ndarray]:
         """The time series saved with job ``key`` (KeyError if none were saved;
         :class:`StoreError` if they are damaged)."""
         with self._errors():
-            rec = self._con.execute("SELECT npz, checksum FROM series WHERE key = ?",
+            rec = self._db.execute("SELECT npz, checksum FROM series WHERE key = ?",
                                     (key,)).fetchone()
         if rec is None:
             raise KeyError(f"no time series stored for job {key!r}")
@@ -873,7 +883,7 @@ class ResultStore:
 
     def __len__(self) -> int:
         with self._errors():
-            return self._con.execute("SELECT COUNT(*) FROM jobs").fetchone()[0]
+            return self._db.execute("SELECT COUNT(*) FROM jobs").fetchone()[0]
 
     def close(self) -> None:
         """Close the connection (also on ``with ResultStore(...) as store:`` exit).
@@ -887,9 +897,9 @@ class ResultStore:
             return
         if not self.readonly and self.path != ":memory:":
             with contextlib.suppress(sqlite3.Error):
-                self._con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
-                self._con.execute("PRAGMA journal_mode=DELETE")
-        self._con.close()
+                self._db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+                self._db.execute("PRAGMA journal_mode=DELETE")
+        self._db.close()
         self._con = None
 
     def __enter__(self):

@@ -133,6 +133,21 @@ class ControllerSpec:
         """``"baseline"`` or ``"agent"``."""
         return "baseline" if self.baseline is not None else "agent"
 
+    @property
+    def baseline_name(self) -> str:
+        """:attr:`baseline`, for a baseline's spec (:class:`SuiteError` for an agent's)."""
+        if self.baseline is None:
+            raise SuiteError(f"controller {self.label!r} is an agent, not a baseline")
+        return self.baseline
+
+    @property
+    def agent_path(self) -> str:
+        """:attr:`agent` (the directory as given), for an agent's spec (:class:`SuiteError`
+        for a spec that names no agent)."""
+        if self.agent is None:
+            raise SuiteError(f"controller {self.label!r} names no agent directory")
+        return self.agent
+
     def config(self) -> dict:
         out = {"label": self.label, "baseline": self.baseline, "agent": self.agent,
                "options": self.options}
@@ -150,14 +165,14 @@ class ControllerSpec:
             return self.with_digest()
         from vibrogym.baselines.registry import provenance
 
-        found = provenance(self.baseline)
+        found = provenance(self.baseline_name)
         return self if found is None else dataclasses.replace(self, plugin=found)
 
     def with_digest(self) -> ControllerSpec:
         """This spec with ``digest`` set from the agent directory's files (agents only)."""
         if self.kind != "agent":
             return self
-        return dataclasses.replace(self, digest=agent_digest(resolve_agent_path(self.agent)))
+        return dataclasses.replace(self, digest=agent_digest(resolve_agent_path(self.agent_path)))
 
 
 @dataclass(frozen=True)
@@ -277,8 +292,9 @@ class Job:
         return hash(self.key)
 
 
-def job_key(config: Mapping) -> str:
-    """Stable key of a job configuration: SHA-256 of its canonical JSON, 32 hex digits."""
+def job_key(config: Mapping | list) -> str:
+    """Stable key of a job configuration: SHA-256 of its canonical JSON, 32 hex digits
+    (also of a list: a suite's version is the key of its jobs' sorted keys)."""
     try:
         text = canonical_json(config)
     except (TypeError, ValueError) as exc:
@@ -546,7 +562,8 @@ def expand(suite: Suite, available=None) -> list[Job]:
         If two entries produce the same job (the same key), an agent's label is a
         baseline's name, or ``"*"`` without ``available``.
     """
-    jobs, seen = [], {}
+    jobs: list[Job] = []
+    seen: dict[str, int] = {}  # job key -> the index of its entry
     for i, e in enumerate(suite.entries):
         controllers = [c.with_provenance() for c in _resolve_all(suite, i, e, available)]
         if available is not None:
