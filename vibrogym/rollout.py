@@ -7,6 +7,7 @@ one episode and the arrays are padded after its end).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -71,7 +72,8 @@ def _stack(infos: list[dict]) -> dict[str, np.ndarray]:
     return out
 
 
-def rollout(env, controller, seed: int | None = None, options: dict | None = None,
+def rollout(env, controller, seed: int | Sequence[int] | None = None,
+            options: dict | Sequence[dict | None] | None = None,
             max_steps: int | None = None, on_copy_end=None) -> Episode:
     """Run ``controller`` through one episode of ``env`` and return its arrays.
 
@@ -80,9 +82,9 @@ def rollout(env, controller, seed: int | None = None, options: dict | None = Non
     env : a Gymnasium env or a native vibrogym ``VectorEnv``.
     controller : an object with ``reset(seed)``, ``act(obs)``, ``episode_info()``.
     seed, options : passed to ``env.reset`` (and ``seed`` to ``controller.reset``). For a
-        vector env ``options`` may also be a list of one dict per copy (each copy's
-        scenario): the copies with equal options are reset together, by masked resets
-        (``reset_mask``) before the first step.
+        vector env ``seed`` may also be one seed per copy, and ``options`` a list of one
+        dict per copy (each copy's scenario): the copies with equal options are reset
+        together, by masked resets (``reset_mask``) before the first step.
     max_steps : stop after this many steps even if the episode has not ended.
     on_copy_end : vector env only: ``on_copy_end(indices)`` is called right after the step
         in which those copies' episodes ended (before an autoreset restarts them), e.g. to

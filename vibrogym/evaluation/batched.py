@@ -27,6 +27,7 @@ is recorded with its own error and the others as usual.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from functools import lru_cache
 
 import numpy as np
@@ -127,7 +128,7 @@ def run_batch(jobs: list[Job], save_series: bool = False, trust_agents: bool = F
     first = jobs[0]
     ep, hints, design_s, wall = _play(
         jobs, lambda env: cached_controller(first, env, trust_agents), exact_agents)
-    y_open = [None] * len(jobs)
+    y_open: Sequence[np.ndarray | None] = [None] * len(jobs)
     if needs_open_loop(first, hints[0]):
         y_open = _open_loop_batch(tuple(open_loop_job(job) for job in jobs))
     timings = {"design_s": design_s / len(jobs), "episode_s": wall / len(jobs)}

@@ -47,6 +47,7 @@ import numpy as np
 
 from vibrogym.baselines.lqg import LQGController
 from vibrogym.envs import catalog
+from vibrogym.envs.adapters import CoreEnv
 from vibrogym.plants import beam as plant
 from vibrogym.rollout import rollout
 
@@ -199,6 +200,8 @@ def run_study(models=MODELS, r2_values=R2_VALUES, *, cost_output: str = "strain"
 
     env = gym.make(ENV_ID, episode_length_s=episode_length_s, cost_output=cost_output)
     u = env.unwrapped
+    if not isinstance(u, CoreEnv):
+        raise TypeError(f"{ENV_ID} is not a vibrogym CoreEnv (no design interface)")
     dt = u.dt
     omega = np.geomspace(1.0, 0.98 * np.pi / dt, int(n_freq))
     peaks = plant.resonance_peaks(plant.DEFAULT_PARAMS, 3)
@@ -275,12 +278,12 @@ def plant_summary(params=None, n_peaks: int = 3) -> dict:
     p = plant.DEFAULT_PARAMS if params is None else params
     peaks = plant.resonance_peaks(p, n_peaks)
     H0 = MICROSTRAIN * plant.reference_frequency_response([0.0], p)[0, 0].real
-    heights = []
+    per_peak = []
     for wk in peaks:
         w = np.linspace(0.9 * wk, 1.1 * wk, 401)
         g = np.abs(MICROSTRAIN * plant.reference_frequency_response(w, p)[:, 0, :]).max(axis=0)
-        heights.append(20 * np.log10(g / np.abs(H0)))
-    heights = np.array(heights)
+        per_peak.append(20 * np.log10(g / np.abs(H0)))
+    heights = np.array(per_peak)
     w = np.geomspace(5.0, 350.0, 4000)
     gu = np.abs(MICROSTRAIN * plant.reference_frequency_response(w, p)[:, 0, 0])
     mins = argrelmin(gu)[0]

@@ -35,6 +35,7 @@ import json
 import math
 import re
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -238,8 +239,10 @@ def _labels(env_id: str, kwargs_json: str) -> tuple[str, ...]:
     # the id comes from a store row: checked before gym.make, which would import a
     # 'module:Name' id's module
     env = gym.make(check_env_id(env_id, field="store row env_id"), **json.loads(kwargs_json))
+    # the design interface: duck-typed (a plugin's env may be a row's env too)
+    unwrapped: Any = env.unwrapped
     try:
-        hints = env.unwrapped.evaluation_hints()
+        hints = unwrapped.evaluation_hints()
     finally:
         env.close()
     return tuple(f"{_humanise(name)} ({unit})"
@@ -382,7 +385,8 @@ def validation_bands(agents: dict[str, str]) -> tuple[dict, list]:
     the labels with no ``learning_curve.json``."""
     from vibrogym.agents.submission import agent_row
 
-    by_family, missing = {}, []
+    by_family: dict[str, list[dict]] = {}
+    missing: list[str] = []
     for label, path in sorted(agents.items()):
         curve = validation_curve(path)
         if curve is None:

@@ -173,7 +173,7 @@ def superseded(rows: list[ResultRow]) -> tuple[list[ResultRow], list[ResultRow]]
             bases.add(canonical_json(ctrl))
             latest[digest] = max(latest.get(digest, -math.inf), r.finished_at)
         if len(latest) > 1 and len(bases) == 1:
-            newest = max(latest, key=latest.get)
+            newest = max(latest, key=latest.__getitem__)
             old |= {r.key for r in group if r.config["controller"].get("digest") != newest}
     return [r for r in rows if r.key not in old], [r for r in rows if r.key in old]
 
@@ -242,7 +242,7 @@ def build_tables(store: ResultStore, suite: str | None = None, *,
         groups[group][row.controller][row.seed] = row
         produced_by.collect(board.plugins, row)
         board.shown.append(row)
-    titles = defaultdict(int)
+    titles: defaultdict[tuple, int] = defaultdict(int)  # tables per (suite .. scenario)
     for g in groups:
         titles[g[:4]] += 1
     for group, by_ctrl in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1] or "",
@@ -257,10 +257,11 @@ def _table(group: tuple, by_ctrl: dict[str, dict[int, ResultRow]], show_setting:
                   default=0)
     kinds = {c: _reference(next(iter(rows.values())).config.get("controller", {}))
              for c, rows in by_ctrl.items()}
-    refs = {name: {} for name in REFERENCES}
+    refs: dict[str, dict[int, float | None]] = {name: {} for name in REFERENCES}
     for c, rows in by_ctrl.items():
-        if kinds[c] is not None:
-            refs[kinds[c]] = {s: r.metrics.get("lq_cost") for s, r in rows.items()}
+        kind = kinds[c]
+        if kind is not None:
+            refs[kind] = {s: r.metrics.get("lq_cost") for s, r in rows.items()}
     entries, keys, with_series = [], {}, set()
     order = sorted(by_ctrl, key=lambda c: (kinds[c] is None,
                                            REFERENCES.index(kinds[c]) if kinds[c] else 0, c))
@@ -363,7 +364,8 @@ def to_csv(board: Board) -> str:
     return buf.getvalue()
 
 
-def ranking(table: Table, n_resamples: int = 1000) -> list[tuple[Entry, str, object, int | None, tuple]]:
+def ranking(table: Table, n_resamples: int = 1000
+            ) -> list[tuple[Entry, str, st.Aggregate | None, int | None, tuple]]:
     """The table's rows for the page, best first: ``(entry, kind, aggregate, rank, tied_with)``.
 
     Score: the LQ cost over the open loop's on the same seed (or the LQ cost where the
@@ -381,8 +383,10 @@ def ranking(table: Table, n_resamples: int = 1000) -> list[tuple[Entry, str, obj
             for e in table.entries if e.values.get(metric)}
     order = {n: (rk, tied) for n, rk, tied in
              st.rank({n: a for n, a in aggs.items() if kinds[n] != "bound"})}
-    rows = [(e, kinds[e.controller], aggs.get(e.controller), *order.get(e.controller, (None, ())))
-            for e in table.entries]
+    rows = []
+    for e in table.entries:
+        rank, tied = order.get(e.controller, (None, ()))
+        rows.append((e, kinds[e.controller], aggs.get(e.controller), rank, tied))
     return sorted(rows, key=lambda r: (r[1] != "bound", r[2] is None, r[3] or 0,
                                        r[2].iqm if r[2] else 0.0, r[0].controller))
 

@@ -424,7 +424,8 @@ def rank(rows: Mapping[str, Aggregate], lower_is_better: bool = True
             groups[-1].append(name)
         else:
             groups.append([name])
-    order, ranks = [], {}
+    order: list[str] = []
+    ranks: dict[str, int] = {}
     for group in groups:
         first = len(order) + 1
         for name in sorted(group):

@@ -55,6 +55,7 @@ from collections import defaultdict
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
@@ -68,7 +69,8 @@ from vibrogym.evaluation import statistics as st
 from vibrogym.evaluation.html_report import controller_kind
 from vibrogym.evaluation.leaderboard import replaced_note, superseded
 from vibrogym.evaluation.provenance import unverified_note
-from vibrogym.evaluation.store import StoreError
+from vibrogym.evaluation.store import DamagedRow, ResultRow, StoreError
+from vibrogym.evaluation.suites import Scenario, Suite
 
 __all__ = ["CLASSICAL_KINDS", "RECORD_COLUMNS", "Row", "TABLES", "TaskBoard", "agent_flags",
            "build_board", "cells", "columns", "headline", "row_record", "to_csv", "to_html",
@@ -92,6 +94,52 @@ CLASSICAL_KINDS = ("reference", "classical", "published")
 TUNING_KEYS = ("options", "validation_score", "grid_size")
 
 
+class BoardSplit(Protocol):
+    """What a board reads of a task's split (:class:`vibrogym.tasks.spec.Split`)."""
+
+    @property
+    def seeds(self) -> tuple[int, ...]: ...
+    @property
+    def scenarios(self) -> tuple[Scenario, ...]: ...
+
+
+class BoardTask(Protocol):
+    """What a board reads of its task (a :class:`vibrogym.tasks.Task`, passed in rather
+    than imported: the tasks layer sits above evaluation)."""
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def version(self) -> int: ...
+    @property
+    def description(self) -> str: ...
+    @property
+    def env_id(self) -> str: ...
+    @property
+    def env_kwargs(self) -> dict: ...
+    @property
+    def primary_score(self) -> str: ...
+    @property
+    def primary_score_description(self) -> str: ...
+    @property
+    def lower_is_better(self) -> bool: ...
+    @property
+    def reference(self) -> str: ...
+    @property
+    def equal_prior_baselines(self) -> tuple[str, ...]: ...
+    @property
+    def bounds(self) -> tuple[str, ...]: ...
+    @property
+    def normalise_by(self) -> str | None: ...
+    @property
+    def budgets(self) -> tuple[int, ...]: ...
+    @property
+    def suite_name(self) -> str: ...
+    def split(self, name: str) -> BoardSplit: ...
+    def suite(self, split: str = "test", controllers=None) -> Suite: ...
+    def training_note(self, label: str, trained_on: str | None) -> str | None: ...
+
+
 @dataclass
 class Row:
     """One controller family on one task."""
@@ -99,7 +147,7 @@ class Row:
     name: str
     kind: str  # a key of html_report.KINDS
     train_seeds: tuple
-    score: st.Aggregate | None = None
+    score: st.Aggregate  # of the primary score (every row has runs)
     normalised: st.Aggregate | None = None
     p_improvement: float = math.nan
     rank: int | None = None
@@ -119,7 +167,7 @@ class Row:
 class TaskBoard:
     """The rows of one task, table by table (:data:`TABLES`), bounds first, then by rank."""
 
-    task: object
+    task: BoardTask
     rows: list
     notes: list = field(default_factory=list)
     keys: dict = field(default_factory=dict)  # label -> {(scenario, seed): job key}
@@ -171,7 +219,7 @@ def _check_tuning(tuning) -> dict:
     return out
 
 
-def build_board(store, task, *, tuning: Mapping | None = None,
+def build_board(store, task: BoardTask, *, tuning: Mapping | None = None,
                 n_resamples: int = st.N_RESAMPLES, seed: int = 0,
                 split: str = "test") -> TaskBoard:
     """Aggregate ``store``'s finished jobs of ``task``'s test split into a :class:`TaskBoard`.
@@ -218,9 +266,9 @@ def build_board(store, task, *, tuning: Mapping | None = None,
         references = ("open_loop", task.reference, *task.equal_prior_baselines)
         row = Row(family, controller_kind(family, bool(agents), task.bounds, references,
                                           [m.get("algo") for m in metas.values()]),
-                  tuple(sorted(families[family], key=str)), runs=score, agents=agents,
-                  tuning=tuning.get(family))
-        row.score = st.hierarchical_aggregate(score, n_resamples=n_resamples, seed=seed)
+                  tuple(sorted(families[family], key=str)),
+                  st.hierarchical_aggregate(score, n_resamples=n_resamples, seed=seed),
+                  runs=score, agents=agents, tuning=tuning.get(family))
         if norm:
             row.normalised = st.hierarchical_aggregate(norm, n_resamples=n_resamples, seed=seed)
         row.per_scenario = {sc: st.iqm(per) for sc, per in score.items()}
@@ -242,20 +290,21 @@ def build_board(store, task, *, tuning: Mapping | None = None,
     return board
 
 
-def _collect(store, task, board: TaskBoard) -> tuple[dict, dict, dict]:
+def _collect(store, task: BoardTask, board: TaskBoard) -> tuple[dict, dict, dict]:
     """Read ``store``'s finished test jobs of ``task`` (noting stale and damaged ones on
     ``board``, filling its job keys): ``families`` (family -> {training seed ->
     {(scenario, seed): lq_cost}}, the seed None for a baseline), ``family_agents``
     (family -> {label: agent directory}) and ``actuator`` (family -> [(u_peak,
     u_saturated_fraction)] per run, NaN where not stored)."""
-    damaged = []
+    damaged: list[DamagedRow] = []
     suite = task.suite_name if board.split == "test" else task.suite(board.split).name
     rows, replaced = superseded(store.rows(suite=suite, status="done", damaged=damaged))
     if replaced:
         board.notes.append(replaced_note(replaced))
     stale = store.stale_keys(suite)
-    runs = defaultdict(dict)  # label -> {(scenario, seed): row}
-    agents = {}  # label -> agent directory
+    # label -> {(scenario, seed): row}
+    runs: defaultdict[str, dict[tuple, ResultRow]] = defaultdict(dict)
+    agents: dict[str, str] = {}  # label -> agent directory
     for r in rows:
         if r.key in stale:
             continue
@@ -273,8 +322,10 @@ def _collect(store, task, board: TaskBoard) -> tuple[dict, dict, dict]:
     current = [r for r in rows if r.key not in stale]
     if (note := unverified_note(current)) is not None:
         board.notes.append(note)
-    families = defaultdict(lambda: defaultdict(dict))
-    family_agents, actuator = defaultdict(dict), defaultdict(list)
+    families: defaultdict[str, defaultdict[int | None, dict[tuple, float]]] = \
+        defaultdict(lambda: defaultdict(dict))
+    family_agents: defaultdict[str, dict[str, str]] = defaultdict(dict)
+    actuator: defaultdict[str, list[tuple[float, float]]] = defaultdict(list)
     for label, by_run in runs.items():
         family, tseed = agent_row(label, agents[label]) if label in agents else (label, None)
         if label in agents:
@@ -292,11 +343,13 @@ def _over_runs(values: np.ndarray, reduce) -> float:
     return float(reduce(v)) if v.size else math.nan
 
 
-def _scores(task, runs: dict, open_loop: dict, bound: dict) -> tuple[dict, dict]:
+def _scores(task: BoardTask, runs: dict, open_loop: dict, bound: dict) -> tuple[dict, dict]:
     """A family's runs (``{train seed: {(scenario, seed): lq_cost}}``) as the primary score
     and the normalised score, each ``{scenario: {train seed: [runs]}}``."""
-    score = defaultdict(lambda: defaultdict(list))
-    norm = defaultdict(lambda: defaultdict(list))
+    score: defaultdict[str, defaultdict[int | None, list[float]]] = \
+        defaultdict(lambda: defaultdict(list))
+    norm: defaultdict[str, defaultdict[int | None, list[float]]] = \
+        defaultdict(lambda: defaultdict(list))
     flat = sorted(((t, sc, s, j) for t, by_run in runs.items() for (sc, s), j in by_run.items()),
                   key=lambda run: str(run[:3]))
     for tseed, sc, s, j in flat:
@@ -323,11 +376,12 @@ def _learned(board: TaskBoard, row: Row, metas: dict, min_budget: int) -> None:
     unknown = sorted(lab for lab, n in steps.items() if isinstance(n, bool)
                      or not isinstance(n, numbers.Real) or not math.isfinite(n))
     known = [n for lab, n in steps.items() if lab not in unknown]
-    row.num_timesteps = None if unknown else int(min(known))
+    fewest = None if unknown else int(min(known))
+    row.num_timesteps = fewest
     if unknown:
         board.notes.append(f"{row.name}: {', '.join(unknown)}: no readable agent.json "
                            f"(num_timesteps): the training budget cannot be checked")
-    if unknown or row.num_timesteps < min_budget:
+    if fewest is None or fewest < min_budget:  # (None: unknown)
         row.table = "below_budget"
     elif row.kind == "gradient":
         row.table = "gradient"

@@ -75,12 +75,12 @@ def test_log(store, tasks) -> list[LogEntry]:
     pattern = re.compile(r"^(?P<name>[a-z][a-z0-9_]*)-v(?P<v>\d+)$")
     groups = defaultdict(list)
     open_loop = {}
-    suites = set()
+    suites: dict[str, str] = {}  # a stored test suite -> the name of its task
     for r in store.rows(status=None):
         m = pattern.match(r.suite)
         if not m or m["name"] not in names:
             continue
-        suites.add(r.suite)
+        suites[r.suite] = m["name"]
         ctrl = dict((r.config or {}).get("controller") or {})
         ctrl.pop("label", None)
         recipe = hashlib.sha256(canonical_json(ctrl).encode()).hexdigest()[:12]
@@ -90,7 +90,7 @@ def test_log(store, tasks) -> list[LogEntry]:
     stale = set().union(*(store.stale_keys(s) for s in suites)) if suites else set()
     out = []
     for (suite, label, recipe), runs in groups.items():
-        task = names[pattern.match(suite)["name"]]
+        task = names[suites[suite]]
         scores = []
         for r, _ in runs:
             if r.status != "done":
