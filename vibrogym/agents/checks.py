@@ -97,11 +97,7 @@ def _pre_squash(policy, obs, state=None):
             dist = policy.get_distribution(obs)
         if policy.squash_output:
             raise NotImplementedError("fold_rest_bias: squashed PPO outputs are not supported")
-        torch_dist = dist.distribution
-        if isinstance(torch_dist, list):  # one per sub-space (MultiCategorical)
-            raise NotImplementedError("fold_rest_bias: multi-distribution outputs are not "
-                                      "supported")
-        return torch_dist.mean, policy.action_net
+        return dist.distribution.mean, policy.action_net
     raise TypeError(f"fold_rest_bias: {type(policy).__name__} is not an SB3 PPO / SAC / TD3 "
                     f"/ recurrent-PPO policy")
 

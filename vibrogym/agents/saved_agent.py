@@ -147,7 +147,8 @@ class ObsNormalization:
 
     def save(self, path: Path) -> None:
         arrays = {f.name: np.asarray(getattr(self, f.name)) for f in dataclasses.fields(self)}
-        np.savez(path, **arrays)  # type: ignore[arg-type]  # mypy: **arrays may be allow_pickle
+        # mypy matches **arrays against allow_pickle: bool too (no field is so named)
+        np.savez(path, **arrays)  # type: ignore[arg-type]  # (see above)
 
     @classmethod
     def load(cls, path: Path) -> ObsNormalization:

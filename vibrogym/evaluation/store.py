@@ -448,7 +448,7 @@ class ResultStore:
                         if statement.strip():
                             self._db.execute(statement)
                     self._db.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)",
-                                      (str(SCHEMA_VERSION),))
+                                     (str(SCHEMA_VERSION),))
             self._check_schema()
             self._has_provenance = self.readonly is False or "provenance" in tables
         self._commit = git_commit()
@@ -646,7 +646,8 @@ class ResultStore:
         if series is not None:
             buf = io.BytesIO()
             arrays = {k: np.asarray(v) for k, v in series.items()}
-            np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]  # mypy: **arrays may be allow_pickle
+            # mypy matches **arrays against allow_pickle: bool too (no series is so named)
+            np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]  # (see above)
             blob = buf.getvalue()
         with self._errors(), self._transaction() as con:
             old = con.execute(f"SELECT {', '.join(_COLUMNS)} FROM jobs WHERE key = ?",
@@ -772,7 +773,7 @@ class ResultStore:
         """Whether job ``key`` has no stored series or series that verify (checksum and
         :func:`_checked_series`)."""
         rec = (con or self._db).execute("SELECT npz, checksum FROM series WHERE key = ?",
-                                         (key,)).fetchone()
+                                        (key,)).fetchone()
         return rec is None or _series_ok(*rec)
 
     def damaged_series_keys(self) -> set[str]:
@@ -846,7 +847,7 @@ class ResultStore:
         """The version of ``suite`` run last (:meth:`register_version`), None if none was."""
         with self._errors():
             row = self._db.execute("SELECT version FROM suite_versions WHERE suite = ? "
-                                    "ORDER BY run_no DESC LIMIT 1", (suite,)).fetchone()
+                                   "ORDER BY run_no DESC LIMIT 1", (suite,)).fetchone()
         return None if row is None else row[0]
 
     def stale_keys(self, suite: str | None = None) -> set[str]:
@@ -868,7 +869,7 @@ class ResultStore:
         :class:`StoreError` if they are damaged)."""
         with self._errors():
             rec = self._db.execute("SELECT npz, checksum FROM series WHERE key = ?",
-                                    (key,)).fetchone()
+                                   (key,)).fetchone()
         if rec is None:
             raise KeyError(f"no time series stored for job {key!r}")
         blob, checksum = rec

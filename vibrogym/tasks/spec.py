@@ -361,7 +361,7 @@ def _event_spec(path: str, value, length: float) -> EventSpec:
     time = _support(f"{path}.time", m["time"])
     if len(time.intervals) != 1 or time.low < 0 or time.high > length:
         fail(f"{path}.time", m["time"], f"one interval within the episode [0, {length:g}] s")
-    fields: dict[str, Support | tuple[int, Support]] = {}  # a scalar or a vector of size
+    fields: dict[str, Support | tuple[int, Support]] = {}  # or (size, Support): a vector
     for name, spec in as_mapping(f"{path}.fields", m.get("fields")).items():
         where = f"{path}.fields.{name}"
         if isinstance(spec, dict):
