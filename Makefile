@@ -2,7 +2,7 @@
 #
 #   make test    set up .venv if it is missing, then run the test suite
 #   make bench   set up .venv if it is missing, then run the quick benchmark suite
-#   make lint    ruff's checks of pyproject.toml [tool.ruff], then mypy's of [tool.mypy]
+#   make lint    ruff's checks and format check ([tool.ruff]), then mypy's ([tool.mypy])
 #                (also run by .ci/run)
 #
 # The environment is created only when .venv/bin/vibrogym is missing (delete .venv to
@@ -29,6 +29,7 @@ bench: $(VENV)/bin/vibrogym
 
 lint: $(VENV)/bin/vibrogym
 	$(VENV)/bin/ruff check vibrogym tests benchmarks
+	$(VENV)/bin/ruff format --check vibrogym tests benchmarks
 	$(VENV)/bin/python -m mypy
 
 venv: $(VENV)/bin/vibrogym

@@ -22,12 +22,22 @@ from vibrogym import baselines
 from vibrogym.scoring.episode import score_episode
 
 ENV_ID = "vibrogym/AMBSpindle-v1"
-SCENARIOS = {"3000 rpm": {"name": "unbalance", "speed_rpm": 3000.0},
-             "6000 rpm": {"name": "unbalance", "speed_rpm": 6000.0},
-             "9000 rpm": {"name": "unbalance", "speed_rpm": 9000.0},
-             "force_step": {"name": "force_step"}}
-CONTROLLERS = ("pid", "hinf", "hammerstein_inverse", "hammerstein_integrating", "lqg_amb",
-               "pd_unbalance", "hinf_unbalance", "lqg_unbalance")
+SCENARIOS = {
+    "3000 rpm": {"name": "unbalance", "speed_rpm": 3000.0},
+    "6000 rpm": {"name": "unbalance", "speed_rpm": 6000.0},
+    "9000 rpm": {"name": "unbalance", "speed_rpm": 9000.0},
+    "force_step": {"name": "force_step"},
+}
+CONTROLLERS = (
+    "pid",
+    "hinf",
+    "hammerstein_inverse",
+    "hammerstein_integrating",
+    "lqg_amb",
+    "pd_unbalance",
+    "hinf_unbalance",
+    "lqg_unbalance",
+)
 
 
 def _play(name, options, seed, length):
@@ -41,8 +51,10 @@ def main(argv=None):
     ap.add_argument("--length", type=float, default=1.0)
     ap.add_argument("--controllers", default=",".join(CONTROLLERS))
     args = ap.parse_args(argv)
-    print("| scenario | controller | cost / rig PD (worst) | bending dB vs rig PD (worst) "
-          "| settling (s) |")
+    print(
+        "| scenario | controller | cost / rig PD (worst) | bending dB vs rig PD (worst) "
+        "| settling (s) |"
+    )
     print("|---|---|---|---|---|")
     for label, options in SCENARIOS.items():
         refs = [_play("open_loop", options, s, args.length) for s in range(args.seeds)]
@@ -56,12 +68,15 @@ def main(argv=None):
                 same = y_ref.shape == ep.infos["gap_true"].shape
                 m = score_episode(ep, env, y_ref if same else None)
                 ratio.append(ep.episode_return / ref.episode_return)
-                att.append(min([v for k, v in m.items() if k.startswith("mode1_attenuation")]
-                               or [np.nan]))
+                att.append(
+                    min([v for k, v in m.items() if k.startswith("mode1_attenuation")] or [np.nan])
+                )
                 settle.append(m["settling_time_s"])
-            print(f"| {label} | {name} | {np.mean(ratio):.3f} ({np.max(ratio):.3f}) | "
-                  f"{np.mean(att):+.2f} ({np.min(att):+.2f}) | {np.mean(settle):.4f} |",
-                  flush=True)
+            print(
+                f"| {label} | {name} | {np.mean(ratio):.3f} ({np.max(ratio):.3f}) | "
+                f"{np.mean(att):+.2f} ({np.min(att):+.2f}) | {np.mean(settle):.4f} |",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -45,18 +45,40 @@ from pathlib import Path
 from vibrogym.evaluation.store import ResultStore
 
 
-def run_bench(target: list[str], workers: int, store: Path, env: dict | None = None,
-              extra: tuple[str, ...] = ()) -> float:
+def run_bench(
+    target: list[str],
+    workers: int,
+    store: Path,
+    env: dict | None = None,
+    extra: tuple[str, ...] = (),
+) -> float:
     """Seconds of one ``vibrogym bench`` run of ``target`` (``["--task", T]`` or
     ``["--suite", S]``) into ``store`` (a subprocess with the environment ``env``, started
     in its ``PYTHONPATH`` tree if it names one: ``python -m`` puts the working directory
     first on the path; ``extra``: more bench arguments)."""
-    cmd = [sys.executable, "-m", "vibrogym.cli", "bench", *target, "--store", str(store),
-           "--workers", str(workers), "--no-progress", "--no-leaderboard", "--no-save-series",
-           *extra]
+    cmd = [
+        sys.executable,
+        "-m",
+        "vibrogym.cli",
+        "bench",
+        *target,
+        "--store",
+        str(store),
+        "--workers",
+        str(workers),
+        "--no-progress",
+        "--no-leaderboard",
+        "--no-save-series",
+        *extra,
+    ]
     t0 = time.perf_counter()
-    subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL,
-                   cwd=(env or {}).get("PYTHONPATH") or None)
+    subprocess.run(
+        cmd,
+        env=env,
+        check=True,
+        stdout=subprocess.DEVNULL,
+        cwd=(env or {}).get("PYTHONPATH") or None,
+    )
     return time.perf_counter() - t0
 
 
@@ -64,13 +86,16 @@ def stored_metrics(store: Path) -> dict[tuple, tuple[str, dict]]:
     """``{(suite, env, scenario, controller, seed): (controller, metrics)}`` of a store (not
     by job key: an agent's key holds its directory, which differs between two trees)."""
     with ResultStore(store, readonly=True) as s:
-        return {(r.suite, r.env_id, r.scenario, r.controller, r.seed): (r.controller, r.metrics)
-                for r in s.rows()}
+        return {
+            (r.suite, r.env_id, r.scenario, r.controller, r.seed): (r.controller, r.metrics)
+            for r in s.rows()
+        }
 
 
 def _same(x, y) -> bool:
-    return x == y or (isinstance(x, float) and isinstance(y, float) and math.isnan(x)
-                      and math.isnan(y))
+    return x == y or (
+        isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y)
+    )
 
 
 def differences(a: dict, b: dict) -> dict[str, float]:
@@ -98,14 +123,22 @@ def differences(a: dict, b: dict) -> dict[str, float]:
 
 def _worktree(rev: str, where: Path) -> Path:
     """A detached git worktree of ``rev`` at ``where`` (removed by :func:`_drop_worktree`)."""
-    subprocess.run(["git", "worktree", "add", "--detach", str(where), rev], check=True,
-                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    subprocess.run(
+        ["git", "worktree", "add", "--detach", str(where), rev],
+        check=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     return where
 
 
 def _drop_worktree(where: Path) -> None:
-    subprocess.run(["git", "worktree", "remove", "--force", str(where)], check=False,
-                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    subprocess.run(
+        ["git", "worktree", "remove", "--force", str(where)],
+        check=False,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
 
 
 def main(argv=None) -> int:
@@ -114,13 +147,24 @@ def main(argv=None) -> int:
     what.add_argument("--task", default=None, help="a bundled task or 'all' (the default)")
     what.add_argument("--suite", default=None, help="a bundled suite (e.g. standard)")
     how = ap.add_mutually_exclusive_group()
-    how.add_argument("--against", metavar="REV", default=None,
-                     help="time the code of git revision REV against the working tree")
-    how.add_argument("--batched", action="store_true",
-                     help="time the per-episode runner (--batch-size 1) against the batched")
+    how.add_argument(
+        "--against",
+        metavar="REV",
+        default=None,
+        help="time the code of git revision REV against the working tree",
+    )
+    how.add_argument(
+        "--batched",
+        action="store_true",
+        help="time the per-episode runner (--batch-size 1) against the batched",
+    )
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--keep", metavar="DIR", default=None,
-                    help="copy each candidate's store of the last round into DIR")
+    ap.add_argument(
+        "--keep",
+        metavar="DIR",
+        default=None,
+        help="copy each candidate's store of the last round into DIR",
+    )
     ap.add_argument("--rounds", type=int, default=1, help="alternating rounds per candidate")
     args = ap.parse_args(argv)
     target = ["--suite", args.suite] if args.suite else ["--task", args.task or "all"]
@@ -134,36 +178,56 @@ def main(argv=None) -> int:
             old_env = dict(os.environ, PYTHONPATH=str(tree))
             candidates = {f"revision {args.against}": old_env, "working tree": dict(os.environ)}
         else:
-            candidates = {"without cache": dict(os.environ, VIBROGYM_DESIGN_CACHE="0"),
-                          "with cache": dict(os.environ, VIBROGYM_DESIGN_CACHE="32")}
+            candidates = {
+                "without cache": dict(os.environ, VIBROGYM_DESIGN_CACHE="0"),
+                "with cache": dict(os.environ, VIBROGYM_DESIGN_CACHE="32"),
+            }
         try:
             if args.against:  # compile each tree's numba kernels once, untimed
                 for name, env in candidates.items():
-                    run_bench(["--suite", "quick"], args.workers, Path(tmp) / f"warm-{len(name)}.sqlite", env)
+                    run_bench(
+                        ["--suite", "quick"],
+                        args.workers,
+                        Path(tmp) / f"warm-{len(name)}.sqlite",
+                        env,
+                    )
             times = {name: [] for name in candidates}
             metrics = {}
             for r in range(args.rounds):
                 for i, (name, env) in enumerate(candidates.items()):
                     store = Path(tmp) / f"run{i}-{r}.sqlite"
-                    times[name].append(run_bench(target, args.workers, store, env,
-                                                 extra.get(name, ())))
+                    times[name].append(
+                        run_bench(target, args.workers, store, env, extra.get(name, ()))
+                    )
                     metrics[name] = stored_metrics(store)
                     if args.keep and r == args.rounds - 1:
                         Path(args.keep).mkdir(parents=True, exist_ok=True)
-                        shutil.copyfile(store, Path(args.keep) / (name.replace(" ", "_") + ".sqlite"))
+                        shutil.copyfile(
+                            store, Path(args.keep) / (name.replace(" ", "_") + ".sqlite")
+                        )
         finally:
             if args.against:
                 _drop_worktree(Path(tmp) / "tree")
     (first, t_first), (second, t_second) = ((k, min(v)) for k, v in times.items())
     diff = differences(metrics[first], metrics[second])
-    print(json.dumps({"target": " ".join(target), "workers": args.workers,
-                      "jobs": len(metrics[second]), f"wall_s {first}": round(t_first, 1),
-                      f"wall_s {second}": round(t_second, 1),
-                      "speedup": round(t_first / t_second, 2),
-                      "identical_metrics": not diff,
-                      "largest relative difference": max(diff.values(), default=0.0),
-                      "differing controllers (largest relative difference)":
-                          {k: float(f"{v:.2g}") for k, v in sorted(diff.items())}}, indent=2))
+    print(
+        json.dumps(
+            {
+                "target": " ".join(target),
+                "workers": args.workers,
+                "jobs": len(metrics[second]),
+                f"wall_s {first}": round(t_first, 1),
+                f"wall_s {second}": round(t_second, 1),
+                "speedup": round(t_first / t_second, 2),
+                "identical_metrics": not diff,
+                "largest relative difference": max(diff.values(), default=0.0),
+                "differing controllers (largest relative difference)": {
+                    k: float(f"{v:.2g}") for k, v in sorted(diff.items())
+                },
+            },
+            indent=2,
+        )
+    )
     return 0 if (args.against or args.batched or not diff) else 1
 
 

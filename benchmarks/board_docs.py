@@ -52,8 +52,11 @@ def main(argv=None) -> int:
         boards = task_boards(tasks, store)
         log = test_log.to_markdown(test_log.test_log(store, tasks))
     replace_block(ROOT / "docs" / "leaderboard.md", "board", task_board.to_markdown(boards))
-    replace_block(ROOT / "README.md", "headline",
-                  "\n".join(f"- {line}" for line in task_board.headline(boards)))
+    replace_block(
+        ROOT / "README.md",
+        "headline",
+        "\n".join(f"- {line}" for line in task_board.headline(boards)),
+    )
     replace_block(ROOT / "docs" / "test_log.md", "log", log)
     print("wrote docs/leaderboard.md, README.md (headline), docs/test_log.md")
     return 0

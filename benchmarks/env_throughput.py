@@ -65,9 +65,12 @@ NOISE_OFF = {"sensor_noise_std": 0.0}
 #: The linear envs: also timed in float32 and on the torch backend (CPU) at N = 1024.
 LINEAR = catalog.env_ids(linear=True)
 #: Row variants at N = 1024 -> the env keyword arguments that make them.
-VARIANTS = {None: lambda env_id: {}, "noise-free": lambda env_id: NOISE_OFF,
-            "float32": lambda env_id: {"dtype": "float32"},
-            "torch-cpu": lambda env_id: {"backend": "torch", "device": "cpu"}}
+VARIANTS = {
+    None: lambda env_id: {},
+    "noise-free": lambda env_id: NOISE_OFF,
+    "float32": lambda env_id: {"dtype": "float32"},
+    "torch-cpu": lambda env_id: {"backend": "torch", "device": "cpu"},
+}
 
 
 def _variants(env_id: str) -> list[tuple[int, str | None]]:
@@ -78,6 +81,7 @@ def _variants(env_id: str) -> list[tuple[int, str | None]]:
         extra.append("float32")
         try:
             import torch  # noqa: F401
+
             extra.append("torch-cpu")
         except ImportError:
             pass
@@ -102,6 +106,7 @@ def _single_loop(env, actions):
             _, _, term, trunc, _ = env.step(a)
             if term or trunc:
                 env.reset()
+
     return run
 
 
@@ -109,6 +114,7 @@ def _vector_loop(env, actions):
     def run():
         for a in actions:
             env.step(a)
+
     return run
 
 
@@ -123,6 +129,7 @@ def _work_roofline(core, k: int, rng):
     product ``M' [a; f; x]`` of a linear core, or the AMB's sub-steps (per sub-step the
     magnet-coordinate product ``P' s`` and the propagator product ``Mz' z``)."""
     import numpy as np
+
     n = core.num_envs
     if hasattr(core, "_MT"):  # StackedLinearCore: (out rows, in rows) @ (in rows, n)
         shapes = [core._MT.shape]
@@ -130,13 +137,20 @@ def _work_roofline(core, k: int, rng):
         sim = core.sim
         shapes = [sim._PT.shape, sim._shared_T[0].shape] * sim.substeps
     dt = getattr(core, "dtype", np.float64)
-    mats = [((rng.standard_normal(sh) / sh[1]).astype(dt), rng.standard_normal((sh[1], n)).astype(dt),
-             np.empty((sh[0], n), dt)) for sh in shapes]
+    mats = [
+        (
+            (rng.standard_normal(sh) / sh[1]).astype(dt),
+            rng.standard_normal((sh[1], n)).astype(dt),
+            np.empty((sh[0], n), dt),
+        )
+        for sh in shapes
+    ]
 
     def run():
         for _ in range(k):
             for M, z, out in mats:
                 np.matmul(M, z, out=out)
+
     return run
 
 
@@ -144,14 +158,19 @@ def _noise_loop(venv, k: int):
     """Drawing the vector env's per-copy seeded noise alone (its widths, its generators)."""
     import numpy as np
     from vibrogym.envs.batched import NoiseStreams
+
     n = venv.num_envs
     streams = NoiseStreams(n, venv.core.noise_dim)
-    streams.assign(np.arange(n), [np.random.default_rng(i) for i in range(n)],
-                   venv.core.noise_widths(np.arange(n)))
+    streams.assign(
+        np.arange(n),
+        [np.random.default_rng(i) for i in range(n)],
+        venv.core.noise_widths(np.arange(n)),
+    )
 
     def run():
         for _ in range(k):
             streams.draw()
+
     return run
 
 
@@ -176,25 +195,36 @@ def measure(env_ids, repeats: int, steps: int, sync_max: int) -> dict:
         actions = list(rng.uniform(-1, 1, (steps,) + m).astype(np.float32))
         env.step(actions[0])  # the passive checker's first-step checks are not timed
         cart.step(cart_actions[0])
-        t = median_rounds({"env": _single_loop(env, actions),
-                            "cart": _single_loop(cart, cart_actions)}, repeats)
+        t = median_rounds(
+            {"env": _single_loop(env, actions), "cart": _single_loop(cart, cart_actions)}, repeats
+        )
         dt = env.unwrapped.dt
-        out["single"][env_id] = {"env_us": t["env"] / steps * 1e6, "cartpole_us": t["cart"] / steps * 1e6,
-                                 "dt": dt, "state_dim": _state_dim(env.unwrapped.core)}
+        out["single"][env_id] = {
+            "env_us": t["env"] / steps * 1e6,
+            "cartpole_us": t["cart"] / steps * 1e6,
+            "dt": dt,
+            "state_dim": _state_dim(env.unwrapped.core),
+        }
         if env_id in STEADY:  # also without the resets that random actions provoke
             env.reset(seed=0)
             zeros = [np.zeros(m, dtype=np.float32)] * steps
-            t = median_rounds({"env": _single_loop(env, zeros),
-                                "cart": _single_loop(cart, cart_actions)}, repeats)
+            t = median_rounds(
+                {"env": _single_loop(env, zeros), "cart": _single_loop(cart, cart_actions)}, repeats
+            )
             out["single"][env_id + STEADY[env_id]] = {
-                "env_us": t["env"] / steps * 1e6, "cartpole_us": t["cart"] / steps * 1e6,
-                "dt": dt, "state_dim": _state_dim(env.unwrapped.core)}
+                "env_us": t["env"] / steps * 1e6,
+                "cartpole_us": t["cart"] / steps * 1e6,
+                "dt": dt,
+                "state_dim": _state_dim(env.unwrapped.core),
+            }
 
     for env_id in env_ids:
         rows = []
         for n, variant in _variants(env_id):
             kwargs = VARIANTS[variant](env_id)
-            venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+            venv = gym.make_vec(
+                env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs
+            )
             venv.reset(seed=0)
             core = getattr(venv.core, "host", venv.core)  # the torch core wraps a numpy one
             nx, m = _state_dim(core), venv.single_action_space.shape[0]
@@ -202,21 +232,30 @@ def measure(env_ids, repeats: int, steps: int, sync_max: int) -> dict:
             acts = rng.uniform(-1, 1, (k, n, m)).astype(np.float32)
             if variant == "torch-cpu":  # actions as a policy on the device would give them
                 import torch
+
                 acts = [torch.from_numpy(a) for a in acts]
             cvec = CartPoleVectorEnv(num_envs=n)
             cvec.reset(seed=0)
             cacts = rng.integers(0, 2, (k, n))
             dtype = getattr(core, "dtype", np.float64)  # the roofline in the env's precision
-            x, u = rng.standard_normal((n, nx)).astype(dtype), rng.standard_normal((n, m)).astype(dtype)
+            x, u = (
+                rng.standard_normal((n, nx)).astype(dtype),
+                rng.standard_normal((n, m)).astype(dtype),
+            )
             Ad = (rng.standard_normal((nx, nx)) / nx).astype(dtype)
             Bd = rng.standard_normal((nx, m)).astype(dtype)
 
             def roofline(k=k, x=x, u=u, Ad=Ad, Bd=Bd):
                 for _ in range(k):
                     x @ Ad.T + u @ Bd.T
-            fns = {"native": _vector_loop(venv, acts), "cartpole_vec": _vector_loop(cvec, cacts),
-                   "roofline": roofline, "work": _work_roofline(core, k, rng),
-                   "noise": _noise_loop(venv, k)}
+
+            fns = {
+                "native": _vector_loop(venv, acts),
+                "cartpole_vec": _vector_loop(cvec, cacts),
+                "roofline": roofline,
+                "work": _work_roofline(core, k, rng),
+                "noise": _noise_loop(venv, k),
+            }
             sync_k = 0
             if n <= sync_max and variant is None:
                 sync = gym.make_vec(env_id, num_envs=n, vectorization_mode="sync")
@@ -224,11 +263,17 @@ def measure(env_ids, repeats: int, steps: int, sync_max: int) -> dict:
                 sync_k = max(4, min(k, steps // n))
                 fns["sync"] = _vector_loop(sync, acts[:sync_k])
             t = median_rounds(fns, repeats)
-            row = {"N": n, "state_dim": nx, "variant": variant,
-                   "native_us": t["native"] / k * 1e6, "cartpole_vec_us": t["cartpole_vec"] / k * 1e6,
-                   "roofline_us": t["roofline"] / k * 1e6, "work_us": t["work"] / k * 1e6,
-                   "noise_us": t["noise"] / k * 1e6,
-                   "sync_us": t["sync"] / sync_k * 1e6 if sync_k else None}
+            row = {
+                "N": n,
+                "state_dim": nx,
+                "variant": variant,
+                "native_us": t["native"] / k * 1e6,
+                "cartpole_vec_us": t["cartpole_vec"] / k * 1e6,
+                "roofline_us": t["roofline"] / k * 1e6,
+                "work_us": t["work"] / k * 1e6,
+                "noise_us": t["noise"] / k * 1e6,
+                "sync_us": t["sync"] / sync_k * 1e6 if sync_k else None,
+            }
             rows.append(row)
             venv.close()
             cvec.close()
@@ -245,21 +290,31 @@ def _fmt(v, spec=".2f"):
 
 def tables(label: str, res: dict) -> str:
     """Markdown tables of one measurement set."""
-    lines = [f"### {label}", "",
-             "Single env, `gym.make` default wrappers (ratio = CartPole-v1 time / env time, "
-             "target >= 1; real-time factor = simulated s per wall-clock s):", "",
-             "| env | state dim | us/step | CartPole-v1 us/step | ratio | real-time factor |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        f"### {label}",
+        "",
+        "Single env, `gym.make` default wrappers (ratio = CartPole-v1 time / env time, "
+        "target >= 1; real-time factor = simulated s per wall-clock s):",
+        "",
+        "| env | state dim | us/step | CartPole-v1 us/step | ratio | real-time factor |",
+        "|---|---|---|---|---|---|",
+    ]
     for env_id, r in res["single"].items():
-        lines.append(f"| {env_id} | {r['state_dim']} | {r['env_us']:.1f} | {r['cartpole_us']:.1f} | "
-                     f"{r['cartpole_us'] / r['env_us']:.2f} | {r['dt'] / (r['env_us'] * 1e-6):.0f} |")
-    lines += ["", "Native vector env (M env-steps/s; % roofline = roofline time / env time, "
-              "target >= 50 % at N = 1024; % work = the env's own bare products "
-              "(`_work_roofline`) / env time; noise % = drawing the per-copy noise alone / roofline "
-              "time; x Sync = SyncVectorEnv time / native time, target >= 20):",
-              "", "| env | N | native M steps/s | roofline M steps/s | % roofline | % work | noise % "
-              "of roofline | CartPoleVectorEnv M steps/s | x CartPoleVectorEnv | x SyncVectorEnv |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
+        lines.append(
+            f"| {env_id} | {r['state_dim']} | {r['env_us']:.1f} | {r['cartpole_us']:.1f} | "
+            f"{r['cartpole_us'] / r['env_us']:.2f} | {r['dt'] / (r['env_us'] * 1e-6):.0f} |"
+        )
+    lines += [
+        "",
+        "Native vector env (M env-steps/s; % roofline = roofline time / env time, "
+        "target >= 50 % at N = 1024; % work = the env's own bare products "
+        "(`_work_roofline`) / env time; noise % = drawing the per-copy noise alone / roofline "
+        "time; x Sync = SyncVectorEnv time / native time, target >= 20):",
+        "",
+        "| env | N | native M steps/s | roofline M steps/s | % roofline | % work | noise % "
+        "of roofline | CartPoleVectorEnv M steps/s | x CartPoleVectorEnv | x SyncVectorEnv |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for env_id, rows in res["vector"].items():
         for r in rows:
             n = r["N"]
@@ -270,36 +325,49 @@ def tables(label: str, res: dict) -> str:
                 f"{100 * r['work_us'] / r['native_us']:.0f} % | "
                 f"{100 * r['noise_us'] / r['roofline_us']:.0f} % | {n / r['cartpole_vec_us']:.3f} | "
                 f"{r['cartpole_vec_us'] / r['native_us']:.2f} | "
-                f"{_fmt(r['sync_us'] / r['native_us'] if r['sync_us'] else None, '.1f')} |")
+                f"{_fmt(r['sync_us'] / r['native_us'] if r['sync_us'] else None, '.1f')} |"
+            )
     return "\n".join(lines) + "\n"
 
 
 #: Single-env targets of issue 9: ratio to CartPole-v1, or a real-time factor (AMB).
-SINGLE_TARGET = {"vibrogym/AMBSpindle-v1": ("real-time factor", 50.0),
-                 "vibrogym/AMBSpindle-v1" + STEADY["vibrogym/AMBSpindle-v1"]: ("real-time factor", 50.0)}
+SINGLE_TARGET = {
+    "vibrogym/AMBSpindle-v1": ("real-time factor", 50.0),
+    "vibrogym/AMBSpindle-v1" + STEADY["vibrogym/AMBSpindle-v1"]: ("real-time factor", 50.0),
+}
 
 
 def targets(label: str, res: dict) -> str:
     """The issue-9 targets, met or missed, from one measurement set (a Markdown table)."""
-    lines = [f"### Targets ({label})", "",
-             "| env | target | measured | met |", "|---|---|---|---|"]
+    lines = [f"### Targets ({label})", "", "| env | target | measured | met |", "|---|---|---|---|"]
     for env_id, r in res["single"].items():
         kind, goal = SINGLE_TARGET.get(env_id, ("x CartPole-v1 (single env)", 1.0))
-        value = (r["dt"] / (r["env_us"] * 1e-6) if kind == "real-time factor"
-                 else r["cartpole_us"] / r["env_us"])
-        lines.append(f"| {env_id} | {kind} >= {goal:g} | {value:.2f} | {'yes' if value >= goal else 'no'} |")
+        value = (
+            r["dt"] / (r["env_us"] * 1e-6)
+            if kind == "real-time factor"
+            else r["cartpole_us"] / r["env_us"]
+        )
+        lines.append(
+            f"| {env_id} | {kind} >= {goal:g} | {value:.2f} | {'yes' if value >= goal else 'no'} |"
+        )
     for env_id, rows in res["vector"].items():
         for r in rows:
             if r["N"] != 1024 or r.get("variant") not in (None, "float32"):
                 continue
             share = r["roofline_us"] / r["native_us"]
-            what = env_id + (f" ({r['variant']}, vs a {r['variant']} roofline)" if r.get("variant") else "")
-            lines.append(f"| {what} | % roofline at N = 1024 >= 50 % | {100 * share:.0f} % | "
-                         f"{'yes' if share >= 0.5 else 'no'} |")
+            what = env_id + (
+                f" ({r['variant']}, vs a {r['variant']} roofline)" if r.get("variant") else ""
+            )
+            lines.append(
+                f"| {what} | % roofline at N = 1024 >= 50 % | {100 * share:.0f} % | "
+                f"{'yes' if share >= 0.5 else 'no'} |"
+            )
             if r["sync_us"]:
                 x = r["sync_us"] / r["native_us"]
-                lines.append(f"| {env_id} | x SyncVectorEnv at N = 1024 >= 20 | {x:.1f} | "
-                             f"{'yes' if x >= 20 else 'no'} |")
+                lines.append(
+                    f"| {env_id} | x SyncVectorEnv at N = 1024 >= 20 | {x:.1f} | "
+                    f"{'yes' if x >= 20 else 'no'} |"
+                )
     return "\n".join(lines) + "\n"
 
 
@@ -312,15 +380,28 @@ def _run_child(threads: str | None, args, numba: bool = True) -> dict:
     env.pop("VIBROGYM_NUMBA", None)
     if not numba:
         env["VIBROGYM_NUMBA"] = "0"
-    cmd = [sys.executable, __file__, "--child", "--repeats", str(args.repeats), "--steps",
-           str(args.steps), "--sync-max", str(args.sync_max), "--envs", *args.envs]
+    cmd = [
+        sys.executable,
+        __file__,
+        "--child",
+        "--repeats",
+        str(args.repeats),
+        "--steps",
+        str(args.steps),
+        "--sync-max",
+        str(args.sync_max),
+        "--envs",
+        *args.envs,
+    ]
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--markdown", metavar="PATH", help="write the results page (docs/performance.md)")
+    p.add_argument(
+        "--markdown", metavar="PATH", help="write the results page (docs/performance.md)"
+    )
     p.add_argument("--repeats", type=int, default=7, help="rounds per measurement (median)")
     p.add_argument("--steps", type=int, default=4000, help="single-env steps per round")
     p.add_argument("--sync-max", type=int, default=1024, help="largest N timed as SyncVectorEnv")
@@ -332,12 +413,16 @@ def main(argv=None):
         args.repeats, args.steps = 3, 1000
     if args.envs is None:
         from vibrogym.envs import ENV_IDS
+
         args.envs = list(ENV_IDS)
     if args.child:
         print(json.dumps(measure(args.envs, args.repeats, args.steps, args.sync_max)))
         return
-    sets = [("OpenBLAS threads: default (unset)", None, True), ("OPENBLAS_NUM_THREADS=1", "1", True),
-            ("OPENBLAS_NUM_THREADS=1, numpy only (VIBROGYM_NUMBA=0: no `fast` extra)", "1", False)]
+    sets = [
+        ("OpenBLAS threads: default (unset)", None, True),
+        ("OPENBLAS_NUM_THREADS=1", "1", True),
+        ("OPENBLAS_NUM_THREADS=1, numpy only (VIBROGYM_NUMBA=0: no `fast` extra)", "1", False),
+    ]
     text, summary = [], []
     for label, threads, numba in sets:
         res = _run_child(threads, args, numba)
@@ -348,15 +433,25 @@ def main(argv=None):
             print(summary[-1], flush=True)
     if args.markdown:
         import numpy as np
-        header = (PAGE_HEAD.format(cmd="python benchmarks/env_throughput.py --markdown " + args.markdown,
-                                   machine=f"{platform.processor() or platform.machine()}, "
-                                           f"{os.cpu_count()} cores, Python {platform.python_version()}, "
-                                           f"numpy {np.__version__}, numba {_numba_version()}",
-                                   when=time.strftime("%Y-%m-%d"),
-                                   repeats=args.repeats, steps=args.steps))
+
+        header = PAGE_HEAD.format(
+            cmd="python benchmarks/env_throughput.py --markdown " + args.markdown,
+            machine=f"{platform.processor() or platform.machine()}, "
+            f"{os.cpu_count()} cores, Python {platform.python_version()}, "
+            f"numpy {np.__version__}, numba {_numba_version()}",
+            when=time.strftime("%Y-%m-%d"),
+            repeats=args.repeats,
+            steps=args.steps,
+        )
         notes = _kept_notes(args.markdown)  # (read before the page is rewritten)
-        Path(args.markdown).write_text(header + "\n## Targets\n\n" + "\n".join(summary)
-                                       + "\n## Measurements\n\n" + "\n".join(text) + notes)
+        Path(args.markdown).write_text(
+            header
+            + "\n## Targets\n\n"
+            + "\n".join(summary)
+            + "\n## Measurements\n\n"
+            + "\n".join(text)
+            + notes
+        )
 
 
 def _kept_notes(path: str) -> str:

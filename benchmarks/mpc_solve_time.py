@@ -104,8 +104,9 @@ def _us(values, q=50):
     return 1e6 * float(np.percentile(values, q))
 
 
-def measure(env_id: str, factor: float, solvers, horizons, seed: int, cold: bool,
-            repeats: int) -> list[dict]:
+def measure(
+    env_id: str, factor: float, solvers, horizons, seed: int, cold: bool, repeats: int
+) -> list[dict]:
     """The rows of one env and scenario (see the module docstring): ``repeats`` rounds, each
     playing the LQG's episode and then every MPC case's, the per-step times pooled."""
     env = gym.make(env_id, scenario=_impulse_scenario(env_id, factor))
@@ -127,32 +128,49 @@ def measure(env_id: str, factor: float, solvers, horizons, seed: int, cold: bool
     for (solver, n, warm), (ctrl, qp, own), ep in zip(cases, ctrls, episodes.values()):
         info = ep.controller_info
         reference.setdefault(n, ep.actions)  # the first solver's commands at this horizon
-        rows.append({"env": env_id.split("/")[1], "impulse": f"x{factor:g}", "solver": solver,
-                     "N": n, "start": "warm" if warm else "cold", "steps": len(ep.actions),
-                     "solves": info["qp_solves"],
-                     "qp": _us(qp) if qp else np.nan, "qp95": _us(qp, 95) if qp else np.nan,
-                     "own": _us(own) if own else np.nan, "act": _us(ctrl.times),
-                     "act95": _us(ctrl.times, 95), "cost": ep.episode_return / free,
-                     "sat": info["saturated_steps"], "fail": info["qp_failures"],
-                     "diff": float(np.abs(ep.actions - reference[n]).max()),
-                     "lqg": _us(lqg.times), "ratio": _us(ctrl.times) / _us(lqg.times)})
+        rows.append(
+            {
+                "env": env_id.split("/")[1],
+                "impulse": f"x{factor:g}",
+                "solver": solver,
+                "N": n,
+                "start": "warm" if warm else "cold",
+                "steps": len(ep.actions),
+                "solves": info["qp_solves"],
+                "qp": _us(qp) if qp else np.nan,
+                "qp95": _us(qp, 95) if qp else np.nan,
+                "own": _us(own) if own else np.nan,
+                "act": _us(ctrl.times),
+                "act95": _us(ctrl.times, 95),
+                "cost": ep.episode_return / free,
+                "sat": info["saturated_steps"],
+                "fail": info["qp_failures"],
+                "diff": float(np.abs(ep.actions - reference[n]).max()),
+                "lqg": _us(lqg.times),
+                "ratio": _us(ctrl.times) / _us(lqg.times),
+            }
+        )
     env.close()
     return rows
 
 
 def table(rows: list[dict]) -> str:
     """Markdown table of the rows."""
-    head = ("| env | impulse | solver | N | start | steps / solver runs | QP median (us) | "
-            "QP p95 (us) | "
-            "solver's own (us) | act median (us) | act p95 (us) | act / LQG act | "
-            "LQG act (us) | cost / open loop | steps on a bound | QP failures | "
-            "max abs command difference |")
+    head = (
+        "| env | impulse | solver | N | start | steps / solver runs | QP median (us) | "
+        "QP p95 (us) | "
+        "solver's own (us) | act median (us) | act p95 (us) | act / LQG act | "
+        "LQG act (us) | cost / open loop | steps on a bound | QP failures | "
+        "max abs command difference |"
+    )
     out = [head, "|" + "---|" * (head.count("|") - 1)]
     for r in rows:
-        out.append(f"| {r['env']} | {r['impulse']} | {r['solver']} | {r['N']} | {r['start']} | "
-                   f"{r['steps']} / {r['solves']} | {r['qp']:.0f} | {r['qp95']:.0f} | {r['own']:.0f} | {r['act']:.0f} | "
-                   f"{r['act95']:.0f} | {r['ratio']:.1f} | {r['lqg']:.0f} | {r['cost']:.5f} | "
-                   f"{r['sat']} | {r['fail']} | {r['diff']:.1e} |")
+        out.append(
+            f"| {r['env']} | {r['impulse']} | {r['solver']} | {r['N']} | {r['start']} | "
+            f"{r['steps']} / {r['solves']} | {r['qp']:.0f} | {r['qp95']:.0f} | {r['own']:.0f} | {r['act']:.0f} | "
+            f"{r['act95']:.0f} | {r['ratio']:.1f} | {r['lqg']:.0f} | {r['cost']:.5f} | "
+            f"{r['sat']} | {r['fail']} | {r['diff']:.1e} |"
+        )
     return "\n".join(out)
 
 
@@ -164,20 +182,33 @@ def main(argv=None):
     ap.add_argument("--envs", nargs="+", default=list(ENVS), choices=ENVS)
     ap.add_argument("--solvers", nargs="+", default=installed, choices=installed)
     ap.add_argument("--horizons", nargs="+", type=int, default=[5, 10, 20, 30])
-    ap.add_argument("--strong", type=float, default=5.0,
-                    help="factor on the default impulse of the second scenario (1: skip it)")
+    ap.add_argument(
+        "--strong",
+        type=float,
+        default=5.0,
+        help="factor on the default impulse of the second scenario (1: skip it)",
+    )
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--repeats", type=int, default=3,
-                    help="rounds of every episode, interleaved (the step times pooled)")
-    ap.add_argument("--no-cold", dest="cold", action="store_false",
-                    help="skip the cold-start rows (each solver at the default horizon)")
+    ap.add_argument(
+        "--repeats",
+        type=int,
+        default=3,
+        help="rounds of every episode, interleaved (the step times pooled)",
+    )
+    ap.add_argument(
+        "--no-cold",
+        dest="cold",
+        action="store_false",
+        help="skip the cold-start rows (each solver at the default horizon)",
+    )
     args = ap.parse_args(argv)
     factors = [1.0] if args.strong == 1.0 else [1.0, args.strong]
     rows = []
     for env_id in args.envs:
         for factor in factors:
-            rows += measure(env_id, factor, args.solvers, args.horizons, args.seed, args.cold,
-                            args.repeats)
+            rows += measure(
+                env_id, factor, args.solvers, args.horizons, args.seed, args.cold, args.repeats
+            )
             print(f"# {env_id} x{factor:g} done", flush=True)
     print(table(rows))
 

@@ -126,8 +126,10 @@ def check_against_numpy(n_keys: int = 8, n_steps: int = 64) -> None:
     m, v = normals.mean(), normals.var()
     if abs(m) > 0.01 or abs(v - 1.0) > 0.01:  # 4e5 normals: std errors 0.0016 / 0.0022
         raise AssertionError(f"Box-Muller normals: mean {m}, variance {v}")
-    print(f"check: Philox4x64-10 words equal numpy.random.Philox for {n_keys} keys x "
-          f"{n_steps} counters; 4e5 normals mean {m:+.4f}, variance {v:.4f}")
+    print(
+        f"check: Philox4x64-10 words equal numpy.random.Philox for {n_keys} keys x "
+        f"{n_steps} counters; 4e5 normals mean {m:+.4f}, variance {v:.4f}"
+    )
 
 
 def _rounds(fns: dict, repeats: int, steps: int) -> dict:
@@ -174,12 +176,20 @@ def main(argv=None) -> int:
     def roofline(t):
         np.add(np.matmul(x, Ad.T, out=xo), u @ Bd.T, out=xo)
 
-    res = _rounds({"roofline": roofline, "pcg64_blocks": pcg64_blocks,
-                   "philox_raw": lambda t: philox_raw(keys, t, words),
-                   "philox_normals": lambda t: philox_normals(keys, t, normals)},
-                  args.repeats, args.steps)
-    print(f"{n} copies x {w} normals per step, medians of {args.repeats} interleaved rounds "
-          f"of {args.steps} steps")
+    res = _rounds(
+        {
+            "roofline": roofline,
+            "pcg64_blocks": pcg64_blocks,
+            "philox_raw": lambda t: philox_raw(keys, t, words),
+            "philox_normals": lambda t: philox_normals(keys, t, normals),
+        },
+        args.repeats,
+        args.steps,
+    )
+    print(
+        f"{n} copies x {w} normals per step, medians of {args.repeats} interleaved rounds "
+        f"of {args.steps} steps"
+    )
     print("| scheme | us per step | ns per normal | % of roofline product |")
     print("|---|---|---|---|")
     for k, s in res.items():

@@ -48,10 +48,10 @@ def features(obs, act, k, with_actions):
     """Rows ``[y_t, ..., y_{t-k+1}, (a_{t-1}, ..., a_{t-k})]`` for t = 0..n-1 (zeros before 0)."""
     n, p = act.shape[0], obs.shape[1]
     Y = np.vstack([np.zeros((k - 1, p)), obs[:n]])
-    cols = [Y[k - 1 - j:k - 1 - j + n] for j in range(k)]
+    cols = [Y[k - 1 - j : k - 1 - j + n] for j in range(k)]
     if with_actions:
         A = np.vstack([np.zeros((k, act.shape[1])), act[:-1]])
-        cols += [A[k - 1 - j:k - 1 - j + n] for j in range(k)]
+        cols += [A[k - 1 - j : k - 1 - j + n] for j in range(k)]
     return np.hstack(cols)
 
 
@@ -105,11 +105,15 @@ def measure(env_id, windows, seeds=(0, 1, 2)):
 
 
 def table(env_id, teacher, scored, rows) -> str:
-    head = (f"### {env_id}: teacher `{teacher}`, cost on `{scored}` / teacher's\n\n"
-            "| k | R2 obs | cost obs | R2 obs+act | cost obs+act |\n|---|---|---|---|---|\n")
+    head = (
+        f"### {env_id}: teacher `{teacher}`, cost on `{scored}` / teacher's\n\n"
+        "| k | R2 obs | cost obs | R2 obs+act | cost obs+act |\n|---|---|---|---|---|\n"
+    )
     return head + "".join(
         f"| {r['k']} | {r['R2 obs']:.3f} | {r['cost obs']:.3f} | {r['R2 obs+act']:.4f} | "
-        f"{r['cost obs+act']:.3f} |\n" for r in rows)
+        f"{r['cost obs+act']:.3f} |\n"
+        for r in rows
+    )
 
 
 def main(argv=None):

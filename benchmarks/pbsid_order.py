@@ -21,23 +21,35 @@ from vibrogym.identification.excitation import filtered_prbs, fir_decimate
 from vibrogym.identification.pbsid import pbsid_opt
 
 FAST_HZ, DECIMATE, N_ID = 10000.0, 6, 6000
-EXCITATIONS = (("PRBS 800 Hz", "prbs", 0.05), ("PRBS 800 Hz", "prbs", 0.02),
-               ("white", "white", 0.03), ("white", "white", 0.1))
+EXCITATIONS = (
+    ("PRBS 800 Hz", "prbs", 0.05),
+    ("PRBS 800 Hz", "prbs", 0.02),
+    ("white", "white", 0.03),
+    ("white", "white", 0.1),
+)
 
 
 def closed_loop_data(seeds, kind: str, level: float):
     """Decimated (u, y) of the horizontal plane for each seed (one core copy per seed)."""
     n_fast = N_ID * DECIMATE + 240
     k = len(seeds)
-    core = AMBSpindleCore(k, control_rate_hz=FAST_HZ, episode_length_s=10.0,
-                          sensor_noise_m=0.2e-6, scenario={"start_offset_std": 0.0})
+    core = AMBSpindleCore(
+        k,
+        control_rate_hz=FAST_HZ,
+        episode_length_s=10.0,
+        sensor_noise_m=0.2e-6,
+        scenario={"start_offset_std": 0.0},
+    )
     core.reset_copies(np.arange(k), [np.random.default_rng(100 + s) for s in seeds], None)
     if kind == "prbs":
-        w = np.stack([filtered_prbs(n_fast, FAST_HZ, 800.0, level, n_channels=2, seed=s)
-                      for s in seeds], axis=1)
+        w = np.stack(
+            [filtered_prbs(n_fast, FAST_HZ, 800.0, level, n_channels=2, seed=s) for s in seeds],
+            axis=1,
+        )
     else:
-        w = level * np.stack([np.random.default_rng(200 + s).standard_normal((n_fast, 2))
-                              for s in seeds], axis=1)
+        w = level * np.stack(
+            [np.random.default_rng(200 + s).standard_normal((n_fast, 2)) for s in seeds], axis=1
+        )
     y_eq = core.sim.s_eq[:6] @ core.sim.Ts.T
     U, Y = np.zeros((n_fast, k, 2)), np.zeros((n_fast, k, 2))
     action = np.zeros((k, 4))
@@ -47,8 +59,10 @@ def closed_loop_data(seeds, kind: str, level: float):
         action[:, :2] = w[i] / core.params.current_limit
         core.step(action, rng.standard_normal((k, 8)))
         U[i] = core.command[:, :2]
-    return [(fir_decimate(U[:, j], DECIMATE)[40:], fir_decimate(Y[:, j] - y_eq[:2], DECIMATE)[40:])
-            for j in range(k)]
+    return [
+        (fir_decimate(U[:, j], DECIMATE)[40:], fir_decimate(Y[:, j] - y_eq[:2], DECIMATE)[40:])
+        for j in range(k)
+    ]
 
 
 def main(argv=None):
@@ -56,8 +70,10 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, default=8)
     args = ap.parse_args(argv)
     seeds = list(range(args.seeds))
-    print("| excitation | level (A) | s8/s9 | p | gap rule: order 8 | gap rule picks "
-          "| stabilised: order 8 | stabilised picks |")
+    print(
+        "| excitation | level (A) | s8/s9 | p | gap rule: order 8 | gap rule picks "
+        "| stabilised: order 8 | stabilised picks |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     for label, kind, level in EXCITATIONS:
         data = closed_loop_data(seeds, kind, level)
@@ -72,9 +88,12 @@ def main(argv=None):
                         ratios.append(m.singular_values[7] / m.singular_values[8])
             n = len(seeds)
             fmt = lambda v: ", ".join(f"{o}: {c}" for o, c in sorted(Counter(v).items()))  # noqa: E731
-            print(f"| {label} | {level} | {min(ratios):.2f}-{max(ratios):.2f} | {p} | "
-                  f"{picks['gap'].count(8)}/{n} | {fmt(picks['gap'])} | "
-                  f"{picks['stabilised'].count(8)}/{n} | {fmt(picks['stabilised'])} |", flush=True)
+            print(
+                f"| {label} | {level} | {min(ratios):.2f}-{max(ratios):.2f} | {p} | "
+                f"{picks['gap'].count(8)}/{n} | {fmt(picks['gap'])} | "
+                f"{picks['stabilised'].count(8)}/{n} | {fmt(picks['stabilised'])} |",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -39,8 +39,10 @@ def main(argv=None) -> int:
         return 1
     fig.savefig(args.output)
     for family, b in sorted(bands.items()):
-        print(f"{family}: {b['seeds']} seeds, median at the last step {b['median'][-1]:.4g} "
-              f"(IQR {b['q25'][-1]:.4g}-{b['q75'][-1]:.4g})")
+        print(
+            f"{family}: {b['seeds']} seeds, median at the last step {b['median'][-1]:.4g} "
+            f"(IQR {b['q25'][-1]:.4g}-{b['q75'][-1]:.4g})"
+        )
     return 0
 
 

@@ -27,8 +27,14 @@ from vibrogym.agents.validation import CURVE_FILE
 from vibrogym.tasks import load_task
 from vibrogym.tasks.jobs import REFERENCE_AGENTS
 
-FILES = ("agent.json", "policy.safetensors", "vecnormalize.npz", "config.yml", CURVE_FILE,
-         CHECKS_FILE)
+FILES = (
+    "agent.json",
+    "policy.safetensors",
+    "vecnormalize.npz",
+    "config.yml",
+    CURVE_FILE,
+    CHECKS_FILE,
+)
 
 
 def shipped_name(agent: SavedAgent) -> str:
@@ -56,8 +62,11 @@ def main(argv=None) -> int:
         lh = res["long_horizon"]["verdict"]
         rest = ", ".join(f"{x:+.4f}" for x in res["rest_action"])
         ok = res["rest_ok"] and (res["stable"] or args.allow_unstable)
-        print(f"{d}: at rest [{rest}] ({'ok' if res['rest_ok'] else 'REFUSED'}); {lh}"
-              f" -> {'ship' if ok else 'refused'}", flush=True)
+        print(
+            f"{d}: at rest [{rest}] ({'ok' if res['rest_ok'] else 'REFUSED'}); {lh}"
+            f" -> {'ship' if ok else 'refused'}",
+            flush=True,
+        )
         if not ok:
             refused += 1
             continue

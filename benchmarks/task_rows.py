@@ -35,8 +35,12 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--task", required=True)
     p.add_argument("--controllers", nargs="*", default=[], help="baseline names")
-    p.add_argument("--bundled", nargs="*", default=[],
-                   help="bundled reference agent families (ppo, sac, td3, recurrent_ppo)")
+    p.add_argument(
+        "--bundled",
+        nargs="*",
+        default=[],
+        help="bundled reference agent families (ppo, sac, td3, recurrent_ppo)",
+    )
     p.add_argument("--agent", action="append", default=[], help="agent directory (repeatable)")
     p.add_argument("--store", required=True)
     p.add_argument("--workers", type=int, default=1)
@@ -49,14 +53,30 @@ def main(argv=None) -> int:
         # the chosen baselines' tuning grids on the validation split first (protocol v2)
         run_jobs(validation_jobs(task, available), store, workers=args.workers, progress=False)
         selections = select(task, store, available)
-        jobs = [j for j in task_jobs(task, args.agent, bundled=bool(args.bundled),
-                                     available=available, selections=selections)
-                if j.controller_spec.agent is None or j.controller_spec.agent in mine
-                or split_label(j.controller)[0] in args.bundled]
+        jobs = [
+            j
+            for j in task_jobs(
+                task,
+                args.agent,
+                bundled=bool(args.bundled),
+                available=available,
+                selections=selections,
+            )
+            if j.controller_spec.agent is None
+            or j.controller_spec.agent in mine
+            or split_label(j.controller)[0] in args.bundled
+        ]
         counts = run_jobs(jobs, store, workers=args.workers, progress=False)
         print(counts)
-        print(task_board.to_markdown([task_board.build_board(
-            store, task, tuning={b: s.as_row() for b, s in selections.items()})]))
+        print(
+            task_board.to_markdown(
+                [
+                    task_board.build_board(
+                        store, task, tuning={b: s.as_row() for b, s in selections.items()}
+                    )
+                ]
+            )
+        )
     return 0 if counts["failed"] == 0 else 1
 
 

@@ -81,23 +81,33 @@ def main(argv=None) -> None:
     p.add_argument("--steps", type=int, default=256, help="steps per round")
     p.add_argument("--repeats", type=int, default=5, help="rounds per measurement (median)")
     p.add_argument("--envs", nargs="*", default=sorted(catalog.env_ids(linear=True)))
-    p.add_argument("--torch-threads", type=int, default=1,
-                   help="torch CPU threads (default 1, like OPENBLAS_NUM_THREADS=1 runs: on a "
-                        "loaded machine more threads spin and cost milliseconds per product)")
+    p.add_argument(
+        "--torch-threads",
+        type=int,
+        default=1,
+        help="torch CPU threads (default 1, like OPENBLAS_NUM_THREADS=1 runs: on a "
+        "loaded machine more threads spin and cost milliseconds per product)",
+    )
     args = p.parse_args(argv)
     torch.set_num_threads(args.torch_threads)
     device = torch.device(args.device)
     name = torch.cuda.get_device_name(device) if device.type == "cuda" else "cpu"
-    print(f"torch {torch.__version__}, device {device} ({name}), {args.steps} steps per round, "
-          f"median of {args.repeats}; M env-steps/s")
-    print(f"{'env':24s} {'N':>6s} {'numpy':>8s} {'torch':>8s} {'+grad':>8s} "
-          f"{'torch/np':>9s} {'grad/np':>8s}")
+    print(
+        f"torch {torch.__version__}, device {device} ({name}), {args.steps} steps per round, "
+        f"median of {args.repeats}; M env-steps/s"
+    )
+    print(
+        f"{'env':24s} {'N':>6s} {'numpy':>8s} {'torch':>8s} {'+grad':>8s} "
+        f"{'torch/np':>9s} {'grad/np':>8s}"
+    )
     for env_id in args.envs:
         for n in args.sizes:
             r = _rounds(env_id, n, device, args.steps, args.repeats)
-            print(f"{env_id.split('/')[1]:24s} {n:6d} {r['numpy'] / 1e6:8.2f} "
-                  f"{r['torch'] / 1e6:8.2f} {r['torch+grad'] / 1e6:8.2f} "
-                  f"{r['torch'] / r['numpy']:9.2f} {r['torch+grad'] / r['numpy']:8.2f}")
+            print(
+                f"{env_id.split('/')[1]:24s} {n:6d} {r['numpy'] / 1e6:8.2f} "
+                f"{r['torch'] / 1e6:8.2f} {r['torch+grad'] / 1e6:8.2f} "
+                f"{r['torch'] / r['numpy']:9.2f} {r['torch+grad'] / r['numpy']:8.2f}"
+            )
 
 
 if __name__ == "__main__":

@@ -43,6 +43,7 @@ def _timed(fn, totals: dict, key: str):
             return fn(*args, **kwargs)
         finally:
             totals[key] += time.perf_counter() - t0
+
     return wrapper
 
 
@@ -67,23 +68,32 @@ def measure(algo: str, task_name: str | None, steps: int, env_id: str) -> dict:
     try:
         with tempfile.TemporaryDirectory() as out:
             t0 = time.perf_counter()
-            train(load_config(algo, env_id), out, seed=0, total_steps=steps, progress=False,
-                  task=task)
+            train(
+                load_config(algo, env_id), out, seed=0, total_steps=steps, progress=False, task=task
+            )
             totals["total_s"] = time.perf_counter() - t0
     finally:
         cls.step_wait, cls.reset = saved
         sb3_vec_env.make_native_vec_env = original
-    return {"algo": algo, "task": task_name, "env_id": env_id, "env_steps": steps,
-            **{k: round(v, 2) for k, v in totals.items()},
-            "native_env_share": round(totals["native_env_s"] / totals["total_s"], 4),
-            "adapter_share": round(totals["adapter_s"] / totals["total_s"], 4)}
+    return {
+        "algo": algo,
+        "task": task_name,
+        "env_id": env_id,
+        "env_steps": steps,
+        **{k: round(v, 2) for k, v in totals.items()},
+        "native_env_share": round(totals["native_env_s"] / totals["total_s"], 4),
+        "adapter_share": round(totals["adapter_s"] / totals["total_s"], 4),
+    }
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--algo", default="ppo", choices=("ppo", "recurrent_ppo", "sac", "td3"))
-    ap.add_argument("--task", default="inverted_l_payload",
-                    help="a bundled task ('' for the env's default scenario)")
+    ap.add_argument(
+        "--task",
+        default="inverted_l_payload",
+        help="a bundled task ('' for the env's default scenario)",
+    )
     ap.add_argument("--env-id", default="vibrogym/InvertedL-v1", help="without --task")
     ap.add_argument("--steps", type=int, default=32768, help="training budget (env steps)")
     args = ap.parse_args(argv)

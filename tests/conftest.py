@@ -20,7 +20,9 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 # Stores sign their rows with a key outside the store (vibrogym.evaluation.provenance): the
 # tests' key lives in a temporary folder, never in the user's ~/.config.
-os.environ["VIBROGYM_SIGNING_KEY"] = str(Path(tempfile.mkdtemp(prefix="vibrogym-key-")) / "signing.key")
+os.environ["VIBROGYM_SIGNING_KEY"] = str(
+    Path(tempfile.mkdtemp(prefix="vibrogym-key-")) / "signing.key"
+)
 
 
 @pytest.fixture()
@@ -32,12 +34,25 @@ def chromium_dom(tmp_path):
         pytest.skip("Debian's chromium is not installed (.ci/run installs it)")
 
     def render(page):
-        out = subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu",
-                              "--disable-background-networking", "--disable-component-update",
-                              "--no-first-run", f"--user-data-dir={tmp_path / 'profile'}",
-                              "--virtual-time-budget=3000",
-                              "--run-all-compositor-stages-before-draw", "--dump-dom",
-                              page.as_uri()], capture_output=True, text=True, timeout=60)
+        out = subprocess.run(
+            [
+                browser,
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--no-first-run",
+                f"--user-data-dir={tmp_path / 'profile'}",
+                "--virtual-time-budget=3000",
+                "--run-all-compositor-stages-before-draw",
+                "--dump-dom",
+                page.as_uri(),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
         return out.stdout
 
     return render

@@ -58,8 +58,7 @@ def test_a_bundled_agent_is_read_once_and_every_caller_gets_its_own_copy(counted
     assert hashed >= len([f for f in os.listdir(BUNDLED) if os.path.isfile(f"{BUNDLED}/{f}")])
     assert D.agent_digest(BUNDLED) == digest and counted["bytes"] == hashed
     # the path as the caller gave it (a relative spelling of the same directory)
-    assert D.load_agent(os.path.relpath(BUNDLED)).path == type(first.path)(
-        os.path.relpath(BUNDLED))
+    assert D.load_agent(os.path.relpath(BUNDLED)).path == type(first.path)(os.path.relpath(BUNDLED))
 
 
 def test_a_changed_file_is_read_again(counted, tmp_path, monkeypatch):
@@ -98,8 +97,9 @@ def test_a_directory_younger_than_the_timestamp_tick_is_never_kept(counted, tmp_
     assert counted["load"] == 2 and not D._CACHE
 
 
-def test_an_unloadable_directory_is_not_kept_and_its_metadata_read_leniently(counted, tmp_path,
-                                                                              monkeypatch):
+def test_an_unloadable_directory_is_not_kept_and_its_metadata_read_leniently(
+    counted, tmp_path, monkeypatch
+):
     monkeypatch.setattr(D, "STABLE_S", 0.0)
     d = tmp_path / "partial"
     d.mkdir()

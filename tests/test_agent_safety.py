@@ -60,8 +60,10 @@ def _returns(legacy, model, agent, **env_kwargs):
     out = []
     safe = agent.controller()
     assert safe.legacy_scale is not None  # v0-trained: physical-unit observations
-    for controller in (AgentController(model, legacy.normalization(),
-                                       legacy_scale=safe.legacy_scale), safe):
+    for controller in (
+        AgentController(model, legacy.normalization(), legacy_scale=safe.legacy_scale),
+        safe,
+    ):
         env = agent.make_env(**env_kwargs)
         out.append(rollout(env, controller, seed=ev["seed"], options=ev["scenario"]).episode_return)
     return out
@@ -86,18 +88,22 @@ def test_converted_legacy_agent_acts_like_its_zip(tmp_path, name):
         state_a = state_b = None
         start = np.ones(1, dtype=bool)
         for o in obs:
-            a, state_a = model.predict(o[None], state=state_a, episode_start=start,
-                                       deterministic=True)
-            b, state_b = policy.predict(o[None], state=state_b, episode_start=start,
-                                        deterministic=True)
+            a, state_a = model.predict(
+                o[None], state=state_a, episode_start=start, deterministic=True
+            )
+            b, state_b = policy.predict(
+                o[None], state=state_b, episode_start=start, deterministic=True
+            )
             np.testing.assert_array_equal(a, b)
             start = np.zeros(1, dtype=bool)
     else:
-        np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0],
-                                      policy.predict(obs, deterministic=True)[0])
+        np.testing.assert_array_equal(
+            model.predict(obs, deterministic=True)[0], policy.predict(obs, deterministic=True)[0]
+        )
     # the LSTM agent's scenario (payload change) has impulses at 1.0 s and 3.6 s
-    a, b = _returns(legacy, model, agent,
-                    episode_length_s=3.7 if agent.algo == "recurrent_ppo" else 0.25)
+    a, b = _returns(
+        legacy, model, agent, episode_length_s=3.7 if agent.algo == "recurrent_ppo" else 0.25
+    )
     assert a == b
 
 
@@ -119,14 +125,17 @@ def _malicious_agent(tmp_path: Path, marker: Path) -> Path:
 
     d = tmp_path / "evil-InvertedL"
     shutil.copytree(LEGACY / "ppo-InvertedL-v0", d, ignore=shutil.ignore_patterns("model.zip"))
-    with zipfile.ZipFile(LEGACY / "ppo-InvertedL-v0" / "model.zip") as src, \
-            zipfile.ZipFile(d / "model.zip", "w") as dst:
+    with (
+        zipfile.ZipFile(LEGACY / "ppo-InvertedL-v0" / "model.zip") as src,
+        zipfile.ZipFile(d / "model.zip", "w") as dst,
+    ):
         for item in src.infolist():
             data = src.read(item)
             if item.filename == "data":
                 entries = json.loads(data)
                 entries["policy_class"][":serialized:"] = base64.b64encode(
-                    pickle.dumps(Payload())).decode()
+                    pickle.dumps(Payload())
+                ).decode()
                 data = json.dumps(entries).encode()
             dst.writestr(item, data)
     return d
@@ -154,31 +163,76 @@ def test_malicious_zip_does_not_run_in_evaluate_or_bench(tmp_path, capsys):
     assert main(["evaluate", "--env", ENV, "--controller", str(evil)]) == 2
     err = capsys.readouterr().err
     assert "legacy agent" in err and "--trust-agent" in err
-    suite = {"name": "evil", "defaults": {"seeds": [0, 1], "controllers": ["open_loop", str(evil)]},
-             "jobs": [{"env": ENV, "episode_length_s": 0.2, "scenarios": {"default": {}}}]}
+    suite = {
+        "name": "evil",
+        "defaults": {"seeds": [0, 1], "controllers": ["open_loop", str(evil)]},
+        "jobs": [{"env": ENV, "episode_length_s": 0.2, "scenarios": {"default": {}}}],
+    }
     path = tmp_path / "evil.yaml"
     path.write_text(json.dumps(suite))
     db = tmp_path / "r.sqlite"
-    assert main(["bench", "--suite", str(path), "--store", str(db), "--no-progress",
-                 "--agent", str(evil)]) == 2  # refused before anything runs
+    assert (
+        main(
+            [
+                "bench",
+                "--suite",
+                str(path),
+                "--store",
+                str(db),
+                "--no-progress",
+                "--agent",
+                str(evil),
+            ]
+        )
+        == 2
+    )  # refused before anything runs
     assert "--trust-agent" in capsys.readouterr().err
     # A suite listing the directory: refused by the preflight before any worker starts.
-    assert main(["bench", "--suite", str(path), "--store", str(db), "--no-progress",
-                 "--workers", "2", "--no-leaderboard"]) == 2
+    assert (
+        main(
+            [
+                "bench",
+                "--suite",
+                str(path),
+                "--store",
+                str(db),
+                "--no-progress",
+                "--workers",
+                "2",
+                "--no-leaderboard",
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err
     assert "legacy agent" in err and "--trust-agent" in err
     assert not marker.exists()
 
 
-@pytest.mark.parametrize("argv", [
-    ["evaluate", "--task", "inverted_l_impulse", "--agent", "EVIL"],
-    ["evaluate", "--env", ENV, "--controller", "EVIL", "--seeds", "0", "1"],
-    ["bench", "--task", "inverted_l_impulse", "--agent", "EVIL", "--store", "STORE"],
-    ["bench", "--suite", "quick", "--agent", "EVIL", "--store", "STORE"],
-    ["train", "--algo", "ppo", "--env", ENV, "--total-steps", "2000", "--resume", "EVIL",
-     "--output", "OUT"],
-    ["convert", "EVIL"],
-], ids=["evaluate-task", "evaluate", "bench-task", "bench-suite", "train-resume", "convert"])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["evaluate", "--task", "inverted_l_impulse", "--agent", "EVIL"],
+        ["evaluate", "--env", ENV, "--controller", "EVIL", "--seeds", "0", "1"],
+        ["bench", "--task", "inverted_l_impulse", "--agent", "EVIL", "--store", "STORE"],
+        ["bench", "--suite", "quick", "--agent", "EVIL", "--store", "STORE"],
+        [
+            "train",
+            "--algo",
+            "ppo",
+            "--env",
+            ENV,
+            "--total-steps",
+            "2000",
+            "--resume",
+            "EVIL",
+            "--output",
+            "OUT",
+        ],
+        ["convert", "EVIL"],
+    ],
+    ids=["evaluate-task", "evaluate", "bench-task", "bench-suite", "train-resume", "convert"],
+)
 def test_no_entry_point_runs_the_payload_without_the_opt_in(tmp_path, capsys, argv):
     """Every CLI entry point that takes an agent directory, with a crafted pickle in it:
     refused with one line naming ``--trust-agent``, and the payload's marker never appears."""
@@ -188,8 +242,15 @@ def test_no_entry_point_runs_the_payload_without_the_opt_in(tmp_path, capsys, ar
     evil = _malicious_agent(tmp_path, marker)
     subs = {"EVIL": str(evil), "STORE": str(tmp_path / "r.sqlite"), "OUT": str(tmp_path / "o")}
     argv = [subs.get(a, a) for a in argv]
-    code = convert(argv[1:]) if argv[0] == "convert" else main(argv + ["--no-progress"] * (
-        argv[0] in ("bench", "train", "evaluate") and "--task" in argv or argv[0] == "train"))
+    code = (
+        convert(argv[1:])
+        if argv[0] == "convert"
+        else main(
+            argv
+            + ["--no-progress"]
+            * (argv[0] in ("bench", "train", "evaluate") and "--task" in argv or argv[0] == "train")
+        )
+    )
     err = capsys.readouterr().err
     assert code == 2 and "--trust-agent" in err and "Traceback" not in err, (code, err)
     assert not marker.exists()
@@ -207,28 +268,58 @@ def test_train_resume_refuses_pickles_without_the_opt_in(tmp_path, capsys):
     ckpt.parent.mkdir()
     shutil.copy(evil / "model.zip", ckpt)
     for resume in (evil, evil / "model.zip", ckpt):
-        assert main(["train", "--algo", "ppo", "--env", ENV, "--total-steps", "2000",
-                     "--resume", str(resume), "--output", str(tmp_path / "out"),
-                     "--no-progress"]) == 2
+        assert (
+            main(
+                [
+                    "train",
+                    "--algo",
+                    "ppo",
+                    "--env",
+                    ENV,
+                    "--total-steps",
+                    "2000",
+                    "--resume",
+                    str(resume),
+                    "--output",
+                    str(tmp_path / "out"),
+                    "--no-progress",
+                ]
+            )
+            == 2
+        )
         err = capsys.readouterr().err
         assert "unpickling runs any code" in err and "--trust-agent" in err, err
         assert not marker.exists()
     with pytest.raises(Exception):  # noqa: B017 (the payload replaced the policy class)
-        train(load_config("ppo", ENV).replace(n_timesteps=2000, normalize=False),
-              tmp_path / "out", seed=0,
-              resume=ckpt, progress=False, checkpoint_freq=0, trust_resume=True)
+        train(
+            load_config("ppo", ENV).replace(n_timesteps=2000, normalize=False),
+            tmp_path / "out",
+            seed=0,
+            resume=ckpt,
+            progress=False,
+            checkpoint_freq=0,
+            trust_resume=True,
+        )
     assert marker.read_text() == "pwned"
 
 
-@pytest.mark.parametrize("change, message", [
-    (lambda m: m["policy_spec"]["kwargs"].update(activation_fn={"class": "system"}),
-     "activation_fn .* is not one of"),
-    (lambda m: m["policy_spec"].update({"class": "Popen"}), "is not the class of ppo policy"),
-    (lambda m: m["policy_spec"]["kwargs"].update(net_arch=[10**9]), "net_arch"),
-    (lambda m: m["policy_spec"]["kwargs"].update(net_arch=[32, 32]), "does not match the policy"),
-    (lambda m: m["policy_spec"]["kwargs"]["observation_space"].update(dtype="object"), "dtype"),
-    (lambda m: m["policy_spec"]["kwargs"].update(no_such_argument=1), "do not fit"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (
+            lambda m: m["policy_spec"]["kwargs"].update(activation_fn={"class": "system"}),
+            "activation_fn .* is not one of",
+        ),
+        (lambda m: m["policy_spec"].update({"class": "Popen"}), "is not the class of ppo policy"),
+        (lambda m: m["policy_spec"]["kwargs"].update(net_arch=[10**9]), "net_arch"),
+        (
+            lambda m: m["policy_spec"]["kwargs"].update(net_arch=[32, 32]),
+            "does not match the policy",
+        ),
+        (lambda m: m["policy_spec"]["kwargs"]["observation_space"].update(dtype="object"), "dtype"),
+        (lambda m: m["policy_spec"]["kwargs"].update(no_such_argument=1), "do not fit"),
+    ],
+)
 def test_a_tampered_policy_spec_is_refused(tmp_path, change, message):
     """Nothing is looked up by a name from the file outside the allow-lists, a hostile
     size cannot allocate a huge network, and weights must fit the described architecture."""
@@ -242,7 +333,9 @@ def test_a_tampered_policy_spec_is_refused(tmp_path, change, message):
     with pytest.raises(AgentFormatError, match=message):
         SavedAgent.load(d).controller()
     (d / "policy.safetensors").write_bytes(b"\x00" * 64)
-    (d / "agent.json").write_text((REFERENCE / "ppo_1e5-inverted_l_impulse-s1" / "agent.json").read_text())
+    (d / "agent.json").write_text(
+        (REFERENCE / "ppo_1e5-inverted_l_impulse-s1" / "agent.json").read_text()
+    )
     with pytest.raises(AgentFormatError, match="not a readable safetensors file"):
         SavedAgent.load(d).controller()
 
@@ -279,12 +372,19 @@ except AgentFormatError as exc:
 """
 
 
-@pytest.mark.parametrize("source, change", [
-    ("sac-inverted_l_impulse-s3",  # 16 critics of 16 layers of 4096: ~15 GiB if allocated
-     lambda kw: kw.update(n_critics=16, net_arch=[4096] * 16)),
-    ("recurrent_ppo-inverted_l_payload-s1",  # a 4096-wide LSTM over 16 layers
-     lambda kw: kw.update(lstm_hidden_size=4096, n_lstm_layers=16)),
-])
+@pytest.mark.parametrize(
+    "source, change",
+    [
+        (
+            "sac-inverted_l_impulse-s3",  # 16 critics of 16 layers of 4096: ~15 GiB if allocated
+            lambda kw: kw.update(n_critics=16, net_arch=[4096] * 16),
+        ),
+        (
+            "recurrent_ppo-inverted_l_payload-s1",  # a 4096-wide LSTM over 16 layers
+            lambda kw: kw.update(lstm_hidden_size=4096, n_lstm_layers=16),
+        ),
+    ],
+)
 def test_a_memory_bomb_spec_is_refused_before_allocation(tmp_path, source, change):
     """A few-kB agent.json that describes a huge network within the width / depth caps is
     refused on its parameter count, counted on torch's meta device: the process grows by
@@ -298,8 +398,13 @@ def test_a_memory_bomb_spec_is_refused_before_allocation(tmp_path, source, chang
     change(meta["policy_spec"]["kwargs"])
     (d / "agent.json").write_text(json.dumps(meta))
     assert (d / "agent.json").stat().st_size < 8000
-    out = subprocess.run([sys.executable, "-c", _MEMORY_PROBE, str(d)], capture_output=True,
-                         text=True, timeout=120, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-c", _MEMORY_PROBE, str(d)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    ).stdout
     result = json.loads(out.splitlines()[-1])
     assert result["refused"] and "parameters, more than the" in result["refused"]
     assert result["grown_kib"] < 100 * 1024, result

@@ -15,9 +15,16 @@ import pytest
 import yaml
 
 import vibrogym  # noqa: F401  (registers the envs)
-from vibrogym.agents.checks import (GROWTH_LIMIT, REST_TOLERANCE, SUSTAIN_FACTOR, check_agent,
-                                    fold_rest_bias, long_horizon, reference_outputs,
-                                    rest_action)
+from vibrogym.agents.checks import (
+    GROWTH_LIMIT,
+    REST_TOLERANCE,
+    SUSTAIN_FACTOR,
+    check_agent,
+    fold_rest_bias,
+    long_horizon,
+    reference_outputs,
+    rest_action,
+)
 from vibrogym.agents.hyperparams import from_dict, load_config
 from vibrogym.tasks import load_task
 
@@ -73,8 +80,20 @@ def test_rest_action_and_its_fold_on_a_synthetic_policy(sb3, algo):
     # a non-zero weight with a normalisation whose mean is not zero: rest != bias
     with torch.no_grad():
         layer.weight.normal_(0.0, 0.5)
-    norm = ObsNormalization(True, False, np.array([0.4, -0.2]), np.array([2.0, 0.5]), 10.0,
-                            np.zeros(()), np.ones(()), 1.0, 10.0, 10.0, 1e-8, 0.99)
+    norm = ObsNormalization(
+        True,
+        False,
+        np.array([0.4, -0.2]),
+        np.array([2.0, 0.5]),
+        10.0,
+        np.zeros(()),
+        np.ones(()),
+        1.0,
+        10.0,
+        10.0,
+        1e-8,
+        0.99,
+    )
     before = rest_action(AgentController(model.policy, norm), model.observation_space.shape)
     removed = fold_rest_bias(model.policy, norm)
     after = rest_action(AgentController(model.policy, norm), model.observation_space.shape)
@@ -122,8 +141,7 @@ def test_long_horizon_passes_a_decaying_loop_and_flags_a_growing_one():
     assert bad.verdict().startswith("destabilises")
     # the LQG's noise floor under the same sensor noise: the sine stays far above it
     assert bad.sustained and bad.rms_last > SUSTAIN_FACTOR * bad.reference_rms_last
-    same = long_horizon(factory, lambda env: baselines.make("lqg", env), 0.5, seed=0,
-                        reference=ref)
+    same = long_horizon(factory, lambda env: baselines.make("lqg", env), 0.5, seed=0, reference=ref)
     assert same.reference_rms_last == pytest.approx(same.rms_last, rel=1e-12)  # same loop
     assert same.stable and not same.sustained
 
@@ -139,17 +157,29 @@ def test_long_horizon_growth_under_late_forcing_is_judged_against_the_reference(
     from vibrogym.baselines.structural import OpenLoop
 
     amb = "vibrogym/AMBSpindle-v1"
-    options = {"speed_rpm": 7483.0, "unbalance_kg_m": 3.4e-6, "unbalance_phase": 2.79,
-               "start_offset_std": 5e-6,
-               "force_steps": [{"time": 0.4126, "force": [-0.33, 0.08, 0.55, 0.49]},
-                               {"time": 0.4183, "force": [0.42, -0.39, 0.53, -0.14]}]}
+    options = {
+        "speed_rpm": 7483.0,
+        "unbalance_kg_m": 3.4e-6,
+        "unbalance_phase": 2.79,
+        "start_offset_std": 5e-6,
+        "force_steps": [
+            {"time": 0.4126, "force": [-0.33, 0.08, 0.55, 0.49]},
+            {"time": 0.4183, "force": [0.42, -0.39, 0.53, -0.14]},
+        ],
+    }
 
     def factory(**kw):
         return gym.make(amb, **kw)
 
     ref = reference_outputs(factory, "lqg_amb", 5.0, 0, options)
-    pd = long_horizon(factory, lambda env: OpenLoop(env.action_space.shape), 0.5, seed=0,
-                      options=options, reference=ref)
+    pd = long_horizon(
+        factory,
+        lambda env: OpenLoop(env.action_space.shape),
+        0.5,
+        seed=0,
+        options=options,
+        reference=ref,
+    )
     assert pd.growth > 1.5 * GROWTH_LIMIT and not pd.terminated, pd
     assert pd.rms_last <= GROWTH_LIMIT * pd.reference_rms_last
     assert pd.stable and pd.verdict().startswith("stable"), pd.verdict()
@@ -158,9 +188,15 @@ def test_long_horizon_growth_under_late_forcing_is_judged_against_the_reference(
 
 
 def _tiny_task_config(tmp_path, algo="ppo"):
-    block = {**load_config(algo, ENV).to_dict(), "n_steps": 64, "batch_size": 64,
-             "n_epochs": 2, "n_envs": 2, "policy_kwargs": {"net_arch": [8]},
-             "env_kwargs": {"obs_window": 3}}
+    block = {
+        **load_config(algo, ENV).to_dict(),
+        "n_steps": 64,
+        "batch_size": 64,
+        "n_epochs": 2,
+        "n_envs": 2,
+        "policy_kwargs": {"net_arch": [8]},
+        "env_kwargs": {"obs_window": 3},
+    }
     cfg = tmp_path / f"{algo}.yml"
     cfg.write_text(yaml.safe_dump({ENV: block}))
     return cfg
@@ -175,10 +211,28 @@ def selected(sb3, tmp_path_factory):
     parser = argparse.ArgumentParser()
     cmd.add_parser(parser.add_subparsers())
     out = tmp / "agent"
-    args = parser.parse_args(["train", "--algo", "ppo", "--task", "inverted_l_impulse",
-                              "--config", str(_tiny_task_config(tmp)), "--total-steps", "384",
-                              "--seed", "4", "--output", str(out), "--no-progress",
-                              "--checkpoint-freq", "0", "--eval-freq", "128"])
+    args = parser.parse_args(
+        [
+            "train",
+            "--algo",
+            "ppo",
+            "--task",
+            "inverted_l_impulse",
+            "--config",
+            str(_tiny_task_config(tmp)),
+            "--total-steps",
+            "384",
+            "--seed",
+            "4",
+            "--output",
+            str(out),
+            "--no-progress",
+            "--checkpoint-freq",
+            "0",
+            "--eval-freq",
+            "128",
+        ]
+    )
     assert cmd.run(args) == 0
     return out
 
@@ -212,10 +266,17 @@ def test_selection_ships_the_best_validation_checkpoint(selected):
     assert score == pytest.approx(sel["score"], rel=1e-9)
     assert np.mean(per_run) == pytest.approx(score, rel=1e-12)
     name, options, seed = vs.runs[3]
-    job = Job(suite="t", env_id=ENV, scenario=name, controller="open_loop", seed=seed,
-              scenario_options=options, controller_spec=ControllerSpec(label="open_loop",
-                                                                       baseline="open_loop"),
-              episode_length_s=task.episode_length_s, env_kwargs=task.env_kwargs)
+    job = Job(
+        suite="t",
+        env_id=ENV,
+        scenario=name,
+        controller="open_loop",
+        seed=seed,
+        scenario_options=options,
+        controller_spec=ControllerSpec(label="open_loop", baseline="open_loop"),
+        episode_length_s=task.episode_length_s,
+        env_kwargs=task.env_kwargs,
+    )
     assert run_job(job)[0]["lq_cost"] == pytest.approx(curve["open_loop_cost"][3], rel=1e-5)
     # folded: the deployed policy commands nothing at rest
     env = agent.make_env()
@@ -247,11 +308,26 @@ def test_evaluate_finds_a_bundled_agent_by_its_suite_name(tmp_path, monkeypatch,
     name = "reference_agents/ppo_1e5-inverted_l_impulse-s1"
     agent = SavedAgent.load(resolve_agent_path(name))
     stored, ev = agent.metrics["lq_cost"], agent.metadata["evaluation"]
-    options = [a for k, v in ev["scenario"].items()
-               for a in ("--scenario-option", f"{k}={json.dumps(v)}")]
-    assert main(["evaluate", "--env", ENV, "--controller", name, *options, "--seeds",
-                 str(ev["seed"]), "--episode-length-s",
-                 str(agent.env_kwargs["episode_length_s"])]) == 0
+    options = [
+        a for k, v in ev["scenario"].items() for a in ("--scenario-option", f"{k}={json.dumps(v)}")
+    ]
+    assert (
+        main(
+            [
+                "evaluate",
+                "--env",
+                ENV,
+                "--controller",
+                name,
+                *options,
+                "--seeds",
+                str(ev["seed"]),
+                "--episode-length-s",
+                str(agent.env_kwargs["episode_length_s"]),
+            ]
+        )
+        == 0
+    )
     row = capsys.readouterr().out.strip().splitlines()[-1].split()
     assert float(row[2]) == pytest.approx(stored, rel=1e-3)  # printed with 4 digits
 
@@ -264,8 +340,11 @@ def test_check_agent_takes_the_task_its_agent_trained_on():
     from vibrogym.errors import ParameterError
 
     d = resolve_agent_path("reference_agents/ppo_1e5-inverted_l_impulse-s1")
-    with pytest.raises(ParameterError, match=r"trained on task 'inverted_l_impulse-v\d+', the "
-                                             r"task given is none"):
+    with pytest.raises(
+        ParameterError,
+        match=r"trained on task 'inverted_l_impulse-v\d+', the "
+        r"task given is none",
+    ):
         check_agent(d)
     with pytest.raises(ParameterError, match=r"the task given is beam_impulse-v\d+"):
         check_agent(d, task=load_task("beam_impulse"))
@@ -284,16 +363,16 @@ def test_check_agent_refuses_a_biased_agent_and_the_board_flags_it(sb3, tmp_path
         model.policy.action_net.weight.zero_()
         model.policy.action_net.bias.copy_(torch.tensor([0.3, 0.0]))
     config = from_dict("ppo", ENV, {"env_kwargs": {"episode_length_s": 0.5}})
-    save_agent(tmp_path / "biased", model, config, seed=1,
-               evaluation={"scenario": None, "seed": 0})
+    save_agent(tmp_path / "biased", model, config, seed=1, evaluation={"scenario": None, "seed": 0})
     res = check_agent(tmp_path / "biased", write=True)
     np.testing.assert_allclose(res["rest_action"], [0.3, 0.0], atol=1e-7)
     assert not res["rest_ok"] and not res["ok"]
     assert "exceeds 2% of the action range" in res["reasons"][0]
     assert res["long_horizon"]["length_s"] == pytest.approx(5.0)
     (tmp_path / "unchecked").mkdir()
-    flags, unchecked = task_board.agent_flags({"ppo.s1": str(tmp_path / "biased"),
-                                               "ppo.s2": str(tmp_path / "unchecked")})
+    flags, unchecked = task_board.agent_flags(
+        {"ppo.s1": str(tmp_path / "biased"), "ppo.s2": str(tmp_path / "unchecked")}
+    )
     assert len(flags) == 1 and flags[0].startswith("ppo.s1 at-rest action [0.3, 0.0]")
     assert unchecked == ["ppo.s2: no checks.json (at-rest action and long horizon not checked)"]
     from vibrogym.evaluation import statistics as st
@@ -315,8 +394,9 @@ def test_validation_bands_are_median_and_iqr_over_seeds(tmp_path):
         d = tmp_path / f"s{seed}"
         d.mkdir()
         pts = [{"step": s, "validation_score": seed * (1.0 + s / 1000)} for s in (100, 200)]
-        (d / "learning_curve.json").write_text(json.dumps(
-            {"points": pts, "selected_step": 100 * (1 + seed % 2)}))
+        (d / "learning_curve.json").write_text(
+            json.dumps({"points": pts, "selected_step": 100 * (1 + seed % 2)})
+        )
         agents[f"mine+abcd1234.s{seed}"] = str(d)  # one submission's seeds (a user's)
     (tmp_path / "none").mkdir()
     agents["sac.s1"] = str(tmp_path / "none")

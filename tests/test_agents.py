@@ -39,20 +39,39 @@ ALGOS = ("ppo", "sac", "td3", "recurrent_ppo")
 #: Tiny settings: 0.5 s episodes (100 steps), 16-unit networks, short rollouts.
 TINY = {
     "ppo": {"n_steps": 64, "batch_size": 64, "n_epochs": 2, "policy_kwargs": {"net_arch": [16]}},
-    "recurrent_ppo": {"n_steps": 64, "batch_size": 128, "n_epochs": 2,
-                      "policy_kwargs": {"net_arch": [16], "lstm_hidden_size": 8}},
-    "sac": {"learning_starts": 200, "batch_size": 64, "gradient_steps": 1, "buffer_size": 5000,
-            "policy_kwargs": {"net_arch": [16]}},
-    "td3": {"learning_starts": 200, "batch_size": 64, "gradient_steps": 1, "buffer_size": 5000,
-            "policy_kwargs": {"net_arch": [16]}},
+    "recurrent_ppo": {
+        "n_steps": 64,
+        "batch_size": 128,
+        "n_epochs": 2,
+        "policy_kwargs": {"net_arch": [16], "lstm_hidden_size": 8},
+    },
+    "sac": {
+        "learning_starts": 200,
+        "batch_size": 64,
+        "gradient_steps": 1,
+        "buffer_size": 5000,
+        "policy_kwargs": {"net_arch": [16]},
+    },
+    "td3": {
+        "learning_starts": 200,
+        "batch_size": 64,
+        "gradient_steps": 1,
+        "buffer_size": 5000,
+        "policy_kwargs": {"net_arch": [16]},
+    },
 }
 SHORT = {"episode_length_s": 0.5}
 SMOKE_STEPS = 2000
 
 
 def tiny_config(algo, n_timesteps=SMOKE_STEPS, n_envs=4):
-    block = {**load_config(algo, ENV).to_dict(), **TINY[algo], "n_envs": n_envs,
-             "n_timesteps": n_timesteps, "env_kwargs": SHORT}
+    block = {
+        **load_config(algo, ENV).to_dict(),
+        **TINY[algo],
+        "n_envs": n_envs,
+        "n_timesteps": n_timesteps,
+        "env_kwargs": SHORT,
+    }
     return from_dict(algo, ENV, block)
 
 
@@ -70,18 +89,31 @@ def trained(sb3, tmp_path_factory):
     out = {}
     root = tmp_path_factory.mktemp("agents")
     for algo in ALGOS:
-        out[algo] = train(tiny_config(algo), root / algo, seed=3, progress=False,
-                          checkpoint_freq=1000, eval_settings=EvalSettings(seed=7, freq=1000))
+        out[algo] = train(
+            tiny_config(algo),
+            root / algo,
+            seed=3,
+            progress=False,
+            checkpoint_freq=1000,
+            eval_settings=EvalSettings(seed=7, freq=1000),
+        )
     return out
 
 
 # ----------------------------------------------------------------------------- configs
 def test_agents_package_imports_without_torch():
-    code = ("import sys, vibrogym.agents as a; c = a.load_config('ppo', 'vibrogym/InvertedL-v1');"
-            "assert 'torch' not in sys.modules and 'stable_baselines3' not in sys.modules, "
-            "sorted(m for m in sys.modules if 'torch' in m)[:3]; print(c.n_envs)")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
-                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    code = (
+        "import sys, vibrogym.agents as a; c = a.load_config('ppo', 'vibrogym/InvertedL-v1');"
+        "assert 'torch' not in sys.modules and 'stable_baselines3' not in sys.modules, "
+        "sorted(m for m in sys.modules if 'torch' in m)[:3]; print(c.n_envs)"
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "8"
 
@@ -97,7 +129,9 @@ def test_numbers_and_schedules():
     assert lin == LinearSchedule(3e-4)
     assert lin(1.0) == pytest.approx(3e-4) and lin(0.5) == pytest.approx(1.5e-4) and lin(0.0) == 0.0
     assert parse_schedule("learning_rate", "1e-3") == pytest.approx(1e-3)
-    with pytest.raises(ParameterError, match=r"learning_rate = .__import__.*is neither a number nor a schedule"):
+    with pytest.raises(
+        ParameterError, match=r"learning_rate = .__import__.*is neither a number nor a schedule"
+    ):
         parse_schedule("learning_rate", "__import__('os')")
     with pytest.raises(ParameterError, match="learning_rate must be a number"):
         parse_schedule("learning_rate", "lin_fast")
@@ -105,8 +139,10 @@ def test_numbers_and_schedules():
 
 def test_yaml_default_merge_and_overrides(tmp_path):
     path = tmp_path / "ppo.yml"
-    path.write_text("default:\n  n_envs: 2\n  n_timesteps: 1e5\n  learning_rate: lin_1e-3\n"
-                    f"{ENV}:\n  n_envs: 6\n  normalize: {{norm_reward: false}}\n")
+    path.write_text(
+        "default:\n  n_envs: 2\n  n_timesteps: 1e5\n  learning_rate: lin_1e-3\n"
+        f"{ENV}:\n  n_envs: 6\n  normalize: {{norm_reward: false}}\n"
+    )
     c = load_config("ppo", ENV, path)
     assert (c.n_envs, c.n_timesteps, c.policy) == (6, 100_000, "MlpPolicy")
     assert c.algo_kwargs["learning_rate"] == LinearSchedule(1e-3)
@@ -121,8 +157,7 @@ def test_yaml_default_merge_and_overrides(tmp_path):
 def _algo_of(path: Path) -> str:
     """The algorithm of a shipped config file: its stem (``sac``) or the algorithm it is a
     variant of (``ppo_linear`` -> ``ppo``)."""
-    return max((a for a in ALL_ALGOS if path.stem == a or path.stem.startswith(a + "_")),
-               key=len)
+    return max((a for a in ALL_ALGOS if path.stem == a or path.stem.startswith(a + "_")), key=len)
 
 
 SHIPPED = sorted(CONFIG_DIR.glob("*.yml"))
@@ -161,15 +196,24 @@ def test_an_env_without_a_block_trains_with_the_default_block(tmp_path):
     assert named.source == str(path) and named.env_kwargs == data[ENV]["env_kwargs"]
 
 
-@pytest.mark.parametrize("block, message", [
-    ({"n_step": 64}, r"unknown key\(s\) \['n_step'\].*did you mean 'n_steps'"),
-    ({"policy_kwargs": "dict(net_arch=[64])"}, "policy_kwargs must be a YAML mapping.*not evaluated"),
-    ({"normalize": "{'norm_obs': True}"}, "normalize must be a YAML mapping"),
-    ({"policy": "CnnPolicy"}, r"policy = 'CnnPolicy' is not one of \['MlpPolicy'\]"),
-    ({"policy_kwargs": {"activation_fn": "nn.ReLU"}}, "activation_fn = 'nn.ReLU' is not one of"),
-    ({"n_envs": 0}, r"n_envs = 0 is outside the allowed range \[1, 4096\]"),
-    ({"use_sde": "yes"}, "use_sde = 'yes' must be true or false"),
-])
+@pytest.mark.parametrize(
+    "block, message",
+    [
+        ({"n_step": 64}, r"unknown key\(s\) \['n_step'\].*did you mean 'n_steps'"),
+        (
+            {"policy_kwargs": "dict(net_arch=[64])"},
+            "policy_kwargs must be a YAML mapping.*not evaluated",
+        ),
+        ({"normalize": "{'norm_obs': True}"}, "normalize must be a YAML mapping"),
+        ({"policy": "CnnPolicy"}, r"policy = 'CnnPolicy' is not one of \['MlpPolicy'\]"),
+        (
+            {"policy_kwargs": {"activation_fn": "nn.ReLU"}},
+            "activation_fn = 'nn.ReLU' is not one of",
+        ),
+        ({"n_envs": 0}, r"n_envs = 0 is outside the allowed range \[1, 4096\]"),
+        ({"use_sde": "yes"}, "use_sde = 'yes' must be true or false"),
+    ],
+)
 def test_config_errors_name_field_value_and_allowed(block, message):
     with pytest.raises(ParameterError, match=message):
         from_dict("ppo", ENV, block)
@@ -182,7 +226,9 @@ def test_unknown_ids_suggest_close_matches(tmp_path):
         load_config("recurrent-ppo", ENV)
     empty = tmp_path / "x.yml"
     empty.write_text("other/Env-v0: {}\n")
-    with pytest.raises(ParameterError, match="no block for 'vibrogym/InvertedL-v1' and no 'default'"):
+    with pytest.raises(
+        ParameterError, match="no block for 'vibrogym/InvertedL-v1' and no 'default'"
+    ):
         load_config("ppo", ENV, empty)
 
 
@@ -273,10 +319,15 @@ def test_smoke_training_writes_an_agent(trained, algo):
         assert (d / f).is_file(), f
     assert not (d / "model.zip").exists()  # the safe format only: nothing to unpickle
     assert list((d / "logs" / "tb").rglob("events.out.tfevents.*"))
-    assert sorted(p.name for p in (d / "logs" / "checkpoints").glob("*.zip"))[0] == "model_1000_steps.zip"
+    assert (
+        sorted(p.name for p in (d / "logs" / "checkpoints").glob("*.zip"))[0]
+        == "model_1000_steps.zip"
+    )
     assert [e["step"] for e in r.evaluations][-1] == r.num_timesteps and len(r.evaluations) >= 2
     meta = json.loads((d / "agent.json").read_text())
-    assert meta["env_id"] == ENV and meta["env_version"] == gym.spec(ENV).version and meta["seed"] == 3
+    assert (
+        meta["env_id"] == ENV and meta["env_version"] == gym.spec(ENV).version and meta["seed"] == 3
+    )
     assert meta["env_kwargs"] == SHORT and meta["versions"]["vibrogym"] == vibrogym.__version__
     assert np.isfinite(meta["metrics"]["return"]) and meta["metrics"]["n_steps"] == 100.0
 
@@ -290,7 +341,9 @@ def test_save_load_round_trip_gives_identical_actions(trained, algo):
     )
 
     r = trained[algo]
-    live = AgentController(r.model, ObsNormalization.from_vec_normalize(r.model.get_vec_normalize_env()))
+    live = AgentController(
+        r.model, ObsNormalization.from_vec_normalize(r.model.get_vec_normalize_env())
+    )
     loaded = SavedAgent.load(r.agent.path).controller(gym.make(ENV, **SHORT))
     obs = np.random.default_rng(1).normal(0.0, 3.0, (20, 2)).astype(np.float32)
     a_live = np.array([live.act(o) for o in obs])  # a sequence: recurrent state carried along
@@ -301,8 +354,15 @@ def test_save_load_round_trip_gives_identical_actions(trained, algo):
         np.testing.assert_allclose(loaded.act(obs), a_live, rtol=0, atol=1e-6)
 
 
-@pytest.mark.parametrize("name", ["ppo_1e5-beam_impulse-s1", "sac-inverted_l_impulse-s1",
-                                  "td3-beam_impulse-s1", "recurrent_ppo-inverted_l_payload-s1"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "ppo_1e5-beam_impulse-s1",
+        "sac-inverted_l_impulse-s1",
+        "td3-beam_impulse-s1",
+        "recurrent_ppo-inverted_l_payload-s1",
+    ],
+)
 def test_agent_controller_acts_as_sb3_predict_bit_for_bit(sb3, name):
     """``AgentController.act`` skips SB3's per-call checks, sets the eval mode once and keeps
     an LSTM's state as tensors; the actions must still be those of the policy's own
@@ -322,8 +382,9 @@ def test_agent_controller_acts_as_sb3_predict_bit_for_bit(sb3, name):
             x = batch if controller.normalization is None else controller.normalization.apply(batch)
             x = x.astype(np.float32)
             if controller.recurrent:
-                ref, state = policy.predict(x, state=state, episode_start=np.full(3, k == 0),
-                                            deterministic=True)
+                ref, state = policy.predict(
+                    x, state=state, episode_start=np.full(3, k == 0), deterministic=True
+                )
             else:
                 ref, _ = policy.predict(x, deterministic=True)
             action = controller.act(batch)
@@ -379,9 +440,16 @@ def test_resume_continues_the_step_count(trained, tmp_path, algo):
     from vibrogym.agents.train import EvalSettings, train
 
     ckpt = trained[algo].agent.path / "logs" / "checkpoints" / "model_1000_steps.zip"
-    r = train(tiny_config(algo, n_timesteps=3000), tmp_path / "resumed", seed=4, resume=ckpt,
-              progress=False, checkpoint_freq=0, eval_settings=EvalSettings(seed=7),
-              trust_resume=True)  # our own checkpoint: a pickle, loaded with the opt-in
+    r = train(
+        tiny_config(algo, n_timesteps=3000),
+        tmp_path / "resumed",
+        seed=4,
+        resume=ckpt,
+        progress=False,
+        checkpoint_freq=0,
+        eval_settings=EvalSettings(seed=7),
+        trust_resume=True,
+    )  # our own checkpoint: a pickle, loaded with the opt-in
     assert 3000 <= r.num_timesteps < 3000 + 4 * 64 and r.agent.num_timesteps == r.num_timesteps
     # TensorBoard continues at the checkpoint's step count (no restart at 0)
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
@@ -392,9 +460,15 @@ def test_resume_continues_the_step_count(trained, tmp_path, algo):
     steps = [e.step for tag in ea.Tags()["scalars"] for e in ea.Scalars(tag)]
     assert min(steps) > 1000
     # resuming from an agent directory goes on from its step count
-    r2 = train(tiny_config(algo, n_timesteps=r.num_timesteps + 500), tmp_path / "again", seed=4,
-               resume=r.agent.path, progress=False, checkpoint_freq=0,
-               eval_settings=EvalSettings(seed=7))
+    r2 = train(
+        tiny_config(algo, n_timesteps=r.num_timesteps + 500),
+        tmp_path / "again",
+        seed=4,
+        resume=r.agent.path,
+        progress=False,
+        checkpoint_freq=0,
+        eval_settings=EvalSettings(seed=7),
+    )
     assert r2.num_timesteps >= r.num_timesteps + 500
 
 
@@ -431,10 +505,30 @@ def test_cli_train_records_the_seed(sb3, tmp_path, capsys):
     parser = argparse.ArgumentParser()
     sub = parser.add_subparsers()
     cmd.add_parser(sub)
-    args = parser.parse_args(["train", "--algo", "ppo", "--env", ENV, "--config", str(cfg),
-                              "--total-steps", "1e3", "--seed", "5", "--n-envs", "2",
-                              "--output", str(tmp_path / "a"), "--no-progress",
-                              "--checkpoint-freq", "0", "--eval-freq", "0"])
+    args = parser.parse_args(
+        [
+            "train",
+            "--algo",
+            "ppo",
+            "--env",
+            ENV,
+            "--config",
+            str(cfg),
+            "--total-steps",
+            "1e3",
+            "--seed",
+            "5",
+            "--n-envs",
+            "2",
+            "--output",
+            str(tmp_path / "a"),
+            "--no-progress",
+            "--checkpoint-freq",
+            "0",
+            "--eval-freq",
+            "0",
+        ]
+    )
     assert args.progress is False
     assert cmd.run(args) == 0
     out = capsys.readouterr().out
@@ -458,10 +552,30 @@ def test_cli_train_on_a_task_uses_its_env_and_training_distribution(sb3, tmp_pat
     cfg.write_text(yaml.safe_dump({ENV: block}))
     parser = argparse.ArgumentParser()
     cmd.add_parser(parser.add_subparsers())
-    args = parser.parse_args(["train", "--algo", "ppo", "--task", "inverted_l_impulse",
-                              "--config", str(cfg), "--total-steps", "128", "--seed", "2",
-                              "--n-envs", "2", "--output", str(tmp_path / "a"),
-                              "--no-progress", "--checkpoint-freq", "0", "--eval-freq", "0"])
+    args = parser.parse_args(
+        [
+            "train",
+            "--algo",
+            "ppo",
+            "--task",
+            "inverted_l_impulse",
+            "--config",
+            str(cfg),
+            "--total-steps",
+            "128",
+            "--seed",
+            "2",
+            "--n-envs",
+            "2",
+            "--output",
+            str(tmp_path / "a"),
+            "--no-progress",
+            "--checkpoint-freq",
+            "0",
+            "--eval-freq",
+            "0",
+        ]
+    )
     assert cmd.run(args) == 0
     task = load_task("inverted_l_impulse")
     name = f"inverted_l_impulse-v{task.version}"
@@ -485,12 +599,41 @@ def test_cli_train_on_a_task_uses_its_env_and_training_distribution(sb3, tmp_pat
 @pytest.mark.slow  # rl-zoo3 alone takes ~6 s to import (optuna, huggingface_hub ...) here
 def test_rl_zoo3_trains_a_vibrogym_env(sb3, tmp_path):
     pytest.importorskip("rl_zoo3")
-    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", ENV,
-           "--gym-packages", "vibrogym", "-conf", str(CONFIG_DIR / "ppo.yml"),
-           "-n", "2048", "--seed", "0", "--eval-freq", "-1", "--log-folder", str(tmp_path),
-           "-params", "n_envs:2", "n_steps:512", "n_epochs:1", "--env-kwargs", "episode_length_s:0.5"]
-    r = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path, timeout=120,
-                       env={**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"})
+    cmd = [
+        sys.executable,
+        "-m",
+        "rl_zoo3.train",
+        "--algo",
+        "ppo",
+        "--env",
+        ENV,
+        "--gym-packages",
+        "vibrogym",
+        "-conf",
+        str(CONFIG_DIR / "ppo.yml"),
+        "-n",
+        "2048",
+        "--seed",
+        "0",
+        "--eval-freq",
+        "-1",
+        "--log-folder",
+        str(tmp_path),
+        "-params",
+        "n_envs:2",
+        "n_steps:512",
+        "n_epochs:1",
+        "--env-kwargs",
+        "episode_length_s:0.5",
+    ]
+    r = subprocess.run(
+        cmd,
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=120,
+        env={**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"},
+    )
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     zips = list(tmp_path.rglob("*.zip"))
     assert zips, list(tmp_path.rglob("*"))
@@ -537,7 +680,9 @@ def test_reference_training_beats_the_open_loop(sb3, tmp_path, algo, steps, marg
     assert r.metrics["return"] > open_loop + margin, (r.metrics["return"], open_loop)
 
 
-_AGENT_DIRS = sorted(p.parent for p in (ROOT / "vibrogym" / "reference_agents").glob("*/agent.json"))
+_AGENT_DIRS = sorted(
+    p.parent for p in (ROOT / "vibrogym" / "reference_agents").glob("*/agent.json")
+)
 
 
 def _trained_task(d: Path):
@@ -567,8 +712,12 @@ def test_reference_agents_bundled():
         # trained on a version whose training distribution is the current task's
         assert int(version) in load_task(name).training_versions, d
         algos.setdefault(name, set()).add(_algo_env(d)[0])
-    assert set(algos) == {"inverted_l_payload", "inverted_l_impulse", "beam_impulse",
-                          "amb_unbalance"}, algos
+    assert set(algos) == {
+        "inverted_l_payload",
+        "inverted_l_impulse",
+        "beam_impulse",
+        "amb_unbalance",
+    }, algos
     for task, found in algos.items():
         assert {"ppo", "recurrent_ppo"} <= found, (task, found)
         assert ({"sac", "td3"} <= found) == (task != "amb_unbalance"), (task, found)
@@ -657,9 +806,12 @@ def test_committed_reference_agents_load_and_replay_their_metrics(d, one_torch_t
     # the determinism check (two replays equal) once per algorithm and env: the first agent
     # of each in _AGENT_DIRS; the others replay once (the suite stays a few minutes)
     twice = d == next(o for o in _AGENT_DIRS if _algo_env(o) == _algo_env(d))
-    returns = [default_metrics(rollout(env, agent.controller(env), seed=ev["seed"],
-                                       options=ev["scenario"]), env)["return"]
-               for _ in range(2 if twice else 1)]
+    returns = [
+        default_metrics(
+            rollout(env, agent.controller(env), seed=ev["seed"], options=ev["scenario"]), env
+        )["return"]
+        for _ in range(2 if twice else 1)
+    ]
     assert returns[0] == returns[-1], d
     saturating = agent.metrics.get("u_saturated_fraction", 0.0) > 0.5
     rel = 0.1 if saturating else 1e-6

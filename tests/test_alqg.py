@@ -16,7 +16,9 @@ def _env(scenario="impulse", **kw):
 def test_initial_estimate_is_the_exact_arx_of_the_2g_design_model():
     env = _env(episode_length_s=1.0)
     dm = env.unwrapped.design_model(tip_mass=0.002).discretize(env.unwrapped.dt)
-    ctrl = physical(env, ALQGController.from_env(env))  # order 4: 2 modes + 2 x 2 filter states = 8 states
+    ctrl = physical(
+        env, ALQGController.from_env(env)
+    )  # order 4: 2 modes + 2 x 2 filter states = 8 states
     ref = state_space_to_arx(dm.Ad, dm.Bd, dm.C, 4)
     np.testing.assert_allclose(ctrl.initial.A, ref.A)
     # the least-squares route (used when n_states != order * p) finds the same model: the
@@ -24,9 +26,15 @@ def test_initial_estimate_is_the_exact_arx_of_the_2g_design_model():
     d4 = env.unwrapped.design_model(tip_mass=0.002, antialias=False).discretize(env.unwrapped.dt)
     ref2 = state_space_to_arx(d4.Ad, d4.Bd, d4.C, 2)
     Z = np.zeros((4, 1))
-    d5 = type(d4)(np.block([[d4.Ad, Z], [Z.T, 0.5]]), np.vstack([d4.Bd, [[0.0, 0.0]]]),
-                  np.vstack([d4.Ed, [[0.0]]]), np.hstack([d4.C, np.zeros((2, 1))]), d4.D, d4.F,
-                  d4.dt)
+    d5 = type(d4)(
+        np.block([[d4.Ad, Z], [Z.T, 0.5]]),
+        np.vstack([d4.Bd, [[0.0, 0.0]]]),
+        np.vstack([d4.Ed, [[0.0]]]),
+        np.hstack([d4.C, np.zeros((2, 1))]),
+        d4.D,
+        d4.F,
+        d4.dt,
+    )
     ls = initial_arx(d5, 2)
     np.testing.assert_allclose(ls.A, ref2.A, rtol=1e-4, atol=1e-6)  # RLS prior p0 = 1e6
 

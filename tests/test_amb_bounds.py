@@ -41,8 +41,12 @@ def test_unbalance_response_of_the_design_model_matches_the_nonlinear_simulation
     linearised; 2.6 um is 1.3 % of the air gap)."""
     env = _env()
     u = env.unwrapped
-    options = {"speed_rpm": 4500.0, "unbalance_kg_m": 2e-6, "unbalance_phase": 0.0,
-               "sensor_noise_m": 0.0}
+    options = {
+        "speed_rpm": 4500.0,
+        "unbalance_kg_m": 2e-6,
+        "unbalance_phase": 0.0,
+        "sensor_noise_m": 0.0,
+    }
     ep = rollout(env, make("lqg_amb", env), seed=0, options=options)
     gaps = np.asarray(ep.infos["gap_true"])[-625:]
     measured = np.sqrt(2 * np.mean(gaps**2, axis=0))
@@ -72,8 +76,9 @@ def test_feedforward_is_the_least_squares_steady_state():
     Y = np.linalg.solve(np.eye(4) - G @ K, G @ (F @ W) + H @ W)
     U = K @ Y + F @ W
     np.testing.assert_allclose(Y, G @ U + H @ W, atol=1e-12)
-    cost = lambda U: float(np.real((G @ U + H @ W).conj() @ Q @ (G @ U + H @ W)  # noqa: E731
-                                   + U.conj() @ R @ U))
+    cost = lambda U: float(  # noqa: E731
+        np.real((G @ U + H @ W).conj() @ Q @ (G @ U + H @ W) + U.conj() @ R @ U)
+    )
     assert all(cost(U + 1e-3 * c(4)) > cost(U) for _ in range(20))
 
 

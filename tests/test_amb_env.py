@@ -9,9 +9,18 @@ from vibrogym.errors import ActionError, ParameterError
 
 #: The short, demanding configuration of tests/test_env_contract.py for this env: (kwargs of
 #: an episode with random excitation crossing an autoreset, action amplitude, steps).
-CONTRACT_CASE = ({"episode_length_s": 0.04, "force_noise_n": 0.05, "scenario": {
-    "name": "unbalance", "force_steps": [{"time": 0.01, "force": [0.5, 0, -1.0, 0]}]}},
-    0.3, 230)
+CONTRACT_CASE = (
+    {
+        "episode_length_s": 0.04,
+        "force_noise_n": 0.05,
+        "scenario": {
+            "name": "unbalance",
+            "force_steps": [{"time": 0.01, "force": [0.5, 0, -1.0, 0]}],
+        },
+    },
+    0.3,
+    230,
+)
 
 
 @pytest.mark.parametrize("scenario", ["unbalance", "force_step", "offset"])
@@ -48,8 +57,9 @@ def test_touchdown_terminates_with_reason_and_penalty():
     assert r < -100.0  # the touchdown penalty (100) plus the step cost
     assert k * env.dt < 0.05  # without control the rotor falls within tens of ms
     still = {"start_offset_std": 0.0, "start_offset": [0, 0, 1e-6, 1e-6]}
-    venv = AMBSpindleVectorEnv(2, internal_controller=False, scenario=still,
-                               autoreset_mode=AutoresetMode.SAME_STEP)
+    venv = AMBSpindleVectorEnv(
+        2, internal_controller=False, scenario=still, autoreset_mode=AutoresetMode.SAME_STEP
+    )
     venv.reset(seed=0)
     for _ in range(200):
         _, _, term, _, info = venv.step(np.zeros((2, 4)))
@@ -71,17 +81,23 @@ def test_saturation_flagged_and_bad_actions_rejected():
         env.step(np.zeros(3))
 
 
-@pytest.mark.parametrize("kwargs,exc,match", [
-    ({"control_rate_hz": -1}, ParameterError, "control_rate_hz"),
-    ({"bogus": 1}, TypeError, "bogus"),
-    ({"plant": {"air_gap": 1.0}}, ParameterError, "air_gap"),
-    ({"plant": {"nonsense": 1.0}}, TypeError, "nonsense"),
-    ({"scenario": {"speed_rpm": 20000}}, ParameterError, "scenario.speed_rpm"),
-    ({"scenario": {"start_offset": [1e-3, 0, 0, 0]}}, ParameterError, r"start_offset\[0\]"),
-    ({"scenario": {"force_steps": [{"time": 0.1, "force": [9.0, 0, 0, 0]}]}}, ParameterError,
-     r"force_steps\[0\].force\[0\]"),
-    ({"scenario": {"name": "spin"}}, ParameterError, "scenario name"),
-])
+@pytest.mark.parametrize(
+    "kwargs,exc,match",
+    [
+        ({"control_rate_hz": -1}, ParameterError, "control_rate_hz"),
+        ({"bogus": 1}, TypeError, "bogus"),
+        ({"plant": {"air_gap": 1.0}}, ParameterError, "air_gap"),
+        ({"plant": {"nonsense": 1.0}}, TypeError, "nonsense"),
+        ({"scenario": {"speed_rpm": 20000}}, ParameterError, "scenario.speed_rpm"),
+        ({"scenario": {"start_offset": [1e-3, 0, 0, 0]}}, ParameterError, r"start_offset\[0\]"),
+        (
+            {"scenario": {"force_steps": [{"time": 0.1, "force": [9.0, 0, 0, 0]}]}},
+            ParameterError,
+            r"force_steps\[0\].force\[0\]",
+        ),
+        ({"scenario": {"name": "spin"}}, ParameterError, "scenario name"),
+    ],
+)
 def test_bad_configuration_names_the_culprit(kwargs, exc, match):
     with pytest.raises(exc, match=match):
         AMBSpindleEnv(**kwargs)
@@ -104,7 +120,9 @@ def test_noise_free_copies_draw_no_normals():
     """Without sensor and process noise a copy consumes no normals (noise width 0) and
     measures the true gaps exactly; a noisy copy draws all 8 per step and does not."""
     for noise, width in ((0.0, 0), (0.2e-6, 8)):
-        env = AMBSpindleVectorEnv(2, scenario="levitate", sensor_noise_m=noise, episode_length_s=0.01)
+        env = AMBSpindleVectorEnv(
+            2, scenario="levitate", sensor_noise_m=noise, episode_length_s=0.01
+        )
         env.reset(seed=[0, 7])
         assert env._noise._width.tolist() == [width, width]
         for _ in range(10):

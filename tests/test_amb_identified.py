@@ -11,8 +11,7 @@ import scipy.linalg
 
 import vibrogym
 from vibrogym import baselines
-from vibrogym.baselines.amb_identified import (design_identified_hinf, identified_plane,
-                                               reduce_model)
+from vibrogym.baselines.amb_identified import design_identified_hinf, identified_plane, reduce_model
 from vibrogym.plants.amb import AMBParams, linear_model, plane_linear_model
 
 DT = 1 / 2500
@@ -51,8 +50,7 @@ def _additive_split(G):
     Bt, Ct = Z.T @ B, C @ Z
     A11, A12, A22 = T[:ns, :ns], T[:ns, ns:], T[ns:, ns:]
     X = scipy.linalg.solve_sylvester(A11, -A22, -A12)  # A11 X - X A22 = -A12
-    return ((A11, Bt[:ns] - X @ Bt[ns:], Ct[:, :ns]),
-            (A22, Bt[ns:], Ct[:, ns:] + Ct[:, :ns] @ X))
+    return ((A11, Bt[:ns] - X @ Bt[ns:], Ct[:, :ns]), (A22, Bt[ns:], Ct[:, ns:] + Ct[:, :ns] @ X))
 
 
 def _gramians(A, B, C):
@@ -108,13 +106,16 @@ def test_balanced_truncation_keeps_the_unstable_poles_and_meets_its_error_bound(
     for G in ident.values():
         Gr = reduce_model(G, 4)
         assert Gr.nstates == 4
-        np.testing.assert_allclose(_unstable(np.linalg.eigvals(np.asarray(Gr.A))),
-                                   _unstable(np.linalg.eigvals(np.asarray(G.A))), rtol=1e-8)
+        np.testing.assert_allclose(
+            _unstable(np.linalg.eigvals(np.asarray(Gr.A))),
+            _unstable(np.linalg.eigvals(np.asarray(G.A))),
+            rtol=1e-8,
+        )
         (As, Bs, Cs), (Au, _, _) = _additive_split(G)
         P, Q = _gramians(As, Bs, Cs)
         hsv = np.sort(np.sqrt(np.abs(np.linalg.eigvals(P @ Q))))[::-1]
         np.testing.assert_allclose(hsv, control.hsvd(control.ss(As, Bs, Cs, 0)), rtol=1e-6)
-        bound = 2 * hsv[4 - Au.shape[0]:].sum()
+        bound = 2 * hsv[4 - Au.shape[0] :].sum()
         w = np.geomspace(1.0, 1e5, 2000)
         err = np.array([np.linalg.svd(G(1j * x) - Gr(1j * x), compute_uv=False)[0] for x in w])
         assert err.max() <= bound * (1 + 1e-6)
@@ -140,8 +141,10 @@ def test_design_on_the_identified_model_is_stable_on_the_rotor(ident, kind):
         ks = []
         for x in w:
             Gw, Kw = G(1j * x), design.K(1j * x)
-            ks.append(abs(Wu(1j * x)) * np.linalg.svd(
-                Kw @ np.linalg.inv(np.eye(2) + Gw @ Kw), compute_uv=False)[0])
+            ks.append(
+                abs(Wu(1j * x))
+                * np.linalg.svd(Kw @ np.linalg.inv(np.eye(2) + Gw @ Kw), compute_uv=False)[0]
+            )
         assert max(ks) <= design.gamma * (1 + 1e-6)
 
 

@@ -13,16 +13,36 @@ import pytest
 from vibrogym.envs.amb import AMBSpindleCore
 from vibrogym.errors import ParameterError
 from vibrogym.plants.amb import AMBParams, AMBSimulator, dynamics, pair_force
-from vibrogym.plants.amb.layout import (AXIS, CONSTANTS, MAGNET, NOISE, RIGID_COORDS, ROW,
-                                        STATE, SUBSTEP, AMBLayout, ConstantsLayout,
-                                        RowLayout)
+from vibrogym.plants.amb.layout import (
+    AXIS,
+    CONSTANTS,
+    MAGNET,
+    NOISE,
+    RIGID_COORDS,
+    ROW,
+    STATE,
+    SUBSTEP,
+    AMBLayout,
+    ConstantsLayout,
+    RowLayout,
+)
 from vibrogym.plants.amb.params import AXES
 from vibrogym.plants.amb.rotor import N_STATES, STATE_NAMES
 
 
-@pytest.mark.parametrize("layout", [ROW, CONSTANTS, SUBSTEP, MAGNET, NOISE, STATE,
-                                    RowLayout.for_pd_order(3),
-                                    ConstantsLayout.for_substeps(4)])
+@pytest.mark.parametrize(
+    "layout",
+    [
+        ROW,
+        CONSTANTS,
+        SUBSTEP,
+        MAGNET,
+        NOISE,
+        STATE,
+        RowLayout.for_pd_order(3),
+        ConstantsLayout.for_substeps(4),
+    ],
+)
 def test_blocks_tile_the_packed_axis(layout):
     covered = np.concatenate([np.arange(b.start, b.stop) for b in layout])
     np.testing.assert_array_equal(covered, np.arange(layout.width))
@@ -74,16 +94,17 @@ def test_magnet_coordinates_give_the_exact_pair_force():
     p = AMBParams()
     sim = AMBSimulator(p, 1)
     rng = np.random.default_rng(4)
-    s = sim.s_eq + rng.normal(0.0, 1.0, (7, N_STATES)) * np.r_[np.full(6, 3e-5),
-                                                              np.full(6, 1e-3),
-                                                              np.full(4, 0.1)]
+    s = (
+        sim.s_eq
+        + rng.normal(0.0, 1.0, (7, N_STATES))
+        * np.r_[np.full(6, 3e-5), np.full(6, 1e-3), np.full(4, 0.1)]
+    )
     t = sim._PT @ s.T
     x_b = s[:, STATE.position.cols] @ sim.Tb.T
     i = s[:, STATE.current.cols]
     np.testing.assert_allclose(t[MAGNET.x_pos.cols].T, x_b, rtol=1e-13, atol=1e-20)
     np.testing.assert_allclose(t[MAGNET.x_neg.cols].T, -x_b, rtol=1e-13, atol=1e-20)
-    np.testing.assert_allclose(t[MAGNET.i_pos.cols].T, np.sqrt(p.force_constant) * i,
-                               rtol=1e-13)
+    np.testing.assert_allclose(t[MAGNET.i_pos.cols].T, np.sqrt(p.force_constant) * i, rtol=1e-13)
     lin = p.current_gain * i + sim._kx * x_b
     got = dynamics.magnet_residual(t, sim.magnet).T
     want = pair_force(i, x_b, p.force_constant, p.bias_current, p.air_gap) - lin

@@ -10,10 +10,20 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from vibrogym.errors import ParameterError
-from vibrogym.plants.amb import (AMBParams, AMBSimulator, DecentralizedPD, equilibrium,
-                                 force_derivatives, linear_coefficients, linear_model,
-                                 linearized_model, pair_force, plane_linear_model,
-                                 plane_model, whirl_frequencies)
+from vibrogym.plants.amb import (
+    AMBParams,
+    AMBSimulator,
+    DecentralizedPD,
+    equilibrium,
+    force_derivatives,
+    linear_coefficients,
+    linear_model,
+    linearized_model,
+    pair_force,
+    plane_linear_model,
+    plane_model,
+    whirl_frequencies,
+)
 from vibrogym.plants.amb.rotor import N_POS, rotor_matrices
 
 P = AMBParams()
@@ -70,8 +80,14 @@ def test_open_loop_unstable_with_rigid_closed_forms():
     kxh = P.position_stiffness
     kxv = 4 * K * (I0**2 + P.weight_current**2) / G0**3
     a, m, jt = P.bearing_position, P.rotor_mass, P.transverse_inertia
-    expected = np.sort([np.sqrt(2 * kxh / m), np.sqrt(2 * kxh * a**2 / jt),
-                        np.sqrt(2 * kxv / m), np.sqrt(2 * kxv * a**2 / jt)])
+    expected = np.sort(
+        [
+            np.sqrt(2 * kxh / m),
+            np.sqrt(2 * kxh * a**2 / jt),
+            np.sqrt(2 * kxv / m),
+            np.sqrt(2 * kxv * a**2 / jt),
+        ]
+    )
     np.testing.assert_allclose(unstable, expected, rtol=3e-3)
 
 
@@ -94,15 +110,17 @@ def test_linearization_matches_jacobian_of_nonlinear_rhs():
     i_eq = sim.i_eq[None]
     zero = np.zeros((1, 4))
     f0 = sim.rhs(s0, i_eq, zero, np.zeros(1))[0]
-    assert np.abs(f0[N_POS:2 * N_POS]).max() < 1e-9  # the equilibrium is one
+    assert np.abs(f0[N_POS : 2 * N_POS]).max() < 1e-9  # the equilibrium is one
     lm = linear_model(0.0)
     scale = np.r_[np.full(6, 1e-6), np.full(6, 1e-4), np.full(4, 1e-5)]
     J = np.zeros((16, 16))
     for j in range(16):
         d = np.zeros(16)
         d[j] = scale[j]
-        J[:, j] = (sim.rhs(s0 + d, i_eq, zero, np.zeros(1))[0]
-                   - sim.rhs(s0 - d, i_eq, zero, np.zeros(1))[0]) / (2 * scale[j])
+        J[:, j] = (
+            sim.rhs(s0 + d, i_eq, zero, np.zeros(1))[0]
+            - sim.rhs(s0 - d, i_eq, zero, np.zeros(1))[0]
+        ) / (2 * scale[j])
     np.testing.assert_allclose(J, lm.A, rtol=1e-5, atol=1e-6 * np.abs(lm.A).max())
 
 
@@ -168,9 +186,14 @@ def test_default_substeps_against_fine_reference_integration():
         y = s[:N_POS] @ ref.Ts.T
         R.append(y)
         u = pd(y[None]) + ref.i_eq
-        sol = solve_ivp(lambda t, x: ref.rhs(x[None], u, np.zeros((1, 4)),
-                                             np.array([om * t]))[0],
-                        (k * dt, (k + 1) * dt), s, method="DOP853", rtol=1e-11, atol=1e-15)
+        sol = solve_ivp(
+            lambda t, x: ref.rhs(x[None], u, np.zeros((1, 4)), np.array([om * t]))[0],
+            (k * dt, (k + 1) * dt),
+            s,
+            method="DOP853",
+            rtol=1e-11,
+            atol=1e-15,
+        )
         s = sol.y[:, -1]
     R = np.array(R)
     err = np.abs(Y - R).max() / np.abs(R).max()

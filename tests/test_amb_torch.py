@@ -24,12 +24,19 @@ SCENARIO = {"name": "unbalance", "force_steps": [{"time": 0.01, "force": [0.5, 0
 
 def _pair(n, **kw):
     make = dict(vectorization_mode="vector_entry_point", episode_length_s=0.03, **kw)
-    return (gym.make_vec("vibrogym/AMBSpindle-v1", n, backend="torch", **make),
-            gym.make_vec("vibrogym/AMBSpindle-v1", n, **make))
+    return (
+        gym.make_vec("vibrogym/AMBSpindle-v1", n, backend="torch", **make),
+        gym.make_vec("vibrogym/AMBSpindle-v1", n, **make),
+    )
 
 
-@pytest.mark.parametrize("kw", [{"scenario": SCENARIO, "force_noise_n": 0.05},
-                                {"internal_controller": False, "obs_window": 2}])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"scenario": SCENARIO, "force_noise_n": 0.05},
+        {"internal_controller": False, "obs_window": 2},
+    ],
+)
 def test_torch_trajectories_equal_numpy(kw):
     """Unbalance at 6000 rpm, a force step, process and sensor noise, +-1.3 actions
     (clipped: saturated amplifiers), touchdowns and autoresets: states, gaps, commands and
@@ -48,8 +55,9 @@ def test_torch_trajectories_equal_numpy(kw):
         np.testing.assert_allclose(r1.detach().numpy(), r2, rtol=1e-9, atol=1e-12)
         for key in ("gap_true", "current_command", "coil_current"):
             ref = i2[key]
-            np.testing.assert_allclose(i1[key].detach().numpy(), ref, rtol=1e-9,
-                                       atol=1e-9 * np.abs(ref).max())
+            np.testing.assert_allclose(
+                i1[key].detach().numpy(), ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max()
+            )
         np.testing.assert_array_equal(i1["current_saturated"].numpy(), i2["current_saturated"])
         s1, s2 = tv.unwrapped.core.state.s.detach().numpy(), nv.unwrapped.core.sim.state
         scale = np.abs(s2).max(axis=0) + 1e-300  # per state: relative to its largest copy
@@ -81,8 +89,11 @@ def test_gradients_match_finite_differences():
         return _loss(amb_params(force_constant=k), offset, actions, steps)
 
     k = torch.tensor(k0, dtype=torch.float64, requires_grad=True)
-    offset = torch.tensor([[30e-6, -20e-6, 40e-6, 10e-6], [0.0, 5e-6, -15e-6, 25e-6]],
-                          dtype=torch.float64, requires_grad=True)
+    offset = torch.tensor(
+        [[30e-6, -20e-6, 40e-6, 10e-6], [0.0, 5e-6, -15e-6, 25e-6]],
+        dtype=torch.float64,
+        requires_grad=True,
+    )
     base = np.random.default_rng(0).uniform(-0.3, 0.3, (steps, n, 4))
     base[:, 1, 2] = 0.9  # 0.45 A + the weight current: saturated at 0.5 A all along
     actions = torch.tensor(base, requires_grad=True)
@@ -108,8 +119,7 @@ def test_gradients_match_finite_differences():
         e = torch.zeros_like(aa)
         e[t, i, j] = 1.0
         got = float(actions.grad[t, i, j])
-        assert got == pytest.approx(fd(lambda h: (kk, oo, aa + h * e), 1e-4), rel=1e-5,
-                                    abs=1e-12)
+        assert got == pytest.approx(fd(lambda h: (kk, oo, aa + h * e), 1e-4), rel=1e-5, abs=1e-12)
     assert float(k.grad) != 0.0 and float(offset.grad.abs().min()) > 0.0
 
 

@@ -30,31 +30,67 @@ ENV = "vibrogym/InvertedL-v1"
 #: The payload task shortened to 256-step episodes: payload jumps and impulses within 1.28 s,
 #: a held-out 10 g payload (and a 3 mN s impulse beyond the trained 2 mN s).
 SHORT_TASK = {
-    "name": "short_payload", "version": 1, "episode_length_s": 1.28,
+    "name": "short_payload",
+    "version": 1,
+    "episode_length_s": 1.28,
     "env": {"id": ENV, "kwargs": {"tip_mass": 0.002}},
-    "primary_score": "cost_ratio", "reference": "lqg", "budgets": [1.0e5],
-    "prior": {"design_model": {"tip_mass": 0.002},
-              "parameters": {"tip_mass": [[0.002, 0.008], [0.012, 0.020]]}},
+    "primary_score": "cost_ratio",
+    "reference": "lqg",
+    "budgets": [1.0e5],
+    "prior": {
+        "design_model": {"tip_mass": 0.002},
+        "parameters": {"tip_mass": [[0.002, 0.008], [0.012, 0.020]]},
+    },
     "training": {
         "parameters": {"tip_mass": [[0.002, 0.008], [0.012, 0.020]]},
         "events": {
-            "payload_changes": {"count": [0, 1], "time": [0.2, 1.0],
-                                "fields": {"tip_mass": [[0.002, 0.008], [0.012, 0.020]]}},
-            "excitation": {"count": [1, 2], "time": [0.05, 0.8], "fixed": {"kind": "impulse"},
-                           "fields": {"amplitude": [[-2.0e-3, -0.5e-3], [0.5e-3, 2.0e-3]]}}}},
+            "payload_changes": {
+                "count": [0, 1],
+                "time": [0.2, 1.0],
+                "fields": {"tip_mass": [[0.002, 0.008], [0.012, 0.020]]},
+            },
+            "excitation": {
+                "count": [1, 2],
+                "time": [0.05, 0.8],
+                "fixed": {"kind": "impulse"},
+                "fields": {"amplitude": [[-2.0e-3, -0.5e-3], [0.5e-3, 2.0e-3]]},
+            },
+        },
+    },
     "validation": {"seeds": [100], "samples": 3, "sample_seed": 5},
-    "test": {"seeds": [1000], "scenarios": {
-        "jump_to_10g": {"held_out": "interpolation", "options": {
-            "tip_mass": 0.002, "payload_changes": [{"time": 0.3, "tip_mass": 0.010}],
-            "excitation": [{"kind": "impulse", "time": 0.05, "amplitude": 1.0e-3}]}},
-        "jump_to_10g_3mNs": {"held_out": "extrapolation", "options": {
-            "tip_mass": 0.002, "payload_changes": [{"time": 0.3, "tip_mass": 0.010}],
-            "excitation": [{"kind": "impulse", "time": 0.05, "amplitude": 3.0e-3}]}}}},
+    "test": {
+        "seeds": [1000],
+        "scenarios": {
+            "jump_to_10g": {
+                "held_out": "interpolation",
+                "options": {
+                    "tip_mass": 0.002,
+                    "payload_changes": [{"time": 0.3, "tip_mass": 0.010}],
+                    "excitation": [{"kind": "impulse", "time": 0.05, "amplitude": 1.0e-3}],
+                },
+            },
+            "jump_to_10g_3mNs": {
+                "held_out": "extrapolation",
+                "options": {
+                    "tip_mass": 0.002,
+                    "payload_changes": [{"time": 0.3, "tip_mass": 0.010}],
+                    "excitation": [{"kind": "impulse", "time": 0.05, "amplitude": 3.0e-3}],
+                },
+            },
+        },
+    },
     "controllers": ["open_loop"],
 }
-TINY = {"policy": "linear", "n_envs": 4, "n_timesteps": 4 * 32 * 24, "learning_rate": 1e-2,
-        "horizon": 32, "max_grad_norm": 1.0, "policy_kwargs": {"action_window": 2},
-        "env_kwargs": {"obs_window": 4}}
+TINY = {
+    "policy": "linear",
+    "n_envs": 4,
+    "n_timesteps": 4 * 32 * 24,
+    "learning_rate": 1e-2,
+    "horizon": 32,
+    "max_grad_norm": 1.0,
+    "policy_kwargs": {"action_window": 2},
+    "env_kwargs": {"obs_window": 4},
+}
 
 
 @pytest.fixture(scope="module")
@@ -65,8 +101,9 @@ def task():
 @pytest.fixture(scope="module")
 def trained(task, tmp_path_factory):
     out = tmp_path_factory.mktemp("apg") / "agent"
-    return apg.train(from_dict("apg", ENV, TINY), out, task=task, seed=3, eval_freq=0,
-                     verbose=False)
+    return apg.train(
+        from_dict("apg", ENV, TINY), out, task=task, seed=3, eval_freq=0, verbose=False
+    )
 
 
 def window_cost(policy, task, seed: int, steps: int = 128) -> float:
@@ -74,9 +111,14 @@ def window_cost(policy, task, seed: int, steps: int = 128) -> float:
     first ``steps`` steps of 4 training-distribution episodes seeded ``seed``."""
     from vibrogym.tasks import training_env_kwargs
 
-    env = gym.make_vec(ENV, num_envs=4, vectorization_mode="vector_entry_point",
-                       backend="torch", scenario_sampler=task.training,
-                       **training_env_kwargs(task, obs_window=4))
+    env = gym.make_vec(
+        ENV,
+        num_envs=4,
+        vectorization_mode="vector_entry_point",
+        backend="torch",
+        scenario_sampler=task.training,
+        **training_env_kwargs(task, obs_window=4),
+    )
     obs, _ = env.reset(seed=seed)
     state, cost = policy.initial_state(4), 0.0
     with torch.no_grad():
@@ -92,9 +134,10 @@ def test_training_lowers_the_loss_and_the_validation_cost(trained, task):
     """On the same held-aside episodes (seed 77, never trained on), the trained policy's
     loss is below the initial one's (the zero policy: the open loop), and the validation
     score falls from exactly 1 (the initial policy *is* the open loop: cost ratio 1)."""
-    initial = apg.make_policy(from_dict("apg", ENV, TINY),
-                              *(lambda e: (e.observation_space, e.action_space))(
-                                  gym.make(ENV, obs_window=4)))
+    initial = apg.make_policy(
+        from_dict("apg", ENV, TINY),
+        *(lambda e: (e.observation_space, e.action_space))(gym.make(ENV, obs_window=4)),
+    )
     before, after = window_cost(initial, task, 77), window_cost(trained.policy, task, 77)
     assert after < 0.8 * before, (before, after)
     scores = [e["metrics"]["score"] for e in trained.evaluations]
@@ -127,16 +170,20 @@ def test_saved_agent_round_trips_to_identical_actions(trained):
     from safetensors.numpy import load_file
 
     d = trained.agent.path
-    assert sorted(p.name for p in d.iterdir() if p.is_file()) == ["agent.json", "config.yml",
-                                                                  "learning_curve.json",
-                                                                  "policy.safetensors"]
+    assert sorted(p.name for p in d.iterdir() if p.is_file()) == [
+        "agent.json",
+        "config.yml",
+        "learning_curve.json",
+        "policy.safetensors",
+    ]
     agent = SavedAgent.load(d)
     env = agent.make_env()
     controller = agent.controller(env)
     assert controller.recurrent  # action_window 2: the history is the controller's state
     W = load_file(str(d / "policy.safetensors"))["gain.weight"].astype(float)
-    obs, _ = env.reset(seed=11, options={"excitation": {"kind": "impulse", "time": 0.05,
-                                                        "amplitude": 2e-3}})
+    obs, _ = env.reset(
+        seed=11, options={"excitation": {"kind": "impulse", "time": 0.05, "amplitude": 2e-3}}
+    )
     controller.reset(11)
     state = trained.policy.initial_state(1)
     past = np.zeros(4)
@@ -159,8 +206,11 @@ def test_the_runner_scores_it_like_any_agent(trained, task):
     from vibrogym.rollout import rollout
     from vibrogym.tasks.jobs import task_jobs
 
-    job = next(j for j in task_jobs(task, [trained.agent.path], bundled=False)
-               if j.controller_spec.agent is not None)
+    job = next(
+        j
+        for j in task_jobs(task, [trained.agent.path], bundled=False)
+        if j.controller_spec.agent is not None
+    )
     metrics, _, _ = run_job(job)
     agent = SavedAgent.load(trained.agent.path)
     env = agent.make_env()
@@ -173,9 +223,15 @@ def test_mlp_policy_is_zero_at_rest_and_round_trips(tmp_path):
     acts identically on random observations."""
     from vibrogym.agents.saved_agent import save_agent
 
-    c = from_dict("apg", ENV, {**TINY, "policy": "mlp",
-                               "policy_kwargs": {"net_arch": [8, 8], "activation_fn": "relu",
-                                                 "action_window": 1}})
+    c = from_dict(
+        "apg",
+        ENV,
+        {
+            **TINY,
+            "policy": "mlp",
+            "policy_kwargs": {"net_arch": [8, 8], "activation_fn": "relu", "action_window": 1},
+        },
+    )
     env = gym.make(ENV, obs_window=4)
     policy = apg.make_policy(c, env.observation_space, env.action_space)
     torch.manual_seed(0)
@@ -206,8 +262,10 @@ def test_config_and_cli_errors(tmp_path):
     with pytest.raises(ParameterError, match="policy = 'MlpPolicy' is not one of"):
         from_dict("apg", ENV, {"policy": "MlpPolicy"})
     with pytest.raises(ParameterError, match="apply to policy 'mlp' only"):
-        apg.make_policy(from_dict("apg", ENV, {"policy_kwargs": {"net_arch": [4]}}),
-                        *(lambda e: (e.observation_space, e.action_space))(gym.make(ENV)))
+        apg.make_policy(
+            from_dict("apg", ENV, {"policy_kwargs": {"net_arch": [4]}}),
+            *(lambda e: (e.observation_space, e.action_space))(gym.make(ENV)),
+        )
     with pytest.raises(ParameterError, match="less than one apg update"):
         apg.check_budget(c.replace(n_timesteps=100), 2048)
     parser = argparse.ArgumentParser()
@@ -234,10 +292,30 @@ def test_cli_trains_and_records(task, tmp_path, capsys):
     path.write_text(yaml.safe_dump(SHORT_TASK))
     parser = argparse.ArgumentParser()
     cmd.add_parser(parser.add_subparsers())
-    args = parser.parse_args(["train", "--algo", "apg", "--task", str(path), "--seed", "4",
-                              "--total-steps", "256", "--n-envs", "2", "--horizon", "16",
-                              "--policy", "mlp", "--eval-freq", "0", "--no-progress",
-                              "--output", str(tmp_path / "a")])
+    args = parser.parse_args(
+        [
+            "train",
+            "--algo",
+            "apg",
+            "--task",
+            str(path),
+            "--seed",
+            "4",
+            "--total-steps",
+            "256",
+            "--n-envs",
+            "2",
+            "--horizon",
+            "16",
+            "--policy",
+            "mlp",
+            "--eval-freq",
+            "0",
+            "--no-progress",
+            "--output",
+            str(tmp_path / "a"),
+        ]
+    )
     assert cmd.run(args) == 0
     out = capsys.readouterr().out
     assert "algo apg (mlp policy)" in out and "seed 4, 256 steps on 2 copies" in out
@@ -256,8 +334,9 @@ def test_default_training_on_the_payload_task_beats_the_equal_prior_lqg(tmp_path
     from vibrogym.tasks import load_task
 
     task = load_task("inverted_l_payload")
-    result = apg.train(load_config("apg", task.env_id), tmp_path / "a", task=task, seed=1,
-                       verbose=False)
+    result = apg.train(
+        load_config("apg", task.env_id), tmp_path / "a", task=task, seed=1, verbose=False
+    )
     assert result.metrics["validation_score"] < 0.25
     assert result.evaluations[0]["metrics"]["score"] == 1.0
 

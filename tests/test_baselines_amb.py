@@ -45,8 +45,11 @@ def test_hinf_design_weights_and_linear_closed_loop(hinf):
         wb = 2 * np.pi * AMBParams().bending_frequency_hz
         G = full.C @ np.linalg.solve(1j * wb * np.eye(full.n_states) - full.A, full.B)
         rig = design["designs"][plane].plant
-        Gr = np.asarray(rig.C) @ np.linalg.solve(1j * wb * np.eye(4) - np.asarray(rig.A),
-                                                 np.asarray(rig.B)) / 1e6
+        Gr = (
+            np.asarray(rig.C)
+            @ np.linalg.solve(1j * wb * np.eye(4) - np.asarray(rig.A), np.asarray(rig.B))
+            / 1e6
+        )
         err = np.linalg.svd(G * np.exp(-0.5j * wb * DT) - Gr, compute_uv=False)[0] * 1e6
         assert abs(design["weights"][plane](1j * wb)) >= 1.05 * err
     for speed in (0.0, 6000.0):
@@ -126,8 +129,10 @@ def test_hammerstein_saturation_inverse_winds_up_integrating_does_not(env):
             obs, _, term, trunc, info = env.step(ctrl.act(obs))
             done = term or trunc
             x_b = ctrl.M @ np.asarray(obs, dtype=float)
-            f_lo, f_hi = (pair_force(i, x_b[:2], p.force_constant, p.bias_current, p.air_gap)
-                          for i in (-p.current_limit, p.current_limit))
+            f_lo, f_hi = (
+                pair_force(i, x_b[:2], p.force_constant, p.bias_current, p.air_gap)
+                for i in (-p.current_limit, p.current_limit)
+            )
             zb = ctrl.episode_info()["u_bar"][:2]
             worst = max(worst, float(np.max(np.maximum(zb - f_hi, f_lo - zb))))
             peak_i = max(peak_i, float(np.abs(info["coil_current"]).max()))

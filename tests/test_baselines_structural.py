@@ -40,15 +40,20 @@ def test_lqg_gains_match_python_control_riccati():
     d = u.design_model(coordinates="model").discretize(u.dt).sampled()
     Q, R = u.design_weights()
     Qx = d.C.T @ Q @ d.C
-    K, _, _ = control.dlqr(d.Ad, d.Bd, (Qx + Qx.T) / 2, R + d.D.T @ Q @ d.D, d.C.T @ Q @ d.D,
-                           method="scipy")
+    K, _, _ = control.dlqr(
+        d.Ad, d.Bd, (Qx + Qx.T) / 2, R + d.D.T @ Q @ d.D, d.C.T @ Q @ d.D, method="scipy"
+    )
     np.testing.assert_allclose(ctrl.K, K, rtol=1e-8)
 
 
 def _returns(scenario, names):
     env = gym.make(ENV_ID)
-    return {name: vibrogym.rollout(env, baselines.make(name, env), seed=1,
-                                   options={"name": scenario}).episode_return for name in names}
+    return {
+        name: vibrogym.rollout(
+            env, baselines.make(name, env), seed=1, options={"name": scenario}
+        ).episode_return
+        for name in names
+    }
 
 
 def test_baselines_beat_open_loop_at_the_design_payload():

@@ -27,14 +27,22 @@ from vibrogym.rollout import rollout
 SEEDS = [3, 4, 5]
 #: Short episodes (s) that still hold the envs' impulses / settling (an env not listed: its
 #: contract case's episode, without options).
-LENGTHS = {"vibrogym/InvertedL-v1": 0.4, "vibrogym/ViscoelasticBeam-v1": 0.3,
-           "vibrogym/AMBSpindle-v1": 0.04}
+LENGTHS = {
+    "vibrogym/InvertedL-v1": 0.4,
+    "vibrogym/ViscoelasticBeam-v1": 0.3,
+    "vibrogym/AMBSpindle-v1": 0.04,
+}
 #: Scenarios that make the adaptive and switching baselines act: a payload change on the
 #: inverted-L (ALQG, LVQ, the clairvoyant bound redesign), a speed with unbalance on the AMB.
-OPTIONS = {"vibrogym/InvertedL-v1": {"payload_changes": [{"time": 0.2, "tip_mass": 0.02}]},
-           "vibrogym/ViscoelasticBeam-v1": {},
-           "vibrogym/AMBSpindle-v1": {"speed_rpm": 4500.0, "unbalance_kg_m": 2.0e-6,
-                                      "unbalance_phase": 0.0}}
+OPTIONS = {
+    "vibrogym/InvertedL-v1": {"payload_changes": [{"time": 0.2, "tip_mass": 0.02}]},
+    "vibrogym/ViscoelasticBeam-v1": {},
+    "vibrogym/AMBSpindle-v1": {
+        "speed_rpm": 4500.0,
+        "unbalance_kg_m": 2.0e-6,
+        "unbalance_phase": 0.0,
+    },
+}
 #: Every (catalog env, baseline that applies to it) pair.
 CASES = [(env_id, name) for env_id in IDS for name in baselines.available(env_id)]
 
@@ -151,6 +159,7 @@ def test_vector_rollout_takes_each_copys_info_when_it_ends():
 
     class KickOne(baselines.base.BaseController):
         """Full current on copy 0 (it touches down), nothing on copy 1; counts its acts."""
+
         supports_batch = True
 
         def reset(self, seed=None, mask=None):
@@ -173,11 +182,17 @@ def test_evaluation_hints_are_per_copy():
     """Copy ``i``'s hints are those of the single env that played its scenario (the
     natural frequencies follow its payload, the excitation end its own schedule)."""
     env_id = "vibrogym/InvertedL-v1"
-    options = [{"tip_mass": 0.002}, {"tip_mass": 0.02, "excitation": {
-        "kind": "impulse", "time": 0.1, "amplitude": 1.0e-3}}]
+    options = [
+        {"tip_mass": 0.002},
+        {"tip_mass": 0.02, "excitation": {"kind": "impulse", "time": 0.1, "amplitude": 1.0e-3}},
+    ]
     vec = make_vector_env(env_id, 2, episode_length_s=0.2)
-    ep = rollout(vec, for_batch(baselines.make("open_loop", gym.make(env_id)),
-                                gym.make(env_id), vec), seed=[0, 1], options=options)
+    ep = rollout(
+        vec,
+        for_batch(baselines.make("open_loop", gym.make(env_id)), gym.make(env_id), vec),
+        seed=[0, 1],
+        options=options,
+    )
     assert ep.lengths.tolist() == [40, 40]
     for i, opts in enumerate(options):
         env = gym.make(env_id, episode_length_s=0.2)
@@ -185,5 +200,7 @@ def test_evaluation_hints_are_per_copy():
         single, copy = env.unwrapped.evaluation_hints(), vec.unwrapped.evaluation_hints(i)
         np.testing.assert_array_equal(copy.mode_freqs_hz, single.mode_freqs_hz)
         assert copy.excitation_end_s == single.excitation_end_s
-    assert not np.array_equal(vec.unwrapped.evaluation_hints(0).mode_freqs_hz,
-                              vec.unwrapped.evaluation_hints(1).mode_freqs_hz)
+    assert not np.array_equal(
+        vec.unwrapped.evaluation_hints(0).mode_freqs_hz,
+        vec.unwrapped.evaluation_hints(1).mode_freqs_hz,
+    )

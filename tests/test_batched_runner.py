@@ -29,11 +29,17 @@ from vibrogym.evaluation.suites import ControllerSpec, Job
 
 ROOT = Path(__file__).resolve().parents[1]
 IMPULSE = {"excitation": {"kind": "impulse", "time": 0.05, "amplitude": 1.0e-3}}
-CASES = [("vibrogym/InvertedL-v1", "lqg", IMPULSE, 0.5),
-         ("vibrogym/InvertedL-v1", "alqg", IMPULSE, 0.5),
-         ("vibrogym/ViscoelasticBeam-v1", "lqg", {}, 0.3),
-         ("vibrogym/AMBSpindle-v1", "hinf_unbalance",
-          {"speed_rpm": 4500.0, "unbalance_kg_m": 2.0e-6, "unbalance_phase": 0.0}, 0.05)]
+CASES = [
+    ("vibrogym/InvertedL-v1", "lqg", IMPULSE, 0.5),
+    ("vibrogym/InvertedL-v1", "alqg", IMPULSE, 0.5),
+    ("vibrogym/ViscoelasticBeam-v1", "lqg", {}, 0.3),
+    (
+        "vibrogym/AMBSpindle-v1",
+        "hinf_unbalance",
+        {"speed_rpm": 4500.0, "unbalance_kg_m": 2.0e-6, "unbalance_phase": 0.0},
+        0.05,
+    ),
+]
 
 
 #: A second scenario for the inverted-L rows: the copies of one batch then reset with two
@@ -42,10 +48,21 @@ PAYLOAD = {**IMPULSE, "tip_mass": 0.02, "payload_changes": [{"time": 0.2, "tip_m
 
 
 def _jobs(seeds=(0, 1, 2), cases=CASES, spec=None, scenarios=(("s", None),)):
-    return [Job(suite="batch-test", env_id=e, scenario=name, controller=c, seed=s,
-                scenario_options=o if options is None else options, episode_length_s=t,
-                controller_spec=spec)
-            for e, c, o, t in cases for name, options in scenarios for s in seeds]
+    return [
+        Job(
+            suite="batch-test",
+            env_id=e,
+            scenario=name,
+            controller=c,
+            seed=s,
+            scenario_options=o if options is None else options,
+            episode_length_s=t,
+            controller_spec=spec,
+        )
+        for e, c, o, t in cases
+        for name, options in scenarios
+        for s in seeds
+    ]
 
 
 def _metrics(path) -> dict:
@@ -84,9 +101,25 @@ def test_batches_group_by_everything_but_scenario_and_seed():
     assert [len(b) for b in batches] == [3, 2] * len(CASES)
     for batch in batches:
         assert len({(j.env_id, j.controller) for j in batch}) == 1
-    shorter = [Job(**{**{f: getattr(j, f) for f in ("suite", "env_id", "scenario",
-                                                     "controller", "seed", "scenario_options")},
-                      "episode_length_s": 0.2}) for j in jobs[:2]]
+    shorter = [
+        Job(
+            **{
+                **{
+                    f: getattr(j, f)
+                    for f in (
+                        "suite",
+                        "env_id",
+                        "scenario",
+                        "controller",
+                        "seed",
+                        "scenario_options",
+                    )
+                },
+                "episode_length_s": 0.2,
+            }
+        )
+        for j in jobs[:2]
+    ]
     assert len(make_batches(jobs[:2] + shorter, 32)) == 2  # another episode length
     assert sorted(j.key for b in batches for j in b) == sorted(j.key for j in jobs)
     assert all(len(b) == 1 for b in make_batches(jobs, 1))
@@ -132,7 +165,8 @@ def failing_on_seed_2():
             return np.zeros(self.action_shape)
 
     register("fails_on_two", "test: fails on seed 2")(
-        lambda env: FailsOnTwo(env.action_space.shape))
+        lambda env: FailsOnTwo(env.action_space.shape)
+    )
     yield
     del _REGISTRY["fails_on_two"]
 
@@ -170,5 +204,3 @@ def test_an_agent_batch_is_exact_per_copy_or_float32_close():
         _assert_close(a, e)  # the agent's forward as alone: the env's rounding only
         assert b["return"] == pytest.approx(a["return"], rel=1e-4)
         assert b["lq_cost"] == pytest.approx(a["lq_cost"], rel=1e-4)
-
-

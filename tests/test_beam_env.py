@@ -1,6 +1,5 @@
 """ViscoelasticBeam-v1: Gymnasium conformance, determinism, single vs vector, physics, bad input."""
 
-
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -12,15 +11,28 @@ from vibrogym.plants.beam import reference_frequency_response
 ENV_ID = "vibrogym/ViscoelasticBeam-v1"
 #: The short, demanding configuration of tests/test_env_contract.py for this env: (kwargs of
 #: an episode with random excitation crossing an autoreset, action amplitude, steps).
-CONTRACT_CASE = ({"episode_length_s": 0.2, "obs_window": 3, "scenario": {
-    "excitation": [{"kind": "random", "std": 0.05},
-                   {"kind": "impulse", "time": 0.01, "amplitude": 0.005}]}},
-    1.2, 500)
+CONTRACT_CASE = (
+    {
+        "episode_length_s": 0.2,
+        "obs_window": 3,
+        "scenario": {
+            "excitation": [
+                {"kind": "random", "std": 0.05},
+                {"kind": "impulse", "time": 0.01, "amplitude": 0.005},
+            ]
+        },
+    },
+    1.2,
+    500,
+)
 VOLTS = 100.0  # amplifier limit of the default beam (vibrogym.plants.beam.params)
 if ENV_ID not in gym.registry:  # until vibrogym.envs registers it
-    gym.register(id=ENV_ID, entry_point="vibrogym.envs.beam:ViscoelasticBeamEnv",
-                 vector_entry_point="vibrogym.envs.beam:ViscoelasticBeamVectorEnv",
-                 max_episode_steps=None)
+    gym.register(
+        id=ENV_ID,
+        entry_point="vibrogym.envs.beam:ViscoelasticBeamEnv",
+        vector_entry_point="vibrogym.envs.beam:ViscoelasticBeamVectorEnv",
+        max_episode_steps=None,
+    )
 
 
 def test_free_decay_follows_first_mode():
@@ -42,8 +54,9 @@ def test_free_decay_follows_first_mode():
 
 
 def test_static_voltage_gives_reference_static_strain():
-    env = gym.make(ENV_ID, sensor_noise=0.0, scenario={"excitation": {"kind": "none"}},
-                   episode_length_s=6.0)
+    env = gym.make(
+        ENV_ID, sensor_noise=0.0, scenario={"excitation": {"kind": "none"}}, episode_length_s=6.0
+    )
     env.reset(seed=0)
     # 6 s: the GSLS creep (slowest pole 2.5 rad/s) has settled; the first mode still rings
     # (zeta 0.024), so average over its last two periods
@@ -65,15 +78,18 @@ def test_saturation_flagged_and_bad_actions_rejected():
         env.step(np.zeros(2))
 
 
-@pytest.mark.parametrize("kwargs,match", [
-    ({"control_rate_hz": 200}, r"control_rate_hz = 200 Hz is outside the allowed range"),
-    ({"obs_window": 0}, "obs_window"),
-    ({"design_model": "method9"}, "design_model"),
-    ({"scenario": {"excitation": {"kind": "impulse", "amplitude": 1.0}}}, "amplitude"),
-    ({"scenario": "nonexistent"}, "scenario name"),
-    ({"cost_output": "energy"}, "cost_output"),
-    ({"deflection_ref": 0.0}, "deflection_ref"),
-])
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"control_rate_hz": 200}, r"control_rate_hz = 200 Hz is outside the allowed range"),
+        ({"obs_window": 0}, "obs_window"),
+        ({"design_model": "method9"}, "design_model"),
+        ({"scenario": {"excitation": {"kind": "impulse", "amplitude": 1.0}}}, "amplitude"),
+        ({"scenario": "nonexistent"}, "scenario name"),
+        ({"cost_output": "energy"}, "cost_output"),
+        ({"deflection_ref": 0.0}, "deflection_ref"),
+    ],
+)
 def test_invalid_parameters_raise_named_errors(kwargs, match):
     with pytest.raises(ParameterError, match=match):
         gym.make(ENV_ID, **kwargs)
@@ -103,8 +119,6 @@ def test_design_models_published_not_the_simulation():
     assert "state" not in env.reset(seed=0)[1]
     env2 = gym.make(ENV_ID, expose_state=True)
     assert env2.reset(seed=0)[1]["state"].shape == (20,)
-
-
 
 
 @pytest.mark.parametrize("cost_output", ["tip", "strain"])

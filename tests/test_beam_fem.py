@@ -11,8 +11,12 @@ import pytest
 from scipy.signal import argrelmin, find_peaks
 
 from vibrogym.errors import ParameterError
-from vibrogym.plants.beam import (fem_frequency_response, fem_model,
-                                  reference_frequency_response, simulation_model)
+from vibrogym.plants.beam import (
+    fem_frequency_response,
+    fem_model,
+    reference_frequency_response,
+    simulation_model,
+)
 from vibrogym.plants.beam.fem import mesh, residualize
 from vibrogym.plants.beam.params import DEFAULT_PARAMS
 
@@ -54,8 +58,10 @@ def test_default_mesh_converged(ref_band, ref_peaks):
 
 
 def test_refinement_converges(ref_band):
-    errs = [np.abs(fem_frequency_response(W_BAND, n_elements=n) / ref_band - 1).max()
-            for n in (10, 20, 40)]
+    errs = [
+        np.abs(fem_frequency_response(W_BAND, n_elements=n) / ref_band - 1).max()
+        for n in (10, 20, 40)
+    ]
     assert errs[0] > errs[1] > errs[2]  # monotone, ~ h^4
     assert errs[2] < 2e-3
 
@@ -77,10 +83,10 @@ def test_full_model_is_stiff_and_nearly_undamped_at_high_frequency():
 def test_simulation_model_matches_reference(ref_band, ref_peaks):
     sim = simulation_model()
     assert sim.n_states == 20
-    np.testing.assert_allclose(_peaks(sim.frequency_response(W_PEAKS, "all")),
-                               _peaks(ref_peaks), rtol=0.02)
-    assert _db_error_away_from_antiresonances(sim.frequency_response(W_BAND, "all"),
-                                              ref_band) < 1.0
+    np.testing.assert_allclose(
+        _peaks(sim.frequency_response(W_PEAKS, "all")), _peaks(ref_peaks), rtol=0.02
+    )
+    assert _db_error_away_from_antiresonances(sim.frequency_response(W_BAND, "all"), ref_band) < 1.0
     # DC gain kept (static residualization and matchdc balanced residualization)
     G0 = sim.D - sim.C @ np.linalg.solve(sim.A, sim.B)
     F0 = sim.F - sim.C @ np.linalg.solve(sim.A, sim.E)
@@ -101,14 +107,19 @@ def test_sampled_simulation_model_does_not_alias(ref_band):
         n = d.Ad.shape[0]
         Bd = np.hstack([d.Bd, d.Ed])
         Dd = np.hstack([d.D, d.F])[:1]
-        return np.stack([d.C[:1] @ np.linalg.solve(np.exp(1j * w * dt) * np.eye(n) - d.Ad, Bd)
-                         + Dd for w in omega])
+        return np.stack(
+            [
+                d.C[:1] @ np.linalg.solve(np.exp(1j * w * dt) * np.eye(n) - d.Ad, Bd) + Dd
+                for w in omega
+            ]
+        )
 
     assert _db_error_away_from_antiresonances(sampled_strain(sim), ref_band[:, :1]) < 1.0
     # the full default model sampled as it is: its stiff modes alias into the band
     upper = W_BAND > 300.0
-    err = 20 * np.log10(np.abs(sampled_strain(fem_model(), W_BAND[upper])[:, 0, 0]
-                               / ref_band[upper, 0, 0]))
+    err = 20 * np.log10(
+        np.abs(sampled_strain(fem_model(), W_BAND[upper])[:, 0, 0] / ref_band[upper, 0, 0])
+    )
     assert np.abs(err).max() > 2.0
 
 
@@ -121,8 +132,9 @@ def test_residualize_keeps_dc_and_slow_modes():
     assert kept.size == slow.size
     dist = np.abs(kept[:, None] - slow[None, :]).min(axis=1)
     assert np.all(dist < 2e-4 * np.abs(kept))  # eigvals of the stiff full A: ~eps ||A||
-    dc = lambda m: np.hstack([m.D, m.F]) - m.C @ np.linalg.solve(  # noqa: E731
-        m.A, np.hstack([m.B, m.E]))
+    dc = lambda m: (  # noqa: E731
+        np.hstack([m.D, m.F]) - m.C @ np.linalg.solve(m.A, np.hstack([m.B, m.E]))
+    )
     np.testing.assert_allclose(dc(red), dc(full), rtol=1e-8)
 
 

@@ -11,8 +11,13 @@ import numpy as np
 import pytest
 
 from vibrogym.errors import ParameterError
-from vibrogym.plants.beam import (DESIGN_MODELS, design_model, fit_errors,
-                                  reference_frequency_response, resonance_peaks)
+from vibrogym.plants.beam import (
+    DESIGN_MODELS,
+    design_model,
+    fit_errors,
+    reference_frequency_response,
+    resonance_peaks,
+)
 
 
 @pytest.fixture(scope="module")

@@ -13,9 +13,14 @@ from scipy.integrate import quad
 from scipy.optimize import brentq
 
 from vibrogym.errors import ParameterError
-from vibrogym.plants.beam import (DEFAULT_PARAMS, BeamParams, fem_frequency_response,
-                                  reference_frequency_response, reference_response,
-                                  resonance_peaks)
+from vibrogym.plants.beam import (
+    DEFAULT_PARAMS,
+    BeamParams,
+    fem_frequency_response,
+    reference_frequency_response,
+    reference_response,
+    resonance_peaks,
+)
 from vibrogym.plants.beam.reduced import cantilever_roots
 from vibrogym.plants.beam.reference import condition_numbers
 
@@ -36,8 +41,9 @@ def test_static_stepped_beam_matches_unit_load_integrals():
     EI1, EI2, _ = p.bending_stiffness(0.0)[0].real
     L, x1, x2, xs = p.length, p.patch_start, p.patch_end, p.xs
     EIx = lambda x: EI2 if x1 <= x <= x2 else EI1  # noqa: E731
-    tip_d = sum(quad(lambda x: (L - x) ** 2 / EIx(x), a, b)[0]
-                for a, b in ((0, x1), (x1, x2), (x2, L)))
+    tip_d = sum(
+        quad(lambda x: (L - x) ** 2 / EIx(x), a, b)[0] for a, b in ((0, x1), (x1, x2), (x2, L))
+    )
     kappa = p.actuator_moment / EI2
     tip_u = kappa * quad(lambda x: L - x, x1, x2)[0]
     H = reference_frequency_response([0.0], p)[0].real
@@ -61,8 +67,7 @@ def test_uniform_elastic_resonances_match_frequency_equation(mode):
     # resonance. Modes 15-17 lie at 7.3e3-9.2e3 rad/s: this also checks conditioning.
     p = BeamParams(patch_thickness=0.0).elastic()
     bl = cantilever_roots(mode)[-1]
-    w_n = bl**2 / p.length**2 * np.sqrt(p.modulus_relaxed * p.host_inertia
-                                        / p.mass_per_length()[0])
+    w_n = bl**2 / p.length**2 * np.sqrt(p.modulus_relaxed * p.host_inertia / p.mass_per_length()[0])
     inv = lambda w: 1.0 / reference_frequency_response([w], p)[0, 2, 1].real  # noqa: E731
     root = brentq(inv, 0.995 * w_n, 1.005 * w_n, xtol=1e-10 * w_n)
     assert root == pytest.approx(w_n, rel=1e-7)
@@ -70,8 +75,9 @@ def test_uniform_elastic_resonances_match_frequency_equation(mode):
 
 def test_cantilever_roots_published_values():
     # Blevins, Formulas for Natural Frequency and Mode Shape (1979), table 8-1.
-    np.testing.assert_allclose(cantilever_roots(4), [1.87510, 4.69409, 7.85476, 10.99554],
-                               atol=1e-5)
+    np.testing.assert_allclose(
+        cantilever_roots(4), [1.87510, 4.69409, 7.85476, 10.99554], atol=1e-5
+    )
 
 
 def test_gsls_material_is_pmma_like():

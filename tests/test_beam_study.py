@@ -35,7 +35,7 @@ def test_lqg_gain_is_python_controls_dlqr_on_the_sampled_model(cost_output):
     A, B, C, _ = bs.augmented_design(d)
     p = u.design_model(model="method1", all_outputs=True, coordinates="model").discretize(u.dt)
     row = 0 if cost_output == "strain" else 2
-    Cz = np.hstack([p.C[row:row + 1], p.D[row:row + 1]])  # [x, u[k-1]] (method1: F = 0)
+    Cz = np.hstack([p.C[row : row + 1], p.D[row : row + 1]])  # [x, u[k-1]] (method1: F = 0)
     if cost_output == "strain":
         np.testing.assert_allclose(Cz, C)
     Q, R = u.cost_weights()
@@ -56,23 +56,40 @@ def test_frequency_evaluation_matches_python_control(env, model, r2):
     omega = np.unique(np.concatenate([wk * np.linspace(0.85, 1.15, 121) for wk in peaks]))
     sim = plant.simulation_model(plant.DEFAULT_PARAMS)
     ctrl = bs.design_lqg(env, model, r2)
-    fe = bs.frequency_evaluation(ctrl, u.design_model(model=model, coordinates="model"),
-                                 bs.sampled_channels(sim, dt), omega, dt, peaks)
+    fe = bs.frequency_evaluation(
+        ctrl,
+        u.design_model(model=model, coordinates="model"),
+        bs.sampled_channels(sim, dt),
+        omega,
+        dt,
+        peaks,
+    )
     d = sim.discretize(dt)
     scale = np.array([1e6, 1.0])[:, None]  # [strain (microstrain), tip (m)]
-    two = sampled_plant(DiscreteModel(d.Ad, np.hstack([d.Bd, d.Ed]), d.Ed, scale * d.C[[0, 2]],
-                                      scale * np.hstack([d.D, d.F])[[0, 2]],
-                                      scale * d.F[[0, 2]], dt))
-    two = control.ss(two.A, two.B[:, :2], two.C, two.D[:, :2], dt,
-                     inputs=["u", "d"], outputs=["strain", "tip"])
+    two = sampled_plant(
+        DiscreteModel(
+            d.Ad,
+            np.hstack([d.Bd, d.Ed]),
+            d.Ed,
+            scale * d.C[[0, 2]],
+            scale * np.hstack([d.D, d.F])[[0, 2]],
+            scale * d.F[[0, 2]],
+            dt,
+        )
+    )
+    two = control.ss(
+        two.A, two.B[:, :2], two.C, two.D[:, :2], dt, inputs=["u", "d"], outputs=["strain", "tip"]
+    )
     K = control.ss(*ctrl.realization(), dt, inputs=["strain"], outputs=["u"])
     loop = control.interconnect([two, K], inplist=["d"], outlist=["strain", "tip"])
     assert np.abs(loop.poles()).max() < 1.0
     closed = loop(np.exp(1j * omega * dt))[:, 0, :]  # (2 outputs, k) from d
     opened = two(np.exp(1j * omega * dt))[:, 1, :]
     for j, key in enumerate(("attenuation_db", "tip_attenuation_db")):
-        att = [20 * np.log10(np.abs(opened[j, sel]).max() / np.abs(closed[j, sel]).max())
-               for sel in (np.abs(omega / wk - 1) <= 0.15 for wk in peaks)]
+        att = [
+            20 * np.log10(np.abs(opened[j, sel]).max() / np.abs(closed[j, sel]).max())
+            for sel in (np.abs(omega / wk - 1) <= 0.15 for wk in peaks)
+        ]
         np.testing.assert_allclose(fe[key], att, atol=0.01)
 
 
@@ -80,8 +97,9 @@ def test_frequency_evaluation_matches_python_control(env, model, r2):
 def study():
     """The thesis's study (strain cost, Models 1 and 2, R2 in {1, 0.1, 0.01}), short
     episodes (the findings guarded below are frequency-domain ones)."""
-    rows, open_row = bs.run_study(("method1", "method2"), bs.R2_VALUES, episode_length_s=1.0,
-                                  n_freq=600)
+    rows, open_row = bs.run_study(
+        ("method1", "method2"), bs.R2_VALUES, episode_length_s=1.0, n_freq=600
+    )
     return {(r.model, r.r2): r for r in rows}, open_row
 
 
@@ -123,8 +141,7 @@ def test_tip_cost_damps_the_first_mode_robustly(study):
     sensitivity peak than the strain design (max |S| 7.6 vs 2.3 dB): thesis 5.3.1's
     deflection design was "not at all satisfying"; here it damps, at some robustness cost."""
     rows, _ = study
-    tip, _ = bs.run_study(("method1",), (1.0,), cost_output="tip", episode_length_s=1.0,
-                          n_freq=600)
+    tip, _ = bs.run_study(("method1",), (1.0,), cost_output="tip", episode_length_s=1.0, n_freq=600)
     tip, strain = tip[0], rows["method1", 1.0]
     assert tip.tip_attenuation_db[0] > 12.0 > 4.0 > strain.tip_attenuation_db[0]
     assert tip.rs < 0.1 and tip.sim_radius < strain.sim_radius
@@ -160,8 +177,19 @@ def test_plant_summary_shape():
 def test_cli_command_prints_the_table(capsys):
     parser = argparse.ArgumentParser(prog="vibrogym")
     cmd.add_parser(parser.add_subparsers(dest="command"))
-    args = parser.parse_args(["beam-study", "--models", "subspace", "--r2", "0.1",
-                              "--episode-length-s", "0.5", "--n-freq", "200"])
+    args = parser.parse_args(
+        [
+            "beam-study",
+            "--models",
+            "subspace",
+            "--r2",
+            "0.1",
+            "--episode-length-s",
+            "0.5",
+            "--n-freq",
+            "200",
+        ]
+    )
     assert cmd.run(args) == 0
     out = capsys.readouterr().out
     assert "subspace" in out and "max|T Delta|" in out and "open loop" in out
@@ -175,8 +203,9 @@ def test_rate_feedback_on_both_structures():
     ctrl = baselines.make("rate_feedback", env)
     dt = env.unwrapped.dt
     d = plant.simulation_model(plant.DEFAULT_PARAMS).discretize(dt)
-    sim = sampled_plant(DiscreteModel(d.Ad, d.Bd, d.Ed, 1e6 * d.C[:1], 1e6 * d.D[:1],
-                                      1e6 * d.F[:1], dt))
+    sim = sampled_plant(
+        DiscreteModel(d.Ad, d.Bd, d.Ed, 1e6 * d.C[:1], 1e6 * d.D[:1], 1e6 * d.F[:1], dt)
+    )
     assert np.abs(control.feedback(sim, ctrl.as_statespace(), sign=+1).poles()).max() < 1.0
     r = vibrogym.rollout(env, ctrl, seed=1).episode_return
     r0 = vibrogym.rollout(env, baselines.make("open_loop", env), seed=1).episode_return

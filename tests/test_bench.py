@@ -17,9 +17,19 @@ from vibrogym import baselines
 SUITE = {
     "name": "tiny",
     "defaults": {"seeds": [0, 1], "controllers": ["open_loop", "lqg", "pole_placement"]},
-    "jobs": [{"env": "vibrogym/InvertedL-v1", "episode_length_s": 1.0,
-              "scenarios": {"impulse": {"options": {"excitation": {"kind": "impulse", "time": 0.05,
-                                                                   "amplitude": 1.0e-3}}}}}],
+    "jobs": [
+        {
+            "env": "vibrogym/InvertedL-v1",
+            "episode_length_s": 1.0,
+            "scenarios": {
+                "impulse": {
+                    "options": {
+                        "excitation": {"kind": "impulse", "time": 0.05, "amplitude": 1.0e-3}
+                    }
+                }
+            },
+        }
+    ],
 }
 
 
@@ -77,32 +87,76 @@ def test_html_renders_in_headless_chromium(store, tmp_path, chromium_dom):
     page = tmp_path / "board.html"
     page.write_text(to_html(build_tables(store, suite="tiny"), store))
     dom = chromium_dom(page)
-    assert "<table class=\"leaderboard\">" in dom
+    assert '<table class="leaderboard">' in dom
     assert dom.count("data:image/png;base64,") == 4
     # the summary lists every table, linking to its section
-    summary = dom.split("id=\"summary\"")[1].split("id=\"contents\"")[0]
+    summary = dom.split('id="summary"')[1].split('id="contents"')[0]
     for t in build_tables(store, suite="tiny").tables:
         assert t.title in summary
-        assert f"href=\"#{t.suite}-" in summary
+        assert f'href="#{t.suite}-' in summary
 
 
 def test_cli_bench_resume_and_leaderboard(tmp_path, capsys):
     suite_file = tmp_path / "tiny.yaml"
     suite_file.write_text(json.dumps(SUITE))  # JSON is YAML
     db = tmp_path / "cli.sqlite"
-    assert main(["bench", "--suite", str(suite_file), "--store", str(db), "--workers", "1",
-                 "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "bench",
+                "--suite",
+                str(suite_file),
+                "--store",
+                str(db),
+                "--workers",
+                "1",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "6 jobs, 0 already done, 6 run, 0 failed" in out and "| lqg" in out
-    assert main(["bench", "--suite", str(suite_file), "--store", str(db), "--no-progress",
-                 "--no-leaderboard"]) == 0
+    assert (
+        main(
+            [
+                "bench",
+                "--suite",
+                str(suite_file),
+                "--store",
+                str(db),
+                "--no-progress",
+                "--no-leaderboard",
+            ]
+        )
+        == 0
+    )
     assert "6 already done, 0 run" in capsys.readouterr().out
     html_file = tmp_path / "board.html"
-    assert main(["leaderboard", "--store", str(db), "--format", "html", "--output", str(html_file)]) == 0
+    assert (
+        main(["leaderboard", "--store", str(db), "--format", "html", "--output", str(html_file)])
+        == 0
+    )
     assert html_file.read_text().startswith("<!DOCTYPE html>")
     png = tmp_path / "lqg.png"
-    assert main(["plot", "--store", str(db), "--env", "vibrogym/InvertedL-v1", "--scenario", "impulse",
-                 "--controller", "lqg", "--output", str(png)]) == 0
+    assert (
+        main(
+            [
+                "plot",
+                "--store",
+                str(db),
+                "--env",
+                "vibrogym/InvertedL-v1",
+                "--scenario",
+                "impulse",
+                "--controller",
+                "lqg",
+                "--output",
+                str(png),
+            ]
+        )
+        == 0
+    )
     assert png.read_bytes()[:4] == b"\x89PNG"
 
 
@@ -120,10 +174,23 @@ def test_killed_bench_resumes_without_loss_or_duplicates(tmp_path):
     suite_file = tmp_path / "kill.yaml"
     suite_file.write_text(json.dumps(suite))
     db = tmp_path / "kill.sqlite"
-    cmd = [sys.executable, "-m", "vibrogym.cli", "bench", "--suite", str(suite_file), "--store",
-           str(db), "--workers", "1", "--no-progress", "--no-leaderboard"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "vibrogym.cli",
+        "bench",
+        "--suite",
+        str(suite_file),
+        "--store",
+        str(db),
+        "--workers",
+        "1",
+        "--no-progress",
+        "--no-leaderboard",
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     import time
+
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
         if db.exists():
@@ -151,8 +218,11 @@ def test_bench_skips_agents_without_stable_baselines3(monkeypatch, capsys):
     _, with_agents = suite_jobs("quick", [])
     assert any(j.controller_spec.kind == "agent" for j in with_agents)
     real = importlib.util.find_spec
-    monkeypatch.setattr(importlib.util, "find_spec",
-                        lambda name, *a: None if name == "stable_baselines3" else real(name, *a))
+    monkeypatch.setattr(
+        importlib.util,
+        "find_spec",
+        lambda name, *a: None if name == "stable_baselines3" else real(name, *a),
+    )
     _, jobs = suite_jobs("quick", [])
     assert jobs and all(j.controller_spec.kind == "baseline" for j in jobs)
     assert "skipping" in capsys.readouterr().err
@@ -178,6 +248,7 @@ def test_ray_backend_matches_serial(tmp_path):
         with ResultStore(tmp_path / f"{backend}.sqlite") as s:
             counts = run_jobs(jobs, s, workers=2, backend=backend, progress=False)
             assert counts == {"total": 6, "skipped": 0, "done": 6, "failed": 0}
-            metrics[backend] = {(r.controller, r.seed): r.metrics["return"]
-                                for r in s.rows(suite="tiny")}
+            metrics[backend] = {
+                (r.controller, r.seed): r.metrics["return"] for r in s.rows(suite="tiny")
+            }
     assert metrics["ray"] == metrics["serial"]

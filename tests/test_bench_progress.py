@@ -25,8 +25,7 @@ def test_heartbeat_names_the_playing_batches():
         beat.show()
         assert bar.descriptions[-1] == "bench (playing AMBSpindle-v1 hinf_amb)"
         beat.running_of = lambda: {k: f"InvertedL-v1 c{k}" for k in range(5)}
-        assert beat.labels() == ["InvertedL-v1 c0", "InvertedL-v1 c1", "InvertedL-v1 c2",
-                                 "+2 more"]
+        assert beat.labels() == ["InvertedL-v1 c0", "InvertedL-v1 c1", "InvertedL-v1 c2", "+2 more"]
     finally:
         beat.stop()
     assert bar.refreshes == 1
@@ -34,9 +33,19 @@ def test_heartbeat_names_the_playing_batches():
 
 def test_serial_run_shows_what_it_plays(capsys):
     spec = ControllerSpec(label="open_loop", baseline="open_loop")
-    jobs = [Job(suite="s", env_id="vibrogym/InvertedL-v1", scenario="impulse", controller="open_loop",
-                seed=k, controller_spec=spec, scenario_options={"name": "impulse"},
-                episode_length_s=0.05) for k in (0, 1)]
+    jobs = [
+        Job(
+            suite="s",
+            env_id="vibrogym/InvertedL-v1",
+            scenario="impulse",
+            controller="open_loop",
+            seed=k,
+            controller_spec=spec,
+            scenario_options={"name": "impulse"},
+            episode_length_s=0.05,
+        )
+        for k in (0, 1)
+    ]
     with ResultStore(":memory:") as store:
         counts = runner.run_jobs(jobs, store, backend="serial", progress=True)
     assert counts["done"] == 2

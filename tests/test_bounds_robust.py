@@ -35,8 +35,9 @@ def test_bounds_are_registered_as_bounds():
     assert not is_bound("no_such_baseline")
 
 
-@pytest.mark.parametrize("env_id,scenario", [(IL, "impulse"), (IL, "payload_change_10g"),
-                                             (BEAM, "impulse")])
+@pytest.mark.parametrize(
+    "env_id,scenario", [(IL, "impulse"), (IL, "payload_change_10g"), (BEAM, "impulse")]
+)
 @pytest.mark.parametrize("bound", ["bound_clairvoyant_lqg", "bound_lqr"])
 def test_each_bound_beats_or_ties_the_nominal_lqg(env_id, scenario, bound):
     nominal = _return(env_id, "lqg", scenario)
@@ -58,8 +59,9 @@ def test_closed_loop_matches_python_control():
     ctrl = make("lqg", env)
     plant = env.unwrapped.design_model().discretize(env.unwrapped.dt)
     ours = np.sort_complex(np.linalg.eigvals(closed_loop(plant.sampled(), ctrl)[0]))
-    ref = np.sort_complex(control.feedback(sampled_plant(plant), ctrl.as_statespace(),
-                                           sign=+1).poles())
+    ref = np.sort_complex(
+        control.feedback(sampled_plant(plant), ctrl.as_statespace(), sign=+1).poles()
+    )
     np.testing.assert_allclose(ours, ref, atol=1e-9)
 
 
@@ -79,7 +81,7 @@ def test_impulse_cost_matches_the_simulated_loop():
         total += z @ (w * z)
         x = Acl @ x
         if x @ x < 1e-24 * x0:  # the state decayed (a per-term test can stop at a zero
-            break               # crossing of the oscillation; creep poles: ~1e5 steps)
+            break  # crossing of the oscillation; creep poles: ~1e5 steps)
     assert impulse_cost(plant, ctrl, Q, R) == pytest.approx(total, rel=1e-6)
 
 
@@ -109,8 +111,13 @@ def test_lqg_robust_reads_the_prior_only(monkeypatch):
 
 def test_lqg_robust_prior_option_and_criterion():
     env = gym.make(IL).unwrapped
-    narrow = make("lqg_robust", env, prior={"parameters": {"tip_mass": [0.015, 0.020]}},
-                  n_candidates=6, n_grid=3)
+    narrow = make(
+        "lqg_robust",
+        env,
+        prior={"parameters": {"tip_mass": [0.015, 0.020]}},
+        n_candidates=6,
+        n_grid=3,
+    )
     assert 0.015 <= narrow.design_tip_mass <= 0.020
     worst = make("lqg_robust", env, criterion="worst", n_candidates=7, n_grid=4)
     assert np.all(np.isfinite(worst.cost_ratios.max(axis=1).min()))

@@ -81,7 +81,9 @@ def test_registered_env_provides_what_a_plant_must(env_id):
     noise = u.design_noise()
     assert set(noise) == {"disturbance_std", "sensor_std", "W", "V"}
     assert noise["sensor_std"].shape == (model.C.shape[0],)
-    assert noise["W"].shape == (model.E.shape[1],) * 2 and noise["V"].shape == (model.C.shape[0],) * 2
+    assert (
+        noise["W"].shape == (model.E.shape[1],) * 2 and noise["V"].shape == (model.C.shape[0],) * 2
+    )
     assert isinstance(u.design_parameters(), dict)
     hints = u.evaluation_hints()
     assert isinstance(hints, EvaluationHints)
@@ -105,11 +107,15 @@ def test_the_torch_backend_gives_the_env_the_catalog_names(env_id):
     from vibrogym.envs.torch_backend import TorchVectorEnv
 
     e = catalog.entry(env_id)
-    want = TorchVectorEnv if e.torch_vector_entry_point is None \
+    want = (
+        TorchVectorEnv
+        if e.torch_vector_entry_point is None
         else load_env_creator(e.torch_vector_entry_point)
+    )
     assert issubclass(want, TorchVectorEnv)
-    venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point",
-                        backend="torch")
+    venv = gym.make_vec(
+        env_id, num_envs=2, vectorization_mode="vector_entry_point", backend="torch"
+    )
     assert type(venv.unwrapped) is want
     venv.close()
 
@@ -128,12 +134,19 @@ def test_bundled_suites_name_registered_envs():
 
 def _string_constants(tree):
     """The string constants of a module that are not docstrings."""
-    docs = {id(n.body[0].value) for n in ast.walk(tree)
-            if isinstance(n, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
-            and n.body and isinstance(n.body[0], ast.Expr)
-            and isinstance(n.body[0].value, ast.Constant)}
-    return [n.value for n in ast.walk(tree) if isinstance(n, ast.Constant)
-            and isinstance(n.value, str) and id(n) not in docs]
+    docs = {
+        id(n.body[0].value)
+        for n in ast.walk(tree)
+        if isinstance(n, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+        and n.body
+        and isinstance(n.body[0], ast.Expr)
+        and isinstance(n.body[0].value, ast.Constant)
+    }
+    return [
+        n.value
+        for n in ast.walk(tree)
+        if isinstance(n, ast.Constant) and isinstance(n.value, str) and id(n) not in docs
+    ]
 
 
 def test_no_env_id_list_outside_the_registry():
@@ -143,11 +156,16 @@ def test_no_env_id_list_outside_the_registry():
     pattern = re.compile("|".join(map(re.escape, IDS)))
     lists = {}
     for path in sorted([*(ROOT / "vibrogym").rglob("*.py"), *(ROOT / "benchmarks").glob("*.py")]):
-        named = {m for text in _string_constants(ast.parse(path.read_text()))
-                 for m in pattern.findall(text)}
+        named = {
+            m
+            for text in _string_constants(ast.parse(path.read_text()))
+            for m in pattern.findall(text)
+        }
         if len(named) > 1:
             lists[str(path.relative_to(ROOT))] = sorted(named)
     # the one exception: a study whose per-env settings (baseline, training scenario) are
     # its subject; a new env is simply not in that study
-    assert lists == {"vibrogym/envs/catalog.py": sorted(IDS),
-                     "benchmarks/obs_window_fit.py": sorted(IDS)}
+    assert lists == {
+        "vibrogym/envs/catalog.py": sorted(IDS),
+        "benchmarks/obs_window_fit.py": sorted(IDS),
+    }

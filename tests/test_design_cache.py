@@ -23,15 +23,26 @@ CASES = [
     ("vibrogym/InvertedL-v1", "alqg", IMPULSE, 0.6),
     ("vibrogym/InvertedL-v1", "lvq_switching", IMPULSE, 0.6),
     ("vibrogym/ViscoelasticBeam-v1", "lqg", {}, 0.5),
-    ("vibrogym/AMBSpindle-v1", "hinf_unbalance",
-     {"speed_rpm": 4500.0, "unbalance_kg_m": 2.0e-6, "unbalance_phase": 0.0}, 0.05),
+    (
+        "vibrogym/AMBSpindle-v1",
+        "hinf_unbalance",
+        {"speed_rpm": 4500.0, "unbalance_kg_m": 2.0e-6, "unbalance_phase": 0.0},
+        0.05,
+    ),
 ]
 
 
 def _job(env_id, controller, options, length, seed, spec=None):
-    return Job(suite="cache-test", env_id=env_id, scenario="s", controller=controller,
-               seed=seed, scenario_options=options, episode_length_s=length,
-               controller_spec=spec)
+    return Job(
+        suite="cache-test",
+        env_id=env_id,
+        scenario="s",
+        controller=controller,
+        seed=seed,
+        scenario_options=options,
+        episode_length_s=length,
+        controller_spec=spec,
+    )
 
 
 def _run_fresh_and_cached(jobs, monkeypatch):
@@ -60,8 +71,9 @@ def _assert_identical(a, b):
         assert np.array_equal(sa[k], sb[k]), k
 
 
-@pytest.mark.parametrize("env_id,controller,options,length", CASES,
-                         ids=[f"{c[0].split('/')[1]}-{c[1]}" for c in CASES])
+@pytest.mark.parametrize(
+    "env_id,controller,options,length", CASES, ids=[f"{c[0].split('/')[1]}-{c[1]}" for c in CASES]
+)
 def test_cached_design_scores_bit_identically(env_id, controller, options, length, monkeypatch):
     # seeds 0, 1, 0: the third job reuses a design whose copy already played an episode
     jobs = [_job(env_id, controller, options, length, seed) for seed in (0, 1, 0)]
@@ -91,9 +103,16 @@ def test_cache_keys_do_not_mix_configurations(monkeypatch):
     cache = DesignCache()
     monkeypatch.setattr(runner, "DESIGNS", cache)
     base = _job("vibrogym/InvertedL-v1", "lqg", IMPULSE, 0.2, 0)
-    other_env = Job(suite="cache-test", env_id=base.env_id, scenario="s", controller="lqg",
-                    seed=0, scenario_options=IMPULSE, episode_length_s=0.2,
-                    env_kwargs={"sensor_noise_v": 0.0})
+    other_env = Job(
+        suite="cache-test",
+        env_id=base.env_id,
+        scenario="s",
+        controller="lqg",
+        seed=0,
+        scenario_options=IMPULSE,
+        episode_length_s=0.2,
+        env_kwargs={"sensor_noise_v": 0.0},
+    )
     other_length = _job("vibrogym/InvertedL-v1", "lqg", IMPULSE, 0.3, 0)
     for job in (base, other_env, other_length):
         runner.run_job(job)

@@ -28,8 +28,9 @@ def test_spec_to_json_round_trips(env_id):
     # the spec read back builds both envs (its string entry points resolve)
     with gym.make(again, episode_length_s=0.1) as env:
         assert env.spec.id == env_id
-    venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point",
-                        episode_length_s=0.1)
+    venv = gym.make_vec(
+        env_id, num_envs=2, vectorization_mode="vector_entry_point", episode_length_s=0.1
+    )
     assert venv.num_envs == 2
     venv.close()
 
@@ -50,6 +51,7 @@ def test_minari_records_a_dataset(tmp_path, monkeypatch):
     pytest.importorskip("jax")  # minari[create]: the collector's episode buffers
     pytest.importorskip("h5py")  # minari[hdf5]: the storage
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
+
     def make():
         return gym.make("vibrogym/InvertedL-v1", episode_length_s=0.5, scenario="impulse")
 
@@ -99,31 +101,42 @@ def test_python_control_dlqr_works_on_the_published_design_model(env_id, sampled
     K0, _, poles0 = control.dlqr(d0.Ad, d0.Bd, (Qx + Qx.T) / 2, R, method="scipy")
     S = np.concatenate([scaled.state_scale, np.ones(d.Ad.shape[0] - scaled.n_states)])
     np.testing.assert_allclose(K, K0 * S[None, :], rtol=1e-6, atol=1e-9 * np.abs(K).max())
-    np.testing.assert_allclose(np.sort_complex(poles), np.sort_complex(poles0), rtol=1e-6,
-                               atol=1e-12)  # the sampled form's poles at z = 0
+    np.testing.assert_allclose(
+        np.sort_complex(poles), np.sort_complex(poles0), rtol=1e-6, atol=1e-12
+    )  # the sampled form's poles at z = 0
+
     # repeated poles (the two sensors' identical anti-aliasing filters) swap order at
     # rounding level: sort by rounded parts
     def ordered(p):
         return p[np.lexsort((np.round(p.imag, 6), np.round(p.real, 6)))]
+
     np.testing.assert_allclose(ordered(scaled.poles()), ordered(raw.poles()), rtol=1e-9)
     w = np.logspace(0, 3.5, 7)
     H = raw.frequency_response(w)
-    np.testing.assert_allclose(scaled.frequency_response(w), H, rtol=1e-9,
-                               atol=1e-12 * np.abs(H).max())  # structural zeros: ~1e-20
+    np.testing.assert_allclose(
+        scaled.frequency_response(w), H, rtol=1e-9, atol=1e-12 * np.abs(H).max()
+    )  # structural zeros: ~1e-20
 
 
 #: Per env: the env keywords of the README recipe's check and the bundled nominal LQG (the
 #: AMB's is ``lqg_amb``, designed for the bare rotor: the rig's PD off).
-NOMINAL_LQG = {"vibrogym/InvertedL-v1": ({}, "lqg"), "vibrogym/ViscoelasticBeam-v1": ({}, "lqg"),
-               "vibrogym/AMBSpindle-v1": ({"internal_controller": False}, "lqg_amb")}
+NOMINAL_LQG = {
+    "vibrogym/InvertedL-v1": ({}, "lqg"),
+    "vibrogym/ViscoelasticBeam-v1": ({}, "lqg"),
+    "vibrogym/AMBSpindle-v1": ({"internal_controller": False}, "lqg_amb"),
+}
 
 
 def _readme_recipe():
     """The README's python-control block (between its ``python-control`` markers), run:
     its namespace (it prints the beam's cost once)."""
     text = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
-    block = re.search(r"<!-- python-control:start -->\n```python\n(.*?)```\n"
-                      r"<!-- python-control:end -->", text, re.S)
+    block = re.search(
+        r"<!-- python-control:start -->\n```python\n(.*?)```\n"
+        r"<!-- python-control:end -->",
+        text,
+        re.S,
+    )
     assert block, "README.md lost its python-control block"
     namespace: dict = {}
     exec(compile(block.group(1), "README.md:python-control", "exec"), namespace)
@@ -180,7 +193,10 @@ def test_design_noise_matrices_are_exactly_symmetric(env_id):
         for d in (held, held.sampled()):
             Wx = d.process_noise_covariance(W)
             np.testing.assert_array_equal(Wx, Wx.T)
-            np.testing.assert_allclose(Wx, d.Ed @ W @ d.Ed.T, rtol=1e-14,
-                                       atol=1e-15 * np.abs(Wx).max())
+            np.testing.assert_allclose(
+                Wx, d.Ed @ W @ d.Ed.T, rtol=1e-14, atol=1e-15 * np.abs(Wx).max()
+            )
             L, P, _ = control.dlqe(d.Ad, np.eye(len(d.Ad)), d.C, Wx, V)
-            assert np.all(np.isfinite(L)) and np.all(np.linalg.eigvalsh((P + P.T) / 2) > -1e-9 * np.abs(P).max())
+            assert np.all(np.isfinite(L)) and np.all(
+                np.linalg.eigvalsh((P + P.T) / 2) > -1e-9 * np.abs(P).max()
+            )

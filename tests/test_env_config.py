@@ -58,8 +58,9 @@ def test_every_field_is_documented_and_checked_against_its_range(env_id):
         assert getattr(cls.from_kwargs(**{f.name: low}), f.name) == low  # bounds included
         bad = high + max(abs(high), 1) if m["kind"] == "number" else high + 1
         unit = f" {m['unit']}" if m["unit"] else ""
-        expected = (f"{f.name} = {bad!r}{unit} is outside the allowed range "
-                    f"[{low:g}, {high:g}]{unit}")
+        expected = (
+            f"{f.name} = {bad!r}{unit} is outside the allowed range [{low:g}, {high:g}]{unit}"
+        )
         with pytest.raises(ParameterError, match="^" + re.escape(expected) + "$"):
             cls.from_kwargs(**{f.name: bad})
         with pytest.raises(ParameterError, match=f"^{f.name}"):
@@ -73,16 +74,21 @@ def test_every_field_is_documented_and_checked_against_its_range(env_id):
 def test_ranges_that_depend_on_another_field():
     cls = _config_class("vibrogym/InvertedL-v1")
     assert cls.from_kwargs(sim_modes=4, design_modes=4).design_modes == 4
-    with pytest.raises(ParameterError,
-                       match=r"design_modes = 5 is outside the allowed range \[1, 4\]"):
+    with pytest.raises(
+        ParameterError, match=r"design_modes = 5 is outside the allowed range \[1, 4\]"
+    ):
         cls.from_kwargs(sim_modes=4, design_modes=5)
-    with pytest.raises(ParameterError, match=r"episode_length_s = 0.001 s is outside the allowed "
-                                             r"range \[0.005, 3600\] s"):
+    with pytest.raises(
+        ParameterError,
+        match=r"episode_length_s = 0.001 s is outside the allowed "
+        r"range \[0.005, 3600\] s",
+    ):
         cls.from_kwargs(control_rate_hz=200.0, episode_length_s=0.001)
     amb = _config_class("vibrogym/AMBSpindle-v1")
     assert amb.from_kwargs().substeps is None and amb.from_kwargs(substeps=3).substeps == 3
-    with pytest.raises(ParameterError,
-                       match=r"substeps = 65 is outside the allowed range \[1, 64\]"):
+    with pytest.raises(
+        ParameterError, match=r"substeps = 65 is outside the allowed range \[1, 64\]"
+    ):
         amb.from_kwargs(substeps=65)
     with pytest.raises(OptionError, match=r"plant: unknown key\(s\) \['mass'\]"):
         amb.from_kwargs(plant={"mass": 1.0})
@@ -105,8 +111,9 @@ def test_sensor_noise_has_one_name_and_the_old_one_as_alias(env_id):
     default = next(f.default for f in dataclasses.fields(cls) if f.name == "sensor_noise_std")
     value = 2.0 * default  # inside the range, and not the default
     assert cls.from_kwargs(**{old: value}) == cls.from_kwargs(sensor_noise_std=value)
-    np.testing.assert_array_equal(_episode(env_id, **{old: value}),
-                                  _episode(env_id, sensor_noise_std=value))
+    np.testing.assert_array_equal(
+        _episode(env_id, **{old: value}), _episode(env_id, sensor_noise_std=value)
+    )
     assert not np.array_equal(_episode(env_id, **{old: value}), _episode(env_id))  # it matters
     with pytest.raises(OptionError, match="name the same field"):
         cls.from_kwargs(**{old: value, "sensor_noise_std": value})

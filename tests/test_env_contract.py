@@ -71,7 +71,9 @@ def test_vector_matches_single_env(env_id, num_envs):
     """Copy i of the native vector env reproduces the single env seeded with seed + i,
     through an autoreset (NEXT_STEP: the copy resets, ignores its action, reward 0)."""
     kwargs = CASES[env_id][0]
-    venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
+    venv = gym.make_vec(
+        env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs
+    )
     assert venv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
     acts = _actions(env_id, (num_envs,) + venv.single_action_space.shape)
     vobs, _ = venv.reset(seed=10)
@@ -82,7 +84,9 @@ def test_vector_matches_single_env(env_id, num_envs):
         vrew.append(r)
     vec, vrew = np.array(vec), np.array(vrew)
     for i in range(num_envs):
-        single, srew = _single_rollout(gym.make(env_id, **kwargs), acts[:, i], 10 + i, autoreset=True)
+        single, srew = _single_rollout(
+            gym.make(env_id, **kwargs), acts[:, i], 10 + i, autoreset=True
+        )
         scale = np.abs(single).max()
         np.testing.assert_allclose(vec[:, i], single, rtol=1e-6, atol=1e-9 * scale)
         np.testing.assert_allclose(vrew[:, i], srew, rtol=1e-9, atol=1e-12 * np.abs(srew).max())
@@ -112,9 +116,9 @@ def test_single_env_info_is_the_vector_info_of_its_copy(env_id, expose_state):
             assert np.shape(value) == np.shape(ref), key
             assert getattr(value, "dtype", None) == getattr(ref, "dtype", None), key
             if np.asarray(ref).dtype.kind in "fc":
-                np.testing.assert_allclose(value, ref, rtol=1e-9,
-                                           atol=1e-12 * max(np.abs(ref).max(), 1e-300),
-                                           err_msg=key)
+                np.testing.assert_allclose(
+                    value, ref, rtol=1e-9, atol=1e-12 * max(np.abs(ref).max(), 1e-300), err_msg=key
+                )
             else:
                 assert np.array_equal(value, ref), key
 
@@ -122,8 +126,13 @@ def test_single_env_info_is_the_vector_info_of_its_copy(env_id, expose_state):
 @pytest.mark.parametrize("env_id", sorted(ENV_IDS))
 def test_same_step_autoreset_reports_final_obs(env_id):
     kwargs = dict(CASES[env_id][0])
-    venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point",
-                        autoreset_mode=AutoresetMode.SAME_STEP, **kwargs)
+    venv = gym.make_vec(
+        env_id,
+        num_envs=2,
+        vectorization_mode="vector_entry_point",
+        autoreset_mode=AutoresetMode.SAME_STEP,
+        **kwargs,
+    )
     steps = venv.unwrapped.core.episode_steps
     venv.reset(seed=0)
     zero = np.zeros((2,) + venv.single_action_space.shape)

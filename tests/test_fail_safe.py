@@ -20,9 +20,13 @@ from vibrogym.evaluation.suites import Job
 from vibrogym.safe_yaml import MAX_YAML_ALIASES, MAX_YAML_BYTES, YAMLInputError, load_yaml
 
 ROOT = Path(__file__).resolve().parents[1]
-SUITE = {"name": "safe", "defaults": {"seeds": [0, 1], "controllers": ["open_loop", "lqg"]},
-         "jobs": [{"env": "vibrogym/InvertedL-v1", "episode_length_s": 0.3,
-                   "scenarios": {"impulse": {}}}]}
+SUITE = {
+    "name": "safe",
+    "defaults": {"seeds": [0, 1], "controllers": ["open_loop", "lqg"]},
+    "jobs": [
+        {"env": "vibrogym/InvertedL-v1", "episode_length_s": 0.3, "scenarios": {"impulse": {}}}
+    ],
+}
 
 
 def write_suite(tmp_path, data=SUITE):
@@ -32,8 +36,19 @@ def write_suite(tmp_path, data=SUITE):
 
 
 def bench(suite_file, db, *extra):
-    return main(["bench", "--suite", str(suite_file), "--store", str(db), "--workers", "1",
-                 "--no-progress", *extra])
+    return main(
+        [
+            "bench",
+            "--suite",
+            str(suite_file),
+            "--store",
+            str(db),
+            "--workers",
+            "1",
+            "--no-progress",
+            *extra,
+        ]
+    )
 
 
 @pytest.fixture(scope="module")
@@ -87,10 +102,12 @@ def test_alias_bomb_is_refused_before_expanding():
 
 def test_suite_errors_never_quote_the_file(tmp_path, capsys):
     secret = "hunter2-secret"
-    cases = {"passwd.yaml": f"root:x:0:0:{secret}:/root:/bin/bash\n",
-             "config.yaml": f"password: {secret}\nuser: admin\n",
-             "broken.yaml": f"key: [unclosed {secret}\n",
-             "binary.yaml": None}
+    cases = {
+        "passwd.yaml": f"root:x:0:0:{secret}:/root:/bin/bash\n",
+        "config.yaml": f"password: {secret}\nuser: admin\n",
+        "broken.yaml": f"key: [unclosed {secret}\n",
+        "binary.yaml": None,
+    }
     for name, text in cases.items():
         path = tmp_path / name
         if text is None:
@@ -127,13 +144,27 @@ def test_damaged_store_files_give_one_clear_error(benched, tmp_path, capsys):
     empty.close()
     for name in ("random", "truncated", "header", "dir", "other"):
         db = tmp_path / f"{name}.sqlite"
-        for cmd in (["leaderboard", "--store", str(db)],
-                    ["bench", "--suite", str(write_suite(tmp_path)), "--store", str(db),
-                     "--no-progress", "--workers", "1"]):
+        for cmd in (
+            ["leaderboard", "--store", str(db)],
+            [
+                "bench",
+                "--suite",
+                str(write_suite(tmp_path)),
+                "--store",
+                str(db),
+                "--no-progress",
+                "--workers",
+                "1",
+            ],
+        ):
             code = main(cmd)
             err = capsys.readouterr().err
             assert code == 2, (name, cmd[0], err)
-            assert ("results store" in err or "--store" in err) and "Traceback" not in err and err.count("\n") == 1
+            assert (
+                ("results store" in err or "--store" in err)
+                and "Traceback" not in err
+                and err.count("\n") == 1
+            )
 
 
 def test_reading_commands_open_read_only(benched, tmp_path, capsys):
@@ -141,14 +172,38 @@ def test_reading_commands_open_read_only(benched, tmp_path, capsys):
     db.chmod(0o444)
     before = (db.read_bytes(), db.stat().st_mtime_ns)
     assert main(["leaderboard", "--store", str(db), "--format", "csv"]) == 0
-    assert main(["plot", "--store", str(db), "--env", "vibrogym/InvertedL-v1", "--scenario",
-                 "impulse", "--controller", "lqg", "--output", str(tmp_path / "p.png")]) == 0
+    assert (
+        main(
+            [
+                "plot",
+                "--store",
+                str(db),
+                "--env",
+                "vibrogym/InvertedL-v1",
+                "--scenario",
+                "impulse",
+                "--controller",
+                "lqg",
+                "--output",
+                str(tmp_path / "p.png"),
+            ]
+        )
+        == 0
+    )
     assert (db.read_bytes(), db.stat().st_mtime_ns) == before
     with ResultStore(db, readonly=True) as store:
         assert len(store) == 4
         with pytest.raises(StoreError, match="read-only"):
-            store.record(Job(suite="x", env_id="vibrogym/InvertedL-v1", scenario="s",
-                             controller="lqg", seed=0), {})
+            store.record(
+                Job(
+                    suite="x",
+                    env_id="vibrogym/InvertedL-v1",
+                    scenario="s",
+                    controller="lqg",
+                    seed=0,
+                ),
+                {},
+            )
     with pytest.raises(StoreError, match="does not exist"):
         ResultStore(tmp_path / "missing.sqlite", readonly=True)
     if os.geteuid() != 0:  # root writes through file permissions
@@ -160,10 +215,13 @@ def test_damaged_rows_are_reported_by_job_and_recomputed(benched, tmp_path, caps
     """A changed value passes SQLite's integrity_check; the row checksum catches it."""
     db = copy(benched, tmp_path)
     con = sqlite3.connect(db)
-    key, metrics = con.execute("SELECT key, metrics FROM jobs WHERE controller = 'lqg' "
-                               "AND seed = 1").fetchone()
-    con.execute("UPDATE jobs SET metrics = ? WHERE key = ?",
-                (metrics.replace('"lq_cost": ', '"lq_cost": 1'), key))
+    key, metrics = con.execute(
+        "SELECT key, metrics FROM jobs WHERE controller = 'lqg' AND seed = 1"
+    ).fetchone()
+    con.execute(
+        "UPDATE jobs SET metrics = ? WHERE key = ?",
+        (metrics.replace('"lq_cost": ', '"lq_cost": 1'), key),
+    )
     con.commit()
     assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
     con.close()
@@ -284,8 +342,7 @@ except StoreError as exc:
     print(exc)
     sys.exit(3)
 """
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=120)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 3, out.stderr[-2000:]
     assert "disk is full or a file-size limit" in out.stdout and "damaged" not in out.stdout
     with ResultStore(db, readonly=True) as store:
@@ -342,11 +399,25 @@ def test_workers_exit_when_the_bench_parent_is_killed(tmp_path):
     suite = dict(SUITE, defaults={"seeds": list(range(40)), "controllers": ["open_loop", "lqg"]})
     suite["jobs"] = [dict(SUITE["jobs"][0], episode_length_s=2.0)]
     path = write_suite(tmp_path, suite)
-    proc = subprocess.Popen([sys.executable, "-m", "vibrogym.cli", "bench", "--suite", str(path),
-                             "--store", str(tmp_path / "r.sqlite"), "--workers", "2",
-                             "--no-progress", "--no-leaderboard"],
-                            env={**os.environ, "PYTHONPATH": str(ROOT)},
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "vibrogym.cli",
+            "bench",
+            "--suite",
+            str(path),
+            "--store",
+            str(tmp_path / "r.sqlite"),
+            "--workers",
+            "2",
+            "--no-progress",
+            "--no-leaderboard",
+        ],
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     kids: list[int] = []
 
     def workers_ready() -> bool:
@@ -374,15 +445,35 @@ def test_ctrl_c_keeps_finished_jobs_and_returns_promptly(tmp_path):
     parent records what finishes within the grace period, stops the rest, says what was
     kept and exits 130 without waiting for the running batches; the rerun plays exactly
     the jobs that were not kept."""
-    data = {"name": "intr", "defaults": {"seeds": list(range(12)), "controllers": ["lqg"]},
-            "jobs": [{"env": "vibrogym/InvertedL-v1", "episode_length_s": 4.0,
-                      "scenarios": {"impulse": {}}}]}
+    data = {
+        "name": "intr",
+        "defaults": {"seeds": list(range(12)), "controllers": ["lqg"]},
+        "jobs": [
+            {"env": "vibrogym/InvertedL-v1", "episode_length_s": 4.0, "scenarios": {"impulse": {}}}
+        ],
+    }
     suite = write_suite(tmp_path, data)
     db = tmp_path / "r.sqlite"
-    cmd = [sys.executable, "-m", "vibrogym.cli", "bench", "--suite", str(suite), "--store",
-           str(db), "--workers", "2", "--batch-size", "1", "--no-progress", "--no-leaderboard"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+    cmd = [
+        sys.executable,
+        "-m",
+        "vibrogym.cli",
+        "bench",
+        "--suite",
+        str(suite),
+        "--store",
+        str(db),
+        "--workers",
+        "2",
+        "--batch-size",
+        "1",
+        "--no-progress",
+        "--no-leaderboard",
+    ]
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+
     def two_rows_or_exited() -> bool:
         if proc.poll() is not None:
             return True

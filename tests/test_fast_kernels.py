@@ -20,16 +20,26 @@ pytestmark = pytest.mark.skipif(not fast.HAVE_NUMBA, reason="numba not installed
 
 CASES = [
     ("vibrogym/InvertedL-v1", {"episode_length_s": 1.5}, None),
-    ("vibrogym/InvertedL-v1", {"episode_length_s": 1.5, "obs_window": 3},
-     {"payload_changes": [{"time": 0.5, "tip_mass": 0.010}],
-      "excitation": [{"kind": "impulse", "time": 0.2, "amplitude": 0.001},
-                     {"kind": "impulse", "time": 1.0, "amplitude": 0.001}]}),
+    (
+        "vibrogym/InvertedL-v1",
+        {"episode_length_s": 1.5, "obs_window": 3},
+        {
+            "payload_changes": [{"time": 0.5, "tip_mass": 0.010}],
+            "excitation": [
+                {"kind": "impulse", "time": 0.2, "amplitude": 0.001},
+                {"kind": "impulse", "time": 1.0, "amplitude": 0.001},
+            ],
+        },
+    ),
     ("vibrogym/InvertedL-v1", {"episode_length_s": 1.0}, {"name": "random"}),
     ("vibrogym/ViscoelasticBeam-v1", {"episode_length_s": 0.4}, None),
     ("vibrogym/AMBSpindle-v1", {"episode_length_s": 0.2}, None),
     ("vibrogym/AMBSpindle-v1", {"episode_length_s": 0.2}, {"name": "unbalance"}),
-    ("vibrogym/AMBSpindle-v1", {"episode_length_s": 0.2, "force_noise_n": 0.1},
-     {"name": "force_step"}),
+    (
+        "vibrogym/AMBSpindle-v1",
+        {"episode_length_s": 0.2, "force_noise_n": 0.1},
+        {"name": "force_step"},
+    ),
 ]
 
 
@@ -43,11 +53,13 @@ def _rollout(env_id, kwargs, options, compiled, monkeypatch):
     acts = 0.3 * np.random.default_rng(2).uniform(-1, 1, (core.episode_steps,) + m)
     out, rew, fast_steps = [obs], [], 0
     original = core.step_one
+
     def counting(a, n):
         nonlocal fast_steps
         done = original(a, n)
         fast_steps += done is not None
         return done
+
     core.step_one = counting
     for a in acts.astype(np.float32):
         obs, r, term, _, _ = env.step(a)
@@ -91,7 +103,9 @@ def test_noise_widths_draw_only_what_is_used():
     # a partial reset takes the per-copy path and still serves the same streams
     ns.assign(np.array([1]), [np.random.default_rng(1)], np.array([2]))
     first = ns.draw()
-    np.testing.assert_array_equal(first[1, :2], np.random.default_rng(1).standard_normal((block, 2))[0])
+    np.testing.assert_array_equal(
+        first[1, :2], np.random.default_rng(1).standard_normal((block, 2))[0]
+    )
 
 
 def test_noise_stream_runs_on_across_resets_without_a_new_seed():
@@ -139,8 +153,10 @@ def test_drifted_noise_reads_are_the_same_compiled_and_in_numpy(monkeypatch):
         np.testing.assert_array_equal(a, b)
 
 
-@pytest.mark.parametrize("scenario,kw", [("unbalance", {"force_noise_n": 0.1}),
-                                         ("levitate", {"internal_controller": False})])
+@pytest.mark.parametrize(
+    "scenario,kw",
+    [("unbalance", {"force_noise_n": 0.1}), ("levitate", {"internal_controller": False})],
+)
 def test_amb_vector_kernel_matches_definition_and_single_envs(scenario, kw, monkeypatch):
     """The fused kernel over 130 copies (three chunks of :data:`amb_kernel.CHUNK`, the last
     partial) against the array-API definition (the numpy path, :mod:`vibrogym.plants.amb.dynamics`):

@@ -75,11 +75,17 @@ def test_float32_buffers_and_bad_dtype():
     assert core._MT.dtype == np.float32 and core._bufs[0].dtype == np.float32
     assert core._w.dtype == np.float32 and core._scale.dtype == np.float32
     assert gym.make("vibrogym/InvertedL-v1", dtype=np.float32).unwrapped.core.dtype == np.float32
-    with pytest.raises(ParameterError, match=r"dtype = 'float16' is not one of \['float32', 'float64'\]"):
+    with pytest.raises(
+        ParameterError, match=r"dtype = 'float16' is not one of \['float32', 'float64'\]"
+    ):
         gym.make("vibrogym/InvertedL-v1", dtype="float16")
     with pytest.raises(ParameterError, match="dtype"):
-        gym.make_vec("vibrogym/ViscoelasticBeam-v1", num_envs=2,
-                     vectorization_mode="vector_entry_point", dtype="int32")
+        gym.make_vec(
+            "vibrogym/ViscoelasticBeam-v1",
+            num_envs=2,
+            vectorization_mode="vector_entry_point",
+            dtype="int32",
+        )
     for env_id in catalog.env_ids(linear=False):  # the nonlinear envs stay float64
         with pytest.raises(TypeError, match="dtype"):
             gym.make(env_id, dtype="float32")
@@ -95,7 +101,9 @@ def test_float32_vector_env_matches_single_env(env_id):
     acts = 0.5 * np.random.default_rng(1).uniform(-1, 1, (400, 3) + shape)
     runs = {}
     for dtype in ("float32", "float64"):
-        venv = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point", dtype=dtype, **kw)
+        venv = gym.make_vec(
+            env_id, num_envs=3, vectorization_mode="vector_entry_point", dtype=dtype, **kw
+        )
         obs = [venv.reset(seed=7)[0]]
         obs += [venv.step(a)[0] for a in acts]
         runs[dtype] = np.array(obs, dtype=float)
@@ -111,8 +119,9 @@ def test_float32_vector_env_matches_single_env(env_id):
         obs, _, term, trunc, _ = env.step(a)
         single.append(obs)
         done = term or trunc
-    np.testing.assert_allclose(runs["float32"][:, 1], np.array(single, dtype=float), rtol=0,
-                               atol=1e-5 * scale)
+    np.testing.assert_allclose(
+        runs["float32"][:, 1], np.array(single, dtype=float), rtol=0, atol=1e-5 * scale
+    )
 
 
 @pytest.mark.skipif(not fast.HAVE_NUMBA, reason="numba not installed")
@@ -131,6 +140,7 @@ def test_float32_kernel_matches_numpy_path(monkeypatch):
             done = original(a, n)
             calls.append(done is not None)
             return done
+
         core.step_one = counting
         obs = [env.reset(seed=2)[0]]
         rew = []

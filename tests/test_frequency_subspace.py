@@ -10,8 +10,11 @@ import pytest
 from scipy.signal import cont2discrete
 
 from vibrogym.errors import ParameterError, ShapeError
-from vibrogym.identification.frequency_subspace import (frequency_subspace, inverse_tustin,
-                                                        inverse_zoh)
+from vibrogym.identification.frequency_subspace import (
+    frequency_subspace,
+    inverse_tustin,
+    inverse_zoh,
+)
 
 
 def _random_system(rng, n=4, p=2, m=2):
@@ -20,11 +23,16 @@ def _random_system(rng, n=4, p=2, m=2):
     th = rng.uniform(0.2, 2.8, n // 2)
     A = np.zeros((n, n))
     for k, (rk, tk) in enumerate(zip(r, th)):
-        A[2 * k:2 * k + 2, 2 * k:2 * k + 2] = rk * np.array([[np.cos(tk), -np.sin(tk)],
-                                                             [np.sin(tk), np.cos(tk)]])
+        A[2 * k : 2 * k + 2, 2 * k : 2 * k + 2] = rk * np.array(
+            [[np.cos(tk), -np.sin(tk)], [np.sin(tk), np.cos(tk)]]
+        )
     T = rng.standard_normal((n, n))
-    return (T @ A @ np.linalg.inv(T), rng.standard_normal((n, m)),
-            rng.standard_normal((p, n)), rng.standard_normal((p, m)))
+    return (
+        T @ A @ np.linalg.inv(T),
+        rng.standard_normal((n, m)),
+        rng.standard_normal((p, n)),
+        rng.standard_normal((p, m)),
+    )
 
 
 def _frf(A, B, C, D, z):
@@ -40,8 +48,9 @@ def test_exact_for_noise_free_mimo_data():
     G = _frf(A, B, C, D, z)
     Ah, Bh, Ch, Dh, sv = frequency_subspace(G, 4, return_singular_values=True)
     assert sv[4] < 1e-10 * sv[0]  # the order is visible in the singular values
-    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(Ah)),
-                               np.sort_complex(np.linalg.eigvals(A)), atol=1e-10)
+    np.testing.assert_allclose(
+        np.sort_complex(np.linalg.eigvals(Ah)), np.sort_complex(np.linalg.eigvals(A)), atol=1e-10
+    )
     np.testing.assert_allclose(_frf(Ah, Bh, Ch, Dh, z), G, atol=1e-10)
     zt = np.exp(1j * np.array([0.123, 1.7]))  # off the sampled grid
     np.testing.assert_allclose(_frf(Ah, Bh, Ch, Dh, zt), _frf(A, B, C, D, zt), atol=1e-10)
@@ -55,8 +64,9 @@ def test_noisy_data_gives_close_model():
     G = _frf(A, B, C, D, z)
     noisy = G + 1e-3 * (rng.standard_normal(G.shape) + 1j * rng.standard_normal(G.shape))
     Ah = frequency_subspace(noisy, 2)[0]
-    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(Ah)),
-                               np.sort_complex(np.linalg.eigvals(A)), atol=5e-3)
+    np.testing.assert_allclose(
+        np.sort_complex(np.linalg.eigvals(Ah)), np.sort_complex(np.linalg.eigvals(A)), atol=5e-3
+    )
 
 
 def test_inverse_zoh_round_trip():

@@ -61,7 +61,9 @@ def config_cases(env_id):
             yield f"{name}={text}", {name: value}, name
     if "obs_actions" in own:
         yield "obs_actions with state", {"obs_actions": True, "observation": "state"}, "obs_actions"
-    others = sorted({name for other in IDS if other != env_id for name in _fields(other)} - set(own))
+    others = sorted(
+        {name for other in IDS if other != env_id for name in _fields(other)} - set(own)
+    )
     for name in others:
         yield f"{name} (another env's keyword)", {name: True}, name
 
@@ -107,14 +109,26 @@ RESETS = [
     ("options name=[x]", {"options": {"name": ["impulse"]}}, "name"),
     ("unknown option", {"options": {"bogus": 1}}, "bogus"),
     ("excitation='impulse'", {"options": {"excitation": "impulse"}}, "excitation"),
-    ("impulse without amplitude", {"options": {"excitation": {"kind": "impulse", "time": 0.01}}},
-     "amplitude"),
-    ("impulse amplitude='x'", {"options": {"excitation": {"kind": "impulse", "time": 0.01,
-                                                          "amplitude": "x"}}}, "amplitude"),
-    ("impulse amplitude=True", {"options": {"excitation": {"kind": "impulse", "time": 0.01,
-                                                           "amplitude": True}}}, "amplitude"),
-    ("deflection without amplitude", {"options": {"excitation": {"kind": "initial_deflection"}}},
-     "amplitude"),
+    (
+        "impulse without amplitude",
+        {"options": {"excitation": {"kind": "impulse", "time": 0.01}}},
+        "amplitude",
+    ),
+    (
+        "impulse amplitude='x'",
+        {"options": {"excitation": {"kind": "impulse", "time": 0.01, "amplitude": "x"}}},
+        "amplitude",
+    ),
+    (
+        "impulse amplitude=True",
+        {"options": {"excitation": {"kind": "impulse", "time": 0.01, "amplitude": True}}},
+        "amplitude",
+    ),
+    (
+        "deflection without amplitude",
+        {"options": {"excitation": {"kind": "initial_deflection"}}},
+        "amplitude",
+    ),
     ("seed=1.5", {"seed": 1.5}, "seed"),
     ("seed='1'", {"seed": "1"}, "seed"),
     ("seed=-1", {"seed": -1}, "seed"),
@@ -176,8 +190,9 @@ def _attempt(env_id: str, what: str, arg) -> None:
     elif what == "reset":
         gym.make(env_id, **SHORT).reset(**arg)
     elif what == "vreset":
-        gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point",
-                     **SHORT).reset(**arg)
+        gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", **SHORT).reset(
+            **arg
+        )
     elif what == "step":
         env = gym.make(env_id, **SHORT)
         env.reset(seed=0)
@@ -211,8 +226,12 @@ def _numpy_defaults(env_id) -> dict:
     """Every field of ``env_id``'s config with a number, integer or bool kind, at its
     default but as a numpy scalar (np.float64 / np.int64 / np.bool_), plus an empty plant
     mapping: all of it allowed."""
-    conv = {"number": np.float64, "integer": np.int64, "optional_integer": np.int32,
-            "bool": np.bool_}
+    conv = {
+        "number": np.float64,
+        "integer": np.int64,
+        "optional_integer": np.int32,
+        "bool": np.bool_,
+    }
     out = {}
     for name, f in _fields(env_id).items():
         kind = f.metadata["kind"]
@@ -230,8 +249,12 @@ def test_good_input_still_works(env_id):
     scenario)."""
     env = gym.make(env_id, **_numpy_defaults(env_id))
     env.reset(seed=0)
-    env = gym.make(env_id, episode_length_s=np.float64(0.05), obs_window=np.int64(2),
-                   expose_state=np.bool_(True))
+    env = gym.make(
+        env_id,
+        episode_length_s=np.float64(0.05),
+        obs_window=np.int64(2),
+        expose_state=np.bool_(True),
+    )
     names = importlib.import_module(type(env.unwrapped).__module__).SCENARIOS
     obs, info = env.reset(seed=np.int64(3), options={"name": next(iter(names))})
     assert "state" in info
@@ -243,8 +266,9 @@ def test_good_input_still_works(env_id):
     venv.reset(seed=[1, np.int64(2)])
     venv.step(np.zeros((2, n)))
     if _takes_excitation(env_id):  # a valid excitation in the shared format is taken
-        gym.make(env_id, **SHORT).reset(seed=0, options={"excitation": {
-            "kind": "impulse", "time": 0.01, "amplitude": 1e-3}})
+        gym.make(env_id, **SHORT).reset(
+            seed=0, options={"excitation": {"kind": "impulse", "time": 0.01, "amplitude": 1e-3}}
+        )
 
 
 def test_summary(capsys):
@@ -257,7 +281,10 @@ def test_summary(capsys):
     clear = sum(v == "clear" for v in RESULTS.values())
     accepted = sum(v == "accepted" for v in RESULTS.values())
     with capsys.disabled():
-        print(f"\nfuzz inputs: {tried} tried, {clear} refused clearly, {accepted} accepted, "
-              f"{tried - clear - accepted} raw or unclear errors")
-    assert tried == len(CASES) and clear == tried, {k: v for k, v in RESULTS.items()
-                                                    if v != "clear"}
+        print(
+            f"\nfuzz inputs: {tried} tried, {clear} refused clearly, {accepted} accepted, "
+            f"{tried - clear - accepted} raw or unclear errors"
+        )
+    assert tried == len(CASES) and clear == tried, {
+        k: v for k, v in RESULTS.items() if v != "clear"
+    }

@@ -72,8 +72,9 @@ def test_functional_gradients_actions_state_matrices(env_id):
             total = total - r.sum() / params.dt + 1e-3 * obs.square().sum()
         return total
 
-    _directional_check(loss, {"actions": acts, "x0": x0, "Ad": params.Ad, "Bd": params.Bd,
-                              "C": params.C})
+    _directional_check(
+        loss, {"actions": acts, "x0": x0, "Ad": params.Ad, "Bd": params.Bd, "C": params.C}
+    )
 
 
 def _env_loss(venv, seed, actions, x0, Ad):
@@ -94,8 +95,13 @@ def _env_loss(venv, seed, actions, x0, Ad):
 def test_env_gradients_through_a_whole_episode(env_id):
     """The env's contract episode (random excitation and its events, the inverted-L's
     payload change) from a state the excitation has moved."""
-    venv = gym.make_vec(env_id, 2, vectorization_mode="vector_entry_point", backend="torch",
-                        **contract_case(env_id)[0])
+    venv = gym.make_vec(
+        env_id,
+        2,
+        vectorization_mode="vector_entry_point",
+        backend="torch",
+        **contract_case(env_id)[0],
+    )
     steps = venv.unwrapped.core.episode_steps
     venv.reset(seed=3)
     for _ in range(10):  # a start state the random excitation has moved
@@ -114,8 +120,13 @@ def test_env_gradients_through_a_whole_episode(env_id):
 
 
 def test_no_in_place_errors_and_truncated_bptt():
-    venv = gym.make_vec("vibrogym/InvertedL-v1", 4, vectorization_mode="vector_entry_point",
-                        backend="torch", scenario="payload_change_10g")
+    venv = gym.make_vec(
+        "vibrogym/InvertedL-v1",
+        4,
+        vectorization_mode="vector_entry_point",
+        backend="torch",
+        scenario="payload_change_10g",
+    )
     venv.reset(seed=0)
     params = venv.unwrapped.model_parameters(requires_grad=True)
     x0 = venv.unwrapped.core.x.detach().clone().requires_grad_(True)
@@ -151,10 +162,17 @@ def test_tip_mass_gradient_through_modes_and_zoh():
     1e-5 (truncation ~h^2 above, the eigen-decomposition's rounding ~1e-9 / h below)."""
     from vibrogym.envs.torch_models import inverted_l_discrete
 
-    venv = gym.make_vec("vibrogym/InvertedL-v1", 2, vectorization_mode="vector_entry_point",
-                        backend="torch", episode_length_s=0.3,
-                        scenario={"tip_mass": 0.012, "excitation": {"kind": "impulse",
-                                                                    "time": 0.01, "amplitude": 0.001}})
+    venv = gym.make_vec(
+        "vibrogym/InvertedL-v1",
+        2,
+        vectorization_mode="vector_entry_point",
+        backend="torch",
+        episode_length_s=0.3,
+        scenario={
+            "tip_mass": 0.012,
+            "excitation": {"kind": "impulse", "time": 0.01, "amplitude": 0.001},
+        },
+    )
     venv.reset(seed=0)
     core = venv.unwrapped.core.host
     ref = core.discrete_matrices(int(core.model_id[0]))
@@ -167,7 +185,8 @@ def test_tip_mass_gradient_through_modes_and_zoh():
     def cost(mass):
         venv.reset(seed=0)
         venv.unwrapped.model_parameters()[int(core.model_id[0])].update(
-            inverted_l_discrete(mass, venv))
+            inverted_l_discrete(mass, venv)
+        )
         venv.unwrapped.detach()
         total = 0.0
         for a in acts:
@@ -190,7 +209,7 @@ def test_docs_example():
     import re
 
     doc = (pathlib.Path(__file__).parents[1] / "docs" / "backends.md").read_text()
-    section = doc[doc.index("## Gradients"):]
+    section = doc[doc.index("## Gradients") :]
     code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
     scope: dict = {}
     exec(compile(code, "docs/backends.md", "exec"), scope)
@@ -206,9 +225,16 @@ def test_backward_across_autoresets(env_id, mode, observation):
     graph for the state, the old rewards keep theirs): finite and non-zero, no error. No
     scheduled excitation (20-step episodes): the policy's offset and the noise drive it."""
     dt = gym.make(env_id).unwrapped.dt
-    venv = gym.make_vec(env_id, 3, vectorization_mode="vector_entry_point",
-                        backend="torch", autoreset_mode=mode, episode_length_s=20 * dt,
-                        observation=observation, scenario={"excitation": []})
+    venv = gym.make_vec(
+        env_id,
+        3,
+        vectorization_mode="vector_entry_point",
+        backend="torch",
+        autoreset_mode=mode,
+        episode_length_s=20 * dt,
+        observation=observation,
+        scenario={"excitation": []},
+    )
     obs, _ = venv.reset(seed=0)
     m = venv.single_action_space.shape[0]
     K = torch.zeros(m, obs.shape[1], dtype=torch.float64, requires_grad=True)

@@ -5,8 +5,13 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from vibrogym.baselines.hammerstein import (
-    LinearizingController, cubic_nonlinearity, incremental_update, integrating_rate, invert,
-    magnet_force, pi_increment,
+    LinearizingController,
+    cubic_nonlinearity,
+    incremental_update,
+    integrating_rate,
+    invert,
+    magnet_force,
+    pi_increment,
 )
 from vibrogym.errors import ParameterError
 from vibrogym.plants.amb.magnet import pair_current, pair_force
@@ -28,8 +33,9 @@ def test_invert_is_vectorised_and_exact():
     i = np.linspace(-0.9, 0.9, 7)[:, None]
     x = np.linspace(-4e-4, 4e-4, 5)[None, :]
     F = MAG.f(i, x)
-    np.testing.assert_allclose(invert(MAG, F, np.broadcast_to(x, F.shape)), np.broadcast_to(i, F.shape),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        invert(MAG, F, np.broadcast_to(x, F.shape)), np.broadcast_to(i, F.shape), atol=1e-12
+    )
     assert invert(CUBIC, 1e12)[()] == CUBIC.u_range[1]  # saturated inverse
     with pytest.raises(ParameterError, match="outside"):
         invert(CUBIC, 1e12, saturate=False)
@@ -46,8 +52,12 @@ def test_invert_magnet_closed_form_against_bracketing():
     np.testing.assert_allclose(MAG.f(i, x), np.broadcast_to(F, (9, 4)), rtol=0, atol=1e-14)
     rng = np.random.default_rng(0)  # currents across the whole range, gaps up to 0.8 g0
     ii, xx = rng.uniform(-1, 1, 1000), rng.uniform(-8e-4, 8e-4, 1000)
-    np.testing.assert_allclose(pair_current(pair_force(ii, xx, 2.5e-7, 1.0, 1e-3), xx,
-                                            2.5e-7, 1.0, 1e-3), ii, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        pair_current(pair_force(ii, xx, 2.5e-7, 1.0, 1e-3), xx, 2.5e-7, 1.0, 1e-3),
+        ii,
+        rtol=0,
+        atol=1e-12,
+    )
     # saturated: the ends of the range, as the bracketing path gives them
     assert invert(MAG, 1e3, 0.0)[()] == 1.0 and invert(MAG, -1e3, 2e-4)[()] == -1.0
 
@@ -60,7 +70,9 @@ def test_magnet_derivatives_and_linearization_constants():
     assert MAG.f_y(0.0, 0.0) == pytest.approx(4 * k * i0**2 / g0**3, rel=1e-12)
     i, x, h = 0.3, 2e-4, 1e-7
     assert MAG.f_u(i, x) == pytest.approx((MAG.f(i + h, x) - MAG.f(i - h, x)) / (2 * h), rel=1e-6)
-    assert MAG.f_y(i, x) == pytest.approx((MAG.f(i, x + 1e-10) - MAG.f(i, x - 1e-10)) / 2e-10, rel=1e-5)
+    assert MAG.f_y(i, x) == pytest.approx(
+        (MAG.f(i, x + 1e-10) - MAG.f(i, x - 1e-10)) / 2e-10, rel=1e-5
+    )
 
 
 def _cubic_continuous():
@@ -136,8 +148,9 @@ def _discrete_run(method, dt, u_limit, T=15.0, prefilter_s=None):
     """Sampled loop; setpoint step R, optionally through a first-order prefilter (time
     constant prefilter_s), updated each step through the public ``setpoint`` attribute."""
     dm = LinearModel([[-1 / TAU]], [[1 / TAU]], [[1.0]]).discretize(dt)  # input z, held
-    ctrl = LinearizingController(pi_increment(KP, KI, dt), CUBIC, method=method, setpoint=R,
-                                 action_scale=u_limit)
+    ctrl = LinearizingController(
+        pi_increment(KP, KI, dt), CUBIC, method=method, setpoint=R, action_scale=u_limit
+    )
     x, ys = np.zeros(1), []
     for k in range(int(round(T / dt))):
         if prefilter_s:

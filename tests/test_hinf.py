@@ -5,12 +5,15 @@ import numpy as np
 import pytest
 
 from vibrogym.baselines.hinf import (
-    LinearController, additive_error, diagonal_weight, first_order_weight, mixed_sensitivity,
+    LinearController,
+    additive_error,
+    diagonal_weight,
+    first_order_weight,
+    mixed_sensitivity,
     performance_weight,
 )
 from vibrogym.errors import ParameterError, ShapeError
 from vibrogym.plants.linear import LinearModel
-
 
 
 def levitated_pair(k=100.0, kc=30.0, gain=1.0):
@@ -115,13 +118,17 @@ def test_additive_error_of_neglected_flexible_mode():
     response, |b c / (w_f^2 - w^2 + 2 j zeta w_f w)|, checked at three frequencies."""
     rigid = LinearModel([[0.0, 1.0], [100.0, 0.0]], [[0.0], [1.0]], [[1.0, 0.0]])
     wf, zf = 500.0, 0.01
-    full = LinearModel([[0, 1, 0, 0], [100, 0, 0, 0], [0, 0, 0, 1], [0, 0, -wf**2, -2 * zf * wf]],
-                       [[0], [1], [0], [0.3]], [[1, 0, 0.5, 0]])
+    full = LinearModel(
+        [[0, 1, 0, 0], [100, 0, 0, 0], [0, 0, 0, 1], [0, 0, -(wf**2), -2 * zf * wf]],
+        [[0], [1], [0], [0.3]],
+        [[1, 0, 0.5, 0]],
+    )
     omega = np.array([10.0, 500.0, 2000.0])
     expected = np.abs(0.15 / (wf**2 - omega**2 + 2j * zf * wf * omega))
     np.testing.assert_allclose(additive_error(full, rigid, omega), expected, rtol=1e-9)
-    np.testing.assert_allclose(additive_error(full.to_control("u"), rigid.to_control("u"), omega),
-                               expected, rtol=1e-9)
+    np.testing.assert_allclose(
+        additive_error(full.to_control("u"), rigid.to_control("u"), omega), expected, rtol=1e-9
+    )
 
 
 def test_weights_and_errors():
@@ -139,4 +146,6 @@ def test_weights_and_errors():
     with pytest.raises(ShapeError):
         LinearController(Kd).act(np.zeros(2))
     with pytest.raises(ShapeError, match="Wp"):
-        mixed_sensitivity(levitated_pair(), diagonal_weight(wp, 3), first_order_weight(1e-4, 0.1, 300.0))
+        mixed_sensitivity(
+            levitated_pair(), diagonal_weight(wp, 3), first_order_weight(1e-4, 0.1, 300.0)
+        )

@@ -11,30 +11,68 @@ from vibrogym.agents.directory import agent_digest
 from vibrogym.cli import main
 from vibrogym.evaluation.leaderboard import LeaderboardError, build_tables, to_csv, to_markdown
 from vibrogym.evaluation.store import ResultStore
-from vibrogym.evaluation.suites import (SUITES_DIR, ControllerSpec, Job, SuiteError, expand,
-                                        suite_from_dict)
+from vibrogym.evaluation.suites import (
+    SUITES_DIR,
+    ControllerSpec,
+    Job,
+    SuiteError,
+    expand,
+    suite_from_dict,
+)
 
 AGENT = SUITES_DIR.parents[1] / "reference_agents" / "ppo_1e5-inverted_l_impulse-s1"
 
 
 def suite(name="tiny", length=0.5, controllers=("open_loop", "lqg")):
-    return {"name": name, "defaults": {"seeds": [0], "controllers": list(controllers)},
-            "jobs": [{"env": "vibrogym/InvertedL-v1", "episode_length_s": length,
-                      "scenarios": {"impulse": {"options": {"excitation": {
-                          "kind": "impulse", "time": 0.05, "amplitude": 1.0e-3}}}}}]}
+    return {
+        "name": name,
+        "defaults": {"seeds": [0], "controllers": list(controllers)},
+        "jobs": [
+            {
+                "env": "vibrogym/InvertedL-v1",
+                "episode_length_s": length,
+                "scenarios": {
+                    "impulse": {
+                        "options": {
+                            "excitation": {"kind": "impulse", "time": 0.05, "amplitude": 1.0e-3}
+                        }
+                    }
+                },
+            }
+        ],
+    }
 
 
 def bench(tmp_path, data, db, *extra):
     path = tmp_path / f"{data['name']}.yaml"
     path.write_text(json.dumps(data))
-    return main(["bench", "--suite", str(path), "--store", str(db), "--workers", "1",
-                 "--no-progress", "--no-leaderboard", "--no-save-series", *extra])
+    return main(
+        [
+            "bench",
+            "--suite",
+            str(path),
+            "--store",
+            str(db),
+            "--workers",
+            "1",
+            "--no-progress",
+            "--no-leaderboard",
+            "--no-save-series",
+            *extra,
+        ]
+    )
 
 
 def fake(seed=0, label="lqg", cost=1.0, suite_name="s", **spec):
     spec = ControllerSpec(label=label, **(spec or {"baseline": label}))
-    return Job(suite=suite_name, env_id="vibrogym/InvertedL-v1", scenario="impulse",
-               controller=label, seed=seed, controller_spec=spec), {"lq_cost": cost}
+    return Job(
+        suite=suite_name,
+        env_id="vibrogym/InvertedL-v1",
+        scenario="impulse",
+        controller=label,
+        seed=seed,
+        controller_spec=spec,
+    ), {"lq_cost": cost}
 
 
 def _unnamed_copy(dest):
@@ -82,10 +120,12 @@ def test_edited_suite_jobs_are_stale_listed_and_left_out(tmp_path, capsys):
     with ResultStore(db, readonly=True) as store:
         rows = store.rows()
         assert len(rows) == 4  # both definitions are kept
-        new = {r.controller: r.metrics["return"] for r in rows
-               if r.config["episode_length_s"] == 0.6}
-        old = {r.controller: r.metrics["return"] for r in rows
-               if r.config["episode_length_s"] == 0.5}
+        new = {
+            r.controller: r.metrics["return"] for r in rows if r.config["episode_length_s"] == 0.6
+        }
+        old = {
+            r.controller: r.metrics["return"] for r in rows if r.config["episode_length_s"] == 0.5
+        }
         assert new["lqg"] != old["lqg"]
         assert {r.key for r in rows if r.config["episode_length_s"] == 0.5} == store.stale_keys()
         board = build_tables(store)
@@ -105,8 +145,20 @@ def test_edited_suite_jobs_are_stale_listed_and_left_out(tmp_path, capsys):
         lqg = next(e for e in build_tables(store).tables[0].entries if e.controller == "lqg")
         assert lqg.values["return"] == [old["lqg"]]
     # The command lists them too (and renders without series: --no-save-series).
-    assert main(["leaderboard", "--store", str(db), "--format", "html", "--output",
-                 str(tmp_path / "b.html")]) == 0
+    assert (
+        main(
+            [
+                "leaderboard",
+                "--store",
+                str(db),
+                "--format",
+                "html",
+                "--output",
+                str(tmp_path / "b.html"),
+            ]
+        )
+        == 0
+    )
     assert "2 stale job(s) left out" in capsys.readouterr().err
     page = (tmp_path / "b.html").read_text()
     assert "response" not in page and "stale job(s) left out" in page
@@ -128,10 +180,12 @@ def test_two_suites_in_one_store_give_one_table_each(tmp_path, capsys):
 
 def test_references_are_found_by_identity_not_label(tmp_path):
     with ResultStore(tmp_path / "r.sqlite") as store:
-        for job, metrics in (fake(label="lqg", cost=2.0), fake(label="open_loop", cost=8.0),
-                             fake(label="lqg_r", cost=1.0, baseline="lqg",
-                                  options={"control_weight": 0.1}),
-                             fake(label="ppo", cost=4.0, agent="agents/ppo", digest="ab")):
+        for job, metrics in (
+            fake(label="lqg", cost=2.0),
+            fake(label="open_loop", cost=8.0),
+            fake(label="lqg_r", cost=1.0, baseline="lqg", options={"control_weight": 0.1}),
+            fake(label="ppo", cost=4.0, agent="agents/ppo", digest="ab"),
+        ):
             store.record(job, metrics)
         entries = {e.controller: e for e in build_tables(store).tables[0].entries}
     assert [e.reference for e in entries.values()] == ["open_loop", "lqg", None, None]
@@ -156,10 +210,10 @@ def test_an_edited_agents_older_rows_are_replaced_not_refused(tmp_path):
     """Same label and path, new files (digest): the rows of the digest finished last are
     the board's, the older ones are left out with a note (issue 31.4)."""
     with ResultStore(tmp_path / "r.sqlite") as store:
-        store.record(*fake(seed=0, label="ppo", agent="agents/ppo", digest="aa", cost=5.0),
-                     finished_at=1.0)
-        store.record(*fake(seed=1, label="ppo", agent="agents/ppo", digest="bb"),
-                     finished_at=2.0)
+        store.record(
+            *fake(seed=0, label="ppo", agent="agents/ppo", digest="aa", cost=5.0), finished_at=1.0
+        )
+        store.record(*fake(seed=1, label="ppo", agent="agents/ppo", digest="bb"), finished_at=2.0)
         board = build_tables(store)
     (table,) = board.tables
     assert set(table.keys["ppo"]) == {1}
@@ -173,13 +227,19 @@ def test_agent_digest_is_part_of_the_key_and_checked_before_running(tmp_path):
     agent = tmp_path / "ppo"
     shutil.copytree(AGENT, agent)
     data = suite(controllers=["open_loop", str(agent)])
-    job = [j for j in expand(suite_from_dict(data, "t"), available=baselines.available)
-           if j.controller == "ppo"][0]
+    job = [
+        j
+        for j in expand(suite_from_dict(data, "t"), available=baselines.available)
+        if j.controller == "ppo"
+    ][0]
     assert job.controller_spec.digest == agent_digest(agent) == agent_digest(AGENT)
     meta = json.loads((agent / "agent.json").read_text())
     (agent / "agent.json").write_text(json.dumps({**meta, "seed": 99}))
-    again = [j for j in expand(suite_from_dict(data, "t"), available=baselines.available)
-             if j.controller == "ppo"][0]
+    again = [
+        j
+        for j in expand(suite_from_dict(data, "t"), available=baselines.available)
+        if j.controller == "ppo"
+    ][0]
     assert again.key != job.key  # a changed agent is a new job, not a cached result
     with pytest.raises(ValueError, match="files changed since the job was planned"):
         make_controller(job, None)

@@ -15,6 +15,7 @@ module attribute (``S._y``, :func:`private_reads`); no ``.core`` outside ``vibro
 (:func:`core_reads`); no env-id literal outside ``vibrogym/envs/catalog.py``
 (:func:`env_id_literals`, which says what counts).
 """
+
 import ast
 import graphlib
 import re
@@ -55,8 +56,10 @@ def _imports(statements):
             yield from ((a.name, st.lineno) for a in st.names)
         elif isinstance(st, ast.ImportFrom) and st.level == 0 and st.module:
             # "from vibrogym import baselines" imports the submodule vibrogym.baselines
-            yield from ((f"{st.module}.{a.name}" if st.module == "vibrogym" else st.module,
-                         st.lineno) for a in st.names)
+            yield from (
+                (f"{st.module}.{a.name}" if st.module == "vibrogym" else st.module, st.lineno)
+                for a in st.names
+            )
 
 
 def _module_level(tree):
@@ -96,8 +99,9 @@ def _cycle(edges) -> list[str] | None:
 
 def _where(edges, cycle):
     pairs = set(zip(cycle[1:], cycle[:-1])) | set(zip(cycle[:-1], cycle[1:]))
-    return sorted(f"{a}:{line} -> {b}" for (a, b), line in edges.items()
-                  if (_node(a), _node(b)) in pairs)
+    return sorted(
+        f"{a}:{line} -> {b}" for (a, b), line in edges.items() if (_node(a), _node(b)) in pairs
+    )
 
 
 def test_module_level_imports_have_no_cycle_between_subpackages():
@@ -131,10 +135,18 @@ def test_no_private_names_imported_across_subpackages():
     for path in sorted(PKG.rglob("*.py")):
         me = _module_name(path)
         for st in ast.walk(ast.parse(path.read_text())):
-            if isinstance(st, ast.ImportFrom) and st.level == 0 and st.module \
-                    and st.module.startswith("vibrogym") and _node(st.module) != _node(me):
-                bad += [f"{me}:{st.lineno} {st.module}.{a.name}" for a in st.names
-                        if a.name.startswith("_") and not a.name.endswith("__")]
+            if (
+                isinstance(st, ast.ImportFrom)
+                and st.level == 0
+                and st.module
+                and st.module.startswith("vibrogym")
+                and _node(st.module) != _node(me)
+            ):
+                bad += [
+                    f"{me}:{st.lineno} {st.module}.{a.name}"
+                    for a in st.names
+                    if a.name.startswith("_") and not a.name.endswith("__")
+                ]
     assert bad == []
 
 
@@ -174,10 +186,15 @@ def _module_names(tree, me: str) -> dict[str, str]:
             base = st.module or ""
             if st.level:
                 pkg = _package_of(me)
-                base = ".".join(pkg[:len(pkg) - st.level + 1] + ([st.module] if st.module else []))
+                base = ".".join(pkg[: len(pkg) - st.level + 1] + ([st.module] if st.module else []))
             if base.split(".")[0] == "vibrogym":
-                out.update({a.asname or a.name: f"{base}.{a.name}" for a in st.names
-                            if _is_module(f"{base}.{a.name}")})
+                out.update(
+                    {
+                        a.asname or a.name: f"{base}.{a.name}"
+                        for a in st.names
+                        if _is_module(f"{base}.{a.name}")
+                    }
+                )
     return out
 
 
@@ -202,8 +219,11 @@ def private_reads(me: str, source: str) -> list[str]:
     names = _module_names(tree, me)
     out = []
     for node in ast.walk(tree):
-        if isinstance(node, ast.Attribute) and node.attr.startswith("_") \
-                and not (node.attr.startswith("__") and node.attr.endswith("__")):
+        if (
+            isinstance(node, ast.Attribute)
+            and node.attr.startswith("_")
+            and not (node.attr.startswith("__") and node.attr.endswith("__"))
+        ):
             owner = _module_of(node.value, names)
             if owner is not None and _node(owner) != _node(me):
                 out.append(f"{me}:{node.lineno} {owner}.{node.attr}")
@@ -223,8 +243,11 @@ def core_reads(me: str, source: str) -> list[str]:
     """
     if me == "vibrogym.envs" or me.startswith("vibrogym.envs."):
         return []
-    return [f"{me}:{node.lineno}" for node in ast.walk(ast.parse(source))
-            if isinstance(node, ast.Attribute) and node.attr == "core"]
+    return [
+        f"{me}:{node.lineno}"
+        for node in ast.walk(ast.parse(source))
+        if isinstance(node, ast.Attribute) and node.attr == "core"
+    ]
 
 
 def env_id_literals(me: str, source: str) -> list[str]:
@@ -244,16 +267,27 @@ def env_id_literals(me: str, source: str) -> list[str]:
     if me == "vibrogym.envs.catalog":
         return []
     tree = ast.parse(source)
-    docs = {id(st.value) for st in ast.walk(tree)
-            if isinstance(st, ast.Expr) and isinstance(st.value, ast.Constant)}
-    return [f"{me}:{node.lineno}" for node in ast.walk(tree)
-            if isinstance(node, ast.Constant) and isinstance(node.value, str)
-            and id(node) not in docs and ENV_ID_LITERAL.match(node.value)]
+    docs = {
+        id(st.value)
+        for st in ast.walk(tree)
+        if isinstance(st, ast.Expr) and isinstance(st.value, ast.Constant)
+    }
+    return [
+        f"{me}:{node.lineno}"
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Constant)
+        and isinstance(node.value, str)
+        and id(node) not in docs
+        and ENV_ID_LITERAL.match(node.value)
+    ]
 
 
 def _package_findings(check) -> list[str]:
-    return [hit for path in sorted(PKG.rglob("*.py"))
-            for hit in check(_module_name(path), path.read_text())]
+    return [
+        hit
+        for path in sorted(PKG.rglob("*.py"))
+        for hit in check(_module_name(path), path.read_text())
+    ]
 
 
 def test_no_private_module_attributes_read_across_subpackages():
@@ -274,31 +308,41 @@ def test_no_env_id_literal_outside_the_catalog():
 
 def test_the_contract_checks_find_planted_violations():
     """The checkers themselves, each on a planted violation and on its allowed twin."""
-    planted = ("from vibrogym.evaluation import suites as S\n"
-               "import vibrogym.tasks.spec as T\nimport vibrogym.evaluation.store\n"
-               "def f(x):\n    from vibrogym import schema\n"
-               "    return S._fail, T._NAME, vibrogym.evaluation.store._CHECKED, schema.fail, "
-               "S.__name__, x._private\n")
+    planted = (
+        "from vibrogym.evaluation import suites as S\n"
+        "import vibrogym.tasks.spec as T\nimport vibrogym.evaluation.store\n"
+        "def f(x):\n    from vibrogym import schema\n"
+        "    return S._fail, T._NAME, vibrogym.evaluation.store._CHECKED, schema.fail, "
+        "S.__name__, x._private\n"
+    )
     assert private_reads("vibrogym.tasks.x", planted) == [
         "vibrogym.tasks.x:6 vibrogym.evaluation.suites._fail",
-        "vibrogym.tasks.x:6 vibrogym.evaluation.store._CHECKED"]
+        "vibrogym.tasks.x:6 vibrogym.evaluation.store._CHECKED",
+    ]
     assert private_reads("vibrogym.evaluation.x", planted) == [
-        "vibrogym.evaluation.x:6 vibrogym.tasks.spec._NAME"]
+        "vibrogym.evaluation.x:6 vibrogym.tasks.spec._NAME"
+    ]
     relative = "from . import suites\nsuites._fail\nfrom ..tasks import spec\nspec._NAME\n"
     assert private_reads("vibrogym.evaluation.x", relative) == [
-        "vibrogym.evaluation.x:4 vibrogym.tasks.spec._NAME"]
+        "vibrogym.evaluation.x:4 vibrogym.tasks.spec._NAME"
+    ]
     reads = "n = env.unwrapped.core.episode_steps\nm = env.unwrapped.episode_steps\n"
     assert core_reads("vibrogym.agents.x", reads) == ["vibrogym.agents.x:1"]
     assert core_reads("vibrogym.envs.x", reads) == []
-    code = ('"""Docstring: gym.make("vibrogym/InvertedL-v1")."""\n'
-            'A = "vibrogym/InvertedL-v1"  # a comment: "vibrogym/AMBSpindle-v1"\n'
-            '"""An attribute docstring: vibrogym/AMBSpindle-v1."""\n'
-            'def f(env, k):\n'
-            '    """vibrogym/AMBSpindle-v1"""\n'
-            '    if env.spec.id.startswith("vibrogym/ViscoelasticBeam"):\n'
-            '        return {"vibrogym/AMBSpindle-v1": 1}, f"vibrogym/AMBSpindle-v{k}"\n'
-            '    raise ValueError("an env id like \'vibrogym/InvertedL-v1\'")\n')
+    code = (
+        '"""Docstring: gym.make("vibrogym/InvertedL-v1")."""\n'
+        'A = "vibrogym/InvertedL-v1"  # a comment: "vibrogym/AMBSpindle-v1"\n'
+        '"""An attribute docstring: vibrogym/AMBSpindle-v1."""\n'
+        "def f(env, k):\n"
+        '    """vibrogym/AMBSpindle-v1"""\n'
+        '    if env.spec.id.startswith("vibrogym/ViscoelasticBeam"):\n'
+        '        return {"vibrogym/AMBSpindle-v1": 1}, f"vibrogym/AMBSpindle-v{k}"\n'
+        "    raise ValueError(\"an env id like 'vibrogym/InvertedL-v1'\")\n"
+    )
     assert env_id_literals("vibrogym.baselines.x", code) == [
-        "vibrogym.baselines.x:2", "vibrogym.baselines.x:6", "vibrogym.baselines.x:7",
-        "vibrogym.baselines.x:7"]
+        "vibrogym.baselines.x:2",
+        "vibrogym.baselines.x:6",
+        "vibrogym.baselines.x:7",
+        "vibrogym.baselines.x:7",
+    ]
     assert env_id_literals("vibrogym.envs.catalog", code) == []

@@ -51,7 +51,7 @@ def test_filtered_model_response_is_filter_times_plant():
         got = full.frequency_response(w, inputs)
         np.testing.assert_allclose(got, expect, rtol=1e-9, atol=1e-12 * np.abs(expect).max())
     # the filter's own design: -3 dB at the cut-off, >= 20 dB down at the third mode
-    assert abs(h[3]) == pytest.approx(2 ** -0.5, rel=1e-9)
+    assert abs(h[3]) == pytest.approx(2**-0.5, rel=1e-9)
     f3 = plant.natural_frequencies(0.1, 0.1, 0.002, 3)[2]
     _, h3 = scipy.signal.freqs(b, a, worN=[2 * np.pi * f3])
     assert 20 * np.log10(abs(h3[0])) < -20.0
@@ -68,18 +68,22 @@ def test_env_simulates_the_filtered_chain_exactly():
         *_, info = env.step(np.zeros(2))
         ys.append(info["sensor_true"])
         fs.append(np.atleast_1d(info["excitation_force"])[:1])
-    d = plant.linear_model(plant.InvertedLParams(), 6, static_correction=True,
-                           antialias=u.design_parameters()["antialias"]).discretize(u.dt)
+    d = plant.linear_model(
+        plant.InvertedLParams(),
+        6,
+        static_correction=True,
+        antialias=u.design_parameters()["antialias"],
+    ).discretize(u.dt)
     _, y, _ = scipy.signal.dlsim((d.Ad, d.Ed, d.C, d.F, d.dt), np.array(fs))
     # the env reports the sample at the end of each step: y[k+1]
     x, out = np.zeros(d.Ad.shape[0]), []
     for f in fs:
         x = d.Ad @ x + d.Ed[:, 0] * f[0]
         out.append(d.C @ x)
-    np.testing.assert_allclose(np.array(ys), np.array(out), rtol=1e-9,
-                               atol=1e-12 * np.abs(out).max())
-    np.testing.assert_allclose(y[1:], np.array(out)[:-1], rtol=1e-9,
-                               atol=1e-12 * np.abs(out).max())
+    np.testing.assert_allclose(
+        np.array(ys), np.array(out), rtol=1e-9, atol=1e-12 * np.abs(out).max()
+    )
+    np.testing.assert_allclose(y[1:], np.array(out)[:-1], rtol=1e-9, atol=1e-12 * np.abs(out).max())
 
 
 def _sim_radius(env, ctrl):
@@ -99,8 +103,9 @@ def test_filter_removes_the_aliasing_instability_of_a_fast_kalman_filter():
     radii = {}
     for order in (0, 2):
         env = gym.make(ENV_ID, antialias_order=order)
-        ctrl = baselines.make("lqg", env, control_weight_scale=1 / DESIGN_CONTROL_WEIGHT,
-                              sensor_std=0.1)
+        ctrl = baselines.make(
+            "lqg", env, control_weight_scale=1 / DESIGN_CONTROL_WEIGHT, sensor_std=0.1
+        )
         radii[order] = _sim_radius(env, ctrl)
     assert radii[0] > 1.0 > 0.95 > radii[2]
 
@@ -190,8 +195,12 @@ def test_lvq_switches_to_the_right_class_over_seeds(lvq_env, tmp_path_factory):
     """Reduced grid (20 systems; the cost criterion gives 13 classes there): at 10 g the first
     identification window (R = 512, 2.56 s) selects the class of the true 10 g
     configuration in every one of 6 seeds."""
-    ctrl = physical(lvq_env, LVQSwitchingController.from_env(
-        lvq_env, window=512, grid=reduced_grid(), cache=tmp_path_factory.mktemp("lvq")))
+    ctrl = physical(
+        lvq_env,
+        LVQSwitchingController.from_env(
+            lvq_env, window=512, grid=reduced_grid(), cache=tmp_path_factory.mktemp("lvq")
+        ),
+    )
     assert ctrl.table.n_classes >= 4
     f = apparent_frequency(plant.natural_frequencies(0.1, 0.1, 0.010, 2), 200.0)
     right = int(ctrl.table.classify(f)[0])

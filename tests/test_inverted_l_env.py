@@ -1,6 +1,5 @@
 """InvertedL-v1: Gymnasium conformance, determinism, single vs vector, physics, bad input."""
 
-
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -12,15 +11,28 @@ from vibrogym.errors import ActionError, ParameterError
 ENV_ID = "vibrogym/InvertedL-v1"
 #: The short, demanding configuration of tests/test_env_contract.py for this env: (kwargs of
 #: an episode with random excitation crossing an autoreset, action amplitude, steps).
-CONTRACT_CASE = ({"episode_length_s": 0.5, "scenario": {
-    "name": "payload_change_10g", "payload_changes": [{"time": 0.2, "tip_mass": 0.010}],
-    "excitation": {"kind": "random", "std": 0.005}}}, 1.2, 260)
+CONTRACT_CASE = (
+    {
+        "episode_length_s": 0.5,
+        "scenario": {
+            "name": "payload_change_10g",
+            "payload_changes": [{"time": 0.2, "tip_mass": 0.010}],
+            "excitation": {"kind": "random", "std": 0.005},
+        },
+    },
+    1.2,
+    260,
+)
 
 
 def test_free_decay_matches_modal_damping():
     """Open loop, no noise: mode 1's energy decays as exp(-2 zeta w1 t) (ZOH exactness)."""
-    env = gym.make(ENV_ID, expose_state=True, sensor_noise_v=0.0,
-                   scenario={"excitation": {"kind": "initial_deflection", "amplitude": 1e-3}})
+    env = gym.make(
+        ENV_ID,
+        expose_state=True,
+        sensor_noise_v=0.0,
+        scenario={"excitation": {"kind": "initial_deflection", "amplitude": 1e-3}},
+    )
     env.reset(seed=0)
     core = env.unwrapped.core
     w1 = core.bank[0].data.omega[0]
@@ -39,9 +51,15 @@ def test_free_decay_matches_modal_damping():
 def test_payload_change_keeps_physical_state_continuous():
     """At the change the nodal displacements and velocities are kept: the projection onto
     the new modes reproduces them up to the part outside the 6 retained modes."""
-    env = gym.make(ENV_ID, expose_state=True, sensor_noise_v=0.0,
-                   scenario={"payload_changes": [{"time": 0.1, "tip_mass": 0.02}],
-                             "excitation": {"kind": "initial_deflection", "amplitude": 1e-3}})
+    env = gym.make(
+        ENV_ID,
+        expose_state=True,
+        sensor_noise_v=0.0,
+        scenario={
+            "payload_changes": [{"time": 0.1, "tip_mass": 0.02}],
+            "excitation": {"kind": "initial_deflection", "amplitude": 1e-3},
+        },
+    )
     env.reset(seed=0)
     core = env.unwrapped.core
     for _ in range(19):
@@ -70,13 +88,16 @@ def test_saturation_flagged_and_bad_actions_rejected():
         env.step(np.zeros(3))
 
 
-@pytest.mark.parametrize("kwargs,match", [
-    ({"tip_mass": 0.5}, r"tip_mass = 0.5 kg is outside the allowed range \[0.002, 0.02\] kg"),
-    ({"control_rate_hz": -1}, "control_rate_hz"),
-    ({"scenario": {"tip_mass": 0.5}}, "scenario.tip_mass"),
-    ({"scenario": {"excitation": {"kind": "hammer"}}}, "excitation"),
-    ({"scenario": "nonexistent"}, "scenario name"),
-])
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"tip_mass": 0.5}, r"tip_mass = 0.5 kg is outside the allowed range \[0.002, 0.02\] kg"),
+        ({"control_rate_hz": -1}, "control_rate_hz"),
+        ({"scenario": {"tip_mass": 0.5}}, "scenario.tip_mass"),
+        ({"scenario": {"excitation": {"kind": "hammer"}}}, "excitation"),
+        ({"scenario": "nonexistent"}, "scenario name"),
+    ],
+)
 def test_invalid_parameters_raise_named_errors(kwargs, match):
     with pytest.raises(ParameterError, match=match):
         gym.make(ENV_ID, **kwargs)
@@ -89,7 +110,9 @@ def test_design_model_is_nominal_not_episode_truth():
     assert design.n_states == 8  # 2 design modes (vs 6 simulated) + 2 x 2 filter states
     assert env.unwrapped.design_model(antialias=False).n_states == 4
     f_design = env.unwrapped.design_model(antialias=False).natural_frequencies()[0] / (2 * np.pi)
-    np.testing.assert_allclose(f_design, vibrogym.plants.inverted_l.natural_frequencies(0.1, 0.1, 0.002, 2))
+    np.testing.assert_allclose(
+        f_design, vibrogym.plants.inverted_l.natural_frequencies(0.1, 0.1, 0.002, 2)
+    )
 
 
 def test_empty_random_window_at_start_gives_no_force_beside_a_random_copy():
@@ -99,8 +122,12 @@ def test_empty_random_window_at_start_gives_no_force_beside_a_random_copy():
     env.reset(seed=0, options={"name": "random"})
     for _ in range(5):  # copy 1 past its window's start edge: no event refreshes copy 0
         env.step(np.zeros((2, 2), dtype=np.float32))
-    env.reset(options={"reset_mask": [True, False],
-                       "excitation": {"kind": "random", "start": 0.0, "stop": 0.0, "std": 0.5}})
+    env.reset(
+        options={
+            "reset_mask": [True, False],
+            "excitation": {"kind": "random", "start": 0.0, "stop": 0.0, "std": 0.5},
+        }
+    )
     forces = []
     for _ in range(20):
         *_, info = env.step(np.zeros((2, 2), dtype=np.float32))

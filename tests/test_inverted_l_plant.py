@@ -55,7 +55,9 @@ def test_modal_model_orthonormal_and_gains():
     p = il.InvertedLParams()
     md = il.modal_analysis(p, 6)
     np.testing.assert_allclose(md.Phi.T @ md.fe.M @ md.Phi, np.eye(6), atol=1e-9)
-    np.testing.assert_allclose(md.Phi.T @ md.fe.K @ md.Phi, np.diag(md.omega**2), rtol=1e-9, atol=1e-6 * md.omega[-1] ** 2)
+    np.testing.assert_allclose(
+        md.Phi.T @ md.fe.K @ md.Phi, np.diag(md.omega**2), rtol=1e-9, atol=1e-6 * md.omega[-1] ** 2
+    )
     model = il.linear_model(p, 6)
     wn, zeta = model.natural_frequencies()
     np.testing.assert_allclose(wn, md.omega, rtol=1e-9)
@@ -65,19 +67,22 @@ def test_modal_model_orthonormal_and_gains():
     static_fe = md.fe.Cs @ np.linalg.solve(md.fe.K, np.hstack([md.fe.Ba, md.fe.Bd]))
     np.testing.assert_allclose(static_fe[:, :2], 0.0, atol=1e-9)
     corrected = il.linear_model(p, 6, static_correction=True)
-    np.testing.assert_allclose(corrected.frequency_response([0.0], "all")[0].real, static_fe,
-                               rtol=1e-8, atol=1e-9)
+    np.testing.assert_allclose(
+        corrected.frequency_response([0.0], "all")[0].real, static_fe, rtol=1e-8, atol=1e-9
+    )
 
 
-@pytest.mark.parametrize("field,value", [("tip_mass", 0.5), ("vertical_length", 0.2),
-                                         ("horizontal_length", 0.05)])
+@pytest.mark.parametrize(
+    "field,value", [("tip_mass", 0.5), ("vertical_length", 0.2), ("horizontal_length", 0.05)]
+)
 def test_invalid_parameters_name_field_and_range(field, value):
     with pytest.raises(ParameterError, match=rf"{field} = .* outside the allowed range"):
         il.InvertedLParams(**{field: value})
 
 
-@pytest.mark.parametrize("field, value", [("patch_gap", -0.001), ("pzt_poisson", 1.0),
-                                          ("pzt_poisson", float("nan"))])
+@pytest.mark.parametrize(
+    "field, value", [("patch_gap", -0.001), ("pzt_poisson", 1.0), ("pzt_poisson", float("nan"))]
+)
 def test_inverted_l_params_reject_bad_gap_and_poisson(field, value):
     with pytest.raises(ParameterError, match=field):
         il.InvertedLParams(**{field: value})
@@ -88,6 +93,10 @@ def test_frequencies_fall_monotonically_with_either_limb_length():
     every payload of the grid (issue 19: the paper's Table 3 is reported non-monotonic in
     limb length, which this model cannot reproduce; see docs/inverted_l.md)."""
     for m in il.GRID_TIP_MASS_KG:
-        F = np.array([[il.natural_frequencies(v, h, m, 3) for h in il.GRID_HORIZONTAL_M]
-                      for v in il.GRID_VERTICAL_M])
+        F = np.array(
+            [
+                [il.natural_frequencies(v, h, m, 3) for h in il.GRID_HORIZONTAL_M]
+                for v in il.GRID_VERTICAL_M
+            ]
+        )
         assert np.all(np.diff(F, axis=0) < 0) and np.all(np.diff(F, axis=1) < 0)

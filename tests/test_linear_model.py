@@ -16,7 +16,9 @@ def _oscillator(wn=10.0, zeta=0.05):
 def test_zoh_matches_scipy_cont2discrete_including_disturbance():
     m = _oscillator()
     d = m.discretize(0.01)
-    ref = scipy.signal.cont2discrete((m.A, np.hstack([m.B, m.E]), m.C, np.zeros((1, 2))), 0.01, "zoh")
+    ref = scipy.signal.cont2discrete(
+        (m.A, np.hstack([m.B, m.E]), m.C, np.zeros((1, 2))), 0.01, "zoh"
+    )
     np.testing.assert_allclose(d.Ad, ref[0], rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(np.hstack([d.Bd, d.Ed]), ref[1], rtol=1e-12, atol=1e-14)
 
@@ -24,8 +26,9 @@ def test_zoh_matches_scipy_cont2discrete_including_disturbance():
 def test_frequency_response_matches_python_control():
     rng = np.random.default_rng(1)
     A = rng.standard_normal((5, 5)) - 3 * np.eye(5)
-    m = LinearModel(A, rng.standard_normal((5, 2)), rng.standard_normal((3, 5)),
-                    D=rng.standard_normal((3, 2)))
+    m = LinearModel(
+        A, rng.standard_normal((5, 2)), rng.standard_normal((3, 5)), D=rng.standard_normal((3, 2))
+    )
     w = np.logspace(-1, 2, 7)
     H = m.frequency_response(w)
     ref = control.frequency_response(m.to_control(inputs="u"), w)

@@ -151,9 +151,16 @@ class TwoMassVectorEnv(CoreVectorEnv):
 
 def _entry() -> catalog.EnvEntry:
     return catalog.EnvEntry(
-        id=ENV_ID, entry_point=f"{MODULE}:TwoMassEnv", vector_entry_point=f"{MODULE}:TwoMassVectorEnv",
-        families=("structure",), linear=True, sensor_noise_kwarg="sensor_noise_m",
-        doc="docs/contributing.md", plant=MODULE, tests=("tests/test_linear_spec.py",))
+        id=ENV_ID,
+        entry_point=f"{MODULE}:TwoMassEnv",
+        vector_entry_point=f"{MODULE}:TwoMassVectorEnv",
+        families=("structure",),
+        linear=True,
+        sensor_noise_kwarg="sensor_noise_m",
+        doc="docs/contributing.md",
+        plant=MODULE,
+        tests=("tests/test_linear_spec.py",),
+    )
 
 
 @pytest.fixture
@@ -186,11 +193,11 @@ def test_natural_frequencies_are_the_closed_form(two_mass):
             env.step(np.zeros(1))
         M, K = _mass_stiffness(m2)
         expected = np.sqrt(np.sort(np.linalg.eigvals(np.linalg.solve(M, K)).real)) / (2 * np.pi)
-        np.testing.assert_allclose(env.unwrapped.evaluation_hints().mode_freqs_hz, expected,
-                                   rtol=1e-9)
+        np.testing.assert_allclose(
+            env.unwrapped.evaluation_hints().mode_freqs_hz, expected, rtol=1e-9
+        )
         if m2 == M2:  # the nominal plant's closed form: omega^2 = 500 and 2000 (rad/s)^2
-            np.testing.assert_allclose(expected, np.sqrt([500.0, 2000.0]) / (2 * np.pi),
-                                       rtol=1e-12)
+            np.testing.assert_allclose(expected, np.sqrt([500.0, 2000.0]) / (2 * np.pi), rtol=1e-12)
 
 
 def test_make_checks_and_mass_change(two_mass):
@@ -220,8 +227,13 @@ def test_make_vec_copies_equal_the_single_env(two_mass):
     """Copy ``i`` of ``make_vec`` seeded ``s`` is the single env seeded ``s + i`` (random
     force and sensor noise consume the per-copy streams; equal to rounding: the single env
     may run the compiled kernel)."""
-    vec = gym.make_vec(ENV_ID, num_envs=3, vectorization_mode="vector_entry_point",
-                       scenario="random", episode_length_s=0.5)
+    vec = gym.make_vec(
+        ENV_ID,
+        num_envs=3,
+        vectorization_mode="vector_entry_point",
+        scenario="random",
+        episode_length_s=0.5,
+    )
     actions = np.random.default_rng(0).uniform(-1.2, 1.2, (130, 3, 1))
     obs, _ = vec.reset(seed=7)
     out = [obs]
@@ -258,10 +270,21 @@ def test_lqg_and_equal_prior_lqg_on_its_design_interface(two_mass):
 
 
 def test_one_job_suite_through_the_runner(two_mass):
-    suite = suites.suite_from_dict({"jobs": [{
-        "env": ENV_ID, "scenarios": {"impulse": {"options": {"name": "impulse"}}},
-        "controllers": ["lqg"], "seeds": [0], "episode_length_s": 2.0}]}, "two_mass",
-        env_ids=None)
+    suite = suites.suite_from_dict(
+        {
+            "jobs": [
+                {
+                    "env": ENV_ID,
+                    "scenarios": {"impulse": {"options": {"name": "impulse"}}},
+                    "controllers": ["lqg"],
+                    "seeds": [0],
+                    "episode_length_s": 2.0,
+                }
+            ]
+        },
+        "two_mass",
+        env_ids=None,
+    )
     (job,) = suites.expand(suite)
     metrics, series, _ = runner.run_job(job, save_series=True)
     assert metrics["n_steps"] == 400 and np.isfinite(metrics["return"])

@@ -5,7 +5,11 @@ import numpy as np
 import pytest
 
 from vibrogym.baselines.lqg import (
-    LQGController, ObserverController, discrete_lqr, kalman_gains, output_weights,
+    LQGController,
+    ObserverController,
+    discrete_lqr,
+    kalman_gains,
+    output_weights,
 )
 from vibrogym.errors import ParameterError, ShapeError
 from vibrogym.plants.linear import LinearModel
@@ -16,9 +20,14 @@ def _random_plant(rng, n=4, m=2, p=2, q=2, dt=0.01):
     A = rng.standard_normal((n, n))
     A -= (np.max(np.linalg.eigvals(A).real) + 0.5) * np.eye(n)
     A += np.diag([2.0] + [0.0] * (n - 1))  # one unstable pole
-    model = LinearModel(A, rng.standard_normal((n, m)), rng.standard_normal((p, n)),
-                        D=0.1 * rng.standard_normal((p, m)), E=rng.standard_normal((n, q)),
-                        F=0.1 * rng.standard_normal((p, q)))
+    model = LinearModel(
+        A,
+        rng.standard_normal((n, m)),
+        rng.standard_normal((p, n)),
+        D=0.1 * rng.standard_normal((p, m)),
+        E=rng.standard_normal((n, q)),
+        F=0.1 * rng.standard_normal((p, q)),
+    )
     return model.discretize(dt)
 
 
@@ -59,8 +68,9 @@ def test_closed_loop_eigenvalues_match_python_control_interconnection(integral):
     rng = np.random.default_rng(3)
     dm = _random_plant(rng)
     kw = dict(integral_rows=[0], Qi=[[10.0]]) if integral else {}
-    ctrl = LQGController.from_model(dm, Q=np.eye(2), R=0.1 * np.eye(2), W=np.eye(2),
-                                    V=0.01 * np.eye(2), **kw)
+    ctrl = LQGController.from_model(
+        dm, Q=np.eye(2), R=0.1 * np.eye(2), W=np.eye(2), V=0.01 * np.eye(2), **kw
+    )
     assert np.any(ctrl.kalman.Mw)  # the cross covariance is active
     plant = control.ss(dm.Ad, dm.Bd, dm.C, dm.D, dm.dt)
     cl = control.feedback(plant, ctrl.as_statespace(), sign=+1)
@@ -72,8 +82,9 @@ def test_closed_loop_eigenvalues_match_python_control_interconnection(integral):
         state_fb = np.linalg.eigvals(Aa - Ba @ np.hstack([ctrl.K, ctrl.Ki]))
     else:
         state_fb = np.linalg.eigvals(dm.Ad - dm.Bd @ ctrl.K)
-    expected = np.sort_complex(np.concatenate(
-        [state_fb, np.linalg.eigvals(dm.Ad - ctrl.kalman.Kp @ dm.C)]))
+    expected = np.sort_complex(
+        np.concatenate([state_fb, np.linalg.eigvals(dm.Ad - ctrl.kalman.Kp @ dm.C)])
+    )
     np.testing.assert_allclose(got, expected, atol=1e-8)
     assert np.all(np.abs(got) < 1.0)
 
@@ -81,8 +92,9 @@ def test_closed_loop_eigenvalues_match_python_control_interconnection(integral):
 def test_act_matches_statespace_realization_when_unsaturated():
     rng = np.random.default_rng(5)
     dm = _random_plant(rng)
-    ctrl = LQGController.from_model(dm, np.eye(2), np.eye(2), np.eye(2), 0.01 * np.eye(2),
-                                    integral_rows=[1], action_scale=1e6)
+    ctrl = LQGController.from_model(
+        dm, np.eye(2), np.eye(2), np.eye(2), 0.01 * np.eye(2), integral_rows=[1], action_scale=1e6
+    )
     ys = rng.standard_normal((50, 2))
     u_act = np.array([ctrl.act(y) * 1e6 for y in ys])
     Ac, Bc, Cc, Dc = ctrl.realization()
@@ -138,8 +150,9 @@ def test_estimator_uses_clipped_command():
     (clipped) command at every step (an estimator fed the unclipped command deviates while
     saturated), and the noise-free estimation error decays to zero."""
     dm = LinearModel([[0.0, 1.0], [-4.0, -0.4]], [[0.0], [1.0]], [[1.0, 0.0]]).discretize(0.02)
-    ctrl = LQGController(dm.Ad, dm.Bd, dm.C, None, [[100.0]], [[1e-4]], 100 * np.eye(2),
-                         [[1e-4]], action_scale=0.5)
+    ctrl = LQGController(
+        dm.Ad, dm.Bd, dm.C, None, [[100.0]], [[1e-4]], 100 * np.eye(2), [[1e-4]], action_scale=0.5
+    )
     Mx = ctrl.kalman.Mx
     x, xbar_ref = np.array([1.0, 0.0]), np.zeros(2)
     saturated, worst = 0, 0.0
@@ -168,7 +181,9 @@ def test_errors_name_the_culprit():
     with pytest.raises(ParameterError, match="action_scale"):
         LQGController(dm.Ad, dm.Bd, dm.C, None, [[1.0]], [[1.0]], [[1.0]], [[1.0]], action_scale=0)
     with pytest.raises(ParameterError, match="dt"):
-        LQGController(dm.Ad, dm.Bd, dm.C, None, [[1.0]], [[1.0]], [[1.0]], [[1.0]], integral_rows=[0])
+        LQGController(
+            dm.Ad, dm.Bd, dm.C, None, [[1.0]], [[1.0]], [[1.0]], [[1.0]], integral_rows=[0]
+        )
     ctrl = LQGController(dm.Ad, dm.Bd, dm.C, None, [[1.0]], [[1.0]], [[1.0]], [[1.0]])
     with pytest.raises(ShapeError, match="observation"):
         ctrl.act(np.zeros(2))

@@ -6,9 +6,15 @@ import numpy as np
 import pytest
 
 import vibrogym  # noqa: F401
-from vibrogym.baselines.lvq_switching import (LVQSwitchingController, TableConfig,
-                                              antialias_filter, build_table, closed_loop_poles,
-                                              design_class, member_models)
+from vibrogym.baselines.lvq_switching import (
+    LVQSwitchingController,
+    TableConfig,
+    antialias_filter,
+    build_table,
+    closed_loop_poles,
+    design_class,
+    member_models,
+)
 from vibrogym.baselines.pole_region import PoleRegion
 from vibrogym.baselines.lqg import ObserverController
 from vibrogym.commands.payload_experiment import reduced_grid
@@ -26,8 +32,9 @@ def table(tmp_path_factory):
 
 def _sim(v, h, m, cfg=CFG):
     p = plant.InvertedLParams(vertical_length=v, horizontal_length=h, tip_mass=m)
-    return plant.linear_model(p, cfg.check_modes, static_correction=True,
-                              antialias=antialias_filter(cfg)).discretize(cfg.dt)
+    return plant.linear_model(
+        p, cfg.check_modes, static_correction=True, antialias=antialias_filter(cfg)
+    ).discretize(cfg.dt)
 
 
 def _damp_decay(loop):
@@ -83,8 +90,7 @@ def test_region_is_the_nominal_designs_own_and_binds(table):
         medoid = members[np.argmin(((true_f[members] - table.class_freqs[c]) ** 2).sum(axis=1))]
         mine = design_class(CFG, data[medoid][3], table.class_freqs[c], table.rho[c])
         np.testing.assert_allclose(mine.K, table.K[c], rtol=1e-9)  # the table's own design
-        up = design_class(CFG, data[medoid][3], table.class_freqs[c],
-                          table.rho[c] * CFG.rho_factor)
+        up = design_class(CFG, data[medoid][3], table.class_freqs[c], table.rho[c] * CFG.rho_factor)
         poles = closed_loop_poles(up, sims, members)
         assert not all(region.contains(z, CFG.dt) for z in poles)
 
@@ -141,8 +147,9 @@ def test_online_controller_switches_after_a_payload_change(table, tmp_path):
     env = gym.make("vibrogym/InvertedL-v1", scenario="payload_change_20g", episode_length_s=4.0)
     ctrl = LVQSwitchingController.from_env(env, window=256, grid=CFG.grid, cache=tmp_path)
     c0 = ctrl.current
-    assert c0 == int(table.classify(apparent_frequency(
-        plant.natural_frequencies(0.1, 0.1, 0.002, 2), 200.0))[0])
+    assert c0 == int(
+        table.classify(apparent_frequency(plant.natural_frequencies(0.1, 0.1, 0.002, 2), 200.0))[0]
+    )
     obs, _ = env.reset(seed=0)
     ctrl.reset()
     for _ in range(600):
@@ -164,8 +171,13 @@ def test_decay_and_damping_agree_with_python_control_damp():
     from vibrogym.baselines.pole_region import decay_and_damping
 
     sys = control.drss(7, 1, 1, dt=0.01)
-    sys = control.ss(np.block([[sys.A, np.zeros((7, 1))], [np.zeros((1, 7)), -0.5]]),
-                     np.ones((8, 1)), np.ones((1, 8)), 0, 0.01)
+    sys = control.ss(
+        np.block([[sys.A, np.zeros((7, 1))], [np.zeros((1, 7)), -0.5]]),
+        np.ones((8, 1)),
+        np.ones((1, 8)),
+        0,
+        0.01,
+    )
     wn, zeta, poles = control.damp(sys, doprint=False)
     sigma, z = decay_and_damping(poles, 0.01)
     np.testing.assert_allclose(sigma, zeta * wn, rtol=1e-9)
@@ -182,6 +194,11 @@ def test_weight_search_raises_when_no_weight_reaches_the_region():
 
     with pytest.raises(ParameterError, match="rho_min"):  # a loop whose pole never moves
         weight_into_region(lambda r: r, lambda r: [np.array([0.999])], PoleRegion(10.0), 0.005)
-    rho, _ = weight_into_region(lambda r: r, lambda r: [np.array([np.exp(-0.005 * 8.0 / r)])],
-                                PoleRegion(4.0), 0.005, factor=2.0)
+    rho, _ = weight_into_region(
+        lambda r: r,
+        lambda r: [np.array([np.exp(-0.005 * 8.0 / r)])],
+        PoleRegion(4.0),
+        0.005,
+        factor=2.0,
+    )
     assert rho == 2.0  # decay 8 / rho >= 4: the largest power of two is 2

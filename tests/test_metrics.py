@@ -23,13 +23,16 @@ def damped(fs, f, zeta, seconds, phase=0.0, amp=1.0):
 
 
 # --------------------------------------------------------------------------- settling time
-@pytest.mark.parametrize("fs, f, zeta", [
-    (1000.0, 10.0, 0.02),
-    (200.0, 29.14, 0.01),      # inverted-L mode 1 (2 g) at the paper's 200 Hz rate
-    (200.0, 74.24, 0.01),      # mode 2: under 3 samples per period
-    (10000 / 6, 300.0, 0.02),  # AMB rate (10 kHz / 6)
-    (5000.0, 50.0, 0.005),
-])
+@pytest.mark.parametrize(
+    "fs, f, zeta",
+    [
+        (1000.0, 10.0, 0.02),
+        (200.0, 29.14, 0.01),  # inverted-L mode 1 (2 g) at the paper's 200 Hz rate
+        (200.0, 74.24, 0.01),  # mode 2: under 3 samples per period
+        (10000 / 6, 300.0, 0.02),  # AMB rate (10 kHz / 6)
+        (5000.0, 50.0, 0.005),
+    ],
+)
 @pytest.mark.parametrize("band", [0.02, 0.05])
 def test_damped_sinusoid_settles_at_closed_form_time_within_one_sample(fs, f, zeta, band):
     # Envelope exp(-zeta w t) reaches band at t = ln(1/band) / (zeta w) (issue 7's test).
@@ -274,8 +277,15 @@ def test_episode_metrics_row_agrees_with_the_individual_metrics():
     y = 0.5 * y_open
     u = np.clip(np.sin(np.arange(y.shape[0]) / 7.0)[:, None] * [1.2, 0.3], -1, 1)
     r = -np.ones(y.shape[0])
-    row = M.episode_metrics(y, u, r, fs, mode_freqs=[29.14, 74.24], open_loop_outputs=y_open,
-                            output_names=["sensor 1", "sensor 2"])
+    row = M.episode_metrics(
+        y,
+        u,
+        r,
+        fs,
+        mode_freqs=[29.14, 74.24],
+        open_loop_outputs=y_open,
+        output_names=["sensor 1", "sensor 2"],
+    )
     assert all(isinstance(v, float) for v in row.values())
     assert row["lq_cost"] == y.shape[0]
     assert row["duration_s"] == y.shape[0] / fs
@@ -317,10 +327,14 @@ def test_settling_of_a_step_response_is_into_the_band_around_the_new_steady_stat
     t = np.arange(int(4.0 * fs)) / fs
     tau = np.maximum(t - t0, 0.0)
     wd, sig = wn * np.sqrt(1 - zeta**2), zeta * wn
-    y = np.where(t >= t0, 1 - np.exp(-sig * tau) * (np.cos(wd * tau) + sig / wd * np.sin(wd * tau)), 0.0)
+    y = np.where(
+        t >= t0, 1 - np.exp(-sig * tau) * (np.cos(wd * tau) + sig / wd * np.sin(wd * tau)), 0.0
+    )
     expected = math.log(1 / 0.02) / sig
     assert abs(M.settling_time(y, fs, start_time=t0) - expected) <= 2 / fs
-    assert abs(M.settling_time(-3e-5 * y, fs, start_time=t0, reference="final") - expected) <= 2 / fs
+    assert (
+        abs(M.settling_time(-3e-5 * y, fs, start_time=t0, reference="final") - expected) <= 2 / fs
+    )
     assert M.settling_time(y, fs, start_time=t0, reference="zero") == math.inf
 
 

@@ -16,8 +16,10 @@ from vibrogym.errors import OptionError, ParameterError
 
 IL, BEAM = "vibrogym/InvertedL-v1", "vibrogym/ViscoelasticBeam-v1"
 #: A union prior as the tasks will declare it (kg).
-UNION_PRIOR = {"design_model": {"tip_mass": 0.002},
-               "parameters": {"tip_mass": [[0.002, 0.008], [0.012, 0.020]]}}
+UNION_PRIOR = {
+    "design_model": {"tip_mass": 0.002},
+    "parameters": {"tip_mass": [[0.002, 0.008], [0.012, 0.020]]},
+}
 
 
 def _impulse(amplitude):
@@ -30,8 +32,12 @@ def _reference_lqg(env):
     u = env.unwrapped
     _, dmodel, W, V = _design_setup(u, {}, None, None)
     Q, R = u.cost_weights()
-    return physical(u, LQGController.from_model(dmodel, Q, R, W, V, action_scale=u.action_scale,
-                                                **performance_output(u, {})))
+    return physical(
+        u,
+        LQGController.from_model(
+            dmodel, Q, R, W, V, action_scale=u.action_scale, **performance_output(u, {})
+        ),
+    )
 
 
 def test_condensed_qp_reproduces_the_simulated_cost():
@@ -125,9 +131,14 @@ def test_commands_stay_in_the_box_and_the_saturated_qp_satisfies_kkt():
     def objective(v):
         return 0.5 * v @ inner.qp_hessian @ v + f @ v, inner.qp_hessian @ v + f
 
-    ref = scipy.optimize.minimize(objective, np.zeros_like(V), jac=True, method="L-BFGS-B",
-                                  bounds=[(-1.0, 1.0)] * V.size,
-                                  options={"ftol": 1e-15, "gtol": 1e-12, "maxiter": 10_000})
+    ref = scipy.optimize.minimize(
+        objective,
+        np.zeros_like(V),
+        jac=True,
+        method="L-BFGS-B",
+        bounds=[(-1.0, 1.0)] * V.size,
+        options={"ftol": 1e-15, "gtol": 1e-12, "maxiter": 10_000},
+    )
     ours = objective(V)[0]
     assert ours <= ref.fun + 1e-9 * abs(ref.fun)
 
@@ -215,21 +226,45 @@ def test_registration():
     assert "tip_mass" not in robust  # the selection picks it
 
 
-@pytest.mark.parametrize("name,options,error,match", [
-    ("mpc", {"horizon": 0}, ParameterError, r"horizon = 0 is outside the allowed range \[1, 200\]"),
-    ("mpc", {"horizon": 2.5}, ParameterError, r"horizon must be an integer in \[1, 200\]"),
-    ("mpc", {"control_weight_scale": 0.0}, ParameterError,
-     r"control_weight_scale = 0.0 is outside the allowed range \[1e-09, 1e\+09\]"),
-    ("mpc", {"solver": "quadprog"}, ParameterError,
-     r"solver = 'quadprog' is not one of \[.*'daqp'"),
-    ("mpc", {"horizn": 10}, OptionError,
-     r"unknown option\(s\) \['horizn'\].*did you mean 'horizon'"),
-    ("mpc", {"tip_mass": 1.0}, ParameterError, "tip_mass"),
-    ("mpc_robust", {"tip_mass": 0.01}, OptionError, r"unknown option\(s\) \['tip_mass'\]"),
-    ("mpc_robust", {"horizon": 500}, ParameterError, r"horizon = 500 is outside"),
-    ("mpc_robust", {"prior": {"parameters": {"tip_mass": [[0.002, 0.010], [0.008, 0.02]]}}},
-     ParameterError, "tip_mass_range = .* intervals disjoint"),
-])
+@pytest.mark.parametrize(
+    "name,options,error,match",
+    [
+        (
+            "mpc",
+            {"horizon": 0},
+            ParameterError,
+            r"horizon = 0 is outside the allowed range \[1, 200\]",
+        ),
+        ("mpc", {"horizon": 2.5}, ParameterError, r"horizon must be an integer in \[1, 200\]"),
+        (
+            "mpc",
+            {"control_weight_scale": 0.0},
+            ParameterError,
+            r"control_weight_scale = 0.0 is outside the allowed range \[1e-09, 1e\+09\]",
+        ),
+        (
+            "mpc",
+            {"solver": "quadprog"},
+            ParameterError,
+            r"solver = 'quadprog' is not one of \[.*'daqp'",
+        ),
+        (
+            "mpc",
+            {"horizn": 10},
+            OptionError,
+            r"unknown option\(s\) \['horizn'\].*did you mean 'horizon'",
+        ),
+        ("mpc", {"tip_mass": 1.0}, ParameterError, "tip_mass"),
+        ("mpc_robust", {"tip_mass": 0.01}, OptionError, r"unknown option\(s\) \['tip_mass'\]"),
+        ("mpc_robust", {"horizon": 500}, ParameterError, r"horizon = 500 is outside"),
+        (
+            "mpc_robust",
+            {"prior": {"parameters": {"tip_mass": [[0.002, 0.010], [0.008, 0.02]]}}},
+            ParameterError,
+            "tip_mass_range = .* intervals disjoint",
+        ),
+    ],
+)
 def test_option_errors_name_the_field_and_range(name, options, error, match):
     env = gym.make(IL)
     with pytest.raises(error, match=match):

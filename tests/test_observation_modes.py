@@ -23,12 +23,21 @@ from vibrogym.errors import ParameterError
 
 ENVS = ["vibrogym/InvertedL-v1", "vibrogym/ViscoelasticBeam-v1", "vibrogym/AMBSpindle-v1"]
 #: a scored scenario per env with its most exciting default
-SCENARIO = {"vibrogym/InvertedL-v1": "payload_change_10g",
-            "vibrogym/ViscoelasticBeam-v1": "impulse", "vibrogym/AMBSpindle-v1": "offset"}
-SENSOR_KEY = {"vibrogym/InvertedL-v1": "sensor_true", "vibrogym/ViscoelasticBeam-v1": "strain_true",
-              "vibrogym/AMBSpindle-v1": "gap_true"}
-NOMINAL = {"vibrogym/InvertedL-v1": "lqg", "vibrogym/ViscoelasticBeam-v1": "lqg",
-           "vibrogym/AMBSpindle-v1": "pid"}
+SCENARIO = {
+    "vibrogym/InvertedL-v1": "payload_change_10g",
+    "vibrogym/ViscoelasticBeam-v1": "impulse",
+    "vibrogym/AMBSpindle-v1": "offset",
+}
+SENSOR_KEY = {
+    "vibrogym/InvertedL-v1": "sensor_true",
+    "vibrogym/ViscoelasticBeam-v1": "strain_true",
+    "vibrogym/AMBSpindle-v1": "gap_true",
+}
+NOMINAL = {
+    "vibrogym/InvertedL-v1": "lqg",
+    "vibrogym/ViscoelasticBeam-v1": "lqg",
+    "vibrogym/AMBSpindle-v1": "pid",
+}
 
 
 def _episode(env, controller, seed=0, steps=None):
@@ -60,9 +69,11 @@ def test_state_mode_returns_the_state_exactly(env_id):
 
 @pytest.mark.parametrize("env_id", ENVS)
 def test_sensor_mode_is_the_measurement_over_the_published_scale(env_id):
-    noise = {"vibrogym/InvertedL-v1": {"sensor_noise_v": 0.0},
-             "vibrogym/ViscoelasticBeam-v1": {"sensor_noise": 0.0},
-             "vibrogym/AMBSpindle-v1": {"sensor_noise_m": 0.0}}[env_id]
+    noise = {
+        "vibrogym/InvertedL-v1": {"sensor_noise_v": 0.0},
+        "vibrogym/ViscoelasticBeam-v1": {"sensor_noise": 0.0},
+        "vibrogym/AMBSpindle-v1": {"sensor_noise_m": 0.0},
+    }[env_id]
     env = gym.make(env_id, obs_window=3, scenario=SCENARIO[env_id], **noise)
     scale = env.unwrapped.observation_scale
     p = scale.size // 3
@@ -104,16 +115,22 @@ def _unit_scaled(env):
     """Give ``env`` unit observation scales (the behaviour before the scaling)."""
     core = env.unwrapped.core
     om = core.obs_map
-    core.obs_map = ObservationMap(om.mode, np.ones_like(om.sensor_scale),
-                                  np.ones_like(om.state_scale), core.obs_window)
+    core.obs_map = ObservationMap(
+        om.mode, np.ones_like(om.sensor_scale), np.ones_like(om.state_scale), core.obs_window
+    )
 
 
-@pytest.mark.parametrize("env_id,name", [("vibrogym/InvertedL-v1", "lqg"),
-                                         ("vibrogym/InvertedL-v1", "alqg"),
-                                         ("vibrogym/ViscoelasticBeam-v1", "lqg"),
-                                         ("vibrogym/ViscoelasticBeam-v1", "rate_feedback"),
-                                         ("vibrogym/AMBSpindle-v1", "pid"),
-                                         ("vibrogym/AMBSpindle-v1", "hinf")])
+@pytest.mark.parametrize(
+    "env_id,name",
+    [
+        ("vibrogym/InvertedL-v1", "lqg"),
+        ("vibrogym/InvertedL-v1", "alqg"),
+        ("vibrogym/ViscoelasticBeam-v1", "lqg"),
+        ("vibrogym/ViscoelasticBeam-v1", "rate_feedback"),
+        ("vibrogym/AMBSpindle-v1", "pid"),
+        ("vibrogym/AMBSpindle-v1", "hinf"),
+    ],
+)
 def test_baselines_play_exactly_as_on_unscaled_observations(env_id, name):
     scaled = gym.make(env_id, scenario=SCENARIO[env_id])
     ctrl = make(name, scaled)
@@ -167,15 +184,28 @@ def test_runner_scores_an_agent_with_its_own_observation_window(tmp_path):
     from vibrogym.evaluation.runner import make_env
     from vibrogym.evaluation.suites import ControllerSpec, Job
 
-    meta = json.loads((__import__("pathlib").Path(vibrogym.__file__).parent / "reference_agents"
-                       / "ppo_1e5-inverted_l_impulse-s1" / "agent.json").read_text())
+    meta = json.loads(
+        (
+            __import__("pathlib").Path(vibrogym.__file__).parent
+            / "reference_agents"
+            / "ppo_1e5-inverted_l_impulse-s1"
+            / "agent.json"
+        ).read_text()
+    )
     meta["env_kwargs"] = {"obs_window": 8, "sensor_noise_v": 0.5}
     (tmp_path / "agent.json").write_text(json.dumps(meta))
     (tmp_path / "policy.safetensors").write_bytes(b"")
     (tmp_path / "vecnormalize.npz").write_bytes(b"")
     kw = {"sensor_noise_v": 0.01}
-    agent = Job("s", "vibrogym/InvertedL-v1", "impulse", "a", 0, env_kwargs=kw,
-                controller_spec=ControllerSpec(label="a", agent=str(tmp_path)))
+    agent = Job(
+        "s",
+        "vibrogym/InvertedL-v1",
+        "impulse",
+        "a",
+        0,
+        env_kwargs=kw,
+        controller_spec=ControllerSpec(label="a", agent=str(tmp_path)),
+    )
     env = make_env(agent)
     assert env.observation_space.shape == (16,)
     assert env.unwrapped.sensor_noise_std == 0.01  # the suite's noise, not the agent's

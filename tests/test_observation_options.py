@@ -31,8 +31,10 @@ from vibrogym.errors import OptionError, ParameterError
 LINEAR = ("vibrogym/InvertedL-v1", "vibrogym/ViscoelasticBeam-v1")
 AMB = "vibrogym/AMBSpindle-v1"
 #: short episodes with a random force (noise and the numpy path) per linear env
-SHORT = {"vibrogym/InvertedL-v1": {"episode_length_s": 0.1, "scenario": "random"},
-         "vibrogym/ViscoelasticBeam-v1": {"episode_length_s": 0.03, "scenario": "random"}}
+SHORT = {
+    "vibrogym/InvertedL-v1": {"episode_length_s": 0.1, "scenario": "random"},
+    "vibrogym/ViscoelasticBeam-v1": {"episode_length_s": 0.03, "scenario": "random"},
+}
 
 
 def _split(env, obs):
@@ -66,12 +68,18 @@ def test_action_history_holds_the_applied_actions_oldest_first(env_id):
     np.testing.assert_array_equal(space.low, [-np.inf] * (W * p) + [-1.0] * (W * m))
     np.testing.assert_array_equal(space.high, [np.inf] * (W * p) + [1.0] * (W * m))
     scale = env.unwrapped.observation_scale
-    np.testing.assert_array_equal(scale[:W * p], plain.unwrapped.observation_scale)
-    np.testing.assert_array_equal(scale[W * p:], np.tile(env.unwrapped.action_scale, W))
+    np.testing.assert_array_equal(scale[: W * p], plain.unwrapped.observation_scale)
+    np.testing.assert_array_equal(scale[W * p :], np.tile(env.unwrapped.action_scale, W))
     # every input path of the single env: compiled kernel (float32 in range), the float64
     # copy, a list through check_action, out of range (clipped), and 1/3 (rounded to float32)
-    actions = [np.full(m, 0.5, np.float32), np.full(m, -0.25), [0.75] * m,
-               np.full(m, -3.0), np.full(m, 1.0 / 3.0), np.linspace(-1.2, 0.4, m, dtype=np.float32)]
+    actions = [
+        np.full(m, 0.5, np.float32),
+        np.full(m, -0.25),
+        [0.75] * m,
+        np.full(m, -3.0),
+        np.full(m, 1.0 / 3.0),
+        np.linspace(-1.2, 0.4, m, dtype=np.float32),
+    ]
     obs, _ = env.reset(seed=1)
     pobs, _ = plain.reset(seed=1)
     seen, sensors = [obs], [pobs]
@@ -134,8 +142,13 @@ def _single_like_vector(env_id, kwargs, actions, seed, mode):
 @pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
 def test_action_history_single_equals_vector_across_autoresets(env_id, num_envs, mode):
     kwargs = {**SHORT[env_id], "obs_window": 4, "obs_actions": True}
-    venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
-                        autoreset_mode=mode, **kwargs)
+    venv = gym.make_vec(
+        env_id,
+        num_envs=num_envs,
+        vectorization_mode="vector_entry_point",
+        autoreset_mode=mode,
+        **kwargs,
+    )
     steps = 2 * venv.unwrapped.core.episode_steps + 5  # two autoresets
     m = venv.single_action_space.shape[0]
     acts = np.random.default_rng(2).uniform(-1.4, 1.4, (steps, num_envs, m)).astype(np.float32)
@@ -158,9 +171,14 @@ def test_action_history_single_equals_vector_across_autoresets(env_id, num_envs,
 
 
 def test_partial_reset_zeroes_only_the_reset_copies():
-    venv = gym.make_vec("vibrogym/ViscoelasticBeam-v1", num_envs=3,
-                        vectorization_mode="vector_entry_point", obs_window=2, obs_actions=True,
-                        autoreset_mode=AutoresetMode.DISABLED)
+    venv = gym.make_vec(
+        "vibrogym/ViscoelasticBeam-v1",
+        num_envs=3,
+        vectorization_mode="vector_entry_point",
+        obs_window=2,
+        obs_actions=True,
+        autoreset_mode=AutoresetMode.DISABLED,
+    )
     venv.reset(seed=0)
     obs = venv.step(np.array([[0.1], [0.2], [0.3]]))[0]
     np.testing.assert_array_equal(obs[:, 3], np.float32([0.1, 0.2, 0.3]))
@@ -188,8 +206,10 @@ def test_obs_speed_is_the_tachometer_over_10000_rpm_through_the_kernel():
     assert space.shape == (5,)
     np.testing.assert_array_equal(space.low, [-np.inf] * 4 + [0.0])
     np.testing.assert_array_equal(space.high, [np.inf] * 4 + [1.0])
-    np.testing.assert_array_equal(env.unwrapped.observation_scale,
-                                  np.append(plain.unwrapped.observation_scale, SPEED_SCALE_RPM))
+    np.testing.assert_array_equal(
+        env.unwrapped.observation_scale,
+        np.append(plain.unwrapped.observation_scale, SPEED_SCALE_RPM),
+    )
     obs, _ = env.reset(seed=4)
     pobs, _ = plain.reset(seed=4)
     assert env.unwrapped.core._kernel_ready == HAVE_NUMBA  # the compiled single-env path stays on
@@ -202,8 +222,11 @@ def test_obs_speed_is_the_tachometer_over_10000_rpm_through_the_kernel():
         assert r == pr and obs[4] == np.float32(0.6) and space.contains(obs)
     for rpm in (0.0, 4500.0, 10000.0):
         obs, _ = env.reset(options={"name": "unbalance", "speed_rpm": rpm})
-        assert obs[4] == np.float32(rpm / SPEED_SCALE_RPM) == np.float32(
-            env.unwrapped.tachometer_rpm() / 10000.0)
+        assert (
+            obs[4]
+            == np.float32(rpm / SPEED_SCALE_RPM)
+            == np.float32(env.unwrapped.tachometer_rpm() / 10000.0)
+        )
 
 
 @pytest.mark.parametrize("kw", [{"obs_window": 3}, {"observation": "state"}])
@@ -226,17 +249,24 @@ def test_obs_speed_single_equals_vector_across_touchdown_autoresets(mode):
     kw = {"scenario": "levitate", "episode_length_s": 0.06, "obs_speed": True}
     n = 3
     acts = np.random.default_rng(0).uniform(-1.3, 1.3, (200, n, 4)).astype(np.float32)
-    venv = gym.make_vec(AMB, num_envs=n, vectorization_mode="vector_entry_point",
-                        autoreset_mode=mode, **kw)
+    venv = gym.make_vec(
+        AMB, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kw
+    )
     vobs = np.array([venv.reset(seed=10)[0]] + [venv.step(a)[0] for a in acts])
     for i in range(n):
-        np.testing.assert_array_equal(_single_like_vector(AMB, kw, acts[:, i], 10 + i, mode),
-                                      vobs[:, i])
+        np.testing.assert_array_equal(
+            _single_like_vector(AMB, kw, acts[:, i], 10 + i, mode), vobs[:, i]
+        )
 
 
 def test_obs_speed_per_copy_after_partial_resets():
-    venv = gym.make_vec(AMB, num_envs=3, vectorization_mode="vector_entry_point", obs_speed=True,
-                        autoreset_mode=AutoresetMode.DISABLED)
+    venv = gym.make_vec(
+        AMB,
+        num_envs=3,
+        vectorization_mode="vector_entry_point",
+        obs_speed=True,
+        autoreset_mode=AutoresetMode.DISABLED,
+    )
     obs, _ = venv.reset(seed=0, options={"speed_rpm": 3000.0})
     np.testing.assert_array_equal(obs[:, -1], np.float32([0.3] * 3))
     obs, _ = venv.reset(options={"speed_rpm": 7500.0, "reset_mask": np.array([0, 1, 0], bool)})
@@ -265,8 +295,9 @@ def _episode_bytes(env_id, **kwargs):
     return b"".join(np.ascontiguousarray(p).tobytes() for p in parts), env.observation_space
 
 
-@pytest.mark.parametrize("env_id,option", [(LINEAR[0], "obs_actions"), (LINEAR[1], "obs_actions"),
-                                           (AMB, "obs_speed")])
+@pytest.mark.parametrize(
+    "env_id,option", [(LINEAR[0], "obs_actions"), (LINEAR[1], "obs_actions"), (AMB, "obs_speed")]
+)
 def test_default_observation_is_unchanged_bit_for_bit(env_id, option):
     """The default equals the option given as False, bit for bit (same run), the default space
     is still ``Box(-inf, inf)`` of the sensor window, and the option on changes only the
@@ -275,8 +306,10 @@ def test_default_observation_is_unchanged_bit_for_bit(env_id, option):
     off, off_space = _episode_bytes(env_id, **{option: False})
     assert hashlib.sha256(default).hexdigest() == hashlib.sha256(off).hexdigest()
     assert space == off_space == gym.spaces.Box(-np.inf, np.inf, space.shape, np.float32)
-    assert gym.make(env_id, **{option: False}).unwrapped.core.config == \
-        gym.make(env_id).unwrapped.core.config
+    assert (
+        gym.make(env_id, **{option: False}).unwrapped.core.config
+        == gym.make(env_id).unwrapped.core.config
+    )
     # on: the same trajectory with the extra entries left out
     env, plain = gym.make(env_id, **{option: True}), gym.make(env_id)
     base = env.unwrapped.core.obs_map.base_dim
@@ -291,8 +324,9 @@ def test_default_observation_is_unchanged_bit_for_bit(env_id, option):
 
 
 # ------------------------------------------------------------------------- errors
-@pytest.mark.parametrize("env_id,option", [(LINEAR[0], "obs_actions"), (LINEAR[1], "obs_actions"),
-                                           (AMB, "obs_speed")])
+@pytest.mark.parametrize(
+    "env_id,option", [(LINEAR[0], "obs_actions"), (LINEAR[1], "obs_actions"), (AMB, "obs_speed")]
+)
 @pytest.mark.parametrize("bad", ["yes", 1, None, 0.0])
 def test_bad_option_values_name_the_field(env_id, option, bad):
     with pytest.raises(ParameterError, match=f"^{option} "):
@@ -312,7 +346,9 @@ def test_option_combinations_and_the_wrong_env_are_refused():
     env = gym.make(LINEAR[1], obs_window=2, obs_actions=np.bool_(True))
     assert env.unwrapped.observation_layout == {"sensors": slice(0, 2), "actions": slice(2, 4)}
     assert gym.make(AMB, obs_speed=np.bool_(True)).unwrapped.observation_layout == {
-        "sensors": slice(0, 4), "speed": slice(4, 5)}
+        "sensors": slice(0, 4),
+        "speed": slice(4, 5),
+    }
     assert gym.make(AMB).unwrapped.observation_layout == {"sensors": slice(0, 4)}
 
 
@@ -322,8 +358,12 @@ def test_torch_backend_keeps_the_same_action_history(env_id):
     torch = pytest.importorskip("torch")
     kw = {**SHORT[env_id], "obs_window": 3, "obs_actions": True}
     n = 3
-    args = dict(num_envs=n, vectorization_mode="vector_entry_point",
-                autoreset_mode=AutoresetMode.SAME_STEP, **kw)
+    args = dict(
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        autoreset_mode=AutoresetMode.SAME_STEP,
+        **kw,
+    )
     venv, tenv = gym.make_vec(env_id, **args), gym.make_vec(env_id, backend="torch", **args)
     assert tenv.single_observation_space == venv.single_observation_space
     steps = venv.unwrapped.core.episode_steps + 5
@@ -371,12 +411,18 @@ def test_functional_apis_refuse_the_options_by_name():
     from vibrogym.envs.functional import linear_params
 
     for env_id in LINEAR:
-        with pytest.raises(ParameterError, match=r"obs_actions = True is not supported by the "
-                                                 r"functional API \(vibrogym.envs.functional\)"):
+        with pytest.raises(
+            ParameterError,
+            match=r"obs_actions = True is not supported by the "
+            r"functional API \(vibrogym.envs.functional\)",
+        ):
             linear_params(env_id, obs_actions=True)
         assert linear_params(env_id, obs_actions=False).window == 1  # off: as before
-    with pytest.raises(ParameterError, match=r"obs_speed = True is not supported by the "
-                                             r"functional API \(vibrogym.envs.amb_functional\)"):
+    with pytest.raises(
+        ParameterError,
+        match=r"obs_speed = True is not supported by the "
+        r"functional API \(vibrogym.envs.amb_functional\)",
+    ):
         amb_params(obs_speed=True)
     assert amb_params(obs_speed=False).dt == amb_params().dt
 
@@ -401,16 +447,20 @@ def test_training_env_gets_the_tasks_declared_observation():
     # the agent's own keys stay (obs_window); the task's declared ones are added
     merged = task.learner_env_kwargs({"obs_window": 4, "obs_actions": True})
     assert merged["obs_window"] == 4 and merged["obs_actions"] is True
-    with pytest.raises(ParameterError, match=r"task 'beam_impulse' declares the learner "
-                                             r"observation \{'obs_actions': True\}; the agent "
-                                             r"config's env_kwargs sets obs_actions = False"):
+    with pytest.raises(
+        ParameterError,
+        match=r"task 'beam_impulse' declares the learner "
+        r"observation \{'obs_actions': True\}; the agent "
+        r"config's env_kwargs sets obs_actions = False",
+    ):
         task.learner_env_kwargs({"obs_actions": False})
     with pytest.raises(ParameterError, match=r"obs_actions = False"):
         training_env_kwargs(task, obs_actions=False)
     # a sensor the task does not declare is refused too (the inverted-L declares none)
     bare = _task("inverted_l_impulse", {})
-    with pytest.raises(ParameterError,
-                       match=r"obs_actions = True \(the task does not declare it\)"):
+    with pytest.raises(
+        ParameterError, match=r"obs_actions = True \(the task does not declare it\)"
+    ):
         bare.learner_env_kwargs({"obs_actions": True})
     off = bare.learner_env_kwargs({"obs_actions": np.False_})["obs_actions"]
     assert not off and gym.make(bare.env_id, obs_actions=off).observation_space.shape == (2,)
@@ -430,12 +480,26 @@ def test_train_records_the_observation_and_the_agent_replays(tmp_path):
 
     env_id = "vibrogym/ViscoelasticBeam-v1"
     task = _task("beam_impulse", {"obs_actions": True})
-    block = {**load_config("ppo", env_id).to_dict(), "n_steps": 64, "batch_size": 64,
-             "n_epochs": 1, "policy_kwargs": {"net_arch": [8]}, "n_envs": 2,
-             "n_timesteps": 128, "env_kwargs": {"obs_window": 2}}
+    block = {
+        **load_config("ppo", env_id).to_dict(),
+        "n_steps": 64,
+        "batch_size": 64,
+        "n_epochs": 1,
+        "policy_kwargs": {"net_arch": [8]},
+        "n_envs": 2,
+        "n_timesteps": 128,
+        "env_kwargs": {"obs_window": 2},
+    }
     config = from_dict("ppo", env_id, block)
-    result = train(config, tmp_path / "a", seed=1, progress=False, checkpoint_freq=0,
-                   eval_settings=EvalSettings(seed=0, freq=0), task=task)
+    result = train(
+        config,
+        tmp_path / "a",
+        seed=1,
+        progress=False,
+        checkpoint_freq=0,
+        eval_settings=EvalSettings(seed=0, freq=0),
+        task=task,
+    )
     agent = SavedAgent.load(tmp_path / "a")
     assert agent.env_kwargs["obs_actions"] is True and agent.env_kwargs["obs_window"] == 2
     env = agent.make_env(episode_length_s=0.05)

@@ -10,9 +10,21 @@ def test_command_runs_short_version_and_prints_the_table(tmp_path, capsys):
     parser = argparse.ArgumentParser(prog="vibrogym")
     sub = parser.add_subparsers(dest="command")
     pe.add_parser(sub)
-    args = parser.parse_args(["payload-experiment", "--payloads", "20", "--episode-length-s",
-                              "4.5", "--windows", "256", "--grid", "reduced",
-                              "--cache-dir", str(tmp_path)])
+    args = parser.parse_args(
+        [
+            "payload-experiment",
+            "--payloads",
+            "20",
+            "--episode-length-s",
+            "4.5",
+            "--windows",
+            "256",
+            "--grid",
+            "reduced",
+            "--cache-dir",
+            str(tmp_path),
+        ]
+    )
     assert pe.run(args) == 0
     out = capsys.readouterr().out
     for label in ("open loop", "fixed LQG 2 g", "LVQ switching R=256", "ALQG", "att m2 s2"):
@@ -21,8 +33,14 @@ def test_command_runs_short_version_and_prints_the_table(tmp_path, capsys):
 
 
 def test_experiment_rows_are_consistent(tmp_path):
-    rows, table = pe.run_experiment((20,), episode_length_s=6.0, windows=(256,),
-                                    grid=pe.reduced_grid(), cache=tmp_path, alqg=False)
+    rows, table = pe.run_experiment(
+        (20,),
+        episode_length_s=6.0,
+        windows=(256,),
+        grid=pe.reduced_grid(),
+        cache=tmp_path,
+        alqg=False,
+    )
     by = {r["controller"].split(" (")[0]: r for r in rows}
     ol, lvq = by["open loop"], by["LVQ switching R=256"]
     # open loop against itself: zero attenuation, no voltage
@@ -41,10 +59,18 @@ def test_scenario_scaling_and_ordering_counts():
     sc = pe.scenario_dict(10, 0.25)
     assert [ev["amplitude"] for ev in sc["excitation"]] == [0.00025, 0.00025]
     assert pe.scenario_dict(10)["excitation"][0]["amplitude"] == 0.001  # the named one kept
-    rows = [{"payload_g": p, "seed": s, "controller": c, "ts2": t}
-            for p, s, c, t in [(10, 0, "LVQ switching R=512", 0.5), (10, 0, "ALQG", 0.7),
-                               (10, 0, "fixed LQG 2 g (rho 1)", 1.0),
-                               (20, 0, "LVQ switching R=512", 0.9), (20, 0, "ALQG", 0.7),
-                               (20, 0, "fixed LQG 2 g (rho 1)", 0.9)]]
-    assert pe.ordering_counts(rows) == {"LVQ switching R=512 < ALQG < fixed LQG": 1,
-                                        "ALQG < LVQ switching R=512 < fixed LQG": 1}
+    rows = [
+        {"payload_g": p, "seed": s, "controller": c, "ts2": t}
+        for p, s, c, t in [
+            (10, 0, "LVQ switching R=512", 0.5),
+            (10, 0, "ALQG", 0.7),
+            (10, 0, "fixed LQG 2 g (rho 1)", 1.0),
+            (20, 0, "LVQ switching R=512", 0.9),
+            (20, 0, "ALQG", 0.7),
+            (20, 0, "fixed LQG 2 g (rho 1)", 0.9),
+        ]
+    ]
+    assert pe.ordering_counts(rows) == {
+        "LVQ switching R=512 < ALQG < fixed LQG": 1,
+        "ALQG < LVQ switching R=512 < fixed LQG": 1,
+    }

@@ -16,8 +16,7 @@ from vibrogym.baselines.amb_identified import closed_loop_records
 from vibrogym.envs.amb import AMBSpindleCore
 from vibrogym.errors import ParameterError, ShapeError
 from vibrogym.identification.excitation import filtered_prbs, fir_decimate
-from vibrogym.identification.pbsid import (horizons, moesp, pbsid_opt, pole_spread,
-                                          select_order)
+from vibrogym.identification.pbsid import horizons, moesp, pbsid_opt, pole_spread, select_order
 from vibrogym.plants.amb import AMBParams, plane_linear_model
 
 FAST_HZ, DECIMATE, N_ID = 10000.0, 6, 6000
@@ -98,8 +97,7 @@ def test_pbsid_on_a_known_open_loop_system():
     w = np.linspace(0.1, 3.0, 7)
     Htrue = C @ np.linalg.solve(np.exp(1j * w)[:, None, None] * np.eye(4) - A, B)
     for model in (m, mo):
-        H = model.C @ np.linalg.solve(np.exp(1j * w)[:, None, None] * np.eye(4) - model.A,
-                                      model.B)
+        H = model.C @ np.linalg.solve(np.exp(1j * w)[:, None, None] * np.eye(4) - model.A, model.B)
         np.testing.assert_allclose(H[:, 0, 0], Htrue[:, 0, 0], rtol=0.05)
 
 
@@ -125,8 +123,11 @@ def test_bad_input_is_rejected():
     with pytest.raises(ShapeError):
         pbsid_opt(np.zeros((100, 1)), np.zeros((90, 1)))
     with pytest.raises(ParameterError, match="too short"):
-        pbsid_opt(np.random.default_rng(0).standard_normal(50),
-                  np.random.default_rng(1).standard_normal(50), p=20)
+        pbsid_opt(
+            np.random.default_rng(0).standard_normal(50),
+            np.random.default_rng(1).standard_normal(50),
+            p=20,
+        )
     with pytest.raises(ParameterError, match="cutoff_hz"):
         filtered_prbs(100, 1000.0, 600.0)
     with pytest.raises(ParameterError, match="factor"):
@@ -139,12 +140,17 @@ def white_excitation_data():
     horizontal currents, 4 seeds as 4 copies of one core, FIR-decimated as above."""
     seeds = (0, 1, 2, 3)
     n_fast = N_ID * DECIMATE + 240
-    core = AMBSpindleCore(len(seeds), control_rate_hz=FAST_HZ, episode_length_s=10.0,
-                          sensor_noise_m=0.2e-6, scenario={"start_offset_std": 0.0})
-    core.reset_copies(np.arange(len(seeds)), [np.random.default_rng(100 + s) for s in seeds],
-                      None)
-    w = 0.03 * np.stack([np.random.default_rng(200 + s).standard_normal((n_fast, 2))
-                         for s in seeds], axis=1)
+    core = AMBSpindleCore(
+        len(seeds),
+        control_rate_hz=FAST_HZ,
+        episode_length_s=10.0,
+        sensor_noise_m=0.2e-6,
+        scenario={"start_offset_std": 0.0},
+    )
+    core.reset_copies(np.arange(len(seeds)), [np.random.default_rng(100 + s) for s in seeds], None)
+    w = 0.03 * np.stack(
+        [np.random.default_rng(200 + s).standard_normal((n_fast, 2)) for s in seeds], axis=1
+    )
     y_eq = core.sim.s_eq[:6] @ core.sim.Ts.T
     U = np.zeros((n_fast, len(seeds), 2))
     Y = np.zeros((n_fast, len(seeds), 2))
@@ -156,12 +162,15 @@ def white_excitation_data():
         core.step(action, rng.standard_normal((len(seeds), 8)))
         U[k] = core.command[:, :2]
     assert not core.sim.touchdown.any()
-    return [(fir_decimate(U[:, i], DECIMATE)[40:], fir_decimate(Y[:, i] - y_eq[:2], DECIMATE)[40:])
-            for i in range(len(seeds))]
+    return [
+        (fir_decimate(U[:, i], DECIMATE)[40:], fir_decimate(Y[:, i] - y_eq[:2], DECIMATE)[40:])
+        for i in range(len(seeds))
+    ]
 
 
 def test_stabilised_order_rule_finds_8_where_the_gap_rule_loses_the_amplifiers(
-        white_excitation_data):
+    white_excitation_data,
+):
     """With 0.03 A white excitation the amplifier pair's gap is weak (here s8 / s9 = 1.86-2.09
     over the 4 seeds): the issue-4 gap rule (> 2) picks 6 on 3 of them, the
     stabilisation-diagram rule (gap > 1.5 whose order-8 poles agree over p = 12, 16, 20, 24

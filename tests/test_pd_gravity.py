@@ -28,8 +28,10 @@ def _static_rest(p: AMBParams):
         return x + (phis - phib) * qy
 
     def residual(x):
-        return (pair_force(-KP * sensor(x), x, p.force_constant, p.bias_current, p.air_gap)
-                - 0.5 * p.rotor_mass * p.gravity)
+        return (
+            pair_force(-KP * sensor(x), x, p.force_constant, p.bias_current, p.air_gap)
+            - 0.5 * p.rotor_mass * p.gravity
+        )
 
     x = brentq(residual, -p.touchdown_clearance, 0.0, xtol=1e-12)  # the root nearer the centre
     return x, sensor(x)

@@ -34,8 +34,9 @@ def test_act_matches_statespace_and_closed_loop_poles():
     plant with it has the poles of each loop's characteristic polynomial, computed here from
     the difference equations by hand (1st-order plant, PID with filter)."""
     dt = 0.01
-    ctrl = PIDController([1.0, 2.0], [3.0, 1.0], [0.05, 0.02], dt=dt, tf=[0.02, 0.01],
-                         action_scale=1e6)
+    ctrl = PIDController(
+        [1.0, 2.0], [3.0, 1.0], [0.05, 0.02], dt=dt, tf=[0.02, 0.01], action_scale=1e6
+    )
     rng = np.random.default_rng(0)
     ys = np.vstack([np.zeros(2), rng.standard_normal((99, 2))])
     acts = np.array([ctrl.act(y) for y in ys]) * 1e6
@@ -93,7 +94,7 @@ def test_rate_feedback_adds_predicted_damping():
     With dt = 1 ms and tf = 2 ms the sampled loop's dominant pair has zeta within 5 % of
     0.01 + g / (2 w) = 0.26."""
     w, zeta, g, dt = 20.0, 0.01, 10.0, 1e-3
-    model = LinearModel([[0.0, 1.0], [-w**2, -2 * zeta * w]], [[0.0], [1.0]], [[1.0, 0.0]])
+    model = LinearModel([[0.0, 1.0], [-(w**2), -2 * zeta * w]], [[0.0], [1.0]], [[1.0, 0.0]])
     dm = model.discretize(dt)
     ctrl = RateFeedbackController(g, dt=dt, action_scale=1e6)
     cl = control.feedback(control.ss(dm.Ad, dm.Bd, dm.C, dm.D, dt), ctrl.as_statespace(), sign=+1)
@@ -112,8 +113,9 @@ def test_rate_feedback_adds_predicted_damping():
 
 
 def test_rate_feedback_matrix_gain_and_clipping():
-    ctrl = RateFeedbackController(np.array([[1.0, 0.5], [0.0, 2.0]]), dt=0.01, action_scale=1.0,
-                                  observation_index=[3, 1])
+    ctrl = RateFeedbackController(
+        np.array([[1.0, 0.5], [0.0, 2.0]]), dt=0.01, action_scale=1.0, observation_index=[3, 1]
+    )
     ctrl.act(np.zeros(4))
     a = ctrl.act(np.array([0.0, 1.0, 0.0, 1.0]))
     assert np.all(a == -1.0) and ctrl.episode_info()["saturated_steps"] == 1

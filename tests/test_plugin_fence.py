@@ -52,8 +52,11 @@ def fresh_registry(monkeypatch):
     """The registry as a new process has it: built-ins loaded, no plugin named, entry
     points and ``VIBROGYM_PLUGINS`` not yet read (restored afterwards)."""
     registry.describe()
-    monkeypatch.setattr(registry, "_REGISTRY", {n: s for n, s in registry._REGISTRY.items()
-                                                if s.origin == "builtin"})
+    monkeypatch.setattr(
+        registry,
+        "_REGISTRY",
+        {n: s for n, s in registry._REGISTRY.items() if s.origin == "builtin"},
+    )
     monkeypatch.setattr(registry, "_LOADED", False)
     monkeypatch.setattr(registry, "_SELECTED_MODULES", set())
     monkeypatch.setattr(registry, "_SELECTED_NAMES", set())
@@ -69,8 +72,9 @@ def install(tmp_path, monkeypatch, entry_points: str, module: str = "vf_fence_de
     dist = tmp_path / "vf_fence_demo-0.3.dist-info"
     dist.mkdir()
     (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: vf-fence-demo\nVersion: 0.3\n")
-    (dist / "entry_points.txt").write_text("[vibrogym.controllers]\n"
-                                           + textwrap.dedent(entry_points))
+    (dist / "entry_points.txt").write_text(
+        "[vibrogym.controllers]\n" + textwrap.dedent(entry_points)
+    )
     monkeypatch.syspath_prepend(str(tmp_path))
     monkeypatch.setattr(registry, "_LOADED", False)  # a new process reads the entry points
 
@@ -105,12 +109,12 @@ def test_a_named_plugin_joins_with_its_version(fresh_registry, tmp_path, monkeyp
     before = _task_keys(task)
     install(tmp_path, monkeypatch, ENTRY_POINTS)
     registry.select("vf_builder")  # bench --controller vf_builder
-    jobs = task_jobs(task, bundled=False,
-                     selections={b: Selection(b, {}, 0.0, (), 1) for b in task.tuning})
+    jobs = task_jobs(
+        task, bundled=False, selections={b: Selection(b, {}, 0.0, (), 1) for b in task.tuning}
+    )
     added = [j for j in jobs if j.key not in before]
     assert added and {j.controller for j in added} == {"vf_builder"}
-    assert added[0].config()["controller"]["plugin"] == {"name": "vf-fence-demo",
-                                                         "version": "0.3"}
+    assert added[0].config()["controller"]["plugin"] == {"name": "vf-fence-demo", "version": "0.3"}
     assert "vf_registered" not in {j.controller for j in jobs}
     registry.load_plugin("vf_fence_demo")  # --plugin vf_fence_demo: all its controllers
     assert {"vf_builder", "vf_registered"} <= set(registry.available(task.env_id))
@@ -135,8 +139,14 @@ def _row_store(task, plugin=None):
     for label in ("open_loop", "vf"):
         spec = ControllerSpec(label=label, baseline=label, plugin=plugin if label == "vf" else None)
         for sc in task.test.scenarios[:1]:
-            job = Job(suite=task.suite_name, env_id=task.env_id, scenario=sc.name,
-                      controller=label, seed=task.test.seeds[0], controller_spec=spec)
+            job = Job(
+                suite=task.suite_name,
+                env_id=task.env_id,
+                scenario=sc.name,
+                controller=label,
+                seed=task.test.seeds[0],
+                controller_spec=spec,
+            )
             store.record(job, {"lq_cost": 1.0 if label == "open_loop" else 0.5})
     return store
 
@@ -146,22 +156,27 @@ def test_the_pages_say_which_plugins_produced_them():
 
     task = load_task("inverted_l_payload")
     plugin = {"name": "vf-fence-demo", "version": "0.3"}
-    with_plugin = task_board.to_markdown([task_board.build_board(_row_store(task, plugin),
-                                                                 task, n_resamples=50)])
-    assert f"Produced by vibrogym {vibrogym.__version__} plus plugins: vf-fence-demo 0.3 (vf)." \
+    with_plugin = task_board.to_markdown(
+        [task_board.build_board(_row_store(task, plugin), task, n_resamples=50)]
+    )
+    assert (
+        f"Produced by vibrogym {vibrogym.__version__} plus plugins: vf-fence-demo 0.3 (vf)."
         in with_plugin
+    )
     assert "plugins: vf-fence-demo 0.3 (vf)" in task_board.to_html(
-        [task_board.build_board(_row_store(task, plugin), task, n_resamples=50)])
-    plain = task_board.to_markdown([task_board.build_board(_row_store(task), task,
-                                                           n_resamples=50)])
+        [task_board.build_board(_row_store(task, plugin), task, n_resamples=50)]
+    )
+    plain = task_board.to_markdown([task_board.build_board(_row_store(task), task, n_resamples=50)])
     assert "(built-in controllers only)" in plain
     hostile = {"name": "x|<b>", "version": "1"}  # the store's text, escaped in Markdown
-    page = task_board.to_markdown([task_board.build_board(_row_store(task, hostile), task,
-                                                          n_resamples=50)])
+    page = task_board.to_markdown(
+        [task_board.build_board(_row_store(task, hostile), task, n_resamples=50)]
+    )
     assert "plugins: x\\|&lt;b> 1 (vf)" in page and "<b>" not in page
     board = leaderboard.build_tables(_row_store(task, plugin))
     assert leaderboard.to_markdown(board).startswith(
-        f"Produced by vibrogym {vibrogym.__version__} plus plugins: vf-fence-demo 0.3 (vf).")
+        f"Produced by vibrogym {vibrogym.__version__} plus plugins: vf-fence-demo 0.3 (vf)."
+    )
     assert "plugins: vf-fence-demo 0.3 (vf)" in leaderboard.to_html(board)
 
 
@@ -175,14 +190,35 @@ def test_bench_controller_must_name_a_controller_of_the_board(fresh_registry, tm
 
     registry.register("amb_only", "AMB only", env_ids=["vibrogym/AMBSpindle-v1"])(make_amb_only)
     suite = tmp_path / "tiny.yaml"
-    suite.write_text(json.dumps({"name": "tiny", "defaults": {"seeds": [0], "controllers": ["*"]},
-                                 "jobs": [{"env": "vibrogym/InvertedL-v1", "episode_length_s": 0.5,
-                                           "scenarios": {"impulse": {"options": {}}}}]}))
-    argv = ["bench", "--suite", str(suite), "--store", str(tmp_path / "r.sqlite"),
-            "--no-progress", "--controller"]
+    suite.write_text(
+        json.dumps(
+            {
+                "name": "tiny",
+                "defaults": {"seeds": [0], "controllers": ["*"]},
+                "jobs": [
+                    {
+                        "env": "vibrogym/InvertedL-v1",
+                        "episode_length_s": 0.5,
+                        "scenarios": {"impulse": {"options": {}}},
+                    }
+                ],
+            }
+        )
+    )
+    argv = [
+        "bench",
+        "--suite",
+        str(suite),
+        "--store",
+        str(tmp_path / "r.sqlite"),
+        "--no-progress",
+        "--controller",
+    ]
     assert main(argv + ["amb_only"]) == 2
-    assert ("--controller 'amb_only' applies to none of the envs of suite 'tiny' (it applies "
-            "to ['vibrogym/AMBSpindle-v1'])") in capsys.readouterr().err
+    assert (
+        "--controller 'amb_only' applies to none of the envs of suite 'tiny' (it applies "
+        "to ['vibrogym/AMBSpindle-v1'])"
+    ) in capsys.readouterr().err
     assert main(argv + ["amb_onyl"]) == 2
     assert "did you mean 'amb_only'" in capsys.readouterr().err
     assert not (tmp_path / "r.sqlite").exists()

@@ -27,8 +27,14 @@ def code_blocks(lang: str) -> list[str]:
 def cli(args: list[str], cwd: Path, **env) -> subprocess.CompletedProcess:
     environ = {**os.environ, "PYTHONPATH": str(ROOT), **env}
     environ.pop("VIBROGYM_PLUGINS", None)
-    return subprocess.run([sys.executable, "-m", "vibrogym.cli", *args], cwd=cwd, env=environ,
-                          capture_output=True, text=True, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "vibrogym.cli", *args],
+        cwd=cwd,
+        env=environ,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -51,8 +57,11 @@ def test_the_documented_example_reaches_the_leaderboard(example):
     assert "velocity_feedback" in evaluate_out.splitlines()[0]
     assert any(line.startswith("| velocity_feedback") for line in board.splitlines()), board
     # the page names the plugin that produced it: a local file, so its source digest
-    assert re.match(r"Produced by vibrogym \S+ plus plugins: velocity_feedback unversioned, "
-                    r"sha256 [0-9a-f]{12} \(velocity_feedback\)\.", board), board[:200]
+    assert re.match(
+        r"Produced by vibrogym \S+ plus plugins: velocity_feedback unversioned, "
+        r"sha256 [0-9a-f]{12} \(velocity_feedback\)\.",
+        board,
+    ), board[:200]
     with ResultStore(work / "results" / "my_suite.sqlite") as store:
         rows = store.rows(suite="my_suite")
     assert len(rows) == 6 and all(r.status == "done" for r in rows)
@@ -66,8 +75,9 @@ def test_plugin_options_are_checked_before_any_job(example, tmp_path):
     work, _ = example
     suite = (work / "my_suite.yaml").read_text().replace("gain: 0.01", "gian: 0.01")
     (work / "typo.yaml").write_text(suite.replace("name: my_suite", "name: typo"))
-    done = cli(["bench", "--plugin", "velocity_feedback", "--suite", "typo.yaml",
-                "--no-progress"], work)
+    done = cli(
+        ["bench", "--plugin", "velocity_feedback", "--suite", "typo.yaml", "--no-progress"], work
+    )
     assert done.returncode == 2
     assert "unknown option(s) ['gian'] (did you mean 'gain'?)" in done.stderr
     assert not (work / "results" / "typo.sqlite").exists()
@@ -84,14 +94,16 @@ def test_entry_point_plugins_are_found_without_flags(example, tmp_path):
     dist.mkdir()
     (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: vf-demo\nVersion: 0.1\n")
     (dist / "entry_points.txt").write_text(
-        "[vibrogym.controllers]\nvf_builder = velocity_feedback:make_velocity_feedback\n")
+        "[vibrogym.controllers]\nvf_builder = velocity_feedback:make_velocity_feedback\n"
+    )
     path = os.pathsep.join([str(ROOT), str(tmp_path), str(work)])
     done = cli(["list"], work, PYTHONPATH=path)
     assert done.returncode == 0, done.stderr
-    listed = {line.split()[0]: line for line in done.stdout.splitlines()
-              if line.startswith("  ")}
+    listed = {line.split()[0]: line for line in done.stdout.splitlines() if line.startswith("  ")}
     assert {"vf_builder", "velocity_feedback"} <= set(listed)
     # installed, not named: listed with its distribution, kept off the bundled boards
     for name in ("vf_builder", "velocity_feedback"):
-        assert listed[name].endswith("[plugin vf-demo 0.1; installed: joins a board only "
-                                     "with --plugin MODULE or --controller NAME]"), listed[name]
+        assert listed[name].endswith(
+            "[plugin vf-demo 0.1; installed: joins a board only "
+            "with --plugin MODULE or --controller NAME]"
+        ), listed[name]

@@ -5,9 +5,17 @@ import numpy as np
 import pytest
 
 from vibrogym.baselines.pole_placement import (
-    PolePlacementController, ackermann_gain, gamma_matrix, hankel_matrix, lq_cost,
-    observer_gain, optimal_pole_placement, parameterized_gain, pole_polynomial,
-    real_jordan_matrix, reference_gain,
+    PolePlacementController,
+    ackermann_gain,
+    gamma_matrix,
+    hankel_matrix,
+    lq_cost,
+    observer_gain,
+    optimal_pole_placement,
+    parameterized_gain,
+    pole_polynomial,
+    real_jordan_matrix,
+    reference_gain,
 )
 from vibrogym.errors import ParameterError
 from vibrogym.plants.linear import LinearModel
@@ -67,7 +75,9 @@ def test_single_input_equals_ackermann_and_control_acker():
     A, b = rng.standard_normal((6, 6)), rng.standard_normal((6, 1))
     L = parameterized_gain(A, b, POLES_C, rng.standard_normal((1, 6)))
     np.testing.assert_allclose(L, ackermann_gain(A, b, POLES_C), rtol=1e-8, atol=1e-10)
-    np.testing.assert_allclose(L, np.asarray(control.acker(A, b, POLES_C)).reshape(1, -1), rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(
+        L, np.asarray(control.acker(A, b, POLES_C)).reshape(1, -1), rtol=1e-8, atol=1e-10
+    )
 
 
 @pytest.mark.parametrize("m", [2, 3])
@@ -143,8 +153,11 @@ def test_optimised_g0_lowers_lq_cost_and_keeps_poles(discrete):
 def test_pole_placement_controller_closed_loop():
     """Discrete observer-based controller: the closed loop with the plant (python-control
     feedback of the controller's StateSpace) has the state-feedback and observer poles."""
-    model = LinearModel([[0, 1, 0, 0], [-4, -0.1, 2, 0], [0, 0, 0, 1], [2, 0, -9, -0.2]],
-                        [[0, 0], [1, 0], [0, 0], [0, 1]], [[1, 0, 0, 0], [0, 0, 1, 0]])
+    model = LinearModel(
+        [[0, 1, 0, 0], [-4, -0.1, 2, 0], [0, 0, 0, 1], [2, 0, -9, -0.2]],
+        [[0, 0], [1, 0], [0, 0], [0, 1]],
+        [[1, 0, 0, 0], [0, 0, 1, 0]],
+    )
     dm = model.discretize(0.05)
     poles = np.array([0.8, 0.85, 0.7 + 0.2j, 0.7 - 0.2j])
     obs_poles = np.array([0.3, 0.35, 0.4 + 0.1j, 0.4 - 0.1j])

@@ -13,16 +13,32 @@ from vibrogym.cli import main
 from vibrogym.evaluation import provenance
 from vibrogym.evaluation.store import _CHECKED, ResultStore, _checksum
 
-SUITE = {"name": "prov", "defaults": {"seeds": [0, 1], "controllers": ["open_loop", "lqg"]},
-         "jobs": [{"env": "vibrogym/InvertedL-v1", "episode_length_s": 0.3,
-                   "scenarios": {"impulse": {}}}]}
+SUITE = {
+    "name": "prov",
+    "defaults": {"seeds": [0, 1], "controllers": ["open_loop", "lqg"]},
+    "jobs": [
+        {"env": "vibrogym/InvertedL-v1", "episode_length_s": 0.3, "scenarios": {"impulse": {}}}
+    ],
+}
 
 
 def bench(tmp_path, db, *extra):
     suite = tmp_path / "prov.yaml"
     suite.write_text(json.dumps(SUITE))
-    return main(["bench", "--suite", str(suite), "--store", str(db), "--workers", "1",
-                 "--no-progress", "--no-leaderboard", *extra])
+    return main(
+        [
+            "bench",
+            "--suite",
+            str(suite),
+            "--store",
+            str(db),
+            "--workers",
+            "1",
+            "--no-progress",
+            "--no-leaderboard",
+            *extra,
+        ]
+    )
 
 
 @pytest.fixture(scope="module")
@@ -45,14 +61,18 @@ def forge(db, controller="lqg", seed=1, factor=0.01):
     """What a hostile submitter does: scale a row's cost and recompute its (unkeyed)
     checksum, so the row passes every damage check."""
     con = sqlite3.connect(db)
-    rec = con.execute(f"SELECT {', '.join(_CHECKED)} FROM jobs WHERE controller = ? AND seed = ?",
-                      (controller, seed)).fetchone()
+    rec = con.execute(
+        f"SELECT {', '.join(_CHECKED)} FROM jobs WHERE controller = ? AND seed = ?",
+        (controller, seed),
+    ).fetchone()
     row = dict(zip(_CHECKED, rec))
     metrics = json.loads(row["metrics"])
     metrics["lq_cost"] *= factor
     row["metrics"] = json.dumps(metrics, sort_keys=True)
-    con.execute("UPDATE jobs SET metrics = ?, checksum = ? WHERE key = ?",
-                (row["metrics"], _checksum(row), row["key"]))
+    con.execute(
+        "UPDATE jobs SET metrics = ?, checksum = ? WHERE key = ?",
+        (row["metrics"], _checksum(row), row["key"]),
+    )
     return con, row["key"]
 
 
@@ -102,8 +122,9 @@ def test_a_row_edited_after_signing_is_damaged(benched, tmp_path, capsys):
     assert f"DAMAGED job {key!r}" in capsys.readouterr().out
 
 
-def test_another_machines_store_is_unverified_and_kept_on_request(benched, tmp_path, capsys,
-                                                                   monkeypatch):
+def test_another_machines_store_is_unverified_and_kept_on_request(
+    benched, tmp_path, capsys, monkeypatch
+):
     db = copy(benched, tmp_path)
     monkeypatch.setenv(provenance.KEY_ENV, str(tmp_path / "other.key"))
     with ResultStore(db, readonly=True) as store:  # a reader never creates a key

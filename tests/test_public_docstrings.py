@@ -18,14 +18,23 @@ import pytest
 
 #: The subpackages' ``__init__`` exports; ``vibrogym.identification`` exports nothing from
 #: its ``__init__`` (importing one method must not import all), so its modules' ``__all__``.
-PACKAGES = ("vibrogym.baselines", "vibrogym.evaluation", "vibrogym.tasks", "vibrogym.plants",
-            "vibrogym.identification.excitation", "vibrogym.identification.frequency_subspace",
-            "vibrogym.identification.lvq", "vibrogym.identification.pbsid",
-            "vibrogym.identification.rls", "vibrogym.identification.spectral")
+PACKAGES = (
+    "vibrogym.baselines",
+    "vibrogym.evaluation",
+    "vibrogym.tasks",
+    "vibrogym.plants",
+    "vibrogym.identification.excitation",
+    "vibrogym.identification.frequency_subspace",
+    "vibrogym.identification.lvq",
+    "vibrogym.identification.pbsid",
+    "vibrogym.identification.rls",
+    "vibrogym.identification.spectral",
+)
 
 NAME = r"[A-Z][A-Za-z ]+"  # a section title, underlined with dashes on the next line
-SECTION = re.compile(rf"^(?P<title>{NAME})\n-{{3,}}\n(?P<body>.*?)(?=^{NAME}\n-{{3,}}\n|\Z)",
-                     re.M | re.S)
+SECTION = re.compile(
+    rf"^(?P<title>{NAME})\n-{{3,}}\n(?P<body>.*?)(?=^{NAME}\n-{{3,}}\n|\Z)", re.M | re.S
+)
 
 
 def sections(doc: str) -> dict[str, str]:
@@ -69,10 +78,18 @@ def _returns_a_value(func) -> bool:
     except (OSError, TypeError):
         return False
     body = tree.body[0]
-    nested = {id(n) for f in ast.walk(body) if f is not body and isinstance(
-        f, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)) for n in ast.walk(f)}
-    return any(isinstance(n, (ast.Return, ast.Yield)) and getattr(n, "value", None) is not None
-               and id(n) not in nested for n in ast.walk(body))
+    nested = {
+        id(n)
+        for f in ast.walk(body)
+        if f is not body and isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda))
+        for n in ast.walk(f)
+    }
+    return any(
+        isinstance(n, (ast.Return, ast.Yield))
+        and getattr(n, "value", None) is not None
+        and id(n) not in nested
+        for n in ast.walk(body)
+    )
 
 
 def _own_doc(obj) -> str:

@@ -4,8 +4,12 @@ import numpy as np
 import pytest
 
 from vibrogym.errors import ParameterError
-from vibrogym.identification.rls import (ARXModel, MultivariableRLS, arx_to_state_space,
-                                         state_space_to_arx)
+from vibrogym.identification.rls import (
+    ARXModel,
+    MultivariableRLS,
+    arx_to_state_space,
+    state_space_to_arx,
+)
 from vibrogym.plants import inverted_l as plant
 
 DT = 0.005
@@ -28,8 +32,9 @@ def test_true_arx_and_canonical_form_reproduce_the_plant():
     Ad, Bd, C, Ke = arx_to_state_space(arx)
     ref = _markov(dm.Ad, dm.Bd, dm.C, 12)
     np.testing.assert_allclose(_markov(Ad, Bd, C, 12), ref, rtol=0, atol=1e-9 * np.abs(ref).max())
-    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(Ad)),
-                               np.sort_complex(np.linalg.eigvals(dm.Ad)), atol=1e-9)
+    np.testing.assert_allclose(
+        np.sort_complex(np.linalg.eigvals(Ad)), np.sort_complex(np.linalg.eigvals(dm.Ad)), atol=1e-9
+    )
     # innovations form of the ARX predictor: Ad - Ke C is nilpotent (deadbeat)
     assert np.abs(np.linalg.matrix_power(Ad - Ke @ C, 2)).max() < 1e-12
 

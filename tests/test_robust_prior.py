@@ -16,15 +16,18 @@ UNION = [[0.002, 0.008], [0.012, 0.020]]
 
 def test_one_interval_grid_is_the_linspace_of_before():
     """Unchanged behaviour for a single interval: the very same points, bit for bit."""
-    np.testing.assert_array_equal(union_grid("n", [(0.002, 0.020)], 19), np.linspace(0.002, 0.020, 19))
+    np.testing.assert_array_equal(
+        union_grid("n", [(0.002, 0.020)], 19), np.linspace(0.002, 0.020, 19)
+    )
 
 
 def test_union_grid_shares_points_by_length_and_keeps_every_end():
     """Lengths 6 and 8 g, 10 points: 2 ends each plus 6 shared 6:8 (2.57 and 3.43, the
     larger remainder rounds up): 5 and 5."""
     pts = union_grid("n", [(0.002, 0.008), (0.012, 0.020)], 10)
-    np.testing.assert_allclose(pts, np.r_[np.linspace(0.002, 0.008, 5),
-                                          np.linspace(0.012, 0.020, 5)], rtol=0, atol=0)
+    np.testing.assert_allclose(
+        pts, np.r_[np.linspace(0.002, 0.008, 5), np.linspace(0.012, 0.020, 5)], rtol=0, atol=0
+    )
     pts = union_grid("n", [(0.002, 0.008), (0.012, 0.020)], 19)  # 8.14 and 10.86 -> 8 and 11
     assert pts.size == 19 and np.sum(pts <= 0.008) == 8
     assert {0.002, 0.008, 0.012, 0.020} <= set(pts.tolist())
@@ -32,26 +35,32 @@ def test_union_grid_shares_points_by_length_and_keeps_every_end():
         union_grid("n", [(0.002, 0.008), (0.012, 0.020)], 3)
 
 
-@pytest.mark.parametrize("value,expected", [
-    ([0.002, 0.02], [(0.002, 0.02)]),
-    ((0.002, 0.02), [(0.002, 0.02)]),
-    (UNION, [(0.002, 0.008), (0.012, 0.020)]),
-    (np.array(UNION), [(0.002, 0.008), (0.012, 0.020)]),
-])
+@pytest.mark.parametrize(
+    "value,expected",
+    [
+        ([0.002, 0.02], [(0.002, 0.02)]),
+        ((0.002, 0.02), [(0.002, 0.02)]),
+        (UNION, [(0.002, 0.008), (0.012, 0.020)]),
+        (np.array(UNION), [(0.002, 0.008), (0.012, 0.020)]),
+    ],
+)
 def test_payload_intervals_accepts_an_interval_or_a_union(value, expected):
     assert as_intervals("r", value, 0.002, 0.020, "kg") == expected
 
 
-@pytest.mark.parametrize("value,match", [
-    ([0.001, 0.02], r"r\[0\] = 0.001 kg is outside the allowed range \[0.002, 0.02\] kg"),
-    ([[0.002, 0.008], [0.012, 0.03]], r"r\[1\]\[1\] = 0.03 kg is outside the allowed range"),
-    ([0.02, 0.002], "each interval must be increasing"),
-    ([[0.002, 0.010], [0.008, 0.02]], "intervals disjoint, in increasing order"),
-    ([[0.012, 0.02], [0.002, 0.008]], "intervals disjoint, in increasing order"),
-    ([0.002], r"must be \[low, high\] or a union of intervals"),
-    (0.01, r"must be \[low, high\] or a union of intervals"),
-    ([0.002, [0.01, 0.02]], "must be a number"),
-])
+@pytest.mark.parametrize(
+    "value,match",
+    [
+        ([0.001, 0.02], r"r\[0\] = 0.001 kg is outside the allowed range \[0.002, 0.02\] kg"),
+        ([[0.002, 0.008], [0.012, 0.03]], r"r\[1\]\[1\] = 0.03 kg is outside the allowed range"),
+        ([0.02, 0.002], "each interval must be increasing"),
+        ([[0.002, 0.010], [0.008, 0.02]], "intervals disjoint, in increasing order"),
+        ([[0.012, 0.02], [0.002, 0.008]], "intervals disjoint, in increasing order"),
+        ([0.002], r"must be \[low, high\] or a union of intervals"),
+        (0.01, r"must be \[low, high\] or a union of intervals"),
+        ([0.002, [0.01, 0.02]], "must be a number"),
+    ],
+)
 def test_payload_interval_errors_name_the_entry_and_the_range(value, match):
     with pytest.raises(ParameterError, match=match):
         as_intervals("r", value, 0.002, 0.020, "kg")

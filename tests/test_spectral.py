@@ -4,8 +4,11 @@ import numpy as np
 import pytest
 
 from vibrogym.errors import ParameterError
-from vibrogym.identification.spectral import (apparent_frequency, estimate_natural_frequencies,
-                                              schroeder_multisine)
+from vibrogym.identification.spectral import (
+    apparent_frequency,
+    estimate_natural_frequencies,
+    schroeder_multisine,
+)
 from vibrogym.plants import inverted_l as plant
 
 
@@ -40,8 +43,9 @@ def test_random_excitation_with_welch_averaging():
     """Stationary random forcing: 4096 samples, Welch segments of 1024 (7 averages)."""
     p = plant.InvertedLParams(tip_mass=0.010)
     true = plant.modal_analysis(p, 2).omega / (2 * np.pi)
-    est = estimate_natural_frequencies(_simulate(p, 4096, 0, impulse=False), 200.0, 2,
-                                       (5.0, 100.0), nperseg=1024)
+    est = estimate_natural_frequencies(
+        _simulate(p, 4096, 0, impulse=False), 200.0, 2, (5.0, 100.0), nperseg=1024
+    )
     np.testing.assert_allclose(est.frequencies, true, rtol=0.02)
 
 

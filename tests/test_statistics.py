@@ -73,8 +73,12 @@ def test_probability_of_improvement_known_cases():
 
 
 def test_rank_orders_by_iqm_and_marks_overlapping_cis():
-    rows = {"lqg": S.Aggregate(1.0, 0.9, 1.1, 5), "ppo": S.Aggregate(1.05, 0.95, 1.2, 25),
-            "pid": S.Aggregate(2.0, 1.8, 2.2, 5), "open": S.Aggregate(3.0, 3.0, 3.0, 5)}
+    rows = {
+        "lqg": S.Aggregate(1.0, 0.9, 1.1, 5),
+        "ppo": S.Aggregate(1.05, 0.95, 1.2, 25),
+        "pid": S.Aggregate(2.0, 1.8, 2.2, 5),
+        "open": S.Aggregate(3.0, 3.0, 3.0, 5),
+    }
     out = S.rank(rows)
     assert [r[0] for r in out] == ["lqg", "ppo", "pid", "open"]
     assert [r[1] for r in out] == [1, 2, 3, 4]
@@ -91,17 +95,25 @@ def test_rank_treats_iqms_equal_to_rounding_as_equal():
     neither is more likely better (0.5); a difference above :data:`IQM_TIE_RTOL` still
     orders them."""
     for delta in (+3e-13, -3e-13):
-        rows = {"mpc": S.Aggregate(0.3036 * (1 + delta), 0.30, 0.31, 15),
-                "lqg": S.Aggregate(0.3036, 0.30, 0.31, 15), "pid": S.Aggregate(0.5, 0.4, 0.6, 5)}
+        rows = {
+            "mpc": S.Aggregate(0.3036 * (1 + delta), 0.30, 0.31, 15),
+            "lqg": S.Aggregate(0.3036, 0.30, 0.31, 15),
+            "pid": S.Aggregate(0.5, 0.4, 0.6, 5),
+        }
         assert S.rank(rows) == [("lqg", 1, (1,)), ("mpc", 1, (1,)), ("pid", 3, ())]
-    apart = {"mpc": S.Aggregate(0.3036 * (1 - 1e-6), 0.30, 0.31, 15),
-             "lqg": S.Aggregate(0.3036, 0.30, 0.31, 15)}
+    apart = {
+        "mpc": S.Aggregate(0.3036 * (1 - 1e-6), 0.30, 0.31, 15),
+        "lqg": S.Aggregate(0.3036, 0.30, 0.31, 15),
+    }
     assert [r[:2] for r in S.rank(apart)] == [("mpc", 1), ("lqg", 2)]
     same_loop = {"sc": np.array([0.3036, 0.41, 0.52]) * (1 + 3e-13)}
-    assert S.probability_of_improvement(same_loop, {"sc": [0.3036, 0.41, 0.52]}) == \
-        pytest.approx(0.5)
-    both_inf = {"a": S.Aggregate(math.inf, math.inf, math.inf, 3),
-                "b": S.Aggregate(math.inf, math.inf, math.inf, 3)}
+    assert S.probability_of_improvement(same_loop, {"sc": [0.3036, 0.41, 0.52]}) == pytest.approx(
+        0.5
+    )
+    both_inf = {
+        "a": S.Aggregate(math.inf, math.inf, math.inf, 3),
+        "b": S.Aggregate(math.inf, math.inf, math.inf, 3),
+    }
     assert [r[1] for r in S.rank(both_inf)] == [1, 1]
 
 
@@ -116,8 +128,10 @@ def _two_level(rng, n_seeds, n_runs=5, offsets=(-0.5, 0.0, 0.5), within=0.1):
     runs = seed mean + offset + N(0, within^2): the population IQM of a run is 0 (the
     population is symmetric about 0)."""
     mu = rng.normal(size=n_seeds)
-    return {f"sc{i}": {k: mu[k] + nu + rng.normal(0.0, within, n_runs) for k in range(n_seeds)}
-            for i, nu in enumerate(offsets)}
+    return {
+        f"sc{i}": {k: mu[k] + nu + rng.normal(0.0, within, n_runs) for k in range(n_seeds)}
+        for i, nu in enumerate(offsets)
+    }
 
 
 def _coverage(n_seeds, run_level, trials=200, n_resamples=500):
@@ -129,8 +143,11 @@ def _coverage(n_seeds, run_level, trials=200, n_resamples=500):
         _, lo, hi = S.hierarchical_iqm_ci(data, n_resamples=n_resamples, seed=t)
         hier += lo <= 0.0 <= hi
         if run_level:
-            _, lo, hi = S.iqm_ci({sc: np.concatenate(list(per.values()))
-                                  for sc, per in data.items()}, n_resamples=n_resamples, seed=t)
+            _, lo, hi = S.iqm_ci(
+                {sc: np.concatenate(list(per.values())) for sc, per in data.items()},
+                n_resamples=n_resamples,
+                seed=t,
+            )
             runs += lo <= 0.0 <= hi
     return hier / trials, runs / trials
 
@@ -146,7 +163,8 @@ def test_hierarchical_ci_covers_where_the_seed_effect_dominates():
 
     assert bare(5) == pytest.approx(0.846, abs=1e-3)
     assert S.few_seeds_factor(5) == pytest.approx(
-        math.sqrt(5 / 4) * stats.t.ppf(0.975, 4) / stats.norm.ppf(0.975), rel=1e-12)
+        math.sqrt(5 / 4) * stats.t.ppf(0.975, 4) / stats.norm.ppf(0.975), rel=1e-12
+    )
     assert S.few_seeds_factor(1) == 1.0
     sd = math.sqrt(0.95 * 0.05 / 200)  # binomial s.d. of 200 trials at 0.95: 1.5 %
     hier, runs = _coverage(5, run_level=True)
@@ -163,11 +181,15 @@ def test_hierarchical_ci_covers_where_the_seed_effect_dominates():
 
 def test_hierarchical_ci_of_one_seed_is_the_stratified_bootstrap():
     rng = np.random.default_rng(3)
-    strata = {"a": rng.exponential(size=8), "b": rng.exponential(size=12),
-              "c": rng.exponential(size=20)}
+    strata = {
+        "a": rng.exponential(size=8),
+        "b": rng.exponential(size=12),
+        "c": rng.exponential(size=20),
+    }
     point, lo, hi = S.iqm_ci(strata, n_resamples=20000, seed=1)
-    hpoint, hlo, hhi = S.hierarchical_iqm_ci({sc: {None: v} for sc, v in strata.items()},
-                                             n_resamples=20000, seed=2)
+    hpoint, hlo, hhi = S.hierarchical_iqm_ci(
+        {sc: {None: v} for sc, v in strata.items()}, n_resamples=20000, seed=2
+    )
     assert hpoint == point == S.iqm(strata)
     # same statistic, independent streams: with 20000 resamples an endpoint's Monte Carlo
     # s.d. is ~0.02 bootstrap s.d., i.e. ~0.5 % of the width (width ~ 3.9 s.d.); allow 4 %
@@ -227,11 +249,13 @@ def test_seed_probability_of_improvement_against_pair_counting():
     for sc in "ab":  # the common scenarios, equal weight
         mx = np.array([v.mean() for v in x[sc].values()])
         my = np.array([v.mean() for v in y[sc].values()])
-        direct.append(np.mean(mx[:, None] < my[None, :])
-                      + 0.5 * np.mean(mx[:, None] == my[None, :]))
+        direct.append(
+            np.mean(mx[:, None] < my[None, :]) + 0.5 * np.mean(mx[:, None] == my[None, :])
+        )
     assert S.seed_probability_of_improvement(x, y) == pytest.approx(np.mean(direct), abs=1e-12)
-    assert S.seed_probability_of_improvement(x, y, lower_is_better=False) == \
-        pytest.approx(1 - np.mean(direct), abs=1e-12)
+    assert S.seed_probability_of_improvement(x, y, lower_is_better=False) == pytest.approx(
+        1 - np.mean(direct), abs=1e-12
+    )
     # against a one-seed reference: the fraction of the candidate's seeds with a better mean,
     # although every single run overlaps the reference's runs
     cand = {"a": {1: [0.0, 3.0], 2: [1.0, 4.0], 3: [2.0, 5.0], 4: [3.0, 6.0]}}  # means 1.5..4.5

@@ -42,8 +42,13 @@ with open(log, "a") as f:
 
 
 def make_job(seed=0, **kw):
-    base = dict(suite="quick", env_id="vibrogym/InvertedL-v1", scenario="impulse",
-                controller="lqg", seed=seed)
+    base = dict(
+        suite="quick",
+        env_id="vibrogym/InvertedL-v1",
+        scenario="impulse",
+        controller="lqg",
+        seed=seed,
+    )
     return Job(**{**base, **kw})
 
 
@@ -51,8 +56,17 @@ def spawn(tmp_path, n, pause):
     script = tmp_path / "worker.py"
     script.write_text(WORKER)
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.Popen([sys.executable, str(script), str(tmp_path / "r.sqlite"),
-                             str(tmp_path / "log.txt"), str(n), str(pause)], env=env)
+    return subprocess.Popen(
+        [
+            sys.executable,
+            str(script),
+            str(tmp_path / "r.sqlite"),
+            str(tmp_path / "log.txt"),
+            str(n),
+            str(pause),
+        ],
+        env=env,
+    )
 
 
 def count(db):
@@ -82,7 +96,7 @@ def test_kill_9_mid_run_then_resume_gives_every_job_exactly_once(tmp_path):
     proc = spawn(tmp_path, n, pause=0.0)
     assert proc.wait(timeout=60) == 0
     started_second = [int(s) for s in (tmp_path / "log.txt").read_text().split()]
-    started_second = started_second[len(started_first):]
+    started_second = started_second[len(started_first) :]
     # Finished jobs were not rerun; the rest (including the interrupted one) were.
     assert set(started_second) == set(range(n)) - done_before
     assert len(started_second) == len(set(started_second))
@@ -109,10 +123,16 @@ def test_two_concurrent_writers_store_each_job_once(tmp_path):
 def test_record_get_rows_and_metadata(tmp_path):
     store = ResultStore(tmp_path / "sub" / "r.sqlite")
     job = make_job(scenario_options={"excitation": {"kind": "impulse"}})
-    metrics = {"lq_cost": np.float64(1.5), "settling_time_s": math.inf, "n": 3,
-               "bad_spectrum": float("nan"), "stable": True}
-    assert store.record(job, metrics, started_at=100.0, finished_at=102.5,
-                        timings={"design_s": 0.25})
+    metrics = {
+        "lq_cost": np.float64(1.5),
+        "settling_time_s": math.inf,
+        "n": 3,
+        "bad_spectrum": float("nan"),
+        "stable": True,
+    }
+    assert store.record(
+        job, metrics, started_at=100.0, finished_at=102.5, timings={"design_s": 0.25}
+    )
     row = store.get(job.key)
     assert row.status == "done" and row.seed == 0 and row.controller == "lqg"
     assert row.metrics["lq_cost"] == 1.5 and row.metrics["settling_time_s"] == math.inf

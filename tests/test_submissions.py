@@ -40,9 +40,13 @@ def _copy(src, dest, **changes):
 def test_names_bundled_ones_refused_and_the_default():
     assert {"ppo", "ppo_1e5", "sac", "td3", "apg"} <= S.bundled_names()
     assert S.check_name("mine") == "mine"
-    for bad, why in (("ppo", "bundled reference agent family"), ("PPO_1e5", "bundled"),
-                     ("my+agent", "a name is a letter"), ("7up", "a name is a letter"),
-                     ("x" * 65, "at most 64")):
+    for bad, why in (
+        ("ppo", "bundled reference agent family"),
+        ("PPO_1e5", "bundled"),
+        ("my+agent", "a name is a letter"),
+        ("7up", "a name is a letter"),
+        ("x" * 65, "at most 64"),
+    ):
         with pytest.raises(S.SubmissionError, match=why):
             S.check_name(bad)
     assert S.default_name("ppo", "inverted_l_payload", 200_000) == "ppo-inverted_l_payload-2e5"
@@ -52,14 +56,16 @@ def test_names_bundled_ones_refused_and_the_default():
 def test_recipe_identity_and_namespace(tmp_path):
     s2 = S.REFERENCE_AGENTS / "ppo-inverted_l_payload-s2"
     assert S.recipe_digest(BUNDLED) == S.recipe_digest(s2)  # seeds share their recipe
-    assert S.recipe_digest(S.REFERENCE_AGENTS / "ppo_1e5-inverted_l_payload-s1") != \
-        S.recipe_digest(BUNDLED)
+    assert S.recipe_digest(S.REFERENCE_AGENTS / "ppo_1e5-inverted_l_payload-s1") != S.recipe_digest(
+        BUNDLED
+    )
     assert S.submission(BUNDLED).label == "ppo.s1"  # bundled: unchanged labels and keys
     user = S.submission(_copy(BUNDLED, tmp_path / "u"))
     assert user.label == f"ppo+{S.recipe_digest(BUNDLED)}.s1" and not user.bundled
     other = _copy(BUNDLED, tmp_path / "v")
-    (other / "config.yml").write_text((other / "config.yml").read_text()
-                                      .replace("n_epochs: 10", "n_epochs: 5"))
+    (other / "config.yml").write_text(
+        (other / "config.yml").read_text().replace("n_epochs: 10", "n_epochs: 5")
+    )
     assert S.submission(other).family != user.family  # another recipe, another row
     assert S.agent_dirs(tmp_path) == [tmp_path / "u", tmp_path / "v"]  # a submission dir
     with pytest.raises(S.InputFileError, match="does not exist"):
@@ -74,11 +80,23 @@ def test_an_old_store_label_never_joins_a_bundled_row(tmp_path):
     store = ResultStore(":memory:")
     sc, seed = task.test.scenarios[0], task.test.seeds[0]
     for label, agent in (("open_loop", None), ("ppo.s1", BUNDLED), ("ppo.s7", user)):
-        spec = (ControllerSpec(label=label, agent=str(agent)) if agent else
-                ControllerSpec(label=label, baseline=label))
-        store.record(Job(suite=task.suite_name, env_id=task.env_id, scenario=sc.name,
-                         controller=label, seed=seed, controller_spec=spec,
-                         scenario_options=sc.options), {"lq_cost": 1.0})
+        spec = (
+            ControllerSpec(label=label, agent=str(agent))
+            if agent
+            else ControllerSpec(label=label, baseline=label)
+        )
+        store.record(
+            Job(
+                suite=task.suite_name,
+                env_id=task.env_id,
+                scenario=sc.name,
+                controller=label,
+                seed=seed,
+                controller_spec=spec,
+                scenario_options=sc.options,
+            ),
+            {"lq_cost": 1.0},
+        )
     rows = {r.name: r for r in task_board.build_board(store, task, n_resamples=20).rows}
     assert rows["ppo"].train_seeds == (1,)
     assert rows[f"ppo+{S.recipe_digest(user)}"].train_seeds == (7,)
@@ -97,9 +115,31 @@ def trained(tmp_path_factory):
     task, _ = small_payload_task(work, ["open_loop", "lqg", "bound_clairvoyant_lqg"])
     with pytest.MonkeyPatch.context() as mp:
         mp.chdir(work)
-        assert main(["train", "--algo", "ppo", "--task", str(task), "--name", "mine",
-                     "--seed", "7", "--total-steps", "256", "--n-envs", "1",
-                     "--no-progress", "--eval-freq", "0", "--checkpoint-freq", "0"]) == 0
+        assert (
+            main(
+                [
+                    "train",
+                    "--algo",
+                    "ppo",
+                    "--task",
+                    str(task),
+                    "--name",
+                    "mine",
+                    "--seed",
+                    "7",
+                    "--total-steps",
+                    "256",
+                    "--n-envs",
+                    "1",
+                    "--no-progress",
+                    "--eval-freq",
+                    "0",
+                    "--checkpoint-freq",
+                    "0",
+                ]
+            )
+            == 0
+        )
     return work, task
 
 
@@ -119,9 +159,27 @@ def test_bench_task_gives_the_submission_its_own_row(trained, capsys):
     mine = work / "runs" / "mine"
     posing = _copy(mine / "s7", work / "posing", name="ppo", seed=1)  # hand-edited
     store = work / "t.sqlite"
-    assert main(["bench", "--task", str(task), "--agent", str(mine), "--agent", str(posing),
-                 "--store", str(store), "--workers", "1", "--no-progress",
-                 "--no-save-series", "--no-leaderboard"]) == 0
+    assert (
+        main(
+            [
+                "bench",
+                "--task",
+                str(task),
+                "--agent",
+                str(mine),
+                "--agent",
+                str(posing),
+                "--store",
+                str(store),
+                "--workers",
+                "1",
+                "--no-progress",
+                "--no-save-series",
+                "--no-leaderboard",
+            ]
+        )
+        == 0
+    )
     capsys.readouterr()
     with ResultStore(store, readonly=True) as s:
         board = task_board.build_board(s, load_task(task), n_resamples=50)
@@ -131,7 +189,8 @@ def test_bench_task_gives_the_submission_its_own_row(trained, capsys):
     assert rows[f"ppo+{recipe}"].train_seeds == (1,)
     assert rows["ppo"].train_seeds == (1, 2, 3, 4, 5)  # the bundled row, not extended
     assert set(rows["ppo"].agents.values()) == {
-        str(S.REFERENCE_AGENTS / f"ppo-inverted_l_payload-s{k}") for k in range(1, 6)}
+        str(S.REFERENCE_AGENTS / f"ppo-inverted_l_payload-s{k}") for k in range(1, 6)
+    }
     assert not any("trained on" in n for n in board.notes)  # every agent trained on it
 
 
@@ -145,11 +204,12 @@ def test_evaluate_prints_the_row_and_notes_another_task(trained, tmp_path, capsy
     assert "trained on" not in out
     # the same agent on another task of its env: scored, with the one-line note
     impulse, _ = small_impulse_task(tmp_path, ["open_loop", "lqg", "bound_clairvoyant_lqg"])
-    assert main(["evaluate", "--task", str(impulse), "--agent", str(mine),
-                 "--no-progress"]) == 0
+    assert main(["evaluate", "--task", str(impulse), "--agent", str(mine), "--no-progress"]) == 0
     captured = capsys.readouterr()
     trained_on, board = load_task(task).suite_name, load_task(impulse).suite_name
-    note = (f"{family}: trained on task {trained_on!r}, not on this board's task "
-            f"{board!r}: scored here out of its training distribution")
+    note = (
+        f"{family}: trained on task {trained_on!r}, not on this board's task "
+        f"{board!r}: scored here out of its training distribution"
+    )
     assert f"note: {note}" in captured.out.splitlines()
     assert f"note: {family}.s7: trained on task {trained_on!r}" in captured.err

@@ -63,18 +63,27 @@ def test_quick_suite_is_small_and_standard_has_the_payload_experiment():
 
 def test_expand_is_the_cartesian_product_in_a_fixed_order():
     jobs = S.expand(parse(BASE))
-    assert [(j.controller, j.seed) for j in jobs] == [("open_loop", 0), ("open_loop", 1),
-                                                     ("lqg", 0), ("lqg", 1)]
+    assert [(j.controller, j.seed) for j in jobs] == [
+        ("open_loop", 0),
+        ("open_loop", 1),
+        ("lqg", 0),
+        ("lqg", 1),
+    ]
     assert all(j.episode_length_s == 2.56 and j.suite == "t" for j in jobs)
 
 
 def test_job_key_is_sha256_of_the_documented_canonical_config():
     job = S.expand(parse(BASE))[0]
-    config = {"schema": 2, "suite": "t", "env_id": "vibrogym/InvertedL-v1", "env_kwargs": {},
-              "scenario": {"name": "impulse", "options": {"excitation": {"kind": "impulse"}}},
-              "controller": {"label": "open_loop", "baseline": "open_loop", "agent": None,
-                             "options": {}},
-              "seed": 0, "episode_length_s": 2.56}
+    config = {
+        "schema": 2,
+        "suite": "t",
+        "env_id": "vibrogym/InvertedL-v1",
+        "env_kwargs": {},
+        "scenario": {"name": "impulse", "options": {"excitation": {"kind": "impulse"}}},
+        "controller": {"label": "open_loop", "baseline": "open_loop", "agent": None, "options": {}},
+        "seed": 0,
+        "episode_length_s": 2.56,
+    }
     text = json.dumps(config, sort_keys=True, separators=(",", ":"))
     assert job.config() == config
     assert job.key == hashlib.sha256(text.encode()).hexdigest()[:32]
@@ -91,38 +100,74 @@ def test_yaml_reads_exponent_numbers_as_floats():
     assert data == {"a": 1e6, "b": -2.5e-3, "c": 1e3, "d": "1e6", "e": 12, "f": 1000}
     assert isinstance(data["a"], float)
     # A quoted or foreign-parsed '1e6' in a number field is accepted as the number.
-    suite = S.suite_from_dict({"jobs": [{"env": "vibrogym/InvertedL-v1",
-                                         "scenarios": {"s": {"episode_length_s": "2e0"}},
-                                         "controllers": ["lqg"], "seeds": [0],
-                                         "episode_length_s": "1e1"}]}, "t")
+    suite = S.suite_from_dict(
+        {
+            "jobs": [
+                {
+                    "env": "vibrogym/InvertedL-v1",
+                    "scenarios": {"s": {"episode_length_s": "2e0"}},
+                    "controllers": ["lqg"],
+                    "seeds": [0],
+                    "episode_length_s": "1e1",
+                }
+            ]
+        },
+        "t",
+    )
     assert suite.entries[0].episode_length_s == 10.0
     assert suite.entries[0].scenarios[0].episode_length_s == 2.0
 
 
-@pytest.mark.parametrize("change, message", [
-    (("seeds: [0, 1]", "seeds: abc"), "suites.t.jobs[0].seeds: 'abc' is not a list of integers"),
-    (("seeds: [0, 1]", "seeds: [0, 0]"), "jobs[0].seeds: [0, 0] is not a list of distinct"),
-    (("seeds: [0, 1]", "seeds: [-1]"), "jobs[0].seeds: [-1] is not a list of integers in"),
-    (("seeds: [0, 1]", "seeds: [true]"), "jobs[0].seeds: [True] is not a list of integers"),
-    (("episode_length_s: 2.56", "episode_length_s: -1"),
-     "jobs[0].episode_length_s: -1 is not in the allowed range [1e-06, 100000] s"),
-    (("episode_length_s: 2.56", "episode_length_s: long"),
-     "jobs[0].episode_length_s: 'long' is not a number"),
-    (("env: vibrogym/InvertedL-v1", "env: vibrogym/InvertedL-v2"),
-     "jobs[0].env: 'vibrogym/InvertedL-v2' is not one of"),
-    (("env: vibrogym/InvertedL-v1", "env: InvertedL"), "jobs[0].env: 'InvertedL' is not an env id"),
-    (("seeds: [0, 1]", "seed: [0, 1]"), "jobs[0]: unknown key 'seed' (did you mean 'seeds'?)"),
-    (("controllers: [open_loop, lqg]", "controllers: []"),
-     "jobs[0].controllers: [] is not a non-empty list"),
-    (("controllers: [open_loop, lqg]", "controllers: [lqg, lqg]"), "labels ['lqg'] appear more"),
-    (("controllers: [open_loop, lqg]", "controllers: [{baseline: lqg, agent: a/b}]"),
-     "jobs[0].controllers[0]: {'baseline': 'lqg', 'agent': 'a/b'} must have exactly one"),
-    (("controllers: [open_loop, lqg]", "controllers: [{baseline: lqg, options: 3}]"),
-     "jobs[0].controllers[0].options: 3 is not a mapping"),
-    (("{impulse: {options:", "{impulse: {option:"), "scenarios.impulse: unknown key 'option'"),
-    (("{impulse: {options: {excitation: {kind: impulse}}}}", "[impulse]"),
-     "jobs[0].scenarios: ['impulse'] is not a mapping of scenario name"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (
+            ("seeds: [0, 1]", "seeds: abc"),
+            "suites.t.jobs[0].seeds: 'abc' is not a list of integers",
+        ),
+        (("seeds: [0, 1]", "seeds: [0, 0]"), "jobs[0].seeds: [0, 0] is not a list of distinct"),
+        (("seeds: [0, 1]", "seeds: [-1]"), "jobs[0].seeds: [-1] is not a list of integers in"),
+        (("seeds: [0, 1]", "seeds: [true]"), "jobs[0].seeds: [True] is not a list of integers"),
+        (
+            ("episode_length_s: 2.56", "episode_length_s: -1"),
+            "jobs[0].episode_length_s: -1 is not in the allowed range [1e-06, 100000] s",
+        ),
+        (
+            ("episode_length_s: 2.56", "episode_length_s: long"),
+            "jobs[0].episode_length_s: 'long' is not a number",
+        ),
+        (
+            ("env: vibrogym/InvertedL-v1", "env: vibrogym/InvertedL-v2"),
+            "jobs[0].env: 'vibrogym/InvertedL-v2' is not one of",
+        ),
+        (
+            ("env: vibrogym/InvertedL-v1", "env: InvertedL"),
+            "jobs[0].env: 'InvertedL' is not an env id",
+        ),
+        (("seeds: [0, 1]", "seed: [0, 1]"), "jobs[0]: unknown key 'seed' (did you mean 'seeds'?)"),
+        (
+            ("controllers: [open_loop, lqg]", "controllers: []"),
+            "jobs[0].controllers: [] is not a non-empty list",
+        ),
+        (
+            ("controllers: [open_loop, lqg]", "controllers: [lqg, lqg]"),
+            "labels ['lqg'] appear more",
+        ),
+        (
+            ("controllers: [open_loop, lqg]", "controllers: [{baseline: lqg, agent: a/b}]"),
+            "jobs[0].controllers[0]: {'baseline': 'lqg', 'agent': 'a/b'} must have exactly one",
+        ),
+        (
+            ("controllers: [open_loop, lqg]", "controllers: [{baseline: lqg, options: 3}]"),
+            "jobs[0].controllers[0].options: 3 is not a mapping",
+        ),
+        (("{impulse: {options:", "{impulse: {option:"), "scenarios.impulse: unknown key 'option'"),
+        (
+            ("{impulse: {options: {excitation: {kind: impulse}}}}", "[impulse]"),
+            "jobs[0].scenarios: ['impulse'] is not a mapping of scenario name",
+        ),
+    ],
+)
 def test_validation_errors_name_the_field_the_value_and_what_is_allowed(change, message):
     text = BASE.replace(*change)
     assert text != BASE

@@ -23,8 +23,13 @@ from vibrogym.tasks.spec import TASKS_DIR
 from vibrogym.tasks.sweep_plan import PlanError, load_plan, plan_from_dict
 
 #: Hyper-parameters that make a linear-PPO run tiny (the plan's overrides).
-TINY = {"n_envs": 2, "n_steps": 32, "batch_size": 32, "n_epochs": 1,
-        "policy_kwargs": {"net_arch": {"pi": [], "vf": [16]}, "log_std_init": -1.0}}
+TINY = {
+    "n_envs": 2,
+    "n_steps": 32,
+    "batch_size": 32,
+    "n_epochs": 1,
+    "policy_kwargs": {"net_arch": {"pi": [], "vf": [16]}, "log_std_init": -1.0},
+}
 
 
 @pytest.fixture(scope="module")
@@ -32,8 +37,11 @@ def task_file(tmp_path_factory) -> Path:
     """``inverted_l_impulse`` with 0.32 s episodes, impulses in the first 0.25 s, one
     validation run and the test scenarios that fit in 0.32 s."""
     data = yaml.safe_load((TASKS_DIR / "inverted_l_impulse.yaml").read_text())
-    data.update(name="tiny_impulse", episode_length_s=0.32,
-                validation={"seeds": [100], "samples": 1, "sample_seed": 7})
+    data.update(
+        name="tiny_impulse",
+        episode_length_s=0.32,
+        validation={"seeds": [100], "samples": 1, "sample_seed": 7},
+    )
     data["training"]["events"]["excitation"].update(count=[1, 1], time=[0.05, 0.25])
     data["test"]["scenarios"].pop("impulse_pair")
     data.pop("tuning")
@@ -46,55 +54,114 @@ def plan_data(task_file, *, seeds=(1, 2), search=None, trials=2, budget=128) -> 
     fam = {"algo": "ppo", "config": "ppo_linear.yml"}
     if search is not None:
         fam["search"] = {"trials": trials, "startup_trials": 1, "space": search}
-    return {"version": 1, "families": {"lin": fam},
-            "runs": [{"task": str(task_file), "family": "lin", "budget": budget,
-                      "eval_freq": 64, "seeds": list(seeds),
-                      "overrides": {k: v for k, v in TINY.items() if k not in (search or {})},
-                      "search": {"seed": 0, "budget": budget}}]}
+    return {
+        "version": 1,
+        "families": {"lin": fam},
+        "runs": [
+            {
+                "task": str(task_file),
+                "family": "lin",
+                "budget": budget,
+                "eval_freq": 64,
+                "seeds": list(seeds),
+                "overrides": {k: v for k, v in TINY.items() if k not in (search or {})},
+                "search": {"seed": 0, "budget": budget},
+            }
+        ],
+    }
 
 
-SPACE = {"learning_rate": {"type": "float", "low": 1e-4, "high": 1e-2, "log": True,
-                           "schedule": "linear"},
-         "n_epochs": {"type": "categorical", "choices": [1, 2]}}
+SPACE = {
+    "learning_rate": {
+        "type": "float",
+        "low": 1e-4,
+        "high": 1e-2,
+        "log": True,
+        "schedule": "linear",
+    },
+    "n_epochs": {"type": "categorical", "choices": [1, 2]},
+}
 
 
 # --------------------------------------------------------------------------- plans
-@pytest.mark.parametrize("path, value, expected", [
-    (("families", "lin", "search", "space", "learning_rate", "low"), -1.0,
-     "plan.families.lin.search.space.learning_rate.low: -1.0 is not in the allowed range"),
-    (("families", "lin", "search", "space", "learning_rate", "high"), 1e-5,
-     "plan.families.lin.search.space.learning_rate.high: 1e-05 is not in the allowed range"),
-    (("families", "lin", "search", "space", "n_epochs", "choices"), [],
-     "plan.families.lin.search.space.n_epochs.choices: [] is not a non-empty list"),
-    (("families", "lin", "search", "space", "n_epochs", "choices"), [1, 0],
-     "plan.families.lin.search.space.n_epochs (value 0, on tiny_impulse): n_epochs = 0 is "
-     "outside the allowed range [1, inf]"),
-    (("families", "lin", "search", "space", "n_epochs", "type"), "choice",
-     "plan.families.lin.search.space.n_epochs.type: 'choice' is not one of ['float', 'int', "
-     "'categorical']"),
-    (("families", "lin", "search", "trials"), 0,
-     "plan.families.lin.search.trials: 0 is not in the allowed range [1, 10000] trials"),
-    (("families", "lin", "algo"), "a2c", "plan.families.lin.algo: algo = 'a2c' is not one of"),
-    (("runs", 0, "budget"), 0, "plan.runs[0].budget: 0 is not in the allowed range [1, 1e+10] "
-                               "env steps"),
-    (("runs", 0, "search", "budget"), 256,
-     "plan.runs[0].search.budget: 256 is not in the allowed range [1, 128] env steps (at "
-     "most budget = 128)"),
-    (("runs", 0, "seeds"), [1, 1], "plan.runs[0].seeds: [1, 1] is not a list of distinct"),
-    (("runs", 0, "search", "seed"), 2,
-     "plan.runs[0].search.seed: 2 is also one of the seeds [1, 2]"),
-    (("runs", 0, "overrides", "n_epochs"), 3,
-     "plan.runs[0].overrides.n_epochs: also searched (plan.families.lin.search.space."
-     "n_epochs)"),
-    (("runs", 0, "overrides", "n_timesteps"), 3, "plan.runs[0].overrides.n_timesteps: the "
-                                                 "budget is the run's 'budget' key"),
-    (("runs", 0, "overrides", "gama"), 0.9, "plan.runs[0].overrides: ppo hyper-parameters: "
-                                            "unknown key(s) ['gama']"),
-    (("runs", 0, "family"), "ppo", "plan.runs[0].family: 'ppo' is not a family of the plan"),
-    (("runs", 0, "task"), "inverted_l_impuls", "plan.runs[0].task: task 'inverted_l_impuls' "
-                                               "is not one of"),
-    (("version",), 2, "plan.version: 2 is not 1"),
-])
+@pytest.mark.parametrize(
+    "path, value, expected",
+    [
+        (
+            ("families", "lin", "search", "space", "learning_rate", "low"),
+            -1.0,
+            "plan.families.lin.search.space.learning_rate.low: -1.0 is not in the allowed range",
+        ),
+        (
+            ("families", "lin", "search", "space", "learning_rate", "high"),
+            1e-5,
+            "plan.families.lin.search.space.learning_rate.high: 1e-05 is not in the allowed range",
+        ),
+        (
+            ("families", "lin", "search", "space", "n_epochs", "choices"),
+            [],
+            "plan.families.lin.search.space.n_epochs.choices: [] is not a non-empty list",
+        ),
+        (
+            ("families", "lin", "search", "space", "n_epochs", "choices"),
+            [1, 0],
+            "plan.families.lin.search.space.n_epochs (value 0, on tiny_impulse): n_epochs = 0 is "
+            "outside the allowed range [1, inf]",
+        ),
+        (
+            ("families", "lin", "search", "space", "n_epochs", "type"),
+            "choice",
+            "plan.families.lin.search.space.n_epochs.type: 'choice' is not one of ['float', 'int', "
+            "'categorical']",
+        ),
+        (
+            ("families", "lin", "search", "trials"),
+            0,
+            "plan.families.lin.search.trials: 0 is not in the allowed range [1, 10000] trials",
+        ),
+        (("families", "lin", "algo"), "a2c", "plan.families.lin.algo: algo = 'a2c' is not one of"),
+        (
+            ("runs", 0, "budget"),
+            0,
+            "plan.runs[0].budget: 0 is not in the allowed range [1, 1e+10] env steps",
+        ),
+        (
+            ("runs", 0, "search", "budget"),
+            256,
+            "plan.runs[0].search.budget: 256 is not in the allowed range [1, 128] env steps (at "
+            "most budget = 128)",
+        ),
+        (("runs", 0, "seeds"), [1, 1], "plan.runs[0].seeds: [1, 1] is not a list of distinct"),
+        (
+            ("runs", 0, "search", "seed"),
+            2,
+            "plan.runs[0].search.seed: 2 is also one of the seeds [1, 2]",
+        ),
+        (
+            ("runs", 0, "overrides", "n_epochs"),
+            3,
+            "plan.runs[0].overrides.n_epochs: also searched (plan.families.lin.search.space."
+            "n_epochs)",
+        ),
+        (
+            ("runs", 0, "overrides", "n_timesteps"),
+            3,
+            "plan.runs[0].overrides.n_timesteps: the budget is the run's 'budget' key",
+        ),
+        (
+            ("runs", 0, "overrides", "gama"),
+            0.9,
+            "plan.runs[0].overrides: ppo hyper-parameters: unknown key(s) ['gama']",
+        ),
+        (("runs", 0, "family"), "ppo", "plan.runs[0].family: 'ppo' is not a family of the plan"),
+        (
+            ("runs", 0, "task"),
+            "inverted_l_impuls",
+            "plan.runs[0].task: task 'inverted_l_impuls' is not one of",
+        ),
+        (("version",), 2, "plan.version: 2 is not 1"),
+    ],
+)
 def test_plan_errors_name_the_field(task_file, path, value, expected):
     data = plan_data(task_file, search=copy.deepcopy(SPACE))
     node = data
@@ -108,12 +175,17 @@ def test_plan_errors_name_the_field(task_file, path, value, expected):
 
 def test_plan_refuses_unknown_search_keys_with_a_hint(task_file):
     data = plan_data(task_file, search={"n_stepz": {"type": "int", "low": 8, "high": 64}})
-    with pytest.raises(PlanError, match=r"families\.lin\.search\.space\.n_stepz: 'n_stepz' "
-                                        r"is not a searchable key of ppo \(did you mean "
-                                        r"'n_steps'\?\)"):
+    with pytest.raises(
+        PlanError,
+        match=r"families\.lin\.search\.space\.n_stepz: 'n_stepz' "
+        r"is not a searchable key of ppo \(did you mean "
+        r"'n_steps'\?\)",
+    ):
         plan_from_dict(data, "plan")
-    data = plan_data(task_file, search={"learning_rate": {"type": "float", "low": 1e-4,
-                                                          "high": 1e-2, "lg": True}})
+    data = plan_data(
+        task_file,
+        search={"learning_rate": {"type": "float", "low": 1e-4, "high": 1e-2, "lg": True}},
+    )
     with pytest.raises(PlanError, match=r"space\.learning_rate: unknown key 'lg'"):
         plan_from_dict(data, "plan")
 
@@ -131,36 +203,60 @@ def test_the_reference_plan_parses_and_dry_runs(tmp_path, capsys):
         assert plan.search_of(e) is not None and e.search_seed not in e.seeds
         assert not e.overrides  # the tasks declare the learner observation
     out = tmp_path / "out"
-    code = cli_main(["train", "--sweep", "reference", "--dry-run", "--output", str(out),
-                     "--only", "inverted_l_payload"])
+    code = cli_main(
+        [
+            "train",
+            "--sweep",
+            "reference",
+            "--dry-run",
+            "--output",
+            str(out),
+            "--only",
+            "inverted_l_payload",
+        ]
+    )
     lines = capsys.readouterr().out.splitlines()
     assert code == 0 and not out.exists()
     finals = [ln for ln in lines if ln.strip().startswith("final s")]
-    assert len(finals) == 6 * 5 and all(ln.endswith("to train (after the study)")
-                                        for ln in finals)
+    assert len(finals) == 6 * 5 and all(ln.endswith("to train (after the study)") for ln in finals)
     assert json.loads(lines[-1])["finals_to_run"] == 30
 
 
 def test_cli_refuses_mixed_flags(capsys):
     assert cli_main(["train", "--sweep", "reference", "--algo", "ppo", "--dry-run"]) == 2
     assert "--algo: not with --sweep" in capsys.readouterr().err
-    assert cli_main(["train", "--algo", "ppo", "--task", "inverted_l_impulse",
-                     "--workers", "2"]) == 2
+    assert (
+        cli_main(["train", "--algo", "ppo", "--task", "inverted_l_impulse", "--workers", "2"]) == 2
+    )
     assert "--workers: only with --sweep PLAN" in capsys.readouterr().err
     assert cli_main(["train", "--sweep", "nope", "--dry-run"]) == 2
     assert "sweep plan 'nope' is not one of ['reference']" in capsys.readouterr().err
     assert cli_main(["train", "--sweep", "reference", "--dry-run", "--only", "sac3"]) == 2
-    assert "--only 'sac3' names no task, family or task/family of the plan (did you mean " \
-           "'sac'?)" in capsys.readouterr().err
-    assert cli_main(["train", "--sweep", "reference", "--backend", "serial", "--address",
-                     "auto", "--dry-run"]) == 2
+    assert (
+        "--only 'sac3' names no task, family or task/family of the plan (did you mean "
+        "'sac'?)" in capsys.readouterr().err
+    )
+    assert (
+        cli_main(
+            [
+                "train",
+                "--sweep",
+                "reference",
+                "--backend",
+                "serial",
+                "--address",
+                "auto",
+                "--dry-run",
+            ]
+        )
+        == 2
+    )
     assert "--address: only with --backend ray" in capsys.readouterr().err
 
 
 # --------------------------------------------------------------------------- runs
 def _mtimes(root: Path) -> dict:
-    return {str(p.relative_to(root)): p.stat().st_mtime_ns
-            for p in root.rglob("agent.json")}
+    return {str(p.relative_to(root)): p.stat().st_mtime_ns for p in root.rglob("agent.json")}
 
 
 @pytest.fixture(scope="module")
@@ -172,16 +268,24 @@ def local_ray():
     pytest.importorskip("stable_baselines3")
     started = not ray.is_initialized()  # the bench runner's Ray test may have left one
     if started:
-        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
-                 runtime_env={"env_vars": dict(sw.THREAD_ENV)})
+        ray.init(
+            num_cpus=2,
+            include_dashboard=False,
+            log_to_driver=False,
+            runtime_env={"env_vars": dict(sw.THREAD_ENV)},
+        )
     yield ray
     if started:
         ray.shutdown()
 
 
 def _progress(lines):
-    return [ln for ln in lines if ln.startswith("tiny_impulse lin ")
-            and re.search(r": validation [0-9.]+ \(step \d+ of \d+\), [0-9.]+ s", ln)]
+    return [
+        ln
+        for ln in lines
+        if ln.startswith("tiny_impulse lin ")
+        and re.search(r": validation [0-9.]+ \(step \d+ of \d+\), [0-9.]+ s", ln)
+    ]
 
 
 def test_ray_trains_two_runs_and_a_rerun_skips_them(task_file, tmp_path, local_ray):
@@ -220,8 +324,12 @@ def test_ray_runs_the_trials_of_a_study_then_the_finals(task_file, tmp_path, loc
     counts = sw.run_sweep(plan, backend="ray", output=tmp_path, echo=lines.append)
     assert counts == {"done": 4, "failed": 0, "skipped": 0}, lines
     rows = json.loads((tmp_path / sw.RUNS_FILE).read_text())
-    assert sorted((r["kind"], r["trial"]) for r in rows) == \
-        [("final", None), ("final", None), ("trial", 0), ("trial", 1)]
+    assert sorted((r["kind"], r["trial"]) for r in rows) == [
+        ("final", None),
+        ("final", None),
+        ("trial", 0),
+        ("trial", 1),
+    ]
     best = min((r for r in rows if r["kind"] == "trial"), key=lambda r: r["validation_score"])
     for seed in (1, 2):
         meta = json.loads((tmp_path / "tiny_impulse" / f"lin.s{seed}" / "agent.json").read_text())
@@ -300,10 +408,15 @@ def test_optuna_study_resumes_without_repeating_trials(task_file, tmp_path, no_t
     assert config["n_epochs"] == best.params["n_epochs"]
     assert config["n_steps"] == 32 and config["n_timesteps"] == 128  # overrides and budget
     rows = json.loads((tmp_path / sw.RUNS_FILE).read_text())
-    assert sorted((r["kind"], r["trial"]) for r in rows) == \
-        [("final", None), ("trial", 0), ("trial", 1)]
-    assert any(ln.startswith("tiny_impulse lin trial 1: validation") and "(study 2/2, best"
-               in ln for ln in lines)
+    assert sorted((r["kind"], r["trial"]) for r in rows) == [
+        ("final", None),
+        ("trial", 0),
+        ("trial", 1),
+    ]
+    assert any(
+        ln.startswith("tiny_impulse lin trial 1: validation") and "(study 2/2, best" in ln
+        for ln in lines
+    )
 
     listed: list[str] = []  # the dry run reads the study and the finished run
     sw.run_sweep(plan, dry_run=True, output=tmp_path, echo=listed.append)

@@ -35,14 +35,22 @@ SEEDS = (1000, 1001, 1002, 1003, 1004)
 
 
 def _task(**changes):
-    fields = dict(name="toy", version=1, description="a synthetic task",
-                  env_id="vibrogym/InvertedL-v1", env_kwargs={}, primary_score="cost_ratio",
-                  lower_is_better=True, reference="lqg", equal_prior="lqg_robust",
-                  equal_prior_baselines=("lqg_robust",),
-                  bounds=("bound_clairvoyant_lqg",), normalise_by="bound_clairvoyant_lqg",
-                  budgets=(100_000, 1_000_000),
-                  test=SimpleNamespace(seeds=SEEDS,
-                                       scenarios=tuple(Scenario(n) for n in ("s1", "s2", "s3"))))
+    fields = dict(
+        name="toy",
+        version=1,
+        description="a synthetic task",
+        env_id="vibrogym/InvertedL-v1",
+        env_kwargs={},
+        primary_score="cost_ratio",
+        lower_is_better=True,
+        reference="lqg",
+        equal_prior="lqg_robust",
+        equal_prior_baselines=("lqg_robust",),
+        bounds=("bound_clairvoyant_lqg",),
+        normalise_by="bound_clairvoyant_lqg",
+        budgets=(100_000, 1_000_000),
+        test=SimpleNamespace(seeds=SEEDS, scenarios=tuple(Scenario(n) for n in ("s1", "s2", "s3"))),
+    )
     fields.update(changes)
     suite_name = f"{fields['name']}-v{fields['version']}"
     task = SimpleNamespace(suite_name=suite_name, training_suite_names=(suite_name,), **fields)
@@ -67,20 +75,30 @@ def _agent(root, label, algo="ppo", steps=100_352, reasons=()):
     """An agent directory with the fields the board reads; a checks.json when checked."""
     d = root / label
     d.mkdir()
-    (d / "agent.json").write_text(json.dumps({"algo": algo, "num_timesteps": steps,
-                                              "evaluation": {"task": "toy-v1"}}))
+    (d / "agent.json").write_text(
+        json.dumps({"algo": algo, "num_timesteps": steps, "evaluation": {"task": "toy-v1"}})
+    )
     (d / "checks.json").write_text(json.dumps({"ok": not reasons, "reasons": list(reasons)}))
     return str(d)
 
 
 def _record(store, task, label, cost_of, agent=None, metrics=None):
-    spec = ControllerSpec(label=label, agent=agent) if agent else \
-        ControllerSpec(label=label, baseline=label.removesuffix(".published"))
+    spec = (
+        ControllerSpec(label=label, agent=agent)
+        if agent
+        else ControllerSpec(label=label, baseline=label.removesuffix(".published"))
+    )
     for sc in task.test.scenarios:
         for seed in task.test.seeds:
-            job = Job(suite=task.suite_name, env_id=task.env_id, scenario=sc.name,
-                      controller=label, seed=seed, controller_spec=spec,
-                      scenario_options=sc.options)
+            job = Job(
+                suite=task.suite_name,
+                env_id=task.env_id,
+                scenario=sc.name,
+                controller=label,
+                seed=seed,
+                controller_spec=spec,
+                scenario_options=sc.options,
+            )
             store.record(job, {"lq_cost": cost_of(sc.name, seed), **(metrics or {})})
 
 
@@ -94,18 +112,37 @@ def _store(tmp_path, task, lqg=lambda sc, s: 2.0 + 0.01 * SEEDS.index(s), ppo=(1
     _record(store, task, "bound_clairvoyant_lqg", lambda sc, s: 1.0)
     _record(store, task, "lqg", lqg, metrics={"u_peak": 3.0, "u_saturated_fraction": 0.1})
     _record(store, task, "lqg.published", lambda sc, s: 2.5)
-    _record(store, task, "pole_placement", lambda sc, s: {"s1": 5.0, "s2": 6.0, "s3": 7.0}[sc],
-            metrics={"u_peak": 9.0, "u_saturated_fraction": 0.5})
+    _record(
+        store,
+        task,
+        "pole_placement",
+        lambda sc, s: {"s1": 5.0, "s2": 6.0, "s3": 7.0}[sc],
+        metrics={"u_peak": 9.0, "u_saturated_fraction": 0.5},
+    )
     for k, c in enumerate(ppo, start=1):
-        _record(store, task, f"ppo.s{k}", lambda sc, s, c=c: c,
-                agent=_agent(tmp_path, f"ppo.s{k}"))
+        _record(store, task, f"ppo.s{k}", lambda sc, s, c=c: c, agent=_agent(tmp_path, f"ppo.s{k}"))
     for k in (1, 2):
-        _record(store, task, f"sac.s{k}", lambda sc, s: 1.0,
-                agent=_agent(tmp_path, f"sac.s{k}", algo="sac", steps=10_000))
-        _record(store, task, f"apg.s{k}", lambda sc, s, k=k: 0.4 + 0.1 * k,
-                agent=_agent(tmp_path, f"apg.s{k}", algo="apg"))
-    _record(store, task, "bad.s1", lambda sc, s: 0.2,
-            agent=_agent(tmp_path, "bad.s1", reasons=["destabilises over 50 s"]))
+        _record(
+            store,
+            task,
+            f"sac.s{k}",
+            lambda sc, s: 1.0,
+            agent=_agent(tmp_path, f"sac.s{k}", algo="sac", steps=10_000),
+        )
+        _record(
+            store,
+            task,
+            f"apg.s{k}",
+            lambda sc, s, k=k: 0.4 + 0.1 * k,
+            agent=_agent(tmp_path, f"apg.s{k}", algo="apg"),
+        )
+    _record(
+        store,
+        task,
+        "bad.s1",
+        lambda sc, s: 0.2,
+        agent=_agent(tmp_path, "bad.s1", reasons=["destabilises over 50 s"]),
+    )
     return store
 
 
@@ -117,13 +154,29 @@ def board(tmp_path):
 
 def test_rows_aggregate_runs_with_known_answers(board):
     rows = {r.name: r for r in board.rows}
-    assert set(rows) == {"open_loop", "bound_clairvoyant_lqg", "lqg", "lqg.published",
-                         "pole_placement", "ppo", "sac", "apg", "bad"}
+    assert set(rows) == {
+        "open_loop",
+        "bound_clairvoyant_lqg",
+        "lqg",
+        "lqg.published",
+        "pole_placement",
+        "ppo",
+        "sac",
+        "apg",
+        "bad",
+    }
     kinds = {n: r.kind for n, r in rows.items()}
-    assert kinds == {"open_loop": "reference", "bound_clairvoyant_lqg": "bound",
-                     "lqg": "reference", "lqg.published": "published",
-                     "pole_placement": "classical", "ppo": "agent", "sac": "agent",
-                     "apg": "gradient", "bad": "agent"}
+    assert kinds == {
+        "open_loop": "reference",
+        "bound_clairvoyant_lqg": "bound",
+        "lqg": "reference",
+        "lqg.published": "published",
+        "pole_placement": "classical",
+        "ppo": "agent",
+        "sac": "agent",
+        "apg": "gradient",
+        "bad": "agent",
+    }
     ppo = rows["ppo"]
     assert ppo.train_seeds == (1, 2) and ppo.score.n_runs == 30 and ppo.num_timesteps == 100_352
     # 15 runs at 0.15 and 15 at 0.30; scipy's trim_mean cuts int(7.5) = 7 runs per end,
@@ -132,8 +185,9 @@ def test_rows_aggregate_runs_with_known_answers(board):
     # each), widened about 0.225 by the few-seeds factor of two seeds (9.17)
     assert ppo.score.iqm == pytest.approx(0.225)
     c2 = TB.st.few_seeds_factor(2)
-    assert (ppo.score.low, ppo.score.high) == pytest.approx((0.225 - 0.075 * c2,
-                                                             0.225 + 0.075 * c2))
+    assert (ppo.score.low, ppo.score.high) == pytest.approx(
+        (0.225 - 0.075 * c2, 0.225 + 0.075 * c2)
+    )
     # normalised (J_OL - J) / (J_OL - J_bound): pole placement 5/9, 4/9, 3/9 -> IQM 4/9
     assert rows["pole_placement"].normalised.iqm == pytest.approx(4 / 9)
     assert rows["pole_placement"].per_scenario == pytest.approx({"s1": 0.5, "s2": 0.6, "s3": 0.7})
@@ -150,9 +204,19 @@ def test_rows_aggregate_runs_with_known_answers(board):
 
 def test_tables_ranks_flags_and_budgets(board):
     by_table = {t: [r.name for r in board.rows if r.table == t] for t in TB.TABLES}
-    assert by_table == {"main": ["bound_clairvoyant_lqg", "lqg", "ppo", "lqg.published",
-                                 "pole_placement", "open_loop", "bad"],
-                        "gradient": ["apg"], "below_budget": ["sac"]}
+    assert by_table == {
+        "main": [
+            "bound_clairvoyant_lqg",
+            "lqg",
+            "ppo",
+            "lqg.published",
+            "pole_placement",
+            "open_loop",
+            "bad",
+        ],
+        "gradient": ["apg"],
+        "below_budget": ["sac"],
+    }
     ranks = {r.name: (r.rank, r.tied_with) for r in board.rows}
     assert ranks["lqg"][0] == 1 and ranks["ppo"][0] == 2 and ranks["lqg.published"][0] == 3
     assert ranks["open_loop"][0] == 5
@@ -224,17 +288,21 @@ def test_headline_states_the_three_outcomes_and_a_missing_agent(tmp_path):
     # is 9.17); the third case overlaps with two
     assert sentence((1.0, 1.05, 1.1, 1.15, 1.2), tmp_path / "a") == [
         f"toy-v1: a learned agent wins: ppo (cost_ratio IQM 0.11 [0.09904, 0.121], 5 "
-        f"training seeds) beats {lqg}; the 95 % CIs do not overlap."]
+        f"training seeds) beats {lqg}; the 95 % CIs do not overlap."
+    ]
     assert sentence((3.0, 3.05, 3.1, 3.15, 3.2), tmp_path / "b") == [
         f"toy-v1: classical wins: {lqg} beats ppo (cost_ratio IQM 0.31 [0.299, 0.321], 5 "
-        f"training seeds); the 95 % CIs do not overlap."]
+        f"training seeds); the 95 % CIs do not overlap."
+    ]
     assert sentence((1.5, 2.5), tmp_path / "c") == [
         f"toy-v1: no significant difference between ppo (cost_ratio IQM 0.2 [-0.2584, "
-        f"0.6584], 2 training seeds) and {lqg}: the 95 % CIs overlap."]
+        f"0.6584], 2 training seeds) and {lqg}: the 95 % CIs overlap."
+    ]
     assert sentence((), tmp_path / "d") == [
         f"toy-v1: no agent row qualifies (ranked, unflagged, trained for at least 100000 env "
         f"steps; left out: bad (flagged), sac (below the budget)); the best classical row is "
-        f"{lqg}."]
+        f"{lqg}."
+    ]
     # higher is better (the costs read as rewards): the best classical row is now pole
     # placement (6; the open loop is never the classical contender), and the agent wins
     # only with its CI entirely above
@@ -244,36 +312,53 @@ def test_headline_states_the_three_outcomes_and_a_missing_agent(tmp_path):
     assert TB.headline([TB.build_board(store, rewards, n_resamples=500)]) == [
         "toy-v1: a learned agent wins: ppo (lq_cost IQM 21 [19.9, 22.1], 5 training seeds) "
         "beats pole_placement (lq_cost IQM 6 [6, 6], 1 training seed); the 95 % CIs do not "
-        "overlap."]
+        "overlap."
+    ]
     assert TB.to_markdown([]) == "(no tasks)\n"
 
 
 def test_tuning_is_shown_and_checked(tmp_path):
     task = _task()
     store = _store(tmp_path, task)
-    tuning = {"lqg": {"options": {"q_scale": 10.0, "horizon": 3}, "validation_score": 0.19,
-                      "grid_size": 12}, "mpc": {"options": {}, "validation_score": 0.3,
-                                                "grid_size": 1}}
+    tuning = {
+        "lqg": {
+            "options": {"q_scale": 10.0, "horizon": 3},
+            "validation_score": 0.19,
+            "grid_size": 12,
+        },
+        "mpc": {"options": {}, "validation_score": 0.3, "grid_size": 1},
+    }
     board = TB.build_board(store, task, tuning=tuning, n_resamples=200)
     md = TB.to_markdown([board])
     assert "Selected on the validation split:" in md
     assert "| lqg | horizon=3, q_scale=10.0 | 0.19 | 12 |" in md
     assert "tuning of 'mpc': no such row on this board" in board.notes
-    lqg = next(r for r in csv.DictReader(io.StringIO(TB.to_csv([board])))
-               if r["controller"] == "lqg")
+    lqg = next(
+        r for r in csv.DictReader(io.StringIO(TB.to_csv([board]))) if r["controller"] == "lqg"
+    )
     assert json.loads(lqg["selected_options"]) == {"horizon": 3, "q_scale": 10.0}
     assert float(lqg["validation_score"]) == 0.19 and lqg["grid_size"] == "12"
     assert "Selected on the validation split" in TB.to_html([board])
     for bad, error, match in [
-            ({"lqg": {"options": {}, "validation_score": 0.1}}, ParameterError,
-             r"tuning\['lqg'\]: lacks \['grid_size'\]"),
-            ({"lqg": {**tuning["lqg"], "split": "validation"}}, OptionError, "unknown keys"),
-            ({"lqg": {**tuning["lqg"], "grid_size": 0}}, ParameterError,
-             r"tuning\['lqg'\].grid_size: 0 is outside the allowed range"),
-            ({"lqg": {**tuning["lqg"], "validation_score": float("nan")}}, ParameterError,
-             "validation_score: nan is not a finite number"),
-            ({"lqg": {**tuning["lqg"], "options": [1]}}, ParameterError, "options: .* mapping"),
-            ([1], ParameterError, "tuning: list is not a mapping")]:
+        (
+            {"lqg": {"options": {}, "validation_score": 0.1}},
+            ParameterError,
+            r"tuning\['lqg'\]: lacks \['grid_size'\]",
+        ),
+        ({"lqg": {**tuning["lqg"], "split": "validation"}}, OptionError, "unknown keys"),
+        (
+            {"lqg": {**tuning["lqg"], "grid_size": 0}},
+            ParameterError,
+            r"tuning\['lqg'\].grid_size: 0 is outside the allowed range",
+        ),
+        (
+            {"lqg": {**tuning["lqg"], "validation_score": float("nan")}},
+            ParameterError,
+            "validation_score: nan is not a finite number",
+        ),
+        ({"lqg": {**tuning["lqg"], "options": [1]}}, ParameterError, "options: .* mapping"),
+        ([1], ParameterError, "tuning: list is not a mapping"),
+    ]:
         with pytest.raises(error, match=match):
             TB.build_board(store, task, tuning=bad, n_resamples=10)
 
@@ -330,15 +415,15 @@ def test_html_page_renders_in_chromium_and_summarises_every_task(tmp_path, chrom
     page = tmp_path / "tasks.html"
     page.write_text(TB.to_html(boards))
     dom = chromium_dom(page)
-    summary = dom.split("id=\"summary\"")[1].split("id=\"contents\"")[0]
-    contents = dom.split("id=\"contents\"")[1].split("</nav>")[0]
+    summary = dom.split('id="summary"')[1].split('id="contents"')[0]
+    contents = dom.split('id="contents"')[1].split("</nav>")[0]
     assert len(boards) == 4
     assert summary.count("<li>") == 4  # one headline sentence per task
     for b in boards:
         name = b.task.name
-        assert f"<a href=\"#task-{name}\">{name}</a>" in summary  # linked summary row
-        assert f"href=\"#task-{name}\"" in contents and f"id=\"task-{name}\"" in dom
-    assert dom.count("<table class=\"task-board\">") == 4
+        assert f'<a href="#task-{name}">{name}</a>' in summary  # linked summary row
+        assert f'href="#task-{name}"' in contents and f'id="task-{name}"' in dom
+    assert dom.count('<table class="task-board">') == 4
     assert dom.count("data:image/png;base64,") == 4  # one score chart per task
 
 
@@ -346,14 +431,17 @@ def test_html_page_of_every_table_renders_in_chromium(board, tmp_path, chromium_
     page = tmp_path / "toy.html"
     page.write_text(TB.to_html([board]))
     dom = chromium_dom(page)
-    summary = dom.split("id=\"summary\"")[1].split("id=\"contents\"")[0]
+    summary = dom.split('id="summary"')[1].split('id="contents"')[0]
     assert "<li>toy-v1: no significant difference between ppo" in summary
-    for title in ("Trained on simulator gradients", "Below the declared budget",
-                  "Per scenario: cost_ratio IQM"):
+    for title in (
+        "Trained on simulator gradients",
+        "Below the declared budget",
+        "Per scenario: cost_ratio IQM",
+    ):
         assert f"<h3>{title}" in dom
-    assert "<tr class=\"agent flagged\">" in dom and "<tr class=\"gradient\">" in dom
-    assert "<tr class=\"published\">" in dom
-    assert dom.count("<table class=\"task-board\">") == 1
+    assert '<tr class="agent flagged">' in dom and '<tr class="gradient">' in dom
+    assert '<tr class="published">' in dom
+    assert dom.count('<table class="task-board">') == 1
 
 
 def test_html_escapes_labels_from_the_store(tmp_path):
@@ -374,8 +462,9 @@ def test_agent_labels_round_trip():
 def test_task_jobs_always_run_the_open_loop_and_refuse_foreign_agents():
     task = load_task("beam_impulse")
     sel = {"lqg": Selection("lqg", {"control_weight_scale": 0.5}, 0.3, (), 12)}
-    jobs = task_jobs(task, bundled=False, available=lambda env_id: ["lqg", "open_loop"],
-                     selections=sel)
+    jobs = task_jobs(
+        task, bundled=False, available=lambda env_id: ["lqg", "open_loop"], selections=sel
+    )
     assert {j.controller for j in jobs} == {"lqg", "lqg.published", "open_loop"}
     inv = TASKS_DIR.parents[1] / "reference_agents" / "ppo_1e5-inverted_l_impulse-s1"
     with pytest.raises(ValueError, match="was trained on 'vibrogym/InvertedL-v1'"):
@@ -385,16 +474,29 @@ def test_task_jobs_always_run_the_open_loop_and_refuse_foreign_agents():
 def test_bench_task_runs_a_small_task_end_to_end(tmp_path, capsys):
     path, data = small_impulse_task(tmp_path, ["open_loop", "lqg"])
     store = tmp_path / "t.sqlite"
-    assert main(["bench", "--task", str(path), "--store", str(store), "--workers", "1",
-                 "--no-progress", "--no-save-series"]) == 0
+    assert (
+        main(
+            [
+                "bench",
+                "--task",
+                str(path),
+                "--store",
+                str(store),
+                "--workers",
+                "1",
+                "--no-progress",
+                "--no-save-series",
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert f"task inverted_l_impulse-v{data['version']}: " in out and "0 failed" in out
     assert "validation (tuning grids): 3 jobs" in out  # 2 grid points + the open loop, 1 run
     assert "selected on validation: lqg: control_weight_scale=" in out
     assert out.index("Headline") < out.index("| lqg | reference | 1 | 2 | - |")
     assert "| lqg.published | published | 1 | 2 |" in out
-    assert main(["leaderboard", "--task", str(path), "--store", str(store),
-                 "--format", "csv"]) == 0
+    assert main(["leaderboard", "--task", str(path), "--store", str(store), "--format", "csv"]) == 0
     rows = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))
     lqg = next(r for r in rows if r["controller"] == "lqg")
     assert 0 < float(lqg["score_iqm"]) < 1  # LQG beats the open loop on the impulse
@@ -403,10 +505,17 @@ def test_bench_task_runs_a_small_task_end_to_end(tmp_path, capsys):
 def test_equal_prior_baseline_gets_the_declared_prior():
     task = load_task("inverted_l_impulse")  # prior: tip mass 2-4 g, not the env's 2-20 g
     sel = {b: Selection(b, {}, 0.3, (), 12) for b in ("lqg", "lqg_robust")}
-    jobs = task_jobs(task, bundled=False, selections=sel,
-                     available=lambda env_id: ["open_loop", "lqg", task.equal_prior])
-    robust = {j.controller_spec.options["prior"]["parameters"]["tip_mass"][1]
-              for j in jobs if j.controller == task.equal_prior}
+    jobs = task_jobs(
+        task,
+        bundled=False,
+        selections=sel,
+        available=lambda env_id: ["open_loop", "lqg", task.equal_prior],
+    )
+    robust = {
+        j.controller_spec.options["prior"]["parameters"]["tip_mass"][1]
+        for j in jobs
+        if j.controller == task.equal_prior
+    }
     assert robust == {0.004}
     assert all(not j.controller_spec.options for j in jobs if j.controller == "lqg")
 
@@ -414,13 +523,29 @@ def test_equal_prior_baseline_gets_the_declared_prior():
 def test_list_shows_the_tasks(capsys):
     assert main(["list"]) == 0
     out = capsys.readouterr().out
-    for name in ("inverted_l_impulse-v3", "inverted_l_payload-v3", "beam_impulse-v2",
-                 "amb_unbalance-v2"):
+    for name in (
+        "inverted_l_impulse-v3",
+        "inverted_l_payload-v3",
+        "beam_impulse-v2",
+        "amb_unbalance-v2",
+    ):
         assert name in out
 
 
 def test_bench_task_refuses_an_agent_no_task_runs(tmp_path, capsys):
     inv = TASKS_DIR.parents[1] / "reference_agents" / "ppo_1e5-inverted_l_impulse-s1"
-    assert main(["bench", "--task", "beam_impulse", "--agent", str(inv),
-                 "--store", str(tmp_path / "x.sqlite")]) == 2
+    assert (
+        main(
+            [
+                "bench",
+                "--task",
+                "beam_impulse",
+                "--agent",
+                str(inv),
+                "--store",
+                str(tmp_path / "x.sqlite"),
+            ]
+        )
+        == 2
+    )
     assert "which no task of --task 'beam_impulse' runs" in capsys.readouterr().err

@@ -6,18 +6,29 @@ import pytest
 import yaml
 
 from vibrogym.evaluation.suites import expand
-from vibrogym.tasks import (TaskError, available_tasks, episode_generators, load_task,
-                            make_training_env, task_from_dict)
+from vibrogym.tasks import (
+    TaskError,
+    available_tasks,
+    episode_generators,
+    load_task,
+    make_training_env,
+    task_from_dict,
+)
 from vibrogym.tasks.spec import TASKS_DIR
 
 TASKS = available_tasks()
 
 
 def test_bundled_tasks_cover_the_protocol():
-    assert {"inverted_l_impulse", "inverted_l_payload", "beam_impulse", "amb_unbalance"} <= set(TASKS)
+    assert {"inverted_l_impulse", "inverted_l_payload", "beam_impulse", "amb_unbalance"} <= set(
+        TASKS
+    )
     envs = {load_task(n).env_id for n in TASKS}
-    assert envs == {"vibrogym/InvertedL-v1", "vibrogym/ViscoelasticBeam-v1",
-                    "vibrogym/AMBSpindle-v1"}
+    assert envs == {
+        "vibrogym/InvertedL-v1",
+        "vibrogym/ViscoelasticBeam-v1",
+        "vibrogym/AMBSpindle-v1",
+    }
     pay = load_task("inverted_l_payload")
     # protocol v2: the designer's prior is the training support (2-8 g u 12-20 g)
     assert pay.prior.parameters["tip_mass"] == ((0.002, 0.008), (0.012, 0.020))
@@ -50,8 +61,9 @@ def test_v2_test_splits_extrapolate_and_priors_hold_no_test_value(name):
             key = v.field.split(".")[-1].split("[")[0]
             values = v.value if isinstance(v.value, list) else [v.value]
             for iv in task.prior.parameters.get(key, ()):
-                assert not any(isinstance(x, (int, float)) and iv[0] <= x <= iv[1]
-                               for x in values), (sc.name, key, values, iv)
+                assert not any(
+                    isinstance(x, (int, float)) and iv[0] <= x <= iv[1] for x in values
+                ), (sc.name, key, values, iv)
     hull = {k: (min(s.low for s in ss), max(s.high for s in ss)) for k, ss in supports.items()}
     for k, ivs in task.prior.parameters.items():  # the prior never leaves the training support
         for lo, hi in ivs:
@@ -74,14 +86,30 @@ def test_tuning_grids_expand_in_declaration_order_and_are_validated():
     assert grid[1] == {"control_weight_scale": 0.0078125, "sensor_std": 0.1}  # last varies fastest
     assert {"control_weight_scale": 0.03125, "sensor_std": 0.3} in grid  # the reward's own R
     assert task.tuning_grid("open_loop") == []
-    _bad(lambda d: d["tuning"].update(bound_lqr={"x": [1]}), r"tuning.bound_lqr: .* bounds are not tuned")
-    _bad(lambda d: d["tuning"].update(lqg={"control_weight_scale": []}),
-         r"tuning.lqg.control_weight_scale: \[\] is not a non-empty list")
-    _bad(lambda d: d["tuning"].update(lqg={"a": list(range(9)), "b": list(range(8))}),
-         r"tuning.lqg: .* a grid of at most 64 points \(it has 72\)")
-    _bad(lambda d: d["tuning"].update(lqg={"a": [1, 1]}), r"tuning.lqg.a: \[1, 1\] is not distinct values")
-    _bad(lambda d: d.update(training_versions=[1]), r"training_versions: \[1\] is not a list of versions 1..3")
-    _bad(lambda d: d.update(observation={"tip_mass": 0.003}), r"observation: \['tip_mass'\] are already env.kwargs")
+    _bad(
+        lambda d: d["tuning"].update(bound_lqr={"x": [1]}),
+        r"tuning.bound_lqr: .* bounds are not tuned",
+    )
+    _bad(
+        lambda d: d["tuning"].update(lqg={"control_weight_scale": []}),
+        r"tuning.lqg.control_weight_scale: \[\] is not a non-empty list",
+    )
+    _bad(
+        lambda d: d["tuning"].update(lqg={"a": list(range(9)), "b": list(range(8))}),
+        r"tuning.lqg: .* a grid of at most 64 points \(it has 72\)",
+    )
+    _bad(
+        lambda d: d["tuning"].update(lqg={"a": [1, 1]}),
+        r"tuning.lqg.a: \[1, 1\] is not distinct values",
+    )
+    _bad(
+        lambda d: d.update(training_versions=[1]),
+        r"training_versions: \[1\] is not a list of versions 1..3",
+    )
+    _bad(
+        lambda d: d.update(observation={"tip_mass": 0.003}),
+        r"observation: \['tip_mass'\] are already env.kwargs",
+    )
 
 
 @pytest.mark.parametrize("name", TASKS)
@@ -109,7 +137,8 @@ def test_test_split_is_a_suite_and_the_env_accepts_every_scenario(name):
     env = gym.make(task.env_id, **task.env_kwargs, episode_length_s=task.episode_length_s)
     rng = np.random.default_rng(3)
     for options in [sc.options for sc in task.test.scenarios] + [
-            task.sample_training_scenario(rng) for _ in range(2)]:
+        task.sample_training_scenario(rng) for _ in range(2)
+    ]:
         env.reset(seed=0, options=options)  # the env validates every key and range
     env.close()
 
@@ -144,62 +173,98 @@ def _bad(mutate, match, name="inverted_l_payload"):
 
 
 def test_errors_name_the_field():
-    _bad(lambda d: d.update(primry_score="x"),
-         r"tasks.inverted_l_payload: unknown key 'primry_score' \(did you mean 'primary_score'")
+    _bad(
+        lambda d: d.update(primry_score="x"),
+        r"tasks.inverted_l_payload: unknown key 'primry_score' \(did you mean 'primary_score'",
+    )
     _bad(lambda d: d.pop("prior"), r"missing required key 'prior'")
     _bad(lambda d: d.update(primary_score="speed"), r"primary_score: 'speed' is not one of")
     _bad(lambda d: d.update(version=0), r"version: 0 is not a positive integer")
     _bad(lambda d: d.update(budgets=["lots"]), r"budgets\[0\]: 'lots' is not a number")
-    _bad(lambda d: d["training"]["parameters"].update(tip_mass=[0.02, 0.002]),
-         r"training.parameters.tip_mass\[0\]: \[0.02, 0.002\] is not an interval with low <= high")
-    _bad(lambda d: d["training"]["events"]["excitation"].update(time=[0.0, 99.0]),
-         r"training.events.excitation.time: .* within the episode \[0, 10.24\] s")
-    _bad(lambda d: d["training"]["events"]["payload_changes"].update(count=[3, 1]),
-         r"payload_changes.count: \[3, 1\] is not \[min, max\] integers")
-    _bad(lambda d: d.update(normalise_by="lqg"), r"normalise_by: 'lqg' is not one of the task's bounds")
+    _bad(
+        lambda d: d["training"]["parameters"].update(tip_mass=[0.02, 0.002]),
+        r"training.parameters.tip_mass\[0\]: \[0.02, 0.002\] is not an interval with low <= high",
+    )
+    _bad(
+        lambda d: d["training"]["events"]["excitation"].update(time=[0.0, 99.0]),
+        r"training.events.excitation.time: .* within the episode \[0, 10.24\] s",
+    )
+    _bad(
+        lambda d: d["training"]["events"]["payload_changes"].update(count=[3, 1]),
+        r"payload_changes.count: \[3, 1\] is not \[min, max\] integers",
+    )
+    _bad(
+        lambda d: d.update(normalise_by="lqg"),
+        r"normalise_by: 'lqg' is not one of the task's bounds",
+    )
     _bad(lambda d: d["env"]["kwargs"].update(episode_length_s=3.0), r"env.kwargs.episode_length_s")
-    _bad(lambda d: d["validation"].update(seeds=[1000]), r"validation.seeds: \[1000\] are also test seeds")
+    _bad(
+        lambda d: d["validation"].update(seeds=[1000]),
+        r"validation.seeds: \[1000\] are also test seeds",
+    )
 
 
 def test_test_scenarios_must_be_held_out_explicit_and_declared():
     def inside(d):  # 8 g is a training value: nothing held out any more
         d["test"]["scenarios"]["jump_2_to_10g"]["options"]["payload_changes"][0]["tip_mass"] = 0.008
+
     _bad(inside, r"test.scenarios.jump_2_to_10g.options: .* lies inside the training distribution")
 
     def named(d):
         d["test"]["scenarios"]["jump_2_to_10g"]["options"]["name"] = "payload_change_10g"
+
     _bad(named, r"test.scenarios.jump_2_to_10g.options.name: .*spell the scenario out")
 
     def unset(d):
         d["test"]["scenarios"]["jump_2_to_10g"]["options"]["sensor_noise_v"] = 0.05
+
     _bad(unset, r"options.sensor_noise_v: the training distribution does not set 'sensor_noise_v'")
 
     def prior_beyond_training(d):  # v2: the prior holds only what a learner sees
         d["prior"]["parameters"]["tip_mass"] = [0.002, 0.020]
-    _bad(prior_beyond_training, r"prior.parameters.tip_mass\[0\]: \[0.002, 0.02\] is not an "
-                                r"interval inside the training support")
+
+    _bad(
+        prior_beyond_training,
+        r"prior.parameters.tip_mass\[0\]: \[0.002, 0.02\] is not an "
+        r"interval inside the training support",
+    )
 
     def undeclared(d):
         del d["test"]["scenarios"]["jump_2_to_10g"]["held_out"]
-    _bad(undeclared, r"jump_2_to_10g.held_out: None is not one of \['interpolation', 'extrapolation'\]")
+
+    _bad(
+        undeclared,
+        r"jump_2_to_10g.held_out: None is not one of \['interpolation', 'extrapolation'\]",
+    )
 
     def wrong_kind(d):  # 10 g lies in the gap 8-12 g: interpolation, not extrapolation
         d["test"]["scenarios"]["jump_2_to_10g"]["held_out"] = "extrapolation"
-    _bad(wrong_kind, r"jump_2_to_10g.held_out: 'extrapolation', but every held-out value lies "
-                     r"inside the training range")
+
+    _bad(
+        wrong_kind,
+        r"jump_2_to_10g.held_out: 'extrapolation', but every held-out value lies "
+        r"inside the training range",
+    )
 
     def wrong_kind2(d):
         d["test"]["scenarios"]["jump_2_to_10g_3mNs"]["held_out"] = "interpolation"
-    _bad(wrong_kind2, r"jump_2_to_10g_3mNs.held_out: 'interpolation', but .*amplitude = 0.003 "
-                      r".* lies beyond the training range")
+
+    _bad(
+        wrong_kind2,
+        r"jump_2_to_10g_3mNs.held_out: 'interpolation', but .*amplitude = 0.003 "
+        r".* lies beyond the training range",
+    )
 
     def no_extrapolation(d):
         del d["test"]["scenarios"]["jump_2_to_10g_3mNs"]
+
     _bad(no_extrapolation, r"test.scenarios: no scenario has held_out: extrapolation")
 
 
 def test_load_task_by_name_or_path(tmp_path):
-    with pytest.raises(TaskError, match=r"'inverted_l_payloa' is not one of .*did you mean 'inverted_l_payload'"):
+    with pytest.raises(
+        TaskError, match=r"'inverted_l_payloa' is not one of .*did you mean 'inverted_l_payload'"
+    ):
         load_task("inverted_l_payloa")
     with pytest.raises(TaskError, match="is not one of"):
         load_task("../suites/quick")  # a name never climbs out of the bundled folder
@@ -209,5 +274,7 @@ def test_load_task_by_name_or_path(tmp_path):
     assert load_task(path).name == "inverted_l_payload"
     path2 = tmp_path / "other.yaml"
     path2.write_text(yaml.safe_dump(data))
-    with pytest.raises(TaskError, match=r"tasks.other.name: 'inverted_l_payload' is not the file name"):
+    with pytest.raises(
+        TaskError, match=r"tasks.other.name: 'inverted_l_payload' is not the file name"
+    ):
         load_task(path2)

@@ -40,8 +40,14 @@ def _case(env_id):
 
 def _make(env_id, num_envs, backend, mode, **extra):
     kw = dict(_case(env_id)[0], **extra)
-    return gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
-                        autoreset_mode=mode, backend=backend, **kw)
+    return gym.make_vec(
+        env_id,
+        num_envs=num_envs,
+        vectorization_mode="vector_entry_point",
+        autoreset_mode=mode,
+        backend=backend,
+        **kw,
+    )
 
 
 def _np(x):
@@ -51,15 +57,18 @@ def _np(x):
 def _compare(a, b, rtol, what):
     a, b = _np(a).astype(float), _np(b).astype(float)
     assert a.shape == b.shape, what
-    np.testing.assert_allclose(a, b, rtol=rtol, atol=rtol * max(np.abs(b).max(), 1e-300),
-                               err_msg=what)
+    np.testing.assert_allclose(
+        a, b, rtol=rtol, atol=rtol * max(np.abs(b).max(), 1e-300), err_msg=what
+    )
 
 
 def _side_by_side(env_id, num_envs, mode, obs_rtol, rtol, dtype="float64", reset_at=None):
     _, amp, steps = _case(env_id)
     vn = _make(env_id, num_envs, "numpy", mode, dtype=dtype)
     vt = _make(env_id, num_envs, "torch", mode, dtype=dtype, device="cpu")
-    acts = np.random.default_rng(3).uniform(-amp, amp, (steps, num_envs) + vn.single_action_space.shape)
+    acts = np.random.default_rng(3).uniform(
+        -amp, amp, (steps, num_envs) + vn.single_action_space.shape
+    )
     acts = acts.astype(np.float32)  # what a policy gives; both envs get the same numbers
     on, inn = vn.reset(seed=11)
     ot, int_ = vt.reset(seed=11)
@@ -161,8 +170,12 @@ def test_copy_i_is_the_single_env_seeded_seed_plus_i():
 
 
 def test_api_spaces_saturation_and_infos():
-    venv = gym.make_vec("vibrogym/ViscoelasticBeam-v1", num_envs=2,
-                        vectorization_mode="vector_entry_point", backend="torch")
+    venv = gym.make_vec(
+        "vibrogym/ViscoelasticBeam-v1",
+        num_envs=2,
+        vectorization_mode="vector_entry_point",
+        backend="torch",
+    )
     env = venv.unwrapped
     assert isinstance(env, TorchVectorEnv) and env.device == torch.device("cpu")
     assert env.observation_space.shape == (2, 1)
@@ -228,11 +241,18 @@ def test_float32_actions_are_checked_in_float64_like_numpy():
     acts = np.array([[1.0 + 1e-8, 0.5], [1e39, -1e39]])
     flags = {}
     for backend in ("numpy", "torch"):
-        env = gym.make_vec("vibrogym/InvertedL-v1", num_envs=2, vectorization_mode="vector_entry_point",
-                           backend=backend, dtype="float32")
+        env = gym.make_vec(
+            "vibrogym/InvertedL-v1",
+            num_envs=2,
+            vectorization_mode="vector_entry_point",
+            backend=backend,
+            dtype="float32",
+        )
         env.reset(seed=0)
         _, _, _, _, info = env.step(acts)
         flags[backend] = _np(info["saturated"])
-        np.testing.assert_allclose(_np(info["voltage"]), [[220.0, 110.0], [220.0, -220.0]], rtol=1e-6)
+        np.testing.assert_allclose(
+            _np(info["voltage"]), [[220.0, 110.0], [220.0, -220.0]], rtol=1e-6
+        )
     np.testing.assert_array_equal(flags["torch"], flags["numpy"])
     assert flags["torch"].tolist() == [[True, False], [True, True]]

@@ -25,8 +25,14 @@ import pytest
 import vibrogym  # noqa: F401  (registers the envs)
 from catalog_cases import LINEAR, contract_case
 from vibrogym.envs import fast
-from vibrogym.envs.functional import (initial_state, linear_params, linear_step, prepare,
-                                      stacked_matrix, step)
+from vibrogym.envs.functional import (
+    initial_state,
+    linear_params,
+    linear_step,
+    prepare,
+    stacked_matrix,
+    step,
+)
 
 
 def _rel(a, b):
@@ -45,27 +51,31 @@ def test_numba_kernel_equals_the_definition(window):
     a, noise, scale = rng.uniform(-1, 1, m), rng.normal(size=p + 1), rng.uniform(0.1, 1, p + 1)
     win = rng.normal(size=(1, window, p)).astype(np.float32)
     w = -rng.uniform(size=q + m)
-    inp = src[:m + 1 + nx].copy()
+    inp = src[: m + 1 + nx].copy()
     inp[:m, 0] = a
-    out, win_def, r_def = linear_step(MT, inp, w, win.copy(), (noise[:p] * scale[:p])[:, None],
-                                      nx=nx, p=p)
+    out, win_def, r_def = linear_step(
+        MT, inp, w, win.copy(), (noise[:p] * scale[:p])[:, None], nx=nx, p=p
+    )
     kernel = fast.linear_step_one or fast._linear_step_one  # compiled when numba is installed
     r = kernel(a, noise, scale, src, dst, MT, win[0], w)
-    assert _rel(dst[m + 1:], out) < 1e-12
+    assert _rel(dst[m + 1 :], out) < 1e-12
     assert _rel(r, r_def) < 1e-12
     np.testing.assert_allclose(win, win_def, rtol=1e-6)  # float32 window, one rounding
 
 
 def _env_run(env_id, steps, scenario):
-    env = gym.make(env_id, expose_state=True, obs_window=2, scenario=scenario,
-                   sensor_noise_std=0.0)
+    env = gym.make(env_id, expose_state=True, obs_window=2, scenario=scenario, sensor_noise_std=0.0)
     obs, info = env.reset(seed=1)
     acts = np.random.default_rng(2).uniform(-1.3, 1.3, (steps,) + env.action_space.shape)
     rec = {"x0": info["state"], "obs0": obs, "x": [], "obs": [], "reward": [], "force": []}
     for a in acts:
         obs, r, _, _, info = env.step(a)
-        for k, v in (("x", info["state"]), ("obs", obs), ("reward", r),
-                     ("force", info["excitation_force"])):
+        for k, v in (
+            ("x", info["state"]),
+            ("obs", obs),
+            ("reward", r),
+            ("force", info["excitation_force"]),
+        ):
             rec[k].append(v)
     return env, acts, {k: np.array(v) for k, v in rec.items()}
 
@@ -73,8 +83,12 @@ def _env_run(env_id, steps, scenario):
 @pytest.mark.parametrize("env_id", LINEAR)
 @pytest.mark.parametrize("backend", ["numpy", "torch"])
 def test_functional_step_reproduces_the_env(env_id, backend):
-    scenario = {"excitation": [{"kind": "impulse", "time": 0.02, "amplitude": 0.002},
-                               {"kind": "initial_deflection", "amplitude": 0.001}]}
+    scenario = {
+        "excitation": [
+            {"kind": "impulse", "time": 0.02, "amplitude": 0.002},
+            {"kind": "initial_deflection", "amplitude": 0.001},
+        ]
+    }
     env, acts, rec = _env_run(env_id, 120, scenario)
     if backend == "torch":
         xp = pytest.importorskip("torch")
@@ -98,8 +112,7 @@ def test_torch_autograd_path_equals_numpy(env_id):
     """The env's contract episode (random excitation, its events: the inverted-L's payload
     change) with actions that require grad."""
     torch = pytest.importorskip("torch")
-    kw = dict(contract_case(env_id)[0], expose_state=True,
-              vectorization_mode="vector_entry_point")
+    kw = dict(contract_case(env_id)[0], expose_state=True, vectorization_mode="vector_entry_point")
     vn = gym.make_vec(env_id, 3, **kw)
     vt = gym.make_vec(env_id, 3, backend="torch", **kw)
     vn.reset(seed=5)

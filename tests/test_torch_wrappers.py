@@ -9,8 +9,7 @@ observations to 1e-5 (float32 observations, normalised in float32 by the wrapper
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.wrappers.vector import (NormalizeObservation, NormalizeReward,
-                                       RecordEpisodeStatistics)
+from gymnasium.wrappers.vector import NormalizeObservation, NormalizeReward, RecordEpisodeStatistics
 
 torch = pytest.importorskip("torch")
 
@@ -20,8 +19,9 @@ from vibrogym.envs.torch_backend import numpy_wrapped  # noqa: E402
 
 
 @pytest.mark.parametrize("env_id", IDS)
-@pytest.mark.parametrize("wrapper", [RecordEpisodeStatistics, NormalizeObservation,
-                                     NormalizeReward])
+@pytest.mark.parametrize(
+    "wrapper", [RecordEpisodeStatistics, NormalizeObservation, NormalizeReward]
+)
 def test_numpy_wrappers_run_on_the_torch_backend(env_id, wrapper):
     """Every catalog env's torch vector env, its contract episode (which crosses an
     autoreset)."""
@@ -47,7 +47,8 @@ def test_numpy_wrappers_run_on_the_torch_backend(env_id, wrapper):
         if "episode" in inn:
             episodes += 1
             for key in ("r", "l"):
-                np.testing.assert_allclose(int_["episode"][key].numpy(), inn["episode"][key],
-                                           rtol=1e-9)
+                np.testing.assert_allclose(
+                    int_["episode"][key].numpy(), inn["episode"][key], rtol=1e-9
+                )
     if wrapper is RecordEpisodeStatistics:
         assert episodes == ends >= 1  # every step that ended an episode was recorded

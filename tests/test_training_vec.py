@@ -75,5 +75,9 @@ def test_a_sampler_without_sample_is_refused():
     import gymnasium as gym
 
     with pytest.raises(ParameterError, match="scenario_sampler"):
-        gym.make_vec("vibrogym/InvertedL-v1", num_envs=2, vectorization_mode="vector_entry_point",
-                     scenario_sampler={"tip_mass": 0.01})
+        gym.make_vec(
+            "vibrogym/InvertedL-v1",
+            num_envs=2,
+            vectorization_mode="vector_entry_point",
+            scenario_sampler={"tip_mass": 0.01},
+        )

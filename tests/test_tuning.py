@@ -11,8 +11,14 @@ from vibrogym.evaluation.suites import Job
 from vibrogym.tasks import TaskError, task_from_dict
 from vibrogym.tasks.jobs import task_jobs
 from vibrogym.tasks.spec import TASKS_DIR
-from vibrogym.tasks.tuning import (PUBLISHED_SUFFIX, Selection, grid_label, select,
-                                   selection_summary, validation_jobs)
+from vibrogym.tasks.tuning import (
+    PUBLISHED_SUFFIX,
+    Selection,
+    grid_label,
+    select,
+    selection_summary,
+    validation_jobs,
+)
 
 AVAILABLE = lambda env_id: ["open_loop", "lqg", "lqg_robust"]  # noqa: E731
 
@@ -33,10 +39,15 @@ def test_validation_jobs_play_only_validation_draws():
     assert labels[0] == grid_label("lqg", {"control_weight_scale": 0.03125})  # by content
     assert len(set(labels)) == 2 and all(lab.startswith("lqg.g") for lab in labels)
     test_names = {sc.name for sc in task.test.scenarios}
-    assert {j.scenario for j in jobs} == {"val00", "val01"} and not test_names & {j.scenario for j in jobs}
+    assert {j.scenario for j in jobs} == {"val00", "val01"} and not test_names & {
+        j.scenario for j in jobs
+    }
     assert {j.seed for j in jobs} == {100}
-    assert {j.controller_spec.options["control_weight_scale"] for j in jobs
-            if j.controller != "open_loop"} == {0.03125, 1.0}
+    assert {
+        j.controller_spec.options["control_weight_scale"]
+        for j in jobs
+        if j.controller != "open_loop"
+    } == {0.03125, 1.0}
 
 
 def test_selection_uses_the_validation_runs_only(tmp_path):
@@ -48,19 +59,36 @@ def test_selection_uses_the_validation_runs_only(tmp_path):
     with ResultStore(tmp_path / "s.sqlite") as store:
         run_jobs(jobs, store, workers=1, backend="serial", progress=False)
         for j in jobs:  # a test-split row of every grid label, with an absurd cost
-            fake = Job(suite=task.suite_name, env_id=j.env_id, scenario="jump_2_to_10g",
-                       controller=j.controller, seed=1000, scenario_options={},
-                       controller_spec=j.controller_spec, episode_length_s=j.episode_length_s,
-                       env_kwargs=j.env_kwargs)
-            store.record(fake, {"lq_cost": 1e-9 if j.controller == grid_label(
-                "lqg", {"control_weight_scale": 1.0}) else 1e9})
+            fake = Job(
+                suite=task.suite_name,
+                env_id=j.env_id,
+                scenario="jump_2_to_10g",
+                controller=j.controller,
+                seed=1000,
+                scenario_options={},
+                controller_spec=j.controller_spec,
+                episode_length_s=j.episode_length_s,
+                env_kwargs=j.env_kwargs,
+            )
+            store.record(
+                fake,
+                {
+                    "lq_cost": 1e-9
+                    if j.controller == grid_label("lqg", {"control_weight_scale": 1.0})
+                    else 1e9
+                },
+            )
         sel = select(task, store, AVAILABLE)["lqg"]
-        rows = {(r.controller, r.scenario, r.seed): r.metrics["lq_cost"]
-                for r in store.rows(suite=f"inverted_l_payload-v{task.version}-validation")}
+        rows = {
+            (r.controller, r.scenario, r.seed): r.metrics["lq_cost"]
+            for r in store.rows(suite=f"inverted_l_payload-v{task.version}-validation")
+        }
     by_hand = {}
     for k, point in enumerate(task.tuning_grid("lqg")):
-        ratios = [rows[(grid_label("lqg", point), sc, 100)] / rows[("open_loop", sc, 100)]
-                  for sc in ("val00", "val01")]
+        ratios = [
+            rows[(grid_label("lqg", point), sc, 100)] / rows[("open_loop", sc, 100)]
+            for sc in ("val00", "val01")
+        ]
         by_hand[k] = sum(ratios) / 2
     best = min(by_hand, key=lambda k: (by_hand[k], k))
     assert sel.options == task.tuning_grid("lqg")[best]
@@ -90,16 +118,25 @@ def test_a_failed_grid_point_is_out_and_missing_runs_refuse(tmp_path):
 
 
 def test_task_jobs_play_the_selection_and_the_published_design():
-    task = _task(lqg={"control_weight_scale": [0.03125, 1.0]},
-                 lqg_robust={"control_weight_scale": [0.03125, 1.0]})
+    task = _task(
+        lqg={"control_weight_scale": [0.03125, 1.0]},
+        lqg_robust={"control_weight_scale": [0.03125, 1.0]},
+    )
     with pytest.raises(TaskError, match=r"tunes \['lqg', 'lqg_robust'\] on its validation split"):
         task_jobs(task, bundled=False, available=AVAILABLE)
-    sels = {b: Selection(b, {"control_weight_scale": 0.03125}, 0.2, (), 2)
-            for b in ("lqg", "lqg_robust")}
+    sels = {
+        b: Selection(b, {"control_weight_scale": 0.03125}, 0.2, (), 2)
+        for b in ("lqg", "lqg_robust")
+    }
     jobs = task_jobs(task, bundled=False, available=AVAILABLE, selections=sels)
     opts = {j.controller: j.controller_spec.options for j in jobs}
-    assert set(opts) == {"open_loop", "lqg", "lqg" + PUBLISHED_SUFFIX, "lqg_robust",
-                         "lqg_robust" + PUBLISHED_SUFFIX}
+    assert set(opts) == {
+        "open_loop",
+        "lqg",
+        "lqg" + PUBLISHED_SUFFIX,
+        "lqg_robust",
+        "lqg_robust" + PUBLISHED_SUFFIX,
+    }
     assert opts["lqg"] == {"control_weight_scale": 0.03125} and opts["lqg.published"] == {}
     prior = {"prior": task.prior.as_dict()}  # equal-prior rows always get the prior
     assert opts["lqg_robust"] == {"control_weight_scale": 0.03125, **prior}
@@ -122,11 +159,15 @@ def test_v1_agents_are_the_current_tasks_agents():
 
     for name, n_agents in (("inverted_l_payload", 41), ("amb_unbalance", 15)):
         task = load_task(name)
-        assert task.training_suite_names == tuple(f"{name}-v{v}"
-                                                  for v in range(1, task.version + 1))
+        assert task.training_suite_names == tuple(
+            f"{name}-v{v}" for v in range(1, task.version + 1)
+        )
         sels = {b: Selection(b, {}, 0.1, (), 12) for b in task.tuning}
-        agents = {j.controller_spec.agent for j in task_jobs(task, selections=sels)
-                  if j.controller_spec.agent}
+        agents = {
+            j.controller_spec.agent
+            for j in task_jobs(task, selections=sels)
+            if j.controller_spec.agent
+        }
         assert len(agents) == n_agents
 
 

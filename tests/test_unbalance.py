@@ -12,8 +12,12 @@ import vibrogym
 from vibrogym import baselines
 from vibrogym.baselines.amb import _lqg_design, _notched_hinf, _rig_pd, _sampled
 from vibrogym.baselines.amb_lqg import design_lqg
-from vibrogym.baselines.unbalance import (design_compensator, frequency_response,
-                                          input_sensitivity, loop_radius)
+from vibrogym.baselines.unbalance import (
+    design_compensator,
+    frequency_response,
+    input_sensitivity,
+    loop_radius,
+)
 from vibrogym.scoring.episode import score_episode
 from vibrogym.plants.amb import AMBParams, linear_model
 from vibrogym.plants.amb.rotor import rpm_to_rad_s
@@ -62,6 +66,7 @@ def test_rate_is_halved_where_the_loop_would_go_unstable():
     env = gym.make(ENV_ID).unwrapped
     G, K = _sampled(linear_model(9000.0, PARAMS), DT), _rig_pd(env)
     from vibrogym.baselines.unbalance import synchronous_compensator
+
     theta = float(rpm_to_rad_s(9000.0)) * DT
     T = input_sensitivity(G, K, theta)
     assert loop_radius(G, K + synchronous_compensator(T, theta, DT, 0.02)) > 1.0
@@ -92,16 +97,16 @@ def test_lqg_closed_loop_poles_are_the_regulator_and_estimator_poles():
         Klqr = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
         Pf = scipy.linalg.solve_discrete_are(A.T, C.T, E @ W @ E.T, V * 1e12)
         L = A @ Pf @ C.T @ np.linalg.inv(C @ Pf @ C.T + V * 1e12)
-        expected = np.concatenate([np.linalg.eigvals(A - B @ Klqr),
-                                   np.linalg.eigvals(A - L @ C)])
+        expected = np.concatenate([np.linalg.eigvals(A - B @ Klqr), np.linalg.eigvals(A - L @ C)])
         got = control.feedback(control.ss(d.Ad, d.Bd, d.C, d.D, DT), K, sign=+1).poles()
         for p in expected:
             assert np.min(np.abs(got - p)) < 1e-6 * max(1.0, abs(p))
 
 
 def test_tachometer_schedules_the_design():
-    env = gym.make(ENV_ID, scenario={"name": "unbalance", "speed_rpm": 3000.0},
-                   episode_length_s=0.01)
+    env = gym.make(
+        ENV_ID, scenario={"name": "unbalance", "speed_rpm": 3000.0}, episode_length_s=0.01
+    )
     ctrl = baselines.make("pd_unbalance", env)
     vibrogym.rollout(env, ctrl, seed=0)
     assert env.unwrapped.tachometer_rpm() == 3000.0
@@ -157,6 +162,7 @@ def test_bending_mode_damping_is_not_reduced():
     the plain H-infinity design lowers it."""
     env = gym.make(ENV_ID).unwrapped
     from vibrogym.baselines.amb import design_hinf
+
     for speed in (3000.0, 6000.0, 9000.0):
         G = _sampled(linear_model(speed, PARAMS), DT)
         pd, hinf_n = _rig_pd(env), _notched_hinf(env, 500.0)

@@ -28,9 +28,13 @@ from vibrogym.untrusted import MAX_DEPTH
 
 AGENT = directory.resolve_agent_path("reference_agents/apg-inverted_l_payload-s1")
 PEAK_BYTES = 300e6
-SUITE = {"name": "hostile", "defaults": {"seeds": [0], "controllers": ["open_loop", "lqg"]},
-         "jobs": [{"env": "vibrogym/InvertedL-v1", "episode_length_s": 0.2,
-                   "scenarios": {"impulse": {}}}]}
+SUITE = {
+    "name": "hostile",
+    "defaults": {"seeds": [0], "controllers": ["open_loop", "lqg"]},
+    "jobs": [
+        {"env": "vibrogym/InvertedL-v1", "episode_length_s": 0.2, "scenarios": {"impulse": {}}}
+    ],
+}
 
 
 @pytest.fixture()
@@ -46,7 +50,8 @@ def marker(tmp_path, monkeypatch) -> Path:
     """A module ``vg_marker`` on sys.path that writes a file when imported: the proof that
     data made the project import (and so run) code."""
     (tmp_path / "vg_marker.py").write_text(
-        f"open({str(tmp_path / 'IMPORTED')!r}, 'w').write('ran')\n")
+        f"open({str(tmp_path / 'IMPORTED')!r}, 'w').write('ran')\n"
+    )
     monkeypatch.syspath_prepend(str(tmp_path))
     yield tmp_path / "IMPORTED"
     sys.modules.pop("vg_marker", None)
@@ -103,8 +108,19 @@ def test_a_sparse_giant_in_an_agent_directory_is_refused_by_its_digest(agent, tm
         bounded(directory.agent_digest, agent)
     suite = tmp_path / "s.yaml"
     suite.write_text(json.dumps(SUITE))
-    err = one_line_error(capsys, ["bench", "--suite", str(suite), "--agent", str(agent),
-                                  "--store", str(tmp_path / "r.sqlite"), "--no-progress"])
+    err = one_line_error(
+        capsys,
+        [
+            "bench",
+            "--suite",
+            str(suite),
+            "--agent",
+            str(agent),
+            "--store",
+            str(tmp_path / "r.sqlite"),
+            "--no-progress",
+        ],
+    )
     assert "extra.bin" in err
 
 
@@ -119,14 +135,17 @@ def test_a_symlink_out_of_an_agent_directory_is_not_followed(agent, tmp_path):
         directory.agent_digest(agent)
 
 
-@pytest.mark.parametrize("field, value, message", [
-    ("num_timesteps", float("nan"), "num_timesteps"),
-    ("num_timesteps", "1e5", "num_timesteps"),
-    ("num_timesteps", -3, "num_timesteps"),
-    ("seed", "zero", "seed"),
-    ("metrics", [1, 2], "metrics"),
-    ("env_kwargs", "x", "env_kwargs"),
-])
+@pytest.mark.parametrize(
+    "field, value, message",
+    [
+        ("num_timesteps", float("nan"), "num_timesteps"),
+        ("num_timesteps", "1e5", "num_timesteps"),
+        ("num_timesteps", -3, "num_timesteps"),
+        ("seed", "zero", "seed"),
+        ("metrics", [1, 2], "metrics"),
+        ("env_kwargs", "x", "env_kwargs"),
+    ],
+)
 def test_malformed_agent_fields_are_one_line(agent, field, value, message):
     meta = json.loads((agent / "agent.json").read_text())
     meta[field] = value
@@ -142,10 +161,13 @@ def test_deep_agent_json_is_refused(agent, capsys):
     one_line_error(capsys, ["evaluate", "--controller", str(agent), "--seeds", "0"])
 
 
-@pytest.mark.parametrize("content", [
-    b"\x00" * 64,  # not a zip
-    None,  # an object array (a pickle inside the .npy)
-])
+@pytest.mark.parametrize(
+    "content",
+    [
+        b"\x00" * 64,  # not a zip
+        None,  # an object array (a pickle inside the .npy)
+    ],
+)
 def test_a_bad_normalisation_file_is_refused(agent, content, capsys):
     meta = json.loads((agent / "agent.json").read_text())
     meta["normalize"] = True
@@ -171,11 +193,22 @@ def test_deep_yaml_is_one_line_in_suites_tasks_and_train_configs(tmp_path, capsy
         load_task(suite)
     with pytest.raises(VibrogymError, match="nests deeper"):
         hyperparams.load_config("ppo", "vibrogym/InvertedL-v1", suite)
-    err = one_line_error(capsys, ["train", "--algo", "ppo", "--env", "vibrogym/InvertedL-v1",
-                                  "--config", str(suite), "--total-steps", "256"])
+    err = one_line_error(
+        capsys,
+        [
+            "train",
+            "--algo",
+            "ppo",
+            "--env",
+            "vibrogym/InvertedL-v1",
+            "--config",
+            str(suite),
+            "--total-steps",
+            "256",
+        ],
+    )
     assert "nests deeper" in err
-    one_line_error(capsys, ["bench", "--suite", str(suite), "--store",
-                            str(tmp_path / "r.sqlite")])
+    one_line_error(capsys, ["bench", "--suite", str(suite), "--store", str(tmp_path / "r.sqlite")])
 
 
 # ----------------------------------------------------------------------- module:Name ids
@@ -184,8 +217,10 @@ def test_a_module_env_id_in_a_suite_is_refused_without_importing(tmp_path, marke
     data["jobs"][0]["env"] = "vg_marker:Env-v0"
     suite = tmp_path / "s.yaml"
     suite.write_text(json.dumps(data))
-    one_line_error(capsys, ["bench", "--suite", str(suite), "--store",
-                            str(tmp_path / "r.sqlite"), "--no-progress"])
+    one_line_error(
+        capsys,
+        ["bench", "--suite", str(suite), "--store", str(tmp_path / "r.sqlite"), "--no-progress"],
+    )
     assert not marker.exists()
 
 
@@ -215,8 +250,22 @@ def store(tmp_path_factory):
     d = tmp_path_factory.mktemp("hostile")
     (d / "s.yaml").write_text(json.dumps(SUITE))
     db = d / "r.sqlite"
-    assert main(["bench", "--suite", str(d / "s.yaml"), "--store", str(db), "--workers", "1",
-                 "--no-progress", "--no-leaderboard"]) == 0
+    assert (
+        main(
+            [
+                "bench",
+                "--suite",
+                str(d / "s.yaml"),
+                "--store",
+                str(db),
+                "--workers",
+                "1",
+                "--no-progress",
+                "--no-leaderboard",
+            ]
+        )
+        == 0
+    )
     return db
 
 
@@ -226,16 +275,26 @@ def forged(store, tmp_path, **changes) -> Path:
     db = tmp_path / "forged.sqlite"
     db.write_bytes(store.read_bytes())
     con = sqlite3.connect(db)
-    row = dict(zip(_CHECKED, con.execute(f"SELECT {', '.join(_CHECKED)} FROM jobs WHERE "
-                                         f"controller = 'lqg'").fetchone()))
+    row = dict(
+        zip(
+            _CHECKED,
+            con.execute(
+                f"SELECT {', '.join(_CHECKED)} FROM jobs WHERE controller = 'lqg'"
+            ).fetchone(),
+        )
+    )
     series = changes.pop("series", None)
     row.update(changes)
     sets = "".join(f"{c} = ?, " for c in changes)
-    con.execute(f"UPDATE jobs SET {sets}checksum = ? WHERE key = ?",
-                (*changes.values(), _checksum(row), row["key"]))
+    con.execute(
+        f"UPDATE jobs SET {sets}checksum = ? WHERE key = ?",
+        (*changes.values(), _checksum(row), row["key"]),
+    )
     if series is not None:
-        con.execute("UPDATE series SET npz = ?, checksum = ? WHERE key = ?",
-                    (series, _blob_checksum(series), row["key"]))
+        con.execute(
+            "UPDATE series SET npz = ?, checksum = ? WHERE key = ?",
+            (series, _blob_checksum(series), row["key"]),
+        )
     con.execute("DELETE FROM provenance")  # a forger cannot sign: every row unverified
     con.commit()
     con.close()
@@ -250,24 +309,56 @@ def npz(**arrays) -> bytes:
     return buf.getvalue()
 
 
-@pytest.mark.parametrize("changes", [
-    {"metrics": deep_json(100_000)},
-    {"metrics": json.dumps({"lq_cost": "0.001"})},
-    {"config": deep_json(5000)},
-    {"timings": json.dumps({"design_s": [1]})},
-    {"series": npz(outputs=np.zeros(5), fs=np.array(200.0))},  # 1-D outputs
-    {"series": npz(outputs=np.zeros((10, 2)), fs=np.array(-1.0))},
-    {"series": npz(outputs=np.zeros((2, 5000)), fs=np.array(200.0))},  # 5000 channels
-    {"series": b"PK\x03\x04 not a zip"},
-], ids=["deep-metrics", "string-metric", "deep-config", "list-timing", "1d-series",
-        "negative-fs", "wide-series", "not-a-zip"])
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {"metrics": deep_json(100_000)},
+        {"metrics": json.dumps({"lq_cost": "0.001"})},
+        {"config": deep_json(5000)},
+        {"timings": json.dumps({"design_s": [1]})},
+        {"series": npz(outputs=np.zeros(5), fs=np.array(200.0))},  # 1-D outputs
+        {"series": npz(outputs=np.zeros((10, 2)), fs=np.array(-1.0))},
+        {"series": npz(outputs=np.zeros((2, 5000)), fs=np.array(200.0))},  # 5000 channels
+        {"series": b"PK\x03\x04 not a zip"},
+    ],
+    ids=[
+        "deep-metrics",
+        "string-metric",
+        "deep-config",
+        "list-timing",
+        "1d-series",
+        "negative-fs",
+        "wide-series",
+        "not-a-zip",
+    ],
+)
 def test_forged_rows_never_give_a_traceback(store, tmp_path, capsys, changes):
     db = forged(store, tmp_path, **changes)
-    for argv in (["leaderboard", "--store", str(db)],
-                 ["leaderboard", "--store", str(db), "--format", "html", "--output",
-                  str(tmp_path / "b.html")],
-                 ["plot", "--store", str(db), "--env", "vibrogym/InvertedL-v1", "--scenario",
-                  "impulse", "--controller", "lqg", "--output", str(tmp_path / "p.png")]):
+    for argv in (
+        ["leaderboard", "--store", str(db)],
+        [
+            "leaderboard",
+            "--store",
+            str(db),
+            "--format",
+            "html",
+            "--output",
+            str(tmp_path / "b.html"),
+        ],
+        [
+            "plot",
+            "--store",
+            str(db),
+            "--env",
+            "vibrogym/InvertedL-v1",
+            "--scenario",
+            "impulse",
+            "--controller",
+            "lqg",
+            "--output",
+            str(tmp_path / "p.png"),
+        ],
+    ):
         code = bounded(main, argv)
         err = capsys.readouterr().err
         assert code in (0, 1, 2) and "Traceback" not in err, (argv[0], err)
@@ -276,16 +367,27 @@ def test_forged_rows_never_give_a_traceback(store, tmp_path, capsys, changes):
 
 def test_a_module_env_id_in_a_store_row_never_imports(store, tmp_path, marker, capsys):
     con = sqlite3.connect(store)
-    config = json.loads(con.execute("SELECT config FROM jobs WHERE controller = 'lqg'"
-                                    ).fetchone()[0])
+    config = json.loads(
+        con.execute("SELECT config FROM jobs WHERE controller = 'lqg'").fetchone()[0]
+    )
     con.close()
     config["env_id"] = "vg_marker:Env-v0"
-    db = forged(store, tmp_path, env_id="vg_marker:Env-v0",
-                config=json.dumps(config, sort_keys=True))
-    for argv in (["leaderboard", "--store", str(db), "--format", "html", "--output",
-                  str(tmp_path / "b.html")],
-                 ["leaderboard", "--store", str(db)],
-                 ["verify", str(db), "--sample", "0"]):
+    db = forged(
+        store, tmp_path, env_id="vg_marker:Env-v0", config=json.dumps(config, sort_keys=True)
+    )
+    for argv in (
+        [
+            "leaderboard",
+            "--store",
+            str(db),
+            "--format",
+            "html",
+            "--output",
+            str(tmp_path / "b.html"),
+        ],
+        ["leaderboard", "--store", str(db)],
+        ["verify", str(db), "--sample", "0"],
+    ):
         code = main(argv)
         err = capsys.readouterr().err
         assert code in (0, 1, 2) and "Traceback" not in err, (argv[0], err)
@@ -296,25 +398,48 @@ def test_a_module_env_id_in_a_store_row_never_imports(store, tmp_path, marker, c
 def test_an_episode_too_long_to_store_is_refused_before_it_runs(tmp_path, capsys):
     """3600 s at 20 kHz is within the AMB env's own ranges: 7.2e7 steps, whose series
     exhausted memory after a minute."""
-    data = {"name": "long", "defaults": {"seeds": [0], "controllers": ["open_loop"]},
-            "jobs": [{"env": "vibrogym/AMBSpindle-v1", "episode_length_s": 3600,
-                      "env_kwargs": {"control_rate_hz": 20000},
-                      "scenarios": {"unbalance": {}}}]}
+    data = {
+        "name": "long",
+        "defaults": {"seeds": [0], "controllers": ["open_loop"]},
+        "jobs": [
+            {
+                "env": "vibrogym/AMBSpindle-v1",
+                "episode_length_s": 3600,
+                "env_kwargs": {"control_rate_hz": 20000},
+                "scenarios": {"unbalance": {}},
+            }
+        ],
+    }
     suite = tmp_path / "long.yaml"
     suite.write_text(json.dumps(data))
-    err = bounded(one_line_error, capsys, ["bench", "--suite", str(suite), "--store",
-                                           str(tmp_path / "r.sqlite"), "--no-progress"])
+    err = bounded(
+        one_line_error,
+        capsys,
+        ["bench", "--suite", str(suite), "--store", str(tmp_path / "r.sqlite"), "--no-progress"],
+    )
     assert "72000000 control steps" in err
 
 
 def test_small_inputs_are_checked(capsys):
     import gymnasium as gym
 
-    err = one_line_error(capsys, ["evaluate", "--env", "vibrogym/InvertedL-v1", "--controller",
-                                  "lqg", "--episode-length-s", "0"])
+    err = one_line_error(
+        capsys,
+        [
+            "evaluate",
+            "--env",
+            "vibrogym/InvertedL-v1",
+            "--controller",
+            "lqg",
+            "--episode-length-s",
+            "0",
+        ],
+    )
     assert "episode_length_s = 0.0 s is outside" in err
     with pytest.raises(VibrogymError, match="num_envs must be an integer"):
-        gym.make_vec("vibrogym/InvertedL-v1", num_envs=True, vectorization_mode="vector_entry_point")
+        gym.make_vec(
+            "vibrogym/InvertedL-v1", num_envs=True, vectorization_mode="vector_entry_point"
+        )
 
 
 def test_markdown_cells_cannot_break_their_table():
@@ -332,8 +457,18 @@ def test_an_edited_agent_is_a_new_row_and_its_old_rows_are_replaced(agent, tmp_p
     suite = tmp_path / "s.yaml"
     suite.write_text(json.dumps(SUITE))
     db = tmp_path / "r.sqlite"
-    argv = ["bench", "--suite", str(suite), "--agent", str(agent), "--store", str(db),
-            "--workers", "1", "--no-progress"]
+    argv = [
+        "bench",
+        "--suite",
+        str(suite),
+        "--agent",
+        str(agent),
+        "--store",
+        str(db),
+        "--workers",
+        "1",
+        "--no-progress",
+    ]
     assert main(argv) == 0
     capsys.readouterr()
     meta = json.loads((agent / "agent.json").read_text())
@@ -346,6 +481,5 @@ def test_an_edited_agent_is_a_new_row_and_its_old_rows_are_replaced(agent, tmp_p
     label = submission(agent).label  # a user's copy: apg+<recipe>.s1, never the bundled apg
     assert "3 jobs, 2 already done, 1 run" in out and f"1 row(s) of {label} left out" in out
     assert main(["leaderboard", "--store", str(db), "--format", "csv"]) == 0
-    apg = [line.split(",") for line in capsys.readouterr().out.splitlines()
-           if f",{label}," in line]
+    apg = [line.split(",") for line in capsys.readouterr().out.splitlines() if f",{label}," in line]
     assert apg and all(cols[6] == "1" for cols in apg)  # one seed: the rows never mixed

@@ -52,21 +52,53 @@ def zoo_run(tmp_path_factory):
     run = tmp_path_factory.mktemp("logs") / "ppo" / f"{ENV_NAME}_1"
     params = run / ENV_NAME
     params.mkdir(parents=True)
-    venv = VecNormalize(make_vec_env(ENV, n_envs=1, seed=7, env_kwargs=ENV_KWARGS),
-                        norm_obs=True, norm_reward=False, gamma=0.99)
-    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=32, n_epochs=1, seed=7,
-                policy_kwargs={"net_arch": [8, 8]}, device="cpu")
+    venv = VecNormalize(
+        make_vec_env(ENV, n_envs=1, seed=7, env_kwargs=ENV_KWARGS),
+        norm_obs=True,
+        norm_reward=False,
+        gamma=0.99,
+    )
+    model = PPO(
+        "MlpPolicy",
+        venv,
+        n_steps=64,
+        batch_size=32,
+        n_epochs=1,
+        seed=7,
+        policy_kwargs={"net_arch": [8, 8]},
+        device="cpu",
+    )
     model.learn(64)
     model.save(run / ENV_NAME)  # <env name>.zip
     venv.save(params / "vecnormalize.pkl")
-    _zoo_dump(params / "config.yml", {
-        "n_envs": 1, "n_timesteps": 64.0, "n_steps": 64, "batch_size": 32, "n_epochs": 1,
-        "normalize": "{'norm_obs': True, 'norm_reward': False}", "policy": "MlpPolicy",
-        "policy_kwargs": "dict(net_arch=[8, 8])"})
-    _zoo_dump(params / "args.yml", {
-        "algo": "ppo", "env": ENV, "env_kwargs": dict(ENV_KWARGS), "seed": 7,
-        "n_timesteps": -1, "log_folder": str(run.parents[1]), "hyperparams": None,
-        "gym_packages": ["vibrogym"], "trained_agent": "", "vec_env": "dummy"})
+    _zoo_dump(
+        params / "config.yml",
+        {
+            "n_envs": 1,
+            "n_timesteps": 64.0,
+            "n_steps": 64,
+            "batch_size": 32,
+            "n_epochs": 1,
+            "normalize": "{'norm_obs': True, 'norm_reward': False}",
+            "policy": "MlpPolicy",
+            "policy_kwargs": "dict(net_arch=[8, 8])",
+        },
+    )
+    _zoo_dump(
+        params / "args.yml",
+        {
+            "algo": "ppo",
+            "env": ENV,
+            "env_kwargs": dict(ENV_KWARGS),
+            "seed": 7,
+            "n_timesteps": -1,
+            "log_folder": str(run.parents[1]),
+            "hyperparams": None,
+            "gym_packages": ["vibrogym"],
+            "trained_agent": "",
+            "vec_env": "dummy",
+        },
+    )
     (params / "command.txt").write_text("python -m rl_zoo3.train --algo ppo ...")
     return run, model, venv
 
@@ -103,13 +135,31 @@ def test_zoo_run_converts_and_plays_as_sb3(zoo_run, tmp_path, capsys):
 
     run, model, venv = zoo_run
     out = tmp_path / "agent"
-    assert main(["convert", "--from-zoo", str(run), "--output", str(out), "--trust-agent",
-                 "--name", "zoo_ppo"]) == 0
+    assert (
+        main(
+            [
+                "convert",
+                "--from-zoo",
+                str(run),
+                "--output",
+                str(out),
+                "--trust-agent",
+                "--name",
+                "zoo_ppo",
+            ]
+        )
+        == 0
+    )
     assert "vibrogym evaluate" in capsys.readouterr().out
     agent = SavedAgent.load(out)
     meta = agent.metadata
     assert (agent.algo, agent.env_id, agent.env_kwargs, agent.seed, agent.name) == (
-        "ppo", ENV, ENV_KWARGS, 7, "zoo_ppo")
+        "ppo",
+        ENV,
+        ENV_KWARGS,
+        7,
+        "zoo_ppo",
+    )
     assert meta["normalize"] and meta["observation_scaled"] and agent.observation_scaled
     assert agent.num_timesteps == model.num_timesteps == 64
     assert meta["source"]["kind"] == "rl_zoo3" and meta["source"]["zoo_model"] == "final"
@@ -119,7 +169,7 @@ def test_zoo_run_converts_and_plays_as_sb3(zoo_run, tmp_path, capsys):
     ctrl = agent.controller(env)
     assert ctrl.legacy_scale is None  # scaled observations: fed as observed
     ep = rollout(env, ctrl, seed=3)
-    obs = np.asarray(ep.observations[:len(ep.actions)])
+    obs = np.asarray(ep.observations[: len(ep.actions)])
     want, _ = model.predict(venv.normalize_obs(obs.astype(np.float32)), deterministic=True)
     np.testing.assert_allclose(ep.actions, np.clip(want, -1, 1), rtol=0, atol=1e-6)
     assert np.abs(ep.actions).max() > 0  # the check is not vacuous
@@ -129,13 +179,26 @@ def test_a_zoo_agent_is_scored_by_evaluate(zoo_run, tmp_path, capsys):
     """The acceptance's path: convert, then ``vibrogym evaluate`` plays it (no trust needed
     afterwards) and prints its metrics; the run itself, or its bare zip, is refused with the
     conversion command to run."""
-    for path, hint in ((zoo_run[0], "vibrogym convert --from-zoo"),
-                       (zoo_run[0] / f"{ENV_NAME}.zip", "vibrogym convert --from-sb3")):
+    for path, hint in (
+        (zoo_run[0], "vibrogym convert --from-zoo"),
+        (zoo_run[0] / f"{ENV_NAME}.zip", "vibrogym convert --from-sb3"),
+    ):
         assert main(["evaluate", "--env", ENV, "--controller", str(path)]) == 2
         assert hint in capsys.readouterr().err
     out = tmp_path / "agent"
-    assert main(["convert", "--from-zoo", str(zoo_run[0] / ENV_NAME), "--output", str(out),
-                 "--trust-agent"]) == 0
+    assert (
+        main(
+            [
+                "convert",
+                "--from-zoo",
+                str(zoo_run[0] / ENV_NAME),
+                "--output",
+                str(out),
+                "--trust-agent",
+            ]
+        )
+        == 0
+    )
     capsys.readouterr()
     assert main(["evaluate", "--env", ENV, "--controller", str(out), "--seeds", "0"]) == 0
     text = capsys.readouterr().out
@@ -149,13 +212,27 @@ def test_a_converted_agent_is_a_submission_of_its_own(zoo_run, tmp_path, capsys)
     from vibrogym.agents.saved_agent import SavedAgent
     from vibrogym.agents.submission import submission
 
-    assert main(["convert", "--from-zoo", str(zoo_run[0]), "--trust-agent", "--output",
-                 str(tmp_path / "x"), "--name", "ppo"]) == 2
+    assert (
+        main(
+            [
+                "convert",
+                "--from-zoo",
+                str(zoo_run[0]),
+                "--trust-agent",
+                "--output",
+                str(tmp_path / "x"),
+                "--name",
+                "ppo",
+            ]
+        )
+        == 2
+    )
     assert "bundled reference agent family" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
     out = tmp_path / "ppo"  # a directory name is no submission name
-    assert main(["convert", "--from-zoo", str(zoo_run[0]), "--trust-agent", "--output",
-                 str(out)]) == 0
+    assert (
+        main(["convert", "--from-zoo", str(zoo_run[0]), "--trust-agent", "--output", str(out)]) == 0
+    )
     assert SavedAgent.load(out).metadata["name"] == "ppo-vibrogym-InvertedL-v1-64"
     assert submission(out).family.startswith("ppo-vibrogym-InvertedL-v1-64+")
 
@@ -167,8 +244,9 @@ def test_an_agent_json_without_the_flag_follows_its_env_version(zoo_run, tmp_pat
     from vibrogym.agents.saved_agent import SavedAgent
 
     out = tmp_path / "agent"
-    assert main(["convert", "--from-zoo", str(zoo_run[0]), "--output", str(out),
-                 "--trust-agent"]) == 0
+    assert (
+        main(["convert", "--from-zoo", str(zoo_run[0]), "--output", str(out), "--trust-agent"]) == 0
+    )
     meta = json.loads((out / "agent.json").read_text())
     del meta["observation_scaled"]
     (out / "agent.json").write_text(json.dumps(meta))
@@ -178,8 +256,9 @@ def test_an_agent_json_without_the_flag_follows_its_env_version(zoo_run, tmp_pat
     (out / "agent.json").write_text(json.dumps(meta))
     agent = SavedAgent.load(out)
     assert not agent.observation_scaled
-    np.testing.assert_array_equal(agent.controller().legacy_scale,
-                                  agent.make_env().unwrapped.observation_scale)
+    np.testing.assert_array_equal(
+        agent.controller().legacy_scale, agent.make_env().unwrapped.observation_scale
+    )
 
 
 def test_convert_from_sb3_matches_the_zoo_conversion(zoo_run, tmp_path):
@@ -190,10 +269,27 @@ def test_convert_from_sb3_matches_the_zoo_conversion(zoo_run, tmp_path):
     run = zoo_run[0]
     a, b = tmp_path / "zoo", tmp_path / "sb3"
     assert main(["convert", "--from-zoo", str(run), "--output", str(a), "--trust-agent"]) == 0
-    assert main(["convert", "--from-sb3", str(run / f"{ENV_NAME}.zip"), "--algo", "ppo",
-                 "--env", ENV, "--env-kwargs", "{obs_window: 2}", "--vecnormalize",
-                 str(run / ENV_NAME / "vecnormalize.pkl"), "--output", str(b),
-                 "--trust-agent"]) == 0
+    assert (
+        main(
+            [
+                "convert",
+                "--from-sb3",
+                str(run / f"{ENV_NAME}.zip"),
+                "--algo",
+                "ppo",
+                "--env",
+                ENV,
+                "--env-kwargs",
+                "{obs_window: 2}",
+                "--vecnormalize",
+                str(run / ENV_NAME / "vecnormalize.pkl"),
+                "--output",
+                str(b),
+                "--trust-agent",
+            ]
+        )
+        == 0
+    )
     assert (a / "policy.safetensors").read_bytes() == (b / "policy.safetensors").read_bytes()
     na, nb = SavedAgent.load(a).normalization(), SavedAgent.load(b).normalization()
     np.testing.assert_array_equal(na.obs_mean, nb.obs_mean)
@@ -208,22 +304,31 @@ def _edit(path: Path, **changes) -> None:
     _zoo_dump(path, {**_read_zoo_yaml(path), **changes})
 
 
-@pytest.mark.parametrize("damage, message", [
-    (lambda p: _edit(p / "args.yml", algo="dqn"), "algo 'dqn' is not one of"),
-    (lambda p: _edit(p / "args.yml", env="os:system"), "module:Name"),
-    (lambda p: _edit(p / "args.yml", env="CartPole-v1"), "not a vibrogym env"),
-    (lambda p: _edit(p / "config.yml", env_wrapper="gymnasium.wrappers.FrameStackObservation"),
-     "env_wrapper"),
-    (lambda p: (p / "vecnormalize.pkl").unlink(), "vecnormalize.pkl is missing"),
-    (lambda p: (p.parent / f"{ENV_NAME}.zip").unlink(), "has no vibrogym-InvertedL-v1.zip"),
-    (lambda p: _edit(p / "args.yml", env_kwargs={"obs_window": 3}), "observes"),
-])
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        (lambda p: _edit(p / "args.yml", algo="dqn"), "algo 'dqn' is not one of"),
+        (lambda p: _edit(p / "args.yml", env="os:system"), "module:Name"),
+        (lambda p: _edit(p / "args.yml", env="CartPole-v1"), "not a vibrogym env"),
+        (
+            lambda p: _edit(
+                p / "config.yml", env_wrapper="gymnasium.wrappers.FrameStackObservation"
+            ),
+            "env_wrapper",
+        ),
+        (lambda p: (p / "vecnormalize.pkl").unlink(), "vecnormalize.pkl is missing"),
+        (lambda p: (p.parent / f"{ENV_NAME}.zip").unlink(), "has no vibrogym-InvertedL-v1.zip"),
+        (lambda p: _edit(p / "args.yml", env_kwargs={"obs_window": 3}), "observes"),
+    ],
+)
 def test_a_zoo_run_that_cannot_be_replayed_is_refused(zoo_run, tmp_path, capsys, damage, message):
     params = _copy(zoo_run, tmp_path) / ENV_NAME
     damage(params)
     out = tmp_path / "agent"
-    assert main(["convert", "--from-zoo", str(params.parent), "--output", str(out),
-                 "--trust-agent"]) == 2
+    assert (
+        main(["convert", "--from-zoo", str(params.parent), "--output", str(out), "--trust-agent"])
+        == 2
+    )
     err = capsys.readouterr().err
     assert message in err, err
     assert not out.exists()
@@ -237,8 +342,19 @@ def test_python_tags_in_zoo_yaml_never_run(zoo_run, tmp_path, capsys):
     for name in ("args.yml", "config.yml"):
         params = _copy(zoo_run, tmp_path / name) / ENV_NAME
         (params / name).write_text(payload)
-        assert main(["convert", "--from-zoo", str(params), "--output",
-                     str(tmp_path / name / "out"), "--trust-agent"]) == 2
+        assert (
+            main(
+                [
+                    "convert",
+                    "--from-zoo",
+                    str(params),
+                    "--output",
+                    str(tmp_path / name / "out"),
+                    "--trust-agent",
+                ]
+            )
+            == 2
+        )
         assert "OrderedDict" in capsys.readouterr().err
         assert not marker.exists()
 
@@ -257,24 +373,47 @@ def test_every_zoo_algorithm_converts_and_acts_as_sb3(algo, tmp_path):
 
     torch.set_num_threads(1)
     env = gym.make(ENV, episode_length_s=0.2)
-    kwargs = ({"n_steps": 32, "batch_size": 32, "n_epochs": 1} if algo == "recurrent_ppo"
-              else {"learning_starts": 16, "batch_size": 16})
+    kwargs = (
+        {"n_steps": 32, "batch_size": 32, "n_epochs": 1}
+        if algo == "recurrent_ppo"
+        else {"learning_starts": 16, "batch_size": 16}
+    )
     policy = "MlpLstmPolicy" if algo == "recurrent_ppo" else "MlpPolicy"
-    arch = {"lstm_hidden_size": 8, "net_arch": [8]} if algo == "recurrent_ppo" else {
-        "net_arch": [8, 8]}
+    arch = (
+        {"lstm_hidden_size": 8, "net_arch": [8]}
+        if algo == "recurrent_ppo"
+        else {"net_arch": [8, 8]}
+    )
     model = algo_class(algo)(policy, env, seed=5, device="cpu", policy_kwargs=arch, **kwargs)
     model.learn(64)
     model.save(tmp_path / "model")
     out = tmp_path / "agent"
-    assert main(["convert", "--from-sb3", str(tmp_path / "model.zip"), "--algo", algo,
-                 "--env", ENV, "--env-kwargs", "{episode_length_s: 0.2}", "--output", str(out),
-                 "--trust-agent"]) == 0
+    assert (
+        main(
+            [
+                "convert",
+                "--from-sb3",
+                str(tmp_path / "model.zip"),
+                "--algo",
+                algo,
+                "--env",
+                ENV,
+                "--env-kwargs",
+                "{episode_length_s: 0.2}",
+                "--output",
+                str(out),
+                "--trust-agent",
+            ]
+        )
+        == 0
+    )
     agent = SavedAgent.load(out)
     assert agent.algo == algo and not agent.metadata["normalize"] and agent.observation_scaled
     ep = rollout(env, agent.controller(env), seed=2)
     state, want = None, []
-    for k, obs in enumerate(ep.observations[:len(ep.actions)]):
-        a, state = model.predict(obs, state=state, episode_start=np.array([k == 0]),
-                                 deterministic=True)
+    for k, obs in enumerate(ep.observations[: len(ep.actions)]):
+        a, state = model.predict(
+            obs, state=state, episode_start=np.array([k == 0]), deterministic=True
+        )
         want.append(a)
     np.testing.assert_allclose(ep.actions, np.clip(want, -1, 1), rtol=0, atol=1e-6)

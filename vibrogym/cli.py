@@ -28,8 +28,18 @@ from vibrogym import __version__
 from vibrogym.errors import VibrogymError
 
 #: Subcommands in the order ``--help`` lists them (module names under vibrogym.commands).
-COMMANDS = ("list", "evaluate", "bench", "leaderboard", "plot", "verify", "train", "convert",
-            "payload-experiment", "beam-study")
+COMMANDS = (
+    "list",
+    "evaluate",
+    "bench",
+    "leaderboard",
+    "plot",
+    "verify",
+    "train",
+    "convert",
+    "payload-experiment",
+    "beam-study",
+)
 #: Top-level modules of the ``rl`` extra (``pip install 'vibrogym[rl]'``).
 RL_EXTRA = ("torch", "stable_baselines3", "sb3_contrib")
 #: Exit status of a user error (as argparse uses for bad arguments).
@@ -48,17 +58,23 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="vibrogym",
-        description="Benchmark suite for active vibration control: envs, baselines, agents.")
+        description="Benchmark suite for active vibration control: envs, baselines, agents.",
+    )
     parser.add_argument("--version", action="version", version=f"vibrogym {__version__}")
-    parser.add_argument("--debug", action="store_true",
-                        help="show the traceback of user errors too")
+    parser.add_argument(
+        "--debug", action="store_true", help="show the traceback of user errors too"
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in COMMANDS:
         module = importlib.import_module(f"vibrogym.commands.{name.replace('-', '_')}")
         p = module.add_parser(sub)
         # SUPPRESS: `vibrogym --debug CMD` and `vibrogym CMD --debug` both work
-        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
-                       help="show the traceback of user errors too")
+        p.add_argument(
+            "--debug",
+            action="store_true",
+            default=argparse.SUPPRESS,
+            help="show the traceback of user errors too",
+        )
         p.set_defaults(_run=module.run)
     return parser
 
@@ -102,8 +118,11 @@ def main(argv: list[str] | None = None) -> int:
             raise
         if args.debug:
             traceback.print_exc()
-        print(f"vibrogym {args.command}: error: this needs {missing}, part of "
-              f"the rl extra: pip install 'vibrogym[rl]'", file=sys.stderr)
+        print(
+            f"vibrogym {args.command}: error: this needs {missing}, part of "
+            f"the rl extra: pip install 'vibrogym[rl]'",
+            file=sys.stderr,
+        )
         return USER_ERROR
 
 

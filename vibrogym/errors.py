@@ -78,7 +78,8 @@ def check_range(name: str, value, low: float, high: float, unit: str = "") -> fl
 def check_int(name: str, value, low: int, high: int) -> int:
     """Return ``value`` as int if it is an integer (not a bool, not 2.5) in [low, high]."""
     is_int = isinstance(value, (numbers.Integral, np.integer)) and not isinstance(
-        value, (bool, np.bool_))
+        value, (bool, np.bool_)
+    )
     if not is_int:
         raise ParameterError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
     if not low <= int(value) <= high:
@@ -131,8 +132,9 @@ def did_you_mean(word, choices: Iterable, n: int = 1, cutoff: float = 0.6) -> st
     """
     if not isinstance(word, str):
         return ""
-    close = difflib.get_close_matches(word, [c for c in choices if isinstance(c, str)], n=n,
-                                      cutoff=cutoff)
+    close = difflib.get_close_matches(
+        word, [c for c in choices if isinstance(c, str)], n=n, cutoff=cutoff
+    )
     return f" (did you mean {' or '.join(map(repr, close))}?)" if close else ""
 
 
@@ -140,8 +142,9 @@ def check_choice(name: str, value, allowed) -> str:
     """Raise :class:`ParameterError` unless ``value`` is one of ``allowed`` (the message
     lists them, with a :func:`did_you_mean` hint)."""
     if value not in allowed:
-        raise ParameterError(f"{name} = {value!r} is not one of {sorted(allowed)}"
-                             f"{did_you_mean(value, allowed)}")
+        raise ParameterError(
+            f"{name} = {value!r} is not one of {sorted(allowed)}{did_you_mean(value, allowed)}"
+        )
     return value
 
 

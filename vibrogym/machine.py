@@ -37,8 +37,11 @@ def blas() -> list[dict]:
     except ImportError:  # a dependency, but a broken install should not stop a bench
         return []
     keys = ("internal_api", "version", "architecture", "num_threads")
-    return [{k: info.get(k) for k in keys} for info in threadpool_info()
-            if info.get("user_api") == "blas"]
+    return [
+        {k: info.get(k) for k in keys}
+        for info in threadpool_info()
+        if info.get("user_api") == "blas"
+    ]
 
 
 def describe(host: bool = True) -> dict:
@@ -48,9 +51,14 @@ def describe(host: bool = True) -> dict:
 
     import vibrogym
 
-    out = {"cpu": cpu_model(), "blas": blas(), "platform": platform.platform(),
-           "python": platform.python_version(), "numpy": np.__version__,
-           "vibrogym": vibrogym.__version__}
+    out = {
+        "cpu": cpu_model(),
+        "blas": blas(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "vibrogym": vibrogym.__version__,
+    }
     if host:
         out["host"] = socket.gethostname()
     return out

@@ -45,20 +45,32 @@ class Episode:
         """Copy ``i`` of a vector env's episode as the episode of a single env: its
         ``lengths[i]`` steps, its own ``controller_info``."""
         if not isinstance(self.controller_info, list):
-            raise TypeError("Episode.copy(i) takes a copy of a vector env's episode; this is "
-                            "the episode of a single env")
+            raise TypeError(
+                "Episode.copy(i) takes a copy of a vector env's episode; this is "
+                "the episode of a single env"
+            )
         n = int(self.lengths[i])
-        return Episode(self.observations[:n + 1, i], self.actions[:n, i], self.rewards[:n, i],
-                       {k: v[:n, i] for k, v in self.infos.items()},
-                       np.asarray(self.terminated[i]), np.asarray(self.truncated[i]),
-                       np.asarray(n), _copy_entry(self.reset_info, i),
-                       self.controller_info[i], self.dt)
+        return Episode(
+            self.observations[: n + 1, i],
+            self.actions[:n, i],
+            self.rewards[:n, i],
+            {k: v[:n, i] for k, v in self.infos.items()},
+            np.asarray(self.terminated[i]),
+            np.asarray(self.truncated[i]),
+            np.asarray(n),
+            _copy_entry(self.reset_info, i),
+            self.controller_info[i],
+            self.dt,
+        )
 
 
 def _copy_entry(info: dict, i: int) -> dict:
     """Copy ``i``'s values of a vector env's info dict (the ``_key`` masks left out)."""
-    return {k: v[i] for k, v in info.items()
-            if not k.startswith("_") and isinstance(v, np.ndarray) and v.ndim}
+    return {
+        k: v[i]
+        for k, v in info.items()
+        if not k.startswith("_") and isinstance(v, np.ndarray) and v.ndim
+    }
 
 
 def _stack(infos: list[dict]) -> dict[str, np.ndarray]:
@@ -72,9 +84,14 @@ def _stack(infos: list[dict]) -> dict[str, np.ndarray]:
     return out
 
 
-def rollout(env, controller, seed: int | Sequence[int] | None = None,
-            options: dict | Sequence[dict | None] | None = None,
-            max_steps: int | None = None, on_copy_end=None) -> Episode:
+def rollout(
+    env,
+    controller,
+    seed: int | Sequence[int] | None = None,
+    options: dict | Sequence[dict | None] | None = None,
+    max_steps: int | None = None,
+    on_copy_end=None,
+) -> Episode:
     """Run ``controller`` through one episode of ``env`` and return its arrays.
 
     Parameters
@@ -108,16 +125,26 @@ def rollout(env, controller, seed: int | Sequence[int] | None = None,
         actions.append(action)
         rewards.append(reward)
         infos.append(info)
-    return Episode(np.asarray(observations), np.asarray(actions), np.asarray(rewards, float),
-                   _stack(infos) if infos else {}, np.asarray(terminated), np.asarray(truncated),
-                   np.asarray(len(actions)), reset_info, controller.episode_info(),
-                   getattr(env.unwrapped, "dt", None))
+    return Episode(
+        np.asarray(observations),
+        np.asarray(actions),
+        np.asarray(rewards, float),
+        _stack(infos) if infos else {},
+        np.asarray(terminated),
+        np.asarray(truncated),
+        np.asarray(len(actions)),
+        reset_info,
+        controller.episode_info(),
+        getattr(env.unwrapped, "dt", None),
+    )
 
 
 def _rollout_vector(env, controller, seed, options, max_steps, on_copy_end) -> Episode:
     if not getattr(controller, "supports_batch", False):
-        raise TypeError(f"controller {getattr(controller, 'name', controller)!r} acts on one "
-                        "observation at a time; use a single env or a batch-capable controller")
+        raise TypeError(
+            f"controller {getattr(controller, 'name', controller)!r} acts on one "
+            "observation at a time; use a single env or a batch-capable controller"
+        )
     obs, reset_info = _reset_vector(env, seed, options)
     controller.reset(seed)
     n = env.num_envs
@@ -150,9 +177,18 @@ def _rollout_vector(env, controller, seed, options, max_steps, on_copy_end) -> E
     _take_infos(controller, copy_infos, unfinished)
     if on_copy_end is not None and unfinished:
         on_copy_end(np.asarray(unfinished))
-    return Episode(np.asarray(observations), np.asarray(actions), np.asarray(rewards),
-                   _stack(infos) if infos else {}, term_all, trunc_all, lengths, reset_info,
-                   copy_infos, getattr(env, "dt", None))
+    return Episode(
+        np.asarray(observations),
+        np.asarray(actions),
+        np.asarray(rewards),
+        _stack(infos) if infos else {},
+        term_all,
+        trunc_all,
+        lengths,
+        reset_info,
+        copy_infos,
+        getattr(env, "dt", None),
+    )
 
 
 def _reset_vector(env, seed, options):
@@ -171,8 +207,9 @@ def _reset_vector(env, seed, options):
     for idx in groups.values():
         mask = np.zeros(n, dtype=bool)
         mask[idx] = True
-        obs, reset_info = env.reset(seed=seed, options={**(options[idx[0]] or {}),
-                                                        "reset_mask": mask})
+        obs, reset_info = env.reset(
+            seed=seed, options={**(options[idx[0]] or {}), "reset_mask": mask}
+        )
     return obs, reset_info
 
 

@@ -53,8 +53,10 @@ class _Loader(yaml.SafeLoader):
         if self.check_event(yaml.AliasEvent):
             self.aliases += 1
             if self.aliases > MAX_YAML_ALIASES:
-                raise YAMLInputError(f"more than {MAX_YAML_ALIASES} YAML aliases; a config needs "
-                                     f"few or none (refused as a possible alias bomb)")
+                raise YAMLInputError(
+                    f"more than {MAX_YAML_ALIASES} YAML aliases; a config needs "
+                    f"few or none (refused as a possible alias bomb)"
+                )
         self.depth += 1
         try:
             if self.depth > MAX_DEPTH:
@@ -143,8 +145,10 @@ def load_yaml(path_or_text, constructors: dict | None = None) -> Any:
         if node is None:
             return None
         if _expanded_nodes(node) > MAX_YAML_NODES:
-            raise YAMLInputError(f"the YAML expands to more than {MAX_YAML_NODES} nodes through "
-                                 f"its aliases (refused as a possible alias bomb)")
+            raise YAMLInputError(
+                f"the YAML expands to more than {MAX_YAML_NODES} nodes through "
+                f"its aliases (refused as a possible alias bomb)"
+            )
         return loader.construct_document(node)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark

@@ -31,9 +31,22 @@ from typing import NoReturn
 
 from vibrogym.errors import ParameterError, did_you_mean
 
-__all__ = ["ENV_ID", "LABEL", "NUMBER", "SchemaError", "as_json_data", "as_mapping",
-           "as_number", "as_seeds", "as_text", "bundled_file", "canonical_json", "check_keys",
-           "fail", "valid_label"]
+__all__ = [
+    "ENV_ID",
+    "LABEL",
+    "NUMBER",
+    "SchemaError",
+    "as_json_data",
+    "as_mapping",
+    "as_number",
+    "as_seeds",
+    "as_text",
+    "bundled_file",
+    "canonical_json",
+    "check_keys",
+    "fail",
+    "valid_label",
+]
 
 #: A number written as text (YAML 1.1 leaves ``1e6`` and ``1_000`` strings): optional sign,
 #: digits with ``_`` grouping, optional fraction and exponent.
@@ -81,8 +94,9 @@ def as_mapping(path: str, value, allowed: str = "a mapping") -> dict:
     return dict(value)
 
 
-def as_text(path: str, value, pattern: re.Pattern | None = None,
-            allowed: str = "a non-empty string") -> str:
+def as_text(
+    path: str, value, pattern: re.Pattern | None = None, allowed: str = "a non-empty string"
+) -> str:
     """``value`` if it is a non-empty string (matching ``pattern`` when given), else
     :class:`SchemaError` saying ``allowed``."""
     if not isinstance(value, str) or not value or (pattern and not pattern.match(value)):
@@ -105,8 +119,11 @@ def as_number(path: str, value, low: float, high: float, unit: str) -> float:
 def as_seeds(path: str, value) -> tuple[int, ...]:
     """``value`` as a tuple of distinct seeds: a non-empty list of integers in
     ``[0, 2**32)`` (what ``numpy.random.SeedSequence`` and ``reset(seed=...)`` take)."""
-    ok = isinstance(value, list) and value and all(
-        isinstance(s, int) and not isinstance(s, bool) for s in value)
+    ok = (
+        isinstance(value, list)
+        and value
+        and all(isinstance(s, int) and not isinstance(s, bool) for s in value)
+    )
     if not ok:
         fail(path, value, "a list of integers")
     if any(s < 0 or s >= 2**32 for s in value):
@@ -138,8 +155,9 @@ def canonical_json(data) -> str:
     Raises ``TypeError`` / ``ValueError`` (from :func:`json.dumps`) for data that is not
     plain JSON data.
     """
-    return json.dumps(data, sort_keys=True, separators=(",", ":"), ensure_ascii=True,
-                      allow_nan=False)
+    return json.dumps(
+        data, sort_keys=True, separators=(",", ":"), ensure_ascii=True, allow_nan=False
+    )
 
 
 def bundled_file(name_or_path, directory: Path, names, what: str, error=None) -> Path:
@@ -156,8 +174,10 @@ def bundled_file(name_or_path, directory: Path, names, what: str, error=None) ->
     if path.suffix not in (".yaml", ".yml"):
         names = list(names)
         if text not in names:
-            raise error(f"{what} {text!r} is not one of {names}{did_you_mean(text, names)}; "
-                        f"or pass a path to a .yaml file")
+            raise error(
+                f"{what} {text!r} is not one of {names}{did_you_mean(text, names)}; "
+                f"or pass a path to a .yaml file"
+            )
         path = Path(directory) / f"{text}.yaml"
     if not path.is_file():
         raise error(f"{what} file {str(path)!r} does not exist")

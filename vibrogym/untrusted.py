@@ -22,8 +22,15 @@ from typing import Any
 
 from vibrogym.errors import InputFileError
 
-__all__ = ["MAX_DEPTH", "UntrustedFileError", "check_depth", "parse_json", "read_bytes",
-           "read_json", "regular_file"]
+__all__ = [
+    "MAX_DEPTH",
+    "UntrustedFileError",
+    "check_depth",
+    "parse_json",
+    "read_bytes",
+    "read_json",
+    "regular_file",
+]
 
 #: Deepest nesting of lists / mappings accepted in JSON or YAML data (the project's own
 #: files nest at most 6 levels).
@@ -35,8 +42,9 @@ class UntrustedFileError(InputFileError):
     directory, over its size cap, nested too deep or not parseable."""
 
 
-def regular_file(path: str | Path, *, max_bytes: int, root: str | Path | None = None,
-                 what: str = "file") -> Path:
+def regular_file(
+    path: str | Path, *, max_bytes: int, root: str | Path | None = None, what: str = "file"
+) -> Path:
     """``path`` if it is a regular file of at most ``max_bytes`` bytes (inside ``root``
     after resolving symlinks, when given), else :class:`UntrustedFileError`."""
     p = Path(path)
@@ -44,23 +52,28 @@ def regular_file(path: str | Path, *, max_bytes: int, root: str | Path | None = 
         base = Path(root).resolve()
         real = p.resolve()
         if real != base and base not in real.parents:
-            raise UntrustedFileError(f"{what} {str(p)!r} points outside {str(root)!r} "
-                                     f"(a symlink out of the directory is not followed)")
+            raise UntrustedFileError(
+                f"{what} {str(p)!r} points outside {str(root)!r} "
+                f"(a symlink out of the directory is not followed)"
+            )
     try:
         st = p.stat()
     except OSError as exc:
         raise UntrustedFileError(f"{what} {str(p)!r} cannot be read ({exc.strerror})") from None
     if not stat.S_ISREG(st.st_mode):
-        raise UntrustedFileError(f"{what} {str(p)!r} is not a regular file (a FIFO, device "
-                                 f"or directory is not read)")
+        raise UntrustedFileError(
+            f"{what} {str(p)!r} is not a regular file (a FIFO, device or directory is not read)"
+        )
     if st.st_size > max_bytes:
-        raise UntrustedFileError(f"{what} {str(p)!r} is {st.st_size} bytes, more than the "
-                                 f"{max_bytes} allowed")
+        raise UntrustedFileError(
+            f"{what} {str(p)!r} is {st.st_size} bytes, more than the {max_bytes} allowed"
+        )
     return p
 
 
-def read_bytes(path: str | Path, *, max_bytes: int, root: str | Path | None = None,
-               what: str = "file") -> bytes:
+def read_bytes(
+    path: str | Path, *, max_bytes: int, root: str | Path | None = None, what: str = "file"
+) -> bytes:
     """The bytes of a :func:`regular_file` (never more than ``max_bytes``: a file that
     grows while it is read is refused)."""
     p = regular_file(path, max_bytes=max_bytes, root=root, what=what)
@@ -109,8 +122,14 @@ def parse_json(text: str | bytes, what: str, max_depth: int = MAX_DEPTH) -> Any:
     return check_depth(value, what, max_depth)
 
 
-def read_json(path: str | Path, *, max_bytes: int, root: str | Path | None = None,
-              what: str = "file", max_depth: int = MAX_DEPTH) -> Any:
+def read_json(
+    path: str | Path,
+    *,
+    max_bytes: int,
+    root: str | Path | None = None,
+    what: str = "file",
+    max_depth: int = MAX_DEPTH,
+) -> Any:
     """:func:`read_bytes` then :func:`parse_json`."""
     data = read_bytes(path, max_bytes=max_bytes, root=root, what=what)
     return parse_json(data, f"{what} {str(path)!r}", max_depth)

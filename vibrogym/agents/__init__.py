@@ -17,12 +17,21 @@ from __future__ import annotations
 import importlib
 
 _LAZY = {
-    "AgentConfig": "hyperparams", "load_config": "hyperparams", "ALGOS": "hyperparams",
-    "VibroVecEnv": "sb3_vec_env", "make_sb3_vec_env": "sb3_vec_env",
-    "train_agent": "train", "EvalSettings": "train", "TrainResult": "train",
-    "default_metrics": "train", "algo_class": "train",
-    "SavedAgent": "saved_agent", "AgentController": "saved_agent",
-    "AgentFormatError": "saved_agent", "is_agent_dir": "saved_agent", "save_agent": "saved_agent",
+    "AgentConfig": "hyperparams",
+    "load_config": "hyperparams",
+    "ALGOS": "hyperparams",
+    "VibroVecEnv": "sb3_vec_env",
+    "make_sb3_vec_env": "sb3_vec_env",
+    "train_agent": "train",
+    "EvalSettings": "train",
+    "TrainResult": "train",
+    "default_metrics": "train",
+    "algo_class": "train",
+    "SavedAgent": "saved_agent",
+    "AgentController": "saved_agent",
+    "AgentFormatError": "saved_agent",
+    "is_agent_dir": "saved_agent",
+    "save_agent": "saved_agent",
 }
 
 __all__ = sorted(_LAZY)

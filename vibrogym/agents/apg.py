@@ -64,12 +64,20 @@ import numpy as np
 import torch
 from torch import nn
 
-from vibrogym.agents.hyperparams import (AgentConfig, LinearSchedule, SQUASHES,
-                                         activation_class)
+from vibrogym.agents.hyperparams import AgentConfig, LinearSchedule, SQUASHES, activation_class
 from vibrogym.errors import ParameterError
 
-__all__ = ["ApgModel", "ApgResult", "LinearPolicy", "MlpPolicy", "POLICY_ALIASES",
-           "check_budget", "make_policy", "train", "validation_metrics"]
+__all__ = [
+    "ApgModel",
+    "ApgResult",
+    "LinearPolicy",
+    "MlpPolicy",
+    "POLICY_ALIASES",
+    "check_budget",
+    "make_policy",
+    "train",
+    "validation_metrics",
+]
 
 #: Defaults of the hyper-parameters a config may leave out.
 DEFAULTS = {"learning_rate": 3e-3, "horizon": 64, "max_grad_norm": 1.0}
@@ -84,8 +92,13 @@ class _HistoryPolicy(nn.Module):
     (numpy in and out, SB3's signature).
     """
 
-    def __init__(self, observation_space: gym.spaces.Box, action_space: gym.spaces.Box,
-                 action_window: int = 0, squash: str = "tanh"):
+    def __init__(
+        self,
+        observation_space: gym.spaces.Box,
+        action_space: gym.spaces.Box,
+        action_window: int = 0,
+        squash: str = "tanh",
+    ):
         super().__init__()
         if squash not in SQUASHES:
             raise ParameterError(f"squash = {squash!r} is not one of {list(SQUASHES)}")
@@ -114,13 +127,17 @@ class _HistoryPolicy(nn.Module):
         pre = self._pre(z)
         action = torch.tanh(pre) if self.squash == "tanh" else pre.clamp(-1.0, 1.0)
         if self.action_window:
-            state = torch.cat([state[:, self.action_dim:], action], dim=1)
+            state = torch.cat([state[:, self.action_dim :], action], dim=1)
         return action, state
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         """Constructor arguments (what :func:`vibrogym.agents.safe_policy.policy_spec` stores)."""
-        return {"observation_space": self.observation_space, "action_space": self.action_space,
-                "action_window": self.action_window, "squash": self.squash}
+        return {
+            "observation_space": self.observation_space,
+            "action_space": self.action_space,
+            "action_window": self.action_window,
+            "squash": self.squash,
+        }
 
     def set_training_mode(self, mode: bool) -> None:
         self.train(mode)
@@ -152,8 +169,9 @@ class LinearPolicy(_HistoryPolicy):
     squash : ``"tanh"`` or ``"clip"``: the map into the action range [-1, 1].
     """
 
-    def __init__(self, observation_space, action_space, action_window: int = 0,
-                 squash: str = "tanh"):
+    def __init__(
+        self, observation_space, action_space, action_window: int = 0, squash: str = "tanh"
+    ):
         super().__init__(observation_space, action_space, action_window, squash)
         self.gain = nn.Linear(self.input_dim, self.action_dim, bias=False)
         nn.init.zeros_(self.gain.weight)
@@ -173,8 +191,15 @@ class MlpPolicy(_HistoryPolicy):
     others : as :class:`LinearPolicy`.
     """
 
-    def __init__(self, observation_space, action_space, action_window: int = 0,
-                 squash: str = "tanh", net_arch=(64, 64), activation_fn=nn.Tanh):
+    def __init__(
+        self,
+        observation_space,
+        action_space,
+        action_window: int = 0,
+        squash: str = "tanh",
+        net_arch=(64, 64),
+        activation_fn=nn.Tanh,
+    ):
         super().__init__(observation_space, action_space, action_window, squash)
         self.net_arch, self.activation_fn = [int(w) for w in net_arch], activation_fn
         widths = [self.input_dim, *self.net_arch]
@@ -189,8 +214,11 @@ class MlpPolicy(_HistoryPolicy):
         return self.net(z)
 
     def _get_constructor_parameters(self):
-        return {**super()._get_constructor_parameters(), "net_arch": self.net_arch,
-                "activation_fn": self.activation_fn}
+        return {
+            **super()._get_constructor_parameters(),
+            "net_arch": self.net_arch,
+            "activation_fn": self.activation_fn,
+        }
 
 
 #: ``policy`` names of an APG config -> classes (what the safe loader rebuilds).
@@ -203,8 +231,9 @@ def make_policy(config: AgentConfig, observation_space, action_space) -> _Histor
     if config.policy == "linear":
         extra = sorted(set(kw) & {"net_arch", "activation_fn"})
         if extra:
-            raise ParameterError(f"policy_kwargs {extra} apply to policy 'mlp' only, not to "
-                                 f"'linear'")
+            raise ParameterError(
+                f"policy_kwargs {extra} apply to policy 'mlp' only, not to 'linear'"
+            )
     if "activation_fn" in kw:
         kw["activation_fn"] = activation_class(kw["activation_fn"])
     return POLICY_ALIASES[config.policy](observation_space, action_space, **kw)
@@ -239,9 +268,14 @@ def validation_metrics(validation, policy: _HistoryPolicy) -> dict[str, float]:
     failed = np.zeros(len(validation.runs), dtype=bool)
     costs = validation.costs(AgentController(policy), failed)
     score, per_run = validation.score_costs(costs)
-    return {"score": score, "cost_ratio": float(np.mean(costs / validation.open_loop)),
-            "lq_cost": float(np.mean(costs)), "runs": len(costs),
-            "terminated": int(failed.sum()), "per_run": per_run}
+    return {
+        "score": score,
+        "cost_ratio": float(np.mean(costs / validation.open_loop)),
+        "lq_cost": float(np.mean(costs)),
+        "runs": len(costs),
+        "terminated": int(failed.sum()),
+        "per_run": per_run,
+    }
 
 
 # --------------------------------------------------------------------------- training
@@ -255,9 +289,11 @@ def check_budget(config: AgentConfig, episode_steps: int) -> int:
     horizon = min(int(_settings(config)["horizon"]), int(episode_steps))
     unit = config.n_envs * horizon
     if config.n_timesteps < unit:
-        raise ParameterError(f"total_steps = {config.n_timesteps} is less than one apg update "
-                             f"(n_envs {config.n_envs} x horizon {horizon} = {unit} env steps); "
-                             f"give at least {unit}, or lower n_envs / horizon")
+        raise ParameterError(
+            f"total_steps = {config.n_timesteps} is less than one apg update "
+            f"(n_envs {config.n_envs} x horizon {horizon} = {unit} env steps); "
+            f"give at least {unit}, or lower n_envs / horizon"
+        )
     return unit
 
 
@@ -280,9 +316,18 @@ class ApgResult:
     policy: Any = dataclasses.field(default=None, repr=False)
 
 
-def train(config: AgentConfig, output_dir: str | Path, *, task, seed: int | None = None,
-          eval_freq: int | None = None, torch_threads: int | None = 1, name: str | None = None,
-          verbose: bool = True, extra: dict | None = None) -> ApgResult:
+def train(
+    config: AgentConfig,
+    output_dir: str | Path,
+    *,
+    task,
+    seed: int | None = None,
+    eval_freq: int | None = None,
+    torch_threads: int | None = 1,
+    name: str | None = None,
+    verbose: bool = True,
+    extra: dict | None = None,
+) -> ApgResult:
     """Train an APG policy on ``task``'s training distribution and save the agent.
 
     Parameters
@@ -311,8 +356,9 @@ def train(config: AgentConfig, output_dir: str | Path, *, task, seed: int | None
     if config.algo != "apg":
         raise ParameterError(f"config.algo = {config.algo!r}: apg.train trains 'apg' configs")
     if task.env_id != config.env_id:
-        raise ParameterError(f"task {task.name!r} runs {task.env_id!r}, not the config's env "
-                             f"{config.env_id!r}")
+        raise ParameterError(
+            f"task {task.name!r} runs {task.env_id!r}, not the config's env {config.env_id!r}"
+        )
     config = config.replace(env_kwargs=task.learner_env_kwargs(dict(config.env_kwargs)))
     if seed is None:  # a fresh SeedSequence's entropy is an int drawn from the OS
         seed = cast(int, np.random.SeedSequence().entropy) % (2**31 - 1)
@@ -331,15 +377,22 @@ def _train(config, out, task, seed, eval_freq, name, verbose, extra=None) -> Apg
 
     t0 = time.perf_counter()
     hp = _settings(config)
-    env = gym.make_vec(config.env_id, num_envs=config.n_envs,
-                       vectorization_mode="vector_entry_point", backend="torch",
-                       scenario_sampler=task.training, **config.env_kwargs)
+    env = gym.make_vec(
+        config.env_id,
+        num_envs=config.n_envs,
+        vectorization_mode="vector_entry_point",
+        backend="torch",
+        scenario_sampler=task.training,
+        **config.env_kwargs,
+    )
     from vibrogym.envs.adapters import CoreVectorEnv
 
     native = env.unwrapped
     if not isinstance(native, CoreVectorEnv):
-        raise ParameterError(f"{config.env_id}: apg trains on a native vibrogym vector env, "
-                             f"not a {type(native).__name__}")
+        raise ParameterError(
+            f"{config.env_id}: apg trains on a native vibrogym vector env, "
+            f"not a {type(native).__name__}"
+        )
     episode_steps = native.episode_steps
     check_budget(config, episode_steps)
     total = config.n_timesteps
@@ -348,8 +401,12 @@ def _train(config, out, task, seed, eval_freq, name, verbose, extra=None) -> Apg
     policy = make_policy(config, env.single_observation_space, env.single_action_space)
     lr = hp["learning_rate"]
     optimizer = torch.optim.Adam(policy.parameters(), lr=lr(1.0) if callable(lr) else lr)
-    from vibrogym.agents.validation import (SELECTION_RULE, ValidationSet, curve_point,
-                                            write_learning_curve)
+    from vibrogym.agents.validation import (
+        SELECTION_RULE,
+        ValidationSet,
+        curve_point,
+        write_learning_curve,
+    )
 
     validation = ValidationSet(task, dict(config.env_kwargs))
     evaluations, losses, points = [], [], []
@@ -359,16 +416,21 @@ def _train(config, out, task, seed, eval_freq, name, verbose, extra=None) -> Apg
         policy.eval()
         metrics = validation_metrics(validation, policy)
         policy.train()
-        points.append(curve_point(step, metrics["score"], metrics.pop("per_run"),
-                                  time.perf_counter() - t0))
+        points.append(
+            curve_point(step, metrics["score"], metrics.pop("per_run"), time.perf_counter() - t0)
+        )
         evaluations.append({"step": step, "metrics": metrics})
         if metrics["score"] < best["score"]:  # strict: the earliest of equal scores stays
             best.update(metrics, step=step, state=copy.deepcopy(policy.state_dict()))
         if verbose:
             failed = f", {metrics['terminated']} terminated" if metrics["terminated"] else ""
-            print(f"apg: {step} env steps, validation {task.primary_score} mean "
-                  f"{metrics['score']:.4g}{failed} (best {best['score']:.4g} at "
-                  f"{best['step']})", file=sys.stderr, flush=True)
+            print(
+                f"apg: {step} env steps, validation {task.primary_score} mean "
+                f"{metrics['score']:.4g}{failed} (best {best['score']:.4g} at "
+                f"{best['step']})",
+                file=sys.stderr,
+                flush=True,
+            )
 
     validate(0)
     obs, _ = env.reset(seed=seed)
@@ -414,21 +476,36 @@ def _train(config, out, task, seed, eval_freq, name, verbose, extra=None) -> Apg
     logs.mkdir(parents=True, exist_ok=True)
     write_learning_curve(out, validation, best["step"], points)
     validation.close()
-    (logs / "evaluations.json").write_text(json.dumps(evaluations, indent=1) + "\n",
-                                           encoding="utf-8")
+    (logs / "evaluations.json").write_text(
+        json.dumps(evaluations, indent=1) + "\n", encoding="utf-8"
+    )
     (logs / "training.json").write_text(json.dumps(losses) + "\n", encoding="utf-8")
     wall = time.perf_counter() - t0
     metrics = {f"validation_{k}": v for k, v in best.items() if k not in ("state", "step")}
-    metrics.update(selected_step=best["step"], wall_time_s=round(wall, 1),
-                   skipped_updates=skipped)
-    evaluation = {"task": task.suite_name, "split": "validation",
-                  "selection": f"lowest mean {task.primary_score} over the validation split "
-                               f"(before training, {f'every {freq} env steps, ' if freq else ''}"
-                               f"and at the end; earliest on ties)",
-                  "env_kwargs": config.env_kwargs}
-    selection = {"rule": SELECTION_RULE, "step": best["step"], "score": best["score"],
-                 "total_steps": steps, "rest_bias_folded": None}  # no bias: zero at rest
-    agent = save_agent(out, ApgModel(policy, steps), config, seed=seed, metrics=metrics,
-                       evaluation=evaluation, name=name,
-                       extra={**(extra or {}), "selection": selection})
+    metrics.update(selected_step=best["step"], wall_time_s=round(wall, 1), skipped_updates=skipped)
+    evaluation = {
+        "task": task.suite_name,
+        "split": "validation",
+        "selection": f"lowest mean {task.primary_score} over the validation split "
+        f"(before training, {f'every {freq} env steps, ' if freq else ''}"
+        f"and at the end; earliest on ties)",
+        "env_kwargs": config.env_kwargs,
+    }
+    selection = {
+        "rule": SELECTION_RULE,
+        "step": best["step"],
+        "score": best["score"],
+        "total_steps": steps,
+        "rest_bias_folded": None,
+    }  # no bias: zero at rest
+    agent = save_agent(
+        out,
+        ApgModel(policy, steps),
+        config,
+        seed=seed,
+        metrics=metrics,
+        evaluation=evaluation,
+        name=name,
+        extra={**(extra or {}), "selection": selection},
+    )
     return ApgResult(agent, seed, steps, wall, metrics, evaluations, policy)

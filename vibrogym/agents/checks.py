@@ -37,10 +37,20 @@ from vibrogym.rollout import rollout
 from vibrogym.schema import canonical_json
 from vibrogym.scoring.episode import scored_signals
 
-__all__ = ["CHECKS_FILE", "GROWTH_LIMIT", "HORIZON_FACTOR", "REST_STEPS", "REST_TOLERANCE",
-           "SUSTAIN_FACTOR", "reference_outputs",
-           "LongHorizon", "check_agent",
-           "fold_rest_bias", "long_horizon", "rest_action"]
+__all__ = [
+    "CHECKS_FILE",
+    "GROWTH_LIMIT",
+    "HORIZON_FACTOR",
+    "REST_STEPS",
+    "REST_TOLERANCE",
+    "SUSTAIN_FACTOR",
+    "reference_outputs",
+    "LongHorizon",
+    "check_agent",
+    "fold_rest_bias",
+    "long_horizon",
+    "rest_action",
+]
 
 #: Largest at-rest action allowed, as a fraction of the action range half-width (actions
 #: in [-1, 1]): 2 % (issue 18's acceptance).
@@ -98,8 +108,10 @@ def _pre_squash(policy, obs, state=None):
         if policy.squash_output:
             raise NotImplementedError("fold_rest_bias: squashed PPO outputs are not supported")
         return dist.distribution.mean, policy.action_net
-    raise TypeError(f"fold_rest_bias: {type(policy).__name__} is not an SB3 PPO / SAC / TD3 "
-                    f"/ recurrent-PPO policy")
+    raise TypeError(
+        f"fold_rest_bias: {type(policy).__name__} is not an SB3 PPO / SAC / TD3 "
+        f"/ recurrent-PPO policy"
+    )
 
 
 def fold_rest_bias(policy, normalization=None) -> np.ndarray:
@@ -122,8 +134,12 @@ def fold_rest_bias(policy, normalization=None) -> np.ndarray:
     if hasattr(policy, "lstm_actor"):
         states = None
         for k in range(REST_STEPS):
-            _, states = policy.predict(x.astype(np.float32), state=states,
-                                       episode_start=np.array([k == 0]), deterministic=True)
+            _, states = policy.predict(
+                x.astype(np.float32),
+                state=states,
+                episode_start=np.array([k == 0]),
+                deterministic=True,
+            )
         if states is None:
             raise RuntimeError(f"{type(policy).__name__}.predict returned no LSTM state")
         state = tuple(torch.as_tensor(s) for s in states)
@@ -166,18 +182,24 @@ class LongHorizon:
         if self.terminated:
             return False
         ref = self.reference_rms_last
-        return (self.growth <= GROWTH_LIMIT
-                or (ref is not None and self.rms_last <= GROWTH_LIMIT * ref))
+        return self.growth <= GROWTH_LIMIT or (
+            ref is not None and self.rms_last <= GROWTH_LIMIT * ref
+        )
 
     def verdict(self) -> str:
         if self.terminated:
             return f"terminated after {self.steps}/{self.expected_steps} steps: destabilises"
         word = "stable" if self.stable else "destabilises"
-        ol = ("" if self.reference_rms_last is None else
-              f"; the reference loop's last tenth {self.reference_rms_last:.3g}"
-              + (", does not come to rest" if self.sustained else ""))
-        return (f"{word}: RMS last/first tenth {self.growth:.3g} "
-                f"({self.rms_first:.3g} -> {self.rms_last:.3g}; {self.length_s:g} s{ol})")
+        ol = (
+            ""
+            if self.reference_rms_last is None
+            else f"; the reference loop's last tenth {self.reference_rms_last:.3g}"
+            + (", does not come to rest" if self.sustained else "")
+        )
+        return (
+            f"{word}: RMS last/first tenth {self.growth:.3g} "
+            f"({self.rms_first:.3g} -> {self.rms_last:.3g}; {self.length_s:g} s{ol})"
+        )
 
 
 def _outputs(env_factory, controller_factory, length, seed, options):
@@ -190,22 +212,31 @@ def _outputs(env_factory, controller_factory, length, seed, options):
         env.close()
 
 
-def reference_outputs(env_factory, baseline: str, length_s: float, seed: int,
-                      options) -> np.ndarray:
+def reference_outputs(
+    env_factory, baseline: str, length_s: float, seed: int, options
+) -> np.ndarray:
     """Scored outputs of the registered ``baseline`` over an episode of ``length_s`` (as
     in :func:`long_horizon`)."""
     from vibrogym import baselines
 
-    return _outputs(env_factory, lambda env: baselines.make(baseline, env), length_s,
-                    seed, options)[0]
+    return _outputs(
+        env_factory, lambda env: baselines.make(baseline, env), length_s, seed, options
+    )[0]
 
 
 _REFERENCE_CACHE: dict = {}
 
 
-def long_horizon(env_factory, controller_factory, episode_length_s: float, *, seed: int = 0,
-                 options: dict | None = None, factor: int = HORIZON_FACTOR,
-                 reference: np.ndarray | None = None) -> LongHorizon:
+def long_horizon(
+    env_factory,
+    controller_factory,
+    episode_length_s: float,
+    *,
+    seed: int = 0,
+    options: dict | None = None,
+    factor: int = HORIZON_FACTOR,
+    reference: np.ndarray | None = None,
+) -> LongHorizon:
     """Play one episode ``factor`` x ``episode_length_s`` long and compare the RMS of the
     scored outputs over its last and first tenths (see the module docstring).
 
@@ -221,10 +252,19 @@ def long_horizon(env_factory, controller_factory, episode_length_s: float, *, se
     last = np.sqrt(np.mean(y[-tenth:] ** 2, axis=0))
     with np.errstate(divide="ignore", invalid="ignore"):
         worst = int(np.nanargmax(np.where(first > 0, last / first, np.inf)))
-    ref_last = (None if reference is None
-                else float(np.sqrt(np.mean(reference[-tenth:, worst] ** 2))))
-    return LongHorizon(length, len(y), expected, float(first[worst]), float(last[worst]),
-                       worst, terminated, ref_last)
+    ref_last = (
+        None if reference is None else float(np.sqrt(np.mean(reference[-tenth:, worst] ** 2)))
+    )
+    return LongHorizon(
+        length,
+        len(y),
+        expected,
+        float(first[worst]),
+        float(last[worst]),
+        worst,
+        terminated,
+        ref_last,
+    )
 
 
 #: Written by :func:`check_agent` into the agent directory (read by the task board).
@@ -257,13 +297,19 @@ def check_agent(agent_dir, *, task=None, write: bool = False) -> dict:
     ev = agent.metadata.get("evaluation") or {}
     trained_on = ev.get("task")
     if (task is None) != (not trained_on) or (
-            task is not None and trained_on not in task.training_suite_names):
-        mine = "none" if task is None else f"{task.suite_name} (training versions " \
-                                            f"{list(task.training_suite_names)})"
-        raise ParameterError(f"check_agent({str(agent_dir)!r}): the agent trained on task "
-                             f"{trained_on!r}, the task given is {mine}: pass the task it "
-                             f"trained on (vibrogym.tasks.load_task), or none for an agent "
-                             f"trained on no task")
+        task is not None and trained_on not in task.training_suite_names
+    ):
+        mine = (
+            "none"
+            if task is None
+            else f"{task.suite_name} (training versions {list(task.training_suite_names)})"
+        )
+        raise ParameterError(
+            f"check_agent({str(agent_dir)!r}): the agent trained on task "
+            f"{trained_on!r}, the task given is {mine}: pass the task it "
+            f"trained on (vibrogym.tasks.load_task), or none for an agent "
+            f"trained on no task"
+        )
     env = agent.make_env()
     try:
         rest = rest_action(agent.controller(env), env.observation_space.shape)
@@ -284,24 +330,40 @@ def check_agent(agent_dir, *, task=None, write: bool = False) -> dict:
             # the baseline observes the sensors alone (no learner-only extras such as
             # obs_actions): the agent's plant and task kwargs, the default observation
             _REFERENCE_CACHE[key] = reference_outputs(
-                lambda **kw: gym.make(agent.env_id, **{**plant, **kw}), baseline,
-                HORIZON_FACTOR * length, seed, options)
+                lambda **kw: gym.make(agent.env_id, **{**plant, **kw}),
+                baseline,
+                HORIZON_FACTOR * length,
+                seed,
+                options,
+            )
         ref_y = _REFERENCE_CACHE[key]
-    lh = long_horizon(agent.make_env, agent.controller, length, seed=seed, options=options,
-                      reference=ref_y)
+    lh = long_horizon(
+        agent.make_env, agent.controller, length, seed=seed, options=options, reference=ref_y
+    )
     rest_ok = bool(np.max(np.abs(rest)) <= REST_TOLERANCE)
     reasons = []
     if not rest_ok:
-        reasons.append(f"at-rest action {np.round(rest, 4).tolist()} exceeds "
-                       f"{REST_TOLERANCE:.0%} of the action range")
+        reasons.append(
+            f"at-rest action {np.round(rest, 4).tolist()} exceeds "
+            f"{REST_TOLERANCE:.0%} of the action range"
+        )
     if not lh.stable or lh.sustained:
         reasons.append(f"long horizon: {lh.verdict()}")
-    out = {"rest_action": rest.tolist(), "rest_tolerance": REST_TOLERANCE, "rest_ok": rest_ok,
-           "long_horizon": {**dataclasses.asdict(lh), "growth": lh.growth,
-                            "limit": GROWTH_LIMIT, "verdict": lh.verdict()},
-           "stable": lh.stable, "sustained": lh.sustained, "ok": not reasons,
-           "reasons": reasons}
+    out = {
+        "rest_action": rest.tolist(),
+        "rest_tolerance": REST_TOLERANCE,
+        "rest_ok": rest_ok,
+        "long_horizon": {
+            **dataclasses.asdict(lh),
+            "growth": lh.growth,
+            "limit": GROWTH_LIMIT,
+            "verdict": lh.verdict(),
+        },
+        "stable": lh.stable,
+        "sustained": lh.sustained,
+        "ok": not reasons,
+        "reasons": reasons,
+    }
     if write:
-        Path(agent_dir, CHECKS_FILE).write_text(json.dumps(out, indent=1) + "\n",
-                                                encoding="utf-8")
+        Path(agent_dir, CHECKS_FILE).write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
     return out

@@ -20,11 +20,15 @@ from vibrogym.agents.saved_agent import convert_agent
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m vibrogym.agents.convert",
-                                     description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m vibrogym.agents.convert", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("dirs", nargs="+", metavar="DIR", help="legacy agent directories")
-    parser.add_argument("--trust-agent", action="store_true",
-                        help="required: loading a legacy model.zip unpickles (runs) its code")
+    parser.add_argument(
+        "--trust-agent",
+        action="store_true",
+        help="required: loading a legacy model.zip unpickles (runs) its code",
+    )
     parser.add_argument("--keep-legacy", action="store_true", help="keep model.zip beside")
     args = parser.parse_args(argv)
     try:

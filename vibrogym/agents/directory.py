@@ -43,8 +43,18 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["MAX_AGENT_JSON_BYTES", "PACKAGE_DIR", "STABLE_S", "agent_digest", "agent_metadata",
-           "cached", "load_agent", "read_agent_json", "resolve_agent_path", "signature"]
+__all__ = [
+    "MAX_AGENT_JSON_BYTES",
+    "PACKAGE_DIR",
+    "STABLE_S",
+    "agent_digest",
+    "agent_metadata",
+    "cached",
+    "load_agent",
+    "read_agent_json",
+    "resolve_agent_path",
+    "signature",
+]
 
 #: The installed ``vibrogym`` package (its ``reference_agents/`` are the bundled agents).
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
@@ -111,8 +121,9 @@ def read_agent_json(path: str | Path) -> Any:
     from vibrogym.untrusted import UntrustedFileError, read_json
 
     try:
-        return read_json(path, max_bytes=MAX_AGENT_JSON_BYTES, root=Path(path).parent,
-                         what="agent file")
+        return read_json(
+            path, max_bytes=MAX_AGENT_JSON_BYTES, root=Path(path).parent, what="agent file"
+        )
     except (UntrustedFileError, OSError, ValueError):
         return None
 

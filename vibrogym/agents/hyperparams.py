@@ -56,41 +56,107 @@ ALGOS = ("ppo", "sac", "td3", "recurrent_ppo")
 #: Every trainer of ``vibrogym train``: the SB3 ones and vibrogym's analytic policy
 #: gradient (:mod:`vibrogym.agents.apg`, back-propagation through the torch backend).
 ALL_ALGOS = ALGOS + ("apg",)
-DEFAULT_POLICY = {"ppo": "MlpPolicy", "sac": "MlpPolicy", "td3": "MlpPolicy",
-                  "recurrent_ppo": "MlpLstmPolicy", "apg": "linear"}
-POLICIES = {"ppo": ("MlpPolicy",), "sac": ("MlpPolicy",), "td3": ("MlpPolicy",),
-            "recurrent_ppo": ("MlpLstmPolicy",), "apg": ("linear", "mlp")}
+DEFAULT_POLICY = {
+    "ppo": "MlpPolicy",
+    "sac": "MlpPolicy",
+    "td3": "MlpPolicy",
+    "recurrent_ppo": "MlpLstmPolicy",
+    "apg": "linear",
+}
+POLICIES = {
+    "ppo": ("MlpPolicy",),
+    "sac": ("MlpPolicy",),
+    "td3": ("MlpPolicy",),
+    "recurrent_ppo": ("MlpLstmPolicy",),
+    "apg": ("linear", "mlp"),
+}
 
-_ON_POLICY = {"learning_rate", "n_steps", "batch_size", "n_epochs", "gamma", "gae_lambda",
-              "clip_range", "clip_range_vf", "normalize_advantage", "ent_coef", "vf_coef",
-              "max_grad_norm", "use_sde", "sde_sample_freq", "target_kl", "stats_window_size"}
-_OFF_POLICY = {"learning_rate", "buffer_size", "learning_starts", "batch_size", "tau", "gamma",
-               "train_freq", "gradient_steps", "optimize_memory_usage", "stats_window_size",
-               "noise_type", "noise_std"}
+_ON_POLICY = {
+    "learning_rate",
+    "n_steps",
+    "batch_size",
+    "n_epochs",
+    "gamma",
+    "gae_lambda",
+    "clip_range",
+    "clip_range_vf",
+    "normalize_advantage",
+    "ent_coef",
+    "vf_coef",
+    "max_grad_norm",
+    "use_sde",
+    "sde_sample_freq",
+    "target_kl",
+    "stats_window_size",
+}
+_OFF_POLICY = {
+    "learning_rate",
+    "buffer_size",
+    "learning_starts",
+    "batch_size",
+    "tau",
+    "gamma",
+    "train_freq",
+    "gradient_steps",
+    "optimize_memory_usage",
+    "stats_window_size",
+    "noise_type",
+    "noise_std",
+}
 #: Algorithm keyword arguments a config may set (the SB3 / sb3-contrib constructor names).
 ALGO_KWARGS = {
     "ppo": _ON_POLICY,
     "recurrent_ppo": _ON_POLICY,
-    "sac": _OFF_POLICY | {"ent_coef", "target_update_interval", "target_entropy", "use_sde",
-                          "sde_sample_freq", "use_sde_at_warmup"},
+    "sac": _OFF_POLICY
+    | {
+        "ent_coef",
+        "target_update_interval",
+        "target_entropy",
+        "use_sde",
+        "sde_sample_freq",
+        "use_sde_at_warmup",
+    },
     "td3": _OFF_POLICY | {"policy_delay", "target_policy_noise", "target_noise_clip"},
     # APG: Adam's step size, the truncated back-propagation window (env steps) and the
     # gradient-norm clip (:mod:`vibrogym.agents.apg`)
     "apg": {"learning_rate", "horizon", "max_grad_norm"},
 }
 #: Integer-valued algorithm arguments (whole numbers, ``1e5`` strings allowed).
-_INT_KWARGS = {"n_steps", "batch_size", "n_epochs", "buffer_size", "learning_starts",
-               "gradient_steps", "sde_sample_freq", "target_update_interval",
-               "policy_delay", "stats_window_size", "train_freq", "horizon"}
+_INT_KWARGS = {
+    "n_steps",
+    "batch_size",
+    "n_epochs",
+    "buffer_size",
+    "learning_starts",
+    "gradient_steps",
+    "sde_sample_freq",
+    "target_update_interval",
+    "policy_delay",
+    "stats_window_size",
+    "train_freq",
+    "horizon",
+}
 _BOOL_KWARGS = {"normalize_advantage", "use_sde", "use_sde_at_warmup", "optimize_memory_usage"}
 _SCHEDULE_KWARGS = {"learning_rate", "clip_range", "clip_range_vf"}
 NOISE_TYPES = ("normal", "ornstein-uhlenbeck")
 
 #: Activation functions by name (resolved to ``torch.nn`` classes when the model is built).
 ACTIVATIONS = ("relu", "tanh", "elu", "leaky_relu", "gelu")
-POLICY_KWARGS = {"net_arch", "activation_fn", "log_std_init", "ortho_init", "squash_output",
-                 "full_std", "use_expln", "n_critics", "share_features_extractor",
-                 "lstm_hidden_size", "n_lstm_layers", "shared_lstm", "enable_critic_lstm"}
+POLICY_KWARGS = {
+    "net_arch",
+    "activation_fn",
+    "log_std_init",
+    "ortho_init",
+    "squash_output",
+    "full_std",
+    "use_expln",
+    "n_critics",
+    "share_features_extractor",
+    "lstm_hidden_size",
+    "n_lstm_layers",
+    "shared_lstm",
+    "enable_critic_lstm",
+}
 #: ``policy_kwargs`` of the APG policies (:mod:`vibrogym.agents.apg`): past actions fed
 #: back, the output map, and the MLP's layers.
 APG_POLICY_KWARGS = {"action_window", "squash", "net_arch", "activation_fn"}
@@ -121,8 +187,9 @@ class LinearSchedule:
         return f"lin_{self.initial:g}"
 
 
-def parse_number(name: str, value, integer: bool = False, low: float = float("-inf"),
-                 high: float = float("inf")):
+def parse_number(
+    name: str, value, integer: bool = False, low: float = float("-inf"), high: float = float("inf")
+):
     """A YAML number, also from a numeric string (PyYAML reads ``1e6`` as ``'1e6'``).
 
     Raises :class:`ParameterError` naming ``name`` for booleans, non-numeric strings,
@@ -151,8 +218,10 @@ def parse_schedule(name: str, value):
     if isinstance(value, str) and value.startswith("lin_"):
         return LinearSchedule(parse_number(name, value[4:], low=0.0))
     if isinstance(value, str) and not _NUMBER.match(value.strip()):
-        raise ParameterError(f"{name} = {value!r} is neither a number nor a schedule "
-                             "'lin_<number>' (e.g. 'lin_3e-4')")
+        raise ParameterError(
+            f"{name} = {value!r} is neither a number nor a schedule "
+            "'lin_<number>' (e.g. 'lin_3e-4')"
+        )
     return float(parse_number(name, value))
 
 
@@ -160,8 +229,13 @@ def activation_class(name: str):
     """The ``torch.nn`` class of an activation named in :data:`ACTIVATIONS` (imports torch)."""
     import torch.nn as nn
 
-    return {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU,
-            "gelu": nn.GELU}[name]
+    return {
+        "relu": nn.ReLU,
+        "tanh": nn.Tanh,
+        "elu": nn.ELU,
+        "leaky_relu": nn.LeakyReLU,
+        "gelu": nn.GELU,
+    }[name]
 
 
 def check_env_id(env_id: str) -> str:
@@ -203,16 +277,20 @@ class AgentConfig:
         d = self.to_dict()
         for key, value in changes.items():
             if key not in RESERVED:
-                raise OptionError(f"cannot override {key!r}; overridable fields are {sorted(RESERVED)}")
+                raise OptionError(
+                    f"cannot override {key!r}; overridable fields are {sorted(RESERVED)}"
+                )
             d[key] = value
         return from_dict(self.algo, self.env_id, d, self.source)
 
     def to_dict(self) -> dict[str, Any]:
         """The config as a YAML-serialisable block (schedules back to ``lin_<x>``)."""
-        out: dict[str, Any] = {"policy": self.policy, "n_envs": self.n_envs,
-                               "n_timesteps": self.n_timesteps,
-                               "normalize": dict(self.normalize_kwargs) if self.normalize_kwargs
-                               else self.normalize}
+        out: dict[str, Any] = {
+            "policy": self.policy,
+            "n_envs": self.n_envs,
+            "n_timesteps": self.n_timesteps,
+            "normalize": dict(self.normalize_kwargs) if self.normalize_kwargs else self.normalize,
+        }
         if self.policy_kwargs:
             out["policy_kwargs"] = dict(self.policy_kwargs)
         if self.env_kwargs:
@@ -226,8 +304,10 @@ def _mapping(name: str, value) -> dict:
     if value is None:
         return {}
     if isinstance(value, str):
-        raise ParameterError(f"{name} must be a YAML mapping, got the string {value!r} "
-                             "(rl-zoo3's Python-expression strings are not evaluated)")
+        raise ParameterError(
+            f"{name} must be a YAML mapping, got the string {value!r} "
+            "(rl-zoo3's Python-expression strings are not evaluated)"
+        )
     if not isinstance(value, dict):
         raise ParameterError(f"{name} must be a mapping, got {value!r}")
     return dict(value)
@@ -246,8 +326,13 @@ def _net_arch(value):
         _unknown(where, value, {"pi", "vf", "qf"})
         return {k: _net_arch(v) for k, v in value.items()}
     if not isinstance(value, (list, tuple)):
-        raise ParameterError(f"{where} must be a list of layer widths or a mapping pi/vf/qf, got {value!r}")
-    return [parse_number(f"{where}[{i}]", w, integer=True, low=1, high=4096) for i, w in enumerate(value)]
+        raise ParameterError(
+            f"{where} must be a list of layer widths or a mapping pi/vf/qf, got {value!r}"
+        )
+    return [
+        parse_number(f"{where}[{i}]", w, integer=True, low=1, high=4096)
+        for i, w in enumerate(value)
+    ]
 
 
 def _policy_kwargs(value, algo: str) -> dict:
@@ -256,17 +341,21 @@ def _policy_kwargs(value, algo: str) -> dict:
     if "net_arch" in pk:
         pk["net_arch"] = _net_arch(pk["net_arch"])
     if "activation_fn" in pk and pk["activation_fn"] not in ACTIVATIONS:
-        raise ParameterError(f"policy_kwargs.activation_fn = {pk['activation_fn']!r} is not one "
-                             f"of {list(ACTIVATIONS)}")
+        raise ParameterError(
+            f"policy_kwargs.activation_fn = {pk['activation_fn']!r} is not one "
+            f"of {list(ACTIVATIONS)}"
+        )
     for key in ("lstm_hidden_size", "n_lstm_layers", "n_critics"):
         if key in pk:
             pk[key] = parse_number(f"policy_kwargs.{key}", pk[key], integer=True, low=1, high=4096)
     if "action_window" in pk:
-        pk["action_window"] = parse_number("policy_kwargs.action_window", pk["action_window"],
-                                           integer=True, low=0, high=64)
+        pk["action_window"] = parse_number(
+            "policy_kwargs.action_window", pk["action_window"], integer=True, low=0, high=64
+        )
     if "squash" in pk and pk["squash"] not in SQUASHES:
-        raise ParameterError(f"policy_kwargs.squash = {pk['squash']!r} is not one of "
-                             f"{list(SQUASHES)}")
+        raise ParameterError(
+            f"policy_kwargs.squash = {pk['squash']!r} is not one of {list(SQUASHES)}"
+        )
     if "log_std_init" in pk:
         pk["log_std_init"] = float(parse_number("policy_kwargs.log_std_init", pk["log_std_init"]))
     return pk
@@ -299,7 +388,11 @@ def _algo_kwargs(algo: str, block: dict) -> dict:
             continue
         elif key in _INT_KWARGS:
             kw[key] = parse_number(key, value, integer=True, low=1)
-        elif key in ("ent_coef", "target_entropy") and isinstance(value, str) and value.startswith("auto"):
+        elif (
+            key in ("ent_coef", "target_entropy")
+            and isinstance(value, str)
+            and value.startswith("auto")
+        ):
             continue  # SAC's "auto" / "auto_0.1"
         else:
             kw[key] = float(parse_number(key, value))
@@ -316,18 +409,26 @@ def from_dict(algo: str, env_id: str, block: dict, source: str = "") -> AgentCon
         raise ParameterError(f"policy = {policy!r} is not one of {list(POLICIES[algo])} for {algo}")
     normalize, normalize_kwargs = _normalize(block.get("normalize", False))
     if algo == "apg" and normalize:
-        raise ParameterError(f"normalize = {block.get('normalize')!r}: apg trains on the env's "
-                             f"scaled observations through the differentiable plant and has "
-                             f"no normalisation; set normalize: false")
+        raise ParameterError(
+            f"normalize = {block.get('normalize')!r}: apg trains on the env's "
+            f"scaled observations through the differentiable plant and has "
+            f"no normalisation; set normalize: false"
+        )
     return AgentConfig(
-        algo=algo, env_id=env_id, policy=policy,
+        algo=algo,
+        env_id=env_id,
+        policy=policy,
         n_envs=parse_number("n_envs", block.get("n_envs", 1), integer=True, low=1, high=4096),
-        n_timesteps=parse_number("n_timesteps", block.get("n_timesteps", 100_000), integer=True,
-                                 low=1, high=10**10),
-        normalize=normalize, normalize_kwargs=normalize_kwargs,
+        n_timesteps=parse_number(
+            "n_timesteps", block.get("n_timesteps", 100_000), integer=True, low=1, high=10**10
+        ),
+        normalize=normalize,
+        normalize_kwargs=normalize_kwargs,
         policy_kwargs=_policy_kwargs(block.get("policy_kwargs"), algo),
         env_kwargs=_mapping("env_kwargs", block.get("env_kwargs")),
-        algo_kwargs=_algo_kwargs(algo, block), source=source)
+        algo_kwargs=_algo_kwargs(algo, block),
+        source=source,
+    )
 
 
 def load_config(algo: str, env_id: str, path: str | Path | None = None) -> AgentConfig:
@@ -355,10 +456,14 @@ def load_config(algo: str, env_id: str, path: str | Path | None = None) -> Agent
     except YAMLInputError as exc:
         raise ParameterError(f"config file {str(path)!r}: {exc}") from None
     if not isinstance(data, dict):
-        raise ParameterError(f"config file {str(path)!r} must map env ids (and 'default') to blocks")
+        raise ParameterError(
+            f"config file {str(path)!r} must map env ids (and 'default') to blocks"
+        )
     if env_id not in data and "default" not in data:
-        raise ParameterError(f"config file {str(path)!r} has no block for {env_id!r} and no "
-                             f"'default' block; it has {sorted(map(str, data))}")
+        raise ParameterError(
+            f"config file {str(path)!r} has no block for {env_id!r} and no "
+            f"'default' block; it has {sorted(map(str, data))}"
+        )
     block = {**_mapping("default", data.get("default")), **_mapping(env_id, data.get(env_id))}
     source = str(path) if env_id in data else f"{path} (default block)"
     return from_dict(algo, env_id, block, source)

@@ -49,10 +49,23 @@ def _allowed_classes(arg: str) -> dict[str, type]:
 
     nn = torch.nn
     lists = {
-        "activation_fn": (nn.Tanh, nn.ReLU, nn.ELU, nn.LeakyReLU, nn.GELU, nn.SiLU,
-                          nn.Sigmoid, nn.Softplus, nn.Identity),
-        "optimizer_class": (torch.optim.Adam, torch.optim.AdamW, torch.optim.SGD,
-                            torch.optim.RMSprop),
+        "activation_fn": (
+            nn.Tanh,
+            nn.ReLU,
+            nn.ELU,
+            nn.LeakyReLU,
+            nn.GELU,
+            nn.SiLU,
+            nn.Sigmoid,
+            nn.Softplus,
+            nn.Identity,
+        ),
+        "optimizer_class": (
+            torch.optim.Adam,
+            torch.optim.AdamW,
+            torch.optim.SGD,
+            torch.optim.RMSprop,
+        ),
         "features_extractor_class": (FlattenExtractor,),
     }
     return {c.__name__: c for c in lists[arg]}
@@ -82,11 +95,18 @@ def _space_to_json(name: str, space) -> dict:
         raise SpecError(f"policy argument {name}: only Box spaces are supported, got {space}")
 
     def bounds(a):  # +-inf as strings: strict JSON has no infinities
-        return [v if math.isfinite(v) else ("inf" if v > 0 else "-inf")
-                for v in np.asarray(a, dtype=float).ravel().tolist()]
+        return [
+            v if math.isfinite(v) else ("inf" if v > 0 else "-inf")
+            for v in np.asarray(a, dtype=float).ravel().tolist()
+        ]
 
-    return {"type": "Box", "shape": list(space.shape), "dtype": str(space.dtype),
-            "low": bounds(space.low), "high": bounds(space.high)}
+    return {
+        "type": "Box",
+        "shape": list(space.shape),
+        "dtype": str(space.dtype),
+        "low": bounds(space.low),
+        "high": bounds(space.high),
+    }
 
 
 def _space_from_json(name: str, data) -> Any:
@@ -99,14 +119,16 @@ def _space_from_json(name: str, data) -> Any:
         raise SpecError(f"policy_spec {name}.dtype = {dtype!r} is not float32 or float64")
     shape = tuple(data.get("shape", ()))
     if not all(isinstance(n, int) and n > 0 for n in shape) or not shape:
-        raise SpecError(f"policy_spec {name}.shape = {data.get('shape')!r} is not a list of "
-                        f"positive integers")
+        raise SpecError(
+            f"policy_spec {name}.shape = {data.get('shape')!r} is not a list of positive integers"
+        )
     try:
         low = np.array([float(v) for v in data["low"]], dtype=dtype).reshape(shape)
         high = np.array([float(v) for v in data["high"]], dtype=dtype).reshape(shape)
     except (KeyError, TypeError, ValueError):
-        raise SpecError(f"policy_spec {name}: low/high are not {int(np.prod(shape))} numbers "
-                        f"each") from None
+        raise SpecError(
+            f"policy_spec {name}: low/high are not {int(np.prod(shape))} numbers each"
+        ) from None
     return spaces.Box(low=low, high=high, shape=shape, dtype=dtype)
 
 
@@ -120,9 +142,12 @@ def policy_spec(policy) -> dict:
     params.pop("lr_schedule", None)  # a training-time schedule: rebuilt as a constant
     if hasattr(policy, "lstm_actor"):
         lstm = policy.lstm_actor
-        params.update(lstm_hidden_size=lstm.hidden_size, n_lstm_layers=lstm.num_layers,
-                      shared_lstm=bool(policy.shared_lstm),
-                      enable_critic_lstm=policy.lstm_critic is not None)
+        params.update(
+            lstm_hidden_size=lstm.hidden_size,
+            n_lstm_layers=lstm.num_layers,
+            shared_lstm=bool(policy.shared_lstm),
+            enable_critic_lstm=policy.lstm_critic is not None,
+        )
     kwargs = {}
     for name, value in params.items():
         if name in ("observation_space", "action_space"):
@@ -131,8 +156,9 @@ def policy_spec(policy) -> dict:
             allowed = _allowed_classes(name)
             cname = getattr(value, "__name__", None)
             if not isinstance(cname, str) or allowed.get(cname) is not value:
-                raise SpecError(f"policy argument {name} = {value!r} is not one of "
-                                f"{sorted(allowed)}")
+                raise SpecError(
+                    f"policy argument {name} = {value!r} is not one of {sorted(allowed)}"
+                )
             kwargs[name] = {"class": cname}
         else:
             kwargs[name] = _plain(name, value)
@@ -153,8 +179,10 @@ def _policy_class(algo: str, alias: str, name: str | None) -> tuple[type, dict]:
         extra = {"lr_schedule": lambda _: 0.0}  # SB3's: a training-time schedule
     cls = aliases.get(alias)
     if cls is None or cls.__name__ != name:
-        raise SpecError(f"policy_spec.class = {name!r} is not the class of {algo} policy "
-                        f"{alias!r} ({None if cls is None else cls.__name__})")
+        raise SpecError(
+            f"policy_spec.class = {name!r} is not the class of {algo} policy "
+            f"{alias!r} ({None if cls is None else cls.__name__})"
+        )
     return cls, extra
 
 
@@ -202,19 +230,24 @@ def _check_sizes(kwargs: dict) -> None:
             return [w for v in value.values() for w in widths(v)]
         return list(value) if isinstance(value, list) else [value]
 
-    sizes = {"net_arch": widths(kwargs.get("net_arch") or []),
-             "lstm_hidden_size": [kwargs.get("lstm_hidden_size", 1)]}
+    sizes = {
+        "net_arch": widths(kwargs.get("net_arch") or []),
+        "lstm_hidden_size": [kwargs.get("lstm_hidden_size", 1)],
+    }
     for name, values in sizes.items():
         if len(values) > MAX_LAYERS or not all(
-                isinstance(w, int) and not isinstance(w, bool) and 1 <= w <= MAX_WIDTH
-                for w in values):
-            raise SpecError(f"policy_spec {name} = {kwargs.get(name)!r} is not at most "
-                            f"{MAX_LAYERS} layer sizes in [1, {MAX_WIDTH}]")
+            isinstance(w, int) and not isinstance(w, bool) and 1 <= w <= MAX_WIDTH for w in values
+        ):
+            raise SpecError(
+                f"policy_spec {name} = {kwargs.get(name)!r} is not at most "
+                f"{MAX_LAYERS} layer sizes in [1, {MAX_WIDTH}]"
+            )
     for name in ("n_lstm_layers", "n_critics"):
         value = kwargs.get(name, 1)
         if not isinstance(value, int) or isinstance(value, bool) or not 1 <= value <= MAX_LAYERS:
-            raise SpecError(f"policy_spec {name} = {value!r} is not an integer in "
-                            f"[1, {MAX_LAYERS}]")
+            raise SpecError(
+                f"policy_spec {name} = {value!r} is not an integer in [1, {MAX_LAYERS}]"
+            )
 
 
 def build_policy(algo: str, alias: str, spec: dict, weights: Path, device: str = "cpu"):
@@ -247,8 +280,7 @@ def build_policy(algo: str, alias: str, spec: dict, weights: Path, device: str =
             allowed = _allowed_classes(name)
             cname = value.get("class") if isinstance(value, dict) else None
             if cname not in allowed:
-                raise SpecError(f"policy_spec {name} = {value!r} is not one of "
-                                f"{sorted(allowed)}")
+                raise SpecError(f"policy_spec {name} = {value!r} is not one of {sorted(allowed)}")
             kwargs[name] = allowed[cname]
         else:
             kwargs[name] = _plain(name, value)
@@ -260,12 +292,16 @@ def build_policy(algo: str, alias: str, spec: dict, weights: Path, device: str =
                 probe = cls(**extra, **kwargs)
             size = sum(t.numel() for t in probe.state_dict().values())
             if size > MAX_PARAMETERS:
-                raise SpecError(f"policy_spec describes {size:,} parameters, more than the "
-                                f"{MAX_PARAMETERS:,} allowed")
+                raise SpecError(
+                    f"policy_spec describes {size:,} parameters, more than the "
+                    f"{MAX_PARAMETERS:,} allowed"
+                )
             if size != declared:
-                raise SpecError(f"{str(weights)!r} does not match the policy described in "
-                                f"agent.json: {declared:,} stored values for {size:,} "
-                                f"parameters")
+                raise SpecError(
+                    f"{str(weights)!r} does not match the policy described in "
+                    f"agent.json: {declared:,} stored values for {size:,} "
+                    f"parameters"
+                )
             policy = cls(**extra, **kwargs)
     except TypeError as exc:
         raise SpecError(f"policy_spec kwargs do not fit {cls.__name__}: {exc}") from None
@@ -277,14 +313,17 @@ def build_policy(algo: str, alias: str, spec: dict, weights: Path, device: str =
     cast = sorted(k for k in state if k in own and state[k].dtype != own[k].dtype)
     if cast:  # load_state_dict would cast a BOOL or I8 tensor silently
         k = cast[0]
-        raise SpecError(f"{str(weights)!r}: tensor {k!r} is stored as {state[k].dtype}, the "
-                        f"policy holds {own[k].dtype} ({len(cast)} tensor(s) of the wrong dtype)")
+        raise SpecError(
+            f"{str(weights)!r}: tensor {k!r} is stored as {state[k].dtype}, the "
+            f"policy holds {own[k].dtype} ({len(cast)} tensor(s) of the wrong dtype)"
+        )
     try:
         policy.load_state_dict(state, strict=True)
     except RuntimeError as exc:
         first = str(exc).splitlines()[0:3]
-        raise SpecError(f"{str(weights)!r} does not match the policy described in agent.json: "
-                        f"{' '.join(first)}") from None
+        raise SpecError(
+            f"{str(weights)!r} does not match the policy described in agent.json: {' '.join(first)}"
+        ) from None
     policy.to(device)
     policy.set_training_mode(False)
     return policy

@@ -49,8 +49,12 @@ FORMAT = "vibrogym-agent"
 #: 2: weights as safetensors + ``policy_spec`` (safe); 1: a pickled SB3 ``model.zip``.
 FORMAT_VERSION = 2
 LEGACY_FORMAT_VERSION = 1
-META_FILE, WEIGHTS_FILE, NORM_FILE, CONFIG_FILE = ("agent.json", "policy.safetensors",
-                                                   "vecnormalize.npz", "config.yml")
+META_FILE, WEIGHTS_FILE, NORM_FILE, CONFIG_FILE = (
+    "agent.json",
+    "policy.safetensors",
+    "vecnormalize.npz",
+    "config.yml",
+)
 #: Largest ``agent.json`` read (bytes); the reference agents' are ~3 kB.
 MAX_META_BYTES = 1 << 20
 #: Largest file read from an agent directory (bytes): weights, a legacy zip, curves; the
@@ -58,8 +62,19 @@ MAX_META_BYTES = 1 << 20
 MAX_AGENT_FILE_BYTES = 64 << 20
 #: The legacy pickled SB3 archive (format 1; still accepted with ``trust=True``).
 MODEL_FILE = "model.zip"
-_REQUIRED_META = {"format", "format_version", "algo", "env_id", "env_version", "env_kwargs",
-                  "observation_shape", "action_shape", "num_timesteps", "seed", "metrics"}
+_REQUIRED_META = {
+    "format",
+    "format_version",
+    "algo",
+    "env_id",
+    "env_version",
+    "env_kwargs",
+    "observation_shape",
+    "action_shape",
+    "num_timesteps",
+    "seed",
+    "metrics",
+}
 
 
 class AgentFormatError(ParameterError):
@@ -83,10 +98,16 @@ def _check_meta_types(path: Path, meta: dict) -> None:
             raise AgentFormatError(f"{where}: {key} is not a mapping")
     for key in ("observation_shape", "action_shape"):
         shape = meta[key]
-        if not isinstance(shape, list) or len(shape) > 4 or not all(
-                isinstance(n, int) and not isinstance(n, bool) and 0 < n <= 4096 for n in shape):
-            raise AgentFormatError(f"{where}: {key} = {shape!r} is not a list of at most 4 "
-                                   f"sizes in [1, 4096]")
+        if (
+            not isinstance(shape, list)
+            or len(shape) > 4
+            or not all(
+                isinstance(n, int) and not isinstance(n, bool) and 0 < n <= 4096 for n in shape
+            )
+        ):
+            raise AgentFormatError(
+                f"{where}: {key} = {shape!r} is not a list of at most 4 sizes in [1, 4096]"
+            )
     try:
         check_env_id(meta["env_id"], field=f"{where}: env_id")
     except ParameterError as exc:
@@ -122,27 +143,51 @@ class ObsNormalization:
 
     @classmethod
     def from_vec_normalize(cls, vn) -> ObsNormalization:
-        return cls(bool(vn.norm_obs), bool(vn.norm_reward), np.array(vn.obs_rms.mean, float),
-                   np.array(vn.obs_rms.var, float), float(vn.obs_rms.count),
-                   np.array(vn.ret_rms.mean, float), np.array(vn.ret_rms.var, float),
-                   float(vn.ret_rms.count), float(vn.clip_obs), float(vn.clip_reward),
-                   float(vn.epsilon), float(vn.gamma))
+        return cls(
+            bool(vn.norm_obs),
+            bool(vn.norm_reward),
+            np.array(vn.obs_rms.mean, float),
+            np.array(vn.obs_rms.var, float),
+            float(vn.obs_rms.count),
+            np.array(vn.ret_rms.mean, float),
+            np.array(vn.ret_rms.var, float),
+            float(vn.ret_rms.count),
+            float(vn.clip_obs),
+            float(vn.clip_reward),
+            float(vn.epsilon),
+            float(vn.gamma),
+        )
 
     def to_vec_normalize(self, venv, training: bool = True):
         """A ``VecNormalize`` over ``venv`` carrying these statistics (resume/fine-tune)."""
         from stable_baselines3.common.running_mean_std import RunningMeanStd
         from stable_baselines3.common.vec_env import VecNormalize
 
-        vn = VecNormalize(venv, training=training, norm_obs=self.norm_obs,
-                          norm_reward=self.norm_reward, clip_obs=self.clip_obs,
-                          clip_reward=self.clip_reward, gamma=self.gamma, epsilon=self.epsilon)
+        vn = VecNormalize(
+            venv,
+            training=training,
+            norm_obs=self.norm_obs,
+            norm_reward=self.norm_reward,
+            clip_obs=self.clip_obs,
+            clip_reward=self.clip_reward,
+            gamma=self.gamma,
+            epsilon=self.epsilon,
+        )
         if not isinstance(vn.obs_rms, RunningMeanStd):  # one per key of a Dict space
-            raise ParameterError(f"the observation space {venv.observation_space} is a Dict: "
-                                 "these statistics are of one observation vector")
-        vn.obs_rms.mean, vn.obs_rms.var, vn.obs_rms.count = (self.obs_mean.copy(),
-                                                             self.obs_var.copy(), self.obs_count)
-        vn.ret_rms.mean, vn.ret_rms.var, vn.ret_rms.count = (self.ret_mean.copy(),
-                                                             self.ret_var.copy(), self.ret_count)
+            raise ParameterError(
+                f"the observation space {venv.observation_space} is a Dict: "
+                "these statistics are of one observation vector"
+            )
+        vn.obs_rms.mean, vn.obs_rms.var, vn.obs_rms.count = (
+            self.obs_mean.copy(),
+            self.obs_var.copy(),
+            self.obs_count,
+        )
+        vn.ret_rms.mean, vn.ret_rms.var, vn.ret_rms.count = (
+            self.ret_mean.copy(),
+            self.ret_var.copy(),
+            self.ret_count,
+        )
         return vn
 
     def save(self, path: Path) -> None:
@@ -156,25 +201,34 @@ class ObsNormalization:
         not such an archive is an :class:`AgentFormatError`)."""
         from vibrogym.untrusted import regular_file
 
-        regular_file(path, max_bytes=MAX_AGENT_FILE_BYTES, root=Path(path).parent,
-                     what="normalisation file")
+        regular_file(
+            path, max_bytes=MAX_AGENT_FILE_BYTES, root=Path(path).parent, what="normalisation file"
+        )
         try:
             with np.load(path, allow_pickle=False) as z:
                 missing = {f.name for f in dataclasses.fields(cls)} - set(z.files)
                 if missing:
-                    raise AgentFormatError(f"{path} lacks normalisation entries "
-                                           f"{sorted(missing)}")
+                    raise AgentFormatError(f"{path} lacks normalisation entries {sorted(missing)}")
                 kw: dict[str, Any] = {}
                 for f in dataclasses.fields(cls):
                     v = z[f.name]
-                    kw[f.name] = (bool(v) if f.type in ("bool", bool) else
-                                  float(v) if f.type in ("float", float) else v.astype(float))
+                    kw[f.name] = (
+                        bool(v)
+                        if f.type in ("bool", bool)
+                        else float(v)
+                        if f.type in ("float", float)
+                        else v.astype(float)
+                    )
         except (ValueError, TypeError, OSError, EOFError, zipfile.BadZipFile) as exc:
-            raise AgentFormatError(f"{str(path)!r} is not a readable normalisation archive "
-                                   f"({type(exc).__name__}: {str(exc)[:120]})") from None
+            raise AgentFormatError(
+                f"{str(path)!r} is not a readable normalisation archive "
+                f"({type(exc).__name__}: {str(exc)[:120]})"
+            ) from None
         if kw["obs_mean"].shape != kw["obs_var"].shape or kw["obs_mean"].ndim > 2:
-            raise AgentFormatError(f"{str(path)!r}: obs_mean {kw['obs_mean'].shape} and "
-                                   f"obs_var {kw['obs_var'].shape} are not one vector shape")
+            raise AgentFormatError(
+                f"{str(path)!r}: obs_mean {kw['obs_mean'].shape} and "
+                f"obs_var {kw['obs_var'].shape} are not one vector shape"
+            )
         return cls(**kw)
 
 
@@ -202,8 +256,13 @@ class AgentController(BaseController):
     supports_batch = True
     batch_exact = False  # float32 networks: a block forward rounds rows differently
 
-    def __init__(self, model, normalization: ObsNormalization | None = None, name: str = "agent",
-                 legacy_scale=None):
+    def __init__(
+        self,
+        model,
+        normalization: ObsNormalization | None = None,
+        name: str = "agent",
+        legacy_scale=None,
+    ):
         super().__init__(model.action_space.shape)
         self.model = model
         self.normalization = normalization
@@ -233,8 +292,10 @@ class AgentController(BaseController):
         obs = np.asarray(observation, dtype=np.float64)
         batched = obs.shape[1:] == self.obs_shape
         if not batched and obs.shape != self.obs_shape:
-            raise ShapeError(f"observation has shape {obs.shape}, expected {self.obs_shape} "
-                             f"or (n, *{self.obs_shape})")
+            raise ShapeError(
+                f"observation has shape {obs.shape}, expected {self.obs_shape} "
+                f"or (n, *{self.obs_shape})"
+            )
         x = obs if batched else obs[None]
         if self.legacy_scale is not None:
             x = (x * self.legacy_scale).astype(np.float32)  # what the env observed then
@@ -246,8 +307,9 @@ class AgentController(BaseController):
             action = self._predict_lstm(policy, x)
         elif self.recurrent or not hasattr(policy, "_predict"):  # (an APG policy: its predict)
             start = np.full(len(x), self._state is None, dtype=bool)
-            action, self._state = self.model.predict(x, state=self._state, episode_start=start,
-                                                     deterministic=True)
+            action, self._state = self.model.predict(
+                x, state=self._state, episode_start=start, deterministic=True
+            )
         else:
             action = self._predict(policy, x)
         action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
@@ -297,8 +359,10 @@ class AgentController(BaseController):
             obs = torch.as_tensor(x, device=device)
             start = self._state is None
             if start:
-                zeros = torch.zeros((policy.lstm_hidden_state_shape[0], len(x),
-                                     policy.lstm_hidden_state_shape[2]), device=device)
+                zeros = torch.zeros(
+                    (policy.lstm_hidden_state_shape[0], len(x), policy.lstm_hidden_state_shape[2]),
+                    device=device,
+                )
                 self._state = (zeros, zeros)
             starts = torch.full((len(x),), float(start), device=device)
             out, self._state = head(obs, self._state, starts)
@@ -338,30 +402,42 @@ def deterministic_head(policy):
     def features(module, extractor, obs):  # SB3's BaseModel.extract_features, not an override
         return BaseModel.extract_features(module, obs, extractor)
 
-    if (isinstance(policy, ActorCriticPolicy) and not policy.use_sde
-            and type(policy.action_dist) is DiagGaussianDistribution):
+    if (
+        isinstance(policy, ActorCriticPolicy)
+        and not policy.use_sde
+        and type(policy.action_dist) is DiagGaussianDistribution
+    ):
         if hasattr(policy, "lstm_actor"):
             # sb3-contrib's RecurrentActorCriticPolicy (an optional dependency, not imported)
             lstm_policy: Any = policy
 
             def recurrent(obs, lstm_states, episode_starts):
                 latent, lstm_states = lstm_policy._process_sequence(
-                    features(lstm_policy, lstm_policy.pi_features_extractor, obs), lstm_states,
-                    episode_starts, lstm_policy.lstm_actor)
-                return (lstm_policy.action_net(lstm_policy.mlp_extractor.forward_actor(latent)),
-                        lstm_states)
+                    features(lstm_policy, lstm_policy.pi_features_extractor, obs),
+                    lstm_states,
+                    episode_starts,
+                    lstm_policy.lstm_actor,
+                )
+                return (
+                    lstm_policy.action_net(lstm_policy.mlp_extractor.forward_actor(latent)),
+                    lstm_states,
+                )
+
             return recurrent
-        return lambda obs: policy.action_net(policy.mlp_extractor.forward_actor(
-            features(policy, policy.pi_features_extractor, obs)))
+        return lambda obs: policy.action_net(
+            policy.mlp_extractor.forward_actor(features(policy, policy.pi_features_extractor, obs))
+        )
     if isinstance(policy, SACPolicy) and not policy.actor.use_sde:
         import torch
 
         actor = policy.actor
-        return lambda obs: torch.tanh(actor.mu(actor.latent_pi(
-            features(actor, actor.features_extractor, obs))))
+        return lambda obs: torch.tanh(
+            actor.mu(actor.latent_pi(features(actor, actor.features_extractor, obs)))
+        )
     if hasattr(policy, "lstm_actor"):
         return lambda obs, lstm_states, episode_starts: policy._predict(
-            obs, lstm_states=lstm_states, episode_starts=episode_starts, deterministic=True)
+            obs, lstm_states=lstm_states, episode_starts=episode_starts, deterministic=True
+        )
     return lambda obs: policy._predict(obs, deterministic=True)
 
 
@@ -431,30 +507,37 @@ class SavedAgent:
         except UntrustedFileError as exc:
             raise AgentFormatError(f"{what}: {exc}") from None
         if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-            raise AgentFormatError(f"{what}: {META_FILE} has no \"format\": \"{FORMAT}\" marker")
+            raise AgentFormatError(f'{what}: {META_FILE} has no "format": "{FORMAT}" marker')
         version = meta.get("format_version")
         if version not in (FORMAT_VERSION, LEGACY_FORMAT_VERSION):
-            raise AgentFormatError(f"{str(p)!r}: agent format version {version!r} is not "
-                                   f"supported (this vibrogym reads {LEGACY_FORMAT_VERSION} "
-                                   f"and {FORMAT_VERSION})")
-        missing = _REQUIRED_META - set(meta) | ({"policy", "policy_spec"} - set(meta)
-                                               if version == FORMAT_VERSION else set())
+            raise AgentFormatError(
+                f"{str(p)!r}: agent format version {version!r} is not "
+                f"supported (this vibrogym reads {LEGACY_FORMAT_VERSION} "
+                f"and {FORMAT_VERSION})"
+            )
+        missing = _REQUIRED_META - set(meta) | (
+            {"policy", "policy_spec"} - set(meta) if version == FORMAT_VERSION else set()
+        )
         if missing:
             raise AgentFormatError(f"{what}: {META_FILE} lacks {sorted(missing)}")
         if meta["algo"] not in ALL_ALGOS:
-            raise AgentFormatError(f"{str(p)!r}: algo {meta['algo']!r} is not one of "
-                                   f"{list(ALL_ALGOS)}")
+            raise AgentFormatError(
+                f"{str(p)!r}: algo {meta['algo']!r} is not one of {list(ALL_ALGOS)}"
+            )
         _check_meta_types(p, meta)
         needed = WEIGHTS_FILE if version == FORMAT_VERSION else MODEL_FILE
         if not (p / needed).exists():
             raise AgentFormatError(f"{what}: {needed} is missing")
         if meta.get("normalize") and not (p / NORM_FILE).exists():
-            raise AgentFormatError(f"{what}: it was trained with normalisation but {NORM_FILE} is missing")
+            raise AgentFormatError(
+                f"{what}: it was trained with normalisation but {NORM_FILE} is missing"
+            )
         for name in (needed, NORM_FILE, CONFIG_FILE):
             if (p / name).exists() or (p / name).is_symlink():
                 try:
-                    regular_file(p / name, max_bytes=MAX_AGENT_FILE_BYTES, root=p,
-                                 what=f"agent file {name}")
+                    regular_file(
+                        p / name, max_bytes=MAX_AGENT_FILE_BYTES, root=p, what=f"agent file {name}"
+                    )
                 except UntrustedFileError as exc:
                     raise AgentFormatError(str(exc)) from None
         config: dict[str, Any] = {}
@@ -465,8 +548,18 @@ class SavedAgent:
                 config = load_yaml(p / CONFIG_FILE) or {}
             except YAMLInputError as exc:
                 raise AgentFormatError(f"{what}: {CONFIG_FILE}: {exc}") from None
-        return cls(p, meta["algo"], meta["env_id"], meta["env_version"], dict(meta["env_kwargs"]),
-                   int(meta["num_timesteps"]), meta["seed"], dict(meta["metrics"]), config, meta)
+        return cls(
+            p,
+            meta["algo"],
+            meta["env_id"],
+            meta["env_version"],
+            dict(meta["env_kwargs"]),
+            int(meta["num_timesteps"]),
+            meta["seed"],
+            dict(meta["metrics"]),
+            config,
+            meta,
+        )
 
     @property
     def name(self) -> str:
@@ -485,8 +578,10 @@ class SavedAgent:
     def _check_spaces(self, obs_shape, act_shape) -> None:
         want = tuple(self.metadata["observation_shape"]), tuple(self.metadata["action_shape"])
         if (tuple(obs_shape), tuple(act_shape)) != want:
-            raise AgentFormatError(f"{str(self.path)!r}: policy spaces {tuple(obs_shape)}/"
-                                   f"{tuple(act_shape)} differ from agent.json {want[0]}/{want[1]}")
+            raise AgentFormatError(
+                f"{str(self.path)!r}: policy spaces {tuple(obs_shape)}/"
+                f"{tuple(act_shape)} differ from agent.json {want[0]}/{want[1]}"
+            )
 
     def load_policy(self, device: str = "cpu"):
         """The policy rebuilt from ``agent.json`` and ``policy.safetensors`` (no unpickling;
@@ -496,8 +591,13 @@ class SavedAgent:
         if self.is_legacy:
             raise UntrustedAgentError(self.legacy_message())
         try:
-            policy = build_policy(self.algo, self.metadata["policy"], self.metadata["policy_spec"],
-                                  self.path / WEIGHTS_FILE, device=device)
+            policy = build_policy(
+                self.algo,
+                self.metadata["policy"],
+                self.metadata["policy_spec"],
+                self.path / WEIGHTS_FILE,
+                device=device,
+            )
         except SpecError as exc:
             raise AgentFormatError(f"{str(self.path)!r}: {exc}") from None
         self._check_spaces(policy.observation_space.shape, policy.action_space.shape)
@@ -505,11 +605,13 @@ class SavedAgent:
 
     def legacy_message(self) -> str:
         """Why a legacy agent needs the trust opt-in (the text of :class:`UntrustedAgentError`)."""
-        return (f"agent {str(self.path)!r} is a legacy agent (format 1): its {MODEL_FILE} is a "
-                f"pickled SB3 archive, and unpickling runs any code its author put in it. Load "
-                f"it only if you trust where it came from: --trust-agent (trust=True in the "
-                f"API); or convert it once to the safe format with "
-                f"`vibrogym convert --trust-agent DIR` (which asks for the same trust)")
+        return (
+            f"agent {str(self.path)!r} is a legacy agent (format 1): its {MODEL_FILE} is a "
+            f"pickled SB3 archive, and unpickling runs any code its author put in it. Load "
+            f"it only if you trust where it came from: --trust-agent (trust=True in the "
+            f"API); or convert it once to the safe format with "
+            f"`vibrogym convert --trust-agent DIR` (which asks for the same trust)"
+        )
 
     def load_model(self, env=None, device: str = "cpu", *, trust: bool = False):
         """Unpickle and return the legacy SB3 model (``model.zip``; needs ``trust=True``).
@@ -519,8 +621,9 @@ class SavedAgent:
         from vibrogym.agents.train import algo_class
 
         if not (self.path / MODEL_FILE).is_file():
-            raise AgentFormatError(f"{str(self.path)!r} has no {MODEL_FILE} (a safe-format "
-                                   f"agent: use load_policy)")
+            raise AgentFormatError(
+                f"{str(self.path)!r} has no {MODEL_FILE} (a safe-format agent: use load_policy)"
+            )
         if not trust:
             raise UntrustedAgentError(self.legacy_message())
         try:
@@ -529,7 +632,8 @@ class SavedAgent:
             raise AgentFormatError(
                 f"{str(self.path)!r}: {MODEL_FILE} cannot be loaded as a {self.algo} model "
                 f"(agent.json's algo) - truncated, or saved by another algorithm? "
-                f"({type(exc).__name__}: {exc})") from exc
+                f"({type(exc).__name__}: {exc})"
+            ) from exc
         self._check_spaces(model.observation_space.shape, model.action_space.shape)
         return model
 
@@ -539,8 +643,9 @@ class SavedAgent:
 
         from vibrogym.envs.catalog import check_env_id
 
-        return gym.make(check_env_id(self.env_id, field="agent.json env_id"),
-                        **{**self.env_kwargs, **overrides})
+        return gym.make(
+            check_env_id(self.env_id, field="agent.json env_id"), **{**self.env_kwargs, **overrides}
+        )
 
     @property
     def observation_scaled(self) -> bool:
@@ -576,9 +681,11 @@ class SavedAgent:
             if hasattr(env, "single_observation_space"):
                 obs, act = env.single_observation_space, env.single_action_space
             if obs.shape != model.observation_space.shape or act.shape != model.action_space.shape:
-                raise ShapeError(f"agent {str(self.path)!r} expects observations {model.observation_space.shape} "
-                                 f"and actions {model.action_space.shape}, the env has {obs.shape} and "
-                                 f"{act.shape} (was it trained with env_kwargs {self.env_kwargs}?)")
+                raise ShapeError(
+                    f"agent {str(self.path)!r} expects observations {model.observation_space.shape} "
+                    f"and actions {model.action_space.shape}, the env has {obs.shape} and "
+                    f"{act.shape} (was it trained with env_kwargs {self.env_kwargs}?)"
+                )
         return AgentController(model, self.normalization(), name=self.name, legacy_scale=legacy)
 
 
@@ -588,12 +695,16 @@ def conversion_hint(path) -> str:
     its ``<env name>/``); ``""`` otherwise."""
     p = Path(path)
     if p.suffix == ".zip" and p.is_file():
-        return (" (a bare SB3 .zip; an agent directory holds agent.json with its weights, "
-                "written by `vibrogym train`, or by `vibrogym convert --from-sb3 ZIP --algo "
-                "ALGO --env ID --output DIR --trust-agent` from the zip)")
+        return (
+            " (a bare SB3 .zip; an agent directory holds agent.json with its weights, "
+            "written by `vibrogym train`, or by `vibrogym convert --from-sb3 ZIP --algo "
+            "ALGO --env ID --output DIR --trust-agent` from the zip)"
+        )
     if p.is_dir() and ((p / "args.yml").is_file() or any(p.glob("*/args.yml"))):
-        return (f" (an rl-zoo3 run: convert it once with `vibrogym convert --from-zoo "
-                f"{str(p)} --output DIR --trust-agent`)")
+        return (
+            f" (an rl-zoo3 run: convert it once with `vibrogym convert --from-zoo "
+            f"{str(p)} --output DIR --trust-agent`)"
+        )
     return ""
 
 
@@ -609,15 +720,22 @@ def _write_safe(p: Path, policy, meta: dict) -> None:
 
     meta = {**meta, "format_version": FORMAT_VERSION, "policy_spec": policy_spec(policy)}
     save_weights(policy, p / WEIGHTS_FILE)
-    (p / META_FILE).write_text(json.dumps(_jsonable(meta), indent=2) + "\n",
-                               encoding="utf-8")
+    (p / META_FILE).write_text(json.dumps(_jsonable(meta), indent=2) + "\n", encoding="utf-8")
 
 
-def save_agent(path: str | Path, model, config: AgentConfig, *, vec_normalize=None,
-               seed: int | None = None, metrics: dict | None = None,
-               evaluation: dict | None = None, name: str | None = None,
-               normalization: ObsNormalization | None = None,
-               extra: dict | None = None) -> SavedAgent:
+def save_agent(
+    path: str | Path,
+    model,
+    config: AgentConfig,
+    *,
+    vec_normalize=None,
+    seed: int | None = None,
+    metrics: dict | None = None,
+    evaluation: dict | None = None,
+    name: str | None = None,
+    normalization: ObsNormalization | None = None,
+    extra: dict | None = None,
+) -> SavedAgent:
     """Write an agent directory at ``path`` in the safe format (created; existing agent
     files overwritten, a legacy ``model.zip`` removed).
 
@@ -634,20 +752,40 @@ def save_agent(path: str | Path, model, config: AgentConfig, *, vec_normalize=No
         (p / NORM_FILE).unlink()
     if (p / MODEL_FILE).exists():
         (p / MODEL_FILE).unlink()
-    (p / CONFIG_FILE).write_text(yaml.safe_dump({config.env_id: config.to_dict()}, sort_keys=False),
-                                 encoding="utf-8")
-    meta = new_agent_meta(model, name=name, algo=config.algo, policy=config.policy,
-                          env_id=config.env_id, env_kwargs=config.env_kwargs,
-                          normalize=norm is not None, seed=seed, evaluation=evaluation,
-                          metrics=metrics, extra=extra)
+    (p / CONFIG_FILE).write_text(
+        yaml.safe_dump({config.env_id: config.to_dict()}, sort_keys=False), encoding="utf-8"
+    )
+    meta = new_agent_meta(
+        model,
+        name=name,
+        algo=config.algo,
+        policy=config.policy,
+        env_id=config.env_id,
+        env_kwargs=config.env_kwargs,
+        normalize=norm is not None,
+        seed=seed,
+        evaluation=evaluation,
+        metrics=metrics,
+        extra=extra,
+    )
     _write_safe(p, model.policy, meta)
     return SavedAgent.load(p)
 
 
-def new_agent_meta(model, *, name: str | None, algo: str, policy: str, env_id: str,
-                   env_kwargs: dict, normalize: bool, seed: int | None,
-                   evaluation: dict | None = None, metrics: dict | None = None,
-                   extra: dict | None = None) -> dict:
+def new_agent_meta(
+    model,
+    *,
+    name: str | None,
+    algo: str,
+    policy: str,
+    env_id: str,
+    env_kwargs: dict,
+    normalize: bool,
+    seed: int | None,
+    evaluation: dict | None = None,
+    metrics: dict | None = None,
+    extra: dict | None = None,
+) -> dict:
     """``agent.json`` of an agent written now (:func:`save_agent`, and the imports of
     :mod:`vibrogym.agents.zoo`), less what :func:`_write_safe` adds (format version, policy
     spec).
@@ -670,17 +808,31 @@ def new_agent_meta(model, *, name: str | None, algo: str, policy: str, env_id: s
         scales its observations (an import checks that first,
         :func:`vibrogym.agents.zoo.observation_scaled_for`).
     """
-    return {"format": FORMAT, "name": name, "algo": algo, "policy": policy, "env_id": env_id,
-            "env_version": _env_version(env_id), "env_kwargs": env_kwargs,
-            "normalize": bool(normalize), "observation_scaled": True,
-            "num_timesteps": int(model.num_timesteps), "seed": seed,
-            "observation_shape": list(model.observation_space.shape),
-            "action_shape": list(model.action_space.shape), "versions": _versions(),
-            "machine": describe(host=False),
-            "evaluation": evaluation or {}, "metrics": metrics or {}, **(extra or {})}
+    return {
+        "format": FORMAT,
+        "name": name,
+        "algo": algo,
+        "policy": policy,
+        "env_id": env_id,
+        "env_version": _env_version(env_id),
+        "env_kwargs": env_kwargs,
+        "normalize": bool(normalize),
+        "observation_scaled": True,
+        "num_timesteps": int(model.num_timesteps),
+        "seed": seed,
+        "observation_shape": list(model.observation_space.shape),
+        "action_shape": list(model.action_space.shape),
+        "versions": _versions(),
+        "machine": describe(host=False),
+        "evaluation": evaluation or {},
+        "metrics": metrics or {},
+        **(extra or {}),
+    }
 
 
-def convert_agent(path: str | Path, *, trust: bool = False, keep_legacy: bool = False) -> SavedAgent:
+def convert_agent(
+    path: str | Path, *, trust: bool = False, keep_legacy: bool = False
+) -> SavedAgent:
     """Convert a legacy agent directory (pickled ``model.zip``) to the safe format in place.
 
     Loading the legacy model unpickles it, so this needs ``trust=True`` like any legacy

@@ -47,11 +47,14 @@ class VibroVecEnv(VecEnv):
     def __init__(self, venv: gym.vector.VectorEnv, info_keys: Sequence[str] = ()):
         mode = venv.metadata.get("autoreset_mode")
         if mode != AutoresetMode.SAME_STEP:
-            raise ParameterError(f"the native vector env must use autoreset_mode=SAME_STEP, got {mode!r}")
+            raise ParameterError(
+                f"the native vector env must use autoreset_mode=SAME_STEP, got {mode!r}"
+            )
         shape = venv.single_action_space.shape
         if shape is None:
-            raise ParameterError(f"the native vector env's action space "
-                                 f"{venv.single_action_space} has no shape")
+            raise ParameterError(
+                f"the native vector env's action space {venv.single_action_space} has no shape"
+            )
         self.venv = venv
         self.info_keys = tuple(info_keys)
         self._actions: np.ndarray | None = None
@@ -99,7 +102,9 @@ class VibroVecEnv(VecEnv):
         out: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         for key in self.info_keys:
             if key not in infos:
-                raise ParameterError(f"info key {key!r} is not one of {sorted(k for k in infos if not k.startswith('_'))}")
+                raise ParameterError(
+                    f"info key {key!r} is not one of {sorted(k for k in infos if not k.startswith('_'))}"
+                )
             values = infos[key]
             for i in np.flatnonzero(mask & infos.get("_" + key, mask)):
                 out[i][key] = values[i]
@@ -122,11 +127,15 @@ class VibroVecEnv(VecEnv):
 
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
         if sorted(self._indices(indices)) != list(range(self.num_envs)):
-            raise ValueError(f"set_attr({attr_name!r}) on a subset of copies: the native vector "
-                             "env shares its attributes between all copies")
+            raise ValueError(
+                f"set_attr({attr_name!r}) on a subset of copies: the native vector "
+                "env shares its attributes between all copies"
+            )
         setattr(self.venv, attr_name, value)
 
-    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+    def env_method(
+        self, method_name: str, *method_args, indices=None, **method_kwargs
+    ) -> list[Any]:
         idx = self._indices(indices)
         result = getattr(self.venv, method_name)(*method_args, **method_kwargs)
         return [result for _ in idx]
@@ -148,9 +157,13 @@ class VibroVecEnv(VecEnv):
         return self.venv
 
 
-def make_native_vec_env(env_id: str, n_envs: int, env_kwargs: dict | None = None,
-                        autoreset_mode=AutoresetMode.SAME_STEP, scenario_sampler=None
-                        ) -> gym.vector.VectorEnv:
+def make_native_vec_env(
+    env_id: str,
+    n_envs: int,
+    env_kwargs: dict | None = None,
+    autoreset_mode=AutoresetMode.SAME_STEP,
+    scenario_sampler=None,
+) -> gym.vector.VectorEnv:
     """``gymnasium.make_vec(env_id, n_envs, "vector_entry_point", autoreset_mode=...)``;
     ``scenario_sampler`` (e.g. a task's training distribution): every copy's reset draws its
     own scenario from it (:class:`~vibrogym.envs.adapters.CoreVectorEnv`)."""
@@ -159,18 +172,32 @@ def make_native_vec_env(env_id: str, n_envs: int, env_kwargs: dict | None = None
     if spec.vector_entry_point is None:
         raise ParameterError(f"env {env_id!r} has no native vector implementation")
     extra = {} if scenario_sampler is None else {"scenario_sampler": scenario_sampler}
-    return gym.make_vec(env_id, num_envs=int(n_envs), vectorization_mode="vector_entry_point",
-                        autoreset_mode=autoreset_mode, **extra, **dict(env_kwargs or {}))
+    return gym.make_vec(
+        env_id,
+        num_envs=int(n_envs),
+        vectorization_mode="vector_entry_point",
+        autoreset_mode=autoreset_mode,
+        **extra,
+        **dict(env_kwargs or {}),
+    )
 
 
-def make_sb3_vec_env(env_id: str, n_envs: int = 1, seed: int | None = None,
-                     env_kwargs: dict | None = None, info_keys: Sequence[str] = (),
-                     monitor: bool = True, scenario_sampler=None) -> VecEnv:
+def make_sb3_vec_env(
+    env_id: str,
+    n_envs: int = 1,
+    seed: int | None = None,
+    env_kwargs: dict | None = None,
+    info_keys: Sequence[str] = (),
+    monitor: bool = True,
+    scenario_sampler=None,
+) -> VecEnv:
     """An SB3 ``VecEnv`` of ``n_envs`` copies of ``env_id`` (native vector env inside),
     wrapped in ``VecMonitor`` when ``monitor``; ``seed`` seeds copy ``i`` with ``seed + i``
     at the first ``reset()``; ``scenario_sampler``: see :func:`make_native_vec_env`."""
-    venv: VecEnv = VibroVecEnv(make_native_vec_env(env_id, n_envs, env_kwargs,
-                                                   scenario_sampler=scenario_sampler), info_keys)
+    venv: VecEnv = VibroVecEnv(
+        make_native_vec_env(env_id, n_envs, env_kwargs, scenario_sampler=scenario_sampler),
+        info_keys,
+    )
     if seed is not None:
         venv.seed(int(seed))
     if monitor:

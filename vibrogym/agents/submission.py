@@ -31,9 +31,22 @@ from pathlib import Path
 from vibrogym.agents.directory import agent_metadata, cached, resolve_agent_path
 from vibrogym.errors import InputFileError, ParameterError
 
-__all__ = ["REFERENCE_AGENTS", "Submission", "SubmissionError", "agent_dirs", "agent_label",
-           "agent_row", "bundled_names", "check_name", "clean_family", "default_name",
-           "is_bundled", "recipe_digest", "split_label", "submission"]
+__all__ = [
+    "REFERENCE_AGENTS",
+    "Submission",
+    "SubmissionError",
+    "agent_dirs",
+    "agent_label",
+    "agent_row",
+    "bundled_names",
+    "check_name",
+    "clean_family",
+    "default_name",
+    "is_bundled",
+    "recipe_digest",
+    "split_label",
+    "submission",
+]
 
 #: The committed reference agents (package data): the bundled namespace.
 REFERENCE_AGENTS = Path(__file__).resolve().parents[1] / "reference_agents"
@@ -43,8 +56,16 @@ NAME_PATTERN = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]{0,63}$")
 #: Hex digits of the recipe digest shown in a label.
 RECIPE_DIGITS = 8
 #: ``agent.json`` fields that are part of the recipe (with ``config.yml``).
-RECIPE_FIELDS = ("algo", "policy", "env_id", "env_version", "env_kwargs", "normalize",
-                 "observation_scaled", "evaluation")
+RECIPE_FIELDS = (
+    "algo",
+    "policy",
+    "env_id",
+    "env_version",
+    "env_kwargs",
+    "normalize",
+    "observation_scaled",
+    "evaluation",
+)
 #: A job label with a training seed: ``<family>.s<seed>``.
 _SEEDED = re.compile(r"^(?P<family>.+)\.s(?P<seed>\d+)$")
 
@@ -85,9 +106,11 @@ def agent_row(label: str, path: str) -> tuple[str, int | None]:
     group agents by it."""
     family, tseed = split_label(label)
     where = Path(resolve_agent_path(path))
-    shipped = (where.parent.name == REFERENCE_AGENTS.name
-               and where.parent.parent.name == REFERENCE_AGENTS.parent.name
-               and (REFERENCE_AGENTS / where.name).is_dir())
+    shipped = (
+        where.parent.name == REFERENCE_AGENTS.name
+        and where.parent.parent.name == REFERENCE_AGENTS.parent.name
+        and (REFERENCE_AGENTS / where.name).is_dir()
+    )
     if "+" not in family and not (is_bundled(where) or shipped):
         family = f"{family}+{recipe_digest(where)}"
     return family, tseed
@@ -121,13 +144,17 @@ def check_name(name: str, flag: str = "--name") -> str:
     it must match :data:`NAME_PATTERN` and must not be a bundled family's name (compared
     case-insensitively)."""
     if not isinstance(name, str) or not NAME_PATTERN.match(name):
-        raise SubmissionError(f"{flag} {name!r}: a name is a letter, then letters, digits, "
-                              f"'_', '.' or '-' (at most 64 characters)")
+        raise SubmissionError(
+            f"{flag} {name!r}: a name is a letter, then letters, digits, "
+            f"'_', '.' or '-' (at most 64 characters)"
+        )
     taken = {n.lower(): n for n in bundled_names()}
     if name.lower() in taken:
-        raise SubmissionError(f"{flag} {name!r} is the name of a bundled reference agent "
-                              f"family (bundled: {', '.join(sorted(taken.values()))}); "
-                              f"choose another name")
+        raise SubmissionError(
+            f"{flag} {name!r} is the name of a bundled reference agent "
+            f"family (bundled: {', '.join(sorted(taken.values()))}); "
+            f"choose another name"
+        )
     return name
 
 
@@ -172,8 +199,7 @@ def _recipe_digest(p: Path) -> str:
         recipe["config"] = f"unreadable: {type(exc).__name__}"
     if recipe["config"] is None:
         recipe["num_timesteps"] = meta.get("num_timesteps")
-    text = json.dumps(recipe, sort_keys=True, separators=(",", ":"), ensure_ascii=True,
-                      default=str)
+    text = json.dumps(recipe, sort_keys=True, separators=(",", ":"), ensure_ascii=True, default=str)
     return hashlib.sha256(text.encode("ascii")).hexdigest()[:RECIPE_DIGITS]
 
 
@@ -207,8 +233,7 @@ class Submission:
         return self.family if self.seed is None else f"{self.family}.s{int(self.seed)}"
 
 
-def submission(path, metadata: dict | None = None, *, bundled: bool | None = None
-               ) -> Submission:
+def submission(path, metadata: dict | None = None, *, bundled: bool | None = None) -> Submission:
     """The :class:`Submission` of the agent directory ``path`` (``metadata``: its
     ``agent.json``, read when not given; ``bundled``: whether it is a reference agent,
     default :func:`is_bundled`)."""
@@ -216,11 +241,18 @@ def submission(path, metadata: dict | None = None, *, bundled: bool | None = Non
     name = meta.get("name") or meta.get("algo") or Path(path).name
     seed = meta.get("seed")
     seed = seed if isinstance(seed, int) and not isinstance(seed, bool) else None
-    task = (meta.get("evaluation") or {}).get("task") if isinstance(
-        meta.get("evaluation"), dict) else None
+    task = (
+        (meta.get("evaluation") or {}).get("task")
+        if isinstance(meta.get("evaluation"), dict)
+        else None
+    )
     bundled = is_bundled(path) if bundled is None else bundled
-    return Submission(str(name), None if bundled else recipe_digest(path), seed,
-                      task if isinstance(task, str) else None)
+    return Submission(
+        str(name),
+        None if bundled else recipe_digest(path),
+        seed,
+        task if isinstance(task, str) else None,
+    )
 
 
 def agent_dirs(path, flag: str = "--agent") -> list[Path]:
@@ -239,6 +271,8 @@ def agent_dirs(path, flag: str = "--agent") -> list[Path]:
         return [p]
     found = sorted(d for d in p.iterdir() if is_agent_dir(d))
     if not found:
-        raise InputFileError(f"{flag} {str(path)!r} holds no {META_FILE}, nor do its "
-                             f"sub-directories: not an agent or submission directory")
+        raise InputFileError(
+            f"{flag} {str(path)!r} holds no {META_FILE}, nor do its "
+            f"sub-directories: not an agent or submission directory"
+        )
     return found

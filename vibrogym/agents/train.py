@@ -41,9 +41,15 @@ from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback,
 from stable_baselines3.common.vec_env import VecNormalize
 
 from vibrogym.agents.hyperparams import AgentConfig, activation_class, check_algo
-from vibrogym.agents.saved_agent import (AgentController, AgentFormatError, ObsNormalization,
-                                         SavedAgent, UntrustedAgentError, is_agent_dir,
-                                         save_agent)
+from vibrogym.agents.saved_agent import (
+    AgentController,
+    AgentFormatError,
+    ObsNormalization,
+    SavedAgent,
+    UntrustedAgentError,
+    is_agent_dir,
+    save_agent,
+)
 from vibrogym.agents.sb3_vec_env import make_sb3_vec_env
 from vibrogym.agents.validation import SELECTION_RULE, curve_point, write_learning_curve
 from vibrogym.errors import InputFileError, ParameterError
@@ -100,8 +106,13 @@ class EvalSettings:
     env_kwargs: dict | None = None
 
 
-def evaluate_model(model, normalization: ObsNormalization | None, env, settings: EvalSettings,
-                   metrics_fn: Callable | None = None) -> dict[str, float]:
+def evaluate_model(
+    model,
+    normalization: ObsNormalization | None,
+    env,
+    settings: EvalSettings,
+    metrics_fn: Callable | None = None,
+) -> dict[str, float]:
     """Play ``model`` once through the fixed scenario of ``settings`` on ``env``; metrics."""
     controller = AgentController(model, normalization)
     ep = rollout(env, controller, seed=settings.seed, options=settings.scenario)
@@ -147,8 +158,15 @@ class EvalCallback(BaseCallback):
     into its last layer first (:func:`vibrogym.agents.checks.fold_rest_bias`).
     """
 
-    def __init__(self, env_id: str, settings: EvalSettings, metrics_fn=None, verbose: int = 0,
-                 validation=None, fold_rest: bool = False):
+    def __init__(
+        self,
+        env_id: str,
+        settings: EvalSettings,
+        metrics_fn=None,
+        verbose: int = 0,
+        validation=None,
+        fold_rest: bool = False,
+    ):
         super().__init__(verbose)
         self.env = gym.make(env_id, **(settings.env_kwargs or {}))
         self.settings, self.metrics_fn = settings, metrics_fn
@@ -191,8 +209,14 @@ class EvalCallback(BaseCallback):
                 self.best = cand
             metrics = {**metrics, "validation_score": cand.score}
         if log:
-            for key in ("return", "lq_cost", "settling_time_s", "u_peak", "u_saturated_fraction",
-                        "validation_score"):
+            for key in (
+                "return",
+                "lq_cost",
+                "settling_time_s",
+                "u_peak",
+                "u_saturated_fraction",
+                "validation_score",
+            ):
                 if key in metrics and np.isfinite(metrics[key]):
                     self.logger.record(f"eval/{key}", metrics[key])
         if self.verbose:
@@ -249,18 +273,27 @@ def _load_checkpoint(config: AgentConfig, resume: Path, venv, tb_dir, trust: boo
         if saved.is_legacy and not trust:
             raise UntrustedAgentError(f"resume: {saved.legacy_message()}")
         if (saved.algo, saved.env_id) != (config.algo, config.env_id):
-            raise ParameterError(f"resume: {str(resume)!r} is a {saved.algo} agent on {saved.env_id}, "
-                                 f"not {config.algo} on {config.env_id}")
+            raise ParameterError(
+                f"resume: {str(resume)!r} is a {saved.algo} agent on {saved.env_id}, "
+                f"not {config.algo} on {config.env_id}"
+            )
         norm = saved.normalization()
         env = norm.to_vec_normalize(venv) if norm is not None else venv
         if not saved.is_legacy:
-            model = cls(config.policy, env, device="cpu", tensorboard_log=str(tb_dir),
-                        **model_kwargs(config, int(np.prod(venv.action_space.shape))))
+            model = cls(
+                config.policy,
+                env,
+                device="cpu",
+                tensorboard_log=str(tb_dir),
+                **model_kwargs(config, int(np.prod(venv.action_space.shape))),
+            )
             try:
                 model.policy.load_state_dict(saved.load_policy().state_dict(), strict=True)
             except RuntimeError as exc:
-                raise ParameterError(f"resume: the weights of {str(resume)!r} do not fit the "
-                                     f"{config.algo} config: {str(exc).splitlines()[0]}") from None
+                raise ParameterError(
+                    f"resume: the weights of {str(resume)!r} do not fit the "
+                    f"{config.algo} config: {str(exc).splitlines()[0]}"
+                ) from None
             model.num_timesteps = saved.num_timesteps
             if isinstance(env, VecNormalize):
                 env.training = True
@@ -273,20 +306,27 @@ def _load_checkpoint(config: AgentConfig, resume: Path, venv, tb_dir, trust: boo
                 f"replay-buffer .pkl files beside it): unpickling runs any code its author put "
                 f"in it. Resume from it only if you trust where it came from: --trust-agent "
                 f"(trust_resume=True in the API); a safe-format agent directory resumes "
-                f"without it")
+                f"without it"
+            )
         norm_path = _checkpoint_sibling(resume, "vecnormalize")
         if config.normalize and norm_path is None:
-            raise InputFileError(f"resume: no VecNormalize statistics beside {str(resume)!r} "
-                                    "(expected <prefix>_vecnormalize_<steps>_steps.pkl)")
+            raise InputFileError(
+                f"resume: no VecNormalize statistics beside {str(resume)!r} "
+                "(expected <prefix>_vecnormalize_<steps>_steps.pkl)"
+            )
         env = VecNormalize.load(str(norm_path), venv) if norm_path is not None else venv
         zip_path = resume
     else:
-        raise InputFileError(f"resume: {str(resume)!r} is neither a checkpoint .zip nor an agent directory")
+        raise InputFileError(
+            f"resume: {str(resume)!r} is neither a checkpoint .zip nor an agent directory"
+        )
     try:
         model = cls.load(zip_path, env=env, device="cpu", tensorboard_log=str(tb_dir))
     except (ValueError, KeyError, TypeError) as exc:
-        raise ParameterError(f"resume: cannot load {str(zip_path)!r} as a {config.algo} model "
-                             f"for {config.env_id}: {exc}") from None
+        raise ParameterError(
+            f"resume: cannot load {str(zip_path)!r} as a {config.algo} model "
+            f"for {config.env_id}: {exc}"
+        ) from None
     buffer = _checkpoint_sibling(zip_path, "replay_buffer")
     if buffer is not None and buffer.is_file() and hasattr(model, "load_replay_buffer"):
         model.load_replay_buffer(buffer)
@@ -295,13 +335,25 @@ def _load_checkpoint(config: AgentConfig, resume: Path, venv, tb_dir, trust: boo
     return model, env
 
 
-def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = None,
-          total_steps: int | None = None, resume: str | Path | None = None,
-          progress: bool = True, checkpoint_freq: int | None = None,
-          eval_settings: EvalSettings | None = None, metrics_fn: Callable | None = None,
-          verbose: int = 0, name: str | None = None, torch_threads: int | None = 1,
-          task=None, fold_rest: bool | None = None, extra: dict | None = None,
-          trust_resume: bool = False) -> TrainResult:
+def train(
+    config: AgentConfig,
+    output_dir: str | Path,
+    *,
+    seed: int | None = None,
+    total_steps: int | None = None,
+    resume: str | Path | None = None,
+    progress: bool = True,
+    checkpoint_freq: int | None = None,
+    eval_settings: EvalSettings | None = None,
+    metrics_fn: Callable | None = None,
+    verbose: int = 0,
+    name: str | None = None,
+    torch_threads: int | None = 1,
+    task=None,
+    fold_rest: bool | None = None,
+    extra: dict | None = None,
+    trust_resume: bool = False,
+) -> TrainResult:
     """Train ``config.algo`` on ``config.env_id`` and save the agent in ``output_dir``.
 
     Parameters
@@ -355,8 +407,9 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
     sampler = None
     if task is not None:
         if task.env_id != config.env_id:
-            raise ParameterError(f"task {task.name!r} runs {task.env_id!r}, not the config's "
-                                 f"env {config.env_id!r}")
+            raise ParameterError(
+                f"task {task.name!r} runs {task.env_id!r}, not the config's env {config.env_id!r}"
+            )
         own = {k: v for k, v in config.env_kwargs.items() if k != "scenario"}  # the task's draws
         config = config.replace(env_kwargs=task.learner_env_kwargs(own))
         sampler = task.training
@@ -364,12 +417,24 @@ def train(config: AgentConfig, output_dir: str | Path, *, seed: int | None = Non
     if torch_threads is not None:
         torch.set_num_threads(int(torch_threads))
     try:
-        return _train(config, output_dir, seed=seed, total_steps=total_steps, resume=resume,
-                      progress=progress, checkpoint_freq=checkpoint_freq,
-                      eval_settings=eval_settings, metrics_fn=metrics_fn, verbose=verbose,
-                      name=name, scenario_sampler=sampler, task=task,
-                      fold_rest=task is not None if fold_rest is None else bool(fold_rest),
-                      extra=extra, trust_resume=trust_resume)
+        return _train(
+            config,
+            output_dir,
+            seed=seed,
+            total_steps=total_steps,
+            resume=resume,
+            progress=progress,
+            checkpoint_freq=checkpoint_freq,
+            eval_settings=eval_settings,
+            metrics_fn=metrics_fn,
+            verbose=verbose,
+            name=name,
+            scenario_sampler=sampler,
+            task=task,
+            fold_rest=task is not None if fold_rest is None else bool(fold_rest),
+            extra=extra,
+            trust_resume=trust_resume,
+        )
     finally:
         torch.set_num_threads(previous_threads)
 
@@ -416,13 +481,15 @@ def check_budget(config: AgentConfig, total: int) -> int:
         raise ParameterError(
             f"total_steps = {total} is less than one {config.algo} rollout (n_steps "
             f"{unit // config.n_envs} x n_envs {config.n_envs} = {unit} env steps); give at "
-            f"least {unit}, or lower n_steps / n_envs in the config")
+            f"least {unit}, or lower n_steps / n_envs in the config"
+        )
     starts = int(config.algo_kwargs.get("learning_starts", 100))
     if config.algo not in ON_POLICY and total <= starts:
         raise ParameterError(
             f"total_steps = {total} does not exceed {config.algo}'s learning_starts = "
             f"{starts}: the policy would never be updated; give more steps or lower "
-            f"learning_starts in the config")
+            f"learning_starts in the config"
+        )
     return -(-total // unit) * unit
 
 
@@ -432,9 +499,25 @@ def floor_frequency(freq: int, config: AgentConfig) -> int:
     return 0 if freq == 0 else max(int(freq), rollout_steps(config))
 
 
-def _train(config, output_dir, *, seed, total_steps, resume, progress, checkpoint_freq,
-           eval_settings, metrics_fn, verbose, name, scenario_sampler, task, fold_rest,
-           extra=None, trust_resume=False) -> TrainResult:
+def _train(
+    config,
+    output_dir,
+    *,
+    seed,
+    total_steps,
+    resume,
+    progress,
+    checkpoint_freq,
+    eval_settings,
+    metrics_fn,
+    verbose,
+    name,
+    scenario_sampler,
+    task,
+    fold_rest,
+    extra=None,
+    trust_resume=False,
+) -> TrainResult:
     t0 = time.perf_counter()
     out = Path(output_dir)
     logs = out / "logs"
@@ -448,12 +531,16 @@ def _train(config, output_dir, *, seed, total_steps, resume, progress, checkpoin
     if resume is not None and Path(resume).resolve() == out.resolve():
         raise ParameterError("resume from an agent directory needs a different --output directory")
     logs.mkdir(parents=True, exist_ok=True)
-    venv = make_sb3_vec_env(config.env_id, config.n_envs, seed=seed, env_kwargs=config.env_kwargs,
-                            scenario_sampler=scenario_sampler)
+    venv = make_sb3_vec_env(
+        config.env_id,
+        config.n_envs,
+        seed=seed,
+        env_kwargs=config.env_kwargs,
+        scenario_sampler=scenario_sampler,
+    )
     cls = algo_class(config.algo)
     if resume is not None:
-        model, env = _load_checkpoint(config, Path(resume), venv, logs / "tb",
-                                      trust_resume)
+        model, env = _load_checkpoint(config, Path(resume), venv, logs / "tb", trust_resume)
         model.set_random_seed(seed)
     else:
         env = venv
@@ -463,9 +550,15 @@ def _train(config, output_dir, *, seed, total_steps, resume, progress, checkpoin
         action_shape = venv.action_space.shape
         if action_shape is None:  # VibroVecEnv refuses such a space
             raise ParameterError(f"{config.env_id}: the action space has no shape")
-        model = cls(config.policy, env, seed=seed, device="cpu", verbose=verbose,
-                    tensorboard_log=str(logs / "tb"),
-                    **model_kwargs(config, int(np.prod(action_shape))))
+        model = cls(
+            config.policy,
+            env,
+            seed=seed,
+            device="cpu",
+            verbose=verbose,
+            tensorboard_log=str(logs / "tb"),
+            **model_kwargs(config, int(np.prod(action_shape))),
+        )
     settings = eval_settings or EvalSettings()
     if settings.env_kwargs is None:
         settings = dataclasses.replace(settings, env_kwargs=dict(config.env_kwargs))
@@ -481,29 +574,46 @@ def _train(config, output_dir, *, seed, total_steps, resume, progress, checkpoin
     eval_cb = EvalCallback(config.env_id, settings, metrics_fn, verbose, validation, fold_rest)
     callbacks: list[BaseCallback] = [eval_cb]
     if ckpt > 0:
-        callbacks.append(CheckpointCallback(
-            save_freq=max(ckpt // config.n_envs, 1), save_path=str(logs / "checkpoints"),
-            name_prefix="model", save_vecnormalize=config.normalize,
-            save_replay_buffer=hasattr(model, "replay_buffer")))
+        callbacks.append(
+            CheckpointCallback(
+                save_freq=max(ckpt // config.n_envs, 1),
+                save_path=str(logs / "checkpoints"),
+                name_prefix="model",
+                save_vecnormalize=config.normalize,
+                save_replay_buffer=hasattr(model, "replay_buffer"),
+            )
+        )
     if progress:
         callbacks.append(StepProgressBar(rollout_steps(config)))
     remaining = total - int(model.num_timesteps)
     if remaining > 0:
-        model.learn(remaining, callback=CallbackList(callbacks), progress_bar=False,
-                    reset_num_timesteps=resume is None, tb_log_name=config.algo)
+        model.learn(
+            remaining,
+            callback=CallbackList(callbacks),
+            progress_bar=False,
+            reset_num_timesteps=resume is None,
+            tb_log_name=config.algo,
+        )
     else:
         eval_cb.init_callback(model)
-        print(f"resume: the checkpoint already has {model.num_timesteps} >= {total} steps; "
-              "nothing to train", file=sys.stderr)
+        print(
+            f"resume: the checkpoint already has {model.num_timesteps} >= {total} steps; "
+            "nothing to train",
+            file=sys.stderr,
+        )
     metrics = eval_cb.evaluate(log=remaining > 0)
     if remaining > 0:
         model.logger.dump(model.num_timesteps)
-    (logs / "evaluations.json").write_text(json.dumps(eval_cb.history, indent=1) + "\n",
-                                           encoding="utf-8")
+    (logs / "evaluations.json").write_text(
+        json.dumps(eval_cb.history, indent=1) + "\n", encoding="utf-8"
+    )
     vn = model.get_vec_normalize_env()
     norm = ObsNormalization.from_vec_normalize(vn) if vn is not None else None
-    evaluation = {"scenario": settings.scenario, "seed": settings.seed,
-                  "env_kwargs": settings.env_kwargs}
+    evaluation = {
+        "scenario": settings.scenario,
+        "seed": settings.seed,
+        "env_kwargs": settings.env_kwargs,
+    }
     extra = dict(extra or {})
     best = eval_cb.best
     if best is not None:
@@ -513,19 +623,51 @@ def _train(config, output_dir, *, seed, total_steps, resume, progress, checkpoin
         norm = best.normalization
         metrics = evaluate_model(model.policy, norm, eval_cb.env, settings, metrics_fn)
         evaluation["task"] = task.suite_name
-        extra["selection"] = {"rule": SELECTION_RULE, "step": best.step, "score": best.score,
-                              "total_steps": int(model.num_timesteps),
-                              "rest_bias_folded": best.rest_bias}
+        extra["selection"] = {
+            "rule": SELECTION_RULE,
+            "step": best.step,
+            "score": best.score,
+            "total_steps": int(model.num_timesteps),
+            "rest_bias_folded": best.rest_bias,
+        }
         write_learning_curve(out, validation, best.step, eval_cb.curve)
         validation.close()
     eval_cb.env.close()
-    agent = save_agent(out, model, config, normalization=norm, seed=seed, metrics=metrics,
-                       evaluation=evaluation, name=name, extra=extra)
+    agent = save_agent(
+        out,
+        model,
+        config,
+        normalization=norm,
+        seed=seed,
+        metrics=metrics,
+        evaluation=evaluation,
+        name=name,
+        extra=extra,
+    )
     env.close()
-    return TrainResult(agent, seed, int(model.num_timesteps), time.perf_counter() - t0,
-                       metrics, eval_cb.history, model)
+    return TrainResult(
+        agent,
+        seed,
+        int(model.num_timesteps),
+        time.perf_counter() - t0,
+        metrics,
+        eval_cb.history,
+        model,
+    )
 
 
-__all__ = ["EvalCallback", "EvalSettings", "TrainResult", "algo_class", "check_budget",
-           "default_metrics", "evaluate_model", "floor_frequency", "is_agent_dir",
-           "model_kwargs", "rollout_steps", "train", "AgentFormatError"]
+__all__ = [
+    "EvalCallback",
+    "EvalSettings",
+    "TrainResult",
+    "algo_class",
+    "check_budget",
+    "default_metrics",
+    "evaluate_model",
+    "floor_frequency",
+    "is_agent_dir",
+    "model_kwargs",
+    "rollout_steps",
+    "train",
+    "AgentFormatError",
+]

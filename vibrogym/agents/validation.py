@@ -31,14 +31,24 @@ import numpy as np
 from vibrogym.errors import ParameterError
 from vibrogym.scoring.metrics import lq_cost
 
-__all__ = ["CURVE_FILE", "SELECTION_RULE", "ValidationSet", "curve_point", "play_lockstep",
-           "split_runs", "validation_runs", "write_learning_curve"]
+__all__ = [
+    "CURVE_FILE",
+    "SELECTION_RULE",
+    "ValidationSet",
+    "curve_point",
+    "play_lockstep",
+    "split_runs",
+    "validation_runs",
+    "write_learning_curve",
+]
 
 #: ``learning_curve.json``: the validation curve of a task run, shipped with the agent.
 CURVE_FILE = "learning_curve.json"
 #: The checkpoint-selection rule, stored with the agent.
-SELECTION_RULE = ("lowest mean primary score over the task's validation runs (scenarios x "
-                  "seeds), policy as shipped; ties: the earlier step")
+SELECTION_RULE = (
+    "lowest mean primary score over the task's validation runs (scenarios x "
+    "seeds), policy as shipped; ties: the earlier step"
+)
 
 
 class ValidatedTask(Protocol):
@@ -73,9 +83,12 @@ def validation_runs(task: ValidatedTask) -> list[tuple[str, dict, int]]:
     return split_runs(task, "validation")
 
 
-def play_lockstep(envs: list, runs: list[tuple[str, dict, int]],
-                  act: Callable[[np.ndarray], np.ndarray],
-                  failed: np.ndarray | None = None) -> np.ndarray:
+def play_lockstep(
+    envs: list,
+    runs: list[tuple[str, dict, int]],
+    act: Callable[[np.ndarray], np.ndarray],
+    failed: np.ndarray | None = None,
+) -> np.ndarray:
     """LQ cost of each run, played in lockstep: ``act`` maps the stacked observations of
     all runs (``(n_runs, *obs_shape)``) to their actions.
 
@@ -120,16 +133,18 @@ class ValidationSet:
         import vibrogym  # noqa: F401  (registers the envs)
 
         if self.task.primary_score not in ("cost_ratio", "lq_cost"):
-            raise ParameterError(f"task {self.task.name!r}: primary_score = "
-                                 f"{self.task.primary_score!r} has no validation rule")
+            raise ParameterError(
+                f"task {self.task.name!r}: primary_score = "
+                f"{self.task.primary_score!r} has no validation rule"
+            )
         self.runs = split_runs(self.task, self.split)
         self.envs = [gym.make(self.task.env_id, **self.env_kwargs) for _ in self.runs]
         shape = self.envs[0].action_space.shape
         if shape is None:
-            raise ParameterError(f"{self.task.env_id}: the action space "
-                                 f"{self.envs[0].action_space} has no shape")
-        self.open_loop = play_lockstep(self.envs, self.runs,
-                                       lambda o: np.zeros((len(o), *shape)))
+            raise ParameterError(
+                f"{self.task.env_id}: the action space {self.envs[0].action_space} has no shape"
+            )
+        self.open_loop = play_lockstep(self.envs, self.runs, lambda o: np.zeros((len(o), *shape)))
 
     def costs(self, controller, failed: np.ndarray | None = None) -> np.ndarray:
         """LQ cost of each validation run of a batch-capable controller (``act`` on a batch;
@@ -157,12 +172,17 @@ class ValidationSet:
 def curve_point(step: int, score: float, per_run, wall_s: float) -> dict:
     """One point of a learning curve: the validation ``score`` after ``step`` env steps, the
     per-run primary scores and the training wall time so far (s)."""
-    return {"step": int(step), "validation_score": float(score),
-            "per_run": [round(float(x), 6) for x in per_run], "wall_s": round(float(wall_s), 1)}
+    return {
+        "step": int(step),
+        "validation_score": float(score),
+        "per_run": [round(float(x), 6) for x in per_run],
+        "wall_s": round(float(wall_s), 1),
+    }
 
 
-def write_learning_curve(out, validation: ValidationSet, selected_step: int,
-                         points: list[dict]) -> None:
+def write_learning_curve(
+    out, validation: ValidationSet, selected_step: int, points: list[dict]
+) -> None:
     """Write ``out/learning_curve.json`` (:data:`CURVE_FILE`): the task, the rule, the
     validation runs with their open-loop costs, the selected step and the points
     (:func:`curve_point`), read by the HTML board and ``benchmarks/plot_learning_curves.py``.
@@ -174,8 +194,12 @@ def write_learning_curve(out, validation: ValidationSet, selected_step: int,
     selected_step : the env step of the shipped checkpoint.
     points : the curve, in training order.
     """
-    curve = {"task": validation.task.suite_name, "rule": SELECTION_RULE,
-             "runs": [[name, seed] for name, _, seed in validation.runs],
-             "open_loop_cost": validation.open_loop.round(6).tolist(),
-             "selected_step": int(selected_step), "points": points}
+    curve = {
+        "task": validation.task.suite_name,
+        "rule": SELECTION_RULE,
+        "runs": [[name, seed] for name, _, seed in validation.runs],
+        "open_loop_cost": validation.open_loop.round(6).tolist(),
+        "selected_step": int(selected_step),
+        "points": points,
+    }
     (Path(out) / CURVE_FILE).write_text(json.dumps(curve, indent=1) + "\n", encoding="utf-8")

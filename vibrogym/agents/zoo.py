@@ -43,15 +43,29 @@ from typing import Any
 
 import yaml
 
-from vibrogym.agents.saved_agent import (CONFIG_FILE, MAX_AGENT_FILE_BYTES, NORM_FILE,
-                                         AgentFormatError, ObsNormalization, SavedAgent,
-                                         UntrustedAgentError, _jsonable, _write_safe,
-                                         new_agent_meta)
+from vibrogym.agents.saved_agent import (
+    CONFIG_FILE,
+    MAX_AGENT_FILE_BYTES,
+    NORM_FILE,
+    AgentFormatError,
+    ObsNormalization,
+    SavedAgent,
+    UntrustedAgentError,
+    _jsonable,
+    _write_safe,
+    new_agent_meta,
+)
 from vibrogym.agents.submission import check_name, default_name
 from vibrogym.errors import ParameterError
 
-__all__ = ["ZOO_ALGOS", "ZooRun", "import_sb3", "import_zoo_run", "read_zoo_run",
-           "observation_scaled_for"]
+__all__ = [
+    "ZOO_ALGOS",
+    "ZooRun",
+    "import_sb3",
+    "import_zoo_run",
+    "read_zoo_run",
+    "observation_scaled_for",
+]
 
 #: rl-zoo3 algorithm names vibrogym can rebuild -> vibrogym's names.
 ZOO_ALGOS = {"ppo": "ppo", "sac": "sac", "td3": "td3", "ppo_lstm": "recurrent_ppo"}
@@ -64,8 +78,7 @@ UNSUPPORTED_HYPERPARAMS = ("env_wrapper", "vec_env_wrapper", "frame_stack")
 _ORDERED_DICT_TAG = "tag:yaml.org,2002:python/object/apply:collections.OrderedDict"
 #: SB3 ``load`` replacements for the pickled training schedules (not needed to act; a
 #: schedule pickled by another Python may not unpickle), as rl-zoo3's ``enjoy`` does.
-_CUSTOM_OBJECTS = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0,
-                   "clip_range": lambda _: 0.0}
+_CUSTOM_OBJECTS = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
 
 
 def _ordered_dict(loader, node) -> dict:
@@ -73,14 +86,21 @@ def _ordered_dict(loader, node) -> dict:
     as a plain dict (nothing imported or called)."""
     if not isinstance(node, yaml.SequenceNode) or len(node.value) != 1:
         raise yaml.constructor.ConstructorError(
-            None, None, "an OrderedDict that is not one list of [key, value] pairs",
-            node.start_mark)
+            None, None, "an OrderedDict that is not one list of [key, value] pairs", node.start_mark
+        )
     pairs = loader.construct_sequence(node.value[0], deep=True)
-    if not all(isinstance(p, list) and len(p) == 2
-               and isinstance(p[0], (str, int, float, bool, type(None))) for p in pairs):
+    if not all(
+        isinstance(p, list)
+        and len(p) == 2
+        and isinstance(p[0], (str, int, float, bool, type(None)))
+        for p in pairs
+    ):
         raise yaml.constructor.ConstructorError(
-            None, None, "an OrderedDict entry that is not a [key, value] pair with a scalar key",
-            node.start_mark)
+            None,
+            None,
+            "an OrderedDict entry that is not a [key, value] pair with a scalar key",
+            node.start_mark,
+        )
     return dict(pairs)
 
 
@@ -90,8 +110,9 @@ def _read_zoo_yaml(path: Path) -> dict:
     try:
         data = load_yaml(path, constructors={_ORDERED_DICT_TAG: _ordered_dict})
     except YAMLInputError as exc:
-        raise AgentFormatError(f"{str(path)!r}: {exc} (only plain YAML and the zoo's "
-                               f"OrderedDict tag are read)") from None
+        raise AgentFormatError(
+            f"{str(path)!r}: {exc} (only plain YAML and the zoo's OrderedDict tag are read)"
+        ) from None
     if not isinstance(data, dict):
         raise AgentFormatError(f"{str(path)!r} is not a YAML mapping")
     return data
@@ -116,8 +137,10 @@ def observation_scaled_for(env_id: str) -> bool:
         raise AgentFormatError(f"env {env_id!r} is not a vibrogym env, {why}")
     version = gym.spec(env_id).version
     if version is None or version < SCALED_SINCE_VERSION:
-        raise AgentFormatError(f"env {env_id!r} has version {version}, before the scaled "
-                               f"observations of v{SCALED_SINCE_VERSION}, {why}")
+        raise AgentFormatError(
+            f"env {env_id!r} has version {version}, before the scaled "
+            f"observations of v{SCALED_SINCE_VERSION}, {why}"
+        )
     return True
 
 
@@ -155,7 +178,8 @@ def _params_dir(run: Path) -> tuple[Path, Path]:
         what = "no" if not found else f"{len(found)}"
         raise AgentFormatError(
             f"{str(run)!r} is not an rl-zoo3 run directory: {what} <env name>/args.yml "
-            f"inside (expected <log folder>/<algo>/<env name>_<id>, as rl_zoo3.train writes)")
+            f"inside (expected <log folder>/<algo>/<env name>_<id>, as rl_zoo3.train writes)"
+        )
     return run, found[0]
 
 
@@ -179,46 +203,65 @@ def read_zoo_run(path: str | Path, model: str = "final") -> ZooRun:
 
     p = Path(path)
     if not p.is_dir():
-        raise AgentFormatError(f"{str(p)!r} is not an rl-zoo3 run directory: it "
-                               f"{'is a file' if p.exists() else 'does not exist'}")
+        raise AgentFormatError(
+            f"{str(p)!r} is not an rl-zoo3 run directory: it "
+            f"{'is a file' if p.exists() else 'does not exist'}"
+        )
     model = check_choice("--zoo-model", model, tuple(ZOO_MODELS))
     run, params = _params_dir(p)
     args = _read_zoo_yaml(params / "args.yml")
     config = _read_zoo_yaml(params / CONFIG_FILE) if (params / CONFIG_FILE).is_file() else {}
     zoo_algo = args.get("algo")
     if zoo_algo not in ZOO_ALGOS:
-        raise AgentFormatError(f"{str(params / 'args.yml')!r}: algo {zoo_algo!r} is not one of "
-                               f"{sorted(ZOO_ALGOS)} (the zoo algorithms vibrogym rebuilds)")
+        raise AgentFormatError(
+            f"{str(params / 'args.yml')!r}: algo {zoo_algo!r} is not one of "
+            f"{sorted(ZOO_ALGOS)} (the zoo algorithms vibrogym rebuilds)"
+        )
     env_id = args.get("env")
     if not isinstance(env_id, str):
         raise AgentFormatError(f"{str(params / 'args.yml')!r} has no env id (env: {env_id!r})")
     bad = sorted(k for k in UNSUPPORTED_HYPERPARAMS if config.get(k))
     if bad:
-        raise AgentFormatError(f"{str(params / CONFIG_FILE)!r}: the agent trained through "
-                               f"{bad} (Python wrappers the safe format cannot replay)")
+        raise AgentFormatError(
+            f"{str(params / CONFIG_FILE)!r}: the agent trained through "
+            f"{bad} (Python wrappers the safe format cannot replay)"
+        )
     env_kwargs = config["env_kwargs"] if "env_kwargs" in config else args.get("env_kwargs")
     env_kwargs = {} if env_kwargs is None else env_kwargs
     if not isinstance(env_kwargs, dict) or not all(isinstance(k, str) for k in env_kwargs):
         raise AgentFormatError(f"{str(params)!r}: env_kwargs = {env_kwargs!r} is not a mapping")
     archive = run / ZOO_MODELS[model].format(env=params.name)
     if not archive.is_file():
-        raise AgentFormatError(f"{str(run)!r} has no {archive.name} (--zoo-model {model}; "
-                               f"the run may not have finished)")
+        raise AgentFormatError(
+            f"{str(run)!r} has no {archive.name} (--zoo-model {model}; "
+            f"the run may not have finished)"
+        )
     norm = params / "vecnormalize.pkl"
     if config.get("normalize") and not norm.is_file():
-        raise AgentFormatError(f"{str(params / CONFIG_FILE)!r} says normalize = "
-                               f"{config['normalize']!r} but {norm.name} is missing")
+        raise AgentFormatError(
+            f"{str(params / CONFIG_FILE)!r} says normalize = "
+            f"{config['normalize']!r} but {norm.name} is missing"
+        )
     seed = args.get("seed")
-    return ZooRun(run, ZOO_ALGOS[zoo_algo], env_id, dict(env_kwargs),
-                  seed if isinstance(seed, int) and not isinstance(seed, bool) else None,
-                  config, archive, norm if config.get("normalize") else None)
+    return ZooRun(
+        run,
+        ZOO_ALGOS[zoo_algo],
+        env_id,
+        dict(env_kwargs),
+        seed if isinstance(seed, int) and not isinstance(seed, bool) else None,
+        config,
+        archive,
+        norm if config.get("normalize") else None,
+    )
 
 
 def _trust_message(files) -> str:
     names = " and ".join(repr(str(f)) for f in files)
-    return (f"{names} {'are pickles' if len(files) > 1 else 'is a pickle'} (SB3's model "
-            f"archive, VecNormalize statistics): unpickling runs any code its author put in "
-            f"it. Convert only what you trust: --trust-agent (trust=True in the API)")
+    return (
+        f"{names} {'are pickles' if len(files) > 1 else 'is a pickle'} (SB3's model "
+        f"archive, VecNormalize statistics): unpickling runs any code its author put in "
+        f"it. Convert only what you trust: --trust-agent (trust=True in the API)"
+    )
 
 
 def _load_vec_normalize(path: Path, obs_shape) -> ObsNormalization:
@@ -234,11 +277,14 @@ def _load_vec_normalize(path: Path, obs_shape) -> ObsNormalization:
         vn = pickle.loads(data)  # noqa: S301 (trusted by the caller's opt-in)
         norm = ObsNormalization.from_vec_normalize(vn)
     except Exception as exc:  # noqa: BLE001  (any failure to read the file is the file's)
-        raise AgentFormatError(f"{str(path)!r} is not a readable VecNormalize pickle "
-                               f"({type(exc).__name__}: {exc})") from exc
+        raise AgentFormatError(
+            f"{str(path)!r} is not a readable VecNormalize pickle ({type(exc).__name__}: {exc})"
+        ) from exc
     if norm.norm_obs and norm.obs_mean.shape != tuple(obs_shape):
-        raise AgentFormatError(f"{str(path)!r}: normalisation of observations "
-                               f"{norm.obs_mean.shape}, the model observes {tuple(obs_shape)}")
+        raise AgentFormatError(
+            f"{str(path)!r}: normalisation of observations "
+            f"{norm.obs_mean.shape}, the model observes {tuple(obs_shape)}"
+        )
     return norm
 
 
@@ -250,14 +296,26 @@ def _policy_alias(algo: str, policy) -> str:
     for alias, cls in aliases.items():
         if type(policy) is cls:
             return alias
-    raise AgentFormatError(f"policy class {type(policy).__name__} is not one of {algo}'s "
-                           f"{sorted(aliases)} (custom policies cannot be rebuilt safely)")
+    raise AgentFormatError(
+        f"policy class {type(policy).__name__} is not one of {algo}'s "
+        f"{sorted(aliases)} (custom policies cannot be rebuilt safely)"
+    )
 
 
-def import_sb3(model: str | Path, output: str | Path, *, algo: str, env_id: str,
-               env_kwargs: dict | None = None, vecnormalize: str | Path | None = None,
-               trust: bool = False, name: str | None = None, seed: int | None = None,
-               config: dict | None = None, source: dict | None = None) -> SavedAgent:
+def import_sb3(
+    model: str | Path,
+    output: str | Path,
+    *,
+    algo: str,
+    env_id: str,
+    env_kwargs: dict | None = None,
+    vecnormalize: str | Path | None = None,
+    trust: bool = False,
+    name: str | None = None,
+    seed: int | None = None,
+    config: dict | None = None,
+    source: dict | None = None,
+) -> SavedAgent:
     """Write an SB3 model archive (and its ``VecNormalize`` pickle) as a safe-format agent.
 
     Parameters
@@ -300,8 +358,9 @@ def import_sb3(model: str | Path, output: str | Path, *, algo: str, env_id: str,
         except UntrustedFileError as exc:
             raise AgentFormatError(str(exc)) from None
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise ParameterError(f"output {str(out)!r} exists and is not an empty directory "
-                             f"(choose a new one)")
+        raise ParameterError(
+            f"output {str(out)!r} exists and is not an empty directory (choose a new one)"
+        )
     if name is not None:
         check_name(name, flag="name")
     observation_scaled_for(env_id)  # or AgentFormatError: what it observed is unknown
@@ -309,36 +368,51 @@ def import_sb3(model: str | Path, output: str | Path, *, algo: str, env_id: str,
     try:
         env = gym.make(env_id, **env_kwargs)
     except (VibrogymError, TypeError, ValueError) as exc:
-        raise AgentFormatError(f"env {env_id!r} does not take env_kwargs {env_kwargs}: "
-                               f"{exc}") from None
+        raise AgentFormatError(
+            f"env {env_id!r} does not take env_kwargs {env_kwargs}: {exc}"
+        ) from None
     if not trust:
         raise UntrustedAgentError(_trust_message(files))
     try:
         sb3 = algo_class(algo).load(model, device="cpu", custom_objects=_CUSTOM_OBJECTS)
     except Exception as exc:  # noqa: BLE001  (any failure to read the file is the file's)
-        raise AgentFormatError(f"{str(model)!r} cannot be loaded as a {algo} model "
-                               f"({type(exc).__name__}: {exc})") from exc
+        raise AgentFormatError(
+            f"{str(model)!r} cannot be loaded as a {algo} model ({type(exc).__name__}: {exc})"
+        ) from exc
     obs_space, act_space = env.observation_space, env.action_space
     env.close()
     if not isinstance(act_space, gym.spaces.Box):
         raise ParameterError(f"{env_id} acts in {act_space}, not a Box")
-    if (sb3.observation_space.shape != obs_space.shape
-            or sb3.action_space.shape != act_space.shape):
+    if sb3.observation_space.shape != obs_space.shape or sb3.action_space.shape != act_space.shape:
         raise AgentFormatError(
             f"{str(model)!r} observes {sb3.observation_space.shape} and acts "
             f"{sb3.action_space.shape}, {env_id} with env_kwargs {env_kwargs} observes "
-            f"{obs_space.shape} and acts {act_space.shape} (other env_kwargs?)")
-    if not ((sb3.action_space.low == act_space.low).all()
-            and (sb3.action_space.high == act_space.high).all()):
-        raise AgentFormatError(f"{str(model)!r} acts in [{sb3.action_space.low}, "
-                               f"{sb3.action_space.high}], {env_id} in [-1, 1]")
-    norm = None if vecnormalize is None else _load_vec_normalize(Path(vecnormalize),
-                                                                 obs_space.shape)
+            f"{obs_space.shape} and acts {act_space.shape} (other env_kwargs?)"
+        )
+    if not (
+        (sb3.action_space.low == act_space.low).all()
+        and (sb3.action_space.high == act_space.high).all()
+    ):
+        raise AgentFormatError(
+            f"{str(model)!r} acts in [{sb3.action_space.low}, "
+            f"{sb3.action_space.high}], {env_id} in [-1, 1]"
+        )
+    norm = (
+        None if vecnormalize is None else _load_vec_normalize(Path(vecnormalize), obs_space.shape)
+    )
     if name is None:
         name = default_name(algo, env_id, int(sb3.num_timesteps))
-    meta = new_agent_meta(sb3, name=name, algo=algo, policy=_policy_alias(algo, sb3.policy),
-                          env_id=env_id, env_kwargs=env_kwargs, normalize=norm is not None,
-                          seed=seed, extra={"source": {"model": str(model), **(source or {})}})
+    meta = new_agent_meta(
+        sb3,
+        name=name,
+        algo=algo,
+        policy=_policy_alias(algo, sb3.policy),
+        env_id=env_id,
+        env_kwargs=env_kwargs,
+        normalize=norm is not None,
+        seed=seed,
+        extra={"source": {"model": str(model), **(source or {})}},
+    )
     from vibrogym.agents.safe_policy import policy_spec
 
     policy_spec(sb3.policy)  # storable as plain data (SpecError), before anything is written
@@ -346,19 +420,35 @@ def import_sb3(model: str | Path, output: str | Path, *, algo: str, env_id: str,
     out.mkdir(parents=True, exist_ok=True)
     if norm is not None:
         norm.save(out / NORM_FILE)
-    (out / CONFIG_FILE).write_text(yaml.safe_dump({env_id: _jsonable(config or {})},
-                                                  sort_keys=False), encoding="utf-8")
+    (out / CONFIG_FILE).write_text(
+        yaml.safe_dump({env_id: _jsonable(config or {})}, sort_keys=False), encoding="utf-8"
+    )
     _write_safe(out, sb3.policy, meta)
     return SavedAgent.load(out)
 
 
-def import_zoo_run(path: str | Path, output: str | Path, *, trust: bool = False,
-                   model: str = "final", name: str | None = None) -> SavedAgent:
+def import_zoo_run(
+    path: str | Path,
+    output: str | Path,
+    *,
+    trust: bool = False,
+    model: str = "final",
+    name: str | None = None,
+) -> SavedAgent:
     """Convert an rl-zoo3 run (:func:`read_zoo_run`) to a safe-format agent in ``output``
     (:func:`import_sb3` with the run's algorithm, env, env kwargs, normalisation, seed and
     hyper-parameters; ``trust`` required)."""
     run = read_zoo_run(path, model)
-    return import_sb3(run.model, output, algo=run.algo, env_id=run.env_id,
-                      env_kwargs=run.env_kwargs, vecnormalize=run.vecnormalize, trust=trust,
-                      name=name, seed=run.seed, config=run.hyperparams,
-                      source={"kind": "rl_zoo3", "run": str(run.path), "zoo_model": model})
+    return import_sb3(
+        run.model,
+        output,
+        algo=run.algo,
+        env_id=run.env_id,
+        env_kwargs=run.env_kwargs,
+        vecnormalize=run.vecnormalize,
+        trust=trust,
+        name=name,
+        seed=run.seed,
+        config=run.hyperparams,
+        source={"kind": "rl_zoo3", "run": str(run.path), "zoo_model": model},
+    )

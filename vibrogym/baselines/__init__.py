@@ -7,8 +7,28 @@ See :mod:`vibrogym.baselines.registry`.
 """
 
 from vibrogym.baselines.base import BaseController, Controller
-from vibrogym.baselines.registry import (available, check, describe, is_bound, load_plugin, make,
-                                         option_defaults, physical, register)
+from vibrogym.baselines.registry import (
+    available,
+    check,
+    describe,
+    is_bound,
+    load_plugin,
+    make,
+    option_defaults,
+    physical,
+    register,
+)
 
-__all__ = ["BaseController", "Controller", "available", "check", "describe", "is_bound",
-           "load_plugin", "make", "option_defaults", "physical", "register"]
+__all__ = [
+    "BaseController",
+    "Controller",
+    "available",
+    "check",
+    "describe",
+    "is_bound",
+    "load_plugin",
+    "make",
+    "option_defaults",
+    "physical",
+    "register",
+]

@@ -38,8 +38,12 @@ from vibrogym.baselines.base import BaseController
 from vibrogym.baselines.lqg import LQGController
 from vibrogym.baselines.lvq_switching import SwitchedObserver
 from vibrogym.errors import ParameterError, check_range
-from vibrogym.identification.rls import (ARXModel, MultivariableRLS, arx_to_state_space,
-                                         state_space_to_arx)
+from vibrogym.identification.rls import (
+    ARXModel,
+    MultivariableRLS,
+    arx_to_state_space,
+    state_space_to_arx,
+)
 
 __all__ = ["ALQGController", "initial_arx"]
 
@@ -77,10 +81,21 @@ class ALQGController(BaseController):
 
     name = "alqg"
 
-    def __init__(self, initial: ARXModel, Q, R, *, rho: float = 1.0, forgetting: float = 0.98,
-                 dead_zone: float = 0.1, dead_zone_smoothing: float = 0.05, p0: float = 1e-2,
-                 redesign_every: int = 20, noise_floor_v: float = 0.05,
-                 action_scale: float = 220.0):
+    def __init__(
+        self,
+        initial: ARXModel,
+        Q,
+        R,
+        *,
+        rho: float = 1.0,
+        forgetting: float = 0.98,
+        dead_zone: float = 0.1,
+        dead_zone_smoothing: float = 0.05,
+        p0: float = 1e-2,
+        redesign_every: int = 20,
+        noise_floor_v: float = 0.05,
+        action_scale: float = 220.0,
+    ):
         p, m = initial.A.shape[1], initial.B.shape[2]
         super().__init__((m,))
         self.initial = initial
@@ -89,9 +104,16 @@ class ALQGController(BaseController):
         self.redesign_every = int(check_range("redesign_every", redesign_every, 1, 10**6))
         self.noise_floor = check_range("noise_floor_v", noise_floor_v, 1e-9, 1e3, "V")
         self.action_scale = check_range("action_scale", action_scale, 1e-12, 1e9)
-        self.rls = MultivariableRLS(p, m, initial.order, forgetting=forgetting,
-                                    dead_zone=dead_zone, dead_zone_smoothing=dead_zone_smoothing,
-                                    p0=p0, initial=initial)
+        self.rls = MultivariableRLS(
+            p,
+            m,
+            initial.order,
+            forgetting=forgetting,
+            dead_zone=dead_zone,
+            dead_zone_smoothing=dead_zone_smoothing,
+            p0=p0,
+            initial=initial,
+        )
         first = self._design(initial, self.noise_floor**2 * np.eye(p))
         if first is None:
             raise ParameterError("the initial ARX model gives no stabilizing LQG design")
@@ -121,16 +143,38 @@ class ALQGController(BaseController):
         try:
             Ad, Bd, C, Ke = arx_to_state_space(model)
             p = C.shape[0]
-            lqg = LQGController(Ad, Bd, C, None, self.Q, self.R, W, 1e-9 * np.eye(p),
-                                G=Ke, H=np.eye(p), action_scale=self.action_scale)
+            lqg = LQGController(
+                Ad,
+                Bd,
+                C,
+                None,
+                self.Q,
+                self.R,
+                W,
+                1e-9 * np.eye(p),
+                G=Ke,
+                H=np.eye(p),
+                action_scale=self.action_scale,
+            )
             K, Kp = lqg.K, lqg.kalman.Kp
             if not (np.all(np.isfinite(K)) and np.all(np.isfinite(Kp))):
                 return None
-            if (np.max(np.abs(np.linalg.eigvals(Ad - Bd @ K))) >= 1.0
-                    or np.max(np.abs(np.linalg.eigvals(Ad - Kp @ C))) >= 1.0):
+            if (
+                np.max(np.abs(np.linalg.eigvals(Ad - Bd @ K))) >= 1.0
+                or np.max(np.abs(np.linalg.eigvals(Ad - Kp @ C))) >= 1.0
+            ):
                 return None
-            return SwitchedObserver(Ad, Bd, C, None, K, lqg.kalman.Mx, lqg.kalman.Mw,
-                                    action_scale=self.action_scale, name=self.name)
+            return SwitchedObserver(
+                Ad,
+                Bd,
+                C,
+                None,
+                K,
+                lqg.kalman.Mx,
+                lqg.kalman.Mw,
+                action_scale=self.action_scale,
+                name=self.name,
+            )
         except (ValueError, ArithmeticError, np.linalg.LinAlgError, Warning):
             return None
 
@@ -158,7 +202,7 @@ class ALQGController(BaseController):
             for j in range(i, n + 1):
                 lag = j - i  # uses y(t-1-lag), u(t-1-lag)
                 xi += -model.A[j - 1] @ self._y[lag] + model.B[j - 1] @ self._u[lag]
-            x[(i - 1) * p:i * p] = xi
+            x[(i - 1) * p : i * p] = xi
         return x
 
     def act(self, observation) -> np.ndarray:
@@ -173,8 +217,9 @@ class ALQGController(BaseController):
             if new is None:
                 self.redesign_failures += 1
             else:
-                new.switch(new.Ad, new.Bd, new.C, new.D, new.K, new.Mx, new.Mw,
-                           xbar=self._handover(model))
+                new.switch(
+                    new.Ad, new.Bd, new.C, new.D, new.K, new.Mx, new.Mw, xbar=self._handover(model)
+                )
                 new._saturated, new._steps = self.observer._saturated, self.observer._steps
                 self.observer = new
                 self._model = model
@@ -192,6 +237,11 @@ class ALQGController(BaseController):
         return self._model
 
     def episode_info(self) -> dict[str, Any]:
-        return {"redesigns": self.redesigns, "redesign_failures": self.redesign_failures,
-                "adaptation_steps": self.rls.updates, "frozen_steps": self.rls.frozen,
-                "omega2": self.rls.omega2, **self.observer.episode_info()}
+        return {
+            "redesigns": self.redesigns,
+            "redesign_failures": self.redesign_failures,
+            "adaptation_steps": self.rls.updates,
+            "frozen_steps": self.rls.frozen,
+            "omega2": self.rls.omega2,
+            **self.observer.episode_info(),
+        }

@@ -158,9 +158,20 @@ class NotchedPID(BaseController):
         """Unsaturated discrete controller gaps -> currents (A), positive feedback."""
         import control
 
-        N4 = control.append(*([control.ss(self.filter.A, self.filter.B[:, None],
-                                          self.filter.C[None, :], [[self.filter.D]],
-                                          self.pid.dt)] * self.filter.m))
+        N4 = control.append(
+            *(
+                [
+                    control.ss(
+                        self.filter.A,
+                        self.filter.B[:, None],
+                        self.filter.C[None, :],
+                        [[self.filter.D]],
+                        self.pid.dt,
+                    )
+                ]
+                * self.filter.m
+            )
+        )
         return self.pid.as_statespace() * N4
 
 
@@ -192,8 +203,7 @@ class CancelInternal(CopyState, ControllerWrapper):
 
     def initial_state(self) -> dict[str, np.ndarray]:
         """Replica state (set from the first sample: ``_fresh``) and the clip counter."""
-        return {"_x": np.zeros(self.A.shape[0]), "_fresh": np.ones(()),
-                "_clipped": np.zeros(())}
+        return {"_x": np.zeros(self.A.shape[0]), "_fresh": np.ones(()), "_clipped": np.zeros(())}
 
     def reset(self, seed=None, mask=None):
         super().reset(seed, mask)
@@ -222,12 +232,25 @@ def _wrap(env, ctrl, cancel_internal: bool):
 
 
 # -- PID ---------------------------------------------------------------------------------
-@register("pid", "decentralized PID per gap with derivative filter and bending notch "
-                 "(the rig-like floor baseline)", env_ids=AMB)
-def _pid(env, *, kp: float = 2500.0, ki: float = 5e4, kd: float = 5.0,
-         derivative_filter_hz: float = 1500.0, notch_hz: float | None = 500.0,
-         notch_zeta_zero: float = 0.05, notch_zeta_pole: float = 0.5,
-         anti_windup: bool = True, cancel_internal: bool = True):
+@register(
+    "pid",
+    "decentralized PID per gap with derivative filter and bending notch "
+    "(the rig-like floor baseline)",
+    env_ids=AMB,
+)
+def _pid(
+    env,
+    *,
+    kp: float = 2500.0,
+    ki: float = 5e4,
+    kd: float = 5.0,
+    derivative_filter_hz: float = 1500.0,
+    notch_hz: float | None = 500.0,
+    notch_zeta_zero: float = 0.05,
+    notch_zeta_pole: float = 0.5,
+    anti_windup: bool = True,
+    cancel_internal: bool = True,
+):
     """Gains in A/m, A/(m s), A s/m: the rig's PD (``kp``, ``kd``, filter and notch as
     :class:`~vibrogym.plants.amb.DecentralizedPD`) plus integral action with corner
     ``ki / kp = 20 rad/s``. Closed-loop (linearization, 2.5 kHz): stable at 0 and 6000 rpm,
@@ -238,8 +261,16 @@ def _pid(env, *, kp: float = 2500.0, ki: float = 5e4, kd: float = 5.0,
     check_range("kd", kd, 0.0, 1e4, "A s/m")
     check_range("derivative_filter_hz", derivative_filter_hz, 1.0, 1e5, "Hz")
     tf = 1.0 / (2 * np.pi * derivative_filter_hz)
-    pid = PIDController(kp, ki, kd, dt=env.dt, tf=tf, action_scale=env.action_scale,
-                        anti_windup=anti_windup, n_channels=4)
+    pid = PIDController(
+        kp,
+        ki,
+        kd,
+        dt=env.dt,
+        tf=tf,
+        action_scale=env.action_scale,
+        anti_windup=anti_windup,
+        n_channels=4,
+    )
     ctrl = NotchedPID(pid, _notch(env.dt, notch_hz, notch_zeta_zero, notch_zeta_pole))
     return _wrap(env, ctrl, cancel_internal)
 
@@ -257,8 +288,7 @@ def rigid_plane_model(plane: str, params: AMBParams):
     return control.ss(ideal.A[np.ix_(keep, keep)], ideal.B[keep], UM * ideal.C[:, keep], 0.0)
 
 
-def uncertainty_weight(plane: str, params: AMBParams, dt: float, margin: float = 1.1,
-                       omega=None):
+def uncertainty_weight(plane: str, params: AMBParams, dt: float, margin: float = 1.1, omega=None):
     """Additive uncertainty weight of one plane and the error it covers.
 
     The error is ``sigma_max(G_full(jw) e^{-jw dt/2} - G_rigid(jw))`` (um/A): the full
@@ -307,9 +337,14 @@ def cover_error(err, w, wb: float, margin: float = 1.1):
 
 
 @lru_cache(maxsize=8)
-def design_hinf(params: AMBParams, dt: float, bandwidth_rad_s: float = 30.0,
-                max_sensitivity: float = 2.0, low_freq_error: float = 1e-3,
-                margin: float = 1.1):
+def design_hinf(
+    params: AMBParams,
+    dt: float,
+    bandwidth_rad_s: float = 30.0,
+    max_sensitivity: float = 2.0,
+    low_freq_error: float = 1e-3,
+    margin: float = 1.1,
+):
     """Per-plane mixed-sensitivity designs and the 4x4 discrete controller (cached).
 
     Per plane: ``mixed_sensitivity(G_rigid, W_p, W_u)`` with ``W_p =
@@ -337,25 +372,42 @@ def design_hinf(params: AMBParams, dt: float, bandwidth_rad_s: float = 30.0,
         Gw = np.moveaxis(G(1j * w), -1, 0)
         Kw = np.moveaxis(d.K(1j * w), -1, 0)
         KS = Kw @ np.linalg.inv(np.eye(2) + Gw @ Kw)
-        rs[plane] = float(np.max(np.linalg.svd(KS, compute_uv=False)[:, 0]
-                                 * np.abs(Wu(1j * w)).ravel()))
+        rs[plane] = float(
+            np.max(np.linalg.svd(KS, compute_uv=False)[:, 0] * np.abs(Wu(1j * w)).ravel())
+        )
         Kd = d.discretize(dt, method="tustin", prewarp_rad_s=wb)  # um -> A
         blocks[plane] = control.ss(Kd.A, UM * Kd.B, Kd.C, UM * Kd.D, dt)  # m -> A
     K = control.append(blocks["x"], blocks["y"])  # inputs/outputs [xl, xr, yl, yr]
     return {"K": K, "designs": designs, "weights": weights, "rs_norm": rs}
 
 
-@register("hinf", "mixed-sensitivity H-infinity per plane on the rigid model, additive "
-                  "uncertainty for bending mode and amplifier (Balini et al. 2010), 2.5 kHz",
-          env_ids=AMB)
-def _hinf(env, *, bandwidth_rad_s: float = 30.0, max_sensitivity: float = 2.0,
-          low_freq_error: float = 1e-3, margin: float = 1.1, cancel_internal: bool = True):
+@register(
+    "hinf",
+    "mixed-sensitivity H-infinity per plane on the rigid model, additive "
+    "uncertainty for bending mode and amplifier (Balini et al. 2010), 2.5 kHz",
+    env_ids=AMB,
+)
+def _hinf(
+    env,
+    *,
+    bandwidth_rad_s: float = 30.0,
+    max_sensitivity: float = 2.0,
+    low_freq_error: float = 1e-3,
+    margin: float = 1.1,
+    cancel_internal: bool = True,
+):
     """See :func:`design_hinf`; defaults from the scan in ``docs/baselines.md``."""
     facts = _design(env)
     check_range("bandwidth_rad_s", bandwidth_rad_s, 0.1, 1e4, "rad/s")
     check_range("margin", margin, 1.0, 10.0)
-    out = design_hinf(facts.params, float(env.dt), float(bandwidth_rad_s),
-                      float(max_sensitivity), float(low_freq_error), float(margin))
+    out = design_hinf(
+        facts.params,
+        float(env.dt),
+        float(bandwidth_rad_s),
+        float(max_sensitivity),
+        float(low_freq_error),
+        float(margin),
+    )
     ctrl = LinearController(out["K"], action_scale=env.action_scale, name="hinf")
     ctrl.design = out
     return _wrap(env, ctrl, cancel_internal)
@@ -376,8 +428,9 @@ class BearingEstimate(ControllerWrapper):
         M = np.zeros((4, 4))
         for plane, axes in PLANE_AXES.items():
             rigid = PLANE_POS[plane][:2]
-            M[np.ix_(axes, axes)] = (mats.Tb[np.ix_(axes, rigid)]
-                                     @ np.linalg.inv(mats.Ts[np.ix_(axes, rigid)]))
+            M[np.ix_(axes, axes)] = mats.Tb[np.ix_(axes, rigid)] @ np.linalg.inv(
+                mats.Ts[np.ix_(axes, rigid)]
+            )
         self.M = M
 
     wraps_batches = True
@@ -389,9 +442,16 @@ class BearingEstimate(ControllerWrapper):
         return self.inner.act(np.concatenate([y, y @ self.M.T], axis=-1))
 
 
-def force_increment(dt: float, kp: float, ki: float, kd: float, derivative_filter_hz: float,
-                    notch_hz: float | None, notch_zeta_zero: float = 0.05,
-                    notch_zeta_pole: float = 0.5):
+def force_increment(
+    dt: float,
+    kp: float,
+    ki: float,
+    kd: float,
+    derivative_filter_hz: float,
+    notch_hz: float | None,
+    notch_zeta_zero: float = 0.05,
+    notch_zeta_pole: float = 0.5,
+):
     """``F'`` of a force-domain PID(+notch) as a discrete system ``e -> v`` per axis (4x4).
 
     ``F(z) = K_pd(z) N(z) + ki dt z / (z - 1)`` (PD with filtered derivative and notch by
@@ -402,8 +462,9 @@ def force_increment(dt: float, kp: float, ki: float, kd: float, derivative_filte
     import control
 
     wd = 2 * np.pi * derivative_filter_hz
-    pd = control.sample_system(control.ss(control.tf([kp / wd + kd, kp], [1.0 / wd, 1.0])),
-                               dt, method="tustin")
+    pd = control.sample_system(
+        control.ss(control.tf([kp / wd + kd, kp], [1.0 / wd, 1.0])), dt, method="tustin"
+    )
     pdn = pd * _notch(dt, notch_hz, notch_zeta_zero, notch_zeta_pole)
     diff = control.ss(control.tf([1.0, -1.0], [dt, 0.0], dt))  # (1 - z^-1) / dt
     V = control.ss(diff * pdn) + control.ss([], [], [], [[ki]], dt)
@@ -452,9 +513,17 @@ class CommandOffset(CopyState, ControllerWrapper):
         return a - part[..., None] * self.shift
 
 
-def hammerstein_controller(env, method: str, *, kp: float = 2.7e4, ki: float = 5.4e5,
-                           kd: float = 109.0, derivative_filter_hz: float = 1500.0,
-                           notch_hz: float | None = 500.0, two_input: bool = True):
+def hammerstein_controller(
+    env,
+    method: str,
+    *,
+    kp: float = 2.7e4,
+    ki: float = 5.4e5,
+    kd: float = 109.0,
+    derivative_filter_hz: float = 1500.0,
+    notch_hz: float | None = 500.0,
+    two_input: bool = True,
+):
     """Force-domain PID with integral action plus a linearization of the magnet force.
 
     The linear part commands the force ``z`` (N) of each bearing axis (its integrator
@@ -476,30 +545,44 @@ def hammerstein_controller(env, method: str, *, kp: float = 2.7e4, ki: float = 5
     p = facts.params
     for name, v, hi in (("kp", kp, 1e8), ("ki", ki, 1e10), ("kd", kd, 1e5)):
         check_range(name, v, 0.0, hi)
-    nl = magnet_force(p.force_constant, p.bias_current, p.air_gap,
-                      current_limit=p.current_limit)
+    nl = magnet_force(p.force_constant, p.bias_current, p.air_gap, current_limit=p.current_limit)
     V = force_increment(env.dt, kp, ki, kd, derivative_filter_hz, notch_hz)
-    inner = LinearizingController(V, nl, method=method, two_input=two_input and
-                                  method == "integrating", action_scale=p.current_limit,
-                                  measurement_index=np.arange(4),
-                                  nonlinearity_input_index=np.arange(4, 8),
-                                  z0=nl.f(np.asarray(facts.i_eq, dtype=float), 0.0),
-                                  steady_start=True,
-                                  name=f"hammerstein_{method}")
+    inner = LinearizingController(
+        V,
+        nl,
+        method=method,
+        two_input=two_input and method == "integrating",
+        action_scale=p.current_limit,
+        measurement_index=np.arange(4),
+        nonlinearity_input_index=np.arange(4, 8),
+        z0=nl.f(np.asarray(facts.i_eq, dtype=float), 0.0),
+        steady_start=True,
+        name=f"hammerstein_{method}",
+    )
     scale = np.asarray(env.action_scale, dtype=float)
     return CommandOffset(BearingEstimate(inner, p), facts.i_eq, scale)
 
 
-@register("hammerstein_inverse", "force-domain PID with integral action + inverse of the "
-                                 "magnet force law (standard method, thesis 5.2)", env_ids=AMB,
-          forwards=(hammerstein_controller,), fixed=("method",))
+@register(
+    "hammerstein_inverse",
+    "force-domain PID with integral action + inverse of the "
+    "magnet force law (standard method, thesis 5.2)",
+    env_ids=AMB,
+    forwards=(hammerstein_controller,),
+    fixed=("method",),
+)
 def _hammerstein_inverse(env, *, cancel_internal: bool = True, **options):
     return _wrap(env, hammerstein_controller(env, "inverse", **options), cancel_internal)
 
 
-@register("hammerstein_integrating", "force-domain PID with integral action + integrating "
-                                     "linearization di/dt = (v - f_x dx/dt) / f_i (thesis 5.2)",
-          env_ids=AMB, forwards=(hammerstein_controller,), fixed=("method",))
+@register(
+    "hammerstein_integrating",
+    "force-domain PID with integral action + integrating "
+    "linearization di/dt = (v - f_x dx/dt) / f_i (thesis 5.2)",
+    env_ids=AMB,
+    forwards=(hammerstein_controller,),
+    fixed=("method",),
+)
 def _hammerstein_integrating(env, *, cancel_internal: bool = True, **options):
     return _wrap(env, hammerstein_controller(env, "integrating", **options), cancel_internal)
 
@@ -508,8 +591,10 @@ def _hammerstein_integrating(env, *, cancel_internal: bool = True, **options):
 def _tachometer(env):
     reader = getattr(env, "tachometer_rpm", None)
     if not callable(reader):
-        raise ParameterError("the env publishes no tachometer_rpm(): speed-scheduled AMB "
-                             "baselines need the unwrapped AMBSpindle env")
+        raise ParameterError(
+            "the env publishes no tachometer_rpm(): speed-scheduled AMB "
+            "baselines need the unwrapped AMBSpindle env"
+        )
     return reader
 
 
@@ -522,8 +607,17 @@ def _sampled(model, dt: float):
     return control.ss(d.Ad, d.Bd, d.C, d.D, dt)
 
 
-def _scheduled(env, name: str, base, *, unbalance: bool, mu: float, standstill: bool,
-               internal_pd: bool, cancel_internal: bool):
+def _scheduled(
+    env,
+    name: str,
+    base,
+    *,
+    unbalance: bool,
+    mu: float,
+    standstill: bool,
+    internal_pd: bool,
+    cancel_internal: bool,
+):
     """A :class:`SpeedScheduled` controller: ``base(speed_rpm)`` (discrete, gaps (m) ->
     currents (A)) plus, with ``unbalance``, the synchronous compensator designed for it on
     the env's design model at that speed (none at standstill unless ``standstill``).
@@ -565,25 +659,39 @@ def _lqg_design(env, control_weight_scale: float):
     Q, R = env.cost_weights()
     noise = env.design_noise()
     W, V = np.diag(noise["disturbance_std"] ** 2), np.diag(noise["sensor_std"] ** 2)
-    return lambda speed_rpm: design_lqg(env.design_model(speed_rpm=speed_rpm), env.dt, Q, R,
-                                        W, V, control_weight_scale)
+    return lambda speed_rpm: design_lqg(
+        env.design_model(speed_rpm=speed_rpm), env.dt, Q, R, W, V, control_weight_scale
+    )
 
 
-@register("pd_unbalance", "the rig's PD plus synchronous unbalance compensation at the "
-                          "tachometer speed (generalised notch / adaptive feed-forward)",
-          env_ids=AMB)
-def _pd_unbalance(env, *, mu: float = 0.01, standstill: bool = True,
-                  cancel_internal: bool = True):
+@register(
+    "pd_unbalance",
+    "the rig's PD plus synchronous unbalance compensation at the "
+    "tachometer speed (generalised notch / adaptive feed-forward)",
+    env_ids=AMB,
+)
+def _pd_unbalance(env, *, mu: float = 0.01, standstill: bool = True, cancel_internal: bool = True):
     """``mu``: adaptation rate per sample (synchronous gap decays like ``(1 - mu)^k``);
     ``standstill``: at 0 rpm the compensator is integral action (the PD has none)."""
     pd = _rig_pd(env)
-    return _scheduled(env, "pd_unbalance", lambda s: pd, unbalance=True, mu=mu,
-                      standstill=standstill, internal_pd=True, cancel_internal=cancel_internal)
+    return _scheduled(
+        env,
+        "pd_unbalance",
+        lambda s: pd,
+        unbalance=True,
+        mu=mu,
+        standstill=standstill,
+        internal_pd=True,
+        cancel_internal=cancel_internal,
+    )
 
 
-@register("pd_gravity", "the rig's PD without gravity pre-compensation: no weight current, "
-                        "the rotor rests off centre where the PD carries the weight",
-          env_ids=AMB)
+@register(
+    "pd_gravity",
+    "the rig's PD without gravity pre-compensation: no weight current, "
+    "the rotor rests off centre where the PD carries the weight",
+    env_ids=AMB,
+)
 def _pd_gravity(env, *, release_s: float | None = 0.02, cancel_internal: bool = True):
     """The rig's decentralized PD (:class:`~vibrogym.plants.amb.DecentralizedPD` defaults:
     2500 A/m, 5 A s/m, 1.5 kHz derivative filter, 500 Hz notch) as a plain PD under gravity,
@@ -612,44 +720,84 @@ def _pd_gravity(env, *, release_s: float | None = 0.02, cancel_internal: bool = 
     steps = None
     if release_s is not None and check_range("release_s", release_s, 0.0, 10.0, "s") > 0:
         steps = release_s / env.dt
-    return _wrap(env, CommandOffset(ctrl, facts.i_eq, env.action_scale, release_steps=steps),
-                 cancel_internal)
+    return _wrap(
+        env, CommandOffset(ctrl, facts.i_eq, env.action_scale, release_steps=steps), cancel_internal
+    )
 
 
-@register("hinf_unbalance", "H-infinity per plane behind the rig's 500 Hz notch plus "
-                            "synchronous unbalance compensation at the tachometer speed",
-          env_ids=AMB)
-def _hinf_unbalance(env, *, mu: float = 0.01, notch_hz: float | None = 500.0,
-                    cancel_internal: bool = True):
+@register(
+    "hinf_unbalance",
+    "H-infinity per plane behind the rig's 500 Hz notch plus "
+    "synchronous unbalance compensation at the tachometer speed",
+    env_ids=AMB,
+)
+def _hinf_unbalance(
+    env, *, mu: float = 0.01, notch_hz: float | None = 500.0, cancel_internal: bool = True
+):
     """The :func:`design_hinf` controller (default weights) in series with the rig's notch
     (``zeta`` 0.05 / 0.5, as the PD; without it the noise it feeds to the bending mode
     amplifies the mode by 5-7 dB against the rig PD) plus the compensator; no compensator at
     standstill (the H-infinity design already has near-integral action, 1e-3 low-frequency
     error; a second integrator made the loop unstable, ``|z| = 1.24``)."""
     K = _notched_hinf(env, notch_hz)
-    return _scheduled(env, "hinf_unbalance", lambda s: K, unbalance=True, mu=mu,
-                      standstill=False, internal_pd=False, cancel_internal=cancel_internal)
+    return _scheduled(
+        env,
+        "hinf_unbalance",
+        lambda s: K,
+        unbalance=True,
+        mu=mu,
+        standstill=False,
+        internal_pd=False,
+        cancel_internal=cancel_internal,
+    )
 
 
-@register("lqg_amb", "discrete LQG on the linearisation at the tachometer speed (gyroscopic, "
-                     "bending mode, amplifiers; reward weights)", env_ids=AMB)
+@register(
+    "lqg_amb",
+    "discrete LQG on the linearisation at the tachometer speed (gyroscopic, "
+    "bending mode, amplifiers; reward weights)",
+    env_ids=AMB,
+)
 def _lqg_amb(env, *, control_weight_scale: float = 1.0, cancel_internal: bool = True):
     """See :func:`vibrogym.baselines.amb_lqg.design_lqg`."""
     check_range("control_weight_scale", control_weight_scale, 1e-6, 1e6)
-    return _scheduled(env, "lqg_amb", _lqg_design(env, control_weight_scale), unbalance=False,
-                      mu=0.01, standstill=False, internal_pd=False,
-                      cancel_internal=cancel_internal)
+    return _scheduled(
+        env,
+        "lqg_amb",
+        _lqg_design(env, control_weight_scale),
+        unbalance=False,
+        mu=0.01,
+        standstill=False,
+        internal_pd=False,
+        cancel_internal=cancel_internal,
+    )
 
 
-@register("lqg_unbalance", "LQG at the tachometer speed plus synchronous unbalance "
-                           "compensation", env_ids=AMB)
-def _lqg_unbalance(env, *, control_weight_scale: float = 1.0, mu: float = 0.01,
-                   standstill: bool = True, cancel_internal: bool = True):
+@register(
+    "lqg_unbalance",
+    "LQG at the tachometer speed plus synchronous unbalance compensation",
+    env_ids=AMB,
+)
+def _lqg_unbalance(
+    env,
+    *,
+    control_weight_scale: float = 1.0,
+    mu: float = 0.01,
+    standstill: bool = True,
+    cancel_internal: bool = True,
+):
     """:func:`_lqg_amb` plus the compensator (integral action at standstill by default)."""
     check_range("control_weight_scale", control_weight_scale, 1e-6, 1e6)
-    return _scheduled(env, "lqg_unbalance", _lqg_design(env, control_weight_scale),
-                      unbalance=True, mu=mu, standstill=standstill, internal_pd=False,
-                      cancel_internal=cancel_internal)
+    return _scheduled(
+        env,
+        "lqg_unbalance",
+        _lqg_design(env, control_weight_scale),
+        unbalance=True,
+        mu=mu,
+        standstill=standstill,
+        internal_pd=False,
+        cancel_internal=cancel_internal,
+    )
 
 
 def controller_info(ctrl) -> dict[str, Any]:
@@ -662,9 +810,11 @@ def controller_info(ctrl) -> dict[str, Any]:
     return out
 
 
-def results_table(seed: int = 0, scenario: str = "unbalance",
-                  names=("open_loop", "pid", "hinf", "hammerstein_inverse",
-                         "hammerstein_integrating")) -> str:
+def results_table(
+    seed: int = 0,
+    scenario: str = "unbalance",
+    names=("open_loop", "pid", "hinf", "hammerstein_inverse", "hammerstein_integrating"),
+) -> str:
     """Markdown table of each baseline on one seeded scenario, internal controller off
     (plus the rig's internal PD alone): return, levitated steps, peak and RMS gap (true,
     um), peak current command (A). Rerun: ``python -m vibrogym.baselines.amb``."""
@@ -673,20 +823,23 @@ def results_table(seed: int = 0, scenario: str = "unbalance",
     from vibrogym.baselines import make
     from vibrogym.rollout import rollout
 
-    head = ("| controller | return | levitated steps | touchdown | gap RMS (um) "
-            "| gap peak (um) | peak current (A) |")
+    head = (
+        "| controller | return | levitated steps | touchdown | gap RMS (um) "
+        "| gap peak (um) | peak current (A) |"
+    )
     lines = [head, "|---|---|---|---|---|---|---|"]
     runs = [("open loop + rig PD (internal_controller=True)", True, "open_loop")]
     runs += [(n, False, n) for n in names]
     for label, internal, name in runs:
-        env = gym.make(catalog.id_of("AMBSpindle"), internal_controller=internal,
-                       scenario=scenario)
+        env = gym.make(catalog.id_of("AMBSpindle"), internal_controller=internal, scenario=scenario)
         ep = rollout(env, make(name, env), seed=seed)
         g, i = ep.infos["gap_true"], ep.infos["current_command"]
-        lines.append(f"| {label} | {ep.episode_return:.3f} | {int(ep.lengths)} | "
-                     f"{'yes' if bool(ep.terminated) else 'no'} | "
-                     f"{1e6 * np.sqrt(np.mean(g**2)):.2f} | {1e6 * np.abs(g).max():.1f} | "
-                     f"{np.abs(i).max():.3f} |")
+        lines.append(
+            f"| {label} | {ep.episode_return:.3f} | {int(ep.lengths)} | "
+            f"{'yes' if bool(ep.terminated) else 'no'} | "
+            f"{1e6 * np.sqrt(np.mean(g**2)):.2f} | {1e6 * np.abs(g).max():.1f} | "
+            f"{np.abs(i).max():.3f} |"
+        )
         env.close()
     return "\n".join(lines)
 
@@ -694,5 +847,9 @@ def results_table(seed: int = 0, scenario: str = "unbalance",
 if __name__ == "__main__":  # python -m vibrogym.baselines.amb [seed] [scenario]
     import sys
 
-    print(results_table(int(sys.argv[1]) if len(sys.argv) > 1 else 0,
-                        sys.argv[2] if len(sys.argv) > 2 else "unbalance"))
+    print(
+        results_table(
+            int(sys.argv[1]) if len(sys.argv) > 1 else 0,
+            sys.argv[2] if len(sys.argv) > 2 else "unbalance",
+        )
+    )

@@ -87,8 +87,9 @@ class ClairvoyantAMB(BaseController):
     def __init__(self, env):
         super().__init__((4,))
         if not callable(getattr(env, "oracle_disturbances", None)):
-            raise ParameterError(f"{type(env).__name__} has no oracle_disturbances() for the "
-                                 f"AMB bound")
+            raise ParameterError(
+                f"{type(env).__name__} has no oracle_disturbances() for the AMB bound"
+            )
         self.env = env
         self._lqg = _lqg_design(env, 1.0)
         self._designs: dict[float, _Design] = {}
@@ -113,13 +114,18 @@ class ClairvoyantAMB(BaseController):
             n = A.shape[0]
             z = np.exp(1j * omega * dt)
             Hu = C @ np.linalg.solve(1j * omega * np.eye(n) - A, Eu)
-            Fu = steady_state_feedforward(frequency_response(plant, z), Hu,
-                                          frequency_response(K, z), Q, R)
+            Fu = steady_state_feedforward(
+                frequency_response(plant, z), Hu, frequency_response(K, z), Q, R
+            )
             Hf = -C @ np.linalg.solve(A, np.asarray(model.E))
-            Ff = steady_state_feedforward(frequency_response(plant, 1.0), Hf,
-                                          frequency_response(K, 1.0), Q, R).real
-            self._designs[key] = (LinearController(K, action_scale=env.action_scale,
-                                                   name=self.name), Fu, Ff)
+            Ff = steady_state_feedforward(
+                frequency_response(plant, 1.0), Hf, frequency_response(K, 1.0), Q, R
+            ).real
+            self._designs[key] = (
+                LinearController(K, action_scale=env.action_scale, name=self.name),
+                Fu,
+                Ff,
+            )
         return self._designs[key]
 
     def reset(self, seed: int | None = None) -> None:
@@ -143,8 +149,12 @@ class ClairvoyantAMB(BaseController):
         return self._active[0].episode_info() if self._active else {}
 
 
-@register("bound_amb_clairvoyant", "BOUND: LQG at the true speed plus exact feed-forward of "
-                                   "the true unbalance and external force (privileged)",
-          env_ids=AMB, kind="bound")
+@register(
+    "bound_amb_clairvoyant",
+    "BOUND: LQG at the true speed plus exact feed-forward of "
+    "the true unbalance and external force (privileged)",
+    env_ids=AMB,
+    kind="bound",
+)
 def _bound_amb_clairvoyant(env, *, cancel_internal: bool = True):
     return _wrap(env, ClairvoyantAMB(env), cancel_internal)

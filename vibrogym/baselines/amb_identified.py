@@ -48,8 +48,14 @@ FAST_HZ, DECIMATE = 10000.0, 6
 PLANES = {"x": (0, [0, 1]), "y": (1, [2, 3])}  # env copy, gap/current axes
 
 
-def closed_loop_records(params: AMBParams, n_id: int = 6000, *, amplitude_a: float = 0.05,
-                        sensor_noise_m: float = 0.2e-6, seed: int = 3):
+def closed_loop_records(
+    params: AMBParams,
+    n_id: int = 6000,
+    *,
+    amplitude_a: float = 0.05,
+    sensor_noise_m: float = 0.2e-6,
+    seed: int = 3,
+):
     """Closed-loop identification records at 10 kHz (see the module docstring).
 
     Returns ``(U, Y, Y0, y_eq)``: commands (A about the weight current, excitation
@@ -67,11 +73,17 @@ def closed_loop_records(params: AMBParams, n_id: int = 6000, *, amplitude_a: flo
     from vibrogym.identification.excitation import filtered_prbs
 
     n_fast = int(n_id) * DECIMATE + 240
-    core = AMBSpindleCore(2, control_rate_hz=FAST_HZ, episode_length_s=n_fast / FAST_HZ + 1.0,
-                          sensor_noise_m=sensor_noise_m, scenario={"start_offset_std": 0.0},
-                          plant=dataclasses.asdict(params))
-    core.reset_copies(np.arange(2), [np.random.default_rng(seed + 8),
-                                     np.random.default_rng(seed + 9)], None)
+    core = AMBSpindleCore(
+        2,
+        control_rate_hz=FAST_HZ,
+        episode_length_s=n_fast / FAST_HZ + 1.0,
+        sensor_noise_m=sensor_noise_m,
+        scenario={"start_offset_std": 0.0},
+        plant=dataclasses.asdict(params),
+    )
+    core.reset_copies(
+        np.arange(2), [np.random.default_rng(seed + 8), np.random.default_rng(seed + 9)], None
+    )
     w = filtered_prbs(n_fast, FAST_HZ, 800.0, amplitude_a, n_channels=2, seed=seed)
     y_eq = core.sim.s_eq[:6] @ core.sim.Ts.T
     U, Y, Y0 = (np.zeros((n_fast, 2, 4)) for _ in range(3))
@@ -85,8 +97,10 @@ def closed_loop_records(params: AMBParams, n_id: int = 6000, *, amplitude_a: flo
         core.step(action, noise_rng.standard_normal((2, 8)))
         U[k] = core.command
     if core.sim.touchdown.any():
-        raise ParameterError(f"the rotor touched down during the identification experiment "
-                             f"(amplitude_a = {amplitude_a} A): lower the excitation")
+        raise ParameterError(
+            f"the rotor touched down during the identification experiment "
+            f"(amplitude_a = {amplitude_a} A): lower the excitation"
+        )
     return U, Y, Y0, y_eq
 
 
@@ -135,10 +149,17 @@ def _bending_rad_s(G) -> float:
 
 
 @lru_cache(maxsize=8)
-def design_identified_hinf(params: AMBParams, dt: float, kind: str = "reduced",
-                           bandwidth_rad_s: float = 30.0, max_sensitivity: float = 2.0,
-                           low_freq_error: float = 1e-3, margin: float = 1.1, seed: int = 3,
-                           reduced_order: int = 4):
+def design_identified_hinf(
+    params: AMBParams,
+    dt: float,
+    kind: str = "reduced",
+    bandwidth_rad_s: float = 30.0,
+    max_sensitivity: float = 2.0,
+    low_freq_error: float = 1e-3,
+    margin: float = 1.1,
+    seed: int = 3,
+    reduced_order: int = 4,
+):
     """Per-plane H-infinity designs on the identified models and the 4x4 discrete controller
     (gaps, m -> currents, A), like :func:`~vibrogym.baselines.amb.design_hinf` (cached).
 
@@ -171,29 +192,51 @@ def design_identified_hinf(params: AMBParams, dt: float, kind: str = "reduced",
 
 
 def _builder(kind: str):
-    def build(env, *, bandwidth_rad_s: float = 30.0, max_sensitivity: float = 2.0,
-              low_freq_error: float = 1e-3, margin: float = 1.1, seed: int = 3,
-              cancel_internal: bool = True):
+    def build(
+        env,
+        *,
+        bandwidth_rad_s: float = 30.0,
+        max_sensitivity: float = 2.0,
+        low_freq_error: float = 1e-3,
+        margin: float = 1.1,
+        seed: int = 3,
+        cancel_internal: bool = True,
+    ):
         facts = _design(env)
         check_range("bandwidth_rad_s", bandwidth_rad_s, 0.1, 1e4, "rad/s")
         check_range("margin", margin, 1.0, 10.0)
-        out = design_identified_hinf(facts.params, float(env.dt), kind, float(bandwidth_rad_s),
-                                     float(max_sensitivity), float(low_freq_error),
-                                     float(margin), int(seed))
+        out = design_identified_hinf(
+            facts.params,
+            float(env.dt),
+            kind,
+            float(bandwidth_rad_s),
+            float(max_sensitivity),
+            float(low_freq_error),
+            float(margin),
+            int(seed),
+        )
         name = "hinf_identified" + ("_reduced" if kind == "reduced" else "")
         ctrl = LinearController(out["K"], action_scale=env.action_scale, name=name)
         ctrl.design = out
         return _wrap(env, ctrl, cancel_internal)
 
-    build.__doc__ = (f"H-infinity on the PBSID-identified model ({kind} order); see "
-                     ":func:`design_identified_hinf`. ``seed``: the identification experiment.")
+    build.__doc__ = (
+        f"H-infinity on the PBSID-identified model ({kind} order); see "
+        ":func:`design_identified_hinf`. ``seed``: the identification experiment."
+    )
     return build
 
 
-register("hinf_identified", "mixed-sensitivity H-infinity per plane on the full-order (8) "
-                            "PBSID-identified model (Balini et al. 2010), 2.5 kHz",
-         env_ids=AMB)(_builder("full"))
-register("hinf_identified_reduced", "H-infinity per plane on the PBSID-identified model "
-                                    "reduced to order 4 by balanced truncation, flexible part "
-                                    "as additive uncertainty (Balini et al. 2010)",
-         env_ids=AMB)(_builder("reduced"))
+register(
+    "hinf_identified",
+    "mixed-sensitivity H-infinity per plane on the full-order (8) "
+    "PBSID-identified model (Balini et al. 2010), 2.5 kHz",
+    env_ids=AMB,
+)(_builder("full"))
+register(
+    "hinf_identified_reduced",
+    "H-infinity per plane on the PBSID-identified model "
+    "reduced to order 4 by balanced truncation, flexible part "
+    "as additive uncertainty (Balini et al. 2010)",
+    env_ids=AMB,
+)(_builder("reduced"))

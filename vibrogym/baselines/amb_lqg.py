@@ -54,11 +54,22 @@ def design_lqg(model, dt: float, Q, R, W, V, control_weight_scale: float = 1.0):
     s = np.ones(n)
     s[:12] = UM  # positions and velocities in um, um/s; currents in A
     Si = 1.0 / s
-    scaled = DiscreteModel(Ad=s[:, None] * d.Ad * Si[None, :], Bd=s[:, None] * d.Bd,
-                           Ed=s[:, None] * d.Ed, C=UM * d.C * Si[None, :], D=UM * d.D,
-                           F=UM * d.F, dt=float(dt))
-    lqg = LQGController.from_model(scaled, np.asarray(Q) / UM**2,
-                                   np.asarray(R) * control_weight_scale, np.asarray(W),
-                                   np.asarray(V) * UM**2, action_scale=1.0)
+    scaled = DiscreteModel(
+        Ad=s[:, None] * d.Ad * Si[None, :],
+        Bd=s[:, None] * d.Bd,
+        Ed=s[:, None] * d.Ed,
+        C=UM * d.C * Si[None, :],
+        D=UM * d.D,
+        F=UM * d.F,
+        dt=float(dt),
+    )
+    lqg = LQGController.from_model(
+        scaled,
+        np.asarray(Q) / UM**2,
+        np.asarray(R) * control_weight_scale,
+        np.asarray(W),
+        np.asarray(V) * UM**2,
+        action_scale=1.0,
+    )
     K = lqg.as_statespace(dt)
     return control.ss(K.A, UM * np.asarray(K.B), K.C, UM * np.asarray(K.D), dt)

@@ -26,8 +26,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from vibrogym.baselines.amb import (AMB, _design, _lqg_design, _notched_hinf, _rig_pd,
-                                    _sampled, _scheduled)
+from vibrogym.baselines.amb import (
+    AMB,
+    _design,
+    _lqg_design,
+    _notched_hinf,
+    _rig_pd,
+    _sampled,
+    _scheduled,
+)
 from vibrogym.baselines.prior_grid import as_intervals, union_grid
 from vibrogym.baselines.registry import register
 from vibrogym.baselines.unbalance import design_compensator
@@ -36,8 +43,11 @@ from vibrogym.errors import ParameterError, check_choice, check_range
 __all__ = ["CANDIDATES", "candidate_costs", "select_unbalance_design"]
 
 #: Candidate -> (compensator at standstill, base is the rig's PD).
-CANDIDATES = {"lqg_unbalance": (True, False), "hinf_unbalance": (False, False),
-              "pd_unbalance": (True, True)}
+CANDIDATES = {
+    "lqg_unbalance": (True, False),
+    "hinf_unbalance": (False, False),
+    "pd_unbalance": (True, True),
+}
 #: The AMB task's declared prior (rpm, kg m), the defaults of ``robust_unbalance``.
 SPEED_RANGE_RPM = (0.0, 10000.0)
 UNBALANCE_RANGE_KG_M = (0.0, 5.0e-6)
@@ -47,8 +57,11 @@ def _bases(env) -> dict:
     """Candidate -> ``speed_rpm -> base controller`` (discrete, gaps (m) -> currents (A))."""
     lqg = _lqg_design(env, 1.0)
     pd = _rig_pd(env)
-    return {"lqg_unbalance": lqg, "hinf_unbalance": lambda s, K=_notched_hinf(env, 500.0): K,
-            "pd_unbalance": lambda s: pd}
+    return {
+        "lqg_unbalance": lqg,
+        "hinf_unbalance": lambda s, K=_notched_hinf(env, 500.0): K,
+        "pd_unbalance": lambda s: pd,
+    }
 
 
 def _episode_cost(d, K, disturbance: np.ndarray, Q, R) -> float:
@@ -70,8 +83,9 @@ def _episode_cost(d, K, disturbance: np.ndarray, Q, R) -> float:
     return float(cost * d.dt)
 
 
-def candidate_costs(env, speeds, unbalance_kg_m: float, force_step_n: float,
-                    horizon_s: float) -> dict:
+def candidate_costs(
+    env, speeds, unbalance_kg_m: float, force_step_n: float, horizon_s: float
+) -> dict:
     """Candidate -> ``(n_speeds,)`` LQ costs on the design models (module docstring)."""
     from vibrogym.plants.amb.rotor import rpm_to_rad_s
 
@@ -88,8 +102,7 @@ def candidate_costs(env, speeds, unbalance_kg_m: float, force_step_n: float,
         runs = [np.full((n, 4), force_step_n)]
         for phase in (0.0, 0.5 * np.pi):  # axes [x_l, x_r, y_l, y_r]: cos on x, sin on y
             ang = float(rpm_to_rad_s(speed)) * t + phase
-            runs.append(amp * np.column_stack([np.cos(ang), np.cos(ang),
-                                               np.sin(ang), np.sin(ang)]))
+            runs.append(amp * np.column_stack([np.cos(ang), np.cos(ang), np.sin(ang), np.sin(ang)]))
         for name, (standstill, _) in CANDIDATES.items():
             K = bases[name](float(speed))
             if speed > 0.0 or standstill:
@@ -118,13 +131,25 @@ def select_unbalance_design(costs: dict, criterion: str = "mean") -> str:
 _SELECTED: dict[tuple, tuple[str, dict]] = {}
 
 
-@register("robust_unbalance", "equal-prior AMB design: the best of LQG / H-infinity / PD + "
-                              "synchronous compensator over the declared speed and unbalance "
-                              "range (design models only)", env_ids=AMB)
-def _robust_unbalance(env, *, speed_range=SPEED_RANGE_RPM,
-                      unbalance_range=UNBALANCE_RANGE_KG_M, force_step_n: float = 1.0,
-                      n_grid: int = 5, horizon_s: float = 0.5, criterion: str = "mean",
-                      cancel_internal: bool = True, prior: dict | None = None):
+@register(
+    "robust_unbalance",
+    "equal-prior AMB design: the best of LQG / H-infinity / PD + "
+    "synchronous compensator over the declared speed and unbalance "
+    "range (design models only)",
+    env_ids=AMB,
+)
+def _robust_unbalance(
+    env,
+    *,
+    speed_range=SPEED_RANGE_RPM,
+    unbalance_range=UNBALANCE_RANGE_KG_M,
+    force_step_n: float = 1.0,
+    n_grid: int = 5,
+    horizon_s: float = 0.5,
+    criterion: str = "mean",
+    cancel_internal: bool = True,
+    prior: dict | None = None,
+):
     """Options: ``speed_range`` (rpm) and ``unbalance_range`` (kg m; the upper end is scored),
     each an interval or a union of intervals (the ``n_grid`` speeds are spread over the
     union, :func:`~vibrogym.baselines.prior_grid.union_grid`, never in its gaps), or
@@ -148,9 +173,19 @@ def _robust_unbalance(env, *, speed_range=SPEED_RANGE_RPM,
         _SELECTED[key] = (select_unbalance_design(costs, criterion), costs)
     name, costs = _SELECTED[key]
     standstill, internal_pd = CANDIDATES[name]
-    ctrl = _scheduled(env, "robust_unbalance", _bases(env)[name], unbalance=True, mu=0.01,
-                      standstill=standstill, internal_pd=internal_pd,
-                      cancel_internal=cancel_internal)
-    ctrl.selection = {"design": name, "speeds_rpm": list(speeds),
-                      "costs": {k: [float(c) for c in v] for k, v in costs.items()}}
+    ctrl = _scheduled(
+        env,
+        "robust_unbalance",
+        _bases(env)[name],
+        unbalance=True,
+        mu=0.01,
+        standstill=standstill,
+        internal_pd=internal_pd,
+        cancel_internal=cancel_internal,
+    )
+    ctrl.selection = {
+        "design": name,
+        "speeds_rpm": list(speeds),
+        "costs": {k: [float(c) for c in v] for k, v in costs.items()},
+    }
     return ctrl

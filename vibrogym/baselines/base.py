@@ -137,8 +137,10 @@ class CopyState:
             return
         mask = np.asarray(mask)
         if mask.dtype != bool or mask.shape != (self.num_copies,):
-            raise ShapeError(f"mask must be booleans of shape ({self.num_copies},), "
-                             f"got {mask.dtype} {mask.shape}")
+            raise ShapeError(
+                f"mask must be booleans of shape ({self.num_copies},), "
+                f"got {mask.dtype} {mask.shape}"
+            )
         for name, value in init.items():
             getattr(self, name)[mask] = value
 
@@ -146,15 +148,18 @@ class CopyState:
         """``y`` checked as ``(width,)`` or ``(n, width)`` and finite; on the first batched
         call the states are broadcast to ``n`` copies."""
         if y.shape[-1:] != (width,) or y.ndim > 2:
-            raise ShapeError(f"observation has shape {y.shape}, expected ({width},) or "
-                             f"(n, {width})")
+            raise ShapeError(
+                f"observation has shape {y.shape}, expected ({width},) or (n, {width})"
+            )
         if not np.all(np.isfinite(y)):
             raise ValueError("observation contains NaN or inf")
         n = None if y.ndim == 1 else y.shape[0]
         if n != self.num_copies:
             if self.num_copies is not None or n is None:
-                raise ShapeError(f"observation has {n or 'no'} copies, the controller plays "
-                                 f"{self.num_copies or 'one env'}: reset() it first")
+                raise ShapeError(
+                    f"observation has {n or 'no'} copies, the controller plays "
+                    f"{self.num_copies or 'one env'}: reset() it first"
+                )
             self.num_copies = n
             for name in self.initial_state():
                 value = getattr(self, name)

@@ -30,8 +30,15 @@ from vibrogym.baselines.base import BaseController
 from vibrogym.errors import ShapeError
 
 #: Methods of a vector env that take the copy index ``i`` first (bound by :class:`CopyView`).
-PER_COPY_METHODS = ("oracle_params", "oracle_model", "oracle_performance_model",
-                    "oracle_state", "oracle_noise", "oracle_disturbances", "tachometer_rpm")
+PER_COPY_METHODS = (
+    "oracle_params",
+    "oracle_model",
+    "oracle_performance_model",
+    "oracle_state",
+    "oracle_noise",
+    "oracle_disturbances",
+    "tachometer_rpm",
+)
 
 
 class CopyView:
@@ -87,8 +94,9 @@ def _memo(design_env, target) -> dict:
     return {id(layer): target for layer in env_layers(design_env) if layer is not core}
 
 
-def for_batch(controller: BaseController, design_env, vector_env, *,
-              float32_blocks: bool = False) -> BaseController:
+def for_batch(
+    controller: BaseController, design_env, vector_env, *, float32_blocks: bool = False
+) -> BaseController:
     """``controller`` (designed on ``design_env``, not yet played) as a batch controller
     for ``vector_env``: itself re-bound to the vector env when it is batch-capable, else a
     :class:`PerCopy` of one copy per env copy (see the module docstring).
@@ -104,8 +112,12 @@ def for_batch(controller: BaseController, design_env, vector_env, *,
     exact = getattr(controller, "batch_exact", True) or float32_blocks
     if getattr(controller, "supports_batch", False) and exact:
         return copy.deepcopy(controller, _memo(design_env, vector_env.unwrapped))
-    return PerCopy([copy.deepcopy(controller, _memo(design_env, CopyView(vector_env, i)))
-                    for i in range(vector_env.num_envs)])
+    return PerCopy(
+        [
+            copy.deepcopy(controller, _memo(design_env, CopyView(vector_env, i)))
+            for i in range(vector_env.num_envs)
+        ]
+    )
 
 
 class PerCopy(BaseController):
@@ -144,8 +156,10 @@ class PerCopy(BaseController):
     def act(self, observation) -> np.ndarray:
         obs = np.asarray(observation)
         if obs.shape[:1] != (self.num_copies,):
-            raise ShapeError(f"observation has shape {obs.shape}, expected "
-                             f"({self.num_copies}, ...): one row per copy")
+            raise ShapeError(
+                f"observation has shape {obs.shape}, expected "
+                f"({self.num_copies}, ...): one row per copy"
+            )
         # the copies' own dtype (the env's action dtype for what ``baselines.make`` returns)
         return np.stack([np.asarray(c.act(o)) for c, o in zip(self.copies, obs)])
 

@@ -60,8 +60,22 @@ def clairvoyant_lqg(env, params: dict | None = None) -> LQGController:
     else:
         W = np.diag(np.atleast_1d(env.design_noise()["disturbance_std"]) ** 2)
     V = np.diag(np.maximum(noise["sensor_std"], 1e-9) ** 2)
-    return LQGController(Ad, s.Bd, s.C, s.D, Q, R, W, V, G=G, action_scale=env.action_scale,
-                         dt=s.dt, name="bound_clairvoyant_lqg", Cz=z.C, Dz=z.D)
+    return LQGController(
+        Ad,
+        s.Bd,
+        s.C,
+        s.D,
+        Q,
+        R,
+        W,
+        V,
+        G=G,
+        action_scale=env.action_scale,
+        dt=s.dt,
+        name="bound_clairvoyant_lqg",
+        Cz=z.C,
+        Dz=z.D,
+    )
 
 
 class ClairvoyantLQG(BaseController):
@@ -109,7 +123,7 @@ class ClairvoyantLQG(BaseController):
             nx = self.env.oracle_state().size  # modal states; the rest: held input/force
             xbar[:nx] = self.env.oracle_state_map(self._params, params) @ xbar[:nx]
             new.reset()
-            new._xbar[:xbar.size] = xbar
+            new._xbar[: xbar.size] = xbar
             self._params, self.active = params, new
             self.switches += 1
         return self.active.act(observation)
@@ -158,14 +172,22 @@ def _oracle_env(env):
     return env
 
 
-@register("bound_clairvoyant_lqg", "BOUND: LQG on the simulation's own model at the true "
-                                   "parameters of every instant, true noise (privileged)",
-          env_ids=STRUCTURES, kind="bound")
+@register(
+    "bound_clairvoyant_lqg",
+    "BOUND: LQG on the simulation's own model at the true "
+    "parameters of every instant, true noise (privileged)",
+    env_ids=STRUCTURES,
+    kind="bound",
+)
 def _bound_clairvoyant_lqg(env):
     return ClairvoyantLQG(_oracle_env(env))
 
 
-@register("bound_lqr", "BOUND: full-state LQR on the true simulation state and model "
-                       "(privileged)", env_ids=STRUCTURES, kind="bound")
+@register(
+    "bound_lqr",
+    "BOUND: full-state LQR on the true simulation state and model (privileged)",
+    env_ids=STRUCTURES,
+    kind="bound",
+)
 def _bound_lqr(env):
     return FullStateLQR(_oracle_env(env))

@@ -47,8 +47,14 @@ from vibrogym.baselines.base import BaseController
 from vibrogym.errors import ParameterError, ShapeError, check_choice
 
 __all__ = [
-    "StaticNonlinearity", "cubic_nonlinearity", "magnet_force", "invert",
-    "integrating_rate", "incremental_update", "pi_increment", "LinearizingController",
+    "StaticNonlinearity",
+    "cubic_nonlinearity",
+    "magnet_force",
+    "invert",
+    "integrating_rate",
+    "incremental_update",
+    "pi_increment",
+    "LinearizingController",
 ]
 
 
@@ -83,12 +89,15 @@ def cubic_nonlinearity(a: float = 1.0, u_max: float = 1e3) -> StaticNonlinearity
     return StaticNonlinearity(
         f=lambda u, y=None: u + a * u**3,
         f_u=lambda u, y=None: 1.0 + 3.0 * a * u**2,
-        f_y=None, u_range=(-u_max, u_max), name=f"cubic(a={a:g})",
+        f_y=None,
+        u_range=(-u_max, u_max),
+        name=f"cubic(a={a:g})",
     )
 
 
-def magnet_force(k: float, i0: float, g0: float,
-                 current_limit: float | None = None) -> StaticNonlinearity:
+def magnet_force(
+    k: float, i0: float, g0: float, current_limit: float | None = None
+) -> StaticNonlinearity:
     """Opposing electromagnet pair as a two-input nonlinearity ``z = F(i, x)`` (N).
 
     The force law is the AMB plant's own (:func:`vibrogym.plants.amb.magnet.pair_force` and
@@ -122,12 +131,14 @@ def magnet_force(k: float, i0: float, g0: float,
     def inverse(force, x):
         return pair_current(force, x, k, i0, g0)
 
-    return StaticNonlinearity(f=f, f_u=f_u, f_y=f_y, u_range=(-lim, lim), name="magnet_force",
-                              inverse=inverse)
+    return StaticNonlinearity(
+        f=f, f_u=f_u, f_y=f_y, u_range=(-lim, lim), name="magnet_force", inverse=inverse
+    )
 
 
-def invert(nl: StaticNonlinearity, z, y=None, *, saturate: bool = True,
-           bracket: bool = False) -> np.ndarray:
+def invert(
+    nl: StaticNonlinearity, z, y=None, *, saturate: bool = True, bracket: bool = False
+) -> np.ndarray:
     """Standard method: ``u = f^-1(z; y)`` on ``nl.u_range``, elementwise (vectorised).
 
     Uses ``nl.inverse`` (closed form) where the nonlinearity has one and ``bracket`` is
@@ -148,9 +159,12 @@ def invert(nl: StaticNonlinearity, z, y=None, *, saturate: bool = True,
     if nl.inverse is not None and not bracket:
         inside = np.clip(nl.inverse(zc, y), lo, hi)
         return np.where(zc <= zlo, lo, np.where(zc >= zhi, hi, inside))
-    res = elementwise.find_root(lambda u, zz, yy: nl.f(u, yy) - zz,
-                                (np.full(z.shape, lo), np.full(z.shape, hi)), args=(zc, y),
-                                tolerances={"xatol": 1e-14, "xrtol": 4 * np.finfo(float).eps})
+    res = elementwise.find_root(
+        lambda u, zz, yy: nl.f(u, yy) - zz,
+        (np.full(z.shape, lo), np.full(z.shape, hi)),
+        args=(zc, y),
+        tolerances={"xatol": 1e-14, "xrtol": 4 * np.finfo(float).eps},
+    )
     u = np.where(zc <= zlo, lo, np.where(zc >= zhi, hi, res.x))
     if not np.all(res.success | (zc <= zlo) | (zc >= zhi)):
         raise ParameterError(f"inverse of {nl.name} did not converge")
@@ -159,8 +173,10 @@ def invert(nl: StaticNonlinearity, z, y=None, *, saturate: bool = True,
 
 def _check_fu(fu, name):
     if np.any(np.abs(fu) < 1e-300) or not np.all(np.isfinite(fu)):
-        raise ParameterError(f"{name}: f_u(u) = 0 (or not finite); the integrating "
-                             "linearization needs an invertible nonlinearity")
+        raise ParameterError(
+            f"{name}: f_u(u) = 0 (or not finite); the integrating "
+            "linearization needs an invertible nonlinearity"
+        )
 
 
 def integrating_rate(nl: StaticNonlinearity, v, u, y=None, ydot=None) -> np.ndarray:
@@ -241,10 +257,22 @@ class LinearizingController(BaseController):
 
     name = "hammerstein"
 
-    def __init__(self, v_controller, nonlinearity: StaticNonlinearity, *, method="integrating",
-                 two_input=False, setpoint=0.0, action_scale=1.0, measurement_index=None,
-                 nonlinearity_input_index=None, u0=0.0, z0=None, steady_start=False,
-                 name=None):
+    def __init__(
+        self,
+        v_controller,
+        nonlinearity: StaticNonlinearity,
+        *,
+        method="integrating",
+        two_input=False,
+        setpoint=0.0,
+        action_scale=1.0,
+        measurement_index=None,
+        nonlinearity_input_index=None,
+        u0=0.0,
+        z0=None,
+        steady_start=False,
+        name=None,
+    ):
         import control
 
         sys = control.ss(v_controller)
@@ -255,7 +283,9 @@ class LinearizingController(BaseController):
         self.method = check_choice("method", method, {"inverse", "integrating"})
         self.nl, self.two_input = nonlinearity, bool(two_input)
         if self.two_input and nonlinearity.f_y is None:
-            raise ParameterError(f"two_input=True needs a nonlinearity with f_y ({nonlinearity.name})")
+            raise ParameterError(
+                f"two_input=True needs a nonlinearity with f_y ({nonlinearity.name})"
+            )
         self.A, self.B = np.asarray(sys.A), np.asarray(sys.B)
         self.C, self.D = np.asarray(sys.C), np.asarray(sys.D)
         self.dt = float(sys.dt)
@@ -264,7 +294,11 @@ class LinearizingController(BaseController):
         if np.any(~np.isfinite(self.scale)) or np.any(self.scale <= 0):
             raise ParameterError(f"action_scale = {action_scale!r} must be positive")
         self.mi = None if measurement_index is None else np.asarray(measurement_index, dtype=int)
-        self.ni = self.mi if nonlinearity_input_index is None else np.asarray(nonlinearity_input_index, dtype=int)
+        self.ni = (
+            self.mi
+            if nonlinearity_input_index is None
+            else np.asarray(nonlinearity_input_index, dtype=int)
+        )
         self.u0 = np.broadcast_to(np.asarray(u0, dtype=float), (m,)).copy()
         self.steady_start = bool(steady_start)
         self.z0 = None if z0 is None else np.broadcast_to(np.asarray(z0, dtype=float), (m,)).copy()
@@ -333,5 +367,8 @@ class LinearizingController(BaseController):
         return self._u / lim
 
     def episode_info(self) -> dict[str, Any]:
-        return {"u": self._u.copy(), "u_bar": None if self._ubar is None else self._ubar.copy(),
-                "saturated_steps": self._saturated}
+        return {
+            "u": self._u.copy(),
+            "u_bar": None if self._ubar is None else self._ubar.copy(),
+            "saturated_steps": self._saturated,
+        }

@@ -31,8 +31,13 @@ from vibrogym.baselines.base import BaseController, CopyState, counts
 from vibrogym.errors import ParameterError, ShapeError, check_choice
 
 __all__ = [
-    "first_order_weight", "performance_weight", "diagonal_weight", "additive_error",
-    "HinfDesign", "mixed_sensitivity", "LinearController",
+    "first_order_weight",
+    "performance_weight",
+    "diagonal_weight",
+    "additive_error",
+    "HinfDesign",
+    "mixed_sensitivity",
+    "LinearController",
 ]
 
 
@@ -50,7 +55,9 @@ def first_order_weight(dc_gain: float, hf_gain: float, corner_rad_s: float):
     return control.tf([hf_gain, corner_rad_s * dc_gain], [1.0, corner_rad_s])
 
 
-def performance_weight(max_sensitivity: float, bandwidth_rad_s: float, low_freq_error: float = 1e-3):
+def performance_weight(
+    max_sensitivity: float, bandwidth_rad_s: float, low_freq_error: float = 1e-3
+):
     """``W_p(s) = (s / M + w_b) / (s + w_b A)`` (see the module docstring), a TransferFunction."""
     import control
 
@@ -60,8 +67,9 @@ def performance_weight(max_sensitivity: float, bandwidth_rad_s: float, low_freq_
         raise ParameterError(f"bandwidth_rad_s = {bandwidth_rad_s!r} must be positive")
     if not 0 < low_freq_error < 1:
         raise ParameterError(f"low_freq_error = {low_freq_error!r} must be in (0, 1)")
-    return control.tf([1.0 / max_sensitivity, bandwidth_rad_s],
-                      [1.0, bandwidth_rad_s * low_freq_error])
+    return control.tf(
+        [1.0 / max_sensitivity, bandwidth_rad_s], [1.0, bandwidth_rad_s * low_freq_error]
+    )
 
 
 def diagonal_weight(w, n: int):
@@ -114,8 +122,13 @@ class HinfDesign:
         """The continuous controller from ``y`` to ``u`` (``-K``)."""
         return -self.K
 
-    def discretize(self, dt: float, method: str = "tustin", prewarp_rad_s: float | None = None,
-                   max_pole_rad_s: float | None = None):
+    def discretize(
+        self,
+        dt: float,
+        method: str = "tustin",
+        prewarp_rad_s: float | None = None,
+        max_pole_rad_s: float | None = None,
+    ):
         """Discrete controller from ``y`` to physical ``u`` (``-K`` discretized) at ``dt`` (s).
 
         ``method``: ``"tustin"`` (bilinear; optional pre-warping at ``prewarp_rad_s``),
@@ -141,8 +154,10 @@ class HinfDesign:
             # each state's block eigenvalue magnitude instead when blocks are present
             ev = np.linalg.eigvals(Km.A)
             if fast.size != np.sum(np.abs(ev) > limit):
-                raise ParameterError("max_pole_rad_s: fast controller poles are complex; "
-                                     "choose a larger max_pole_rad_s")
+                raise ParameterError(
+                    "max_pole_rad_s: fast controller poles are complex; "
+                    "choose a larger max_pole_rad_s"
+                )
             K = control.modred(Km, fast, method="matchdc", warn_unstable=False)
         kw = {"prewarp_frequency": prewarp_rad_s} if (method == "tustin" and prewarp_rad_s) else {}
         return control.c2d(K, dt, method=method, **kw)
@@ -219,8 +234,10 @@ class LinearController(CopyState, BaseController):
 
         sys = control.ss(controller)
         if not sys.isdtime(strict=True):
-            raise ParameterError("controller must be a discrete-time StateSpace (dt > 0); "
-                                 "discretize it first, e.g. HinfDesign.discretize(dt)")
+            raise ParameterError(
+                "controller must be a discrete-time StateSpace (dt > 0); "
+                "discretize it first, e.g. HinfDesign.discretize(dt)"
+            )
         super().__init__((sys.noutputs,))
         self.Ac, self.Bc = np.asarray(sys.A), np.asarray(sys.B)
         self.Cc, self.Dc = np.asarray(sys.C), np.asarray(sys.D)
@@ -231,8 +248,10 @@ class LinearController(CopyState, BaseController):
         self.scale = s
         self.index = None if observation_index is None else np.asarray(observation_index, dtype=int)
         if self.index is not None and self.index.size != sys.ninputs:
-            raise ShapeError(f"observation_index selects {self.index.size} entries, "
-                             f"the controller has {sys.ninputs} inputs")
+            raise ShapeError(
+                f"observation_index selects {self.index.size} entries, "
+                f"the controller has {sys.ninputs} inputs"
+            )
         if name is not None:
             self.name = name
         self.reset()

@@ -49,8 +49,12 @@ from vibrogym.baselines.base import BaseController, CopyState, counts
 from vibrogym.errors import ParameterError, as_matrix
 
 __all__ = [
-    "output_weights", "discrete_lqr", "KalmanGains", "kalman_gains",
-    "ObserverController", "LQGController",
+    "output_weights",
+    "discrete_lqr",
+    "KalmanGains",
+    "kalman_gains",
+    "ObserverController",
+    "LQGController",
 ]
 
 
@@ -149,7 +153,9 @@ def kalman_gains(Ad, C, G, W, V, H=None) -> KalmanGains:
 def _action_scale(value, m: int) -> np.ndarray:
     s = np.broadcast_to(np.asarray(value, dtype=float), (m,)).copy()
     if np.any(~np.isfinite(s)) or np.any(s <= 0):
-        raise ParameterError(f"action_scale = {value!r} must be positive (physical units per unit action)")
+        raise ParameterError(
+            f"action_scale = {value!r} must be positive (physical units per unit action)"
+        )
     return s
 
 
@@ -170,8 +176,22 @@ class ObserverController(CopyState, BaseController):
     name = "observer_feedback"
     supports_batch = True
 
-    def __init__(self, Ad, Bd, C, D, K, Mx, Mw=None, *, action_scale=1.0, Ki=None,
-                 integral_rows=None, dt=None, name=None):
+    def __init__(
+        self,
+        Ad,
+        Bd,
+        C,
+        D,
+        K,
+        Mx,
+        Mw=None,
+        *,
+        action_scale=1.0,
+        Ki=None,
+        integral_rows=None,
+        dt=None,
+        name=None,
+    ):
         Ad = as_matrix("Ad", Ad, None, None)
         n = Ad.shape[0]
         Bd = as_matrix("Bd", Bd, n, None)
@@ -215,8 +235,13 @@ class ObserverController(CopyState, BaseController):
     def initial_state(self) -> dict[str, np.ndarray]:
         """Prior estimate, output integrals, last estimate and counters: all zero."""
         n = self.n_states
-        return {"_xbar": np.zeros(n), "_q": np.zeros(self.rows.size), "_x_hat": np.zeros(n),
-                "_saturated": np.zeros(()), "_steps": np.zeros(())}
+        return {
+            "_xbar": np.zeros(n),
+            "_q": np.zeros(self.rows.size),
+            "_x_hat": np.zeros(n),
+            "_saturated": np.zeros(()),
+            "_steps": np.zeros(()),
+        }
 
     def reset(self, seed: int | None = None, mask=None) -> None:
         """Zero the prior estimate and the integrators (of the ``mask`` copies)."""
@@ -249,8 +274,11 @@ class ObserverController(CopyState, BaseController):
         return action
 
     def episode_info(self) -> dict[str, Any]:
-        return {"x_hat": self._x_hat.copy(), "saturated_steps": counts(self._saturated),
-                "steps": counts(self._steps)}
+        return {
+            "x_hat": self._x_hat.copy(),
+            "saturated_steps": counts(self._saturated),
+            "steps": counts(self._steps),
+        }
 
     def realization(self):
         """Matrices ``(Ac, Bc, Cc, Dc)`` of the unsaturated controller ``y -> u`` (physical).
@@ -262,7 +290,7 @@ class ObserverController(CopyState, BaseController):
         Dc = -self.K @ self._Hy
         # xbar+ = Ad x_hat + Bd u + Mw (y - C xbar - D u)
         Sel = np.hstack([np.eye(n), np.zeros((n, r))])
-        Ax = (self.Ad @ self._Hx + (self.Bd - self.Mw @ self.D) @ Cc - self.Mw @ self.C @ Sel)
+        Ax = self.Ad @ self._Hx + (self.Bd - self.Mw @ self.D) @ Cc - self.Mw @ self.C @ Sel
         Bx = self.Ad @ self._Hy + (self.Bd - self.Mw @ self.D) @ Dc + self.Mw
         p = self.C.shape[0]
         Er = np.eye(p)[self.rows] if r else np.zeros((0, p))
@@ -311,8 +339,27 @@ class LQGController(ObserverController):
 
     name = "lqg"
 
-    def __init__(self, Ad, Bd, C, D, Q, R, W, V, *, G=None, H=None, action_scale=1.0,
-                 integral_rows=None, Qi=None, dt=None, name=None, Cz=None, Dz=None):
+    def __init__(
+        self,
+        Ad,
+        Bd,
+        C,
+        D,
+        Q,
+        R,
+        W,
+        V,
+        *,
+        G=None,
+        H=None,
+        action_scale=1.0,
+        integral_rows=None,
+        Qi=None,
+        dt=None,
+        name=None,
+        Cz=None,
+        Dz=None,
+    ):
         Ad = as_matrix("Ad", Ad, None, None)
         n = Ad.shape[0]
         Bd = as_matrix("Bd", Bd, n, None)
@@ -347,8 +394,20 @@ class LQGController(ObserverController):
         G = as_matrix("G", G, n, None)
         self._GWG = G @ as_matrix("W", W, G.shape[1], G.shape[1]) @ G.T
         self._Ru = Ru
-        super().__init__(Ad, Bd, C, D, K, self.kalman.Mx, self.kalman.Mw,
-                         action_scale=action_scale, Ki=Ki, integral_rows=rows, dt=dt, name=name)
+        super().__init__(
+            Ad,
+            Bd,
+            C,
+            D,
+            K,
+            self.kalman.Mx,
+            self.kalman.Mw,
+            action_scale=action_scale,
+            Ki=Ki,
+            integral_rows=rows,
+            dt=dt,
+            name=name,
+        )
 
     @classmethod
     def from_model(cls, model, Q, R, W, V, **kwargs) -> "LQGController":
@@ -371,4 +430,6 @@ class LQGController(ObserverController):
         if self.rows.size or np.any(self.kalman.Mw):
             raise ParameterError("predicted_cost needs no integral action and H = 0")
         Lam = self.Bd.T @ self.S @ self.Bd + self._Ru
-        return float(np.trace(self.S @ self._GWG) + np.trace(Lam @ self.K @ self.kalman.Pf @ self.K.T))
+        return float(
+            np.trace(self.S @ self._GWG) + np.trace(Lam @ self.K @ self.kalman.Pf @ self.K.T)
+        )

@@ -67,16 +67,32 @@ from vibrogym.baselines.lqg import LQGController, ObserverController
 from vibrogym.baselines.pole_region import PoleRegion, decay_and_damping, weight_into_region
 from vibrogym.errors import ParameterError, ShapeError, check_range
 from vibrogym.identification.lvq import LVQ1, competitive_clustering
-from vibrogym.identification.spectral import (apparent_frequency, estimate_natural_frequencies,
-                                              schroeder_multisine)
+from vibrogym.identification.spectral import (
+    apparent_frequency,
+    estimate_natural_frequencies,
+    schroeder_multisine,
+)
 from vibrogym.envs.inverted_l import DESIGN_CONTROL_WEIGHT
 from vibrogym.plants import inverted_l as plant
 from vibrogym.plants.linear import LinearModel, filter_outputs, modal_model
 
-__all__ = ["TableConfig", "SwitchingTable", "antialias_filter", "build_table", "cache_dir",
-           "closed_loop_matrix", "closed_loop_poles", "closed_loop_radii", "design_class",
-           "design_lqg", "member_models", "region_weight", "table_region",
-           "SwitchedObserver", "LVQSwitchingController"]
+__all__ = [
+    "TableConfig",
+    "SwitchingTable",
+    "antialias_filter",
+    "build_table",
+    "cache_dir",
+    "closed_loop_matrix",
+    "closed_loop_poles",
+    "closed_loop_radii",
+    "design_class",
+    "design_lqg",
+    "member_models",
+    "region_weight",
+    "table_region",
+    "SwitchedObserver",
+    "LVQSwitchingController",
+]
 
 #: Bump when the algorithm of :func:`build_table` changes (part of the cache key).
 TABLE_VERSION = 3
@@ -91,8 +107,18 @@ def cache_dir(path=None) -> Path:
 
 
 # ----------------------------------------------------------------------------- design tools
-def design_lqg(model: LinearModel, dt: float, Q, R, W, V, *, action_scale=220.0,
-               name: str = "lqg", antialias: plant.AntiAliasFilter | None = None) -> LQGController:
+def design_lqg(
+    model: LinearModel,
+    dt: float,
+    Q,
+    R,
+    W,
+    V,
+    *,
+    action_scale=220.0,
+    name: str = "lqg",
+    antialias: plant.AntiAliasFilter | None = None,
+) -> LQGController:
     """LQG for a continuous modal model (ZOH at ``dt``), designed in scaled coordinates.
 
     The modal states of the inverted-L are in sqrt(kg) m (1e-5 ... 1e-4) while its sensor
@@ -116,8 +142,21 @@ def design_lqg(model: LinearModel, dt: float, Q, R, W, V, *, action_scale=220.0,
         s[i] = 1.0 / c
         s[i + 1] = (omega[i // 2] if omega is not None and omega[i // 2] > 0 else 1.0) / c
     Ti, T = np.diag(1.0 / s), np.diag(s)
-    return LQGController(Ti @ dm.Ad @ T, Ti @ dm.Bd, dm.C @ T, dm.D, Q, R, W, V,
-                         G=Ti @ dm.Ed, H=dm.F, action_scale=action_scale, dt=dt, name=name)
+    return LQGController(
+        Ti @ dm.Ad @ T,
+        Ti @ dm.Bd,
+        dm.C @ T,
+        dm.D,
+        Q,
+        R,
+        W,
+        V,
+        G=Ti @ dm.Ed,
+        H=dm.F,
+        action_scale=action_scale,
+        dt=dt,
+        name=name,
+    )
 
 
 def closed_loop_matrix(Ap, Bp, Cp, Dp, Ac, Bc, Cc, Dc) -> np.ndarray:
@@ -148,8 +187,9 @@ class SwitchedObserver(ObserverController):
 
     def switch(self, Ad, Bd, C, D, K, Mx, Mw=None, xbar=None) -> None:
         counters = (self._saturated, self._steps)
-        ObserverController.__init__(self, Ad, Bd, C, D, K, Mx, Mw, action_scale=self.scale,
-                                    name=self.name)
+        ObserverController.__init__(
+            self, Ad, Bd, C, D, K, Mx, Mw, action_scale=self.scale, name=self.name
+        )
         self._saturated, self._steps = counters
         if xbar is not None:
             xbar = np.asarray(xbar, dtype=float)
@@ -167,12 +207,15 @@ class SwitchedObserver(ObserverController):
             return super().act(observation)
         y = np.asarray(observation, dtype=float)
         if y.shape != (self.C.shape[0],) or not np.all(np.isfinite(y)):
-            raise ShapeError(f"observation must be finite with shape ({self.C.shape[0]},), got {y.shape}")
+            raise ShapeError(
+                f"observation must be finite with shape ({self.C.shape[0]},), got {y.shape}"
+            )
         off = np.zeros(self.K.shape[0]) if offset is None else np.asarray(offset, dtype=float)
         x_hat = self._Hx @ np.concatenate([self._xbar, self._q]) + self._Hy @ y
         # with D != 0 the offset also enters the measurement update (y - D u)
-        x_hat = x_hat + np.linalg.solve(np.eye(self.n_states) - self.Mx @ self.D @ self.K,
-                                        -self.Mx @ self.D @ off)
+        x_hat = x_hat + np.linalg.solve(
+            np.eye(self.n_states) - self.Mx @ self.D @ self.K, -self.Mx @ self.D @ off
+        )
         u = -self.K @ x_hat + off
         action = np.clip(u / self.scale, -1.0, 1.0)
         self._saturated += bool(np.any(np.abs(u / self.scale) > 1.0))
@@ -278,8 +321,9 @@ class SwitchingTable:
     def member_closed_loop_radius(self, model, c: int) -> float:
         """Closed-loop spectral radius of a discrete plant model with class ``c``'s controller."""
         ctrl = ObserverController(*self.gains(c), action_scale=self.config.action_scale)
-        return _spectral_radius(closed_loop_matrix(model.Ad, model.Bd, model.C, model.D,
-                                                   *ctrl.realization()))
+        return _spectral_radius(
+            closed_loop_matrix(model.Ad, model.Bd, model.C, model.D, *ctrl.realization())
+        )
 
 
 def antialias_filter(cfg: TableConfig) -> plant.AntiAliasFilter | None:
@@ -293,10 +337,12 @@ def member_models(cfg: TableConfig, vertical: float, horizontal: float, tip_mass
     """One configuration's table inputs: apparent and true (f1, f2) (Hz), its simulation
     model (``check_modes`` modes, static correction, filter; ZOH at ``dt``) and its
     ``design_modes`` design model. Lengths in m, mass in kg."""
-    p = plant.InvertedLParams(vertical_length=vertical, horizontal_length=horizontal,
-                              tip_mass=tip_mass)
-    sim = plant.linear_model(p, cfg.check_modes, static_correction=True,
-                             antialias=antialias_filter(cfg)).discretize(cfg.dt)
+    p = plant.InvertedLParams(
+        vertical_length=vertical, horizontal_length=horizontal, tip_mass=tip_mass
+    )
+    sim = plant.linear_model(
+        p, cfg.check_modes, static_correction=True, antialias=antialias_filter(cfg)
+    ).discretize(cfg.dt)
     f = plant.modal_analysis(p, max(cfg.check_modes, cfg.design_modes)).omega[:2] / (2 * np.pi)
     return apparent_frequency(f, 1.0 / cfg.dt), f, sim, plant.linear_model(p, cfg.design_modes)
 
@@ -322,8 +368,9 @@ def _class_model(design: LinearModel, freqs_hz) -> LinearModel:
     w = np.sqrt(-np.diag(design.A, -1)[0::2])
     zeta = -design.A[1::2, 1::2].diagonal() / (2 * w)
     omega = np.asarray(freqs_hz, dtype=float)[:r] * 2 * np.pi
-    return modal_model(omega, zeta, design.B[1::2], design.C[:, 0::2],
-                       disturbance_shapes=design.E[1::2])
+    return modal_model(
+        omega, zeta, design.B[1::2], design.C[:, 0::2], disturbance_shapes=design.E[1::2]
+    )
 
 
 def design_class(cfg, design_member, freqs, rho):
@@ -332,9 +379,16 @@ def design_class(cfg, design_member, freqs, rho):
     ``rho * R``, the table's noise levels and acquisition filter (``cfg``: :class:`TableConfig`)."""
     W = np.array([[cfg.process_noise_n**2]])
     V = cfg.sensor_noise_v**2 * np.eye(2)
-    return design_lqg(_class_model(design_member, freqs), cfg.dt, np.array(cfg.Q),
-                      rho * np.array(cfg.R), W, V, action_scale=cfg.action_scale,
-                      antialias=antialias_filter(cfg))
+    return design_lqg(
+        _class_model(design_member, freqs),
+        cfg.dt,
+        np.array(cfg.Q),
+        rho * np.array(cfg.R),
+        W,
+        V,
+        action_scale=cfg.action_scale,
+        antialias=antialias_filter(cfg),
+    )
 
 
 def _impulse_costs(ctrl, sims, members, cfg) -> np.ndarray:
@@ -368,8 +422,10 @@ def closed_loop_poles(ctrl, sims, members) -> list[np.ndarray]:
     """Closed-loop eigenvalues of controller ``ctrl`` with each simulation model ``sims[i]``
     (:class:`~vibrogym.plants.linear.DiscreteModel`), ``i`` in ``members``."""
     real = ctrl.realization()
-    return [np.linalg.eigvals(closed_loop_matrix(sims[i].Ad, sims[i].Bd, sims[i].C, sims[i].D,
-                                                 *real)) for i in members]
+    return [
+        np.linalg.eigvals(closed_loop_matrix(sims[i].Ad, sims[i].Bd, sims[i].C, sims[i].D, *real))
+        for i in members
+    ]
 
 
 def closed_loop_radii(ctrl, sims, members) -> np.ndarray:
@@ -384,23 +440,34 @@ def table_region(cfg: TableConfig) -> PoleRegion:
     _, f, sim, design = member_models(cfg, *cfg.nominal)
     ctrl = design_class(cfg, design, f, cfg.rho0)
     got = PoleRegion.achieved_by(closed_loop_poles(ctrl, [sim], [0])[0], cfg.dt)
-    return PoleRegion(got.min_decay_rate if cfg.region_decay_rate is None
-                      else float(cfg.region_decay_rate),
-                      got.min_damping if cfg.region_damping is None else float(cfg.region_damping))
+    return PoleRegion(
+        got.min_decay_rate if cfg.region_decay_rate is None else float(cfg.region_decay_rate),
+        got.min_damping if cfg.region_damping is None else float(cfg.region_damping),
+    )
 
 
 def region_weight(cfg: TableConfig, region: PoleRegion, design, freqs, sims, members):
     """Step 3 for one class: ``(rho, ctrl)``, the largest weight (a power of
     ``cfg.rho_factor`` times ``rho0``) whose design (:func:`design_class` of the model
     ``design`` at ``freqs``, Hz) puts every member's closed-loop poles in ``region``."""
-    return weight_into_region(lambda r: design_class(cfg, design, freqs, r),
-                              lambda c: closed_loop_poles(c, sims, members), region, cfg.dt,
-                              rho0=cfg.rho0, factor=cfg.rho_factor, rho_min=cfg.rho_min,
-                              rho_max=cfg.rho_max)
+    return weight_into_region(
+        lambda r: design_class(cfg, design, freqs, r),
+        lambda c: closed_loop_poles(c, sims, members),
+        region,
+        cfg.dt,
+        rho0=cfg.rho0,
+        factor=cfg.rho_factor,
+        rho_min=cfg.rho_min,
+        rho_max=cfg.rho_max,
+    )
 
 
-def build_table(cfg: TableConfig | None = None, *, cache: str | os.PathLike | None = None,
-                use_cache: bool = True) -> SwitchingTable:
+def build_table(
+    cfg: TableConfig | None = None,
+    *,
+    cache: str | os.PathLike | None = None,
+    use_cache: bool = True,
+) -> SwitchingTable:
     """Run the offline class formation (see the module docstring), cached on disk.
 
     The cache file ``lvq_table_<key>.npz`` in :func:`cache_dir` is keyed by a SHA-256 of
@@ -420,9 +487,16 @@ def build_table(cfg: TableConfig | None = None, *, cache: str | os.PathLike | No
                 data = {k: z[k] for k in z.files if k != "key"}
                 return SwitchingTable(key=key, config=cfg, loaded_from_cache=True, **data)
     n = len(cfg.grid)
-    own = (np.array([_impulse_costs(design_class(cfg, designs[i], freqs[i], cfg.rho0), sims,
-                                    [i], cfg)[0] for i in range(n)])
-           if np.isfinite(cfg.cost_tolerance) else None)
+    own = (
+        np.array(
+            [
+                _impulse_costs(design_class(cfg, designs[i], freqs[i], cfg.rho0), sims, [i], cfg)[0]
+                for i in range(n)
+            ]
+        )
+        if np.isfinite(cfg.cost_tolerance)
+        else None
+    )
     for N in range(int(cfg.n_start), n + 1):
         centres, labels = competitive_clustering(feats, N, seed=cfg.seed, epochs=cfg.cluster_epochs)
         classes, ok = [], True
@@ -445,8 +519,10 @@ def build_table(cfg: TableConfig | None = None, *, cache: str | os.PathLike | No
         if ok:
             break
     else:
-        raise ParameterError("class formation did not converge: some member is unstable with "
-                             "every class design (raise rho0 or stability_radius)")
+        raise ParameterError(
+            "class formation did not converge: some member is unstable with "
+            "every class design (raise rho0 or stability_radius)"
+        )
     tried = np.arange(int(cfg.n_start), N + 1)
     mats: dict[str, list[np.ndarray]] = {k: [] for k in ("Ad", "Bd", "C", "D", "K", "Mx", "Mw")}
     rho = np.empty(N)
@@ -464,14 +540,23 @@ def build_table(cfg: TableConfig | None = None, *, cache: str | os.PathLike | No
         decay[members] = [decay_and_damping(z, cfg.dt)[0].min() for z in poles]
         for k, v in zip(mats, (ctrl.Ad, ctrl.Bd, ctrl.C, ctrl.D, ctrl.K, ctrl.Mx, ctrl.Mw)):
             mats[k].append(v)
-    net = LVQ1(N).fit(feats, labels, epochs=cfg.lvq_epochs, learning_rate=cfg.lvq_learning_rate,
-                      seed=cfg.seed)
-    data = dict(member_features=feats, member_labels=labels, member_radius=radius,
-                member_decay=decay,
-                region=np.array([region.min_decay_rate, region.min_damping]),
-                centres=centres, class_freqs=np.array([t for _, _, t in classes]), rho=rho,
-                prototypes=net.prototypes, prototype_labels=net.prototype_labels,
-                classes_tried=tried, **{k: np.array(v) for k, v in mats.items()})
+    net = LVQ1(N).fit(
+        feats, labels, epochs=cfg.lvq_epochs, learning_rate=cfg.lvq_learning_rate, seed=cfg.seed
+    )
+    data = dict(
+        member_features=feats,
+        member_labels=labels,
+        member_radius=radius,
+        member_decay=decay,
+        region=np.array([region.min_decay_rate, region.min_damping]),
+        centres=centres,
+        class_freqs=np.array([t for _, _, t in classes]),
+        rho=rho,
+        prototypes=net.prototypes,
+        prototype_labels=net.prototype_labels,
+        classes_tried=tried,
+        **{k: np.array(v) for k, v in mats.items()},
+    )
     if use_cache:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(".tmp.npz")
@@ -486,19 +571,25 @@ def table_config_from_env(env, grid=None, **overrides) -> TableConfig:
     Q, R = u.design_weights()
     noise = u.design_noise()
     facts = u.design_parameters()
-    kw: dict[str, Any] = dict(dt=float(u.dt), Q=tuple(map(tuple, np.asarray(Q, float))),
-              R=tuple(map(tuple, np.asarray(R, float))), check_modes=int(facts["sim_modes"]),
-              design_modes=int(facts["design_modes"]),
-              process_noise_n=float(np.max(noise["disturbance_std"])),
-              sensor_noise_v=float(np.max(noise["sensor_std"])),
-              action_scale=float(np.asarray(u.action_scale).ravel()[0]))
+    kw: dict[str, Any] = dict(
+        dt=float(u.dt),
+        Q=tuple(map(tuple, np.asarray(Q, float))),
+        R=tuple(map(tuple, np.asarray(R, float))),
+        check_modes=int(facts["sim_modes"]),
+        design_modes=int(facts["design_modes"]),
+        process_noise_n=float(np.max(noise["disturbance_std"])),
+        sensor_noise_v=float(np.max(noise["sensor_std"])),
+        action_scale=float(np.asarray(u.action_scale).ravel()[0]),
+    )
     nom = facts["nominal"]
-    kw["nominal"] = (float(nom.vertical_length), float(nom.horizontal_length),
-                     float(nom.tip_mass))
+    kw["nominal"] = (float(nom.vertical_length), float(nom.horizontal_length), float(nom.tip_mass))
     filt = facts["antialias"]
-    kw.update(antialias_order=0 if filt is None else int(filt.order),
-              antialias_cutoff_hz=plant.DEFAULT_ANTIALIAS.cutoff_hz if filt is None
-              else float(filt.cutoff_hz))
+    kw.update(
+        antialias_order=0 if filt is None else int(filt.order),
+        antialias_cutoff_hz=plant.DEFAULT_ANTIALIAS.cutoff_hz
+        if filt is None
+        else float(filt.cutoff_hz),
+    )
     if grid is not None:
         kw["grid"] = tuple(tuple(map(float, g)) for g in grid)
     kw.update(overrides)
@@ -521,23 +612,39 @@ class LVQSwitchingController(BaseController):
 
     name = "lvq_switching"
 
-    def __init__(self, table: SwitchingTable, *, window: int = 512, initial_class: int = 0,
-                 channels=None, min_prominence: float = 20.0, excitation_v: float = 0.0):
+    def __init__(
+        self,
+        table: SwitchingTable,
+        *,
+        window: int = 512,
+        initial_class: int = 0,
+        channels=None,
+        min_prominence: float = 20.0,
+        excitation_v: float = 0.0,
+    ):
         super().__init__((2,))
         self.table = table
         self.window = int(check_range("window", window, 32, 10**6))
-        self.initial_class = int(check_range("initial_class", initial_class, 0, table.n_classes - 1))
+        self.initial_class = int(
+            check_range("initial_class", initial_class, 0, table.n_classes - 1)
+        )
         self.channels = channels
         self.min_prominence = check_range("min_prominence", min_prominence, 0.0, np.inf)
-        self.excitation_v = check_range("excitation_v", excitation_v, 0.0, table.config.action_scale)
+        self.excitation_v = check_range(
+            "excitation_v", excitation_v, 0.0, table.config.action_scale
+        )
         self._lvq = table.lvq()
         fs = 1.0 / table.config.dt
         f = table.member_features
         self.f_range = (max(0.5 * f[:, 0].min(), 1.0), fs / 2)
-        self._excitation = (schroeder_multisine(1024, fs, (2.0, fs / 2 - 1.0), self.excitation_v,
-                                                2, period=1024) if self.excitation_v else None)
-        self.observer = SwitchedObserver(*table.gains(self.initial_class),
-                                         action_scale=table.config.action_scale, name=self.name)
+        self._excitation = (
+            schroeder_multisine(1024, fs, (2.0, fs / 2 - 1.0), self.excitation_v, 2, period=1024)
+            if self.excitation_v
+            else None
+        )
+        self.observer = SwitchedObserver(
+            *table.gains(self.initial_class), action_scale=table.config.action_scale, name=self.name
+        )
         # the episode (reset()): samples since the last identification, and each accepted
         # identification's (step, f1 (Hz), f2 (Hz), class)
         self._buffer: list[np.ndarray]
@@ -545,8 +652,17 @@ class LVQSwitchingController(BaseController):
         self.reset()
 
     @classmethod
-    def from_env(cls, env, window: int = 512, *, grid=None, cache=None, initial_tip_mass=None,
-                 table_overrides: dict | None = None, **kwargs) -> "LVQSwitchingController":
+    def from_env(
+        cls,
+        env,
+        window: int = 512,
+        *,
+        grid=None,
+        cache=None,
+        initial_tip_mass=None,
+        table_overrides: dict | None = None,
+        **kwargs,
+    ) -> "LVQSwitchingController":
         """Build (or load) the table for ``env`` and start in the class of its nominal
         configuration (or of ``initial_tip_mass``, kg, on the nominal limbs)."""
         cfg = table_config_from_env(env, grid, **(table_overrides or {}))
@@ -573,8 +689,9 @@ class LVQSwitchingController(BaseController):
         y = np.asarray(self._buffer)
         self._buffer = []
         self.identifications += 1
-        est = estimate_natural_frequencies(y, 1.0 / self.table.config.dt, 2, self.f_range,
-                                           channels=self.channels)
+        est = estimate_natural_frequencies(
+            y, 1.0 / self.table.config.dt, 2, self.f_range, channels=self.channels
+        )
         if not est.found or np.min(est.prominence) < self.min_prominence:
             self.rejected += 1
             return
@@ -595,12 +712,21 @@ class LVQSwitchingController(BaseController):
         self._buffer.append(y)
         if len(self._buffer) >= self.window:
             self._classify_window()
-        off = None if self._excitation is None else self._excitation[self._k % self._excitation.shape[0]]
+        off = (
+            None
+            if self._excitation is None
+            else self._excitation[self._k % self._excitation.shape[0]]
+        )
         self._k += 1
         return self.observer.act(y, offset=off)
 
     def episode_info(self) -> dict[str, Any]:
-        return {"class": self.current, "switches": self.switches,
-                "identifications": self.identifications, "rejected_windows": self.rejected,
-                "history": list(self.history), "n_classes": self.table.n_classes,
-                **self.observer.episode_info()}
+        return {
+            "class": self.current,
+            "switches": self.switches,
+            "identifications": self.identifications,
+            "rejected_windows": self.rejected,
+            "history": list(self.history),
+            "n_classes": self.table.n_classes,
+            **self.observer.episode_info(),
+        }

@@ -103,11 +103,9 @@ from vibrogym.baselines.registry import DESIGN_MODEL, DESIGN_PRIOR, register, wi
 from vibrogym.baselines.robust import lqg_robust
 from vibrogym.baselines.structural import STRUCTURES, _design_setup, performance_output
 from vibrogym.envs import catalog
-from vibrogym.errors import (ParameterError, check_bool, check_choice, check_int,
-                             check_range)
+from vibrogym.errors import ParameterError, check_bool, check_choice, check_int, check_range
 
-__all__ = ["DEFAULT_HORIZON", "DEFAULT_SOLVER", "SOLVER_SETTINGS", "MPCController",
-           "condensed_qp"]
+__all__ = ["DEFAULT_HORIZON", "DEFAULT_SOLVER", "SOLVER_SETTINGS", "MPCController", "condensed_qp"]
 
 #: Steps of the prediction horizon (see the module docstring for how it was chosen).
 DEFAULT_HORIZON = 20
@@ -171,13 +169,13 @@ def condensed_qp(Ad, Bd, Qx, Ru, N, P, horizon: int):
     Gamma = np.zeros((h * n, h * m))
     for i in range(h):
         for j in range(i + 1):
-            Gamma[i * n:(i + 1) * n, j * m:(j + 1) * m] = powers[i - j] @ Bd
+            Gamma[i * n : (i + 1) * n, j * m : (j + 1) * m] = powers[i - j] @ Bd
     Qbar = np.kron(np.eye(h), Qx)
     Qbar[-n:, -n:] = P
     # cross terms 2 x_i'N u_i: x_0's is linear in U, those of x_1..x_{h-1} are in Gamma
     Nbar = np.zeros((h * n, h * m))
     for i in range(1, h):
-        Nbar[(i - 1) * n:i * n, i * m:(i + 1) * m] = N
+        Nbar[(i - 1) * n : i * n, i * m : (i + 1) * m] = N
     H = Gamma.T @ Qbar @ Gamma + Gamma.T @ Nbar + Nbar.T @ Gamma + np.kron(np.eye(h), Ru)
     F = (Gamma.T @ Qbar + Nbar.T) @ Phi
     F[:m] += N.T
@@ -218,19 +216,55 @@ class MPCController(LQGController):
 
     name = "mpc"
 
-    def __init__(self, Ad, Bd, C, D, Q, R, W, V, *, G=None, H=None, action_scale=1.0,
-                 horizon: int = DEFAULT_HORIZON, solver: str = DEFAULT_SOLVER,
-                 warm_start: bool = True, dt=None, name=None, Cz=None, Dz=None):
+    def __init__(
+        self,
+        Ad,
+        Bd,
+        C,
+        D,
+        Q,
+        R,
+        W,
+        V,
+        *,
+        G=None,
+        H=None,
+        action_scale=1.0,
+        horizon: int = DEFAULT_HORIZON,
+        solver: str = DEFAULT_SOLVER,
+        warm_start: bool = True,
+        dt=None,
+        name=None,
+        Cz=None,
+        Dz=None,
+    ):
         import qpsolvers
 
         # before the LQG's __init__, whose reset() reads the width of the move states
         self.horizon = check_int("horizon", horizon, 1, MAX_HORIZON)
         self._n_moves = self.horizon * np.shape(Bd)[1]
-        super().__init__(Ad, Bd, C, D, Q, R, W, V, G=G, H=H, action_scale=action_scale,
-                         dt=dt, name=name, Cz=Cz, Dz=Dz)
+        super().__init__(
+            Ad,
+            Bd,
+            C,
+            D,
+            Q,
+            R,
+            W,
+            V,
+            G=G,
+            H=H,
+            action_scale=action_scale,
+            dt=dt,
+            name=name,
+            Cz=Cz,
+            Dz=Dz,
+        )
         if np.any(self.D):
-            raise ParameterError("MPC needs a strictly proper design model (D = 0), e.g. "
-                                 "the sampled model of DiscreteModel.sampled()")
+            raise ParameterError(
+                "MPC needs a strictly proper design model (D = 0), e.g. "
+                "the sampled model of DiscreteModel.sampled()"
+            )
         installed = [s for s in SOLVER_SETTINGS if s in qpsolvers.available_solvers]
         self.solver = check_choice("solver", solver, installed)
         self.warm_start = check_bool("warm_start", warm_start)
@@ -241,15 +275,19 @@ class MPCController(LQGController):
             Dz = np.zeros((np.shape(Cz)[0], m))
         Qx, Ru, N = output_weights(Cz, Dz, Q, R)
         s = self.scale  # normalised moves: u = diag(s) v
-        Hq, Fq = condensed_qp(self.Ad, self.Bd * s, Qx, s[:, None] * Ru * s, N * s, self.S,
-                              self.horizon)
+        Hq, Fq = condensed_qp(
+            self.Ad, self.Bd * s, Qx, s[:, None] * Ru * s, N * s, self.S, self.horizon
+        )
         c = np.mean(np.diag(Hq))
         self.qp_hessian, self.qp_linear = Hq / c, Fq / c
         self.free_moves = -np.linalg.solve(self.qp_hessian, self.qp_linear)
         self._solve, self._qp_error = qpsolvers.solve_problem, qpsolvers.exceptions.QPError
         # the sparse-only solvers (OSQP) get P as CSC once, not converted at every call
-        P = (self.qp_hessian if self.solver in qpsolvers.dense_solvers
-             else scipy.sparse.csc_matrix(self.qp_hessian))
+        P = (
+            self.qp_hessian
+            if self.solver in qpsolvers.dense_solvers
+            else scipy.sparse.csc_matrix(self.qp_hessian)
+        )
         ones = np.ones(self.horizon * m)
         self._problem = qpsolvers.Problem(P, 0 * ones, lb=-ones, ub=ones)
 
@@ -262,8 +300,13 @@ class MPCController(LQGController):
     def initial_state(self) -> dict[str, np.ndarray]:
         """The LQG's states, the warm start (the last moves shifted, and whether there is
         one) and the counters of failed and of solver-run QPs: all zero."""
-        return {**super().initial_state(), "_warm": np.zeros(self._n_moves),
-                "_has_warm": np.zeros(()), "_failures": np.zeros(()), "_qp_calls": np.zeros(())}
+        return {
+            **super().initial_state(),
+            "_warm": np.zeros(self._n_moves),
+            "_has_warm": np.zeros(()),
+            "_failures": np.zeros(()),
+            "_qp_calls": np.zeros(()),
+        }
 
     def solve(self, x0, warm=None) -> np.ndarray | None:
         """The QP's normalised moves ``V`` ((N, m), rows ``v_i``) from one estimate ``x0``
@@ -284,8 +327,9 @@ class MPCController(LQGController):
         """The solver's flattened moves from ``x0`` (clipped to the box), or None."""
         self._problem.q = self.qp_linear @ x0
         try:
-            sol = self._solve(self._problem, self.solver, initvals=warm,
-                              **SOLVER_SETTINGS[self.solver])
+            sol = self._solve(
+                self._problem, self.solver, initvals=warm, **SOLVER_SETTINGS[self.solver]
+            )
         except self._qp_error:
             return None
         if not sol.found or sol.x is None or not np.all(np.isfinite(sol.x)):
@@ -328,13 +372,25 @@ class MPCController(LQGController):
         """The LQG's, with ``qp_failures`` (steps that fell back to the clipped LQR command)
         and ``qp_solves`` (steps whose unconstrained minimiser left the box, so the solver
         ran)."""
-        return {**super().episode_info(), "qp_failures": counts(self._failures),
-                "qp_solves": counts(self._qp_calls)}
+        return {
+            **super().episode_info(),
+            "qp_failures": counts(self._failures),
+            "qp_solves": counts(self._qp_calls),
+        }
 
 
-def _mpc_design(env, model_options: dict, name: str, *, horizon: int = DEFAULT_HORIZON,
-                control_weight_scale: float = 1.0, disturbance_std=None, sensor_std=None,
-                solver: str = DEFAULT_SOLVER, warm_start: bool = True):
+def _mpc_design(
+    env,
+    model_options: dict,
+    name: str,
+    *,
+    horizon: int = DEFAULT_HORIZON,
+    control_weight_scale: float = 1.0,
+    disturbance_std=None,
+    sensor_std=None,
+    solver: str = DEFAULT_SOLVER,
+    warm_start: bool = True,
+):
     """:class:`MPCController` on ``env.design_model(**model_options)`` (sampled) with the
     reward's weights (``env.cost_weights()``; ``control_weight_scale`` multiplies R: default
     1, no design weight the agents do not pay), ``horizon`` moves, ``solver``, ``warm_start``
@@ -342,9 +398,19 @@ def _mpc_design(env, model_options: dict, name: str, *, horizon: int = DEFAULT_H
     scale = check_range("control_weight_scale", control_weight_scale, 1e-9, 1e9)
     model, dmodel, W, V = _design_setup(env, model_options, disturbance_std, sensor_std)
     Q, R = env.cost_weights()
-    ctrl = MPCController.from_model(dmodel, Q, R * scale, W, V, action_scale=env.action_scale,
-                                    horizon=horizon, solver=solver, warm_start=warm_start,
-                                    name=name, **performance_output(env, model_options))
+    ctrl = MPCController.from_model(
+        dmodel,
+        Q,
+        R * scale,
+        W,
+        V,
+        action_scale=env.action_scale,
+        horizon=horizon,
+        solver=solver,
+        warm_start=warm_start,
+        name=name,
+        **performance_output(env, model_options),
+    )
     return windowed(env, ctrl, model.n_outputs)
 
 
@@ -355,9 +421,13 @@ def _split(options: dict) -> tuple[dict, dict]:
     return own, {k: v for k, v in options.items() if k not in own}
 
 
-@register("mpc", "linear MPC: box-constrained QP at the amplifier limit per step (DAQP), "
-                 "Riccati terminal cost, Kalman estimate, the reward's weights",
-          env_ids=STRUCTURES, forwards=(_mpc_design, DESIGN_MODEL))
+@register(
+    "mpc",
+    "linear MPC: box-constrained QP at the amplifier limit per step (DAQP), "
+    "Riccati terminal cost, Kalman estimate, the reward's weights",
+    env_ids=STRUCTURES,
+    forwards=(_mpc_design, DESIGN_MODEL),
+)
 def _mpc(env, **options):
     """MPC on the nominal design model: the options of :func:`_mpc_design`; the others go
     to ``env.design_model`` (payload, reduced-model name)."""
@@ -365,9 +435,13 @@ def _mpc(env, **options):
     return _mpc_design(env, model_options, "mpc", **own)
 
 
-@register("mpc_robust", "equal-prior MPC: mpc on the payload lqg_robust's multi-model "
-                        "selection picks from the declared prior",
-          env_ids=catalog.env_ids("kumar"), forwards=(_mpc_design, lqg_robust, DESIGN_PRIOR))
+@register(
+    "mpc_robust",
+    "equal-prior MPC: mpc on the payload lqg_robust's multi-model "
+    "selection picks from the declared prior",
+    env_ids=catalog.env_ids("kumar"),
+    forwards=(_mpc_design, lqg_robust, DESIGN_PRIOR),
+)
 def _mpc_robust(env, **options):
     """``mpc`` on ``env.design_model(**chosen)``, ``chosen`` the design model that
     :func:`~vibrogym.baselines.robust.lqg_robust` selects with the remaining options

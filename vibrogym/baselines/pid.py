@@ -92,9 +92,24 @@ class PIDController(_SensorController):
 
     name = "pid"
 
-    def __init__(self, kp, ki=0.0, kd=0.0, *, dt, tf=None, setpoint=0.0, action_scale=1.0,
-                 observation_index=None, anti_windup=True, n_channels=None, name=None):
-        sizes = [np.size(x) for x in (kp, ki, kd, tf if tf is not None else 0.0, setpoint, action_scale)]
+    def __init__(
+        self,
+        kp,
+        ki=0.0,
+        kd=0.0,
+        *,
+        dt,
+        tf=None,
+        setpoint=0.0,
+        action_scale=1.0,
+        observation_index=None,
+        anti_windup=True,
+        n_channels=None,
+        name=None,
+    ):
+        sizes = [
+            np.size(x) for x in (kp, ki, kd, tf if tf is not None else 0.0, setpoint, action_scale)
+        ]
         m = n_channels or (len(observation_index) if observation_index is not None else max(sizes))
         super().__init__(m, observation_index, action_scale, name)
         self.dt = _check_dt(dt)
@@ -102,7 +117,9 @@ class PIDController(_SensorController):
         self.ki = _per_channel("ki", ki, m)
         self.kd = _per_channel("kd", kd, m)
         if tf is None:
-            tf = np.where(self.kp > 0, self.kd / (10 * np.where(self.kp > 0, self.kp, 1.0)), 5 * self.dt)
+            tf = np.where(
+                self.kp > 0, self.kd / (10 * np.where(self.kp > 0, self.kp, 1.0)), 5 * self.dt
+            )
         self.tf = _per_channel("tf", tf, m)
         self.setpoint = np.broadcast_to(np.asarray(setpoint, dtype=float), (m,)).copy()
         self.anti_windup = bool(anti_windup)
@@ -120,8 +137,13 @@ class PIDController(_SensorController):
     def initial_state(self) -> dict[str, np.ndarray]:
         """Integrators, derivative filters, last error (``_fresh``: none yet), counter."""
         m = self.action_shape[0]
-        return {"_I": np.zeros(m), "_D": np.zeros(m), "_e_prev": np.zeros(m),
-                "_fresh": np.ones(()), "_saturated": np.zeros(())}
+        return {
+            "_I": np.zeros(m),
+            "_D": np.zeros(m),
+            "_e_prev": np.zeros(m),
+            "_fresh": np.ones(()),
+            "_saturated": np.zeros(()),
+        }
 
     def act(self, observation) -> np.ndarray:
         y = self._measure(observation, self.action_shape[0])
@@ -151,8 +173,12 @@ class PIDController(_SensorController):
         import control
 
         m, dt = self.action_shape[0], self.dt
-        A, B, C, D = (np.zeros((3 * m, 3 * m)), np.zeros((3 * m, m)),
-                      np.zeros((m, 3 * m)), np.zeros((m, m)))
+        A, B, C, D = (
+            np.zeros((3 * m, 3 * m)),
+            np.zeros((3 * m, m)),
+            np.zeros((m, 3 * m)),
+            np.zeros((m, m)),
+        )
         for i in range(m):
             a, b, s = self._a[i], self._b[i], 3 * i
             # e = -y;  u = I + a D - b e_prev + (kp + b) e
@@ -180,14 +206,26 @@ class RateFeedbackController(_SensorController):
 
     name = "rate_feedback"
 
-    def __init__(self, gain, *, dt, tf=None, action_scale=1.0, observation_index=None,
-                 n_sensors=None, name=None):
+    def __init__(
+        self,
+        gain,
+        *,
+        dt,
+        tf=None,
+        action_scale=1.0,
+        observation_index=None,
+        n_sensors=None,
+        name=None,
+    ):
         g = np.asarray(gain, dtype=float)
         if g.ndim == 2:
             G = g
         else:
-            p = n_sensors or (len(observation_index) if observation_index is not None
-                              else max(np.size(g), np.size(action_scale)))
+            p = n_sensors or (
+                len(observation_index)
+                if observation_index is not None
+                else max(np.size(g), np.size(action_scale))
+            )
             G = np.diag(np.broadcast_to(g, (p,)))
         if not np.all(np.isfinite(G)):
             raise ParameterError(f"gain = {gain!r} must be finite")
@@ -209,8 +247,12 @@ class RateFeedbackController(_SensorController):
     def initial_state(self) -> dict[str, np.ndarray]:
         """Differentiator states, last sample (``_fresh``: none yet), counter."""
         p = self.G.shape[1]
-        return {"_d": np.zeros(p), "_y_prev": np.zeros(p), "_fresh": np.ones(()),
-                "_saturated": np.zeros(())}
+        return {
+            "_d": np.zeros(p),
+            "_y_prev": np.zeros(p),
+            "_fresh": np.ones(()),
+            "_saturated": np.zeros(()),
+        }
 
     def act(self, observation) -> np.ndarray:
         y = self._measure(observation, self.G.shape[1])

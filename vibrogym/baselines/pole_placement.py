@@ -45,9 +45,18 @@ from vibrogym.baselines.lqg import ObserverController
 from vibrogym.errors import ParameterError, ShapeError, as_matrix
 
 __all__ = [
-    "pole_polynomial", "hankel_matrix", "real_jordan_matrix", "gamma_matrix",
-    "parameterized_gain", "ackermann_gain", "reference_gain", "observer_gain",
-    "lq_cost", "optimal_pole_placement", "PolePlacementResult", "PolePlacementController",
+    "pole_polynomial",
+    "hankel_matrix",
+    "real_jordan_matrix",
+    "gamma_matrix",
+    "parameterized_gain",
+    "ackermann_gain",
+    "reference_gain",
+    "observer_gain",
+    "lq_cost",
+    "optimal_pole_placement",
+    "PolePlacementResult",
+    "PolePlacementController",
 ]
 
 
@@ -65,7 +74,9 @@ def _check_poles(poles, n: int) -> np.ndarray:
     if poles.shape != (n,):
         raise ShapeError(f"poles must have {n} entries (one per state), got {poles.size}")
     # Complex poles must come in conjugate pairs for a real gain.
-    if not np.allclose(np.sort_complex(poles), np.sort_complex(poles.conj()), atol=1e-9 * (1 + np.abs(poles).max())):
+    if not np.allclose(
+        np.sort_complex(poles), np.sort_complex(poles.conj()), atol=1e-9 * (1 + np.abs(poles).max())
+    ):
         raise ParameterError("poles: complex poles must appear in conjugate pairs")
     return poles
 
@@ -116,9 +127,9 @@ def real_jordan_matrix(poles) -> np.ndarray:
         prev, k = r, k + 1
     prev = None
     for c in uppers:
-        M[k:k + 2, k:k + 2] = [[c.real, c.imag], [-c.imag, c.real]]
+        M[k : k + 2, k : k + 2] = [[c.real, c.imag], [-c.imag, c.real]]
         if prev is not None and abs(c - prev) <= tol:
-            M[k - 2:k, k:k + 2] = np.eye(2)
+            M[k - 2 : k, k : k + 2] = np.eye(2)
         prev, k = c, k + 2
     if k != n:
         raise ParameterError("poles: complex poles must appear in conjugate pairs")
@@ -199,8 +210,10 @@ def parameterized_gain(A, B, poles, G0, M=None, *, rcond: float = 1e-12) -> np.n
     M = _check_m(M, poles, n)
     obs = np.vstack([G0 @ np.linalg.matrix_power(M, k) for k in range(n)])
     if np.linalg.matrix_rank(obs) < n:
-        raise ParameterError("G0: the pair (G0, M) is unobservable, so Ctrb*Gamma is singular; "
-                             "choose another G0 (a random one is observable generically)")
+        raise ParameterError(
+            "G0: the pair (G0, M) is unobservable, so Ctrb*Gamma is singular; "
+            "choose another G0 (a random one is observable generically)"
+        )
     coeffs = pole_polynomial(poles)
     Gamma = gamma_matrix(G0, M, coeffs)
     CG = _ctrb(A, B) @ Gamma
@@ -210,7 +223,7 @@ def parameterized_gain(A, B, poles, G0, M=None, *, rcond: float = 1e-12) -> np.n
             f"Ctrb*Gamma is singular (reciprocal condition {rc:.2e} < rcond = {rcond:g}): "
             "(A, B) uncontrollable, p(s) not coprime with det(sI - A), or an unlucky G0"
         )
-    Gm = Gamma[(n - 1) * m:, :]  # [e_n^T (x) I_m] Gamma
+    Gm = Gamma[(n - 1) * m :, :]  # [e_n^T (x) I_m] Gamma
     return Gm @ np.linalg.solve(CG, _poly_of_matrix(coeffs, A))
 
 
@@ -264,7 +277,9 @@ def observer_gain(A, C, poles, G0=None, M=None, *, method: str = "parameterized"
     elif method == "place":
         Lt = reference_gain(A.T, C.T, poles)
     else:
-        raise ParameterError(f"method = {method!r} is not one of ['ackermann', 'parameterized', 'place']")
+        raise ParameterError(
+            f"method = {method!r} is not one of ['ackermann', 'parameterized', 'place']"
+        )
     return Lt.T
 
 
@@ -317,9 +332,20 @@ class PolePlacementResult:
     optimizer: object
 
 
-def optimal_pole_placement(A, B, poles, Q, R, X0=None, *, G0_init=None, M=None,
-                           discrete: bool = False, maxiter: int = 200,
-                           seed: int = 0) -> PolePlacementResult:
+def optimal_pole_placement(
+    A,
+    B,
+    poles,
+    Q,
+    R,
+    X0=None,
+    *,
+    G0_init=None,
+    M=None,
+    discrete: bool = False,
+    maxiter: int = 200,
+    seed: int = 0,
+) -> PolePlacementResult:
     """Minimise the LQ cost :func:`lq_cost` over ``G0`` subject to ``eig(A - B L) = poles``.
 
     The pole constraint is built in by the parameterization, so the problem is unconstrained
@@ -352,7 +378,9 @@ def optimal_pole_placement(A, B, poles, Q, R, X0=None, *, G0_init=None, M=None,
     L0 = gain(G0_init.ravel())
     J0 = lq_cost(A, B, L0, Q, R, X0, discrete=discrete)
     if not np.isfinite(J0):
-        raise ParameterError("poles: the requested closed loop is unstable, the LQ cost is infinite")
+        raise ParameterError(
+            "poles: the requested closed loop is unstable, the LQ cost is infinite"
+        )
     big = 1e6 * J0
 
     def objective(g):
@@ -363,8 +391,9 @@ def optimal_pole_placement(A, B, poles, Q, R, X0=None, *, G0_init=None, M=None,
         # log scale: the cost spans decades between good and bad G0
         return np.log(J) if np.isfinite(J) else np.log(big)
 
-    res = scipy.optimize.minimize(objective, G0_init.ravel(), method="BFGS",
-                                  options={"maxiter": maxiter, "gtol": 1e-7})
+    res = scipy.optimize.minimize(
+        objective, G0_init.ravel(), method="BFGS", options={"maxiter": maxiter, "gtol": 1e-7}
+    )
     G0 = res.x.reshape(m, n)
     L = gain(res.x)
     J = lq_cost(A, B, L, Q, R, X0, discrete=discrete)
@@ -396,8 +425,23 @@ class PolePlacementController(ObserverController):
 
     name = "pole_placement"
 
-    def __init__(self, Ad, Bd, C, D, poles, observer_poles, *, method="parameterized",
-                 G0=None, M=None, Q=None, R=None, action_scale=1.0, name=None):
+    def __init__(
+        self,
+        Ad,
+        Bd,
+        C,
+        D,
+        poles,
+        observer_poles,
+        *,
+        method="parameterized",
+        G0=None,
+        M=None,
+        Q=None,
+        R=None,
+        action_scale=1.0,
+        name=None,
+    ):
         Ad, Bd = _check_pair(Ad, Bd, "Bd")
         n, m = Bd.shape
         C = as_matrix("C", C, None, n)
@@ -415,8 +459,11 @@ class PolePlacementController(ObserverController):
         elif method == "ackermann":
             L = ackermann_gain(Ad, Bd, poles)
         else:
-            raise ParameterError(f"method = {method!r} is not one of "
-                                 "['ackermann', 'optimal', 'parameterized', 'place']")
-        Mx = observer_gain(Ad, C @ Ad, observer_poles,
-                           method="place" if method == "place" else "parameterized")
+            raise ParameterError(
+                f"method = {method!r} is not one of "
+                "['ackermann', 'optimal', 'parameterized', 'place']"
+            )
+        Mx = observer_gain(
+            Ad, C @ Ad, observer_poles, method="place" if method == "place" else "parameterized"
+        )
         super().__init__(Ad, Bd, C, D, L, Mx, action_scale=action_scale, name=name)

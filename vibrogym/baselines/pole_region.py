@@ -74,14 +74,23 @@ class PoleRegion:
     def contains(self, poles, dt: float) -> bool:
         """Whether every pole lies in the region."""
         sigma, zeta = decay_and_damping(poles, dt)
-        return bool(np.all(sigma >= self.min_decay_rate * (1.0 - self.rtol))
-                    and np.all(zeta >= self.min_damping * (1.0 - self.rtol)))
+        return bool(
+            np.all(sigma >= self.min_decay_rate * (1.0 - self.rtol))
+            and np.all(zeta >= self.min_damping * (1.0 - self.rtol))
+        )
 
 
-def weight_into_region(design: Callable[[float], object],
-                       closed_loop_poles: Callable[[object], list], region: PoleRegion,
-                       dt: float, *, rho0: float = 1.0, factor: float = 2**0.25,
-                       rho_min: float = 1e-4, rho_max: float = 1e8):
+def weight_into_region(
+    design: Callable[[float], object],
+    closed_loop_poles: Callable[[object], list],
+    region: PoleRegion,
+    dt: float,
+    *,
+    rho0: float = 1.0,
+    factor: float = 2**0.25,
+    rho_min: float = 1e-4,
+    rho_max: float = 1e8,
+):
     """Largest control weight ``rho = rho0 factor^k`` (integer ``k``) whose design puts
     every closed-loop pole in ``region``.
 
@@ -112,8 +121,10 @@ def weight_into_region(design: Callable[[float], object],
         while not ok:
             rho /= factor
             if rho < rho_min:
-                raise ParameterError(f"no control weight down to rho_min = {rho_min:g} puts "
-                                     f"every closed-loop pole in {region}")
+                raise ParameterError(
+                    f"no control weight down to rho_min = {rho_min:g} puts "
+                    f"every closed-loop pole in {region}"
+                )
             ok, ctrl = inside(rho)
         return rho, ctrl
     while rho * factor <= rho_max:

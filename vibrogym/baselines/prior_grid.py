@@ -17,8 +17,9 @@ from vibrogym.errors import ParameterError, check_range
 __all__ = ["as_intervals", "union_grid"]
 
 
-def as_intervals(name: str, value, low: float, high: float, unit: str = ""
-                 ) -> list[tuple[float, float]]:
+def as_intervals(
+    name: str, value, low: float, high: float, unit: str = ""
+) -> list[tuple[float, float]]:
     """A range as a list of intervals: ``[lo, hi]``, or a union of disjoint intervals
     ``[[lo, hi], ...]`` in increasing order (a task prior's form), each inside the model's
     validity range ``[low, high]``.
@@ -35,15 +36,25 @@ def as_intervals(name: str, value, low: float, high: float, unit: str = ""
     elif parts is not None:
         parts = [parts]
     if not parts or any(len(p) != 2 for p in parts):
-        raise ParameterError(f"{name} = {value!r} must be [low, high] or a union of "
-                             f"intervals [[low, high], ...]{f' ({unit})' if unit else ''}")
+        raise ParameterError(
+            f"{name} = {value!r} must be [low, high] or a union of "
+            f"intervals [[low, high], ...]{f' ({unit})' if unit else ''}"
+        )
     names = [name] if len(parts) == 1 else [f"{name}[{i}]" for i in range(len(parts))]
-    out = [(check_range(f"{part}[0]", p[0], low, high, unit),
-            check_range(f"{part}[1]", p[1], low, high, unit)) for part, p in zip(names, parts)]
-    if not all(a < b for a, b in out) or any(out[i][1] >= out[i + 1][0]
-                                              for i in range(len(out) - 1)):
-        raise ParameterError(f"{name} = {value!r}: each interval must be increasing and the "
-                             f"intervals disjoint, in increasing order")
+    out = [
+        (
+            check_range(f"{part}[0]", p[0], low, high, unit),
+            check_range(f"{part}[1]", p[1], low, high, unit),
+        )
+        for part, p in zip(names, parts)
+    ]
+    if not all(a < b for a, b in out) or any(
+        out[i][1] >= out[i + 1][0] for i in range(len(out) - 1)
+    ):
+        raise ParameterError(
+            f"{name} = {value!r}: each interval must be increasing and the "
+            f"intervals disjoint, in increasing order"
+        )
     return out
 
 
@@ -71,5 +82,5 @@ def union_grid(name: str, intervals, n: int) -> np.ndarray:
     widths = np.array([b - a for a, b in intervals])
     share = 2 + (n - 2 * k) * widths / widths.sum()
     counts = np.floor(share).astype(int)
-    counts[np.argsort(counts - share)[:n - counts.sum()]] += 1
+    counts[np.argsort(counts - share)[: n - counts.sum()]] += 1
     return np.concatenate([np.linspace(a, b, c) for (a, b), c in zip(intervals, counts)])

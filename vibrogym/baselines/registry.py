@@ -121,8 +121,9 @@ class PluginError(ParameterError):
     """A plugin that may not register what it registers (a built-in baseline's name)."""
 
 
-def register(name: str, description: str, env_ids=None, kind: str = "controller", *,
-             forwards=(), fixed=()):
+def register(
+    name: str, description: str, env_ids=None, kind: str = "controller", *, forwards=(), fixed=()
+):
     """Decorator registering a baseline builder ``builder(env, **options)`` under ``name``.
 
     Parameters
@@ -153,15 +154,26 @@ def register(name: str, description: str, env_ids=None, kind: str = "controller"
             origin, plugin_module, plugin = _LOADING[-1] if _LOADING else ("code", module, None)
             held = _REGISTRY.get(name)
             if held is not None and held.origin == "builtin":
-                raise PluginError(f"plugin {(plugin or {}).get('name', plugin_module)!r} "
-                                  f"registers {name!r}, the name of a built-in baseline: "
-                                  f"register it under another name")
+                raise PluginError(
+                    f"plugin {(plugin or {}).get('name', plugin_module)!r} "
+                    f"registers {name!r}, the name of a built-in baseline: "
+                    f"register it under another name"
+                )
             plugin = plugin or provenance_of_module(plugin_module)
-        _REGISTRY[name] = BaselineSpec(name, builder, description,
-                                       None if env_ids is None else tuple(env_ids),
-                                       kind, tuple(forwards), tuple(fixed), origin,
-                                       plugin_module, plugin)
+        _REGISTRY[name] = BaselineSpec(
+            name,
+            builder,
+            description,
+            None if env_ids is None else tuple(env_ids),
+            kind,
+            tuple(forwards),
+            tuple(fixed),
+            origin,
+            plugin_module,
+            plugin,
+        )
         return builder
+
     return wrap
 
 
@@ -215,8 +227,11 @@ def select(name: str) -> None:
 def on_boards(spec: BaselineSpec) -> bool:
     """Whether ``spec`` joins a board's ``"*"``: built-in, or named in this process
     (see the module docstring)."""
-    return (spec.origin in _NAMED_ORIGINS or spec.module in _SELECTED_MODULES
-            or spec.name in _SELECTED_NAMES)
+    return (
+        spec.origin in _NAMED_ORIGINS
+        or spec.module in _SELECTED_MODULES
+        or spec.name in _SELECTED_NAMES
+    )
 
 
 def _keyword_defaults(fn, skip_first: bool) -> tuple[dict, bool]:
@@ -224,9 +239,13 @@ def _keyword_defaults(fn, skip_first: bool) -> tuple[dict, bool]:
     params = list(inspect.signature(fn).parameters.values())
     if skip_first and params and params[0].kind != params[0].VAR_KEYWORD:
         params = params[1:]  # the env
-    out = {p.name: p.default for p in params
-           if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
-           and p.default is not p.empty and p.name not in ("self", "cls", "env")}
+    out = {
+        p.name: p.default
+        for p in params
+        if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+        and p.default is not p.empty
+        and p.name not in ("self", "cls", "env")
+    }
     return out, any(p.kind == p.VAR_KEYWORD for p in params)
 
 
@@ -276,8 +295,10 @@ def check_options(name: str, env, opts: dict) -> None:
     unknown = sorted(set(opts) - set(allowed))
     if unknown:
         hint = did_you_mean(unknown[0], allowed, n=2)
-        raise OptionError(f"baseline {name!r}: unknown option(s) {unknown}{hint}; it takes "
-                          f"{sorted(allowed) or 'no options'}")
+        raise OptionError(
+            f"baseline {name!r}: unknown option(s) {unknown}{hint}; it takes "
+            f"{sorted(allowed) or 'no options'}"
+        )
 
 
 def _env_id(env) -> str | None:
@@ -305,9 +326,12 @@ def available(env=None, *, installed: bool = False) -> list[str]:
     """
     _load_builtin()
     env_id = env if isinstance(env, str) or env is None else _env_id(env)
-    return sorted(name for name, spec in _REGISTRY.items()
-                  if (env is None or spec.env_ids is None or catalog.covers(spec.env_ids, env_id))
-                  and (installed or on_boards(spec)))
+    return sorted(
+        name
+        for name, spec in _REGISTRY.items()
+        if (env is None or spec.env_ids is None or catalog.covers(spec.env_ids, env_id))
+        and (installed or on_boards(spec))
+    )
 
 
 def is_bound(name: str) -> bool:
@@ -345,8 +369,10 @@ def _spec(name: str) -> BaselineSpec:
     _load_builtin()
     if name not in _REGISTRY:
         hint = did_you_mean(name, _REGISTRY, n=3)
-        raise ParameterError(f"baseline {name!r} is not one of {sorted(_REGISTRY)}{hint} "
-                             f"(a controller of your own: --plugin MODULE, docs/plugins.md)")
+        raise ParameterError(
+            f"baseline {name!r} is not one of {sorted(_REGISTRY)}{hint} "
+            f"(a controller of your own: --plugin MODULE, docs/plugins.md)"
+        )
     return _REGISTRY[name]
 
 
@@ -414,13 +440,17 @@ def make(name: str, env, **options) -> BaseController:
     spec = check(name, env, options)
     base = env.unwrapped
     if getattr(base, "observation_mode", "sensors") != "sensors" and spec.kind != "bound":
-        raise ParameterError(f"baseline {name!r} closes the loop on the sensors: make the env "
-                             f"with observation='sensors', not {base.observation_mode!r}")
+        raise ParameterError(
+            f"baseline {name!r} closes the loop on the sensors: make the env "
+            f"with observation='sensors', not {base.observation_mode!r}"
+        )
     extra = sorted(set(getattr(base, "observation_layout", {})) - {"sensors"})
     if extra and spec.kind != "bound":
-        raise ParameterError(f"baseline {name!r} reads the measured sensors only: make the env "
-                             f"without the learners' extra observation entries {extra} "
-                             f"(obs_actions / obs_speed off)")
+        raise ParameterError(
+            f"baseline {name!r} reads the measured sensors only: make the env "
+            f"without the learners' extra observation entries {extra} "
+            f"(obs_actions / obs_speed off)"
+        )
     return physical(base, spec.builder(base, **options))
 
 
@@ -482,7 +512,7 @@ class LatestSample(ControllerWrapper):
         self.p = int(p)
 
     def act(self, observation):
-        return self.inner.act(np.asarray(observation)[..., -self.p:])
+        return self.inner.act(np.asarray(observation)[..., -self.p :])
 
 
 def windowed(env, controller: BaseController, n_outputs: int) -> BaseController:
@@ -525,9 +555,11 @@ def load_plugin(module: str, *, named: bool = True) -> None:
     except ModuleNotFoundError as exc:
         if exc.name is None or not (module == exc.name or module.startswith(exc.name + ".")):
             raise  # the plugin imports something that is missing: its own error
-        raise ParameterError(f"--plugin {module!r}: no module named {exc.name!r} (a dotted "
-                             f"module path importable from the working directory or an "
-                             f"installed package, not a file name)") from None
+        raise ParameterError(
+            f"--plugin {module!r}: no module named {exc.name!r} (a dotted "
+            f"module path importable from the working directory or an "
+            f"installed package, not a file name)"
+        ) from None
     finally:
         _LOADING.pop()
     listed = [m for m in os.environ.get(PLUGINS_ENV, "").split(",") if m]
@@ -554,7 +586,8 @@ def _load_entry_points() -> None:
         try:
             obj = ep.load()
             if callable(obj) and (
-                    ep.name not in _REGISTRY or _REGISTRY[ep.name].origin == "builtin"):
+                ep.name not in _REGISTRY or _REGISTRY[ep.name].origin == "builtin"
+            ):
                 doc = (inspect.getdoc(obj) or ep.value).splitlines()[0]
                 register(ep.name, doc, getattr(obj, "env_ids", None))(obj)
         finally:
@@ -570,8 +603,17 @@ def _import_builtin():
     global _BUILTIN_IMPORTED
     if not _BUILTIN_IMPORTED:
         _BUILTIN_IMPORTED = True
-        from vibrogym.baselines import (adaptive, amb, amb_bound, amb_identified,  # noqa: F401
-                                        amb_robust, bounds, mpc, robust, structural)
+        from vibrogym.baselines import (  # noqa: F401  (imported to register their baselines)
+            adaptive,
+            amb,
+            amb_bound,
+            amb_identified,
+            amb_robust,
+            bounds,
+            mpc,
+            robust,
+            structural,
+        )
 
 
 def _load_builtin():

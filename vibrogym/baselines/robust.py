@@ -92,8 +92,7 @@ def impulse_cost(plant, ctrl, Q, R, Cz=None) -> float:
     return float(np.trace(Ecl.T @ P @ Ecl))
 
 
-def _lqg(env, model_options: dict, sensor_std=None, control_weight_scale: float = 1.0
-         ) -> tuple:
+def _lqg(env, model_options: dict, sensor_std=None, control_weight_scale: float = 1.0) -> tuple:
     """The nominal ``lqg`` design (the env's ``design_weights`` on the output the reward
     weighs, ``R`` times ``control_weight_scale``) on ``env.design_model(**model_options)``,
     its sampled discrete model (the plant it is scored on) and that plant's performance
@@ -101,13 +100,26 @@ def _lqg(env, model_options: dict, sensor_std=None, control_weight_scale: float 
     _, dmodel, W, V = _design_setup(env, model_options, None, sensor_std)
     Q, R = env.design_weights()
     perf = performance_output(env, model_options)
-    ctrl = LQGController.from_model(dmodel, Q, R * control_weight_scale, W, V,
-                                    action_scale=env.action_scale, name="lqg_robust", **perf)
+    ctrl = LQGController.from_model(
+        dmodel,
+        Q,
+        R * control_weight_scale,
+        W,
+        V,
+        action_scale=env.action_scale,
+        name="lqg_robust",
+        **perf,
+    )
     return ctrl, dmodel, perf.get("Cz")  # dmodel is already the sampled form
 
 
-def select(env, candidates: list[dict], evaluations: list[dict], criterion: str = "mean",
-           control_weight_scale: float = 1.0):
+def select(
+    env,
+    candidates: list[dict],
+    evaluations: list[dict],
+    criterion: str = "mean",
+    control_weight_scale: float = 1.0,
+):
     """Pick the candidate design of the module docstring.
 
     Parameters
@@ -130,8 +142,13 @@ def select(env, candidates: list[dict], evaluations: list[dict], criterion: str 
     cache: dict = {}
 
     def design(model: dict, sensor_std=None, scale=1.0):
-        key = (repr(sorted((k, round(v, 12) if isinstance(v, float) else v)
-                           for k, v in model.items())), repr(sensor_std), scale)
+        key = (
+            repr(
+                sorted((k, round(v, 12) if isinstance(v, float) else v) for k, v in model.items())
+            ),
+            repr(sensor_std),
+            scale,
+        )
         if key not in cache:
             cache[key] = _lqg(env, model, sensor_std, scale)
         return cache[key]
@@ -161,13 +178,25 @@ def _env_name(env) -> str:
     return spec.id if spec is not None else type(env).__name__
 
 
-@register("lqg_robust", "equal-prior LQG: the nominal design repeated over the env's declared "
-                        "design prior (inverted-L: payload 2-20 g, best mean cost; beam: the "
-                        "reduced models, best worst case)", env_ids=STRUCTURES,
-          forwards=(DESIGN_PRIOR,))
-def lqg_robust(env, *, criterion: str | None = None, n_candidates: int | None = None,
-               n_grid: int | None = None, control_weight_scale: float = 1.0, sensor_std=None,
-               prior: dict | None = None, **ranges):
+@register(
+    "lqg_robust",
+    "equal-prior LQG: the nominal design repeated over the env's declared "
+    "design prior (inverted-L: payload 2-20 g, best mean cost; beam: the "
+    "reduced models, best worst case)",
+    env_ids=STRUCTURES,
+    forwards=(DESIGN_PRIOR,),
+)
+def lqg_robust(
+    env,
+    *,
+    criterion: str | None = None,
+    n_candidates: int | None = None,
+    n_grid: int | None = None,
+    control_weight_scale: float = 1.0,
+    sensor_std=None,
+    prior: dict | None = None,
+    **ranges,
+):
     """The selection of the module docstring over ``env.design_prior()``.
 
     Parameters
@@ -206,17 +235,23 @@ def lqg_robust(env, *, criterion: str | None = None, n_candidates: int | None = 
     """
     design_prior = env.design_prior()
     if design_prior is None:
-        raise ParameterError(f"lqg_robust: env {_env_name(env)!r} publishes no design prior "
-                             f"(its design_prior() is None): nothing to design over")
+        raise ParameterError(
+            f"lqg_robust: env {_env_name(env)!r} publishes no design prior "
+            f"(its design_prior() is None): nothing to design over"
+        )
     allowed = design_prior.range_options
     unknown = sorted(set(ranges) - set(allowed))
     if unknown:
-        raise OptionError(f"lqg_robust: unknown option(s) {unknown} on {_env_name(env)!r}; "
-                          f"its prior's ranges are {sorted(allowed) or 'none'}")
+        raise OptionError(
+            f"lqg_robust: unknown option(s) {unknown} on {_env_name(env)!r}; "
+            f"its prior's ranges are {sorted(allowed) or 'none'}"
+        )
     if not design_prior.ranges and (n_candidates is not None or n_grid is not None):
-        raise ParameterError(f"lqg_robust: n_candidates and n_grid need a prior with ranges; "
-                             f"the prior of {_env_name(env)!r} has the models "
-                             f"{list(design_prior.models)} only")
+        raise ParameterError(
+            f"lqg_robust: n_candidates and n_grid need a prior with ranges; "
+            f"the prior of {_env_name(env)!r} has the models "
+            f"{list(design_prior.models)} only"
+        )
     declared = dict(prior.get("parameters") or {}) if prior is not None else {}
     intervals = []
     for r in design_prior.ranges:
@@ -229,14 +264,23 @@ def lqg_robust(env, *, criterion: str | None = None, n_candidates: int | None = 
 
     def model_sets(name: str, n: int) -> list[dict]:
         grids = [union_grid(name, iv, n) for iv in intervals]
-        points = [{r.name: float(v) for r, v in zip(design_prior.ranges, combo)}
-                  for combo in itertools.product(*grids)]
+        points = [
+            {r.name: float(v) for r, v in zip(design_prior.ranges, combo)}
+            for combo in itertools.product(*grids)
+        ]
         return [{**m, **pt} for m in models for pt in points]
 
-    cands = [{"model": m, "sensor_std": sensor_std} for m in model_sets("n_candidates", n_candidates)]
+    cands = [
+        {"model": m, "sensor_std": sensor_std} for m in model_sets("n_candidates", n_candidates)
+    ]
     evals = model_sets("n_grid", n_grid)
-    ctrl = select(env, cands, evals, design_prior.criterion if criterion is None else criterion,
-                  control_weight_scale)
+    ctrl = select(
+        env,
+        cands,
+        evals,
+        design_prior.criterion if criterion is None else criterion,
+        control_weight_scale,
+    )
     for r in design_prior.ranges:
         setattr(ctrl, f"design_{r.name}", ctrl.design["model"][r.name])
     if design_prior.models:

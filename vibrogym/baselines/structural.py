@@ -34,8 +34,11 @@ class OpenLoop(BaseController):
         return np.zeros(shape, dtype=np.float32)
 
 
-@register("open_loop", "zero action: the plant as it comes (the bare structure; on the AMB "
-                       "the rig's internal PD, which the env closes by default)")
+@register(
+    "open_loop",
+    "zero action: the plant as it comes (the bare structure; on the AMB "
+    "the rig's internal PD, which the env closes by default)",
+)
 def _open_loop(env):
     return OpenLoop(env.action_space.shape)
 
@@ -73,19 +76,38 @@ def performance_output(env, model_options: dict) -> dict:
     return {"Cz": s.C, "Dz": s.D}
 
 
-@register("lqg", "discrete LQG (LQR + steady-state Kalman) on the env's design model, "
-                 "weights from the reward", env_ids=STRUCTURES, forwards=(DESIGN_MODEL,))
-def _lqg(env, *, disturbance_std=None, sensor_std=None, control_weight_scale: float = 1.0,
-         integral_rows=None, **model_options):
+@register(
+    "lqg",
+    "discrete LQG (LQR + steady-state Kalman) on the env's design model, weights from the reward",
+    env_ids=STRUCTURES,
+    forwards=(DESIGN_MODEL,),
+)
+def _lqg(
+    env,
+    *,
+    disturbance_std=None,
+    sensor_std=None,
+    control_weight_scale: float = 1.0,
+    integral_rows=None,
+    **model_options,
+):
     """LQG with the env's ``design_weights()``; ``control_weight_scale`` multiplies R (e.g.
     the thesis's R2 study); ``model_options`` go to ``env.design_model`` (payload,
     reduced-model name)."""
     scale = check_range("control_weight_scale", control_weight_scale, 1e-9, 1e9)
     model, dmodel, W, V = _design_setup(env, model_options, disturbance_std, sensor_std)
     Q, R = env.design_weights()
-    ctrl = LQGController.from_model(dmodel, Q, R * scale, W, V, action_scale=env.action_scale,
-                                    integral_rows=integral_rows, name="lqg",
-                                    **performance_output(env, model_options))
+    ctrl = LQGController.from_model(
+        dmodel,
+        Q,
+        R * scale,
+        W,
+        V,
+        action_scale=env.action_scale,
+        integral_rows=integral_rows,
+        name="lqg",
+        **performance_output(env, model_options),
+    )
     return windowed(env, ctrl, model.n_outputs)
 
 
@@ -93,11 +115,22 @@ def _lqg(env, *, disturbance_std=None, sensor_std=None, control_weight_scale: fl
 # paired to the poles, so moving the poles to 20 % damping needs gains that saturate the
 # amplifier 87 % of the time and the loop diverges (measured: return -1.5e4 vs -58 open
 # loop); the thesis uses LQG there.
-@register("pole_placement", "observer-based state feedback, multi-input pole placement "
-                            "(thesis 5.1) with G0 optimised for the reward's LQ cost",
-          env_ids=catalog.env_ids("kumar"), forwards=(DESIGN_MODEL,))
-def _pole_placement(env, *, damping: float = 0.05, observer_speedup: float = 1.0,
-                    observer_damping: float = 0.3, method: str = "optimal", **model_options):
+@register(
+    "pole_placement",
+    "observer-based state feedback, multi-input pole placement "
+    "(thesis 5.1) with G0 optimised for the reward's LQ cost",
+    env_ids=catalog.env_ids("kumar"),
+    forwards=(DESIGN_MODEL,),
+)
+def _pole_placement(
+    env,
+    *,
+    damping: float = 0.05,
+    observer_speedup: float = 1.0,
+    observer_damping: float = 0.3,
+    method: str = "optimal",
+    **model_options,
+):
     """Poles: the design model's natural frequencies with damping ratio ``damping``;
     observer poles at ``observer_speedup`` times those frequencies with ``observer_damping``;
     both mapped to the z-plane by ``z = exp(s dt)``. ``method`` as in
@@ -131,17 +164,28 @@ def _pole_placement(env, *, damping: float = 0.05, observer_speedup: float = 1.0
             w[k] = wn[k] * (1.1 + 0.1 * earlier)
         s = -zz * w + 1j * w * np.sqrt(1 - zz * zz)
         if np.any(s.imag * env.dt >= np.pi):
-            raise ParameterError(f"requested poles up to {s.imag.max() / (2 * np.pi):.1f} Hz "
-                                 f"(damped) lie above the Nyquist frequency "
-                                 f"{0.5 / env.dt:.1f} Hz; lower observer_speedup or damping")
+            raise ParameterError(
+                f"requested poles up to {s.imag.max() / (2 * np.pi):.1f} Hz "
+                f"(damped) lie above the Nyquist frequency "
+                f"{0.5 / env.dt:.1f} Hz; lower observer_speedup or damping"
+            )
         return np.exp(np.concatenate([s, s.conj()]) * env.dt)
 
     Q, R = env.design_weights()
     Qx = dmodel.C.T @ Q @ dmodel.C
-    ctrl = PolePlacementController(dmodel.Ad, dmodel.Bd, dmodel.C, dmodel.D,
-                                   z_poles(1.0, zeta), z_poles(speed, zeta_o),
-                                   method=method, Q=Qx, R=R, action_scale=env.action_scale,
-                                   name="pole_placement")
+    ctrl = PolePlacementController(
+        dmodel.Ad,
+        dmodel.Bd,
+        dmodel.C,
+        dmodel.D,
+        z_poles(1.0, zeta),
+        z_poles(speed, zeta_o),
+        method=method,
+        Q=Qx,
+        R=R,
+        action_scale=env.action_scale,
+        name="pole_placement",
+    )
     return windowed(env, ctrl, model.n_outputs)
 
 
@@ -161,15 +205,27 @@ def _rate_ctrl(env, gain, tf, n_outputs):
     m = env.action_space.shape[0]
     G = np.asarray(gain, dtype=float)
     G = np.eye(m, n_outputs) * G if G.ndim < 2 else G
-    return RateFeedbackController(G, dt=env.dt, tf=tf, action_scale=env.action_scale,
-                                  name="rate_feedback")
+    return RateFeedbackController(
+        G, dt=env.dt, tf=tf, action_scale=env.action_scale, name="rate_feedback"
+    )
 
 
-@register("rate_feedback", "collocated rate feedback u = -g dy/dt per actuator/sensor pair, "
-                           "gain chosen for the best damped design-model loop",
-          env_ids=STRUCTURES, forwards=(DESIGN_MODEL,))
-def _rate_feedback(env, *, gain=None, tf: float | None = None, n_gains: int = 61,
-                   gain_margin: float = 3.0, **model_options):
+@register(
+    "rate_feedback",
+    "collocated rate feedback u = -g dy/dt per actuator/sensor pair, "
+    "gain chosen for the best damped design-model loop",
+    env_ids=STRUCTURES,
+    forwards=(DESIGN_MODEL,),
+)
+def _rate_feedback(
+    env,
+    *,
+    gain=None,
+    tf: float | None = None,
+    n_gains: int = 61,
+    gain_margin: float = 3.0,
+    **model_options,
+):
     """``u_i = -g s / (tf s + 1) y_i`` (:class:`~vibrogym.baselines.pid.RateFeedbackController`,
     sensor ``i`` to actuator ``i``; ``tf`` default ``2 dt``). Without ``gain`` (physical
     command per unit sensor rate, scalar, per channel or a matrix), ``g`` is the scalar of
@@ -196,8 +252,9 @@ def _rate_feedback(env, *, gain=None, tf: float | None = None, n_gains: int = 61
     peak = np.array([np.abs(np.diagonal(H[k])).max() for k in range(wn.size)])
     g0 = np.min(1.0 / (peak * wn))  # rate loop gain ~1 at the resonance that needs least
     best, best_g = -np.inf, 0.0
-    for g in np.concatenate([-g0 * np.geomspace(1e-4, 1e4, int(n_gains)),
-                             g0 * np.geomspace(1e-4, 1e4, int(n_gains))]):
+    for g in np.concatenate(
+        [-g0 * np.geomspace(1e-4, 1e4, int(n_gains)), g0 * np.geomspace(1e-4, 1e4, int(n_gains))]
+    ):
         K = _rate_ctrl(env, g, tf, p).as_statespace()
         z = control.feedback(plant, K, sign=+1).poles()
         if np.max(np.abs(z)) >= 1.0:

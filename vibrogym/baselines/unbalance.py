@@ -47,8 +47,14 @@ from vibrogym.baselines.base import BaseController
 from vibrogym.baselines.hinf import LinearController
 from vibrogym.errors import ParameterError, check_range
 
-__all__ = ["frequency_response", "input_sensitivity", "loop_radius", "synchronous_compensator",
-           "design_compensator", "SpeedScheduled"]
+__all__ = [
+    "frequency_response",
+    "input_sensitivity",
+    "loop_radius",
+    "synchronous_compensator",
+    "design_compensator",
+    "SpeedScheduled",
+]
 
 
 def frequency_response(sys, z: complex) -> np.ndarray:
@@ -113,8 +119,9 @@ def loop_radius(plant, controller) -> float:
     return float(np.abs(control.feedback(plant, controller, sign=+1).poles()).max())
 
 
-def design_compensator(plant, controller, speed_rpm: float, *, mu: float = 0.01,
-                       max_radius: float = 0.999):
+def design_compensator(
+    plant, controller, speed_rpm: float, *, mu: float = 0.01, max_radius: float = 0.999
+):
     """The synchronous compensator for ``controller`` at ``speed_rpm``, checked on ``plant``.
 
     The rate starts at ``mu`` and is halved (at most 6 times) until the loop of the design
@@ -140,8 +147,9 @@ def design_compensator(plant, controller, speed_rpm: float, *, mu: float = 0.01,
         if loop_radius(plant, controller + comp) <= limit:
             return comp, rate
         rate /= 2
-    raise ParameterError(f"no stable synchronous compensator at speed_rpm = {speed_rpm!r} "
-                         f"with mu <= {mu!r}")
+    raise ParameterError(
+        f"no stable synchronous compensator at speed_rpm = {speed_rpm!r} with mu <= {mu!r}"
+    )
 
 
 class SpeedScheduled(BaseController):
@@ -166,8 +174,14 @@ class SpeedScheduled(BaseController):
 
     supports_batch = True
 
-    def __init__(self, design: Callable, tachometer: Callable[..., float], action_scale,
-                 name: str, n_actions: int = 4):
+    def __init__(
+        self,
+        design: Callable,
+        tachometer: Callable[..., float],
+        action_scale,
+        name: str,
+        n_actions: int = 4,
+    ):
         super().__init__((n_actions,))
         self.design_fn, self.tachometer = design, tachometer
         self.action_scale = action_scale
@@ -184,14 +198,17 @@ class SpeedScheduled(BaseController):
         """The (cached) running controller for ``speed_rpm``."""
         key = float(speed_rpm)
         if key not in self._cache:
-            self._cache[key] = LinearController(self.design_fn(key),
-                                                action_scale=self.action_scale, name=self.name)
+            self._cache[key] = LinearController(
+                self.design_fn(key), action_scale=self.action_scale, name=self.name
+            )
         return self._cache[key]
 
     def reset(self, seed: int | None = None, mask=None) -> None:
         if mask is not None and getattr(self, "_groups", None) is not None:
-            raise ParameterError(f"{self.name}: a speed-scheduled batch restarts all its "
-                                 f"copies together (reset without mask)")
+            raise ParameterError(
+                f"{self.name}: a speed-scheduled batch restarts all its "
+                f"copies together (reset without mask)"
+            )
         self._groups = None  # [(copy indices or None (one env), running controller)]
         self.speed_rpm = None
         self.num_copies = None
@@ -239,5 +256,7 @@ class SpeedScheduled(BaseController):
         for idx, ctrl in groups:
             for k, info in zip(idx, ctrl.episode_infos()):
                 per_copy[k] = info
-        return {**{key: np.array([info[key] for info in per_copy]) for key in per_copy[0]},
-                "speed_rpm": self.speed_rpm}
+        return {
+            **{key: np.array([info[key] for info in per_copy]) for key in per_copy[0]},
+            "speed_rpm": self.speed_rpm,
+        }

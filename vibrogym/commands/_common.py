@@ -18,8 +18,9 @@ def seed(text: str) -> int:
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not an integer seed") from None
     if not 0 <= value <= SEED_MAX:
-        raise argparse.ArgumentTypeError(f"seed {value} is outside the allowed range "
-                                         f"[0, {SEED_MAX}]")
+        raise argparse.ArgumentTypeError(
+            f"seed {value} is outside the allowed range [0, {SEED_MAX}]"
+        )
     return value
 
 
@@ -72,8 +73,9 @@ def output_file(path, flag: str = "--output") -> Path:
     for parent in p.parents:
         if parent.exists():
             if not parent.is_dir():
-                raise InputFileError(f"{flag} {str(path)!r}: {str(parent)!r} is a file, "
-                                     f"not a directory")
+                raise InputFileError(
+                    f"{flag} {str(path)!r}: {str(parent)!r} is a file, not a directory"
+                )
             break
     p.parent.mkdir(parents=True, exist_ok=True)
     return p

@@ -36,9 +36,11 @@ def check_args(args) -> None:
     if args.seeds is not None:
         given.append("--seeds")
     if given:
-        raise ParameterError(f"{', '.join(given)}: not with --task (the task's "
-                             f"{args.split} split fixes the env, scenarios, seeds and "
-                             f"episode length)")
+        raise ParameterError(
+            f"{', '.join(given)}: not with --task (the task's "
+            f"{args.split} split fixes the env, scenarios, seeds and "
+            f"episode length)"
+        )
     if (args.agent is None) == (args.controller is None):
         raise ParameterError("--task needs exactly one of --agent DIR and --controller NAME")
 
@@ -48,12 +50,17 @@ def _row(args, task, options):
     from vibrogym.commands.evaluate import agent_dir
     from vibrogym.tasks.jobs import row_jobs
 
-    path = agent_dir(args.agent, "--agent") if args.agent is not None \
+    path = (
+        agent_dir(args.agent, "--agent")
+        if args.agent is not None
         else agent_dir(args.controller, "--controller")
+    )
     if path is not None:
         if options:
-            raise ParameterError(f"--option {sorted(options)} applies to baselines; a saved "
-                                 f"agent takes no design options")
+            raise ParameterError(
+                f"--option {sorted(options)} applies to baselines; a saved "
+                f"agent takes no design options"
+            )
         return row_jobs(task, agent=path, split=args.split)
     return row_jobs(task, baseline=args.controller, options=options, split=args.split)
 
@@ -85,19 +92,30 @@ def evaluate_task(args, options: dict) -> int:
             raise InputFileError(f"--store {args.store!r} is a directory; name a file in it")
         with open_store(path, must_exist=False) as store:
             start = time.perf_counter()
-            counts = run_jobs(_versioned(jobs, store), store, backend="serial",
-                              progress=args.progress, trust_agents=args.trust_agent,
-                              exact_agents=args.exact_agents)
+            counts = run_jobs(
+                _versioned(jobs, store),
+                store,
+                backend="serial",
+                progress=args.progress,
+                trust_agents=args.trust_agent,
+                exact_agents=args.exact_agents,
+            )
             wall_s = time.perf_counter() - start
             board = task_board.build_board(store, task, split=args.split)
     row = next((r for r in board.rows if r.name == task_row_family(label)), None)
     if row is None:
-        raise ParameterError(f"{label}: no finished run on the {args.split} split "
-                             f"({counts['failed']} of {counts['total']} jobs failed)")
-    shown = [r for r in board.rows if r is not row and (r.kind == "bound"
-                                                         or r.name == "open_loop")] + [row]
-    print({"table": _table, "json": _json, "csv": _csv}[args.format](board, row, shown, wall_s,
-                                                                      counts))
+        raise ParameterError(
+            f"{label}: no finished run on the {args.split} split "
+            f"({counts['failed']} of {counts['total']} jobs failed)"
+        )
+    shown = [
+        r for r in board.rows if r is not row and (r.kind == "bound" or r.name == "open_loop")
+    ] + [row]
+    print(
+        {"table": _table, "json": _json, "csv": _csv}[args.format](
+            board, row, shown, wall_s, counts
+        )
+    )
     return 1 if counts["failed"] else 0
 
 
@@ -119,11 +137,23 @@ def per_scenario(board, row) -> list[dict]:
     for sc in [s.name for s in board.scenarios]:
         runs = [x for xs in row.runs.get(sc, {}).values() for x in xs]
         if runs:
-            out.append({"scenario": sc, "n_runs": len(runs),
-                        "score_iqm": row.per_scenario[sc], "score_mean": sum(runs) / len(runs)})
+            out.append(
+                {
+                    "scenario": sc,
+                    "n_runs": len(runs),
+                    "score_iqm": row.per_scenario[sc],
+                    "score_mean": sum(runs) / len(runs),
+                }
+            )
     record = task_board.row_record(board, row)
-    return out + [{"scenario": "all", "n_runs": record["n_runs"],
-                   "score_iqm": record["score_iqm"], "score_mean": record["score_mean"]}]
+    return out + [
+        {
+            "scenario": "all",
+            "n_runs": record["n_runs"],
+            "score_iqm": record["score_iqm"],
+            "score_mean": record["score_mean"],
+        }
+    ]
 
 
 def _number(x) -> str:
@@ -138,18 +168,26 @@ def _table(board, row, shown, wall_s, counts) -> str:
 
     t = board.task
     cols = task_board.columns(board)[1:]
-    lines = [f"{t.name} (v{t.version}), {board.split} split: {len(board.scenarios)} scenarios "
-             f"x {len(board.seeds)} evaluation seeds; row {row.name} ({row.kind}); "
-             f"{counts['done']} runs played, {counts['skipped']} reused, {counts['failed']} "
-             f"failed, {wall_s:.1f} s", ""]
+    lines = [
+        f"{t.name} (v{t.version}), {board.split} split: {len(board.scenarios)} scenarios "
+        f"x {len(board.seeds)} evaluation seeds; row {row.name} ({row.kind}); "
+        f"{counts['done']} runs played, {counts['skipped']} reused, {counts['failed']} "
+        f"failed, {wall_s:.1f} s",
+        "",
+    ]
     lines += md.table(cols, (task_board.cells(board, r)[1:] for r in shown))
     score = t.primary_score
     lines += ["", f"{row.name}: {score} per scenario", ""]
-    lines += md.table(["scenario", "runs", f"{score} IQM", f"{score} mean"],
-                      ([p["scenario"], p["n_runs"], _number(p["score_iqm"]),
-                        _number(p["score_mean"])] for p in per_scenario(board, row)))
-    lines += [""] + [f"note: {n}" for n in board.notes if n.startswith(row.name)
-                     or "P(improvement)" in n]
+    lines += md.table(
+        ["scenario", "runs", f"{score} IQM", f"{score} mean"],
+        (
+            [p["scenario"], p["n_runs"], _number(p["score_iqm"]), _number(p["score_mean"])]
+            for p in per_scenario(board, row)
+        ),
+    )
+    lines += [""] + [
+        f"note: {n}" for n in board.notes if n.startswith(row.name) or "P(improvement)" in n
+    ]
     return "\n".join(lines).rstrip()
 
 
@@ -169,10 +207,16 @@ def _json(board, row, shown, wall_s, counts) -> str:
             return [finite(x) for x in v]
         return v
 
-    out = {"task": board.task.name, "version": board.task.version, "split": board.split,
-           "controller": row.name, "rows": [task_board.row_record(board, r) for r in shown],
-           "per_scenario": per_scenario(board, row), "jobs": counts,
-           "wall_time_s": round(wall_s, 2)}
+    out = {
+        "task": board.task.name,
+        "version": board.task.version,
+        "split": board.split,
+        "controller": row.name,
+        "rows": [task_board.row_record(board, r) for r in shown],
+        "per_scenario": per_scenario(board, row),
+        "jobs": counts,
+        "wall_time_s": round(wall_s, 2),
+    }
     return json.dumps(finite(out), allow_nan=False, indent=1)
 
 

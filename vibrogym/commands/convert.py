@@ -24,44 +24,89 @@ from pathlib import Path
 
 
 def add_parser(sub):
-    p = sub.add_parser("convert", help="write a legacy agent, an rl-zoo3 run or an SB3 "
-                                       "model.zip in the safe agent format",
-                       description="Convert agents whose files are pickles (legacy vibrogym "
-                                   "agents, rl-baselines3-zoo runs, SB3 model.zip) to the "
-                                   "safe format (weights as safetensors, plain-data "
-                                   "normalisation), which loads without unpickling. Reading "
-                                   "the pickles runs their code: --trust-agent is required.")
-    p.add_argument("dirs", nargs="*", metavar="DIR",
-                   help="legacy vibrogym agent directories (model.zip), converted in place")
-    p.add_argument("--from-zoo", metavar="RUN_DIR", type=Path, default=None,
-                   help="an rl-zoo3 run directory (<log folder>/<algo>/<env name>_<id>, or "
-                        "its <env name>/ folder): algorithm, env, env kwargs, normalisation "
-                        "and seed come from its args.yml, config.yml and vecnormalize.pkl")
-    p.add_argument("--zoo-model", choices=["final", "best"], default="final",
-                   help="with --from-zoo: the final model (<env name>.zip, default) or the "
-                        "best evaluation's (best_model.zip)")
-    p.add_argument("--from-sb3", metavar="MODEL_ZIP", type=Path, default=None,
-                   help="an SB3 model archive (model.save); needs --algo and --env")
-    p.add_argument("--algo", default=None,
-                   help="with --from-sb3: ppo, sac, td3 or recurrent_ppo")
-    p.add_argument("--env", metavar="ID", default=None,
-                   help="with --from-sb3: the vibrogym env id it trained on")
-    p.add_argument("--env-kwargs", metavar="YAML", default=None,
-                   help="with --from-sb3: the env keyword arguments it trained with, as a "
-                        "YAML mapping, e.g. '{scenario: impulse}' (default: none)")
-    p.add_argument("--vecnormalize", metavar="PKL", type=Path, default=None,
-                   help="with --from-sb3: the VecNormalize.save pickle it trained with")
-    p.add_argument("--output", metavar="DIR", type=Path, default=None,
-                   help="with --from-zoo / --from-sb3: the agent directory to write (new or "
-                        "empty)")
-    p.add_argument("--name", default=None,
-                   help="with --from-zoo / --from-sb3: the submission name, the agent's "
-                        "board row (default: <algo>-<env>-<steps>, as train names a run; "
-                        "never a bundled agent family's, e.g. ppo)")
-    p.add_argument("--trust-agent", action="store_true",
-                   help="required: the files are pickles, and reading them runs their code")
-    p.add_argument("--keep-legacy", action="store_true",
-                   help="with DIR: keep model.zip beside the converted weights")
+    p = sub.add_parser(
+        "convert",
+        help="write a legacy agent, an rl-zoo3 run or an SB3 model.zip in the safe agent format",
+        description="Convert agents whose files are pickles (legacy vibrogym "
+        "agents, rl-baselines3-zoo runs, SB3 model.zip) to the "
+        "safe format (weights as safetensors, plain-data "
+        "normalisation), which loads without unpickling. Reading "
+        "the pickles runs their code: --trust-agent is required.",
+    )
+    p.add_argument(
+        "dirs",
+        nargs="*",
+        metavar="DIR",
+        help="legacy vibrogym agent directories (model.zip), converted in place",
+    )
+    p.add_argument(
+        "--from-zoo",
+        metavar="RUN_DIR",
+        type=Path,
+        default=None,
+        help="an rl-zoo3 run directory (<log folder>/<algo>/<env name>_<id>, or "
+        "its <env name>/ folder): algorithm, env, env kwargs, normalisation "
+        "and seed come from its args.yml, config.yml and vecnormalize.pkl",
+    )
+    p.add_argument(
+        "--zoo-model",
+        choices=["final", "best"],
+        default="final",
+        help="with --from-zoo: the final model (<env name>.zip, default) or the "
+        "best evaluation's (best_model.zip)",
+    )
+    p.add_argument(
+        "--from-sb3",
+        metavar="MODEL_ZIP",
+        type=Path,
+        default=None,
+        help="an SB3 model archive (model.save); needs --algo and --env",
+    )
+    p.add_argument("--algo", default=None, help="with --from-sb3: ppo, sac, td3 or recurrent_ppo")
+    p.add_argument(
+        "--env",
+        metavar="ID",
+        default=None,
+        help="with --from-sb3: the vibrogym env id it trained on",
+    )
+    p.add_argument(
+        "--env-kwargs",
+        metavar="YAML",
+        default=None,
+        help="with --from-sb3: the env keyword arguments it trained with, as a "
+        "YAML mapping, e.g. '{scenario: impulse}' (default: none)",
+    )
+    p.add_argument(
+        "--vecnormalize",
+        metavar="PKL",
+        type=Path,
+        default=None,
+        help="with --from-sb3: the VecNormalize.save pickle it trained with",
+    )
+    p.add_argument(
+        "--output",
+        metavar="DIR",
+        type=Path,
+        default=None,
+        help="with --from-zoo / --from-sb3: the agent directory to write (new or empty)",
+    )
+    p.add_argument(
+        "--name",
+        default=None,
+        help="with --from-zoo / --from-sb3: the submission name, the agent's "
+        "board row (default: <algo>-<env>-<steps>, as train names a run; "
+        "never a bundled agent family's, e.g. ppo)",
+    )
+    p.add_argument(
+        "--trust-agent",
+        action="store_true",
+        help="required: the files are pickles, and reading them runs their code",
+    )
+    p.add_argument(
+        "--keep-legacy",
+        action="store_true",
+        help="with DIR: keep model.zip beside the converted weights",
+    )
     return p
 
 
@@ -85,16 +130,27 @@ def _env_kwargs(text: str | None) -> dict:
 def run(args) -> int:
     from vibrogym.errors import ParameterError
 
-    sources = [f for f, given in (("DIR", bool(args.dirs)), ("--from-zoo", args.from_zoo),
-                                  ("--from-sb3", args.from_sb3)) if given]
+    sources = [
+        f
+        for f, given in (
+            ("DIR", bool(args.dirs)),
+            ("--from-zoo", args.from_zoo),
+            ("--from-sb3", args.from_sb3),
+        )
+        if given
+    ]
     if len(sources) != 1:
-        raise ParameterError(f"give exactly one of DIR ..., --from-zoo RUN_DIR or --from-sb3 "
-                             f"MODEL_ZIP (got {', '.join(sources) or 'none'})")
+        raise ParameterError(
+            f"give exactly one of DIR ..., --from-zoo RUN_DIR or --from-sb3 "
+            f"MODEL_ZIP (got {', '.join(sources) or 'none'})"
+        )
     if args.dirs:
         for flag in ("output", "name", "algo", "env", "env_kwargs", "vecnormalize"):
             if getattr(args, flag) is not None:
-                raise ParameterError(f"--{flag.replace('_', '-')} goes with --from-zoo or "
-                                     f"--from-sb3, not with legacy agent directories")
+                raise ParameterError(
+                    f"--{flag.replace('_', '-')} goes with --from-zoo or "
+                    f"--from-sb3, not with legacy agent directories"
+                )
         from vibrogym.agents.saved_agent import convert_agent
 
         for d in args.dirs:
@@ -113,22 +169,34 @@ def run(args) -> int:
     if args.from_zoo is not None:
         for flag in ("algo", "env", "env_kwargs", "vecnormalize"):
             if getattr(args, flag) is not None:
-                raise ParameterError(f"--{flag.replace('_', '-')} goes with --from-sb3; an "
-                                     f"rl-zoo3 run says it itself")
-        agent = zoo.import_zoo_run(args.from_zoo, args.output, trust=args.trust_agent,
-                                   model=args.zoo_model, name=name)
+                raise ParameterError(
+                    f"--{flag.replace('_', '-')} goes with --from-sb3; an "
+                    f"rl-zoo3 run says it itself"
+                )
+        agent = zoo.import_zoo_run(
+            args.from_zoo, args.output, trust=args.trust_agent, model=args.zoo_model, name=name
+        )
     else:
         missing = [f"--{f}" for f in ("algo", "env") if getattr(args, f) is None]
         if missing:
-            raise ParameterError(f"--from-sb3 needs {' and '.join(missing)} (a model.zip "
-                                 f"does not record its env id)")
-        agent = zoo.import_sb3(args.from_sb3, args.output, algo=args.algo, env_id=args.env,
-                               env_kwargs=_env_kwargs(args.env_kwargs),
-                               vecnormalize=args.vecnormalize, trust=args.trust_agent,
-                               name=name)
+            raise ParameterError(
+                f"--from-sb3 needs {' and '.join(missing)} (a model.zip does not record its env id)"
+            )
+        agent = zoo.import_sb3(
+            args.from_sb3,
+            args.output,
+            algo=args.algo,
+            env_id=args.env,
+            env_kwargs=_env_kwargs(args.env_kwargs),
+            vecnormalize=args.vecnormalize,
+            trust=args.trust_agent,
+            name=name,
+        )
     norm = "normalised observations" if agent.metadata["normalize"] else "no normalisation"
-    print(f"{agent.path}: {agent.algo} agent {agent.name!r} on {agent.env_id} "
-          f"(env_kwargs {agent.env_kwargs}, {norm}, {agent.num_timesteps} steps, "
-          f"seed {agent.seed}); play it with: vibrogym evaluate --env {agent.env_id} "
-          f"--controller {agent.path}")
+    print(
+        f"{agent.path}: {agent.algo} agent {agent.name!r} on {agent.env_id} "
+        f"(env_kwargs {agent.env_kwargs}, {norm}, {agent.num_timesteps} steps, "
+        f"seed {agent.seed}); play it with: vibrogym evaluate --env {agent.env_id} "
+        f"--controller {agent.path}"
+    )
     return 0

@@ -4,31 +4,52 @@ from __future__ import annotations
 
 import sys
 
-from vibrogym.commands._common import (default_store, named_tasks, open_store, output_file,
-                                       task_boards)
+from vibrogym.commands._common import (
+    default_store,
+    named_tasks,
+    open_store,
+    output_file,
+    task_boards,
+)
 from vibrogym.errors import InputFileError, ParameterError
 
 
 def add_parser(sub):
-    p = sub.add_parser("leaderboard", help="render results as Markdown, CSV or HTML",
-                       description="Aggregate the finished jobs of a results store per suite, env "
-                                   "and scenario (mean and spread over seeds). Opens the store "
-                                   "read-only. Exit code 1 if damaged rows were left out.")
-    p.add_argument("--store", default=None,
-                   help=f"results database (default: {default_store('quick')}; with --task "
-                        f"{default_store('tasks')}, which `bench --task` writes)")
+    p = sub.add_parser(
+        "leaderboard",
+        help="render results as Markdown, CSV or HTML",
+        description="Aggregate the finished jobs of a results store per suite, env "
+        "and scenario (mean and spread over seeds). Opens the store "
+        "read-only. Exit code 1 if damaged rows were left out.",
+    )
+    p.add_argument(
+        "--store",
+        default=None,
+        help=f"results database (default: {default_store('quick')}; with --task "
+        f"{default_store('tasks')}, which `bench --task` writes)",
+    )
     p.add_argument("--suite", default=None, help="only this suite's jobs")
-    p.add_argument("--task", default=None, metavar="NAME",
-                   help="render the task leaderboard of a task ('all': every bundled task) "
-                        "from a store written by `bench --task`")
+    p.add_argument(
+        "--task",
+        default=None,
+        metavar="NAME",
+        help="render the task leaderboard of a task ('all': every bundled task) "
+        "from a store written by `bench --task`",
+    )
     p.add_argument("--format", choices=["markdown", "csv", "html"], default="markdown")
     p.add_argument("--output", default=None, help="write to this file instead of stdout")
-    p.add_argument("--include-stale", action="store_true",
-                   help="also show jobs of earlier definitions of a suite (own tables)")
-    p.add_argument("--test-log", action="store_true",
-                   help="with --task: instead of the board, the test-evaluation log (every "
-                        "recipe ever scored on the tasks' test splits, current and replaced; "
-                        "Markdown)")
+    p.add_argument(
+        "--include-stale",
+        action="store_true",
+        help="also show jobs of earlier definitions of a suite (own tables)",
+    )
+    p.add_argument(
+        "--test-log",
+        action="store_true",
+        help="with --task: instead of the board, the test-evaluation log (every "
+        "recipe ever scored on the tasks' test splits, current and replaced; "
+        "Markdown)",
+    )
     return p
 
 
@@ -43,8 +64,11 @@ def run(args) -> int:
     store_path = args.store or default_store("quick")
     with open_store(store_path, must_exist=True, readonly=True) as store:
         board = build_tables(store, suite=args.suite, include_stale=args.include_stale)
-        text = {"markdown": lambda: to_markdown(board), "csv": lambda: to_csv(board),
-                "html": lambda: to_html(board, store)}[args.format]()
+        text = {
+            "markdown": lambda: to_markdown(board),
+            "csv": lambda: to_csv(board),
+            "html": lambda: to_html(board, store),
+        }[args.format]()
     _write(text, output)
     for note in board.notes():
         print(f"vibrogym leaderboard: note: {note}", file=sys.stderr)
@@ -61,8 +85,10 @@ def _task_board(args, output) -> int:
     try:
         store = open_store(path, must_exist=True, readonly=True)
     except InputFileError:
-        raise InputFileError(f"--store {path!r} does not exist: run `{run}` first (or "
-                             f"`vibrogym evaluate --task NAME --agent DIR` for one row)") from None
+        raise InputFileError(
+            f"--store {path!r} does not exist: run `{run}` first (or "
+            f"`vibrogym evaluate --task NAME --agent DIR` for one row)"
+        ) from None
     with store:
         if args.test_log:
             from vibrogym.evaluation import test_log
@@ -71,10 +97,15 @@ def _task_board(args, output) -> int:
         boards = task_boards(tasks, store)
         empty = [b.task.suite_name for b in boards if not b.rows]
         if len(empty) == len(boards):
-            raise InputFileError(f"--store {path!r} holds no finished test runs of "
-                                 f"{', '.join(empty)}: run `{run}` first")
-        text = (task_board.to_html(boards, store) if args.format == "html" else
-                {"markdown": task_board.to_markdown, "csv": task_board.to_csv}[args.format](boards))
+            raise InputFileError(
+                f"--store {path!r} holds no finished test runs of "
+                f"{', '.join(empty)}: run `{run}` first"
+            )
+        text = (
+            task_board.to_html(boards, store)
+            if args.format == "html"
+            else {"markdown": task_board.to_markdown, "csv": task_board.to_csv}[args.format](boards)
+        )
     return _write(text, output)
 
 

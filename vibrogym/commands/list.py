@@ -5,17 +5,30 @@ from __future__ import annotations
 
 
 def add_parser(sub):
-    p = sub.add_parser("list", help="list envs, scenarios, baselines (with options), suites and tasks",
-                       description="List the registered envs (with their named scenarios, the "
-                                   "suites' scenarios and their design-model options), the "
-                                   "baselines that apply to each with their options and "
-                                   "defaults, and the suites.")
-    p.add_argument("what", nargs="?", choices=["all", "agents"], default="all",
-                   help="agents: the bundled reference agents (vibrogym/reference_agents/) "
-                        "with task, family, algorithm, budget, seed and validation score; "
-                        "all (default): envs, baselines, suites and tasks")
-    p.add_argument("--plugin", action="append", default=[], metavar="MODULE",
-                   help="import MODULE first, to list its controllers too (repeatable)")
+    p = sub.add_parser(
+        "list",
+        help="list envs, scenarios, baselines (with options), suites and tasks",
+        description="List the registered envs (with their named scenarios, the "
+        "suites' scenarios and their design-model options), the "
+        "baselines that apply to each with their options and "
+        "defaults, and the suites.",
+    )
+    p.add_argument(
+        "what",
+        nargs="?",
+        choices=["all", "agents"],
+        default="all",
+        help="agents: the bundled reference agents (vibrogym/reference_agents/) "
+        "with task, family, algorithm, budget, seed and validation score; "
+        "all (default): envs, baselines, suites and tasks",
+    )
+    p.add_argument(
+        "--plugin",
+        action="append",
+        default=[],
+        metavar="MODULE",
+        help="import MODULE first, to list its controllers too (repeatable)",
+    )
     return p
 
 
@@ -38,10 +51,17 @@ def agent_rows(root=None) -> list[tuple]:
     for d in sorted(p for p in root.iterdir() if is_agent_dir(p)):
         meta = SavedAgent.load(d).metadata
         score = (meta.get("metrics") or {}).get("validation_score")
-        rows.append((d.name, (meta.get("evaluation") or {}).get("task") or "-",
-                     meta.get("name") or meta["algo"], meta["algo"],
-                     f"{meta.get('num_timesteps', '-')}", f"{meta.get('seed', '-')}",
-                     "-" if score is None else f"{score:.4g}"))
+        rows.append(
+            (
+                d.name,
+                (meta.get("evaluation") or {}).get("task") or "-",
+                meta.get("name") or meta["algo"],
+                meta["algo"],
+                f"{meta.get('num_timesteps', '-')}",
+                f"{meta.get('seed', '-')}",
+                "-" if score is None else f"{score:.4g}",
+            )
+        )
     return rows
 
 
@@ -50,8 +70,10 @@ def _list_agents() -> int:
     widths = [max(len(str(c)) for c in col) for col in zip(AGENT_COLUMNS, *rows)]
     for row in (AGENT_COLUMNS, *rows):
         print("  ".join(f"{c:<{w}}" for c, w in zip(row, widths)).rstrip())
-    print(f"{len(rows)} bundled agents (play one: vibrogym evaluate --task TASK --agent "
-          f"reference_agents/AGENT)")
+    print(
+        f"{len(rows)} bundled agents (play one: vibrogym evaluate --task TASK --agent "
+        f"reference_agents/AGENT)"
+    )
     return 0
 
 
@@ -67,8 +89,11 @@ def _origin(spec) -> str:
     if spec.origin == "builtin":
         return ""
     p = spec.plugin or {}
-    where = ("joins the boards' '*'" if on_boards(spec) else
-             "installed: joins a board only with --plugin MODULE or --controller NAME")
+    where = (
+        "joins the boards' '*'"
+        if on_boards(spec)
+        else "installed: joins a board only with --plugin MODULE or --controller NAME"
+    )
     return f" [plugin {p.get('name', spec.module)} {p.get('version', '?')}; {where}]"
 
 

@@ -45,8 +45,7 @@ def reduced_grid():
     """A small grid for quick runs: 100/100 mm and 74/84 mm limbs, payloads 2-20 g."""
     from vibrogym.plants import inverted_l as plant
 
-    return [(v, h, m) for v, h in ((0.100, 0.100), (0.074, 0.084))
-            for m in plant.GRID_TIP_MASS_KG]
+    return [(v, h, m) for v, h in ((0.100, 0.100), (0.074, 0.084)) for m in plant.GRID_TIP_MASS_KG]
 
 
 def fixed_lqg(env, table, tip_mass: float | None = None, *, reweight: bool = False):
@@ -99,16 +98,27 @@ def scenario_dict(payload: int, impulse_scale: float = 1.0) -> dict:
         raise ParameterError(f"payload = {payload!r} g is not one of {sorted(SCENARIO_NAMES)}")
     check_range("impulse_scale", impulse_scale, 1e-3, 50.0)
     sc = dict(SCENARIOS[SCENARIO_NAMES[payload]])
-    sc["excitation"] = [dict(ev, amplitude=ev["amplitude"] * impulse_scale)
-                        for ev in sc["excitation"]]
+    sc["excitation"] = [
+        dict(ev, amplitude=ev["amplitude"] * impulse_scale) for ev in sc["excitation"]
+    ]
     return sc
 
 
-def run_experiment(payloads=(10, 20), *, episode_length_s: float = 8.0, seed: int = 0,
-                   windows=(512, 256), grid=None, cache=None, alqg: bool = True,
-                   true_payload: bool = True, sensor_noise_v: float | None = None,
-                   impulse_scale: float = 1.0, alqg_options: dict | None = None,
-                   table_overrides: dict | None = None):
+def run_experiment(
+    payloads=(10, 20),
+    *,
+    episode_length_s: float = 8.0,
+    seed: int = 0,
+    windows=(512, 256),
+    grid=None,
+    cache=None,
+    alqg: bool = True,
+    true_payload: bool = True,
+    sensor_noise_v: float | None = None,
+    impulse_scale: float = 1.0,
+    alqg_options: dict | None = None,
+    table_overrides: dict | None = None,
+):
     """Run the experiment; returns (rows, table). Each row is a dict of the metrics.
 
     Realism options: ``sensor_noise_v`` (V, the env's ``sensor_noise_std``; default the
@@ -123,8 +133,11 @@ def run_experiment(payloads=(10, 20), *, episode_length_s: float = 8.0, seed: in
 
     import vibrogym  # noqa: F401  (registers the envs)
     from vibrogym.baselines.alqg import ALQGController
-    from vibrogym.baselines.lvq_switching import (LVQSwitchingController, build_table,
-                                                  table_config_from_env)
+    from vibrogym.baselines.lvq_switching import (
+        LVQSwitchingController,
+        build_table,
+        table_config_from_env,
+    )
     from vibrogym.envs import catalog
     from vibrogym.envs.adapters import CoreEnv
     from vibrogym.identification.spectral import apparent_frequency
@@ -133,12 +146,14 @@ def run_experiment(payloads=(10, 20), *, episode_length_s: float = 8.0, seed: in
 
     rows = []
     table = None
-    env_kw: dict[str, Any] = ({} if sensor_noise_v is None
-                              else {"sensor_noise_std": float(sensor_noise_v)})
+    env_kw: dict[str, Any] = (
+        {} if sensor_noise_v is None else {"sensor_noise_std": float(sensor_noise_v)}
+    )
     for payload in payloads:
         sc = scenario_dict(payload, impulse_scale)
-        env = gym.make(catalog.id_of("InvertedL"), scenario=sc,
-                       episode_length_s=episode_length_s, **env_kw)
+        env = gym.make(
+            catalog.id_of("InvertedL"), scenario=sc, episode_length_s=episode_length_s, **env_kw
+        )
         u = env.unwrapped
         if not isinstance(u, CoreEnv):
             raise ParameterError(f"{catalog.id_of('InvertedL')} is not a vibrogym CoreEnv")
@@ -154,14 +169,19 @@ def run_experiment(payloads=(10, 20), *, episode_length_s: float = 8.0, seed: in
                 c, r = fixed_lqg(env, table, payload / 1000.0, reweight=rw)
                 ctrls.append((f"LQG true {payload} g (rho {r:.3g})", c))
         for w in windows:
-            c = LVQSwitchingController.from_env(env, window=w, grid=grid, cache=cache,
-                                                table_overrides=table_overrides)
+            c = LVQSwitchingController.from_env(
+                env, window=w, grid=grid, cache=cache, table_overrides=table_overrides
+            )
             ctrls.append((f"LVQ switching R={w}", c))
         if alqg:
             ctrls.append(("ALQG", ALQGController.from_env(env, rho=rho, **(alqg_options or {}))))
         nom = u.design_parameters()["nominal"]
-        f_new = apparent_frequency(plant.natural_frequencies(
-            nom.vertical_length, nom.horizontal_length, payload / 1000.0, 2), fs)
+        f_new = apparent_frequency(
+            plant.natural_frequencies(
+                nom.vertical_length, nom.horizontal_length, payload / 1000.0, 2
+            ),
+            fs,
+        )
         k2 = int(round(t_imp[-1] * fs))
         y_open = None
         for label, ctrl in ctrls:
@@ -169,12 +189,18 @@ def run_experiment(payloads=(10, 20), *, episode_length_s: float = 8.0, seed: in
             if y_open is None:
                 y_open = y
             ok = bool(np.all(np.isfinite(y)))
-            row = {"payload_g": payload, "controller": label, "seed": seed,
-                   "ts1": settling_time(y[:k2], fs, 0.02, t_imp[0]) if ok else math.inf,
-                   "ts2": settling_time(y, fs, 0.02, t_imp[-1]) if ok else math.inf,
-                   "Vpk1": float(np.abs(v[:, 0]).max()), "Vpk2": float(np.abs(v[:, 1]).max())}
-            att = (modal_attenuation(y_open[k2:], y[k2:], fs, f_new) if ok
-                   else np.full((2, 2), np.nan))
+            row = {
+                "payload_g": payload,
+                "controller": label,
+                "seed": seed,
+                "ts1": settling_time(y[:k2], fs, 0.02, t_imp[0]) if ok else math.inf,
+                "ts2": settling_time(y, fs, 0.02, t_imp[-1]) if ok else math.inf,
+                "Vpk1": float(np.abs(v[:, 0]).max()),
+                "Vpk2": float(np.abs(v[:, 1]).max()),
+            }
+            att = (
+                modal_attenuation(y_open[k2:], y[k2:], fs, f_new) if ok else np.full((2, 2), np.nan)
+            )
             amp = modal_amplitude_db(y[k2:], fs, f_new) if ok else np.full((2, 2), np.nan)
             for k in range(2):
                 for j in range(2):
@@ -182,9 +208,17 @@ def run_experiment(payloads=(10, 20), *, episode_length_s: float = 8.0, seed: in
                     row[f"att m{k + 1} s{j + 1}"] = float(att[k, j])
             if ctrl is not None:
                 info = ctrl.episode_info()
-                row["info"] = {k: info[k] for k in ("switches", "class", "redesigns",
-                                                    "redesign_failures", "adaptation_steps")
-                               if k in info}
+                row["info"] = {
+                    k: info[k]
+                    for k in (
+                        "switches",
+                        "class",
+                        "redesigns",
+                        "redesign_failures",
+                        "adaptation_steps",
+                    )
+                    if k in info
+                }
             rows.append(row)
         env.close()
     return rows, table
@@ -209,8 +243,20 @@ def ordering_counts(rows, key: str = "ts2", labels=("LVQ switching R=512", "ALQG
 
 
 def format_rows(rows) -> str:
-    cols = ["ts1", "ts2", "A m1 s1", "A m1 s2", "A m2 s1", "A m2 s2",
-            "att m1 s1", "att m1 s2", "att m2 s1", "att m2 s2", "Vpk1", "Vpk2"]
+    cols = [
+        "ts1",
+        "ts2",
+        "A m1 s1",
+        "A m1 s2",
+        "A m2 s1",
+        "A m2 s2",
+        "att m1 s1",
+        "att m1 s2",
+        "att m2 s1",
+        "att m2 s2",
+        "Vpk1",
+        "Vpk2",
+    ]
     head = f"{'payload':>7} {'controller':30s} " + " ".join(f"{c:>9s}" for c in cols)
     lines = [head, "-" * len(head)]
     for r in rows:
@@ -222,75 +268,153 @@ def format_rows(rows) -> str:
 
 def add_parser(sub):
     p = sub.add_parser(
-        "payload-experiment", help="inverted-L varying-payload experiment (LVQ switching, ALQG)",
+        "payload-experiment",
+        help="inverted-L varying-payload experiment (LVQ switching, ALQG)",
         description="Open loop, fixed 2 g LQG, LVQ switching (R = 512, 256) and ALQG on the "
-                    "payload_change_10g / _20g scenarios, in the paper's layout: settling "
-                    "times (s), modal amplitude (dB re 1 V) and attenuation (dB) per mode "
-                    "and sensor, peak voltages (V).")
-    p.add_argument("--payloads", type=int, nargs="+", default=[10, 20], choices=[10, 20],
-                   help="new payloads (g)")
+        "payload_change_10g / _20g scenarios, in the paper's layout: settling "
+        "times (s), modal amplitude (dB re 1 V) and attenuation (dB) per mode "
+        "and sensor, peak voltages (V).",
+    )
+    p.add_argument(
+        "--payloads",
+        type=int,
+        nargs="+",
+        default=[10, 20],
+        choices=[10, 20],
+        help="new payloads (g)",
+    )
     p.add_argument("--episode-length-s", type=float, default=8.0, help="episode length (s)")
-    p.add_argument("--seed", type=seed_type, nargs="+", default=[0],
-                   help="env seeds (sensor noise); several: one run each, then the ordering "
-                        "counts of LVQ R=512 / ALQG / fixed LQG by ts2")
-    p.add_argument("--windows", type=int, nargs="+", default=[512, 256],
-                   help="LVQ identification windows R (samples)")
-    p.add_argument("--grid", choices=["paper", "reduced"], default="paper",
-                   help="offline grid: the paper's 160 systems or a 20-system subset")
-    p.add_argument("--cache-dir", default=None,
-                   help="offline-table cache (default $VIBROGYM_CACHE or ~/.cache/vibrogym)")
-    p.add_argument("--alqg", action=argparse.BooleanOptionalAction, default=True,
-                   help="run the ALQG (default: on; --no-alqg skips it)")
-    p.add_argument("--true-payload", action=argparse.BooleanOptionalAction, default=True,
-                   help="add the LQG designed on the true new payload (rho0 and region weight)")
-    p.add_argument("--reweight", action=argparse.BooleanOptionalAction, default=True,
-                   help="LVQ table step 3: per-class weight into the common pole region "
-                        "(--no-reweight: every class keeps rho0, table v2's behaviour)")
-    p.add_argument("--region-decay-rate", type=float, default=None,
-                   help="LVQ region: minimum closed-loop decay rate (1/s; default: the "
-                        "nominal 2 g design's own)")
-    p.add_argument("--region-damping", type=float, default=0.0,
-                   help="LVQ region: minimum closed-loop damping ratio (default 0: off)")
-    p.add_argument("--sensor-noise-v", type=float, default=None,
-                   help="sensor noise std (V; default the env's 0.02 V)")
-    p.add_argument("--impulse-scale", type=float, default=1.0,
-                   help="factor on both tip impulses (1 = 1e-3 N s)")
+    p.add_argument(
+        "--seed",
+        type=seed_type,
+        nargs="+",
+        default=[0],
+        help="env seeds (sensor noise); several: one run each, then the ordering "
+        "counts of LVQ R=512 / ALQG / fixed LQG by ts2",
+    )
+    p.add_argument(
+        "--windows",
+        type=int,
+        nargs="+",
+        default=[512, 256],
+        help="LVQ identification windows R (samples)",
+    )
+    p.add_argument(
+        "--grid",
+        choices=["paper", "reduced"],
+        default="paper",
+        help="offline grid: the paper's 160 systems or a 20-system subset",
+    )
+    p.add_argument(
+        "--cache-dir",
+        default=None,
+        help="offline-table cache (default $VIBROGYM_CACHE or ~/.cache/vibrogym)",
+    )
+    p.add_argument(
+        "--alqg",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="run the ALQG (default: on; --no-alqg skips it)",
+    )
+    p.add_argument(
+        "--true-payload",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="add the LQG designed on the true new payload (rho0 and region weight)",
+    )
+    p.add_argument(
+        "--reweight",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="LVQ table step 3: per-class weight into the common pole region "
+        "(--no-reweight: every class keeps rho0, table v2's behaviour)",
+    )
+    p.add_argument(
+        "--region-decay-rate",
+        type=float,
+        default=None,
+        help="LVQ region: minimum closed-loop decay rate (1/s; default: the "
+        "nominal 2 g design's own)",
+    )
+    p.add_argument(
+        "--region-damping",
+        type=float,
+        default=0.0,
+        help="LVQ region: minimum closed-loop damping ratio (default 0: off)",
+    )
+    p.add_argument(
+        "--sensor-noise-v",
+        type=float,
+        default=None,
+        help="sensor noise std (V; default the env's 0.02 V)",
+    )
+    p.add_argument(
+        "--impulse-scale",
+        type=float,
+        default=1.0,
+        help="factor on both tip impulses (1 = 1e-3 N s)",
+    )
     p.add_argument("--alqg-order", type=int, default=None, help="ALQG ARX order (default 4)")
-    p.add_argument("--alqg-forgetting", type=float, default=None,
-                   help="ALQG RLS forgetting factor (default 0.98)")
-    p.add_argument("--alqg-dead-zone", type=float, default=None,
-                   help="ALQG dead zone delta (V; default 0.1)")
+    p.add_argument(
+        "--alqg-forgetting",
+        type=float,
+        default=None,
+        help="ALQG RLS forgetting factor (default 0.98)",
+    )
+    p.add_argument(
+        "--alqg-dead-zone", type=float, default=None, help="ALQG dead zone delta (V; default 0.1)"
+    )
     return p
 
 
 def run(args) -> int:
     grid = reduced_grid() if args.grid == "reduced" else None
-    alqg_options = {k: v for k, v in (("order", args.alqg_order),
-                                      ("forgetting", args.alqg_forgetting),
-                                      ("dead_zone", args.alqg_dead_zone)) if v is not None}
-    overrides = {"reweight": args.reweight, "region_decay_rate": args.region_decay_rate,
-                 "region_damping": args.region_damping}
+    alqg_options = {
+        k: v
+        for k, v in (
+            ("order", args.alqg_order),
+            ("forgetting", args.alqg_forgetting),
+            ("dead_zone", args.alqg_dead_zone),
+        )
+        if v is not None
+    }
+    overrides = {
+        "reweight": args.reweight,
+        "region_decay_rate": args.region_decay_rate,
+        "region_damping": args.region_damping,
+    }
     seeds = args.seed
-    print(f"payload-experiment: seeds {' '.join(map(str, seeds))}, episode "
-          f"{args.episode_length_s:g} s, grid {args.grid}, sensor noise "
-          f"{'env default' if args.sensor_noise_v is None else f'{args.sensor_noise_v:g} V'}, "
-          f"impulse x{args.impulse_scale:g}, ALQG {alqg_options or 'defaults'}")
+    print(
+        f"payload-experiment: seeds {' '.join(map(str, seeds))}, episode "
+        f"{args.episode_length_s:g} s, grid {args.grid}, sensor noise "
+        f"{'env default' if args.sensor_noise_v is None else f'{args.sensor_noise_v:g} V'}, "
+        f"impulse x{args.impulse_scale:g}, ALQG {alqg_options or 'defaults'}"
+    )
     all_rows = []
     for sd in seeds:
-        rows, table = run_experiment(args.payloads, episode_length_s=args.episode_length_s,
-                                     seed=sd, windows=args.windows, grid=grid,
-                                     cache=args.cache_dir, alqg=args.alqg,
-                                     true_payload=args.true_payload,
-                                     sensor_noise_v=args.sensor_noise_v,
-                                     impulse_scale=args.impulse_scale,
-                                     alqg_options=alqg_options, table_overrides=overrides)
+        rows, table = run_experiment(
+            args.payloads,
+            episode_length_s=args.episode_length_s,
+            seed=sd,
+            windows=args.windows,
+            grid=grid,
+            cache=args.cache_dir,
+            alqg=args.alqg,
+            true_payload=args.true_payload,
+            sensor_noise_v=args.sensor_noise_v,
+            impulse_scale=args.impulse_scale,
+            alqg_options=alqg_options,
+            table_overrides=overrides,
+        )
         if sd == seeds[0]:
-            print(f"offline table: {table.n_classes} classes for {len(table.member_labels)} "
-                  f"systems (N tried {int(table.classes_tried[0])}..{int(table.classes_tried[-1])}), "
-                  f"{'loaded from cache' if table.loaded_from_cache else 'built'}; region: decay "
-                  f">= {table.region[0]:.3g} 1/s, damping >= {table.region[1]:.3g}; class "
-                  f"weights rho {table.rho.min():.3g}..{table.rho.max():.3g} "
-                  f"({len(np.unique(np.round(table.rho, 9)))} distinct)")
+            print(
+                f"offline table: {table.n_classes} classes for {len(table.member_labels)} "
+                f"systems (N tried {int(table.classes_tried[0])}..{int(table.classes_tried[-1])}), "
+                f"{'loaded from cache' if table.loaded_from_cache else 'built'}; region: decay "
+                f">= {table.region[0]:.3g} 1/s, damping >= {table.region[1]:.3g}; class "
+                f"weights rho {table.rho.min():.3g}..{table.rho.max():.3g} "
+                f"({len(np.unique(np.round(table.rho, 9)))} distinct)"
+            )
         print(f"seed {sd}")
         print(format_rows(rows))
         all_rows += rows

@@ -12,19 +12,28 @@ from vibrogym.errors import ParameterError
 
 
 def add_parser(sub):
-    p = sub.add_parser("plot", help="plot a stored job's response (PNG)",
-                       description="Plot the time response and spectrum of one job stored by "
-                                   "`vibrogym bench --save-series`, against the open loop.")
-    p.add_argument("--store", default=default_store("quick"),
-                   help="results database (default: %(default)s; `bench --task` writes "
-                        f"{default_store('tasks')})")
+    p = sub.add_parser(
+        "plot",
+        help="plot a stored job's response (PNG)",
+        description="Plot the time response and spectrum of one job stored by "
+        "`vibrogym bench --save-series`, against the open loop.",
+    )
+    p.add_argument(
+        "--store",
+        default=default_store("quick"),
+        help="results database (default: %(default)s; `bench --task` writes "
+        f"{default_store('tasks')})",
+    )
     p.add_argument("--env", required=True)
     p.add_argument("--scenario", required=True)
     p.add_argument("--controller", required=True)
     p.add_argument("--seed", type=seed, default=0)
-    p.add_argument("--output", default=None,
-                   help="PNG to write (default: beside the store, "
-                        "<store dir>/plots/<env>_<scenario>_<controller>_s<seed>.png)")
+    p.add_argument(
+        "--output",
+        default=None,
+        help="PNG to write (default: beside the store, "
+        "<store dir>/plots/<env>_<scenario>_<controller>_s<seed>.png)",
+    )
     return p
 
 
@@ -40,14 +49,20 @@ def run(args) -> int:
 
     with open_store(args.store, must_exist=True, readonly=True) as store:
         stale = store.stale_keys()
-        rows = [r for r in store.rows(env_id=args.env, scenario=args.scenario,
-                                      controller=args.controller)
-                if r.seed == args.seed and r.key not in stale]
+        rows = [
+            r
+            for r in store.rows(env_id=args.env, scenario=args.scenario, controller=args.controller)
+            if r.seed == args.seed and r.key not in stale
+        ]
         if not rows:
-            raise ParameterError(f"no finished job {args.env} / {args.scenario} / "
-                                 f"{args.controller} / seed {args.seed} in {args.store}")
+            raise ParameterError(
+                f"no finished job {args.env} / {args.scenario} / "
+                f"{args.controller} / seed {args.seed} in {args.store}"
+            )
         if not rows[0].has_series:
-            raise ParameterError("that job has no stored time series (run bench with --save-series)")
+            raise ParameterError(
+                "that job has no stored time series (run bench with --save-series)"
+            )
         series = store.load_series(rows[0].key)
     output = output_file(args.output or default_output(args))
     y, fs = series["outputs"], float(series["fs"])
@@ -64,7 +79,12 @@ def run(args) -> int:
         ax = fig.add_subplot(y.shape[1], 2, 2 * j + 2)
         f = np.fft.rfftfreq(y.shape[0], 1 / fs)
         if "open_loop_outputs" in series:
-            ax.semilogy(f, np.abs(np.fft.rfft(series["open_loop_outputs"][:, j])) + 1e-30, color="0.6", lw=0.8)
+            ax.semilogy(
+                f,
+                np.abs(np.fft.rfft(series["open_loop_outputs"][:, j])) + 1e-30,
+                color="0.6",
+                lw=0.8,
+            )
         ax.semilogy(f, np.abs(np.fft.rfft(y[:, j])) + 1e-30, color="tab:red", lw=0.8)
         for fk in series.get("mode_freqs_hz", []):
             ax.axvline(fk, color="k", ls=":", lw=0.8)

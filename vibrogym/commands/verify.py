@@ -22,22 +22,38 @@ DEFAULT_RTOL = 1e-5
 
 
 def add_parser(sub):
-    p = sub.add_parser("verify", help="report rows this machine cannot verify and re-run a "
-                                      "sample of a store's jobs, listing every mismatch",
-                       description="Count a results store's rows by provenance (signed with "
-                                   "this machine's key, unverified, damaged), then re-run a "
-                                   "sample of its finished jobs and compare each metric. "
-                                   "Exit status 1 on any mismatch or damaged row.")
+    p = sub.add_parser(
+        "verify",
+        help="report rows this machine cannot verify and re-run a "
+        "sample of a store's jobs, listing every mismatch",
+        description="Count a results store's rows by provenance (signed with "
+        "this machine's key, unverified, damaged), then re-run a "
+        "sample of its finished jobs and compare each metric. "
+        "Exit status 1 on any mismatch or damaged row.",
+    )
     p.add_argument("store", metavar="STORE", help="the results store (.sqlite) to check")
-    p.add_argument("--sample", type=int, default=10, metavar="N",
-                   help="finished rows to re-run, drawn at random (default 10; 0: every row)")
-    p.add_argument("--unverified", action="store_true",
-                   help="draw the sample from the unverified rows only")
+    p.add_argument(
+        "--sample",
+        type=int,
+        default=10,
+        metavar="N",
+        help="finished rows to re-run, drawn at random (default 10; 0: every row)",
+    )
+    p.add_argument(
+        "--unverified", action="store_true", help="draw the sample from the unverified rows only"
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the sample draw (default 0)")
-    p.add_argument("--rtol", type=float, default=DEFAULT_RTOL,
-                   help=f"relative tolerance per metric (default {DEFAULT_RTOL:g})")
-    p.add_argument("--trust-agent", action="store_true",
-                   help="allow legacy agents (pickled SB3 model.zip): loading one runs its code")
+    p.add_argument(
+        "--rtol",
+        type=float,
+        default=DEFAULT_RTOL,
+        help=f"relative tolerance per metric (default {DEFAULT_RTOL:g})",
+    )
+    p.add_argument(
+        "--trust-agent",
+        action="store_true",
+        help="allow legacy agents (pickled SB3 model.zip): loading one runs its code",
+    )
     return p
 
 
@@ -75,9 +91,11 @@ def run(args) -> int:
         rows = store.rows(status="done", damaged=damaged)
         can_verify = store.can_sign
     verified = sum(r.verified for r in rows)
-    print(f"{args.store}: {len(rows)} finished row(s): {verified} signed with this machine's "
-          f"key, {len(rows) - verified} unverified, {len(damaged)} damaged"
-          + ("" if can_verify else " (this machine has no signing key: nothing verifies)"))
+    print(
+        f"{args.store}: {len(rows)} finished row(s): {verified} signed with this machine's "
+        f"key, {len(rows) - verified} unverified, {len(damaged)} damaged"
+        + ("" if can_verify else " (this machine has no signing key: nothing verifies)")
+    )
     for d in damaged:
         print(f"DAMAGED {d}")
     pool = [r for r in rows if not r.verified] if args.unverified else rows
@@ -86,8 +104,10 @@ def run(args) -> int:
     sample = [pool[i] for i in sorted(rng.choice(len(pool), size=n, replace=False))] if n else []
     bad = errors = 0
     for row in sample:
-        where = (f"job {row.key} ({row.suite} / {row.env_id} / {row.scenario} / "
-                 f"{row.controller} / seed {row.seed})")
+        where = (
+            f"job {row.key} ({row.suite} / {row.env_id} / {row.scenario} / "
+            f"{row.controller} / seed {row.seed})"
+        )
         try:
             job = Job.from_config(row.config)
             if job.key != row.key:
@@ -100,8 +120,13 @@ def run(args) -> int:
         diff = mismatches(row.metrics, fresh, args.rtol)
         if diff:
             bad += 1
-            print(f"MISMATCH {where} [{'verified' if row.verified else 'unverified'}]: "
-                  + "; ".join(diff[:6]) + (f"; ... {len(diff) - 6} more" if len(diff) > 6 else ""))
-    print(f"re-ran {len(sample) - errors} of {len(sample)} sampled row(s): {bad} mismatch(es), "
-          f"{errors} could not be re-run (rtol {args.rtol:g})")
+            print(
+                f"MISMATCH {where} [{'verified' if row.verified else 'unverified'}]: "
+                + "; ".join(diff[:6])
+                + (f"; ... {len(diff) - 6} more" if len(diff) > 6 else "")
+            )
+    print(
+        f"re-ran {len(sample) - errors} of {len(sample)} sampled row(s): {bad} mismatch(es), "
+        f"{errors} could not be re-run (rtol {args.rtol:g})"
+    )
     return 1 if bad or damaged or errors else 0

@@ -42,8 +42,9 @@ ENV_IDS = {e.id: (e.entry_point, e.vector_entry_point) for e in ENVS}
 BACKENDS = ("numpy", "torch")
 
 
-def make_vector_env(env_id: str, num_envs: int = 1, *, backend: str = "numpy", device=None,
-                    **kwargs):
+def make_vector_env(
+    env_id: str, num_envs: int = 1, *, backend: str = "numpy", device=None, **kwargs
+):
     """The native vector env of ``env_id`` with ``num_envs`` copies on ``backend``.
 
     Parameters
@@ -62,16 +63,20 @@ def make_vector_env(env_id: str, num_envs: int = 1, *, backend: str = "numpy", d
     check_choice("backend", backend, BACKENDS)
     if backend == "numpy":
         if device is not None:
-            raise ParameterError(f"device = {device!r} needs backend='torch' (the numpy "
-                                 "backend runs on the host)")
+            raise ParameterError(
+                f"device = {device!r} needs backend='torch' (the numpy backend runs on the host)"
+            )
         return load_env_creator(ENV_IDS[env_id][1])(num_envs=num_envs, **kwargs)
     try:
         from vibrogym.envs.torch_backend import TorchVectorEnv  # torch only when asked for
     except ModuleNotFoundError as exc:
         if exc.name != "torch":
             raise
-        raise ModuleNotFoundError("backend='torch' needs PyTorch (pip install torch); the "
-                                  "default backend='numpy' does not", name="torch") from None
+        raise ModuleNotFoundError(
+            "backend='torch' needs PyTorch (pip install torch); the "
+            "default backend='numpy' does not",
+            name="torch",
+        ) from None
     device = "cpu" if device is None else device
     own = catalog.entry(env_id).torch_vector_entry_point  # an env's own torch env (AMB)
     if own is not None:
@@ -86,8 +91,9 @@ def vector_entry_point(env_id: str) -> str:
 
 
 for _env_id in ENV_IDS:  # the attributes the string entry points name
-    globals()[vector_entry_point(_env_id).split(":")[1]] = functools.partial(make_vector_env,
-                                                                             _env_id)
+    globals()[vector_entry_point(_env_id).split(":")[1]] = functools.partial(
+        make_vector_env, _env_id
+    )
 
 
 def register_envs() -> None:
@@ -98,9 +104,12 @@ def register_envs() -> None:
     """
     for env_id, (entry, _) in ENV_IDS.items():
         if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point=entry,
-                         vector_entry_point=vector_entry_point(env_id),
-                         max_episode_steps=None)
+            gym.register(
+                id=env_id,
+                entry_point=entry,
+                vector_entry_point=vector_entry_point(env_id),
+                max_episode_steps=None,
+            )
 
 
 register_envs()

@@ -41,8 +41,14 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from vibrogym.envs.batched import _WITHIN_ONE, BatchedCore, Core, NoiseStreams, check_action
-from vibrogym.errors import (EnvStateError, ParameterError, check_choice, check_int,
-                             check_mapping, check_seed)
+from vibrogym.errors import (
+    EnvStateError,
+    ParameterError,
+    check_choice,
+    check_int,
+    check_mapping,
+    check_seed,
+)
 
 #: Most copies of one native vector env (the torch backend's benchmarks use 16,384; a
 #: bound on the arrays that ``num_envs`` sizes).
@@ -50,8 +56,7 @@ MAX_NUM_ENVS = 1 << 22
 #: Values of ``design_model(coordinates=...)``.
 COORDINATES = ("scaled", "model")
 _NOT_RESET = "call reset() before step()"
-_ENDED = ("the episode has ended (terminated or truncated): call reset() before stepping "
-          "again")
+_ENDED = "the episode has ended (terminated or truncated): call reset() before stepping again"
 
 
 class _DesignAccess:
@@ -99,7 +104,7 @@ class _DesignAccess:
             return model
         q = np.sqrt(np.abs(np.diag(self.core.cost_weights()[0])))
         weight = np.zeros(model.n_outputs)  # outputs beyond the cost's (the beam's
-        weight[:q.size] = q[:model.n_outputs]  # all_outputs) keep the same states
+        weight[: q.size] = q[: model.n_outputs]  # all_outputs) keep the same states
         return model.scaled(weight)
 
     def design_options(self) -> dict:
@@ -285,8 +290,12 @@ class CoreEnv(_DesignAccess, OracleAccess, gym.Env):
         if not self._reset_done:
             raise EnvStateError(_NOT_RESET if self._steps == 0 else _ENDED)
         core = self.core
-        if (type(action) is np.ndarray and action.shape == self._shape and action.dtype.char in "fd"
-                and all(map(_WITHIN_ONE, map(abs, action.tolist())))):
+        if (
+            type(action) is np.ndarray
+            and action.shape == self._shape
+            and action.dtype.char in "fd"
+            and all(map(_WITHIN_ONE, map(abs, action.tolist())))
+        ):
             saturated = np.zeros(self._shape, dtype=bool)
             noise = self._noise.draw()
             done = core.step_one(action, noise)
@@ -346,22 +355,37 @@ class CoreVectorEnv(_DesignAccess, OracleAccess, VectorEnv):
     core_class: Callable[..., Core]
     single_action_space: spaces.Box
     action_space: spaces.Box
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 50,
-                "autoreset_mode": AutoresetMode.NEXT_STEP}
+    metadata = {
+        "render_modes": ["rgb_array"],
+        "render_fps": 50,
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
 
-    def __init__(self, num_envs: int = 1, *, autoreset_mode=AutoresetMode.NEXT_STEP,
-                 render_mode: str | None = None, scenario_sampler=None, **config):
+    def __init__(
+        self,
+        num_envs: int = 1,
+        *,
+        autoreset_mode=AutoresetMode.NEXT_STEP,
+        render_mode: str | None = None,
+        scenario_sampler=None,
+        **config,
+    ):
         check_int("num_envs", num_envs, 1, MAX_NUM_ENVS)
         try:
             autoreset_mode = AutoresetMode(autoreset_mode)
         except ValueError:
-            raise ParameterError(f"autoreset_mode = {autoreset_mode!r} is not one of "
-                                 f"{[m.value for m in AutoresetMode]}") from None
+            raise ParameterError(
+                f"autoreset_mode = {autoreset_mode!r} is not one of "
+                f"{[m.value for m in AutoresetMode]}"
+            ) from None
         self.render_mode = _check_render_mode(render_mode)
         self.num_envs = int(num_envs)
         self.core = self.core_class(self.num_envs, **config)
-        self.metadata = {**type(self).metadata, "render_fps": self.core.render_fps,
-                         "autoreset_mode": autoreset_mode}
+        self.metadata = {
+            **type(self).metadata,
+            "render_fps": self.core.render_fps,
+            "autoreset_mode": autoreset_mode,
+        }
         self.single_observation_space = self.core.single_observation_space
         self.single_action_space = self.core.single_action_space
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -370,8 +394,10 @@ class CoreVectorEnv(_DesignAccess, OracleAccess, VectorEnv):
         self._noise = NoiseStreams(self.num_envs, self.core.noise_dim)
         self._rngs: list = [None] * self.num_envs
         if scenario_sampler is not None and not callable(getattr(scenario_sampler, "sample", None)):
-            raise ParameterError(f"scenario_sampler = {scenario_sampler!r} has no sample(rng) "
-                                 f"method (e.g. a task's training distribution)")
+            raise ParameterError(
+                f"scenario_sampler = {scenario_sampler!r} has no sample(rng) "
+                f"method (e.g. a task's training distribution)"
+            )
         self.scenario_sampler = scenario_sampler
         self._scenario_rngs: list = [None] * self.num_envs
         #: The scenario of each copy's running episode (``scenario_sampler`` draws; else None).
@@ -394,7 +420,9 @@ class CoreVectorEnv(_DesignAccess, OracleAccess, VectorEnv):
             return [first + i for i in range(self.num_envs)]
         seeds = [check_seed(f"seed[{i}]", s) for i, s in enumerate(seed)]
         if len(seeds) != self.num_envs:
-            raise ParameterError(f"seed has {len(seeds)} entries, expected num_envs = {self.num_envs}")
+            raise ParameterError(
+                f"seed has {len(seeds)} entries, expected num_envs = {self.num_envs}"
+            )
         return seeds
 
     def _restart(self, idx: np.ndarray, options, seeds=None):
@@ -407,11 +435,12 @@ class CoreVectorEnv(_DesignAccess, OracleAccess, VectorEnv):
         else:  # one draw per copy from its own generator (a Python loop at resets only)
             for k, i in enumerate(idx):
                 if seeds is not None or self._scenario_rngs[i] is None:
-                    self._scenario_rngs[i] = scenario_generator(
-                        None if seeds is None else seeds[k])
-                self.scenarios[i] = {**self.scenario_sampler.sample(self._scenario_rngs[i]),
-                                     **(options or {})}
-                self.core.reset_copies(idx[k:k + 1], [rngs[k]], self.scenarios[i])
+                    self._scenario_rngs[i] = scenario_generator(None if seeds is None else seeds[k])
+                self.scenarios[i] = {
+                    **self.scenario_sampler.sample(self._scenario_rngs[i]),
+                    **(options or {}),
+                }
+                self.core.reset_copies(idx[k : k + 1], [rngs[k]], self.scenarios[i])
         self._noise.assign(idx, rngs, self.core.noise_widths(idx))
         self._t0[idx] = self._t
         self._t_trunc = int(self._t0.min()) + self.core.episode_steps
@@ -451,15 +480,21 @@ class CoreVectorEnv(_DesignAccess, OracleAccess, VectorEnv):
             if mask.dtype != bool:
                 raise ParameterError(f"reset_mask must be booleans, got {mask.dtype} values")
             if mask.shape != (self.num_envs,):
-                raise ParameterError(f"reset_mask has shape {mask.shape}, expected ({self.num_envs},)")
+                raise ParameterError(
+                    f"reset_mask has shape {mask.shape}, expected ({self.num_envs},)"
+                )
             idx = np.flatnonzero(mask)
         seeds = self._seeds(seed)
         self._restart(idx, options or None, [seeds[i] for i in idx] if seed is not None else None)
         self._pending[idx] = False
         self._any_pending = bool(self._pending.any())
         self._reset_done = True
-        return (self._copy(self.core.observe()), self._infos(
-            self._to_out(np.zeros((self.num_envs,) + self.single_action_space.shape, bool))))
+        return (
+            self._copy(self.core.observe()),
+            self._infos(
+                self._to_out(np.zeros((self.num_envs,) + self.single_action_space.shape, bool))
+            ),
+        )
 
     def step(self, actions):
         if not self._reset_done:

@@ -141,8 +141,16 @@ from vibrogym.envs.rendering import figure_to_rgb, new_figure
 from vibrogym.envs.scenario import merge_scenario, timed_events
 from vibrogym.errors import ParameterError, check_range
 from vibrogym.plants.amb import AMBParams, AMBSimulator, DecentralizedPD, dynamics, linear_model
-from vibrogym.plants.amb.layout import (CONSTANTS, N_AXES, NOISE, RIGID_COORDS, ROW, STATE,
-                                        AMBLayout, Block)
+from vibrogym.plants.amb.layout import (
+    CONSTANTS,
+    N_AXES,
+    NOISE,
+    RIGID_COORDS,
+    ROW,
+    STATE,
+    AMBLayout,
+    Block,
+)
 from vibrogym.plants.amb.rotor import N_STATES, PLANE_POS
 
 SCENARIOS: dict[str, dict] = {
@@ -151,8 +159,16 @@ SCENARIOS: dict[str, dict] = {
     "unbalance": {"speed_rpm": 6000.0, "unbalance_kg_m": 2e-6, "start_offset_std": 5e-6},
     "force_step": {"force_steps": [{"time": 0.1, "force": [0.0, 0.0, -1.0, -1.0]}]},
 }
-SCENARIO_KEYS = {"name", "start_offset", "start_offset_std", "speed_rpm", "unbalance_kg_m",
-                 "unbalance_phase", "force_steps", "sensor_noise_m"}
+SCENARIO_KEYS = {
+    "name",
+    "start_offset",
+    "start_offset_std",
+    "speed_rpm",
+    "unbalance_kg_m",
+    "unbalance_phase",
+    "force_steps",
+    "sensor_noise_m",
+}
 #: Declared scale of the gaps (m): the sensor observation is ``gap / 2^-17 m`` (7.63 um, a power
 #: of two near the reward's 10 um, :mod:`vibrogym.envs.observation`; touchdown at 26).
 GAP_SCALE_M = 2.0**-17
@@ -169,30 +185,46 @@ class AMBSpindleConfig(EnvConfig):
     ENV: ClassVar[str] = "AMBSpindle-v1"
     ALIASES: ClassVar[dict[str, str]] = {"sensor_noise_m": "sensor_noise_std"}
 
-    plant: Any = param(None, "plant", "AMBParams fields overriding the defaults",
-                       choices=tuple(f.name for f in fields(AMBParams)),
-                       what="a dict of AMBParams fields")
-    control_rate_hz: float = param(2500.0, "number", "control (sampling) rate", "Hz",
-                                   500.0, 20000.0)
-    substeps: int | None = param(None, "optional_integer", "integration sub-steps per "
-                                 "control step (None: about 10 kHz)", "", 1, 64)
-    episode_length_s: float = param(1.0, "number", "episode length (rounded to whole steps)",
-                                    "s", one_step, 3600.0)
-    sensor_noise_std: float = param(0.2e-6, "number", "gap sensor noise standard deviation",
-                                    "m", 0.0, 1e-4)
-    force_noise_n: float = param(0.0, "number", "random process force standard deviation",
-                                 "N", 0.0, 10.0)
+    plant: Any = param(
+        None,
+        "plant",
+        "AMBParams fields overriding the defaults",
+        choices=tuple(f.name for f in fields(AMBParams)),
+        what="a dict of AMBParams fields",
+    )
+    control_rate_hz: float = param(
+        2500.0, "number", "control (sampling) rate", "Hz", 500.0, 20000.0
+    )
+    substeps: int | None = param(
+        None,
+        "optional_integer",
+        "integration sub-steps per control step (None: about 10 kHz)",
+        "",
+        1,
+        64,
+    )
+    episode_length_s: float = param(
+        1.0, "number", "episode length (rounded to whole steps)", "s", one_step, 3600.0
+    )
+    sensor_noise_std: float = param(
+        0.2e-6, "number", "gap sensor noise standard deviation", "m", 0.0, 1e-4
+    )
+    force_noise_n: float = param(
+        0.0, "number", "random process force standard deviation", "N", 0.0, 10.0
+    )
     gap_ref_m: float = param(10e-6, "number", "gap of unit cost", "m", 1e-9, 1e-3)
-    control_weight: float = param(1.0, "number", "factor on the reward's control cost", "",
-                                  0.0, 1e6)
-    touchdown_penalty: float = param(100.0, "number", "reward penalty at touchdown", "",
-                                     0.0, 1e9)
+    control_weight: float = param(
+        1.0, "number", "factor on the reward's control cost", "", 0.0, 1e6
+    )
+    touchdown_penalty: float = param(100.0, "number", "reward penalty at touchdown", "", 0.0, 1e9)
     obs_window: int = param(1, "integer", "observations stacked per step", "", 1, 64)
-    obs_speed: bool = param(False, "bool", "append the tachometer reading (rpm / 10000) to "
-                            "the observation")
+    obs_speed: bool = param(
+        False, "bool", "append the tachometer reading (rpm / 10000) to the observation"
+    )
     expose_state: bool = param(False, "bool", "add the simulation state to info")
-    internal_controller: bool = param(True, "bool", "the decentralised PD closes the loop "
-                                      "(the agent adds to its commands)")
+    internal_controller: bool = param(
+        True, "bool", "the decentralised PD closes the loop (the agent adds to its commands)"
+    )
     scenario: Any = param("levitate", "downstream", "default scenario (a name or a dict)")
     observation: str = param("sensors", "downstream", "observation mode")
 
@@ -212,8 +244,11 @@ class AMBSpindleCore(BatchedCore):
         c = self.config = AMBSpindleConfig.from_kwargs(**config)
         self.params = AMBParams(**(c.plant or {}))
         self.dt = 1.0 / c.control_rate_hz
-        sub = (c.substeps if c.substeps is not None
-               else max(1, int(round(SUBSTEP_RATE_HZ / c.control_rate_hz))))
+        sub = (
+            c.substeps
+            if c.substeps is not None
+            else max(1, int(round(SUBSTEP_RATE_HZ / c.control_rate_hz)))
+        )
         self.episode_steps = int(round(c.episode_length_s / self.dt))
         self.episode_length = self.episode_steps * self.dt
         self.sensor_noise_std = c.sensor_noise_std
@@ -236,10 +271,10 @@ class AMBSpindleCore(BatchedCore):
         self.noise_dim = NOISE.width  # 4 sensor noises, 4 process forces
         self.single_action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
         self.obs_speed = c.obs_speed
-        parts = ((ObservationPart("speed", [SPEED_SCALE_RPM], 0.0, 1.0),) if self.obs_speed
-                 else ())
-        self.obs_map = ObservationMap(c.observation, np.full(4, GAP_SCALE_M),
-                                      self._state_scale(), self.obs_window, parts)
+        parts = (ObservationPart("speed", [SPEED_SCALE_RPM], 0.0, 1.0),) if self.obs_speed else ()
+        self.obs_map = ObservationMap(
+            c.observation, np.full(4, GAP_SCALE_M), self._state_scale(), self.obs_window, parts
+        )
         # obs_speed: each copy's tachometer reading / SPEED_SCALE_RPM, set at its reset
         self._speed_obs = np.zeros((n, 1), dtype=np.float32)
         self.single_observation_space = self.obs_map.space
@@ -250,8 +285,9 @@ class AMBSpindleCore(BatchedCore):
         extra = row.width - row.simulator_width  # type: ignore[attr-defined]  # added by packed_layout
         self.sim = AMBSimulator(self.params, n, self.dt, sub, extra_columns=extra)
         self.i_eq = self.sim.i_eq
-        self.default_scenario = self._resolve(c.scenario if isinstance(c.scenario, dict)
-                                              else {"name": c.scenario})
+        self.default_scenario = self._resolve(
+            c.scenario if isinstance(c.scenario, dict) else {"name": c.scenario}
+        )
         self._t = 0
         self._t0 = np.zeros(n, dtype=np.int64)
         self.schedule = EventSchedule(n)
@@ -281,8 +317,10 @@ class AMBSpindleCore(BatchedCore):
         """``(n,)`` steps since each copy's reset (a new array)."""
         return self._t - self._t0
 
-    command = _column(ROW.command, "``(n, 4)`` current commands about the weight current of "
-                      "the step just taken (A).")
+    command = _column(
+        ROW.command,
+        "``(n, 4)`` current commands about the weight current of the step just taken (A).",
+    )
     y_true = _column(ROW.y_true, "``(n, 4)`` noise-free gaps after the step just taken (m).")
     noise_std = _column(ROW.std, "``(n, 1)`` sensor noise std of each copy's scenario (m).")
     force = _column(ROW.force, "``(n, 4)`` external bearing forces held over the step (N).")
@@ -296,12 +334,24 @@ class AMBSpindleCore(BatchedCore):
         (:class:`~vibrogym.plants.amb.layout.ConstantsLayout`)."""
         sim = self.sim
         return self.layout.constants.pack(  # type: ignore[attr-defined]  # added by packed_layout
-            num0=sim._num0, g0=sim._g0, limit=sim._limit, clear2=sim._clear2, dt=self.dt,
-            touchdown_penalty=self.touchdown_penalty, reward_scale=self.reward_scale,
-            force_noise=self.force_noise, substeps=sim.substeps,
-            has_pd=float(self.pd is not None), has_unbalance=float(sim._has_unbalance),
-            pd_order=self.layout.pd_order, i_eq=self.i_eq, action_scale=self.action_scale,
-            qd=self._qd, rd=self._rd, mid=sim._mid)
+            num0=sim._num0,
+            g0=sim._g0,
+            limit=sim._limit,
+            clear2=sim._clear2,
+            dt=self.dt,
+            touchdown_penalty=self.touchdown_penalty,
+            reward_scale=self.reward_scale,
+            force_noise=self.force_noise,
+            substeps=sim.substeps,
+            has_pd=float(self.pd is not None),
+            has_unbalance=float(sim._has_unbalance),
+            pd_order=self.layout.pd_order,
+            i_eq=self.i_eq,
+            action_scale=self.action_scale,
+            qd=self._qd,
+            rd=self._rd,
+            mid=sim._mid,
+        )
 
     def __getstate__(self):
         state = dict(self.__dict__)
@@ -317,10 +367,20 @@ class AMBSpindleCore(BatchedCore):
 
     # -- scenarios -----------------------------------------------------------------------
     def _resolve(self, options: dict | None) -> dict:
-        s = merge_scenario({"start_offset": [0.0] * 4, "start_offset_std": 0.0,
-                            "speed_rpm": 0.0, "unbalance_kg_m": 0.0, "unbalance_phase": 0.0,
-                            "force_steps": [], "sensor_noise_m": self.sensor_noise_std},
-                           SCENARIOS, options, SCENARIO_KEYS)
+        s = merge_scenario(
+            {
+                "start_offset": [0.0] * 4,
+                "start_offset_std": 0.0,
+                "speed_rpm": 0.0,
+                "unbalance_kg_m": 0.0,
+                "unbalance_phase": 0.0,
+                "force_steps": [],
+                "sensor_noise_m": self.sensor_noise_std,
+            },
+            SCENARIOS,
+            options,
+            SCENARIO_KEYS,
+        )
         lim = 0.7 * self.params.touchdown_clearance
         off = np.asarray(s["start_offset"], dtype=float)
         if off.shape != (4,):
@@ -328,8 +388,9 @@ class AMBSpindleCore(BatchedCore):
         for j, v in enumerate(off):
             check_range(f"scenario.start_offset[{j}]", v, -lim, lim, "m")
         steps = []
-        for where, ev in timed_events("force_steps", s["force_steps"], {"time", "force"},
-                                      "{'time': s, 'force': [4 N]}"):
+        for where, ev in timed_events(
+            "force_steps", s["force_steps"], {"time", "force"}, "{'time': s, 'force': [4 N]}"
+        ):
             t = check_range(f"{where}.time", ev.get("time"), 0.0, self.episode_length, "s")
             f = np.asarray(ev.get("force"), dtype=float)
             if f.shape != (4,):
@@ -337,18 +398,23 @@ class AMBSpindleCore(BatchedCore):
             for i, v in enumerate(f):
                 check_range(f"{where}.force[{i}]", v, -MAX_FORCE_N, MAX_FORCE_N, "N")
             steps.append((t, f))
-        return {"start_offset": off,
-                "start_offset_std": check_range("scenario.start_offset_std",
-                                                s["start_offset_std"], 0.0, lim / 3, "m"),
-                "speed_rpm": check_range("scenario.speed_rpm", s["speed_rpm"], 0.0, 10000.0,
-                                         "rpm"),
-                "unbalance_kg_m": check_range("scenario.unbalance_kg_m", s["unbalance_kg_m"],
-                                              0.0, 1e-4, "kg m"),
-                "unbalance_phase": check_range("scenario.unbalance_phase",
-                                               s["unbalance_phase"], -10.0, 10.0, "rad"),
-                "force_steps": sorted(steps, key=lambda e: e[0]),
-                "sensor_noise_m": check_range("scenario.sensor_noise_m", s["sensor_noise_m"],
-                                              0.0, 1e-4, "m")}
+        return {
+            "start_offset": off,
+            "start_offset_std": check_range(
+                "scenario.start_offset_std", s["start_offset_std"], 0.0, lim / 3, "m"
+            ),
+            "speed_rpm": check_range("scenario.speed_rpm", s["speed_rpm"], 0.0, 10000.0, "rpm"),
+            "unbalance_kg_m": check_range(
+                "scenario.unbalance_kg_m", s["unbalance_kg_m"], 0.0, 1e-4, "kg m"
+            ),
+            "unbalance_phase": check_range(
+                "scenario.unbalance_phase", s["unbalance_phase"], -10.0, 10.0, "rad"
+            ),
+            "force_steps": sorted(steps, key=lambda e: e[0]),
+            "sensor_noise_m": check_range(
+                "scenario.sensor_noise_m", s["sensor_noise_m"], 0.0, 1e-4, "m"
+            ),
+        }
 
     def reset_copies(self, idx, rngs, options):
         """Restart copies ``idx`` (see the module docstring). Lean on purpose: a policy that
@@ -392,17 +458,27 @@ class AMBSpindleCore(BatchedCore):
         row[idx, ROW.y_meas.cols] = gaps  # noise enters from the first step on
         self.window.buf[idx] = gaps[:, None, :]
         self.schedule.recount(self.k)
-        if (self._const is None
-                or self._const[CONSTANTS.has_unbalance.start] != float(sim._has_unbalance)):
+        if self._const is None or self._const[CONSTANTS.has_unbalance.start] != float(
+            sim._has_unbalance
+        ):
             self._const = self._kernel_constants()
         if sim._shared is not None and (self._mats is None or self._mats[0] is not sim._shared):
             Mz, Gu, g = sim._shared
-            self._mats = (sim._shared, *amb_kernel.amb_matrices(sim._P, Mz, Gu, g, sim._TbT,
-                                                                sim._TsT, self._env_constants.pd))
+            self._mats = (
+                sim._shared,
+                *amb_kernel.amb_matrices(
+                    sim._P, Mz, Gu, g, sim._TbT, sim._TsT, self._env_constants.pd
+                ),
+            )
         self._use_kernel = fast.HAVE_NUMBA and sim._tau != 0
-        self._kernel_ready = (self._use_kernel and self.obs_window == 1 and self.num_envs == 1
-                              and sim._shared is not None and self._mats is not None
-                              and self._mats[0] is sim._shared)
+        self._kernel_ready = (
+            self._use_kernel
+            and self.obs_window == 1
+            and self.num_envs == 1
+            and sim._shared is not None
+            and self._mats is not None
+            and self._mats[0] is sim._shared
+        )
 
     def noise_widths(self, idx):
         """Normals per step of copies ``idx``: all 8 (4 sensor, 4 process-force) if the copy's
@@ -436,11 +512,23 @@ class AMBSpindleCore(BatchedCore):
     def step(self, action, noise):
         event = self.events()
         shift_window(self.window.buf)
-        if (self._use_kernel and self.sim._shared is not None and self._mats is not None
-                and self._mats[0] is self.sim._shared):
+        if (
+            self._use_kernel
+            and self.sim._shared is not None
+            and self._mats is not None
+            and self._mats[0] is self.sim._shared
+        ):
             reward = np.empty(self.num_envs)
-            amb_kernel.amb_step(action, noise, self.sim.packed, self._const, self._mats[1],
-                                self._mats[2], self.window.last, reward)
+            amb_kernel.amb_step(
+                action,
+                noise,
+                self.sim.packed,
+                self._const,
+                self._mats[1],
+                self._mats[2],
+                self.window.last,
+                reward,
+            )
         else:
             reward = self._step_numpy(action, noise)
         self.tick(event)
@@ -455,18 +543,33 @@ class AMBSpindleCore(BatchedCore):
         if mats is None:  # (_kernel_ready is only set with the matrices built)
             raise RuntimeError("AMB kernel matrices missing: reset_copies() builds them")
         sched.quiet -= 1
-        reward = amb_kernel.amb_step_one(action.reshape(1, 4), noise, self.sim.packed,
-                                         self._const, mats[1], mats[2],
-                                         self.window.last, self._reward1)
+        reward = amb_kernel.amb_step_one(
+            action.reshape(1, 4),
+            noise,
+            self.sim.packed,
+            self._const,
+            mats[1],
+            mats[2],
+            self.window.last,
+            self._reward1,
+        )
         self._t += 1
         return reward, bool(self.sim.packed[0, ROW.touchdown.start])
 
     def env_constants(self) -> dynamics.EnvConstants:
         """The env's constants of :func:`vibrogym.plants.amb.dynamics.env_step` (numpy)."""
         pd = None if self.pd is None else (self.pd._AT, self.pd._BT, self.pd._C, self.pd._D)
-        return dynamics.EnvConstants(self.action_scale, self.i_eq, pd, self.sim._TsT, self._qd,
-                                     self._rd, self.reward_scale, self.touchdown_penalty,
-                                     self.force_noise)
+        return dynamics.EnvConstants(
+            self.action_scale,
+            self.i_eq,
+            pd,
+            self.sim._TsT,
+            self._qd,
+            self._rd,
+            self.reward_scale,
+            self.touchdown_penalty,
+            self.force_noise,
+        )
 
     def _step_numpy(self, action, noise):
         """The step of :meth:`step` by the definition :func:`~vibrogym.plants.amb.dynamics.env_step`
@@ -476,10 +579,27 @@ class AMBSpindleCore(BatchedCore):
         X = None if self.pd is None else np.ascontiguousarray(pd).reshape(N_AXES * n, -1)
         y_meas = self._col(ROW.y_meas)
         out = dynamics.env_step(
-            sim.state, sim._r_prev, X, y_meas, self.force, sim.theta, sim.omega,
-            sim.unb_amp if sim._has_unbalance else None, sim.touchdown,
-            self._col(ROW.std), action, noise, self._env_constants, sim.propagators(),
-            sim.magnet, sim._mid, sim._limit, sim._clear2, sim._TbT, sim._tau == 0)
+            sim.state,
+            sim._r_prev,
+            X,
+            y_meas,
+            self.force,
+            sim.theta,
+            sim.omega,
+            sim.unb_amp if sim._has_unbalance else None,
+            sim.touchdown,
+            self._col(ROW.std),
+            action,
+            noise,
+            self._env_constants,
+            sim.propagators(),
+            sim.magnet,
+            sim._mid,
+            sim._limit,
+            sim._clear2,
+            sim._TbT,
+            sim._tau == 0,
+        )
         sim.commit(out["s"], out["r_prev"], out["touchdown"])
         if X is not None:
             pd[:] = out["pd_state"].reshape(n, -1)
@@ -493,8 +613,9 @@ class AMBSpindleCore(BatchedCore):
     def observe(self):
         """The observation of :attr:`obs_map` (:mod:`vibrogym.envs.observation`; a new array):
         the gap window (or the state), then the tachometer entry with ``obs_speed``."""
-        return self.obs_map(self.window.obs, self.sim.state,
-                            (self._speed_obs,) if self.obs_speed else ())
+        return self.obs_map(
+            self.window.obs, self.sim.state, (self._speed_obs,) if self.obs_speed else ()
+        )
 
     def _state_scale(self) -> np.ndarray:
         """Declared state scale (module docstring): positions that move the rotor by
@@ -509,11 +630,17 @@ class AMBSpindleCore(BatchedCore):
     def info(self):
         sim = self.sim
         td = sim.touchdown
-        out = {"time": self.k * self.dt, "gap_true": self.y_true.copy(),
-               "current_command": self.command.copy(), "coil_current": sim.currents(),
-               "current_saturated": self._col(ROW.saturated) != 0.0,
-               "external_force": self.force.copy(), "speed_rpm": sim.speed_rpm.copy(),
-               "touchdown": td, "termination_reason": np.where(td, "touchdown", "")}
+        out = {
+            "time": self.k * self.dt,
+            "gap_true": self.y_true.copy(),
+            "current_command": self.command.copy(),
+            "coil_current": sim.currents(),
+            "current_saturated": self._col(ROW.saturated) != 0.0,
+            "external_force": self.force.copy(),
+            "speed_rpm": sim.speed_rpm.copy(),
+            "touchdown": td,
+            "termination_reason": np.where(td, "touchdown", ""),
+        }
         if self.expose_state:
             out["state"] = sim.state.copy()
         return out
@@ -522,13 +649,17 @@ class AMBSpindleCore(BatchedCore):
         row = self.sim.packed[i].copy()  # one copy; the array entries are views of it
         td = row[ROW.touchdown.start] != 0.0  # numpy scalars: the types of info()[key][i]
         state = row[ROW.state.cols]
-        out = {"time": np.float64((self._t - int(self._t0[i])) * self.dt),
-               "gap_true": row[ROW.y_true.cols], "current_command": row[ROW.command.cols],
-               "coil_current": state[STATE.current.cols],
-               "current_saturated": row[ROW.saturated.cols] != 0.0,
-               "external_force": row[ROW.force.cols],
-               "speed_rpm": self.sim.speed_rpm[i], "touchdown": td,
-               "termination_reason": np.str_("touchdown" if td else "")}
+        out = {
+            "time": np.float64((self._t - int(self._t0[i])) * self.dt),
+            "gap_true": row[ROW.y_true.cols],
+            "current_command": row[ROW.command.cols],
+            "coil_current": state[STATE.current.cols],
+            "current_saturated": row[ROW.saturated.cols] != 0.0,
+            "external_force": row[ROW.force.cols],
+            "speed_rpm": self.sim.speed_rpm[i],
+            "touchdown": td,
+            "termination_reason": np.str_("touchdown" if td else ""),
+        }
         if self.expose_state:
             out["state"] = state
         return out
@@ -539,20 +670,27 @@ class AMBSpindleCore(BatchedCore):
         z = np.linspace(-p.rotor_length / 2, p.rotor_length / 2, 41)
         q = self.sim.state[i, STATE.position.cols]
         phi = p.mode_shape(z)
-        for row, (plane, cols) in enumerate((("horizontal x", PLANE_POS["x"]),
-                                             ("vertical y", PLANE_POS["y"]))):
+        for row, (plane, cols) in enumerate(
+            (("horizontal x", PLANE_POS["x"]), ("vertical y", PLANE_POS["y"]))
+        ):
             ax = fig.add_subplot(2, 1, row + 1)
             disp = q[cols[0]] + z * q[cols[1]] + phi * q[cols[2]]
             ax.plot(z * 1e3, disp * 1e6, "k", lw=3)
             for zb in p.bearing_z:
-                ax.plot([zb * 1e3] * 2, [-p.touchdown_clearance * 1e6,
-                                         p.touchdown_clearance * 1e6], color="tab:red", lw=1)
+                ax.plot(
+                    [zb * 1e3] * 2,
+                    [-p.touchdown_clearance * 1e6, p.touchdown_clearance * 1e6],
+                    color="tab:red",
+                    lw=1,
+                )
             ax.axhline(0.0, color="0.7", lw=1)
             ax.set_ylim(-1.1 * p.touchdown_clearance * 1e6, 1.1 * p.touchdown_clearance * 1e6)
             ax.set_ylabel(f"{plane} (um)")
             if row == 0:
-                ax.set_title(f"t = {self.k[i] * self.dt:.3f} s, {self.sim.speed_rpm[i]:.0f} rpm"
-                             + ("  TOUCHDOWN" if self.sim.touchdown[i] else ""))
+                ax.set_title(
+                    f"t = {self.k[i] * self.dt:.3f} s, {self.sim.speed_rpm[i]:.0f} rpm"
+                    + ("  TOUCHDOWN" if self.sim.touchdown[i] else "")
+                )
         ax.set_xlabel("axial position (mm)")
         return figure_to_rgb(fig)
 
@@ -589,10 +727,13 @@ class AMBSpindleCore(BatchedCore):
           step (a force step shows one step late).
         """
         sim = self.sim
-        return {"unbalance_kg_m": float(sim.unbalance[i]),
-                "unbalance_angle": float(sim.theta[i]), "speed_rad_s": float(sim.omega[i]),
-                "unbalance_input": self._force_input() @ sim._Tu.T,
-                "external_force": self.force[i].copy()}
+        return {
+            "unbalance_kg_m": float(sim.unbalance[i]),
+            "unbalance_angle": float(sim.theta[i]),
+            "speed_rad_s": float(sim.omega[i]),
+            "unbalance_input": self._force_input() @ sim._Tu.T,
+            "external_force": self.force[i].copy(),
+        }
 
     def _force_input(self) -> np.ndarray:
         """``(16, 6)``: generalised forces -> state derivative of :meth:`design_model` (the
@@ -607,21 +748,28 @@ class AMBSpindleCore(BatchedCore):
         """``params`` (:class:`~vibrogym.plants.amb.AMBParams`), ``internal_controller``
         (bool), ``pd`` (the rig's :class:`~vibrogym.plants.amb.DecentralizedPD`, or None
         without the internal controller) and ``i_eq`` ((4,) A, the bias/equilibrium currents)."""
-        return {"params": self.params, "internal_controller": self.internal_controller,
-                "pd": self.pd, "i_eq": self.i_eq}
+        return {
+            "params": self.params,
+            "internal_controller": self.internal_controller,
+            "pd": self.pd,
+            "i_eq": self.i_eq,
+        }
 
     def design_noise(self) -> dict:
         """``disturbance_std`` (N per bearing axis: the process force, at least 0.01 N) and
         ``sensor_std`` (m: the sensor noise, at least 0.01 um)."""
-        return {"disturbance_std": np.full(4, max(self.force_noise, 0.01)),
-                "sensor_std": np.full(4, max(self.sensor_noise_std, 1e-8))}
+        return {
+            "disturbance_std": np.full(4, max(self.force_noise, 0.01)),
+            "sensor_std": np.full(4, max(self.sensor_noise_std, 1e-8)),
+        }
 
     def evaluation_hints(self, i: int = 0) -> EvaluationHints:
         """See :meth:`BatchedCore.evaluation_hints`; mode: the rotor's first bending mode."""
         table = self.schedule.table("force_step")[i]
         ev = table[table >= 0]
         return EvaluationHints(
-            output_keys=("gap_true",), command_key="current_command",
+            output_keys=("gap_true",),
+            command_key="current_command",
             command_limit=self.action_scale,
             output_names=("x_left", "x_right", "y_left", "y_right"),
             output_units=("m", "m", "m", "m"),
@@ -630,7 +778,8 @@ class AMBSpindleCore(BatchedCore):
             mode_freqs_hz=np.array([self.params.bending_frequency_hz]),
             # settled within 1 um (0.5 % of the clearance, 5 x the sensor noise): the
             # noise-driven gap motion, 0.5 um peak, is not a transient to settle
-            settling_floor=1e-6)
+            settling_floor=1e-6,
+        )
 
 
 class _Tachometer:

@@ -100,11 +100,13 @@ def _converter(xp, dtype, device):
         if a is None or isinstance(a, torch.Tensor):
             return a
         return torch.as_tensor(np.asarray(a, dtype=float), dtype=dtype, device=device)
+
     return conv
 
 
-def params_from_core(core, *, xp=None, dtype=None, device=None, force_constant=None,
-                     bias_current=None, air_gap=None) -> AMBStepParams:
+def params_from_core(
+    core, *, xp=None, dtype=None, device=None, force_constant=None, bias_current=None, air_gap=None
+) -> AMBStepParams:
     """:class:`AMBStepParams` of a reset :class:`~vibrogym.envs.amb.AMBSpindleCore` (its
     propagators at its copies' speeds) on ``xp`` (torch by default; float64, CPU).
 
@@ -131,23 +133,50 @@ def params_from_core(core, *, xp=None, dtype=None, device=None, force_constant=N
     prop = dynamics.Propagators(PT, T(p.MzT), T(p.GuT), T(p.g), T(p.Mz), T(p.Gu))
     pd = core.pd
     env = dynamics.EnvConstants(
-        T(core.action_scale), T(core.i_eq),
+        T(core.action_scale),
+        T(core.i_eq),
         None if pd is None else (T(pd._AT), T(pd._BT), T(pd._C), pd._D),
-        T(sim._TsT), T(core._qd), T(core._rd), core.reward_scale, core.touchdown_penalty,
-        core.force_noise)
+        T(sim._TsT),
+        T(core._qd),
+        T(core._rd),
+        core.reward_scale,
+        core.touchdown_penalty,
+        core.force_noise,
+    )
     from vibrogym.envs.amb import GAP_SCALE_M
 
     sc = core.default_scenario
-    return AMBStepParams(env, prop, dynamics.Magnet(rk * i0, g0), tuple(float(h) for h in sim._mid),
-                         sim._limit, sim._clear2, T(sim._TbT), sim._tau == 0, core.dt,
-                         GAP_SCALE_M, T(sim.s_eq), T(core._offset_map),
-                         None if pd is None else T(core._pd_gain),
-                         (float(sim.omega[0]), float(sim.unb_amp[0]), sc["unbalance_phase"]),
-                         k, i0, g0)
+    return AMBStepParams(
+        env,
+        prop,
+        dynamics.Magnet(rk * i0, g0),
+        tuple(float(h) for h in sim._mid),
+        sim._limit,
+        sim._clear2,
+        T(sim._TbT),
+        sim._tau == 0,
+        core.dt,
+        GAP_SCALE_M,
+        T(sim.s_eq),
+        T(core._offset_map),
+        None if pd is None else T(core._pd_gain),
+        (float(sim.omega[0]), float(sim.unb_amp[0]), sc["unbalance_phase"]),
+        k,
+        i0,
+        g0,
+    )
 
 
-def amb_params(*, xp=None, dtype=None, device=None, force_constant=None, bias_current=None,
-               air_gap=None, **env_kwargs) -> AMBStepParams:
+def amb_params(
+    *,
+    xp=None,
+    dtype=None,
+    device=None,
+    force_constant=None,
+    bias_current=None,
+    air_gap=None,
+    **env_kwargs,
+) -> AMBStepParams:
     """:class:`AMBStepParams` of ``AMBSpindle-v1`` made with ``env_kwargs`` (the env's
     keyword arguments; the scenario's speed and unbalance are taken from its default
     scenario; ``obs_speed=True`` is refused with a
@@ -161,11 +190,18 @@ def amb_params(*, xp=None, dtype=None, device=None, force_constant=None, bias_cu
             "obs_speed = True is not supported by the functional API "
             "(vibrogym.envs.amb_functional): its step returns the newest gaps only (the speed "
             "is state.omega, rad/s); use the torch vector env (backend='torch'), which "
-            "supports it")
+            "supports it"
+        )
     core.reset_copies(np.zeros(1, dtype=np.intp), [np.random.default_rng(0)], None)
-    return params_from_core(core, xp=xp, dtype=dtype, device=device,
-                            force_constant=force_constant, bias_current=bias_current,
-                            air_gap=air_gap)
+    return params_from_core(
+        core,
+        xp=xp,
+        dtype=dtype,
+        device=device,
+        force_constant=force_constant,
+        bias_current=bias_current,
+        air_gap=air_gap,
+    )
 
 
 def reset(params: AMBStepParams, start_offset) -> AMBState:
@@ -177,19 +213,30 @@ def reset(params: AMBStepParams, start_offset) -> AMBState:
     n = start_offset.shape[0]
     rigid = start_offset @ params.offset_map  # (n, 4): the RIGID_COORDS x_c, beta_x, y_c, beta_y
     zero = xp.zeros((n,), dtype=start_offset.dtype)
-    cols = [rigid[:, RIGID_COORDS.index(j)] if j in RIGID_COORDS else zero
-            for j in range(N_STATES)]
+    cols = [rigid[:, RIGID_COORDS.index(j)] if j in RIGID_COORDS else zero for j in range(N_STATES)]
     s = params.s_eq + xp.stack(cols, axis=1)
     gaps = s[:, STATE.position.cols] @ params.env.TsT
     sT = s.T
     r_prev = dynamics.magnet_residual(params.prop.PT @ sT, params.magnet).T
-    pd = None if params.pd_gain is None else xp.reshape(gaps[..., None] * params.pd_gain,
-                                                        (4 * n, -1))
+    pd = (
+        None
+        if params.pd_gain is None
+        else xp.reshape(gaps[..., None] * params.pd_gain, (4 * n, -1))
+    )
     omega, amp, phase = params.speed
     full = lambda v: xp.full((n,), v, dtype=start_offset.dtype)  # noqa: E731
-    return AMBState(s, r_prev, pd, gaps, xp.zeros((n, 4), dtype=start_offset.dtype),
-                    full(phase), full(omega), full(amp), xp.zeros((n,), dtype=xp.bool),
-                    xp.zeros((n, 1), dtype=start_offset.dtype))
+    return AMBState(
+        s,
+        r_prev,
+        pd,
+        gaps,
+        xp.zeros((n, 4), dtype=start_offset.dtype),
+        full(phase),
+        full(omega),
+        full(amp),
+        xp.zeros((n,), dtype=xp.bool),
+        xp.zeros((n, 1), dtype=start_offset.dtype),
+    )
 
 
 def step(params: AMBStepParams, state: AMBState, action, noise):
@@ -199,12 +246,34 @@ def step(params: AMBStepParams, state: AMBState, action, noise):
     dynamics), ``noise`` (n, w) standard normals, ``w`` = 0 (noise-free), 4 (sensor noise
     of ``state.std``) or 8 (and the process force of ``force_noise_n``).
     """
-    out = dynamics.env_step(state.s, state.r_prev, state.pd, state.y_meas, state.force,
-                            state.theta, state.omega, state.unb_amp, state.touchdown,
-                            state.std, action, noise, params.env, params.prop, params.magnet,
-                            params.mid, params.limit, params.clear2, params.TbT,
-                            params.ideal_amplifier)
-    new = state._replace(s=out["s"], r_prev=out["r_prev"], pd=out["pd_state"],
-                         y_meas=out["y_meas"], touchdown=out["touchdown"],
-                         theta=state.theta + state.omega * params.dt)
+    out = dynamics.env_step(
+        state.s,
+        state.r_prev,
+        state.pd,
+        state.y_meas,
+        state.force,
+        state.theta,
+        state.omega,
+        state.unb_amp,
+        state.touchdown,
+        state.std,
+        action,
+        noise,
+        params.env,
+        params.prop,
+        params.magnet,
+        params.mid,
+        params.limit,
+        params.clear2,
+        params.TbT,
+        params.ideal_amplifier,
+    )
+    new = state._replace(
+        s=out["s"],
+        r_prev=out["r_prev"],
+        pd=out["pd_state"],
+        y_meas=out["y_meas"],
+        touchdown=out["touchdown"],
+        theta=state.theta + state.omega * params.dt,
+    )
     return new, out["y_meas"] / params.gap_scale, out["reward"]

@@ -151,13 +151,19 @@ def amb_matrices(P, Mz, Gu, g, TbT, TsT, pd) -> tuple[np.ndarray, np.ndarray]:
         ints += row.tolist()
         f_head[f"{name}_val"] = MATRIX_FLOATS.width + len(fl)
         fl += val.tolist()
-    dense = {"g": g, "tbt": TbT, "tst": TsT, **dict(zip(("pd_a", "pd_b", "pd_c", "pd_d"),
-                                                         pd or ((), (), (), ())))}
+    dense = {
+        "g": g,
+        "tbt": TbT,
+        "tst": TsT,
+        **dict(zip(("pd_a", "pd_b", "pd_c", "pd_d"), pd or ((), (), (), ()))),
+    }
     for name, block in dense.items():
         f_head[name] = MATRIX_FLOATS.width + len(fl)
         fl += np.asarray(block, dtype=float).ravel().tolist()
-    return (np.concatenate([MATRIX_FLOATS.pack(**f_head), fl]),
-            np.concatenate([MATRIX_INTS.pack(**i_head), ints]).astype(np.int64))
+    return (
+        np.concatenate([MATRIX_FLOATS.pack(**f_head), fl]),
+        np.concatenate([MATRIX_INTS.pack(**i_head), ints]).astype(np.int64),
+    )
 
 
 def _sparse_product_py(out, src, src_off, mi, mf, ptr, row, val, ncols, m):
@@ -184,8 +190,11 @@ def _sparse_product_py(out, src, src_off, mi, mf, ptr, row, val, ncols, m):
 
 #: :func:`_sparse_product_py` compiled and inlined into the kernel (numba), the name the
 #: kernel calls.
-_sparse_product = (numba.njit(inline="always", cache=True, nogil=True)(_sparse_product_py)
-                   if HAVE_NUMBA else _sparse_product_py)
+_sparse_product = (
+    numba.njit(inline="always", cache=True, nogil=True)(_sparse_product_py)
+    if HAVE_NUMBA
+    else _sparse_product_py
+)
 
 
 def _bearing_product_py(out, src, src_off, mf, off, m):
@@ -203,13 +212,19 @@ def _bearing_product_py(out, src, src_off, mf, off, m):
 
 
 #: :func:`_bearing_product_py` compiled and inlined into the kernel (numba).
-_bearing_product = (numba.njit(inline="always", cache=True, nogil=True)(_bearing_product_py)
-                    if HAVE_NUMBA else _bearing_product_py)
+_bearing_product = (
+    numba.njit(inline="always", cache=True, nogil=True)(_bearing_product_py)
+    if HAVE_NUMBA
+    else _bearing_product_py
+)
 
 #: :func:`vibrogym.plants.amb.dynamics.pair_residual` (the exact magnet law, the same
 #: function the array-API step calls) compiled for the kernel's scalars and inlined.
-_pair_residual = (numba.njit(inline="always", nogil=True, error_model="numpy")(pair_residual)
-                  if HAVE_NUMBA else pair_residual)
+_pair_residual = (
+    numba.njit(inline="always", nogil=True, error_model="numpy")(pair_residual)
+    if HAVE_NUMBA
+    else pair_residual
+)
 
 
 def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
@@ -248,8 +263,12 @@ def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
     o_ua, o_td, o_pd, o_y = ROW.unb_amp.start, ROW.touchdown.start, ROW.pd.start, ROW.y_meas.start
     o_f, o_cmd, o_yt = ROW.force.start, ROW.command.start, ROW.y_true.start
     o_sat, o_std = ROW.saturated.start, ROW.std.start
-    z_s, z_f, z_u, z_d = (SUBSTEP.state.start, SUBSTEP.force.start, SUBSTEP.unbalance.start,
-                          SUBSTEP.residual_step.start)
+    z_s, z_f, z_u, z_d = (
+        SUBSTEP.state.start,
+        SUBSTEP.force.start,
+        SUBSTEP.unbalance.start,
+        SUBSTEP.residual_step.start,
+    )
     t_ip, t_in, t_xp = MAGNET.i_pos.start, MAGNET.i_neg.start, MAGNET.x_pos.start
     t_xn, t_lin = MAGNET.x_neg.start, MAGNET.linear.start
     pos = STATE.position.start
@@ -329,8 +348,15 @@ def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
             _sparse_product(t, z, z_s, mi, mf, p_ptr, p_row, p_val, _T_ROWS, m)
             for a in range(N_AXES):  # exact pair force minus its linearisation
                 for b in range(m):
-                    res = _pair_residual(num0, g0, t[t_ip + a, b], t[t_in + a, b],
-                                         t[t_xp + a, b], t[t_xn + a, b], t[t_lin + a, b])
+                    res = _pair_residual(
+                        num0,
+                        g0,
+                        t[t_ip + a, b],
+                        t[t_in + a, b],
+                        t[t_xp + a, b],
+                        t[t_xn + a, b],
+                        t[t_lin + a, b],
+                    )
                     z[z_d + a, b] = res - rp[a, b]
                     z[z_f + a, b] = res + fext[a, b]
                     rp[a, b] = res
@@ -397,9 +423,23 @@ def _amb_step(action, noise, st, c, mf, mi, obs_last, reward):
 
 #: Fingerprint of what the kernel compiles in from other modules: numba's cache checks
 #: only this file, so a changed layout or magnet law must name a new cache entry.
-_CACHE_KEY = hashlib.sha256(repr((ROW, CONSTANTS, SUBSTEP, MAGNET, NOISE, AXIS, STATE,
-                                  MATRIX_INTS, MATRIX_FLOATS, pair_residual.__code__.co_code,
-                                  pair_residual.__code__.co_consts)).encode()).hexdigest()[:12]
+_CACHE_KEY = hashlib.sha256(
+    repr(
+        (
+            ROW,
+            CONSTANTS,
+            SUBSTEP,
+            MAGNET,
+            NOISE,
+            AXIS,
+            STATE,
+            MATRIX_INTS,
+            MATRIX_FLOATS,
+            pair_residual.__code__.co_code,
+            pair_residual.__code__.co_consts,
+        )
+    ).encode()
+).hexdigest()[:12]
 
 
 def _compile(chunk: int, name: str):
@@ -409,8 +449,7 @@ def _compile(chunk: int, name: str):
     is named by :data:`_CACHE_KEY`."""
     if not HAVE_NUMBA:
         return None
-    fn = types.FunctionType(_amb_step.__code__, {**_amb_step.__globals__, "CHUNK": chunk},
-                            name)
+    fn = types.FunctionType(_amb_step.__code__, {**_amb_step.__globals__, "CHUNK": chunk}, name)
     fn.__qualname__ = f"{name}_{_CACHE_KEY}"
     return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
 

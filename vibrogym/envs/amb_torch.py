@@ -48,14 +48,18 @@ from vibrogym.errors import EnvStateError, ParameterError
 from vibrogym.plants.amb import dynamics
 from vibrogym.plants.amb.layout import N_AXES, ROW, STATE
 
+
 class AMBTorchCore:
     """The AMB core with its state on a torch device (see the module docstring)."""
 
-    def __init__(self, host: AMBSpindleCore, device: torch.device, dtype: torch.dtype,
-                 magnet: dict):
+    def __init__(
+        self, host: AMBSpindleCore, device: torch.device, dtype: torch.dtype, magnet: dict
+    ):
         if host.sim._tau == 0:
-            raise ParameterError("plant.amplifier_bandwidth_hz = 0 (ideal amplifier) is not "
-                                 "supported by backend='torch'")
+            raise ParameterError(
+                "plant.amplifier_bandwidth_hz = 0 (ideal amplifier) is not "
+                "supported by backend='torch'"
+            )
         self.host = host
         self.device, self.dtype = device, dtype
         self._magnet = magnet
@@ -66,10 +70,13 @@ class AMBTorchCore:
         self.window: torch.Tensor | None = None  # (n, obs_window, 4) measured gaps, oldest first
         n = host.num_envs
         z = lambda *shape: torch.zeros(shape, dtype=dtype, device=device)  # noqa: E731
-        self.command, self.y_true, self.saturated = z(n, 4), z(n, 4), torch.zeros(
-            (n, 4), dtype=torch.bool, device=device)
+        self.command, self.y_true, self.saturated = (
+            z(n, 4),
+            z(n, 4),
+            torch.zeros((n, 4), dtype=torch.bool, device=device),
+        )
         om = host.obs_map
-        self._obs_scale = self._put(om.scale[:om.base_dim])  # the gaps' (or state's) scale
+        self._obs_scale = self._put(om.scale[: om.base_dim])  # the gaps' (or state's) scale
         # obs_speed: (n, 1) tachometer reading / SPEED_SCALE_RPM
         self._speed: torch.Tensor | None = None
 
@@ -91,20 +98,27 @@ class AMBTorchCore:
         """The host's packed rows as an :class:`AMBState` of device tensors."""
         h, sim = self.host, self.host.sim
         pd = h._col(h.layout.row.pd)
-        return AMBState(self._put(sim.state), self._put(sim._r_prev),
-                        None if h.pd is None else self._put(pd).reshape(N_AXES * h.num_envs, -1),
-                        self._put(h._col(ROW.y_meas)), self._put(h.force), self._put(sim.theta),
-                        self._put(sim.omega), self._put(sim.unb_amp),
-                        torch.as_tensor(sim.touchdown, device=self.device),
-                        self._put(h._col(ROW.std)))
+        return AMBState(
+            self._put(sim.state),
+            self._put(sim._r_prev),
+            None if h.pd is None else self._put(pd).reshape(N_AXES * h.num_envs, -1),
+            self._put(h._col(ROW.y_meas)),
+            self._put(h.force),
+            self._put(sim.theta),
+            self._put(sim.omega),
+            self._put(sim.unb_amp),
+            torch.as_tensor(sim.touchdown, device=self.device),
+            self._put(h._col(ROW.std)),
+        )
 
     def reset_copies(self, idx, rngs, options) -> None:
         self.host.reset_copies(idx, rngs, options)
         sim = self.host.sim
         key = id(sim._shared) if sim._shared is not None else tuple(sim.speed_rpm.tolist())
         if self.params is None or key != self._prop_key:  # new propagators (another speed)
-            self.params = params_from_core(self.host, dtype=self.dtype, device=self.device,
-                                           **self._magnet)
+            self.params = params_from_core(
+                self.host, dtype=self.dtype, device=self.device, **self._magnet
+            )
             self._prop_key = key
         fresh = self._host_state()
         gaps = fresh.s[:, STATE.position.cols] @ self.params.env.TsT
@@ -114,10 +128,20 @@ class AMBTorchCore:
         else:
             mask = torch.zeros(self.host.num_envs, dtype=torch.bool, device=self.device)
             mask[torch.as_tensor(idx, device=self.device)] = True
-            self.state = AMBState(*(None if new is None else torch.where(
-                mask.reshape((-1,) + (1,) * (new.dim() - 1)) if new.shape[0] == mask.shape[0]
-                else mask.repeat_interleave(N_AXES)[:, None], new, old)
-                for new, old in zip(fresh, self.state)))
+            self.state = AMBState(
+                *(
+                    None
+                    if new is None
+                    else torch.where(
+                        mask.reshape((-1,) + (1,) * (new.dim() - 1))
+                        if new.shape[0] == mask.shape[0]
+                        else mask.repeat_interleave(N_AXES)[:, None],
+                        new,
+                        old,
+                    )
+                    for new, old in zip(fresh, self.state)
+                )
+            )
             self.window = torch.where(mask[:, None, None], win, self.window)
         if self.host.obs_speed:  # the host's float32 entry, in the env's dtype
             self._speed = torch.as_tensor(self.host._speed_obs, device=self.device).to(self.dtype)
@@ -136,13 +160,35 @@ class AMBTorchCore:
         event = h.events()
         if event:  # the schedule set new held forces on the host
             st = st._replace(force=self._put(h.force))
-        out = dynamics.env_step(st.s, st.r_prev, st.pd, st.y_meas, st.force, st.theta,
-                                st.omega, st.unb_amp, st.touchdown, st.std, action,
-                                self._put(noise), p.env, p.prop, p.magnet, p.mid, p.limit,
-                                p.clear2, p.TbT)
-        self.state = st._replace(s=out["s"], r_prev=out["r_prev"], pd=out["pd_state"],
-                                 y_meas=out["y_meas"], touchdown=out["touchdown"],
-                                 theta=st.theta + st.omega * p.dt)
+        out = dynamics.env_step(
+            st.s,
+            st.r_prev,
+            st.pd,
+            st.y_meas,
+            st.force,
+            st.theta,
+            st.omega,
+            st.unb_amp,
+            st.touchdown,
+            st.std,
+            action,
+            self._put(noise),
+            p.env,
+            p.prop,
+            p.magnet,
+            p.mid,
+            p.limit,
+            p.clear2,
+            p.TbT,
+        )
+        self.state = st._replace(
+            s=out["s"],
+            r_prev=out["r_prev"],
+            pd=out["pd_state"],
+            y_meas=out["y_meas"],
+            touchdown=out["touchdown"],
+            theta=st.theta + st.omega * p.dt,
+        )
         self.window = push_window(window, out["y_meas"].T)
         self.command, self.y_true, self.saturated = out["command"], out["y_true"], out["saturated"]
         h.tick(event)
@@ -163,14 +209,21 @@ class AMBTorchCore:
         """The magnet law's parameters the simulation uses (one model): ``force_constant``,
         ``bias_current``, ``air_gap`` (tensors)."""
         p = self._episode()[0]
-        return [{"force_constant": p.force_constant, "bias_current": p.bias_current,
-                 "air_gap": p.air_gap}]
+        return [
+            {
+                "force_constant": p.force_constant,
+                "bias_current": p.bias_current,
+                "air_gap": p.air_gap,
+            }
+        ]
 
     def mark_parameters(self) -> list[dict]:
         """:meth:`model_parameters` as new leaves that require grad, the simulation rebuilt
         from them (a :meth:`detach`)."""
-        self._magnet = {k: v.detach().clone().requires_grad_(True)
-                        for k, v in self.model_parameters()[0].items()}
+        self._magnet = {
+            k: v.detach().clone().requires_grad_(True)
+            for k, v in self.model_parameters()[0].items()
+        }
         self.detach()
         return self.model_parameters()
 
@@ -179,8 +232,9 @@ class AMBTorchCore:
         rebuild the parameters' derived tensors from their leaves (``sqrt(k) i0`` ...), whose
         graph the last ``backward()`` freed."""
         _, state, window = self._episode()
-        self.params = params_from_core(self.host, dtype=self.dtype, device=self.device,
-                                       **self._magnet)
+        self.params = params_from_core(
+            self.host, dtype=self.dtype, device=self.device, **self._magnet
+        )
         self.state = state.detach()
         self.window = window.detach()
         self.command, self.y_true = self.command.detach(), self.y_true.detach()
@@ -195,12 +249,16 @@ class AMBTorchCore:
 
     def info(self) -> dict:
         h, state = self.host, self._episode()[1]
-        return {"time": torch.as_tensor(h.k * h.dt, device=self.device),
-                "gap_true": self.y_true, "current_command": self.command,
-                "coil_current": state.s[:, STATE.current.cols],
-                "current_saturated": self.saturated, "external_force": state.force,
-                "speed_rpm": torch.as_tensor(h.sim.speed_rpm, device=self.device),
-                "touchdown": state.touchdown}
+        return {
+            "time": torch.as_tensor(h.k * h.dt, device=self.device),
+            "gap_true": self.y_true,
+            "current_command": self.command,
+            "coil_current": state.s[:, STATE.current.cols],
+            "current_saturated": self.saturated,
+            "external_force": state.force,
+            "speed_rpm": torch.as_tensor(h.sim.speed_rpm, device=self.device),
+            "touchdown": state.touchdown,
+        }
 
     def render_copy(self, i: int) -> np.ndarray:
         self.host.sim.state[i] = self._episode()[1].s[i].detach().cpu().numpy()
@@ -227,17 +285,31 @@ class AMBTorchVectorEnv(TorchVectorEnv):
 
     core: AMBTorchCore
 
-    def __init__(self, num_envs: int = 1, *, device="cpu", dtype=torch.float64,
-                 autoreset_mode=AutoresetMode.NEXT_STEP, render_mode: str | None = None,
-                 force_constant=None, bias_current=None, air_gap=None, **config):
+    def __init__(
+        self,
+        num_envs: int = 1,
+        *,
+        device="cpu",
+        dtype=torch.float64,
+        autoreset_mode=AutoresetMode.NEXT_STEP,
+        render_mode: str | None = None,
+        force_constant=None,
+        bias_current=None,
+        air_gap=None,
+        **config,
+    ):
         self.device = resolve_device(device)
         self.dtype, _ = resolve_dtype(dtype)
         self._on_cpu = self.device.type == "cpu"
-        magnet = {"force_constant": force_constant, "bias_current": bias_current,
-                  "air_gap": air_gap}
+        magnet = {
+            "force_constant": force_constant,
+            "bias_current": bias_current,
+            "air_gap": air_gap,
+        }
         self.core_class = functools.partial(_make_core, self.device, self.dtype, magnet)
-        CoreVectorEnv.__init__(self, num_envs, autoreset_mode=autoreset_mode,
-                               render_mode=render_mode, **config)
+        CoreVectorEnv.__init__(
+            self, num_envs, autoreset_mode=autoreset_mode, render_mode=render_mode, **config
+        )
 
     def detach(self) -> None:
         """Cut the autograd graph of every copy's state (truncated back-propagation through

@@ -122,10 +122,16 @@ class NoiseStreams:
         generator or a new width refills at its next draw.
         """
         idx = np.atleast_1d(idx)
-        widths = (np.full(idx.size, self.dim, dtype=np.intp) if widths is None
-                  else np.minimum(widths, self.dim))
-        fresh = [i for i, rng, w in zip(idx.tolist(), rngs, widths.tolist())
-                 if rng is not self._rngs[i] or w != self._width[i]]
+        widths = (
+            np.full(idx.size, self.dim, dtype=np.intp)
+            if widths is None
+            else np.minimum(widths, self.dim)
+        )
+        fresh = [
+            i
+            for i, rng, w in zip(idx.tolist(), rngs, widths.tolist())
+            if rng is not self._rngs[i] or w != self._width[i]
+        ]
         for i, rng in zip(idx.tolist(), rngs):
             self._rngs[i] = rng
         self._width[idx] = widths
@@ -169,7 +175,7 @@ class NoiseStreams:
         cb = self._cbuf.view(records)[..., 0]  # (n, block) records of `width` normals
         sb = sbuf.view(records)[..., 0]
         for c in range(0, self._rows.size, _CHUNK):
-            sb[:, c:c + _CHUNK] = cb[c:c + _CHUNK].T
+            sb[:, c : c + _CHUNK] = cb[c : c + _CHUNK].T
         self._s_ok = True
 
     def draw(self, frozen: np.ndarray | None = None) -> np.ndarray:
@@ -205,8 +211,9 @@ class NoiseStreams:
             self._s_ok = False
         if fast.gather_noise is not None:  # one compiled pass (same numbers)
             out = np.empty((self._rows.size, self._cbuf.shape[2]))
-            lined_up = fast.gather_noise(self._cbuf, self._pos,
-                                         self._no_frozen if frozen is None else frozen, out)
+            lined_up = fast.gather_noise(
+                self._cbuf, self._pos, self._no_frozen if frozen is None else frozen, out
+            )
         else:
             if frozen is None:
                 out = self._cbuf[self._rows, self._pos]
@@ -248,22 +255,27 @@ def check_action(action, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray
     except ValueError:  # ragged nested lists
         raise ActionError(f"action {action!r} is not a rectangular array of numbers") from None
     if raw.dtype.kind not in "iuf":  # strings, bools, complex, objects (dicts, None ...)
-        raise ActionError(f"action must be real numbers (float or int), got {raw.dtype} "
-                          f"values: {action!r}"[:300])
+        raise ActionError(
+            f"action must be real numbers (float or int), got {raw.dtype} values: {action!r}"[:300]
+        )
     a = np.array(raw, dtype=np.float64)
     if a.shape != shape:
         raise ActionError(f"action has shape {a.shape}, expected {shape}")
     if a.size <= _SMALL_ACTION:
         inside = all(map(_WITHIN_ONE, map(abs, a.tolist() if a.ndim == 1 else a.ravel().tolist())))
     else:
-        inside = bool(np.minimum.reduce(a, axis=None) >= -1.0) and bool(np.maximum.reduce(a, axis=None) <= 1.0)
+        inside = bool(np.minimum.reduce(a, axis=None) >= -1.0) and bool(
+            np.maximum.reduce(a, axis=None) <= 1.0
+        )
     if inside:
         return a, np.zeros(shape, dtype=bool)
     if not np.isfinite(a).all():
         bad = np.argwhere(~np.isfinite(a))
-        raise ActionError(f"action contains NaN or inf at index {bad[0].tolist()}: {a.tolist()}"
-                          if a.size <= 16 else
-                          f"action contains NaN or inf at {len(bad)} entries, first at {bad[0].tolist()}")
+        raise ActionError(
+            f"action contains NaN or inf at index {bad[0].tolist()}: {a.tolist()}"
+            if a.size <= 16
+            else f"action contains NaN or inf at {len(bad)} entries, first at {bad[0].tolist()}"
+        )
     clipped = np.clip(a, -1.0, 1.0)
     return clipped, clipped != a
 
@@ -414,8 +426,11 @@ class BatchedCore(abc.ABC):
 
     def design_options(self) -> dict:
         """The keyword arguments :meth:`design_model` accepts, with their defaults."""
-        return {k: p.default for k, p in inspect.signature(self.design_model).parameters.items()
-                if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+        return {
+            k: p.default
+            for k, p in inspect.signature(self.design_model).parameters.items()
+            if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+        }
 
     def design_prior(self):
         """The :class:`~vibrogym.envs.contracts.DesignPrior` a multi-model design may grid

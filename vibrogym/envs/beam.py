@@ -173,25 +173,32 @@ class ViscoelasticBeamConfig(EnvConfig):
     ENV: ClassVar[str] = "ViscoelasticBeam-v1"
     ALIASES: ClassVar[dict[str, str]] = {"sensor_noise": "sensor_noise_std"}
 
-    control_rate_hz: float = param(1000.0, "number", "control (sampling) rate", "Hz",
-                                   800.0, 5000.0)
-    episode_length_s: float = param(5.0, "number", "episode length (rounded to whole steps)",
-                                    "s", one_step, 3600.0)
-    sensor_noise_std: float = param(0.02, "number", "strain sensor noise standard deviation",
-                                    "microstrain", 0.0, 1e3)
-    strain_ref: float = param(1.0, "number", "strain of unit cost (cost_output='strain')",
-                              "microstrain", 1e-6, 1e6)
-    deflection_ref: float = param(0.01, "number", "tip deflection of unit cost "
-                                  "(cost_output='tip')", "m", 1e-9, 10.0)
-    cost_output: str = param("tip", "choice", "the output the reward weighs",
-                             choices=tuple(COST_OUTPUTS))
-    control_weight: float = param(1.0, "number", "factor on the reward's control cost", "",
-                                  0.0, 1e6)
+    control_rate_hz: float = param(1000.0, "number", "control (sampling) rate", "Hz", 800.0, 5000.0)
+    episode_length_s: float = param(
+        5.0, "number", "episode length (rounded to whole steps)", "s", one_step, 3600.0
+    )
+    sensor_noise_std: float = param(
+        0.02, "number", "strain sensor noise standard deviation", "microstrain", 0.0, 1e3
+    )
+    strain_ref: float = param(
+        1.0, "number", "strain of unit cost (cost_output='strain')", "microstrain", 1e-6, 1e6
+    )
+    deflection_ref: float = param(
+        0.01, "number", "tip deflection of unit cost (cost_output='tip')", "m", 1e-9, 10.0
+    )
+    cost_output: str = param(
+        "tip", "choice", "the output the reward weighs", choices=tuple(COST_OUTPUTS)
+    )
+    control_weight: float = param(
+        1.0, "number", "factor on the reward's control cost", "", 0.0, 1e6
+    )
     obs_window: int = param(1, "integer", "observations stacked per step", "", 1, 64)
-    obs_actions: bool = param(False, "bool", "append the last obs_window applied actions "
-                              "to the observation")
-    design_model: str = param("method1", "choice", "the reduced model published for design",
-                              choices=plant.DESIGN_MODELS)
+    obs_actions: bool = param(
+        False, "bool", "append the last obs_window applied actions to the observation"
+    )
+    design_model: str = param(
+        "method1", "choice", "the reduced model published for design", choices=plant.DESIGN_MODELS
+    )
     expose_state: bool = param(False, "bool", "add the simulation state to info")
     scenario: Any = param("impulse", "downstream", "default scenario (a name or a dict)")
     observation: str = param("sensors", "downstream", "observation mode")
@@ -211,8 +218,17 @@ def _mode_freqs_hz(c: ViscoelasticBeamConfig, entry) -> np.ndarray:
 def _in_microstrain(m: LinearModel) -> LinearModel:
     """``m`` with its outputs ``[strain, w(xs), w(L)]`` in [microstrain, m, m]."""
     scale = np.array([MICROSTRAIN, 1.0, 1.0])[:, None]
-    return LinearModel(m.A, m.B, m.C * scale, m.D * scale, m.E, m.F * scale,
-                       m.input_names, m.disturbance_names, m.output_names)
+    return LinearModel(
+        m.A,
+        m.B,
+        m.C * scale,
+        m.D * scale,
+        m.E,
+        m.F * scale,
+        m.input_names,
+        m.disturbance_names,
+        m.output_names,
+    )
 
 
 def _model(c: ViscoelasticBeamConfig, values: dict) -> LinearModel:
@@ -223,12 +239,16 @@ def _model(c: ViscoelasticBeamConfig, values: dict) -> LinearModel:
 
 def _reward(c: ViscoelasticBeamConfig) -> RewardWeights:
     ref = c.deflection_ref if c.cost_output == "tip" else c.strain_ref
-    return RewardWeights((COST_OUTPUTS[c.cost_output],), np.array([[1.0 / ref**2]]),
-                         np.array([[c.control_weight / VOLTAGE_LIMIT_V**2]]))
+    return RewardWeights(
+        (COST_OUTPUTS[c.cost_output],),
+        np.array([[1.0 / ref**2]]),
+        np.array([[c.control_weight / VOLTAGE_LIMIT_V**2]]),
+    )
 
 
-def design_model(c: ViscoelasticBeamConfig, model: str | None = None,
-                 all_outputs: bool = False) -> LinearModel:
+def design_model(
+    c: ViscoelasticBeamConfig, model: str | None = None, all_outputs: bool = False
+) -> LinearModel:
     """An order-6 design model (:func:`vibrogym.plants.beam.design_model`), fitted to the
     exact reference response, never the simulation model. Input: voltage (V); disturbance:
     tip force (N); output: strain in microstrain (the observation's unit), plus the
@@ -265,10 +285,17 @@ def _render(core, i: int) -> np.ndarray:
     ax.axvline(0, color="0.3", lw=4)
     f = core.force[i]
     if f:
-        ax.annotate("", (L * 1e3, w[-1] * 1e3), (L * 1e3, w[-1] * 1e3 - 40 * np.sign(f)),
-                    arrowprops={"arrowstyle": "->", "color": "tab:orange"})
-    ax.set_title(f"t = {core.k[i] * core.dt:5.2f} s   u = {u:+6.1f} V   "
-                 f"tip {wl * 1e3:+6.2f} mm (x{RENDER_AMPLIFICATION:g})", fontsize=10)
+        ax.annotate(
+            "",
+            (L * 1e3, w[-1] * 1e3),
+            (L * 1e3, w[-1] * 1e3 - 40 * np.sign(f)),
+            arrowprops={"arrowstyle": "->", "color": "tab:orange"},
+        )
+    ax.set_title(
+        f"t = {core.k[i] * core.dt:5.2f} s   u = {u:+6.1f} V   "
+        f"tip {wl * 1e3:+6.2f} mm (x{RENDER_AMPLIFICATION:g})",
+        fontsize=10,
+    )
     ax.set_xlim(-20, L * 1e3 + 20)
     ax.set_ylim(-150, 150)
     ax.set_xlabel("x (mm)")
@@ -289,21 +316,42 @@ def _render(core, i: int) -> np.ndarray:
 #: board shows whether a controller damps the beam or only quiets the gauge. Design prior:
 #: the three published reduced models (the worst case over them by default).
 SPEC = LinearPlantSpec(
-    env=ViscoelasticBeamConfig.ENV, config_class=ViscoelasticBeamConfig, model=_model,
-    actuator_limit=(VOLTAGE_LIMIT_V,), measured=1, sensor_scale=(STRAIN_SCALE,),
-    noise=NoiseSpec("sensor_noise", 1e3, "microstrain", design_disturbance_std=(0.05,),
-                    design_sensor_std=(10.0,)),
-    reward=_reward, scenarios=SCENARIOS, max_amplitude=MAX_AMPLITUDE, deflection_output=2,
-    info=(Signal("voltage", "u", 0), Signal("strain_true", "y", 0),
-          Signal("deflection_sensor", "y", 1), Signal("deflection_tip", "y", 2)),
+    env=ViscoelasticBeamConfig.ENV,
+    config_class=ViscoelasticBeamConfig,
+    model=_model,
+    actuator_limit=(VOLTAGE_LIMIT_V,),
+    measured=1,
+    sensor_scale=(STRAIN_SCALE,),
+    noise=NoiseSpec(
+        "sensor_noise",
+        1e3,
+        "microstrain",
+        design_disturbance_std=(0.05,),
+        design_sensor_std=(10.0,),
+    ),
+    reward=_reward,
+    scenarios=SCENARIOS,
+    max_amplitude=MAX_AMPLITUDE,
+    deflection_output=2,
+    info=(
+        Signal("voltage", "u", 0),
+        Signal("strain_true", "y", 0),
+        Signal("deflection_sensor", "y", 1),
+        Signal("deflection_tip", "y", 2),
+    ),
     command_key="voltage",
-    scoring=Scoring(keys=("strain_true", "deflection_tip"), names=("strain", "tip_deflection"),
-                    units=("microstrain", "m"), command_names=("voltage",)),
-    mode_freqs_hz=_mode_freqs_hz, design_model=design_model,
+    scoring=Scoring(
+        keys=("strain_true", "deflection_tip"),
+        names=("strain", "tip_deflection"),
+        units=("microstrain", "m"),
+        command_names=("voltage",),
+    ),
+    mode_freqs_hz=_mode_freqs_hz,
+    design_model=design_model,
     performance_model=performance_model,
-    design_prior=DesignPrior(models=plant.DESIGN_MODELS, model_keyword="model",
-                             criterion="worst"),
-    render=_render)
+    design_prior=DesignPrior(models=plant.DESIGN_MODELS, model_keyword="model", criterion="worst"),
+    render=_render,
+)
 
 
 class ViscoelasticBeamCore(LinearSpecCore):

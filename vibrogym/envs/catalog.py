@@ -20,8 +20,17 @@ from dataclasses import dataclass
 
 from vibrogym.errors import ParameterError, check_choice, did_you_mean
 
-__all__ = ["ENVS", "FAMILIES", "EnvEntry", "check_env_id", "covers", "entry", "env_ids", "id_of",
-           "temporary"]
+__all__ = [
+    "ENVS",
+    "FAMILIES",
+    "EnvEntry",
+    "check_env_id",
+    "covers",
+    "entry",
+    "env_ids",
+    "id_of",
+    "temporary",
+]
 
 #: Env families a baseline may apply to: ``"structure"`` (linear structures with piezo
 #: actuators, the LQG family), ``"kumar"`` (the inverted-L frame of Kumar et al., the
@@ -78,26 +87,43 @@ class EnvEntry:
 
 
 ENVS: tuple[EnvEntry, ...] = (
-    EnvEntry(id="vibrogym/InvertedL-v1",
-             entry_point="vibrogym.envs.inverted_l:InvertedLEnv",
-             vector_entry_point="vibrogym.envs.inverted_l:InvertedLVectorEnv",
-             families=("structure", "kumar"), linear=True, sensor_noise_kwarg="sensor_noise_v",
-             doc="docs/inverted_l.md", plant="vibrogym.plants.inverted_l",
-             tests=("tests/test_inverted_l_env.py", "tests/test_inverted_l_design.py"),
-             tasks=("inverted_l_impulse", "inverted_l_payload")),
-    EnvEntry(id="vibrogym/ViscoelasticBeam-v1",
-             entry_point="vibrogym.envs.beam:ViscoelasticBeamEnv",
-             vector_entry_point="vibrogym.envs.beam:ViscoelasticBeamVectorEnv",
-             families=("structure",), linear=True, sensor_noise_kwarg="sensor_noise",
-             doc="docs/beam.md", plant="vibrogym.plants.beam",
-             tests=("tests/test_beam_env.py",), tasks=("beam_impulse",)),
-    EnvEntry(id="vibrogym/AMBSpindle-v1",
-             entry_point="vibrogym.envs.amb:AMBSpindleEnv",
-             vector_entry_point="vibrogym.envs.amb:AMBSpindleVectorEnv",
-             families=("amb",), linear=False, sensor_noise_kwarg="sensor_noise_m",
-             doc="docs/amb.md", plant="vibrogym.plants.amb",
-             tests=("tests/test_amb_env.py",), tasks=("amb_unbalance",),
-             torch_vector_entry_point="vibrogym.envs.amb_torch:AMBTorchVectorEnv"),
+    EnvEntry(
+        id="vibrogym/InvertedL-v1",
+        entry_point="vibrogym.envs.inverted_l:InvertedLEnv",
+        vector_entry_point="vibrogym.envs.inverted_l:InvertedLVectorEnv",
+        families=("structure", "kumar"),
+        linear=True,
+        sensor_noise_kwarg="sensor_noise_v",
+        doc="docs/inverted_l.md",
+        plant="vibrogym.plants.inverted_l",
+        tests=("tests/test_inverted_l_env.py", "tests/test_inverted_l_design.py"),
+        tasks=("inverted_l_impulse", "inverted_l_payload"),
+    ),
+    EnvEntry(
+        id="vibrogym/ViscoelasticBeam-v1",
+        entry_point="vibrogym.envs.beam:ViscoelasticBeamEnv",
+        vector_entry_point="vibrogym.envs.beam:ViscoelasticBeamVectorEnv",
+        families=("structure",),
+        linear=True,
+        sensor_noise_kwarg="sensor_noise",
+        doc="docs/beam.md",
+        plant="vibrogym.plants.beam",
+        tests=("tests/test_beam_env.py",),
+        tasks=("beam_impulse",),
+    ),
+    EnvEntry(
+        id="vibrogym/AMBSpindle-v1",
+        entry_point="vibrogym.envs.amb:AMBSpindleEnv",
+        vector_entry_point="vibrogym.envs.amb:AMBSpindleVectorEnv",
+        families=("amb",),
+        linear=False,
+        sensor_noise_kwarg="sensor_noise_m",
+        doc="docs/amb.md",
+        plant="vibrogym.plants.amb",
+        tests=("tests/test_amb_env.py",),
+        tasks=("amb_unbalance",),
+        torch_vector_entry_point="vibrogym.envs.amb_torch:AMBTorchVectorEnv",
+    ),
 )
 
 _BY_ID = {e.id: e for e in ENVS}
@@ -129,8 +155,12 @@ def temporary(new: EnvEntry):
         raise ParameterError(f"env id {new.id!r} is already registered")
     _TEMPORARY[new.id] = new
     try:
-        gym.register(id=new.id, entry_point=new.entry_point,
-                     vector_entry_point=new.vector_entry_point, max_episode_steps=None)
+        gym.register(
+            id=new.id,
+            entry_point=new.entry_point,
+            vector_entry_point=new.vector_entry_point,
+            max_episode_steps=None,
+        )
         yield new
     finally:
         _TEMPORARY.pop(new.id, None)
@@ -211,9 +241,11 @@ def env_ids(family: str | None = None, *, linear: bool | None = None) -> tuple[s
     """
     if family is not None:
         check_choice("family", family, FAMILIES)
-    return tuple(e.id for e in (*ENVS, *_TEMPORARY.values())
-                 if (family is None or family in e.families)
-                 and (linear is None or e.linear == linear))
+    return tuple(
+        e.id
+        for e in (*ENVS, *_TEMPORARY.values())
+        if (family is None or family in e.families) and (linear is None or e.linear == linear)
+    )
 
 
 def check_env_id(env_id, field: str = "env id") -> str:
@@ -232,9 +264,11 @@ def check_env_id(env_id, field: str = "env id") -> str:
     if not isinstance(env_id, str):
         raise ParameterError(f"{field} = {env_id!r} is not a string")
     if ":" in env_id:
-        raise ParameterError(f"{field} = {env_id!r}: the 'module:Name' form is refused (it "
-                             f"would import a module named by data); give a registered id "
-                             f"such as {ENVS[0].id!r}")
+        raise ParameterError(
+            f"{field} = {env_id!r}: the 'module:Name' form is refused (it "
+            f"would import a module named by data); give a registered id "
+            f"such as {ENVS[0].id!r}"
+        )
     if env_id not in gym.registry:
         ours = [e.id for e in ENVS]
         hint = did_you_mean(env_id, ours, n=3, cutoff=0.4) or f"; known: {', '.join(ours)}"

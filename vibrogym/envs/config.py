@@ -31,14 +31,23 @@ from __future__ import annotations
 from dataclasses import dataclass, field, fields
 from typing import Any, ClassVar, Self
 
-from vibrogym.errors import (OptionError, ParameterError, check_bool, check_choice, check_int,
-                             check_keys, check_mapping, check_range)
+from vibrogym.errors import (
+    OptionError,
+    ParameterError,
+    check_bool,
+    check_choice,
+    check_int,
+    check_keys,
+    check_mapping,
+    check_range,
+)
 
 __all__ = ["EnvConfig", "one_step", "param"]
 
 
-def param(default, kind: str, doc: str, unit: str = "", low=None, high=None,
-           choices=(), what: str = "") -> Any:
+def param(
+    default, kind: str, doc: str, unit: str = "", low=None, high=None, choices=(), what: str = ""
+) -> Any:
     """A field of an :class:`EnvConfig` subclass, its checks in the field's metadata.
 
     Parameters
@@ -66,8 +75,18 @@ def param(default, kind: str, doc: str, unit: str = "", low=None, high=None,
     -------
     dataclasses.Field
     """
-    return field(default=default, metadata={"kind": kind, "doc": doc, "unit": unit, "low": low,
-                                            "high": high, "choices": choices, "what": what})
+    return field(
+        default=default,
+        metadata={
+            "kind": kind,
+            "doc": doc,
+            "unit": unit,
+            "low": low,
+            "high": high,
+            "choices": choices,
+            "what": what,
+        },
+    )
 
 
 def _bound(b, cfg):
@@ -146,7 +165,7 @@ class EnvConfig:
             msg = str(exc)
             for old, new in used.items():
                 if msg.startswith(new + " "):
-                    raise type(exc)(old + msg[len(new):]) from None
+                    raise type(exc)(old + msg[len(new) :]) from None
             raise
 
 

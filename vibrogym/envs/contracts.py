@@ -102,16 +102,22 @@ class EvaluationHints:
         put = object.__setattr__
         put(self, "output_keys", _names("output_keys", self.output_keys))
         if not isinstance(self.command_key, str) or not self.command_key:
-            raise ParameterError(f"command_key must be a non-empty string, got {self.command_key!r}")
+            raise ParameterError(
+                f"command_key must be a non-empty string, got {self.command_key!r}"
+            )
         put(self, "command_limit", _frozen_array("command_limit", self.command_limit))
         for name in ("output_names", "output_units", "command_names"):
             put(self, name, _names(name, getattr(self, name)))
         if len(self.output_units) != len(self.output_names):
-            raise ShapeError(f"output_units has {len(self.output_units)} entries, output_names "
-                             f"{len(self.output_names)}: one unit per scored output")
+            raise ShapeError(
+                f"output_units has {len(self.output_units)} entries, output_names "
+                f"{len(self.output_names)}: one unit per scored output"
+            )
         if len(self.command_names) != self.command_limit.size:
-            raise ShapeError(f"command_names has {len(self.command_names)} entries, "
-                             f"command_limit {self.command_limit.size}: one per command")
+            raise ShapeError(
+                f"command_names has {len(self.command_names)} entries, "
+                f"command_limit {self.command_limit.size}: one per command"
+            )
         if not np.all(self.command_limit > 0):
             raise ParameterError(f"command_limit = {self.command_limit.tolist()} must be positive")
         end = float(self.excitation_end_s)
@@ -120,8 +126,11 @@ class EvaluationHints:
         put(self, "excitation_end_s", end)
         if self.mode_freqs_hz is not None:
             put(self, "mode_freqs_hz", _frozen_array("mode_freqs_hz", self.mode_freqs_hz))
-        floor = (float(self.settling_floor) if np.ndim(self.settling_floor) == 0
-                 else _frozen_array("settling_floor", self.settling_floor))
+        floor = (
+            float(self.settling_floor)
+            if np.ndim(self.settling_floor) == 0
+            else _frozen_array("settling_floor", self.settling_floor)
+        )
         if not np.all(np.asarray(floor) >= 0):
             raise ParameterError(f"settling_floor = {self.settling_floor!r} must be >= 0")
         put(self, "settling_floor", floor)
@@ -152,8 +161,9 @@ class PriorRange:
         if not (isinstance(self.name, str) and self.name.isidentifier()):
             raise ParameterError(f"PriorRange name = {self.name!r} must be a keyword name")
         if not float(self.low) < float(self.high):
-            raise ParameterError(f"PriorRange {self.name}: low = {self.low!r} must be below "
-                                 f"high = {self.high!r}")
+            raise ParameterError(
+                f"PriorRange {self.name}: low = {self.low!r} must be below high = {self.high!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -193,10 +203,14 @@ class DesignPrior:
         object.__setattr__(self, "ranges", tuple(self.ranges))
         object.__setattr__(self, "models", tuple(self.models))
         if not all(isinstance(r, PriorRange) for r in self.ranges):
-            raise ParameterError(f"DesignPrior ranges must be PriorRange objects, got {self.ranges!r}")
+            raise ParameterError(
+                f"DesignPrior ranges must be PriorRange objects, got {self.ranges!r}"
+            )
         if not self.ranges and not self.models:
-            raise ParameterError("a DesignPrior needs ranges or models (an env without "
-                                 "uncertainty publishes none: design_prior() is None)")
+            raise ParameterError(
+                "a DesignPrior needs ranges or models (an env without "
+                "uncertainty publishes none: design_prior() is None)"
+            )
         if self.models:
             _names("DesignPrior models", self.models)
         check_choice("criterion", self.criterion, CRITERIA)

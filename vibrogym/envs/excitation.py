@@ -60,7 +60,7 @@ class EventSchedule:
         tab = grow_columns(self.table(name), len(steps), -1)
         tab[idx] = -1
         if len(steps):
-            tab[idx, :len(steps)] = steps
+            tab[idx, : len(steps)] = steps
         self.tables[name] = tab
 
     def due(self, name: str, k: np.ndarray) -> np.ndarray:
@@ -137,8 +137,9 @@ class ForceExcitation:
         self._std_now[idx] = np.where(active0, self.random_std[idx], 0.0)
         self.random_any = bool((self.random_window[:, 1] > self.random_window[:, 0]).any())
 
-    def write(self, k: np.ndarray, event: bool, innovation: np.ndarray, out: np.ndarray,
-              out_zero: bool) -> bool:
+    def write(
+        self, k: np.ndarray, event: bool, innovation: np.ndarray, out: np.ndarray, out_zero: bool
+    ) -> bool:
         """Write the force of the step starting at ``k`` into ``out`` ((n,), may be strided).
 
         ``event``: some copy has an event on this step (the schedule's ``quiet`` is 0); ``innovation``:
@@ -195,8 +196,9 @@ class ObservationWindow:
     def __init__(self, num_envs: int, window: int, p: int, actions: int = 0):
         self.window, self.p, self.m = int(window), int(p), int(actions)
         self.buf = np.zeros((int(num_envs), self.window, self.p), dtype=np.float32)
-        self.abuf = (np.zeros((int(num_envs), self.window, self.m), dtype=np.float32)
-                     if self.m else None)
+        self.abuf = (
+            np.zeros((int(num_envs), self.window, self.m), dtype=np.float32) if self.m else None
+        )
         self._make_views()
 
     def _make_views(self) -> None:

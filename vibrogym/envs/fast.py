@@ -100,4 +100,3 @@ def _gather_noise_py(cbuf, pos, frozen, out):
 
 #: :func:`_gather_noise_py` compiled (None without numba: the numpy path runs).
 gather_noise = _njit(_gather_noise_py)
-

@@ -94,8 +94,9 @@ def stacked_matrix(AdT, BdT, EdT, CT, DT, FT, scale):
     top = xp.concat([s * BdT, s * (BdT @ CT + DT), xp.eye(m, dtype=dt, device=dev) * s], axis=1)
     force = xp.reshape(xp.concat([EdT[0], EdT[0] @ CT + FT[0]]), (1, nx + q))
     state = xp.concat([AdT, AdT @ CT], axis=1)
-    bottom = xp.concat([xp.concat([force, state], axis=0),
-                        xp.zeros((nx + 1, m), dtype=dt, device=dev)], axis=1)
+    bottom = xp.concat(
+        [xp.concat([force, state], axis=0), xp.zeros((nx + 1, m), dtype=dt, device=dev)], axis=1
+    )
     M = xp.concat([top, bottom], axis=0)
     if isinstance(M, np.ndarray):
         M.flags.writeable = False
@@ -164,8 +165,21 @@ def quadratic_reward(weights, yu, *, sq=None):
     return weights @ (yu * yu)
 
 
-def linear_step(MT, inp, weights, window, noise_T, *, nx: int, p: int, groups=None,
-                between=None, out=None, last_T=None, sq=None):
+def linear_step(
+    MT,
+    inp,
+    weights,
+    window,
+    noise_T,
+    *,
+    nx: int,
+    p: int,
+    groups=None,
+    between=None,
+    out=None,
+    last_T=None,
+    sq=None,
+):
     """One step of every copy: product, events, measurement window, reward.
 
     Parameters
@@ -189,7 +203,7 @@ def linear_step(MT, inp, weights, window, noise_T, *, nx: int, p: int, groups=No
     out = stacked_product(MT, inp, groups=groups, out=out)
     if between is not None:
         out = between(out)
-    window = push_window(window, out[nx:nx + p], noise_T, last_T=last_T)
+    window = push_window(window, out[nx : nx + p], noise_T, last_T=last_T)
     return out, window, quadratic_reward(weights, out[nx:], sq=sq)
 
 
@@ -250,8 +264,10 @@ def transposed_stacked(params: LinearParams):
     if params.MT is not None:
         return params.MT
     xp = _namespace(params.Ad)
-    AdT, BdT, EdT, CT, DT, FT = (xp.permute_dims(a, (1, 0)) for a in (
-        params.Ad, params.Bd, params.Ed, params.C, params.D, params.F))
+    AdT, BdT, EdT, CT, DT, FT = (
+        xp.permute_dims(a, (1, 0))
+        for a in (params.Ad, params.Bd, params.Ed, params.C, params.D, params.F)
+    )
     return xp.permute_dims(stacked_matrix(AdT, BdT, EdT, CT, DT, FT, params.scale), (1, 0))
 
 
@@ -261,8 +277,9 @@ def prepare(params: LinearParams) -> LinearParams:
     return replace(params, MT=transposed_stacked(replace(params, MT=None)))
 
 
-def linear_params(env_or_id, *, xp=np, dtype=None, device=None, model: int = 0,
-                  **config) -> LinearParams:
+def linear_params(
+    env_or_id, *, xp=np, dtype=None, device=None, model: int = 0, **config
+) -> LinearParams:
     """The :class:`LinearParams` of a linear env (``vibrogym/InvertedL-v1``,
     ``vibrogym/ViscoelasticBeam-v1``).
 
@@ -297,14 +314,17 @@ def linear_params(env_or_id, *, xp=np, dtype=None, device=None, model: int = 0,
     if not isinstance(core, StackedLinearCore):
         from vibrogym.envs.catalog import ENVS
 
-        raise ParameterError(f"env {env_or_id!r} is not a linear vibrogym env (one of "
-                             f"{[e.id for e in ENVS if e.linear]})")
+        raise ParameterError(
+            f"env {env_or_id!r} is not a linear vibrogym env (one of "
+            f"{[e.id for e in ENVS if e.linear]})"
+        )
     if core.window.m:
         raise ParameterError(
             "obs_actions = True is not supported by the functional API "
             "(vibrogym.envs.functional): its LinearState holds no action history; feed your "
             "own past actions to your policy, or use the torch vector env (backend='torch'), "
-            "which supports it")
+            "which supports it"
+        )
     mats = core.discrete_matrices(model)
     dt_ = dtype if dtype is not None else (xp.float64 if hasattr(xp, "float64") else None)
 
@@ -314,10 +334,20 @@ def linear_params(env_or_id, *, xp=np, dtype=None, device=None, model: int = 0,
     om = core.obs_map
     Ad, Bd, Ed, C, D, F = (arr(mats[k]) for k in ("Ad", "Bd", "Ed", "C", "D", "F"))
     return LinearParams(
-        Ad, Bd, Ed, C, D, F,
-        scale=arr(core.action_scale), weights=arr(core.reward_weights),
+        Ad,
+        Bd,
+        Ed,
+        C,
+        D,
+        F,
+        scale=arr(core.action_scale),
+        weights=arr(core.reward_weights),
         sensor_std=arr(np.full(core.p, float(core.noise_std[0, 0]))),
-        obs_scale=arr(om.scale), p=core.p, window=core.window.window, dt=float(core.dt))
+        obs_scale=arr(om.scale),
+        p=core.p,
+        window=core.window.window,
+        dt=float(core.dt),
+    )
 
 
 def initial_state(params: LinearParams, x0, *, force=None) -> LinearState:
@@ -326,9 +356,9 @@ def initial_state(params: LinearParams, x0, *, force=None) -> LinearState:
     xp = _namespace(x0)
     if x0.ndim != 2 or x0.shape[1] != params.nx:
         raise ShapeError(f"x0 has shape {tuple(x0.shape)}, expected (n, {params.nx})")
-    y = x0 @ xp.permute_dims(params.C[:params.p], (1, 0))
+    y = x0 @ xp.permute_dims(params.C[: params.p], (1, 0))
     if force is not None:
-        y = y + force[:, None] * params.F[:params.p, 0]
+        y = y + force[:, None] * params.F[: params.p, 0]
     n = x0.shape[0]
     zeros = xp.zeros((n, params.window - 1, params.p), dtype=x0.dtype, device=_device(x0))
     return LinearState(x0, xp.concat([zeros, y[:, None, :]], axis=1))
@@ -358,12 +388,17 @@ def step(params: LinearParams, state: LinearState, action, noise=None, force=Non
     xp = _namespace(state.x)
     x, n, nx = state.x, state.x.shape[0], params.nx
     a = xp.clip(action, -1.0, 1.0)
-    f = (xp.zeros((1, n), dtype=x.dtype, device=_device(x)) if force is None
-         else xp.reshape(force, (1, n)))
-    inp = xp.concat([xp.permute_dims(xp.astype(a, x.dtype), (1, 0)), f,
-                     xp.permute_dims(x, (1, 0))], axis=0)
+    f = (
+        xp.zeros((1, n), dtype=x.dtype, device=_device(x))
+        if force is None
+        else xp.reshape(force, (1, n))
+    )
+    inp = xp.concat(
+        [xp.permute_dims(xp.astype(a, x.dtype), (1, 0)), f, xp.permute_dims(x, (1, 0))], axis=0
+    )
     noise_T = None if noise is None else xp.permute_dims(noise * params.sensor_std, (1, 0))
-    out, window, reward = linear_step(transposed_stacked(params), inp, params.weights,
-                                      state.window, noise_T, nx=nx, p=params.p)
+    out, window, reward = linear_step(
+        transposed_stacked(params), inp, params.weights, state.window, noise_T, nx=nx, p=params.p
+    )
     obs = xp.reshape(window, (n, -1)) / xp.astype(params.obs_scale, window.dtype)
     return LinearState(xp.permute_dims(out[:nx], (1, 0)), window), obs, reward

@@ -135,8 +135,14 @@ import numpy as np
 from vibrogym.envs.adapters import CoreEnv, CoreVectorEnv
 from vibrogym.envs.config import EnvConfig, one_step, param
 from vibrogym.envs.contracts import DesignPrior, PriorRange
-from vibrogym.envs.linear_spec import (LinearPlantSpec, NoiseSpec, PlantParameter,
-                                       RewardWeights, Scoring, Signal)
+from vibrogym.envs.linear_spec import (
+    LinearPlantSpec,
+    NoiseSpec,
+    PlantParameter,
+    RewardWeights,
+    Scoring,
+    Signal,
+)
 from vibrogym.envs.rendering import draw_inverted_l
 from vibrogym.envs.spec_core import LinearSpecCore
 from vibrogym.plants import inverted_l as plant
@@ -153,14 +159,18 @@ SCENARIOS: dict[str, dict] = {
     "payload_change_10g": {
         "tip_mass": 0.002,
         "payload_changes": [{"time": 0.5, "tip_mass": 0.010}],
-        "excitation": [{"kind": "impulse", "time": 1.0, "amplitude": 0.001},
-                       {"kind": "impulse", "time": 3.6, "amplitude": 0.001}],
+        "excitation": [
+            {"kind": "impulse", "time": 1.0, "amplitude": 0.001},
+            {"kind": "impulse", "time": 3.6, "amplitude": 0.001},
+        ],
     },
     "payload_change_20g": {
         "tip_mass": 0.002,
         "payload_changes": [{"time": 0.5, "tip_mass": 0.020}],
-        "excitation": [{"kind": "impulse", "time": 1.0, "amplitude": 0.001},
-                       {"kind": "impulse", "time": 3.6, "amplitude": 0.001}],
+        "excitation": [
+            {"kind": "impulse", "time": 1.0, "amplitude": 0.001},
+            {"kind": "impulse", "time": 3.6, "amplitude": 0.001},
+        ],
     },
 }
 MAX_AMPLITUDE = {"impulse": 0.05, "initial_deflection": 0.005, "random": 1.0}
@@ -189,31 +199,44 @@ class InvertedLConfig(EnvConfig):
     ENV: ClassVar[str] = "InvertedL-v1"
     ALIASES: ClassVar[dict[str, str]] = {"sensor_noise_v": "sensor_noise_std"}
 
-    vertical_length: float = param(0.100, "number", "nominal vertical limb length", "m",
-                                   *plant.VERTICAL_RANGE_M)
-    horizontal_length: float = param(0.100, "number", "nominal horizontal limb length", "m",
-                                     *plant.HORIZONTAL_RANGE_M)
+    vertical_length: float = param(
+        0.100, "number", "nominal vertical limb length", "m", *plant.VERTICAL_RANGE_M
+    )
+    horizontal_length: float = param(
+        0.100, "number", "nominal horizontal limb length", "m", *plant.HORIZONTAL_RANGE_M
+    )
     tip_mass: float = param(0.002, "number", "nominal tip payload", "kg", *plant.TIP_MASS_RANGE_KG)
     sim_modes: int = param(6, "integer", "modes of the simulated plant", "", 2, 12)
-    design_modes: int = param(2, "integer", "modes of the published design model", "", 1,
-                              lambda c: c.sim_modes)
-    control_rate_hz: float = param(200.0, "number", "control (sampling) rate", "Hz",
-                                   20.0, 20000.0)
-    episode_length_s: float = param(10.0, "number", "episode length (rounded to whole steps)",
-                                    "s", one_step, 3600.0)
-    sensor_noise_std: float = param(0.02, "number", "sensor noise standard deviation", "V",
-                                    0.0, 100.0)
+    design_modes: int = param(
+        2, "integer", "modes of the published design model", "", 1, lambda c: c.sim_modes
+    )
+    control_rate_hz: float = param(200.0, "number", "control (sampling) rate", "Hz", 20.0, 20000.0)
+    episode_length_s: float = param(
+        10.0, "number", "episode length (rounded to whole steps)", "s", one_step, 3600.0
+    )
+    sensor_noise_std: float = param(
+        0.02, "number", "sensor noise standard deviation", "V", 0.0, 100.0
+    )
     sensor_ref_v: float = param(5.0, "number", "sensor voltage of unit cost", "V", 1e-9, 1e6)
-    control_weight: float = param(1.0, "number", "factor on the reward's control cost", "",
-                                  0.0, 1e6)
+    control_weight: float = param(
+        1.0, "number", "factor on the reward's control cost", "", 0.0, 1e6
+    )
     obs_window: int = param(1, "integer", "observations stacked per step", "", 1, 64)
-    obs_actions: bool = param(False, "bool", "append the last obs_window applied actions "
-                              "to the observation")
+    obs_actions: bool = param(
+        False, "bool", "append the last obs_window applied actions to the observation"
+    )
     expose_state: bool = param(False, "bool", "add the simulation state to info")
-    antialias_order: int = param(plant.DEFAULT_ANTIALIAS.order, "integer",
-                                 "order of the sensors' anti-aliasing filter (0: none)", "", 0, 8)
-    antialias_cutoff_hz: float = param(plant.DEFAULT_ANTIALIAS.cutoff_hz, "number",
-                                       "anti-aliasing filter cut-off", "Hz", 1.0, 1e5)
+    antialias_order: int = param(
+        plant.DEFAULT_ANTIALIAS.order,
+        "integer",
+        "order of the sensors' anti-aliasing filter (0: none)",
+        "",
+        0,
+        8,
+    )
+    antialias_cutoff_hz: float = param(
+        plant.DEFAULT_ANTIALIAS.cutoff_hz, "number", "anti-aliasing filter cut-off", "Hz", 1.0, 1e5
+    )
     scenario: Any = param("impulse", "downstream", "default scenario (a name or a dict)")
     observation: str = param("sensors", "downstream", "observation mode")
     dtype: str = param("float64", "downstream", "precision of the simulation")
@@ -225,15 +248,19 @@ def _params(values: dict) -> plant.InvertedLParams:
 
 def _antialias(c: InvertedLConfig) -> plant.AntiAliasFilter | None:
     """The acquisition's anti-aliasing filter of the config (None: ``antialias_order=0``)."""
-    return None if c.antialias_order == 0 else plant.AntiAliasFilter(c.antialias_order,
-                                                                      c.antialias_cutoff_hz)
+    return (
+        None
+        if c.antialias_order == 0
+        else plant.AntiAliasFilter(c.antialias_order, c.antialias_cutoff_hz)
+    )
 
 
 def _model(c: InvertedLConfig, values: dict):
     """The simulation model: ``sim_modes`` modes, the static correction of the truncated
     modes, the acquisition filter (:func:`vibrogym.plants.inverted_l.linear_model`)."""
-    return plant.linear_model(_params(values), c.sim_modes, static_correction=True,
-                              antialias=_antialias(c))
+    return plant.linear_model(
+        _params(values), c.sim_modes, static_correction=True, antialias=_antialias(c)
+    )
 
 
 def _modal_data(c: InvertedLConfig, values: dict) -> plant.ModalData:
@@ -273,14 +300,20 @@ def _carry_state(c: InvertedLConfig, old, new, x: np.ndarray) -> np.ndarray:
 
 
 def _reward(c: InvertedLConfig) -> RewardWeights:
-    return RewardWeights((0, 1), np.eye(2) / c.sensor_ref_v**2,
-                         c.control_weight * np.eye(2) / VOLTAGE_LIMIT_V**2)
+    return RewardWeights(
+        (0, 1), np.eye(2) / c.sensor_ref_v**2, c.control_weight * np.eye(2) / VOLTAGE_LIMIT_V**2
+    )
 
 
-def design_model(c: InvertedLConfig, tip_mass: float | None = None,
-                 vertical_length: float | None = None, horizontal_length: float | None = None,
-                 n_modes: int | None = None, static_correction: bool = True,
-                 antialias: bool = True):
+def design_model(
+    c: InvertedLConfig,
+    tip_mass: float | None = None,
+    vertical_length: float | None = None,
+    horizontal_length: float | None = None,
+    n_modes: int | None = None,
+    static_correction: bool = True,
+    antialias: bool = True,
+):
     """Nominal continuous-time design model (:func:`vibrogym.plants.inverted_l.linear_model`)
     for a chosen configuration (default: the env's nominal one), ``n_modes`` default
     ``design_modes``. Inputs: actuator volts; disturbance: tip force (N); outputs: sensor
@@ -293,20 +326,31 @@ def design_model(c: InvertedLConfig, tip_mass: float | None = None,
     p = plant.InvertedLParams(
         vertical_length=c.vertical_length if vertical_length is None else vertical_length,
         horizontal_length=c.horizontal_length if horizontal_length is None else horizontal_length,
-        tip_mass=c.tip_mass if tip_mass is None else tip_mass)
-    return plant.linear_model(p, c.design_modes if n_modes is None else int(n_modes),
-                              static_correction=static_correction,
-                              antialias=_antialias(c) if antialias else None)
+        tip_mass=c.tip_mass if tip_mass is None else tip_mass,
+    )
+    return plant.linear_model(
+        p,
+        c.design_modes if n_modes is None else int(n_modes),
+        static_correction=static_correction,
+        antialias=_antialias(c) if antialias else None,
+    )
 
 
 def design_parameters(c: InvertedLConfig) -> dict:
     """``nominal`` (:class:`~vibrogym.plants.inverted_l.InvertedLParams`, the nominal limbs
     and tip mass), ``sim_modes`` / ``design_modes`` (modes of the simulation and of the
     design model) and ``antialias`` (the acquisition filter, or None)."""
-    nominal = plant.InvertedLParams(vertical_length=c.vertical_length,
-                                    horizontal_length=c.horizontal_length, tip_mass=c.tip_mass)
-    return {"nominal": nominal, "sim_modes": c.sim_modes, "design_modes": c.design_modes,
-            "antialias": _antialias(c)}
+    nominal = plant.InvertedLParams(
+        vertical_length=c.vertical_length,
+        horizontal_length=c.horizontal_length,
+        tip_mass=c.tip_mass,
+    )
+    return {
+        "nominal": nominal,
+        "sim_modes": c.sim_modes,
+        "design_modes": c.design_modes,
+        "antialias": _antialias(c),
+    }
 
 
 def _mode_freqs_hz(c: InvertedLConfig, entry) -> np.ndarray:
@@ -316,10 +360,17 @@ def _mode_freqs_hz(c: InvertedLConfig, entry) -> np.ndarray:
 
 def _render(core, i: int) -> np.ndarray:
     md = core.entry(i).data
-    q = md.Phi @ core.x[i, :2 * core.config.sim_modes:2]
+    q = md.Phi @ core.x[i, : 2 * core.config.sim_modes : 2]
     disp = np.vstack([np.zeros(2), q.reshape(-1, 3)[:, :2]])
-    return draw_inverted_l(md.fe.nodes, disp, RENDER_AMPLIFICATION, md.fe.patch_nodes,
-                           core.input[i], core.oracle_params(i)["tip_mass"], core.k[i] * core.dt)
+    return draw_inverted_l(
+        md.fe.nodes,
+        disp,
+        RENDER_AMPLIFICATION,
+        md.fe.patch_nodes,
+        core.input[i],
+        core.oracle_params(i)["tip_mass"],
+        core.k[i] * core.dt,
+    )
 
 
 #: The plant as data, run by :class:`~vibrogym.envs.spec_core.LinearSpecCore`. Design noise:
@@ -333,27 +384,48 @@ def _render(core, i: int) -> np.ndarray:
 #: docs/inverted_l.md); 1 V is kept as the robust default. Scored: both sensors; modes: the
 #: first two of the current payload (the paper's).
 SPEC = LinearPlantSpec(
-    env=InvertedLConfig.ENV, config_class=InvertedLConfig, model=_model,
-    model_options=("sim_modes", "antialias_order", "antialias_cutoff_hz"), model_data=_modal_data,
-    actuator_limit=(VOLTAGE_LIMIT_V, VOLTAGE_LIMIT_V), measured=2,
+    env=InvertedLConfig.ENV,
+    config_class=InvertedLConfig,
+    model=_model,
+    model_options=("sim_modes", "antialias_order", "antialias_cutoff_hz"),
+    model_data=_modal_data,
+    actuator_limit=(VOLTAGE_LIMIT_V, VOLTAGE_LIMIT_V),
+    measured=2,
     sensor_scale=(SENSOR_SCALE_V, SENSOR_SCALE_V),
-    noise=NoiseSpec("sensor_noise_v", 100.0, "V", design_disturbance_std=(0.01,),
-                    design_sensor_std=(1.0, 1.0)),
-    reward=_reward, design_control_weight=DESIGN_CONTROL_WEIGHT,
-    parameters=(PlantParameter("vertical_length", *plant.VERTICAL_RANGE_M, "m"),
-                PlantParameter("horizontal_length", *plant.HORIZONTAL_RANGE_M, "m"),
-                PlantParameter("tip_mass", *plant.TIP_MASS_RANGE_KG, "kg", changeable=True)),
-    changes="payload_changes", scenarios=SCENARIOS, max_amplitude=MAX_AMPLITUDE,
-    initial_state=_initial_state, carry_state=_carry_state,
+    noise=NoiseSpec(
+        "sensor_noise_v", 100.0, "V", design_disturbance_std=(0.01,), design_sensor_std=(1.0, 1.0)
+    ),
+    reward=_reward,
+    design_control_weight=DESIGN_CONTROL_WEIGHT,
+    parameters=(
+        PlantParameter("vertical_length", *plant.VERTICAL_RANGE_M, "m"),
+        PlantParameter("horizontal_length", *plant.HORIZONTAL_RANGE_M, "m"),
+        PlantParameter("tip_mass", *plant.TIP_MASS_RANGE_KG, "kg", changeable=True),
+    ),
+    changes="payload_changes",
+    scenarios=SCENARIOS,
+    max_amplitude=MAX_AMPLITUDE,
+    initial_state=_initial_state,
+    carry_state=_carry_state,
     info=(Signal("voltage", "u", slice(0, 2)), Signal("sensor_true", "y", slice(0, 2))),
     command_key="voltage",
-    scoring=Scoring(keys=("sensor_true",), names=("sensor1", "sensor2"), units=("V", "V"),
-                    command_names=("actuator1", "actuator2")),
+    scoring=Scoring(
+        keys=("sensor_true",),
+        names=("sensor1", "sensor2"),
+        units=("V", "V"),
+        command_names=("actuator1", "actuator2"),
+    ),
     mode_freqs_hz=_mode_freqs_hz,
-    design_model=design_model, design_parameters=design_parameters,
-    design_prior=DesignPrior(ranges=(PriorRange("tip_mass", *plant.TIP_MASS_RANGE_KG, "kg"),),
-                             criterion="mean", n_candidates=19, n_grid=10),
-    render=_render)
+    design_model=design_model,
+    design_parameters=design_parameters,
+    design_prior=DesignPrior(
+        ranges=(PriorRange("tip_mass", *plant.TIP_MASS_RANGE_KG, "kg"),),
+        criterion="mean",
+        n_candidates=19,
+        n_grid=10,
+    ),
+    render=_render,
+)
 
 
 class InvertedLCore(LinearSpecCore):

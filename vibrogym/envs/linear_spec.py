@@ -45,12 +45,28 @@ from vibrogym.envs.contracts import DesignPrior
 from vibrogym.errors import ParameterError, ShapeError
 from vibrogym.plants.linear import DiscreteModel, LinearModel
 
-__all__ = ["LinearPlantSpec", "ModelEntry", "NoiseSpec", "PlantParameter", "RewardWeights",
-           "Scoring", "Signal"]
+__all__ = [
+    "LinearPlantSpec",
+    "ModelEntry",
+    "NoiseSpec",
+    "PlantParameter",
+    "RewardWeights",
+    "Scoring",
+    "Signal",
+]
 
 #: Config fields the generic core reads (the shared names of :mod:`vibrogym.envs.config`).
-SHARED_FIELDS = ("scenario", "control_rate_hz", "episode_length_s", "sensor_noise_std",
-                 "obs_window", "obs_actions", "observation", "expose_state", "dtype")
+SHARED_FIELDS = (
+    "scenario",
+    "control_rate_hz",
+    "episode_length_s",
+    "sensor_noise_std",
+    "obs_window",
+    "obs_actions",
+    "observation",
+    "expose_state",
+    "dtype",
+)
 
 #: The env's config class (what the spec's ``model`` and ``reward`` receive).
 ConfigT = TypeVar("ConfigT", bound=EnvConfig)
@@ -118,12 +134,14 @@ class RewardWeights:
         for name in ("Q", "R"):
             M = np.asarray(getattr(self, name), dtype=float)
             if M.ndim != 2 or M.shape[0] != M.shape[1] or np.any(M != np.diag(np.diag(M))):
-                raise ShapeError(f"reward weight {name} must be a square diagonal matrix, "
-                                 f"got shape {M.shape}")
+                raise ShapeError(
+                    f"reward weight {name} must be a square diagonal matrix, got shape {M.shape}"
+                )
             object.__setattr__(self, name, M)
         if self.Q.shape[0] != len(self.rows):
-            raise ShapeError(f"Q is {self.Q.shape}, expected one row per weighed output "
-                             f"{self.rows}")
+            raise ShapeError(
+                f"Q is {self.Q.shape}, expected one row per weighed output {self.rows}"
+            )
 
 
 @dataclass(frozen=True)
@@ -202,9 +220,15 @@ class ModelEntry:
 
     def discrete(self, dt: float, rows=slice(None)) -> DiscreteModel:
         """The discrete model (new arrays) with the outputs ``rows``."""
-        return DiscreteModel(self.AdT.T.copy(), self.BdT.T.copy(), self.EdT.T.copy(),
-                             self.CT.T[rows].copy(), self.DT.T[rows].copy(),
-                             self.FT.T[rows].copy(), float(dt))
+        return DiscreteModel(
+            self.AdT.T.copy(),
+            self.BdT.T.copy(),
+            self.EdT.T.copy(),
+            self.CT.T[rows].copy(),
+            self.DT.T[rows].copy(),
+            self.FT.T[rows].copy(),
+            float(dt),
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -308,36 +332,54 @@ class LinearPlantSpec(Generic[ConfigT]):
     def __post_init__(self):
         where = f"LinearPlantSpec {self.env!r}"
         names = {f.name for f in fields(self.config_class)}
-        missing = [n for n in (*SHARED_FIELDS, *(p.name for p in self.parameters),
-                               *self.model_options) if n not in names]
+        missing = [
+            n
+            for n in (*SHARED_FIELDS, *(p.name for p in self.parameters), *self.model_options)
+            if n not in names
+        ]
         if missing:
-            raise ParameterError(f"{where}: {self.config_class.__name__} lacks the fields {missing}")
+            raise ParameterError(
+                f"{where}: {self.config_class.__name__} lacks the fields {missing}"
+            )
         if not (self.measured >= 1 and all(v > 0 for v in self.actuator_limit)):
-            raise ParameterError(f"{where}: measured = {self.measured!r} must be >= 1 and the "
-                                 f"actuator limits {self.actuator_limit!r} positive")
+            raise ParameterError(
+                f"{where}: measured = {self.measured!r} must be >= 1 and the "
+                f"actuator limits {self.actuator_limit!r} positive"
+            )
         sc = self.scoring
         if len(sc.names) != len(sc.units) or len(sc.command_names) != len(self.actuator_limit):
-            raise ShapeError(f"{where}: scoring needs one unit per scored name and one command "
-                             f"name per actuator")
-        if len(self.sensor_scale) != self.measured or len(self.noise.design_sensor_std) != self.measured:
-            raise ShapeError(f"{where}: sensor_scale and noise.design_sensor_std need one entry "
-                             f"per measured output ({self.measured})")
+            raise ShapeError(
+                f"{where}: scoring needs one unit per scored name and one command name per actuator"
+            )
+        if (
+            len(self.sensor_scale) != self.measured
+            or len(self.noise.design_sensor_std) != self.measured
+        ):
+            raise ShapeError(
+                f"{where}: sensor_scale and noise.design_sensor_std need one entry "
+                f"per measured output ({self.measured})"
+            )
         keys = [s.key for s in self.info]
         if len(set(keys)) != len(keys):
             raise ParameterError(f"{where}: info keys {keys} repeat")
         command = [s for s in self.info if s.key == self.command_key and s.source == "u"]
         if not command:
-            raise ParameterError(f"{where}: command_key = {self.command_key!r} is not a 'u' "
-                                 f"signal of info {keys}")
+            raise ParameterError(
+                f"{where}: command_key = {self.command_key!r} is not a 'u' signal of info {keys}"
+            )
         unknown = [k for k in self.scoring.keys if k not in keys]
         if unknown:
             raise ParameterError(f"{where}: scored keys {unknown} are not info keys {keys}")
         if (self.changes is None) == any(p.changeable for p in self.parameters):
-            raise ParameterError(f"{where}: 'changes' names the scenario key of the changeable "
-                                 f"parameters: give both or neither")
+            raise ParameterError(
+                f"{where}: 'changes' names the scenario key of the changeable "
+                f"parameters: give both or neither"
+            )
         if self.base_scenario not in self.scenarios:
-            raise ParameterError(f"{where}: base_scenario = {self.base_scenario!r} is not one "
-                                 f"of {sorted(self.scenarios)}")
+            raise ParameterError(
+                f"{where}: base_scenario = {self.base_scenario!r} is not one "
+                f"of {sorted(self.scenarios)}"
+            )
 
     @property
     def changeable(self) -> tuple[PlantParameter, ...]:
@@ -347,5 +389,10 @@ class LinearPlantSpec(Generic[ConfigT]):
     @property
     def scenario_keys(self) -> set[str]:
         """Keys a scenario dict may hold."""
-        return {"name", "excitation", self.noise.scenario_key,
-                *(p.name for p in self.parameters), *((self.changes,) if self.changes else ())}
+        return {
+            "name",
+            "excitation",
+            self.noise.scenario_key,
+            *(p.name for p in self.parameters),
+            *((self.changes,) if self.changes else ()),
+        }

@@ -69,8 +69,10 @@ def check_observation(mode, obs_window: int) -> str:
     """The checked observation mode; ``"state"`` needs ``obs_window == 1``."""
     mode = check_choice("observation", mode, OBSERVATION_MODES)
     if mode == "state" and obs_window != 1:
-        raise ParameterError(f"obs_window = {obs_window} must be 1 with observation='state' "
-                             "(the state already holds the whole history)")
+        raise ParameterError(
+            f"obs_window = {obs_window} must be 1 with observation='state' "
+            "(the state already holds the whole history)"
+        )
     return mode
 
 
@@ -132,12 +134,17 @@ class ObservationMap:
 
     def __init__(self, mode: str, sensor_scale, state_scale, obs_window: int, parts=()):
         self.mode = check_observation(mode, obs_window)
-        sensor_scale, state_scale = (np.asarray(v, dtype=float) for v in (sensor_scale, state_scale))
+        sensor_scale, state_scale = (
+            np.asarray(v, dtype=float) for v in (sensor_scale, state_scale)
+        )
         if not (np.all(sensor_scale > 0) and np.all(state_scale > 0)):
             raise ParameterError("observation scales must be positive")
         self.sensor_scale, self.state_scale = power_of_two(sensor_scale), power_of_two(state_scale)
-        base = (np.tile(self.sensor_scale, obs_window) if self.mode == "sensors"
-                else self.state_scale.copy())
+        base = (
+            np.tile(self.sensor_scale, obs_window)
+            if self.mode == "sensors"
+            else self.state_scale.copy()
+        )
         self.base_dim = base.size
         self.parts = tuple(parts)
         self.layout = {self.mode: slice(0, base.size)}
@@ -154,8 +161,11 @@ class ObservationMap:
         self.scale.flags.writeable = False
         self._scale32 = base.astype(np.float32)
         if self.parts:
-            self.space = spaces.Box(np.concatenate(lows).astype(np.float32),
-                                    np.concatenate(highs).astype(np.float32), dtype=np.float32)
+            self.space = spaces.Box(
+                np.concatenate(lows).astype(np.float32),
+                np.concatenate(highs).astype(np.float32),
+                dtype=np.float32,
+            )
         else:  # exactly the space of the envs before the parts existed
             self.space = spaces.Box(-np.inf, np.inf, (self.scale.size,), np.float32)
 

@@ -49,8 +49,9 @@ class Excitation:
         return max(t, default=0.0)
 
 
-def parse_excitation(value, episode_length: float,
-                     max_amplitude: Mapping[str, float]) -> Excitation:
+def parse_excitation(
+    value, episode_length: float, max_amplitude: Mapping[str, float]
+) -> Excitation:
     """Validate the ``excitation`` entry of a scenario.
 
     ``max_amplitude`` maps kinds to the largest allowed |amplitude| (``random``: std).
@@ -60,7 +61,9 @@ def parse_excitation(value, episode_length: float,
     for k, ev in enumerate(events):
         where = f"excitation[{k}]"
         if not isinstance(ev, dict) or "kind" not in ev:
-            raise ParameterError(f"{where} must be a dict with a 'kind' in {sorted(EVENT_KEYS)}, got {ev!r}")
+            raise ParameterError(
+                f"{where} must be a dict with a 'kind' in {sorted(EVENT_KEYS)}, got {ev!r}"
+            )
         kind = ev["kind"]
         if kind not in EVENT_KEYS:
             raise ParameterError(f"{where}.kind = {kind!r} is not one of {sorted(EVENT_KEYS)}")
@@ -68,22 +71,32 @@ def parse_excitation(value, episode_length: float,
         if kind == "impulse":
             lim = max_amplitude["impulse"]
             _require_amplitude(where, ev, lim, "N s")
-            exc.impulses.append((
-                check_range(f"{where}.time", ev.get("time", 0.0), 0.0, episode_length, "s"),
-                check_range(f"{where}.amplitude", ev["amplitude"], -lim, lim, "N s"),
-            ))
+            exc.impulses.append(
+                (
+                    check_range(f"{where}.time", ev.get("time", 0.0), 0.0, episode_length, "s"),
+                    check_range(f"{where}.amplitude", ev["amplitude"], -lim, lim, "N s"),
+                )
+            )
         elif kind == "initial_deflection":
             lim = max_amplitude["initial_deflection"]
             _require_amplitude(where, ev, lim, "m")
-            exc.initial_deflection = check_range(f"{where}.amplitude", ev["amplitude"],
-                                                 -lim, lim, "m")
+            exc.initial_deflection = check_range(
+                f"{where}.amplitude", ev["amplitude"], -lim, lim, "m"
+            )
         elif kind == "random":
             if exc.random is not None:
                 raise ParameterError(f"{where}: only one 'random' excitation per episode")
             start = check_range(f"{where}.start", ev.get("start", 0.0), 0.0, episode_length, "s")
-            stop = check_range(f"{where}.stop", ev.get("stop", episode_length), start, episode_length, "s")
-            std = check_range(f"{where}.std", ev.get("std", max_amplitude["random"] / 10), 0.0,
-                              max_amplitude["random"], "N")
+            stop = check_range(
+                f"{where}.stop", ev.get("stop", episode_length), start, episode_length, "s"
+            )
+            std = check_range(
+                f"{where}.std",
+                ev.get("std", max_amplitude["random"] / 10),
+                0.0,
+                max_amplitude["random"],
+                "N",
+            )
             cutoff = check_range(f"{where}.cutoff_hz", ev.get("cutoff_hz", 50.0), 0.1, 1e5, "Hz")
             exc.random = (start, stop, std, cutoff)
     return exc
@@ -92,16 +105,22 @@ def parse_excitation(value, episode_length: float,
 def _require_amplitude(where: str, event: dict, limit: float, unit: str) -> None:
     """An impulse or initial deflection must say how large it is (no silent default)."""
     if "amplitude" not in event:
-        raise ParameterError(f"{where}.amplitude is missing: give the {event['kind']} "
-                             f"amplitude in [{-limit:g}, {limit:g}] {unit}")
+        raise ParameterError(
+            f"{where}.amplitude is missing: give the {event['kind']} "
+            f"amplitude in [{-limit:g}, {limit:g}] {unit}"
+        )
 
 
-def merge_scenario(defaults: dict, named: Mapping[str, dict], options: dict | None,
-                   allowed) -> dict:
+def merge_scenario(
+    defaults: dict, named: Mapping[str, dict], options: dict | None, allowed
+) -> dict:
     """Resolve ``options`` into a full scenario: a ``name`` picks a named scenario, the other
     keys override it; unknown keys raise ``TypeError`` naming them."""
-    options = check_mapping("reset options (a scenario)", options,
-                            f"a dict of scenario keys {sorted(set(allowed) | {'name'})}")
+    options = check_mapping(
+        "reset options (a scenario)",
+        options,
+        f"a dict of scenario keys {sorted(set(allowed) | {'name'})}",
+    )
     name = options.pop("name", None)
     base = dict(defaults)
     if name is not None:

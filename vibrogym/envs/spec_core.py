@@ -91,8 +91,9 @@ class LinearSpecCore(StackedLinearCore):
         self.action_scale = np.array(spec.actuator_limit, dtype=float)
         self._names = tuple(p.name for p in spec.parameters)
         self._changeable = [self._names.index(p.name) for p in spec.changeable]
-        self.default_scenario = self._resolve(c.scenario if isinstance(c.scenario, dict)
-                                              else {"name": c.scenario})
+        self.default_scenario = self._resolve(
+            c.scenario if isinstance(c.scenario, dict) else {"name": c.scenario}
+        )
         self.bank: list[ModelEntry] = []  # the models met, indexed by model_id
         self.models: list = []  # their stacked matrices (what the hot path indexes)
         self._bank_keys: dict[tuple, int] = {}
@@ -100,10 +101,12 @@ class LinearSpecCore(StackedLinearCore):
         first = self.bank[self._model_index(nominal)]  # model 0: the nominal one
         nx, m, q, p = first.AdT.shape[0], first.BdT.shape[0], first.CT.shape[1], spec.measured
         if m != self.action_scale.size or first.EdT.shape[0] != 1 or not 0 < p <= q:
-            raise ShapeError(f"{spec.env}: the model has {m} inputs, {first.EdT.shape[0]} "
-                             f"disturbances and {q} outputs; the spec declares "
-                             f"{self.action_scale.size} actuators, one excitation force and "
-                             f"{p} measured outputs")
+            raise ShapeError(
+                f"{spec.env}: the model has {m} inputs, {first.EdT.shape[0]} "
+                f"disturbances and {q} outputs; the spec declares "
+                f"{self.action_scale.size} actuators, one excitation force and "
+                f"{p} measured outputs"
+            )
         n = int(num_envs)
         self.noise_dim = p + 1  # sensor noises, random-force innovation
         self.single_action_space = spaces.Box(-1.0, 1.0, (m,), np.float32)
@@ -116,9 +119,11 @@ class LinearSpecCore(StackedLinearCore):
         w[list(self.cost_rows)] = -self.reward_scale * np.diag(self.Q)
         w[q:] = -self.reward_scale * np.diag(self.R)
         self._init_stacked(n, nx, m, q, p, w, self.obs_window, c.dtype, c.obs_actions)
-        self._init_observation(c.observation, np.array(spec.sensor_scale, dtype=float),
-                               stationary_std(first.AdT.T, first.EdT.T,
-                                              self.design_noise()["disturbance_std"]))
+        self._init_observation(
+            c.observation,
+            np.array(spec.sensor_scale, dtype=float),
+            stationary_std(first.AdT.T, first.EdT.T, self.design_noise()["disturbance_std"]),
+        )
         self._signals = [(s.key, s.source, s.index, self._row_index(s)) for s in spec.info]
         self._regroup()
 
@@ -145,9 +150,18 @@ class LinearSpecCore(StackedLinearCore):
             for a in mats:
                 a.flags.writeable = False
             AdT, BdT, EdT, CT, DT, FT = mats
-            entry = ModelEntry(tuple(values), model, AdT, BdT, EdT, CT, DT, FT,
-                               stacked_matrix(AdT, BdT, EdT, CT, DT, FT, self.action_scale),
-                               None if spec.model_data is None else spec.model_data(c, named))
+            entry = ModelEntry(
+                tuple(values),
+                model,
+                AdT,
+                BdT,
+                EdT,
+                CT,
+                DT,
+                FT,
+                stacked_matrix(AdT, BdT, EdT, CT, DT, FT, self.action_scale),
+                None if spec.model_data is None else spec.model_data(c, named),
+            )
             if len(_SHARED) >= _SHARED_MAX:
                 _SHARED.pop(next(iter(_SHARED)))
             _SHARED[key] = entry
@@ -173,30 +187,50 @@ class LinearSpecCore(StackedLinearCore):
         with ``changes`` a sorted list of ``(time s, values of the changeable parameters)``."""
         spec, noise = self.spec, self.spec.noise
         defaults = {name: getattr(self.config, name) for name in self._names}
-        defaults.update({"excitation": spec.scenarios[spec.base_scenario]["excitation"],
-                         noise.scenario_key: self.sensor_noise_std})
+        defaults.update(
+            {
+                "excitation": spec.scenarios[spec.base_scenario]["excitation"],
+                noise.scenario_key: self.sensor_noise_std,
+            }
+        )
         if spec.changes:
             defaults[spec.changes] = []
         s = merge_scenario(defaults, spec.scenarios, options, spec.scenario_keys)
-        values = tuple(check_range(f"scenario.{p.name}", s[p.name], p.low, p.high, p.unit)
-                       for p in spec.parameters)
-        level = check_range(f"scenario.{noise.scenario_key}", s[noise.scenario_key], 0.0,
-                            noise.high, noise.unit)
+        values = tuple(
+            check_range(f"scenario.{p.name}", s[p.name], p.low, p.high, p.unit)
+            for p in spec.parameters
+        )
+        level = check_range(
+            f"scenario.{noise.scenario_key}", s[noise.scenario_key], 0.0, noise.high, noise.unit
+        )
         excitation = parse_excitation(s["excitation"], self.episode_length, spec.max_amplitude)
         changes = []
         if spec.changes:
             movable = spec.changeable
-            example = "{" + ", ".join(["'time': s", *(f"'{p.name}': {p.unit}" for p in movable)]) + "}"
-            for where, ch in timed_events(spec.changes, s[spec.changes],
-                                          {"time", *(p.name for p in movable)}, example):
-                time = check_range(f"{where}.time", ch.get("time"), self.dt, self.episode_length, "s")
-                changes.append((time, tuple(check_range(f"{where}.{p.name}", ch.get(p.name), p.low,
-                                                        p.high, p.unit) for p in movable)))
+            example = (
+                "{" + ", ".join(["'time': s", *(f"'{p.name}': {p.unit}" for p in movable)]) + "}"
+            )
+            for where, ch in timed_events(
+                spec.changes, s[spec.changes], {"time", *(p.name for p in movable)}, example
+            ):
+                time = check_range(
+                    f"{where}.time", ch.get("time"), self.dt, self.episode_length, "s"
+                )
+                changes.append(
+                    (
+                        time,
+                        tuple(
+                            check_range(f"{where}.{p.name}", ch.get(p.name), p.low, p.high, p.unit)
+                            for p in movable
+                        ),
+                    )
+                )
         return values, level, excitation, sorted(changes)
 
     def reset_copies(self, idx, rngs, options):
-        values, level, exc, changes = (self.default_scenario if options is None
-                                       else self._resolve(options))
+        values, level, exc, changes = (
+            self.default_scenario if options is None else self._resolve(options)
+        )
         mid = self._model_index(values)
         self.model_id[idx] = mid
         self.param_values[idx] = values
@@ -252,8 +286,9 @@ class LinearSpecCore(StackedLinearCore):
             y[i] = x[i] @ new.CT + u[i] @ new.DT + f[i] * new.FT[0]
             self.model_id[i] = mid
             self.param_values[i] = values
-            for key, value in zip(("cols", "S", "C", "D", "F"),
-                                  (i, S, new.CT.T, new.DT.T, new.FT[0])):
+            for key, value in zip(
+                ("cols", "S", "C", "D", "F"), (i, S, new.CT.T, new.DT.T, new.FT[0])
+            ):
                 maps[key].append(value)
         self._info_cache.clear()
         self._regroup()
@@ -262,8 +297,7 @@ class LinearSpecCore(StackedLinearCore):
     def discrete_matrices(self, model: int) -> dict:
         """See :meth:`StackedLinearCore.discrete_matrices` (read-only views)."""
         e = self.bank[model]
-        return {"Ad": e.AdT.T, "Bd": e.BdT.T, "Ed": e.EdT.T, "C": e.CT.T, "D": e.DT.T,
-                "F": e.FT.T}
+        return {"Ad": e.AdT.T, "Bd": e.BdT.T, "Ed": e.EdT.T, "C": e.CT.T, "D": e.DT.T, "F": e.FT.T}
 
     # -- info and rendering ----------------------------------------------------------------
     def _info_from(self, x, y, u, f, time, copy):
@@ -302,8 +336,9 @@ class LinearSpecCore(StackedLinearCore):
         p, m = self.p, self.m
         ax.bar(np.arange(p), self.y_true[i, :p] / self.obs_map.sensor_scale, color="tab:blue")
         ax.bar(np.arange(p, p + m), self.input[i] / self.action_scale, color="tab:red")
-        ax.set_xticks(np.arange(p + m), [*(f"y{k + 1}" for k in range(p)),
-                                         *self.spec.scoring.command_names])
+        ax.set_xticks(
+            np.arange(p + m), [*(f"y{k + 1}" for k in range(p)), *self.spec.scoring.command_names]
+        )
         ax.set_ylim(-2, 2)
         ax.set_title(f"{self.spec.env}   t = {self.k[i] * self.dt:5.2f} s", fontsize=10)
         return figure_to_rgb(fig)
@@ -316,8 +351,9 @@ class LinearSpecCore(StackedLinearCore):
     def design_options(self) -> dict:
         """The keywords of the spec's ``design_model`` after the config, with defaults."""
         params = list(inspect.signature(self.spec.design_model).parameters.values())[1:]
-        return {p.name: p.default for p in params
-                if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+        return {
+            p.name: p.default for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+        }
 
     def performance_model(self, **options):
         """The spec's ``performance_model`` (None: the reward weighs the measured outputs)."""
@@ -336,8 +372,10 @@ class LinearSpecCore(StackedLinearCore):
     def design_noise(self) -> dict:
         """The spec's design noise levels (new arrays; see :class:`~vibrogym.envs.linear_spec.NoiseSpec`)."""
         noise = self.spec.noise
-        return {"disturbance_std": np.array(noise.design_disturbance_std, dtype=float),
-                "sensor_std": np.array(noise.design_sensor_std, dtype=float)}
+        return {
+            "disturbance_std": np.array(noise.design_disturbance_std, dtype=float),
+            "sensor_std": np.array(noise.design_sensor_std, dtype=float),
+        }
 
     def design_parameters(self) -> dict:
         """The spec's ``design_parameters(config)`` (none by default)."""
@@ -360,11 +398,16 @@ class LinearSpecCore(StackedLinearCore):
                 ends.append(max(changes.max(), 0) * self.dt)
         sc, hook = self.spec.scoring, self.spec.mode_freqs_hz
         return EvaluationHints(
-            output_keys=sc.keys, command_key=self.spec.command_key,
-            command_limit=self.action_scale, output_names=sc.names, output_units=sc.units,
-            command_names=sc.command_names, excitation_end_s=float(max(ends)),
+            output_keys=sc.keys,
+            command_key=self.spec.command_key,
+            command_limit=self.action_scale,
+            output_names=sc.names,
+            output_units=sc.units,
+            command_names=sc.command_names,
+            excitation_end_s=float(max(ends)),
             mode_freqs_hz=None if hook is None else hook(self.config, self.entry(i)),
-            settling_floor=sc.settling_floor)
+            settling_floor=sc.settling_floor,
+        )
 
     # -- privileged interface (bounds only: see vibrogym.envs.adapters.OracleAccess) -------
     def oracle_params(self, i: int = 0) -> dict:
@@ -374,8 +417,9 @@ class LinearSpecCore(StackedLinearCore):
     def _values(self, i: int, params: dict) -> tuple:
         check_keys("oracle parameters", params, set(self._names))
         merged = {**self.oracle_params(i), **params}
-        return tuple(check_range(p.name, merged[p.name], p.low, p.high, p.unit)
-                     for p in self.spec.parameters)
+        return tuple(
+            check_range(p.name, merged[p.name], p.low, p.high, p.unit) for p in self.spec.parameters
+        )
 
     def oracle_model(self, i: int = 0, all_outputs: bool = False, **params):
         """PRIVILEGED. The simulation's discrete model (exact ZOH at ``dt``; physical units)

@@ -145,9 +145,18 @@ class StackedLinearCore(BatchedCore):
     model_id: np.ndarray
     noise_std: np.ndarray
 
-    def _init_stacked(self, num_envs: int, nx: int, m: int, q: int, p: int,
-                      weights: np.ndarray, obs_window: int, dtype="float64",
-                      obs_actions: bool = False) -> None:
+    def _init_stacked(
+        self,
+        num_envs: int,
+        nx: int,
+        m: int,
+        q: int,
+        p: int,
+        weights: np.ndarray,
+        obs_window: int,
+        dtype="float64",
+        obs_actions: bool = False,
+    ) -> None:
         """Allocate the work buffers. ``weights`` ((q + m,)): reward per squared output/input;
         ``dtype``: see the module docstring (checked with :func:`check_dtype`);
         ``obs_actions``: keep the action history of the observation (see
@@ -188,12 +197,15 @@ class StackedLinearCore(BatchedCore):
         window = self.window
         parts: tuple[ObservationPart, ...] = ()
         if window.m:
-            parts = (ObservationPart("actions", np.tile(self.action_scale, window.window),
-                                     -1.0, 1.0),)
+            parts = (
+                ObservationPart("actions", np.tile(self.action_scale, window.window), -1.0, 1.0),
+            )
         self.obs_map = ObservationMap(mode, sensor_scale, state_scale, window.window, parts)
         if window.m and self.obs_map.is_state:
-            raise ParameterError("obs_actions = True needs observation='sensors' (the state "
-                                 "already holds the whole history)")
+            raise ParameterError(
+                "obs_actions = True needs observation='sensors' (the state "
+                "already holds the whole history)"
+            )
         self.single_observation_space = self.obs_map.space
 
     def layout(self) -> dict:
@@ -202,9 +214,17 @@ class StackedLinearCore(BatchedCore):
         ``y``, ``meas`` (the measured first ``p`` outputs), ``u``, ``yu``."""
         m, nx, q, p = self.m, self.nx, self.q, self.p
         cut = m + 1 + nx
-        return {"a": slice(0, m), "f": m, "in": slice(0, cut), "out": slice(m + 1, None),
-                "x": slice(m + 1, cut), "y": slice(cut, cut + q), "meas": slice(cut, cut + p),
-                "u": slice(cut + q, None), "yu": slice(cut, None)}
+        return {
+            "a": slice(0, m),
+            "f": m,
+            "in": slice(0, cut),
+            "out": slice(m + 1, None),
+            "x": slice(m + 1, cut),
+            "y": slice(cut, cut + q),
+            "meas": slice(cut, cut + p),
+            "u": slice(cut + q, None),
+            "yu": slice(cut, None),
+        }
 
     def _make_views(self) -> None:
         rows = self.layout()
@@ -264,9 +284,17 @@ class StackedLinearCore(BatchedCore):
         stacked matrices the hot path multiplies, rebuilt from ``models`` and ``model_id``."""
         ids, dt = np.unique(self.model_id), self.dtype
         self._MT = np.ascontiguousarray(self.models[int(ids[0])].T, dtype=dt)
-        self._groups = None if ids.size == 1 else [
-            (np.ascontiguousarray(self.models[int(g)].T, dtype=dt),
-             np.flatnonzero(self.model_id == g)) for g in ids]
+        self._groups = (
+            None
+            if ids.size == 1
+            else [
+                (
+                    np.ascontiguousarray(self.models[int(g)].T, dtype=dt),
+                    np.flatnonzero(self.model_id == g),
+                )
+                for g in ids
+            ]
+        )
 
     def _start(self, idx, x0: np.ndarray, y0: np.ndarray) -> None:
         """Start copies ``idx`` at state ``x0`` with outputs ``y0``, no input, no force."""
@@ -276,10 +304,10 @@ class StackedLinearCore(BatchedCore):
         for b in self._views:
             b["f"][idx] = 0.0
         self._t0[idx] = self._t
-        self._scale[idx, :self.p] = self.noise_std[idx]
+        self._scale[idx, : self.p] = self.noise_std[idx]
         self._scale[:, self.p] = self.excitation.random_gain
         self._parts = {}
-        self.window.reset(idx, y0[..., :self.p])
+        self.window.reset(idx, y0[..., : self.p])
         self._regroup()
         self.schedule.recount(self.k)
 
@@ -315,10 +343,20 @@ class StackedLinearCore(BatchedCore):
         if self.window.m:
             self.window.push_actions(action)
         parts, event = self._excite(b, noise)
-        _, _, reward = linear_step(self._MT, src["in"], self._w, self.window.buf, parts[2],
-                                   nx=self.nx, p=self.p, groups=self._groups,
-                                   between=lambda out: (self._advance(event), out)[1],
-                                   out=dst["out"], last_T=self._last_T, sq=self._sq)
+        _, _, reward = linear_step(
+            self._MT,
+            src["in"],
+            self._w,
+            self.window.buf,
+            parts[2],
+            nx=self.nx,
+            p=self.p,
+            groups=self._groups,
+            between=lambda out: (self._advance(event), out)[1],
+            out=dst["out"],
+            last_T=self._last_T,
+            sq=self._sq,
+        )
         return reward, np.zeros(self.num_envs, dtype=bool)
 
     # -- the public core protocol (LinearCoreProtocol) -----------------------------------
@@ -347,8 +385,11 @@ class StackedLinearCore(BatchedCore):
         whether a scheduled event falls on this step (pass it to :meth:`end_step`)."""
         b = self._cur
         parts, event = self._excite(b, noise)
-        return (None if parts[0] is None else parts[2],
-                None if self._fzero[b] else self._views[b]["f"], event)
+        return (
+            None if parts[0] is None else parts[2],
+            None if self._fzero[b] else self._views[b]["f"],
+            event,
+        )
 
     def end_step(self, event: bool, state=None):
         """After the product: count the step; on event steps with ``state`` (``(x, y, u)``:
@@ -373,8 +414,9 @@ class StackedLinearCore(BatchedCore):
         if not event:
             sched.quiet -= 1
         if event or self.excitation.random_any or not self._fzero[b]:
-            self._fzero[b] = self.excitation.write(self.k, event, parts[3], self._views[b]["f"],
-                                                   self._fzero[b])
+            self._fzero[b] = self.excitation.write(
+                self.k, event, parts[3], self._views[b]["f"], self._fzero[b]
+            )
         return parts, event
 
     def _advance(self, event: bool, state=None):
@@ -395,12 +437,25 @@ class StackedLinearCore(BatchedCore):
         """The compiled single-copy step (:func:`vibrogym.envs.fast.linear_step_one`) on quiet
         steps without a random force; None (use :meth:`step`) otherwise or without numba."""
         b = self._cur
-        if (not HAVE_NUMBA or not self.schedule.quiet or self.excitation.random_any
-                or not self._fzero[b] or self._groups is not None):
+        if (
+            not HAVE_NUMBA
+            or not self.schedule.quiet
+            or self.excitation.random_any
+            or not self._fzero[b]
+            or self._groups is not None
+        ):
             return None
         self.schedule.quiet -= 1
-        reward = linear_step_one(action, noise[0], self._scale[0], self._bufs[b],
-                                 self._bufs[1 - b], self._MT, self.window.buf[0], self._w)
+        reward = linear_step_one(
+            action,
+            noise[0],
+            self._scale[0],
+            self._bufs[b],
+            self._bufs[1 - b],
+            self._MT,
+            self.window.buf[0],
+            self._w,
+        )
         if self.window.m:
             self.window.push_actions(action)
         self._cur = 1 - b
@@ -429,9 +484,11 @@ class StackedLinearCore(BatchedCore):
         units), ``force_std`` (N, the random tip force's stationary std, 0 without one) and
         ``force_pole`` (its first-order low-pass pole per step: ``f+ = a f + sqrt(1-a^2)
         force_std w``)."""
-        return {"sensor_std": np.full(self.p, float(self.noise_std[i, 0])),
-                "force_std": float(self.excitation.random_std[i]),
-                "force_pole": float(self.excitation.random_pole[i])}
+        return {
+            "sensor_std": np.full(self.p, float(self.noise_std[i, 0])),
+            "force_std": float(self.excitation.random_std[i]),
+            "force_pole": float(self.excitation.random_pole[i]),
+        }
 
     def observe(self):
         """The observation of :attr:`obs_map` (:mod:`vibrogym.envs.observation`; a new array):
@@ -440,8 +497,9 @@ class StackedLinearCore(BatchedCore):
         return self.obs_map(self.window.obs, self.x, () if acts is None else (acts,))
 
     def info(self):
-        return self._info_from(self.x, self.y_true, self.input, self.force, self.k * self.dt,
-                               _copy_numpy)
+        return self._info_from(
+            self.x, self.y_true, self.input, self.force, self.k * self.dt, _copy_numpy
+        )
 
     @abc.abstractmethod
     def _info_from(self, x, y, u, f, time, copy) -> dict:

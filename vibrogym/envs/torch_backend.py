@@ -110,7 +110,8 @@ def _host_vector_class(env_id: str):
         raise ParameterError(
             f"the torch backend supports only the linear envs {linear}, not {env_id!r} (its "
             "step is nonlinear: sub-steps with the exact magnet forces and touchdown; use "
-            "backend='numpy')")
+            "backend='numpy')"
+        )
     return cls
 
 
@@ -141,11 +142,13 @@ class TorchLinearCore:
         # obs_actions: the last W applied actions (n, W, m) float32, oldest first (as the host's
         # ObservationWindow.abuf; out-of-place like the window, so gradients reach the actions)
         abuf = host.window.abuf
-        self._awin = (None if abuf is None else
-                      torch.zeros(abuf.shape, dtype=torch.float32, device=device))
+        self._awin = (
+            None if abuf is None else torch.zeros(abuf.shape, dtype=torch.float32, device=device)
+        )
         om = host.obs_map  # declared scales (vibrogym.envs.observation)
-        self._obs_scale = torch.tensor(np.tile(om.sensor_scale, host.window.window),
-                                       dtype=torch.float32, device=device)
+        self._obs_scale = torch.tensor(
+            np.tile(om.sensor_scale, host.window.window), dtype=torch.float32, device=device
+        )
         self._state_scale = torch.tensor(om.state_scale, dtype=dtype, device=device)
         self._w = torch.tensor(np.array(host.reward_weights), dtype=dtype, device=device)
         self._zero_row = torch.zeros((1, n), dtype=dtype, device=device)
@@ -173,8 +176,12 @@ class TorchLinearCore:
         the stacked matrices from them)."""
         while len(self._params) < len(self.host.models):
             mats = self.host.discrete_matrices(len(self._params))
-            self._params.append({k: torch.tensor(np.array(v), dtype=self.dtype,
-                                                 device=self.device) for k, v in mats.items()})
+            self._params.append(
+                {
+                    k: torch.tensor(np.array(v), dtype=self.dtype, device=self.device)
+                    for k, v in mats.items()
+                }
+            )
         return self._params
 
     def _model_T(self, i: int) -> torch.Tensor:
@@ -192,8 +199,11 @@ class TorchLinearCore:
             return
         self._ids = ids
         groups = h.model_groups()
-        self._groups = None if len(groups) == 1 else [
-            (g, self._put(np.isin(np.arange(self.num_envs), cols))) for g, cols in groups]
+        self._groups = (
+            None
+            if len(groups) == 1
+            else [(g, self._put(np.isin(np.arange(self.num_envs), cols))) for g, cols in groups]
+        )
         self._single = groups[0][0]
 
     def _stacked(self):
@@ -207,7 +217,8 @@ class TorchLinearCore:
         (truncated back-propagation through time), and the stacked matrices are rebuilt
         from :meth:`model_parameters` on the next step."""
         self._x, self._y, self._u, self._f, self._win = (
-            t.detach() for t in (self._x, self._y, self._u, self._f, self._win))
+            t.detach() for t in (self._x, self._y, self._u, self._f, self._win)
+        )
         if self._awin is not None:
             self._awin = self._awin.detach()
         self._MT.clear()
@@ -218,11 +229,13 @@ class TorchLinearCore:
         noise-free measured part (as a reset does)."""
         h = self.host
         if tuple(x.shape) != (self.num_envs, h.nx):
-            raise ShapeError(f"state has shape {tuple(x.shape)}, expected ({self.num_envs}, {h.nx})")
+            raise ShapeError(
+                f"state has shape {tuple(x.shape)}, expected ({self.num_envs}, {h.nx})"
+            )
         self._x = x.to(device=self.device, dtype=self.dtype).T
         self._sync_models()
         self._y = self._outputs(self._x)
-        self._win = torch.cat([self._win[:, :-1], self._y[:h.p].T[:, None].float()], dim=1)
+        self._win = torch.cat([self._win[:, :-1], self._y[: h.p].T[:, None].float()], dim=1)
 
     def _outputs(self, x):
         """``C x + D u + F f`` of every copy with its model's matrices (feature-major)."""
@@ -244,8 +257,9 @@ class TorchLinearCore:
         h.reset_copies(idx, rngs, options)
         idx = np.asarray(idx, dtype=np.int64)
         dt = self.dtype
-        new = [self._put(a).to(dt) for a in (h.x[idx].T, h.y_true[idx].T, h.input[idx].T,
-                                              h.force[idx])] + [self._put(h.window.buf[idx])]
+        new = [
+            self._put(a).to(dt) for a in (h.x[idx].T, h.y_true[idx].T, h.input[idx].T, h.force[idx])
+        ] + [self._put(h.window.buf[idx])]
         if idx.size == self.num_envs and np.array_equal(idx, np.arange(self.num_envs)):
             self._x, self._y, self._u, self._f, self._win = new
             if self._awin is not None:
@@ -253,8 +267,9 @@ class TorchLinearCore:
             self._MT.clear()
         else:
             cols = self._put(idx)
-            self._x, self._y, self._u = (t.index_copy(1, cols, v) for t, v in
-                                         zip((self._x, self._y, self._u), new[:3]))
+            self._x, self._y, self._u = (
+                t.index_copy(1, cols, v) for t, v in zip((self._x, self._y, self._u), new[:3])
+            )
             self._f = self._f.index_copy(0, cols, new[3])
             self._win = self._win.index_copy(0, cols, new[4])
             if self._awin is not None:
@@ -278,16 +293,17 @@ class TorchLinearCore:
             if not event:
                 h.end_step(False)
                 return out
-            x, y, u = out[:nx], out[nx:nx + q], out[nx + q:]
+            x, y, u = out[:nx], out[nx : nx + q], out[nx + q :]
             maps = h.end_step(True, tuple(t.detach().T.cpu().numpy() for t in (x, y, u)))
             if maps is None:
                 return out
             x, y = self._apply_maps(maps, x, y, u, f[0])
             return torch.cat([x, y, u])
 
-        out, self._win, reward = linear_step(MT, inp, self._w, self._win, noise_T, nx=nx,
-                                             p=h.p, groups=groups, between=events)
-        self._x, self._y, self._u, self._f = out[:nx], out[nx:nx + q], out[nx + q:], f[0]
+        out, self._win, reward = linear_step(
+            MT, inp, self._w, self._win, noise_T, nx=nx, p=h.p, groups=groups, between=events
+        )
+        self._x, self._y, self._u, self._f = out[:nx], out[nx : nx + q], out[nx + q :], f[0]
         if self._awin is not None:  # the applied (clipped) actions, newest last
             self._awin = torch.cat([self._awin[:, 1:], action.to(torch.float32)[:, None]], dim=1)
         return reward, np.zeros(self.num_envs, dtype=bool)
@@ -298,8 +314,11 @@ class TorchLinearCore:
         cols = self._put(maps["cols"].astype(np.int64))
         S, C, D, F = (self._put(maps[k]).to(self.dtype) for k in ("S", "C", "D", "F"))
         xs = torch.einsum("hij,jh->ih", S, x[:, cols])
-        ys = (torch.einsum("hij,jh->ih", C, xs) + torch.einsum("hij,jh->ih", D, u[:, cols])
-              + F.T * f[cols])
+        ys = (
+            torch.einsum("hij,jh->ih", C, xs)
+            + torch.einsum("hij,jh->ih", D, u[:, cols])
+            + F.T * f[cols]
+        )
         self._sync_models()
         return x.index_copy(1, cols, xs), y.index_copy(1, cols, ys)
 
@@ -393,17 +412,25 @@ class TorchVectorEnv(CoreVectorEnv):
 
     core: TorchCore
 
-    def __init__(self, env_id: str, num_envs: int = 1, *, device="cpu", dtype=torch.float64,
-                 autoreset_mode=AutoresetMode.NEXT_STEP, render_mode: str | None = None,
-                 **config):
+    def __init__(
+        self,
+        env_id: str,
+        num_envs: int = 1,
+        *,
+        device="cpu",
+        dtype=torch.float64,
+        autoreset_mode=AutoresetMode.NEXT_STEP,
+        render_mode: str | None = None,
+        **config,
+    ):
         host_class = _host_vector_class(env_id)
         self.device = resolve_device(device)
         self.dtype, name = resolve_dtype(dtype)
         self._on_cpu = self.device.type == "cpu"
-        self.core_class = functools.partial(_make_core, host_class.core_class, self.device,
-                                            (self.dtype, name))
-        super().__init__(num_envs, autoreset_mode=autoreset_mode, render_mode=render_mode,
-                         **config)
+        self.core_class = functools.partial(
+            _make_core, host_class.core_class, self.device, (self.dtype, name)
+        )
+        super().__init__(num_envs, autoreset_mode=autoreset_mode, render_mode=render_mode, **config)
 
     # -- gradients -------------------------------------------------------------------------
     def detach(self) -> None:
@@ -449,8 +476,9 @@ class TorchVectorEnv(CoreVectorEnv):
             return a.to(self.dtype), torch.zeros(shape, dtype=torch.bool, device=self.device)
         if not np.isfinite(peak) or not bool(torch.isfinite(a).all()):
             bad = torch.nonzero(~torch.isfinite(a))
-            raise ActionError(f"action contains NaN or inf at {bad.shape[0]} entries, first at "
-                              f"{bad[0].tolist()}")
+            raise ActionError(
+                f"action contains NaN or inf at {bad.shape[0]} entries, first at {bad[0].tolist()}"
+            )
         clipped = a.clamp(-1.0, 1.0)
         return clipped.to(self.dtype), clipped != a
 
@@ -485,5 +513,6 @@ def numpy_wrapped(venv: TorchVectorEnv, wrapper, *args, **kwargs):
     from gymnasium.wrappers.vector import ArrayConversion
 
     inner = ArrayConversion(venv, env_xp=torch, target_xp=np, env_device=venv.device)
-    return ArrayConversion(wrapper(inner, *args, **kwargs), env_xp=np, target_xp=torch,
-                           target_device=venv.device)
+    return ArrayConversion(
+        wrapper(inner, *args, **kwargs), env_xp=np, target_xp=torch, target_device=venv.device
+    )

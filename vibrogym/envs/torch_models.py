@@ -48,7 +48,7 @@ def zoh(A, B, E, dt: float):
     top = torch.cat([A, B, E], dim=1)
     big = torch.cat([top, torch.zeros((m + q, n + m + q), dtype=A.dtype, device=A.device)])
     phi = torch.linalg.matrix_exp(big * dt)
-    return phi[:n, :n], phi[:n, n:n + m], phi[:n, n + m:]
+    return phi[:n, :n], phi[:n, n : n + m], phi[:n, n + m :]
 
 
 def _interleave(modal, zeros_first: bool, dim: int):
@@ -76,8 +76,11 @@ def inverted_l_discrete(tip_mass, env) -> dict:
     m = torch.as_tensor(tip_mass, dtype=torch.float64)
     dev = m.device
     facts, now = core.design_parameters(), core.oracle_params(0)
-    params = replace(facts["nominal"], vertical_length=now["vertical_length"],
-                     horizontal_length=now["horizontal_length"])
+    params = replace(
+        facts["nominal"],
+        vertical_length=now["vertical_length"],
+        horizontal_length=now["horizontal_length"],
+    )
     fe = plant.build_fe(params)
     r = facts["sim_modes"]
 
@@ -89,8 +92,9 @@ def inverted_l_discrete(tip_mass, env) -> dict:
     M = t(fe.M - params.tip_mass * np.diag(tip)) + m * t(np.diag(tip))
     K = t(fe.K)
     L = torch.linalg.cholesky(M)
-    Kt = torch.linalg.solve_triangular(L, torch.linalg.solve_triangular(L, K, upper=False).T,
-                                       upper=False)
+    Kt = torch.linalg.solve_triangular(
+        L, torch.linalg.solve_triangular(L, K, upper=False).T, upper=False
+    )
     w2, V = torch.linalg.eigh((Kt + Kt.T) / 2)
     Phi = torch.linalg.solve_triangular(L.T, V[:, :r], upper=True)
     with torch.no_grad():
@@ -98,8 +102,15 @@ def inverted_l_discrete(tip_mass, env) -> dict:
     Phi = Phi * signs
     omega = torch.sqrt(w2[:r])
     zeta = params.damping_ratio
-    blocks = [torch.stack([torch.stack([torch.zeros_like(w), torch.ones_like(w)]),
-                           torch.stack([-w * w, -2 * zeta * w])]) for w in omega]
+    blocks = [
+        torch.stack(
+            [
+                torch.stack([torch.zeros_like(w), torch.ones_like(w)]),
+                torch.stack([-w * w, -2 * zeta * w]),
+            ]
+        )
+        for w in omega
+    ]
     A = torch.block_diag(*blocks)
     B = _interleave(Phi.T @ t(fe.Ba), True, 0)
     E = _interleave(Phi.T @ t(fe.Bd), True, 0)
@@ -114,8 +125,12 @@ def inverted_l_discrete(tip_mass, env) -> dict:
         p, nf, n = C.shape[0], filt.n_states, A.shape[0]
         eye = np.eye(p)
         Bf, Cf, Af = t(np.kron(eye, filt.B)), t(np.kron(eye, filt.C)), t(np.kron(eye, filt.A))
-        A = torch.cat([torch.cat([A, torch.zeros((n, p * nf), dtype=A.dtype, device=dev)], 1),
-                       torch.cat([Bf @ C, Af], 1)])
+        A = torch.cat(
+            [
+                torch.cat([A, torch.zeros((n, p * nf), dtype=A.dtype, device=dev)], 1),
+                torch.cat([Bf @ C, Af], 1),
+            ]
+        )
         B = torch.cat([B, Bf @ D])
         E = torch.cat([E, Bf @ F])
         C = torch.cat([torch.zeros((p, n), dtype=A.dtype, device=dev), Cf], 1)

@@ -18,11 +18,15 @@ submodule (``vibrogym.evaluation.batched`` for its default batch size, in the CL
 import importlib
 
 #: Public name -> the module that defines it.
-_LAZY = {"episode_metrics": "vibrogym.scoring.metrics",
-         "modal_amplitude_db": "vibrogym.scoring.metrics",
-         "modal_attenuation": "vibrogym.scoring.metrics",
-         "settling_time": "vibrogym.scoring.metrics", "ResultStore": "vibrogym.evaluation.store",
-         "expand": "vibrogym.evaluation.suites", "load_suite": "vibrogym.evaluation.suites"}
+_LAZY = {
+    "episode_metrics": "vibrogym.scoring.metrics",
+    "modal_amplitude_db": "vibrogym.scoring.metrics",
+    "modal_attenuation": "vibrogym.scoring.metrics",
+    "settling_time": "vibrogym.scoring.metrics",
+    "ResultStore": "vibrogym.evaluation.store",
+    "expand": "vibrogym.evaluation.suites",
+    "load_suite": "vibrogym.evaluation.suites",
+}
 
 __all__ = sorted(_LAZY)
 

@@ -55,7 +55,7 @@ def make_batches(jobs, size: int) -> list[list[Job]]:
     groups: dict[str, list[Job]] = {}
     for job in jobs:
         groups.setdefault(batch_key(job), []).append(job)
-    return [group[k:k + size] for group in groups.values() for k in range(0, len(group), size)]
+    return [group[k : k + size] for group in groups.values() for k in range(0, len(group), size)]
 
 
 def make_vector_env(job: Job, n: int):
@@ -91,12 +91,17 @@ def _play(jobs: list[Job], controller_factory, exact_agents: bool = False):
 
     try:
         with one_torch_thread(first):
-            controller = for_batch(controller_factory(single), single, vec,
-                                   float32_blocks=not exact_agents)
+            controller = for_batch(
+                controller_factory(single), single, vec, float32_blocks=not exact_agents
+            )
             t1 = time.perf_counter()
-            ep = rollout(vec, controller, seed=[job.seed for job in jobs],
-                         options=[job.scenario_options or None for job in jobs],
-                         on_copy_end=read_hints)
+            ep = rollout(
+                vec,
+                controller,
+                seed=[job.seed for job in jobs],
+                options=[job.scenario_options or None for job in jobs],
+                on_copy_end=read_hints,
+            )
             wall = time.perf_counter() - t1
     finally:
         single.close()
@@ -114,30 +119,42 @@ def _open_loop_batch(references: tuple[Job, ...]) -> list[np.ndarray]:
     return [scored_signals(ep.copy(i), hints[i])[0] for i in range(len(references))]
 
 
-def run_batch(jobs: list[Job], save_series: bool = False, trust_agents: bool = False,
-              exact_agents: bool = False):
+def run_batch(
+    jobs: list[Job],
+    save_series: bool = False,
+    trust_agents: bool = False,
+    exact_agents: bool = False,
+):
     """Play one batch; return ``(metrics, series, timings)`` per job, as
     :func:`~vibrogym.evaluation.runner.run_job` does for one (``design_s`` and
     ``episode_s`` are the batch's divided by its size). ``exact_agents``: an agent's network
     runs one copy at a time, as per episode (default: its block forward, equal to float32
     rounding)."""
-    from vibrogym.evaluation.runner import (_score_job, cached_controller, needs_open_loop,
-                                            open_loop_job)
+    from vibrogym.evaluation.runner import (
+        _score_job,
+        cached_controller,
+        needs_open_loop,
+        open_loop_job,
+    )
 
     jobs = list(jobs)
     first = jobs[0]
     ep, hints, design_s, wall = _play(
-        jobs, lambda env: cached_controller(first, env, trust_agents), exact_agents)
+        jobs, lambda env: cached_controller(first, env, trust_agents), exact_agents
+    )
     y_open: Sequence[np.ndarray | None] = [None] * len(jobs)
     if needs_open_loop(first, hints[0]):
         y_open = _open_loop_batch(tuple(open_loop_job(job) for job in jobs))
     timings = {"design_s": design_s / len(jobs), "episode_s": wall / len(jobs)}
-    return [(*_score_job(job, None, ep.copy(i), hints[i], save_series, y_open[i]), timings)
-            for i, job in enumerate(jobs)]
+    return [
+        (*_score_job(job, None, ep.copy(i), hints[i], save_series, y_open[i]), timings)
+        for i, job in enumerate(jobs)
+    ]
 
 
-def run_batch_safe(jobs: list[Job], save_series: bool, trust_agents: bool = False,
-                   exact_agents: bool = False) -> list:
+def run_batch_safe(
+    jobs: list[Job], save_series: bool, trust_agents: bool = False, exact_agents: bool = False
+) -> list:
     """Worker entry point: :func:`run_batch` as the runner's result tuples (one per job);
     a batch that raises is played again job by job (each failure recorded with its own
     traceback)."""
@@ -150,5 +167,7 @@ def run_batch_safe(jobs: list[Job], save_series: bool, trust_agents: bool = Fals
         results = run_batch(jobs, save_series, trust_agents, exact_agents)
     except Exception:  # noqa: BLE001  (each job again, alone, to record its own outcome)
         return [_run_one(job, save_series, trust_agents) for job in jobs]
-    return [(job, "done", metrics, series, timings, None, start)
-            for job, (metrics, series, timings) in zip(jobs, results)]
+    return [
+        (job, "done", metrics, series, timings, None, start)
+        for job, (metrics, series, timings) in zip(jobs, results)
+    ]

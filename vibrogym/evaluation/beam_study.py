@@ -70,7 +70,7 @@ def augmented_design(dmodel, perf=None):
     has_f = bool(np.any(dmodel.F))
     r = q if has_f else 0
     A = np.zeros((n + m + r, n + m + r))
-    A[:n, :n], A[:n, n:n + m] = dmodel.Ad, 0.0
+    A[:n, :n], A[:n, n : n + m] = dmodel.Ad, 0.0
     B = np.vstack([dmodel.Bd, np.eye(m), np.zeros((r, m))])
     C = np.hstack([dmodel.C, dmodel.D] + ([dmodel.F] if has_f else []))
     G = np.vstack([dmodel.Ed, np.zeros((m, q))] + ([np.eye(q)] if has_f else []))
@@ -93,9 +93,21 @@ def design_lqg(env, model: str, r2: float, r1: float | None = None) -> LQGContro
     if r1 is None:
         r1 = float(np.asarray(noise["disturbance_std"]).ravel()[0]) ** 2
     v = float(r2) * float(np.asarray(noise["sensor_std"]).ravel()[0]) ** 2
-    return LQGController(A, B, C, None, Q, R, np.array([[r1]]), np.array([[v]]), G=G,
-                         action_scale=u.action_scale, dt=u.dt, name=f"lqg_{model}_R2={r2:g}",
-                         Cz=Cz)
+    return LQGController(
+        A,
+        B,
+        C,
+        None,
+        Q,
+        R,
+        np.array([[r1]]),
+        np.array([[v]]),
+        G=G,
+        action_scale=u.action_scale,
+        dt=u.dt,
+        name=f"lqg_{model}_R2={r2:g}",
+        Cz=Cz,
+    )
 
 
 def _freq(sys, z):
@@ -111,7 +123,7 @@ def _sampled(model, row: int, scale: float, disturbance: bool = False):
     from vibrogym.baselines.structural import sampled_plant
     from vibrogym.plants.linear import DiscreteModel
 
-    C, D, F = (scale * M[row:row + 1] for M in (model.C, model.D, model.F))
+    C, D, F = (scale * M[row : row + 1] for M in (model.C, model.D, model.F))
     if disturbance:
         return sampled_plant(DiscreteModel(model.Ad, model.Ed, model.Bd, C, F, D, model.dt))
     return sampled_plant(DiscreteModel(model.Ad, model.Bd, model.Ed, C, D, F, model.dt))
@@ -122,12 +134,15 @@ def sampled_channels(model, dt: float) -> dict:
     strain in strain): ``{"strain": (from u, from d), "tip": (from u, from d)}``, strain in
     microstrain, tip deflection in m."""
     d = model.discretize(dt)
-    return {"strain": (_sampled(d, 0, MICROSTRAIN), _sampled(d, 0, MICROSTRAIN, True)),
-            "tip": (_sampled(d, 2, 1.0), _sampled(d, 2, 1.0, True))}
+    return {
+        "strain": (_sampled(d, 0, MICROSTRAIN), _sampled(d, 0, MICROSTRAIN, True)),
+        "tip": (_sampled(d, 2, 1.0), _sampled(d, 2, 1.0, True)),
+    }
 
 
-def frequency_evaluation(ctrl: LQGController, model_ct, true_channels: dict, omega, dt,
-                         peaks, band: float = 0.15) -> dict:
+def frequency_evaluation(
+    ctrl: LQGController, model_ct, true_channels: dict, omega, dt, peaks, band: float = 0.15
+) -> dict:
     """Closed-loop evaluation of a discrete controller against a "true" sampled plant.
 
     Parameters
@@ -161,15 +176,21 @@ def frequency_evaluation(ctrl: LQGController, model_ct, true_channels: dict, ome
     tip = Td + Tu * K * Y
 
     def peak_db(resp):
-        return np.array([20 * np.log10(np.abs(resp[np.abs(omega / wk - 1.0) <= band]).max())
-                         for wk in peaks])
+        return np.array(
+            [20 * np.log10(np.abs(resp[np.abs(omega / wk - 1.0) <= band]).max()) for wk in peaks]
+        )
 
     td = np.abs(T * delta)
     i = int(np.argmax(td))
-    return {"open_db": peak_db(Pd), "closed_db": peak_db(Y),
-            "attenuation_db": peak_db(Pd) - peak_db(Y),
-            "tip_attenuation_db": peak_db(Td) - peak_db(tip),
-            "rs": float(td[i]), "rs_omega": float(omega[i]), "S": S_true}
+    return {
+        "open_db": peak_db(Pd),
+        "closed_db": peak_db(Y),
+        "attenuation_db": peak_db(Pd) - peak_db(Y),
+        "tip_attenuation_db": peak_db(Td) - peak_db(tip),
+        "rs": float(td[i]),
+        "rs_omega": float(omega[i]),
+        "S": S_true,
+    }
 
 
 @dataclass
@@ -190,9 +211,16 @@ class StudyRow:
     voltage_peak: float  # V
 
 
-def run_study(models=MODELS, r2_values=R2_VALUES, *, cost_output: str = "strain",
-              seed: int = 0, episode_length_s: float = 5.0, n_freq: int = 1500,
-              scenario: str = "impulse"):
+def run_study(
+    models=MODELS,
+    r2_values=R2_VALUES,
+    *,
+    cost_output: str = "strain",
+    seed: int = 0,
+    episode_length_s: float = 5.0,
+    n_freq: int = 1500,
+    scenario: str = "impulse",
+):
     """Run the study with the env's ``cost_output`` (``"strain"``: the thesis's task, eq.
     5.23; ``"tip"``: the env's default); returns ``(rows, open_row)`` (``open_row`` the open
     loop's time data)."""
@@ -205,20 +233,29 @@ def run_study(models=MODELS, r2_values=R2_VALUES, *, cost_output: str = "strain"
     dt = u.dt
     omega = np.geomspace(1.0, 0.98 * np.pi / dt, int(n_freq))
     peaks = plant.resonance_peaks(plant.DEFAULT_PARAMS, 3)
-    omega = np.unique(np.concatenate([omega, np.concatenate(
-        [wk * np.linspace(0.85, 1.15, 301) for wk in peaks])]))
+    omega = np.unique(
+        np.concatenate([omega, np.concatenate([wk * np.linspace(0.85, 1.15, 301) for wk in peaks])])
+    )
     sim = plant.simulation_model(plant.DEFAULT_PARAMS)
     channels = sampled_channels(sim, dt)
+
     def time_row(ctrl):
         ep = rollout(env, ctrl, seed=seed, options={"name": scenario})
-        return (float(ep.episode_return), float(np.sqrt(np.mean(ep.infos["strain_true"] ** 2))),
-                1e3 * float(np.sqrt(np.mean(ep.infos["deflection_tip"] ** 2))),
-                float(np.abs(ep.infos["voltage"]).max()))
+        return (
+            float(ep.episode_return),
+            float(np.sqrt(np.mean(ep.infos["strain_true"] ** 2))),
+            1e3 * float(np.sqrt(np.mean(ep.infos["deflection_tip"] ** 2))),
+            float(np.abs(ep.infos["voltage"]).max()),
+        )
 
     from vibrogym.baselines import make, physical
 
-    open_row = dict(zip(("episode_return", "strain_rms", "tip_rms_mm", "voltage_peak"),
-                        time_row(make("open_loop", env))))
+    open_row = dict(
+        zip(
+            ("episode_return", "strain_rms", "tip_rms_mm", "voltage_peak"),
+            time_row(make("open_loop", env)),
+        )
+    )
     rows = []
     for name in models:
         model_ct = u.design_model(model=name, coordinates="model")
@@ -228,30 +265,75 @@ def run_study(models=MODELS, r2_values=R2_VALUES, *, cost_output: str = "strain"
             loop = control.feedback(channels["strain"][0], ctrl.as_statespace(dt), sign=+1)
             radius = float(np.abs(loop.poles()).max())
             ret, s_rms, t_rms, v_pk = time_row(physical(env, ctrl))  # fed microstrain
-            rows.append(StudyRow(name, float(r2), tuple(float(a) for a in fe["attenuation_db"]),
-                                 tuple(float(a) for a in fe["tip_attenuation_db"]),
-                                 fe["rs"], fe["rs_omega"],
-                                 float(20 * np.log10(np.abs(fe["S"]).max())), radius, ret,
-                                 s_rms, t_rms, v_pk))
+            rows.append(
+                StudyRow(
+                    name,
+                    float(r2),
+                    tuple(float(a) for a in fe["attenuation_db"]),
+                    tuple(float(a) for a in fe["tip_attenuation_db"]),
+                    fe["rs"],
+                    fe["rs_omega"],
+                    float(20 * np.log10(np.abs(fe["S"]).max())),
+                    radius,
+                    ret,
+                    s_rms,
+                    t_rms,
+                    v_pk,
+                )
+            )
     env.close()
     return rows, open_row
 
 
 def format_table(rows, open_row, markdown: bool = False) -> str:
     """The study as a text (or Markdown) table."""
-    head = ["model", "R2", "strain att. peak 1/2/3 (dB)", "tip att. peak 1/2/3 (dB)",
-            "max|T Delta|", "at (rad/s)", "max|S| (dB)", "sim |z|max", "return", "strain RMS (ue)",
-            "tip RMS (mm)", "V peak"]
-    body = [["open loop", "-", "0 / 0 / 0", "0 / 0 / 0", "-", "-", "-", "-",
-             f"{open_row['episode_return']:.4g}", f"{open_row['strain_rms']:.3f}",
-             f"{open_row['tip_rms_mm']:.3f}", "0"]]
+    head = [
+        "model",
+        "R2",
+        "strain att. peak 1/2/3 (dB)",
+        "tip att. peak 1/2/3 (dB)",
+        "max|T Delta|",
+        "at (rad/s)",
+        "max|S| (dB)",
+        "sim |z|max",
+        "return",
+        "strain RMS (ue)",
+        "tip RMS (mm)",
+        "V peak",
+    ]
+    body = [
+        [
+            "open loop",
+            "-",
+            "0 / 0 / 0",
+            "0 / 0 / 0",
+            "-",
+            "-",
+            "-",
+            "-",
+            f"{open_row['episode_return']:.4g}",
+            f"{open_row['strain_rms']:.3f}",
+            f"{open_row['tip_rms_mm']:.3f}",
+            "0",
+        ]
+    ]
     for r in rows:
-        body.append([r.model, f"{r.r2:g}", " / ".join(f"{a:.1f}" for a in r.attenuation_db),
-                     " / ".join(f"{a:.1f}" for a in r.tip_attenuation_db),
-                     f"{r.rs:.3g}", f"{r.rs_omega:.0f}", f"{r.s_peak_db:.1f}",
-                     f"{r.sim_radius:.4f}",
-                     f"{r.episode_return:.4g}", f"{r.strain_rms:.3f}", f"{r.tip_rms_mm:.3f}",
-                     f"{r.voltage_peak:.0f}"])
+        body.append(
+            [
+                r.model,
+                f"{r.r2:g}",
+                " / ".join(f"{a:.1f}" for a in r.attenuation_db),
+                " / ".join(f"{a:.1f}" for a in r.tip_attenuation_db),
+                f"{r.rs:.3g}",
+                f"{r.rs_omega:.0f}",
+                f"{r.s_peak_db:.1f}",
+                f"{r.sim_radius:.4f}",
+                f"{r.episode_return:.4g}",
+                f"{r.strain_rms:.3f}",
+                f"{r.tip_rms_mm:.3f}",
+                f"{r.voltage_peak:.0f}",
+            ]
+        )
     if markdown:
         head = [h.replace("|", "\\|") for h in head]  # literal bars inside cells
         lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -287,19 +369,28 @@ def plant_summary(params=None, n_peaks: int = 3) -> dict:
     w = np.geomspace(5.0, 350.0, 4000)
     gu = np.abs(MICROSTRAIN * plant.reference_frequency_response(w, p)[:, 0, 0])
     mins = argrelmin(gu)[0]
-    return {"peaks": peaks, "gu_peak_db": heights[:, 0], "gd_peak_db": heights[:, 1],
-            "gu_antiresonances": w[mins], "gu_antiresonance_db": 20 * np.log10(gu[mins] / abs(H0[0])),
-            "gu_static": float(H0[0]), "gd_static": float(H0[1])}
+    return {
+        "peaks": peaks,
+        "gu_peak_db": heights[:, 0],
+        "gd_peak_db": heights[:, 1],
+        "gu_antiresonances": w[mins],
+        "gu_antiresonance_db": 20 * np.log10(gu[mins] / abs(H0[0])),
+        "gu_static": float(H0[0]),
+        "gd_static": float(H0[1]),
+    }
 
 
 def format_plant_summary(summary: dict) -> str:
     """:func:`plant_summary` as Markdown-compatible lines."""
     f = lambda a, fmt: ", ".join(fmt.format(x) for x in a)  # noqa: E731
-    return "\n".join([
-        f"resonance peaks (rad/s): {f(summary['peaks'], '{:.1f}')}",
-        f"G_u (voltage -> strain): static {summary['gu_static']:.4g} microstrain/V; peaks "
-        f"{f(summary['gu_peak_db'], '{:+.1f}')} dB over static; anti-resonances "
-        f"{f(summary['gu_antiresonances'], '{:.1f}')} rad/s at "
-        f"{f(summary['gu_antiresonance_db'], '{:+.1f}')} dB",
-        f"G_d (tip force -> strain): static {summary['gd_static']:.4g} microstrain/N; peaks "
-        f"{f(summary['gd_peak_db'], '{:+.1f}')} dB over static"])
+    return "\n".join(
+        [
+            f"resonance peaks (rad/s): {f(summary['peaks'], '{:.1f}')}",
+            f"G_u (voltage -> strain): static {summary['gu_static']:.4g} microstrain/V; peaks "
+            f"{f(summary['gu_peak_db'], '{:+.1f}')} dB over static; anti-resonances "
+            f"{f(summary['gu_antiresonances'], '{:.1f}')} rad/s at "
+            f"{f(summary['gu_antiresonance_db'], '{:+.1f}')} dB",
+            f"G_d (tip force -> strain): static {summary['gd_static']:.4g} microstrain/N; peaks "
+            f"{f(summary['gd_peak_db'], '{:+.1f}')} dB over static",
+        ]
+    )

@@ -43,8 +43,10 @@ def configured_size() -> int:
     if not text.strip().isdigit():
         from vibrogym.errors import ParameterError
 
-        raise ParameterError(f"VIBROGYM_DESIGN_CACHE = {text!r} must be a non-negative integer "
-                             f"(designs kept per process; 0 = no cache)")
+        raise ParameterError(
+            f"VIBROGYM_DESIGN_CACHE = {text!r} must be a non-negative integer "
+            f"(designs kept per process; 0 = no cache)"
+        )
     return int(text)
 
 
@@ -94,15 +96,26 @@ class DesignCache:
         self._designs.move_to_end(key)
         stored, old_layers = cached
         if len(old_layers) != len(new_layers) or any(
-                type(a) is not type(b) for a, b in zip(old_layers, new_layers)):
-            raise RuntimeError(f"design cache: the env of key {key[:60]!r} has another "
-                               "wrapper chain than the one its design was made on")
+            type(a) is not type(b) for a, b in zip(old_layers, new_layers)
+        ):
+            raise RuntimeError(
+                f"design cache: the env of key {key[:60]!r} has another "
+                "wrapper chain than the one its design was made on"
+            )
         memo = {id(old): new for old, new in zip(old_layers, new_layers)}
         return copy.deepcopy(stored, memo)
 
 
 def design_key(env_id: str, env_kwargs: dict, episode_length_s, controller_config: dict) -> str:
     """The canonical JSON of what a design may depend on (not the seed, not the scenario)."""
-    return json.dumps({"env_id": env_id, "env_kwargs": env_kwargs,
-                       "episode_length_s": episode_length_s, "controller": controller_config},
-                      sort_keys=True, separators=(",", ":"), default=repr)
+    return json.dumps(
+        {
+            "env_id": env_id,
+            "env_kwargs": env_kwargs,
+            "episode_length_s": episode_length_s,
+            "controller": controller_config,
+        },
+        sort_keys=True,
+        separators=(",", ":"),
+        default=repr,
+    )

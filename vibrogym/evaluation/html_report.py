@@ -39,20 +39,40 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["GRADIENT_ALGOS", "KINDS", "PUBLISHED_SUFFIX", "anchor", "controller_kind",
-           "evaluation_history", "fmt_ci", "img", "learning_curve", "learning_section", "log_axis", "validation_bands",
-           "validation_curve", "validation_figure", "output_labels", "page",
-           "png", "response_chart", "score_chart", "table"]
+__all__ = [
+    "GRADIENT_ALGOS",
+    "KINDS",
+    "PUBLISHED_SUFFIX",
+    "anchor",
+    "controller_kind",
+    "evaluation_history",
+    "fmt_ci",
+    "img",
+    "learning_curve",
+    "learning_section",
+    "log_axis",
+    "validation_bands",
+    "validation_curve",
+    "validation_figure",
+    "output_labels",
+    "page",
+    "png",
+    "response_chart",
+    "score_chart",
+    "table",
+]
 
 esc = html.escape
 
 #: Row kinds, their marker style on the charts (colour, marker, filled) and legend label.
-KINDS = {"bound": ("0.45", "D", False, "bound (not a competitor)"),
-         "reference": ("tab:green", "s", True, "reference"),
-         "classical": ("tab:blue", "o", True, "classical"),
-         "published": ("tab:cyan", "s", False, "classical, as published"),
-         "agent": ("tab:orange", "^", True, "agent"),
-         "gradient": ("tab:purple", "v", True, "agent, simulator gradients")}
+KINDS = {
+    "bound": ("0.45", "D", False, "bound (not a competitor)"),
+    "reference": ("tab:green", "s", True, "reference"),
+    "classical": ("tab:blue", "o", True, "classical"),
+    "published": ("tab:cyan", "s", False, "classical, as published"),
+    "agent": ("tab:orange", "^", True, "agent"),
+    "gradient": ("tab:purple", "v", True, "agent, simulator gradients"),
+}
 
 #: Training algorithms that read the simulator's gradients (``agent.json["algo"]``, one of
 #: :data:`vibrogym.agents.hyperparams.ALL_ALGOS`): their agents are rows of kind "gradient".
@@ -135,31 +155,41 @@ def img(uri: str, alt: str) -> str:
 def table(cols, rows, classes=None, css_class: str = "board", name_col: int = 1) -> str:
     """An HTML table; ``rows`` are lists of cell strings (escaped here) or ``(html,)``
     tuples (trusted markup built by this module); ``classes`` one CSS class per row."""
+
     def cell(tag, c, i):
         body = c[0] if isinstance(c, tuple) else esc(str(c))
         return f"<{tag}{' class=name' if i == name_col else ''}>{body}</{tag}>"
 
-    out = [f"<table class=\"{css_class}\"><tr>"
-           + "".join(cell("th", c, i) for i, c in enumerate(cols)) + "</tr>"]
+    out = [
+        f'<table class="{css_class}"><tr>'
+        + "".join(cell("th", c, i) for i, c in enumerate(cols))
+        + "</tr>"
+    ]
     for k, r in enumerate(rows):
         cls = f" class='{esc(classes[k], quote=True)}'" if classes else ""
         out.append(f"<tr{cls}>" + "".join(cell("td", c, i) for i, c in enumerate(r)) + "</tr>")
     return "\n".join(out + ["</table>"])
 
 
-def page(title: str, intro: list[str], summary: str, sections: list[tuple[str, str, str]],
-         notes=()) -> str:
+def page(
+    title: str, intro: list[str], summary: str, sections: list[tuple[str, str, str]], notes=()
+) -> str:
     """The whole page: title, intro lines, the summary, a table of contents of
     ``sections`` (``(anchor, title, body html)``), the sections and the notes."""
     toc = "".join(f"<li><a href='#{a}'>{esc(t)}</a></li>" for a, t, _ in sections)
-    out = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{esc(title)}</title>",
-           f"<style>{CSS}</style></head><body>", f"<h1>{esc(title)}</h1>"]
+    out = [
+        f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{esc(title)}</title>",
+        f"<style>{CSS}</style></head><body>",
+        f"<h1>{esc(title)}</h1>",
+    ]
     out += [f"<p class='note'>{esc(line)}</p>" for line in intro]
     out.append(f"<h2 id='summary'>Summary</h2>{summary}")
     out.append(f"<nav><h2 id='contents'>Contents</h2><ul>{toc}</ul></nav>")
     for a, t, body in sections:
-        out.append(f"<section><h2 id='{a}'>{esc(t)}</h2>{body}"
-                   f"<p class='note'><a href='#summary'>back to the summary</a></p></section>")
+        out.append(
+            f"<section><h2 id='{a}'>{esc(t)}</h2>{body}"
+            f"<p class='note'><a href='#summary'>back to the summary</a></p></section>"
+        )
     out += [f"<p class='note'>Note: {esc(n)}</p>" for n in notes]
     out.append("</body></html>")
     return "\n".join(out)
@@ -194,9 +224,18 @@ def score_chart(items, xlabel: str, ref_line: float | None = 1.0) -> str | None:
         err = None
         if np.isfinite(lo) and np.isfinite(hi):
             err = [[max(c - lo, 0.0)], [max(hi - c, 0.0)]]
-        ax.errorbar([c], [y], xerr=err, fmt=marker, color=colour, ms=7, capsize=3,
-                    mfc=colour if filled else "white", ls="none",
-                    label=None if kind in seen else label)
+        ax.errorbar(
+            [c],
+            [y],
+            xerr=err,
+            fmt=marker,
+            color=colour,
+            ms=7,
+            capsize=3,
+            mfc=colour if filled else "white",
+            ls="none",
+            label=None if kind in seen else label,
+        )
         seen.add(kind)
     if ref_line is not None and (not log or ref_line > 0):
         ax.axvline(ref_line, color="k", ls="--", lw=0.8)
@@ -206,8 +245,14 @@ def score_chart(items, xlabel: str, ref_line: float | None = 1.0) -> str | None:
     ax.set_ylim(-0.7, len(items) - 0.3)
     ax.grid(True, axis="x", which="both", alpha=0.3)
     ax.set_xlabel(xlabel + (" (log scale)" if log else ""), fontsize=LABEL_FONT)
-    ax.legend(fontsize=SMALL_FONT, loc="lower left", bbox_to_anchor=(0.0, 1.01), ncol=4,
-              frameon=False, borderaxespad=0.0)
+    ax.legend(
+        fontsize=SMALL_FONT,
+        loc="lower left",
+        bbox_to_anchor=(0.0, 1.01),
+        ncol=4,
+        frameon=False,
+        borderaxespad=0.0,
+    )
     return png(fig)
 
 
@@ -222,7 +267,7 @@ def _scaled(label: str, peak: float) -> tuple[str, float]:
     if m is None or not np.isfinite(peak) or peak <= 0:
         return label, 1.0
     exp = int(min(max(math.floor(math.log10(peak) / 3) * 3, -9), 0))
-    return f"{m.group('name')}({_PREFIX[exp]}{m.group('unit')})", 10.0 ** -exp
+    return f"{m.group('name')}({_PREFIX[exp]}{m.group('unit')})", 10.0**-exp
 
 
 def _humanise(name: str) -> str:
@@ -245,8 +290,9 @@ def _labels(env_id: str, kwargs_json: str) -> tuple[str, ...]:
         hints = unwrapped.evaluation_hints()
     finally:
         env.close()
-    return tuple(f"{_humanise(name)} ({unit})"
-                 for name, unit in zip(hints.output_names, hints.output_units))
+    return tuple(
+        f"{_humanise(name)} ({unit})" for name, unit in zip(hints.output_names, hints.output_units)
+    )
 
 
 def output_labels(env_id: str, env_kwargs: dict | None, n: int) -> list[str]:
@@ -263,8 +309,9 @@ def output_labels(env_id: str, env_kwargs: dict | None, n: int) -> list[str]:
     return labels[:n] + [f"output {k + 1}" for k in range(len(labels), n)]
 
 
-def response_chart(curves: dict[str, np.ndarray], fs: float, labels: list[str],
-                   mode_freqs=()) -> str:
+def response_chart(
+    curves: dict[str, np.ndarray], fs: float, labels: list[str], mode_freqs=()
+) -> str:
     """Time responses (left) and amplitude spectra (right), one row per output.
 
     ``curves``: legend label -> ``(T, p)`` outputs; the first is drawn grey (the open loop).
@@ -276,26 +323,33 @@ def response_chart(curves: dict[str, np.ndarray], fs: float, labels: list[str],
     fig = new_figure(900, 60 + 190 * p)
     colours = ["0.6", "tab:red", "tab:blue", "tab:orange", "tab:green", "tab:purple"]
     axes = fig.subplots(p, 2, squeeze=False)
-    fig.subplots_adjust(left=0.1, right=0.98, top=1 - 30 / (60 + 190 * p),
-                        bottom=45 / (60 + 190 * p), hspace=0.55, wspace=0.22)
+    fig.subplots_adjust(
+        left=0.1,
+        right=0.98,
+        top=1 - 30 / (60 + 190 * p),
+        bottom=45 / (60 + 190 * p),
+        hspace=0.55,
+        wspace=0.22,
+    )
     for k in range(p):
         at, af = axes[k]
-        label, scale = _scaled(labels[k], max(float(np.max(np.abs(y[:, k]), initial=0.0))
-                                               for y in curves.values()))
+        label, scale = _scaled(
+            labels[k], max(float(np.max(np.abs(y[:, k]), initial=0.0)) for y in curves.values())
+        )
         for (name, y), colour in zip(curves.items(), colours):
             t = np.arange(y.shape[0]) / fs
             at.plot(t, scale * y[:, k], color=colour, lw=0.8, label=name)
             f = np.fft.rfftfreq(y.shape[0], 1 / fs)
-            af.semilogy(f, scale * np.abs(np.fft.rfft(y[:, k])) / y.shape[0] + 1e-30,
-                        color=colour, lw=0.8)
+            af.semilogy(
+                f, scale * np.abs(np.fft.rfft(y[:, k])) / y.shape[0] + 1e-30, color=colour, lw=0.8
+            )
         for fk in mode_freqs:
             af.axvline(fk, color="k", ls=":", lw=0.8)
         at.set_title(label, fontsize=TITLE_FONT)
         at.set_ylabel(label, fontsize=LABEL_FONT)
         af.set_title(f"{label}: amplitude spectrum (modes dotted)", fontsize=TITLE_FONT)
         unit = re.search(r"\(([^()]*)\)$", label)
-        af.set_ylabel("|FFT| / N" + (f" ({unit.group(1)})" if unit else ""),
-                      fontsize=LABEL_FONT)
+        af.set_ylabel("|FFT| / N" + (f" ({unit.group(1)})" if unit else ""), fontsize=LABEL_FONT)
         if k == 0:
             at.legend(fontsize=SMALL_FONT)
     axes[-1][0].set_xlabel("time (s)")
@@ -324,10 +378,14 @@ def learning_curve(agents: dict[str, str], metric: str = "lq_cost") -> tuple[str
     curves, missing = {}, []
     for label, path in sorted(agents.items()):
         hist = evaluation_history(path) or []
-        pts = [(h["step"], h["metrics"][metric]) for h in hist
-               if isinstance(h, dict) and isinstance(h.get("metrics"), dict)
-               and isinstance(h["metrics"].get(metric), (int, float))
-               and isinstance(h.get("step"), (int, float))]
+        pts = [
+            (h["step"], h["metrics"][metric])
+            for h in hist
+            if isinstance(h, dict)
+            and isinstance(h.get("metrics"), dict)
+            and isinstance(h["metrics"].get(metric), (int, float))
+            and isinstance(h.get("step"), (int, float))
+        ]
         if pts:
             curves[label] = np.array(pts, dtype=float)
         else:
@@ -342,8 +400,9 @@ def learning_curve(agents: dict[str, str], metric: str = "lq_cost") -> tuple[str
         ax.set_yscale("log")
     _steps_axis(ax, [c[:, 0] for c in curves.values()])
     ax.set_ylabel(f"{metric} (training evaluation)")
-    ax.set_title("learning curves: periodic evaluations stored by `vibrogym train`",
-                 fontsize=TITLE_FONT)
+    ax.set_title(
+        "learning curves: periodic evaluations stored by `vibrogym train`", fontsize=TITLE_FONT
+    )
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=SMALL_FONT)
     return png(fig), missing
@@ -398,11 +457,18 @@ def validation_bands(agents: dict[str, str]) -> tuple[dict, list]:
         common = sorted(set.intersection(*(set(c["steps"]) for c in curves)))
         if not common:
             continue
-        y = np.array([[c["scores"][np.searchsorted(c["steps"], s)] for s in common]
-                      for c in curves])
+        y = np.array(
+            [[c["scores"][np.searchsorted(c["steps"], s)] for s in common] for c in curves]
+        )
         q25, med, q75 = np.percentile(y, [25, 50, 75], axis=0)
-        out[family] = {"steps": np.array(common), "median": med, "q25": q25, "q75": q75,
-                       "seeds": len(curves), "selected": [c["selected"] for c in curves]}
+        out[family] = {
+            "steps": np.array(common),
+            "median": med,
+            "q25": q25,
+            "q75": q75,
+            "seeds": len(curves),
+            "selected": [c["selected"] for c in curves],
+        }
     return out, missing
 
 
@@ -417,11 +483,24 @@ def validation_figure(bands: dict, title: str = "validation score during trainin
     ax = fig.add_axes([0.12, 0.15, 0.84, 0.73])
     for k, (family, b) in enumerate(sorted(bands.items())):
         colour = f"C{k % 10}"
-        ax.plot(b["steps"], b["median"], color=colour, marker="o", ms=3, lw=1.2,
-                label=f"{family} (median of {b['seeds']} seeds, IQR band)")
+        ax.plot(
+            b["steps"],
+            b["median"],
+            color=colour,
+            marker="o",
+            ms=3,
+            lw=1.2,
+            label=f"{family} (median of {b['seeds']} seeds, IQR band)",
+        )
         ax.fill_between(b["steps"], b["q25"], b["q75"], color=colour, alpha=0.2, lw=0)
-        ax.plot(b["selected"], np.full(len(b["selected"]), np.nanmin(b["q25"])), "|",
-                color=colour, ms=10, mew=1.5)
+        ax.plot(
+            b["selected"],
+            np.full(len(b["selected"]), np.nanmin(b["q25"])),
+            "|",
+            color=colour,
+            ms=10,
+            mew=1.5,
+        )
     if all(np.all(b["q25"] > 0) for b in bands.values()):
         ax.set_yscale("log")
     _steps_axis(ax, [b["steps"] for b in bands.values()])
@@ -443,19 +522,26 @@ def learning_section(agents: dict[str, str]) -> str:
     fig = validation_figure(bands)
     if fig is not None:
         out.append(img(png(fig), "validation learning curves"))
-        out.append("<p class='note'>validation score (mean cost ratio over the task's "
-                   "validation runs, the checkpoint-selection score; never the test split) "
-                   "against env steps: median over training seeds, band from the 25th to the "
-                   "75th percentile.</p>")
+        out.append(
+            "<p class='note'>validation score (mean cost ratio over the task's "
+            "validation runs, the checkpoint-selection score; never the test split) "
+            "against env steps: median over training seeds, band from the 25th to the "
+            "75th percentile.</p>"
+        )
     uri, missing = learning_curve({lab: agents[lab] for lab in rest}) if rest else (None, [])
     if uri:
         out.append(img(uri, "learning curves"))
-        out.append("<p class='note'>lq_cost of the periodic evaluation episodes during "
-                   "training (the env's default scenario, not this board's test split).</p>")
+        out.append(
+            "<p class='note'>lq_cost of the periodic evaluation episodes during "
+            "training (the env's default scenario, not this board's test split).</p>"
+        )
     if missing:
-        out.append("<p class='missing'>no learning curve stored for: "
-                   + esc(", ".join(missing)) + " (the agent directory has no "
-                   "evaluations.json)</p>")
+        out.append(
+            "<p class='missing'>no learning curve stored for: "
+            + esc(", ".join(missing))
+            + " (the agent directory has no "
+            "evaluations.json)</p>"
+        )
     return "\n".join(out)
 
 

@@ -131,16 +131,22 @@ class Board:
         """One line per reason rows were left out, naming the jobs (at most 10 each)."""
         out = []
         if self.stale:
-            names = [f"{r.suite} / {r.env_id} / {r.scenario} / {r.controller} / seed {r.seed}"
-                     for r in self.stale]
+            names = [
+                f"{r.suite} / {r.env_id} / {r.scenario} / {r.controller} / seed {r.seed}"
+                for r in self.stale
+            ]
             more = f"; ... and {len(names) - 10} more" if len(names) > 10 else ""
-            out.append(f"{len(self.stale)} stale job(s) left out (planned from an earlier "
-                       f"definition of their suite; `--include-stale` shows them): "
-                       f"{'; '.join(names[:10])}{more}")
+            out.append(
+                f"{len(self.stale)} stale job(s) left out (planned from an earlier "
+                f"definition of their suite; `--include-stale` shows them): "
+                f"{'; '.join(names[:10])}{more}"
+            )
         if self.damaged:
             more = f"; ... and {len(self.damaged) - 10} more" if len(self.damaged) > 10 else ""
-            out.append(f"{len(self.damaged)} damaged row(s) left out (rerun `vibrogym bench` "
-                       f"to recompute them): {'; '.join(map(str, self.damaged[:10]))}{more}")
+            out.append(
+                f"{len(self.damaged)} damaged row(s) left out (rerun `vibrogym bench` "
+                f"to recompute them): {'; '.join(map(str, self.damaged[:10]))}{more}"
+            )
         if self.replaced:
             out.append(replaced_note(self.replaced))
         if (note := unverified_note(self.shown)) is not None:
@@ -181,8 +187,10 @@ def superseded(rows: list[ResultRow]) -> tuple[list[ResultRow], list[ResultRow]]
 def replaced_note(rows: list[ResultRow]) -> str:
     """The note on the rows :func:`superseded` left out."""
     labels = sorted({r.controller for r in rows})
-    return (f"{len(rows)} row(s) of {', '.join(labels[:10])} left out: the agent's files "
-            f"changed since they ran (the rows of its current files are shown)")
+    return (
+        f"{len(rows)} row(s) of {', '.join(labels[:10])} left out: the agent's files "
+        f"changed since they ran (the rows of its current files are shown)"
+    )
 
 
 def _modes(metrics: dict) -> int:
@@ -201,13 +209,18 @@ def _reference(controller: dict) -> str | None:
 
 def _setting(config: dict) -> str:
     """Short hash of what makes two rows of one env and scenario comparable."""
-    return job_key({"env_kwargs": config.get("env_kwargs"),
-                    "scenario": config.get("scenario"),
-                    "episode_length_s": config.get("episode_length_s")})[:8]
+    return job_key(
+        {
+            "env_kwargs": config.get("env_kwargs"),
+            "scenario": config.get("scenario"),
+            "episode_length_s": config.get("episode_length_s"),
+        }
+    )[:8]
 
 
-def build_tables(store: ResultStore, suite: str | None = None, *,
-                 include_stale: bool = False) -> Board:
+def build_tables(
+    store: ResultStore, suite: str | None = None, *, include_stale: bool = False
+) -> Board:
     """Aggregate the store's finished rows (optionally of one suite) into tables.
 
     One table per (suite, env, scenario, setting): rows of different suites, env kwargs,
@@ -230,45 +243,60 @@ def build_tables(store: ResultStore, suite: str | None = None, *,
         if stale and not include_stale:
             board.stale.append(row)
             continue
-        group = (row.suite, row.suite_version if stale else None, row.env_id, row.scenario,
-                 _setting(row.config))
+        group = (
+            row.suite,
+            row.suite_version if stale else None,
+            row.env_id,
+            row.scenario,
+            _setting(row.config),
+        )
         ident = canonical_json(row.config.get("controller"))
         first = identity.setdefault((group, row.controller), ident)
         if first != ident:
             raise LeaderboardError(
                 f"suite {row.suite!r}, {row.env_id} / {row.scenario}: the label "
                 f"{row.controller!r} names two different controllers ({first} and {ident}); "
-                f"labels must be unique: relabel one and bench again")
+                f"labels must be unique: relabel one and bench again"
+            )
         groups[group][row.controller][row.seed] = row
         produced_by.collect(board.plugins, row)
         board.shown.append(row)
     titles: defaultdict[tuple, int] = defaultdict(int)  # tables per (suite .. scenario)
     for g in groups:
         titles[g[:4]] += 1
-    for group, by_ctrl in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1] or "",
-                                                                 *kv[0][2:])):
+    for group, by_ctrl in sorted(
+        groups.items(), key=lambda kv: (kv[0][0], kv[0][1] or "", *kv[0][2:])
+    ):
         board.tables.append(_table(group, by_ctrl, show_setting=titles[group[:4]] > 1))
     return board
 
 
 def _table(group: tuple, by_ctrl: dict[str, dict[int, ResultRow]], show_setting: bool) -> Table:
     suite, stale, env_id, scenario, setting = group
-    n_modes = max((_modes(r.metrics) for rows in by_ctrl.values() for r in rows.values()),
-                  default=0)
-    kinds = {c: _reference(next(iter(rows.values())).config.get("controller", {}))
-             for c, rows in by_ctrl.items()}
+    n_modes = max(
+        (_modes(r.metrics) for rows in by_ctrl.values() for r in rows.values()), default=0
+    )
+    kinds = {
+        c: _reference(next(iter(rows.values())).config.get("controller", {}))
+        for c, rows in by_ctrl.items()
+    }
     refs: dict[str, dict[int, float | None]] = {name: {} for name in REFERENCES}
     for c, rows in by_ctrl.items():
         kind = kinds[c]
         if kind is not None:
             refs[kind] = {s: r.metrics.get("lq_cost") for s, r in rows.items()}
     entries, keys, with_series = [], {}, set()
-    order = sorted(by_ctrl, key=lambda c: (kinds[c] is None,
-                                           REFERENCES.index(kinds[c]) if kinds[c] else 0, c))
+    order = sorted(
+        by_ctrl, key=lambda c: (kinds[c] is None, REFERENCES.index(kinds[c]) if kinds[c] else 0, c)
+    )
     for ctrl in order:
         rows = by_ctrl[ctrl]
-        e = Entry(ctrl, sorted(rows), reference=kinds[ctrl],
-                  agent=(next(iter(rows.values())).config.get("controller") or {}).get("agent"))
+        e = Entry(
+            ctrl,
+            sorted(rows),
+            reference=kinds[ctrl],
+            agent=(next(iter(rows.values())).config.get("controller") or {}).get("agent"),
+        )
         keys[ctrl] = {s: r.key for s, r in rows.items()}
         with_series |= {r.key for r in rows.values() if r.has_series}
         for seed in e.seeds:
@@ -286,8 +314,19 @@ def _table(group: tuple, by_ctrl: dict[str, dict[int, ResultRow]], show_setting:
                     e.values.setdefault(f"cost/{ref}", []).append(m["lq_cost"] / base)
         entries.append(e)
     any_row = next(iter(next(iter(by_ctrl.values())).values()))
-    return Table(suite, env_id, scenario, entries, n_modes, keys, with_series, setting, stale,
-                 show_setting, any_row.config.get("env_kwargs") or {})
+    return Table(
+        suite,
+        env_id,
+        scenario,
+        entries,
+        n_modes,
+        keys,
+        with_series,
+        setting,
+        stale,
+        show_setting,
+        any_row.config.get("env_kwargs") or {},
+    )
 
 
 def _fmt(mean: float, std: float, digits: int = 3) -> str:
@@ -309,19 +348,28 @@ def _settling(e: Entry) -> str:
 
 
 def columns(table: Table) -> list[str]:
-    return (["controller", "seeds", "settling_s"] + [f"att_m{k}_db" for k in range(1, table.n_modes + 1)]
-            + ["u_peak", "cost/OL", "cost/LQG", "return", "failed"])
+    return (
+        ["controller", "seeds", "settling_s"]
+        + [f"att_m{k}_db" for k in range(1, table.n_modes + 1)]
+        + ["u_peak", "cost/OL", "cost/LQG", "return", "failed"]
+    )
 
 
 def rows_of(table: Table) -> list[list[str]]:
     out = []
     for e in table.entries:
         failed = int(np.sum(e.values.get("terminated", [])))
-        out.append([e.controller, str(len(e.seeds)), _settling(e)]
-                   + [_fmt(*e.mean_std(f"att_m{k}")) for k in range(1, table.n_modes + 1)]
-                   + [_fmt(*e.mean_std("u_peak")), _fmt(*e.mean_std("cost/open_loop")),
-                      _fmt(*e.mean_std("cost/lqg")), _fmt(*e.mean_std("return")),
-                      f"{failed}/{len(e.seeds)}"])
+        out.append(
+            [e.controller, str(len(e.seeds)), _settling(e)]
+            + [_fmt(*e.mean_std(f"att_m{k}")) for k in range(1, table.n_modes + 1)]
+            + [
+                _fmt(*e.mean_std("u_peak")),
+                _fmt(*e.mean_std("cost/open_loop")),
+                _fmt(*e.mean_std("cost/lqg")),
+                _fmt(*e.mean_std("return")),
+                f"{failed}/{len(e.seeds)}",
+            ]
+        )
     return out
 
 
@@ -353,19 +401,46 @@ def to_csv(board: Board) -> str:
     """Long format: one line per (suite, table, controller, metric) with mean, std and n."""
     buf = io.StringIO()
     w = csv.writer(buf)
-    w.writerow(["suite", "env", "scenario", "setting", "stale", "controller", "seeds", "metric",
-                "mean", "std", "n"])
+    w.writerow(
+        [
+            "suite",
+            "env",
+            "scenario",
+            "setting",
+            "stale",
+            "controller",
+            "seeds",
+            "metric",
+            "mean",
+            "std",
+            "n",
+        ]
+    )
     for t in board.tables:
         for e in t.entries:
             for name in sorted(e.values):
                 mean, std = e.mean_std(name)
-                w.writerow([t.suite, t.env_id, t.scenario, t.setting, t.stale or "", e.controller,
-                            len(e.seeds), name, repr(mean), repr(std), len(e.values[name])])
+                w.writerow(
+                    [
+                        t.suite,
+                        t.env_id,
+                        t.scenario,
+                        t.setting,
+                        t.stale or "",
+                        e.controller,
+                        len(e.seeds),
+                        name,
+                        repr(mean),
+                        repr(std),
+                        len(e.values[name]),
+                    ]
+                )
     return buf.getvalue()
 
 
-def ranking(table: Table, n_resamples: int = 1000
-            ) -> list[tuple[Entry, str, st.Aggregate | None, int | None, tuple]]:
+def ranking(
+    table: Table, n_resamples: int = 1000
+) -> list[tuple[Entry, str, st.Aggregate | None, int | None, tuple]]:
     """The table's rows for the page, best first: ``(entry, kind, aggregate, rank, tied_with)``.
 
     Score: the LQ cost over the open loop's on the same seed (or the LQ cost where the
@@ -373,22 +448,42 @@ def ranking(table: Table, n_resamples: int = 1000
     (:mod:`vibrogym.evaluation.statistics`); ties are overlapping CIs. Bounds come first,
     unranked; rows without a score last.
     """
-    metric = "cost/open_loop" if any(e.values.get("cost/open_loop") for e in table.entries) \
+    metric = (
+        "cost/open_loop"
+        if any(e.values.get("cost/open_loop") for e in table.entries)
         else "lq_cost"
-    kinds = {e.controller: H.controller_kind(e.controller, e.agent is not None,
-                                             references=REFERENCES + NOMINAL_LQG)
-             for e in table.entries}
-    aggs = {e.controller: st.aggregate(np.asarray(e.values[metric], dtype=float),
-                                       n_resamples=n_resamples)
-            for e in table.entries if e.values.get(metric)}
-    order = {n: (rk, tied) for n, rk, tied in
-             st.rank({n: a for n, a in aggs.items() if kinds[n] != "bound"})}
+    )
+    kinds = {
+        e.controller: H.controller_kind(
+            e.controller, e.agent is not None, references=REFERENCES + NOMINAL_LQG
+        )
+        for e in table.entries
+    }
+    aggs = {
+        e.controller: st.aggregate(
+            np.asarray(e.values[metric], dtype=float), n_resamples=n_resamples
+        )
+        for e in table.entries
+        if e.values.get(metric)
+    }
+    order = {
+        n: (rk, tied)
+        for n, rk, tied in st.rank({n: a for n, a in aggs.items() if kinds[n] != "bound"})
+    }
     rows = []
     for e in table.entries:
         rank, tied = order.get(e.controller, (None, ()))
         rows.append((e, kinds[e.controller], aggs.get(e.controller), rank, tied))
-    return sorted(rows, key=lambda r: (r[1] != "bound", r[2] is None, r[3] or 0,
-                                       r[2].iqm if r[2] else 0.0, r[0].controller))
+    return sorted(
+        rows,
+        key=lambda r: (
+            r[1] != "bound",
+            r[2] is None,
+            r[3] or 0,
+            r[2].iqm if r[2] else 0.0,
+            r[0].controller,
+        ),
+    )
 
 
 def _anchor(t: Table) -> str:
@@ -406,21 +501,43 @@ def _summary(board: Board, ranked: dict) -> str:
         rk = ranked[id(t)]
 
         def best(kinds):
-            return next((r for r in rk if r[1] in kinds and r[3] is not None
-                         and r[0].reference != "open_loop"), None)
+            return next(
+                (
+                    r
+                    for r in rk
+                    if r[1] in kinds and r[3] is not None and r[0].reference != "open_loop"
+                ),
+                None,
+            )
 
         lqg = next((r for r in rk if r[0].reference == "lqg"), None)
-        cells = [f"{r[0].controller}: {_ratio(r[2])}" if r else "-"
-                 for r in (best(("classical", "reference")), best(("agent",)))]
-        rows.append([(f"<a href='#{_anchor(t)}'>{H.esc(t.title)}</a>",), t.suite, cells[0],
-                     _ratio(lqg[2]) if lqg else "-", cells[1]])
-    cols = ["env / scenario", "suite", "best controller: cost/OL IQM", "LQG: cost/OL IQM",
-            "best agent: cost/OL IQM"]
-    return (H.table(cols, rows, css_class="summary", name_col=0) + "<p class='note'>cost/OL: LQ "
-            "cost over the open loop's on the same seed (lower is better, 1 = no better); IQM "
-            "over seeds, with its 95 % bootstrap CI in brackets where one is computed (a row "
-            "with too few seeds shows the IQM alone); LQG: the env's nominal LQG (lqg, on "
-            "the AMB lqg_amb).</p>")
+        cells = [
+            f"{r[0].controller}: {_ratio(r[2])}" if r else "-"
+            for r in (best(("classical", "reference")), best(("agent",)))
+        ]
+        rows.append(
+            [
+                (f"<a href='#{_anchor(t)}'>{H.esc(t.title)}</a>",),
+                t.suite,
+                cells[0],
+                _ratio(lqg[2]) if lqg else "-",
+                cells[1],
+            ]
+        )
+    cols = [
+        "env / scenario",
+        "suite",
+        "best controller: cost/OL IQM",
+        "LQG: cost/OL IQM",
+        "best agent: cost/OL IQM",
+    ]
+    return (
+        H.table(cols, rows, css_class="summary", name_col=0) + "<p class='note'>cost/OL: LQ "
+        "cost over the open loop's on the same seed (lower is better, 1 = no better); IQM "
+        "over seeds, with its 95 % bootstrap CI in brackets where one is computed (a row "
+        "with too few seeds shows the IQM alone); LQG: the env's nominal LQG (lqg, on "
+        "the AMB lqg_amb).</p>"
+    )
 
 
 def _responses(store: ResultStore, table: Table, ranked) -> str:
@@ -451,16 +568,32 @@ def _responses(store: ResultStore, table: Table, ranked) -> str:
 def _section(board: Board, t: Table, ranked, store) -> str:
     cols = ["rank"] + columns(t)
     body_rows = dict(zip((e.controller for e in t.entries), rows_of(t)))
-    rows = [["bound" if kind == "bound" else "-" if rank is None else
-             f"{rank}" + (f" (tie: {', '.join(map(str, tied))})" if tied else "")]
-            + body_rows[e.controller] for e, kind, _, rank, tied in ranked]
+    rows = [
+        [
+            "bound"
+            if kind == "bound"
+            else "-"
+            if rank is None
+            else f"{rank}" + (f" (tie: {', '.join(map(str, tied))})" if tied else "")
+        ]
+        + body_rows[e.controller]
+        for e, kind, _, rank, tied in ranked
+    ]
     out = [H.table(cols, rows, [r[1] for r in ranked], "leaderboard")]
-    uri = H.score_chart([(e.controller, kind, a.iqm, a.low, a.high) for e, kind, a, _, _ in ranked
-                         if a is not None], "cost / open loop: IQM, 95 % CI over seeds")
+    uri = H.score_chart(
+        [
+            (e.controller, kind, a.iqm, a.low, a.high)
+            for e, kind, a, _, _ in ranked
+            if a is not None
+        ],
+        "cost / open loop: IQM, 95 % CI over seeds",
+    )
     if uri:
         out.append(H.img(uri, "cost / open loop"))
-    for metric, label in (("settling_time_s", "settling time (s): mean ± s.d."),
-                          ("u_peak", "peak command (V or A): mean ± s.d.")):
+    for metric, label in (
+        ("settling_time_s", "settling time (s): mean ± s.d."),
+        ("u_peak", "peak command (V or A): mean ± s.d."),
+    ):
         items = [(e.controller, kind, *_mean_band(e, metric)) for e, kind, *_ in ranked]
         uri = H.score_chart(items, label, None)
         if uri:
@@ -477,17 +610,23 @@ def _mean_band(e: Entry, metric: str) -> tuple[float, float, float]:
     return (mean, mean - std, mean + std) if math.isfinite(std) else (mean, math.nan, math.nan)
 
 
-def to_html(board: Board, store: ResultStore | None = None,
-            title: str = "vibrogym leaderboard") -> str:
+def to_html(
+    board: Board, store: ResultStore | None = None, title: str = "vibrogym leaderboard"
+) -> str:
     """The self-contained page (:mod:`vibrogym.evaluation.html_report`): a summary of every
     env and scenario, contents, then per table its ranked rows, a log-scale cost chart,
     settling-time and peak-command charts, the responses (when the store holds time
     series) and the agents' learning curves."""
     ranked = {id(t): ranking(t) for t in board.tables}
-    sections = [(_anchor(t), f"Suite {t.suite}: {t.title}", _section(board, t, ranked[id(t)], store))
-                for t in board.tables]
-    intro = ["Rows: bounds first (never ranked), then by cost / open loop; 'tie: k' marks "
-             "rows whose 95 % CI overlaps rank k's.", produced_by.line(board.plugins)]
+    sections = [
+        (_anchor(t), f"Suite {t.suite}: {t.title}", _section(board, t, ranked[id(t)], store))
+        for t in board.tables
+    ]
+    intro = [
+        "Rows: bounds first (never ranked), then by cost / open loop; 'tie: k' marks "
+        "rows whose 95 % CI overlaps rank k's.",
+        produced_by.line(board.plugins),
+    ]
     if not board.tables:
         intro.append("No finished jobs in the store.")
     return H.page(title, intro, _summary(board, ranked), sections, board.notes())

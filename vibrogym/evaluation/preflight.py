@@ -75,8 +75,10 @@ def check_jobs(jobs: Iterable[Job], trust_agents: bool = False) -> None:
 
     jobs = list(jobs)
     if len(jobs) > MAX_JOBS:
-        raise SuiteError(f"{len(jobs)} jobs planned, more than the {MAX_JOBS} one run may "
-                         f"play (fewer seeds, scenarios or controllers)")
+        raise SuiteError(
+            f"{len(jobs)} jobs planned, more than the {MAX_JOBS} one run may "
+            f"play (fewer seeds, scenarios or controllers)"
+        )
     groups: dict[str, list[Job]] = {}
     for job in jobs:
         key = canonical_json([job.env_id, job.env_kwargs, job.episode_length_s])
@@ -99,9 +101,11 @@ def check_jobs(jobs: Iterable[Job], trust_agents: bool = False) -> None:
         steps = env.unwrapped.episode_steps
         if steps > MAX_EPISODE_STEPS:
             env.close()
-            raise SuiteError(f"{_where(first)}: an episode of {steps} control steps "
-                             f"(episode_length_s x control_rate_hz) is more than the "
-                             f"{MAX_EPISODE_STEPS} a benchmark job may play")
+            raise SuiteError(
+                f"{_where(first)}: an episode of {steps} control steps "
+                f"(episode_length_s x control_rate_hz) is more than the "
+                f"{MAX_EPISODE_STEPS} a benchmark job may play"
+            )
         try:
             scenarios, controllers = set(), set()
             for job in group:

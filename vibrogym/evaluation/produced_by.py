@@ -19,8 +19,10 @@ def collect(plugins: dict, row) -> None:
     controller = (row.config or {}).get("controller") or {}
     found = controller.get("plugin") if isinstance(controller, dict) else None
     if isinstance(found, dict):
-        plugins[row.controller] = {"name": str(found.get("name", "?")),
-                                   "version": str(found.get("version", "?"))}
+        plugins[row.controller] = {
+            "name": str(found.get("name", "?")),
+            "version": str(found.get("version", "?")),
+        }
 
 
 def line(plugins: dict) -> str:
@@ -33,6 +35,8 @@ def line(plugins: dict) -> str:
     by_plugin: dict[tuple, list] = {}
     for label, p in sorted(plugins.items()):
         by_plugin.setdefault((p["name"], p["version"]), []).append(label)
-    shown = "; ".join(f"{name} {version} ({', '.join(labels)})"
-                      for (name, version), labels in sorted(by_plugin.items()))
+    shown = "; ".join(
+        f"{name} {version} ({', '.join(labels)})"
+        for (name, version), labels in sorted(by_plugin.items())
+    )
     return f"Produced by vibrogym {__version__} plus plugins: {shown}."

@@ -46,8 +46,16 @@ import vibrogym
 from vibrogym.machine import describe
 from vibrogym.untrusted import UntrustedFileError, read_bytes
 
-__all__ = ["KEY_ENV", "code_hash", "key_path", "load_key", "machine", "mac", "signer_id",
-           "unverified_note"]
+__all__ = [
+    "KEY_ENV",
+    "code_hash",
+    "key_path",
+    "load_key",
+    "machine",
+    "mac",
+    "signer_id",
+    "unverified_note",
+]
 
 #: Environment variable naming the signing key file.
 KEY_ENV = "VIBROGYM_SIGNING_KEY"
@@ -91,8 +99,10 @@ def load_key(create: bool = False) -> bytes | None:
     except ValueError:
         key = b""
     if len(key) < KEY_BYTES:
-        raise UntrustedFileError(f"signing key {str(path)!r} is not {KEY_BYTES} bytes of hex "
-                                 f"(delete it to make a new one, or fix {KEY_ENV})")
+        raise UntrustedFileError(
+            f"signing key {str(path)!r} is not {KEY_BYTES} bytes of hex "
+            f"(delete it to make a new one, or fix {KEY_ENV})"
+        )
     return key
 
 
@@ -122,8 +132,12 @@ def code_hash() -> str:
     an agent's own digest is part of its job key)."""
     root = Path(vibrogym.__file__).resolve().parent
     h = hashlib.sha256()
-    for f in sorted(p for ext in ("*.py", "*.yaml", "*.yml") for p in root.rglob(ext)
-                    if "reference_agents" not in p.parts):
+    for f in sorted(
+        p
+        for ext in ("*.py", "*.yaml", "*.yml")
+        for p in root.rglob(ext)
+        if "reference_agents" not in p.parts
+    ):
         data = f.read_bytes()
         h.update(f"{f.relative_to(root).as_posix()}\0{len(data)}\0".encode())
         h.update(data)
@@ -138,7 +152,9 @@ def unverified_note(rows) -> str | None:
         return None
     names = ", ".join(f"{c} ({n})" for c, n in sorted(bad.items())[:10])
     more = f", ... and {len(bad) - 10} more controllers" if len(bad) > 10 else ""
-    return (f"{sum(bad.values())} of {len(rows)} rows unverified (not signed with this "
-            f"machine's key {str(key_path())!r}: computed elsewhere, or edited since): "
-            f"{names}{more}; `vibrogym verify STORE` re-runs a sample, `vibrogym bench` "
-            f"recomputes them")
+    return (
+        f"{sum(bad.values())} of {len(rows)} rows unverified (not signed with this "
+        f"machine's key {str(key_path())!r}: computed elsewhere, or edited since): "
+        f"{names}{more}; `vibrogym verify STORE` re-runs a sample, `vibrogym bench` "
+        f"recomputes them"
+    )

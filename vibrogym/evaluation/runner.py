@@ -91,8 +91,10 @@ def check_agent_digest(spec: ControllerSpec) -> str:
     """The agent directory of ``spec``; refused when its files changed since planning."""
     path = resolve_agent_path(spec.agent_path)
     if spec.digest is not None and agent_digest(path) != spec.digest:
-        raise ParameterError(f"agent {spec.agent!r}: its files changed since the job was "
-                             f"planned (digest {spec.digest}); rerun the bench to plan anew")
+        raise ParameterError(
+            f"agent {spec.agent!r}: its files changed since the job was "
+            f"planned (digest {spec.digest}); rerun the bench to plan anew"
+        )
     return path
 
 
@@ -179,9 +181,16 @@ def needs_open_loop(job: Job, hints) -> bool:
 
 def open_loop_job(job: Job) -> Job:
     """The open-loop job of ``job``'s env, scenario and seed (the attenuations' reference)."""
-    return Job(suite=job.suite, env_id=job.env_id, scenario=job.scenario, controller="open_loop",
-               seed=job.seed, scenario_options=job.scenario_options,
-               episode_length_s=job.episode_length_s, env_kwargs=job.env_kwargs)
+    return Job(
+        suite=job.suite,
+        env_id=job.env_id,
+        scenario=job.scenario,
+        controller="open_loop",
+        seed=job.seed,
+        scenario_options=job.scenario_options,
+        episode_length_s=job.episode_length_s,
+        env_kwargs=job.env_kwargs,
+    )
 
 
 def _score_job(job: Job, env, ep, hints, save_series: bool, y_open=None):
@@ -201,8 +210,13 @@ def _score_job(job: Job, env, ep, hints, save_series: bool, y_open=None):
     fs = 1.0 / sample_time(ep, env)
     series = None
     if save_series:
-        series = {"outputs": y, "commands": u, "rewards": np.asarray(ep.rewards),
-                  "fs": np.asarray(fs), "mode_freqs_hz": np.asarray([] if modes is None else modes)}
+        series = {
+            "outputs": y,
+            "commands": u,
+            "rewards": np.asarray(ep.rewards),
+            "fs": np.asarray(fs),
+            "mode_freqs_hz": np.asarray([] if modes is None else modes),
+        }
         if y_open is not None:
             series["open_loop_outputs"] = y_open
     return metrics, series
@@ -259,15 +273,31 @@ def _run_one(job: Job, save_series: bool, trust_agents: bool = False):
         metrics, series, timings = run_job(job, save_series, trust_agents)
         return job, "done", metrics, series, timings, None, start
     except Exception as exc:  # noqa: BLE001  (recorded as a failed job with its traceback)
-        return job, "failed", {}, None, {}, f"{type(exc).__name__}: {exc}\n" \
-            f"{traceback.format_exc(limit=5)}", start
+        return (
+            job,
+            "failed",
+            {},
+            None,
+            {},
+            f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=5)}",
+            start,
+        )
 
 
-def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = None,
-             backend: str = "process", save_series: bool = False, progress: bool = True,
-             retry_failed: bool = True, trust_agents: bool = False,
-             batch_size: int = DEFAULT_BATCH_SIZE, exact_agents: bool = False,
-             keep_unverified: bool = True) -> dict[str, int]:
+def run_jobs(
+    jobs: Iterable[Job],
+    store: ResultStore,
+    *,
+    workers: int | None = None,
+    backend: str = "process",
+    save_series: bool = False,
+    progress: bool = True,
+    retry_failed: bool = True,
+    trust_agents: bool = False,
+    batch_size: int = DEFAULT_BATCH_SIZE,
+    exact_agents: bool = False,
+    keep_unverified: bool = True,
+) -> dict[str, int]:
     """Run the jobs not yet in ``store`` and record each as it finishes.
 
     Parameters
@@ -303,10 +333,14 @@ def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = N
     workers = int(os.cpu_count() or 1) if workers is None else int(workers)
     if workers < 1:
         raise ParameterError(f"workers = {workers} must be >= 1")
-    if isinstance(batch_size, bool) or not isinstance(batch_size, (int, np.integer)) \
-            or batch_size < 1:
-        raise ParameterError(f"batch_size = {batch_size!r} must be an integer >= 1 "
-                             f"(1: one episode per job)")
+    if (
+        isinstance(batch_size, bool)
+        or not isinstance(batch_size, (int, np.integer))
+        or batch_size < 1
+    ):
+        raise ParameterError(
+            f"batch_size = {batch_size!r} must be an integer >= 1 (1: one episode per job)"
+        )
     jobs = list(jobs)
     with store.writer_lock():
         versions: dict[tuple[str, str], list[str]] = {}
@@ -315,14 +349,25 @@ def run_jobs(jobs: Iterable[Job], store: ResultStore, *, workers: int | None = N
                 versions.setdefault((job.suite, job.suite_version), []).append(job.key)
         for (suite, version), keys in versions.items():
             store.register_version(suite, version, keys)
-        todo = store.pending(jobs, retry_failed=retry_failed, series=save_series,
-                             keep_unverified=keep_unverified)
-        return _run_pending(jobs, todo, store, workers, backend, save_series, progress,
-                            (trust_agents, bool(exact_agents)), int(batch_size))
+        todo = store.pending(
+            jobs, retry_failed=retry_failed, series=save_series, keep_unverified=keep_unverified
+        )
+        return _run_pending(
+            jobs,
+            todo,
+            store,
+            workers,
+            backend,
+            save_series,
+            progress,
+            (trust_agents, bool(exact_agents)),
+            int(batch_size),
+        )
 
 
-def _run_pending(jobs, todo, store, workers, backend, save_series, progress, agent_flags,
-                 batch_size):
+def _run_pending(
+    jobs, todo, store, workers, backend, save_series, progress, agent_flags, batch_size
+):
     """:func:`run_jobs` once the store's writer lock is held and the pending jobs known."""
     batches = make_batches(todo, batch_size)
     counts = {"total": len(jobs), "skipped": len(jobs) - len(todo), "done": 0, "failed": 0}
@@ -336,8 +381,15 @@ def _run_pending(jobs, todo, store, workers, backend, save_series, progress, age
 
     def finish(results):
         for job, status, metrics, series, timings, error, start in results:
-            store.record(job, metrics, status=status, error=error, series=series,
-                         started_at=start, timings=timings)
+            store.record(
+                job,
+                metrics,
+                status=status,
+                error=error,
+                series=series,
+                started_at=start,
+                timings=timings,
+            )
             counts[status] += 1
             if bar is not None:
                 bar.update(1)
@@ -347,9 +399,12 @@ def _run_pending(jobs, todo, store, workers, backend, save_series, progress, age
         _play(batches, backend, workers, save_series, agent_flags, finish, running, beat)
     except KeyboardInterrupt:
         kept = counts["done"] + counts["failed"]
-        print(f"\ninterrupted: the {kept} job(s) finished in this run are kept in "
-              f"{store.path}; the {len(todo) - kept} unfinished one(s) run when the same "
-              f"command runs again", file=sys.stderr)
+        print(
+            f"\ninterrupted: the {kept} job(s) finished in this run are kept in "
+            f"{store.path}; the {len(todo) - kept} unfinished one(s) run when the same "
+            f"command runs again",
+            file=sys.stderr,
+        )
         raise
     finally:
         if beat is not None:
@@ -396,14 +451,21 @@ def _play(batches, backend, workers, save_series, agent_flags, finish, running, 
         # they can watch it (a forkserver would be their parent, and it outlives a
         # kill -9 of this process)
         ctx = multiprocessing.get_context("spawn")
-        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                                    initializer=exit_with_parent,
-                                    initargs=(os.getpid(),)) as pool:
-            futures = [pool.submit(run_batch_safe, batch, save_series, *agent_flags)
-                       for batch in batches]
+        with cf.ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=ctx,
+            initializer=exit_with_parent,
+            initargs=(os.getpid(),),
+        ) as pool:
+            futures = [
+                pool.submit(run_batch_safe, batch, save_series, *agent_flags) for batch in batches
+            ]
             if beat is not None:  # the batches a worker has taken, shown every second
-                beat.running_of = lambda: {k: _batch_label(b) for k, (b, f) in
-                                           enumerate(zip(batches, futures)) if f.running()}
+                beat.running_of = lambda: {
+                    k: _batch_label(b)
+                    for k, (b, f) in enumerate(zip(batches, futures))
+                    if f.running()
+                }
             recorded: set = set()
             try:
                 for fut in cf.as_completed(futures):
@@ -441,8 +503,7 @@ class _Heartbeat:
         self.running_of = None
         self._stop = threading.Event()
         self._lock = threading.Lock()
-        self._thread = threading.Thread(target=self._loop, name="vibrogym-progress",
-                                        daemon=True)
+        self._thread = threading.Thread(target=self._loop, name="vibrogym-progress", daemon=True)
         self._thread.start()
 
     def labels(self) -> list[str]:
@@ -456,8 +517,7 @@ class _Heartbeat:
         labels = self.labels()
         with self._lock:
             if labels:
-                self.bar.set_description_str(f"bench (playing {', '.join(labels)})",
-                                             refresh=False)
+                self.bar.set_description_str(f"bench (playing {', '.join(labels)})", refresh=False)
             self.bar.refresh()
 
     def _loop(self) -> None:

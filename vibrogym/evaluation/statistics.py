@@ -53,9 +53,19 @@ from scipy import stats
 
 from vibrogym.errors import ParameterError
 
-__all__ = ["Aggregate", "aggregate", "few_seeds_factor", "hierarchical_aggregate",
-           "hierarchical_iqm_ci", "iqm", "iqm_ci", "probability_of_improvement", "rank",
-           "seed_means", "seed_probability_of_improvement"]
+__all__ = [
+    "Aggregate",
+    "aggregate",
+    "few_seeds_factor",
+    "hierarchical_aggregate",
+    "hierarchical_iqm_ci",
+    "iqm",
+    "iqm_ci",
+    "probability_of_improvement",
+    "rank",
+    "seed_means",
+    "seed_probability_of_improvement",
+]
 
 #: Bootstrap resamples (rliable's default for interval estimates is 2000).
 N_RESAMPLES = 2000
@@ -66,7 +76,8 @@ def _strata(samples) -> list[np.ndarray]:
     if isinstance(samples, Mapping):
         samples = list(samples.values())
     elif isinstance(samples, np.ndarray) or (
-            isinstance(samples, Sequence) and samples and np.isscalar(samples[0])):
+        isinstance(samples, Sequence) and samples and np.isscalar(samples[0])
+    ):
         samples = [samples]
     out = [_finite("scores", s) for s in samples]
     out = [s for s in out if s.size]
@@ -80,8 +91,10 @@ def _finite(name: str, values) -> np.ndarray:
     value is NaN or inf."""
     a = np.asarray(values, dtype=float).ravel()
     if not np.all(np.isfinite(a)):
-        raise ParameterError(f"{name}: {a!r} holds NaN or inf; score failed runs with a "
-                             f"finite penalty before aggregating")
+        raise ParameterError(
+            f"{name}: {a!r} holds NaN or inf; score failed runs with a "
+            f"finite penalty before aggregating"
+        )
     return a
 
 
@@ -100,8 +113,9 @@ def iqm(scores) -> float:
     return float(stats.trim_mean(np.concatenate(_strata(scores)), 0.25))
 
 
-def iqm_ci(scores, confidence: float = 0.95, n_resamples: int = N_RESAMPLES,
-           seed: int = 0) -> tuple[float, float, float]:
+def iqm_ci(
+    scores, confidence: float = 0.95, n_resamples: int = N_RESAMPLES, seed: int = 0
+) -> tuple[float, float, float]:
     """IQM and its stratified bootstrap confidence interval.
 
     Parameters
@@ -139,9 +153,16 @@ def iqm_ci(scores, confidence: float = 0.95, n_resamples: int = N_RESAMPLES,
         const = np.broadcast_to(fixed, shape + fixed.shape)
         return stats.trim_mean(np.concatenate([*resampled, const], axis=-1), 0.25, axis=-1)
 
-    res = stats.bootstrap(tuple(varied), statistic, n_resamples=int(n_resamples),
-                          confidence_level=confidence, method="percentile", paired=False,
-                          vectorized=True, rng=np.random.default_rng(seed))
+    res = stats.bootstrap(
+        tuple(varied),
+        statistic,
+        n_resamples=int(n_resamples),
+        confidence_level=confidence,
+        method="percentile",
+        paired=False,
+        vectorized=True,
+        rng=np.random.default_rng(seed),
+    )
     ci = res.confidence_interval
     return point, float(ci.low), float(ci.high)
 
@@ -221,8 +242,9 @@ class Aggregate:
         return a_lo <= b_hi and b_lo <= a_hi
 
 
-def aggregate(scores, confidence: float = 0.95, n_resamples: int = N_RESAMPLES,
-              seed: int = 0) -> Aggregate:
+def aggregate(
+    scores, confidence: float = 0.95, n_resamples: int = N_RESAMPLES, seed: int = 0
+) -> Aggregate:
     """:func:`iqm_ci` of ``scores`` as an :class:`Aggregate`."""
     point, low, high = iqm_ci(scores, confidence, n_resamples, seed)
     return Aggregate(point, low, high, int(sum(s.size for s in _strata(scores))))
@@ -233,19 +255,23 @@ def _by_seed(runs) -> tuple[list, dict[object, list[np.ndarray]]]:
     least one run (sorted by ``repr``) and per scenario one array per seed (empty where a
     seed has no run of that scenario)."""
     if not isinstance(runs, Mapping) or not all(isinstance(v, Mapping) for v in runs.values()):
-        raise ParameterError(f"runs: {type(runs).__name__} is not a mapping scenario -> "
-                             f"{{training seed: array of runs}}")
-    table = {sc: {k: _finite(f"runs[{sc!r}][{k!r}]", v) for k, v in per.items()}
-             for sc, per in runs.items()}
+        raise ParameterError(
+            f"runs: {type(runs).__name__} is not a mapping scenario -> "
+            f"{{training seed: array of runs}}"
+        )
+    table = {
+        sc: {k: _finite(f"runs[{sc!r}][{k!r}]", v) for k, v in per.items()}
+        for sc, per in runs.items()
+    }
     seeds = sorted({k for per in table.values() for k, v in per.items() if v.size}, key=repr)
     if not seeds:
         raise ParameterError("runs: no runs to aggregate (every training seed is empty)")
     return seeds, {sc: [per.get(k, np.zeros(0)) for k in seeds] for sc, per in table.items()}
 
 
-def hierarchical_iqm_ci(runs: Mapping, confidence: float = 0.95,
-                        n_resamples: int = N_RESAMPLES, seed: int = 0
-                        ) -> tuple[float, float, float]:
+def hierarchical_iqm_ci(
+    runs: Mapping, confidence: float = 0.95, n_resamples: int = N_RESAMPLES, seed: int = 0
+) -> tuple[float, float, float]:
     """IQM of all runs and its two-level (training seed, then run) bootstrap CI.
 
     Parameters
@@ -305,8 +331,7 @@ def hierarchical_iqm_ci(runs: Mapping, confidence: float = 0.95,
     """
     _check_confidence(confidence)
     if int(n_resamples) < 1:
-        raise ParameterError(f"n_resamples = {n_resamples!r} is outside the allowed range "
-                             f"[1, inf)")
+        raise ParameterError(f"n_resamples = {n_resamples!r} is outside the allowed range [1, inf)")
     seeds, table = _by_seed(runs)
     pooled = np.concatenate([a for arrays in table.values() for a in arrays])
     point = float(stats.trim_mean(pooled, 0.25))
@@ -323,7 +348,7 @@ def hierarchical_iqm_ci(runs: Mapping, confidence: float = 0.95,
             continue
         padded = np.full((k, width), math.nan)
         for i, a in enumerate(arrays):
-            padded[i, :a.size] = a
+            padded[i, : a.size] = a
         m = n[drawn][..., None]  # (b, k, 1): runs of each drawn seed in this scenario
         pick = rng.integers(np.maximum(m, 1), size=(b, k, width))
         values = padded[drawn[..., None], pick]
@@ -359,14 +384,16 @@ def few_seeds_factor(n_seeds: int, confidence: float = 0.95) -> float:
     return float(math.sqrt(k / (k - 1)) * stats.t.ppf(q, k - 1) / stats.norm.ppf(q))
 
 
-def hierarchical_aggregate(runs: Mapping, confidence: float = 0.95,
-                           n_resamples: int = N_RESAMPLES, seed: int = 0) -> Aggregate:
+def hierarchical_aggregate(
+    runs: Mapping, confidence: float = 0.95, n_resamples: int = N_RESAMPLES, seed: int = 0
+) -> Aggregate:
     """:func:`hierarchical_iqm_ci` of ``runs`` (``{scenario: {training seed: runs}}``) as
     an :class:`Aggregate` (``n_runs``: all runs of all seeds)."""
     point, low, high = hierarchical_iqm_ci(runs, confidence, n_resamples, seed)
     _, table = _by_seed(runs)
-    return Aggregate(point, low, high, int(sum(a.size for arrays in table.values()
-                                               for a in arrays)))
+    return Aggregate(
+        point, low, high, int(sum(a.size for arrays in table.values() for a in arrays))
+    )
 
 
 def seed_means(runs: Mapping) -> dict[object, np.ndarray]:
@@ -378,8 +405,7 @@ def seed_means(runs: Mapping) -> dict[object, np.ndarray]:
     return {sc: v for sc, v in out.items() if v.size}
 
 
-def seed_probability_of_improvement(x: Mapping, y: Mapping, lower_is_better: bool = True
-                                    ) -> float:
+def seed_probability_of_improvement(x: Mapping, y: Mapping, lower_is_better: bool = True) -> float:
     """:func:`probability_of_improvement` at the level of training seeds.
 
     Parameters
@@ -402,10 +428,9 @@ def seed_probability_of_improvement(x: Mapping, y: Mapping, lower_is_better: boo
     return probability_of_improvement(seed_means(x), seed_means(y), lower_is_better)
 
 
-
-
-def rank(rows: Mapping[str, Aggregate], lower_is_better: bool = True
-         ) -> list[tuple[str, int, tuple[int, ...]]]:
+def rank(
+    rows: Mapping[str, Aggregate], lower_is_better: bool = True
+) -> list[tuple[str, int, tuple[int, ...]]]:
     """Rank rows by IQM; mark ties by overlapping confidence intervals.
 
     Returns
@@ -419,8 +444,9 @@ def rank(rows: Mapping[str, Aggregate], lower_is_better: bool = True
     groups: list[list[str]] = []
     for name in sorted(rows, key=lambda n: (sign * rows[n].iqm, n)):
         head = rows[groups[-1][0]].iqm if groups else None
-        if head is not None and (rows[name].iqm == head
-                                 or abs(rows[name].iqm - head) <= IQM_TIE_RTOL * abs(head)):
+        if head is not None and (
+            rows[name].iqm == head or abs(rows[name].iqm - head) <= IQM_TIE_RTOL * abs(head)
+        ):
             groups[-1].append(name)
         else:
             groups.append([name])
@@ -433,7 +459,8 @@ def rank(rows: Mapping[str, Aggregate], lower_is_better: bool = True
             order.append(name)
     out = []
     for name in order:
-        tied = tuple(sorted({ranks[o] for o in order
-                             if o != name and rows[name].overlaps(rows[o])}))
+        tied = tuple(
+            sorted({ranks[o] for o in order if o != name and rows[name].overlaps(rows[o])})
+        )
         out.append((name, ranks[name], tied))
     return out

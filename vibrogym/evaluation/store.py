@@ -147,16 +147,38 @@ CREATE TABLE IF NOT EXISTS version_jobs (
 """
 
 #: Columns covered by a row's checksum, in this order (everything but attempts/checksum).
-_CHECKED = ("key", "suite", "env_id", "scenario", "controller", "seed", "status", "metrics",
-            "config", "error", "version", "git_commit", "host", "started_at", "finished_at",
-            "wall_s", "timings", "suite_version")
+_CHECKED = (
+    "key",
+    "suite",
+    "env_id",
+    "scenario",
+    "controller",
+    "seed",
+    "status",
+    "metrics",
+    "config",
+    "error",
+    "version",
+    "git_commit",
+    "host",
+    "started_at",
+    "finished_at",
+    "wall_s",
+    "timings",
+    "suite_version",
+)
 _COLUMNS = _CHECKED + ("attempts", "checksum")
 
 
 #: SQLite extended result codes of a failed write (the file system refused it: EFBIG past
 #: a file-size limit, ENOSPC on some file systems): not damage.
-_WRITE_FAILURES = ("SQLITE_IOERR_WRITE", "SQLITE_IOERR_FSYNC", "SQLITE_IOERR_TRUNCATE",
-                   "SQLITE_IOERR_SHMSIZE", "SQLITE_IOERR_DIR_FSYNC")
+_WRITE_FAILURES = (
+    "SQLITE_IOERR_WRITE",
+    "SQLITE_IOERR_FSYNC",
+    "SQLITE_IOERR_TRUNCATE",
+    "SQLITE_IOERR_SHMSIZE",
+    "SQLITE_IOERR_DIR_FSYNC",
+)
 
 
 class StoreError(ParameterError):
@@ -264,8 +286,10 @@ class DamagedRow:
     reason: str
 
     def __str__(self):
-        return (f"job {self.key!r} ({self.suite} / {self.env_id} / {self.scenario} / "
-                f"{self.controller} / seed {self.seed}): {self.reason}")
+        return (
+            f"job {self.key!r} ({self.suite} / {self.env_id} / {self.scenario} / "
+            f"{self.controller} / seed {self.seed}): {self.reason}"
+        )
 
 
 def _parse_row(rec: Mapping, has_series: bool, **provenance) -> ResultRow:
@@ -307,17 +331,24 @@ def _checked_series(blob: bytes) -> dict[str, np.ndarray]:
     for name, a in out.items():
         if a.dtype.kind not in "fiub":
             raise ValueError(f"{name} has dtype {a.dtype}, not a number")
-        if a.ndim > 2 or (a.ndim == 2 and a.shape[1] > MAX_SERIES_CHANNELS) \
-                or (a.ndim >= 1 and a.shape[0] > MAX_SERIES_SAMPLES):
-            raise ValueError(f"{name} has shape {a.shape} (at most {MAX_SERIES_SAMPLES} "
-                             f"samples of {MAX_SERIES_CHANNELS} channels)")
+        if (
+            a.ndim > 2
+            or (a.ndim == 2 and a.shape[1] > MAX_SERIES_CHANNELS)
+            or (a.ndim >= 1 and a.shape[0] > MAX_SERIES_SAMPLES)
+        ):
+            raise ValueError(
+                f"{name} has shape {a.shape} (at most {MAX_SERIES_SAMPLES} "
+                f"samples of {MAX_SERIES_CHANNELS} channels)"
+            )
     for name in _SERIES_2D:
         if name in out and out[name].ndim != 2:
             raise ValueError(f"{name} has shape {out[name].shape}, not (samples, channels)")
     if "fs" in out and (out["fs"].size != 1 or not 0 < float(out["fs"].reshape(())) < 1e7):
         raise ValueError("the sampling rate fs is not one number in (0, 1e7) Hz")
-    if "open_loop_outputs" in out and out["open_loop_outputs"].shape != \
-            out.get("outputs", np.empty(0)).shape:
+    if (
+        "open_loop_outputs" in out
+        and out["open_loop_outputs"].shape != out.get("outputs", np.empty(0)).shape
+    ):
         raise ValueError("open_loop_outputs and outputs differ in shape")
     return out
 
@@ -422,14 +453,16 @@ class ResultStore:
             if p.is_dir():
                 raise StoreError(f"results store {self.path!r} is a directory, not a store file")
             if self.readonly and not p.is_file():
-                raise StoreError(f"results store {self.path!r} does not exist "
-                                 f"(run `vibrogym bench` first)")
+                raise StoreError(
+                    f"results store {self.path!r} does not exist (run `vibrogym bench` first)"
+                )
             if not self.readonly:
                 try:
                     p.parent.mkdir(parents=True, exist_ok=True)
                 except OSError as exc:
-                    raise StoreError(f"results store {self.path!r}: cannot create its folder "
-                                     f"({exc.strerror})") from None
+                    raise StoreError(
+                        f"results store {self.path!r}: cannot create its folder ({exc.strerror})"
+                    ) from None
         with self._errors(close=True):
             if self.readonly:
                 tables = self._open_readonly(timeout_s)
@@ -438,8 +471,10 @@ class ResultStore:
                 tables = self._tables(timeout_s)
             if tables and "meta" not in tables:  # never adopt another application's database
                 self._db.close()
-                raise StoreError(f"results store {self.path!r} is a SQLite database but not a "
-                                 f"vibrogym results store (tables {sorted(tables)[:5]})")
+                raise StoreError(
+                    f"results store {self.path!r} is a SQLite database but not a "
+                    f"vibrogym results store (tables {sorted(tables)[:5]})"
+                )
             if not self.readonly:
                 self._db.execute("PRAGMA journal_mode=WAL")
                 self._db.execute("PRAGMA synchronous=FULL")
@@ -447,8 +482,10 @@ class ResultStore:
                     for statement in _SCHEMA.split(";"):  # not executescript: it would COMMIT
                         if statement.strip():
                             self._db.execute(statement)
-                    self._db.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)",
-                                     (str(SCHEMA_VERSION),))
+                    self._db.execute(
+                        "INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)",
+                        (str(SCHEMA_VERSION),),
+                    )
             self._check_schema()
             self._has_provenance = self.readonly is False or "provenance" in tables
         self._commit = git_commit()
@@ -472,8 +509,10 @@ class ResultStore:
         self._db.text_factory = _decode
         self._db.execute(f"PRAGMA busy_timeout={int(timeout_s * 1000)}")
         self._db.execute("PRAGMA foreign_keys=ON")
-        return {name for (name,) in self._db.execute(
-            "SELECT name FROM sqlite_master WHERE type = 'table'")}
+        return {
+            name
+            for (name,) in self._db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")
+        }
 
     def _open_readonly(self, timeout_s: float) -> set[str]:
         """Open with SQLite's ``mode=ro``; where that cannot work (a WAL store on a read-only
@@ -489,25 +528,31 @@ class ResultStore:
                 raise
             if self._con is not None:
                 self._db.close()
-            self._con = sqlite3.connect(base + "&immutable=1", uri=True, timeout=timeout_s,
-                                        isolation_level=None)
+            self._con = sqlite3.connect(
+                base + "&immutable=1", uri=True, timeout=timeout_s, isolation_level=None
+            )
             return self._tables(timeout_s)
 
     def _check_schema(self):
         try:
             rec = self._db.execute(
-                "SELECT value FROM meta WHERE name = 'schema_version'").fetchone()
+                "SELECT value FROM meta WHERE name = 'schema_version'"
+            ).fetchone()
         except sqlite3.OperationalError:  # no meta table: another SQLite database
             rec = None
         if rec is None:
             self._db.close()
-            raise StoreError(f"results store {self.path!r} is damaged or not a vibrogym "
-                             f"results store (no schema version)")
+            raise StoreError(
+                f"results store {self.path!r} is damaged or not a vibrogym "
+                f"results store (no schema version)"
+            )
         if str(rec[0]) != str(SCHEMA_VERSION):
             self._db.close()
-            raise StoreError(f"results store {self.path!r} has schema version {rec[0]}, "
-                             f"this vibrogym reads version {SCHEMA_VERSION}; bench into a new "
-                             f"--store")
+            raise StoreError(
+                f"results store {self.path!r} has schema version {rec[0]}, "
+                f"this vibrogym reads version {SCHEMA_VERSION}; bench into a new "
+                f"--store"
+            )
 
     @contextlib.contextmanager
     def _errors(self, close: bool = False):
@@ -523,15 +568,21 @@ class ResultStore:
             low = msg.lower()
             code = getattr(exc, "sqlite_errorname", "") or ""
             if code == "SQLITE_FULL" or "disk is full" in low or code in _WRITE_FAILURES:
-                why = ("could not be written: the disk is full or a file-size limit was "
-                       "reached; the rows already finished are kept: free space (or raise "
-                       "the limit) and bench again")
+                why = (
+                    "could not be written: the disk is full or a file-size limit was "
+                    "reached; the rows already finished are kept: free space (or raise "
+                    "the limit) and bench again"
+                )
             elif "readonly" in low or "read-only" in low:
-                why = ("is read-only: `vibrogym bench` needs to write it (the leaderboard and "
-                       "plot commands only read it)")
+                why = (
+                    "is read-only: `vibrogym bench` needs to write it (the leaderboard and "
+                    "plot commands only read it)"
+                )
             elif "not a database" in low or "malformed" in low or "disk i/o" in low:
-                why = ("is damaged or not a vibrogym results store (truncated, overwritten?): "
-                       "restore a copy or bench into a new --store")
+                why = (
+                    "is damaged or not a vibrogym results store (truncated, overwritten?): "
+                    "restore a copy or bench into a new --store"
+                )
             elif "locked" in low or "busy" in low:
                 why = "is locked by another process (waited for the timeout)"
             elif "unable to open" in low:
@@ -572,18 +623,26 @@ class ResultStore:
             return
         if self.readonly:
             raise StoreError(f"results store {self.path!r} is opened read-only; cannot write")
-        holder = (f"{what}, pid {os.getpid()} on {socket.gethostname()}, since "
-                  f"{time.strftime('%Y-%m-%d %H:%M:%S UTC', time.gmtime())}")
+        holder = (
+            f"{what}, pid {os.getpid()} on {socket.gethostname()}, since "
+            f"{time.strftime('%Y-%m-%d %H:%M:%S UTC', time.gmtime())}"
+        )
         with contextlib.ExitStack() as stack:
             for lock in self._lock_files():
-                stack.enter_context(exclusive_lock(
-                    lock, holder,
-                    busy=lambda held_by: StoreError(
-                        f"results store {self.path!r} is being written by another process "
-                        f"({held_by}); wait for it to finish or use another --store"),
-                    cannot_open=lambda exc, lock=lock: StoreError(
-                        f"results store {self.path!r}: cannot create its lock file "
-                        f"{str(lock)!r} ({exc.strerror})")))
+                stack.enter_context(
+                    exclusive_lock(
+                        lock,
+                        holder,
+                        busy=lambda held_by: StoreError(
+                            f"results store {self.path!r} is being written by another process "
+                            f"({held_by}); wait for it to finish or use another --store"
+                        ),
+                        cannot_open=lambda exc, lock=lock: StoreError(
+                            f"results store {self.path!r}: cannot create its lock file "
+                            f"{str(lock)!r} ({exc.strerror})"
+                        ),
+                    )
+                )
             yield
 
     def _lock_files(self) -> list[Path]:
@@ -597,10 +656,18 @@ class ResultStore:
         return [Path(str(real) + ".lock"), ident]
 
     # -- writing ----------------------------------------------------------------------
-    def record(self, job, metrics: Mapping[str, float], *, status: str = "done",
-               error: str | None = None, series: Mapping[str, Any] | None = None,
-               started_at: float | None = None, finished_at: float | None = None,
-               timings: Mapping[str, float] | None = None) -> bool:
+    def record(
+        self,
+        job,
+        metrics: Mapping[str, float],
+        *,
+        status: str = "done",
+        error: str | None = None,
+        series: Mapping[str, Any] | None = None,
+        started_at: float | None = None,
+        finished_at: float | None = None,
+        timings: Mapping[str, float] | None = None,
+    ) -> bool:
         """Store a finished job in one transaction.
 
         Parameters
@@ -632,13 +699,23 @@ class ResultStore:
         finished_at = time.time() if finished_at is None else float(finished_at)
         wall = None if started_at is None else finished_at - float(started_at)
         row = {
-            "key": job.key, "suite": job.suite, "env_id": job.env_id, "scenario": job.scenario,
-            "controller": job.controller, "seed": int(job.seed), "status": status,
+            "key": job.key,
+            "suite": job.suite,
+            "env_id": job.env_id,
+            "scenario": job.scenario,
+            "controller": job.controller,
+            "seed": int(job.seed),
+            "status": status,
             "metrics": _metrics_json(metrics),
             "config": json.dumps(job.config(), sort_keys=True),
-            "error": error, "version": vibrogym.__version__, "git_commit": self._commit,
-            "host": self._host, "started_at": None if started_at is None else float(started_at),
-            "finished_at": finished_at, "wall_s": wall, "timings": _metrics_json(timings or {}),
+            "error": error,
+            "version": vibrogym.__version__,
+            "git_commit": self._commit,
+            "host": self._host,
+            "started_at": None if started_at is None else float(started_at),
+            "finished_at": finished_at,
+            "wall_s": wall,
+            "timings": _metrics_json(timings or {}),
             "suite_version": getattr(job, "suite_version", None),
         }
         row["checksum"] = _checksum(row)
@@ -650,31 +727,41 @@ class ResultStore:
             np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]  # (see above)
             blob = buf.getvalue()
         with self._errors(), self._transaction() as con:
-            old = con.execute(f"SELECT {', '.join(_COLUMNS)} FROM jobs WHERE key = ?",
-                              (job.key,)).fetchone()
+            old = con.execute(
+                f"SELECT {', '.join(_COLUMNS)} FROM jobs WHERE key = ?", (job.key,)
+            ).fetchone()
             attempts = 1
             if old is not None:
                 old = dict(zip(_COLUMNS, old))
                 try:
-                    if _parse_row(old, False).status == "done" \
-                            and self._vouched_for(con, job.key, old["checksum"]):
+                    if _parse_row(old, False).status == "done" and self._vouched_for(
+                        con, job.key, old["checksum"]
+                    ):
                         if blob is None or self._series_intact(job.key, con):
                             return False
                         con.execute("DELETE FROM series WHERE key = ?", (job.key,))
-                        con.execute("INSERT INTO series VALUES (?, ?, ?)",
-                                    (job.key, blob, _blob_checksum(blob)))
+                        con.execute(
+                            "INSERT INTO series VALUES (?, ?, ?)",
+                            (job.key, blob, _blob_checksum(blob)),
+                        )
                         self._sign(con, job.key, old["checksum"], _blob_checksum(blob))
                         return True  # a done row keeps its metrics; damaged series replaced
                 except (ValueError, TypeError):
                     pass  # damaged: replaced below
                 attempts = int(old["attempts"]) + 1 if isinstance(old["attempts"], int) else 1
                 con.execute("DELETE FROM jobs WHERE key = ?", (job.key,))  # cascades to series
-            con.execute(f"INSERT INTO jobs ({', '.join(_COLUMNS)}) VALUES "
-                        f"({', '.join(':' + c for c in _COLUMNS)})", {**row, "attempts": attempts})
+            con.execute(
+                f"INSERT INTO jobs ({', '.join(_COLUMNS)}) VALUES "
+                f"({', '.join(':' + c for c in _COLUMNS)})",
+                {**row, "attempts": attempts},
+            )
             if blob is not None:
-                con.execute("INSERT INTO series VALUES (?, ?, ?)",
-                            (job.key, blob, _blob_checksum(blob)))
-            self._sign(con, job.key, row["checksum"], None if blob is None else _blob_checksum(blob))
+                con.execute(
+                    "INSERT INTO series VALUES (?, ?, ?)", (job.key, blob, _blob_checksum(blob))
+                )
+            self._sign(
+                con, job.key, row["checksum"], None if blob is None else _blob_checksum(blob)
+            )
         return True
 
     # -- provenance (see vibrogym.evaluation.provenance) ------------------------------
@@ -686,17 +773,25 @@ class ResultStore:
     def _mac(self, key: str, row_checksum, series_checksum, machine, code) -> str:
         if self._key is None:  # (the callers sign and verify only with a key)
             raise StoreError(f"results store {self.path!r}: no signing key on this machine")
-        return provenance.mac(self._key, key, str(row_checksum), str(series_checksum or "-"),
-                              str(machine), str(code))
+        return provenance.mac(
+            self._key, key, str(row_checksum), str(series_checksum or "-"), str(machine), str(code)
+        )
 
     def _sign(self, con, key: str, row_checksum: str, series_checksum: str | None) -> None:
         """Record where row ``key`` was computed and sign it with this machine's key (the
         signer and MAC left empty when there is no key: the row is then unverified)."""
         machine, code = provenance.machine(), provenance.code_hash()
         signed = self._key is not None
-        con.execute("INSERT OR REPLACE INTO provenance VALUES (?, ?, ?, ?, ?)",
-                    (key, machine, code, self._signer if signed else "",
-                     self._mac(key, row_checksum, series_checksum, machine, code) if signed else ""))
+        con.execute(
+            "INSERT OR REPLACE INTO provenance VALUES (?, ?, ?, ?, ?)",
+            (
+                key,
+                machine,
+                code,
+                self._signer if signed else "",
+                self._mac(key, row_checksum, series_checksum, machine, code) if signed else "",
+            ),
+        )
 
     def _signature(self, key, row_checksum, series_checksum, machine, code, signer, mac):
         """True: signed with this machine's key and matching; False: this key's fingerprint
@@ -705,18 +800,22 @@ class ResultStore:
         if self._key is None or not signer or signer != self._signer:
             return None
         return isinstance(mac, str) and hmac.compare_digest(
-            mac, self._mac(key, row_checksum, series_checksum, machine, code))
+            mac, self._mac(key, row_checksum, series_checksum, machine, code)
+        )
 
     def _vouched_for(self, con, key: str, row_checksum: str) -> bool:
         """Whether the done row stored under ``key`` is kept by :meth:`record`: always
         without a key (nothing can be verified), else only if it verifies with this key."""
         if self._key is None:
             return True
-        rec = con.execute("SELECT series.checksum, provenance.machine, provenance.code_hash, "
-                          "provenance.signer, provenance.mac FROM jobs "
-                          "LEFT JOIN series ON series.key = jobs.key "
-                          "LEFT JOIN provenance ON provenance.key = jobs.key "
-                          "WHERE jobs.key = ?", (key,)).fetchone()
+        rec = con.execute(
+            "SELECT series.checksum, provenance.machine, provenance.code_hash, "
+            "provenance.signer, provenance.mac FROM jobs "
+            "LEFT JOIN series ON series.key = jobs.key "
+            "LEFT JOIN provenance ON provenance.key = jobs.key "
+            "WHERE jobs.key = ?",
+            (key,),
+        ).fetchone()
         return bool(self._signature(key, row_checksum, *rec))
 
     def register_version(self, suite: str, version: str, keys: Iterable[str]) -> None:
@@ -726,14 +825,18 @@ class ResultStore:
         the same definition adds their jobs). See the module docstring.
         """
         with self._errors(), self._transaction() as con:
-            run_no = con.execute("SELECT COALESCE(MAX(run_no), 0) + 1 FROM suite_versions"
-                                 ).fetchone()[0]
-            con.execute("INSERT INTO suite_versions VALUES (?, ?, ?, ?) ON CONFLICT "
-                        "(suite, version) DO UPDATE SET run_no = excluded.run_no, "
-                        "last_run_at = excluded.last_run_at",
-                        (suite, version, run_no, time.time()))
-            con.executemany("INSERT OR IGNORE INTO version_jobs VALUES (?, ?)",
-                            [(version, k) for k in keys])
+            run_no = con.execute(
+                "SELECT COALESCE(MAX(run_no), 0) + 1 FROM suite_versions"
+            ).fetchone()[0]
+            con.execute(
+                "INSERT INTO suite_versions VALUES (?, ?, ?, ?) ON CONFLICT "
+                "(suite, version) DO UPDATE SET run_no = excluded.run_no, "
+                "last_run_at = excluded.last_run_at",
+                (suite, version, run_no, time.time()),
+            )
+            con.executemany(
+                "INSERT OR IGNORE INTO version_jobs VALUES (?, ?)", [(version, k) for k in keys]
+            )
 
     # -- reading ----------------------------------------------------------------------
     def _scan(self, where: str = "", args: tuple = ()):
@@ -741,39 +844,60 @@ class ResultStore:
         in key order."""
         cols = ", ".join(f"jobs.{c}" for c in _COLUMNS)
         if self._has_provenance:
-            prov = ("provenance.machine, provenance.code_hash, provenance.signer, provenance.mac",
-                    "LEFT JOIN provenance ON provenance.key = jobs.key")
+            prov = (
+                "provenance.machine, provenance.code_hash, provenance.signer, provenance.mac",
+                "LEFT JOIN provenance ON provenance.key = jobs.key",
+            )
         else:  # a store written before provenance, opened read-only: every row unverified
             prov = ("NULL, NULL, NULL, NULL", "")
         with self._errors():
             recs = self._db.execute(
                 f"SELECT {cols}, series.checksum, {prov[0]} FROM jobs LEFT JOIN series "
-                f"ON series.key = jobs.key {prov[1]} {where} ORDER BY jobs.key", args).fetchall()
+                f"ON series.key = jobs.key {prov[1]} {where} ORDER BY jobs.key",
+                args,
+            ).fetchall()
         good, bad = [], []
         n = len(_COLUMNS)
         for rec in recs:
             d = dict(zip(_COLUMNS, rec[:n]))
             series_checksum, machine, code, signer, mac = rec[n:]
             try:
-                row = _parse_row(d, series_checksum is not None,
-                                 machine=machine if isinstance(machine, str) else None,
-                                 code_hash=code if isinstance(code, str) else None)
-                state = self._signature(d["key"], d["checksum"], series_checksum, machine, code,
-                                        signer, mac)
+                row = _parse_row(
+                    d,
+                    series_checksum is not None,
+                    machine=machine if isinstance(machine, str) else None,
+                    code_hash=code if isinstance(code, str) else None,
+                )
+                state = self._signature(
+                    d["key"], d["checksum"], series_checksum, machine, code, signer, mac
+                )
                 if state is False:
-                    raise ValueError("its signature does not match (edited after this "
-                                     "machine signed it)")
+                    raise ValueError(
+                        "its signature does not match (edited after this machine signed it)"
+                    )
                 good.append(dataclasses.replace(row, verified=bool(state)))
             except (ValueError, TypeError) as exc:
-                bad.append(DamagedRow(d["key"], d["suite"], d["env_id"], d["scenario"],
-                                      d["controller"], d["seed"], f"damaged row: {exc}"))
+                bad.append(
+                    DamagedRow(
+                        d["key"],
+                        d["suite"],
+                        d["env_id"],
+                        d["scenario"],
+                        d["controller"],
+                        d["seed"],
+                        f"damaged row: {exc}",
+                    )
+                )
         return good, bad
 
     def _series_intact(self, key: str, con=None) -> bool:
         """Whether job ``key`` has no stored series or series that verify (checksum and
         :func:`_checked_series`)."""
-        rec = (con or self._db).execute("SELECT npz, checksum FROM series WHERE key = ?",
-                                        (key,)).fetchone()
+        rec = (
+            (con or self._db)
+            .execute("SELECT npz, checksum FROM series WHERE key = ?", (key,))
+            .fetchone()
+        )
         return rec is None or _series_ok(*rec)
 
     def damaged_series_keys(self) -> set[str]:
@@ -787,8 +911,13 @@ class ResultStore:
         """Keys of the jobs finished successfully (rows that verify)."""
         return {r.key for r in self._scan("WHERE jobs.status = 'done'")[0]}
 
-    def pending(self, jobs: Iterable, retry_failed: bool = True, series: bool = False,
-                keep_unverified: bool = True) -> list:
+    def pending(
+        self,
+        jobs: Iterable,
+        retry_failed: bool = True,
+        series: bool = False,
+        keep_unverified: bool = True,
+    ) -> list:
         """The jobs (in their given order) that still have to run.
 
         A job is pending unless its key holds a ``done`` row that passes its checksum (or,
@@ -801,8 +930,11 @@ class ResultStore:
         """
         good = self._scan()[0]
         trust_all = keep_unverified or self._key is None
-        finished = {r.key for r in good if (r.status == "done" or not retry_failed)
-                    and (trust_all or r.verified)}
+        finished = {
+            r.key
+            for r in good
+            if (r.status == "done" or not retry_failed) and (trust_all or r.verified)
+        }
         if series:
             finished -= self.damaged_series_keys()
         out, seen = [], set()
@@ -817,10 +949,17 @@ class ResultStore:
         rows = self.rows(status=None, key=key)
         return rows[0] if rows else None
 
-    def rows(self, *, suite: str | None = None, env_id: str | None = None,
-             scenario: str | None = None, controller: str | None = None,
-             status: str | None = "done", key: str | None = None,
-             damaged: list | None = None) -> list[ResultRow]:
+    def rows(
+        self,
+        *,
+        suite: str | None = None,
+        env_id: str | None = None,
+        scenario: str | None = None,
+        controller: str | None = None,
+        status: str | None = "done",
+        key: str | None = None,
+        damaged: list | None = None,
+    ) -> list[ResultRow]:
         """Verified rows matching every given filter (``status=None``: any status).
 
         Damaged rows (see the module docstring) raise :class:`StoreError` naming each
@@ -828,17 +967,23 @@ class ResultStore:
         :class:`DamagedRow` and left out.
         """
         where, args = [], []
-        for col, val in (("suite", suite), ("env_id", env_id), ("scenario", scenario),
-                         ("controller", controller), ("status", status), ("key", key)):
+        for col, val in (
+            ("suite", suite),
+            ("env_id", env_id),
+            ("scenario", scenario),
+            ("controller", controller),
+            ("status", status),
+            ("key", key),
+        ):
             if val is not None:
                 where.append(f"jobs.{col} = ?")
                 args.append(val)
         good, bad = self._scan(("WHERE " + " AND ".join(where)) if where else "", tuple(args))
         if bad and damaged is None:
-            shown = "; ".join(map(str, bad[:5])) + (f"; ... and {len(bad) - 5} more"
-                                                   if len(bad) > 5 else "")
-            raise StoreError(f"results store {self.path!r} has {len(bad)} damaged row(s): "
-                             f"{shown}")
+            shown = "; ".join(map(str, bad[:5])) + (
+                f"; ... and {len(bad) - 5} more" if len(bad) > 5 else ""
+            )
+            raise StoreError(f"results store {self.path!r} has {len(bad)} damaged row(s): {shown}")
         if damaged is not None:
             damaged.extend(bad)
         return good
@@ -846,8 +991,10 @@ class ResultStore:
     def current_version(self, suite: str) -> str | None:
         """The version of ``suite`` run last (:meth:`register_version`), None if none was."""
         with self._errors():
-            row = self._db.execute("SELECT version FROM suite_versions WHERE suite = ? "
-                                   "ORDER BY run_no DESC LIMIT 1", (suite,)).fetchone()
+            row = self._db.execute(
+                "SELECT version FROM suite_versions WHERE suite = ? ORDER BY run_no DESC LIMIT 1",
+                (suite,),
+            ).fetchone()
         return None if row is None else row[0]
 
     def stale_keys(self, suite: str | None = None) -> set[str]:
@@ -868,19 +1015,24 @@ class ResultStore:
         """The time series saved with job ``key`` (KeyError if none were saved;
         :class:`StoreError` if they are damaged)."""
         with self._errors():
-            rec = self._db.execute("SELECT npz, checksum FROM series WHERE key = ?",
-                                   (key,)).fetchone()
+            rec = self._db.execute(
+                "SELECT npz, checksum FROM series WHERE key = ?", (key,)
+            ).fetchone()
         if rec is None:
             raise KeyError(f"no time series stored for job {key!r}")
         blob, checksum = rec
         if not _blob_ok(blob, checksum):
-            raise StoreError(f"results store {self.path!r}: the time series of job {key!r} "
-                             f"are damaged (checksum mismatch)")
+            raise StoreError(
+                f"results store {self.path!r}: the time series of job {key!r} "
+                f"are damaged (checksum mismatch)"
+            )
         try:
             return _checked_series(blob)
         except (ValueError, TypeError, OSError, EOFError, zipfile.BadZipFile) as exc:
-            raise StoreError(f"results store {self.path!r}: the time series of job {key!r} "
-                             f"are damaged ({str(exc)[:160]})") from None
+            raise StoreError(
+                f"results store {self.path!r}: the time series of job {key!r} "
+                f"are damaged ({str(exc)[:160]})"
+            ) from None
 
     def __len__(self) -> int:
         with self._errors():

@@ -69,8 +69,19 @@ from vibrogym.agents.directory import agent_digest, resolve_agent_path
 from vibrogym.envs import catalog
 from vibrogym.errors import ParameterError, did_you_mean
 from vibrogym.safe_yaml import YAMLInputError, load_yaml
-from vibrogym.schema import (ENV_ID, LABEL, SchemaError, as_json_data, as_mapping, as_number,
-                             as_seeds, as_text, canonical_json, check_keys, fail)
+from vibrogym.schema import (
+    ENV_ID,
+    LABEL,
+    SchemaError,
+    as_json_data,
+    as_mapping,
+    as_number,
+    as_seeds,
+    as_text,
+    canonical_json,
+    check_keys,
+    fail,
+)
 
 __all__ = [
     "ALL_BASELINES",
@@ -149,8 +160,12 @@ class ControllerSpec:
         return self.agent
 
     def config(self) -> dict:
-        out = {"label": self.label, "baseline": self.baseline, "agent": self.agent,
-               "options": self.options}
+        out = {
+            "label": self.label,
+            "baseline": self.baseline,
+            "agent": self.agent,
+            "options": self.options,
+        }
         if self.kind == "agent":
             out["digest"] = self.digest
         if self.plugin is not None:
@@ -242,8 +257,11 @@ class Job:
 
     def __post_init__(self):
         if self.controller_spec is None:
-            object.__setattr__(self, "controller_spec", ControllerSpec(label=self.controller,
-                                                                       baseline=self.controller))
+            object.__setattr__(
+                self,
+                "controller_spec",
+                ControllerSpec(label=self.controller, baseline=self.controller),
+            )
         object.__setattr__(self, "key", job_key(self.config()))
 
     def config(self) -> dict:
@@ -268,15 +286,23 @@ class Job:
             if config.get("schema") != KEY_SCHEMA:
                 raise KeyError("schema")
             scenario, ctrl = config["scenario"], dict(config["controller"])
-            job = cls(suite=str(config["suite"]), env_id=str(config["env_id"]),
-                      scenario=str(scenario["name"]), controller=str(ctrl["label"]),
-                      seed=int(config["seed"]), scenario_options=dict(scenario["options"]),
-                      controller_spec=ControllerSpec(**ctrl),
-                      episode_length_s=config["episode_length_s"],
-                      env_kwargs=dict(config["env_kwargs"]), suite_version=suite_version)
+            job = cls(
+                suite=str(config["suite"]),
+                env_id=str(config["env_id"]),
+                scenario=str(scenario["name"]),
+                controller=str(ctrl["label"]),
+                seed=int(config["seed"]),
+                scenario_options=dict(scenario["options"]),
+                controller_spec=ControllerSpec(**ctrl),
+                episode_length_s=config["episode_length_s"],
+                env_kwargs=dict(config["env_kwargs"]),
+                suite_version=suite_version,
+            )
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
-            raise SuiteError(f"a stored job config is not a vibrogym job of key schema "
-                             f"{KEY_SCHEMA} ({type(exc).__name__}: {exc})") from None
+            raise SuiteError(
+                f"a stored job config is not a vibrogym job of key schema "
+                f"{KEY_SCHEMA} ({type(exc).__name__}: {exc})"
+            ) from None
         if job.config() != dict(config):
             raise SuiteError("a stored job config does not read back as the same job")
         return job
@@ -285,8 +311,10 @@ class Job:
         return isinstance(other, Job) and other.key == self.key
 
     def __repr__(self):
-        return (f"Job({self.suite}: {self.env_id} / {self.scenario} / {self.controller} / "
-                f"seed {self.seed}, key={self.key})")
+        return (
+            f"Job({self.suite}: {self.env_id} / {self.scenario} / {self.controller} / "
+            f"seed {self.seed}, key={self.key})"
+        )
 
     def __hash__(self):
         return hash(self.key)
@@ -325,8 +353,9 @@ def parse_controller(path: str, value, known) -> ControllerSpec:
         raise SuiteError(f"{path}: {value!r} must have exactly one of 'baseline' or 'agent'")
     options = as_json_data(f"{path}.options", as_mapping(f"{path}.options", m.get("options")))
     if "baseline" in m:
-        name = as_text(f"{path}.baseline", m["baseline"], LABEL,
-                       "a baseline name (letters, digits, _ . + -)")
+        name = as_text(
+            f"{path}.baseline", m["baseline"], LABEL, "a baseline name (letters, digits, _ . + -)"
+        )
         if known is not None and name not in known:
             hint = did_you_mean(name, sorted(known), n=3)
             raise SuiteError(f"{path}.baseline: {name!r} is not one of {sorted(known)}{hint}")
@@ -336,8 +365,12 @@ def parse_controller(path: str, value, known) -> ControllerSpec:
             raise SuiteError(f"{path}.options: an agent takes no options, got {options!r}")
         agent = as_text(f"{path}.agent", m["agent"], allowed="an agent directory path")
         default_label, name = Path(agent.rstrip("/")).name or agent, None
-    label = as_text(f"{path}.label", m.get("label", default_label), LABEL,
-                    "a label (letters, digits, _ . + -, starting with a letter)")
+    label = as_text(
+        f"{path}.label",
+        m.get("label", default_label),
+        LABEL,
+        "a label (letters, digits, _ . + -, starting with a letter)",
+    )
     return ControllerSpec(label=label, baseline=name, agent=agent, options=options)
 
 
@@ -373,35 +406,49 @@ def _entry(path, value, defaults: dict, env_ids, known) -> SuiteEntry:
         catalog.check_env_id(env_id, field=f"{path}.env")
     except ParameterError as exc:
         raise SuiteError(str(exc)) from None
-    scen = as_mapping(f"{path}.scenarios", m["scenarios"],
-                      "a mapping of scenario name -> scenario")
+    scen = as_mapping(f"{path}.scenarios", m["scenarios"], "a mapping of scenario name -> scenario")
     if not scen:
         fail(f"{path}.scenarios", m["scenarios"], "a non-empty mapping")
     scenarios = tuple(parse_scenario(f"{path}.scenarios.{k}", k, v) for k, v in scen.items())
     ctrls = m.get("controllers")
     if not isinstance(ctrls, list) or not ctrls:
         fail(f"{path}.controllers", ctrls, "a non-empty list of controllers")
-    controllers = tuple(parse_controller(f"{path}.controllers[{i}]", c, known)
-                        for i, c in enumerate(ctrls))
+    controllers = tuple(
+        parse_controller(f"{path}.controllers[{i}]", c, known) for i, c in enumerate(ctrls)
+    )
     labels = [c.label for c in controllers]
     dup = sorted({x for x in labels if labels.count(x) > 1})
     if dup:
-        raise SuiteError(f"{path}.controllers: labels {dup} appear more than once; "
-                         f"give each a distinct 'label'")
+        raise SuiteError(
+            f"{path}.controllers: labels {dup} appear more than once; give each a distinct 'label'"
+        )
     if "seeds" not in m:
         raise SuiteError(f"{path}: missing required key 'seeds' (here or in 'defaults')")
     seeds = as_seeds(f"{path}.seeds", m["seeds"])
     length = m.get("episode_length_s")
     if length is not None:
         length = as_number(f"{path}.episode_length_s", length, 1e-6, 1e5, "s")
-    kwargs = as_json_data(f"{path}.env_kwargs",
-                          as_mapping(f"{path}.env_kwargs", m.get("env_kwargs")))
-    return SuiteEntry(env_id=env_id, scenarios=scenarios, controllers=controllers, seeds=seeds,
-                      episode_length_s=length, env_kwargs=kwargs)
+    kwargs = as_json_data(
+        f"{path}.env_kwargs", as_mapping(f"{path}.env_kwargs", m.get("env_kwargs"))
+    )
+    return SuiteEntry(
+        env_id=env_id,
+        scenarios=scenarios,
+        controllers=controllers,
+        seeds=seeds,
+        episode_length_s=length,
+        env_kwargs=kwargs,
+    )
 
 
-def suite_from_dict(data, name: str, *, env_ids: Iterable[str] | None = KNOWN_ENV_IDS,
-                    controllers: Iterable[str] | None = None, source: str | None = None) -> Suite:
+def suite_from_dict(
+    data,
+    name: str,
+    *,
+    env_ids: Iterable[str] | None = KNOWN_ENV_IDS,
+    controllers: Iterable[str] | None = None,
+    source: str | None = None,
+) -> Suite:
     """Validate parsed suite data into a :class:`Suite`.
 
     Parameters
@@ -435,27 +482,29 @@ def _suite(data, name, env_ids, controllers, source) -> Suite:
     if not isinstance(data, Mapping) or "jobs" not in data:
         # the type only: a file that is not a suite (passed by mistake) is never quoted
         got = "a mapping" if isinstance(data, Mapping) else f"a {type(data).__name__}"
-        raise SuiteError(f"{root}: missing required key 'jobs' (a suite is a mapping with "
-                         f"'jobs'; got {got})")
+        raise SuiteError(
+            f"{root}: missing required key 'jobs' (a suite is a mapping with 'jobs'; got {got})"
+        )
     m = as_mapping(root, data, "a mapping with 'jobs'")
     check_keys(root, m, ("name", "description", "defaults", "jobs"), required=("jobs",))
     if "name" in m:
-        name = as_text(f"{root}.name", m["name"], LABEL,
-                       "a suite name (letters, digits, _ . + -)")
+        name = as_text(f"{root}.name", m["name"], LABEL, "a suite name (letters, digits, _ . + -)")
         root = f"suites.{name}"
     desc = m.get("description", "")
     if not isinstance(desc, str):
         fail(f"{root}.description", desc, "a string")
     defaults = as_mapping(f"{root}.defaults", m.get("defaults"))
-    check_keys(f"{root}.defaults", defaults,
-               ("env_kwargs", "controllers", "seeds", "episode_length_s"))
+    check_keys(
+        f"{root}.defaults", defaults, ("env_kwargs", "controllers", "seeds", "episode_length_s")
+    )
     jobs = m["jobs"]
     if not isinstance(jobs, list) or not jobs:
         fail(f"{root}.jobs", jobs, "a non-empty list of env entries")
     known = None if controllers is None else set(controllers)
     ids = None if env_ids is None else tuple(env_ids)
-    entries = tuple(_entry(f"{root}.jobs[{i}]", e, defaults, ids, known)
-                    for i, e in enumerate(jobs))
+    entries = tuple(
+        _entry(f"{root}.jobs[{i}]", e, defaults, ids, known) for i, e in enumerate(jobs)
+    )
     return Suite(name=name, entries=entries, description=desc, source=source)
 
 
@@ -464,8 +513,12 @@ def available_suites(directory: Path | str = SUITES_DIR) -> list[str]:
     return sorted(p.stem for p in Path(directory).glob("*.yaml"))
 
 
-def load_suite(name_or_path, *, env_ids: Iterable[str] | None = KNOWN_ENV_IDS,
-               controllers: Iterable[str] | None = None) -> Suite:
+def load_suite(
+    name_or_path,
+    *,
+    env_ids: Iterable[str] | None = KNOWN_ENV_IDS,
+    controllers: Iterable[str] | None = None,
+) -> Suite:
     """Load and validate a suite by bundled name (``"quick"``) or by file path.
 
     See :func:`suite_from_dict` for ``env_ids`` and ``controllers``. A bundled name is a
@@ -498,8 +551,9 @@ def load_suite(name_or_path, *, env_ids: Iterable[str] | None = KNOWN_ENV_IDS,
         names = available_suites()
         if not LABEL.match(name) or name not in names:
             hint = did_you_mean(name, names)
-            raise SuiteError(f"suite {name!r} is not one of {names}{hint}; "
-                             f"or pass a path to a .yaml file")
+            raise SuiteError(
+                f"suite {name!r} is not one of {names}{hint}; or pass a path to a .yaml file"
+            )
         path = SUITES_DIR / f"{name}.yaml"
     if path.suffix.lower() not in (".yaml", ".yml", ".json"):
         raise SuiteError(f"suite file {str(path)!r} is not a .yaml, .yml or .json file")
@@ -509,8 +563,9 @@ def load_suite(name_or_path, *, env_ids: Iterable[str] | None = KNOWN_ENV_IDS,
         data = load_yaml(path)
     except YAMLInputError as exc:
         raise SuiteError(f"suites.{path.stem} ({path}): {exc}") from None
-    return suite_from_dict(data, path.stem, env_ids=env_ids, controllers=controllers,
-                           source=str(path))
+    return suite_from_dict(
+        data, path.stem, env_ids=env_ids, controllers=controllers, source=str(path)
+    )
 
 
 def _resolve_all(suite: Suite, index: int, entry: SuiteEntry, available):
@@ -519,8 +574,10 @@ def _resolve_all(suite: Suite, index: int, entry: SuiteEntry, available):
     if not any(c.label == ALL_BASELINES for c in entry.controllers):
         return entry.controllers
     if available is None:
-        raise SuiteError(f"suites.{suite.name}.jobs[{index}].controllers: '*' needs the "
-                         f"baseline registry: call expand(suite, available=...)")
+        raise SuiteError(
+            f"suites.{suite.name}.jobs[{index}].controllers: '*' needs the "
+            f"baseline registry: call expand(suite, available=...)"
+        )
     explicit = {c.label for c in entry.controllers}
     out = []
     for c in entry.controllers:
@@ -573,16 +630,25 @@ def expand(suite: Suite, available=None) -> list[Job]:
                     raise SuiteError(
                         f"suites.{suite.name}.jobs[{i}].controllers: the agent {c.agent!r} has "
                         f"the label {c.label!r}, which is the name of a baseline; give it "
-                        f"another 'label' (its rows would be mistaken for the baseline's)")
+                        f"another 'label' (its rows would be mistaken for the baseline's)"
+                    )
         for sc, ctrl, seed in itertools.product(e.scenarios, controllers, e.seeds):
-            job = Job(suite=suite.name, env_id=e.env_id, scenario=sc.name,
-                      controller=ctrl.label, seed=seed, scenario_options=sc.options,
-                      controller_spec=ctrl,
-                      episode_length_s=sc.episode_length_s or e.episode_length_s,
-                      env_kwargs=e.env_kwargs)
+            job = Job(
+                suite=suite.name,
+                env_id=e.env_id,
+                scenario=sc.name,
+                controller=ctrl.label,
+                seed=seed,
+                scenario_options=sc.options,
+                controller_spec=ctrl,
+                episode_length_s=sc.episode_length_s or e.episode_length_s,
+                env_kwargs=e.env_kwargs,
+            )
             if job.key in seen:
-                raise SuiteError(f"suites.{suite.name}.jobs[{i}]: job {e.env_id} / {sc.name} / "
-                                 f"{ctrl.label} / seed {seed} repeats jobs[{seen[job.key]}]")
+                raise SuiteError(
+                    f"suites.{suite.name}.jobs[{i}]: job {e.env_id} / {sc.name} / "
+                    f"{ctrl.label} / seed {seed} repeats jobs[{seen[job.key]}]"
+                )
             seen[job.key] = i
             jobs.append(job)
     version = job_key(sorted(seen))

@@ -72,20 +72,34 @@ from vibrogym.evaluation.provenance import unverified_note
 from vibrogym.evaluation.store import DamagedRow, ResultRow, StoreError
 from vibrogym.evaluation.suites import Scenario, Suite
 
-__all__ = ["CLASSICAL_KINDS", "RECORD_COLUMNS", "Row", "TABLES", "TaskBoard", "agent_flags",
-           "build_board", "cells", "columns", "headline", "row_record", "to_csv", "to_html",
-           "to_markdown"]
+__all__ = [
+    "CLASSICAL_KINDS",
+    "RECORD_COLUMNS",
+    "Row",
+    "TABLES",
+    "TaskBoard",
+    "agent_flags",
+    "build_board",
+    "cells",
+    "columns",
+    "headline",
+    "row_record",
+    "to_csv",
+    "to_html",
+    "to_markdown",
+]
 
 #: Training seeds the protocol asks of every learned row; fewer get a note on the board.
 MIN_TRAIN_SEEDS = 5
 
 #: The tables of a task's section, in page order: key -> title (None: the main table;
 #: ``{budget}``: the task's smallest budget).
-TABLES = {"main": None,
-          "gradient": "Trained on simulator gradients: ranked among themselves, never "
-                      "against the rest",
-          "below_budget": "Below the declared budget (fewer than {budget} env steps, or no "
-                          "readable agent.json): never ranked"}
+TABLES = {
+    "main": None,
+    "gradient": "Trained on simulator gradients: ranked among themselves, never against the rest",
+    "below_budget": "Below the declared budget (fewer than {budget} env steps, or no "
+    "readable agent.json): never ranked",
+}
 
 #: Kinds of the ordinary classical rows that the headline compares agents with.
 CLASSICAL_KINDS = ("reference", "classical", "published")
@@ -192,36 +206,54 @@ def _check_tuning(tuning) -> dict:
     if tuning is None:
         return {}
     if not isinstance(tuning, Mapping):
-        raise ParameterError(f"tuning: {type(tuning).__name__} is not a mapping label -> "
-                             f"{{{', '.join(map(repr, TUNING_KEYS))}}}")
+        raise ParameterError(
+            f"tuning: {type(tuning).__name__} is not a mapping label -> "
+            f"{{{', '.join(map(repr, TUNING_KEYS))}}}"
+        )
     out = {}
     for label, entry in tuning.items():
         where = f"tuning[{label!r}]"
         if not isinstance(entry, Mapping):
-            raise ParameterError(f"{where}: {entry!r} is not a mapping with the keys "
-                                 f"{list(TUNING_KEYS)}")
+            raise ParameterError(
+                f"{where}: {entry!r} is not a mapping with the keys {list(TUNING_KEYS)}"
+            )
         if set(entry) - set(TUNING_KEYS):
-            raise OptionError(f"{where}: unknown keys {sorted(set(entry) - set(TUNING_KEYS))};"
-                              f" allowed: {list(TUNING_KEYS)}")
+            raise OptionError(
+                f"{where}: unknown keys {sorted(set(entry) - set(TUNING_KEYS))};"
+                f" allowed: {list(TUNING_KEYS)}"
+            )
         if set(TUNING_KEYS) - set(entry):
             raise ParameterError(f"{where}: lacks {sorted(set(TUNING_KEYS) - set(entry))}")
         options, score, size = (entry[k] for k in TUNING_KEYS)
         if not isinstance(options, Mapping):
             raise ParameterError(f"{where}.options: {options!r} is not a mapping name -> value")
-        if (not isinstance(score, numbers.Real) or isinstance(score, bool)
-                or not math.isfinite(score)):
+        if (
+            not isinstance(score, numbers.Real)
+            or isinstance(score, bool)
+            or not math.isfinite(score)
+        ):
             raise ParameterError(f"{where}.validation_score: {score!r} is not a finite number")
         if not isinstance(size, numbers.Integral) or isinstance(size, bool) or size < 1:
-            raise ParameterError(f"{where}.grid_size: {size!r} is outside the allowed range "
-                                 f"of integers [1, inf)")
-        out[label] = {"options": dict(options), "validation_score": float(score),
-                      "grid_size": int(size)}
+            raise ParameterError(
+                f"{where}.grid_size: {size!r} is outside the allowed range of integers [1, inf)"
+            )
+        out[label] = {
+            "options": dict(options),
+            "validation_score": float(score),
+            "grid_size": int(size),
+        }
     return out
 
 
-def build_board(store, task: BoardTask, *, tuning: Mapping | None = None,
-                n_resamples: int = st.N_RESAMPLES, seed: int = 0,
-                split: str = "test") -> TaskBoard:
+def build_board(
+    store,
+    task: BoardTask,
+    *,
+    tuning: Mapping | None = None,
+    n_resamples: int = st.N_RESAMPLES,
+    seed: int = 0,
+    split: str = "test",
+) -> TaskBoard:
     """Aggregate ``store``'s finished jobs of ``task``'s test split into a :class:`TaskBoard`.
 
     Parameters
@@ -256,19 +288,30 @@ def build_board(store, task: BoardTask, *, tuning: Mapping | None = None,
         board.notes.append("no open-loop runs: scores and normalised scores need them")
     if task.normalise_by and not bound:
         board.notes.append(f"bound {task.normalise_by!r} has no runs: no normalised score")
-    scored = {family: _scores(task, runs, open_loop, bound)
-              for family, runs in sorted(families.items())}
+    scored = {
+        family: _scores(task, runs, open_loop, bound) for family, runs in sorted(families.items())
+    }
     for family, (score, norm) in scored.items():
         if not score:
             continue
         agents = family_agents.get(family, {})
         metas = {lab: agent_metadata(resolve_agent_path(p)) for lab, p in agents.items()}
         references = ("open_loop", task.reference, *task.equal_prior_baselines)
-        row = Row(family, controller_kind(family, bool(agents), task.bounds, references,
-                                          [m.get("algo") for m in metas.values()]),
-                  tuple(sorted(families[family], key=str)),
-                  st.hierarchical_aggregate(score, n_resamples=n_resamples, seed=seed),
-                  runs=score, agents=agents, tuning=tuning.get(family))
+        row = Row(
+            family,
+            controller_kind(
+                family,
+                bool(agents),
+                task.bounds,
+                references,
+                [m.get("algo") for m in metas.values()],
+            ),
+            tuple(sorted(families[family], key=str)),
+            st.hierarchical_aggregate(score, n_resamples=n_resamples, seed=seed),
+            runs=score,
+            agents=agents,
+            tuning=tuning.get(family),
+        )
         if norm:
             row.normalised = st.hierarchical_aggregate(norm, n_resamples=n_resamples, seed=seed)
         row.per_scenario = {sc: st.iqm(per) for sc, per in score.items()}
@@ -277,15 +320,18 @@ def build_board(store, task: BoardTask, *, tuning: Mapping | None = None,
         if agents:
             _learned(board, row, metas, min(task.budgets))
         board.rows.append(row)
-    board.notes += [f"tuning of {label!r}: no such row on this board"
-                    for label in sorted(set(tuning) - {r.name for r in board.rows})]
+    board.notes += [
+        f"tuning of {label!r}: no such row on this board"
+        for label in sorted(set(tuning) - {r.name for r in board.rows})
+    ]
     ref = scored.get(task.reference, ({}, {}))[0]
     if not ref:
         board.notes.append(f"reference {task.reference!r} has no runs: no P(improvement)")
     for row in board.rows:
         if ref and row.name != task.reference:
-            row.p_improvement = st.seed_probability_of_improvement(row.runs, ref,
-                                                                   task.lower_is_better)
+            row.p_improvement = st.seed_probability_of_improvement(
+                row.runs, ref, task.lower_is_better
+            )
     _rank(board)
     return board
 
@@ -322,8 +368,9 @@ def _collect(store, task: BoardTask, board: TaskBoard) -> tuple[dict, dict, dict
     current = [r for r in rows if r.key not in stale]
     if (note := unverified_note(current)) is not None:
         board.notes.append(note)
-    families: defaultdict[str, defaultdict[int | None, dict[tuple, float]]] = \
-        defaultdict(lambda: defaultdict(dict))
+    families: defaultdict[str, defaultdict[int | None, dict[tuple, float]]] = defaultdict(
+        lambda: defaultdict(dict)
+    )
     family_agents: defaultdict[str, dict[str, str]] = defaultdict(dict)
     actuator: defaultdict[str, list[tuple[float, float]]] = defaultdict(list)
     for label, by_run in runs.items():
@@ -332,8 +379,9 @@ def _collect(store, task: BoardTask, board: TaskBoard) -> tuple[dict, dict, dict
             family_agents[family][label] = agents[label]
         for key, r in by_run.items():
             families[family][tseed][key] = float(r.metrics["lq_cost"])
-            actuator[family].append((r.metrics.get("u_peak", math.nan),
-                                     r.metrics.get("u_saturated_fraction", math.nan)))
+            actuator[family].append(
+                (r.metrics.get("u_peak", math.nan), r.metrics.get("u_saturated_fraction", math.nan))
+            )
     return families, family_agents, actuator
 
 
@@ -346,12 +394,16 @@ def _over_runs(values: np.ndarray, reduce) -> float:
 def _scores(task: BoardTask, runs: dict, open_loop: dict, bound: dict) -> tuple[dict, dict]:
     """A family's runs (``{train seed: {(scenario, seed): lq_cost}}``) as the primary score
     and the normalised score, each ``{scenario: {train seed: [runs]}}``."""
-    score: defaultdict[str, defaultdict[int | None, list[float]]] = \
-        defaultdict(lambda: defaultdict(list))
-    norm: defaultdict[str, defaultdict[int | None, list[float]]] = \
-        defaultdict(lambda: defaultdict(list))
-    flat = sorted(((t, sc, s, j) for t, by_run in runs.items() for (sc, s), j in by_run.items()),
-                  key=lambda run: str(run[:3]))
+    score: defaultdict[str, defaultdict[int | None, list[float]]] = defaultdict(
+        lambda: defaultdict(list)
+    )
+    norm: defaultdict[str, defaultdict[int | None, list[float]]] = defaultdict(
+        lambda: defaultdict(list)
+    )
+    flat = sorted(
+        ((t, sc, s, j) for t, by_run in runs.items() for (sc, s), j in by_run.items()),
+        key=lambda run: str(run[:3]),
+    )
     for tseed, sc, s, j in flat:
         j_open = open_loop.get((sc, s))
         if task.primary_score == "lq_cost":
@@ -368,26 +420,36 @@ def _learned(board: TaskBoard, row: Row, metas: dict, min_budget: int) -> None:
     """A learned row's flags, training budget and table, with their notes."""
     row.flags, unchecked = agent_flags(row.agents)
     board.notes += [f"{row.name}: {f}" for f in row.flags + unchecked]
-    trained_on = {(m.get("evaluation") or {}).get("task") if isinstance(
-        m.get("evaluation"), dict) else None for m in metas.values()}
-    board.notes += [n for t in sorted(trained_on, key=str)
-                    if (n := board.task.training_note(row.name, t))]
+    trained_on = {
+        (m.get("evaluation") or {}).get("task") if isinstance(m.get("evaluation"), dict) else None
+        for m in metas.values()
+    }
+    board.notes += [
+        n for t in sorted(trained_on, key=str) if (n := board.task.training_note(row.name, t))
+    ]
     steps = {lab: m.get("num_timesteps") for lab, m in metas.items()}
-    unknown = sorted(lab for lab, n in steps.items() if isinstance(n, bool)
-                     or not isinstance(n, numbers.Real) or not math.isfinite(n))
+    unknown = sorted(
+        lab
+        for lab, n in steps.items()
+        if isinstance(n, bool) or not isinstance(n, numbers.Real) or not math.isfinite(n)
+    )
     known = [n for lab, n in steps.items() if lab not in unknown]
     fewest = None if unknown else int(min(known))
     row.num_timesteps = fewest
     if unknown:
-        board.notes.append(f"{row.name}: {', '.join(unknown)}: no readable agent.json "
-                           f"(num_timesteps): the training budget cannot be checked")
+        board.notes.append(
+            f"{row.name}: {', '.join(unknown)}: no readable agent.json "
+            f"(num_timesteps): the training budget cannot be checked"
+        )
     if fewest is None or fewest < min_budget:  # (None: unknown)
         row.table = "below_budget"
     elif row.kind == "gradient":
         row.table = "gradient"
     if len(row.train_seeds) < MIN_TRAIN_SEEDS:
-        board.notes.append(f"{row.name}: {len(row.train_seeds)} training seed(s), the "
-                           f"protocol asks >= {MIN_TRAIN_SEEDS}")
+        board.notes.append(
+            f"{row.name}: {len(row.train_seeds)} training seed(s), the "
+            f"protocol asks >= {MIN_TRAIN_SEEDS}"
+        )
 
 
 def _rank(board: TaskBoard) -> None:
@@ -395,8 +457,11 @@ def _rank(board: TaskBoard) -> None:
     the below-budget table unranked) and sort the rows for display."""
     task = board.task
     for table in ("main", "gradient"):
-        ranked = {r.name: r.score for r in board.rows
-                  if r.table == table and r.kind != "bound" and not r.flags}
+        ranked = {
+            r.name: r.score
+            for r in board.rows
+            if r.table == table and r.kind != "bound" and not r.flags
+        }
         order = {n: (rk, tied) for n, rk, tied in st.rank(ranked, task.lower_is_better)}
         for row in board.rows:
             if row.table == table and row.name in order:
@@ -404,8 +469,16 @@ def _rank(board: TaskBoard) -> None:
     sign = 1.0 if task.lower_is_better else -1.0
     tables = list(TABLES)
     # rows of one rank (IQMs equal to rounding, statistics.IQM_TIE_RTOL) by name
-    board.rows.sort(key=lambda r: (tables.index(r.table), r.kind != "bound", r.rank is None,
-                                   r.rank or 0, 0.0 if r.rank else sign * r.score.iqm, r.name))
+    board.rows.sort(
+        key=lambda r: (
+            tables.index(r.table),
+            r.kind != "bound",
+            r.rank is None,
+            r.rank or 0,
+            0.0 if r.rank else sign * r.score.iqm,
+            r.name,
+        )
+    )
 
 
 def agent_flags(agents: dict) -> tuple[list[str], list[str]]:
@@ -421,10 +494,14 @@ def agent_flags(agents: dict) -> tuple[list[str], list[str]]:
         if not isinstance(checks, dict):
             unchecked.append(label)
             continue
-        out += [f"{label} {reason}" for reason in checks.get("reasons", [])
-                if isinstance(reason, str)]
-    note = [f"{', '.join(unchecked)}: no {CHECKS_FILE} (at-rest action and long horizon "
-            f"not checked)"] if unchecked else []
+        out += [
+            f"{label} {reason}" for reason in checks.get("reasons", []) if isinstance(reason, str)
+        ]
+    note = (
+        [f"{', '.join(unchecked)}: no {CHECKS_FILE} (at-rest action and long horizon not checked)"]
+        if unchecked
+        else []
+    )
     return out, note
 
 
@@ -432,8 +509,11 @@ def agent_flags(agents: dict) -> tuple[list[str], list[str]]:
 def _best(board: TaskBoard, kinds, table: str = "main") -> Row | None:
     """The best-ranked row of ``kinds`` in ``table`` (not the open loop); flagged rows have
     no rank and so never count."""
-    ranked = [r for r in board.rows if r.kind in kinds and r.table == table
-              and r.rank is not None and r.name != "open_loop"]
+    ranked = [
+        r
+        for r in board.rows
+        if r.kind in kinds and r.table == table and r.rank is not None and r.name != "open_loop"
+    ]
     return min(ranked, key=lambda r: (r.rank, r.name), default=None)
 
 
@@ -444,8 +524,10 @@ def _seeds(n: int) -> str:
 def _described(board: TaskBoard, row: Row) -> str:
     """``"ppo (cost_ratio IQM 0.15 [0.12, 0.18], 5 training seeds)"``."""
     a = row.score
-    return (f"{row.name} ({board.task.primary_score} IQM {H.fmt_ci(a.iqm, a.low, a.high)}, "
-            f"{_seeds(len(row.train_seeds))})")
+    return (
+        f"{row.name} ({board.task.primary_score} IQM {H.fmt_ci(a.iqm, a.low, a.high)}, "
+        f"{_seeds(len(row.train_seeds))})"
+    )
 
 
 def headline(boards: list[TaskBoard]) -> list[str]:
@@ -467,34 +549,56 @@ def headline(boards: list[TaskBoard]) -> list[str]:
             out.append(f"{name}: no ranked classical row in this store, no comparison.")
             continue
         if agent is None:
-            left_out = [f"{r.name} ({'flagged' if r.flags else 'below the budget'})"
-                        for r in b.rows if r.kind == "agent"]
-            out.append(f"{name}: no agent row qualifies (ranked, unflagged, trained for at "
-                       f"least {min(b.task.budgets)} env steps"
-                       + (f"; left out: {', '.join(left_out)}" if left_out else "")
-                       + f"); the best classical row is {_described(b, classical)}.")
+            left_out = [
+                f"{r.name} ({'flagged' if r.flags else 'below the budget'})"
+                for r in b.rows
+                if r.kind == "agent"
+            ]
+            out.append(
+                f"{name}: no agent row qualifies (ranked, unflagged, trained for at "
+                f"least {min(b.task.budgets)} env steps"
+                + (f"; left out: {', '.join(left_out)}" if left_out else "")
+                + f"); the best classical row is {_described(b, classical)}."
+            )
             continue
         (a_lo, a_hi), (c_lo, c_hi) = agent.score.interval, classical.score.interval
-        agent_better, classical_better = (a_hi < c_lo, c_hi < a_lo) if b.task.lower_is_better \
-            else (a_lo > c_hi, c_lo > a_hi)
+        agent_better, classical_better = (
+            (a_hi < c_lo, c_hi < a_lo) if b.task.lower_is_better else (a_lo > c_hi, c_lo > a_hi)
+        )
         if agent_better:
-            out.append(f"{name}: a learned agent wins: {_described(b, agent)} beats "
-                       f"{_described(b, classical)}; the 95 % CIs do not overlap.")
+            out.append(
+                f"{name}: a learned agent wins: {_described(b, agent)} beats "
+                f"{_described(b, classical)}; the 95 % CIs do not overlap."
+            )
         elif classical_better:
-            out.append(f"{name}: classical wins: {_described(b, classical)} beats "
-                       f"{_described(b, agent)}; the 95 % CIs do not overlap.")
+            out.append(
+                f"{name}: classical wins: {_described(b, classical)} beats "
+                f"{_described(b, agent)}; the 95 % CIs do not overlap."
+            )
         else:
-            out.append(f"{name}: no significant difference between {_described(b, agent)} "
-                       f"and {_described(b, classical)}: the 95 % CIs overlap.")
+            out.append(
+                f"{name}: no significant difference between {_described(b, agent)} "
+                f"and {_described(b, classical)}: the 95 % CIs overlap."
+            )
     return out
 
 
 # --------------------------------------------------------------------------- rendering
 def columns(board: TaskBoard) -> list[str]:
     """Column titles of a task's tables (the same for each of :data:`TABLES`)."""
-    return ["rank", "controller", "kind", "seeds", "runs", "train steps",
-            f"{board.task.primary_score} IQM [95% CI]", "normalised IQM [95% CI]",
-            f"P(better than {board.task.reference})", "peak command", "saturated (%)"]
+    return [
+        "rank",
+        "controller",
+        "kind",
+        "seeds",
+        "runs",
+        "train steps",
+        f"{board.task.primary_score} IQM [95% CI]",
+        "normalised IQM [95% CI]",
+        f"P(better than {board.task.reference})",
+        "peak command",
+        "saturated (%)",
+    ]
 
 
 def _ci(a: st.Aggregate | None) -> str:
@@ -517,10 +621,19 @@ def _number(x: float, fmt: str) -> str:
 def cells(board: TaskBoard, row: Row) -> list[str]:
     """A row's cells under :func:`columns`, formatted as on the board."""
     kind = f"{row.kind} (flagged)" if row.flags else row.kind
-    return [_rank_cell(row), row.name, kind, str(len(row.train_seeds)),
-            str(row.score.n_runs), "-" if row.num_timesteps is None else str(row.num_timesteps),
-            _ci(row.score), _ci(row.normalised), _number(row.p_improvement, ".2f"),
-            _number(row.u_peak, ".4g"), _number(100 * row.saturated, ".3g")]
+    return [
+        _rank_cell(row),
+        row.name,
+        kind,
+        str(len(row.train_seeds)),
+        str(row.score.n_runs),
+        "-" if row.num_timesteps is None else str(row.num_timesteps),
+        _ci(row.score),
+        _ci(row.normalised),
+        _number(row.p_improvement, ".2f"),
+        _number(row.u_peak, ".4g"),
+        _number(100 * row.saturated, ".3g"),
+    ]
 
 
 def _scenario_names(board: TaskBoard) -> list[str]:
@@ -537,39 +650,70 @@ def _tables(board: TaskBoard) -> list[tuple[str | None, list[str], list[list[str
     for key, title in TABLES.items():
         rows = [r for r in board.rows if r.table == key]
         if rows:
-            out.append((title and title.format(budget=min(board.task.budgets)), columns(board),
-                        [cells(board, r) for r in rows], rows))
+            out.append(
+                (
+                    title and title.format(budget=min(board.task.budgets)),
+                    columns(board),
+                    [cells(board, r) for r in rows],
+                    rows,
+                )
+            )
     tuned = [r for r in board.rows if r.tuning]
     if tuned:
-        out.append(("Selected on the validation split",
-                    ["controller", "selected options", "validation score", "grid size"],
-                    [[r.name, ", ".join(f"{k}={v}" for k, v in sorted(r.tuning["options"].items()))
-                      or "(defaults)", f"{r.tuning['validation_score']:.4g}",
-                      str(r.tuning["grid_size"])] for r in tuned], tuned))
+        out.append(
+            (
+                "Selected on the validation split",
+                ["controller", "selected options", "validation score", "grid size"],
+                [
+                    [
+                        r.name,
+                        ", ".join(f"{k}={v}" for k, v in sorted(r.tuning["options"].items()))
+                        or "(defaults)",
+                        f"{r.tuning['validation_score']:.4g}",
+                        str(r.tuning["grid_size"]),
+                    ]
+                    for r in tuned
+                ],
+                tuned,
+            )
+        )
     if board.rows:
         names = _scenario_names(board)
-        out.append((f"Per scenario: {board.task.primary_score} IQM",
-                    ["controller", "kind"] + names,
-                    [[r.name, r.kind] + [_number(r.per_scenario.get(n, math.nan), ".4g")
-                                         for n in names] for r in board.rows], board.rows))
+        out.append(
+            (
+                f"Per scenario: {board.task.primary_score} IQM",
+                ["controller", "kind"] + names,
+                [
+                    [r.name, r.kind]
+                    + [_number(r.per_scenario.get(n, math.nan), ".4g") for n in names]
+                    for r in board.rows
+                ],
+                board.rows,
+            )
+        )
     return out
 
 
 def _header(board: TaskBoard) -> list[str]:
     t = board.task
-    lines = [f"{t.description}",
-             f"env `{t.env_id}` {t.env_kwargs or ''}; {board.split} split: "
-             f"{len(board.scenarios)} scenarios ({', '.join(s.name for s in board.scenarios)})"
-             f" x {len(board.seeds)} evaluation seeds; score: `{t.primary_score}` "
-             f"({t.primary_score_description}; "
-             f"{'lower' if t.lower_is_better else 'higher'} is better); normalised: "
-             + (f"open loop = 0, `{t.normalise_by}` = 1" if t.normalise_by else
-                "none (the task declares no bound)")
-             + f"; 95 % CIs: hierarchical bootstrap (training seeds, then runs, by scenario); "
-               f"P(better than `{t.reference}`) over training seeds' mean scores; peak "
-               f"command: the largest applied command of the row's runs (V or A); "
-               f"saturated: mean share of samples with an actuator at its limit.",
-             produced_by.line(board.plugins)]
+    lines = [
+        f"{t.description}",
+        f"env `{t.env_id}` {t.env_kwargs or ''}; {board.split} split: "
+        f"{len(board.scenarios)} scenarios ({', '.join(s.name for s in board.scenarios)})"
+        f" x {len(board.seeds)} evaluation seeds; score: `{t.primary_score}` "
+        f"({t.primary_score_description}; "
+        f"{'lower' if t.lower_is_better else 'higher'} is better); normalised: "
+        + (
+            f"open loop = 0, `{t.normalise_by}` = 1"
+            if t.normalise_by
+            else "none (the task declares no bound)"
+        )
+        + f"; 95 % CIs: hierarchical bootstrap (training seeds, then runs, by scenario); "
+        f"P(better than `{t.reference}`) over training seeds' mean scores; peak "
+        f"command: the largest applied command of the row's runs (V or A); "
+        f"saturated: mean share of samples with an actuator at its limit.",
+        produced_by.line(board.plugins),
+    ]
     return lines
 
 
@@ -595,11 +739,35 @@ def to_markdown(boards: list[TaskBoard]) -> str:
 
 
 #: Columns of :func:`row_record` (and of :func:`to_csv`, before the per-scenario IQMs).
-RECORD_COLUMNS = ("task", "version", "split", "controller", "kind", "rank", "tied_with",
-                  "n_runs", "n_train_seeds", "score", "score_iqm", "score_low", "score_high",
-                  "score_mean", "normalised_iqm", "normalised_low", "normalised_high",
-                  "reference", "p_improvement", "table", "flagged", "num_timesteps", "u_peak",
-                  "saturated_fraction", "selected_options", "validation_score", "grid_size")
+RECORD_COLUMNS = (
+    "task",
+    "version",
+    "split",
+    "controller",
+    "kind",
+    "rank",
+    "tied_with",
+    "n_runs",
+    "n_train_seeds",
+    "score",
+    "score_iqm",
+    "score_low",
+    "score_high",
+    "score_mean",
+    "normalised_iqm",
+    "normalised_low",
+    "normalised_high",
+    "reference",
+    "p_improvement",
+    "table",
+    "flagged",
+    "num_timesteps",
+    "u_peak",
+    "saturated_fraction",
+    "selected_options",
+    "validation_score",
+    "grid_size",
+)
 
 
 def row_record(board: TaskBoard, row: Row) -> dict:
@@ -612,20 +780,35 @@ def row_record(board: TaskBoard, row: Row) -> dict:
     """
     n, t = row.normalised, row.tuning or {}
     runs = [x for per_seed in row.runs.values() for xs in per_seed.values() for x in xs]
-    return {"task": board.task.name, "version": board.task.version, "split": board.split,
-            "controller": row.name, "kind": row.kind, "rank": row.rank,
-            "tied_with": list(row.tied_with), "n_runs": row.score.n_runs,
-            "n_train_seeds": len(row.train_seeds), "score": board.task.primary_score,
-            "score_iqm": row.score.iqm, "score_low": row.score.low,
-            "score_high": row.score.high,
-            "score_mean": float(np.mean(runs)) if runs else math.nan,
-            "normalised_iqm": n.iqm if n else None, "normalised_low": n.low if n else None,
-            "normalised_high": n.high if n else None, "reference": board.task.reference,
-            "p_improvement": row.p_improvement, "table": row.table,
-            "flagged": bool(row.flags), "num_timesteps": row.num_timesteps,
-            "u_peak": row.u_peak, "saturated_fraction": row.saturated,
-            "selected_options": dict(t["options"]) if t else None,
-            "validation_score": t.get("validation_score"), "grid_size": t.get("grid_size")}
+    return {
+        "task": board.task.name,
+        "version": board.task.version,
+        "split": board.split,
+        "controller": row.name,
+        "kind": row.kind,
+        "rank": row.rank,
+        "tied_with": list(row.tied_with),
+        "n_runs": row.score.n_runs,
+        "n_train_seeds": len(row.train_seeds),
+        "score": board.task.primary_score,
+        "score_iqm": row.score.iqm,
+        "score_low": row.score.low,
+        "score_high": row.score.high,
+        "score_mean": float(np.mean(runs)) if runs else math.nan,
+        "normalised_iqm": n.iqm if n else None,
+        "normalised_low": n.low if n else None,
+        "normalised_high": n.high if n else None,
+        "reference": board.task.reference,
+        "p_improvement": row.p_improvement,
+        "table": row.table,
+        "flagged": bool(row.flags),
+        "num_timesteps": row.num_timesteps,
+        "u_peak": row.u_peak,
+        "saturated_fraction": row.saturated,
+        "selected_options": dict(t["options"]) if t else None,
+        "validation_score": t.get("validation_score"),
+        "grid_size": t.get("grid_size"),
+    }
 
 
 def _csv_cell(value) -> str:
@@ -659,9 +842,10 @@ def to_csv(boards: list[TaskBoard]) -> str:
     for b in boards:
         for r in b.rows:
             record = row_record(b, r)
-            w.writerow([_csv_cell(record[k]) for k in RECORD_COLUMNS]
-                       + [repr(r.per_scenario[s]) if s in r.per_scenario else ""
-                          for s in scenarios])
+            w.writerow(
+                [_csv_cell(record[k]) for k in RECORD_COLUMNS]
+                + [repr(r.per_scenario[s]) if s in r.per_scenario else "" for s in scenarios]
+            )
     return buf.getvalue()
 
 
@@ -684,25 +868,39 @@ def _summary(boards: list[TaskBoard]) -> str:
         if not b.rows:
             rows.append([link, "-", "no runs in this store", "-", "-"])
             continue
-        rows.append([link, "normalised" if b.task.normalise_by else b.task.primary_score,
-                     _summary_cell(b, _best(b, CLASSICAL_KINDS)),
-                     _summary_cell(b, ref, with_name=False),
-                     _summary_cell(b, _best(b, ("agent",)))])
-    cols = ["task", "score shown", "best controller IQM [95% CI]",
-            "nominal LQG (reference) IQM [95% CI]", "best agent IQM [95% CI]"]
+        rows.append(
+            [
+                link,
+                "normalised" if b.task.normalise_by else b.task.primary_score,
+                _summary_cell(b, _best(b, CLASSICAL_KINDS)),
+                _summary_cell(b, ref, with_name=False),
+                _summary_cell(b, _best(b, ("agent",))),
+            ]
+        )
+    cols = [
+        "task",
+        "score shown",
+        "best controller IQM [95% CI]",
+        "nominal LQG (reference) IQM [95% CI]",
+        "best agent IQM [95% CI]",
+    ]
     lines = "".join(f"<li>{H.esc(line)}</li>" for line in headline(boards))
-    return (f"<ul class='headline'>{lines}</ul>"
-            + H.table(cols, rows, css_class="summary", name_col=0) + "<p class='note'>"
-            "normalised: open loop = 0, the task's bound = 1 (higher is better); tasks "
-            "without a bound show their primary score. Best agent: ranked in the main table "
-            "(unflagged, trained to the declared budget, not on simulator gradients).</p>")
+    return (
+        f"<ul class='headline'>{lines}</ul>"
+        + H.table(cols, rows, css_class="summary", name_col=0)
+        + "<p class='note'>"
+        "normalised: open loop = 0, the task's bound = 1 (higher is better); tasks "
+        "without a bound show their primary score. Best agent: ranked in the main table "
+        "(unflagged, trained to the declared budget, not on simulator gradients).</p>"
+    )
 
 
 def _responses(board: TaskBoard, store) -> str:
     """Open loop, reference, best controller and best agent on the first stored test run."""
     keys = board.keys
-    picks = [board.task.reference] + [r.name for r in (_best(board, ("classical", "published")),)
-                                      if r is not None]
+    picks = [board.task.reference] + [
+        r.name for r in (_best(board, ("classical", "published")),) if r is not None
+    ]
     agent = _best(board, ("agent",))
     if agent is not None:
         picks.append(sorted(agent.agents)[0])
@@ -716,40 +914,58 @@ def _responses(board: TaskBoard, store) -> str:
                 series = {lab: store.load_series(k) for lab, k in run.items()}
                 first = next(iter(series.values()))
                 ol = keys.get("open_loop", {}).get((sc.name, seed))
-                y_open = (store.load_series(ol)["outputs"] if ol in board.with_series
-                          else first.get("open_loop_outputs"))
+                y_open = (
+                    store.load_series(ol)["outputs"]
+                    if ol in board.with_series
+                    else first.get("open_loop_outputs")
+                )
             except (StoreError, KeyError):  # damaged or incomplete: left out (bench
-                continue                       # --save-series recomputes damaged series)
+                continue  # --save-series recomputes damaged series)
             if not all({"outputs", "fs"} <= set(v) for v in series.values()):
                 continue  # not what the runner writes
             curves = {} if y_open is None else {"open loop": y_open}
             curves.update({lab: s["outputs"] for lab, s in series.items()})
-            labels = H.output_labels(board.task.env_id, board.env_kwargs,
-                                     first["outputs"].shape[1])
-            uri = H.response_chart(curves, float(first["fs"]), labels,
-                                   first.get("mode_freqs_hz", ()))
-            return (f"<h3>Responses: scenario {H.esc(sc.name)}, seed {seed}</h3>"
-                    + H.img(uri, f"{board.task.name} responses"))
-    return ("<p class='missing'>no time series stored (bench with --save-series for "
-            "response plots)</p>")
+            labels = H.output_labels(board.task.env_id, board.env_kwargs, first["outputs"].shape[1])
+            uri = H.response_chart(
+                curves, float(first["fs"]), labels, first.get("mode_freqs_hz", ())
+            )
+            return f"<h3>Responses: scenario {H.esc(sc.name)}, seed {seed}</h3>" + H.img(
+                uri, f"{board.task.name} responses"
+            )
+    return (
+        "<p class='missing'>no time series stored (bench with --save-series for response plots)</p>"
+    )
 
 
 def _section(board: TaskBoard, store) -> str:
     out = [f"<p>{H.esc(line)}</p>" for line in _header(board)]
     if not board.rows:
-        return "\n".join(out + [f"<p class='missing'>no finished runs of this task in the "
-                                 f"store (`vibrogym bench --task {H.esc(board.task.name)}`)</p>",
-                                 _notes_html(board)])
+        return "\n".join(
+            out
+            + [
+                f"<p class='missing'>no finished runs of this task in the "
+                f"store (`vibrogym bench --task {H.esc(board.task.name)}`)</p>",
+                _notes_html(board),
+            ]
+        )
     for title, cols, cells, rows in _tables(board):
         if title:
             out.append(f"<h3>{H.esc(title)}</h3>")
         css = "task-board" if title is None else "task-detail"
-        out.append(H.table(cols, cells, [r.kind + (" flagged" if r.flags else "") for r in rows],
-                           css, name_col=1 if cols[0] == "rank" else 0))
-    uri = H.score_chart([(r.name, r.kind, r.score.iqm, r.score.low, r.score.high)
-                         for r in board.rows],
-                        f"{board.task.primary_score} IQM, 95 % CI",
-                        1.0 if board.task.primary_score == "cost_ratio" else None)
+        out.append(
+            H.table(
+                cols,
+                cells,
+                [r.kind + (" flagged" if r.flags else "") for r in rows],
+                css,
+                name_col=1 if cols[0] == "rank" else 0,
+            )
+        )
+    uri = H.score_chart(
+        [(r.name, r.kind, r.score.iqm, r.score.low, r.score.high) for r in board.rows],
+        f"{board.task.primary_score} IQM, 95 % CI",
+        1.0 if board.task.primary_score == "cost_ratio" else None,
+    )
     if uri:
         out.append(H.img(uri, f"{board.task.name} scores"))
     if store is not None:
@@ -765,9 +981,11 @@ def _notes_html(board: TaskBoard) -> str:
     if not board.notes:
         return ""
     items = "".join(f"<li>{H.esc(n)}</li>" for n in board.notes)
-    return (f"<details class='notes'><summary>{len(board.notes)} note"
-            f"{'s' if len(board.notes) != 1 else ''} on this board</summary><ul>{items}</ul>"
-            f"</details>")
+    return (
+        f"<details class='notes'><summary>{len(board.notes)} note"
+        f"{'s' if len(board.notes) != 1 else ''} on this board</summary><ul>{items}</ul>"
+        f"</details>"
+    )
 
 
 def to_html(boards: list[TaskBoard], store=None, title: str = "vibrogym task leaderboard") -> str:
@@ -775,9 +993,13 @@ def to_html(boards: list[TaskBoard], store=None, title: str = "vibrogym task lea
     summary of every task, contents, then per task its header, tables, log-scale score
     chart, the responses (when ``store`` holds time series) and the agents' learning
     curves."""
-    sections = [(H.anchor("task", b.task.name), f"{b.task.name} (v{b.task.version})",
-                 _section(b, store)) for b in boards]
-    intro = ["Rows: bounds first (never ranked), then by rank; 'tie: k' marks rows whose 95 % "
-             "CI overlaps rank k's. Agents trained on simulator gradients are ranked among "
-             "themselves; agents below the declared budget and flagged agents are not ranked."]
+    sections = [
+        (H.anchor("task", b.task.name), f"{b.task.name} (v{b.task.version})", _section(b, store))
+        for b in boards
+    ]
+    intro = [
+        "Rows: bounds first (never ranked), then by rank; 'tie: k' marks rows whose 95 % "
+        "CI overlaps rank k's. Agents trained on simulator gradients are ranked among "
+        "themselves; agents below the declared budget and flagged agents are not ranked."
+    ]
     return H.page(title, intro, _summary(boards), sections)

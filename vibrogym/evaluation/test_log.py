@@ -101,10 +101,19 @@ def test_log(store, tasks) -> list[LogEntry]:
             elif open_loop.get((suite, r.scenario, r.seed)):
                 scores.append(j / open_loop[(suite, r.scenario, r.seed)])
         times = [r.finished_at for r, _ in runs]
-        out.append(LogEntry(suite, label, recipe, _describe(runs[0][1]), min(times),
-                            max(times), len(runs),
-                            math.fsum(scores) / len(scores) if scores else math.nan,
-                            any(r.key not in stale for r, _ in runs)))
+        out.append(
+            LogEntry(
+                suite,
+                label,
+                recipe,
+                _describe(runs[0][1]),
+                min(times),
+                max(times),
+                len(runs),
+                math.fsum(scores) / len(scores) if scores else math.nan,
+                any(r.key not in stale for r, _ in runs),
+            )
+        )
     return sorted(out, key=lambda e: (e.suite, e.first_s, e.label))
 
 
@@ -120,12 +129,19 @@ def to_markdown(entries: list[LogEntry]) -> str:
     parts = []
     for suite in sorted({e.suite for e in entries}):
         rows = [e for e in entries if e.suite == suite]
-        parts += [f"### {suite}", "",
-                  "| label | recipe | configuration | first scored (UTC) | last scored (UTC) "
-                  "| runs | mean score | status |", "|---|---|---|---|---|---|---|---|"]
-        parts += [f"| {e.label} | `{e.recipe}` | {e.description} | {_utc(e.first_s)} | "
-                  f"{_utc(e.last_s)} | {e.n_runs} | "
-                  f"{'-' if math.isnan(e.mean_score) else f'{e.mean_score:.4g}'} | "
-                  f"{'current' if e.current else 'replaced'} |" for e in rows]
+        parts += [
+            f"### {suite}",
+            "",
+            "| label | recipe | configuration | first scored (UTC) | last scored (UTC) "
+            "| runs | mean score | status |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        parts += [
+            f"| {e.label} | `{e.recipe}` | {e.description} | {_utc(e.first_s)} | "
+            f"{_utc(e.last_s)} | {e.n_runs} | "
+            f"{'-' if math.isnan(e.mean_score) else f'{e.mean_score:.4g}'} | "
+            f"{'current' if e.current else 'replaced'} |"
+            for e in rows
+        ]
         parts.append("")
     return "\n".join(parts)

@@ -22,9 +22,16 @@ from vibrogym.errors import ParameterError, check_range
 __all__ = ["filtered_prbs", "fir_decimate"]
 
 
-def filtered_prbs(n_samples: int, fs: float, cutoff_hz: float, amplitude: float = 1.0,
-                  n_channels: int = 1, order: int = 4, seed: int = 0,
-                  nbits: int = 16) -> np.ndarray:
+def filtered_prbs(
+    n_samples: int,
+    fs: float,
+    cutoff_hz: float,
+    amplitude: float = 1.0,
+    n_channels: int = 1,
+    order: int = 4,
+    seed: int = 0,
+    nbits: int = 16,
+) -> np.ndarray:
     """Low-pass filtered PRBS, ``(n_samples, n_channels)``.
 
     Parameters
@@ -58,14 +65,14 @@ def filtered_prbs(n_samples: int, fs: float, cutoff_hz: float, amplitude: float 
     long = np.tile(seq, reps)
     shifts = rng.integers(0, period, n_channels)
     signs = rng.choice([-1.0, 1.0], n_channels)
-    raw = np.stack([signs[c] * long[shifts[c]:shifts[c] + n_samples]
-                    for c in range(n_channels)], axis=1)
+    raw = np.stack(
+        [signs[c] * long[shifts[c] : shifts[c] + n_samples] for c in range(n_channels)], axis=1
+    )
     sos = scipy.signal.butter(order, cutoff_hz, fs=fs, output="sos")
     return amplitude * scipy.signal.sosfilt(sos, raw, axis=0)
 
 
-def fir_decimate(x, factor: int, numtaps: int | None = None,
-                 cutoff: float = 1.0) -> np.ndarray:
+def fir_decimate(x, factor: int, numtaps: int | None = None, cutoff: float = 1.0) -> np.ndarray:
     """Causal FIR low-pass and down-sampling by ``factor`` along axis 0.
 
     Parameters

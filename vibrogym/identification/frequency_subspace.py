@@ -31,8 +31,9 @@ from vibrogym.errors import ParameterError, ShapeError
 __all__ = ["frequency_subspace", "inverse_tustin", "inverse_zoh"]
 
 
-def frequency_subspace(G, order: int, block_rows: int | None = None,
-                       return_singular_values: bool = False):
+def frequency_subspace(
+    G, order: int, block_rows: int | None = None, return_singular_values: bool = False
+):
     """Identify a discrete-time state-space model from equidistant frequency samples.
 
     Parameters
@@ -68,7 +69,8 @@ def frequency_subspace(G, order: int, block_rows: int | None = None,
     if q * p <= order or q < 2 or q > 2 * M - 1:
         raise ParameterError(
             f"block_rows = {q} gives q p = {q * p} Hankel rows; need q p > order = {order} "
-            f"and 2 <= q < 2M = {2 * M}")
+            f"and 2 <= q < 2M = {2 * M}"
+        )
     r = min(2 * M - q, max(q, 4 * order))
     if M < order:
         raise ParameterError(f"{M + 1} frequency samples are too few for order {order}")
@@ -77,7 +79,7 @@ def frequency_subspace(G, order: int, block_rows: int | None = None,
     H = np.empty((q * p, r * m))
     for i in range(q):
         for j in range(r):
-            H[i * p:(i + 1) * p, j * m:(j + 1) * m] = h[1 + i + j]
+            H[i * p : (i + 1) * p, j * m : (j + 1) * m] = h[1 + i + j]
     U, sv, _ = np.linalg.svd(H, full_matrices=False)
     Us = U[:, :order]
     C = Us[:p]

@@ -39,8 +39,15 @@ def _nearest(X: np.ndarray, W: np.ndarray) -> np.ndarray:
     return np.argmin(((X[:, None, :] - W[None, :, :]) ** 2).sum(axis=2), axis=1)
 
 
-def competitive_clustering(X, n_clusters: int, *, seed: int = 0, epochs: int = 30,
-                           learning_rate: float = 0.1, max_lloyd: int = 100):
+def competitive_clustering(
+    X,
+    n_clusters: int,
+    *,
+    seed: int = 0,
+    epochs: int = 30,
+    learning_rate: float = 0.1,
+    max_lloyd: int = 100,
+):
     """Cluster ``X`` into ``n_clusters`` classes by competitive learning.
 
     Parameters
@@ -127,12 +134,13 @@ class LVQ1:
         P = _features(prototypes)
         lab = np.asarray(prototype_labels, dtype=int).ravel()
         if lab.size != P.shape[0] or lab.min() < 0 or lab.max() >= self.n_classes:
-            raise ParameterError("prototype_labels must give a class in 0..n_classes-1 per prototype")
+            raise ParameterError(
+                "prototype_labels must give a class in 0..n_classes-1 per prototype"
+            )
         self.prototypes, self.prototype_labels = P.copy(), lab.copy()
         return self
 
-    def fit(self, X, y, *, epochs: int = 100, learning_rate: float = 0.05,
-            seed: int = 0) -> "LVQ1":
+    def fit(self, X, y, *, epochs: int = 100, learning_rate: float = 0.05, seed: int = 0) -> "LVQ1":
         """LVQ1 training; prototypes start at the class means (plus a small spread).
 
         The learning rate decays linearly to zero over ``epochs`` passes in random order.

@@ -51,8 +51,16 @@ import scipy.optimize
 
 from vibrogym.errors import ParameterError, ShapeError, check_choice
 
-__all__ = ["IdentifiedModel", "gcv_ridge", "horizons", "moesp", "pbsid_opt", "pole_spread",
-           "select_order", "stabilised_order"]
+__all__ = [
+    "IdentifiedModel",
+    "gcv_ridge",
+    "horizons",
+    "moesp",
+    "pbsid_opt",
+    "pole_spread",
+    "select_order",
+    "stabilised_order",
+]
 
 
 @dataclass(frozen=True)
@@ -110,8 +118,9 @@ def _check_data(u, y) -> tuple[np.ndarray, np.ndarray]:
     if y.ndim == 1:
         y = y[:, None]
     if u.ndim != 2 or y.ndim != 2 or u.shape[0] != y.shape[0]:
-        raise ShapeError(f"u and y must be (N, r) and (N, l) with the same N, got {u.shape} "
-                         f"and {y.shape}")
+        raise ShapeError(
+            f"u and y must be (N, r) and (N, l) with the same N, got {u.shape} and {y.shape}"
+        )
     if not (np.isfinite(u).all() and np.isfinite(y).all()):
         raise ParameterError("u and y must be finite (found NaN or inf)")
     return u, y
@@ -129,22 +138,26 @@ def _block_past(z: np.ndarray, p: int) -> np.ndarray:
 
 
 @overload
-def gcv_ridge(Phi: np.ndarray, Y: np.ndarray, rho_grid=None,
-              return_r: Literal[False] = False) -> tuple[np.ndarray, float]: ...
+def gcv_ridge(
+    Phi: np.ndarray, Y: np.ndarray, rho_grid=None, return_r: Literal[False] = False
+) -> tuple[np.ndarray, float]: ...
 
 
 @overload
-def gcv_ridge(Phi: np.ndarray, Y: np.ndarray, rho_grid=None, *,
-              return_r: Literal[True]) -> tuple[np.ndarray, float, np.ndarray]: ...
+def gcv_ridge(
+    Phi: np.ndarray, Y: np.ndarray, rho_grid=None, *, return_r: Literal[True]
+) -> tuple[np.ndarray, float, np.ndarray]: ...
 
 
 @overload
-def gcv_ridge(Phi: np.ndarray, Y: np.ndarray, rho_grid=None, return_r: bool = False
-              ) -> tuple[np.ndarray, float] | tuple[np.ndarray, float, np.ndarray]: ...
+def gcv_ridge(
+    Phi: np.ndarray, Y: np.ndarray, rho_grid=None, return_r: bool = False
+) -> tuple[np.ndarray, float] | tuple[np.ndarray, float, np.ndarray]: ...
 
 
-def gcv_ridge(Phi: np.ndarray, Y: np.ndarray, rho_grid=None, return_r: bool = False
-              ) -> tuple[np.ndarray, float] | tuple[np.ndarray, float, np.ndarray]:
+def gcv_ridge(
+    Phi: np.ndarray, Y: np.ndarray, rho_grid=None, return_r: bool = False
+) -> tuple[np.ndarray, float] | tuple[np.ndarray, float, np.ndarray]:
     """Tikhonov-regularised LS ``min ||Y - Xi Phi||^2 + rho^2 ||Xi||^2`` with GCV for ``rho``.
 
     With ``Phi = U S V'`` the solution is ``Xi = Y V diag(s / (s^2 + rho^2)) U'`` and the
@@ -227,7 +240,7 @@ def select_order(sv: np.ndarray, gap_ratio: float = 2.0, n_max: int | None = Non
     """
     sv = np.asarray(sv, dtype=float)
     n_max = sv.size - 1 if n_max is None else min(int(n_max), sv.size - 1)
-    ratios = sv[:n_max] / np.maximum(sv[1:n_max + 1], np.finfo(float).tiny)
+    ratios = sv[:n_max] / np.maximum(sv[1 : n_max + 1], np.finfo(float).tiny)
     hits = np.flatnonzero(ratios > gap_ratio)
     return int(hits[-1] + 1) if hits.size else 1
 
@@ -253,18 +266,29 @@ def _factor(u, y, p: int, f: int, feedthrough: bool) -> dict:
     U = us[p:].T
     Phi = np.vstack([Zp, U]) if feedthrough else Zp
     Xi, rho, R11 = gcv_ridge(Phi, Y, return_r=True)
-    CK = Xi[:, :p * m]
-    D = Xi[:, p * m:] if feedthrough else np.zeros((ell, r))
+    CK = Xi[:, : p * m]
+    D = Xi[:, p * m :] if feedthrough else np.zeros((ell, r))
     # eq. 27: block row i is [0 (i blocks), CK(:, 0:(p-i) m)]
     GK = np.zeros((f * ell, p * m))
     for i in range(f):
-        GK[i * ell:(i + 1) * ell, i * m:] = CK[:, :(p - i) * m]
+        GK[i * ell : (i + 1) * ell, i * m :] = CK[:, : (p - i) * m]
     # SVD of (Gamma K~) Z through the triangular factor of Zp' (the leading block of R11,
     # Zp Zp' = Rz' Rz): same left singular vectors and values
-    Rz = R11[:p * m, :p * m]
+    Rz = R11[: p * m, : p * m]
     Us, sv, _ = np.linalg.svd(GK @ Rz.T, full_matrices=False)
-    return {"Us": Us, "sv": sv, "GKZ": GK @ Zp, "Y": Y, "U": U, "D": D, "su": su, "sy": sy,
-            "rho": rho, "feedthrough": feedthrough, "r": r}
+    return {
+        "Us": Us,
+        "sv": sv,
+        "GKZ": GK @ Zp,
+        "Y": Y,
+        "U": U,
+        "D": D,
+        "su": su,
+        "sy": sy,
+        "rho": rho,
+        "feedthrough": feedthrough,
+        "r": r,
+    }
 
 
 def _model(fac: dict, n: int, dt: float) -> IdentifiedModel:
@@ -283,10 +307,19 @@ def _model(fac: dict, n: int, dt: float) -> IdentifiedModel:
     E = Y - C @ X - D @ U
     reg = np.vstack([X[:, :-1], U[:, :-1], E[:, :-1]])
     ABK = np.linalg.lstsq(reg.T, X[:, 1:].T, rcond=None)[0].T
-    A, B, K = ABK[:, :n], ABK[:, n:n + r], ABK[:, n + r:]
+    A, B, K = ABK[:, :n], ABK[:, n : n + r], ABK[:, n + r :]
     su, sy = fac["su"], fac["sy"]
-    return IdentifiedModel(A, B / su[None, :], C * sy[:, None], D * sy[:, None] / su[None, :],
-                           K / sy[None, :], float(dt), sv, n, fac["rho"])
+    return IdentifiedModel(
+        A,
+        B / su[None, :],
+        C * sy[:, None],
+        D * sy[:, None] / su[None, :],
+        K / sy[None, :],
+        float(dt),
+        sv,
+        n,
+        fac["rho"],
+    )
 
 
 def pole_spread(reference, others) -> float:
@@ -334,8 +367,9 @@ def horizons(p: int) -> list[int]:
     return out
 
 
-def stabilised_order(factors: list[dict], n_max: int = 20, candidate_ratio: float = 1.5,
-                     max_spread: float = 0.15) -> tuple[int, dict[int, float]]:
+def stabilised_order(
+    factors: list[dict], n_max: int = 20, candidate_ratio: float = 1.5, max_spread: float = 0.15
+) -> tuple[int, dict[int, float]]:
     """Order by a gap of the singular values that is stable across past horizons.
 
     ``factors[0]`` is the decomposition for the main horizon ``p``, the others for the
@@ -363,7 +397,7 @@ def stabilised_order(factors: list[dict], n_max: int = 20, candidate_ratio: floa
     """
     sv = factors[0]["sv"]
     n_max = min(int(n_max), sv.size - 1, *(f["sv"].size for f in factors))
-    ratios = sv[:n_max] / np.maximum(sv[1:n_max + 1], np.finfo(float).tiny)
+    ratios = sv[:n_max] / np.maximum(sv[1 : n_max + 1], np.finfo(float).tiny)
     spreads = {}
     for n in (np.flatnonzero(ratios > candidate_ratio) + 1)[::-1]:
         poles = [np.linalg.eigvals(_model(f, int(n), 1.0).A) for f in factors]
@@ -373,10 +407,20 @@ def stabilised_order(factors: list[dict], n_max: int = 20, candidate_ratio: floa
     return select_order(sv, candidate_ratio, n_max), spreads
 
 
-def pbsid_opt(u, y, p: int = 20, f: int | None = None, order: int | None = None,
-              dt: float = 1.0, feedthrough: bool = False, gap_ratio: float = 2.0,
-              n_max: int = 20, rule: str = "stabilised", candidate_ratio: float = 1.5,
-              max_spread: float = 0.15) -> IdentifiedModel:
+def pbsid_opt(
+    u,
+    y,
+    p: int = 20,
+    f: int | None = None,
+    order: int | None = None,
+    dt: float = 1.0,
+    feedthrough: bool = False,
+    gap_ratio: float = 2.0,
+    n_max: int = 20,
+    rule: str = "stabilised",
+    candidate_ratio: float = 1.5,
+    max_spread: float = 0.15,
+) -> IdentifiedModel:
     """PBSID-opt identification from (closed-loop) data.
 
     Parameters
@@ -406,8 +450,10 @@ def pbsid_opt(u, y, p: int = 20, f: int | None = None, order: int | None = None,
     ell = y.shape[1]
     ps = horizons(p) if (order is None and rule == "stabilised") else [int(p)]
     if N < 4 * max(ps) * (r + ell):
-        raise ParameterError(f"N = {N} samples is too short for p = {max(ps)}: need at least "
-                             f"{4 * max(ps) * (r + ell)}")
+        raise ParameterError(
+            f"N = {N} samples is too short for p = {max(ps)}: need at least "
+            f"{4 * max(ps) * (r + ell)}"
+        )
     u = u - u.mean(axis=0)
     y = y - y.mean(axis=0)
     factors = [_factor(u, y, q, min(f, q), feedthrough) for q in ps]
@@ -423,8 +469,16 @@ def pbsid_opt(u, y, p: int = 20, f: int | None = None, order: int | None = None,
     return _model(factors[0], n, dt)
 
 
-def moesp(u, y, f: int = 20, order: int | None = None, dt: float = 1.0,
-          feedthrough: bool = False, gap_ratio: float = 2.0, n_max: int = 20) -> IdentifiedModel:
+def moesp(
+    u,
+    y,
+    f: int = 20,
+    order: int | None = None,
+    dt: float = 1.0,
+    feedthrough: bool = False,
+    gap_ratio: float = 2.0,
+    n_max: int = 20,
+) -> IdentifiedModel:
     """PO-MOESP (open-loop subspace method) with past inputs/outputs as instruments.
 
     ``f`` is both the past and the future block size. ``A, C`` come from the shift
@@ -481,17 +535,17 @@ def moesp(u, y, f: int = 20, order: int | None = None, dt: float = 1.0,
     powers = [np.eye(n)]
     for _ in range(f):
         powers.append(A @ powers[-1])
-    Mi = [Mperp[:, i * ell:(i + 1) * ell] for i in range(f)]
+    Mi = [Mperp[:, i * ell : (i + 1) * ell] for i in range(f)]
     rows_B, rows_D, rhs = [], [], []
     for j in range(f):
         Nj = sum((Mi[i] @ C @ powers[i - j - 1] for i in range(j + 1, f)), np.zeros((q, n)))
         rows_B.append(np.kron(np.eye(r), Nj))
         rows_D.append(np.kron(np.eye(r), Mi[j]))
-        rhs.append(RHS[:, j * r:(j + 1) * r].reshape(-1, order="F"))
+        rhs.append(RHS[:, j * r : (j + 1) * r].reshape(-1, order="F"))
     regs = [np.vstack(rows_B)] + ([np.vstack(rows_D)] if feedthrough else [])
     theta = np.linalg.lstsq(np.hstack(regs), np.concatenate(rhs), rcond=None)[0]
-    B = theta[:n * r].reshape(n, r, order="F")
-    D = theta[n * r:].reshape(ell, r, order="F") if feedthrough else np.zeros((ell, r))
+    B = theta[: n * r].reshape(n, r, order="F")
+    D = theta[n * r :].reshape(ell, r, order="F") if feedthrough else np.zeros((ell, r))
     B = B / su[None, :]
     C = C * sy[:, None]
     D = D * sy[:, None] / su[None, :]

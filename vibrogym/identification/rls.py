@@ -71,8 +71,8 @@ class ARXModel:
     def from_theta(cls, theta, order: int, n_outputs: int, n_inputs: int) -> "ARXModel":
         n, p, m = order, n_outputs, n_inputs
         theta = as_matrix("theta", theta, n * (p + m), p)
-        A = np.stack([theta[i * p:(i + 1) * p].T for i in range(n)])
-        B = np.stack([theta[n * p + i * m:n * p + (i + 1) * m].T for i in range(n)])
+        A = np.stack([theta[i * p : (i + 1) * p].T for i in range(n)])
+        B = np.stack([theta[n * p + i * m : n * p + (i + 1) * m].T for i in range(n)])
         return cls(A, B)
 
 
@@ -97,9 +97,9 @@ def arx_to_state_space(model: ARXModel):
     N = n * p
     Ad = np.zeros((N, N))
     for i in range(n):
-        Ad[i * p:(i + 1) * p, :p] = -model.A[i]
+        Ad[i * p : (i + 1) * p, :p] = -model.A[i]
         if i + 1 < n:
-            Ad[i * p:(i + 1) * p, (i + 1) * p:(i + 2) * p] = np.eye(p)
+            Ad[i * p : (i + 1) * p, (i + 1) * p : (i + 2) * p] = np.eye(p)
     Bd = np.vstack(list(model.B)).reshape(N, m)
     C = np.zeros((p, N))
     C[:, :p] = np.eye(p)
@@ -138,10 +138,14 @@ def state_space_to_arx(Ad, Bd, C, order: int) -> ARXModel:
     if np.linalg.cond(O) > 1e12:
         raise ParameterError("the observability matrix is singular: no exact ARX of this order")
     coeff = -C @ np.linalg.matrix_power(Ad, n) @ np.linalg.inv(O)  # [A_n, ..., A_1]
-    A = np.stack([coeff[:, (n - i) * p:(n - i + 1) * p] for i in range(1, n + 1)])
+    A = np.stack([coeff[:, (n - i) * p : (n - i + 1) * p] for i in range(1, n + 1)])
     Aj = [np.eye(p)] + list(A)
-    B = np.stack([sum(Aj[j] @ C @ np.linalg.matrix_power(Ad, i - 1 - j) @ Bd for j in range(i))
-                  for i in range(1, n + 1)])
+    B = np.stack(
+        [
+            sum(Aj[j] @ C @ np.linalg.matrix_power(Ad, i - 1 - j) @ Bd for j in range(i))
+            for i in range(1, n + 1)
+        ]
+    )
     return ARXModel(A, B)
 
 
@@ -159,10 +163,18 @@ class MultivariableRLS:
     initial : initial :class:`ARXModel` (default zero).
     """
 
-    def __init__(self, n_outputs: int, n_inputs: int, order: int = 2, *,
-                 forgetting: float = 0.99, dead_zone: float = 0.0,
-                 dead_zone_smoothing: float = 0.05, p0: float = 1e3,
-                 initial: ARXModel | None = None):
+    def __init__(
+        self,
+        n_outputs: int,
+        n_inputs: int,
+        order: int = 2,
+        *,
+        forgetting: float = 0.99,
+        dead_zone: float = 0.0,
+        dead_zone_smoothing: float = 0.05,
+        p0: float = 1e3,
+        initial: ARXModel | None = None,
+    ):
         self.p = int(check_range("n_outputs", n_outputs, 1, 64))
         self.m = int(check_range("n_inputs", n_inputs, 1, 64))
         self.n = int(check_range("order", order, 1, 32))
@@ -170,10 +182,14 @@ class MultivariableRLS:
         self.delta = check_range("dead_zone", dead_zone, 0.0, np.inf)
         self.alpha = check_range("dead_zone_smoothing", dead_zone_smoothing, 1e-6, 1.0)
         self.p0 = check_range("p0", p0, 1e-12, 1e12)
-        if initial is not None and (initial.A.shape != (self.n, self.p, self.p)
-                                    or initial.B.shape != (self.n, self.p, self.m)):
-            raise ShapeError(f"initial ARX model has A {initial.A.shape}, B {initial.B.shape}; "
-                             f"expected ({self.n}, {self.p}, {self.p}), ({self.n}, {self.p}, {self.m})")
+        if initial is not None and (
+            initial.A.shape != (self.n, self.p, self.p)
+            or initial.B.shape != (self.n, self.p, self.m)
+        ):
+            raise ShapeError(
+                f"initial ARX model has A {initial.A.shape}, B {initial.B.shape}; "
+                f"expected ({self.n}, {self.p}, {self.p}), ({self.n}, {self.p}, {self.m})"
+            )
         self.initial = initial
         self.reset()
 
@@ -184,7 +200,7 @@ class MultivariableRLS:
     def reset(self) -> None:
         """Initial estimate, ``P = p0 I``, empty regressor, counters zero."""
         d = self.n_params
-        self.theta = (np.zeros((d, self.p)) if self.initial is None else self.initial.theta.copy())
+        self.theta = np.zeros((d, self.p)) if self.initial is None else self.initial.theta.copy()
         self.P = self.p0 * np.eye(d)
         self._ypast = np.zeros((self.n, self.p))  # row i: y(t-1-i)
         self._upast = np.zeros((self.n, self.m))

@@ -31,8 +31,12 @@ import scipy.signal
 
 from vibrogym.errors import ParameterError, ShapeError, check_range
 
-__all__ = ["PeakEstimate", "apparent_frequency", "estimate_natural_frequencies",
-           "schroeder_multisine"]
+__all__ = [
+    "PeakEstimate",
+    "apparent_frequency",
+    "estimate_natural_frequencies",
+    "schroeder_multisine",
+]
 
 
 @dataclass(frozen=True)
@@ -92,9 +96,17 @@ def _parabolic_vertex(logp: np.ndarray, i: int) -> float:
     return float(np.clip(0.5 * (a - c) / den, -0.5, 0.5))
 
 
-def estimate_natural_frequencies(y, fs, n_peaks: int = 2, f_range=None, *, channels=None,
-                                 nperseg: int | None = None, nfft: int | None = None,
-                                 min_separation_hz: float = 2.0) -> PeakEstimate:
+def estimate_natural_frequencies(
+    y,
+    fs,
+    n_peaks: int = 2,
+    f_range=None,
+    *,
+    channels=None,
+    nperseg: int | None = None,
+    nfft: int | None = None,
+    min_separation_hz: float = 2.0,
+) -> PeakEstimate:
     """Estimate the ``n_peaks`` dominant natural frequencies from the PSD of ``y``.
 
     Parameters
@@ -138,8 +150,9 @@ def estimate_natural_frequencies(y, fs, n_peaks: int = 2, f_range=None, *, chann
     T = a.shape[0]
     nperseg = T if nperseg is None else int(check_range("nperseg", nperseg, 16, T))
     nfft = 4 * nperseg if nfft is None else int(check_range("nfft", nfft, nperseg, 2**22))
-    f, P = scipy.signal.welch(a, fs, window="hann", nperseg=nperseg, nfft=nfft,
-                              detrend="constant", axis=0)
+    f, P = scipy.signal.welch(
+        a, fs, window="hann", nperseg=nperseg, nfft=nfft, detrend="constant", axis=0
+    )
     psd = P.sum(axis=1)
     lo, hi = (0.0, fs / 2) if f_range is None else (float(f_range[0]), float(f_range[1]))
     check_range("f_range[0]", lo, 0.0, fs / 2, "Hz")
@@ -150,8 +163,9 @@ def estimate_natural_frequencies(y, fs, n_peaks: int = 2, f_range=None, *, chann
     if sel.size >= 3 and np.any(psd[sel] > 0):
         df = f[1] - f[0]
         floor = max(float(np.median(psd[sel])), np.finfo(float).tiny)
-        distance = max(1, int(round(check_range("min_separation_hz", min_separation_hz,
-                                                0.0, fs, "Hz") / df)))
+        distance = max(
+            1, int(round(check_range("min_separation_hz", min_separation_hz, 0.0, fs, "Hz") / df))
+        )
         peaks, props = scipy.signal.find_peaks(psd[sel], distance=distance, prominence=0.0)
         if peaks.size:
             order = np.argsort(props["prominences"])[::-1][:n_peaks]
@@ -166,8 +180,14 @@ def estimate_natural_frequencies(y, fs, n_peaks: int = 2, f_range=None, *, chann
     return PeakEstimate(freqs, prom, f, psd)
 
 
-def schroeder_multisine(n_samples: int, fs: float, f_band, amplitude: float,
-                        n_channels: int = 1, period: int | None = None) -> np.ndarray:
+def schroeder_multisine(
+    n_samples: int,
+    fs: float,
+    f_band,
+    amplitude: float,
+    n_channels: int = 1,
+    period: int | None = None,
+) -> np.ndarray:
     """Periodic multisine with Schroeder phases, scaled to peak ``amplitude``.
 
     Equal-amplitude lines at ``k fs / period`` for all ``k`` with frequencies inside

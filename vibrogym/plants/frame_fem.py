@@ -29,22 +29,31 @@ def element_matrices(length: float, EA: float, EI: float, rhoA: float, angle: fl
     a = EA / L
     k[np.ix_([0, 3], [0, 3])] = a * np.array([[1, -1], [-1, 1]])
     b = EI / L**3
-    kb = b * np.array([
-        [12, 6 * L, -12, 6 * L],
-        [6 * L, 4 * L**2, -6 * L, 2 * L**2],
-        [-12, -6 * L, 12, -6 * L],
-        [6 * L, 2 * L**2, -6 * L, 4 * L**2],
-    ])
+    kb = b * np.array(
+        [
+            [12, 6 * L, -12, 6 * L],
+            [6 * L, 4 * L**2, -6 * L, 2 * L**2],
+            [-12, -6 * L, 12, -6 * L],
+            [6 * L, 2 * L**2, -6 * L, 4 * L**2],
+        ]
+    )
     bend = [1, 2, 4, 5]
     k[np.ix_(bend, bend)] = kb
     m = np.zeros((6, 6))
     m[np.ix_([0, 3], [0, 3])] = rhoA * L / 6 * np.array([[2, 1], [1, 2]])
-    mb = rhoA * L / 420 * np.array([
-        [156, 22 * L, 54, -13 * L],
-        [22 * L, 4 * L**2, 13 * L, -3 * L**2],
-        [54, 13 * L, 156, -22 * L],
-        [-13 * L, -3 * L**2, -22 * L, 4 * L**2],
-    ])
+    mb = (
+        rhoA
+        * L
+        / 420
+        * np.array(
+            [
+                [156, 22 * L, 54, -13 * L],
+                [22 * L, 4 * L**2, 13 * L, -3 * L**2],
+                [54, 13 * L, 156, -22 * L],
+                [-13 * L, -3 * L**2, -22 * L, 4 * L**2],
+            ]
+        )
+    )
     m[np.ix_(bend, bend)] = mb
     c, s = np.cos(angle), np.sin(angle)
     r = np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]])
@@ -73,7 +82,7 @@ def assemble(nodes: np.ndarray, elements, sections):
     for (i, j), (EA, EI, rhoA) in zip(elements, sections):
         d = nodes[j] - nodes[i]
         ke, me = element_matrices(float(np.hypot(*d)), EA, EI, rhoA, float(np.arctan2(d[1], d[0])))
-        idx = np.r_[3 * i:3 * i + 3, 3 * j:3 * j + 3]
+        idx = np.r_[3 * i : 3 * i + 3, 3 * j : 3 * j + 3]
         K[np.ix_(idx, idx)] += ke
         M[np.ix_(idx, idx)] += me
     return K, M

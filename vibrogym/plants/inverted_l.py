@@ -121,34 +121,55 @@ class InvertedLParams:
         check_range("damping_ratio", self.damping_ratio, 0.0, 0.5)
         if not isinstance(self.n_elements, (int, np.integer)) or self.n_elements < 6:
             raise ParameterError(f"n_elements = {self.n_elements!r} must be an integer >= 6")
-        for name in ("width", "steel_thickness", "steel_modulus", "steel_density",
-                     "pzt_thickness", "pzt_modulus", "pzt_density", "pzt_permittivity",
-                     "patch_length"):
+        for name in (
+            "width",
+            "steel_thickness",
+            "steel_modulus",
+            "steel_density",
+            "pzt_thickness",
+            "pzt_modulus",
+            "pzt_density",
+            "pzt_permittivity",
+            "patch_length",
+        ):
             check_range(name, getattr(self, name), np.finfo(float).tiny, np.inf)
         check_range("patch_gap", self.patch_gap, 0.0, np.inf, unit="m")
         check_range("pzt_poisson", self.pzt_poisson, 0.0, 0.4999)
-        for limb, start, length in (("vertical", self.vertical_patch_start, self.vertical_length),
-                                    ("horizontal", self.horizontal_patch_start,
-                                     self.horizontal_length)):
+        for limb, start, length in (
+            ("vertical", self.vertical_patch_start, self.vertical_length),
+            ("horizontal", self.horizontal_patch_start, self.horizontal_length),
+        ):
             end = start + 2 * self.patch_length + self.patch_gap
             if start < 0 or end > length:
                 raise ParameterError(
                     f"{limb}_patch_start = {start!r} m puts the patches on [{start:g}, {end:g}] m, "
-                    f"outside the {limb} limb [0, {length:g}] m")
+                    f"outside the {limb} limb [0, {length:g}] m"
+                )
 
     # -- electromechanical coefficients ------------------------------------------------------
     @property
     def actuator_gain(self) -> float:
         """Psi (N m / V), eq. 8: moment at each patch edge per volt."""
-        Ep, Es, tp, ts = self.pzt_modulus, self.steel_modulus, self.pzt_thickness, self.steel_thickness
+        Ep, Es, tp, ts = (
+            self.pzt_modulus,
+            self.steel_modulus,
+            self.pzt_thickness,
+            self.steel_thickness,
+        )
         return self.pzt_d31 * self.width * Ep * Es * (tp * ts + ts**2) / (2 * (Ep * tp + Es * ts))
 
     @property
     def sensor_gain(self) -> float:
         """Gamma (V / rad), eqs. 6-7: sensor voltage per slope difference across the patch."""
         tp, ts, nu = self.pzt_thickness, self.steel_thickness, self.pzt_poisson
-        charge = (0.5 * (ts + tp) * (self.pzt_d31 + nu * self.pzt_d32)
-                  * self.pzt_modulus / (1 - nu**2) * self.width)
+        charge = (
+            0.5
+            * (ts + tp)
+            * (self.pzt_d31 + nu * self.pzt_d32)
+            * self.pzt_modulus
+            / (1 - nu**2)
+            * self.width
+        )
         return charge * tp / (self.pzt_permittivity * self.width * self.patch_length)
 
     def sections(self):
@@ -162,8 +183,9 @@ class InvertedLParams:
         Es, Ep = self.steel_modulus, self.pzt_modulus
         bare = (Es * b * ts, Es * b * ts**3 / 12, self.steel_density * b * ts)
         z_na = (Es * ts * ts / 2 + Ep * tp * (ts + tp / 2)) / (Es * ts + Ep * tp)
-        EI = (Es * b * (ts**3 / 12 + ts * (ts / 2 - z_na) ** 2)
-              + Ep * b * (tp**3 / 12 + tp * (ts + tp / 2 - z_na) ** 2))
+        EI = Es * b * (ts**3 / 12 + ts * (ts / 2 - z_na) ** 2) + Ep * b * (
+            tp**3 / 12 + tp * (ts + tp / 2 - z_na) ** 2
+        )
         EA = Es * b * ts + Ep * b * tp
         rhoA = self.steel_density * b * ts + self.pzt_density * b * tp
         return bare, (EA, EI, rhoA)
@@ -171,8 +193,10 @@ class InvertedLParams:
     def patch_spans(self):
         """((limb, start, end) for actuator 1, sensor 1, actuator 2, sensor 2), in m."""
         spans = []
-        for limb, start in (("vertical", self.vertical_patch_start),
-                            ("horizontal", self.horizontal_patch_start)):
+        for limb, start in (
+            ("vertical", self.vertical_patch_start),
+            ("horizontal", self.horizontal_patch_start),
+        ):
             a_end = start + self.patch_length
             s_start = a_end + self.patch_gap
             spans += [(limb, start, a_end), (limb, s_start, s_start + self.patch_length)]
@@ -243,19 +267,24 @@ def build_fe(params: InvertedLParams) -> FEModel:
     nv = p.n_elements // 2
     yv = segment_mesh(sorted(limb_breaks["vertical"]), nv)
     xh = segment_mesh(sorted(limb_breaks["horizontal"]), p.n_elements - nv)
-    nodes = np.vstack([np.column_stack([np.zeros_like(yv), yv]),
-                       np.column_stack([xh[1:], np.full(xh.size - 1, p.vertical_length)])])
+    nodes = np.vstack(
+        [
+            np.column_stack([np.zeros_like(yv), yv]),
+            np.column_stack([xh[1:], np.full(xh.size - 1, p.vertical_length)]),
+        ]
+    )
     elements = [(i, i + 1) for i in range(len(nodes) - 1)]
 
     def edge_nodes(limb, a, b):
         coords, offset = (yv, 0) if limb == "vertical" else (xh, yv.size - 1)
-        return (offset + int(np.argmin(np.abs(coords - a))),
-                offset + int(np.argmin(np.abs(coords - b))))
+        return (
+            offset + int(np.argmin(np.abs(coords - a))),
+            offset + int(np.argmin(np.abs(coords - b))),
+        )
 
     patch_nodes = tuple(edge_nodes(*span) for span in spans)
     bare, laminate = p.sections()
-    sections = [laminate if any(i <= e < j for i, j in patch_nodes) else bare
-                for e, _ in elements]
+    sections = [laminate if any(i <= e < j for i, j in patch_nodes) else bare for e, _ in elements]
     K, M = assemble(nodes, elements, sections)
     K, M = K[3:, 3:], M[3:, 3:]  # clamp the base node
     ndof = K.shape[0]
@@ -298,9 +327,12 @@ def modal_analysis(params: InvertedLParams, n_modes: int = 6) -> ModalData:
     return ModalData(np.sqrt(w2), Phi, fe)
 
 
-def linear_model(params: InvertedLParams, n_modes: int = 6,
-                 static_correction: bool = False,
-                 antialias: AntiAliasFilter | None = None) -> LinearModel:
+def linear_model(
+    params: InvertedLParams,
+    n_modes: int = 6,
+    static_correction: bool = False,
+    antialias: AntiAliasFilter | None = None,
+) -> LinearModel:
     """Modal state-space model (eq. 4): inputs the 2 actuator voltages (V), disturbance the
     vertical tip force (N), outputs the 2 sensor voltages (V).
 
@@ -319,29 +351,42 @@ def linear_model(params: InvertedLParams, n_modes: int = 6,
     """
     md = modal_analysis(params, n_modes)
     fe = md.fe
-    model = modal_model(md.omega, params.damping_ratio, md.Phi.T @ fe.Ba, fe.Cs @ md.Phi,
-                        disturbance_shapes=md.Phi.T @ fe.Bd)
+    model = modal_model(
+        md.omega,
+        params.damping_ratio,
+        md.Phi.T @ fe.Ba,
+        fe.Cs @ md.Phi,
+        disturbance_shapes=md.Phi.T @ fe.Bd,
+    )
     D = F = None
     if static_correction:
         modal_static = -model.C @ np.linalg.solve(model.A, np.hstack([model.B, model.E]))
         fe_static = fe.Cs @ np.linalg.solve(fe.K, np.hstack([fe.Ba, fe.Bd]))
         D, F = np.hsplit(fe_static - modal_static, [2])
-    out = LinearModel(model.A, model.B, model.C, D=D, E=model.E, F=F,
-                      input_names=("actuator_1_V", "actuator_2_V"),
-                      disturbance_names=("tip_force_N",),
-                      output_names=("sensor_1_V", "sensor_2_V"))
+    out = LinearModel(
+        model.A,
+        model.B,
+        model.C,
+        D=D,
+        E=model.E,
+        F=F,
+        input_names=("actuator_1_V", "actuator_2_V"),
+        disturbance_names=("tip_force_N",),
+        output_names=("sensor_1_V", "sensor_2_V"),
+    )
     return out if antialias is None else filter_outputs(out, antialias.model())
 
 
-def natural_frequencies(vertical_length: float, horizontal_length: float, tip_mass: float,
-                        n_modes: int = 3) -> np.ndarray:
+def natural_frequencies(
+    vertical_length: float, horizontal_length: float, tip_mass: float, n_modes: int = 3
+) -> np.ndarray:
     """First ``n_modes`` natural frequencies (Hz) for limb lengths (m) and tip mass (kg)."""
-    params = InvertedLParams(vertical_length=vertical_length,
-                             horizontal_length=horizontal_length, tip_mass=tip_mass)
+    params = InvertedLParams(
+        vertical_length=vertical_length, horizontal_length=horizontal_length, tip_mass=tip_mass
+    )
     return modal_analysis(params, n_modes).omega / (2 * np.pi)
 
 
 def paper_grid():
     """The paper's 160 configurations as a list of (vertical_m, horizontal_m, tip_mass_kg)."""
     return list(itertools.product(GRID_VERTICAL_M, GRID_HORIZONTAL_M, GRID_TIP_MASS_KG))
-

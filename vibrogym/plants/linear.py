@@ -112,10 +112,10 @@ class DiscreteModel:
         Ad[:n, :n] = self.Ad
         Bd = np.zeros((N, m))
         Bd[:n] = self.Bd
-        Bd[n:n + m] = np.eye(m)
+        Bd[n : n + m] = np.eye(m)
         Ed = np.zeros((N, q))
         Ed[:n] = self.Ed
-        Ed[n + m:] = np.eye(q)
+        Ed[n + m :] = np.eye(q)
         C = np.hstack([self.C, self.D, self.F])
         p = C.shape[0]
         return DiscreteModel(Ad, Bd, Ed, C, np.zeros((p, m)), np.zeros((p, q)), self.dt)
@@ -155,9 +155,20 @@ class LinearModel:
     #: (``x_original = state_scale * x``, see :meth:`scaled`); None: the original coordinates.
     state_scale: np.ndarray | None = field(compare=False)
 
-    def __init__(self, A, B, C, D=None, E=None, F=None, input_names: Iterable[str] = (),
-                 disturbance_names: Iterable[str] = (), output_names: Iterable[str] = (),
-                 state_names: Iterable[str] = (), state_scale: np.ndarray | None = None):
+    def __init__(
+        self,
+        A,
+        B,
+        C,
+        D=None,
+        E=None,
+        F=None,
+        input_names: Iterable[str] = (),
+        disturbance_names: Iterable[str] = (),
+        output_names: Iterable[str] = (),
+        state_names: Iterable[str] = (),
+        state_scale: np.ndarray | None = None,
+    ):
         A = as_matrix("A", A, None, None)
         n = A.shape[0]
         if A.shape[1] != n:
@@ -172,8 +183,10 @@ class LinearModel:
         for name, value in (("A", A), ("B", B), ("C", C), ("D", D), ("E", E), ("F", F)):
             object.__setattr__(self, name, value)
         for name, given, size in (
-            ("input_names", input_names, m), ("disturbance_names", disturbance_names, q),
-            ("output_names", output_names, p), ("state_names", state_names, n)
+            ("input_names", input_names, m),
+            ("disturbance_names", disturbance_names, q),
+            ("output_names", output_names, p),
+            ("state_names", state_names, n),
         ):
             labels = tuple(given)
             if labels and len(labels) != size:
@@ -240,9 +253,7 @@ class LinearModel:
             H = np.einsum("pn,kn,nm->kpm", CV, resolvent, VinvB)
         else:
             eye = np.eye(self.n_states)
-            H = np.stack(
-                [self.C @ np.linalg.solve(1j * w * eye - self.A, Bsel) for w in omega]
-            )
+            H = np.stack([self.C @ np.linalg.solve(1j * w * eye - self.A, Bsel) for w in omega])
         return H + Dsel[None, :, :]
 
     def _select_inputs(self, inputs: str):
@@ -266,12 +277,17 @@ class LinearModel:
         n, m, q = self.n_states, self.n_inputs, self.n_disturbances
         big = np.zeros((n + m + q, n + m + q))
         big[:n, :n] = self.A
-        big[:n, n:n + m] = self.B
-        big[:n, n + m:] = self.E
+        big[:n, n : n + m] = self.B
+        big[:n, n + m :] = self.E
         phi = scipy.linalg.expm(big * dt)
         return DiscreteModel(
-            Ad=phi[:n, :n], Bd=phi[:n, n:n + m], Ed=phi[:n, n + m:],
-            C=self.C.copy(), D=self.D.copy(), F=self.F.copy(), dt=float(dt),
+            Ad=phi[:n, :n],
+            Bd=phi[:n, n : n + m],
+            Ed=phi[:n, n + m :],
+            C=self.C.copy(),
+            D=self.D.copy(),
+            F=self.F.copy(),
+            dt=float(dt),
         )
 
     def to_control(self, inputs: str = "all"):
@@ -283,8 +299,11 @@ class LinearModel:
         import control
 
         Bsel, Dsel = self._select_inputs(inputs)
-        names = {"u": self.input_names, "d": self.disturbance_names,
-                 "all": self.input_names + self.disturbance_names}[inputs]
+        names = {
+            "u": self.input_names,
+            "d": self.disturbance_names,
+            "all": self.input_names + self.disturbance_names,
+        }[inputs]
         kwargs = {}
         if names and len(names) == Bsel.shape[1]:
             kwargs["inputs"] = list(names)
@@ -298,12 +317,23 @@ class LinearModel:
         diag(scale)``; same poles, same input-output behaviour)."""
         d = np.asarray(scale, dtype=float).reshape(-1)
         if d.shape != (self.n_states,) or not np.all(np.isfinite(d)) or np.any(d <= 0):
-            raise ParameterError(f"state scale must be {self.n_states} positive finite numbers, "
-                                 f"got {scale!r}")
+            raise ParameterError(
+                f"state scale must be {self.n_states} positive finite numbers, got {scale!r}"
+            )
         total = d if self.state_scale is None else self.state_scale * d
-        return LinearModel(self.A * d[None, :] / d[:, None], self.B / d[:, None], self.C * d[None, :],
-                           self.D, self.E / d[:, None], self.F, self.input_names,
-                           self.disturbance_names, self.output_names, self.state_names, total)
+        return LinearModel(
+            self.A * d[None, :] / d[:, None],
+            self.B / d[:, None],
+            self.C * d[None, :],
+            self.D,
+            self.E / d[:, None],
+            self.F,
+            self.input_names,
+            self.disturbance_names,
+            self.output_names,
+            self.state_names,
+            total,
+        )
 
     def scaled(self, output_weight=None) -> "LinearModel":
         """The model in well-scaled states, for designs with off-the-shelf solvers.
@@ -334,27 +364,51 @@ class LinearModel:
 
         w = np.ones(self.n_outputs) if output_weight is None else np.asarray(output_weight, float)
         if w.shape != (self.n_outputs,) or np.any(w < 0) or not np.any(w > 0):
-            raise ParameterError(f"output_weight must be {self.n_outputs} non-negative numbers, "
-                                 f"not all zero, got {output_weight!r}")
+            raise ParameterError(
+                f"output_weight must be {self.n_outputs} non-negative numbers, "
+                f"not all zero, got {output_weight!r}"
+            )
         n, BE = self.n_states, np.hstack([self.B, self.E])
-        *_, scale = slycot.tb01id(n, BE.shape[1], self.n_outputs, 0.0, self.A.copy(), BE.copy(),
-                                  w[:, None] * self.C, job="A")
+        *_, scale = slycot.tb01id(
+            n,
+            BE.shape[1],
+            self.n_outputs,
+            0.0,
+            self.A.copy(),
+            BE.copy(),
+            w[:, None] * self.C,
+            job="A",
+        )
         step = self.with_state_scale(scale)
         peak = np.abs(w[:, None] * step.C).max()
-        return step if peak == 0 else step.with_state_scale(
-            np.full(n, 2.0 ** -np.round(np.log2(peak))))
+        return (
+            step
+            if peak == 0
+            else step.with_state_scale(np.full(n, 2.0 ** -np.round(np.log2(peak))))
+        )
 
     def output_subset(self, rows) -> "LinearModel":
         """The same model with only the outputs ``rows`` (indices)."""
         rows = list(rows)
         names = tuple(self.output_names[i] for i in rows) if self.output_names else ()
-        return LinearModel(self.A, self.B, self.C[rows], self.D[rows], self.E, self.F[rows],
-                           self.input_names, self.disturbance_names, names, self.state_names,
-                           self.state_scale)
+        return LinearModel(
+            self.A,
+            self.B,
+            self.C[rows],
+            self.D[rows],
+            self.E,
+            self.F[rows],
+            self.input_names,
+            self.disturbance_names,
+            names,
+            self.state_names,
+            self.state_scale,
+        )
 
 
-def modal_model(omega, zeta, input_shapes, output_shapes, disturbance_shapes=None,
-                output_velocity_shapes=None) -> LinearModel:
+def modal_model(
+    omega, zeta, input_shapes, output_shapes, disturbance_shapes=None, output_velocity_shapes=None
+) -> LinearModel:
     """State-space model of decoupled second-order modes.
 
     For modal coordinates ``eta_k`` with ``eta_k'' + 2 zeta_k w_k eta_k' + w_k^2 eta_k =
@@ -452,6 +506,13 @@ def filter_outputs(model: LinearModel, filt: LinearModel) -> LinearModel:
     names = model.state_names
     if names:
         names = names + tuple(f"filter_{o}_{k}" for o in range(p) for k in range(nf))
-    return LinearModel(A, B, C, E=E, input_names=model.input_names,
-                       disturbance_names=model.disturbance_names,
-                       output_names=model.output_names, state_names=names)
+    return LinearModel(
+        A,
+        B,
+        C,
+        E=E,
+        input_names=model.input_names,
+        disturbance_names=model.disturbance_names,
+        output_names=model.output_names,
+        state_names=names,
+    )

@@ -11,6 +11,7 @@ the output and command names and the settling floor. :func:`score_episode` turns
 agents' checks all score through here. The hints are read by attribute only, so this
 module imports nothing of ``vibrogym.envs``.
 """
+
 from __future__ import annotations
 
 import math
@@ -27,8 +28,9 @@ def scored_signals(ep, hints) -> tuple[np.ndarray, np.ndarray]:
     applied commands (``hints.command_key``) of a played episode, ``(T, p)`` and ``(T, m)``
     (``hints``: the env's :class:`~vibrogym.envs.contracts.EvaluationHints`)."""
     n = len(ep.rewards)
-    y = np.column_stack([np.asarray(ep.infos[k], dtype=float).reshape(n, -1)
-                         for k in hints.output_keys])
+    y = np.column_stack(
+        [np.asarray(ep.infos[k], dtype=float).reshape(n, -1) for k in hints.output_keys]
+    )
     return y, np.asarray(ep.infos[hints.command_key], dtype=float).reshape(n, -1)
 
 
@@ -46,10 +48,18 @@ def score_episode(ep, env, open_loop_outputs=None, hints=None) -> dict[str, floa
     y, u = scored_signals(ep, hints)
     modes = hints.mode_freqs_hz
     metrics = episode_metrics(
-        y, u, ep.rewards, 1.0 / sample_time(ep, env), excitation_end_s=hints.excitation_end_s,
-        mode_freqs=None if modes is None else list(modes), open_loop_outputs=open_loop_outputs,
-        action_limit=hints.command_limit, output_names=list(hints.output_names),
-        action_names=list(hints.command_names), settling_floor=hints.settling_floor)
+        y,
+        u,
+        ep.rewards,
+        1.0 / sample_time(ep, env),
+        excitation_end_s=hints.excitation_end_s,
+        mode_freqs=None if modes is None else list(modes),
+        open_loop_outputs=open_loop_outputs,
+        action_limit=hints.command_limit,
+        output_names=list(hints.output_names),
+        action_names=list(hints.command_names),
+        settling_floor=hints.settling_floor,
+    )
     metrics["return"] = float(ep.episode_return)
     metrics["terminated"] = float(bool(ep.terminated))
     if ep.terminated:  # a physical failure (touchdown) never counts as settled

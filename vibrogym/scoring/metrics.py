@@ -124,7 +124,7 @@ def _peak_envelope(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     t = np.arange(x.size)
     env = np.exp(np.interp(t, nodes, np.log(amp)))  # constant before the first node
     last = int(nodes[-1])
-    env[last + 1:] = ax[last + 1:]  # non-oscillating tail: |x| is its own envelope
+    env[last + 1 :] = ax[last + 1 :]  # non-oscillating tail: |x| is its own envelope
     return env, nodes
 
 
@@ -169,8 +169,9 @@ def envelope(y, method: str = "peaks") -> np.ndarray:
     return np.stack([_peak_envelope(a[:, j])[0] for j in range(a.shape[1])], axis=1)
 
 
-def _settling_samples(x: np.ndarray, band: float, method: str, min_hold: float,
-                      reference: str, floor: float) -> float:
+def _settling_samples(
+    x: np.ndarray, band: float, method: str, min_hold: float, reference: str, floor: float
+) -> float:
     """Samples from the first sample of ``x`` until it settles; ``inf`` if it does not."""
     if not np.all(np.isfinite(x)):
         return math.inf
@@ -197,9 +198,17 @@ def _settling_samples(x: np.ndarray, band: float, method: str, min_hold: float,
     return float(k_star)
 
 
-def settling_time(y, fs, band: float = 0.02, start_time: float = 0.0,
-                  method: str = "peaks", min_hold: float = 0.05, per_channel: bool = False,
-                  reference: str = "auto", floor=0.0):
+def settling_time(
+    y,
+    fs,
+    band: float = 0.02,
+    start_time: float = 0.0,
+    method: str = "peaks",
+    min_hold: float = 0.05,
+    per_channel: bool = False,
+    reference: str = "auto",
+    floor=0.0,
+):
     """Time after the excitation until the response envelope stays within a band.
 
     Definition: let ``x_k = y_k - y_ss`` be the deviation from the steady state ``y_ss``
@@ -271,14 +280,20 @@ def settling_time(y, fs, band: float = 0.02, start_time: float = 0.0,
     check_choice("reference", reference, ("auto", "zero", "final"))
     min_hold = check_range("min_hold", min_hold, 0.0, 1.0 - 1e-12)
     a = _as_signal("y", y)
-    floors = np.broadcast_to(np.asarray(floor, dtype=float), (a.shape[1],)) \
-        if np.ndim(floor) == 0 else np.asarray(floor, dtype=float)
+    floors = (
+        np.broadcast_to(np.asarray(floor, dtype=float), (a.shape[1],))
+        if np.ndim(floor) == 0
+        else np.asarray(floor, dtype=float)
+    )
     if floors.shape != (a.shape[1],) or not np.all(np.isfinite(floors) & (floors >= 0)):
         raise ParameterError(f"floor = {floor!r} must be >= 0, a scalar or {a.shape[1]} values")
     k0 = _start_index(start_time, fs, a.shape[0])
-    out = np.array([_settling_samples(a[k0:, j], band, method, min_hold, reference,
-                                      float(floors[j]))
-                    for j in range(a.shape[1])])
+    out = np.array(
+        [
+            _settling_samples(a[k0:, j], band, method, min_hold, reference, float(floors[j]))
+            for j in range(a.shape[1])
+        ]
+    )
     out = np.maximum((k0 + out) / fs - start_time, 0.0)
     return out if per_channel else float(out.max())
 
@@ -289,17 +304,34 @@ def _power_spectrum(a: np.ndarray, fs: float, window, nperseg, nfft_factor: int,
     n = a.shape[0]
     sc = "spectrum" if scaling == "amplitude" else "density"
     if nperseg is None or nperseg >= n:
-        return scipy.signal.periodogram(a, fs, window=window, nfft=nfft_factor * n,
-                                        detrend="constant", scaling=sc, axis=0)
+        return scipy.signal.periodogram(
+            a, fs, window=window, nfft=nfft_factor * n, detrend="constant", scaling=sc, axis=0
+        )
     nperseg = int(check_range("nperseg", nperseg, 8, n))
-    return scipy.signal.welch(a, fs, window=window, nperseg=nperseg,
-                              nfft=nfft_factor * nperseg, detrend="constant", scaling=sc,
-                              axis=0)
+    return scipy.signal.welch(
+        a,
+        fs,
+        window=window,
+        nperseg=nperseg,
+        nfft=nfft_factor * nperseg,
+        detrend="constant",
+        scaling=sc,
+        axis=0,
+    )
 
 
-def modal_amplitude_db(y, fs, mode_freqs, rel_band: float = 0.1, *, start_time: float = 0.0,
-                       window="boxcar", nperseg: int | None = None, nfft_factor: int = 8,
-                       scaling: str = "amplitude") -> np.ndarray:
+def modal_amplitude_db(
+    y,
+    fs,
+    mode_freqs,
+    rel_band: float = 0.1,
+    *,
+    start_time: float = 0.0,
+    window="boxcar",
+    nperseg: int | None = None,
+    nfft_factor: int = 8,
+    scaling: str = "amplitude",
+) -> np.ndarray:
     """Spectral peak of each channel near each natural frequency, in dB.
 
     Definition: the one-sided spectrum ``P(f)`` of the record from ``start_time`` on (mean
@@ -351,7 +383,7 @@ def modal_amplitude_db(y, fs, mode_freqs, rel_band: float = 0.1, *, start_time: 
     for i, f in enumerate(freqs):
         check_range(f"mode_freqs[{i}]", f, 1e-12, fs / 2, "Hz")
     a = _as_signal("y", y)
-    a = a[_start_index(start_time, fs, a.shape[0]):]
+    a = a[_start_index(start_time, fs, a.shape[0]) :]
     if a.shape[0] < 2:
         raise ShapeError("y needs at least 2 samples after start_time for a spectrum")
     finite = np.all(np.isfinite(a), axis=0)
@@ -370,8 +402,9 @@ def modal_amplitude_db(y, fs, mode_freqs, rel_band: float = 0.1, *, start_time: 
     return out
 
 
-def modal_attenuation(y_open, y_closed, fs, mode_freqs, rel_band: float = 0.1,
-                      **spectrum) -> np.ndarray:
+def modal_attenuation(
+    y_open, y_closed, fs, mode_freqs, rel_band: float = 0.1, **spectrum
+) -> np.ndarray:
     """Modal attenuation (dB) of each mode and sensor: open-loop over closed-loop peak.
 
     ``modal_amplitude_db(y_open) - modal_amplitude_db(y_closed)`` with identical spectral
@@ -395,8 +428,9 @@ def modal_attenuation(y_open, y_closed, fs, mode_freqs, rel_band: float = 0.1,
     yo, yc = _as_signal("y_open", y_open), _as_signal("y_closed", y_closed)
     if yo.shape != yc.shape:
         raise ShapeError(f"y_open {yo.shape} and y_closed {yc.shape} must have the same shape")
-    return (modal_amplitude_db(yo, fs, mode_freqs, rel_band, **spectrum)
-            - modal_amplitude_db(yc, fs, mode_freqs, rel_band, **spectrum))
+    return modal_amplitude_db(yo, fs, mode_freqs, rel_band, **spectrum) - modal_amplitude_db(
+        yc, fs, mode_freqs, rel_band, **spectrum
+    )
 
 
 # --------------------------------------------------------------------------- amplitudes
@@ -442,8 +476,11 @@ def actuator_stats(u, limit, rtol: float = 1e-9) -> ActuatorStats:
         samples with at least one actuator saturated.
     """
     a = _as_signal("u", u)
-    lim = np.broadcast_to(np.asarray(limit, dtype=float), (a.shape[1],)) if np.ndim(limit) == 0 \
+    lim = (
+        np.broadcast_to(np.asarray(limit, dtype=float), (a.shape[1],))
+        if np.ndim(limit) == 0
         else np.asarray(limit, dtype=float)
+    )
     if lim.shape != (a.shape[1],):
         raise ShapeError(f"limit must be a scalar or have shape ({a.shape[1]},), got {lim.shape}")
     if not np.all(np.isfinite(lim) & (lim > 0)):
@@ -596,12 +633,23 @@ def _names(prefix: str, given, n: int) -> list[str]:
     return names
 
 
-def episode_metrics(outputs, actions, rewards, fs, *, excitation_end_s: float = 0.0,
-                    mode_freqs: Sequence[float] | None = None, open_loop_outputs=None,
-                    action_limit=1.0, band: float = 0.02, rel_band: float = 0.1,
-                    output_names: Sequence[str] | None = None,
-                    action_names: Sequence[str] | None = None,
-                    spectrum: Mapping | None = None, settling_floor=0.0) -> dict[str, float]:
+def episode_metrics(
+    outputs,
+    actions,
+    rewards,
+    fs,
+    *,
+    excitation_end_s: float = 0.0,
+    mode_freqs: Sequence[float] | None = None,
+    open_loop_outputs=None,
+    action_limit=1.0,
+    band: float = 0.02,
+    rel_band: float = 0.1,
+    output_names: Sequence[str] | None = None,
+    action_names: Sequence[str] | None = None,
+    spectrum: Mapping | None = None,
+    settling_floor=0.0,
+) -> dict[str, float]:
     """All metrics of one episode as a flat dict of named floats (one results-store row).
 
     Parameters
@@ -650,14 +698,16 @@ def episode_metrics(outputs, actions, rewards, fs, *, excitation_end_s: float = 
     unames = _names("u", action_names, u.shape[1])
     fs = _check_fs(fs)
     r = np.asarray(rewards, dtype=float).ravel()
-    out: dict[str, float] = {"duration_s": y.shape[0] / fs, "n_steps": float(r.size),
-                             "lq_cost": lq_cost(r)}
+    out: dict[str, float] = {
+        "duration_s": y.shape[0] / fs,
+        "n_steps": float(r.size),
+        "lq_cost": lq_cost(r),
+    }
     if excitation_end_s * fs > y.shape[0] - 1:
         # the excitation lasts to the end of the record: no free response to settle
         ts = np.full(y.shape[1], math.nan)
     else:
-        ts = settling_time(y, fs, band, excitation_end_s, per_channel=True,
-                           floor=settling_floor)
+        ts = settling_time(y, fs, band, excitation_end_s, per_channel=True, floor=settling_floor)
     out["settling_time_s"] = float(ts.max())
     out.update({f"settling_time_s_{n}": float(v) for n, v in zip(ynames, ts)})
     out.update({f"rms_{n}": float(v) for n, v in zip(ynames, rms(y))})

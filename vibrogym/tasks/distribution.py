@@ -218,19 +218,25 @@ def _event_violations(key: str, value, spec: EventSpec) -> list[Violation]:
                     out.append(Violation(f"{where}.time", v, f"[{lo:g}, {hi:g}] s"))
             elif name in spec.fixed:
                 if v != spec.fixed[name]:
-                    out.append(Violation(f"{where}.{name}", v, f"always {spec.fixed[name]!r}",
-                                         True))
+                    out.append(
+                        Violation(f"{where}.{name}", v, f"always {spec.fixed[name]!r}", True)
+                    )
             elif name in spec.fields:
                 f = spec.fields[name]
                 size, support = (None, f) if isinstance(f, Support) else f
                 vals = [v] if size is None else (v if isinstance(v, list) else [v])
                 ok = (size is None or len(vals) == size) and all(
-                    _is_number(x) and support.contains(float(x)) for x in vals)
+                    _is_number(x) and support.contains(float(x)) for x in vals
+                )
                 if not ok:
-                    out.append(Violation(f"{where}.{name}", v, str(support)
-                                         + ("" if size is None else f" x {size}"),
-                                         size is not None and len(vals) != size
-                                         or _beyond(vals, support)))
+                    out.append(
+                        Violation(
+                            f"{where}.{name}",
+                            v,
+                            str(support) + ("" if size is None else f" x {size}"),
+                            size is not None and len(vals) != size or _beyond(vals, support),
+                        )
+                    )
             else:
                 out.append(Violation(f"{where}.{name}", v, "never set in training", True))
         if "time" not in ev:
@@ -240,8 +246,7 @@ def _event_violations(key: str, value, spec: EventSpec) -> list[Violation]:
 
 def _beyond(values, support: Support) -> bool:
     """Whether any of ``values`` is not a number in the hull ``[low, high]`` of ``support``."""
-    return any(not _is_number(x) or not support.low <= float(x) <= support.high
-               for x in values)
+    return any(not _is_number(x) or not support.low <= float(x) <= support.high for x in values)
 
 
 def _is_number(v) -> bool:

@@ -23,6 +23,7 @@ from vibrogym.tasks.spec import Task, TaskError
 
 __all__ = ["agent_jobs", "bundled_agents", "row_jobs", "task_jobs"]
 
+
 def bundled_agents(env_id: str, task: str | tuple[str, ...] | None = None) -> list[Path]:
     """The committed reference agents (``vibrogym/reference_agents/*``) trained on ``env_id``.
 
@@ -59,8 +60,11 @@ def _declared(task: Task, available) -> list[ControllerSpec]:
         if c.label != ALL_BASELINES:
             out.append(c)
             continue
-        out += [ControllerSpec(label=n, baseline=n) for n in sorted(available(task.env_id))
-                if n not in explicit]
+        out += [
+            ControllerSpec(label=n, baseline=n)
+            for n in sorted(available(task.env_id))
+            if n not in explicit
+        ]
     if not any(c.label == "open_loop" for c in out):
         out.insert(0, ControllerSpec(label="open_loop", baseline="open_loop"))
     return out
@@ -68,8 +72,11 @@ def _declared(task: Task, available) -> list[ControllerSpec]:
 
 def _prior(task: Task, c: ControllerSpec) -> dict:
     """``{"prior": ...}`` for an equal-prior baseline without options of its own, else {}."""
-    return ({"prior": task.prior.as_dict()}
-            if c.baseline in task.equal_prior_baselines and not c.options else {})
+    return (
+        {"prior": task.prior.as_dict()}
+        if c.baseline in task.equal_prior_baselines and not c.options
+        else {}
+    )
 
 
 def _published(task: Task, c: ControllerSpec) -> ControllerSpec:
@@ -80,8 +87,9 @@ def _published(task: Task, c: ControllerSpec) -> ControllerSpec:
 
     prior = _prior(task, c)
     if c.baseline in task.tuning and c.label == c.baseline:
-        return ControllerSpec(label=published_label(c.label), baseline=c.baseline,
-                              options={**c.options, **prior})
+        return ControllerSpec(
+            label=published_label(c.label), baseline=c.baseline, options={**c.options, **prior}
+        )
     return dataclasses.replace(c, options={**c.options, **prior}) if prior else c
 
 
@@ -95,21 +103,34 @@ def _baselines(task: Task, available, selections) -> list[ControllerSpec]:
     tuned = [c.label for c in out if c.baseline in task.tuning and c.label == c.baseline]
     missing = [b for b in tuned if b not in (selections or {})]
     if missing:
-        raise TaskError(f"task {task.name!r} tunes {missing} on its validation split: pass "
-                        f"their selections (vibrogym.tasks.tuning.select after the "
-                        f"validation_jobs ran; bench --task does both)")
+        raise TaskError(
+            f"task {task.name!r} tunes {missing} on its validation split: pass "
+            f"their selections (vibrogym.tasks.tuning.select after the "
+            f"validation_jobs ran; bench --task does both)"
+        )
     specs = []
     for c in out:
         if c.label in tuned:
-            specs.append(ControllerSpec(label=c.label, baseline=c.baseline,
-                                        options={**selections[c.label].options,
-                                                 **_prior(task, c)}))
+            specs.append(
+                ControllerSpec(
+                    label=c.label,
+                    baseline=c.baseline,
+                    options={**selections[c.label].options, **_prior(task, c)},
+                )
+            )
         specs.append(_published(task, c))
     return specs
 
 
-def row_jobs(task: Task, *, agent=None, baseline: str | None = None, options=None,
-             split: str = "test", available=None) -> tuple[str, list[Job]]:
+def row_jobs(
+    task: Task,
+    *,
+    agent=None,
+    baseline: str | None = None,
+    options=None,
+    split: str = "test",
+    available=None,
+) -> tuple[str, list[Job]]:
     """The jobs that score one row of ``task``'s board on ``split`` (``vibrogym evaluate
     --task``): the row's own, plus the open loop (the score's denominator) and the task's
     ``normalise_by`` bound (the normalised score's 1), so the board's own aggregation
@@ -146,40 +167,48 @@ def row_jobs(task: Task, *, agent=None, baseline: str | None = None, options=Non
     available = baselines.available if available is None else available
     declared = {c.label: c for c in _declared(task, available)}
     context = ["open_loop"] + ([task.normalise_by] if task.normalise_by else [])
-    specs = [_published(task, declared.get(n) or ControllerSpec(label=n, baseline=n))
-             for n in context]
+    specs = [
+        _published(task, declared.get(n) or ControllerSpec(label=n, baseline=n)) for n in context
+    ]
     if agent is not None:  # one agent directory or a submission's (its seeds: one row)
         found = _agent_specs(task, [agent], False, {s.label for s in specs})
         if not found:  # stable-baselines3 missing (_agent_specs printed a note)
             from vibrogym.errors import MissingDependencyError
 
-            raise MissingDependencyError("playing a saved agent needs stable-baselines3 and "
-                                         "torch: pip install 'vibrogym[rl]'",
-                                         name="stable_baselines3")
+            raise MissingDependencyError(
+                "playing a saved agent needs stable-baselines3 and "
+                "torch: pip install 'vibrogym[rl]'",
+                name="stable_baselines3",
+            )
         families = sorted({split_label(s.label)[0] for s in found})
         if len(families) > 1:
-            raise TaskError(f"agent {str(agent)!r} holds {len(families)} submissions "
-                            f"{families} (different names or recipes): name one of its "
-                            f"agent directories")
+            raise TaskError(
+                f"agent {str(agent)!r} holds {len(families)} submissions "
+                f"{families} (different names or recipes): name one of its "
+                f"agent directories"
+            )
         label = families[0]
-        return label, expand(task.suite(split, controllers=specs + found),
-                             available=available)
+        return label, expand(task.suite(split, controllers=specs + found), available=available)
     if baseline is None:  # (neither: refused above; this tells the checker)
         raise TaskError("row_jobs: give exactly one of agent and baseline")
     if options:
-        own = ControllerSpec(label=grid_label(baseline, options), baseline=baseline,
-                             options={**options, **_prior(task, ControllerSpec(
-                                 label=baseline, baseline=baseline))})
+        own = ControllerSpec(
+            label=grid_label(baseline, options),
+            baseline=baseline,
+            options={**options, **_prior(task, ControllerSpec(label=baseline, baseline=baseline))},
+        )
     else:
-        own = _published(task, declared.get(baseline)
-                         or ControllerSpec(label=baseline, baseline=baseline))
+        own = _published(
+            task, declared.get(baseline) or ControllerSpec(label=baseline, baseline=baseline)
+        )
     if own.label not in {s.label for s in specs}:
         specs.append(own)
     return own.label, expand(task.suite(split, controllers=specs), available=available)
 
 
-def task_jobs(task: Task, agents=(), *, bundled: bool = True, available=None,
-              selections=None) -> list[Job]:
+def task_jobs(
+    task: Task, agents=(), *, bundled: bool = True, available=None, selections=None
+) -> list[Job]:
     """All jobs of ``task``'s test split.
 
     Parameters
@@ -212,8 +241,10 @@ def task_jobs(task: Task, agents=(), *, bundled: bool = True, available=None,
 def agent_jobs(task: Task, agents=(), *, bundled: bool = True) -> list[Job]:
     """The agent jobs of ``task``'s test split alone (:func:`task_jobs`' agents, same keys):
     for checking agents before the validation runs that the baselines' jobs wait for."""
-    return expand(task.suite(controllers=_agent_specs(task, agents, bundled, set())),
-                  available=lambda env_id: [])
+    return expand(
+        task.suite(controllers=_agent_specs(task, agents, bundled, set())),
+        available=lambda env_id: [],
+    )
 
 
 def _agent_specs(task: Task, agents, bundled: bool, taken: set) -> list[ControllerSpec]:
@@ -228,8 +259,11 @@ def _agent_specs(task: Task, agents, bundled: bool, taken: set) -> list[Controll
     if bundled:
         dirs += [(d, True) for d in bundled_agents(task.env_id, task.training_suite_names)]
     if dirs and importlib.util.find_spec("stable_baselines3") is None:
-        print(f"note: skipping {len(dirs)} agents: stable-baselines3 is not installed "
-              f"(pip install 'vibrogym[rl]')", file=sys.stderr)
+        print(
+            f"note: skipping {len(dirs)} agents: stable-baselines3 is not installed "
+            f"(pip install 'vibrogym[rl]')",
+            file=sys.stderr,
+        )
         dirs = []
     from vibrogym.agents.directory import load_agent
 
@@ -237,16 +271,20 @@ def _agent_specs(task: Task, agents, bundled: bool, taken: set) -> list[Controll
     for d, reference in dirs:
         agent = load_agent(d)
         if agent.env_id != task.env_id:
-            raise TaskError(f"agent {str(d)!r} was trained on {agent.env_id!r}; task "
-                            f"{task.name!r} runs {task.env_id!r}")
+            raise TaskError(
+                f"agent {str(d)!r} was trained on {agent.env_id!r}; task "
+                f"{task.name!r} runs {task.env_id!r}"
+            )
         who = submission(d, agent.metadata, bundled=reference or is_bundled(d))
         label = who.label
         if label in labels:
             if labels[label] == d.resolve():
                 continue
-            raise TaskError(f"agents {str(labels[label])!r} and {str(d)!r} are both "
-                            f"{label!r} (one submission, one training seed): give one "
-                            f"another seed or name (vibrogym train --name)")
+            raise TaskError(
+                f"agents {str(labels[label])!r} and {str(d)!r} are both "
+                f"{label!r} (one submission, one training seed): give one "
+                f"another seed or name (vibrogym train --name)"
+            )
         labels[label] = d.resolve()
         note = None if reference else task.training_note(label, who.task)
         if note:

@@ -68,12 +68,33 @@ import numpy as np
 from vibrogym.errors import ParameterError, did_you_mean
 from vibrogym.evaluation import suites as S
 from vibrogym.safe_yaml import YAMLInputError, load_yaml
-from vibrogym.schema import (ENV_ID, LABEL, SchemaError, as_json_data, as_mapping, as_number,
-                             as_seeds, as_text, bundled_file, canonical_json, check_keys, fail)
+from vibrogym.schema import (
+    ENV_ID,
+    LABEL,
+    SchemaError,
+    as_json_data,
+    as_mapping,
+    as_number,
+    as_seeds,
+    as_text,
+    bundled_file,
+    canonical_json,
+    check_keys,
+    fail,
+)
 from vibrogym.tasks.distribution import EventSpec, Support, TrainingDistribution
 
-__all__ = ["PRIMARY_SCORES", "TASKS_DIR", "Prior", "Split", "Task", "TaskError",
-           "available_tasks", "load_task", "task_from_dict"]
+__all__ = [
+    "PRIMARY_SCORES",
+    "TASKS_DIR",
+    "Prior",
+    "Split",
+    "Task",
+    "TaskError",
+    "available_tasks",
+    "load_task",
+    "task_from_dict",
+]
 
 #: Directory of the bundled tasks (shipped as package data).
 TASKS_DIR = Path(__file__).resolve().parents[1] / "configs" / "tasks"
@@ -83,17 +104,43 @@ PRIMARY_SCORES = {
     "lq_cost": ("LQ cost (negative episode return)", True),
 }
 _NAME = re.compile(r"^[a-z][a-z0-9_]*$")
-_TOP_KEYS = ("name", "version", "description", "env", "episode_length_s", "primary_score",
-             "reference", "equal_prior", "bounds", "normalise_by", "budgets", "prior",
-             "training", "validation", "test", "controllers", "observation",
-             "training_versions", "tuning")
+_TOP_KEYS = (
+    "name",
+    "version",
+    "description",
+    "env",
+    "episode_length_s",
+    "primary_score",
+    "reference",
+    "equal_prior",
+    "bounds",
+    "normalise_by",
+    "budgets",
+    "prior",
+    "training",
+    "validation",
+    "test",
+    "controllers",
+    "observation",
+    "training_versions",
+    "tuning",
+)
 #: How a test scenario holds out (``held_out:``): a value in a gap *inside* the training
 #: support's range, or *beyond* it (or of a kind training never produces).
 HELD_OUT = ("interpolation", "extrapolation")
 #: Most grid points one baseline's tuning grid may have (each costs a validation run set).
 MAX_GRID_POINTS = 64
-_REQUIRED = ("version", "env", "episode_length_s", "primary_score", "budgets", "prior",
-             "training", "validation", "test")
+_REQUIRED = (
+    "version",
+    "env",
+    "episode_length_s",
+    "primary_score",
+    "budgets",
+    "prior",
+    "training",
+    "validation",
+    "test",
+)
 
 
 #: The evaluation splits of a task (:meth:`Task.suite`).
@@ -125,9 +172,13 @@ class Prior:
         """``{"design_model": {...}, "parameters": {name: [low, high] or [[low, high], ...]}}``
         (one interval as a pair, a union as a list of pairs), as the equal-prior baselines
         take it (their ``prior`` option)."""
-        return {"design_model": dict(self.design_model),
-                "parameters": {k: list(v[0]) if len(v) == 1 else [list(iv) for iv in v]
-                               for k, v in self.parameters.items()}}
+        return {
+            "design_model": dict(self.design_model),
+            "parameters": {
+                k: list(v[0]) if len(v) == 1 else [list(iv) for iv in v]
+                for k, v in self.parameters.items()
+            },
+        }
 
 
 @dataclass(frozen=True)
@@ -252,13 +303,18 @@ class Task:
         :attr:`suite_name` (``-validation`` appended for the validation split).
         """
         sp = self.split(split)
-        entry = S.SuiteEntry(env_id=self.env_id, scenarios=sp.scenarios,
-                             controllers=tuple(controllers or self.controllers),
-                             seeds=sp.seeds, episode_length_s=self.episode_length_s,
-                             env_kwargs=self.env_kwargs)
+        entry = S.SuiteEntry(
+            env_id=self.env_id,
+            scenarios=sp.scenarios,
+            controllers=tuple(controllers or self.controllers),
+            seeds=sp.seeds,
+            episode_length_s=self.episode_length_s,
+            env_kwargs=self.env_kwargs,
+        )
         name = self.suite_name + ("" if split == "test" else "-validation")
-        return S.Suite(name=name, entries=(entry,), description=self.description,
-                       source=self.source)
+        return S.Suite(
+            name=name, entries=(entry,), description=self.description, source=self.source
+        )
 
     @property
     def training_suite_names(self) -> tuple[str, ...]:
@@ -270,15 +326,19 @@ class Task:
         """The option sets of ``baseline``'s tuning grid, in declaration order (the last
         option varies fastest); ``[]`` when the task tunes nothing of it."""
         grid = self.tuning.get(baseline, {})
-        return [dict(zip(grid, values)) for values in itertools.product(*grid.values())] \
-            if grid else []
+        return (
+            [dict(zip(grid, values)) for values in itertools.product(*grid.values())]
+            if grid
+            else []
+        )
 
     def sample_training_scenario(self, rng: np.random.Generator) -> dict:
         """One training episode's ``reset(options=...)`` (:meth:`TrainingDistribution.sample`)."""
         return self.training.sample(rng)
 
-    def learner_env_kwargs(self, agent_env_kwargs: dict,
-                           where: str = "the agent config's env_kwargs") -> dict:
+    def learner_env_kwargs(
+        self, agent_env_kwargs: dict, where: str = "the agent config's env_kwargs"
+    ) -> dict:
         """The env keyword arguments of an agent trained on this task: the agent's own
         (``agent_env_kwargs``, e.g. its ``obs_window``) under the task's
         (:func:`~vibrogym.tasks.training.training_env_kwargs`: the task's env kwargs, declared
@@ -321,10 +381,15 @@ class Task:
         trained on one of :attr:`training_suite_names`."""
         if trained_on in self.training_suite_names:
             return None
-        where = ("on no task (its env's default scenario)" if trained_on is None
-                 else f"on task {trained_on!r}")
-        return (f"{label}: trained {where}, not on this board's task {self.suite_name!r}: "
-                f"scored here out of its training distribution")
+        where = (
+            "on no task (its env's default scenario)"
+            if trained_on is None
+            else f"on task {trained_on!r}"
+        )
+        return (
+            f"{label}: trained {where}, not on this board's task {self.suite_name!r}: "
+            f"scored here out of its training distribution"
+        )
 
 
 # --------------------------------------------------------------------------- parsing
@@ -332,8 +397,11 @@ def _support(path: str, value) -> Support:
     """``[lo, hi]`` or ``[[lo, hi], ...]`` -> :class:`Support` (sorted, lo <= hi)."""
     if isinstance(value, list) and len(value) == 2 and not isinstance(value[0], list):
         value = [value]
-    if not isinstance(value, list) or not value or not all(
-            isinstance(iv, list) and len(iv) == 2 for iv in value):
+    if (
+        not isinstance(value, list)
+        or not value
+        or not all(isinstance(iv, list) and len(iv) == 2 for iv in value)
+    ):
         fail(path, value, "an interval [low, high] or a list of intervals")
     out = []
     for j, (a, b) in enumerate(value):
@@ -346,9 +414,12 @@ def _support(path: str, value) -> Support:
 
 
 def _int_range(path: str, value, low: int, high: int) -> tuple[int, int]:
-    ok = (isinstance(value, list) and len(value) == 2
-          and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
-          and low <= value[0] <= value[1] <= high)
+    ok = (
+        isinstance(value, list)
+        and len(value) == 2
+        and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
+        and low <= value[0] <= value[1] <= high
+    )
     if not ok:
         fail(path, value, f"[min, max] integers with {low} <= min <= max <= {high}")
     return int(value[0]), int(value[1])
@@ -380,16 +451,21 @@ def _event_spec(path: str, value, length: float) -> EventSpec:
 def _training(path: str, value, length: float) -> TrainingDistribution:
     m = as_mapping(path, value, "a mapping with 'parameters', 'fixed', 'events'")
     check_keys(path, m, ("parameters", "fixed", "events"))
-    params = {k: _support(f"{path}.parameters.{k}", v)
-              for k, v in as_mapping(f"{path}.parameters", m.get("parameters")).items()}
+    params = {
+        k: _support(f"{path}.parameters.{k}", v)
+        for k, v in as_mapping(f"{path}.parameters", m.get("parameters")).items()
+    }
     fixed = as_json_data(f"{path}.fixed", as_mapping(f"{path}.fixed", m.get("fixed")))
-    events = {k: _event_spec(f"{path}.events.{k}", v, length)
-              for k, v in as_mapping(f"{path}.events", m.get("events")).items()}
+    events = {
+        k: _event_spec(f"{path}.events.{k}", v, length)
+        for k, v in as_mapping(f"{path}.events", m.get("events")).items()
+    }
     keys = [*params, *fixed, *events]
     dup = sorted({k for k in keys if keys.count(k) > 1})
     if dup:
-        raise TaskError(f"{path}: scenario keys {dup} appear in more than one of "
-                        f"parameters / fixed / events")
+        raise TaskError(
+            f"{path}: scenario keys {dup} appear in more than one of parameters / fixed / events"
+        )
     if not keys:
         raise TaskError(f"{path}: the training distribution sets no scenario key")
     return TrainingDistribution(parameters=params, fixed=fixed, events=events)
@@ -398,10 +474,13 @@ def _training(path: str, value, length: float) -> TrainingDistribution:
 def _prior(path: str, value) -> Prior:
     m = as_mapping(path, value, "a mapping with 'design_model' and 'parameters'")
     check_keys(path, m, ("design_model", "parameters"), required=("parameters",))
-    design = as_json_data(f"{path}.design_model", as_mapping(f"{path}.design_model",
-                                                              m.get("design_model")))
-    params = {k: _support(f"{path}.parameters.{k}", v).intervals
-              for k, v in as_mapping(f"{path}.parameters", m["parameters"]).items()}
+    design = as_json_data(
+        f"{path}.design_model", as_mapping(f"{path}.design_model", m.get("design_model"))
+    )
+    params = {
+        k: _support(f"{path}.parameters.{k}", v).intervals
+        for k, v in as_mapping(f"{path}.parameters", m["parameters"]).items()
+    }
     return Prior(design_model=design, parameters=params)
 
 
@@ -422,19 +501,25 @@ def _check_prior_in_training(path: str, prior: Prior, training: TrainingDistribu
     supports = _training_supports(training)
     for k, intervals in prior.parameters.items():
         if k not in supports:
-            raise TaskError(f"{path}.parameters: {k!r} is not varied by the training "
-                            f"distribution (parameters or event fields)")
+            raise TaskError(
+                f"{path}.parameters: {k!r} is not varied by the training "
+                f"distribution (parameters or event fields)"
+            )
         allowed = [iv for sup in supports[k] for iv in sup.intervals]
         for j, (lo, hi) in enumerate(intervals):
             if not any(a <= lo and hi <= b for a, b in allowed):
-                fail(f"{path}.parameters.{k}[{j}]", [lo, hi],
-                     f"an interval inside the training support "
-                     f"{' u '.join(dict.fromkeys(str(s) for s in supports[k]))} (protocol "
-                     f"v2: a designer knows what a learner knows)")
+                fail(
+                    f"{path}.parameters.{k}[{j}]",
+                    [lo, hi],
+                    f"an interval inside the training support "
+                    f"{' u '.join(dict.fromkeys(str(s) for s in supports[k]))} (protocol "
+                    f"v2: a designer knows what a learner knows)",
+                )
 
 
-def _test_split(path: str, value, training: TrainingDistribution, length: float
-                ) -> tuple[Split, dict]:
+def _test_split(
+    path: str, value, training: TrainingDistribution, length: float
+) -> tuple[Split, dict]:
     m = as_mapping(path, value, "a mapping with 'seeds' and 'scenarios'")
     check_keys(path, m, ("seeds", "scenarios"), required=("seeds", "scenarios"))
     seeds = as_seeds(f"{path}.seeds", m["seeds"])
@@ -450,30 +535,45 @@ def _test_split(path: str, value, training: TrainingDistribution, length: float
             fail(f"{where}.held_out", kind, f"one of {list(HELD_OUT)}")
         sc = S.parse_scenario(where, name, sv)
         if sc.episode_length_s is not None and sc.episode_length_s != length:
-            fail(f"{where}.episode_length_s", sc.episode_length_s,
-                 f"the task's episode_length_s ({length:g} s): one length per task")
+            fail(
+                f"{where}.episode_length_s",
+                sc.episode_length_s,
+                f"the task's episode_length_s ({length:g} s): one length per task",
+            )
         for key in sc.options:
             if key not in training.keys:
-                hint = ("spell the scenario out instead of naming it" if key == "name" else
-                        "add it to training.parameters, .fixed or .events")
-                raise TaskError(f"{where}.options.{key}: the training distribution does not "
-                                f"set {key!r}, so held-out cannot be checked; {hint}")
+                hint = (
+                    "spell the scenario out instead of naming it"
+                    if key == "name"
+                    else "add it to training.parameters, .fixed or .events"
+                )
+                raise TaskError(
+                    f"{where}.options.{key}: the training distribution does not "
+                    f"set {key!r}, so held-out cannot be checked; {hint}"
+                )
         outside = [v for v in training.violations(sc.options) if v.on_value]
         if not outside:
-            raise TaskError(f"{where}.options: {sc.options!r} lies inside the training "
-                            f"distribution; a test scenario needs a held-out value")
+            raise TaskError(
+                f"{where}.options: {sc.options!r} lies inside the training "
+                f"distribution; a test scenario needs a held-out value"
+            )
         held_out[name] = _held_out_kind(where, kind, outside)
         for key, spec in training.events.items():
             evs = sc.options.get(key, [])
             for j, ev in enumerate(evs if isinstance(evs, list) else [evs]):
                 t = ev.get("time") if isinstance(ev, dict) else None
                 if t is not None and not 0 <= t <= length:
-                    fail(f"{where}.options.{key}[{j}].time", t,
-                         f"within the episode [0, {length:g}] s")
+                    fail(
+                        f"{where}.options.{key}[{j}].time",
+                        t,
+                        f"within the episode [0, {length:g}] s",
+                    )
         scenarios.append(sc)
     if "extrapolation" not in held_out.values():
-        raise TaskError(f"{path}.scenarios: no scenario has held_out: extrapolation; protocol "
-                        f"v2 asks for at least one beyond the training range")
+        raise TaskError(
+            f"{path}.scenarios: no scenario has held_out: extrapolation; protocol "
+            f"v2 asks for at least one beyond the training range"
+        )
     return Split(seeds=seeds, scenarios=tuple(scenarios)), held_out
 
 
@@ -481,12 +581,16 @@ def _held_out_kind(where: str, kind: str, outside: list) -> str:
     """Check a test scenario's declared ``held_out`` kind against its held-out values."""
     beyond = [str(v) for v in outside if v.beyond]
     if kind == "extrapolation" and not beyond:
-        raise TaskError(f"{where}.held_out: 'extrapolation', but every held-out value lies "
-                        f"inside the training range ({'; '.join(map(str, outside))}); declare "
-                        f"'interpolation'")
+        raise TaskError(
+            f"{where}.held_out: 'extrapolation', but every held-out value lies "
+            f"inside the training range ({'; '.join(map(str, outside))}); declare "
+            f"'interpolation'"
+        )
     if kind == "interpolation" and beyond:
-        raise TaskError(f"{where}.held_out: 'interpolation', but {'; '.join(beyond)} lies "
-                        f"beyond the training range; declare 'extrapolation'")
+        raise TaskError(
+            f"{where}.held_out: 'interpolation', but {'; '.join(beyond)} lies "
+            f"beyond the training range; declare 'extrapolation'"
+        )
     return kind
 
 
@@ -494,29 +598,33 @@ def _validation_split(path: str, value, training: TrainingDistribution) -> Split
     """Validation scenarios: ``samples`` fixed draws from the training distribution
     (generator seeded with ``sample_seed``), so selection never looks at the test split."""
     m = as_mapping(path, value, "a mapping with 'seeds', 'samples', 'sample_seed'")
-    check_keys(path, m, ("seeds", "samples", "sample_seed"),
-               required=("seeds", "samples", "sample_seed"))
+    check_keys(
+        path, m, ("seeds", "samples", "sample_seed"), required=("seeds", "samples", "sample_seed")
+    )
     seeds = as_seeds(f"{path}.seeds", m["seeds"])
     n = _int_range(f"{path}.samples", [m["samples"], m["samples"]], 1, 1000)[0]
     seed = as_seeds(f"{path}.sample_seed", [m["sample_seed"]])[0]
     rng = np.random.default_rng(seed)
-    scenarios = tuple(S.Scenario(name=f"val{k:02d}", options=training.sample(rng),
-                                 description="draw from the training distribution")
-                      for k in range(n))
+    scenarios = tuple(
+        S.Scenario(
+            name=f"val{k:02d}",
+            options=training.sample(rng),
+            description="draw from the training distribution",
+        )
+        for k in range(n)
+    )
     return Split(seeds=seeds, scenarios=scenarios)
 
 
 def _name_list(path: str, value) -> tuple[str, ...]:
     if value is None:
         return ()
-    if not isinstance(value, list) or not all(isinstance(v, str) and LABEL.match(v)
-                                              for v in value):
+    if not isinstance(value, list) or not all(isinstance(v, str) and LABEL.match(v) for v in value):
         fail(path, value, "a list of baseline names")
     return tuple(value)
 
 
-def task_from_dict(data, name: str, *, env_ids=S.KNOWN_ENV_IDS, source: str | None = None
-                   ) -> Task:
+def task_from_dict(data, name: str, *, env_ids=S.KNOWN_ENV_IDS, source: str | None = None) -> Task:
     """Validate parsed task data into a :class:`Task` (see the module docstring).
 
     Parameters
@@ -562,25 +670,26 @@ def _task(data, name, env_ids, source) -> Task:
         fail(f"{root}.description", desc, "a string")
     env = as_mapping(f"{root}.env", m["env"], "a mapping with 'id' and 'kwargs'")
     check_keys(f"{root}.env", env, ("id", "kwargs"), required=("id",))
-    env_id = as_text(f"{root}.env.id", env["id"], ENV_ID,
-                     "an env id like 'vibrogym/InvertedL-v1'")
+    env_id = as_text(f"{root}.env.id", env["id"], ENV_ID, "an env id like 'vibrogym/InvertedL-v1'")
     if env_ids is not None and env_id not in env_ids:
         hint = did_you_mean(env_id, env_ids)
         raise TaskError(f"{root}.env.id: {env_id!r} is not one of {sorted(env_ids)}{hint}")
-    kwargs = as_json_data(f"{root}.env.kwargs", as_mapping(f"{root}.env.kwargs",
-                                                            env.get("kwargs")))
+    kwargs = as_json_data(f"{root}.env.kwargs", as_mapping(f"{root}.env.kwargs", env.get("kwargs")))
     if "episode_length_s" in kwargs:
-        raise TaskError(f"{root}.env.kwargs.episode_length_s: give it as the task's "
-                        f"top-level episode_length_s")
+        raise TaskError(
+            f"{root}.env.kwargs.episode_length_s: give it as the task's top-level episode_length_s"
+        )
     length = as_number(f"{root}.episode_length_s", m["episode_length_s"], 1e-3, 1e4, "s")
     score = m["primary_score"]
     if score not in PRIMARY_SCORES:
         fail(f"{root}.primary_score", score, f"one of {sorted(PRIMARY_SCORES)}")
-    reference = as_text(f"{root}.reference", m.get("reference", "lqg"), LABEL,
-                        "a baseline name")
+    reference = as_text(f"{root}.reference", m.get("reference", "lqg"), LABEL, "a baseline name")
     equal_prior = m.get("equal_prior")
-    equal_prior = [] if equal_prior is None else (
-        [equal_prior] if isinstance(equal_prior, str) else equal_prior)
+    equal_prior = (
+        []
+        if equal_prior is None
+        else ([equal_prior] if isinstance(equal_prior, str) else equal_prior)
+    )
     equal_prior = _name_list(f"{root}.equal_prior", equal_prior)
     bounds = _name_list(f"{root}.bounds", m.get("bounds"))
     normalise_by = m.get("normalise_by")
@@ -589,8 +698,9 @@ def _task(data, name, env_ids, source) -> Task:
     budgets = m["budgets"]
     if not isinstance(budgets, list) or not budgets:
         fail(f"{root}.budgets", budgets, "a non-empty list of env-step counts")
-    budgets = tuple(int(as_number(f"{root}.budgets[{i}]", b, 1, 1e12, "steps"))
-                    for i, b in enumerate(budgets))
+    budgets = tuple(
+        int(as_number(f"{root}.budgets[{i}]", b, 1, 1e12, "steps")) for i, b in enumerate(budgets)
+    )
     if list(budgets) != sorted(set(budgets)):
         fail(f"{root}.budgets", list(budgets), "increasing distinct step counts")
     prior = _prior(f"{root}.prior", m["prior"])
@@ -600,33 +710,63 @@ def _task(data, name, env_ids, source) -> Task:
     validation = _validation_split(f"{root}.validation", m["validation"], training)
     common = sorted(set(test.seeds) & set(validation.seeds))
     if common:
-        raise TaskError(f"{root}.validation.seeds: {common} are also test seeds; "
-                        f"validation and test seeds must be disjoint")
+        raise TaskError(
+            f"{root}.validation.seeds: {common} are also test seeds; "
+            f"validation and test seeds must be disjoint"
+        )
     ctrls = m.get("controllers", [S.ALL_BASELINES])
     if not isinstance(ctrls, list) or not ctrls:
         fail(f"{root}.controllers", ctrls, "a non-empty list of controllers")
-    controllers = tuple(S.parse_controller(f"{root}.controllers[{i}]", c, None)
-                        for i, c in enumerate(ctrls))
-    observation = as_json_data(f"{root}.observation",
-                               as_mapping(f"{root}.observation", m.get("observation")))
+    controllers = tuple(
+        S.parse_controller(f"{root}.controllers[{i}]", c, None) for i, c in enumerate(ctrls)
+    )
+    observation = as_json_data(
+        f"{root}.observation", as_mapping(f"{root}.observation", m.get("observation"))
+    )
     both = sorted(set(observation) & set(kwargs))
     if both:
-        raise TaskError(f"{root}.observation: {both} are already env.kwargs (the observation "
-                        f"lists what a learner may add)")
+        raise TaskError(
+            f"{root}.observation: {both} are already env.kwargs (the observation "
+            f"lists what a learner may add)"
+        )
     tv = m.get("training_versions", [version])
-    if not (isinstance(tv, list) and tv and all(
-            isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= version for v in tv)
-            and version in tv):
-        fail(f"{root}.training_versions", tv, f"a list of versions 1..{version} that "
-                                                 f"includes the current version {version}")
+    if not (
+        isinstance(tv, list)
+        and tv
+        and all(isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= version for v in tv)
+        and version in tv
+    ):
+        fail(
+            f"{root}.training_versions",
+            tv,
+            f"a list of versions 1..{version} that includes the current version {version}",
+        )
     tuning = _tuning(f"{root}.tuning", m.get("tuning"), bounds)
-    return Task(name=name, version=version, description=desc, env_id=env_id,
-                env_kwargs=kwargs, episode_length_s=length, primary_score=score,
-                reference=reference, equal_prior=equal_prior[0] if equal_prior else None,
-                bounds=bounds, normalise_by=normalise_by, budgets=budgets, prior=prior,
-                training=training, validation=validation, test=test, controllers=controllers,
-                equal_prior_baselines=equal_prior, held_out=held_out, observation=observation,
-                training_versions=tuple(sorted(set(tv))), tuning=tuning, source=source)
+    return Task(
+        name=name,
+        version=version,
+        description=desc,
+        env_id=env_id,
+        env_kwargs=kwargs,
+        episode_length_s=length,
+        primary_score=score,
+        reference=reference,
+        equal_prior=equal_prior[0] if equal_prior else None,
+        bounds=bounds,
+        normalise_by=normalise_by,
+        budgets=budgets,
+        prior=prior,
+        training=training,
+        validation=validation,
+        test=test,
+        controllers=controllers,
+        equal_prior_baselines=equal_prior,
+        held_out=held_out,
+        observation=observation,
+        training_versions=tuple(sorted(set(tv))),
+        tuning=tuning,
+        source=source,
+    )
 
 
 def _tuning(path: str, value, bounds) -> dict:
@@ -651,8 +791,11 @@ def _tuning(path: str, value, bounds) -> dict:
             opts[opt] = tuple(values)
             size *= len(values)
         if size > MAX_GRID_POINTS:
-            fail(where, {k: list(v) for k, v in opts.items()},
-                 f"a grid of at most {MAX_GRID_POINTS} points (it has {size})")
+            fail(
+                where,
+                {k: list(v) for k, v in opts.items()},
+                f"a grid of at most {MAX_GRID_POINTS} points (it has {size})",
+            )
         out[name] = opts
     return out
 

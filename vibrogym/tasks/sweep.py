@@ -53,8 +53,17 @@ from vibrogym.tasks.spec import TaskError
 from vibrogym.tasks.sweep_backends import THREAD_ENV, LazyBackend, RayBackend, SerialBackend
 from vibrogym.tasks.sweep_plan import Entry, SweepPlan
 
-__all__ = ["BACKENDS", "RUNS_FILE", "THREAD_ENV", "RunSpec", "finished", "plan_runs", "run_sweep",
-           "train_run", "withhold_test"]
+__all__ = [
+    "BACKENDS",
+    "RUNS_FILE",
+    "THREAD_ENV",
+    "RunSpec",
+    "finished",
+    "plan_runs",
+    "run_sweep",
+    "train_run",
+    "withhold_test",
+]
 
 #: ``backend`` of :func:`run_sweep` (:mod:`vibrogym.tasks.sweep_backends`).
 BACKENDS = ("ray", "serial")
@@ -78,8 +87,10 @@ class _Withheld:
     def __getattr__(self, name):
         if name.startswith("__"):
             raise AttributeError(name)
-        raise TaskError(f"task {self._task!r}: the test split is withheld during a sweep "
-                        f"(hyper-parameters and checkpoints are chosen on validation only)")
+        raise TaskError(
+            f"task {self._task!r}: the test split is withheld during a sweep "
+            f"(hyper-parameters and checkpoints are chosen on validation only)"
+        )
 
     def __repr__(self):
         return f"<test split of {self._task!r} withheld>"
@@ -155,8 +166,7 @@ def _train_here(spec: RunSpec, out: Path) -> dict:
     from vibrogym.agents.hyperparams import from_dict
     from vibrogym.tasks.spec import task_from_dict
 
-    task = withhold_test(task_from_dict(spec.task_data, spec.task_name,
-                                        source=spec.task_source))
+    task = withhold_test(task_from_dict(spec.task_data, spec.task_name, source=spec.task_source))
     config = from_dict(spec.algo, spec.env_id, spec.block, spec.config_source)
     extra = {"sweep": spec.sweep} if spec.sweep else None
     res: apg.ApgResult | TrainResult  # (both: .agent, .num_timesteps)
@@ -164,23 +174,50 @@ def _train_here(spec: RunSpec, out: Path) -> dict:
         from vibrogym.agents import apg
 
         t0 = time.perf_counter()
-        res = apg.train(config, out, task=task, seed=spec.seed, eval_freq=spec.eval_freq,
-                        name=spec.family, verbose=False, extra=extra)
+        res = apg.train(
+            config,
+            out,
+            task=task,
+            seed=spec.seed,
+            eval_freq=spec.eval_freq,
+            name=spec.family,
+            verbose=False,
+            extra=extra,
+        )
     else:
         from vibrogym.agents.train import EvalSettings, TrainResult, train
 
         t0 = time.perf_counter()
         freq = config.n_timesteps // 5 if spec.eval_freq is None else spec.eval_freq
-        settings = EvalSettings(seed=0, freq=freq,
-                                scenario=dict(task.validation.scenarios[0].options))
-        res = train(config, out, seed=spec.seed, progress=False, checkpoint_freq=0,
-                    eval_settings=settings, name=spec.family, task=task, extra=extra)
+        settings = EvalSettings(
+            seed=0, freq=freq, scenario=dict(task.validation.scenarios[0].options)
+        )
+        res = train(
+            config,
+            out,
+            seed=spec.seed,
+            progress=False,
+            checkpoint_freq=0,
+            eval_settings=settings,
+            name=spec.family,
+            task=task,
+            extra=extra,
+        )
     sel = res.agent.metadata["selection"]
-    return {"dir": spec.dest, "task": spec.task_name, "family": spec.family,
-            "algo": spec.algo, "kind": spec.kind, "seed": spec.seed, "trial": spec.trial,
-            "steps": int(res.num_timesteps), "wall_time_s": round(time.perf_counter() - t0, 1),
-            "selected_step": sel["step"], "validation_score": sel["score"],
-            "params": spec.params}
+    return {
+        "dir": spec.dest,
+        "task": spec.task_name,
+        "family": spec.family,
+        "algo": spec.algo,
+        "kind": spec.kind,
+        "seed": spec.seed,
+        "trial": spec.trial,
+        "steps": int(res.num_timesteps),
+        "wall_time_s": round(time.perf_counter() - t0, 1),
+        "selected_step": sel["step"],
+        "validation_score": sel["score"],
+        "params": spec.params,
+    }
 
 
 def train_run(spec: RunSpec) -> dict:
@@ -192,11 +229,14 @@ def train_run(spec: RunSpec) -> dict:
         try:
             row = _train_here(spec, out)
         except Exception as exc:  # noqa: BLE001  (reported by the driver, the sweep goes on)
-            return {"row": {"dir": spec.dest, "label": spec.label()},
-                    "error": f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=8)}"}
+            return {
+                "row": {"dir": spec.dest, "label": spec.label()},
+                "error": f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=8)}",
+            }
         (out / RUN_FILE).write_text(json.dumps(row, indent=1) + "\n", encoding="utf-8")
-        files = {str(p.relative_to(out)): p.read_bytes()
-                 for p in sorted(out.rglob("*")) if p.is_file()}
+        files = {
+            str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()
+        }
     return {"row": row, "files": files}
 
 
@@ -224,8 +264,11 @@ def _task_data(entry: Entry) -> tuple[dict, str]:
     from vibrogym.safe_yaml import load_yaml
     from vibrogym.tasks.spec import TASKS_DIR
 
-    path = Path(entry.task_ref) if entry.task_ref.endswith((".yaml", ".yml")) \
+    path = (
+        Path(entry.task_ref)
+        if entry.task_ref.endswith((".yaml", ".yml"))
         else TASKS_DIR / f"{entry.task_ref}.yaml"
+    )
     return load_yaml(path), str(path)
 
 
@@ -239,10 +282,21 @@ def search_dir(entry: Entry) -> str:
 
 def _spec(entry: Entry, kind: str, block: dict, seed: int, dest: str, **kw) -> RunSpec:
     data, source = _task_data(entry)
-    return RunSpec(kind=kind, key=entry.key, task_name=entry.task_name, task_data=data,
-                   task_source=source, family=entry.family, algo=entry.algo,
-                   env_id=entry.env_id, config_source=str(entry.config), block=block,
-                   seed=int(seed), dest=dest, **kw)
+    return RunSpec(
+        kind=kind,
+        key=entry.key,
+        task_name=entry.task_name,
+        task_data=data,
+        task_source=source,
+        family=entry.family,
+        algo=entry.algo,
+        env_id=entry.env_id,
+        config_source=str(entry.config),
+        block=block,
+        seed=int(seed),
+        dest=dest,
+        **kw,
+    )
 
 
 def plan_runs(plan: SweepPlan, root: Path) -> list[dict]:
@@ -272,23 +326,31 @@ def _dry_run(plan: SweepPlan, root: Path, echo) -> dict:
             echo(f"{head}: study status unknown ({st['unknown']})")
         else:
             left = max(search.trials - st["trials"], 0)
-            best = "" if st["best"] is None else \
-                f", best {st['best']:.4g} (trial {st['best_trial']})"
-            echo(f"{head}: study {st['trials']}/{search.trials} trials finished{best}; "
-                 f"{left} to run at {e.search_budget:,} env steps, seed {e.search_seed}, "
-                 f"space {', '.join(p.name for p in search.space)} "
-                 f"[{root / search_dir(e) / 'study.sqlite3'}]")
+            best = (
+                "" if st["best"] is None else f", best {st['best']:.4g} (trial {st['best_trial']})"
+            )
+            echo(
+                f"{head}: study {st['trials']}/{search.trials} trials finished{best}; "
+                f"{left} to run at {e.search_budget:,} env steps, seed {e.search_seed}, "
+                f"space {', '.join(p.name for p in search.space)} "
+                f"[{root / search_dir(e) / 'study.sqlite3'}]"
+            )
             counts["trials_to_run"] += left
             counts["env_steps"] += left * e.search_budget
         for seed, d, done in item["finals"]:
-            state = "finished" if done else "to train" + (
-                "" if search is None else " (after the study)")
+            state = (
+                "finished"
+                if done
+                else "to train" + ("" if search is None else " (after the study)")
+            )
             echo(f"  final s{seed}: {e.budget:,} env steps -> {d}: {state}")
             counts["finals_finished" if done else "finals_to_run"] += 1
             counts["env_steps"] += 0 if done else e.budget
-    echo(f"to run: {counts['trials_to_run']} trials and {counts['finals_to_run']} final runs "
-         f"({counts['env_steps']:,} env steps); {counts['finals_finished']} final runs "
-         f"finished")
+    echo(
+        f"to run: {counts['trials_to_run']} trials and {counts['finals_to_run']} final runs "
+        f"({counts['env_steps']:,} env steps); {counts['finals_finished']} final runs "
+        f"finished"
+    )
     return counts
 
 
@@ -298,8 +360,10 @@ def _output_lock(root: Path):
     root.mkdir(parents=True, exist_ok=True)
 
     def busy(held_by: str) -> InputFileError:
-        return InputFileError(f"sweep output {str(root)!r} is used by another sweep "
-                              f"({held_by}); wait for it or give another --output")
+        return InputFileError(
+            f"sweep output {str(root)!r} is used by another sweep "
+            f"({held_by}); wait for it or give another --output"
+        )
 
     with exclusive_lock(root / LOCK_FILE, f"pid {os.getpid()}\n", busy=busy):
         yield
@@ -308,15 +372,21 @@ def _output_lock(root: Path):
 def write_summary(root: Path) -> list[dict]:
     """Rebuild ``root/runs.json`` from every run's ``run.json`` (final runs, then trials)."""
     rows = [json.loads(p.read_text()) for p in sorted(root.glob(f"*/*.s*/{RUN_FILE}"))]
-    rows += [json.loads(p.read_text())
-             for p in sorted(root.glob(f"*/search/*/trial-*/{RUN_FILE}"))]
+    rows += [json.loads(p.read_text()) for p in sorted(root.glob(f"*/search/*/trial-*/{RUN_FILE}"))]
     (root / RUNS_FILE).write_text(json.dumps(rows, indent=1) + "\n", encoding="utf-8")
     return rows
 
 
-def run_sweep(plan: SweepPlan, *, backend: str = "ray", workers: int | None = None,
-              address: str | None = None, output: Path | str | None = None,
-              dry_run: bool = False, echo: Callable[[str], None] = print) -> dict:
+def run_sweep(
+    plan: SweepPlan,
+    *,
+    backend: str = "ray",
+    workers: int | None = None,
+    address: str | None = None,
+    output: Path | str | None = None,
+    dry_run: bool = False,
+    echo: Callable[[str], None] = print,
+) -> dict:
     """Run (or with ``dry_run`` list) the plan's searches and final runs; see the module
     docstring.
 
@@ -367,8 +437,13 @@ def _drive(plan, root, backend, workers, address, echo) -> dict:
         todo_finals[e.key] = [s for s in e.seeds if not finished(root / final_dir(e, s))]
         counts["skipped"] += len(e.seeds) - len(todo_finals[e.key])
     submitted: set[str] = set()
-    runner = LazyBackend(lambda: SerialBackend(train_run) if backend == "serial"
-                         else RayBackend(train_run, workers, address))
+    runner = LazyBackend(
+        lambda: (
+            SerialBackend(train_run)
+            if backend == "serial"
+            else RayBackend(train_run, workers, address)
+        )
+    )
     t_start = time.perf_counter()
 
     def fill() -> None:
@@ -379,12 +454,24 @@ def _drive(plan, root, backend, workers, address, echo) -> dict:
                     number, params, block = st.ask()
                     block = {**block, "n_timesteps": e.search_budget}
                     sweep: dict[str, object] | None = {
-                        "study": st.name, "storage": str(st.path), "trial": number,
-                        "params": params}
-                    runner.submit(_spec(e, "trial", block, e.search_seed,
-                                        f"{search_dir(e)}/trial-{number:04d}",
-                                        eval_freq=e.search_eval_freq, trial=number,
-                                        params=params, sweep=sweep))
+                        "study": st.name,
+                        "storage": str(st.path),
+                        "trial": number,
+                        "params": params,
+                    }
+                    runner.submit(
+                        _spec(
+                            e,
+                            "trial",
+                            block,
+                            e.search_seed,
+                            f"{search_dir(e)}/trial-{number:04d}",
+                            eval_freq=e.search_eval_freq,
+                            trial=number,
+                            params=params,
+                            sweep=sweep,
+                        )
+                    )
                 continue
             if e.key in submitted:
                 continue
@@ -393,28 +480,45 @@ def _drive(plan, root, backend, workers, address, echo) -> dict:
             if st is not None:
                 best = st.best()
                 if best is None:
-                    echo(f"{e.key}: the study has no completed trial; its final runs are "
-                         f"not trained")
+                    echo(
+                        f"{e.key}: the study has no completed trial; its final runs are not trained"
+                    )
                     counts["failed"] += len(todo_finals[e.key])
                     continue
                 block = st.block(best["params"])
                 for seed in set(e.seeds) - set(todo_finals[e.key]):
                     old = _sweep_record(root / final_dir(e, seed)).get("best_trial")
                     if old is not None and old != best["trial"]:
-                        echo(f"{e.key} s{seed}: trained with trial {old}'s values, the "
-                             f"study's best is now trial {best['trial']} (delete "
-                             f"{root / final_dir(e, seed)} to retrain it)")
-                sweep = {"study": st.name, "storage": str(st.path),
-                         "best_trial": best["trial"], "best_validation_score": best["score"],
-                         "search_budget": e.search_budget, "search_seed": e.search_seed,
-                         "trials": st.search.trials, "params": best["params"],
-                         "values": best["values"]}
+                        echo(
+                            f"{e.key} s{seed}: trained with trial {old}'s values, the "
+                            f"study's best is now trial {best['trial']} (delete "
+                            f"{root / final_dir(e, seed)} to retrain it)"
+                        )
+                sweep = {
+                    "study": st.name,
+                    "storage": str(st.path),
+                    "best_trial": best["trial"],
+                    "best_validation_score": best["score"],
+                    "search_budget": e.search_budget,
+                    "search_seed": e.search_seed,
+                    "trials": st.search.trials,
+                    "params": best["params"],
+                    "values": best["values"],
+                }
             block["n_timesteps"] = e.budget
             for seed in todo_finals[e.key]:
-                runner.submit(_spec(e, "final", block, seed, final_dir(e, seed),
-                                    eval_freq=e.eval_freq,
-                                    params=None if sweep is None else sweep["params"],
-                                    sweep=sweep))
+                runner.submit(
+                    _spec(
+                        e,
+                        "final",
+                        block,
+                        seed,
+                        final_dir(e, seed),
+                        eval_freq=e.eval_freq,
+                        params=None if sweep is None else sweep["params"],
+                        sweep=sweep,
+                    )
+                )
 
     try:
         fill()
@@ -438,16 +542,23 @@ def _drive(plan, root, backend, workers, address, echo) -> dict:
                 if st is not None:
                     st.tell(spec.trial, row["validation_score"])
                     best = st.best()
-                    tail = (f" (study {st.finished()}/{st.search.trials}, best "
-                            f"{best['score']:.4g} at trial {best['trial']})") if best else ""
-                echo(f"{spec.label()}: validation {row['validation_score']:.4g} (step "
-                     f"{row['selected_step']} of {row['steps']}), {row['wall_time_s']:.1f} s"
-                     f"{tail} [{runner.pending()} queued or running, "
-                     f"{time.perf_counter() - t_start:.0f} s]")
+                    tail = (
+                        (
+                            f" (study {st.finished()}/{st.search.trials}, best "
+                            f"{best['score']:.4g} at trial {best['trial']})"
+                        )
+                        if best
+                        else ""
+                    )
+                echo(
+                    f"{spec.label()}: validation {row['validation_score']:.4g} (step "
+                    f"{row['selected_step']} of {row['steps']}), {row['wall_time_s']:.1f} s"
+                    f"{tail} [{runner.pending()} queued or running, "
+                    f"{time.perf_counter() - t_start:.0f} s]"
+                )
                 write_summary(root)
             fill()
     finally:
         runner.close()
     write_summary(root)
     return counts
-

@@ -72,14 +72,18 @@ class RayBackend:
         try:
             import ray
         except ModuleNotFoundError as exc:
-            raise MissingDependencyError("--backend ray needs Ray (pip install "
-                                         "'vibrogym[sweep]'); or use --backend serial",
-                                         name=exc.name) from None
+            raise MissingDependencyError(
+                "--backend ray needs Ray (pip install 'vibrogym[sweep]'); or use --backend serial",
+                name=exc.name,
+            ) from None
         self.ray = ray
         self.started = not ray.is_initialized()
         if self.started:
-            kw = {"address": address} if address else {"num_cpus": int(workers),
-                                                       "include_dashboard": False}
+            kw = (
+                {"address": address}
+                if address
+                else {"num_cpus": int(workers), "include_dashboard": False}
+            )
             ray.init(log_to_driver=False, runtime_env={"env_vars": dict(THREAD_ENV)}, **kw)
         self.remote = ray.remote(num_cpus=1)(run)
         self.refs: dict = {}
@@ -96,8 +100,10 @@ class RayBackend:
         try:
             return spec, self.ray.get(ready[0])
         except self.ray.exceptions.RayError as exc:  # a worker died (OOM, node lost)
-            return spec, {"row": {"dir": spec.dest, "label": spec.label()},
-                          "error": f"{type(exc).__name__}: {exc}"}
+            return spec, {
+                "row": {"dir": spec.dest, "label": spec.label()},
+                "error": f"{type(exc).__name__}: {exc}",
+            }
 
     def close(self) -> None:
         for ref in self.refs:

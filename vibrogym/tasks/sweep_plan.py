@@ -56,16 +56,42 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from vibrogym.agents.hyperparams import (ALGO_KWARGS, APG_POLICY_KWARGS, CONFIG_DIR,
-                                         POLICY_KWARGS, check_algo, from_dict, load_config)
+from vibrogym.agents.hyperparams import (
+    ALGO_KWARGS,
+    APG_POLICY_KWARGS,
+    CONFIG_DIR,
+    POLICY_KWARGS,
+    check_algo,
+    from_dict,
+    load_config,
+)
 from vibrogym.errors import ParameterError, did_you_mean
 from vibrogym.safe_yaml import YAMLInputError, load_yaml
-from vibrogym.schema import (SchemaError, as_mapping, as_number, as_seeds, as_text, bundled_file,
-                             check_keys, fail)
+from vibrogym.schema import (
+    SchemaError,
+    as_mapping,
+    as_number,
+    as_seeds,
+    as_text,
+    bundled_file,
+    check_keys,
+    fail,
+)
 from vibrogym.tasks.spec import TASKS_DIR, TaskError, available_tasks
 
-__all__ = ["PLAN_VERSION", "SWEEPS_DIR", "Entry", "Family", "Param", "PlanError", "Search",
-           "SweepPlan", "available_plans", "load_plan", "plan_from_dict"]
+__all__ = [
+    "PLAN_VERSION",
+    "SWEEPS_DIR",
+    "Entry",
+    "Family",
+    "Param",
+    "PlanError",
+    "Search",
+    "SweepPlan",
+    "available_plans",
+    "load_plan",
+    "plan_from_dict",
+]
 
 #: The plan format this module reads (``version:`` in the file).
 PLAN_VERSION = 1
@@ -109,12 +135,14 @@ class Param:
 
         if self.kind in ("float", "int"):
             if self.low is None or self.high is None:
-                raise PlanError(f"parameter {self.name}: a {self.kind} parameter without "
-                                "low and high")
+                raise PlanError(
+                    f"parameter {self.name}: a {self.kind} parameter without low and high"
+                )
             if self.kind == "float":
                 return D.FloatDistribution(self.low, self.high, log=self.log)
-            return D.IntDistribution(int(self.low), int(self.high), log=self.log,
-                                     step=self.step or 1)
+            return D.IntDistribution(
+                int(self.low), int(self.high), log=self.log, step=self.step or 1
+            )
         return D.CategoricalDistribution(list(self.choices))
 
     def value(self, sampled):
@@ -214,13 +242,18 @@ class SweepPlan:
         names = list(names or [])
         if not names:
             return self
-        known = {e.task_name for e in self.runs} | {e.family for e in self.runs} \
+        known = (
+            {e.task_name for e in self.runs}
+            | {e.family for e in self.runs}
             | {e.key for e in self.runs}
+        )
         for n in names:
             if n not in known:
                 hint = did_you_mean(n, sorted(known))
-                raise PlanError(f"--only {n!r} names no task, family or task/family of the "
-                                f"plan{hint}; it has {sorted(known)}")
+                raise PlanError(
+                    f"--only {n!r} names no task, family or task/family of the "
+                    f"plan{hint}; it has {sorted(known)}"
+                )
         keep = tuple(e for e in self.runs if {e.task_name, e.family, e.key} & set(names))
         return dataclasses.replace(self, runs=keep)
 
@@ -253,33 +286,46 @@ def _param(path, name, value, algo) -> Param:
     if sub:
         kwargs = APG_POLICY_KWARGS if algo == "apg" else POLICY_KWARGS
         if top != "policy_kwargs" or sub not in kwargs or "." in sub:
-            fail(path, name, f"a searchable key of {algo}: one of {allowed} or "
-                                f"policy_kwargs.<one of {sorted(kwargs)}>")
+            fail(
+                path,
+                name,
+                f"a searchable key of {algo}: one of {allowed} or "
+                f"policy_kwargs.<one of {sorted(kwargs)}>",
+            )
     elif name not in allowed:
         hint = did_you_mean(name, allowed)
-        raise PlanError(f"{path}: {name!r} is not a searchable key of {algo}{hint}; "
-                        f"allowed are {allowed} and policy_kwargs.<key>")
+        raise PlanError(
+            f"{path}: {name!r} is not a searchable key of {algo}{hint}; "
+            f"allowed are {allowed} and policy_kwargs.<key>"
+        )
     if kind == "categorical":
         check_keys(path, m, ("type", "choices"), required=("choices",))
         choices = m["choices"]
         if isinstance(choices, dict):
             if not choices or not all(isinstance(k, str) and k for k in choices):
-                fail(f"{path}.choices", choices, "a non-empty mapping label -> value "
-                                                    "(labels non-empty strings)")
+                fail(
+                    f"{path}.choices",
+                    choices,
+                    "a non-empty mapping label -> value (labels non-empty strings)",
+                )
             return Param(name, kind, choices=tuple(choices), values=dict(choices))
         if not isinstance(choices, list) or not choices or not all(map(_scalar, choices)):
-            fail(f"{path}.choices", choices, "a non-empty list of numbers, strings or "
-                                                "booleans (or a mapping label -> value)")
+            fail(
+                f"{path}.choices",
+                choices,
+                "a non-empty list of numbers, strings or booleans (or a mapping label -> value)",
+            )
         if len({repr(c) for c in choices}) != len(choices):
             fail(f"{path}.choices", choices, "a list of distinct values")
         return Param(name, kind, choices=tuple(choices))
-    check_keys(path, m, ("type", "low", "high", "log", "step", "schedule"),
-               required=("low", "high"))
+    check_keys(
+        path, m, ("type", "low", "high", "log", "step", "schedule"), required=("low", "high")
+    )
     log = _bool(f"{path}.log", m.get("log", False))
     if kind == "int":
         if "schedule" in m:
             raise PlanError(f"{path}.schedule: only a float parameter may be a schedule")
-        ilow = _int(f"{path}.low", m["low"], 1 if log else -2**62, 2**62)
+        ilow = _int(f"{path}.low", m["low"], 1 if log else -(2**62), 2**62)
         ihigh = _int(f"{path}.high", m["high"], ilow, 2**62, f"(at least low = {ilow})")
         step = None
         if "step" in m:
@@ -289,10 +335,16 @@ def _param(path, name, value, algo) -> Param:
         return Param(name, kind, low=ilow, high=ihigh, log=log, step=step)
     if "step" in m:
         raise PlanError(f"{path}.step: only an int parameter has a step")
-    low = as_number(f"{path}.low", m["low"], math.ulp(0.0) if log else -1e300, 1e300,
-                    "(log scale: above 0)" if log else "")
-    high = as_number(f"{path}.high", m["high"], math.nextafter(low, math.inf), 1e300,
-                     f"(above low = {low:g})")
+    low = as_number(
+        f"{path}.low",
+        m["low"],
+        math.ulp(0.0) if log else -1e300,
+        1e300,
+        "(log scale: above 0)" if log else "",
+    )
+    high = as_number(
+        f"{path}.high", m["high"], math.nextafter(low, math.inf), 1e300, f"(above low = {low:g})"
+    )
     schedule = m.get("schedule")
     if schedule is not None and schedule not in SCHEDULES:
         fail(f"{path}.schedule", schedule, f"one of {list(SCHEDULES)}")
@@ -301,8 +353,9 @@ def _param(path, name, value, algo) -> Param:
 
 def _search(path, value, algo) -> Search:
     m = as_mapping(path, value)
-    check_keys(path, m, ("trials", "startup_trials", "parallel", "space"),
-               required=("trials", "space"))
+    check_keys(
+        path, m, ("trials", "startup_trials", "parallel", "space"), required=("trials", "space")
+    )
     trials = _int(f"{path}.trials", m["trials"], 1, MAX_TRIALS, "trials")
     startup = _int(f"{path}.startup_trials", m.get("startup_trials", 5), 0, MAX_TRIALS)
     parallel = _int(f"{path}.parallel", m.get("parallel", 1), 1, 1024)
@@ -330,8 +383,9 @@ def _family(path, name, value, base: Path) -> Family:
         algo = check_algo(m["algo"])
     except ParameterError as exc:
         raise PlanError(f"{path}.algo: {exc}") from None
-    config = _file(f"{path}.config", m.get("config", f"{algo}.yml"), base, CONFIG_DIR,
-                   "agent config file")
+    config = _file(
+        f"{path}.config", m.get("config", f"{algo}.yml"), base, CONFIG_DIR, "agent config file"
+    )
     search = _search(f"{path}.search", m["search"], algo) if "search" in m else None
     return Family(name, algo, config, search)
 
@@ -367,8 +421,10 @@ def _task(path, value, base: Path):
         ref = str(p if p.is_absolute() else (base / p).resolve())
     elif text not in available_tasks(TASKS_DIR):
         hint = did_you_mean(text, available_tasks())
-        raise PlanError(f"{path}: task {text!r} is not one of {available_tasks()}{hint}; "
-                        f"or give a path to a .yaml file")
+        raise PlanError(
+            f"{path}: task {text!r} is not one of {available_tasks()}{hint}; "
+            f"or give a path to a .yaml file"
+        )
     try:
         return ref, load_task(ref)
     except TaskError as exc:
@@ -385,11 +441,13 @@ def _entry(path, value, defaults, families, base: Path, root: str) -> Entry:
     m = {**defaults, **m, "search": {**defaults.get("search", {}), **(m.get("search") or {})}}
     fam = families.get(m["family"])
     if fam is None:
-        fail(f"{path}.family", m["family"], f"a family of the plan (one of "
-                                               f"{sorted(families)})")
+        fail(f"{path}.family", m["family"], f"a family of the plan (one of {sorted(families)})")
     ref, task = _task(f"{path}.task", m["task"], base)
-    config = _file(f"{path}.config", m["config"], base, CONFIG_DIR, "agent config file") \
-        if "config" in m else fam.config
+    config = (
+        _file(f"{path}.config", m["config"], base, CONFIG_DIR, "agent config file")
+        if "config" in m
+        else fam.config
+    )
     try:
         cfg = load_config(fam.algo, task.env_id, config)
     except ParameterError as exc:
@@ -397,8 +455,11 @@ def _entry(path, value, defaults, families, base: Path, root: str) -> Entry:
     if "budget" not in m:
         raise PlanError(f"{path}: missing required key 'budget' (env steps per final run)")
     budget = _int(f"{path}.budget", m["budget"], 1, 1e10, "env steps")
-    eval_freq = _int(f"{path}.eval_freq", m["eval_freq"], 0, 1e10, "env steps") \
-        if m.get("eval_freq") is not None else None
+    eval_freq = (
+        _int(f"{path}.eval_freq", m["eval_freq"], 0, 1e10, "env steps")
+        if m.get("eval_freq") is not None
+        else None
+    )
     if "seeds" not in m:
         raise PlanError(f"{path}: missing required key 'seeds' (here or under defaults)")
     seeds = as_seeds(f"{path}.seeds", m["seeds"])
@@ -409,34 +470,67 @@ def _entry(path, value, defaults, families, base: Path, root: str) -> Entry:
         raise PlanError(f"{path}.overrides.n_timesteps: the budget is the run's 'budget' key")
     sm = as_mapping(f"{path}.search", m["search"])
     check_keys(f"{path}.search", sm, _RUN_SEARCH_KEYS)
-    search_budget = _int(f"{path}.search.budget", sm["budget"], 1, budget,
-                         f"env steps (at most budget = {budget})") if "budget" in sm else budget
-    search_eval = _int(f"{path}.search.eval_freq", sm["eval_freq"], 0, 1e10, "env steps") \
-        if sm.get("eval_freq") is not None else eval_freq
+    search_budget = (
+        _int(
+            f"{path}.search.budget",
+            sm["budget"],
+            1,
+            budget,
+            f"env steps (at most budget = {budget})",
+        )
+        if "budget" in sm
+        else budget
+    )
+    search_eval = (
+        _int(f"{path}.search.eval_freq", sm["eval_freq"], 0, 1e10, "env steps")
+        if sm.get("eval_freq") is not None
+        else eval_freq
+    )
     search_seed = _int(f"{path}.search.seed", sm.get("seed", 0), 0, 2**32 - 1)
     block = {**cfg.to_dict(), **overrides}
     _checked(f"{path}.overrides", fam.algo, task.env_id, block, str(config))
     if fam.search is not None:
         if search_seed in seeds:
-            raise PlanError(f"{path}.search.seed: {search_seed} is also one of the seeds "
-                            f"{list(seeds)}; the tuning seed must not be a reported seed")
+            raise PlanError(
+                f"{path}.search.seed: {search_seed} is also one of the seeds "
+                f"{list(seeds)}; the tuning seed must not be a reported seed"
+            )
         for p in fam.search.space:
             where = f"{root}.families.{fam.name}.search.space.{p.name}"
             if p.name in overrides or p.name.partition(".")[0] in overrides:
-                raise PlanError(f"{path}.overrides.{p.name.partition('.')[0]}: also searched "
-                                f"({where}); drop one")
+                raise PlanError(
+                    f"{path}.overrides.{p.name.partition('.')[0]}: also searched "
+                    f"({where}); drop one"
+                )
             for c in p.candidates():
-                _checked(f"{where} (value {c!r}, on {task.name})", fam.algo, task.env_id,
-                         set_value(block, p.name, p.value(c)), str(config))
-    return Entry(task_ref=ref, task_name=task.name, env_id=task.env_id, family=fam.name,
-                 algo=fam.algo, config=config, block=block, budget=budget,
-                 eval_freq=eval_freq, seeds=seeds, overrides=overrides,
-                 search_budget=search_budget, search_eval_freq=search_eval,
-                 search_seed=search_seed)
+                _checked(
+                    f"{where} (value {c!r}, on {task.name})",
+                    fam.algo,
+                    task.env_id,
+                    set_value(block, p.name, p.value(c)),
+                    str(config),
+                )
+    return Entry(
+        task_ref=ref,
+        task_name=task.name,
+        env_id=task.env_id,
+        family=fam.name,
+        algo=fam.algo,
+        config=config,
+        block=block,
+        budget=budget,
+        eval_freq=eval_freq,
+        seeds=seeds,
+        overrides=overrides,
+        search_budget=search_budget,
+        search_eval_freq=search_eval,
+        search_seed=search_seed,
+    )
 
 
-def plan_from_dict(data, name: str, *, base: Path | str = ".", source: str | None = None
-                   ) -> SweepPlan:
+def plan_from_dict(
+    data, name: str, *, base: Path | str = ".", source: str | None = None
+) -> SweepPlan:
     """Validate a parsed plan (see the module docstring); ``base``: the folder relative
     paths are read from (the plan file's).
 
@@ -448,11 +542,14 @@ def plan_from_dict(data, name: str, *, base: Path | str = ".", source: str | Non
     base = Path(base)
     try:
         m = as_mapping(name, data)
-        check_keys(name, m, ("version", "output", "defaults", "families", "runs",
-                             "description"), required=("version", "families", "runs"))
+        check_keys(
+            name,
+            m,
+            ("version", "output", "defaults", "families", "runs", "description"),
+            required=("version", "families", "runs"),
+        )
         if m["version"] != PLAN_VERSION:
-            fail(f"{name}.version", m["version"], f"{PLAN_VERSION} (this vibrogym's plan "
-                                                     f"format)")
+            fail(f"{name}.version", m["version"], f"{PLAN_VERSION} (this vibrogym's plan format)")
         output = Path(as_text(f"{name}.output", m.get("output", f"runs/sweep-{name}")))
         defaults = as_mapping(f"{name}.defaults", m.get("defaults"))
         check_keys(f"{name}.defaults", defaults, ("seeds", "budget", "eval_freq", "search"))
@@ -461,8 +558,12 @@ def plan_from_dict(data, name: str, *, base: Path | str = ".", source: str | Non
             fail(f"{name}.families", m["families"], "a non-empty mapping name -> family")
         families = {}
         for k, v in fams.items():
-            as_text(f"{name}.families", k, _FAMILY, "a family name (a letter, then letters, "
-                                                    "digits, _ or -: it names directories)")
+            as_text(
+                f"{name}.families",
+                k,
+                _FAMILY,
+                "a family name (a letter, then letters, digits, _ or -: it names directories)",
+            )
             families[k] = _family(f"{name}.families.{k}", k, v, base)
         runs = m["runs"]
         if not isinstance(runs, list) or not runs:
@@ -472,14 +573,17 @@ def plan_from_dict(data, name: str, *, base: Path | str = ".", source: str | Non
         for i, r in enumerate(runs):
             e = _entry(f"{name}.runs[{i}]", r, defaults, families, base, name)
             if e.key in seen:
-                raise PlanError(f"{name}.runs[{i}]: {e.key} is already runs[{seen[e.key]}] "
-                                f"(one entry per task and family)")
+                raise PlanError(
+                    f"{name}.runs[{i}]: {e.key} is already runs[{seen[e.key]}] "
+                    f"(one entry per task and family)"
+                )
             seen[e.key] = i
             entries.append(e)
     except SchemaError as exc:
         raise PlanError(str(exc)) from None
-    return SweepPlan(name=name, output=output, families=families, runs=tuple(entries),
-                     source=source)
+    return SweepPlan(
+        name=name, output=output, families=families, runs=tuple(entries), source=source
+    )
 
 
 def available_plans(directory: Path | str = SWEEPS_DIR) -> list[str]:

@@ -51,8 +51,9 @@ def _optuna():
     except ModuleNotFoundError as exc:
         from vibrogym.errors import MissingDependencyError
 
-        raise MissingDependencyError("a sweep with a search needs optuna (pip install "
-                                     "'vibrogym[sweep]')", name=exc.name) from None
+        raise MissingDependencyError(
+            "a sweep with a search needs optuna (pip install 'vibrogym[sweep]')", name=exc.name
+        ) from None
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     return optuna
 
@@ -60,11 +61,17 @@ def _optuna():
 def declaration(entry: Entry, search: Search) -> dict:
     """What a study is bound to (compared when it is reopened): the task, family and
     algorithm, the base config block, the search budget, eval period, seed and space."""
-    return {"task": entry.task_name, "family": entry.family, "algo": entry.algo,
-            "block": entry.block, "budget": entry.search_budget,
-            "eval_freq": entry.search_eval_freq, "seed": entry.search_seed,
-            "startup_trials": search.startup_trials,
-            "space": [p.as_dict() for p in search.space]}
+    return {
+        "task": entry.task_name,
+        "family": entry.family,
+        "algo": entry.algo,
+        "block": entry.block,
+        "budget": entry.search_budget,
+        "eval_freq": entry.search_eval_freq,
+        "seed": entry.search_seed,
+        "startup_trials": search.startup_trials,
+        "space": [p.as_dict() for p in search.space],
+    }
 
 
 def _storage(path: Path) -> str:
@@ -89,18 +96,25 @@ class SearchStudy:
         self.folder.mkdir(parents=True, exist_ok=True)
         self.path = self.folder / STUDY_FILE
         self.name = entry.key
-        self.study = optuna.create_study(study_name=self.name, storage=_storage(self.path),
-                                         direction="minimize", load_if_exists=True)
+        self.study = optuna.create_study(
+            study_name=self.name,
+            storage=_storage(self.path),
+            direction="minimize",
+            load_if_exists=True,
+        )
         mine = declaration(entry, search)
         stored = self.study.user_attrs.get(DECLARATION)
         if stored is None:
             self.study.set_user_attr(DECLARATION, mine)
         elif canonical_json(stored) != canonical_json(mine):
-            diff = sorted(k for k in mine if canonical_json(mine[k]) !=
-                          canonical_json(stored.get(k)))
-            raise PlanError(f"study {self.name!r} in {str(self.path)!r} was created with "
-                            f"another declaration ({', '.join(diff)} differ); restore the "
-                            f"plan's values or delete {str(self.folder)!r} to start over")
+            diff = sorted(
+                k for k in mine if canonical_json(mine[k]) != canonical_json(stored.get(k))
+            )
+            raise PlanError(
+                f"study {self.name!r} in {str(self.path)!r} was created with "
+                f"another declaration ({', '.join(diff)} differ); restore the "
+                f"plan's values or delete {str(self.folder)!r} to start over"
+            )
         self.distributions = {p.name: p.distribution() for p in search.space}
         self.in_flight: set[int] = set()
         self._recover(finished_score)
@@ -120,24 +134,28 @@ class SearchStudy:
                 continue
             self.study.set_user_attr(f"interrupted_{t.number}", True)
             self.study.tell(t.number, state=state.FAIL)
-            self.study.enqueue_trial(dict(t.params), user_attrs={"retry_of": t.number},
-                                     skip_if_exists=False)
+            self.study.enqueue_trial(
+                dict(t.params), user_attrs={"retry_of": t.number}, skip_if_exists=False
+            )
 
     def finished(self) -> int:
         """Trials that count towards ``search.trials``: completed, or failed (not an
         interrupted one)."""
         state = self._optuna.trial.TrialState
         done = len(self._trials(state.COMPLETE))
-        interrupted = {int(k.split("_")[1]) for k in self.study.user_attrs
-                       if k.startswith("interrupted_")}
+        interrupted = {
+            int(k.split("_")[1]) for k in self.study.user_attrs if k.startswith("interrupted_")
+        }
         return done + sum(1 for t in self._trials(state.FAIL) if t.number not in interrupted)
 
     def done(self) -> bool:
         return not self.in_flight and self.finished() >= self.search.trials
 
     def can_ask(self) -> bool:
-        return (len(self.in_flight) < self.search.parallel
-                and self.finished() + len(self.in_flight) < self.search.trials)
+        return (
+            len(self.in_flight) < self.search.parallel
+            and self.finished() + len(self.in_flight) < self.search.trials
+        )
 
     def trial_dir(self, number: int) -> Path:
         return self.folder / f"trial-{number:04d}"
@@ -148,8 +166,11 @@ class SearchStudy:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", self._optuna.exceptions.ExperimentalWarning)
             return self._optuna.samplers.TPESampler(
-                n_startup_trials=self.search.startup_trials, multivariate=True,
-                constant_liar=self.search.parallel > 1, seed=seed)
+                n_startup_trials=self.search.startup_trials,
+                multivariate=True,
+                constant_liar=self.search.parallel > 1,
+                seed=seed,
+            )
 
     def ask(self) -> tuple[int, dict, dict]:
         """``(trial number, sampled params, config block)`` of a new trial: the sampled
@@ -185,8 +206,12 @@ class SearchStudy:
             return None
         t = self.study.best_trial
         values = {p.name: p.value(t.params[p.name]) for p in self.search.space}
-        return {"trial": t.number, "score": float(t.value), "params": dict(t.params),
-                "values": values}
+        return {
+            "trial": t.number,
+            "score": float(t.value),
+            "params": dict(t.params),
+            "values": values,
+        }
 
 
 def read_status(entry: Entry, search: Search, folder: Path) -> dict:
@@ -204,9 +229,15 @@ def read_status(entry: Entry, search: Search, folder: Path) -> dict:
     state = optuna.trial.TrialState
     interrupted = {int(k.split("_")[1]) for k in study.user_attrs if k.startswith("interrupted_")}
     trials = study.get_trials(deepcopy=False)
-    n = sum(1 for t in trials if t.state == state.COMPLETE
-            or (t.state == state.FAIL and t.number not in interrupted))
+    n = sum(
+        1
+        for t in trials
+        if t.state == state.COMPLETE or (t.state == state.FAIL and t.number not in interrupted)
+    )
     complete = [t for t in trials if t.state == state.COMPLETE]
     best = min(complete, key=lambda t: t.value) if complete else None
-    return {"trials": n, "best": None if best is None else float(best.value),
-            "best_trial": None if best is None else best.number}
+    return {
+        "trials": n,
+        "best": None if best is None else float(best.value),
+        "best_trial": None if best is None else best.number,
+    }

@@ -16,8 +16,14 @@ import gymnasium as gym
 from vibrogym.envs.adapters import scenario_generator
 from vibrogym.errors import ParameterError
 
-__all__ = ["LEARNER_SENSORS", "SampledScenarios", "check_learner_kwargs", "make_training_env",
-           "make_training_vec_env", "training_env_kwargs"]
+__all__ = [
+    "LEARNER_SENSORS",
+    "SampledScenarios",
+    "check_learner_kwargs",
+    "make_training_env",
+    "make_training_vec_env",
+    "training_env_kwargs",
+]
 
 #: Env keywords that add a sensor to the default observation (off by default). A learner on a
 #: task may switch one on only where the task's ``observation`` declares it.
@@ -44,14 +50,21 @@ def check_learner_kwargs(task, env_kwargs, where: str = "env_kwargs") -> None:
         its board do not have either).
     """
     declared = dict(task.observation)
-    bad = [f"{k} = {v!r} (the task declares {declared[k]!r})"
-           for k, v in env_kwargs.items() if k in declared and v != declared[k]]
-    bad += [f"{k} = {v!r} (the task does not declare it)" for k, v in env_kwargs.items()
-            if k in LEARNER_SENSORS and k not in declared and v not in (False,)]  # np.False_ too
+    bad = [
+        f"{k} = {v!r} (the task declares {declared[k]!r})"
+        for k, v in env_kwargs.items()
+        if k in declared and v != declared[k]
+    ]
+    bad += [
+        f"{k} = {v!r} (the task does not declare it)"
+        for k, v in env_kwargs.items()
+        if k in LEARNER_SENSORS and k not in declared and v not in (False,)
+    ]  # np.False_ too
     if bad:
         raise ParameterError(
             f"task {task.name!r} declares the learner observation {declared}; {where} "
-            f"sets {', '.join(bad)}: drop the key (the task's value applies)")
+            f"sets {', '.join(bad)}: drop the key (the task's value applies)"
+        )
 
 
 class SampledScenarios(gym.Wrapper):
@@ -113,8 +126,12 @@ def training_env_kwargs(task, **env_kwargs) -> dict:
         See :func:`check_learner_kwargs`.
     """
     check_learner_kwargs(task, env_kwargs)
-    return {**task.env_kwargs, **task.observation, "episode_length_s": task.episode_length_s,
-            **env_kwargs}
+    return {
+        **task.env_kwargs,
+        **task.observation,
+        "episode_length_s": task.episode_length_s,
+        **env_kwargs,
+    }
 
 
 def make_training_env(task, **env_kwargs) -> SampledScenarios:
@@ -134,8 +151,9 @@ def make_training_env(task, **env_kwargs) -> SampledScenarios:
     """
     import vibrogym  # noqa: F401  (registers the envs)
 
-    return SampledScenarios(gym.make(task.env_id, **training_env_kwargs(task, **env_kwargs)),
-                            task.training)
+    return SampledScenarios(
+        gym.make(task.env_id, **training_env_kwargs(task, **env_kwargs)), task.training
+    )
 
 
 def make_training_vec_env(task, num_envs: int, *, autoreset_mode=None, **env_kwargs):
@@ -163,6 +181,11 @@ def make_training_vec_env(task, num_envs: int, *, autoreset_mode=None, **env_kwa
     import vibrogym  # noqa: F401  (registers the envs)
 
     extra = {} if autoreset_mode is None else {"autoreset_mode": autoreset_mode}
-    return gym.make_vec(task.env_id, num_envs=int(num_envs),
-                        vectorization_mode="vector_entry_point", scenario_sampler=task.training,
-                        **extra, **training_env_kwargs(task, **env_kwargs))
+    return gym.make_vec(
+        task.env_id,
+        num_envs=int(num_envs),
+        vectorization_mode="vector_entry_point",
+        scenario_sampler=task.training,
+        **extra,
+        **training_env_kwargs(task, **env_kwargs),
+    )

@@ -33,8 +33,16 @@ from vibrogym.evaluation.suites import ControllerSpec, Job, expand
 from vibrogym.schema import canonical_json
 from vibrogym.tasks.spec import Task, TaskError
 
-__all__ = ["PUBLISHED_SUFFIX", "Selection", "grid_label", "published_label", "select",
-           "selection_summary", "tuned_baselines", "validation_jobs"]
+__all__ = [
+    "PUBLISHED_SUFFIX",
+    "Selection",
+    "grid_label",
+    "published_label",
+    "select",
+    "selection_summary",
+    "tuned_baselines",
+    "validation_jobs",
+]
 
 #: Label suffix of a tuned baseline's as-published (default-option) row.
 PUBLISHED_SUFFIX = ".published"
@@ -79,8 +87,11 @@ class Selection:
 
     def as_row(self) -> dict:
         """The board's view (``build_board(tuning=...)``): options, score, grid size."""
-        return {"options": dict(self.options), "validation_score": self.validation_score,
-                "grid_size": len(self.grid)}
+        return {
+            "options": dict(self.options),
+            "validation_score": self.validation_score,
+            "grid_size": len(self.grid),
+        }
 
 
 def tuned_baselines(task: Task, available) -> list[str]:
@@ -89,8 +100,10 @@ def tuned_baselines(task: Task, available) -> list[str]:
     names = set(available(task.env_id))
     missing = [b for b in task.tuning if b not in names]
     if missing:
-        raise TaskError(f"tasks.{task.name}.tuning: {missing} are not baselines of "
-                        f"{task.env_id} (its baselines: {sorted(names)})")
+        raise TaskError(
+            f"tasks.{task.name}.tuning: {missing} are not baselines of "
+            f"{task.env_id} (its baselines: {sorted(names)})"
+        )
     return list(task.tuning)
 
 
@@ -119,9 +132,13 @@ def validation_jobs(task: Task, available=None) -> list[Job]:
     from vibrogym import baselines
 
     available = baselines.available if available is None else available
-    specs = [ControllerSpec(label=grid_label(b, point), baseline=b,
-                            options={**point, **_prior_options(task, b)})
-             for b in tuned_baselines(task, available) for point in task.tuning_grid(b)]
+    specs = [
+        ControllerSpec(
+            label=grid_label(b, point), baseline=b, options={**point, **_prior_options(task, b)}
+        )
+        for b in tuned_baselines(task, available)
+        for point in task.tuning_grid(b)
+    ]
     if not specs:
         return []
     specs.insert(0, ControllerSpec(label="open_loop", baseline="open_loop"))
@@ -132,19 +149,18 @@ def _scores(task: Task, store, jobs: list[Job]) -> dict[str, dict[tuple, float]]
     """Label -> {(scenario, seed): primary score} of the stored runs of ``jobs`` (matched
     by job key, so runs of an earlier grid never count); a failed run scores ``inf`` (a
     design that cannot be made or does not run is out of the selection)."""
-    stored = {r.key: r for r in store.rows(suite=task.suite(split="validation").name,
-                                           status=None)}
+    stored = {r.key: r for r in store.rows(suite=task.suite(split="validation").name, status=None)}
     cost: defaultdict[str, dict[tuple, float]] = defaultdict(dict)
     for job in jobs:
         r = stored.get(job.key)
         if r is not None:
             cost[job.controller][(job.scenario, job.seed)] = (
-                float(r.metrics["lq_cost"]) if r.status == "done" else math.inf)
+                float(r.metrics["lq_cost"]) if r.status == "done" else math.inf
+            )
     if task.primary_score == "lq_cost":
         return cost
     ol = cost.get("open_loop", {})
-    return {lab: {k: j / ol[k] for k, j in runs.items() if k in ol}
-            for lab, runs in cost.items()}
+    return {lab: {k: j / ol[k] for k, j in runs.items() if k in ol} for lab, runs in cost.items()}
 
 
 def select(task: Task, store, available=None) -> dict[str, Selection]:
@@ -182,14 +198,15 @@ def select(task: Task, store, available=None) -> dict[str, Selection]:
             got = scores.get(grid_label(b, point), {})
             missing = [r for r in runs if r not in got]
             if missing:
-                raise TaskError(f"{task.name}: {len(missing)} of {len(runs)} validation runs "
-                                f"of {grid_label(b, point)} ({b} {point}) are not in the store; "
-                                f"run the validation jobs first (bench --task resumes them)")
+                raise TaskError(
+                    f"{task.name}: {len(missing)} of {len(runs)} validation runs "
+                    f"of {grid_label(b, point)} ({b} {point}) are not in the store; "
+                    f"run the validation jobs first (bench --task resumes them)"
+                )
             grid.append((point, math.fsum(got[r] for r in runs) / len(runs)))
         finite = [(i, s) for i, (_, s) in enumerate(grid) if math.isfinite(s)]
         if not finite:
-            raise TaskError(f"{task.name}: every grid point of {b} scored non-finite on "
-                            f"validation")
+            raise TaskError(f"{task.name}: every grid point of {b} scored non-finite on validation")
         best = min(finite, key=lambda t: (t[1], t[0]))[0]  # lowest mean, earlier on ties
         out[b] = Selection(b, dict(grid[best][0]), grid[best][1], tuple(grid), len(runs))
     return out
@@ -202,6 +219,8 @@ def selection_summary(selections: dict[str, Selection]) -> list[str]:
     for b, sel in selections.items():
         opts = ", ".join(f"{k}={v!r}" for k, v in sel.options.items())
         scores = [s for _, s in sel.grid if math.isfinite(s)]
-        lines.append(f"{b}: {opts} (validation {sel.validation_score:.4g} over {sel.n_runs} "
-                     f"runs; grid of {len(sel.grid)}: {min(scores):.4g} .. {max(scores):.4g})")
+        lines.append(
+            f"{b}: {opts} (validation {sel.validation_score:.4g} over {sel.n_runs} "
+            f"runs; grid of {len(sel.grid)}: {min(scores):.4g} .. {max(scores):.4g})"
+        )
     return lines

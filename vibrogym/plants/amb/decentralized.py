@@ -46,10 +46,17 @@ class DecentralizedPD:
     num_copies : int, batch size ``n``.
     """
 
-    def __init__(self, dt: float, kp: float = 2500.0, kd: float = 5.0,
-                 derivative_filter_hz: float = 1500.0, notch_hz: float | None = 500.0,
-                 notch_zeta_zero: float = 0.05, notch_zeta_pole: float = 0.5,
-                 num_copies: int = 1):
+    def __init__(
+        self,
+        dt: float,
+        kp: float = 2500.0,
+        kd: float = 5.0,
+        derivative_filter_hz: float = 1500.0,
+        notch_hz: float | None = 500.0,
+        notch_zeta_zero: float = 0.05,
+        notch_zeta_pole: float = 0.5,
+        num_copies: int = 1,
+    ):
         import control
 
         check_range("dt", dt, 1e-6, 1e-2, "s")
@@ -67,8 +74,9 @@ class DecentralizedPD:
         prewarp = None
         if notch_hz is not None:
             wn = 2 * np.pi * notch_hz
-            K = K * control.tf([1.0, 2 * notch_zeta_zero * wn, wn**2],
-                               [1.0, 2 * notch_zeta_pole * wn, wn**2])
+            K = K * control.tf(
+                [1.0, 2 * notch_zeta_zero * wn, wn**2], [1.0, 2 * notch_zeta_pole * wn, wn**2]
+            )
             prewarp = wn
         self.continuous = K
         Kd = control.sample_system(control.ss(K), dt, method="tustin", prewarp_frequency=prewarp)
@@ -99,8 +107,14 @@ class DecentralizedPD:
     def __call__(self, y: np.ndarray) -> np.ndarray:
         """Current commands (A) ``(n, 4)`` from gaps ``y`` (m) ``(n, 4)``; advances the state."""
         n = self.xc.shape[0]
-        u, X = pd_step(self.xc.reshape(4 * n, self.order), np.reshape(y, -1), self._AT,
-                       self._BT, self._C, self._D)
+        u, X = pd_step(
+            self.xc.reshape(4 * n, self.order),
+            np.reshape(y, -1),
+            self._AT,
+            self._BT,
+            self._C,
+            self._D,
+        )
         self.xc = X.reshape(n, 4, self.order)
         return u.reshape(n, 4)
 

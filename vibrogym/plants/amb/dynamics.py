@@ -105,12 +105,34 @@ def pair_residual(num0, g0, i_pos, i_neg, x_pos, x_neg, linear):
 def magnet_residual(t, magnet: Magnet):
     """Exact pair forces minus their linearisation, ``(4, n)`` N, from ``t = P' s`` (20, n)
     (rows :data:`~.layout.MAGNET`; :func:`pair_residual` of each axis)."""
-    return pair_residual(magnet.num0, magnet.g0, t[MAGNET.i_pos.cols], t[MAGNET.i_neg.cols],
-                         t[MAGNET.x_pos.cols], t[MAGNET.x_neg.cols], t[MAGNET.linear.cols])
+    return pair_residual(
+        magnet.num0,
+        magnet.g0,
+        t[MAGNET.i_pos.cols],
+        t[MAGNET.i_neg.cols],
+        t[MAGNET.x_pos.cols],
+        t[MAGNET.x_neg.cols],
+        t[MAGNET.linear.cols],
+    )
 
 
-def advance(sT, r_prev, cmd, f, theta, omega, unb_amp, touchdown, prop: Propagators,
-            magnet: Magnet, mid, limit, clear2, TbT, ideal_amplifier: bool = False):
+def advance(
+    sT,
+    r_prev,
+    cmd,
+    f,
+    theta,
+    omega,
+    unb_amp,
+    touchdown,
+    prop: Propagators,
+    magnet: Magnet,
+    mid,
+    limit,
+    clear2,
+    TbT,
+    ideal_amplifier: bool = False,
+):
     """One control period of all copies (ETD2 sub-steps, :mod:`.simulate`), feature-major.
 
     Parameters
@@ -132,7 +154,7 @@ def advance(sT, r_prev, cmd, f, theta, omega, unb_amp, touchdown, prop: Propagat
     cmd = xp.clip(cmd, -limit, limit)
     s0, r0 = sT, r_prev
     if ideal_amplifier:
-        sT = xp.concat([sT[:STATE.current.start], _rows(xp, cmd)], axis=0)
+        sT = xp.concat([sT[: STATE.current.start], _rows(xp, cmd)], axis=0)
     if prop.MzT is not None:
         heldT = prop.GuT @ cmd.T + prop.g[:, None]
     else:
@@ -156,8 +178,9 @@ def advance(sT, r_prev, cmd, f, theta, omega, unb_amp, touchdown, prop: Propagat
     r_prev = xp.where(touchdown[None, :], r0, r_prev)
     x = TbT.T @ sT[STATE.position.cols]
     x = x * x
-    reached = xp.maximum(x[AXIS.x_left] + x[AXIS.y_left],
-                         x[AXIS.x_right] + x[AXIS.y_right]) >= clear2
+    reached = (
+        xp.maximum(x[AXIS.x_left] + x[AXIS.y_left], x[AXIS.x_right] + x[AXIS.y_right]) >= clear2
+    )
     return sT, r_prev, touchdown | reached
 
 
@@ -175,9 +198,28 @@ class EnvConstants(NamedTuple):
     force_noise: float  # N, std of the process force per bearing axis and step
 
 
-def env_step(s, r_prev, pd_state, y_meas, force, theta, omega, unb_amp, touchdown, std,
-             action, noise, env: EnvConstants, prop: Propagators, magnet: Magnet, mid, limit,
-             clear2, TbT, ideal_amplifier: bool = False):
+def env_step(
+    s,
+    r_prev,
+    pd_state,
+    y_meas,
+    force,
+    theta,
+    omega,
+    unb_amp,
+    touchdown,
+    std,
+    action,
+    noise,
+    env: EnvConstants,
+    prop: Propagators,
+    magnet: Magnet,
+    mid,
+    limit,
+    clear2,
+    TbT,
+    ideal_amplifier: bool = False,
+):
     """One control period of the env (:mod:`vibrogym.envs.amb`): the whole task around
     :func:`advance`.
 
@@ -203,19 +245,51 @@ def env_step(s, r_prev, pd_state, y_meas, force, theta, omega, unb_amp, touchdow
     f = force
     if env.force_noise > 0 and w > NOISE.force.start:
         f = f + env.force_noise * noise[:, NOISE.force.cols]
-    sT, r_new, td = advance(_rows(xp, s), _rows(xp, r_prev), u + env.i_eq, f, theta, omega,
-                            unb_amp, touchdown, prop, magnet, mid, limit, clear2, TbT,
-                            ideal_amplifier)
+    sT, r_new, td = advance(
+        _rows(xp, s),
+        _rows(xp, r_prev),
+        u + env.i_eq,
+        f,
+        theta,
+        omega,
+        unb_amp,
+        touchdown,
+        prop,
+        magnet,
+        mid,
+        limit,
+        clear2,
+        TbT,
+        ideal_amplifier,
+    )
     s_new = sT.T
     y = s_new[:, STATE.position.cols] @ env.TsT
     y_meas = y + std * noise[:, NOISE.sensor.cols] if w else y
     cost = (y * y) @ env.qd + (u * u) @ env.rd
     new = xp.astype(td & ~touchdown, cost.dtype)
     reward = -env.reward_scale * cost - env.touchdown_penalty * new
-    return {"s": s_new, "r_prev": r_new.T, "pd_state": pd_next, "touchdown": td,
-            "command": u, "saturated": saturated, "y_true": y, "y_meas": y_meas,
-            "reward": reward}
+    return {
+        "s": s_new,
+        "r_prev": r_new.T,
+        "pd_state": pd_next,
+        "touchdown": td,
+        "command": u,
+        "saturated": saturated,
+        "y_true": y,
+        "y_meas": y_meas,
+        "reward": reward,
+    }
 
 
-__all__ = ["EnvConstants", "Magnet", "N_STATES", "Propagators", "advance", "env_step",
-           "magnet_residual", "namespace", "pair_residual", "pd_step"]
+__all__ = [
+    "EnvConstants",
+    "Magnet",
+    "N_STATES",
+    "Propagators",
+    "advance",
+    "env_step",
+    "magnet_residual",
+    "namespace",
+    "pair_residual",
+    "pd_step",
+]

@@ -75,8 +75,9 @@ def lay_out(layout: type, **widths: int) -> Any:
     """
     names = layout._fields  # type: ignore[attr-defined]  # a named tuple class
     if set(widths) != set(names):
-        raise ParameterError(f"{layout.__name__} needs the widths of {list(names)}, got "
-                             f"{sorted(widths)}")
+        raise ParameterError(
+            f"{layout.__name__} needs the widths of {list(names)}, got {sorted(widths)}"
+        )
     start, blocks = 0, []
     for name in names:
         width = int(widths[name])
@@ -113,14 +114,16 @@ class _Packed:
         """A float64 vector of :attr:`width` with each block filled from ``values`` (one
         keyword per field, a scalar or an array of the block's width)."""
         if set(values) != set(self._fields):
-            raise ParameterError(f"{type(self).__name__}.pack needs {list(self._fields)}, "
-                                 f"got {sorted(values)}")
+            raise ParameterError(
+                f"{type(self).__name__}.pack needs {list(self._fields)}, got {sorted(values)}"
+            )
         out = np.empty(self.width)
         for name, block in zip(self._fields, self):
             v = np.ravel(np.asarray(values[name], dtype=float))
             if v.size != block.width:
-                raise ParameterError(f"{type(self).__name__}.{name} has {v.size} values, "
-                                     f"the layout {block.width}")
+                raise ParameterError(
+                    f"{type(self).__name__}.{name} has {v.size} values, the layout {block.width}"
+                )
             out[block.cols] = v
         return out
 
@@ -167,9 +170,22 @@ class RowLayout(NamedTuple):
     @classmethod
     def for_pd_order(cls, order: int) -> RowLayout:
         """The row with ``order`` PD states per axis (0: the fixed blocks only)."""
-        return lay_out(cls, state=N_STATES, r_prev=N_AXES, theta=1, omega=1, unb_amp=1,
-                           touchdown=1, y_meas=N_AXES, force=N_AXES, command=N_AXES,
-                           y_true=N_AXES, saturated=N_AXES, std=1, pd=N_AXES * order)
+        return lay_out(
+            cls,
+            state=N_STATES,
+            r_prev=N_AXES,
+            theta=1,
+            omega=1,
+            unb_amp=1,
+            touchdown=1,
+            y_meas=N_AXES,
+            force=N_AXES,
+            command=N_AXES,
+            y_true=N_AXES,
+            saturated=N_AXES,
+            std=1,
+            pd=N_AXES * order,
+        )
 
     @property
     def simulator_width(self) -> int:
@@ -202,10 +218,26 @@ class ConstantsLayout(NamedTuple):
     @classmethod
     def for_substeps(cls, substeps: int) -> ConstantsLayout:
         """The constants of ``substeps`` sub-steps per control period (0: fixed blocks)."""
-        return lay_out(cls, num0=1, g0=1, limit=1, clear2=1, dt=1, touchdown_penalty=1,
-                           reward_scale=1, force_noise=1, substeps=1, has_pd=1,
-                           has_unbalance=1, pd_order=1, i_eq=N_AXES, action_scale=N_AXES,
-                           qd=N_AXES, rd=N_AXES, mid=substeps)
+        return lay_out(
+            cls,
+            num0=1,
+            g0=1,
+            limit=1,
+            clear2=1,
+            dt=1,
+            touchdown_penalty=1,
+            reward_scale=1,
+            force_noise=1,
+            substeps=1,
+            has_pd=1,
+            has_unbalance=1,
+            pd_order=1,
+            i_eq=N_AXES,
+            action_scale=N_AXES,
+            qd=N_AXES,
+            rd=N_AXES,
+            mid=substeps,
+        )
 
 
 @packed_layout
@@ -266,12 +298,17 @@ STATE = lay_out(StateLayout, position=N_POS, velocity=N_POS, current=N_STATES - 
 ROW = RowLayout.for_pd_order(0)
 #: The fixed blocks of every :class:`ConstantsLayout` (the midpoints at width 0).
 CONSTANTS = ConstantsLayout.for_substeps(0)
-SUBSTEP = lay_out(SubstepInput, state=N_STATES, force=N_AXES, unbalance=2,
-                               residual_step=N_AXES)
-PROPAGATOR_INPUTS = lay_out(PropagatorInputs, command=N_AXES, force=SUBSTEP.force.width,
-                                             unbalance=SUBSTEP.unbalance.width, gravity=1)
-MAGNET = lay_out(MagnetCoordinates, i_pos=N_AXES, i_neg=N_AXES, x_pos=N_AXES, x_neg=N_AXES,
-                                   linear=N_AXES)
+SUBSTEP = lay_out(SubstepInput, state=N_STATES, force=N_AXES, unbalance=2, residual_step=N_AXES)
+PROPAGATOR_INPUTS = lay_out(
+    PropagatorInputs,
+    command=N_AXES,
+    force=SUBSTEP.force.width,
+    unbalance=SUBSTEP.unbalance.width,
+    gravity=1,
+)
+MAGNET = lay_out(
+    MagnetCoordinates, i_pos=N_AXES, i_neg=N_AXES, x_pos=N_AXES, x_neg=N_AXES, linear=N_AXES
+)
 NOISE = lay_out(NoiseColumns, sensor=N_AXES, force=N_AXES)
 #: State indices of the rigid-body coordinates that a start offset at the bearings moves:
 #: translation and tilt of both planes (``x_c, beta_x, y_c, beta_y``).
@@ -291,11 +328,32 @@ class AMBLayout(NamedTuple):
     @classmethod
     def for_env(cls, pd_order: int, substeps: int) -> AMBLayout:
         """The layouts of an env with PD order ``pd_order`` and ``substeps`` sub-steps."""
-        return cls(int(pd_order), int(substeps), RowLayout.for_pd_order(pd_order),
-                   ConstantsLayout.for_substeps(substeps))
+        return cls(
+            int(pd_order),
+            int(substeps),
+            RowLayout.for_pd_order(pd_order),
+            ConstantsLayout.for_substeps(substeps),
+        )
 
 
-__all__ = ["AXIS", "AMBLayout", "Block", "CONSTANTS", "ConstantsLayout", "MAGNET",
-           "MagnetCoordinates", "NOISE", "NoiseColumns", "N_AXES", "PROPAGATOR_INPUTS",
-           "PropagatorInputs", "RIGID_COORDS", "ROW", "RowLayout", "STATE", "StateLayout",
-           "SUBSTEP", "SubstepInput"]
+__all__ = [
+    "AXIS",
+    "AMBLayout",
+    "Block",
+    "CONSTANTS",
+    "ConstantsLayout",
+    "MAGNET",
+    "MagnetCoordinates",
+    "NOISE",
+    "NoiseColumns",
+    "N_AXES",
+    "PROPAGATOR_INPUTS",
+    "PropagatorInputs",
+    "RIGID_COORDS",
+    "ROW",
+    "RowLayout",
+    "STATE",
+    "StateLayout",
+    "SUBSTEP",
+    "SubstepInput",
+]

@@ -103,8 +103,9 @@ class AMBParams:
         check_range("rotor_mass", self.rotor_mass, 0.05, 50.0, "kg")
         check_range("rotor_length", self.rotor_length, 0.05, 2.0, "m")
         check_range("transverse_inertia", self.transverse_inertia, 1e-6, 10.0, "kg m^2")
-        check_range("polar_inertia", self.polar_inertia, 0.0, self.transverse_inertia * 2.0,
-                    "kg m^2")
+        check_range(
+            "polar_inertia", self.polar_inertia, 0.0, self.transverse_inertia * 2.0, "kg m^2"
+        )
         half = 0.5 * self.rotor_length
         check_range("bearing_position", self.bearing_position, 0.01, half, "m")
         check_range("sensor_position", self.sensor_position, 0.0, half, "m")
@@ -117,25 +118,32 @@ class AMBParams:
         check_range("current_limit", self.current_limit, 0.01, self.bias_current, "A")
         check_range("amplifier_bandwidth_hz", self.amplifier_bandwidth_hz, 0.0, 1e5, "Hz")
         if 0.0 < self.amplifier_bandwidth_hz < 10.0:
-            raise ParameterError(f"amplifier_bandwidth_hz = {self.amplifier_bandwidth_hz!r} Hz "
-                                 "must be 0 (ideal amplifier) or in [10, 1e5] Hz")
+            raise ParameterError(
+                f"amplifier_bandwidth_hz = {self.amplifier_bandwidth_hz!r} Hz "
+                "must be 0 (ideal amplifier) or in [10, 1e5] Hz"
+            )
         check_range("bending_frequency_hz", self.bending_frequency_hz, 50.0, 20000.0, "Hz")
         check_range("bending_damping", self.bending_damping, 0.0, 0.5)
-        check_range("touchdown_clearance", self.touchdown_clearance, 1e-6, 0.95 * self.air_gap,
-                    "m")
+        check_range("touchdown_clearance", self.touchdown_clearance, 1e-6, 0.95 * self.air_gap, "m")
         check_range("gravity", self.gravity, 0.0, 20.0, "m/s^2")
         if self.weight_current > 0.8 * self.current_limit:
             raise ParameterError(
                 f"the weight-compensation current {self.weight_current:.3g} A exceeds 80 % of "
                 f"current_limit = {self.current_limit!r} A: raise bias_current/current_limit "
-                "or lower rotor_mass")
+                "or lower rotor_mass"
+            )
 
     # -- electromagnet --------------------------------------------------------------------
     @property
     def force_constant(self) -> float:
         """``k = mu0 N^2 A_pole cos(alpha) / 4`` (N m^2 / A^2) of the force law."""
-        return (MU0 * self.turns**2 * self.pole_area / 4.0
-                * np.cos(np.deg2rad(self.pole_half_angle_deg)))
+        return (
+            MU0
+            * self.turns**2
+            * self.pole_area
+            / 4.0
+            * np.cos(np.deg2rad(self.pole_half_angle_deg))
+        )
 
     @property
     def current_gain(self) -> float:

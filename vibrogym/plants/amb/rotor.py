@@ -46,9 +46,24 @@ MAX_SPEED_RPM = 10000.0
 PLANE_POS = {"x": np.array([0, 1, 2]), "y": np.array([3, 4, 5])}
 #: Axis (current / gap) indices of each plane.
 PLANE_AXES = {"x": np.array([0, 1]), "y": np.array([2, 3])}
-STATE_NAMES = ("x_c", "beta_x", "q_x", "y_c", "beta_y", "q_y",
-               "v_x_c", "v_beta_x", "v_q_x", "v_y_c", "v_beta_y", "v_q_y",
-               "i_x_left", "i_x_right", "i_y_left", "i_y_right")
+STATE_NAMES = (
+    "x_c",
+    "beta_x",
+    "q_x",
+    "y_c",
+    "beta_y",
+    "q_y",
+    "v_x_c",
+    "v_beta_x",
+    "v_q_x",
+    "v_y_c",
+    "v_beta_y",
+    "v_q_y",
+    "i_x_left",
+    "i_x_right",
+    "i_y_left",
+    "i_y_right",
+)
 
 
 def rpm_to_rad_s(speed_rpm) -> np.ndarray:
@@ -95,8 +110,9 @@ def rotor_matrices(params: AMBParams) -> RotorMatrices:
     G[1, 4], G[4, 1] = jp, -jp
     grav = np.zeros(N_POS)
     grav[3] = -m * params.gravity  # the mode is orthogonal to a uniform load
-    return RotorMatrices(M, C, K, G, axial_map(params, params.bearing_z),
-                         axial_map(params, params.sensor_z), grav)
+    return RotorMatrices(
+        M, C, K, G, axial_map(params, params.bearing_z), axial_map(params, params.sensor_z), grav
+    )
 
 
 def equilibrium(params: AMBParams) -> tuple[np.ndarray, np.ndarray]:
@@ -137,8 +153,9 @@ def state_matrices(params: AMBParams, speed_rpm: float = 0.0):
     omega = rpm_to_rad_s(_check_speed(speed_rpm))
     mats = rotor_matrices(params)
     s_eq, i_eq = equilibrium(params)
-    ki, kx = force_derivatives(i_eq, mats.Tb @ s_eq[:N_POS], params.force_constant,
-                               params.bias_current, params.air_gap)
+    ki, kx = force_derivatives(
+        i_eq, mats.Tb @ s_eq[:N_POS], params.force_constant, params.bias_current, params.air_gap
+    )
     Minv = np.linalg.inv(mats.M)
     p, v, c = slice(0, N_POS), slice(N_POS, 2 * N_POS), slice(2 * N_POS, N_STATES)
     A = np.zeros((N_STATES, N_STATES))
@@ -177,10 +194,16 @@ def linear_model(speed_rpm: float = 0.0, params: AMBParams | None = None) -> Lin
         A, B, E = A16[:n, :n], A16[:n, n:], E16[:n]
     Cm = np.zeros((4, n))
     Cm[:, :N_POS] = mats.Ts
-    return LinearModel(A, B, Cm, E=E, input_names=tuple(f"i_{a}" for a in AXES),
-                       disturbance_names=tuple(f"f_{a}" for a in AXES),
-                       output_names=tuple(f"gap_{a}" for a in AXES),
-                       state_names=STATE_NAMES[:n])
+    return LinearModel(
+        A,
+        B,
+        Cm,
+        E=E,
+        input_names=tuple(f"i_{a}" for a in AXES),
+        disturbance_names=tuple(f"f_{a}" for a in AXES),
+        output_names=tuple(f"gap_{a}" for a in AXES),
+        state_names=STATE_NAMES[:n],
+    )
 
 
 def linearized_model(speed_rpm: float = 0.0, params: AMBParams | None = None):
@@ -204,15 +227,18 @@ def plane_linear_model(plane: str, params: AMBParams | None = None) -> LinearMod
     full = linear_model(0.0, params)
     pos = PLANE_POS[plane]
     axes = PLANE_AXES[plane]
-    states = np.concatenate([pos, pos + N_POS] + ([axes + 2 * N_POS] if full.n_states > 12
-                                                  else []))
+    states = np.concatenate([pos, pos + N_POS] + ([axes + 2 * N_POS] if full.n_states > 12 else []))
     sub = np.ix_(states, states)
-    return LinearModel(full.A[sub], full.B[np.ix_(states, axes)], full.C[np.ix_(axes, states)],
-                       E=full.E[np.ix_(states, axes)],
-                       input_names=tuple(full.input_names[a] for a in axes),
-                       disturbance_names=tuple(full.disturbance_names[a] for a in axes),
-                       output_names=tuple(full.output_names[a] for a in axes),
-                       state_names=tuple(full.state_names[s] for s in states))
+    return LinearModel(
+        full.A[sub],
+        full.B[np.ix_(states, axes)],
+        full.C[np.ix_(axes, states)],
+        E=full.E[np.ix_(states, axes)],
+        input_names=tuple(full.input_names[a] for a in axes),
+        disturbance_names=tuple(full.disturbance_names[a] for a in axes),
+        output_names=tuple(full.output_names[a] for a in axes),
+        state_names=tuple(full.state_names[s] for s in states),
+    )
 
 
 def plane_model(plane: str, params: AMBParams | None = None):
@@ -220,8 +246,9 @@ def plane_model(plane: str, params: AMBParams | None = None):
     return plane_linear_model(plane, params).to_control(inputs="u")
 
 
-def whirl_frequencies(speed_rpm: float, params: AMBParams | None = None,
-                      stiffness: float | None = None) -> np.ndarray:
+def whirl_frequencies(
+    speed_rpm: float, params: AMBParams | None = None, stiffness: float | None = None
+) -> np.ndarray:
     """Tilt whirl frequencies (rad/s) of the rotor on isotropic springs at speed ``speed_rpm``.
 
     Independent closed form used to check the gyroscopic model: a rigid rotor on bearings of

@@ -46,8 +46,7 @@ import scipy.linalg
 
 from vibrogym.errors import ParameterError, ShapeError
 from vibrogym.plants.amb import dynamics
-from vibrogym.plants.amb.layout import (AXIS, MAGNET, PROPAGATOR_INPUTS, ROW, STATE, SUBSTEP,
-                                        Block)
+from vibrogym.plants.amb.layout import AXIS, MAGNET, PROPAGATOR_INPUTS, ROW, STATE, SUBSTEP, Block
 from vibrogym.plants.amb.magnet import pair_force
 from vibrogym.plants.amb.params import AMBParams
 from vibrogym.plants.amb.rotor import (
@@ -60,6 +59,7 @@ from vibrogym.plants.amb.rotor import (
     state_matrices,
 )
 
+
 def _packed(block: Block, doc: str) -> property:
     """A property over the packed column(s) ``block`` (a width-1 block as a 1-d column): a
     view; assignment writes into it."""
@@ -70,6 +70,7 @@ def _packed(block: Block, doc: str) -> property:
 
     def put(self, value):
         self.packed[:, cols] = value
+
     return property(get, put, doc=doc)
 
 
@@ -94,9 +95,15 @@ class AMBSimulator:
     as one argument; assigning to the attributes writes into it.
     """
 
-    def __init__(self, params: AMBParams | None = None, num_copies: int = 1,
-                 dt: float = 1.0 / 2500.0, substeps: int = 4, unbalance_z: float = 0.0,
-                 extra_columns: int = 0):
+    def __init__(
+        self,
+        params: AMBParams | None = None,
+        num_copies: int = 1,
+        dt: float = 1.0 / 2500.0,
+        substeps: int = 4,
+        unbalance_z: float = 0.0,
+        extra_columns: int = 0,
+    ):
         self.params = AMBParams() if params is None else params
         if not isinstance(num_copies, (int, np.integer)) or num_copies < 1:
             raise ParameterError(f"num_copies = {num_copies!r} must be a positive integer")
@@ -105,9 +112,11 @@ class AMBSimulator:
         if not np.isfinite(dt) or not 1e-6 <= dt <= 1e-2:
             raise ParameterError(f"dt = {dt!r} s is outside the allowed range [1e-06, 0.01] s")
         if abs(unbalance_z) > 0.5 * self.params.rotor_length:
-            raise ParameterError(f"unbalance_z = {unbalance_z!r} m lies outside the rotor "
-                                 f"[-{0.5 * self.params.rotor_length}, "
-                                 f"{0.5 * self.params.rotor_length}] m")
+            raise ParameterError(
+                f"unbalance_z = {unbalance_z!r} m lies outside the rotor "
+                f"[-{0.5 * self.params.rotor_length}, "
+                f"{0.5 * self.params.rotor_length}] m"
+            )
         p = self.params
         self.n = int(num_copies)
         self.dt = float(dt)
@@ -125,7 +134,9 @@ class AMBSimulator:
         self._k, self._i0, self._g0 = p.force_constant, p.bias_current, p.air_gap
         self._tau = p.amplifier_time_constant
         self._limit = p.current_limit
-        self._Tu = axial_map(p, [unbalance_z, unbalance_z])[[AXIS.x_left, AXIS.y_left]]  # (2, 6): x, y
+        self._Tu = axial_map(p, [unbalance_z, unbalance_z])[
+            [AXIS.x_left, AXIS.y_left]
+        ]  # (2, 6): x, y
         # generalised force inputs of the held part: [residual/ext at bearings (4), unbalance (2)]
         # (SUBSTEP's force and unbalance blocks)
         self._Wq = np.vstack([mats.Tb, self._Tu])  # (6, 6): Q = Wq' w
@@ -175,8 +186,11 @@ class AMBSimulator:
     _r_prev = _packed(ROW.r_prev, "``(n, 4)`` magnet residual at the last sub-step (a view).")
     theta = _packed(ROW.theta, "``(n,)`` unbalance angles (rad; a view).")
     omega = _packed(ROW.omega, "``(n,)`` rotation speeds (rad/s; a view).")
-    unb_amp = _packed(ROW.unb_amp, "``(n,)`` unbalance force amplitudes ``U Omega^2`` (N; a "
-                      "view), set from :attr:`unbalance` and the speed at each reset.")
+    unb_amp = _packed(
+        ROW.unb_amp,
+        "``(n,)`` unbalance force amplitudes ``U Omega^2`` (N; a "
+        "view), set from :attr:`unbalance` and the speed at each reset.",
+    )
 
     @property
     def touchdown(self) -> np.ndarray:
@@ -204,15 +218,23 @@ class AMBSimulator:
             # expm of [[A, G, Gr, 0], [0, 0, 0, 0], [0, 0, 0, I], [0, 0, 0, 0]] h: the block
             # (0, 1) is int_0^h e^{A(h-t)} dt G and (0, 3) is int_0^h e^{A(h-t)} t dt Gr.
             big = np.zeros((n + g + 2 * r, n + g + 2 * r))
-            big[:n, :n], big[:n, n:n + g], big[:n, n + g:n + g + r] = A, G, Gr
-            big[n + g:n + g + r, n + g + r:] = np.eye(r)
+            big[:n, :n], big[:n, n : n + g], big[:n, n + g : n + g + r] = A, G, Gr
+            big[n + g : n + g + r, n + g + r :] = np.eye(r)
             E = scipy.linalg.expm(big * h)
-            Phi, Gam, Gam1 = E[:n, :n], E[:n, n:n + g], E[:n, n + g + r:] / h
+            Phi, Gam, Gam1 = E[:n, :n], E[:n, n : n + g], E[:n, n + g + r :] / h
             cols = PROPAGATOR_INPUTS
-            Mz = SUBSTEP.concat(dynamics.namespace(Phi), state=Phi.T, force=Gam[:, cols.force.cols].T,
-                                unbalance=Gam[:, cols.unbalance.cols].T, residual_step=Gam1.T)
-            self._cache[key] = (Mz, Gam[:, cols.command.cols].T.copy(),
-                                Gam[:, cols.gravity.start].copy())
+            Mz = SUBSTEP.concat(
+                dynamics.namespace(Phi),
+                state=Phi.T,
+                force=Gam[:, cols.force.cols].T,
+                unbalance=Gam[:, cols.unbalance.cols].T,
+                residual_step=Gam1.T,
+            )
+            self._cache[key] = (
+                Mz,
+                Gam[:, cols.command.cols].T.copy(),
+                Gam[:, cols.gravity.start].copy(),
+            )
             self._cache[("T", key)] = tuple(np.ascontiguousarray(m.T) for m in self._cache[key])
         return self._cache[key]
 
@@ -226,8 +248,10 @@ class AMBSimulator:
         else:
             speed = np.broadcast_to(np.asarray(speed_rpm, dtype=float), idx.shape)
             if not np.all((speed >= 0) & (speed <= MAX_SPEED_RPM)):
-                raise ParameterError(f"speed_rpm = {speed.tolist()} rpm is outside the allowed "
-                                     f"range [0, {MAX_SPEED_RPM:g}] rpm")
+                raise ParameterError(
+                    f"speed_rpm = {speed.tolist()} rpm is outside the allowed "
+                    f"range [0, {MAX_SPEED_RPM:g}] rpm"
+                )
             self.speed_rpm[idx] = speed
             self.omega[idx] = rpm_to_rad_s(speed)
             first = float(self.speed_rpm[0])
@@ -309,10 +333,22 @@ class AMBSimulator:
         """
         f = np.zeros((self.n, 4)) if f_ext is None else np.asarray(f_ext, dtype=float)
         sT, r_prev, touchdown = dynamics.advance(
-            np.ascontiguousarray(self.state.T), self._r_prev.T, i_cmd, f, self.theta,
-            self.omega, self.unb_amp if self._has_unbalance else None,
-            self.touchdown, self.propagators(), self.magnet, self._mid, self._limit,
-            self._clear2, self._TbT, self._tau == 0)
+            np.ascontiguousarray(self.state.T),
+            self._r_prev.T,
+            i_cmd,
+            f,
+            self.theta,
+            self.omega,
+            self.unb_amp if self._has_unbalance else None,
+            self.touchdown,
+            self.propagators(),
+            self.magnet,
+            self._mid,
+            self._limit,
+            self._clear2,
+            self._TbT,
+            self._tau == 0,
+        )
         self.commit(sT.T, r_prev.T, touchdown)
 
     def commit(self, state, r_prev, touchdown) -> None:
@@ -366,4 +402,3 @@ class AMBSimulator:
     def currents(self) -> np.ndarray:
         """Coil control currents (A), (n, 4)."""
         return self.state[:, STATE.current.cols].copy()
-

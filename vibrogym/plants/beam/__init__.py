@@ -9,15 +9,37 @@
 
 from vibrogym.plants.beam.fem import fem_frequency_response, fem_model, simulation_model
 from vibrogym.plants.beam.params import DEFAULT_PARAMS, BeamParams
-from vibrogym.plants.beam.reduced import (DESIGN_MODELS, design_model, fit_errors,
-                                          method1_model, method2_model, resonance_peaks,
-                                          subspace_model)
-from vibrogym.plants.beam.reference import (INPUT_NAMES, OUTPUT_NAMES,
-                                            reference_frequency_response, reference_response)
+from vibrogym.plants.beam.reduced import (
+    DESIGN_MODELS,
+    design_model,
+    fit_errors,
+    method1_model,
+    method2_model,
+    resonance_peaks,
+    subspace_model,
+)
+from vibrogym.plants.beam.reference import (
+    INPUT_NAMES,
+    OUTPUT_NAMES,
+    reference_frequency_response,
+    reference_response,
+)
 
 __all__ = [
-    "BeamParams", "DEFAULT_PARAMS", "DESIGN_MODELS", "INPUT_NAMES", "OUTPUT_NAMES",
-    "design_model", "fem_frequency_response", "fem_model", "fit_errors", "method1_model",
-    "method2_model", "reference_frequency_response", "reference_response",
-    "resonance_peaks", "simulation_model", "subspace_model",
+    "BeamParams",
+    "DEFAULT_PARAMS",
+    "DESIGN_MODELS",
+    "INPUT_NAMES",
+    "OUTPUT_NAMES",
+    "design_model",
+    "fem_frequency_response",
+    "fem_model",
+    "fit_errors",
+    "method1_model",
+    "method2_model",
+    "reference_frequency_response",
+    "reference_response",
+    "resonance_peaks",
+    "simulation_model",
+    "subspace_model",
 ]

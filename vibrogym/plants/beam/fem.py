@@ -77,8 +77,14 @@ def _shape(xi: float, le: float, n_deriv: int) -> np.ndarray:
     """Hermite shape functions (or their 2nd derivative) at local ``xi`` in [0, le]."""
     s = xi / le
     if n_deriv == 0:
-        return np.array([1 - 3 * s**2 + 2 * s**3, le * (s - 2 * s**2 + s**3),
-                         3 * s**2 - 2 * s**3, le * (-s**2 + s**3)])
+        return np.array(
+            [
+                1 - 3 * s**2 + 2 * s**3,
+                le * (s - 2 * s**2 + s**3),
+                3 * s**2 - 2 * s**3,
+                le * (-(s**2) + s**3),
+            ]
+        )
     return np.array([-6 + 12 * s, le * (-4 + 6 * s), 6 - 12 * s, le * (-2 + 6 * s)]) / le**2
 
 
@@ -121,19 +127,27 @@ def fem_matrices(params: BeamParams = DEFAULT_PARAMS, n_elements: int = 20) -> d
     e = min(int(np.searchsorted(nodes, xs, side="right")) - 1, nodes.size - 2)
     le = nodes[e + 1] - nodes[e]
     c = np.zeros((3, ndof))
-    c[0, 2 * e:2 * e + 4] = -params.surface_half_thickness(xs) * _shape(xs - nodes[e], le, 2)
-    c[1, 2 * e:2 * e + 4] = _shape(xs - nodes[e], le, 0)
+    c[0, 2 * e : 2 * e + 4] = -params.surface_half_thickness(xs) * _shape(xs - nodes[e], le, 2)
+    c[1, 2 * e : 2 * e + 4] = _shape(xs - nodes[e], le, 0)
     c[2, 2 * (nodes.size - 1)] = 1.0
     keep = slice(2, ndof)
-    out = dict(M=M[keep, keep], K_host=Kh[keep, keep], K_patch=Kp[keep, keep],
-               b_u=b_u[keep], b_d=b_d[keep], c=c[:, keep], nodes=nodes)
+    out = dict(
+        M=M[keep, keep],
+        K_host=Kh[keep, keep],
+        K_patch=Kp[keep, keep],
+        b_u=b_u[keep],
+        b_d=b_d[keep],
+        c=c[:, keep],
+        nodes=nodes,
+    )
     for v in out.values():
         v.setflags(write=False)
     return out
 
 
-def fem_frequency_response(omega, params: BeamParams | None = None,
-                           n_elements: int = 20) -> np.ndarray:
+def fem_frequency_response(
+    omega, params: BeamParams | None = None, n_elements: int = 20
+) -> np.ndarray:
     """FE response with the complex modulus, by direct solves: shape ``(k, 3, 2)``.
 
     Solves ``(E(i w) K_host + K_patch - w^2 M) q = [b_u, b_d]`` at each frequency (the
@@ -165,21 +179,28 @@ def fem_model(params: BeamParams | None = None, n_elements: int = 20) -> LinearM
     Ksum = Kinf + sum(p.modulus_increments) * m["K_host"]
     N = (2 + nb) * n
     A = np.zeros((N, N))
-    A[:n, n:2 * n] = np.eye(n)
-    A[n:2 * n, :n] = -Minv @ Ksum
+    A[:n, n : 2 * n] = np.eye(n)
+    A[n : 2 * n, :n] = -Minv @ Ksum
     for k, (dE, tau) in enumerate(zip(p.modulus_increments, p.relaxation_times)):
         blk = slice((2 + k) * n, (3 + k) * n)
-        A[n:2 * n, blk] = dE * Minv @ m["K_host"]
+        A[n : 2 * n, blk] = dE * Minv @ m["K_host"]
         A[blk, :n] = np.eye(n) / tau
         A[blk, blk] = -np.eye(n) / tau
     B = np.zeros((N, 1))
-    B[n:2 * n, 0] = Minv @ m["b_u"]
+    B[n : 2 * n, 0] = Minv @ m["b_u"]
     E = np.zeros((N, 1))
-    E[n:2 * n, 0] = Minv @ m["b_d"]
+    E[n : 2 * n, 0] = Minv @ m["b_d"]
     C = np.zeros((3, N))
     C[:, :n] = m["c"]
-    return LinearModel(A, B, C, E=E, input_names=INPUT_NAMES[:1],
-                       disturbance_names=INPUT_NAMES[1:], output_names=OUTPUT_NAMES)
+    return LinearModel(
+        A,
+        B,
+        C,
+        E=E,
+        input_names=INPUT_NAMES[:1],
+        disturbance_names=INPUT_NAMES[1:],
+        output_names=OUTPUT_NAMES,
+    )
 
 
 def residualize(model: LinearModel, omega_cut: float) -> LinearModel:
@@ -199,8 +220,9 @@ def residualize(model: LinearModel, omega_cut: float) -> LinearModel:
     Bfull = np.hstack([model.B, model.E]) / scale[:, None]
     Cb = model.C * scale[None, :]
     Dfull = np.hstack([model.D, model.F])
-    T, Z, ns = scipy.linalg.schur(A, output="real",
-                                  sort=lambda re, im: np.hypot(re, im) < omega_cut)
+    T, Z, ns = scipy.linalg.schur(
+        A, output="real", sort=lambda re, im: np.hypot(re, im) < omega_cut
+    )
     T11, T12, T22 = T[:ns, :ns], T[:ns, ns:], T[ns:, ns:]
     X = scipy.linalg.solve_sylvester(T11, -T22, -T12)
     Bt = Z.T @ Bfull
@@ -211,8 +233,17 @@ def residualize(model: LinearModel, omega_cut: float) -> LinearModel:
     Cf = Ct[:, :ns] @ X + Ct[:, ns:]
     Dnew = Dfull - Cf @ np.linalg.solve(T22, Bf)
     m = model.n_inputs
-    return LinearModel(T11, Bs[:, :m], Cs, Dnew[:, :m], Bs[:, m:], Dnew[:, m:],
-                       model.input_names, model.disturbance_names, model.output_names)
+    return LinearModel(
+        T11,
+        Bs[:, :m],
+        Cs,
+        Dnew[:, :m],
+        Bs[:, m:],
+        Dnew[:, m:],
+        model.input_names,
+        model.disturbance_names,
+        model.output_names,
+    )
 
 
 def balanced_residualization(model: LinearModel, order: int) -> LinearModel:
@@ -235,13 +266,23 @@ def balanced_residualization(model: LinearModel, order: int) -> LinearModel:
     C = red.C / so[:, None]
     D = red.D / so[:, None] / si
     m = model.n_inputs
-    return LinearModel(red.A, B[:, :m], C, D[:, :m], B[:, m:], D[:, m:], model.input_names,
-                       model.disturbance_names, model.output_names)
+    return LinearModel(
+        red.A,
+        B[:, :m],
+        C,
+        D[:, :m],
+        B[:, m:],
+        D[:, m:],
+        model.input_names,
+        model.disturbance_names,
+        model.output_names,
+    )
 
 
 @lru_cache(maxsize=8)
-def _simulation_model(params: BeamParams, n_elements: int, omega_cut: float,
-                      order: int | None) -> LinearModel:
+def _simulation_model(
+    params: BeamParams, n_elements: int, omega_cut: float, order: int | None
+) -> LinearModel:
     model = residualize(fem_model(params, n_elements), omega_cut)
     if order is not None and order < model.n_states:
         model = balanced_residualization(model, order)
@@ -250,8 +291,12 @@ def _simulation_model(params: BeamParams, n_elements: int, omega_cut: float,
     return model
 
 
-def simulation_model(params: BeamParams | None = None, n_elements: int = 20,
-                     omega_cut: float = 2500.0, order: int | None = 20) -> LinearModel:
+def simulation_model(
+    params: BeamParams | None = None,
+    n_elements: int = 20,
+    omega_cut: float = 2500.0,
+    order: int | None = 20,
+) -> LinearModel:
     """The converged time-domain model the env simulates.
 
     The GSLS finite-element model (:func:`fem_model`, ``n_elements`` elements), its modes

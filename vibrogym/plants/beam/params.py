@@ -128,15 +128,15 @@ class BeamParams:
         tau = tuple(float(v) for v in self.relaxation_times)
         if len(dE) != len(tau):
             raise ParameterError(
-                f"modulus_increments has {len(dE)} terms but relaxation_times has {len(tau)}")
+                f"modulus_increments has {len(dE)} terms but relaxation_times has {len(tau)}"
+            )
         for k, (e, t) in enumerate(zip(dE, tau)):
             check_range(f"modulus_increments[{k}]", e, 0.0, 1e12, "Pa")
             check_range(f"relaxation_times[{k}]", t, 1e-9, 1e6, "s")
         object.__setattr__(self, "modulus_increments", dE)
         object.__setattr__(self, "relaxation_times", tau)
         check_range("patch_start", self.patch_start, 1e-6, self.length, "m")
-        check_range("patch_end", self.patch_end, self.patch_start + 1e-6, self.length - 1e-6,
-                    "m")
+        check_range("patch_end", self.patch_end, self.patch_start + 1e-6, self.length - 1e-6, "m")
         check_range("patch_thickness", self.patch_thickness, 0.0, 0.05, "m")
         check_range("patch_modulus", self.patch_modulus, 0.0, 1e12, "Pa")
         check_range("patch_density", self.patch_density, 0.0, 3e4, "kg/m^3")
@@ -149,8 +149,7 @@ class BeamParams:
     @property
     def xs(self) -> float:
         """Sensor position (m): ``x2 / 2`` unless ``sensor_position`` is given."""
-        return 0.5 * self.patch_end if self.sensor_position is None else float(
-            self.sensor_position)
+        return 0.5 * self.patch_end if self.sensor_position is None else float(self.sensor_position)
 
     @property
     def breakpoints(self) -> np.ndarray:
@@ -199,8 +198,12 @@ class BeamParams:
     @property
     def actuator_moment(self) -> float:
         """Bending moment per volt of the patch pair ``Theta = E_p d31 b (h + t_p)`` (N m/V)."""
-        return self.patch_modulus * self.patch_d31 * self.width * (
-            self.thickness + self.patch_thickness)
+        return (
+            self.patch_modulus
+            * self.patch_d31
+            * self.width
+            * (self.thickness + self.patch_thickness)
+        )
 
     def surface_half_thickness(self, x: float) -> float:
         """Distance from the mid-plane to the top surface at ``x`` (m): ``h(x) / 2``."""
@@ -209,8 +212,12 @@ class BeamParams:
 
     def elastic(self, modulus: float | None = None) -> "BeamParams":
         """The same beam with an elastic host of modulus ``modulus`` (default ``E_inf``)."""
-        return replace(self, modulus_relaxed=self.modulus_relaxed if modulus is None
-                       else modulus, modulus_increments=(), relaxation_times=())
+        return replace(
+            self,
+            modulus_relaxed=self.modulus_relaxed if modulus is None else modulus,
+            modulus_increments=(),
+            relaxation_times=(),
+        )
 
 
 DEFAULT_PARAMS = BeamParams()

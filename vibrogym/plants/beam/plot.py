@@ -19,9 +19,15 @@ from vibrogym.plants.beam.reduced import DESIGN_MODELS, design_model
 from vibrogym.plants.beam.reference import OUTPUT_NAMES, reference_frequency_response
 
 
-def plot_bode_magnitude(path, params: BeamParams | None = None, models=DESIGN_MODELS,
-                        output: str = "strain", omega=None, include_simulation: bool = True,
-                        dpi: int = 120) -> Path:
+def plot_bode_magnitude(
+    path,
+    params: BeamParams | None = None,
+    models=DESIGN_MODELS,
+    output: str = "strain",
+    omega=None,
+    include_simulation: bool = True,
+    dpi: int = 120,
+) -> Path:
     """Write a PNG with ``|G_u|`` and ``|G_d|`` of the reference and the chosen models.
 
     Parameters
@@ -60,8 +66,9 @@ def plot_bode_magnitude(path, params: BeamParams | None = None, models=DESIGN_MO
         curves.append((name, H, f"C{i}-"))
     fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     unit = "-" if output == "strain" else "m"
-    for j, (ax, label) in enumerate(zip(axes, (f"|{output} / u| ({unit}/V)",
-                                                f"|{output} / d| ({unit}/N)"))):
+    for j, (ax, label) in enumerate(
+        zip(axes, (f"|{output} / u| ({unit}/V)", f"|{output} / d| ({unit}/N)"))
+    ):
         for name, H, style in curves:
             ax.loglog(w, np.abs(H[:, j]), style, lw=1.2, label=name)
         ax.set_ylabel(label)

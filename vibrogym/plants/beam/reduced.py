@@ -49,16 +49,16 @@ from scipy.signal import find_peaks
 from vibrogym.errors import check_choice
 from vibrogym.identification.frequency_subspace import frequency_subspace, inverse_zoh
 from vibrogym.plants.beam.params import DEFAULT_PARAMS, BeamParams
-from vibrogym.plants.beam.reference import (INPUT_NAMES, OUTPUT_NAMES,
-                                            reference_frequency_response)
+from vibrogym.plants.beam.reference import INPUT_NAMES, OUTPUT_NAMES, reference_frequency_response
 from vibrogym.plants.linear import LinearModel, modal_model
 
 DESIGN_MODELS = ("method1", "method2", "subspace")
 FIT_BAND = (1.0, 300.0)  # rad/s, thesis: "frequencies up to 300 rad/s"
 
 
-def resonance_peaks(params: BeamParams | None = None, n_peaks: int = 3,
-                    w_max: float = 2000.0) -> np.ndarray:
+def resonance_peaks(
+    params: BeamParams | None = None, n_peaks: int = 3, w_max: float = 2000.0
+) -> np.ndarray:
     """Frequencies (rad/s) of the first peaks of ``|G_d|`` of the reference.
 
     Located on a 0.35 % log grid, then refined by a bounded scalar search (``xatol`` 1e-6
@@ -70,8 +70,10 @@ def resonance_peaks(params: BeamParams | None = None, n_peaks: int = 3,
     for i in find_peaks(mag)[0][:n_peaks]:
         res = scipy.optimize.minimize_scalar(
             lambda x: -np.abs(reference_frequency_response([x], params)[0, 0, 1]),
-            bounds=(w[i - 1], w[i + 1]), method="bounded",
-            options={"xatol": 1e-6 * w[i]})
+            bounds=(w[i - 1], w[i + 1]),
+            method="bounded",
+            options={"xatol": 1e-6 * w[i]},
+        )
         out.append(res.x)
     return np.array(out)
 
@@ -79,24 +81,25 @@ def resonance_peaks(params: BeamParams | None = None, n_peaks: int = 3,
 def _model(omega, zeta, b, c, D) -> LinearModel:
     """Modal LinearModel with per-mode inputs ``b`` (r, 2) = [u, d], outputs ``c`` (3, r)."""
     mm = modal_model(omega, zeta, b[:, :1], c, disturbance_shapes=b[:, 1:])
-    return LinearModel(mm.A, mm.B, mm.C, D[:, :1], mm.E, D[:, 1:], INPUT_NAMES[:1],
-                       INPUT_NAMES[1:], OUTPUT_NAMES)
+    return LinearModel(
+        mm.A, mm.B, mm.C, D[:, :1], mm.E, D[:, 1:], INPUT_NAMES[:1], INPUT_NAMES[1:], OUTPUT_NAMES
+    )
 
 
 def _modes(w, omega, zeta):
     """``1 / (omega_k^2 - w^2 + 2 i zeta_k omega_k w)``: shape (len(w), r)."""
-    return 1.0 / (omega**2 - w[:, None]**2 + 2j * zeta * omega * w[:, None])
+    return 1.0 / (omega**2 - w[:, None] ** 2 + 2j * zeta * omega * w[:, None])
 
 
 def _real_lstsq(X, y, weight):
     """Real ``theta`` minimising ``|weight (X theta - y)|`` for complex ``X, y``."""
     Xw, yw = X * weight[:, None], y * weight
-    return np.linalg.lstsq(np.vstack([Xw.real, Xw.imag]), np.r_[yw.real, yw.imag],
-                           rcond=None)[0]
+    return np.linalg.lstsq(np.vstack([Xw.real, Xw.imag]), np.r_[yw.real, yw.imag], rcond=None)[0]
 
 
-def method1_model(params: BeamParams | None = None, n_modes: int = 3,
-                  w_max: float = 300.0) -> LinearModel:
+def method1_model(
+    params: BeamParams | None = None, n_modes: int = 3, w_max: float = 300.0
+) -> LinearModel:
     """Method 1 (modal-structure fit); see the module docstring."""
     p = DEFAULT_PARAMS if params is None else params
     omega_fit: list[float] = []
@@ -115,8 +118,7 @@ def method1_model(params: BeamParams | None = None, n_modes: int = 3,
 
         z0 = 0.025
         x0 = [wp, z0, -2 * z0 * wp**2 * gp.imag, 0.0, 0.0]
-        x = scipy.optimize.least_squares(residual, x0, x_scale=[wp, z0, abs(x0[2]), scale,
-                                                                scale]).x
+        x = scipy.optimize.least_squares(residual, x0, x_scale=[wp, z0, abs(x0[2]), scale, scale]).x
         omega_fit.append(x[0])
         zeta_fit.append(abs(x[1]))
     omega, zeta = np.array(omega_fit), np.array(zeta_fit)
@@ -133,8 +135,9 @@ def method1_model(params: BeamParams | None = None, n_modes: int = 3,
     D = np.zeros((3, 2))
     D[0, 0] = tu[n_modes]
     for o in (1, 2):  # deflections: c_ok with b fixed, one fit over both inputs
-        X = np.vstack([np.hstack([Gam * b[:, j], np.full((w.size, 1), float(j == 0))])
-                       for j in (0, 1)])
+        X = np.vstack(
+            [np.hstack([Gam * b[:, j], np.full((w.size, 1), float(j == 0))]) for j in (0, 1)]
+        )
         y = np.r_[H[:, o, 0], H[:, o, 1]]
         wt = np.r_[1 / np.abs(H[:, o, 0]), 1 / np.abs(H[:, o, 1])]
         th = _real_lstsq(X, y, wt)
@@ -145,8 +148,12 @@ def method1_model(params: BeamParams | None = None, n_modes: int = 3,
 def cantilever_roots(n: int) -> np.ndarray:
     """First ``n`` roots ``b L`` of ``1 + cos(bL) cosh(bL) = 0`` (1.8751, 4.6941, ...)."""
     f = lambda z: 1.0 + np.cos(z) * np.cosh(z)  # noqa: E731
-    return np.array([scipy.optimize.brentq(f, (k + 0.5) * np.pi - 1.2, (k + 0.5) * np.pi + 1.2)
-                     for k in range(n)])
+    return np.array(
+        [
+            scipy.optimize.brentq(f, (k + 0.5) * np.pi - 1.2, (k + 0.5) * np.pi + 1.2)
+            for k in range(n)
+        ]
+    )
 
 
 def cantilever_mode(bl: float, length: float, x, n_deriv: int = 0):
@@ -155,8 +162,12 @@ def cantilever_mode(bl: float, length: float, x, n_deriv: int = 0):
     sig = (np.cosh(bl) + np.cos(bl)) / (np.sinh(bl) + np.sin(bl))
     z = b * np.asarray(x, dtype=float)
     ch, c, sh, s = np.cosh(z), np.cos(z), np.sinh(z), np.sin(z)
-    terms = [(ch - c) - sig * (sh - s), (sh + s) - sig * (ch - c),
-             (ch + c) - sig * (sh + s), (sh - s) - sig * (ch + c)]
+    terms = [
+        (ch - c) - sig * (sh - s),
+        (sh + s) - sig * (ch - c),
+        (ch + c) - sig * (sh + s),
+        (sh - s) - sig * (ch + c),
+    ]
     return b**n_deriv * terms[n_deriv]
 
 
@@ -180,14 +191,12 @@ def method2_model(params: BeamParams | None = None, n_modes: int = 3) -> LinearM
         g = np.abs(_modes(band, omega, z) @ (theta_d * sd))
         return np.sum(np.log(g / np.abs(ref_band[:, 1])) ** 2)
 
-    zeta = scipy.optimize.minimize_scalar(peak_misfit, bounds=(1e-4, 0.3),
-                                          method="bounded").x
+    zeta = scipy.optimize.minimize_scalar(peak_misfit, bounds=(1e-4, 0.3), method="bounded").x
     # G_u: static gain matched by a direct term; theta_u fitted on the first peak
     su = phi(xs, 2) * act
     S_u = np.sum(su / omega**2)
     X = _modes(band, np.asarray(omega), zeta) @ su - S_u
-    theta_u = _real_lstsq(X[:, None], ref_band[:, 0] - G0[0, 0],
-                          1 / np.abs(ref_band[:, 0]))[0]
+    theta_u = _real_lstsq(X[:, None], ref_band[:, 0] - G0[0, 0], 1 / np.abs(ref_band[:, 0]))[0]
     Du = G0[0, 0] - theta_u * S_u
     b = np.stack([theta_u * act, theta_d * phi(L, 0)], axis=1)
     c = np.zeros((3, n_modes))
@@ -196,13 +205,14 @@ def method2_model(params: BeamParams | None = None, n_modes: int = 3) -> LinearM
     D[0, 0] = Du
     for o, shape in ((1, phi(xs, 0)), (2, phi(L, 0))):  # one scale per deflection output
         static = np.array([np.sum(shape * b[:, j] / omega**2) for j in (0, 1)])
-        gam = np.sum(static * G0[o] / G0[o]**2) / np.sum(static**2 / G0[o]**2)
+        gam = np.sum(static * G0[o] / G0[o] ** 2) / np.sum(static**2 / G0[o] ** 2)
         c[o] = gam * shape
     return _model(omega, np.full(n_modes, zeta), b, c, D)
 
 
-def subspace_model(params: BeamParams | None = None, order: int = 6,
-                   w_nyquist: float = 350.0, n_freq: int = 351) -> LinearModel:
+def subspace_model(
+    params: BeamParams | None = None, order: int = 6, w_nyquist: float = 350.0, n_freq: int = 351
+) -> LinearModel:
     """Frequency-domain subspace model (McKelvey et al. 1996, Algorithm 1), inverse ZOH.
 
     Parameters
@@ -221,14 +231,26 @@ def subspace_model(params: BeamParams | None = None, order: int = 6,
     dt = np.pi / w_nyquist
     Ac, Bc = inverse_zoh(A, B, dt)
     Bc, C, D = Bc / si, C / so[:, None], D / so[:, None] / si[None, :]
-    return LinearModel(Ac, Bc[:, :1], C, D[:, :1], Bc[:, 1:], D[:, 1:], INPUT_NAMES[:1],
-                       INPUT_NAMES[1:], OUTPUT_NAMES)
+    return LinearModel(
+        Ac,
+        Bc[:, :1],
+        C,
+        D[:, :1],
+        Bc[:, 1:],
+        D[:, 1:],
+        INPUT_NAMES[:1],
+        INPUT_NAMES[1:],
+        OUTPUT_NAMES,
+    )
 
 
 @lru_cache(maxsize=16)
 def _design_model(name: str, params: BeamParams) -> LinearModel:
     build: dict[str, Callable[[BeamParams], LinearModel]] = {
-        "method1": method1_model, "method2": method2_model, "subspace": subspace_model}
+        "method1": method1_model,
+        "method2": method2_model,
+        "subspace": subspace_model,
+    }
     return build[name](params)
 
 
@@ -241,8 +263,12 @@ def design_model(name: str = "method1", params: BeamParams | None = None) -> Lin
     return _design_model(name, DEFAULT_PARAMS if params is None else params)
 
 
-def fit_errors(model: LinearModel, params: BeamParams | None = None,
-               band: tuple[float, float] = FIT_BAND, n_freq: int = 400) -> dict:
+def fit_errors(
+    model: LinearModel,
+    params: BeamParams | None = None,
+    band: tuple[float, float] = FIT_BAND,
+    n_freq: int = 400,
+) -> dict:
     """Fit of a model's strain channels against the reference on ``band`` (rad/s).
 
     Returns
@@ -258,8 +284,10 @@ def fit_errors(model: LinearModel, params: BeamParams | None = None,
     out = {}
     for j, name in enumerate(("G_u", "G_d")):
         e = Hm[:, j] - R[:, j]
-        out[name] = dict(rel_l2=float(np.linalg.norm(e) / np.linalg.norm(R[:, j])),
-                         max_db=float(np.abs(20 * np.log10(np.abs(Hm[:, j] / R[:, j]))).max()))
+        out[name] = dict(
+            rel_l2=float(np.linalg.norm(e) / np.linalg.norm(R[:, j])),
+            max_db=float(np.abs(20 * np.log10(np.abs(Hm[:, j] / R[:, j]))).max()),
+        )
     wn, zeta = model.natural_frequencies()
     wn = wn[(zeta > 0) & (zeta < 0.5)][:3]
     ref = resonance_peaks(params, wn.size)

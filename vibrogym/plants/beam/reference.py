@@ -94,7 +94,7 @@ def _assemble(omega: np.ndarray, p: BeamParams):
     EI = p.bending_stiffness(omega)  # (k, 3)
     rhoA = p.mass_per_length()
     k4 = rhoA[None, :] * omega[:, None] ** 2 / EI  # (k, 3)
-    k = k4 ** 0.25
+    k = k4**0.25
     long = np.abs(k) * lengths[None, :] > _KRYLOV_LIMIT
 
     def phi(j, xi, n):
@@ -110,8 +110,8 @@ def _assemble(omega: np.ndarray, p: BeamParams):
         for n in range(4):
             scale_l = EI[:, left, None] if n >= 2 else 1.0
             scale_r = EI[:, right, None] if n >= 2 else 1.0
-            A[:, r0 + n, 4 * left:4 * left + 4] = scale_l * phi(left, lengths[left], n)
-            A[:, r0 + n, 4 * right:4 * right + 4] = -scale_r * phi(right, 0.0, n)
+            A[:, r0 + n, 4 * left : 4 * left + 4] = scale_l * phi(left, lengths[left], n)
+            A[:, r0 + n, 4 * right : 4 * right + 4] = -scale_r * phi(right, 0.0, n)
         rhs[:, r0 + 2, 0] = -theta if joint == 0 else theta
     A[:, 10, 8:12] = EI[:, 2, None] * phi(2, lengths[2], 2)
     A[:, 11, 8:12] = EI[:, 2, None] * phi(2, lengths[2], 3)
@@ -156,7 +156,7 @@ def reference_frequency_response(omega, params: BeamParams | None = None) -> np.
     xs = p.xs
     js = min(int(np.searchsorted(edges, xs, side="right")) - 1, 2)
     xi_s = xs - edges[js]
-    c_s = coef[:, 4 * js:4 * js + 4, :]
+    c_s = coef[:, 4 * js : 4 * js + 4, :]
     strain = -p.surface_half_thickness(xs) * np.einsum("kn,knm->km", phi(js, xi_s, 2), c_s)
     defl_s = np.einsum("kn,knm->km", phi(js, xi_s, 0), c_s)
     tip = np.einsum("kn,knm->km", phi(2, edges[3] - edges[2], 0), coef[:, 8:12, :])
