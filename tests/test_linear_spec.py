@@ -21,7 +21,7 @@ from vibrogym import baselines
 from vibrogym.baselines.robust import spectral_radius
 from vibrogym.envs import catalog
 from vibrogym.errors import ParameterError
-from vibrogym.evaluation import runner, suites
+from vibrogym.evaluation import batched, runner, suites
 
 ENV_ID = "vibrogym/TwoMassTest-v0"
 MODULE = "vibrogym_test_two_mass"
@@ -269,27 +269,33 @@ def test_lqg_and_equal_prior_lqg_on_its_design_interface(two_mass):
         assert spectral_radius(plant, robust.inner) < 1.0, m2
 
 
+def suite_dict_entry() -> dict:
+    """The one suite entry of the throwaway plant: its impulse, the LQG, seed 0, 2 s."""
+    return {
+        "env": ENV_ID,
+        "scenarios": {"impulse": {"options": {"name": "impulse"}}},
+        "controllers": ["lqg"],
+        "seeds": [0],
+        "episode_length_s": 2.0,
+    }
+
+
 def test_one_job_suite_through_the_runner(two_mass):
-    suite = suites.suite_from_dict(
-        {
-            "jobs": [
-                {
-                    "env": ENV_ID,
-                    "scenarios": {"impulse": {"options": {"name": "impulse"}}},
-                    "controllers": ["lqg"],
-                    "seeds": [0],
-                    "episode_length_s": 2.0,
-                }
-            ]
-        },
-        "two_mass",
-        env_ids=None,
-    )
+    suite = suites.suite_from_dict({"jobs": [suite_dict_entry()]}, "two_mass", env_ids=None)
     (job,) = suites.expand(suite)
     metrics, series, _ = runner.run_job(job, save_series=True)
     assert metrics["n_steps"] == 400 and np.isfinite(metrics["return"])
     assert metrics["mode1_attenuation_db_x2"] > 3.0  # the LQG damps the first mode
     assert series["outputs"].shape == (400, 1)
+    # and batched: two seeds as the copies of one native vector env, as bench plays them
+    (job0, job1) = suites.expand(
+        suites.suite_from_dict(
+            {"jobs": [{**suite_dict_entry(), "seeds": [0, 1]}]}, "two_mass", env_ids=None
+        )
+    )
+    (m0, _, _), (m1, _, _) = batched.run_batch([job0, job1])
+    assert m0["return"] == pytest.approx(metrics["return"], rel=1e-9)
+    assert m1["n_steps"] == 400 and m1["return"] != m0["return"]
 
 
 def test_temporary_registration_is_refused_twice_and_undone(two_mass):

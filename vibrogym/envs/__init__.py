@@ -49,7 +49,7 @@ def make_vector_env(
 
     Parameters
     ----------
-    env_id : a key of :data:`ENV_IDS`.
+    env_id : a registered id (:func:`vibrogym.envs.catalog.entry`, temporary entries too).
     num_envs : number of copies.
     backend : ``"numpy"`` (default: the env's numpy vector env) or ``"torch"``
         (:class:`~vibrogym.envs.torch_backend.TorchVectorEnv`, or the env's own torch env
@@ -66,7 +66,9 @@ def make_vector_env(
             raise ParameterError(
                 f"device = {device!r} needs backend='torch' (the numpy backend runs on the host)"
             )
-        return load_env_creator(ENV_IDS[env_id][1])(num_envs=num_envs, **kwargs)
+        # the catalog's entry (a catalog.temporary one too), not ENV_IDS: built at import
+        vector = catalog.entry(env_id).vector_entry_point
+        return load_env_creator(vector)(num_envs=num_envs, **kwargs)
     try:
         from vibrogym.envs.torch_backend import TorchVectorEnv  # torch only when asked for
     except ModuleNotFoundError as exc:
