@@ -97,7 +97,9 @@ def test_list_agents_shows_the_bundled_agents(capsys):
         "score",
     ]
     rows = {line.split()[0]: line.split() for line in lines[1:-1]}
-    assert len(rows) == 103 and lines[-1].startswith("103 bundled agents")
+    shipped = sorted(p.parent.name for p in REFERENCE_AGENTS.glob("*/agent.json"))
+    assert len(shipped) >= 100  # the reference sweep's and v1's agents
+    assert sorted(rows) == shipped and lines[-1].startswith(f"{len(shipped)} bundled agents")
     name = "apg-inverted_l_payload-s1"
     meta = json.loads((REFERENCE_AGENTS / name / "agent.json").read_text())
     row = rows[name]
